@@ -1,0 +1,1 @@
+//! iceoryx2 ports (filled in).

@@ -1,0 +1,3 @@
+//! Offline tools behind `dujd` subcommands.
+
+pub mod review;

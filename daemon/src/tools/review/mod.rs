@@ -1,0 +1,1 @@
+//! `dujd review` (filled in).
