@@ -1,0 +1,224 @@
+//! The review's result as data: what `--json` prints and what the text and SVG are drawn from.
+//!
+//! Every duration is in nanoseconds and every instant an RFC 3339 string, so the JSON can be
+//! compared across shifts by a script without knowing how the text humanises them.
+
+use std::path::PathBuf;
+
+use serde::Serialize;
+
+use super::input::{FileReport, LineRef};
+use super::record::{Percentiles, StartRecord};
+use super::time::Timestamp;
+
+/// The whole review.
+#[derive(Debug, Clone, Serialize)]
+pub struct ReviewSummary {
+    /// Every file given, in the order they were merged (by first timestamp).
+    pub files: Vec<FileReport>,
+    /// Daemon runs found (one per `start` record, or per restart of the counters).
+    pub runs: Vec<RunReport>,
+    /// Time offsets (`--since 90s`) count from here: the first run's `start`, or the first record.
+    pub origin: Timestamp,
+    /// The selection's lower bound, if `--since` was given.
+    pub since: Option<Timestamp>,
+    /// The selection's upper bound, if `--until` was given.
+    pub until: Option<Timestamp>,
+    /// First selected record.
+    pub first: Timestamp,
+    /// Last selected record.
+    pub last: Timestamp,
+    /// `last - first`, ns.
+    pub span_ns: u64,
+    /// Ticks, misses and the other counters.
+    pub counts: Counts,
+    /// Misses by their dominant phase.
+    pub causes: Causes,
+    /// Wake-lateness and tick-time percentiles over the selection.
+    pub latency: Latency,
+    /// The worst misses by lateness, worst first.
+    pub worst: Vec<MissReport>,
+    /// Misses clustered in time.
+    pub bursts: Bursts,
+    /// Lines that could not be used.
+    pub problems: Problems,
+    /// Where the SVG was written, if requested.
+    pub svg: Option<PathBuf>,
+}
+
+/// One daemon run.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunReport {
+    /// Its `start` record, if it was in the logs.
+    pub start: Option<StartRecord>,
+    /// First record of the run.
+    pub first: Timestamp,
+    /// Last record of the run.
+    pub last: Timestamp,
+    /// A `final` record was written (the daemon stopped on SIGINT/SIGTERM).
+    pub clean_stop: bool,
+}
+
+/// Counters over the selection.
+#[derive(Debug, Clone, Serialize)]
+pub struct Counts {
+    /// Summary windows selected (window end within the selection).
+    pub windows: u64,
+    /// Ticks in the selected windows; `None` without any summary.
+    pub ticks: Option<u64>,
+    /// Misses counted by the daemon in those windows (including records lost), or the miss
+    /// records if there is no summary.
+    pub misses: u64,
+    /// Miss records in the selection.
+    pub miss_records: u64,
+    /// `misses / ticks` in %.
+    pub miss_rate_percent: Option<f64>,
+    /// `misses / ticks` per million ticks.
+    pub misses_per_million: Option<f64>,
+    /// Miss records the daemon dropped because its ring was full.
+    pub records_lost: u64,
+    /// Commands the daemon rejected.
+    pub rejected: u64,
+    /// Periods skipped after overruns, by the daemon's counter.
+    pub skipped_periods: u64,
+}
+
+/// The phase that dominated a miss: the largest of wake lateness, compute and publish time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Cause {
+    /// Woke up late (scheduling, interrupts, a noisy neighbour on the core).
+    LateWakeUp,
+    /// The solver took long.
+    LongCompute,
+    /// Publishing the setpoint took long.
+    LongPublish,
+}
+
+impl Cause {
+    /// The label used in the report.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::LateWakeUp => "late wake-up",
+            Self::LongCompute => "long compute",
+            Self::LongPublish => "long publish",
+        }
+    }
+}
+
+/// Misses of one cause.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct CauseCount {
+    /// Miss records of this cause.
+    pub misses: u64,
+    /// The largest lateness among them, ns.
+    pub worst_lateness_ns: Option<i64>,
+}
+
+/// Miss records by cause.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct Causes {
+    /// Wake lateness dominant.
+    pub late_wake_up: CauseCount,
+    /// Compute dominant.
+    pub long_compute: CauseCount,
+    /// Publish dominant.
+    pub long_publish: CauseCount,
+    /// Misses after which periods were skipped.
+    pub misses_with_skips: u64,
+    /// Periods skipped after those misses, by the records.
+    pub periods_skipped: u64,
+}
+
+/// Latency percentiles over the selection.
+#[derive(Debug, Clone, Serialize)]
+pub struct Latency {
+    /// Wake-up lateness (woke - scheduled).
+    pub wake_lateness: Option<Percentiles>,
+    /// Tick time.
+    pub tick_time: Option<Percentiles>,
+    /// Samples (ticks) in the merged histograms.
+    pub samples: u64,
+    /// All contributing windows had exact histograms.
+    pub exact: bool,
+    /// Windows whose percentiles were used because their histogram was absent or undecodable.
+    pub approximate_windows: u64,
+}
+
+/// One miss in the worst-N table.
+#[derive(Debug, Clone, Serialize)]
+pub struct MissReport {
+    /// When it happened (from the run's monotonic clock where the `start` record allows).
+    pub at: Timestamp,
+    /// `at - origin`, ns.
+    pub since_origin_ns: i64,
+    /// Tick number.
+    pub tick: u64,
+    /// finished - deadline, ns.
+    pub lateness_ns: i64,
+    /// woke - scheduled, ns.
+    pub wake_lateness_ns: u64,
+    /// Solver time, ns.
+    pub compute_ns: u64,
+    /// Publish time, ns.
+    pub publish_ns: u64,
+    /// Periods skipped after it.
+    pub skipped_periods: u64,
+    /// Solver status.
+    pub status: String,
+    /// Solver iterations.
+    pub iterations: u64,
+    /// IK branch.
+    pub branch: u64,
+    /// Dominant phase.
+    pub cause: Cause,
+    /// Index into `files`.
+    pub file: usize,
+    /// 1-based line number.
+    pub line: u64,
+}
+
+/// Misses clustered in time.
+#[derive(Debug, Clone, Serialize)]
+pub struct Bursts {
+    /// Misses whose scheduled times are at most this far apart belong to one burst, ns.
+    pub gap_ns: u64,
+    /// Bursts of at least two misses.
+    pub count: u64,
+    /// Misses in those bursts.
+    pub misses: u64,
+    /// The largest bursts (at most `worst`), in time order.
+    pub listed: Vec<Burst>,
+}
+
+/// One burst.
+#[derive(Debug, Clone, Serialize)]
+pub struct Burst {
+    /// Its first miss.
+    pub start: Timestamp,
+    /// `start - origin`, ns.
+    pub since_origin_ns: i64,
+    /// First scheduled to last finished, ns.
+    pub duration_ns: u64,
+    /// Misses in it.
+    pub misses: u64,
+    /// Its largest lateness, ns.
+    pub worst_lateness_ns: i64,
+}
+
+/// Unusable lines.
+#[derive(Debug, Clone, Serialize)]
+pub struct Problems {
+    /// Lines that were not a usable record (bad JSON, missing keys, wrong types).
+    pub corrupt_lines: u64,
+    /// The first few of them.
+    pub corrupt: Vec<LineRef>,
+    /// Last lines cut short (a log still being written).
+    pub truncated_lines: u64,
+    /// The first few of them.
+    pub truncated: Vec<LineRef>,
+    /// Selected summaries whose histogram did not decode.
+    pub bad_histograms: u64,
+    /// The first few of them.
+    pub bad_histogram_lines: Vec<LineRef>,
+}

@@ -1,0 +1,323 @@
+//! The text report: aligned tables, durations in µs/ms/s, the worst first.
+//!
+//! Written for an engineer skimming after a shift: a headline, then counts, causes, latency,
+//! the worst misses and bursts, and last what could not be read.
+
+use std::io::{self, Write};
+
+use super::input::LineRef;
+use super::record::Percentiles;
+use super::report::{CauseCount, ReviewSummary};
+use super::time::{human_ns, human_ns_signed, Timestamp};
+
+/// Column alignment.
+#[derive(Debug, Clone, Copy)]
+enum Align {
+    Left,
+    Right,
+}
+
+/// A table: rows of cells, padded to the widest cell per column.
+#[derive(Debug)]
+struct Table {
+    align: Vec<Align>,
+    rows: Vec<Vec<String>>,
+}
+
+impl Table {
+    fn new(align: &[Align]) -> Self {
+        Self { align: align.to_vec(), rows: Vec::new() }
+    }
+
+    fn row<I: IntoIterator<Item = String>>(&mut self, cells: I) {
+        self.rows.push(cells.into_iter().collect());
+    }
+
+    fn write(&self, out: &mut dyn Write, indent: &str) -> io::Result<()> {
+        let cols = self.rows.iter().map(Vec::len).max().unwrap_or(0);
+        let width = |c: usize| {
+            self.rows.iter().filter_map(|r| r.get(c)).map(|s| s.chars().count()).max().unwrap_or(0)
+        };
+        let widths: Vec<usize> = (0..cols).map(width).collect();
+        for row in &self.rows {
+            let mut line = String::from(indent);
+            for (c, cell) in row.iter().enumerate() {
+                let w = widths.get(c).copied().unwrap_or(0);
+                let pad = " ".repeat(w.saturating_sub(cell.chars().count()));
+                if c > 0 {
+                    line.push_str("  ");
+                }
+                match self.align.get(c).copied().unwrap_or(Align::Left) {
+                    Align::Left => {
+                        line.push_str(cell);
+                        line.push_str(&pad);
+                    }
+                    Align::Right => {
+                        line.push_str(&pad);
+                        line.push_str(cell);
+                    }
+                }
+            }
+            writeln!(out, "{}", line.trim_end())?;
+        }
+        Ok(())
+    }
+}
+
+/// `1234567` -> `1 234 567`.
+pub(crate) fn thousands(n: u64) -> String {
+    let s = n.to_string();
+    let mut out = String::with_capacity(s.len() + s.len() / 3);
+    for (i, c) in s.chars().enumerate() {
+        if i > 0 && (s.len() - i) % 3 == 0 {
+            out.push(' ');
+        }
+        out.push(c);
+    }
+    out
+}
+
+/// An offset from the origin as `+HH:MM:SS.mmm`.
+pub(crate) fn offset(ns: i64) -> String {
+    let sign = if ns < 0 { "-" } else { "+" };
+    let ms = ns.unsigned_abs() / 1_000_000;
+    let (h, m, s, milli) = (ms / 3_600_000, ms / 60_000 % 60, ms / 1000 % 60, ms % 1000);
+    format!("{sign}{h:02}:{m:02}:{s:02}.{milli:03}")
+}
+
+fn pct_row(name: &str, p: Option<&Percentiles>) -> Vec<String> {
+    let mut row = vec![name.to_string()];
+    match p {
+        Some(p) => row.extend([p.p50, p.p90, p.p99, p.p999, p.max].map(human_ns)),
+        None => row.push("no data".into()),
+    }
+    row
+}
+
+fn line_ref(s: &ReviewSummary, l: &LineRef) -> String {
+    let path = s.files.get(l.file).map_or_else(|| "?".into(), |f| f.path.display().to_string());
+    format!("{path}:{}", l.line)
+}
+
+fn share(part: u64, whole: u64) -> String {
+    if whole == 0 {
+        return "-".into();
+    }
+    #[allow(clippy::cast_precision_loss)]
+    let p = part as f64 * 100.0 / whole as f64;
+    format!("{p:.1} %")
+}
+
+/// Writes the text report.
+pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
+    let runs = s.runs.len();
+    writeln!(
+        out,
+        "dujd deadline review: {} file{}, {} run{}, {} → {} ({})",
+        s.files.len(),
+        plural(s.files.len()),
+        runs,
+        plural(runs),
+        s.first.short(),
+        s.last.short(),
+        human_ns(s.span_ns)
+    )?;
+
+    writeln!(out, "\nFiles")?;
+    let mut t = Table::new(&[Align::Left, Align::Left, Align::Right, Align::Right, Align::Left]);
+    for f in &s.files {
+        t.row([
+            f.path.display().to_string(),
+            if f.gzip { "gzip".into() } else { "plain".into() },
+            format!("{} lines", thousands(f.lines)),
+            format!("{} records", thousands(f.records)),
+            f.error.clone().map(|e| format!("! {e}")).unwrap_or_default(),
+        ]);
+    }
+    t.write(out, "  ")?;
+
+    writeln!(out, "\nRuns")?;
+    for (i, r) in s.runs.iter().enumerate() {
+        let head = match &r.start {
+            Some(st) => format!(
+                "{} · {} Hz (period {}, deadline {}) · {} · {} · pid {} · {}",
+                st.manipulator,
+                st.rate_hz,
+                human_ns(st.period_ns),
+                human_ns(st.deadline_ns),
+                if st.cpu < 0 { "unpinned".into() } else { format!("cpu {}", st.cpu) },
+                if st.priority > 0 { format!("FIFO {}", st.priority) } else { "not FIFO".into() },
+                st.pid,
+                st.config
+            ),
+            None => "no start record in the logs (started before them?)".into(),
+        };
+        writeln!(out, "  #{}  {head}", i + 1)?;
+        writeln!(
+            out,
+            "      {} → {} ({}), {}",
+            r.first.short(),
+            r.last.short(),
+            human_ns(u64::try_from(r.last.ns_since(r.first)).unwrap_or(0)),
+            if r.clean_stop { "stopped cleanly (final record)" } else { "no final record (still running, or killed)" }
+        )?;
+    }
+
+    let bound = |b: Option<Timestamp>| {
+        b.map_or_else(|| "…".into(), |t| format!("{} ({})", t.short(), offset(t.ns_since(s.origin))))
+    };
+    if s.since.is_some() || s.until.is_some() {
+        writeln!(out, "\nSelection  {} → {}, offsets from {}", bound(s.since), bound(s.until), s.origin.short())?;
+    }
+
+    let c = &s.counts;
+    writeln!(out, "\nCounts")?;
+    let mut t = Table::new(&[Align::Left, Align::Right, Align::Left]);
+    t.row([
+        "ticks".into(),
+        c.ticks.map_or_else(|| "unknown".into(), thousands),
+        format!("({} summary windows)", thousands(c.windows)),
+    ]);
+    let rate = match (c.miss_rate_percent, c.misses_per_million) {
+        (Some(p), Some(m)) => format!("{p:.4} % · {m:.1} per million ticks"),
+        _ => "rate unknown (no summary records)".into(),
+    };
+    t.row(["misses".into(), thousands(c.misses), rate]);
+    t.row(["miss records".into(), thousands(c.miss_records), String::new()]);
+    t.row([
+        "records lost".into(),
+        thousands(c.records_lost),
+        if c.records_lost > 0 { "(miss records dropped: the logger's ring was full)".into() } else { String::new() },
+    ]);
+    t.row(["rejected commands".into(), thousands(c.rejected), String::new()]);
+    t.row(["skipped periods".into(), thousands(c.skipped_periods), String::new()]);
+    t.write(out, "  ")?;
+
+    let k = &s.causes;
+    writeln!(out, "\nMisses by cause (dominant phase)")?;
+    let mut t = Table::new(&[Align::Left, Align::Right, Align::Right, Align::Right]);
+    t.row(["".into(), "misses".into(), "share".into(), "worst".into()]);
+    let total = c.miss_records;
+    let cause_row = |name: &str, cc: &CauseCount| {
+        vec![
+            name.to_string(),
+            thousands(cc.misses),
+            share(cc.misses, total),
+            cc.worst_lateness_ns.map_or_else(|| "-".into(), human_ns_signed),
+        ]
+    };
+    t.row(cause_row("late wake-up", &k.late_wake_up));
+    t.row(cause_row("long compute", &k.long_compute));
+    t.row(cause_row("long publish", &k.long_publish));
+    t.write(out, "  ")?;
+    writeln!(
+        out,
+        "  {} miss{} skipped periods ({} period{} skipped)",
+        thousands(k.misses_with_skips),
+        if k.misses_with_skips == 1 { "" } else { "es" },
+        thousands(k.periods_skipped),
+        plural(usize::try_from(k.periods_skipped).unwrap_or(2))
+    )?;
+
+    let l = &s.latency;
+    let quality = if l.exact {
+        "exact, merged hdr histograms".to_string()
+    } else {
+        format!("APPROXIMATE: {} window(s) without a usable histogram", l.approximate_windows)
+    };
+    writeln!(out, "\nLatency over the selection ({} ticks; {quality})", thousands(l.samples))?;
+    let mut t = Table::new(&[Align::Left, Align::Right, Align::Right, Align::Right, Align::Right, Align::Right]);
+    t.row(["".into(), "p50".into(), "p90".into(), "p99".into(), "p99.9".into(), "max".into()]);
+    t.row(pct_row("wake lateness", l.wake_lateness.as_ref()));
+    t.row(pct_row("tick time", l.tick_time.as_ref()));
+    t.write(out, "  ")?;
+
+    writeln!(out, "\nWorst {} miss{} (by lateness)", s.worst.len(), if s.worst.len() == 1 { "" } else { "es" })?;
+    if s.worst.is_empty() {
+        writeln!(out, "  none")?;
+    } else {
+        let mut t = Table::new(&[
+            Align::Left, Align::Left, Align::Right, Align::Right, Align::Right, Align::Right,
+            Align::Right, Align::Right, Align::Left, Align::Right, Align::Right, Align::Left,
+        ]);
+        t.row(
+            ["time (UTC)", "since start", "tick", "lateness", "wake", "compute", "publish", "skip", "status", "iter", "branch", "cause"]
+                .map(String::from),
+        );
+        for m in &s.worst {
+            t.row([
+                m.at.short(),
+                offset(m.since_origin_ns),
+                m.tick.to_string(),
+                human_ns_signed(m.lateness_ns),
+                human_ns(m.wake_lateness_ns),
+                human_ns(m.compute_ns),
+                human_ns(m.publish_ns),
+                m.skipped_periods.to_string(),
+                m.status.clone(),
+                m.iterations.to_string(),
+                m.branch.to_string(),
+                m.cause.label().to_string(),
+            ]);
+        }
+        t.write(out, "  ")?;
+    }
+
+    let b = &s.bursts;
+    writeln!(
+        out,
+        "\nBursts (misses ≤ {} apart): {} burst{}, {} misses in bursts",
+        human_ns(b.gap_ns),
+        thousands(b.count),
+        plural(usize::try_from(b.count).unwrap_or(2)),
+        thousands(b.misses)
+    )?;
+    if !b.listed.is_empty() {
+        if b.count > b.listed.len() as u64 {
+            writeln!(out, "  the {} largest:", b.listed.len())?;
+        }
+        let mut t = Table::new(&[Align::Left, Align::Left, Align::Right, Align::Right, Align::Right]);
+        t.row(["start (UTC)", "since start", "duration", "misses", "worst"].map(String::from));
+        for x in &b.listed {
+            t.row([
+                x.start.short(),
+                offset(x.since_origin_ns),
+                human_ns(x.duration_ns),
+                x.misses.to_string(),
+                human_ns_signed(x.worst_lateness_ns),
+            ]);
+        }
+        t.write(out, "  ")?;
+    }
+
+    let p = &s.problems;
+    writeln!(out, "\nLine problems")?;
+    let lists: [(&str, u64, &Vec<LineRef>); 3] = [
+        ("corrupt lines", p.corrupt_lines, &p.corrupt),
+        ("truncated lines", p.truncated_lines, &p.truncated),
+        ("bad histograms", p.bad_histograms, &p.bad_histogram_lines),
+    ];
+    for (name, n, list) in lists {
+        writeln!(out, "  {name:<16}{:>6}", thousands(n))?;
+        let mut t = Table::new(&[Align::Left, Align::Left]);
+        for l in list {
+            t.row([line_ref(s, l), l.reason.to_string()]);
+        }
+        t.write(out, "      ")?;
+        if n > list.len() as u64 {
+            writeln!(out, "      … and {} more", thousands(n - list.len() as u64))?;
+        }
+    }
+    if let Some(svg) = &s.svg {
+        writeln!(out, "\nSVG written to {}", svg.display())?;
+    }
+    Ok(())
+}
+
+fn plural(n: usize) -> &'static str {
+    if n == 1 {
+        ""
+    } else {
+        "s"
+    }
+}

@@ -1,0 +1,259 @@
+//! Do the per-tick port calls allocate? A counting global allocator, armed per call and per
+//! thread, measures each call of a daemon/client round trip after a warm-up.
+//!
+//! The daemon-side calls (`latest_command`, `publish_setpoint`, `publish_status`) must not
+//! allocate at all; the client side is measured and printed (run with `--nocapture`) but not
+//! asserted. A second test shows what happens on the tick that first meets a new subscriber,
+//! and that `DaemonPorts::update_connections` outside the tick takes that cost off it.
+//!
+//! The allocator needs `unsafe` (`GlobalAlloc` is an unsafe trait): allowed in this file only.
+#![allow(unsafe_code)]
+
+mod io_support;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Mutex;
+
+use dujd::io::{ClientPorts, DaemonPorts};
+use iceoryx2::prelude::*;
+use io_support::TestEnv;
+use messages::{JointSetpoint, LoopStatus, PoseCommand};
+
+/// What is being measured on the current thread (0 = nothing).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(usize)]
+enum Section {
+    Off = 0,
+    LatestCommand,
+    PublishSetpoint,
+    PublishStatus,
+    PublishCommand,
+    ReceiveSetpoints,
+    LatestStatus,
+    Other,
+}
+
+const SECTIONS: usize = 8;
+const NAMES: [&str; SECTIONS] = [
+    "off",
+    "daemon latest_command",
+    "daemon publish_setpoint",
+    "daemon publish_status",
+    "client publish_command",
+    "client receive_setpoints",
+    "client latest_status",
+    "other",
+];
+
+static ALLOCS: [AtomicU64; SECTIONS] = [const { AtomicU64::new(0) }; SECTIONS];
+static FREES: [AtomicU64; SECTIONS] = [const { AtomicU64::new(0) }; SECTIONS];
+
+thread_local! {
+    static SECTION: Cell<usize> = const { Cell::new(0) };
+}
+
+fn section() -> usize {
+    // `try_with`: the allocator may run during thread teardown, after the slot is gone.
+    SECTION.try_with(Cell::get).unwrap_or(0)
+}
+
+/// Counts allocations (alloc, alloc_zeroed, realloc) and frees per [`Section`] of the calling
+/// thread, then forwards to the system allocator.
+struct Counting;
+
+// SAFETY: every method forwards its arguments unchanged to `System`, which upholds the
+// GlobalAlloc contract; the counting only touches atomics and a const-initialised thread-local
+// `Cell` (no allocation, no re-entrancy).
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCS[section()].fetch_add(1, Ordering::Relaxed);
+        // SAFETY: forwarded with the caller's guarantees (non-zero-size layout).
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        ALLOCS[section()].fetch_add(1, Ordering::Relaxed);
+        // SAFETY: as for `alloc`.
+        unsafe { System.alloc_zeroed(layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCS[section()].fetch_add(1, Ordering::Relaxed);
+        // SAFETY: forwarded with the caller's guarantees (`ptr` from this allocator with
+        // `layout`, valid `new_size`); every block comes from `System` underneath.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        FREES[section()].fetch_add(1, Ordering::Relaxed);
+        // SAFETY: `ptr` was allocated by `System` (through this allocator) with `layout`.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Runs `f` with `s` armed on this thread.
+fn measured<R>(s: Section, f: impl FnOnce() -> R) -> R {
+    SECTION.with(|c| c.set(s as usize));
+    let r = f();
+    SECTION.with(|c| c.set(Section::Off as usize));
+    r
+}
+
+fn reset() {
+    for i in 0..SECTIONS {
+        ALLOCS[i].store(0, Ordering::SeqCst);
+        FREES[i].store(0, Ordering::SeqCst);
+    }
+}
+
+fn allocs(s: Section) -> u64 {
+    ALLOCS[s as usize].load(Ordering::SeqCst)
+}
+
+fn report(title: &str, iterations: u64) {
+    eprintln!("{title} ({iterations} iterations):");
+    for i in 1..SECTIONS {
+        eprintln!(
+            "  {:<26} allocs {:>6}  frees {:>6}",
+            NAMES[i],
+            ALLOCS[i].load(Ordering::SeqCst),
+            FREES[i].load(Ordering::SeqCst)
+        );
+    }
+}
+
+/// The counters are process-wide: the tests of this file take turns.
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn command(seq: u64) -> PoseCommand {
+    PoseCommand {
+        seq,
+        stamp_ns: seq,
+        ..PoseCommand::default()
+    }
+}
+
+/// One round trip with every call measured in its own section.
+fn round_trip(daemon: &mut DaemonPorts, client: &mut ClientPorts, seq: u64) {
+    measured(Section::PublishCommand, || client.publish_command(&command(seq))).unwrap();
+    let got = measured(Section::LatestCommand, || daemon.latest_command()).unwrap();
+    assert_eq!(got.map(|c| c.seq), Some(seq));
+    let sp = JointSetpoint {
+        seq,
+        command_seq: seq,
+        ..JointSetpoint::default()
+    };
+    measured(Section::PublishSetpoint, || daemon.publish_setpoint(&sp)).unwrap();
+    let status = LoopStatus {
+        seq,
+        ..LoopStatus::default()
+    };
+    measured(Section::PublishStatus, || daemon.publish_status(&status)).unwrap();
+    let mut last = 0;
+    let n = measured(Section::ReceiveSetpoints, || {
+        client.receive_setpoints(|s| last = s.seq)
+    })
+    .unwrap();
+    assert_eq!((n, last), (1, seq));
+    let st = measured(Section::LatestStatus, || client.latest_status()).unwrap();
+    assert_eq!(st.map(|s| s.seq), Some(seq));
+}
+
+#[test]
+fn daemon_side_port_calls_do_not_allocate_after_warm_up() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let env = TestEnv::new("noalloc");
+    let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
+    let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
+
+    for seq in 1..=100 {
+        round_trip(&mut daemon, &mut client, seq);
+    }
+    report("warm-up", 100);
+    reset();
+    const N: u64 = 10_000;
+    for seq in 101..=100 + N {
+        round_trip(&mut daemon, &mut client, seq);
+    }
+    report("steady state", N);
+
+    assert_eq!(allocs(Section::LatestCommand), 0, "latest_command allocated");
+    assert_eq!(allocs(Section::PublishSetpoint), 0, "publish_setpoint allocated");
+    assert_eq!(allocs(Section::PublishStatus), 0, "publish_status allocated");
+}
+
+#[test]
+fn the_first_send_to_a_new_subscriber_allocates_unless_connections_are_updated_first() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let env = TestEnv::new("newsub");
+    let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
+    let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
+    for seq in 1..=100 {
+        round_trip(&mut daemon, &mut client, seq);
+    }
+
+    // A monitor subscribes mid-run (outside any measured section).
+    let node = NodeBuilder::new()
+        .config(&env.iceoryx_config())
+        .create::<ipc::Service>()
+        .unwrap();
+    let service = node
+        .service_builder(&env.names.setpoint.as_str().try_into().unwrap())
+        .publish_subscribe::<JointSetpoint>()
+        .open()
+        .unwrap();
+    let monitor = service.subscriber_builder().create().unwrap();
+
+    reset();
+    let sp = JointSetpoint::default();
+    measured(Section::PublishSetpoint, || daemon.publish_setpoint(&sp)).unwrap();
+    let lazily = allocs(Section::PublishSetpoint);
+    measured(Section::PublishSetpoint, || daemon.publish_setpoint(&sp)).unwrap();
+    let after = allocs(Section::PublishSetpoint) - lazily;
+    eprintln!("publish_setpoint meeting a new subscriber: {lazily} allocations; next call: {after}");
+    assert!(monitor.receive().unwrap().is_some(), "the monitor is connected");
+    assert_eq!(after, 0);
+
+    // Another subscriber, this time connected by update_connections outside the tick.
+    let monitor2 = service.subscriber_builder().create().unwrap();
+    measured(Section::Other, || daemon.update_connections());
+    reset();
+    measured(Section::PublishSetpoint, || daemon.publish_setpoint(&sp)).unwrap();
+    let prepared = allocs(Section::PublishSetpoint);
+    eprintln!("publish_setpoint after update_connections: {prepared} allocations");
+    assert!(monitor2.receive().unwrap().is_some(), "the second monitor is connected");
+    assert_eq!(prepared, 0);
+
+    // A subscriber leaving: the daemon's next send notices the closed connection.
+    drop(monitor);
+    drop(monitor2);
+    reset();
+    measured(Section::PublishSetpoint, || daemon.publish_setpoint(&sp)).unwrap();
+    eprintln!(
+        "publish_setpoint after two subscribers left: {} allocations, {} frees",
+        allocs(Section::PublishSetpoint),
+        FREES[Section::PublishSetpoint as usize].load(Ordering::SeqCst)
+    );
+
+    // A controller restarting: the daemon's subscriber meets a new publisher.
+    drop(client);
+    let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
+    measured(Section::Other, || client.publish_command(&command(1))).unwrap();
+    reset();
+    let got = measured(Section::LatestCommand, || daemon.latest_command()).unwrap();
+    eprintln!(
+        "latest_command meeting a new controller: {} allocations (got {:?})",
+        allocs(Section::LatestCommand),
+        got.map(|c| c.seq)
+    );
+    measured(Section::Other, || client.publish_command(&command(2))).unwrap();
+    reset();
+    let got = measured(Section::LatestCommand, || daemon.latest_command()).unwrap();
+    assert_eq!(got.map(|c| c.seq), Some(2));
+    assert_eq!(allocs(Section::LatestCommand), 0, "steady again");
+}

@@ -1,0 +1,351 @@
+//! `DaemonPorts` and `ClientPorts` through real iceoryx2 in one process: round trips,
+//! newest-command semantics, exclusivity errors, start-up order and QoS compatibility.
+//!
+//! Every test has its own service prefix and iceoryx2 prefix (`io_support::TestEnv`), whose
+//! files are removed at teardown.
+
+mod io_support;
+
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+
+use dujd::io::{ClientPorts, DaemonPorts, IoError, SETPOINT_QOS};
+use iceoryx2::prelude::*;
+use io_support::{leftover_files, TestEnv};
+use messages::{JointSetpoint, LoopStatus, PoseCommand, SetpointStatus};
+
+fn command(seq: u64) -> PoseCommand {
+    PoseCommand {
+        seq,
+        stamp_ns: 1_000 + seq,
+        position_m: [0.1 * seq as f64, 0.2, 0.3],
+        ..PoseCommand::default()
+    }
+}
+
+#[test]
+fn commands_setpoints_and_status_round_trip() {
+    let env = TestEnv::new("rt");
+    let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
+    let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
+
+    assert_eq!(daemon.latest_command().unwrap(), None);
+    client.publish_command(&command(7)).unwrap();
+    assert_eq!(daemon.latest_command().unwrap(), Some(command(7)));
+    assert_eq!(daemon.latest_command().unwrap(), None, "drained");
+
+    let sp = JointSetpoint {
+        seq: 1,
+        stamp_ns: 42,
+        command_seq: 7,
+        command_stamp_ns: 1_007,
+        joints: [0.1, 0.2, 0.3, 0.4, 0.5, 0.6],
+        status: SetpointStatus::Tracking.as_u32(),
+        branch: 1,
+        iterations: 3,
+        ..JointSetpoint::default()
+    };
+    daemon.publish_setpoint(&sp).unwrap();
+    let mut got = Vec::new();
+    assert_eq!(client.receive_setpoints(|s| got.push(*s)).unwrap(), 1);
+    assert_eq!(got, [sp]);
+
+    let status = LoopStatus {
+        seq: 1,
+        ticks: 100,
+        rate_hz: 1000,
+        wake_lateness_ns: [1, 2, 3, 4],
+        ..LoopStatus::default()
+    };
+    daemon.publish_status(&status).unwrap();
+    assert_eq!(client.latest_status().unwrap(), Some(status));
+    assert_eq!(client.latest_status().unwrap(), None);
+    assert_eq!(daemon.command_publishers(), 1);
+    assert_eq!(daemon.setpoint_subscribers(), 1);
+}
+
+#[test]
+fn latest_command_returns_the_newest_of_several() {
+    let env = TestEnv::new("newest");
+    let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
+    let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
+
+    for seq in 1..=3 {
+        client.publish_command(&command(seq)).unwrap();
+    }
+    assert_eq!(daemon.latest_command().unwrap(), Some(command(3)));
+
+    // More than the buffer holds: safe overflow drops the oldest, the newest survives.
+    for seq in 10..=30 {
+        client.publish_command(&command(seq)).unwrap();
+    }
+    assert_eq!(daemon.latest_command().unwrap(), Some(command(30)));
+    assert_eq!(daemon.latest_command().unwrap(), None);
+}
+
+#[test]
+fn setpoints_arrive_in_order_up_to_the_subscriber_buffer() {
+    let env = TestEnv::new("order");
+    let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
+    let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
+    let n = SETPOINT_QOS.subscriber_max_buffer_size as u64;
+    for seq in 1..=n {
+        daemon
+            .publish_setpoint(&JointSetpoint {
+                seq,
+                ..JointSetpoint::default()
+            })
+            .unwrap();
+    }
+    let mut seqs = Vec::new();
+    client.receive_setpoints(|s| seqs.push(s.seq)).unwrap();
+    assert_eq!(seqs, (1..=n).collect::<Vec<_>>());
+}
+
+#[test]
+fn a_second_controller_gets_command_topic_busy_naming_the_service() {
+    let env = TestEnv::new("busy");
+    let _first = ClientPorts::open(&env.config("ctl")).unwrap();
+    let err = ClientPorts::open(&env.config("ctl2")).unwrap_err();
+    match &err {
+        IoError::CommandTopicBusy {
+            service,
+            holder_pid,
+        } => {
+            assert_eq!(service, &env.names.command);
+            assert_eq!(*holder_pid, Some(std::process::id() as i32));
+        }
+        other => panic!("expected CommandTopicBusy, got {other:?}"),
+    }
+    let msg = err.to_string();
+    assert!(msg.contains(&env.names.command), "{msg}");
+    assert!(msg.contains("another controller"), "{msg}");
+}
+
+#[test]
+fn a_second_daemon_gets_already_running_naming_the_service() {
+    let env = TestEnv::new("twice");
+    let _first = DaemonPorts::open(&env.config("dujd")).unwrap();
+    let err = DaemonPorts::open(&env.config("dujd")).unwrap_err();
+    match &err {
+        IoError::AlreadyRunning {
+            service,
+            holder_pid,
+        } => {
+            assert_eq!(service, &env.names.setpoint);
+            assert_eq!(*holder_pid, Some(std::process::id() as i32));
+        }
+        other => panic!("expected AlreadyRunning, got {other:?}"),
+    }
+    let msg = err.to_string();
+    assert!(msg.contains(&env.names.setpoint), "{msg}");
+    assert!(msg.contains("already running"), "{msg}");
+}
+
+#[test]
+fn a_controller_started_before_the_daemon_connects_once_it_runs() {
+    let env = TestEnv::new("early");
+    let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
+    client.publish_command(&command(1)).unwrap();
+    let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
+    // History 1: the daemon connected after the command was sent and still gets it (iceoryx2
+    // delivers history when the publisher next updates its connections).
+    client.update_connections();
+    assert_eq!(daemon.latest_command().unwrap(), Some(command(1)));
+    client.publish_command(&command(2)).unwrap();
+    assert_eq!(daemon.latest_command().unwrap(), Some(command(2)));
+    daemon.publish_setpoint(&JointSetpoint::default()).unwrap();
+    assert_eq!(client.receive_setpoints(|_| {}).unwrap(), 1);
+}
+
+#[test]
+fn a_daemon_restarted_under_a_running_controller_reconnects() {
+    let env = TestEnv::new("restart");
+    let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
+    {
+        let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
+        client.publish_command(&command(1)).unwrap();
+        assert_eq!(daemon.latest_command().unwrap(), Some(command(1)));
+    }
+    let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
+    client.publish_command(&command(2)).unwrap();
+    assert_eq!(daemon.latest_command().unwrap(), Some(command(2)));
+}
+
+#[test]
+fn services_carry_the_protocol_type_names() {
+    let env = TestEnv::new("names");
+    let _daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
+    let node = NodeBuilder::new()
+        .config(&env.iceoryx_config())
+        .create::<ipc::Service>()
+        .unwrap();
+    let service = node
+        .service_builder(&env.names.command.as_str().try_into().unwrap())
+        .publish_subscribe::<PoseCommand>()
+        .open()
+        .unwrap();
+    let payload = service.static_config().message_type_details().payload;
+    assert_eq!(payload.type_name().to_string(), PoseCommand::TYPE_NAME);
+    assert_eq!(payload.size(), 80);
+    assert_eq!(payload.alignment(), 8);
+}
+
+#[test]
+fn a_service_created_by_a_peer_with_iceoryx2_defaults_is_refused_with_the_unmet_requirement() {
+    let env = TestEnv::new("defaults");
+    let node = NodeBuilder::new()
+        .config(&env.iceoryx_config())
+        .create::<ipc::Service>()
+        .unwrap();
+    // A naive peer creates the setpoint service with default QoS (history 0, 2 publishers).
+    let _foreign = node
+        .service_builder(&env.names.setpoint.as_str().try_into().unwrap())
+        .publish_subscribe::<JointSetpoint>()
+        .create()
+        .unwrap();
+    let err = DaemonPorts::open(&env.config("dujd")).unwrap_err();
+    assert!(
+        matches!(&err, IoError::OpenService { service, .. } if service == &env.names.setpoint),
+        "{err:?}"
+    );
+    let msg = err.to_string();
+    assert!(msg.contains("smaller QoS"), "{msg}");
+}
+
+#[test]
+fn a_service_admitting_two_publishers_is_refused_because_exclusivity_rests_on_one() {
+    let env = TestEnv::new("twopub");
+    let node = NodeBuilder::new()
+        .config(&env.iceoryx_config())
+        .create::<ipc::Service>()
+        .unwrap();
+    // Everything dujd requests, but two publishers: iceoryx2 itself would accept the open.
+    let _foreign = node
+        .service_builder(&env.names.command.as_str().try_into().unwrap())
+        .publish_subscribe::<PoseCommand>()
+        .max_publishers(2)
+        .max_subscribers(8)
+        .history_size(1)
+        .subscriber_max_buffer_size(16)
+        .enable_safe_overflow(true)
+        .create()
+        .unwrap();
+    let err = ClientPorts::open(&env.config("ctl")).unwrap_err();
+    match err {
+        IoError::IncompatibleQos {
+            setting,
+            required,
+            found,
+            ..
+        } => assert_eq!((setting, required, found), ("max_publishers", 1, 2)),
+        other => panic!("expected IncompatibleQos, got {other:?}"),
+    }
+}
+
+#[test]
+fn a_payload_type_mismatch_is_reported_as_incompatible_types() {
+    let env = TestEnv::new("types");
+    let node = NodeBuilder::new()
+        .config(&env.iceoryx_config())
+        .create::<ipc::Service>()
+        .unwrap();
+    let _foreign = node
+        .service_builder(&env.names.setpoint.as_str().try_into().unwrap())
+        .publish_subscribe::<u64>()
+        .create()
+        .unwrap();
+    let msg = DaemonPorts::open(&env.config("dujd"))
+        .unwrap_err()
+        .to_string();
+    assert!(msg.contains("another payload type"), "{msg}");
+}
+
+#[test]
+fn invalid_node_names_and_prefixes_are_refused() {
+    let env = TestEnv::new("invalid");
+    let mut cfg = env.config("dujd");
+    cfg.iceoryx_prefix = Some("a/b".into());
+    assert!(matches!(
+        DaemonPorts::open(&cfg),
+        Err(IoError::InvalidPrefix { .. })
+    ));
+}
+
+#[test]
+fn teardown_leaves_no_files_of_the_prefix() {
+    let prefix;
+    {
+        let env = TestEnv::new("clean");
+        prefix = env.iox_prefix.clone();
+        let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
+        let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
+        client.publish_command(&command(1)).unwrap();
+        daemon.latest_command().unwrap();
+        drop((daemon, client));
+    }
+    assert_eq!(leftover_files(&prefix), Vec::<String>::new());
+}
+
+/// Run by `a_crashed_daemon_frees_its_slot_for_the_next_one` in a child process.
+#[test]
+#[ignore = "helper: runs only as the child of a_crashed_daemon_frees_its_slot_for_the_next_one"]
+fn child_daemon_holding_the_ports() {
+    let (Ok(iox), Ok(svc)) = (
+        std::env::var("DUJD_TEST_IOX_PREFIX"),
+        std::env::var("DUJD_TEST_SERVICE_PREFIX"),
+    ) else {
+        return;
+    };
+    let env = TestEnv::with_prefix(iox, &svc);
+    let _daemon = DaemonPorts::open(&env.config("dujd-child")).unwrap();
+    println!("DUJD_CHILD_READY");
+    std::thread::sleep(std::time::Duration::from_secs(60));
+    std::mem::forget(env); // never reached in practice: the parent kills us
+}
+
+#[test]
+fn a_crashed_daemon_frees_its_slot_for_the_next_one() {
+    let env = TestEnv::new("crash");
+    let mut child = Command::new(std::env::current_exe().unwrap())
+        .args([
+            "--ignored",
+            "--exact",
+            "child_daemon_holding_the_ports",
+            "--nocapture",
+            "--test-threads=1",
+        ])
+        .env("DUJD_TEST_IOX_PREFIX", &env.iox_prefix)
+        .env("DUJD_TEST_SERVICE_PREFIX", &env.service_prefix)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut stdout = BufReader::new(child.stdout.take().unwrap());
+    let mut line = String::new();
+    loop {
+        line.clear();
+        assert!(
+            stdout.read_line(&mut line).unwrap() > 0,
+            "child exited early"
+        );
+        if line.contains("DUJD_CHILD_READY") {
+            break;
+        }
+    }
+
+    match DaemonPorts::open(&env.config("dujd")) {
+        Err(IoError::AlreadyRunning { holder_pid, .. }) => {
+            assert_eq!(holder_pid, Some(child.id() as i32))
+        }
+        other => panic!("expected AlreadyRunning while the child lives, got {other:?}"),
+    }
+
+    child.kill().unwrap(); // SIGKILL: no clean-up in the child
+    child.wait().unwrap();
+
+    let mut daemon = DaemonPorts::open(&env.config("dujd")).expect("slot freed by dead-node clean-up");
+    let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
+    client.publish_command(&command(5)).unwrap();
+    assert_eq!(daemon.latest_command().unwrap(), Some(command(5)));
+}

@@ -1,0 +1,64 @@
+//! The daemon's stop flag in a real process: it survives `DaemonPorts::open` whichever comes
+//! first, iceoryx2 still sees the signals, and a signal ends the loop thread's sleep at once.
+//!
+//! Signal dispositions are process-wide, so the story is one sequential test (each test binary
+//! is its own process).
+
+mod io_support;
+
+use std::sync::atomic::Ordering;
+use std::time::Duration;
+
+use dujd::io::{ClientPorts, DaemonPorts};
+use dujd::rt::{
+    install_stop_flag, raise_stop_signal, send_stop_signal_to, stop_handlers_installed,
+    stop_requested, Clock, MonotonicClock, StopSignal,
+};
+use iceoryx2::node::NodeWaitFailure;
+use iceoryx2::prelude::*;
+use io_support::TestEnv;
+
+#[test]
+fn the_stop_flag_installed_before_the_ports_survives_them_and_chains_to_iceoryx2() {
+    let env = TestEnv::new("sig");
+    let flag = install_stop_flag().unwrap();
+
+    let _client = ClientPorts::open(&env.config("ctl")).unwrap();
+    let _daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
+    assert!(stop_handlers_installed().unwrap(), "restored by DaemonPorts::open");
+
+    // A later WaitSet/Node::wait cannot replace ours any more: iceoryx2's handlers exist.
+    let node = NodeBuilder::new()
+        .config(&env.iceoryx_config())
+        .create::<ipc::Service>()
+        .unwrap();
+    node.wait(Duration::ZERO).unwrap();
+    assert!(stop_handlers_installed().unwrap());
+
+    for sig in StopSignal::ALL {
+        flag.store(false, Ordering::SeqCst);
+        raise_stop_signal(sig).unwrap();
+        assert!(stop_requested(), "{sig:?} reached our flag");
+        assert_eq!(
+            node.wait(Duration::ZERO).unwrap_err(),
+            NodeWaitFailure::TerminationRequest,
+            "{sig:?} reached iceoryx2 too"
+        );
+    }
+    flag.store(false, Ordering::SeqCst);
+
+    // A signal sent to the loop thread ends its absolute sleep early.
+    let sleeper = std::thread::spawn(move || {
+        let mut clock = MonotonicClock::with_stop_flag(flag);
+        let deadline = clock.now_ns() + 600_000_000_000; // 10 min: only a signal ends it
+        clock.sleep_until_ns(deadline);
+        clock.now_ns() < deadline
+    });
+    // The signal may land just before the thread enters its sleep; repeat until it returns.
+    while !sleeper.is_finished() {
+        send_stop_signal_to(&sleeper, StopSignal::Terminate).unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(sleeper.join().unwrap(), "the sleep ended before its deadline");
+    flag.store(false, Ordering::SeqCst);
+}

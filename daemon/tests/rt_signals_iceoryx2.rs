@@ -1,0 +1,86 @@
+//! What iceoryx2 0.10 itself does to `SIGINT`/`SIGTERM`, and that `install_stop_flag` after it
+//! chains to iceoryx2's handler. No dujd ports here: this pins down the library behaviour that
+//! `dujd::rt::signal` and `DaemonPorts::open` are built around.
+//!
+//! iceoryx2 installs its handlers once per process, so the story is one sequential test (each
+//! test binary is its own process).
+
+mod io_support;
+
+use std::sync::atomic::Ordering;
+use std::time::Duration;
+
+use dujd::rt::{
+    install_stop_flag, raise_stop_signal, stop_handlers_installed, stop_requested,
+    stop_signal_disposition, SignalDisposition, StopSignal,
+};
+use iceoryx2::node::NodeWaitFailure;
+use iceoryx2::prelude::*;
+use io_support::TestEnv;
+
+fn disposition() -> SignalDisposition {
+    stop_signal_disposition(StopSignal::Interrupt).unwrap()
+}
+
+#[test]
+fn iceoryx2_replaces_our_handler_on_its_first_wait_and_install_after_it_chains() {
+    let env = TestEnv::new("sigiox");
+    let flag = install_stop_flag().unwrap();
+    assert_eq!(disposition(), SignalDisposition::Ours);
+
+    // Nodes, services and ports leave signals alone, and so does a wait under `Disabled`.
+    let quiet = NodeBuilder::new()
+        .config(&env.iceoryx_config())
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .unwrap();
+    let service = quiet
+        .service_builder(&"probe/signals".try_into().unwrap())
+        .publish_subscribe::<u64>()
+        .open_or_create()
+        .unwrap();
+    let publisher = service.publisher_builder().create().unwrap();
+    let subscriber = service.subscriber_builder().create().unwrap();
+    publisher.send_copy(1).unwrap();
+    assert!(subscriber.receive().unwrap().is_some());
+    quiet.wait(Duration::ZERO).unwrap();
+    assert_eq!(disposition(), SignalDisposition::Ours);
+
+    // The first wait of a node with the default mode installs iceoryx2's handlers over ours.
+    let node = NodeBuilder::new()
+        .config(&env.iceoryx_config())
+        .create::<ipc::Service>()
+        .unwrap();
+    assert_eq!(disposition(), SignalDisposition::Ours, "creation is quiet");
+    node.wait(Duration::ZERO).unwrap();
+    assert_eq!(disposition(), SignalDisposition::Other);
+    assert_eq!(
+        stop_signal_disposition(StopSignal::Terminate).unwrap(),
+        SignalDisposition::Other
+    );
+    assert!(!stop_handlers_installed().unwrap());
+
+    // Now SIGINT neither terminates the process nor reaches our flag: iceoryx2 only records it.
+    raise_stop_signal(StopSignal::Interrupt).unwrap();
+    assert!(!flag.load(Ordering::SeqCst), "ours was replaced");
+    assert_eq!(
+        node.wait(Duration::ZERO).unwrap_err(),
+        NodeWaitFailure::TerminationRequest
+    );
+
+    // Installing again chains to iceoryx2's handler: both see every stop signal.
+    assert!(core::ptr::eq(install_stop_flag().unwrap(), flag));
+    assert!(stop_handlers_installed().unwrap());
+    for sig in StopSignal::ALL {
+        flag.store(false, Ordering::SeqCst);
+        node.wait(Duration::ZERO).unwrap();
+        raise_stop_signal(sig).unwrap();
+        assert!(stop_requested(), "{sig:?} reached our flag");
+        assert_eq!(
+            node.wait(Duration::ZERO).unwrap_err(),
+            NodeWaitFailure::TerminationRequest,
+            "{sig:?} reached iceoryx2 through the chain"
+        );
+    }
+    flag.store(false, Ordering::SeqCst);
+}

@@ -1,0 +1,424 @@
+//! The five three-joint arms of the paper (Appendix C) and their closed-form kinematics.
+//!
+//! Forward kinematics gives `B_F T` (the forearm frame {F} where the wrist is mounted); the
+//! inverse gives the arm joints that put the {F} origin at a commanded point, one result per
+//! branch (1, 2 or 4). The inverse works on sines and cosines and turns them into angles only
+//! when asked ([`ArmSolution::joints`]), because the Position/Orientation Iteration needs the
+//! frame, not the angles, in every iteration.
+//!
+//! Corrections from the spec: Eq. C.4b uses `φ = atan2(Pz, Px cθ + Py sθ)`; Eq. C.6 is
+//! generalised for the elbow offset L4 (the paper's tables need L4 = 0.075 m).
+
+use nalgebra::{Matrix3, Vector3};
+
+use crate::error::{KinematicsError, Result};
+
+/// Below this, a horizontal distance or a norm is treated as zero (a degenerate direction).
+const TINY: f64 = 1e-12;
+
+/// Which of the paper's arms, without dimensions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ArmKind {
+    /// Three prismatic joints X, Y, Z (Table A.1).
+    Cartesian,
+    /// h, θ, r with the wrist mounted radially (Table A.2a).
+    CylindricalI,
+    /// h, θ, r with the wrist pointing up (Table A.2b).
+    CylindricalII,
+    /// θ, φ, r (Table A.3, line 3 corrected to θ3 = −90°).
+    Spherical,
+    /// θ1, θ2, θ3 of the FTS arm (Table A.4).
+    Articulated,
+}
+
+impl ArmKind {
+    /// Whether joint `i` (0..3) is prismatic.
+    pub fn is_prismatic(self, i: usize) -> bool {
+        match self {
+            ArmKind::Cartesian => true,
+            ArmKind::CylindricalI | ArmKind::CylindricalII => i != 1,
+            ArmKind::Spherical => i == 2,
+            ArmKind::Articulated => false,
+        }
+    }
+
+    /// The joints' names in the paper's notation.
+    pub fn joint_names(self) -> [&'static str; 3] {
+        match self {
+            ArmKind::Cartesian => ["X", "Y", "Z"],
+            ArmKind::CylindricalI | ArmKind::CylindricalII => ["h", "theta", "r"],
+            ArmKind::Spherical => ["theta", "phi", "r"],
+            ArmKind::Articulated => ["theta1", "theta2", "theta3"],
+        }
+    }
+
+    /// The number of inverse position branches.
+    pub fn branch_count(self) -> usize {
+        match self {
+            ArmKind::Cartesian | ArmKind::CylindricalI | ArmKind::CylindricalII => 1,
+            ArmKind::Spherical => 2,
+            ArmKind::Articulated => 4,
+        }
+    }
+
+    /// The branch with the base rotation on its other side (θ ↔ θ + π), for branch tracking.
+    pub fn flip_base(self, branch: usize) -> usize {
+        match self {
+            ArmKind::Spherical => branch ^ 1,
+            ArmKind::Articulated => branch ^ 2,
+            _ => branch,
+        }
+    }
+
+    /// The name used in configuration files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ArmKind::Cartesian => "cartesian",
+            ArmKind::CylindricalI => "cylindrical-1",
+            ArmKind::CylindricalII => "cylindrical-2",
+            ArmKind::Spherical => "spherical",
+            ArmKind::Articulated => "articulated",
+        }
+    }
+}
+
+/// An arm with its dimensions.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Arm {
+    /// See [`ArmKind::Cartesian`].
+    Cartesian,
+    /// See [`ArmKind::CylindricalI`].
+    CylindricalI,
+    /// See [`ArmKind::CylindricalII`].
+    CylindricalII,
+    /// See [`ArmKind::Spherical`].
+    Spherical,
+    /// See [`ArmKind::Articulated`]; lengths in metres (Table A.4).
+    Articulated {
+        /// Shoulder offset L1.
+        l1: f64,
+        /// Upper arm L2.
+        l2: f64,
+        /// Forearm L3 (along z_F).
+        l3: f64,
+        /// Elbow offset L4 (along x of line F).
+        l4: f64,
+    },
+}
+
+/// The result of an arm inverse: the forearm frame reached and what is needed for the angles.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmSolution {
+    /// `B_F R`.
+    pub rotation: Matrix3<f64>,
+    /// `{B P_F}` actually reached (differs from the request when `clamped`).
+    pub position: Vector3<f64>,
+    /// The request lay outside the arm's reach and was projected onto its boundary.
+    pub clamped: bool,
+    /// Prismatic values or (cos, sin) pairs, decoded by [`ArmSolution::joints`].
+    raw: [f64; 6],
+    kind: ArmKind,
+}
+
+impl ArmSolution {
+    /// The unit direction (cos, sin) of the arm's base rotation (θ, θ1), if it has one.
+    #[inline]
+    pub fn base_direction(&self) -> Option<(f64, f64)> {
+        match self.kind {
+            ArmKind::Spherical | ArmKind::Articulated => Some((self.raw[0], self.raw[1])),
+            _ => None,
+        }
+    }
+
+    /// The three arm joint values (angles in (−π, π]).
+    pub fn joints(&self) -> [f64; 3] {
+        let r = &self.raw;
+        match self.kind {
+            ArmKind::Cartesian => [r[0], r[1], r[2]],
+            ArmKind::CylindricalI | ArmKind::CylindricalII => [r[0], r[2].atan2(r[1]), r[3]],
+            ArmKind::Spherical => [r[1].atan2(r[0]), r[3].atan2(r[2]), r[4]],
+            ArmKind::Articulated => {
+                let t1 = r[1].atan2(r[0]);
+                let t2 = r[3].atan2(r[2]);
+                let t23 = r[5].atan2(r[4]);
+                [t1, t2, crate::wrap_pi(t23 - t2)]
+            }
+        }
+    }
+}
+
+impl Arm {
+    /// The kind of this arm.
+    pub fn kind(&self) -> ArmKind {
+        match self {
+            Arm::Cartesian => ArmKind::Cartesian,
+            Arm::CylindricalI => ArmKind::CylindricalI,
+            Arm::CylindricalII => ArmKind::CylindricalII,
+            Arm::Spherical => ArmKind::Spherical,
+            Arm::Articulated { .. } => ArmKind::Articulated,
+        }
+    }
+
+    /// Checks the dimensions: finite, L1, L2, L3 > 0, L4 ≥ 0.
+    pub fn validate(&self) -> Result<()> {
+        if let Arm::Articulated { l1, l2, l3, l4 } = *self {
+            for (name, value) in [("l1", l1), ("l2", l2), ("l3", l3)] {
+                if !(value.is_finite() && value > 0.0) {
+                    return Err(KinematicsError::BadLength { name, value, rule: "> 0" });
+                }
+            }
+            if !(l4.is_finite() && l4 >= 0.0) {
+                return Err(KinematicsError::BadLength { name: "l4", value: l4, rule: ">= 0" });
+            }
+        }
+        Ok(())
+    }
+
+    /// Forward kinematics of the arm: `(B_F R, {B P_F})` for joints `q`.
+    pub fn forward(&self, q: &[f64; 3]) -> (Matrix3<f64>, Vector3<f64>) {
+        match *self {
+            Arm::Cartesian => (Matrix3::identity(), Vector3::new(q[0], q[1], q[2])),
+            Arm::CylindricalI => {
+                let (s, c) = q[1].sin_cos();
+                (cyl1_rotation(c, s), Vector3::new(q[2] * c, q[2] * s, q[0]))
+            }
+            Arm::CylindricalII => {
+                let (s, c) = q[1].sin_cos();
+                (rot_z(c, s), Vector3::new(q[2] * c, q[2] * s, q[0]))
+            }
+            Arm::Spherical => {
+                let (st, ct) = q[0].sin_cos();
+                let (sp, cp) = q[1].sin_cos();
+                let r = q[2];
+                (spherical_rotation(ct, st, cp, sp), r * Vector3::new(ct * cp, st * cp, sp))
+            }
+            Arm::Articulated { l1, l2, l3, l4 } => {
+                let (s1, c1) = q[0].sin_cos();
+                let (s2, c2) = q[1].sin_cos();
+                let (s23, c23) = (q[1] + q[2]).sin_cos();
+                let rho = l1 + l2 * c2 + l3 * c23 - l4 * s23;
+                let z = l2 * s2 + l3 * s23 + l4 * c23;
+                (articulated_rotation(c1, s1, c23, s23), Vector3::new(rho * c1, rho * s1, z))
+            }
+        }
+    }
+
+    /// The arm at joints `q`, in the form the inverse returns (never clamped).
+    pub fn at(&self, q: &[f64; 3]) -> ArmSolution {
+        let (rotation, position) = self.forward(q);
+        let kind = self.kind();
+        let raw = match kind {
+            ArmKind::Cartesian => [q[0], q[1], q[2], 0.0, 0.0, 0.0],
+            ArmKind::CylindricalI | ArmKind::CylindricalII => {
+                let (s, c) = q[1].sin_cos();
+                [q[0], c, s, q[2], 0.0, 0.0]
+            }
+            ArmKind::Spherical => {
+                let (st, ct) = q[0].sin_cos();
+                let (sp, cp) = q[1].sin_cos();
+                [ct, st, cp, sp, q[2], 0.0]
+            }
+            ArmKind::Articulated => {
+                let (s1, c1) = q[0].sin_cos();
+                let (s2, c2) = q[1].sin_cos();
+                let (s23, c23) = (q[1] + q[2]).sin_cos();
+                [c1, s1, c2, s2, c23, s23]
+            }
+        };
+        ArmSolution { rotation, position, clamped: false, raw, kind }
+    }
+
+    /// Inverse position of the arm: joints on `branch` (0-based, paper's row order) that put
+    /// the {F} origin at `p`. `extension` lengthens the last link for the modified Zero Offset
+    /// method of Section 6: the arm is solved as if {F} sat `extension` further along z_F.
+    pub fn inverse(&self, p: &Vector3<f64>, branch: usize, extension: f64) -> ArmSolution {
+        match *self {
+            Arm::Cartesian => {
+                let q = Vector3::new(p.x, p.y, p.z - extension);
+                ArmSolution {
+                    rotation: Matrix3::identity(),
+                    position: q,
+                    clamped: false,
+                    raw: [q.x, q.y, q.z, 0.0, 0.0, 0.0],
+                    kind: ArmKind::Cartesian,
+                }
+            }
+            Arm::CylindricalI => {
+                let (c, s, hxy) = horizontal_direction(p.x, p.y);
+                let r = hxy - extension;
+                ArmSolution {
+                    rotation: cyl1_rotation(c, s),
+                    position: Vector3::new(r * c, r * s, p.z),
+                    clamped: false,
+                    raw: [p.z, c, s, r, 0.0, 0.0],
+                    kind: ArmKind::CylindricalI,
+                }
+            }
+            Arm::CylindricalII => {
+                let (c, s, r) = horizontal_direction(p.x, p.y);
+                let h = p.z - extension;
+                ArmSolution {
+                    rotation: rot_z(c, s),
+                    position: Vector3::new(r * c, r * s, h),
+                    clamped: false,
+                    raw: [h, c, s, r, 0.0, 0.0],
+                    kind: ArmKind::CylindricalII,
+                }
+            }
+            Arm::Spherical => {
+                let (mut ct, mut st, hxy) = horizontal_direction(p.x, p.y);
+                let norm = p.norm();
+                let (mut cp, sp) = if norm > TINY { (hxy / norm, p.z / norm) } else { (1.0, 0.0) };
+                if branch == 1 {
+                    // (θ + π, π − φ, r)
+                    ct = -ct;
+                    st = -st;
+                    cp = -cp;
+                }
+                let r = norm - extension;
+                ArmSolution {
+                    rotation: spherical_rotation(ct, st, cp, sp),
+                    position: r * Vector3::new(ct * cp, st * cp, sp),
+                    clamped: false,
+                    raw: [ct, st, cp, sp, r, 0.0],
+                    kind: ArmKind::Spherical,
+                }
+            }
+            Arm::Articulated { l1, l2, l3, l4 } => {
+                articulated_inverse(l1, l2, l3 + extension, l3, l4, p, branch)
+            }
+        }
+    }
+}
+
+/// Eq. C.6 generalised for L4, solved in sines and cosines. `l3_solve` is the forearm length
+/// used to solve (L3, or L3 + shift for the modified Zero Offset); `l3` the real one.
+fn articulated_inverse(
+    l1: f64,
+    l2: f64,
+    l3_solve: f64,
+    l3: f64,
+    l4: f64,
+    p: &Vector3<f64>,
+    branch: usize,
+) -> ArmSolution {
+    let (mut c1, mut s1, hxy) = horizontal_direction(p.x, p.y);
+    let mut horizontal = hxy;
+    if branch >= 2 {
+        c1 = -c1;
+        s1 = -s1;
+        horizontal = -hxy;
+    }
+    let rho = horizontal - l1;
+    let z = p.z;
+    let e = 2.0 * (l3_solve * rho + l4 * z);
+    let f = 2.0 * (l3_solve * z - l4 * rho);
+    let g = l2 * l2 - l3_solve * l3_solve - l4 * l4 - rho * rho - z * z;
+    let discriminant = e * e + f * f - g * g;
+    let clamped = discriminant < 0.0;
+    let root = discriminant.max(0.0).sqrt();
+    let y = if branch % 2 == 0 { -f + root } else { -f - root };
+    let x = g - e;
+    // θ23 = 2 atan2(y, x): its cosine and sine by the double-angle identities.
+    let n = x * x + y * y;
+    let (c23, s23) = if n > TINY * TINY { ((x * x - y * y) / n, 2.0 * x * y / n) } else { (1.0, 0.0) };
+    let x2 = rho - l3_solve * c23 + l4 * s23;
+    let y2 = z - l3_solve * s23 - l4 * c23;
+    let h2 = x2.hypot(y2);
+    let (c2, s2) = if h2 > TINY { (x2 / h2, y2 / h2) } else { (1.0, 0.0) };
+    let rho_f = l1 + l2 * c2 + l3 * c23 - l4 * s23;
+    let z_f = l2 * s2 + l3 * s23 + l4 * c23;
+    ArmSolution {
+        rotation: articulated_rotation(c1, s1, c23, s23),
+        position: Vector3::new(rho_f * c1, rho_f * s1, z_f),
+        clamped,
+        raw: [c1, s1, c2, s2, c23, s23],
+        kind: ArmKind::Articulated,
+    }
+}
+
+/// Unit direction of (x, y) in the plane and its length; (1, 0) when it has none.
+#[inline]
+fn horizontal_direction(x: f64, y: f64) -> (f64, f64, f64) {
+    let h = x.hypot(y);
+    if h > TINY {
+        (x / h, y / h, h)
+    } else {
+        (1.0, 0.0, h)
+    }
+}
+
+#[inline]
+fn rot_z(c: f64, s: f64) -> Matrix3<f64> {
+    Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
+}
+
+/// Eq. C.1's rotation.
+#[inline]
+fn cyl1_rotation(c: f64, s: f64) -> Matrix3<f64> {
+    Matrix3::new(-s, 0.0, c, c, 0.0, s, 0.0, 1.0, 0.0)
+}
+
+/// Eq. C.3's rotation.
+#[inline]
+fn spherical_rotation(ct: f64, st: f64, cp: f64, sp: f64) -> Matrix3<f64> {
+    Matrix3::new(-st, -ct * sp, ct * cp, ct, -st * sp, st * cp, 0.0, cp, sp)
+}
+
+/// Eq. C.5's rotation (unchanged by L4).
+#[inline]
+fn articulated_rotation(c1: f64, s1: f64, c23: f64, s23: f64) -> Matrix3<f64> {
+    Matrix3::new(s1, c1 * s23, c1 * c23, -c1, s1 * s23, s1 * c23, 0.0, -c23, s23)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const FTS: Arm = Arm::Articulated { l1: 0.230, l2: 0.560, l3: 0.555, l4: 0.075 };
+
+    fn all_arms() -> [Arm; 5] {
+        [Arm::Cartesian, Arm::CylindricalI, Arm::CylindricalII, Arm::Spherical, FTS]
+    }
+
+    #[test]
+    fn arm_inverse_inverts_forward_on_every_branch() {
+        let p = Vector3::new(0.5, 0.3, 0.4);
+        for arm in all_arms() {
+            for branch in 0..arm.kind().branch_count() {
+                let sol = arm.inverse(&p, branch, 0.0);
+                assert!(!sol.clamped, "{arm:?} branch {branch}");
+                let (r, pf) = arm.forward(&sol.joints());
+                assert!((pf - p).norm() < 1e-12, "{arm:?} branch {branch}: {pf:?}");
+                assert!((r - sol.rotation).norm() < 1e-12, "{arm:?} branch {branch}");
+                assert!((sol.position - p).norm() < 1e-12);
+                let again = arm.at(&sol.joints());
+                assert!((again.position - p).norm() < 1e-12);
+                let (a, b) = (again.joints(), sol.joints());
+                for i in 0..3 {
+                    assert!(crate::angle_distance(a[i], b[i]) < 1e-12);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn articulated_out_of_reach_is_clamped_to_the_boundary() {
+        let p = Vector3::new(2.0, 0.0, 0.0);
+        let sol = FTS.inverse(&p, 0, 0.0);
+        assert!(sol.clamped);
+        let (_, pf) = FTS.forward(&sol.joints());
+        assert!((pf - sol.position).norm() < 1e-12);
+        // Fully stretched towards the point.
+        assert!(pf.x > 1.3 && pf.x < 2.0);
+    }
+
+    #[test]
+    fn validate_rejects_non_positive_lengths() {
+        let bad = Arm::Articulated { l1: 0.2, l2: f64::NAN, l3: 0.5, l4: 0.0 };
+        assert!(bad.validate().is_err());
+        let bad = Arm::Articulated { l1: 0.2, l2: 0.5, l3: 0.5, l4: -0.1 };
+        assert!(bad.validate().is_err());
+        assert!(FTS.validate().is_ok());
+    }
+}

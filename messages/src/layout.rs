@@ -1,0 +1,295 @@
+//! The payload layouts as the compiler laid them out, for foreign mirrors.
+//!
+//! [`describe`] reports every payload's type name, size, alignment and each field's offset,
+//! size and kind (`"u64"`, `"f64[3]"`, ...), computed with `offset_of!`/`size_of` rather than
+//! written by hand, and [`to_json`] renders that as JSON. A Python `ctypes` mirror (or any other
+//! language binding) is checked against this output, so the Rust structs stay the single source
+//! of truth.
+
+use core::mem::{align_of, offset_of, size_of};
+
+use crate::{JointSetpoint, LoopStatus, PoseCommand};
+
+/// One field of a payload.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FieldLayout {
+    /// The field name, as in the Rust struct.
+    pub name: &'static str,
+    /// Byte offset from the start of the payload.
+    pub offset: usize,
+    /// Size, bytes.
+    pub size: usize,
+    /// Primitive kind, with `[N]` for arrays: `"u32"`, `"u64"`, `"f64"`, `"f64[3]"`.
+    pub kind: String,
+}
+
+/// One payload type.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TypeLayout {
+    /// The iceoryx2 type name (`"dujd.PoseCommand.v1"`).
+    pub type_name: &'static str,
+    /// The Rust type name (`"PoseCommand"`).
+    pub rust_name: &'static str,
+    /// Size, bytes.
+    pub size: usize,
+    /// Alignment, bytes.
+    pub align: usize,
+    /// The fields in declaration (= memory) order.
+    pub fields: Vec<FieldLayout>,
+}
+
+impl TypeLayout {
+    /// Whether the fields tile the type exactly: each starts where the previous ended and the
+    /// last ends at `size` (no implicit padding anywhere).
+    pub fn is_tightly_packed(&self) -> bool {
+        let mut end = 0;
+        for f in &self.fields {
+            if f.offset != end {
+                return false;
+            }
+            end = f.offset + f.size;
+        }
+        end == self.size
+    }
+
+    /// This layout as a JSON object (keys: `type_name`, `rust_name`, `size`, `align`, `fields`
+    /// with `name`, `offset`, `size`, `kind`).
+    pub fn to_json(&self) -> String {
+        let mut out = String::new();
+        self.write_json(&mut out);
+        out
+    }
+
+    fn write_json(&self, out: &mut String) {
+        out.push_str("{\"type_name\":");
+        push_json_str(out, self.type_name);
+        out.push_str(",\"rust_name\":");
+        push_json_str(out, self.rust_name);
+        out.push_str(&format!(
+            ",\"size\":{},\"align\":{},\"fields\":[",
+            self.size, self.align
+        ));
+        for (i, f) in self.fields.iter().enumerate() {
+            if i > 0 {
+                out.push(',');
+            }
+            out.push_str("{\"name\":");
+            push_json_str(out, f.name);
+            out.push_str(&format!(
+                ",\"offset\":{},\"size\":{},\"kind\":",
+                f.offset, f.size
+            ));
+            push_json_str(out, &f.kind);
+            out.push('}');
+        }
+        out.push_str("]}");
+    }
+}
+
+/// Builds a [`TypeLayout`] from a struct and its field list. The field list is checked against
+/// the struct by the compiler in one direction (an unknown field fails `offset_of!`) and by
+/// `describe_covers_every_field` in the other (a missing field leaves a gap).
+macro_rules! type_layout {
+    ($ty:ident { $($field:ident),+ $(,)? }) => {
+        TypeLayout {
+            type_name: <$ty>::TYPE_NAME,
+            rust_name: stringify!($ty),
+            size: size_of::<$ty>(),
+            align: align_of::<$ty>(),
+            fields: vec![$(FieldLayout {
+                name: stringify!($field),
+                offset: offset_of!($ty, $field),
+                size: field_size(|v: &$ty| &v.$field),
+                kind: field_kind(|v: &$ty| &v.$field),
+            }),+],
+        }
+    };
+}
+
+/// The layouts of all payloads: `PoseCommand`, `JointSetpoint`, `LoopStatus`.
+pub fn describe() -> Vec<TypeLayout> {
+    vec![
+        type_layout!(PoseCommand {
+            seq,
+            stamp_ns,
+            position_m,
+            orientation_xyzw,
+            flags,
+            _reserved,
+        }),
+        type_layout!(JointSetpoint {
+            seq,
+            stamp_ns,
+            command_seq,
+            command_stamp_ns,
+            joints,
+            cpe_m,
+            det_j,
+            status,
+            branch,
+            iterations,
+            flags,
+        }),
+        type_layout!(LoopStatus {
+            seq,
+            stamp_ns,
+            ticks,
+            deadline_misses,
+            skipped_periods,
+            rejected_commands,
+            unreachable_commands,
+            stale_ticks,
+            log_records_lost,
+            window_ticks,
+            wake_lateness_ns,
+            tick_duration_ns,
+            rate_hz,
+            mode,
+        }),
+    ]
+}
+
+/// All layouts as a JSON array of [`TypeLayout::to_json`] objects.
+pub fn to_json(layouts: &[TypeLayout]) -> String {
+    let mut out = String::from("[");
+    for (i, l) in layouts.iter().enumerate() {
+        if i > 0 {
+            out.push(',');
+        }
+        l.write_json(&mut out);
+    }
+    out.push(']');
+    out
+}
+
+
+fn field_size<T, F>(_project: fn(&T) -> &F) -> usize {
+    size_of::<F>()
+}
+
+fn field_kind<T, F: Kind>(_project: fn(&T) -> &F) -> String {
+    F::kind()
+}
+
+/// The protocol name of a field type.
+trait Kind {
+    fn kind() -> String;
+}
+
+macro_rules! primitive_kind {
+    ($($t:ty),+) => { $(impl Kind for $t { fn kind() -> String { stringify!($t).to_owned() } })+ };
+}
+primitive_kind!(u8, u16, u32, u64, i8, i16, i32, i64, f32, f64);
+
+impl<T: Kind, const N: usize> Kind for [T; N] {
+    fn kind() -> String {
+        format!("{}[{N}]", T::kind())
+    }
+}
+
+fn push_json_str(out: &mut String, s: &str) {
+    out.push('"');
+    for c in s.chars() {
+        match c {
+            '"' => out.push_str("\\\""),
+            '\\' => out.push_str("\\\\"),
+            c if (c as u32) < 0x20 => out.push_str(&format!("\\u{:04x}", c as u32)),
+            c => out.push(c),
+        }
+    }
+    out.push('"');
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn by_name(name: &str) -> TypeLayout {
+        describe()
+            .into_iter()
+            .find(|l| l.rust_name == name)
+            .unwrap()
+    }
+
+    #[test]
+    fn no_payload_has_implicit_padding() {
+        for l in describe() {
+            let sum: usize = l.fields.iter().map(|f| f.size).sum();
+            assert_eq!(sum, l.size, "{}", l.rust_name);
+            assert!(l.is_tightly_packed(), "{}", l.rust_name);
+            assert_eq!(l.align, 8, "{}", l.rust_name);
+        }
+    }
+
+    #[test]
+    fn describe_covers_every_field() {
+        // A field left out of the macro call would leave a gap, so the tight packing above
+        // already implies it; the counts make the failure obvious.
+        assert_eq!(by_name("PoseCommand").fields.len(), 6);
+        assert_eq!(by_name("JointSetpoint").fields.len(), 11);
+        assert_eq!(by_name("LoopStatus").fields.len(), 14);
+    }
+
+    #[test]
+    fn pose_command_layout_matches_the_documented_table() {
+        let l = by_name("PoseCommand");
+        assert_eq!(l.type_name, "dujd.PoseCommand.v1");
+        assert_eq!(l.size, 80);
+        let got: Vec<(&str, usize, usize, &str)> = l
+            .fields
+            .iter()
+            .map(|f| (f.name, f.offset, f.size, f.kind.as_str()))
+            .collect();
+        assert_eq!(
+            got,
+            [
+                ("seq", 0, 8, "u64"),
+                ("stamp_ns", 8, 8, "u64"),
+                ("position_m", 16, 24, "f64[3]"),
+                ("orientation_xyzw", 40, 32, "f64[4]"),
+                ("flags", 72, 4, "u32"),
+                ("_reserved", 76, 4, "u32"),
+            ]
+        );
+    }
+
+    #[test]
+    fn setpoint_and_status_sizes_and_tail_offsets_match_the_documented_tables() {
+        let s = by_name("JointSetpoint");
+        assert_eq!((s.type_name, s.size), ("dujd.JointSetpoint.v1", 112));
+        let joints = s.fields.iter().find(|f| f.name == "joints").unwrap();
+        assert_eq!((joints.offset, joints.kind.as_str()), (32, "f64[6]"));
+        assert_eq!(s.fields.last().unwrap().offset, 108);
+
+        let l = by_name("LoopStatus");
+        assert_eq!((l.type_name, l.size), ("dujd.LoopStatus.v1", 152));
+        let wl = l
+            .fields
+            .iter()
+            .find(|f| f.name == "wake_lateness_ns")
+            .unwrap();
+        assert_eq!((wl.offset, wl.kind.as_str()), (80, "u64[4]"));
+        assert_eq!(l.fields.last().unwrap().offset, 148);
+    }
+
+    #[test]
+    fn json_names_every_type_and_field() {
+        let json = to_json(&describe());
+        assert!(json.starts_with("[{\"type_name\":\"dujd.PoseCommand.v1\""));
+        assert!(json.contains(
+            "{\"name\":\"position_m\",\"offset\":16,\"size\":24,\"kind\":\"f64[3]\"}"
+        ));
+        assert!(json.contains("\"type_name\":\"dujd.LoopStatus.v1\",\"rust_name\":\"LoopStatus\",\"size\":152,\"align\":8"));
+        assert!(json.ends_with("]}]"));
+        // Balanced brackets: a cheap well-formedness check without a JSON dependency.
+        assert_eq!(json.matches('{').count(), json.matches('}').count());
+        assert_eq!(json.matches('[').count(), json.matches(']').count());
+    }
+
+    #[test]
+    fn json_strings_are_escaped() {
+        let mut s = String::new();
+        push_json_str(&mut s, "a\"b\\c\n");
+        assert_eq!(s, "\"a\\\"b\\\\c\\u000a\"");
+    }
+}

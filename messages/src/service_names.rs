@@ -1,0 +1,182 @@
+//! The iceoryx2 service names of one daemon instance: `{prefix}/{manipulator}/{topic}`.
+//!
+//! Both sides (daemon and controllers) build them here so that they cannot disagree. The
+//! prefix separates deployments (and tests); the manipulator name separates daemons running
+//! side by side.
+
+use iceoryx2::constants::MAX_SERVICE_NAME_LENGTH;
+
+/// Why a prefix or manipulator name was refused.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ServiceNameError {
+    /// The part is empty.
+    #[error("{part} is empty")]
+    Empty {
+        /// `"prefix"` or `"manipulator"`.
+        part: &'static str,
+    },
+    /// The part holds a character outside `[A-Za-z0-9_.-/]`.
+    #[error("{part} {value:?} contains {ch:?}; allowed are A-Z a-z 0-9 _ . - /")]
+    InvalidCharacter {
+        /// `"prefix"` or `"manipulator"`.
+        part: &'static str,
+        /// The refused value.
+        value: String,
+        /// The first refused character.
+        ch: char,
+    },
+    /// The part starts or ends with `/`, or holds an empty segment (`//`).
+    #[error("{part} {value:?} must not start or end with '/' nor contain '//'")]
+    BadSlash {
+        /// `"prefix"` or `"manipulator"`.
+        part: &'static str,
+        /// The refused value.
+        value: String,
+    },
+    /// A resulting service name is longer than iceoryx2 accepts.
+    #[error("service name {name:?} is {len} bytes long; iceoryx2 accepts at most {max}")]
+    TooLong {
+        /// The longest resulting name.
+        name: String,
+        /// Its length, bytes.
+        len: usize,
+        /// iceoryx2's limit, bytes.
+        max: usize,
+    },
+}
+
+/// The three service names of one daemon instance.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct ServiceNames {
+    /// `{prefix}/{manipulator}/pose_command`: [`PoseCommand`](crate::PoseCommand), controller → daemon.
+    pub command: String,
+    /// `{prefix}/{manipulator}/joint_setpoint`: [`JointSetpoint`](crate::JointSetpoint), daemon → controllers.
+    pub setpoint: String,
+    /// `{prefix}/{manipulator}/loop_status`: [`LoopStatus`](crate::LoopStatus), daemon → monitors.
+    pub status: String,
+}
+
+impl ServiceNames {
+    /// Topic suffix of the command service.
+    pub const COMMAND_TOPIC: &'static str = "pose_command";
+    /// Topic suffix of the setpoint service.
+    pub const SETPOINT_TOPIC: &'static str = "joint_setpoint";
+    /// Topic suffix of the status service.
+    pub const STATUS_TOPIC: &'static str = "loop_status";
+
+    /// Builds the names after checking both parts: non-empty, characters `[A-Za-z0-9_.-/]`, no
+    /// leading or trailing `/` and no empty segment `//`, and every resulting name within
+    /// iceoryx2's length limit.
+    pub fn new(prefix: &str, manipulator: &str) -> Result<Self, ServiceNameError> {
+        validate_part("prefix", prefix)?;
+        validate_part("manipulator", manipulator)?;
+        let name = |topic: &str| format!("{prefix}/{manipulator}/{topic}");
+        let names = Self {
+            command: name(Self::COMMAND_TOPIC),
+            setpoint: name(Self::SETPOINT_TOPIC),
+            status: name(Self::STATUS_TOPIC),
+        };
+        for n in [&names.command, &names.setpoint, &names.status] {
+            if n.len() > MAX_SERVICE_NAME_LENGTH {
+                return Err(ServiceNameError::TooLong {
+                    name: n.clone(),
+                    len: n.len(),
+                    max: MAX_SERVICE_NAME_LENGTH,
+                });
+            }
+        }
+        Ok(names)
+    }
+}
+
+fn validate_part(part: &'static str, value: &str) -> Result<(), ServiceNameError> {
+    if value.is_empty() {
+        return Err(ServiceNameError::Empty { part });
+    }
+    if let Some(ch) = value
+        .chars()
+        .find(|c| !(c.is_ascii_alphanumeric() || matches!(c, '_' | '.' | '-' | '/')))
+    {
+        return Err(ServiceNameError::InvalidCharacter {
+            part,
+            value: value.to_owned(),
+            ch,
+        });
+    }
+    if value.starts_with('/') || value.ends_with('/') || value.contains("//") {
+        return Err(ServiceNameError::BadSlash {
+            part,
+            value: value.to_owned(),
+        });
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_join_prefix_manipulator_and_topic() {
+        let n = ServiceNames::new("dujd/lab-1", "arm_2.a").unwrap();
+        assert_eq!(n.command, "dujd/lab-1/arm_2.a/pose_command");
+        assert_eq!(n.setpoint, "dujd/lab-1/arm_2.a/joint_setpoint");
+        assert_eq!(n.status, "dujd/lab-1/arm_2.a/loop_status");
+    }
+
+    #[test]
+    fn empty_parts_are_refused() {
+        assert_eq!(
+            ServiceNames::new("", "arm"),
+            Err(ServiceNameError::Empty { part: "prefix" })
+        );
+        assert_eq!(
+            ServiceNames::new("dujd", ""),
+            Err(ServiceNameError::Empty {
+                part: "manipulator"
+            })
+        );
+    }
+
+    #[test]
+    fn characters_outside_the_set_are_refused() {
+        for bad in ["a b", "a:b", "ä", "a\\b", "a*"] {
+            assert!(
+                matches!(
+                    ServiceNames::new(bad, "arm"),
+                    Err(ServiceNameError::InvalidCharacter {
+                        part: "prefix",
+                        ..
+                    })
+                ),
+                "{bad:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn leading_trailing_and_double_slashes_are_refused() {
+        for bad in ["/dujd", "dujd/", "du//jd", "/"] {
+            assert!(
+                matches!(
+                    ServiceNames::new("dujd", bad),
+                    Err(ServiceNameError::BadSlash {
+                        part: "manipulator",
+                        ..
+                    })
+                ),
+                "{bad:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn names_longer_than_iceoryx2_accepts_are_refused() {
+        let long = "a".repeat(MAX_SERVICE_NAME_LENGTH);
+        assert!(matches!(
+            ServiceNames::new(&long, "arm"),
+            Err(ServiceNameError::TooLong { .. })
+        ));
+    }
+}

@@ -1,0 +1,118 @@
+//! [`SetpointStatus`]: how the daemon obtained a [`JointSetpoint`](crate::JointSetpoint).
+//!
+//! On the wire it is a plain `u32` (`JointSetpoint::status`, `LoopStatus::mode`) so that a peer
+//! built against an older or newer protocol can still read the message; [`SetpointStatus::from_u32`]
+//! returns `None` for codes it does not know.
+
+use core::fmt;
+
+/// The status code of a setpoint. The numeric values are part of the protocol.
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum SetpointStatus {
+    /// No command received yet; holding the initial setpoint.
+    #[default]
+    Waiting = 0,
+    /// Tracking the latest command with a converged solution.
+    Tracking = 1,
+    /// Near a coupled singularity: the step was a damped least-squares step.
+    Damped = 2,
+    /// The last command is older than the stale timeout; holding the last setpoint.
+    HoldingStale = 3,
+    /// The latest command was malformed (non-finite values, quaternion norm off 1); holding.
+    Rejected = 4,
+    /// The latest command's pose has no solution within the joint limits; holding.
+    Unreachable = 5,
+    /// The solver did not converge within its iteration budget; holding.
+    NotConverged = 6,
+}
+
+impl SetpointStatus {
+    /// Every status, in code order.
+    pub const ALL: [SetpointStatus; 7] = [
+        SetpointStatus::Waiting,
+        SetpointStatus::Tracking,
+        SetpointStatus::Damped,
+        SetpointStatus::HoldingStale,
+        SetpointStatus::Rejected,
+        SetpointStatus::Unreachable,
+        SetpointStatus::NotConverged,
+    ];
+
+    /// Decodes a wire code; `None` if this version does not know it.
+    pub const fn from_u32(code: u32) -> Option<Self> {
+        match code {
+            0 => Some(Self::Waiting),
+            1 => Some(Self::Tracking),
+            2 => Some(Self::Damped),
+            3 => Some(Self::HoldingStale),
+            4 => Some(Self::Rejected),
+            5 => Some(Self::Unreachable),
+            6 => Some(Self::NotConverged),
+            _ => None,
+        }
+    }
+
+    /// The wire code.
+    pub const fn as_u32(self) -> u32 {
+        self as u32
+    }
+
+    /// The kebab-case name (`"holding-stale"`), as used in logs and tools.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Self::Waiting => "waiting",
+            Self::Tracking => "tracking",
+            Self::Damped => "damped",
+            Self::HoldingStale => "holding-stale",
+            Self::Rejected => "rejected",
+            Self::Unreachable => "unreachable",
+            Self::NotConverged => "not-converged",
+        }
+    }
+
+    /// Whether the setpoint follows the latest command (`Tracking` or `Damped`), as opposed to
+    /// holding a previous one.
+    pub const fn is_tracking(self) -> bool {
+        matches!(self, Self::Tracking | Self::Damped)
+    }
+}
+
+impl fmt::Display for SetpointStatus {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_status_round_trips_through_its_code() {
+        for (i, s) in SetpointStatus::ALL.iter().enumerate() {
+            assert_eq!(s.as_u32(), i as u32);
+            assert_eq!(SetpointStatus::from_u32(s.as_u32()), Some(*s));
+        }
+    }
+
+    #[test]
+    fn unknown_codes_decode_to_none() {
+        assert_eq!(SetpointStatus::from_u32(7), None);
+        assert_eq!(SetpointStatus::from_u32(u32::MAX), None);
+    }
+
+    #[test]
+    fn names_are_kebab_case_and_unique() {
+        let names: Vec<&str> = SetpointStatus::ALL.iter().map(|s| s.as_str()).collect();
+        for n in &names {
+            assert!(n.chars().all(|c| c.is_ascii_lowercase() || c == '-'), "{n}");
+        }
+        let mut sorted = names.clone();
+        sorted.sort_unstable();
+        sorted.dedup();
+        assert_eq!(sorted.len(), names.len());
+        assert_eq!(SetpointStatus::HoldingStale.to_string(), "holding-stale");
+        assert_eq!(SetpointStatus::NotConverged.to_string(), "not-converged");
+    }
+}
