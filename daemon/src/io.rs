@@ -2,16 +2,28 @@
 //!
 //! Three publish-subscribe services per daemon instance (names from [`ServiceNames`]):
 //!
-//! | service          | payload         | publishers               | QoS              |
-//! |------------------|-----------------|--------------------------|------------------|
-//! | `pose_command`   | [`PoseCommand`] | 1 (the controller)       | [`COMMAND_QOS`]  |
-//! | `joint_setpoint` | [`JointSetpoint`] | 1 (the daemon)         | [`SETPOINT_QOS`] |
-//! | `loop_status`    | [`LoopStatus`]  | 1 (the daemon)           | [`STATUS_QOS`]   |
+//! | service          | payload           | publishers         | QoS              |
+//! |------------------|-------------------|--------------------|------------------|
+//! | `pose_command`   | [`PoseCommand`]   | 1 (the controller) | [`COMMAND_QOS`]  |
+//! | `joint_setpoint` | [`JointSetpoint`] | 1 (the daemon)     | [`SETPOINT_QOS`] |
+//! | `loop_status`    | [`LoopStatus`]    | 1 (the daemon)     | [`STATUS_QOS`]   |
 //!
 //! Opening (`open`) allocates, logs and may fail with a descriptive [`IoError`]; it runs once at
 //! start-up. The per-tick methods (`latest_command`, `publish_setpoint`, `publish_status`, and
-//! the client's) do not allocate, lock, format or log; they fail with a fieldless [`PortError`].
-//! `daemon/tests/io_no_alloc.rs` checks the no-allocation claim with a counting allocator.
+//! the client's) do not lock, format or log, and fail with a fieldless [`PortError`] (wrapped in
+//! [`IoError::Port`]).
+//!
+//! # Allocation (measured by `daemon/tests/io_no_alloc.rs` with a counting allocator)
+//!
+//! - Receiving (`latest_command`, `receive_setpoints`, `latest_status`): no allocation.
+//! - Publishing: exactly one small heap block per call, freed again before the call returns.
+//!   iceoryx2 0.10 creates an `Rc` for every loaned sample (`SampleMutUninit::new` →
+//!   `ChunkMutSharedState::new`); no publish API avoids it (upstream issue
+//!   eclipse-iceoryx/iceoryx2#101). The same-size block is freed and taken again every call, so
+//!   glibc serves it from the thread cache: no lock, no system call, no new page.
+//! - The first call that meets a new peer (a controller or monitor that appeared) connects to
+//!   it lazily: tens of allocations on that tick. [`DaemonPorts::update_connections`] does it
+//!   ahead, allocation-free when nothing changed; call it in a slot where a tick can afford it.
 //!
 //! # QoS and start-up order
 //!
@@ -170,7 +182,10 @@ pub enum IoError {
         source: NodeCreationFailure,
     },
     /// A service could not be opened or created.
-    #[error("opening or creating service {service:?} failed: {source}{}", open_hint(source))]
+    #[error(
+        "opening or creating service {service:?} failed: {source}{}",
+        open_hint(source)
+    )]
     OpenService {
         /// The service name.
         service: String,
@@ -229,6 +244,12 @@ pub enum IoError {
     Port(#[from] PortError),
 }
 
+// Start-up errors travel into `anyhow` in the binary.
+const _: fn() = || {
+    fn send_sync<T: Send + Sync + 'static>() {}
+    send_sync::<IoError>();
+};
+
 fn open_hint(e: &PublishSubscribeOpenOrCreateError) -> &'static str {
     use PublishSubscribeOpenError as O;
     match e {
@@ -248,12 +269,16 @@ fn open_hint(e: &PublishSubscribeOpenOrCreateError) -> &'static str {
 }
 
 fn holder_text(pid: Option<i32>) -> String {
-    pid.map(|p| format!(" (held by pid {p})")).unwrap_or_default()
+    pid.map(|p| format!(" (held by pid {p})"))
+        .unwrap_or_default()
 }
 
 type Svc = ipc::Service;
 
 /// The daemon side: command subscriber, setpoint and status publishers.
+///
+/// Not `Send` (iceoryx2's `ipc::Service` ports hold `Rc`s): open it on the thread that runs the
+/// loop.
 #[derive(Debug)]
 pub struct DaemonPorts {
     command_sub: Subscriber<Svc, PoseCommand, ()>,
@@ -293,19 +318,22 @@ impl DaemonPorts {
             })?;
 
         let status_service = open_topic::<LoopStatus>(&node, &names.status, STATUS_QOS)?;
-        let status_pub = status_service
-            .publisher_builder()
-            .create()
-            .map_err(|source| match source {
-                PublisherCreateError::ExceedsMaxSupportedPublishers => IoError::AlreadyRunning {
-                    service: names.status.clone(),
-                    holder_pid: publisher_pid(&status_service),
-                },
-                source => IoError::CreatePublisher {
-                    service: names.status.clone(),
-                    source,
-                },
-            })?;
+        let status_pub =
+            status_service
+                .publisher_builder()
+                .create()
+                .map_err(|source| match source {
+                    PublisherCreateError::ExceedsMaxSupportedPublishers => {
+                        IoError::AlreadyRunning {
+                            service: names.status.clone(),
+                            holder_pid: publisher_pid(&status_service),
+                        }
+                    }
+                    source => IoError::CreatePublisher {
+                        service: names.status.clone(),
+                        source,
+                    },
+                })?;
 
         let command_service = open_topic::<PoseCommand>(&node, &names.command, COMMAND_QOS)?;
         let command_sub = create_subscriber(&command_service, &names.command, COMMAND_QOS)?;
@@ -325,24 +353,26 @@ impl DaemonPorts {
     }
 
     /// Drains every pending command and returns a copy of the newest (`None` if none arrived
-    /// since the last call). Per tick: no allocation, no lock, no formatting.
+    /// since the last call). Per tick: no allocation (once connected), no lock, no formatting.
     pub fn latest_command(&mut self) -> Result<Option<PoseCommand>, IoError> {
         drain_latest(&self.command_sub).map_err(IoError::Port)
     }
 
-    /// Publishes one setpoint to every connected subscriber. Per tick: no allocation.
+    /// Publishes one setpoint to every connected subscriber. Per tick: one transient heap
+    /// block inside iceoryx2 (module docs, "Allocation"), no lock, no formatting.
     pub fn publish_setpoint(&mut self, setpoint: &JointSetpoint) -> Result<(), IoError> {
         publish(&self.setpoint_pub, setpoint).map_err(IoError::Port)
     }
 
-    /// Publishes one loop status. No allocation.
+    /// Publishes one loop status; the same costs as [`publish_setpoint`](Self::publish_setpoint).
     pub fn publish_status(&mut self, status: &LoopStatus) -> Result<(), IoError> {
         publish(&self.status_pub, status).map_err(IoError::Port)
     }
 
     /// Connects the ports to peers that appeared since the last call (iceoryx2 otherwise does
     /// it lazily inside the next `send`/`receive`, which allocates on the tick that sees a new
-    /// peer). Cheap when nothing changed; call it outside the tick's critical part, or ignore it.
+    /// peer). Allocation-free when nothing changed (it only checks whether the peer list changed); when a peer
+    /// appeared it allocates, so call it where a tick can afford that (e.g. the status slot).
     pub fn update_connections(&self) {
         // A failed connection is retried by the next send/receive; nothing to do here.
         let _ = self.setpoint_pub.update_connections();
@@ -357,7 +387,9 @@ impl DaemonPorts {
 
     /// Subscribers currently connected to the setpoint service.
     pub fn setpoint_subscribers(&self) -> usize {
-        self.setpoint_service.dynamic_config().number_of_subscribers()
+        self.setpoint_service
+            .dynamic_config()
+            .number_of_subscribers()
     }
 
     /// The iceoryx2 node.
@@ -366,7 +398,8 @@ impl DaemonPorts {
     }
 }
 
-/// A controller's side: command publisher, setpoint and status subscribers.
+/// A controller's side: command publisher, setpoint and status subscribers. Not `Send`, like
+/// [`DaemonPorts`].
 #[derive(Debug)]
 pub struct ClientPorts {
     command_pub: Publisher<Svc, PoseCommand, ()>,

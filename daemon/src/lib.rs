@@ -1,5 +1,16 @@
-//! dujd: a fixed-rate inverse-kinematics daemon for manipulators with a double universal joint wrist.
+//! dujd: a fixed-rate inverse-kinematics daemon for manipulators with a double universal joint
+//! wrist.
+//!
+//! The library holds everything but `main`: [`config`] (TOML → validated types), [`control`]
+//! (one tick, pure given its workspace), [`rt`] (affinity, priority, mlock, the period wait:
+//! the daemon's only `unsafe`), [`io`] (iceoryx2 ports), [`log`] (the non-real-time side:
+//! deadline-miss records and summaries), [`run`] (the loop that ties them) and [`tools`]
+//! (`solve`, `fk`, `check-config`, `review`).
 
+pub mod config;
+pub mod control;
 pub mod io;
+pub mod log;
 pub mod rt;
+pub mod run;
 pub mod tools;

@@ -1,1 +1,118 @@
-fn main() {}
+//! `dujd`: the daemon and its tools. Thin: parses the command line and calls the library.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use dujd::config::Config;
+use dujd::run::RunOptions;
+use dujd::tools::solve::Tool;
+
+/// Real-time inverse kinematics for manipulators with a double universal joint wrist.
+#[derive(Debug, Parser)]
+#[command(name = "dujd", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run the fixed-rate loop: pose commands in, joint setpoints out (iceoryx2).
+    Run {
+        /// Manipulator configuration (TOML).
+        #[arg(long)]
+        config: PathBuf,
+        /// Override `io.service-prefix`.
+        #[arg(long)]
+        service_prefix: Option<String>,
+        /// iceoryx2 global prefix (isolates test runs).
+        #[arg(long)]
+        iceoryx_prefix: Option<String>,
+        /// Stop after this many seconds (default: until SIGINT/SIGTERM).
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Override `loop.deadline-log`.
+        #[arg(long)]
+        deadline_log: Option<PathBuf>,
+    },
+    /// Solve poses given as JSON lines on stdin; one JSON line per pose on stdout.
+    Solve {
+        /// Manipulator configuration (TOML).
+        #[arg(long)]
+        config: PathBuf,
+    },
+    /// Forward kinematics: joints as JSON lines on stdin, poses on stdout.
+    Fk {
+        /// Manipulator configuration (TOML).
+        #[arg(long)]
+        config: PathBuf,
+    },
+    /// Validate configuration files: exit 0, or print every error and exit 2.
+    CheckConfig {
+        /// Files to check.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+    },
+    /// Review deadline logs written by `dujd run`.
+    Review(dujd::tools::review::ReviewArgs),
+}
+
+fn load(path: &PathBuf) -> anyhow::Result<Config> {
+    Config::load(path).map_err(anyhow::Error::from)
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run { config, service_prefix, iceoryx_prefix, duration, deadline_log } => {
+            if let Some(d) = duration {
+                if !(d.is_finite() && d > 0.0) {
+                    eprintln!("error: --duration {d} must be a positive number of seconds");
+                    return ExitCode::from(2);
+                }
+            }
+            load(&config).and_then(|c| {
+                dujd::run::run(&c, &RunOptions { service_prefix, iceoryx_prefix, duration_s: duration, deadline_log })
+            })
+            .map(|()| ExitCode::SUCCESS)
+        }
+        Command::Solve { config } | Command::Fk { config } => {
+            let tool = if matches!(cli_tool_is_fk(), true) { Tool::Fk } else { Tool::Solve };
+            load(&config).and_then(|c| {
+                let solver = c.solver();
+                let stdin = std::io::stdin().lock();
+                let stdout = std::io::stdout().lock();
+                dujd::tools::solve::run(tool, &solver, stdin, stdout).context("reading stdin / writing stdout")?;
+                Ok(ExitCode::SUCCESS)
+            })
+        }
+        Command::CheckConfig { files } => {
+            let mut bad = 0;
+            for f in &files {
+                match Config::load(f) {
+                    Ok(c) => println!("{}: ok ({}, {} arm)", f.display(), c.name, c.manipulator.arm().kind().as_str()),
+                    Err(e) => {
+                        bad += 1;
+                        eprintln!("error: {e}");
+                    }
+                }
+            }
+            Ok(if bad == 0 { ExitCode::SUCCESS } else { ExitCode::from(2) })
+        }
+        Command::Review(args) => dujd::tools::review::run(&args),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Whether the subcommand on the command line is `fk` (clap merged the two arms above).
+fn cli_tool_is_fk() -> bool {
+    std::env::args().nth(1).as_deref() == Some("fk")
+}

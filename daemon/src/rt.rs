@@ -23,8 +23,8 @@ pub use clock::{monotonic_now_ns, Clock, MockClock, MonotonicClock};
 pub use pacer::{Pacer, Wake};
 pub use signal::{
     install_stop_flag, raise_stop_signal, restore_stop_handlers, send_stop_signal_to,
-    stop_handlers_installed, stop_requested,
-    stop_signal_disposition, SignalDisposition, StopSignal,
+    stop_handlers_installed, stop_requested, stop_signal_disposition, SignalDisposition,
+    StopSignal,
 };
 pub use thread::{
     current_cpu, lock_memory, pin_current_thread, prefault_stack, set_fifo_priority,
@@ -100,7 +100,10 @@ pub enum RtError {
 }
 
 fn errno_text(errno: i32) -> String {
-    format!("{} (errno {errno})", std::io::Error::from_raw_os_error(errno))
+    format!(
+        "{} (errno {errno})",
+        std::io::Error::from_raw_os_error(errno)
+    )
 }
 
 fn permission_hint(errno: i32, need: &str) -> String {

@@ -1,10 +1,19 @@
 //! Do the per-tick port calls allocate? A counting global allocator, armed per call and per
 //! thread, measures each call of a daemon/client round trip after a warm-up.
 //!
-//! The daemon-side calls (`latest_command`, `publish_setpoint`, `publish_status`) must not
-//! allocate at all; the client side is measured and printed (run with `--nocapture`) but not
-//! asserted. A second test shows what happens on the tick that first meets a new subscriber,
-//! and that `DaemonPorts::update_connections` outside the tick takes that cost off it.
+//! What was found (iceoryx2 0.10, `ipc::Service`), and is asserted exactly so that a change in
+//! either direction is noticed:
+//! - `Subscriber::receive` (so `latest_command`, `receive_setpoints`, `latest_status`): zero.
+//! - Every loan (`loan_uninit`, and `send_copy`, which loans): exactly one heap block, freed
+//!   again by the `send` of the same call. It is the `Rc<ChunkMutInnerSharedState>` that
+//!   `SampleMutUninit::new` creates through `ChunkMutSharedState::new`
+//!   (`Service::ArcThreadSafetyPolicy::new`, `SingleThreaded` = `Rc::new`), about 48 bytes.
+//!   No iceoryx2 0.10 publish API avoids it. The same-size block is freed and taken again every
+//!   tick, so glibc serves it from the thread's tcache: no lock, no system call, no new page.
+//! - The first send or receive that meets a new peer connects to it lazily (opens its shared
+//!   memory): tens of allocations on that tick, unless `update_connections` ran before.
+//!
+//! Run with `--nocapture` to see the per-call table.
 //!
 //! The allocator needs `unsafe` (`GlobalAlloc` is an unsafe trait): allowed in this file only.
 #![allow(unsafe_code)]
@@ -115,6 +124,10 @@ fn allocs(s: Section) -> u64 {
     ALLOCS[s as usize].load(Ordering::SeqCst)
 }
 
+fn frees(s: Section) -> u64 {
+    FREES[s as usize].load(Ordering::SeqCst)
+}
+
 fn report(title: &str, iterations: u64) {
     eprintln!("{title} ({iterations} iterations):");
     for i in 1..SECTIONS {
@@ -140,7 +153,10 @@ fn command(seq: u64) -> PoseCommand {
 
 /// One round trip with every call measured in its own section.
 fn round_trip(daemon: &mut DaemonPorts, client: &mut ClientPorts, seq: u64) {
-    measured(Section::PublishCommand, || client.publish_command(&command(seq))).unwrap();
+    measured(Section::PublishCommand, || {
+        client.publish_command(&command(seq))
+    })
+    .unwrap();
     let got = measured(Section::LatestCommand, || daemon.latest_command()).unwrap();
     assert_eq!(got.map(|c| c.seq), Some(seq));
     let sp = JointSetpoint {
@@ -165,7 +181,7 @@ fn round_trip(daemon: &mut DaemonPorts, client: &mut ClientPorts, seq: u64) {
 }
 
 #[test]
-fn daemon_side_port_calls_do_not_allocate_after_warm_up() {
+fn after_warm_up_receives_never_allocate_and_each_send_takes_one_transient_block() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let env = TestEnv::new("noalloc");
     let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
@@ -182,13 +198,40 @@ fn daemon_side_port_calls_do_not_allocate_after_warm_up() {
     }
     report("steady state", N);
 
-    assert_eq!(allocs(Section::LatestCommand), 0, "latest_command allocated");
-    assert_eq!(allocs(Section::PublishSetpoint), 0, "publish_setpoint allocated");
-    assert_eq!(allocs(Section::PublishStatus), 0, "publish_status allocated");
+    // Polling for new peers when there are none is free too.
+    for _ in 0..1_000 {
+        measured(Section::Other, || daemon.update_connections());
+    }
+    eprintln!(
+        "1000 update_connections with no new peer: {} allocations",
+        allocs(Section::Other)
+    );
+    assert_eq!(allocs(Section::Other), 0, "update_connections allocated");
+
+    assert_eq!(
+        allocs(Section::LatestCommand),
+        0,
+        "latest_command allocated"
+    );
+    assert_eq!(
+        allocs(Section::ReceiveSetpoints),
+        0,
+        "receive_setpoints allocated"
+    );
+    assert_eq!(allocs(Section::LatestStatus), 0, "latest_status allocated");
+    // One transient block per send, freed within the same call (see the module docs).
+    for s in [
+        Section::PublishSetpoint,
+        Section::PublishStatus,
+        Section::PublishCommand,
+    ] {
+        assert_eq!(allocs(s), N, "{}: allocations", NAMES[s as usize]);
+        assert_eq!(frees(s), N, "{}: frees", NAMES[s as usize]);
+    }
 }
 
 #[test]
-fn the_first_send_to_a_new_subscriber_allocates_unless_connections_are_updated_first() {
+fn meeting_a_new_peer_allocates_on_that_call_unless_connections_are_updated_first() {
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let env = TestEnv::new("newsub");
     let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
@@ -215,9 +258,26 @@ fn the_first_send_to_a_new_subscriber_allocates_unless_connections_are_updated_f
     let lazily = allocs(Section::PublishSetpoint);
     measured(Section::PublishSetpoint, || daemon.publish_setpoint(&sp)).unwrap();
     let after = allocs(Section::PublishSetpoint) - lazily;
-    eprintln!("publish_setpoint meeting a new subscriber: {lazily} allocations; next call: {after}");
-    assert!(monitor.receive().unwrap().is_some(), "the monitor is connected");
-    assert_eq!(after, 0);
+    eprintln!(
+        "publish_setpoint meeting a new subscriber: {lazily} allocations; next call: {after}"
+    );
+    assert!(
+        monitor.receive().unwrap().is_some(),
+        "the monitor is connected"
+    );
+    assert!(lazily > 1, "connecting lazily allocates");
+    assert_eq!(after, 1, "steady again: one transient block per send");
+
+    // A subscriber that never reads: its buffer overflows (safe overflow), still one per send.
+    reset();
+    for _ in 0..1_000 {
+        measured(Section::PublishSetpoint, || daemon.publish_setpoint(&sp)).unwrap();
+    }
+    eprintln!(
+        "1000 publish_setpoint into a full buffer: {} allocations",
+        allocs(Section::PublishSetpoint)
+    );
+    assert_eq!(allocs(Section::PublishSetpoint), 1_000);
 
     // Another subscriber, this time connected by update_connections outside the tick.
     let monitor2 = service.subscriber_builder().create().unwrap();
@@ -226,8 +286,14 @@ fn the_first_send_to_a_new_subscriber_allocates_unless_connections_are_updated_f
     measured(Section::PublishSetpoint, || daemon.publish_setpoint(&sp)).unwrap();
     let prepared = allocs(Section::PublishSetpoint);
     eprintln!("publish_setpoint after update_connections: {prepared} allocations");
-    assert!(monitor2.receive().unwrap().is_some(), "the second monitor is connected");
-    assert_eq!(prepared, 0);
+    assert!(
+        monitor2.receive().unwrap().is_some(),
+        "the second monitor is connected"
+    );
+    assert_eq!(
+        prepared, 1,
+        "connected beforehand: only the transient block"
+    );
 
     // A subscriber leaving: the daemon's next send notices the closed connection.
     drop(monitor);
@@ -251,6 +317,19 @@ fn the_first_send_to_a_new_subscriber_allocates_unless_connections_are_updated_f
         allocs(Section::LatestCommand),
         got.map(|c| c.seq)
     );
+    // The same with update_connections first.
+    drop(client);
+    let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
+    measured(Section::Other, || client.publish_command(&command(1))).unwrap();
+    measured(Section::Other, || daemon.update_connections());
+    reset();
+    let got = measured(Section::LatestCommand, || daemon.latest_command()).unwrap();
+    eprintln!(
+        "latest_command after update_connections: {} allocations (got {:?})",
+        allocs(Section::LatestCommand),
+        got.map(|c| c.seq)
+    );
+    assert_eq!(allocs(Section::LatestCommand), 0);
     measured(Section::Other, || client.publish_command(&command(2))).unwrap();
     reset();
     let got = measured(Section::LatestCommand, || daemon.latest_command()).unwrap();

@@ -344,7 +344,8 @@ fn a_crashed_daemon_frees_its_slot_for_the_next_one() {
     child.kill().unwrap(); // SIGKILL: no clean-up in the child
     child.wait().unwrap();
 
-    let mut daemon = DaemonPorts::open(&env.config("dujd")).expect("slot freed by dead-node clean-up");
+    let mut daemon =
+        DaemonPorts::open(&env.config("dujd")).expect("slot freed by dead-node clean-up");
     let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
     client.publish_command(&command(5)).unwrap();
     assert_eq!(daemon.latest_command().unwrap(), Some(command(5)));

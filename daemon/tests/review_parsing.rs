@@ -37,7 +37,10 @@ fn gzip_and_plain_rotated_files_given_in_any_order_merge_into_one_run() {
     assert_eq!(rotated.files[0].path, older, "ordered by first timestamp");
     assert!(rotated.files[0].gzip);
     assert!(!rotated.files[1].gzip);
-    assert_eq!(rotated.files[0].records + rotated.files[1].records, g.lines.len() as u64);
+    assert_eq!(
+        rotated.files[0].records + rotated.files[1].records,
+        g.lines.len() as u64
+    );
     assert_eq!(rotated.runs.len(), 1);
     assert!(rotated.runs[0].clean_stop);
     assert_eq!(rotated.counts.ticks, Some(g.total_ticks));
@@ -61,7 +64,10 @@ fn a_gzip_file_is_detected_by_its_magic_bytes_not_its_name() {
 
 #[test]
 fn a_truncated_last_line_is_counted_as_truncated_not_corrupt() {
-    let spec = RunSpec { final_record: false, ..spec_with_misses() };
+    let spec = RunSpec {
+        final_record: false,
+        ..spec_with_misses()
+    };
     let g = generate(&spec);
     let dir = temp_dir("truncated");
     let path = dir.join("deadline.log");
@@ -91,7 +97,10 @@ fn a_complete_last_line_without_newline_is_a_record() {
 
 #[test]
 fn a_gzip_stream_cut_short_keeps_what_was_read() {
-    let g = generate(&RunSpec { seconds: 30, ..spec_with_misses() });
+    let g = generate(&RunSpec {
+        seconds: 30,
+        ..spec_with_misses()
+    });
     let dir = temp_dir("gz-cut");
     let path = dir.join("deadline.log.gz");
     let gz = gzip(g.text().as_bytes());
@@ -99,8 +108,16 @@ fn a_gzip_stream_cut_short_keeps_what_was_read() {
     let (s, _) = review_files(ReviewOptions::new(vec![path]));
     let f = &s.files[0];
     assert!(f.gzip);
-    assert!(f.error.as_deref().unwrap_or("").contains("stopped reading"), "{:?}", f.error);
-    assert!(f.records > 10 && f.records < g.lines.len() as u64, "{} records", f.records);
+    assert!(
+        f.error.as_deref().unwrap_or("").contains("stopped reading"),
+        "{:?}",
+        f.error
+    );
+    assert!(
+        f.records > 10 && f.records < g.lines.len() as u64,
+        "{} records",
+        f.records
+    );
     assert!(s.problems.truncated_lines <= 1);
     assert_eq!(s.problems.corrupt_lines, 0);
 }
@@ -109,14 +126,29 @@ fn a_gzip_stream_cut_short_keeps_what_was_read() {
 fn corrupt_lines_are_counted_with_file_and_line_number_and_skipped() {
     let g = generate(&spec_with_misses());
     let mut lines = g.lines.clone();
-    let good_summary = lines.iter().find(|l| l.contains(r#""kind":"summary""#)).unwrap().clone();
-    let good_miss = lines.iter().find(|l| l.contains(r#""kind":"miss""#)).unwrap().clone();
+    let good_summary = lines
+        .iter()
+        .find(|l| l.contains(r#""kind":"summary""#))
+        .unwrap()
+        .clone();
+    let good_miss = lines
+        .iter()
+        .find(|l| l.contains(r#""kind":"miss""#))
+        .unwrap()
+        .clone();
     // Inserted in front of the (1-based) line numbers 3, 6, 9, 12: extra lines, so the real
     // data stays complete.
     let bad = [
-        (2, "{\"timestamp\": \"2026-12-13T10:00:00Z\", \"kind\": \"miss\", \"tick\": 12".to_string()),
+        (
+            2,
+            "{\"timestamp\": \"2026-12-13T10:00:00Z\", \"kind\": \"miss\", \"tick\": 12"
+                .to_string(),
+        ),
         (5, good_miss.replace("\"compute_ns\"", "\"compute_ms\"")),
-        (8, good_summary.replace("\"window_ticks\":1000", "\"window_ticks\":\"1000\"")),
+        (
+            8,
+            good_summary.replace("\"window_ticks\":1000", "\"window_ticks\":\"1000\""),
+        ),
         (11, "\u{0}\u{1}binary junk\u{7f}".to_string()),
     ];
     for (at, line) in bad.iter().cloned() {
@@ -131,13 +163,25 @@ fn corrupt_lines_are_counted_with_file_and_line_number_and_skipped() {
     let numbers: Vec<u64> = s.problems.corrupt.iter().map(|l| l.line).collect();
     assert_eq!(numbers, vec![3, 6, 9, 12]);
     assert!(s.problems.corrupt.iter().all(|l| l.file == 0));
-    assert!(matches!(s.problems.corrupt[0].reason, Corruption::BadJson(_)));
-    assert_eq!(s.problems.corrupt[1].reason, Corruption::MissingField("compute_ns"));
+    assert!(matches!(
+        s.problems.corrupt[0].reason,
+        Corruption::BadJson(_)
+    ));
+    assert_eq!(
+        s.problems.corrupt[1].reason,
+        Corruption::MissingField("compute_ns")
+    );
     assert!(matches!(
         s.problems.corrupt[2].reason,
-        Corruption::WrongType { field: "window_ticks", .. }
+        Corruption::WrongType {
+            field: "window_ticks",
+            ..
+        }
     ));
-    assert!(matches!(s.problems.corrupt[3].reason, Corruption::BadJson(_)));
+    assert!(matches!(
+        s.problems.corrupt[3].reason,
+        Corruption::BadJson(_)
+    ));
     // Nothing real was lost.
     assert_eq!(s.counts.ticks, Some(g.total_ticks));
     assert_eq!(s.counts.miss_records, 3);
@@ -150,10 +194,17 @@ fn the_hand_made_corrupt_log_reports_every_problem_and_still_reviews() {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/review/corrupt.log");
     let (s, text) = review_files(ReviewOptions::new(vec![path]));
 
-    let corrupt: Vec<(u64, String)> =
-        s.problems.corrupt.iter().map(|l| (l.line, l.reason.to_string())).collect();
+    let corrupt: Vec<(u64, String)> = s
+        .problems
+        .corrupt
+        .iter()
+        .map(|l| (l.line, l.reason.to_string()))
+        .collect();
     assert_eq!(corrupt.len(), 6, "{corrupt:?}");
-    assert_eq!(corrupt.iter().map(|c| c.0).collect::<Vec<_>>(), vec![3, 4, 6, 7, 8, 9]);
+    assert_eq!(
+        corrupt.iter().map(|c| c.0).collect::<Vec<_>>(),
+        vec![3, 4, 6, 7, 8, 9]
+    );
     assert!(corrupt[0].1.starts_with("bad JSON"));
     assert_eq!(corrupt[1].1, "missing `scheduled_ns`");
     assert_eq!(corrupt[2].1, "`tick` is not a u64");
@@ -173,7 +224,10 @@ fn the_hand_made_corrupt_log_reports_every_problem_and_still_reviews() {
     assert_eq!(s.counts.rejected, 1);
     assert_eq!(s.causes.late_wake_up.misses, 1);
     assert_eq!(s.causes.long_compute.misses, 1);
-    assert_eq!((s.causes.misses_with_skips, s.causes.periods_skipped), (1, 1));
+    assert_eq!(
+        (s.causes.misses_with_skips, s.causes.periods_skipped),
+        (1, 1)
+    );
     assert!(!s.latency.exact);
     assert_eq!(s.latency.approximate_windows, 2);
     // The approximation reproduces the published maximum.
@@ -214,7 +268,17 @@ fn a_file_without_records_is_a_no_data_error() {
     let junk = dir.join("junk.log");
     std::fs::write(&junk, "hello\nworld\n").unwrap();
     let err = review(&ReviewOptions::new(vec![empty, junk]), &mut Vec::new()).unwrap_err();
-    assert!(matches!(err, ReviewError::NoRecords { files: 2, corrupt: 2, .. }), "{err}");
+    assert!(
+        matches!(
+            err,
+            ReviewError::NoRecords {
+                files: 2,
+                corrupt: 2,
+                ..
+            }
+        ),
+        "{err}"
+    );
     assert!(err.is_no_data());
     assert!(err.to_string().contains("no deadline-log records"));
 }
@@ -240,8 +304,10 @@ fn damaged_bytes_and_histograms_never_panic() {
                 1 => b'"',
                 2 => (rnd() % 256) as u8,
                 // Inside base64: still base64, but the deflate stream or V2 payload breaks.
-                _ => b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/"
-                    [rnd() as usize % 64],
+                _ => {
+                    b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/"
+                        [rnd() as usize % 64]
+                }
             };
         }
         if round % 3 == 0 {
@@ -260,4 +326,90 @@ fn damaged_bytes_and_histograms_never_panic() {
         opts.json = true;
         let _ = review(&opts, &mut Vec::new());
     }
+}
+
+/// A `MakeWriter` appending to a shared buffer.
+#[derive(Clone, Default)]
+struct SharedBuf(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);
+
+impl std::io::Write for SharedBuf {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0.lock().unwrap().extend_from_slice(buf);
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+#[test]
+fn lines_written_by_tracing_subscribers_json_formatter_are_read() {
+    use tracing_subscriber::layer::SubscriberExt as _;
+
+    let buf = SharedBuf::default();
+    let writer = buf.clone();
+    let layer = tracing_subscriber::fmt::layer()
+        .json()
+        .flatten_event(true)
+        .with_current_span(false)
+        .with_span_list(false)
+        .with_writer(move || writer.clone());
+    let subscriber = tracing_subscriber::registry().with(layer);
+    let t0 = 77_000_000_000_u64;
+    let mut all_wake = Vec::new();
+    tracing::subscriber::with_default(subscriber, || {
+        tracing::info!(target: "deadline", kind = "start", manipulator = "ur5",
+            config = "config/ur5.toml", rate_hz = 1000_u64, period_ns = 1_000_000_u64,
+            deadline_ns = 800_000_u64, cpu = -1_i64, priority = 0_i64, pid = 1_u64, t_ns = t0);
+        let (mut ticks, mut misses) = (0_u64, 0_u64);
+        for second in 0..3_u64 {
+            let mut wake = hist();
+            let mut tick = hist();
+            for i in 0..1000_u64 {
+                let w = 1_000 + (i * 7_919 + second * 13) % 50_000;
+                wake.record(w).unwrap();
+                tick.record(200_000 + i * 50).unwrap();
+                all_wake.push(w);
+            }
+            ticks += 1000;
+            let scheduled = t0 + second * 1_000_000_000 + 500_000_000;
+            misses += 1;
+            tracing::warn!(target: "deadline", kind = "miss", tick = second * 1000 + 500,
+                scheduled_ns = scheduled, woke_ns = scheduled + 10_000,
+                finished_ns = scheduled + 900_000, deadline_ns = scheduled + 800_000,
+                lateness_ns = 100_000_i64, wake_lateness_ns = 10_000_u64,
+                compute_ns = 880_000_u64, publish_ns = 10_000_u64, skipped_periods = 0_u64,
+                status = "tracking", iterations = 4_u64, branch = 1_u64);
+            // As the logger does: percentile objects recorded as JSON strings.
+            let pw = pct(&wake).to_string();
+            let pt = pct(&tick).to_string();
+            let (hw, ht) = (b64(&wake), b64(&tick));
+            tracing::info!(target: "deadline", kind = "summary",
+                t_ns = t0 + (second + 1) * 1_000_000_000, ticks, misses,
+                skipped_periods = 0_u64, records_lost = 0_u64, rejected = 0_u64,
+                window_ticks = 1000_u64, window_misses = 1_u64,
+                wake_lateness_ns = pw.as_str(), tick_ns = pt.as_str(),
+                wake_hist = hw.as_str(), tick_hist = ht.as_str());
+        }
+    });
+    let bytes = buf.0.lock().unwrap().clone();
+    let dir = temp_dir("tracing");
+    let path = dir.join("deadline.log");
+    std::fs::write(&path, &bytes).unwrap();
+
+    let (s, _) = review_files(ReviewOptions::new(vec![path]));
+    assert_eq!(s.problems.corrupt_lines, 0, "{:?}", s.problems.corrupt);
+    assert_eq!(s.files[0].records, 7);
+    assert_eq!(s.runs[0].start.as_ref().unwrap().manipulator, "ur5");
+    assert_eq!(s.counts.ticks, Some(3000));
+    assert_eq!(s.counts.miss_records, 3);
+    assert_eq!(s.causes.long_compute.misses, 3);
+    assert!(s.latency.exact);
+    assert_eq!(
+        s.latency.wake_lateness,
+        Some(expected_percentiles(&all_wake))
+    );
+    // Equal lateness: earliest first; instants from the monotonic clock, not the stamps.
+    let at: Vec<i64> = s.worst.iter().map(|m| m.since_origin_ns).collect();
+    assert_eq!(at, vec![500_000_000, 1_500_000_000, 2_500_000_000]);
 }

@@ -162,7 +162,6 @@ pub fn to_json(layouts: &[TypeLayout]) -> String {
     out
 }
 
-
 fn field_size<T, F>(_project: fn(&T) -> &F) -> usize {
     size_of::<F>()
 }
@@ -276,9 +275,8 @@ mod tests {
     fn json_names_every_type_and_field() {
         let json = to_json(&describe());
         assert!(json.starts_with("[{\"type_name\":\"dujd.PoseCommand.v1\""));
-        assert!(json.contains(
-            "{\"name\":\"position_m\",\"offset\":16,\"size\":24,\"kind\":\"f64[3]\"}"
-        ));
+        assert!(json
+            .contains("{\"name\":\"position_m\",\"offset\":16,\"size\":24,\"kind\":\"f64[3]\"}"));
         assert!(json.contains("\"type_name\":\"dujd.LoopStatus.v1\",\"rust_name\":\"LoopStatus\",\"size\":152,\"align\":8"));
         assert!(json.ends_with("]}]"));
         // Balanced brackets: a cheap well-formedness check without a JSON dependency.

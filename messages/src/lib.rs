@@ -15,49 +15,49 @@
 //!
 //! `PoseCommand` — `"dujd.PoseCommand.v1"`, 80 bytes, controller → daemon:
 //!
-//! | offset | size | field              | type     |
-//! |-------:|-----:|--------------------|----------|
-//! |      0 |    8 | `seq`              | u64      |
-//! |      8 |    8 | `stamp_ns`         | u64      |
-//! |     16 |   24 | `position_m`       | f64[3]   |
-//! |     40 |   32 | `orientation_xyzw` | f64[4]   |
-//! |     72 |    4 | `flags`            | u32      |
-//! |     76 |    4 | `_reserved`        | u32      |
+//! | offset | size | field              | type       |
+//! |-------:|-----:|--------------------|------------|
+//! |      0 |    8 | `seq`              | `u64`      |
+//! |      8 |    8 | `stamp_ns`         | `u64`      |
+//! |     16 |   24 | `position_m`       | `f64[3]`   |
+//! |     40 |   32 | `orientation_xyzw` | `f64[4]`   |
+//! |     72 |    4 | `flags`            | `u32`      |
+//! |     76 |    4 | `_reserved`        | `u32`      |
 //!
 //! `JointSetpoint` — `"dujd.JointSetpoint.v1"`, 112 bytes, daemon → controllers, every tick:
 //!
-//! | offset | size | field              | type     |
-//! |-------:|-----:|--------------------|----------|
-//! |      0 |    8 | `seq`              | u64      |
-//! |      8 |    8 | `stamp_ns`         | u64      |
-//! |     16 |    8 | `command_seq`      | u64      |
-//! |     24 |    8 | `command_stamp_ns` | u64      |
-//! |     32 |   48 | `joints`           | f64[6]   |
-//! |     80 |    8 | `cpe_m`            | f64      |
-//! |     88 |    8 | `det_j`            | f64      |
-//! |     96 |    4 | `status`           | u32      |
-//! |    100 |    4 | `branch`           | u32      |
-//! |    104 |    4 | `iterations`       | u32      |
-//! |    108 |    4 | `flags`            | u32      |
+//! | offset | size | field              | type       |
+//! |-------:|-----:|--------------------|------------|
+//! |      0 |    8 | `seq`              | `u64`      |
+//! |      8 |    8 | `stamp_ns`         | `u64`      |
+//! |     16 |    8 | `command_seq`      | `u64`      |
+//! |     24 |    8 | `command_stamp_ns` | `u64`      |
+//! |     32 |   48 | `joints`           | `f64[6]`   |
+//! |     80 |    8 | `cpe_m`            | `f64`      |
+//! |     88 |    8 | `det_j`            | `f64`      |
+//! |     96 |    4 | `status`           | `u32`      |
+//! |    100 |    4 | `branch`           | `u32`      |
+//! |    104 |    4 | `iterations`       | `u32`      |
+//! |    108 |    4 | `flags`            | `u32`      |
 //!
 //! `LoopStatus` — `"dujd.LoopStatus.v1"`, 152 bytes, daemon → monitors, about 10 Hz:
 //!
-//! | offset | size | field                  | type    |
-//! |-------:|-----:|------------------------|---------|
-//! |      0 |    8 | `seq`                  | u64     |
-//! |      8 |    8 | `stamp_ns`             | u64     |
-//! |     16 |    8 | `ticks`                | u64     |
-//! |     24 |    8 | `deadline_misses`      | u64     |
-//! |     32 |    8 | `skipped_periods`      | u64     |
-//! |     40 |    8 | `rejected_commands`    | u64     |
-//! |     48 |    8 | `unreachable_commands` | u64     |
-//! |     56 |    8 | `stale_ticks`          | u64     |
-//! |     64 |    8 | `log_records_lost`     | u64     |
-//! |     72 |    8 | `window_ticks`         | u64     |
-//! |     80 |   32 | `wake_lateness_ns`     | u64[4]  |
-//! |    112 |   32 | `tick_duration_ns`     | u64[4]  |
-//! |    144 |    4 | `rate_hz`              | u32     |
-//! |    148 |    4 | `mode`                 | u32     |
+//! | offset | size | field                  | type       |
+//! |-------:|-----:|------------------------|------------|
+//! |      0 |    8 | `seq`                  | `u64`      |
+//! |      8 |    8 | `stamp_ns`             | `u64`      |
+//! |     16 |    8 | `ticks`                | `u64`      |
+//! |     24 |    8 | `deadline_misses`      | `u64`      |
+//! |     32 |    8 | `skipped_periods`      | `u64`      |
+//! |     40 |    8 | `rejected_commands`    | `u64`      |
+//! |     48 |    8 | `unreachable_commands` | `u64`      |
+//! |     56 |    8 | `stale_ticks`          | `u64`      |
+//! |     64 |    8 | `log_records_lost`     | `u64`      |
+//! |     72 |    8 | `window_ticks`         | `u64`      |
+//! |     80 |   32 | `wake_lateness_ns`     | `u64[4]`   |
+//! |    112 |   32 | `tick_duration_ns`     | `u64[4]`   |
+//! |    144 |    4 | `rate_hz`              | `u32`      |
+//! |    148 |    4 | `mode`                 | `u32`      |
 
 pub mod layout;
 mod service_names;

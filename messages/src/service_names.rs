@@ -145,10 +145,7 @@ mod tests {
             assert!(
                 matches!(
                     ServiceNames::new(bad, "arm"),
-                    Err(ServiceNameError::InvalidCharacter {
-                        part: "prefix",
-                        ..
-                    })
+                    Err(ServiceNameError::InvalidCharacter { part: "prefix", .. })
                 ),
                 "{bad:?}"
             );

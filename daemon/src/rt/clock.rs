@@ -147,7 +147,8 @@ impl Clock for MockClock {
     fn sleep_until_ns(&mut self, deadline_ns: u64) {
         let delay = self.wake_delay.swap(0, Ordering::SeqCst);
         let now = self.now.load(Ordering::SeqCst);
-        self.now.store(now.max(deadline_ns) + delay, Ordering::SeqCst);
+        self.now
+            .store(now.max(deadline_ns) + delay, Ordering::SeqCst);
     }
 }
 

@@ -1,3 +1,4 @@
 //! Offline tools behind `dujd` subcommands.
 
 pub mod review;
+pub mod solve;

@@ -53,8 +53,7 @@ impl TestEnv {
     /// An iceoryx2 config with this test's prefix, for tests that talk to iceoryx2 directly.
     pub fn iceoryx_config(&self) -> iceoryx2::config::Config {
         let mut cfg = iceoryx2::config::Config::global_config().clone();
-        cfg.global.prefix =
-            iceoryx2::prelude::FileName::new(self.iox_prefix.as_bytes()).unwrap();
+        cfg.global.prefix = iceoryx2::prelude::FileName::new(self.iox_prefix.as_bytes()).unwrap();
         cfg
     }
 }

@@ -94,17 +94,30 @@ struct Run {
     misses: Vec<Miss>,
     /// The `final` record's whole-run distributions and where it was.
     final_dist: Option<(Dist, Dist, usize, u64)>,
+    /// A `final` record closed the run.
+    finished: bool,
 }
 
 impl Run {
     fn new(first: Timestamp, start: Option<(Timestamp, StartRecord)>) -> Self {
         let prev = start.as_ref().map(|_| Totals::default());
-        Self { start, first, last: first, prev, windows: Vec::new(), misses: Vec::new(), final_dist: None }
+        Self {
+            start,
+            first,
+            last: first,
+            prev,
+            windows: Vec::new(),
+            misses: Vec::new(),
+            final_dist: None,
+            finished: false,
+        }
     }
 
     /// The instant of monotonic time `mono`, stamped `wall` by the logger.
     fn instant(&self, mono: u64, wall: Timestamp) -> Timestamp {
-        let Some((start_wall, start)) = &self.start else { return wall };
+        let Some((start_wall, start)) = &self.start else {
+            return wall;
+        };
         let delta = i128::from(mono) - i128::from(start.t_ns);
         let derived = i128::from(start_wall.unix_ns()) + delta;
         match i64::try_from(derived) {
@@ -115,7 +128,14 @@ impl Run {
         }
     }
 
-    fn push_window(&mut self, wall: Timestamp, s: SummaryRecord, is_final: bool, file: usize, line: u64) {
+    fn push_window(
+        &mut self,
+        wall: Timestamp,
+        s: SummaryRecord,
+        is_final: bool,
+        file: usize,
+        line: u64,
+    ) {
         let end = self.instant(s.t_ns, wall);
         let now = Totals::of(&s);
         let (delta, dist) = match self.prev {
@@ -127,19 +147,36 @@ impl Run {
                     lost: now.lost.saturating_sub(p.lost),
                     rejected: now.rejected.saturating_sub(p.rejected),
                 },
-                if is_final { None } else { Some((s.wake.clone(), s.tick.clone())) },
+                if is_final {
+                    None
+                } else {
+                    Some((s.wake.clone(), s.tick.clone()))
+                },
             ),
             // No baseline: the window's own counts; the running totals started before the logs.
             None => (
-                Totals { ticks: s.window_ticks, misses: s.window_misses, ..Totals::default() },
+                Totals {
+                    ticks: s.window_ticks,
+                    misses: s.window_misses,
+                    ..Totals::default()
+                },
                 Some((s.wake.clone(), s.tick.clone())),
             ),
         };
-        if is_final && self.prev.is_some() {
-            self.final_dist = Some((s.wake, s.tick, file, line));
+        if is_final {
+            self.finished = true;
+            if self.prev.is_some() {
+                self.final_dist = Some((s.wake, s.tick, file, line));
+            }
         }
         self.prev = Some(now);
-        self.windows.push(Window { end, delta, dist, file, line });
+        self.windows.push(Window {
+            end,
+            delta,
+            dist,
+            file,
+            line,
+        });
     }
 }
 
@@ -150,9 +187,9 @@ fn build_runs(records: Vec<Located>) -> Vec<Run> {
         let wall = record.wall;
         let new_run = match &record.body {
             Body::Start(_) => true,
-            Body::Summary(s) | Body::Final(s) => runs.last().is_none_or(|r| {
-                r.final_dist.is_some() || r.prev.is_some_and(|p| s.ticks < p.ticks)
-            }),
+            Body::Summary(s) | Body::Final(s) => runs
+                .last()
+                .is_none_or(|r| r.finished || r.prev.is_some_and(|p| s.ticks < p.ticks)),
             Body::Miss(_) => runs.is_empty(),
         };
         if new_run {
@@ -168,7 +205,12 @@ fn build_runs(records: Vec<Located>) -> Vec<Run> {
             Body::Start(_) => {}
             Body::Miss(m) => {
                 let at = run.instant(m.scheduled_ns, wall);
-                run.misses.push(Miss { at, rec: m, file, line });
+                run.misses.push(Miss {
+                    at,
+                    rec: m,
+                    file,
+                    line,
+                });
             }
             Body::Summary(s) => run.push_window(wall, s, false, file, line),
             Body::Final(s) => run.push_window(wall, s, true, file, line),
@@ -197,11 +239,21 @@ struct Merger {
 
 impl Merger {
     /// The window's histogram: decoded, or approximated from its percentiles (`true`), or none.
-    fn window_hist(&mut self, d: &Dist, ticks: u64, file: usize, line: u64) -> Option<(Hist, bool)> {
+    fn window_hist(
+        &mut self,
+        d: &Dist,
+        ticks: u64,
+        file: usize,
+        line: u64,
+    ) -> Option<(Hist, bool)> {
         if let Some(b64) = &d.hist {
             match self.decoder.decode(b64) {
                 Ok(h) => return Some((h, false)),
-                Err(why) => self.bad.push(LineRef { file, line, reason: Corruption::BadHistogram(why) }),
+                Err(why) => self.bad.push(LineRef {
+                    file,
+                    line,
+                    reason: Corruption::BadHistogram(why),
+                }),
             }
         } else if d.hist_wrong_type {
             self.bad.push(LineRef {
@@ -217,7 +269,9 @@ impl Merger {
 fn resolve(bound: Option<&TimeBound>, origin: Timestamp) -> Option<Timestamp> {
     bound.map(|b| match *b {
         TimeBound::At(t) => t,
-        TimeBound::AfterStart(ns) => origin.saturating_add_ns(i64::try_from(ns).unwrap_or(i64::MAX)),
+        TimeBound::AfterStart(ns) => {
+            origin.saturating_add_ns(i64::try_from(ns).unwrap_or(i64::MAX))
+        }
     })
 }
 
@@ -236,7 +290,12 @@ pub(crate) fn analyze(
     // Files in order of their first record (files without records last, in the given order);
     // then records by time (a stable sort: ties keep file and line order).
     let mut indexed: Vec<(usize, FileContents)> = contents.into_iter().enumerate().collect();
-    indexed.sort_by_key(|(_, c)| (c.records.is_empty(), c.records.first().map(|r| r.record.wall)));
+    indexed.sort_by_key(|(_, c)| {
+        (
+            c.records.is_empty(),
+            c.records.first().map(|r| r.record.wall),
+        )
+    });
     let mut remap = vec![0; indexed.len()];
     for (new_index, (old_index, _)) in indexed.iter().enumerate() {
         if let Some(slot) = remap.get_mut(*old_index) {
@@ -304,12 +363,20 @@ pub(crate) fn analyze(
         first = Some(first.map_or(t, |f| f.min(t)));
         last = Some(last.map_or(t, |l| l.max(t)));
     };
-    let mut merger = Merger { decoder: Decoder::new(), bad: Vec::new() };
+    let mut merger = Merger {
+        decoder: Decoder::new(),
+        bad: Vec::new(),
+    };
     let mut wake_all = hist::empty();
     let mut tick_all = hist::empty();
     let mut approximate_windows = 0_u64;
     let (mut wake_max, mut tick_max) = (0_u64, 0_u64);
-    let mut plot = Plot { windows: Vec::new(), misses: Vec::new(), wake: None, tick: None };
+    let mut plot = Plot {
+        windows: Vec::new(),
+        misses: Vec::new(),
+        wake: None,
+        tick: None,
+    };
     let mut selected_misses: Vec<(usize, &Miss)> = Vec::new();
     let mut run_reports = Vec::with_capacity(runs.len());
 
@@ -318,7 +385,7 @@ pub(crate) fn analyze(
             start: run.start.as_ref().map(|(_, s)| s.clone()),
             first: run.first,
             last: run.last,
-            clean_stop: run.final_dist.is_some(),
+            clean_stop: run.finished,
         });
         if let Some((t, _)) = &run.start {
             if in_range(*t) {
@@ -344,7 +411,9 @@ pub(crate) fn analyze(
             counts.records_lost += w.delta.lost;
             counts.rejected += w.delta.rejected;
             counts.skipped_periods += w.delta.skipped;
-            let Some((wake, tick)) = &w.dist else { continue };
+            let Some((wake, tick)) = &w.dist else {
+                continue;
+            };
             let mut approx = false;
             if let Some((h, a)) = merger.window_hist(wake, w.delta.ticks, w.file, w.line) {
                 approx |= a;
@@ -365,8 +434,12 @@ pub(crate) fn analyze(
         // The whole run is selected: its `final` histograms are exact and include the tail.
         if all_windows_selected {
             if let Some((wake, tick, file, line)) = &run.final_dist {
-                let w = merger.window_hist(wake, 0, *file, *line).filter(|(_, a)| !a);
-                let t = merger.window_hist(tick, 0, *file, *line).filter(|(_, a)| !a);
+                let w = merger
+                    .window_hist(wake, 0, *file, *line)
+                    .filter(|(_, a)| !a);
+                let t = merger
+                    .window_hist(tick, 0, *file, *line)
+                    .filter(|(_, a)| !a);
                 if let (Some((w, _)), Some((t, _))) = (w, t) {
                     (wake_run_max, tick_run_max) = (w.max(), t.max());
                     wake_run = w;
@@ -391,7 +464,10 @@ pub(crate) fn analyze(
     }
 
     let (Some(first), Some(last)) = (first, last) else {
-        let span = runs.first().map(|r| r.first).zip(runs.iter().map(|r| r.last).max());
+        let span = runs
+            .first()
+            .map(|r| r.first)
+            .zip(runs.iter().map(|r| r.last).max());
         return Err(ReviewError::NoRecordsInRange {
             since,
             until,
@@ -424,7 +500,8 @@ pub(crate) fn analyze(
             causes.misses_with_skips += 1;
             causes.periods_skipped = causes.periods_skipped.saturating_add(m.rec.skipped_periods);
         }
-        plot.misses.push((secs(m.at.ns_since(origin)), m.rec.lateness_ns));
+        plot.misses
+            .push((secs(m.at.ns_since(origin)), m.rec.lateness_ns));
         reports.push(MissReport {
             at: m.at,
             since_origin_ns: m.at.ns_since(origin),
@@ -522,21 +599,36 @@ fn find_bursts(misses: &[(usize, &Miss)], gap_ns: u64, listed: usize, origin: Ti
     }
     let count = all.len() as u64;
     let in_bursts = all.iter().map(|b| b.misses).sum();
-    all.sort_by(|a, b| b.misses.cmp(&a.misses).then(b.worst_lateness_ns.cmp(&a.worst_lateness_ns)));
+    all.sort_by(|a, b| {
+        b.misses
+            .cmp(&a.misses)
+            .then(b.worst_lateness_ns.cmp(&a.worst_lateness_ns))
+    });
     all.truncate(listed);
     all.sort_by_key(|b| b.start);
-    Bursts { gap_ns, count, misses: in_bursts, listed: all }
+    Bursts {
+        gap_ns,
+        count,
+        misses: in_bursts,
+        listed: all,
+    }
 }
 
 fn close_burst(group: &[&Miss], origin: Timestamp, out: &mut Vec<Burst>) {
-    let (Some(first), Some(last)) = (group.first(), group.last()) else { return };
+    let (Some(first), Some(last)) = (group.first(), group.last()) else {
+        return;
+    };
     if group.len() < 2 {
         return;
     }
     out.push(Burst {
         start: first.at,
         since_origin_ns: first.at.ns_since(origin),
-        duration_ns: last.rec.finished_ns.max(last.rec.scheduled_ns).saturating_sub(first.rec.scheduled_ns),
+        duration_ns: last
+            .rec
+            .finished_ns
+            .max(last.rec.scheduled_ns)
+            .saturating_sub(first.rec.scheduled_ns),
         misses: group.len() as u64,
         worst_lateness_ns: group.iter().map(|m| m.rec.lateness_ns).max().unwrap_or(0),
     });

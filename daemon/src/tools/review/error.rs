@@ -85,7 +85,10 @@ impl ReviewError {
     pub fn is_no_data(&self) -> bool {
         matches!(
             self,
-            Self::NoFiles | Self::NoReadableFiles { .. } | Self::NoRecords { .. } | Self::NoRecordsInRange { .. }
+            Self::NoFiles
+                | Self::NoReadableFiles { .. }
+                | Self::NoRecords { .. }
+                | Self::NoRecordsInRange { .. }
         )
     }
 }

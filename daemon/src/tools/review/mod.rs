@@ -36,7 +36,7 @@ use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-pub use error::{ReviewError, Result};
+pub use error::{Result, ReviewError};
 pub use input::{FileReport, LineRef};
 pub use record::{Corruption, Percentiles, StartRecord};
 pub use report::{
@@ -67,24 +67,29 @@ pub fn parse_time_bound(s: &str) -> Result<TimeBound> {
     if looks_absolute {
         return Timestamp::parse_rfc3339(t)
             .map(TimeBound::At)
-            .map_err(|reason| ReviewError::InvalidTimeBound { input: s.to_owned(), reason });
+            .map_err(|reason| ReviewError::InvalidTimeBound {
+                input: s.to_owned(),
+                reason,
+            });
     }
     let offset = t.strip_prefix('+').unwrap_or(t);
-    time::parse_duration_ns(offset).map(TimeBound::AfterStart).map_err(|reason| {
-        ReviewError::InvalidTimeBound {
+    time::parse_duration_ns(offset)
+        .map(TimeBound::AfterStart)
+        .map_err(|reason| ReviewError::InvalidTimeBound {
             input: s.to_owned(),
             reason: format!(
                 "{reason}; expected an RFC 3339 timestamp (2026-12-13T10:05:00Z) or an offset \
                  from the run's start (90s, 5m, 1h30m)"
             ),
-        }
-    })
+        })
 }
 
 /// Parses a duration such as `100ms`, `1.5s`, `2m` into nanoseconds (for `--burst-gap`).
 pub fn parse_duration_ns(s: &str) -> Result<u64> {
-    time::parse_duration_ns(s)
-        .map_err(|reason| ReviewError::InvalidDuration { input: s.to_owned(), reason })
+    time::parse_duration_ns(s).map_err(|reason| ReviewError::InvalidDuration {
+        input: s.to_owned(),
+        reason,
+    })
 }
 
 /// What to review and how to report it.
@@ -137,8 +142,10 @@ pub fn review(opts: &ReviewOptions, out: &mut dyn Write) -> Result<ReviewSummary
         .collect();
     let (summary, plot) = analyze::analyze(contents, opts)?;
     if let Some(path) = &opts.svg {
-        std::fs::write(path, svg::render(&summary, &plot))
-            .map_err(|source| ReviewError::Svg { path: path.clone(), source })?;
+        std::fs::write(path, svg::render(&summary, &plot)).map_err(|source| ReviewError::Svg {
+            path: path.clone(),
+            source,
+        })?;
     }
     if opts.json {
         serde_json::to_writer_pretty(&mut *out, &summary).map_err(std::io::Error::from)?;
@@ -215,8 +222,14 @@ mod tests {
 
     #[test]
     fn time_bounds_accept_timestamps_and_offsets() {
-        assert_eq!(parse_time_bound("90s").unwrap(), TimeBound::AfterStart(90_000_000_000));
-        assert_eq!(parse_time_bound("+1h30m").unwrap(), TimeBound::AfterStart(5_400_000_000_000));
+        assert_eq!(
+            parse_time_bound("90s").unwrap(),
+            TimeBound::AfterStart(90_000_000_000)
+        );
+        assert_eq!(
+            parse_time_bound("+1h30m").unwrap(),
+            TimeBound::AfterStart(5_400_000_000_000)
+        );
         let TimeBound::At(t) = parse_time_bound("2026-12-13T10:05:00Z").unwrap() else {
             panic!("not absolute")
         };

@@ -19,10 +19,10 @@ const W: f64 = 1000.0;
 const H: f64 = 960.0;
 const LEFT: f64 = 90.0;
 const RIGHT: f64 = 970.0;
-const P1_TOP: f64 = 100.0;
-const P1_BOTTOM: f64 = 430.0;
-const P2_TOP: f64 = 560.0;
-const P2_BOTTOM: f64 = 890.0;
+const P1_TOP: f64 = 125.0;
+const P1_BOTTOM: f64 = 445.0;
+const P2_TOP: f64 = 578.0;
+const P2_BOTTOM: f64 = 898.0;
 /// More dots than this would make a file no viewer opens; the worst are kept.
 const MAX_MISS_MARKERS: usize = 20_000;
 const BINS_PER_DECADE: f64 = 10.0;
@@ -51,30 +51,44 @@ fn esc(s: &str) -> String {
     o
 }
 
-/// A log10 axis over whole decades `[10^lo, 10^hi]` mapped to `[p0, p1]` pixels.
+/// A log10 axis: `[10^lo, 10^hi]` mapped to `[p0, p1]` pixels; the lower end may sit below a
+/// whole decade (`floor`) so that the smallest values do not vanish into the axis.
 #[derive(Debug, Clone, Copy)]
 struct LogAxis {
     lo: i32,
     hi: i32,
+    floor: f64,
     p0: f64,
     p1: f64,
 }
 
 impl LogAxis {
-    /// Decades covering `[min, max]` (both > 0).
+    /// Whole decades covering `[min, max]` (both > 0).
     fn covering(min: f64, max: f64, p0: f64, p1: f64) -> Self {
         let lo = clamp_exp(min.max(1.0).log10().floor());
         let mut hi = clamp_exp(max.max(1.0).log10().ceil());
         if hi <= lo {
             hi = lo + 1;
         }
-        Self { lo, hi, p0, p1 }
+        Self {
+            lo,
+            hi,
+            floor: f64::from(lo),
+            p0,
+            p1,
+        }
+    }
+
+    /// The same, reaching `below` decades under the lowest one.
+    fn with_margin(mut self, below: f64) -> Self {
+        self.floor = f64::from(self.lo) - below;
+        self
     }
 
     fn px(&self, v: f64) -> f64 {
-        let l = if v > 0.0 { v.log10() } else { f64::from(self.lo) };
-        let l = l.clamp(f64::from(self.lo), f64::from(self.hi));
-        self.p0 + (l - f64::from(self.lo)) / f64::from(self.hi - self.lo) * (self.p1 - self.p0)
+        let l = if v > 0.0 { v.log10() } else { self.floor };
+        let l = l.clamp(self.floor, f64::from(self.hi));
+        self.p0 + (l - self.floor) / (f64::from(self.hi) - self.floor) * (self.p1 - self.p0)
     }
 }
 
@@ -138,7 +152,13 @@ fn time_label(t: f64, step: f64) -> String {
     let neg = if t < 0.0 { "-" } else { "" };
     let t = t.abs();
     if step < 1.0 {
-        let decimals = if step < 0.01 { 3 } else if step < 0.1 { 2 } else { 1 };
+        let decimals = if step < 0.01 {
+            3
+        } else if step < 0.1 {
+            2
+        } else {
+            1
+        };
         return format!("{neg}{t:.decimals$}s");
     }
     // Whole seconds from here on.
@@ -169,12 +189,22 @@ pub(crate) fn render(s: &ReviewSummary, plot: &Plot) -> String {
         o,
         r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="DejaVu Sans, Helvetica, Arial, sans-serif" font-size="12">"#
     );
-    let _ = writeln!(o, r#"<rect x="0" y="0" width="{W}" height="{H}" fill="white"/>"#);
+    let _ = writeln!(
+        o,
+        r#"<rect x="0" y="0" width="{W}" height="{H}" fill="white"/>"#
+    );
 
-    let mut manipulators: Vec<&str> =
-        s.runs.iter().filter_map(|r| r.start.as_ref().map(|st| st.manipulator.as_str())).collect();
+    let mut manipulators: Vec<&str> = s
+        .runs
+        .iter()
+        .filter_map(|r| r.start.as_ref().map(|st| st.manipulator.as_str()))
+        .collect();
     manipulators.dedup();
-    let manip = if manipulators.is_empty() { "unknown manipulator".to_string() } else { manipulators.join(", ") };
+    let manip = if manipulators.is_empty() {
+        "unknown manipulator".to_string()
+    } else {
+        manipulators.join(", ")
+    };
     let _ = writeln!(
         o,
         r#"<text x="{}" y="30" text-anchor="middle" font-size="18" font-weight="bold">dujd deadline review — {} — run {}</text>"#,
@@ -182,16 +212,31 @@ pub(crate) fn render(s: &ReviewSummary, plot: &Plot) -> String {
         esc(&manip),
         s.origin.date()
     );
-    let rate = s.counts.miss_rate_percent.map_or_else(String::new, |r| format!(" ({r:.4} %)"));
+    let rate = s
+        .counts
+        .miss_rate_percent
+        .map_or_else(String::new, |r| format!(" ({r:.4} %)"));
+    let plural = |n: u64, one: &str, many: &str| {
+        format!("{} {}", thousands(n), if n == 1 { one } else { many })
+    };
+    let records = if s.counts.miss_records == s.counts.misses {
+        String::new()
+    } else {
+        format!(
+            " · {}",
+            plural(s.counts.miss_records, "miss record", "miss records")
+        )
+    };
     let _ = writeln!(
         o,
-        r#"<text x="{}" y="52" text-anchor="middle" fill="\#444">{} → {} UTC · {} ticks · {} misses{}</text>"#,
+        r##"<text x="{}" y="52" text-anchor="middle" fill="#444">{} → {} UTC · {} ticks · {}{}{}</text>"##,
         W / 2.0,
         esc(&s.first.short()),
         esc(&s.last.short()),
         s.counts.ticks.map_or_else(|| "?".into(), thousands),
-        thousands(s.counts.misses),
-        esc(&rate)
+        plural(s.counts.misses, "miss", "misses"),
+        esc(&rate),
+        records
     );
 
     lateness_panel(&mut o, s, plot);
@@ -204,7 +249,7 @@ fn frame(o: &mut String, top: f64, bottom: f64, title: &str) {
     let _ = writeln!(
         o,
         r#"<text x="{LEFT}" y="{}" font-size="14" font-weight="bold">{}</text>"#,
-        top - 12.0,
+        top - 33.0,
         esc(title)
     );
     let _ = writeln!(
@@ -215,7 +260,14 @@ fn frame(o: &mut String, top: f64, bottom: f64, title: &str) {
     );
 }
 
-fn log_y_axis(o: &mut String, y: &LogAxis, label: impl Fn(i32) -> String, name: &str, top: f64, bottom: f64) {
+fn log_y_axis(
+    o: &mut String,
+    y: &LogAxis,
+    label: impl Fn(i32) -> String,
+    name: &str,
+    top: f64,
+    bottom: f64,
+) {
     for k in y.lo..=y.hi {
         let py = y.px(10_f64.powi(k));
         let _ = writeln!(
@@ -229,7 +281,11 @@ fn log_y_axis(o: &mut String, y: &LogAxis, label: impl Fn(i32) -> String, name: 
         if k < y.hi {
             for m in 2..10 {
                 let pm = y.px(f64::from(m) * 10_f64.powi(k));
-                let _ = writeln!(o, r##"<line x1="{}" y1="{pm:.1}" x2="{LEFT}" y2="{pm:.1}" stroke="#333"/>"##, LEFT - 3.0);
+                let _ = writeln!(
+                    o,
+                    r##"<line x1="{}" y1="{pm:.1}" x2="{LEFT}" y2="{pm:.1}" stroke="#333"/>"##,
+                    LEFT - 3.0
+                );
             }
         }
     }
@@ -241,26 +297,49 @@ fn log_y_axis(o: &mut String, y: &LogAxis, label: impl Fn(i32) -> String, name: 
     );
 }
 
-fn legend(o: &mut String, x: f64, y: f64, items: &[(&str, &str, bool)]) {
-    let h = 18.0 * items.len() as f64 + 8.0;
-    let w = 300.0;
-    let _ = writeln!(
-        o,
-        r##"<rect x="{x}" y="{y}" width="{w}" height="{h}" fill="white" fill-opacity="0.85" stroke="#999"/>"##
-    );
-    for (i, (color, label, dot)) in items.iter().enumerate() {
-        let cy = y + 14.0 + 18.0 * i as f64;
-        if *dot {
-            let _ = writeln!(o, r#"<circle cx="{}" cy="{cy}" r="3.5" fill="{color}"/>"#, x + 20.0);
-        } else {
-            let _ = writeln!(
-                o,
-                r#"<line x1="{}" y1="{cy}" x2="{}" y2="{cy}" stroke="{color}" stroke-width="2.5"/>"#,
-                x + 8.0,
-                x + 32.0
-            );
+/// How a legend entry is drawn.
+#[derive(Debug, Clone, Copy)]
+enum Key {
+    Line,
+    Dashed,
+    Dot,
+}
+
+/// A one-row legend between a panel's title and its frame, so it never hides data.
+fn legend(o: &mut String, y: f64, items: &[(&str, &str, Key)]) {
+    let mut x = LEFT;
+    for (color, label, key) in items {
+        match key {
+            Key::Dot => {
+                let _ = writeln!(
+                    o,
+                    r#"<circle cx="{}" cy="{y}" r="3.5" fill="{color}"/>"#,
+                    x + 12.0
+                );
+            }
+            Key::Line | Key::Dashed => {
+                let dash = if matches!(key, Key::Dashed) {
+                    r#" stroke-dasharray="5,4""#
+                } else {
+                    ""
+                };
+                let _ = writeln!(
+                    o,
+                    r#"<line x1="{x}" y1="{y}" x2="{}" y2="{y}" stroke="{color}" stroke-width="2.5"{dash}/>"#,
+                    x + 24.0
+                );
+            }
         }
-        let _ = writeln!(o, r#"<text x="{}" y="{}">{}</text>"#, x + 40.0, cy + 4.0, esc(label));
+        let _ = writeln!(
+            o,
+            r##"<text x="{}" y="{}" fill="#222">{}</text>"##,
+            x + 30.0,
+            y + 4.0,
+            esc(label)
+        );
+        #[allow(clippy::cast_precision_loss)]
+        let width = label.chars().count() as f64 * 6.6;
+        x += 30.0 + width + 26.0;
     }
 }
 
@@ -281,13 +360,27 @@ fn decimate(points: &[(f64, Percentiles)], x: &LinAxis) -> Vec<(f64, f64, f64, f
             _ => out.push((px, p50, 1.0, p99, max)),
         }
     }
-    out.into_iter().map(|(px, sum, n, p99, max)| (px, sum / n, p99, max)).collect()
+    out.into_iter()
+        .map(|(px, sum, n, p99, max)| (px, sum / n, p99, max))
+        .collect()
 }
 
 fn lateness_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
-    frame(o, P1_TOP, P1_BOTTOM, "Lateness over time (wake lateness per 1 s window; misses)");
-    let xs = plot.windows.iter().flatten().map(|(t, _)| *t).chain(plot.misses.iter().map(|(t, _)| *t));
-    let (mut xmin, mut xmax) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| (a.min(t), b.max(t)));
+    frame(
+        o,
+        P1_TOP,
+        P1_BOTTOM,
+        "Lateness over time: wake lateness per 1 s summary window, and every miss",
+    );
+    let xs = plot
+        .windows
+        .iter()
+        .flatten()
+        .map(|(t, _)| *t)
+        .chain(plot.misses.iter().map(|(t, _)| *t));
+    let (mut xmin, mut xmax) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
+        (a.min(t), b.max(t))
+    });
     if !xmin.is_finite() {
         (xmin, xmax) = (0.0, 1.0);
     }
@@ -298,7 +391,12 @@ fn lateness_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
         xmin -= 0.5;
         xmax += 0.5;
     }
-    let x = LinAxis { lo: xmin, hi: xmax, p0: LEFT, p1: RIGHT };
+    let x = LinAxis {
+        lo: xmin,
+        hi: xmax,
+        p0: LEFT,
+        p1: RIGHT,
+    };
     #[allow(clippy::cast_precision_loss)]
     let ys = plot
         .windows
@@ -313,7 +411,14 @@ fn lateness_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
     } else {
         LogAxis::covering(1e3, 1e6, P1_BOTTOM, P1_TOP)
     };
-    log_y_axis(o, &y, ns_decade_label, "wake lateness / miss lateness", P1_TOP, P1_BOTTOM);
+    log_y_axis(
+        o,
+        &y,
+        ns_decade_label,
+        "wake lateness, miss lateness",
+        P1_TOP,
+        P1_BOTTOM,
+    );
 
     // Time ticks.
     let step = time_step(xmax - xmin);
@@ -333,7 +438,7 @@ fn lateness_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
         o,
         r#"<text x="{}" y="{}" text-anchor="middle">time since start of run ({})</text>"#,
         (LEFT + RIGHT) / 2.0,
-        P1_BOTTOM + 40.0,
+        P1_BOTTOM + 38.0,
         esc(&s.origin.short())
     );
 
@@ -363,7 +468,16 @@ fn lateness_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
                 points.trim_end()
             );
             if pts.len() == 1 {
-                let _ = writeln!(o, r#"<circle cx="{:.1}" cy="{:.1}" r="2" fill="{color}"/>"#, pts[0].0, y.px(match pick { 1 => pts[0].1, 2 => pts[0].2, _ => pts[0].3 }));
+                let _ = writeln!(
+                    o,
+                    r#"<circle cx="{:.1}" cy="{:.1}" r="2" fill="{color}"/>"#,
+                    pts[0].0,
+                    y.px(match pick {
+                        1 => pts[0].1,
+                        2 => pts[0].2,
+                        _ => pts[0].3,
+                    })
+                );
             }
         }
     }
@@ -380,23 +494,33 @@ fn lateness_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
     for (t, l) in misses {
         #[allow(clippy::cast_precision_loss)]
         let v = *l as f64;
-        let _ = writeln!(o, r#"<circle class="miss" cx="{:.1}" cy="{:.1}" r="3"/>"#, x.px(*t), y.px(v));
+        let _ = writeln!(
+            o,
+            r#"<circle class="miss" cx="{:.1}" cy="{:.1}" r="3"/>"#,
+            x.px(*t),
+            y.px(v)
+        );
     }
     let _ = writeln!(o, "</g>");
     let miss_label = if shown_all {
-        "deadline miss: lateness (finished − deadline)".to_string()
+        format!(
+            "deadline miss ({}): lateness = finished − deadline",
+            plot.misses.len()
+        )
     } else {
-        format!("worst {MAX_MISS_MARKERS} of {} misses: lateness", plot.misses.len())
+        format!(
+            "worst {MAX_MISS_MARKERS} of {} misses: lateness",
+            plot.misses.len()
+        )
     };
     legend(
         o,
-        RIGHT - 310.0,
-        P1_TOP + 10.0,
+        P1_TOP - 12.0,
         &[
-            (C_MAX, "wake lateness, window max", false),
-            (C_P99, "wake lateness, window p99", false),
-            (C_P50, "wake lateness, window p50", false),
-            (C_MISS, &miss_label, true),
+            (C_MAX, "window max", Key::Line),
+            (C_P99, "window p99", Key::Line),
+            (C_P50, "window p50", Key::Line),
+            (C_MISS, &miss_label, Key::Dot),
         ],
     );
 }
@@ -415,24 +539,56 @@ fn log_bins(h: &Hist) -> BTreeMap<i32, u64> {
 }
 
 /// One histogram series: class suffix, colour, name, log bins, percentiles.
-type Series<'a> = (&'static str, &'static str, &'static str, BTreeMap<i32, u64>, Option<&'a Percentiles>);
+type Series<'a> = (
+    &'static str,
+    &'static str,
+    &'static str,
+    BTreeMap<i32, u64>,
+    Option<&'a Percentiles>,
+);
 
 fn histogram_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
     let approx = if s.latency.exact {
         String::new()
     } else {
-        format!(" — approximate ({} windows from percentiles)", s.latency.approximate_windows)
+        format!(
+            " — approximate ({} windows from percentiles)",
+            s.latency.approximate_windows
+        )
     };
-    frame(o, P2_TOP, P2_BOTTOM, &format!("Latency histograms over the selection (merged hdr histograms){approx}"));
+    frame(
+        o,
+        P2_TOP,
+        P2_BOTTOM,
+        &format!("Latency histograms over the selection (merged hdr histograms){approx}"),
+    );
     let series: Vec<Series<'_>> = [
-        ("wake", C_WAKE, "wake lateness", plot.wake.as_ref(), s.latency.wake_lateness.as_ref()),
-        ("tick", C_TICK, "tick time", plot.tick.as_ref(), s.latency.tick_time.as_ref()),
+        (
+            "wake",
+            C_WAKE,
+            "wake lateness",
+            plot.wake.as_ref(),
+            s.latency.wake_lateness.as_ref(),
+        ),
+        (
+            "tick",
+            C_TICK,
+            "tick time",
+            plot.tick.as_ref(),
+            s.latency.tick_time.as_ref(),
+        ),
     ]
     .into_iter()
     .filter_map(|(c, col, name, h, p)| h.map(|h| (c, col, name, log_bins(h), p)))
     .collect();
-    let lo_bin = series.iter().filter_map(|x| x.3.keys().next().copied()).min();
-    let hi_bin = series.iter().filter_map(|x| x.3.keys().next_back().copied()).max();
+    let lo_bin = series
+        .iter()
+        .filter_map(|x| x.3.keys().next().copied())
+        .min();
+    let hi_bin = series
+        .iter()
+        .filter_map(|x| x.3.keys().next_back().copied())
+        .max();
     let (Some(lo_bin), Some(hi_bin)) = (lo_bin, hi_bin) else {
         let _ = writeln!(
             o,
@@ -443,16 +599,30 @@ fn histogram_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
         return;
     };
     let bpd = 10_i32;
+    let lo = lo_bin.div_euclid(bpd);
     let x = LogAxis {
-        lo: lo_bin.div_euclid(bpd),
-        hi: (hi_bin + 1 + bpd - 1).div_euclid(bpd).max(lo_bin.div_euclid(bpd) + 1),
+        lo,
+        hi: (hi_bin + bpd).div_euclid(bpd).max(lo + 1),
+        floor: f64::from(lo),
         p0: LEFT,
         p1: RIGHT,
     };
-    let max_count = series.iter().flat_map(|x| x.3.values().copied()).max().unwrap_or(1);
+    let max_count = series
+        .iter()
+        .flat_map(|x| x.3.values().copied())
+        .max()
+        .unwrap_or(1);
+    // A third of a decade under 1, so that a bin holding a single tick still shows.
     #[allow(clippy::cast_precision_loss)]
-    let y = LogAxis::covering(1.0, max_count as f64, P2_BOTTOM, P2_TOP);
-    log_y_axis(o, &y, count_decade_label, "ticks per bin (10 bins/decade)", P2_TOP, P2_BOTTOM);
+    let y = LogAxis::covering(1.0, max_count as f64, P2_BOTTOM, P2_TOP).with_margin(0.3);
+    log_y_axis(
+        o,
+        &y,
+        count_decade_label,
+        "ticks per bin (10 bins/decade)",
+        P2_TOP,
+        P2_BOTTOM,
+    );
     for k in x.lo..=x.hi {
         let px = x.px(10_f64.powi(k));
         let _ = writeln!(
@@ -465,7 +635,11 @@ fn histogram_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
         if k < x.hi {
             for m in 2..10 {
                 let pm = x.px(f64::from(m) * 10_f64.powi(k));
-                let _ = writeln!(o, r##"<line x1="{pm:.1}" y1="{P2_BOTTOM}" x2="{pm:.1}" y2="{}" stroke="#333"/>"##, P2_BOTTOM + 3.0);
+                let _ = writeln!(
+                    o,
+                    r##"<line x1="{pm:.1}" y1="{P2_BOTTOM}" x2="{pm:.1}" y2="{}" stroke="#333"/>"##,
+                    P2_BOTTOM + 3.0
+                );
             }
         }
     }
@@ -473,7 +647,7 @@ fn histogram_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
         o,
         r#"<text x="{}" y="{}" text-anchor="middle">latency (log scale)</text>"#,
         (LEFT + RIGHT) / 2.0,
-        P2_BOTTOM + 40.0
+        P2_BOTTOM + 38.0
     );
     let bin_px = |b: i32| x.px(10_f64.powf(f64::from(b) / BINS_PER_DECADE));
     let mut legend_items = Vec::new();
@@ -482,7 +656,12 @@ fn histogram_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
         for b in lo_bin..=hi_bin {
             #[allow(clippy::cast_precision_loss)]
             let py = bins.get(&b).map_or(P2_BOTTOM, |&c| y.px(c as f64));
-            let _ = write!(d, " L{:.1},{py:.1} L{:.1},{py:.1}", bin_px(b), bin_px(b + 1));
+            let _ = write!(
+                d,
+                " L{:.1},{py:.1} L{:.1},{py:.1}",
+                bin_px(b),
+                bin_px(b + 1)
+            );
         }
         let _ = write!(d, " L{:.1},{P2_BOTTOM:.1} Z", bin_px(hi_bin + 1));
         let _ = writeln!(
@@ -509,12 +688,10 @@ fn histogram_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
             ),
         ));
     }
-    let items: Vec<(&str, &str, bool)> = legend_items.iter().map(|(c, l)| (*c, l.as_str(), false)).collect();
-    legend(o, RIGHT - 310.0, P2_TOP + 10.0, &items);
-    let _ = writeln!(
-        o,
-        r##"<text x="{}" y="{}" text-anchor="end" fill="#666">dashed: p99</text>"##,
-        RIGHT - 10.0,
-        P2_TOP + 26.0 + 18.0 * items.len() as f64
-    );
+    let mut items: Vec<(&str, &str, Key)> = legend_items
+        .iter()
+        .map(|(c, l)| (*c, l.as_str(), Key::Line))
+        .collect();
+    items.push(("#666", "p99", Key::Dashed));
+    legend(o, P2_TOP - 12.0, &items);
 }

@@ -1,0 +1,264 @@
+//! `dujd run`: the fixed-rate loop.
+//!
+//! Start-up, once: validate the config, build the controller's workspace, open the iceoryx2
+//! node and ports (dead nodes are cleaned up there), start the logger thread, pin the loop
+//! thread, optionally SCHED_FIFO and mlockall (warn, or fail when `strict`), pre-fault the
+//! stack. Then each tick: wait for the absolute deadline (clock_nanosleep TIMER_ABSTIME;
+//! missed periods are skipped and counted, never burst), take the newest command, run the
+//! pure [`crate::control::Controller`] tick, publish the setpoint (every tick) and, every
+//! `status_every_ticks`, the `LoopStatus`; measure the phases and hand timing and any miss to
+//! the logger through lock-free rings. The tick allocates nothing, locks nothing, formats
+//! nothing (test `loop_tick_allocates_nothing`). SIGINT/SIGTERM stop it cleanly.
+
+use std::sync::atomic::Ordering;
+
+use anyhow::{bail, Context};
+use messages::{JointSetpoint, LoopStatus, ServiceNames, SetpointStatus};
+
+use crate::config::Config;
+use crate::control::{Controller, Rejection};
+use crate::io::{DaemonPorts, IoConfig};
+use crate::log::{LogSender, MissRecord, StartInfo, TickSample};
+use crate::rt::{self, Clock, MonotonicClock, Pacer, Wake};
+
+/// Options from the command line that override the file.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Service prefix override.
+    pub service_prefix: Option<String>,
+    /// iceoryx2 global prefix (test isolation).
+    pub iceoryx_prefix: Option<String>,
+    /// Stop after this many seconds.
+    pub duration_s: Option<f64>,
+    /// Deadline log override.
+    pub deadline_log: Option<std::path::PathBuf>,
+}
+
+/// The loop's state: everything the tick touches, built at start-up.
+#[derive(Debug)]
+pub struct Daemon {
+    controller: Controller,
+    ports: DaemonPorts,
+    log: LogSender,
+    setpoint_seq: u64,
+    status_seq: u64,
+    ticks: u64,
+    misses: u64,
+    deadline_ns: u64,
+    status_every_ticks: u64,
+    rate_hz: u32,
+    last_status: SetpointStatus,
+}
+
+/// What one tick measured.
+#[derive(Debug, Clone, Copy)]
+pub struct TickReport {
+    /// The setpoint published.
+    pub setpoint: JointSetpoint,
+    /// Whether the tick finished after its deadline.
+    pub missed: bool,
+}
+
+impl Daemon {
+    /// Builds the controller and opens the ports (start-up: allocates and logs).
+    pub fn new(config: &Config, io: &IoConfig, log: LogSender) -> anyhow::Result<Self> {
+        let ports = DaemonPorts::open(io).context("opening the iceoryx2 services")?;
+        Ok(Self {
+            controller: Controller::new(config),
+            ports,
+            log,
+            setpoint_seq: 0,
+            status_seq: 0,
+            ticks: 0,
+            misses: 0,
+            deadline_ns: config.control_loop.deadline_ns,
+            status_every_ticks: config.control_loop.status_every_ticks,
+            rate_hz: config.control_loop.rate_hz.round() as u32,
+            last_status: SetpointStatus::Waiting,
+        })
+    }
+
+    /// One tick after waking from `wake`. Allocation-free.
+    pub fn tick(&mut self, wake: &Wake, clock: &impl Clock) -> TickReport {
+        let command = self.ports.latest_command().ok().flatten();
+        let compute_start = clock.now_ns();
+        let decision = self.controller.tick(compute_start, command.as_ref());
+        let publish_start = clock.now_ns();
+        self.setpoint_seq += 1;
+        let mut setpoint = decision.setpoint;
+        setpoint.seq = self.setpoint_seq;
+        setpoint.stamp_ns = publish_start;
+        let _ = self.ports.publish_setpoint(&setpoint);
+        self.ticks += 1;
+        self.last_status = decision.status;
+        let shared = std::sync::Arc::clone(&self.log.shared);
+        let counters = self.controller.counters();
+        shared.ticks.store(self.ticks, Ordering::Relaxed);
+        shared.rejected.store(counters.rejected, Ordering::Relaxed);
+        if let Some(r) = counters.last_rejection {
+            let code = match r {
+                Rejection::NonFinitePosition => 1,
+                Rejection::NonFiniteQuaternion => 2,
+                Rejection::QuaternionNorm => 3,
+            };
+            shared.last_rejection.store(code, Ordering::Relaxed);
+        }
+        if self.ticks % self.status_every_ticks == 0 {
+            self.status_seq += 1;
+            let load = |a: &[std::sync::atomic::AtomicU64; 4]| {
+                [0, 1, 2, 3].map(|i| a[i].load(Ordering::Relaxed))
+            };
+            let status = LoopStatus {
+                seq: self.status_seq,
+                stamp_ns: clock.now_ns(),
+                ticks: self.ticks,
+                deadline_misses: self.misses,
+                skipped_periods: shared.skipped.load(Ordering::Relaxed),
+                rejected_commands: counters.rejected,
+                unreachable_commands: counters.unreachable,
+                stale_ticks: counters.stale_ticks,
+                log_records_lost: shared.lost.load(Ordering::Relaxed),
+                window_ticks: shared.window_ticks.load(Ordering::Relaxed),
+                wake_lateness_ns: load(&shared.wake),
+                tick_duration_ns: load(&shared.tick),
+                rate_hz: self.rate_hz,
+                mode: decision.status.as_u32(),
+            };
+            let _ = self.ports.publish_status(&status);
+        }
+        let finished = clock.now_ns();
+        let deadline = wake.scheduled_ns + self.deadline_ns;
+        self.log.sample(TickSample {
+            wake_lateness_ns: wake.wake_lateness_ns,
+            tick_ns: finished.saturating_sub(wake.woke_ns),
+        });
+        let missed = finished > deadline;
+        if missed {
+            self.misses += 1;
+            shared.misses.store(self.misses, Ordering::Relaxed);
+            self.log.miss(MissRecord {
+                tick: wake.tick,
+                scheduled_ns: wake.scheduled_ns,
+                woke_ns: wake.woke_ns,
+                finished_ns: finished,
+                deadline_ns: deadline,
+                compute_ns: publish_start - compute_start,
+                publish_ns: finished - publish_start,
+                skipped_periods: wake.skipped_periods,
+                status: decision.status,
+                iterations: setpoint.iterations,
+                branch: setpoint.branch,
+            });
+        }
+        TickReport { setpoint, missed }
+    }
+
+    /// The counters of the controller.
+    pub fn controller(&self) -> &Controller {
+        &self.controller
+    }
+}
+
+/// Applies the real-time settings of the config, warning or failing (strict) when refused.
+fn apply_rt_settings(config: &Config) -> anyhow::Result<(i64, i64)> {
+    let l = &config.control_loop;
+    let strict = l.strict;
+    let handle = |what: &str, r: Result<(), rt::RtError>| -> anyhow::Result<bool> {
+        match r {
+            Ok(()) => Ok(true),
+            Err(e) if strict => bail!("{what}: {e} (loop.strict = true)"),
+            Err(e) => {
+                tracing::warn!("{what}: {e}; continuing without it (set loop.strict = true to fail instead)");
+                Ok(false)
+            }
+        }
+    };
+    let mut cpu = -1;
+    if let Some(c) = l.cpu {
+        if handle("pinning the loop thread", rt::pin_current_thread(c))? {
+            cpu = c as i64;
+        }
+    }
+    let mut prio = 0;
+    if let Some(p) = l.priority {
+        if handle("SCHED_FIFO", rt::set_fifo_priority(p))? {
+            prio = i64::from(p);
+        }
+        let _ = rt::set_timer_slack_ns(1);
+    }
+    if l.lock_memory {
+        handle("mlockall", rt::lock_memory())?;
+    }
+    rt::prefault_stack(256 * 1024);
+    Ok((cpu, prio))
+}
+
+/// Runs the daemon until SIGINT/SIGTERM or the duration; returns the exit code.
+pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<()> {
+    let log_path = options.deadline_log.clone().unwrap_or_else(|| config.control_loop.deadline_log.clone());
+    crate::log::init_tracing(&log_path)
+        .with_context(|| format!("opening the deadline log {}", log_path.display()))?;
+    let stop = rt::install_stop_flag().context("installing the SIGINT/SIGTERM handler")?;
+    let prefix = options.service_prefix.clone().unwrap_or_else(|| config.service_prefix.clone());
+    let names = ServiceNames::new(&prefix, &config.name).context("service names")?;
+    let mut io = IoConfig::new(names.clone(), format!("dujd_{}", config.name));
+    io.iceoryx_prefix = options.iceoryx_prefix.clone();
+    let l = &config.control_loop;
+    let info = StartInfo {
+        manipulator: config.name.clone(),
+        config: config.path.display().to_string(),
+        rate_hz: l.rate_hz,
+        period_ns: l.period_ns,
+        deadline_ns: l.deadline_ns,
+        cpu: l.cpu.map_or(-1, |c| c as i64),
+        priority: l.priority.map_or(0, i64::from),
+        summary_interval_ns: l.summary_interval_ns,
+    };
+    // Ring: ten seconds of samples at the configured rate, at least 4096.
+    let capacity = ((l.rate_hz * 10.0) as usize).max(4096);
+    let (sender, logger) = crate::log::start(info, capacity).context("starting the logger thread")?;
+    let shared = std::sync::Arc::clone(&sender.shared);
+    let mut daemon = Daemon::new(config, &io, sender)?;
+    let (cpu, prio) = apply_rt_settings(config)?;
+    tracing::info!(
+        "dujd {} on {}: {} Hz, services {} -> {} (status {}), cpu {}, priority {}, deadline log {}",
+        config.name,
+        config.path.display(),
+        l.rate_hz,
+        names.command,
+        names.setpoint,
+        names.status,
+        if cpu >= 0 { cpu.to_string() } else { "any".into() },
+        if prio > 0 { format!("FIFO {prio}") } else { "normal".into() },
+        log_path.display()
+    );
+    let clock = MonotonicClock::with_stop_flag(stop);
+    let start = clock.now_ns();
+    let end = options.duration_s.map(|d| start + (d * 1e9) as u64);
+    let mut pacer = Pacer::new(clock, l.period_ns, start);
+    while !stop.load(Ordering::Relaxed) {
+        let wake = pacer.wait_next();
+        if stop.load(Ordering::Relaxed) || end.is_some_and(|e| wake.woke_ns >= e) {
+            break;
+        }
+        shared.skipped.store(pacer.total_skipped(), Ordering::Relaxed);
+        daemon.tick(&wake, pacer.clock());
+    }
+    shared.stop.store(true, Ordering::Release);
+    let totals = logger.join().map_err(|_| anyhow::anyhow!("the logger thread panicked"))?;
+    let c = daemon.controller().counters();
+    tracing::info!(
+        "stopped after {} ticks: {} deadline misses, {} periods skipped, {} rejected, {} unreachable; wake lateness p50 {} µs p99 {} µs max {} µs; tick p50 {} µs p99 {} µs",
+        shared.ticks.load(Ordering::Relaxed),
+        shared.misses.load(Ordering::Relaxed),
+        pacer.total_skipped(),
+        c.rejected,
+        c.unreachable,
+        totals.wake[0] / 1000,
+        totals.wake[2] / 1000,
+        totals.wake[4] / 1000,
+        totals.tick[0] / 1000,
+        totals.tick[2] / 1000,
+    );
+    Ok(())
+}
