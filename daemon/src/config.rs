@@ -12,8 +12,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 use kinematics::{
-    Arm, DampingSchedule, JointLimit, JointLimits, Joints, Manipulator, Solver, SolverOptions,
-    Wrist,
+    Arm, DampingSchedule, JointLimit, JointLimits, Joints, Manipulator, Solver, SolverOptions, Wrist,
 };
 use serde::Deserialize;
 
@@ -380,9 +379,18 @@ impl RawConfig {
         };
         let arm = match self.arm.kind.as_str() {
             "cartesian" | "cylindrical-1" | "cylindrical-2" | "spherical" => {
-                for (key, v) in [("arm.l1", self.arm.l1), ("arm.l2", self.arm.l2), ("arm.l3", self.arm.l3), ("arm.l4", self.arm.l4)] {
+                for (key, v) in [
+                    ("arm.l1", self.arm.l1),
+                    ("arm.l2", self.arm.l2),
+                    ("arm.l3", self.arm.l3),
+                    ("arm.l4", self.arm.l4),
+                ] {
                     if let Some(v) = v {
-                        c.fail(key, v, &format!("is only used by the articulated arm, not {}", self.arm.kind));
+                        c.fail(
+                            key,
+                            v,
+                            &format!("is only used by the articulated arm, not {}", self.arm.kind),
+                        );
                     }
                 }
                 match self.arm.kind.as_str() {
@@ -399,7 +407,11 @@ impl RawConfig {
                 l4: c.non_negative("arm.l4", self.arm.l4.unwrap_or(0.0)),
             },
             other => {
-                c.fail("arm.type", format!("{other:?}"), "must be one of cartesian, cylindrical-1, cylindrical-2, spherical, articulated");
+                c.fail(
+                    "arm.type",
+                    format!("{other:?}"),
+                    "must be one of cartesian, cylindrical-1, cylindrical-2, spherical, articulated",
+                );
                 Arm::Cartesian
             }
         };
@@ -453,14 +465,15 @@ impl RawConfig {
         if rate_hz.is_finite() && !(1.0..=20_000.0).contains(&rate_hz) {
             c.fail("loop.rate-hz", rate_hz, "must be between 1 and 20000");
         }
-        let period_ns = if rate_hz.is_finite() && rate_hz > 0.0 { (1e9 / rate_hz).round() as u64 } else { 1_000_000 };
+        let period_ns =
+            if rate_hz.is_finite() && rate_hz > 0.0 { (1e9 / rate_hz).round() as u64 } else { 1_000_000 };
         let deadline_ns = match l.deadline_us {
             Some(us) => (c.positive("loop.deadline-us", us) * 1e3) as u64,
             None => period_ns,
         };
         let cpu = match l.cpu {
             None => None,
-            Some(cpu) if cpu >= 0 && cpu < 1024 => Some(cpu as usize),
+            Some(cpu) if (0..1024).contains(&cpu) => Some(cpu as usize),
             Some(cpu) => {
                 c.fail("loop.cpu", cpu, "must be a CPU index between 0 and 1023");
                 None
@@ -522,7 +535,11 @@ impl RawConfig {
                 }
                 let mut h = home;
                 if !m.wrap_into_limits(&mut h, 1e-9) {
-                    c.fail("loop.home", format!("{:?}", l.home.unwrap_or_default()), "must lie within the joint limits");
+                    c.fail(
+                        "loop.home",
+                        format!("{:?}", l.home.unwrap_or_default()),
+                        "must lie within the joint limits",
+                    );
                 }
             }
         }

@@ -126,7 +126,7 @@ impl Controller {
             return Err(Rejection::NonFiniteQuaternion);
         }
         let norm = c.orientation_xyzw.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if !((norm - 1.0).abs() <= self.quaternion_tolerance) {
+        if (norm - 1.0).abs() > self.quaternion_tolerance || norm.is_nan() {
             return Err(Rejection::QuaternionNorm);
         }
         Ok(Pose::from_quaternion(c.position_m, c.orientation_xyzw))
@@ -255,7 +255,9 @@ mod tests {
     use std::path::Path;
 
     fn controller() -> Controller {
-        let config = Config::load(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../config/articulated-fts.toml"))).unwrap();
+        let config =
+            Config::load(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../config/articulated-fts.toml")))
+                .unwrap();
         Controller::new(&config)
     }
 
@@ -306,7 +308,8 @@ mod tests {
         .into_iter()
         .enumerate()
         {
-            let cmd = PoseCommand { seq: k as u64, position_m: p, orientation_xyzw: q, ..PoseCommand::default() };
+            let cmd =
+                PoseCommand { seq: k as u64, position_m: p, orientation_xyzw: q, ..PoseCommand::default() };
             let d = c.tick(k as u64, Some(&cmd));
             assert_eq!(d.status, SetpointStatus::Rejected);
             assert_eq!(c.joints(), before);

@@ -84,11 +84,7 @@ pub struct IoConfig {
 impl IoConfig {
     /// A configuration with iceoryx2's configured prefix.
     pub fn new(service_names: ServiceNames, node_name: impl Into<String>) -> Self {
-        Self {
-            service_names,
-            iceoryx_prefix: None,
-            node_name: node_name.into(),
-        }
+        Self { service_names, iceoryx_prefix: None, node_name: node_name.into() }
     }
 }
 
@@ -182,10 +178,7 @@ pub enum IoError {
         source: NodeCreationFailure,
     },
     /// A service could not be opened or created.
-    #[error(
-        "opening or creating service {service:?} failed: {source}{}",
-        open_hint(source)
-    )]
+    #[error("opening or creating service {service:?} failed: {source}{}", open_hint(source))]
     OpenService {
         /// The service name.
         service: String,
@@ -269,8 +262,7 @@ fn open_hint(e: &PublishSubscribeOpenOrCreateError) -> &'static str {
 }
 
 fn holder_text(pid: Option<i32>) -> String {
-    pid.map(|p| format!(" (held by pid {p})"))
-        .unwrap_or_default()
+    pid.map(|p| format!(" (held by pid {p})")).unwrap_or_default()
 }
 
 type Svc = ipc::Service;
@@ -303,37 +295,22 @@ impl DaemonPorts {
 
         // The setpoint publisher first: a second daemon fails here, before touching anything.
         let setpoint_service = open_topic::<JointSetpoint>(&node, &names.setpoint, SETPOINT_QOS)?;
-        let setpoint_pub = setpoint_service
-            .publisher_builder()
-            .create()
-            .map_err(|source| match source {
-                PublisherCreateError::ExceedsMaxSupportedPublishers => IoError::AlreadyRunning {
-                    service: names.setpoint.clone(),
-                    holder_pid: publisher_pid(&setpoint_service),
-                },
-                source => IoError::CreatePublisher {
-                    service: names.setpoint.clone(),
-                    source,
-                },
-            })?;
+        let setpoint_pub = setpoint_service.publisher_builder().create().map_err(|source| match source {
+            PublisherCreateError::ExceedsMaxSupportedPublishers => IoError::AlreadyRunning {
+                service: names.setpoint.clone(),
+                holder_pid: publisher_pid(&setpoint_service),
+            },
+            source => IoError::CreatePublisher { service: names.setpoint.clone(), source },
+        })?;
 
         let status_service = open_topic::<LoopStatus>(&node, &names.status, STATUS_QOS)?;
-        let status_pub =
-            status_service
-                .publisher_builder()
-                .create()
-                .map_err(|source| match source {
-                    PublisherCreateError::ExceedsMaxSupportedPublishers => {
-                        IoError::AlreadyRunning {
-                            service: names.status.clone(),
-                            holder_pid: publisher_pid(&status_service),
-                        }
-                    }
-                    source => IoError::CreatePublisher {
-                        service: names.status.clone(),
-                        source,
-                    },
-                })?;
+        let status_pub = status_service.publisher_builder().create().map_err(|source| match source {
+            PublisherCreateError::ExceedsMaxSupportedPublishers => IoError::AlreadyRunning {
+                service: names.status.clone(),
+                holder_pid: publisher_pid(&status_service),
+            },
+            source => IoError::CreatePublisher { service: names.status.clone(), source },
+        })?;
 
         let command_service = open_topic::<PoseCommand>(&node, &names.command, COMMAND_QOS)?;
         let command_sub = create_subscriber(&command_service, &names.command, COMMAND_QOS)?;
@@ -387,9 +364,7 @@ impl DaemonPorts {
 
     /// Subscribers currently connected to the setpoint service.
     pub fn setpoint_subscribers(&self) -> usize {
-        self.setpoint_service
-            .dynamic_config()
-            .number_of_subscribers()
+        self.setpoint_service.dynamic_config().number_of_subscribers()
     }
 
     /// The iceoryx2 node.
@@ -420,19 +395,13 @@ impl ClientPorts {
         let names = &cfg.service_names;
 
         let command_service = open_topic::<PoseCommand>(&node, &names.command, COMMAND_QOS)?;
-        let command_pub = command_service
-            .publisher_builder()
-            .create()
-            .map_err(|source| match source {
-                PublisherCreateError::ExceedsMaxSupportedPublishers => IoError::CommandTopicBusy {
-                    service: names.command.clone(),
-                    holder_pid: publisher_pid(&command_service),
-                },
-                source => IoError::CreatePublisher {
-                    service: names.command.clone(),
-                    source,
-                },
-            })?;
+        let command_pub = command_service.publisher_builder().create().map_err(|source| match source {
+            PublisherCreateError::ExceedsMaxSupportedPublishers => IoError::CommandTopicBusy {
+                service: names.command.clone(),
+                holder_pid: publisher_pid(&command_service),
+            },
+            source => IoError::CreatePublisher { service: names.command.clone(), source },
+        })?;
 
         let setpoint_service = open_topic::<JointSetpoint>(&node, &names.setpoint, SETPOINT_QOS)?;
         let setpoint_sub = create_subscriber(&setpoint_service, &names.setpoint, SETPOINT_QOS)?;
@@ -458,16 +427,9 @@ impl ClientPorts {
     }
 
     /// Calls `f` on every pending setpoint, oldest first; returns how many there were.
-    pub fn receive_setpoints(
-        &mut self,
-        mut f: impl FnMut(&JointSetpoint),
-    ) -> Result<usize, IoError> {
+    pub fn receive_setpoints(&mut self, mut f: impl FnMut(&JointSetpoint)) -> Result<usize, IoError> {
         let mut n = 0;
-        while let Some(sample) = self
-            .setpoint_sub
-            .receive()
-            .map_err(|_| IoError::Port(PortError::Receive))?
-        {
+        while let Some(sample) = self.setpoint_sub.receive().map_err(|_| IoError::Port(PortError::Receive))? {
             f(sample.payload());
             n += 1;
         }
@@ -495,10 +457,7 @@ impl ClientPorts {
 /// Has iceoryx2 install its signal handlers now (its singleton is created by the first
 /// termination poll, which a zero-length `Node::wait` performs), then puts ours back on top.
 fn settle_signal_handlers(node: &Node<Svc>) -> Result<(), IoError> {
-    debug_assert_eq!(
-        node.signal_handling_mode(),
-        SignalHandlingMode::HandleTerminationRequests
-    );
+    debug_assert_eq!(node.signal_handling_mode(), SignalHandlingMode::HandleTerminationRequests);
     // The result only says whether a signal was recorded; none can be, as iceoryx2's handler
     // did not exist before this call.
     let _ = node.wait(core::time::Duration::ZERO);
@@ -511,10 +470,8 @@ fn settle_signal_handlers(node: &Node<Svc>) -> Result<(), IoError> {
 fn iceoryx_config(cfg: &IoConfig) -> Result<Config, IoError> {
     let mut config = Config::global_config().clone();
     if let Some(prefix) = &cfg.iceoryx_prefix {
-        config.global.prefix =
-            FileName::new(prefix.as_bytes()).map_err(|_| IoError::InvalidPrefix {
-                prefix: prefix.clone(),
-            })?;
+        config.global.prefix = FileName::new(prefix.as_bytes())
+            .map_err(|_| IoError::InvalidPrefix { prefix: prefix.clone() })?;
     }
     Ok(config)
 }
@@ -522,17 +479,13 @@ fn iceoryx_config(cfg: &IoConfig) -> Result<Config, IoError> {
 fn create_node(cfg: &IoConfig) -> Result<Node<Svc>, IoError> {
     let config = iceoryx_config(cfg)?;
     remove_dead_nodes(&config);
-    let name = NodeName::new(&cfg.node_name).map_err(|_| IoError::InvalidNodeName {
-        name: cfg.node_name.clone(),
-    })?;
+    let name = NodeName::new(&cfg.node_name)
+        .map_err(|_| IoError::InvalidNodeName { name: cfg.node_name.clone() })?;
     NodeBuilder::new()
         .name(&name)
         .config(&config)
         .create::<Svc>()
-        .map_err(|source| IoError::NodeCreate {
-            node: cfg.node_name.clone(),
-            source,
-        })
+        .map_err(|source| IoError::NodeCreate { node: cfg.node_name.clone(), source })
 }
 
 /// Removes the stale resources of nodes whose process died (so a crashed daemon's or
@@ -571,9 +524,8 @@ fn open_topic<T: Debug + ZeroCopySend>(
     name: &str,
     qos: TopicQos,
 ) -> Result<PubSubService<Svc, T, ()>, IoError> {
-    let service_name = ServiceName::new(name).map_err(|_| IoError::InvalidServiceName {
-        name: name.to_owned(),
-    })?;
+    let service_name =
+        ServiceName::new(name).map_err(|_| IoError::InvalidServiceName { name: name.to_owned() })?;
     let service = node
         .service_builder(&service_name)
         .publish_subscribe::<T>()
@@ -583,10 +535,7 @@ fn open_topic<T: Debug + ZeroCopySend>(
         .subscriber_max_buffer_size(qos.subscriber_max_buffer_size)
         .enable_safe_overflow(qos.enable_safe_overflow)
         .open_or_create()
-        .map_err(|source| IoError::OpenService {
-            service: name.to_owned(),
-            source,
-        })?;
+        .map_err(|source| IoError::OpenService { service: name.to_owned(), source })?;
     let found = service.static_config().max_publishers();
     if found != qos.max_publishers {
         return Err(IoError::IncompatibleQos {
@@ -608,10 +557,7 @@ fn create_subscriber<T: Debug + ZeroCopySend>(
         .subscriber_builder()
         .buffer_size(qos.subscriber_max_buffer_size)
         .create()
-        .map_err(|source| IoError::CreateSubscriber {
-            service: name.to_owned(),
-            source,
-        })
+        .map_err(|source| IoError::CreateSubscriber { service: name.to_owned(), source })
 }
 
 /// The pid of the process holding a service's (first) publisher slot.
@@ -641,9 +587,6 @@ fn publish<T: Debug + ZeroCopySend + Copy>(
     value: &T,
 ) -> Result<(), PortError> {
     let sample = publisher.loan_uninit().map_err(|_| PortError::Loan)?;
-    sample
-        .write_payload(*value)
-        .send()
-        .map_err(|_| PortError::Send)?;
+    sample.write_payload(*value).send().map_err(|_| PortError::Send)?;
     Ok(())
 }

@@ -41,7 +41,7 @@ pub struct MissRecord {
     pub compute_ns: u64,
     /// Publish phase, ns.
     pub publish_ns: u64,
-    /// Periods skipped before this tick.
+    /// Periods the pacer skips because of this overrun.
     pub skipped_periods: u64,
     /// The tick's status.
     pub status: SetpointStatus,
@@ -134,7 +134,13 @@ fn percentiles(h: &Histogram<u64>) -> [u64; 5] {
     if h.is_empty() {
         return [0; 5];
     }
-    [h.value_at_quantile(0.5), h.value_at_quantile(0.9), h.value_at_quantile(0.99), h.value_at_quantile(0.999), h.max()]
+    [
+        h.value_at_quantile(0.5),
+        h.value_at_quantile(0.9),
+        h.value_at_quantile(0.99),
+        h.value_at_quantile(0.999),
+        h.max(),
+    ]
 }
 
 fn encode(h: &Histogram<u64>) -> String {
@@ -291,9 +297,9 @@ pub fn init_tracing(deadline_log: &std::path::Path) -> std::io::Result<()> {
         .with_span_list(false)
         .with_writer(file)
         .with_filter(Targets::new().with_target("deadline", LevelFilter::TRACE));
-    let console = tracing_subscriber::fmt::layer()
-        .with_writer(std::io::stderr)
-        .with_filter(Targets::new().with_default(LevelFilter::INFO).with_target("deadline", LevelFilter::OFF));
+    let console = tracing_subscriber::fmt::layer().with_writer(std::io::stderr).with_filter(
+        Targets::new().with_default(LevelFilter::INFO).with_target("deadline", LevelFilter::OFF),
+    );
     let _ = tracing_subscriber::registry().with(deadline_layer).with(console).try_init();
     Ok(())
 }

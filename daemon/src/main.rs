@@ -1,6 +1,6 @@
 //! `dujd`: the daemon and its tools. Thin: parses the command line and calls the library.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
@@ -8,6 +8,10 @@ use clap::{Parser, Subcommand};
 use dujd::config::Config;
 use dujd::run::RunOptions;
 use dujd::tools::solve::Tool;
+
+/// The system allocator plus a block pool for the loop thread (see `dujd::rt::alloc`).
+#[global_allocator]
+static ALLOCATOR: dujd::rt::RtPoolAllocator = dujd::rt::RtPoolAllocator;
 
 /// Real-time inverse kinematics for manipulators with a double universal joint wrist.
 #[derive(Debug, Parser)]
@@ -59,7 +63,7 @@ enum Command {
     Review(dujd::tools::review::ReviewArgs),
 }
 
-fn load(path: &PathBuf) -> anyhow::Result<Config> {
+fn load(path: &Path) -> anyhow::Result<Config> {
     Config::load(path).map_err(anyhow::Error::from)
 }
 
@@ -73,26 +77,27 @@ fn main() -> ExitCode {
                     return ExitCode::from(2);
                 }
             }
-            load(&config).and_then(|c| {
-                dujd::run::run(&c, &RunOptions { service_prefix, iceoryx_prefix, duration_s: duration, deadline_log })
-            })
-            .map(|()| ExitCode::SUCCESS)
+            load(&config)
+                .and_then(|c| {
+                    dujd::run::run(
+                        &c,
+                        &RunOptions { service_prefix, iceoryx_prefix, duration_s: duration, deadline_log },
+                    )
+                })
+                .map(|()| ExitCode::SUCCESS)
         }
-        Command::Solve { config } | Command::Fk { config } => {
-            let tool = if matches!(cli_tool_is_fk(), true) { Tool::Fk } else { Tool::Solve };
-            load(&config).and_then(|c| {
-                let solver = c.solver();
-                let stdin = std::io::stdin().lock();
-                let stdout = std::io::stdout().lock();
-                dujd::tools::solve::run(tool, &solver, stdin, stdout).context("reading stdin / writing stdout")?;
-                Ok(ExitCode::SUCCESS)
-            })
-        }
+        Command::Solve { config } => json_lines(Tool::Solve, &config),
+        Command::Fk { config } => json_lines(Tool::Fk, &config),
         Command::CheckConfig { files } => {
             let mut bad = 0;
             for f in &files {
                 match Config::load(f) {
-                    Ok(c) => println!("{}: ok ({}, {} arm)", f.display(), c.name, c.manipulator.arm().kind().as_str()),
+                    Ok(c) => println!(
+                        "{}: ok ({}, {} arm)",
+                        f.display(),
+                        c.name,
+                        c.manipulator.arm().kind().as_str()
+                    ),
                     Err(e) => {
                         bad += 1;
                         eprintln!("error: {e}");
@@ -112,7 +117,11 @@ fn main() -> ExitCode {
     }
 }
 
-/// Whether the subcommand on the command line is `fk` (clap merged the two arms above).
-fn cli_tool_is_fk() -> bool {
-    std::env::args().nth(1).as_deref() == Some("fk")
+/// `solve` / `fk`: JSON lines from stdin to stdout.
+fn json_lines(tool: Tool, config: &Path) -> anyhow::Result<ExitCode> {
+    let solver = load(config)?.solver();
+    let stdin = std::io::stdin().lock();
+    let stdout = std::io::stdout().lock();
+    dujd::tools::solve::run(tool, &solver, stdin, stdout).context("reading stdin / writing stdout")?;
+    Ok(ExitCode::SUCCESS)
 }

@@ -14,21 +14,21 @@
 //! - [`signal`]: a `SIGINT`/`SIGTERM` stop flag that coexists with iceoryx2's own handlers
 //!   (read [`signal`]'s docs for the order of start-up this requires).
 
+pub mod alloc;
 pub mod clock;
 pub mod pacer;
 pub mod signal;
 pub mod thread;
 
+pub use alloc::RtPoolAllocator;
 pub use clock::{monotonic_now_ns, Clock, MockClock, MonotonicClock};
 pub use pacer::{Pacer, Wake};
 pub use signal::{
     install_stop_flag, raise_stop_signal, restore_stop_handlers, send_stop_signal_to,
-    stop_handlers_installed, stop_requested, stop_signal_disposition, SignalDisposition,
-    StopSignal,
+    stop_handlers_installed, stop_requested, stop_signal_disposition, SignalDisposition, StopSignal,
 };
 pub use thread::{
-    current_cpu, lock_memory, pin_current_thread, prefault_stack, set_fifo_priority,
-    set_timer_slack_ns,
+    current_cpu, lock_memory, pin_current_thread, prefault_stack, set_fifo_priority, set_timer_slack_ns,
 };
 
 /// `Result` with [`RtError`] as the default error.
@@ -100,10 +100,7 @@ pub enum RtError {
 }
 
 fn errno_text(errno: i32) -> String {
-    format!(
-        "{} (errno {errno})",
-        std::io::Error::from_raw_os_error(errno)
-    )
+    format!("{} (errno {errno})", std::io::Error::from_raw_os_error(errno))
 }
 
 fn permission_hint(errno: i32, need: &str) -> String {

@@ -45,6 +45,7 @@ pub struct Daemon {
     ticks: u64,
     misses: u64,
     deadline_ns: u64,
+    period_ns: u64,
     status_every_ticks: u64,
     rate_hz: u32,
     last_status: SetpointStatus,
@@ -72,6 +73,7 @@ impl Daemon {
             ticks: 0,
             misses: 0,
             deadline_ns: config.control_loop.deadline_ns,
+            period_ns: config.control_loop.period_ns,
             status_every_ticks: config.control_loop.status_every_ticks,
             rate_hz: config.control_loop.rate_hz.round() as u32,
             last_status: SetpointStatus::Waiting,
@@ -104,10 +106,11 @@ impl Daemon {
             shared.last_rejection.store(code, Ordering::Relaxed);
         }
         if self.ticks % self.status_every_ticks == 0 {
+            // New peers are connected here, at 10 Hz, instead of inside a setpoint send.
+            self.ports.update_connections();
             self.status_seq += 1;
-            let load = |a: &[std::sync::atomic::AtomicU64; 4]| {
-                [0, 1, 2, 3].map(|i| a[i].load(Ordering::Relaxed))
-            };
+            let load =
+                |a: &[std::sync::atomic::AtomicU64; 4]| [0, 1, 2, 3].map(|i| a[i].load(Ordering::Relaxed));
             let status = LoopStatus {
                 seq: self.status_seq,
                 stamp_ns: clock.now_ns(),
@@ -144,7 +147,8 @@ impl Daemon {
                 deadline_ns: deadline,
                 compute_ns: publish_start - compute_start,
                 publish_ns: finished - publish_start,
-                skipped_periods: wake.skipped_periods,
+                // Periods this overrun makes the pacer skip (whole periods past the next one).
+                skipped_periods: finished.saturating_sub(wake.scheduled_ns + self.period_ns) / self.period_ns,
                 status: decision.status,
                 iterations: setpoint.iterations,
                 branch: setpoint.branch,
@@ -190,6 +194,8 @@ fn apply_rt_settings(config: &Config) -> anyhow::Result<(i64, i64)> {
         handle("mlockall", rt::lock_memory())?;
     }
     rt::prefault_stack(256 * 1024);
+    // iceoryx2 allocates one small block per send: serve it from this thread's pool.
+    rt::RtPoolAllocator::enter_pool_mode();
     Ok((cpu, prio))
 }
 
@@ -219,6 +225,7 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<()> {
     let (sender, logger) = crate::log::start(info, capacity).context("starting the logger thread")?;
     let shared = std::sync::Arc::clone(&sender.shared);
     let mut daemon = Daemon::new(config, &io, sender)?;
+    daemon.ports.update_connections();
     let (cpu, prio) = apply_rt_settings(config)?;
     tracing::info!(
         "dujd {} on {}: {} Hz, services {} -> {} (status {}), cpu {}, priority {}, deadline log {}",

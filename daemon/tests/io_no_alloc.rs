@@ -144,37 +144,20 @@ fn report(title: &str, iterations: u64) {
 static SERIAL: Mutex<()> = Mutex::new(());
 
 fn command(seq: u64) -> PoseCommand {
-    PoseCommand {
-        seq,
-        stamp_ns: seq,
-        ..PoseCommand::default()
-    }
+    PoseCommand { seq, stamp_ns: seq, ..PoseCommand::default() }
 }
 
 /// One round trip with every call measured in its own section.
 fn round_trip(daemon: &mut DaemonPorts, client: &mut ClientPorts, seq: u64) {
-    measured(Section::PublishCommand, || {
-        client.publish_command(&command(seq))
-    })
-    .unwrap();
+    measured(Section::PublishCommand, || client.publish_command(&command(seq))).unwrap();
     let got = measured(Section::LatestCommand, || daemon.latest_command()).unwrap();
     assert_eq!(got.map(|c| c.seq), Some(seq));
-    let sp = JointSetpoint {
-        seq,
-        command_seq: seq,
-        ..JointSetpoint::default()
-    };
+    let sp = JointSetpoint { seq, command_seq: seq, ..JointSetpoint::default() };
     measured(Section::PublishSetpoint, || daemon.publish_setpoint(&sp)).unwrap();
-    let status = LoopStatus {
-        seq,
-        ..LoopStatus::default()
-    };
+    let status = LoopStatus { seq, ..LoopStatus::default() };
     measured(Section::PublishStatus, || daemon.publish_status(&status)).unwrap();
     let mut last = 0;
-    let n = measured(Section::ReceiveSetpoints, || {
-        client.receive_setpoints(|s| last = s.seq)
-    })
-    .unwrap();
+    let n = measured(Section::ReceiveSetpoints, || client.receive_setpoints(|s| last = s.seq)).unwrap();
     assert_eq!((n, last), (1, seq));
     let st = measured(Section::LatestStatus, || client.latest_status()).unwrap();
     assert_eq!(st.map(|s| s.seq), Some(seq));
@@ -202,29 +185,14 @@ fn after_warm_up_receives_never_allocate_and_each_send_takes_one_transient_block
     for _ in 0..1_000 {
         measured(Section::Other, || daemon.update_connections());
     }
-    eprintln!(
-        "1000 update_connections with no new peer: {} allocations",
-        allocs(Section::Other)
-    );
+    eprintln!("1000 update_connections with no new peer: {} allocations", allocs(Section::Other));
     assert_eq!(allocs(Section::Other), 0, "update_connections allocated");
 
-    assert_eq!(
-        allocs(Section::LatestCommand),
-        0,
-        "latest_command allocated"
-    );
-    assert_eq!(
-        allocs(Section::ReceiveSetpoints),
-        0,
-        "receive_setpoints allocated"
-    );
+    assert_eq!(allocs(Section::LatestCommand), 0, "latest_command allocated");
+    assert_eq!(allocs(Section::ReceiveSetpoints), 0, "receive_setpoints allocated");
     assert_eq!(allocs(Section::LatestStatus), 0, "latest_status allocated");
     // One transient block per send, freed within the same call (see the module docs).
-    for s in [
-        Section::PublishSetpoint,
-        Section::PublishStatus,
-        Section::PublishCommand,
-    ] {
+    for s in [Section::PublishSetpoint, Section::PublishStatus, Section::PublishCommand] {
         assert_eq!(allocs(s), N, "{}: allocations", NAMES[s as usize]);
         assert_eq!(frees(s), N, "{}: frees", NAMES[s as usize]);
     }
@@ -241,10 +209,7 @@ fn meeting_a_new_peer_allocates_on_that_call_unless_connections_are_updated_firs
     }
 
     // A monitor subscribes mid-run (outside any measured section).
-    let node = NodeBuilder::new()
-        .config(&env.iceoryx_config())
-        .create::<ipc::Service>()
-        .unwrap();
+    let node = NodeBuilder::new().config(&env.iceoryx_config()).create::<ipc::Service>().unwrap();
     let service = node
         .service_builder(&env.names.setpoint.as_str().try_into().unwrap())
         .publish_subscribe::<JointSetpoint>()
@@ -258,13 +223,8 @@ fn meeting_a_new_peer_allocates_on_that_call_unless_connections_are_updated_firs
     let lazily = allocs(Section::PublishSetpoint);
     measured(Section::PublishSetpoint, || daemon.publish_setpoint(&sp)).unwrap();
     let after = allocs(Section::PublishSetpoint) - lazily;
-    eprintln!(
-        "publish_setpoint meeting a new subscriber: {lazily} allocations; next call: {after}"
-    );
-    assert!(
-        monitor.receive().unwrap().is_some(),
-        "the monitor is connected"
-    );
+    eprintln!("publish_setpoint meeting a new subscriber: {lazily} allocations; next call: {after}");
+    assert!(monitor.receive().unwrap().is_some(), "the monitor is connected");
     assert!(lazily > 1, "connecting lazily allocates");
     assert_eq!(after, 1, "steady again: one transient block per send");
 
@@ -273,10 +233,7 @@ fn meeting_a_new_peer_allocates_on_that_call_unless_connections_are_updated_firs
     for _ in 0..1_000 {
         measured(Section::PublishSetpoint, || daemon.publish_setpoint(&sp)).unwrap();
     }
-    eprintln!(
-        "1000 publish_setpoint into a full buffer: {} allocations",
-        allocs(Section::PublishSetpoint)
-    );
+    eprintln!("1000 publish_setpoint into a full buffer: {} allocations", allocs(Section::PublishSetpoint));
     assert_eq!(allocs(Section::PublishSetpoint), 1_000);
 
     // Another subscriber, this time connected by update_connections outside the tick.
@@ -286,14 +243,8 @@ fn meeting_a_new_peer_allocates_on_that_call_unless_connections_are_updated_firs
     measured(Section::PublishSetpoint, || daemon.publish_setpoint(&sp)).unwrap();
     let prepared = allocs(Section::PublishSetpoint);
     eprintln!("publish_setpoint after update_connections: {prepared} allocations");
-    assert!(
-        monitor2.receive().unwrap().is_some(),
-        "the second monitor is connected"
-    );
-    assert_eq!(
-        prepared, 1,
-        "connected beforehand: only the transient block"
-    );
+    assert!(monitor2.receive().unwrap().is_some(), "the second monitor is connected");
+    assert_eq!(prepared, 1, "connected beforehand: only the transient block");
 
     // A subscriber leaving: the daemon's next send notices the closed connection.
     drop(monitor);

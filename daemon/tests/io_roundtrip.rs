@@ -90,12 +90,7 @@ fn setpoints_arrive_in_order_up_to_the_subscriber_buffer() {
     let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
     let n = SETPOINT_QOS.subscriber_max_buffer_size as u64;
     for seq in 1..=n {
-        daemon
-            .publish_setpoint(&JointSetpoint {
-                seq,
-                ..JointSetpoint::default()
-            })
-            .unwrap();
+        daemon.publish_setpoint(&JointSetpoint { seq, ..JointSetpoint::default() }).unwrap();
     }
     let mut seqs = Vec::new();
     client.receive_setpoints(|s| seqs.push(s.seq)).unwrap();
@@ -108,10 +103,7 @@ fn a_second_controller_gets_command_topic_busy_naming_the_service() {
     let _first = ClientPorts::open(&env.config("ctl")).unwrap();
     let err = ClientPorts::open(&env.config("ctl2")).unwrap_err();
     match &err {
-        IoError::CommandTopicBusy {
-            service,
-            holder_pid,
-        } => {
+        IoError::CommandTopicBusy { service, holder_pid } => {
             assert_eq!(service, &env.names.command);
             assert_eq!(*holder_pid, Some(std::process::id() as i32));
         }
@@ -128,10 +120,7 @@ fn a_second_daemon_gets_already_running_naming_the_service() {
     let _first = DaemonPorts::open(&env.config("dujd")).unwrap();
     let err = DaemonPorts::open(&env.config("dujd")).unwrap_err();
     match &err {
-        IoError::AlreadyRunning {
-            service,
-            holder_pid,
-        } => {
+        IoError::AlreadyRunning { service, holder_pid } => {
             assert_eq!(service, &env.names.setpoint);
             assert_eq!(*holder_pid, Some(std::process::id() as i32));
         }
@@ -176,10 +165,7 @@ fn a_daemon_restarted_under_a_running_controller_reconnects() {
 fn services_carry_the_protocol_type_names() {
     let env = TestEnv::new("names");
     let _daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
-    let node = NodeBuilder::new()
-        .config(&env.iceoryx_config())
-        .create::<ipc::Service>()
-        .unwrap();
+    let node = NodeBuilder::new().config(&env.iceoryx_config()).create::<ipc::Service>().unwrap();
     let service = node
         .service_builder(&env.names.command.as_str().try_into().unwrap())
         .publish_subscribe::<PoseCommand>()
@@ -194,10 +180,7 @@ fn services_carry_the_protocol_type_names() {
 #[test]
 fn a_service_created_by_a_peer_with_iceoryx2_defaults_is_refused_with_the_unmet_requirement() {
     let env = TestEnv::new("defaults");
-    let node = NodeBuilder::new()
-        .config(&env.iceoryx_config())
-        .create::<ipc::Service>()
-        .unwrap();
+    let node = NodeBuilder::new().config(&env.iceoryx_config()).create::<ipc::Service>().unwrap();
     // A naive peer creates the setpoint service with default QoS (history 0, 2 publishers).
     let _foreign = node
         .service_builder(&env.names.setpoint.as_str().try_into().unwrap())
@@ -216,10 +199,7 @@ fn a_service_created_by_a_peer_with_iceoryx2_defaults_is_refused_with_the_unmet_
 #[test]
 fn a_service_admitting_two_publishers_is_refused_because_exclusivity_rests_on_one() {
     let env = TestEnv::new("twopub");
-    let node = NodeBuilder::new()
-        .config(&env.iceoryx_config())
-        .create::<ipc::Service>()
-        .unwrap();
+    let node = NodeBuilder::new().config(&env.iceoryx_config()).create::<ipc::Service>().unwrap();
     // Everything dujd requests, but two publishers: iceoryx2 itself would accept the open.
     let _foreign = node
         .service_builder(&env.names.command.as_str().try_into().unwrap())
@@ -233,12 +213,9 @@ fn a_service_admitting_two_publishers_is_refused_because_exclusivity_rests_on_on
         .unwrap();
     let err = ClientPorts::open(&env.config("ctl")).unwrap_err();
     match err {
-        IoError::IncompatibleQos {
-            setting,
-            required,
-            found,
-            ..
-        } => assert_eq!((setting, required, found), ("max_publishers", 1, 2)),
+        IoError::IncompatibleQos { setting, required, found, .. } => {
+            assert_eq!((setting, required, found), ("max_publishers", 1, 2))
+        }
         other => panic!("expected IncompatibleQos, got {other:?}"),
     }
 }
@@ -246,18 +223,13 @@ fn a_service_admitting_two_publishers_is_refused_because_exclusivity_rests_on_on
 #[test]
 fn a_payload_type_mismatch_is_reported_as_incompatible_types() {
     let env = TestEnv::new("types");
-    let node = NodeBuilder::new()
-        .config(&env.iceoryx_config())
-        .create::<ipc::Service>()
-        .unwrap();
+    let node = NodeBuilder::new().config(&env.iceoryx_config()).create::<ipc::Service>().unwrap();
     let _foreign = node
         .service_builder(&env.names.setpoint.as_str().try_into().unwrap())
         .publish_subscribe::<u64>()
         .create()
         .unwrap();
-    let msg = DaemonPorts::open(&env.config("dujd"))
-        .unwrap_err()
-        .to_string();
+    let msg = DaemonPorts::open(&env.config("dujd")).unwrap_err().to_string();
     assert!(msg.contains("another payload type"), "{msg}");
 }
 
@@ -266,10 +238,7 @@ fn invalid_node_names_and_prefixes_are_refused() {
     let env = TestEnv::new("invalid");
     let mut cfg = env.config("dujd");
     cfg.iceoryx_prefix = Some("a/b".into());
-    assert!(matches!(
-        DaemonPorts::open(&cfg),
-        Err(IoError::InvalidPrefix { .. })
-    ));
+    assert!(matches!(DaemonPorts::open(&cfg), Err(IoError::InvalidPrefix { .. })));
 }
 
 #[test]
@@ -291,10 +260,9 @@ fn teardown_leaves_no_files_of_the_prefix() {
 #[test]
 #[ignore = "helper: runs only as the child of a_crashed_daemon_frees_its_slot_for_the_next_one"]
 fn child_daemon_holding_the_ports() {
-    let (Ok(iox), Ok(svc)) = (
-        std::env::var("DUJD_TEST_IOX_PREFIX"),
-        std::env::var("DUJD_TEST_SERVICE_PREFIX"),
-    ) else {
+    let (Ok(iox), Ok(svc)) =
+        (std::env::var("DUJD_TEST_IOX_PREFIX"), std::env::var("DUJD_TEST_SERVICE_PREFIX"))
+    else {
         return;
     };
     let env = TestEnv::with_prefix(iox, &svc);
@@ -308,13 +276,7 @@ fn child_daemon_holding_the_ports() {
 fn a_crashed_daemon_frees_its_slot_for_the_next_one() {
     let env = TestEnv::new("crash");
     let mut child = Command::new(std::env::current_exe().unwrap())
-        .args([
-            "--ignored",
-            "--exact",
-            "child_daemon_holding_the_ports",
-            "--nocapture",
-            "--test-threads=1",
-        ])
+        .args(["--ignored", "--exact", "child_daemon_holding_the_ports", "--nocapture", "--test-threads=1"])
         .env("DUJD_TEST_IOX_PREFIX", &env.iox_prefix)
         .env("DUJD_TEST_SERVICE_PREFIX", &env.service_prefix)
         .stdout(Stdio::piped())
@@ -325,10 +287,7 @@ fn a_crashed_daemon_frees_its_slot_for_the_next_one() {
     let mut line = String::new();
     loop {
         line.clear();
-        assert!(
-            stdout.read_line(&mut line).unwrap() > 0,
-            "child exited early"
-        );
+        assert!(stdout.read_line(&mut line).unwrap() > 0, "child exited early");
         if line.contains("DUJD_CHILD_READY") {
             break;
         }
@@ -344,8 +303,7 @@ fn a_crashed_daemon_frees_its_slot_for_the_next_one() {
     child.kill().unwrap(); // SIGKILL: no clean-up in the child
     child.wait().unwrap();
 
-    let mut daemon =
-        DaemonPorts::open(&env.config("dujd")).expect("slot freed by dead-node clean-up");
+    let mut daemon = DaemonPorts::open(&env.config("dujd")).expect("slot freed by dead-node clean-up");
     let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
     client.publish_command(&command(5)).unwrap();
     assert_eq!(daemon.latest_command().unwrap(), Some(command(5)));

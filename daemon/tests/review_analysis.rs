@@ -5,11 +5,7 @@ mod review_support;
 use dujd::tools::review::{parse_time_bound, Cause, ReviewOptions, ReviewSummary};
 use review_support::*;
 
-fn review_generated(
-    name: &str,
-    lines: &[String],
-    tweak: impl FnOnce(&mut ReviewOptions),
-) -> ReviewSummary {
+fn review_generated(name: &str, lines: &[String], tweak: impl FnOnce(&mut ReviewOptions)) -> ReviewSummary {
     let dir = temp_dir(name);
     let path = dir.join("deadline.log");
     std::fs::write(&path, lines.join("\n") + "\n").unwrap();
@@ -29,30 +25,17 @@ fn three_causes() -> Vec<MissSpec> {
 
 #[test]
 fn percentiles_of_a_whole_run_equal_those_of_a_histogram_of_all_generated_samples() {
-    let g = generate(&RunSpec {
-        misses: three_causes(),
-        ..RunSpec::default()
-    });
+    let g = generate(&RunSpec { misses: three_causes(), ..RunSpec::default() });
     let s = review_generated("pct-whole", &g.lines, |_| {});
     assert!(s.latency.exact);
     assert_eq!(s.latency.samples, g.total_ticks);
-    assert_eq!(
-        s.latency.wake_lateness,
-        Some(expected_percentiles(&g.all_wake()))
-    );
-    assert_eq!(
-        s.latency.tick_time,
-        Some(expected_percentiles(&g.all_tick()))
-    );
+    assert_eq!(s.latency.wake_lateness, Some(expected_percentiles(&g.all_wake())));
+    assert_eq!(s.latency.tick_time, Some(expected_percentiles(&g.all_tick())));
 }
 
 #[test]
 fn percentiles_without_a_final_record_merge_the_summary_windows() {
-    let g = generate(&RunSpec {
-        misses: three_causes(),
-        final_record: false,
-        ..RunSpec::default()
-    });
+    let g = generate(&RunSpec { misses: three_causes(), final_record: false, ..RunSpec::default() });
     let s = review_generated("pct-windows", &g.lines, |_| {});
     let wake: Vec<u64> = g.windows.iter().flat_map(|w| w.wake.clone()).collect();
     let tick: Vec<u64> = g.windows.iter().flat_map(|w| w.tick.clone()).collect();
@@ -64,16 +47,10 @@ fn percentiles_without_a_final_record_merge_the_summary_windows() {
 
 #[test]
 fn ticks_misses_and_the_miss_rate_match_the_generated_run() {
-    let g = generate(&RunSpec {
-        misses: three_causes(),
-        ..RunSpec::default()
-    });
+    let g = generate(&RunSpec { misses: three_causes(), ..RunSpec::default() });
     let s = review_generated("counts", &g.lines, |_| {});
     assert_eq!(s.counts.ticks, Some(g.total_ticks));
-    assert_eq!(
-        s.counts.windows, 11,
-        "10 summaries and the tail closed by final"
-    );
+    assert_eq!(s.counts.windows, 11, "10 summaries and the tail closed by final");
     assert_eq!(s.counts.misses, 4);
     assert_eq!(s.counts.miss_records, 4);
     let rate = 4.0 / g.total_ticks as f64;
@@ -87,10 +64,7 @@ fn ticks_misses_and_the_miss_rate_match_the_generated_run() {
 
 #[test]
 fn misses_are_classified_by_their_dominant_phase() {
-    let g = generate(&RunSpec {
-        misses: three_causes(),
-        ..RunSpec::default()
-    });
+    let g = generate(&RunSpec { misses: three_causes(), ..RunSpec::default() });
     let s = review_generated("causes", &g.lines, |_| {});
     assert_eq!(s.causes.late_wake_up.misses, 2);
     assert_eq!(s.causes.late_wake_up.worst_lateness_ns, Some(310_000));
@@ -107,10 +81,7 @@ fn skipped_periods_are_counted_per_miss_and_in_total() {
         MissSpec::new(6_000, 1_500_000, 200_000, 10_000).skipping(1),
         MissSpec::new(8_000, 10_000, 900_000, 10_000),
     ];
-    let g = generate(&RunSpec {
-        misses,
-        ..RunSpec::default()
-    });
+    let g = generate(&RunSpec { misses, ..RunSpec::default() });
     let s = review_generated("skips", &g.lines, |_| {});
     assert_eq!(s.causes.misses_with_skips, 2);
     assert_eq!(s.causes.periods_skipped, 4);
@@ -126,10 +97,7 @@ fn records_lost_come_from_the_summary_counters() {
         MissSpec::new(2_001, 900_000, 200_000, 10_000).lost(),
         MissSpec::new(9_000, 900_000, 200_000, 10_000),
     ];
-    let g = generate(&RunSpec {
-        misses,
-        ..RunSpec::default()
-    });
+    let g = generate(&RunSpec { misses, ..RunSpec::default() });
     let s = review_generated("lost", &g.lines, |_| {});
     assert_eq!(s.counts.misses, 3);
     assert_eq!(s.counts.miss_records, 2);
@@ -151,10 +119,7 @@ fn burst_misses() -> Vec<MissSpec> {
 
 #[test]
 fn consecutive_misses_within_the_burst_gap_form_a_burst() {
-    let g = generate(&RunSpec {
-        misses: burst_misses(),
-        ..RunSpec::default()
-    });
+    let g = generate(&RunSpec { misses: burst_misses(), ..RunSpec::default() });
     let s = review_generated("bursts", &g.lines, |_| {});
     let b = &s.bursts;
     assert_eq!(b.gap_ns, 100_000_000);
@@ -172,10 +137,7 @@ fn consecutive_misses_within_the_burst_gap_form_a_burst() {
 
 #[test]
 fn the_burst_gap_option_changes_the_clustering() {
-    let g = generate(&RunSpec {
-        misses: burst_misses(),
-        ..RunSpec::default()
-    });
+    let g = generate(&RunSpec { misses: burst_misses(), ..RunSpec::default() });
     let wide = review_generated("bursts-wide", &g.lines, |o| o.burst_gap_ns = 300_000_000);
     assert_eq!((wide.bursts.count, wide.bursts.misses), (2, 6));
     let narrow = review_generated("bursts-narrow", &g.lines, |o| o.burst_gap_ns = 10_000_000);
@@ -195,10 +157,7 @@ fn since_and_until_select_windows_by_their_end_and_misses_by_time() {
         MissSpec::new(5_900, 20_000, 300_000, 700_000),
         MissSpec::new(6_500, 900_000, 200_000, 10_000),
     ];
-    let g = generate(&RunSpec {
-        misses,
-        ..RunSpec::default()
-    });
+    let g = generate(&RunSpec { misses, ..RunSpec::default() });
     let by_offset = review_generated("window-offset", &g.lines, |o| {
         o.since = Some(parse_time_bound("3s").unwrap());
         o.until = Some(parse_time_bound("6s").unwrap());
@@ -232,10 +191,7 @@ fn since_and_until_select_windows_by_their_end_and_misses_by_time() {
     assert_eq!(tail.counts.ticks, Some(3_400));
     assert_eq!(tail.counts.miss_records, 0);
     let wake: Vec<u64> = g.windows[7..].iter().flat_map(|w| w.wake.clone()).collect();
-    assert_eq!(
-        tail.latency.wake_lateness,
-        Some(expected_percentiles(&wake))
-    );
+    assert_eq!(tail.latency.wake_lateness, Some(expected_percentiles(&wake)));
     assert!(tail.latency.exact);
 }
 
@@ -259,37 +215,24 @@ fn the_worst_misses_are_sorted_by_lateness_with_their_context() {
         MissSpec::new(4_201, 10_000, 950_000, 10_000),
         MissSpec::new(7_702, 20_000, 300_000, 700_000),
     ];
-    let g = generate(&RunSpec {
-        misses,
-        ..RunSpec::default()
-    });
+    let g = generate(&RunSpec { misses, ..RunSpec::default() });
     let s = review_generated("worst", &g.lines, |o| o.worst = 2);
     assert_eq!(s.worst.len(), 2);
     let w = &s.worst[0];
     assert_eq!((w.tick, w.lateness_ns), (1_500, 310_000));
-    assert_eq!(
-        (w.wake_lateness_ns, w.compute_ns, w.publish_ns),
-        (900_000, 200_000, 10_000)
-    );
+    assert_eq!((w.wake_lateness_ns, w.compute_ns, w.publish_ns), (900_000, 200_000, 10_000));
     assert_eq!(w.skipped_periods, 2);
     assert_eq!(w.status, "tracking");
     assert_eq!((w.iterations, w.branch), (3, 1_500 % 8), "iterations are 3 + tick % 4");
     assert_eq!(w.cause, Cause::LateWakeUp);
     assert_eq!(w.at.unix_ns(), T0_WALL + 1_500_000_000);
     assert_eq!(w.since_origin_ns, 1_500_000_000);
-    assert_eq!(
-        (s.worst[1].tick, s.worst[1].cause),
-        (7_702, Cause::LongPublish)
-    );
+    assert_eq!((s.worst[1].tick, s.worst[1].cause), (7_702, Cause::LongPublish));
 }
 
 #[test]
 fn windows_without_histograms_give_approximate_percentiles() {
-    let g = generate(&RunSpec {
-        misses: three_causes(),
-        histograms: false,
-        ..RunSpec::default()
-    });
+    let g = generate(&RunSpec { misses: three_causes(), histograms: false, ..RunSpec::default() });
     let s = review_generated("approx", &g.lines, |_| {});
     assert!(!s.latency.exact);
     assert_eq!(s.latency.approximate_windows, 10);
@@ -297,24 +240,14 @@ fn windows_without_histograms_give_approximate_percentiles() {
     let exact = expected_percentiles(&wake);
     let approx = s.latency.wake_lateness.unwrap();
     assert_eq!(approx.max, exact.max, "the maximum is the published one");
-    for (a, e) in [
-        (approx.p50, exact.p50),
-        (approx.p90, exact.p90),
-        (approx.p99, exact.p99),
-    ] {
-        assert!(
-            (a as f64 - e as f64).abs() <= 0.15 * e as f64,
-            "approx {a} vs exact {e}"
-        );
+    for (a, e) in [(approx.p50, exact.p50), (approx.p90, exact.p90), (approx.p99, exact.p99)] {
+        assert!((a as f64 - e as f64).abs() <= 0.15 * e as f64, "approx {a} vs exact {e}");
     }
 }
 
 #[test]
 fn a_restart_opens_a_second_run_with_or_without_its_start_record() {
-    let first = generate(&RunSpec {
-        misses: three_causes(),
-        ..RunSpec::default()
-    });
+    let first = generate(&RunSpec { misses: three_causes(), ..RunSpec::default() });
     let second_spec = RunSpec {
         t0_wall: T0_WALL + 60_000_000_000,
         t0_mono: T0_MONO + 70_000_000_000,
@@ -350,27 +283,15 @@ fn a_restart_opens_a_second_run_with_or_without_its_start_record() {
 
 #[test]
 fn a_log_that_begins_mid_run_uses_the_window_counts() {
-    let g = generate(&RunSpec {
-        misses: three_causes(),
-        ..RunSpec::default()
-    });
+    let g = generate(&RunSpec { misses: three_causes(), ..RunSpec::default() });
     // Drop the start and the first 3 summaries (and the misses among them).
-    let third_summary = g
-        .lines
-        .iter()
-        .enumerate()
-        .filter(|(_, l)| l.contains(r#""kind":"summary""#))
-        .nth(2)
-        .unwrap()
-        .0;
+    let third_summary =
+        g.lines.iter().enumerate().filter(|(_, l)| l.contains(r#""kind":"summary""#)).nth(2).unwrap().0;
     let lines = &g.lines[third_summary + 1..];
     let s = review_generated("mid-run", lines, |_| {});
     assert!(s.runs[0].start.is_none());
-    let expected: u64 = g.windows[3..]
-        .iter()
-        .map(|w| w.wake.len() as u64)
-        .sum::<u64>()
-        + g.tail.wake.len() as u64;
+    let expected: u64 =
+        g.windows[3..].iter().map(|w| w.wake.len() as u64).sum::<u64>() + g.tail.wake.len() as u64;
     assert_eq!(s.counts.ticks, Some(expected));
     assert_eq!(s.counts.miss_records, 3);
     assert_eq!(s.origin, s.first);

@@ -26,12 +26,7 @@ fn busy_run() -> Generated {
         misses.push(MissSpec::new(t, 10_000, 2_400_000, 10_000).skipping(2));
     }
     misses.sort_by_key(|m| m.tick);
-    generate(&RunSpec {
-        seconds: 120,
-        tail_ticks: 700,
-        misses,
-        ..RunSpec::default()
-    })
+    generate(&RunSpec { seconds: 120, tail_ticks: 700, misses, ..RunSpec::default() })
 }
 
 fn write_log(name: &str, g: &Generated) -> (std::path::PathBuf, std::path::PathBuf) {
@@ -73,12 +68,8 @@ fn the_text_report_names_every_section_and_humanises_durations() {
     assert!(text.contains(" µs"), "durations in µs");
     assert!(text.contains("(2m 01s)"), "run length humanised");
     // Tables are aligned: every row of the worst-misses table is as long as its header.
-    let table: Vec<&str> = text
-        .lines()
-        .skip_while(|l| !l.starts_with("Worst"))
-        .skip(1)
-        .take_while(|l| !l.is_empty())
-        .collect();
+    let table: Vec<&str> =
+        text.lines().skip_while(|l| !l.starts_with("Worst")).skip(1).take_while(|l| !l.is_empty()).collect();
     // Columns counted in characters: `µ` is two bytes.
     let col = |l: &str, word: &str| l.find(word).map(|b| l[..b].chars().count());
     let status_col = col(table[0], "status").unwrap();
@@ -98,23 +89,14 @@ fn json_output_is_one_object_with_the_same_report() {
     assert!(v.is_object());
     assert_eq!(v["counts"]["ticks"], serde_json::json!(g.total_ticks));
     assert_eq!(v["counts"]["misses"], serde_json::json!(18));
-    assert_eq!(
-        v["causes"]["late_wake_up"]["misses"],
-        serde_json::json!(s.causes.late_wake_up.misses)
-    );
-    assert_eq!(
-        v["latency"]["wake_lateness"]["p99"],
-        serde_json::json!(s.latency.wake_lateness.unwrap().p99)
-    );
+    assert_eq!(v["causes"]["late_wake_up"]["misses"], serde_json::json!(s.causes.late_wake_up.misses));
+    assert_eq!(v["latency"]["wake_lateness"]["p99"], serde_json::json!(s.latency.wake_lateness.unwrap().p99));
     assert_eq!(v["latency"]["exact"], serde_json::json!(true));
     assert_eq!(v["worst"].as_array().unwrap().len(), 10);
     assert_eq!(v["worst"][0]["cause"], serde_json::json!("long-compute"));
     assert_eq!(v["bursts"]["count"], serde_json::json!(2));
     assert_eq!(v["first"], serde_json::json!("2026-12-13T10:00:00.000000Z"));
-    assert_eq!(
-        v["runs"][0]["start"]["manipulator"],
-        serde_json::json!("puma560")
-    );
+    assert_eq!(v["runs"][0]["start"]["manipulator"], serde_json::json!("puma560"));
     assert!(v["problems"]["corrupt"].as_array().unwrap().is_empty());
 }
 
@@ -128,25 +110,15 @@ fn assert_well_formed(svg: &str) {
         for (i, _) in text.match_indices('&') {
             let ent = &text[i..];
             assert!(
-                ["&amp;", "&lt;", "&gt;", "&quot;", "&apos;"]
-                    .iter()
-                    .any(|e| ent.starts_with(e)),
+                ["&amp;", "&lt;", "&gt;", "&quot;", "&apos;"].iter().any(|e| ent.starts_with(e)),
                 "unescaped & in {text:?}"
             );
         }
         let gt = rest[lt..].find('>').expect("unterminated tag") + lt;
         let tag = &rest[lt + 1..gt];
-        assert_eq!(
-            tag.matches('"').count() % 2,
-            0,
-            "unbalanced quotes in <{tag}>"
-        );
+        assert_eq!(tag.matches('"').count() % 2, 0, "unbalanced quotes in <{tag}>");
         if let Some(name) = tag.strip_prefix('/') {
-            assert_eq!(
-                stack.pop().as_deref(),
-                Some(name.trim()),
-                "mismatched </{name}>"
-            );
+            assert_eq!(stack.pop().as_deref(), Some(name.trim()), "mismatched </{name}>");
         } else if !tag.ends_with('/') {
             let name = tag.split_whitespace().next().unwrap().to_string();
             stack.push(name);
@@ -202,8 +174,7 @@ struct Cli {
 #[test]
 fn the_cli_flags_parse_and_run_exits_0_with_a_report_and_2_without_data() {
     // The small hand-made log: `run` prints to the real stdout.
-    let path =
-        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/review/corrupt.log");
+    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/review/corrupt.log");
     let dir = temp_dir("cli");
     let svg = dir.join("cli.svg");
     let cli = Cli::try_parse_from([
@@ -230,16 +201,12 @@ fn the_cli_flags_parse_and_run_exits_0_with_a_report_and_2_without_data() {
     assert!(svg.exists());
 
     let defaults = Cli::try_parse_from(["review", "x.log"]).unwrap().review;
-    assert_eq!(
-        (defaults.worst, defaults.burst_gap, defaults.json),
-        (10, 100_000_000, false)
-    );
+    assert_eq!((defaults.worst, defaults.burst_gap, defaults.json), (10, 100_000_000, false));
     assert!(Cli::try_parse_from(["review"]).is_err(), "LOG is required");
     assert!(Cli::try_parse_from(["review", "x.log", "--since", "soon"]).is_err());
     assert!(Cli::try_parse_from(["review", "x.log", "--burst-gap", "100"]).is_err());
 
-    let missing =
-        Cli::try_parse_from(["review".as_ref(), dir.join("nope.log").as_os_str()]).unwrap();
+    let missing = Cli::try_parse_from(["review".as_ref(), dir.join("nope.log").as_os_str()]).unwrap();
     assert_eq!(run(&missing.review).unwrap(), ExitCode::from(2));
     let empty = dir.join("empty.log");
     std::fs::write(&empty, "not a log\n").unwrap();

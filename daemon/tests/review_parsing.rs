@@ -37,10 +37,7 @@ fn gzip_and_plain_rotated_files_given_in_any_order_merge_into_one_run() {
     assert_eq!(rotated.files[0].path, older, "ordered by first timestamp");
     assert!(rotated.files[0].gzip);
     assert!(!rotated.files[1].gzip);
-    assert_eq!(
-        rotated.files[0].records + rotated.files[1].records,
-        g.lines.len() as u64
-    );
+    assert_eq!(rotated.files[0].records + rotated.files[1].records, g.lines.len() as u64);
     assert_eq!(rotated.runs.len(), 1);
     assert!(rotated.runs[0].clean_stop);
     assert_eq!(rotated.counts.ticks, Some(g.total_ticks));
@@ -64,10 +61,7 @@ fn a_gzip_file_is_detected_by_its_magic_bytes_not_its_name() {
 
 #[test]
 fn a_truncated_last_line_is_counted_as_truncated_not_corrupt() {
-    let spec = RunSpec {
-        final_record: false,
-        ..spec_with_misses()
-    };
+    let spec = RunSpec { final_record: false, ..spec_with_misses() };
     let g = generate(&spec);
     let dir = temp_dir("truncated");
     let path = dir.join("deadline.log");
@@ -97,10 +91,7 @@ fn a_complete_last_line_without_newline_is_a_record() {
 
 #[test]
 fn a_gzip_stream_cut_short_keeps_what_was_read() {
-    let g = generate(&RunSpec {
-        seconds: 30,
-        ..spec_with_misses()
-    });
+    let g = generate(&RunSpec { seconds: 30, ..spec_with_misses() });
     let dir = temp_dir("gz-cut");
     let path = dir.join("deadline.log.gz");
     let gz = gzip(g.text().as_bytes());
@@ -108,16 +99,8 @@ fn a_gzip_stream_cut_short_keeps_what_was_read() {
     let (s, _) = review_files(ReviewOptions::new(vec![path]));
     let f = &s.files[0];
     assert!(f.gzip);
-    assert!(
-        f.error.as_deref().unwrap_or("").contains("stopped reading"),
-        "{:?}",
-        f.error
-    );
-    assert!(
-        f.records > 10 && f.records < g.lines.len() as u64,
-        "{} records",
-        f.records
-    );
+    assert!(f.error.as_deref().unwrap_or("").contains("stopped reading"), "{:?}", f.error);
+    assert!(f.records > 10 && f.records < g.lines.len() as u64, "{} records", f.records);
     assert!(s.problems.truncated_lines <= 1);
     assert_eq!(s.problems.corrupt_lines, 0);
 }
@@ -126,29 +109,14 @@ fn a_gzip_stream_cut_short_keeps_what_was_read() {
 fn corrupt_lines_are_counted_with_file_and_line_number_and_skipped() {
     let g = generate(&spec_with_misses());
     let mut lines = g.lines.clone();
-    let good_summary = lines
-        .iter()
-        .find(|l| l.contains(r#""kind":"summary""#))
-        .unwrap()
-        .clone();
-    let good_miss = lines
-        .iter()
-        .find(|l| l.contains(r#""kind":"miss""#))
-        .unwrap()
-        .clone();
+    let good_summary = lines.iter().find(|l| l.contains(r#""kind":"summary""#)).unwrap().clone();
+    let good_miss = lines.iter().find(|l| l.contains(r#""kind":"miss""#)).unwrap().clone();
     // Inserted in front of the (1-based) line numbers 3, 6, 9, 12: extra lines, so the real
     // data stays complete.
     let bad = [
-        (
-            2,
-            "{\"timestamp\": \"2026-12-13T10:00:00Z\", \"kind\": \"miss\", \"tick\": 12"
-                .to_string(),
-        ),
+        (2, "{\"timestamp\": \"2026-12-13T10:00:00Z\", \"kind\": \"miss\", \"tick\": 12".to_string()),
         (5, good_miss.replace("\"compute_ns\"", "\"compute_ms\"")),
-        (
-            8,
-            good_summary.replace("\"window_ticks\":1000", "\"window_ticks\":\"1000\""),
-        ),
+        (8, good_summary.replace("\"window_ticks\":1000", "\"window_ticks\":\"1000\"")),
         (11, "\u{0}\u{1}binary junk\u{7f}".to_string()),
     ];
     for (at, line) in bad.iter().cloned() {
@@ -163,25 +131,10 @@ fn corrupt_lines_are_counted_with_file_and_line_number_and_skipped() {
     let numbers: Vec<u64> = s.problems.corrupt.iter().map(|l| l.line).collect();
     assert_eq!(numbers, vec![3, 6, 9, 12]);
     assert!(s.problems.corrupt.iter().all(|l| l.file == 0));
-    assert!(matches!(
-        s.problems.corrupt[0].reason,
-        Corruption::BadJson(_)
-    ));
-    assert_eq!(
-        s.problems.corrupt[1].reason,
-        Corruption::MissingField("compute_ns")
-    );
-    assert!(matches!(
-        s.problems.corrupt[2].reason,
-        Corruption::WrongType {
-            field: "window_ticks",
-            ..
-        }
-    ));
-    assert!(matches!(
-        s.problems.corrupt[3].reason,
-        Corruption::BadJson(_)
-    ));
+    assert!(matches!(s.problems.corrupt[0].reason, Corruption::BadJson(_)));
+    assert_eq!(s.problems.corrupt[1].reason, Corruption::MissingField("compute_ns"));
+    assert!(matches!(s.problems.corrupt[2].reason, Corruption::WrongType { field: "window_ticks", .. }));
+    assert!(matches!(s.problems.corrupt[3].reason, Corruption::BadJson(_)));
     // Nothing real was lost.
     assert_eq!(s.counts.ticks, Some(g.total_ticks));
     assert_eq!(s.counts.miss_records, 3);
@@ -194,17 +147,10 @@ fn the_hand_made_corrupt_log_reports_every_problem_and_still_reviews() {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/review/corrupt.log");
     let (s, text) = review_files(ReviewOptions::new(vec![path]));
 
-    let corrupt: Vec<(u64, String)> = s
-        .problems
-        .corrupt
-        .iter()
-        .map(|l| (l.line, l.reason.to_string()))
-        .collect();
+    let corrupt: Vec<(u64, String)> =
+        s.problems.corrupt.iter().map(|l| (l.line, l.reason.to_string())).collect();
     assert_eq!(corrupt.len(), 6, "{corrupt:?}");
-    assert_eq!(
-        corrupt.iter().map(|c| c.0).collect::<Vec<_>>(),
-        vec![3, 4, 6, 7, 8, 9]
-    );
+    assert_eq!(corrupt.iter().map(|c| c.0).collect::<Vec<_>>(), vec![3, 4, 6, 7, 8, 9]);
     assert!(corrupt[0].1.starts_with("bad JSON"));
     assert_eq!(corrupt[1].1, "missing `scheduled_ns`");
     assert_eq!(corrupt[2].1, "`tick` is not a u64");
@@ -224,10 +170,7 @@ fn the_hand_made_corrupt_log_reports_every_problem_and_still_reviews() {
     assert_eq!(s.counts.rejected, 1);
     assert_eq!(s.causes.late_wake_up.misses, 1);
     assert_eq!(s.causes.long_compute.misses, 1);
-    assert_eq!(
-        (s.causes.misses_with_skips, s.causes.periods_skipped),
-        (1, 1)
-    );
+    assert_eq!((s.causes.misses_with_skips, s.causes.periods_skipped), (1, 1));
     assert!(!s.latency.exact);
     assert_eq!(s.latency.approximate_windows, 2);
     // The approximation reproduces the published maximum.
@@ -268,17 +211,7 @@ fn a_file_without_records_is_a_no_data_error() {
     let junk = dir.join("junk.log");
     std::fs::write(&junk, "hello\nworld\n").unwrap();
     let err = review(&ReviewOptions::new(vec![empty, junk]), &mut Vec::new()).unwrap_err();
-    assert!(
-        matches!(
-            err,
-            ReviewError::NoRecords {
-                files: 2,
-                corrupt: 2,
-                ..
-            }
-        ),
-        "{err}"
-    );
+    assert!(matches!(err, ReviewError::NoRecords { files: 2, corrupt: 2, .. }), "{err}");
     assert!(err.is_no_data());
     assert!(err.to_string().contains("no deadline-log records"));
 }
@@ -304,10 +237,7 @@ fn damaged_bytes_and_histograms_never_panic() {
                 1 => b'"',
                 2 => (rnd() % 256) as u8,
                 // Inside base64: still base64, but the deflate stream or V2 payload breaks.
-                _ => {
-                    b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/"
-                        [rnd() as usize % 64]
-                }
+                _ => b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/"[rnd() as usize % 64],
             };
         }
         if round % 3 == 0 {
@@ -405,10 +335,7 @@ fn lines_written_by_tracing_subscribers_json_formatter_are_read() {
     assert_eq!(s.counts.miss_records, 3);
     assert_eq!(s.causes.long_compute.misses, 3);
     assert!(s.latency.exact);
-    assert_eq!(
-        s.latency.wake_lateness,
-        Some(expected_percentiles(&all_wake))
-    );
+    assert_eq!(s.latency.wake_lateness, Some(expected_percentiles(&all_wake)));
     // Equal lateness: earliest first; instants from the monotonic clock, not the stamps.
     let at: Vec<i64> = s.worst.iter().map(|m| m.since_origin_ns).collect();
     assert_eq!(at, vec![500_000_000, 1_500_000_000, 2_500_000_000]);

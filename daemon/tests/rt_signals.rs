@@ -11,8 +11,8 @@ use std::time::Duration;
 
 use dujd::io::{ClientPorts, DaemonPorts};
 use dujd::rt::{
-    install_stop_flag, raise_stop_signal, send_stop_signal_to, stop_handlers_installed,
-    stop_requested, Clock, MonotonicClock, StopSignal,
+    install_stop_flag, raise_stop_signal, send_stop_signal_to, stop_handlers_installed, stop_requested,
+    Clock, MonotonicClock, StopSignal,
 };
 use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::prelude::*;
@@ -25,16 +25,10 @@ fn the_stop_flag_installed_before_the_ports_survives_them_and_chains_to_iceoryx2
 
     let _client = ClientPorts::open(&env.config("ctl")).unwrap();
     let _daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
-    assert!(
-        stop_handlers_installed().unwrap(),
-        "restored by DaemonPorts::open"
-    );
+    assert!(stop_handlers_installed().unwrap(), "restored by DaemonPorts::open");
 
     // A later WaitSet/Node::wait cannot replace ours any more: iceoryx2's handlers exist.
-    let node = NodeBuilder::new()
-        .config(&env.iceoryx_config())
-        .create::<ipc::Service>()
-        .unwrap();
+    let node = NodeBuilder::new().config(&env.iceoryx_config()).create::<ipc::Service>().unwrap();
     node.wait(Duration::ZERO).unwrap();
     assert!(stop_handlers_installed().unwrap());
 
@@ -62,9 +56,6 @@ fn the_stop_flag_installed_before_the_ports_survives_them_and_chains_to_iceoryx2
         send_stop_signal_to(&sleeper, StopSignal::Terminate).unwrap();
         std::thread::sleep(Duration::from_millis(20));
     }
-    assert!(
-        sleeper.join().unwrap(),
-        "the sleep ended before its deadline"
-    );
+    assert!(sleeper.join().unwrap(), "the sleep ended before its deadline");
     flag.store(false, Ordering::SeqCst);
 }

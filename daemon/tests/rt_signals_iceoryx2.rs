@@ -11,8 +11,8 @@ use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use dujd::rt::{
-    install_stop_flag, raise_stop_signal, stop_handlers_installed, stop_requested,
-    stop_signal_disposition, SignalDisposition, StopSignal,
+    install_stop_flag, raise_stop_signal, stop_handlers_installed, stop_requested, stop_signal_disposition,
+    SignalDisposition, StopSignal,
 };
 use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::prelude::*;
@@ -47,26 +47,17 @@ fn iceoryx2_replaces_our_handler_on_its_first_wait_and_install_after_it_chains()
     assert_eq!(disposition(), SignalDisposition::Ours);
 
     // The first wait of a node with the default mode installs iceoryx2's handlers over ours.
-    let node = NodeBuilder::new()
-        .config(&env.iceoryx_config())
-        .create::<ipc::Service>()
-        .unwrap();
+    let node = NodeBuilder::new().config(&env.iceoryx_config()).create::<ipc::Service>().unwrap();
     assert_eq!(disposition(), SignalDisposition::Ours, "creation is quiet");
     node.wait(Duration::ZERO).unwrap();
     assert_eq!(disposition(), SignalDisposition::Other);
-    assert_eq!(
-        stop_signal_disposition(StopSignal::Terminate).unwrap(),
-        SignalDisposition::Other
-    );
+    assert_eq!(stop_signal_disposition(StopSignal::Terminate).unwrap(), SignalDisposition::Other);
     assert!(!stop_handlers_installed().unwrap());
 
     // Now SIGINT neither terminates the process nor reaches our flag: iceoryx2 only records it.
     raise_stop_signal(StopSignal::Interrupt).unwrap();
     assert!(!flag.load(Ordering::SeqCst), "ours was replaced");
-    assert_eq!(
-        node.wait(Duration::ZERO).unwrap_err(),
-        NodeWaitFailure::TerminationRequest
-    );
+    assert_eq!(node.wait(Duration::ZERO).unwrap_err(), NodeWaitFailure::TerminationRequest);
 
     // Installing again chains to iceoryx2's handler: both see every stop signal.
     assert!(core::ptr::eq(install_stop_flag().unwrap(), flag));

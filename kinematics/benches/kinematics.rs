@@ -32,10 +32,7 @@ use kinematics::{jacobian_det, DampingSchedule, Method, Solutions};
 
 const POI: Method = Method::PositionOrientationIteration;
 
-fn group<'a>(
-    c: &'a mut Criterion,
-    name: &str,
-) -> BenchmarkGroup<'a, criterion::measurement::WallTime> {
+fn group<'a>(c: &'a mut Criterion, name: &str) -> BenchmarkGroup<'a, criterion::measurement::WallTime> {
     let mut g = c.benchmark_group(name);
     g.throughput(Throughput::Elements(N as u64));
     g
@@ -116,12 +113,7 @@ fn benches(c: &mut Criterion) {
         g.bench_function(f.name, |b| {
             b.iter(|| {
                 for (pose, prev) in f.poses.iter().zip(&f.previous) {
-                    black_box(damped_step(
-                        &f.manipulator,
-                        black_box(prev),
-                        black_box(pose),
-                        &schedule,
-                    ));
+                    black_box(damped_step(&f.manipulator, black_box(prev), black_box(pose), &schedule));
                 }
             })
         });
@@ -138,12 +130,7 @@ fn benches(c: &mut Criterion) {
             g.bench_function(f.name, |b| {
                 b.iter(|| {
                     for (pose, seed) in f.poses.iter().zip(seeds) {
-                        black_box(lma::solve(
-                            &f.manipulator,
-                            black_box(pose),
-                            black_box(seed),
-                            &options,
-                        ));
+                        black_box(lma::solve(&f.manipulator, black_box(pose), black_box(seed), &options));
                     }
                 })
             });

@@ -21,9 +21,9 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use fixture::{Fixture, EPS, N};
-use kinematics::dls::damped_step;
+use kinematics::dls::{damped_solve, damped_step};
 use kinematics::lma::{self, LmaOptions};
-use kinematics::{jacobian_det, DampingSchedule, Method, Solutions};
+use kinematics::{jacobian, jacobian_det, pose_error, DampingSchedule, Method, Solutions};
 
 const ROUNDS: usize = 31;
 const SAMPLE_TARGET: Duration = Duration::from_millis(2);
@@ -138,21 +138,12 @@ impl Context {
             }
             Kind::DampedStep => {
                 for (pose, prev) in f.poses.iter().zip(&f.previous) {
-                    let step = black_box(damped_step(
-                        m,
-                        black_box(prev),
-                        black_box(pose),
-                        &self.schedule,
-                    ));
+                    let step = black_box(damped_step(m, black_box(prev), black_box(pose), &self.schedule));
                     ok += usize::from(step.delta[0].is_finite());
                 }
             }
             Kind::LmaSeeded | Kind::LmaCold => {
-                let seeds = if kind == Kind::LmaCold {
-                    &f.cold_seed
-                } else {
-                    &f.previous
-                };
+                let seeds = if kind == Kind::LmaCold { &f.cold_seed } else { &f.previous };
                 for (pose, seed) in f.poses.iter().zip(seeds) {
                     let r = black_box(lma::solve(m, black_box(pose), black_box(seed), &self.lma));
                     ok += usize::from(r.converged);
@@ -168,9 +159,7 @@ fn diagnose(f: &Fixture) {
     let mut out = Solutions::default();
     for (k, (pose, &branch)) in f.poses.iter().zip(&f.tracked).enumerate() {
         let s = f.solver.solve_branch(pose, POI, branch);
-        if !(s.converged() && s.cpe_m < EPS)
-            || std::env::var("DIAG").is_ok_and(|v| v == k.to_string())
-        {
+        if !(s.converged() && s.cpe_m < EPS) || std::env::var("DIAG").is_ok_and(|v| v == k.to_string()) {
             f.solver.solve(pose, POI, &mut out);
             eprintln!(
                 "{} pose {k}: tracked {branch:?} -> {:?} cpe {:.2e} iterations {} newton {} joints {:?}; q_k {:?}; all: {:?}",
@@ -204,10 +193,11 @@ fn median_u32(values: &mut [u32]) -> f64 {
     median(&v)
 }
 
-/// Per-arm convergence facts (untimed pass).
-fn convergence_table(ctx: &Context) {
-    println!("| arm | min \\|det J\\| | max joint step | POI tick converged | POI iterations median (max) | Newton fallback used | LMA seeded converged | LMA seeded iterations median (max) | LMA cold converged | LMA cold iterations median (max) | LMA max position error (m) |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+/// Per-arm convergence facts (untimed passes over the same poses).
+fn convergence_tables(ctx: &Context) {
+    println!("| arm | min \\|det J\\| | max joint step | POI tick: converged, CPE < eps | POI tick: iterations median (max) | POI tick: Newton fallback used | POI all: branches solved | POI all: branches converged min–max | POI all: branch solves in fallback |");
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let mut out = Solutions::default();
     for f in &ctx.fixtures {
         let mut tick_ok = 0;
         let mut poi_iters = Vec::with_capacity(N);
@@ -218,7 +208,48 @@ fn convergence_table(ctx: &Context) {
             poi_iters.push(s.iterations);
             fallback += usize::from(s.newton_iterations > 0);
         }
-        let mut lma_cells = Vec::new();
+        let (mut lo, mut hi, mut all_fallback) = (usize::MAX, 0, 0);
+        for pose in &f.poses {
+            f.solver.solve(pose, POI, &mut out);
+            let converged = out.iter().filter(|s| s.converged()).count();
+            lo = lo.min(converged);
+            hi = hi.max(converged);
+            all_fallback += out.iter().filter(|s| s.newton_iterations > 0).count();
+        }
+        let max_poi = poi_iters.iter().copied().max().unwrap_or(0);
+        println!(
+            "| {} | {:.3} | {:.4} | {tick_ok}/{N} | {} ({max_poi}) | {fallback}/{N} | {} | {lo}–{hi} | {all_fallback}/{} |",
+            f.name,
+            f.min_det,
+            f.max_step,
+            median_u32(&mut poi_iters),
+            f.solver.branches().len(),
+            N * f.solver.branches().len(),
+        );
+    }
+    // damped_step (which shares the Jacobian's trigonometry with its FK) must equal its
+    // definition from the public parts, bit for bit.
+    let schedule = DampingSchedule::default();
+    for f in &ctx.fixtures {
+        for (pose, prev) in f.poses.iter().zip(&f.previous) {
+            let step = damped_step(&f.manipulator, prev, pose, &schedule);
+            let j = jacobian(&f.manipulator, prev);
+            let det = j.determinant();
+            let e = pose_error(&f.manipulator.forward(prev), pose);
+            let delta = damped_solve(&j, &e, schedule.lambda_squared(det));
+            assert!(
+                step.det.to_bits() == det.to_bits()
+                    && step.delta.iter().zip(&delta).all(|(a, b)| a.to_bits() == b.to_bits()),
+                "{}: damped_step differs from its definition",
+                f.name
+            );
+        }
+    }
+    println!();
+    println!("| arm | LMA seeded: converged | LMA seeded: iterations median (max) | LMA cold: converged | LMA cold: iterations median (max) | LMA: max position error when converged (m) |");
+    println!("|---|---:|---:|---:|---:|---:|");
+    for f in &ctx.fixtures {
+        let mut cells = Vec::new();
         let mut worst: f64 = 0.0;
         for seeds in [&f.previous, &f.cold_seed] {
             let mut converged = 0;
@@ -232,27 +263,15 @@ fn convergence_table(ctx: &Context) {
                 }
             }
             let max = iters.iter().copied().max().unwrap_or(0);
-            lma_cells.push(format!("{converged}/{N}"));
-            lma_cells.push(format!("{} ({max})", median_u32(&mut iters)));
+            cells.push(format!("{converged}/{N}"));
+            cells.push(format!("{} ({max})", median_u32(&mut iters)));
         }
-        let max_poi = poi_iters.iter().copied().max().unwrap_or(0);
-        println!(
-            "| {} | {:.3} | {:.4} | {tick_ok}/{N} | {} ({max_poi}) | {fallback}/{N} | {} | {:.1e} |",
-            f.name,
-            f.min_det,
-            f.max_step,
-            median_u32(&mut poi_iters),
-            lma_cells.join(" | "),
-            worst,
-        );
+        println!("| {} | {} | {worst:.1e} |", f.name, cells.join(" | "));
     }
 }
 
 fn main() {
-    let rounds = std::env::var("TABLE_ROUNDS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(ROUNDS);
+    let rounds = std::env::var("TABLE_ROUNDS").ok().and_then(|s| s.parse().ok()).unwrap_or(ROUNDS);
     let mut ctx = Context {
         fixtures: Fixture::all(),
         out: Solutions::default(),
@@ -262,13 +281,7 @@ fn main() {
     let mut cases: Vec<Case> = Vec::new();
     for kind in Kind::ALL {
         for arm in 0..ctx.fixtures.len() {
-            cases.push(Case {
-                kind,
-                arm,
-                reps: 1,
-                samples: Vec::with_capacity(rounds),
-                ok: 0,
-            });
+            cases.push(Case { kind, arm, reps: 1, samples: Vec::with_capacity(rounds), ok: 0 });
         }
     }
 
@@ -294,8 +307,7 @@ fn main() {
                 ok = black_box(ctx.pass(case.kind, case.arm));
             }
             let elapsed = start.elapsed().as_secs_f64() * 1e9;
-            case.samples
-                .push(elapsed / (f64::from(case.reps) * N as f64));
+            case.samples.push(elapsed / (f64::from(case.reps) * N as f64));
             if case.kind.must_be_exact() && ok != N {
                 diagnose(&ctx.fixtures[case.arm]);
                 panic!(
@@ -317,53 +329,46 @@ fn main() {
             (median(&c.samples), c.samples[n / 4], c.samples[(3 * n) / 4])
         })
         .collect();
-    let index =
-        |kind: Kind, arm: usize| Kind::ALL.iter().position(|&k| k == kind).unwrap() * arms + arm;
+    let index = |kind: Kind, arm: usize| Kind::ALL.iter().position(|&k| k == kind).unwrap() * arms + arm;
     let med = |kind: Kind, arm: usize| stats[index(kind, arm)].0;
 
     println!(
         "N = {N} poses per arm, {rounds} interleaved rounds, one sample >= {:?} (reps passes over the poses); eps = {EPS} m.\n",
         SAMPLE_TARGET
     );
-    println!("| case | arm | median ns/call | ratio peer/ours (LMA seeded / LMA cold) | IQR ns/call | reps |");
+    println!(
+        "| case | arm | median ns/call | ratio peer/ours (LMA seeded / LMA cold) | IQR ns/call | reps |"
+    );
     println!("|---|---|---:|---:|---:|---:|");
     for (c, &(m, q1, q3)) in cases.iter().zip(&stats) {
         let ratio = match c.kind {
-            Kind::PoiAll | Kind::PoiTick | Kind::PoiAllJdet | Kind::DampedStep => format!(
-                "{:.0}× / {:.0}×",
-                med(Kind::LmaSeeded, c.arm) / m,
-                med(Kind::LmaCold, c.arm) / m
-            ),
+            Kind::PoiAll | Kind::PoiTick | Kind::PoiAllJdet | Kind::DampedStep => {
+                format!("{:.0}× / {:.0}×", med(Kind::LmaSeeded, c.arm) / m, med(Kind::LmaCold, c.arm) / m)
+            }
             Kind::LmaSeeded | Kind::LmaCold => format!("peer ({}/{N} converged)", c.ok),
             Kind::Fk | Kind::JacobianDet => "—".to_string(),
         };
         let name = ctx.fixtures[c.arm].name;
-        println!(
-            "| {} | {name} | {m:.0} | {ratio} | {q1:.0}–{q3:.0} | {} |",
-            c.kind.label(),
-            c.reps
-        );
+        println!("| {} | {name} | {m:.0} | {ratio} | {q1:.0}–{q3:.0} | {} |", c.kind.label(), c.reps);
     }
 
     println!();
-    convergence_table(&ctx);
+    convergence_tables(&ctx);
 
-    // The targets, articulated arm (paper::KINDS order: index 4).
-    let art = ctx
-        .fixtures
-        .iter()
-        .position(|f| f.name == "articulated")
-        .expect("articulated fixture");
-    let tick = med(Kind::PoiTick, art);
-    let all = med(Kind::PoiAllJdet, art);
-    let seeded = med(Kind::LmaSeeded, art) / tick;
-    let cold = med(Kind::LmaCold, art) / tick;
+    // The targets, for the articulated arm on both trajectories.
     let verdict = |met: bool| if met { "met" } else { "NOT met" };
     println!();
-    println!(
-        "Targets (articulated, eps = 1 mm): tracking tick {tick:.0} ns <= {TARGET_TICK_NS} ns: {}; all branches + Jacobian + det {all:.0} ns <= {TARGET_ALL_JDET_NS} ns: {}; peer/tick seeded {seeded:.0}×, cold {cold:.0}× >= {TARGET_PEER_RATIO}×: {}.",
-        verdict(tick <= TARGET_TICK_NS),
-        verdict(all <= TARGET_ALL_JDET_NS),
-        verdict(seeded >= TARGET_PEER_RATIO && cold >= TARGET_PEER_RATIO),
-    );
+    for name in ["articulated", "articulated-near", "articulated-l4=0"] {
+        let art = ctx.fixtures.iter().position(|f| f.name == name).expect("articulated fixture");
+        let tick = med(Kind::PoiTick, art);
+        let all = med(Kind::PoiAllJdet, art);
+        let seeded = med(Kind::LmaSeeded, art) / tick;
+        let cold = med(Kind::LmaCold, art) / tick;
+        println!(
+            "Targets, {name} (eps = 1 mm): tracking tick {tick:.0} ns <= {TARGET_TICK_NS} ns: {}; all branches + Jacobian + det {all:.0} ns <= {TARGET_ALL_JDET_NS} ns: {}; peer / tick: seeded {seeded:.0}×, cold {cold:.0}× >= {TARGET_PEER_RATIO}×: {}.",
+            verdict(tick <= TARGET_TICK_NS),
+            verdict(all <= TARGET_ALL_JDET_NS),
+            verdict(seeded >= TARGET_PEER_RATIO && cold >= TARGET_PEER_RATIO),
+        );
+    }
 }

@@ -5,7 +5,17 @@ use std::f64::consts::{PI, TAU};
 /// Wraps an angle to (−π, π].
 #[inline]
 pub fn wrap_pi(a: f64) -> f64 {
-    let mut w = a.rem_euclid(TAU);
+    // `rem_euclid` is `a % TAU`, plus TAU when negative; for |a| < TAU the `%` (a libm `fmod`
+    // call) is exactly `a`, so this skips it with a bit-identical result.
+    let mut w = if a.abs() < TAU {
+        if a < 0.0 {
+            a + TAU
+        } else {
+            a
+        }
+    } else {
+        a.rem_euclid(TAU)
+    };
     if w > PI {
         w -= TAU;
     }

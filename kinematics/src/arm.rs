@@ -175,22 +175,45 @@ impl Arm {
     }
 
     /// Forward kinematics of the arm: `(B_F R, {B P_F})` for joints `q`.
+    #[inline]
     pub fn forward(&self, q: &[f64; 3]) -> (Matrix3<f64>, Vector3<f64>) {
+        let (rotation, position, _) = self.forward_raw(q);
+        (rotation, position)
+    }
+
+    /// The arm at joints `q`, in the form the inverse returns (never clamped).
+    #[inline]
+    pub fn at(&self, q: &[f64; 3]) -> ArmSolution {
+        let (rotation, position, raw) = self.forward_raw(q);
+        ArmSolution { rotation, position, clamped: false, raw, kind: self.kind() }
+    }
+
+    /// Forward kinematics and the raw values of [`ArmSolution`] (the joints' cosines and sines,
+    /// see [`Arm::at`]) from one evaluation of each sine and cosine: the Newton fallback calls
+    /// [`Arm::at`] in its inner loop, and the Jacobian needs the same values.
+    #[inline]
+    pub(crate) fn forward_raw(&self, q: &[f64; 3]) -> (Matrix3<f64>, Vector3<f64>, [f64; 6]) {
         match *self {
-            Arm::Cartesian => (Matrix3::identity(), Vector3::new(q[0], q[1], q[2])),
+            Arm::Cartesian => {
+                (Matrix3::identity(), Vector3::new(q[0], q[1], q[2]), [q[0], q[1], q[2], 0.0, 0.0, 0.0])
+            }
             Arm::CylindricalI => {
                 let (s, c) = q[1].sin_cos();
-                (cyl1_rotation(c, s), Vector3::new(q[2] * c, q[2] * s, q[0]))
+                (cyl1_rotation(c, s), Vector3::new(q[2] * c, q[2] * s, q[0]), [q[0], c, s, q[2], 0.0, 0.0])
             }
             Arm::CylindricalII => {
                 let (s, c) = q[1].sin_cos();
-                (rot_z(c, s), Vector3::new(q[2] * c, q[2] * s, q[0]))
+                (rot_z(c, s), Vector3::new(q[2] * c, q[2] * s, q[0]), [q[0], c, s, q[2], 0.0, 0.0])
             }
             Arm::Spherical => {
                 let (st, ct) = q[0].sin_cos();
                 let (sp, cp) = q[1].sin_cos();
                 let r = q[2];
-                (spherical_rotation(ct, st, cp, sp), r * Vector3::new(ct * cp, st * cp, sp))
+                (
+                    spherical_rotation(ct, st, cp, sp),
+                    r * Vector3::new(ct * cp, st * cp, sp),
+                    [ct, st, cp, sp, q[2], 0.0],
+                )
             }
             Arm::Articulated { l1, l2, l3, l4 } => {
                 let (s1, c1) = q[0].sin_cos();
@@ -198,34 +221,13 @@ impl Arm {
                 let (s23, c23) = (q[1] + q[2]).sin_cos();
                 let rho = l1 + l2 * c2 + l3 * c23 - l4 * s23;
                 let z = l2 * s2 + l3 * s23 + l4 * c23;
-                (articulated_rotation(c1, s1, c23, s23), Vector3::new(rho * c1, rho * s1, z))
+                (
+                    articulated_rotation(c1, s1, c23, s23),
+                    Vector3::new(rho * c1, rho * s1, z),
+                    [c1, s1, c2, s2, c23, s23],
+                )
             }
         }
-    }
-
-    /// The arm at joints `q`, in the form the inverse returns (never clamped).
-    pub fn at(&self, q: &[f64; 3]) -> ArmSolution {
-        let (rotation, position) = self.forward(q);
-        let kind = self.kind();
-        let raw = match kind {
-            ArmKind::Cartesian => [q[0], q[1], q[2], 0.0, 0.0, 0.0],
-            ArmKind::CylindricalI | ArmKind::CylindricalII => {
-                let (s, c) = q[1].sin_cos();
-                [q[0], c, s, q[2], 0.0, 0.0]
-            }
-            ArmKind::Spherical => {
-                let (st, ct) = q[0].sin_cos();
-                let (sp, cp) = q[1].sin_cos();
-                [ct, st, cp, sp, q[2], 0.0]
-            }
-            ArmKind::Articulated => {
-                let (s1, c1) = q[0].sin_cos();
-                let (s2, c2) = q[1].sin_cos();
-                let (s23, c23) = (q[1] + q[2]).sin_cos();
-                [c1, s1, c2, s2, c23, s23]
-            }
-        };
-        ArmSolution { rotation, position, clamped: false, raw, kind }
     }
 
     /// Inverse position of the arm: joints on `branch` (0-based, paper's row order) that put
@@ -324,7 +326,7 @@ fn articulated_inverse(
     let (c23, s23) = if n > TINY * TINY { ((x * x - y * y) / n, 2.0 * x * y / n) } else { (1.0, 0.0) };
     let x2 = rho - l3_solve * c23 + l4 * s23;
     let y2 = z - l3_solve * s23 - l4 * c23;
-    let h2 = x2.hypot(y2);
+    let h2 = planar_norm(x2, y2);
     let (c2, s2) = if h2 > TINY { (x2 / h2, y2 / h2) } else { (1.0, 0.0) };
     let rho_f = l1 + l2 * c2 + l3 * c23 - l4 * s23;
     let z_f = l2 * s2 + l3 * s23 + l4 * c23;
@@ -337,10 +339,20 @@ fn articulated_inverse(
     }
 }
 
+/// `√(x² + y²)`: [`f64::hypot`] without its overflow and underflow guards, which cost a
+/// library call (a quarter of a tracking tick) and cannot matter here: the arguments are
+/// lengths in metres or rotation-matrix entries, and every threshold the result is compared
+/// with (1e-12) lies far above the range (~1e-154) where the squares would underflow. Agrees
+/// with `hypot` to about one ulp.
+#[inline]
+pub(crate) fn planar_norm(x: f64, y: f64) -> f64 {
+    (x * x + y * y).sqrt()
+}
+
 /// Unit direction of (x, y) in the plane and its length; (1, 0) when it has none.
 #[inline]
 fn horizontal_direction(x: f64, y: f64) -> (f64, f64, f64) {
-    let h = x.hypot(y);
+    let h = planar_norm(x, y);
     if h > TINY {
         (x / h, y / h, h)
     } else {

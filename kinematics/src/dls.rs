@@ -14,7 +14,7 @@
 
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
-use crate::jacobian::jacobian;
+use crate::jacobian::jacobian_and_pose;
 use crate::manipulator::Manipulator;
 use crate::pose::Pose;
 use crate::Joints;
@@ -80,15 +80,10 @@ pub struct DampedStep {
 }
 
 /// The damped step from `q` toward `target`.
-pub fn damped_step(
-    m: &Manipulator,
-    q: &Joints,
-    target: &Pose,
-    schedule: &DampingSchedule,
-) -> DampedStep {
-    let j = jacobian(m, q);
+pub fn damped_step(m: &Manipulator, q: &Joints, target: &Pose, schedule: &DampingSchedule) -> DampedStep {
+    let (j, pose) = jacobian_and_pose(m, q);
     let det = j.determinant();
-    let e = pose_error(&m.forward(q), target);
+    let e = pose_error(&pose, target);
     let lambda_squared = schedule.lambda_squared(det);
     DampedStep { delta: damped_solve(&j, &e, lambda_squared), lambda_squared, det }
 }

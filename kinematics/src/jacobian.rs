@@ -9,12 +9,21 @@ use nalgebra::{Matrix3, Matrix6, Vector3};
 
 use crate::arm::Arm;
 use crate::manipulator::Manipulator;
+use crate::pose::Pose;
 use crate::wrist::{Wrist, WristTrig};
 use crate::Joints;
 
 /// The 6×6 Jacobian at `q`.
 pub fn jacobian(m: &Manipulator, q: &Joints) -> Matrix6<f64> {
-    let (rf, pf) = m.arm().forward(&[q[0], q[1], q[2]]);
+    jacobian_and_pose(m, q).0
+}
+
+/// The Jacobian and the FK pose at `q` (equal to [`Manipulator::forward`]), from one evaluation
+/// of each joint's sine and cosine.
+#[inline]
+pub(crate) fn jacobian_and_pose(m: &Manipulator, q: &Joints) -> (Matrix6<f64>, Pose) {
+    // raw: the arm joints' cosines and sines, laid out as in `Arm::at`.
+    let (rf, pf, raw) = m.arm().forward_raw(&[q[0], q[1], q[2]]);
     let w = WristTrig::from_angles([q[3], q[4], q[5]]);
     let d = rf * m.wrist().position(&w); // {F} origin -> {H} origin, in {B}
     let p = pf + d;
@@ -35,7 +44,7 @@ pub fn jacobian(m: &Manipulator, q: &Joints) -> Matrix6<f64> {
             }
         }
         Arm::CylindricalI | Arm::CylindricalII => {
-            let (s, c) = q[1].sin_cos();
+            let (c, s) = (raw[1], raw[2]);
             let (v, w) = prismatic(z);
             set(0, v, w);
             let (v, w) = revolute(z, o);
@@ -44,8 +53,7 @@ pub fn jacobian(m: &Manipulator, q: &Joints) -> Matrix6<f64> {
             set(2, v, w);
         }
         Arm::Spherical => {
-            let (st, ct) = q[0].sin_cos();
-            let (sp, cp) = q[1].sin_cos();
+            let (ct, st, cp, sp) = (raw[0], raw[1], raw[2], raw[3]);
             let (v, w) = revolute(z, o);
             set(0, v, w);
             let (v, w) = revolute(Vector3::new(st, -ct, 0.0), o);
@@ -54,8 +62,7 @@ pub fn jacobian(m: &Manipulator, q: &Joints) -> Matrix6<f64> {
             set(2, v, w);
         }
         Arm::Articulated { l1, l2, .. } => {
-            let (s1, c1) = q[0].sin_cos();
-            let (s2, c2) = q[1].sin_cos();
+            let (c1, s1, c2, s2) = (raw[0], raw[1], raw[2], raw[3]);
             let axis = Vector3::new(s1, -c1, 0.0);
             let shoulder = l1 * Vector3::new(c1, s1, 0.0);
             let elbow = shoulder + l2 * Vector3::new(c1 * c2, s1 * c2, s2);
@@ -76,7 +83,8 @@ pub fn jacobian(m: &Manipulator, q: &Joints) -> Matrix6<f64> {
     set(3, z4.cross(&d), z4);
     set(4, z5.cross(&d), z5 + z_h);
     set(5, z6.cross(&d), 2.0 * z6);
-    j
+    // As `Manipulator::forward` computes it: rf · F_H R, pf + rf · {F P_H}.
+    (j, Pose::new(rf * r, p))
 }
 
 /// The determinant of [`jacobian`] (LU, no allocation).

@@ -88,7 +88,7 @@ impl JointLimits {
     /// Checks that every limit is ordered and not NaN.
     pub fn validate(&self) -> Result<()> {
         for (i, l) in self.0.iter().enumerate() {
-            if !(l.min < l.max) {
+            if l.min.partial_cmp(&l.max) != Some(std::cmp::Ordering::Less) {
                 return Err(KinematicsError::BadLimit { joint: i + 1, min: l.min, max: l.max });
             }
         }

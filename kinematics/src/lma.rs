@@ -91,8 +91,8 @@ pub fn solve(m: &Manipulator, target: &Pose, seed: &Joints, o: &LmaOptions) -> L
         let q_new = q + diffq;
         let delta_new = weighted_error(&q_new);
         let delta_new_norm = delta_new.norm();
-        let rho = (delta_norm * delta_norm - delta_new_norm * delta_new_norm)
-            / diffq.dot(&(lambda * diffq + grad));
+        let rho =
+            (delta_norm * delta_norm - delta_new_norm * delta_new_norm) / diffq.dot(&(lambda * diffq + grad));
         if rho > 0.0 {
             q = q_new;
             delta = delta_new;

@@ -55,12 +55,7 @@ impl Manipulator {
 
     /// `B_H T` from the forearm frame and the wrist state.
     #[inline]
-    pub(crate) fn compose(
-        &self,
-        rf: &nalgebra::Matrix3<f64>,
-        pf: &Vector3<f64>,
-        w: &WristTrig,
-    ) -> Pose {
+    pub(crate) fn compose(&self, rf: &nalgebra::Matrix3<f64>, pf: &Vector3<f64>, w: &WristTrig) -> Pose {
         Pose::new(rf * Wrist::rotation(w), pf + rf * self.wrist.position(w))
     }
 

@@ -464,8 +464,7 @@ impl Solver {
         }
         // First, Newton from the best iterate; if that fails, continuation in the offset.
         let best_q = best.arm.joints();
-        let (_, polished, mut newton) =
-            self.newton(target, best_q, branch, 1.0, o.newton_iterations, true);
+        let (_, polished, mut newton) = self.newton(target, best_q, branch, 1.0, o.newton_iterations, true);
         let mut result = if polished.cpe < last.cpe { polished } else { last };
         if !self.accepts(&result) {
             let (pass, n) = self.continuation(target, branch, &mut history);
@@ -641,8 +640,7 @@ impl Solver {
         let inside = self.manipulator.wrap_into_limits(&mut joints, self.options.limit_tolerance);
         let reached_rotation = pass.arm.rotation * Wrist::rotation(&pass.wrist);
         let orientation_error = orientation_error(&reached_rotation, &target.rotation).norm();
-        let orientation_tolerance =
-            self.options.orientation_tolerance + 4.0 * target.orthonormality_error();
+        let orientation_tolerance = self.options.orientation_tolerance + 4.0 * target.orthonormality_error();
         let status = if pass.wrist.singular {
             SolutionStatus::WristSingular
         } else if pass.cpe < self.options.eps && orientation_error < orientation_tolerance {

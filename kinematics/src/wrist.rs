@@ -9,6 +9,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 
+use crate::arm::planar_norm;
 use crate::error::{KinematicsError, Result};
 
 /// Below this, `r32 + 1` (= 2 c5² c6²) or the θ4 vector is degenerate: the wrist is singular.
@@ -177,7 +178,7 @@ impl Wrist {
         // θ4 = atan2(−F, −E), E = −(r13 + r21), F = r11 − r23.
         let y4 = r23 - r11;
         let x4 = r13 + r21;
-        let h4 = x4.hypot(y4);
+        let h4 = planar_norm(x4, y4);
         let mut singular = false;
         let (c4, s4) = if h4 > SINGULAR {
             (x4 / h4, y4 / h4)
@@ -187,7 +188,7 @@ impl Wrist {
         };
         // θ5 = atan(r31 / (r32 + 1)), a principal value in (−90°, 90°).
         let b = r32 + 1.0;
-        let h5 = r31.hypot(b);
+        let h5 = planar_norm(r31, b);
         let (c5, s5) = if h5 > SINGULAR && b.abs() > SINGULAR {
             (b.abs() / h5, r31 * b.signum() / h5)
         } else {
@@ -197,7 +198,7 @@ impl Wrist {
         // θ6 = ½ atan2(y, x), in (−90°, 90°].
         let y6 = (r23 * c4 - r13 * s4) * s5 - r33 * c5;
         let x6 = r13 * c4 + r23 * s4;
-        let h6 = x6.hypot(y6);
+        let h6 = planar_norm(x6, y6);
         let (cos2, sin2) = if h6 > SINGULAR { (x6 / h6, y6 / h6) } else { (1.0, 0.0) };
         let (c6, s6) = if cos2 >= 0.0 {
             let c6 = (0.5 * (1.0 + cos2)).sqrt();

@@ -72,7 +72,10 @@ fn determinants_match_the_corrected_closed_forms_and_the_numeric_jacobian() {
             let numeric = numeric_jacobian(&m, &q, 1e-6).determinant();
             let oracle = closed_form_det(&m, &q).unwrap();
             assert!((det - oracle).abs() < 1e-10 * (1.0 + oracle.abs()), "{kind:?}: {det} vs {oracle}");
-            assert!((numeric - oracle).abs() < 1e-6 * (1.0 + oracle.abs()), "{kind:?}: {numeric} vs {oracle}");
+            assert!(
+                (numeric - oracle).abs() < 1e-6 * (1.0 + oracle.abs()),
+                "{kind:?}: {numeric} vs {oracle}"
+            );
         }
     }
 }
@@ -100,7 +103,9 @@ fn determinant_with_zero_offset_is_the_arm_determinant_times_4_c5_c6_squared() {
 /// 0.2; the minimum is about 0.70 (cylindrical I, r = 0.646) and 0.73 (cylindrical II, r = 0.691).
 #[test]
 fn cylindrical_arms_have_no_coupled_singularity_within_50_degrees() {
-    for (kind, r, expected_min) in [(ArmKind::CylindricalI, 0.646, 0.70), (ArmKind::CylindricalII, 0.691, 0.73)] {
+    for (kind, r, expected_min) in
+        [(ArmKind::CylindricalI, 0.646, 0.70), (ArmKind::CylindricalII, 0.691, 0.73)]
+    {
         let m = paper::manipulator(kind);
         let mut min = f64::INFINITY;
         for theta_deg in (0..360).step_by(30) {

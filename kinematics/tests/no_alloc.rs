@@ -37,12 +37,24 @@ fn solving_thousands_of_poses_allocates_nothing() {
     // Built before counting: the solver, the workspace and the poses.
     let solvers: Vec<Solver> = paper::KINDS
         .iter()
-        .map(|&k| Solver::new(paper::manipulator(k), SolverOptions { eps: 1e-9, ..Default::default() }).unwrap())
+        .map(|&k| {
+            Solver::new(paper::manipulator(k), SolverOptions { eps: 1e-9, ..Default::default() }).unwrap()
+        })
         .collect();
     let poses: Vec<(usize, Joints)> = (0..4000)
         .map(|k| {
             let t = k as f64 * 0.37;
-            (k % 5, Joints::new(0.5 + 0.2 * t.sin(), 0.9 * t.cos(), 0.6 + 0.1 * t.sin(), t.sin(), 0.5 * t.cos(), 0.4 * t.sin()))
+            (
+                k % 5,
+                Joints::new(
+                    0.5 + 0.2 * t.sin(),
+                    0.9 * t.cos(),
+                    0.6 + 0.1 * t.sin(),
+                    t.sin(),
+                    0.5 * t.cos(),
+                    0.4 * t.sin(),
+                ),
+            )
         })
         .collect();
     let mut out = Solutions::default();

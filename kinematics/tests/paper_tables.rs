@@ -22,7 +22,14 @@ fn check(kind: ArmKind, method: Method, rows: &[Row]) {
     }
 }
 
-fn check_row(kind: ArmKind, method: Method, i: usize, sol: &Solution, row: &Row, m: &kinematics::Manipulator) {
+fn check_row(
+    kind: ArmKind,
+    method: Method,
+    i: usize,
+    sol: &Solution,
+    row: &Row,
+    m: &kinematics::Manipulator,
+) {
     let what = format!("{kind:?} {method:?} row {}", i + 1);
     for j in 0..6 {
         if m.is_prismatic(j) {
@@ -49,7 +56,11 @@ fn check_row(kind: ArmKind, method: Method, i: usize, sol: &Solution, row: &Row,
 
 #[test]
 fn cartesian_closed_form_matches_section_5_1() {
-    check(ArmKind::Cartesian, Method::ClosedForm, &[Row([0.632, 0.278, 0.587, -88.5, 68.4, -34.0], 0.0, None)]);
+    check(
+        ArmKind::Cartesian,
+        Method::ClosedForm,
+        &[Row([0.632, 0.278, 0.587, -88.5, 68.4, -34.0], 0.0, None)],
+    );
 }
 
 #[test]
@@ -94,7 +105,11 @@ fn closed_form_is_refused_for_arms_that_have_none() {
 
 #[test]
 fn cylindrical_i_zero_offset_and_poi_match_sections_5_2_and_5_3() {
-    check(ArmKind::CylindricalI, Method::ZeroOffset, &[Row([0.600, 26.6, 0.671, -46.3, 15.2, 51.6], 41.0, None)]);
+    check(
+        ArmKind::CylindricalI,
+        Method::ZeroOffset,
+        &[Row([0.600, 26.6, 0.671, -46.3, 15.2, 51.6], 41.0, None)],
+    );
     check(
         ArmKind::CylindricalI,
         Method::PositionOrientationIteration,
@@ -154,7 +169,8 @@ fn articulated_poi_matches_section_5_3_in_three_iterations() {
 #[test]
 fn zero_offset_cpe_equals_the_wrist_offset_for_every_arm() {
     for kind in paper::KINDS {
-        let out = solve(&solver(paper::manipulator(kind), 1e-3, 10, 0), &Pose::paper_eq16(), Method::ZeroOffset);
+        let out =
+            solve(&solver(paper::manipulator(kind), 1e-3, 10, 0), &Pose::paper_eq16(), Method::ZeroOffset);
         for sol in out.iter() {
             assert!((sol.cpe_m - paper::WRIST_OFFSET).abs() < 1e-9, "{kind:?}: {}", sol.cpe_m);
         }
@@ -206,7 +222,11 @@ fn modified_zero_offset_helps_at_short_reach_and_hurts_at_long_reach() {
         )
         .unwrap();
         let out = solve(&solver, &Pose::paper_eq17(s_reach), Method::ZeroOffset);
-        let cpes: Vec<f64> = out.iter().filter(|s| s.status != kinematics::SolutionStatus::OutOfReach).map(|s| s.cpe_m).collect();
+        let cpes: Vec<f64> = out
+            .iter()
+            .filter(|s| s.status != kinematics::SolutionStatus::OutOfReach)
+            .map(|s| s.cpe_m)
+            .collect();
         assert!(!cpes.is_empty());
         cpes.iter().sum::<f64>() / cpes.len() as f64 * 1e3
     };

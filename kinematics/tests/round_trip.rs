@@ -10,6 +10,7 @@ mod common;
 use common::{joint_error, solve, solver};
 use kinematics::{jacobian_det, paper, ArmKind, Joints, Manipulator, Method, Solver};
 use proptest::prelude::*;
+use std::f64::consts::PI;
 
 const TIGHT_EPS: f64 = 1e-10;
 const WRIST_LIMIT: f64 = std::f64::consts::FRAC_PI_4; // θ5, θ6 within ±45°
@@ -33,9 +34,10 @@ fn check_round_trip(
         prop_assert!(out.reachable(), "a pose made by FK within limits must be reachable");
     }
     if must_recover && jacobian_det(m, q).abs() > 1e-3 {
-        let found = out.iter().filter(|s| s.converged()).any(|s| {
-            joint_error(m, &s.joints, q).iter().all(|&e| e < 1e-6)
-        });
+        let found = out
+            .iter()
+            .filter(|s| s.converged())
+            .any(|s| joint_error(m, &s.joints, q).iter().all(|&e| e < 1e-6));
         prop_assert!(
             found,
             "generating joints {q:?} not among {:?}",
@@ -47,7 +49,6 @@ fn check_round_trip(
 
 /// Arm joints in a range where each arm's inverse is unique per branch (r > 0).
 fn arm_joints(kind: ArmKind) -> BoxedStrategy<[f64; 3]> {
-    use std::f64::consts::PI;
     match kind {
         ArmKind::Cartesian => [-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64].prop_map(|a| a).boxed(),
         ArmKind::CylindricalI | ArmKind::CylindricalII => {
@@ -59,7 +60,6 @@ fn arm_joints(kind: ArmKind) -> BoxedStrategy<[f64; 3]> {
 }
 
 fn joints(kind: ArmKind) -> impl Strategy<Value = Joints> {
-    use std::f64::consts::PI;
     (arm_joints(kind), -PI..PI, -WRIST_LIMIT..WRIST_LIMIT, -WRIST_LIMIT..WRIST_LIMIT)
         .prop_map(|(a, t4, t5, t6)| Joints::new(a[0], a[1], a[2], t4, t5, t6))
 }
@@ -78,15 +78,45 @@ macro_rules! round_trip_test {
     };
 }
 
-round_trip_test!(cartesian_round_trip_recovers_the_generating_joints, ArmKind::Cartesian, paper::manipulator(ArmKind::Cartesian), true);
-round_trip_test!(cylindrical_i_round_trip_recovers_the_generating_joints, ArmKind::CylindricalI, paper::manipulator(ArmKind::CylindricalI), true);
-round_trip_test!(cylindrical_ii_round_trip_recovers_the_generating_joints, ArmKind::CylindricalII, paper::manipulator(ArmKind::CylindricalII), true);
-round_trip_test!(spherical_round_trip_recovers_the_generating_joints, ArmKind::Spherical, paper::manipulator(ArmKind::Spherical), true);
+round_trip_test!(
+    cartesian_round_trip_recovers_the_generating_joints,
+    ArmKind::Cartesian,
+    paper::manipulator(ArmKind::Cartesian),
+    true
+);
+round_trip_test!(
+    cylindrical_i_round_trip_recovers_the_generating_joints,
+    ArmKind::CylindricalI,
+    paper::manipulator(ArmKind::CylindricalI),
+    true
+);
+round_trip_test!(
+    cylindrical_ii_round_trip_recovers_the_generating_joints,
+    ArmKind::CylindricalII,
+    paper::manipulator(ArmKind::CylindricalII),
+    true
+);
+round_trip_test!(
+    spherical_round_trip_recovers_the_generating_joints,
+    ArmKind::Spherical,
+    paper::manipulator(ArmKind::Spherical),
+    true
+);
 // The articulated arm: every converged solution is checked and a solution must exist; which
 // root comes back is measured by the sweep below (about 1 % of poses near the θ1 axis or the
 // elbow fold return other valid roots instead of the generating one; see issue notes).
-round_trip_test!(articulated_round_trip_converged_solutions_reproduce_the_pose, ArmKind::Articulated, paper::manipulator(ArmKind::Articulated), false);
-round_trip_test!(articulated_l4_zero_round_trip_converged_solutions_reproduce_the_pose, ArmKind::Articulated, paper::articulated_l4_zero(), false);
+round_trip_test!(
+    articulated_round_trip_converged_solutions_reproduce_the_pose,
+    ArmKind::Articulated,
+    paper::manipulator(ArmKind::Articulated),
+    false
+);
+round_trip_test!(
+    articulated_l4_zero_round_trip_converged_solutions_reproduce_the_pose,
+    ArmKind::Articulated,
+    paper::articulated_l4_zero(),
+    false
+);
 
 /// A deterministic sweep that measures what the fallback buys on the articulated arm: the
 /// paper's iteration alone (no Newton) against the full solver, on the same poses.
@@ -99,10 +129,10 @@ fn articulated_sweep_solver_loses_far_fewer_poses_than_the_paper_iteration() {
     let (mut samples, mut paper_lost, mut full_lost) = (0, 0, 0);
     while samples < 2000 {
         let q = Joints::new(
-            rng.uniform(-3.14159, 3.14159),
-            rng.uniform(-3.14159, 3.14159),
-            rng.uniform(-3.14159, 3.14159),
-            rng.uniform(-3.14159, 3.14159),
+            rng.uniform(-PI, PI),
+            rng.uniform(-PI, PI),
+            rng.uniform(-PI, PI),
+            rng.uniform(-PI, PI),
             rng.uniform(-WRIST_LIMIT, WRIST_LIMIT),
             rng.uniform(-WRIST_LIMIT, WRIST_LIMIT),
         );

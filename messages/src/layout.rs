@@ -65,20 +65,14 @@ impl TypeLayout {
         push_json_str(out, self.type_name);
         out.push_str(",\"rust_name\":");
         push_json_str(out, self.rust_name);
-        out.push_str(&format!(
-            ",\"size\":{},\"align\":{},\"fields\":[",
-            self.size, self.align
-        ));
+        out.push_str(&format!(",\"size\":{},\"align\":{},\"fields\":[", self.size, self.align));
         for (i, f) in self.fields.iter().enumerate() {
             if i > 0 {
                 out.push(',');
             }
             out.push_str("{\"name\":");
             push_json_str(out, f.name);
-            out.push_str(&format!(
-                ",\"offset\":{},\"size\":{},\"kind\":",
-                f.offset, f.size
-            ));
+            out.push_str(&format!(",\"offset\":{},\"size\":{},\"kind\":", f.offset, f.size));
             push_json_str(out, &f.kind);
             out.push('}');
         }
@@ -109,14 +103,7 @@ macro_rules! type_layout {
 /// The layouts of all payloads: `PoseCommand`, `JointSetpoint`, `LoopStatus`.
 pub fn describe() -> Vec<TypeLayout> {
     vec![
-        type_layout!(PoseCommand {
-            seq,
-            stamp_ns,
-            position_m,
-            orientation_xyzw,
-            flags,
-            _reserved,
-        }),
+        type_layout!(PoseCommand { seq, stamp_ns, position_m, orientation_xyzw, flags, _reserved }),
         type_layout!(JointSetpoint {
             seq,
             stamp_ns,
@@ -204,10 +191,7 @@ mod tests {
     use super::*;
 
     fn by_name(name: &str) -> TypeLayout {
-        describe()
-            .into_iter()
-            .find(|l| l.rust_name == name)
-            .unwrap()
+        describe().into_iter().find(|l| l.rust_name == name).unwrap()
     }
 
     #[test]
@@ -234,11 +218,8 @@ mod tests {
         let l = by_name("PoseCommand");
         assert_eq!(l.type_name, "dujd.PoseCommand.v1");
         assert_eq!(l.size, 80);
-        let got: Vec<(&str, usize, usize, &str)> = l
-            .fields
-            .iter()
-            .map(|f| (f.name, f.offset, f.size, f.kind.as_str()))
-            .collect();
+        let got: Vec<(&str, usize, usize, &str)> =
+            l.fields.iter().map(|f| (f.name, f.offset, f.size, f.kind.as_str())).collect();
         assert_eq!(
             got,
             [
@@ -262,11 +243,7 @@ mod tests {
 
         let l = by_name("LoopStatus");
         assert_eq!((l.type_name, l.size), ("dujd.LoopStatus.v1", 152));
-        let wl = l
-            .fields
-            .iter()
-            .find(|f| f.name == "wake_lateness_ns")
-            .unwrap();
+        let wl = l.fields.iter().find(|f| f.name == "wake_lateness_ns").unwrap();
         assert_eq!((wl.offset, wl.kind.as_str()), (80, "u64[4]"));
         assert_eq!(l.fields.last().unwrap().offset, 148);
     }
@@ -275,9 +252,10 @@ mod tests {
     fn json_names_every_type_and_field() {
         let json = to_json(&describe());
         assert!(json.starts_with("[{\"type_name\":\"dujd.PoseCommand.v1\""));
-        assert!(json
-            .contains("{\"name\":\"position_m\",\"offset\":16,\"size\":24,\"kind\":\"f64[3]\"}"));
-        assert!(json.contains("\"type_name\":\"dujd.LoopStatus.v1\",\"rust_name\":\"LoopStatus\",\"size\":152,\"align\":8"));
+        assert!(json.contains("{\"name\":\"position_m\",\"offset\":16,\"size\":24,\"kind\":\"f64[3]\"}"));
+        assert!(json.contains(
+            "\"type_name\":\"dujd.LoopStatus.v1\",\"rust_name\":\"LoopStatus\",\"size\":152,\"align\":8"
+        ));
         assert!(json.ends_with("]}]"));
         // Balanced brackets: a cheap well-formedness check without a JSON dependency.
         assert_eq!(json.matches('{').count(), json.matches('}').count());

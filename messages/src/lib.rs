@@ -253,9 +253,6 @@ mod tests {
 
     #[test]
     fn setpoint_flags_are_distinct_bits() {
-        assert_eq!(
-            JointSetpoint::FLAG_VELOCITY_LIMITED & JointSetpoint::FLAG_POSITION_LIMITED,
-            0
-        );
+        assert_eq!(JointSetpoint::FLAG_VELOCITY_LIMITED & JointSetpoint::FLAG_POSITION_LIMITED, 0);
     }
 }

@@ -94,21 +94,13 @@ fn validate_part(part: &'static str, value: &str) -> Result<(), ServiceNameError
     if value.is_empty() {
         return Err(ServiceNameError::Empty { part });
     }
-    if let Some(ch) = value
-        .chars()
-        .find(|c| !(c.is_ascii_alphanumeric() || matches!(c, '_' | '.' | '-' | '/')))
+    if let Some(ch) =
+        value.chars().find(|c| !(c.is_ascii_alphanumeric() || matches!(c, '_' | '.' | '-' | '/')))
     {
-        return Err(ServiceNameError::InvalidCharacter {
-            part,
-            value: value.to_owned(),
-            ch,
-        });
+        return Err(ServiceNameError::InvalidCharacter { part, value: value.to_owned(), ch });
     }
     if value.starts_with('/') || value.ends_with('/') || value.contains("//") {
-        return Err(ServiceNameError::BadSlash {
-            part,
-            value: value.to_owned(),
-        });
+        return Err(ServiceNameError::BadSlash { part, value: value.to_owned() });
     }
     Ok(())
 }
@@ -127,16 +119,8 @@ mod tests {
 
     #[test]
     fn empty_parts_are_refused() {
-        assert_eq!(
-            ServiceNames::new("", "arm"),
-            Err(ServiceNameError::Empty { part: "prefix" })
-        );
-        assert_eq!(
-            ServiceNames::new("dujd", ""),
-            Err(ServiceNameError::Empty {
-                part: "manipulator"
-            })
-        );
+        assert_eq!(ServiceNames::new("", "arm"), Err(ServiceNameError::Empty { part: "prefix" }));
+        assert_eq!(ServiceNames::new("dujd", ""), Err(ServiceNameError::Empty { part: "manipulator" }));
     }
 
     #[test]
@@ -158,10 +142,7 @@ mod tests {
             assert!(
                 matches!(
                     ServiceNames::new("dujd", bad),
-                    Err(ServiceNameError::BadSlash {
-                        part: "manipulator",
-                        ..
-                    })
+                    Err(ServiceNameError::BadSlash { part: "manipulator", .. })
                 ),
                 "{bad:?}"
             );
@@ -171,9 +152,6 @@ mod tests {
     #[test]
     fn names_longer_than_iceoryx2_accepts_are_refused() {
         let long = "a".repeat(MAX_SERVICE_NAME_LENGTH);
-        assert!(matches!(
-            ServiceNames::new(&long, "arm"),
-            Err(ServiceNameError::TooLong { .. })
-        ));
+        assert!(matches!(ServiceNames::new(&long, "arm"), Err(ServiceNameError::TooLong { .. })));
     }
 }

@@ -23,10 +23,7 @@ pub trait Clock {
 /// `CLOCK_MONOTONIC` now, ns. Cheap (vDSO, no system call); what controllers use for
 /// [`PoseCommand::stamp_ns`](messages::PoseCommand::stamp_ns).
 pub fn monotonic_now_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
     // SAFETY: `ts` is a valid, writable timespec for the duration of the call, and
     // CLOCK_MONOTONIC is supported on every Linux, so the call only writes `ts`.
     let rc = unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
@@ -116,10 +113,7 @@ pub struct MockClock {
 impl MockClock {
     /// A clock reading `start_ns`.
     pub fn new(start_ns: u64) -> Self {
-        Self {
-            now: Arc::new(AtomicU64::new(start_ns)),
-            wake_delay: Arc::new(AtomicU64::new(0)),
-        }
+        Self { now: Arc::new(AtomicU64::new(start_ns)), wake_delay: Arc::new(AtomicU64::new(0)) }
     }
 
     /// Moves time forward by `ns` (work that took that long).
@@ -147,8 +141,7 @@ impl Clock for MockClock {
     fn sleep_until_ns(&mut self, deadline_ns: u64) {
         let delay = self.wake_delay.swap(0, Ordering::SeqCst);
         let now = self.now.load(Ordering::SeqCst);
-        self.now
-            .store(now.max(deadline_ns) + delay, Ordering::SeqCst);
+        self.now.store(now.max(deadline_ns) + delay, Ordering::SeqCst);
     }
 }
 

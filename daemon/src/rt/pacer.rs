@@ -50,14 +50,7 @@ impl<C: Clock> Pacer<C> {
     /// `period_ns` must be positive (a start-up invariant: this panics on 0).
     pub fn new(clock: C, period_ns: u64, start_ns: u64) -> Self {
         assert!(period_ns > 0, "Pacer period must be positive");
-        Self {
-            clock,
-            period_ns,
-            start_ns,
-            tick: 0,
-            total_skipped: 0,
-            wakes: 0,
-        }
+        Self { clock, period_ns, start_ns, tick: 0, total_skipped: 0, wakes: 0 }
     }
 
     /// Sleeps until the next deadline (see the module docs for the overrun rule) and reports
@@ -89,8 +82,7 @@ impl<C: Clock> Pacer<C> {
     }
 
     fn deadline_of(&self, tick: u64) -> u64 {
-        self.start_ns
-            .saturating_add(tick.saturating_mul(self.period_ns))
+        self.start_ns.saturating_add(tick.saturating_mul(self.period_ns))
     }
 
     /// The period, ns.

@@ -13,9 +13,9 @@
 //! call under `SignalHandlingMode::Disabled`.
 //!
 //! Consequences, verified in `daemon/tests/rt_signals_iceoryx2.rs`:
-//! - After the first `Node::wait`/`WaitSet` run, `SIGINT`/`SIGTERM` (and `SIGQUIT`, `SIGTSTP`)
-//!   no longer terminate the process: they are only recorded, and only a program that polls
-//!   iceoryx2 notices. Only `SIGKILL` still stops a program that does not.
+//! - After the first `Node::wait`/`WaitSet` run, `SIGINT`/`SIGTERM` (and, by the source,
+//!   `SIGQUIT`, `SIGTSTP`) no longer terminate the process: they are only recorded, and only a
+//!   program that polls iceoryx2 notices. Only `SIGKILL` still stops a program that does not.
 //! - A handler installed before that point is silently replaced.
 //!
 //! # How this module coexists
@@ -107,14 +107,8 @@ struct Chained {
 }
 
 static CHAINED: [Chained; 2] = [
-    Chained {
-        handler: AtomicUsize::new(0),
-        siginfo: AtomicBool::new(false),
-    },
-    Chained {
-        handler: AtomicUsize::new(0),
-        siginfo: AtomicBool::new(false),
-    },
+    Chained { handler: AtomicUsize::new(0), siginfo: AtomicBool::new(false) },
+    Chained { handler: AtomicUsize::new(0), siginfo: AtomicBool::new(false) },
 ];
 
 extern "C" fn on_stop_signal(sig: libc::c_int, info: *mut libc::siginfo_t, ctx: *mut c_void) {
@@ -160,11 +154,7 @@ fn current_action(sig: StopSignal, what: &'static str) -> Result<libc::sigaction
     if rc == 0 {
         Ok(current)
     } else {
-        Err(RtError::Signal {
-            what,
-            signal: sig.name(),
-            errno: last_errno(),
-        })
+        Err(RtError::Signal { what, signal: sig.name(), errno: last_errno() })
     }
 }
 
@@ -184,8 +174,7 @@ pub fn install_stop_flag() -> Result<&'static AtomicBool> {
             h => h,
         };
         let slot = &CHAINED[sig.slot()];
-        slot.siginfo
-            .store(current.sa_flags & libc::SA_SIGINFO != 0, Ordering::Release);
+        slot.siginfo.store(current.sa_flags & libc::SA_SIGINFO != 0, Ordering::Release);
         slot.handler.store(chained, Ordering::Release);
 
         // SAFETY: an all-zero sigaction is a valid value; the fields are set below.
@@ -200,11 +189,7 @@ pub fn install_stop_flag() -> Result<&'static AtomicBool> {
         // `oldact` is allowed.
         let rc = unsafe { libc::sigaction(sig.number(), &action, core::ptr::null_mut()) };
         if rc != 0 {
-            return Err(RtError::Signal {
-                what,
-                signal: sig.name(),
-                errno: last_errno(),
-            });
+            return Err(RtError::Signal { what, signal: sig.name(), errno: last_errno() });
         }
     }
     Ok(&STOP)
@@ -262,11 +247,7 @@ pub fn raise_stop_signal(sig: StopSignal) -> Result<()> {
     if rc == 0 {
         Ok(())
     } else {
-        Err(RtError::Signal {
-            what: "raising",
-            signal: sig.name(),
-            errno: last_errno(),
-        })
+        Err(RtError::Signal { what: "raising", signal: sig.name(), errno: last_errno() })
     }
 }
 
@@ -283,10 +264,6 @@ pub fn send_stop_signal_to<T>(thread: &std::thread::JoinHandle<T>, sig: StopSign
     if rc == 0 {
         Ok(())
     } else {
-        Err(RtError::Signal {
-            what: "sending to a thread",
-            signal: sig.name(),
-            errno: rc,
-        })
+        Err(RtError::Signal { what: "sending to a thread", signal: sig.name(), errno: rc })
     }
 }

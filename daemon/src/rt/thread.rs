@@ -11,18 +11,10 @@ use super::{last_errno, Result, RtError};
 
 /// Pins the calling thread to CPU `cpu` (`sched_setaffinity` through `core_affinity`).
 pub fn pin_current_thread(cpu: usize) -> Result<()> {
-    let available = || {
-        core_affinity::get_core_ids()
-            .unwrap_or_default()
-            .into_iter()
-            .map(|c| c.id)
-            .collect::<Vec<_>>()
-    };
+    let available =
+        || core_affinity::get_core_ids().unwrap_or_default().into_iter().map(|c| c.id).collect::<Vec<_>>();
     if cpu >= libc::CPU_SETSIZE as usize {
-        return Err(RtError::NoSuchCpu {
-            cpu,
-            available: available(),
-        });
+        return Err(RtError::NoSuchCpu { cpu, available: available() });
     }
     if core_affinity::set_for_current(core_affinity::CoreId { id: cpu }) {
         return Ok(());
@@ -30,10 +22,7 @@ pub fn pin_current_thread(cpu: usize) -> Result<()> {
     let errno = last_errno();
     if errno == libc::EINVAL {
         // The kernel's answer for a CPU outside the allowed (cgroup/cpuset) or online set.
-        Err(RtError::NoSuchCpu {
-            cpu,
-            available: available(),
-        })
+        Err(RtError::NoSuchCpu { cpu, available: available() })
     } else {
         Err(RtError::Affinity { cpu, errno })
     }
@@ -54,17 +43,12 @@ pub fn current_cpu() -> Option<usize> {
 pub fn set_fifo_priority(prio: i32) -> Result<()> {
     // SAFETY: both calls take a policy constant and only return a value.
     let (min, max) = unsafe {
-        (
-            libc::sched_get_priority_min(libc::SCHED_FIFO),
-            libc::sched_get_priority_max(libc::SCHED_FIFO),
-        )
+        (libc::sched_get_priority_min(libc::SCHED_FIFO), libc::sched_get_priority_max(libc::SCHED_FIFO))
     };
     if !(min..=max).contains(&prio) {
         return Err(RtError::PriorityOutOfRange { prio, min, max });
     }
-    let param = libc::sched_param {
-        sched_priority: prio,
-    };
+    let param = libc::sched_param { sched_priority: prio };
     // SAFETY: pthread_self() is the calling thread, which is alive for the call; `param` is a
     // valid sched_param that outlives the call and is only read.
     let rc = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
@@ -88,9 +72,7 @@ pub fn lock_memory() -> Result<()> {
     if rc == 0 {
         Ok(())
     } else {
-        Err(RtError::MemoryLock {
-            errno: last_errno(),
-        })
+        Err(RtError::MemoryLock { errno: last_errno() })
     }
 }
 
@@ -136,10 +118,7 @@ pub fn set_timer_slack_ns(ns: u64) -> Result<()> {
     if rc == 0 {
         Ok(())
     } else {
-        Err(RtError::TimerSlack {
-            ns,
-            errno: last_errno(),
-        })
+        Err(RtError::TimerSlack { ns, errno: last_errno() })
     }
 }
 
@@ -181,25 +160,17 @@ mod tests {
 
     #[test]
     fn a_priority_outside_the_fifo_range_is_refused_before_any_system_call() {
-        assert!(matches!(
-            set_fifo_priority(1_000),
-            Err(RtError::PriorityOutOfRange { prio: 1_000, .. })
-        ));
+        assert!(matches!(set_fifo_priority(1_000), Err(RtError::PriorityOutOfRange { prio: 1_000, .. })));
     }
 
     #[test]
     fn timer_slack_can_be_set_on_a_thread() {
-        std::thread::spawn(|| set_timer_slack_ns(1).unwrap())
-            .join()
-            .unwrap();
+        std::thread::spawn(|| set_timer_slack_ns(1).unwrap()).join().unwrap();
     }
 
     #[test]
     fn errors_name_the_attempt_and_the_errno() {
-        let e = RtError::FifoPriority {
-            prio: 80,
-            errno: libc::EPERM,
-        };
+        let e = RtError::FifoPriority { prio: 80, errno: libc::EPERM };
         let s = e.to_string();
         assert!(s.contains("SCHED_FIFO priority 80"), "{s}");
         assert!(s.contains("errno 1"), "{s}");

@@ -27,10 +27,7 @@ impl TestEnv {
     pub fn new(tag: &str) -> Self {
         let n = NEXT.fetch_add(1, Ordering::SeqCst);
         let pid = std::process::id();
-        Self::with_prefix(
-            format!("dujdt_{tag}_{pid}_{n}_"),
-            &format!("test_{pid}_{n}"),
-        )
+        Self::with_prefix(format!("dujdt_{tag}_{pid}_{n}_"), &format!("test_{pid}_{n}"))
     }
 
     /// An environment with given prefixes (a child process re-uses its parent's).

@@ -33,14 +33,7 @@ pub struct MissSpec {
 
 impl MissSpec {
     pub fn new(tick: u64, wake: u64, compute: u64, publish: u64) -> Self {
-        Self {
-            tick,
-            wake,
-            compute,
-            publish,
-            skipped: 0,
-            lost: false,
-        }
+        Self { tick, wake, compute, publish, skipped: 0, lost: false }
     }
     pub fn skipping(mut self, n: u64) -> Self {
         self.skipped = n;
@@ -114,18 +107,10 @@ pub struct Generated {
 
 impl Generated {
     pub fn all_wake(&self) -> Vec<u64> {
-        self.windows
-            .iter()
-            .chain([&self.tail])
-            .flat_map(|w| w.wake.iter().copied())
-            .collect()
+        self.windows.iter().chain([&self.tail]).flat_map(|w| w.wake.iter().copied()).collect()
     }
     pub fn all_tick(&self) -> Vec<u64> {
-        self.windows
-            .iter()
-            .chain([&self.tail])
-            .flat_map(|w| w.tick.iter().copied())
-            .collect()
+        self.windows.iter().chain([&self.tail]).flat_map(|w| w.tick.iter().copied()).collect()
     }
     pub fn text(&self) -> String {
         let mut s = self.lines.join("\n");
@@ -237,17 +222,8 @@ pub fn generate(spec: &RunSpec) -> Generated {
             Some(m) => (m.wake, m.compute, m.publish, Some(m.clone())),
             None => {
                 let r = rng.next();
-                let wake = if r % 500 == 0 {
-                    100_000 + r % 200_000
-                } else {
-                    2_000 + r % 40_000
-                };
-                (
-                    wake,
-                    150_000 + (r >> 20) % 150_000,
-                    5_000 + (r >> 40) % 10_000,
-                    None,
-                )
+                let wake = if r % 500 == 0 { 100_000 + r % 200_000 } else { 2_000 + r % 40_000 };
+                (wake, 150_000 + (r >> 20) % 150_000, 5_000 + (r >> 40) % 10_000, None)
             }
         };
         let tick_ns = compute + publish;
@@ -334,19 +310,10 @@ pub fn expected_percentiles(values: &[u64]) -> dujd::tools::review::Percentiles 
         p999: h.value_at_quantile(0.999),
         max: h.max(),
     };
-    for (q, v) in [
-        (0.5, p.p50),
-        (0.9, p.p90),
-        (0.99, p.p99),
-        (0.999, p.p999),
-        (1.0, p.max),
-    ] {
+    for (q, v) in [(0.5, p.p50), (0.9, p.p90), (0.99, p.p99), (0.999, p.p999), (1.0, p.max)] {
         let rank = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1;
         let exact = sorted[rank] as f64;
-        assert!(
-            (v as f64 - exact).abs() <= exact * 0.001 + 1.0,
-            "q{q}: hdr {v} vs exact {exact}"
-        );
+        assert!((v as f64 - exact).abs() <= exact * 0.001 + 1.0, "q{q}: hdr {v} vs exact {exact}");
     }
     p
 }

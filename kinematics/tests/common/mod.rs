@@ -4,8 +4,7 @@
 use kinematics::{Joints, Manipulator, Method, Pose, Solutions, Solver, SolverOptions};
 
 pub fn solver(m: Manipulator, eps: f64, max_iterations: u32, newton_iterations: u32) -> Solver {
-    Solver::new(m, SolverOptions { eps, max_iterations, newton_iterations, ..Default::default() })
-        .unwrap()
+    Solver::new(m, SolverOptions { eps, max_iterations, newton_iterations, ..Default::default() }).unwrap()
 }
 
 pub fn solve(s: &Solver, target: &Pose, method: Method) -> Solutions {
@@ -18,11 +17,7 @@ pub fn solve(s: &Solver, target: &Pose, method: Method) -> Solutions {
 pub fn joint_error(m: &Manipulator, a: &Joints, b: &Joints) -> [f64; 6] {
     let mut e = [0.0; 6];
     for i in 0..6 {
-        e[i] = if m.is_prismatic(i) {
-            (a[i] - b[i]).abs()
-        } else {
-            kinematics::angle_distance(a[i], b[i])
-        };
+        e[i] = if m.is_prismatic(i) { (a[i] - b[i]).abs() } else { kinematics::angle_distance(a[i], b[i]) };
     }
     e
 }

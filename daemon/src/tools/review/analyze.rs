@@ -21,8 +21,7 @@ use super::hist::{self, Decoder, Hist};
 use super::input::{FileContents, LineRef, Located};
 use super::record::{Body, Corruption, Dist, MissRecord, Percentiles, StartRecord, SummaryRecord};
 use super::report::{
-    Burst, Bursts, Cause, CauseCount, Causes, Counts, Latency, MissReport, Problems, ReviewSummary,
-    RunReport,
+    Burst, Bursts, Cause, CauseCount, Causes, Counts, Latency, MissReport, Problems, ReviewSummary, RunReport,
 };
 use super::time::Timestamp;
 use super::{ReviewError, ReviewOptions, TimeBound};
@@ -121,21 +120,12 @@ impl Run {
         let delta = i128::from(mono) - i128::from(start.t_ns);
         let derived = i128::from(start_wall.unix_ns()) + delta;
         match i64::try_from(derived) {
-            Ok(ns) if (ns - wall.unix_ns()).abs() <= MAX_CLOCK_DISAGREEMENT_NS => {
-                Timestamp::from_unix_ns(ns)
-            }
+            Ok(ns) if (ns - wall.unix_ns()).abs() <= MAX_CLOCK_DISAGREEMENT_NS => Timestamp::from_unix_ns(ns),
             _ => wall,
         }
     }
 
-    fn push_window(
-        &mut self,
-        wall: Timestamp,
-        s: SummaryRecord,
-        is_final: bool,
-        file: usize,
-        line: u64,
-    ) {
+    fn push_window(&mut self, wall: Timestamp, s: SummaryRecord, is_final: bool, file: usize, line: u64) {
         let end = self.instant(s.t_ns, wall);
         let now = Totals::of(&s);
         let (delta, dist) = match self.prev {
@@ -147,19 +137,11 @@ impl Run {
                     lost: now.lost.saturating_sub(p.lost),
                     rejected: now.rejected.saturating_sub(p.rejected),
                 },
-                if is_final {
-                    None
-                } else {
-                    Some((s.wake.clone(), s.tick.clone()))
-                },
+                if is_final { None } else { Some((s.wake.clone(), s.tick.clone())) },
             ),
             // No baseline: the window's own counts; the running totals started before the logs.
             None => (
-                Totals {
-                    ticks: s.window_ticks,
-                    misses: s.window_misses,
-                    ..Totals::default()
-                },
+                Totals { ticks: s.window_ticks, misses: s.window_misses, ..Totals::default() },
                 Some((s.wake.clone(), s.tick.clone())),
             ),
         };
@@ -170,13 +152,7 @@ impl Run {
             }
         }
         self.prev = Some(now);
-        self.windows.push(Window {
-            end,
-            delta,
-            dist,
-            file,
-            line,
-        });
+        self.windows.push(Window { end, delta, dist, file, line });
     }
 }
 
@@ -187,9 +163,9 @@ fn build_runs(records: Vec<Located>) -> Vec<Run> {
         let wall = record.wall;
         let new_run = match &record.body {
             Body::Start(_) => true,
-            Body::Summary(s) | Body::Final(s) => runs
-                .last()
-                .is_none_or(|r| r.finished || r.prev.is_some_and(|p| s.ticks < p.ticks)),
+            Body::Summary(s) | Body::Final(s) => {
+                runs.last().is_none_or(|r| r.finished || r.prev.is_some_and(|p| s.ticks < p.ticks))
+            }
             Body::Miss(_) => runs.is_empty(),
         };
         if new_run {
@@ -205,12 +181,7 @@ fn build_runs(records: Vec<Located>) -> Vec<Run> {
             Body::Start(_) => {}
             Body::Miss(m) => {
                 let at = run.instant(m.scheduled_ns, wall);
-                run.misses.push(Miss {
-                    at,
-                    rec: m,
-                    file,
-                    line,
-                });
+                run.misses.push(Miss { at, rec: m, file, line });
             }
             Body::Summary(s) => run.push_window(wall, s, false, file, line),
             Body::Final(s) => run.push_window(wall, s, true, file, line),
@@ -239,28 +210,14 @@ struct Merger {
 
 impl Merger {
     /// The window's histogram: decoded, or approximated from its percentiles (`true`), or none.
-    fn window_hist(
-        &mut self,
-        d: &Dist,
-        ticks: u64,
-        file: usize,
-        line: u64,
-    ) -> Option<(Hist, bool)> {
+    fn window_hist(&mut self, d: &Dist, ticks: u64, file: usize, line: u64) -> Option<(Hist, bool)> {
         if let Some(b64) = &d.hist {
             match self.decoder.decode(b64) {
                 Ok(h) => return Some((h, false)),
-                Err(why) => self.bad.push(LineRef {
-                    file,
-                    line,
-                    reason: Corruption::BadHistogram(why),
-                }),
+                Err(why) => self.bad.push(LineRef { file, line, reason: Corruption::BadHistogram(why) }),
             }
         } else if d.hist_wrong_type {
-            self.bad.push(LineRef {
-                file,
-                line,
-                reason: Corruption::BadHistogram("not a string".into()),
-            });
+            self.bad.push(LineRef { file, line, reason: Corruption::BadHistogram("not a string".into()) });
         }
         d.pct.map(|p| (hist::approximate(&p, ticks), true))
     }
@@ -269,9 +226,7 @@ impl Merger {
 fn resolve(bound: Option<&TimeBound>, origin: Timestamp) -> Option<Timestamp> {
     bound.map(|b| match *b {
         TimeBound::At(t) => t,
-        TimeBound::AfterStart(ns) => {
-            origin.saturating_add_ns(i64::try_from(ns).unwrap_or(i64::MAX))
-        }
+        TimeBound::AfterStart(ns) => origin.saturating_add_ns(i64::try_from(ns).unwrap_or(i64::MAX)),
     })
 }
 
@@ -290,12 +245,7 @@ pub(crate) fn analyze(
     // Files in order of their first record (files without records last, in the given order);
     // then records by time (a stable sort: ties keep file and line order).
     let mut indexed: Vec<(usize, FileContents)> = contents.into_iter().enumerate().collect();
-    indexed.sort_by_key(|(_, c)| {
-        (
-            c.records.is_empty(),
-            c.records.first().map(|r| r.record.wall),
-        )
-    });
+    indexed.sort_by_key(|(_, c)| (c.records.is_empty(), c.records.first().map(|r| r.record.wall)));
     let mut remap = vec![0; indexed.len()];
     for (new_index, (old_index, _)) in indexed.iter().enumerate() {
         if let Some(slot) = remap.get_mut(*old_index) {
@@ -363,20 +313,12 @@ pub(crate) fn analyze(
         first = Some(first.map_or(t, |f| f.min(t)));
         last = Some(last.map_or(t, |l| l.max(t)));
     };
-    let mut merger = Merger {
-        decoder: Decoder::new(),
-        bad: Vec::new(),
-    };
+    let mut merger = Merger { decoder: Decoder::new(), bad: Vec::new() };
     let mut wake_all = hist::empty();
     let mut tick_all = hist::empty();
     let mut approximate_windows = 0_u64;
     let (mut wake_max, mut tick_max) = (0_u64, 0_u64);
-    let mut plot = Plot {
-        windows: Vec::new(),
-        misses: Vec::new(),
-        wake: None,
-        tick: None,
-    };
+    let mut plot = Plot { windows: Vec::new(), misses: Vec::new(), wake: None, tick: None };
     let mut selected_misses: Vec<(usize, &Miss)> = Vec::new();
     let mut run_reports = Vec::with_capacity(runs.len());
 
@@ -434,12 +376,8 @@ pub(crate) fn analyze(
         // The whole run is selected: its `final` histograms are exact and include the tail.
         if all_windows_selected {
             if let Some((wake, tick, file, line)) = &run.final_dist {
-                let w = merger
-                    .window_hist(wake, 0, *file, *line)
-                    .filter(|(_, a)| !a);
-                let t = merger
-                    .window_hist(tick, 0, *file, *line)
-                    .filter(|(_, a)| !a);
+                let w = merger.window_hist(wake, 0, *file, *line).filter(|(_, a)| !a);
+                let t = merger.window_hist(tick, 0, *file, *line).filter(|(_, a)| !a);
                 if let (Some((w, _)), Some((t, _))) = (w, t) {
                     (wake_run_max, tick_run_max) = (w.max(), t.max());
                     wake_run = w;
@@ -464,10 +402,7 @@ pub(crate) fn analyze(
     }
 
     let (Some(first), Some(last)) = (first, last) else {
-        let span = runs
-            .first()
-            .map(|r| r.first)
-            .zip(runs.iter().map(|r| r.last).max());
+        let span = runs.first().map(|r| r.first).zip(runs.iter().map(|r| r.last).max());
         return Err(ReviewError::NoRecordsInRange {
             since,
             until,
@@ -500,8 +435,7 @@ pub(crate) fn analyze(
             causes.misses_with_skips += 1;
             causes.periods_skipped = causes.periods_skipped.saturating_add(m.rec.skipped_periods);
         }
-        plot.misses
-            .push((secs(m.at.ns_since(origin)), m.rec.lateness_ns));
+        plot.misses.push((secs(m.at.ns_since(origin)), m.rec.lateness_ns));
         reports.push(MissReport {
             at: m.at,
             since_origin_ns: m.at.ns_since(origin),
@@ -599,19 +533,10 @@ fn find_bursts(misses: &[(usize, &Miss)], gap_ns: u64, listed: usize, origin: Ti
     }
     let count = all.len() as u64;
     let in_bursts = all.iter().map(|b| b.misses).sum();
-    all.sort_by(|a, b| {
-        b.misses
-            .cmp(&a.misses)
-            .then(b.worst_lateness_ns.cmp(&a.worst_lateness_ns))
-    });
+    all.sort_by(|a, b| b.misses.cmp(&a.misses).then(b.worst_lateness_ns.cmp(&a.worst_lateness_ns)));
     all.truncate(listed);
     all.sort_by_key(|b| b.start);
-    Bursts {
-        gap_ns,
-        count,
-        misses: in_bursts,
-        listed: all,
-    }
+    Bursts { gap_ns, count, misses: in_bursts, listed: all }
 }
 
 fn close_burst(group: &[&Miss], origin: Timestamp, out: &mut Vec<Burst>) {
@@ -624,11 +549,7 @@ fn close_burst(group: &[&Miss], origin: Timestamp, out: &mut Vec<Burst>) {
     out.push(Burst {
         start: first.at,
         since_origin_ns: first.at.ns_since(origin),
-        duration_ns: last
-            .rec
-            .finished_ns
-            .max(last.rec.scheduled_ns)
-            .saturating_sub(first.rec.scheduled_ns),
+        duration_ns: last.rec.finished_ns.max(last.rec.scheduled_ns).saturating_sub(first.rec.scheduled_ns),
         misses: group.len() as u64,
         worst_lateness_ns: group.iter().map(|m| m.rec.lateness_ns).max().unwrap_or(0),
     });

@@ -57,22 +57,16 @@ impl std::fmt::Debug for Decoder {
 
 impl Decoder {
     pub(crate) fn new() -> Self {
-        Self {
-            inner: Deserializer::new(),
-        }
+        Self { inner: Deserializer::new() }
     }
 
     pub(crate) fn decode(&mut self, b64: &str) -> Result<Hist, String> {
-        let bytes = B64
-            .decode(b64.trim())
-            .map_err(|e| format!("bad base64: {e}"))?;
+        let bytes = B64.decode(b64.trim()).map_err(|e| format!("bad base64: {e}"))?;
         let v2 = match be_u32(&bytes, 0) {
             Some(V2_COMPRESSED_COOKIE) => {
                 let len = be_u32(&bytes, 4).ok_or("short header")? as usize;
                 let body = bytes.get(8..).ok_or("short header")?;
-                let body = body
-                    .get(..len)
-                    .ok_or("compressed length exceeds the data")?;
+                let body = body.get(..len).ok_or("compressed length exceeds the data")?;
                 let mut inflated = Vec::new();
                 ZlibDecoder::new(body)
                     .take(MAX_INFLATED + 1)
@@ -98,11 +92,9 @@ impl Decoder {
             return Err(format!("{digits} significant digits"));
         }
         let inner = &mut self.inner;
-        catch_unwind(AssertUnwindSafe(|| {
-            inner.deserialize::<u64, _>(&mut v2.as_slice())
-        }))
-        .map_err(|_| "histogram decoder failed".to_string())?
-        .map_err(|e| format!("bad histogram: {e:?}"))
+        catch_unwind(AssertUnwindSafe(|| inner.deserialize::<u64, _>(&mut v2.as_slice())))
+            .map_err(|_| "histogram decoder failed".to_string())?
+            .map_err(|e| format!("bad histogram: {e:?}"))
     }
 }
 

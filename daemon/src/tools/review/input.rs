@@ -62,13 +62,7 @@ const GZIP_MAGIC: [u8; 2] = [0x1f, 0x8b];
 /// Reads and parses one file. `index` is the file's position in the report.
 pub(crate) fn read_file(path: &Path, index: usize) -> FileContents {
     let mut out = FileContents {
-        report: FileReport {
-            path: path.to_owned(),
-            gzip: false,
-            lines: 0,
-            records: 0,
-            error: None,
-        },
+        report: FileReport { path: path.to_owned(), gzip: false, lines: 0, records: 0, error: None },
         records: Vec::new(),
         corrupt: Vec::new(),
         truncated: Vec::new(),
@@ -132,25 +126,13 @@ fn read_lines(reader: &mut dyn BufRead, index: usize, out: &mut FileContents) {
         match parse_line(line) {
             Ok(record) => {
                 out.report.records += 1;
-                out.records.push(Located {
-                    file: index,
-                    line: line_no,
-                    record,
-                });
+                out.records.push(Located { file: index, line: line_no, record });
             }
             // A last line without its newline that does not parse: the writer was mid-line.
             Err(reason) if !complete => {
-                out.truncated.push(LineRef {
-                    file: index,
-                    line: line_no,
-                    reason,
-                });
+                out.truncated.push(LineRef { file: index, line: line_no, reason });
             }
-            Err(reason) => out.corrupt.push(LineRef {
-                file: index,
-                line: line_no,
-                reason,
-            }),
+            Err(reason) => out.corrupt.push(LineRef { file: index, line: line_no, reason }),
         }
         if stop || !complete {
             break;

@@ -21,6 +21,21 @@
 //! run's start is its `start` record, or the first record if the logs do not contain it. A
 //! summary window is selected when its end lies within the bounds (a window cut by a bound is
 //! included if it ends inside), a miss when its instant does.
+//!
+//! # Percentiles
+//! Merged from the selected windows' hdrhistograms, so exact to hdr precision (3 digits). When
+//! the whole run is selected, the `final` record's whole-run histogram is used (it also covers
+//! the last partial second). A window without a usable histogram contributes a histogram rebuilt
+//! from its p50/p90/p99/p99.9/max, and the report says the percentiles are approximate.
+//!
+//! # Causes and bursts
+//! A miss is put down to the largest of its wake lateness, compute time and publish time. Misses
+//! of one run whose scheduled times are at most `--burst-gap` apart form a burst; bursts of two
+//! or more are reported.
+//!
+//! # Exit status (`run`)
+//! 0 with a report; 2 with a message on stderr if no file could be read, no record was found,
+//! or nothing lies within `--since`/`--until`; an `Err` (exit 1 in the CLI) if writing failed.
 
 mod analyze;
 mod error;
@@ -40,8 +55,7 @@ pub use error::{Result, ReviewError};
 pub use input::{FileReport, LineRef};
 pub use record::{Corruption, Percentiles, StartRecord};
 pub use report::{
-    Burst, Bursts, Cause, CauseCount, Causes, Counts, Latency, MissReport, Problems, ReviewSummary,
-    RunReport,
+    Burst, Bursts, Cause, CauseCount, Causes, Counts, Latency, MissReport, Problems, ReviewSummary, RunReport,
 };
 pub use time::{human_ns, Timestamp};
 
@@ -67,29 +81,23 @@ pub fn parse_time_bound(s: &str) -> Result<TimeBound> {
     if looks_absolute {
         return Timestamp::parse_rfc3339(t)
             .map(TimeBound::At)
-            .map_err(|reason| ReviewError::InvalidTimeBound {
-                input: s.to_owned(),
-                reason,
-            });
+            .map_err(|reason| ReviewError::InvalidTimeBound { input: s.to_owned(), reason });
     }
     let offset = t.strip_prefix('+').unwrap_or(t);
-    time::parse_duration_ns(offset)
-        .map(TimeBound::AfterStart)
-        .map_err(|reason| ReviewError::InvalidTimeBound {
+    time::parse_duration_ns(offset).map(TimeBound::AfterStart).map_err(|reason| {
+        ReviewError::InvalidTimeBound {
             input: s.to_owned(),
             reason: format!(
                 "{reason}; expected an RFC 3339 timestamp (2026-12-13T10:05:00Z) or an offset \
                  from the run's start (90s, 5m, 1h30m)"
             ),
-        })
+        }
+    })
 }
 
 /// Parses a duration such as `100ms`, `1.5s`, `2m` into nanoseconds (for `--burst-gap`).
 pub fn parse_duration_ns(s: &str) -> Result<u64> {
-    time::parse_duration_ns(s).map_err(|reason| ReviewError::InvalidDuration {
-        input: s.to_owned(),
-        reason,
-    })
+    time::parse_duration_ns(s).map_err(|reason| ReviewError::InvalidDuration { input: s.to_owned(), reason })
 }
 
 /// What to review and how to report it.
@@ -134,18 +142,11 @@ pub fn review(opts: &ReviewOptions, out: &mut dyn Write) -> Result<ReviewSummary
     if opts.files.is_empty() {
         return Err(ReviewError::NoFiles);
     }
-    let contents = opts
-        .files
-        .iter()
-        .enumerate()
-        .map(|(i, p)| input::read_file(p, i))
-        .collect();
+    let contents = opts.files.iter().enumerate().map(|(i, p)| input::read_file(p, i)).collect();
     let (summary, plot) = analyze::analyze(contents, opts)?;
     if let Some(path) = &opts.svg {
-        std::fs::write(path, svg::render(&summary, &plot)).map_err(|source| ReviewError::Svg {
-            path: path.clone(),
-            source,
-        })?;
+        std::fs::write(path, svg::render(&summary, &plot))
+            .map_err(|source| ReviewError::Svg { path: path.clone(), source })?;
     }
     if opts.json {
         serde_json::to_writer_pretty(&mut *out, &summary).map_err(std::io::Error::from)?;
@@ -209,9 +210,7 @@ pub fn run(args: &ReviewArgs) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::from(2))
         }
         // `dujd review … | head`: not a failure.
-        Err(ReviewError::Output(e)) if e.kind() == std::io::ErrorKind::BrokenPipe => {
-            Ok(ExitCode::SUCCESS)
-        }
+        Err(ReviewError::Output(e)) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(ExitCode::SUCCESS),
         Err(e) => Err(anyhow::Error::new(e).context("dujd review")),
     }
 }
@@ -222,14 +221,8 @@ mod tests {
 
     #[test]
     fn time_bounds_accept_timestamps_and_offsets() {
-        assert_eq!(
-            parse_time_bound("90s").unwrap(),
-            TimeBound::AfterStart(90_000_000_000)
-        );
-        assert_eq!(
-            parse_time_bound("+1h30m").unwrap(),
-            TimeBound::AfterStart(5_400_000_000_000)
-        );
+        assert_eq!(parse_time_bound("90s").unwrap(), TimeBound::AfterStart(90_000_000_000));
+        assert_eq!(parse_time_bound("+1h30m").unwrap(), TimeBound::AfterStart(5_400_000_000_000));
         let TimeBound::At(t) = parse_time_bound("2026-12-13T10:05:00Z").unwrap() else {
             panic!("not absolute")
         };

@@ -176,9 +176,7 @@ impl<'a> Fields<'a> {
     }
 
     fn get(&self, key: &str) -> Option<&'a Value> {
-        self.top
-            .get(key)
-            .or_else(|| self.nested.and_then(|n| n.get(key)))
+        self.top.get(key).or_else(|| self.nested.and_then(|n| n.get(key)))
     }
 
     fn req(&self, key: &'static str) -> Res<&'a Value> {
@@ -186,33 +184,21 @@ impl<'a> Fields<'a> {
     }
 
     fn u64(&self, key: &'static str) -> Res<u64> {
-        self.req(key)?.as_u64().ok_or(Corruption::WrongType {
-            field: key,
-            expected: "a u64",
-        })
+        self.req(key)?.as_u64().ok_or(Corruption::WrongType { field: key, expected: "a u64" })
     }
 
     fn i64(&self, key: &'static str) -> Res<i64> {
-        self.req(key)?.as_i64().ok_or(Corruption::WrongType {
-            field: key,
-            expected: "an i64",
-        })
+        self.req(key)?.as_i64().ok_or(Corruption::WrongType { field: key, expected: "an i64" })
     }
 
     fn str(&self, key: &'static str) -> Res<&'a str> {
-        self.req(key)?.as_str().ok_or(Corruption::WrongType {
-            field: key,
-            expected: "a string",
-        })
+        self.req(key)?.as_str().ok_or(Corruption::WrongType { field: key, expected: "a string" })
     }
 
     /// A percentile object, also accepted as a string holding that object (what a tracing
     /// `%`-recorded field looks like). `Ok(None)` if absent.
     fn percentiles(&self, key: &'static str) -> Res<Option<Percentiles>> {
-        let wrong = Corruption::WrongType {
-            field: key,
-            expected: "a {p50,p90,p99,p999,max} object of u64",
-        };
+        let wrong = Corruption::WrongType { field: key, expected: "a {p50,p90,p99,p999,max} object of u64" };
         let parsed;
         let obj = match self.get(key) {
             None => return Ok(None),
@@ -223,11 +209,7 @@ impl<'a> Fields<'a> {
             }
             Some(_) => return Err(wrong),
         };
-        let get = |k: &str| {
-            obj.get(k)
-                .and_then(Value::as_u64)
-                .ok_or_else(|| wrong.clone())
-        };
+        let get = |k: &str| obj.get(k).and_then(Value::as_u64).ok_or_else(|| wrong.clone());
         Ok(Some(Percentiles {
             p50: get("p50")?,
             p90: get("p90")?,
@@ -249,19 +231,14 @@ impl<'a> Fields<'a> {
         if pct.is_none() && hist.is_none() {
             return Err(Corruption::MissingField(pct_key));
         }
-        Ok(Dist {
-            hist,
-            pct,
-            hist_wrong_type,
-        })
+        Ok(Dist { hist, pct, hist_wrong_type })
     }
 }
 
 /// Parses one line (without its newline).
 pub(crate) fn parse_line(bytes: &[u8]) -> Res<Record> {
     let text = std::str::from_utf8(bytes).map_err(|_| Corruption::NotUtf8)?;
-    let value: Value =
-        serde_json::from_str(text).map_err(|e| Corruption::BadJson(e.to_string()))?;
+    let value: Value = serde_json::from_str(text).map_err(|e| Corruption::BadJson(e.to_string()))?;
     let obj = value.as_object().ok_or(Corruption::NotAnObject)?;
     let f = Fields::new(obj);
     let wall = Timestamp::parse_rfc3339(f.str("timestamp")?).map_err(Corruption::BadTimestamp)?;
@@ -331,31 +308,19 @@ mod tests {
     #[test]
     fn fields_nested_under_fields_are_found() {
         let line = r#"{"timestamp":"2026-12-13T10:00:00Z","fields":{"kind":"start","manipulator":"m","config":"c","rate_hz":1000,"period_ns":1000000,"deadline_ns":800000,"cpu":-1,"priority":0,"pid":7,"t_ns":5}}"#;
-        assert!(matches!(
-            parse_line(line.as_bytes()).unwrap().body,
-            Body::Start(_)
-        ));
+        assert!(matches!(parse_line(line.as_bytes()).unwrap().body, Body::Start(_)));
     }
 
     #[test]
     fn missing_and_mistyped_keys_are_named() {
         let missing = MISS.replace(r#""tick":1500,"#, "");
-        assert_eq!(
-            parse_line(missing.as_bytes()),
-            Err(Corruption::MissingField("tick"))
-        );
+        assert_eq!(parse_line(missing.as_bytes()), Err(Corruption::MissingField("tick")));
         let wrong = MISS.replace(r#""lateness_ns":1"#, r#""lateness_ns":"1""#);
         assert!(matches!(
             parse_line(wrong.as_bytes()),
-            Err(Corruption::WrongType {
-                field: "lateness_ns",
-                ..
-            })
+            Err(Corruption::WrongType { field: "lateness_ns", .. })
         ));
-        assert!(matches!(
-            parse_line(b"{\"kind\":"),
-            Err(Corruption::BadJson(_))
-        ));
+        assert!(matches!(parse_line(b"{\"kind\":"), Err(Corruption::BadJson(_))));
         assert_eq!(parse_line(b"[1]"), Err(Corruption::NotAnObject));
         assert_eq!(parse_line(&[0xff, 0xfe]), Err(Corruption::NotUtf8));
     }

@@ -70,13 +70,7 @@ impl LogAxis {
         if hi <= lo {
             hi = lo + 1;
         }
-        Self {
-            lo,
-            hi,
-            floor: f64::from(lo),
-            p0,
-            p1,
-        }
+        Self { lo, hi, floor: f64::from(lo), p0, p1 }
     }
 
     /// The same, reaching `below` decades under the lowest one.
@@ -136,8 +130,8 @@ fn count_decade_label(k: i32) -> String {
 /// Tick step (s) for a time axis spanning `span` seconds: ~6–10 ticks.
 fn time_step(span: f64) -> f64 {
     const STEPS: [f64; 22] = [
-        0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 15.0, 30.0,
-        60.0, 120.0, 300.0, 600.0, 900.0, 1800.0, 3600.0,
+        0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 15.0, 30.0, 60.0, 120.0,
+        300.0, 600.0, 900.0, 1800.0, 3600.0,
     ];
     for s in STEPS {
         if span / s <= 10.0 {
@@ -189,22 +183,13 @@ pub(crate) fn render(s: &ReviewSummary, plot: &Plot) -> String {
         o,
         r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="DejaVu Sans, Helvetica, Arial, sans-serif" font-size="12">"#
     );
-    let _ = writeln!(
-        o,
-        r#"<rect x="0" y="0" width="{W}" height="{H}" fill="white"/>"#
-    );
+    let _ = writeln!(o, r#"<rect x="0" y="0" width="{W}" height="{H}" fill="white"/>"#);
 
-    let mut manipulators: Vec<&str> = s
-        .runs
-        .iter()
-        .filter_map(|r| r.start.as_ref().map(|st| st.manipulator.as_str()))
-        .collect();
+    let mut manipulators: Vec<&str> =
+        s.runs.iter().filter_map(|r| r.start.as_ref().map(|st| st.manipulator.as_str())).collect();
     manipulators.dedup();
-    let manip = if manipulators.is_empty() {
-        "unknown manipulator".to_string()
-    } else {
-        manipulators.join(", ")
-    };
+    let manip =
+        if manipulators.is_empty() { "unknown manipulator".to_string() } else { manipulators.join(", ") };
     let _ = writeln!(
         o,
         r#"<text x="{}" y="30" text-anchor="middle" font-size="18" font-weight="bold">dujd deadline review — {} — run {}</text>"#,
@@ -212,20 +197,13 @@ pub(crate) fn render(s: &ReviewSummary, plot: &Plot) -> String {
         esc(&manip),
         s.origin.date()
     );
-    let rate = s
-        .counts
-        .miss_rate_percent
-        .map_or_else(String::new, |r| format!(" ({r:.4} %)"));
-    let plural = |n: u64, one: &str, many: &str| {
-        format!("{} {}", thousands(n), if n == 1 { one } else { many })
-    };
+    let rate = s.counts.miss_rate_percent.map_or_else(String::new, |r| format!(" ({r:.4} %)"));
+    let plural =
+        |n: u64, one: &str, many: &str| format!("{} {}", thousands(n), if n == 1 { one } else { many });
     let records = if s.counts.miss_records == s.counts.misses {
         String::new()
     } else {
-        format!(
-            " · {}",
-            plural(s.counts.miss_records, "miss record", "miss records")
-        )
+        format!(" · {}", plural(s.counts.miss_records, "miss record", "miss records"))
     };
     let _ = writeln!(
         o,
@@ -260,14 +238,7 @@ fn frame(o: &mut String, top: f64, bottom: f64, title: &str) {
     );
 }
 
-fn log_y_axis(
-    o: &mut String,
-    y: &LogAxis,
-    label: impl Fn(i32) -> String,
-    name: &str,
-    top: f64,
-    bottom: f64,
-) {
+fn log_y_axis(o: &mut String, y: &LogAxis, label: impl Fn(i32) -> String, name: &str, top: f64, bottom: f64) {
     for k in y.lo..=y.hi {
         let py = y.px(10_f64.powi(k));
         let _ = writeln!(
@@ -311,18 +282,10 @@ fn legend(o: &mut String, y: f64, items: &[(&str, &str, Key)]) {
     for (color, label, key) in items {
         match key {
             Key::Dot => {
-                let _ = writeln!(
-                    o,
-                    r#"<circle cx="{}" cy="{y}" r="3.5" fill="{color}"/>"#,
-                    x + 12.0
-                );
+                let _ = writeln!(o, r#"<circle cx="{}" cy="{y}" r="3.5" fill="{color}"/>"#, x + 12.0);
             }
             Key::Line | Key::Dashed => {
-                let dash = if matches!(key, Key::Dashed) {
-                    r#" stroke-dasharray="5,4""#
-                } else {
-                    ""
-                };
+                let dash = if matches!(key, Key::Dashed) { r#" stroke-dasharray="5,4""# } else { "" };
                 let _ = writeln!(
                     o,
                     r#"<line x1="{x}" y1="{y}" x2="{}" y2="{y}" stroke="{color}" stroke-width="2.5"{dash}/>"#,
@@ -330,13 +293,7 @@ fn legend(o: &mut String, y: f64, items: &[(&str, &str, Key)]) {
                 );
             }
         }
-        let _ = writeln!(
-            o,
-            r##"<text x="{}" y="{}" fill="#222">{}</text>"##,
-            x + 30.0,
-            y + 4.0,
-            esc(label)
-        );
+        let _ = writeln!(o, r##"<text x="{}" y="{}" fill="#222">{}</text>"##, x + 30.0, y + 4.0, esc(label));
         #[allow(clippy::cast_precision_loss)]
         let width = label.chars().count() as f64 * 6.6;
         x += 30.0 + width + 26.0;
@@ -360,27 +317,13 @@ fn decimate(points: &[(f64, Percentiles)], x: &LinAxis) -> Vec<(f64, f64, f64, f
             _ => out.push((px, p50, 1.0, p99, max)),
         }
     }
-    out.into_iter()
-        .map(|(px, sum, n, p99, max)| (px, sum / n, p99, max))
-        .collect()
+    out.into_iter().map(|(px, sum, n, p99, max)| (px, sum / n, p99, max)).collect()
 }
 
 fn lateness_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
-    frame(
-        o,
-        P1_TOP,
-        P1_BOTTOM,
-        "Lateness over time: wake lateness per 1 s summary window, and every miss",
-    );
-    let xs = plot
-        .windows
-        .iter()
-        .flatten()
-        .map(|(t, _)| *t)
-        .chain(plot.misses.iter().map(|(t, _)| *t));
-    let (mut xmin, mut xmax) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| {
-        (a.min(t), b.max(t))
-    });
+    frame(o, P1_TOP, P1_BOTTOM, "Lateness over time: wake lateness per 1 s summary window, and every miss");
+    let xs = plot.windows.iter().flatten().map(|(t, _)| *t).chain(plot.misses.iter().map(|(t, _)| *t));
+    let (mut xmin, mut xmax) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| (a.min(t), b.max(t)));
     if !xmin.is_finite() {
         (xmin, xmax) = (0.0, 1.0);
     }
@@ -391,12 +334,7 @@ fn lateness_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
         xmin -= 0.5;
         xmax += 0.5;
     }
-    let x = LinAxis {
-        lo: xmin,
-        hi: xmax,
-        p0: LEFT,
-        p1: RIGHT,
-    };
+    let x = LinAxis { lo: xmin, hi: xmax, p0: LEFT, p1: RIGHT };
     #[allow(clippy::cast_precision_loss)]
     let ys = plot
         .windows
@@ -411,14 +349,7 @@ fn lateness_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
     } else {
         LogAxis::covering(1e3, 1e6, P1_BOTTOM, P1_TOP)
     };
-    log_y_axis(
-        o,
-        &y,
-        ns_decade_label,
-        "wake lateness, miss lateness",
-        P1_TOP,
-        P1_BOTTOM,
-    );
+    log_y_axis(o, &y, ns_decade_label, "wake lateness, miss lateness", P1_TOP, P1_BOTTOM);
 
     // Time ticks.
     let step = time_step(xmax - xmin);
@@ -448,11 +379,7 @@ fn lateness_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
         if pts.is_empty() {
             continue;
         }
-        for (class, color, pick) in [
-            ("p50", C_P50, 1_usize),
-            ("p99", C_P99, 2),
-            ("max", C_MAX, 3),
-        ] {
+        for (class, color, pick) in [("p50", C_P50, 1_usize), ("p99", C_P99, 2), ("max", C_MAX, 3)] {
             let mut points = String::new();
             for p in &pts {
                 let v = match pick {
@@ -494,24 +421,13 @@ fn lateness_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
     for (t, l) in misses {
         #[allow(clippy::cast_precision_loss)]
         let v = *l as f64;
-        let _ = writeln!(
-            o,
-            r#"<circle class="miss" cx="{:.1}" cy="{:.1}" r="3"/>"#,
-            x.px(*t),
-            y.px(v)
-        );
+        let _ = writeln!(o, r#"<circle class="miss" cx="{:.1}" cy="{:.1}" r="3"/>"#, x.px(*t), y.px(v));
     }
     let _ = writeln!(o, "</g>");
     let miss_label = if shown_all {
-        format!(
-            "deadline miss ({}): lateness = finished − deadline",
-            plot.misses.len()
-        )
+        format!("deadline miss ({}): lateness = finished − deadline", plot.misses.len())
     } else {
-        format!(
-            "worst {MAX_MISS_MARKERS} of {} misses: lateness",
-            plot.misses.len()
-        )
+        format!("worst {MAX_MISS_MARKERS} of {} misses: lateness", plot.misses.len())
     };
     legend(
         o,
@@ -539,22 +455,13 @@ fn log_bins(h: &Hist) -> BTreeMap<i32, u64> {
 }
 
 /// One histogram series: class suffix, colour, name, log bins, percentiles.
-type Series<'a> = (
-    &'static str,
-    &'static str,
-    &'static str,
-    BTreeMap<i32, u64>,
-    Option<&'a Percentiles>,
-);
+type Series<'a> = (&'static str, &'static str, &'static str, BTreeMap<i32, u64>, Option<&'a Percentiles>);
 
 fn histogram_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
     let approx = if s.latency.exact {
         String::new()
     } else {
-        format!(
-            " — approximate ({} windows from percentiles)",
-            s.latency.approximate_windows
-        )
+        format!(" — approximate ({} windows from percentiles)", s.latency.approximate_windows)
     };
     frame(
         o,
@@ -563,32 +470,14 @@ fn histogram_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
         &format!("Latency histograms over the selection (merged hdr histograms){approx}"),
     );
     let series: Vec<Series<'_>> = [
-        (
-            "wake",
-            C_WAKE,
-            "wake lateness",
-            plot.wake.as_ref(),
-            s.latency.wake_lateness.as_ref(),
-        ),
-        (
-            "tick",
-            C_TICK,
-            "tick time",
-            plot.tick.as_ref(),
-            s.latency.tick_time.as_ref(),
-        ),
+        ("wake", C_WAKE, "wake lateness", plot.wake.as_ref(), s.latency.wake_lateness.as_ref()),
+        ("tick", C_TICK, "tick time", plot.tick.as_ref(), s.latency.tick_time.as_ref()),
     ]
     .into_iter()
     .filter_map(|(c, col, name, h, p)| h.map(|h| (c, col, name, log_bins(h), p)))
     .collect();
-    let lo_bin = series
-        .iter()
-        .filter_map(|x| x.3.keys().next().copied())
-        .min();
-    let hi_bin = series
-        .iter()
-        .filter_map(|x| x.3.keys().next_back().copied())
-        .max();
+    let lo_bin = series.iter().filter_map(|x| x.3.keys().next().copied()).min();
+    let hi_bin = series.iter().filter_map(|x| x.3.keys().next_back().copied()).max();
     let (Some(lo_bin), Some(hi_bin)) = (lo_bin, hi_bin) else {
         let _ = writeln!(
             o,
@@ -607,22 +496,11 @@ fn histogram_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
         p0: LEFT,
         p1: RIGHT,
     };
-    let max_count = series
-        .iter()
-        .flat_map(|x| x.3.values().copied())
-        .max()
-        .unwrap_or(1);
+    let max_count = series.iter().flat_map(|x| x.3.values().copied()).max().unwrap_or(1);
     // A third of a decade under 1, so that a bin holding a single tick still shows.
     #[allow(clippy::cast_precision_loss)]
     let y = LogAxis::covering(1.0, max_count as f64, P2_BOTTOM, P2_TOP).with_margin(0.3);
-    log_y_axis(
-        o,
-        &y,
-        count_decade_label,
-        "ticks per bin (10 bins/decade)",
-        P2_TOP,
-        P2_BOTTOM,
-    );
+    log_y_axis(o, &y, count_decade_label, "ticks per bin (10 bins/decade)", P2_TOP, P2_BOTTOM);
     for k in x.lo..=x.hi {
         let px = x.px(10_f64.powi(k));
         let _ = writeln!(
@@ -656,12 +534,7 @@ fn histogram_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
         for b in lo_bin..=hi_bin {
             #[allow(clippy::cast_precision_loss)]
             let py = bins.get(&b).map_or(P2_BOTTOM, |&c| y.px(c as f64));
-            let _ = write!(
-                d,
-                " L{:.1},{py:.1} L{:.1},{py:.1}",
-                bin_px(b),
-                bin_px(b + 1)
-            );
+            let _ = write!(d, " L{:.1},{py:.1} L{:.1},{py:.1}", bin_px(b), bin_px(b + 1));
         }
         let _ = write!(d, " L{:.1},{P2_BOTTOM:.1} Z", bin_px(hi_bin + 1));
         let _ = writeln!(
@@ -688,10 +561,8 @@ fn histogram_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
             ),
         ));
     }
-    let mut items: Vec<(&str, &str, Key)> = legend_items
-        .iter()
-        .map(|(c, l)| (*c, l.as_str(), Key::Line))
-        .collect();
+    let mut items: Vec<(&str, &str, Key)> =
+        legend_items.iter().map(|(c, l)| (*c, l.as_str(), Key::Line)).collect();
     items.push(("#666", "p99", Key::Dashed));
     legend(o, P2_TOP - 12.0, &items);
 }

@@ -26,10 +26,7 @@ struct Table {
 
 impl Table {
     fn new(align: &[Align]) -> Self {
-        Self {
-            align: align.to_vec(),
-            rows: Vec::new(),
-        }
+        Self { align: align.to_vec(), rows: Vec::new() }
     }
 
     fn row<I: IntoIterator<Item = String>>(&mut self, cells: I) {
@@ -39,12 +36,7 @@ impl Table {
     fn write(&self, out: &mut dyn Write, indent: &str) -> io::Result<()> {
         let cols = self.rows.iter().map(Vec::len).max().unwrap_or(0);
         let width = |c: usize| {
-            self.rows
-                .iter()
-                .filter_map(|r| r.get(c))
-                .map(|s| s.chars().count())
-                .max()
-                .unwrap_or(0)
+            self.rows.iter().filter_map(|r| r.get(c)).map(|s| s.chars().count()).max().unwrap_or(0)
         };
         let widths: Vec<usize> = (0..cols).map(width).collect();
         for row in &self.rows {
@@ -103,10 +95,7 @@ fn pct_row(name: &str, p: Option<&Percentiles>) -> Vec<String> {
 }
 
 fn line_ref(s: &ReviewSummary, l: &LineRef) -> String {
-    let path = s
-        .files
-        .get(l.file)
-        .map_or_else(|| "?".into(), |f| f.path.display().to_string());
+    let path = s.files.get(l.file).map_or_else(|| "?".into(), |f| f.path.display().to_string());
     format!("{path}:{}", l.line)
 }
 
@@ -135,27 +124,14 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
     )?;
 
     writeln!(out, "\nFiles")?;
-    let mut t = Table::new(&[
-        Align::Left,
-        Align::Left,
-        Align::Right,
-        Align::Right,
-        Align::Left,
-    ]);
+    let mut t = Table::new(&[Align::Left, Align::Left, Align::Right, Align::Right, Align::Left]);
     for f in &s.files {
         t.row([
             f.path.display().to_string(),
-            if f.gzip {
-                "gzip".into()
-            } else {
-                "plain".into()
-            },
+            if f.gzip { "gzip".into() } else { "plain".into() },
             format!("{} lines", thousands(f.lines)),
             format!("{} records", thousands(f.records)),
-            f.error
-                .clone()
-                .map(|e| format!("! {e}"))
-                .unwrap_or_default(),
+            f.error.clone().map(|e| format!("! {e}")).unwrap_or_default(),
         ]);
     }
     t.write(out, "  ")?;
@@ -169,16 +145,8 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
                 st.rate_hz,
                 human_ns(st.period_ns),
                 human_ns(st.deadline_ns),
-                if st.cpu < 0 {
-                    "unpinned".into()
-                } else {
-                    format!("cpu {}", st.cpu)
-                },
-                if st.priority > 0 {
-                    format!("FIFO {}", st.priority)
-                } else {
-                    "not FIFO".into()
-                },
+                if st.cpu < 0 { "unpinned".into() } else { format!("cpu {}", st.cpu) },
+                if st.priority > 0 { format!("FIFO {}", st.priority) } else { "not FIFO".into() },
                 st.pid,
                 st.config
             ),
@@ -200,10 +168,7 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
     }
 
     let bound = |b: Option<Timestamp>| {
-        b.map_or_else(
-            || "…".into(),
-            |t| format!("{} ({})", t.short(), offset(t.ns_since(s.origin))),
-        )
+        b.map_or_else(|| "…".into(), |t| format!("{} ({})", t.short(), offset(t.ns_since(s.origin))))
     };
     if s.since.is_some() || s.until.is_some() {
         writeln!(
@@ -228,11 +193,7 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
         _ => "rate unknown (no summary records)".into(),
     };
     t.row(["misses".into(), thousands(c.misses), rate]);
-    t.row([
-        "miss records".into(),
-        thousands(c.miss_records),
-        String::new(),
-    ]);
+    t.row(["miss records".into(), thousands(c.miss_records), String::new()]);
     t.row([
         "records lost".into(),
         thousands(c.records_lost),
@@ -242,16 +203,8 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
             String::new()
         },
     ]);
-    t.row([
-        "rejected commands".into(),
-        thousands(c.rejected),
-        String::new(),
-    ]);
-    t.row([
-        "skipped periods".into(),
-        thousands(c.skipped_periods),
-        String::new(),
-    ]);
+    t.row(["rejected commands".into(), thousands(c.rejected), String::new()]);
+    t.row(["skipped periods".into(), thousands(c.skipped_periods), String::new()]);
     t.write(out, "  ")?;
 
     let k = &s.causes;
@@ -264,8 +217,7 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
             name.to_string(),
             thousands(cc.misses),
             share(cc.misses, total),
-            cc.worst_lateness_ns
-                .map_or_else(|| "-".into(), human_ns_signed),
+            cc.worst_lateness_ns.map_or_else(|| "-".into(), human_ns_signed),
         ]
     };
     t.row(cause_row("late wake-up", &k.late_wake_up));
@@ -285,32 +237,12 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
     let quality = if l.exact {
         "exact, merged hdr histograms".to_string()
     } else {
-        format!(
-            "APPROXIMATE: {} window(s) without a usable histogram",
-            l.approximate_windows
-        )
+        format!("APPROXIMATE: {} window(s) without a usable histogram", l.approximate_windows)
     };
-    writeln!(
-        out,
-        "\nLatency over the selection ({} ticks; {quality})",
-        thousands(l.samples)
-    )?;
-    let mut t = Table::new(&[
-        Align::Left,
-        Align::Right,
-        Align::Right,
-        Align::Right,
-        Align::Right,
-        Align::Right,
-    ]);
-    t.row([
-        "".into(),
-        "p50".into(),
-        "p90".into(),
-        "p99".into(),
-        "p99.9".into(),
-        "max".into(),
-    ]);
+    writeln!(out, "\nLatency over the selection ({} ticks; {quality})", thousands(l.samples))?;
+    let mut t =
+        Table::new(&[Align::Left, Align::Right, Align::Right, Align::Right, Align::Right, Align::Right]);
+    t.row(["".into(), "p50".into(), "p90".into(), "p99".into(), "p99.9".into(), "max".into()]);
     t.row(pct_row("wake lateness", l.wake_lateness.as_ref()));
     t.row(pct_row("tick time", l.tick_time.as_ref()));
     t.write(out, "  ")?;
@@ -387,13 +319,7 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
         if b.count > b.listed.len() as u64 {
             writeln!(out, "  the {} largest:", b.listed.len())?;
         }
-        let mut t = Table::new(&[
-            Align::Left,
-            Align::Left,
-            Align::Right,
-            Align::Right,
-            Align::Right,
-        ]);
+        let mut t = Table::new(&[Align::Left, Align::Left, Align::Right, Align::Right, Align::Right]);
         t.row(["start (UTC)", "since start", "duration", "misses", "worst"].map(String::from));
         for x in &b.listed {
             t.row([

@@ -34,9 +34,7 @@ impl Timestamp {
 
     /// `self + ns`, saturating at the ends of the range.
     pub fn saturating_add_ns(self, ns: i64) -> Self {
-        Self {
-            ns: self.ns.saturating_add(ns),
-        }
+        Self { ns: self.ns.saturating_add(ns) }
     }
 
     /// `self - earlier` in nanoseconds, saturating.
@@ -55,29 +53,24 @@ impl Timestamp {
             if part.is_empty() || !part.iter().all(u8::is_ascii_digit) {
                 return Err(format!("expected digits in {s:?}"));
             }
-            Ok(part
-                .iter()
-                .fold(0_i64, |acc, d| acc * 10 + i64::from(d - b'0')))
+            Ok(part.iter().fold(0_i64, |acc, d| acc * 10 + i64::from(d - b'0')))
         };
-        let expect = |i: usize, allowed: &[u8]| -> Result<(), String> {
+        let want = |i: usize, allowed: &[u8]| -> Result<(), String> {
             match b.get(i) {
                 Some(c) if allowed.contains(c) => Ok(()),
-                _ => Err(format!(
-                    "expected one of {:?} at byte {i} of {s:?}",
-                    allowed_chars(allowed)
-                )),
+                _ => Err(format!("expected one of {:?} at byte {i} of {s:?}", allowed_chars(allowed))),
             }
         };
         let year = num(0..4)?;
-        expect(4, b"-")?;
+        want(4, b"-")?;
         let month = num(5..7)?;
-        expect(7, b"-")?;
+        want(7, b"-")?;
         let day = num(8..10)?;
-        expect(10, b"Tt ")?;
+        want(10, b"Tt ")?;
         let hour = num(11..13)?;
-        expect(13, b":")?;
+        want(13, b":")?;
         let minute = num(14..16)?;
-        expect(16, b":")?;
+        want(16, b":")?;
         let second = num(17..19)?;
         if !(1..=12).contains(&month)
             || day < 1
@@ -109,7 +102,7 @@ impl Timestamp {
             Some(b'Z' | b'z') if i + 1 == b.len() => 0,
             Some(sign @ (b'+' | b'-')) if i + 6 == b.len() => {
                 let oh = num(i + 1..i + 3)?;
-                expect(i + 3, b":")?;
+                want(i + 3, b":")?;
                 let om = num(i + 4..i + 6)?;
                 if oh > 23 || om > 59 {
                     return Err(format!("UTC offset out of range in {s:?}"));
@@ -144,10 +137,7 @@ impl Timestamp {
     /// `YYYY-MM-DD HH:MM:SS.mmm` (UTC), the compact form used in the text report.
     pub fn short(self) -> String {
         let (y, mo, d, h, mi, s, ns) = self.fields();
-        format!(
-            "{y:04}-{mo:02}-{d:02} {h:02}:{mi:02}:{s:02}.{:03}",
-            ns / 1_000_000
-        )
+        format!("{y:04}-{mo:02}-{d:02} {h:02}:{mi:02}:{s:02}.{:03}", ns / 1_000_000)
     }
 
     /// `YYYY-MM-DD` (UTC).
@@ -165,11 +155,7 @@ impl fmt::Display for Timestamp {
     /// RFC 3339 with microseconds and `Z`.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let (y, mo, d, h, mi, s, ns) = self.fields();
-        write!(
-            f,
-            "{y:04}-{mo:02}-{d:02}T{h:02}:{mi:02}:{s:02}.{:06}Z",
-            ns / 1000
-        )
+        write!(f, "{y:04}-{mo:02}-{d:02}T{h:02}:{mi:02}:{s:02}.{:06}Z", ns / 1000)
     }
 }
 
@@ -231,13 +217,9 @@ pub fn parse_duration_ns(s: &str) -> Result<u64, String> {
     while !rest.is_empty() {
         let digits_end = rest
             .find(|c: char| !(c.is_ascii_digit() || c == '.'))
-            .ok_or_else(|| {
-                format!("{t:?} has a number without a unit (use e.g. 90s, 5m, 250ms)")
-            })?;
+            .ok_or_else(|| format!("{t:?} has a number without a unit (use e.g. 90s, 5m, 250ms)"))?;
         let (number, after) = rest.split_at(digits_end);
-        let unit_end = after
-            .find(|c: char| c.is_ascii_digit() || c == '.')
-            .unwrap_or(after.len());
+        let unit_end = after.find(|c: char| c.is_ascii_digit() || c == '.').unwrap_or(after.len());
         let (unit, next) = after.split_at(unit_end);
         let unit_ns: u128 = match unit {
             "h" => 3_600_000_000_000,
@@ -246,11 +228,7 @@ pub fn parse_duration_ns(s: &str) -> Result<u64, String> {
             "ms" => 1_000_000,
             "us" | "µs" | "μs" => 1_000,
             "ns" => 1,
-            _ => {
-                return Err(format!(
-                    "unknown unit {unit:?} in {t:?} (use h, m, s, ms, us, ns)"
-                ))
-            }
+            _ => return Err(format!("unknown unit {unit:?} in {t:?} (use h, m, s, ms, us, ns)")),
         };
         let (int_part, frac_part) = number.split_once('.').unwrap_or((number, ""));
         if int_part.is_empty() && frac_part.is_empty() || frac_part.contains('.') {
@@ -259,21 +237,15 @@ pub fn parse_duration_ns(s: &str) -> Result<u64, String> {
         let int: u128 = if int_part.is_empty() {
             0
         } else {
-            int_part
-                .parse()
-                .map_err(|_| format!("bad number {number:?} in {t:?}"))?
+            int_part.parse().map_err(|_| format!("bad number {number:?} in {t:?}"))?
         };
-        let mut part = int
-            .checked_mul(unit_ns)
-            .ok_or_else(|| format!("{t:?} is too long"))?;
+        let mut part = int.checked_mul(unit_ns).ok_or_else(|| format!("{t:?} is too long"))?;
         let mut scale = unit_ns;
         for d in frac_part.bytes() {
             scale /= 10;
             part += u128::from(d - b'0') * scale;
         }
-        total = total
-            .checked_add(part)
-            .ok_or_else(|| format!("{t:?} is too long"))?;
+        total = total.checked_add(part).ok_or_else(|| format!("{t:?} is too long"))?;
         rest = next;
     }
     u64::try_from(total).map_err(|_| format!("{t:?} is too long"))
@@ -342,12 +314,7 @@ mod tests {
 
     #[test]
     fn unix_epoch_and_leap_days_are_right() {
-        assert_eq!(
-            Timestamp::parse_rfc3339("1970-01-01T00:00:00Z")
-                .unwrap()
-                .unix_ns(),
-            0
-        );
+        assert_eq!(Timestamp::parse_rfc3339("1970-01-01T00:00:00Z").unwrap().unix_ns(), 0);
         let t = Timestamp::parse_rfc3339("2024-02-29T00:00:00Z").unwrap();
         assert_eq!(t.unix_ns(), 1_709_164_800 * NS_PER_SEC);
         assert!(Timestamp::parse_rfc3339("2025-02-29T00:00:00Z").is_err());
