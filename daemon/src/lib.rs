@@ -14,3 +14,4 @@ pub mod log;
 pub mod rt;
 pub mod run;
 pub mod tools;
+pub mod trajectory;

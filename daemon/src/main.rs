@@ -59,6 +59,24 @@ enum Command {
         #[arg(required = true)]
         files: Vec<PathBuf>,
     },
+    /// Generate a trajectory file (CSV `t_s,x,y,z,qx,qy,qz,qw`), checked solvable row by row.
+    MakeTrajectory {
+        /// Manipulator configuration (TOML).
+        #[arg(long)]
+        config: PathBuf,
+        /// Which trajectory.
+        #[arg(long, value_enum)]
+        kind: dujd::tools::make_trajectory::Kind,
+        /// Length, seconds.
+        #[arg(long, default_value_t = 20.0)]
+        duration: f64,
+        /// Time between rows, seconds.
+        #[arg(long, default_value_t = 0.01)]
+        step: f64,
+        /// Output file (default stdout).
+        #[arg(long)]
+        output: Option<PathBuf>,
+    },
     /// Review deadline logs written by `dujd run`.
     Review(dujd::tools::review::ReviewArgs),
 }
@@ -106,6 +124,9 @@ fn main() -> ExitCode {
             }
             Ok(if bad == 0 { ExitCode::SUCCESS } else { ExitCode::from(2) })
         }
+        Command::MakeTrajectory { config, kind, duration, step, output } => load(&config)
+            .and_then(|c| dujd::tools::make_trajectory::run(&c, kind, duration, step, output.as_deref()))
+            .map(|()| ExitCode::SUCCESS),
         Command::Review(args) => dujd::tools::review::run(&args),
     };
     match result {

@@ -84,7 +84,10 @@ fn benches(c: &mut Criterion) {
         g.bench_function(f.name, |b| {
             b.iter(|| {
                 for (pose, &branch) in f.poses.iter().zip(&f.tracked) {
-                    black_box(f.solver.solve_branch(black_box(pose), POI, branch));
+                    // By reference: moving the 600-byte Solution into black_box would add
+                    // a copy that callers do not pay.
+                    let s = f.solver.solve_branch(black_box(pose), POI, branch);
+                    black_box(&s);
                 }
             })
         });

@@ -123,7 +123,10 @@ impl Context {
             }
             Kind::PoiTick => {
                 for (pose, &branch) in f.poses.iter().zip(&f.tracked) {
-                    let s = black_box(f.solver.solve_branch(black_box(pose), POI, branch));
+                    // By reference: moving the 600-byte Solution into black_box would add
+                    // a copy that callers do not pay.
+                    let s = f.solver.solve_branch(black_box(pose), POI, branch);
+                    black_box(&s);
                     ok += usize::from(s.converged() && s.cpe_m < EPS);
                 }
             }

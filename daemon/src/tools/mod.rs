@@ -1,4 +1,5 @@
 //! Offline tools behind `dujd` subcommands.
 
+pub mod make_trajectory;
 pub mod review;
 pub mod solve;

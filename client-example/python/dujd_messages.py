@@ -1,0 +1,207 @@
+"""dujd's shared-memory payloads as ``ctypes`` structures, byte for byte like the ``messages`` crate.
+
+The Rust structs in ``messages/src/lib.rs`` are the single source of truth. These mirrors must
+agree with them in type name, size, alignment and every field's name, offset and kind; iceoryx2
+only checks the first three (a field swapped for another of the same size would pass it), so
+``tests/python/test_layout.py`` compares everything against ``messages::layout::describe()``.
+
+Field order is part of the protocol: changing a field means a new ``.vN`` type name on both
+sides. Units and frames are documented on the Rust fields; {B} is the base frame, {H} the hand
+frame, times are ``CLOCK_MONOTONIC`` nanoseconds (``time.monotonic_ns()`` on Linux).
+"""
+
+from __future__ import annotations
+
+import ctypes
+from dataclasses import dataclass
+from enum import IntEnum
+
+
+class PoseCommand(ctypes.Structure):
+    """An end-effector pose command, controller -> daemon: ``"dujd.PoseCommand.v1"``, 80 bytes."""
+
+    _fields_ = [
+        ("seq", ctypes.c_uint64),  # the controller's counter, echoed in JointSetpoint.command_seq
+        ("stamp_ns", ctypes.c_uint64),  # CLOCK_MONOTONIC, ns
+        ("position_m", ctypes.c_double * 3),  # {H} origin in {B}, m, [x, y, z]
+        ("orientation_xyzw", ctypes.c_double * 4),  # {H} in {B}, unit quaternion, scalar last
+        ("flags", ctypes.c_uint32),  # reserved, 0 in v1
+        ("_reserved", ctypes.c_uint32),  # explicit padding, write 0
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        """The iceoryx2 type name: the Rust ``#[type_name]``."""
+        return "dujd.PoseCommand.v1"
+
+
+class JointSetpoint(ctypes.Structure):
+    """The joint setpoint, daemon -> controllers, every tick: ``"dujd.JointSetpoint.v1"``, 112 bytes."""
+
+    FLAG_VELOCITY_LIMITED = 1 << 0
+    FLAG_POSITION_LIMITED = 1 << 1
+
+    _fields_ = [
+        ("seq", ctypes.c_uint64),  # the daemon's counter, +1 per tick (first: 1)
+        ("stamp_ns", ctypes.c_uint64),  # CLOCK_MONOTONIC, ns
+        ("command_seq", ctypes.c_uint64),  # PoseCommand.seq answered; 0 = none yet
+        ("command_stamp_ns", ctypes.c_uint64),  # PoseCommand.stamp_ns answered, ns
+        ("joints", ctypes.c_double * 6),  # q1..q6, rad (revolute) or m (prismatic)
+        ("cpe_m", ctypes.c_double),  # position error of the setpoint's FK, m (NaN when holding)
+        ("det_j", ctypes.c_double),  # det of the Jacobian at the setpoint
+        ("status", ctypes.c_uint32),  # SetpointStatus code
+        ("branch", ctypes.c_uint32),  # 1-based IK branch; 0 = none
+        ("iterations", ctypes.c_uint32),  # POI (+ Newton) iterations
+        ("flags", ctypes.c_uint32),  # FLAG_VELOCITY_LIMITED | FLAG_POSITION_LIMITED
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        """The iceoryx2 type name: the Rust ``#[type_name]``."""
+        return "dujd.JointSetpoint.v1"
+
+
+class LoopStatus(ctypes.Structure):
+    """The daemon's loop health, about 10 Hz: ``"dujd.LoopStatus.v1"``, 152 bytes."""
+
+    P50, P99, P999, MAX = 0, 1, 2, 3
+
+    _fields_ = [
+        ("seq", ctypes.c_uint64),
+        ("stamp_ns", ctypes.c_uint64),  # CLOCK_MONOTONIC, ns
+        ("ticks", ctypes.c_uint64),
+        ("deadline_misses", ctypes.c_uint64),
+        ("skipped_periods", ctypes.c_uint64),
+        ("rejected_commands", ctypes.c_uint64),
+        ("unreachable_commands", ctypes.c_uint64),
+        ("stale_ticks", ctypes.c_uint64),
+        ("log_records_lost", ctypes.c_uint64),
+        ("window_ticks", ctypes.c_uint64),
+        ("wake_lateness_ns", ctypes.c_uint64 * 4),  # [p50, p99, p99.9, max] over the window
+        ("tick_duration_ns", ctypes.c_uint64 * 4),  # [p50, p99, p99.9, max] over the window
+        ("rate_hz", ctypes.c_uint32),
+        ("mode", ctypes.c_uint32),  # SetpointStatus code of the latest tick
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        """The iceoryx2 type name: the Rust ``#[type_name]``."""
+        return "dujd.LoopStatus.v1"
+
+
+#: Every payload mirror, in the order ``messages::layout::describe()`` lists them.
+PAYLOADS: tuple[type[ctypes.Structure], ...] = (PoseCommand, JointSetpoint, LoopStatus)
+
+
+class SetpointStatus(IntEnum):
+    """``JointSetpoint.status`` / ``LoopStatus.mode``; the numbers are part of the protocol."""
+
+    WAITING = 0
+    TRACKING = 1
+    DAMPED = 2
+    HOLDING_STALE = 3
+    REJECTED = 4
+    UNREACHABLE = 5
+    NOT_CONVERGED = 6
+
+    @property
+    def is_tracking(self) -> bool:
+        """Whether the setpoint follows the latest command (tracking or damped)."""
+        return self in (SetpointStatus.TRACKING, SetpointStatus.DAMPED)
+
+    @property
+    def label(self) -> str:
+        """The kebab-case name used by dujd's logs and tools (``"holding-stale"``)."""
+        return self.name.lower().replace("_", "-")
+
+    @classmethod
+    def decode(cls, code: int) -> "SetpointStatus | None":
+        """The status for a wire code; ``None`` for a code this version does not know."""
+        try:
+            return cls(code)
+        except ValueError:
+            return None
+
+
+@dataclass(frozen=True)
+class ServiceNames:
+    """``{prefix}/{manipulator}/{topic}``, like ``messages::ServiceNames``."""
+
+    command: str
+    setpoint: str
+    status: str
+
+    @classmethod
+    def new(cls, prefix: str, manipulator: str) -> "ServiceNames":
+        for part, value in (("prefix", prefix), ("manipulator", manipulator)):
+            if not value:
+                raise ValueError(f"{part} is empty")
+            bad = next((c for c in value if not (c.isascii() and (c.isalnum() or c in "_.-/"))), None)
+            if bad is not None:
+                raise ValueError(f"{part} {value!r} contains {bad!r}; allowed are A-Z a-z 0-9 _ . - /")
+            if value.startswith("/") or value.endswith("/") or "//" in value:
+                raise ValueError(f"{part} {value!r} must not start or end with '/' nor contain '//'")
+        return cls(
+            command=f"{prefix}/{manipulator}/pose_command",
+            setpoint=f"{prefix}/{manipulator}/joint_setpoint",
+            status=f"{prefix}/{manipulator}/loop_status",
+        )
+
+
+@dataclass(frozen=True)
+class TopicQos:
+    """A service's publish-subscribe QoS, as ``daemon/src/io.rs`` ``TopicQos``.
+
+    Whoever creates a service fixes its QoS, so a Python peer that may start before the daemon
+    must request exactly the daemon's values, or the daemon's ``open`` fails.
+    """
+
+    max_publishers: int
+    max_subscribers: int
+    history_size: int
+    subscriber_max_buffer_size: int
+    enable_safe_overflow: bool
+
+
+# Copied from daemon/src/io.rs (COMMAND_QOS, SETPOINT_QOS, STATUS_QOS); keep in step with it.
+COMMAND_QOS = TopicQos(max_publishers=1, max_subscribers=4, history_size=1, subscriber_max_buffer_size=4, enable_safe_overflow=True)
+SETPOINT_QOS = TopicQos(max_publishers=1, max_subscribers=8, history_size=1, subscriber_max_buffer_size=16, enable_safe_overflow=True)
+STATUS_QOS = TopicQos(max_publishers=1, max_subscribers=8, history_size=1, subscriber_max_buffer_size=4, enable_safe_overflow=True)
+
+
+def ctypes_layout(t: type[ctypes.Structure]) -> dict:
+    """``t``'s layout in the shape of ``messages::layout::TypeLayout::to_json`` (without ``rust_name``)."""
+    fields = []
+    for name, ctype in t._fields_:
+        descr = getattr(t, name)
+        fields.append({"name": name, "offset": descr.offset, "size": descr.size, "kind": _kind(ctype)})
+    return {
+        "type_name": t.type_name(),
+        "size": ctypes.sizeof(t),
+        "align": ctypes.alignment(t),
+        "fields": fields,
+    }
+
+
+_SCALAR_KINDS = {
+    ctypes.c_uint8: "u8",
+    ctypes.c_uint16: "u16",
+    ctypes.c_uint32: "u32",
+    ctypes.c_uint64: "u64",
+    ctypes.c_int8: "i8",
+    ctypes.c_int16: "i16",
+    ctypes.c_int32: "i32",
+    ctypes.c_int64: "i64",
+    ctypes.c_float: "f32",
+    ctypes.c_double: "f64",
+}
+
+
+def _kind(ctype) -> str:
+    """The protocol kind of a ctypes field type: ``"u64"``, ``"f64[3]"`` (as the Rust ``Kind``)."""
+    if isinstance(ctype, type) and issubclass(ctype, ctypes.Array):
+        return f"{_kind(ctype._type_)}[{ctype._length_}]"
+    try:
+        return _SCALAR_KINDS[ctype]
+    except KeyError:
+        raise TypeError(f"{ctype!r} is not a protocol primitive") from None

@@ -1,0 +1,345 @@
+//! The command line: global options, the three patterns as subcommands, and the fault-injection
+//! and pause options the end-to-end tests use.
+//!
+//! Everything here is parsed and checked before any iceoryx2 port is opened, so a typo fails
+//! with clap's usage message (exit code 2) and never touches shared memory.
+
+use std::fmt;
+use std::ops::Range;
+use std::path::PathBuf;
+use std::str::FromStr;
+
+use clap::{Parser, Subcommand};
+
+/// `duj-client`: an example controller for dujd.
+#[derive(Debug, Parser)]
+#[command(
+    name = "duj-client",
+    version,
+    about = "Example controller for dujd: publishes pose commands at a fixed rate and checks every \
+             joint setpoint that comes back (FK error, lost setpoints, latency, joint steps)",
+    after_help = "Exit codes: 0 run completed; 1 setup failure; 2 usage error; 3 another controller \
+                  already publishes on the command topic; 4 no setpoints received (is dujd running?)"
+)]
+pub struct Cli {
+    /// The daemon's configuration file: manipulator name, kinematics, velocity limits, period
+    /// and service prefix are read from it (use the file `dujd run` was given).
+    #[arg(long, global = true, default_value = "config/articulated-fts.toml", value_name = "FILE")]
+    pub config: PathBuf,
+    /// Service prefix (default: `io.service-prefix` of the config).
+    #[arg(long, global = true, value_name = "P")]
+    pub service_prefix: Option<String>,
+    /// iceoryx2 prefix (`global.prefix`): must equal the daemon's `--iceoryx-prefix`.
+    #[arg(long, global = true, value_name = "X")]
+    pub iceoryx_prefix: Option<String>,
+    /// Command publishing rate, Hz.
+    #[arg(long, global = true, default_value_t = 1000.0, value_name = "HZ")]
+    pub rate_hz: f64,
+    /// How long to run the pattern, s (counted from the first setpoint received).
+    #[arg(long, global = true, default_value_t = 10.0, value_name = "SECONDS")]
+    pub duration: f64,
+    /// How long to wait for the daemon's first setpoint before giving up, s.
+    #[arg(long, global = true, default_value_t = 5.0, value_name = "SECONDS")]
+    pub wait: f64,
+    /// Print the final report as one JSON object on stdout (live lines still go to stderr).
+    #[arg(long, global = true)]
+    pub json: bool,
+    /// No live lines on stderr.
+    #[arg(long, global = true)]
+    pub quiet: bool,
+    /// Send bad commands: `KIND-at=SEQ` (one command) or `KIND-at=FIRST..END` (END exclusive).
+    /// KIND: nan, infinity, zero-quaternion, unnormalised-quaternion, out-of-reach. Repeatable.
+    #[arg(long = "inject", global = true, value_name = "FAULT")]
+    pub inject: Vec<Injection>,
+    /// Stop publishing this many seconds into the run (see --pause-for).
+    #[arg(long, global = true, requires = "pause_for", value_name = "SECONDS")]
+    pub pause_after: Option<f64>,
+    /// How long the pause lasts, s; longer than the daemon's stale timeout makes it hold.
+    #[arg(long, global = true, requires = "pause_after", value_name = "SECONDS")]
+    pub pause_for: Option<f64>,
+    /// The motion to command.
+    #[command(subcommand)]
+    pub pattern: PatternCmd,
+}
+
+/// The motion patterns.
+#[derive(Debug, Clone, Subcommand)]
+pub enum PatternCmd {
+    /// Hold the paper's Eq. 16 pose (its rotation orthonormalised to a unit quaternion).
+    Hold,
+    /// A horizontal circle around the Eq. 16 position at the Eq. 16 orientation.
+    Circle {
+        /// Radius, m (reached over the first quarter period).
+        #[arg(long, default_value_t = 0.1, value_name = "M")]
+        radius: f64,
+        /// Time for one revolution, s.
+        #[arg(long, default_value_t = 4.0, value_name = "SECONDS")]
+        period: f64,
+    },
+    /// A straight line, back and forth, from the Eq. 16 position to a point near the articulated
+    /// arm's shoulder singularity ({F} on the θ1 axis), at the Eq. 16 orientation.
+    Line {
+        /// Start of the line, m, `X,Y,Z`.
+        #[arg(long, default_value = "0.6,0.3,0.6", value_name = "X,Y,Z")]
+        from: Position,
+        /// End of the line, m, `X,Y,Z`.
+        #[arg(long, default_value = "-0.003,0.037,0.7", value_name = "X,Y,Z")]
+        to: Position,
+        /// Time to travel the line one way (cosine speed profile), s.
+        #[arg(long, default_value_t = 3.0, value_name = "SECONDS")]
+        travel: f64,
+        /// Time to rest at each end, s.
+        #[arg(long, default_value_t = 1.0, value_name = "SECONDS")]
+        dwell: f64,
+    },
+}
+
+impl PatternCmd {
+    /// The subcommand's name.
+    pub fn name(&self) -> &'static str {
+        match self {
+            PatternCmd::Hold => "hold",
+            PatternCmd::Circle { .. } => "circle",
+            PatternCmd::Line { .. } => "line",
+        }
+    }
+}
+
+/// A position `X,Y,Z` in metres.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Position(pub [f64; 3]);
+
+impl FromStr for Position {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+        if parts.len() != 3 {
+            return Err(format!("{s:?}: expected three numbers X,Y,Z (metres)"));
+        }
+        let mut p = [0.0; 3];
+        for (v, part) in p.iter_mut().zip(&parts) {
+            *v = part.parse::<f64>().map_err(|e| format!("{part:?} in {s:?}: {e}"))?;
+            if !v.is_finite() {
+                return Err(format!("{part:?} in {s:?} is not a finite number"));
+            }
+        }
+        Ok(Position(p))
+    }
+}
+
+/// What is wrong with an injected command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum FaultKind {
+    /// `position_m[0]` is NaN.
+    Nan,
+    /// `position_m[1]` is +∞.
+    Infinity,
+    /// The quaternion is `[0, 0, 0, 0]`.
+    ZeroQuaternion,
+    /// The quaternion is scaled to norm 1.5.
+    UnnormalisedQuaternion,
+    /// The position is 3 m out along every axis: beyond any shipped arm's reach.
+    OutOfReach,
+}
+
+impl FaultKind {
+    /// Every kind, in the order of the docs.
+    pub const ALL: [FaultKind; 5] = [
+        FaultKind::Nan,
+        FaultKind::Infinity,
+        FaultKind::ZeroQuaternion,
+        FaultKind::UnnormalisedQuaternion,
+        FaultKind::OutOfReach,
+    ];
+
+    /// The name used on the command line and in reports.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            FaultKind::Nan => "nan",
+            FaultKind::Infinity => "infinity",
+            FaultKind::ZeroQuaternion => "zero-quaternion",
+            FaultKind::UnnormalisedQuaternion => "unnormalised-quaternion",
+            FaultKind::OutOfReach => "out-of-reach",
+        }
+    }
+
+    /// Spoils a good command's pose in this kind's way.
+    pub fn apply(self, position: &mut [f64; 3], quaternion: &mut [f64; 4]) {
+        match self {
+            FaultKind::Nan => position[0] = f64::NAN,
+            FaultKind::Infinity => position[1] = f64::INFINITY,
+            FaultKind::ZeroQuaternion => *quaternion = [0.0; 4],
+            FaultKind::UnnormalisedQuaternion => quaternion.iter_mut().for_each(|q| *q *= 1.5),
+            FaultKind::OutOfReach => *position = [3.0, 3.0, 3.0],
+        }
+    }
+}
+
+impl fmt::Display for FaultKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// `--inject KIND-at=SEQ` or `KIND-at=FIRST..END`: the commands with these sequence numbers
+/// are spoiled.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Injection {
+    /// What is wrong with them.
+    pub kind: FaultKind,
+    /// Their sequence numbers (the first command is 1), end exclusive, never empty.
+    pub seqs: Range<u64>,
+}
+
+impl FromStr for Injection {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let kinds = || FaultKind::ALL.map(FaultKind::as_str).join(", ");
+        let (name, at) = s
+            .split_once("-at=")
+            .ok_or_else(|| format!("{s:?}: expected KIND-at=SEQ or KIND-at=FIRST..END, KIND one of {}", kinds()))?;
+        let kind = FaultKind::ALL
+            .into_iter()
+            .find(|k| k.as_str() == name)
+            .ok_or_else(|| format!("{name:?}: unknown fault; one of {}", kinds()))?;
+        let seq = |v: &str| {
+            v.trim().parse::<u64>().map_err(|e| format!("{v:?} in {s:?}: not a sequence number ({e})"))
+        };
+        let seqs = match at.split_once("..") {
+            Some((first, end)) => seq(first)?..seq(end)?,
+            None => {
+                let n = seq(at)?;
+                n..n.saturating_add(1)
+            }
+        };
+        if seqs.start == 0 || seqs.is_empty() {
+            return Err(format!("{s:?}: the range is empty or starts at 0 (the first command is 1)"));
+        }
+        Ok(Injection { kind, seqs })
+    }
+}
+
+/// Checks the numeric options clap cannot check on its own.
+pub fn validate(cli: &Cli) -> Result<(), String> {
+    let positive = |name: &str, v: f64| {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(format!("{name} = {v} must be finite and > 0"))
+        }
+    };
+    positive("--rate-hz", cli.rate_hz)?;
+    if cli.rate_hz > 20_000.0 {
+        return Err(format!("--rate-hz = {} must be at most 20000", cli.rate_hz));
+    }
+    positive("--duration", cli.duration)?;
+    positive("--wait", cli.wait)?;
+    if let (Some(after), Some(len)) = (cli.pause_after, cli.pause_for) {
+        if !(after.is_finite() && after >= 0.0) {
+            return Err(format!("--pause-after = {after} must be finite and >= 0"));
+        }
+        positive("--pause-for", len)?;
+    }
+    match &cli.pattern {
+        PatternCmd::Hold => Ok(()),
+        PatternCmd::Circle { radius, period } => {
+            positive("circle --radius", *radius)?;
+            positive("circle --period", *period)
+        }
+        PatternCmd::Line { from, to, travel, dwell } => {
+            if from == to {
+                return Err("line --from and --to are the same point".into());
+            }
+            positive("line --travel", *travel)?;
+            if !(dwell.is_finite() && *dwell >= 0.0) {
+                return Err(format!("line --dwell = {dwell} must be finite and >= 0"));
+            }
+            Ok(())
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_single_injection_covers_one_sequence_number() {
+        let i: Injection = "nan-at=42".parse().unwrap();
+        assert_eq!(i, Injection { kind: FaultKind::Nan, seqs: 42..43 });
+    }
+
+    #[test]
+    fn an_injection_range_excludes_its_end() {
+        let i: Injection = "zero-quaternion-at=100..150".parse().unwrap();
+        assert_eq!(i.kind, FaultKind::ZeroQuaternion);
+        assert_eq!(i.seqs, 100..150);
+    }
+
+    #[test]
+    fn unknown_faults_and_empty_ranges_are_refused_with_the_list_of_kinds() {
+        let err = "banana-at=3".parse::<Injection>().unwrap_err();
+        assert!(err.contains("out-of-reach"), "{err}");
+        assert!("nan-at=5..5".parse::<Injection>().is_err());
+        assert!("nan-at=0".parse::<Injection>().is_err());
+        assert!("nan=5".parse::<Injection>().is_err());
+    }
+
+    #[test]
+    fn every_fault_spoils_a_good_pose() {
+        for kind in FaultKind::ALL {
+            let (mut p, mut q) = ([0.6, 0.3, 0.6], [0.0, 0.0, 0.0, 1.0]);
+            kind.apply(&mut p, &mut q);
+            let finite = p.iter().chain(&q).all(|v| v.is_finite());
+            let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let far = p.iter().map(|v| v * v).sum::<f64>().sqrt() > 3.0;
+            assert!(!finite || (norm - 1.0).abs() > 0.1 || far, "{kind} left the pose good");
+        }
+    }
+
+    #[test]
+    fn positions_need_three_finite_numbers() {
+        assert_eq!("0.1, -0.2,0.3".parse::<Position>().unwrap(), Position([0.1, -0.2, 0.3]));
+        assert!("0.1,0.2".parse::<Position>().is_err());
+        assert!("0.1,nan,0.2".parse::<Position>().is_err());
+    }
+
+    #[test]
+    fn global_options_are_accepted_after_the_pattern() {
+        let cli = Cli::try_parse_from([
+            "duj-client",
+            "circle",
+            "--radius",
+            "0.05",
+            "--duration",
+            "2",
+            "--json",
+            "--inject",
+            "nan-at=10",
+        ])
+        .unwrap();
+        assert!(cli.json);
+        assert_eq!(cli.duration, 2.0);
+        assert_eq!(cli.inject.len(), 1);
+        assert!(matches!(cli.pattern, PatternCmd::Circle { radius, .. } if radius == 0.05));
+        assert!(validate(&cli).is_ok());
+    }
+
+    #[test]
+    fn a_pause_needs_both_its_options() {
+        assert!(Cli::try_parse_from(["duj-client", "hold", "--pause-after", "1"]).is_err());
+        let cli =
+            Cli::try_parse_from(["duj-client", "hold", "--pause-after", "1", "--pause-for", "0.5"]).unwrap();
+        assert!(validate(&cli).is_ok());
+    }
+
+    #[test]
+    fn non_positive_rates_and_durations_are_refused() {
+        let cli = Cli::try_parse_from(["duj-client", "hold", "--rate-hz", "0"]).unwrap();
+        assert!(validate(&cli).unwrap_err().contains("--rate-hz"));
+        let cli = Cli::try_parse_from(["duj-client", "hold", "--duration", "nan"]).unwrap();
+        assert!(validate(&cli).unwrap_err().contains("--duration"));
+    }
+}

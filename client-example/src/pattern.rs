@@ -1,0 +1,203 @@
+//! The commanded motions: a pose as a function of time since the start of the run.
+//!
+//! Every pattern commands the orientation of the paper's Eq. 16, orthonormalised to a unit
+//! quaternion (the printed matrix is not a rotation; see `shared/spec/KINEMATICS.md`).
+//!
+//! - `hold`: the Eq. 16 pose, `(0.6, 0.3, 0.6)` m.
+//! - `circle`: a horizontal circle around the Eq. 16 position; the radius grows linearly over
+//!   the first quarter period so the command starts where `hold` is, without a jump.
+//! - `line`: back and forth along a straight line with a cosine speed profile and a rest at
+//!   each end. The default line runs from the Eq. 16 position to `(-0.003, 0.037, 0.700)` m,
+//!   above the base, where the articulated arm's forearm point {F} is within a few millimetres
+//!   of the θ1 axis: the shoulder singularity, shifted by the wrist offset. Along it |det J| of
+//!   the solved joints falls from about 0.3 to below the articulated configs' damping threshold
+//!   (0.002) over the last 5 mm, while every point stays reachable; the tests below check this
+//!   with the kinematics crate. (The elbow-stretch singularity is no use for this: with a fixed
+//!   orientation |det J| < 0.002 lies within about 10 µm of the workspace boundary.)
+
+use kinematics::Pose;
+
+use crate::cli::PatternCmd;
+
+/// A motion: [`Pattern::at`] gives the commanded pose at a time.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Pattern {
+    /// A fixed pose.
+    Hold {
+        /// Position, m.
+        position: [f64; 3],
+    },
+    /// A horizontal circle.
+    Circle {
+        /// Centre, m.
+        center: [f64; 3],
+        /// Radius, m.
+        radius: f64,
+        /// One revolution, s.
+        period: f64,
+    },
+    /// A straight line, back and forth.
+    Line {
+        /// Start, m.
+        from: [f64; 3],
+        /// End, m.
+        to: [f64; 3],
+        /// One-way travel time, s.
+        travel: f64,
+        /// Rest at each end, s.
+        dwell: f64,
+    },
+}
+
+/// The Eq. 16 position, m.
+pub const EQ16_POSITION: [f64; 3] = [0.600, 0.300, 0.600];
+
+/// The Eq. 16 rotation as a unit quaternion `[x, y, z, w]`.
+pub fn eq16_quaternion() -> [f64; 4] {
+    Pose::paper_eq16().quaternion_xyzw()
+}
+
+impl Pattern {
+    /// The pattern a subcommand asks for.
+    pub fn from_cmd(cmd: &PatternCmd) -> Self {
+        match *cmd {
+            PatternCmd::Hold => Pattern::Hold { position: EQ16_POSITION },
+            PatternCmd::Circle { radius, period } => Pattern::Circle { center: EQ16_POSITION, radius, period },
+            PatternCmd::Line { from, to, travel, dwell } => {
+                Pattern::Line { from: from.0, to: to.0, travel, dwell }
+            }
+        }
+    }
+
+    /// The commanded position at `t` seconds after the start, m.
+    pub fn position_at(&self, t: f64) -> [f64; 3] {
+        match *self {
+            Pattern::Hold { position } => position,
+            Pattern::Circle { center, radius, period } => {
+                let r = radius * (4.0 * t / period).clamp(0.0, 1.0);
+                let (s, c) = (std::f64::consts::TAU * t / period).sin_cos();
+                [center[0] + r * c, center[1] + r * s, center[2]]
+            }
+            Pattern::Line { from, to, travel, dwell } => {
+                let s = line_progress(t, travel, dwell);
+                std::array::from_fn(|i| from[i] + s * (to[i] - from[i]))
+            }
+        }
+    }
+}
+
+/// Where on the line (0 = `from`, 1 = `to`) the command is at `t`: a cycle is travel out, rest,
+/// travel back, rest; each travel follows `(1 − cos πu) / 2`, so the speed is zero at the ends.
+fn line_progress(t: f64, travel: f64, dwell: f64) -> f64 {
+    let cycle = 2.0 * (travel + dwell);
+    let t = t.rem_euclid(cycle);
+    let ease = |u: f64| 0.5 * (1.0 - (std::f64::consts::PI * u.clamp(0.0, 1.0)).cos());
+    if t < travel {
+        ease(t / travel)
+    } else if t < travel + dwell {
+        1.0
+    } else if t < 2.0 * travel + dwell {
+        1.0 - ease((t - travel - dwell) / travel)
+    } else {
+        0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    use kinematics::{jacobian_det, Joints, Method, Solutions, Solver};
+
+    use super::*;
+
+    fn articulated() -> dujd::config::Config {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/articulated-fts.toml");
+        dujd::config::Config::load(&path).unwrap()
+    }
+
+    /// Follows the commanded poses with the solver, each time taking the converged solution
+    /// nearest to the previous one (what a tracking daemon does without its velocity clamp);
+    /// returns the |det J| of every solution, panicking on an unreachable pose.
+    fn solve_along(solver: &Solver, seed: Joints, poses: impl Iterator<Item = [f64; 3]>) -> Vec<f64> {
+        let m = *solver.manipulator();
+        let q = eq16_quaternion();
+        let mut solutions = Solutions::default();
+        let mut previous = seed;
+        poses
+            .enumerate()
+            .map(|(i, p)| {
+                solver.solve(&Pose::from_quaternion(p, q), Method::PositionOrientationIteration, &mut solutions);
+                let s = solutions.nearest_converged(&previous).unwrap_or_else(|| panic!("pose {i} {p:?} unreachable"));
+                previous = s.joints;
+                jacobian_det(&m, &s.joints).abs()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_eq16_quaternion_is_a_unit_quaternion() {
+        let q = eq16_quaternion();
+        let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+        assert!((norm - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_line_rests_at_both_ends_and_moves_smoothly_between() {
+        let (travel, dwell) = (3.0, 1.0);
+        assert_eq!(line_progress(0.0, travel, dwell), 0.0);
+        assert!((line_progress(1.5, travel, dwell) - 0.5).abs() < 1e-12);
+        assert_eq!(line_progress(3.5, travel, dwell), 1.0);
+        assert!((line_progress(5.5, travel, dwell) - 0.5).abs() < 1e-12);
+        assert_eq!(line_progress(7.5, travel, dwell), 0.0);
+        assert!((line_progress(9.5, travel, dwell) - 0.5).abs() < 1e-12, "the cycle repeats");
+        let steps: Vec<f64> = (0..8000)
+            .map(|k| line_progress(k as f64 * 1e-3, travel, dwell))
+            .collect::<Vec<_>>()
+            .windows(2)
+            .map(|w| (w[1] - w[0]).abs())
+            .collect();
+        let max_step = steps.iter().copied().fold(0.0, f64::max);
+        assert!(max_step < std::f64::consts::PI / 2.0 / 3000.0 + 1e-9, "{max_step}");
+    }
+
+    #[test]
+    fn the_circle_starts_at_the_hold_position_and_reaches_its_radius_after_a_quarter_period() {
+        let c = Pattern::Circle { center: EQ16_POSITION, radius: 0.1, period: 4.0 };
+        assert_eq!(c.position_at(0.0), EQ16_POSITION);
+        for t in [1.0, 1.7, 3.2] {
+            let p = c.position_at(t);
+            let r = ((p[0] - 0.6).powi(2) + (p[1] - 0.3).powi(2)).sqrt();
+            assert!((r - 0.1).abs() < 1e-12, "t = {t}: r = {r}");
+            assert_eq!(p[2], 0.6);
+        }
+    }
+
+    #[test]
+    fn the_hold_and_circle_poses_are_reachable_and_far_from_singular() {
+        let cfg = articulated();
+        let solver = cfg.solver();
+        let circle = Pattern::Circle { center: EQ16_POSITION, radius: 0.1, period: 4.0 };
+        let dets = solve_along(&solver, cfg.control_loop.home, (0..=400).map(|k| circle.position_at(k as f64 * 0.01)));
+        let min = dets.iter().copied().fold(f64::INFINITY, f64::min);
+        assert!(min > 50.0 * cfg.damping.det_threshold, "min |det J| = {min}");
+    }
+
+    #[test]
+    fn the_default_line_dips_below_the_damping_threshold_while_staying_reachable() {
+        let cfg = articulated();
+        let solver = cfg.solver();
+        let threshold = cfg.damping.det_threshold;
+        assert_eq!(threshold, 0.002, "the line was chosen for this threshold");
+        let cli = <crate::cli::Cli as clap::Parser>::try_parse_from(["duj-client", "line"]).unwrap();
+        let line = Pattern::from_cmd(&cli.pattern);
+        let Pattern::Line { travel, dwell, .. } = line else { panic!("not a line: {line:?}") };
+        // The commands of one way out and the rest at the end, at 1 kHz as the client sends them.
+        let ticks = ((travel + dwell) * 1000.0) as usize;
+        let dets = solve_along(&solver, cfg.control_loop.home, (0..ticks).map(|k| line.position_at(k as f64 * 1e-3)));
+        assert!(dets[0] > 100.0 * threshold, "the line starts well-conditioned: |det J| = {}", dets[0]);
+        let below = dets.iter().filter(|d| **d < threshold).count();
+        let min = dets.iter().copied().fold(f64::INFINITY, f64::min);
+        assert!(below >= 100, "only {below} of {ticks} commands below {threshold} (min |det J| = {min})");
+    }
+}

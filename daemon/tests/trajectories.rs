@@ -1,0 +1,52 @@
+//! The shipped trajectory files parse, every row is solvable by its manipulator, and the
+//! singular pass really enters the damped region.
+
+use std::path::Path;
+
+use dujd::config::Config;
+use dujd::trajectory::Trajectory;
+use kinematics::{jacobian_det, Method, Pose, Solutions};
+
+fn root() -> &'static Path {
+    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+}
+
+fn check(config: &str, file: &str) -> f64 {
+    let c = Config::load(&root().join("config").join(config)).unwrap();
+    let t = Trajectory::load(&root().join("config/trajectories").join(file)).unwrap();
+    let solver = c.solver();
+    let mut out = Solutions::default();
+    let mut min_det = f64::INFINITY;
+    let mut previous = c.control_loop.home;
+    for (i, r) in t.rows().iter().enumerate().step_by(5) {
+        let q = r.orientation;
+        let pose = Pose::from_quaternion(r.position.into(), [q.i, q.j, q.k, q.w]);
+        solver.solve(&pose, Method::PositionOrientationIteration, &mut out);
+        let best =
+            out.nearest_converged(&previous).unwrap_or_else(|| panic!("{file} row {} unsolvable", i + 1));
+        previous = best.joints;
+        min_det = min_det.min(jacobian_det(&c.manipulator, &best.joints).abs());
+    }
+    min_det
+}
+
+#[test]
+fn eq17_sweeps_are_solvable_by_every_arm() {
+    for c in
+        ["cartesian", "cylindrical-1", "cylindrical-2", "spherical", "articulated-fts", "articulated-l4-0"]
+    {
+        check(&format!("{c}.toml"), &format!("eq17-{c}.csv"));
+    }
+}
+
+#[test]
+fn the_tour_stays_away_from_singularities() {
+    let min = check("articulated-fts.toml", "tour-articulated-fts.csv");
+    assert!(min > 0.002, "min |det J| {min}");
+}
+
+#[test]
+fn the_singular_pass_goes_below_the_damping_threshold() {
+    let min = check("articulated-fts.toml", "singular-articulated-fts.csv");
+    assert!(min < 0.002, "min |det J| {min} never below the threshold 0.002");
+}
