@@ -92,6 +92,13 @@ pub enum PatternCmd {
         #[arg(long, default_value_t = 1.0, value_name = "SECONDS")]
         dwell: f64,
     },
+    /// Replay a trajectory file (CSV `t_s,x,y,z,qx,qy,qz,qw`, such as `config/trajectories/*.csv`,
+    /// or one from `dujd make-trajectory`), looping past its end.
+    Replay {
+        /// The trajectory file.
+        #[arg(value_name = "FILE")]
+        file: PathBuf,
+    },
 }
 
 impl PatternCmd {
@@ -101,6 +108,7 @@ impl PatternCmd {
             PatternCmd::Hold => "hold",
             PatternCmd::Circle { .. } => "circle",
             PatternCmd::Line { .. } => "line",
+            PatternCmd::Replay { .. } => "replay",
         }
     }
 }
@@ -197,9 +205,9 @@ impl FromStr for Injection {
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         let kinds = || FaultKind::ALL.map(FaultKind::as_str).join(", ");
-        let (name, at) = s
-            .split_once("-at=")
-            .ok_or_else(|| format!("{s:?}: expected KIND-at=SEQ or KIND-at=FIRST..END, KIND one of {}", kinds()))?;
+        let (name, at) = s.split_once("-at=").ok_or_else(|| {
+            format!("{s:?}: expected KIND-at=SEQ or KIND-at=FIRST..END, KIND one of {}", kinds())
+        })?;
         let kind = FaultKind::ALL
             .into_iter()
             .find(|k| k.as_str() == name)
@@ -243,7 +251,7 @@ pub fn validate(cli: &Cli) -> Result<(), String> {
         positive("--pause-for", len)?;
     }
     match &cli.pattern {
-        PatternCmd::Hold => Ok(()),
+        PatternCmd::Hold | PatternCmd::Replay { .. } => Ok(()),
         PatternCmd::Circle { radius, period } => {
             positive("circle --radius", *radius)?;
             positive("circle --period", *period)

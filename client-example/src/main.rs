@@ -1,1 +1,188 @@
-fn main() {}
+//! `duj-client`: an example controller for `dujd`.
+//!
+//! It publishes pose commands at a fixed rate over iceoryx2 (one of three patterns: `hold`,
+//! `circle`, `line`), receives every joint setpoint the daemon publishes, and checks each one
+//! ([`checker`]): forward kinematics against the command it answers, lost setpoints, status,
+//! end-to-end latency and joint steps against the velocity limits. It prints a live line once a
+//! second and a final report, as text or as JSON (`--json`). Fault-injection options
+//! (`--inject`, `--pause-after`/`--pause-for`) let the end-to-end tests drive the daemon's
+//! error paths. See `client-example/README.md`.
+//!
+//! Exit codes: 0 run completed (whatever the checks found: read the report), 1 setup failure,
+//! 2 usage error, 3 another controller holds the command topic, 4 no setpoints (no daemon).
+
+mod checker;
+mod cli;
+mod pattern;
+mod report;
+mod run;
+
+use std::fmt;
+use std::process::ExitCode;
+use std::sync::atomic::AtomicBool;
+
+use anyhow::Context as _;
+use clap::{CommandFactory as _, Parser as _};
+use dujd::config::Config;
+use dujd::io::{ClientPorts, IoConfig, IoError};
+use messages::ServiceNames;
+
+use crate::checker::{Checker, CheckerConfig};
+use crate::cli::Cli;
+use crate::pattern::{eq16_quaternion, Pattern};
+use crate::report::{LoopStatusReport, Report};
+
+/// The iceoryx2 node name of the client (shown by `iox2 node list`).
+const NODE_NAME: &str = "duj-client";
+
+/// Set-up failures with an exit code of their own (others exit with 1).
+#[derive(Debug)]
+enum SetupError {
+    /// Another controller holds the command topic's only publisher slot.
+    Busy { service: String, holder_pid: Option<i32> },
+    /// No setpoint arrived within `--wait`.
+    NoSetpoints { service: String, wait_s: f64, iceoryx_prefix: Option<String> },
+}
+
+impl SetupError {
+    fn exit_code(&self) -> u8 {
+        match self {
+            SetupError::Busy { .. } => 3,
+            SetupError::NoSetpoints { .. } => 4,
+        }
+    }
+}
+
+impl fmt::Display for SetupError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            SetupError::Busy { service, holder_pid } => {
+                write!(f, "another controller already publishes on {service}")?;
+                if let Some(pid) = holder_pid {
+                    write!(f, " (pid {pid})")?;
+                }
+                write!(f, ": a daemon takes commands from one controller only; stop it, or use another --service-prefix")
+            }
+            SetupError::NoSetpoints { service, wait_s, iceoryx_prefix } => write!(
+                f,
+                "no setpoints received on {service} within {wait_s} s: is dujd running (dujd run --config FILE) \
+                 with the same service prefix and iceoryx2 prefix ({})?",
+                iceoryx_prefix.as_deref().map_or("default".to_owned(), |p| format!("{p:?}"))
+            ),
+        }
+    }
+}
+
+impl std::error::Error for SetupError {}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    if let Err(message) = cli::validate(&cli) {
+        Cli::command().error(clap::error::ErrorKind::InvalidValue, message).exit();
+    }
+    match run(&cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("duj-client: error: {e:#}");
+            ExitCode::from(e.downcast_ref::<SetupError>().map_or(1, SetupError::exit_code))
+        }
+    }
+}
+
+fn open_ports(io: &IoConfig) -> anyhow::Result<ClientPorts> {
+    match ClientPorts::open(io) {
+        Ok(ports) => Ok(ports),
+        Err(IoError::CommandTopicBusy { service, holder_pid }) => {
+            Err(SetupError::Busy { service, holder_pid }.into())
+        }
+        Err(e) => Err(e).context("opening the iceoryx2 ports"),
+    }
+}
+
+fn run(cli: &Cli) -> anyhow::Result<()> {
+    // iceoryx2's own warnings (no config file found, ...) are noise here; IOX2_LOG_LEVEL overrides.
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+    let config = Config::load(&cli.config).context("reading the daemon's configuration (--config)")?;
+    let prefix = cli.service_prefix.as_deref().unwrap_or(&config.service_prefix);
+    let names = ServiceNames::new(prefix, &config.name).with_context(|| {
+        format!("building service names from prefix {prefix:?} and name {:?}", config.name)
+    })?;
+    let io = IoConfig {
+        service_names: names.clone(),
+        iceoryx_prefix: cli.iceoryx_prefix.clone(),
+        node_name: NODE_NAME.to_owned(),
+    };
+    let plan = run::Plan {
+        pattern: Pattern::from_cmd(&cli.pattern)?,
+        quaternion: eq16_quaternion(),
+        rate_hz: cli.rate_hz,
+        duration_s: cli.duration,
+        injections: cli.inject.clone(),
+        pause: cli.pause_after.zip(cli.pause_for),
+        live: !cli.quiet,
+    };
+    let mut ports = open_ports(&io)?;
+
+    // Ctrl-C ends the run early with a report. Without the handler it would just kill us.
+    static NEVER: AtomicBool = AtomicBool::new(false);
+    let stop = dujd::rt::install_stop_flag().unwrap_or_else(|e| {
+        eprintln!("duj-client: warning: {e}; Ctrl-C will end the run without a report");
+        &NEVER
+    });
+    // Finer sleeps keep the polling gap short; not fatal if refused.
+    let _ = dujd::rt::set_timer_slack_ns(1_000);
+
+    let period_s = config.control_loop.period_ns as f64 * 1e-9;
+    let mut checker = Checker::new(CheckerConfig {
+        manipulator: config.manipulator,
+        step_limit: config.velocity_limits.map(|v| v * period_s),
+        eps_m: config.solver.eps,
+        det_threshold: config.damping.det_threshold,
+    });
+
+    match run::wait_for_daemon(&mut ports, &mut checker, cli.wait, stop) {
+        run::Waited::Answered => {}
+        run::Waited::TimedOut => {
+            return Err(SetupError::NoSetpoints {
+                service: names.setpoint.clone(),
+                wait_s: cli.wait,
+                iceoryx_prefix: cli.iceoryx_prefix.clone(),
+            }
+            .into())
+        }
+        run::Waited::Interrupted => {
+            anyhow::bail!("interrupted while waiting for the daemon's first setpoint")
+        }
+    }
+    if !cli.quiet {
+        eprintln!(
+            "duj-client: dujd answers on {}; running {} for {} s at {} Hz",
+            names.setpoint,
+            cli.pattern.name(),
+            cli.duration,
+            cli.rate_hz
+        );
+    }
+    let outcome = run::run(&mut ports, &plan, &mut checker, stop);
+
+    let report = Report {
+        pattern: cli.pattern.name().to_owned(),
+        config: cli.config.display().to_string(),
+        command_service: names.command.clone(),
+        setpoint_service: names.setpoint.clone(),
+        rate_hz: cli.rate_hz,
+        duration_s: outcome.duration_s,
+        publish_deadlines_skipped: outcome.deadlines_skipped,
+        paused_commands: outcome.paused_commands,
+        port_errors: outcome.port_errors,
+        interrupted: outcome.interrupted,
+        check: checker.report(),
+        loop_status: outcome.loop_status.as_ref().map(LoopStatusReport::from),
+    };
+    if cli.json {
+        println!("{}", serde_json::to_string(&report).context("serialising the report")?);
+    } else {
+        print!("{}", report.to_text());
+    }
+    Ok(())
+}

@@ -14,7 +14,11 @@
 //!   (0.002) over the last 5 mm, while every point stays reachable; the tests below check this
 //!   with the kinematics crate. (The elbow-stretch singularity is no use for this: with a fixed
 //!   orientation |det J| < 0.002 lies within about 10 µm of the workspace boundary.)
+//! - `replay`: a trajectory file (`dujd::trajectory`), position and orientation interpolated
+//!   between its rows, looping past its end.
 
+use anyhow::Context as _;
+use dujd::trajectory::Trajectory;
 use kinematics::Pose;
 
 use crate::cli::PatternCmd;
@@ -47,6 +51,8 @@ pub enum Pattern {
         /// Rest at each end, s.
         dwell: f64,
     },
+    /// A trajectory file.
+    Replay(Trajectory),
 }
 
 /// The Eq. 16 position, m.
@@ -58,20 +64,36 @@ pub fn eq16_quaternion() -> [f64; 4] {
 }
 
 impl Pattern {
-    /// The pattern a subcommand asks for.
-    pub fn from_cmd(cmd: &PatternCmd) -> Self {
-        match *cmd {
+    /// The pattern a subcommand asks for (`replay` reads its file here).
+    pub fn from_cmd(cmd: &PatternCmd) -> anyhow::Result<Self> {
+        Ok(match cmd {
             PatternCmd::Hold => Pattern::Hold { position: EQ16_POSITION },
-            PatternCmd::Circle { radius, period } => Pattern::Circle { center: EQ16_POSITION, radius, period },
-            PatternCmd::Line { from, to, travel, dwell } => {
+            &PatternCmd::Circle { radius, period } => {
+                Pattern::Circle { center: EQ16_POSITION, radius, period }
+            }
+            &PatternCmd::Line { from, to, travel, dwell } => {
                 Pattern::Line { from: from.0, to: to.0, travel, dwell }
             }
+            PatternCmd::Replay { file } => Pattern::Replay(
+                Trajectory::load(file)
+                    .with_context(|| format!("reading the trajectory {}", file.display()))?,
+            ),
+        })
+    }
+
+    /// The commanded pose at `t` seconds after the start: position, m, and orientation
+    /// `[x, y, z, w]`, which is `fixed` except for a replayed trajectory.
+    pub fn pose_at(&self, t: f64, fixed: [f64; 4]) -> ([f64; 3], [f64; 4]) {
+        match self {
+            Pattern::Replay(trajectory) => trajectory.sample(t),
+            _ => (self.position_at(t), fixed),
         }
     }
 
     /// The commanded position at `t` seconds after the start, m.
     pub fn position_at(&self, t: f64) -> [f64; 3] {
         match *self {
+            Pattern::Replay(ref trajectory) => trajectory.sample(t).0,
             Pattern::Hold { position } => position,
             Pattern::Circle { center, radius, period } => {
                 let r = radius * (4.0 * t / period).clamp(0.0, 1.0);
@@ -127,12 +149,40 @@ mod tests {
         poses
             .enumerate()
             .map(|(i, p)| {
-                solver.solve(&Pose::from_quaternion(p, q), Method::PositionOrientationIteration, &mut solutions);
-                let s = solutions.nearest_converged(&previous).unwrap_or_else(|| panic!("pose {i} {p:?} unreachable"));
+                solver.solve(
+                    &Pose::from_quaternion(p, q),
+                    Method::PositionOrientationIteration,
+                    &mut solutions,
+                );
+                let s = solutions
+                    .nearest_converged(&previous)
+                    .unwrap_or_else(|| panic!("pose {i} {p:?} unreachable"));
                 previous = s.joints;
                 jacobian_det(&m, &s.joints).abs()
             })
             .collect()
+    }
+
+    #[test]
+    fn a_replayed_trajectory_gives_its_own_orientation() {
+        let path =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/trajectories/eq17-articulated-fts.csv");
+        let cmd = PatternCmd::Replay { file: path };
+        let replay = Pattern::from_cmd(&cmd).unwrap();
+        let Pattern::Replay(trajectory) = &replay else { panic!("not a replay") };
+        let first = trajectory.rows()[0];
+        let (p, q) = replay.pose_at(0.0, [0.0, 0.0, 0.0, 1.0]);
+        assert!((nalgebra::Vector3::from(p) - first.position).norm() < 1e-12);
+        let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+        assert!((norm - 1.0).abs() < 1e-9);
+        assert_eq!(Pattern::Hold { position: EQ16_POSITION }.pose_at(3.0, q), (EQ16_POSITION, q));
+    }
+
+    #[test]
+    fn a_missing_trajectory_file_is_an_error_naming_it() {
+        let cmd = PatternCmd::Replay { file: "no/such.csv".into() };
+        let err = format!("{:#}", Pattern::from_cmd(&cmd).unwrap_err());
+        assert!(err.contains("no/such.csv"), "{err}");
     }
 
     #[test]
@@ -178,7 +228,11 @@ mod tests {
         let cfg = articulated();
         let solver = cfg.solver();
         let circle = Pattern::Circle { center: EQ16_POSITION, radius: 0.1, period: 4.0 };
-        let dets = solve_along(&solver, cfg.control_loop.home, (0..=400).map(|k| circle.position_at(k as f64 * 0.01)));
+        let dets = solve_along(
+            &solver,
+            cfg.control_loop.home,
+            (0..=400).map(|k| circle.position_at(k as f64 * 0.01)),
+        );
         let min = dets.iter().copied().fold(f64::INFINITY, f64::min);
         assert!(min > 50.0 * cfg.damping.det_threshold, "min |det J| = {min}");
     }
@@ -190,11 +244,15 @@ mod tests {
         let threshold = cfg.damping.det_threshold;
         assert_eq!(threshold, 0.002, "the line was chosen for this threshold");
         let cli = <crate::cli::Cli as clap::Parser>::try_parse_from(["duj-client", "line"]).unwrap();
-        let line = Pattern::from_cmd(&cli.pattern);
+        let line = Pattern::from_cmd(&cli.pattern).unwrap();
         let Pattern::Line { travel, dwell, .. } = line else { panic!("not a line: {line:?}") };
         // The commands of one way out and the rest at the end, at 1 kHz as the client sends them.
         let ticks = ((travel + dwell) * 1000.0) as usize;
-        let dets = solve_along(&solver, cfg.control_loop.home, (0..ticks).map(|k| line.position_at(k as f64 * 1e-3)));
+        let dets = solve_along(
+            &solver,
+            cfg.control_loop.home,
+            (0..ticks).map(|k| line.position_at(k as f64 * 1e-3)),
+        );
         assert!(dets[0] > 100.0 * threshold, "the line starts well-conditioned: |det J| = {}", dets[0]);
         let below = dets.iter().filter(|d| **d < threshold).count();
         let min = dets.iter().copied().fold(f64::INFINITY, f64::min);

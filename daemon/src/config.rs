@@ -21,12 +21,12 @@ use serde::Deserialize;
 #[non_exhaustive]
 pub enum ConfigError {
     /// The file could not be read.
-    #[error("{path}: cannot read: {source}")]
+    #[error("{path}: cannot read: {message}")]
     Read {
         /// The file.
         path: PathBuf,
-        /// The I/O error.
-        source: std::io::Error,
+        /// The OS error's text.
+        message: String,
     },
     /// The file is not valid TOML or does not match the schema (unknown key, wrong type).
     #[error("{path}: {message}")]
@@ -320,7 +320,7 @@ impl Config {
     /// Reads, parses and validates a file.
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
         let text = std::fs::read_to_string(path)
-            .map_err(|source| ConfigError::Read { path: path.to_owned(), source })?;
+            .map_err(|e| ConfigError::Read { path: path.to_owned(), message: e.to_string() })?;
         Self::parse(&text, path)
     }
 

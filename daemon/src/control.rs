@@ -65,8 +65,8 @@ pub struct Controller {
     setpoint: Joints,
     /// The command being followed: pose, seq, stamp, when received (daemon clock).
     target: Option<(Pose, u64, u64, u64)>,
-    /// The newest command was rejected (holding until a good one arrives).
-    rejected: bool,
+    /// The newest command was rejected: its seq and stamp (holding until a good one arrives).
+    rejected: Option<(u64, u64)>,
     /// Seq of the last command counted as unreachable (count once per command).
     unreachable_seq: Option<u64>,
     counters: Counters,
@@ -96,7 +96,7 @@ impl Controller {
             quaternion_tolerance: config.control_loop.quaternion_tolerance,
             setpoint: home,
             target: None,
-            rejected: false,
+            rejected: None,
             unreachable_seq: None,
             counters: Counters::default(),
         }
@@ -138,23 +138,24 @@ impl Controller {
             match self.validate(c) {
                 Ok(pose) => {
                     self.target = Some((pose, c.seq, c.stamp_ns, now_ns));
-                    self.rejected = false;
+                    self.rejected = None;
                 }
                 Err(reason) => {
                     self.counters.rejected += 1;
                     self.counters.last_rejection = Some(reason);
-                    self.rejected = true;
+                    self.rejected = Some((c.seq, c.stamp_ns));
                     // Answer the rejected command itself.
                     return self.hold(SetpointStatus::Rejected, c.seq, c.stamp_ns, f64::NAN);
                 }
             }
         }
+        // Until a good command follows, every tick answers the newest (rejected) command.
+        if let Some((seq, stamp)) = self.rejected {
+            return self.hold(SetpointStatus::Rejected, seq, stamp, f64::NAN);
+        }
         let Some((target, seq, stamp, received_ns)) = self.target else {
             return self.hold(SetpointStatus::Waiting, 0, 0, f64::NAN);
         };
-        if self.rejected {
-            return self.hold(SetpointStatus::Rejected, seq, stamp, f64::NAN);
-        }
         if now_ns.saturating_sub(received_ns) > self.stale_timeout_ns {
             self.counters.stale_ticks += 1;
             return self.hold(SetpointStatus::HoldingStale, seq, stamp, f64::NAN);

@@ -10,8 +10,12 @@
 //! every round (else the run aborts): the tracked branch converged with CPE < eps, or for the
 //! all-branch cases a converged solution near the previous one exists.
 //!
-//! The ratio column is the peer's median divided by this row's median (LMA seeded from the
-//! previous pose's solution / LMA cold from the zero-offset guess).
+//! The ratio column, for the POI rows, is the peer's median divided by this row's median (LMA
+//! seeded from the previous pose's solution / LMA cold from the zero-offset guess).
+//!
+//! After the timing, untimed passes over the same poses print the convergence facts (POI
+//! iterations and fallback use, LMA convergence and iteration counts) and check that
+//! `damped_step` equals its definition from the public parts bit for bit.
 //!
 //! Run: `cargo bench -p kinematics --bench table`.
 
@@ -157,7 +161,8 @@ impl Context {
     }
 }
 
-/// Prints the poses where the tracked branch fails (called before aborting).
+/// Prints the poses where the tracked branch fails (called before aborting), and pose `k` if
+/// the environment sets `DIAG=k` (a debugging aid).
 fn diagnose(f: &Fixture) {
     let mut out = Solutions::default();
     for (k, (pose, &branch)) in f.poses.iter().zip(&f.tracked).enumerate() {
@@ -178,6 +183,15 @@ fn diagnose(f: &Fixture) {
                     .collect::<Vec<_>>()
             );
         }
+    }
+}
+
+/// A ratio for the table: two significant digits below 10.
+fn times(r: f64) -> String {
+    if r < 10.0 {
+        format!("{r:.2}×")
+    } else {
+        format!("{r:.0}×")
     }
 }
 
@@ -345,11 +359,16 @@ fn main() {
     println!("|---|---|---:|---:|---:|---:|");
     for (c, &(m, q1, q3)) in cases.iter().zip(&stats) {
         let ratio = match c.kind {
-            Kind::PoiAll | Kind::PoiTick | Kind::PoiAllJdet | Kind::DampedStep => {
-                format!("{:.0}× / {:.0}×", med(Kind::LmaSeeded, c.arm) / m, med(Kind::LmaCold, c.arm) / m)
+            Kind::PoiAll | Kind::PoiTick | Kind::PoiAllJdet => {
+                format!(
+                    "{} / {}",
+                    times(med(Kind::LmaSeeded, c.arm) / m),
+                    times(med(Kind::LmaCold, c.arm) / m)
+                )
             }
             Kind::LmaSeeded | Kind::LmaCold => format!("peer ({}/{N} converged)", c.ok),
-            Kind::Fk | Kind::JacobianDet => "—".to_string(),
+            // Not solvers: no peer to compare with.
+            Kind::Fk | Kind::JacobianDet | Kind::DampedStep => "—".to_string(),
         };
         let name = ctx.fixtures[c.arm].name;
         println!("| {} | {name} | {m:.0} | {ratio} | {q1:.0}–{q3:.0} | {} |", c.kind.label(), c.reps);

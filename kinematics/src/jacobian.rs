@@ -20,7 +20,8 @@ pub fn jacobian(m: &Manipulator, q: &Joints) -> Matrix6<f64> {
 
 /// The Jacobian and the FK pose at `q` (equal to [`Manipulator::forward`]), from one evaluation
 /// of each joint's sine and cosine.
-#[inline]
+// Always inlined, so that `jacobian` drops the pose's rotation product it does not use.
+#[inline(always)]
 pub(crate) fn jacobian_and_pose(m: &Manipulator, q: &Joints) -> (Matrix6<f64>, Pose) {
     // raw: the arm joints' cosines and sines, laid out as in `Arm::at`.
     let (rf, pf, raw) = m.arm().forward_raw(&[q[0], q[1], q[2]]);

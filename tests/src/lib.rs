@@ -1,1 +1,437 @@
+//! Helpers for dujd's end-to-end tests: the real `dujd` and `duj-client` processes, talking over
+//! iceoryx2 shared memory.
+//!
+//! - [`binaries`] builds both binaries once per test process (`cargo build --bin dujd --bin
+//!   duj-client`) and finds them from cargo's JSON messages; `DUJD_BIN` and `DUJ_CLIENT_BIN`
+//!   override (for a release build, or a CI step that built them already).
+//! - [`Scenario`] is one test's world: a unique service prefix and iceoryx2 prefix (two tests
+//!   never see each other, nor a daemon a developer runs with the defaults), a scratch
+//!   directory, and teardown that stops every process it started and removes the files the
+//!   iceoryx2 prefix left in `/dev/shm` and `/tmp/iceoryx2`. Scenarios run one at a time
+//!   (a process-wide lock): the machine has two cores and a 1 kHz daemon plus a client polling
+//!   every 150 µs each want one, so running tests side by side would measure the scheduler.
+//! - [`Proc`] is a child process whose stdout and stderr are read on threads (a full pipe never
+//!   blocks it), whose stderr lines can be awaited, and which is killed when dropped.
+//!
+//! Waits have generous timeouts and fail with the processes' output; no test asserts how long
+//! anything took.
 
+use std::io::{BufRead, BufReader, Read};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
+use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+/// The config every scenario uses unless told otherwise.
+pub const DEFAULT_CONFIG: &str = "articulated-fts.toml";
+/// The manipulator name in [`DEFAULT_CONFIG`] (part of the service names).
+pub const DEFAULT_NAME: &str = "articulated-fts";
+/// How long a client waits for the daemon's first setpoint in a test, s (a debug daemon on a
+/// busy two-core machine may take a while to start).
+pub const CLIENT_WAIT_S: &str = "20";
+
+/// Paths of the two binaries under test.
+#[derive(Debug, Clone)]
+pub struct Binaries {
+    /// `dujd`.
+    pub dujd: PathBuf,
+    /// `duj-client`.
+    pub client: PathBuf,
+}
+
+/// The workspace root (this crate lives in `tests/`).
+pub fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().map_or_else(|| PathBuf::from(".."), Path::to_path_buf)
+}
+
+/// A shipped config file.
+pub fn config_path(file: &str) -> PathBuf {
+    workspace_root().join("config").join(file)
+}
+
+/// The binaries, built once per test process (or taken from `DUJD_BIN` / `DUJ_CLIENT_BIN`).
+pub fn binaries() -> &'static Binaries {
+    static BINARIES: OnceLock<Binaries> = OnceLock::new();
+    BINARIES.get_or_init(|| {
+        let from_env = |var: &str| std::env::var_os(var).map(PathBuf::from);
+        match (from_env("DUJD_BIN"), from_env("DUJ_CLIENT_BIN")) {
+            (Some(dujd), Some(client)) => Binaries { dujd, client },
+            (dujd, client) => {
+                let built = build_binaries();
+                Binaries { dujd: dujd.unwrap_or(built.dujd), client: client.unwrap_or(built.client) }
+            }
+        }
+    })
+}
+
+fn build_binaries() -> Binaries {
+    let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+    let output = Command::new(cargo)
+        .current_dir(workspace_root())
+        .args(["build", "--bin", "dujd", "--bin", "duj-client", "--message-format=json-render-diagnostics"])
+        .stderr(Stdio::inherit())
+        .output()
+        .expect("running cargo build for dujd and duj-client");
+    assert!(output.status.success(), "cargo build --bin dujd --bin duj-client failed ({})", output.status);
+    let mut dujd = None;
+    let mut client = None;
+    for line in String::from_utf8_lossy(&output.stdout).lines() {
+        let Ok(msg) = serde_json::from_str::<Value>(line) else { continue };
+        let (Some(name), Some(exe)) = (msg["target"]["name"].as_str(), msg["executable"].as_str()) else {
+            continue;
+        };
+        match name {
+            "dujd" => dujd = Some(PathBuf::from(exe)),
+            "duj-client" => client = Some(PathBuf::from(exe)),
+            _ => {}
+        }
+    }
+    Binaries {
+        dujd: dujd.expect("cargo build reported no dujd executable"),
+        client: client.expect("cargo build reported no duj-client executable"),
+    }
+}
+
+/// One scenario at a time in a test process; a failed (panicked) test does not block the others.
+fn serial() -> MutexGuard<'static, ()> {
+    static LOCK: Mutex<()> = Mutex::new(());
+    LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// A child process with its output captured.
+#[derive(Debug)]
+pub struct Proc {
+    name: String,
+    child: Child,
+    stdout: Option<JoinHandle<String>>,
+    stderr_done: Option<JoinHandle<()>>,
+    stderr_lines: Receiver<String>,
+    stderr: Arc<Mutex<String>>,
+}
+
+/// What a finished process left.
+#[derive(Debug)]
+pub struct Finished {
+    /// Its exit status (`None`: it was killed after the timeout).
+    pub status: Option<ExitStatus>,
+    /// Everything it wrote to stdout.
+    pub stdout: String,
+    /// Everything it wrote to stderr.
+    pub stderr: String,
+}
+
+impl Finished {
+    /// The exit code (`None` if killed by a signal or by the timeout).
+    pub fn code(&self) -> Option<i32> {
+        self.status.and_then(|s| s.code())
+    }
+
+    /// stdout parsed as the client's `--json` report; panics with the output if it is not one.
+    pub fn report(&self) -> Value {
+        serde_json::from_str(self.stdout.trim()).unwrap_or_else(|e| {
+            panic!(
+                "the client's stdout is not a JSON report ({e}):\n{}\nstderr:\n{}",
+                self.stdout, self.stderr
+            )
+        })
+    }
+}
+
+impl Proc {
+    /// Starts `cmd` with piped output.
+    pub fn spawn(name: &str, mut cmd: Command) -> Proc {
+        let mut child = cmd
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap_or_else(|e| panic!("starting {name} ({cmd:?}): {e}"));
+        let mut out = child.stdout.take().expect("stdout is piped");
+        let stdout = std::thread::spawn(move || {
+            let mut s = String::new();
+            let _ = out.read_to_string(&mut s);
+            s
+        });
+        let err = child.stderr.take().expect("stderr is piped");
+        let stderr = Arc::new(Mutex::new(String::new()));
+        let (tx, stderr_lines) = mpsc::channel();
+        let all = Arc::clone(&stderr);
+        let stderr_done = std::thread::spawn(move || {
+            for line in BufReader::new(err).lines() {
+                let Ok(line) = line else { break };
+                let mut all = all.lock().unwrap_or_else(|p| p.into_inner());
+                all.push_str(&line);
+                all.push('\n');
+                let _ = tx.send(line);
+            }
+        });
+        Proc {
+            name: name.to_owned(),
+            child,
+            stdout: Some(stdout),
+            stderr_done: Some(stderr_done),
+            stderr_lines,
+            stderr,
+        }
+    }
+
+    /// Its pid.
+    pub fn pid(&self) -> u32 {
+        self.child.id()
+    }
+
+    /// Everything written to stderr so far.
+    pub fn stderr(&self) -> String {
+        self.stderr.lock().unwrap_or_else(|p| p.into_inner()).clone()
+    }
+
+    /// Waits for a stderr line containing `needle`; panics with the output after `timeout`.
+    pub fn wait_for_stderr(&mut self, needle: &str, timeout: Duration) -> String {
+        let deadline = Instant::now() + timeout;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.stderr_lines.recv_timeout(left) {
+                Ok(line) if line.contains(needle) => return line,
+                Ok(_) => {}
+                Err(RecvTimeoutError::Timeout) => {
+                    panic!(
+                        "{} wrote no line containing {needle:?} within {timeout:?}; stderr:\n{}",
+                        self.name,
+                        self.stderr()
+                    )
+                }
+                Err(RecvTimeoutError::Disconnected) => panic!(
+                    "{} ended ({:?}) without writing a line containing {needle:?}; stderr:\n{}",
+                    self.name,
+                    self.child.try_wait(),
+                    self.stderr()
+                ),
+            }
+        }
+    }
+
+    /// Waits for the process to exit (killing it after `timeout`) and returns its output.
+    pub fn finish(mut self, timeout: Duration) -> Finished {
+        let deadline = Instant::now() + timeout;
+        let status = loop {
+            match self.child.try_wait() {
+                Ok(Some(status)) => break Some(status),
+                Ok(None) if Instant::now() < deadline => std::thread::sleep(Duration::from_millis(20)),
+                _ => {
+                    self.kill();
+                    break None;
+                }
+            }
+        };
+        let stdout = self.stdout.take().and_then(|h| h.join().ok()).unwrap_or_default();
+        if let Some(h) = self.stderr_done.take() {
+            let _ = h.join();
+        }
+        Finished { status, stdout, stderr: self.stderr() }
+    }
+
+    /// `SIGKILL`, then reaps it.
+    pub fn kill(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+
+    /// `SIGTERM` (through `kill(1)`: the workspace forbids `unsafe`), then `SIGKILL` if it has
+    /// not exited within `grace`.
+    pub fn terminate(&mut self, grace: Duration) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = Command::new("kill")
+                .args(["-TERM", &self.child.id().to_string()])
+                .stderr(Stdio::null())
+                .status();
+            let deadline = Instant::now() + grace;
+            while Instant::now() < deadline {
+                if let Ok(Some(_)) = self.child.try_wait() {
+                    return;
+                }
+                std::thread::sleep(Duration::from_millis(20));
+            }
+        }
+        self.kill();
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            self.kill();
+        }
+    }
+}
+
+static NEXT_SCENARIO: AtomicU32 = AtomicU32::new(0);
+
+/// One test's isolated world; see the module docs. Declare it first in a test so it drops last.
+#[derive(Debug)]
+pub struct Scenario {
+    /// The service prefix (`{prefix}/{name}/pose_command`, ...).
+    pub service_prefix: String,
+    /// The iceoryx2 `global.prefix`.
+    pub iceoryx_prefix: String,
+    /// The config file both processes read.
+    pub config: PathBuf,
+    /// Scratch directory (deadline log); removed at teardown unless the test failed.
+    pub dir: PathBuf,
+    daemon: Option<Proc>,
+    _serial: MutexGuard<'static, ()>,
+}
+
+impl Scenario {
+    /// A fresh scenario with the default config.
+    pub fn new(tag: &str) -> Scenario {
+        let serial = serial();
+        let _ = binaries();
+        let n = NEXT_SCENARIO.fetch_add(1, Ordering::SeqCst);
+        let pid = std::process::id();
+        let dir = std::env::temp_dir().join(format!("dujd-e2e-{tag}-{pid}-{n}"));
+        std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("creating {}: {e}", dir.display()));
+        Scenario {
+            service_prefix: format!("e2e_{pid}_{n}"),
+            iceoryx_prefix: format!("e2e_{pid}_{n}_"),
+            config: config_path(DEFAULT_CONFIG),
+            dir,
+            daemon: None,
+            _serial: serial,
+        }
+    }
+
+    /// The command service name of this scenario.
+    pub fn command_service(&self) -> String {
+        format!("{}/{DEFAULT_NAME}/pose_command", self.service_prefix)
+    }
+
+    /// Starts `dujd run` for at most `duration_s` (it is stopped at teardown anyway).
+    pub fn start_daemon(&mut self, duration_s: f64) {
+        let mut cmd = Command::new(&binaries().dujd);
+        cmd.arg("run")
+            .arg("--config")
+            .arg(&self.config)
+            .args(["--service-prefix", &self.service_prefix])
+            .args(["--iceoryx-prefix", &self.iceoryx_prefix])
+            .args(["--duration", &duration_s.to_string()])
+            .arg("--deadline-log")
+            .arg(self.dir.join("deadline.log"));
+        self.daemon = Some(Proc::spawn("dujd", cmd));
+    }
+
+    /// The daemon's stderr so far (for failure messages).
+    pub fn daemon_output(&self) -> String {
+        self.daemon.as_ref().map_or_else(|| "(no daemon started)".to_owned(), Proc::stderr)
+    }
+
+    /// A `duj-client` command with this scenario's config and prefixes, `--wait` [`CLIENT_WAIT_S`]
+    /// unless `args` give one, then `args`.
+    pub fn client_command(&self, args: &[&str]) -> Command {
+        let mut cmd = Command::new(&binaries().client);
+        cmd.arg("--config")
+            .arg(&self.config)
+            .args(["--service-prefix", &self.service_prefix])
+            .args(["--iceoryx-prefix", &self.iceoryx_prefix]);
+        if !args.contains(&"--wait") {
+            cmd.args(["--wait", CLIENT_WAIT_S]);
+        }
+        cmd.args(args);
+        cmd
+    }
+
+    /// Starts a client in the background.
+    pub fn spawn_client(&self, args: &[&str]) -> Proc {
+        Proc::spawn("duj-client", self.client_command(args))
+    }
+
+    /// Runs a client to its end (killing it after `timeout`).
+    pub fn run_client(&self, args: &[&str], timeout: Duration) -> Finished {
+        self.spawn_client(args).finish(timeout)
+    }
+
+    /// Runs a client with `--json` and returns its report, failing with both processes' output
+    /// if it does not exit with 0.
+    pub fn client_report(&self, args: &[&str], timeout: Duration) -> Value {
+        let mut all = args.to_vec();
+        all.push("--json");
+        let run = self.run_client(&all, timeout);
+        assert_eq!(
+            run.code(),
+            Some(0),
+            "duj-client {args:?} failed:\n{}\n--- dujd stderr:\n{}",
+            run.stderr,
+            self.daemon_output()
+        );
+        run.report()
+    }
+}
+
+impl Drop for Scenario {
+    fn drop(&mut self) {
+        if let Some(mut daemon) = self.daemon.take() {
+            daemon.terminate(Duration::from_secs(3));
+            if std::thread::panicking() {
+                eprintln!("--- dujd stderr:\n{}", daemon.stderr());
+            }
+        }
+        remove_prefixed(Path::new("/dev/shm"), &self.iceoryx_prefix);
+        remove_prefixed(Path::new("/tmp/iceoryx2"), &self.iceoryx_prefix);
+        if std::thread::panicking() {
+            eprintln!("scenario files kept in {}", self.dir.display());
+        } else {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        }
+    }
+}
+
+/// Removes every entry of `dir` (recursively) whose name starts with `prefix`.
+fn remove_prefixed(dir: &Path, prefix: &str) {
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    for entry in entries.flatten() {
+        let path = entry.path();
+        if entry.file_name().to_string_lossy().starts_with(prefix) {
+            if path.is_dir() {
+                let _ = std::fs::remove_dir_all(&path);
+            } else {
+                let _ = std::fs::remove_file(&path);
+            }
+        } else if path.is_dir() {
+            remove_prefixed(&path, prefix);
+        }
+    }
+}
+
+/// A number in a report by dotted path (`"setpoints.lost"`); panics naming the path and the report.
+pub fn num(report: &Value, path: &str) -> f64 {
+    let v = path.split('.').fold(report, |v, key| &v[key]);
+    v.as_f64().unwrap_or_else(|| panic!("report has no number at {path}: {report:#}"))
+}
+
+/// Asserts that the daemon answered throughout the client's run: no restart, and at least half
+/// the setpoints its rate promises (a liveness check with a wide margin, not a timing one).
+pub fn assert_daemon_answered_throughout(report: &Value) {
+    assert_eq!(num(report, "setpoints.daemon_restarts"), 0.0, "the daemon restarted: {report:#}");
+    let expected = num(report, "rate_hz") * num(report, "duration_s");
+    let received = num(report, "setpoints.received");
+    assert!(received >= 0.5 * expected, "{received} setpoints, {expected} ticks' worth expected: {report:#}");
+}
+
+/// A status count (`statuses.<name>`; 0 if absent).
+pub fn status_count(report: &Value, name: &str) -> u64 {
+    report["statuses"][name].as_u64().unwrap_or(0)
+}
+
+/// The status timeline `[(name, count)]` of a report.
+pub fn timeline(report: &Value) -> Vec<(String, u64)> {
+    report["timeline"]
+        .as_array()
+        .unwrap_or_else(|| panic!("report has no timeline: {report:#}"))
+        .iter()
+        .map(|run| (run[0].as_str().unwrap_or("?").to_owned(), run[1].as_u64().unwrap_or(0)))
+        .collect()
+}

@@ -1,0 +1,332 @@
+"""A Python controller for dujd: publish pose commands, read joint setpoints and loop status.
+
+The Python twin of ``daemon/src/io.rs`` ``ClientPorts``: it opens (or creates) the three
+services with the daemon's QoS, so either side may start first, and holds the one command
+publisher slot (a second controller on the same names gets :class:`CommandTopicBusy`).
+
+    with DujdClient("dujd", "articulated-fts") as client:
+        client.publish_pose([0.64, 0.31, 0.60], [-0.224, -0.549, 0.541, 0.596])
+        for sp in client.receive_setpoints():
+            print(sp.seq, SetpointStatus.decode(sp.status), list(sp.joints))
+
+:class:`Fk` runs ``dujd fk --config FILE`` as a child process for forward kinematics of
+received setpoints (JSON lines in and out).
+
+Notes on the iceoryx2 Python bindings (0.10.0):
+
+- ``iox2.config.global_config()`` returns a *copy*; setting ``cfg.global_cfg.prefix`` on it
+  changes only that copy, which is then passed to ``NodeBuilder.config``. This is how a test
+  isolates itself (the daemon's ``--iceoryx-prefix``).
+- Ports are thread-safe (a mutex per port) unlike Rust's, so a receive costs a lock.
+- ``Sample.payload()`` is a ``ctypes.POINTER`` into shared memory that keeps the sample
+  borrowed; samples are copied out and released at once (holding more than two fails with
+  ``ExceedsMaxBorrows``).
+- The node is created with signal handling disabled so Ctrl-C stays a ``KeyboardInterrupt``
+  (iceoryx2 otherwise installs its own SIGINT/SIGTERM handlers, as in the Rust client).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import math
+import os
+import subprocess
+import time
+from typing import Iterable, Iterator, Sequence
+
+import iceoryx2 as iox2
+
+from dujd_messages import (
+    COMMAND_QOS,
+    SETPOINT_QOS,
+    STATUS_QOS,
+    JointSetpoint,
+    LoopStatus,
+    PoseCommand,
+    ServiceNames,
+    SetpointStatus,
+    TopicQos,
+)
+
+__all__ = [
+    "DujdClient",
+    "DujdClientError",
+    "CommandTopicBusy",
+    "IncompatibleQos",
+    "Fk",
+    "JointSetpoint",
+    "LoopStatus",
+    "PoseCommand",
+    "ServiceNames",
+    "SetpointStatus",
+    "iceoryx_config",
+]
+
+
+class DujdClientError(RuntimeError):
+    """Opening the ports failed; the message names the service and what to do."""
+
+
+class CommandTopicBusy(DujdClientError):
+    """Another controller already holds the command publisher slot."""
+
+
+class IncompatibleQos(DujdClientError):
+    """The service exists with a QoS dujd cannot work with (another program created it)."""
+
+
+def iceoryx_config(iceoryx_prefix: str | None = None):
+    """The iceoryx2 config: the global one (config file lookup) with ``global.prefix`` replaced.
+
+    Peers only see each other with the same prefix; ``dujd run --iceoryx-prefix P`` matches
+    ``iceoryx_config(P)``.
+    """
+    config = iox2.config.global_config()  # a copy: changing it leaves the global one alone
+    if iceoryx_prefix is not None:
+        config.global_cfg.prefix = iox2.FileName.new(iceoryx_prefix)
+    return config
+
+
+def _open_topic(node, name: str, payload: type[ctypes.Structure], qos: TopicQos):
+    try:
+        service = (
+            node.service_builder(iox2.ServiceName.new(name))
+            .publish_subscribe(payload)
+            .max_publishers(qos.max_publishers)
+            .max_subscribers(qos.max_subscribers)
+            .history_size(qos.history_size)
+            .subscriber_max_buffer_size(qos.subscriber_max_buffer_size)
+            .enable_safe_overflow(qos.enable_safe_overflow)
+            .open_or_create()
+        )
+    except iox2.PublishSubscribeOpenOrCreateError as e:
+        hint = ""
+        if "IncompatibleTypes" in str(e):
+            hint = (
+                f" (the service carries another payload type: type name, size or alignment differ"
+                f" from {payload.type_name()}/{ctypes.sizeof(payload)}/{ctypes.alignment(payload)};"
+                f" is a peer built from another protocol version running?)"
+            )
+        elif "DoesNotSupport" in str(e):
+            hint = " (another program created the service with smaller QoS than dujd requests)"
+        raise DujdClientError(f"opening or creating service {name!r} failed: {e}{hint}") from e
+    found = service.static_config.max_publishers
+    if found != qos.max_publishers:
+        raise IncompatibleQos(
+            f"service {name!r} was created with max_publishers = {found}, dujd needs"
+            f" {qos.max_publishers}; another program created it with other settings"
+        )
+    return service
+
+
+def _copy(sample, payload: type[ctypes.Structure]):
+    """Copies a received sample's payload out of shared memory and releases the sample."""
+    value = payload()
+    ctypes.memmove(ctypes.byref(value), sample.payload_ptr, ctypes.sizeof(payload))
+    sample.delete()
+    return value
+
+
+class DujdClient:
+    """One controller's ports on one daemon instance: command publisher, setpoint and status
+    subscribers. Works whether or not the daemon runs yet."""
+
+    def __init__(
+        self,
+        service_prefix: str = "dujd",
+        manipulator: str = "articulated-fts",
+        *,
+        iceoryx_prefix: str | None = None,
+        node_name: str = "dujd_py_client",
+    ) -> None:
+        self.names = ServiceNames.new(service_prefix, manipulator)
+        self.node = (
+            iox2.NodeBuilder.new()
+            .name(iox2.NodeName.new(node_name))
+            .config(iceoryx_config(iceoryx_prefix))
+            .signal_handling_mode(iox2.SignalHandlingMode.Disabled)
+            .create(iox2.ServiceType.Ipc)
+        )
+        self._command_service = _open_topic(self.node, self.names.command, PoseCommand, COMMAND_QOS)
+        try:
+            self._command_pub = self._command_service.publisher_builder().create()
+        except iox2.PublisherCreateError as e:
+            if "ExceedsMaxSupportedPublishers" in str(e):
+                raise CommandTopicBusy(
+                    f"another controller is already publishing on {self.names.command!r};"
+                    f" only one controller may command a daemon"
+                ) from e
+            raise DujdClientError(f"creating a publisher on {self.names.command!r} failed: {e}") from e
+        self._setpoint_service = _open_topic(self.node, self.names.setpoint, JointSetpoint, SETPOINT_QOS)
+        self._setpoint_sub = (
+            self._setpoint_service.subscriber_builder().buffer_size(SETPOINT_QOS.subscriber_max_buffer_size).create()
+        )
+        self._status_service = _open_topic(self.node, self.names.status, LoopStatus, STATUS_QOS)
+        self._status_sub = (
+            self._status_service.subscriber_builder().buffer_size(STATUS_QOS.subscriber_max_buffer_size).create()
+        )
+        self._seq = 0
+
+    # -- commands ---------------------------------------------------------------------------
+
+    def publish_pose(
+        self,
+        position_m: Sequence[float],
+        orientation_xyzw: Sequence[float] = (0.0, 0.0, 0.0, 1.0),
+        *,
+        seq: int | None = None,
+        stamp_ns: int | None = None,
+    ) -> PoseCommand:
+        """Publishes one pose command ({H} in {B}: position in m, unit quaternion x, y, z, w).
+
+        ``seq`` defaults to this client's counter (+1 per call, first 1), ``stamp_ns`` to
+        ``time.monotonic_ns()``. Returns the command sent (its ``seq`` comes back in
+        ``JointSetpoint.command_seq``).
+        """
+        if seq is None:
+            self._seq += 1
+            seq = self._seq
+        else:
+            self._seq = seq
+        cmd = PoseCommand()
+        cmd.seq = seq
+        cmd.stamp_ns = time.monotonic_ns() if stamp_ns is None else stamp_ns
+        cmd.position_m[:] = [float(v) for v in position_m]
+        cmd.orientation_xyzw[:] = [float(v) for v in orientation_xyzw]
+        self._command_pub.send_copy(cmd)
+        return cmd
+
+    # -- setpoints and status ---------------------------------------------------------------
+
+    def receive_setpoints(self) -> Iterator[JointSetpoint]:
+        """Yields every pending setpoint, oldest first, as copies (at most the buffer of 16:
+        poll at least every 16 ms at 1 kHz or the oldest are dropped)."""
+        while (sample := self._setpoint_sub.receive()) is not None:
+            yield _copy(sample, JointSetpoint)
+
+    def latest_setpoint(self) -> JointSetpoint | None:
+        """Drains pending setpoints and returns the newest (``None`` if none arrived)."""
+        latest = None
+        for latest in self.receive_setpoints():
+            pass
+        return latest
+
+    def latest_status(self) -> LoopStatus | None:
+        """Drains pending loop status messages and returns the newest."""
+        latest = None
+        while (sample := self._status_sub.receive()) is not None:
+            latest = _copy(sample, LoopStatus)
+        return latest
+
+    def wait_for_setpoint(self, timeout_s: float, poll_s: float = 0.001) -> JointSetpoint | None:
+        """Polls until a setpoint arrives or ``timeout_s`` passes."""
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            sp = self.latest_setpoint()
+            if sp is not None:
+                return sp
+            time.sleep(poll_s)
+        return None
+
+    def wait_for_answer(self, command: PoseCommand, timeout_s: float, poll_s: float = 0.001) -> JointSetpoint | None:
+        """Polls until a setpoint answers ``command`` (``command_seq >= command.seq``) and
+        returns it, or ``None`` after ``timeout_s``. Older setpoints are discarded."""
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            for sp in self.receive_setpoints():
+                if sp.command_seq >= command.seq:
+                    return sp
+            time.sleep(poll_s)
+        return None
+
+    def setpoint_publishers(self) -> int:
+        """Daemons publishing setpoints on these names (0 or 1)."""
+        return self._setpoint_service.dynamic_config.number_of_publishers
+
+    # -- lifetime ---------------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Releases the ports and the node (also done at garbage collection)."""
+        for attr in ("_command_pub", "_setpoint_sub", "_status_sub"):
+            port = getattr(self, attr, None)
+            if port is not None:
+                port.delete()
+                setattr(self, attr, None)
+        self._command_service = self._setpoint_service = self._status_service = None
+        self.node = None
+
+    def __enter__(self) -> "DujdClient":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class Fk:
+    """Forward kinematics by ``dujd fk --config FILE``, streamed over pipes (one JSON line per
+    request; the tool answers each line before reading the next, so it can be used line by
+    line or in batches)."""
+
+    def __init__(self, config: str | os.PathLike, dujd: str | os.PathLike = "dujd") -> None:
+        self._proc = subprocess.Popen(
+            [os.fspath(dujd), "fk", "--config", os.fspath(config)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+            bufsize=1,
+        )
+
+    def forward(self, joints: Sequence[float]) -> dict:
+        """FK of one joint vector: ``{"position", "rotation", "quaternion", "det"}``."""
+        return self.forward_many([joints])[0]
+
+    def forward_many(self, joint_sets: Iterable[Sequence[float]]) -> list[dict]:
+        """FK of several joint vectors in one round trip."""
+        assert self._proc.stdin is not None and self._proc.stdout is not None
+        lines = [json.dumps({"joints": [float(v) for v in q]}) for q in joint_sets]
+        if not lines:
+            return []
+        self._proc.stdin.write("\n".join(lines) + "\n")
+        self._proc.stdin.flush()
+        out = []
+        for _ in lines:
+            line = self._proc.stdout.readline()
+            if not line:
+                raise RuntimeError(f"dujd fk exited (code {self._proc.poll()})")
+            result = json.loads(line)
+            if "error" in result:
+                raise ValueError(f"dujd fk: {result['error']}")
+            out.append(result)
+        return out
+
+    def close(self) -> None:
+        if self._proc.poll() is None:
+            assert self._proc.stdin is not None
+            self._proc.stdin.close()
+            try:
+                self._proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self._proc.kill()
+                self._proc.wait()
+        if self._proc.stdout is not None:
+            self._proc.stdout.close()
+
+    def __enter__(self) -> "Fk":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def position_error_m(fk_result: dict, command: PoseCommand) -> float:
+    """|FK position - commanded position|, m."""
+    return math.dist(fk_result["position"], list(command.position_m))
+
+
+def orientation_error_rad(fk_result: dict, command: PoseCommand) -> float:
+    """Angle between the FK orientation and the commanded one, rad (sign of q ignored)."""
+    a = fk_result["quaternion"]
+    b = list(command.orientation_xyzw)
+    dot = abs(sum(x * y for x, y in zip(a, b)))
+    return 2.0 * math.acos(min(1.0, dot))

@@ -1,0 +1,22 @@
+#!/bin/sh
+# Creates (or updates) the Python virtual environment for dujd's Python client and tests:
+# iceoryx2 0.10.0 (the bindings matching the Rust crate) and pytest. Idempotent: an existing
+# venv is reused and pip only installs what is missing.
+#
+#   client-example/python/setup-venv.sh            # -> <repo>/.venv
+#   client-example/python/setup-venv.sh /opt/venv  # -> /opt/venv
+#
+# Then: <venv>/bin/python -m pytest tests/python -q   (from the repository root)
+set -eu
+
+repo=$(cd "$(dirname "$0")/../.." && pwd)
+venv=${1:-"$repo/.venv"}
+python=${PYTHON:-python3}
+
+if [ ! -x "$venv/bin/python" ]; then
+    "$python" -m venv "$venv"
+fi
+# iceoryx2 must match the Rust side's version: the shared-memory layout of the services
+# differs between releases.
+"$venv/bin/python" -m pip install --disable-pip-version-check -q "iceoryx2==0.10.0" pytest
+"$venv/bin/python" -c 'import iceoryx2, pytest; print("venv ready:", __import__("sys").prefix, "pytest", pytest.__version__)'

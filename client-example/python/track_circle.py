@@ -1,0 +1,223 @@
+#!/usr/bin/env python3
+"""Track a horizontal circle with a running dujd and print the FK error of its setpoints.
+
+The circle is centred on the pose the daemon holds before the first command (its ``loop.home``,
+read from the first setpoint: FK of its joints), keeps that orientation, and its radius ramps
+up over the first second so the arm is never asked to jump. Every received setpoint is matched
+to the command it answers (``command_seq``) and checked independently of the daemon: FK of its
+joints by ``dujd fk --config FILE`` (a child process), compared with the commanded position.
+
+Terminal 1:  ./target/debug/dujd run --config config/articulated-fts.toml
+Terminal 2:  .venv/bin/python client-example/python/track_circle.py --config config/articulated-fts.toml
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import shutil
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from dujd_client import DujdClient, Fk, orientation_error_rad, position_error_m  # noqa: E402
+from dujd_messages import JointSetpoint, PoseCommand, SetpointStatus  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@dataclass
+class SetpointCheck:
+    """One received setpoint, checked against the command it answers."""
+
+    t_s: float  # since the first command, s
+    seq: int
+    command_seq: int
+    status: SetpointStatus | None
+    flags: int
+    cpe_m: float  # the daemon's own position error
+    fk_error_m: float  # |FK(joints) - commanded position|, by `dujd fk`
+    fk_orientation_error_rad: float
+
+
+@dataclass
+class CircleRun:
+    """What a run received."""
+
+    center_m: list[float]
+    orientation_xyzw: list[float]
+    commands: int = 0
+    setpoints: int = 0  # received, including those before the first command
+    checks: list[SetpointCheck] = field(default_factory=list)
+    seq_gaps: int = 0  # setpoints lost between two received ones (buffer overflow)
+
+    def settled(self, after_s: float) -> list[SetpointCheck]:
+        """Tracking (not damped) setpoints after ``after_s`` that no joint limit clamped."""
+        limited = JointSetpoint.FLAG_VELOCITY_LIMITED | JointSetpoint.FLAG_POSITION_LIMITED
+        return [
+            c
+            for c in self.checks
+            if c.t_s >= after_s and c.status == SetpointStatus.TRACKING and not (c.flags & limited)
+        ]
+
+
+def circle_point(center, radius_m: float, period_s: float, ramp_s: float, t: float) -> list[float]:
+    """The circle in the {B} x-y plane through ``center``, radius ramped linearly over ``ramp_s``."""
+    r = radius_m * min(1.0, t / ramp_s) if ramp_s > 0 else radius_m
+    phase = 2.0 * math.pi * t / period_s
+    return [center[0] + r * math.cos(phase), center[1] + r * math.sin(phase), center[2]]
+
+
+def track_circle(
+    client: DujdClient,
+    fk: Fk,
+    *,
+    radius_m: float = 0.05,
+    period_s: float = 4.0,
+    duration_s: float = 5.0,
+    rate_hz: float = 100.0,
+    ramp_s: float = 1.0,
+    wait_s: float = 5.0,
+    on_second=None,
+) -> CircleRun:
+    """Publishes the circle for ``duration_s`` at ``rate_hz`` and checks every setpoint.
+
+    Waits up to ``wait_s`` for the daemon's first setpoint (its home pose is the centre).
+    ``on_second(run, t)`` is called about once a second, for progress output.
+    """
+    first = client.wait_for_setpoint(wait_s)
+    if first is None:
+        raise TimeoutError(f"no setpoint on {client.names.setpoint!r} within {wait_s} s: is dujd running?")
+    home = fk.forward(list(first.joints))
+    run = CircleRun(center_m=list(home["position"]), orientation_xyzw=list(home["quaternion"]))
+    sent: dict[int, PoseCommand] = {}
+    last_seq = first.seq
+    period = 1.0 / rate_hz
+    start = time.monotonic()
+    next_tick = start
+    next_report = start + 1.0
+    t0_ns = None  # stamp of the first command
+    while True:
+        now = time.monotonic()
+        t = now - start
+        if t >= duration_s:
+            break
+        cmd = client.publish_pose(circle_point(run.center_m, radius_m, period_s, ramp_s, t), run.orientation_xyzw)
+        sent[cmd.seq] = cmd
+        run.commands += 1
+        if t0_ns is None:
+            t0_ns = cmd.stamp_ns
+
+        received = list(client.receive_setpoints())
+        run.setpoints += len(received)
+        answered = [sp for sp in received if sp.command_seq in sent]
+        for sp in received:
+            if sp.seq > last_seq + 1:
+                run.seq_gaps += sp.seq - last_seq - 1
+            last_seq = max(last_seq, sp.seq)
+        for sp, pose in zip(answered, fk.forward_many([list(sp.joints) for sp in answered])):
+            c = sent[sp.command_seq]
+            run.checks.append(
+                SetpointCheck(
+                    t_s=(sp.stamp_ns - t0_ns) * 1e-9,
+                    seq=sp.seq,
+                    command_seq=sp.command_seq,
+                    status=SetpointStatus.decode(sp.status),
+                    flags=sp.flags,
+                    cpe_m=sp.cpe_m,
+                    fk_error_m=position_error_m(pose, c),
+                    fk_orientation_error_rad=orientation_error_rad(pose, c),
+                )
+            )
+        # Commands older than the newest answered one are never answered again.
+        if answered:
+            newest = answered[-1].command_seq
+            for s in [s for s in sent if s < newest]:
+                del sent[s]
+
+        if on_second is not None and now >= next_report:
+            on_second(run, t)
+            next_report += 1.0
+        next_tick += period
+        delay = next_tick - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        else:
+            next_tick = time.monotonic()  # fell behind: do not burst
+    return run
+
+
+def _summary(checks: list[SetpointCheck]) -> str:
+    if not checks:
+        return "no setpoints"
+    errs = sorted(c.fk_error_m for c in checks)
+    p99 = errs[min(len(errs) - 1, int(0.99 * len(errs)))]
+    return f"{len(checks)} setpoints, FK error median {errs[len(errs) // 2]:.2e} m, p99 {p99:.2e} m, max {errs[-1]:.2e} m"
+
+
+def default_dujd() -> str:
+    for candidate in (os.environ.get("DUJD_BIN"), REPO / "target/debug/dujd", shutil.which("dujd")):
+        if candidate and Path(candidate).is_file():
+            return str(candidate)
+    return "dujd"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--config", default=str(REPO / "config/articulated-fts.toml"), help="the daemon's config (for dujd fk and the manipulator name)")
+    p.add_argument("--dujd", default=default_dujd(), help="the dujd binary (default: $DUJD_BIN, target/debug/dujd, PATH)")
+    p.add_argument("--service-prefix", default=None, help="io.service-prefix of the daemon (default: from --config)")
+    p.add_argument("--manipulator", default=None, help="the daemon's manipulator name (default: name in --config)")
+    p.add_argument("--iceoryx-prefix", default=None, help="iceoryx2 global.prefix, as dujd run --iceoryx-prefix")
+    p.add_argument("--radius", type=float, default=0.05, help="m")
+    p.add_argument("--period", type=float, default=4.0, help="s per revolution")
+    p.add_argument("--duration", type=float, default=8.0, help="s")
+    p.add_argument("--rate", type=float, default=100.0, help="command rate, Hz")
+    p.add_argument("--settle", type=float, default=1.5, help="s after which errors are judged")
+    p.add_argument("--tolerance", type=float, default=1e-4, help="max FK error of settled tracking setpoints, m")
+    a = p.parse_args(argv)
+
+    cfg = {}
+    if a.service_prefix is None or a.manipulator is None:
+        import tomllib  # Python 3.11+; give --service-prefix and --manipulator on older ones
+
+        with open(a.config, "rb") as f:
+            cfg = tomllib.load(f)
+    prefix = a.service_prefix or cfg.get("io", {}).get("service-prefix", "dujd")
+    manipulator = a.manipulator or cfg["name"]
+
+    def progress(run: CircleRun, t: float) -> None:
+        recent = [c for c in run.checks if c.t_s >= t - 1.0]
+        statuses = {}
+        for c in recent:
+            key = c.status.label if c.status is not None else "?"
+            statuses[key] = statuses.get(key, 0) + 1
+        print(f"t={t:4.1f} s  {_summary(recent)}  status {statuses}", flush=True)
+
+    with DujdClient(prefix, manipulator, iceoryx_prefix=a.iceoryx_prefix) as client, Fk(a.config, a.dujd) as fk:
+        print(f"commanding {client.names.command}, reading {client.names.setpoint}", flush=True)
+        run = track_circle(client, fk, radius_m=a.radius, period_s=a.period, duration_s=a.duration, rate_hz=a.rate, on_second=progress)
+        status = client.latest_status()
+    print(f"centre {[round(v, 4) for v in run.center_m]} m, orientation xyzw {[round(v, 4) for v in run.orientation_xyzw]}")
+    print(f"{run.commands} commands, {run.setpoints} setpoints received, {run.seq_gaps} lost to buffer overflow")
+    settled = run.settled(a.settle)
+    print(f"settled (t >= {a.settle} s, tracking, not clamped): {_summary(settled)}")
+    if status is not None:
+        print(
+            f"daemon: {status.ticks} ticks, {status.deadline_misses} misses, wake p99 {status.wake_lateness_ns[1] / 1e3:.0f} us,"
+            f" mode {SetpointStatus.decode(status.mode).label if SetpointStatus.decode(status.mode) else status.mode}"
+        )
+    worst = max((c.fk_error_m for c in settled), default=math.inf)
+    if worst >= a.tolerance:
+        print(f"FAIL: FK error {worst:.2e} m >= {a.tolerance:.0e} m", file=sys.stderr)
+        return 1
+    print(f"ok: every settled setpoint within {a.tolerance:.0e} m")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,617 @@
+//! The setpoint checker: everything `duj-client` verifies about the daemon's answers, as pure
+//! code fed with the commands sent and the setpoints received (so tests feed it synthetic ones).
+//!
+//! Per setpoint:
+//! - **lost setpoints**: gaps in `JointSetpoint::seq` (the daemon counts +1 per tick); a seq
+//!   that goes backwards means the daemon restarted and is counted as such, not as a gap;
+//! - **status** counts, and a timeline of runs of equal status (for "was it stale, then
+//!   tracking again?" questions);
+//! - **FK error**: `|FK(joints).position − command.position|` against the command the setpoint
+//!   answers (looked up by `command_seq` and `command_stamp_ns` in a ring of recently sent
+//!   commands). Only setpoints that claim to *be* the solution of that command are checked:
+//!   status `tracking`, no velocity- or position-limit flag, and a command that was not
+//!   deliberately spoiled. A clamped or damped setpoint lags its command by design;
+//! - **latency**: receive time − `command_stamp_ns`, for the first setpoint answering each new
+//!   command (later ticks answering the same command measure how old it is, not the loop);
+//! - **joint steps** between consecutive setpoints against velocity limit × period (+1e-9);
+//! - |det J| as reported and as recomputed from the joints, and answers to injected faults.
+
+use hdrhistogram::Histogram;
+use kinematics::{jacobian_det, wrap_pi, Joints, Manipulator, Pose};
+use messages::{JointSetpoint, PoseCommand, SetpointStatus};
+
+use crate::cli::FaultKind;
+use crate::report::{
+    CheckReport, DetReport, FaultReport, FkReport, LatencyReport, SetpointCounts, StatusCounts, StepReport,
+};
+
+/// Commands remembered for the FK check; at 1 kHz, 4 s of history.
+pub const RING: usize = 4096;
+/// Status runs kept in the timeline; later changes are counted, not stored.
+pub const MAX_TIMELINE: usize = 1000;
+/// Margin on the joint step limit, rad or m.
+pub const STEP_TOLERANCE: f64 = 1e-9;
+
+/// What the checker needs to know about the daemon.
+#[derive(Debug, Clone)]
+pub struct CheckerConfig {
+    /// The manipulator, for forward kinematics and the Jacobian.
+    pub manipulator: Manipulator,
+    /// Per joint: the largest step per tick, velocity limit × period (rad or m; ∞ = none).
+    pub step_limit: [f64; 6],
+    /// The solver's ε, m: the FK error a tracking setpoint should stay below.
+    pub eps_m: f64,
+    /// |det J| below which the daemon damps.
+    pub det_threshold: f64,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Sent {
+    command: PoseCommand,
+    fault: Option<FaultKind>,
+}
+
+/// Statistics over a window (the run, or one second of it).
+#[derive(Debug, Clone)]
+pub struct Window {
+    /// Setpoints received.
+    pub setpoints: u64,
+    /// Per status code; index 7 collects unknown codes.
+    pub statuses: [u64; 8],
+    /// FK errors of the checked setpoints, nm.
+    pub fk_nm: Histogram<u64>,
+}
+
+impl Window {
+    fn new() -> Self {
+        Self {
+            setpoints: 0,
+            statuses: [0; 8],
+            // 1 nm .. 100 m at 3 significant digits: the bounds are constants, so this cannot fail.
+            fk_nm: Histogram::new_with_bounds(1, 100_000_000_000, 3).expect("valid histogram bounds"),
+        }
+    }
+
+    fn reset(&mut self) {
+        self.setpoints = 0;
+        self.statuses = [0; 8];
+        self.fk_nm.reset();
+    }
+
+    /// Setpoints counted as tracking or damped (following the latest command).
+    pub fn following(&self) -> u64 {
+        self.statuses[SetpointStatus::Tracking as usize] + self.statuses[SetpointStatus::Damped as usize]
+    }
+
+    /// FK error quantile of the checked setpoints, m (`None` if none was checked).
+    pub fn fk_quantile_m(&self, q: f64) -> Option<f64> {
+        (!self.fk_nm.is_empty()).then(|| self.fk_nm.value_at_quantile(q) as f64 * 1e-9)
+    }
+
+    /// Largest FK error of the checked setpoints, m.
+    pub fn fk_max_m(&self) -> Option<f64> {
+        (!self.fk_nm.is_empty()).then(|| self.fk_nm.max() as f64 * 1e-9)
+    }
+
+    /// `(name, count)` of every status seen, in code order.
+    pub fn status_counts(&self) -> StatusCounts {
+        status_counts(&self.statuses)
+    }
+}
+
+fn status_index(code: u32) -> usize {
+    SetpointStatus::from_u32(code).map_or(7, |s| s as usize)
+}
+
+fn status_name(code: u32) -> &'static str {
+    SetpointStatus::from_u32(code).map_or("unknown", SetpointStatus::as_str)
+}
+
+fn status_counts(counts: &[u64; 8]) -> StatusCounts {
+    let mut out = StatusCounts::new();
+    for (i, &n) in counts.iter().enumerate() {
+        if n > 0 {
+            let name = SetpointStatus::from_u32(i as u32).map_or("unknown", SetpointStatus::as_str);
+            out.insert(name.to_owned(), n);
+        }
+    }
+    out
+}
+
+/// The checker. Feed it with [`Checker::on_sent`] and [`Checker::on_setpoint`].
+#[derive(Debug)]
+pub struct Checker {
+    cfg: CheckerConfig,
+    ring: Vec<Option<Sent>>,
+    /// The whole run.
+    pub total: Window,
+    /// Since the last [`Checker::take_window`].
+    pub window: Window,
+    last: Option<JointSetpoint>,
+    lost: u64,
+    restarts: u64,
+    first_seq: Option<u64>,
+    last_recv_ns: Option<u64>,
+    max_receive_gap_ns: u64,
+    non_finite_joints: u64,
+    timeline: Vec<(u32, u64)>,
+    timeline_changes_dropped: u64,
+    fk_checked_over_eps: u64,
+    fk_unmatched: u64,
+    fk_orientation_max: f64,
+    newest_answered: u64,
+    latency_ns: Histogram<u64>,
+    steps_checked: u64,
+    step_violations: u64,
+    max_step: [f64; 6],
+    max_step_ratio: f64,
+    det_min_reported: f64,
+    det_min_computed: f64,
+    det_below_threshold: u64,
+    faults: Vec<(FaultKind, u64, [u64; 8])>,
+    commands_sent: u64,
+}
+
+impl Checker {
+    /// A checker with nothing recorded.
+    pub fn new(cfg: CheckerConfig) -> Self {
+        Self {
+            cfg,
+            ring: vec![None; RING],
+            total: Window::new(),
+            window: Window::new(),
+            last: None,
+            lost: 0,
+            restarts: 0,
+            first_seq: None,
+            last_recv_ns: None,
+            max_receive_gap_ns: 0,
+            non_finite_joints: 0,
+            timeline: Vec::new(),
+            timeline_changes_dropped: 0,
+            fk_checked_over_eps: 0,
+            fk_unmatched: 0,
+            fk_orientation_max: 0.0,
+            newest_answered: 0,
+            // 100 ns .. 100 s: constant bounds.
+            latency_ns: Histogram::new_with_bounds(100, 100_000_000_000, 3).expect("valid histogram bounds"),
+            steps_checked: 0,
+            step_violations: 0,
+            max_step: [0.0; 6],
+            max_step_ratio: 0.0,
+            det_min_reported: f64::INFINITY,
+            det_min_computed: f64::INFINITY,
+            det_below_threshold: 0,
+            faults: FaultKind::ALL.iter().map(|&k| (k, 0, [0; 8])).collect(),
+            commands_sent: 0,
+        }
+    }
+
+    /// Records a command just published (`fault`: it was spoiled on purpose).
+    pub fn on_sent(&mut self, command: &PoseCommand, fault: Option<FaultKind>) {
+        self.ring[(command.seq % RING as u64) as usize] = Some(Sent { command: *command, fault });
+        self.commands_sent += 1;
+        if let Some(kind) = fault {
+            if let Some(f) = self.faults.iter_mut().find(|f| f.0 == kind) {
+                f.1 += 1;
+            }
+        }
+    }
+
+    fn lookup(&self, seq: u64, stamp_ns: u64) -> Option<Sent> {
+        self.ring[(seq % RING as u64) as usize]
+            .filter(|s| s.command.seq == seq && s.command.stamp_ns == stamp_ns)
+    }
+
+    /// Checks one setpoint, received at `recv_ns` (`CLOCK_MONOTONIC`).
+    pub fn on_setpoint(&mut self, sp: &JointSetpoint, recv_ns: u64) {
+        for w in [&mut self.total, &mut self.window] {
+            w.setpoints += 1;
+            w.statuses[status_index(sp.status)] += 1;
+        }
+        self.sequence(sp, recv_ns);
+        self.timeline_push(sp.status);
+
+        let joints = Joints::from_row_slice(&sp.joints);
+        let finite = sp.joints.iter().all(|v| v.is_finite());
+        if !finite {
+            self.non_finite_joints += 1;
+        }
+        if let Some(prev) = self.last.filter(|p| finite && sp.seq == p.seq + 1) {
+            self.step(&prev, sp);
+        }
+        if sp.det_j.is_finite() {
+            self.det_min_reported = self.det_min_reported.min(sp.det_j.abs());
+            if sp.det_j.abs() < self.cfg.det_threshold {
+                self.det_below_threshold += 1;
+            }
+        }
+        if finite {
+            let det = jacobian_det(&self.cfg.manipulator, &joints).abs();
+            self.det_min_computed = self.det_min_computed.min(det);
+        }
+
+        // Only commands this client sent (seq and stamp match): another controller's are not ours
+        // to check. The first setpoint answering a new command measures the loop's latency.
+        let sent = if sp.command_seq == 0 { None } else { self.lookup(sp.command_seq, sp.command_stamp_ns) };
+        if sent.is_some() && sp.command_seq > self.newest_answered {
+            self.newest_answered = sp.command_seq;
+            self.latency_ns.saturating_record(recv_ns.saturating_sub(sp.command_stamp_ns).max(100));
+        }
+        match sent {
+            Some(Sent { fault: Some(kind), .. }) => {
+                if let Some(f) = self.faults.iter_mut().find(|f| f.0 == kind) {
+                    f.2[status_index(sp.status)] += 1;
+                }
+            }
+            Some(Sent { command, fault: None }) if finite && self.is_solution(sp) => {
+                self.fk(&command, &joints);
+            }
+            Some(_) => {}
+            None if sp.status == SetpointStatus::Tracking as u32 => self.fk_unmatched += 1,
+            None => {}
+        }
+        self.last = Some(*sp);
+    }
+
+    /// Whether the setpoint claims to be the converged solution of its command.
+    fn is_solution(&self, sp: &JointSetpoint) -> bool {
+        let limited = JointSetpoint::FLAG_VELOCITY_LIMITED | JointSetpoint::FLAG_POSITION_LIMITED;
+        sp.status == SetpointStatus::Tracking as u32 && sp.flags & limited == 0
+    }
+
+    fn sequence(&mut self, sp: &JointSetpoint, recv_ns: u64) {
+        match self.last {
+            None => self.first_seq = Some(sp.seq),
+            Some(prev) if sp.seq > prev.seq => self.lost += sp.seq - prev.seq - 1,
+            Some(_) => self.restarts += 1,
+        }
+        if let Some(prev) = self.last_recv_ns {
+            self.max_receive_gap_ns = self.max_receive_gap_ns.max(recv_ns.saturating_sub(prev));
+        }
+        self.last_recv_ns = Some(recv_ns);
+    }
+
+    fn timeline_push(&mut self, status: u32) {
+        let full = self.timeline.len() >= MAX_TIMELINE;
+        match self.timeline.last_mut() {
+            Some((s, n)) if *s == status => *n += 1,
+            _ if full => self.timeline_changes_dropped += 1,
+            _ => self.timeline.push((status, 1)),
+        }
+    }
+
+    fn step(&mut self, prev: &JointSetpoint, sp: &JointSetpoint) {
+        self.steps_checked += 1;
+        let mut violated = false;
+        for i in 0..6 {
+            let d = sp.joints[i] - prev.joints[i];
+            let step = if self.cfg.manipulator.is_prismatic(i) { d.abs() } else { wrap_pi(d).abs() };
+            self.max_step[i] = self.max_step[i].max(step);
+            let limit = self.cfg.step_limit[i];
+            if limit.is_finite() {
+                self.max_step_ratio = self.max_step_ratio.max(step / limit);
+                violated |= step > limit + STEP_TOLERANCE;
+            }
+        }
+        if violated {
+            self.step_violations += 1;
+        }
+    }
+
+    fn fk(&mut self, command: &PoseCommand, joints: &Joints) {
+        let target = Pose::from_quaternion(command.position_m, command.orientation_xyzw);
+        let reached = self.cfg.manipulator.forward(joints);
+        let err = (reached.position - target.position).norm();
+        let nm = (err * 1e9).round().max(1.0) as u64;
+        self.total.fk_nm.saturating_record(nm);
+        self.window.fk_nm.saturating_record(nm);
+        if err > self.cfg.eps_m {
+            self.fk_checked_over_eps += 1;
+        }
+        let rot = kinematics::orientation_error(&reached.rotation, &target.rotation).norm();
+        self.fk_orientation_max = self.fk_orientation_max.max(rot);
+    }
+
+    /// Notes the end of the run at `now_ns`: a daemon that stopped answering before it shows as
+    /// a long receive gap.
+    pub fn finish(&mut self, now_ns: u64) {
+        if let Some(last) = self.last_recv_ns {
+            self.max_receive_gap_ns = self.max_receive_gap_ns.max(now_ns.saturating_sub(last));
+        }
+    }
+
+    /// Returns the window's statistics and starts a new window.
+    pub fn take_window(&mut self) -> Window {
+        let w = self.window.clone();
+        self.window.reset();
+        w
+    }
+
+    /// Setpoints lost so far (sequence gaps).
+    pub fn lost(&self) -> u64 {
+        self.lost
+    }
+
+    /// The report of everything seen.
+    pub fn report(&self) -> CheckReport {
+        let finite_or_none = |v: f64| v.is_finite().then_some(v);
+        let lat = &self.latency_ns;
+        CheckReport {
+            commands_sent: self.commands_sent,
+            setpoints: SetpointCounts {
+                received: self.total.setpoints,
+                lost: self.lost,
+                daemon_restarts: self.restarts,
+                first_seq: self.first_seq,
+                last_seq: self.last.map(|s| s.seq),
+                non_finite_joints: self.non_finite_joints,
+                max_receive_gap_ms: self.max_receive_gap_ns as f64 * 1e-6,
+            },
+            statuses: self.total.status_counts(),
+            timeline: self.timeline.iter().map(|&(s, n)| (status_name(s).to_owned(), n)).collect(),
+            timeline_changes_dropped: self.timeline_changes_dropped,
+            last_status: self.last.map(|s| status_name(s.status).to_owned()),
+            fk: FkReport {
+                eps_m: self.cfg.eps_m,
+                checked: self.total.fk_nm.len(),
+                over_eps: self.fk_checked_over_eps,
+                unmatched_tracking: self.fk_unmatched,
+                p50_m: self.total.fk_quantile_m(0.5),
+                p99_m: self.total.fk_quantile_m(0.99),
+                max_m: self.total.fk_max_m(),
+                orientation_max: self.fk_orientation_max,
+            },
+            latency: LatencyReport {
+                samples: lat.len(),
+                p50_us: (!lat.is_empty()).then(|| lat.value_at_quantile(0.5) as f64 * 1e-3),
+                p99_us: (!lat.is_empty()).then(|| lat.value_at_quantile(0.99) as f64 * 1e-3),
+                max_us: (!lat.is_empty()).then(|| lat.max() as f64 * 1e-3),
+            },
+            joint_steps: StepReport {
+                checked: self.steps_checked,
+                violations: self.step_violations,
+                max_ratio: self.max_step_ratio,
+                max_step: self.max_step,
+                limit_per_tick: self.cfg.step_limit.map(finite_or_none),
+            },
+            det_j: DetReport {
+                threshold: self.cfg.det_threshold,
+                min_abs_reported: finite_or_none(self.det_min_reported),
+                min_abs_computed: finite_or_none(self.det_min_computed),
+                below_threshold: self.det_below_threshold,
+            },
+            faults: self
+                .faults
+                .iter()
+                .filter(|f| f.1 > 0)
+                .map(|&(kind, sent, statuses)| FaultReport {
+                    kind: kind.as_str().to_owned(),
+                    sent,
+                    answered: status_counts(&statuses),
+                })
+                .collect(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use kinematics::paper;
+
+    use super::*;
+
+    const LIMIT: f64 = std::f64::consts::PI * 1e-3;
+
+    fn checker() -> Checker {
+        Checker::new(CheckerConfig {
+            manipulator: paper::manipulator(kinematics::ArmKind::Articulated),
+            step_limit: [LIMIT, LIMIT, LIMIT, 2.0 * LIMIT, 2.0 * LIMIT, 2.0 * LIMIT],
+            eps_m: 1e-5,
+            det_threshold: 0.002,
+        })
+    }
+
+    const Q: [f64; 6] = [0.4, 1.2, -1.0, 0.3, 0.2, -0.1];
+
+    /// The command whose exact solution is `q`.
+    fn command_for(c: &Checker, seq: u64, q: &[f64; 6]) -> PoseCommand {
+        let pose = c.cfg.manipulator.forward(&Joints::from_row_slice(q));
+        PoseCommand {
+            seq,
+            stamp_ns: 1_000_000 * seq,
+            position_m: pose.position.into(),
+            orientation_xyzw: pose.quaternion_xyzw(),
+            ..PoseCommand::default()
+        }
+    }
+
+    fn setpoint(seq: u64, command: &PoseCommand, joints: [f64; 6], status: SetpointStatus) -> JointSetpoint {
+        JointSetpoint {
+            seq,
+            stamp_ns: command.stamp_ns + 300_000,
+            command_seq: command.seq,
+            command_stamp_ns: command.stamp_ns,
+            joints,
+            det_j: 0.1,
+            status: status as u32,
+            ..JointSetpoint::default()
+        }
+    }
+
+    #[test]
+    fn exact_tracking_setpoints_pass_every_check() {
+        let mut c = checker();
+        for k in 1..=100u64 {
+            let cmd = command_for(&c, k, &Q);
+            c.on_sent(&cmd, None);
+            c.on_setpoint(&setpoint(10 + k, &cmd, Q, SetpointStatus::Tracking), cmd.stamp_ns + 500_000);
+        }
+        let r = c.report();
+        assert_eq!(r.setpoints.received, 100);
+        assert_eq!(r.setpoints.lost, 0);
+        assert_eq!(r.fk.checked, 100);
+        assert_eq!(r.fk.over_eps, 0);
+        assert!(r.fk.max_m.unwrap() < 1e-8);
+        assert_eq!(r.joint_steps.violations, 0);
+        assert_eq!(r.latency.samples, 100);
+        assert!((r.latency.p50_us.unwrap() - 500.0).abs() < 1.0, "{:?}", r.latency);
+        assert_eq!(r.timeline, vec![("tracking".to_owned(), 100)]);
+    }
+
+    #[test]
+    fn sequence_gaps_count_as_lost_setpoints_and_a_reset_as_a_daemon_restart() {
+        let mut c = checker();
+        let cmd = command_for(&c, 1, &Q);
+        c.on_sent(&cmd, None);
+        for seq in [5, 6, 9, 10, 14, 2, 3] {
+            c.on_setpoint(&setpoint(seq, &cmd, Q, SetpointStatus::Tracking), cmd.stamp_ns + 1);
+        }
+        let r = c.report();
+        assert_eq!(r.setpoints.lost, 2 + 3);
+        assert_eq!(r.setpoints.daemon_restarts, 1);
+        assert_eq!(r.setpoints.first_seq, Some(5));
+    }
+
+    #[test]
+    fn a_wrong_solution_shows_as_fk_error_above_eps() {
+        let mut c = checker();
+        let cmd = command_for(&c, 1, &Q);
+        c.on_sent(&cmd, None);
+        let mut off = Q;
+        off[1] += 1e-3; // ~1 mm at the hand
+        c.on_setpoint(&setpoint(1, &cmd, off, SetpointStatus::Tracking), 0);
+        let r = c.report();
+        assert_eq!(r.fk.checked, 1);
+        assert_eq!(r.fk.over_eps, 1);
+        assert!(r.fk.max_m.unwrap() > 1e-4);
+    }
+
+    #[test]
+    fn clamped_damped_and_holding_setpoints_are_not_fk_checked() {
+        let mut c = checker();
+        let cmd = command_for(&c, 1, &Q);
+        c.on_sent(&cmd, None);
+        let far = [0.0; 6];
+        let mut clamped = setpoint(1, &cmd, far, SetpointStatus::Tracking);
+        clamped.flags = JointSetpoint::FLAG_VELOCITY_LIMITED;
+        c.on_setpoint(&clamped, 0);
+        c.on_setpoint(&setpoint(2, &cmd, far, SetpointStatus::Damped), 0);
+        c.on_setpoint(&setpoint(3, &cmd, far, SetpointStatus::HoldingStale), 0);
+        let r = c.report();
+        assert_eq!(r.fk.checked, 0);
+        assert_eq!(r.statuses.get("tracking"), Some(&1));
+        assert_eq!(r.statuses.get("damped"), Some(&1));
+        assert_eq!(r.statuses.get("holding-stale"), Some(&1));
+    }
+
+    #[test]
+    fn a_joint_step_beyond_the_velocity_limit_is_a_violation_and_one_within_is_not() {
+        let mut c = checker();
+        let cmd = command_for(&c, 1, &Q);
+        c.on_sent(&cmd, None);
+        let mut q = Q;
+        c.on_setpoint(&setpoint(1, &cmd, q, SetpointStatus::Tracking), 0);
+        q[0] += LIMIT; // exactly at the limit: allowed
+        c.on_setpoint(&setpoint(2, &cmd, q, SetpointStatus::Tracking), 0);
+        q[2] -= LIMIT * 1.01;
+        c.on_setpoint(&setpoint(3, &cmd, q, SetpointStatus::Tracking), 0);
+        q[5] += 1.5 * LIMIT; // joint 6 may move twice as fast
+        c.on_setpoint(&setpoint(4, &cmd, q, SetpointStatus::Tracking), 0);
+        q[1] += 10.0; // after a gap: not a step
+        c.on_setpoint(&setpoint(6, &cmd, q, SetpointStatus::Tracking), 0);
+        let r = c.report();
+        assert_eq!(r.joint_steps.checked, 3);
+        assert_eq!(r.joint_steps.violations, 1);
+        assert!((r.joint_steps.max_ratio - 1.01).abs() < 1e-9);
+    }
+
+    #[test]
+    fn angle_steps_across_pi_are_measured_the_short_way() {
+        let mut c = checker();
+        let cmd = command_for(&c, 1, &Q);
+        c.on_sent(&cmd, None);
+        let mut q = Q;
+        q[3] = std::f64::consts::PI - 1e-3;
+        c.on_setpoint(&setpoint(1, &cmd, q, SetpointStatus::Tracking), 0);
+        q[3] = -std::f64::consts::PI + 1e-3;
+        c.on_setpoint(&setpoint(2, &cmd, q, SetpointStatus::Tracking), 0);
+        assert_eq!(c.report().joint_steps.violations, 0);
+    }
+
+    #[test]
+    fn answers_to_injected_faults_are_counted_by_status_and_kind() {
+        let mut c = checker();
+        let good = command_for(&c, 1, &Q);
+        c.on_sent(&good, None);
+        c.on_setpoint(&setpoint(1, &good, Q, SetpointStatus::Tracking), 0);
+        let mut bad = command_for(&c, 2, &Q);
+        bad.position_m[0] = f64::NAN;
+        c.on_sent(&bad, Some(FaultKind::Nan));
+        c.on_setpoint(&setpoint(2, &bad, Q, SetpointStatus::Rejected), 0);
+        c.on_setpoint(&setpoint(3, &bad, Q, SetpointStatus::Rejected), 0);
+        let good = command_for(&c, 3, &Q);
+        c.on_sent(&good, None);
+        c.on_setpoint(&setpoint(4, &good, Q, SetpointStatus::Tracking), 0);
+        let r = c.report();
+        assert_eq!(r.faults.len(), 1);
+        assert_eq!(r.faults[0].kind, "nan");
+        assert_eq!(r.faults[0].sent, 1);
+        assert_eq!(r.faults[0].answered.get("rejected"), Some(&2));
+        assert_eq!(
+            r.timeline,
+            vec![("tracking".to_owned(), 1), ("rejected".to_owned(), 2), ("tracking".to_owned(), 1)]
+        );
+        assert_eq!(r.fk.checked, 2, "the spoiled command is not FK-checked");
+    }
+
+    #[test]
+    fn latency_is_measured_once_per_command_and_only_for_commands_this_client_sent() {
+        let mut c = checker();
+        let cmd = command_for(&c, 1, &Q);
+        c.on_sent(&cmd, None);
+        c.on_setpoint(&setpoint(1, &cmd, Q, SetpointStatus::Tracking), cmd.stamp_ns + 400_000);
+        c.on_setpoint(&setpoint(2, &cmd, Q, SetpointStatus::HoldingStale), cmd.stamp_ns + 900_000_000);
+        // An answer to another controller's command (same seq, other stamp).
+        let mut foreign = command_for(&c, 2, &Q);
+        foreign.stamp_ns += 7;
+        c.on_setpoint(&setpoint(3, &foreign, Q, SetpointStatus::Tracking), foreign.stamp_ns + 1);
+        let r = c.report();
+        assert_eq!(r.latency.samples, 1);
+        assert_eq!(r.fk.unmatched_tracking, 1);
+    }
+
+    #[test]
+    fn unknown_status_codes_are_counted_as_unknown() {
+        let mut c = checker();
+        let cmd = command_for(&c, 1, &Q);
+        let mut sp = setpoint(1, &cmd, Q, SetpointStatus::Tracking);
+        sp.status = 99;
+        c.on_setpoint(&sp, 0);
+        assert_eq!(c.report().statuses.get("unknown"), Some(&1));
+    }
+
+    #[test]
+    fn a_daemon_that_stops_answering_shows_as_a_long_receive_gap() {
+        let mut c = checker();
+        let cmd = command_for(&c, 1, &Q);
+        c.on_setpoint(&setpoint(1, &cmd, Q, SetpointStatus::Tracking), 1_000_000);
+        c.on_setpoint(&setpoint(2, &cmd, Q, SetpointStatus::Tracking), 2_000_000);
+        c.finish(3_002_000_000);
+        assert_eq!(c.report().setpoints.max_receive_gap_ms, 3000.0);
+    }
+
+    #[test]
+    fn the_window_restarts_after_it_is_taken() {
+        let mut c = checker();
+        let cmd = command_for(&c, 1, &Q);
+        c.on_sent(&cmd, None);
+        c.on_setpoint(&setpoint(1, &cmd, Q, SetpointStatus::Tracking), 0);
+        let w = c.take_window();
+        assert_eq!((w.setpoints, w.following()), (1, 1));
+        assert!(w.fk_max_m().is_some());
+        assert_eq!(c.window.setpoints, 0);
+        assert!(c.window.fk_max_m().is_none());
+        assert_eq!(c.total.setpoints, 1);
+    }
+}

@@ -1,0 +1,322 @@
+//! The final report (printed as text, or as one JSON object with `--json`) and the live line.
+//!
+//! The JSON keys are what the end-to-end tests read; units are in the key names (`_m`, `_us`,
+//! `_ms`, `_s`). Values that do not exist yet (no FK-checked setpoint, no latency sample) are
+//! `null` rather than a made-up number.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+use messages::LoopStatus;
+use serde::Serialize;
+
+use crate::checker::Window;
+
+/// Status name → count.
+pub type StatusCounts = BTreeMap<String, u64>;
+
+/// Everything about one run.
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    /// `hold`, `circle` or `line`.
+    pub pattern: String,
+    /// The config file read.
+    pub config: String,
+    /// The command service.
+    pub command_service: String,
+    /// The setpoint service.
+    pub setpoint_service: String,
+    /// Command rate asked for, Hz.
+    pub rate_hz: f64,
+    /// Time the pattern ran, s (from the first setpoint to the end of publishing).
+    pub duration_s: f64,
+    /// Publishing deadlines missed because the client itself ran late (skipped, not sent late).
+    pub publish_deadlines_skipped: u64,
+    /// Commands not sent because of `--pause-after`/`--pause-for`.
+    pub paused_commands: u64,
+    /// Receive or publish calls that failed (each retried on the next iteration).
+    pub port_errors: u64,
+    /// Whether the run ended early on SIGINT/SIGTERM.
+    pub interrupted: bool,
+    /// The checks.
+    #[serde(flatten)]
+    pub check: CheckReport,
+    /// The daemon's last loop status, if one arrived.
+    pub loop_status: Option<LoopStatusReport>,
+}
+
+/// What the checker found.
+#[derive(Debug, Clone, Serialize)]
+pub struct CheckReport {
+    /// Commands published (good and spoiled).
+    pub commands_sent: u64,
+    /// Setpoint sequence.
+    pub setpoints: SetpointCounts,
+    /// Setpoints per status.
+    pub statuses: StatusCounts,
+    /// Runs of equal status, in order: `[name, count]`.
+    pub timeline: Vec<(String, u64)>,
+    /// Status changes after the timeline filled up.
+    pub timeline_changes_dropped: u64,
+    /// Status of the last setpoint received.
+    pub last_status: Option<String>,
+    /// Forward-kinematics check.
+    pub fk: FkReport,
+    /// End-to-end latency.
+    pub latency: LatencyReport,
+    /// Joint steps against the velocity limits.
+    pub joint_steps: StepReport,
+    /// Jacobian determinant.
+    pub det_j: DetReport,
+    /// Answers to injected faults, per kind.
+    pub faults: Vec<FaultReport>,
+}
+
+/// Setpoint sequence numbers.
+#[derive(Debug, Clone, Serialize)]
+pub struct SetpointCounts {
+    /// Setpoints received.
+    pub received: u64,
+    /// Setpoints missing from the sequence (gaps in `seq`).
+    pub lost: u64,
+    /// Times `seq` went backwards (the daemon restarted).
+    pub daemon_restarts: u64,
+    /// `seq` of the first setpoint received.
+    pub first_seq: Option<u64>,
+    /// `seq` of the last setpoint received.
+    pub last_seq: Option<u64>,
+    /// Setpoints with a NaN or infinite joint (a daemon bug).
+    pub non_finite_joints: u64,
+    /// Longest time between two received setpoints, ms.
+    pub max_receive_gap_ms: f64,
+}
+
+/// FK error of the setpoints that claim to solve their command (tracking, not clamped).
+#[derive(Debug, Clone, Serialize)]
+pub struct FkReport {
+    /// The solver's ε from the config, m.
+    pub eps_m: f64,
+    /// Setpoints checked.
+    pub checked: u64,
+    /// Checked setpoints whose FK position error exceeds ε.
+    pub over_eps: u64,
+    /// Tracking setpoints answering a command this client did not send (or no longer remembers).
+    pub unmatched_tracking: u64,
+    /// Median FK position error, m.
+    pub p50_m: Option<f64>,
+    /// 99th percentile, m.
+    pub p99_m: Option<f64>,
+    /// Largest, m.
+    pub max_m: Option<f64>,
+    /// Largest orientation error (sin of the angle).
+    pub orientation_max: f64,
+}
+
+/// Receive time − command stamp, for the first setpoint answering each command.
+#[derive(Debug, Clone, Serialize)]
+pub struct LatencyReport {
+    /// Commands measured.
+    pub samples: u64,
+    /// Median, µs.
+    pub p50_us: Option<f64>,
+    /// 99th percentile, µs.
+    pub p99_us: Option<f64>,
+    /// Largest, µs.
+    pub max_us: Option<f64>,
+}
+
+/// Joint steps between consecutive setpoints.
+#[derive(Debug, Clone, Serialize)]
+pub struct StepReport {
+    /// Pairs of consecutive setpoints checked.
+    pub checked: u64,
+    /// Pairs where a joint moved more than its limit × period (+1e-9).
+    pub violations: u64,
+    /// Largest step / limit over all joints (1.0 = at the limit).
+    pub max_ratio: f64,
+    /// Largest step per joint, rad or m.
+    pub max_step: [f64; 6],
+    /// The limit per tick per joint, rad or m (`null` = unlimited).
+    pub limit_per_tick: [Option<f64>; 6],
+}
+
+/// |det J| of the setpoints.
+#[derive(Debug, Clone, Serialize)]
+pub struct DetReport {
+    /// The config's `singularity.det-threshold`.
+    pub threshold: f64,
+    /// Smallest |det_j| reported by the daemon.
+    pub min_abs_reported: Option<f64>,
+    /// Smallest |det J| recomputed from the setpoint joints.
+    pub min_abs_computed: Option<f64>,
+    /// Setpoints whose reported |det_j| is below the threshold.
+    pub below_threshold: u64,
+}
+
+/// Answers to one kind of injected fault.
+#[derive(Debug, Clone, Serialize)]
+pub struct FaultReport {
+    /// The fault kind.
+    pub kind: String,
+    /// Spoiled commands sent.
+    pub sent: u64,
+    /// Setpoints answering them, per status.
+    pub answered: StatusCounts,
+}
+
+/// The daemon's [`LoopStatus`], in report form.
+#[derive(Debug, Clone, Serialize)]
+pub struct LoopStatusReport {
+    /// Ticks run.
+    pub ticks: u64,
+    /// Deadline misses.
+    pub deadline_misses: u64,
+    /// Skipped periods.
+    pub skipped_periods: u64,
+    /// Commands rejected.
+    pub rejected_commands: u64,
+    /// Commands unreachable.
+    pub unreachable_commands: u64,
+    /// Ticks held stale.
+    pub stale_ticks: u64,
+    /// Wake-up lateness p99 over the last window, µs.
+    pub wake_lateness_p99_us: f64,
+    /// Tick duration p99 over the last window, µs.
+    pub tick_duration_p99_us: f64,
+}
+
+impl From<&LoopStatus> for LoopStatusReport {
+    fn from(s: &LoopStatus) -> Self {
+        Self {
+            ticks: s.ticks,
+            deadline_misses: s.deadline_misses,
+            skipped_periods: s.skipped_periods,
+            rejected_commands: s.rejected_commands,
+            unreachable_commands: s.unreachable_commands,
+            stale_ticks: s.stale_ticks,
+            wake_lateness_p99_us: s.wake_lateness_ns[LoopStatus::P99] as f64 * 1e-3,
+            tick_duration_p99_us: s.tick_duration_ns[LoopStatus::P99] as f64 * 1e-3,
+        }
+    }
+}
+
+fn metres(v: Option<f64>) -> String {
+    v.map_or_else(|| "-".to_owned(), |v| format!("{v:.2e} m"))
+}
+
+fn micros(v: Option<f64>) -> String {
+    v.map_or_else(|| "-".to_owned(), |v| format!("{v:.0} µs"))
+}
+
+fn statuses(counts: &StatusCounts) -> String {
+    if counts.is_empty() {
+        return "-".to_owned();
+    }
+    counts.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(" ")
+}
+
+/// The line printed once a second: totals so far, and the last second's FK error and statuses.
+pub fn live_line(elapsed_s: f64, tracked_total: u64, lost_total: u64, window: &Window) -> String {
+    format!(
+        "t={elapsed_s:5.1}s tracked={tracked_total} lost={lost_total} | last 1 s: setpoints={} fk_err p50={} max={} | {}",
+        window.setpoints,
+        metres(window.fk_quantile_m(0.5)),
+        metres(window.fk_max_m()),
+        statuses(&window.status_counts()),
+    )
+}
+
+impl Report {
+    /// The human-readable report.
+    pub fn to_text(&self) -> String {
+        let c = &self.check;
+        let mut s = String::new();
+        // Writing to a String cannot fail.
+        let _ = writeln!(
+            s,
+            "duj-client {} on {} ({}): {:.1} s at {} Hz{}",
+            self.pattern,
+            self.command_service,
+            self.config,
+            self.duration_s,
+            self.rate_hz,
+            if self.interrupted { ", interrupted" } else { "" }
+        );
+        let _ = writeln!(
+            s,
+            "  commands    sent={} paused={} deadlines skipped={} port errors={}",
+            c.commands_sent, self.paused_commands, self.publish_deadlines_skipped, self.port_errors
+        );
+        let sp = &c.setpoints;
+        let _ = writeln!(
+            s,
+            "  setpoints   received={} lost={} daemon restarts={} max gap={:.1} ms{}",
+            sp.received,
+            sp.lost,
+            sp.daemon_restarts,
+            sp.max_receive_gap_ms,
+            if sp.non_finite_joints > 0 {
+                format!(" NON-FINITE JOINTS={}", sp.non_finite_joints)
+            } else {
+                String::new()
+            }
+        );
+        let _ = writeln!(s, "  statuses    {}", statuses(&c.statuses));
+        let fk = &c.fk;
+        let _ = writeln!(
+            s,
+            "  fk error    checked={} p50={} p99={} max={} over eps ({:.0e} m)={} orientation max={:.1e}",
+            fk.checked,
+            metres(fk.p50_m),
+            metres(fk.p99_m),
+            metres(fk.max_m),
+            fk.eps_m,
+            fk.over_eps,
+            fk.orientation_max
+        );
+        let l = &c.latency;
+        let _ = writeln!(
+            s,
+            "  latency     samples={} p50={} p99={} max={}",
+            l.samples,
+            micros(l.p50_us),
+            micros(l.p99_us),
+            micros(l.max_us)
+        );
+        let j = &c.joint_steps;
+        let _ = writeln!(
+            s,
+            "  joint steps checked={} violations={} max step/limit={:.3}",
+            j.checked, j.violations, j.max_ratio
+        );
+        let d = &c.det_j;
+        let _ = writeln!(
+            s,
+            "  |det J|     min reported={} min recomputed={} below {}={}",
+            d.min_abs_reported.map_or("-".to_owned(), |v| format!("{v:.2e}")),
+            d.min_abs_computed.map_or("-".to_owned(), |v| format!("{v:.2e}")),
+            d.threshold,
+            d.below_threshold
+        );
+        for f in &c.faults {
+            let _ =
+                writeln!(s, "  injected    {} sent={} answered: {}", f.kind, f.sent, statuses(&f.answered));
+        }
+        if let Some(ls) = &self.loop_status {
+            let _ = writeln!(
+                s,
+                "  daemon      ticks={} deadline misses={} skipped={} rejected={} unreachable={} stale ticks={} \
+                 wake p99={:.0} µs tick p99={:.0} µs",
+                ls.ticks,
+                ls.deadline_misses,
+                ls.skipped_periods,
+                ls.rejected_commands,
+                ls.unreachable_commands,
+                ls.stale_ticks,
+                ls.wake_lateness_p99_us,
+                ls.tick_duration_p99_us
+            );
+        }
+        s
+    }
+}

@@ -1,0 +1,266 @@
+//! The controller loop: wait for the daemon, then publish a command every period on absolute
+//! deadlines and drain the setpoints at least every [`POLL_NS`] in between.
+//!
+//! This is not a real-time loop (`std::thread::sleep`, formatting once a second), and it need
+//! not be: the command is stamped when it is sent, and a deadline the client itself misses is
+//! skipped and counted rather than sent late in a burst. What must hold is the polling: the
+//! setpoint subscriber buffers 16 samples, 16 ms at 1 kHz, and the client drains it every
+//! iteration.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+use dujd::io::ClientPorts;
+use dujd::rt::monotonic_now_ns;
+use messages::{LoopStatus, PoseCommand};
+
+use crate::checker::Checker;
+use crate::cli::{FaultKind, Injection};
+use crate::pattern::Pattern;
+use crate::report::live_line;
+
+/// The longest sleep between two drains of the setpoint buffer, ns (the timer slack of a
+/// normal thread is 50 µs, so this keeps the real gap below 200 µs).
+pub const POLL_NS: u64 = 150_000;
+/// After the last command, setpoints are drained this long so its answers are counted, ns.
+pub const GRACE_NS: u64 = 20_000_000;
+const NS_PER_S: f64 = 1e9;
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// The motion.
+    pub pattern: Pattern,
+    /// The orientation of the fixed-orientation patterns, `[x, y, z, w]`.
+    pub quaternion: [f64; 4],
+    /// Command rate, Hz.
+    pub rate_hz: f64,
+    /// How long to publish, s.
+    pub duration_s: f64,
+    /// Spoiled commands.
+    pub injections: Vec<Injection>,
+    /// `(start, length)` of the pause, s into the run.
+    pub pause: Option<(f64, f64)>,
+    /// Print the live line once a second.
+    pub live: bool,
+}
+
+/// How the run went, besides what the checker saw.
+#[derive(Debug, Clone, Default)]
+pub struct Outcome {
+    /// Time spent publishing, s.
+    pub duration_s: f64,
+    /// Publishing deadlines skipped because the client ran late.
+    pub deadlines_skipped: u64,
+    /// Deadlines on which nothing was sent because of the pause.
+    pub paused_commands: u64,
+    /// Receive or publish calls that failed (and were retried on the next iteration).
+    pub port_errors: u64,
+    /// Stopped by SIGINT/SIGTERM.
+    pub interrupted: bool,
+    /// The daemon's latest loop status.
+    pub loop_status: Option<LoopStatus>,
+}
+
+impl Plan {
+    /// The command with sequence number `seq` for time `t` (s into the run), spoiled if an
+    /// injection covers `seq`.
+    pub fn command(&self, seq: u64, t: f64, stamp_ns: u64) -> (PoseCommand, Option<FaultKind>) {
+        let (mut position, mut quaternion) = self.pattern.pose_at(t, self.quaternion);
+        let fault = self.injections.iter().find(|i| i.seqs.contains(&seq)).map(|i| i.kind);
+        if let Some(kind) = fault {
+            kind.apply(&mut position, &mut quaternion);
+        }
+        let command = PoseCommand {
+            seq,
+            stamp_ns,
+            position_m: position,
+            orientation_xyzw: quaternion,
+            ..PoseCommand::default()
+        };
+        (command, fault)
+    }
+
+    /// Whether `t` (s into the run) falls in the pause.
+    pub fn paused(&self, t: f64) -> bool {
+        self.pause.is_some_and(|(start, len)| t >= start && t < start + len)
+    }
+}
+
+fn sleep_until(deadline_ns: u64) {
+    let now = monotonic_now_ns();
+    if deadline_ns > now {
+        std::thread::sleep(Duration::from_nanos(deadline_ns - now));
+    }
+}
+
+/// Drains every pending setpoint into the checker; `false` if receiving failed.
+fn drain(ports: &mut ClientPorts, checker: &mut Checker) -> bool {
+    ports.receive_setpoints(|sp| checker.on_setpoint(sp, monotonic_now_ns())).is_ok()
+}
+
+/// How waiting for the daemon ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Waited {
+    /// A setpoint arrived.
+    Answered,
+    /// None arrived in time.
+    TimedOut,
+    /// A stop signal arrived first.
+    Interrupted,
+}
+
+/// Polls for the daemon's first setpoint for up to `wait_s`.
+pub fn wait_for_daemon(
+    ports: &mut ClientPorts,
+    checker: &mut Checker,
+    wait_s: f64,
+    stop: &AtomicBool,
+) -> Waited {
+    let deadline = monotonic_now_ns() + (wait_s * NS_PER_S) as u64;
+    loop {
+        if stop.load(Ordering::Relaxed) {
+            return Waited::Interrupted;
+        }
+        // A failed receive is retried until the deadline: the daemon may be starting.
+        drain(ports, checker);
+        if checker.total.setpoints > 0 {
+            return Waited::Answered;
+        }
+        if monotonic_now_ns() >= deadline {
+            return Waited::TimedOut;
+        }
+        ports.update_connections();
+        sleep_until(monotonic_now_ns() + 1_000_000);
+    }
+}
+
+/// Runs the plan: publishes, drains and checks until the duration is over or `stop` is set.
+pub fn run(ports: &mut ClientPorts, plan: &Plan, checker: &mut Checker, stop: &AtomicBool) -> Outcome {
+    let period_ns = ((NS_PER_S / plan.rate_hz).round() as u64).max(1);
+    let start = monotonic_now_ns();
+    let end = start + (plan.duration_s * NS_PER_S) as u64;
+    let mut out = Outcome::default();
+    let mut next_publish = start;
+    let mut next_live = start + 1_000_000_000;
+    let mut seq = 0u64;
+    // Warn once per kind of port failure; count every one.
+    let (mut warned_receive, mut warned_publish) = (false, false);
+
+    loop {
+        if stop.load(Ordering::Relaxed) {
+            out.interrupted = true;
+            break;
+        }
+        if !drain(ports, checker) {
+            out.port_errors += 1;
+            if !std::mem::replace(&mut warned_receive, true) {
+                eprintln!("duj-client: warning: receiving setpoints failed; retrying");
+            }
+        }
+        let now = monotonic_now_ns();
+        if now >= end {
+            break;
+        }
+        if now >= next_publish {
+            let t = (next_publish - start) as f64 / NS_PER_S;
+            if plan.paused(t) {
+                out.paused_commands += 1;
+            } else {
+                seq += 1;
+                let (command, fault) = plan.command(seq, t, monotonic_now_ns());
+                checker.on_sent(&command, fault);
+                if ports.publish_command(&command).is_err() {
+                    out.port_errors += 1;
+                    if !std::mem::replace(&mut warned_publish, true) {
+                        eprintln!("duj-client: warning: publishing a command failed; continuing");
+                    }
+                }
+            }
+            next_publish += period_ns;
+            if next_publish <= now {
+                let missed = (now - next_publish) / period_ns + 1;
+                next_publish += missed * period_ns;
+                out.deadlines_skipped += missed;
+            }
+        }
+        if now >= next_live {
+            next_live += 1_000_000_000;
+            if let Ok(Some(status)) = ports.latest_status() {
+                out.loop_status = Some(status);
+            }
+            let window = checker.take_window();
+            if plan.live {
+                let elapsed = (now - start) as f64 / NS_PER_S;
+                eprintln!("{}", live_line(elapsed, checker.total.following(), checker.lost(), &window));
+                if window.setpoints == 0 {
+                    eprintln!("duj-client: warning: no setpoints in the last second; has dujd stopped?");
+                }
+            }
+        }
+        sleep_until(next_publish.min(now + POLL_NS).min(end));
+    }
+    out.duration_s = (monotonic_now_ns() - start) as f64 / NS_PER_S;
+
+    // The answers to the last commands are still on their way.
+    let grace_end = monotonic_now_ns() + GRACE_NS;
+    while monotonic_now_ns() < grace_end && !stop.load(Ordering::Relaxed) {
+        drain(ports, checker);
+        sleep_until(monotonic_now_ns() + POLL_NS);
+    }
+    drain(ports, checker);
+    checker.finish(monotonic_now_ns());
+    if let Ok(Some(status)) = ports.latest_status() {
+        out.loop_status = Some(status);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pattern::{eq16_quaternion, EQ16_POSITION};
+
+    fn plan(injections: Vec<Injection>, pause: Option<(f64, f64)>) -> Plan {
+        Plan {
+            pattern: Pattern::Hold { position: EQ16_POSITION },
+            quaternion: eq16_quaternion(),
+            rate_hz: 1000.0,
+            duration_s: 1.0,
+            injections,
+            pause,
+            live: false,
+        }
+    }
+
+    #[test]
+    fn commands_carry_their_seq_and_stamp_and_the_pattern_pose() {
+        let (c, fault) = plan(vec![], None).command(7, 0.5, 123);
+        assert_eq!((c.seq, c.stamp_ns, fault), (7, 123, None));
+        assert_eq!(c.position_m, EQ16_POSITION);
+        assert_eq!(c.orientation_xyzw, eq16_quaternion());
+        assert_eq!((c.flags, c._reserved), (0, 0));
+    }
+
+    #[test]
+    fn only_commands_inside_an_injection_range_are_spoiled() {
+        let p = plan(vec!["nan-at=10..12".parse().unwrap(), "out-of-reach-at=20".parse().unwrap()], None);
+        let fault = |seq| p.command(seq, 0.0, 0).1;
+        assert_eq!(fault(9), None);
+        assert_eq!(fault(10), Some(FaultKind::Nan));
+        assert!(p.command(11, 0.0, 0).0.position_m[0].is_nan());
+        assert_eq!(fault(12), None);
+        assert_eq!(fault(20), Some(FaultKind::OutOfReach));
+        assert_eq!(fault(21), None);
+    }
+
+    #[test]
+    fn the_pause_covers_its_start_but_not_its_end() {
+        let p = plan(vec![], Some((1.0, 0.5)));
+        assert!(!p.paused(0.999));
+        assert!(p.paused(1.0));
+        assert!(p.paused(1.49));
+        assert!(!p.paused(1.5));
+        assert!(!plan(vec![], None).paused(1.0));
+    }
+}

@@ -1,0 +1,327 @@
+//! The layout JSON (`messages::layout::to_json`) that foreign mirrors are checked against:
+//! well-formed JSON that lists every payload type with every field, in memory order.
+//!
+//! Parsed with a small JSON reader written here rather than a dependency, so the `messages`
+//! crate stays free of dev-dependencies; it accepts exactly the JSON grammar (RFC 8259) and
+//! fails on anything else, trailing bytes included.
+
+use std::collections::BTreeMap;
+
+use messages::layout::{describe, to_json};
+use messages::{JointSetpoint, LoopStatus, PoseCommand};
+
+#[derive(Debug, Clone, PartialEq)]
+enum Json {
+    Null,
+    Bool(bool),
+    Number(f64),
+    String(String),
+    Array(Vec<Json>),
+    Object(BTreeMap<String, Json>),
+}
+
+impl Json {
+    fn get(&self, key: &str) -> &Json {
+        match self {
+            Json::Object(m) => m.get(key).unwrap_or_else(|| panic!("missing key {key:?} in {self:?}")),
+            _ => panic!("{self:?} is not an object"),
+        }
+    }
+    fn str(&self) -> &str {
+        match self {
+            Json::String(s) => s,
+            _ => panic!("{self:?} is not a string"),
+        }
+    }
+    fn usize(&self) -> usize {
+        match self {
+            Json::Number(n) if n.fract() == 0.0 && *n >= 0.0 => *n as usize,
+            _ => panic!("{self:?} is not a non-negative integer"),
+        }
+    }
+    fn array(&self) -> &[Json] {
+        match self {
+            Json::Array(a) => a,
+            _ => panic!("{self:?} is not an array"),
+        }
+    }
+    fn keys(&self) -> Vec<&str> {
+        match self {
+            Json::Object(m) => m.keys().map(String::as_str).collect(),
+            _ => panic!("{self:?} is not an object"),
+        }
+    }
+}
+
+#[derive(Debug)]
+struct Parser<'a> {
+    s: &'a [u8],
+    i: usize,
+}
+
+impl Parser<'_> {
+    fn parse(text: &str) -> Result<Json, String> {
+        let mut p = Parser { s: text.as_bytes(), i: 0 };
+        let v = p.value()?;
+        p.ws();
+        if p.i != p.s.len() {
+            return Err(format!("trailing bytes at {}", p.i));
+        }
+        Ok(v)
+    }
+
+    fn ws(&mut self) {
+        while matches!(self.s.get(self.i), Some(b' ' | b'\t' | b'\n' | b'\r')) {
+            self.i += 1;
+        }
+    }
+
+    fn eat(&mut self, c: u8) -> Result<(), String> {
+        self.ws();
+        if self.s.get(self.i) == Some(&c) {
+            self.i += 1;
+            Ok(())
+        } else {
+            Err(format!("expected {:?} at {}", c as char, self.i))
+        }
+    }
+
+    fn literal(&mut self, word: &str, v: Json) -> Result<Json, String> {
+        if self.s[self.i..].starts_with(word.as_bytes()) {
+            self.i += word.len();
+            Ok(v)
+        } else {
+            Err(format!("bad literal at {}", self.i))
+        }
+    }
+
+    fn value(&mut self) -> Result<Json, String> {
+        self.ws();
+        match self.s.get(self.i).copied() {
+            Some(b'{') => {
+                self.i += 1;
+                let mut m = BTreeMap::new();
+                self.ws();
+                if self.s.get(self.i) == Some(&b'}') {
+                    self.i += 1;
+                    return Ok(Json::Object(m));
+                }
+                loop {
+                    self.ws();
+                    let k = self.string()?;
+                    self.eat(b':')?;
+                    let v = self.value()?;
+                    if m.insert(k.clone(), v).is_some() {
+                        return Err(format!("duplicate key {k:?}"));
+                    }
+                    self.ws();
+                    match self.s.get(self.i) {
+                        Some(b',') => self.i += 1,
+                        Some(b'}') => {
+                            self.i += 1;
+                            return Ok(Json::Object(m));
+                        }
+                        _ => return Err(format!("expected ',' or '}}' at {}", self.i)),
+                    }
+                }
+            }
+            Some(b'[') => {
+                self.i += 1;
+                let mut a = Vec::new();
+                self.ws();
+                if self.s.get(self.i) == Some(&b']') {
+                    self.i += 1;
+                    return Ok(Json::Array(a));
+                }
+                loop {
+                    a.push(self.value()?);
+                    self.ws();
+                    match self.s.get(self.i) {
+                        Some(b',') => self.i += 1,
+                        Some(b']') => {
+                            self.i += 1;
+                            return Ok(Json::Array(a));
+                        }
+                        _ => return Err(format!("expected ',' or ']' at {}", self.i)),
+                    }
+                }
+            }
+            Some(b'"') => self.string().map(Json::String),
+            Some(b't') => self.literal("true", Json::Bool(true)),
+            Some(b'f') => self.literal("false", Json::Bool(false)),
+            Some(b'n') => self.literal("null", Json::Null),
+            Some(b'-' | b'0'..=b'9') => self.number(),
+            _ => Err(format!("unexpected byte at {}", self.i)),
+        }
+    }
+
+    fn string(&mut self) -> Result<String, String> {
+        if self.s.get(self.i) != Some(&b'"') {
+            return Err(format!("expected a string at {}", self.i));
+        }
+        self.i += 1;
+        let mut out = String::new();
+        loop {
+            let c = *self.s.get(self.i).ok_or("unterminated string")?;
+            self.i += 1;
+            match c {
+                b'"' => return Ok(out),
+                b'\\' => {
+                    let e = *self.s.get(self.i).ok_or("unterminated escape")?;
+                    self.i += 1;
+                    match e {
+                        b'"' => out.push('"'),
+                        b'\\' => out.push('\\'),
+                        b'/' => out.push('/'),
+                        b'b' => out.push('\u{8}'),
+                        b'f' => out.push('\u{c}'),
+                        b'n' => out.push('\n'),
+                        b'r' => out.push('\r'),
+                        b't' => out.push('\t'),
+                        b'u' => {
+                            let hex = self.s.get(self.i..self.i + 4).ok_or("short \\u escape")?;
+                            let code =
+                                u32::from_str_radix(std::str::from_utf8(hex).map_err(|e| e.to_string())?, 16)
+                                    .map_err(|e| e.to_string())?;
+                            out.push(char::from_u32(code).ok_or("surrogate in \\u escape")?);
+                            self.i += 4;
+                        }
+                        _ => return Err(format!("bad escape at {}", self.i)),
+                    }
+                }
+                c if c < 0x20 => return Err(format!("control character in string at {}", self.i)),
+                _ => {
+                    // Copy one UTF-8 sequence.
+                    let start = self.i - 1;
+                    let len = match c {
+                        0x00..=0x7f => 1,
+                        0xc0..=0xdf => 2,
+                        0xe0..=0xef => 3,
+                        _ => 4,
+                    };
+                    let bytes = self.s.get(start..start + len).ok_or("cut UTF-8 sequence")?;
+                    out.push_str(std::str::from_utf8(bytes).map_err(|e| e.to_string())?);
+                    self.i = start + len;
+                }
+            }
+        }
+    }
+
+    fn number(&mut self) -> Result<Json, String> {
+        let start = self.i;
+        while matches!(self.s.get(self.i), Some(b'-' | b'+' | b'.' | b'e' | b'E' | b'0'..=b'9')) {
+            self.i += 1;
+        }
+        let text = std::str::from_utf8(&self.s[start..self.i]).map_err(|e| e.to_string())?;
+        let leading_zero = text.trim_start_matches('-').starts_with('0')
+            && text.trim_start_matches('-').len() > 1
+            && !text.trim_start_matches('-')[1..].starts_with(['.', 'e', 'E']);
+        if leading_zero || text.ends_with(['.', '-', '+', 'e', 'E']) {
+            return Err(format!("bad number {text:?}"));
+        }
+        text.parse().map(Json::Number).map_err(|_| format!("bad number {text:?}"))
+    }
+}
+
+fn layouts_json() -> Json {
+    let text = to_json(&describe());
+    Parser::parse(&text).unwrap_or_else(|e| panic!("layout JSON is malformed: {e}\n{text}"))
+}
+
+#[test]
+fn layout_json_is_well_formed_and_lists_the_three_payloads_in_order() {
+    let json = layouts_json();
+    let types: Vec<(&str, &str)> =
+        json.array().iter().map(|t| (t.get("type_name").str(), t.get("rust_name").str())).collect();
+    assert_eq!(
+        types,
+        [
+            (PoseCommand::TYPE_NAME, "PoseCommand"),
+            (JointSetpoint::TYPE_NAME, "JointSetpoint"),
+            (LoopStatus::TYPE_NAME, "LoopStatus"),
+        ]
+    );
+    assert_eq!(
+        types.iter().map(|t| t.0).collect::<Vec<_>>(),
+        ["dujd.PoseCommand.v1", "dujd.JointSetpoint.v1", "dujd.LoopStatus.v1"]
+    );
+}
+
+#[test]
+fn every_type_has_exactly_the_documented_keys_and_its_compiler_size_and_alignment() {
+    let json = layouts_json();
+    let sizes = [
+        (core::mem::size_of::<PoseCommand>(), core::mem::align_of::<PoseCommand>()),
+        (core::mem::size_of::<JointSetpoint>(), core::mem::align_of::<JointSetpoint>()),
+        (core::mem::size_of::<LoopStatus>(), core::mem::align_of::<LoopStatus>()),
+    ];
+    for (t, (size, align)) in json.array().iter().zip(sizes) {
+        assert_eq!(t.keys(), ["align", "fields", "rust_name", "size", "type_name"]);
+        assert_eq!((t.get("size").usize(), t.get("align").usize()), (size, align));
+        for f in t.get("fields").array() {
+            assert_eq!(f.keys(), ["kind", "name", "offset", "size"]);
+        }
+    }
+    assert_eq!(sizes.map(|s| s.0), [80, 112, 152]);
+}
+
+#[test]
+fn fields_tile_each_type_in_memory_order_with_kinds_that_match_their_sizes() {
+    for t in layouts_json().array() {
+        let name = t.get("rust_name").str();
+        let mut end = 0;
+        for f in t.get("fields").array() {
+            let (offset, size, kind) = (f.get("offset").usize(), f.get("size").usize(), f.get("kind").str());
+            assert_eq!(offset, end, "{name}.{}: gap or overlap", f.get("name").str());
+            end = offset + size;
+            // "u64" -> 8, "f64[3]" -> 24.
+            let (scalar, count) = match kind.split_once('[') {
+                Some((s, n)) => (s, n.trim_end_matches(']').parse::<usize>().unwrap()),
+                None => (kind, 1),
+            };
+            let bits: usize = scalar[1..].parse().unwrap_or_else(|_| panic!("kind {kind:?}"));
+            assert!(matches!(&scalar[..1], "u" | "i" | "f"), "kind {kind:?}");
+            assert_eq!(bits / 8 * count, size, "{name}.{}: kind {kind} vs size {size}", f.get("name").str());
+        }
+        assert_eq!(end, t.get("size").usize(), "{name}: trailing padding");
+    }
+}
+
+#[test]
+fn field_names_match_the_protocol_tables() {
+    let json = layouts_json();
+    let names: Vec<Vec<&str>> = json
+        .array()
+        .iter()
+        .map(|t| t.get("fields").array().iter().map(|f| f.get("name").str()).collect())
+        .collect();
+    assert_eq!(names[0], ["seq", "stamp_ns", "position_m", "orientation_xyzw", "flags", "_reserved"]);
+    assert_eq!(
+        names[1],
+        [
+            "seq",
+            "stamp_ns",
+            "command_seq",
+            "command_stamp_ns",
+            "joints",
+            "cpe_m",
+            "det_j",
+            "status",
+            "branch",
+            "iterations",
+            "flags"
+        ]
+    );
+    assert_eq!(names[2].len(), 14);
+    assert_eq!((names[2][0], names[2][13]), ("seq", "mode"));
+}
+
+#[test]
+fn the_reader_here_rejects_malformed_json() {
+    for bad in
+        ["", "[", "[1,]", "{\"a\":1,}", "{\"a\" 1}", "[01]", "[1.]", "\"a", "[] x", "{\"a\":1,\"a\":2}"]
+    {
+        assert!(Parser::parse(bad).is_err(), "{bad:?} accepted");
+    }
+    assert_eq!(Parser::parse(" [1, -2.5e3, \"\\u0041\", true, null] ").unwrap().array().len(), 5);
+}

@@ -1,0 +1,180 @@
+"""Round trip against a real daemon: Python pose commands in, Rust joint setpoints out.
+
+Each test starts its own ``dujd run`` with a unique service prefix and a unique iceoryx2
+``global.prefix`` (so concurrent runs and other tests cannot see it), a bounded ``--duration``
+and its own deadline log, and stops it in teardown (SIGTERM, then SIGKILL), removing the files
+iceoryx2 leaves under the prefix. No test asserts a run time: the daemon runs on whatever the
+machine gives it, and only setpoints the daemon marks as tracking and unclamped are judged.
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+import signal
+import subprocess
+import uuid
+from pathlib import Path
+
+import pytest
+
+from conftest import REPO
+from dujd_client import CommandTopicBusy, DujdClient, Fk
+from dujd_messages import SetpointStatus
+from track_circle import track_circle
+
+CONFIG = REPO / "config" / "articulated-fts.toml"
+MANIPULATOR = "articulated-fts"
+DAEMON_DURATION_S = 8.0
+FK_TOLERANCE_M = 1e-4
+
+
+class Daemon:
+    """One ``dujd run`` child process with its own prefixes and deadline log."""
+
+    def __init__(self, binary: Path, tmp: Path) -> None:
+        tag = f"pyrt{os.getpid()}_{uuid.uuid4().hex[:8]}"
+        self.service_prefix = f"test/{tag}"
+        self.iceoryx_prefix = f"{tag}_"
+        self.deadline_log = tmp / "deadline.log"
+        self.stderr_path = tmp / "dujd.stderr"
+        self.binary = binary
+        self.proc: subprocess.Popen | None = None
+        self._stderr = open(self.stderr_path, "wb")
+
+    def start(self) -> "Daemon":
+        self.proc = subprocess.Popen(
+            [
+                str(self.binary),
+                "run",
+                "--config", str(CONFIG),
+                "--service-prefix", self.service_prefix,
+                "--iceoryx-prefix", self.iceoryx_prefix,
+                "--duration", str(DAEMON_DURATION_S),
+                "--deadline-log", str(self.deadline_log),
+            ],
+            cwd=REPO,
+            stdout=subprocess.DEVNULL,
+            stderr=self._stderr,
+        )
+        return self
+
+    def client(self) -> DujdClient:
+        return DujdClient(self.service_prefix, MANIPULATOR, iceoryx_prefix=self.iceoryx_prefix, node_name="pytest_client")
+
+    def stderr(self) -> str:
+        self._stderr.flush()
+        return self.stderr_path.read_text(errors="replace")
+
+    def stop(self) -> int:
+        """SIGTERM (the daemon writes its final record), SIGKILL after 5 s; returns the exit code."""
+        if self.proc is None:
+            self._stderr.close()
+            return 0
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self._stderr.close()
+        return self.proc.returncode
+
+    def remove_files(self) -> None:
+        """What iceoryx2 leaves under the prefix (one 16-byte /dev/shm file per prefix; more
+        after a crash)."""
+        patterns = [f"/dev/shm/{self.iceoryx_prefix}*", f"/tmp/iceoryx2/*/{self.iceoryx_prefix}*"]
+        for path in (p for pattern in patterns for p in glob.glob(pattern)):
+            try:
+                os.remove(path)
+            except OSError:
+                pass
+
+    def records(self) -> list[dict]:
+        with open(self.deadline_log, encoding="utf-8") as f:
+            return [json.loads(line) for line in f if line.strip()]
+
+
+@pytest.fixture
+def unstarted_daemon(dujd_bin, tmp_path):
+    d = Daemon(dujd_bin, tmp_path)
+    try:
+        yield d
+    finally:
+        d.stop()
+        d.remove_files()
+        assert not glob.glob(f"/dev/shm/{d.iceoryx_prefix}*")
+
+
+@pytest.fixture
+def daemon(unstarted_daemon):
+    return unstarted_daemon.start()
+
+
+@pytest.fixture
+def fk(dujd_bin):
+    with Fk(CONFIG, dujd_bin) as f:
+        yield f
+
+
+def test_a_python_controller_drives_the_daemon_around_a_circle_within_1e_4_m(daemon, fk):
+    with daemon.client() as client:
+        run = track_circle(client, fk, radius_m=0.05, period_s=2.0, duration_s=4.0, rate_hz=100.0, ramp_s=0.5)
+        status = client.latest_status()
+
+    assert run.commands > 100, run.commands
+    assert run.setpoints > 1000, f"only {run.setpoints} setpoints in 4 s; dujd stderr:\n{daemon.stderr()}"
+    statuses = {c.status for c in run.checks}
+    assert SetpointStatus.TRACKING in statuses, statuses
+    settled = run.settled(after_s=1.0)
+    assert len(settled) > 1000, f"{len(settled)} settled tracking setpoints of {len(run.checks)}"
+    worst = max(settled, key=lambda c: c.fk_error_m)
+    assert worst.fk_error_m < FK_TOLERANCE_M, worst
+    # The daemon's own error (its FK inside the tick) agrees with the independent check.
+    assert all(abs(c.cpe_m - c.fk_error_m) < 1e-9 for c in settled), "daemon cpe_m disagrees with dujd fk"
+
+    assert status is not None, "no LoopStatus received"
+    assert status.rate_hz == 1000 and status.ticks > 1000
+
+    assert daemon.stop() == 0, daemon.stderr()
+    kinds = [r.get("kind") for r in daemon.records()]
+    assert kinds[0] == "start" and kinds[-1] == "final", kinds
+
+
+def test_the_daemon_answers_a_malformed_command_with_rejected_and_holds(daemon):
+    with daemon.client() as client:
+        first = client.wait_for_setpoint(10.0)
+        assert first is not None, daemon.stderr()
+        assert SetpointStatus.decode(first.status) == SetpointStatus.WAITING
+        bad = client.publish_pose([0.6, 0.3, 0.6], [0.0, 0.0, 0.0, 2.0])  # norm 2
+        answer = client.wait_for_answer(bad, timeout_s=5.0)
+        assert answer is not None and answer.command_seq == bad.seq
+        assert SetpointStatus.decode(answer.status) == SetpointStatus.REJECTED
+        assert list(answer.joints) == list(first.joints), "a rejected command must not move the arm"
+
+
+def test_a_second_python_controller_is_refused(daemon):
+    with daemon.client() as client:
+        assert client.wait_for_setpoint(10.0) is not None, daemon.stderr()
+        with pytest.raises(CommandTopicBusy, match="already publishing"):
+            DujdClient(daemon.service_prefix, MANIPULATOR, iceoryx_prefix=daemon.iceoryx_prefix, node_name="second")
+    # The slot is free again once the first controller closed.
+    with daemon.client() as again:
+        again.publish_pose([0.64, 0.31, 0.60], [-0.2244, -0.5488, 0.5410, 0.5964])
+
+
+def test_the_daemon_opens_services_a_python_client_created_first(unstarted_daemon):
+    # The client creates all three services, so they carry the QoS the Python side requested;
+    # the daemon refuses anything but its own (IncompatibleQos / OpenService), so this passes
+    # only if dujd_messages' QoS equal daemon/src/io.rs's.
+    d = unstarted_daemon
+    with d.client() as client:
+        assert client.setpoint_publishers() == 0
+        d.start()
+        first = client.wait_for_setpoint(10.0)
+        assert first is not None, f"the daemon did not start on Python-created services:\n{d.stderr()}"
+        assert client.setpoint_publishers() == 1
+        assert d.proc.poll() is None, d.stderr()
+

@@ -1,0 +1,103 @@
+//! Faults: stale commands, malformed commands and unreachable poses make the daemon hold with
+//! the right status, and it tracks again as soon as good commands return.
+
+use std::time::Duration;
+
+use dujd_e2e::{assert_daemon_answered_throughout, num, status_count, timeline, Scenario};
+use serde_json::Value;
+
+const TIMEOUT: Duration = Duration::from_secs(60);
+
+/// Index of the last timeline run with status `name`.
+fn last_run(runs: &[(String, u64)], name: &str) -> Option<usize> {
+    runs.iter().rposition(|(s, _)| s == name)
+}
+
+/// Whether a tracking run follows index `i` in the timeline.
+fn tracking_after(runs: &[(String, u64)], i: usize) -> bool {
+    runs[i + 1..].iter().any(|(s, n)| s == "tracking" && *n > 0)
+}
+
+/// The statuses of the setpoints answering the injected `kind`.
+fn answered<'a>(r: &'a Value, kind: &str) -> &'a serde_json::Map<String, Value> {
+    r["faults"]
+        .as_array()
+        .and_then(|f| f.iter().find(|f| f["kind"] == kind))
+        .and_then(|f| f["answered"].as_object())
+        .unwrap_or_else(|| panic!("no fault report for {kind}: {r:#}"))
+}
+
+#[test]
+fn a_stale_command_leads_to_holding_stale_and_tracking_resumes_after_it() {
+    let mut s = Scenario::new("stale");
+    s.start_daemon(30.0);
+    // The default stale timeout is 100 ms; the pause is 500 ms.
+    let r =
+        s.client_report(&["hold", "--duration", "3", "--pause-after", "1", "--pause-for", "0.5"], TIMEOUT);
+
+    assert!(num(&r, "paused_commands") > 0.0, "{r:#}");
+    assert!(status_count(&r, "holding-stale") > 0, "never holding-stale: {r:#}");
+    let runs = timeline(&r);
+    let stale = last_run(&runs, "holding-stale").unwrap_or_else(|| panic!("{runs:?}"));
+    assert!(tracking_after(&runs, stale), "no tracking after holding-stale: {runs:?}");
+    assert_eq!(r["last_status"], "tracking", "{r:#}");
+    assert_daemon_answered_throughout(&r);
+}
+
+#[test]
+fn bad_commands_are_rejected_and_the_next_good_command_is_tracked() {
+    let mut s = Scenario::new("rejected");
+    s.start_daemon(30.0);
+    // Runs of 50 bad commands (50 ms at 1 kHz: shorter than the stale timeout), 0.5 s apart.
+    let r = s.client_report(
+        &[
+            "hold",
+            "--duration",
+            "3",
+            "--inject",
+            "nan-at=1000..1050",
+            "--inject",
+            "infinity-at=1500..1550",
+            "--inject",
+            "zero-quaternion-at=2000..2050",
+        ],
+        TIMEOUT,
+    );
+
+    assert!(status_count(&r, "rejected") > 0, "never rejected: {r:#}");
+    for kind in ["nan", "infinity", "zero-quaternion"] {
+        let answered = answered(&r, kind);
+        assert!(
+            answered.keys().all(|status| status == "rejected"),
+            "setpoints answering {kind} commands: {answered:?}"
+        );
+    }
+    let runs = timeline(&r);
+    let rejected_runs = runs.iter().filter(|(s, _)| s == "rejected").count();
+    assert!(rejected_runs >= 3, "expected a rejected run per injection: {runs:?}");
+    let last = last_run(&runs, "rejected").unwrap_or_else(|| panic!("{runs:?}"));
+    assert!(tracking_after(&runs, last), "no tracking after the last rejected command: {runs:?}");
+    assert_eq!(r["last_status"], "tracking", "{r:#}");
+    assert_daemon_answered_throughout(&r);
+    assert_eq!(num(&r, "joint_steps.violations"), 0.0, "{r:#}");
+}
+
+#[test]
+fn far_out_of_reach_commands_are_unreachable_and_the_next_good_command_is_tracked() {
+    let mut s = Scenario::new("unreachable");
+    s.start_daemon(30.0);
+    let r =
+        s.client_report(&["hold", "--duration", "2.5", "--inject", "out-of-reach-at=1000..1050"], TIMEOUT);
+
+    assert!(status_count(&r, "unreachable") > 0, "never unreachable: {r:#}");
+    let answered = answered(&r, "out-of-reach");
+    assert!(
+        answered.keys().all(|status| status == "unreachable"),
+        "answers to out-of-reach commands: {answered:?}"
+    );
+    let runs = timeline(&r);
+    let last = last_run(&runs, "unreachable").unwrap_or_else(|| panic!("{runs:?}"));
+    assert!(tracking_after(&runs, last), "no tracking after the unreachable commands: {runs:?}");
+    assert_eq!(r["last_status"], "tracking", "{r:#}");
+    assert_daemon_answered_throughout(&r);
+}

@@ -1,0 +1,37 @@
+//! Tracking: the daemon answers every tick, and its tracking setpoints solve the commands.
+
+use std::time::Duration;
+
+use dujd_e2e::{assert_daemon_answered_throughout, num, status_count, Scenario};
+
+const TIMEOUT: Duration = Duration::from_secs(60);
+
+#[test]
+fn setpoints_arrive_every_tick_with_no_sequence_gaps() {
+    let mut s = Scenario::new("gaps");
+    s.start_daemon(30.0);
+    let r = s.client_report(&["hold", "--duration", "3"], TIMEOUT);
+
+    assert_eq!(num(&r, "setpoints.lost"), 0.0, "setpoints lost: {r:#}");
+    // Not a timing assertion: only that the loop runs, at well over half its rate.
+    assert_daemon_answered_throughout(&r);
+    assert!(status_count(&r, "tracking") > 0, "never tracking: {r:#}");
+    assert_eq!(num(&r, "setpoints.non_finite_joints"), 0.0, "{r:#}");
+}
+
+#[test]
+fn fk_of_every_tracking_setpoint_matches_its_command_within_eps() {
+    let mut s = Scenario::new("fk");
+    s.start_daemon(30.0);
+    // A moving command: every tick answers a new pose.
+    let r = s.client_report(&["circle", "--duration", "4"], TIMEOUT);
+
+    let eps = num(&r, "fk.eps_m");
+    assert_eq!(eps, 1e-5, "the config's solver.eps");
+    let checked = num(&r, "fk.checked");
+    assert!(checked >= 0.25 * 1000.0 * num(&r, "duration_s"), "only {checked} setpoints FK-checked: {r:#}");
+    assert_daemon_answered_throughout(&r);
+    assert!(num(&r, "fk.max_m") < 1e-4, "FK error above 1e-4 m: {r:#}");
+    assert_eq!(num(&r, "fk.unmatched_tracking"), 0.0, "tracking setpoints answering unknown commands: {r:#}");
+    assert_eq!(num(&r, "joint_steps.violations"), 0.0, "{r:#}");
+}
