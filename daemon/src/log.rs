@@ -75,6 +75,12 @@ pub struct SharedStats {
     pub last_rejection: AtomicU64,
     /// Set to stop the logger after its final summary.
     pub stop: AtomicBool,
+    /// Set by the loop once its real-time settings are applied (the start record waits for it).
+    pub started: AtomicBool,
+    /// The CPU the loop thread was pinned to, or -1 (what was granted, not requested).
+    pub granted_cpu: std::sync::atomic::AtomicI64,
+    /// The SCHED_FIFO priority granted, or 0.
+    pub granted_priority: std::sync::atomic::AtomicI64,
 }
 
 /// The loop's ends of the rings.
@@ -168,6 +174,9 @@ pub fn start(
         let mut window_tick = new_histogram();
         let mut window_misses = 0u64;
         let mut last_rejected = 0u64;
+        while !sh.started.load(Ordering::Acquire) && !sh.stop.load(Ordering::Acquire) {
+            std::thread::sleep(Duration::from_millis(1));
+        }
         tracing::info!(
             target: "deadline",
             kind = "start",
@@ -176,8 +185,10 @@ pub fn start(
             rate_hz = info.rate_hz as u64,
             period_ns = info.period_ns,
             deadline_ns = info.deadline_ns,
-            cpu = info.cpu,
-            priority = info.priority,
+            cpu = sh.granted_cpu.load(Ordering::Relaxed),
+            priority = sh.granted_priority.load(Ordering::Relaxed),
+            requested_cpu = info.cpu,
+            requested_priority = info.priority,
             pid = u64::from(std::process::id()),
             t_ns = crate::rt::monotonic_now_ns(),
         );

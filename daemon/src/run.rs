@@ -227,6 +227,9 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<()> {
     let mut daemon = Daemon::new(config, &io, sender)?;
     daemon.ports.update_connections();
     let (cpu, prio) = apply_rt_settings(config)?;
+    shared.granted_cpu.store(cpu, Ordering::Relaxed);
+    shared.granted_priority.store(prio, Ordering::Relaxed);
+    shared.started.store(true, Ordering::Release);
     tracing::info!(
         "dujd {} on {}: {} Hz, services {} -> {} (status {}), cpu {}, priority {}, deadline log {}",
         config.name,

@@ -41,6 +41,7 @@ fn loop_tick_allocates_nothing_after_warm_up() {
     };
     let (sender, logger) = dujd::log::start(info, 65_536).unwrap();
     let shared = Arc::clone(&sender.shared);
+    shared.started.store(true, Ordering::Release);
     let mut daemon = Daemon::new(&config, &env.config("loop_daemon"), sender).unwrap();
 
     // A controller on its own thread: a slow circle around a reachable pose.
