@@ -3,7 +3,10 @@
 //!
 //! Per setpoint:
 //! - **lost setpoints**: gaps in `JointSetpoint::seq` (the daemon counts +1 per tick); a seq
-//!   that goes backwards means the daemon restarted and is counted as such, not as a gap;
+//!   that goes backwards means the daemon restarted and is counted as such, not as a gap, as is
+//!   the next setpoint after [`Checker::expect_restart`] (the caller saw another daemon process
+//!   take the setpoint publisher). The time without setpoints across a restart is reported as
+//!   the restart gap, in ticks;
 //! - **status** counts, and a timeline of runs of equal status (for "was it stale, then
 //!   tracking again?" questions);
 //! - **FK error**: `|FK(joints).position − command.position|` against the command the setpoint
@@ -22,7 +25,8 @@ use messages::{JointSetpoint, PoseCommand, SetpointStatus};
 
 use crate::cli::FaultKind;
 use crate::report::{
-    CheckReport, DetReport, FaultReport, FkReport, LatencyReport, SetpointCounts, StatusCounts, StepReport,
+    CheckReport, DetReport, FaultReport, FkReport, LatencyReport, RestartReport, SetpointCounts,
+    StatusCounts, StepReport,
 };
 
 /// Commands remembered for the FK check; at 1 kHz, 4 s of history.
@@ -31,6 +35,10 @@ pub const RING: usize = 4096;
 pub const MAX_TIMELINE: usize = 1000;
 /// Margin on the joint step limit, rad or m.
 pub const STEP_TOLERANCE: f64 = 1e-9;
+/// Restarts remembered one by one in the report; later ones are only counted.
+pub const MAX_RESTART_EVENTS: usize = 100;
+/// A receive gap at least this long counts as a silence, ns.
+pub const SILENCE_NS: u64 = 100_000_000;
 
 /// What the checker needs to know about the daemon.
 #[derive(Debug, Clone)]
@@ -43,6 +51,8 @@ pub struct CheckerConfig {
     pub eps_m: f64,
     /// |det J| below which the daemon damps.
     pub det_threshold: f64,
+    /// The daemon's period, ns (turns a restart gap into ticks).
+    pub period_ns: u64,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -130,7 +140,12 @@ pub struct Checker {
     last: Option<JointSetpoint>,
     lost: u64,
     restarts: u64,
+    restart_expected: bool,
+    restart_gap_ticks: u64,
+    restart_events: Vec<RestartReport>,
+    silences: u64,
     first_seq: Option<u64>,
+    first_recv_ns: Option<u64>,
     last_recv_ns: Option<u64>,
     max_receive_gap_ns: u64,
     non_finite_joints: u64,
@@ -163,7 +178,12 @@ impl Checker {
             last: None,
             lost: 0,
             restarts: 0,
+            restart_expected: false,
+            restart_gap_ticks: 0,
+            restart_events: Vec::new(),
+            silences: 0,
             first_seq: None,
+            first_recv_ns: None,
             last_recv_ns: None,
             max_receive_gap_ns: 0,
             non_finite_joints: 0,
@@ -209,7 +229,7 @@ impl Checker {
             w.setpoints += 1;
             w.statuses[status_index(sp.status)] += 1;
         }
-        self.sequence(sp, recv_ns);
+        let restarted = self.sequence(sp, recv_ns);
         self.timeline_push(sp.status);
 
         let joints = Joints::from_row_slice(&sp.joints);
@@ -217,7 +237,7 @@ impl Checker {
         if !finite {
             self.non_finite_joints += 1;
         }
-        if let Some(prev) = self.last.filter(|p| finite && sp.seq == p.seq + 1) {
+        if let Some(prev) = self.last.filter(|p| finite && !restarted && sp.seq == p.seq + 1) {
             self.step(&prev, sp);
         }
         if sp.det_j.is_finite() {
@@ -260,16 +280,72 @@ impl Checker {
         sp.status == SetpointStatus::Tracking as u32 && sp.flags & limited == 0
     }
 
-    fn sequence(&mut self, sp: &JointSetpoint, recv_ns: u64) {
-        match self.last {
-            None => self.first_seq = Some(sp.seq),
-            Some(prev) if sp.seq > prev.seq => self.lost += sp.seq - prev.seq - 1,
-            Some(_) => self.restarts += 1,
-        }
+    /// Sequence bookkeeping; `true` if this setpoint is the first of a restarted daemon.
+    fn sequence(&mut self, sp: &JointSetpoint, recv_ns: u64) -> bool {
+        let expected = std::mem::take(&mut self.restart_expected);
+        let restarted = match self.last {
+            None => {
+                self.first_seq = Some(sp.seq);
+                self.first_recv_ns = Some(recv_ns);
+                false
+            }
+            Some(prev) if sp.seq > prev.seq && !expected => {
+                self.lost += sp.seq - prev.seq - 1;
+                false
+            }
+            Some(prev) => {
+                self.restart(&prev, sp, recv_ns);
+                true
+            }
+        };
         if let Some(prev) = self.last_recv_ns {
-            self.max_receive_gap_ns = self.max_receive_gap_ns.max(recv_ns.saturating_sub(prev));
+            let gap = recv_ns.saturating_sub(prev);
+            self.max_receive_gap_ns = self.max_receive_gap_ns.max(gap);
+            if gap >= SILENCE_NS {
+                self.silences += 1;
+            }
         }
         self.last_recv_ns = Some(recv_ns);
+        restarted
+    }
+
+    /// Counts a restart between `prev` (the old daemon's last setpoint) and `sp` (the new one's
+    /// first): the ticks' worth of time between their stamps without a setpoint.
+    fn restart(&mut self, prev: &JointSetpoint, sp: &JointSetpoint, recv_ns: u64) {
+        self.restarts += 1;
+        let gap_ns = if sp.stamp_ns > prev.stamp_ns {
+            sp.stamp_ns - prev.stamp_ns
+        } else {
+            recv_ns.saturating_sub(self.last_recv_ns.unwrap_or(recv_ns))
+        };
+        let period = self.cfg.period_ns.max(1);
+        let gap_ticks = ((gap_ns + period / 2) / period).saturating_sub(1);
+        self.restart_gap_ticks += gap_ticks;
+        if self.restart_events.len() < MAX_RESTART_EVENTS {
+            self.restart_events.push(RestartReport {
+                at_s: recv_ns.saturating_sub(self.first_recv_ns.unwrap_or(recv_ns)) as f64 * 1e-9,
+                last_seq_before: prev.seq,
+                first_seq_after: sp.seq,
+                gap_ticks,
+                gap_ms: gap_ns as f64 * 1e-6,
+            });
+        }
+    }
+
+    /// The next setpoint is the first of another daemon process (the caller saw a new process
+    /// take the setpoint publisher): count it as a restart even if its `seq` goes on upwards.
+    pub fn expect_restart(&mut self) {
+        self.restart_expected = true;
+    }
+
+    /// Daemon restarts counted so far.
+    pub fn restarts(&self) -> u64 {
+        self.restarts
+    }
+
+    /// When the last setpoint arrived (`CLOCK_MONOTONIC`, ns), if one did.
+    pub fn last_receive_ns(&self) -> Option<u64> {
+        self.last_recv_ns
     }
 
     fn timeline_push(&mut self, status: u32) {
@@ -333,6 +409,11 @@ impl Checker {
         self.lost
     }
 
+    /// Joint-step violations so far.
+    pub fn step_violations(&self) -> u64 {
+        self.step_violations
+    }
+
     /// The report of everything seen.
     pub fn report(&self) -> CheckReport {
         let finite_or_none = |v: f64| v.is_finite().then_some(v);
@@ -343,6 +424,9 @@ impl Checker {
                 received: self.total.setpoints,
                 lost: self.lost,
                 daemon_restarts: self.restarts,
+                restart_gap_ticks: self.restart_gap_ticks,
+                restarts: self.restart_events.clone(),
+                silences: self.silences,
                 first_seq: self.first_seq,
                 last_seq: self.last.map(|s| s.seq),
                 non_finite_joints: self.non_finite_joints,
@@ -409,6 +493,7 @@ mod tests {
             step_limit: [LIMIT, LIMIT, LIMIT, 2.0 * LIMIT, 2.0 * LIMIT, 2.0 * LIMIT],
             eps_m: 1e-5,
             det_threshold: 0.002,
+            period_ns: 1_000_000,
         })
     }
 
@@ -471,6 +556,48 @@ mod tests {
         assert_eq!(r.setpoints.lost, 2 + 3);
         assert_eq!(r.setpoints.daemon_restarts, 1);
         assert_eq!(r.setpoints.first_seq, Some(5));
+    }
+
+    #[test]
+    fn a_restart_is_counted_with_its_gap_in_ticks_and_not_as_lost_setpoints() {
+        let mut c = checker();
+        let cmd = command_for(&c, 1, &Q);
+        c.on_sent(&cmd, None);
+        let at = |seq: u64, stamp_ms: u64| {
+            let mut sp = setpoint(seq, &cmd, Q, SetpointStatus::Tracking);
+            sp.stamp_ns = stamp_ms * 1_000_000;
+            sp
+        };
+        // The old daemon: seq 500..=502 at 1..3 ms; the new one answers 1.5 s later from seq 40.
+        for (seq, ms) in [(500, 1), (501, 2), (502, 3)] {
+            c.on_setpoint(&at(seq, ms), ms * 1_000_000);
+        }
+        c.on_setpoint(&at(40, 1503), 1_503_000_000);
+        c.on_setpoint(&at(41, 1504), 1_504_000_000);
+        let r = c.report();
+        assert_eq!(r.setpoints.lost, 0);
+        assert_eq!(r.setpoints.daemon_restarts, 1);
+        assert_eq!(r.setpoints.restart_gap_ticks, 1499);
+        assert_eq!(r.setpoints.silences, 1);
+        let e = &r.setpoints.restarts[0];
+        assert_eq!((e.last_seq_before, e.first_seq_after, e.gap_ticks), (502, 40, 1499));
+        assert!((e.gap_ms - 1500.0).abs() < 1e-9 && (e.at_s - 1.502).abs() < 1e-9, "{e:?}");
+        assert_eq!(r.joint_steps.checked, 3, "no step is checked across the restart");
+    }
+
+    #[test]
+    fn an_expected_restart_is_counted_even_when_seq_goes_on_upwards() {
+        let mut c = checker();
+        let cmd = command_for(&c, 1, &Q);
+        c.on_sent(&cmd, None);
+        c.on_setpoint(&setpoint(10, &cmd, Q, SetpointStatus::Tracking), 0);
+        c.expect_restart();
+        c.on_setpoint(&setpoint(300, &cmd, Q, SetpointStatus::Tracking), 0);
+        c.on_setpoint(&setpoint(302, &cmd, Q, SetpointStatus::Tracking), 0);
+        let r = c.report();
+        assert_eq!(r.setpoints.daemon_restarts, 1);
+        assert_eq!(r.setpoints.lost, 1, "only the gap after the restart is lost");
+        assert_eq!(c.restarts(), 1);
     }
 
     #[test]

@@ -18,8 +18,9 @@ use clap::{Parser, Subcommand};
     version,
     about = "Example controller for dujd: publishes pose commands at a fixed rate and checks every \
              joint setpoint that comes back (FK error, lost setpoints, latency, joint steps)",
-    after_help = "Exit codes: 0 run completed; 1 setup failure; 2 usage error; 3 another controller \
-                  already publishes on the command topic; 4 no setpoints received (is dujd running?)"
+    after_help = "Exit codes: 0 run completed (soak: and every criterion passed); 1 setup failure; \
+                  2 usage error; 3 another controller already publishes on the command topic; \
+                  4 no setpoints received (is dujd running?); 5 soak: a criterion failed"
 )]
 pub struct Cli {
     /// The daemon's configuration file: manipulator name, kinematics, velocity limits, period
@@ -35,11 +36,12 @@ pub struct Cli {
     /// Command publishing rate, Hz.
     #[arg(long, global = true, default_value_t = 1000.0, value_name = "HZ")]
     pub rate_hz: f64,
-    /// How long to run the pattern, s (counted from the first setpoint received).
-    #[arg(long, global = true, default_value_t = 10.0, value_name = "SECONDS")]
+    /// How long to run the pattern (counted from the first setpoint received): seconds, or with
+    /// units, e.g. `90s`, `30m`, `4h`, `1h30m`.
+    #[arg(long, global = true, default_value_t = 10.0, value_name = "DURATION", value_parser = parse_duration_s)]
     pub duration: f64,
-    /// How long to wait for the daemon's first setpoint before giving up, s.
-    #[arg(long, global = true, default_value_t = 5.0, value_name = "SECONDS")]
+    /// How long to wait for the daemon's first setpoint before giving up (seconds, or `30s`, ...).
+    #[arg(long, global = true, default_value_t = 5.0, value_name = "DURATION", value_parser = parse_duration_s)]
     pub wait: f64,
     /// Print the final report as one JSON object on stdout (live lines still go to stderr).
     #[arg(long, global = true)]
@@ -52,11 +54,16 @@ pub struct Cli {
     #[arg(long = "inject", global = true, value_name = "FAULT")]
     pub inject: Vec<Injection>,
     /// Stop publishing this many seconds into the run (see --pause-for).
-    #[arg(long, global = true, requires = "pause_for", value_name = "SECONDS")]
+    #[arg(long, global = true, requires = "pause_for", value_name = "SECONDS", value_parser = parse_duration_s)]
     pub pause_after: Option<f64>,
     /// How long the pause lasts, s; longer than the daemon's stale timeout makes it hold.
-    #[arg(long, global = true, requires = "pause_after", value_name = "SECONDS")]
+    #[arg(long, global = true, requires = "pause_after", value_name = "SECONDS", value_parser = parse_duration_s)]
     pub pause_for: Option<f64>,
+    /// Run the client's loop thread with SCHED_FIFO at this priority (1..99; needs root or
+    /// CAP_SYS_NICE). Keeps a loaded machine from delaying the client's drains past the
+    /// setpoint buffer's 16 ticks. Refused: a warning, and the run goes on at normal priority.
+    #[arg(long, global = true, value_name = "PRIO")]
+    pub fifo_priority: Option<i32>,
     /// The motion to command.
     #[command(subcommand)]
     pub pattern: PatternCmd,
@@ -99,6 +106,44 @@ pub enum PatternCmd {
         #[arg(value_name = "FILE")]
         file: PathBuf,
     },
+    /// Soak test: replay a trajectory (looping) for a long time, check every setpoint, the
+    /// daemon's loop status and its memory, survive daemon restarts, and exit with 5 if any
+    /// criterion given (`--max-lost`, `--max-fk-error`, ...) fails.
+    Soak(SoakArgs),
+}
+
+/// The options of `soak`.
+#[derive(Debug, Clone, PartialEq, clap::Args)]
+pub struct SoakArgs {
+    /// The trajectory file (CSV `t_s,x,y,z,qx,qy,qz,qw`), replayed looping past its end.
+    #[arg(long, value_name = "FILE")]
+    pub trajectory: PathBuf,
+    /// Fail if more setpoints than this are lost (sequence gaps; restart gaps excluded).
+    #[arg(long, value_name = "N")]
+    pub max_lost: Option<u64>,
+    /// Fail if the largest FK position error of a tracking setpoint exceeds this, m.
+    #[arg(long, value_name = "M")]
+    pub max_fk_error: Option<f64>,
+    /// Fail if more consecutive setpoint pairs than this step a joint past velocity limit × period.
+    #[arg(long, value_name = "N")]
+    pub max_step_violations: Option<u64>,
+    /// Fail if the daemon reports more deadline misses than this (LoopStatus, summed over restarts).
+    #[arg(long, value_name = "N")]
+    pub max_misses: Option<u64>,
+    /// Fail if the daemon's resident memory (VmRSS) grows by more than this many kB from the
+    /// first sample to the last (per daemon process, after a restart the new one's first sample).
+    #[arg(long, value_name = "KB")]
+    pub max_rss_growth_kb: Option<u64>,
+    /// Fail if fewer setpoints than this are received.
+    #[arg(long, value_name = "N")]
+    pub min_setpoints: Option<u64>,
+    /// Fail if the daemon restarts more often than this.
+    #[arg(long, value_name = "N")]
+    pub max_restarts: Option<u64>,
+    /// Read the daemon's memory from this pid instead of the setpoint publisher's pid that
+    /// iceoryx2 reports (which follows a restarted daemon).
+    #[arg(long, value_name = "PID")]
+    pub daemon_pid: Option<i32>,
 }
 
 impl PatternCmd {
@@ -109,7 +154,45 @@ impl PatternCmd {
             PatternCmd::Circle { .. } => "circle",
             PatternCmd::Line { .. } => "line",
             PatternCmd::Replay { .. } => "replay",
+            PatternCmd::Soak(_) => "soak",
         }
+    }
+}
+
+/// Parses a duration in seconds: a plain number (`2.5`), or numbers with units `ms`, `s`, `m`,
+/// `h`, `d`, summed (`90s`, `30m`, `4h`, `1h30m`, `1.5h`). A plain number is passed through
+/// unchecked (`nan` included): [`validate`] names the option that is out of range.
+pub fn parse_duration_s(s: &str) -> Result<f64, String> {
+    let text = s.trim();
+    if let Ok(v) = text.parse::<f64>() {
+        return Ok(v);
+    }
+    let bad = || format!("{s:?}: expected seconds or a duration such as 90s, 30m, 4h or 1h30m");
+    if text.is_empty() {
+        return Err(bad());
+    }
+    let mut rest = text;
+    let mut total = 0.0;
+    while !rest.is_empty() {
+        let number_len = rest.find(|c: char| !(c.is_ascii_digit() || c == '.')).ok_or_else(bad)?;
+        let value: f64 = rest[..number_len].parse().map_err(|_| bad())?;
+        rest = &rest[number_len..];
+        let unit_len = rest.find(|c: char| c.is_ascii_digit() || c == '.').unwrap_or(rest.len());
+        let scale = match &rest[..unit_len] {
+            "ms" => 1e-3,
+            "s" => 1.0,
+            "m" | "min" => 60.0,
+            "h" => 3600.0,
+            "d" => 86_400.0,
+            _ => return Err(bad()),
+        };
+        total += value * scale;
+        rest = &rest[unit_len..];
+    }
+    if total.is_finite() {
+        Ok(total)
+    } else {
+        Err(bad())
     }
 }
 
@@ -250,8 +333,22 @@ pub fn validate(cli: &Cli) -> Result<(), String> {
         }
         positive("--pause-for", len)?;
     }
+    if let Some(p) = cli.fifo_priority {
+        if !(1..=99).contains(&p) {
+            return Err(format!("--fifo-priority = {p} must be a SCHED_FIFO priority between 1 and 99"));
+        }
+    }
     match &cli.pattern {
         PatternCmd::Hold | PatternCmd::Replay { .. } => Ok(()),
+        PatternCmd::Soak(soak) => {
+            if !cli.inject.is_empty() || cli.pause_after.is_some() {
+                return Err("soak takes neither --inject nor --pause-after/--pause-for".into());
+            }
+            if let Some(m) = soak.max_fk_error {
+                positive("soak --max-fk-error", m)?;
+            }
+            Ok(())
+        }
         PatternCmd::Circle { radius, period } => {
             positive("circle --radius", *radius)?;
             positive("circle --period", *period)
@@ -341,6 +438,53 @@ mod tests {
         let cli =
             Cli::try_parse_from(["duj-client", "hold", "--pause-after", "1", "--pause-for", "0.5"]).unwrap();
         assert!(validate(&cli).is_ok());
+    }
+
+    #[test]
+    fn durations_take_seconds_or_units() {
+        assert_eq!(parse_duration_s("2.5"), Ok(2.5));
+        assert_eq!(parse_duration_s("90s"), Ok(90.0));
+        assert_eq!(parse_duration_s("30m"), Ok(1800.0));
+        assert_eq!(parse_duration_s("4h"), Ok(14_400.0));
+        assert_eq!(parse_duration_s("1h30m"), Ok(5400.0));
+        assert_eq!(parse_duration_s("1.5h"), Ok(5400.0));
+        assert_eq!(parse_duration_s("250ms"), Ok(0.25));
+        assert_eq!(parse_duration_s(" 2d "), Ok(172_800.0));
+        for bad in ["", "h", "4x", "4 h", "-3m", "1h-2m", "m30"] {
+            assert!(parse_duration_s(bad).is_err(), "{bad:?} accepted");
+        }
+    }
+
+    #[test]
+    fn soak_takes_its_trajectory_criteria_and_a_duration_with_units() {
+        let cli = Cli::try_parse_from([
+            "duj-client",
+            "soak",
+            "--trajectory",
+            "config/trajectories/tour-articulated-fts.csv",
+            "--duration",
+            "4h",
+            "--max-lost",
+            "0",
+            "--max-fk-error",
+            "1e-4",
+            "--max-rss-growth-kb",
+            "512",
+            "--json",
+        ])
+        .unwrap();
+        assert_eq!(cli.duration, 14_400.0);
+        let PatternCmd::Soak(soak) = &cli.pattern else { panic!("not soak: {:?}", cli.pattern) };
+        assert_eq!(soak.max_lost, Some(0));
+        assert_eq!(soak.max_fk_error, Some(1e-4));
+        assert_eq!(soak.max_rss_growth_kb, Some(512));
+        assert_eq!(soak.max_misses, None);
+        assert!(validate(&cli).is_ok());
+        assert!(Cli::try_parse_from(["duj-client", "soak"]).is_err(), "--trajectory is required");
+        let cli =
+            Cli::try_parse_from(["duj-client", "soak", "--trajectory", "t.csv", "--inject", "nan-at=3"])
+                .unwrap();
+        assert!(validate(&cli).is_err());
     }
 
     #[test]

@@ -1,21 +1,24 @@
 //! `duj-client`: an example controller for `dujd`.
 //!
-//! It publishes pose commands at a fixed rate over iceoryx2 (one of three patterns: `hold`,
-//! `circle`, `line`), receives every joint setpoint the daemon publishes, and checks each one
+//! It publishes pose commands at a fixed rate over iceoryx2 (a pattern: `hold`, `circle`, `line`,
+//! `replay FILE`), receives every joint setpoint the daemon publishes, and checks each one
 //! ([`checker`]): forward kinematics against the command it answers, lost setpoints, status,
 //! end-to-end latency and joint steps against the velocity limits. It prints a live line once a
 //! second and a final report, as text or as JSON (`--json`). Fault-injection options
 //! (`--inject`, `--pause-after`/`--pause-for`) let the end-to-end tests drive the daemon's
-//! error paths. See `client-example/README.md`.
+//! error paths. `soak` ([`soak`]) replays a trajectory for hours, follows daemon restarts, watches
+//! the daemon's memory and judges the run against criteria. See `client-example/README.md`.
 //!
-//! Exit codes: 0 run completed (whatever the checks found: read the report), 1 setup failure,
-//! 2 usage error, 3 another controller holds the command topic, 4 no setpoints (no daemon).
+//! Exit codes: 0 run completed (whatever the checks found: read the report; `soak`: and every
+//! criterion passed), 1 setup failure, 2 usage error, 3 another controller holds the command
+//! topic, 4 no setpoints (no daemon), 5 `soak`: a criterion failed.
 
 mod checker;
 mod cli;
 mod pattern;
 mod report;
 mod run;
+mod soak;
 
 use std::fmt;
 use std::process::ExitCode;
@@ -28,12 +31,14 @@ use dujd::io::{ClientPorts, IoConfig, IoError};
 use messages::ServiceNames;
 
 use crate::checker::{Checker, CheckerConfig};
-use crate::cli::Cli;
+use crate::cli::{Cli, PatternCmd};
 use crate::pattern::{eq16_quaternion, Pattern};
 use crate::report::{LoopStatusReport, Report};
 
 /// The iceoryx2 node name of the client (shown by `iox2 node list`).
 const NODE_NAME: &str = "duj-client";
+/// The exit code of a soak with a failed criterion.
+const EXIT_CRITERION_FAILED: u8 = 5;
 
 /// Set-up failures with an exit code of their own (others exit with 1).
 #[derive(Debug)]
@@ -81,7 +86,7 @@ fn main() -> ExitCode {
         Cli::command().error(clap::error::ErrorKind::InvalidValue, message).exit();
     }
     match run(&cli) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => ExitCode::from(code),
         Err(e) => {
             eprintln!("duj-client: error: {e:#}");
             ExitCode::from(e.downcast_ref::<SetupError>().map_or(1, SetupError::exit_code))
@@ -99,7 +104,8 @@ fn open_ports(io: &IoConfig) -> anyhow::Result<ClientPorts> {
     }
 }
 
-fn run(cli: &Cli) -> anyhow::Result<()> {
+/// Runs the pattern; returns the exit code (0, or 5 for a failed soak criterion).
+fn run(cli: &Cli) -> anyhow::Result<u8> {
     // iceoryx2's own warnings (no config file found, ...) are noise here; IOX2_LOG_LEVEL overrides.
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let config = Config::load(&cli.config).context("reading the daemon's configuration (--config)")?;
@@ -138,7 +144,22 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
         step_limit: config.velocity_limits.map(|v| v * period_s),
         eps_m: config.solver.eps,
         det_threshold: config.damping.det_threshold,
+        period_ns: config.control_loop.period_ns,
     });
+    if let PatternCmd::Soak(args) = &cli.pattern {
+        if (cli.rate_hz - config.control_loop.rate_hz).abs() > 1e-9 {
+            eprintln!(
+                "duj-client: warning: --rate-hz {} differs from the daemon's loop.rate-hz {}: the daemon answers \
+                 each command several times or skips some",
+                cli.rate_hz, config.control_loop.rate_hz
+            );
+        }
+        if let Some(pid) = args.daemon_pid {
+            if soak::vm_rss_kb(pid).is_none() {
+                anyhow::bail!("--daemon-pid {pid}: no such process, or /proc/{pid}/status has no VmRSS");
+            }
+        }
+    }
 
     match run::wait_for_daemon(&mut ports, &mut checker, cli.wait, stop) {
         run::Waited::Answered => {}
@@ -163,6 +184,19 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
             cli.rate_hz
         );
     }
+    if let Some(prio) = cli.fifo_priority {
+        match dujd::rt::set_fifo_priority(prio) {
+            Ok(()) => {
+                if !cli.quiet {
+                    eprintln!("duj-client: running with SCHED_FIFO priority {prio}");
+                }
+            }
+            Err(e) => eprintln!("duj-client: warning: {e}; running at normal priority"),
+        }
+    }
+    if let PatternCmd::Soak(args) = &cli.pattern {
+        return run_soak(cli, args, &plan, &names, ports, checker, stop, config.control_loop.period_ns);
+    }
     let outcome = run::run(&mut ports, &plan, &mut checker, stop);
 
     let report = Report {
@@ -184,5 +218,59 @@ fn run(cli: &Cli) -> anyhow::Result<()> {
     } else {
         print!("{}", report.to_text());
     }
-    Ok(())
+    Ok(0)
+}
+
+/// `soak`: the replay with restart following, memory and loop-status watching, and criteria.
+#[allow(clippy::too_many_arguments)]
+fn run_soak(
+    cli: &Cli,
+    args: &cli::SoakArgs,
+    plan: &run::Plan,
+    names: &ServiceNames,
+    mut ports: ClientPorts,
+    mut checker: Checker,
+    stop: &AtomicBool,
+    period_ns: u64,
+) -> anyhow::Result<u8> {
+    let watch = soak::DaemonWatch::open(&ports, &names.setpoint);
+    if !watch.available() && args.daemon_pid.is_none() {
+        eprintln!(
+            "duj-client: warning: cannot list the publishers of {}: no daemon pid, so no RSS and restarts \
+             only when seq goes back (give --daemon-pid)",
+            names.setpoint
+        );
+    }
+    let trajectory_duration_s = match &plan.pattern {
+        Pattern::Replay(t) => t.duration_s(),
+        _ => 0.0,
+    };
+    let soak_plan = soak::SoakPlan {
+        plan: plan.clone(),
+        args: args.clone(),
+        trajectory_duration_s,
+        progress: soak::Progress::detect(cli.quiet),
+    };
+    let outcome = soak::run(&mut ports, &watch, &soak_plan, &mut checker, stop, period_ns);
+    let base = Report {
+        pattern: "soak".to_owned(),
+        config: cli.config.display().to_string(),
+        command_service: names.command.clone(),
+        setpoint_service: names.setpoint.clone(),
+        rate_hz: cli.rate_hz,
+        duration_s: outcome.run.duration_s,
+        publish_deadlines_skipped: outcome.run.deadlines_skipped,
+        paused_commands: 0,
+        port_errors: outcome.run.port_errors,
+        interrupted: outcome.run.interrupted,
+        check: checker.report(),
+        loop_status: None,
+    };
+    let report = soak::SoakReport::new(base, &soak_plan, &outcome);
+    if cli.json {
+        println!("{}", serde_json::to_string(&report).context("serialising the report")?);
+    } else {
+        print!("{}", report.to_text());
+    }
+    Ok(if report.passed { 0 } else { EXIT_CRITERION_FAILED })
 }

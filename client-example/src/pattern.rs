@@ -64,7 +64,7 @@ pub fn eq16_quaternion() -> [f64; 4] {
 }
 
 impl Pattern {
-    /// The pattern a subcommand asks for (`replay` reads its file here).
+    /// The pattern a subcommand asks for (`replay` and `soak` read their file here).
     pub fn from_cmd(cmd: &PatternCmd) -> anyhow::Result<Self> {
         Ok(match cmd {
             PatternCmd::Hold => Pattern::Hold { position: EQ16_POSITION },
@@ -74,10 +74,12 @@ impl Pattern {
             &PatternCmd::Line { from, to, travel, dwell } => {
                 Pattern::Line { from: from.0, to: to.0, travel, dwell }
             }
-            PatternCmd::Replay { file } => Pattern::Replay(
-                Trajectory::load(file)
-                    .with_context(|| format!("reading the trajectory {}", file.display()))?,
-            ),
+            PatternCmd::Replay { file } | PatternCmd::Soak(crate::cli::SoakArgs { trajectory: file, .. }) => {
+                Pattern::Replay(
+                    Trajectory::load(file)
+                        .with_context(|| format!("reading the trajectory {}", file.display()))?,
+                )
+            }
         })
     }
 

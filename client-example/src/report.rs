@@ -79,8 +79,15 @@ pub struct SetpointCounts {
     pub received: u64,
     /// Setpoints missing from the sequence (gaps in `seq`).
     pub lost: u64,
-    /// Times `seq` went backwards (the daemon restarted).
+    /// Times the daemon restarted: `seq` went backwards, or (soak) another process took the
+    /// setpoint publisher.
     pub daemon_restarts: u64,
+    /// Ticks' worth of time without setpoints across restarts (not counted as lost).
+    pub restart_gap_ticks: u64,
+    /// The restarts, in order (the first [`crate::checker::MAX_RESTART_EVENTS`]).
+    pub restarts: Vec<RestartReport>,
+    /// Receive gaps of at least 100 ms (restarts included): times the daemon went silent.
+    pub silences: u64,
     /// `seq` of the first setpoint received.
     pub first_seq: Option<u64>,
     /// `seq` of the last setpoint received.
@@ -89,6 +96,21 @@ pub struct SetpointCounts {
     pub non_finite_joints: u64,
     /// Longest time between two received setpoints, ms.
     pub max_receive_gap_ms: f64,
+}
+
+/// One daemon restart seen in the setpoint stream.
+#[derive(Debug, Clone, Serialize)]
+pub struct RestartReport {
+    /// When the new daemon's first setpoint arrived, s after the first setpoint of the run.
+    pub at_s: f64,
+    /// `seq` of the old daemon's last setpoint.
+    pub last_seq_before: u64,
+    /// `seq` of the new daemon's first setpoint received.
+    pub first_seq_after: u64,
+    /// Ticks' worth of time between the two without a setpoint.
+    pub gap_ticks: u64,
+    /// The time between the two setpoints' stamps, ms.
+    pub gap_ms: f64,
 }
 
 /// FK error of the setpoints that claim to solve their command (tracking, not clamped).
@@ -250,10 +272,15 @@ impl Report {
         let sp = &c.setpoints;
         let _ = writeln!(
             s,
-            "  setpoints   received={} lost={} daemon restarts={} max gap={:.1} ms{}",
+            "  setpoints   received={} lost={} daemon restarts={}{} max gap={:.1} ms{}",
             sp.received,
             sp.lost,
             sp.daemon_restarts,
+            if sp.daemon_restarts > 0 {
+                format!(" (restart gap={} ticks)", sp.restart_gap_ticks)
+            } else {
+                String::new()
+            },
             sp.max_receive_gap_ms,
             if sp.non_finite_joints > 0 {
                 format!(" NON-FINITE JOINTS={}", sp.non_finite_joints)
@@ -261,6 +288,13 @@ impl Report {
                 String::new()
             }
         );
+        for r in &sp.restarts {
+            let _ = writeln!(
+                s,
+                "  restart     at {:.1} s: seq {} -> {}, gap {} ticks ({:.0} ms)",
+                r.at_s, r.last_seq_before, r.first_seq_after, r.gap_ticks, r.gap_ms
+            );
+        }
         let _ = writeln!(s, "  statuses    {}", statuses(&c.statuses));
         let fk = &c.fk;
         let _ = writeln!(

@@ -87,7 +87,8 @@ impl Plan {
     }
 }
 
-fn sleep_until(deadline_ns: u64) {
+/// Sleeps until `deadline_ns` (`CLOCK_MONOTONIC`); returns at once if it has passed.
+pub(crate) fn sleep_until(deadline_ns: u64) {
     let now = monotonic_now_ns();
     if deadline_ns > now {
         std::thread::sleep(Duration::from_nanos(deadline_ns - now));
@@ -95,7 +96,7 @@ fn sleep_until(deadline_ns: u64) {
 }
 
 /// Drains every pending setpoint into the checker; `false` if receiving failed.
-fn drain(ports: &mut ClientPorts, checker: &mut Checker) -> bool {
+pub(crate) fn drain(ports: &mut ClientPorts, checker: &mut Checker) -> bool {
     ports.receive_setpoints(|sp| checker.on_setpoint(sp, monotonic_now_ns())).is_ok()
 }
 

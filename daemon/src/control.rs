@@ -16,6 +16,15 @@ use messages::{JointSetpoint, PoseCommand, SetpointStatus};
 
 use crate::config::Config;
 
+/// Squared joint-space distance (rad², angles modulo 2π) within which the tracked branch's
+/// solution is taken without solving the others: far more than a tick's motion, far less than
+/// the distance between branches.
+const TRACK_DISTANCE: f64 = 0.25;
+
+fn joint_distance(a: &Joints, b: &Joints) -> f64 {
+    (0..6).map(|i| kinematics::wrap_pi(a[i] - b[i]).powi(2)).sum()
+}
+
 /// Why a command was rejected (a `Copy` code, so rejecting never allocates).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Rejection {
@@ -67,6 +76,8 @@ pub struct Controller {
     target: Option<(Pose, u64, u64, u64)>,
     /// The newest command was rejected: its seq and stamp (holding until a good one arrives).
     rejected: Option<(u64, u64)>,
+    /// The branch the last setpoint followed: solved first next tick (all only if it fails).
+    tracked: Option<kinematics::Branch>,
     /// Seq of the last command counted as unreachable (count once per command).
     unreachable_seq: Option<u64>,
     counters: Counters,
@@ -97,6 +108,7 @@ impl Controller {
             setpoint: home,
             target: None,
             rejected: None,
+            tracked: None,
             unreachable_seq: None,
             counters: Counters::default(),
         }
@@ -160,11 +172,22 @@ impl Controller {
             self.counters.stale_ticks += 1;
             return self.hold(SetpointStatus::HoldingStale, seq, stamp, f64::NAN);
         }
-        self.solver.solve(&target, Method::PositionOrientationIteration, &mut self.solutions);
         let previous = self.setpoint;
-        let Some(best) = self.solutions.nearest_converged(&previous).copied() else {
+        // Fast path: the branch followed last tick, if it still converges close to the previous
+        // setpoint; otherwise every branch, and the nearest converged one.
+        let tracked =
+            self.tracked.map(|b| self.solver.solve_branch(&target, Method::PositionOrientationIteration, b));
+        let best = match tracked {
+            Some(s) if s.converged() && joint_distance(&s.joints, &previous) < TRACK_DISTANCE => Some(s),
+            _ => {
+                self.solver.solve(&target, Method::PositionOrientationIteration, &mut self.solutions);
+                self.solutions.nearest_converged(&previous).copied()
+            }
+        };
+        self.tracked = best.map(|s| s.branch);
+        let Some(best) = best else {
             // Close but out of budget: not converged; far (≥ 100 eps) from any solution:
-            // unreachable.
+            // unreachable. (`solutions` holds this tick's full solve: the fast path found none.)
             let cpe = self.solutions.closest().map_or(f64::INFINITY, |s| s.cpe_m);
             let status = if cpe < 100.0 * self.solver.options().eps {
                 SetpointStatus::NotConverged

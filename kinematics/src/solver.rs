@@ -48,7 +48,7 @@ use crate::{Arm, Joints};
 /// At most 4 arm branches × 4 wrist rows.
 pub const MAX_SOLUTIONS: usize = 16;
 /// The longest CPE history kept per solution (POI iterations, then the fallback's result).
-pub const MAX_HISTORY: usize = 64;
+pub const MAX_HISTORY: usize = 33;
 
 /// Finite-difference step for the Newton fallback, metres.
 const FD_STEP: f64 = 1e-7;
@@ -136,7 +136,8 @@ impl SolverOptions {
             return bad("max_iterations", self.max_iterations.into(), "must be >= 1");
         }
         if self.max_iterations as usize >= MAX_HISTORY {
-            return bad("max_iterations", self.max_iterations.into(), "must be < 64");
+            // one entry is kept for the fallback
+            return bad("max_iterations", self.max_iterations.into(), "must be <= 32");
         }
         if self.newton_iterations > 100 {
             return bad("newton_iterations", self.newton_iterations.into(), "must be <= 100");
@@ -230,7 +231,7 @@ pub struct Solution {
     pub joints: Joints,
     /// CPE (Eq. 15) of `joints`, metres.
     pub cpe_m: f64,
-    /// Rotation error of `joints` (sin of the angle).
+    /// Rotation error of `joints` (sin of the angle); NaN when not checked (CPE ≥ eps).
     pub orientation_error: f64,
     /// POI iterations done (the paper's N; the zero-offset pass counts as the first).
     pub iterations: u32,
@@ -459,7 +460,7 @@ impl Solver {
                 break;
             }
         }
-        if (clean && self.accepts(&last)) || o.newton_iterations == 0 {
+        if (clean && self.accepts(&last)) || o.newton_iterations == 0 || !self.may_reach(target, branch) {
             return self.finish(target, branch, &last, iterations, 0, history);
         }
         // First, Newton from the best iterate; if that fails, continuation in the offset.
@@ -476,6 +477,26 @@ impl Solver {
             history.push(result.cpe);
         }
         self.finish(target, branch, &result, iterations, newton, history)
+    }
+
+    /// A cheap necessary condition for the branch to have a solution (articulated arm): the
+    /// forearm point lies within L of the hand, so its distance from the branch's shoulder must
+    /// be within L of the hand's, and the arm reaches only `[|L2 − L3'|, L2 + L3']` from the
+    /// shoulder (`L3' = √(L3² + L4²)`). A branch that fails it is out of reach without running
+    /// the fallback (which would otherwise spend its whole budget on it).
+    fn may_reach(&self, target: &Pose, branch: Branch) -> bool {
+        let Arm::Articulated { l1, l2, l3, l4 } = *self.manipulator.arm() else {
+            return true;
+        };
+        let l = self.manipulator.wrist().offset;
+        let p = &target.position;
+        let horizontal = (p.x * p.x + p.y * p.y).sqrt();
+        // Front branches (0, 1) have the shoulder on the hand's side of the θ1 axis.
+        let shoulder = if branch.arm < 2 { l1 } else { -l1 };
+        let d = ((horizontal - shoulder).powi(2) + p.z * p.z).sqrt();
+        let forearm = (l3 * l3 + l4 * l4).sqrt();
+        let margin = 1e-9 + self.options.eps;
+        d - l <= l2 + forearm + margin && d + l >= (l2 - forearm).abs() - margin
     }
 
     /// Continuation in the wrist offset from the branch's zero-offset arm joints (module docs).
@@ -638,8 +659,13 @@ impl Solver {
         let wrist = pass.wrist.angles();
         let mut joints = Joints::new(arm[0], arm[1], arm[2], wrist[0], wrist[1], wrist[2]);
         let inside = self.manipulator.wrap_into_limits(&mut joints, self.options.limit_tolerance);
-        let reached_rotation = pass.arm.rotation * Wrist::rotation(&pass.wrist);
-        let orientation_error = orientation_error(&reached_rotation, &target.rotation).norm();
+        // The rotation check costs a matrix product: done only where it can change the verdict.
+        let orientation_error = if pass.cpe < self.options.eps {
+            let reached_rotation = pass.arm.rotation * Wrist::rotation(&pass.wrist);
+            orientation_error(&reached_rotation, &target.rotation).norm()
+        } else {
+            f64::NAN
+        };
         let orientation_tolerance = self.options.orientation_tolerance + 4.0 * target.orthonormality_error();
         let status = if pass.wrist.singular {
             SolutionStatus::WristSingular
