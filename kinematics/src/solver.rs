@@ -54,6 +54,8 @@ pub const MAX_HISTORY: usize = 33;
 const FD_STEP: f64 = 1e-7;
 /// A POI iteration that shrinks the CPE by less than this factor hands over to continuation.
 const STALL_RATIO: f64 = 0.5;
+/// Two converged solutions closer than this (rad², angles modulo 2π) are one root.
+const SAME_ROOT: f64 = 1e-10;
 /// Steps of the continuation in the wrist offset.
 pub const CONTINUATION_STEPS: u32 = 20;
 /// Newton iterations per continuation step.
@@ -406,8 +408,30 @@ impl Solver {
         if !self.supports(method) {
             return;
         }
-        for &branch in self.branches() {
-            out.push(self.solve_branch(target, method, branch));
+        if method != Method::PositionOrientationIteration {
+            for &branch in self.branches() {
+                out.push(self.solve_branch(target, method, branch));
+            }
+            return;
+        }
+        // Where a branch needed the fallback, both fallback strategies run; a second distinct
+        // root they find is kept and listed after the branches (numbers past the branch count):
+        // near the θ1 axis the articulated arm has more roots than branches.
+        let mut extra = [None; MAX_SOLUTIONS];
+        for (i, &branch) in self.branches().iter().enumerate() {
+            let (primary, alternate) = self.iterate(target, branch, CpeHistory::default());
+            out.push(primary);
+            extra[i] = alternate;
+        }
+        self.separate_elbows(target, out);
+        let mut number = self.branch_count as u32;
+        for alternate in extra.iter().flatten() {
+            let duplicate =
+                out.iter().any(|s| s.converged() && joint_distance(&s.joints, &alternate.joints) < SAME_ROOT);
+            if !duplicate && out.len < MAX_SOLUTIONS {
+                number += 1;
+                out.push(Solution { number, ..*alternate });
+            }
         }
     }
 
@@ -425,11 +449,51 @@ impl Solver {
                 history.push(pass.cpe);
                 self.finish(target, branch, &pass, 1, 0, history)
             }
-            Method::PositionOrientationIteration => self.iterate(target, branch, history),
+            Method::PositionOrientationIteration => self.iterate(target, branch, history).0,
         }
     }
 
-    fn iterate(&self, target: &Pose, branch: Branch, mut history: CpeHistory) -> Solution {
+    /// Near the elbow fold the two elbow branches of the articulated arm can both converge to
+    /// one root. Then the second is solved again from the other elbow configuration that
+    /// reaches the same forearm point (the arm inverse with the other label), by Newton.
+    fn separate_elbows(&self, target: &Pose, out: &mut Solutions) {
+        if self.manipulator.arm().kind() != ArmKind::Articulated || self.options.newton_iterations == 0 {
+            return;
+        }
+        for i in 0..out.len {
+            for j in i + 1..out.len {
+                let (a, b) = (out.items[i], out.items[j]);
+                let pair = a.branch.wrist == b.branch.wrist && a.branch.arm ^ 1 == b.branch.arm;
+                if !(pair
+                    && a.converged()
+                    && b.converged()
+                    && joint_distance(&a.joints, &b.joints) < SAME_ROOT)
+                {
+                    continue;
+                }
+                let arm = self.manipulator.arm();
+                let (_, forearm) = arm.forward(&[a.joints[0], a.joints[1], a.joints[2]]);
+                let seed = arm.inverse(&forearm, b.branch.arm as usize, 0.0).joints();
+                let (_, pass, n) =
+                    self.newton(target, seed, b.branch, 1.0, self.options.newton_iterations, true);
+                let mut history = b.history;
+                history.push(pass.cpe);
+                let other =
+                    self.finish(target, b.branch, &pass, b.iterations, b.newton_iterations + n, history);
+                if other.converged() && joint_distance(&other.joints, &a.joints) > SAME_ROOT {
+                    out.items[j] = Solution { number: b.number, ..other };
+                }
+            }
+        }
+    }
+
+    /// The POI for one branch; with the fallback's second distinct root, if it found one.
+    fn iterate(
+        &self,
+        target: &Pose,
+        branch: Branch,
+        mut history: CpeHistory,
+    ) -> (Solution, Option<Solution>) {
         let o = &self.options;
         let mut last = self.pass(target, &target.position, branch, o.zero_offset_shift);
         let mut iterations = 1;
@@ -461,22 +525,26 @@ impl Solver {
             }
         }
         if (clean && self.accepts(&last)) || o.newton_iterations == 0 || !self.may_reach(target, branch) {
-            return self.finish(target, branch, &last, iterations, 0, history);
+            return (self.finish(target, branch, &last, iterations, 0, history), None);
         }
-        // First, Newton from the best iterate; if that fails, continuation in the offset.
+        // Newton from the best iterate, and continuation in the offset from the branch's
+        // zero-offset solution; the first that converges is the branch's solution.
         let best_q = best.arm.joints();
-        let (_, polished, mut newton) = self.newton(target, best_q, branch, 1.0, o.newton_iterations, true);
-        let mut result = if polished.cpe < last.cpe { polished } else { last };
-        if !self.accepts(&result) {
-            let (pass, n) = self.continuation(target, branch, &mut history);
-            newton += n;
-            if pass.cpe < result.cpe {
-                result = pass;
-            }
-        } else {
-            history.push(result.cpe);
+        let (_, polished, n1) = self.newton(target, best_q, branch, 1.0, o.newton_iterations, true);
+        let polished = if polished.cpe < last.cpe { polished } else { last };
+        let mut continued_history = history;
+        let (continued, n2) = self.continuation(target, branch, &mut continued_history);
+        history.push(polished.cpe);
+        let newton = n1 + n2;
+        let a = self.finish(target, branch, &polished, iterations, newton, history);
+        let b = self.finish(target, branch, &continued, iterations, newton, continued_history);
+        match (a.converged(), b.converged()) {
+            (true, true) if joint_distance(&a.joints, &b.joints) > SAME_ROOT => (a, Some(b)),
+            (true, _) => (a, None),
+            (false, true) => (b, None),
+            (false, false) if b.cpe_m < a.cpe_m => (b, None),
+            (false, false) => (a, None),
         }
-        self.finish(target, branch, &result, iterations, newton, history)
     }
 
     /// A cheap necessary condition for the branch to have a solution (articulated arm): the

@@ -103,8 +103,8 @@ round_trip_test!(
     true
 );
 // The articulated arm: every converged solution is checked and a solution must exist; which
-// root comes back is measured by the sweep below (about 1 % of poses near the θ1 axis or the
-// elbow fold return other valid roots instead of the generating one; see issue notes).
+// root comes back is measured by the sweep below (0.4 % of poses, within a few centimetres of
+// the θ1 axis or at the elbow fold, return other valid roots instead of the generating one).
 round_trip_test!(
     articulated_round_trip_converged_solutions_reproduce_the_pose,
     ArmKind::Articulated,
@@ -148,12 +148,31 @@ fn articulated_sweep_solver_loses_far_fewer_poses_than_the_paper_iteration() {
                 .any(|s| joint_error(&m, &s.joints, &q).iter().all(|&e| e < 1e-4))
         };
         paper_lost += usize::from(!recovered(&paper_only));
-        full_lost += usize::from(!recovered(&full));
+        let lost = !recovered(&full);
+        if lost && std::env::var("SWEEP_DEBUG").is_ok() {
+            let out = solve(&full, &target, Method::PositionOrientationIteration);
+            let (rf, pf) = m.arm().forward(&[q[0], q[1], q[2]]);
+            let _ = rf;
+            eprintln!(
+                "lost q={:?} det={:.4} |P_F xy|={:.4} sols={:?}",
+                q.as_slice(),
+                jacobian_det(&m, &q),
+                (pf.x * pf.x + pf.y * pf.y).sqrt(),
+                out.iter()
+                    .map(|s| (
+                        s.number,
+                        s.status.as_str(),
+                        s.joints.as_slice().iter().map(|v| (v * 1000.0).round() / 1000.0).collect::<Vec<_>>()
+                    ))
+                    .collect::<Vec<_>>()
+            );
+        }
+        full_lost += usize::from(lost);
     }
     eprintln!("articulated sweep: {samples} poses, paper POI loses {paper_lost}, solver loses {full_lost}");
-    // Regression guards on the measured rates (2000 poses: paper ≈ 100 lost, solver ≈ 23).
-    assert!(full_lost * 3 < paper_lost, "solver {full_lost} vs paper {paper_lost}");
-    assert!(full_lost <= samples / 50, "solver loses {full_lost} of {samples}");
+    // Regression guards on the measured rates (2000 poses: paper 100 lost, solver 8).
+    assert!(full_lost * 5 < paper_lost, "solver {full_lost} vs paper {paper_lost}");
+    assert!(full_lost <= samples / 100, "solver loses {full_lost} of {samples}");
 }
 
 /// SplitMix64: a tiny deterministic generator for the sweep.
