@@ -154,6 +154,7 @@ pub struct Checker {
     fk_checked_over_eps: u64,
     fk_unmatched: u64,
     fk_orientation_max: f64,
+    fk_max_m: Option<f64>,
     newest_answered: u64,
     latency_ns: Histogram<u64>,
     steps_checked: u64,
@@ -192,6 +193,7 @@ impl Checker {
             fk_checked_over_eps: 0,
             fk_unmatched: 0,
             fk_orientation_max: 0.0,
+            fk_max_m: None,
             newest_answered: 0,
             // 100 ns .. 100 s: constant bounds.
             latency_ns: Histogram::new_with_bounds(100, 100_000_000_000, 3).expect("valid histogram bounds"),
@@ -385,6 +387,7 @@ impl Checker {
         if err > self.cfg.eps_m {
             self.fk_checked_over_eps += 1;
         }
+        self.fk_max_m = Some(self.fk_max_m.map_or(err, |m| m.max(err)));
         let rot = kinematics::orientation_error(&reached.rotation, &target.rotation).norm();
         self.fk_orientation_max = self.fk_orientation_max.max(rot);
     }
@@ -407,6 +410,11 @@ impl Checker {
     /// Setpoints lost so far (sequence gaps).
     pub fn lost(&self) -> u64 {
         self.lost
+    }
+
+    /// The largest FK error of a checked setpoint so far, m.
+    pub fn fk_max_m(&self) -> Option<f64> {
+        self.fk_max_m
     }
 
     /// Joint-step violations so far.
@@ -443,7 +451,7 @@ impl Checker {
                 unmatched_tracking: self.fk_unmatched,
                 p50_m: self.total.fk_quantile_m(0.5),
                 p99_m: self.total.fk_quantile_m(0.99),
-                max_m: self.total.fk_max_m(),
+                max_m: self.fk_max_m,
                 orientation_max: self.fk_orientation_max,
             },
             latency: LatencyReport {

@@ -130,10 +130,14 @@ pub struct SoakArgs {
     /// Fail if the daemon reports more deadline misses than this (LoopStatus, summed over restarts).
     #[arg(long, value_name = "N")]
     pub max_misses: Option<u64>,
-    /// Fail if the daemon's resident memory (VmRSS) grows by more than this many kB from the
-    /// first sample to the last (per daemon process, after a restart the new one's first sample).
+    /// Fail if the daemon's resident memory (VmRSS) grows by more than this many kB from its
+    /// baseline (the first sample after --rss-warmup) to the last sample; per daemon process.
     #[arg(long, value_name = "KB")]
     pub max_rss_growth_kb: Option<u64>,
+    /// How long after a daemon process is first seen its RSS baseline is taken: a starting
+    /// daemon fills its rings and pools over its first seconds.
+    #[arg(long, default_value_t = 10.0, value_name = "DURATION", value_parser = parse_duration_s)]
+    pub rss_warmup: f64,
     /// Fail if fewer setpoints than this are received.
     #[arg(long, value_name = "N")]
     pub min_setpoints: Option<u64>,
@@ -346,6 +350,9 @@ pub fn validate(cli: &Cli) -> Result<(), String> {
             }
             if let Some(m) = soak.max_fk_error {
                 positive("soak --max-fk-error", m)?;
+            }
+            if !(soak.rss_warmup.is_finite() && soak.rss_warmup >= 0.0) {
+                return Err(format!("soak --rss-warmup = {} must be finite and >= 0", soak.rss_warmup));
             }
             Ok(())
         }

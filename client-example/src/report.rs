@@ -128,7 +128,7 @@ pub struct FkReport {
     pub p50_m: Option<f64>,
     /// 99th percentile, m.
     pub p99_m: Option<f64>,
-    /// Largest, m.
+    /// Largest, m (exact; the percentiles come from a histogram with 3 significant digits).
     pub max_m: Option<f64>,
     /// Largest orientation error (sin of the angle).
     pub orientation_max: f64,

@@ -31,7 +31,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use dujd::io::{ClientPorts, SETPOINT_QOS};
 use dujd::rt::monotonic_now_ns;
 use iceoryx2::prelude::*;
-use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubService;
 use messages::{JointSetpoint, LoopStatus};
 use serde::Serialize;
 
@@ -97,7 +97,7 @@ pub struct SoakPlan {
 /// Finds the daemon's pid: the holder of the setpoint service's publisher slot.
 #[derive(Debug)]
 pub struct DaemonWatch {
-    service: Option<PortFactory<ipc::Service, JointSetpoint, ()>>,
+    service: Option<PubSubService<ipc::Service, JointSetpoint, ()>>,
 }
 
 impl DaemonWatch {
@@ -157,44 +157,72 @@ pub struct RssProcess {
     pub pid: i32,
     /// First sample, kB.
     pub start_kb: u64,
+    /// The first sample at least the warm-up after the first (the first sample if the run
+    /// ended before), kB: what growth is measured from.
+    pub baseline_kb: u64,
     /// Last sample, kB.
     pub end_kb: u64,
     /// Largest sample, kB.
     pub max_kb: u64,
     /// Samples taken.
     pub samples: u64,
+    /// Whether the baseline was taken after the warm-up (else it is the first sample).
+    pub warmed_up: bool,
+    #[serde(skip)]
+    first_ns: u64,
 }
 
 impl RssProcess {
-    /// Last − first sample, kB (negative: it shrank).
+    /// Last sample − baseline, kB (negative: it shrank).
     pub fn growth_kb(&self) -> i64 {
-        self.end_kb as i64 - self.start_kb as i64
+        self.end_kb as i64 - self.baseline_kb as i64
     }
 }
 
 /// RSS samples, per daemon process in the order they appeared.
 #[derive(Debug, Clone, Default)]
 pub struct RssTrack {
+    warmup_ns: u64,
     processes: Vec<RssProcess>,
     dropped_processes: u64,
     failed_reads: u64,
 }
 
 impl RssTrack {
-    /// Records a sample of `pid` (`kb: None`: it could not be read).
-    pub fn record(&mut self, pid: i32, kb: Option<u64>) {
+    /// A track whose baselines are taken `warmup_ns` after each process's first sample.
+    pub fn new(warmup_ns: u64) -> Self {
+        Self { warmup_ns, ..Self::default() }
+    }
+
+    /// Records a sample of `pid` taken at `now_ns` (`kb: None`: it could not be read).
+    pub fn record(&mut self, pid: i32, kb: Option<u64>, now_ns: u64) {
         let Some(kb) = kb else {
             self.failed_reads += 1;
             return;
         };
+        let full = self.processes.len() >= MAX_PROCESSES;
+        let warmup_ns = self.warmup_ns;
         match self.processes.last_mut() {
             Some(p) if p.pid == pid => {
                 p.end_kb = kb;
                 p.max_kb = p.max_kb.max(kb);
                 p.samples += 1;
+                if !p.warmed_up && now_ns.saturating_sub(p.first_ns) >= warmup_ns {
+                    p.baseline_kb = kb;
+                    p.warmed_up = true;
+                }
             }
-            _ if self.processes.len() >= MAX_PROCESSES => self.dropped_processes += 1,
-            _ => self.processes.push(RssProcess { pid, start_kb: kb, end_kb: kb, max_kb: kb, samples: 1 }),
+            _ if full => self.dropped_processes += 1,
+            _ => self.processes.push(RssProcess {
+                pid,
+                start_kb: kb,
+                baseline_kb: kb,
+                end_kb: kb,
+                max_kb: kb,
+                samples: 1,
+                first_ns: now_ns,
+                warmed_up: warmup_ns == 0,
+            }),
         }
     }
 
@@ -203,9 +231,11 @@ impl RssTrack {
         self.processes.last().map(|p| p.end_kb)
     }
 
-    /// The largest growth of any one process, kB.
+    /// The largest growth of any one process that outlived its warm-up, kB; if none did (a
+    /// run shorter than the warm-up), the largest growth from the first samples.
     pub fn max_growth_kb(&self) -> Option<i64> {
-        self.processes.iter().map(RssProcess::growth_kb).max()
+        let warm = self.processes.iter().filter(|p| p.warmed_up).map(RssProcess::growth_kb).max();
+        warm.or_else(|| self.processes.iter().map(RssProcess::growth_kb).max())
     }
 
     /// The report section (`None` if no sample was ever read).
@@ -216,10 +246,12 @@ impl RssTrack {
             pid_start: first.pid,
             pid_end: last.pid,
             start_kb: first.start_kb,
+            warmup_s: self.warmup_ns as f64 * 1e-9,
             end_kb: last.end_kb,
             max_kb: self.processes.iter().map(|p| p.max_kb).max().unwrap_or(0),
             growth_kb: self.max_growth_kb().unwrap_or(0),
             failed_reads: self.failed_reads,
+            processes_not_listed: self.dropped_processes,
             processes: self.processes.clone(),
         })
     }
@@ -234,14 +266,19 @@ pub struct RssReport {
     pub pid_end: i32,
     /// VmRSS at the first sample, kB.
     pub start_kb: u64,
+    /// The warm-up before each process's baseline, s.
+    pub warmup_s: f64,
     /// VmRSS at the last sample, kB.
     pub end_kb: u64,
     /// The largest VmRSS seen, kB.
     pub max_kb: u64,
-    /// The largest growth (last − first sample) of any one daemon process, kB.
+    /// The largest growth (last sample − baseline) of any one daemon process that outlived the
+    /// warm-up (of any process if none did), kB.
     pub growth_kb: i64,
     /// Samples that could not be read (the daemon was gone).
     pub failed_reads: u64,
+    /// Daemon processes after the first [`MAX_PROCESSES`], sampled but not listed.
+    pub processes_not_listed: u64,
     /// Per daemon process.
     pub processes: Vec<RssProcess>,
 }
@@ -449,7 +486,7 @@ impl Soak<'_> {
 
     fn sample_rss(&mut self) {
         if let Some(pid) = self.rss_pid() {
-            self.out.rss.record(pid, vm_rss_kb(pid));
+            self.out.rss.record(pid, vm_rss_kb(pid), monotonic_now_ns());
         }
     }
 
@@ -461,7 +498,7 @@ impl Soak<'_> {
             let filled = (fraction * width as f64).round() as usize;
             let _ = write!(line, "[{}{}] ", "#".repeat(filled), ".".repeat(width - filled));
         }
-        let fk = checker.total.fk_max_m().map_or_else(|| "-".to_owned(), |v| format!("{v:.1e} m"));
+        let fk = checker.fk_max_m().map_or_else(|| "-".to_owned(), |v| format!("{v:.1e} m"));
         let _ = write!(
             line,
             "{:3.0}% {}/{} setpoints={} lost={} restarts={} fk max={fk} step violations={} misses={} rss={}",
@@ -519,7 +556,7 @@ pub fn run(
         out: SoakOutcome {
             run: Outcome::default(),
             status: StatusTotals::new(period_ns),
-            rss: RssTrack::default(),
+            rss: RssTrack::new((plan.args.rss_warmup * NS_PER_S) as u64),
             pids: Vec::new(),
             pid_lookup: watch.available(),
         },
@@ -782,7 +819,7 @@ impl SoakReport {
         let ls = &k.loop_status;
         let _ = writeln!(
             s,
-            "  daemon      pids {:?} (from {}); status messages={} from {} process(es); wake max={:.0} µs \
+            "  processes   daemon pids {:?} (from {}); status messages={} from {} process(es); wake max={:.0} µs \
              tick max={:.0} µs log records lost={}",
             k.daemon_pids,
             k.pid_source,
@@ -796,9 +833,26 @@ impl SoakReport {
             Some(r) => {
                 let _ = writeln!(
                     s,
-                    "  daemon rss  start={} kB (pid {}) end={} kB (pid {}) max={} kB growth={:+} kB",
-                    r.start_kb, r.pid_start, r.end_kb, r.pid_end, r.max_kb, r.growth_kb
+                    "  daemon rss  start={} kB end={} kB max={} kB growth={:+} kB (warm-up {} s)",
+                    r.start_kb, r.end_kb, r.max_kb, r.growth_kb, r.warmup_s
                 );
+                for p in &r.processes {
+                    let _ = writeln!(
+                        s,
+                        "    pid {:<8} start={} kB baseline={} kB ({}) end={} kB max={} kB growth={:+} kB",
+                        p.pid,
+                        p.start_kb,
+                        p.baseline_kb,
+                        if p.warmed_up {
+                            "after the warm-up"
+                        } else {
+                            "first sample: seen for less than the warm-up"
+                        },
+                        p.end_kb,
+                        p.max_kb,
+                        p.growth_kb()
+                    );
+                }
             }
             None => {
                 let _ = writeln!(s, "  daemon rss  - (no readable daemon pid; give --daemon-pid)");
@@ -846,18 +900,33 @@ mod tests {
     }
 
     #[test]
-    fn rss_growth_is_measured_per_daemon_process() {
-        let mut rss = RssTrack::default();
-        rss.record(100, Some(5000));
-        rss.record(100, Some(5600));
-        rss.record(100, None);
-        rss.record(200, Some(4000));
-        rss.record(200, Some(4100));
-        assert_eq!(rss.max_growth_kb(), Some(600));
+    fn rss_growth_is_measured_per_daemon_process_from_a_baseline_after_the_warmup() {
+        const S: u64 = 1_000_000_000;
+        let mut rss = RssTrack::new(10 * S);
+        rss.record(100, Some(4000), 0);
+        rss.record(100, Some(5000), 9 * S); // still warming up
+        rss.record(100, Some(5100), 10 * S); // the baseline
+        rss.record(100, Some(5600), 60 * S);
+        rss.record(100, None, 61 * S);
+        // A restarted daemon seen for less than its warm-up: its first sample is its baseline,
+        // and its growth (warm-up included) does not count while another process's does.
+        rss.record(200, Some(4000), 62 * S);
+        rss.record(200, Some(4900), 63 * S);
+        assert_eq!(rss.max_growth_kb(), Some(500));
         let r = rss.report().unwrap();
-        assert_eq!((r.pid_start, r.start_kb, r.pid_end, r.end_kb, r.max_kb), (100, 5000, 200, 4100, 5600));
+        assert_eq!((r.pid_start, r.start_kb, r.pid_end, r.end_kb, r.max_kb), (100, 4000, 200, 4900, 5600));
+        assert!(r.processes[0].warmed_up && !r.processes[1].warmed_up);
         assert_eq!((r.failed_reads, r.processes.len()), (1, 2));
+        assert_eq!((r.processes[0].baseline_kb, r.processes[1].baseline_kb), (5100, 4000));
         assert!(RssTrack::default().report().is_none());
+        let mut short = RssTrack::new(10 * S);
+        short.record(7, Some(100), 0);
+        short.record(7, Some(180), S);
+        assert_eq!(short.max_growth_kb(), Some(80), "a run shorter than the warm-up");
+        let mut no_warmup = RssTrack::new(0);
+        no_warmup.record(7, Some(100), 0);
+        no_warmup.record(7, Some(150), S);
+        assert_eq!(no_warmup.max_growth_kb(), Some(50));
     }
 
     #[test]

@@ -417,20 +417,27 @@ impl Solver {
         // Where a branch needed the fallback, both fallback strategies run; a second distinct
         // root they find is kept and listed after the branches (numbers past the branch count):
         // near the θ1 axis the articulated arm has more roots than branches.
-        let mut extra = [None; MAX_SOLUTIONS];
-        for (i, &branch) in self.branches().iter().enumerate() {
+        // The alternates wait in the slots past the branches (no copy of a whole array).
+        let mut alternates = 0;
+        for &branch in self.branches() {
             let (primary, alternate) = self.iterate(target, branch, CpeHistory::default());
             out.push(primary);
-            extra[i] = alternate;
+            let slot = self.branch_count + alternates;
+            if let (Some(a), true) = (alternate, slot < MAX_SOLUTIONS) {
+                out.items[slot] = a;
+                alternates += 1;
+            }
         }
         self.separate_elbows(target, out);
         let mut number = self.branch_count as u32;
-        for alternate in extra.iter().flatten() {
+        for k in 0..alternates {
+            let alternate = out.items[self.branch_count + k];
             let duplicate =
                 out.iter().any(|s| s.converged() && joint_distance(&s.joints, &alternate.joints) < SAME_ROOT);
-            if !duplicate && out.len < MAX_SOLUTIONS {
+            if !duplicate {
                 number += 1;
-                out.push(Solution { number, ..*alternate });
+                // out.len <= branch_count + k here, so this never overwrites one still waiting.
+                out.push(Solution { number, ..alternate });
             }
         }
     }

@@ -54,6 +54,11 @@ pub fn config_path(file: &str) -> PathBuf {
     workspace_root().join("config").join(file)
 }
 
+/// A shipped trajectory file (`config/trajectories/`).
+pub fn trajectory_path(file: &str) -> PathBuf {
+    workspace_root().join("config").join("trajectories").join(file)
+}
+
 /// The binaries, built once per test process (or taken from `DUJD_BIN` / `DUJ_CLIENT_BIN`).
 pub fn binaries() -> &'static Binaries {
     static BINARIES: OnceLock<Binaries> = OnceLock::new();
@@ -283,6 +288,8 @@ pub struct Scenario {
     /// Scratch directory (deadline log); removed at teardown unless the test failed.
     pub dir: PathBuf,
     daemon: Option<Proc>,
+    /// The stderr of daemons killed earlier in the scenario.
+    earlier_daemons: String,
     _serial: MutexGuard<'static, ()>,
 }
 
@@ -301,6 +308,7 @@ impl Scenario {
             config: config_path(DEFAULT_CONFIG),
             dir,
             daemon: None,
+            earlier_daemons: String::new(),
             _serial: serial,
         }
     }
@@ -324,9 +332,25 @@ impl Scenario {
         self.daemon = Some(Proc::spawn("dujd", cmd));
     }
 
-    /// The daemon's stderr so far (for failure messages).
+    /// The pid of the running daemon; panics if none was started.
+    pub fn daemon_pid(&self) -> u32 {
+        self.daemon.as_ref().map(Proc::pid).expect("no daemon started in this scenario")
+    }
+
+    /// Kills the daemon with `SIGKILL`, as a crash would (no clean-up of its iceoryx2 resources),
+    /// and reaps it; its output stays in [`Scenario::daemon_output`]. A daemon started again
+    /// afterwards runs on the same prefixes.
+    pub fn kill_daemon(&mut self) {
+        if let Some(mut daemon) = self.daemon.take() {
+            daemon.kill();
+            self.earlier_daemons.push_str(&format!("(pid {}, killed)\n{}", daemon.pid(), daemon.stderr()));
+        }
+    }
+
+    /// The daemons' stderr so far, earlier (killed) ones first (for failure messages).
     pub fn daemon_output(&self) -> String {
-        self.daemon.as_ref().map_or_else(|| "(no daemon started)".to_owned(), Proc::stderr)
+        let current = self.daemon.as_ref().map_or_else(|| "(no daemon running)".to_owned(), Proc::stderr);
+        format!("{}{current}", self.earlier_daemons)
     }
 
     /// A `duj-client` command with this scenario's config and prefixes, `--wait` [`CLIENT_WAIT_S`]
@@ -376,7 +400,7 @@ impl Drop for Scenario {
         if let Some(mut daemon) = self.daemon.take() {
             daemon.terminate(Duration::from_secs(3));
             if std::thread::panicking() {
-                eprintln!("--- dujd stderr:\n{}", daemon.stderr());
+                eprintln!("--- dujd stderr:\n{}{}", self.earlier_daemons, daemon.stderr());
             }
         }
         remove_prefixed(Path::new("/dev/shm"), &self.iceoryx_prefix);
