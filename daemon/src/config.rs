@@ -446,8 +446,8 @@ impl RawConfig {
             zero_offset_shift: s.zero_offset_shift,
             ..SolverOptions::default()
         };
-        if s.max_iterations < 1 || s.max_iterations > 32 {
-            c.fail("solver.max-iterations", s.max_iterations, "must be between 1 and 32");
+        if s.max_iterations < 1 || s.max_iterations > 16 {
+            c.fail("solver.max-iterations", s.max_iterations, "must be between 1 and 16");
         }
         if s.newton_iterations > 100 {
             c.fail("solver.newton-iterations", s.newton_iterations, "must be <= 100");

@@ -48,7 +48,7 @@ use crate::{Arm, Joints};
 /// At most 4 arm branches × 4 wrist rows.
 pub const MAX_SOLUTIONS: usize = 16;
 /// The longest CPE history kept per solution (POI iterations, then the fallback's result).
-pub const MAX_HISTORY: usize = 33;
+pub const MAX_HISTORY: usize = 17;
 
 /// Finite-difference step for the Newton fallback, metres.
 const FD_STEP: f64 = 1e-7;
@@ -139,7 +139,7 @@ impl SolverOptions {
         }
         if self.max_iterations as usize >= MAX_HISTORY {
             // one entry is kept for the fallback
-            return bad("max_iterations", self.max_iterations.into(), "must be <= 32");
+            return bad("max_iterations", self.max_iterations.into(), "must be <= 16");
         }
         if self.newton_iterations > 100 {
             return bad("newton_iterations", self.newton_iterations.into(), "must be <= 100");
