@@ -171,33 +171,10 @@ pub fn parse_duration_s(s: &str) -> Result<f64, String> {
     if let Ok(v) = text.parse::<f64>() {
         return Ok(v);
     }
-    let bad = || format!("{s:?}: expected seconds or a duration such as 90s, 30m, 4h or 1h30m");
-    if text.is_empty() {
-        return Err(bad());
-    }
-    let mut rest = text;
-    let mut total = 0.0;
-    while !rest.is_empty() {
-        let number_len = rest.find(|c: char| !(c.is_ascii_digit() || c == '.')).ok_or_else(bad)?;
-        let value: f64 = rest[..number_len].parse().map_err(|_| bad())?;
-        rest = &rest[number_len..];
-        let unit_len = rest.find(|c: char| c.is_ascii_digit() || c == '.').unwrap_or(rest.len());
-        let scale = match &rest[..unit_len] {
-            "ms" => 1e-3,
-            "s" => 1.0,
-            "m" | "min" => 60.0,
-            "h" => 3600.0,
-            "d" => 86_400.0,
-            _ => return Err(bad()),
-        };
-        total += value * scale;
-        rest = &rest[unit_len..];
-    }
-    if total.is_finite() {
-        Ok(total)
-    } else {
-        Err(bad())
-    }
+    // The same duration grammar as `dujd review --since/--until`.
+    dujd::tools::review::parse_duration_ns(text)
+        .map(|ns| ns as f64 * 1e-9)
+        .map_err(|e| format!("{s:?}: expected seconds or a duration such as 90s, 30m, 4h or 1h30m ({e})"))
 }
 
 /// A position `X,Y,Z` in metres.

@@ -56,6 +56,8 @@ const FD_STEP: f64 = 1e-7;
 const STALL_RATIO: f64 = 0.5;
 /// Two converged solutions closer than this (rad², angles modulo 2π) are one root.
 const SAME_ROOT: f64 = 1e-10;
+/// Two elbow branches closer than this (rad²) converged to one root near the fold.
+const MERGED: f64 = 1e-6;
 /// Steps of the continuation in the wrist offset.
 pub const CONTINUATION_STEPS: u32 = 20;
 /// Newton iterations per continuation step.
@@ -461,8 +463,10 @@ impl Solver {
     }
 
     /// Near the elbow fold the two elbow branches of the articulated arm can both converge to
-    /// one root. Then the second is solved again from the other elbow configuration that
-    /// reaches the same forearm point (the arm inverse with the other label), by Newton.
+    /// one root. Then the second is solved again by Newton from a few seeds: the other elbow
+    /// configuration that reaches the same forearm point, and the found root with its elbow
+    /// moved by ±0.01, ±0.03, ±0.1, ±0.3 rad (the coupled fold lies near, not at, the
+    /// straight elbow). Bounded: at most nine Newton runs, only for a merged pair.
     fn separate_elbows(&self, target: &Pose, out: &mut Solutions) {
         if self.manipulator.arm().kind() != ArmKind::Articulated || self.options.newton_iterations == 0 {
             return;
@@ -471,24 +475,39 @@ impl Solver {
             for j in i + 1..out.len {
                 let (a, b) = (out.items[i], out.items[j]);
                 let pair = a.branch.wrist == b.branch.wrist && a.branch.arm ^ 1 == b.branch.arm;
-                if !(pair
-                    && a.converged()
-                    && b.converged()
-                    && joint_distance(&a.joints, &b.joints) < SAME_ROOT)
+                if !(pair && a.converged() && b.converged() && joint_distance(&a.joints, &b.joints) < MERGED)
                 {
                     continue;
                 }
                 let arm = self.manipulator.arm();
-                let (_, forearm) = arm.forward(&[a.joints[0], a.joints[1], a.joints[2]]);
-                let seed = arm.inverse(&forearm, b.branch.arm as usize, 0.0).joints();
-                let (_, pass, n) =
-                    self.newton(target, seed, b.branch, 1.0, self.options.newton_iterations, true);
-                let mut history = b.history;
-                history.push(pass.cpe);
-                let other =
-                    self.finish(target, b.branch, &pass, b.iterations, b.newton_iterations + n, history);
-                if other.converged() && joint_distance(&other.joints, &a.joints) > SAME_ROOT {
-                    out.items[j] = Solution { number: b.number, ..other };
+                let found = [a.joints[0], a.joints[1], a.joints[2]];
+                let (_, forearm) = arm.forward(&found);
+                // Seeds: the other elbow for the same forearm point, then the found root with the
+                // elbow moved either way (the coupled fold need not be at the straight elbow).
+                let mirrored = arm.inverse(&forearm, b.branch.arm as usize, 0.0).joints();
+                let nudged = |d: f64| [found[0], found[1], found[2] + d];
+                let seeds = [
+                    mirrored,
+                    nudged(0.01),
+                    nudged(-0.01),
+                    nudged(0.03),
+                    nudged(-0.03),
+                    nudged(0.1),
+                    nudged(-0.1),
+                    nudged(0.3),
+                    nudged(-0.3),
+                ];
+                for seed in seeds {
+                    let (_, pass, n) =
+                        self.newton(target, seed, b.branch, 1.0, self.options.newton_iterations, true);
+                    let mut history = b.history;
+                    history.push(pass.cpe);
+                    let other =
+                        self.finish(target, b.branch, &pass, b.iterations, b.newton_iterations + n, history);
+                    if other.converged() && joint_distance(&other.joints, &a.joints) > MERGED {
+                        out.items[j] = Solution { number: b.number, ..other };
+                        break;
+                    }
                 }
             }
         }

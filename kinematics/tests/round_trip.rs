@@ -103,8 +103,8 @@ round_trip_test!(
     true
 );
 // The articulated arm: every converged solution is checked and a solution must exist; which
-// root comes back is measured by the sweep below (0.4 % of poses, within a few centimetres of
-// the θ1 axis or at the elbow fold, return other valid roots instead of the generating one).
+// root comes back is measured by the sweep below (1 pose in 2000, 2 cm from the θ1 axis, returns
+// four other valid roots instead of the generating one).
 round_trip_test!(
     articulated_round_trip_converged_solutions_reproduce_the_pose,
     ArmKind::Articulated,
@@ -123,8 +123,8 @@ round_trip_test!(
 #[test]
 fn articulated_sweep_solver_loses_far_fewer_poses_than_the_paper_iteration() {
     let m = paper::manipulator(ArmKind::Articulated);
-    let paper_only = solver(m, 1e-6, 10, 0);
-    let full = solver(m, 1e-6, 10, 20);
+    let paper_only = solver(m, TIGHT_EPS, 16, 0);
+    let full = solver(m, TIGHT_EPS, 16, 20);
     let mut rng = SplitMix(0x5eed);
     let (mut samples, mut paper_lost, mut full_lost) = (0, 0, 0);
     while samples < 2000 {
@@ -145,7 +145,7 @@ fn articulated_sweep_solver_loses_far_fewer_poses_than_the_paper_iteration() {
             solve(s, &target, Method::PositionOrientationIteration)
                 .iter()
                 .filter(|s| s.converged())
-                .any(|s| joint_error(&m, &s.joints, &q).iter().all(|&e| e < 1e-4))
+                .any(|s| joint_error(&m, &s.joints, &q).iter().all(|&e| e < 1e-6))
         };
         paper_lost += usize::from(!recovered(&paper_only));
         let lost = !recovered(&full);
@@ -170,9 +170,11 @@ fn articulated_sweep_solver_loses_far_fewer_poses_than_the_paper_iteration() {
         full_lost += usize::from(lost);
     }
     eprintln!("articulated sweep: {samples} poses, paper POI loses {paper_lost}, solver loses {full_lost}");
-    // Regression guards on the measured rates (2000 poses: paper 100 lost, solver 8).
-    assert!(full_lost * 5 < paper_lost, "solver {full_lost} vs paper {paper_lost}");
-    assert!(full_lost <= samples / 100, "solver loses {full_lost} of {samples}");
+    // Measured (2000 poses, eps 1e-10, joints within 1e-6): the paper's iteration loses 121, the
+    // solver 1 — a pose 2 cm from the θ1 axis, where the arm has at least five roots and four
+    // others come back. Guards against regressions:
+    assert!(full_lost <= 1, "solver loses {full_lost} of {samples}");
+    assert!(paper_lost > 50, "the paper's iteration was expected to lose poses: {paper_lost}");
 }
 
 /// SplitMix64: a tiny deterministic generator for the sweep.

@@ -222,13 +222,14 @@ pub fn parse_duration_ns(s: &str) -> Result<u64, String> {
         let unit_end = after.find(|c: char| c.is_ascii_digit() || c == '.').unwrap_or(after.len());
         let (unit, next) = after.split_at(unit_end);
         let unit_ns: u128 = match unit {
+            "d" => 86_400_000_000_000,
             "h" => 3_600_000_000_000,
             "m" | "min" => 60_000_000_000,
             "s" => 1_000_000_000,
             "ms" => 1_000_000,
             "us" | "µs" | "μs" => 1_000,
             "ns" => 1,
-            _ => return Err(format!("unknown unit {unit:?} in {t:?} (use h, m, s, ms, us, ns)")),
+            _ => return Err(format!("unknown unit {unit:?} in {t:?} (use d, h, m, s, ms, us, ns)")),
         };
         let (int_part, frac_part) = number.split_once('.').unwrap_or((number, ""));
         if int_part.is_empty() && frac_part.is_empty() || frac_part.contains('.') {
