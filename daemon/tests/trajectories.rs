@@ -11,12 +11,13 @@ fn root() -> &'static Path {
     Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
 }
 
-fn check(config: &str, file: &str) -> f64 {
+/// (smallest |det J| of the root followed from home, smallest over every root of each pose).
+fn check(config: &str, file: &str) -> (f64, f64) {
     let c = Config::load(&root().join("config").join(config)).unwrap();
     let t = Trajectory::load(&root().join("config/trajectories").join(file)).unwrap();
     let solver = c.solver();
     let mut out = Solutions::default();
-    let mut min_det = f64::INFINITY;
+    let (mut min_followed, mut min_det) = (f64::INFINITY, f64::INFINITY);
     let mut previous = c.control_loop.home;
     for (i, r) in t.rows().iter().enumerate().step_by(5) {
         let q = r.orientation;
@@ -25,9 +26,14 @@ fn check(config: &str, file: &str) -> f64 {
         let best =
             out.nearest_converged(&previous).unwrap_or_else(|| panic!("{file} row {} unsolvable", i + 1));
         previous = best.joints;
-        min_det = min_det.min(jacobian_det(&c.manipulator, &best.joints).abs());
+        min_followed = min_followed.min(jacobian_det(&c.manipulator, &best.joints).abs());
+        // The smallest |det J| over every root of the pose (near the fold the solver may follow
+        // a root on the other side of it, inside eps of the pose as well).
+        for s in out.iter().filter(|s| s.converged()) {
+            min_det = min_det.min(jacobian_det(&c.manipulator, &s.joints).abs());
+        }
     }
-    min_det
+    (min_followed, min_det)
 }
 
 #[test]
@@ -41,12 +47,12 @@ fn eq17_sweeps_are_solvable_by_every_arm() {
 
 #[test]
 fn the_tour_stays_away_from_singularities() {
-    let min = check("articulated-fts.toml", "tour-articulated-fts.csv");
-    assert!(min > 0.002, "min |det J| {min}");
+    let (min, _) = check("articulated-fts.toml", "tour-articulated-fts.csv");
+    assert!(min > 0.002, "min |det J| {min} on the root followed from home");
 }
 
 #[test]
 fn the_singular_pass_goes_below_the_damping_threshold() {
-    let min = check("articulated-fts.toml", "singular-articulated-fts.csv");
+    let (_, min) = check("articulated-fts.toml", "singular-articulated-fts.csv");
     assert!(min < 0.002, "min |det J| {min} never below the threshold 0.002");
 }

@@ -55,7 +55,7 @@ const FD_STEP: f64 = 1e-7;
 /// A POI iteration that shrinks the CPE by less than this factor hands over to continuation.
 const STALL_RATIO: f64 = 0.5;
 /// Two converged solutions closer than this (rad², angles modulo 2π) are one root.
-const SAME_ROOT: f64 = 1e-10;
+const SAME_ROOT: f64 = 1e-6;
 /// Two elbow branches closer than this (rad²) converged to one root near the fold.
 const MERGED: f64 = 1e-6;
 /// Steps of the continuation in the wrist offset.
@@ -431,6 +431,7 @@ impl Solver {
             }
         }
         self.separate_elbows(target, out);
+        alternates += self.near_axis_roots(target, out, alternates);
         let mut number = self.branch_count as u32;
         for k in 0..alternates {
             let alternate = out.items[self.branch_count + k];
@@ -462,55 +463,118 @@ impl Solver {
         }
     }
 
+    /// Within 2 L of the articulated arm's θ1 axis the forearm point can sit on any side of
+    /// the axis, and the arm has more roots than branches. Newton is then started from the arm
+    /// inverse at forearm points spread around the hand (12 directions in the horizontal plane
+    /// at distance L, and ±L vertically), each label; distinct converged roots wait in the slots
+    /// past the branches like the alternates. Bounded: 56 Newton runs, only near the axis.
+    /// Returns how many roots it added.
+    fn near_axis_roots(&self, target: &Pose, out: &mut Solutions, waiting: usize) -> usize {
+        if self.manipulator.arm().kind() != ArmKind::Articulated || self.options.newton_iterations == 0 {
+            return 0;
+        }
+        let l = self.manipulator.wrist().offset;
+        let p = target.position;
+        if (p.x * p.x + p.y * p.y).sqrt() >= 2.0 * l {
+            return 0;
+        }
+        let arm = self.manipulator.arm();
+        let mut added = 0;
+        for k in 0..14 {
+            let offset = match k {
+                12 => Vector3::new(0.0, 0.0, l),
+                13 => Vector3::new(0.0, 0.0, -l),
+                _ => {
+                    let a = f64::from(k) * std::f64::consts::PI / 6.0;
+                    Vector3::new(l * a.cos(), l * a.sin(), 0.0)
+                }
+            };
+            for &branch in self.branches() {
+                let slot = self.branch_count + waiting + added;
+                if slot >= MAX_SOLUTIONS {
+                    return added;
+                }
+                let seed = arm.inverse(&(p + offset), branch.arm as usize, 0.0).joints();
+                let (_, pass, n) =
+                    self.newton(target, seed, branch, 1.0, self.options.newton_iterations, true);
+                let mut history = CpeHistory::default();
+                history.push(pass.cpe);
+                let root = self.finish(target, branch, &pass, 0, n, history);
+                let known = |s: &Solution| s.converged() && joint_distance(&s.joints, &root.joints) < MERGED;
+                if root.converged()
+                    && !out.iter().any(known)
+                    && !out.items[self.branch_count..slot].iter().any(known)
+                {
+                    out.items[slot] = root;
+                    added += 1;
+                }
+            }
+        }
+        added
+    }
+
     /// Near the elbow fold the two elbow branches of the articulated arm can both converge to
     /// one root. Then the second is solved again by Newton from a few seeds: the other elbow
     /// configuration that reaches the same forearm point, and the found root with its elbow
-    /// moved by ±0.01, ±0.03, ±0.1, ±0.3 rad (the coupled fold lies near, not at, the
-    /// straight elbow). Bounded: at most nine Newton runs, only for a merged pair.
+    /// moved by ±0.01, ±0.03, ±0.1, ±0.3, ±0.6 rad (the coupled fold lies near, not at, the
+    /// straight elbow). The same repairs an elbow branch that did not converge while its partner
+    /// did, and a pair that both stopped at the fold. Bounded: at most eleven Newton runs per
+    /// repair, two repairs per pair.
     fn separate_elbows(&self, target: &Pose, out: &mut Solutions) {
         if self.manipulator.arm().kind() != ArmKind::Articulated || self.options.newton_iterations == 0 {
             return;
         }
         for i in 0..out.len {
-            for j in i + 1..out.len {
+            for j in 0..out.len {
                 let (a, b) = (out.items[i], out.items[j]);
                 let pair = a.branch.wrist == b.branch.wrist && a.branch.arm ^ 1 == b.branch.arm;
-                if !(pair && a.converged() && b.converged() && joint_distance(&a.joints, &b.joints) < MERGED)
+                // Repair b from a: b merged with a (j > i only), b did not converge while a did,
+                // or neither did (both stuck at the fold: then from a's joints, j > i only).
+                let merged = j > i && b.converged() && joint_distance(&a.joints, &b.joints) < MERGED;
+                let stuck = j > i && !a.converged() && !b.converged() && a.cpe_m.is_finite();
+                if !(pair && ((a.converged() && (merged || !b.converged())) || stuck))
+                    || !self.may_reach(target, b.branch)
                 {
                     continue;
                 }
-                let arm = self.manipulator.arm();
-                let found = [a.joints[0], a.joints[1], a.joints[2]];
-                let (_, forearm) = arm.forward(&found);
-                // Seeds: the other elbow for the same forearm point, then the found root with the
-                // elbow moved either way (the coupled fold need not be at the straight elbow).
-                let mirrored = arm.inverse(&forearm, b.branch.arm as usize, 0.0).joints();
-                let nudged = |d: f64| [found[0], found[1], found[2] + d];
-                let seeds = [
-                    mirrored,
-                    nudged(0.01),
-                    nudged(-0.01),
-                    nudged(0.03),
-                    nudged(-0.03),
-                    nudged(0.1),
-                    nudged(-0.1),
-                    nudged(0.3),
-                    nudged(-0.3),
-                ];
-                for seed in seeds {
-                    let (_, pass, n) =
-                        self.newton(target, seed, b.branch, 1.0, self.options.newton_iterations, true);
-                    let mut history = b.history;
-                    history.push(pass.cpe);
-                    let other =
-                        self.finish(target, b.branch, &pass, b.iterations, b.newton_iterations + n, history);
-                    if other.converged() && joint_distance(&other.joints, &a.joints) > MERGED {
-                        out.items[j] = Solution { number: b.number, ..other };
-                        break;
-                    }
+                if let Some(other) = self.other_elbow(target, &a, &b) {
+                    out.items[j] = other;
                 }
             }
         }
+    }
+
+    /// A root for `b`'s branch distinct from `a`, by Newton from the other elbow for `a`'s
+    /// forearm point and from `a` with its elbow nudged (module docs of `separate_elbows`).
+    fn other_elbow(&self, target: &Pose, a: &Solution, b: &Solution) -> Option<Solution> {
+        let arm = self.manipulator.arm();
+        let found = [a.joints[0], a.joints[1], a.joints[2]];
+        let (_, forearm) = arm.forward(&found);
+        let mirrored = arm.inverse(&forearm, b.branch.arm as usize, 0.0).joints();
+        let nudged = |d: f64| [found[0], found[1], found[2] + d];
+        let seeds = [
+            mirrored,
+            nudged(0.01),
+            nudged(-0.01),
+            nudged(0.03),
+            nudged(-0.03),
+            nudged(0.1),
+            nudged(-0.1),
+            nudged(0.3),
+            nudged(-0.3),
+            nudged(0.6),
+            nudged(-0.6),
+        ];
+        for seed in seeds {
+            let (_, pass, n) = self.newton(target, seed, b.branch, 1.0, self.options.newton_iterations, true);
+            let mut history = b.history;
+            history.push(pass.cpe);
+            let other = self.finish(target, b.branch, &pass, b.iterations, b.newton_iterations + n, history);
+            if other.converged() && joint_distance(&other.joints, &a.joints) > MERGED {
+                return Some(Solution { number: b.number, ..other });
+            }
+        }
+        None
     }
 
     /// The POI for one branch; with the fallback's second distinct root, if it found one.
