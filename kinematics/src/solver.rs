@@ -518,7 +518,7 @@ impl Solver {
     /// configuration that reaches the same forearm point, and the found root with its elbow
     /// moved by ±0.01, ±0.03, ±0.1, ±0.3, ±0.6 rad (the coupled fold lies near, not at, the
     /// straight elbow). The same repairs an elbow branch that did not converge while its partner
-    /// did, and a pair that both stopped at the fold. Bounded: at most eleven Newton runs per
+    /// did, and a pair that both stopped at the fold. Bounded: at most twelve Newton runs per
     /// repair, two repairs per pair.
     fn separate_elbows(&self, target: &Pose, out: &mut Solutions) {
         if self.manipulator.arm().kind() != ArmKind::Articulated || self.options.newton_iterations == 0 {
@@ -550,10 +550,13 @@ impl Solver {
         let arm = self.manipulator.arm();
         let found = [a.joints[0], a.joints[1], a.joints[2]];
         let (_, forearm) = arm.forward(&found);
+        // The root found may carry either elbow label: both elbows for its forearm point.
         let mirrored = arm.inverse(&forearm, b.branch.arm as usize, 0.0).joints();
+        let mirrored_other = arm.inverse(&forearm, a.branch.arm as usize, 0.0).joints();
         let nudged = |d: f64| [found[0], found[1], found[2] + d];
         let seeds = [
             mirrored,
+            mirrored_other,
             nudged(0.01),
             nudged(-0.01),
             nudged(0.03),
