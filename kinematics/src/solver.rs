@@ -465,10 +465,10 @@ impl Solver {
 
     /// Within 2 L of the articulated arm's θ1 axis the forearm point can sit on any side of
     /// the axis, and the arm has more roots than branches. Newton is then started from the arm
-    /// inverse at forearm points spread around the hand (12 directions in the horizontal plane
-    /// at distance L, and ±L vertically), each label; distinct converged roots wait in the slots
-    /// past the branches like the alternates. Bounded: 56 Newton runs, only near the axis.
-    /// Returns how many roots it added.
+    /// inverse at forearm points spread around the hand (at distance L: 12 directions at ±30°
+    /// elevation, and straight up and down), each label; distinct converged roots wait in the
+    /// slots past the branches like the alternates. Bounded: 104 Newton runs, only near the
+    /// axis. Returns how many roots it added.
     fn near_axis_roots(&self, target: &Pose, out: &mut Solutions, waiting: usize) -> usize {
         if self.manipulator.arm().kind() != ArmKind::Articulated || self.options.newton_iterations == 0 {
             return 0;
@@ -480,13 +480,15 @@ impl Solver {
         }
         let arm = self.manipulator.arm();
         let mut added = 0;
-        for k in 0..14 {
+        for k in 0..26 {
             let offset = match k {
-                12 => Vector3::new(0.0, 0.0, l),
-                13 => Vector3::new(0.0, 0.0, -l),
+                24 => Vector3::new(0.0, 0.0, l),
+                25 => Vector3::new(0.0, 0.0, -l),
                 _ => {
-                    let a = f64::from(k) * std::f64::consts::PI / 6.0;
-                    Vector3::new(l * a.cos(), l * a.sin(), 0.0)
+                    // 12 directions at two elevations (±30°).
+                    let a = f64::from(k % 12) * std::f64::consts::PI / 6.0;
+                    let (c, z) = (0.866 * l, if k < 12 { 0.5 * l } else { -0.5 * l });
+                    Vector3::new(c * a.cos(), c * a.sin(), z)
                 }
             };
             for &branch in self.branches() {

@@ -175,9 +175,8 @@ fn articulated_sweep_solver_loses_far_fewer_poses_than_the_paper_iteration() {
     }
     eprintln!("articulated sweep: {samples} poses, paper POI loses {paper_lost}, solver loses {full_lost}");
     // Measured (eps 1e-10, joints within 1e-6): on these 2000 poses the paper's iteration loses
-    // 121 and the solver none; on 20000 (SWEEP_SAMPLES=20000) 1295 and 1 (a pose whose forearm
-    // point is 2 mm from the θ1 axis: five other roots come back, not the generating one).
-    assert!(full_lost <= samples / 5000, "solver loses {full_lost} of {samples}");
+    // 121 and the solver none; on 60000 (SWEEP_SAMPLES=60000) 4018 and none.
+    assert_eq!(full_lost, 0, "solver loses {full_lost} of {samples}");
     assert!(paper_lost > 50, "the paper's iteration was expected to lose poses: {paper_lost}");
 }
 
