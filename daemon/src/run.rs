@@ -40,6 +40,8 @@ pub struct Daemon {
     controller: Controller,
     ports: DaemonPorts,
     log: LogSender,
+    /// The logger's shared counters (a second handle, so the tick can borrow both).
+    shared: std::sync::Arc<crate::log::SharedStats>,
     setpoint_seq: u64,
     status_seq: u64,
     ticks: u64,
@@ -67,6 +69,7 @@ impl Daemon {
         Ok(Self {
             controller: Controller::new(config),
             ports,
+            shared: std::sync::Arc::clone(&log.shared),
             log,
             setpoint_seq: 0,
             status_seq: 0,
@@ -93,7 +96,7 @@ impl Daemon {
         let _ = self.ports.publish_setpoint(&setpoint);
         self.ticks += 1;
         self.last_status = decision.status;
-        let shared = std::sync::Arc::clone(&self.log.shared);
+        let shared = &self.shared;
         let counters = self.controller.counters();
         shared.ticks.store(self.ticks, Ordering::Relaxed);
         shared.rejected.store(counters.rejected, Ordering::Relaxed);
