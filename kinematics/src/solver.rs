@@ -528,13 +528,16 @@ impl Solver {
         }
         for i in 0..out.len {
             for j in 0..out.len {
-                let (a, b) = (out.items[i], out.items[j]);
-                let pair = a.branch.wrist == b.branch.wrist && a.branch.arm ^ 1 == b.branch.arm;
+                let (a, b) = (&out.items[i], &out.items[j]);
+                if !(a.branch.wrist == b.branch.wrist && a.branch.arm ^ 1 == b.branch.arm) {
+                    continue;
+                }
+                let (a, b) = (*a, *b);
                 // Repair b from a: b merged with a (j > i only), b did not converge while a did,
                 // or neither did (both stuck at the fold: then from a's joints, j > i only).
                 let merged = j > i && b.converged() && joint_distance(&a.joints, &b.joints) < MERGED;
                 let stuck = j > i && !a.converged() && !b.converged() && a.cpe_m.is_finite();
-                if !(pair && ((a.converged() && (merged || !b.converged())) || stuck))
+                if !((a.converged() && (merged || !b.converged())) || stuck)
                     || !self.may_reach(target, b.branch)
                 {
                     continue;
