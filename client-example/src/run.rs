@@ -203,7 +203,17 @@ pub fn run(ports: &mut ClientPorts, plan: &Plan, checker: &mut Checker, stop: &A
     }
     out.duration_s = (monotonic_now_ns() - start) as f64 / NS_PER_S;
 
-    // The answers to the last commands are still on their way.
+    out.loop_status = finish_run(ports, checker, stop);
+    out
+}
+
+/// End of a run: drain for [`GRACE_NS`] more (the answers to the last commands are still on
+/// their way, unless stopped), close the checker, and return the daemon's latest `LoopStatus`.
+pub(crate) fn finish_run(
+    ports: &mut ClientPorts,
+    checker: &mut Checker,
+    stop: &AtomicBool,
+) -> Option<messages::LoopStatus> {
     let grace_end = monotonic_now_ns() + GRACE_NS;
     while monotonic_now_ns() < grace_end && !stop.load(Ordering::Relaxed) {
         drain(ports, checker);
@@ -211,10 +221,7 @@ pub fn run(ports: &mut ClientPorts, plan: &Plan, checker: &mut Checker, stop: &A
     }
     drain(ports, checker);
     checker.finish(monotonic_now_ns());
-    if let Ok(Some(status)) = ports.latest_status() {
-        out.loop_status = Some(status);
-    }
-    out
+    ports.latest_status().ok().flatten()
 }
 
 #[cfg(test)]

@@ -38,7 +38,7 @@ use serde::Serialize;
 use crate::checker::Checker;
 use crate::cli::SoakArgs;
 use crate::report::{LoopStatusReport, Report};
-use crate::run::{drain, sleep_until, Outcome, Plan, GRACE_NS, POLL_NS};
+use crate::run::{drain, finish_run, sleep_until, Outcome, Plan, POLL_NS};
 
 const NS_PER_S: f64 = 1e9;
 /// No setpoint for this long: look for a new daemon process before every drain, ns.
@@ -645,14 +645,7 @@ pub fn run(
     soak.out.run.duration_s = (monotonic_now_ns() - start) as f64 / NS_PER_S;
     soak.sample_rss();
 
-    let grace_end = monotonic_now_ns() + GRACE_NS;
-    while monotonic_now_ns() < grace_end && !stop.load(Ordering::Relaxed) {
-        drain(ports, checker);
-        sleep_until(monotonic_now_ns() + POLL_NS);
-    }
-    drain(ports, checker);
-    checker.finish(monotonic_now_ns());
-    if let Ok(Some(status)) = ports.latest_status() {
+    if let Some(status) = finish_run(ports, checker, stop) {
         soak.out.status.on_status(&status);
         soak.out.run.loop_status = Some(status);
     }
