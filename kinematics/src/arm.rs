@@ -293,6 +293,108 @@ impl Arm {
     }
 }
 
+/// The arm's forearm axis `z_F` for the complete solver, at every branch at once: the arm is
+/// solved for the point `w` with its last link lengthened by `extension` along `z_F` (the
+/// modified Zero Offset of Section 6, made exact by the solver's choice of extension), and each
+/// branch's `z_F · y` is reported. See `solver::scan`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct AxisSample {
+    /// `z_F · y` per branch (meaningful where `valid`).
+    pub dot: [f64; 4],
+    /// The branch reaches `w` (articulated: the elbow discriminant is ≥ 0).
+    pub valid: [bool; 4],
+    /// Articulated: the elbow discriminant `E² + F² − G²` of the front (branches 0, 1) and back
+    /// (2, 3) shoulder, scaled to metres⁴ by the arm; its zero is the elbow fold. Others: 1.
+    pub margin: [f64; 2],
+}
+
+impl Arm {
+    /// See [`AxisSample`]. `y` is a unit vector; `clamp_side` (articulated: 0 front, 1 back)
+    /// evaluates that side as if a negative discriminant were zero (on and across the fold).
+    #[inline]
+    pub(crate) fn axis_sample(
+        &self,
+        w: &Vector3<f64>,
+        extension: f64,
+        y: &Vector3<f64>,
+        clamp_side: Option<usize>,
+    ) -> AxisSample {
+        match *self {
+            Arm::Articulated { l1, l2, l3, l4 } => {
+                let (c1, s1, hxy) = horizontal_direction(w.x, w.y);
+                let along = c1 * y.x + s1 * y.y;
+                let l3e = l3 + extension;
+                let mut out = AxisSample { dot: [0.0; 4], valid: [false; 4], margin: [0.0; 2] };
+                for side in 0..2 {
+                    // Front: θ1 toward w; back: θ1 + π (ρ and the in-plane direction reversed).
+                    let (horizontal, sign) = if side == 0 { (hxy, 1.0) } else { (-hxy, -1.0) };
+                    let rho = horizontal - l1;
+                    let z = w.z;
+                    let e = 2.0 * (l3e * rho + l4 * z);
+                    let f = 2.0 * (l3e * z - l4 * rho);
+                    let g = l2 * l2 - l3e * l3e - l4 * l4 - rho * rho - z * z;
+                    let d = e * e + f * f - g * g;
+                    out.margin[side] = d;
+                    let valid = d >= 0.0 || clamp_side == Some(side);
+                    let root = d.max(0.0).sqrt();
+                    let x = g - e;
+                    for elbow in 0..2 {
+                        let b = 2 * side + elbow;
+                        let yy = if elbow == 0 { -f + root } else { -f - root };
+                        let n = x * x + yy * yy;
+                        let (c23, s23) =
+                            if n > TINY * TINY { ((x * x - yy * yy) / n, 2.0 * x * yy / n) } else { (1.0, 0.0) };
+                        // z_F = (c1 c23, s1 c23, s23) with (c1, s1) reversed on the back side.
+                        out.dot[b] = sign * c23 * along + s23 * y.z;
+                        out.valid[b] = valid;
+                    }
+                }
+                out
+            }
+            _ => {
+                let mut out = AxisSample { dot: [0.0; 4], valid: [false; 4], margin: [1.0; 2] };
+                for b in 0..self.kind().branch_count() {
+                    let a = self.inverse(w, b, extension);
+                    out.dot[b] = a.rotation.column(2).dot(y);
+                    out.valid[b] = !a.clamped;
+                }
+                out
+            }
+        }
+    }
+
+    /// A length on the scale of the arm's workspace, metres (articulated: the mean of the two
+    /// links; the others have no fixed size: half a metre, the paper's scale).
+    pub(crate) fn scale(&self) -> f64 {
+        match *self {
+            Arm::Articulated { l2, l3, .. } => 0.5 * (l2 + l3),
+            _ => 0.5,
+        }
+    }
+
+    /// Where the forearm axis turns fastest as the complete solver's forearm point
+    /// `w = p − k y` moves with `k`: the `k` of its closest approach to the base axis
+    /// (articulated, cylindrical I: the horizontal part) or to the base (spherical), and the
+    /// length in `k` over which the base direction turns by about 90°. `None` where `z_F` does
+    /// not depend on `w` (Cartesian, cylindrical II) or `y` is parallel to the axis.
+    pub(crate) fn turning_point(&self, p: &Vector3<f64>, y: &Vector3<f64>) -> Option<(f64, f64)> {
+        let (pp, yy) = match self.kind() {
+            ArmKind::Articulated | ArmKind::CylindricalI => {
+                (Vector3::new(p.x, p.y, 0.0), Vector3::new(y.x, y.y, 0.0))
+            }
+            ArmKind::Spherical => (*p, *y),
+            ArmKind::Cartesian | ArmKind::CylindricalII => return None,
+        };
+        let yy2 = yy.norm_squared();
+        if yy2 < 1e-18 {
+            return None;
+        }
+        let k = pp.dot(&yy) / yy2;
+        let miss = (pp - k * yy).norm();
+        Some((k, miss / yy2.sqrt()))
+    }
+}
+
 /// Eq. C.6 generalised for L4, solved in sines and cosines. `l3_solve` is the forearm length
 /// used to solve (L3, or L3 + shift for the modified Zero Offset); `l3` the real one.
 fn articulated_inverse(

@@ -53,7 +53,7 @@ pub use limits::{JointLimit, JointLimits};
 pub use manipulator::Manipulator;
 pub use pose::Pose;
 pub use solver::{
-    Branch, CpeHistory, Method, Solution, SolutionStatus, Solutions, Solver, SolverOptions, MAX_HISTORY,
+    Branch, CpeHistory, Method, Solution, SolutionStatus, Solutions, SolveJob, Solver, SolverOptions, MAX_HISTORY,
     MAX_SOLUTIONS,
 };
 pub use wrist::{Wrist, WristFamily};

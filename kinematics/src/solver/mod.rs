@@ -1,0 +1,551 @@
+//! The solver: the paper's three methods per branch, and the complete, bounded full solve.
+//!
+//! | method | module | runs when | cost on this machine (articulated, median) |
+//! |---|---|---|---|
+//! | closed form (Section 4.1) | [`poi`] | `Method::ClosedForm`, Cartesian and cylindrical II | < 0.1 µs a branch |
+//! | Zero Offset (Section 4.2) | [`poi`] | `Method::ZeroOffset` | < 0.1 µs a branch |
+//! | Position/Orientation Iteration (Section 4.3), bounded by N | [`poi`] | every branch of a POI solve; alone, the tracking tick's fast path ([`Solver::solve_branch`]) | 0.1 µs an iteration, 2–4 iterations |
+//! | complete search: one scalar equation per branch, bracketed on a fixed grid and refined (Illinois) | [`scan`] | every POI full solve unless `newton_iterations = 0` (the paper only) | fixed sample count (≤ 68 evaluations a sign) plus ≤ 60 per root |
+//! | root bookkeeping: each branch keeps its POI result when that converged, else takes the search's root of its branch; roots no branch claimed are listed after the branches | [`roots`] | end of a full solve | negligible |
+//!
+//! The full solve ([`Solver::solve`], or [`Solver::begin`] + [`Solver::resume`] to spread it
+//! over ticks) therefore does a fixed, pose-independent amount of work at most, and returns every
+//! root the search brackets — near the θ1 axis the articulated arm has more roots than branches,
+//! and they are all listed. A solution is marked converged only after checking it: CPE < eps,
+//! orientation error below its tolerance, the wrist not singular, every joint inside its limits.
+//!
+//! Nothing here allocates: the results go into a caller-owned [`Solutions`] or [`SolveJob`].
+
+mod poi;
+mod roots;
+mod scan;
+
+use crate::arm::ArmKind;
+use crate::error::{KinematicsError, Result};
+use crate::manipulator::Manipulator;
+use crate::pose::Pose;
+use crate::wrist::WristFamily;
+use crate::Joints;
+
+use scan::{RootSet, Scan, GRID_SAMPLES, MIN_C5C6};
+
+/// At most 4 arm branches × 4 wrist rows.
+pub const MAX_SOLUTIONS: usize = 16;
+/// The longest CPE history kept per solution (POI iterations, then the search's result).
+pub const MAX_HISTORY: usize = 17;
+
+/// Two converged solutions closer than this (rad², angles modulo 2π) are one root.
+const SAME_ROOT: f64 = 1e-6;
+
+/// Which of the paper's methods.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Method {
+    /// Section 4.1; only the Cartesian and cylindrical II arms have one.
+    ClosedForm,
+    /// Section 4.2 (one pass, CPE ≈ L).
+    ZeroOffset,
+    /// Section 4.3, bounded, completed by the search described in the module docs.
+    PositionOrientationIteration,
+}
+
+impl Method {
+    /// The name used on the command line and in JSON.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Method::ClosedForm => "closed-form",
+            Method::ZeroOffset => "zero-offset",
+            Method::PositionOrientationIteration => "poi",
+        }
+    }
+
+    /// Parses [`Method::as_str`] names.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "closed-form" => Some(Method::ClosedForm),
+            "zero-offset" => Some(Method::ZeroOffset),
+            "poi" => Some(Method::PositionOrientationIteration),
+            _ => None,
+        }
+    }
+}
+
+/// Tolerances and bounds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolverOptions {
+    /// ε: CPE below which a solution has converged, metres (> 0).
+    pub eps: f64,
+    /// N: the bound on POI iterations, the first being the zero-offset pass (≥ 1).
+    pub max_iterations: u32,
+    /// Whether the full solve completes the paper's iteration with the complete search
+    /// ([`scan`]); 0 = the paper's method only. Any other value enables it (the search's work
+    /// is fixed by design; the field keeps its name for configuration compatibility).
+    pub newton_iterations: u32,
+    /// Rotation error (sin of the angle) above which a solution is not accepted. A command
+    /// whose matrix is not a rotation (such as the paper's printed Eq. 16) cannot be matched
+    /// exactly: the solver adds `4 · max|RᵀR − I|` of the command to this tolerance.
+    pub orientation_tolerance: f64,
+    /// Section 6's modified Zero Offset: solve the first pass as if the last link were longer
+    /// by this much (metres; the paper tries L/2 and L). 0 = the paper's Zero Offset.
+    pub zero_offset_shift: f64,
+    /// Tolerance on joint limits (rad or m).
+    pub limit_tolerance: f64,
+}
+
+impl Default for SolverOptions {
+    fn default() -> Self {
+        Self {
+            eps: 1e-3,
+            max_iterations: 10,
+            newton_iterations: 20,
+            orientation_tolerance: 1e-6,
+            zero_offset_shift: 0.0,
+            limit_tolerance: 1e-9,
+        }
+    }
+}
+
+impl SolverOptions {
+    /// Checks every option's range.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |name, value, rule| Err(KinematicsError::BadOption { name, value, rule });
+        if !(self.eps.is_finite() && self.eps > 0.0) {
+            return bad("eps", self.eps, "must be finite and > 0");
+        }
+        if self.max_iterations < 1 {
+            return bad("max_iterations", self.max_iterations.into(), "must be >= 1");
+        }
+        if self.max_iterations as usize >= MAX_HISTORY {
+            // one entry is kept for the fallback
+            return bad("max_iterations", self.max_iterations.into(), "must be <= 16");
+        }
+        if self.newton_iterations > 100 {
+            return bad("newton_iterations", self.newton_iterations.into(), "must be <= 100");
+        }
+        if !(self.orientation_tolerance.is_finite() && self.orientation_tolerance > 0.0) {
+            return bad("orientation_tolerance", self.orientation_tolerance, "must be finite and > 0");
+        }
+        if !self.zero_offset_shift.is_finite() {
+            return bad("zero_offset_shift", self.zero_offset_shift, "must be finite");
+        }
+        if !(self.limit_tolerance.is_finite() && self.limit_tolerance >= 0.0) {
+            return bad("limit_tolerance", self.limit_tolerance, "must be finite and >= 0");
+        }
+        Ok(())
+    }
+}
+
+/// One solution branch: an arm branch (0-based, the paper's row order) and a Table B.1 row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct Branch {
+    /// Arm branch, 0-based: for the articulated arm [θ1,+√], [θ1,−√], [θ1+π,+√], [θ1+π,−√].
+    pub arm: u8,
+    /// Wrist row of Table B.1.
+    pub wrist: WristFamily,
+}
+
+/// What became of one branch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum SolutionStatus {
+    /// Checked: reproduces the pose within eps, inside the joint limits.
+    Converged,
+    /// The iteration budget ran out.
+    NotConverged,
+    /// The arm cannot reach the forearm point this branch needs.
+    OutOfReach,
+    /// It reproduces the pose but a joint lies outside its limits.
+    OutOfLimits,
+    /// The wrist is at its singularity (c5 c6 = 0).
+    WristSingular,
+}
+
+impl SolutionStatus {
+    /// Kebab-case name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            SolutionStatus::Converged => "converged",
+            SolutionStatus::NotConverged => "not-converged",
+            SolutionStatus::OutOfReach => "out-of-reach",
+            SolutionStatus::OutOfLimits => "out-of-limits",
+            SolutionStatus::WristSingular => "wrist-singular",
+        }
+    }
+}
+
+/// The CPE after each iteration, in a fixed array.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CpeHistory {
+    len: usize,
+    values: [f64; MAX_HISTORY],
+}
+
+impl Default for CpeHistory {
+    fn default() -> Self {
+        Self { len: 0, values: [0.0; MAX_HISTORY] }
+    }
+}
+
+impl CpeHistory {
+    #[inline]
+    pub(crate) fn push(&mut self, cpe: f64) {
+        if self.len < MAX_HISTORY {
+            self.values[self.len] = cpe;
+            self.len += 1;
+        }
+    }
+
+    /// The CPEs, metres, first iteration first.
+    pub fn as_slice(&self) -> &[f64] {
+        &self.values[..self.len]
+    }
+}
+
+/// The result for one branch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Solution {
+    /// Which branch.
+    pub branch: Branch,
+    /// 1-based number: arm branch + 1 for Table B.1 row 1, then on for the other rows.
+    pub number: u32,
+    /// The joints, revolute ones on their equivalent inside the limits (else in (−π, π]).
+    pub joints: Joints,
+    /// CPE (Eq. 15) of `joints`, metres.
+    pub cpe_m: f64,
+    /// Rotation error of `joints` (sin of the angle); NaN when not checked (CPE ≥ eps).
+    pub orientation_error: f64,
+    /// POI iterations done (the paper's N; the zero-offset pass counts as the first).
+    pub iterations: u32,
+    /// Evaluations the complete search spent on this root (0 for a POI result).
+    pub newton_iterations: u32,
+    /// The verdict.
+    pub status: SolutionStatus,
+    /// CPE after every iteration (POI, then the search's root).
+    pub history: CpeHistory,
+}
+
+impl Solution {
+    /// Whether the checked solution reproduces the pose within limits.
+    pub fn converged(&self) -> bool {
+        self.status == SolutionStatus::Converged
+    }
+
+    pub(crate) const EMPTY: Solution = Solution {
+        branch: Branch { arm: 0, wrist: WristFamily::One },
+        number: 0,
+        joints: Joints::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        cpe_m: f64::INFINITY,
+        orientation_error: 0.0,
+        iterations: 0,
+        newton_iterations: 0,
+        status: SolutionStatus::NotConverged,
+        history: CpeHistory { len: 0, values: [0.0; MAX_HISTORY] },
+    };
+}
+
+/// A caller-owned, fixed-capacity set of solutions: the per-solve workspace.
+#[derive(Debug, Clone)]
+pub struct Solutions {
+    len: usize,
+    items: [Solution; MAX_SOLUTIONS],
+}
+
+impl Default for Solutions {
+    fn default() -> Self {
+        Self { len: 0, items: [Solution::EMPTY; MAX_SOLUTIONS] }
+    }
+}
+
+impl Solutions {
+    /// The solutions, in branch order.
+    pub fn as_slice(&self) -> &[Solution] {
+        &self.items[..self.len]
+    }
+
+    /// Iterates over the solutions.
+    pub fn iter(&self) -> std::slice::Iter<'_, Solution> {
+        self.as_slice().iter()
+    }
+
+    /// Number of branches solved.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether no branch was solved (an unsupported method).
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Whether any branch converged.
+    pub fn reachable(&self) -> bool {
+        self.iter().any(Solution::converged)
+    }
+
+    /// The converged solution nearest to `reference` in joint space (angles compared modulo 2π).
+    pub fn nearest_converged(&self, reference: &Joints) -> Option<&Solution> {
+        self.iter().filter(|s| s.converged()).min_by(|a, b| {
+            joint_distance(&a.joints, reference).total_cmp(&joint_distance(&b.joints, reference))
+        })
+    }
+
+    /// The solution with the smallest CPE, converged or not.
+    pub fn closest(&self) -> Option<&Solution> {
+        self.iter().min_by(|a, b| a.cpe_m.total_cmp(&b.cpe_m))
+    }
+
+    fn clear(&mut self) {
+        self.len = 0;
+    }
+
+    fn push(&mut self, s: Solution) {
+        if self.len < MAX_SOLUTIONS {
+            self.items[self.len] = s;
+            self.len += 1;
+        }
+    }
+}
+
+/// Sum of squared joint differences, angles modulo 2π.
+fn joint_distance(a: &Joints, b: &Joints) -> f64 {
+    (0..6).map(|i| crate::wrap_pi(a[i] - b[i]).powi(2)).sum()
+}
+
+
+/// The solver, built once from a manipulator and options; solving allocates nothing.
+#[derive(Debug, Clone)]
+pub struct Solver {
+    manipulator: Manipulator,
+    options: SolverOptions,
+    branches: [Branch; MAX_SOLUTIONS],
+    branch_count: usize,
+    /// The search grid in `c = c5 c6`, ascending (uniform in `acos c`).
+    grid: [f64; GRID_SAMPLES],
+}
+
+/// A full solve in progress: the target, how far the work has got, and the solutions so far.
+/// Preallocated once ([`Default`]) and reused; see [`Solver::begin`] and [`Solver::resume`].
+#[derive(Debug, Clone, Default)]
+pub struct SolveJob {
+    target: Pose,
+    stage: Stage,
+    cursor: Cursor,
+    scan: Scan,
+    roots: RootSet,
+    solutions: Solutions,
+}
+
+/// Where a [`SolveJob`] stands. Each stage is one bounded unit of work.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+enum Stage {
+    /// The POI of branch `n`.
+    #[default]
+    Iterate,
+    /// Sampling for the `n`-th offset sign.
+    Scan,
+    /// Refining bracket `n` of the current sign.
+    Refine,
+    /// Root bookkeeping.
+    Merge,
+    Done,
+}
+
+impl SolveJob {
+    /// The target being solved.
+    pub fn target(&self) -> &Pose {
+        &self.target
+    }
+
+    /// Whether the job is complete (then [`SolveJob::solutions`] is the full solve's result).
+    pub fn is_done(&self) -> bool {
+        self.stage == Stage::Done
+    }
+
+    /// The solutions: complete once [`SolveJob::is_done`].
+    pub fn solutions(&self) -> &Solutions {
+        &self.solutions
+    }
+}
+
+/// Progress counters inside a [`SolveJob`] (which branch, sign, bracket).
+#[derive(Debug, Clone, Copy, Default)]
+struct Cursor {
+    branch: usize,
+    sign: usize,
+    bracket: usize,
+}
+
+impl Solver {
+    /// Validates the options and lists the branches the joint limits admit.
+    pub fn new(manipulator: Manipulator, options: SolverOptions) -> Result<Self> {
+        options.validate()?;
+        let limits = manipulator.limits().0;
+        let mut branches = [Branch { arm: 0, wrist: WristFamily::One }; MAX_SOLUTIONS];
+        let mut branch_count = 0;
+        for family in WristFamily::ALL {
+            let [r5, r6] = family.angle_ranges();
+            if !(limits[4].meets_angle_range(r5.0, r5.1) && limits[5].meets_angle_range(r6.0, r6.1)) {
+                continue;
+            }
+            for arm in 0..manipulator.arm().kind().branch_count() {
+                branches[branch_count] = Branch { arm: arm as u8, wrist: family };
+                branch_count += 1;
+            }
+        }
+        if branch_count == 0 {
+            return Err(KinematicsError::NoWristFamily);
+        }
+        let c_min = smallest_c5c6(&manipulator, &branches[..branch_count]);
+        let grid = scan::grid(c_min, manipulator.wrist().offset, manipulator.arm().scale());
+        Ok(Self { manipulator, options, branches, branch_count, grid })
+    }
+
+    /// The manipulator.
+    pub fn manipulator(&self) -> &Manipulator {
+        &self.manipulator
+    }
+
+    /// The options.
+    pub fn options(&self) -> &SolverOptions {
+        &self.options
+    }
+
+    /// The same solver with other options (validated).
+    pub fn with_options(&self, options: SolverOptions) -> Result<Self> {
+        Self::new(self.manipulator, options)
+    }
+
+    /// The branches solved, in output order.
+    pub fn branches(&self) -> &[Branch] {
+        &self.branches[..self.branch_count]
+    }
+
+    /// Whether `method` applies to this arm.
+    pub fn supports(&self, method: Method) -> bool {
+        method != Method::ClosedForm
+            || matches!(self.manipulator.arm().kind(), ArmKind::Cartesian | ArmKind::CylindricalII)
+    }
+
+    /// Solves every branch; an unsupported method leaves `out` empty. For the POI this is the
+    /// full solve of the module docs, done at once.
+    pub fn solve(&self, target: &Pose, method: Method, out: &mut Solutions) {
+        out.clear();
+        if !self.supports(method) {
+            return;
+        }
+        if method != Method::PositionOrientationIteration {
+            for &branch in self.branches() {
+                out.push(self.paper_branch(target, method, branch));
+            }
+            return;
+        }
+        let mut cursor = Cursor::default();
+        let mut stage = Stage::Iterate;
+        let mut scan = Scan::default();
+        let mut roots = RootSet::default();
+        while stage != Stage::Done {
+            stage = self.unit(target, stage, &mut cursor, &mut scan, &mut roots, out);
+        }
+    }
+
+    /// One branch by `method`: for the POI, the paper's bounded iteration alone (the tracking
+    /// tick's fast path; the complete search runs only in a full solve).
+    pub fn solve_branch(&self, target: &Pose, method: Method, branch: Branch) -> Solution {
+        self.paper_branch(target, method, branch)
+    }
+
+    /// Starts a full POI solve of `target` that [`Solver::resume`] carries out in bounded units
+    /// of work, so that a real-time caller can spread it over several periods.
+    pub fn begin(&self, job: &mut SolveJob, target: &Pose) {
+        job.target = *target;
+        job.stage = Stage::Iterate;
+        job.cursor = Cursor::default();
+        job.scan.evaluations = 0;
+        job.roots.len = 0;
+        job.solutions.clear();
+    }
+
+    /// Runs units of the job begun by [`Solver::begin`] while `more()` answers true (asked before
+    /// each unit, so `|| false` does nothing); returns whether the job is complete, its result
+    /// then in [`SolveJob::solutions`]. One unit is a branch's POI, one sign's sampling, one
+    /// root's refinement or the bookkeeping: at most a few microseconds. Allocates nothing.
+    pub fn resume(&self, job: &mut SolveJob, mut more: impl FnMut() -> bool) -> bool {
+        while job.stage != Stage::Done && more() {
+            let target = job.target;
+            job.stage =
+                self.unit(&target, job.stage, &mut job.cursor, &mut job.scan, &mut job.roots, &mut job.solutions);
+        }
+        job.stage == Stage::Done
+    }
+
+    /// One unit of a full solve; returns the next stage.
+    fn unit(
+        &self,
+        target: &Pose,
+        stage: Stage,
+        cursor: &mut Cursor,
+        scan: &mut Scan,
+        roots: &mut RootSet,
+        out: &mut Solutions,
+    ) -> Stage {
+        let (signs, sign_count) = self.signs();
+        match stage {
+            Stage::Iterate => {
+                out.push(self.iterate(target, self.branches[cursor.branch]));
+                cursor.branch += 1;
+                if cursor.branch < self.branch_count {
+                    Stage::Iterate
+                } else if self.options.newton_iterations == 0 {
+                    Stage::Done
+                } else {
+                    Stage::Scan
+                }
+            }
+            Stage::Scan => {
+                self.scan(target, signs[cursor.sign], scan);
+                cursor.bracket = 0;
+                self.after_refine(cursor, scan, sign_count)
+            }
+            Stage::Refine => {
+                let bracket = scan.brackets[cursor.bracket];
+                let mut evaluations = 0;
+                self.refine(target, signs[cursor.sign], &bracket, &mut evaluations, roots);
+                scan.evaluations += evaluations;
+                cursor.bracket += 1;
+                self.after_refine(cursor, scan, sign_count)
+            }
+            Stage::Merge => {
+                self.merge(roots, out);
+                Stage::Done
+            }
+            Stage::Done => Stage::Done,
+        }
+    }
+
+    /// The stage after a sampling or refinement unit: the next bracket, the next sign, or the
+    /// bookkeeping.
+    fn after_refine(&self, cursor: &mut Cursor, scan: &Scan, sign_count: usize) -> Stage {
+        if cursor.bracket < scan.bracket_count {
+            return Stage::Refine;
+        }
+        cursor.sign += 1;
+        if cursor.sign < sign_count {
+            Stage::Scan
+        } else {
+            Stage::Merge
+        }
+    }
+}
+
+/// The smallest `c5 c6` the admitted wrist rows reach within the θ5, θ6 limits (row 1 only:
+/// with other rows admitted the whole range down to [`MIN_C5C6`] is searched).
+fn smallest_c5c6(manipulator: &Manipulator, branches: &[Branch]) -> f64 {
+    use std::f64::consts::FRAC_PI_2;
+    if branches.iter().any(|b| b.wrist != WristFamily::One) {
+        return MIN_C5C6;
+    }
+    let limits = manipulator.limits().0;
+    let reach = |i: usize| {
+        let (lo, hi) = (limits[i].min.max(-FRAC_PI_2), limits[i].max.min(FRAC_PI_2));
+        lo.abs().max(hi.abs()).min(FRAC_PI_2).cos()
+    };
+    (reach(4) * reach(5)).max(MIN_C5C6)
+}

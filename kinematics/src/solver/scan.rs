@@ -1,0 +1,691 @@
+//! The complete method: every root of a pose, by a bracketed one-dimensional search.
+//!
+//! **The reduction.** Eq. B.1's offset `{F P_H} = L (K1, K2, c5 c6)` is `L` times the unit
+//! bisector of the forearm axis `z_F` and the hand axis `y_H` (both in {F}), signed by the Table
+//! B.1 row: `|z_F + y_H| = 2 |c5 c6|`. So a pose `(R, P)` is reached exactly when
+//!
+//! ```text
+//! P = P_F(q) + k (z_F(q) + y),    y = R e_y,    k = s L / (2 c),    c = |z_F + y| / 2,
+//! ```
+//!
+//! with `s = ±1` the row's offset sign. For a given `c` the unknown `k` is fixed, and the first
+//! equation says that the arm, *with its last link lengthened by `k` along `z_F`*, puts its
+//! lengthened tip at `w = P − k y`: Section 6's modified Zero Offset with an extension that makes
+//! it exact, solved by the arm's closed-form inverse ([`crate::Arm::inverse`]). What remains is
+//! one scalar equation in one unknown per arm branch,
+//!
+//! ```text
+//! g(c) = (1 + z_F(c) · y) / 2 − c² = 0,     c ∈ [c_min, 1],
+//! ```
+//!
+//! whose roots are all the poses' solutions on that branch; the wrist then follows from Eq. 7
+//! (orientation exact). `c_min` is the smallest `c5 c6` the wrist limits allow.
+//!
+//! **The search.** `g` is sampled on a fixed grid in the half-angle `acos c` (uniform cells),
+//! plus samples placed where `z_F` turns fastest — where `w` passes the base axis (articulated,
+//! cylindrical I) or the base (spherical), located in closed form — plus, for the articulated
+//! arm, the elbow folds (where the branch's elbow discriminant crosses zero: the two elbow
+//! branches meet there, so each is bracketed up to the fold), plus the vertex of any sampled
+//! local minimum of `|g|` that a parabola predicts to cross zero (two close roots in one cell).
+//! Every sign change is then refined by the Illinois method. Each root is checked like any other
+//! solution (CPE, orientation, limits) before it counts. All counts are fixed, so the work per
+//! pose is bounded; nothing allocates.
+
+use nalgebra::Vector3;
+
+use super::{CpeHistory, Solution, Solver};
+use crate::pose::Pose;
+use crate::{Arm, Branch};
+
+/// Grid samples uniform in the half-angle `acos c`, from `c = 1` down to [`C_SPLIT`].
+const ANGLE_SAMPLES: usize = 14;
+/// Grid samples below [`C_SPLIT`], uniform in `k / (k + R)` (R the arm's size): there the
+/// forearm point `w = P − k y` moves by metres while `c` changes by hundredths.
+const REACH_SAMPLES: usize = 22;
+/// Where the grid changes from the one spacing to the other.
+const C_SPLIT: f64 = 0.25;
+/// All grid samples.
+pub(super) const GRID_SAMPLES: usize = ANGLE_SAMPLES + REACH_SAMPLES + 1;
+/// Samples around the turning point, in multiples of its width (see [`Arm::turning_point`]).
+const TURNING_OFFSETS: [f64; 11] = [-8.0, -4.0, -2.0, -1.0, -0.5, 0.0, 0.5, 1.0, 2.0, 4.0, 8.0];
+/// Fold boundaries located per sign (each costs a short root search on the discriminant).
+const MAX_FOLDS: usize = 4;
+/// Samples between a fold and the sample before it, as fractions of the way in `√distance`.
+const FOLD_SAMPLES: [f64; 3] = [0.25, 0.5, 0.75];
+/// Close-root searches per sign, and samples each may spend.
+const MAX_VERTICES: usize = 6;
+const VERTEX_ITERATIONS: u32 = 6;
+/// All samples of one sign.
+const MAX_SAMPLES: usize =
+    GRID_SAMPLES + TURNING_OFFSETS.len() + MAX_FOLDS * (1 + FOLD_SAMPLES.len()) + MAX_VERTICES;
+/// Sign changes refined per sign.
+pub(super) const MAX_BRACKETS: usize = 24;
+/// Illinois iterations per root or fold.
+const REFINE_ITERATIONS: u32 = 60;
+/// The smallest `c5 c6` ever scanned (the wrist singularity is `c5 c6 = 0`).
+pub(super) const MIN_C5C6: f64 = 1e-6;
+
+/// `g` of every arm branch at one `c`.
+#[derive(Debug, Clone, Copy, Default)]
+struct Sample {
+    c: f64,
+    g: [f64; 4],
+    valid: [bool; 4],
+    /// The articulated elbow discriminant per shoulder side (its zero is the fold).
+    margin: [f64; 2],
+    /// The fold this sample was placed beside (NaN if none): near it `g` is smooth in
+    /// `√|c − fold|`, not in `c`.
+    fold: f64,
+}
+
+/// A sign change of branch `arm`'s `g` between `lo` and `hi`.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Bracket {
+    arm: u8,
+    lo: (f64, f64),
+    hi: (f64, f64),
+}
+
+/// The search for one offset sign: its samples and the brackets found in them.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Scan {
+    samples: [Sample; MAX_SAMPLES],
+    len: usize,
+    pub(super) brackets: [Bracket; MAX_BRACKETS],
+    pub(super) bracket_count: usize,
+    /// Evaluations of `g` spent (all branches at once count as one).
+    pub(super) evaluations: u32,
+}
+
+impl Default for Scan {
+    fn default() -> Self {
+        Self {
+            samples: [Sample::default(); MAX_SAMPLES],
+            len: 0,
+            brackets: [Bracket::default(); MAX_BRACKETS],
+            bracket_count: 0,
+            evaluations: 0,
+        }
+    }
+}
+
+impl Scan {
+    /// Inserts `s` keeping the samples sorted by `c`.
+    fn insert(&mut self, s: Sample) {
+        if self.len >= MAX_SAMPLES {
+            return;
+        }
+        let mut i = self.len;
+        while i > 0 && self.samples[i - 1].c > s.c {
+            self.samples[i] = self.samples[i - 1];
+            i -= 1;
+        }
+        self.samples[i] = s;
+        self.len += 1;
+    }
+
+    fn push_bracket(&mut self, b: Bracket) {
+        if self.bracket_count < MAX_BRACKETS {
+            self.brackets[self.bracket_count] = b;
+            self.bracket_count += 1;
+        }
+    }
+}
+
+/// The search grid in `c`, ascending: [`REACH_SAMPLES`] from `c_min` to [`C_SPLIT`] uniform in
+/// `u = k / (k + scale)` with `k = offset / (2 c)`, then [`ANGLE_SAMPLES`] up to 1 uniform in
+/// `acos c`.
+pub(super) fn grid(c_min: f64, offset: f64, scale: f64) -> [f64; GRID_SAMPLES] {
+    let mut grid = [1.0; GRID_SAMPLES];
+    let c_split = C_SPLIT.max(c_min);
+    let u_of = |c: f64| {
+        let k = offset / (2.0 * c);
+        k / (k + scale)
+    };
+    let (u_lo, u_hi) = (u_of(c_split), u_of(c_min));
+    for (i, c) in grid.iter_mut().take(REACH_SAMPLES).enumerate() {
+        // i = 0 is c_min (u_hi).
+        let u = u_hi + (u_lo - u_hi) * i as f64 / REACH_SAMPLES as f64;
+        let k = scale * u / (1.0 - u);
+        *c = offset / (2.0 * k);
+    }
+    let t_split = c_split.acos();
+    for j in 0..ANGLE_SAMPLES {
+        let t = t_split * (ANGLE_SAMPLES - j) as f64 / ANGLE_SAMPLES as f64;
+        grid[REACH_SAMPLES + j] = t.cos();
+    }
+    grid[GRID_SAMPLES - 1] = 1.0;
+    grid
+}
+
+/// The hand axis `y = R e_y` of the target (the rotation used as given).
+#[inline]
+fn hand_axis(target: &Pose) -> Vector3<f64> {
+    let y: Vector3<f64> = target.rotation.column(1).into();
+    let n = y.norm();
+    if n > 0.0 {
+        y / n
+    } else {
+        y
+    }
+}
+
+impl Solver {
+    /// `k` for `c` and sign `s`.
+    #[inline]
+    fn extension(&self, s: f64, c: f64) -> f64 {
+        s * self.manipulator.wrist().offset / (2.0 * c)
+    }
+
+    /// `g` of every branch at `c`.
+    #[inline]
+    fn sample(&self, target: &Pose, y: &Vector3<f64>, s: f64, c: f64, clamp: Option<usize>) -> Sample {
+        let k = self.extension(s, c);
+        let w = target.position - k * y;
+        let a = self.manipulator.arm().axis_sample(&w, k, y, clamp);
+        let mut g = [0.0; 4];
+        for (gi, dot) in g.iter_mut().zip(a.dot) {
+            *gi = 0.5 * (1.0 + dot) - c * c;
+        }
+        Sample { c, g, valid: a.valid, margin: a.margin, fold: f64::NAN }
+    }
+
+    /// Samples `g` for sign `s` and finds its sign changes (module docs).
+    pub(super) fn scan(&self, target: &Pose, s: f64, scan: &mut Scan) {
+        scan.len = 0;
+        scan.bracket_count = 0;
+        let y = hand_axis(target);
+        let branches = self.manipulator.arm().kind().branch_count();
+        for &c in &self.grid {
+            scan.insert(self.sample(target, &y, s, c, None));
+        }
+        scan.evaluations += self.grid.len() as u32;
+        let c_min = self.grid[0];
+        debug_assert!(self.grid.windows(2).all(|w| w[0] < w[1]));
+        if let Some((k0, width)) = self.manipulator.arm().turning_point(&target.position, &y) {
+            let l = self.manipulator.wrist().offset;
+            for j in TURNING_OFFSETS {
+                let k = k0 + j * width;
+                let c = l / (2.0 * k.abs());
+                if k * s > 0.0 && c > c_min && c < 1.0 {
+                    scan.insert(self.sample(target, &y, s, c, None));
+                    scan.evaluations += 1;
+                }
+            }
+        }
+        if matches!(self.manipulator.arm(), Arm::Articulated { .. }) {
+            self.locate_folds(target, &y, s, scan);
+        }
+        self.sample_vertices(target, &y, s, scan, branches);
+        for i in 1..scan.len {
+            let (a, b) = (scan.samples[i - 1], scan.samples[i]);
+            for arm in 0..branches {
+                if a.valid[arm] && b.valid[arm] && (a.g[arm] < 0.0) != (b.g[arm] < 0.0) {
+                    scan.push_bracket(Bracket { arm: arm as u8, lo: (a.c, a.g[arm]), hi: (b.c, b.g[arm]) });
+                }
+            }
+        }
+    }
+
+    /// Adds a sample on each elbow fold crossed between two samples (on the reachable side,
+    /// the discriminant clamped to zero), so that each elbow branch is bracketed up to it.
+    fn locate_folds(&self, target: &Pose, y: &Vector3<f64>, s: f64, scan: &mut Scan) {
+        let mut found = 0;
+        let mut i = 1;
+        while i < scan.len && found < MAX_FOLDS {
+            let (a, b) = (scan.samples[i - 1], scan.samples[i]);
+            for side in 0..2 {
+                if (a.margin[side] < 0.0) == (b.margin[side] < 0.0) || found >= MAX_FOLDS {
+                    continue;
+                }
+                let mut evaluations = 0;
+                let fold = illinois(a.c, a.margin[side], b.c, b.margin[side], |c| {
+                    evaluations += 1;
+                    self.sample(target, y, s, c, None).margin[side]
+                });
+                scan.insert(Sample { fold, ..self.sample(target, y, s, fold, Some(side)) });
+                // Near the fold each elbow's g goes as ±√(distance): samples spaced evenly in
+                // the square root resolve it.
+                let reachable = if a.margin[side] >= 0.0 { a.c } else { b.c };
+                for j in FOLD_SAMPLES {
+                    let c = fold + (reachable - fold) * j * j;
+                    scan.insert(Sample { fold, ..self.sample(target, y, s, c, None) });
+                }
+                scan.evaluations += evaluations + 1 + FOLD_SAMPLES.len() as u32;
+                if let Some(split) = self.across_fold(target, y, s, side, fold, reachable) {
+                    scan.insert(split);
+                    i += 1;
+                }
+                found += 1;
+                i += 1 + FOLD_SAMPLES.len(); // the new samples sit between a and b
+            }
+            i += 1;
+        }
+    }
+
+    /// The two elbow branches of one shoulder side meet at the fold and form one smooth curve in
+    /// `x = ±√|c − fold|` (one elbow for `x > 0`, the other for `x < 0`); two close roots on
+    /// either side of the fold show as a minimum of that curve at `x ≈ 0`. Looks for it from
+    /// the fold and the nearest fold samples, like [`Solver::sample_vertices`].
+    fn across_fold(
+        &self,
+        target: &Pose,
+        y: &Vector3<f64>,
+        s: f64,
+        side: usize,
+        fold: f64,
+        reachable: f64,
+    ) -> Option<Sample> {
+        let direction = if reachable >= fold { 1.0 } else { -1.0 };
+        let near = FOLD_SAMPLES[0] * (reachable - fold).abs().sqrt();
+        let at = |x: f64| fold + direction * x * x;
+        let f0 = self.sample(target, y, s, fold, Some(side));
+        let n = self.sample(target, y, s, at(near), None);
+        let (e0, e1) = (2 * side, 2 * side + 1);
+        let sign = if f0.g[e0] < 0.0 { -1.0 } else { 1.0 };
+        let points = [(-near, sign * n.g[e1]), (0.0, sign * f0.g[e0]), (near, sign * n.g[e0])];
+        if !(n.valid[e0] && points[0].1 > 0.0 && points[2].1 > 0.0) {
+            return None;
+        }
+        match parabola_vertex(points[0], points[1], points[2]) {
+            Some((_, fv)) if fv < 0.3 * points[1].1 => {}
+            _ => return None,
+        }
+        Self::minimum_below_zero(points, |x| {
+            let sample = self.sample(target, y, s, at(x.abs()), Some(side));
+            let arm = if x >= 0.0 { e0 } else { e1 };
+            Some((sample, sign * sample.g[arm]))
+        })
+    }
+
+    /// Where a branch's sampled `|g|` has a local minimum without a sign change that is small
+    /// against its neighbours, two close roots may hide in the two cells: successive parabolic
+    /// interpolation looks for the minimum (at most [`VERTEX_ITERATIONS`] samples) and keeps
+    /// the first sample of the other sign, which splits the cells into two brackets.
+    fn sample_vertices(&self, target: &Pose, y: &Vector3<f64>, s: f64, scan: &mut Scan, branches: usize) {
+        let mut added = 0;
+        let mut i = 1;
+        while i + 1 < scan.len && added < MAX_VERTICES {
+            let (p, q, r) = (scan.samples[i - 1], scan.samples[i], scan.samples[i + 1]);
+            let mut split = None;
+            for arm in 0..branches {
+                if !(p.valid[arm] && q.valid[arm] && r.valid[arm]) {
+                    continue;
+                }
+                let (gp, gq, gr) = (p.g[arm], q.g[arm], r.g[arm]);
+                let sign = if gq < 0.0 { -1.0 } else { 1.0 };
+                let (fp, fq, fr) = (sign * gp, sign * gq, sign * gr);
+                if !(fp > 0.0 && fr > 0.0 && fq < fp && fq < fr) {
+                    continue;
+                }
+                let coordinate = Coordinate::for_samples(&[p, q, r]);
+                let points = [(coordinate.x(p.c), fp), (coordinate.x(q.c), fq), (coordinate.x(r.c), fr)];
+                let points = if points[0].0 < points[2].0 { points } else { [points[2], points[1], points[0]] };
+                // Only where the parabola through the three predicts a minimum near or below zero,
+                // or the middle sample lies far below both neighbours.
+                let deep = fq < 0.25 * fp.min(fr);
+                match parabola_vertex(points[0], points[1], points[2]) {
+                    Some((_, fv)) if fv < 0.3 * fq || deep => {}
+                    _ => continue,
+                }
+                let mut evaluations = 0;
+                split = Self::minimum_below_zero(points, |x| {
+                    evaluations += 1;
+                    let sample = self.sample(target, y, s, coordinate.c(x), None);
+                    sample.valid[arm].then_some((sample, sign * sample.g[arm]))
+                });
+                scan.evaluations += evaluations;
+                if split.is_some() {
+                    break;
+                }
+            }
+            if let Some(sample) = split {
+                scan.insert(sample);
+                added += 1;
+                i += 1;
+            }
+            i += 1;
+        }
+    }
+
+    /// Successive parabolic interpolation on `f` from three points around a minimum (`f > 0`
+    /// at all three, ascending `x`); `eval(x)` samples `f` (None: not reachable there). The
+    /// first sample where `f < 0`, if any.
+    fn minimum_below_zero(
+        mut points: [(f64, f64); 3],
+        mut eval: impl FnMut(f64) -> Option<(Sample, f64)>,
+    ) -> Option<Sample> {
+        for _ in 0..VERTEX_ITERATIONS {
+            let [a, b, c] = points;
+            let x = match parabola_vertex(a, b, c) {
+                Some((x, _)) if x > a.0 && x < c.0 && x != b.0 => x,
+                _ if b.0 - a.0 > c.0 - b.0 => 0.5 * (a.0 + b.0),
+                _ => 0.5 * (b.0 + c.0),
+            };
+            let (sample, fx) = eval(x)?;
+            if fx < 0.0 {
+                return Some(sample);
+            }
+            points = if fx < b.1 {
+                if x < b.0 {
+                    [a, (x, fx), b]
+                } else {
+                    [b, (x, fx), c]
+                }
+            } else if x < b.0 {
+                [(x, fx), b, c]
+            } else {
+                [a, b, (x, fx)]
+            };
+        }
+        None
+    }
+
+    /// Refines one bracket and checks the root: the branch's solution for every admitted wrist
+    /// row of sign `s`, appended to `roots` (converged ones only).
+    pub(super) fn refine(
+        &self,
+        target: &Pose,
+        s: f64,
+        bracket: &Bracket,
+        evaluations: &mut u32,
+        roots: &mut RootSet,
+    ) {
+        let y = hand_axis(target);
+        let arm = bracket.arm as usize;
+        let c = illinois(bracket.lo.0, bracket.lo.1, bracket.hi.0, bracket.hi.1, |c| {
+            *evaluations += 1;
+            self.sample(target, &y, s, c, Some(arm / 2)).g[arm]
+        });
+        let k = self.extension(s, c);
+        let w = target.position - k * y;
+        let solution = self.manipulator.arm().inverse(&w, arm, k);
+        for &branch in self.branches() {
+            if usize::from(branch.arm) != arm || branch.wrist.offset_sign() != s {
+                continue;
+            }
+            let pass = self.complete(target, solution, branch);
+            let mut history = CpeHistory::default();
+            history.push(pass.cpe);
+            let root = self.finish(target, branch, &pass, 0, *evaluations, history);
+            if root.converged() {
+                roots.push(root);
+            }
+        }
+    }
+
+    /// The offset signs the admitted wrist rows use (+1 for rows 1 and 4, −1 for rows 2 and 3).
+    pub(super) fn signs(&self) -> ([f64; 2], usize) {
+        let mut signs = [0.0; 2];
+        let mut n = 0;
+        for s in [1.0, -1.0] {
+            if self.branches().iter().any(|b: &Branch| b.wrist.offset_sign() == s) {
+                signs[n] = s;
+                n += 1;
+            }
+        }
+        (signs, n)
+    }
+}
+
+/// Converged roots found by the search, distinct.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct RootSet {
+    pub(super) items: [Solution; super::MAX_SOLUTIONS],
+    pub(super) len: usize,
+}
+
+impl Default for RootSet {
+    fn default() -> Self {
+        Self { items: [Solution::EMPTY; super::MAX_SOLUTIONS], len: 0 }
+    }
+}
+
+impl RootSet {
+    fn push(&mut self, root: Solution) {
+        let known = self.items[..self.len]
+            .iter()
+            .any(|r| r.branch == root.branch && super::joint_distance(&r.joints, &root.joints) < super::SAME_ROOT);
+        if !known && self.len < self.items.len() {
+            self.items[self.len] = root;
+            self.len += 1;
+        }
+    }
+
+    pub(super) fn as_slice(&self) -> &[Solution] {
+        &self.items[..self.len]
+    }
+}
+
+/// The coordinate in which `g` is smooth around three samples: `c`, or `√|c − fold|` beside an
+/// elbow fold (where each elbow's `g` goes as ± the square root of the distance).
+#[derive(Debug, Clone, Copy)]
+struct Coordinate {
+    fold: f64,
+    /// +1 where the samples lie above the fold in `c`, −1 below.
+    side: f64,
+}
+
+impl Coordinate {
+    fn for_samples(samples: &[Sample; 3]) -> Self {
+        match samples.iter().find(|s| s.fold.is_finite()) {
+            Some(f) => {
+                let other = samples.iter().find(|s| s.c != f.fold).map_or(f.c, |s| s.c);
+                Self { fold: f.fold, side: if other >= f.fold { 1.0 } else { -1.0 } }
+            }
+            None => Self { fold: f64::NAN, side: 1.0 },
+        }
+    }
+
+    fn x(&self, c: f64) -> f64 {
+        if self.fold.is_nan() {
+            c
+        } else {
+            (self.side * (c - self.fold)).max(0.0).sqrt()
+        }
+    }
+
+    fn c(&self, x: f64) -> f64 {
+        if self.fold.is_nan() {
+            x
+        } else {
+            self.fold + self.side * x * x
+        }
+    }
+}
+
+/// The Illinois variant of regula falsi on a bracket `f(a) = fa`, `f(b) = fb` of opposite signs:
+/// superlinear, never leaves the bracket. Stops when the bracket or the step is below 1e-15 or
+/// `f` is below its rounding level.
+fn illinois(mut a: f64, mut fa: f64, mut b: f64, mut fb: f64, mut f: impl FnMut(f64) -> f64) -> f64 {
+    let mut side = 0;
+    let mut c = a;
+    for _ in 0..REFINE_ITERATIONS {
+        let denominator = fb - fa;
+        let next = if denominator != 0.0 { b - fb * (b - a) / denominator } else { 0.5 * (a + b) };
+        // Guard against rounding pushing the estimate out of the bracket.
+        let next = if next > a.min(b) && next < a.max(b) { next } else { 0.5 * (a + b) };
+        let step = (next - c).abs();
+        c = next;
+        let fc = f(c);
+        if fc == 0.0 || fc.abs() < 1e-17 {
+            return c;
+        }
+        if (fc < 0.0) == (fb < 0.0) {
+            b = c;
+            fb = fc;
+            if side == -1 {
+                fa *= 0.5;
+            }
+            side = -1;
+        } else {
+            a = c;
+            fa = fc;
+            if side == 1 {
+                fb *= 0.5;
+            }
+            side = 1;
+        }
+        if (b - a).abs() < 1e-15 || step < 1e-16 {
+            break;
+        }
+    }
+    c
+}
+
+/// The vertex `(x, y)` of the parabola through three points with distinct `x`, if it opens.
+fn parabola_vertex(p: (f64, f64), q: (f64, f64), r: (f64, f64)) -> Option<(f64, f64)> {
+    let (d1, d2) = (q.0 - p.0, r.0 - q.0);
+    if d1 <= 0.0 || d2 <= 0.0 {
+        return None;
+    }
+    let s1 = (q.1 - p.1) / d1;
+    let s2 = (r.1 - q.1) / d2;
+    let a = (s2 - s1) / (d1 + d2);
+    if a == 0.0 {
+        return None;
+    }
+    // y = q.1 + b (x − q.0) + a (x − q.0)², with b the slope at q.
+    let b = s1 + a * d1;
+    let dx = -b / (2.0 * a);
+    Some((q.0 + dx, q.1 + b * dx + a * dx * dx))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn illinois_finds_a_root_of_a_cubic_to_machine_precision() {
+        let f = |x: f64| (x - 0.3) * (x + 2.0) * (x - 5.0);
+        let root = illinois(0.0, f(0.0), 1.0, f(1.0), f);
+        assert!((root - 0.3).abs() < 1e-14, "{root}");
+    }
+
+    #[test]
+    fn parabola_vertex_of_a_sampled_quadratic() {
+        let f = |x: f64| 2.0 * (x - 0.4).powi(2) + 0.1;
+        let (x, y) = parabola_vertex((0.0, f(0.0)), (0.5, f(0.5)), (1.1, f(1.1))).unwrap();
+        assert!((x - 0.4).abs() < 1e-12 && (y - 0.1).abs() < 1e-12);
+    }
+}
+
+#[cfg(test)]
+mod diag {
+    use super::*;
+    use crate::{jacobian_det, paper, ArmKind, Joints, Method, Solutions, SolverOptions};
+
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        }
+        fn range(&mut self, a: f64, b: f64) -> f64 {
+            a + (b - a) * self.next()
+        }
+    }
+
+    #[test]
+    #[ignore]
+    fn diag_articulated_misses() {
+        use std::f64::consts::PI;
+        let seed: u64 = std::env::var("SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
+        let n: usize = std::env::var("N").ok().and_then(|s| s.parse().ok()).unwrap_or(20000);
+        let wl: f64 = std::env::var("WL").ok().and_then(|s| s.parse().ok()).unwrap_or(89.0f64).to_radians();
+        let l4zero = std::env::var("L4ZERO").is_ok();
+        let m = if l4zero { paper::articulated_l4_zero() } else { paper::manipulator(ArmKind::Articulated) };
+        let solver = Solver::new(m, SolverOptions { eps: 1e-10, ..Default::default() }).unwrap();
+        let mut rng = Rng(seed);
+        let mut out = Solutions::default();
+        let (mut miss_hi, mut miss_mid, mut n_hi, mut n_mid) = (0, 0, 0, 0);
+        let mut times = Vec::with_capacity(n);
+        for i in 0..n {
+            let q = Joints::new(
+                rng.range(-PI, PI),
+                rng.range(-PI, PI),
+                rng.range(-PI, PI),
+                rng.range(-PI, PI),
+                rng.range(-wl, wl),
+                rng.range(-wl, wl),
+            );
+            let det = jacobian_det(&m, &q).abs();
+            if det <= 1e-5 {
+                continue;
+            }
+            let target = m.forward(&q);
+            let t0 = std::time::Instant::now();
+            solver.solve(&target, Method::PositionOrientationIteration, &mut out);
+            times.push(t0.elapsed().as_nanos() as f64 * 1e-3);
+            let tol = if det > 1e-3 { 1e-6 } else { 1e-3 };
+            let found = out.iter().filter(|s| s.converged()).any(|s| {
+                (0..6).all(|j| crate::angle_distance(s.joints[j], q[j]) < tol)
+            });
+            if det > 1e-3 {
+                n_hi += 1;
+            } else {
+                n_mid += 1;
+            }
+            if !found {
+                if det > 1e-3 {
+                    miss_hi += 1;
+                } else {
+                    miss_mid += 1;
+                }
+                if det > 1e-3 || std::env::var("MID").is_ok() {
+                    let c = q[4].cos() * q[5].cos();
+                    println!("miss #{i} det {det:.2e} q {:?} c* {c:.6}", q.as_slice());
+                    for s in out.iter() {
+                        println!("   {} {:?} {:?} cpe {:.2e} {:?}", s.number, s.branch.arm, s.status, s.cpe_m, s.joints.as_slice());
+                    }
+                    // the generating branch's label: find arm branch whose inverse gives q's arm joints
+                    let y = hand_axis(&target);
+                    let mut scan = Scan::default();
+                    solver.scan(&target, 1.0, &mut scan);
+                    let (_, pf) = m.arm().forward(&[q[0], q[1], q[2]]);
+                    let k = solver.extension(1.0, c);
+                    let w = target.position - k * y;
+                    for b in 0..4 {
+                        let a = m.arm().inverse(&w, b, k).joints();
+                        let d: f64 = (0..3).map(|j| crate::angle_distance(a[j], q[j])).sum();
+                        if d < 1e-6 {
+                            println!("   generating label {b}; pf {:?}", pf.as_slice());
+                            for si in 0..scan.len {
+                                let smp = scan.samples[si];
+                                println!("     c {:.6} g {:+.3e} valid {} margin {:+.2e}/{:+.2e}", smp.c, smp.g[b], smp.valid[b], smp.margin[0], smp.margin[1]);
+                            }
+                        }
+                    }
+                    println!("   brackets {}", scan.bracket_count);
+                }
+            }
+        }
+        // Profile: evaluations per scan and brackets.
+        let mut rng2 = Rng(seed);
+        let (mut evals, mut brackets, mut cnt) = (0u64, 0u64, 0u64);
+        let mut tscan = 0.0;
+        let mut tpoi = 0.0;
+        for _ in 0..2000 {
+            let q = Joints::new(rng2.range(-PI, PI), rng2.range(-PI, PI), rng2.range(-PI, PI), rng2.range(-PI, PI), rng2.range(-wl, wl), rng2.range(-wl, wl));
+            let target = m.forward(&q);
+            let mut scan = Scan::default();
+            let t0 = std::time::Instant::now();
+            solver.scan(&target, 1.0, &mut scan);
+            tscan += t0.elapsed().as_nanos() as f64;
+            let t0 = std::time::Instant::now();
+            for &b in solver.branches() { std::hint::black_box(solver.iterate(&target, b)); }
+            tpoi += t0.elapsed().as_nanos() as f64;
+            evals += scan.evaluations as u64;
+            brackets += scan.bracket_count as u64;
+            cnt += 1;
+        }
+        println!("avg scan evals {:.1} brackets {:.2} scan {:.0} ns poi(all) {:.0} ns", evals as f64 / cnt as f64, brackets as f64 / cnt as f64, tscan / cnt as f64, tpoi / cnt as f64);
+        times.sort_by(f64::total_cmp);
+        let pct = |p: f64| times[((times.len() as f64 - 1.0) * p) as usize];
+        println!("times us: p50 {:.2} p99 {:.2} p999 {:.2} max {:.2}", pct(0.5), pct(0.99), pct(0.999), pct(1.0));
+        println!("seed {seed}: hi {miss_hi}/{n_hi} mid {miss_mid}/{n_mid}");
+    }
+}
