@@ -323,9 +323,9 @@ impl Solver {
                 let points = if points[0].0 < points[2].0 { points } else { [points[2], points[1], points[0]] };
                 // Only where the parabola through the three predicts a minimum near or below zero,
                 // or the middle sample lies far below both neighbours.
-                let deep = fq < 0.25 * fp.min(fr);
+                let deep = fq < 0.5 * fp.min(fr);
                 match parabola_vertex(points[0], points[1], points[2]) {
-                    Some((_, fv)) if fv < 0.3 * fq || deep => {}
+                    Some((_, fv)) if fv < 0.5 * fq || deep => {}
                     _ => continue,
                 }
                 let mut evaluations = 0;
