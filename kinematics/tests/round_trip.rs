@@ -2,18 +2,57 @@
 //!
 //! For each sample: every solution marked converged reproduces the pose (FK error below eps),
 //! and, where `|det J| > 1e-3`, the generating joints are among the returned solutions (within
-//! 1e-6 rad / 1e-6 m at a tight eps). The articulated arm is included: there the paper's own
-//! iteration loses about one pose in five (measured below), the solver none.
+//! 1e-6 rad / 1e-6 m at a tight eps). The articulated arm is included.
+//!
+//! Seeds: every run draws fresh samples. The seed comes from the environment variable
+//! `ROUND_TRIP_SEED` (decimal or 0x-hex) if set, else from the clock; each test prints it to
+//! stderr when it starts (`-- --nocapture` shows it; libtest shows it for a failed test anyway),
+//! and every failure message carries it with the command that replays the run, e.g.
+//! `ROUND_TRIP_SEED=123 cargo test -p kinematics --test round_trip NAME -- --exact`.
+//! (proptest's own `PROPTEST_RNG_SEED` is not used: with `RngSeed::Random` proptest never
+//! reports the seed it drew. Cases proptest persisted in `round_trip.proptest-regressions`
+//! still run first, as before.) The sampling domain is `common::sampling`'s, shared with the
+//! workspace benchmark and the completeness sweep (`scripts/sweep`), which measure rates on
+//! many more poses.
 
 mod common;
 
-use common::{joint_error, solve, solver};
+use common::sampling::{self, arm_domain, joint_error, sample_joints, SplitMix64, THETA4_DOMAIN};
+use common::{solve, solver};
 use kinematics::{jacobian_det, paper, ArmKind, Joints, Manipulator, Method, Solver};
 use proptest::prelude::*;
+use proptest::test_runner::{Config as ProptestConfig, RngSeed};
 use std::f64::consts::PI;
+use std::sync::OnceLock;
 
 const TIGHT_EPS: f64 = 1e-10;
-const WRIST_LIMIT: f64 = std::f64::consts::FRAC_PI_4; // θ5, θ6 within ±45°
+const WRIST_LIMIT: f64 = 89.0 * PI / 180.0; // θ5, θ6 within ±89°
+/// Cases per manipulator.
+const CASES: u32 = 512;
+
+/// This process's seed: `ROUND_TRIP_SEED` or the clock, drawn once and shared by every test.
+fn run_seed() -> u64 {
+    static SEED: OnceLock<u64> = OnceLock::new();
+    *SEED
+        .get_or_init(|| sampling::seed_from_env_or_clock("ROUND_TRIP_SEED").unwrap_or_else(|e| panic!("{e}")))
+}
+
+/// The command that replays test `name` with this run's seed.
+fn replay(name: &str) -> String {
+    let seed = run_seed();
+    format!("seed {seed}; replay: ROUND_TRIP_SEED={seed} cargo test -p kinematics --test round_trip {name} -- --exact")
+}
+
+/// Prints the seed at the start of test `name` and returns it.
+fn announce(name: &str) -> u64 {
+    eprintln!("{name}: ROUND_TRIP_SEED={} ({})", run_seed(), replay(name));
+    run_seed()
+}
+
+/// The proptest configuration of test `name`: [`CASES`] cases from this run's seed.
+fn config(name: &str) -> ProptestConfig {
+    ProptestConfig { cases: CASES, rng_seed: RngSeed::Fixed(announce(name)), ..ProptestConfig::default() }
+}
 
 fn check_round_trip(
     m: &Manipulator,
@@ -47,37 +86,32 @@ fn check_round_trip(
     Ok(())
 }
 
-/// Arm joints in a range where each arm's inverse is unique per branch (r > 0).
-fn arm_joints(kind: ArmKind) -> BoxedStrategy<[f64; 3]> {
-    match kind {
-        ArmKind::Cartesian => [-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64].prop_map(|a| a).boxed(),
-        ArmKind::CylindricalI | ArmKind::CylindricalII => {
-            [-0.5..1.0f64, -PI..PI, 0.2..1.0f64].prop_map(|a| a).boxed()
-        }
-        ArmKind::Spherical => [-PI..PI, -PI..PI, 0.2..1.0f64].prop_map(|a| a).boxed(),
-        ArmKind::Articulated => [-PI..PI, -PI..PI, -PI..PI].prop_map(|a| a).boxed(),
-    }
-}
-
+/// Joints in `common::sampling`'s domain, θ5 and θ6 within ±[`WRIST_LIMIT`].
 fn joints(kind: ArmKind) -> impl Strategy<Value = Joints> {
-    (arm_joints(kind), -PI..PI, -WRIST_LIMIT..WRIST_LIMIT, -WRIST_LIMIT..WRIST_LIMIT)
+    let [a, b, c] = arm_domain(kind);
+    (
+        [a.0..a.1, b.0..b.1, c.0..c.1],
+        THETA4_DOMAIN.0..THETA4_DOMAIN.1,
+        -WRIST_LIMIT..WRIST_LIMIT,
+        -WRIST_LIMIT..WRIST_LIMIT,
+    )
         .prop_map(|(a, t4, t5, t6)| Joints::new(a[0], a[1], a[2], t4, t5, t6))
 }
 
 macro_rules! round_trip_test {
     ($name:ident, $kind:expr, $manipulator:expr, $must_recover:expr) => {
         proptest! {
-            #![proptest_config(ProptestConfig {
-                cases: 512,
-                // Fixed: CI runs the same samples every time (the sweep below measures rates).
-                rng_seed: proptest::test_runner::RngSeed::Fixed(0x0dd_5eed),
-                ..ProptestConfig::default()
-            })]
+            #![proptest_config(config(stringify!($name)))]
             #[test]
             fn $name(q in joints($kind)) {
                 let m = $manipulator;
                 let s = solver(m, TIGHT_EPS, 10, 20);
-                check_round_trip(&m, &s, &q, $must_recover)?;
+                check_round_trip(&m, &s, &q, $must_recover).map_err(|e| match e {
+                    TestCaseError::Fail(reason) => {
+                        TestCaseError::fail(format!("{reason} [{}]", replay(stringify!($name))))
+                    }
+                    reject => reject,
+                })?;
             }
         }
     };
@@ -121,25 +155,20 @@ round_trip_test!(
     true
 );
 
-/// A deterministic sweep that measures what the fallback buys on the articulated arm: the
-/// paper's iteration alone (no Newton) against the full solver, on the same poses.
+/// A sweep that measures what the fallback buys on the articulated arm: the paper's iteration
+/// alone (no Newton) against the full solver, on the same poses (this run's seed, see the
+/// module docs; `SWEEP_SAMPLES` sets the number of poses, default 2000).
 #[test]
 fn articulated_sweep_solver_loses_far_fewer_poses_than_the_paper_iteration() {
+    const NAME: &str = "articulated_sweep_solver_loses_far_fewer_poses_than_the_paper_iteration";
     let m = paper::manipulator(ArmKind::Articulated);
     let paper_only = solver(m, TIGHT_EPS, 16, 0);
     let full = solver(m, TIGHT_EPS, 16, 20);
-    let mut rng = SplitMix(0x5eed);
+    let mut rng = SplitMix64::new(announce(NAME));
     let (mut samples, mut paper_lost, mut full_lost) = (0, 0, 0);
     let wanted: usize = std::env::var("SWEEP_SAMPLES").ok().and_then(|v| v.parse().ok()).unwrap_or(2000);
     while samples < wanted {
-        let q = Joints::new(
-            rng.uniform(-PI, PI),
-            rng.uniform(-PI, PI),
-            rng.uniform(-PI, PI),
-            rng.uniform(-PI, PI),
-            rng.uniform(-WRIST_LIMIT, WRIST_LIMIT),
-            rng.uniform(-WRIST_LIMIT, WRIST_LIMIT),
-        );
+        let q = sample_joints(&mut rng, ArmKind::Articulated, WRIST_LIMIT);
         if jacobian_det(&m, &q).abs() <= 1e-3 {
             continue;
         }
@@ -174,22 +203,14 @@ fn articulated_sweep_solver_loses_far_fewer_poses_than_the_paper_iteration() {
         full_lost += usize::from(lost);
     }
     eprintln!("articulated sweep: {samples} poses, paper POI loses {paper_lost}, solver loses {full_lost}");
-    // Measured (eps 1e-10, joints within 1e-6): on these 2000 poses the paper's iteration loses
-    // 121 and the solver none; on 60000 (SWEEP_SAMPLES=60000) 4018 and none.
-    assert_eq!(full_lost, 0, "solver loses {full_lost} of {samples}");
-    assert!(paper_lost > 50, "the paper's iteration was expected to lose poses: {paper_lost}");
-}
-
-/// SplitMix64: a tiny deterministic generator for the sweep.
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^= z >> 31;
-        lo + (hi - lo) * ((z >> 11) as f64 / (1u64 << 53) as f64)
-    }
+    // Measured with the former fixed seed 0x5eed and θ5, θ6 within ±45° (eps 1e-10, joints
+    // within 1e-6): on 2000 poses the paper's iteration lost 121 and the solver none; on 60000
+    // (SWEEP_SAMPLES=60000) 4018 and none. At ±89° and fresh seeds the solver is expected to
+    // lose some (issue 8); `scripts/sweep` measures the rates.
+    assert_eq!(full_lost, 0, "solver loses {full_lost} of {samples} [{}]", replay(NAME));
+    assert!(
+        paper_lost > 50,
+        "the paper's iteration was expected to lose poses: {paper_lost} [{}]",
+        replay(NAME)
+    );
 }
