@@ -9,11 +9,12 @@
 //! stderr when it starts (`-- --nocapture` shows it; libtest shows it for a failed test anyway),
 //! and every failure message carries it with the command that replays the run, e.g.
 //! `ROUND_TRIP_SEED=123 cargo test -p kinematics --test round_trip NAME -- --exact`.
-//! (proptest's own `PROPTEST_RNG_SEED` is not used: with `RngSeed::Random` proptest never
-//! reports the seed it drew. Cases proptest persisted in `round_trip.proptest-regressions`
-//! still run first, as before.) The sampling domain is `common::sampling`'s, shared with the
-//! workspace benchmark and the completeness sweep (`scripts/sweep`), which measure rates on
-//! many more poses.
+//! (proptest's own `PROPTEST_RNG_SEED` is ignored, the config sets the seed: with
+//! `RngSeed::Random` proptest never reports the seed it drew. Cases proptest persisted in
+//! `round_trip.proptest-regressions` still run first, and a failing run appends its shrunk case
+//! there, as before.) Samples: `common::sampling`'s domain with θ5, θ6 within ±89°, the one the
+//! workspace benchmark and the completeness sweep (`scripts/sweep`) use; those measure rates
+//! on many more poses.
 
 mod common;
 
