@@ -34,9 +34,6 @@ pub const MAX_SOLUTIONS: usize = 16;
 /// The longest CPE history kept per solution (POI iterations, then the search's result).
 pub const MAX_HISTORY: usize = 17;
 
-/// Two converged solutions closer than this (rad², angles modulo 2π) are one root.
-const SAME_ROOT: f64 = 1e-6;
-
 /// Which of the paper's methods.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Method {
@@ -489,14 +486,15 @@ impl Solver {
         let (signs, sign_count) = self.signs();
         match stage {
             Stage::Iterate => {
+                if self.searches() {
+                    return Stage::Scan;
+                }
                 out.push(self.iterate(target, self.branches[cursor.branch]));
                 cursor.branch += 1;
                 if cursor.branch < self.branch_count {
                     Stage::Iterate
-                } else if self.options.newton_iterations == 0 {
-                    Stage::Done
                 } else {
-                    Stage::Scan
+                    Stage::Done
                 }
             }
             Stage::Scan => {
@@ -513,11 +511,20 @@ impl Solver {
                 self.after_refine(cursor, scan, sign_count)
             }
             Stage::Merge => {
-                self.merge(roots, out);
+                self.merge(target, roots, out);
                 Stage::Done
             }
             Stage::Done => Stage::Done,
         }
+    }
+
+    /// Whether the full solve runs the complete search. Not for the paper's method alone
+    /// (`newton_iterations = 0`), and not for the Cartesian and cylindrical II arms, whose
+    /// forearm axis is fixed (`z_F = e_z`): there `g` has one root, which the iteration reaches
+    /// exactly in two passes.
+    fn searches(&self) -> bool {
+        self.options.newton_iterations > 0
+            && !matches!(self.manipulator.arm().kind(), ArmKind::Cartesian | ArmKind::CylindricalII)
     }
 
     /// The stage after a sampling or refinement unit: the next bracket, the next sign, or the

@@ -129,6 +129,12 @@ impl Solver {
         pass.cpe < self.options.eps
     }
 
+    /// A branch's 1-based number: arm branch + 1 for Table B.1 row 1, then on for the others.
+    pub(super) fn number(&self, branch: Branch) -> u32 {
+        let per_family = self.manipulator.arm().kind().branch_count() as u32;
+        branch.wrist.index() as u32 * per_family + branch.arm as u32 + 1
+    }
+
     /// The checked [`Solution`] of a pass: CPE, orientation, wrist singularity, joint limits.
     pub(super) fn finish(
         &self,
@@ -164,10 +170,9 @@ impl Solver {
         } else {
             SolutionStatus::NotConverged
         };
-        let per_family = self.manipulator.arm().kind().branch_count() as u32;
         Solution {
             branch,
-            number: branch.wrist.index() as u32 * per_family + branch.arm as u32 + 1,
+            number: self.number(branch),
             joints,
             cpe_m: pass.cpe,
             orientation_error,

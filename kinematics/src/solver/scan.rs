@@ -41,13 +41,14 @@ use crate::{Arm, Branch};
 const ANGLE_SAMPLES: usize = 14;
 /// Grid samples below [`C_SPLIT`], uniform in `k / (k + R)` (R the arm's size): there the
 /// forearm point `w = P − k y` moves by metres while `c` changes by hundredths.
-const REACH_SAMPLES: usize = 22;
+const REACH_SAMPLES: usize = 24;
 /// Where the grid changes from the one spacing to the other.
 const C_SPLIT: f64 = 0.25;
 /// All grid samples.
 pub(super) const GRID_SAMPLES: usize = ANGLE_SAMPLES + REACH_SAMPLES + 1;
 /// Samples around the turning point, in multiples of its width (see [`Arm::turning_point`]).
-const TURNING_OFFSETS: [f64; 11] = [-8.0, -4.0, -2.0, -1.0, -0.5, 0.0, 0.5, 1.0, 2.0, 4.0, 8.0];
+const TURNING_OFFSETS: [f64; 17] =
+    [-64.0, -32.0, -16.0, -8.0, -4.0, -2.0, -1.0, -0.5, 0.0, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0];
 /// Fold boundaries located per sign (each costs a short root search on the discriminant).
 const MAX_FOLDS: usize = 4;
 /// Samples between a fold and the sample before it, as fractions of the way in `√distance`.
@@ -57,7 +58,7 @@ const MAX_VERTICES: usize = 6;
 const VERTEX_ITERATIONS: u32 = 6;
 /// All samples of one sign.
 const MAX_SAMPLES: usize =
-    GRID_SAMPLES + TURNING_OFFSETS.len() + MAX_FOLDS * (1 + FOLD_SAMPLES.len()) + MAX_VERTICES;
+    GRID_SAMPLES + TURNING_OFFSETS.len() + MAX_FOLDS * (2 + FOLD_SAMPLES.len()) + MAX_VERTICES;
 /// Sign changes refined per sign.
 pub(super) const MAX_BRACKETS: usize = 24;
 /// Illinois iterations per root or fold.
@@ -84,12 +85,16 @@ pub(super) struct Bracket {
     arm: u8,
     lo: (f64, f64),
     hi: (f64, f64),
+    /// The coordinate `g` is smooth in between the two (see [`Coordinate`]).
+    coordinate: Coordinate,
 }
 
 /// The search for one offset sign: its samples and the brackets found in them.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Scan {
-    samples: [Sample; MAX_SAMPLES],
+    /// In the order taken; `order` lists them by ascending `c`.
+    taken: [Sample; MAX_SAMPLES],
+    order: [u8; MAX_SAMPLES],
     len: usize,
     pub(super) brackets: [Bracket; MAX_BRACKETS],
     pub(super) bracket_count: usize,
@@ -100,7 +105,8 @@ pub(super) struct Scan {
 impl Default for Scan {
     fn default() -> Self {
         Self {
-            samples: [Sample::default(); MAX_SAMPLES],
+            taken: [Sample::default(); MAX_SAMPLES],
+            order: [0; MAX_SAMPLES],
             len: 0,
             brackets: [Bracket::default(); MAX_BRACKETS],
             bracket_count: 0,
@@ -110,18 +116,25 @@ impl Default for Scan {
 }
 
 impl Scan {
-    /// Inserts `s` keeping the samples sorted by `c`.
+    /// Inserts `s` keeping [`Scan::at`] sorted by `c` (moves one byte per later sample).
     fn insert(&mut self, s: Sample) {
         if self.len >= MAX_SAMPLES {
             return;
         }
+        self.taken[self.len] = s;
         let mut i = self.len;
-        while i > 0 && self.samples[i - 1].c > s.c {
-            self.samples[i] = self.samples[i - 1];
+        while i > 0 && self.taken[usize::from(self.order[i - 1])].c > s.c {
+            self.order[i] = self.order[i - 1];
             i -= 1;
         }
-        self.samples[i] = s;
+        self.order[i] = self.len as u8;
         self.len += 1;
+    }
+
+    /// The `i`-th sample by ascending `c`.
+    #[inline]
+    fn at(&self, i: usize) -> Sample {
+        self.taken[usize::from(self.order[i])]
     }
 
     fn push_bracket(&mut self, b: Bracket) {
@@ -218,10 +231,11 @@ impl Solver {
         }
         self.sample_vertices(target, &y, s, scan, branches);
         for i in 1..scan.len {
-            let (a, b) = (scan.samples[i - 1], scan.samples[i]);
+            let (a, b) = (scan.at(i - 1), scan.at(i));
             for arm in 0..branches {
                 if a.valid[arm] && b.valid[arm] && (a.g[arm] < 0.0) != (b.g[arm] < 0.0) {
-                    scan.push_bracket(Bracket { arm: arm as u8, lo: (a.c, a.g[arm]), hi: (b.c, b.g[arm]) });
+                    let coordinate = Coordinate::for_pair(&a, &b);
+                    scan.push_bracket(Bracket { arm: arm as u8, lo: (a.c, a.g[arm]), hi: (b.c, b.g[arm]), coordinate });
                 }
             }
         }
@@ -233,7 +247,7 @@ impl Solver {
         let mut found = 0;
         let mut i = 1;
         while i < scan.len && found < MAX_FOLDS {
-            let (a, b) = (scan.samples[i - 1], scan.samples[i]);
+            let (a, b) = (scan.at(i - 1), scan.at(i));
             for side in 0..2 {
                 if (a.margin[side] < 0.0) == (b.margin[side] < 0.0) || found >= MAX_FOLDS {
                     continue;
@@ -306,7 +320,7 @@ impl Solver {
         let mut added = 0;
         let mut i = 1;
         while i + 1 < scan.len && added < MAX_VERTICES {
-            let (p, q, r) = (scan.samples[i - 1], scan.samples[i], scan.samples[i + 1]);
+            let (p, q, r) = (scan.at(i - 1), scan.at(i), scan.at(i + 1));
             let mut split = None;
             for arm in 0..branches {
                 if !(p.valid[arm] && q.valid[arm] && r.valid[arm]) {
@@ -321,13 +335,8 @@ impl Solver {
                 let coordinate = Coordinate::for_samples(&[p, q, r]);
                 let points = [(coordinate.x(p.c), fp), (coordinate.x(q.c), fq), (coordinate.x(r.c), fr)];
                 let points = if points[0].0 < points[2].0 { points } else { [points[2], points[1], points[0]] };
-                // Only where the parabola through the three predicts a minimum near or below zero,
-                // or the middle sample lies far below both neighbours.
-                let deep = fq < 0.5 * fp.min(fr);
-                match parabola_vertex(points[0], points[1], points[2]) {
-                    Some((_, fv)) if fv < 0.5 * fq || deep => {}
-                    _ => continue,
-                }
+                // Every sampled local minimum of |g| is examined: a parabola through three
+                // samples misjudges the depth of a dip whose sides are not symmetric.
                 let mut evaluations = 0;
                 split = Self::minimum_below_zero(points, |x| {
                     evaluations += 1;
@@ -381,8 +390,7 @@ impl Solver {
         None
     }
 
-    /// Refines one bracket and checks the root: the branch's solution for every admitted wrist
-    /// row of sign `s`, appended to `roots` (converged ones only).
+    /// Refines one bracket into a root of `g` (checked later, in [`Solver::root_solution`]).
     pub(super) fn refine(
         &self,
         target: &Pose,
@@ -393,25 +401,41 @@ impl Solver {
     ) {
         let y = hand_axis(target);
         let arm = bracket.arm as usize;
-        let c = illinois(bracket.lo.0, bracket.lo.1, bracket.hi.0, bracket.hi.1, |c| {
+        // Near a fold, in √|c − fold|: there `g` is smooth and the root well conditioned.
+        let x = &bracket.coordinate;
+        let root = illinois(x.x(bracket.lo.0), bracket.lo.1, x.x(bracket.hi.0), bracket.hi.1, |u| {
             *evaluations += 1;
-            self.sample(target, &y, s, c, Some(arm / 2)).g[arm]
+            self.sample(target, &y, s, x.c(u), Some(arm / 2)).g[arm]
         });
-        let k = self.extension(s, c);
-        let w = target.position - k * y;
-        let solution = self.manipulator.arm().inverse(&w, arm, k);
-        for &branch in self.branches() {
-            if usize::from(branch.arm) != arm || branch.wrist.offset_sign() != s {
-                continue;
+        let c = x.c(root);
+        roots.push(Root { c, sign: s, arm: bracket.arm, evaluations: *evaluations });
+    }
+
+    /// The checked solution at a root for one wrist row (of the root's sign).
+    pub(super) fn root_solution(&self, target: &Pose, root: &Root, branch: Branch) -> Solution {
+        let y = hand_axis(target);
+        let inverse = |c: f64| {
+            let k = self.extension(root.sign, c);
+            self.manipulator.arm().inverse(&(target.position - k * y), usize::from(root.arm), k)
+        };
+        let mut arm = inverse(root.c);
+        // A root on an elbow fold (the elbow straight or folded, as the arm, not the pose, is
+        // singular) may round to the unreachable side: step back by a few ulps.
+        let mut step = 4.0 * f64::EPSILON * root.c.max(1e-3);
+        while arm.clamped && step < 1e-9 {
+            for c in [root.c - step, root.c + step] {
+                let candidate = inverse(c);
+                if !candidate.clamped {
+                    arm = candidate;
+                    break;
+                }
             }
-            let pass = self.complete(target, solution, branch);
-            let mut history = CpeHistory::default();
-            history.push(pass.cpe);
-            let root = self.finish(target, branch, &pass, 0, *evaluations, history);
-            if root.converged() {
-                roots.push(root);
-            }
+            step *= 4.0;
         }
+        let pass = self.complete(target, arm, branch);
+        let mut history = CpeHistory::default();
+        history.push(pass.cpe);
+        self.finish(target, branch, &pass, 0, root.evaluations, history)
     }
 
     /// The offset signs the admitted wrist rows use (+1 for rows 1 and 4, −1 for rows 2 and 3).
@@ -428,38 +452,42 @@ impl Solver {
     }
 }
 
-/// Converged roots found by the search, distinct.
-#[derive(Debug, Clone, Copy)]
+/// A root of `g`: `c = c5 c6`, the offset sign and the arm branch.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Root {
+    pub(super) c: f64,
+    pub(super) sign: f64,
+    pub(super) arm: u8,
+    /// Evaluations spent refining it.
+    pub(super) evaluations: u32,
+}
+
+/// The roots found by the search, distinct.
+#[derive(Debug, Clone, Copy, Default)]
 pub(super) struct RootSet {
-    pub(super) items: [Solution; super::MAX_SOLUTIONS],
+    items: [Root; super::MAX_SOLUTIONS],
     pub(super) len: usize,
 }
 
-impl Default for RootSet {
-    fn default() -> Self {
-        Self { items: [Solution::EMPTY; super::MAX_SOLUTIONS], len: 0 }
-    }
-}
-
 impl RootSet {
-    fn push(&mut self, root: Solution) {
+    fn push(&mut self, root: Root) {
         let known = self.items[..self.len]
             .iter()
-            .any(|r| r.branch == root.branch && super::joint_distance(&r.joints, &root.joints) < super::SAME_ROOT);
+            .any(|r| r.arm == root.arm && r.sign == root.sign && (r.c - root.c).abs() < 1e-12);
         if !known && self.len < self.items.len() {
             self.items[self.len] = root;
             self.len += 1;
         }
     }
 
-    pub(super) fn as_slice(&self) -> &[Solution] {
+    pub(super) fn as_slice(&self) -> &[Root] {
         &self.items[..self.len]
     }
 }
 
 /// The coordinate in which `g` is smooth around three samples: `c`, or `√|c − fold|` beside an
 /// elbow fold (where each elbow's `g` goes as ± the square root of the distance).
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 struct Coordinate {
     fold: f64,
     /// +1 where the samples lie above the fold in `c`, −1 below.
@@ -474,6 +502,17 @@ impl Coordinate {
                 Self { fold: f.fold, side: if other >= f.fold { 1.0 } else { -1.0 } }
             }
             None => Self { fold: f64::NAN, side: 1.0 },
+        }
+    }
+
+    /// For a bracket: the fold beside which both samples lie, if any.
+    fn for_pair(a: &Sample, b: &Sample) -> Self {
+        let fold = if a.fold.is_finite() { a.fold } else { b.fold };
+        if fold.is_finite() && (a.fold == fold || a.c == fold) && (b.fold == fold || b.c == fold) {
+            let other = if a.c != fold { a.c } else { b.c };
+            Self { fold, side: if other >= fold { 1.0 } else { -1.0 } }
+        } else {
+            Self { fold: f64::NAN, side: 1.0 }
         }
     }
 
@@ -604,7 +643,7 @@ mod diag {
         let (mut miss_hi, mut miss_mid, mut n_hi, mut n_mid) = (0, 0, 0, 0);
         let mut times = Vec::with_capacity(n);
         for i in 0..n {
-            let q = Joints::new(
+            let mut q = Joints::new(
                 rng.range(-PI, PI),
                 rng.range(-PI, PI),
                 rng.range(-PI, PI),
@@ -612,6 +651,10 @@ mod diag {
                 rng.range(-wl, wl),
                 rng.range(-wl, wl),
             );
+            if let Ok(text) = std::env::var("Q") {
+                let v: Vec<f64> = text.split(',').map(|x| x.trim().parse().unwrap()).collect();
+                q = Joints::from_column_slice(&v);
+            }
             let det = jacobian_det(&m, &q).abs();
             if det <= 1e-5 {
                 continue;
@@ -654,12 +697,24 @@ mod diag {
                         if d < 1e-6 {
                             println!("   generating label {b}; pf {:?}", pf.as_slice());
                             for si in 0..scan.len {
-                                let smp = scan.samples[si];
+                                let smp = scan.at(si);
                                 println!("     c {:.6} g {:+.3e} valid {} margin {:+.2e}/{:+.2e}", smp.c, smp.g[b], smp.valid[b], smp.margin[0], smp.margin[1]);
                             }
                         }
                     }
                     println!("   brackets {}", scan.bracket_count);
+                    let mut roots = RootSet::default();
+                    for bi in 0..scan.bracket_count {
+                        let br = scan.brackets[bi];
+                        let mut ev = 0;
+                        solver.refine(&target, 1.0, &br, &mut ev, &mut roots);
+                        println!("   bracket arm {} [{:.12}, {:.12}] g {:.3e} {:.3e} evals {ev}", br.arm, br.lo.0, br.hi.0, br.lo.1, br.hi.1);
+                    }
+                    for r in roots.as_slice() {
+                        let b = solver.branches().iter().find(|b| b.arm == r.arm).copied().unwrap();
+                        let sol = solver.root_solution(&target, r, b);
+                        println!("   root arm {} c {:.15} -> {:?} cpe {:.2e} ori {:.2e}", r.arm, r.c, sol.status, sol.cpe_m, sol.orientation_error);
+                    }
                 }
             }
         }
