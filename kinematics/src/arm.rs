@@ -342,8 +342,11 @@ impl Arm {
                         let b = 2 * side + elbow;
                         let yy = if elbow == 0 { -f + root } else { -f - root };
                         let n = x * x + yy * yy;
-                        let (c23, s23) =
-                            if n > TINY * TINY { ((x * x - yy * yy) / n, 2.0 * x * yy / n) } else { (1.0, 0.0) };
+                        let (c23, s23) = if n > TINY * TINY {
+                            ((x * x - yy * yy) / n, 2.0 * x * yy / n)
+                        } else {
+                            (1.0, 0.0)
+                        };
                         // z_F = (c1 c23, s1 c23, s23) with (c1, s1) reversed on the back side.
                         out.dot[b] = sign * c23 * along + s23 * y.z;
                         out.valid[b] = valid;

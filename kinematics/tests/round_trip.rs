@@ -204,10 +204,8 @@ fn articulated_sweep_solver_loses_far_fewer_poses_than_the_paper_iteration() {
         full_lost += usize::from(lost);
     }
     eprintln!("articulated sweep: {samples} poses, paper POI loses {paper_lost}, solver loses {full_lost}");
-    // Measured with the former fixed seed 0x5eed and θ5, θ6 within ±45° (eps 1e-10, joints
-    // within 1e-6): on 2000 poses the paper's iteration lost 121 and the solver none; on 60000
-    // (SWEEP_SAMPLES=60000) 4018 and none. At ±89° and fresh seeds the solver is expected to
-    // lose some (issue 8); `scripts/sweep` measures the rates.
+    // Every pose with |det J| > 1e-3 must be recovered by the complete search (any seed);
+    // `scripts/sweep` measures the rates on 10⁵–10⁶ poses per arm.
     assert_eq!(full_lost, 0, "solver loses {full_lost} of {samples} [{}]", replay(NAME));
     assert!(
         paper_lost > 50,

@@ -306,7 +306,6 @@ fn joint_distance(a: &Joints, b: &Joints) -> f64 {
     (0..6).map(|i| crate::wrap_pi(a[i] - b[i]).powi(2)).sum()
 }
 
-
 /// The solver, built once from a manipulator and options; solving allocates nothing.
 #[derive(Debug, Clone)]
 pub struct Solver {
@@ -467,8 +466,14 @@ impl Solver {
     pub fn resume(&self, job: &mut SolveJob, mut more: impl FnMut() -> bool) -> bool {
         while job.stage != Stage::Done && more() {
             let target = job.target;
-            job.stage =
-                self.unit(&target, job.stage, &mut job.cursor, &mut job.scan, &mut job.roots, &mut job.solutions);
+            job.stage = self.unit(
+                &target,
+                job.stage,
+                &mut job.cursor,
+                &mut job.scan,
+                &mut job.roots,
+                &mut job.solutions,
+            );
         }
         job.stage == Stage::Done
     }
@@ -555,4 +560,56 @@ fn smallest_c5c6(manipulator: &Manipulator, branches: &[Branch]) -> f64 {
         lo.abs().max(hi.abs()).min(FRAC_PI_2).cos()
     };
     (reach(4) * reach(5)).max(MIN_C5C6)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::paper;
+
+    fn articulated() -> Solver {
+        let m = paper::manipulator(ArmKind::Articulated);
+        Solver::new(m, SolverOptions { eps: 1e-9, ..Default::default() }).unwrap()
+    }
+
+    #[test]
+    fn a_job_resumed_one_unit_at_a_time_gives_the_full_solve() {
+        let solver = articulated();
+        let target = solver.manipulator().forward(&Joints::new(0.3, 1.1, -0.9, 0.4, 0.6, -0.5));
+        let mut at_once = Solutions::default();
+        solver.solve(&target, Method::PositionOrientationIteration, &mut at_once);
+        let mut job = SolveJob::default();
+        solver.begin(&mut job, &target);
+        assert!(!solver.resume(&mut job, || false), "no unit may run when the budget says no");
+        let mut ticks = 0;
+        while !solver.resume(&mut job, {
+            let mut first = true;
+            move || std::mem::take(&mut first)
+        }) {
+            ticks += 1;
+            assert!(ticks < 100, "a job must finish in a bounded number of units");
+        }
+        assert!(ticks > 1, "one unit per call: the job spans several calls");
+        assert!(job.is_done());
+        // Debug text: NaN fields (orientation not checked) compare equal there.
+        assert_eq!(format!("{:?}", job.solutions().as_slice()), format!("{:?}", at_once.as_slice()));
+        assert!(at_once.reachable());
+    }
+
+    #[test]
+    fn a_new_begin_discards_the_job_in_progress() {
+        let solver = articulated();
+        let far = solver.manipulator().forward(&Joints::new(2.0, 0.4, 1.0, -0.4, 0.2, 0.3));
+        let near = solver.manipulator().forward(&Joints::new(0.3, 1.1, -0.9, 0.4, 0.6, -0.5));
+        let mut job = SolveJob::default();
+        solver.begin(&mut job, &far);
+        let mut once = true;
+        solver.resume(&mut job, || std::mem::take(&mut once));
+        solver.begin(&mut job, &near);
+        assert!(solver.resume(&mut job, || true));
+        let mut fresh = Solutions::default();
+        solver.solve(&near, Method::PositionOrientationIteration, &mut fresh);
+        assert_eq!(format!("{:?}", job.solutions().as_slice()), format!("{:?}", fresh.as_slice()));
+        assert_eq!(job.target(), &near);
+    }
 }

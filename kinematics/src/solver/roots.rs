@@ -20,7 +20,10 @@ impl Solver {
         for &branch in self.branches() {
             let mut solution = None;
             for (r, root) in roots.iter().enumerate() {
-                if taken[r] || usize::from(root.arm) != usize::from(branch.arm) || root.sign != branch.wrist.offset_sign() {
+                if taken[r]
+                    || usize::from(root.arm) != usize::from(branch.arm)
+                    || root.sign != branch.wrist.offset_sign()
+                {
                     continue;
                 }
                 let candidate = self.root_solution(target, root, branch);
@@ -44,7 +47,8 @@ impl Solver {
                 continue;
             }
             for &branch in self.branches() {
-                if usize::from(root.arm) != usize::from(branch.arm) || root.sign != branch.wrist.offset_sign() {
+                if usize::from(root.arm) != usize::from(branch.arm) || root.sign != branch.wrist.offset_sign()
+                {
                     continue;
                 }
                 let extra = self.root_solution(target, root, branch);

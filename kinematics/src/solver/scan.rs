@@ -41,7 +41,7 @@ use crate::{Arm, Branch};
 const ANGLE_SAMPLES: usize = 14;
 /// Grid samples below [`C_SPLIT`], uniform in `k / (k + R)` (R the arm's size): there the
 /// forearm point `w = P − k y` moves by metres while `c` changes by hundredths.
-const REACH_SAMPLES: usize = 24;
+const REACH_SAMPLES: usize = 28;
 /// Where the grid changes from the one spacing to the other.
 const C_SPLIT: f64 = 0.25;
 /// All grid samples.
@@ -235,7 +235,12 @@ impl Solver {
             for arm in 0..branches {
                 if a.valid[arm] && b.valid[arm] && (a.g[arm] < 0.0) != (b.g[arm] < 0.0) {
                     let coordinate = Coordinate::for_pair(&a, &b);
-                    scan.push_bracket(Bracket { arm: arm as u8, lo: (a.c, a.g[arm]), hi: (b.c, b.g[arm]), coordinate });
+                    scan.push_bracket(Bracket {
+                        arm: arm as u8,
+                        lo: (a.c, a.g[arm]),
+                        hi: (b.c, b.g[arm]),
+                        coordinate,
+                    });
                 }
             }
         }
@@ -334,7 +339,8 @@ impl Solver {
                 }
                 let coordinate = Coordinate::for_samples(&[p, q, r]);
                 let points = [(coordinate.x(p.c), fp), (coordinate.x(q.c), fq), (coordinate.x(r.c), fr)];
-                let points = if points[0].0 < points[2].0 { points } else { [points[2], points[1], points[0]] };
+                let points =
+                    if points[0].0 < points[2].0 { points } else { [points[2], points[1], points[0]] };
                 // Every sampled local minimum of |g| is examined: a parabola through three
                 // samples misjudges the depth of a dip whose sides are not symmetric.
                 let mut evaluations = 0;
@@ -606,141 +612,5 @@ mod tests {
         let f = |x: f64| 2.0 * (x - 0.4).powi(2) + 0.1;
         let (x, y) = parabola_vertex((0.0, f(0.0)), (0.5, f(0.5)), (1.1, f(1.1))).unwrap();
         assert!((x - 0.4).abs() < 1e-12 && (y - 0.1).abs() < 1e-12);
-    }
-}
-
-#[cfg(test)]
-mod diag {
-    use super::*;
-    use crate::{jacobian_det, paper, ArmKind, Joints, Method, Solutions, SolverOptions};
-
-    struct Rng(u64);
-    impl Rng {
-        fn next(&mut self) -> f64 {
-            self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
-            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-        }
-        fn range(&mut self, a: f64, b: f64) -> f64 {
-            a + (b - a) * self.next()
-        }
-    }
-
-    #[test]
-    #[ignore]
-    fn diag_articulated_misses() {
-        use std::f64::consts::PI;
-        let seed: u64 = std::env::var("SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(1);
-        let n: usize = std::env::var("N").ok().and_then(|s| s.parse().ok()).unwrap_or(20000);
-        let wl: f64 = std::env::var("WL").ok().and_then(|s| s.parse().ok()).unwrap_or(89.0f64).to_radians();
-        let l4zero = std::env::var("L4ZERO").is_ok();
-        let m = if l4zero { paper::articulated_l4_zero() } else { paper::manipulator(ArmKind::Articulated) };
-        let solver = Solver::new(m, SolverOptions { eps: 1e-10, ..Default::default() }).unwrap();
-        let mut rng = Rng(seed);
-        let mut out = Solutions::default();
-        let (mut miss_hi, mut miss_mid, mut n_hi, mut n_mid) = (0, 0, 0, 0);
-        let mut times = Vec::with_capacity(n);
-        for i in 0..n {
-            let mut q = Joints::new(
-                rng.range(-PI, PI),
-                rng.range(-PI, PI),
-                rng.range(-PI, PI),
-                rng.range(-PI, PI),
-                rng.range(-wl, wl),
-                rng.range(-wl, wl),
-            );
-            if let Ok(text) = std::env::var("Q") {
-                let v: Vec<f64> = text.split(',').map(|x| x.trim().parse().unwrap()).collect();
-                q = Joints::from_column_slice(&v);
-            }
-            let det = jacobian_det(&m, &q).abs();
-            if det <= 1e-5 {
-                continue;
-            }
-            let target = m.forward(&q);
-            let t0 = std::time::Instant::now();
-            solver.solve(&target, Method::PositionOrientationIteration, &mut out);
-            times.push(t0.elapsed().as_nanos() as f64 * 1e-3);
-            let tol = if det > 1e-3 { 1e-6 } else { 1e-3 };
-            let found = out.iter().filter(|s| s.converged()).any(|s| {
-                (0..6).all(|j| crate::angle_distance(s.joints[j], q[j]) < tol)
-            });
-            if det > 1e-3 {
-                n_hi += 1;
-            } else {
-                n_mid += 1;
-            }
-            if !found {
-                if det > 1e-3 {
-                    miss_hi += 1;
-                } else {
-                    miss_mid += 1;
-                }
-                if det > 1e-3 || std::env::var("MID").is_ok() {
-                    let c = q[4].cos() * q[5].cos();
-                    println!("miss #{i} det {det:.2e} q {:?} c* {c:.6}", q.as_slice());
-                    for s in out.iter() {
-                        println!("   {} {:?} {:?} cpe {:.2e} {:?}", s.number, s.branch.arm, s.status, s.cpe_m, s.joints.as_slice());
-                    }
-                    // the generating branch's label: find arm branch whose inverse gives q's arm joints
-                    let y = hand_axis(&target);
-                    let mut scan = Scan::default();
-                    solver.scan(&target, 1.0, &mut scan);
-                    let (_, pf) = m.arm().forward(&[q[0], q[1], q[2]]);
-                    let k = solver.extension(1.0, c);
-                    let w = target.position - k * y;
-                    for b in 0..4 {
-                        let a = m.arm().inverse(&w, b, k).joints();
-                        let d: f64 = (0..3).map(|j| crate::angle_distance(a[j], q[j])).sum();
-                        if d < 1e-6 {
-                            println!("   generating label {b}; pf {:?}", pf.as_slice());
-                            for si in 0..scan.len {
-                                let smp = scan.at(si);
-                                println!("     c {:.6} g {:+.3e} valid {} margin {:+.2e}/{:+.2e}", smp.c, smp.g[b], smp.valid[b], smp.margin[0], smp.margin[1]);
-                            }
-                        }
-                    }
-                    println!("   brackets {}", scan.bracket_count);
-                    let mut roots = RootSet::default();
-                    for bi in 0..scan.bracket_count {
-                        let br = scan.brackets[bi];
-                        let mut ev = 0;
-                        solver.refine(&target, 1.0, &br, &mut ev, &mut roots);
-                        println!("   bracket arm {} [{:.12}, {:.12}] g {:.3e} {:.3e} evals {ev}", br.arm, br.lo.0, br.hi.0, br.lo.1, br.hi.1);
-                    }
-                    for r in roots.as_slice() {
-                        let b = solver.branches().iter().find(|b| b.arm == r.arm).copied().unwrap();
-                        let sol = solver.root_solution(&target, r, b);
-                        println!("   root arm {} c {:.15} -> {:?} cpe {:.2e} ori {:.2e}", r.arm, r.c, sol.status, sol.cpe_m, sol.orientation_error);
-                    }
-                }
-            }
-        }
-        // Profile: evaluations per scan and brackets.
-        let mut rng2 = Rng(seed);
-        let (mut evals, mut brackets, mut cnt) = (0u64, 0u64, 0u64);
-        let mut tscan = 0.0;
-        let mut tpoi = 0.0;
-        for _ in 0..2000 {
-            let q = Joints::new(rng2.range(-PI, PI), rng2.range(-PI, PI), rng2.range(-PI, PI), rng2.range(-PI, PI), rng2.range(-wl, wl), rng2.range(-wl, wl));
-            let target = m.forward(&q);
-            let mut scan = Scan::default();
-            let t0 = std::time::Instant::now();
-            solver.scan(&target, 1.0, &mut scan);
-            tscan += t0.elapsed().as_nanos() as f64;
-            let t0 = std::time::Instant::now();
-            for &b in solver.branches() { std::hint::black_box(solver.iterate(&target, b)); }
-            tpoi += t0.elapsed().as_nanos() as f64;
-            evals += scan.evaluations as u64;
-            brackets += scan.bracket_count as u64;
-            cnt += 1;
-        }
-        println!("avg scan evals {:.1} brackets {:.2} scan {:.0} ns poi(all) {:.0} ns", evals as f64 / cnt as f64, brackets as f64 / cnt as f64, tscan / cnt as f64, tpoi / cnt as f64);
-        times.sort_by(f64::total_cmp);
-        let pct = |p: f64| times[((times.len() as f64 - 1.0) * p) as usize];
-        println!("times us: p50 {:.2} p99 {:.2} p999 {:.2} max {:.2}", pct(0.5), pct(0.99), pct(0.999), pct(1.0));
-        println!("seed {seed}: hi {miss_hi}/{n_hi} mid {miss_mid}/{n_mid}");
     }
 }
