@@ -354,14 +354,21 @@ impl Arm {
                 }
                 out
             }
-            _ => {
-                let mut out = AxisSample { dot: [0.0; 4], valid: [false; 4], margin: [1.0; 2] };
-                for b in 0..self.kind().branch_count() {
-                    let a = self.inverse(w, b, extension);
-                    out.dot[b] = a.rotation.column(2).dot(y);
-                    out.valid[b] = !a.clamped;
-                }
-                out
+            Arm::Spherical => {
+                // z_F = w / |w| on both branches (branch 1 is (θ + π, π − φ): the same axis).
+                let n = w.norm();
+                let dot = if n > TINY { w.dot(y) / n } else { y.x };
+                AxisSample { dot: [dot, dot, 0.0, 0.0], valid: [true, true, false, false], margin: [1.0; 2] }
+            }
+            Arm::CylindricalI => {
+                // z_F = (cos θ, sin θ, 0) toward w's horizontal part.
+                let (c, s, _) = horizontal_direction(w.x, w.y);
+                let dot = c * y.x + s * y.y;
+                AxisSample { dot: [dot, 0.0, 0.0, 0.0], valid: [true, false, false, false], margin: [1.0; 2] }
+            }
+            Arm::Cartesian | Arm::CylindricalII => {
+                // z_F = e_z.
+                AxisSample { dot: [y.z, 0.0, 0.0, 0.0], valid: [true, false, false, false], margin: [1.0; 2] }
             }
         }
     }
