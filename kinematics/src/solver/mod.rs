@@ -1,18 +1,22 @@
-//! The solver: the paper's three methods per branch, and the complete, bounded full solve.
+//! The solver: the paper's three methods per branch, and a complete, bounded full solve.
 //!
-//! | method | module | runs when | cost on this machine (articulated, median) |
-//! |---|---|---|---|
-//! | closed form (Section 4.1) | [`poi`] | `Method::ClosedForm`, Cartesian and cylindrical II | < 0.1 µs a branch |
-//! | Zero Offset (Section 4.2) | [`poi`] | `Method::ZeroOffset` | < 0.1 µs a branch |
-//! | Position/Orientation Iteration (Section 4.3), bounded by N | [`poi`] | every branch of a POI solve; alone, the tracking tick's fast path ([`Solver::solve_branch`]) | 0.1 µs an iteration, 2–4 iterations |
-//! | complete search: one scalar equation per branch, bracketed on a fixed grid and refined (Illinois) | [`scan`] | every POI full solve unless `newton_iterations = 0` (the paper only) | fixed sample count (≤ 68 evaluations a sign) plus ≤ 60 per root |
-//! | root bookkeeping: each branch keeps its POI result when that converged, else takes the search's root of its branch; roots no branch claimed are listed after the branches | [`roots`] | end of a full solve | negligible |
+//! Which method runs when, and what it costs (articulated FTS arm, this machine, quiet, medians
+//! of `cargo bench -p kinematics --bench workspace`; see `kinematics/BENCHMARKS.md`):
 //!
-//! The full solve ([`Solver::solve`], or [`Solver::begin`] + [`Solver::resume`] to spread it
-//! over ticks) therefore does a fixed, pose-independent amount of work at most, and returns every
-//! root the search brackets — near the θ1 axis the articulated arm has more roots than branches,
-//! and they are all listed. A solution is marked converged only after checking it: CPE < eps,
-//! orientation error below its tolerance, the wrist not singular, every joint inside its limits.
+//! | method | module | runs when | work, bounded by | cost |
+//! |---|---|---|---|---|
+//! | closed form (Section 4.1) | [`poi`] | `Method::ClosedForm` (Cartesian, cylindrical II) | one pass a branch | < 0.1 µs a branch |
+//! | Zero Offset (Section 4.2) | [`poi`] | `Method::ZeroOffset`; a branch the search found no root on reports it | one pass a branch | < 0.1 µs a branch |
+//! | Position/Orientation Iteration (Section 4.3) | [`poi`] | the tracking tick's fast path ([`Solver::solve_branch`]); the whole POI solve when `newton_iterations = 0` (the paper alone) and on the Cartesian and cylindrical II arms | N passes a branch | ≈ 0.1 µs a pass, 2–4 passes |
+//! | complete search: the pose as one scalar equation `g(c5 c6) = 0` per arm branch, bracketed on a fixed grid plus samples placed in closed form (base-axis turning points, elbow folds, local minima), each sign change refined by the Illinois method | [`scan`] | every other POI full solve ([`Solver::solve`], or [`Solver::begin`] + [`Solver::resume`]) | ≤ 86 samples kept, ≤ 24 brackets × ≤ 60 refinements a sign, whatever the pose | see BENCHMARKS.md (≈ 2 µs median) |
+//! | root bookkeeping: each branch takes its first checked root, leftover roots are listed after the branches | [`roots`] | end of a full solve | one check a root | ≈ 0.1 µs a root |
+//!
+//! The full solve therefore does a fixed, pose-independent amount of work at most, and returns
+//! every root the search brackets — near the θ1 axis the articulated arm has more roots than
+//! branches, and they are all listed. A solution is marked converged only after checking it:
+//! CPE < eps, orientation error below its tolerance, the wrist not singular, every joint inside
+//! its limits. A real-time caller spreads a full solve over ticks with a [`SolveJob`]: each
+//! [`Solver::resume`] unit is one sign's sampling, one bracket's refinement or the bookkeeping.
 //!
 //! Nothing here allocates: the results go into a caller-owned [`Solutions`] or [`SolveJob`].
 
@@ -73,9 +77,9 @@ pub struct SolverOptions {
     pub eps: f64,
     /// N: the bound on POI iterations, the first being the zero-offset pass (≥ 1).
     pub max_iterations: u32,
-    /// Whether the full solve completes the paper's iteration with the complete search
-    /// ([`scan`]); 0 = the paper's method only. Any other value enables it (the search's work
-    /// is fixed by design; the field keeps its name for configuration compatibility).
+    /// 0 = the paper's iteration alone for every branch; any other value = the full solve is
+    /// the complete search ([`scan`]). The search's work is fixed by design, so this is a
+    /// switch; it keeps its name (and the range 0..=100) for configuration compatibility.
     pub newton_iterations: u32,
     /// Rotation error (sin of the angle) above which a solution is not accepted. A command
     /// whose matrix is not a rotation (such as the paper's printed Eq. 16) cannot be matched
