@@ -103,6 +103,7 @@ class SetpointStatus(IntEnum):
     REJECTED = 4
     UNREACHABLE = 5
     NOT_CONVERGED = 6
+    SOLVING = 7
 
     @property
     def is_tracking(self) -> bool:

@@ -39,6 +39,9 @@ pub const STEP_TOLERANCE: f64 = 1e-9;
 pub const MAX_RESTART_EVENTS: usize = 100;
 /// A receive gap at least this long counts as a silence, ns.
 pub const SILENCE_NS: u64 = 100_000_000;
+/// Status counters: one per known code, then one for unknown codes.
+pub const STATUS_SLOTS: usize = SetpointStatus::ALL.len() + 1;
+const UNKNOWN_SLOT: usize = STATUS_SLOTS - 1;
 
 /// What the checker needs to know about the daemon.
 #[derive(Debug, Clone)]
@@ -66,8 +69,8 @@ struct Sent {
 pub struct Window {
     /// Setpoints received.
     pub setpoints: u64,
-    /// Per status code; index 7 collects unknown codes.
-    pub statuses: [u64; 8],
+    /// Per status code; the last slot collects unknown codes.
+    pub statuses: [u64; STATUS_SLOTS],
     /// FK errors of the checked setpoints, nm.
     pub fk_nm: Histogram<u64>,
 }
@@ -76,7 +79,7 @@ impl Window {
     fn new() -> Self {
         Self {
             setpoints: 0,
-            statuses: [0; 8],
+            statuses: [0; STATUS_SLOTS],
             // 1 nm .. 100 m at 3 significant digits: the bounds are constants, so this cannot fail.
             fk_nm: Histogram::new_with_bounds(1, 100_000_000_000, 3).expect("valid histogram bounds"),
         }
@@ -84,7 +87,7 @@ impl Window {
 
     fn reset(&mut self) {
         self.setpoints = 0;
-        self.statuses = [0; 8];
+        self.statuses = [0; STATUS_SLOTS];
         self.fk_nm.reset();
     }
 
@@ -110,14 +113,14 @@ impl Window {
 }
 
 fn status_index(code: u32) -> usize {
-    SetpointStatus::from_u32(code).map_or(7, |s| s as usize)
+    SetpointStatus::from_u32(code).map_or(UNKNOWN_SLOT, |s| s as usize)
 }
 
 fn status_name(code: u32) -> &'static str {
     SetpointStatus::from_u32(code).map_or("unknown", SetpointStatus::as_str)
 }
 
-fn status_counts(counts: &[u64; 8]) -> StatusCounts {
+fn status_counts(counts: &[u64; STATUS_SLOTS]) -> StatusCounts {
     let mut out = StatusCounts::new();
     for (i, &n) in counts.iter().enumerate() {
         if n > 0 {
@@ -164,7 +167,7 @@ pub struct Checker {
     det_min_reported: f64,
     det_min_computed: f64,
     det_below_threshold: u64,
-    faults: Vec<(FaultKind, u64, [u64; 8])>,
+    faults: Vec<(FaultKind, u64, [u64; STATUS_SLOTS])>,
     commands_sent: u64,
 }
 
@@ -204,7 +207,7 @@ impl Checker {
             det_min_reported: f64::INFINITY,
             det_min_computed: f64::INFINITY,
             det_below_threshold: 0,
-            faults: FaultKind::ALL.iter().map(|&k| (k, 0, [0; 8])).collect(),
+            faults: FaultKind::ALL.iter().map(|&k| (k, 0, [0; STATUS_SLOTS])).collect(),
             commands_sent: 0,
         }
     }

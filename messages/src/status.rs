@@ -25,11 +25,15 @@ pub enum SetpointStatus {
     Unreachable = 5,
     /// The solver did not converge within its iteration budget; holding.
     NotConverged = 6,
+    /// The tracked branch failed and the full solve of the latest command did not finish within
+    /// this tick's budget (`solver.tick-budget-us`); holding the last setpoint while it goes on
+    /// next tick.
+    Solving = 7,
 }
 
 impl SetpointStatus {
     /// Every status, in code order.
-    pub const ALL: [SetpointStatus; 7] = [
+    pub const ALL: [SetpointStatus; 8] = [
         SetpointStatus::Waiting,
         SetpointStatus::Tracking,
         SetpointStatus::Damped,
@@ -37,6 +41,7 @@ impl SetpointStatus {
         SetpointStatus::Rejected,
         SetpointStatus::Unreachable,
         SetpointStatus::NotConverged,
+        SetpointStatus::Solving,
     ];
 
     /// Decodes a wire code; `None` if this version does not know it.
@@ -49,6 +54,7 @@ impl SetpointStatus {
             4 => Some(Self::Rejected),
             5 => Some(Self::Unreachable),
             6 => Some(Self::NotConverged),
+            7 => Some(Self::Solving),
             _ => None,
         }
     }
@@ -68,6 +74,7 @@ impl SetpointStatus {
             Self::Rejected => "rejected",
             Self::Unreachable => "unreachable",
             Self::NotConverged => "not-converged",
+            Self::Solving => "solving",
         }
     }
 
@@ -98,7 +105,7 @@ mod tests {
 
     #[test]
     fn unknown_codes_decode_to_none() {
-        assert_eq!(SetpointStatus::from_u32(7), None);
+        assert_eq!(SetpointStatus::from_u32(8), None);
         assert_eq!(SetpointStatus::from_u32(u32::MAX), None);
     }
 

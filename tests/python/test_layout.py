@@ -117,8 +117,9 @@ def test_status_codes_match_the_rust_enum():
         "rejected",
         "unreachable",
         "not-converged",
+        "solving",
     ]
-    assert SetpointStatus.decode(7) is None
+    assert SetpointStatus.decode(8) is None
 
 
 def test_the_comparison_reports_a_field_present_on_one_side_only():
