@@ -169,6 +169,9 @@ pub struct RawSolver {
     pub orientation_tolerance: f64,
     /// Section 6 shift (m).
     pub zero_offset_shift: f64,
+    /// Time a tick may spend on a full solve before it holds and resumes next tick (µs);
+    /// default 20 % of the period.
+    pub tick_budget_us: Option<f64>,
 }
 
 impl Default for RawSolver {
@@ -180,6 +183,7 @@ impl Default for RawSolver {
             newton_iterations: d.newton_iterations,
             orientation_tolerance: d.orientation_tolerance,
             zero_offset_shift: d.zero_offset_shift,
+            tick_budget_us: None,
         }
     }
 }
@@ -293,6 +297,8 @@ pub struct LoopConfig {
     pub deadline_log: PathBuf,
     /// Summary interval, ns.
     pub summary_interval_ns: u64,
+    /// Time a tick may spend on a full solve, ns (`solver.tick-budget-us`; ≤ the period).
+    pub tick_budget_ns: u64,
 }
 
 /// A validated configuration.
@@ -467,6 +473,20 @@ impl RawConfig {
         }
         let period_ns =
             if rate_hz.is_finite() && rate_hz > 0.0 { (1e9 / rate_hz).round() as u64 } else { 1_000_000 };
+        let tick_budget_ns = match s.tick_budget_us {
+            Some(us) => {
+                let period_us = period_ns as f64 * 1e-3;
+                if !(us.is_finite() && us > 0.0 && us <= period_us) {
+                    c.fail(
+                        "solver.tick-budget-us",
+                        us,
+                        &format!("must be finite, > 0 and <= the period ({period_us} µs)"),
+                    );
+                }
+                (us * 1e3) as u64
+            }
+            None => period_ns / 5,
+        };
         let deadline_ns = match l.deadline_us {
             Some(us) => (c.positive("loop.deadline-us", us) * 1e3) as u64,
             None => period_ns,
@@ -565,6 +585,7 @@ impl RawConfig {
                     home,
                     deadline_log: PathBuf::from(&l.deadline_log),
                     summary_interval_ns,
+                    tick_budget_ns,
                 },
                 service_prefix: self.io.service_prefix,
             }),
@@ -615,6 +636,27 @@ q6 = [-90.0, 90.0]
         let bad = GOOD.replace("offset = 0.041", "ofset = 0.041");
         let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
         assert!(err.contains("ofset"), "{err}");
+    }
+
+    #[test]
+    fn the_tick_budget_defaults_to_a_fifth_of_the_period_and_must_fit_in_it() {
+        let c = Config::parse(GOOD, Path::new("t.toml")).unwrap();
+        assert_eq!(c.control_loop.tick_budget_ns, 200_000);
+        let ok = Config::parse(&format!("{GOOD}\n[solver]\ntick-budget-us = 50.5\n"), Path::new("t.toml"))
+            .unwrap();
+        assert_eq!(ok.control_loop.tick_budget_ns, 50_500);
+        for (value, shown) in
+            [("0.0", "0"), ("-3.0", "-3"), ("nan", "NaN"), ("inf", "inf"), ("1000.5", "1000.5")]
+        {
+            let bad = format!("{GOOD}\n[solver]\ntick-budget-us = {value}\n");
+            let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+            assert!(
+                err.contains(&format!(
+                    "solver.tick-budget-us = {shown} must be finite, > 0 and <= the period (1000 µs)"
+                )),
+                "{err}"
+            );
+        }
     }
 
     #[test]
