@@ -2,8 +2,16 @@
 //! deadline-miss records through preallocated lock-free SPSC rings (rtrb), keeps HDR
 //! histograms, publishes window percentiles back to the loop through atomics, and writes the
 //! deadline log as JSON lines via tracing (target `deadline`): every miss, a summary every
-//! interval, a final summary at stop. The loop never blocks on it: a full ring drops the
-//! record and counts the loss.
+//! interval, a final summary at stop, and `slow-solve` records for full solves that were spread
+//! over several ticks (at most [`SOLVE_EVENTS_PER_WINDOW`] per summary interval; the rest are
+//! counted in the summaries' `solve_events_suppressed`). The loop never blocks on it: a full
+//! ring drops the record and counts the loss.
+//!
+//! Summaries carry the solver counters as running totals: `full_solves` (begun),
+//! `solve_overrun_ticks` (ticks that ended with the full solve unfinished because the tick's
+//! budget ran out), `multi_tick_solves` (completed in more than one tick), `superseded_solves`
+//! (abandoned for a newer pose) and `longest_solve_ticks`. Logs written before these keys
+//! existed simply lack them; `dujd review` reads both.
 
 use std::io::Write;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -51,6 +59,24 @@ pub struct MissRecord {
     pub branch: u32,
 }
 
+/// A full solve that took more than one tick (or was abandoned for a newer pose).
+#[derive(Debug, Clone, Copy)]
+pub struct SolveRecord {
+    /// Tick index at which it completed or was abandoned.
+    pub tick: u64,
+    /// When that tick woke (monotonic ns).
+    pub t_ns: u64,
+    /// Seq of the command whose pose it solved.
+    pub command_seq: u64,
+    /// Ticks it ran.
+    pub ticks: u32,
+    /// Abandoned unfinished for a newer pose.
+    pub superseded: bool,
+}
+
+/// `slow-solve` records written per summary interval at most.
+pub const SOLVE_EVENTS_PER_WINDOW: u64 = 10;
+
 /// Values the logger publishes for the loop (window percentiles) and the loop for the logger
 /// (counters). Plain atomics: no locks on either side.
 #[derive(Debug, Default)]
@@ -73,6 +99,18 @@ pub struct SharedStats {
     pub rejected: AtomicU64,
     /// Last rejection reason code (0 = none, else 1 + Rejection index).
     pub last_rejection: AtomicU64,
+    /// Full solves begun.
+    pub full_solves: AtomicU64,
+    /// Ticks that ended with a full solve unfinished (its budget ran out).
+    pub solve_overrun_ticks: AtomicU64,
+    /// Full solves completed in more than one tick.
+    pub multi_tick_solves: AtomicU64,
+    /// Full solves abandoned for a newer pose.
+    pub superseded_solves: AtomicU64,
+    /// The most ticks a completed full solve took.
+    pub longest_solve_ticks: AtomicU64,
+    /// `slow-solve` records not written (rate limit, or their ring was full).
+    pub solve_events_suppressed: AtomicU64,
     /// Set to stop the logger after its final summary.
     pub stop: AtomicBool,
     /// Set by the loop once its real-time settings are applied (the start record waits for it).
@@ -88,6 +126,7 @@ pub struct SharedStats {
 pub struct LogSender {
     samples: rtrb::Producer<TickSample>,
     misses: rtrb::Producer<MissRecord>,
+    solves: rtrb::Producer<SolveRecord>,
     /// Shared values.
     pub shared: Arc<SharedStats>,
 }
@@ -106,6 +145,14 @@ impl LogSender {
     pub fn miss(&mut self, m: MissRecord) {
         if self.misses.push(m).is_err() {
             self.shared.lost.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+
+    /// Sends a slow-solve record (never blocks; a full ring counts it as suppressed).
+    #[inline]
+    pub fn solve(&mut self, r: SolveRecord) {
+        if self.solves.push(r).is_err() {
+            self.shared.solve_events_suppressed.fetch_add(1, Ordering::Relaxed);
         }
     }
 }
@@ -165,6 +212,7 @@ pub fn start(
 ) -> std::io::Result<(LogSender, std::thread::JoinHandle<RunTotals>)> {
     let (sample_tx, mut sample_rx) = rtrb::RingBuffer::<TickSample>::new(ring_capacity);
     let (miss_tx, mut miss_rx) = rtrb::RingBuffer::<MissRecord>::new(ring_capacity / 4 + 16);
+    let (solve_tx, mut solve_rx) = rtrb::RingBuffer::<SolveRecord>::new(256);
     let shared = Arc::new(SharedStats::default());
     let sh = Arc::clone(&shared);
     let handle = std::thread::Builder::new().name("dujd-logger".into()).spawn(move || {
@@ -173,6 +221,7 @@ pub fn start(
         let mut window_wake = new_histogram();
         let mut window_tick = new_histogram();
         let mut window_misses = 0u64;
+        let mut window_solve_events = 0u64;
         let mut last_rejected = 0u64;
         while !sh.started.load(Ordering::Acquire) && !sh.stop.load(Ordering::Acquire) {
             std::thread::sleep(Duration::from_millis(1));
@@ -217,6 +266,22 @@ pub fn start(
                     status = m.status.as_str(),
                     iterations = u64::from(m.iterations),
                     branch = u64::from(m.branch),
+                );
+            }
+            while let Ok(r) = solve_rx.pop() {
+                if window_solve_events >= SOLVE_EVENTS_PER_WINDOW {
+                    sh.solve_events_suppressed.fetch_add(1, Ordering::Relaxed);
+                    continue;
+                }
+                window_solve_events += 1;
+                tracing::warn!(
+                    target: "deadline",
+                    kind = "slow-solve",
+                    tick = r.tick,
+                    t_ns = r.t_ns,
+                    command_seq = r.command_seq,
+                    ticks = u64::from(r.ticks),
+                    outcome = if r.superseded { "superseded" } else { "done" },
                 );
             }
             let now = crate::rt::monotonic_now_ns();
@@ -266,10 +331,17 @@ pub fn start(
                     tick_ns = serde_json::json!({"p50": pt[0], "p90": pt[1], "p99": pt[2], "p999": pt[3], "max": pt[4]}).to_string().as_str(),
                     wake_hist = hist_w.as_str(),
                     tick_hist = hist_t.as_str(),
+                    full_solves = sh.full_solves.load(Ordering::Relaxed),
+                    solve_overrun_ticks = sh.solve_overrun_ticks.load(Ordering::Relaxed),
+                    multi_tick_solves = sh.multi_tick_solves.load(Ordering::Relaxed),
+                    superseded_solves = sh.superseded_solves.load(Ordering::Relaxed),
+                    longest_solve_ticks = sh.longest_solve_ticks.load(Ordering::Relaxed),
+                    solve_events_suppressed = sh.solve_events_suppressed.load(Ordering::Relaxed),
                 );
                 window_wake.reset();
                 window_tick.reset();
                 window_misses = 0;
+                window_solve_events = 0;
                 next_summary = now + info.summary_interval_ns;
                 if stopping {
                     return RunTotals { wake: percentiles(&total_wake), tick: percentiles(&total_tick), ticks: total_wake.len() };
@@ -278,7 +350,7 @@ pub fn start(
             std::thread::sleep(Duration::from_millis(5));
         }
     })?;
-    Ok((LogSender { samples: sample_tx, misses: miss_tx, shared }, handle))
+    Ok((LogSender { samples: sample_tx, misses: miss_tx, solves: solve_tx, shared }, handle))
 }
 
 /// Whole-run percentiles [p50, p90, p99, p99.9, max], ns.

@@ -5,10 +5,19 @@
 //! thread, optionally SCHED_FIFO and mlockall (warn, or fail when `strict`), pre-fault the
 //! stack. Then each tick: wait for the absolute deadline (clock_nanosleep TIMER_ABSTIME;
 //! missed periods are skipped and counted, never burst), take the newest command, run the
-//! pure [`crate::control::Controller`] tick, publish the setpoint (every tick) and, every
-//! `status_every_ticks`, the `LoopStatus`; measure the phases and hand timing and any miss to
-//! the logger through lock-free rings. The tick allocates nothing, locks nothing, formats
-//! nothing (test `loop_tick_allocates_nothing`). SIGINT/SIGTERM stop it cleanly.
+//! pure [`crate::control::Controller`] tick with a budget check that reads `CLOCK_MONOTONIC`
+//! against `compute start + solver.tick-budget-us` (a full solve that does not fit goes on next
+//! tick, see [`crate::control`]), publish the setpoint (every tick) and, every
+//! `status_every_ticks`, the `LoopStatus`; measure the phases and hand timing, any miss and any
+//! solve spread over several ticks to the logger through lock-free rings.
+//!
+//! The tick locks nothing, formats nothing and logs nothing. The controller, the budget check
+//! and the rings allocate nothing; the iceoryx2 sends do: iceoryx2 0.10 takes one small block
+//! per send and frees it before the send returns (see [`crate::io`], "Allocation"). On the
+//! loop thread those requests are served from its preallocated block pool
+//! ([`crate::rt::alloc`], entered in `apply_rt_settings`), so after warm-up no request reaches
+//! the system allocator: test `loop_tick_allocates_nothing_after_warm_up` checks that, and at
+//! most one pooled block per send. SIGINT/SIGTERM stop the loop cleanly.
 
 use std::sync::atomic::Ordering;
 
@@ -18,7 +27,7 @@ use messages::{JointSetpoint, LoopStatus, ServiceNames, SetpointStatus};
 use crate::config::Config;
 use crate::control::{Controller, Rejection};
 use crate::io::{DaemonPorts, IoConfig};
-use crate::log::{LogSender, MissRecord, StartInfo, TickSample};
+use crate::log::{LogSender, MissRecord, SolveRecord, StartInfo, TickSample};
 use crate::rt::{self, Clock, MonotonicClock, Pacer, Wake};
 
 /// Options from the command line that override the file.
@@ -48,6 +57,8 @@ pub struct Daemon {
     misses: u64,
     deadline_ns: u64,
     period_ns: u64,
+    /// Time a tick may spend on a full solve, ns.
+    tick_budget_ns: u64,
     status_every_ticks: u64,
     rate_hz: u32,
     last_status: SetpointStatus,
@@ -77,17 +88,21 @@ impl Daemon {
             misses: 0,
             deadline_ns: config.control_loop.deadline_ns,
             period_ns: config.control_loop.period_ns,
+            tick_budget_ns: config.control_loop.tick_budget_ns,
             status_every_ticks: config.control_loop.status_every_ticks,
             rate_hz: config.control_loop.rate_hz.round() as u32,
             last_status: SetpointStatus::Waiting,
         })
     }
 
-    /// One tick after waking from `wake`. Allocation-free.
+    /// One tick after waking from `wake`: no lock, no formatting, and no allocation but the
+    /// pooled per-send block of iceoryx2 (module docs).
     pub fn tick(&mut self, wake: &Wake, clock: &impl Clock) -> TickReport {
         let command = self.ports.latest_command().ok().flatten();
         let compute_start = clock.now_ns();
-        let decision = self.controller.tick(compute_start, command.as_ref());
+        let budget_end = compute_start.saturating_add(self.tick_budget_ns);
+        let decision =
+            self.controller.tick(compute_start, command.as_ref(), &mut || clock.now_ns() < budget_end);
         let publish_start = clock.now_ns();
         self.setpoint_seq += 1;
         let mut setpoint = decision.setpoint;
@@ -107,6 +122,20 @@ impl Daemon {
                 Rejection::QuaternionNorm => 3,
             };
             shared.last_rejection.store(code, Ordering::Relaxed);
+        }
+        shared.full_solves.store(counters.full_solves, Ordering::Relaxed);
+        shared.solve_overrun_ticks.store(counters.solve_overrun_ticks, Ordering::Relaxed);
+        shared.multi_tick_solves.store(counters.multi_tick_solves, Ordering::Relaxed);
+        shared.superseded_solves.store(counters.superseded_solves, Ordering::Relaxed);
+        shared.longest_solve_ticks.store(u64::from(counters.longest_solve_ticks), Ordering::Relaxed);
+        if let Some(e) = decision.solve {
+            self.log.solve(SolveRecord {
+                tick: wake.tick,
+                t_ns: wake.woke_ns,
+                command_seq: e.command_seq,
+                ticks: e.ticks,
+                superseded: e.superseded,
+            });
         }
         if self.ticks % self.status_every_ticks == 0 {
             // New peers are connected here, at 10 Hz, instead of inside a setpoint send.
@@ -261,12 +290,16 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<()> {
     let totals = logger.join().map_err(|_| anyhow::anyhow!("the logger thread panicked"))?;
     let c = daemon.controller().counters();
     tracing::info!(
-        "stopped after {} ticks: {} deadline misses, {} periods skipped, {} rejected, {} unreachable; wake lateness p50 {} µs p99 {} µs max {} µs; tick p50 {} µs p99 {} µs",
+        "stopped after {} ticks: {} deadline misses, {} periods skipped, {} rejected, {} unreachable; {} full solves, {} over several ticks ({} ticks over budget, {} superseded); wake lateness p50 {} µs p99 {} µs max {} µs; tick p50 {} µs p99 {} µs",
         shared.ticks.load(Ordering::Relaxed),
         shared.misses.load(Ordering::Relaxed),
         pacer.total_skipped(),
         c.rejected,
         c.unreachable,
+        c.full_solves,
+        c.multi_tick_solves,
+        c.solve_overrun_ticks,
+        c.superseded_solves,
         totals.wake[0] / 1000,
         totals.wake[2] / 1000,
         totals.wake[4] / 1000,
