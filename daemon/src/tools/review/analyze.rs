@@ -19,9 +19,13 @@ use std::collections::BTreeMap;
 
 use super::hist::{self, Decoder, Hist};
 use super::input::{FileContents, LineRef, Located};
-use super::record::{Body, Corruption, Dist, MissRecord, Percentiles, StartRecord, SummaryRecord};
+use super::record::{
+    Body, Corruption, Dist, MissRecord, Percentiles, SlowSolveRecord, SolverTotals, StartRecord,
+    SummaryRecord,
+};
 use super::report::{
-    Burst, Bursts, Cause, CauseCount, Causes, Counts, Latency, MissReport, Problems, ReviewSummary, RunReport,
+    Burst, Bursts, Cause, CauseCount, Causes, Counts, Latency, MissReport, Problems, ReviewSummary,
+    RunReport, SlowSolveReport, SolverReport,
 };
 use super::time::Timestamp;
 use super::{ReviewError, ReviewOptions, TimeBound};
@@ -50,6 +54,8 @@ struct Totals {
     skipped: u64,
     lost: u64,
     rejected: u64,
+    /// Full-solve counters (zeros where the log has none).
+    solver: SolverTotals,
 }
 
 impl Totals {
@@ -60,7 +66,20 @@ impl Totals {
             skipped: s.skipped_periods,
             lost: s.records_lost,
             rejected: s.rejected,
+            solver: s.solver.unwrap_or_default(),
         }
+    }
+}
+
+fn solver_delta(now: &SolverTotals, prev: &SolverTotals) -> SolverTotals {
+    SolverTotals {
+        full_solves: now.full_solves.saturating_sub(prev.full_solves),
+        overrun_ticks: now.overrun_ticks.saturating_sub(prev.overrun_ticks),
+        multi_tick_solves: now.multi_tick_solves.saturating_sub(prev.multi_tick_solves),
+        superseded_solves: now.superseded_solves.saturating_sub(prev.superseded_solves),
+        // A running maximum: known to belong to this window only when it grew in it.
+        longest_ticks: if now.longest_ticks > prev.longest_ticks { now.longest_ticks } else { 0 },
+        events_suppressed: now.events_suppressed.saturating_sub(prev.events_suppressed),
     }
 }
 
@@ -68,6 +87,8 @@ impl Totals {
 struct Window {
     end: Timestamp,
     delta: Totals,
+    /// The summary carried the full-solve counters.
+    solver_recorded: bool,
     /// `None` for the tail window closed by `final` (its distribution is only in the whole-run
     /// histogram).
     dist: Option<(Dist, Dist)>,
@@ -84,6 +105,14 @@ struct Miss {
 }
 
 #[derive(Debug)]
+struct SlowSolve {
+    at: Timestamp,
+    rec: SlowSolveRecord,
+    file: usize,
+    line: u64,
+}
+
+#[derive(Debug)]
 struct Run {
     start: Option<(Timestamp, StartRecord)>,
     first: Timestamp,
@@ -91,6 +120,7 @@ struct Run {
     prev: Option<Totals>,
     windows: Vec<Window>,
     misses: Vec<Miss>,
+    solves: Vec<SlowSolve>,
     /// The `final` record's whole-run distributions and where it was.
     final_dist: Option<(Dist, Dist, usize, u64)>,
     /// A `final` record closed the run.
@@ -107,6 +137,7 @@ impl Run {
             prev,
             windows: Vec::new(),
             misses: Vec::new(),
+            solves: Vec::new(),
             final_dist: None,
             finished: false,
         }
@@ -128,6 +159,7 @@ impl Run {
     fn push_window(&mut self, wall: Timestamp, s: SummaryRecord, is_final: bool, file: usize, line: u64) {
         let end = self.instant(s.t_ns, wall);
         let now = Totals::of(&s);
+        let solver_recorded = s.solver.is_some();
         let (delta, dist) = match self.prev {
             Some(p) => (
                 Totals {
@@ -136,6 +168,7 @@ impl Run {
                     skipped: now.skipped.saturating_sub(p.skipped),
                     lost: now.lost.saturating_sub(p.lost),
                     rejected: now.rejected.saturating_sub(p.rejected),
+                    solver: solver_delta(&now.solver, &p.solver),
                 },
                 if is_final { None } else { Some((s.wake.clone(), s.tick.clone())) },
             ),
@@ -152,7 +185,7 @@ impl Run {
             }
         }
         self.prev = Some(now);
-        self.windows.push(Window { end, delta, dist, file, line });
+        self.windows.push(Window { end, delta, solver_recorded, dist, file, line });
     }
 }
 
@@ -166,7 +199,7 @@ fn build_runs(records: Vec<Located>) -> Vec<Run> {
             Body::Summary(s) | Body::Final(s) => {
                 runs.last().is_none_or(|r| r.finished || r.prev.is_some_and(|p| s.ticks < p.ticks))
             }
-            Body::Miss(_) => runs.is_empty(),
+            Body::Miss(_) | Body::SlowSolve(_) => runs.is_empty(),
         };
         if new_run {
             let start = match &record.body {
@@ -182,6 +215,10 @@ fn build_runs(records: Vec<Located>) -> Vec<Run> {
             Body::Miss(m) => {
                 let at = run.instant(m.scheduled_ns, wall);
                 run.misses.push(Miss { at, rec: m, file, line });
+            }
+            Body::SlowSolve(r) => {
+                let at = run.instant(r.t_ns, wall);
+                run.solves.push(SlowSolve { at, rec: r, file, line });
             }
             Body::Summary(s) => run.push_window(wall, s, false, file, line),
             Body::Final(s) => run.push_window(wall, s, true, file, line),
@@ -307,6 +344,8 @@ pub(crate) fn analyze(
         skipped_periods: 0,
     };
     let mut causes = Causes::default();
+    let mut solver = SolverReport::default();
+    let mut slowest: Vec<SlowSolveReport> = Vec::new();
     let mut first: Option<Timestamp> = None;
     let mut last: Option<Timestamp> = None;
     let mut seen = |t: Timestamp| {
@@ -353,6 +392,18 @@ pub(crate) fn analyze(
             counts.records_lost += w.delta.lost;
             counts.rejected += w.delta.rejected;
             counts.skipped_periods += w.delta.skipped;
+            if w.solver_recorded {
+                let d = &w.delta.solver;
+                solver.recorded = true;
+                solver.full_solves += d.full_solves;
+                solver.overrun_ticks += d.overrun_ticks;
+                solver.multi_tick_solves += d.multi_tick_solves;
+                solver.superseded_solves += d.superseded_solves;
+                solver.records_suppressed += d.events_suppressed;
+                if d.longest_ticks > 0 {
+                    solver.longest_ticks = Some(solver.longest_ticks.unwrap_or(0).max(d.longest_ticks));
+                }
+            }
             let Some((wake, tick)) = &w.dist else {
                 continue;
             };
@@ -398,6 +449,23 @@ pub(crate) fn analyze(
                 seen(m.at);
                 selected_misses.push((run_index, m));
             }
+        }
+        for r in run.solves.iter().filter(|r| in_range(r.at)) {
+            seen(r.at);
+            solver.records += 1;
+            if r.rec.outcome != "superseded" {
+                solver.longest_ticks = Some(solver.longest_ticks.unwrap_or(0).max(r.rec.ticks));
+            }
+            slowest.push(SlowSolveReport {
+                at: r.at,
+                since_origin_ns: r.at.ns_since(origin),
+                tick: r.rec.tick,
+                command_seq: r.rec.command_seq,
+                ticks: r.rec.ticks,
+                outcome: r.rec.outcome.clone(),
+                file: r.file,
+                line: r.line,
+            });
         }
     }
 
@@ -456,6 +524,9 @@ pub(crate) fn analyze(
     let bursts = find_bursts(&selected_misses, opts.burst_gap_ns, opts.worst, origin);
     reports.sort_by(|a, b| b.lateness_ns.cmp(&a.lateness_ns).then(a.at.cmp(&b.at)));
     reports.truncate(opts.worst);
+    slowest.sort_by(|a, b| b.ticks.cmp(&a.ticks).then(a.at.cmp(&b.at)));
+    slowest.truncate(opts.worst);
+    solver.slowest = slowest;
 
     let wake_p = hist::percentiles(&wake_all).map(|p| Percentiles { max: wake_max, ..p });
     let tick_p = hist::percentiles(&tick_all).map(|p| Percentiles { max: tick_max, ..p });
@@ -488,6 +559,7 @@ pub(crate) fn analyze(
         span_ns: u64::try_from(last.ns_since(first)).unwrap_or(0),
         counts,
         causes,
+        solver,
         latency,
         worst: reports,
         bursts,

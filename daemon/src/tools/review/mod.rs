@@ -2,14 +2,17 @@
 //!
 //! While dujd runs, its logger thread writes a *deadline log*: one JSON object per line, a
 //! `start` record, a `miss` record for every deadline miss, a `summary` every second (counters
-//! and the window's latency hdrhistograms) and a `final` record at SIGINT/SIGTERM. This module
+//! and the window's latency hdrhistograms), `slow-solve` records for full solves spread over
+//! several ticks (rate-limited) and a `final` record at SIGINT/SIGTERM. This module
 //! reads such logs — plain or gzip (detected by magic bytes), rotated into several files (given
 //! in any order), still being written (a cut-short last line is counted as *truncated*), or with
 //! damaged lines (counted with file and line number, skipped) — and reports: run length, ticks,
 //! misses and the miss rate, misses by dominant phase, skipped periods, wake-lateness and
-//! tick-time percentiles from the merged window histograms, the worst misses with their context,
-//! bursts of misses, lost records and line problems. As text, as JSON (`--json`), and as an SVG
-//! chart (`--svg`).
+//! tick-time percentiles from the merged window histograms, full solves that overran their
+//! tick budget (ticks held as `solving`, solves over several ticks, the slowest), the worst
+//! misses with their context, bursts of misses, lost records and line problems. As text, as
+//! JSON (`--json`), and as an SVG chart (`--svg`). Logs written before the daemon counted full
+//! solves lack those keys and records; they are read as before.
 //!
 //! It is a library so that the CLI only wires [`ReviewArgs`] to [`run`], and so that tests and
 //! other tools can call [`review`] and inspect the [`ReviewSummary`].
@@ -55,7 +58,8 @@ pub use error::{Result, ReviewError};
 pub use input::{FileReport, LineRef};
 pub use record::{Corruption, Percentiles, StartRecord};
 pub use report::{
-    Burst, Bursts, Cause, CauseCount, Causes, Counts, Latency, MissReport, Problems, ReviewSummary, RunReport,
+    Burst, Bursts, Cause, CauseCount, Causes, Counts, Latency, MissReport, Problems, ReviewSummary,
+    RunReport, SlowSolveReport, SolverReport,
 };
 pub use time::{human_ns, Timestamp};
 

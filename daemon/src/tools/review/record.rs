@@ -94,6 +94,29 @@ pub(crate) struct SummaryRecord {
     pub window_misses: u64,
     pub wake: Dist,
     pub tick: Dist,
+    /// The full-solve counters; `None` in logs written before the daemon counted them.
+    pub solver: Option<SolverTotals>,
+}
+
+/// The full-solve running totals of a summary (each key optional on its own).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub(crate) struct SolverTotals {
+    pub full_solves: u64,
+    pub overrun_ticks: u64,
+    pub multi_tick_solves: u64,
+    pub superseded_solves: u64,
+    pub longest_ticks: u64,
+    pub events_suppressed: u64,
+}
+
+/// A `slow-solve` record: a full solve spread over several ticks, or abandoned for a newer pose.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) struct SlowSolveRecord {
+    pub tick: u64,
+    pub t_ns: u64,
+    pub command_seq: u64,
+    pub ticks: u64,
+    pub outcome: String,
 }
 
 /// What a line holds.
@@ -101,6 +124,7 @@ pub(crate) struct SummaryRecord {
 pub(crate) enum Body {
     Start(StartRecord),
     Miss(MissRecord),
+    SlowSolve(SlowSolveRecord),
     Summary(SummaryRecord),
     Final(SummaryRecord),
 }
@@ -133,7 +157,7 @@ pub enum Corruption {
     },
     /// `timestamp` is not RFC 3339.
     BadTimestamp(String),
-    /// `kind` is not one of start/miss/summary/final.
+    /// `kind` is not one of start/miss/slow-solve/summary/final.
     UnknownKind(String),
     /// The line parsed but its `wake_hist`/`tick_hist` did not decode; its window's
     /// percentiles are used instead (approximate).
@@ -185,6 +209,43 @@ impl<'a> Fields<'a> {
 
     fn u64(&self, key: &'static str) -> Res<u64> {
         self.req(key)?.as_u64().ok_or(Corruption::WrongType { field: key, expected: "a u64" })
+    }
+
+    /// A u64 that older logs may lack: `Ok(None)` if absent.
+    fn opt_u64(&self, key: &'static str) -> Res<Option<u64>> {
+        match self.get(key) {
+            None => Ok(None),
+            Some(v) => v.as_u64().map(Some).ok_or(Corruption::WrongType { field: key, expected: "a u64" }),
+        }
+    }
+
+    /// The full-solve counters, if the summary has any of them.
+    fn solver_totals(&self) -> Res<Option<SolverTotals>> {
+        let keys = [
+            "full_solves",
+            "solve_overrun_ticks",
+            "multi_tick_solves",
+            "superseded_solves",
+            "longest_solve_ticks",
+            "solve_events_suppressed",
+        ];
+        let mut v = [None; 6];
+        for (slot, key) in v.iter_mut().zip(keys) {
+            *slot = self.opt_u64(key)?;
+        }
+        if v.iter().all(Option::is_none) {
+            return Ok(None);
+        }
+        let [full_solves, overrun_ticks, multi_tick_solves, superseded_solves, longest_ticks, events_suppressed] =
+            v.map(|x| x.unwrap_or(0));
+        Ok(Some(SolverTotals {
+            full_solves,
+            overrun_ticks,
+            multi_tick_solves,
+            superseded_solves,
+            longest_ticks,
+            events_suppressed,
+        }))
     }
 
     fn i64(&self, key: &'static str) -> Res<i64> {
@@ -269,6 +330,13 @@ pub(crate) fn parse_line(bytes: &[u8]) -> Res<Record> {
             iterations: f.u64("iterations")?,
             branch: f.u64("branch")?,
         }),
+        "slow-solve" => Body::SlowSolve(SlowSolveRecord {
+            tick: f.u64("tick")?,
+            t_ns: f.u64("t_ns")?,
+            command_seq: f.u64("command_seq")?,
+            ticks: f.u64("ticks")?,
+            outcome: f.str("outcome")?.to_owned(),
+        }),
         kind @ ("summary" | "final") => {
             let s = SummaryRecord {
                 t_ns: f.u64("t_ns")?,
@@ -281,6 +349,7 @@ pub(crate) fn parse_line(bytes: &[u8]) -> Res<Record> {
                 window_misses: f.u64("window_misses")?,
                 wake: f.dist("wake_lateness_ns", "wake_hist")?,
                 tick: f.dist("tick_ns", "tick_hist")?,
+                solver: f.solver_totals()?,
             };
             if kind == "summary" {
                 Body::Summary(s)
@@ -303,6 +372,28 @@ mod tests {
     fn a_miss_line_with_extra_tracing_keys_parses() {
         let r = parse_line(MISS.as_bytes()).unwrap();
         assert!(matches!(r.body, Body::Miss(MissRecord { tick: 1500, .. })));
+    }
+
+    #[test]
+    fn a_slow_solve_line_parses_and_summaries_with_or_without_solver_counters_do_too() {
+        let line = r#"{"timestamp":"2026-12-13T10:00:01.5Z","level":"WARN","kind":"slow-solve","tick":77,"t_ns":9,"command_seq":5,"ticks":3,"outcome":"done"}"#;
+        let r = parse_line(line.as_bytes()).unwrap();
+        assert!(matches!(r.body, Body::SlowSolve(SlowSolveRecord { tick: 77, ticks: 3, .. })));
+        let old = r#"{"timestamp":"2026-12-13T10:00:01Z","kind":"summary","t_ns":1,"ticks":1000,"misses":0,"skipped_periods":0,"records_lost":0,"rejected":0,"window_ticks":1000,"window_misses":0,"wake_lateness_ns":{"p50":1,"p90":1,"p99":1,"p999":1,"max":1},"tick_ns":{"p50":1,"p90":1,"p99":1,"p999":1,"max":1}}"#;
+        let Body::Summary(s) = parse_line(old.as_bytes()).unwrap().body else { panic!("not a summary") };
+        assert_eq!(s.solver, None);
+        let new = old.replace(
+            r#""window_misses":0,"#,
+            r#""window_misses":0,"solve_overrun_ticks":4,"multi_tick_solves":2,"#,
+        );
+        let Body::Summary(s) = parse_line(new.as_bytes()).unwrap().body else { panic!("not a summary") };
+        let t = s.solver.unwrap();
+        assert_eq!((t.overrun_ticks, t.multi_tick_solves, t.full_solves), (4, 2, 0));
+        let wrong = old.replace(r#""window_misses":0,"#, r#""window_misses":0,"multi_tick_solves":"2","#);
+        assert!(matches!(
+            parse_line(wrong.as_bytes()),
+            Err(Corruption::WrongType { field: "multi_tick_solves", .. })
+        ));
     }
 
     #[test]

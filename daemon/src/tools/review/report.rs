@@ -34,6 +34,8 @@ pub struct ReviewSummary {
     pub counts: Counts,
     /// Misses by their dominant phase.
     pub causes: Causes,
+    /// Full solves that did not fit in one tick's budget.
+    pub solver: SolverReport,
     /// Wake-lateness and tick-time percentiles over the selection.
     pub latency: Latency,
     /// The worst misses by lateness, worst first.
@@ -81,6 +83,52 @@ pub struct Counts {
     pub rejected: u64,
     /// Periods skipped after overruns, by the daemon's counter.
     pub skipped_periods: u64,
+}
+
+/// Full solves over the selection: the summaries' counters (differences of running totals)
+/// and the `slow-solve` records.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct SolverReport {
+    /// Some selected summary carried the counters (older logs do not).
+    pub recorded: bool,
+    /// Full solves begun (the tracked branch failed or there was none).
+    pub full_solves: u64,
+    /// Ticks that ended with the full solve unfinished because its budget ran out: each held the
+    /// last setpoint with status `solving`.
+    pub overrun_ticks: u64,
+    /// Full solves that completed in more than one tick.
+    pub multi_tick_solves: u64,
+    /// Full solves abandoned unfinished for a newer pose.
+    pub superseded_solves: u64,
+    /// The most ticks one full solve took (records and summaries), if known.
+    pub longest_ticks: Option<u64>,
+    /// `slow-solve` records in the selection.
+    pub records: u64,
+    /// `slow-solve` records the daemon did not write (rate limit or a full ring).
+    pub records_suppressed: u64,
+    /// The slowest of them (most ticks first, at most `worst`).
+    pub slowest: Vec<SlowSolveReport>,
+}
+
+/// One `slow-solve` record.
+#[derive(Debug, Clone, Serialize)]
+pub struct SlowSolveReport {
+    /// When it completed or was abandoned.
+    pub at: Timestamp,
+    /// `at - origin`, ns.
+    pub since_origin_ns: i64,
+    /// Tick number.
+    pub tick: u64,
+    /// Seq of the command whose pose it solved.
+    pub command_seq: u64,
+    /// Ticks it ran.
+    pub ticks: u64,
+    /// `done` or `superseded`.
+    pub outcome: String,
+    /// Index into `files`.
+    pub file: usize,
+    /// 1-based line number.
+    pub line: u64,
 }
 
 /// The phase that dominated a miss: the largest of wake lateness, compute and publish time.

@@ -207,6 +207,8 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
     t.row(["skipped periods".into(), thousands(c.skipped_periods), String::new()]);
     t.write(out, "  ")?;
 
+    render_solver(s, out)?;
+
     let k = &s.causes;
     writeln!(out, "\nMisses by cause (dominant phase)")?;
     let mut t = Table::new(&[Align::Left, Align::Right, Align::Right, Align::Right]);
@@ -353,6 +355,61 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
     }
     if let Some(svg) = &s.svg {
         writeln!(out, "\nSVG written to {}", svg.display())?;
+    }
+    Ok(())
+}
+
+/// Full solves that did not fit in one tick's budget.
+fn render_solver(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
+    let v = &s.solver;
+    writeln!(out, "\nFull solves over their tick budget")?;
+    if !v.recorded && v.records == 0 {
+        writeln!(out, "  not recorded (a log from before dujd counted them)")?;
+        return Ok(());
+    }
+    let mut t = Table::new(&[Align::Left, Align::Right, Align::Left]);
+    t.row([
+        "full solves".into(),
+        thousands(v.full_solves),
+        "(the tracked branch failed, or there was none)".into(),
+    ]);
+    t.row([
+        "ticks over budget".into(),
+        thousands(v.overrun_ticks),
+        "(held the last setpoint as `solving`; the solve went on next tick)".into(),
+    ]);
+    t.row([
+        "over several ticks".into(),
+        thousands(v.multi_tick_solves),
+        v.longest_ticks.map_or_else(String::new, |n| format!("(longest {n} ticks)")),
+    ]);
+    t.row(["superseded".into(), thousands(v.superseded_solves), "(abandoned for a newer pose)".into()]);
+    t.row([
+        "slow-solve records".into(),
+        thousands(v.records),
+        if v.records_suppressed > 0 {
+            format!("({} more not written: rate limit)", thousands(v.records_suppressed))
+        } else {
+            String::new()
+        },
+    ]);
+    t.write(out, "  ")?;
+    if !v.slowest.is_empty() {
+        writeln!(out, "  the slowest:")?;
+        let mut t =
+            Table::new(&[Align::Left, Align::Left, Align::Right, Align::Right, Align::Right, Align::Left]);
+        t.row(["time (UTC)", "since start", "tick", "command", "ticks", "outcome"].map(String::from));
+        for x in &v.slowest {
+            t.row([
+                x.at.short(),
+                offset(x.since_origin_ns),
+                x.tick.to_string(),
+                x.command_seq.to_string(),
+                x.ticks.to_string(),
+                x.outcome.clone(),
+            ]);
+        }
+        t.write(out, "  ")?;
     }
     Ok(())
 }
