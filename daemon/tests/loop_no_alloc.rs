@@ -5,6 +5,11 @@
 //! iceoryx2 0.10 still asks for one small block per send (an `Rc`, upstream issue #101); on the
 //! loop thread those requests are served from its preallocated block pool (`dujd::rt::alloc`),
 //! and the test checks they stay bounded: at most one per published message.
+//!
+//! The controller jumps between two far poses now and then, so the tracked branch fails and
+//! full solves run (the resumable job path); a second phase drives the controller alone with a
+//! budget that allows one unit of work a tick, so jobs spread over many ticks (`solving`), and
+//! checks it allocates nothing at all, not even from the pool.
 
 mod io_support;
 
@@ -13,6 +18,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use dujd::config::Config;
+use dujd::control::Controller;
 use dujd::io::ClientPorts;
 use dujd::log::StartInfo;
 use dujd::rt::{alloc, Clock, MonotonicClock, RtPoolAllocator, Wake};
@@ -44,24 +50,28 @@ fn loop_tick_allocates_nothing_after_warm_up() {
     shared.started.store(true, Ordering::Release);
     let mut daemon = Daemon::new(&config, &env.config("loop_daemon"), sender).unwrap();
 
-    // A controller on its own thread: a slow circle around a reachable pose.
+    // A controller on its own thread: a slow circle around a reachable pose, jumping to a far
+    // one and back every 400 commands (the tracked branch fails there: full solves).
     let running = Arc::new(AtomicBool::new(true));
     let client_cfg = env.config("loop_client");
-    let center = config.manipulator.forward(&Joints::new(0.4, 1.6, -1.5, 2.0, 0.3, 0.6));
+    let centers = [
+        config.manipulator.forward(&Joints::new(0.4, 1.6, -1.5, 2.0, 0.3, 0.6)),
+        config.manipulator.forward(&Joints::new(-0.4, 1.3, -1.2, 1.6, -0.2, 0.4)),
+    ];
     let run_flag = Arc::clone(&running);
     let client = std::thread::spawn(move || {
         let mut ports = ClientPorts::open(&client_cfg).unwrap();
-        let q = center.quaternion_xyzw();
         let mut seq = 0u64;
         while run_flag.load(Ordering::Relaxed) {
             seq += 1;
+            let center = centers[(seq / 400 % 2) as usize];
             let a = seq as f64 * 1e-3;
             let p = center.position + nalgebra::Vector3::new(0.02 * a.cos(), 0.02 * a.sin(), 0.0);
             let cmd = PoseCommand {
                 seq,
                 stamp_ns: dujd::rt::monotonic_now_ns(),
                 position_m: p.into(),
-                orientation_xyzw: q,
+                orientation_xyzw: center.quaternion_xyzw(),
                 ..PoseCommand::default()
             };
             let _ = ports.publish_command(&cmd);
@@ -77,31 +87,79 @@ fn loop_tick_allocates_nothing_after_warm_up() {
         let wake = Wake { tick: k, scheduled_ns: now, woke_ns: now, wake_lateness_ns: 0, skipped_periods: 0 };
         let report = daemon.tick(&wake, &clock);
         std::thread::sleep(std::time::Duration::from_micros(200));
-        report
+        (report, daemon.controller().counters().full_solves)
     };
     // Warm-up: connections, the first commands, the pool's steady state.
     let mut tracking = 0;
+    let mut solves_before = 0;
     for k in 0..2000 {
-        tick(k);
+        solves_before = tick(k).1;
     }
     let system_before = alloc::system_allocations_in_pool_mode();
     let pool_before = alloc::pool_hits();
+    let mut solves_after = solves_before;
     for k in 2000..12_000 {
-        let r = tick(k);
+        let (r, solves) = tick(k);
+        solves_after = solves;
         if r.setpoint.setpoint_status() == Some(SetpointStatus::Tracking) {
             tracking += 1;
         }
     }
     let system = alloc::system_allocations_in_pool_mode() - system_before;
     let pooled = alloc::pool_hits() - pool_before;
+    let full_solves = solves_after - solves_before;
+
+    // The controller alone, one unit of a full solve a tick: jobs spread over many ticks.
+    let mut controller = Controller::new(&config);
+    let mut budget = || false;
+    let mut statuses = [0u64; SetpointStatus::ALL.len()];
+    let mut now = 0;
+    let mut drive = |k: u64, controller: &mut Controller, statuses: Option<&mut [u64]>| {
+        now += 1_000_000;
+        let center = centers[(k / 300 % 2) as usize];
+        let cmd = PoseCommand {
+            seq: k,
+            stamp_ns: now,
+            position_m: center.position.into(),
+            orientation_xyzw: center.quaternion_xyzw(),
+            ..PoseCommand::default()
+        };
+        let d = controller.tick(now, Some(&cmd), &mut budget);
+        if let Some(s) = statuses {
+            s[d.status as usize] += 1;
+        }
+    };
+    for k in 0..600 {
+        drive(k, &mut controller, None);
+    }
+    let system_before = alloc::system_allocations_in_pool_mode();
+    let pool_before = alloc::pool_hits();
+    let counters_before = controller.counters();
+    for k in 600..6_600 {
+        drive(k, &mut controller, Some(&mut statuses[..]));
+    }
+    let job_system = alloc::system_allocations_in_pool_mode() - system_before;
+    let job_pooled = alloc::pool_hits() - pool_before;
+    let after = controller.counters();
     RtPoolAllocator::leave_pool_mode();
     running.store(false, Ordering::Relaxed);
     client.join().unwrap();
     shared.stop.store(true, Ordering::Release);
     logger.join().unwrap();
-    eprintln!("10,000 ticks: {system} system allocations, {pooled} pool-served blocks, {tracking} tracking");
+    eprintln!(
+        "10,000 ticks: {system} system allocations, {pooled} pool-served blocks, {tracking} tracking, {full_solves} full solves"
+    );
+    let multi = after.multi_tick_solves - counters_before.multi_tick_solves;
+    eprintln!(
+        "6,000 controller ticks on no budget: {job_system} system allocations, {job_pooled} pool-served blocks, statuses {statuses:?}, {multi} solves over several ticks"
+    );
     assert!(tracking > 5_000, "the controller was tracking: {tracking}");
+    assert!(full_solves > 0, "the jumps forced no full solve");
     assert_eq!(system, 0, "requests from the loop thread reached the system allocator");
     // One setpoint per tick and a status every 100 ticks: at most one block per send.
     assert!(pooled <= 10_100, "{pooled} pool-served blocks for 10,100 sends");
+    assert!(statuses[SetpointStatus::Solving as usize] > 0, "no tick held as solving: {statuses:?}");
+    assert!(statuses[SetpointStatus::Tracking as usize] > 0, "no tick tracked: {statuses:?}");
+    assert!(multi > 0, "no full solve spread over several ticks");
+    assert_eq!((job_system, job_pooled), (0, 0), "the job path allocated");
 }

@@ -91,10 +91,12 @@ fn far_out_of_reach_commands_are_unreachable_and_the_next_good_command_is_tracke
 
     assert!(status_count(&r, "unreachable") > 0, "never unreachable: {r:#}");
     let answered = answered(&r, "out-of-reach");
+    // A full solve that does not fit in a tick's budget answers `solving` first.
     assert!(
-        answered.keys().all(|status| status == "unreachable"),
+        answered.keys().all(|status| status == "unreachable" || status == "solving"),
         "answers to out-of-reach commands: {answered:?}"
     );
+    assert!(answered.contains_key("unreachable"), "answers to out-of-reach commands: {answered:?}");
     let runs = timeline(&r);
     let last = last_run(&runs, "unreachable").unwrap_or_else(|| panic!("{runs:?}"));
     assert!(tracking_after(&runs, last), "no tracking after the unreachable commands: {runs:?}");
