@@ -199,8 +199,8 @@ impl Controller {
     /// One tick at daemon time `now_ns`, with the newest command received since the last tick.
     ///
     /// `within_budget` is asked before each unit of a full solve after the first (see the module
-    /// docs); it answers whether this tick may still spend time on it. The run loop's check reads the
-    /// clock; the controller itself never does.
+    /// docs); it answers whether this tick may still spend time on it. The run loop's check
+    /// reads the clock; the controller itself never does.
     pub fn tick(
         &mut self,
         now_ns: u64,

@@ -296,3 +296,54 @@ fn a_log_that_begins_mid_run_uses_the_window_counts() {
     assert_eq!(s.counts.miss_records, 3);
     assert_eq!(s.origin, s.first);
 }
+
+#[test]
+fn full_solves_over_budget_come_from_the_summaries_and_the_slowest_from_slow_solve_records() {
+    use serde_json::{json, Value};
+    let g = generate(&RunSpec::default());
+    // An old log: no solver keys, no records.
+    let old = review_generated("solver-old", &g.lines, |_| {});
+    assert!(!old.solver.recorded);
+    assert_eq!((old.solver.records, old.solver.longest_ticks), (0, None));
+
+    let mut lines = Vec::new();
+    let mut k = 0_u64;
+    for l in &g.lines {
+        let mut v: Value = serde_json::from_str(l).unwrap();
+        if v["kind"] == "summary" || v["kind"] == "final" {
+            k += 1;
+            v["full_solves"] = json!(10 * k);
+            v["solve_overrun_ticks"] = json!(3 * k);
+            v["multi_tick_solves"] = json!(k);
+            v["superseded_solves"] = json!(k / 4);
+            v["longest_solve_ticks"] = json!(if k >= 5 { 4 } else { 2 });
+            v["solve_events_suppressed"] = json!(0);
+        }
+        lines.push(v.to_string());
+    }
+    assert_eq!(k, 11, "10 summaries and the final");
+    for (tick, ticks, outcome) in [(2_500_u64, 2_u64, "done"), (6_500, 4, "done"), (7_000, 5, "superseded")] {
+        let t_ns = T0_MONO + tick * PERIOD_NS;
+        let wall = T0_WALL + (t_ns - T0_MONO) as i64;
+        lines.push(
+            json!({"timestamp": stamp(wall + 1_000_000), "level": "WARN", "target": "deadline",
+                   "kind": "slow-solve", "tick": tick, "t_ns": t_ns, "command_seq": tick - 1,
+                   "ticks": ticks, "outcome": outcome})
+            .to_string(),
+        );
+    }
+    let s = review_generated("solver-new", &lines, |_| {});
+    let v = &s.solver;
+    assert!(v.recorded);
+    assert_eq!((v.full_solves, v.overrun_ticks, v.multi_tick_solves, v.superseded_solves), (110, 33, 11, 2));
+    assert_eq!(v.records, 3);
+    assert_eq!(v.longest_ticks, Some(4), "superseded solves did not complete");
+    assert_eq!(v.slowest.iter().map(|x| x.ticks).collect::<Vec<_>>(), vec![5, 4, 2]);
+    assert_eq!(v.slowest[1].command_seq, 6_499);
+    assert_eq!(s.counts.ticks, Some(g.total_ticks), "the other counts are unchanged");
+
+    // A selection counts only its windows and records.
+    let later = review_generated("solver-since", &lines, |o| o.since = Some(parse_time_bound("5s").unwrap()));
+    assert_eq!(later.solver.records, 2);
+    assert!(later.solver.overrun_ticks < 33);
+}

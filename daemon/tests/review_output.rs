@@ -49,6 +49,8 @@ fn the_text_report_names_every_section_and_humanises_durations() {
         "puma560 · 1000 Hz (period 1.00 ms, deadline 800 µs) · cpu 3 · FIFO 80 · pid 4242",
         "stopped cleanly",
         "Counts",
+        "Full solves over their tick budget",
+        "not recorded (a log from before dujd counted them)",
         "Misses by cause",
         "late wake-up",
         "long compute",
