@@ -616,4 +616,16 @@ mod tests {
         assert_eq!(format!("{:?}", job.solutions().as_slice()), format!("{:?}", fresh.as_slice()));
         assert_eq!(job.target(), &near);
     }
+
+    #[test]
+    fn a_pose_beyond_the_articulated_arms_reach_is_reported_unreachable() {
+        // (The other arms have unlimited prismatic joints in the paper's manipulators.)
+        let solver = articulated();
+        let mut target = solver.manipulator().forward(&Joints::new(0.3, 1.1, -0.9, 0.4, 0.6, -0.5));
+        target.position *= 3.0; // far beyond L1 + L2 + L3 + L
+        let mut out = Solutions::default();
+        solver.solve(&target, Method::PositionOrientationIteration, &mut out);
+        assert!(!out.reachable(), "{:?}", out.as_slice());
+        assert!(out.iter().all(|s| s.status == SolutionStatus::OutOfReach), "{:?}", out.as_slice());
+    }
 }
