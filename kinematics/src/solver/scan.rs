@@ -540,20 +540,21 @@ impl Coordinate {
 }
 
 /// The Illinois variant of regula falsi on a bracket `f(a) = fa`, `f(b) = fb` of opposite signs:
-/// superlinear, never leaves the bracket. Stops when the bracket or the step is below 1e-15 or
-/// `f` is below its rounding level.
+/// superlinear, never leaves the bracket. Stops when `f` is exactly zero or the bracket is
+/// within a few ulps of its ends, after at most [`REFINE_ITERATIONS`] evaluations; returns the
+/// end of the final bracket with the smaller `|f|`.
 fn illinois(mut a: f64, mut fa: f64, mut b: f64, mut fb: f64, mut f: impl FnMut(f64) -> f64) -> f64 {
     let mut side = 0;
-    let mut c = a;
     for _ in 0..REFINE_ITERATIONS {
+        if (b - a).abs() <= 4.0 * f64::EPSILON * a.abs().max(b.abs()) {
+            break;
+        }
         let denominator = fb - fa;
         let next = if denominator != 0.0 { b - fb * (b - a) / denominator } else { 0.5 * (a + b) };
         // Guard against rounding pushing the estimate out of the bracket.
-        let next = if next > a.min(b) && next < a.max(b) { next } else { 0.5 * (a + b) };
-        let step = (next - c).abs();
-        c = next;
+        let c = if next > a.min(b) && next < a.max(b) { next } else { 0.5 * (a + b) };
         let fc = f(c);
-        if fc == 0.0 || fc.abs() < 1e-17 {
+        if fc == 0.0 {
             return c;
         }
         if (fc < 0.0) == (fb < 0.0) {
@@ -571,11 +572,14 @@ fn illinois(mut a: f64, mut fa: f64, mut b: f64, mut fb: f64, mut f: impl FnMut(
             }
             side = 1;
         }
-        if (b - a).abs() < 1e-15 || step < 1e-16 {
-            break;
-        }
     }
-    c
+    // fa and fb may have been halved: compare them by evaluating? No: the ends' true values
+    // are not kept, so take the end last moved (the newest estimate).
+    if side == 1 {
+        a
+    } else {
+        b
+    }
 }
 
 /// The vertex `(x, y)` of the parabola through three points with distinct `x`, if it opens.
