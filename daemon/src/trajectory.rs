@@ -6,7 +6,8 @@
 //! within 1e-3; it is normalised on reading). Between rows, [`Trajectory::sample`] interpolates
 //! position linearly and orientation by slerp; past the end it loops from the start.
 //!
-//! Every bad row is an error naming the row (1-based line number), the column and the value.
+//! Positions are within ±[`MAX_POSITION_M`] and times at most [`MAX_TIME_S`], so interpolation
+//! cannot overflow. Every bad row is an error naming the row (1-based line number), the column and the value.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -16,6 +17,11 @@ use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 /// The header every file starts with (after comments).
 pub const HEADER: &str = "t_s,x,y,z,qx,qy,qz,qw";
 const COLUMNS: [&str; 8] = ["t_s", "x", "y", "z", "qx", "qy", "qz", "qw"];
+/// The largest |x|, |y|, |z| a row may have, m: far past any arm's reach, and small enough that
+/// interpolating between two rows cannot overflow (1e308 and -1e308 would give inf, then NaN).
+pub const MAX_POSITION_M: f64 = 1000.0;
+/// The largest `t_s`, s: a year; beyond, adding a period no longer changes the time.
+pub const MAX_TIME_S: f64 = 3.2e7;
 
 /// What was wrong with a trajectory file.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -121,6 +127,24 @@ impl Trajectory {
                         rule: "is not a finite number",
                     }
                 })?;
+            }
+            for k in 1..4 {
+                if !(v[k].abs() <= MAX_POSITION_M) {
+                    return Err(TrajectoryError::Value {
+                        line,
+                        column: COLUMNS[k],
+                        value: fields[k].to_owned(),
+                        rule: "must be within +-1000 m",
+                    });
+                }
+            }
+            if !(v[0] <= MAX_TIME_S) {
+                return Err(TrajectoryError::Value {
+                    line,
+                    column: "t_s",
+                    value: fields[0].to_owned(),
+                    rule: "must be at most 3.2e7 s (a year)",
+                });
             }
             if let Some(prev) = rows.last() {
                 if v[0] <= prev.t_s {
@@ -241,5 +265,14 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("column x") && e.contains("NaN"), "{e}");
+    }
+
+    #[test]
+    fn huge_finite_values_are_refused_before_they_can_overflow() {
+        let e =
+            Trajectory::parse(&GOOD.replace("1.0,0.6,0,0.5", "1.0,-1e308,0,0.5")).unwrap_err().to_string();
+        assert_eq!(e, "line 5, column x: `-1e308` must be within +-1000 m");
+        let e = Trajectory::parse(&GOOD.replace("1.0,0.6,0,0.5", "1e300,0.6,0,0.5")).unwrap_err().to_string();
+        assert!(e.starts_with("line 5, column t_s: `1e300` must be at most"), "{e}");
     }
 }

@@ -21,6 +21,9 @@ use nalgebra::UnitQuaternion;
 use crate::config::Config;
 use crate::trajectory::{Trajectory, Waypoint};
 
+/// The most rows one file may have: 2.8 hours at the default 10 ms step, about 80 MB of CSV.
+pub const MAX_ROWS: usize = 1_000_000;
+
 /// Which trajectory.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Kind {
@@ -32,13 +35,18 @@ pub enum Kind {
     Singular,
 }
 
-fn waypoint(t_s: f64, pose: &Pose) -> Waypoint {
-    let q = pose.quaternion_xyzw();
-    Waypoint {
+/// A row from a pose; an error when the pose is not finite (forward kinematics of an arm whose
+/// joints overflow), so no NaN row is written.
+fn waypoint(t_s: f64, pose: &Pose) -> anyhow::Result<Waypoint> {
+    let q = pose.try_quaternion_xyzw();
+    let (Some(q), true) = (q, pose.position.iter().all(|v| v.is_finite())) else {
+        bail!("the pose at t = {t_s} s is not finite (position {:?})", pose.position.as_slice());
+    };
+    Ok(Waypoint {
         t_s,
         position: pose.position,
         orientation: UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[3], q[0], q[1], q[2])),
-    }
+    })
 }
 
 /// Generates the rows, checks each is solvable, and returns the CSV text.
@@ -46,20 +54,28 @@ pub fn make(config: &Config, kind: Kind, duration_s: f64, step_s: f64) -> anyhow
     if !(duration_s.is_finite() && duration_s > 0.0 && step_s.is_finite() && step_s > 0.0) {
         bail!("--duration and --step must be positive numbers of seconds");
     }
+    // Checked before the cast: 1e308 / 1e-300 is infinite, and `as usize` would saturate to a
+    // capacity no machine has.
+    let rows_wanted = (duration_s / step_s).round();
+    if !(rows_wanted.is_finite() && rows_wanted <= MAX_ROWS as f64) {
+        bail!(
+            "--duration {duration_s} s / --step {step_s} s asks for {rows_wanted:e} rows; at most {MAX_ROWS} are made"
+        );
+    }
     let m = config.manipulator;
-    let n = (duration_s / step_s).round() as usize;
+    let n = rows_wanted as usize;
     let mut rows = Vec::with_capacity(n + 1);
     let comment;
     match kind {
         Kind::Eq17 => {
-            let rotation = Pose::paper_eq16().quaternion_xyzw();
+            let rotation = Pose::paper_eq16().try_quaternion_xyzw().context("the Eq. 16 rotation")?;
             for k in 0..=n {
                 let t = k as f64 * step_s;
                 // 0.3 → 1.2 → 0.3 m, smooth at the ends.
                 let phase = 0.5 - 0.5 * (2.0 * PI * t / duration_s).cos();
                 let s = 0.3 + 0.9 * phase;
                 let p = Pose::paper_eq17(s).position;
-                rows.push(waypoint(t, &Pose::from_quaternion(p.into(), rotation)));
+                rows.push(waypoint(t, &Pose::from_quaternion(p.into(), rotation))?);
             }
             comment = format!(
                 "The paper's Eq. 17 reach sweep, S = 0.3 -> 1.2 -> 0.3 m along (0.667, 0.333, 0.667),\nEq. 16 orientation (orthonormalised), for {} ({} s, a row every {} s).",
@@ -95,7 +111,7 @@ pub fn make(config: &Config, kind: Kind, duration_s: f64, step_s: f64) -> anyhow
                         ok = false;
                         break;
                     }
-                    rows.push(waypoint(t, &m.forward(&q)));
+                    rows.push(waypoint(t, &m.forward(&q))?);
                 }
                 if ok {
                     break;
@@ -122,7 +138,7 @@ pub fn make(config: &Config, kind: Kind, duration_s: f64, step_s: f64) -> anyhow
                 // singularity sits about 0.2 deg short of straight here); the wrist still.
                 let theta3 = straight - (60.0f64.to_radians() * (1.0 - phase) + 0.35f64.to_radians() * phase);
                 let q = Joints::new(0.4, 1.2 - 0.5 * phase, theta3, 0.3, 0.25, -0.2);
-                rows.push(waypoint(t, &m.forward(&q)));
+                rows.push(waypoint(t, &m.forward(&q))?);
             }
             comment = format!(
                 "A pass of the {} elbow toward straight and back: |det J| falls below the configured\nthreshold {} near the middle, where dujd run uses the damped least-squares step ({duration_s} s).",

@@ -10,7 +10,7 @@
 //! `fk` input: `{"joints":[q1..q6]}` (rad / m); output `{"position":[..], "rotation":[[..]],
 //! "quaternion":[x,y,z,w], "det": f}`.
 
-use std::io::{BufRead, Write};
+use std::io::{BufRead, Read, Write};
 
 use kinematics::{jacobian_det, Joints, Method, Pose, Solutions, Solver};
 use nalgebra::{Matrix3, Vector3};
@@ -141,12 +141,22 @@ fn fk_line(solver: &Solver, line: &str) -> Result<Value, String> {
     let q = Joints::from(req.joints);
     let m = solver.manipulator();
     let pose = m.forward(&q);
+    // Finite joints can still overflow (1e308 + 1e308 = inf): every number answered is checked,
+    // and the first that is not finite is named.
+    let not_finite = |field: &str| format!("{field} is not finite for these joints (too large?)");
+    finite("position", pose.position.as_slice()).map_err(|_| not_finite("position"))?;
     let r = pose.rotation;
+    finite("rotation", r.as_slice()).map_err(|_| not_finite("rotation"))?;
+    let quaternion = pose.try_quaternion_xyzw().ok_or_else(|| not_finite("quaternion"))?;
+    let det = jacobian_det(m, &q);
+    if !det.is_finite() {
+        return Err(not_finite("det"));
+    }
     Ok(json!({
         "position": pose.position.as_slice(),
         "rotation": [[r[(0,0)], r[(0,1)], r[(0,2)]], [r[(1,0)], r[(1,1)], r[(1,2)]], [r[(2,0)], r[(2,1)], r[(2,2)]]],
-        "quaternion": pose.quaternion_xyzw(),
-        "det": jacobian_det(m, &q),
+        "quaternion": quaternion,
+        "det": det,
     }))
 }
 
@@ -159,31 +169,72 @@ pub enum Tool {
     Fk,
 }
 
-/// Runs a tool over every line of `input`; returns (lines, errors).
+/// The longest input line answered; a longer one gets an error and is skipped (so one hostile
+/// line cannot take all the memory).
+pub const MAX_LINE_BYTES: usize = 1 << 20;
+
+/// Runs a tool over every line of `input`; returns (lines, errors). A line that is not UTF-8,
+/// not JSON, too long, or whose answer would not be finite gets `{"error": "line N: ..."}` and
+/// the next line is read as usual.
 pub fn run(
     tool: Tool,
     solver: &Solver,
-    input: impl BufRead,
+    mut input: impl BufRead,
     mut output: impl Write,
 ) -> std::io::Result<(u64, u64)> {
     let mut out = Solutions::default();
     let (mut lines, mut errors) = (0, 0);
-    for (n, line) in input.lines().enumerate() {
-        let line = line?;
-        if line.trim().is_empty() {
-            continue;
+    let mut buf = Vec::new();
+    for n in 1u64.. {
+        buf.clear();
+        let read = (&mut input).take(MAX_LINE_BYTES as u64 + 1).read_until(b'\n', &mut buf)?;
+        if read == 0 {
+            break;
         }
-        lines += 1;
-        let result = match tool {
-            Tool::Solve => solve_line(solver, &line, &mut out),
-            Tool::Fk => fk_line(solver, &line),
+        let result = if buf.len() > MAX_LINE_BYTES && buf.last() != Some(&b'\n') {
+            skip_to_end_of_line(&mut input)?;
+            Err(format!("longer than {MAX_LINE_BYTES} bytes; skipped"))
+        } else {
+            match std::str::from_utf8(&buf) {
+                Err(e) => Err(format!(
+                    "not UTF-8 (invalid byte 0x{:02x} at byte {}); skipped",
+                    buf[e.valid_up_to()],
+                    e.valid_up_to() + 1
+                )),
+                Ok(line) if line.trim().is_empty() => continue,
+                Ok(line) => match tool {
+                    Tool::Solve => solve_line(solver, line, &mut out),
+                    Tool::Fk => fk_line(solver, line),
+                },
+            }
         };
+        lines += 1;
         let value = result.unwrap_or_else(|e| {
             errors += 1;
-            json!({"error": format!("line {}: {e}", n + 1)})
+            json!({"error": format!("line {n}: {e}")})
         });
         writeln!(output, "{value}")?;
     }
     output.flush()?;
     Ok((lines, errors))
+}
+
+/// Consumes input up to and including the next newline (or the end).
+fn skip_to_end_of_line(input: &mut impl BufRead) -> std::io::Result<()> {
+    loop {
+        let chunk = input.fill_buf()?;
+        if chunk.is_empty() {
+            return Ok(());
+        }
+        match chunk.iter().position(|&b| b == b'\n') {
+            Some(i) => {
+                input.consume(i + 1);
+                return Ok(());
+            }
+            None => {
+                let len = chunk.len();
+                input.consume(len);
+            }
+        }
+    }
 }
