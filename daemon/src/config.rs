@@ -324,16 +324,156 @@ impl Config {
         Self::parse(&text, path)
     }
 
-    /// Parses and validates TOML text (`path` is used in messages).
+    /// Parses and validates TOML text (`path` is used in messages). Every error found is
+    /// reported: all syntax errors; else every unknown key and wrongly typed value (each named
+    /// by line and dotted key), together with every rule the remaining values break.
     pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
-        let raw: RawConfig = toml::from_str(text)
-            .map_err(|e| ConfigError::Parse { path: path.to_owned(), message: e.to_string() })?;
-        raw.validate(path)
+        let (raw, parse_problems) = parse_collecting(text);
+        let Some(raw) = raw else {
+            return Err(ConfigError::Parse { path: path.to_owned(), message: parse_problems.join("; ") });
+        };
+        match (raw.validate(path), parse_problems.is_empty()) {
+            (result, true) => result,
+            (Ok(_), false) => {
+                Err(ConfigError::Parse { path: path.to_owned(), message: parse_problems.join("; ") })
+            }
+            (Err(ConfigError::Invalid { problems, .. }), false) => Err(ConfigError::Parse {
+                path: path.to_owned(),
+                message: format!("{}; {}", parse_problems.join("; "), join(&problems)),
+            }),
+            (Err(e), false) => Err(e),
+        }
     }
 
     /// The solver built from this configuration.
     pub fn solver(&self) -> Solver {
         Solver::new(self.manipulator, self.solver).expect("validated configuration builds a solver")
+    }
+}
+
+/// How many unknown or mistyped keys one file may report before the rest are left unchecked.
+const MAX_PARSE_PROBLEMS: usize = 32;
+
+/// `line L, column C` of byte `offset` in `text`.
+fn line_col(text: &str, offset: usize) -> String {
+    let before = text.get(..offset.min(text.len())).unwrap_or("");
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    format!("line {line}, column {column}")
+}
+
+/// The dotted key whose name or value is at `span` (an array element counts as its array).
+fn key_at(table: &toml::de::DeTable<'_>, span: &std::ops::Range<usize>) -> Option<Vec<String>> {
+    for (k, v) in table.iter() {
+        let name = k.get_ref().to_string();
+        let hit = k.span() == *span
+            || v.span() == *span
+            || v.get_ref().as_array().is_some_and(|a| a.iter().any(|e| e.span() == *span));
+        if hit {
+            return Some(vec![name]);
+        }
+        if let Some(sub) = v.get_ref().as_table() {
+            if let Some(mut path) = key_at(sub, span) {
+                path.insert(0, name);
+                return Some(path);
+            }
+        }
+    }
+    None
+}
+
+/// Removes the entry at `path` from `table`.
+fn remove_key(table: &mut toml::de::DeTable<'_>, path: &[String]) {
+    match path {
+        [] => {}
+        [last] => {
+            table.remove(last.as_str());
+        }
+        [first, rest @ ..] => {
+            for (k, v) in table.iter_mut() {
+                if k.get_ref().as_ref() == first.as_str() {
+                    if let toml::de::DeValue::Table(sub) = v.get_mut() {
+                        remove_key(sub, rest);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Parses `text` into a [`RawConfig`], collecting every parse-level problem instead of stopping
+/// at the first: all syntax errors; then, deserialising again after each one is found and its
+/// key removed, every unknown key and every value of the wrong type (a wrongly typed required
+/// key stops the collection, as the rest cannot be read without it). Returns the
+/// configuration when the remaining keys could be read, and the problems (`line L, column C:
+/// key: message`).
+fn parse_collecting(text: &str) -> (Option<RawConfig>, Vec<String>) {
+    let (root, errors) = toml::de::DeTable::parse_recoverable(text);
+    if !errors.is_empty() {
+        let problems = errors
+            .iter()
+            .map(|e| match e.span() {
+                Some(span) => format!("{}: {}", line_col(text, span.start), e.message().trim_end()),
+                None => e.message().trim_end().to_owned(),
+            })
+            .collect();
+        return (None, problems);
+    }
+    let mut root = root;
+    let mut problems = Vec::new();
+    let mut removed: Vec<String> = Vec::new();
+    while problems.len() < MAX_PARSE_PROBLEMS {
+        let de = toml::de::Deserializer::from(root.clone());
+        let e = match RawConfig::deserialize(de) {
+            Ok(raw) => return (Some(raw), problems),
+            Err(e) => e,
+        };
+        let message = e.message().trim_end().to_owned();
+        let path = e.span().and_then(|span| key_at(root.get_ref(), &span).map(|p| (span, p)));
+        match path {
+            Some((span, path)) => {
+                let key = path.join(".");
+                problems.push(format!("{}: {key}: {message}", line_col(text, span.start)));
+                remove_key(root.get_mut(), &path);
+                removed.push(key);
+            }
+            None => {
+                // A missing required key, or one whose value was removed above because of its
+                // type: report the first kind only; either way the rest cannot be read.
+                let was_removed = removed.iter().any(|k| {
+                    let field = k.rsplit('.').next().unwrap_or(k);
+                    message.contains(&format!("missing field `{field}`"))
+                });
+                if !was_removed {
+                    let at = e.span().map(|s| format!("{}: ", line_col(text, s.start))).unwrap_or_default();
+                    problems.push(format!("{at}{message}"));
+                }
+                return (None, problems);
+            }
+        }
+    }
+    problems.push(format!("(stopped after {MAX_PARSE_PROBLEMS} problems)"));
+    (None, problems)
+}
+
+/// A bound for a message: six significant digits, plain for ordinary magnitudes, else in
+/// exponent form (`0.0001`, `572958`, `5.72958e-5`, `1e-12`).
+fn num(v: f64) -> String {
+    let r: f64 = format!("{v:.5e}").parse().unwrap_or(v);
+    if r == 0.0 || (1e-4..1e7).contains(&r.abs()) {
+        r.to_string()
+    } else {
+        format!("{r:e}")
+    }
+}
+
+/// A value for a message: as Rust prints it, except very large or small magnitudes, which are
+/// printed in exponent form (`1e308`, not 309 digits).
+fn show(v: f64) -> String {
+    if v.is_finite() && v != 0.0 && !(1e-4..1e16).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        v.to_string()
     }
 }
 
@@ -348,17 +488,95 @@ impl Checker {
 
     fn positive(&mut self, key: &str, v: f64) -> f64 {
         if !(v.is_finite() && v > 0.0) {
-            self.fail(key, v, "must be finite and > 0");
+            self.fail(key, show(v), "must be finite and > 0");
         }
         v
     }
 
     fn non_negative(&mut self, key: &str, v: f64) -> f64 {
         if !(v.is_finite() && v >= 0.0) {
-            self.fail(key, v, "must be finite and >= 0");
+            self.fail(key, show(v), "must be finite and >= 0");
         }
         v
     }
+
+    /// `min <= v <= max` (written positively, so NaN fails); `what` names the unit and the
+    /// reason, as in "m (a plausible link length)".
+    fn within(&mut self, key: &str, v: f64, min: f64, max: f64, what: &str) -> f64 {
+        if !(v >= min && v <= max) {
+            self.fail(key, show(v), &format!("must be between {} and {} {what}", num(min), num(max)));
+        }
+        v
+    }
+
+    /// A length that must be positive: finite and > 0 (the basic rule), then plausible.
+    fn length(&mut self, key: &str, v: f64) -> f64 {
+        if !(v.is_finite() && v > 0.0) {
+            self.fail(key, show(v), "must be finite and > 0");
+        } else {
+            self.within(key, v, plausible::LINK_MIN_M, plausible::LINK_MAX_M, "m (a plausible link length)");
+        }
+        v
+    }
+}
+
+/// Plausible ranges: the values a real manipulator and a real control loop can have. A value
+/// outside is a typo or a unit mistake (millimetres for metres, seconds for microseconds), or
+/// an attack on the daemon (a 1e308 m link overflows every product it enters and makes the
+/// tools compute non-finite poses); each is rejected by `check-config` with the key, the value
+/// and the range. The same ranges are listed in README.md's configuration table.
+pub mod plausible {
+    /// Longest link L1..L4, m. The longest industrial arms reach about 4 m; 10 m leaves room for
+    /// gantry-sized builds and still catches a length typed in millimetres.
+    pub const LINK_MAX_M: f64 = 10.0;
+    /// Shortest link that must be positive (L1..L3), m: 0.1 mm is below any machined link; a
+    /// smaller one is a unit mistake, and makes the arm singular nearly everywhere.
+    pub const LINK_MIN_M: f64 = 1e-4;
+    /// Largest wrist offset L, m. The commercial wrist's is 0.041 m; at 1 m it is no longer a
+    /// wrist, and the Position/Orientation Iteration, which relies on L small against the arm,
+    /// stops converging.
+    pub const WRIST_OFFSET_MAX_M: f64 = 1.0;
+    /// Largest |zero-offset-shift|, m: a shift of the wrist offset's order (at most
+    /// [`WRIST_OFFSET_MAX_M`]).
+    pub const SHIFT_MAX_M: f64 = 1.0;
+    /// Largest |limit| or |home| of a revolute joint, degrees: ten turns (cable-wrapped joints
+    /// rarely allow two).
+    pub const REVOLUTE_MAX_DEG: f64 = 3600.0;
+    /// Largest |limit| or |home| of a prismatic joint, m: a 100 m gantry axis.
+    pub const PRISMATIC_MAX_M: f64 = 100.0;
+    /// Slowest velocity limit, rad/s or m/s: 1e-6 rad/s is 0.2 degrees an hour; a limit below
+    /// means a joint that never arrives (1e-300 is a typo, not a limit).
+    pub const VELOCITY_MIN: f64 = 1e-6;
+    /// Fastest velocity limit, rad/s or m/s: 1e4 rad/s is 95,000 rpm, far past any joint; a
+    /// larger one limits nothing (leave the key out for no limit).
+    pub const VELOCITY_MAX: f64 = 1e4;
+    /// Tightest `solver.eps`, m: 1e-12 m is 10,000 times f64 rounding at 1 m; a smaller one
+    /// cannot be met and every solve runs out its iteration budget.
+    pub const EPS_MIN_M: f64 = 1e-12;
+    /// Loosest `solver.eps`, m: a 10 cm position error is no solution.
+    pub const EPS_MAX_M: f64 = 0.1;
+    /// Largest `solver.orientation-tolerance` (the sine of the rotation error): 1 accepts any
+    /// orientation.
+    pub const ORIENTATION_TOLERANCE_MAX: f64 = 1.0;
+    /// Shortest `loop.deadline-us`, µs: 1 µs is below the wake-up latency of any kernel, so a
+    /// shorter deadline makes every tick a miss and adds a deadline-log record per tick.
+    pub const DEADLINE_MIN_US: f64 = 1.0;
+    /// Longest `loop.deadline-us`, in periods: a tick 10 periods late has already made the
+    /// pacer skip 10 periods, which is counted on its own; a later deadline measures nothing.
+    pub const DEADLINE_MAX_PERIODS: f64 = 10.0;
+    /// Longest `loop.stale-timeout-ms`, ms: a controller silent for a minute has gone; holding
+    /// its last pose longer is not "tracking". (The shortest is one period.)
+    pub const STALE_TIMEOUT_MAX_MS: f64 = 60_000.0;
+    /// Slowest `loop.status-rate-hz`, Hz: one status a minute. (The fastest is one per tick.)
+    pub const STATUS_RATE_MIN_HZ: f64 = 1.0 / 60.0;
+    /// Shortest `loop.summary-interval-s`, s: each summary is a ~0.5 kB log record, so 1e-12 s
+    /// means one per tick, 0.5 MB/s at 1 kHz; 0.1 s is 5 kB/s.
+    pub const SUMMARY_INTERVAL_MIN_S: f64 = 0.1;
+    /// Longest `loop.summary-interval-s`, s: a day.
+    pub const SUMMARY_INTERVAL_MAX_S: f64 = 86_400.0;
+    /// Longest `name`, bytes: it appears in every service name (iceoryx2 limits their length),
+    /// the node name and every log line.
+    pub const NAME_MAX_BYTES: usize = 64;
 }
 
 impl RawConfig {
@@ -369,9 +587,20 @@ impl RawConfig {
             || !self.name.chars().all(|ch| ch.is_ascii_alphanumeric() || "-_.".contains(ch))
         {
             c.fail("name", format!("{:?}", self.name), "must be non-empty and use only A-Z a-z 0-9 - _ .");
+        } else if self.name.len() > plausible::NAME_MAX_BYTES {
+            c.fail(
+                "name",
+                format!("{:?}", self.name),
+                &format!(
+                    "is {} bytes long; at most {} are allowed",
+                    self.name.len(),
+                    plausible::NAME_MAX_BYTES
+                ),
+            );
         }
+        let name_ok = c.problems.is_empty();
         let need = |c: &mut Checker, key: &str, v: Option<f64>| match v {
-            Some(v) => c.positive(key, v),
+            Some(v) => c.length(key, v),
             None => {
                 c.fail(key, "(missing)", "is required for the articulated arm");
                 1.0
@@ -404,7 +633,13 @@ impl RawConfig {
                 l1: need(&mut c, "arm.l1", self.arm.l1),
                 l2: need(&mut c, "arm.l2", self.arm.l2),
                 l3: need(&mut c, "arm.l3", self.arm.l3),
-                l4: c.non_negative("arm.l4", self.arm.l4.unwrap_or(0.0)),
+                l4: {
+                    let l4 = c.non_negative("arm.l4", self.arm.l4.unwrap_or(0.0));
+                    if l4.is_finite() {
+                        c.within("arm.l4", l4, 0.0, plausible::LINK_MAX_M, "m (a plausible link length)");
+                    }
+                    l4
+                },
             },
             other => {
                 c.fail(
@@ -419,13 +654,34 @@ impl RawConfig {
         let is_prismatic = |i: usize| i < 3 && kind.is_prismatic(i);
         let to_internal = |i: usize, v: f64| if is_prismatic(i) { v } else { v.to_radians() };
         let offset = c.non_negative("wrist.offset", self.wrist.offset);
+        if offset.is_finite() {
+            c.within(
+                "wrist.offset",
+                offset,
+                0.0,
+                plausible::WRIST_OFFSET_MAX_M,
+                "m (a plausible wrist offset)",
+            );
+        }
+        // Limits and home in file units: m for prismatic joints, degrees for revolute ones.
+        let position_bound = |i: usize| {
+            if is_prismatic(i) {
+                (plausible::PRISMATIC_MAX_M, "m (a plausible prismatic joint position)")
+            } else {
+                (plausible::REVOLUTE_MAX_DEG, "degrees (ten turns)")
+            }
+        };
 
         let mut limits = JointLimits::default();
         for (i, l) in self.limits.get().into_iter().enumerate() {
             if let Some([min, max]) = l {
                 let key = format!("limits.q{}", i + 1);
+                let (bound, what) = position_bound(i);
                 if !(min.is_finite() && max.is_finite() && min < max) {
                     c.fail(&key, format!("[{min}, {max}]"), "must be two finite numbers with min < max");
+                } else if !(min >= -bound && max <= bound) {
+                    let rule = format!("must lie between {} and {} {what}", num(-bound), num(bound));
+                    c.fail(&key, format!("[{min}, {max}]"), &rule);
                 } else {
                     limits.0[i] = JointLimit::new(to_internal(i, min), to_internal(i, max));
                 }
@@ -434,7 +690,19 @@ impl RawConfig {
         let mut velocity_limits = [f64::INFINITY; 6];
         for (i, v) in self.velocity_limits.get().into_iter().enumerate() {
             if let Some(v) = v {
-                velocity_limits[i] = to_internal(i, c.positive(&format!("velocity-limits.q{}", i + 1), v));
+                let key = format!("velocity-limits.q{}", i + 1);
+                let v = c.positive(&key, v);
+                if v.is_finite() && v > 0.0 {
+                    let (min, max) = (plausible::VELOCITY_MIN, plausible::VELOCITY_MAX);
+                    if is_prismatic(i) {
+                        c.within(&key, v, min, max, "m/s (a plausible joint speed)");
+                    } else {
+                        let what =
+                            format!("deg/s ({} to {} rad/s, a plausible joint speed)", num(min), num(max));
+                        c.within(&key, v, min.to_degrees(), max.to_degrees(), &what);
+                    }
+                }
+                velocity_limits[i] = to_internal(i, v);
             }
         }
         let s = &self.solver;
@@ -454,6 +722,34 @@ impl RawConfig {
         }
         if !s.zero_offset_shift.is_finite() {
             c.fail("solver.zero-offset-shift", s.zero_offset_shift, "must be finite");
+        } else {
+            let max = plausible::SHIFT_MAX_M;
+            c.within(
+                "solver.zero-offset-shift",
+                s.zero_offset_shift,
+                -max,
+                max,
+                "m (of the wrist offset's order)",
+            );
+        }
+        if s.eps.is_finite() && s.eps > 0.0 {
+            c.within(
+                "solver.eps",
+                s.eps,
+                plausible::EPS_MIN_M,
+                plausible::EPS_MAX_M,
+                "m (a plausible tolerance)",
+            );
+        }
+        if s.orientation_tolerance.is_finite() && s.orientation_tolerance > 0.0 {
+            let max = plausible::ORIENTATION_TOLERANCE_MAX;
+            c.within(
+                "solver.orientation-tolerance",
+                s.orientation_tolerance,
+                0.0,
+                max,
+                "(the sine of an angle)",
+            );
         }
         let damping = DampingSchedule {
             det_threshold: c.positive("singularity.det-threshold", self.singularity.det_threshold),
@@ -468,7 +764,19 @@ impl RawConfig {
         let period_ns =
             if rate_hz.is_finite() && rate_hz > 0.0 { (1e9 / rate_hz).round() as u64 } else { 1_000_000 };
         let deadline_ns = match l.deadline_us {
-            Some(us) => (c.positive("loop.deadline-us", us) * 1e3) as u64,
+            Some(us) => {
+                let us = c.positive("loop.deadline-us", us);
+                if us.is_finite() && us > 0.0 {
+                    let max = plausible::DEADLINE_MAX_PERIODS * period_ns as f64 * 1e-3;
+                    let what = format!(
+                        "µs (1 µs to {} periods of {} µs)",
+                        plausible::DEADLINE_MAX_PERIODS,
+                        period_ns as f64 * 1e-3
+                    );
+                    c.within("loop.deadline-us", us, plausible::DEADLINE_MIN_US, max, &what);
+                }
+                (us * 1e3) as u64
+            }
             None => period_ns,
         };
         let cpu = match l.cpu {
@@ -487,36 +795,69 @@ impl RawConfig {
                 None
             }
         };
-        let stale_timeout_ns = (c.positive("loop.stale-timeout-ms", l.stale_timeout_ms) * 1e6) as u64;
+        let stale_timeout_ms = c.positive("loop.stale-timeout-ms", l.stale_timeout_ms);
+        if stale_timeout_ms.is_finite() && stale_timeout_ms > 0.0 {
+            let min = period_ns as f64 * 1e-6;
+            let what = "ms (one period to a minute)";
+            c.within("loop.stale-timeout-ms", stale_timeout_ms, min, plausible::STALE_TIMEOUT_MAX_MS, what);
+        }
+        let stale_timeout_ns = (stale_timeout_ms * 1e6) as u64;
         let quaternion_tolerance = c.positive("loop.quaternion-tolerance", l.quaternion_tolerance);
         if quaternion_tolerance.is_finite() && quaternion_tolerance >= 0.5 {
             c.fail("loop.quaternion-tolerance", quaternion_tolerance, "must be < 0.5");
         }
         let status_rate = c.positive("loop.status-rate-hz", l.status_rate_hz);
+        if status_rate.is_finite() && status_rate > 0.0 && rate_hz.is_finite() {
+            let what = "Hz (one a minute to one per tick, loop.rate-hz)";
+            c.within("loop.status-rate-hz", status_rate, plausible::STATUS_RATE_MIN_HZ, rate_hz, what);
+        }
         let status_every_ticks = if status_rate.is_finite() && status_rate > 0.0 && rate_hz.is_finite() {
             ((rate_hz / status_rate).round() as u64).max(1)
         } else {
             100
         };
-        let summary_interval_ns = (c.positive("loop.summary-interval-s", l.summary_interval_s) * 1e9) as u64;
+        let summary_interval_s = c.positive("loop.summary-interval-s", l.summary_interval_s);
+        if summary_interval_s.is_finite() && summary_interval_s > 0.0 {
+            let (min, max) = (plausible::SUMMARY_INTERVAL_MIN_S, plausible::SUMMARY_INTERVAL_MAX_S);
+            c.within(
+                "loop.summary-interval-s",
+                summary_interval_s,
+                min,
+                max,
+                "s (a summary record is ~0.5 kB)",
+            );
+        }
+        let summary_interval_ns = (summary_interval_s * 1e9) as u64;
         if l.deadline_log.is_empty() {
             c.fail("loop.deadline-log", "\"\"", "must be a file path");
         }
         let mut home = Joints::zeros();
         if let Some(h) = l.home {
             for (i, v) in h.into_iter().enumerate() {
+                let (bound, what) = position_bound(i);
                 if !v.is_finite() {
                     c.fail(&format!("loop.home[{i}]"), v, "must be finite");
+                } else {
+                    c.within(&format!("loop.home[{i}]"), v, -bound, bound, what);
                 }
                 home[i] = to_internal(i, v);
             }
         }
-        if messages::ServiceNames::new(&self.io.service_prefix, &self.name).is_err() {
-            c.fail(
-                "io.service-prefix",
-                format!("{:?}", self.io.service_prefix),
-                "must be non-empty, use only A-Z a-z 0-9 _ . - /, and not start or end with /",
-            );
+        // The name was checked above (and is blamed there); what is left is the prefix's fault.
+        if name_ok {
+            match messages::ServiceNames::new(&self.io.service_prefix, &self.name) {
+                Ok(_) => {}
+                Err(messages::ServiceNameError::TooLong { len, max, .. }) => c.fail(
+                    "io.service-prefix",
+                    format!("{:?}", self.io.service_prefix),
+                    &format!("makes a service name {len} bytes long; iceoryx2 accepts at most {max}"),
+                ),
+                Err(_) => c.fail(
+                    "io.service-prefix",
+                    format!("{:?}", self.io.service_prefix),
+                    "must be non-empty, use only A-Z a-z 0-9 _ . - /, and not start or end with / nor contain //",
+                ),
+            }
         }
 
         let manipulator = match Manipulator::new(arm, Wrist::new(offset), limits) {
@@ -622,5 +963,80 @@ q6 = [-90.0, 90.0]
         let bad = GOOD.replace("l3 = 0.555", "l3 = nan");
         let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
         assert!(err.contains("arm.l3 = NaN"), "{err}");
+    }
+
+    #[test]
+    fn absurd_but_finite_values_fail_with_key_value_and_range() {
+        let bad = GOOD
+            .replace("l1 = 0.23", "l1 = 1e308")
+            .replace("l3 = 0.555", "l3 = 1e-9")
+            .replace("offset = 0.041", "offset = 1e6");
+        let bad = format!(
+            "{bad}\n[velocity-limits]\nq1 = 1e-300\nq2 = 1e300\n\n[loop]\ndeadline-us = 1e-6\nsummary-interval-s = 1e-12\nstale-timeout-ms = 1e9\n"
+        );
+        let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+        for expected in [
+            "arm.l1 = 1e308 must be between 0.0001 and 10 m (a plausible link length)",
+            "arm.l3 = 1e-9 must be between 0.0001 and 10 m",
+            "wrist.offset = 1000000 must be between 0 and 1 m",
+            "velocity-limits.q1 = 1e-300 must be between 5.72958e-5 and 572958 deg/s (1e-6 to 10000 rad/s",
+            "velocity-limits.q2 = 1e300 must be between",
+            "loop.deadline-us = 1e-6 must be between 1 and 10000 µs",
+            "loop.summary-interval-s = 1e-12 must be between 0.1 and 86400 s",
+            "loop.stale-timeout-ms = 1000000000 must be between 1 and 60000 ms",
+        ] {
+            assert!(err.contains(expected), "missing {expected:?} in {err}");
+        }
+    }
+
+    #[test]
+    fn plausible_edges_pass() {
+        let ok = GOOD.replace("offset = 0.041", "offset = 1.0").replace("l1 = 0.23", "l1 = 10.0");
+        let ok = format!(
+            "{ok}\n[velocity-limits]\nq1 = 0.001\n\n[loop]\ndeadline-us = 1.0\nsummary-interval-s = 0.1\n"
+        );
+        Config::parse(&ok, Path::new("t.toml")).unwrap();
+    }
+
+    #[test]
+    fn every_unknown_key_is_reported_with_its_line_and_dotted_key() {
+        let bad =
+            GOOD.replace("offset = 0.041", "ofset = 0.041").replace("l4 = 0.075", "l4 = 0.075\nl5 = 1.0");
+        let bad = format!("{bad}\n[loop]\nrate-hz = \"fast\"\n");
+        let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+        assert!(err.starts_with("b.toml: "), "{err}");
+        assert!(err.contains("line 9, column 1: arm.l5: unknown field `l5`"), "{err}");
+        assert!(err.contains("line 11, column 1: wrist.ofset: unknown field `ofset`"), "{err}");
+        assert!(err.contains("line 17, column 11: loop.rate-hz: invalid type: string \"fast\""), "{err}");
+        // `offset` is required: it is missing now, and said so after the unknown keys.
+        assert!(err.contains("missing field `offset`"), "{err}");
+    }
+
+    #[test]
+    fn unknown_keys_and_bad_values_are_reported_together() {
+        let bad = GOOD.replace("l2 = 0.56", "l2 = -0.56\ncolour = \"red\"");
+        let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+        assert!(err.contains("arm.colour: unknown field `colour`"), "{err}");
+        assert!(err.contains("arm.l2 = -0.56 must be finite and > 0"), "{err}");
+    }
+
+    #[test]
+    fn every_syntax_error_names_its_line() {
+        let err =
+            Config::parse("name = \"x\"\n[arm\ntype = 1\n", Path::new("b.toml")).unwrap_err().to_string();
+        assert!(err.starts_with("b.toml: line 2, column"), "{err}");
+    }
+
+    #[test]
+    fn a_long_name_is_blamed_on_name_not_the_prefix() {
+        let bad = GOOD.replace("name = \"t\"", &format!("name = \"{}\"", "a".repeat(300)));
+        let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+        assert!(err.contains("name = \"aaaa"), "{err}");
+        assert!(err.contains("is 300 bytes long; at most 64 are allowed"), "{err}");
+        assert!(!err.contains("io.service-prefix"), "{err}");
+        let long_prefix = format!("{GOOD}\n[io]\nservice-prefix = \"{}\"\n", "p".repeat(300));
+        let err = Config::parse(&long_prefix, Path::new("b.toml")).unwrap_err().to_string();
+        assert!(err.contains("io.service-prefix = \"pppp"), "{err}");
+        assert!(err.contains("iceoryx2 accepts at most"), "{err}");
     }
 }
