@@ -9,18 +9,24 @@
 //! the pool is empty does a request reach the system allocator; those are counted
 //! ([`system_allocations_in_pool_mode`]) and a test asserts that after warm-up there are none.
 //!
-//! Blocks are taken from the system with the fixed layout of [`BLOCK`] bytes, so any pooled
-//! block satisfies any small request; a block freed on the loop thread is pooled only if
-//! `malloc_usable_size` shows it is that big (a block that another thread allocated smaller
-//! goes back to the system). Blocks freed on other threads go back to the system as usual.
+//! Every block, pooled or not, is a C heap block: `malloc`/`calloc` (or `posix_memalign` for
+//! alignments above [`MALLOC_ALIGN`]), `realloc` and `free`, whose contracts do not depend on the
+//! Rust layout. A pooled block is a `malloc(BLOCK)` block, so it satisfies any small request;
+//! a block freed on the loop thread is pooled only if `malloc_usable_size` shows it is at least
+//! that big (a block another thread allocated smaller goes back to `free`). Blocks freed on
+//! other threads go to `free` as usual. (The previous version freed pooled blocks through
+//! `System` with the caller's layout, not the one they were allocated with: sound only because
+//! of how std's `System` happens to call glibc.)
 
-use std::alloc::{GlobalAlloc, Layout, System};
+use std::alloc::{GlobalAlloc, Layout};
 use std::cell::{Cell, UnsafeCell};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Size of a pooled block, bytes.
 pub const BLOCK: usize = 128;
-const ALIGN: usize = 16;
+/// The alignment `malloc` guarantees on the 64-bit Linux targets the daemon runs on (glibc's
+/// `MALLOC_ALIGNMENT`, 2 × `size_t`); larger alignments go through `posix_memalign`.
+pub const MALLOC_ALIGN: usize = 16;
 const CAPACITY: usize = 64;
 
 static SYSTEM_IN_POOL_MODE: AtomicU64 = AtomicU64::new(0);
@@ -52,14 +58,31 @@ pub fn pool_hits() -> u64 {
     POOL_HITS.load(Ordering::Relaxed)
 }
 
-fn block_layout() -> Layout {
-    // SAFETY-free: constants form a valid layout.
-    Layout::from_size_align(BLOCK, ALIGN).unwrap_or(Layout::new::<[u128; BLOCK / 16]>())
-}
-
 #[inline]
 fn small(layout: &Layout) -> bool {
-    layout.size() <= BLOCK && layout.align() <= ALIGN
+    layout.size() <= BLOCK && layout.align() <= MALLOC_ALIGN
+}
+
+/// A C heap block for `layout` (null on failure).
+///
+/// # Safety
+/// `layout` has a non-zero size (the `GlobalAlloc` contract).
+#[inline]
+unsafe fn c_alloc(layout: Layout) -> *mut u8 {
+    if layout.align() <= MALLOC_ALIGN {
+        // SAFETY: malloc accepts any size; its result is aligned to MALLOC_ALIGN.
+        unsafe { libc::malloc(layout.size()).cast() }
+    } else {
+        let mut out: *mut libc::c_void = std::ptr::null_mut();
+        // SAFETY: the alignment is a power of two (Layout guarantees it) and, being above 16,
+        // a multiple of sizeof(void*); `out` is a valid place for the result.
+        let rc = unsafe { libc::posix_memalign(&mut out, layout.align(), layout.size()) };
+        if rc == 0 {
+            out.cast()
+        } else {
+            std::ptr::null_mut()
+        }
+    }
 }
 
 impl RtPoolAllocator {
@@ -67,8 +90,8 @@ impl RtPoolAllocator {
     pub fn enter_pool_mode() {
         let _ = POOL.try_with(|p| {
             while p.len.get() < CAPACITY {
-                // SAFETY: a valid, non-zero layout.
-                let b = unsafe { System.alloc(block_layout()) };
+                // SAFETY: malloc with a non-zero size.
+                let b: *mut u8 = unsafe { libc::malloc(BLOCK).cast() };
                 if b.is_null() {
                     break;
                 }
@@ -86,10 +109,12 @@ impl RtPoolAllocator {
     }
 }
 
-// SAFETY: every block handed out is either from `System` with a layout at least as large and
-// as aligned as requested (small requests get BLOCK bytes aligned to 16), or a pooled block of
-// exactly that kind; frees go to `System` (glibc `free` ignores the layout size) or back to the
-// pool of the freeing thread. The pool is thread-local and touched only by its thread, and the
+// SAFETY: every block handed out is a C heap block at least as large and as aligned as
+// requested: `malloc`/`calloc` (alignment <= 16, which malloc guarantees), `posix_memalign`
+// (larger alignments), or a pooled `malloc(BLOCK)` block for a small request. Every block is
+// released by `free` (valid for all of these, whatever the Rust layout) or kept in the pool of
+// the freeing thread; `realloc` is `libc::realloc` for malloc-aligned blocks, and allocate,
+// copy, free otherwise. The pool is thread-local and touched only by its thread, and the
 // thread-local is const-initialised, so no allocation happens inside the allocator.
 #[allow(unsafe_code)]
 unsafe impl GlobalAlloc for RtPoolAllocator {
@@ -116,19 +141,38 @@ unsafe impl GlobalAlloc for RtPoolAllocator {
                 return b;
             }
             if POOL.try_with(|p| p.active.get()).unwrap_or(false) {
-                // SAFETY: valid layout.
-                return unsafe { System.alloc(block_layout()) };
+                // A full-size block, so that it can join the pool when it is freed here.
+                // SAFETY: malloc with a non-zero size.
+                return unsafe { libc::malloc(BLOCK).cast() };
             }
         } else if POOL.try_with(|p| p.active.get()).unwrap_or(false) {
             SYSTEM_IN_POOL_MODE.fetch_add(1, Ordering::Relaxed);
         }
-        // SAFETY: the caller's contract.
-        unsafe { System.alloc(layout) }
+        // SAFETY: the caller's contract (non-zero size).
+        unsafe { c_alloc(layout) }
+    }
+
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        if small(&layout) || layout.align() > MALLOC_ALIGN {
+            // SAFETY: the caller's contract; `alloc` returns a block of at least layout.size()
+            // bytes (or null, which is passed on).
+            let p = unsafe { self.alloc(layout) };
+            if !p.is_null() {
+                // SAFETY: `p` is valid for layout.size() bytes.
+                unsafe { std::ptr::write_bytes(p, 0, layout.size()) };
+            }
+            return p;
+        }
+        if POOL.try_with(|p| p.active.get()).unwrap_or(false) {
+            SYSTEM_IN_POOL_MODE.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: calloc accepts any size; its result is aligned to MALLOC_ALIGN.
+        unsafe { libc::calloc(1, layout.size()).cast() }
     }
 
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         if small(&layout) {
-            // SAFETY: ptr came from malloc (System) with align <= 16.
+            // SAFETY: every block of this allocator is a C heap block (see above).
             let usable = unsafe { libc::malloc_usable_size(ptr.cast()) };
             let pooled = usable >= BLOCK
                 && POOL
@@ -147,15 +191,31 @@ unsafe impl GlobalAlloc for RtPoolAllocator {
                 return;
             }
         }
-        // SAFETY: the caller's contract; glibc free does not use the size.
-        unsafe { System.dealloc(ptr, layout) }
+        // SAFETY: `ptr` is a C heap block of this allocator, not used after this call.
+        unsafe { libc::free(ptr.cast()) }
     }
 
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
         if POOL.try_with(|p| p.active.get()).unwrap_or(false) {
             SYSTEM_IN_POOL_MODE.fetch_add(1, Ordering::Relaxed);
         }
-        // SAFETY: the caller's contract; the block is a malloc block whatever its origin.
-        unsafe { System.realloc(ptr, layout, new_size) }
+        if layout.align() <= MALLOC_ALIGN {
+            // SAFETY: `ptr` is a C heap block (pooled or not) from malloc/calloc; realloc keeps
+            // MALLOC_ALIGN and the first min(old, new) bytes.
+            return unsafe { libc::realloc(ptr.cast(), new_size).cast() };
+        }
+        // SAFETY: the caller's contract: `new_size` with `layout.align()` is a valid layout.
+        let new_layout = unsafe { Layout::from_size_align_unchecked(new_size, layout.align()) };
+        // SAFETY: non-zero size by the caller's contract.
+        let new = unsafe { c_alloc(new_layout) };
+        if !new.is_null() {
+            // SAFETY: both blocks are valid for the copied length and do not overlap; `ptr` is
+            // freed once, after the copy.
+            unsafe {
+                std::ptr::copy_nonoverlapping(ptr, new, layout.size().min(new_size));
+                libc::free(ptr.cast());
+            }
+        }
+        new
     }
 }
