@@ -141,7 +141,8 @@ pub struct JointSetpoint {
     pub status: u32,
     /// The 1-based inverse-kinematics solution branch used; 0 = none.
     pub branch: u32,
-    /// Point-of-intersection (POI) solver iterations used for this setpoint.
+    /// Position/Orientation Iteration (POI, Section 4.3 of NASA TM-104212) passes used for this
+    /// setpoint.
     pub iterations: u32,
     /// Bit field: [`JointSetpoint::FLAG_VELOCITY_LIMITED`], [`JointSetpoint::FLAG_POSITION_LIMITED`].
     pub flags: u32,
