@@ -807,11 +807,11 @@ impl RawConfig {
             c.fail("loop.quaternion-tolerance", quaternion_tolerance, "must be < 0.5");
         }
         let status_rate = c.positive("loop.status-rate-hz", l.status_rate_hz);
-        if status_rate.is_finite() && status_rate > 0.0 && rate_hz.is_finite() {
+        if status_rate.is_finite() && status_rate > 0.0 && (1.0..=20_000.0).contains(&rate_hz) {
             let what = "Hz (one a minute to one per tick, loop.rate-hz)";
             c.within("loop.status-rate-hz", status_rate, plausible::STATUS_RATE_MIN_HZ, rate_hz, what);
         }
-        let status_every_ticks = if status_rate.is_finite() && status_rate > 0.0 && rate_hz.is_finite() {
+        let status_every_ticks = if status_rate.is_finite() && status_rate > 0.0 && (1.0..=20_000.0).contains(&rate_hz) {
             ((rate_hz / status_rate).round() as u64).max(1)
         } else {
             100
@@ -944,8 +944,10 @@ q6 = [-90.0, 90.0]
     #[test]
     fn every_bad_value_is_named_with_key_value_and_rule() {
         let bad = GOOD.replace("l2 = 0.56", "l2 = -0.56").replace("q5 = [-90.0, 90.0]", "q5 = [90.0, -90.0]");
-        let bad = format!("{bad}\n[solver]\neps = 0.0\n");
+        let bad = format!("{bad}\n[solver]\neps = 0.0\n\n[loop]\nrate-hz = 0.0\n");
         let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+        // A bad rate is blamed once, not again through the rules that depend on it.
+        assert!(!err.contains("status-rate-hz"), "{err}");
         assert!(err.contains("arm.l2 = -0.56 must be finite and > 0"), "{err}");
         assert!(err.contains("limits.q5 = [90, -90]"), "{err}");
         assert!(err.contains("solver.eps = 0 must be finite and > 0"), "{err}");

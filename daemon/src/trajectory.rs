@@ -129,7 +129,7 @@ impl Trajectory {
                 })?;
             }
             for k in 1..4 {
-                if !(v[k].abs() <= MAX_POSITION_M) {
+                if v[k].abs() > MAX_POSITION_M {
                     return Err(TrajectoryError::Value {
                         line,
                         column: COLUMNS[k],
@@ -138,7 +138,7 @@ impl Trajectory {
                     });
                 }
             }
-            if !(v[0] <= MAX_TIME_S) {
+            if v[0] > MAX_TIME_S {
                 return Err(TrajectoryError::Value {
                     line,
                     column: "t_s",

@@ -64,7 +64,8 @@ impl Pose {
         }
         let mut r = *m;
         for _ in 0..POLAR_STEPS {
-            if !(r.determinant() > 0.0) {
+            // Written so that NaN fails too.
+            if r.determinant().partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
                 return None;
             }
             let next = 0.5 * (r + r.try_inverse()?.transpose());
