@@ -81,6 +81,7 @@ impl fmt::Display for SetupError {
 impl std::error::Error for SetupError {}
 
 fn main() -> ExitCode {
+    dujd::term::init_process_output();
     let cli = Cli::parse();
     if let Err(message) = cli::validate(&cli) {
         Cli::command().error(clap::error::ErrorKind::InvalidValue, message).exit();

@@ -5,7 +5,8 @@
 //! (one tick, pure given its workspace), [`rt`] (affinity, priority, mlock, the period wait:
 //! the daemon's only `unsafe`), [`io`] (iceoryx2 ports), [`log`] (the non-real-time side:
 //! deadline-miss records and summaries), [`run`] (the loop that ties them) and [`tools`]
-//! (`solve`, `fk`, `check-config`, `review`).
+//! (`solve`, `fk`, `check-config`, `review`); [`term`] keeps every process's output clean (colour
+//! only on a terminal, iceoryx2's log quiet below warnings).
 
 pub mod config;
 pub mod control;
@@ -13,5 +14,6 @@ pub mod io;
 pub mod log;
 pub mod rt;
 pub mod run;
+pub mod term;
 pub mod tools;
 pub mod trajectory;

@@ -86,6 +86,7 @@ fn load(path: &Path) -> anyhow::Result<Config> {
 }
 
 fn main() -> ExitCode {
+    dujd::term::init_process_output();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run { config, service_prefix, iceoryx_prefix, duration, deadline_log } => {
