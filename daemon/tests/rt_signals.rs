@@ -22,10 +22,11 @@ use io_support::TestEnv;
 fn the_stop_flag_installed_before_the_ports_survives_them_and_chains_to_iceoryx2() {
     let env = TestEnv::new("sig");
     let flag = install_stop_flag().unwrap();
+    assert!(stop_handlers_installed().unwrap(), "installed at once, on top of iceoryx2's");
 
     let _client = ClientPorts::open(&env.config("ctl")).unwrap();
     let _daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
-    assert!(stop_handlers_installed().unwrap(), "restored by DaemonPorts::open");
+    assert!(stop_handlers_installed().unwrap(), "still ours after DaemonPorts::open");
 
     // A later WaitSet/Node::wait cannot replace ours any more: iceoryx2's handlers exist.
     let node = NodeBuilder::new().config(&env.iceoryx_config()).create::<ipc::Service>().unwrap();

@@ -1,5 +1,5 @@
-//! What iceoryx2 0.10 itself does to `SIGINT`/`SIGTERM`, and that `install_stop_flag` after it
-//! chains to iceoryx2's handler. No dujd ports here: this pins down the library behaviour that
+//! What iceoryx2 0.10 itself does to `SIGINT`/`SIGTERM` (it replaces the handler it finds on its
+//! first wait), and that `install_stop_flag` after it chains to iceoryx2's handler. No dujd ports here: this pins down the library behaviour that
 //! `dujd::rt::signal` and `DaemonPorts::open` are built around.
 //!
 //! iceoryx2 installs its handlers once per process, so the story is one sequential test (each
@@ -23,10 +23,9 @@ fn disposition() -> SignalDisposition {
 }
 
 #[test]
-fn iceoryx2_replaces_our_handler_on_its_first_wait_and_install_after_it_chains() {
+fn iceoryx2_replaces_a_handler_on_its_first_wait_and_install_after_it_chains() {
     let env = TestEnv::new("sigiox");
-    let flag = install_stop_flag().unwrap();
-    assert_eq!(disposition(), SignalDisposition::Ours);
+    assert_eq!(disposition(), SignalDisposition::Default);
 
     // Nodes, services and ports leave signals alone, and so does a wait under `Disabled`.
     let quiet = NodeBuilder::new()
@@ -44,27 +43,30 @@ fn iceoryx2_replaces_our_handler_on_its_first_wait_and_install_after_it_chains()
     publisher.send_copy(1).unwrap();
     assert!(subscriber.receive().unwrap().is_some());
     quiet.wait(Duration::ZERO).unwrap();
-    assert_eq!(disposition(), SignalDisposition::Ours);
+    assert_eq!(disposition(), SignalDisposition::Default);
 
-    // The first wait of a node with the default mode installs iceoryx2's handlers over ours.
+    // The first wait of a node with the default mode installs iceoryx2's handlers over
+    // whatever was there (here the default action).
     let node = NodeBuilder::new().config(&env.iceoryx_config()).create::<ipc::Service>().unwrap();
-    assert_eq!(disposition(), SignalDisposition::Ours, "creation is quiet");
+    assert_eq!(disposition(), SignalDisposition::Default, "creation is quiet");
     node.wait(Duration::ZERO).unwrap();
     assert_eq!(disposition(), SignalDisposition::Other);
     assert_eq!(stop_signal_disposition(StopSignal::Terminate).unwrap(), SignalDisposition::Other);
     assert!(!stop_handlers_installed().unwrap());
 
-    // Now SIGINT neither terminates the process nor reaches our flag: iceoryx2 only records it.
+    // Now SIGINT does not terminate the process: iceoryx2 only records it.
     raise_stop_signal(StopSignal::Interrupt).unwrap();
-    assert!(!flag.load(Ordering::SeqCst), "ours was replaced");
     assert_eq!(node.wait(Duration::ZERO).unwrap_err(), NodeWaitFailure::TerminationRequest);
 
-    // Installing again chains to iceoryx2's handler: both see every stop signal.
-    assert!(core::ptr::eq(install_stop_flag().unwrap(), flag));
+    // Installing the stop flag now chains to iceoryx2's handler: both see every stop signal,
+    // and later waits leave it in place.
+    let flag = install_stop_flag().unwrap();
+    assert!(core::ptr::eq(install_stop_flag().unwrap(), flag), "idempotent");
     assert!(stop_handlers_installed().unwrap());
     for sig in StopSignal::ALL {
         flag.store(false, Ordering::SeqCst);
         node.wait(Duration::ZERO).unwrap();
+        assert!(stop_handlers_installed().unwrap());
         raise_stop_signal(sig).unwrap();
         assert!(stop_requested(), "{sig:?} reached our flag");
         assert_eq!(
