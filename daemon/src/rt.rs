@@ -2,7 +2,10 @@
 //! Real-time plumbing: the clock, the fixed-rate wait, thread and memory set-up, stop signals.
 //!
 //! This module is the only place in the daemon with `unsafe` (each block carries a
-//! `// SAFETY:` comment): every libc call the daemon makes lives here behind a safe function.
+//! `// SAFETY:` comment): every OS call the daemon makes lives here behind a safe function,
+//! through `rustix` (clock, sleep, CPU, mlock, timer slack: no `unsafe`), `signal-hook` (the
+//! stop handler) or, where neither has the call, libc (`SCHED_FIFO`, `sigaction` queries,
+//! `pthread_kill`, the allocator's `malloc`/`free`).
 //!
 //! - [`clock`]: the [`Clock`] trait, [`MonotonicClock`] (`CLOCK_MONOTONIC`, absolute-deadline
 //!   `clock_nanosleep`) and [`MockClock`] so tests drive time deterministically.

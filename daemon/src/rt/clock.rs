@@ -23,23 +23,20 @@ pub trait Clock {
 /// `CLOCK_MONOTONIC` now, ns. Cheap (vDSO, no system call); what controllers use for
 /// [`PoseCommand::stamp_ns`](messages::PoseCommand::stamp_ns).
 pub fn monotonic_now_ns() -> u64 {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
-    // SAFETY: `ts` is a valid, writable timespec for the duration of the call, and
-    // CLOCK_MONOTONIC is supported on every Linux, so the call only writes `ts`.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    debug_assert_eq!(rc, 0, "clock_gettime(CLOCK_MONOTONIC) cannot fail");
+    let ts = rustix::time::clock_gettime(rustix::time::ClockId::Monotonic);
     // Monotonic time starts at boot: both fields are non-negative.
     (ts.tv_sec as u64) * NS_PER_S + ts.tv_nsec as u64
 }
 
-/// The host's `CLOCK_MONOTONIC`; sleeps with `clock_nanosleep(TIMER_ABSTIME)`.
+/// The host's `CLOCK_MONOTONIC`; sleeps with `clock_nanosleep(TIMER_ABSTIME)` (both through
+/// `rustix`, without `unsafe`).
 ///
 /// A sleep interrupted by a signal (`EINTR`) is resumed towards the same absolute deadline,
 /// unless the clock was given a stop flag ([`MonotonicClock::with_stop_flag`]) that is now set:
 /// then it returns early (and, once the flag is set, every later sleep returns at once) so the
 /// loop sees the flag within microseconds of a signal sent to its thread instead of after the
-/// period. The stop handler of [`install_stop_flag`](super::install_stop_flag) is
-/// installed without `SA_RESTART`, so the signal does interrupt the sleep.
+/// period. `clock_nanosleep` is never restarted after a signal handler ran (whatever
+/// `SA_RESTART` says), so a signal to this thread does interrupt the sleep.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct MonotonicClock {
     stop: Option<&'static AtomicBool>,
@@ -63,34 +60,24 @@ impl Clock for MonotonicClock {
     }
 
     fn sleep_until_ns(&mut self, deadline_ns: u64) {
-        let deadline = libc::timespec {
-            tv_sec: (deadline_ns / NS_PER_S) as libc::time_t,
-            tv_nsec: (deadline_ns % NS_PER_S) as libc::c_long,
+        let deadline = rustix::time::Timespec {
+            tv_sec: (deadline_ns / NS_PER_S) as _,
+            tv_nsec: (deadline_ns % NS_PER_S) as _,
         };
         if self.stop.is_some_and(|s| s.load(Ordering::Acquire)) {
             return;
         }
         loop {
-            // SAFETY: `deadline` is a valid timespec (tv_nsec < 1e9) that outlives the call; with
-            // TIMER_ABSTIME the remainder pointer is unused, so null is allowed.
-            let rc = unsafe {
-                libc::clock_nanosleep(
-                    libc::CLOCK_MONOTONIC,
-                    libc::TIMER_ABSTIME,
-                    &deadline,
-                    core::ptr::null_mut(),
-                )
-            };
-            match rc {
-                0 => return,
-                libc::EINTR => {
+            match rustix::thread::clock_nanosleep_absolute(rustix::thread::ClockId::Monotonic, &deadline) {
+                Ok(()) => return,
+                Err(rustix::io::Errno::INTR) => {
                     if self.stop.is_some_and(|s| s.load(Ordering::Acquire)) {
                         return;
                     }
                 }
-                _ => {
+                Err(e) => {
                     // EINVAL is the only other documented error and the timespec is valid.
-                    debug_assert!(false, "clock_nanosleep failed with {rc}");
+                    debug_assert!(false, "clock_nanosleep failed with {e}");
                     return;
                 }
             }

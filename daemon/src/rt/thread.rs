@@ -30,9 +30,7 @@ pub fn pin_current_thread(cpu: usize) -> Result<()> {
 
 /// The CPU the calling thread runs on now (`sched_getcpu`), `None` if unknown.
 pub fn current_cpu() -> Option<usize> {
-    // SAFETY: sched_getcpu takes no arguments and only returns a value (or -1 with errno).
-    let cpu = unsafe { libc::sched_getcpu() };
-    usize::try_from(cpu).ok()
+    Some(rustix::thread::sched_getcpu())
 }
 
 /// Gives the calling thread the real-time policy `SCHED_FIFO` at priority `prio`
@@ -67,13 +65,9 @@ pub fn set_fifo_priority(prio: i32) -> Result<()> {
 /// With `MCL_FUTURE`, later allocations (including iceoryx2 segments mapped after this call)
 /// are locked too; call it after opening the ports if the lock limit is tight.
 pub fn lock_memory() -> Result<()> {
-    // SAFETY: mlockall takes flags only; it changes paging, never memory contents.
-    let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
-    if rc == 0 {
-        Ok(())
-    } else {
-        Err(RtError::MemoryLock { errno: last_errno() })
-    }
+    use rustix::mm::MlockAllFlags;
+    rustix::mm::mlockall(MlockAllFlags::CURRENT | MlockAllFlags::FUTURE)
+        .map_err(|e| RtError::MemoryLock { errno: e.raw_os_error() })
 }
 
 /// Touches about `bytes` of the calling thread's stack so the pages exist (and, after
@@ -105,21 +99,8 @@ pub fn prefault_stack(bytes: usize) {
 /// `SCHED_FIFO` threads get none anyway). 1 ns is the minimum; **0 resets** the thread to its
 /// default slack.
 pub fn set_timer_slack_ns(ns: u64) -> Result<()> {
-    // SAFETY: PR_SET_TIMERSLACK takes one unsigned long by value; the unused arguments are 0.
-    let rc = unsafe {
-        libc::prctl(
-            libc::PR_SET_TIMERSLACK,
-            ns as libc::c_ulong,
-            0 as libc::c_ulong,
-            0 as libc::c_ulong,
-            0 as libc::c_ulong,
-        )
-    };
-    if rc == 0 {
-        Ok(())
-    } else {
-        Err(RtError::TimerSlack { ns, errno: last_errno() })
-    }
+    rustix::thread::set_current_timer_slack(std::num::NonZeroU64::new(ns))
+        .map_err(|e| RtError::TimerSlack { ns, errno: e.raw_os_error() })
 }
 
 #[cfg(test)]
