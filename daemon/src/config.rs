@@ -811,11 +811,12 @@ impl RawConfig {
             let what = "Hz (one a minute to one per tick, loop.rate-hz)";
             c.within("loop.status-rate-hz", status_rate, plausible::STATUS_RATE_MIN_HZ, rate_hz, what);
         }
-        let status_every_ticks = if status_rate.is_finite() && status_rate > 0.0 && (1.0..=20_000.0).contains(&rate_hz) {
-            ((rate_hz / status_rate).round() as u64).max(1)
-        } else {
-            100
-        };
+        let status_every_ticks =
+            if status_rate.is_finite() && status_rate > 0.0 && (1.0..=20_000.0).contains(&rate_hz) {
+                ((rate_hz / status_rate).round() as u64).max(1)
+            } else {
+                100
+            };
         let summary_interval_s = c.positive("loop.summary-interval-s", l.summary_interval_s);
         if summary_interval_s.is_finite() && summary_interval_s > 0.0 {
             let (min, max) = (plausible::SUMMARY_INTERVAL_MIN_S, plausible::SUMMARY_INTERVAL_MAX_S);
