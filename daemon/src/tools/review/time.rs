@@ -108,10 +108,10 @@ impl Serialize for Timestamp {
 
 /// Parses a duration such as `90s`, `5m`, `1h30m`, `250ms`, `1.5s`, `20us`/`20µs`, `500ns`, `2d`.
 ///
-/// jiff's "friendly" duration format: one or more `<number><unit>` parts (spaces allowed),
-/// units `d` (24 h), `h`, `m`, `s`, `ms`, `us`/`µs`, `ns` (and their long names); the last part's
-/// number may have a decimal fraction. A bare number is refused (the unit is not obvious), and
-/// so is a negative duration.
+/// jiff's "friendly" duration format, compact: one or more `<number><unit>` parts without
+/// spaces, largest unit first, units `d` (24 h), `h`, `m`/`min`, `s`, `ms`, `us`/`µs`, `ns`; the
+/// last part's number may have a decimal fraction. A bare number is refused (the unit is not
+/// obvious), and so are signs and spaces.
 pub fn parse_duration_ns(s: &str) -> Result<u64, String> {
     let t = s.trim();
     if t.is_empty() {
@@ -119,6 +119,13 @@ pub fn parse_duration_ns(s: &str) -> Result<u64, String> {
     }
     if t.bytes().all(|c| c.is_ascii_digit() || c == b'.') {
         return Err(format!("{t:?} has a number without a unit (use e.g. 90s, 5m, 250ms)"));
+    }
+    // The compact grammar only: `<number><unit>` parts, no sign, no spaces, no ISO 8601 `PT..`
+    // (jiff would take those too; a command line is clearer without them).
+    let compact = t.starts_with(|c: char| c.is_ascii_digit() || c == '.')
+        && t.chars().all(|c| c.is_ascii_digit() || c == '.' || c.is_alphabetic());
+    if !compact {
+        return Err(format!("{t:?} is not a duration such as 90s, 5m, 1h30m or 250ms"));
     }
     let span: jiff::Span =
         t.parse().map_err(|e: jiff::Error| format!("{t:?}: {e} (use d, h, m, s, ms, us, ns)"))?;
@@ -237,7 +244,9 @@ mod tests {
         assert!(parse_duration_ns("99999999999999999h").is_err());
         assert_eq!(parse_duration_ns("2d"), Ok(172_800_000_000_000));
         assert_eq!(parse_duration_ns("1.5h"), Ok(5_400_000_000_000));
-        assert!(parse_duration_ns("-5m").is_err());
+        for bad in ["-5m", "4 h", "PT1H", "m30", "1h-2m"] {
+            assert!(parse_duration_ns(bad).is_err(), "{bad:?} accepted");
+        }
     }
 
     #[test]
