@@ -182,7 +182,7 @@ fn solve_of_huge_or_non_finite_numbers_is_answered_and_the_next_line_too() {
             assert_good_solve(v);
         }
     }
-    assert!(lines[0].get("error").is_some() || lines[0]["reachable"] == Value::Bool(false), "{}", lines[0]);
+    assert!(error_of(&lines[0]).contains("position[0] = 1e308 m is beyond"), "{}", lines[0]);
     assert!(error_of(&lines[1]).contains("rotation"), "{}", lines[1]);
     assert!(error_of(&lines[2]).contains("quaternion"), "{}", lines[2]);
     assert_good_solve(&lines[5]);

@@ -45,13 +45,21 @@ fn finite(name: &str, values: &[f64]) -> Result<(), String> {
     }
 }
 
-/// Parses a pose from `position` and `rotation` or `quaternion`, checking it.
+/// Parses a pose from `position` and `rotation` or `quaternion`, checking it: finite, within
+/// ±1000 m (as trajectory files), a rotation or a unit quaternion.
 pub fn parse_pose(
     position: [f64; 3],
     rotation: Option<[[f64; 3]; 3]>,
     quaternion: Option<[f64; 4]>,
 ) -> Result<Pose, String> {
     finite("position", &position)?;
+    if let Some(i) = position.iter().position(|v| v.abs() > crate::trajectory::MAX_POSITION_M) {
+        return Err(format!(
+            "position[{i}] = {:e} m is beyond {} m: no arm reaches it",
+            position[i],
+            crate::trajectory::MAX_POSITION_M
+        ));
+    }
     match (rotation, quaternion) {
         (Some(r), None) => {
             let flat: Vec<f64> = r.iter().flatten().copied().collect();
