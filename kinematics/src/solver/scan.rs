@@ -79,7 +79,18 @@ struct Sample {
     fold: f64,
 }
 
-/// A sign change of branch `arm`'s `g` between `lo` and `hi`.
+/// What a search for a dip of `|g|` below zero found.
+#[derive(Debug, Clone, Copy)]
+enum Dip {
+    /// A sample where `g` has the other sign.
+    Crossed(Sample),
+    /// No crossing; the lowest point seen (its search coordinate and sample).
+    Touched(f64, Sample),
+    /// Nothing usable (unreachable on the way).
+    Nothing,
+}
+
+/// A sign change of branch `arm`'s `g` between `lo` and `hi` (or, both equal, a touch).
 #[derive(Debug, Clone, Copy, Default)]
 pub(super) struct Bracket {
     arm: u8,
@@ -135,6 +146,14 @@ impl Scan {
     #[inline]
     fn at(&self, i: usize) -> Sample {
         self.taken[usize::from(self.order[i])]
+    }
+
+    /// The lowest point of a dip of `|g|` that does not cross zero, as a bracket of width zero:
+    /// on a singular pose (a double root) `g` only touches zero, and the point may still
+    /// reproduce the pose within eps (the check decides).
+    fn push_touch(&mut self, arm: usize, sample: &Sample) {
+        let point = (sample.c, sample.g[arm]);
+        self.push_bracket(Bracket { arm: arm as u8, lo: point, hi: point, coordinate: Coordinate::plain() });
     }
 
     fn push_bracket(&mut self, b: Bracket) {
@@ -271,9 +290,15 @@ impl Solver {
                     scan.insert(Sample { fold, ..self.sample(target, y, s, c, None) });
                 }
                 scan.evaluations += evaluations + 1 + FOLD_SAMPLES.len() as u32;
-                if let Some(split) = self.across_fold(target, y, s, side, fold, reachable) {
-                    scan.insert(split);
-                    i += 1;
+                match self.across_fold(target, y, s, side, fold, reachable) {
+                    Dip::Crossed(split) => {
+                        scan.insert(split);
+                        i += 1;
+                    }
+                    Dip::Touched(x, sample) => {
+                        scan.push_touch(if x >= 0.0 { 2 * side } else { 2 * side + 1 }, &sample)
+                    }
+                    Dip::Nothing => {}
                 }
                 found += 1;
                 i += 1 + FOLD_SAMPLES.len(); // the new samples sit between a and b
@@ -294,7 +319,7 @@ impl Solver {
         side: usize,
         fold: f64,
         reachable: f64,
-    ) -> Option<Sample> {
+    ) -> Dip {
         let direction = if reachable >= fold { 1.0 } else { -1.0 };
         let near = FOLD_SAMPLES[0] * (reachable - fold).abs().sqrt();
         let at = |x: f64| fold + direction * x * x;
@@ -304,11 +329,11 @@ impl Solver {
         let sign = if f0.g[e0] < 0.0 { -1.0 } else { 1.0 };
         let points = [(-near, sign * n.g[e1]), (0.0, sign * f0.g[e0]), (near, sign * n.g[e0])];
         if !(n.valid[e0] && points[0].1 > 0.0 && points[2].1 > 0.0) {
-            return None;
+            return Dip::Nothing;
         }
         match parabola_vertex(points[0], points[1], points[2]) {
             Some((_, fv)) if fv < 0.3 * points[1].1 => {}
-            _ => return None,
+            _ => return Dip::Nothing,
         }
         Self::minimum_below_zero(points, |x| {
             let sample = self.sample(target, y, s, at(x.abs()), Some(side));
@@ -327,6 +352,7 @@ impl Solver {
         while i + 1 < scan.len && added < MAX_VERTICES {
             let (p, q, r) = (scan.at(i - 1), scan.at(i), scan.at(i + 1));
             let mut split = None;
+            let mut touch = None;
             for arm in 0..branches {
                 if !(p.valid[arm] && q.valid[arm] && r.valid[arm]) {
                     continue;
@@ -344,15 +370,23 @@ impl Solver {
                 // Every sampled local minimum of |g| is examined: a parabola through three
                 // samples misjudges the depth of a dip whose sides are not symmetric.
                 let mut evaluations = 0;
-                split = Self::minimum_below_zero(points, |x| {
+                let dip = Self::minimum_below_zero(points, |x| {
                     evaluations += 1;
                     let sample = self.sample(target, y, s, coordinate.c(x), None);
                     sample.valid[arm].then_some((sample, sign * sample.g[arm]))
                 });
                 scan.evaluations += evaluations;
-                if split.is_some() {
-                    break;
+                match dip {
+                    Dip::Crossed(sample) => {
+                        split = Some(sample);
+                        break;
+                    }
+                    Dip::Touched(_, sample) => touch = Some((arm, sample)),
+                    Dip::Nothing => {}
                 }
+            }
+            if let Some((arm, sample)) = touch {
+                scan.push_touch(arm, &sample);
             }
             if let Some(sample) = split {
                 scan.insert(sample);
@@ -364,12 +398,12 @@ impl Solver {
     }
 
     /// Successive parabolic interpolation on `f` from three points around a minimum (`f > 0`
-    /// at all three, ascending `x`); `eval(x)` samples `f` (None: not reachable there). The
-    /// first sample where `f < 0`, if any.
+    /// at all three, ascending `x`); `eval(x)` samples `f` (None: not reachable there).
     fn minimum_below_zero(
         mut points: [(f64, f64); 3],
         mut eval: impl FnMut(f64) -> Option<(Sample, f64)>,
-    ) -> Option<Sample> {
+    ) -> Dip {
+        let mut lowest: Option<(f64, Sample, f64)> = None;
         for _ in 0..VERTEX_ITERATIONS {
             let [a, b, c] = points;
             let x = match parabola_vertex(a, b, c) {
@@ -377,9 +411,14 @@ impl Solver {
                 _ if b.0 - a.0 > c.0 - b.0 => 0.5 * (a.0 + b.0),
                 _ => 0.5 * (b.0 + c.0),
             };
-            let (sample, fx) = eval(x)?;
+            let Some((sample, fx)) = eval(x) else {
+                break;
+            };
             if fx < 0.0 {
-                return Some(sample);
+                return Dip::Crossed(sample);
+            }
+            if lowest.is_none_or(|(_, _, f)| fx < f) {
+                lowest = Some((x, sample, fx));
             }
             points = if fx < b.1 {
                 if x < b.0 {
@@ -393,7 +432,10 @@ impl Solver {
                 [a, b, (x, fx)]
             };
         }
-        None
+        match lowest {
+            Some((x, sample, _)) => Dip::Touched(x, sample),
+            None => Dip::Nothing,
+        }
     }
 
     /// Refines one bracket into a root of `g` (checked later, in [`Solver::root_solution`]).
@@ -501,6 +543,11 @@ struct Coordinate {
 }
 
 impl Coordinate {
+    /// Plain `c`.
+    fn plain() -> Self {
+        Self { fold: f64::NAN, side: 1.0 }
+    }
+
     fn for_samples(samples: &[Sample; 3]) -> Self {
         match samples.iter().find(|s| s.fold.is_finite()) {
             Some(f) => {
