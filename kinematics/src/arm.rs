@@ -328,12 +328,7 @@ impl Arm {
                 for side in 0..2 {
                     // Front: θ1 toward w; back: θ1 + π (ρ and the in-plane direction reversed).
                     let (horizontal, sign) = if side == 0 { (hxy, 1.0) } else { (-hxy, -1.0) };
-                    let rho = horizontal - l1;
-                    let z = w.z;
-                    let e = 2.0 * (l3e * rho + l4 * z);
-                    let f = 2.0 * (l3e * z - l4 * rho);
-                    let g = l2 * l2 - l3e * l3e - l4 * l4 - rho * rho - z * z;
-                    let d = e * e + f * f - g * g;
+                    let (e, f, g, d) = elbow_equation(l2, l3e, l4, horizontal - l1, w.z);
                     out.margin[side] = d;
                     let valid = d >= 0.0 || clamp_side == Some(side);
                     let root = d.max(0.0).sqrt();
@@ -418,10 +413,7 @@ fn articulated_inverse(
     }
     let rho = horizontal - l1;
     let z = p.z;
-    let e = 2.0 * (l3_solve * rho + l4 * z);
-    let f = 2.0 * (l3_solve * z - l4 * rho);
-    let g = l2 * l2 - l3_solve * l3_solve - l4 * l4 - rho * rho - z * z;
-    let discriminant = e * e + f * f - g * g;
+    let (e, f, g, discriminant) = elbow_equation(l2, l3_solve, l4, rho, z);
     let clamped = discriminant < 0.0;
     let root = discriminant.max(0.0).sqrt();
     let (c23, s23) = elbow_angle(e, f, g, root, branch % 2);
@@ -438,6 +430,16 @@ fn articulated_inverse(
         raw: [c1, s1, c2, s2, c23, s23],
         kind: ArmKind::Articulated,
     }
+}
+
+/// Eq. C.6's `E cos θ23 + F sin θ23 + G = 0` for the point `(ρ, z)` in the arm's plane
+/// (ρ measured from the shoulder) with forearm `l3`: `(E, F, G, E² + F² − G²)`.
+#[inline]
+fn elbow_equation(l2: f64, l3: f64, l4: f64, rho: f64, z: f64) -> (f64, f64, f64, f64) {
+    let e = 2.0 * (l3 * rho + l4 * z);
+    let f = 2.0 * (l3 * z - l4 * rho);
+    let g = l2 * l2 - l3 * l3 - l4 * l4 - rho * rho - z * z;
+    (e, f, g, e * e + f * f - g * g)
 }
 
 /// `(cos θ23, sin θ23)` solving `E cos θ23 + F sin θ23 + G = 0` (Eq. C.6) for elbow 0 (the
