@@ -66,8 +66,8 @@ struct Sent {
 pub struct Window {
     /// Setpoints received.
     pub setpoints: u64,
-    /// Per status code; index 7 collects unknown codes.
-    pub statuses: [u64; 8],
+    /// Per status code; the last index collects unknown codes.
+    pub statuses: [u64; STATUS_SLOTS],
     /// FK errors of the checked setpoints, nm.
     pub fk_nm: Histogram<u64>,
 }
@@ -76,7 +76,7 @@ impl Window {
     fn new() -> Self {
         Self {
             setpoints: 0,
-            statuses: [0; 8],
+            statuses: [0; STATUS_SLOTS],
             // 1 nm .. 100 m at 3 significant digits: the bounds are constants, so this cannot fail.
             fk_nm: Histogram::new_with_bounds(1, 100_000_000_000, 3).expect("valid histogram bounds"),
         }
@@ -84,7 +84,7 @@ impl Window {
 
     fn reset(&mut self) {
         self.setpoints = 0;
-        self.statuses = [0; 8];
+        self.statuses = [0; STATUS_SLOTS];
         self.fk_nm.reset();
     }
 
@@ -109,19 +109,35 @@ impl Window {
     }
 }
 
+/// Status slots: the codes 0..=7 (7 `solving`, which newer daemons send while a solve runs
+/// over several ticks) and one for codes this client does not know.
+pub const STATUS_SLOTS: usize = 9;
+/// `solving`: the daemon is still working on the latest command (holding or moving toward it).
+/// Known here even where `messages` does not know it yet; never checked as a solution.
+pub const STATUS_SOLVING: u32 = 7;
+const UNKNOWN_SLOT: usize = STATUS_SLOTS - 1;
+
 fn status_index(code: u32) -> usize {
-    SetpointStatus::from_u32(code).map_or(7, |s| s as usize)
+    match SetpointStatus::from_u32(code) {
+        Some(s) => s as usize,
+        None if code == STATUS_SOLVING => STATUS_SOLVING as usize,
+        None => UNKNOWN_SLOT,
+    }
 }
 
 fn status_name(code: u32) -> &'static str {
-    SetpointStatus::from_u32(code).map_or("unknown", SetpointStatus::as_str)
+    match SetpointStatus::from_u32(code) {
+        Some(s) => s.as_str(),
+        None if code == STATUS_SOLVING => "solving",
+        None => "unknown",
+    }
 }
 
-fn status_counts(counts: &[u64; 8]) -> StatusCounts {
+fn status_counts(counts: &[u64; STATUS_SLOTS]) -> StatusCounts {
     let mut out = StatusCounts::new();
     for (i, &n) in counts.iter().enumerate() {
         if n > 0 {
-            let name = SetpointStatus::from_u32(i as u32).map_or("unknown", SetpointStatus::as_str);
+            let name = if i == UNKNOWN_SLOT { "unknown" } else { status_name(i as u32) };
             out.insert(name.to_owned(), n);
         }
     }
@@ -164,7 +180,7 @@ pub struct Checker {
     det_min_reported: f64,
     det_min_computed: f64,
     det_below_threshold: u64,
-    faults: Vec<(FaultKind, u64, [u64; 8])>,
+    faults: Vec<(FaultKind, u64, [u64; STATUS_SLOTS])>,
     commands_sent: u64,
 }
 
@@ -204,7 +220,7 @@ impl Checker {
             det_min_reported: f64::INFINITY,
             det_min_computed: f64::INFINITY,
             det_below_threshold: 0,
-            faults: FaultKind::ALL.iter().map(|&k| (k, 0, [0; 8])).collect(),
+            faults: FaultKind::ALL.iter().map(|&k| (k, 0, [0; STATUS_SLOTS])).collect(),
             commands_sent: 0,
         }
     }
@@ -724,6 +740,21 @@ mod tests {
         sp.status = 99;
         c.on_setpoint(&sp, 0);
         assert_eq!(c.report().statuses.get("unknown"), Some(&1));
+    }
+
+    #[test]
+    fn solving_is_counted_by_name_and_never_checked_as_a_solution() {
+        let mut c = checker();
+        let cmd = command_for(&c, 1, &Q);
+        c.on_sent(&cmd, None);
+        let mut sp = setpoint(1, &cmd, [0.0; 6], SetpointStatus::Tracking);
+        sp.status = STATUS_SOLVING;
+        c.on_setpoint(&sp, 0);
+        let r = c.report();
+        assert_eq!(r.statuses.get("solving"), Some(&1));
+        assert_eq!(r.statuses.get("unknown"), None);
+        assert_eq!(r.fk.checked, 0, "a solving setpoint is not the command's solution");
+        assert_eq!(r.fk.unmatched_tracking, 0);
     }
 
     #[test]
