@@ -106,6 +106,18 @@ pub enum PatternCmd {
         #[arg(value_name = "FILE")]
         file: PathBuf,
     },
+    /// A jump stream: every --every-ms a new random reachable pose (forward kinematics of random
+    /// joints inside the config's limits, θ5 and θ6 within ±80°, away from |det J| below the
+    /// damping threshold), so the daemon keeps moving toward far targets at its velocity limits.
+    /// The seed is printed; give it back with --seed to replay the same stream.
+    Jump {
+        /// Time between two targets, ms.
+        #[arg(long, default_value_t = 50.0, value_name = "MS")]
+        every_ms: f64,
+        /// Seed of the target stream (default: from the clock; printed at the start).
+        #[arg(long, value_name = "S")]
+        seed: Option<u64>,
+    },
     /// Soak test: replay a trajectory (looping) for a long time, check every setpoint, the
     /// daemon's loop status and its memory, survive daemon restarts, and exit with 5 if any
     /// criterion given (`--max-lost`, `--max-fk-error`, ...) fails.
@@ -158,6 +170,7 @@ impl PatternCmd {
             PatternCmd::Circle { .. } => "circle",
             PatternCmd::Line { .. } => "line",
             PatternCmd::Replay { .. } => "replay",
+            PatternCmd::Jump { .. } => "jump",
             PatternCmd::Soak(_) => "soak",
         }
     }
@@ -333,6 +346,7 @@ pub fn validate(cli: &Cli) -> Result<(), String> {
             }
             Ok(())
         }
+        PatternCmd::Jump { every_ms, .. } => positive("jump --every-ms", *every_ms),
         PatternCmd::Circle { radius, period } => {
             positive("circle --radius", *radius)?;
             positive("circle --period", *period)
@@ -469,6 +483,17 @@ mod tests {
             Cli::try_parse_from(["duj-client", "soak", "--trajectory", "t.csv", "--inject", "nan-at=3"])
                 .unwrap();
         assert!(validate(&cli).is_err());
+    }
+
+    #[test]
+    fn jump_takes_its_period_and_an_optional_seed() {
+        let cli = Cli::try_parse_from(["duj-client", "jump", "--every-ms", "20", "--seed", "7"]).unwrap();
+        assert!(matches!(cli.pattern, PatternCmd::Jump { every_ms, seed: Some(7) } if every_ms == 20.0));
+        assert!(validate(&cli).is_ok());
+        let cli = Cli::try_parse_from(["duj-client", "jump"]).unwrap();
+        assert!(matches!(cli.pattern, PatternCmd::Jump { every_ms, seed: None } if every_ms == 50.0));
+        let cli = Cli::try_parse_from(["duj-client", "jump", "--every-ms", "0"]).unwrap();
+        assert!(validate(&cli).unwrap_err().contains("--every-ms"));
     }
 
     #[test]

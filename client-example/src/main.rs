@@ -119,7 +119,7 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         node_name: NODE_NAME.to_owned(),
     };
     let plan = run::Plan {
-        pattern: Pattern::from_cmd(&cli.pattern)?,
+        pattern: Pattern::from_cmd(&cli.pattern, &config)?,
         quaternion: eq16_quaternion(),
         rate_hz: cli.rate_hz,
         duration_s: cli.duration,
@@ -127,6 +127,13 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         pause: cli.pause_after.zip(cli.pause_for),
         live: !cli.quiet,
     };
+    if let Pattern::Jump(jump) = &plan.pattern {
+        eprintln!(
+            "duj-client: jump stream seed {} (a new target every {} ms)",
+            jump.seed,
+            jump.every_s * 1e3
+        );
+    }
     let mut ports = open_ports(&io)?;
 
     // Ctrl-C ends the run early with a report. Without the handler it would just kill us.

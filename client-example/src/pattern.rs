@@ -16,10 +16,16 @@
 //!   orientation |det J| < 0.002 lies within about 10 µm of the workspace boundary.)
 //! - `replay`: a trajectory file (`dujd::trajectory`), position and orientation interpolated
 //!   between its rows, looping past its end.
+//! - `jump`: every `every` seconds a new random target, the forward kinematics of random joints
+//!   drawn uniformly inside the config's limits (θ5, θ6 within ±80°; an unlimited revolute joint
+//!   within ±180°, an unlimited prismatic one within 0..0.5 m), redrawn while |det J| is below
+//!   [`JUMP_DET_MARGIN`] × the damping threshold. Target `k` depends only on the seed and `k`
+//!   (splitmix64), so a seed replays the same stream at any rate.
 
 use anyhow::Context as _;
+use dujd::config::Config;
 use dujd::trajectory::Trajectory;
-use kinematics::Pose;
+use kinematics::{jacobian_det, Joints, Manipulator, Pose};
 
 use crate::cli::PatternCmd;
 
@@ -53,6 +59,86 @@ pub enum Pattern {
     },
     /// A trajectory file.
     Replay(Trajectory),
+    /// A new random reachable target every `every_s`.
+    Jump(JumpStream),
+}
+
+/// Targets are redrawn while |det J| < this × the config's damping threshold.
+pub const JUMP_DET_MARGIN: f64 = 5.0;
+/// The wrist joints θ5, θ6 of a jump target stay within this, rad (80°).
+pub const JUMP_WRIST_LIMIT: f64 = 80.0 * std::f64::consts::PI / 180.0;
+/// Draws per target before the last one is taken whatever its |det J|.
+const JUMP_MAX_DRAWS: u32 = 64;
+
+/// The `jump` pattern: random reachable targets from forward kinematics of random joints.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JumpStream {
+    manipulator: Manipulator,
+    /// Per joint `[min, max]`, rad or m, that targets are drawn from.
+    ranges: [[f64; 2]; 6],
+    det_min: f64,
+    /// Time between targets, s.
+    pub every_s: f64,
+    /// The seed of the stream.
+    pub seed: u64,
+}
+
+/// splitmix64: one step of a small, good, stateless-seedable generator.
+fn splitmix64(state: &mut u64) -> u64 {
+    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *state;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+impl JumpStream {
+    /// A stream for `manipulator` (its limits bound the joints), redrawing targets with
+    /// |det J| < `det_min`.
+    pub fn new(manipulator: Manipulator, det_min: f64, every_s: f64, seed: u64) -> Self {
+        let ranges = std::array::from_fn(|i| {
+            let l = manipulator.limits().0[i];
+            let (mut lo, mut hi) = if manipulator.is_prismatic(i) {
+                (if l.min.is_finite() { l.min } else { 0.0 }, if l.max.is_finite() { l.max } else { 0.5 })
+            } else {
+                let pi = std::f64::consts::PI;
+                (l.min.max(-pi), l.max.min(pi))
+            };
+            if i >= 4 {
+                lo = lo.max(-JUMP_WRIST_LIMIT);
+                hi = hi.min(JUMP_WRIST_LIMIT);
+            }
+            [lo, hi.max(lo)]
+        });
+        Self { manipulator, ranges, det_min, every_s, seed }
+    }
+
+    /// The joints of target `k` (the same for the same seed and `k`).
+    pub fn joints(&self, k: u64) -> Joints {
+        let mut state = self.seed ^ k.wrapping_mul(0xD1B5_4A32_D192_ED03);
+        let mut q = Joints::zeros();
+        for _ in 0..JUMP_MAX_DRAWS {
+            for (i, [lo, hi]) in self.ranges.iter().enumerate() {
+                let u = (splitmix64(&mut state) >> 11) as f64 / (1u64 << 53) as f64;
+                q[i] = lo + u * (hi - lo);
+            }
+            if jacobian_det(&self.manipulator, &q).abs() >= self.det_min {
+                break;
+            }
+        }
+        q
+    }
+
+    /// Target `k`: position, m, and orientation `[x, y, z, w]`.
+    pub fn target(&self, k: u64) -> ([f64; 3], [f64; 4]) {
+        let pose = self.manipulator.forward(&self.joints(k));
+        (pose.position.into(), pose.quaternion_xyzw())
+    }
+
+    /// The index of the target commanded at `t` s.
+    pub fn index_at(&self, t: f64) -> u64 {
+        (t.max(0.0) / self.every_s).floor() as u64
+    }
 }
 
 /// The Eq. 16 position, m.
@@ -64,9 +150,22 @@ pub fn eq16_quaternion() -> [f64; 4] {
 }
 
 impl Pattern {
-    /// The pattern a subcommand asks for (`replay` and `soak` read their file here).
-    pub fn from_cmd(cmd: &PatternCmd) -> anyhow::Result<Self> {
+    /// The pattern a subcommand asks for (`replay` and `soak` read their file here; `jump` takes
+    /// the manipulator and the damping threshold from `config`).
+    pub fn from_cmd(cmd: &PatternCmd, config: &Config) -> anyhow::Result<Self> {
         Ok(match cmd {
+            &PatternCmd::Jump { every_ms, seed } => {
+                let seed = seed.unwrap_or_else(|| {
+                    let mut s = dujd::rt::monotonic_now_ns() ^ (u64::from(std::process::id()) << 32);
+                    splitmix64(&mut s)
+                });
+                Pattern::Jump(JumpStream::new(
+                    config.manipulator,
+                    JUMP_DET_MARGIN * config.damping.det_threshold,
+                    every_ms * 1e-3,
+                    seed,
+                ))
+            }
             PatternCmd::Hold => Pattern::Hold { position: EQ16_POSITION },
             &PatternCmd::Circle { radius, period } => {
                 Pattern::Circle { center: EQ16_POSITION, radius, period }
@@ -88,6 +187,7 @@ impl Pattern {
     pub fn pose_at(&self, t: f64, fixed: [f64; 4]) -> ([f64; 3], [f64; 4]) {
         match self {
             Pattern::Replay(trajectory) => trajectory.sample(t),
+            Pattern::Jump(jump) => jump.target(jump.index_at(t)),
             _ => (self.position_at(t), fixed),
         }
     }
@@ -96,6 +196,7 @@ impl Pattern {
     pub fn position_at(&self, t: f64) -> [f64; 3] {
         match *self {
             Pattern::Replay(ref trajectory) => trajectory.sample(t).0,
+            Pattern::Jump(ref jump) => jump.target(jump.index_at(t)).0,
             Pattern::Hold { position } => position,
             Pattern::Circle { center, radius, period } => {
                 let r = radius * (4.0 * t / period).clamp(0.0, 1.0);
@@ -170,7 +271,7 @@ mod tests {
         let path =
             Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/trajectories/eq17-articulated-fts.csv");
         let cmd = PatternCmd::Replay { file: path };
-        let replay = Pattern::from_cmd(&cmd).unwrap();
+        let replay = Pattern::from_cmd(&cmd, &articulated()).unwrap();
         let Pattern::Replay(trajectory) = &replay else { panic!("not a replay") };
         let first = trajectory.rows()[0];
         let (p, q) = replay.pose_at(0.0, [0.0, 0.0, 0.0, 1.0]);
@@ -183,7 +284,7 @@ mod tests {
     #[test]
     fn a_missing_trajectory_file_is_an_error_naming_it() {
         let cmd = PatternCmd::Replay { file: "no/such.csv".into() };
-        let err = format!("{:#}", Pattern::from_cmd(&cmd).unwrap_err());
+        let err = format!("{:#}", Pattern::from_cmd(&cmd, &articulated()).unwrap_err());
         assert!(err.contains("no/such.csv"), "{err}");
     }
 
@@ -246,7 +347,7 @@ mod tests {
         let threshold = cfg.damping.det_threshold;
         assert_eq!(threshold, 0.002, "the line was chosen for this threshold");
         let cli = <crate::cli::Cli as clap::Parser>::try_parse_from(["duj-client", "line"]).unwrap();
-        let line = Pattern::from_cmd(&cli.pattern).unwrap();
+        let line = Pattern::from_cmd(&cli.pattern, &cfg).unwrap();
         let Pattern::Line { travel, dwell, .. } = line else { panic!("not a line: {line:?}") };
         // The commands of one way out and the rest at the end, at 1 kHz as the client sends them.
         let ticks = ((travel + dwell) * 1000.0) as usize;
@@ -259,5 +360,40 @@ mod tests {
         let below = dets.iter().filter(|d| **d < threshold).count();
         let min = dets.iter().copied().fold(f64::INFINITY, f64::min);
         assert!(below >= 100, "only {below} of {ticks} commands below {threshold} (min |det J| = {min})");
+    }
+
+    #[test]
+    fn jump_targets_are_reachable_well_conditioned_and_reproducible_from_the_seed() {
+        let cfg = articulated();
+        let cmd = PatternCmd::Jump { every_ms: 50.0, seed: Some(42) };
+        let jump = Pattern::from_cmd(&cmd, &cfg).unwrap();
+        let Pattern::Jump(stream) = &jump else { panic!("not a jump: {jump:?}") };
+        assert_eq!(stream.seed, 42);
+        assert_eq!(jump, Pattern::from_cmd(&cmd, &cfg).unwrap(), "same seed, same stream");
+        // One target per 50 ms: the same for every t inside the slot, another after it.
+        assert_eq!(jump.pose_at(0.0, [0.0; 4]), jump.pose_at(0.049, [0.0; 4]));
+        assert_ne!(jump.pose_at(0.049, [0.0; 4]), jump.pose_at(0.050, [0.0; 4]));
+        let solver = cfg.solver();
+        let mut solutions = Solutions::default();
+        let limits = cfg.manipulator.limits().0;
+        for k in 0..200 {
+            let q = stream.joints(k);
+            for i in 0..6 {
+                assert!(limits[i].contains(q[i], 0.0), "target {k} joint {i} = {} outside the limits", q[i]);
+            }
+            assert!(q[4].abs() <= JUMP_WRIST_LIMIT && q[5].abs() <= JUMP_WRIST_LIMIT, "target {k}: {q:?}");
+            assert!(jacobian_det(&cfg.manipulator, &q).abs() >= JUMP_DET_MARGIN * cfg.damping.det_threshold);
+            let (p, quat) = stream.target(k);
+            let norm = quat.iter().map(|v| v * v).sum::<f64>().sqrt();
+            assert!((norm - 1.0).abs() < 1e-12);
+            solver.solve(
+                &Pose::from_quaternion(p, quat),
+                Method::PositionOrientationIteration,
+                &mut solutions,
+            );
+            assert!(solutions.nearest_converged(&q).is_some(), "target {k} ({p:?}) not solved");
+        }
+        let other = Pattern::from_cmd(&PatternCmd::Jump { every_ms: 50.0, seed: Some(43) }, &cfg).unwrap();
+        assert_ne!(jump.pose_at(0.0, [0.0; 4]), other.pose_at(0.0, [0.0; 4]));
     }
 }
