@@ -184,6 +184,11 @@ fn apply_rt_settings(config: &Config) -> anyhow::Result<(i64, i64)> {
     if let Some(c) = l.cpu {
         if handle("pinning the loop thread", rt::pin_current_thread(c))? {
             cpu = c as i64;
+            // The logger (started earlier, unpinned) must not share the loop's CPU.
+            handle(
+                "moving the other threads off the loop CPU",
+                rt::thread::move_other_threads_off_cpu(c).map(drop),
+            )?;
         }
     }
     let mut prio = 0;

@@ -28,6 +28,55 @@ pub fn pin_current_thread(cpu: usize) -> Result<()> {
     }
 }
 
+/// Moves every other thread of this process off CPU `cpu` (`sched_setaffinity` on each task of
+/// `/proc/self/task` but the caller), so threads started before the loop thread was pinned (the
+/// logger) never run on the loop's CPU. On a kernel without full preemption (`preempt=none`
+/// or `voluntary`) a normal thread inside a system call on that CPU delays the FIFO loop's
+/// wake-up until the call returns. A thread allowed only on `cpu` is left alone. Returns how
+/// many threads were moved. Start-up only: reads `/proc` and allocates.
+pub fn move_other_threads_off_cpu(cpu: usize) -> Result<usize> {
+    if cpu >= libc::CPU_SETSIZE as usize {
+        return Err(RtError::NoSuchCpu { cpu, available: Vec::new() });
+    }
+    // SAFETY: SYS_gettid takes no arguments and returns the caller's thread id.
+    let me = unsafe { libc::syscall(libc::SYS_gettid) } as libc::pid_t;
+    let tasks = std::fs::read_dir("/proc/self/task")
+        .map_err(|e| RtError::Affinity { cpu, errno: e.raw_os_error().unwrap_or(libc::EIO) })?;
+    let mut moved = 0;
+    for tid in tasks.filter_map(|e| e.ok()?.file_name().to_str()?.parse::<libc::pid_t>().ok()) {
+        if tid == me {
+            continue;
+        }
+        // SAFETY: an all-zero cpu_set_t is a valid empty set.
+        let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
+        let size = std::mem::size_of::<libc::cpu_set_t>();
+        // SAFETY: `set` is a writable cpu_set_t of `size` bytes for the call.
+        if unsafe { libc::sched_getaffinity(tid, size, &mut set) } != 0 {
+            continue; // the thread has exited
+        }
+        // SAFETY: `cpu` < CPU_SETSIZE (checked above); `set` is a valid cpu_set_t.
+        if !unsafe { libc::CPU_ISSET(cpu, &set) } {
+            continue;
+        }
+        // SAFETY: as above.
+        unsafe { libc::CPU_CLR(cpu, &mut set) };
+        // SAFETY: `set` is a valid cpu_set_t.
+        if unsafe { libc::CPU_COUNT(&set) } == 0 {
+            continue;
+        }
+        // SAFETY: `set` is a valid cpu_set_t of `size` bytes, only read.
+        if unsafe { libc::sched_setaffinity(tid, size, &set) } != 0 {
+            let errno = last_errno();
+            if errno != libc::ESRCH {
+                return Err(RtError::Affinity { cpu, errno });
+            }
+        } else {
+            moved += 1;
+        }
+    }
+    Ok(moved)
+}
+
 /// The CPU the calling thread runs on now (`sched_getcpu`), `None` if unknown.
 pub fn current_cpu() -> Option<usize> {
     // SAFETY: sched_getcpu takes no arguments and only returns a value (or -1 with errno).
@@ -156,6 +205,33 @@ mod tests {
         })
         .join()
         .unwrap();
+    }
+
+    #[test]
+    fn other_threads_leave_the_loop_cpu() {
+        let cpus = core_affinity::get_core_ids().unwrap();
+        if cpus.len() < 2 {
+            return; // nothing to move them to
+        }
+        let cpu = cpus[0].id;
+        let (tx, rx) = std::sync::mpsc::channel();
+        let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
+        let other = std::thread::spawn(move || {
+            rx.recv().unwrap();
+            let allowed = core_affinity::get_core_ids().unwrap();
+            done_rx.recv().unwrap();
+            allowed
+        });
+        std::thread::spawn(move || {
+            pin_current_thread(cpu).unwrap();
+            assert!(move_other_threads_off_cpu(cpu).unwrap() >= 1);
+        })
+        .join()
+        .unwrap();
+        tx.send(()).unwrap();
+        done_tx.send(()).unwrap();
+        let allowed = other.join().unwrap();
+        assert!(!allowed.iter().any(|c| c.id == cpu), "{allowed:?} still has CPU {cpu}");
     }
 
     #[test]
