@@ -207,20 +207,29 @@ mod tests {
         .unwrap();
     }
 
+    /// Runs in a child process of its own (the test binary re-run on this one test): moving
+    /// every other thread off a CPU would also move the test harness's threads.
     #[test]
     fn other_threads_leave_the_loop_cpu() {
+        const CHILD: &str = "DUJD_TEST_MOVE_THREADS_CHILD";
+        if std::env::var_os(CHILD).is_none() {
+            let status = std::process::Command::new(std::env::current_exe().unwrap())
+                .args(["--exact", "rt::thread::tests::other_threads_leave_the_loop_cpu", "--test-threads=1"])
+                .env(CHILD, "1")
+                .status()
+                .unwrap();
+            assert!(status.success(), "child test failed: {status}");
+            return;
+        }
         let cpus = core_affinity::get_core_ids().unwrap();
         if cpus.len() < 2 {
             return; // nothing to move them to
         }
         let cpu = cpus[0].id;
-        let (tx, rx) = std::sync::mpsc::channel();
-        let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
+        let (tx, rx) = std::sync::mpsc::channel::<()>();
         let other = std::thread::spawn(move || {
             rx.recv().unwrap();
-            let allowed = core_affinity::get_core_ids().unwrap();
-            done_rx.recv().unwrap();
-            allowed
+            core_affinity::get_core_ids().unwrap()
         });
         std::thread::spawn(move || {
             pin_current_thread(cpu).unwrap();
@@ -229,7 +238,6 @@ mod tests {
         .join()
         .unwrap();
         tx.send(()).unwrap();
-        done_tx.send(()).unwrap();
         let allowed = other.join().unwrap();
         assert!(!allowed.iter().any(|c| c.id == cpu), "{allowed:?} still has CPU {cpu}");
     }
