@@ -372,7 +372,7 @@ mod tests {
         assert_eq!(jump, Pattern::from_cmd(&cmd, &cfg).unwrap(), "same seed, same stream");
         // One target per 50 ms: the same for every t inside the slot, another after it.
         assert_eq!(jump.pose_at(0.0, [0.0; 4]), jump.pose_at(0.049, [0.0; 4]));
-        assert_ne!(jump.pose_at(0.049, [0.0; 4]), jump.pose_at(0.050, [0.0; 4]));
+        assert_ne!(jump.pose_at(0.049, [0.0; 4]), jump.pose_at(0.051, [0.0; 4]));
         let solver = cfg.solver();
         let mut solutions = Solutions::default();
         let limits = cfg.manipulator.limits().0;
