@@ -117,14 +117,17 @@ fn status_index(code: u32) -> usize {
 }
 
 fn status_name(code: u32) -> &'static str {
-    SetpointStatus::from_u32(code).map_or("unknown", SetpointStatus::as_str)
+    match SetpointStatus::from_u32(code) {
+        Some(s) => s.as_str(),
+        None => "unknown",
+    }
 }
 
 fn status_counts(counts: &[u64; STATUS_SLOTS]) -> StatusCounts {
     let mut out = StatusCounts::new();
     for (i, &n) in counts.iter().enumerate() {
         if n > 0 {
-            let name = SetpointStatus::from_u32(i as u32).map_or("unknown", SetpointStatus::as_str);
+            let name = if i == UNKNOWN_SLOT { "unknown" } else { status_name(i as u32) };
             out.insert(name.to_owned(), n);
         }
     }
@@ -727,6 +730,21 @@ mod tests {
         sp.status = 99;
         c.on_setpoint(&sp, 0);
         assert_eq!(c.report().statuses.get("unknown"), Some(&1));
+    }
+
+    #[test]
+    fn solving_is_counted_by_name_and_never_checked_as_a_solution() {
+        let mut c = checker();
+        let cmd = command_for(&c, 1, &Q);
+        c.on_sent(&cmd, None);
+        let mut sp = setpoint(1, &cmd, [0.0; 6], SetpointStatus::Tracking);
+        sp.status = SetpointStatus::Solving.as_u32();
+        c.on_setpoint(&sp, 0);
+        let r = c.report();
+        assert_eq!(r.statuses.get("solving"), Some(&1));
+        assert_eq!(r.statuses.get("unknown"), None);
+        assert_eq!(r.fk.checked, 0, "a solving setpoint is not the command's solution");
+        assert_eq!(r.fk.unmatched_tracking, 0);
     }
 
     #[test]
