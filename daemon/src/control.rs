@@ -29,7 +29,8 @@ use messages::{JointSetpoint, PoseCommand, SetpointStatus};
 
 use crate::config::Config;
 
-/// Squared joint-space distance (rad², angles modulo 2π) within which the tracked branch's
+/// Squared joint-space distance (rad², angles modulo 2π) from the previous setpoint, or from the
+/// previous solution of the branch, within which the tracked branch's
 /// solution is taken without solving the others: far more than a tick's motion, far less than
 /// the distance between branches.
 const TRACK_DISTANCE: f64 = 0.25;
@@ -122,6 +123,10 @@ pub struct Controller {
     rejected: Option<(u64, u64)>,
     /// The branch the last setpoint followed: solved first next tick (all only if it fails).
     tracked: Option<kinematics::Branch>,
+    /// The IK solution that branch gave last tick (before damping and limits): while the
+    /// setpoint is still moving toward a far target under the velocity limit, the tracked
+    /// solution stays where it was, far from the setpoint.
+    solution: Option<Joints>,
     /// Seq of the last command counted as unreachable (count once per command).
     unreachable_seq: Option<u64>,
     counters: Counters,
@@ -156,6 +161,7 @@ impl Controller {
             target: None,
             rejected: None,
             tracked: None,
+            solution: None,
             unreachable_seq: None,
             counters: Counters::default(),
         }
@@ -240,7 +246,13 @@ impl Controller {
             self.tracked.map(|b| self.solver.solve_branch(&target, Method::PositionOrientationIteration, b));
         let mut solve = None;
         let best = match tracked {
-            Some(s) if s.converged() && joint_distance(&s.joints, &previous) < TRACK_DISTANCE => Some(s),
+            Some(s)
+                if s.converged()
+                    && (joint_distance(&s.joints, &previous) < TRACK_DISTANCE
+                        || self.solution.is_some_and(|q| joint_distance(&s.joints, &q) < TRACK_DISTANCE)) =>
+            {
+                Some(s)
+            }
             _ => {
                 // Only a completed full solve names the branch to follow again.
                 self.tracked = None;
@@ -283,6 +295,7 @@ impl Controller {
             }
         };
         self.tracked = best.map(|s| s.branch);
+        self.solution = best.map(|s| s.joints);
         let Some(best) = best else {
             // Close but out of budget: not converged; far (≥ 100 eps) from any solution:
             // unreachable. (The job holds this command's full solve: the fast path found none.)
