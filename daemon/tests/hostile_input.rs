@@ -3,18 +3,16 @@
 //! naming what was wrong, or a failed check-config naming the key), no hang, no panic, and the
 //! good line that follows is still answered.
 //!
-//! Every child runs under a watchdog: a hang fails the test (after [`HANG`]) instead of
+//! Every child runs under a watchdog: a hang fails the test (after `watchdog::HANG`) instead of
 //! blocking the suite. That bound only catches a hang; it asserts no run time.
 
+use serde_json::Value;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
 
-use serde_json::Value;
-
-/// Far beyond what any of these runs needs; only a hang reaches it.
-const HANG: Duration = Duration::from_secs(120);
+mod watchdog;
+use watchdog::wait_or_kill;
 
 fn root() -> PathBuf {
     Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).to_path_buf()
@@ -41,7 +39,7 @@ impl Outcome {
     }
 }
 
-/// Runs `dujd ARGS` with `input` on stdin; panics if it is still running after [`HANG`].
+/// Runs `dujd ARGS` with `input` on stdin; panics if it is still running after `watchdog::HANG`.
 fn dujd(args: &[&str], input: &[u8]) -> Outcome {
     let mut child = Command::new(env!("CARGO_BIN_EXE_dujd"))
         .args(args)
@@ -68,18 +66,7 @@ fn dujd(args: &[&str], input: &[u8]) -> Outcome {
         let _ = stderr.read_to_string(&mut s);
         s
     });
-    let start = Instant::now();
-    let status = loop {
-        if let Some(status) = child.try_wait().expect("try_wait") {
-            break status;
-        }
-        if start.elapsed() > HANG {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("dujd {args:?} hung: still running after {HANG:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
+    let status = wait_or_kill(&mut child, &format!("dujd {args:?}"));
     let _ = writer.join();
     let outcome = Outcome {
         code: status.code(),

@@ -3,10 +3,9 @@
 
 use std::path::Path;
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
 
-/// Only a hang reaches this.
-const HANG: Duration = Duration::from_secs(120);
+mod watchdog;
+use watchdog::wait_or_kill;
 
 fn run_daemon(tag: &str, env: &[(&str, &str)]) -> String {
     let dir = std::env::temp_dir().join(format!("dujd-hygiene-{tag}-{}", std::process::id()));
@@ -33,17 +32,7 @@ fn run_daemon(tag: &str, env: &[(&str, &str)]) -> String {
         let _ = std::io::Read::read_to_string(&mut stderr, &mut s);
         s
     });
-    let start = Instant::now();
-    let status = loop {
-        if let Some(s) = child.try_wait().expect("try_wait") {
-            break s;
-        }
-        if start.elapsed() > HANG {
-            let _ = child.kill();
-            panic!("dujd run hung");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
+    let status = wait_or_kill(&mut child, "dujd run");
     let text = reader.join().expect("reader");
     let _ = std::fs::remove_dir_all(&dir);
     assert!(status.success(), "{status}: {text}");

@@ -458,7 +458,6 @@ impl Solver {
         job.target = *target;
         job.stage = Stage::Iterate;
         job.cursor = Cursor::default();
-        job.scan.evaluations = 0;
         job.roots.len = 0;
         job.solutions.clear();
     }
@@ -513,9 +512,7 @@ impl Solver {
             }
             Stage::Refine => {
                 let bracket = scan.brackets[cursor.bracket];
-                let mut evaluations = 0;
-                self.refine(target, signs[cursor.sign], &bracket, &mut evaluations, roots);
-                scan.evaluations += evaluations;
+                self.refine(target, signs[cursor.sign], &bracket, roots);
                 cursor.bracket += 1;
                 self.after_refine(cursor, scan, sign_count)
             }

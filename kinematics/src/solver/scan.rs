@@ -109,8 +109,6 @@ pub(super) struct Scan {
     len: usize,
     pub(super) brackets: [Bracket; MAX_BRACKETS],
     pub(super) bracket_count: usize,
-    /// Evaluations of `g` spent (all branches at once count as one).
-    pub(super) evaluations: u32,
 }
 
 impl Default for Scan {
@@ -121,7 +119,6 @@ impl Default for Scan {
             len: 0,
             brackets: [Bracket::default(); MAX_BRACKETS],
             bracket_count: 0,
-            evaluations: 0,
         }
     }
 }
@@ -231,7 +228,6 @@ impl Solver {
         for &c in &self.grid {
             scan.insert(self.sample(target, &y, s, c, None));
         }
-        scan.evaluations += self.grid.len() as u32;
         let c_min = self.grid[0];
         debug_assert!(self.grid.windows(2).all(|w| w[0] < w[1]));
         if let Some((k0, width)) = self.manipulator.arm().turning_point(&target.position, &y) {
@@ -241,7 +237,6 @@ impl Solver {
                 let c = l / (2.0 * k.abs());
                 if k * s > 0.0 && c > c_min && c < 1.0 {
                     scan.insert(self.sample(target, &y, s, c, None));
-                    scan.evaluations += 1;
                 }
             }
         }
@@ -276,9 +271,7 @@ impl Solver {
                 if (a.margin[side] < 0.0) == (b.margin[side] < 0.0) || found >= MAX_FOLDS {
                     continue;
                 }
-                let mut evaluations = 0;
                 let fold = illinois(a.c, a.margin[side], b.c, b.margin[side], |c| {
-                    evaluations += 1;
                     self.sample(target, y, s, c, None).margin[side]
                 });
                 scan.insert(Sample { fold, ..self.sample(target, y, s, fold, Some(side)) });
@@ -289,7 +282,6 @@ impl Solver {
                     let c = fold + (reachable - fold) * j * j;
                     scan.insert(Sample { fold, ..self.sample(target, y, s, c, None) });
                 }
-                scan.evaluations += evaluations + 1 + FOLD_SAMPLES.len() as u32;
                 match self.across_fold(target, y, s, side, fold, reachable) {
                     Dip::Crossed(split) => {
                         scan.insert(split);
@@ -369,13 +361,10 @@ impl Solver {
                     if points[0].0 < points[2].0 { points } else { [points[2], points[1], points[0]] };
                 // Every sampled local minimum of |g| is examined: a parabola through three
                 // samples misjudges the depth of a dip whose sides are not symmetric.
-                let mut evaluations = 0;
                 let dip = Self::minimum_below_zero(points, |x| {
-                    evaluations += 1;
                     let sample = self.sample(target, y, s, coordinate.c(x), None);
                     sample.valid[arm].then_some((sample, sign * sample.g[arm]))
                 });
-                scan.evaluations += evaluations;
                 match dip {
                     Dip::Crossed(sample) => {
                         split = Some(sample);
@@ -439,24 +428,18 @@ impl Solver {
     }
 
     /// Refines one bracket into a root of `g` (checked later, in [`Solver::root_solution`]).
-    pub(super) fn refine(
-        &self,
-        target: &Pose,
-        s: f64,
-        bracket: &Bracket,
-        evaluations: &mut u32,
-        roots: &mut RootSet,
-    ) {
+    pub(super) fn refine(&self, target: &Pose, s: f64, bracket: &Bracket, roots: &mut RootSet) {
+        let mut evaluations = 0;
         let y = hand_axis(target);
         let arm = bracket.arm as usize;
         // Near a fold, in √|c − fold|: there `g` is smooth and the root well conditioned.
         let x = &bracket.coordinate;
         let root = illinois(x.x(bracket.lo.0), bracket.lo.1, x.x(bracket.hi.0), bracket.hi.1, |u| {
-            *evaluations += 1;
+            evaluations += 1;
             self.sample(target, &y, s, x.c(u), Some(arm / 2)).g[arm]
         });
         let c = x.c(root);
-        roots.push(Root { c, sign: s, arm: bracket.arm, evaluations: *evaluations });
+        roots.push(Root { c, sign: s, arm: bracket.arm, evaluations });
     }
 
     /// The checked solution at a root for one wrist row (of the root's sign).
@@ -535,11 +518,17 @@ impl RootSet {
 
 /// The coordinate in which `g` is smooth around three samples: `c`, or `√|c − fold|` beside an
 /// elbow fold (where each elbow's `g` goes as ± the square root of the distance).
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy)]
 struct Coordinate {
     fold: f64,
     /// +1 where the samples lie above the fold in `c`, −1 below.
     side: f64,
+}
+
+impl Default for Coordinate {
+    fn default() -> Self {
+        Self::plain()
+    }
 }
 
 impl Coordinate {
