@@ -19,7 +19,10 @@
 //! 3. untimed: the branch of the converged solution nearest the generating joints (else the
 //!    solver's first branch), and whether some converged solution matches the generating
 //!    joints within 1e-6 (angles modulo 2π);
-//! 4. the tracked-branch path `Solver::solve_branch` of that branch: what a tick calls.
+//! 4. the tracked-branch path `Solver::solve_branch` of that branch: what a tick calls;
+//! 5. the same full solve as a resumable job (`Solver::begin`, then `Solver::resume` one unit
+//!    at a time), timing each unit: per pose the longest unit. That is the granularity of the
+//!    daemon's tick budget (a tick stops between units), so its tail bounds the overshoot.
 //!
 //! Per case: median, p99, p99.9 and max (µs) and the share of poses above 10 / 50 / 100 µs;
 //! for the full solve the completeness indicator: poses with |det J| > 1e-3 at the generating
@@ -49,7 +52,7 @@ mod sampling;
 use std::hint::black_box;
 use std::time::Instant;
 
-use kinematics::{jacobian_det, Joints, Method, Solutions};
+use kinematics::{jacobian_det, Joints, Method, Solutions, SolveJob};
 use sampling::{sample_joints, shipped, shipped_solver, stream, within, SHIPPED_EPS};
 
 const DEFAULT_SAMPLES: usize = 100_000;
@@ -246,6 +249,8 @@ fn run() -> Result<(), String> {
     let mut fk_ns: Vec<u64> = Vec::with_capacity(n);
     let mut branch_ns: Vec<u64> = Vec::with_capacity(n);
     let mut full_ns: Vec<u64> = Vec::with_capacity(n);
+    let mut unit_ns: Vec<u64> = Vec::with_capacity(n);
+    let mut job = SolveJob::default();
     // The same, only the calls during which the thread was not preempted.
     let mut fk_clean: Vec<u64> = Vec::with_capacity(n);
     let mut branch_clean: Vec<u64> = Vec::with_capacity(n);
@@ -287,8 +292,15 @@ fn run() -> Result<(), String> {
             black_box(solver.solve_branch(&pose, POI, branch));
         }
 
-        for v in [&mut fk_ns, &mut branch_ns, &mut full_ns, &mut fk_clean, &mut branch_clean, &mut full_clean]
-        {
+        for v in [
+            &mut fk_ns,
+            &mut branch_ns,
+            &mut full_ns,
+            &mut unit_ns,
+            &mut fk_clean,
+            &mut branch_clean,
+            &mut full_clean,
+        ] {
             v.clear();
         }
         let (mut missed, mut missed_loose, mut branch_failed) = (0usize, 0usize, 0usize);
@@ -333,6 +345,19 @@ fn run() -> Result<(), String> {
                 branch_clean.push(ns);
             }
             branch_failed += usize::from(!tracked.converged());
+
+            solver.begin(&mut job, &pose);
+            let mut longest = 0;
+            loop {
+                let mut once = true;
+                let t = Instant::now();
+                let done = solver.resume(&mut job, || std::mem::take(&mut once));
+                longest = longest.max(t.elapsed().as_nanos() as u64);
+                if done {
+                    break;
+                }
+            }
+            unit_ns.push(longest);
         }
         let elapsed = start.elapsed();
         let switches_after = context_switches();
@@ -363,6 +388,7 @@ fn run() -> Result<(), String> {
                 "**{missed}** of {regular} not recovered within {MATCH:e} ({missed_loose} not within {LOOSE_MATCH:e})"
             ),
         ));
+        rows.push(Stats::of(&mut unit_ns).row(name, "longest unit of `resume`", "—"));
         if wait.available() {
             for (case, clean) in
                 [(fk_case, &mut fk_clean), (branch_case, &mut branch_clean), (full_case, &mut full_clean)]

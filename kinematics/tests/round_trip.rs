@@ -20,7 +20,7 @@ mod common;
 
 use common::sampling::{self, arm_domain, joint_error, sample_joints, SplitMix64, THETA4_DOMAIN};
 use common::{solve, solver};
-use kinematics::{jacobian_det, paper, ArmKind, Joints, Manipulator, Method, Solver};
+use kinematics::{jacobian_det, paper, ArmKind, Joints, Manipulator, Method, SolveJob, Solver};
 use proptest::prelude::*;
 use proptest::test_runner::{Config as ProptestConfig, RngSeed};
 use std::f64::consts::PI;
@@ -155,6 +155,55 @@ round_trip_test!(
     paper::articulated_l4_zero(),
     true
 );
+
+/// The full solve spread over ticks ([`Solver::begin`], then [`Solver::resume`] one unit at a
+/// time, as a tick with no budget left runs it) returns exactly the solutions of the solve done
+/// at once, on every arm.
+fn check_units_equal_the_whole(m: &Manipulator, q: &Joints) -> Result<(), TestCaseError> {
+    let s = solver(*m, TIGHT_EPS, 10, 20);
+    let target = m.forward(q);
+    let whole = solve(&s, &target, Method::PositionOrientationIteration);
+    let mut job = SolveJob::default();
+    s.begin(&mut job, &target);
+    let mut units = 0;
+    loop {
+        let mut once = true;
+        units += 1;
+        if s.resume(&mut job, || std::mem::take(&mut once)) {
+            break;
+        }
+        prop_assert!(units < 10_000, "the job never finishes");
+    }
+    // Compared as text: an unreachable branch's orientation error is NaN, and NaN != NaN.
+    let text = |solutions: &[kinematics::Solution]| format!("{solutions:?}");
+    prop_assert_eq!(text(job.solutions().as_slice()), text(whole.as_slice()), "after {} units", units);
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(config("a_full_solve_unit_by_unit_equals_the_solve_at_once"))]
+    #[test]
+    fn a_full_solve_unit_by_unit_equals_the_solve_at_once(
+        arm in 0..6usize,
+        q in prop_oneof![joints(ArmKind::Articulated), joints(ArmKind::Spherical), joints(ArmKind::CylindricalI)],
+    ) {
+        let m = match arm {
+            0 => paper::manipulator(ArmKind::Cartesian),
+            1 => paper::manipulator(ArmKind::CylindricalI),
+            2 => paper::manipulator(ArmKind::CylindricalII),
+            3 => paper::manipulator(ArmKind::Spherical),
+            4 => paper::manipulator(ArmKind::Articulated),
+            _ => paper::articulated_l4_zero(),
+        };
+        check_units_equal_the_whole(&m, &q).map_err(|e| match e {
+            TestCaseError::Fail(reason) => TestCaseError::fail(format!(
+                "{reason} [{}]",
+                replay("a_full_solve_unit_by_unit_equals_the_solve_at_once")
+            )),
+            reject => reject,
+        })?;
+    }
+}
 
 /// A sweep that measures what the fallback buys on the articulated arm: the paper's iteration
 /// alone (no Newton) against the full solver, on the same poses (this run's seed, see the

@@ -16,7 +16,9 @@
 //! branches, and they are all listed. A solution is marked converged only after checking it:
 //! CPE < eps, orientation error below its tolerance, the wrist not singular, every joint inside
 //! its limits. A real-time caller spreads a full solve over ticks with a [`SolveJob`]: each
-//! [`Solver::resume`] unit is one sign's sampling, one bracket's refinement or the bookkeeping.
+//! [`Solver::resume`] unit is one part of a sign's sampling (the grid, one elbow fold, one local
+//! minimum of `|g|`, the bracket list), one bracket's refinement, or one branch's or one
+//! leftover root's check.
 //!
 //! Nothing here allocates: the results go into a caller-owned [`Solutions`] or [`SolveJob`].
 
@@ -339,12 +341,14 @@ enum Stage {
     /// The POI of branch `n`.
     #[default]
     Iterate,
-    /// Sampling for the `n`-th offset sign.
+    /// Sampling for the current offset sign: one part of it (see [`scan`]).
     Scan,
     /// Refining bracket `n` of the current sign.
     Refine,
-    /// Root bookkeeping.
+    /// Root bookkeeping: the solution of branch `n`.
     Merge,
+    /// Root bookkeeping: root `n`, if no branch took it.
+    Extra,
     Done,
 }
 
@@ -365,12 +369,13 @@ impl SolveJob {
     }
 }
 
-/// Progress counters inside a [`SolveJob`] (which branch, sign, bracket).
+/// Progress counters inside a [`SolveJob`] (which branch, sign, bracket, root).
 #[derive(Debug, Clone, Copy, Default)]
 struct Cursor {
     branch: usize,
     sign: usize,
     bracket: usize,
+    root: usize,
 }
 
 impl Solver {
@@ -458,14 +463,17 @@ impl Solver {
         job.target = *target;
         job.stage = Stage::Iterate;
         job.cursor = Cursor::default();
+        job.scan.restart();
         job.roots.len = 0;
         job.solutions.clear();
     }
 
     /// Runs units of the job begun by [`Solver::begin`] while `more()` answers true (asked before
     /// each unit, so `|| false` does nothing); returns whether the job is complete, its result
-    /// then in [`SolveJob::solutions`]. One unit is a branch's POI, one sign's sampling, one
-    /// root's refinement or the bookkeeping: at most a few microseconds. Allocates nothing.
+    /// then in [`SolveJob::solutions`]. One unit is a branch's POI, one part of a sign's
+    /// sampling (the grid, one fold, one local minimum, the bracket list), one bracket's
+    /// refinement, one branch's or one leftover root's check: a few microseconds at most (the
+    /// workspace benchmark prints the distribution of the longest). Allocates nothing.
     pub fn resume(&self, job: &mut SolveJob, mut more: impl FnMut() -> bool) -> bool {
         while job.stage != Stage::Done && more() {
             let target = job.target;
@@ -506,7 +514,9 @@ impl Solver {
                 }
             }
             Stage::Scan => {
-                self.scan(target, signs[cursor.sign], scan);
+                if !self.scan_step(target, signs[cursor.sign], scan) {
+                    return Stage::Scan;
+                }
                 cursor.bracket = 0;
                 self.after_refine(cursor, scan, sign_count)
             }
@@ -517,8 +527,19 @@ impl Solver {
                 self.after_refine(cursor, scan, sign_count)
             }
             Stage::Merge => {
-                self.merge(target, roots, out);
-                Stage::Done
+                self.merge_branch(target, roots, self.branches[cursor.branch], out);
+                cursor.branch += 1;
+                if cursor.branch < self.branch_count {
+                    Stage::Merge
+                } else {
+                    cursor.root = 0;
+                    self.next_extra(cursor, roots)
+                }
+            }
+            Stage::Extra => {
+                self.merge_extra(target, roots, cursor.root, out);
+                cursor.root += 1;
+                self.next_extra(cursor, roots)
             }
             Stage::Done => Stage::Done,
         }
@@ -543,7 +564,21 @@ impl Solver {
         if cursor.sign < sign_count {
             Stage::Scan
         } else {
+            cursor.branch = 0;
             Stage::Merge
+        }
+    }
+
+    /// The stage after a branch's or a leftover root's check: the next root no branch took,
+    /// or done.
+    fn next_extra(&self, cursor: &mut Cursor, roots: &RootSet) -> Stage {
+        while cursor.root < roots.len && roots.taken[cursor.root] {
+            cursor.root += 1;
+        }
+        if cursor.root < roots.len {
+            Stage::Extra
+        } else {
+            Stage::Done
         }
     }
 }

@@ -9,53 +9,57 @@
 //! branches — follow, numbered past the branch count.
 
 use super::scan::RootSet;
-use super::{CpeHistory, Solution, Solutions, Solver, MAX_SOLUTIONS};
+use super::{CpeHistory, Solution, Solutions, Solver};
 use crate::pose::Pose;
+use crate::Branch;
 
 impl Solver {
-    /// Fills `out` from the search's roots (module docs).
-    pub(super) fn merge(&self, target: &Pose, roots: &RootSet, out: &mut Solutions) {
-        let roots = roots.as_slice();
-        let mut taken = [false; MAX_SOLUTIONS];
-        for &branch in self.branches() {
-            let mut solution = None;
-            for (r, root) in roots.iter().enumerate() {
-                if taken[r]
-                    || usize::from(root.arm) != usize::from(branch.arm)
-                    || root.sign != branch.wrist.offset_sign()
-                {
-                    continue;
-                }
-                let candidate = self.root_solution(target, root, branch);
-                if candidate.converged() {
-                    taken[r] = true;
-                    solution = Some(candidate);
-                    break;
-                }
-            }
-            let solution = solution.unwrap_or_else(|| {
-                let pass = self.pass(target, &target.position, branch, self.options.zero_offset_shift);
-                let mut history = CpeHistory::default();
-                history.push(pass.cpe);
-                self.finish(target, branch, &pass, 1, 0, history)
-            });
-            out.push(solution);
-        }
-        let mut number = self.branch_count as u32;
-        for (r, root) in roots.iter().enumerate() {
-            if taken[r] {
+    /// Gives `branch` (the next in output order, `out.len()` of them done) its solution: the
+    /// first converged root on it not taken yet, else its Zero Offset pass with the verdict.
+    /// The roots used are marked taken.
+    pub(super) fn merge_branch(
+        &self,
+        target: &Pose,
+        roots: &mut RootSet,
+        branch: Branch,
+        out: &mut Solutions,
+    ) {
+        for r in 0..roots.len {
+            let root = roots.as_slice()[r];
+            if roots.taken[r]
+                || usize::from(root.arm) != usize::from(branch.arm)
+                || root.sign != branch.wrist.offset_sign()
+            {
                 continue;
             }
-            for &branch in self.branches() {
-                if usize::from(root.arm) != usize::from(branch.arm) || root.sign != branch.wrist.offset_sign()
-                {
-                    continue;
-                }
-                let extra = self.root_solution(target, root, branch);
-                if extra.converged() {
-                    number += 1;
-                    out.push(Solution { number, ..extra });
-                }
+            let candidate = self.root_solution(target, &root, branch);
+            if candidate.converged() {
+                roots.taken[r] = true;
+                out.push(candidate);
+                return;
+            }
+        }
+        let pass = self.pass(target, &target.position, branch, self.options.zero_offset_shift);
+        let mut history = CpeHistory::default();
+        history.push(pass.cpe);
+        out.push(self.finish(target, branch, &pass, 1, 0, history));
+    }
+
+    /// Lists root `r`, if no branch took it, once for each wrist row of its sign where it
+    /// converges, numbered past the solutions before it.
+    pub(super) fn merge_extra(&self, target: &Pose, roots: &RootSet, r: usize, out: &mut Solutions) {
+        let root = &roots.as_slice()[r];
+        if roots.taken[r] {
+            return;
+        }
+        for &branch in self.branches() {
+            if usize::from(root.arm) != usize::from(branch.arm) || root.sign != branch.wrist.offset_sign() {
+                continue;
+            }
+            let extra = self.root_solution(target, root, branch);
+            if extra.converged() {
+                let number = out.len() as u32 + 1;
+                out.push(Solution { number, ..extra });
             }
         }
     }

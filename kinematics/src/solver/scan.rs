@@ -109,6 +109,27 @@ pub(super) struct Scan {
     len: usize,
     pub(super) brackets: [Bracket; MAX_BRACKETS],
     pub(super) bracket_count: usize,
+    /// How far the sampling is (see [`Solver::scan_step`]).
+    phase: ScanPhase,
+    /// The next sample pair (folds) or triple (vertices) to look at, by ascending `c`.
+    next: usize,
+    /// Folds located or vertex samples added so far in this phase.
+    found: usize,
+}
+
+/// The phases of one sign's sampling; each [`Solver::scan_step`] runs one phase or one part of
+/// it, so that a resumable solve stops between parts of a few microseconds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+enum ScanPhase {
+    /// The grid and the turning-point samples.
+    #[default]
+    Grid,
+    /// The elbow folds: one sample pair with a fold per step.
+    Folds,
+    /// The local minima of `|g|`: one examined triple per step.
+    Vertices,
+    /// Listing the sign changes.
+    Brackets,
 }
 
 impl Default for Scan {
@@ -119,11 +140,19 @@ impl Default for Scan {
             len: 0,
             brackets: [Bracket::default(); MAX_BRACKETS],
             bracket_count: 0,
+            phase: ScanPhase::Grid,
+            next: 0,
+            found: 0,
         }
     }
 }
 
 impl Scan {
+    /// Makes the next [`Solver::scan_step`] start a new sign's sampling.
+    pub(super) fn restart(&mut self) {
+        self.phase = ScanPhase::Grid;
+    }
+
     /// Inserts `s` keeping [`Scan::at`] sorted by `c` (moves one byte per later sample).
     fn insert(&mut self, s: Sample) {
         if self.len >= MAX_SAMPLES {
@@ -219,56 +248,80 @@ impl Solver {
         Sample { c, g, valid: a.valid, margin: a.margin, fold: f64::NAN }
     }
 
-    /// Samples `g` for sign `s` and finds its sign changes (module docs).
-    pub(super) fn scan(&self, target: &Pose, s: f64, scan: &mut Scan) {
-        scan.len = 0;
-        scan.bracket_count = 0;
+    /// One part of the sampling for sign `s` (a phase of [`ScanPhase`], or one fold or one
+    /// examined local minimum of it); returns true when the sampling is complete and
+    /// `scan.brackets` lists the sign changes. Begins a new sign after [`Scan::restart`].
+    pub(super) fn scan_step(&self, target: &Pose, s: f64, scan: &mut Scan) -> bool {
         let y = hand_axis(target);
         let branches = self.manipulator.arm().kind().branch_count();
-        for &c in &self.grid {
-            scan.insert(self.sample(target, &y, s, c, None));
-        }
-        let c_min = self.grid[0];
-        debug_assert!(self.grid.windows(2).all(|w| w[0] < w[1]));
-        if let Some((k0, width)) = self.manipulator.arm().turning_point(&target.position, &y) {
-            let l = self.manipulator.wrist().offset;
-            for j in TURNING_OFFSETS {
-                let k = k0 + j * width;
-                let c = l / (2.0 * k.abs());
-                if k * s > 0.0 && c > c_min && c < 1.0 {
+        match scan.phase {
+            ScanPhase::Grid => {
+                scan.len = 0;
+                scan.bracket_count = 0;
+                for &c in &self.grid {
                     scan.insert(self.sample(target, &y, s, c, None));
                 }
+                let c_min = self.grid[0];
+                debug_assert!(self.grid.windows(2).all(|w| w[0] < w[1]));
+                if let Some((k0, width)) = self.manipulator.arm().turning_point(&target.position, &y) {
+                    let l = self.manipulator.wrist().offset;
+                    for j in TURNING_OFFSETS {
+                        let k = k0 + j * width;
+                        let c = l / (2.0 * k.abs());
+                        if k * s > 0.0 && c > c_min && c < 1.0 {
+                            scan.insert(self.sample(target, &y, s, c, None));
+                        }
+                    }
+                }
+                let articulated = matches!(self.manipulator.arm(), Arm::Articulated { .. });
+                scan.phase = if articulated { ScanPhase::Folds } else { ScanPhase::Vertices };
+                scan.next = 1;
+                scan.found = 0;
             }
-        }
-        if matches!(self.manipulator.arm(), Arm::Articulated { .. }) {
-            self.locate_folds(target, &y, s, scan);
-        }
-        self.sample_vertices(target, &y, s, scan, branches);
-        for i in 1..scan.len {
-            let (a, b) = (scan.at(i - 1), scan.at(i));
-            for arm in 0..branches {
-                if a.valid[arm] && b.valid[arm] && (a.g[arm] < 0.0) != (b.g[arm] < 0.0) {
-                    let coordinate = Coordinate::for_pair(&a, &b);
-                    scan.push_bracket(Bracket {
-                        arm: arm as u8,
-                        lo: (a.c, a.g[arm]),
-                        hi: (b.c, b.g[arm]),
-                        coordinate,
-                    });
+            ScanPhase::Folds => {
+                if !self.locate_next_fold(target, &y, s, scan) {
+                    scan.phase = ScanPhase::Vertices;
+                    scan.next = 1;
+                    scan.found = 0;
                 }
             }
+            ScanPhase::Vertices => {
+                if !self.sample_next_vertex(target, &y, s, scan, branches) {
+                    scan.phase = ScanPhase::Brackets;
+                }
+            }
+            ScanPhase::Brackets => {
+                for i in 1..scan.len {
+                    let (a, b) = (scan.at(i - 1), scan.at(i));
+                    for arm in 0..branches {
+                        if a.valid[arm] && b.valid[arm] && (a.g[arm] < 0.0) != (b.g[arm] < 0.0) {
+                            let coordinate = Coordinate::for_pair(&a, &b);
+                            scan.push_bracket(Bracket {
+                                arm: arm as u8,
+                                lo: (a.c, a.g[arm]),
+                                hi: (b.c, b.g[arm]),
+                                coordinate,
+                            });
+                        }
+                    }
+                }
+                scan.phase = ScanPhase::Grid;
+                return true;
+            }
         }
+        false
     }
 
-    /// Adds a sample on each elbow fold crossed between two samples (on the reachable side,
-    /// the discriminant clamped to zero), so that each elbow branch is bracketed up to it.
-    fn locate_folds(&self, target: &Pose, y: &Vector3<f64>, s: f64, scan: &mut Scan) {
-        let mut found = 0;
-        let mut i = 1;
-        while i < scan.len && found < MAX_FOLDS {
+    /// Adds a sample on the next elbow fold crossed between two samples (on the reachable
+    /// side, the discriminant clamped to zero), so that each elbow branch is bracketed up to
+    /// it; returns false when there is none left (or [`MAX_FOLDS`] are located).
+    fn locate_next_fold(&self, target: &Pose, y: &Vector3<f64>, s: f64, scan: &mut Scan) -> bool {
+        while scan.next < scan.len && scan.found < MAX_FOLDS {
+            let mut i = scan.next;
             let (a, b) = (scan.at(i - 1), scan.at(i));
+            let mut located = false;
             for side in 0..2 {
-                if (a.margin[side] < 0.0) == (b.margin[side] < 0.0) || found >= MAX_FOLDS {
+                if (a.margin[side] < 0.0) == (b.margin[side] < 0.0) || scan.found >= MAX_FOLDS {
                     continue;
                 }
                 let fold = illinois(a.c, a.margin[side], b.c, b.margin[side], |c| {
@@ -292,11 +345,16 @@ impl Solver {
                     }
                     Dip::Nothing => {}
                 }
-                found += 1;
+                scan.found += 1;
+                located = true;
                 i += 1 + FOLD_SAMPLES.len(); // the new samples sit between a and b
             }
-            i += 1;
+            scan.next = i + 1;
+            if located {
+                return true;
+            }
         }
+        false
     }
 
     /// The two elbow branches of one shoulder side meet at the fold and form one smooth curve in
@@ -337,14 +395,23 @@ impl Solver {
     /// Where a branch's sampled `|g|` has a local minimum without a sign change that is small
     /// against its neighbours, two close roots may hide in the two cells: successive parabolic
     /// interpolation looks for the minimum (at most [`VERTEX_ITERATIONS`] samples) and keeps
-    /// the first sample of the other sign, which splits the cells into two brackets.
-    fn sample_vertices(&self, target: &Pose, y: &Vector3<f64>, s: f64, scan: &mut Scan, branches: usize) {
-        let mut added = 0;
-        let mut i = 1;
-        while i + 1 < scan.len && added < MAX_VERTICES {
+    /// the first sample of the other sign, which splits the cells into two brackets. Examines
+    /// sample triples from `scan.next` up to the first that has a minimum; returns false when
+    /// none is left (or [`MAX_VERTICES`] samples are added).
+    fn sample_next_vertex(
+        &self,
+        target: &Pose,
+        y: &Vector3<f64>,
+        s: f64,
+        scan: &mut Scan,
+        branches: usize,
+    ) -> bool {
+        while scan.next + 1 < scan.len && scan.found < MAX_VERTICES {
+            let i = scan.next;
             let (p, q, r) = (scan.at(i - 1), scan.at(i), scan.at(i + 1));
             let mut split = None;
             let mut touch = None;
+            let mut examined = false;
             for arm in 0..branches {
                 if !(p.valid[arm] && q.valid[arm] && r.valid[arm]) {
                     continue;
@@ -355,6 +422,7 @@ impl Solver {
                 if !(fp > 0.0 && fr > 0.0 && fq < fp && fq < fr) {
                     continue;
                 }
+                examined = true;
                 let coordinate = Coordinate::for_samples(&[p, q, r]);
                 let points = [(coordinate.x(p.c), fp), (coordinate.x(q.c), fq), (coordinate.x(r.c), fr)];
                 let points =
@@ -377,13 +445,17 @@ impl Solver {
             if let Some((arm, sample)) = touch {
                 scan.push_touch(arm, &sample);
             }
+            scan.next += 1;
             if let Some(sample) = split {
                 scan.insert(sample);
-                added += 1;
-                i += 1;
+                scan.found += 1;
+                scan.next += 1;
             }
-            i += 1;
+            if examined {
+                return true;
+            }
         }
+        false
     }
 
     /// Successive parabolic interpolation on `f` from three points around a minimum (`f > 0`
@@ -498,6 +570,8 @@ pub(super) struct Root {
 pub(super) struct RootSet {
     items: [Root; super::MAX_SOLUTIONS],
     pub(super) len: usize,
+    /// Which roots a branch took (the bookkeeping of [`Solver::merge_branch`]).
+    pub(super) taken: [bool; super::MAX_SOLUTIONS],
 }
 
 impl RootSet {
@@ -507,6 +581,7 @@ impl RootSet {
             .any(|r| r.arm == root.arm && r.sign == root.sign && (r.c - root.c).abs() < 1e-12);
         if !known && self.len < self.items.len() {
             self.items[self.len] = root;
+            self.taken[self.len] = false;
             self.len += 1;
         }
     }
