@@ -16,9 +16,9 @@
 //! branches, and they are all listed. A solution is marked converged only after checking it:
 //! CPE < eps, orientation error below its tolerance, the wrist not singular, every joint inside
 //! its limits. A real-time caller spreads a full solve over ticks with a [`SolveJob`]: each
-//! [`Solver::resume`] unit is one part of a sign's sampling (the grid, one elbow fold, one local
-//! minimum of `|g|`, the bracket list), one bracket's refinement, or one branch's or one
-//! leftover root's check.
+//! [`Solver::resume`] unit is one part of a sign's sampling (a third of the grid, the
+//! turning-point samples, one elbow fold, one local minimum of `|g|`, the bracket list), one
+//! bracket's refinement, or one branch's or one leftover root's check.
 //!
 //! Nothing here allocates: the results go into a caller-owned [`Solutions`] or [`SolveJob`].
 
@@ -471,7 +471,7 @@ impl Solver {
     /// Runs units of the job begun by [`Solver::begin`] while `more()` answers true (asked before
     /// each unit, so `|| false` does nothing); returns whether the job is complete, its result
     /// then in [`SolveJob::solutions`]. One unit is a branch's POI, one part of a sign's
-    /// sampling (the grid, one fold, one local minimum, the bracket list), one bracket's
+    /// sampling (a third of the grid, the turning-point samples, one fold, one local minimum, the bracket list), one bracket's
     /// refinement, one branch's or one leftover root's check: a few microseconds at most (the
     /// workspace benchmark prints the distribution of the longest). Allocates nothing.
     pub fn resume(&self, job: &mut SolveJob, mut more: impl FnMut() -> bool) -> bool {

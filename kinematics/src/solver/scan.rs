@@ -46,6 +46,8 @@ const REACH_SAMPLES: usize = 28;
 const C_SPLIT: f64 = 0.25;
 /// All grid samples.
 pub(super) const GRID_SAMPLES: usize = ANGLE_SAMPLES + REACH_SAMPLES + 1;
+/// Grid samples per step of a resumable solve (≈ 1 µs of work).
+const GRID_CHUNK: usize = 15;
 /// Samples around the turning point, in multiples of its width (see [`Arm::turning_point`]).
 const TURNING_OFFSETS: [f64; 17] =
     [-64.0, -32.0, -16.0, -8.0, -4.0, -2.0, -1.0, -0.5, 0.0, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0];
@@ -121,9 +123,11 @@ pub(super) struct Scan {
 /// it, so that a resumable solve stops between parts of a few microseconds.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 enum ScanPhase {
-    /// The grid and the turning-point samples.
+    /// The grid, [`GRID_CHUNK`] samples per step.
     #[default]
     Grid,
+    /// The turning-point samples.
+    Turning,
     /// The elbow folds: one sample pair with a fold per step.
     Folds,
     /// The local minima of `|g|`: one examined triple per step.
@@ -151,6 +155,7 @@ impl Scan {
     /// Makes the next [`Solver::scan_step`] start a new sign's sampling.
     pub(super) fn restart(&mut self) {
         self.phase = ScanPhase::Grid;
+        self.next = 0;
     }
 
     /// Inserts `s` keeping [`Scan::at`] sorted by `c` (moves one byte per later sample).
@@ -256,13 +261,22 @@ impl Solver {
         let branches = self.manipulator.arm().kind().branch_count();
         match scan.phase {
             ScanPhase::Grid => {
-                scan.len = 0;
-                scan.bracket_count = 0;
-                for &c in &self.grid {
+                if scan.next == 0 {
+                    scan.len = 0;
+                    scan.bracket_count = 0;
+                }
+                debug_assert!(self.grid.windows(2).all(|w| w[0] < w[1]));
+                let end = (scan.next + GRID_CHUNK).min(GRID_SAMPLES);
+                for &c in &self.grid[scan.next..end] {
                     scan.insert(self.sample(target, &y, s, c, None));
                 }
+                scan.next = end;
+                if end == GRID_SAMPLES {
+                    scan.phase = ScanPhase::Turning;
+                }
+            }
+            ScanPhase::Turning => {
                 let c_min = self.grid[0];
-                debug_assert!(self.grid.windows(2).all(|w| w[0] < w[1]));
                 if let Some((k0, width)) = self.manipulator.arm().turning_point(&target.position, &y) {
                     let l = self.manipulator.wrist().offset;
                     for j in TURNING_OFFSETS {
@@ -305,7 +319,7 @@ impl Solver {
                         }
                     }
                 }
-                scan.phase = ScanPhase::Grid;
+                scan.restart();
                 return true;
             }
         }
