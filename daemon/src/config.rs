@@ -297,7 +297,8 @@ pub struct LoopConfig {
     pub deadline_log: PathBuf,
     /// Summary interval, ns.
     pub summary_interval_ns: u64,
-    /// Time a tick may spend on a full solve, ns (`solver.tick-budget-us`; ≤ the period).
+    /// How long after its wake a tick working on a full solve may run, ns
+    /// (`solver.tick-budget-us`; ≤ the period; see `run::solve_window_end`).
     pub tick_budget_ns: u64,
 }
 

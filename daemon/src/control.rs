@@ -14,9 +14,9 @@
 //!
 //! # The tick never waits on a slow solve
 //!
-//! The full solve's cost depends on the pose. The tick runs units of the job (each ≲ 1–3 µs)
-//! while the caller's budget check says yes (the run loop reads the clock against
-//! `tick start + solver.tick-budget-us`; tests pass a mock), always at least one unit so that a
+//! The full solve's cost depends on the pose. The tick runs units of the job (each a few µs at
+//! most) while the caller's budget check says yes (the run loop reads the clock against the
+//! wake plus ¾ of `solver.tick-budget-us`; tests pass a mock), always at least one unit so that a
 //! job progresses even when the budget is gone before it starts. An unfinished job holds the
 //! last setpoint with status [`SetpointStatus::Solving`] and goes on next tick; a command with a
 //! different pose restarts it (the same pose re-sent under a newer seq continues it). The

@@ -6,8 +6,9 @@
 //! stack. Then each tick: wait for the absolute deadline (clock_nanosleep TIMER_ABSTIME;
 //! missed periods are skipped and counted, never burst), take the newest command, run the
 //! pure [`crate::control::Controller`] tick with a budget check that reads `CLOCK_MONOTONIC`
-//! against `compute start + solver.tick-budget-us` (a full solve that does not fit goes on next
-//! tick, see [`crate::control`]), publish the setpoint (every tick) and, every
+//! against the wake plus three quarters of `solver.tick-budget-us` (the last quarter is kept for
+//! the unit under way and the publish; a full solve that does not fit goes on next tick, see
+//! [`crate::control`]), publish the setpoint (every tick) and, every
 //! `status_every_ticks`, the `LoopStatus`; measure the phases and hand timing, any miss and any
 //! solve spread over several ticks to the logger through lock-free rings.
 //!
@@ -100,9 +101,9 @@ impl Daemon {
     pub fn tick(&mut self, wake: &Wake, clock: &impl Clock) -> TickReport {
         let command = self.ports.latest_command().ok().flatten();
         let compute_start = clock.now_ns();
-        let budget_end = compute_start.saturating_add(self.tick_budget_ns);
+        let solve_until = solve_window_end(wake.woke_ns, self.tick_budget_ns);
         let decision =
-            self.controller.tick(compute_start, command.as_ref(), &mut || clock.now_ns() < budget_end);
+            self.controller.tick(compute_start, command.as_ref(), &mut || clock.now_ns() < solve_until);
         let publish_start = clock.now_ns();
         self.setpoint_seq += 1;
         let mut setpoint = decision.setpoint;
@@ -193,6 +194,15 @@ impl Daemon {
     pub fn controller(&self) -> &Controller {
         &self.controller
     }
+}
+
+/// Until when a tick that woke at `woke_ns` may start units of a full solve: the budget counts
+/// from the wake, so that the command read is inside it, and its last quarter is kept for the
+/// unit under way when the window closes (a few µs at most, see [`kinematics::Solver::resume`])
+/// and for the publish. So a tick whose full solve fills its window still ends within about
+/// `tick_budget_ns` of its wake.
+fn solve_window_end(woke_ns: u64, tick_budget_ns: u64) -> u64 {
+    woke_ns.saturating_add(tick_budget_ns - tick_budget_ns / 4)
 }
 
 /// Applies the real-time settings of the config, warning or failing (strict) when refused.
