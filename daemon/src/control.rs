@@ -16,8 +16,9 @@
 //!
 //! The full solve's cost depends on the pose. The tick runs units of the job (each a few µs at
 //! most) while the caller's budget check says yes (the run loop reads the clock against the
-//! wake plus ¾ of `solver.tick-budget-us`; tests pass a mock), always at least one unit so that a
-//! job progresses even when the budget is gone before it starts. An unfinished job holds the
+//! wake plus `solver.tick-budget-us` less a reserve, see `run::solve_window_end`; tests pass a
+//! mock), always at least one unit so that a job progresses even when the budget is gone
+//! before it starts. An unfinished job holds the
 //! last setpoint with status [`SetpointStatus::Solving`] and goes on next tick; a command with a
 //! different pose restarts it (the same pose re-sent under a newer seq continues it). The
 //! controller counts the ticks that ran out of budget and the solves that took more than one

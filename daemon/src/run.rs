@@ -6,8 +6,8 @@
 //! stack. Then each tick: wait for the absolute deadline (clock_nanosleep TIMER_ABSTIME;
 //! missed periods are skipped and counted, never burst), take the newest command, run the
 //! pure [`crate::control::Controller`] tick with a budget check that reads `CLOCK_MONOTONIC`
-//! against the wake plus three quarters of `solver.tick-budget-us` (the last quarter is kept for
-//! the unit under way and the publish; a full solve that does not fit goes on next tick, see
+//! against the wake plus `solver.tick-budget-us` less a reserve for the unit under way and the
+//! publish (`solve_window_end`; a full solve that does not fit goes on next tick, see
 //! [`crate::control`]), publish the setpoint (every tick) and, every
 //! `status_every_ticks`, the `LoopStatus`; measure the phases and hand timing, any miss and any
 //! solve spread over several ticks to the logger through lock-free rings.
@@ -196,14 +196,20 @@ impl Daemon {
     }
 }
 
-/// Until when a tick that woke at `woke_ns` may start units of a full solve: the budget counts
-/// from the wake, so that the command read is inside it, and its last quarter is kept for the
-/// unit under way when the window closes (a few µs at most, see [`kinematics::Solver::resume`])
-/// and for the publish. So a tick whose full solve fills its window still ends within about
-/// `tick_budget_ns` of its wake.
+/// Until when a tick that woke at `woke_ns` may start units of a full solve. The budget counts
+/// from the wake, so that the command read is inside it, and its end is kept free for the unit
+/// under way when the window closes and for the publish: [`SOLVE_RESERVE_NS`] or a quarter of
+/// the budget, whichever is more, but at most half of it. So a tick whose full solve fills its
+/// window still ends within about `tick_budget_ns` of its wake.
 fn solve_window_end(woke_ns: u64, tick_budget_ns: u64) -> u64 {
-    woke_ns.saturating_add(tick_budget_ns - tick_budget_ns / 4)
+    let reserve = SOLVE_RESERVE_NS.max(tick_budget_ns / 4).min(tick_budget_ns / 2);
+    woke_ns.saturating_add(tick_budget_ns - reserve)
 }
+
+/// The end of a tick's budget kept free of solver units, at least: the longest unit
+/// (`cargo bench -p kinematics --bench workspace`, "longest unit of `resume`": p99 ≈ 5 µs on
+/// the 2 GHz Xeon of BENCHMARKS.md) plus the setpoint and status publish (≈ 4 µs).
+const SOLVE_RESERVE_NS: u64 = 10_000;
 
 /// Applies the real-time settings of the config, warning or failing (strict) when refused.
 fn apply_rt_settings(config: &Config) -> anyhow::Result<(i64, i64)> {
@@ -322,4 +328,19 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<()> {
         totals.tick[2] / 1000,
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::solve_window_end;
+
+    #[test]
+    fn the_solve_window_keeps_a_quarter_of_the_budget_and_at_least_10_us_but_never_over_half() {
+        // 1 kHz default budget, 200 µs: a quarter (50 µs) is kept.
+        assert_eq!(solve_window_end(1_000, 200_000), 151_000);
+        // 10 kHz default budget, 20 µs: 10 µs are kept.
+        assert_eq!(solve_window_end(1_000, 20_000), 11_000);
+        // A tiny budget keeps half of it.
+        assert_eq!(solve_window_end(1_000, 8_000), 5_000);
+    }
 }
