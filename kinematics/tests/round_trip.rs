@@ -262,3 +262,31 @@ fn articulated_sweep_solver_loses_far_fewer_poses_than_the_paper_iteration() {
         replay(NAME)
     );
 }
+
+/// A case the 10⁶-pose sweep found (`scripts/sweep --manipulator articulated-l4-0 --seed
+/// 10077408735423352129`, sample 505222): the elbow 4.8e-8 rad from folded, |det J| = 3.3e-3.
+/// The search brackets the root, but the arm's closed form there is only good to 1.6e-10 m
+/// (its elbow angle comes from a distance, √-conditioned at the fold); the Newton polish of
+/// the root with the 6×6 Jacobian, regular here, brings it below eps.
+#[test]
+fn an_elbow_folded_to_within_5e_8_rad_is_recovered_at_eps_1e_10() {
+    let shipped = sampling::shipped().into_iter().find(|s| s.name == "articulated-l4-0").unwrap();
+    let m = shipped.manipulator;
+    let s = sampling::shipped_solver(m, TIGHT_EPS).unwrap();
+    #[allow(clippy::excessive_precision)]
+    let q = Joints::new(
+        -9.5164984641856254e-1,
+        1.4339764970529103e0,
+        3.1415926056935524e0,
+        -5.4796444633805796e-1,
+        -1.1696490548117831e0,
+        -1.4511740896777225e-1,
+    );
+    assert!(jacobian_det(&m, &q).abs() > 1e-3);
+    let out = solve(&s, &m.forward(&q), Method::PositionOrientationIteration);
+    assert!(
+        out.iter().any(|x| x.converged() && sampling::within(&m, &x.joints, &q, 1e-6)),
+        "generating joints not among {:?}",
+        out.iter().map(|x| (x.number, x.status, x.cpe_m, x.joints)).collect::<Vec<_>>()
+    );
+}

@@ -33,7 +33,9 @@
 
 use nalgebra::Vector3;
 
-use super::{CpeHistory, Solution, Solver};
+use super::{CpeHistory, Solution, SolutionStatus, Solver};
+use crate::dls::{orientation_error, pose_error};
+use crate::jacobian::jacobian_and_pose;
 use crate::pose::Pose;
 use crate::{Arm, Branch};
 
@@ -65,6 +67,10 @@ const MAX_SAMPLES: usize =
 pub(super) const MAX_BRACKETS: usize = 24;
 /// Illinois iterations per root or fold.
 const REFINE_ITERATIONS: u32 = 60;
+/// A root whose check misses eps by less than this factor is polished by Newton's method.
+const POLISH_BELOW: f64 = 100.0;
+/// Newton steps of a polish (quadratic: from 100 eps two reach rounding; a third confirms).
+const POLISH_STEPS: u32 = 3;
 /// The smallest `c5 c6` ever scanned (the wrist singularity is `c5 c6 = 0`).
 pub(super) const MIN_C5C6: f64 = 1e-6;
 
@@ -552,7 +558,54 @@ impl Solver {
         let pass = self.complete(target, arm, branch);
         let mut history = CpeHistory::default();
         history.push(pass.cpe);
-        self.finish(target, branch, &pass, 0, root.evaluations, history)
+        let solution = self.finish(target, branch, &pass, 0, root.evaluations, history);
+        if solution.status == SolutionStatus::NotConverged && solution.cpe_m < POLISH_BELOW * self.options.eps
+        {
+            self.polish(target, solution)
+        } else {
+            solution
+        }
+    }
+
+    /// Newton's method on all six joints with the Eq. 23 Jacobian, for a root whose check
+    /// fell just short of eps. Near an elbow fold the arm's closed form loses precision as the
+    /// square root of the distance to the fold (its elbow angle comes from a distance), while
+    /// the manipulator's Jacobian, the wrist offset taking part, can be regular there: a pose
+    /// with the elbow 5e-8 rad from straight and |det J| = 3e-3 came out at CPE 1.6e-10 m.
+    /// Returns the polished solution if it passes the check, else `solution` unchanged.
+    fn polish(&self, target: &Pose, solution: Solution) -> Solution {
+        let m = &self.manipulator;
+        let mut q = solution.joints;
+        let mut steps = 0;
+        for _ in 0..POLISH_STEPS {
+            let (j, reached) = jacobian_and_pose(m, &q);
+            let Some(dq) = j.lu().solve(&pose_error(&reached, target)) else {
+                return solution;
+            };
+            for i in 0..6 {
+                q[i] += dq[i];
+            }
+            steps += 1;
+        }
+        let reached = m.forward(&q);
+        let cpe = (reached.position - target.position).norm();
+        let orientation = orientation_error(&reached.rotation, &target.rotation).norm();
+        let tolerance = self.options.orientation_tolerance + 4.0 * target.orthonormality_error();
+        if !(cpe < self.options.eps && orientation < tolerance) {
+            return solution;
+        }
+        let inside = m.wrap_into_limits(&mut q, self.options.limit_tolerance);
+        let mut history = solution.history;
+        history.push(cpe);
+        Solution {
+            joints: q,
+            cpe_m: cpe,
+            orientation_error: orientation,
+            newton_iterations: solution.newton_iterations + steps,
+            status: if inside { SolutionStatus::Converged } else { SolutionStatus::OutOfLimits },
+            history,
+            ..solution
+        }
     }
 
     /// The offset signs the admitted wrist rows use (+1 for rows 1 and 4, −1 for rows 2 and 3).
