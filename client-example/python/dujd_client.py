@@ -1,7 +1,8 @@
 """A Python controller for dujd: publish pose commands, read joint setpoints and loop status.
 
-The Python twin of ``daemon/src/io.rs`` ``ClientPorts``: it opens (or creates) the three
-services with the daemon's QoS, so either side may start first, and holds the one command
+The Python twin of ``messages::ports::ControllerPorts``: it opens (or creates) the three
+services with the protocol's QoS (read from ``dujd_protocol.json``, see
+``dujd_messages.TopicQos``), so either side may start first, and holds the one command
 publisher slot (a second controller on the same names gets :class:`CommandTopicBusy`).
 
     with DujdClient("dujd", "articulated-fts") as client:
@@ -90,16 +91,8 @@ def iceoryx_config(iceoryx_prefix: str | None = None):
 
 def _open_topic(node, name: str, payload: type[ctypes.Structure], qos: TopicQos):
     try:
-        service = (
-            node.service_builder(iox2.ServiceName.new(name))
-            .publish_subscribe(payload)
-            .max_publishers(qos.max_publishers)
-            .max_subscribers(qos.max_subscribers)
-            .history_size(qos.history_size)
-            .subscriber_max_buffer_size(qos.subscriber_max_buffer_size)
-            .enable_safe_overflow(qos.enable_safe_overflow)
-            .open_or_create()
-        )
+        builder = node.service_builder(iox2.ServiceName.new(name)).publish_subscribe(payload)
+        service = qos.apply(builder).open_or_create()
     except iox2.PublishSubscribeOpenOrCreateError as e:
         hint = ""
         if "IncompatibleTypes" in str(e):
@@ -109,7 +102,10 @@ def _open_topic(node, name: str, payload: type[ctypes.Structure], qos: TopicQos)
                 f" is a peer built from another protocol version running?)"
             )
         elif "DoesNotSupport" in str(e):
-            hint = " (another program created the service with smaller QoS than dujd requests)"
+            hint = (
+                " (another program created the service with smaller QoS than dujd requests;"
+                " dujd's QoS: messages::qos, the README's \"Messages\" section, dujd_protocol.json)"
+            )
         raise DujdClientError(f"opening or creating service {name!r} failed: {e}{hint}") from e
     found = service.static_config.max_publishers
     if found != qos.max_publishers:

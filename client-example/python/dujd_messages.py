@@ -13,8 +13,10 @@ frame, times are ``CLOCK_MONOTONIC`` nanoseconds (``time.monotonic_ns()`` on Lin
 from __future__ import annotations
 
 import ctypes
-from dataclasses import dataclass
+import json
+from dataclasses import dataclass, fields
 from enum import IntEnum
+from pathlib import Path
 
 
 class PoseCommand(ctypes.Structure):
@@ -149,25 +151,53 @@ class ServiceNames:
         )
 
 
+#: The protocol as data beside this module: ``messages::layout::protocol_json()``, written by
+#: ``cargo run -q -p messages --example layout > client-example/python/dujd_protocol.json`` and
+#: checked to be current by ``messages/tests/layout_json.rs`` and ``tests/python/test_layout.py``.
+PROTOCOL_JSON = Path(__file__).with_name("dujd_protocol.json")
+
+
 @dataclass(frozen=True)
 class TopicQos:
-    """A service's publish-subscribe QoS, as ``daemon/src/io.rs`` ``TopicQos``.
+    """A service's publish-subscribe QoS, as ``messages::qos::Qos``; the field names are the
+    iceoryx2 service-builder methods that set them.
 
     Whoever creates a service fixes its QoS, so a Python peer that may start before the daemon
-    must request exactly the daemon's values, or the daemon's ``open`` fails.
+    must request exactly the protocol's values, or the daemon's ``open`` fails. They are read from
+    :data:`PROTOCOL_JSON`, never written here: a field the JSON has and this class lacks (a new
+    QoS value on the Rust side) fails loudly at import.
     """
 
     max_publishers: int
     max_subscribers: int
+    max_nodes: int
     history_size: int
     subscriber_max_buffer_size: int
+    subscriber_max_borrowed_samples: int
     enable_safe_overflow: bool
 
+    def apply(self, builder):
+        """``builder`` (an iceoryx2 publish-subscribe service builder) with every value set."""
+        for f in fields(self):
+            builder = getattr(builder, f.name)(getattr(self, f.name))
+        return builder
 
-# Copied from daemon/src/io.rs (COMMAND_QOS, SETPOINT_QOS, STATUS_QOS); keep in step with it.
-COMMAND_QOS = TopicQos(max_publishers=1, max_subscribers=4, history_size=1, subscriber_max_buffer_size=4, enable_safe_overflow=True)
-SETPOINT_QOS = TopicQos(max_publishers=1, max_subscribers=8, history_size=1, subscriber_max_buffer_size=16, enable_safe_overflow=True)
-STATUS_QOS = TopicQos(max_publishers=1, max_subscribers=8, history_size=1, subscriber_max_buffer_size=4, enable_safe_overflow=True)
+
+def load_protocol(path: Path = PROTOCOL_JSON) -> dict:
+    """The protocol JSON: ``{"payloads": [...], "services": [...]}``."""
+    with open(path, encoding="utf-8") as f:
+        return json.load(f)
+
+
+def services_qos(protocol: dict) -> dict[str, TopicQos]:
+    """Each service's QoS by topic (``"pose_command"``, ``"joint_setpoint"``, ``"loop_status"``)."""
+    return {s["topic"]: TopicQos(**s["qos"]) for s in protocol["services"]}
+
+
+_QOS = services_qos(load_protocol())
+COMMAND_QOS = _QOS["pose_command"]
+SETPOINT_QOS = _QOS["joint_setpoint"]
+STATUS_QOS = _QOS["loop_status"]
 
 
 def ctypes_layout(t: type[ctypes.Structure]) -> dict:

@@ -176,18 +176,25 @@ impl PatternCmd {
     }
 }
 
-/// Parses a duration in seconds: a plain number (`2.5`), or numbers with units `ms`, `s`, `m`,
-/// `h`, `d`, summed (`90s`, `30m`, `4h`, `1h30m`, `1.5h`). A plain number is passed through
-/// unchecked (`nan` included): [`validate`] names the option that is out of range.
+/// Parses a duration in seconds: a plain number (`2.5`), or a duration in jiff's "friendly"
+/// format: numbers with units `ms`, `s`, `m`, `h`, `d`, summed (`90s`, `30m`, `4h`, `1h30m`,
+/// `1.5h`, `2 days`), a day being 24 hours. Negative durations are refused. A plain number is
+/// passed through unchecked (`nan` included): [`validate`] names the option that is out of
+/// range.
 pub fn parse_duration_s(s: &str) -> Result<f64, String> {
     let text = s.trim();
     if let Ok(v) = text.parse::<f64>() {
         return Ok(v);
     }
-    // The same duration grammar as `dujd review --since/--until`.
-    dujd::tools::review::parse_duration_ns(text)
-        .map(|ns| ns as f64 * 1e-9)
-        .map_err(|e| format!("{s:?}: expected seconds or a duration such as 90s, 30m, 4h or 1h30m ({e})"))
+    let expected = "expected seconds or a duration such as 90s, 30m, 4h or 1h30m";
+    let span: jiff::Span = text.parse().map_err(|e: jiff::Error| format!("{s:?}: {expected} ({e})"))?;
+    let d = span
+        .to_duration(jiff::SpanRelativeTo::days_are_24_hours())
+        .map_err(|e| format!("{s:?}: {expected} ({e})"))?;
+    if d.is_negative() {
+        return Err(format!("{s:?}: a duration must not be negative"));
+    }
+    Ok(d.as_secs_f64())
 }
 
 /// A position `X,Y,Z` in metres.
@@ -448,7 +455,8 @@ mod tests {
         assert_eq!(parse_duration_s("1.5h"), Ok(5400.0));
         assert_eq!(parse_duration_s("250ms"), Ok(0.25));
         assert_eq!(parse_duration_s(" 2d "), Ok(172_800.0));
-        for bad in ["", "h", "4x", "4 h", "-3m", "1h-2m", "m30"] {
+        assert_eq!(parse_duration_s("2 days"), Ok(172_800.0));
+        for bad in ["", "h", "4x", "-3m", "1h-2m", "m30", "1h 1h"] {
             assert!(parse_duration_s(bad).is_err(), "{bad:?} accepted");
         }
     }

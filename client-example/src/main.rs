@@ -26,8 +26,8 @@ use std::sync::atomic::AtomicBool;
 
 use anyhow::Context as _;
 use clap::{CommandFactory as _, Parser as _};
-use dujd::config::Config;
-use dujd::io::{ClientPorts, IoConfig, IoError};
+use dujd_config::Config;
+use messages::ports::{ControllerPorts, OpenError, PortConfig};
 use messages::ServiceNames;
 
 use crate::checker::{Checker, CheckerConfig};
@@ -81,7 +81,7 @@ impl fmt::Display for SetupError {
 impl std::error::Error for SetupError {}
 
 fn main() -> ExitCode {
-    dujd::term::init_process_output();
+    dujd_rt::term::init_process_output();
     let cli = Cli::parse();
     if let Err(message) = cli::validate(&cli) {
         Cli::command().error(clap::error::ErrorKind::InvalidValue, message).exit();
@@ -95,10 +95,10 @@ fn main() -> ExitCode {
     }
 }
 
-fn open_ports(io: &IoConfig) -> anyhow::Result<ClientPorts> {
-    match ClientPorts::open(io) {
+fn open_ports(io: &PortConfig) -> anyhow::Result<ControllerPorts> {
+    match ControllerPorts::open(io) {
         Ok(ports) => Ok(ports),
-        Err(IoError::CommandTopicBusy { service, holder_pid }) => {
+        Err(OpenError::CommandTopicBusy { service, holder_pid }) => {
             Err(SetupError::Busy { service, holder_pid }.into())
         }
         Err(e) => Err(e).context("opening the iceoryx2 ports"),
@@ -107,14 +107,12 @@ fn open_ports(io: &IoConfig) -> anyhow::Result<ClientPorts> {
 
 /// Runs the pattern; returns the exit code (0, or 5 for a failed soak criterion).
 fn run(cli: &Cli) -> anyhow::Result<u8> {
-    // iceoryx2's own warnings (no config file found, ...) are noise here; IOX2_LOG_LEVEL overrides.
-    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let config = Config::load(&cli.config).context("reading the daemon's configuration (--config)")?;
     let prefix = cli.service_prefix.as_deref().unwrap_or(&config.service_prefix);
     let names = ServiceNames::new(prefix, &config.name).with_context(|| {
         format!("building service names from prefix {prefix:?} and name {:?}", config.name)
     })?;
-    let io = IoConfig {
+    let io = PortConfig {
         service_names: names.clone(),
         iceoryx_prefix: cli.iceoryx_prefix.clone(),
         node_name: NODE_NAME.to_owned(),
@@ -139,12 +137,12 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
 
     // Ctrl-C ends the run early with a report. Without the handler it would just kill us.
     static NEVER: AtomicBool = AtomicBool::new(false);
-    let stop = dujd::rt::install_stop_flag().unwrap_or_else(|e| {
+    let stop = dujd_rt::install_stop_flag().unwrap_or_else(|e| {
         eprintln!("duj-client: warning: {e}; Ctrl-C will end the run without a report");
         &NEVER
     });
     // Finer sleeps keep the polling gap short; not fatal if refused.
-    let _ = dujd::rt::set_timer_slack_ns(1_000);
+    let _ = dujd_rt::set_timer_slack_ns(1_000);
 
     let period_s = config.control_loop.period_ns as f64 * 1e-9;
     let mut checker = Checker::new(CheckerConfig {
@@ -193,7 +191,7 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         );
     }
     if let Some(prio) = cli.fifo_priority {
-        match dujd::rt::set_fifo_priority(prio) {
+        match dujd_rt::set_fifo_priority(prio) {
             Ok(()) => {
                 if !cli.quiet {
                     eprintln!("duj-client: running with SCHED_FIFO priority {prio}");
@@ -236,19 +234,11 @@ fn run_soak(
     args: &cli::SoakArgs,
     plan: &run::Plan,
     names: &ServiceNames,
-    mut ports: ClientPorts,
+    mut ports: ControllerPorts,
     mut checker: Checker,
     stop: &AtomicBool,
     period_ns: u64,
 ) -> anyhow::Result<u8> {
-    let watch = soak::DaemonWatch::open(&ports, &names.setpoint);
-    if !watch.available() && args.daemon_pid.is_none() {
-        eprintln!(
-            "duj-client: warning: cannot list the publishers of {}: no daemon pid, so no RSS and restarts \
-             only when seq goes back (give --daemon-pid)",
-            names.setpoint
-        );
-    }
     let trajectory_duration_s = match &plan.pattern {
         Pattern::Replay(t) => t.duration_s(),
         _ => 0.0,
@@ -259,7 +249,7 @@ fn run_soak(
         trajectory_duration_s,
         progress: soak::Progress::detect(cli.quiet),
     };
-    let outcome = soak::run(&mut ports, &watch, &soak_plan, &mut checker, stop, period_ns);
+    let outcome = soak::run(&mut ports, &soak_plan, &mut checker, stop, period_ns);
     let base = Report {
         pattern: "soak".to_owned(),
         config: cli.config.display().to_string(),

@@ -14,7 +14,7 @@
 //!   (0.002) over the last 5 mm, while every point stays reachable; the tests below check this
 //!   with the kinematics crate. (The elbow-stretch singularity is no use for this: with a fixed
 //!   orientation |det J| < 0.002 lies within about 10 µm of the workspace boundary.)
-//! - `replay`: a trajectory file (`dujd::trajectory`), position and orientation interpolated
+//! - `replay`: a trajectory file (`dujd_config::trajectory`), position and orientation interpolated
 //!   between its rows, looping past its end.
 //! - `jump`: every `every` seconds a new random target, the forward kinematics of random joints
 //!   drawn uniformly inside the config's limits (θ5, θ6 within ±80°; an unlimited revolute joint
@@ -23,8 +23,8 @@
 //!   (splitmix64), so a seed replays the same stream at any rate.
 
 use anyhow::Context as _;
-use dujd::config::Config;
-use dujd::trajectory::Trajectory;
+use dujd_config::trajectory::Trajectory;
+use dujd_config::Config;
 use kinematics::{jacobian_det, Joints, Manipulator, Pose};
 
 use crate::cli::PatternCmd;
@@ -156,7 +156,7 @@ impl Pattern {
         Ok(match cmd {
             &PatternCmd::Jump { every_ms, seed } => {
                 let seed = seed.unwrap_or_else(|| {
-                    let mut s = dujd::rt::monotonic_now_ns() ^ (u64::from(std::process::id()) << 32);
+                    let mut s = messages::clock::monotonic_now_ns() ^ (u64::from(std::process::id()) << 32);
                     splitmix64(&mut s)
                 });
                 Pattern::Jump(JumpStream::new(
@@ -236,9 +236,9 @@ mod tests {
 
     use super::*;
 
-    fn articulated() -> dujd::config::Config {
+    fn articulated() -> Config {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/articulated-fts.toml");
-        dujd::config::Config::load(&path).unwrap()
+        Config::load(&path).unwrap()
     }
 
     /// Follows the commanded poses with the solver, each time taking the converged solution

@@ -10,8 +10,8 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use dujd::io::ClientPorts;
-use dujd::rt::monotonic_now_ns;
+use messages::clock::monotonic_now_ns;
+use messages::ports::ControllerPorts;
 use messages::{LoopStatus, PoseCommand};
 
 use crate::checker::Checker;
@@ -96,7 +96,7 @@ pub(crate) fn sleep_until(deadline_ns: u64) {
 }
 
 /// Drains every pending setpoint into the checker; `false` if receiving failed.
-pub(crate) fn drain(ports: &mut ClientPorts, checker: &mut Checker) -> bool {
+pub(crate) fn drain(ports: &mut ControllerPorts, checker: &mut Checker) -> bool {
     ports.receive_setpoints(|sp| checker.on_setpoint(sp, monotonic_now_ns())).is_ok()
 }
 
@@ -113,7 +113,7 @@ pub enum Waited {
 
 /// Polls for the daemon's first setpoint for up to `wait_s`.
 pub fn wait_for_daemon(
-    ports: &mut ClientPorts,
+    ports: &mut ControllerPorts,
     checker: &mut Checker,
     wait_s: f64,
     stop: &AtomicBool,
@@ -137,7 +137,7 @@ pub fn wait_for_daemon(
 }
 
 /// Runs the plan: publishes, drains and checks until the duration is over or `stop` is set.
-pub fn run(ports: &mut ClientPorts, plan: &Plan, checker: &mut Checker, stop: &AtomicBool) -> Outcome {
+pub fn run(ports: &mut ControllerPorts, plan: &Plan, checker: &mut Checker, stop: &AtomicBool) -> Outcome {
     let period_ns = ((NS_PER_S / plan.rate_hz).round() as u64).max(1);
     let start = monotonic_now_ns();
     let end = start + (plan.duration_s * NS_PER_S) as u64;
@@ -210,7 +210,7 @@ pub fn run(ports: &mut ClientPorts, plan: &Plan, checker: &mut Checker, stop: &A
 /// End of a run: drain for [`GRACE_NS`] more (the answers to the last commands are still on
 /// their way, unless stopped), close the checker, and return the daemon's latest `LoopStatus`.
 pub(crate) fn finish_run(
-    ports: &mut ClientPorts,
+    ports: &mut ControllerPorts,
     checker: &mut Checker,
     stop: &AtomicBool,
 ) -> Option<messages::LoopStatus> {

@@ -5,8 +5,8 @@
 //! every [`POLL_NS`]) plus what only a long run needs:
 //!
 //! - **Which daemon answers.** The pid of the process holding the setpoint service's one
-//!   publisher slot, as iceoryx2 lists it (the same lookup `dujd::io` uses to name the holder of
-//!   a busy slot). It is read once a second, and before every drain while no setpoint has
+//!   publisher slot, as iceoryx2 lists it ([`ControllerPorts::setpoint_publisher_pid`], the
+//!   same lookup the ports use to name the holder of a busy slot). It is read once a second, and before every drain while no setpoint has
 //!   arrived for [`SILENT_NS`]: a restarted daemon registers its publisher before it can send
 //!   its first setpoint, so the client knows it is another process before the first setpoint
 //!   arrives, even if `seq` happens to go on upwards. A `seq` that goes backwards counts as a
@@ -28,11 +28,9 @@ use std::fmt::Write as _;
 use std::io::{IsTerminal as _, Write as _};
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use dujd::io::{ClientPorts, SETPOINT_QOS};
-use dujd::rt::monotonic_now_ns;
-use iceoryx2::prelude::*;
-use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubService;
-use messages::{JointSetpoint, LoopStatus};
+use messages::clock::monotonic_now_ns;
+use messages::ports::ControllerPorts;
+use messages::LoopStatus;
 use serde::Serialize;
 
 use crate::checker::Checker;
@@ -92,50 +90,6 @@ pub struct SoakPlan {
     pub trajectory_duration_s: f64,
     /// Progress display.
     pub progress: Progress,
-}
-
-/// Finds the daemon's pid: the holder of the setpoint service's publisher slot.
-#[derive(Debug)]
-pub struct DaemonWatch {
-    service: Option<PubSubService<ipc::Service, JointSetpoint, ()>>,
-}
-
-impl DaemonWatch {
-    /// Opens the setpoint service (already opened or created by `ports`) once more, to list its
-    /// publishers. Failing is not fatal: the soak then runs without pids (and without RSS
-    /// unless `--daemon-pid` is given).
-    pub fn open(ports: &ClientPorts, setpoint_service: &str) -> Self {
-        let service = ServiceName::new(setpoint_service).ok().and_then(|name| {
-            ports
-                .node()
-                .service_builder(&name)
-                .publish_subscribe::<JointSetpoint>()
-                .max_publishers(SETPOINT_QOS.max_publishers)
-                .max_subscribers(SETPOINT_QOS.max_subscribers)
-                .history_size(SETPOINT_QOS.history_size)
-                .subscriber_max_buffer_size(SETPOINT_QOS.subscriber_max_buffer_size)
-                .enable_safe_overflow(SETPOINT_QOS.enable_safe_overflow)
-                .open()
-                .ok()
-        });
-        Self { service }
-    }
-
-    /// Whether the publisher list can be read.
-    pub fn available(&self) -> bool {
-        self.service.is_some()
-    }
-
-    /// The pid of the process holding the setpoint publisher slot (a dead daemon's until the
-    /// next node removes its resources).
-    pub fn publisher_pid(&self) -> Option<i32> {
-        let mut pid = None;
-        self.service.as_ref()?.dynamic_config().list_publishers(|details| {
-            pid = details.node_id.pid::<ipc::Service>().ok().map(|p| p.value());
-            CallbackProgression::Stop
-        });
-        pid
-    }
 }
 
 /// `VmRSS` of `pid`, kB (`None`: no such process, a zombie, or `/proc` unreadable).
@@ -431,14 +385,11 @@ pub struct SoakOutcome {
     pub rss: RssTrack,
     /// Distinct daemon pids seen on the setpoint publisher, in order.
     pub pids: Vec<i32>,
-    /// Whether the pid came from iceoryx2 (else only `--daemon-pid`, or nothing).
-    pub pid_lookup: bool,
 }
 
 /// The state of the loop that is not the checker's.
 struct Soak<'a> {
     plan: &'a SoakPlan,
-    watch: &'a DaemonWatch,
     out: SoakOutcome,
     known_pid: Option<i32>,
     /// Restarts the checker had counted when the last pid change was attributed.
@@ -460,8 +411,8 @@ impl Soak<'_> {
     }
 
     /// Reads the publisher's pid; a new one means another daemon process answers from now on.
-    fn poll_pid(&mut self, checker: &mut Checker) {
-        let Some(pid) = self.watch.publisher_pid() else { return };
+    fn poll_pid(&mut self, ports: &ControllerPorts, checker: &mut Checker) {
+        let Some(pid) = ports.setpoint_publisher_pid() else { return };
         if self.known_pid == Some(pid) {
             return;
         }
@@ -542,8 +493,7 @@ pub fn hms(seconds: f64) -> String {
 
 /// Runs the soak until the duration is over or `stop` is set.
 pub fn run(
-    ports: &mut ClientPorts,
-    watch: &DaemonWatch,
+    ports: &mut ControllerPorts,
     plan: &SoakPlan,
     checker: &mut Checker,
     stop: &AtomicBool,
@@ -552,20 +502,18 @@ pub fn run(
     let p = &plan.plan;
     let mut soak = Soak {
         plan,
-        watch,
         out: SoakOutcome {
             run: Outcome::default(),
             status: StatusTotals::new(period_ns),
             rss: RssTrack::new((plan.args.rss_warmup * NS_PER_S) as u64),
             pids: Vec::new(),
-            pid_lookup: watch.available(),
         },
         known_pid: None,
         restarts_attributed: checker.restarts(),
         silence_noted: false,
         tty_line_open: false,
     };
-    soak.poll_pid(checker);
+    soak.poll_pid(ports, checker);
     soak.sample_rss();
 
     let publish_period_ns = ((NS_PER_S / p.rate_hz).round() as u64).max(1);
@@ -587,7 +535,7 @@ pub fn run(
         // While silent, look for a new daemon before every drain: its publisher is registered
         // before its first setpoint can arrive.
         if silent_for >= SILENT_NS || now >= next_sample {
-            soak.poll_pid(checker);
+            soak.poll_pid(ports, checker);
         }
         if !drain(ports, checker) {
             soak.out.run.port_errors += 1;
@@ -735,8 +683,8 @@ pub struct SoakSection {
     pub loops: f64,
     /// Setpoints a daemon at `rate_hz` sends in `duration_s`.
     pub expected_setpoints: u64,
-    /// Where the daemon pid comes from: `iceoryx2` (the setpoint publisher's node),
-    /// `--daemon-pid`, or `none`.
+    /// Where the daemon pid comes from: `iceoryx2` (the setpoint publisher's node) or
+    /// `--daemon-pid`.
     pub pid_source: &'static str,
     /// Distinct daemon pids seen on the setpoint publisher, in order.
     pub daemon_pids: Vec<i32>,
@@ -776,13 +724,7 @@ impl SoakReport {
         run.loop_status = outcome.status.loop_status_report();
         let criteria = criteria(&plan.args, &run.check, &outcome.status, &outcome.rss);
         let passed = criteria.iter().all(|c| c.pass);
-        let pid_source = if plan.args.daemon_pid.is_some() {
-            "--daemon-pid"
-        } else if outcome.pid_lookup {
-            "iceoryx2"
-        } else {
-            "none"
-        };
+        let pid_source = if plan.args.daemon_pid.is_some() { "--daemon-pid" } else { "iceoryx2" };
         let soak = SoakSection {
             trajectory: plan.args.trajectory.display().to_string(),
             trajectory_duration_s: plan.trajectory_duration_s,

@@ -1,19 +1,27 @@
 //! dujd: a fixed-rate inverse-kinematics daemon for manipulators with a double universal joint
 //! wrist.
 //!
-//! The library holds everything but `main`: [`config`] (TOML → validated types), [`control`]
-//! (one tick, pure given its workspace), [`rt`] (affinity, priority, mlock, the period wait:
-//! the daemon's only `unsafe`), [`io`] (iceoryx2 ports), [`log`] (the non-real-time side:
-//! deadline-miss records and summaries), [`run`] (the loop that ties them) and [`tools`]
-//! (`solve`, `fk`, `check-config`, `review`); [`term`] keeps every process's output clean (colour
-//! only on a terminal, iceoryx2's log quiet below warnings).
+//! The daemon is built from the workspace's shared crates, which a controller uses too:
+//! `messages` (the protocol: payloads, service names, QoS, the typed iceoryx2 ports),
+//! `dujd-config` (the configuration and trajectory files), `dujd-rt` (the period wait, thread
+//! set-up, signals, the allocator pool: the only `unsafe`) and `kinematics` (the math). What is
+//! the daemon's alone lives here: [`control`] (one tick, pure given its workspace), [`run`]
+//! (the loop that ties ports, controller and logger), [`log`] (the non-real-time side:
+//! deadline-miss records and summaries) and [`tools`] (`solve`, `fk`, `make-trajectory`,
+//! `review`).
+//!
+//! These four modules are the library's API, for the `dujd` binary (`main.rs`, a crate of its
+//! own) and for the tests in `daemon/tests` (the loop's allocation test drives
+//! [`run::Daemon`] and [`control::Controller`]; the review tests write logs with [`log`] and
+//! read them with [`tools::review`]). Nothing else is exported.
 
-pub mod config;
 pub mod control;
-pub mod io;
 pub mod log;
-pub mod rt;
 pub mod run;
-pub mod term;
 pub mod tools;
-pub mod trajectory;
+
+// The shared crates under the module names the daemon's code uses (`crate::config::Config`,
+// `crate::rt::Pacer`, ...): they were the daemon's own modules before a controller needed them.
+use dujd_config as config;
+use dujd_config::trajectory;
+use dujd_rt as rt;

@@ -5,13 +5,13 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use dujd::config::Config;
 use dujd::run::RunOptions;
 use dujd::tools::solve::Tool;
+use dujd_config::Config;
 
-/// The system allocator plus a block pool for the loop thread (see `dujd::rt::alloc`).
+/// The system allocator plus a block pool for the loop thread (see `dujd_rt::alloc`).
 #[global_allocator]
-static ALLOCATOR: dujd::rt::RtPoolAllocator = dujd::rt::RtPoolAllocator;
+static ALLOCATOR: dujd_rt::RtPoolAllocator = dujd_rt::RtPoolAllocator;
 
 /// Real-time inverse kinematics for manipulators with a double universal joint wrist.
 #[derive(Debug, Parser)]
@@ -86,7 +86,7 @@ fn load(path: &Path) -> anyhow::Result<Config> {
 }
 
 fn main() -> ExitCode {
-    dujd::term::init_process_output();
+    dujd_rt::term::init_process_output();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run { config, service_prefix, iceoryx_prefix, duration, deadline_log } => {

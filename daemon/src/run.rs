@@ -13,7 +13,7 @@
 //!
 //! The tick locks nothing, formats nothing and logs nothing. The controller, the budget check
 //! and the rings allocate nothing; the iceoryx2 sends do: iceoryx2 0.10 takes one small block
-//! per send and frees it before the send returns (see [`crate::io`], "Allocation"). On the
+//! per send and frees it before the send returns (see [`messages::ports`], "Allocation"). On the
 //! loop thread those requests are served from its preallocated block pool
 //! ([`crate::rt::alloc`], entered in `apply_rt_settings`), so after warm-up no request reaches
 //! the system allocator: test `loop_tick_allocates_nothing_after_warm_up` checks that, and at
@@ -22,11 +22,11 @@
 use std::sync::atomic::Ordering;
 
 use anyhow::{bail, Context};
+use messages::ports::{DaemonPorts, PortConfig};
 use messages::{JointSetpoint, LoopStatus, ServiceNames, SetpointStatus};
 
 use crate::config::Config;
 use crate::control::{Controller, Rejection};
-use crate::io::{DaemonPorts, IoConfig};
 use crate::log::{LogSender, MissRecord, SolveRecord, StartInfo, TickSample};
 use crate::rt::{self, Clock, MonotonicClock, Pacer, Wake};
 
@@ -75,7 +75,7 @@ pub struct TickReport {
 
 impl Daemon {
     /// Builds the controller and opens the ports (start-up: allocates and logs).
-    pub fn new(config: &Config, io: &IoConfig, log: LogSender) -> anyhow::Result<Self> {
+    pub fn new(config: &Config, io: &PortConfig, log: LogSender) -> anyhow::Result<Self> {
         let ports = DaemonPorts::open(io).context("opening the iceoryx2 services")?;
         Ok(Self {
             controller: Controller::new(config),
@@ -244,7 +244,7 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<()> {
     let stop = rt::install_stop_flag().context("installing the SIGINT/SIGTERM handler")?;
     let prefix = options.service_prefix.clone().unwrap_or_else(|| config.service_prefix.clone());
     let names = ServiceNames::new(&prefix, &config.name).context("service names")?;
-    let mut io = IoConfig::new(names.clone(), format!("dujd_{}", config.name));
+    let mut io = PortConfig::new(names.clone(), format!("dujd_{}", config.name));
     io.iceoryx_prefix = options.iceoryx_prefix.clone();
     let l = &config.control_loop;
     let info = StartInfo {

@@ -3,7 +3,7 @@
 //! allocator. After warm-up no request from the loop thread reaches the system allocator.
 //!
 //! iceoryx2 0.10 still asks for one small block per send (an `Rc`, upstream issue #101); on the
-//! loop thread those requests are served from its preallocated block pool (`dujd::rt::alloc`),
+//! loop thread those requests are served from its preallocated block pool (`dujd_rt::alloc`),
 //! and the test checks they stay bounded: at most one per published message.
 //!
 //! The controller jumps between two far poses now and then, so the tracked branch fails and
@@ -11,20 +11,18 @@
 //! budget that allows one unit of work a tick, so jobs spread over many ticks (`solving`), and
 //! checks it allocates nothing at all, not even from the pool.
 
-mod io_support;
-
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-use dujd::config::Config;
 use dujd::control::Controller;
-use dujd::io::ClientPorts;
 use dujd::log::StartInfo;
-use dujd::rt::{alloc, Clock, MonotonicClock, RtPoolAllocator, Wake};
 use dujd::run::Daemon;
-use io_support::TestEnv;
+use dujd_config::Config;
+use dujd_rt::{alloc, Clock, MonotonicClock, RtPoolAllocator, Wake};
 use kinematics::Joints;
+use messages::ports::ControllerPorts;
+use messages::testing::TestEnv;
 use messages::{PoseCommand, SetpointStatus};
 
 #[global_allocator]
@@ -60,7 +58,7 @@ fn loop_tick_allocates_nothing_after_warm_up() {
     ];
     let run_flag = Arc::clone(&running);
     let client = std::thread::spawn(move || {
-        let mut ports = ClientPorts::open(&client_cfg).unwrap();
+        let mut ports = ControllerPorts::open(&client_cfg).unwrap();
         let mut seq = 0u64;
         while run_flag.load(Ordering::Relaxed) {
             seq += 1;
@@ -69,7 +67,7 @@ fn loop_tick_allocates_nothing_after_warm_up() {
             let p = center.position + nalgebra::Vector3::new(0.02 * a.cos(), 0.02 * a.sin(), 0.0);
             let cmd = PoseCommand {
                 seq,
-                stamp_ns: dujd::rt::monotonic_now_ns(),
+                stamp_ns: dujd_rt::monotonic_now_ns(),
                 position_m: p.into(),
                 orientation_xyzw: center.quaternion_xyzw(),
                 ..PoseCommand::default()

@@ -1,13 +1,28 @@
-//! The payload layouts as the compiler laid them out, for foreign mirrors.
+//! The protocol as data, for foreign peers: the payload layouts as the compiler laid them out,
+//! and the services with their QoS.
 //!
 //! [`describe`] reports every payload's type name, size, alignment and each field's offset,
 //! size and kind (`"u64"`, `"f64[3]"`, ...), computed with `offset_of!`/`size_of` rather than
-//! written by hand, and [`to_json`] renders that as JSON. A Python `ctypes` mirror (or any other
-//! language binding) is checked against this output, so the Rust structs stay the single source
-//! of truth.
+//! written by hand, and [`to_json`] renders that as JSON. [`protocol_json`] adds the services
+//! ([`qos::SERVICES`]: topic, payload, publisher, QoS) around it:
+//!
+//! ```json
+//! {
+//! "payloads": [ {"type_name": .., "rust_name": .., "size": .., "align": .., "fields": [..]}, .. ],
+//! "services": [ {"topic": "pose_command", "type_name": .., "publisher": "controller",
+//!                "qos": {"max_publishers": 1, .., "enable_safe_overflow": true}}, .. ]
+//! }
+//! ```
+//!
+//! `cargo run -q -p messages --example layout` prints it; the copy the Python client reads its
+//! QoS from, `client-example/python/dujd_protocol.json`, is checked against it
+//! (`messages/tests/layout_json.rs`). A Python `ctypes` mirror (or any other language binding)
+//! is checked against the payloads, so the Rust structs and [`qos`] stay the single source of
+//! truth.
 
 use core::mem::{align_of, offset_of, size_of};
 
+use crate::qos::{self, Qos, Service};
 use crate::{JointSetpoint, LoopStatus, PoseCommand};
 
 /// One field of a payload.
@@ -147,6 +162,48 @@ pub fn to_json(layouts: &[TypeLayout]) -> String {
     }
     out.push(']');
     out
+}
+
+/// The whole protocol as JSON: `{"payloads": [..], "services": [..]}` (module docs), one
+/// payload or service per line so that a change shows as a readable diff.
+pub fn protocol_json() -> String {
+    let mut out = String::from("{\n\"payloads\": [\n");
+    for (i, l) in describe().iter().enumerate() {
+        if i > 0 {
+            out.push_str(",\n");
+        }
+        l.write_json(&mut out);
+    }
+    out.push_str("\n],\n\"services\": [\n");
+    for (i, s) in qos::SERVICES.iter().enumerate() {
+        if i > 0 {
+            out.push_str(",\n");
+        }
+        write_service_json(&mut out, s);
+    }
+    out.push_str("\n]\n}\n");
+    out
+}
+
+fn write_service_json(out: &mut String, s: &Service) {
+    out.push_str("{\"topic\":");
+    push_json_str(out, s.topic);
+    out.push_str(",\"type_name\":");
+    push_json_str(out, s.type_name);
+    out.push_str(",\"publisher\":");
+    push_json_str(out, s.publisher.as_str());
+    let Qos {
+        max_publishers,
+        max_subscribers,
+        max_nodes,
+        history_size,
+        subscriber_max_buffer_size,
+        subscriber_max_borrowed_samples,
+        enable_safe_overflow,
+    } = s.qos;
+    out.push_str(&format!(
+        ",\"qos\":{{\"max_publishers\":{max_publishers},\"max_subscribers\":{max_subscribers},\"max_nodes\":{max_nodes},\"history_size\":{history_size},\"subscriber_max_buffer_size\":{subscriber_max_buffer_size},\"subscriber_max_borrowed_samples\":{subscriber_max_borrowed_samples},\"enable_safe_overflow\":{enable_safe_overflow}}}}}"
+    ));
 }
 
 fn field_size<T, F>(_project: fn(&T) -> &F) -> usize {

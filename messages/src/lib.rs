@@ -1,5 +1,13 @@
-//! dujd's shared-memory protocol: the payloads exchanged over iceoryx2, their status codes and
-//! the service names they travel on. Data only: no I/O, no clock, no logic beyond validation.
+//! dujd's protocol, all a controller needs: the payloads exchanged over iceoryx2, their status
+//! codes, the service names they travel on, the services' QoS ([`qos`]), the stamp clock
+//! ([`clock`]) and typed ports for both sides ([`ports`]: [`DaemonPorts`](ports::DaemonPorts),
+//! [`ControllerPorts`](ports::ControllerPorts)). The daemon and every Rust controller use these
+//! same definitions, so they cannot disagree; a foreign peer reads them from the README's
+//! "Messages" section or the protocol JSON ([`layout::protocol_json`]).
+//!
+//! The payloads are data only (no logic beyond decoding). [`ports`] is the one module with
+//! I/O (besides the test helpers of [`testing`]), and its per-tick calls lock, format and log
+//! nothing.
 //!
 //! The layout is a cross-language protocol (a Python `ctypes` mirror reads the same bytes), so
 //! every payload is `#[repr(C)]`, holds only primitives and fixed arrays, has explicit padding
@@ -9,7 +17,7 @@
 //! so a foreign mirror can be checked against it.
 //!
 //! Frames: {B} is the manipulator's base frame, {H} the hand (end-effector) frame.
-//! Times are `CLOCK_MONOTONIC` nanoseconds of the host (all peers share the machine).
+//! Times are `CLOCK_MONOTONIC` nanoseconds of the host (all peers share the machine; see [`clock`]).
 //!
 //! # Layouts (little-endian, natural alignment, every type aligned to 8)
 //!
@@ -59,9 +67,13 @@
 //! |    144 |    4 | `rate_hz`              | `u32`      |
 //! |    148 |    4 | `mode`                 | `u32`      |
 
+pub mod clock;
 pub mod layout;
+pub mod ports;
+pub mod qos;
 mod service_names;
 mod status;
+pub mod testing;
 
 pub use service_names::{ServiceNameError, ServiceNames};
 pub use status::SetpointStatus;

@@ -1,5 +1,6 @@
-//! The layout JSON (`messages::layout::to_json`) that foreign mirrors are checked against:
-//! well-formed JSON that lists every payload type with every field, in memory order.
+//! The protocol JSON (`messages::layout::protocol_json`) that foreign peers are checked
+//! against: well-formed JSON that lists every payload type with every field, in memory order,
+//! and every service with its QoS; and the copy shipped beside the Python client is current.
 //!
 //! Parsed with a small JSON reader written here rather than a dependency, so the `messages`
 //! crate stays free of dev-dependencies; it accepts exactly the JSON grammar (RFC 8259) and
@@ -7,7 +8,8 @@
 
 use std::collections::BTreeMap;
 
-use messages::layout::{describe, to_json};
+use messages::layout::{describe, protocol_json, to_json};
+use messages::qos::SERVICES;
 use messages::{JointSetpoint, LoopStatus, PoseCommand};
 
 #[derive(Debug, Clone, PartialEq)]
@@ -43,6 +45,12 @@ impl Json {
         match self {
             Json::Array(a) => a,
             _ => panic!("{self:?} is not an array"),
+        }
+    }
+    fn bool(&self) -> bool {
+        match self {
+            Json::Bool(b) => *b,
+            _ => panic!("{self:?} is not a boolean"),
         }
     }
     fn keys(&self) -> Vec<&str> {
@@ -223,9 +231,76 @@ impl Parser<'_> {
     }
 }
 
+fn protocol() -> Json {
+    let text = protocol_json();
+    Parser::parse(&text).unwrap_or_else(|e| panic!("protocol JSON is malformed: {e}\n{text}"))
+}
+
 fn layouts_json() -> Json {
-    let text = to_json(&describe());
-    Parser::parse(&text).unwrap_or_else(|e| panic!("layout JSON is malformed: {e}\n{text}"))
+    protocol().get("payloads").clone()
+}
+
+#[test]
+fn the_protocol_has_payloads_and_services_and_its_payloads_are_to_json_of_describe() {
+    let json = protocol();
+    assert_eq!(json.keys(), ["payloads", "services"]);
+    let alone = Parser::parse(&to_json(&describe())).unwrap();
+    assert_eq!(json.get("payloads"), &alone);
+}
+
+#[test]
+fn services_list_every_topic_with_its_payload_publisher_and_every_qos_value() {
+    let json = protocol();
+    let services = json.get("services").array();
+    assert_eq!(services.len(), SERVICES.len());
+    for (j, s) in services.iter().zip(SERVICES) {
+        assert_eq!(j.keys(), ["publisher", "qos", "topic", "type_name"]);
+        assert_eq!(
+            (j.get("topic").str(), j.get("type_name").str(), j.get("publisher").str()),
+            (s.topic, s.type_name, s.publisher.as_str())
+        );
+        let q = j.get("qos");
+        assert_eq!(
+            q.keys(),
+            [
+                "enable_safe_overflow",
+                "history_size",
+                "max_nodes",
+                "max_publishers",
+                "max_subscribers",
+                "subscriber_max_borrowed_samples",
+                "subscriber_max_buffer_size",
+            ]
+        );
+        let got = [
+            q.get("max_publishers").usize(),
+            q.get("max_subscribers").usize(),
+            q.get("max_nodes").usize(),
+            q.get("history_size").usize(),
+            q.get("subscriber_max_buffer_size").usize(),
+            q.get("subscriber_max_borrowed_samples").usize(),
+        ];
+        let want = [
+            s.qos.max_publishers,
+            s.qos.max_subscribers,
+            s.qos.max_nodes,
+            s.qos.history_size,
+            s.qos.subscriber_max_buffer_size,
+            s.qos.subscriber_max_borrowed_samples,
+        ];
+        assert_eq!(got, want, "{}", s.topic);
+        assert_eq!(q.get("enable_safe_overflow").bool(), s.qos.enable_safe_overflow, "{}", s.topic);
+    }
+}
+
+#[test]
+fn the_protocol_json_shipped_beside_the_python_client_is_current() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../client-example/python/dujd_protocol.json");
+    let shipped = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    assert!(
+        shipped == protocol_json(),
+        "{path} is out of date; regenerate it with\n  cargo run -q -p messages --example layout > client-example/python/dujd_protocol.json"
+    );
 }
 
 #[test]

@@ -1,14 +1,17 @@
-"""The Python ``ctypes`` mirrors agree with the Rust payloads field by field.
+"""The Python ``ctypes`` mirrors agree with the Rust payloads field by field, and the Python
+client's QoS is the protocol's.
 
 iceoryx2 only compares type name, size and alignment when a Python peer opens a service; two
 fields swapped, or a field renamed or retyped at the same size, would pass it and corrupt every
 message. So this compares everything ``messages::layout::describe()`` reports (type names,
 sizes, alignments, field names, offsets, sizes, kinds, and the set of types) with the mirrors
 in ``client-example/python/dujd_messages.py``, and fails when either side has a field the
-other lacks.
+other lacks. The QoS the Python client requests (read from ``dujd_protocol.json`` beside it)
+must equal the services' QoS the Rust side reports (``messages::qos``), value by value.
 
-The Rust side comes from ``cargo run -q -p messages --example layout``, or from
-``$DUJD_LAYOUT_BIN`` (a prebuilt example) or ``$DUJD_LAYOUT_JSON`` (a file) when set.
+The Rust side comes from ``cargo run -q -p messages --example layout`` (the protocol JSON:
+``{"payloads": [...], "services": [...]}``), or from ``$DUJD_LAYOUT_BIN`` (a prebuilt example)
+or ``$DUJD_LAYOUT_JSON`` (a file) when set.
 """
 
 from __future__ import annotations
@@ -22,10 +25,11 @@ import iceoryx2 as iox2
 import pytest
 
 from conftest import REPO
+import dujd_messages
 from dujd_messages import PAYLOADS, JointSetpoint, LoopStatus, PoseCommand, SetpointStatus, ctypes_layout
 
 
-def rust_layouts() -> list[dict]:
+def rust_protocol() -> dict:
     path = os.environ.get("DUJD_LAYOUT_JSON")
     if path:
         with open(path, encoding="utf-8") as f:
@@ -73,8 +77,13 @@ def layout_differences(rust: list[dict], python: list[dict]) -> list[str]:
 
 
 @pytest.fixture(scope="module")
-def rust() -> list[dict]:
-    return rust_layouts()
+def protocol() -> dict:
+    return rust_protocol()
+
+
+@pytest.fixture(scope="module")
+def rust(protocol) -> list[dict]:
+    return protocol["payloads"]
 
 
 def test_python_mirrors_match_the_rust_layout_field_by_field(rust):
@@ -136,3 +145,36 @@ def test_the_comparison_reports_a_field_present_on_one_side_only():
     f = swapped[1]["fields"]
     f[8], f[9] = {**f[9], "offset": 100}, {**f[8], "offset": 104}  # branch <-> iterations, same size
     assert any("field order" in d for d in layout_differences(swapped, base))
+
+
+def test_the_python_client_requests_exactly_the_rust_qos_of_every_service(protocol):
+    rust_qos = {s["topic"]: s["qos"] for s in protocol["services"]}
+    python_qos = {
+        "pose_command": dujd_messages.COMMAND_QOS,
+        "joint_setpoint": dujd_messages.SETPOINT_QOS,
+        "loop_status": dujd_messages.STATUS_QOS,
+    }
+    assert rust_qos.keys() == python_qos.keys()
+    for topic, qos in python_qos.items():
+        assert dujd_messages.TopicQos(**rust_qos[topic]) == qos, topic
+    # The shipped copy the client reads is the Rust output, payloads included.
+    assert dujd_messages.load_protocol() == protocol, (
+        "client-example/python/dujd_protocol.json is out of date: "
+        "cargo run -q -p messages --example layout > client-example/python/dujd_protocol.json"
+    )
+
+
+def test_services_name_the_python_topics_payloads_and_publishers(protocol):
+    names = dujd_messages.ServiceNames.new("p", "arm")
+    topics = [n.rsplit("/", 1)[1] for n in (names.command, names.setpoint, names.status)]
+    assert [s["topic"] for s in protocol["services"]] == topics
+    assert [s["type_name"] for s in protocol["services"]] == [t.type_name() for t in PAYLOADS]
+    assert [s["publisher"] for s in protocol["services"]] == ["controller", "daemon", "daemon"]
+    for s in protocol["services"]:
+        assert s["qos"]["max_publishers"] == 1, s["topic"]
+
+
+def test_qos_from_json_rejects_a_value_this_client_does_not_know():
+    extra = {"services": [{"topic": "t", "qos": {**vars(dujd_messages.COMMAND_QOS), "max_listeners": 3}}]}
+    with pytest.raises(TypeError):
+        dujd_messages.services_qos(extra)

@@ -168,7 +168,7 @@ def test_a_second_python_controller_is_refused(daemon):
 def test_the_daemon_opens_services_a_python_client_created_first(unstarted_daemon):
     # The client creates all three services, so they carry the QoS the Python side requested;
     # the daemon refuses anything but its own (IncompatibleQos / OpenService), so this passes
-    # only if dujd_messages' QoS equal daemon/src/io.rs's.
+    # only if the QoS dujd_messages reads from dujd_protocol.json equal messages::qos.
     d = unstarted_daemon
     with d.client() as client:
         assert client.setpoint_publishers() == 0

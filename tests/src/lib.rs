@@ -403,29 +403,11 @@ impl Drop for Scenario {
                 eprintln!("--- dujd stderr:\n{}{}", self.earlier_daemons, daemon.stderr());
             }
         }
-        remove_prefixed(Path::new("/dev/shm"), &self.iceoryx_prefix);
-        remove_prefixed(Path::new("/tmp/iceoryx2"), &self.iceoryx_prefix);
+        messages::testing::remove_iceoryx_files(&self.iceoryx_prefix);
         if std::thread::panicking() {
             eprintln!("scenario files kept in {}", self.dir.display());
         } else {
             let _ = std::fs::remove_dir_all(&self.dir);
-        }
-    }
-}
-
-/// Removes every entry of `dir` (recursively) whose name starts with `prefix`.
-fn remove_prefixed(dir: &Path, prefix: &str) {
-    let Ok(entries) = std::fs::read_dir(dir) else { return };
-    for entry in entries.flatten() {
-        let path = entry.path();
-        if entry.file_name().to_string_lossy().starts_with(prefix) {
-            if path.is_dir() {
-                let _ = std::fs::remove_dir_all(&path);
-            } else {
-                let _ = std::fs::remove_file(&path);
-            }
-        } else if path.is_dir() {
-            remove_prefixed(&path, prefix);
         }
     }
 }

@@ -1,57 +1,59 @@
-//! The daemon's iceoryx2 ports ([`DaemonPorts`]) and a controller's ([`ClientPorts`]).
+//! Typed iceoryx2 ports for both sides of the protocol: [`DaemonPorts`] (command subscriber,
+//! setpoint and status publishers) and [`ControllerPorts`] (command publisher, setpoint and
+//! status subscribers). With these, a Rust controller needs nothing but this crate.
 //!
-//! Three publish-subscribe services per daemon instance (names from [`ServiceNames`]):
+//! Three publish-subscribe services per daemon instance (names from [`ServiceNames`], QoS from
+//! [`crate::qos`]):
 //!
-//! | service          | payload           | publishers         | QoS              |
-//! |------------------|-------------------|--------------------|------------------|
-//! | `pose_command`   | [`PoseCommand`]   | 1 (the controller) | [`COMMAND_QOS`]  |
-//! | `joint_setpoint` | [`JointSetpoint`] | 1 (the daemon)     | [`SETPOINT_QOS`] |
-//! | `loop_status`    | [`LoopStatus`]    | 1 (the daemon)     | [`STATUS_QOS`]   |
+//! | service          | payload           | publishers         | QoS                |
+//! |------------------|-------------------|--------------------|--------------------|
+//! | `pose_command`   | [`PoseCommand`]   | 1 (the controller) | [`Qos::COMMAND`]   |
+//! | `joint_setpoint` | [`JointSetpoint`] | 1 (the daemon)     | [`Qos::SETPOINT`]  |
+//! | `loop_status`    | [`LoopStatus`]    | 1 (the daemon)     | [`Qos::STATUS`]    |
 //!
-//! Opening (`open`) allocates, logs and may fail with a descriptive [`IoError`]; it runs once at
-//! start-up. The per-tick methods (`latest_command`, `publish_setpoint`, `publish_status`, and
-//! the client's) do not lock, format or log, and fail with a fieldless [`PortError`] (wrapped in
-//! [`IoError::Port`]).
+//! Opening (`open`) allocates, logs (through `tracing`) and may fail with a descriptive
+//! [`OpenError`]; it runs once at start-up. The per-tick methods (`latest_command`,
+//! `publish_setpoint`, `publish_status`, and the controller's) do not lock, format or log, and
+//! fail with a fieldless `Copy` [`PortError`], so failing never allocates either.
 //!
-//! # Allocation (measured by `daemon/tests/io_no_alloc.rs` with a counting allocator)
+//! # Allocation (measured by `messages/tests/ports_no_alloc.rs` with a counting allocator)
 //!
 //! - Receiving (`latest_command`, `receive_setpoints`, `latest_status`): no allocation.
 //! - Publishing: exactly one small heap block per call, freed again before the call returns.
 //!   iceoryx2 0.10 creates an `Rc` for every loaned sample (`SampleMutUninit::new` →
 //!   `ChunkMutSharedState::new`); no publish API avoids it (upstream issue
 //!   eclipse-iceoryx/iceoryx2#101). The same-size block is freed and taken again every call, so
-//!   glibc serves it from the thread cache: no lock, no system call, no new page.
+//!   glibc serves it from the thread cache: no lock, no system call, no new page. The daemon's
+//!   loop thread serves it from a preallocated pool instead (`dujd_rt::alloc`).
 //! - The first call that meets a new peer (a controller or monitor that appeared) connects to
-//!   it lazily: tens of allocations on that tick. [`DaemonPorts::update_connections`] does it
+//!   it lazily: tens of allocations on that call. [`DaemonPorts::update_connections`] does it
 //!   ahead, allocation-free when nothing changed; call it in a slot where a tick can afford it.
 //!
 //! # QoS and start-up order
 //!
-//! Either side may start first: both call `open_or_create` with the same [`TopicQos`]. The side
-//! that *creates* a service fixes its QoS; an opener's values are only minimum requirements
-//! (iceoryx2 checks `existing >= requested` for publishers, subscribers, buffer and history, and
-//! equality for safe overflow). A foreign peer (Python, `iox2`) that creates a service first
-//! with iceoryx2's defaults (history 0, buffer 2, 2 publishers) therefore makes our `open` fail
-//! with [`IoError::OpenService`] naming the unmet requirement, or, if only the publisher limit
-//! is looser, with [`IoError::IncompatibleQos`]: `max_publishers == 1` is checked exactly after
+//! Either side may start first: both call `open_or_create` with the protocol's [`Qos`], and
+//! nothing else can be asked for, so two peers built on these ports always agree. The side
+//! that *creates* a service fixes its QoS; an opener's values are only minimum requirements. A
+//! foreign peer (Python, `iox2`) that creates a service first with iceoryx2's defaults
+//! (history 0, buffer 2, 2 publishers) therefore makes `open` fail with
+//! [`OpenError::OpenService`] naming the unmet requirement, or, if only the publisher limit is
+//! looser, with [`OpenError::IncompatibleQos`]: `max_publishers == 1` is checked exactly after
 //! opening, because "one controller" and "one daemon" rest on it.
 //!
 //! # Exclusivity
 //!
 //! Every service admits exactly one publisher. A second daemon on the same names fails to create
-//! the setpoint publisher ([`IoError::AlreadyRunning`]); a second controller fails to create the
-//! command publisher ([`IoError::CommandTopicBusy`]). Both errors name the service and, when
-//! iceoryx2 can tell, the process holding the slot. A crashed holder keeps its slot until its
-//! stale resources are removed, which `open` does first (dead-node clean-up).
+//! the setpoint publisher ([`OpenError::AlreadyRunning`]); a second controller fails to create
+//! the command publisher ([`OpenError::CommandTopicBusy`]). Both errors name the service and,
+//! when iceoryx2 can tell, the process holding the slot. A crashed holder keeps its slot until
+//! its stale resources are removed, which `open` does first (dead-node clean-up).
 //!
 //! # Signals
 //!
-//! iceoryx2 installs its own `SIGINT`/`SIGTERM` handlers, without chaining, the first time a
-//! `Node::wait` or `WaitSet` runs (see [`crate::rt::signal`]). [`DaemonPorts::open`] makes that
-//! happen inside `open` and then restores the daemon's stop handler (chained to iceoryx2's) if
-//! it was installed before, so `rt::install_stop_flag` works whether it is called before or
-//! after `open`, and nothing later replaces it. [`ClientPorts::open`] leaves signals alone: a
-//! controller that never polls iceoryx2 stays stoppable with Ctrl-C.
+//! Opening creates a node, services and ports and never waits on iceoryx2, so it leaves the
+//! process's signal handlers alone (iceoryx2 installs its own only on the first `Node::wait` or
+//! `WaitSet` run): a controller that never polls iceoryx2 stays stoppable with Ctrl-C, and a
+//! stop flag (`dujd_rt::install_stop_flag`) may be installed before or after `open`.
 
 use core::fmt::Debug;
 
@@ -64,13 +66,13 @@ use iceoryx2::service::builder::publish_subscribe::{
     PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
 };
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubService;
-use messages::{JointSetpoint, LoopStatus, PoseCommand, ServiceNames};
 
-use crate::rt::{restore_stop_handlers, RtError};
+use crate::qos::Qos;
+use crate::{JointSetpoint, LoopStatus, PoseCommand, ServiceNames};
 
 /// Where and as whom to open the ports.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct IoConfig {
+pub struct PortConfig {
     /// The three service names.
     pub service_names: ServiceNames,
     /// iceoryx2's `global.prefix` (prefix of every file it creates in `/dev/shm` and `/tmp`):
@@ -81,56 +83,12 @@ pub struct IoConfig {
     pub node_name: String,
 }
 
-impl IoConfig {
+impl PortConfig {
     /// A configuration with iceoryx2's configured prefix.
     pub fn new(service_names: ServiceNames, node_name: impl Into<String>) -> Self {
         Self { service_names, iceoryx_prefix: None, node_name: node_name.into() }
     }
 }
-
-/// The publish-subscribe QoS of one service, requested identically by every dujd peer.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct TopicQos {
-    /// Publishers the service admits (1 for every dujd service: exclusivity rests on it).
-    pub max_publishers: usize,
-    /// Subscribers the service admits.
-    pub max_subscribers: usize,
-    /// Samples a late subscriber receives on connecting.
-    pub history_size: usize,
-    /// The largest subscriber buffer the service admits; our subscribers use exactly this.
-    pub subscriber_max_buffer_size: usize,
-    /// A full subscriber buffer drops its oldest sample (never blocks the publisher).
-    pub enable_safe_overflow: bool,
-}
-
-/// `pose_command`: one controller; the daemon plus a few monitors subscribe; the daemon drains
-/// every tick and keeps the newest, so a small buffer suffices (overflow drops the oldest).
-pub const COMMAND_QOS: TopicQos = TopicQos {
-    max_publishers: 1,
-    max_subscribers: 4,
-    history_size: 1,
-    subscriber_max_buffer_size: 4,
-    enable_safe_overflow: true,
-};
-
-/// `joint_setpoint`: the daemon publishes every tick; up to 8 subscribers, each able to fall
-/// 16 ticks behind before losing setpoints.
-pub const SETPOINT_QOS: TopicQos = TopicQos {
-    max_publishers: 1,
-    max_subscribers: 8,
-    history_size: 1,
-    subscriber_max_buffer_size: 16,
-    enable_safe_overflow: true,
-};
-
-/// `loop_status`: about 10 Hz; readers want the latest.
-pub const STATUS_QOS: TopicQos = TopicQos {
-    max_publishers: 1,
-    max_subscribers: 8,
-    history_size: 1,
-    subscriber_max_buffer_size: 4,
-    enable_safe_overflow: true,
-};
 
 /// A per-tick port operation that failed. Fieldless and `Copy`: failing never allocates.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
@@ -147,10 +105,10 @@ pub enum PortError {
     Send,
 }
 
-/// Opening the ports failed, or a per-tick operation did ([`IoError::Port`]).
+/// Opening the ports failed. Start-up only: the variants carry the names involved.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
-pub enum IoError {
+pub enum OpenError {
     /// The node name is not a valid iceoryx2 node name.
     #[error("invalid iceoryx2 node name {name:?}")]
     InvalidNodeName {
@@ -186,7 +144,7 @@ pub enum IoError {
         source: PublishSubscribeOpenOrCreateError,
     },
     /// The opened service was created (by another peer) with a QoS dujd cannot work with.
-    #[error("service {service:?} was created with {setting} = {found}, dujd needs {required}; another program created it with other settings")]
+    #[error("service {service:?} was created with {setting} = {found}, dujd needs {required}; another program created it with other settings (dujd's QoS: messages::qos, the README's \"Messages\" section)")]
     IncompatibleQos {
         /// The service name.
         service: String,
@@ -229,18 +187,12 @@ pub enum IoError {
         /// iceoryx2's error.
         source: SubscriberCreateError,
     },
-    /// Restoring the daemon's stop handler after iceoryx2 installed its own failed.
-    #[error("restoring the stop-signal handler after opening the iceoryx2 ports failed: {0}")]
-    StopHandler(#[source] RtError),
-    /// A per-tick operation failed.
-    #[error(transparent)]
-    Port(#[from] PortError),
 }
 
-// Start-up errors travel into `anyhow` in the binary.
+// Start-up errors travel into `anyhow` in the binaries.
 const _: fn() = || {
     fn send_sync<T: Send + Sync + 'static>() {}
-    send_sync::<IoError>();
+    send_sync::<OpenError>();
 };
 
 fn open_hint(e: &PublishSubscribeOpenOrCreateError) -> &'static str {
@@ -253,7 +205,7 @@ fn open_hint(e: &PublishSubscribeOpenOrCreateError) -> &'static str {
             | O::DoesNotSupportRequestedAmountOfPublishers
             | O::DoesNotSupportRequestedAmountOfSubscribers
             | O::DoesNotSupportRequestedMinSubscriberBorrowedSamples
-            | O::DoesNotSupportRequestedAmountOfNodes => " (another program created the service with smaller QoS than dujd requests; create it with dujd's TopicQos)",
+            | O::DoesNotSupportRequestedAmountOfNodes => " (another program created the service with smaller QoS than dujd requests; a peer must create it with dujd's QoS: messages::qos, the README's \"Messages\" section)",
             O::IncompatibleOverflowBehavior => " (another program created the service without safe overflow)",
             _ => "",
         },
@@ -267,6 +219,33 @@ fn holder_text(pid: Option<i32>) -> String {
 
 type Svc = ipc::Service;
 
+/// The node and the three services of one daemon instance, opened (or created) with the
+/// protocol's QoS: what both sides share before they create their ports.
+#[derive(Debug)]
+struct Services {
+    command: PubSubService<Svc, PoseCommand, ()>,
+    setpoint: PubSubService<Svc, JointSetpoint, ()>,
+    status: PubSubService<Svc, LoopStatus, ()>,
+    // Last: the node outlives its services (fields drop in declaration order).
+    node: Node<Svc>,
+}
+
+impl Services {
+    /// Removes dead nodes' stale resources, creates the node and opens (or creates) the three
+    /// services. Opening a service touches no port: a second daemon or controller fails later,
+    /// at its publisher.
+    fn open(cfg: &PortConfig) -> Result<Self, OpenError> {
+        let node = create_node(cfg)?;
+        let names = &cfg.service_names;
+        Ok(Self {
+            command: open_topic(&node, &names.command, Qos::COMMAND)?,
+            setpoint: open_topic(&node, &names.setpoint, Qos::SETPOINT)?,
+            status: open_topic(&node, &names.status, Qos::STATUS)?,
+            node,
+        })
+    }
+}
+
 /// The daemon side: command subscriber, setpoint and status publishers.
 ///
 /// Not `Send` (iceoryx2's `ipc::Service` ports hold `Rc`s): open it on the thread that runs the
@@ -276,54 +255,22 @@ pub struct DaemonPorts {
     command_sub: Subscriber<Svc, PoseCommand, ()>,
     setpoint_pub: Publisher<Svc, JointSetpoint, ()>,
     status_pub: Publisher<Svc, LoopStatus, ()>,
-    command_service: PubSubService<Svc, PoseCommand, ()>,
-    setpoint_service: PubSubService<Svc, JointSetpoint, ()>,
-    _status_service: PubSubService<Svc, LoopStatus, ()>,
-    node: Node<Svc>,
+    // After the ports: they drop first.
+    services: Services,
 }
 
 impl DaemonPorts {
     /// Removes dead nodes' stale resources, creates the node, opens (or creates) the three
-    /// services and creates the ports. Start-up only: allocates and logs.
-    ///
-    /// Also settles signal handling (module docs, "Signals"): iceoryx2's handlers are installed
-    /// here, and the daemon's stop handler, if already installed, is restored on top of them.
-    pub fn open(cfg: &IoConfig) -> Result<Self, IoError> {
-        let node = create_node(cfg)?;
-        settle_signal_handlers(&node)?;
+    /// services with the protocol's QoS and creates the ports. Start-up only: allocates and
+    /// logs. A second daemon on the same names gets [`OpenError::AlreadyRunning`].
+    pub fn open(cfg: &PortConfig) -> Result<Self, OpenError> {
+        let services = Services::open(cfg)?;
         let names = &cfg.service_names;
-
-        // The setpoint publisher first: a second daemon fails here, before touching anything.
-        let setpoint_service = open_topic::<JointSetpoint>(&node, &names.setpoint, SETPOINT_QOS)?;
-        let setpoint_pub = setpoint_service.publisher_builder().create().map_err(|source| match source {
-            PublisherCreateError::ExceedsMaxSupportedPublishers => IoError::AlreadyRunning {
-                service: names.setpoint.clone(),
-                holder_pid: publisher_pid(&setpoint_service),
-            },
-            source => IoError::CreatePublisher { service: names.setpoint.clone(), source },
-        })?;
-
-        let status_service = open_topic::<LoopStatus>(&node, &names.status, STATUS_QOS)?;
-        let status_pub = status_service.publisher_builder().create().map_err(|source| match source {
-            PublisherCreateError::ExceedsMaxSupportedPublishers => IoError::AlreadyRunning {
-                service: names.status.clone(),
-                holder_pid: publisher_pid(&status_service),
-            },
-            source => IoError::CreatePublisher { service: names.status.clone(), source },
-        })?;
-
-        let command_service = open_topic::<PoseCommand>(&node, &names.command, COMMAND_QOS)?;
-        let command_sub = create_subscriber(&command_service, &names.command, COMMAND_QOS)?;
-
-        let ports = Self {
-            command_sub,
-            setpoint_pub,
-            status_pub,
-            command_service,
-            setpoint_service,
-            _status_service: status_service,
-            node,
-        };
+        // The setpoint publisher first: a second daemon fails here, before any port exists.
+        let setpoint_pub = create_publisher(&services.setpoint, &names.setpoint, already_running)?;
+        let status_pub = create_publisher(&services.status, &names.status, already_running)?;
+        let command_sub = create_subscriber(&services.command, &names.command, Qos::COMMAND)?;
+        let ports = Self { command_sub, setpoint_pub, status_pub, services };
         // Connect to whatever peers exist now, so the first ticks do not do it.
         ports.update_connections();
         Ok(ports)
@@ -331,25 +278,26 @@ impl DaemonPorts {
 
     /// Drains every pending command and returns a copy of the newest (`None` if none arrived
     /// since the last call). Per tick: no allocation (once connected), no lock, no formatting.
-    pub fn latest_command(&mut self) -> Result<Option<PoseCommand>, IoError> {
-        drain_latest(&self.command_sub).map_err(IoError::Port)
+    pub fn latest_command(&mut self) -> Result<Option<PoseCommand>, PortError> {
+        drain_latest(&self.command_sub)
     }
 
     /// Publishes one setpoint to every connected subscriber. Per tick: one transient heap
     /// block inside iceoryx2 (module docs, "Allocation"), no lock, no formatting.
-    pub fn publish_setpoint(&mut self, setpoint: &JointSetpoint) -> Result<(), IoError> {
-        publish(&self.setpoint_pub, setpoint).map_err(IoError::Port)
+    pub fn publish_setpoint(&mut self, setpoint: &JointSetpoint) -> Result<(), PortError> {
+        publish(&self.setpoint_pub, setpoint)
     }
 
     /// Publishes one loop status; the same costs as [`publish_setpoint`](Self::publish_setpoint).
-    pub fn publish_status(&mut self, status: &LoopStatus) -> Result<(), IoError> {
-        publish(&self.status_pub, status).map_err(IoError::Port)
+    pub fn publish_status(&mut self, status: &LoopStatus) -> Result<(), PortError> {
+        publish(&self.status_pub, status)
     }
 
     /// Connects the ports to peers that appeared since the last call (iceoryx2 otherwise does
     /// it lazily inside the next `send`/`receive`, which allocates on the tick that sees a new
-    /// peer). Allocation-free when nothing changed (it only checks whether the peer list changed); when a peer
-    /// appeared it allocates, so call it where a tick can afford that (e.g. the status slot).
+    /// peer). Allocation-free when nothing changed (it only checks whether the peer list
+    /// changed); when a peer appeared it allocates, so call it where a tick can afford that
+    /// (e.g. the status slot).
     pub fn update_connections(&self) {
         // A failed connection is retried by the next send/receive; nothing to do here.
         let _ = self.setpoint_pub.update_connections();
@@ -359,77 +307,58 @@ impl DaemonPorts {
 
     /// Controllers currently holding the command publisher slot (0 or 1).
     pub fn command_publishers(&self) -> usize {
-        self.command_service.dynamic_config().number_of_publishers()
+        self.services.command.dynamic_config().number_of_publishers()
     }
 
     /// Subscribers currently connected to the setpoint service.
     pub fn setpoint_subscribers(&self) -> usize {
-        self.setpoint_service.dynamic_config().number_of_subscribers()
+        self.services.setpoint.dynamic_config().number_of_subscribers()
     }
 
     /// The iceoryx2 node.
     pub fn node(&self) -> &Node<Svc> {
-        &self.node
+        &self.services.node
     }
 }
 
 /// A controller's side: command publisher, setpoint and status subscribers. Not `Send`, like
 /// [`DaemonPorts`].
 #[derive(Debug)]
-pub struct ClientPorts {
+pub struct ControllerPorts {
     command_pub: Publisher<Svc, PoseCommand, ()>,
     setpoint_sub: Subscriber<Svc, JointSetpoint, ()>,
     status_sub: Subscriber<Svc, LoopStatus, ()>,
-    _command_service: PubSubService<Svc, PoseCommand, ()>,
-    _setpoint_service: PubSubService<Svc, JointSetpoint, ()>,
-    _status_service: PubSubService<Svc, LoopStatus, ()>,
-    node: Node<Svc>,
+    // After the ports: they drop first.
+    services: Services,
 }
 
-impl ClientPorts {
-    /// Opens (or creates) the three services with the daemon's QoS and creates the ports; works
-    /// whether or not the daemon runs yet. A second controller on the same names gets
-    /// [`IoError::CommandTopicBusy`].
-    pub fn open(cfg: &IoConfig) -> Result<Self, IoError> {
-        let node = create_node(cfg)?;
+impl ControllerPorts {
+    /// Removes dead nodes' stale resources, creates the node, opens (or creates) the three
+    /// services with the protocol's QoS and creates the ports; works whether or not the daemon
+    /// runs yet (a daemon that starts later opens the services this created). A second
+    /// controller on the same names gets [`OpenError::CommandTopicBusy`].
+    pub fn open(cfg: &PortConfig) -> Result<Self, OpenError> {
+        let services = Services::open(cfg)?;
         let names = &cfg.service_names;
-
-        let command_service = open_topic::<PoseCommand>(&node, &names.command, COMMAND_QOS)?;
-        let command_pub = command_service.publisher_builder().create().map_err(|source| match source {
-            PublisherCreateError::ExceedsMaxSupportedPublishers => IoError::CommandTopicBusy {
-                service: names.command.clone(),
-                holder_pid: publisher_pid(&command_service),
-            },
-            source => IoError::CreatePublisher { service: names.command.clone(), source },
-        })?;
-
-        let setpoint_service = open_topic::<JointSetpoint>(&node, &names.setpoint, SETPOINT_QOS)?;
-        let setpoint_sub = create_subscriber(&setpoint_service, &names.setpoint, SETPOINT_QOS)?;
-        let status_service = open_topic::<LoopStatus>(&node, &names.status, STATUS_QOS)?;
-        let status_sub = create_subscriber(&status_service, &names.status, STATUS_QOS)?;
-
-        let ports = Self {
-            command_pub,
-            setpoint_sub,
-            status_sub,
-            _command_service: command_service,
-            _setpoint_service: setpoint_service,
-            _status_service: status_service,
-            node,
-        };
+        let command_pub = create_publisher(&services.command, &names.command, command_topic_busy)?;
+        let setpoint_sub = create_subscriber(&services.setpoint, &names.setpoint, Qos::SETPOINT)?;
+        let status_sub = create_subscriber(&services.status, &names.status, Qos::STATUS)?;
+        let ports = Self { command_pub, setpoint_sub, status_sub, services };
         ports.update_connections();
         Ok(ports)
     }
 
-    /// Publishes one command.
-    pub fn publish_command(&mut self, command: &PoseCommand) -> Result<(), IoError> {
-        publish(&self.command_pub, command).map_err(IoError::Port)
+    /// Publishes one command (stamp it with [`monotonic_now_ns`](crate::clock::monotonic_now_ns)).
+    /// One transient heap block inside iceoryx2, like every publish (module docs).
+    pub fn publish_command(&mut self, command: &PoseCommand) -> Result<(), PortError> {
+        publish(&self.command_pub, command)
     }
 
-    /// Calls `f` on every pending setpoint, oldest first; returns how many there were.
-    pub fn receive_setpoints(&mut self, mut f: impl FnMut(&JointSetpoint)) -> Result<usize, IoError> {
+    /// Calls `f` on every pending setpoint, oldest first; returns how many there were. No
+    /// allocation once connected.
+    pub fn receive_setpoints(&mut self, mut f: impl FnMut(&JointSetpoint)) -> Result<usize, PortError> {
         let mut n = 0;
-        while let Some(sample) = self.setpoint_sub.receive().map_err(|_| IoError::Port(PortError::Receive))? {
+        while let Some(sample) = self.setpoint_sub.receive().map_err(|_| PortError::Receive)? {
             f(sample.payload());
             n += 1;
         }
@@ -437,8 +366,8 @@ impl ClientPorts {
     }
 
     /// Drains pending status messages and returns the newest (`None` if none arrived).
-    pub fn latest_status(&mut self) -> Result<Option<LoopStatus>, IoError> {
-        drain_latest(&self.status_sub).map_err(IoError::Port)
+    pub fn latest_status(&mut self) -> Result<Option<LoopStatus>, PortError> {
+        drain_latest(&self.status_sub)
     }
 
     /// See [`DaemonPorts::update_connections`].
@@ -448,44 +377,41 @@ impl ClientPorts {
         let _ = self.status_sub.update_connections();
     }
 
+    /// The pid of the process holding the setpoint publisher slot, i.e. the daemon answering
+    /// (a dead daemon's until the next node removes its resources); `None` if there is none or
+    /// iceoryx2 cannot tell. Reads shared memory and allocates nothing, but walks the
+    /// publisher list: call it about once a second, not per setpoint.
+    pub fn setpoint_publisher_pid(&self) -> Option<i32> {
+        publisher_pid(&self.services.setpoint)
+    }
+
     /// The iceoryx2 node.
     pub fn node(&self) -> &Node<Svc> {
-        &self.node
+        &self.services.node
     }
-}
-
-/// Has iceoryx2 install its signal handlers now (its singleton is created by the first
-/// termination poll, which a zero-length `Node::wait` performs), then puts ours back on top.
-fn settle_signal_handlers(node: &Node<Svc>) -> Result<(), IoError> {
-    debug_assert_eq!(node.signal_handling_mode(), SignalHandlingMode::HandleTerminationRequests);
-    // The result only says whether a signal was recorded; none can be, as iceoryx2's handler
-    // did not exist before this call.
-    let _ = node.wait(core::time::Duration::ZERO);
-    restore_stop_handlers().map_err(IoError::StopHandler)?;
-    Ok(())
 }
 
 /// The iceoryx2 configuration for `cfg`: the global one (config file lookup), with the prefix
 /// replaced when one is given.
-fn iceoryx_config(cfg: &IoConfig) -> Result<Config, IoError> {
+fn iceoryx_config(cfg: &PortConfig) -> Result<Config, OpenError> {
     let mut config = Config::global_config().clone();
     if let Some(prefix) = &cfg.iceoryx_prefix {
         config.global.prefix = FileName::new(prefix.as_bytes())
-            .map_err(|_| IoError::InvalidPrefix { prefix: prefix.clone() })?;
+            .map_err(|_| OpenError::InvalidPrefix { prefix: prefix.clone() })?;
     }
     Ok(config)
 }
 
-fn create_node(cfg: &IoConfig) -> Result<Node<Svc>, IoError> {
+fn create_node(cfg: &PortConfig) -> Result<Node<Svc>, OpenError> {
     let config = iceoryx_config(cfg)?;
     remove_dead_nodes(&config);
     let name = NodeName::new(&cfg.node_name)
-        .map_err(|_| IoError::InvalidNodeName { name: cfg.node_name.clone() })?;
+        .map_err(|_| OpenError::InvalidNodeName { name: cfg.node_name.clone() })?;
     NodeBuilder::new()
         .name(&name)
         .config(&config)
         .create::<Svc>()
-        .map_err(|source| IoError::NodeCreate { node: cfg.node_name.clone(), source })
+        .map_err(|source| OpenError::NodeCreate { node: cfg.node_name.clone(), source })
 }
 
 /// Removes the stale resources of nodes whose process died (so a crashed daemon's or
@@ -519,26 +445,30 @@ fn remove_dead_nodes(config: &Config) {
     }
 }
 
+/// Opens or creates a service with `qos`, every value set (none left to iceoryx2's configured
+/// defaults), and checks the one value iceoryx2 only checks as a minimum but dujd needs exactly.
 fn open_topic<T: Debug + ZeroCopySend>(
     node: &Node<Svc>,
     name: &str,
-    qos: TopicQos,
-) -> Result<PubSubService<Svc, T, ()>, IoError> {
+    qos: Qos,
+) -> Result<PubSubService<Svc, T, ()>, OpenError> {
     let service_name =
-        ServiceName::new(name).map_err(|_| IoError::InvalidServiceName { name: name.to_owned() })?;
+        ServiceName::new(name).map_err(|_| OpenError::InvalidServiceName { name: name.to_owned() })?;
     let service = node
         .service_builder(&service_name)
         .publish_subscribe::<T>()
         .max_publishers(qos.max_publishers)
         .max_subscribers(qos.max_subscribers)
+        .max_nodes(qos.max_nodes)
         .history_size(qos.history_size)
         .subscriber_max_buffer_size(qos.subscriber_max_buffer_size)
+        .subscriber_max_borrowed_samples(qos.subscriber_max_borrowed_samples)
         .enable_safe_overflow(qos.enable_safe_overflow)
         .open_or_create()
-        .map_err(|source| IoError::OpenService { service: name.to_owned(), source })?;
+        .map_err(|source| OpenError::OpenService { service: name.to_owned(), source })?;
     let found = service.static_config().max_publishers();
     if found != qos.max_publishers {
-        return Err(IoError::IncompatibleQos {
+        return Err(OpenError::IncompatibleQos {
             service: name.to_owned(),
             setting: "max_publishers",
             required: qos.max_publishers,
@@ -548,16 +478,38 @@ fn open_topic<T: Debug + ZeroCopySend>(
     Ok(service)
 }
 
+/// The error for a taken setpoint or status publisher slot: another daemon runs.
+fn already_running(service: String, holder_pid: Option<i32>) -> OpenError {
+    OpenError::AlreadyRunning { service, holder_pid }
+}
+
+/// The error for a taken command publisher slot: another controller runs.
+fn command_topic_busy(service: String, holder_pid: Option<i32>) -> OpenError {
+    OpenError::CommandTopicBusy { service, holder_pid }
+}
+
+/// Creates the one publisher of a service; a taken slot becomes `busy(service, holder pid)`.
+fn create_publisher<T: Debug + ZeroCopySend>(
+    service: &PubSubService<Svc, T, ()>,
+    name: &str,
+    busy: fn(String, Option<i32>) -> OpenError,
+) -> Result<Publisher<Svc, T, ()>, OpenError> {
+    service.publisher_builder().create().map_err(|source| match source {
+        PublisherCreateError::ExceedsMaxSupportedPublishers => busy(name.to_owned(), publisher_pid(service)),
+        source => OpenError::CreatePublisher { service: name.to_owned(), source },
+    })
+}
+
 fn create_subscriber<T: Debug + ZeroCopySend>(
     service: &PubSubService<Svc, T, ()>,
     name: &str,
-    qos: TopicQos,
-) -> Result<Subscriber<Svc, T, ()>, IoError> {
+    qos: Qos,
+) -> Result<Subscriber<Svc, T, ()>, OpenError> {
     service
         .subscriber_builder()
         .buffer_size(qos.subscriber_max_buffer_size)
         .create()
-        .map_err(|source| IoError::CreateSubscriber { service: name.to_owned(), source })
+        .map_err(|source| OpenError::CreateSubscriber { service: name.to_owned(), source })
 }
 
 /// The pid of the process holding a service's (first) publisher slot.

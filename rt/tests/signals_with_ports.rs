@@ -1,22 +1,21 @@
-//! The daemon's stop flag in a real process: it survives `DaemonPorts::open` whichever comes
-//! first, iceoryx2 still sees the signals, and a signal ends the loop thread's sleep at once.
+//! The stop flag in a real process beside dujd's iceoryx2 ports (`messages::ports`): opening
+//! them leaves it in place, iceoryx2 still sees the signals, and a signal ends the loop
+//! thread's sleep at once.
 //!
 //! Signal dispositions are process-wide, so the story is one sequential test (each test binary
 //! is its own process).
 
-mod io_support;
-
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 
-use dujd::io::{ClientPorts, DaemonPorts};
-use dujd::rt::{
+use dujd_rt::{
     install_stop_flag, raise_stop_signal, send_stop_signal_to, stop_handlers_installed, stop_requested,
     Clock, MonotonicClock, StopSignal,
 };
 use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::prelude::*;
-use io_support::TestEnv;
+use messages::ports::{ControllerPorts, DaemonPorts};
+use messages::testing::TestEnv;
 
 #[test]
 fn the_stop_flag_installed_before_the_ports_survives_them_and_chains_to_iceoryx2() {
@@ -24,7 +23,7 @@ fn the_stop_flag_installed_before_the_ports_survives_them_and_chains_to_iceoryx2
     let flag = install_stop_flag().unwrap();
     assert!(stop_handlers_installed().unwrap(), "installed at once, on top of iceoryx2's");
 
-    let _client = ClientPorts::open(&env.config("ctl")).unwrap();
+    let _client = ControllerPorts::open(&env.config("ctl")).unwrap();
     let _daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
     assert!(stop_handlers_installed().unwrap(), "still ours after DaemonPorts::open");
 

@@ -1,4 +1,9 @@
-//! Configuration: TOML files → validated types.
+//! `dujd-config`: the files dujd's processes share. The crate root is the manipulator
+//! configuration (TOML files → validated types), which the daemon runs on and a controller
+//! reads for the same geometry, limits and names; [`trajectory`] is the trajectory file format
+//! (CSV) that `dujd make-trajectory` writes and `duj-client replay`/`soak` read. Neither
+//! depends on the daemon: a controller needs this crate, `messages` (the protocol) and
+//! `kinematics`, nothing else.
 //!
 //! `RawConfig` mirrors the file (`deny_unknown_fields`, kebab-case keys, so a typo is an
 //! error); [`RawConfig::validate`] checks every value positively (so NaN fails) and returns a
@@ -10,6 +15,8 @@
 
 use std::fmt;
 use std::path::{Path, PathBuf};
+
+pub mod trajectory;
 
 use kinematics::{
     Arm, DampingSchedule, JointLimit, JointLimits, Joints, Manipulator, Solver, SolverOptions, Wrist,

@@ -3,8 +3,9 @@
 //! The loop never reads time any other way, so injecting a [`MockClock`] makes every timing
 //! decision (pacing, skipped periods, stale commands) reproducible in a test.
 //!
-//! All times are `CLOCK_MONOTONIC` nanoseconds: the clock every process on the host shares, so
-//! a controller's command stamp ([`monotonic_now_ns`]) and the daemon's clock are comparable.
+//! All times are `CLOCK_MONOTONIC` nanoseconds: the protocol's stamp clock
+//! ([`messages::clock`], re-exported as [`monotonic_now_ns`]), which every process on the host
+//! shares, so a controller's command stamp and the daemon's clock are comparable.
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -20,13 +21,7 @@ pub trait Clock {
     fn sleep_until_ns(&mut self, deadline_ns: u64);
 }
 
-/// `CLOCK_MONOTONIC` now, ns. Cheap (vDSO, no system call); what controllers use for
-/// [`PoseCommand::stamp_ns`](messages::PoseCommand::stamp_ns).
-pub fn monotonic_now_ns() -> u64 {
-    let ts = rustix::time::clock_gettime(rustix::time::ClockId::Monotonic);
-    // Monotonic time starts at boot: both fields are non-negative.
-    (ts.tv_sec as u64) * NS_PER_S + ts.tv_nsec as u64
-}
+pub use messages::clock::monotonic_now_ns;
 
 /// The host's `CLOCK_MONOTONIC`; sleeps with `clock_nanosleep(TIMER_ABSTIME)` (both through
 /// `rustix`, without `unsafe`).

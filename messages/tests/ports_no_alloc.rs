@@ -18,16 +18,14 @@
 //! The allocator needs `unsafe` (`GlobalAlloc` is an unsafe trait): allowed in this file only.
 #![allow(unsafe_code)]
 
-mod io_support;
-
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
 
-use dujd::io::{ClientPorts, DaemonPorts};
 use iceoryx2::prelude::*;
-use io_support::TestEnv;
+use messages::ports::{ControllerPorts, DaemonPorts};
+use messages::testing::TestEnv;
 use messages::{JointSetpoint, LoopStatus, PoseCommand};
 
 /// What is being measured on the current thread (0 = nothing).
@@ -148,7 +146,7 @@ fn command(seq: u64) -> PoseCommand {
 }
 
 /// One round trip with every call measured in its own section.
-fn round_trip(daemon: &mut DaemonPorts, client: &mut ClientPorts, seq: u64) {
+fn round_trip(daemon: &mut DaemonPorts, client: &mut ControllerPorts, seq: u64) {
     measured(Section::PublishCommand, || client.publish_command(&command(seq))).unwrap();
     let got = measured(Section::LatestCommand, || daemon.latest_command()).unwrap();
     assert_eq!(got.map(|c| c.seq), Some(seq));
@@ -168,7 +166,7 @@ fn after_warm_up_receives_never_allocate_and_each_send_takes_one_transient_block
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let env = TestEnv::new("noalloc");
     let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
-    let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
+    let mut client = ControllerPorts::open(&env.config("ctl")).unwrap();
 
     for seq in 1..=100 {
         round_trip(&mut daemon, &mut client, seq);
@@ -203,7 +201,7 @@ fn meeting_a_new_peer_allocates_on_that_call_unless_connections_are_updated_firs
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let env = TestEnv::new("newsub");
     let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
-    let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
+    let mut client = ControllerPorts::open(&env.config("ctl")).unwrap();
     for seq in 1..=100 {
         round_trip(&mut daemon, &mut client, seq);
     }
@@ -259,7 +257,7 @@ fn meeting_a_new_peer_allocates_on_that_call_unless_connections_are_updated_firs
 
     // A controller restarting: the daemon's subscriber meets a new publisher.
     drop(client);
-    let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
+    let mut client = ControllerPorts::open(&env.config("ctl")).unwrap();
     measured(Section::Other, || client.publish_command(&command(1))).unwrap();
     reset();
     let got = measured(Section::LatestCommand, || daemon.latest_command()).unwrap();
@@ -270,7 +268,7 @@ fn meeting_a_new_peer_allocates_on_that_call_unless_connections_are_updated_firs
     );
     // The same with update_connections first.
     drop(client);
-    let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
+    let mut client = ControllerPorts::open(&env.config("ctl")).unwrap();
     measured(Section::Other, || client.publish_command(&command(1))).unwrap();
     measured(Section::Other, || daemon.update_connections());
     reset();

@@ -1,34 +1,42 @@
 #![allow(unsafe_code)]
-//! Real-time plumbing: the clock, the fixed-rate wait, thread and memory set-up, stop signals.
+//! `dujd-rt`: the OS plumbing of dujd's processes. The daemon's loop uses all of it; a
+//! controller (`duj-client`) uses the stop flag, `SCHED_FIFO`, the timer slack and [`term`].
+//! It is a crate of its own so that a controller needs neither the daemon crate nor a copy of
+//! these functions.
 //!
-//! This module is the only place in the daemon with `unsafe` (each block carries a
-//! `// SAFETY:` comment): every OS call the daemon makes lives here behind a safe function,
-//! through `rustix` (clock, sleep, CPU, mlock, timer slack: no `unsafe`), `signal-hook` (the
-//! stop handler) or, where neither has the call, libc (`SCHED_FIFO`, `sigaction` queries,
-//! `pthread_kill`, the allocator's `malloc`/`free`).
+//! This crate is the only place in dujd's programs with `unsafe` (each block carries a
+//! `// SAFETY:` comment; the daemon and the client deny `unsafe_code`): every OS call lives
+//! here behind a safe function, through `rustix` (clock, sleep, CPU, mlock, timer slack: no
+//! `unsafe`), `signal-hook` (the stop handler) or, where neither has the call, libc
+//! (`SCHED_FIFO`, `sigaction` queries, `pthread_kill`, the allocator's `malloc`/`free`).
 //!
-//! - [`clock`]: the [`Clock`] trait, [`MonotonicClock`] (`CLOCK_MONOTONIC`, absolute-deadline
-//!   `clock_nanosleep`) and [`MockClock`] so tests drive time deterministically.
+//! - [`clock`]: the [`Clock`] trait, [`MonotonicClock`] (the protocol's stamp clock,
+//!   [`messages::clock`], with absolute-deadline `clock_nanosleep`) and [`MockClock`] so tests
+//!   drive time deterministically.
 //! - [`pacer`]: [`Pacer`], absolute-deadline periodic scheduling that skips (and counts) missed
 //!   periods after an overrun instead of bursting.
 //! - [`thread`]: pinning, `SCHED_FIFO`, `mlockall`, stack prefaulting, timer slack. Each returns
 //!   an [`RtError`] naming what was attempted and the errno; the caller decides whether a
 //!   failure is a warning (a developer laptop) or fatal (a production host).
 //! - [`signal`]: a `SIGINT`/`SIGTERM` stop flag that coexists with iceoryx2's own handlers
-//!   (read [`signal`]'s docs for the order of start-up this requires).
+//!   (read [`signal`]'s docs for why it works in any order with the iceoryx2 ports).
+//! - [`alloc`]: `dujd`'s global allocator, with a block pool for the loop thread.
+//! - [`term`]: every process's output: colour only on a terminal, iceoryx2's log quiet below
+//!   warnings. Not real-time, but process set-up that both binaries run first thing in `main`.
 
 pub mod alloc;
 pub mod clock;
 pub mod pacer;
 pub mod signal;
+pub mod term;
 pub mod thread;
 
 pub use alloc::RtPoolAllocator;
 pub use clock::{monotonic_now_ns, Clock, MockClock, MonotonicClock};
 pub use pacer::{Pacer, Wake};
 pub use signal::{
-    install_stop_flag, raise_stop_signal, restore_stop_handlers, send_stop_signal_to,
-    stop_handlers_installed, stop_requested, stop_signal_disposition, SignalDisposition, StopSignal,
+    install_stop_flag, raise_stop_signal, send_stop_signal_to, stop_handlers_installed, stop_requested,
+    stop_signal_disposition, SignalDisposition, StopSignal,
 };
 pub use thread::{
     current_cpu, lock_memory, pin_current_thread, prefault_stack, set_fifo_priority, set_timer_slack_ns,

@@ -13,7 +13,7 @@
 //! `SIGINT`/`SIGTERM`). Creating nodes, services and ports does not touch it, nor does any
 //! call under `SignalHandlingMode::Disabled`. After it exists it never installs again.
 //!
-//! Consequences, verified in `daemon/tests/rt_signals_iceoryx2.rs`:
+//! Consequences, verified in `rt/tests/signals_iceoryx2.rs`:
 //! - After the first `Node::wait`/`WaitSet` run, `SIGINT`/`SIGTERM` (and, by the source,
 //!   `SIGQUIT`, `SIGTSTP`) no longer terminate the process: they are only recorded, and only a
 //!   program that polls iceoryx2 notices.
@@ -31,14 +31,13 @@
 //! A termination signal iceoryx2 had recorded before the call sets the flag too.
 //!
 //! The cost: a process that calls [`install_stop_flag`] has iceoryx2's handlers for the other
-//! signals above as well (Ctrl-Z and Ctrl-\ are recorded, not acted on), which the daemon had
-//! anyway from `DaemonPorts::open`, and which a controller that wants Ctrl-C to end its run
-//! with a report accepts.
+//! signals above as well (Ctrl-Z and Ctrl-\ are recorded, not acted on), which a daemon
+//! accepts, and so does a controller that wants Ctrl-C to end its run with a report.
 //!
-//! `DaemonPorts::open` has iceoryx2 install its handlers (a zero-length `Node::wait`) and calls
-//! [`restore_stop_handlers`]: in either order, our handler ends up on top. Check
-//! [`stop_handlers_installed`] once start-up is complete; `false` means a third party replaced
-//! the handler, which `signal-hook` cannot undo.
+//! The iceoryx2 ports of [`messages::ports`] create nodes, services and ports only and never
+//! wait, so they leave signals alone: the stop flag may be installed before or after opening
+//! them (`rt/tests/signals_with_ports.rs`). Check [`stop_handlers_installed`] once start-up is
+//! complete; `false` means a third party replaced the handler, which `signal-hook` cannot undo.
 //!
 //! `signal-hook`'s handler stores to the flag (async-signal-safe) and saves and restores
 //! `errno`. A blocking `clock_nanosleep` in the thread that receives the signal returns `EINTR`
@@ -137,16 +136,6 @@ fn current_handler(sig: StopSignal, what: &'static str) -> Result<usize> {
 pub fn install_stop_flag() -> Result<&'static AtomicBool> {
     INSTALLED.get_or_init(install_once).clone()?;
     Ok(&STOP)
-}
-
-/// Returns whether [`install_stop_flag`] was called before. For code that makes iceoryx2
-/// install its handlers (`DaemonPorts::open`): since the stop handler is installed on top of
-/// iceoryx2's, iceoryx2 cannot have replaced it and there is nothing to restore.
-pub fn restore_stop_handlers() -> Result<bool> {
-    match INSTALLED.get() {
-        None => Ok(false),
-        Some(result) => result.clone().map(|_| true),
-    }
 }
 
 /// Whether a stop signal has arrived since [`install_stop_flag`] (or since the flag was last

@@ -3,8 +3,8 @@
 
 use std::path::Path;
 
-use dujd::config::Config;
-use dujd::trajectory::Trajectory;
+use dujd_config::trajectory::Trajectory;
+use dujd_config::Config;
 use kinematics::{jacobian_det, Method, Pose, Solutions};
 
 fn root() -> &'static Path {

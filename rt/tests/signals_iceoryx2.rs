@@ -1,22 +1,20 @@
 //! What iceoryx2 0.10 itself does to `SIGINT`/`SIGTERM` (it replaces the handler it finds on its
-//! first wait), and that `install_stop_flag` after it chains to iceoryx2's handler. No dujd ports here: this pins down the library behaviour that
-//! `dujd::rt::signal` and `DaemonPorts::open` are built around.
+//! first wait), and that `install_stop_flag` after it chains to iceoryx2's handler. No dujd
+//! ports here: this pins down the library behaviour that `dujd_rt::signal` is built around.
 //!
 //! iceoryx2 installs its handlers once per process, so the story is one sequential test (each
 //! test binary is its own process).
 
-mod io_support;
-
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 
-use dujd::rt::{
+use dujd_rt::{
     install_stop_flag, raise_stop_signal, stop_handlers_installed, stop_requested, stop_signal_disposition,
     SignalDisposition, StopSignal,
 };
 use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::prelude::*;
-use io_support::TestEnv;
+use messages::testing::TestEnv;
 
 fn disposition() -> SignalDisposition {
     stop_signal_disposition(StopSignal::Interrupt).unwrap()

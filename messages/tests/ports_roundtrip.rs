@@ -1,17 +1,16 @@
-//! `DaemonPorts` and `ClientPorts` through real iceoryx2 in one process: round trips,
+//! `DaemonPorts` and `ControllerPorts` through real iceoryx2 in one process: round trips,
 //! newest-command semantics, exclusivity errors, start-up order and QoS compatibility.
 //!
 //! Every test has its own service prefix and iceoryx2 prefix (`io_support::TestEnv`), whose
 //! files are removed at teardown.
 
-mod io_support;
-
 use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 
-use dujd::io::{ClientPorts, DaemonPorts, IoError, SETPOINT_QOS};
 use iceoryx2::prelude::*;
-use io_support::{leftover_files, TestEnv};
+use messages::ports::{ControllerPorts, DaemonPorts, OpenError};
+use messages::qos::Qos;
+use messages::testing::{leftover_iceoryx_files, TestEnv};
 use messages::{JointSetpoint, LoopStatus, PoseCommand, SetpointStatus};
 
 fn command(seq: u64) -> PoseCommand {
@@ -27,7 +26,7 @@ fn command(seq: u64) -> PoseCommand {
 fn commands_setpoints_and_status_round_trip() {
     let env = TestEnv::new("rt");
     let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
-    let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
+    let mut client = ControllerPorts::open(&env.config("ctl")).unwrap();
 
     assert_eq!(daemon.latest_command().unwrap(), None);
     client.publish_command(&command(7)).unwrap();
@@ -68,7 +67,7 @@ fn commands_setpoints_and_status_round_trip() {
 fn latest_command_returns_the_newest_of_several() {
     let env = TestEnv::new("newest");
     let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
-    let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
+    let mut client = ControllerPorts::open(&env.config("ctl")).unwrap();
 
     for seq in 1..=3 {
         client.publish_command(&command(seq)).unwrap();
@@ -87,8 +86,8 @@ fn latest_command_returns_the_newest_of_several() {
 fn setpoints_arrive_in_order_up_to_the_subscriber_buffer() {
     let env = TestEnv::new("order");
     let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
-    let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
-    let n = SETPOINT_QOS.subscriber_max_buffer_size as u64;
+    let mut client = ControllerPorts::open(&env.config("ctl")).unwrap();
+    let n = Qos::SETPOINT.subscriber_max_buffer_size as u64;
     for seq in 1..=n {
         daemon.publish_setpoint(&JointSetpoint { seq, ..JointSetpoint::default() }).unwrap();
     }
@@ -100,10 +99,10 @@ fn setpoints_arrive_in_order_up_to_the_subscriber_buffer() {
 #[test]
 fn a_second_controller_gets_command_topic_busy_naming_the_service() {
     let env = TestEnv::new("busy");
-    let _first = ClientPorts::open(&env.config("ctl")).unwrap();
-    let err = ClientPorts::open(&env.config("ctl2")).unwrap_err();
+    let _first = ControllerPorts::open(&env.config("ctl")).unwrap();
+    let err = ControllerPorts::open(&env.config("ctl2")).unwrap_err();
     match &err {
-        IoError::CommandTopicBusy { service, holder_pid } => {
+        OpenError::CommandTopicBusy { service, holder_pid } => {
             assert_eq!(service, &env.names.command);
             assert_eq!(*holder_pid, Some(std::process::id() as i32));
         }
@@ -120,7 +119,7 @@ fn a_second_daemon_gets_already_running_naming_the_service() {
     let _first = DaemonPorts::open(&env.config("dujd")).unwrap();
     let err = DaemonPorts::open(&env.config("dujd")).unwrap_err();
     match &err {
-        IoError::AlreadyRunning { service, holder_pid } => {
+        OpenError::AlreadyRunning { service, holder_pid } => {
             assert_eq!(service, &env.names.setpoint);
             assert_eq!(*holder_pid, Some(std::process::id() as i32));
         }
@@ -134,7 +133,7 @@ fn a_second_daemon_gets_already_running_naming_the_service() {
 #[test]
 fn a_controller_started_before_the_daemon_connects_once_it_runs() {
     let env = TestEnv::new("early");
-    let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
+    let mut client = ControllerPorts::open(&env.config("ctl")).unwrap();
     client.publish_command(&command(1)).unwrap();
     let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
     // History 1: the daemon connected after the command was sent and still gets it (iceoryx2
@@ -150,7 +149,7 @@ fn a_controller_started_before_the_daemon_connects_once_it_runs() {
 #[test]
 fn a_daemon_restarted_under_a_running_controller_reconnects() {
     let env = TestEnv::new("restart");
-    let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
+    let mut client = ControllerPorts::open(&env.config("ctl")).unwrap();
     {
         let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
         client.publish_command(&command(1)).unwrap();
@@ -178,6 +177,40 @@ fn services_carry_the_protocol_type_names() {
 }
 
 #[test]
+fn services_a_controller_creates_carry_every_value_of_the_protocol_qos() {
+    let env = TestEnv::new("qos");
+    let _controller = ControllerPorts::open(&env.config("ctl")).unwrap();
+    let node = NodeBuilder::new().config(&env.iceoryx_config()).create::<ipc::Service>().unwrap();
+    let open = |name: &str| {
+        node.service_builder(&name.try_into().unwrap()).publish_subscribe::<JointSetpoint>().open().unwrap()
+    };
+    let setpoint = open(&env.names.setpoint);
+    let c = setpoint.static_config();
+    let got = (
+        c.max_publishers(),
+        c.max_subscribers(),
+        c.max_nodes(),
+        c.history_size(),
+        c.subscriber_max_buffer_size(),
+        c.subscriber_max_borrowed_samples(),
+        c.has_safe_overflow(),
+    );
+    let q = Qos::SETPOINT;
+    let want = (
+        q.max_publishers,
+        q.max_subscribers,
+        q.max_nodes,
+        q.history_size,
+        q.subscriber_max_buffer_size,
+        q.subscriber_max_borrowed_samples,
+        q.enable_safe_overflow,
+    );
+    assert_eq!(got, want);
+    // And the daemon, starting second, accepts what the controller created.
+    let _daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
+}
+
+#[test]
 fn a_service_created_by_a_peer_with_iceoryx2_defaults_is_refused_with_the_unmet_requirement() {
     let env = TestEnv::new("defaults");
     let node = NodeBuilder::new().config(&env.iceoryx_config()).create::<ipc::Service>().unwrap();
@@ -189,11 +222,12 @@ fn a_service_created_by_a_peer_with_iceoryx2_defaults_is_refused_with_the_unmet_
         .unwrap();
     let err = DaemonPorts::open(&env.config("dujd")).unwrap_err();
     assert!(
-        matches!(&err, IoError::OpenService { service, .. } if service == &env.names.setpoint),
+        matches!(&err, OpenError::OpenService { service, .. } if service == &env.names.setpoint),
         "{err:?}"
     );
     let msg = err.to_string();
     assert!(msg.contains("smaller QoS"), "{msg}");
+    assert!(msg.contains("messages::qos"), "the error says where the protocol QoS is: {msg}");
 }
 
 #[test]
@@ -211,9 +245,9 @@ fn a_service_admitting_two_publishers_is_refused_because_exclusivity_rests_on_on
         .enable_safe_overflow(true)
         .create()
         .unwrap();
-    let err = ClientPorts::open(&env.config("ctl")).unwrap_err();
+    let err = ControllerPorts::open(&env.config("ctl")).unwrap_err();
     match err {
-        IoError::IncompatibleQos { setting, required, found, .. } => {
+        OpenError::IncompatibleQos { setting, required, found, .. } => {
             assert_eq!((setting, required, found), ("max_publishers", 1, 2))
         }
         other => panic!("expected IncompatibleQos, got {other:?}"),
@@ -238,7 +272,7 @@ fn invalid_node_names_and_prefixes_are_refused() {
     let env = TestEnv::new("invalid");
     let mut cfg = env.config("dujd");
     cfg.iceoryx_prefix = Some("a/b".into());
-    assert!(matches!(DaemonPorts::open(&cfg), Err(IoError::InvalidPrefix { .. })));
+    assert!(matches!(DaemonPorts::open(&cfg), Err(OpenError::InvalidPrefix { .. })));
 }
 
 #[test]
@@ -248,12 +282,12 @@ fn teardown_leaves_no_files_of_the_prefix() {
         let env = TestEnv::new("clean");
         prefix = env.iox_prefix.clone();
         let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
-        let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
+        let mut client = ControllerPorts::open(&env.config("ctl")).unwrap();
         client.publish_command(&command(1)).unwrap();
         daemon.latest_command().unwrap();
         drop((daemon, client));
     }
-    assert_eq!(leftover_files(&prefix), Vec::<String>::new());
+    assert_eq!(leftover_iceoryx_files(&prefix), Vec::<String>::new());
 }
 
 /// Run by `a_crashed_daemon_frees_its_slot_for_the_next_one` in a child process.
@@ -294,7 +328,7 @@ fn a_crashed_daemon_frees_its_slot_for_the_next_one() {
     }
 
     match DaemonPorts::open(&env.config("dujd")) {
-        Err(IoError::AlreadyRunning { holder_pid, .. }) => {
+        Err(OpenError::AlreadyRunning { holder_pid, .. }) => {
             assert_eq!(holder_pid, Some(child.id() as i32))
         }
         other => panic!("expected AlreadyRunning while the child lives, got {other:?}"),
@@ -304,7 +338,7 @@ fn a_crashed_daemon_frees_its_slot_for_the_next_one() {
     child.wait().unwrap();
 
     let mut daemon = DaemonPorts::open(&env.config("dujd")).expect("slot freed by dead-node clean-up");
-    let mut client = ClientPorts::open(&env.config("ctl")).unwrap();
+    let mut client = ControllerPorts::open(&env.config("ctl")).unwrap();
     client.publish_command(&command(5)).unwrap();
     assert_eq!(daemon.latest_command().unwrap(), Some(command(5)));
 }

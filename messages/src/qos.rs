@@ -1,0 +1,163 @@
+//! The quality of service of dujd's three services, as data: part of the protocol like the
+//! payload layouts.
+//!
+//! iceoryx2 fixes a service's QoS when the service is *created*, by whichever peer comes first;
+//! a peer that *opens* it later only states minimum requirements (iceoryx2 checks
+//! `existing >= requested` for publishers, subscribers, nodes, buffer, borrowed samples and
+//! history, and equality for safe overflow). So every peer that may start first, the daemon
+//! and every controller, must create the services with exactly these values. A peer that
+//! creates one with iceoryx2's defaults (history 0, buffer 2, 2 publishers) stops the daemon
+//! from starting (`DoesNotSupportRequestedMinBufferSize`, ...).
+//!
+//! [`ports`](crate::ports) opens every service with these values and nothing else, so a Rust
+//! peer built on it cannot get them wrong; a foreign peer takes them from the README's
+//! "Messages" section or from the protocol JSON ([`layout::protocol_json`](crate::layout::protocol_json),
+//! shipped as `client-example/python/dujd_protocol.json`), which the Python client reads.
+//!
+//! Every value is set explicitly, none is left to iceoryx2's configured defaults: a config file
+//! that changes `defaults.publish-subscribe` cannot change dujd's protocol.
+
+use crate::{JointSetpoint, LoopStatus, PoseCommand, ServiceNames};
+
+/// The publish-subscribe QoS of one service, requested identically by every dujd peer (field
+/// names are iceoryx2's service-builder methods, which the Python bindings share).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Qos {
+    /// Publishers the service admits. 1 for every dujd service: "one controller commands a
+    /// daemon" and "one daemon per name" rest on it, so it is checked exactly after opening.
+    pub max_publishers: usize,
+    /// Subscribers the service admits.
+    pub max_subscribers: usize,
+    /// Nodes (processes' iceoryx2 nodes) that may have the service open at once.
+    pub max_nodes: usize,
+    /// Samples a late subscriber receives on connecting.
+    pub history_size: usize,
+    /// The largest subscriber buffer the service admits; dujd's subscribers use exactly this.
+    pub subscriber_max_buffer_size: usize,
+    /// Samples one subscriber may hold at once (dujd's ports hold one: each is copied out and
+    /// released at once).
+    pub subscriber_max_borrowed_samples: usize,
+    /// A full subscriber buffer drops its oldest sample (the publisher never blocks).
+    pub enable_safe_overflow: bool,
+}
+
+impl Qos {
+    /// `pose_command`: one controller; the daemon plus a few monitors subscribe. The daemon
+    /// drains the buffer every tick and keeps the newest, so a small buffer suffices (overflow
+    /// drops the oldest); history 1 gives a daemon that starts late the last command.
+    pub const COMMAND: Qos = Qos {
+        max_publishers: 1,
+        max_subscribers: 4,
+        max_nodes: 20,
+        history_size: 1,
+        subscriber_max_buffer_size: 4,
+        subscriber_max_borrowed_samples: 2,
+        enable_safe_overflow: true,
+    };
+
+    /// `joint_setpoint`: the daemon publishes every tick; up to 8 subscribers, each able to
+    /// fall 16 ticks behind (16 ms at 1 kHz) before losing setpoints.
+    pub const SETPOINT: Qos = Qos {
+        max_publishers: 1,
+        max_subscribers: 8,
+        max_nodes: 20,
+        history_size: 1,
+        subscriber_max_buffer_size: 16,
+        subscriber_max_borrowed_samples: 2,
+        enable_safe_overflow: true,
+    };
+
+    /// `loop_status`: about 10 Hz; readers want the latest.
+    pub const STATUS: Qos = Qos {
+        max_publishers: 1,
+        max_subscribers: 8,
+        max_nodes: 20,
+        history_size: 1,
+        subscriber_max_buffer_size: 4,
+        subscriber_max_borrowed_samples: 2,
+        enable_safe_overflow: true,
+    };
+}
+
+/// Which side publishes on a service.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Publisher {
+    /// The one controller commanding the daemon.
+    Controller,
+    /// The daemon.
+    Daemon,
+}
+
+impl Publisher {
+    /// `"controller"` or `"daemon"`, as in the protocol JSON.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Self::Controller => "controller",
+            Self::Daemon => "daemon",
+        }
+    }
+}
+
+/// One service of a daemon instance: `{prefix}/{manipulator}/{topic}`, its payload type, who
+/// publishes and its QoS.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Service {
+    /// The topic suffix (`"pose_command"`).
+    pub topic: &'static str,
+    /// The payload's iceoryx2 type name (`"dujd.PoseCommand.v1"`).
+    pub type_name: &'static str,
+    /// Who publishes.
+    pub publisher: Publisher,
+    /// The QoS every peer requests.
+    pub qos: Qos,
+}
+
+/// The three services, in the order of the payload tables: command, setpoint, status.
+pub const SERVICES: [Service; 3] = [
+    Service {
+        topic: ServiceNames::COMMAND_TOPIC,
+        type_name: PoseCommand::TYPE_NAME,
+        publisher: Publisher::Controller,
+        qos: Qos::COMMAND,
+    },
+    Service {
+        topic: ServiceNames::SETPOINT_TOPIC,
+        type_name: JointSetpoint::TYPE_NAME,
+        publisher: Publisher::Daemon,
+        qos: Qos::SETPOINT,
+    },
+    Service {
+        topic: ServiceNames::STATUS_TOPIC,
+        type_name: LoopStatus::TYPE_NAME,
+        publisher: Publisher::Daemon,
+        qos: Qos::STATUS,
+    },
+];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_service_admits_exactly_one_publisher_and_drops_the_oldest_when_full() {
+        for s in SERVICES {
+            assert_eq!(s.qos.max_publishers, 1, "{}", s.topic);
+            assert!(s.qos.enable_safe_overflow, "{}", s.topic);
+            assert!(s.qos.history_size >= 1, "{}: a late subscriber gets the latest", s.topic);
+            assert!(s.qos.max_nodes > s.qos.max_subscribers, "{}: every subscriber's node fits", s.topic);
+        }
+    }
+
+    #[test]
+    fn the_service_table_names_the_topics_and_payloads_in_protocol_order() {
+        let topics: Vec<_> = SERVICES.iter().map(|s| (s.topic, s.type_name, s.publisher.as_str())).collect();
+        assert_eq!(
+            topics,
+            [
+                ("pose_command", "dujd.PoseCommand.v1", "controller"),
+                ("joint_setpoint", "dujd.JointSetpoint.v1", "daemon"),
+                ("loop_status", "dujd.LoopStatus.v1", "daemon"),
+            ]
+        );
+    }
+}
