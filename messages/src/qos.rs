@@ -79,16 +79,16 @@ impl Qos {
     };
 }
 
-/// Which side publishes on a service.
+/// Which side of the protocol publishes on a service.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Publisher {
+pub enum Side {
     /// The one controller commanding the daemon.
     Controller,
     /// The daemon.
     Daemon,
 }
 
-impl Publisher {
+impl Side {
     /// `"controller"` or `"daemon"`, as in the protocol JSON.
     pub const fn as_str(self) -> &'static str {
         match self {
@@ -107,7 +107,7 @@ pub struct Service {
     /// The payload's iceoryx2 type name (`"dujd.PoseCommand.v1"`).
     pub type_name: &'static str,
     /// Who publishes.
-    pub publisher: Publisher,
+    pub publisher: Side,
     /// The QoS every peer requests.
     pub qos: Qos,
 }
@@ -117,19 +117,19 @@ pub const SERVICES: [Service; 3] = [
     Service {
         topic: ServiceNames::COMMAND_TOPIC,
         type_name: PoseCommand::TYPE_NAME,
-        publisher: Publisher::Controller,
+        publisher: Side::Controller,
         qos: Qos::COMMAND,
     },
     Service {
         topic: ServiceNames::SETPOINT_TOPIC,
         type_name: JointSetpoint::TYPE_NAME,
-        publisher: Publisher::Daemon,
+        publisher: Side::Daemon,
         qos: Qos::SETPOINT,
     },
     Service {
         topic: ServiceNames::STATUS_TOPIC,
         type_name: LoopStatus::TYPE_NAME,
-        publisher: Publisher::Daemon,
+        publisher: Side::Daemon,
         qos: Qos::STATUS,
     },
 ];

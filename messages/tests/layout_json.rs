@@ -400,3 +400,45 @@ fn the_reader_here_rejects_malformed_json() {
     }
     assert_eq!(Parser::parse(" [1, -2.5e3, \"\\u0041\", true, null] ").unwrap().array().len(), 5);
 }
+
+#[test]
+fn the_readme_qos_table_states_every_value_of_messages_qos() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../README.md");
+    let readme = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let cells = |line: &str| -> Vec<String> {
+        line.trim().trim_matches('|').split('|').map(|c| c.trim().trim_matches('`').to_owned()).collect()
+    };
+    let header = readme
+        .lines()
+        .find(|l| l.starts_with("| topic | payload | publisher |"))
+        .unwrap_or_else(|| panic!("{path}: no QoS table (a row starting `| topic | payload | publisher |`)"));
+    assert_eq!(
+        cells(header)[3..],
+        [
+            "max_publishers",
+            "max_subscribers",
+            "max_nodes",
+            "history_size",
+            "subscriber_max_buffer_size",
+            "subscriber_max_borrowed_samples",
+            "enable_safe_overflow",
+        ]
+    );
+    for s in SERVICES {
+        let row = readme
+            .lines()
+            .find(|l| l.starts_with(&format!("| `{}` |", s.topic)))
+            .unwrap_or_else(|| panic!("{path}: the QoS table has no row for {}", s.topic));
+        let q = s.qos;
+        let want = [
+            q.max_publishers.to_string(),
+            q.max_subscribers.to_string(),
+            q.max_nodes.to_string(),
+            q.history_size.to_string(),
+            q.subscriber_max_buffer_size.to_string(),
+            q.subscriber_max_borrowed_samples.to_string(),
+            q.enable_safe_overflow.to_string(),
+        ];
+        assert_eq!(cells(row)[3..], want, "README QoS row of {}", s.topic);
+    }
+}
