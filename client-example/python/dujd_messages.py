@@ -62,7 +62,7 @@ class JointSetpoint(ctypes.Structure):
 
 
 class LoopStatus(ctypes.Structure):
-    """The daemon's loop health, about 10 Hz: ``"dujd.LoopStatus.v1"``, 152 bytes."""
+    """The daemon's loop health, about 10 Hz: ``"dujd.LoopStatus.v2"``, 176 bytes."""
 
     P50, P99, P999, MAX = 0, 1, 2, 3
 
@@ -81,12 +81,15 @@ class LoopStatus(ctypes.Structure):
         ("tick_duration_ns", ctypes.c_uint64 * 4),  # [p50, p99, p99.9, max] over the window
         ("rate_hz", ctypes.c_uint32),
         ("mode", ctypes.c_uint32),  # SetpointStatus code of the latest tick
+        ("command_receive_errors", ctypes.c_uint64),  # failed receives on pose_command
+        ("setpoint_send_errors", ctypes.c_uint64),  # setpoints not published (loan/send failed)
+        ("status_send_errors", ctypes.c_uint64),  # status messages not published
     ]
 
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name: the Rust ``#[type_name]``."""
-        return "dujd.LoopStatus.v1"
+        return "dujd.LoopStatus.v2"
 
 
 #: Every payload mirror, in the order ``messages::layout::describe()`` lists them.

@@ -201,6 +201,8 @@ pub struct LoopStatusReport {
     pub unreachable_commands: u64,
     /// Ticks held stale.
     pub stale_ticks: u64,
+    /// Failed port operations of the daemon's loop (command receives, setpoint and status sends).
+    pub port_errors: u64,
     /// Wake-up lateness p99 over the last window, µs.
     pub wake_lateness_p99_us: f64,
     /// Tick duration p99 over the last window, µs.
@@ -216,6 +218,7 @@ impl From<&LoopStatus> for LoopStatusReport {
             rejected_commands: s.rejected_commands,
             unreachable_commands: s.unreachable_commands,
             stale_ticks: s.stale_ticks,
+            port_errors: s.command_receive_errors + s.setpoint_send_errors + s.status_send_errors,
             wake_lateness_p99_us: s.wake_lateness_ns[LoopStatus::P99] as f64 * 1e-3,
             tick_duration_p99_us: s.tick_duration_ns[LoopStatus::P99] as f64 * 1e-3,
         }
@@ -340,13 +343,14 @@ impl Report {
             let _ = writeln!(
                 s,
                 "  daemon      ticks={} deadline misses={} skipped={} rejected={} unreachable={} stale ticks={} \
-                 wake p99={:.0} µs tick p99={:.0} µs",
+                 port errors={} wake p99={:.0} µs tick p99={:.0} µs",
                 ls.ticks,
                 ls.deadline_misses,
                 ls.skipped_periods,
                 ls.rejected_commands,
                 ls.unreachable_commands,
                 ls.stale_ticks,
+                ls.port_errors,
                 ls.wake_lateness_p99_us,
                 ls.tick_duration_p99_us
             );

@@ -280,6 +280,17 @@ pub struct DaemonPorts {
     setpoint_service: PubSubService<Svc, JointSetpoint, ()>,
     _status_service: PubSubService<Svc, LoopStatus, ()>,
     node: Node<Svc>,
+    dead_nodes: DeadNodes,
+}
+
+/// What the dead-node clean-up at start-up did: nonzero means a peer (a daemon or controller)
+/// had crashed and left stale resources.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct DeadNodes {
+    /// Dead nodes whose stale resources were removed.
+    pub removed: u64,
+    /// Dead nodes whose resources could not be removed.
+    pub failed: u64,
 }
 
 impl DaemonPorts {
@@ -289,7 +300,7 @@ impl DaemonPorts {
     /// Also settles signal handling (module docs, "Signals"): iceoryx2's handlers are installed
     /// here, and the daemon's stop handler, if already installed, is restored on top of them.
     pub fn open(cfg: &IoConfig) -> Result<Self, IoError> {
-        let node = create_node(cfg)?;
+        let (node, dead_nodes) = create_node(cfg)?;
         settle_signal_handlers(&node)?;
         let names = &cfg.service_names;
 
@@ -323,6 +334,7 @@ impl DaemonPorts {
             setpoint_service,
             _status_service: status_service,
             node,
+            dead_nodes,
         };
         // Connect to whatever peers exist now, so the first ticks do not do it.
         ports.update_connections();
@@ -371,6 +383,11 @@ impl DaemonPorts {
     pub fn node(&self) -> &Node<Svc> {
         &self.node
     }
+
+    /// What the dead-node clean-up in [`open`](Self::open) did.
+    pub fn dead_nodes(&self) -> DeadNodes {
+        self.dead_nodes
+    }
 }
 
 /// A controller's side: command publisher, setpoint and status subscribers. Not `Send`, like
@@ -391,7 +408,7 @@ impl ClientPorts {
     /// whether or not the daemon runs yet. A second controller on the same names gets
     /// [`IoError::CommandTopicBusy`].
     pub fn open(cfg: &IoConfig) -> Result<Self, IoError> {
-        let node = create_node(cfg)?;
+        let (node, _) = create_node(cfg)?;
         let names = &cfg.service_names;
 
         let command_service = open_topic::<PoseCommand>(&node, &names.command, COMMAND_QOS)?;
@@ -476,24 +493,25 @@ fn iceoryx_config(cfg: &IoConfig) -> Result<Config, IoError> {
     Ok(config)
 }
 
-fn create_node(cfg: &IoConfig) -> Result<Node<Svc>, IoError> {
+fn create_node(cfg: &IoConfig) -> Result<(Node<Svc>, DeadNodes), IoError> {
     let config = iceoryx_config(cfg)?;
-    remove_dead_nodes(&config);
+    let dead = remove_dead_nodes(&config);
     let name = NodeName::new(&cfg.node_name)
         .map_err(|_| IoError::InvalidNodeName { name: cfg.node_name.clone() })?;
-    NodeBuilder::new()
+    let node = NodeBuilder::new()
         .name(&name)
         .config(&config)
         .create::<Svc>()
-        .map_err(|source| IoError::NodeCreate { node: cfg.node_name.clone(), source })
+        .map_err(|source| IoError::NodeCreate { node: cfg.node_name.clone(), source })?;
+    Ok((node, dead))
 }
 
 /// Removes the stale resources of nodes whose process died (so a crashed daemon's or
 /// controller's publisher slot is free again). Failures are logged, not fatal: node creation
 /// retries the same clean-up.
-fn remove_dead_nodes(config: &Config) {
-    let mut removed = 0usize;
-    let mut failed = 0usize;
+fn remove_dead_nodes(config: &Config) -> DeadNodes {
+    let mut removed = 0u64;
+    let mut failed = 0u64;
     let listed = Node::<Svc>::list(config, |state| {
         if let NodeState::Dead(view) = state {
             match view.try_remove_stale_resources() {
@@ -517,6 +535,7 @@ fn remove_dead_nodes(config: &Config) {
             "removed stale resources of dead iceoryx2 nodes (a peer crashed earlier)"
         );
     }
+    DeadNodes { removed, failed }
 }
 
 fn open_topic<T: Debug + ZeroCopySend>(

@@ -1,27 +1,30 @@
-//! The non-real-time side of the loop: a logger thread that receives per-tick samples and
-//! deadline-miss records through preallocated lock-free SPSC rings (rtrb), keeps HDR
+//! The non-real-time side of the loop: a logger thread that receives per-tick samples and the
+//! loop's events ([`LoopEvent`]) through preallocated lock-free SPSC rings (rtrb), keeps HDR
 //! histograms, publishes window percentiles back to the loop through atomics, and writes the
-//! deadline log as JSON lines via tracing (target `deadline`): every miss, a summary every
-//! interval, a final summary at stop, and `slow-solve` records for full solves that were spread
-//! over several ticks (at most [`SOLVE_EVENTS_PER_WINDOW`] per summary interval; the rest are
-//! counted in the summaries' `solve_events_suppressed`). The loop never blocks on it: a full
-//! ring drops the record and counts the loss.
+//! deadline log.
 //!
-//! Summaries carry the solver counters as running totals: `full_solves` (begun),
-//! `solve_overrun_ticks` (ticks that ended with the full solve unfinished because the tick's
-//! budget ran out), `multi_tick_solves` (completed in more than one tick), `superseded_solves`
-//! (abandoned for a newer pose) and `longest_solve_ticks`. Logs written before these keys
-//! existed simply lack them; `dujd review` reads both.
+//! The log's format is the schema of [`dujd_review::schema`]: the logger builds
+//! [`DeadlineRecord`]s and serialises each as one JSON line (serde_json into a reused buffer, one
+//! `write` per line, so a reader never sees half a record). It writes the `start` record (and a
+//! `restart` record when stale iceoryx2 resources were removed at start-up), every miss, the
+//! other events at most [`EVENTS_PER_WINDOW`] per kind per summary interval (the rest are counted
+//! in the summaries' `suppressed` totals), a `summary` every interval and a `final` summary at
+//! stop. Rejected commands and port errors are also warned about on stderr, once per interval.
+//! The loop never blocks on it: a full ring drops the record and counts the loss; a failed write
+//! is counted (`log_write_errors`) and warned about.
 
 use std::io::Write;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use base64::Engine;
-use hdrhistogram::serialization::{Serializer, V2DeflateSerializer};
+use dujd_review::schema::{
+    self, encode_histogram, DeadlineRecord, EventCounts, LogLine, Percentiles, SolverTotals, Totals,
+};
+use dujd_review::Timestamp;
 use hdrhistogram::Histogram;
-use messages::SetpointStatus;
+
+use crate::events::{Limited, LoopEvent};
 
 /// Per-tick timing, sent every tick.
 #[derive(Debug, Clone, Copy, Default)]
@@ -32,50 +35,8 @@ pub struct TickSample {
     pub tick_ns: u64,
 }
 
-/// A deadline miss.
-#[derive(Debug, Clone, Copy)]
-pub struct MissRecord {
-    /// Tick index.
-    pub tick: u64,
-    /// When the tick was due (monotonic ns).
-    pub scheduled_ns: u64,
-    /// When it woke.
-    pub woke_ns: u64,
-    /// When it finished.
-    pub finished_ns: u64,
-    /// Absolute deadline.
-    pub deadline_ns: u64,
-    /// Compute phase, ns.
-    pub compute_ns: u64,
-    /// Publish phase, ns.
-    pub publish_ns: u64,
-    /// Periods the pacer skips because of this overrun.
-    pub skipped_periods: u64,
-    /// The tick's status.
-    pub status: SetpointStatus,
-    /// Solver iterations.
-    pub iterations: u32,
-    /// Branch.
-    pub branch: u32,
-}
-
-/// A full solve that took more than one tick (or was abandoned for a newer pose).
-#[derive(Debug, Clone, Copy)]
-pub struct SolveRecord {
-    /// Tick index at which it completed or was abandoned.
-    pub tick: u64,
-    /// When that tick woke (monotonic ns).
-    pub t_ns: u64,
-    /// Seq of the command whose pose it solved.
-    pub command_seq: u64,
-    /// Ticks it ran.
-    pub ticks: u32,
-    /// Abandoned unfinished for a newer pose.
-    pub superseded: bool,
-}
-
-/// `slow-solve` records written per summary interval at most.
-pub const SOLVE_EVENTS_PER_WINDOW: u64 = 10;
+/// Event records of one rate-limited kind written per summary interval at most.
+pub const EVENTS_PER_WINDOW: u64 = 10;
 
 /// Values the logger publishes for the loop (window percentiles) and the loop for the logger
 /// (counters). Plain atomics: no locks on either side.
@@ -97,8 +58,14 @@ pub struct SharedStats {
     pub skipped: AtomicU64,
     /// Rejected commands.
     pub rejected: AtomicU64,
-    /// Last rejection reason code (0 = none, else 1 + Rejection index).
-    pub last_rejection: AtomicU64,
+    /// Unreachable commands.
+    pub unreachable: AtomicU64,
+    /// Ticks held because the command was stale.
+    pub stale_ticks: AtomicU64,
+    /// Ticks whose setpoint was damped.
+    pub damped_ticks: AtomicU64,
+    /// Failed per-tick port operations.
+    pub port_errors: AtomicU64,
     /// Full solves begun.
     pub full_solves: AtomicU64,
     /// Ticks that ended with a full solve unfinished (its budget ran out).
@@ -109,24 +76,53 @@ pub struct SharedStats {
     pub superseded_solves: AtomicU64,
     /// The most ticks a completed full solve took.
     pub longest_solve_ticks: AtomicU64,
-    /// `slow-solve` records not written (rate limit, or their ring was full).
-    pub solve_events_suppressed: AtomicU64,
+    /// Lines the logger could not write (written by the logger).
+    pub log_write_errors: AtomicU64,
+    /// Dead iceoryx2 nodes whose resources were removed at start-up.
+    pub dead_nodes_removed: AtomicU64,
+    /// Dead iceoryx2 nodes whose resources could not be removed.
+    pub dead_nodes_failed: AtomicU64,
     /// Set to stop the logger after its final summary.
     pub stop: AtomicBool,
     /// Set by the loop once its real-time settings are applied (the start record waits for it).
     pub started: AtomicBool,
     /// The CPU the loop thread was pinned to, or -1 (what was granted, not requested).
-    pub granted_cpu: std::sync::atomic::AtomicI64,
+    pub granted_cpu: AtomicI64,
     /// The SCHED_FIFO priority granted, or 0.
-    pub granted_priority: std::sync::atomic::AtomicI64,
+    pub granted_priority: AtomicI64,
+}
+
+impl SharedStats {
+    fn totals(&self, suppressed: EventCounts) -> Totals {
+        let get = |a: &AtomicU64| a.load(Ordering::Relaxed);
+        Totals {
+            ticks: get(&self.ticks),
+            misses: get(&self.misses),
+            skipped_periods: get(&self.skipped),
+            records_lost: get(&self.lost),
+            log_write_errors: get(&self.log_write_errors),
+            rejected: get(&self.rejected),
+            unreachable: get(&self.unreachable),
+            stale_ticks: get(&self.stale_ticks),
+            damped_ticks: get(&self.damped_ticks),
+            port_errors: get(&self.port_errors),
+            solver: SolverTotals {
+                full_solves: get(&self.full_solves),
+                overrun_ticks: get(&self.solve_overrun_ticks),
+                multi_tick_solves: get(&self.multi_tick_solves),
+                superseded_solves: get(&self.superseded_solves),
+                longest_ticks: get(&self.longest_solve_ticks),
+            },
+            suppressed,
+        }
+    }
 }
 
 /// The loop's ends of the rings.
 #[derive(Debug)]
 pub struct LogSender {
     samples: rtrb::Producer<TickSample>,
-    misses: rtrb::Producer<MissRecord>,
-    solves: rtrb::Producer<SolveRecord>,
+    events: rtrb::Producer<LoopEvent>,
     /// Shared values.
     pub shared: Arc<SharedStats>,
 }
@@ -140,19 +136,11 @@ impl LogSender {
         }
     }
 
-    /// Sends a miss record (never blocks).
+    /// Sends an event (never blocks; a full ring counts it as lost).
     #[inline]
-    pub fn miss(&mut self, m: MissRecord) {
-        if self.misses.push(m).is_err() {
+    pub fn event(&mut self, e: LoopEvent) {
+        if self.events.push(e).is_err() {
             self.shared.lost.fetch_add(1, Ordering::Relaxed);
-        }
-    }
-
-    /// Sends a slow-solve record (never blocks; a full ring counts it as suppressed).
-    #[inline]
-    pub fn solve(&mut self, r: SolveRecord) {
-        if self.solves.push(r).is_err() {
-            self.shared.solve_events_suppressed.fetch_add(1, Ordering::Relaxed);
         }
     }
 }
@@ -183,64 +171,150 @@ fn new_histogram() -> Histogram<u64> {
     Histogram::new_with_bounds(1, 10_000_000_000, 3).expect("valid histogram bounds")
 }
 
-fn percentiles(h: &Histogram<u64>) -> [u64; 5] {
-    if h.is_empty() {
-        return [0; 5];
-    }
-    [
-        h.value_at_quantile(0.5),
-        h.value_at_quantile(0.9),
-        h.value_at_quantile(0.99),
-        h.value_at_quantile(0.999),
-        h.max(),
-    ]
+/// The deadline log file: one serialised [`LogLine`] per `write`.
+#[derive(Debug)]
+struct LogFile<W> {
+    out: W,
+    /// Reused for every line.
+    buf: Vec<u8>,
 }
 
-fn encode(h: &Histogram<u64>) -> String {
-    let mut buf = Vec::new();
-    match V2DeflateSerializer::new().serialize(h, &mut buf) {
-        Ok(_) => base64::engine::general_purpose::STANDARD.encode(&buf),
-        Err(_) => String::new(),
+impl<W: Write> LogFile<W> {
+    /// Writes `record` stamped now; counts a failure in `errors`.
+    fn write(&mut self, record: DeadlineRecord, errors: &AtomicU64) {
+        self.buf.clear();
+        let line = LogLine { timestamp: Timestamp::now(), record };
+        let written = serde_json::to_writer(&mut self.buf, &line).is_ok() && {
+            self.buf.push(b'\n');
+            self.out.write_all(&self.buf).is_ok()
+        };
+        if !written {
+            errors.fetch_add(1, Ordering::Relaxed);
+        }
     }
 }
 
-/// Starts the logger thread; returns the loop's sender and the thread handle (which returns
-/// the whole-run percentiles of wake lateness and tick time when it ends).
-pub fn start(
+/// The per-kind rate limit of one summary interval.
+#[derive(Debug, Default)]
+struct RateLimit {
+    written: [u64; Limited::ALL.len()],
+    /// Records not written, running totals per kind.
+    suppressed: EventCounts,
+}
+
+impl RateLimit {
+    /// Whether one more record of `kind` may be written in this interval (counts it either way).
+    fn admit(&mut self, kind: Limited) -> bool {
+        let n = &mut self.written[kind as usize];
+        if *n >= EVENTS_PER_WINDOW {
+            *kind.count_mut(&mut self.suppressed) += 1;
+            return false;
+        }
+        *n += 1;
+        true
+    }
+
+    fn new_window(&mut self) {
+        self.written = [0; Limited::ALL.len()];
+    }
+}
+
+/// Warns on stderr, once per summary interval, when a counter grew in it.
+#[derive(Debug, Default)]
+struct Warnings {
+    rejected: u64,
+    port_errors: u64,
+    write_errors: u64,
+    /// The last reason and failure seen (reported with the count).
+    last_rejection: Option<&'static str>,
+    last_port_error: Option<(&'static str, crate::io::PortError)>,
+}
+
+impl Warnings {
+    fn see(&mut self, e: &LoopEvent) {
+        match e {
+            LoopEvent::Rejected { reason, .. } => self.last_rejection = Some(reason.as_str()),
+            LoopEvent::PortError { port, error, .. } => self.last_port_error = Some((port.as_str(), *error)),
+            _ => {}
+        }
+    }
+
+    fn window(&mut self, t: &Totals, interval_s: f64) {
+        if t.rejected > self.rejected {
+            tracing::warn!(
+                "{} pose command(s) rejected in the last {interval_s:.1} s (last reason: {}); holding the last good setpoint",
+                t.rejected - self.rejected,
+                self.last_rejection.unwrap_or("unknown")
+            );
+        }
+        if t.port_errors > self.port_errors {
+            let last =
+                self.last_port_error.map_or_else(|| "unknown".to_owned(), |(p, e)| format!("{p} port: {e}"));
+            tracing::warn!(
+                "{} port operation(s) failed in the last {interval_s:.1} s (last: {last}); the loop goes on",
+                t.port_errors - self.port_errors
+            );
+        }
+        if t.log_write_errors > self.write_errors {
+            tracing::warn!(
+                "{} deadline-log line(s) could not be written in the last {interval_s:.1} s",
+                t.log_write_errors - self.write_errors
+            );
+        }
+        (self.rejected, self.port_errors, self.write_errors) =
+            (t.rejected, t.port_errors, t.log_write_errors);
+    }
+}
+
+/// Starts the logger thread writing the deadline log to `out`; returns the loop's sender and the
+/// thread handle (which returns the whole-run percentiles of wake lateness and tick time when it
+/// ends).
+pub fn start<W: Write + Send + 'static>(
     info: StartInfo,
+    out: W,
     ring_capacity: usize,
 ) -> std::io::Result<(LogSender, std::thread::JoinHandle<RunTotals>)> {
     let (sample_tx, mut sample_rx) = rtrb::RingBuffer::<TickSample>::new(ring_capacity);
-    let (miss_tx, mut miss_rx) = rtrb::RingBuffer::<MissRecord>::new(ring_capacity / 4 + 16);
-    let (solve_tx, mut solve_rx) = rtrb::RingBuffer::<SolveRecord>::new(256);
+    let (event_tx, mut event_rx) = rtrb::RingBuffer::<LoopEvent>::new(ring_capacity / 4 + 256);
     let shared = Arc::new(SharedStats::default());
     let sh = Arc::clone(&shared);
     let handle = std::thread::Builder::new().name("dujd-logger".into()).spawn(move || {
+        let mut log = LogFile { out, buf: Vec::with_capacity(8192) };
+        let errors = &sh.log_write_errors;
         let mut total_wake = new_histogram();
         let mut total_tick = new_histogram();
         let mut window_wake = new_histogram();
         let mut window_tick = new_histogram();
         let mut window_misses = 0u64;
-        let mut window_solve_events = 0u64;
-        let mut last_rejected = 0u64;
+        let mut limit = RateLimit::default();
+        let mut warnings = Warnings::default();
+        let interval_s = info.summary_interval_ns as f64 * 1e-9;
         while !sh.started.load(Ordering::Acquire) && !sh.stop.load(Ordering::Acquire) {
             std::thread::sleep(Duration::from_millis(1));
         }
-        tracing::info!(
-            target: "deadline",
-            kind = "start",
-            manipulator = info.manipulator.as_str(),
-            config = info.config.as_str(),
-            rate_hz = info.rate_hz as u64,
-            period_ns = info.period_ns,
-            deadline_ns = info.deadline_ns,
-            cpu = sh.granted_cpu.load(Ordering::Relaxed),
-            priority = sh.granted_priority.load(Ordering::Relaxed),
-            requested_cpu = info.cpu,
-            requested_priority = info.priority,
-            pid = u64::from(std::process::id()),
-            t_ns = crate::rt::monotonic_now_ns(),
-        );
+        let t_start = crate::rt::monotonic_now_ns();
+        let start = schema::Start {
+            schema: schema::SCHEMA,
+            manipulator: info.manipulator.clone(),
+            config: info.config.clone(),
+            rate_hz: info.rate_hz,
+            period_ns: info.period_ns,
+            deadline_ns: info.deadline_ns,
+            summary_interval_ns: info.summary_interval_ns,
+            cpu: sh.granted_cpu.load(Ordering::Relaxed),
+            priority: sh.granted_priority.load(Ordering::Relaxed),
+            requested_cpu: info.cpu,
+            requested_priority: info.priority,
+            pid: std::process::id(),
+            t_ns: t_start,
+        };
+        log.write(DeadlineRecord::Start(start), errors);
+        let (removed, failed) =
+            (sh.dead_nodes_removed.load(Ordering::Relaxed), sh.dead_nodes_failed.load(Ordering::Relaxed));
+        if removed + failed > 0 {
+            let r = schema::Restart { t_ns: t_start, dead_nodes_removed: removed, dead_nodes_failed: failed };
+            log.write(DeadlineRecord::Restart(r), errors);
+        }
         let mut next_summary = crate::rt::monotonic_now_ns() + info.summary_interval_ns;
         loop {
             let stopping = sh.stop.load(Ordering::Acquire);
@@ -248,154 +322,189 @@ pub fn start(
                 let _ = window_wake.record(s.wake_lateness_ns.max(1));
                 let _ = window_tick.record(s.tick_ns.max(1));
             }
-            while let Ok(m) = miss_rx.pop() {
-                window_misses += 1;
-                tracing::warn!(
-                    target: "deadline",
-                    kind = "miss",
-                    tick = m.tick,
-                    scheduled_ns = m.scheduled_ns,
-                    woke_ns = m.woke_ns,
-                    finished_ns = m.finished_ns,
-                    deadline_ns = m.deadline_ns,
-                    lateness_ns = m.finished_ns as i64 - m.deadline_ns as i64,
-                    wake_lateness_ns = m.woke_ns.saturating_sub(m.scheduled_ns),
-                    compute_ns = m.compute_ns,
-                    publish_ns = m.publish_ns,
-                    skipped_periods = m.skipped_periods,
-                    status = m.status.as_str(),
-                    iterations = u64::from(m.iterations),
-                    branch = u64::from(m.branch),
-                );
-            }
-            while let Ok(r) = solve_rx.pop() {
-                if window_solve_events >= SOLVE_EVENTS_PER_WINDOW {
-                    sh.solve_events_suppressed.fetch_add(1, Ordering::Relaxed);
-                    continue;
+            while let Ok(e) = event_rx.pop() {
+                warnings.see(&e);
+                match e.limited() {
+                    None => window_misses += 1,
+                    Some(kind) if !limit.admit(kind) => continue,
+                    Some(_) => {}
                 }
-                window_solve_events += 1;
-                tracing::warn!(
-                    target: "deadline",
-                    kind = "slow-solve",
-                    tick = r.tick,
-                    t_ns = r.t_ns,
-                    command_seq = r.command_seq,
-                    ticks = u64::from(r.ticks),
-                    outcome = if r.superseded { "superseded" } else { "done" },
-                );
+                log.write(e.to_record(), errors);
             }
             let now = crate::rt::monotonic_now_ns();
             if now >= next_summary || stopping {
-                let w = percentiles(&window_wake);
-                let t = percentiles(&window_tick);
-                for (i, k) in [0usize, 2, 3, 4].iter().enumerate() {
-                    sh.wake[i].store(w[*k], Ordering::Relaxed);
-                    sh.tick[i].store(t[*k], Ordering::Relaxed);
+                let w = Percentiles::of(&window_wake);
+                let t = Percentiles::of(&window_tick);
+                for (i, v) in [w.p50, w.p99, w.p999, w.max].into_iter().enumerate() {
+                    sh.wake[i].store(v, Ordering::Relaxed);
+                }
+                for (i, v) in [t.p50, t.p99, t.p999, t.max].into_iter().enumerate() {
+                    sh.tick[i].store(v, Ordering::Relaxed);
                 }
                 sh.window_ticks.store(window_wake.len(), Ordering::Relaxed);
-                let rejected = sh.rejected.load(Ordering::Relaxed);
-                if rejected > last_rejected {
-                    let reason = match sh.last_rejection.load(Ordering::Relaxed) {
-                        1 => "non-finite position",
-                        2 => "non-finite quaternion",
-                        3 => "quaternion norm not 1 within tolerance",
-                        _ => "unknown",
-                    };
-                    tracing::warn!(
-                        "{} pose command(s) rejected in the last {:.1} s (last reason: {reason}); holding the last good setpoint",
-                        rejected - last_rejected,
-                        info.summary_interval_ns as f64 * 1e-9
-                    );
-                    last_rejected = rejected;
-                }
+                let totals = sh.totals(limit.suppressed);
+                warnings.window(&totals, interval_s);
                 let _ = total_wake.add(&window_wake);
                 let _ = total_tick.add(&window_tick);
-                let (hist_w, hist_t, pw, pt, window_ticks, wm) = if stopping {
-                    (encode(&total_wake), encode(&total_tick), percentiles(&total_wake), percentiles(&total_tick), total_wake.len(), sh.misses.load(Ordering::Relaxed))
+                let (wake, tick, misses) = if stopping {
+                    (&total_wake, &total_tick, totals.misses)
                 } else {
-                    (encode(&window_wake), encode(&window_tick), w, t, window_wake.len(), window_misses)
+                    (&window_wake, &window_tick, window_misses)
                 };
-                let kind = if stopping { "final" } else { "summary" };
-                tracing::info!(
-                    target: "deadline",
-                    kind,
-                    t_ns = now,
-                    ticks = sh.ticks.load(Ordering::Relaxed),
-                    misses = sh.misses.load(Ordering::Relaxed),
-                    skipped_periods = sh.skipped.load(Ordering::Relaxed),
-                    records_lost = sh.lost.load(Ordering::Relaxed),
-                    rejected,
-                    window_ticks,
-                    window_misses = wm,
-                    wake_lateness_ns = serde_json::json!({"p50": pw[0], "p90": pw[1], "p99": pw[2], "p999": pw[3], "max": pw[4]}).to_string().as_str(),
-                    tick_ns = serde_json::json!({"p50": pt[0], "p90": pt[1], "p99": pt[2], "p999": pt[3], "max": pt[4]}).to_string().as_str(),
-                    wake_hist = hist_w.as_str(),
-                    tick_hist = hist_t.as_str(),
-                    full_solves = sh.full_solves.load(Ordering::Relaxed),
-                    solve_overrun_ticks = sh.solve_overrun_ticks.load(Ordering::Relaxed),
-                    multi_tick_solves = sh.multi_tick_solves.load(Ordering::Relaxed),
-                    superseded_solves = sh.superseded_solves.load(Ordering::Relaxed),
-                    longest_solve_ticks = sh.longest_solve_ticks.load(Ordering::Relaxed),
-                    solve_events_suppressed = sh.solve_events_suppressed.load(Ordering::Relaxed),
+                let summary = schema::Summary {
+                    t_ns: now,
+                    totals,
+                    window_ticks: wake.len(),
+                    window_misses: misses,
+                    wake_lateness_ns: Percentiles::of(wake),
+                    tick_ns: Percentiles::of(tick),
+                    wake_hist: encode_histogram(wake),
+                    tick_hist: encode_histogram(tick),
+                };
+                log.write(
+                    if stopping { DeadlineRecord::Final(summary) } else { DeadlineRecord::Summary(summary) },
+                    errors,
                 );
                 window_wake.reset();
                 window_tick.reset();
                 window_misses = 0;
-                window_solve_events = 0;
+                limit.new_window();
                 next_summary = now + info.summary_interval_ns;
                 if stopping {
-                    return RunTotals { wake: percentiles(&total_wake), tick: percentiles(&total_tick), ticks: total_wake.len() };
+                    let _ = log.out.flush();
+                    return RunTotals {
+                        wake: Percentiles::of(&total_wake),
+                        tick: Percentiles::of(&total_tick),
+                        ticks: total_wake.len(),
+                    };
                 }
             }
             std::thread::sleep(Duration::from_millis(5));
         }
     })?;
-    Ok((LogSender { samples: sample_tx, misses: miss_tx, solves: solve_tx, shared }, handle))
+    Ok((LogSender { samples: sample_tx, events: event_tx, shared }, handle))
 }
 
-/// Whole-run percentiles [p50, p90, p99, p99.9, max], ns.
+/// Whole-run percentiles, ns.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct RunTotals {
     /// Wake lateness.
-    pub wake: [u64; 5],
+    pub wake: Percentiles,
     /// Tick duration.
-    pub tick: [u64; 5],
+    pub tick: Percentiles,
     /// Ticks recorded.
     pub ticks: u64,
 }
 
-/// Sets up tracing: human messages on stderr, `deadline` events as flattened JSON lines in
-/// the deadline log file.
-pub fn init_tracing(deadline_log: &std::path::Path) -> std::io::Result<()> {
+/// Sets up tracing: human messages on stderr (the deadline log is written by the logger thread,
+/// not through tracing).
+pub fn init_tracing() {
     use tracing_subscriber::filter::{LevelFilter, Targets};
     use tracing_subscriber::layer::SubscriberExt;
     use tracing_subscriber::util::SubscriberInitExt;
     use tracing_subscriber::Layer;
-    let file = std::fs::OpenOptions::new().create(true).append(true).open(deadline_log)?;
-    let file = std::sync::Mutex::new(LineWriter(file));
-    let deadline_layer = tracing_subscriber::fmt::layer()
-        .json()
-        .flatten_event(true)
-        .with_current_span(false)
-        .with_span_list(false)
-        .with_writer(file)
-        .with_filter(Targets::new().with_target("deadline", LevelFilter::TRACE));
-    let console = tracing_subscriber::fmt::layer().with_writer(std::io::stderr).with_filter(
-        Targets::new().with_default(LevelFilter::INFO).with_target("deadline", LevelFilter::OFF),
-    );
-    let _ = tracing_subscriber::registry().with(deadline_layer).with(console).try_init();
-    Ok(())
+    let console = tracing_subscriber::fmt::layer()
+        .with_writer(std::io::stderr)
+        .with_filter(Targets::new().with_default(LevelFilter::INFO));
+    let _ = tracing_subscriber::registry().with(console).try_init();
 }
 
-/// A file writer flushed after every line, so a reader sees complete records.
-#[derive(Debug)]
-struct LineWriter(std::fs::File);
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::Rejection;
+    use crate::events::{EpisodeEvent, MissEvent, Port};
+    use messages::SetpointStatus;
 
-impl Write for LineWriter {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        self.0.write(buf)
+    /// A `Write` into a shared buffer.
+    #[derive(Debug, Clone, Default)]
+    struct Buf(Arc<std::sync::Mutex<Vec<u8>>>);
+
+    impl Write for Buf {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            self.0.lock().unwrap().extend_from_slice(b);
+            Ok(b.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
     }
-    fn flush(&mut self) -> std::io::Result<()> {
-        self.0.flush()
+
+    fn info() -> StartInfo {
+        StartInfo {
+            manipulator: "m".into(),
+            config: "c.toml".into(),
+            rate_hz: 1000.0,
+            period_ns: 1_000_000,
+            deadline_ns: 1_000_000,
+            cpu: -1,
+            priority: 0,
+            // Long: every record below lands in the first window.
+            summary_interval_ns: 3_600_000_000_000,
+        }
+    }
+
+    #[test]
+    fn the_logger_writes_every_event_kind_as_schema_records_and_rate_limits_all_but_misses() {
+        let buf = Buf::default();
+        let (mut tx, logger) = start(info(), buf.clone(), 4096).unwrap();
+        tx.shared.dead_nodes_removed.store(2, Ordering::Relaxed);
+        tx.shared.started.store(true, Ordering::Release);
+        let episode = EpisodeEvent {
+            start_tick: 1,
+            start_ns: 2,
+            end_tick: 3,
+            end_ns: 4,
+            ticks: 3,
+            open: false,
+            min_abs_det_j: 0.1,
+        };
+        let miss = MissEvent {
+            tick: 1,
+            scheduled_ns: 10,
+            woke_ns: 12,
+            finished_ns: 30,
+            deadline_ns: 20,
+            compute_ns: 15,
+            publish_ns: 3,
+            skipped_periods: 0,
+            status: SetpointStatus::Tracking,
+            iterations: 4,
+            branch: 2,
+        };
+        for k in 0..25 {
+            tx.event(LoopEvent::Miss(miss));
+            tx.event(LoopEvent::SlowSolve { tick: k, t_ns: k, command_seq: k, ticks: 3, superseded: false });
+            tx.event(LoopEvent::Unreachable { tick: k, t_ns: k, command_seq: k, closest_cpe_m: 2.0 });
+            let reason = Rejection::NonFinitePosition;
+            tx.event(LoopEvent::Rejected { tick: k, t_ns: k, command_seq: k, reason });
+            tx.event(LoopEvent::Damped(episode));
+            tx.event(LoopEvent::Stale(episode));
+            let error = crate::io::PortError::Send;
+            tx.event(LoopEvent::PortError { tick: k, t_ns: k, port: Port::Status, error, total: k + 1 });
+        }
+        tx.shared.misses.store(25, Ordering::Relaxed);
+        tx.shared.stop.store(true, Ordering::Release);
+        logger.join().unwrap();
+        let bytes = buf.0.lock().unwrap().clone();
+        let lines: Vec<LogLine> = bytes
+            .split(|b| *b == b'\n')
+            .filter(|l| !l.is_empty())
+            .map(|l| LogLine::parse(l).unwrap())
+            .collect();
+        let count = |event: &str| lines.iter().filter(|l| l.record.event() == event).count();
+        assert_eq!((count("start"), count("restart"), count("final")), (1, 1, 1));
+        assert_eq!(count("miss"), 25, "every miss is written");
+        for event in ["slow-solve", "unreachable", "rejected", "damped", "stale", "port-error"] {
+            assert_eq!(count(event) as u64, EVENTS_PER_WINDOW, "{event}");
+        }
+        let Some(DeadlineRecord::Final(f)) = lines.last().map(|l| &l.record) else {
+            panic!("no final record")
+        };
+        let s = f.totals.suppressed;
+        assert_eq!([s.slow_solve, s.unreachable, s.rejected, s.damped, s.stale, s.port_error], [15; 6]);
+        assert_eq!((f.totals.misses, f.window_misses, f.totals.records_lost), (25, 25, 0));
+        let DeadlineRecord::Start(st) = &lines[0].record else { panic!("not a start record") };
+        assert_eq!((st.schema, st.manipulator.as_str(), st.pid), (schema::SCHEMA, "m", std::process::id()));
     }
 }

@@ -78,7 +78,7 @@ enum Command {
         output: Option<PathBuf>,
     },
     /// Review deadline logs written by `dujd run`.
-    Review(dujd::tools::review::ReviewArgs),
+    Review(dujd_review::ReviewArgs),
 }
 
 fn load(path: &Path) -> anyhow::Result<Config> {
@@ -128,7 +128,9 @@ fn main() -> ExitCode {
         Command::MakeTrajectory { config, kind, duration, step, output } => load(&config)
             .and_then(|c| dujd::tools::make_trajectory::run(&c, kind, duration, step, output.as_deref()))
             .map(|()| ExitCode::SUCCESS),
-        Command::Review(args) => dujd::tools::review::run(&args),
+        Command::Review(args) => {
+            dujd_review::run(&args).map_err(|e| anyhow::Error::new(e).context("dujd review"))
+        }
     };
     match result {
         Ok(code) => code,

@@ -8,8 +8,11 @@
 //! pure [`crate::control::Controller`] tick with a budget check that reads `CLOCK_MONOTONIC`
 //! against `compute start + solver.tick-budget-us` (a full solve that does not fit goes on next
 //! tick, see [`crate::control`]), publish the setpoint (every tick) and, every
-//! `status_every_ticks`, the `LoopStatus`; measure the phases and hand timing, any miss and any
-//! solve spread over several ticks to the logger through lock-free rings.
+//! `status_every_ticks`, the `LoopStatus`; measure the phases and hand timing and the tick's
+//! events (a miss, a solve spread over several ticks, a rejected or unreachable command, the end
+//! of a damped or stale episode, a failed port operation: [`crate::events`]) to the logger
+//! through lock-free rings. A failed port operation is counted per port (published in
+//! `LoopStatus`) and the tick goes on: the next tick receives and sends again.
 //!
 //! The tick locks nothing, formats nothing and logs nothing. The controller, the budget check
 //! and the rings allocate nothing; the iceoryx2 sends do: iceoryx2 0.10 takes one small block
@@ -25,9 +28,10 @@ use anyhow::{bail, Context};
 use messages::{JointSetpoint, LoopStatus, ServiceNames, SetpointStatus};
 
 use crate::config::Config;
-use crate::control::{Controller, Rejection};
-use crate::io::{DaemonPorts, IoConfig};
-use crate::log::{LogSender, MissRecord, SolveRecord, StartInfo, TickSample};
+use crate::control::Controller;
+use crate::events::{EventDetector, LoopEvent, MissEvent, Port};
+use crate::io::{DaemonPorts, IoConfig, IoError, PortError};
+use crate::log::{LogSender, StartInfo, TickSample};
 use crate::rt::{self, Clock, MonotonicClock, Pacer, Wake};
 
 /// Options from the command line that override the file.
@@ -62,6 +66,9 @@ pub struct Daemon {
     status_every_ticks: u64,
     rate_hz: u32,
     last_status: SetpointStatus,
+    events: EventDetector,
+    /// Failed per-tick operations, by [`Port`] (command, setpoint, status).
+    port_errors: [u64; 3],
 }
 
 /// What one tick measured.
@@ -92,13 +99,34 @@ impl Daemon {
             status_every_ticks: config.control_loop.status_every_ticks,
             rate_hz: config.control_loop.rate_hz.round() as u32,
             last_status: SetpointStatus::Waiting,
+            events: EventDetector::new(config.control_loop.period_ns),
+            port_errors: [0; 3],
         })
+    }
+
+    /// Counts a failed port operation and hands it to the logger (no allocation).
+    fn port_error(&mut self, port: Port, e: &IoError, wake: &Wake) {
+        // The per-tick calls fail with `IoError::Port` only.
+        let error = match e {
+            IoError::Port(p) => *p,
+            _ => PortError::Send,
+        };
+        self.port_errors[port as usize] += 1;
+        let total = self.port_errors.iter().sum();
+        self.shared.port_errors.store(total, Ordering::Relaxed);
+        self.log.event(LoopEvent::PortError { tick: wake.tick, t_ns: wake.woke_ns, port, error, total });
     }
 
     /// One tick after waking from `wake`: no lock, no formatting, and no allocation but the
     /// pooled per-send block of iceoryx2 (module docs).
     pub fn tick(&mut self, wake: &Wake, clock: &impl Clock) -> TickReport {
-        let command = self.ports.latest_command().ok().flatten();
+        let command = match self.ports.latest_command() {
+            Ok(c) => c,
+            Err(e) => {
+                self.port_error(Port::Command, &e, wake);
+                None
+            }
+        };
         let compute_start = clock.now_ns();
         let budget_end = compute_start.saturating_add(self.tick_budget_ns);
         let decision =
@@ -108,28 +136,27 @@ impl Daemon {
         let mut setpoint = decision.setpoint;
         setpoint.seq = self.setpoint_seq;
         setpoint.stamp_ns = publish_start;
-        let _ = self.ports.publish_setpoint(&setpoint);
+        if let Err(e) = self.ports.publish_setpoint(&setpoint) {
+            self.port_error(Port::Setpoint, &e, wake);
+        }
         self.ticks += 1;
         self.last_status = decision.status;
-        let shared = &self.shared;
         let counters = self.controller.counters();
+        let log = &mut self.log;
+        self.events.observe(wake.tick, wake.woke_ns, decision.status, &setpoint, &counters, |e| log.event(e));
+        let shared = &self.shared;
         shared.ticks.store(self.ticks, Ordering::Relaxed);
         shared.rejected.store(counters.rejected, Ordering::Relaxed);
-        if let Some(r) = counters.last_rejection {
-            let code = match r {
-                Rejection::NonFinitePosition => 1,
-                Rejection::NonFiniteQuaternion => 2,
-                Rejection::QuaternionNorm => 3,
-            };
-            shared.last_rejection.store(code, Ordering::Relaxed);
-        }
+        shared.unreachable.store(counters.unreachable, Ordering::Relaxed);
+        shared.stale_ticks.store(counters.stale_ticks, Ordering::Relaxed);
+        shared.damped_ticks.store(self.events.damped_ticks(), Ordering::Relaxed);
         shared.full_solves.store(counters.full_solves, Ordering::Relaxed);
         shared.solve_overrun_ticks.store(counters.solve_overrun_ticks, Ordering::Relaxed);
         shared.multi_tick_solves.store(counters.multi_tick_solves, Ordering::Relaxed);
         shared.superseded_solves.store(counters.superseded_solves, Ordering::Relaxed);
         shared.longest_solve_ticks.store(u64::from(counters.longest_solve_ticks), Ordering::Relaxed);
         if let Some(e) = decision.solve {
-            self.log.solve(SolveRecord {
+            self.log.event(LoopEvent::SlowSolve {
                 tick: wake.tick,
                 t_ns: wake.woke_ns,
                 command_seq: e.command_seq,
@@ -158,8 +185,13 @@ impl Daemon {
                 tick_duration_ns: load(&shared.tick),
                 rate_hz: self.rate_hz,
                 mode: decision.status.as_u32(),
+                command_receive_errors: self.port_errors[Port::Command as usize],
+                setpoint_send_errors: self.port_errors[Port::Setpoint as usize],
+                status_send_errors: self.port_errors[Port::Status as usize],
             };
-            let _ = self.ports.publish_status(&status);
+            if let Err(e) = self.ports.publish_status(&status) {
+                self.port_error(Port::Status, &e, wake);
+            }
         }
         let finished = clock.now_ns();
         let deadline = wake.scheduled_ns + self.deadline_ns;
@@ -170,8 +202,8 @@ impl Daemon {
         let missed = finished > deadline;
         if missed {
             self.misses += 1;
-            shared.misses.store(self.misses, Ordering::Relaxed);
-            self.log.miss(MissRecord {
+            self.shared.misses.store(self.misses, Ordering::Relaxed);
+            self.log.event(LoopEvent::Miss(MissEvent {
                 tick: wake.tick,
                 scheduled_ns: wake.scheduled_ns,
                 woke_ns: wake.woke_ns,
@@ -184,9 +216,15 @@ impl Daemon {
                 status: decision.status,
                 iterations: setpoint.iterations,
                 branch: setpoint.branch,
-            });
+            }));
         }
         TickReport { setpoint, missed }
+    }
+
+    /// The run stopped: hands the episodes still open to the logger.
+    pub fn finish(&mut self) {
+        let log = &mut self.log;
+        self.events.finish(|e| log.event(e));
     }
 
     /// The counters of the controller.
@@ -239,7 +277,11 @@ fn apply_rt_settings(config: &Config) -> anyhow::Result<(i64, i64)> {
 /// Runs the daemon until SIGINT/SIGTERM or the duration; returns the exit code.
 pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<()> {
     let log_path = options.deadline_log.clone().unwrap_or_else(|| config.control_loop.deadline_log.clone());
-    crate::log::init_tracing(&log_path)
+    crate::log::init_tracing();
+    let log_file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&log_path)
         .with_context(|| format!("opening the deadline log {}", log_path.display()))?;
     let stop = rt::install_stop_flag().context("installing the SIGINT/SIGTERM handler")?;
     let prefix = options.service_prefix.clone().unwrap_or_else(|| config.service_prefix.clone());
@@ -259,10 +301,14 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<()> {
     };
     // Ring: ten seconds of samples at the configured rate, at least 4096.
     let capacity = ((l.rate_hz * 10.0) as usize).max(4096);
-    let (sender, logger) = crate::log::start(info, capacity).context("starting the logger thread")?;
+    let (sender, logger) =
+        crate::log::start(info, log_file, capacity).context("starting the logger thread")?;
     let shared = std::sync::Arc::clone(&sender.shared);
     let mut daemon = Daemon::new(config, &io, sender)?;
     daemon.ports.update_connections();
+    let dead = daemon.ports.dead_nodes();
+    shared.dead_nodes_removed.store(dead.removed, Ordering::Relaxed);
+    shared.dead_nodes_failed.store(dead.failed, Ordering::Relaxed);
     let (cpu, prio) = apply_rt_settings(config)?;
     shared.granted_cpu.store(cpu, Ordering::Relaxed);
     shared.granted_priority.store(prio, Ordering::Relaxed);
@@ -291,6 +337,7 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<()> {
         shared.skipped.store(pacer.total_skipped(), Ordering::Relaxed);
         daemon.tick(&wake, pacer.clock());
     }
+    daemon.finish();
     shared.stop.store(true, Ordering::Release);
     let totals = logger.join().map_err(|_| anyhow::anyhow!("the logger thread panicked"))?;
     let c = daemon.controller().counters();
@@ -305,11 +352,11 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<()> {
         c.multi_tick_solves,
         c.solve_overrun_ticks,
         c.superseded_solves,
-        totals.wake[0] / 1000,
-        totals.wake[2] / 1000,
-        totals.wake[4] / 1000,
-        totals.tick[0] / 1000,
-        totals.tick[2] / 1000,
+        totals.wake.p50 / 1000,
+        totals.wake.p99 / 1000,
+        totals.wake.max / 1000,
+        totals.tick.p50 / 1000,
+        totals.tick.p99 / 1000,
     );
     Ok(())
 }

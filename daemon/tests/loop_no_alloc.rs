@@ -45,7 +45,7 @@ fn loop_tick_allocates_nothing_after_warm_up() {
         priority: 0,
         summary_interval_ns: 1_000_000_000,
     };
-    let (sender, logger) = dujd::log::start(info, 65_536).unwrap();
+    let (sender, logger) = dujd::log::start(info, std::io::sink(), 65_536).unwrap();
     let shared = Arc::clone(&sender.shared);
     shared.started.store(true, Ordering::Release);
     let mut daemon = Daemon::new(&config, &env.config("loop_daemon"), sender).unwrap();

@@ -132,6 +132,9 @@ pub fn describe() -> Vec<TypeLayout> {
             tick_duration_ns,
             rate_hz,
             mode,
+            command_receive_errors,
+            setpoint_send_errors,
+            status_send_errors,
         }),
     ]
 }
@@ -210,7 +213,7 @@ mod tests {
         // already implies it; the counts make the failure obvious.
         assert_eq!(by_name("PoseCommand").fields.len(), 6);
         assert_eq!(by_name("JointSetpoint").fields.len(), 11);
-        assert_eq!(by_name("LoopStatus").fields.len(), 14);
+        assert_eq!(by_name("LoopStatus").fields.len(), 17);
     }
 
     #[test]
@@ -242,10 +245,14 @@ mod tests {
         assert_eq!(s.fields.last().unwrap().offset, 108);
 
         let l = by_name("LoopStatus");
-        assert_eq!((l.type_name, l.size), ("dujd.LoopStatus.v1", 152));
+        assert_eq!((l.type_name, l.size), ("dujd.LoopStatus.v2", 176));
         let wl = l.fields.iter().find(|f| f.name == "wake_lateness_ns").unwrap();
         assert_eq!((wl.offset, wl.kind.as_str()), (80, "u64[4]"));
-        assert_eq!(l.fields.last().unwrap().offset, 148);
+        let errors: Vec<(&str, usize)> = l.fields[14..].iter().map(|f| (f.name, f.offset)).collect();
+        assert_eq!(
+            errors,
+            [("command_receive_errors", 152), ("setpoint_send_errors", 160), ("status_send_errors", 168)]
+        );
     }
 
     #[test]
@@ -254,7 +261,7 @@ mod tests {
         assert!(json.starts_with("[{\"type_name\":\"dujd.PoseCommand.v1\""));
         assert!(json.contains("{\"name\":\"position_m\",\"offset\":16,\"size\":24,\"kind\":\"f64[3]\"}"));
         assert!(json.contains(
-            "\"type_name\":\"dujd.LoopStatus.v1\",\"rust_name\":\"LoopStatus\",\"size\":152,\"align\":8"
+            "\"type_name\":\"dujd.LoopStatus.v2\",\"rust_name\":\"LoopStatus\",\"size\":176,\"align\":8"
         ));
         assert!(json.ends_with("]}]"));
         // Balanced brackets: a cheap well-formedness check without a JSON dependency.

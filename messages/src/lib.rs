@@ -40,24 +40,28 @@
 //! |    104 |    4 | `iterations`       | `u32`      |
 //! |    108 |    4 | `flags`            | `u32`      |
 //!
-//! `LoopStatus` — `"dujd.LoopStatus.v1"`, 152 bytes, daemon → monitors, about 10 Hz:
+//! `LoopStatus` — `"dujd.LoopStatus.v2"`, 176 bytes, daemon → monitors, about 10 Hz (v2 added
+//! the three port-error counters):
 //!
-//! | offset | size | field                  | type       |
-//! |-------:|-----:|------------------------|------------|
-//! |      0 |    8 | `seq`                  | `u64`      |
-//! |      8 |    8 | `stamp_ns`             | `u64`      |
-//! |     16 |    8 | `ticks`                | `u64`      |
-//! |     24 |    8 | `deadline_misses`      | `u64`      |
-//! |     32 |    8 | `skipped_periods`      | `u64`      |
-//! |     40 |    8 | `rejected_commands`    | `u64`      |
-//! |     48 |    8 | `unreachable_commands` | `u64`      |
-//! |     56 |    8 | `stale_ticks`          | `u64`      |
-//! |     64 |    8 | `log_records_lost`     | `u64`      |
-//! |     72 |    8 | `window_ticks`         | `u64`      |
-//! |     80 |   32 | `wake_lateness_ns`     | `u64[4]`   |
-//! |    112 |   32 | `tick_duration_ns`     | `u64[4]`   |
-//! |    144 |    4 | `rate_hz`              | `u32`      |
-//! |    148 |    4 | `mode`                 | `u32`      |
+//! | offset | size | field                    | type       |
+//! |-------:|-----:|--------------------------|------------|
+//! |      0 |    8 | `seq`                    | `u64`      |
+//! |      8 |    8 | `stamp_ns`               | `u64`      |
+//! |     16 |    8 | `ticks`                  | `u64`      |
+//! |     24 |    8 | `deadline_misses`        | `u64`      |
+//! |     32 |    8 | `skipped_periods`        | `u64`      |
+//! |     40 |    8 | `rejected_commands`      | `u64`      |
+//! |     48 |    8 | `unreachable_commands`   | `u64`      |
+//! |     56 |    8 | `stale_ticks`            | `u64`      |
+//! |     64 |    8 | `log_records_lost`       | `u64`      |
+//! |     72 |    8 | `window_ticks`           | `u64`      |
+//! |     80 |   32 | `wake_lateness_ns`       | `u64[4]`   |
+//! |    112 |   32 | `tick_duration_ns`       | `u64[4]`   |
+//! |    144 |    4 | `rate_hz`                | `u32`      |
+//! |    148 |    4 | `mode`                   | `u32`      |
+//! |    152 |    8 | `command_receive_errors` | `u64`      |
+//! |    160 |    8 | `setpoint_send_errors`   | `u64`      |
+//! |    168 |    8 | `status_send_errors`     | `u64`      |
 
 pub mod layout;
 mod service_names;
@@ -168,7 +172,7 @@ impl JointSetpoint {
 /// percentile arrays cover the last window of `window_ticks` ticks.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("dujd.LoopStatus.v1")]
+#[type_name("dujd.LoopStatus.v2")]
 pub struct LoopStatus {
     /// The daemon's sequence number for status messages, +1 per message (first: 1).
     pub seq: u64,
@@ -198,11 +202,18 @@ pub struct LoopStatus {
     pub rate_hz: u32,
     /// The [`SetpointStatus`] code of the latest tick.
     pub mode: u32,
+    /// Ticks whose receive on the command subscriber failed (the tick went on without a new
+    /// command), count.
+    pub command_receive_errors: u64,
+    /// Setpoints whose loan or send failed (not published), count.
+    pub setpoint_send_errors: u64,
+    /// Status messages whose loan or send failed (not published), count.
+    pub status_send_errors: u64,
 }
 
 impl LoopStatus {
     /// The iceoryx2 type name (the same literal as the `#[type_name]` attribute).
-    pub const TYPE_NAME: &'static str = "dujd.LoopStatus.v1";
+    pub const TYPE_NAME: &'static str = "dujd.LoopStatus.v2";
     /// Index of the median in the percentile arrays.
     pub const P50: usize = 0;
     /// Index of the 99th percentile in the percentile arrays.
@@ -224,7 +235,7 @@ const _: () = assert!(core::mem::size_of::<PoseCommand>() == 80);
 const _: () = assert!(core::mem::align_of::<PoseCommand>() == 8);
 const _: () = assert!(core::mem::size_of::<JointSetpoint>() == 112);
 const _: () = assert!(core::mem::align_of::<JointSetpoint>() == 8);
-const _: () = assert!(core::mem::size_of::<LoopStatus>() == 152);
+const _: () = assert!(core::mem::size_of::<LoopStatus>() == 176);
 const _: () = assert!(core::mem::align_of::<LoopStatus>() == 8);
 
 #[cfg(test)]
@@ -235,7 +246,7 @@ mod tests {
     fn payload_sizes_match_the_protocol() {
         assert_eq!(core::mem::size_of::<PoseCommand>(), 80);
         assert_eq!(core::mem::size_of::<JointSetpoint>(), 112);
-        assert_eq!(core::mem::size_of::<LoopStatus>(), 152);
+        assert_eq!(core::mem::size_of::<LoopStatus>(), 176);
     }
 
     #[test]

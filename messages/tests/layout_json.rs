@@ -243,7 +243,7 @@ fn layout_json_is_well_formed_and_lists_the_three_payloads_in_order() {
     );
     assert_eq!(
         types.iter().map(|t| t.0).collect::<Vec<_>>(),
-        ["dujd.PoseCommand.v1", "dujd.JointSetpoint.v1", "dujd.LoopStatus.v1"]
+        ["dujd.PoseCommand.v1", "dujd.JointSetpoint.v1", "dujd.LoopStatus.v2"]
     );
 }
 
@@ -262,7 +262,7 @@ fn every_type_has_exactly_the_documented_keys_and_its_compiler_size_and_alignmen
             assert_eq!(f.keys(), ["kind", "name", "offset", "size"]);
         }
     }
-    assert_eq!(sizes.map(|s| s.0), [80, 112, 152]);
+    assert_eq!(sizes.map(|s| s.0), [80, 112, 176]);
 }
 
 #[test]
@@ -312,8 +312,8 @@ fn field_names_match_the_protocol_tables() {
             "flags"
         ]
     );
-    assert_eq!(names[2].len(), 14);
-    assert_eq!((names[2][0], names[2][13]), ("seq", "mode"));
+    assert_eq!(names[2].len(), 17);
+    assert_eq!((names[2][0], names[2][13], names[2][16]), ("seq", "mode", "status_send_errors"));
 }
 
 #[test]

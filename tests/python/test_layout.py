@@ -85,7 +85,7 @@ def test_python_mirrors_match_the_rust_layout_field_by_field(rust):
 
 def test_mirrors_are_listed_in_the_rust_order_with_the_protocol_sizes(rust):
     assert [t["type_name"] for t in rust] == [t.type_name() for t in PAYLOADS]
-    assert [(ctypes.sizeof(t), ctypes.alignment(t)) for t in PAYLOADS] == [(80, 8), (112, 8), (152, 8)]
+    assert [(ctypes.sizeof(t), ctypes.alignment(t)) for t in PAYLOADS] == [(80, 8), (112, 8), (176, 8)]
 
 
 def test_iceoryx2_sees_the_rust_type_names():
@@ -93,7 +93,7 @@ def test_iceoryx2_sees_the_rust_type_names():
     assert [iox2.get_type_name(t) for t in (PoseCommand, JointSetpoint, LoopStatus)] == [
         "dujd.PoseCommand.v1",
         "dujd.JointSetpoint.v1",
-        "dujd.LoopStatus.v1",
+        "dujd.LoopStatus.v2",
     ]
 
 

@@ -328,7 +328,7 @@ impl Scenario {
             .args(["--iceoryx-prefix", &self.iceoryx_prefix])
             .args(["--duration", &duration_s.to_string()])
             .arg("--deadline-log")
-            .arg(self.dir.join("deadline.log"));
+            .arg(self.deadline_log());
         self.daemon = Some(Proc::spawn("dujd", cmd));
     }
 
@@ -345,6 +345,27 @@ impl Scenario {
             daemon.kill();
             self.earlier_daemons.push_str(&format!("(pid {}, killed)\n{}", daemon.pid(), daemon.stderr()));
         }
+    }
+
+    /// Stops the daemon with `SIGTERM` (a clean stop: its deadline log gets a `final` record),
+    /// `SIGKILL` after `grace`; its output stays in [`Scenario::daemon_output`].
+    pub fn stop_daemon(&mut self, grace: Duration) {
+        if let Some(mut daemon) = self.daemon.take() {
+            daemon.terminate(grace);
+            self.earlier_daemons.push_str(&format!("(pid {}, stopped)\n{}", daemon.pid(), daemon.stderr()));
+        }
+    }
+
+    /// The deadline log every daemon of this scenario appends to.
+    pub fn deadline_log(&self) -> PathBuf {
+        self.dir.join("deadline.log")
+    }
+
+    /// Runs `dujd ARGS` (a tool such as `review`) to its end, killing it after `timeout`.
+    pub fn run_dujd(&self, args: &[&std::ffi::OsStr], timeout: Duration) -> Finished {
+        let mut cmd = Command::new(&binaries().dujd);
+        cmd.args(args);
+        Proc::spawn("dujd", cmd).finish(timeout)
     }
 
     /// The daemons' stderr so far, earlier (killed) ones first (for failure messages).

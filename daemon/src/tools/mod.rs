@@ -1,5 +1,7 @@
-//! Offline tools behind `dujd` subcommands.
+//! Offline tools behind `dujd` subcommands. `review` is the `dujd-review` crate (the deadline
+//! log's schema and its review), re-exported under its old path.
 
 pub mod make_trajectory;
-pub mod review;
 pub mod solve;
+
+pub use dujd_review as review;

@@ -2,27 +2,34 @@
 //!
 //! Panel 1, *lateness over time*: per summary window the p50/p99/max wake lateness as lines
 //! against time since the run's start, every selected miss as a red dot at its lateness
-//! (finished − deadline), log y axis. Panel 2, *latency histograms*: wake lateness and tick time
-//! from the merged hdr histograms, log x (10 bins a decade) and log count. Each miss dot has
-//! `class="miss"` so a test (or a person with a text editor) can count them.
+//! (finished − deadline), log y axis; damped and stale episodes shade the time they cover.
+//! Panel 2, *events*, on the same time axis: one lane each for restarts, port errors, rejected and
+//! unreachable commands (a tick per record) and stale and damped episodes (a bar from start to
+//! end), each mark with a `<title>` saying what it was. Panel 3, *latency histograms*: wake
+//! lateness and tick time from the merged hdr histograms, log x (10 bins a decade) and log count.
+//! Each miss dot has `class="miss"`, each event mark the class of its `event` (`damped`,
+//! `stale`, `rejected`, …), so a test (or a person with a text editor) can count them.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use super::analyze::Plot;
-use super::hist::Hist;
-use super::record::Percentiles;
-use super::report::ReviewSummary;
-use super::text::thousands;
+use crate::analyze::Plot;
+use crate::hist::Hist;
+use crate::report::ReviewSummary;
+use crate::schema::Percentiles;
+use crate::text::{event_detail, thousands};
 
 const W: f64 = 1000.0;
-const H: f64 = 960.0;
+const H: f64 = 1100.0;
 const LEFT: f64 = 90.0;
 const RIGHT: f64 = 970.0;
 const P1_TOP: f64 = 125.0;
 const P1_BOTTOM: f64 = 445.0;
-const P2_TOP: f64 = 578.0;
-const P2_BOTTOM: f64 = 898.0;
+const EV_TOP: f64 = 530.0;
+const EV_LANE: f64 = 18.0;
+const EV_BOTTOM: f64 = EV_TOP + 6.0 * EV_LANE;
+const P2_TOP: f64 = 720.0;
+const P2_BOTTOM: f64 = 1040.0;
 /// More dots than this would make a file no viewer opens; the worst are kept.
 const MAX_MISS_MARKERS: usize = 20_000;
 const BINS_PER_DECADE: f64 = 10.0;
@@ -32,6 +39,15 @@ const C_P99: &str = "#ff7f0e";
 const C_MAX: &str = "#7f3fbf";
 const C_MISS: &str = "#d62728";
 const C_WAKE: &str = "#1f77b4";
+/// The event lanes, top to bottom: the `event` tag, its label and colour.
+const LANES: [(&str, &str, &str); 6] = [
+    ("restart", "restart", "#000000"),
+    ("port-error", "port error", "#d62728"),
+    ("rejected", "rejected", "#e377c2"),
+    ("unreachable", "unreachable", "#8c564b"),
+    ("stale", "stale", "#7f7f7f"),
+    ("damped", "damped", "#9467bd"),
+];
 const C_TICK: &str = "#2ca02c";
 
 /// Escapes text for XML content and attributes.
@@ -217,7 +233,9 @@ pub(crate) fn render(s: &ReviewSummary, plot: &Plot) -> String {
         records
     );
 
-    lateness_panel(&mut o, s, plot);
+    let x = time_axis(plot);
+    lateness_panel(&mut o, s, plot, &x);
+    events_panel(&mut o, plot, &x);
     histogram_panel(&mut o, s, plot);
     o.push_str("</svg>\n");
     o
@@ -320,9 +338,15 @@ fn decimate(points: &[(f64, Percentiles)], x: &LinAxis) -> Vec<(f64, f64, f64, f
     out.into_iter().map(|(px, sum, n, p99, max)| (px, sum / n, p99, max)).collect()
 }
 
-fn lateness_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
-    frame(o, P1_TOP, P1_BOTTOM, "Lateness over time: wake lateness per 1 s summary window, and every miss");
-    let xs = plot.windows.iter().flatten().map(|(t, _)| *t).chain(plot.misses.iter().map(|(t, _)| *t));
+/// The time axis of the lateness and event panels: every window, miss and event.
+fn time_axis(plot: &Plot) -> LinAxis {
+    let xs = plot
+        .windows
+        .iter()
+        .flatten()
+        .map(|(t, _)| *t)
+        .chain(plot.misses.iter().map(|(t, _)| *t))
+        .chain(plot.events.iter().flat_map(|(t, end, _)| [Some(*t), *end]).flatten());
     let (mut xmin, mut xmax) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), t| (a.min(t), b.max(t)));
     if !xmin.is_finite() {
         (xmin, xmax) = (0.0, 1.0);
@@ -334,7 +358,42 @@ fn lateness_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
         xmin -= 0.5;
         xmax += 0.5;
     }
-    let x = LinAxis { lo: xmin, hi: xmax, p0: LEFT, p1: RIGHT };
+    LinAxis { lo: xmin, hi: xmax, p0: LEFT, p1: RIGHT }
+}
+
+/// The pixel span of an event: `[x0, x1]`, at least 2 px wide.
+fn event_span(x: &LinAxis, t: f64, end: Option<f64>) -> (f64, f64) {
+    let x0 = x.px(t);
+    let x1 = end.map_or(x0, |e| x.px(e));
+    if x1 - x0 < 2.0 {
+        (x0 - 1.0, x0 + 1.0)
+    } else {
+        (x0, x1)
+    }
+}
+
+fn lateness_panel(o: &mut String, s: &ReviewSummary, plot: &Plot, x: &LinAxis) {
+    frame(
+        o,
+        P1_TOP,
+        P1_BOTTOM,
+        "Lateness over time: wake lateness per 1 s summary window, every miss, damped/stale shaded",
+    );
+    let (xmin, xmax) = (x.lo, x.hi);
+    // Episodes first, so that the data is drawn over them.
+    for (t, end, r) in &plot.events {
+        let Some(&(class, _, color)) = LANES.iter().find(|l| l.0 == r.event()) else { continue };
+        if end.is_none() {
+            continue;
+        }
+        let (x0, x1) = event_span(x, *t, *end);
+        let _ = writeln!(
+            o,
+            r#"<rect class="band-{class}" x="{x0:.1}" y="{P1_TOP}" width="{:.1}" height="{}" fill="{color}" fill-opacity="0.12"/>"#,
+            x1 - x0,
+            P1_BOTTOM - P1_TOP
+        );
+    }
     #[allow(clippy::cast_precision_loss)]
     let ys = plot
         .windows
@@ -375,7 +434,7 @@ fn lateness_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
 
     let _ = writeln!(o, r#"<g clip-path="none">"#);
     for run in &plot.windows {
-        let pts = decimate(run, &x);
+        let pts = decimate(run, x);
         if pts.is_empty() {
             continue;
         }
@@ -439,6 +498,63 @@ fn lateness_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
             (C_MISS, &miss_label, Key::Dot),
         ],
     );
+}
+
+/// The event lanes on the lateness panel's time axis.
+fn events_panel(o: &mut String, plot: &Plot, x: &LinAxis) {
+    frame(
+        o,
+        EV_TOP,
+        EV_BOTTOM,
+        "Events: restarts, port errors, rejected and unreachable commands, stale and damped episodes",
+    );
+    let mut drawn = [0_usize; LANES.len()];
+    for (lane, (_, label, _)) in LANES.iter().enumerate() {
+        #[allow(clippy::cast_precision_loss)]
+        let y = EV_TOP + (lane as f64 + 0.5) * EV_LANE;
+        let _ = writeln!(
+            o,
+            r##"<line x1="{LEFT}" y1="{y:.1}" x2="{RIGHT}" y2="{y:.1}" stroke="#eee"/><text x="{}" y="{:.1}" text-anchor="end">{}</text>"##,
+            LEFT - 8.0,
+            y + 4.0,
+            esc(label)
+        );
+    }
+    for (t, end, r) in &plot.events {
+        let Some(lane) = LANES.iter().position(|l| l.0 == r.event()) else { continue };
+        if drawn[lane] >= MAX_MISS_MARKERS {
+            continue;
+        }
+        drawn[lane] += 1;
+        let (class, _, color) = LANES[lane];
+        #[allow(clippy::cast_precision_loss)]
+        let top = EV_TOP + lane as f64 * EV_LANE + 3.0;
+        let title = esc(&format!("{}: {}", r.event(), event_detail(r)));
+        if end.is_some() {
+            let (x0, x1) = event_span(x, *t, *end);
+            let _ = writeln!(
+                o,
+                r#"<rect class="{class}" x="{x0:.1}" y="{top:.1}" width="{:.1}" height="{:.1}" fill="{color}" fill-opacity="0.7"><title>{title}</title></rect>"#,
+                x1 - x0,
+                EV_LANE - 6.0
+            );
+        } else {
+            let px = x.px(*t);
+            let _ = writeln!(
+                o,
+                r#"<line class="{class}" x1="{px:.1}" y1="{top:.1}" x2="{px:.1}" y2="{:.1}" stroke="{color}" stroke-width="2"><title>{title}</title></line>"#,
+                top + EV_LANE - 6.0
+            );
+        }
+    }
+    if plot.events.is_empty() {
+        let _ = writeln!(
+            o,
+            r##"<text x="{}" y="{}" text-anchor="middle" fill="#666">no event records in the selection</text>"##,
+            (LEFT + RIGHT) / 2.0,
+            (EV_TOP + EV_BOTTOM) / 2.0 + 4.0
+        );
+    }
 }
 
 /// Counts per log bin (index = floor(log10(v) · BINS_PER_DECADE)).
@@ -555,8 +671,8 @@ fn histogram_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
                 "{name}{}",
                 pct.map_or_else(String::new, |p| format!(
                     " (p99 {}, max {})",
-                    super::time::human_ns(p.p99),
-                    super::time::human_ns(p.max)
+                    crate::time::human_ns(p.p99),
+                    crate::time::human_ns(p.max)
                 ))
             ),
         ));

@@ -1,7 +1,8 @@
-//! The summaries' latency histograms: decode, merge, and the approximate fallback.
+//! The summaries' latency histograms: encode (the daemon's side), decode, merge, and the
+//! approximate fallback.
 //!
 //! Each `summary` carries its window's hdrhistogram (ns, 3 significant digits) as base64 of the
-//! V2 deflate serialisation, so windows merge exactly. The decoder is fed untrusted bytes: the
+//! V2 deflate serialisation ([`encode_histogram`]), so windows merge exactly. The decoder is fed untrusted bytes: the
 //! inflated size and the declared payload length are checked before hdrhistogram sees them (a
 //! corrupt length would otherwise ask for gigabytes), and the decode runs under `catch_unwind`
 //! so a malformed histogram can never take the review down. When a window has no histogram we
@@ -15,10 +16,10 @@ use base64::engine::general_purpose::{GeneralPurpose, GeneralPurposeConfig};
 use base64::engine::DecodePaddingMode;
 use base64::Engine as _;
 use flate2::read::ZlibDecoder;
-use hdrhistogram::serialization::Deserializer;
+use hdrhistogram::serialization::{Deserializer, Serializer as _, V2DeflateSerializer};
 use hdrhistogram::Histogram;
 
-use super::record::Percentiles;
+use crate::schema::Percentiles;
 
 /// Standard alphabet; padding expected by the spec but not insisted on.
 const B64: GeneralPurpose = GeneralPurpose::new(
@@ -35,6 +36,16 @@ const MAX_INFLATED: u64 = 32 << 20;
 
 /// A latency histogram (ns).
 pub(crate) type Hist = Histogram<u64>;
+
+/// `h` as the log carries it: base64 (standard alphabet, padded) of its V2 deflate
+/// serialisation; empty if serialising failed (the review then uses the percentiles).
+pub fn encode_histogram(h: &Histogram<u64>) -> String {
+    let mut buf = Vec::new();
+    match V2DeflateSerializer::new().serialize(h, &mut buf) {
+        Ok(_) => B64.encode(&buf),
+        Err(_) => String::new(),
+    }
+}
 
 /// An empty, auto-resizing histogram with 3 significant digits, to merge into.
 pub(crate) fn empty() -> Hist {
@@ -110,16 +121,7 @@ pub(crate) fn merge(dst: &mut Hist, src: &Hist) -> bool {
 
 /// p50/p90/p99/p99.9/max of a histogram, `None` if it is empty.
 pub(crate) fn percentiles(h: &Hist) -> Option<Percentiles> {
-    if h.is_empty() {
-        return None;
-    }
-    Some(Percentiles {
-        p50: h.value_at_quantile(0.50),
-        p90: h.value_at_quantile(0.90),
-        p99: h.value_at_quantile(0.99),
-        p999: h.value_at_quantile(0.999),
-        max: h.max(),
-    })
+    (!h.is_empty()).then(|| Percentiles::of(h))
 }
 
 /// A histogram of `n` samples whose quantiles reproduce `p` (50 % at p50, 40 % at p90, …).

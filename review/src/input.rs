@@ -2,7 +2,7 @@
 //!
 //! A log under review may still be written to (its last line cut short), may be a gzip member
 //! that is itself unfinished, and may hold damaged lines. None of that stops the review: every
-//! line either becomes a [`Record`] or is listed with its file, line number and reason.
+//! line either becomes a [`LogLine`] or is listed with its file, line number and reason.
 
 use std::fs::File;
 use std::io::{BufRead, BufReader};
@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use flate2::bufread::MultiGzDecoder;
 use serde::Serialize;
 
-use super::record::{parse_line, Corruption, Record};
+use crate::schema::{Corruption, LogLine};
 
 /// What happened to one input file.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -45,7 +45,7 @@ pub struct LineRef {
 pub(crate) struct Located {
     pub file: usize,
     pub line: u64,
-    pub record: Record,
+    pub record: LogLine,
 }
 
 /// Everything read from one file.
@@ -123,7 +123,7 @@ fn read_lines(reader: &mut dyn BufRead, index: usize, out: &mut FileContents) {
             }
             continue;
         }
-        match parse_line(line) {
+        match LogLine::parse(line) {
             Ok(record) => {
                 out.report.records += 1;
                 out.records.push(Located { file: index, line: line_no, record });

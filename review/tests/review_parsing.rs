@@ -4,7 +4,7 @@ mod review_support;
 
 use std::path::PathBuf;
 
-use dujd::tools::review::{review, Corruption, ReviewError, ReviewOptions};
+use dujd_review::{review, Corruption, ReviewError, ReviewOptions};
 use review_support::*;
 
 fn spec_with_misses() -> RunSpec {
@@ -109,8 +109,8 @@ fn a_gzip_stream_cut_short_keeps_what_was_read() {
 fn corrupt_lines_are_counted_with_file_and_line_number_and_skipped() {
     let g = generate(&spec_with_misses());
     let mut lines = g.lines.clone();
-    let good_summary = lines.iter().find(|l| l.contains(r#""kind":"summary""#)).unwrap().clone();
-    let good_miss = lines.iter().find(|l| l.contains(r#""kind":"miss""#)).unwrap().clone();
+    let good_summary = lines.iter().find(|l| l.contains(r#""event":"summary""#)).unwrap().clone();
+    let good_miss = lines.iter().find(|l| l.contains(r#""event":"miss""#)).unwrap().clone();
     // Inserted in front of the (1-based) line numbers 3, 6, 9, 12: extra lines, so the real
     // data stays complete.
     let bad = [
@@ -132,8 +132,10 @@ fn corrupt_lines_are_counted_with_file_and_line_number_and_skipped() {
     assert_eq!(numbers, vec![3, 6, 9, 12]);
     assert!(s.problems.corrupt.iter().all(|l| l.file == 0));
     assert!(matches!(s.problems.corrupt[0].reason, Corruption::BadJson(_)));
-    assert_eq!(s.problems.corrupt[1].reason, Corruption::MissingField("compute_ns"));
-    assert!(matches!(s.problems.corrupt[2].reason, Corruption::WrongType { field: "window_ticks", .. }));
+    assert_eq!(s.problems.corrupt[1].reason, Corruption::MissingField("compute_ns".into()));
+    assert!(
+        matches!(&s.problems.corrupt[2].reason, Corruption::Invalid { field, .. } if field == "window_ticks")
+    );
     assert!(matches!(s.problems.corrupt[3].reason, Corruption::BadJson(_)));
     // Nothing real was lost.
     assert_eq!(s.counts.ticks, Some(g.total_ticks));
@@ -149,16 +151,17 @@ fn the_hand_made_corrupt_log_reports_every_problem_and_still_reviews() {
 
     let corrupt: Vec<(u64, String)> =
         s.problems.corrupt.iter().map(|l| (l.line, l.reason.to_string())).collect();
-    assert_eq!(corrupt.len(), 6, "{corrupt:?}");
-    assert_eq!(corrupt.iter().map(|c| c.0).collect::<Vec<_>>(), vec![3, 4, 6, 7, 8, 9]);
+    assert_eq!(corrupt.len(), 7, "{corrupt:?}");
+    assert_eq!(corrupt.iter().map(|c| c.0).collect::<Vec<_>>(), vec![3, 4, 6, 7, 8, 9, 12]);
     assert!(corrupt[0].1.starts_with("bad JSON"));
     assert_eq!(corrupt[1].1, "missing `scheduled_ns`");
-    assert_eq!(corrupt[2].1, "`tick` is not a u64");
+    assert_eq!(corrupt[2].1, "`tick`: invalid type: string \"1500\", expected u64");
     assert_eq!(corrupt[3].1, "not a JSON object");
     assert!(corrupt[4].1.starts_with("bad timestamp"));
-    assert_eq!(corrupt[5].1, "unknown kind \"reboot\"");
+    assert_eq!(corrupt[5].1, "unknown event \"reboot\"");
+    assert!(corrupt[6].1.starts_with("a schema-1 record"), "{}", corrupt[6].1);
     assert_eq!(s.problems.truncated_lines, 1);
-    assert_eq!(s.problems.truncated[0].line, 12);
+    assert_eq!(s.problems.truncated[0].line, 13);
     assert_eq!(s.problems.bad_histograms, 1);
     assert_eq!(s.problems.bad_histogram_lines[0].line, 11);
 
@@ -211,7 +214,7 @@ fn a_file_without_records_is_a_no_data_error() {
     let junk = dir.join("junk.log");
     std::fs::write(&junk, "hello\nworld\n").unwrap();
     let err = review(&ReviewOptions::new(vec![empty, junk]), &mut Vec::new()).unwrap_err();
-    assert!(matches!(err, ReviewError::NoRecords { files: 2, corrupt: 2, .. }), "{err}");
+    assert!(matches!(err, ReviewError::NoRecords { files: 2, corrupt: 2, old_schema: 0, .. }), "{err}");
     assert!(err.is_no_data());
     assert!(err.to_string().contains("no deadline-log records"));
 }
@@ -258,85 +261,23 @@ fn damaged_bytes_and_histograms_never_panic() {
     }
 }
 
-/// A `MakeWriter` appending to a shared buffer.
-#[derive(Clone, Default)]
-struct SharedBuf(std::sync::Arc<std::sync::Mutex<Vec<u8>>>);
-
-impl std::io::Write for SharedBuf {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        self.0.lock().unwrap().extend_from_slice(buf);
-        Ok(buf.len())
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        Ok(())
-    }
-}
-
 #[test]
-fn lines_written_by_tracing_subscribers_json_formatter_are_read() {
-    use tracing_subscriber::layer::SubscriberExt as _;
-
-    let buf = SharedBuf::default();
-    let writer = buf.clone();
-    let layer = tracing_subscriber::fmt::layer()
-        .json()
-        .flatten_event(true)
-        .with_current_span(false)
-        .with_span_list(false)
-        .with_writer(move || writer.clone());
-    let subscriber = tracing_subscriber::registry().with(layer);
-    let t0 = 77_000_000_000_u64;
-    let mut all_wake = Vec::new();
-    tracing::subscriber::with_default(subscriber, || {
-        tracing::info!(target: "deadline", kind = "start", manipulator = "ur5",
-            config = "config/ur5.toml", rate_hz = 1000_u64, period_ns = 1_000_000_u64,
-            deadline_ns = 800_000_u64, cpu = -1_i64, priority = 0_i64, pid = 1_u64, t_ns = t0);
-        let (mut ticks, mut misses) = (0_u64, 0_u64);
-        for second in 0..3_u64 {
-            let mut wake = hist();
-            let mut tick = hist();
-            for i in 0..1000_u64 {
-                let w = 1_000 + (i * 7_919 + second * 13) % 50_000;
-                wake.record(w).unwrap();
-                tick.record(200_000 + i * 50).unwrap();
-                all_wake.push(w);
-            }
-            ticks += 1000;
-            let scheduled = t0 + second * 1_000_000_000 + 500_000_000;
-            misses += 1;
-            tracing::warn!(target: "deadline", kind = "miss", tick = second * 1000 + 500,
-                scheduled_ns = scheduled, woke_ns = scheduled + 10_000,
-                finished_ns = scheduled + 900_000, deadline_ns = scheduled + 800_000,
-                lateness_ns = 100_000_i64, wake_lateness_ns = 10_000_u64,
-                compute_ns = 880_000_u64, publish_ns = 10_000_u64, skipped_periods = 0_u64,
-                status = "tracking", iterations = 4_u64, branch = 1_u64);
-            // As the logger does: percentile objects recorded as JSON strings.
-            let pw = pct(&wake).to_string();
-            let pt = pct(&tick).to_string();
-            let (hw, ht) = (b64(&wake), b64(&tick));
-            tracing::info!(target: "deadline", kind = "summary",
-                t_ns = t0 + (second + 1) * 1_000_000_000, ticks, misses,
-                skipped_periods = 0_u64, records_lost = 0_u64, rejected = 0_u64,
-                window_ticks = 1000_u64, window_misses = 1_u64,
-                wake_lateness_ns = pw.as_str(), tick_ns = pt.as_str(),
-                wake_hist = hw.as_str(), tick_hist = ht.as_str());
-        }
-    });
-    let bytes = buf.0.lock().unwrap().clone();
-    let dir = temp_dir("tracing");
+fn a_log_in_the_old_schema_is_named_as_such_not_called_corrupt() {
+    let dir = temp_dir("old-schema");
     let path = dir.join("deadline.log");
-    std::fs::write(&path, &bytes).unwrap();
-
-    let (s, _) = review_files(ReviewOptions::new(vec![path]));
-    assert_eq!(s.problems.corrupt_lines, 0, "{:?}", s.problems.corrupt);
-    assert_eq!(s.files[0].records, 7);
-    assert_eq!(s.runs[0].start.as_ref().unwrap().manipulator, "ur5");
-    assert_eq!(s.counts.ticks, Some(3000));
-    assert_eq!(s.counts.miss_records, 3);
-    assert_eq!(s.causes.long_compute.misses, 3);
-    assert!(s.latency.exact);
-    assert_eq!(s.latency.wake_lateness, Some(expected_percentiles(&all_wake)));
-    // Equal lateness: earliest first; instants from the monotonic clock, not the stamps.
-    let at: Vec<i64> = s.worst.iter().map(|m| m.since_origin_ns).collect();
-    assert_eq!(at, vec![500_000_000, 1_500_000_000, 2_500_000_000]);
+    std::fs::write(
+        &path,
+        concat!(
+            r#"{"timestamp":"2026-12-13T10:00:00Z","level":"INFO","target":"dujd::log","kind":"start","manipulator":"m","config":"c","rate_hz":1000,"period_ns":1000000,"deadline_ns":800000,"cpu":-1,"priority":0,"pid":7,"t_ns":5}"#,
+            "\n",
+            r#"{"timestamp":"2026-12-13T10:00:01Z","level":"WARN","target":"dujd::log","kind":"miss","tick":1}"#,
+            "\n"
+        ),
+    )
+    .unwrap();
+    let err = review(&ReviewOptions::new(vec![path]), &mut Vec::new()).unwrap_err();
+    assert!(matches!(err, ReviewError::NoRecords { old_schema: 2, corrupt: 2, .. }), "{err}");
+    assert!(err.is_no_data());
+    let text = err.to_string();
+    assert!(text.contains("schema-1") && text.contains("format changed"), "{text}");
 }

@@ -2,7 +2,8 @@
 
 mod review_support;
 
-use dujd::tools::review::{parse_time_bound, Cause, ReviewOptions, ReviewSummary};
+use dujd_review::schema::{DeadlineRecord, LogLine};
+use dujd_review::{parse_time_bound, Cause, ReviewOptions, ReviewSummary};
 use review_support::*;
 
 fn review_generated(name: &str, lines: &[String], tweak: impl FnOnce(&mut ReviewOptions)) -> ReviewSummary {
@@ -203,7 +204,7 @@ fn a_selection_outside_the_log_is_a_no_data_error() {
     std::fs::write(&path, g.text()).unwrap();
     let mut opts = ReviewOptions::new(vec![path]);
     opts.since = Some(parse_time_bound("1h30m").unwrap());
-    let err = dujd::tools::review::review(&opts, &mut Vec::new()).unwrap_err();
+    let err = dujd_review::review(&opts, &mut Vec::new()).unwrap_err();
     assert!(err.is_no_data());
     assert!(err.to_string().contains("no records between"), "{err}");
 }
@@ -286,7 +287,7 @@ fn a_log_that_begins_mid_run_uses_the_window_counts() {
     let g = generate(&RunSpec { misses: three_causes(), ..RunSpec::default() });
     // Drop the start and the first 3 summaries (and the misses among them).
     let third_summary =
-        g.lines.iter().enumerate().filter(|(_, l)| l.contains(r#""kind":"summary""#)).nth(2).unwrap().0;
+        g.lines.iter().enumerate().filter(|(_, l)| l.contains(r#""event":"summary""#)).nth(2).unwrap().0;
     let lines = &g.lines[third_summary + 1..];
     let s = review_generated("mid-run", lines, |_| {});
     assert!(s.runs[0].start.is_none());
@@ -299,42 +300,39 @@ fn a_log_that_begins_mid_run_uses_the_window_counts() {
 
 #[test]
 fn full_solves_over_budget_come_from_the_summaries_and_the_slowest_from_slow_solve_records() {
-    use serde_json::{json, Value};
-    let g = generate(&RunSpec::default());
-    // An old log: no solver keys, no records.
-    let old = review_generated("solver-old", &g.lines, |_| {});
-    assert!(!old.solver.recorded);
-    assert_eq!((old.solver.records, old.solver.longest_ticks), (0, None));
+    use dujd_review::schema::{SlowSolve, SolveOutcome};
+    let spec = RunSpec::default();
+    let g = generate(&spec);
+    let quiet = review_generated("solver-none", &g.lines, |_| {});
+    assert_eq!((quiet.solver.full_solves, quiet.solver.records, quiet.solver.longest_ticks), (0, 0, None));
 
     let mut lines = Vec::new();
     let mut k = 0_u64;
     for l in &g.lines {
-        let mut v: Value = serde_json::from_str(l).unwrap();
-        if v["kind"] == "summary" || v["kind"] == "final" {
+        let mut line = LogLine::parse(l.as_bytes()).unwrap();
+        if let DeadlineRecord::Summary(s) | DeadlineRecord::Final(s) = &mut line.record {
             k += 1;
-            v["full_solves"] = json!(10 * k);
-            v["solve_overrun_ticks"] = json!(3 * k);
-            v["multi_tick_solves"] = json!(k);
-            v["superseded_solves"] = json!(k / 4);
-            v["longest_solve_ticks"] = json!(if k >= 5 { 4 } else { 2 });
-            v["solve_events_suppressed"] = json!(0);
+            let v = &mut s.totals.solver;
+            v.full_solves = 10 * k;
+            v.overrun_ticks = 3 * k;
+            v.multi_tick_solves = k;
+            v.superseded_solves = k / 4;
+            v.longest_ticks = if k >= 5 { 4 } else { 2 };
         }
-        lines.push(v.to_string());
+        lines.push(line.to_json());
     }
     assert_eq!(k, 11, "10 summaries and the final");
-    for (tick, ticks, outcome) in [(2_500_u64, 2_u64, "done"), (6_500, 4, "done"), (7_000, 5, "superseded")] {
+    for (tick, ticks, outcome) in [
+        (2_500_u64, 2, SolveOutcome::Done),
+        (6_500, 4, SolveOutcome::Done),
+        (7_000, 5, SolveOutcome::Superseded),
+    ] {
         let t_ns = T0_MONO + tick * PERIOD_NS;
-        let wall = T0_WALL + (t_ns - T0_MONO) as i64;
-        lines.push(
-            json!({"timestamp": stamp(wall + 1_000_000), "level": "WARN", "target": "deadline",
-                   "kind": "slow-solve", "tick": tick, "t_ns": t_ns, "command_seq": tick - 1,
-                   "ticks": ticks, "outcome": outcome})
-            .to_string(),
-        );
+        let r = SlowSolve { tick, t_ns, command_seq: tick - 1, ticks, outcome };
+        lines.push(spec.event_line(DeadlineRecord::SlowSolve(r)));
     }
     let s = review_generated("solver-new", &lines, |_| {});
     let v = &s.solver;
-    assert!(v.recorded);
     assert_eq!((v.full_solves, v.overrun_ticks, v.multi_tick_solves, v.superseded_solves), (110, 33, 11, 2));
     assert_eq!(v.records, 3);
     assert_eq!(v.longest_ticks, Some(4), "superseded solves did not complete");
@@ -346,4 +344,31 @@ fn full_solves_over_budget_come_from_the_summaries_and_the_slowest_from_slow_sol
     let later = review_generated("solver-since", &lines, |o| o.since = Some(parse_time_bound("5s").unwrap()));
     assert_eq!(later.solver.records, 2);
     assert!(later.solver.overrun_ticks < 33);
+}
+
+#[test]
+fn every_event_kind_is_reported_with_its_details_and_the_suppressed_counts() {
+    let (_, lines) = run_with_events();
+    let s = review_generated("events", &lines, |_| {});
+    let e = &s.events;
+    for (name, list) in e.lists() {
+        assert_eq!(list.records, 1, "{name}: {list:?}");
+        assert_eq!(list.listed.len(), 1, "{name}");
+    }
+    assert_eq!(e.rejected.suppressed, 7);
+    assert_eq!((s.counts.unreachable, s.counts.damped_ticks, s.counts.stale_ticks), (1, 1_201, 701));
+    assert_eq!(s.counts.port_errors, 1);
+    let damped = &e.damped.listed[0];
+    assert_eq!(damped.since_origin_ns, 3_000_000_000);
+    assert_eq!(damped.until.unwrap().ns_since(damped.at), 1_200_000_000);
+    assert!(matches!(&damped.record, DeadlineRecord::Damped(ep) if ep.min_abs_det_j == Some(2.5e-4)));
+
+    // A selection keeps the events inside it.
+    let early = review_generated("events-until", &lines, |o| o.until = Some(parse_time_bound("5s").unwrap()));
+    let kept: Vec<u64> = early.events.lists().iter().map(|(_, l)| l.records).collect();
+    assert_eq!(
+        kept,
+        vec![1, 1, 1, 1, 0, 0],
+        "restart, unreachable, rejected, damped in; stale, port error out"
+    );
 }

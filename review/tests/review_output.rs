@@ -5,7 +5,7 @@ mod review_support;
 use std::process::ExitCode;
 
 use clap::Parser;
-use dujd::tools::review::{run, ReviewArgs, ReviewOptions};
+use dujd_review::{run, ReviewArgs, ReviewOptions};
 use review_support::*;
 
 /// A busy two-minute run: scattered misses of every cause, two bursts, skips.
@@ -50,7 +50,7 @@ fn the_text_report_names_every_section_and_humanises_durations() {
         "stopped cleanly",
         "Counts",
         "Full solves over their tick budget",
-        "not recorded (a log from before dujd counted them)",
+        "Events",
         "Misses by cause",
         "late wake-up",
         "long compute",
@@ -158,13 +158,58 @@ fn the_svg_of_a_windowed_selection_marks_only_the_selected_misses() {
     let svg_path = dir.join("window.svg");
     let mut opts = ReviewOptions::new(vec![path]);
     opts.svg = Some(svg_path.clone());
-    opts.since = Some(dujd::tools::review::parse_time_bound("40s").unwrap());
-    opts.until = Some(dujd::tools::review::parse_time_bound("42s").unwrap());
+    opts.since = Some(dujd_review::parse_time_bound("40s").unwrap());
+    opts.until = Some(dujd_review::parse_time_bound("42s").unwrap());
     let (s, _) = review_files(opts);
     let svg = std::fs::read_to_string(&svg_path).unwrap();
     assert_well_formed(&svg);
     assert_eq!(s.counts.miss_records, 4);
     assert_eq!(svg.matches(r#"class="miss""#).count(), 4);
+}
+
+#[test]
+fn events_are_listed_in_the_text_and_json_and_marked_in_the_svg() {
+    let (_, lines) = run_with_events();
+    let dir = temp_dir("events-out");
+    let path = dir.join("deadline.log");
+    std::fs::write(&path, lines.join("\n") + "\n").unwrap();
+    let mut opts = ReviewOptions::new(vec![path]);
+    let svg_path = dir.join("events.svg");
+    opts.svg = Some(svg_path.clone());
+    let (_, text) = review_files(opts.clone());
+    println!("{text}");
+    let events: Vec<&str> = text.lines().skip_while(|l| *l != "Events").take(13).collect();
+    for expected in [
+        "restarts",
+        "removed the stale resources of 1 dead iceoryx2 node(s)",
+        "rejected commands          1  (7 more not written: rate limit)",
+        "command 1190: non-finite position",
+        "unreachable commands",
+        "command 2290: closest solution 4.4000 m away",
+        "damped episodes",
+        "1 201 ticks over 1.20 s, min |det J| 2.500e-4",
+        "stale episodes",
+        "701 ticks over 700 ms",
+        "port errors",
+        "setpoint port: send failed (error 1 of the run)",
+    ] {
+        assert!(events.iter().any(|l| l.contains(expected)), "no {expected:?} in\n{}", events.join("\n"));
+    }
+    let svg = std::fs::read_to_string(&svg_path).unwrap();
+    assert_well_formed(&svg);
+    for class in ["restart", "port-error", "rejected", "unreachable", "stale", "damped"] {
+        assert_eq!(svg.matches(&format!(r#" class="{class}""#)).count(), 1, "{class}");
+    }
+    assert_eq!(svg.matches(r#"class="band-damped""#).count(), 1);
+    assert!(svg.contains("<title>damped: 1 201 ticks over 1.20 s"), "the mark says what it was");
+
+    opts.json = true;
+    let (_, json) = review_files(opts);
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let damped = &v["events"]["damped"]["listed"][0];
+    assert_eq!(damped["record"]["event"], "damped");
+    assert_eq!(damped["record"]["min_abs_det_j"], 2.5e-4);
+    assert_eq!(v["events"]["rejected"]["suppressed"], 7);
 }
 
 #[derive(Debug, Parser)]

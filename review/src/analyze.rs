@@ -1,34 +1,34 @@
 //! From parsed records to the review: runs, the selection, counters, causes, bursts, merged
-//! percentiles, and the series the SVG draws.
+//! percentiles, the event records, and the series the SVG draws.
 //!
 //! Records from all files are ordered by their wall-clock stamp (files first by their first
 //! stamp, so rotated files given in any order line up, then a stable sort). A `start` record
 //! opens a run; a counter that goes backwards also does (a restart whose `start` line was lost).
 //! Within a run, instants come from the monotonic clock: `start.timestamp + (t_ns - start.t_ns)`
-//! for summaries and `scheduled_ns` for misses, which is exact where the logger thread stamps
-//! late; without a `start` record (or if that disagrees with the stamp by over a minute) the
-//! line's own `timestamp` is used.
+//! for summaries and events, `scheduled_ns` for misses, which is exact where the logger thread
+//! stamps late; without a `start` record (or if that disagrees with the stamp by over a minute)
+//! the line's own `timestamp` is used.
 //!
 //! A summary covers the window ending at its `t_ns`; a window is selected when its end lies in
-//! `[since, until]`, a miss when its instant does. Ticks and the cumulative counters are taken
-//! as differences of the running totals, so a corrupt summary line loses no ticks. The `final`
-//! record closes the last partial window; its histogram covers the whole run and is used
-//! instead of the merged windows when the whole run is selected.
+//! `[since, until]`, a miss or an event when its instant (an episode's start) does. Ticks and
+//! the other counters are taken as differences of the running totals ([`Totals::since`]), so a
+//! corrupt summary line loses no ticks. The `final` record closes the last partial window; its
+//! histogram covers the whole run and is used instead of the merged windows when the whole run
+//! is selected.
 
 use std::collections::BTreeMap;
 
-use super::hist::{self, Decoder, Hist};
-use super::input::{FileContents, LineRef, Located};
-use super::record::{
-    Body, Corruption, Dist, MissRecord, Percentiles, SlowSolveRecord, SolverTotals, StartRecord,
-    SummaryRecord,
+use crate::hist::{self, Decoder, Hist};
+use crate::input::{FileContents, LineRef, Located};
+use crate::report::{
+    Burst, Bursts, Cause, CauseCount, Causes, Counts, EventReport, Events, Latency, MissReport, Problems,
+    ReviewSummary, RunReport, SlowSolveReport, SolverReport,
 };
-use super::report::{
-    Burst, Bursts, Cause, CauseCount, Causes, Counts, Latency, MissReport, Problems, ReviewSummary,
-    RunReport, SlowSolveReport, SolverReport,
+use crate::schema::{
+    Corruption, DeadlineRecord, Miss, Percentiles, SlowSolve, SolveOutcome, Start, Summary, Totals,
 };
-use super::time::Timestamp;
-use super::{ReviewError, ReviewOptions, TimeBound};
+use crate::time::Timestamp;
+use crate::{ReviewError, ReviewOptions, TimeBound};
 
 /// How many corrupt/truncated/bad-histogram lines are listed by number.
 pub(crate) const LISTED_LINES: usize = 10;
@@ -42,53 +42,17 @@ pub(crate) struct Plot {
     pub windows: Vec<Vec<(f64, Percentiles)>>,
     /// Selected misses: (seconds since origin, lateness ns).
     pub misses: Vec<(f64, i64)>,
+    /// Selected events: (seconds since origin of the start, of the end for episodes, record).
+    pub events: Vec<(f64, Option<f64>, DeadlineRecord)>,
     /// Merged histograms of the selection.
     pub wake: Option<Hist>,
     pub tick: Option<Hist>,
-}
-
-#[derive(Debug, Default, Clone, Copy)]
-struct Totals {
-    ticks: u64,
-    misses: u64,
-    skipped: u64,
-    lost: u64,
-    rejected: u64,
-    /// Full-solve counters (zeros where the log has none).
-    solver: SolverTotals,
-}
-
-impl Totals {
-    fn of(s: &SummaryRecord) -> Self {
-        Self {
-            ticks: s.ticks,
-            misses: s.misses,
-            skipped: s.skipped_periods,
-            lost: s.records_lost,
-            rejected: s.rejected,
-            solver: s.solver.unwrap_or_default(),
-        }
-    }
-}
-
-fn solver_delta(now: &SolverTotals, prev: &SolverTotals) -> SolverTotals {
-    SolverTotals {
-        full_solves: now.full_solves.saturating_sub(prev.full_solves),
-        overrun_ticks: now.overrun_ticks.saturating_sub(prev.overrun_ticks),
-        multi_tick_solves: now.multi_tick_solves.saturating_sub(prev.multi_tick_solves),
-        superseded_solves: now.superseded_solves.saturating_sub(prev.superseded_solves),
-        // A running maximum: known to belong to this window only when it grew in it.
-        longest_ticks: if now.longest_ticks > prev.longest_ticks { now.longest_ticks } else { 0 },
-        events_suppressed: now.events_suppressed.saturating_sub(prev.events_suppressed),
-    }
 }
 
 #[derive(Debug)]
 struct Window {
     end: Timestamp,
     delta: Totals,
-    /// The summary carried the full-solve counters.
-    solver_recorded: bool,
     /// `None` for the tail window closed by `final` (its distribution is only in the whole-run
     /// histogram).
     dist: Option<(Dist, Dist)>,
@@ -96,31 +60,51 @@ struct Window {
     line: u64,
 }
 
+/// One latency distribution of a window: the exact histogram if it has one, and the
+/// percentiles.
+#[derive(Debug, Clone)]
+struct Dist {
+    /// Base64 V2-deflate hdrhistogram, decoded lazily (keeping thousands decoded would cost GiBs).
+    hist: Option<String>,
+    pct: Percentiles,
+}
+
+impl Dist {
+    fn of(pct: Percentiles, hist: String) -> Self {
+        // The logger writes "" when serialising failed: no histogram, not a bad one.
+        Self { hist: (!hist.trim().is_empty()).then_some(hist), pct }
+    }
+}
+
+/// A record with its instant and where it came from.
 #[derive(Debug)]
-struct Miss {
+struct At<T> {
     at: Timestamp,
-    rec: MissRecord,
+    rec: T,
     file: usize,
     line: u64,
 }
 
+/// An event record (not a miss, slow solve or summary): its instant, an episode's end.
 #[derive(Debug)]
-struct SlowSolve {
+struct Event {
     at: Timestamp,
-    rec: SlowSolveRecord,
+    until: Option<Timestamp>,
+    rec: DeadlineRecord,
     file: usize,
     line: u64,
 }
 
 #[derive(Debug)]
 struct Run {
-    start: Option<(Timestamp, StartRecord)>,
+    start: Option<(Timestamp, Start)>,
     first: Timestamp,
     last: Timestamp,
     prev: Option<Totals>,
     windows: Vec<Window>,
-    misses: Vec<Miss>,
-    solves: Vec<SlowSolve>,
+    misses: Vec<At<Miss>>,
+    solves: Vec<At<SlowSolve>>,
+    events: Vec<Event>,
     /// The `final` record's whole-run distributions and where it was.
     final_dist: Option<(Dist, Dist, usize, u64)>,
     /// A `final` record closed the run.
@@ -128,7 +112,7 @@ struct Run {
 }
 
 impl Run {
-    fn new(first: Timestamp, start: Option<(Timestamp, StartRecord)>) -> Self {
+    fn new(first: Timestamp, start: Option<(Timestamp, Start)>) -> Self {
         let prev = start.as_ref().map(|_| Totals::default());
         Self {
             start,
@@ -138,6 +122,7 @@ impl Run {
             windows: Vec::new(),
             misses: Vec::new(),
             solves: Vec::new(),
+            events: Vec::new(),
             final_dist: None,
             finished: false,
         }
@@ -156,36 +141,26 @@ impl Run {
         }
     }
 
-    fn push_window(&mut self, wall: Timestamp, s: SummaryRecord, is_final: bool, file: usize, line: u64) {
+    fn push_window(&mut self, wall: Timestamp, s: Summary, is_final: bool, file: usize, line: u64) {
         let end = self.instant(s.t_ns, wall);
-        let now = Totals::of(&s);
-        let solver_recorded = s.solver.is_some();
+        let now = s.totals;
+        let (wake, tick) = (Dist::of(s.wake_lateness_ns, s.wake_hist), Dist::of(s.tick_ns, s.tick_hist));
         let (delta, dist) = match self.prev {
-            Some(p) => (
-                Totals {
-                    ticks: now.ticks.saturating_sub(p.ticks),
-                    misses: now.misses.saturating_sub(p.misses),
-                    skipped: now.skipped.saturating_sub(p.skipped),
-                    lost: now.lost.saturating_sub(p.lost),
-                    rejected: now.rejected.saturating_sub(p.rejected),
-                    solver: solver_delta(&now.solver, &p.solver),
-                },
-                if is_final { None } else { Some((s.wake.clone(), s.tick.clone())) },
-            ),
+            Some(p) => (now.since(&p), if is_final { None } else { Some((wake.clone(), tick.clone())) }),
             // No baseline: the window's own counts; the running totals started before the logs.
             None => (
                 Totals { ticks: s.window_ticks, misses: s.window_misses, ..Totals::default() },
-                Some((s.wake.clone(), s.tick.clone())),
+                Some((wake.clone(), tick.clone())),
             ),
         };
         if is_final {
             self.finished = true;
             if self.prev.is_some() {
-                self.final_dist = Some((s.wake, s.tick, file, line));
+                self.final_dist = Some((wake, tick, file, line));
             }
         }
         self.prev = Some(now);
-        self.windows.push(Window { end, delta, solver_recorded, dist, file, line });
+        self.windows.push(Window { end, delta, dist, file, line });
     }
 }
 
@@ -193,41 +168,43 @@ impl Run {
 fn build_runs(records: Vec<Located>) -> Vec<Run> {
     let mut runs: Vec<Run> = Vec::new();
     for Located { file, line, record } in records {
-        let wall = record.wall;
-        let new_run = match &record.body {
-            Body::Start(_) => true,
-            Body::Summary(s) | Body::Final(s) => {
-                runs.last().is_none_or(|r| r.finished || r.prev.is_some_and(|p| s.ticks < p.ticks))
+        let wall = record.timestamp;
+        let new_run = match &record.record {
+            DeadlineRecord::Start(_) => true,
+            DeadlineRecord::Summary(s) | DeadlineRecord::Final(s) => {
+                runs.last().is_none_or(|r| r.finished || r.prev.is_some_and(|p| s.totals.ticks < p.ticks))
             }
-            Body::Miss(_) | Body::SlowSolve(_) => runs.is_empty(),
+            _ => runs.is_empty(),
         };
         if new_run {
-            let start = match &record.body {
-                Body::Start(s) => Some((wall, s.clone())),
+            let start = match &record.record {
+                DeadlineRecord::Start(s) => Some((wall, s.clone())),
                 _ => None,
             };
             runs.push(Run::new(wall, start));
         }
         let Some(run) = runs.last_mut() else { continue };
         run.last = run.last.max(wall);
-        match record.body {
-            Body::Start(_) => {}
-            Body::Miss(m) => {
-                let at = run.instant(m.scheduled_ns, wall);
-                run.misses.push(Miss { at, rec: m, file, line });
+        let at = run.instant(record.record.t_ns(), wall);
+        match record.record {
+            DeadlineRecord::Start(_) => {}
+            DeadlineRecord::Miss(rec) => run.misses.push(At { at, rec, file, line }),
+            DeadlineRecord::SlowSolve(rec) => run.solves.push(At { at, rec, file, line }),
+            DeadlineRecord::Summary(s) => run.push_window(wall, s, false, file, line),
+            DeadlineRecord::Final(s) => run.push_window(wall, s, true, file, line),
+            rec => {
+                let until = match &rec {
+                    DeadlineRecord::Damped(e) | DeadlineRecord::Stale(e) => Some(run.instant(e.end_ns, wall)),
+                    _ => None,
+                };
+                run.events.push(Event { at, until, rec, file, line });
             }
-            Body::SlowSolve(r) => {
-                let at = run.instant(r.t_ns, wall);
-                run.solves.push(SlowSolve { at, rec: r, file, line });
-            }
-            Body::Summary(s) => run.push_window(wall, s, false, file, line),
-            Body::Final(s) => run.push_window(wall, s, true, file, line),
         }
     }
     runs
 }
 
-fn cause_of(m: &MissRecord) -> Cause {
+fn cause_of(m: &Miss) -> Cause {
     let (w, c, p) = (m.wake_lateness_ns, m.compute_ns, m.publish_ns);
     if w >= c && w >= p {
         Cause::LateWakeUp
@@ -253,10 +230,8 @@ impl Merger {
                 Ok(h) => return Some((h, false)),
                 Err(why) => self.bad.push(LineRef { file, line, reason: Corruption::BadHistogram(why) }),
             }
-        } else if d.hist_wrong_type {
-            self.bad.push(LineRef { file, line, reason: Corruption::BadHistogram("not a string".into()) });
         }
-        d.pct.map(|p| (hist::approximate(&p, ticks), true))
+        Some((hist::approximate(&d.pct, ticks), true))
     }
 }
 
@@ -282,7 +257,7 @@ pub(crate) fn analyze(
     // Files in order of their first record (files without records last, in the given order);
     // then records by time (a stable sort: ties keep file and line order).
     let mut indexed: Vec<(usize, FileContents)> = contents.into_iter().enumerate().collect();
-    indexed.sort_by_key(|(_, c)| (c.records.is_empty(), c.records.first().map(|r| r.record.wall)));
+    indexed.sort_by_key(|(_, c)| (c.records.is_empty(), c.records.first().map(|r| r.record.timestamp)));
     let mut remap = vec![0; indexed.len()];
     for (new_index, (old_index, _)) in indexed.iter().enumerate() {
         if let Some(slot) = remap.get_mut(*old_index) {
@@ -319,9 +294,10 @@ pub(crate) fn analyze(
             files: files.len(),
             corrupt: corrupt.len() as u64,
             truncated: truncated.len() as u64,
+            old_schema: corrupt.iter().filter(|l| l.reason == Corruption::OldSchema).count() as u64,
         });
     }
-    records.sort_by_key(|r| r.record.wall);
+    records.sort_by_key(|r| r.record.timestamp);
     let runs = build_runs(records);
 
     let origin = runs
@@ -332,17 +308,8 @@ pub(crate) fn analyze(
     let until = resolve(opts.until.as_ref(), origin);
     let in_range = |t: Timestamp| since.is_none_or(|s| t >= s) && until.is_none_or(|u| t <= u);
 
-    let mut counts = Counts {
-        windows: 0,
-        ticks: None,
-        misses: 0,
-        miss_records: 0,
-        miss_rate_percent: None,
-        misses_per_million: None,
-        records_lost: 0,
-        rejected: 0,
-        skipped_periods: 0,
-    };
+    let mut counts = Counts::default();
+    let mut events = Events::default();
     let mut causes = Causes::default();
     let mut solver = SolverReport::default();
     let mut slowest: Vec<SlowSolveReport> = Vec::new();
@@ -357,8 +324,9 @@ pub(crate) fn analyze(
     let mut tick_all = hist::empty();
     let mut approximate_windows = 0_u64;
     let (mut wake_max, mut tick_max) = (0_u64, 0_u64);
-    let mut plot = Plot { windows: Vec::new(), misses: Vec::new(), wake: None, tick: None };
-    let mut selected_misses: Vec<(usize, &Miss)> = Vec::new();
+    let mut plot =
+        Plot { windows: Vec::new(), misses: Vec::new(), events: Vec::new(), wake: None, tick: None };
+    let mut selected_misses: Vec<(usize, &At<Miss>)> = Vec::new();
     let mut run_reports = Vec::with_capacity(runs.len());
 
     for (run_index, run) in runs.iter().enumerate() {
@@ -387,23 +355,17 @@ pub(crate) fn analyze(
             }
             seen(w.end);
             counts.windows += 1;
-            *counts.ticks.get_or_insert(0) += w.delta.ticks;
-            counts.misses += w.delta.misses;
-            counts.records_lost += w.delta.lost;
-            counts.rejected += w.delta.rejected;
-            counts.skipped_periods += w.delta.skipped;
-            if w.solver_recorded {
-                let d = &w.delta.solver;
-                solver.recorded = true;
-                solver.full_solves += d.full_solves;
-                solver.overrun_ticks += d.overrun_ticks;
-                solver.multi_tick_solves += d.multi_tick_solves;
-                solver.superseded_solves += d.superseded_solves;
-                solver.records_suppressed += d.events_suppressed;
-                if d.longest_ticks > 0 {
-                    solver.longest_ticks = Some(solver.longest_ticks.unwrap_or(0).max(d.longest_ticks));
-                }
+            counts.add(&w.delta);
+            let d = &w.delta.solver;
+            solver.full_solves += d.full_solves;
+            solver.overrun_ticks += d.overrun_ticks;
+            solver.multi_tick_solves += d.multi_tick_solves;
+            solver.superseded_solves += d.superseded_solves;
+            solver.records_suppressed += w.delta.suppressed.slow_solve;
+            if d.longest_ticks > 0 {
+                solver.longest_ticks = Some(solver.longest_ticks.unwrap_or(0).max(d.longest_ticks));
             }
+            events.add_suppressed(&w.delta.suppressed);
             let Some((wake, tick)) = &w.dist else {
                 continue;
             };
@@ -453,21 +415,35 @@ pub(crate) fn analyze(
         for r in run.solves.iter().filter(|r| in_range(r.at)) {
             seen(r.at);
             solver.records += 1;
-            if r.rec.outcome != "superseded" {
-                solver.longest_ticks = Some(solver.longest_ticks.unwrap_or(0).max(r.rec.ticks));
+            if r.rec.outcome != SolveOutcome::Superseded {
+                solver.longest_ticks = Some(solver.longest_ticks.unwrap_or(0).max(u64::from(r.rec.ticks)));
             }
             slowest.push(SlowSolveReport {
                 at: r.at,
                 since_origin_ns: r.at.ns_since(origin),
                 tick: r.rec.tick,
                 command_seq: r.rec.command_seq,
-                ticks: r.rec.ticks,
-                outcome: r.rec.outcome.clone(),
+                ticks: u64::from(r.rec.ticks),
+                outcome: r.rec.outcome,
                 file: r.file,
                 line: r.line,
             });
         }
+        for e in run.events.iter().filter(|e| in_range(e.at)) {
+            seen(e.at);
+            let secs_of = |t: Timestamp| secs(t.ns_since(origin));
+            plot.events.push((secs_of(e.at), e.until.map(secs_of), e.rec.clone()));
+            events.push(EventReport {
+                at: e.at,
+                since_origin_ns: e.at.ns_since(origin),
+                until: e.until,
+                file: e.file,
+                line: e.line,
+                record: e.rec.clone(),
+            });
+        }
     }
+    events.truncate(opts.worst);
 
     let (Some(first), Some(last)) = (first, last) else {
         let span = runs.first().map(|r| r.first).zip(runs.iter().map(|r| r.last).max());
@@ -560,6 +536,7 @@ pub(crate) fn analyze(
         counts,
         causes,
         solver,
+        events,
         latency,
         worst: reports,
         bursts,
@@ -571,9 +548,10 @@ pub(crate) fn analyze(
 
 /// A window's largest value: the published maximum when the histogram was rebuilt from it.
 fn window_max(h: &Hist, approximate: bool, d: &Dist) -> u64 {
-    match d.pct {
-        Some(p) if approximate => p.max,
-        _ => h.max(),
+    if approximate {
+        d.pct.max
+    } else {
+        h.max()
     }
 }
 
@@ -582,16 +560,16 @@ fn bump(slot: &mut CauseCount, lateness: i64) {
     slot.worst_lateness_ns = Some(slot.worst_lateness_ns.map_or(lateness, |w| w.max(lateness)));
 }
 
-fn find_bursts(misses: &[(usize, &Miss)], gap_ns: u64, listed: usize, origin: Timestamp) -> Bursts {
+fn find_bursts(misses: &[(usize, &At<Miss>)], gap_ns: u64, listed: usize, origin: Timestamp) -> Bursts {
     // Per run, by scheduled time (the monotonic clock of that run).
-    let mut by_run: BTreeMap<usize, Vec<&Miss>> = BTreeMap::new();
+    let mut by_run: BTreeMap<usize, Vec<&At<Miss>>> = BTreeMap::new();
     for &(run, m) in misses {
         by_run.entry(run).or_default().push(m);
     }
     let mut all = Vec::new();
     for (_, mut ms) in by_run {
         ms.sort_by_key(|m| m.rec.scheduled_ns);
-        let mut group: Vec<&Miss> = Vec::new();
+        let mut group: Vec<&At<Miss>> = Vec::new();
         for m in ms {
             if let Some(prev) = group.last() {
                 if m.rec.scheduled_ns.saturating_sub(prev.rec.scheduled_ns) > gap_ns {
@@ -611,7 +589,7 @@ fn find_bursts(misses: &[(usize, &Miss)], gap_ns: u64, listed: usize, origin: Ti
     Bursts { gap_ns, count, misses: in_bursts, listed: all }
 }
 
-fn close_burst(group: &[&Miss], origin: Timestamp, out: &mut Vec<Burst>) {
+fn close_burst(group: &[&At<Miss>], origin: Timestamp, out: &mut Vec<Burst>) {
     let (Some(first), Some(last)) = (group.first(), group.last()) else {
         return;
     };

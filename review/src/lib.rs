@@ -1,21 +1,37 @@
-//! `dujd review`: turn a shift's deadline logs into a report a person can act on.
+//! dujd-review: the deadline log's schema, and `dujd review`, which turns a shift's deadline
+//! logs into a report a person can act on.
 //!
-//! While dujd runs, its logger thread writes a *deadline log*: one JSON object per line, a
-//! `start` record, a `miss` record for every deadline miss, a `summary` every second (counters
-//! and the window's latency hdrhistograms), `slow-solve` records for full solves spread over
-//! several ticks (rate-limited) and a `final` record at SIGINT/SIGTERM. This module
-//! reads such logs — plain or gzip (detected by magic bytes), rotated into several files (given
-//! in any order), still being written (a cut-short last line is counted as *truncated*), or with
-//! damaged lines (counted with file and line number, skipped) — and reports: run length, ticks,
-//! misses and the miss rate, misses by dominant phase, skipped periods, wake-lateness and
-//! tick-time percentiles from the merged window histograms, full solves that overran their
-//! tick budget (ticks held as `solving`, solves over several ticks, the slowest), the worst
-//! misses with their context, bursts of misses, lost records and line problems. As text, as
-//! JSON (`--json`), and as an SVG chart (`--svg`). Logs written before the daemon counted full
-//! solves lack those keys and records; they are read as before.
+//! # One schema for writer and reader
 //!
-//! It is a library so that the CLI only wires [`ReviewArgs`] to [`run`], and so that tests and
-//! other tools can call [`review`] and inspect the [`ReviewSummary`].
+//! [`schema`] defines the log: every line a [`LogLine`], a wall-clock stamp and one
+//! [`DeadlineRecord`] tagged by `event`. The daemon (crate `dujd`) depends on this crate and its
+//! logger thread serialises these very types; the review deserialises them. That is why the
+//! schema lives here rather than in the daemon: the writer needs nothing of the review's
+//! analysis, but both must agree byte for byte, and `dujd review` is this crate anyway (the
+//! daemon's CLI calls [`run`]). There is no other definition of the format.
+//!
+//! While dujd runs, its logger thread writes a `start` record (with the schema version), a
+//! `restart` record if stale resources of crashed peers were removed at start-up, a `miss` for
+//! every deadline miss, `slow-solve`, `unreachable`, `rejected`, `damped` and `stale` episodes and
+//! `port-error` records (those rate-limited per summary interval, the rest counted), a `summary`
+//! every second (running totals and the window's latency hdrhistograms) and a `final` record at
+//! SIGINT/SIGTERM.
+//!
+//! # The review
+//!
+//! [`review`] reads such logs — plain or gzip (detected by magic bytes), rotated into several
+//! files (given in any order), still being written (a cut-short last line is counted as
+//! *truncated*), or with damaged lines (counted with file and line number and the key that is
+//! wrong, skipped) — and reports: run length, ticks, misses and the miss rate, misses by
+//! dominant phase, skipped periods, wake-lateness and tick-time percentiles from the merged window
+//! histograms, full solves that overran their tick budget, the event records (restarts,
+//! unreachable and rejected commands, damped and stale episodes, port errors), the worst misses
+//! with their context, bursts of misses, lost records and line problems. As text, as JSON
+//! (`--json`), and as an SVG chart (`--svg`) that marks the events on the time axis. Lines of the
+//! schema-1 format (dujd before this schema) are recognised and counted, not read.
+//!
+//! The CLI only wires [`ReviewArgs`] to [`run`]; tests and other tools can call [`review`] and
+//! inspect the [`ReviewSummary`].
 //!
 //! # Time bounds
 //! `--since`/`--until` take either an RFC 3339 timestamp (`2026-12-13T10:05:00Z`, any UTC
@@ -44,8 +60,8 @@ mod analyze;
 mod error;
 mod hist;
 mod input;
-mod record;
 mod report;
+pub mod schema;
 mod svg;
 mod text;
 mod time;
@@ -56,11 +72,11 @@ use std::process::ExitCode;
 
 pub use error::{Result, ReviewError};
 pub use input::{FileReport, LineRef};
-pub use record::{Corruption, Percentiles, StartRecord};
 pub use report::{
-    Burst, Bursts, Cause, CauseCount, Causes, Counts, Latency, MissReport, Problems, ReviewSummary,
-    RunReport, SlowSolveReport, SolverReport,
+    Burst, Bursts, Cause, CauseCount, Causes, Counts, EventList, EventReport, Events, Latency, MissReport,
+    Problems, ReviewSummary, RunReport, SlowSolveReport, SolverReport,
 };
+pub use schema::{Corruption, DeadlineRecord, LogLine, Percentiles, Start};
 pub use time::{human_ns, Timestamp};
 
 /// Default `--worst`.
@@ -204,7 +220,7 @@ impl From<&ReviewArgs> for ReviewOptions {
 
 /// Runs `dujd review` with stdout as the output: exit code 0 on a report, 2 (with a message on
 /// stderr) if no file could be read or no records were found.
-pub fn run(args: &ReviewArgs) -> anyhow::Result<ExitCode> {
+pub fn run(args: &ReviewArgs) -> Result<ExitCode> {
     let opts = ReviewOptions::from(args);
     let stdout = std::io::stdout();
     match review(&opts, &mut stdout.lock()) {
@@ -215,7 +231,7 @@ pub fn run(args: &ReviewArgs) -> anyhow::Result<ExitCode> {
         }
         // `dujd review … | head`: not a failure.
         Err(ReviewError::Output(e)) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(ExitCode::SUCCESS),
-        Err(e) => Err(anyhow::Error::new(e).context("dujd review")),
+        Err(e) => Err(e),
     }
 }
 

@@ -5,10 +5,11 @@
 
 use std::io::{self, Write};
 
-use super::input::LineRef;
-use super::record::Percentiles;
-use super::report::{CauseCount, ReviewSummary};
-use super::time::{human_ns, human_ns_signed, Timestamp};
+use crate::input::LineRef;
+use crate::report::{CauseCount, ReviewSummary};
+use crate::schema::Percentiles;
+use crate::schema::{DeadlineRecord, Episode};
+use crate::time::{human_ns, human_ns_signed, Timestamp};
 
 /// Column alignment.
 #[derive(Debug, Clone, Copy)]
@@ -204,10 +205,22 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
         },
     ]);
     t.row(["rejected commands".into(), thousands(c.rejected), String::new()]);
+    t.row(["unreachable commands".into(), thousands(c.unreachable), String::new()]);
+    t.row(["stale ticks".into(), thousands(c.stale_ticks), "(held: no fresh command)".into()]);
+    t.row(["damped ticks".into(), thousands(c.damped_ticks), "(near a singularity)".into()]);
+    t.row(["port errors".into(), thousands(c.port_errors), String::new()]);
+    if c.log_write_errors > 0 {
+        t.row([
+            "log write errors".into(),
+            thousands(c.log_write_errors),
+            "(lines the daemon could not write)".into(),
+        ]);
+    }
     t.row(["skipped periods".into(), thousands(c.skipped_periods), String::new()]);
     t.write(out, "  ")?;
 
     render_solver(s, out)?;
+    render_events(s, out)?;
 
     let k = &s.causes;
     writeln!(out, "\nMisses by cause (dominant phase)")?;
@@ -363,10 +376,6 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
 fn render_solver(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
     let v = &s.solver;
     writeln!(out, "\nFull solves over their tick budget")?;
-    if !v.recorded && v.records == 0 {
-        writeln!(out, "  not recorded (a log from before dujd counted them)")?;
-        return Ok(());
-    }
     let mut t = Table::new(&[Align::Left, Align::Right, Align::Left]);
     t.row([
         "full solves".into(),
@@ -406,10 +415,79 @@ fn render_solver(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
                 x.tick.to_string(),
                 x.command_seq.to_string(),
                 x.ticks.to_string(),
-                x.outcome.clone(),
+                x.outcome.as_str().to_owned(),
             ]);
         }
         t.write(out, "  ")?;
+    }
+    Ok(())
+}
+
+/// What an event record says, in a line.
+pub(crate) fn event_detail(r: &DeadlineRecord) -> String {
+    let episode = |e: &Episode| {
+        format!(
+            "{} ticks over {}{}",
+            thousands(e.ticks),
+            human_ns(e.duration_ns()),
+            if e.open { " (open: the run stopped during it)" } else { "" }
+        )
+    };
+    match r {
+        DeadlineRecord::Restart(x) => format!(
+            "removed the stale resources of {} dead iceoryx2 node(s){}",
+            x.dead_nodes_removed,
+            if x.dead_nodes_failed > 0 {
+                format!(", {} could not be removed", x.dead_nodes_failed)
+            } else {
+                String::new()
+            }
+        ),
+        DeadlineRecord::Unreachable(x) => format!(
+            "command {}: closest solution {}",
+            x.command_seq,
+            x.closest_cpe_m.map_or_else(|| "none".to_owned(), |c| format!("{c:.4} m away"))
+        ),
+        DeadlineRecord::Rejected(x) => format!("command {}: {}", x.command_seq, x.reason),
+        DeadlineRecord::Damped(e) => format!(
+            "{}, min |det J| {}",
+            episode(e),
+            e.min_abs_det_j.map_or_else(|| "?".to_owned(), |d| format!("{d:.3e}"))
+        ),
+        DeadlineRecord::Stale(e) => episode(e),
+        DeadlineRecord::PortError(x) => {
+            format!("{} port: {} failed (error {} of the run)", x.port, x.operation, x.total)
+        }
+        other => other.event().to_owned(),
+    }
+}
+
+/// The event records, kind by kind.
+fn render_events(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
+    writeln!(out, "\nEvents")?;
+    for (name, list) in s.events.lists() {
+        let suppressed = if list.suppressed > 0 {
+            format!("  ({} more not written: rate limit)", thousands(list.suppressed))
+        } else {
+            String::new()
+        };
+        writeln!(out, "  {name:<22}{:>6}{suppressed}", thousands(list.records))?;
+        if list.listed.is_empty() {
+            continue;
+        }
+        if list.records > list.listed.len() as u64 {
+            writeln!(out, "      the first {}:", list.listed.len())?;
+        }
+        let mut t = Table::new(&[Align::Left, Align::Left, Align::Left, Align::Left]);
+        for e in &list.listed {
+            t.row([
+                e.at.short(),
+                offset(e.since_origin_ns),
+                e.until.map_or_else(String::new, |u| format!("→ {}", u.short())),
+                event_detail(&e.record),
+            ]);
+        }
+        t.write(out, "      ")?;
     }
     Ok(())
 }

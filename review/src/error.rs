@@ -5,7 +5,7 @@
 
 use std::path::PathBuf;
 
-use super::time::Timestamp;
+use crate::time::Timestamp;
 
 /// `Result` with [`ReviewError`].
 pub type Result<T, E = ReviewError> = std::result::Result<T, E>;
@@ -26,15 +26,26 @@ pub enum ReviewError {
     /// The files were read but held no usable record.
     #[error(
         "no deadline-log records found in {files} file(s) ({corrupt} corrupt line(s), \
-         {truncated} truncated line(s)); is this a dujd deadline log?"
+         {truncated} truncated line(s)); {}",
+        if *old_schema > 0 {
+            format!(
+                "{old_schema} line(s) are schema-1 records from a dujd before deadline-log schema {}: \
+                 the format changed, review them with that dujd's `dujd review`",
+                crate::schema::SCHEMA
+            )
+        } else {
+            "is this a dujd deadline log?".to_owned()
+        }
     )]
     NoRecords {
         /// Files read.
         files: usize,
-        /// Corrupt lines seen.
+        /// Corrupt lines seen (the old-schema ones included).
         corrupt: u64,
         /// Truncated lines seen.
         truncated: u64,
+        /// Corrupt lines that are schema-1 records.
+        old_schema: u64,
     },
     /// Records exist, but none within `--since`/`--until`.
     #[error(

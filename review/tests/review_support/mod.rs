@@ -2,16 +2,17 @@
 //!
 //! A deterministic 1 kHz run: every tick gets a wake lateness and a tick time from a fixed
 //! pseudo-random sequence, recorded into real per-window hdrhistograms (1 ns..60 s, 3 digits)
-//! that are serialised with the V2 deflate serializer and base64, exactly like the logger. Misses
+//! and written as the schema's records ([`DeadlineRecord`], [`encode_histogram`]), exactly like
+//! the logger. Misses
 //! are injected at chosen ticks with chosen phases. The generator keeps the ground truth (every
 //! sample, every window, every miss) so tests can compute the expected numbers independently.
 #![allow(dead_code)]
 
-use base64::Engine as _;
-use dujd::tools::review::Timestamp;
-use hdrhistogram::serialization::{Serializer as _, V2DeflateSerializer};
+use dujd_review::schema::{
+    encode_histogram, DeadlineRecord, LogLine, Miss, Percentiles, Start, Summary, Totals, SCHEMA,
+};
+use dujd_review::Timestamp;
 use hdrhistogram::Histogram;
-use serde_json::{json, Value};
 
 pub const PERIOD_NS: u64 = 1_000_000;
 pub const DEADLINE_NS: u64 = 800_000;
@@ -112,6 +113,18 @@ impl Generated {
     pub fn all_tick(&self) -> Vec<u64> {
         self.windows.iter().chain([&self.tail]).flat_map(|w| w.tick.iter().copied()).collect()
     }
+    /// The running totals so far, with `rejected` commands.
+    fn totals(&self, rejected: u64) -> Totals {
+        Totals {
+            ticks: self.total_ticks,
+            misses: self.total_misses,
+            skipped_periods: self.periods_skipped,
+            records_lost: self.records_lost,
+            rejected,
+            ..Totals::default()
+        }
+    }
+
     pub fn text(&self) -> String {
         let mut s = self.lines.join("\n");
         s.push('\n');
@@ -132,23 +145,34 @@ pub fn hist_of(values: &[u64]) -> Histogram<u64> {
 }
 
 pub fn b64(h: &Histogram<u64>) -> String {
-    let mut buf = Vec::new();
-    V2DeflateSerializer::new().serialize(h, &mut buf).unwrap();
-    base64::engine::general_purpose::STANDARD.encode(buf)
+    encode_histogram(h)
 }
 
-pub fn pct(h: &Histogram<u64>) -> Value {
-    json!({
-        "p50": h.value_at_quantile(0.5),
-        "p90": h.value_at_quantile(0.9),
-        "p99": h.value_at_quantile(0.99),
-        "p999": h.value_at_quantile(0.999),
-        "max": h.max(),
-    })
+pub fn pct(h: &Histogram<u64>) -> Percentiles {
+    Percentiles::of(h)
 }
 
 pub fn stamp(unix_ns: i64) -> String {
     Timestamp::from_unix_ns(unix_ns).to_string()
+}
+
+/// One log line: `record` stamped at `unix_ns`.
+pub fn line(record: DeadlineRecord, unix_ns: i64) -> String {
+    LogLine { timestamp: Timestamp::from_unix_ns(unix_ns), record }.to_json()
+}
+
+impl RunSpec {
+    /// The wall-clock instant (unix ns) of monotonic instant `mono` in this run.
+    pub fn wall_of(&self, mono: u64) -> i64 {
+        self.t0_wall + (mono - self.t0_mono) as i64
+    }
+
+    /// The line of an event record at monotonic `mono`, stamped as the logger would (a little
+    /// after the instant).
+    pub fn event_line(&self, record: DeadlineRecord) -> String {
+        let at = self.wall_of(record.t_ns()) + 3_000_000;
+        line(record, at)
+    }
 }
 
 struct Rng(u64);
@@ -161,25 +185,46 @@ impl Rng {
     }
 }
 
-fn with_tracing_keys(mut v: Value, ts: i64, level: &str) -> String {
-    let o = v.as_object_mut().unwrap();
-    o.insert("timestamp".into(), json!(stamp(ts)));
-    o.insert("level".into(), json!(level));
-    o.insert("target".into(), json!("dujd::log"));
-    v.to_string()
+fn summary(
+    t_ns: u64,
+    totals: Totals,
+    window: (u64, u64),
+    wh: &Histogram<u64>,
+    th: &Histogram<u64>,
+    histograms: bool,
+) -> Summary {
+    Summary {
+        t_ns,
+        totals,
+        window_ticks: window.0,
+        window_misses: window.1,
+        wake_lateness_ns: pct(wh),
+        tick_ns: pct(th),
+        wake_hist: if histograms { b64(wh) } else { String::new() },
+        tick_hist: if histograms { b64(th) } else { String::new() },
+    }
 }
 
 /// Generates one run.
 pub fn generate(spec: &RunSpec) -> Generated {
-    let wall_of = |mono: u64| spec.t0_wall + (mono - spec.t0_mono) as i64;
+    let wall_of = |mono: u64| spec.wall_of(mono);
     let mut rng = Rng(spec.seed | 1);
-    let mut lines = vec![with_tracing_keys(
-        json!({"kind": "start", "manipulator": spec.manipulator, "config": "/etc/dujd/puma560.toml",
-               "rate_hz": 1000, "period_ns": PERIOD_NS, "deadline_ns": DEADLINE_NS, "cpu": 3,
-               "priority": 80, "pid": 4242, "t_ns": spec.t0_mono, "message": "deadline log started"}),
-        spec.t0_wall,
-        "INFO",
-    )];
+    let start = Start {
+        schema: SCHEMA,
+        manipulator: spec.manipulator.clone(),
+        config: "/etc/dujd/puma560.toml".into(),
+        rate_hz: 1000.0,
+        period_ns: PERIOD_NS,
+        deadline_ns: DEADLINE_NS,
+        summary_interval_ns: 1_000_000_000,
+        cpu: 3,
+        priority: 80,
+        requested_cpu: 3,
+        requested_priority: 80,
+        pid: 4242,
+        t_ns: spec.t0_mono,
+    };
+    let mut lines = vec![line(DeadlineRecord::Start(start), spec.t0_wall)];
     let mut g = Generated {
         lines: Vec::new(),
         windows: Vec::new(),
@@ -200,16 +245,10 @@ pub fn generate(spec: &RunSpec) -> Generated {
             // The summary of the second that just ended.
             let t_ns = spec.t0_mono + i * PERIOD_NS + 100_000;
             cur.end_wall = wall_of(t_ns);
-            let mut v = json!({"kind": "summary", "t_ns": t_ns, "ticks": g.total_ticks,
-                "misses": g.total_misses, "skipped_periods": g.periods_skipped,
-                "records_lost": g.records_lost, "rejected": i / 1000,
-                "window_ticks": cur.wake.len(), "window_misses": cur.misses,
-                "wake_lateness_ns": pct(&wh), "tick_ns": pct(&th)});
-            if spec.histograms {
-                v["wake_hist"] = json!(b64(&wh));
-                v["tick_hist"] = json!(b64(&th));
-            }
-            lines.push(with_tracing_keys(v, cur.end_wall + 30_000, "INFO"));
+            let totals = g.totals(i / 1000);
+            let window = (cur.wake.len() as u64, cur.misses);
+            let s = summary(t_ns, totals, window, &wh, &th, spec.histograms);
+            lines.push(line(DeadlineRecord::Summary(s), cur.end_wall + 30_000));
             g.windows.push(std::mem::take(&mut cur));
             wh = hist();
             th = hist();
@@ -246,28 +285,24 @@ pub fn generate(spec: &RunSpec) -> Generated {
             }
             let woke = scheduled + wake;
             let finished = woke + compute + publish;
-            let v = json!({"kind": "miss", "tick": i, "scheduled_ns": scheduled, "woke_ns": woke,
-                "finished_ns": finished, "deadline_ns": scheduled + DEADLINE_NS,
-                "lateness_ns": m.lateness(), "wake_lateness_ns": wake, "compute_ns": compute,
-                "publish_ns": publish, "skipped_periods": m.skipped, "status": "tracking",
-                "iterations": 3 + i % 4, "branch": i % 8, "message": "deadline miss"});
-            lines.push(with_tracing_keys(v, wall_of(finished) + 2_000_000, "WARN"));
+            let deadline = scheduled + DEADLINE_NS;
+            let rec = Miss {
+                status: "tracking".into(),
+                iterations: 3 + (i % 4) as u32,
+                branch: (i % 8) as u32,
+                ..Miss::new(i, scheduled, woke, finished, deadline, compute, publish, m.skipped)
+            };
+            assert_eq!(rec.lateness_ns, m.lateness());
+            lines.push(line(DeadlineRecord::Miss(rec), wall_of(finished) + 2_000_000));
             g.misses.push((m, wall_of(scheduled)));
         }
     }
     g.tail = cur;
     if spec.final_record {
         let t_ns = spec.t0_mono + ticks_total * PERIOD_NS + 200_000;
-        let mut v = json!({"kind": "final", "t_ns": t_ns, "ticks": g.total_ticks,
-            "misses": g.total_misses, "skipped_periods": g.periods_skipped,
-            "records_lost": g.records_lost, "rejected": spec.seconds,
-            "window_ticks": g.total_ticks, "window_misses": g.total_misses,
-            "wake_lateness_ns": pct(&run_wake), "tick_ns": pct(&run_tick)});
-        if spec.histograms {
-            v["wake_hist"] = json!(b64(&run_wake));
-            v["tick_hist"] = json!(b64(&run_tick));
-        }
-        lines.push(with_tracing_keys(v, wall_of(t_ns) + 30_000, "INFO"));
+        let window = (g.total_ticks, g.total_misses);
+        let s = summary(t_ns, g.totals(spec.seconds), window, &run_wake, &run_tick, spec.histograms);
+        lines.push(line(DeadlineRecord::Final(s), wall_of(t_ns) + 30_000));
     }
     g.lines = lines;
     g
@@ -289,31 +324,81 @@ pub fn gzip(bytes: &[u8]) -> Vec<u8> {
 }
 
 /// Runs the review on `files`, returning the summary and the text written.
-pub fn review_files(
-    opts: dujd::tools::review::ReviewOptions,
-) -> (dujd::tools::review::ReviewSummary, String) {
+pub fn review_files(opts: dujd_review::ReviewOptions) -> (dujd_review::ReviewSummary, String) {
     let mut out = Vec::new();
-    let s = dujd::tools::review::review(&opts, &mut out).unwrap();
+    let s = dujd_review::review(&opts, &mut out).unwrap();
     (s, String::from_utf8(out).unwrap())
 }
 
 /// The expected p50/p90/p99/p99.9/max: one histogram of all the samples (the same bucketing
 /// the daemon uses), checked against the raw samples to hdr precision.
-pub fn expected_percentiles(values: &[u64]) -> dujd::tools::review::Percentiles {
+pub fn expected_percentiles(values: &[u64]) -> Percentiles {
     let h = hist_of(values);
     let mut sorted = values.to_vec();
     sorted.sort_unstable();
-    let p = dujd::tools::review::Percentiles {
-        p50: h.value_at_quantile(0.5),
-        p90: h.value_at_quantile(0.9),
-        p99: h.value_at_quantile(0.99),
-        p999: h.value_at_quantile(0.999),
-        max: h.max(),
-    };
+    let p = Percentiles::of(&h);
     for (q, v) in [(0.5, p.p50), (0.9, p.p90), (0.99, p.p99), (0.999, p.p999), (1.0, p.max)] {
         let rank = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len()) - 1;
         let exact = sorted[rank] as f64;
         assert!((v as f64 - exact).abs() <= exact * 0.001 + 1.0, "q{q}: hdr {v} vs exact {exact}");
     }
     p
+}
+
+/// A run with one record of every event kind, and summaries whose totals count them (and a few
+/// the rate limit suppressed).
+pub fn run_with_events() -> (RunSpec, Vec<String>) {
+    use dujd_review::schema::{Episode, PortError, Rejected, Restart, Unreachable};
+    let spec = RunSpec::default();
+    let g = generate(&spec);
+    let at = |tick: u64| T0_MONO + tick * PERIOD_NS;
+    let episode = |start: u64, end: u64, min_abs_det_j| Episode {
+        start_tick: start,
+        start_ns: at(start),
+        end_tick: end,
+        end_ns: at(end),
+        ticks: end - start + 1,
+        open: false,
+        min_abs_det_j,
+    };
+    let events = [
+        DeadlineRecord::Restart(Restart { t_ns: at(0) + 1, dead_nodes_removed: 1, dead_nodes_failed: 0 }),
+        DeadlineRecord::Rejected(Rejected {
+            tick: 1_200,
+            t_ns: at(1_200),
+            command_seq: 1_190,
+            reason: "non-finite position".into(),
+        }),
+        DeadlineRecord::Unreachable(Unreachable {
+            tick: 2_300,
+            t_ns: at(2_300),
+            command_seq: 2_290,
+            closest_cpe_m: Some(4.4),
+        }),
+        DeadlineRecord::Damped(episode(3_000, 4_200, Some(2.5e-4))),
+        DeadlineRecord::Stale(episode(6_000, 6_700, None)),
+        DeadlineRecord::PortError(PortError {
+            tick: 8_000,
+            t_ns: at(8_000),
+            port: "setpoint".into(),
+            operation: "send".into(),
+            total: 1,
+        }),
+    ];
+    let mut lines = Vec::new();
+    for l in &g.lines {
+        let mut line = LogLine::parse(l.as_bytes()).unwrap();
+        if let DeadlineRecord::Summary(s) | DeadlineRecord::Final(s) = &mut line.record {
+            let t = &mut s.totals;
+            let past = |tick: u64| u64::from(s.t_ns > at(tick));
+            t.unreachable = past(2_300);
+            t.damped_ticks = past(4_200) * 1_201;
+            t.stale_ticks = past(6_700) * 701;
+            t.port_errors = past(8_000);
+            t.suppressed.rejected = past(1_200) * 7;
+        }
+        lines.push(line.to_json());
+    }
+    lines.extend(events.into_iter().map(|e| spec.event_line(e)));
+    (spec, lines)
 }

@@ -9,7 +9,7 @@
 use std::fmt;
 
 use jiff::tz::Offset;
-use serde::{Serialize, Serializer};
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
 /// A wall-clock instant: nanoseconds since the Unix epoch, UTC.
 ///
@@ -24,6 +24,12 @@ impl Timestamp {
     /// The instant `ns` nanoseconds after the Unix epoch.
     pub const fn from_unix_ns(ns: i64) -> Self {
         Self { ns }
+    }
+
+    /// The wall clock now (`CLOCK_REALTIME`, through jiff), saturating at the ends of the range.
+    pub fn now() -> Self {
+        let ns = jiff::Timestamp::now().as_nanosecond();
+        Self { ns: i64::try_from(ns).unwrap_or(if ns < 0 { i64::MIN } else { i64::MAX }) }
     }
 
     /// Nanoseconds since the Unix epoch.
@@ -103,6 +109,14 @@ impl fmt::Display for Timestamp {
 impl Serialize for Timestamp {
     fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
         serializer.collect_str(self)
+    }
+}
+
+impl<'de> Deserialize<'de> for Timestamp {
+    /// An RFC 3339 string ([`Timestamp::parse_rfc3339`]).
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let s = String::deserialize(deserializer)?;
+        Self::parse_rfc3339(&s).map_err(serde::de::Error::custom)
     }
 }
 

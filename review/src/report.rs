@@ -7,9 +7,9 @@ use std::path::PathBuf;
 
 use serde::Serialize;
 
-use super::input::{FileReport, LineRef};
-use super::record::{Percentiles, StartRecord};
-use super::time::Timestamp;
+use crate::input::{FileReport, LineRef};
+use crate::schema::{DeadlineRecord, EventCounts, Percentiles, SolveOutcome, Start, Totals};
+use crate::time::Timestamp;
 
 /// The whole review.
 #[derive(Debug, Clone, Serialize)]
@@ -36,6 +36,8 @@ pub struct ReviewSummary {
     pub causes: Causes,
     /// Full solves that did not fit in one tick's budget.
     pub solver: SolverReport,
+    /// Unreachable and rejected commands, damped and stale episodes, port errors, restarts.
+    pub events: Events,
     /// Wake-lateness and tick-time percentiles over the selection.
     pub latency: Latency,
     /// The worst misses by lateness, worst first.
@@ -52,7 +54,7 @@ pub struct ReviewSummary {
 #[derive(Debug, Clone, Serialize)]
 pub struct RunReport {
     /// Its `start` record, if it was in the logs.
-    pub start: Option<StartRecord>,
+    pub start: Option<Start>,
     /// First record of the run.
     pub first: Timestamp,
     /// Last record of the run.
@@ -61,8 +63,8 @@ pub struct RunReport {
     pub clean_stop: bool,
 }
 
-/// Counters over the selection.
-#[derive(Debug, Clone, Serialize)]
+/// Counters over the selection (differences of the summaries' running totals).
+#[derive(Debug, Clone, Default, Serialize)]
 pub struct Counts {
     /// Summary windows selected (window end within the selection).
     pub windows: u64,
@@ -77,20 +79,44 @@ pub struct Counts {
     pub miss_rate_percent: Option<f64>,
     /// `misses / ticks` per million ticks.
     pub misses_per_million: Option<f64>,
-    /// Miss records the daemon dropped because its ring was full.
+    /// Records the daemon dropped because its ring to the logger was full.
     pub records_lost: u64,
+    /// Lines the daemon could not write to its log.
+    pub log_write_errors: u64,
     /// Commands the daemon rejected.
     pub rejected: u64,
+    /// Commands no branch could reach.
+    pub unreachable: u64,
+    /// Ticks held because the command was stale.
+    pub stale_ticks: u64,
+    /// Ticks whose setpoint was damped.
+    pub damped_ticks: u64,
+    /// Failed per-tick port operations.
+    pub port_errors: u64,
     /// Periods skipped after overruns, by the daemon's counter.
     pub skipped_periods: u64,
+}
+
+impl Counts {
+    /// Adds one window's differences.
+    pub(crate) fn add(&mut self, d: &Totals) {
+        *self.ticks.get_or_insert(0) += d.ticks;
+        self.misses += d.misses;
+        self.records_lost += d.records_lost;
+        self.log_write_errors += d.log_write_errors;
+        self.rejected += d.rejected;
+        self.unreachable += d.unreachable;
+        self.stale_ticks += d.stale_ticks;
+        self.damped_ticks += d.damped_ticks;
+        self.port_errors += d.port_errors;
+        self.skipped_periods += d.skipped_periods;
+    }
 }
 
 /// Full solves over the selection: the summaries' counters (differences of running totals)
 /// and the `slow-solve` records.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct SolverReport {
-    /// Some selected summary carried the counters (older logs do not).
-    pub recorded: bool,
     /// Full solves begun (the tracked branch failed or there was none).
     pub full_solves: u64,
     /// Ticks that ended with the full solve unfinished because its budget ran out: each held the
@@ -104,10 +130,112 @@ pub struct SolverReport {
     pub longest_ticks: Option<u64>,
     /// `slow-solve` records in the selection.
     pub records: u64,
-    /// `slow-solve` records the daemon did not write (rate limit or a full ring).
+    /// `slow-solve` records the daemon did not write (rate limit).
     pub records_suppressed: u64,
     /// The slowest of them (most ticks first, at most `worst`).
     pub slowest: Vec<SlowSolveReport>,
+}
+
+/// The event records of the selection, by kind.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Events {
+    /// `restart`: stale resources of crashed peers removed at start-up.
+    pub restarts: EventList,
+    /// `unreachable` commands.
+    pub unreachable: EventList,
+    /// `rejected` commands.
+    pub rejected: EventList,
+    /// `damped` episodes.
+    pub damped: EventList,
+    /// `stale` episodes.
+    pub stale: EventList,
+    /// `port-error`s.
+    pub port_errors: EventList,
+}
+
+impl Events {
+    /// The list an event record belongs to (`None` for misses, slow solves and summaries).
+    fn list_mut(&mut self, r: &DeadlineRecord) -> Option<&mut EventList> {
+        Some(match r {
+            DeadlineRecord::Restart(_) => &mut self.restarts,
+            DeadlineRecord::Unreachable(_) => &mut self.unreachable,
+            DeadlineRecord::Rejected(_) => &mut self.rejected,
+            DeadlineRecord::Damped(_) => &mut self.damped,
+            DeadlineRecord::Stale(_) => &mut self.stale,
+            DeadlineRecord::PortError(_) => &mut self.port_errors,
+            _ => return None,
+        })
+    }
+
+    /// Every list with its heading, in report order.
+    pub fn lists(&self) -> [(&'static str, &EventList); 6] {
+        [
+            ("restarts", &self.restarts),
+            ("unreachable commands", &self.unreachable),
+            ("rejected commands", &self.rejected),
+            ("damped episodes", &self.damped),
+            ("stale episodes", &self.stale),
+            ("port errors", &self.port_errors),
+        ]
+    }
+
+    pub(crate) fn push(&mut self, e: EventReport) {
+        if let Some(list) = self.list_mut(&e.record) {
+            list.records += 1;
+            list.listed.push(e);
+        }
+    }
+
+    pub(crate) fn add_suppressed(&mut self, n: &EventCounts) {
+        self.unreachable.suppressed += n.unreachable;
+        self.rejected.suppressed += n.rejected;
+        self.damped.suppressed += n.damped;
+        self.stale.suppressed += n.stale;
+        self.port_errors.suppressed += n.port_error;
+    }
+
+    /// Keeps the first `n` of each list (time order).
+    pub(crate) fn truncate(&mut self, n: usize) {
+        for list in [
+            &mut self.restarts,
+            &mut self.unreachable,
+            &mut self.rejected,
+            &mut self.damped,
+            &mut self.stale,
+            &mut self.port_errors,
+        ] {
+            list.listed.sort_by_key(|e| e.at);
+            list.listed.truncate(n);
+        }
+    }
+}
+
+/// The records of one kind.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct EventList {
+    /// Records of this kind in the selection.
+    pub records: u64,
+    /// Records of this kind the daemon did not write (rate limit), by the selected summaries.
+    pub suppressed: u64,
+    /// The first of them (at most `worst`), in time order.
+    pub listed: Vec<EventReport>,
+}
+
+/// One event record.
+#[derive(Debug, Clone, Serialize)]
+pub struct EventReport {
+    /// When it happened (an episode: its first tick).
+    pub at: Timestamp,
+    /// `at - origin`, ns.
+    pub since_origin_ns: i64,
+    /// An episode's last tick.
+    pub until: Option<Timestamp>,
+    /// Index into `files`.
+    pub file: usize,
+    /// 1-based line number.
+    pub line: u64,
+    /// The record as logged (its `event` tag included).
+    pub record: DeadlineRecord,
 }
 
 /// One `slow-solve` record.
@@ -124,7 +252,7 @@ pub struct SlowSolveReport {
     /// Ticks it ran.
     pub ticks: u64,
     /// `done` or `superseded`.
-    pub outcome: String,
+    pub outcome: SolveOutcome,
     /// Index into `files`.
     pub file: usize,
     /// 1-based line number.
@@ -215,9 +343,9 @@ pub struct MissReport {
     /// Solver status.
     pub status: String,
     /// Solver iterations.
-    pub iterations: u64,
+    pub iterations: u32,
     /// IK branch.
-    pub branch: u64,
+    pub branch: u32,
     /// Dominant phase.
     pub cause: Cause,
     /// Index into `files`.

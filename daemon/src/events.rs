@@ -1,0 +1,526 @@
+//! The loop's events as plain data: what a tick hands the logger besides its timing.
+//!
+//! The tick detects them and pushes [`LoopEvent`]s (`Copy`, no heap, no formatting) into the
+//! logger's ring; the logger thread turns each into the log schema's
+//! [`DeadlineRecord`] ([`LoopEvent::to_record`]) and writes it, rate-limited per kind (see
+//! [`crate::log`]). What the tick detects ([`EventDetector`]):
+//!
+//! - a command rejected as malformed, and a command found unreachable: from the controller's
+//!   counters growing (each counts once per command);
+//! - the start and end edges of *episodes*: consecutive ticks whose setpoint was `damped`, and
+//!   consecutive ticks `holding-stale`. An episode is handed over once, when it has ended, with
+//!   its first and last tick and, for damped ones, the smallest `|det J|` in it. Damped episodes
+//!   less than [`DAMPED_BRIDGE_NS`] apart are one (a path that grazes the damping threshold
+//!   would otherwise flicker between damped and tracking); an episode still open when the run
+//!   stops is closed at its last tick and marked `open`.
+//!
+//! Misses, full solves spread over several ticks and port errors are reported by the run loop
+//! where they happen, as the same [`LoopEvent`]s.
+
+use dujd_review::schema::{self, DeadlineRecord, Episode, SolveOutcome};
+use messages::{JointSetpoint, SetpointStatus};
+
+use crate::control::{Counters, Rejection};
+use crate::io::PortError;
+
+/// Damped episodes whose ticks are at most this far apart are one episode, ns.
+pub const DAMPED_BRIDGE_NS: u64 = 50_000_000;
+
+/// The loop's per-tick ports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Port {
+    /// The `pose_command` subscriber.
+    Command,
+    /// The `joint_setpoint` publisher.
+    Setpoint,
+    /// The `loop_status` publisher.
+    Status,
+}
+
+impl Port {
+    /// The name in the log.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Port::Command => "command",
+            Port::Setpoint => "setpoint",
+            Port::Status => "status",
+        }
+    }
+}
+
+/// A tick that finished after its deadline.
+#[derive(Debug, Clone, Copy)]
+pub struct MissEvent {
+    /// Tick index.
+    pub tick: u64,
+    /// When the tick was due (monotonic ns).
+    pub scheduled_ns: u64,
+    /// When it woke.
+    pub woke_ns: u64,
+    /// When it finished.
+    pub finished_ns: u64,
+    /// Absolute deadline.
+    pub deadline_ns: u64,
+    /// Compute phase, ns.
+    pub compute_ns: u64,
+    /// Publish phase, ns.
+    pub publish_ns: u64,
+    /// Periods the pacer skips because of this overrun.
+    pub skipped_periods: u64,
+    /// The tick's status.
+    pub status: SetpointStatus,
+    /// Solver iterations.
+    pub iterations: u32,
+    /// Branch.
+    pub branch: u32,
+}
+
+/// An ended episode of one status.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpisodeEvent {
+    /// First tick.
+    pub start_tick: u64,
+    /// When it woke, ns.
+    pub start_ns: u64,
+    /// Last tick.
+    pub end_tick: u64,
+    /// When it woke, ns.
+    pub end_ns: u64,
+    /// Ticks with the status in it.
+    pub ticks: u64,
+    /// The run stopped during it.
+    pub open: bool,
+    /// The smallest `|det J|` of its setpoints (damped episodes; NaN for stale ones).
+    pub min_abs_det_j: f64,
+}
+
+/// What the loop hands the logger, besides the per-tick timing. Plain data: building and sending
+/// one never allocates.
+#[derive(Debug, Clone, Copy)]
+pub enum LoopEvent {
+    /// A deadline miss.
+    Miss(MissEvent),
+    /// A full solve that took more than one tick (or was abandoned for a newer pose).
+    SlowSolve {
+        /// Tick at which it completed or was abandoned.
+        tick: u64,
+        /// When that tick woke, ns.
+        t_ns: u64,
+        /// Seq of the command whose pose it solved.
+        command_seq: u64,
+        /// Ticks it ran.
+        ticks: u32,
+        /// Abandoned unfinished for a newer pose.
+        superseded: bool,
+    },
+    /// A command found unreachable.
+    Unreachable {
+        /// The tick.
+        tick: u64,
+        /// When it woke, ns.
+        t_ns: u64,
+        /// The command's seq.
+        command_seq: u64,
+        /// CPE of the closest solution, m (infinite if there was none).
+        closest_cpe_m: f64,
+    },
+    /// A command rejected as malformed.
+    Rejected {
+        /// The tick.
+        tick: u64,
+        /// When it woke, ns.
+        t_ns: u64,
+        /// The command's seq.
+        command_seq: u64,
+        /// Why.
+        reason: Rejection,
+    },
+    /// A damped episode ended.
+    Damped(EpisodeEvent),
+    /// A stale episode ended.
+    Stale(EpisodeEvent),
+    /// A port operation failed.
+    PortError {
+        /// The tick.
+        tick: u64,
+        /// When it woke, ns.
+        t_ns: u64,
+        /// Which port.
+        port: Port,
+        /// What failed.
+        error: PortError,
+        /// Port errors of the run so far, this one included.
+        total: u64,
+    },
+}
+
+/// The rate-limited kinds, as indices into the logger's per-kind counters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Limited {
+    /// `slow-solve`.
+    SlowSolve,
+    /// `unreachable`.
+    Unreachable,
+    /// `rejected`.
+    Rejected,
+    /// `damped`.
+    Damped,
+    /// `stale`.
+    Stale,
+    /// `port-error`.
+    PortError,
+}
+
+impl Limited {
+    /// Every kind, in index order.
+    pub const ALL: [Limited; 6] = [
+        Limited::SlowSolve,
+        Limited::Unreachable,
+        Limited::Rejected,
+        Limited::Damped,
+        Limited::Stale,
+        Limited::PortError,
+    ];
+
+    /// The counter of this kind in `c`.
+    pub fn count_mut(self, c: &mut schema::EventCounts) -> &mut u64 {
+        match self {
+            Limited::SlowSolve => &mut c.slow_solve,
+            Limited::Unreachable => &mut c.unreachable,
+            Limited::Rejected => &mut c.rejected,
+            Limited::Damped => &mut c.damped,
+            Limited::Stale => &mut c.stale,
+            Limited::PortError => &mut c.port_error,
+        }
+    }
+}
+
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
+impl LoopEvent {
+    /// The rate limit this event falls under (`None`: misses, every one is written).
+    pub fn limited(&self) -> Option<Limited> {
+        match self {
+            LoopEvent::Miss(_) => None,
+            LoopEvent::SlowSolve { .. } => Some(Limited::SlowSolve),
+            LoopEvent::Unreachable { .. } => Some(Limited::Unreachable),
+            LoopEvent::Rejected { .. } => Some(Limited::Rejected),
+            LoopEvent::Damped(_) => Some(Limited::Damped),
+            LoopEvent::Stale(_) => Some(Limited::Stale),
+            LoopEvent::PortError { .. } => Some(Limited::PortError),
+        }
+    }
+
+    /// The log record (the logger thread's side: allocates its strings).
+    pub fn to_record(&self) -> DeadlineRecord {
+        let episode = |e: &EpisodeEvent| Episode {
+            start_tick: e.start_tick,
+            start_ns: e.start_ns,
+            end_tick: e.end_tick,
+            end_ns: e.end_ns,
+            ticks: e.ticks,
+            open: e.open,
+            min_abs_det_j: finite(e.min_abs_det_j),
+        };
+        match *self {
+            LoopEvent::Miss(m) => DeadlineRecord::Miss(schema::Miss {
+                status: m.status.as_str().to_owned(),
+                iterations: m.iterations,
+                branch: m.branch,
+                ..schema::Miss::new(
+                    m.tick,
+                    m.scheduled_ns,
+                    m.woke_ns,
+                    m.finished_ns,
+                    m.deadline_ns,
+                    m.compute_ns,
+                    m.publish_ns,
+                    m.skipped_periods,
+                )
+            }),
+            LoopEvent::SlowSolve { tick, t_ns, command_seq, ticks, superseded } => {
+                DeadlineRecord::SlowSolve(schema::SlowSolve {
+                    tick,
+                    t_ns,
+                    command_seq,
+                    ticks,
+                    outcome: if superseded { SolveOutcome::Superseded } else { SolveOutcome::Done },
+                })
+            }
+            LoopEvent::Unreachable { tick, t_ns, command_seq, closest_cpe_m } => {
+                DeadlineRecord::Unreachable(schema::Unreachable {
+                    tick,
+                    t_ns,
+                    command_seq,
+                    closest_cpe_m: finite(closest_cpe_m),
+                })
+            }
+            LoopEvent::Rejected { tick, t_ns, command_seq, reason } => {
+                DeadlineRecord::Rejected(schema::Rejected {
+                    tick,
+                    t_ns,
+                    command_seq,
+                    reason: reason.as_str().to_owned(),
+                })
+            }
+            LoopEvent::Damped(e) => DeadlineRecord::Damped(episode(&e)),
+            LoopEvent::Stale(e) => DeadlineRecord::Stale(episode(&e)),
+            LoopEvent::PortError { tick, t_ns, port, error, total } => {
+                DeadlineRecord::PortError(schema::PortError {
+                    tick,
+                    t_ns,
+                    port: port.as_str().to_owned(),
+                    operation: match error {
+                        PortError::Receive => "receive",
+                        PortError::Loan => "loan",
+                        _ => "send",
+                    }
+                    .to_owned(),
+                    total,
+                })
+            }
+        }
+    }
+}
+
+/// One status's episode in progress.
+#[derive(Debug, Clone, Copy)]
+struct EpisodeTracker {
+    /// Ticks of another status an episode bridges.
+    bridge_ticks: u64,
+    open: Option<EpisodeEvent>,
+}
+
+impl EpisodeTracker {
+    fn new(bridge_ticks: u64) -> Self {
+        Self { bridge_ticks, open: None }
+    }
+
+    /// One tick; the episode that ended, if one did.
+    fn update(&mut self, active: bool, tick: u64, t_ns: u64, value: f64) -> Option<EpisodeEvent> {
+        match (&mut self.open, active) {
+            (Some(e), true) => {
+                e.end_tick = tick;
+                e.end_ns = t_ns;
+                e.ticks += 1;
+                e.min_abs_det_j = e.min_abs_det_j.min(value);
+                None
+            }
+            (None, true) => {
+                self.open = Some(EpisodeEvent {
+                    start_tick: tick,
+                    start_ns: t_ns,
+                    end_tick: tick,
+                    end_ns: t_ns,
+                    ticks: 1,
+                    open: false,
+                    min_abs_det_j: value,
+                });
+                None
+            }
+            (Some(e), false) if tick.saturating_sub(e.end_tick) > self.bridge_ticks => self.open.take(),
+            _ => None,
+        }
+    }
+
+    /// The run stopped after `last_tick`: the episode still open, if any.
+    fn finish(&mut self, last_tick: u64) -> Option<EpisodeEvent> {
+        self.open.take().map(|e| EpisodeEvent { open: e.end_tick >= last_tick, ..e })
+    }
+}
+
+/// Detects a tick's events from its decision and the controller's counters (module docs).
+#[derive(Debug, Clone)]
+pub struct EventDetector {
+    rejected: u64,
+    unreachable: u64,
+    damped: EpisodeTracker,
+    stale: EpisodeTracker,
+    damped_ticks: u64,
+    last_tick: u64,
+}
+
+impl EventDetector {
+    /// A detector for a loop of period `period_ns`.
+    pub fn new(period_ns: u64) -> Self {
+        Self {
+            rejected: 0,
+            unreachable: 0,
+            damped: EpisodeTracker::new(DAMPED_BRIDGE_NS / period_ns.max(1)),
+            stale: EpisodeTracker::new(0),
+            damped_ticks: 0,
+            last_tick: 0,
+        }
+    }
+
+    /// Ticks whose setpoint was damped so far.
+    pub fn damped_ticks(&self) -> u64 {
+        self.damped_ticks
+    }
+
+    /// One tick (`tick` woke at `t_ns`) that published `setpoint` with `status`, after which the
+    /// controller's counters are `counters`: hands each event to `emit` (at most four a tick).
+    pub fn observe(
+        &mut self,
+        tick: u64,
+        t_ns: u64,
+        status: SetpointStatus,
+        setpoint: &JointSetpoint,
+        counters: &Counters,
+        mut emit: impl FnMut(LoopEvent),
+    ) {
+        self.last_tick = tick;
+        let command_seq = setpoint.command_seq;
+        if counters.rejected > self.rejected {
+            self.rejected = counters.rejected;
+            if let Some(reason) = counters.last_rejection {
+                emit(LoopEvent::Rejected { tick, t_ns, command_seq, reason });
+            }
+        }
+        if counters.unreachable > self.unreachable {
+            self.unreachable = counters.unreachable;
+            emit(LoopEvent::Unreachable { tick, t_ns, command_seq, closest_cpe_m: setpoint.cpe_m });
+        }
+        let damped = status == SetpointStatus::Damped;
+        self.damped_ticks += u64::from(damped);
+        if let Some(e) = self.damped.update(damped, tick, t_ns, setpoint.det_j.abs()) {
+            emit(LoopEvent::Damped(e));
+        }
+        if let Some(e) = self.stale.update(status == SetpointStatus::HoldingStale, tick, t_ns, f64::NAN) {
+            emit(LoopEvent::Stale(e));
+        }
+    }
+
+    /// The run stopped: hands over the episodes still open.
+    pub fn finish(&mut self, mut emit: impl FnMut(LoopEvent)) {
+        if let Some(e) = self.damped.finish(self.last_tick) {
+            emit(LoopEvent::Damped(e));
+        }
+        if let Some(e) = self.stale.finish(self.last_tick) {
+            emit(LoopEvent::Stale(e));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn setpoint(command_seq: u64, det_j: f64) -> JointSetpoint {
+        JointSetpoint { command_seq, det_j, cpe_m: 4.5, ..JointSetpoint::default() }
+    }
+
+    /// Runs `statuses` (one a tick, 1 ms apart) through a detector; returns the events.
+    fn run(statuses: &[(SetpointStatus, f64)], counters: impl Fn(usize) -> Counters) -> Vec<LoopEvent> {
+        let mut d = EventDetector::new(1_000_000);
+        let mut out = Vec::new();
+        for (k, (status, det)) in statuses.iter().enumerate() {
+            let k64 = k as u64;
+            d.observe(k64, k64 * 1_000_000, *status, &setpoint(k64, *det), &counters(k), |e| out.push(e));
+        }
+        d.finish(|e| out.push(e));
+        out
+    }
+
+    #[test]
+    fn damped_runs_less_than_the_bridge_apart_are_one_episode_with_its_smallest_det() {
+        use SetpointStatus::{Damped, Tracking};
+        let mut s = vec![(Tracking, 1.0); 5];
+        s.extend([(Damped, 0.3), (Damped, 0.1), (Damped, 0.2)]);
+        s.extend(vec![(Tracking, 1.0); 20]); // 20 ms: bridged
+        s.extend([(Damped, 0.05)]);
+        s.extend(vec![(Tracking, 1.0); 60]); // 60 ms: ends it
+        s.extend([(Damped, -0.5)]); // open at the stop
+        let events = run(&s, |_| Counters::default());
+        let episodes: Vec<EpisodeEvent> = events
+            .iter()
+            .filter_map(|e| if let LoopEvent::Damped(e) = e { Some(*e) } else { None })
+            .collect();
+        assert_eq!(episodes.len(), 2, "{episodes:?}");
+        let first = episodes[0];
+        assert_eq!((first.start_tick, first.end_tick, first.ticks, first.open), (5, 28, 4, false));
+        assert_eq!(first.min_abs_det_j, 0.05);
+        assert_eq!(first.end_ns - first.start_ns, 23_000_000);
+        let last = episodes[1];
+        assert_eq!((last.start_tick, last.ticks, last.open, last.min_abs_det_j), (89, 1, true, 0.5));
+    }
+
+    #[test]
+    fn stale_episodes_end_on_the_first_fresh_tick_and_new_rejections_and_unreachables_are_events() {
+        use SetpointStatus::{HoldingStale, Rejected, Tracking, Unreachable};
+        let s =
+            [(Tracking, 1.0), (HoldingStale, 1.0), (HoldingStale, 1.0), (Rejected, 1.0), (Unreachable, 1.0)];
+        let counters = |k: usize| Counters {
+            rejected: u64::from(k >= 3),
+            last_rejection: (k >= 3).then_some(Rejection::QuaternionNorm),
+            unreachable: u64::from(k >= 4),
+            ..Counters::default()
+        };
+        let events = run(&s, counters);
+        assert_eq!(events.len(), 3, "{events:?}");
+        assert!(matches!(
+            events[0],
+            LoopEvent::Rejected { tick: 3, command_seq: 3, reason: Rejection::QuaternionNorm, .. }
+        ));
+        assert!(matches!(
+            events[1],
+            LoopEvent::Stale(EpisodeEvent { start_tick: 1, end_tick: 2, ticks: 2, open: false, .. })
+        ));
+        assert!(
+            matches!(events[2], LoopEvent::Unreachable { tick: 4, closest_cpe_m, .. } if closest_cpe_m == 4.5)
+        );
+    }
+
+    #[test]
+    fn every_loop_event_becomes_its_record_with_non_finite_values_as_none() {
+        let episode = EpisodeEvent {
+            start_tick: 1,
+            start_ns: 2,
+            end_tick: 3,
+            end_ns: 4,
+            ticks: 3,
+            open: false,
+            min_abs_det_j: f64::NAN,
+        };
+        let miss = MissEvent {
+            tick: 1,
+            scheduled_ns: 10,
+            woke_ns: 12,
+            finished_ns: 30,
+            deadline_ns: 20,
+            compute_ns: 15,
+            publish_ns: 3,
+            skipped_periods: 0,
+            status: SetpointStatus::Damped,
+            iterations: 4,
+            branch: 2,
+        };
+        let events = [
+            LoopEvent::Miss(miss),
+            LoopEvent::SlowSolve { tick: 1, t_ns: 2, command_seq: 3, ticks: 4, superseded: true },
+            LoopEvent::Unreachable { tick: 1, t_ns: 2, command_seq: 3, closest_cpe_m: f64::INFINITY },
+            LoopEvent::Rejected { tick: 1, t_ns: 2, command_seq: 3, reason: Rejection::NonFinitePosition },
+            LoopEvent::Damped(EpisodeEvent { min_abs_det_j: 1e-4, ..episode }),
+            LoopEvent::Stale(episode),
+            LoopEvent::PortError { tick: 1, t_ns: 2, port: Port::Setpoint, error: PortError::Loan, total: 1 },
+        ];
+        let records: Vec<DeadlineRecord> = events.iter().map(LoopEvent::to_record).collect();
+        let tags: Vec<&str> = records.iter().map(DeadlineRecord::event).collect();
+        assert_eq!(tags, ["miss", "slow-solve", "unreachable", "rejected", "damped", "stale", "port-error"]);
+        let DeadlineRecord::Miss(m) = &records[0] else { unreachable!() };
+        assert_eq!((m.lateness_ns, m.wake_lateness_ns, m.status.as_str()), (10, 2, "damped"));
+        assert!(matches!(&records[2], DeadlineRecord::Unreachable(u) if u.closest_cpe_m.is_none()));
+        assert!(matches!(&records[4], DeadlineRecord::Damped(e) if e.min_abs_det_j == Some(1e-4)));
+        assert!(matches!(&records[5], DeadlineRecord::Stale(e) if e.min_abs_det_j.is_none()));
+        assert!(
+            matches!(&records[6], DeadlineRecord::PortError(p) if p.port == "setpoint" && p.operation == "loan")
+        );
+        assert_eq!(
+            events.iter().filter(|e| e.limited().is_some()).count(),
+            6,
+            "every kind but misses is limited"
+        );
+    }
+}
