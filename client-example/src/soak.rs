@@ -309,6 +309,7 @@ struct Counters {
     unreachable_commands: u64,
     stale_ticks: u64,
     log_records_lost: u64,
+    port_errors: u64,
 }
 
 impl Counters {
@@ -321,6 +322,7 @@ impl Counters {
             unreachable_commands: s.unreachable_commands,
             stale_ticks: s.stale_ticks,
             log_records_lost: s.log_records_lost,
+            port_errors: s.command_receive_errors + s.setpoint_send_errors + s.status_send_errors,
         }
     }
 
@@ -333,6 +335,7 @@ impl Counters {
             unreachable_commands: self.unreachable_commands + o.unreachable_commands,
             stale_ticks: self.stale_ticks + o.stale_ticks,
             log_records_lost: self.log_records_lost + o.log_records_lost,
+            port_errors: self.port_errors + o.port_errors,
         }
     }
 }
@@ -388,6 +391,7 @@ impl StatusTotals {
             rejected_commands: t.rejected_commands,
             unreachable_commands: t.unreachable_commands,
             stale_ticks: t.stale_ticks,
+            port_errors: t.port_errors,
             wake_lateness_p99_us: self.wake_p99_max_ns as f64 * 1e-3,
             tick_duration_p99_us: self.tick_p99_max_ns as f64 * 1e-3,
         })

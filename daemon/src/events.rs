@@ -17,7 +17,7 @@
 //! Misses, full solves spread over several ticks and port errors are reported by the run loop
 //! where they happen, as the same [`LoopEvent`]s.
 
-use dujd_review::schema::{self, DeadlineRecord, Episode, SolveOutcome};
+use dujd_review::schema::{self, DeadlineRecord, Episode, SlowSolve, Unreachable};
 use messages::{JointSetpoint, SetpointStatus};
 
 use crate::control::{Counters, Rejection};
@@ -75,55 +75,17 @@ pub struct MissEvent {
     pub branch: u32,
 }
 
-/// An ended episode of one status.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EpisodeEvent {
-    /// First tick.
-    pub start_tick: u64,
-    /// When it woke, ns.
-    pub start_ns: u64,
-    /// Last tick.
-    pub end_tick: u64,
-    /// When it woke, ns.
-    pub end_ns: u64,
-    /// Ticks with the status in it.
-    pub ticks: u64,
-    /// The run stopped during it.
-    pub open: bool,
-    /// The smallest `|det J|` of its setpoints (damped episodes; NaN for stale ones).
-    pub min_abs_det_j: f64,
-}
-
 /// What the loop hands the logger, besides the per-tick timing. Plain data: building and sending
-/// one never allocates.
+/// one never allocates. Where the schema's record is plain data itself it is sent as it is; the
+/// others carry codes instead of the record's strings.
 #[derive(Debug, Clone, Copy)]
 pub enum LoopEvent {
     /// A deadline miss.
     Miss(MissEvent),
     /// A full solve that took more than one tick (or was abandoned for a newer pose).
-    SlowSolve {
-        /// Tick at which it completed or was abandoned.
-        tick: u64,
-        /// When that tick woke, ns.
-        t_ns: u64,
-        /// Seq of the command whose pose it solved.
-        command_seq: u64,
-        /// Ticks it ran.
-        ticks: u32,
-        /// Abandoned unfinished for a newer pose.
-        superseded: bool,
-    },
+    SlowSolve(SlowSolve),
     /// A command found unreachable.
-    Unreachable {
-        /// The tick.
-        tick: u64,
-        /// When it woke, ns.
-        t_ns: u64,
-        /// The command's seq.
-        command_seq: u64,
-        /// CPE of the closest solution, m (infinite if there was none).
-        closest_cpe_m: f64,
-    },
+    Unreachable(Unreachable),
     /// A command rejected as malformed.
     Rejected {
         /// The tick.
@@ -136,9 +98,9 @@ pub enum LoopEvent {
         reason: Rejection,
     },
     /// A damped episode ended.
-    Damped(EpisodeEvent),
+    Damped(Episode),
     /// A stale episode ended.
-    Stale(EpisodeEvent),
+    Stale(Episode),
     /// A port operation failed.
     PortError {
         /// The tick.
@@ -195,17 +157,13 @@ impl Limited {
     }
 }
 
-fn finite(v: f64) -> Option<f64> {
-    v.is_finite().then_some(v)
-}
-
 impl LoopEvent {
     /// The rate limit this event falls under (`None`: misses, every one is written).
     pub fn limited(&self) -> Option<Limited> {
         match self {
             LoopEvent::Miss(_) => None,
-            LoopEvent::SlowSolve { .. } => Some(Limited::SlowSolve),
-            LoopEvent::Unreachable { .. } => Some(Limited::Unreachable),
+            LoopEvent::SlowSolve(_) => Some(Limited::SlowSolve),
+            LoopEvent::Unreachable(_) => Some(Limited::Unreachable),
             LoopEvent::Rejected { .. } => Some(Limited::Rejected),
             LoopEvent::Damped(_) => Some(Limited::Damped),
             LoopEvent::Stale(_) => Some(Limited::Stale),
@@ -215,15 +173,6 @@ impl LoopEvent {
 
     /// The log record (the logger thread's side: allocates its strings).
     pub fn to_record(&self) -> DeadlineRecord {
-        let episode = |e: &EpisodeEvent| Episode {
-            start_tick: e.start_tick,
-            start_ns: e.start_ns,
-            end_tick: e.end_tick,
-            end_ns: e.end_ns,
-            ticks: e.ticks,
-            open: e.open,
-            min_abs_det_j: finite(e.min_abs_det_j),
-        };
         match *self {
             LoopEvent::Miss(m) => DeadlineRecord::Miss(schema::Miss {
                 status: m.status.as_str().to_owned(),
@@ -240,23 +189,8 @@ impl LoopEvent {
                     m.skipped_periods,
                 )
             }),
-            LoopEvent::SlowSolve { tick, t_ns, command_seq, ticks, superseded } => {
-                DeadlineRecord::SlowSolve(schema::SlowSolve {
-                    tick,
-                    t_ns,
-                    command_seq,
-                    ticks,
-                    outcome: if superseded { SolveOutcome::Superseded } else { SolveOutcome::Done },
-                })
-            }
-            LoopEvent::Unreachable { tick, t_ns, command_seq, closest_cpe_m } => {
-                DeadlineRecord::Unreachable(schema::Unreachable {
-                    tick,
-                    t_ns,
-                    command_seq,
-                    closest_cpe_m: finite(closest_cpe_m),
-                })
-            }
+            LoopEvent::SlowSolve(r) => DeadlineRecord::SlowSolve(r),
+            LoopEvent::Unreachable(r) => DeadlineRecord::Unreachable(r),
             LoopEvent::Rejected { tick, t_ns, command_seq, reason } => {
                 DeadlineRecord::Rejected(schema::Rejected {
                     tick,
@@ -265,8 +199,8 @@ impl LoopEvent {
                     reason: reason.as_str().to_owned(),
                 })
             }
-            LoopEvent::Damped(e) => DeadlineRecord::Damped(episode(&e)),
-            LoopEvent::Stale(e) => DeadlineRecord::Stale(episode(&e)),
+            LoopEvent::Damped(e) => DeadlineRecord::Damped(e),
+            LoopEvent::Stale(e) => DeadlineRecord::Stale(e),
             LoopEvent::PortError { tick, t_ns, port, error, total } => {
                 DeadlineRecord::PortError(schema::PortError {
                     tick,
@@ -290,7 +224,7 @@ impl LoopEvent {
 struct EpisodeTracker {
     /// Ticks of another status an episode bridges.
     bridge_ticks: u64,
-    open: Option<EpisodeEvent>,
+    open: Option<Episode>,
 }
 
 impl EpisodeTracker {
@@ -298,18 +232,22 @@ impl EpisodeTracker {
         Self { bridge_ticks, open: None }
     }
 
-    /// One tick; the episode that ended, if one did.
-    fn update(&mut self, active: bool, tick: u64, t_ns: u64, value: f64) -> Option<EpisodeEvent> {
+    /// One tick, with the value whose minimum the episode keeps (`None`: none is kept); the
+    /// episode that ended, if one did.
+    fn update(&mut self, active: bool, tick: u64, t_ns: u64, value: Option<f64>) -> Option<Episode> {
         match (&mut self.open, active) {
             (Some(e), true) => {
                 e.end_tick = tick;
                 e.end_ns = t_ns;
                 e.ticks += 1;
-                e.min_abs_det_j = e.min_abs_det_j.min(value);
+                e.min_abs_det_j = match (e.min_abs_det_j, value) {
+                    (Some(m), Some(v)) => Some(m.min(v)),
+                    (m, v) => m.or(v),
+                };
                 None
             }
             (None, true) => {
-                self.open = Some(EpisodeEvent {
+                self.open = Some(Episode {
                     start_tick: tick,
                     start_ns: t_ns,
                     end_tick: tick,
@@ -326,8 +264,8 @@ impl EpisodeTracker {
     }
 
     /// The run stopped after `last_tick`: the episode still open, if any.
-    fn finish(&mut self, last_tick: u64) -> Option<EpisodeEvent> {
-        self.open.take().map(|e| EpisodeEvent { open: e.end_tick >= last_tick, ..e })
+    fn finish(&mut self, last_tick: u64) -> Option<Episode> {
+        self.open.take().map(|e| Episode { open: e.end_tick >= last_tick, ..e })
     }
 }
 
@@ -381,14 +319,17 @@ impl EventDetector {
         }
         if counters.unreachable > self.unreachable {
             self.unreachable = counters.unreachable;
-            emit(LoopEvent::Unreachable { tick, t_ns, command_seq, closest_cpe_m: setpoint.cpe_m });
+            // The CPE is infinite when the solver produced no solution at all.
+            let closest_cpe_m = setpoint.cpe_m.is_finite().then_some(setpoint.cpe_m);
+            emit(LoopEvent::Unreachable(Unreachable { tick, t_ns, command_seq, closest_cpe_m }));
         }
         let damped = status == SetpointStatus::Damped;
         self.damped_ticks += u64::from(damped);
-        if let Some(e) = self.damped.update(damped, tick, t_ns, setpoint.det_j.abs()) {
+        let det = setpoint.det_j.abs();
+        if let Some(e) = self.damped.update(damped, tick, t_ns, det.is_finite().then_some(det)) {
             emit(LoopEvent::Damped(e));
         }
-        if let Some(e) = self.stale.update(status == SetpointStatus::HoldingStale, tick, t_ns, f64::NAN) {
+        if let Some(e) = self.stale.update(status == SetpointStatus::HoldingStale, tick, t_ns, None) {
             emit(LoopEvent::Stale(e));
         }
     }
@@ -405,8 +346,34 @@ impl EventDetector {
 }
 
 #[cfg(test)]
+impl MissEvent {
+    /// A miss for tests: 10 ns late after a 2 ns late wake-up.
+    pub(crate) fn example() -> Self {
+        Self {
+            tick: 1,
+            scheduled_ns: 10,
+            woke_ns: 12,
+            finished_ns: 30,
+            deadline_ns: 20,
+            compute_ns: 15,
+            publish_ns: 3,
+            skipped_periods: 0,
+            status: SetpointStatus::Damped,
+            iterations: 4,
+            branch: 2,
+        }
+    }
+}
+
+#[cfg(test)]
+pub(crate) fn example_episode() -> Episode {
+    Episode { start_tick: 1, start_ns: 2, end_tick: 3, end_ns: 4, ticks: 3, open: false, min_abs_det_j: None }
+}
+
+#[cfg(test)]
 mod tests {
     use super::*;
+    use dujd_review::schema::SolveOutcome;
 
     fn setpoint(command_seq: u64, det_j: f64) -> JointSetpoint {
         JointSetpoint { command_seq, det_j, cpe_m: 4.5, ..JointSetpoint::default() }
@@ -434,17 +401,17 @@ mod tests {
         s.extend(vec![(Tracking, 1.0); 60]); // 60 ms: ends it
         s.extend([(Damped, -0.5)]); // open at the stop
         let events = run(&s, |_| Counters::default());
-        let episodes: Vec<EpisodeEvent> = events
+        let episodes: Vec<Episode> = events
             .iter()
             .filter_map(|e| if let LoopEvent::Damped(e) = e { Some(*e) } else { None })
             .collect();
         assert_eq!(episodes.len(), 2, "{episodes:?}");
         let first = episodes[0];
         assert_eq!((first.start_tick, first.end_tick, first.ticks, first.open), (5, 28, 4, false));
-        assert_eq!(first.min_abs_det_j, 0.05);
-        assert_eq!(first.end_ns - first.start_ns, 23_000_000);
+        assert_eq!(first.min_abs_det_j, Some(0.05));
+        assert_eq!(first.duration_ns(), 23_000_000);
         let last = episodes[1];
-        assert_eq!((last.start_tick, last.ticks, last.open, last.min_abs_det_j), (89, 1, true, 0.5));
+        assert_eq!((last.start_tick, last.ticks, last.open, last.min_abs_det_j), (89, 1, true, Some(0.5)));
     }
 
     #[test]
@@ -466,44 +433,31 @@ mod tests {
         ));
         assert!(matches!(
             events[1],
-            LoopEvent::Stale(EpisodeEvent { start_tick: 1, end_tick: 2, ticks: 2, open: false, .. })
+            LoopEvent::Stale(Episode {
+                start_tick: 1,
+                end_tick: 2,
+                ticks: 2,
+                open: false,
+                min_abs_det_j: None,
+                ..
+            })
         ));
         assert!(
-            matches!(events[2], LoopEvent::Unreachable { tick: 4, closest_cpe_m, .. } if closest_cpe_m == 4.5)
+            matches!(events[2], LoopEvent::Unreachable(u) if u.tick == 4 && u.closest_cpe_m == Some(4.5))
         );
     }
 
     #[test]
-    fn every_loop_event_becomes_its_record_with_non_finite_values_as_none() {
-        let episode = EpisodeEvent {
-            start_tick: 1,
-            start_ns: 2,
-            end_tick: 3,
-            end_ns: 4,
-            ticks: 3,
-            open: false,
-            min_abs_det_j: f64::NAN,
-        };
-        let miss = MissEvent {
-            tick: 1,
-            scheduled_ns: 10,
-            woke_ns: 12,
-            finished_ns: 30,
-            deadline_ns: 20,
-            compute_ns: 15,
-            publish_ns: 3,
-            skipped_periods: 0,
-            status: SetpointStatus::Damped,
-            iterations: 4,
-            branch: 2,
-        };
+    fn every_loop_event_becomes_its_record() {
+        let slow =
+            SlowSolve { tick: 1, t_ns: 2, command_seq: 3, ticks: 4, outcome: SolveOutcome::Superseded };
         let events = [
-            LoopEvent::Miss(miss),
-            LoopEvent::SlowSolve { tick: 1, t_ns: 2, command_seq: 3, ticks: 4, superseded: true },
-            LoopEvent::Unreachable { tick: 1, t_ns: 2, command_seq: 3, closest_cpe_m: f64::INFINITY },
+            LoopEvent::Miss(MissEvent::example()),
+            LoopEvent::SlowSolve(slow),
+            LoopEvent::Unreachable(Unreachable { tick: 1, t_ns: 2, command_seq: 3, closest_cpe_m: None }),
             LoopEvent::Rejected { tick: 1, t_ns: 2, command_seq: 3, reason: Rejection::NonFinitePosition },
-            LoopEvent::Damped(EpisodeEvent { min_abs_det_j: 1e-4, ..episode }),
-            LoopEvent::Stale(episode),
+            LoopEvent::Damped(Episode { min_abs_det_j: Some(1e-4), ..example_episode() }),
+            LoopEvent::Stale(example_episode()),
             LoopEvent::PortError { tick: 1, t_ns: 2, port: Port::Setpoint, error: PortError::Loan, total: 1 },
         ];
         let records: Vec<DeadlineRecord> = events.iter().map(LoopEvent::to_record).collect();
@@ -511,9 +465,7 @@ mod tests {
         assert_eq!(tags, ["miss", "slow-solve", "unreachable", "rejected", "damped", "stale", "port-error"]);
         let DeadlineRecord::Miss(m) = &records[0] else { unreachable!() };
         assert_eq!((m.lateness_ns, m.wake_lateness_ns, m.status.as_str()), (10, 2, "damped"));
-        assert!(matches!(&records[2], DeadlineRecord::Unreachable(u) if u.closest_cpe_m.is_none()));
-        assert!(matches!(&records[4], DeadlineRecord::Damped(e) if e.min_abs_det_j == Some(1e-4)));
-        assert!(matches!(&records[5], DeadlineRecord::Stale(e) if e.min_abs_det_j.is_none()));
+        assert!(matches!(&records[3], DeadlineRecord::Rejected(r) if r.reason == "non-finite position"));
         assert!(
             matches!(&records[6], DeadlineRecord::PortError(p) if p.port == "setpoint" && p.operation == "loan")
         );

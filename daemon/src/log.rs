@@ -413,8 +413,8 @@ pub fn init_tracing() {
 mod tests {
     use super::*;
     use crate::control::Rejection;
-    use crate::events::{EpisodeEvent, MissEvent, Port};
-    use messages::SetpointStatus;
+    use crate::events::{example_episode, MissEvent, Port};
+    use dujd_review::schema::{SlowSolve, SolveOutcome, Unreachable};
 
     /// A `Write` into a shared buffer.
     #[derive(Debug, Clone, Default)]
@@ -450,36 +450,16 @@ mod tests {
         let (mut tx, logger) = start(info(), buf.clone(), 4096).unwrap();
         tx.shared.dead_nodes_removed.store(2, Ordering::Relaxed);
         tx.shared.started.store(true, Ordering::Release);
-        let episode = EpisodeEvent {
-            start_tick: 1,
-            start_ns: 2,
-            end_tick: 3,
-            end_ns: 4,
-            ticks: 3,
-            open: false,
-            min_abs_det_j: 0.1,
-        };
-        let miss = MissEvent {
-            tick: 1,
-            scheduled_ns: 10,
-            woke_ns: 12,
-            finished_ns: 30,
-            deadline_ns: 20,
-            compute_ns: 15,
-            publish_ns: 3,
-            skipped_periods: 0,
-            status: SetpointStatus::Tracking,
-            iterations: 4,
-            branch: 2,
-        };
         for k in 0..25 {
-            tx.event(LoopEvent::Miss(miss));
-            tx.event(LoopEvent::SlowSolve { tick: k, t_ns: k, command_seq: k, ticks: 3, superseded: false });
-            tx.event(LoopEvent::Unreachable { tick: k, t_ns: k, command_seq: k, closest_cpe_m: 2.0 });
+            tx.event(LoopEvent::Miss(MissEvent::example()));
+            let outcome = SolveOutcome::Done;
+            tx.event(LoopEvent::SlowSolve(SlowSolve { tick: k, t_ns: k, command_seq: k, ticks: 3, outcome }));
+            let closest_cpe_m = Some(2.0);
+            tx.event(LoopEvent::Unreachable(Unreachable { tick: k, t_ns: k, command_seq: k, closest_cpe_m }));
             let reason = Rejection::NonFinitePosition;
             tx.event(LoopEvent::Rejected { tick: k, t_ns: k, command_seq: k, reason });
-            tx.event(LoopEvent::Damped(episode));
-            tx.event(LoopEvent::Stale(episode));
+            tx.event(LoopEvent::Damped(example_episode()));
+            tx.event(LoopEvent::Stale(example_episode()));
             let error = crate::io::PortError::Send;
             tx.event(LoopEvent::PortError { tick: k, t_ns: k, port: Port::Status, error, total: k + 1 });
         }

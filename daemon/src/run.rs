@@ -25,6 +25,7 @@
 use std::sync::atomic::Ordering;
 
 use anyhow::{bail, Context};
+use dujd_review::schema::{SlowSolve, SolveOutcome};
 use messages::{JointSetpoint, LoopStatus, ServiceNames, SetpointStatus};
 
 use crate::config::Config;
@@ -156,13 +157,13 @@ impl Daemon {
         shared.superseded_solves.store(counters.superseded_solves, Ordering::Relaxed);
         shared.longest_solve_ticks.store(u64::from(counters.longest_solve_ticks), Ordering::Relaxed);
         if let Some(e) = decision.solve {
-            self.log.event(LoopEvent::SlowSolve {
+            self.log.event(LoopEvent::SlowSolve(SlowSolve {
                 tick: wake.tick,
                 t_ns: wake.woke_ns,
                 command_seq: e.command_seq,
                 ticks: e.ticks,
-                superseded: e.superseded,
-            });
+                outcome: if e.superseded { SolveOutcome::Superseded } else { SolveOutcome::Done },
+            }));
         }
         if self.ticks % self.status_every_ticks == 0 {
             // New peers are connected here, at 10 Hz, instead of inside a setpoint send.

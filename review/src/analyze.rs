@@ -483,22 +483,14 @@ pub(crate) fn analyze(
         reports.push(MissReport {
             at: m.at,
             since_origin_ns: m.at.ns_since(origin),
-            tick: m.rec.tick,
-            lateness_ns: m.rec.lateness_ns,
-            wake_lateness_ns: m.rec.wake_lateness_ns,
-            compute_ns: m.rec.compute_ns,
-            publish_ns: m.rec.publish_ns,
-            skipped_periods: m.rec.skipped_periods,
-            status: m.rec.status.clone(),
-            iterations: m.rec.iterations,
-            branch: m.rec.branch,
+            miss: m.rec.clone(),
             cause,
             file: m.file,
             line: m.line,
         });
     }
     let bursts = find_bursts(&selected_misses, opts.burst_gap_ns, opts.worst, origin);
-    reports.sort_by(|a, b| b.lateness_ns.cmp(&a.lateness_ns).then(a.at.cmp(&b.at)));
+    reports.sort_by(|a, b| b.miss.lateness_ns.cmp(&a.miss.lateness_ns).then(a.at.cmp(&b.at)));
     reports.truncate(opts.worst);
     slowest.sort_by(|a, b| b.ticks.cmp(&a.ticks).then(a.at.cmp(&b.at)));
     slowest.truncate(opts.worst);

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use serde::Serialize;
 
 use crate::input::{FileReport, LineRef};
-use crate::schema::{DeadlineRecord, EventCounts, Percentiles, SolveOutcome, Start, Totals};
+use crate::schema::{DeadlineRecord, EventCounts, Miss, Percentiles, SolveOutcome, Start, Totals};
 use crate::time::Timestamp;
 
 /// The whole review.
@@ -79,22 +79,9 @@ pub struct Counts {
     pub miss_rate_percent: Option<f64>,
     /// `misses / ticks` per million ticks.
     pub misses_per_million: Option<f64>,
-    /// Records the daemon dropped because its ring to the logger was full.
-    pub records_lost: u64,
-    /// Lines the daemon could not write to its log.
-    pub log_write_errors: u64,
-    /// Commands the daemon rejected.
-    pub rejected: u64,
-    /// Commands no branch could reach.
-    pub unreachable: u64,
-    /// Ticks held because the command was stale.
-    pub stale_ticks: u64,
-    /// Ticks whose setpoint was damped.
-    pub damped_ticks: u64,
-    /// Failed per-tick port operations.
-    pub port_errors: u64,
-    /// Periods skipped after overruns, by the daemon's counter.
-    pub skipped_periods: u64,
+    /// Every counter of the summaries, summed over the selected windows (rejected,
+    /// unreachable, stale and damped ticks, port errors, records lost, …).
+    pub totals: Totals,
 }
 
 impl Counts {
@@ -102,14 +89,7 @@ impl Counts {
     pub(crate) fn add(&mut self, d: &Totals) {
         *self.ticks.get_or_insert(0) += d.ticks;
         self.misses += d.misses;
-        self.records_lost += d.records_lost;
-        self.log_write_errors += d.log_write_errors;
-        self.rejected += d.rejected;
-        self.unreachable += d.unreachable;
-        self.stale_ticks += d.stale_ticks;
-        self.damped_ticks += d.damped_ticks;
-        self.port_errors += d.port_errors;
-        self.skipped_periods += d.skipped_periods;
+        self.totals = self.totals.plus(d);
     }
 }
 
@@ -321,31 +301,16 @@ pub struct Latency {
     pub approximate_windows: u64,
 }
 
-/// One miss in the worst-N table.
+/// One miss in the worst-N table: its record and what the review adds.
 #[derive(Debug, Clone, Serialize)]
 pub struct MissReport {
     /// When it happened (from the run's monotonic clock where the `start` record allows).
     pub at: Timestamp,
     /// `at - origin`, ns.
     pub since_origin_ns: i64,
-    /// Tick number.
-    pub tick: u64,
-    /// finished - deadline, ns.
-    pub lateness_ns: i64,
-    /// woke - scheduled, ns.
-    pub wake_lateness_ns: u64,
-    /// Solver time, ns.
-    pub compute_ns: u64,
-    /// Publish time, ns.
-    pub publish_ns: u64,
-    /// Periods skipped after it.
-    pub skipped_periods: u64,
-    /// Solver status.
-    pub status: String,
-    /// Solver iterations.
-    pub iterations: u32,
-    /// IK branch.
-    pub branch: u32,
+    /// The record as logged (its keys at the top level of this object).
+    #[serde(flatten)]
+    pub miss: Miss,
     /// Dominant phase.
     pub cause: Cause,
     /// Index into `files`.

@@ -141,7 +141,7 @@ pub struct Start {
 }
 
 /// `restart`: stale resources of dead iceoryx2 nodes removed at start-up.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Restart {
     /// When the ports were opened, ns.
     pub t_ns: u64,
@@ -235,7 +235,7 @@ impl SolveOutcome {
 }
 
 /// `slow-solve`: a full solve over several ticks.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct SlowSolve {
     /// The tick at which it completed or was abandoned.
     pub tick: u64,
@@ -250,7 +250,7 @@ pub struct SlowSolve {
 }
 
 /// `unreachable`: a command whose pose no branch reaches (counted once per command).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Unreachable {
     /// The tick that found it unreachable.
     pub tick: u64,
@@ -279,7 +279,7 @@ pub struct Rejected {
 
 /// `damped` / `stale`: an episode of consecutive ticks with that status (damped episodes less
 /// than a short gap apart are one), written when it ends.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Episode {
     /// Its first tick.
     pub start_tick: u64,
@@ -406,34 +406,43 @@ pub struct Totals {
 impl Totals {
     /// What was added since `earlier` (a running maximum counts only where it grew).
     pub fn since(&self, earlier: &Totals) -> Totals {
-        let d = |now: u64, then: u64| now.saturating_sub(then);
-        let (s, e) = (&self.solver, &earlier.solver);
-        let (n, p) = (&self.suppressed, &earlier.suppressed);
+        self.combine(earlier, u64::saturating_sub, |now, then| if now > then { now } else { 0 })
+    }
+
+    /// The sum of two spans' differences (of a running maximum, the larger).
+    pub fn plus(&self, other: &Totals) -> Totals {
+        self.combine(other, u64::saturating_add, u64::max)
+    }
+
+    /// `f` applied to every counter of `self` and `o`, `longest` to the running maximum.
+    fn combine(&self, o: &Totals, f: impl Fn(u64, u64) -> u64, longest: impl Fn(u64, u64) -> u64) -> Totals {
+        let (s, e) = (&self.solver, &o.solver);
+        let (n, p) = (&self.suppressed, &o.suppressed);
         Totals {
-            ticks: d(self.ticks, earlier.ticks),
-            misses: d(self.misses, earlier.misses),
-            skipped_periods: d(self.skipped_periods, earlier.skipped_periods),
-            records_lost: d(self.records_lost, earlier.records_lost),
-            log_write_errors: d(self.log_write_errors, earlier.log_write_errors),
-            rejected: d(self.rejected, earlier.rejected),
-            unreachable: d(self.unreachable, earlier.unreachable),
-            stale_ticks: d(self.stale_ticks, earlier.stale_ticks),
-            damped_ticks: d(self.damped_ticks, earlier.damped_ticks),
-            port_errors: d(self.port_errors, earlier.port_errors),
+            ticks: f(self.ticks, o.ticks),
+            misses: f(self.misses, o.misses),
+            skipped_periods: f(self.skipped_periods, o.skipped_periods),
+            records_lost: f(self.records_lost, o.records_lost),
+            log_write_errors: f(self.log_write_errors, o.log_write_errors),
+            rejected: f(self.rejected, o.rejected),
+            unreachable: f(self.unreachable, o.unreachable),
+            stale_ticks: f(self.stale_ticks, o.stale_ticks),
+            damped_ticks: f(self.damped_ticks, o.damped_ticks),
+            port_errors: f(self.port_errors, o.port_errors),
             solver: SolverTotals {
-                full_solves: d(s.full_solves, e.full_solves),
-                overrun_ticks: d(s.overrun_ticks, e.overrun_ticks),
-                multi_tick_solves: d(s.multi_tick_solves, e.multi_tick_solves),
-                superseded_solves: d(s.superseded_solves, e.superseded_solves),
-                longest_ticks: if s.longest_ticks > e.longest_ticks { s.longest_ticks } else { 0 },
+                full_solves: f(s.full_solves, e.full_solves),
+                overrun_ticks: f(s.overrun_ticks, e.overrun_ticks),
+                multi_tick_solves: f(s.multi_tick_solves, e.multi_tick_solves),
+                superseded_solves: f(s.superseded_solves, e.superseded_solves),
+                longest_ticks: longest(s.longest_ticks, e.longest_ticks),
             },
             suppressed: EventCounts {
-                slow_solve: d(n.slow_solve, p.slow_solve),
-                unreachable: d(n.unreachable, p.unreachable),
-                rejected: d(n.rejected, p.rejected),
-                damped: d(n.damped, p.damped),
-                stale: d(n.stale, p.stale),
-                port_error: d(n.port_error, p.port_error),
+                slow_solve: f(n.slow_solve, p.slow_solve),
+                unreachable: f(n.unreachable, p.unreachable),
+                rejected: f(n.rejected, p.rejected),
+                damped: f(n.damped, p.damped),
+                stale: f(n.stale, p.stale),
+                port_error: f(n.port_error, p.port_error),
             },
         }
     }

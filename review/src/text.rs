@@ -197,26 +197,26 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
     t.row(["miss records".into(), thousands(c.miss_records), String::new()]);
     t.row([
         "records lost".into(),
-        thousands(c.records_lost),
-        if c.records_lost > 0 {
+        thousands(c.totals.records_lost),
+        if c.totals.records_lost > 0 {
             "(miss records dropped: the logger's ring was full)".into()
         } else {
             String::new()
         },
     ]);
-    t.row(["rejected commands".into(), thousands(c.rejected), String::new()]);
-    t.row(["unreachable commands".into(), thousands(c.unreachable), String::new()]);
-    t.row(["stale ticks".into(), thousands(c.stale_ticks), "(held: no fresh command)".into()]);
-    t.row(["damped ticks".into(), thousands(c.damped_ticks), "(near a singularity)".into()]);
-    t.row(["port errors".into(), thousands(c.port_errors), String::new()]);
-    if c.log_write_errors > 0 {
+    t.row(["rejected commands".into(), thousands(c.totals.rejected), String::new()]);
+    t.row(["unreachable commands".into(), thousands(c.totals.unreachable), String::new()]);
+    t.row(["stale ticks".into(), thousands(c.totals.stale_ticks), "(held: no fresh command)".into()]);
+    t.row(["damped ticks".into(), thousands(c.totals.damped_ticks), "(near a singularity)".into()]);
+    t.row(["port errors".into(), thousands(c.totals.port_errors), String::new()]);
+    if c.totals.log_write_errors > 0 {
         t.row([
             "log write errors".into(),
-            thousands(c.log_write_errors),
+            thousands(c.totals.log_write_errors),
             "(lines the daemon could not write)".into(),
         ]);
     }
-    t.row(["skipped periods".into(), thousands(c.skipped_periods), String::new()]);
+    t.row(["skipped periods".into(), thousands(c.totals.skipped_periods), String::new()]);
     t.write(out, "  ")?;
 
     render_solver(s, out)?;
@@ -302,10 +302,11 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
             ]
             .map(String::from),
         );
-        for m in &s.worst {
+        for r in &s.worst {
+            let m = &r.miss;
             t.row([
-                m.at.short(),
-                offset(m.since_origin_ns),
+                r.at.short(),
+                offset(r.since_origin_ns),
                 m.tick.to_string(),
                 human_ns_signed(m.lateness_ns),
                 human_ns(m.wake_lateness_ns),
@@ -315,7 +316,7 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
                 m.status.clone(),
                 m.iterations.to_string(),
                 m.branch.to_string(),
-                m.cause.label().to_string(),
+                r.cause.label().to_string(),
             ]);
         }
         t.write(out, "  ")?;

@@ -57,7 +57,7 @@ fn ticks_misses_and_the_miss_rate_match_the_generated_run() {
     let rate = 4.0 / g.total_ticks as f64;
     assert!((s.counts.miss_rate_percent.unwrap() - rate * 100.0).abs() < 1e-12);
     assert!((s.counts.misses_per_million.unwrap() - rate * 1e6).abs() < 1e-9);
-    assert_eq!(s.counts.rejected, 10);
+    assert_eq!(s.counts.totals.rejected, 10);
     assert_eq!(s.runs.len(), 1);
     assert_eq!(s.first.unix_ns(), T0_WALL);
     assert_eq!(s.span_ns, 10_400_200_000, "start to final t_ns");
@@ -86,7 +86,7 @@ fn skipped_periods_are_counted_per_miss_and_in_total() {
     let s = review_generated("skips", &g.lines, |_| {});
     assert_eq!(s.causes.misses_with_skips, 2);
     assert_eq!(s.causes.periods_skipped, 4);
-    assert_eq!(s.counts.skipped_periods, 4);
+    assert_eq!(s.counts.totals.skipped_periods, 4);
     assert_eq!(s.counts.ticks, Some(g.total_ticks));
     assert_eq!(g.total_ticks, 10_400 - 4);
 }
@@ -102,7 +102,7 @@ fn records_lost_come_from_the_summary_counters() {
     let s = review_generated("lost", &g.lines, |_| {});
     assert_eq!(s.counts.misses, 3);
     assert_eq!(s.counts.miss_records, 2);
-    assert_eq!(s.counts.records_lost, 1);
+    assert_eq!(s.counts.totals.records_lost, 1);
 }
 
 fn burst_misses() -> Vec<MissSpec> {
@@ -219,16 +219,16 @@ fn the_worst_misses_are_sorted_by_lateness_with_their_context() {
     let g = generate(&RunSpec { misses, ..RunSpec::default() });
     let s = review_generated("worst", &g.lines, |o| o.worst = 2);
     assert_eq!(s.worst.len(), 2);
-    let w = &s.worst[0];
+    let (r, w) = (&s.worst[0], &s.worst[0].miss);
     assert_eq!((w.tick, w.lateness_ns), (1_500, 310_000));
     assert_eq!((w.wake_lateness_ns, w.compute_ns, w.publish_ns), (900_000, 200_000, 10_000));
     assert_eq!(w.skipped_periods, 2);
     assert_eq!(w.status, "tracking");
     assert_eq!((w.iterations, w.branch), (3, 1_500 % 8), "iterations are 3 + tick % 4");
-    assert_eq!(w.cause, Cause::LateWakeUp);
-    assert_eq!(w.at.unix_ns(), T0_WALL + 1_500_000_000);
-    assert_eq!(w.since_origin_ns, 1_500_000_000);
-    assert_eq!((s.worst[1].tick, s.worst[1].cause), (7_702, Cause::LongPublish));
+    assert_eq!(r.cause, Cause::LateWakeUp);
+    assert_eq!(r.at.unix_ns(), T0_WALL + 1_500_000_000);
+    assert_eq!(r.since_origin_ns, 1_500_000_000);
+    assert_eq!((s.worst[1].miss.tick, s.worst[1].cause), (7_702, Cause::LongPublish));
 }
 
 #[test]
@@ -269,7 +269,7 @@ fn a_restart_opens_a_second_run_with_or_without_its_start_record() {
     all.extend(second.all_wake());
     assert_eq!(s.latency.wake_lateness, Some(expected_percentiles(&all)));
     // The second miss instant counts from the first run's start.
-    let late = s.worst.iter().find(|m| m.tick == 500).unwrap();
+    let late = s.worst.iter().find(|m| m.miss.tick == 500).unwrap();
     assert_eq!(late.since_origin_ns, 60_500_000_000);
 
     // Without the first run's final and the second run's start: the counters going backwards
@@ -356,8 +356,11 @@ fn every_event_kind_is_reported_with_its_details_and_the_suppressed_counts() {
         assert_eq!(list.listed.len(), 1, "{name}");
     }
     assert_eq!(e.rejected.suppressed, 7);
-    assert_eq!((s.counts.unreachable, s.counts.damped_ticks, s.counts.stale_ticks), (1, 1_201, 701));
-    assert_eq!(s.counts.port_errors, 1);
+    assert_eq!(
+        (s.counts.totals.unreachable, s.counts.totals.damped_ticks, s.counts.totals.stale_ticks),
+        (1, 1_201, 701)
+    );
+    assert_eq!(s.counts.totals.port_errors, 1);
     let damped = &e.damped.listed[0];
     assert_eq!(damped.since_origin_ns, 3_000_000_000);
     assert_eq!(damped.until.unwrap().ns_since(damped.at), 1_200_000_000);

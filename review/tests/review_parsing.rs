@@ -170,7 +170,7 @@ fn the_hand_made_corrupt_log_reports_every_problem_and_still_reviews() {
     assert!(!s.runs[0].clean_stop);
     assert_eq!(s.counts.ticks, Some(1999));
     assert_eq!(s.counts.misses, 2);
-    assert_eq!(s.counts.rejected, 1);
+    assert_eq!(s.counts.totals.rejected, 1);
     assert_eq!(s.causes.late_wake_up.misses, 1);
     assert_eq!(s.causes.long_compute.misses, 1);
     assert_eq!((s.causes.misses_with_skips, s.causes.periods_skipped), (1, 1));
@@ -179,7 +179,7 @@ fn the_hand_made_corrupt_log_reports_every_problem_and_still_reviews() {
     // The approximation reproduces the published maximum.
     assert_eq!(s.latency.wake_lateness.unwrap().max, 900_000);
     assert!(text.contains("APPROXIMATE"), "{text}");
-    assert_eq!(s.worst[0].tick, 250);
+    assert_eq!(s.worst[0].miss.tick, 250);
     assert_eq!(s.worst[0].at.to_string(), "2026-12-13T10:00:00.250000Z");
 }
 

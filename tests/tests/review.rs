@@ -22,12 +22,11 @@ fn records<'a>(review: &'a Value, kind: &str) -> &'a [Value] {
 #[test]
 fn the_review_of_a_run_with_faults_lists_restarts_rejected_unreachable_stale_and_damped_events() {
     let mut s = Scenario::new("review");
-    // A first daemon, killed as a crash would: its iceoryx2 resources stay behind.
+    // A first daemon and client, killed as a crash would (the client is killed when dropped at
+    // the end of the statement): their iceoryx2 resources stay behind.
     s.start_daemon(60.0);
-    let mut first = s.spawn_client(&["hold", "--duration", "30"]);
-    first.wait_for_stderr(RUNNING, TIMEOUT);
+    s.spawn_client(&["hold", "--duration", "30"]).wait_for_stderr(RUNNING, TIMEOUT);
     s.kill_daemon();
-    first.kill();
 
     s.start_daemon(90.0);
     // Out to the near-singular end in 3 s, 1 s there, back; bad commands early, a pause (longer
@@ -86,7 +85,7 @@ fn the_review_of_a_run_with_faults_lists_restarts_rejected_unreachable_stale_and
     assert!(!stale.is_empty(), "no stale episode: {:#}\n{}", r["events"], context());
     assert!(stale[0]["until"].is_string(), "an episode has an end: {stale:#?}");
 
-    let counts = &r["counts"];
+    let counts = &r["counts"]["totals"];
     for key in ["rejected", "unreachable", "stale_ticks", "damped_ticks"] {
         assert!(counts[key].as_u64() >= Some(1), "counts.{key}: {counts:#}");
     }
