@@ -139,8 +139,8 @@ def test_a_python_controller_drives_the_daemon_around_a_circle_within_1e_4_m(dae
     assert status.rate_hz == 1000 and status.ticks > 1000
 
     assert daemon.stop() == 0, daemon.stderr()
-    kinds = [r.get("kind") for r in daemon.records()]
-    assert kinds[0] == "start" and kinds[-1] == "final", kinds
+    events = [r.get("event") for r in daemon.records()]
+    assert events[0] == "start" and events[-1] == "final", events
 
 
 def test_the_daemon_answers_a_malformed_command_with_rejected_and_holds(daemon):
