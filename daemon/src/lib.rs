@@ -4,18 +4,20 @@
 //! The daemon is built from the workspace's shared crates, which a controller uses too:
 //! `messages` (the protocol: payloads, service names, QoS, the typed iceoryx2 ports),
 //! `dujd-config` (the configuration and trajectory files), `dujd-rt` (the period wait, thread
-//! set-up, signals, the allocator pool: the only `unsafe`) and `kinematics` (the math). What is
-//! the daemon's alone lives here: [`control`] (one tick, pure given its workspace), [`run`]
-//! (the loop that ties ports, controller and logger), [`log`] (the non-real-time side:
-//! deadline-miss records and summaries) and [`tools`] (`solve`, `fk`, `make-trajectory`,
-//! `review`).
+//! set-up, signals, the allocator pool: the only `unsafe`), `dujd-review` (the deadline log's
+//! schema and its review) and `kinematics` (the math). What is the daemon's alone lives here:
+//! [`control`] (one tick, pure given its workspace), [`events`] (what a tick reports besides
+//! its timing, as plain data), [`run`] (the loop that ties ports, controller and logger),
+//! [`log`] (the non-real-time side: the deadline log, in the schema of `dujd_review::schema`)
+//! and [`tools`] (`solve`, `fk`, `make-trajectory`, `review`).
 //!
-//! These four modules are the library's API, for the `dujd` binary (`main.rs`, a crate of its
+//! These five modules are the library's API, for the `dujd` binary (`main.rs`, a crate of its
 //! own) and for the tests in `daemon/tests` (the loop's allocation test drives
-//! [`run::Daemon`] and [`control::Controller`]; the review tests write logs with [`log`] and
-//! read them with [`tools::review`]). Nothing else is exported.
+//! [`run::Daemon`] and [`control::Controller`]; the log tests write records with [`log`]).
+//! Nothing else is exported.
 
 pub mod control;
+pub mod events;
 pub mod log;
 pub mod run;
 pub mod tools;

@@ -228,6 +228,17 @@ struct Services {
     status: PubSubService<Svc, LoopStatus, ()>,
     // Last: the node outlives its services (fields drop in declaration order).
     node: Node<Svc>,
+    dead_nodes: DeadNodes,
+}
+
+/// What the dead-node clean-up at start-up did: nonzero means a peer (a daemon or controller)
+/// had crashed and left stale resources.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct DeadNodes {
+    /// Dead nodes whose stale resources were removed.
+    pub removed: u64,
+    /// Dead nodes whose resources could not be removed.
+    pub failed: u64,
 }
 
 impl Services {
@@ -235,13 +246,14 @@ impl Services {
     /// services. Opening a service touches no port: a second daemon or controller fails later,
     /// at its publisher.
     fn open(cfg: &PortConfig) -> Result<Self, OpenError> {
-        let node = create_node(cfg)?;
+        let (node, dead_nodes) = create_node(cfg)?;
         let names = &cfg.service_names;
         Ok(Self {
             command: open_topic(&node, &names.command, Qos::COMMAND)?,
             setpoint: open_topic(&node, &names.setpoint, Qos::SETPOINT)?,
             status: open_topic(&node, &names.status, Qos::STATUS)?,
             node,
+            dead_nodes,
         })
     }
 }
@@ -274,6 +286,11 @@ impl DaemonPorts {
         // Connect to whatever peers exist now, so the first ticks do not do it.
         ports.update_connections();
         Ok(ports)
+    }
+
+    /// What the dead-node clean-up in [`open`](Self::open) did.
+    pub fn dead_nodes(&self) -> DeadNodes {
+        self.services.dead_nodes
     }
 
     /// Drains every pending command and returns a copy of the newest (`None` if none arrived
@@ -402,24 +419,25 @@ fn iceoryx_config(cfg: &PortConfig) -> Result<Config, OpenError> {
     Ok(config)
 }
 
-fn create_node(cfg: &PortConfig) -> Result<Node<Svc>, OpenError> {
+fn create_node(cfg: &PortConfig) -> Result<(Node<Svc>, DeadNodes), OpenError> {
     let config = iceoryx_config(cfg)?;
-    remove_dead_nodes(&config);
+    let dead = remove_dead_nodes(&config);
     let name = NodeName::new(&cfg.node_name)
         .map_err(|_| OpenError::InvalidNodeName { name: cfg.node_name.clone() })?;
-    NodeBuilder::new()
+    let node = NodeBuilder::new()
         .name(&name)
         .config(&config)
         .create::<Svc>()
-        .map_err(|source| OpenError::NodeCreate { node: cfg.node_name.clone(), source })
+        .map_err(|source| OpenError::NodeCreate { node: cfg.node_name.clone(), source })?;
+    Ok((node, dead))
 }
 
 /// Removes the stale resources of nodes whose process died (so a crashed daemon's or
 /// controller's publisher slot is free again). Failures are logged, not fatal: node creation
 /// retries the same clean-up.
-fn remove_dead_nodes(config: &Config) {
-    let mut removed = 0usize;
-    let mut failed = 0usize;
+fn remove_dead_nodes(config: &Config) -> DeadNodes {
+    let mut removed = 0u64;
+    let mut failed = 0u64;
     let listed = Node::<Svc>::list(config, |state| {
         if let NodeState::Dead(view) = state {
             match view.try_remove_stale_resources() {
@@ -443,6 +461,7 @@ fn remove_dead_nodes(config: &Config) {
             "removed stale resources of dead iceoryx2 nodes (a peer crashed earlier)"
         );
     }
+    DeadNodes { removed, failed }
 }
 
 /// Opens or creates a service with `qos`, every value set (none left to iceoryx2's configured

@@ -2,7 +2,8 @@
 
 mod review_support;
 
-use dujd::tools::review::{parse_time_bound, Cause, ReviewOptions, ReviewSummary};
+use dujd_review::schema::{DeadlineRecord, LogLine};
+use dujd_review::{parse_time_bound, Cause, ReviewOptions, ReviewSummary};
 use review_support::*;
 
 fn review_generated(name: &str, lines: &[String], tweak: impl FnOnce(&mut ReviewOptions)) -> ReviewSummary {
@@ -56,7 +57,7 @@ fn ticks_misses_and_the_miss_rate_match_the_generated_run() {
     let rate = 4.0 / g.total_ticks as f64;
     assert!((s.counts.miss_rate_percent.unwrap() - rate * 100.0).abs() < 1e-12);
     assert!((s.counts.misses_per_million.unwrap() - rate * 1e6).abs() < 1e-9);
-    assert_eq!(s.counts.rejected, 10);
+    assert_eq!(s.counts.totals.rejected, 10);
     assert_eq!(s.runs.len(), 1);
     assert_eq!(s.first.unix_ns(), T0_WALL);
     assert_eq!(s.span_ns, 10_400_200_000, "start to final t_ns");
@@ -85,7 +86,7 @@ fn skipped_periods_are_counted_per_miss_and_in_total() {
     let s = review_generated("skips", &g.lines, |_| {});
     assert_eq!(s.causes.misses_with_skips, 2);
     assert_eq!(s.causes.periods_skipped, 4);
-    assert_eq!(s.counts.skipped_periods, 4);
+    assert_eq!(s.counts.totals.skipped_periods, 4);
     assert_eq!(s.counts.ticks, Some(g.total_ticks));
     assert_eq!(g.total_ticks, 10_400 - 4);
 }
@@ -101,7 +102,7 @@ fn records_lost_come_from_the_summary_counters() {
     let s = review_generated("lost", &g.lines, |_| {});
     assert_eq!(s.counts.misses, 3);
     assert_eq!(s.counts.miss_records, 2);
-    assert_eq!(s.counts.records_lost, 1);
+    assert_eq!(s.counts.totals.records_lost, 1);
 }
 
 fn burst_misses() -> Vec<MissSpec> {
@@ -203,7 +204,7 @@ fn a_selection_outside_the_log_is_a_no_data_error() {
     std::fs::write(&path, g.text()).unwrap();
     let mut opts = ReviewOptions::new(vec![path]);
     opts.since = Some(parse_time_bound("1h30m").unwrap());
-    let err = dujd::tools::review::review(&opts, &mut Vec::new()).unwrap_err();
+    let err = dujd_review::review(&opts, &mut Vec::new()).unwrap_err();
     assert!(err.is_no_data());
     assert!(err.to_string().contains("no records between"), "{err}");
 }
@@ -218,16 +219,16 @@ fn the_worst_misses_are_sorted_by_lateness_with_their_context() {
     let g = generate(&RunSpec { misses, ..RunSpec::default() });
     let s = review_generated("worst", &g.lines, |o| o.worst = 2);
     assert_eq!(s.worst.len(), 2);
-    let w = &s.worst[0];
+    let (r, w) = (&s.worst[0], &s.worst[0].miss);
     assert_eq!((w.tick, w.lateness_ns), (1_500, 310_000));
     assert_eq!((w.wake_lateness_ns, w.compute_ns, w.publish_ns), (900_000, 200_000, 10_000));
     assert_eq!(w.skipped_periods, 2);
     assert_eq!(w.status, "tracking");
     assert_eq!((w.iterations, w.branch), (3, 1_500 % 8), "iterations are 3 + tick % 4");
-    assert_eq!(w.cause, Cause::LateWakeUp);
-    assert_eq!(w.at.unix_ns(), T0_WALL + 1_500_000_000);
-    assert_eq!(w.since_origin_ns, 1_500_000_000);
-    assert_eq!((s.worst[1].tick, s.worst[1].cause), (7_702, Cause::LongPublish));
+    assert_eq!(r.cause, Cause::LateWakeUp);
+    assert_eq!(r.at.unix_ns(), T0_WALL + 1_500_000_000);
+    assert_eq!(r.since_origin_ns, 1_500_000_000);
+    assert_eq!((s.worst[1].miss.tick, s.worst[1].cause), (7_702, Cause::LongPublish));
 }
 
 #[test]
@@ -268,7 +269,7 @@ fn a_restart_opens_a_second_run_with_or_without_its_start_record() {
     all.extend(second.all_wake());
     assert_eq!(s.latency.wake_lateness, Some(expected_percentiles(&all)));
     // The second miss instant counts from the first run's start.
-    let late = s.worst.iter().find(|m| m.tick == 500).unwrap();
+    let late = s.worst.iter().find(|m| m.miss.tick == 500).unwrap();
     assert_eq!(late.since_origin_ns, 60_500_000_000);
 
     // Without the first run's final and the second run's start: the counters going backwards
@@ -286,7 +287,7 @@ fn a_log_that_begins_mid_run_uses_the_window_counts() {
     let g = generate(&RunSpec { misses: three_causes(), ..RunSpec::default() });
     // Drop the start and the first 3 summaries (and the misses among them).
     let third_summary =
-        g.lines.iter().enumerate().filter(|(_, l)| l.contains(r#""kind":"summary""#)).nth(2).unwrap().0;
+        g.lines.iter().enumerate().filter(|(_, l)| l.contains(r#""event":"summary""#)).nth(2).unwrap().0;
     let lines = &g.lines[third_summary + 1..];
     let s = review_generated("mid-run", lines, |_| {});
     assert!(s.runs[0].start.is_none());
@@ -299,42 +300,39 @@ fn a_log_that_begins_mid_run_uses_the_window_counts() {
 
 #[test]
 fn full_solves_over_budget_come_from_the_summaries_and_the_slowest_from_slow_solve_records() {
-    use serde_json::{json, Value};
-    let g = generate(&RunSpec::default());
-    // An old log: no solver keys, no records.
-    let old = review_generated("solver-old", &g.lines, |_| {});
-    assert!(!old.solver.recorded);
-    assert_eq!((old.solver.records, old.solver.longest_ticks), (0, None));
+    use dujd_review::schema::{SlowSolve, SolveOutcome};
+    let spec = RunSpec::default();
+    let g = generate(&spec);
+    let quiet = review_generated("solver-none", &g.lines, |_| {});
+    assert_eq!((quiet.solver.full_solves, quiet.solver.records, quiet.solver.longest_ticks), (0, 0, None));
 
     let mut lines = Vec::new();
     let mut k = 0_u64;
     for l in &g.lines {
-        let mut v: Value = serde_json::from_str(l).unwrap();
-        if v["kind"] == "summary" || v["kind"] == "final" {
+        let mut line = LogLine::parse(l.as_bytes()).unwrap();
+        if let DeadlineRecord::Summary(s) | DeadlineRecord::Final(s) = &mut line.record {
             k += 1;
-            v["full_solves"] = json!(10 * k);
-            v["solve_overrun_ticks"] = json!(3 * k);
-            v["multi_tick_solves"] = json!(k);
-            v["superseded_solves"] = json!(k / 4);
-            v["longest_solve_ticks"] = json!(if k >= 5 { 4 } else { 2 });
-            v["solve_events_suppressed"] = json!(0);
+            let v = &mut s.totals.solver;
+            v.full_solves = 10 * k;
+            v.overrun_ticks = 3 * k;
+            v.multi_tick_solves = k;
+            v.superseded_solves = k / 4;
+            v.longest_ticks = if k >= 5 { 4 } else { 2 };
         }
-        lines.push(v.to_string());
+        lines.push(line.to_json());
     }
     assert_eq!(k, 11, "10 summaries and the final");
-    for (tick, ticks, outcome) in [(2_500_u64, 2_u64, "done"), (6_500, 4, "done"), (7_000, 5, "superseded")] {
+    for (tick, ticks, outcome) in [
+        (2_500_u64, 2, SolveOutcome::Done),
+        (6_500, 4, SolveOutcome::Done),
+        (7_000, 5, SolveOutcome::Superseded),
+    ] {
         let t_ns = T0_MONO + tick * PERIOD_NS;
-        let wall = T0_WALL + (t_ns - T0_MONO) as i64;
-        lines.push(
-            json!({"timestamp": stamp(wall + 1_000_000), "level": "WARN", "target": "deadline",
-                   "kind": "slow-solve", "tick": tick, "t_ns": t_ns, "command_seq": tick - 1,
-                   "ticks": ticks, "outcome": outcome})
-            .to_string(),
-        );
+        let r = SlowSolve { tick, t_ns, command_seq: tick - 1, ticks, outcome };
+        lines.push(spec.event_line(DeadlineRecord::SlowSolve(r)));
     }
     let s = review_generated("solver-new", &lines, |_| {});
     let v = &s.solver;
-    assert!(v.recorded);
     assert_eq!((v.full_solves, v.overrun_ticks, v.multi_tick_solves, v.superseded_solves), (110, 33, 11, 2));
     assert_eq!(v.records, 3);
     assert_eq!(v.longest_ticks, Some(4), "superseded solves did not complete");
@@ -346,4 +344,34 @@ fn full_solves_over_budget_come_from_the_summaries_and_the_slowest_from_slow_sol
     let later = review_generated("solver-since", &lines, |o| o.since = Some(parse_time_bound("5s").unwrap()));
     assert_eq!(later.solver.records, 2);
     assert!(later.solver.overrun_ticks < 33);
+}
+
+#[test]
+fn every_event_kind_is_reported_with_its_details_and_the_suppressed_counts() {
+    let (_, lines) = run_with_events();
+    let s = review_generated("events", &lines, |_| {});
+    let e = &s.events;
+    for (name, list) in e.lists() {
+        assert_eq!(list.records, 1, "{name}: {list:?}");
+        assert_eq!(list.listed.len(), 1, "{name}");
+    }
+    assert_eq!(e.rejected.suppressed, 7);
+    assert_eq!(
+        (s.counts.totals.unreachable, s.counts.totals.damped_ticks, s.counts.totals.stale_ticks),
+        (1, 1_201, 701)
+    );
+    assert_eq!(s.counts.totals.port_errors, 1);
+    let damped = &e.damped.listed[0];
+    assert_eq!(damped.since_origin_ns, 3_000_000_000);
+    assert_eq!(damped.until.unwrap().ns_since(damped.at), 1_200_000_000);
+    assert!(matches!(&damped.record, DeadlineRecord::Damped(ep) if ep.min_abs_det_j == Some(2.5e-4)));
+
+    // A selection keeps the events inside it.
+    let early = review_generated("events-until", &lines, |o| o.until = Some(parse_time_bound("5s").unwrap()));
+    let kept: Vec<u64> = early.events.lists().iter().map(|(_, l)| l.records).collect();
+    assert_eq!(
+        kept,
+        vec![1, 1, 1, 1, 0, 0],
+        "restart, unreachable, rejected, damped in; stale, port error out"
+    );
 }
