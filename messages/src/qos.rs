@@ -156,7 +156,7 @@ mod tests {
             [
                 ("pose_command", "dujd.PoseCommand.v1", "controller"),
                 ("joint_setpoint", "dujd.JointSetpoint.v1", "daemon"),
-                ("loop_status", "dujd.LoopStatus.v1", "daemon"),
+                ("loop_status", "dujd.LoopStatus.v2", "daemon"),
             ]
         );
     }
