@@ -65,6 +65,8 @@ pub struct MissEvent {
     pub compute_ns: u64,
     /// Publish phase, ns.
     pub publish_ns: u64,
+    /// The thread's CPU time from compute start to the end of the tick, ns (None: not measured).
+    pub cpu_ns: Option<u64>,
     /// Periods the pacer skips because of this overrun.
     pub skipped_periods: u64,
     /// The tick's status.
@@ -176,6 +178,7 @@ impl LoopEvent {
         match *self {
             LoopEvent::Miss(m) => DeadlineRecord::Miss(schema::Miss {
                 status: m.status.as_str().to_owned(),
+                cpu_ns: m.cpu_ns,
                 iterations: m.iterations,
                 branch: m.branch,
                 ..schema::Miss::new(
@@ -357,6 +360,7 @@ impl MissEvent {
             deadline_ns: 20,
             compute_ns: 15,
             publish_ns: 3,
+            cpu_ns: Some(17),
             skipped_periods: 0,
             status: SetpointStatus::Damped,
             iterations: 4,

@@ -125,6 +125,9 @@ impl Daemon {
             }
         };
         let compute_start = clock.now_ns();
+        // One system call a tick; read again only on a miss, to tell the thread's own work from
+        // time it did not run.
+        let cpu_start = clock.thread_cpu_ns();
         let solve_until = solve_window_end(wake.woke_ns, self.tick_budget_ns);
         let decision =
             self.controller.tick(compute_start, command.as_ref(), &mut || clock.now_ns() < solve_until);
@@ -208,6 +211,7 @@ impl Daemon {
                 deadline_ns: deadline,
                 compute_ns: publish_start - compute_start,
                 publish_ns: finished - publish_start,
+                cpu_ns: cpu_start.zip(clock.thread_cpu_ns()).map(|(a, b)| b.saturating_sub(a)),
                 // Periods this overrun makes the pacer skip (whole periods past the next one).
                 skipped_periods: finished.saturating_sub(wake.scheduled_ns + self.period_ns) / self.period_ns,
                 status: decision.status,

@@ -208,6 +208,8 @@ fn cause_of(m: &Miss) -> Cause {
     let (w, c, p) = (m.wake_lateness_ns, m.compute_ns, m.publish_ns);
     if w >= c && w >= p {
         Cause::LateWakeUp
+    } else if m.cpu_ns.is_some_and(|cpu| cpu.saturating_mul(2) < c.saturating_add(p)) {
+        Cause::NotRunning
     } else if c >= p {
         Cause::LongCompute
     } else {
@@ -473,6 +475,7 @@ pub(crate) fn analyze(
             Cause::LateWakeUp => &mut causes.late_wake_up,
             Cause::LongCompute => &mut causes.long_compute,
             Cause::LongPublish => &mut causes.long_publish,
+            Cause::NotRunning => &mut causes.not_running,
         };
         bump(slot, m.rec.lateness_ns);
         if m.rec.skipped_periods > 0 {
@@ -595,4 +598,26 @@ fn close_burst(group: &[&At<Miss>], origin: Timestamp, out: &mut Vec<Burst>) {
         misses: group.len() as u64,
         worst_lateness_ns: group.iter().map(|m| m.rec.lateness_ns).max().unwrap_or(0),
     });
+}
+
+#[cfg(test)]
+mod cause_tests {
+    use super::{cause_of, Cause};
+    use crate::schema::Miss;
+
+    /// A miss 1.5 ms late whose compute phase took 1.5 ms of wall time.
+    fn long_compute(cpu_ns: Option<u64>) -> Miss {
+        Miss { cpu_ns, ..Miss::new(1, 0, 1_000, 1_510_000, 100_000, 1_500_000, 9_000, 14) }
+    }
+
+    #[test]
+    fn a_long_compute_is_the_daemons_only_if_the_thread_ran_for_at_least_half_of_it() {
+        assert_eq!(cause_of(&long_compute(None)), Cause::LongCompute, "not measured: by phase");
+        assert_eq!(cause_of(&long_compute(Some(1_400_000))), Cause::LongCompute);
+        assert_eq!(cause_of(&long_compute(Some(20_000))), Cause::NotRunning);
+        // A late wake-up stays one whatever the CPU time.
+        let late =
+            Miss { cpu_ns: Some(1_000), ..Miss::new(1, 0, 900_000, 1_000_000, 100_000, 50_000, 5_000, 9) };
+        assert_eq!(cause_of(&late), Cause::LateWakeUp);
+    }
 }

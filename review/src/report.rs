@@ -239,7 +239,9 @@ pub struct SlowSolveReport {
     pub line: u64,
 }
 
-/// The phase that dominated a miss: the largest of wake lateness, compute and publish time.
+/// The phase that dominated a miss: the largest of wake lateness, compute and publish time;
+/// but a compute or publish phase during which the thread ran for less than half of the time
+/// (the record's `cpu_ns`) is the machine's, not the daemon's.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Cause {
@@ -249,6 +251,9 @@ pub enum Cause {
     LongCompute,
     /// Publishing the setpoint took long.
     LongPublish,
+    /// Compute and publish took long, but the thread ran for less than half of that time: it
+    /// was preempted, or the host stole its virtual CPU.
+    NotRunning,
 }
 
 impl Cause {
@@ -258,6 +263,7 @@ impl Cause {
             Self::LateWakeUp => "late wake-up",
             Self::LongCompute => "long compute",
             Self::LongPublish => "long publish",
+            Self::NotRunning => "not running",
         }
     }
 }
@@ -280,6 +286,8 @@ pub struct Causes {
     pub long_compute: CauseCount,
     /// Publish dominant.
     pub long_publish: CauseCount,
+    /// Compute or publish dominant, but the thread ran less than half of it.
+    pub not_running: CauseCount,
     /// Misses after which periods were skipped.
     pub misses_with_skips: u64,
     /// Periods skipped after those misses, by the records.

@@ -172,6 +172,12 @@ pub struct Miss {
     pub compute_ns: u64,
     /// The publishing share (setpoint, status), ns.
     pub publish_ns: u64,
+    /// CPU time the loop thread ran from the start of compute to the end of the tick, ns
+    /// (`CLOCK_THREAD_CPUTIME_ID`; absent when not measured). Far below `compute_ns +
+    /// publish_ns`, the thread did not run for most of that time: preempted, or its virtual CPU
+    /// stolen by the host.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cpu_ns: Option<u64>,
     /// Whole periods the pacer skips because of this overrun.
     pub skipped_periods: u64,
     /// The tick's setpoint status (`tracking`, `damped`, `holding-stale`, …).
@@ -206,6 +212,7 @@ impl Miss {
             wake_lateness_ns: woke_ns.saturating_sub(scheduled_ns),
             compute_ns,
             publish_ns,
+            cpu_ns: None,
             skipped_periods,
             status: String::new(),
             iterations: 0,
@@ -682,6 +689,7 @@ mod tests {
                 status: "tracking".into(),
                 iterations: 3,
                 branch: 2,
+                cpu_ns: Some(2_500),
                 ..Miss::new(7, 5_007_000_000, 5_007_050_000, 5_008_900_000, 5_007_800_000, 1_000, 2_000, 1)
             }),
             DeadlineRecord::SlowSolve(SlowSolve {

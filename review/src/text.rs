@@ -238,6 +238,7 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
     t.row(cause_row("late wake-up", &k.late_wake_up));
     t.row(cause_row("long compute", &k.long_compute));
     t.row(cause_row("long publish", &k.long_publish));
+    t.row(cause_row("not running", &k.not_running));
     t.write(out, "  ")?;
     writeln!(
         out,

@@ -19,6 +19,13 @@ pub trait Clock {
     /// Sleeps until `deadline_ns` on the same time line; returns at once if it has passed.
     /// An implementation may return early when asked to stop (see [`MonotonicClock`]).
     fn sleep_until_ns(&mut self, deadline_ns: u64);
+    /// CPU time the calling thread has run, ns (`None`: this clock does not measure it). Read
+    /// around a span, it tells whether a long span was the thread's own work or time it did not
+    /// run (preempted, or its virtual CPU stolen by the host: with paravirtual steal accounting
+    /// the kernel does not charge steal time to the thread).
+    fn thread_cpu_ns(&self) -> Option<u64> {
+        None
+    }
 }
 
 pub use messages::clock::monotonic_now_ns;
@@ -52,6 +59,12 @@ impl MonotonicClock {
 impl Clock for MonotonicClock {
     fn now_ns(&self) -> u64 {
         monotonic_now_ns()
+    }
+
+    /// `CLOCK_THREAD_CPUTIME_ID`: a system call (not in the vDSO), ≈ 0.3 µs, no allocation.
+    fn thread_cpu_ns(&self) -> Option<u64> {
+        let ts = rustix::time::clock_gettime(rustix::time::ClockId::ThreadCPUTime);
+        Some((ts.tv_sec as u64) * NS_PER_S + ts.tv_nsec as u64)
     }
 
     fn sleep_until_ns(&mut self, deadline_ns: u64) {
