@@ -6,7 +6,13 @@
 //!   that goes backwards means the daemon restarted and is counted as such, not as a gap, as is
 //!   the next setpoint after [`Checker::expect_restart`] (the caller saw another daemon process
 //!   take the setpoint publisher). The time without setpoints across a restart is reported as
-//!   the restart gap, in ticks;
+//!   the restart gap, in ticks. A gap whose first setpoint after it was already half the
+//!   subscriber buffer's depth old on arrival is also counted as lost *while the client drained
+//!   late*: the buffer keeps the newest [`CheckerConfig::setpoint_buffer`] setpoints, so a client
+//!   that does not drain for longer than that loses the oldest, and the first one it then gets
+//!   has waited about that many periods. Such a loss measures the client's scheduling, not the
+//!   daemon (which numbers every tick, and never publishes more than one setpoint per period);
+//!   a gap whose next setpoint arrives fresh does not have that excuse;
 //! - **status** counts, and a timeline of runs of equal status (for "was it stale, then
 //!   tracking again?" questions);
 //! - **FK error**: `|FK(joints).position − command.position|` against the command the setpoint
@@ -56,6 +62,9 @@ pub struct CheckerConfig {
     pub det_threshold: f64,
     /// The daemon's period, ns (turns a restart gap into ticks).
     pub period_ns: u64,
+    /// Depth of the client's setpoint subscriber buffer, setpoints (the setpoint topic's
+    /// `subscriber_max_buffer_size`): a drain later than this many periods loses setpoints.
+    pub setpoint_buffer: u64,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -145,6 +154,7 @@ pub struct Checker {
     pub window: Window,
     last: Option<JointSetpoint>,
     lost: u64,
+    lost_late_drain: u64,
     restarts: u64,
     restart_expected: bool,
     restart_gap_ticks: u64,
@@ -184,6 +194,7 @@ impl Checker {
             window: Window::new(),
             last: None,
             lost: 0,
+            lost_late_drain: 0,
             restarts: 0,
             restart_expected: false,
             restart_gap_ticks: 0,
@@ -298,7 +309,14 @@ impl Checker {
                 false
             }
             Some(prev) if sp.seq > prev.seq && !expected => {
-                self.lost += sp.seq - prev.seq - 1;
+                let gap = sp.seq - prev.seq - 1;
+                self.lost += gap;
+                // Half the buffer's depth: an on-time drain comes within a fraction of a period,
+                // and the first setpoint after an overflow has waited about the whole depth.
+                let late_ns = self.cfg.setpoint_buffer / 2 * self.cfg.period_ns;
+                if gap > 0 && recv_ns.saturating_sub(sp.stamp_ns) >= late_ns {
+                    self.lost_late_drain += gap;
+                }
                 false
             }
             Some(prev) => {
@@ -437,6 +455,7 @@ impl Checker {
             setpoints: SetpointCounts {
                 received: self.total.setpoints,
                 lost: self.lost,
+                lost_late_drain: self.lost_late_drain,
                 daemon_restarts: self.restarts,
                 restart_gap_ticks: self.restart_gap_ticks,
                 restarts: self.restart_events.clone(),
@@ -508,6 +527,7 @@ mod tests {
             eps_m: 1e-5,
             det_threshold: 0.002,
             period_ns: 1_000_000,
+            setpoint_buffer: 16,
         })
     }
 
@@ -570,6 +590,32 @@ mod tests {
         assert_eq!(r.setpoints.lost, 2 + 3);
         assert_eq!(r.setpoints.daemon_restarts, 1);
         assert_eq!(r.setpoints.first_seq, Some(5));
+    }
+
+    #[test]
+    fn setpoints_lost_while_the_client_drained_late_are_told_apart_from_other_gaps() {
+        let mut c = checker();
+        let cmd = command_for(&c, 1, &Q);
+        c.on_sent(&cmd, None);
+        let at = |seq: u64| {
+            let mut sp = setpoint(seq, &cmd, Q, SetpointStatus::Tracking);
+            sp.stamp_ns = seq * 1_000_000;
+            sp
+        };
+        // Drained on time (0.1 ms after each publish) up to seq 10.
+        for seq in 1..=10 {
+            c.on_setpoint(&at(seq), seq * 1_000_000 + 100_000);
+        }
+        // No drain for 30 periods: the 16-deep buffer kept seq 25..=40, and seq 25 arrives 15
+        // periods old.
+        for seq in 25..=40 {
+            c.on_setpoint(&at(seq), 40 * 1_000_000 + 100_000);
+        }
+        // Two setpoints missing although the next one arrives fresh: not the client's lateness.
+        c.on_setpoint(&at(43), 43 * 1_000_000 + 100_000);
+        let r = c.report();
+        assert_eq!(r.setpoints.lost, 14 + 2);
+        assert_eq!(r.setpoints.lost_late_drain, 14);
     }
 
     #[test]

@@ -153,6 +153,7 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         eps_m: config.solver.eps,
         det_threshold: config.damping.det_threshold,
         period_ns: config.control_loop.period_ns,
+        setpoint_buffer: dujd::io::SETPOINT_QOS.subscriber_max_buffer_size as u64,
     });
     if let PatternCmd::Soak(args) = &cli.pattern {
         if (cli.rate_hz - config.control_loop.rate_hz).abs() > 1e-9 {

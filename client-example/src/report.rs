@@ -79,6 +79,10 @@ pub struct SetpointCounts {
     pub received: u64,
     /// Setpoints missing from the sequence (gaps in `seq`).
     pub lost: u64,
+    /// Of `lost`: setpoints lost while the client drained late (the setpoint after the gap was
+    /// already half the subscriber buffer's depth old on arrival): the client's scheduling, not
+    /// the daemon's (see [`crate::checker`]).
+    pub lost_late_drain: u64,
     /// Times the daemon restarted: `seq` went backwards, or (soak) another process took the
     /// setpoint publisher.
     pub daemon_restarts: u64,
@@ -272,9 +276,14 @@ impl Report {
         let sp = &c.setpoints;
         let _ = writeln!(
             s,
-            "  setpoints   received={} lost={} daemon restarts={}{} max gap={:.1} ms{}",
+            "  setpoints   received={} lost={}{} daemon restarts={}{} max gap={:.1} ms{}",
             sp.received,
             sp.lost,
+            if sp.lost > 0 {
+                format!(" ({} while the client drained late)", sp.lost_late_drain)
+            } else {
+                String::new()
+            },
             sp.daemon_restarts,
             if sp.daemon_restarts > 0 {
                 format!(" (restart gap={} ticks)", sp.restart_gap_ticks)

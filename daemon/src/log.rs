@@ -7,6 +7,11 @@
 //! counted in the summaries' `solve_events_suppressed`). The loop never blocks on it: a full
 //! ring drops the record and counts the loss.
 //!
+//! Memory stays flat over a run: the rings are touched whole at start-up ([`start`]), and the
+//! summaries' histograms are encoded with buffers and a deflate state kept for the whole run
+//! (`HistEncoder`), so the logger thread's steady state allocates only small, short-lived blocks
+//! (the formatting of each record), which glibc recycles without growing its arena.
+//!
 //! Summaries carry the solver counters as running totals: `full_solves` (begun),
 //! `solve_overrun_ticks` (ticks that ended with the full solve unfinished because the tick's
 //! budget ran out), `multi_tick_solves` (completed in more than one tick), `superseded_solves`
@@ -19,7 +24,8 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use base64::Engine;
-use hdrhistogram::serialization::{Serializer, V2DeflateSerializer};
+use flate2::{Compress, Compression, FlushCompress, Status};
+use hdrhistogram::serialization::{Serializer, V2Serializer};
 use hdrhistogram::Histogram;
 use messages::SetpointStatus;
 
@@ -196,12 +202,87 @@ fn percentiles(h: &Histogram<u64>) -> [u64; 5] {
     ]
 }
 
-fn encode(h: &Histogram<u64>) -> String {
-    let mut buf = Vec::new();
-    match V2DeflateSerializer::new().serialize(h, &mut buf) {
-        Ok(_) => base64::engine::general_purpose::STANDARD.encode(&buf),
-        Err(_) => String::new(),
+/// hdrhistogram's cookie for a V2 serialisation wrapped in zlib (`V2DeflateSerializer`).
+const V2_COMPRESSED_COOKIE: u32 = 0x1c84_9304 | 0x10;
+
+/// Writes histograms as hdrhistogram's `V2DeflateSerializer` does (its cookie, the payload
+/// length, the zlib stream of the V2 serialisation), base64-encoded, with buffers and a deflate
+/// state that live as long as the logger: after [`HistEncoder::new`] it allocates nothing.
+///
+/// Why not a `V2DeflateSerializer` per summary: it builds a fresh zlib encoder each call (a
+/// ~300 kB deflate state) besides its ~150–230 kB V2 buffer, and the logger encoded two
+/// histograms a second. glibc served those blocks from the logger thread's arena and handed
+/// them back with `madvise(MADV_DONTNEED)` twice a second: page faults and TLB shoot-downs that
+/// reach the loop's CPU, and an arena whose high-water mark crept up.
+struct HistEncoder {
+    v2: V2Serializer,
+    raw: Vec<u8>,
+    packed: Vec<u8>,
+    zlib: Compress,
+}
+
+impl HistEncoder {
+    /// Allocates everything, by encoding a histogram that spans the whole range once (the V2
+    /// buffer is sized, and zero-filled, up to the largest recorded value).
+    fn new() -> Self {
+        let mut encoder = Self {
+            v2: V2Serializer::new(),
+            raw: Vec::with_capacity(64 * 1024),
+            packed: Vec::with_capacity(64 * 1024),
+            zlib: Compress::new(Compression::default(), true),
+        };
+        let mut full = new_histogram();
+        let _ = full.record(1);
+        let _ = full.record(full.high());
+        let mut out = String::with_capacity(4 * 1024);
+        encoder.encode(&full, &mut out);
+        encoder
     }
+
+    /// Replaces `out` with the base64 of `h`'s V2 deflate serialisation (empty if that fails).
+    fn encode(&mut self, h: &Histogram<u64>, out: &mut String) {
+        out.clear();
+        self.raw.clear();
+        self.packed.clear();
+        if self.v2.serialize(h, &mut self.raw).is_err() {
+            return;
+        }
+        self.packed.extend_from_slice(&V2_COMPRESSED_COOKIE.to_be_bytes());
+        self.packed.extend_from_slice(&[0; 4]); // the length, filled in below
+        self.zlib.reset();
+        // Each round at least doubles the room, so a handful always suffices.
+        let mut finished = false;
+        for _ in 0..32 {
+            if self.packed.capacity() - self.packed.len() < 256 {
+                // Grows only for a histogram that compresses worse than any before.
+                self.packed.reserve(self.packed.capacity().max(1024));
+            }
+            let done = self.zlib.total_in() as usize;
+            match self.zlib.compress_vec(&self.raw[done..], &mut self.packed, FlushCompress::Finish) {
+                Ok(Status::StreamEnd) => {
+                    finished = true;
+                    break;
+                }
+                Ok(Status::Ok | Status::BufError) => {}
+                Err(_) => break,
+            }
+        }
+        if !finished {
+            return;
+        }
+        let Ok(len) = u32::try_from(self.packed.len() - 8) else { return };
+        self.packed[4..8].copy_from_slice(&len.to_be_bytes());
+        base64::engine::general_purpose::STANDARD.encode_string(&self.packed, out);
+    }
+}
+
+/// Touches every slot of a new ring once, so that its pages are resident from the start rather
+/// than faulted in the first time the writer gets there. The miss ring (about 200 kB at 1 kHz) is
+/// written only on a miss: at a few misses a second it took tens of minutes to fill, and the
+/// daemon's RSS crept up by as much.
+fn prefault<T: Copy>(tx: &mut rtrb::Producer<T>, rx: &mut rtrb::Consumer<T>, fill: T) {
+    while tx.push(fill).is_ok() {}
+    while rx.pop().is_ok() {}
 }
 
 /// Starts the logger thread; returns the loop's sender and the thread handle (which returns
@@ -210,9 +291,26 @@ pub fn start(
     info: StartInfo,
     ring_capacity: usize,
 ) -> std::io::Result<(LogSender, std::thread::JoinHandle<RunTotals>)> {
-    let (sample_tx, mut sample_rx) = rtrb::RingBuffer::<TickSample>::new(ring_capacity);
-    let (miss_tx, mut miss_rx) = rtrb::RingBuffer::<MissRecord>::new(ring_capacity / 4 + 16);
-    let (solve_tx, mut solve_rx) = rtrb::RingBuffer::<SolveRecord>::new(256);
+    let (mut sample_tx, mut sample_rx) = rtrb::RingBuffer::<TickSample>::new(ring_capacity);
+    let (mut miss_tx, mut miss_rx) = rtrb::RingBuffer::<MissRecord>::new(ring_capacity / 4 + 16);
+    let (mut solve_tx, mut solve_rx) = rtrb::RingBuffer::<SolveRecord>::new(256);
+    prefault(&mut sample_tx, &mut sample_rx, TickSample::default());
+    let no_miss = MissRecord {
+        tick: 0,
+        scheduled_ns: 0,
+        woke_ns: 0,
+        finished_ns: 0,
+        deadline_ns: 0,
+        compute_ns: 0,
+        publish_ns: 0,
+        skipped_periods: 0,
+        status: SetpointStatus::Waiting,
+        iterations: 0,
+        branch: 0,
+    };
+    prefault(&mut miss_tx, &mut miss_rx, no_miss);
+    let no_solve = SolveRecord { tick: 0, t_ns: 0, command_seq: 0, ticks: 0, superseded: false };
+    prefault(&mut solve_tx, &mut solve_rx, no_solve);
     let shared = Arc::new(SharedStats::default());
     let sh = Arc::clone(&shared);
     let handle = std::thread::Builder::new().name("dujd-logger".into()).spawn(move || {
@@ -220,6 +318,8 @@ pub fn start(
         let mut total_tick = new_histogram();
         let mut window_wake = new_histogram();
         let mut window_tick = new_histogram();
+        let mut encoder = HistEncoder::new();
+        let (mut hist_w, mut hist_t) = (String::with_capacity(4096), String::with_capacity(4096));
         let mut window_misses = 0u64;
         let mut window_solve_events = 0u64;
         let mut last_rejected = 0u64;
@@ -310,10 +410,14 @@ pub fn start(
                 }
                 let _ = total_wake.add(&window_wake);
                 let _ = total_tick.add(&window_tick);
-                let (hist_w, hist_t, pw, pt, window_ticks, wm) = if stopping {
-                    (encode(&total_wake), encode(&total_tick), percentiles(&total_wake), percentiles(&total_tick), total_wake.len(), sh.misses.load(Ordering::Relaxed))
+                let (pw, pt, window_ticks, wm) = if stopping {
+                    encoder.encode(&total_wake, &mut hist_w);
+                    encoder.encode(&total_tick, &mut hist_t);
+                    (percentiles(&total_wake), percentiles(&total_tick), total_wake.len(), sh.misses.load(Ordering::Relaxed))
                 } else {
-                    (encode(&window_wake), encode(&window_tick), w, t, window_wake.len(), window_misses)
+                    encoder.encode(&window_wake, &mut hist_w);
+                    encoder.encode(&window_tick, &mut hist_t);
+                    (w, t, window_wake.len(), window_misses)
                 };
                 let kind = if stopping { "final" } else { "summary" };
                 tracing::info!(
@@ -387,7 +491,12 @@ pub fn init_tracing(deadline_log: &std::path::Path) -> std::io::Result<()> {
     Ok(())
 }
 
-/// A file writer flushed after every line, so a reader sees complete records.
+/// The deadline log file, unbuffered: nothing here holds data back, so there is nothing to
+/// flush (`flush` is `File::flush`, a no-op), and nothing is flushed per line either. A reader
+/// still sees whole records because of how they arrive: tracing-subscriber formats each record,
+/// newline included, into one buffer and hands it over in a single `write_all` under the mutex,
+/// which reaches the file, opened with `O_APPEND`, as one `write(2)` unless the write comes up
+/// short (a full disk, a signal): only then can a reader see part of a line.
 #[derive(Debug)]
 struct LineWriter(std::fs::File);
 
@@ -397,5 +506,75 @@ impl Write for LineWriter {
     }
     fn flush(&mut self) -> std::io::Result<()> {
         self.0.flush()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hdrhistogram::serialization::{Deserializer, V2DeflateSerializer};
+
+    /// A window as a loaded machine gives it: most wake-ups within tens of µs, a tail to
+    /// `tail_ns`.
+    fn window(seed: u64, tail_ns: u64) -> Histogram<u64> {
+        let mut h = new_histogram();
+        let mut x = seed | 1;
+        for i in 0..1000u64 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let v = if i % 100 == 0 { 1 + x % tail_ns } else { 20_000 + x % 80_000 };
+            h.record(v).unwrap();
+        }
+        h
+    }
+
+    fn decode(text: &str) -> Histogram<u64> {
+        let bytes = base64::engine::general_purpose::STANDARD.decode(text).unwrap();
+        Deserializer::new().deserialize(&mut bytes.as_slice()).unwrap()
+    }
+
+    #[test]
+    fn histograms_are_written_as_hdrhistogram_v2_deflate_and_read_back_unchanged() {
+        let mut encoder = HistEncoder::new();
+        let mut out = String::new();
+        for h in [window(1, 5_000_000), window(2, 9_000_000_000), new_histogram()] {
+            encoder.encode(&h, &mut out);
+            let bytes = base64::engine::general_purpose::STANDARD.decode(&out).unwrap();
+            assert_eq!(bytes[..4], V2_COMPRESSED_COOKIE.to_be_bytes(), "the V2 deflate cookie");
+            let back = decode(&out);
+            assert_eq!(back, h);
+            // The same bytes as hdrhistogram's own serialiser would decode to.
+            let mut theirs = Vec::new();
+            V2DeflateSerializer::new().serialize(&h, &mut theirs).unwrap();
+            let theirs: Histogram<u64> = Deserializer::new().deserialize(&mut theirs.as_slice()).unwrap();
+            assert_eq!(back, theirs);
+        }
+    }
+
+    #[test]
+    fn the_histogram_encoder_reuses_its_buffers_once_created() {
+        let mut encoder = HistEncoder::new();
+        let mut out = String::with_capacity(16 * 1024);
+        encoder.encode(&window(3, 1_000_000), &mut out);
+        let capacities =
+            |e: &HistEncoder, out: &String| (e.raw.capacity(), e.packed.capacity(), out.capacity());
+        let before = capacities(&encoder, &out);
+        for seed in 4..200 {
+            // Tails up to the top of the range: the V2 buffer was sized for it in `new`.
+            let tail = [1_000_000, 100_000_000, 9_999_000_000][seed as usize % 3];
+            encoder.encode(&window(seed, tail), &mut out);
+            assert_eq!(decode(&out).len(), 1000);
+        }
+        assert_eq!(capacities(&encoder, &out), before, "no buffer grew");
+    }
+
+    #[test]
+    fn a_new_rings_slots_are_all_written_once_and_it_is_empty_again() {
+        let (mut tx, mut rx) = rtrb::RingBuffer::<u64>::new(100);
+        prefault(&mut tx, &mut rx, 7);
+        assert_eq!((tx.slots(), rx.slots()), (100, 0));
+        tx.push(1).unwrap();
+        assert_eq!(rx.pop(), Ok(1));
     }
 }

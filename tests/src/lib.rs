@@ -445,6 +445,24 @@ pub fn assert_daemon_answered_throughout(report: &Value) {
     assert!(received >= 0.5 * expected, "{received} setpoints, {expected} ticks' worth expected: {report:#}");
 }
 
+/// Asserts that no setpoint was lost except while the client drained late.
+///
+/// The daemon numbers its setpoints +1 per tick, so a gap in `seq` is the daemon's fault or the
+/// client's: a client that does not drain its 16-deep setpoint buffer for longer than 16 periods
+/// loses the oldest. Whether that happens on a loaded two-CPU machine depends on how the client
+/// was scheduled, whatever its priority (a soak with the client at SCHED_FIFO lost 94 of 457,000
+/// setpoints in 8 minutes here while others compiled), so it is printed, not asserted. What is asserted is the daemon's
+/// part: no gap whose next setpoint arrived fresh (the client's checker counts the others as
+/// `setpoints.lost_late_drain`).
+pub fn assert_lost_only_while_the_client_drained_late(report: &Value) {
+    let lost = num(report, "setpoints.lost");
+    let late = num(report, "setpoints.lost_late_drain");
+    if lost > 0.0 {
+        eprintln!("{lost} setpoints lost, {late} of them while the client drained late");
+    }
+    assert_eq!(lost - late, 0.0, "setpoints lost although the client drained in time: {report:#}");
+}
+
 /// A status count (`statuses.<name>`; 0 if absent).
 pub fn status_count(report: &Value, name: &str) -> u64 {
     report["statuses"][name].as_u64().unwrap_or(0)

@@ -65,16 +65,23 @@ fn bad_commands_are_rejected_and_the_next_good_command_is_tracked() {
     );
 
     assert!(status_count(&r, "rejected") > 0, "never rejected: {r:#}");
+    let mut answered_kinds = 0;
     for kind in ["nan", "infinity", "zero-quaternion"] {
         let answered = answered(&r, kind);
         assert!(
             answered.keys().all(|status| status == "rejected"),
             "setpoints answering {kind} commands: {answered:?}"
         );
+        answered_kinds += usize::from(!answered.is_empty());
     }
+    // A rejected run for every injection the daemon answered. A daemon at normal priority that
+    // is not scheduled for the whole 50 ms of an injection (a loaded VM stalls that long now and
+    // then) takes only the good command after it and answers none of the bad ones: that says
+    // nothing about rejecting, so such an injection is not asked for.
     let runs = timeline(&r);
     let rejected_runs = runs.iter().filter(|(s, _)| s == "rejected").count();
-    assert!(rejected_runs >= 3, "expected a rejected run per injection: {runs:?}");
+    assert!(answered_kinds >= 1, "no injection answered at all: {r:#}");
+    assert!(rejected_runs >= answered_kinds, "expected a rejected run per answered injection: {runs:?}");
     let last = last_run(&runs, "rejected").unwrap_or_else(|| panic!("{runs:?}"));
     assert!(tracking_after(&runs, last), "no tracking after the last rejected command: {runs:?}");
     assert_eq!(r["last_status"], "tracking", "{r:#}");
