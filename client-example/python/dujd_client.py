@@ -196,8 +196,8 @@ class DujdClient:
     # -- setpoints and status ---------------------------------------------------------------
 
     def receive_setpoints(self) -> Iterator[JointSetpoint]:
-        """Yields every pending setpoint, oldest first, as copies (at most the buffer of 16:
-        poll at least every 16 ms at 1 kHz or the oldest are dropped)."""
+        """Yields every pending setpoint, oldest first, as copies (at most the buffer of 256:
+        poll at least every 256 ms at 1 kHz or the oldest are dropped)."""
         while (sample := self._setpoint_sub.receive()) is not None:
             yield _copy(sample, JointSetpoint)
 

@@ -61,7 +61,7 @@ pub struct Cli {
     pub pause_for: Option<f64>,
     /// Run the client's loop thread with SCHED_FIFO at this priority (1..99; needs root or
     /// CAP_SYS_NICE). Keeps a loaded machine from delaying the client's drains past the
-    /// setpoint buffer's 16 ticks. Refused: a warning, and the run goes on at normal priority.
+    /// setpoint buffer's 256 ticks. Refused: a warning, and the run goes on at normal priority.
     #[arg(long, global = true, value_name = "PRIO")]
     pub fifo_priority: Option<i32>,
     /// The motion to command.

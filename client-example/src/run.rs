@@ -4,7 +4,7 @@
 //! This is not a real-time loop (`std::thread::sleep`, formatting once a second), and it need
 //! not be: the command is stamped when it is sent, and a deadline the client itself misses is
 //! skipped and counted rather than sent late in a burst. What must hold is the polling: the
-//! setpoint subscriber buffers 16 samples, 16 ms at 1 kHz, and the client drains it every
+//! setpoint subscriber buffers 256 samples, 256 ms at 1 kHz, and the client drains it every
 //! iteration.
 
 use std::sync::atomic::{AtomicBool, Ordering};

@@ -56,13 +56,16 @@ impl Qos {
     };
 
     /// `joint_setpoint`: the daemon publishes every tick; up to 8 subscribers, each able to
-    /// fall 16 ticks behind (16 ms at 1 kHz) before losing setpoints.
+    /// fall 256 ticks behind (256 ms at 1 kHz, 25.6 ms at 10 kHz) before losing setpoints. The
+    /// depth covers the longest stalls a shared host gives a process that wants every seq (a
+    /// two-vCPU VM here stalls even SCHED_FIFO threads for 10-21 ms); it costs the daemon's
+    /// publisher 8 x 258 samples of shared memory, about 0.5 MB.
     pub const SETPOINT: Qos = Qos {
         max_publishers: 1,
         max_subscribers: 8,
         max_nodes: 20,
         history_size: 1,
-        subscriber_max_buffer_size: 16,
+        subscriber_max_buffer_size: 256,
         subscriber_max_borrowed_samples: 2,
         enable_safe_overflow: true,
     };

@@ -451,7 +451,7 @@ pub fn assert_daemon_answered_throughout(report: &Value) {
 /// Asserts that no setpoint was lost except while the client drained late.
 ///
 /// The daemon numbers its setpoints +1 per tick, so a gap in `seq` is the daemon's fault or the
-/// client's: a client that does not drain its 16-deep setpoint buffer for longer than 16 periods
+/// client's: a client that does not drain its 256-deep setpoint buffer for longer than 256 periods
 /// loses the oldest. Whether that happens on a loaded two-CPU machine depends on how the client
 /// was scheduled, whatever its priority (a soak with the client at SCHED_FIFO lost 94 of 457,000
 /// setpoints in 8 minutes here while others compiled), so it is printed, not asserted. What is asserted is the daemon's

@@ -3,9 +3,10 @@
 //!
 //! The 60 s soak is the one long test of the suite. Its criteria are absolute: FK error of every
 //! tracking setpoint under 1e-4 m, no joint step beyond velocity limit × period, and no setpoint
-//! lost that the client drained in time for. The setpoint buffer is 16 ticks deep and the client
-//! drains every 150 µs at SCHED_FIFO when granted; a client stalled for longer than 16 ticks
-//! anyway (on this loaded VM a FIFO client lost 94 of 457,000 setpoints in 8 minutes) loses the
+//! lost that the client drained in time for. The setpoint buffer is 256 ticks deep and the client
+//! drains every 150 µs at SCHED_FIFO when granted; a client stalled for longer than 256 ticks
+//! anyway (on this loaded VM a FIFO client lost 94 of 457,000 setpoints in 8 minutes with the
+//! 16-deep buffer dujd had before) loses the
 //! oldest setpoints, and those, told apart by the checker (`setpoints.lost_late_drain`), are
 //! printed, not failed on: they measure the machine, not the daemon. Memory is not judged here: a minute is too short
 //! for that (`scripts/soak-hour` is the memory check). Only the setpoint count has a wide margin
@@ -21,7 +22,7 @@ use serde_json::Value;
 
 const TOUR: &str = "tour-articulated-fts.csv";
 /// The soaks run the client at this SCHED_FIFO priority (granted as root; a warning otherwise):
-/// a busy two-core machine must not delay its drains past the setpoint buffer's 16 ticks.
+/// a busy two-core machine must not delay its drains past the setpoint buffer's 256 ticks.
 const CLIENT_FIFO_PRIORITY: &str = "10";
 /// The line the client writes once the daemon answers.
 const RUNNING: &str = "dujd answers on";
