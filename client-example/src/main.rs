@@ -147,7 +147,7 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
     let period_s = config.control_loop.period_ns as f64 * 1e-9;
     let mut checker = Checker::new(CheckerConfig {
         manipulator: config.manipulator,
-        step_limit: config.velocity_limits.map(|v| v * period_s),
+        step_limit: config.motion_limits.velocity.map(|v| v * period_s),
         eps_m: config.solver.eps,
         det_threshold: config.damping.det_threshold,
         period_ns: config.control_loop.period_ns,

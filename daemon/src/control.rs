@@ -154,7 +154,7 @@ impl Controller {
             job: SolveJob::default(),
             running: None,
             damping: config.damping,
-            velocity_limits: config.velocity_limits,
+            velocity_limits: config.motion_limits.velocity,
             period_s: config.control_loop.period_ns as f64 * 1e-9,
             stale_timeout_ns: config.control_loop.stale_timeout_ns,
             quaternion_tolerance: config.control_loop.quaternion_tolerance,
@@ -407,7 +407,7 @@ mod tests {
     /// follows is the fast path alone.
     fn unlimited_controller() -> Controller {
         let mut config = config();
-        config.velocity_limits = [f64::INFINITY; 6];
+        config.motion_limits.velocity = [f64::INFINITY; 6];
         Controller::new(&config)
     }
 

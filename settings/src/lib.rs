@@ -10,8 +10,13 @@
 //! [`Config`] whose values are not checked again downstream. Every error names the key, the
 //! value and the rule, and all errors of a file are reported at once.
 //!
-//! Units in files: metres for lengths, degrees for angles (joint limits, home posture),
-//! degrees/s and metres/s for velocity limits. Inside: metres and radians.
+//! Units in files: metres for lengths, degrees for angles (joint limits, home posture,
+//! following-error bounds), degrees/s, degrees/s² and degrees/s³ (metres/s, /s², /s³ for a
+//! prismatic joint) for the velocity, acceleration and jerk limits. Inside: metres and radians.
+//!
+//! The motion limits (`[velocity-limits]`, `[acceleration-limits]`, `[jerk-limits]`) are
+//! required for every joint: `dujd run` streams setpoints to drives that reject motion beyond
+//! them, and its trajectory generator plans within them.
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -90,9 +95,19 @@ pub struct RawConfig {
     /// Joint position limits.
     #[serde(default)]
     pub limits: RawJoints<[f64; 2]>,
-    /// Joint velocity limits.
+    /// Joint velocity limits (deg/s or m/s), every joint.
     #[serde(default)]
     pub velocity_limits: RawJoints<f64>,
+    /// Joint acceleration limits (deg/s² or m/s²), every joint.
+    #[serde(default)]
+    pub acceleration_limits: RawJoints<f64>,
+    /// Joint jerk limits (deg/s³ or m/s³), every joint.
+    #[serde(default)]
+    pub jerk_limits: RawJoints<f64>,
+    /// Largest distance between the measured joint state and the commanded setpoint before
+    /// the daemon faults and stops (deg or m; default 5 deg, 0.01 m).
+    #[serde(default)]
+    pub following_error: RawJoints<f64>,
     /// Solver tolerances.
     #[serde(default)]
     pub solver: RawSolver,
@@ -234,8 +249,14 @@ pub struct RawLoop {
     pub quaternion_tolerance: f64,
     /// LoopStatus rate (Hz).
     pub status_rate_hz: f64,
-    /// Initial setpoint, held until the first command (deg / m per joint).
+    /// Initial setpoint, held until the first command (deg / m per joint); with
+    /// `start-from = "state"` it is not used.
     pub home: Option<[f64; 6]>,
+    /// Where the first setpoint comes from: `"state"` (the measured joint state from the
+    /// drive, the default) or `"home"` (for runs without a robot).
+    pub start_from: String,
+    /// A joint state older than this is stale: a fault and a controlled stop (ms).
+    pub state_timeout_ms: f64,
     /// Deadline log path.
     pub deadline_log: String,
     /// Summary interval (s).
@@ -255,6 +276,8 @@ impl Default for RawLoop {
             quaternion_tolerance: 1e-3,
             status_rate_hz: 10.0,
             home: None,
+            start_from: "state".into(),
+            state_timeout_ms: 50.0,
             deadline_log: "dujd-deadline.log".into(),
             summary_interval_s: 1.0,
         }
@@ -273,6 +296,27 @@ impl Default for RawIo {
     fn default() -> Self {
         Self { service_prefix: "dujd".into() }
     }
+}
+
+/// Where the daemon's first setpoint comes from (`loop.start-from`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StartFrom {
+    /// The measured joint state the drive publishes: nothing moves until a fresh one arrives.
+    State,
+    /// `loop.home`: for runs without a robot (examples, simulation, tests).
+    Home,
+}
+
+/// Per-joint motion limits, validated: finite and positive for every joint (rad or m, per s,
+/// s², s³).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotionLimits {
+    /// Velocity, rad/s or m/s.
+    pub velocity: [f64; 6],
+    /// Acceleration, rad/s² or m/s².
+    pub acceleration: [f64; 6],
+    /// Jerk, rad/s³ or m/s³.
+    pub jerk: [f64; 6],
 }
 
 /// The control loop's settings, validated.
@@ -300,6 +344,10 @@ pub struct LoopConfig {
     pub status_every_ticks: u64,
     /// Initial setpoint (rad / m).
     pub home: Joints,
+    /// Where the first setpoint comes from.
+    pub start_from: StartFrom,
+    /// Joint-state staleness bound, ns.
+    pub state_timeout_ns: u64,
     /// Deadline log.
     pub deadline_log: PathBuf,
     /// Summary interval, ns.
@@ -322,8 +370,10 @@ pub struct Config {
     pub solver: SolverOptions,
     /// Damping near singularities.
     pub damping: DampingSchedule,
-    /// Per joint (rad/s or m/s); infinite = none.
-    pub velocity_limits: [f64; 6],
+    /// Velocity, acceleration and jerk limits per joint.
+    pub motion_limits: MotionLimits,
+    /// Following-error bound per joint (rad or m).
+    pub following_error: [f64; 6],
     /// The loop.
     pub control_loop: LoopConfig,
     /// Service prefix.
@@ -523,6 +573,57 @@ impl Checker {
         v
     }
 
+    /// A `[table]` of per-joint values `q1..q6` in file units, converted to internal units (rad
+    /// for a revolute joint when `unit(i)` says degrees). Each value must be finite, > 0 and
+    /// within `range` (internal units; shown in file units). Without `default`, every joint is
+    /// required; with it, a missing joint takes `default(i)`'s value and range.
+    fn per_joint(
+        &mut self,
+        table: &str,
+        raw: &RawJoints<f64>,
+        range: (f64, f64),
+        unit: impl Fn(usize) -> (String, bool),
+        what: &str,
+        default: Option<&dyn Fn(usize) -> (f64, f64)>,
+    ) -> [f64; 6] {
+        let mut out = [f64::NAN; 6];
+        for (i, v) in raw.get().into_iter().enumerate() {
+            let key = format!("{table}.q{}", i + 1);
+            let (unit, degrees) = unit(i);
+            let (min, max, fallback) = match default {
+                Some(d) => {
+                    let (value, max) = d(i);
+                    (range.0, max, Some(value))
+                }
+                None => (range.0, range.1, None),
+            };
+            let Some(v) = v else {
+                match fallback {
+                    Some(value) => out[i] = value,
+                    None => self.fail(
+                        &key,
+                        "(missing)",
+                        &format!("is required ({unit}); dujd run plans within it"),
+                    ),
+                }
+                continue;
+            };
+            let v = self.positive(&key, v);
+            let to_file = |x: f64| if degrees { x.to_degrees() } else { x };
+            if v.is_finite() && v > 0.0 {
+                let range_text = if degrees {
+                    let internal = unit.replacen("deg", "rad", 1);
+                    format!("{unit} ({} to {} {internal}, {what})", num(min), num(max))
+                } else {
+                    format!("{unit} ({what})")
+                };
+                self.within(&key, v, to_file(min), to_file(max), &range_text);
+            }
+            out[i] = if degrees { v.to_radians() } else { v };
+        }
+        out
+    }
+
     /// A length that must be positive: finite and > 0 (the basic rule), then plausible.
     fn length(&mut self, key: &str, v: f64) -> f64 {
         if !(v.is_finite() && v > 0.0) {
@@ -564,6 +665,22 @@ pub mod plausible {
     /// Fastest velocity limit, rad/s or m/s: 1e4 rad/s is 95,000 rpm, far past any joint; a
     /// larger one limits nothing (leave the key out for no limit).
     pub const VELOCITY_MAX: f64 = 1e4;
+    /// Slowest acceleration limit, rad/s² or m/s²: 1e-3 rad/s² takes half an hour to reach
+    /// 2 rad/s.
+    pub const ACCELERATION_MIN: f64 = 1e-3;
+    /// Fastest acceleration limit, rad/s² or m/s²: 1e5 rad/s² is far past any drive (a
+    /// Franka joint allows 15).
+    pub const ACCELERATION_MAX: f64 = 1e5;
+    /// Smallest jerk limit, rad/s³ or m/s³.
+    pub const JERK_MIN: f64 = 1e-2;
+    /// Largest jerk limit, rad/s³ or m/s³: 1e7 is past any drive (a Franka joint allows 7,500).
+    pub const JERK_MAX: f64 = 1e7;
+    /// Largest following-error bound of a revolute joint, degrees.
+    pub const FOLLOWING_ERROR_MAX_DEG: f64 = 180.0;
+    /// Largest following-error bound of a prismatic joint, m.
+    pub const FOLLOWING_ERROR_MAX_M: f64 = 1.0;
+    /// Longest `loop.state-timeout-ms`, ms: a drive silent for a second has gone.
+    pub const STATE_TIMEOUT_MAX_MS: f64 = 1000.0;
     /// Tightest `solver.eps`, m: 1e-12 m is 10,000 times f64 rounding at 1 m; a smaller one
     /// cannot be met and every solve runs out its iteration budget.
     pub const EPS_MIN_M: f64 = 1e-12;
@@ -701,24 +818,53 @@ impl RawConfig {
                 }
             }
         }
-        let mut velocity_limits = [f64::INFINITY; 6];
-        for (i, v) in self.velocity_limits.get().into_iter().enumerate() {
-            if let Some(v) = v {
-                let key = format!("velocity-limits.q{}", i + 1);
-                let v = c.positive(&key, v);
-                if v.is_finite() && v > 0.0 {
-                    let (min, max) = (plausible::VELOCITY_MIN, plausible::VELOCITY_MAX);
-                    if is_prismatic(i) {
-                        c.within(&key, v, min, max, "m/s (a plausible joint speed)");
-                    } else {
-                        let what =
-                            format!("deg/s ({} to {} rad/s, a plausible joint speed)", num(min), num(max));
-                        c.within(&key, v, min.to_degrees(), max.to_degrees(), &what);
-                    }
+        let rate_units = |unit: &'static str| {
+            move |i: usize| {
+                if is_prismatic(i) {
+                    (format!("m{unit}"), false)
+                } else {
+                    (format!("deg{unit}"), true)
                 }
-                velocity_limits[i] = to_internal(i, v);
             }
-        }
+        };
+        let velocity = c.per_joint(
+            "velocity-limits",
+            &self.velocity_limits,
+            (plausible::VELOCITY_MIN, plausible::VELOCITY_MAX),
+            rate_units("/s"),
+            "a plausible joint speed",
+            None,
+        );
+        let acceleration = c.per_joint(
+            "acceleration-limits",
+            &self.acceleration_limits,
+            (plausible::ACCELERATION_MIN, plausible::ACCELERATION_MAX),
+            rate_units("/s²"),
+            "a plausible joint acceleration",
+            None,
+        );
+        let jerk = c.per_joint(
+            "jerk-limits",
+            &self.jerk_limits,
+            (plausible::JERK_MIN, plausible::JERK_MAX),
+            rate_units("/s³"),
+            "a plausible joint jerk",
+            None,
+        );
+        let following_error = c.per_joint(
+            "following-error",
+            &self.following_error,
+            (1e-6, 0.0),
+            |i| if is_prismatic(i) { ("m".into(), false) } else { ("deg".into(), true) },
+            "a plausible following-error bound",
+            Some(&|i| {
+                if is_prismatic(i) {
+                    (0.01, plausible::FOLLOWING_ERROR_MAX_M)
+                } else {
+                    (5f64.to_radians(), plausible::FOLLOWING_ERROR_MAX_DEG.to_radians())
+                }
+            }),
+        );
         let s = &self.solver;
         let solver = SolverOptions {
             eps: c.positive("solver.eps", s.eps),
@@ -860,6 +1006,21 @@ impl RawConfig {
         if l.deadline_log.is_empty() {
             c.fail("loop.deadline-log", "\"\"", "must be a file path");
         }
+        let start_from = match l.start_from.as_str() {
+            "state" => StartFrom::State,
+            "home" => StartFrom::Home,
+            other => {
+                c.fail("loop.start-from", format!("{other:?}"), "must be \"state\" or \"home\"");
+                StartFrom::State
+            }
+        };
+        let state_timeout_ms = c.positive("loop.state-timeout-ms", l.state_timeout_ms);
+        if state_timeout_ms.is_finite() && state_timeout_ms > 0.0 {
+            let min = period_ns as f64 * 1e-6;
+            let what = "ms (one period to a second)";
+            c.within("loop.state-timeout-ms", state_timeout_ms, min, plausible::STATE_TIMEOUT_MAX_MS, what);
+        }
+        let state_timeout_ns = (state_timeout_ms * 1e6) as u64;
         let mut home = Joints::zeros();
         if let Some(h) = l.home {
             for (i, v) in h.into_iter().enumerate() {
@@ -920,7 +1081,8 @@ impl RawConfig {
                 manipulator,
                 solver,
                 damping,
-                velocity_limits,
+                motion_limits: MotionLimits { velocity, acceleration, jerk },
+                following_error,
                 control_loop: LoopConfig {
                     rate_hz,
                     period_ns,
@@ -933,6 +1095,8 @@ impl RawConfig {
                     quaternion_tolerance,
                     status_every_ticks,
                     home,
+                    start_from,
+                    state_timeout_ns,
                     deadline_log: PathBuf::from(&l.deadline_log),
                     summary_interval_ns,
                     tick_budget_ns,
@@ -961,6 +1125,27 @@ offset = 0.041
 [limits]
 q5 = [-90.0, 90.0]
 q6 = [-90.0, 90.0]
+[velocity-limits]
+q1 = 180.0
+q2 = 180.0
+q3 = 180.0
+q4 = 360.0
+q5 = 360.0
+q6 = 360.0
+[acceleration-limits]
+q1 = 229.0
+q2 = 229.0
+q3 = 229.0
+q4 = 229.0
+q5 = 229.0
+q6 = 229.0
+[jerk-limits]
+q1 = 5730.0
+q2 = 5730.0
+q3 = 5730.0
+q4 = 5730.0
+q5 = 5730.0
+q6 = 5730.0
 "#;
 
     #[test]
@@ -1024,8 +1209,12 @@ q6 = [-90.0, 90.0]
             .replace("l1 = 0.23", "l1 = 1e308")
             .replace("l3 = 0.555", "l3 = 1e-9")
             .replace("offset = 0.041", "offset = 1e6");
+        let bad = bad.replace(
+            "[velocity-limits]\nq1 = 180.0\nq2 = 180.0",
+            "[velocity-limits]\nq1 = 1e-300\nq2 = 1e300",
+        );
         let bad = format!(
-            "{bad}\n[velocity-limits]\nq1 = 1e-300\nq2 = 1e300\n\n[loop]\ndeadline-us = 1e-6\nsummary-interval-s = 1e-12\nstale-timeout-ms = 1e9\n"
+            "{bad}\n[loop]\ndeadline-us = 1e-6\nsummary-interval-s = 1e-12\nstale-timeout-ms = 1e9\n"
         );
         let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
         for expected in [
@@ -1045,9 +1234,8 @@ q6 = [-90.0, 90.0]
     #[test]
     fn plausible_edges_pass() {
         let ok = GOOD.replace("offset = 0.041", "offset = 1.0").replace("l1 = 0.23", "l1 = 10.0");
-        let ok = format!(
-            "{ok}\n[velocity-limits]\nq1 = 0.001\n\n[loop]\ndeadline-us = 1.0\nsummary-interval-s = 0.1\n"
-        );
+        let ok = ok.replace("[velocity-limits]\nq1 = 180.0", "[velocity-limits]\nq1 = 0.001");
+        let ok = format!("{ok}\n[loop]\ndeadline-us = 1.0\nsummary-interval-s = 0.1\n");
         Config::parse(&ok, Path::new("t.toml")).unwrap();
     }
 
@@ -1060,7 +1248,7 @@ q6 = [-90.0, 90.0]
         assert!(err.starts_with("b.toml: "), "{err}");
         assert!(err.contains("line 9, column 1: arm.l5: unknown field `l5`"), "{err}");
         assert!(err.contains("line 11, column 1: wrist.ofset: unknown field `ofset`"), "{err}");
-        assert!(err.contains("line 17, column 11: loop.rate-hz: invalid type: string \"fast\""), "{err}");
+        assert!(err.contains("line 38, column 11: loop.rate-hz: invalid type: string \"fast\""), "{err}");
         // `offset` is required: it is missing now, and said so after the unknown keys.
         assert!(err.contains("missing field `offset`"), "{err}");
     }
@@ -1078,6 +1266,42 @@ q6 = [-90.0, 90.0]
         let err =
             Config::parse("name = \"x\"\n[arm\ntype = 1\n", Path::new("b.toml")).unwrap_err().to_string();
         assert!(err.starts_with("b.toml: line 2, column"), "{err}");
+    }
+
+    #[test]
+    fn motion_limits_are_read_in_file_units_and_required_for_every_joint() {
+        let c = Config::parse(GOOD, Path::new("t.toml")).unwrap();
+        let m = c.motion_limits;
+        assert!((m.velocity[0] - std::f64::consts::PI).abs() < 1e-12);
+        assert!((m.acceleration[3] - 229f64.to_radians()).abs() < 1e-12);
+        assert!((m.jerk[5] - 5730f64.to_radians()).abs() < 1e-12);
+        assert!((c.following_error[0] - 5f64.to_radians()).abs() < 1e-12);
+        assert_eq!(c.control_loop.start_from, StartFrom::State);
+        assert_eq!(c.control_loop.state_timeout_ns, 50_000_000);
+        let bad = GOOD
+            .replace("q3 = 229.0\n", "")
+            .replace("[jerk-limits]\nq1 = 5730.0", "[jerk-limits]\nq1 = -1.0");
+        let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+        assert!(err.contains("acceleration-limits.q3 = (missing) is required (deg/s²)"), "{err}");
+        assert!(err.contains("jerk-limits.q1 = -1 must be finite and > 0"), "{err}");
+        let absurd = GOOD.replace("[jerk-limits]\nq1 = 5730.0", "[jerk-limits]\nq1 = 1e300");
+        let err = Config::parse(&absurd, Path::new("b.toml")).unwrap_err().to_string();
+        assert!(err.contains("jerk-limits.q1 = 1e300 must be between"), "{err}");
+    }
+
+    #[test]
+    fn start_from_and_the_state_timeout_are_checked() {
+        let home = format!("{GOOD}\n[loop]\nstart-from = \"home\"\nstate-timeout-ms = 5\n");
+        let c = Config::parse(&home, Path::new("t.toml")).unwrap();
+        assert_eq!(c.control_loop.start_from, StartFrom::Home);
+        assert_eq!(c.control_loop.state_timeout_ns, 5_000_000);
+        let bad = format!("{GOOD}\n[loop]\nstart-from = \"robot\"\nstate-timeout-ms = 0.0001\n");
+        let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+        assert!(err.contains("loop.start-from = \"robot\" must be \"state\" or \"home\""), "{err}");
+        assert!(err.contains("loop.state-timeout-ms = 0.0001 must be between 1 and 1000 ms"), "{err}");
+        let fe = format!("{GOOD}\n[following-error]\nq2 = 200.0\n");
+        let err = Config::parse(&fe, Path::new("b.toml")).unwrap_err().to_string();
+        assert!(err.contains("following-error.q2 = 200 must be between"), "{err}");
     }
 
     #[test]
