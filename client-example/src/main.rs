@@ -7,7 +7,9 @@
 //! second and a final report, as text or as JSON (`--json`). Fault-injection options
 //! (`--inject`, `--pause-after`/`--pause-for`) let the end-to-end tests drive the daemon's
 //! error paths. `soak` ([`soak`]) replays a trajectory for hours, follows daemon restarts, watches
-//! the daemon's memory and judges the run against criteria. See `client-example/README.md`.
+//! the daemon's memory and judges the run against criteria. [`motion_check`] (ready, not yet
+//! wired into the checker) measures a setpoint stream's velocity, acceleration and jerk by
+//! finite differences against the configured limits. See `client-example/README.md`.
 //!
 //! Exit codes: 0 run completed (whatever the checks found: read the report; `soak`: and every
 //! criterion passed), 1 setup failure, 2 usage error, 3 another controller holds the command
@@ -15,6 +17,9 @@
 
 mod checker;
 mod cli;
+// Ready for the checker; wired in with the protocol change (issue 10).
+#[cfg_attr(not(test), expect(dead_code, reason = "not wired into the checker yet"))]
+mod motion_check;
 mod pattern;
 mod report;
 mod run;

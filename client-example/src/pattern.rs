@@ -14,8 +14,9 @@
 //!   (0.002) over the last 5 mm, while every point stays reachable; the tests below check this
 //!   with the kinematics crate. (The elbow-stretch singularity is no use for this: with a fixed
 //!   orientation |det J| < 0.002 lies within about 10 µm of the workspace boundary.)
-//! - `replay`: a trajectory file (`dujd_config::trajectory`), position and orientation interpolated
-//!   between its rows, looping past its end.
+//! - `replay`: a trajectory file (`dujd_config::trajectory`), position and orientation
+//!   interpolated between its rows by a C2 cubic spline (exact at the rows), looping past its
+//!   end.
 //! - `jump`: every `every` seconds a new random target, the forward kinematics of random joints
 //!   drawn uniformly inside the config's limits (θ5, θ6 within ±80°; an unlimited revolute joint
 //!   within ±180°, an unlimited prismatic one within 0..0.5 m), redrawn while |det J| is below

@@ -4,8 +4,10 @@
 //! * `eq17`: the paper's Eq. 17 reach sweep, S = 0.3 → 1.2 → 0.3 m along (0.667, 0.333, 0.667)
 //!   at the Eq. 16 orientation (orthonormalised), for any arm;
 //! * `tour`: a smooth pseudo-random tour of the arm's workspace: each joint a sum of sines
-//!   (fixed seed), the wrist's θ5, θ6 within ±40°, poses by FK so every row is reachable,
-//!   keeping |det J| above twice the configured threshold;
+//!   (fixed seed), the wrist's θ5, θ6 saturated smoothly into ±40° (`0.7 tanh(θ / 0.7)`, not
+//!   clamped: a clamp is a velocity kink, unbounded jerk, in the joint stream of a replay),
+//!   poses by FK so every row is reachable, keeping |det J| above twice the configured
+//!   threshold;
 //! * `singular`: a straight-ish pass of the articulated arm's elbow toward straight and back,
 //!   through the region where |det J| falls below the configured threshold (the damped mode).
 //!
@@ -20,6 +22,9 @@ use nalgebra::UnitQuaternion;
 
 use crate::config::Config;
 use crate::trajectory::{Trajectory, Waypoint};
+
+/// The tour's bound on θ5 and θ6, rad (40°: well inside the wrist singularities at ±90°).
+const WRIST_BOUND: f64 = 0.7;
 
 /// The most rows one file may have: 2.8 hours at the default 10 ms step, about 80 MB of CSV.
 pub const MAX_ROWS: usize = 1_000_000;
@@ -105,8 +110,9 @@ pub fn make(config: &Config, kind: Kind, duration_s: f64, step_s: f64) -> anyhow
                         q[j] = home[j]
                             + amp * (0.6 * w(3 * j, 1.0) + 0.3 * w(3 * j + 1, 2.0) + 0.1 * w(3 * j + 2, 3.0));
                     }
-                    q[4] = q[4].clamp(-0.7, 0.7);
-                    q[5] = q[5].clamp(-0.7, 0.7);
+                    // Into ±WRIST_BOUND, smoothly (every derivative continuous).
+                    q[4] = WRIST_BOUND * (q[4] / WRIST_BOUND).tanh();
+                    q[5] = WRIST_BOUND * (q[5] / WRIST_BOUND).tanh();
                     if jacobian_det(&m, &q).abs() < threshold {
                         ok = false;
                         break;
@@ -122,7 +128,7 @@ pub fn make(config: &Config, kind: Kind, duration_s: f64, step_s: f64) -> anyhow
                 }
             }
             comment = format!(
-                "A smooth tour of the {} workspace: every joint a sum of sines around home (seed {seed}),\ntheta5, theta6 within +-40 deg, |det J| > {threshold} everywhere; poses by FK ({duration_s} s).",
+                "A smooth tour of the {} workspace: every joint a sum of sines around home (seed {seed}),\ntheta5, theta6 saturated smoothly into +-40 deg (0.7 tanh(theta / 0.7)), |det J| > {threshold}\neverywhere; poses by FK ({duration_s} s).",
                 config.name
             );
         }
