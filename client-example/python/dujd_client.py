@@ -1,14 +1,25 @@
-"""A Python controller for dujd: publish pose commands, read joint setpoints and loop status.
+"""A Python controller and a Python robot driver for dujd.
 
-The Python twin of ``messages::ports::ControllerPorts``: it opens (or creates) the three
-services with the protocol's QoS (read from ``dujd_protocol.json``, see
-``dujd_messages.TopicQos``), so either side may start first, and holds the one command
-publisher slot (a second controller on the same names gets :class:`CommandTopicBusy`).
+:class:`DujdClient` is the Python twin of ``messages::ports::ControllerPorts``: publish pose
+commands, read joint setpoints and loop status. It opens (or creates) its three services with
+the protocol's QoS (read from ``dujd_protocol.json``, see ``dujd_messages.TopicQos``), so either
+side may start first, and holds the one command publisher slot (a second controller on the same
+names gets :class:`CommandTopicBusy`).
 
     with DujdClient("dujd", "articulated-fts") as client:
         client.publish_pose([0.64, 0.31, 0.60], [-0.224, -0.549, 0.541, 0.596])
         for sp in client.receive_setpoints():
-            print(sp.seq, SetpointStatus.decode(sp.status), list(sp.joints))
+            print(sp.seq, SetpointStatus.decode(sp.status), list(sp.positions))
+
+:class:`DujdDrive` is the twin of ``messages::ports::DrivePorts``, the robot driver's side (a
+simulated drive, or a bridge to a real one): publish the measured joint state, read the
+setpoints to execute. It holds the one joint-state publisher slot (a second drive gets
+:class:`StateTopicBusy`).
+
+    with DujdDrive("dujd", "articulated-fts") as drive:
+        drive.publish_state([0.0] * 6, [0.0] * 6)
+        for sp in drive.receive_setpoints():
+            command_the_servo(sp.positions, sp.velocities, sp.accelerations)
 
 :class:`Fk` runs ``dujd fk --config FILE`` as a child process for forward kinematics of
 received setpoints (JSON lines in and out).
@@ -41,8 +52,10 @@ import iceoryx2 as iox2
 from dujd_messages import (
     COMMAND_QOS,
     SETPOINT_QOS,
+    STATE_QOS,
     STATUS_QOS,
     JointSetpoint,
+    JointState,
     LoopStatus,
     PoseCommand,
     ServiceNames,
@@ -52,11 +65,14 @@ from dujd_messages import (
 
 __all__ = [
     "DujdClient",
+    "DujdDrive",
     "DujdClientError",
     "CommandTopicBusy",
+    "StateTopicBusy",
     "IncompatibleQos",
     "Fk",
     "JointSetpoint",
+    "JointState",
     "LoopStatus",
     "PoseCommand",
     "ServiceNames",
@@ -71,6 +87,10 @@ class DujdClientError(RuntimeError):
 
 class CommandTopicBusy(DujdClientError):
     """Another controller already holds the command publisher slot."""
+
+
+class StateTopicBusy(DujdClientError):
+    """Another robot driver already holds the joint-state publisher slot."""
 
 
 class IncompatibleQos(DujdClientError):
@@ -116,6 +136,31 @@ def _open_topic(node, name: str, payload: type[ctypes.Structure], qos: TopicQos)
     return service
 
 
+def _create_node(node_name: str, iceoryx_prefix: str | None):
+    """A node with signal handling disabled (Ctrl-C stays a ``KeyboardInterrupt``)."""
+    return (
+        iox2.NodeBuilder.new()
+        .name(iox2.NodeName.new(node_name))
+        .config(iceoryx_config(iceoryx_prefix))
+        .signal_handling_mode(iox2.SignalHandlingMode.Disabled)
+        .create(iox2.ServiceType.Ipc)
+    )
+
+
+def _create_publisher(service, name: str, busy: type[DujdClientError], busy_message: str):
+    """The one publisher of ``service``; a taken slot raises ``busy(busy_message)``."""
+    try:
+        return service.publisher_builder().create()
+    except iox2.PublisherCreateError as e:
+        if "ExceedsMaxSupportedPublishers" in str(e):
+            raise busy(busy_message) from e
+        raise DujdClientError(f"creating a publisher on {name!r} failed: {e}") from e
+
+
+def _create_subscriber(service, qos: TopicQos):
+    return service.subscriber_builder().buffer_size(qos.subscriber_max_buffer_size).create()
+
+
 def _copy(sample, payload: type[ctypes.Structure]):
     """Copies a received sample's payload out of shared memory and releases the sample."""
     value = payload()
@@ -137,31 +182,19 @@ class DujdClient:
         node_name: str = "dujd_py_client",
     ) -> None:
         self.names = ServiceNames.new(service_prefix, manipulator)
-        self.node = (
-            iox2.NodeBuilder.new()
-            .name(iox2.NodeName.new(node_name))
-            .config(iceoryx_config(iceoryx_prefix))
-            .signal_handling_mode(iox2.SignalHandlingMode.Disabled)
-            .create(iox2.ServiceType.Ipc)
-        )
+        self.node = _create_node(node_name, iceoryx_prefix)
         self._command_service = _open_topic(self.node, self.names.command, PoseCommand, COMMAND_QOS)
-        try:
-            self._command_pub = self._command_service.publisher_builder().create()
-        except iox2.PublisherCreateError as e:
-            if "ExceedsMaxSupportedPublishers" in str(e):
-                raise CommandTopicBusy(
-                    f"another controller is already publishing on {self.names.command!r};"
-                    f" only one controller may command a daemon"
-                ) from e
-            raise DujdClientError(f"creating a publisher on {self.names.command!r} failed: {e}") from e
+        self._command_pub = _create_publisher(
+            self._command_service,
+            self.names.command,
+            CommandTopicBusy,
+            f"another controller is already publishing on {self.names.command!r};"
+            f" only one controller may command a daemon",
+        )
         self._setpoint_service = _open_topic(self.node, self.names.setpoint, JointSetpoint, SETPOINT_QOS)
-        self._setpoint_sub = (
-            self._setpoint_service.subscriber_builder().buffer_size(SETPOINT_QOS.subscriber_max_buffer_size).create()
-        )
+        self._setpoint_sub = _create_subscriber(self._setpoint_service, SETPOINT_QOS)
         self._status_service = _open_topic(self.node, self.names.status, LoopStatus, STATUS_QOS)
-        self._status_sub = (
-            self._status_service.subscriber_builder().buffer_size(STATUS_QOS.subscriber_max_buffer_size).create()
-        )
+        self._status_sub = _create_subscriber(self._status_service, STATUS_QOS)
         self._seq = 0
 
     # -- commands ---------------------------------------------------------------------------
@@ -173,11 +206,13 @@ class DujdClient:
         *,
         seq: int | None = None,
         stamp_ns: int | None = None,
+        flags: int = 0,
     ) -> PoseCommand:
         """Publishes one pose command ({H} in {B}: position in m, unit quaternion x, y, z, w).
 
         ``seq`` defaults to this client's counter (+1 per call, first 1), ``stamp_ns`` to
-        ``time.monotonic_ns()``. Returns the command sent (its ``seq`` comes back in
+        ``time.monotonic_ns()``; ``flags`` takes ``PoseCommand.FLAG_ALLOW_BRANCH_CHANGE`` (other
+        bits must be 0). Returns the command sent (its ``seq`` comes back in
         ``JointSetpoint.command_seq``).
         """
         if seq is None:
@@ -190,6 +225,7 @@ class DujdClient:
         cmd.stamp_ns = time.monotonic_ns() if stamp_ns is None else stamp_ns
         cmd.position_m[:] = [float(v) for v in position_m]
         cmd.orientation_xyzw[:] = [float(v) for v in orientation_xyzw]
+        cmd.flags = flags
         self._command_pub.send_copy(cmd)
         return cmd
 
@@ -253,6 +289,110 @@ class DujdClient:
         self.node = None
 
     def __enter__(self) -> "DujdClient":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class DujdDrive:
+    """The robot driver's ports on one daemon instance: joint-state publisher and setpoint
+    subscriber (the twin of ``messages::ports::DrivePorts``). Works whether or not the daemon
+    runs yet."""
+
+    def __init__(
+        self,
+        service_prefix: str = "dujd",
+        manipulator: str = "articulated-fts",
+        *,
+        iceoryx_prefix: str | None = None,
+        node_name: str = "dujd_py_drive",
+    ) -> None:
+        self.names = ServiceNames.new(service_prefix, manipulator)
+        self.node = _create_node(node_name, iceoryx_prefix)
+        self._state_service = _open_topic(self.node, self.names.state, JointState, STATE_QOS)
+        self._state_pub = _create_publisher(
+            self._state_service,
+            self.names.state,
+            StateTopicBusy,
+            f"another robot driver is already publishing joint state on {self.names.state!r};"
+            f" only one drive may report a daemon's joints",
+        )
+        self._setpoint_service = _open_topic(self.node, self.names.setpoint, JointSetpoint, SETPOINT_QOS)
+        self._setpoint_sub = _create_subscriber(self._setpoint_service, SETPOINT_QOS)
+        self._seq = 0
+
+    def publish_state(
+        self,
+        positions: Sequence[float],
+        velocities: Sequence[float] | None = None,
+        *,
+        valid: int | None = None,
+        seq: int | None = None,
+        stamp_ns: int | None = None,
+    ) -> JointState:
+        """Publishes one measured joint state: positions in rad (revolute) or m (prismatic),
+        velocities in rad/s or m/s.
+
+        ``valid`` defaults to every position valid, and every velocity too when ``velocities``
+        is given (``JointState.VALID_POSITIONS | JointState.VALID_VELOCITIES``); ``seq`` to this
+        drive's counter (+1 per call, first 1); ``stamp_ns`` (when measured) to
+        ``time.monotonic_ns()``. Returns the state sent.
+        """
+        if seq is None:
+            self._seq += 1
+            seq = self._seq
+        else:
+            self._seq = seq
+        state = JointState()
+        state.seq = seq
+        state.stamp_ns = time.monotonic_ns() if stamp_ns is None else stamp_ns
+        state.positions[:] = [float(v) for v in positions]
+        if velocities is not None:
+            state.velocities[:] = [float(v) for v in velocities]
+        if valid is None:
+            valid = JointState.VALID_POSITIONS | (JointState.VALID_VELOCITIES if velocities is not None else 0)
+        state.valid = valid
+        self._state_pub.send_copy(state)
+        return state
+
+    def receive_setpoints(self) -> Iterator[JointSetpoint]:
+        """Yields every pending setpoint, oldest first, as copies (at most the buffer of 256)."""
+        while (sample := self._setpoint_sub.receive()) is not None:
+            yield _copy(sample, JointSetpoint)
+
+    def latest_setpoint(self) -> JointSetpoint | None:
+        """Drains pending setpoints and returns the newest (``None`` if none arrived)."""
+        latest = None
+        for latest in self.receive_setpoints():
+            pass
+        return latest
+
+    def wait_for_setpoint(self, timeout_s: float, poll_s: float = 0.001) -> JointSetpoint | None:
+        """Polls until a setpoint arrives or ``timeout_s`` passes; returns the newest."""
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            sp = self.latest_setpoint()
+            if sp is not None:
+                return sp
+            time.sleep(poll_s)
+        return None
+
+    def setpoint_publishers(self) -> int:
+        """Daemons publishing setpoints on these names (0 or 1)."""
+        return self._setpoint_service.dynamic_config.number_of_publishers
+
+    def close(self) -> None:
+        """Releases the ports and the node (also done at garbage collection)."""
+        for attr in ("_state_pub", "_setpoint_sub"):
+            port = getattr(self, attr, None)
+            if port is not None:
+                port.delete()
+                setattr(self, attr, None)
+        self._state_service = self._setpoint_service = None
+        self.node = None
+
+    def __enter__(self) -> "DujdDrive":
         return self
 
     def __exit__(self, *exc) -> None:

@@ -22,12 +22,19 @@ from pathlib import Path
 class PoseCommand(ctypes.Structure):
     """An end-effector pose command, controller -> daemon: ``"dujd.PoseCommand.v1"``, 80 bytes."""
 
+    #: ``flags`` bit 0: the daemon may switch IK branch (shoulder, elbow, wrist row) to reach this
+    #: pose; without it the branch never changes while the arm moves.
+    FLAG_ALLOW_BRANCH_CHANGE = 1 << 0
+    #: Every ``flags`` bit this version defines; the others must be 0 (the daemon rejects a
+    #: command with an unknown bit).
+    KNOWN_FLAGS = FLAG_ALLOW_BRANCH_CHANGE
+
     _fields_ = [
         ("seq", ctypes.c_uint64),  # the controller's counter, echoed in JointSetpoint.command_seq
         ("stamp_ns", ctypes.c_uint64),  # CLOCK_MONOTONIC, ns
         ("position_m", ctypes.c_double * 3),  # {H} origin in {B}, m, [x, y, z]
         ("orientation_xyzw", ctypes.c_double * 4),  # {H} in {B}, unit quaternion, scalar last
-        ("flags", ctypes.c_uint32),  # reserved, 0 in v1
+        ("flags", ctypes.c_uint32),  # FLAG_ALLOW_BRANCH_CHANGE; other bits 0
         ("_reserved", ctypes.c_uint32),  # explicit padding, write 0
     ]
 
@@ -38,29 +45,40 @@ class PoseCommand(ctypes.Structure):
 
 
 class JointSetpoint(ctypes.Structure):
-    """The joint setpoint, daemon -> controllers, every tick: ``"dujd.JointSetpoint.v1"``, 112 bytes."""
+    """The joint setpoint, daemon -> drive and controllers, every tick: ``"dujd.JointSetpoint.v2"``,
+    216 bytes. Positions, velocities and accelerations are one point of a jerk-limited trajectory:
+    motion the drive accepts."""
 
-    FLAG_VELOCITY_LIMITED = 1 << 0
+    #: ``flags`` bit 0: the published point is not the IK solution: the velocity, acceleration or
+    #: jerk limits did not let it arrive this tick.
+    FLAG_MOTION_LIMITED = 1 << 0
+    #: ``flags`` bit 1: at least one joint was clamped by its position limit.
     FLAG_POSITION_LIMITED = 1 << 1
+    #: ``flags`` bit 2: a controlled stop is under way: the arm is decelerating to rest.
+    FLAG_STOPPING = 1 << 2
+    KNOWN_FLAGS = FLAG_MOTION_LIMITED | FLAG_POSITION_LIMITED | FLAG_STOPPING
 
     _fields_ = [
         ("seq", ctypes.c_uint64),  # the daemon's counter, +1 per tick (first: 1)
-        ("stamp_ns", ctypes.c_uint64),  # CLOCK_MONOTONIC, ns
+        ("stamp_ns", ctypes.c_uint64),  # the tick's nominal time (its period boundary), CLOCK_MONOTONIC, ns
+        ("published_ns", ctypes.c_uint64),  # when it was sent, CLOCK_MONOTONIC, ns
         ("command_seq", ctypes.c_uint64),  # PoseCommand.seq answered; 0 = none yet
         ("command_stamp_ns", ctypes.c_uint64),  # PoseCommand.stamp_ns answered, ns
-        ("joints", ctypes.c_double * 6),  # q1..q6, rad (revolute) or m (prismatic)
+        ("positions", ctypes.c_double * 6),  # q1..q6, rad (revolute) or m (prismatic)
+        ("velocities", ctypes.c_double * 6),  # rad/s or m/s
+        ("accelerations", ctypes.c_double * 6),  # rad/s^2 or m/s^2 (feed-forward)
         ("cpe_m", ctypes.c_double),  # position error of the setpoint's FK, m (NaN when holding)
         ("det_j", ctypes.c_double),  # det of the Jacobian at the setpoint
         ("status", ctypes.c_uint32),  # SetpointStatus code
         ("branch", ctypes.c_uint32),  # 1-based IK branch; 0 = none
         ("iterations", ctypes.c_uint32),  # POI (+ Newton) iterations
-        ("flags", ctypes.c_uint32),  # FLAG_VELOCITY_LIMITED | FLAG_POSITION_LIMITED
+        ("flags", ctypes.c_uint32),  # FLAG_MOTION_LIMITED | FLAG_POSITION_LIMITED | FLAG_STOPPING
     ]
 
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name: the Rust ``#[type_name]``."""
-        return "dujd.JointSetpoint.v1"
+        return "dujd.JointSetpoint.v2"
 
 
 class LoopStatus(ctypes.Structure):
@@ -94,8 +112,41 @@ class LoopStatus(ctypes.Structure):
         return "dujd.LoopStatus.v2"
 
 
-#: Every payload mirror, in the order ``messages::layout::describe()`` lists them.
-PAYLOADS: tuple[type[ctypes.Structure], ...] = (PoseCommand, JointSetpoint, LoopStatus)
+class JointState(ctypes.Structure):
+    """The measured joint state, robot driver -> daemon, at the drive's rate:
+    ``"dujd.JointState.v1"``, 120 bytes."""
+
+    #: ``valid`` bits 0-5: ``positions[i]`` is valid.
+    VALID_POSITIONS = 0x3F
+    #: ``valid`` bits 8-13: ``velocities[i]`` is valid.
+    VALID_VELOCITIES = 0x3F00
+
+    _fields_ = [
+        ("seq", ctypes.c_uint64),  # the driver's counter, +1 per message (first: 1)
+        ("stamp_ns", ctypes.c_uint64),  # when measured (not sent), CLOCK_MONOTONIC, ns
+        ("positions", ctypes.c_double * 6),  # q1..q6, rad (revolute) or m (prismatic)
+        ("velocities", ctypes.c_double * 6),  # rad/s or m/s
+        ("valid", ctypes.c_uint32),  # VALID_POSITIONS | VALID_VELOCITIES bits
+        ("_reserved", ctypes.c_uint32),  # explicit padding, write 0
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        """The iceoryx2 type name: the Rust ``#[type_name]``."""
+        return "dujd.JointState.v1"
+
+    def position_valid(self, i: int) -> bool:
+        """Whether ``positions[i]`` is valid (``False`` outside 0..5)."""
+        return 0 <= i < 6 and bool(self.valid & (1 << i))
+
+    def velocity_valid(self, i: int) -> bool:
+        """Whether ``velocities[i]`` is valid (``False`` outside 0..5)."""
+        return 0 <= i < 6 and bool(self.valid & (1 << (8 + i)))
+
+
+#: Every payload mirror, in the order ``messages::layout::describe()`` lists them (the order of the
+#: services: command, setpoint, status, state).
+PAYLOADS: tuple[type[ctypes.Structure], ...] = (PoseCommand, JointSetpoint, LoopStatus, JointState)
 
 
 class SetpointStatus(IntEnum):
@@ -109,11 +160,21 @@ class SetpointStatus(IntEnum):
     UNREACHABLE = 5
     NOT_CONVERGED = 6
     SOLVING = 7
+    WAITING_FOR_STATE = 8
+    SHUTTING_DOWN = 9
+    FOLLOWING_ERROR = 10
+    STATE_STALE = 11
+    BRANCH_CHANGE_NEEDED = 12
 
     @property
     def is_tracking(self) -> bool:
         """Whether the setpoint follows the latest command (tracking or damped)."""
         return self in (SetpointStatus.TRACKING, SetpointStatus.DAMPED)
+
+    @property
+    def is_fault(self) -> bool:
+        """Whether the status is a drive fault (following-error, state-stale)."""
+        return self in (SetpointStatus.FOLLOWING_ERROR, SetpointStatus.STATE_STALE)
 
     @property
     def label(self) -> str:
@@ -136,6 +197,7 @@ class ServiceNames:
     command: str
     setpoint: str
     status: str
+    state: str
 
     @classmethod
     def new(cls, prefix: str, manipulator: str) -> "ServiceNames":
@@ -151,6 +213,7 @@ class ServiceNames:
             command=f"{prefix}/{manipulator}/pose_command",
             setpoint=f"{prefix}/{manipulator}/joint_setpoint",
             status=f"{prefix}/{manipulator}/loop_status",
+            state=f"{prefix}/{manipulator}/joint_state",
         )
 
 
@@ -193,7 +256,8 @@ def load_protocol(path: Path = PROTOCOL_JSON) -> dict:
 
 
 def services_qos(protocol: dict) -> dict[str, TopicQos]:
-    """Each service's QoS by topic (``"pose_command"``, ``"joint_setpoint"``, ``"loop_status"``)."""
+    """Each service's QoS by topic (``"pose_command"``, ``"joint_setpoint"``, ``"loop_status"``,
+    ``"joint_state"``)."""
     return {s["topic"]: TopicQos(**s["qos"]) for s in protocol["services"]}
 
 
@@ -201,6 +265,7 @@ _QOS = services_qos(load_protocol())
 COMMAND_QOS = _QOS["pose_command"]
 SETPOINT_QOS = _QOS["joint_setpoint"]
 STATUS_QOS = _QOS["loop_status"]
+STATE_QOS = _QOS["joint_state"]
 
 
 def ctypes_layout(t: type[ctypes.Structure]) -> dict:

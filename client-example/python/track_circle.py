@@ -2,10 +2,10 @@
 """Track a horizontal circle with a running dujd and print the FK error of its setpoints.
 
 The circle is centred on the pose the daemon holds before the first command (its ``loop.home``,
-read from the first setpoint: FK of its joints), keeps that orientation, and its radius ramps
+read from the first setpoint: FK of its positions), keeps that orientation, and its radius ramps
 up over the first second so the arm is never asked to jump. Every received setpoint is matched
 to the command it answers (``command_seq``) and checked independently of the daemon: FK of its
-joints by ``dujd fk --config FILE`` (a child process), compared with the commanded position.
+positions by ``dujd fk --config FILE`` (a child process), compared with the commanded position.
 
 Terminal 1:  ./target/debug/dujd run --config config/articulated-fts.toml
 Terminal 2:  .venv/bin/python client-example/python/track_circle.py --config config/articulated-fts.toml
@@ -34,13 +34,13 @@ REPO = Path(__file__).resolve().parents[2]
 class SetpointCheck:
     """One received setpoint, checked against the command it answers."""
 
-    t_s: float  # since the first command, s
+    t_s: float  # sent (published_ns) since the first command, s
     seq: int
     command_seq: int
     status: SetpointStatus | None
     flags: int
     cpe_m: float  # the daemon's own position error
-    fk_error_m: float  # |FK(joints) - commanded position|, by `dujd fk`
+    fk_error_m: float  # |FK(positions) - commanded position|, by `dujd fk`
     fk_orientation_error_rad: float
 
 
@@ -57,7 +57,7 @@ class CircleRun:
 
     def settled(self, after_s: float) -> list[SetpointCheck]:
         """Tracking (not damped) setpoints after ``after_s`` that no joint limit clamped."""
-        limited = JointSetpoint.FLAG_VELOCITY_LIMITED | JointSetpoint.FLAG_POSITION_LIMITED
+        limited = JointSetpoint.FLAG_MOTION_LIMITED | JointSetpoint.FLAG_POSITION_LIMITED
         return [
             c
             for c in self.checks
@@ -92,7 +92,7 @@ def track_circle(
     first = client.wait_for_setpoint(wait_s)
     if first is None:
         raise TimeoutError(f"no setpoint on {client.names.setpoint!r} within {wait_s} s: is dujd running?")
-    home = fk.forward(list(first.joints))
+    home = fk.forward(list(first.positions))
     run = CircleRun(center_m=list(home["position"]), orientation_xyzw=list(home["quaternion"]))
     sent: dict[int, PoseCommand] = {}
     last_seq = first.seq
@@ -119,11 +119,11 @@ def track_circle(
             if sp.seq > last_seq + 1:
                 run.seq_gaps += sp.seq - last_seq - 1
             last_seq = max(last_seq, sp.seq)
-        for sp, pose in zip(answered, fk.forward_many([list(sp.joints) for sp in answered])):
+        for sp, pose in zip(answered, fk.forward_many([list(sp.positions) for sp in answered])):
             c = sent[sp.command_seq]
             run.checks.append(
                 SetpointCheck(
-                    t_s=(sp.stamp_ns - t0_ns) * 1e-9,
+                    t_s=(sp.published_ns - t0_ns) * 1e-9,
                     seq=sp.seq,
                     command_seq=sp.command_seq,
                     status=SetpointStatus.decode(sp.status),

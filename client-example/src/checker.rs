@@ -15,15 +15,18 @@
 //!   a gap whose next setpoint arrives fresh does not have that excuse;
 //! - **status** counts, and a timeline of runs of equal status (for "was it stale, then
 //!   tracking again?" questions);
-//! - **FK error**: `|FK(joints).position − command.position|` against the command the setpoint
+//! - **FK error**: `|FK(positions).position − command.position|` against the command the setpoint
 //!   answers (looked up by `command_seq` and `command_stamp_ns` in a ring of recently sent
 //!   commands). Only setpoints that claim to *be* the solution of that command are checked:
-//!   status `tracking`, no velocity- or position-limit flag, and a command that was not
+//!   status `tracking`, no motion- or position-limit flag, and a command that was not
 //!   deliberately spoiled. A clamped or damped setpoint lags its command by design;
 //! - **latency**: receive time − `command_stamp_ns`, for the first setpoint answering each new
 //!   command (later ticks answering the same command measure how old it is, not the loop);
 //! - **joint steps** between consecutive setpoints against velocity limit × period (+1e-9);
-//! - |det J| as reported and as recomputed from the joints, and answers to injected faults.
+//! - |det J| as reported and as recomputed from the positions, and answers to injected faults.
+//!
+//! A setpoint's age on arrival is the receive time − `published_ns` (when the daemon sent it);
+//! `stamp_ns`, the tick's nominal time, is not used.
 
 use hdrhistogram::Histogram;
 use kinematics::{jacobian_det, wrap_pi, Joints, Manipulator, Pose};
@@ -251,8 +254,8 @@ impl Checker {
         let restarted = self.sequence(sp, recv_ns);
         self.timeline_push(sp.status);
 
-        let joints = Joints::from_row_slice(&sp.joints);
-        let finite = sp.joints.iter().all(|v| v.is_finite());
+        let joints = Joints::from_row_slice(&sp.positions);
+        let finite = sp.positions.iter().all(|v| v.is_finite());
         if !finite {
             self.non_finite_joints += 1;
         }
@@ -295,7 +298,7 @@ impl Checker {
 
     /// Whether the setpoint claims to be the converged solution of its command.
     fn is_solution(&self, sp: &JointSetpoint) -> bool {
-        let limited = JointSetpoint::FLAG_VELOCITY_LIMITED | JointSetpoint::FLAG_POSITION_LIMITED;
+        let limited = JointSetpoint::FLAG_MOTION_LIMITED | JointSetpoint::FLAG_POSITION_LIMITED;
         sp.status == SetpointStatus::Tracking as u32 && sp.flags & limited == 0
     }
 
@@ -314,7 +317,7 @@ impl Checker {
                 // Half the buffer's depth: an on-time drain comes within a fraction of a period,
                 // and the first setpoint after an overflow has waited about the whole depth.
                 let late_ns = self.cfg.setpoint_buffer / 2 * self.cfg.period_ns;
-                if gap > 0 && recv_ns.saturating_sub(sp.stamp_ns) >= late_ns {
+                if gap > 0 && recv_ns.saturating_sub(sp.published_ns) >= late_ns {
                     self.lost_late_drain += gap;
                 }
                 false
@@ -336,11 +339,11 @@ impl Checker {
     }
 
     /// Counts a restart between `prev` (the old daemon's last setpoint) and `sp` (the new one's
-    /// first): the ticks' worth of time between their stamps without a setpoint.
+    /// first): the ticks' worth of time between their sends without a setpoint.
     fn restart(&mut self, prev: &JointSetpoint, sp: &JointSetpoint, recv_ns: u64) {
         self.restarts += 1;
-        let gap_ns = if sp.stamp_ns > prev.stamp_ns {
-            sp.stamp_ns - prev.stamp_ns
+        let gap_ns = if sp.published_ns > prev.published_ns {
+            sp.published_ns - prev.published_ns
         } else {
             recv_ns.saturating_sub(self.last_recv_ns.unwrap_or(recv_ns))
         };
@@ -387,7 +390,7 @@ impl Checker {
         self.steps_checked += 1;
         let mut violated = false;
         for i in 0..6 {
-            let d = sp.joints[i] - prev.joints[i];
+            let d = sp.positions[i] - prev.positions[i];
             let step = if self.cfg.manipulator.is_prismatic(i) { d.abs() } else { wrap_pi(d).abs() };
             self.max_step[i] = self.max_step[i].max(step);
             let limit = self.cfg.step_limit[i];
@@ -545,13 +548,20 @@ mod tests {
         }
     }
 
-    fn setpoint(seq: u64, command: &PoseCommand, joints: [f64; 6], status: SetpointStatus) -> JointSetpoint {
+    /// A setpoint sent 0.3 ms after `command` was stamped (its nominal tick 0.1 ms before that).
+    fn setpoint(
+        seq: u64,
+        command: &PoseCommand,
+        positions: [f64; 6],
+        status: SetpointStatus,
+    ) -> JointSetpoint {
         JointSetpoint {
             seq,
-            stamp_ns: command.stamp_ns + 300_000,
+            stamp_ns: command.stamp_ns + 200_000,
+            published_ns: command.stamp_ns + 300_000,
             command_seq: command.seq,
             command_stamp_ns: command.stamp_ns,
-            joints,
+            positions,
             det_j: 0.1,
             status: status as u32,
             ..JointSetpoint::default()
@@ -599,7 +609,9 @@ mod tests {
         c.on_sent(&cmd, None);
         let at = |seq: u64| {
             let mut sp = setpoint(seq, &cmd, Q, SetpointStatus::Tracking);
-            sp.stamp_ns = seq * 1_000_000;
+            sp.published_ns = seq * 1_000_000;
+            // The nominal stamp is not the age's reference: even a far one changes nothing.
+            sp.stamp_ns = 0;
             sp
         };
         // Drained on time (0.1 ms after each publish) up to seq 10.
@@ -625,7 +637,8 @@ mod tests {
         c.on_sent(&cmd, None);
         let at = |seq: u64, stamp_ms: u64| {
             let mut sp = setpoint(seq, &cmd, Q, SetpointStatus::Tracking);
-            sp.stamp_ns = stamp_ms * 1_000_000;
+            sp.published_ns = stamp_ms * 1_000_000;
+            sp.stamp_ns = sp.published_ns - 100_000;
             sp
         };
         // The old daemon: seq 500..=502 at 1..3 ms; the new one answers 1.5 s later from seq 40.
@@ -681,7 +694,7 @@ mod tests {
         c.on_sent(&cmd, None);
         let far = [0.0; 6];
         let mut clamped = setpoint(1, &cmd, far, SetpointStatus::Tracking);
-        clamped.flags = JointSetpoint::FLAG_VELOCITY_LIMITED;
+        clamped.flags = JointSetpoint::FLAG_MOTION_LIMITED;
         c.on_setpoint(&clamped, 0);
         c.on_setpoint(&setpoint(2, &cmd, far, SetpointStatus::Damped), 0);
         c.on_setpoint(&setpoint(3, &cmd, far, SetpointStatus::HoldingStale), 0);

@@ -136,7 +136,8 @@ pub struct Controller {
 /// What a tick decided, before sequence numbers and stamps are added.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Decision {
-    /// The setpoint (seq and stamp_ns left 0 for the caller).
+    /// The setpoint (seq, stamp_ns and published_ns left 0 for the caller; velocities and
+    /// accelerations 0).
     pub setpoint: JointSetpoint,
     /// The status.
     pub status: SetpointStatus,
@@ -348,7 +349,7 @@ impl Controller {
         }
         if scale < 1.0 {
             desired = previous + step * scale;
-            flags |= JointSetpoint::FLAG_VELOCITY_LIMITED;
+            flags |= JointSetpoint::FLAG_MOTION_LIMITED;
         }
         self.setpoint = desired;
         let reached = m.forward(&desired);
@@ -357,7 +358,7 @@ impl Controller {
             setpoint: JointSetpoint {
                 command_seq: seq,
                 command_stamp_ns: stamp,
-                joints: desired.into(),
+                positions: desired.into(),
                 cpe_m: cpe,
                 det_j: jacobian_det(&m, &desired),
                 status: status.as_u32(),
@@ -377,7 +378,7 @@ impl Controller {
             setpoint: JointSetpoint {
                 command_seq: seq,
                 command_stamp_ns: stamp,
-                joints: self.setpoint.into(),
+                positions: self.setpoint.into(),
                 cpe_m: cpe,
                 det_j: jacobian_det(m, &self.setpoint),
                 status: status.as_u32(),
@@ -516,7 +517,7 @@ mod tests {
                 break d;
             }
             // Holding the last setpoint, answering the command, nothing solved yet.
-            assert_eq!(d.setpoint.joints, <[f64; 6]>::from(home));
+            assert_eq!(d.setpoint.positions, <[f64; 6]>::from(home));
             assert_eq!((d.setpoint.command_seq, d.setpoint.command_stamp_ns), (7, 7));
             assert_eq!(d.solve, None);
             assert_eq!(c.joints(), home);

@@ -135,7 +135,9 @@ impl Daemon {
         self.setpoint_seq += 1;
         let mut setpoint = decision.setpoint;
         setpoint.seq = self.setpoint_seq;
-        setpoint.stamp_ns = publish_start;
+        // The tick's nominal time, and when it is sent.
+        setpoint.stamp_ns = wake.scheduled_ns;
+        setpoint.published_ns = publish_start;
         if let Err(e) = self.ports.publish_setpoint(&setpoint) {
             self.port_error(Port::Setpoint, e, wake);
         }

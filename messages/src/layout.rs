@@ -23,7 +23,7 @@
 use core::mem::{align_of, offset_of, size_of};
 
 use crate::qos::{self, Qos, Service};
-use crate::{JointSetpoint, LoopStatus, PoseCommand};
+use crate::{JointSetpoint, JointState, LoopStatus, PoseCommand};
 
 /// One field of a payload.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -115,16 +115,20 @@ macro_rules! type_layout {
     };
 }
 
-/// The layouts of all payloads: `PoseCommand`, `JointSetpoint`, `LoopStatus`.
+/// The layouts of all payloads: `PoseCommand`, `JointSetpoint`, `LoopStatus`, `JointState` (the
+/// order of [`qos::SERVICES`]).
 pub fn describe() -> Vec<TypeLayout> {
     vec![
         type_layout!(PoseCommand { seq, stamp_ns, position_m, orientation_xyzw, flags, _reserved }),
         type_layout!(JointSetpoint {
             seq,
             stamp_ns,
+            published_ns,
             command_seq,
             command_stamp_ns,
-            joints,
+            positions,
+            velocities,
+            accelerations,
             cpe_m,
             det_j,
             status,
@@ -151,6 +155,7 @@ pub fn describe() -> Vec<TypeLayout> {
             setpoint_send_errors,
             status_send_errors,
         }),
+        type_layout!(JointState { seq, stamp_ns, positions, velocities, valid, _reserved }),
     ]
 }
 
@@ -269,8 +274,9 @@ mod tests {
         // A field left out of the macro call would leave a gap, so the tight packing above
         // already implies it; the counts make the failure obvious.
         assert_eq!(by_name("PoseCommand").fields.len(), 6);
-        assert_eq!(by_name("JointSetpoint").fields.len(), 11);
+        assert_eq!(by_name("JointSetpoint").fields.len(), 14);
         assert_eq!(by_name("LoopStatus").fields.len(), 17);
+        assert_eq!(by_name("JointState").fields.len(), 6);
     }
 
     #[test]
@@ -278,10 +284,8 @@ mod tests {
         let l = by_name("PoseCommand");
         assert_eq!(l.type_name, "dujd.PoseCommand.v1");
         assert_eq!(l.size, 80);
-        let got: Vec<(&str, usize, usize, &str)> =
-            l.fields.iter().map(|f| (f.name, f.offset, f.size, f.kind.as_str())).collect();
         assert_eq!(
-            got,
+            fields(&l),
             [
                 ("seq", 0, 8, "u64"),
                 ("stamp_ns", 8, 8, "u64"),
@@ -293,14 +297,54 @@ mod tests {
         );
     }
 
-    #[test]
-    fn setpoint_and_status_sizes_and_tail_offsets_match_the_documented_tables() {
-        let s = by_name("JointSetpoint");
-        assert_eq!((s.type_name, s.size), ("dujd.JointSetpoint.v1", 112));
-        let joints = s.fields.iter().find(|f| f.name == "joints").unwrap();
-        assert_eq!((joints.offset, joints.kind.as_str()), (32, "f64[6]"));
-        assert_eq!(s.fields.last().unwrap().offset, 108);
+    fn fields(l: &TypeLayout) -> Vec<(&'static str, usize, usize, &str)> {
+        l.fields.iter().map(|f| (f.name, f.offset, f.size, f.kind.as_str())).collect()
+    }
 
+    #[test]
+    fn joint_setpoint_layout_matches_the_documented_table() {
+        let l = by_name("JointSetpoint");
+        assert_eq!((l.type_name, l.size, l.align), ("dujd.JointSetpoint.v2", 216, 8));
+        assert_eq!(
+            fields(&l),
+            [
+                ("seq", 0, 8, "u64"),
+                ("stamp_ns", 8, 8, "u64"),
+                ("published_ns", 16, 8, "u64"),
+                ("command_seq", 24, 8, "u64"),
+                ("command_stamp_ns", 32, 8, "u64"),
+                ("positions", 40, 48, "f64[6]"),
+                ("velocities", 88, 48, "f64[6]"),
+                ("accelerations", 136, 48, "f64[6]"),
+                ("cpe_m", 184, 8, "f64"),
+                ("det_j", 192, 8, "f64"),
+                ("status", 200, 4, "u32"),
+                ("branch", 204, 4, "u32"),
+                ("iterations", 208, 4, "u32"),
+                ("flags", 212, 4, "u32"),
+            ]
+        );
+    }
+
+    #[test]
+    fn joint_state_layout_matches_the_documented_table() {
+        let l = by_name("JointState");
+        assert_eq!((l.type_name, l.size, l.align), ("dujd.JointState.v1", 120, 8));
+        assert_eq!(
+            fields(&l),
+            [
+                ("seq", 0, 8, "u64"),
+                ("stamp_ns", 8, 8, "u64"),
+                ("positions", 16, 48, "f64[6]"),
+                ("velocities", 64, 48, "f64[6]"),
+                ("valid", 112, 4, "u32"),
+                ("_reserved", 116, 4, "u32"),
+            ]
+        );
+    }
+
+    #[test]
+    fn status_size_and_tail_offsets_match_the_documented_table() {
         let l = by_name("LoopStatus");
         assert_eq!((l.type_name, l.size), ("dujd.LoopStatus.v2", 176));
         let wl = l.fields.iter().find(|f| f.name == "wake_lateness_ns").unwrap();
@@ -320,10 +364,18 @@ mod tests {
         assert!(json.contains(
             "\"type_name\":\"dujd.LoopStatus.v2\",\"rust_name\":\"LoopStatus\",\"size\":176,\"align\":8"
         ));
+        assert!(json.contains("{\"name\":\"valid\",\"offset\":112,\"size\":4,\"kind\":\"u32\"}"));
         assert!(json.ends_with("]}]"));
         // Balanced brackets: a cheap well-formedness check without a JSON dependency.
         assert_eq!(json.matches('{').count(), json.matches('}').count());
         assert_eq!(json.matches('[').count(), json.matches(']').count());
+    }
+
+    #[test]
+    fn payloads_are_listed_in_the_order_of_the_services() {
+        let payloads: Vec<_> = describe().iter().map(|l| l.type_name).collect();
+        let services: Vec<_> = qos::SERVICES.iter().map(|s| s.type_name).collect();
+        assert_eq!(payloads, services);
     }
 
     #[test]

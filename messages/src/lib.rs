@@ -1,9 +1,15 @@
-//! dujd's protocol, all a controller needs: the payloads exchanged over iceoryx2, their status
-//! codes, the service names they travel on, the services' QoS ([`qos`]), the stamp clock
-//! ([`clock`]) and typed ports for both sides ([`ports`]: [`DaemonPorts`](ports::DaemonPorts),
-//! [`ControllerPorts`](ports::ControllerPorts)). The daemon and every Rust controller use these
-//! same definitions, so they cannot disagree; a foreign peer reads them from the README's
-//! "Messages" section or the protocol JSON ([`layout::protocol_json`]).
+//! dujd's protocol, all a controller or a robot driver needs: the payloads exchanged over
+//! iceoryx2, their status codes, the service names they travel on, the services' QoS
+//! ([`qos`]), the stamp clock ([`clock`]) and typed ports for every side ([`ports`]:
+//! [`DaemonPorts`](ports::DaemonPorts), [`ControllerPorts`](ports::ControllerPorts),
+//! [`DrivePorts`](ports::DrivePorts)). The daemon, every Rust controller and every Rust drive
+//! use these same definitions, so they cannot disagree; a foreign peer reads them from the
+//! README's "Messages" section or the protocol JSON ([`layout::protocol_json`]).
+//!
+//! The data flow: a controller publishes [`PoseCommand`]s; the robot's driver publishes the
+//! measured [`JointState`]; every tick the daemon publishes a [`JointSetpoint`] (position,
+//! velocity and acceleration of each joint: motion the drive accepts), which the driver
+//! executes and controllers check; [`LoopStatus`] reports the loop's health.
 //!
 //! The payloads are data only (no logic beyond decoding). [`ports`] is the one module with
 //! I/O (besides the test helpers of [`testing`]), and its per-tick calls lock, format and log
@@ -32,21 +38,26 @@
 //! |     72 |    4 | `flags`            | `u32`      |
 //! |     76 |    4 | `_reserved`        | `u32`      |
 //!
-//! `JointSetpoint` — `"dujd.JointSetpoint.v1"`, 112 bytes, daemon → controllers, every tick:
+//! `JointSetpoint` — `"dujd.JointSetpoint.v2"`, 216 bytes, daemon → drive and controllers,
+//! every tick (v2 added `published_ns`, `velocities` and `accelerations` and renamed `joints`
+//! to `positions`):
 //!
 //! | offset | size | field              | type       |
 //! |-------:|-----:|--------------------|------------|
 //! |      0 |    8 | `seq`              | `u64`      |
 //! |      8 |    8 | `stamp_ns`         | `u64`      |
-//! |     16 |    8 | `command_seq`      | `u64`      |
-//! |     24 |    8 | `command_stamp_ns` | `u64`      |
-//! |     32 |   48 | `joints`           | `f64[6]`   |
-//! |     80 |    8 | `cpe_m`            | `f64`      |
-//! |     88 |    8 | `det_j`            | `f64`      |
-//! |     96 |    4 | `status`           | `u32`      |
-//! |    100 |    4 | `branch`           | `u32`      |
-//! |    104 |    4 | `iterations`       | `u32`      |
-//! |    108 |    4 | `flags`            | `u32`      |
+//! |     16 |    8 | `published_ns`     | `u64`      |
+//! |     24 |    8 | `command_seq`      | `u64`      |
+//! |     32 |    8 | `command_stamp_ns` | `u64`      |
+//! |     40 |   48 | `positions`        | `f64[6]`   |
+//! |     88 |   48 | `velocities`       | `f64[6]`   |
+//! |    136 |   48 | `accelerations`    | `f64[6]`   |
+//! |    184 |    8 | `cpe_m`            | `f64`      |
+//! |    192 |    8 | `det_j`            | `f64`      |
+//! |    200 |    4 | `status`           | `u32`      |
+//! |    204 |    4 | `branch`           | `u32`      |
+//! |    208 |    4 | `iterations`       | `u32`      |
+//! |    212 |    4 | `flags`            | `u32`      |
 //!
 //! `LoopStatus` — `"dujd.LoopStatus.v2"`, 176 bytes, daemon → monitors, about 10 Hz (v2 added
 //! the three port-error counters):
@@ -70,6 +81,18 @@
 //! |    152 |    8 | `command_receive_errors` | `u64`      |
 //! |    160 |    8 | `setpoint_send_errors`   | `u64`      |
 //! |    168 |    8 | `status_send_errors`     | `u64`      |
+//!
+//! `JointState` — `"dujd.JointState.v1"`, 120 bytes, robot driver → daemon, at the drive's
+//! rate:
+//!
+//! | offset | size | field              | type       |
+//! |-------:|-----:|--------------------|------------|
+//! |      0 |    8 | `seq`              | `u64`      |
+//! |      8 |    8 | `stamp_ns`         | `u64`      |
+//! |     16 |   48 | `positions`        | `f64[6]`   |
+//! |     64 |   48 | `velocities`       | `f64[6]`   |
+//! |    112 |    4 | `valid`            | `u32`      |
+//! |    116 |    4 | `_reserved`        | `u32`      |
 
 pub mod clock;
 pub mod layout;
@@ -102,7 +125,9 @@ pub struct PoseCommand {
     pub position_m: [f64; 3],
     /// Orientation of {H} in {B} as a unit quaternion, `[x, y, z, w]` (scalar last), unitless.
     pub orientation_xyzw: [f64; 4],
-    /// Reserved bit field; must be 0 in `v1`.
+    /// Bit field: [`PoseCommand::FLAG_ALLOW_BRANCH_CHANGE`]. Every bit outside
+    /// [`PoseCommand::KNOWN_FLAGS`] must be 0: the daemon rejects a command with an unknown bit
+    /// (a sender of a newer protocol must not be half understood).
     pub flags: u32,
     /// Explicit padding to the 8-byte alignment; write 0, ignore on read.
     pub _reserved: u32,
@@ -111,6 +136,22 @@ pub struct PoseCommand {
 impl PoseCommand {
     /// The iceoryx2 type name (the same literal as the `#[type_name]` attribute).
     pub const TYPE_NAME: &'static str = "dujd.PoseCommand.v1";
+    /// `flags` bit 0: the daemon may switch IK branch (shoulder, elbow, wrist row) to reach
+    /// this pose; without it the branch never changes while the arm moves (a pose only another
+    /// branch reaches stops the arm: [`SetpointStatus::BranchChangeNeeded`]).
+    pub const FLAG_ALLOW_BRANCH_CHANGE: u32 = 1 << 0;
+    /// Every `flags` bit this version defines; the others must be 0.
+    pub const KNOWN_FLAGS: u32 = Self::FLAG_ALLOW_BRANCH_CHANGE;
+
+    /// Whether [`FLAG_ALLOW_BRANCH_CHANGE`](Self::FLAG_ALLOW_BRANCH_CHANGE) is set.
+    pub const fn allows_branch_change(&self) -> bool {
+        self.flags & Self::FLAG_ALLOW_BRANCH_CHANGE != 0
+    }
+
+    /// The `flags` bits this version does not know (0 for a well-formed command).
+    pub const fn unknown_flags(&self) -> u32 {
+        self.flags & !Self::KNOWN_FLAGS
+    }
 }
 
 impl Default for PoseCommand {
@@ -128,29 +169,45 @@ impl Default for PoseCommand {
     }
 }
 
-/// The joint setpoint the daemon publishes every tick.
+/// The joint setpoint the daemon publishes every tick: motion a drive accepts.
 ///
-/// Published on [`ServiceNames::setpoint`]. `status` says how `joints` was obtained; when no
-/// valid solution exists the daemon keeps publishing its last good setpoint with a status that
-/// says why.
+/// Published on [`ServiceNames::setpoint`], once per period. `positions`, `velocities` and
+/// `accelerations` are one consistent point of a jerk-limited trajectory: the velocity,
+/// acceleration and jerk limits hold between consecutive setpoints, so a drive with position
+/// and velocity modes may use `velocities` and `accelerations` as feed-forward. `status` says
+/// how the point was obtained; when no valid solution exists, or the drive faulted, the daemon
+/// keeps publishing, with a status that says why (a controlled stop to rest, then holding).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("dujd.JointSetpoint.v1")]
+#[type_name("dujd.JointSetpoint.v2")]
 pub struct JointSetpoint {
     /// The daemon's own sequence number, +1 every tick (first tick: 1).
     pub seq: u64,
-    /// When this setpoint was published: `CLOCK_MONOTONIC`, ns.
+    /// The tick's nominal time: the period boundary this setpoint belongs to (the wake-up time
+    /// the daemon's schedule gave the tick), not when it was sent; `CLOCK_MONOTONIC`, ns.
+    /// Consecutive setpoints' stamps differ by whole periods (more than one after skipped
+    /// periods), so a drive interpolating between them sees no scheduling jitter.
     pub stamp_ns: u64,
+    /// When this setpoint was sent (the clock just before the send): `CLOCK_MONOTONIC`, ns.
+    /// `published_ns - stamp_ns` is the tick's lateness plus its work.
+    pub published_ns: u64,
     /// [`PoseCommand::seq`] of the command this setpoint answers; 0 if none was received yet.
     pub command_seq: u64,
     /// [`PoseCommand::stamp_ns`] of the command this setpoint answers, ns; 0 if none yet.
     pub command_stamp_ns: u64,
-    /// Joint values `[q1, q2, q3, θ4, θ5, θ6]`: rad for revolute joints, m for prismatic ones.
-    pub joints: [f64; 6],
+    /// Joint positions `[q1, q2, q3, θ4, θ5, θ6]`: rad for revolute joints, m for prismatic
+    /// ones.
+    pub positions: [f64; 6],
+    /// Joint velocities at `stamp_ns`, same order: rad/s for revolute joints, m/s for
+    /// prismatic ones.
+    pub velocities: [f64; 6],
+    /// Joint accelerations at `stamp_ns`, same order: rad/s² for revolute joints, m/s² for
+    /// prismatic ones (feed-forward for drives with position and velocity modes).
+    pub accelerations: [f64; 6],
     /// Cartesian position error of the solution (distance between the commanded and the
     /// solution's {H} origin), m.
     pub cpe_m: f64,
-    /// Determinant of the 6×6 manipulator Jacobian at `joints` (mixed units; its magnitude
+    /// Determinant of the 6×6 manipulator Jacobian at `positions` (mixed units; its magnitude
     /// measures the distance to a singularity, 0 at one).
     pub det_j: f64,
     /// A [`SetpointStatus`] code (see [`SetpointStatus::from_u32`]).
@@ -158,23 +215,76 @@ pub struct JointSetpoint {
     /// The 1-based inverse-kinematics solution branch used; 0 = none.
     pub branch: u32,
     /// Position/Orientation Iteration (POI, Section 4.3 of NASA TM-104212) passes used for this
-    /// setpoint.
+    /// setpoint, count.
     pub iterations: u32,
-    /// Bit field: [`JointSetpoint::FLAG_VELOCITY_LIMITED`], [`JointSetpoint::FLAG_POSITION_LIMITED`].
+    /// Bit field: [`JointSetpoint::FLAG_MOTION_LIMITED`], [`JointSetpoint::FLAG_POSITION_LIMITED`],
+    /// [`JointSetpoint::FLAG_STOPPING`]; other bits are 0 in `v2` (a reader ignores them).
     pub flags: u32,
 }
 
 impl JointSetpoint {
     /// The iceoryx2 type name (the same literal as the `#[type_name]` attribute).
-    pub const TYPE_NAME: &'static str = "dujd.JointSetpoint.v1";
-    /// `flags` bit 0: at least one joint was clamped by its velocity limit.
-    pub const FLAG_VELOCITY_LIMITED: u32 = 1 << 0;
+    pub const TYPE_NAME: &'static str = "dujd.JointSetpoint.v2";
+    /// `flags` bit 0: the published point is not the IK solution: the velocity, acceleration
+    /// or jerk limits did not let it arrive this tick.
+    pub const FLAG_MOTION_LIMITED: u32 = 1 << 0;
     /// `flags` bit 1: at least one joint was clamped by its position limit.
     pub const FLAG_POSITION_LIMITED: u32 = 1 << 1;
+    /// `flags` bit 2: a controlled stop is under way: the arm is decelerating to rest.
+    pub const FLAG_STOPPING: u32 = 1 << 2;
+    /// Every `flags` bit this version defines.
+    pub const KNOWN_FLAGS: u32 =
+        Self::FLAG_MOTION_LIMITED | Self::FLAG_POSITION_LIMITED | Self::FLAG_STOPPING;
 
     /// `status` decoded; `None` for a code this version does not know.
     pub fn setpoint_status(&self) -> Option<SetpointStatus> {
         SetpointStatus::from_u32(self.status)
+    }
+}
+
+/// The measured joint state the robot's driver publishes.
+///
+/// Published on [`ServiceNames::state`] by the one driver (a real drive's bridge or a
+/// simulation), at the drive's rate; the daemon reads the newest each tick. A value the drive
+/// could not measure has its `valid` bit clear (and any number in its slot).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[type_name("dujd.JointState.v1")]
+pub struct JointState {
+    /// The driver's sequence number, +1 per message (first: 1).
+    pub seq: u64,
+    /// When the state was measured (not when it was sent): `CLOCK_MONOTONIC`, ns.
+    pub stamp_ns: u64,
+    /// Measured joint positions `[q1, q2, q3, θ4, θ5, θ6]`: rad for revolute joints, m for
+    /// prismatic ones.
+    pub positions: [f64; 6],
+    /// Measured joint velocities, same order: rad/s for revolute joints, m/s for prismatic
+    /// ones.
+    pub velocities: [f64; 6],
+    /// Bit field, unitless: bit `i` (0–5) set = `positions[i]` is valid, bit `8 + i` (8–13)
+    /// set = `velocities[i]` is valid ([`JointState::VALID_POSITIONS`],
+    /// [`JointState::VALID_VELOCITIES`]); other bits are 0.
+    pub valid: u32,
+    /// Explicit padding to the 8-byte alignment; write 0, ignore on read.
+    pub _reserved: u32,
+}
+
+impl JointState {
+    /// The iceoryx2 type name (the same literal as the `#[type_name]` attribute).
+    pub const TYPE_NAME: &'static str = "dujd.JointState.v1";
+    /// `valid` with every position bit (0–5) set.
+    pub const VALID_POSITIONS: u32 = 0x3f;
+    /// `valid` with every velocity bit (8–13) set.
+    pub const VALID_VELOCITIES: u32 = 0x3f00;
+
+    /// Whether `positions[i]` is valid; `false` for `i >= 6`.
+    pub const fn position_valid(&self, i: usize) -> bool {
+        i < 6 && self.valid & (1 << i) != 0
+    }
+
+    /// Whether `velocities[i]` is valid; `false` for `i >= 6`.
+    pub const fn velocity_valid(&self, i: usize) -> bool {
+        i < 6 && self.valid & (1 << (8 + i)) != 0
     }
 }
 
@@ -245,10 +355,12 @@ impl LoopStatus {
 // changes a size fails the build (the field-by-field check lives in `layout`'s tests).
 const _: () = assert!(core::mem::size_of::<PoseCommand>() == 80);
 const _: () = assert!(core::mem::align_of::<PoseCommand>() == 8);
-const _: () = assert!(core::mem::size_of::<JointSetpoint>() == 112);
+const _: () = assert!(core::mem::size_of::<JointSetpoint>() == 216);
 const _: () = assert!(core::mem::align_of::<JointSetpoint>() == 8);
 const _: () = assert!(core::mem::size_of::<LoopStatus>() == 176);
 const _: () = assert!(core::mem::align_of::<LoopStatus>() == 8);
+const _: () = assert!(core::mem::size_of::<JointState>() == 120);
+const _: () = assert!(core::mem::align_of::<JointState>() == 8);
 
 #[cfg(test)]
 mod tests {
@@ -257,8 +369,9 @@ mod tests {
     #[test]
     fn payload_sizes_match_the_protocol() {
         assert_eq!(core::mem::size_of::<PoseCommand>(), 80);
-        assert_eq!(core::mem::size_of::<JointSetpoint>(), 112);
+        assert_eq!(core::mem::size_of::<JointSetpoint>(), 216);
         assert_eq!(core::mem::size_of::<LoopStatus>(), 176);
+        assert_eq!(core::mem::size_of::<JointState>(), 120);
     }
 
     #[test]
@@ -276,7 +389,46 @@ mod tests {
     }
 
     #[test]
-    fn setpoint_flags_are_distinct_bits() {
-        assert_eq!(JointSetpoint::FLAG_VELOCITY_LIMITED & JointSetpoint::FLAG_POSITION_LIMITED, 0);
+    fn setpoint_flags_are_bits_0_1_2() {
+        assert_eq!(
+            [
+                JointSetpoint::FLAG_MOTION_LIMITED,
+                JointSetpoint::FLAG_POSITION_LIMITED,
+                JointSetpoint::FLAG_STOPPING
+            ],
+            [1, 2, 4]
+        );
+        assert_eq!(JointSetpoint::KNOWN_FLAGS, 0b111);
+    }
+
+    #[test]
+    fn pose_command_knows_only_the_branch_change_flag() {
+        let mut c = PoseCommand::default();
+        assert!(!c.allows_branch_change());
+        assert_eq!(c.unknown_flags(), 0);
+        c.flags = PoseCommand::FLAG_ALLOW_BRANCH_CHANGE;
+        assert!(c.allows_branch_change());
+        assert_eq!(c.unknown_flags(), 0);
+        c.flags |= 1 << 5;
+        assert_eq!(c.unknown_flags(), 1 << 5);
+        assert_eq!(PoseCommand::KNOWN_FLAGS, 1);
+    }
+
+    #[test]
+    fn joint_state_valid_bits_are_positions_0_to_5_and_velocities_8_to_13() {
+        let all = JointState {
+            valid: JointState::VALID_POSITIONS | JointState::VALID_VELOCITIES,
+            ..JointState::default()
+        };
+        assert!((0..6).all(|i| all.position_valid(i) && all.velocity_valid(i)));
+        assert!(!all.position_valid(6) && !all.velocity_valid(6) && !all.position_valid(usize::MAX));
+
+        let some = JointState { valid: (1 << 2) | (1 << (8 + 4)), ..JointState::default() };
+        let positions: Vec<usize> = (0..6).filter(|&i| some.position_valid(i)).collect();
+        let velocities: Vec<usize> = (0..6).filter(|&i| some.velocity_valid(i)).collect();
+        assert_eq!((positions, velocities), (vec![2], vec![4]));
+
+        assert!((0..6).all(|i| !JointState::default().position_valid(i)), "default: nothing valid");
+        assert_eq!(JointState::VALID_POSITIONS & JointState::VALID_VELOCITIES, 0);
     }
 }

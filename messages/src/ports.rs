@@ -1,50 +1,56 @@
-//! Typed iceoryx2 ports for both sides of the protocol: [`DaemonPorts`] (command subscriber,
-//! setpoint and status publishers) and [`ControllerPorts`] (command publisher, setpoint and
-//! status subscribers). With these, a Rust controller needs nothing but this crate.
+//! Typed iceoryx2 ports for every side of the protocol: [`DaemonPorts`] (command and joint-state
+//! subscribers, setpoint and status publishers), [`ControllerPorts`] (command publisher,
+//! setpoint and status subscribers) and [`DrivePorts`] (the robot driver's joint-state
+//! publisher and setpoint subscriber). With these, a Rust controller or drive needs nothing but
+//! this crate.
 //!
-//! Three publish-subscribe services per daemon instance (names from [`ServiceNames`], QoS from
+//! Four publish-subscribe services per daemon instance (names from [`ServiceNames`], QoS from
 //! [`crate::qos`]):
 //!
-//! | service          | payload           | publishers         | QoS                |
-//! |------------------|-------------------|--------------------|--------------------|
-//! | `pose_command`   | [`PoseCommand`]   | 1 (the controller) | [`Qos::COMMAND`]   |
-//! | `joint_setpoint` | [`JointSetpoint`] | 1 (the daemon)     | [`Qos::SETPOINT`]  |
-//! | `loop_status`    | [`LoopStatus`]    | 1 (the daemon)     | [`Qos::STATUS`]    |
+//! | service          | payload           | publishers           | QoS                |
+//! |------------------|-------------------|----------------------|--------------------|
+//! | `pose_command`   | [`PoseCommand`]   | 1 (the controller)   | [`Qos::COMMAND`]   |
+//! | `joint_setpoint` | [`JointSetpoint`] | 1 (the daemon)       | [`Qos::SETPOINT`]  |
+//! | `loop_status`    | [`LoopStatus`]    | 1 (the daemon)       | [`Qos::STATUS`]    |
+//! | `joint_state`    | [`JointState`]    | 1 (the robot driver) | [`Qos::STATE`]     |
 //!
 //! Opening (`open`) allocates, logs (through `tracing`) and may fail with a descriptive
 //! [`OpenError`]; it runs once at start-up. The per-tick methods (`latest_command`,
-//! `publish_setpoint`, `publish_status`, and the controller's) do not lock, format or log, and
-//! fail with a fieldless `Copy` [`PortError`], so failing never allocates either.
+//! `latest_state`, `publish_setpoint`, `publish_status`, and the controller's and drive's) do
+//! not lock, format or log, and fail with a fieldless `Copy` [`PortError`], so failing never
+//! allocates either.
 //!
 //! # Allocation (measured by `messages/tests/ports_no_alloc.rs` with a counting allocator)
 //!
-//! - Receiving (`latest_command`, `receive_setpoints`, `latest_status`): no allocation.
+//! - Receiving (`latest_command`, `latest_state`, `receive_setpoints`, `latest_status`): no
+//!   allocation.
 //! - Publishing: exactly one small heap block per call, freed again before the call returns.
 //!   iceoryx2 0.10 creates an `Rc` for every loaned sample (`SampleMutUninit::new` →
 //!   `ChunkMutSharedState::new`); no publish API avoids it (upstream issue
 //!   eclipse-iceoryx/iceoryx2#101). The same-size block is freed and taken again every call, so
 //!   glibc serves it from the thread cache: no lock, no system call, no new page. The daemon's
 //!   loop thread serves it from a preallocated pool instead (`dujd_rt::alloc`).
-//! - The first call that meets a new peer (a controller or monitor that appeared) connects to
+//! - The first call that meets a new peer (a controller, drive or monitor that appeared) connects to
 //!   it lazily: tens of allocations on that call. [`DaemonPorts::update_connections`] does it
 //!   ahead, allocation-free when nothing changed; call it in a slot where a tick can afford it.
 //!
 //! # QoS and start-up order
 //!
-//! Either side may start first: both call `open_or_create` with the protocol's [`Qos`], and
+//! Any side may start first: every one calls `open_or_create` with the protocol's [`Qos`], and
 //! nothing else can be asked for, so two peers built on these ports always agree. The side
 //! that *creates* a service fixes its QoS; an opener's values are only minimum requirements. A
 //! foreign peer (Python, `iox2`) that creates a service first with iceoryx2's defaults
 //! (history 0, buffer 2, 2 publishers) therefore makes `open` fail with
 //! [`OpenError::OpenService`] naming the unmet requirement, or, if only the publisher limit is
 //! looser, with [`OpenError::IncompatibleQos`]: `max_publishers == 1` is checked exactly after
-//! opening, because "one controller" and "one daemon" rest on it.
+//! opening, because "one controller", "one daemon" and "one drive" rest on it.
 //!
 //! # Exclusivity
 //!
 //! Every service admits exactly one publisher. A second daemon on the same names fails to create
 //! the setpoint publisher ([`OpenError::AlreadyRunning`]); a second controller fails to create
-//! the command publisher ([`OpenError::CommandTopicBusy`]). Both errors name the service and,
+//! the command publisher ([`OpenError::CommandTopicBusy`]); a second drive fails to create the
+//! joint-state publisher ([`OpenError::StateTopicBusy`]). Each error names the service and,
 //! when iceoryx2 can tell, the process holding the slot. A crashed holder keeps its slot until
 //! its stale resources are removed, which `open` does first (dead-node clean-up).
 //!
@@ -52,7 +58,7 @@
 //!
 //! Opening creates a node, services and ports and never waits on iceoryx2, so it leaves the
 //! process's signal handlers alone (iceoryx2 installs its own only on the first `Node::wait` or
-//! `WaitSet` run): a controller that never polls iceoryx2 stays stoppable with Ctrl-C, and a
+//! `WaitSet` run): a controller or drive that never polls iceoryx2 stays stoppable with Ctrl-C, and a
 //! stop flag (`dujd_rt::install_stop_flag`) may be installed before or after `open`.
 
 use core::fmt::Debug;
@@ -68,12 +74,12 @@ use iceoryx2::service::builder::publish_subscribe::{
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubService;
 
 use crate::qos::Qos;
-use crate::{JointSetpoint, LoopStatus, PoseCommand, ServiceNames};
+use crate::{JointSetpoint, JointState, LoopStatus, PoseCommand, ServiceNames};
 
 /// Where and as whom to open the ports.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct PortConfig {
-    /// The three service names.
+    /// The four service names.
     pub service_names: ServiceNames,
     /// iceoryx2's `global.prefix` (prefix of every file it creates in `/dev/shm` and `/tmp`):
     /// peers only see each other with the same prefix. `None` keeps the configured one
@@ -171,6 +177,14 @@ pub enum OpenError {
         /// The process holding the publisher slot, if iceoryx2 can tell.
         holder_pid: Option<i32>,
     },
+    /// Another robot driver already publishes joint state on these names.
+    #[error("another robot driver is already publishing joint state on {service:?}{}; only one drive may report a daemon's joints", holder_text(*holder_pid))]
+    StateTopicBusy {
+        /// The joint-state service name.
+        service: String,
+        /// The process holding the publisher slot, if iceoryx2 can tell.
+        holder_pid: Option<i32>,
+    },
     /// A publisher could not be created (other than the slot being taken).
     #[error("creating a publisher on {service:?} failed: {source}")]
     CreatePublisher {
@@ -219,20 +233,21 @@ fn holder_text(pid: Option<i32>) -> String {
 
 type Svc = ipc::Service;
 
-/// The node and the three services of one daemon instance, opened (or created) with the
-/// protocol's QoS: what both sides share before they create their ports.
+/// The node and the four services of one daemon instance, opened (or created) with the
+/// protocol's QoS: what every side shares before it creates its ports.
 #[derive(Debug)]
 struct Services {
     command: PubSubService<Svc, PoseCommand, ()>,
     setpoint: PubSubService<Svc, JointSetpoint, ()>,
     status: PubSubService<Svc, LoopStatus, ()>,
+    state: PubSubService<Svc, JointState, ()>,
     // Last: the node outlives its services (fields drop in declaration order).
     node: Node<Svc>,
     dead_nodes: DeadNodes,
 }
 
-/// What the dead-node clean-up at start-up did: nonzero means a peer (a daemon or controller)
-/// had crashed and left stale resources.
+/// What the dead-node clean-up at start-up did: nonzero means a peer (a daemon, controller or
+/// drive) had crashed and left stale resources.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct DeadNodes {
     /// Dead nodes whose stale resources were removed.
@@ -242,9 +257,9 @@ pub struct DeadNodes {
 }
 
 impl Services {
-    /// Removes dead nodes' stale resources, creates the node and opens (or creates) the three
-    /// services. Opening a service touches no port: a second daemon or controller fails later,
-    /// at its publisher.
+    /// Removes dead nodes' stale resources, creates the node and opens (or creates) the four
+    /// services. Opening a service touches no port: a second daemon, controller or drive fails
+    /// later, at its publisher.
     fn open(cfg: &PortConfig) -> Result<Self, OpenError> {
         let (node, dead_nodes) = create_node(cfg)?;
         let names = &cfg.service_names;
@@ -252,19 +267,21 @@ impl Services {
             command: open_topic(&node, &names.command, Qos::COMMAND)?,
             setpoint: open_topic(&node, &names.setpoint, Qos::SETPOINT)?,
             status: open_topic(&node, &names.status, Qos::STATUS)?,
+            state: open_topic(&node, &names.state, Qos::STATE)?,
             node,
             dead_nodes,
         })
     }
 }
 
-/// The daemon side: command subscriber, setpoint and status publishers.
+/// The daemon side: command and joint-state subscribers, setpoint and status publishers.
 ///
 /// Not `Send` (iceoryx2's `ipc::Service` ports hold `Rc`s): open it on the thread that runs the
 /// loop.
 #[derive(Debug)]
 pub struct DaemonPorts {
     command_sub: Subscriber<Svc, PoseCommand, ()>,
+    state_sub: Subscriber<Svc, JointState, ()>,
     setpoint_pub: Publisher<Svc, JointSetpoint, ()>,
     status_pub: Publisher<Svc, LoopStatus, ()>,
     // After the ports: they drop first.
@@ -272,7 +289,7 @@ pub struct DaemonPorts {
 }
 
 impl DaemonPorts {
-    /// Removes dead nodes' stale resources, creates the node, opens (or creates) the three
+    /// Removes dead nodes' stale resources, creates the node, opens (or creates) the four
     /// services with the protocol's QoS and creates the ports. Start-up only: allocates and
     /// logs. A second daemon on the same names gets [`OpenError::AlreadyRunning`].
     pub fn open(cfg: &PortConfig) -> Result<Self, OpenError> {
@@ -282,7 +299,8 @@ impl DaemonPorts {
         let setpoint_pub = create_publisher(&services.setpoint, &names.setpoint, already_running)?;
         let status_pub = create_publisher(&services.status, &names.status, already_running)?;
         let command_sub = create_subscriber(&services.command, &names.command, Qos::COMMAND)?;
-        let ports = Self { command_sub, setpoint_pub, status_pub, services };
+        let state_sub = create_subscriber(&services.state, &names.state, Qos::STATE)?;
+        let ports = Self { command_sub, state_sub, setpoint_pub, status_pub, services };
         // Connect to whatever peers exist now, so the first ticks do not do it.
         ports.update_connections();
         Ok(ports)
@@ -297,6 +315,13 @@ impl DaemonPorts {
     /// since the last call). Per tick: no allocation (once connected), no lock, no formatting.
     pub fn latest_command(&mut self) -> Result<Option<PoseCommand>, PortError> {
         drain_latest(&self.command_sub)
+    }
+
+    /// Drains every pending joint state and returns a copy of the newest (`None` if none
+    /// arrived since the last call). Per tick: no allocation (once connected), no lock, no
+    /// formatting, like [`latest_command`](Self::latest_command).
+    pub fn latest_state(&mut self) -> Result<Option<JointState>, PortError> {
+        drain_latest(&self.state_sub)
     }
 
     /// Publishes one setpoint to every connected subscriber. Per tick: one transient heap
@@ -320,11 +345,17 @@ impl DaemonPorts {
         let _ = self.setpoint_pub.update_connections();
         let _ = self.status_pub.update_connections();
         let _ = self.command_sub.update_connections();
+        let _ = self.state_sub.update_connections();
     }
 
     /// Controllers currently holding the command publisher slot (0 or 1).
     pub fn command_publishers(&self) -> usize {
         self.services.command.dynamic_config().number_of_publishers()
+    }
+
+    /// Drives currently holding the joint-state publisher slot (0 or 1).
+    pub fn state_publishers(&self) -> usize {
+        self.services.state.dynamic_config().number_of_publishers()
     }
 
     /// Subscribers currently connected to the setpoint service.
@@ -350,7 +381,7 @@ pub struct ControllerPorts {
 }
 
 impl ControllerPorts {
-    /// Removes dead nodes' stale resources, creates the node, opens (or creates) the three
+    /// Removes dead nodes' stale resources, creates the node, opens (or creates) the four
     /// services with the protocol's QoS and creates the ports; works whether or not the daemon
     /// runs yet (a daemon that starts later opens the services this created). A second
     /// controller on the same names gets [`OpenError::CommandTopicBusy`].
@@ -373,13 +404,8 @@ impl ControllerPorts {
 
     /// Calls `f` on every pending setpoint, oldest first; returns how many there were. No
     /// allocation once connected.
-    pub fn receive_setpoints(&mut self, mut f: impl FnMut(&JointSetpoint)) -> Result<usize, PortError> {
-        let mut n = 0;
-        while let Some(sample) = self.setpoint_sub.receive().map_err(|_| PortError::Receive)? {
-            f(sample.payload());
-            n += 1;
-        }
-        Ok(n)
+    pub fn receive_setpoints(&mut self, f: impl FnMut(&JointSetpoint)) -> Result<usize, PortError> {
+        receive_all(&self.setpoint_sub, f)
     }
 
     /// Drains pending status messages and returns the newest (`None` if none arrived).
@@ -398,6 +424,63 @@ impl ControllerPorts {
     /// (a dead daemon's until the next node removes its resources); `None` if there is none or
     /// iceoryx2 cannot tell. Reads shared memory and allocates nothing, but walks the
     /// publisher list: call it about once a second, not per setpoint.
+    pub fn setpoint_publisher_pid(&self) -> Option<i32> {
+        publisher_pid(&self.services.setpoint)
+    }
+
+    /// The iceoryx2 node.
+    pub fn node(&self) -> &Node<Svc> {
+        &self.services.node
+    }
+}
+
+/// The robot driver's side: joint-state publisher and setpoint subscriber. What a real drive's
+/// bridge or a simulated drive needs: it executes the daemon's setpoints and reports the
+/// measured joints. Not `Send`, like [`DaemonPorts`].
+#[derive(Debug)]
+pub struct DrivePorts {
+    state_pub: Publisher<Svc, JointState, ()>,
+    setpoint_sub: Subscriber<Svc, JointSetpoint, ()>,
+    // After the ports: they drop first.
+    services: Services,
+}
+
+impl DrivePorts {
+    /// Removes dead nodes' stale resources, creates the node, opens (or creates) the four
+    /// services with the protocol's QoS and creates the ports; works whether or not the daemon
+    /// runs yet. A second drive on the same names gets [`OpenError::StateTopicBusy`].
+    pub fn open(cfg: &PortConfig) -> Result<Self, OpenError> {
+        let services = Services::open(cfg)?;
+        let names = &cfg.service_names;
+        // The state publisher first: a second drive fails here, before any port exists.
+        let state_pub = create_publisher(&services.state, &names.state, state_topic_busy)?;
+        let setpoint_sub = create_subscriber(&services.setpoint, &names.setpoint, Qos::SETPOINT)?;
+        let ports = Self { state_pub, setpoint_sub, services };
+        ports.update_connections();
+        Ok(ports)
+    }
+
+    /// Publishes one measured joint state (stamp it with the time of the measurement, on
+    /// [`monotonic_now_ns`](crate::clock::monotonic_now_ns)'s clock). One transient heap block
+    /// inside iceoryx2, like every publish (module docs).
+    pub fn publish_state(&mut self, state: &JointState) -> Result<(), PortError> {
+        publish(&self.state_pub, state)
+    }
+
+    /// Calls `f` on every pending setpoint, oldest first; returns how many there were. No
+    /// allocation once connected. The buffer holds [`Qos::SETPOINT`]'s
+    /// `subscriber_max_buffer_size` setpoints; a drive that polls less often loses the oldest.
+    pub fn receive_setpoints(&mut self, f: impl FnMut(&JointSetpoint)) -> Result<usize, PortError> {
+        receive_all(&self.setpoint_sub, f)
+    }
+
+    /// See [`DaemonPorts::update_connections`].
+    pub fn update_connections(&self) {
+        let _ = self.state_pub.update_connections();
+        let _ = self.setpoint_sub.update_connections();
+    }
+
+    /// See [`ControllerPorts::setpoint_publisher_pid`].
     pub fn setpoint_publisher_pid(&self) -> Option<i32> {
         publisher_pid(&self.services.setpoint)
     }
@@ -507,6 +590,11 @@ fn command_topic_busy(service: String, holder_pid: Option<i32>) -> OpenError {
     OpenError::CommandTopicBusy { service, holder_pid }
 }
 
+/// The error for a taken joint-state publisher slot: another drive runs.
+fn state_topic_busy(service: String, holder_pid: Option<i32>) -> OpenError {
+    OpenError::StateTopicBusy { service, holder_pid }
+}
+
 /// Creates the one publisher of a service; a taken slot becomes `busy(service, holder pid)`.
 fn create_publisher<T: Debug + ZeroCopySend>(
     service: &PubSubService<Svc, T, ()>,
@@ -551,6 +639,20 @@ fn drain_latest<T: Debug + ZeroCopySend + Copy>(
         latest = Some(*sample.payload());
     }
     Ok(latest)
+}
+
+/// Calls `f` on every pending sample, oldest first, and returns how many there were. Samples
+/// are dropped (given back) one by one, so at most one is borrowed at a time.
+fn receive_all<T: Debug + ZeroCopySend>(
+    sub: &Subscriber<Svc, T, ()>,
+    mut f: impl FnMut(&T),
+) -> Result<usize, PortError> {
+    let mut n = 0;
+    while let Some(sample) = sub.receive().map_err(|_| PortError::Receive)? {
+        f(sample.payload());
+        n += 1;
+    }
+    Ok(n)
 }
 
 fn publish<T: Debug + ZeroCopySend + Copy>(

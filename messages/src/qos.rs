@@ -1,11 +1,11 @@
-//! The quality of service of dujd's three services, as data: part of the protocol like the
+//! The quality of service of dujd's four services, as data: part of the protocol like the
 //! payload layouts.
 //!
 //! iceoryx2 fixes a service's QoS when the service is *created*, by whichever peer comes first;
 //! a peer that *opens* it later only states minimum requirements (iceoryx2 checks
 //! `existing >= requested` for publishers, subscribers, nodes, buffer, borrowed samples and
-//! history, and equality for safe overflow). So every peer that may start first, the daemon
-//! and every controller, must create the services with exactly these values. A peer that
+//! history, and equality for safe overflow). So every peer that may start first, the daemon,
+//! every controller and the robot driver, must create the services with exactly these values. A peer that
 //! creates one with iceoryx2's defaults (history 0, buffer 2, 2 publishers) stops the daemon
 //! from starting (`DoesNotSupportRequestedMinBufferSize`, ...).
 //!
@@ -17,14 +17,15 @@
 //! Every value is set explicitly, none is left to iceoryx2's configured defaults: a config file
 //! that changes `defaults.publish-subscribe` cannot change dujd's protocol.
 
-use crate::{JointSetpoint, LoopStatus, PoseCommand, ServiceNames};
+use crate::{JointSetpoint, JointState, LoopStatus, PoseCommand, ServiceNames};
 
 /// The publish-subscribe QoS of one service, requested identically by every dujd peer (field
 /// names are iceoryx2's service-builder methods, which the Python bindings share).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Qos {
     /// Publishers the service admits. 1 for every dujd service: "one controller commands a
-    /// daemon" and "one daemon per name" rest on it, so it is checked exactly after opening.
+    /// daemon", "one daemon per name" and "one drive reports the joints" rest on it, so it is
+    /// checked exactly after opening.
     pub max_publishers: usize,
     /// Subscribers the service admits.
     pub max_subscribers: usize,
@@ -80,6 +81,20 @@ impl Qos {
         subscriber_max_borrowed_samples: 2,
         enable_safe_overflow: true,
     };
+
+    /// `joint_state`: the one robot driver publishes; the daemon plus a few monitors
+    /// subscribe. The daemon drains the buffer every tick and keeps the newest, so a small
+    /// buffer suffices (overflow drops the oldest); history 1 gives a daemon that starts late
+    /// the last measured state.
+    pub const STATE: Qos = Qos {
+        max_publishers: 1,
+        max_subscribers: 4,
+        max_nodes: 20,
+        history_size: 1,
+        subscriber_max_buffer_size: 4,
+        subscriber_max_borrowed_samples: 2,
+        enable_safe_overflow: true,
+    };
 }
 
 /// Which side of the protocol publishes on a service.
@@ -89,14 +104,18 @@ pub enum Side {
     Controller,
     /// The daemon.
     Daemon,
+    /// The robot driver: a real drive's bridge or a simulated drive, which executes the
+    /// setpoints and reports the measured joint state.
+    Driver,
 }
 
 impl Side {
-    /// `"controller"` or `"daemon"`, as in the protocol JSON.
+    /// `"controller"`, `"daemon"` or `"driver"`, as in the protocol JSON.
     pub const fn as_str(self) -> &'static str {
         match self {
             Self::Controller => "controller",
             Self::Daemon => "daemon",
+            Self::Driver => "driver",
         }
     }
 }
@@ -115,8 +134,8 @@ pub struct Service {
     pub qos: Qos,
 }
 
-/// The three services, in the order of the payload tables: command, setpoint, status.
-pub const SERVICES: [Service; 3] = [
+/// The four services, in the order of the payload tables: command, setpoint, status, state.
+pub const SERVICES: [Service; 4] = [
     Service {
         topic: ServiceNames::COMMAND_TOPIC,
         type_name: PoseCommand::TYPE_NAME,
@@ -134,6 +153,12 @@ pub const SERVICES: [Service; 3] = [
         type_name: LoopStatus::TYPE_NAME,
         publisher: Side::Daemon,
         qos: Qos::STATUS,
+    },
+    Service {
+        topic: ServiceNames::STATE_TOPIC,
+        type_name: JointState::TYPE_NAME,
+        publisher: Side::Driver,
+        qos: Qos::STATE,
     },
 ];
 
@@ -158,9 +183,19 @@ mod tests {
             topics,
             [
                 ("pose_command", "dujd.PoseCommand.v1", "controller"),
-                ("joint_setpoint", "dujd.JointSetpoint.v1", "daemon"),
+                ("joint_setpoint", "dujd.JointSetpoint.v2", "daemon"),
                 ("loop_status", "dujd.LoopStatus.v2", "daemon"),
+                ("joint_state", "dujd.JointState.v1", "driver"),
             ]
+        );
+    }
+
+    #[test]
+    fn the_setpoint_buffer_stays_256_deep_and_the_daemon_keeps_the_newest_state() {
+        assert_eq!(Qos::SETPOINT.subscriber_max_buffer_size, 256);
+        assert_eq!(
+            (Qos::STATE.max_publishers, Qos::STATE.max_subscribers, Qos::STATE.subscriber_max_buffer_size),
+            (1, 4, 4)
         );
     }
 }

@@ -1,6 +1,7 @@
 //! The iceoryx2 service names of one daemon instance: `{prefix}/{manipulator}/{topic}`.
 //!
-//! Both sides (daemon and controllers) build them here so that they cannot disagree. The
+//! Every side (daemon, controllers, the robot driver) builds them here so that they cannot
+//! disagree. The
 //! prefix separates deployments (and tests); the manipulator name separates daemons running
 //! side by side.
 
@@ -46,7 +47,7 @@ pub enum ServiceNameError {
     },
 }
 
-/// The three service names of one daemon instance.
+/// The four service names of one daemon instance.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub struct ServiceNames {
     /// `{prefix}/{manipulator}/pose_command`: [`PoseCommand`](crate::PoseCommand), controller → daemon.
@@ -55,6 +56,8 @@ pub struct ServiceNames {
     pub setpoint: String,
     /// `{prefix}/{manipulator}/loop_status`: [`LoopStatus`](crate::LoopStatus), daemon → monitors.
     pub status: String,
+    /// `{prefix}/{manipulator}/joint_state`: [`JointState`](crate::JointState), robot driver → daemon.
+    pub state: String,
 }
 
 impl ServiceNames {
@@ -64,6 +67,8 @@ impl ServiceNames {
     pub const SETPOINT_TOPIC: &'static str = "joint_setpoint";
     /// Topic suffix of the status service.
     pub const STATUS_TOPIC: &'static str = "loop_status";
+    /// Topic suffix of the joint-state service.
+    pub const STATE_TOPIC: &'static str = "joint_state";
 
     /// Builds the names after checking both parts: non-empty, characters `[A-Za-z0-9_.-/]`, no
     /// leading or trailing `/` and no empty segment `//`, and every resulting name within
@@ -76,8 +81,9 @@ impl ServiceNames {
             command: name(Self::COMMAND_TOPIC),
             setpoint: name(Self::SETPOINT_TOPIC),
             status: name(Self::STATUS_TOPIC),
+            state: name(Self::STATE_TOPIC),
         };
-        for n in [&names.command, &names.setpoint, &names.status] {
+        for n in [&names.command, &names.setpoint, &names.status, &names.state] {
             if n.len() > MAX_SERVICE_NAME_LENGTH {
                 return Err(ServiceNameError::TooLong {
                     name: n.clone(),
@@ -115,6 +121,7 @@ mod tests {
         assert_eq!(n.command, "dujd/lab-1/arm_2.a/pose_command");
         assert_eq!(n.setpoint, "dujd/lab-1/arm_2.a/joint_setpoint");
         assert_eq!(n.status, "dujd/lab-1/arm_2.a/loop_status");
+        assert_eq!(n.state, "dujd/lab-1/arm_2.a/joint_state");
     }
 
     #[test]

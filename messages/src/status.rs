@@ -17,11 +17,15 @@ pub enum SetpointStatus {
     Tracking = 1,
     /// Near a coupled singularity: the step was a damped least-squares step.
     Damped = 2,
-    /// The last command is older than the stale timeout; holding the last setpoint.
+    /// The last command is older than the stale timeout: a controlled stop to rest, then
+    /// holding.
     HoldingStale = 3,
-    /// The latest command was malformed (non-finite values, quaternion norm off 1); holding.
+    /// The latest command was malformed (non-finite values, quaternion norm off 1, a `flags`
+    /// bit outside [`PoseCommand::KNOWN_FLAGS`](crate::PoseCommand::KNOWN_FLAGS)): a controlled
+    /// stop to rest, then holding.
     Rejected = 4,
-    /// The latest command's pose has no solution within the joint limits; holding.
+    /// The latest command's pose has no solution within the joint limits: a controlled stop to
+    /// rest, then holding.
     Unreachable = 5,
     /// The solver did not converge within its iteration budget; holding.
     NotConverged = 6,
@@ -29,11 +33,27 @@ pub enum SetpointStatus {
     /// this tick's budget (`solver.tick-budget-us`); holding the last setpoint while it goes on
     /// next tick.
     Solving = 7,
+    /// No fresh joint state from the drive yet (none received since start, or since the drive
+    /// came back): no setpoint motion; the published positions are the last measured state, or
+    /// zeros with this status before any state arrived.
+    WaitingForState = 8,
+    /// SIGINT/SIGTERM received: a controlled stop to rest before the process exits.
+    ShuttingDown = 9,
+    /// Fault: the measured joint state is farther from the commanded setpoint than the
+    /// configured bound; a controlled stop to rest, then holding.
+    FollowingError = 10,
+    /// Fault: the joint state stopped arriving (none within its timeout); a controlled stop,
+    /// then holding.
+    StateStale = 11,
+    /// The pose needs another IK branch (shoulder, elbow, wrist row) and the command does not
+    /// allow a change ([`PoseCommand::FLAG_ALLOW_BRANCH_CHANGE`](crate::PoseCommand::FLAG_ALLOW_BRANCH_CHANGE)):
+    /// stopped at the last point the current branch reaches.
+    BranchChangeNeeded = 12,
 }
 
 impl SetpointStatus {
     /// Every status, in code order.
-    pub const ALL: [SetpointStatus; 8] = [
+    pub const ALL: [SetpointStatus; 13] = [
         SetpointStatus::Waiting,
         SetpointStatus::Tracking,
         SetpointStatus::Damped,
@@ -42,6 +62,11 @@ impl SetpointStatus {
         SetpointStatus::Unreachable,
         SetpointStatus::NotConverged,
         SetpointStatus::Solving,
+        SetpointStatus::WaitingForState,
+        SetpointStatus::ShuttingDown,
+        SetpointStatus::FollowingError,
+        SetpointStatus::StateStale,
+        SetpointStatus::BranchChangeNeeded,
     ];
 
     /// Decodes a wire code; `None` if this version does not know it.
@@ -55,6 +80,11 @@ impl SetpointStatus {
             5 => Some(Self::Unreachable),
             6 => Some(Self::NotConverged),
             7 => Some(Self::Solving),
+            8 => Some(Self::WaitingForState),
+            9 => Some(Self::ShuttingDown),
+            10 => Some(Self::FollowingError),
+            11 => Some(Self::StateStale),
+            12 => Some(Self::BranchChangeNeeded),
             _ => None,
         }
     }
@@ -75,6 +105,11 @@ impl SetpointStatus {
             Self::Unreachable => "unreachable",
             Self::NotConverged => "not-converged",
             Self::Solving => "solving",
+            Self::WaitingForState => "waiting-for-state",
+            Self::ShuttingDown => "shutting-down",
+            Self::FollowingError => "following-error",
+            Self::StateStale => "state-stale",
+            Self::BranchChangeNeeded => "branch-change-needed",
         }
     }
 
@@ -82,6 +117,12 @@ impl SetpointStatus {
     /// holding a previous one.
     pub const fn is_tracking(self) -> bool {
         matches!(self, Self::Tracking | Self::Damped)
+    }
+
+    /// Whether the status is a drive fault (`FollowingError`, `StateStale`): the measured state
+    /// contradicts the setpoints or stopped arriving.
+    pub const fn is_fault(self) -> bool {
+        matches!(self, Self::FollowingError | Self::StateStale)
     }
 }
 
@@ -105,7 +146,7 @@ mod tests {
 
     #[test]
     fn unknown_codes_decode_to_none() {
-        assert_eq!(SetpointStatus::from_u32(8), None);
+        assert_eq!(SetpointStatus::from_u32(13), None);
         assert_eq!(SetpointStatus::from_u32(u32::MAX), None);
     }
 
@@ -121,5 +162,23 @@ mod tests {
         assert_eq!(sorted.len(), names.len());
         assert_eq!(SetpointStatus::HoldingStale.to_string(), "holding-stale");
         assert_eq!(SetpointStatus::NotConverged.to_string(), "not-converged");
+        assert_eq!(SetpointStatus::WaitingForState.to_string(), "waiting-for-state");
+        assert_eq!(SetpointStatus::BranchChangeNeeded.to_string(), "branch-change-needed");
+    }
+
+    #[test]
+    fn the_codes_of_the_drive_statuses_are_8_to_12() {
+        use SetpointStatus::*;
+        let codes = [WaitingForState, ShuttingDown, FollowingError, StateStale, BranchChangeNeeded]
+            .map(SetpointStatus::as_u32);
+        assert_eq!(codes, [8, 9, 10, 11, 12]);
+    }
+
+    #[test]
+    fn only_tracking_and_damped_follow_and_only_the_two_drive_faults_are_faults() {
+        let following: Vec<_> = SetpointStatus::ALL.into_iter().filter(|s| s.is_tracking()).collect();
+        assert_eq!(following, [SetpointStatus::Tracking, SetpointStatus::Damped]);
+        let faults: Vec<_> = SetpointStatus::ALL.into_iter().filter(|s| s.is_fault()).collect();
+        assert_eq!(faults, [SetpointStatus::FollowingError, SetpointStatus::StateStale]);
     }
 }

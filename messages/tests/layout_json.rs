@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 
 use messages::layout::{describe, protocol_json, to_json};
 use messages::qos::SERVICES;
-use messages::{JointSetpoint, LoopStatus, PoseCommand};
+use messages::{JointSetpoint, JointState, LoopStatus, PoseCommand};
 
 #[derive(Debug, Clone, PartialEq)]
 enum Json {
@@ -304,7 +304,7 @@ fn the_protocol_json_shipped_beside_the_python_client_is_current() {
 }
 
 #[test]
-fn layout_json_is_well_formed_and_lists_the_three_payloads_in_order() {
+fn layout_json_is_well_formed_and_lists_the_four_payloads_in_order() {
     let json = layouts_json();
     let types: Vec<(&str, &str)> =
         json.array().iter().map(|t| (t.get("type_name").str(), t.get("rust_name").str())).collect();
@@ -314,11 +314,12 @@ fn layout_json_is_well_formed_and_lists_the_three_payloads_in_order() {
             (PoseCommand::TYPE_NAME, "PoseCommand"),
             (JointSetpoint::TYPE_NAME, "JointSetpoint"),
             (LoopStatus::TYPE_NAME, "LoopStatus"),
+            (JointState::TYPE_NAME, "JointState"),
         ]
     );
     assert_eq!(
         types.iter().map(|t| t.0).collect::<Vec<_>>(),
-        ["dujd.PoseCommand.v1", "dujd.JointSetpoint.v1", "dujd.LoopStatus.v2"]
+        ["dujd.PoseCommand.v1", "dujd.JointSetpoint.v2", "dujd.LoopStatus.v2", "dujd.JointState.v1"]
     );
 }
 
@@ -329,7 +330,9 @@ fn every_type_has_exactly_the_documented_keys_and_its_compiler_size_and_alignmen
         (core::mem::size_of::<PoseCommand>(), core::mem::align_of::<PoseCommand>()),
         (core::mem::size_of::<JointSetpoint>(), core::mem::align_of::<JointSetpoint>()),
         (core::mem::size_of::<LoopStatus>(), core::mem::align_of::<LoopStatus>()),
+        (core::mem::size_of::<JointState>(), core::mem::align_of::<JointState>()),
     ];
+    assert_eq!(json.array().len(), sizes.len());
     for (t, (size, align)) in json.array().iter().zip(sizes) {
         assert_eq!(t.keys(), ["align", "fields", "rust_name", "size", "type_name"]);
         assert_eq!((t.get("size").usize(), t.get("align").usize()), (size, align));
@@ -337,7 +340,7 @@ fn every_type_has_exactly_the_documented_keys_and_its_compiler_size_and_alignmen
             assert_eq!(f.keys(), ["kind", "name", "offset", "size"]);
         }
     }
-    assert_eq!(sizes.map(|s| s.0), [80, 112, 176]);
+    assert_eq!(sizes.map(|s| s.0), [80, 216, 176, 120]);
 }
 
 #[test]
@@ -376,9 +379,12 @@ fn field_names_match_the_protocol_tables() {
         [
             "seq",
             "stamp_ns",
+            "published_ns",
             "command_seq",
             "command_stamp_ns",
-            "joints",
+            "positions",
+            "velocities",
+            "accelerations",
             "cpe_m",
             "det_j",
             "status",
@@ -389,6 +395,56 @@ fn field_names_match_the_protocol_tables() {
     );
     assert_eq!(names[2].len(), 17);
     assert_eq!((names[2][0], names[2][13], names[2][16]), ("seq", "mode", "status_send_errors"));
+    assert_eq!(names[3], ["seq", "stamp_ns", "positions", "velocities", "valid", "_reserved"]);
+}
+
+#[test]
+fn the_new_payloads_fields_sit_at_the_documented_offsets_with_their_kinds() {
+    let json = layouts_json();
+    let fields = |i: usize| -> Vec<(String, usize, usize, String)> {
+        json.array()[i]
+            .get("fields")
+            .array()
+            .iter()
+            .map(|f| {
+                let name = f.get("name").str().to_owned();
+                (name, f.get("offset").usize(), f.get("size").usize(), f.get("kind").str().to_owned())
+            })
+            .collect()
+    };
+    let owned = |rows: &[(&str, usize, usize, &str)]| -> Vec<(String, usize, usize, String)> {
+        rows.iter().map(|(n, o, s, k)| ((*n).to_owned(), *o, *s, (*k).to_owned())).collect()
+    };
+    assert_eq!(
+        fields(1),
+        owned(&[
+            ("seq", 0, 8, "u64"),
+            ("stamp_ns", 8, 8, "u64"),
+            ("published_ns", 16, 8, "u64"),
+            ("command_seq", 24, 8, "u64"),
+            ("command_stamp_ns", 32, 8, "u64"),
+            ("positions", 40, 48, "f64[6]"),
+            ("velocities", 88, 48, "f64[6]"),
+            ("accelerations", 136, 48, "f64[6]"),
+            ("cpe_m", 184, 8, "f64"),
+            ("det_j", 192, 8, "f64"),
+            ("status", 200, 4, "u32"),
+            ("branch", 204, 4, "u32"),
+            ("iterations", 208, 4, "u32"),
+            ("flags", 212, 4, "u32"),
+        ])
+    );
+    assert_eq!(
+        fields(3),
+        owned(&[
+            ("seq", 0, 8, "u64"),
+            ("stamp_ns", 8, 8, "u64"),
+            ("positions", 16, 48, "f64[6]"),
+            ("velocities", 64, 48, "f64[6]"),
+            ("valid", 112, 4, "u32"),
+            ("_reserved", 116, 4, "u32"),
+        ])
+    );
 }
 
 #[test]
@@ -440,5 +496,59 @@ fn the_readme_qos_table_states_every_value_of_messages_qos() {
             q.enable_safe_overflow.to_string(),
         ];
         assert_eq!(cells(row)[3..], want, "README QoS row of {}", s.topic);
+    }
+}
+
+/// The payload tables of a document (`text`, the README or the crate docs with `//! ` removed):
+/// for each layout, the rows of the table after its heading line
+/// (`` `JointState` — `"dujd.JointState.v1"`, 120 bytes ``) as `(offset, size, field, type)`.
+fn doc_table(
+    text: &str,
+    rust_name: &str,
+    type_name: &str,
+    size: usize,
+) -> Vec<(usize, usize, String, String)> {
+    let heading = format!("`{rust_name}` — `\"{type_name}\"`, {size} bytes");
+    let mut lines = text.lines().skip_while(|l| !l.starts_with(&heading));
+    assert!(lines.next().is_some(), "no table heading starting with {heading:?}");
+    let table: Vec<&str> =
+        lines.skip_while(|l| !l.starts_with('|')).take_while(|l| l.starts_with('|')).skip(2).collect();
+    table
+        .iter()
+        .map(|row| {
+            let cells: Vec<&str> = row.trim().trim_matches('|').split('|').map(str::trim).collect();
+            assert_eq!(cells.len(), 4, "{row}");
+            let number =
+                |c: &str| c.parse::<usize>().unwrap_or_else(|_| panic!("{row}: {c:?} is not a number"));
+            let code = |c: &str| c.trim_matches('`').to_owned();
+            (number(cells[0]), number(cells[1]), code(cells[2]), code(cells[3]))
+        })
+        .collect()
+}
+
+#[test]
+fn the_payload_tables_of_the_readme_and_the_crate_docs_state_every_field_of_describe() {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
+    let read = |path: &str| {
+        std::fs::read_to_string(format!("{root}/{path}")).unwrap_or_else(|e| panic!("{path}: {e}"))
+    };
+    let readme = read("README.md");
+    let crate_docs: String = read("messages/src/lib.rs")
+        .lines()
+        .filter_map(|l| l.strip_prefix("//!"))
+        .map(|l| l.strip_prefix(' ').unwrap_or(l))
+        .collect::<Vec<_>>()
+        .join("\n");
+    for (doc, text) in [("README.md", &readme), ("messages/src/lib.rs", &crate_docs)] {
+        for l in describe() {
+            let want: Vec<(usize, usize, String, String)> =
+                l.fields.iter().map(|f| (f.offset, f.size, f.name.to_owned(), f.kind.clone())).collect();
+            assert_eq!(
+                doc_table(text, l.rust_name, l.type_name, l.size),
+                want,
+                "{doc}: the {} table",
+                l.rust_name
+            );
+        }
     }
 }

@@ -3,7 +3,8 @@
 //!
 //! What was found (iceoryx2 0.10, `ipc::Service`), and is asserted exactly so that a change in
 //! either direction is noticed:
-//! - `Subscriber::receive` (so `latest_command`, `receive_setpoints`, `latest_status`): zero.
+//! - `Subscriber::receive` (so `latest_command`, `latest_state`, `receive_setpoints` of the
+//!   controller and the drive, `latest_status`): zero.
 //! - Every loan (`loan_uninit`, and `send_copy`, which loans): exactly one heap block, freed
 //!   again by the `send` of the same call. It is the `Rc<ChunkMutInnerSharedState>` that
 //!   `SampleMutUninit::new` creates through `ChunkMutSharedState::new`
@@ -24,9 +25,9 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
 
 use iceoryx2::prelude::*;
-use messages::ports::{ControllerPorts, DaemonPorts};
+use messages::ports::{ControllerPorts, DaemonPorts, DrivePorts};
 use messages::testing::TestEnv;
-use messages::{JointSetpoint, LoopStatus, PoseCommand};
+use messages::{JointSetpoint, JointState, LoopStatus, PoseCommand};
 
 /// What is being measured on the current thread (0 = nothing).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -39,10 +40,13 @@ enum Section {
     PublishCommand,
     ReceiveSetpoints,
     LatestStatus,
+    LatestState,
+    PublishState,
+    DriveReceiveSetpoints,
     Other,
 }
 
-const SECTIONS: usize = 8;
+const SECTIONS: usize = 11;
 const NAMES: [&str; SECTIONS] = [
     "off",
     "daemon latest_command",
@@ -51,6 +55,9 @@ const NAMES: [&str; SECTIONS] = [
     "client publish_command",
     "client receive_setpoints",
     "client latest_status",
+    "daemon latest_state",
+    "drive publish_state",
+    "drive receive_setpoints",
     "other",
 ];
 
@@ -194,6 +201,39 @@ fn after_warm_up_receives_never_allocate_and_each_send_takes_one_transient_block
         assert_eq!(allocs(s), N, "{}: allocations", NAMES[s as usize]);
         assert_eq!(frees(s), N, "{}: frees", NAMES[s as usize]);
     }
+}
+
+#[test]
+fn after_warm_up_the_state_receive_and_the_drive_receive_never_allocate_and_publish_state_takes_one_block() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let env = TestEnv::new("noalloc_drive");
+    let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
+    let mut drive = DrivePorts::open(&env.config("drive")).unwrap();
+    let mut cycle = |seq: u64| {
+        let state = JointState { seq, valid: JointState::VALID_POSITIONS, ..JointState::default() };
+        measured(Section::PublishState, || drive.publish_state(&state)).unwrap();
+        let got = measured(Section::LatestState, || daemon.latest_state()).unwrap();
+        assert_eq!(got.map(|s| s.seq), Some(seq));
+        let sp = JointSetpoint { seq, ..JointSetpoint::default() };
+        measured(Section::Other, || daemon.publish_setpoint(&sp)).unwrap();
+        let mut last = 0;
+        let n =
+            measured(Section::DriveReceiveSetpoints, || drive.receive_setpoints(|s| last = s.seq)).unwrap();
+        assert_eq!((n, last), (1, seq));
+    };
+    for seq in 1..=100 {
+        cycle(seq);
+    }
+    reset();
+    const N: u64 = 10_000;
+    for seq in 101..=100 + N {
+        cycle(seq);
+    }
+    report("drive steady state", N);
+    assert_eq!(allocs(Section::LatestState), 0, "latest_state allocated");
+    assert_eq!(allocs(Section::DriveReceiveSetpoints), 0, "the drive's receive_setpoints allocated");
+    assert_eq!(allocs(Section::PublishState), N, "publish_state: allocations");
+    assert_eq!(frees(Section::PublishState), N, "publish_state: frees");
 }
 
 #[test]

@@ -1,5 +1,6 @@
-//! `DaemonPorts` and `ControllerPorts` through real iceoryx2 in one process: round trips,
-//! newest-command semantics, exclusivity errors, start-up order and QoS compatibility.
+//! `DaemonPorts`, `ControllerPorts` and `DrivePorts` through real iceoryx2 in one process:
+//! round trips, newest-command and newest-state semantics, exclusivity errors, start-up order
+//! and QoS compatibility.
 //!
 //! Every test has its own service prefix and iceoryx2 prefix (`io_support::TestEnv`), whose
 //! files are removed at teardown.
@@ -8,10 +9,10 @@ use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 
 use iceoryx2::prelude::*;
-use messages::ports::{ControllerPorts, DaemonPorts, OpenError};
+use messages::ports::{ControllerPorts, DaemonPorts, DrivePorts, OpenError};
 use messages::qos::Qos;
 use messages::testing::{leftover_iceoryx_files, TestEnv};
-use messages::{JointSetpoint, LoopStatus, PoseCommand, SetpointStatus};
+use messages::{JointSetpoint, JointState, LoopStatus, PoseCommand, SetpointStatus};
 
 fn command(seq: u64) -> PoseCommand {
     PoseCommand {
@@ -19,6 +20,36 @@ fn command(seq: u64) -> PoseCommand {
         stamp_ns: 1_000 + seq,
         position_m: [0.1 * seq as f64, 0.2, 0.3],
         ..PoseCommand::default()
+    }
+}
+
+fn state(seq: u64) -> JointState {
+    JointState {
+        seq,
+        stamp_ns: 5_000 + seq,
+        positions: [0.01 * seq as f64, -0.2, 0.3, 0.4, -0.5, 0.6],
+        velocities: [0.1, 0.0, -0.1, 0.0, 0.2, 0.0],
+        valid: JointState::VALID_POSITIONS | JointState::VALID_VELOCITIES,
+        _reserved: 0,
+    }
+}
+
+fn setpoint(seq: u64) -> JointSetpoint {
+    JointSetpoint {
+        seq,
+        stamp_ns: 1_000_000 * seq,
+        published_ns: 1_000_000 * seq + 42_000,
+        command_seq: 7,
+        command_stamp_ns: 1_007,
+        positions: [0.1, 0.2, 0.3, 0.4, 0.5, 0.1 * seq as f64],
+        velocities: [1.0, -1.0, 0.5, 0.0, 0.0, 0.25],
+        accelerations: [0.0, 2.0, 0.0, -3.0, 0.0, 0.0],
+        cpe_m: 1e-7,
+        det_j: 0.3,
+        status: SetpointStatus::Tracking.as_u32(),
+        branch: 1,
+        iterations: 3,
+        flags: JointSetpoint::FLAG_MOTION_LIMITED | JointSetpoint::FLAG_STOPPING,
     }
 }
 
@@ -33,17 +64,7 @@ fn commands_setpoints_and_status_round_trip() {
     assert_eq!(daemon.latest_command().unwrap(), Some(command(7)));
     assert_eq!(daemon.latest_command().unwrap(), None, "drained");
 
-    let sp = JointSetpoint {
-        seq: 1,
-        stamp_ns: 42,
-        command_seq: 7,
-        command_stamp_ns: 1_007,
-        joints: [0.1, 0.2, 0.3, 0.4, 0.5, 0.6],
-        status: SetpointStatus::Tracking.as_u32(),
-        branch: 1,
-        iterations: 3,
-        ..JointSetpoint::default()
-    };
+    let sp = setpoint(1);
     daemon.publish_setpoint(&sp).unwrap();
     let mut got = Vec::new();
     assert_eq!(client.receive_setpoints(|s| got.push(*s)).unwrap(), 1);
@@ -97,6 +118,111 @@ fn setpoints_arrive_in_order_up_to_the_subscriber_buffer() {
 }
 
 #[test]
+fn joint_states_reach_the_daemon_and_latest_state_returns_the_newest() {
+    let env = TestEnv::new("state");
+    let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
+    let mut drive = DrivePorts::open(&env.config("drive")).unwrap();
+    assert_eq!(daemon.state_publishers(), 1);
+
+    assert_eq!(daemon.latest_state().unwrap(), None);
+    drive.publish_state(&state(1)).unwrap();
+    assert_eq!(daemon.latest_state().unwrap(), Some(state(1)), "every field arrives");
+    assert_eq!(daemon.latest_state().unwrap(), None, "drained");
+
+    for seq in 2..=4 {
+        drive.publish_state(&state(seq)).unwrap();
+    }
+    assert_eq!(daemon.latest_state().unwrap(), Some(state(4)));
+    // More than the buffer holds: safe overflow drops the oldest, the newest survives.
+    let n = Qos::STATE.subscriber_max_buffer_size as u64;
+    for seq in 10..=10 + 5 * n {
+        drive.publish_state(&state(seq)).unwrap();
+    }
+    assert_eq!(daemon.latest_state().unwrap(), Some(state(10 + 5 * n)));
+    assert_eq!(daemon.latest_state().unwrap(), None);
+}
+
+#[test]
+fn a_drive_receives_every_setpoint_in_order_beside_a_controller() {
+    let env = TestEnv::new("drive");
+    let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
+    let mut drive = DrivePorts::open(&env.config("drive")).unwrap();
+    let mut client = ControllerPorts::open(&env.config("ctl")).unwrap();
+    assert_eq!(daemon.setpoint_subscribers(), 2);
+
+    for seq in 1..=5 {
+        daemon.publish_setpoint(&setpoint(seq)).unwrap();
+    }
+    let mut at_drive = Vec::new();
+    assert_eq!(drive.receive_setpoints(|s| at_drive.push(*s)).unwrap(), 5);
+    assert_eq!(at_drive, (1..=5).map(setpoint).collect::<Vec<_>>(), "every field, in order");
+    assert_eq!(drive.receive_setpoints(|_| {}).unwrap(), 0, "drained");
+    let mut at_client = Vec::new();
+    client.receive_setpoints(|s| at_client.push(s.seq)).unwrap();
+    assert_eq!(at_client, [1, 2, 3, 4, 5], "the controller gets its own copy");
+    assert_eq!(drive.setpoint_publisher_pid(), Some(std::process::id() as i32));
+}
+
+#[test]
+fn a_drive_started_before_the_daemon_hands_it_the_last_state() {
+    let env = TestEnv::new("drive_early");
+    let mut drive = DrivePorts::open(&env.config("drive")).unwrap();
+    drive.publish_state(&state(1)).unwrap();
+    let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
+    // History 1, delivered when the publisher next updates its connections.
+    drive.update_connections();
+    assert_eq!(daemon.latest_state().unwrap(), Some(state(1)));
+    daemon.publish_setpoint(&setpoint(1)).unwrap();
+    assert_eq!(drive.receive_setpoints(|_| {}).unwrap(), 1);
+}
+
+#[test]
+fn a_second_drive_gets_state_topic_busy_naming_the_service() {
+    let env = TestEnv::new("drive_busy");
+    let _first = DrivePorts::open(&env.config("drive")).unwrap();
+    let err = DrivePorts::open(&env.config("drive2")).unwrap_err();
+    match &err {
+        OpenError::StateTopicBusy { service, holder_pid } => {
+            assert_eq!(service, &env.names.state);
+            assert_eq!(*holder_pid, Some(std::process::id() as i32));
+        }
+        other => panic!("expected StateTopicBusy, got {other:?}"),
+    }
+    let msg = err.to_string();
+    assert!(msg.contains(&env.names.state), "{msg}");
+    assert!(msg.contains("another robot driver"), "{msg}");
+    // The daemon and a controller are not drives: they open beside it.
+    let _daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
+    let _client = ControllerPorts::open(&env.config("ctl")).unwrap();
+}
+
+#[test]
+fn a_state_service_admitting_two_publishers_is_refused() {
+    let env = TestEnv::new("state_twopub");
+    let node = NodeBuilder::new().config(&env.iceoryx_config()).create::<ipc::Service>().unwrap();
+    let q = Qos::STATE;
+    let _foreign = node
+        .service_builder(&env.names.state.as_str().try_into().unwrap())
+        .publish_subscribe::<JointState>()
+        .max_publishers(2)
+        .max_subscribers(q.max_subscribers)
+        .max_nodes(q.max_nodes)
+        .history_size(q.history_size)
+        .subscriber_max_buffer_size(q.subscriber_max_buffer_size)
+        .subscriber_max_borrowed_samples(q.subscriber_max_borrowed_samples)
+        .enable_safe_overflow(q.enable_safe_overflow)
+        .create()
+        .unwrap();
+    match DrivePorts::open(&env.config("drive")).unwrap_err() {
+        OpenError::IncompatibleQos { service, setting, required, found } => {
+            assert_eq!(service, env.names.state);
+            assert_eq!((setting, required, found), ("max_publishers", 1, 2))
+        }
+        other => panic!("expected IncompatibleQos, got {other:?}"),
+    }
+}
+
+#[test]
 fn a_second_controller_gets_command_topic_busy_naming_the_service() {
     let env = TestEnv::new("busy");
     let _first = ControllerPorts::open(&env.config("ctl")).unwrap();
@@ -142,7 +268,7 @@ fn a_controller_started_before_the_daemon_connects_once_it_runs() {
     assert_eq!(daemon.latest_command().unwrap(), Some(command(1)));
     client.publish_command(&command(2)).unwrap();
     assert_eq!(daemon.latest_command().unwrap(), Some(command(2)));
-    daemon.publish_setpoint(&JointSetpoint::default()).unwrap();
+    daemon.publish_setpoint(&setpoint(1)).unwrap();
     assert_eq!(client.receive_setpoints(|_| {}).unwrap(), 1);
 }
 
@@ -165,15 +291,24 @@ fn services_carry_the_protocol_type_names() {
     let env = TestEnv::new("names");
     let _daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
     let node = NodeBuilder::new().config(&env.iceoryx_config()).create::<ipc::Service>().unwrap();
-    let service = node
-        .service_builder(&env.names.command.as_str().try_into().unwrap())
-        .publish_subscribe::<PoseCommand>()
-        .open()
-        .unwrap();
-    let payload = service.static_config().message_type_details().payload;
-    assert_eq!(payload.type_name().to_string(), PoseCommand::TYPE_NAME);
-    assert_eq!(payload.size(), 80);
-    assert_eq!(payload.alignment(), 8);
+    let n = &env.names;
+    assert_eq!(payload_details::<PoseCommand>(&node, &n.command), (PoseCommand::TYPE_NAME.into(), 80, 8));
+    assert_eq!(
+        payload_details::<JointSetpoint>(&node, &n.setpoint),
+        (JointSetpoint::TYPE_NAME.into(), 216, 8)
+    );
+    assert_eq!(payload_details::<LoopStatus>(&node, &n.status), (LoopStatus::TYPE_NAME.into(), 176, 8));
+    assert_eq!(payload_details::<JointState>(&node, &n.state), (JointState::TYPE_NAME.into(), 120, 8));
+}
+
+/// Type name, size and alignment of the payload of an existing service, as iceoryx2 records them.
+fn payload_details<T: core::fmt::Debug + ZeroCopySend>(
+    node: &Node<ipc::Service>,
+    name: &str,
+) -> (String, usize, usize) {
+    let service = node.service_builder(&name.try_into().unwrap()).publish_subscribe::<T>().open().unwrap();
+    let payload = &service.static_config().message_type_details().payload;
+    (payload.type_name().to_string(), payload.size(), payload.alignment())
 }
 
 #[test]
@@ -283,9 +418,12 @@ fn teardown_leaves_no_files_of_the_prefix() {
         prefix = env.iox_prefix.clone();
         let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
         let mut client = ControllerPorts::open(&env.config("ctl")).unwrap();
+        let mut drive = DrivePorts::open(&env.config("drive")).unwrap();
         client.publish_command(&command(1)).unwrap();
         daemon.latest_command().unwrap();
-        drop((daemon, client));
+        drive.publish_state(&state(1)).unwrap();
+        daemon.latest_state().unwrap();
+        drop((daemon, client, drive));
     }
     assert_eq!(leftover_iceoryx_files(&prefix), Vec::<String>::new());
 }

@@ -26,7 +26,15 @@ import pytest
 
 from conftest import REPO
 import dujd_messages
-from dujd_messages import PAYLOADS, JointSetpoint, LoopStatus, PoseCommand, SetpointStatus, ctypes_layout
+from dujd_messages import (
+    PAYLOADS,
+    JointSetpoint,
+    JointState,
+    LoopStatus,
+    PoseCommand,
+    SetpointStatus,
+    ctypes_layout,
+)
 
 
 def rust_protocol() -> dict:
@@ -94,27 +102,78 @@ def test_python_mirrors_match_the_rust_layout_field_by_field(rust):
 
 def test_mirrors_are_listed_in_the_rust_order_with_the_protocol_sizes(rust):
     assert [t["type_name"] for t in rust] == [t.type_name() for t in PAYLOADS]
-    assert [(ctypes.sizeof(t), ctypes.alignment(t)) for t in PAYLOADS] == [(80, 8), (112, 8), (176, 8)]
+    assert [(ctypes.sizeof(t), ctypes.alignment(t)) for t in PAYLOADS] == [(80, 8), (216, 8), (176, 8), (120, 8)]
 
 
 def test_iceoryx2_sees_the_rust_type_names():
     # What the bindings put into the service's type details (get_type_name prefers type_name()).
-    assert [iox2.get_type_name(t) for t in (PoseCommand, JointSetpoint, LoopStatus)] == [
+    assert [iox2.get_type_name(t) for t in (PoseCommand, JointSetpoint, LoopStatus, JointState)] == [
         "dujd.PoseCommand.v1",
-        "dujd.JointSetpoint.v1",
+        "dujd.JointSetpoint.v2",
         "dujd.LoopStatus.v2",
+        "dujd.JointState.v1",
     ]
 
 
-def test_bytes_land_where_the_rust_offsets_say():
+def _field(rust: list[dict], type_name: str, field: str) -> dict:
+    t = next(t for t in rust if t["type_name"] == type_name)
+    return next(f for f in t["fields"] if f["name"] == field)
+
+
+def test_setpoint_bytes_land_where_the_rust_offsets_say(rust):
     sp = JointSetpoint()
     sp.seq = 0x0102030405060708
-    sp.joints[5] = 1.5
+    sp.published_ns = 22
+    sp.positions[5] = 1.5
+    sp.velocities[0] = -2.5
+    sp.accelerations[5] = 3.25
     sp.flags = 0xA1B2C3D4
     raw = bytes(sp)
+    assert len(raw) == 216
     assert raw[0:8] == (0x0102030405060708).to_bytes(8, "little")
-    assert raw[72:80] == bytes(ctypes.c_double(1.5))  # joints at 32, element 5 at 32 + 40
-    assert raw[108:112] == (0xA1B2C3D4).to_bytes(4, "little")
+    assert raw[16:24] == (22).to_bytes(8, "little")  # published_ns at 16
+    assert raw[80:88] == bytes(ctypes.c_double(1.5))  # positions at 40, element 5 at 40 + 40
+    assert raw[88:96] == bytes(ctypes.c_double(-2.5))  # velocities at 88
+    assert raw[176:184] == bytes(ctypes.c_double(3.25))  # accelerations at 136, element 5 at 136 + 40
+    assert raw[212:216] == (0xA1B2C3D4).to_bytes(4, "little")  # flags at 212, last
+    offsets = {n: _field(rust, "dujd.JointSetpoint.v2", n)["offset"] for n in ("published_ns", "positions", "velocities", "accelerations", "flags")}
+    assert offsets == {"published_ns": 16, "positions": 40, "velocities": 88, "accelerations": 136, "flags": 212}
+
+
+def test_joint_state_bytes_land_where_the_rust_offsets_say(rust):
+    st = JointState()
+    st.seq = 7
+    st.stamp_ns = 0x1122334455667788
+    st.positions[0] = 0.5
+    st.velocities[5] = -1.25
+    st.valid = JointState.VALID_POSITIONS | JointState.VALID_VELOCITIES
+    raw = bytes(st)
+    assert len(raw) == 120
+    assert raw[8:16] == (0x1122334455667788).to_bytes(8, "little")
+    assert raw[16:24] == bytes(ctypes.c_double(0.5))  # positions at 16
+    assert raw[104:112] == bytes(ctypes.c_double(-1.25))  # velocities at 64, element 5 at 64 + 40
+    assert raw[112:116] == (0x3F3F).to_bytes(4, "little")  # valid at 112
+    offsets = {n: _field(rust, "dujd.JointState.v1", n)["offset"] for n in ("positions", "velocities", "valid")}
+    assert offsets == {"positions": 16, "velocities": 64, "valid": 112}
+
+
+def test_joint_state_valid_bits_are_positions_0_to_5_and_velocities_8_to_13():
+    st = JointState()
+    assert not any(st.position_valid(i) or st.velocity_valid(i) for i in range(6))
+    st.valid = (1 << 2) | (1 << (8 + 4))
+    assert [i for i in range(6) if st.position_valid(i)] == [2]
+    assert [i for i in range(6) if st.velocity_valid(i)] == [4]
+    st.valid = JointState.VALID_POSITIONS | JointState.VALID_VELOCITIES
+    assert all(st.position_valid(i) and st.velocity_valid(i) for i in range(6))
+    assert not st.position_valid(6) and not st.velocity_valid(-1)
+    assert (JointState.VALID_POSITIONS, JointState.VALID_VELOCITIES) == (0x3F, 0x3F00)
+
+
+def test_flags_are_the_rust_bits():
+    assert (JointSetpoint.FLAG_MOTION_LIMITED, JointSetpoint.FLAG_POSITION_LIMITED, JointSetpoint.FLAG_STOPPING) == (1, 2, 4)
+    assert JointSetpoint.KNOWN_FLAGS == 0b111
+    assert (PoseCommand.FLAG_ALLOW_BRANCH_CHANGE, PoseCommand.KNOWN_FLAGS) == (1, 1)
+    assert not hasattr(JointSetpoint, "FLAG_VELOCITY_LIMITED"), "renamed FLAG_MOTION_LIMITED in v2"
 
 
 def test_status_codes_match_the_rust_enum():
@@ -127,8 +186,17 @@ def test_status_codes_match_the_rust_enum():
         "unreachable",
         "not-converged",
         "solving",
+        "waiting-for-state",
+        "shutting-down",
+        "following-error",
+        "state-stale",
+        "branch-change-needed",
     ]
-    assert SetpointStatus.decode(8) is None
+    assert [int(s) for s in SetpointStatus] == list(range(13))
+    assert SetpointStatus.decode(12) == SetpointStatus.BRANCH_CHANGE_NEEDED
+    assert SetpointStatus.decode(13) is None
+    assert [s for s in SetpointStatus if s.is_tracking] == [SetpointStatus.TRACKING, SetpointStatus.DAMPED]
+    assert [s for s in SetpointStatus if s.is_fault] == [SetpointStatus.FOLLOWING_ERROR, SetpointStatus.STATE_STALE]
 
 
 def test_the_comparison_reports_a_field_present_on_one_side_only():
@@ -136,15 +204,21 @@ def test_the_comparison_reports_a_field_present_on_one_side_only():
     # test does not depend on the two sides agreeing.
     base = [ctypes_layout(t) for t in PAYLOADS]
     extra = json.loads(json.dumps(base))
-    extra[1]["fields"].append({"name": "torque_limit", "offset": 112, "size": 8, "kind": "f64"})
-    extra[1]["size"] = 120
+    extra[1]["fields"].append({"name": "torque_limit", "offset": 216, "size": 8, "kind": "f64"})
+    extra[1]["size"] = 224
     assert layout_differences(base, base) == []
-    assert "dujd.JointSetpoint.v1.torque_limit: in Rust (f64 at 112), missing in Python" in layout_differences(extra, base)
-    assert "dujd.JointSetpoint.v1.torque_limit: in Python (f64 at 112), missing in Rust" in layout_differences(base, extra)
+    assert "dujd.JointSetpoint.v2.torque_limit: in Rust (f64 at 216), missing in Python" in layout_differences(extra, base)
+    assert "dujd.JointSetpoint.v2.torque_limit: in Python (f64 at 216), missing in Rust" in layout_differences(base, extra)
     swapped = json.loads(json.dumps(base))
     f = swapped[1]["fields"]
-    f[8], f[9] = {**f[9], "offset": 100}, {**f[8], "offset": 104}  # branch <-> iterations, same size
+    assert (f[11]["name"], f[12]["name"]) == ("branch", "iterations")
+    f[11], f[12] = {**f[12], "offset": 204}, {**f[11], "offset": 208}  # branch <-> iterations, same size
     assert any("field order" in d for d in layout_differences(swapped, base))
+    # The same for the joint state: velocities <-> positions, same size.
+    swapped = json.loads(json.dumps(base))
+    f = swapped[3]["fields"]
+    f[2], f[3] = {**f[3], "offset": 16}, {**f[2], "offset": 64}
+    assert any("dujd.JointState.v1: field order" in d for d in layout_differences(swapped, base))
 
 
 def test_the_python_client_requests_exactly_the_rust_qos_of_every_service(protocol):
@@ -153,6 +227,7 @@ def test_the_python_client_requests_exactly_the_rust_qos_of_every_service(protoc
         "pose_command": dujd_messages.COMMAND_QOS,
         "joint_setpoint": dujd_messages.SETPOINT_QOS,
         "loop_status": dujd_messages.STATUS_QOS,
+        "joint_state": dujd_messages.STATE_QOS,
     }
     assert rust_qos.keys() == python_qos.keys()
     for topic, qos in python_qos.items():
@@ -166,10 +241,11 @@ def test_the_python_client_requests_exactly_the_rust_qos_of_every_service(protoc
 
 def test_services_name_the_python_topics_payloads_and_publishers(protocol):
     names = dujd_messages.ServiceNames.new("p", "arm")
-    topics = [n.rsplit("/", 1)[1] for n in (names.command, names.setpoint, names.status)]
+    topics = [n.rsplit("/", 1)[1] for n in (names.command, names.setpoint, names.status, names.state)]
+    assert topics == ["pose_command", "joint_setpoint", "loop_status", "joint_state"]
     assert [s["topic"] for s in protocol["services"]] == topics
     assert [s["type_name"] for s in protocol["services"]] == [t.type_name() for t in PAYLOADS]
-    assert [s["publisher"] for s in protocol["services"]] == ["controller", "daemon", "daemon"]
+    assert [s["publisher"] for s in protocol["services"]] == ["controller", "daemon", "daemon", "driver"]
     for s in protocol["services"]:
         assert s["qos"]["max_publishers"] == 1, s["topic"]
 

@@ -1,4 +1,5 @@
-"""Round trip against a real daemon: Python pose commands in, Rust joint setpoints out.
+"""Round trip against a real daemon: Python pose commands in, Rust joint setpoints out, and a
+Python robot driver on the same daemon (joint state out, setpoints in).
 
 Each test starts its own ``dujd run`` with a unique service prefix and a unique iceoryx2
 ``global.prefix`` (so concurrent runs and other tests cannot see it), a bounded ``--duration``
@@ -10,18 +11,20 @@ machine gives it, and only setpoints the daemon marks as tracking and unclamped 
 from __future__ import annotations
 
 import glob
+import math
 import json
 import os
 import signal
 import subprocess
+import time
 import uuid
 from pathlib import Path
 
 import pytest
 
 from conftest import REPO
-from dujd_client import CommandTopicBusy, DujdClient, Fk
-from dujd_messages import SetpointStatus
+from dujd_client import CommandTopicBusy, DujdClient, DujdDrive, Fk, StateTopicBusy, _copy, _open_topic
+from dujd_messages import STATE_QOS, JointState, SetpointStatus
 from track_circle import track_circle
 
 CONFIG = REPO / "config" / "articulated-fts.toml"
@@ -62,6 +65,9 @@ class Daemon:
 
     def client(self) -> DujdClient:
         return DujdClient(self.service_prefix, MANIPULATOR, iceoryx_prefix=self.iceoryx_prefix, node_name="pytest_client")
+
+    def drive(self, node_name: str = "pytest_drive") -> DujdDrive:
+        return DujdDrive(self.service_prefix, MANIPULATOR, iceoryx_prefix=self.iceoryx_prefix, node_name=node_name)
 
     def stderr(self) -> str:
         self._stderr.flush()
@@ -152,7 +158,7 @@ def test_the_daemon_answers_a_malformed_command_with_rejected_and_holds(daemon):
         answer = client.wait_for_answer(bad, timeout_s=5.0)
         assert answer is not None and answer.command_seq == bad.seq
         assert SetpointStatus.decode(answer.status) == SetpointStatus.REJECTED
-        assert list(answer.joints) == list(first.joints), "a rejected command must not move the arm"
+        assert list(answer.positions) == list(first.positions), "a rejected command must not move the arm"
 
 
 def test_a_second_python_controller_is_refused(daemon):
@@ -165,12 +171,13 @@ def test_a_second_python_controller_is_refused(daemon):
         again.publish_pose([0.64, 0.31, 0.60], [-0.2244, -0.5488, 0.5410, 0.5964])
 
 
-def test_the_daemon_opens_services_a_python_client_created_first(unstarted_daemon):
-    # The client creates all three services, so they carry the QoS the Python side requested;
-    # the daemon refuses anything but its own (IncompatibleQos / OpenService), so this passes
-    # only if the QoS dujd_messages reads from dujd_protocol.json equal messages::qos.
+def test_the_daemon_opens_services_a_python_client_and_drive_created_first(unstarted_daemon):
+    # The client creates three services and the drive the fourth (joint_state), so they carry
+    # the QoS and payload types the Python side requested; the daemon refuses anything but its
+    # own (IncompatibleQos / OpenService), so this passes only if the QoS dujd_messages reads
+    # from dujd_protocol.json equal messages::qos and the mirrors' type names and sizes match.
     d = unstarted_daemon
-    with d.client() as client:
+    with d.client() as client, d.drive():
         assert client.setpoint_publishers() == 0
         d.start()
         first = client.wait_for_setpoint(10.0)
@@ -178,3 +185,47 @@ def test_the_daemon_opens_services_a_python_client_created_first(unstarted_daemo
         assert client.setpoint_publishers() == 1
         assert d.proc.poll() is None, d.stderr()
 
+
+
+def test_a_python_drive_receives_v2_setpoints_on_the_period_grid_and_publishes_state(daemon):
+    period_ns = 1_000_000  # config/articulated-fts.toml: 1 kHz
+    with daemon.client() as client:
+        # The daemon runs (and has created joint_state) before the drive opens it.
+        assert client.wait_for_setpoint(10.0) is not None, daemon.stderr()
+        with daemon.drive() as drive:
+            assert drive.setpoint_publishers() == 1
+            received = []
+            end = time.monotonic() + 5.0
+            while len(received) < 200 and time.monotonic() < end:
+                received.extend(drive.receive_setpoints())
+                time.sleep(0.005)
+            assert len(received) >= 50, f"{len(received)} setpoints at the drive; dujd stderr:\n{daemon.stderr()}"
+            for sp in received:
+                assert 0 < sp.stamp_ns <= sp.published_ns, (sp.seq, sp.stamp_ns, sp.published_ns)
+                assert all(map(math.isfinite, [*sp.positions, *sp.velocities, *sp.accelerations])), sp.seq
+                assert SetpointStatus.decode(sp.status) is not None, sp.status
+            # stamp_ns is the tick's nominal time: consecutive stamps lie whole periods apart.
+            for a, b in zip(received, received[1:]):
+                if b.seq == a.seq + 1:
+                    assert b.stamp_ns > a.stamp_ns and (b.stamp_ns - a.stamp_ns) % period_ns == 0, (a.seq, a.stamp_ns, b.stamp_ns)
+
+            # What the drive publishes arrives as the Rust layout says, on the daemon's service.
+            service = _open_topic(drive.node, drive.names.state, JointState, STATE_QOS)
+            monitor = service.subscriber_builder().buffer_size(STATE_QOS.subscriber_max_buffer_size).create()
+            sent = drive.publish_state([0.1, 0.2, 0.3, 0.4, 0.5, 0.6], [0.0, -0.1, 0.0, 0.0, 0.0, 0.25])
+            got = None
+            end = time.monotonic() + 5.0
+            while got is None and time.monotonic() < end:
+                sample = monitor.receive()
+                if sample is not None:
+                    got = _copy(sample, JointState)
+                else:
+                    time.sleep(0.001)
+            monitor.delete()
+            assert got is not None, "the monitor got no joint state"
+            assert bytes(got) == bytes(sent)
+            assert got.valid == JointState.VALID_POSITIONS | JointState.VALID_VELOCITIES and got.seq == 1
+
+            with pytest.raises(StateTopicBusy, match="another robot driver"):
+                daemon.drive(node_name="second_drive")
+    assert daemon.proc.poll() is None, daemon.stderr()
