@@ -1,0 +1,110 @@
+//! Step response and stop time.
+
+// Per-joint quantities live in parallel arrays indexed by joint.
+#![allow(clippy::needless_range_loop)]
+
+mod common;
+
+use common::*;
+use otg::DOF;
+
+/// Arrival time (error < 1e-6 rad and at rest), overshoot, velocity sign changes (all, and
+/// those between speeds above 1e-12 rad/s), worst |FD j|/J.
+fn step(dt: f64, dist: f64, v: f64, a: f64, j: f64, range: f64) -> (f64, f64, (usize, usize), f64) {
+    let lim = limits(v, a, j, -range, range);
+    let mut g = generator(lim, dt);
+    let start = *g.state();
+    let mut ck = Checker::new(lim, dt, &start);
+    let target = [dist; DOF];
+    let mut arrival = None;
+    let mut overshoot = 0.0f64;
+    let mut sign_changes = 0;
+    let mut last_sign = 0.0;
+    let mut big_changes = 0;
+    let mut last_big = 0.0;
+    for k in 1..=((10.0 / dt) as usize) {
+        let s = *g.track(&target);
+        ck.push(&s).unwrap();
+        let p = s.position[0];
+        overshoot = overshoot.max(p - dist);
+        let sg = s.velocity[0].signum() * (s.velocity[0] != 0.0) as i32 as f64;
+        if sg != 0.0 {
+            if last_sign != 0.0 && sg != last_sign {
+                sign_changes += 1;
+            }
+            last_sign = sg;
+        }
+        if s.velocity[0].abs() > 1e-12 {
+            if last_big != 0.0 && sg != last_big {
+                big_changes += 1;
+            }
+            last_big = sg;
+        }
+        if arrival.is_none() && (p - dist).abs() < 1e-6 && g.at_rest() {
+            arrival = Some(k as f64 * dt);
+        }
+        if arrival.is_some() && k as f64 * dt > arrival.unwrap() + 1.0 {
+            break;
+        }
+    }
+    let t = arrival.expect("arrives");
+    (t, overshoot, (sign_changes, big_changes), ck.worst[2])
+}
+
+#[test]
+fn step_of_one_rad_arrives_near_time_optimal_without_overshoot() {
+    for dt in [1e-3, 1e-4] {
+        let (t, over, changes, wj) = step(dt, 1.0, 3.0, 10.0, 100.0, 3.0);
+        let opt = optimal_rest_to_rest(1.0, 3.0, 10.0, 100.0);
+        eprintln!(
+            "dt {dt}: arrival {t} s, optimum {opt} s, ratio {:.5}, overshoot {over:e} rad, velocity sign changes {} ({} above 1e-12 rad/s), worst |FD j|/J {wj:.9}",
+            t / opt,
+            changes.0,
+            changes.1
+        );
+        assert!(t <= 1.3 * opt);
+        assert!(over <= 1e-6);
+        assert!(changes.0 <= 1 && changes.1 == 0);
+    }
+}
+
+/// Ticks of `stop` from (v, a) until at rest.
+fn stop_ticks(dt: f64, v: f64, a: f64, lim: [otg::JointLimits; DOF]) -> (usize, f64) {
+    let mut g = generator(lim, dt);
+    let mut s = *g.state();
+    s.velocity = [v; DOF];
+    s.acceleration = [a; DOF];
+    let clamped = g.reset(s);
+    assert!(!clamped, "start state inside the safe set");
+    let bound = g.stop_time_bound_s();
+    let mut ck = Checker::new(lim, dt, &s);
+    for k in 1..10_000_000 {
+        let s = *g.stop();
+        ck.push(&s).unwrap();
+        if g.at_rest() {
+            for _ in 0..10 {
+                let s2 = *g.stop();
+                assert_eq!(s2, s, "stays at rest");
+            }
+            return (k, bound);
+        }
+    }
+    unreachable!()
+}
+
+#[test]
+fn stop_from_full_speed_takes_the_continuous_optimum_within_two_ticks_and_half_a_percent() {
+    for (v, a, j) in
+        [(3.0, 10.0, 100.0), (3.0, 4.0, 100.0), (5.0, 50.0, 1000.0), (0.5, 1.0, 10.0), (0.5, 50.0, 10.0)]
+    {
+        for dt in [1e-3, 1e-4] {
+            let lim = limits(v, a, j, f64::NEG_INFINITY, f64::INFINITY);
+            let (n, bound) = stop_ticks(dt, v * (1.0 - 1e-6), 0.0, lim);
+            let opt = optimal_stop(v, a, j);
+            let t = n as f64 * dt;
+            eprintln!("v{v} a{a} j{j} dt {dt}: stop {t} s ({n} ticks), optimum {opt} s, ratio {:.6}, excess {:.2} ticks, bound {bound} s", t / opt, (t - opt) / dt);
+            assert!(t <= opt * 1.005 + 2.0 * dt, "{t} vs {opt}");
+            assert!(bound >= t);
+        }
+    }
+}
