@@ -1,16 +1,45 @@
-//! One tick of the controller, pure: given the workspace, the time and the newest command (if
-//! one arrived), produce the setpoint to publish. No I/O, no clock, no allocation, no locks:
-//! the run loop wraps it, and tests drive it directly.
+//! One tick of the controller, pure: given the workspace, the time, the newest command and the
+//! newest joint state (if they arrived), produce the setpoint to publish. No I/O, no clock, no
+//! allocation, no locks: the run loop wraps it, and tests drive it directly.
 //!
-//! Per tick: validate the command (finite, unit quaternion within tolerance) → solve the branch
-//! followed last tick with the bounded Position/Orientation Iteration (the fast path) → if that
-//! fails or jumps, the full solve of every branch, as a resumable [`SolveJob`] → take the
-//! converged solution nearest the previous setpoint (revolute joints unwrapped to the
-//! 2π-equivalent nearest it) → if `|det J|` there is below the threshold, move by the damped
-//! least-squares step from the previous setpoint instead → clamp to the position limits, then
-//! scale the whole step by one factor so no joint exceeds its velocity limit (the direction is
-//! kept). When the command is stale, rejected or unreachable, the last good setpoint is held and
-//! the status says why.
+//! Per tick, two stages:
+//!
+//! 1. **Where the arm should be** (the IK target). Validate the command (finite, unit quaternion
+//!    within tolerance, known flags) → solve the branch followed last tick with the bounded
+//!    Position/Orientation Iteration (the fast path) → if that fails or jumps, the full solve of
+//!    every branch, as a resumable [`SolveJob`] → take the converged solution of the branch the
+//!    arm is on (see *Branch policy*), revolute joints unwrapped to the 2π-equivalent nearest the
+//!    arm → if `|det J|` there is below the threshold, the damped least-squares step from the
+//!    arm instead → clamp to the position limits.
+//! 2. **How it gets there** ([`otg::Generator`]): one tick of the jerk-limited trajectory
+//!    generator toward that target. The published positions, velocities and accelerations are
+//!    the generator's state, sampled at the tick's nominal time, so velocity, acceleration,
+//!    jerk and position limits hold in the stream itself, whatever the targets do. When there is
+//!    no target to follow — the command is stale, rejected or unreachable, the full solve is
+//!    still running, the pose needs another branch, the drive faulted, or the daemon is shutting
+//!    down — the generator makes a controlled, time-optimal stop instead (never a hold from
+//!    speed in one tick), and the status names the cause; [`JointSetpoint::FLAG_STOPPING`] is
+//!    set until the arm is at rest.
+//!
+//! # Start and the drive
+//!
+//! With `loop.start-from = "home"` the generator starts at rest at `loop.home`. With `"state"`
+//! (the default) nothing is published until a fresh, valid joint state has arrived
+//! ([`SetpointStatus::WaitingForState`]); the first setpoint is that state, exactly, at rest.
+//! From then on a stale state ([`SetpointStatus::StateStale`]) or a following error beyond
+//! `[following-error]` ([`SetpointStatus::FollowingError`]) is a fault: a controlled stop,
+//! latched until the arm is at rest and the drive is fresh and following again (see
+//! [`crate::drive`]).
+//!
+//! # Branch policy
+//!
+//! The first solve takes the converged solution nearest to the arm, and its branch (arm branch
+//! and wrist row) is kept from then on: later full solves take that branch's solution. A pose
+//! the branch cannot reach (another branch can) is not tracked: the arm stops with
+//! [`SetpointStatus::BranchChangeNeeded`]. A command with [`PoseCommand::FLAG_ALLOW_BRANCH_CHANGE`]
+//! lets the daemon take the nearest converged solution of any branch instead (a branch change
+//! is a large joint motion for a small pose change; the generator still keeps it within the
+//! limits).
 //!
 //! # The tick never waits on a slow solve
 //!
@@ -18,17 +47,21 @@
 //! most) while the caller's budget check says yes (the run loop reads the clock against the
 //! wake plus `solver.tick-budget-us` less a reserve, see `run::solve_window_end`; tests pass a
 //! mock), always at least one unit so that a job progresses even when the budget is gone
-//! before it starts. An unfinished job holds the
-//! last setpoint with status [`SetpointStatus::Solving`] and goes on next tick; a command with a
-//! different pose restarts it (the same pose re-sent under a newer seq continues it). The
-//! controller counts the ticks that ran out of budget and the solves that took more than one
-//! tick, and reports each of those in [`Decision::solve`] for the deadline log.
+//! before it starts. An unfinished job stops the arm with status [`SetpointStatus::Solving`]
+//! and goes on next tick; a command with a different pose restarts it (the same pose re-sent
+//! under a newer seq continues it). The controller counts the ticks that ran out of budget and
+//! the solves that took more than one tick, and reports each of those in [`Decision::solve`]
+//! for the deadline log.
 
 use kinematics::dls::damped_step;
-use kinematics::{jacobian_det, DampingSchedule, Joints, Manipulator, Method, Pose, SolveJob, Solver};
-use messages::{JointSetpoint, PoseCommand, SetpointStatus};
+use kinematics::{
+    jacobian_det, Branch, DampingSchedule, Joints, Manipulator, Method, Pose, SolveJob, Solver,
+};
+use messages::{JointSetpoint, JointState, PoseCommand, SetpointStatus};
+use otg::{Generator, MotionState};
 
-use crate::config::Config;
+use crate::config::{Config, StartFrom};
+use crate::drive::{DriveMonitor, StateRejection};
 
 /// Squared joint-space distance (rad², angles modulo 2π) from the previous setpoint, or from the
 /// previous solution of the branch, within which the tracked branch's
@@ -49,6 +82,8 @@ pub enum Rejection {
     NonFiniteQuaternion,
     /// Quaternion norm outside 1 ± tolerance (a zero quaternion included).
     QuaternionNorm,
+    /// A `flags` bit this protocol version does not define.
+    UnknownFlags,
 }
 
 impl Rejection {
@@ -58,6 +93,7 @@ impl Rejection {
             Rejection::NonFinitePosition => "non-finite position",
             Rejection::NonFiniteQuaternion => "non-finite quaternion",
             Rejection::QuaternionNorm => "quaternion norm not 1 within tolerance",
+            Rejection::UnknownFlags => "unknown flag bits",
         }
     }
 }
@@ -83,6 +119,14 @@ pub struct Counters {
     pub superseded_solves: u64,
     /// The most ticks a completed full solve took.
     pub longest_solve_ticks: u32,
+    /// Joint states rejected as unusable.
+    pub rejected_states: u64,
+    /// The last joint-state rejection's reason.
+    pub last_state_rejection: Option<StateRejection>,
+    /// Drive faults (stale state, following error) begun.
+    pub drive_faults: u64,
+    /// Poses that needed a branch change the command did not allow (counted once per command).
+    pub branch_changes_refused: u64,
 }
 
 /// A full solve that did not fit in one tick, for the deadline log.
@@ -103,6 +147,27 @@ struct Running {
     ticks: u32,
 }
 
+/// The command being followed.
+#[derive(Debug, Clone, Copy)]
+struct Target {
+    pose: Pose,
+    seq: u64,
+    stamp_ns: u64,
+    /// Daemon time it arrived.
+    received_ns: u64,
+    /// It allows a branch change.
+    allow_branch_change: bool,
+}
+
+/// What stage 1 of a tick found (module docs).
+#[derive(Debug, Clone, Copy)]
+enum Aim {
+    /// Follow these joints.
+    Follow { joints: Joints, status: SetpointStatus, flags: u32, branch: u32, iterations: u32 },
+    /// Stop, for this reason; `cpe_m` as the status reports it.
+    Stop { status: SetpointStatus, cpe_m: f64 },
+}
+
 /// The controller's state and preallocated workspace.
 #[derive(Debug)]
 pub struct Controller {
@@ -112,60 +177,107 @@ pub struct Controller {
     /// `Some` while `job` is unfinished.
     running: Option<Running>,
     damping: DampingSchedule,
-    velocity_limits: [f64; 6],
-    period_s: f64,
     stale_timeout_ns: u64,
     quaternion_tolerance: f64,
-    /// The last published joints.
-    setpoint: Joints,
-    /// The command being followed: pose, seq, stamp, when received (daemon clock).
-    target: Option<(Pose, u64, u64, u64)>,
-    /// The newest command was rejected: its seq and stamp (holding until a good one arrives).
+    /// The trajectory generator: its state is the published setpoint.
+    motion: Generator,
+    /// `None` with `start-from = "home"`.
+    drive: Option<DriveMonitor>,
+    /// The generator has a start state (always with `home`; after the first fresh state with
+    /// `state`).
+    started: bool,
+    /// A drive fault being stopped for (latched; see the module docs).
+    fault: Option<SetpointStatus>,
+    /// The command being followed.
+    target: Option<Target>,
+    /// The newest command was rejected: its seq and stamp (stopping until a good one arrives).
     rejected: Option<(u64, u64)>,
     /// The branch the last setpoint followed: solved first next tick (all only if it fails).
-    tracked: Option<kinematics::Branch>,
+    tracked: Option<Branch>,
+    /// The branch the arm is on, kept across full solves (branch policy).
+    branch: Option<Branch>,
     /// The IK solution that branch gave last tick (before damping and limits): while the
-    /// setpoint is still moving toward a far target under the velocity limit, the tracked
-    /// solution stays where it was, far from the setpoint.
+    /// generator is still moving toward a far target, the tracked solution stays where it was,
+    /// far from the setpoint.
     solution: Option<Joints>,
     /// Seq of the last command counted as unreachable (count once per command).
     unreachable_seq: Option<u64>,
+    /// Seq of the last command counted as needing a branch change.
+    branch_refused_seq: Option<u64>,
+    /// A slow or superseded solve to report with this tick's decision.
+    pending_solve: Option<SolveEvent>,
     counters: Counters,
 }
 
 /// What a tick decided, before sequence numbers and stamps are added.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Decision {
-    /// The setpoint (seq and stamp_ns left 0 for the caller).
+    /// The setpoint (seq, stamp_ns and published_ns left 0 for the caller).
     pub setpoint: JointSetpoint,
     /// The status.
     pub status: SetpointStatus,
+    /// Whether to publish it: `false` only while waiting for the first joint state.
+    pub publish: bool,
     /// A full solve that completed after more than one tick, or was abandoned, this tick.
     pub solve: Option<SolveEvent>,
 }
 
+/// Per-joint generator limits from the validated config.
+pub fn generator_limits(config: &Config) -> [otg::JointLimits; 6] {
+    let m = &config.motion_limits;
+    let limits = config.manipulator.limits();
+    std::array::from_fn(|i| otg::JointLimits {
+        velocity: m.velocity[i],
+        acceleration: m.acceleration[i],
+        jerk: m.jerk[i],
+        min: limits.0[i].min,
+        max: limits.0[i].max,
+    })
+}
+
 impl Controller {
-    /// Builds everything once, from a validated configuration.
-    pub fn new(config: &Config) -> Self {
-        let mut home = config.control_loop.home;
-        config.manipulator.wrap_into_limits(&mut home, 1e-9);
-        Self {
+    /// Builds everything once, from a validated configuration. Fails when the generator refuses
+    /// the limits (see [`otg::Generator::new`]).
+    pub fn new(config: &Config) -> Result<Self, otg::LimitsError> {
+        let period_s = config.control_loop.period_ns as f64 * 1e-9;
+        let mut motion = Generator::new(generator_limits(config), period_s)?;
+        let (drive, started) = match config.control_loop.start_from {
+            StartFrom::Home => {
+                let mut home = config.control_loop.home;
+                config.manipulator.wrap_into_limits(&mut home, 1e-9);
+                motion.reset(MotionState { position: home.into(), ..MotionState::default() });
+                (None, true)
+            }
+            StartFrom::State => (
+                Some(DriveMonitor::new(
+                    config.manipulator,
+                    config.control_loop.state_timeout_ns,
+                    config.following_error,
+                )),
+                false,
+            ),
+        };
+        Ok(Self {
             solver: config.solver(),
             job: SolveJob::default(),
             running: None,
             damping: config.damping,
-            velocity_limits: config.motion_limits.velocity,
-            period_s: config.control_loop.period_ns as f64 * 1e-9,
             stale_timeout_ns: config.control_loop.stale_timeout_ns,
             quaternion_tolerance: config.control_loop.quaternion_tolerance,
-            setpoint: home,
+            motion,
+            drive,
+            started,
+            fault: None,
             target: None,
             rejected: None,
             tracked: None,
+            branch: None,
             solution: None,
             unreachable_seq: None,
+            branch_refused_seq: None,
+            pending_solve: None,
             counters: Counters::default(),
-        }
+        })
     }
 
     /// The manipulator.
@@ -180,7 +292,17 @@ impl Controller {
 
     /// The last setpoint's joints.
     pub fn joints(&self) -> Joints {
-        self.setpoint
+        Joints::from(self.motion.state().position)
+    }
+
+    /// Whether the arm is at rest (nothing to stop) or was never started.
+    pub fn at_rest(&self) -> bool {
+        !self.started || self.motion.at_rest()
+    }
+
+    /// An upper bound of the time a stop from the current motion takes, s.
+    pub fn stop_time_bound_s(&self) -> f64 {
+        self.motion.stop_time_bound_s()
     }
 
     /// Checks a command from outside.
@@ -195,6 +317,9 @@ impl Controller {
         if (norm - 1.0).abs() > self.quaternion_tolerance || norm.is_nan() {
             return Err(Rejection::QuaternionNorm);
         }
+        if c.flags & !PoseCommand::KNOWN_FLAGS != 0 {
+            return Err(Rejection::UnknownFlags);
+        }
         Ok(Pose::from_quaternion(c.position_m, c.orientation_xyzw))
     }
 
@@ -203,7 +328,11 @@ impl Controller {
         self.running.is_some()
     }
 
-    /// One tick at daemon time `now_ns`, with the newest command received since the last tick.
+    /// One tick at daemon time `now_ns`, with the newest command and joint state received since
+    /// the last tick. `periods` is how many periods of the nominal grid this tick advances (1,
+    /// or more after the pacer skipped periods): the generator is sampled at the tick's nominal
+    /// time, so a late tick never compresses motion into a shorter time. `shutting_down` asks
+    /// for the controlled stop before exit.
     ///
     /// `within_budget` is asked before each unit of a full solve after the first (see the module
     /// docs); it answers whether this tick may still spend time on it. The run loop's check
@@ -211,41 +340,184 @@ impl Controller {
     pub fn tick(
         &mut self,
         now_ns: u64,
+        periods: u64,
         command: Option<&PoseCommand>,
+        state: Option<&JointState>,
+        shutting_down: bool,
         within_budget: &mut impl FnMut() -> bool,
     ) -> Decision {
-        if let Some(c) = command {
-            match self.validate(c) {
-                Ok(pose) => {
-                    self.target = Some((pose, c.seq, c.stamp_ns, now_ns));
-                    self.rejected = None;
-                }
-                Err(reason) => {
-                    self.counters.rejected += 1;
-                    self.counters.last_rejection = Some(reason);
-                    self.rejected = Some((c.seq, c.stamp_ns));
-                    // Answer the rejected command itself.
-                    return self.hold(SetpointStatus::Rejected, c.seq, c.stamp_ns, f64::NAN);
-                }
+        if let (Some(drive), Some(s)) = (self.drive.as_mut(), state) {
+            if let Err(r) = drive.receive(s, now_ns) {
+                self.counters.rejected_states += 1;
+                self.counters.last_state_rejection = Some(r);
             }
         }
-        // Until a good command follows, every tick answers the newest (rejected) command.
-        if let Some((seq, stamp)) = self.rejected {
-            return self.hold(SetpointStatus::Rejected, seq, stamp, f64::NAN);
+        if !self.started {
+            let Some(fresh) = self.drive.as_ref().and_then(|d| d.fresh(now_ns)) else {
+                // Commands are taken (and checked) meanwhile; nothing moves.
+                if let Some(c) = command {
+                    self.take_command(c, now_ns);
+                }
+                return self.waiting_for_state();
+            };
+            self.motion.reset(MotionState { position: fresh.positions, ..MotionState::default() });
+            self.started = true;
         }
-        let Some((target, seq, stamp, received_ns)) = self.target else {
-            return self.hold(SetpointStatus::Waiting, 0, 0, f64::NAN);
+        let aim = self.aim(now_ns, command, shutting_down, within_budget);
+        let (status, cpe_override) = match aim {
+            Aim::Follow { joints, .. } => {
+                let target: [f64; 6] = joints.into();
+                for _ in 0..periods.max(1) {
+                    self.motion.track(&target);
+                }
+                (None, None)
+            }
+            Aim::Stop { status, cpe_m } => {
+                for _ in 0..periods.max(1) {
+                    self.motion.stop();
+                }
+                (Some(status), Some(cpe_m))
+            }
         };
-        if now_ns.saturating_sub(received_ns) > self.stale_timeout_ns {
-            self.counters.stale_ticks += 1;
-            return self.hold(SetpointStatus::HoldingStale, seq, stamp, f64::NAN);
+        let s = *self.motion.state();
+        if let Some(d) = self.drive.as_mut() {
+            d.published(&s.position);
         }
-        let previous = self.setpoint;
-        // Fast path: the branch followed last tick, if it still converges close to the previous
-        // setpoint; otherwise every branch, and the nearest converged one.
-        let tracked =
-            self.tracked.map(|b| self.solver.solve_branch(&target, Method::PositionOrientationIteration, b));
-        let mut solve = None;
+        let m = self.solver.manipulator();
+        let q = Joints::from(s.position);
+        let det_j = jacobian_det(m, &q);
+        let (seq, stamp) = match (self.rejected, self.target) {
+            (Some(r), _) => r,
+            (None, Some(t)) => (t.seq, t.stamp_ns),
+            (None, None) => (0, 0),
+        };
+        let mut setpoint = JointSetpoint {
+            command_seq: seq,
+            command_stamp_ns: stamp,
+            positions: s.position,
+            velocities: s.velocity,
+            accelerations: s.acceleration,
+            det_j,
+            ..JointSetpoint::default()
+        };
+        let status = match aim {
+            Aim::Follow { status, flags, branch, iterations, .. } => {
+                let target = self.target.map(|t| t.pose.position).unwrap_or_default();
+                setpoint.cpe_m = (m.forward(&q).position - target).norm();
+                setpoint.branch = branch;
+                setpoint.iterations = iterations;
+                setpoint.flags = flags | if self.motion.limited() { JointSetpoint::FLAG_MOTION_LIMITED } else { 0 };
+                status
+            }
+            Aim::Stop { .. } => {
+                setpoint.cpe_m = cpe_override.unwrap_or(f64::NAN);
+                if !self.motion.at_rest() {
+                    setpoint.flags |= JointSetpoint::FLAG_STOPPING;
+                }
+                status.unwrap_or(SetpointStatus::Waiting)
+            }
+        };
+        setpoint.status = status.as_u32();
+        Decision { setpoint, status, publish: true, solve: self.pending_solve.take() }
+    }
+
+    fn waiting_for_state(&self) -> Decision {
+        let (seq, stamp) = self.target.map_or((0, 0), |t| (t.seq, t.stamp_ns));
+        let status = SetpointStatus::WaitingForState;
+        Decision {
+            setpoint: JointSetpoint {
+                command_seq: seq,
+                command_stamp_ns: stamp,
+                cpe_m: f64::NAN,
+                det_j: f64::NAN,
+                status: status.as_u32(),
+                ..JointSetpoint::default()
+            },
+            status,
+            publish: false,
+            solve: None,
+        }
+    }
+
+    /// Takes a command: the new target, or a rejection. Returns the rejection.
+    fn take_command(&mut self, c: &PoseCommand, now_ns: u64) -> Option<Rejection> {
+        match self.validate(c) {
+            Ok(pose) => {
+                self.target = Some(Target {
+                    pose,
+                    seq: c.seq,
+                    stamp_ns: c.stamp_ns,
+                    received_ns: now_ns,
+                    allow_branch_change: c.flags & PoseCommand::FLAG_ALLOW_BRANCH_CHANGE != 0,
+                });
+                self.rejected = None;
+                None
+            }
+            Err(reason) => {
+                self.counters.rejected += 1;
+                self.counters.last_rejection = Some(reason);
+                self.rejected = Some((c.seq, c.stamp_ns));
+                Some(reason)
+            }
+        }
+    }
+
+    /// A drive fault, latched until the arm is at rest and the drive fresh and following.
+    fn drive_fault(&mut self, now_ns: u64) -> Option<SetpointStatus> {
+        let drive = self.drive.as_ref()?;
+        let now_fault = if drive.stale(now_ns) {
+            Some(SetpointStatus::StateStale)
+        } else if drive.following_error().is_some_and(|(_, ratio)| ratio > 1.0) {
+            Some(SetpointStatus::FollowingError)
+        } else {
+            None
+        };
+        match (self.fault, now_fault) {
+            (None, Some(f)) => {
+                self.counters.drive_faults += 1;
+                self.fault = Some(f);
+            }
+            (Some(_), None) if self.motion.at_rest() => self.fault = None,
+            _ => {}
+        }
+        self.fault
+    }
+
+    /// Stage 1 of the tick (module docs).
+    fn aim(
+        &mut self,
+        now_ns: u64,
+        command: Option<&PoseCommand>,
+        shutting_down: bool,
+        within_budget: &mut impl FnMut() -> bool,
+    ) -> Aim {
+        let stop = |status| Aim::Stop { status, cpe_m: f64::NAN };
+        if let Some(c) = command {
+            self.take_command(c, now_ns);
+        }
+        if shutting_down {
+            return stop(SetpointStatus::ShuttingDown);
+        }
+        if let Some(fault) = self.drive_fault(now_ns) {
+            return stop(fault);
+        }
+        // Until a good command follows, every tick answers the newest (rejected) command.
+        if self.rejected.is_some() {
+            return stop(SetpointStatus::Rejected);
+        }
+        let Some(target) = self.target else {
+            return stop(SetpointStatus::Waiting);
+        };
+        if now_ns.saturating_sub(target.received_ns) > self.stale_timeout_ns {
+            self.counters.stale_ticks += 1;
+            return stop(SetpointStatus::HoldingStale);
+        }
+        let previous = self.joints();
+        // Fast path: the branch followed last tick, if it still converges close to the arm or
+        // to its last solution; otherwise every branch.
+        let tracked = self
+            .tracked
+            .map(|b| self.solver.solve_branch(&target.pose, Method::PositionOrientationIteration, b));
         let best = match tracked {
             Some(s)
                 if s.converged()
@@ -257,42 +529,31 @@ impl Controller {
             _ => {
                 // Only a completed full solve names the branch to follow again.
                 self.tracked = None;
-                // Go on with the job of this pose; a job of another pose is abandoned.
-                let same_pose = self.running.is_some() && *self.job.target() == target;
-                if !same_pose {
-                    if let Some(r) = self.running {
-                        self.counters.superseded_solves += 1;
-                        solve =
-                            Some(SolveEvent { command_seq: r.command_seq, ticks: r.ticks, superseded: true });
+                if !self.full_solve(&target, within_budget) {
+                    return stop(SetpointStatus::Solving);
+                }
+                let solutions = self.job.solutions();
+                let on_branch = |s: &&kinematics::Solution| self.branch.is_none_or(|b| s.branch == b);
+                let own = solutions
+                    .iter()
+                    .filter(|s| s.converged())
+                    .filter(on_branch)
+                    .min_by(|a, b| {
+                        joint_distance(&a.joints, &previous).total_cmp(&joint_distance(&b.joints, &previous))
+                    })
+                    .copied();
+                match own {
+                    Some(s) => Some(s),
+                    None if target.allow_branch_change => solutions.nearest_converged(&previous).copied(),
+                    None if solutions.reachable() => {
+                        if self.branch_refused_seq != Some(target.seq) {
+                            self.branch_refused_seq = Some(target.seq);
+                            self.counters.branch_changes_refused += 1;
+                        }
+                        return stop(SetpointStatus::BranchChangeNeeded);
                     }
-                    self.solver.begin(&mut self.job, &target);
-                    self.counters.full_solves += 1;
-                    self.running = Some(Running { command_seq: seq, ticks: 0 });
+                    None => None,
                 }
-                // At least one unit per tick, so that a job always progresses.
-                let mut first = true;
-                let done =
-                    self.solver.resume(&mut self.job, || std::mem::take(&mut first) || within_budget());
-                let Some(running) = self.running.as_mut() else {
-                    debug_assert!(false, "a job is running here");
-                    return self.hold(SetpointStatus::Solving, seq, stamp, f64::NAN);
-                };
-                running.ticks = running.ticks.saturating_add(1);
-                let r = *running;
-                if !done {
-                    self.counters.solve_overrun_ticks += 1;
-                    let mut d = self.hold(SetpointStatus::Solving, seq, stamp, f64::NAN);
-                    d.solve = solve;
-                    return d;
-                }
-                self.running = None;
-                if r.ticks > 1 {
-                    self.counters.multi_tick_solves += 1;
-                    self.counters.longest_solve_ticks = self.counters.longest_solve_ticks.max(r.ticks);
-                    solve =
-                        Some(SolveEvent { command_seq: r.command_seq, ticks: r.ticks, superseded: false });
-                }
-                self.job.solutions().nearest_converged(&previous).copied()
             }
         };
         self.tracked = best.map(|s| s.branch);
@@ -306,14 +567,13 @@ impl Controller {
             } else {
                 SetpointStatus::Unreachable
             };
-            if self.unreachable_seq != Some(seq) {
-                self.unreachable_seq = Some(seq);
+            if self.unreachable_seq != Some(target.seq) {
+                self.unreachable_seq = Some(target.seq);
                 self.counters.unreachable += 1;
             }
-            let mut d = self.hold(status, seq, stamp, cpe);
-            d.solve = solve;
-            return d;
+            return Aim::Stop { status, cpe_m: cpe };
         };
+        self.branch = Some(best.branch);
         let m = *self.solver.manipulator();
         let mut desired = best.joints;
         for i in 0..6 {
@@ -323,7 +583,7 @@ impl Controller {
         }
         let mut status = SetpointStatus::Tracking;
         if jacobian_det(&m, &desired).abs() < self.damping.det_threshold {
-            let step = damped_step(&m, &previous, &target, &self.damping);
+            let step = damped_step(&m, &previous, &target.pose, &self.damping);
             desired = previous + step.delta;
             status = SetpointStatus::Damped;
         }
@@ -337,55 +597,49 @@ impl Controller {
                 flags |= JointSetpoint::FLAG_POSITION_LIMITED;
             }
         }
-        // Velocity limits: one factor for all joints, so the direction is kept.
-        let step = desired - previous;
-        let mut scale: f64 = 1.0;
-        for i in 0..6 {
-            let max_step = self.velocity_limits[i] * self.period_s;
-            if step[i].abs() > max_step {
-                scale = scale.min(max_step / step[i].abs());
-            }
-        }
-        if scale < 1.0 {
-            desired = previous + step * scale;
-            flags |= JointSetpoint::FLAG_VELOCITY_LIMITED;
-        }
-        self.setpoint = desired;
-        let reached = m.forward(&desired);
-        let cpe = (reached.position - target.position).norm();
-        Decision {
-            setpoint: JointSetpoint {
-                command_seq: seq,
-                command_stamp_ns: stamp,
-                joints: desired.into(),
-                cpe_m: cpe,
-                det_j: jacobian_det(&m, &desired),
-                status: status.as_u32(),
-                branch: best.number,
-                iterations: best.iterations + best.newton_iterations,
-                flags,
-                ..JointSetpoint::default()
-            },
+        Aim::Follow {
+            joints: desired,
             status,
-            solve,
+            flags,
+            branch: best.number,
+            iterations: best.iterations + best.newton_iterations,
         }
     }
 
-    fn hold(&self, status: SetpointStatus, seq: u64, stamp: u64, cpe: f64) -> Decision {
-        let m = self.solver.manipulator();
-        Decision {
-            setpoint: JointSetpoint {
-                command_seq: seq,
-                command_stamp_ns: stamp,
-                joints: self.setpoint.into(),
-                cpe_m: cpe,
-                det_j: jacobian_det(m, &self.setpoint),
-                status: status.as_u32(),
-                ..JointSetpoint::default()
-            },
-            status,
-            solve: None,
+    /// Runs the full solve of `target` as far as the budget allows; whether it is done. A job of
+    /// another pose is abandoned (and reported); a job of this pose goes on.
+    fn full_solve(&mut self, target: &Target, within_budget: &mut impl FnMut() -> bool) -> bool {
+        let same_pose = self.running.is_some() && *self.job.target() == target.pose;
+        if !same_pose {
+            if let Some(r) = self.running {
+                self.counters.superseded_solves += 1;
+                self.pending_solve =
+                    Some(SolveEvent { command_seq: r.command_seq, ticks: r.ticks, superseded: true });
+            }
+            self.solver.begin(&mut self.job, &target.pose);
+            self.counters.full_solves += 1;
+            self.running = Some(Running { command_seq: target.seq, ticks: 0 });
         }
+        // At least one unit per tick, so that a job always progresses.
+        let mut first = true;
+        let done = self.solver.resume(&mut self.job, || std::mem::take(&mut first) || within_budget());
+        let Some(running) = self.running.as_mut() else {
+            debug_assert!(false, "a job is running here");
+            return false;
+        };
+        running.ticks = running.ticks.saturating_add(1);
+        let r = *running;
+        if !done {
+            self.counters.solve_overrun_ticks += 1;
+            return false;
+        }
+        self.running = None;
+        if r.ticks > 1 {
+            self.counters.multi_tick_solves += 1;
+            self.counters.longest_solve_ticks = self.counters.longest_solve_ticks.max(r.ticks);
+            self.pending_solve = Some(SolveEvent { command_seq: r.command_seq, ticks: r.ticks, superseded: false });
+        }
+        true
     }
 }
 
@@ -394,21 +648,14 @@ mod tests {
     use super::*;
     use std::path::Path;
 
+    const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/articulated-fts.toml");
+
     fn config() -> Config {
-        Config::load(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../config/articulated-fts.toml")))
-            .unwrap()
+        Config::load(Path::new(SHIPPED)).unwrap()
     }
 
     fn controller() -> Controller {
-        Controller::new(&config())
-    }
-
-    /// Without velocity limits a completed solve lands on its solution in one tick, so what
-    /// follows is the fast path alone.
-    fn unlimited_controller() -> Controller {
-        let mut config = config();
-        config.motion_limits.velocity = [f64::INFINITY; 6];
-        Controller::new(&config)
+        Controller::new(&config()).unwrap()
     }
 
     /// A budget that allows nothing: the tick runs the one unit it always runs.
@@ -428,79 +675,242 @@ mod tests {
         }
     }
 
-    #[test]
-    fn waits_at_home_until_the_first_command() {
-        let mut c = controller();
-        let d = c.tick(0, None, &mut || true);
-        assert_eq!(d.status, SetpointStatus::Waiting);
+    fn tick(c: &mut Controller, now: u64, cmd: Option<&PoseCommand>) -> Decision {
+        c.tick(now, 1, cmd, None, false, &mut || true)
+    }
+
+    /// Finite differences of the published positions at 1 kHz stay within the shipped limits.
+    struct LimitCheck {
+        limits: [otg::JointLimits; 6],
+        history: Vec<[f64; 6]>,
+    }
+
+    impl LimitCheck {
+        fn new() -> Self {
+            Self { limits: generator_limits(&config()), history: Vec::new() }
+        }
+
+        fn push(&mut self, d: &Decision) {
+            self.history.push(d.setpoint.positions);
+            let n = self.history.len();
+            let dt = 1e-3;
+            let h = &self.history;
+            for i in 0..6 {
+                let l = self.limits[i];
+                let tol = 1.0 + 1e-6;
+                if n >= 2 {
+                    let v = (h[n - 1][i] - h[n - 2][i]) / dt;
+                    assert!(v.abs() <= l.velocity * tol, "joint {i} velocity {v} at {n}");
+                }
+                if n >= 3 {
+                    let a = (h[n - 1][i] - 2.0 * h[n - 2][i] + h[n - 3][i]) / (dt * dt);
+                    assert!(a.abs() <= l.acceleration * tol, "joint {i} acceleration {a} at {n}");
+                }
+                if n >= 4 {
+                    let j = (h[n - 1][i] - 3.0 * h[n - 2][i] + 3.0 * h[n - 3][i] - h[n - 4][i]) / (dt * dt * dt);
+                    assert!(j.abs() <= l.jerk * tol, "joint {i} jerk {j} at {n}");
+                }
+            }
+        }
     }
 
     #[test]
-    fn tracks_a_reachable_command_and_converges_to_it_under_the_velocity_limit() {
+    fn waits_at_home_until_the_first_command() {
+        let mut c = controller();
+        let d = tick(&mut c, 0, None);
+        assert_eq!(d.status, SetpointStatus::Waiting);
+        assert!(d.publish);
+        assert_eq!(Joints::from(d.setpoint.positions), c.joints());
+    }
+
+    #[test]
+    fn tracks_a_reachable_command_within_the_limits_and_arrives_on_it() {
         let mut c = controller();
         let target = c.manipulator().forward(&Joints::new(0.5, 1.6, -1.5, 2.0, 0.3, 0.8));
-        let mut now = 0;
+        let mut check = LimitCheck::new();
         let mut last = None;
         for k in 0..3000 {
-            now += 1_000_000;
-            let cmd = command(k, &target);
-            let d = c.tick(now, Some(&cmd), &mut || true);
+            let d = tick(&mut c, (k + 1) * MS, Some(&command(k, &target)));
             assert!(matches!(d.status, SetpointStatus::Tracking | SetpointStatus::Damped), "{:?}", d.status);
+            check.push(&d);
             last = Some(d);
         }
         let d = last.unwrap();
         assert!(d.setpoint.cpe_m < 1e-5, "cpe {}", d.setpoint.cpe_m);
+        assert_eq!(d.setpoint.flags & JointSetpoint::FLAG_MOTION_LIMITED, 0, "arrived, not limited");
+        assert!(c.at_rest());
     }
 
     #[test]
-    fn rejects_bad_commands_and_holds_the_last_setpoint() {
+    fn rejects_bad_commands_and_stays_at_rest() {
         let mut c = controller();
         let before = c.joints();
-        for (k, (p, q)) in [
-            ([f64::NAN, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]),
-            ([f64::INFINITY, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]),
-            ([0.5, 0.2, 0.5], [0.0, 0.0, 0.0, 0.0]),
-            ([0.5, 0.2, 0.5], [0.0, 0.0, 0.0, 2.0]),
+        for (k, (p, q, flags)) in [
+            ([f64::NAN, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0], 0),
+            ([f64::INFINITY, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0], 0),
+            ([0.5, 0.2, 0.5], [0.0, 0.0, 0.0, 0.0], 0),
+            ([0.5, 0.2, 0.5], [0.0, 0.0, 0.0, 2.0], 0),
+            ([0.5, 0.2, 0.5], [0.0, 0.0, 0.0, 1.0], 1 << 7),
         ]
         .into_iter()
         .enumerate()
         {
-            let cmd =
-                PoseCommand { seq: k as u64, position_m: p, orientation_xyzw: q, ..PoseCommand::default() };
-            let d = c.tick(k as u64, Some(&cmd), &mut || true);
+            let cmd = PoseCommand {
+                seq: k as u64,
+                position_m: p,
+                orientation_xyzw: q,
+                flags,
+                ..PoseCommand::default()
+            };
+            let d = tick(&mut c, k as u64, Some(&cmd));
             assert_eq!(d.status, SetpointStatus::Rejected);
             assert_eq!(c.joints(), before);
         }
-        assert_eq!(c.counters().rejected, 4);
+        assert_eq!(c.counters().rejected, 5);
+        assert_eq!(c.counters().last_rejection, Some(Rejection::UnknownFlags));
     }
 
     #[test]
     fn holds_when_the_command_is_stale_or_unreachable() {
         let mut c = controller();
         let far = Pose::from_quaternion([5.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]);
-        let d = c.tick(0, Some(&command(1, &far)), &mut || true);
+        let d = tick(&mut c, 0, Some(&command(1, &far)));
         assert_eq!(d.status, SetpointStatus::Unreachable);
         let near = c.manipulator().forward(&Joints::new(0.4, 1.7, -1.6, 2.2, 0.2, 0.9));
-        c.tick(1_000_000, Some(&command(2, &near)), &mut || true);
-        let d = c.tick(1_000_000 + 200_000_000, None, &mut || true);
+        tick(&mut c, MS, Some(&command(2, &near)));
+        let d = tick(&mut c, MS + 200 * MS, None);
         assert_eq!(d.status, SetpointStatus::HoldingStale);
     }
 
     #[test]
-    fn with_a_generous_budget_a_full_solve_finishes_in_the_tick_that_began_it() {
-        let mut c = unlimited_controller();
-        let target = c.manipulator().forward(&Joints::new(0.5, 1.6, -1.5, 2.0, 0.3, 0.8));
-        let d = c.tick(MS, Some(&command(1, &target)), &mut || true);
-        assert!(d.status.is_tracking(), "{:?}", d.status);
-        assert_eq!(d.solve, None);
-        let n = c.counters();
-        assert_eq!((n.full_solves, n.solve_overrun_ticks, n.multi_tick_solves), (1, 0, 0));
-        assert!(!c.solving());
+    fn a_stale_command_brings_a_controlled_stop_from_speed_not_a_hold() {
+        let mut c = controller();
+        let far = c.manipulator().forward(&Joints::new(-0.9, 1.2, -1.0, 1.5, -0.5, 0.2));
+        let mut check = LimitCheck::new();
+        let mut now = 0;
+        for k in 0..400 {
+            now += MS;
+            check.push(&tick(&mut c, now, Some(&command(k, &far))));
+        }
+        let speed = |c: &Controller| c.motion.state().velocity.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let moving = speed(&c);
+        assert!(moving > 0.5, "not at speed: {moving} rad/s");
+        // Silent: stale after the timeout; the arm decelerates over many ticks.
+        let mut stopping_ticks = 0;
+        loop {
+            now += MS;
+            let d = tick(&mut c, now, None);
+            check.push(&d);
+            if d.status == SetpointStatus::HoldingStale {
+                if d.setpoint.flags & JointSetpoint::FLAG_STOPPING == 0 {
+                    break;
+                }
+                stopping_ticks += 1;
+            }
+            assert!(stopping_ticks < 5000, "never came to rest");
+        }
+        assert!(stopping_ticks > 50, "stopped in {stopping_ticks} ticks from {moving} rad/s");
+        assert!(c.at_rest());
     }
 
     #[test]
-    fn with_no_budget_the_full_solve_holds_as_solving_then_completes_and_tracks() {
-        let mut c = unlimited_controller();
+    fn skipped_periods_advance_the_profile_on_the_nominal_grid() {
+        let mut a = controller();
+        let mut b = controller();
+        let target = a.manipulator().forward(&Joints::new(0.5, 1.6, -1.5, 2.0, 0.3, 0.8));
+        for k in 0..30 {
+            tick(&mut a, (k + 1) * MS, Some(&command(k, &target)));
+        }
+        // b: the same 30 periods in 10 ticks of 3.
+        for k in 0..10 {
+            b.tick((3 * k + 3) * MS, 3, Some(&command(k, &target)), None, false, &mut || true);
+        }
+        let (qa, qb) = (a.joints(), b.joints());
+        assert!((qa - qb).norm() < 1e-9, "{qa:?} vs {qb:?}");
+    }
+
+    #[test]
+    fn shutting_down_stops_within_the_bound_and_then_rests() {
+        let mut c = controller();
+        let far = c.manipulator().forward(&Joints::new(-0.9, 1.2, -1.0, 1.5, -0.5, 0.2));
+        let mut now = 0;
+        for k in 0..300 {
+            now += MS;
+            tick(&mut c, now, Some(&command(k, &far)));
+        }
+        let bound_ticks = (c.stop_time_bound_s() * 1e3).ceil() as u64;
+        let mut ticks = 0;
+        while !c.at_rest() {
+            now += MS;
+            let d = c.tick(now, 1, Some(&command(1000, &far)), None, true, &mut || true);
+            assert_eq!(d.status, SetpointStatus::ShuttingDown);
+            ticks += 1;
+            assert!(ticks <= bound_ticks, "{ticks} ticks > bound {bound_ticks}");
+        }
+        assert!(ticks > 10, "{ticks}");
+    }
+
+    fn from_state() -> Controller {
+        let mut config = config();
+        config.control_loop.start_from = StartFrom::State;
+        Controller::new(&config).unwrap()
+    }
+
+    fn state(q: Joints) -> JointState {
+        JointState { positions: q.into(), valid: JointState::VALID_POSITIONS, ..JointState::default() }
+    }
+
+    #[test]
+    fn from_state_nothing_is_published_until_a_state_and_the_first_setpoint_is_that_state() {
+        let mut c = from_state();
+        let target = c.manipulator().forward(&Joints::new(0.5, 1.6, -1.5, 2.0, 0.3, 0.8));
+        let d = c.tick(MS, 1, Some(&command(1, &target)), None, false, &mut || true);
+        assert_eq!((d.status, d.publish), (SetpointStatus::WaitingForState, false));
+        let mut bad = state(Joints::new(0.1, 1.0, -1.0, 1.0, 0.1, 0.1));
+        bad.positions[1] = f64::NAN;
+        let d = c.tick(2 * MS, 1, Some(&command(2, &target)), Some(&bad), false, &mut || true);
+        assert!(!d.publish);
+        assert_eq!(c.counters().rejected_states, 1);
+        let measured = Joints::new(0.3, 1.5, -1.4, 1.9, 0.2, 0.7);
+        let d = c.tick(3 * MS, 1, Some(&command(3, &target)), Some(&state(measured)), false, &mut || true);
+        assert!(d.publish);
+        // The first setpoint moves one tick from the measured state, at rest: within jerk·dt³.
+        for i in 0..6 {
+            assert!((d.setpoint.positions[i] - measured[i]).abs() < 1e-6, "{:?}", d.setpoint.positions);
+        }
+    }
+
+    #[test]
+    fn a_stale_state_and_a_following_error_are_faults_with_a_controlled_stop() {
+        let mut c = from_state();
+        let measured = Joints::new(0.3, 1.5, -1.4, 1.9, 0.2, 0.7);
+        let target = c.manipulator().forward(&Joints::new(0.5, 1.6, -1.5, 2.0, 0.3, 0.8));
+        let mut now = 0;
+        let mut q = measured;
+        for k in 0..100 {
+            now += MS;
+            let d = c.tick(now, 1, Some(&command(k, &target)), Some(&state(q)), false, &mut || true);
+            assert!(d.status.is_tracking(), "{:?}", d.status);
+            q = Joints::from(d.setpoint.positions);
+        }
+        // The drive goes silent: stale after the 50 ms timeout.
+        let mut status = SetpointStatus::Tracking;
+        for k in 100..200 {
+            now += MS;
+            status = c.tick(now, 1, Some(&command(k, &target)), None, false, &mut || true).status;
+        }
+        assert_eq!(status, SetpointStatus::StateStale);
+        assert_eq!(c.counters().drive_faults, 1);
+        // Back, but 10 degrees off on joint 2: following error.
+        let mut off = c.joints();
+        off[1] += 10f64.to_radians();
+        let d = c.tick(now + MS, 1, Some(&command(300, &target)), Some(&state(off)), false, &mut || true);
+        assert!(matches!(d.status, SetpointStatus::StateStale | SetpointStatus::FollowingError), "{:?}", d.status);
+    }
+
+    #[test]
+    fn with_no_budget_the_full_solve_stops_as_solving_then_completes_and_tracks() {
+        let mut c = controller();
         let home = c.joints();
         let target = c.manipulator().forward(&Joints::new(0.5, 1.6, -1.5, 2.0, 0.3, 0.8));
         let cmd = command(7, &target);
@@ -511,20 +921,18 @@ mod tests {
             now += MS;
             ticks += 1;
             assert!(ticks < 1000, "the job never completed");
-            let d = c.tick(now, Some(&cmd), &mut budget);
+            let d = c.tick(now, 1, Some(&cmd), None, false, &mut budget);
             if d.status != SetpointStatus::Solving {
                 break d;
             }
-            // Holding the last setpoint, answering the command, nothing solved yet.
-            assert_eq!(d.setpoint.joints, <[f64; 6]>::from(home));
+            // At rest at home, answering the command, nothing solved yet.
+            assert_eq!(Joints::from(d.setpoint.positions), home);
             assert_eq!((d.setpoint.command_seq, d.setpoint.command_stamp_ns), (7, 7));
             assert_eq!(d.solve, None);
-            assert_eq!(c.joints(), home);
             assert!(c.solving());
         };
         assert!(ticks > 1, "one unit a tick cannot finish a full solve at once");
         assert!(done.status.is_tracking(), "{:?}", done.status);
-        assert!(done.setpoint.cpe_m < 1e-5, "cpe {}", done.setpoint.cpe_m);
         assert_eq!(done.solve, Some(SolveEvent { command_seq: 7, ticks, superseded: false }));
         let n = c.counters();
         assert_eq!(n.full_solves, 1);
@@ -532,29 +940,33 @@ mod tests {
         assert_eq!(n.multi_tick_solves, 1);
         assert_eq!(n.longest_solve_ticks, ticks);
         assert!(!c.solving());
-        // Then the fast path follows the branch found: no more full solves, even on no budget.
-        for k in 0..20 {
+        // Then the fast path follows the branch found, all the way: no more full solves, even
+        // on no budget.
+        let mut last = done;
+        for k in 0..2000 {
             now += MS;
-            let d = c.tick(now, Some(&command(8 + k, &target)), &mut budget);
-            assert!(d.status.is_tracking(), "{:?}", d.status);
-            assert_eq!(d.solve, None);
+            last = c.tick(now, 1, Some(&command(8 + k, &target)), None, false, &mut budget);
+            assert!(last.status.is_tracking(), "{:?}", last.status);
+            assert_eq!(last.solve, None);
         }
         assert_eq!(c.counters().full_solves, 1);
+        assert!(last.setpoint.cpe_m < 1e-5, "cpe {}", last.setpoint.cpe_m);
     }
 
     #[test]
     fn a_command_with_another_pose_restarts_the_running_solve() {
-        let mut c = unlimited_controller();
+        let mut c = controller();
         let a = c.manipulator().forward(&Joints::new(0.5, 1.6, -1.5, 2.0, 0.3, 0.8));
         let b = c.manipulator().forward(&Joints::new(-0.4, 1.4, -1.3, 1.8, -0.2, 0.4));
         let mut budget = no_budget();
-        assert_eq!(c.tick(MS, Some(&command(1, &a)), &mut budget).status, SetpointStatus::Solving);
+        let mut t = |c: &mut Controller, now: u64, cmd: &PoseCommand| c.tick(now, 1, Some(cmd), None, false, &mut budget);
+        assert_eq!(t(&mut c, MS, &command(1, &a)).status, SetpointStatus::Solving);
         // The same pose under a newer seq continues the job.
-        let d = c.tick(2 * MS, Some(&command(2, &a)), &mut budget);
+        let d = t(&mut c, 2 * MS, &command(2, &a));
         assert_eq!((d.status, d.setpoint.command_seq, d.solve), (SetpointStatus::Solving, 2, None));
         assert_eq!(c.counters().full_solves, 1);
         // Another pose abandons it and begins a new one.
-        let d = c.tick(3 * MS, Some(&command(3, &b)), &mut budget);
+        let d = t(&mut c, 3 * MS, &command(3, &b));
         assert_eq!((d.status, d.setpoint.command_seq), (SetpointStatus::Solving, 3));
         assert_eq!(d.solve, Some(SolveEvent { command_seq: 1, ticks: 2, superseded: true }));
         let n = c.counters();
@@ -565,18 +977,22 @@ mod tests {
             now += MS;
             ticks += 1;
             assert!(ticks < 1000, "the job never completed");
-            let d = c.tick(now, Some(&command(3, &b)), &mut budget);
+            let d = t(&mut c, now, &command(3, &b));
             if d.status != SetpointStatus::Solving {
                 break d;
             }
         };
-        // The result solves the newer pose.
         assert!(done.status.is_tracking(), "{:?}", done.status);
         assert_eq!(done.setpoint.command_seq, 3);
-        let reached = c.manipulator().forward(&c.joints());
-        assert!((reached.position - b.position).norm() < 1e-5);
         assert_eq!(done.solve, Some(SolveEvent { command_seq: 3, ticks, superseded: false }));
         assert_eq!(c.counters().multi_tick_solves, 1);
+        // The generator arrives on the newer pose.
+        for _ in 0..3000 {
+            now += MS;
+            t(&mut c, now, &command(3, &b));
+        }
+        let reached = c.manipulator().forward(&c.joints());
+        assert!((reached.position - b.position).norm() < 1e-5);
     }
 
     #[test]
@@ -588,7 +1004,7 @@ mod tests {
         let d = loop {
             now += MS;
             assert!(now < 1000 * MS, "the job never completed");
-            let d = c.tick(now, Some(&command(1, &far)), &mut budget);
+            let d = c.tick(now, 1, Some(&command(1, &far)), None, false, &mut budget);
             if d.status != SetpointStatus::Solving {
                 break d;
             }
@@ -596,5 +1012,48 @@ mod tests {
         assert_eq!(d.status, SetpointStatus::Unreachable);
         assert!(d.solve.is_some_and(|e| !e.superseded && e.ticks > 1));
         assert_eq!(c.counters().unreachable, 1);
+    }
+
+    /// The articulated arm with θ1 limited to ±90°: a pose behind the base is reachable only on
+    /// the arm branches that turn θ1 by π.
+    fn front_only() -> Controller {
+        let text = std::fs::read_to_string(SHIPPED).unwrap().replace("[limits]\n", "[limits]\nq1 = [-90.0, 90.0]\n");
+        Controller::new(&Config::parse(&text, Path::new(SHIPPED)).unwrap()).unwrap()
+    }
+
+    #[test]
+    fn the_branch_never_changes_unless_the_command_allows_it() {
+        let mut c = front_only();
+        let front = c.manipulator().forward(&Joints::new(0.5, 1.6, -1.5, 2.0, 0.3, 0.8));
+        let behind = c.manipulator().forward(&Joints::new(0.5 + std::f64::consts::PI, 1.6, -1.5, 2.0, 0.3, 0.8));
+        let mut now = 0;
+        let mut d = tick(&mut c, MS, Some(&command(1, &front)));
+        for k in 0..2000 {
+            now += MS;
+            d = tick(&mut c, now, Some(&command(2 + k, &front)));
+        }
+        assert!(d.status.is_tracking(), "{:?}", d.status);
+        let branch = d.setpoint.branch;
+        // Behind: the tracked branch cannot reach it; another can, but no flag allows it.
+        let mut statuses = Vec::new();
+        for k in 0..50 {
+            now += MS;
+            statuses.push(tick(&mut c, now, Some(&command(5000 + k, &behind))).status);
+        }
+        assert_eq!(statuses.last(), Some(&SetpointStatus::BranchChangeNeeded), "{statuses:?}");
+        assert!(c.counters().branch_changes_refused >= 1);
+        // With the flag, the daemon takes the other branch and goes there.
+        let mut allowed = command(6000, &behind);
+        allowed.flags = PoseCommand::FLAG_ALLOW_BRANCH_CHANGE;
+        let mut check = LimitCheck::new();
+        for k in 0..6000 {
+            now += MS;
+            allowed.seq = 6000 + k;
+            d = tick(&mut c, now, Some(&allowed));
+            check.push(&d);
+        }
+        assert!(d.status.is_tracking(), "{:?}", d.status);
+        assert_ne!(d.setpoint.branch, branch);
+        assert!(d.setpoint.cpe_m < 1e-5, "cpe {}", d.setpoint.cpe_m);
     }
 }

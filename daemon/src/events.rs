@@ -21,6 +21,7 @@ use dujd_review::schema::{self, DeadlineRecord, Episode, SlowSolve, Unreachable}
 use messages::{JointSetpoint, SetpointStatus};
 
 use crate::control::{Counters, Rejection};
+use crate::drive::StateRejection;
 use messages::ports::PortError;
 
 /// Damped episodes whose ticks are at most this far apart are one episode, ns.
@@ -35,6 +36,8 @@ pub enum Port {
     Setpoint,
     /// The `loop_status` publisher.
     Status,
+    /// The `joint_state` subscriber.
+    State,
 }
 
 impl Port {
@@ -44,6 +47,7 @@ impl Port {
             Port::Command => "command",
             Port::Setpoint => "setpoint",
             Port::Status => "status",
+            Port::State => "state",
         }
     }
 }
@@ -103,6 +107,17 @@ pub enum LoopEvent {
     Damped(Episode),
     /// A stale episode ended.
     Stale(Episode),
+    /// A joint state rejected, a drive fault begun, or a branch change refused.
+    Drive {
+        /// The tick.
+        tick: u64,
+        /// When it woke, ns.
+        t_ns: u64,
+        /// What happened.
+        what: DriveEvent,
+        /// The command's seq (branch changes).
+        command_seq: u64,
+    },
     /// A port operation failed.
     PortError {
         /// The tick.
@@ -116,6 +131,17 @@ pub enum LoopEvent {
         /// Port errors of the run so far, this one included.
         total: u64,
     },
+}
+
+/// What a [`LoopEvent::Drive`] reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DriveEvent {
+    /// A joint state was not used.
+    StateRejected(StateRejection),
+    /// A drive fault began (its status: stale state or following error).
+    Fault(SetpointStatus),
+    /// The pose needs another IK branch and the command does not allow it.
+    BranchChangeRefused,
 }
 
 /// The rate-limited kinds, as indices into the logger's per-kind counters.
@@ -133,17 +159,20 @@ pub enum Limited {
     Stale,
     /// `port-error`.
     PortError,
+    /// `drive`.
+    Drive,
 }
 
 impl Limited {
     /// Every kind, in index order.
-    pub const ALL: [Limited; 6] = [
+    pub const ALL: [Limited; 7] = [
         Limited::SlowSolve,
         Limited::Unreachable,
         Limited::Rejected,
         Limited::Damped,
         Limited::Stale,
         Limited::PortError,
+        Limited::Drive,
     ];
 
     /// The counter of this kind in `c`.
@@ -155,6 +184,7 @@ impl Limited {
             Limited::Damped => &mut c.damped,
             Limited::Stale => &mut c.stale,
             Limited::PortError => &mut c.port_error,
+            Limited::Drive => &mut c.drive,
         }
     }
 }
@@ -170,6 +200,7 @@ impl LoopEvent {
             LoopEvent::Damped(_) => Some(Limited::Damped),
             LoopEvent::Stale(_) => Some(Limited::Stale),
             LoopEvent::PortError { .. } => Some(Limited::PortError),
+            LoopEvent::Drive { .. } => Some(Limited::Drive),
         }
     }
 
@@ -204,6 +235,16 @@ impl LoopEvent {
             }
             LoopEvent::Damped(e) => DeadlineRecord::Damped(e),
             LoopEvent::Stale(e) => DeadlineRecord::Stale(e),
+            LoopEvent::Drive { tick, t_ns, what, command_seq } => {
+                let (what, detail) = match what {
+                    DriveEvent::StateRejected(r) => ("state-rejected", r.as_str().to_owned()),
+                    DriveEvent::Fault(status) => (status.as_str(), "controlled stop".to_owned()),
+                    DriveEvent::BranchChangeRefused => {
+                        ("branch-change-needed", format!("command {command_seq}: stopping on the current branch"))
+                    }
+                };
+                DeadlineRecord::Drive(schema::Drive { tick, t_ns, what: what.to_owned(), detail })
+            }
             LoopEvent::PortError { tick, t_ns, port, error, total } => {
                 DeadlineRecord::PortError(schema::PortError {
                     tick,
@@ -277,6 +318,9 @@ impl EpisodeTracker {
 pub struct EventDetector {
     rejected: u64,
     unreachable: u64,
+    rejected_states: u64,
+    drive_faults: u64,
+    branch_changes_refused: u64,
     damped: EpisodeTracker,
     stale: EpisodeTracker,
     damped_ticks: u64,
@@ -289,6 +333,9 @@ impl EventDetector {
         Self {
             rejected: 0,
             unreachable: 0,
+            rejected_states: 0,
+            drive_faults: 0,
+            branch_changes_refused: 0,
             damped: EpisodeTracker::new(DAMPED_BRIDGE_NS / period_ns.max(1)),
             stale: EpisodeTracker::new(0),
             damped_ticks: 0,
@@ -319,6 +366,20 @@ impl EventDetector {
             if let Some(reason) = counters.last_rejection {
                 emit(LoopEvent::Rejected { tick, t_ns, command_seq, reason });
             }
+        }
+        if counters.rejected_states > self.rejected_states {
+            self.rejected_states = counters.rejected_states;
+            if let Some(r) = counters.last_state_rejection {
+                emit(LoopEvent::Drive { tick, t_ns, what: DriveEvent::StateRejected(r), command_seq });
+            }
+        }
+        if counters.drive_faults > self.drive_faults {
+            self.drive_faults = counters.drive_faults;
+            emit(LoopEvent::Drive { tick, t_ns, what: DriveEvent::Fault(status), command_seq });
+        }
+        if counters.branch_changes_refused > self.branch_changes_refused {
+            self.branch_changes_refused = counters.branch_changes_refused;
+            emit(LoopEvent::Drive { tick, t_ns, what: DriveEvent::BranchChangeRefused, command_seq });
         }
         if counters.unreachable > self.unreachable {
             self.unreachable = counters.unreachable;

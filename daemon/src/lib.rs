@@ -17,6 +17,7 @@
 //! Nothing else is exported.
 
 pub mod control;
+pub mod drive;
 pub mod events;
 pub mod log;
 pub mod run;

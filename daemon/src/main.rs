@@ -40,6 +40,9 @@ enum Command {
         /// Override `loop.deadline-log`.
         #[arg(long)]
         deadline_log: Option<PathBuf>,
+        /// Override `loop.start-from`: `state` (the drive's measured joint state) or `home`.
+        #[arg(long, value_enum)]
+        start_from: Option<StartFromArg>,
     },
     /// Solve poses given as JSON lines on stdin; one JSON line per pose on stdout.
     Solve {
@@ -89,7 +92,7 @@ fn main() -> ExitCode {
     dujd_rt::term::init_process_output();
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Run { config, service_prefix, iceoryx_prefix, duration, deadline_log } => {
+        Command::Run { config, service_prefix, iceoryx_prefix, duration, deadline_log, start_from } => {
             if let Some(d) = duration {
                 if !(d.is_finite() && d > 0.0) {
                     eprintln!("error: --duration {d} must be a positive number of seconds");
@@ -97,6 +100,14 @@ fn main() -> ExitCode {
                 }
             }
             load(&config)
+                .map(|mut c| {
+                    match start_from {
+                        Some(StartFromArg::State) => c.control_loop.start_from = dujd_config::StartFrom::State,
+                        Some(StartFromArg::Home) => c.control_loop.start_from = dujd_config::StartFrom::Home,
+                        None => {}
+                    }
+                    c
+                })
                 .and_then(|c| {
                     dujd::run::run(
                         &c,
@@ -148,4 +159,13 @@ fn json_lines(tool: Tool, config: &Path) -> anyhow::Result<ExitCode> {
     let stdout = std::io::stdout().lock();
     dujd::tools::solve::run(tool, &solver, stdin, stdout).context("reading stdin / writing stdout")?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// `--start-from`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum StartFromArg {
+    /// The drive's measured joint state.
+    State,
+    /// `loop.home`.
+    Home,
 }

@@ -69,8 +69,8 @@ pub struct Daemon {
     rate_hz: u32,
     last_status: SetpointStatus,
     events: EventDetector,
-    /// Failed per-tick operations, by [`Port`] (command, setpoint, status).
-    port_errors: [u64; 3],
+    /// Failed per-tick operations, by [`Port`] (command, setpoint, status, state).
+    port_errors: [u64; 4],
 }
 
 /// What one tick measured.
@@ -86,8 +86,11 @@ impl Daemon {
     /// Builds the controller and opens the ports (start-up: allocates and logs).
     pub fn new(config: &Config, io: &PortConfig, log: LogSender) -> anyhow::Result<Self> {
         let ports = DaemonPorts::open(io).context("opening the iceoryx2 services")?;
+        let controller = Controller::new(config).map_err(|e| {
+            anyhow::anyhow!("{}: the trajectory generator refuses the motion limits: {e}", config.path.display())
+        })?;
         Ok(Self {
-            controller: Controller::new(config),
+            controller,
             ports,
             shared: std::sync::Arc::clone(&log.shared),
             log,
@@ -102,7 +105,7 @@ impl Daemon {
             rate_hz: config.control_loop.rate_hz.round() as u32,
             last_status: SetpointStatus::Waiting,
             events: EventDetector::new(config.control_loop.period_ns),
-            port_errors: [0; 3],
+            port_errors: [0; 4],
         })
     }
 
@@ -116,11 +119,18 @@ impl Daemon {
 
     /// One tick after waking from `wake`: no lock, no formatting, and no allocation but the
     /// pooled per-send block of iceoryx2 (module docs).
-    pub fn tick(&mut self, wake: &Wake, clock: &impl Clock) -> TickReport {
+    pub fn tick(&mut self, wake: &Wake, clock: &impl Clock, shutting_down: bool) -> TickReport {
         let command = match self.ports.latest_command() {
             Ok(c) => c,
             Err(e) => {
                 self.port_error(Port::Command, e, wake);
+                None
+            }
+        };
+        let state = match self.ports.latest_state() {
+            Ok(s) => s,
+            Err(e) => {
+                self.port_error(Port::State, e, wake);
                 None
             }
         };
@@ -129,15 +139,25 @@ impl Daemon {
         // time it did not run.
         let cpu_start = clock.thread_cpu_ns();
         let solve_until = solve_window_end(wake.woke_ns, self.tick_budget_ns);
-        let decision =
-            self.controller.tick(compute_start, command.as_ref(), &mut || clock.now_ns() < solve_until);
+        let decision = self.controller.tick(
+            compute_start,
+            1 + wake.skipped_periods,
+            command.as_ref(),
+            state.as_ref(),
+            shutting_down,
+            &mut || clock.now_ns() < solve_until,
+        );
         let publish_start = clock.now_ns();
-        self.setpoint_seq += 1;
         let mut setpoint = decision.setpoint;
-        setpoint.seq = self.setpoint_seq;
-        setpoint.stamp_ns = publish_start;
-        if let Err(e) = self.ports.publish_setpoint(&setpoint) {
-            self.port_error(Port::Setpoint, e, wake);
+        if decision.publish {
+            self.setpoint_seq += 1;
+            setpoint.seq = self.setpoint_seq;
+            // The generator is sampled on the nominal grid: the stamp is the tick's grid time.
+            setpoint.stamp_ns = wake.scheduled_ns;
+            setpoint.published_ns = publish_start;
+            if let Err(e) = self.ports.publish_setpoint(&setpoint) {
+                self.port_error(Port::Setpoint, e, wake);
+            }
         }
         self.ticks += 1;
         self.last_status = decision.status;
@@ -249,6 +269,9 @@ fn solve_window_end(woke_ns: u64, tick_budget_ns: u64) -> u64 {
 /// the 2 GHz Xeon of BENCHMARKS.md) plus the setpoint and status publish (≈ 4 µs).
 const SOLVE_RESERVE_NS: u64 = 10_000;
 
+/// Time a shutdown stop may take beyond the generator's bound before the loop exits anyway, ns.
+const SHUTDOWN_MARGIN_NS: u64 = 100_000_000;
+
 /// Applies the real-time settings of the config, warning or failing (strict) when refused.
 fn apply_rt_settings(config: &Config) -> anyhow::Result<(i64, i64)> {
     let l = &config.control_loop;
@@ -341,17 +364,29 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<()> {
         if prio > 0 { format!("FIFO {prio}") } else { "normal".into() },
         log_path.display()
     );
-    let clock = MonotonicClock::with_stop_flag(stop);
+    // Sleeps run to their deadline even after SIGINT/SIGTERM: the stop before exit is paced
+    // like any other motion (a signal delays the exit by at most one period).
+    let clock = MonotonicClock::new();
     let start = clock.now_ns();
     let end = options.duration_s.map(|d| start + (d * 1e9) as u64);
     let mut pacer = Pacer::new(clock, l.period_ns, start);
-    while !stop.load(Ordering::Relaxed) {
+    // Set once the signal or the duration asks to stop: until when the stop may take.
+    let mut shutdown_until: Option<u64> = None;
+    loop {
         let wake = pacer.wait_next();
-        if stop.load(Ordering::Relaxed) || end.is_some_and(|e| wake.woke_ns >= e) {
-            break;
+        let asked = stop.load(Ordering::Relaxed) || end.is_some_and(|e| wake.woke_ns >= e);
+        if asked && shutdown_until.is_none() {
+            // The generator's bound on the stop, plus a margin for skipped periods.
+            let bound_ns = (daemon.controller().stop_time_bound_s() * 1e9) as u64;
+            shutdown_until = Some(wake.woke_ns + bound_ns + SHUTDOWN_MARGIN_NS);
+        }
+        if let Some(until) = shutdown_until {
+            if daemon.controller().at_rest() || wake.woke_ns >= until {
+                break;
+            }
         }
         shared.skipped.store(pacer.total_skipped(), Ordering::Relaxed);
-        daemon.tick(&wake, pacer.clock());
+        daemon.tick(&wake, pacer.clock(), shutdown_until.is_some());
     }
     daemon.finish();
     shared.stop.store(true, Ordering::Release);

@@ -9,7 +9,9 @@
 //! The controller jumps between two far poses now and then, so the tracked branch fails and
 //! full solves run (the resumable job path); a second phase drives the controller alone with a
 //! budget that allows one unit of work a tick, so jobs spread over many ticks (`solving`), and
-//! checks it allocates nothing at all, not even from the pool.
+//! checks it allocates nothing at all, not even from the pool. A third phase starts a controller
+//! from a drive's joint state and runs the trajectory generator through tracking, jumps, a stale
+//! command, bad states and the shutdown stop: nothing allocated either.
 
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -23,7 +25,7 @@ use dujd_rt::{alloc, Clock, MonotonicClock, RtPoolAllocator, Wake};
 use kinematics::Joints;
 use messages::ports::ControllerPorts;
 use messages::testing::TestEnv;
-use messages::{PoseCommand, SetpointStatus};
+use messages::{JointState, PoseCommand, SetpointStatus};
 
 #[global_allocator]
 static ALLOCATOR: RtPoolAllocator = RtPoolAllocator;
@@ -83,7 +85,7 @@ fn loop_tick_allocates_nothing_after_warm_up() {
     let mut tick = |k: u64| {
         let now = clock.now_ns();
         let wake = Wake { tick: k, scheduled_ns: now, woke_ns: now, wake_lateness_ns: 0, skipped_periods: 0 };
-        let report = daemon.tick(&wake, &clock);
+        let report = daemon.tick(&wake, &clock, false);
         std::thread::sleep(std::time::Duration::from_micros(200));
         (report, daemon.controller().counters().full_solves)
     };
@@ -108,7 +110,7 @@ fn loop_tick_allocates_nothing_after_warm_up() {
     let full_solves = solves_after - solves_before;
 
     // The controller alone, one unit of a full solve a tick: jobs spread over many ticks.
-    let mut controller = Controller::new(&config);
+    let mut controller = Controller::new(&config).unwrap();
     let mut budget = || false;
     let mut statuses = [0u64; SetpointStatus::ALL.len()];
     let mut now = 0;
@@ -122,7 +124,7 @@ fn loop_tick_allocates_nothing_after_warm_up() {
             orientation_xyzw: center.quaternion_xyzw(),
             ..PoseCommand::default()
         };
-        let d = controller.tick(now, Some(&cmd), &mut budget);
+        let d = controller.tick(now, 1, Some(&cmd), None, false, &mut budget);
         if let Some(s) = statuses {
             s[d.status as usize] += 1;
         }
@@ -139,6 +141,61 @@ fn loop_tick_allocates_nothing_after_warm_up() {
     let job_system = alloc::system_allocations_in_pool_mode() - system_before;
     let job_pooled = alloc::pool_hits() - pool_before;
     let after = controller.counters();
+
+    // Started from a drive's joint state: the state echoes the setpoints (a bad one now and
+    // then), commands jump, stop (stale) and go on, and the run ends with the shutdown stop.
+    let mut from_state = config.clone();
+    from_state.control_loop.start_from = dujd_config::StartFrom::State;
+    let mut c = Controller::new(&from_state).unwrap();
+    let mut budget = || true;
+    let mut state = JointState {
+        positions: config.control_loop.home.into(),
+        valid: JointState::VALID_POSITIONS | JointState::VALID_VELOCITIES,
+        ..JointState::default()
+    };
+    let mut now = 0;
+    let mut state_ticks = |k: u64, c: &mut Controller| {
+        now += 1_000_000;
+        state.seq = k;
+        let mut s = state;
+        if k % 97 == 0 {
+            s.positions[2] = f64::NAN;
+        }
+        let center = centers[(k / 700 % 2) as usize];
+        let cmd = PoseCommand {
+            seq: k,
+            stamp_ns: now,
+            position_m: center.position.into(),
+            orientation_xyzw: center.quaternion_xyzw(),
+            ..PoseCommand::default()
+        };
+        // Silent from 2500 to 2700: the command goes stale.
+        let cmd = (k % 2500 > 200 || k < 2500).then_some(cmd);
+        let d = c.tick(now, 1 + k % 2, cmd.as_ref(), Some(&s), k > 3_500, &mut budget);
+        if d.publish {
+            state.positions = d.setpoint.positions;
+            state.velocities = d.setpoint.velocities;
+        }
+        d
+    };
+    for k in 0..300 {
+        state_ticks(k, &mut c);
+    }
+    let system_before = alloc::system_allocations_in_pool_mode();
+    let pool_before = alloc::pool_hits();
+    let mut seen = std::collections::HashSet::new();
+    let mut seen_codes = [false; 16];
+    for k in 300..4_000 {
+        let d = state_ticks(k, &mut c);
+        seen_codes[d.status as usize] = true;
+    }
+    let state_system = alloc::system_allocations_in_pool_mode() - system_before;
+    let state_pooled = alloc::pool_hits() - pool_before;
+    for (code, s) in seen_codes.iter().enumerate() {
+        if *s {
+            seen.insert(SetpointStatus::from_u32(code as u32));
+        }
+    }
     RtPoolAllocator::leave_pool_mode();
     running.store(false, Ordering::Relaxed);
     client.join().unwrap();
@@ -164,4 +221,10 @@ fn loop_tick_allocates_nothing_after_warm_up() {
     assert!(statuses[SetpointStatus::Tracking as usize] > 0, "no tick tracked: {statuses:?}");
     assert!(multi > 0, "no full solve spread over several ticks");
     assert_eq!((job_system, job_pooled), (0, 0), "the job path allocated");
+    eprintln!("3,700 ticks from a drive's state: {state_system} system allocations, statuses {seen:?}");
+    for s in [SetpointStatus::Tracking, SetpointStatus::HoldingStale, SetpointStatus::ShuttingDown] {
+        assert!(seen.contains(&Some(s)), "{s:?} never ran: {seen:?}");
+    }
+    assert!(c.at_rest(), "the shutdown stop did not finish");
+    assert_eq!((state_system, state_pooled), (0, 0), "the generator and drive path allocated");
 }

@@ -131,6 +131,8 @@ pub struct Events {
     pub stale: EventList,
     /// `port-error`s.
     pub port_errors: EventList,
+    /// `drive` events: joint states rejected, drive faults, branch changes refused.
+    pub drive: EventList,
 }
 
 impl Events {
@@ -143,12 +145,13 @@ impl Events {
             DeadlineRecord::Damped(_) => &mut self.damped,
             DeadlineRecord::Stale(_) => &mut self.stale,
             DeadlineRecord::PortError(_) => &mut self.port_errors,
+            DeadlineRecord::Drive(_) => &mut self.drive,
             _ => return None,
         })
     }
 
     /// Every list with its heading, in report order.
-    pub fn lists(&self) -> [(&'static str, &EventList); 6] {
+    pub fn lists(&self) -> [(&'static str, &EventList); 7] {
         [
             ("restarts", &self.restarts),
             ("unreachable commands", &self.unreachable),
@@ -156,6 +159,7 @@ impl Events {
             ("damped episodes", &self.damped),
             ("stale episodes", &self.stale),
             ("port errors", &self.port_errors),
+            ("drive events", &self.drive),
         ]
     }
 
@@ -172,6 +176,7 @@ impl Events {
         self.damped.suppressed += n.damped;
         self.stale.suppressed += n.stale;
         self.port_errors.suppressed += n.port_error;
+        self.drive.suppressed += n.drive;
     }
 
     /// Keeps the first `n` of each list (time order).
@@ -183,6 +188,7 @@ impl Events {
             &mut self.damped,
             &mut self.stale,
             &mut self.port_errors,
+            &mut self.drive,
         ] {
             list.listed.sort_by_key(|e| e.at);
             list.listed.truncate(n);

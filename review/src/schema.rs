@@ -69,6 +69,9 @@ pub enum DeadlineRecord {
     Stale(Episode),
     /// A per-tick port operation failed.
     PortError(PortError),
+    /// The drive's side: a joint state rejected, a drive fault (stale state, following error),
+    /// or a pose that needed a branch change the command did not allow.
+    Drive(Drive),
     /// The counters and latency of the last summary interval.
     Summary(Summary),
     /// The same for the whole run, at a clean stop (SIGINT/SIGTERM, `--duration`).
@@ -88,6 +91,7 @@ impl DeadlineRecord {
             Self::Damped(_) => "damped",
             Self::Stale(_) => "stale",
             Self::PortError(_) => "port-error",
+            Self::Drive(_) => "drive",
             Self::Summary(_) => "summary",
             Self::Final(_) => "final",
         }
@@ -104,6 +108,7 @@ impl DeadlineRecord {
             Self::Rejected(r) => r.t_ns,
             Self::Damped(r) | Self::Stale(r) => r.start_ns,
             Self::PortError(r) => r.t_ns,
+            Self::Drive(r) => r.t_ns,
             Self::Summary(r) | Self::Final(r) => r.t_ns,
         }
     }
@@ -327,6 +332,20 @@ pub struct PortError {
     pub total: u64,
 }
 
+/// `drive`: something about the arm's side of the loop (rate-limited like the other events).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Drive {
+    /// The tick.
+    pub tick: u64,
+    /// When it woke, ns.
+    pub t_ns: u64,
+    /// `state-rejected` (a joint state was not used), `state-stale`, `following-error` (faults:
+    /// a controlled stop follows), or `branch-change-needed`.
+    pub what: String,
+    /// Details: the rejection's reason, or the command's seq.
+    pub detail: String,
+}
+
 /// p50/p90/p99/p99.9/max of a latency distribution, ns.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Percentiles {
@@ -485,6 +504,9 @@ pub struct EventCounts {
     pub stale: u64,
     /// `port-error`.
     pub port_error: u64,
+    /// `drive` (absent in logs written before it existed).
+    #[serde(default)]
+    pub drive: u64,
 }
 
 /// Why a line could not be used.
@@ -590,6 +612,7 @@ fn diagnose(text: &str) -> Option<Corruption> {
         "rejected" => fields::<Rejected>(&value),
         "damped" | "stale" => fields::<Episode>(&value),
         "port-error" => fields::<PortError>(&value),
+        "drive" => fields::<Drive>(&value),
         "summary" | "final" => fields::<Summary>(&value),
         other => Some(Corruption::UnknownEvent(other.chars().take(40).collect())),
     };
@@ -720,10 +743,16 @@ mod tests {
                 operation: "send".into(),
                 total: 1,
             }),
+            DeadlineRecord::Drive(Drive {
+                tick: 12,
+                t_ns: 5_012_000_000,
+                what: "following-error".into(),
+                detail: "joint 2 at 1.3 times the bound".into(),
+            }),
             DeadlineRecord::Summary(summary()),
             DeadlineRecord::Final(summary()),
         ];
-        let mut seen = [false; 11];
+        let mut seen = [false; 12];
         for r in &all {
             let i = match r {
                 DeadlineRecord::Start(_) => 0,
@@ -737,6 +766,7 @@ mod tests {
                 DeadlineRecord::PortError(_) => 8,
                 DeadlineRecord::Summary(_) => 9,
                 DeadlineRecord::Final(_) => 10,
+                DeadlineRecord::Drive(_) => 11,
             };
             seen[i] = true;
         }

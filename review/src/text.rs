@@ -460,6 +460,7 @@ pub(crate) fn event_detail(r: &DeadlineRecord) -> String {
         DeadlineRecord::PortError(x) => {
             format!("{} port: {} failed (error {} of the run)", x.port, x.operation, x.total)
         }
+        DeadlineRecord::Drive(x) => format!("{}: {}", x.what, x.detail),
         other => other.event().to_owned(),
     }
 }
