@@ -33,6 +33,7 @@ use kinematics::{jacobian_det, wrap_pi, Joints, Manipulator, Pose};
 use messages::{JointSetpoint, PoseCommand, SetpointStatus};
 
 use crate::cli::FaultKind;
+use crate::motion_check::MotionCheck;
 use crate::report::{
     CheckReport, DetReport, FaultReport, FkReport, LatencyReport, RestartReport, SetpointCounts,
     StatusCounts, StepReport,
@@ -68,6 +69,9 @@ pub struct CheckerConfig {
     /// Depth of the client's setpoint subscriber buffer, setpoints (the setpoint topic's
     /// `subscriber_max_buffer_size`): a drain later than this many periods loses setpoints.
     pub setpoint_buffer: u64,
+    /// The configured velocity, acceleration and jerk limits (the [`MotionCheck`] of the
+    /// stream is measured against them).
+    pub motion_limits: dujd_config::MotionLimits,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -149,6 +153,13 @@ fn status_counts(counts: &[u64; STATUS_SLOTS]) -> StatusCounts {
 /// The checker. Feed it with [`Checker::on_sent`] and [`Checker::on_setpoint`].
 #[derive(Debug)]
 pub struct Checker {
+    /// The stream's velocity, acceleration and jerk by finite differences at the stamps.
+    motion: MotionCheck,
+    /// Tracking setpoints flagged motion-limited (the generator had not arrived on the IK
+    /// solution: not FK-checked).
+    motion_limited: u64,
+    /// When the last of them arrived, s after the first setpoint.
+    motion_limited_last_s: Option<f64>,
     cfg: CheckerConfig,
     ring: Vec<Option<Sent>>,
     /// The whole run.
@@ -191,6 +202,9 @@ impl Checker {
     /// A checker with nothing recorded.
     pub fn new(cfg: CheckerConfig) -> Self {
         Self {
+            motion: MotionCheck::new(&cfg.motion_limits, cfg.manipulator.limits()),
+            motion_limited: 0,
+            motion_limited_last_s: None,
             cfg,
             ring: vec![None; RING],
             total: Window::new(),
@@ -253,6 +267,15 @@ impl Checker {
         }
         let restarted = self.sequence(sp, recv_ns);
         self.timeline_push(sp.status);
+        if restarted {
+            self.motion.reset();
+        }
+        self.motion.push(sp.stamp_ns, sp.positions);
+        if sp.status == SetpointStatus::Tracking as u32 && sp.flags & JointSetpoint::FLAG_MOTION_LIMITED != 0 {
+            self.motion_limited += 1;
+            let since = recv_ns.saturating_sub(self.first_recv_ns.unwrap_or(recv_ns));
+            self.motion_limited_last_s = Some(since as f64 * 1e-9);
+        }
 
         let joints = Joints::from_row_slice(&sp.positions);
         let finite = sp.positions.iter().all(|v| v.is_finite());
@@ -481,6 +504,8 @@ impl Checker {
                 p99_m: self.total.fk_quantile_m(0.99),
                 max_m: self.fk_max_m,
                 orientation_max: self.fk_orientation_max,
+                motion_limited: self.motion_limited,
+                motion_limited_last_s: self.motion_limited_last_s,
             },
             latency: LatencyReport {
                 samples: lat.len(),
@@ -511,6 +536,7 @@ impl Checker {
                     answered: status_counts(&statuses),
                 })
                 .collect(),
+            motion: self.motion.report(),
         }
     }
 }
@@ -531,6 +557,11 @@ mod tests {
             det_threshold: 0.002,
             period_ns: 1_000_000,
             setpoint_buffer: 16,
+            motion_limits: dujd_config::MotionLimits {
+                velocity: [1.0; 6],
+                acceleration: [4.0; 6],
+                jerk: [100.0; 6],
+            },
         })
     }
 

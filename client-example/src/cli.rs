@@ -64,6 +64,18 @@ pub struct Cli {
     /// setpoint buffer's 256 ticks. Refused: a warning, and the run goes on at normal priority.
     #[arg(long, global = true, value_name = "PRIO")]
     pub fifo_priority: Option<i32>,
+    /// Also play the robot: a simulated drive on its own thread publishes the joint state a
+    /// daemon with `loop.start-from = "state"` starts from and watches (see `drive`).
+    #[arg(long, global = true)]
+    pub simulate_drive: bool,
+    /// The simulated drive's lag: a setpoint shows in the joint state this long after it was
+    /// published, ms.
+    #[arg(long, global = true, default_value_t = 2.0, value_name = "MS")]
+    pub drive_lag_ms: f64,
+    /// The simulated drive's posture before the first setpoint: six values, degrees for revolute
+    /// joints and metres for prismatic ones as in the config (default: the config's `loop.home`).
+    #[arg(long, global = true, value_name = "Q1,..,Q6", value_delimiter = ',', allow_negative_numbers = true)]
+    pub drive_start: Option<Vec<f64>>,
     /// The motion to command.
     #[command(subcommand)]
     pub pattern: PatternCmd,
@@ -122,6 +134,10 @@ pub enum PatternCmd {
     /// daemon's loop status and its memory, survive daemon restarts, and exit with 5 if any
     /// criterion given (`--max-lost`, `--max-fk-error`, ...) fails.
     Soak(SoakArgs),
+    /// Play the robot only, no commands: publish the joint state (the start posture, then each
+    /// setpoint received, --drive-lag-ms later) every period for --duration, across daemon
+    /// restarts. For a daemon with `loop.start-from = "state"`.
+    Drive,
 }
 
 /// The options of `soak`.
@@ -172,6 +188,7 @@ impl PatternCmd {
             PatternCmd::Replay { .. } => "replay",
             PatternCmd::Jump { .. } => "jump",
             PatternCmd::Soak(_) => "soak",
+            PatternCmd::Drive => "drive",
         }
     }
 }
@@ -339,8 +356,22 @@ pub fn validate(cli: &Cli) -> Result<(), String> {
             return Err(format!("--fifo-priority = {p} must be a SCHED_FIFO priority between 1 and 99"));
         }
     }
+    if !(cli.drive_lag_ms.is_finite() && cli.drive_lag_ms >= 0.0 && cli.drive_lag_ms <= 1000.0) {
+        return Err(format!("--drive-lag-ms = {} must be between 0 and 1000", cli.drive_lag_ms));
+    }
+    if let Some(q) = &cli.drive_start {
+        if q.len() != 6 || !q.iter().all(|v| v.is_finite()) {
+            return Err("--drive-start takes six finite numbers".into());
+        }
+    }
     match &cli.pattern {
         PatternCmd::Hold | PatternCmd::Replay { .. } => Ok(()),
+        PatternCmd::Drive => {
+            if cli.simulate_drive {
+                return Err("drive is the simulated drive already; --simulate-drive adds a second".into());
+            }
+            Ok(())
+        }
         PatternCmd::Soak(soak) => {
             if !cli.inject.is_empty() || cli.pause_after.is_some() {
                 return Err("soak takes neither --inject nor --pause-after/--pause-for".into());

@@ -7,6 +7,12 @@
 //! delay). It keeps the last posture when the setpoints stop, as a stopped arm does, so a
 //! daemon killed and started again finds the arm where it left it. It runs standalone
 //! (`duj-client drive`) or beside another pattern on its own thread (`--simulate-drive`).
+//!
+//! As a drive would, it checks what it is sent: the stream's velocity, acceleration and jerk
+//! by finite differences at the stamps against the configured limits ([`MotionCheck`], reset
+//! when a new daemon starts numbering from 1), and, at each daemon start, how far the first
+//! setpoint is from the state the drive was reporting (a drive rejects a first point that is
+//! not where it stands).
 
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -15,7 +21,9 @@ use std::time::Duration;
 use anyhow::Context as _;
 use messages::clock::monotonic_now_ns;
 use messages::ports::{DrivePorts, PortConfig};
-use messages::JointState;
+use messages::{JointState, SetpointStatus};
+
+use crate::motion_check::{MotionCheck, MotionReport};
 
 /// Received setpoints waiting for their lag to pass; beyond this many the oldest are applied
 /// at once (a lag longer than the buffer at the daemon's rate is cut short).
@@ -30,10 +38,14 @@ pub struct DriveConfig {
     pub lag_ns: u64,
     /// The posture before any setpoint (rad / m).
     pub start: [f64; 6],
+    /// The limits the stream is checked against.
+    pub limits: dujd_config::MotionLimits,
+    /// The position limits.
+    pub positions: kinematics::JointLimits,
 }
 
 /// What a drive run did.
-#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+#[derive(Debug, Clone, serde::Serialize)]
 pub struct DriveStats {
     /// Joint states published.
     pub states_published: u64,
@@ -43,18 +55,56 @@ pub struct DriveStats {
     pub port_errors: u64,
     /// The last posture published (rad / m).
     pub last_positions: [f64; 6],
+    /// Daemon starts seen (a setpoint stream beginning at seq 1, or going backwards).
+    pub daemon_starts: u64,
+    /// Per daemon start, the largest |first setpoint − the state reported then| over the
+    /// joints, rad or m.
+    pub first_setpoint_errors: Vec<f64>,
+    /// The last setpoint's status (`null`: none received).
+    pub last_status: Option<String>,
+    /// Whether the last setpoint's velocities and accelerations were all 0.
+    pub last_at_rest: bool,
+    /// The setpoint stream against the limits.
+    pub motion: MotionReport,
 }
 
 /// Runs the drive until `stop` is set or `until_ns` (monotonic) passes.
 pub fn run(ports: &mut DrivePorts, cfg: &DriveConfig, stop: &AtomicBool, until_ns: Option<u64>) -> DriveStats {
-    let mut stats = DriveStats { last_positions: cfg.start, ..DriveStats::default() };
+    let mut check = MotionCheck::new(&cfg.limits, &cfg.positions);
+    let mut stats = DriveStats {
+        states_published: 0,
+        setpoints_received: 0,
+        port_errors: 0,
+        last_positions: cfg.start,
+        daemon_starts: 0,
+        first_setpoint_errors: Vec::new(),
+        last_status: None,
+        last_at_rest: false,
+        motion: check.report(),
+    };
+    let mut last_seq = 0;
     let mut pending: VecDeque<(u64, [f64; 6], [f64; 6])> = VecDeque::new();
     let mut positions = cfg.start;
     let mut velocities = [0.0; 6];
     let mut next = monotonic_now_ns();
     let mut seq = 0;
     while !stop.load(Ordering::Relaxed) && until_ns.is_none_or(|u| next < u) {
+        let reported = positions;
         let received = ports.receive_setpoints(|s| {
+            if s.seq <= last_seq || last_seq == 0 {
+                stats.daemon_starts += 1;
+                check.reset();
+                let error = (0..6).map(|i| (s.positions[i] - reported[i]).abs()).fold(0.0, f64::max);
+                stats.first_setpoint_errors.push(error);
+                // The new daemon's stream replaces what the old one had sent.
+                pending.clear();
+            }
+            last_seq = s.seq;
+            check.push(s.stamp_ns, s.positions);
+            stats.last_status = Some(
+                SetpointStatus::from_u32(s.status).map_or_else(|| format!("unknown-{}", s.status), |x| x.as_str().to_owned()),
+            );
+            stats.last_at_rest = s.velocities.iter().chain(&s.accelerations).all(|v| *v == 0.0);
             if pending.len() == MAX_PENDING {
                 pending.pop_front();
             }
@@ -91,6 +141,7 @@ pub fn run(ports: &mut DrivePorts, cfg: &DriveConfig, stop: &AtomicBool, until_n
             Err(_) => stats.port_errors += 1,
         }
         stats.last_positions = positions;
+        stats.motion = check.report();
         next += cfg.period_ns;
         let now = monotonic_now_ns();
         if next > now {
@@ -108,15 +159,47 @@ pub fn open(io: &PortConfig) -> anyhow::Result<DrivePorts> {
     DrivePorts::open(io).context("opening the simulated drive's ports (is another drive publishing joint_state?)")
 }
 
-/// Runs the drive on its own thread beside another pattern, until `stop` is set.
+/// Runs the drive on its own thread beside another pattern, until `stop` is set. The ports are
+/// opened on that thread (iceoryx2 ports stay on the thread that made them); an open error is
+/// returned here.
 pub fn spawn(
     io: PortConfig,
     cfg: DriveConfig,
     stop: &'static AtomicBool,
 ) -> anyhow::Result<std::thread::JoinHandle<DriveStats>> {
-    let mut ports = open(&io)?;
-    std::thread::Builder::new()
+    let (opened, result) = std::sync::mpsc::channel();
+    let thread = std::thread::Builder::new()
         .name("drive".into())
-        .spawn(move || run(&mut ports, &cfg, stop, None))
-        .context("starting the simulated drive's thread")
+        .spawn(move || match open(&io) {
+            Ok(mut ports) => {
+                let _ = opened.send(Ok(()));
+                run(&mut ports, &cfg, stop, None)
+            }
+            Err(e) => {
+                let stats = run_nothing(&cfg);
+                let _ = opened.send(Err(e));
+                stats
+            }
+        })
+        .context("starting the simulated drive's thread")?;
+    match result.recv() {
+        Ok(Ok(())) => Ok(thread),
+        Ok(Err(e)) => Err(e),
+        Err(_) => anyhow::bail!("the simulated drive's thread ended before opening its ports"),
+    }
+}
+
+/// The stats of a drive that never ran.
+fn run_nothing(cfg: &DriveConfig) -> DriveStats {
+    DriveStats {
+        states_published: 0,
+        setpoints_received: 0,
+        port_errors: 0,
+        last_positions: cfg.start,
+        daemon_starts: 0,
+        first_setpoint_errors: Vec::new(),
+        last_status: None,
+        last_at_rest: false,
+        motion: MotionCheck::new(&cfg.limits, &cfg.positions).report(),
+    }
 }

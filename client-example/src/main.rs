@@ -7,9 +7,11 @@
 //! second and a final report, as text or as JSON (`--json`). Fault-injection options
 //! (`--inject`, `--pause-after`/`--pause-for`) let the end-to-end tests drive the daemon's
 //! error paths. `soak` ([`soak`]) replays a trajectory for hours, follows daemon restarts, watches
-//! the daemon's memory and judges the run against criteria. [`motion_check`] (ready, not yet
-//! wired into the checker) measures a setpoint stream's velocity, acceleration and jerk by
-//! finite differences against the configured limits. See `client-example/README.md`.
+//! the daemon's memory and judges the run against criteria. [`motion_check`] measures the
+//! setpoint stream's velocity, acceleration and jerk by finite differences at the stamps against
+//! the configured limits. [`drive`] plays the robot for a daemon that starts from the measured
+//! joint state: `duj-client drive` alone, or `--simulate-drive` beside a pattern. See
+//! `client-example/README.md`.
 //!
 //! Exit codes: 0 run completed (whatever the checks found: read the report; `soak`: and every
 //! criterion passed), 1 setup failure, 2 usage error, 3 another controller holds the command
@@ -17,8 +19,7 @@
 
 mod checker;
 mod cli;
-// Ready for the checker; wired in with the protocol change (issue 10).
-#[cfg_attr(not(test), expect(dead_code, reason = "not wired into the checker yet"))]
+mod drive;
 mod motion_check;
 mod pattern;
 mod report;
@@ -42,6 +43,8 @@ use crate::report::{LoopStatusReport, Report};
 
 /// The iceoryx2 node name of the client (shown by `iox2 node list`).
 const NODE_NAME: &str = "duj-client";
+/// The simulated drive's iceoryx2 node.
+const DRIVE_NODE_NAME: &str = "duj-client-drive";
 /// The exit code of a soak with a failed criterion.
 const EXIT_CRITERION_FAILED: u8 = 5;
 
@@ -122,6 +125,57 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         iceoryx_prefix: cli.iceoryx_prefix.clone(),
         node_name: NODE_NAME.to_owned(),
     };
+    let drive_config = drive::DriveConfig {
+        period_ns: config.control_loop.period_ns,
+        lag_ns: (cli.drive_lag_ms * 1e6) as u64,
+        start: match &cli.drive_start {
+            Some(q) => std::array::from_fn(|i| if config.manipulator.is_prismatic(i) { q[i] } else { q[i].to_radians() }),
+            None => config.control_loop.home.into(),
+        },
+        limits: config.motion_limits,
+        positions: *config.manipulator.limits(),
+    };
+    // Ctrl-C ends the run early with a report. Without the handler it would just kill us.
+    static NEVER: AtomicBool = AtomicBool::new(false);
+    let stop = dujd_rt::install_stop_flag().unwrap_or_else(|e| {
+        eprintln!("duj-client: warning: {e}; Ctrl-C will end the run without a report");
+        &NEVER
+    });
+    if let PatternCmd::Drive = cli.pattern {
+        let mut ports = drive::open(&PortConfig { node_name: DRIVE_NODE_NAME.to_owned(), ..io.clone() })?;
+        if !cli.quiet {
+            eprintln!(
+                "duj-client: simulated drive on {} (lag {} ms) for {} s",
+                names.state, cli.drive_lag_ms, cli.duration
+            );
+        }
+        let until = messages::clock::monotonic_now_ns() + (cli.duration * 1e9) as u64;
+        let stats = drive::run(&mut ports, &drive_config, stop, Some(until));
+        if cli.json {
+            println!("{}", serde_json::to_string(&stats).context("serialising the report")?);
+        } else {
+            let m = &stats.motion;
+            println!(
+                "drive: {} states published, {} setpoints received from {} daemon start(s), {} port errors; \
+                 stream {}; last status {}",
+                stats.states_published,
+                stats.setpoints_received,
+                stats.daemon_starts,
+                stats.port_errors,
+                if m.within_limits() { "within the limits" } else { "BEYOND THE LIMITS" },
+                stats.last_status.as_deref().unwrap_or("none")
+            );
+        }
+        return Ok(0);
+    }
+    // Beside the pattern: the drive must publish before the daemon answers at all.
+    static DRIVE_STOP: AtomicBool = AtomicBool::new(false);
+    let drive_thread = if cli.simulate_drive {
+        let io = PortConfig { node_name: DRIVE_NODE_NAME.to_owned(), ..io.clone() };
+        Some(drive::spawn(io, drive_config, &DRIVE_STOP)?)
+    } else {
+        None
+    };
     let plan = run::Plan {
         pattern: Pattern::from_cmd(&cli.pattern, &config)?,
         quaternion: eq16_quaternion(),
@@ -139,13 +193,6 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         );
     }
     let mut ports = open_ports(&io)?;
-
-    // Ctrl-C ends the run early with a report. Without the handler it would just kill us.
-    static NEVER: AtomicBool = AtomicBool::new(false);
-    let stop = dujd_rt::install_stop_flag().unwrap_or_else(|e| {
-        eprintln!("duj-client: warning: {e}; Ctrl-C will end the run without a report");
-        &NEVER
-    });
     // Finer sleeps keep the polling gap short; not fatal if refused.
     let _ = dujd_rt::set_timer_slack_ns(1_000);
 
@@ -157,6 +204,7 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         det_threshold: config.damping.det_threshold,
         period_ns: config.control_loop.period_ns,
         setpoint_buffer: messages::qos::Qos::SETPOINT.subscriber_max_buffer_size as u64,
+        motion_limits: config.motion_limits,
     });
     if let PatternCmd::Soak(args) = &cli.pattern {
         if (cli.rate_hz - config.control_loop.rate_hz).abs() > 1e-9 {
@@ -207,9 +255,12 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         }
     }
     if let PatternCmd::Soak(args) = &cli.pattern {
-        return run_soak(cli, args, &plan, &names, ports, checker, stop, config.control_loop.period_ns);
+        let code = run_soak(cli, args, &plan, &names, ports, checker, stop, config.control_loop.period_ns);
+        stop_drive(drive_thread, &DRIVE_STOP);
+        return code;
     }
     let outcome = run::run(&mut ports, &plan, &mut checker, stop);
+    let drive = stop_drive(drive_thread, &DRIVE_STOP);
 
     let report = Report {
         pattern: cli.pattern.name().to_owned(),
@@ -224,6 +275,7 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         interrupted: outcome.interrupted,
         check: checker.report(),
         loop_status: outcome.loop_status.as_ref().map(LoopStatusReport::from),
+        drive,
     };
     if cli.json {
         println!("{}", serde_json::to_string(&report).context("serialising the report")?);
@@ -231,6 +283,15 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         print!("{}", report.to_text());
     }
     Ok(0)
+}
+
+/// Stops the simulated drive's thread, if one runs, and returns what it did.
+fn stop_drive(
+    thread: Option<std::thread::JoinHandle<drive::DriveStats>>,
+    stop: &AtomicBool,
+) -> Option<drive::DriveStats> {
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    thread.and_then(|t| t.join().ok())
 }
 
 /// `soak`: the replay with restart following, memory and loop-status watching, and criteria.
@@ -269,6 +330,7 @@ fn run_soak(
         interrupted: outcome.run.interrupted,
         check: checker.report(),
         loop_status: None,
+        drive: None,
     };
     let report = soak::SoakReport::new(base, &soak_plan, &outcome);
     if cli.json {

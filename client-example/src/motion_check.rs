@@ -40,7 +40,7 @@
 //!
 //! [`MotionCheck::push`] is O(1) and allocates nothing.
 
-use dujd_config::{Config, MotionLimits};
+use dujd_config::MotionLimits;
 use kinematics::JointLimits;
 use serde::Serialize;
 
@@ -179,7 +179,8 @@ impl MotionCheck {
     }
 
     /// A checker against a configuration's motion limits and its manipulator's position limits.
-    pub fn from_config(config: &Config) -> Self {
+    #[cfg(test)]
+    pub fn from_config(config: &dujd_config::Config) -> Self {
         Self::new(&config.motion_limits, config.manipulator.limits())
     }
 

@@ -43,6 +43,8 @@ pub struct Report {
     pub check: CheckReport,
     /// The daemon's last loop status, if one arrived.
     pub loop_status: Option<LoopStatusReport>,
+    /// The simulated drive (`--simulate-drive`), if one ran.
+    pub drive: Option<crate::drive::DriveStats>,
 }
 
 /// What the checker found.
@@ -70,6 +72,9 @@ pub struct CheckReport {
     pub det_j: DetReport,
     /// Answers to injected faults, per kind.
     pub faults: Vec<FaultReport>,
+    /// Velocity, acceleration and jerk of the setpoint stream by finite differences at the
+    /// stamps, against the configured limits, and the position limits.
+    pub motion: crate::motion_check::MotionReport,
 }
 
 /// Setpoint sequence numbers.
@@ -136,6 +141,12 @@ pub struct FkReport {
     pub max_m: Option<f64>,
     /// Largest orientation error (sin of the angle).
     pub orientation_max: f64,
+    /// Tracking setpoints flagged motion-limited: the trajectory generator had not arrived on
+    /// the IK solution (a start transient, a jump, a command beyond the limits); not checked.
+    pub motion_limited: u64,
+    /// When the last motion-limited tracking setpoint arrived, s after the first setpoint
+    /// (`null`: none): on a stream within the limits, the end of the start transient.
+    pub motion_limited_last_s: Option<f64>,
 }
 
 /// Receive time − command stamp, for the first setpoint answering each command.
@@ -334,6 +345,17 @@ impl Report {
             s,
             "  joint steps checked={} violations={} max step/limit={:.3}",
             j.checked, j.violations, j.max_ratio
+        );
+        let m = &c.motion;
+        let max = |r: &[f64; 6]| r.iter().fold(0.0f64, |a, &b| a.max(b));
+        let _ = writeln!(
+            s,
+            "  motion      max v/limit={:.4} a/limit={:.4} j/limit={:.4} position violations={}: {}",
+            max(&m.velocity_ratio),
+            max(&m.acceleration_ratio),
+            max(&m.jerk_ratio),
+            m.position_violations,
+            if m.within_limits() { "within the limits" } else { "BEYOND THE LIMITS" }
         );
         let d = &c.det_j;
         let _ = writeln!(

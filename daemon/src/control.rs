@@ -352,6 +352,9 @@ impl Controller {
                 self.counters.last_state_rejection = Some(r);
             }
         }
+        // The tick that starts from the measured state publishes that state itself (at rest):
+        // a drive's first setpoint must be where it is.
+        let mut starting = false;
         if !self.started {
             let Some(fresh) = self.drive.as_ref().and_then(|d| d.fresh(now_ns)) else {
                 // Commands are taken (and checked) meanwhile; nothing moves.
@@ -362,18 +365,20 @@ impl Controller {
             };
             self.motion.reset(MotionState { position: fresh.positions, ..MotionState::default() });
             self.started = true;
+            starting = true;
         }
+        let periods = if starting { 0 } else { periods.max(1) };
         let aim = self.aim(now_ns, command, shutting_down, within_budget);
         let (status, cpe_override) = match aim {
             Aim::Follow { joints, .. } => {
                 let target: [f64; 6] = joints.into();
-                for _ in 0..periods.max(1) {
+                for _ in 0..periods {
                     self.motion.track(&target);
                 }
                 (None, None)
             }
             Aim::Stop { status, cpe_m } => {
-                for _ in 0..periods.max(1) {
+                for _ in 0..periods {
                     self.motion.stop();
                 }
                 (Some(status), Some(cpe_m))
@@ -874,10 +879,19 @@ mod tests {
         let measured = Joints::new(0.3, 1.5, -1.4, 1.9, 0.2, 0.7);
         let d = c.tick(3 * MS, 1, Some(&command(3, &target)), Some(&state(measured)), false, &mut || true);
         assert!(d.publish);
-        // The first setpoint moves one tick from the measured state, at rest: within jerk·dt³.
-        for i in 0..6 {
-            assert!((d.setpoint.positions[i] - measured[i]).abs() < 1e-6, "{:?}", d.setpoint.positions);
+        // The first setpoint is the measured state, exactly, at rest.
+        assert_eq!(d.setpoint.positions, <[f64; 6]>::from(measured));
+        assert_eq!((d.setpoint.velocities, d.setpoint.accelerations), ([0.0; 6], [0.0; 6]));
+        // Then it moves toward the command within the limits.
+        let mut check = LimitCheck::new();
+        check.push(&d);
+        let mut q = measured;
+        for k in 4..1500 {
+            let d = c.tick(k * MS, 1, Some(&command(k, &target)), Some(&state(q)), false, &mut || true);
+            check.push(&d);
+            q = Joints::from(d.setpoint.positions);
         }
+        assert!(c.manipulator().forward(&q).position.metric_distance(&target.position) < 1e-5);
     }
 
     #[test]
@@ -1025,7 +1039,6 @@ mod tests {
     fn the_branch_never_changes_unless_the_command_allows_it() {
         let mut c = front_only();
         let front = c.manipulator().forward(&Joints::new(0.5, 1.6, -1.5, 2.0, 0.3, 0.8));
-        let behind = c.manipulator().forward(&Joints::new(0.5 + std::f64::consts::PI, 1.6, -1.5, 2.0, 0.3, 0.8));
         let mut now = 0;
         let mut d = tick(&mut c, MS, Some(&command(1, &front)));
         for k in 0..2000 {
@@ -1034,6 +1047,20 @@ mod tests {
         }
         assert!(d.status.is_tracking(), "{:?}", d.status);
         let branch = d.setpoint.branch;
+        let locked = c.branch.unwrap();
+        // A pose that branch cannot reach within the limits and another branch can: the shoulder
+        // swung over the top (θ2 past the vertical) reaches behind the base with θ1 in front.
+        let mut all = kinematics::Solutions::default();
+        let behind = [0.2, -0.4, -1.0, 2.6, 3.0]
+            .iter()
+            .flat_map(|&q2| [-1.5, 1.5].map(|q3| Joints::new(0.5, q2, q3, 2.0, 0.3, 0.8)))
+            .map(|q| c.manipulator().forward(&q))
+            .find(|pose| {
+                c.solver.solve(pose, Method::PositionOrientationIteration, &mut all);
+                let own = all.iter().any(|s| s.converged() && s.branch == locked);
+                !own && all.reachable()
+            })
+            .expect("a pose only another branch reaches");
         // Behind: the tracked branch cannot reach it; another can, but no flag allows it.
         let mut statuses = Vec::new();
         for k in 0..50 {

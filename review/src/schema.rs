@@ -469,6 +469,7 @@ impl Totals {
                 damped: f(n.damped, p.damped),
                 stale: f(n.stale, p.stale),
                 port_error: f(n.port_error, p.port_error),
+                drive: f(n.drive, p.drive),
             },
         }
     }
