@@ -485,7 +485,7 @@ mod tests {
     #[test]
     fn the_shipped_configs_build_a_checker() {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/articulated-fts.toml");
-        let config = Config::load(&path).unwrap();
+        let config = dujd_config::Config::load(&path).unwrap();
         let mut c = MotionCheck::from_config(&config);
         // θ5 beyond its ±90° limit.
         c.push(0, [0.0, 0.0, 0.0, 0.0, 1.6, 0.0]);
