@@ -22,7 +22,8 @@
 //!   deliberately spoiled. A clamped or damped setpoint lags its command by design;
 //! - **latency**: receive time − `command_stamp_ns`, for the first setpoint answering each new
 //!   command (later ticks answering the same command measure how old it is, not the loop);
-//! - **joint steps** between consecutive setpoints against velocity limit × period (+1e-9);
+//! - **joint steps** between consecutive setpoints against velocity limit × the periods between their
+//!   stamps (+1e-9);
 //! - |det J| as reported and as recomputed from the positions, and answers to injected faults.
 //!
 //! A setpoint's age on arrival is the receive time − `published_ns` (when the daemon sent it);
@@ -153,6 +154,13 @@ fn status_counts(counts: &[u64; STATUS_SLOTS]) -> StatusCounts {
 /// The checker. Feed it with [`Checker::on_sent`] and [`Checker::on_setpoint`].
 #[derive(Debug)]
 pub struct Checker {
+    /// When the first tracking setpoint that was its command's solution arrived (the end of the
+    /// start transient).
+    arrived_ns: Option<u64>,
+    /// Tracking setpoints FK-checked after the arrival, motion-limited ones included.
+    after_arrival_checked: u64,
+    /// Their largest FK position error, m.
+    after_arrival_max_m: f64,
     /// The stream's velocity, acceleration and jerk by finite differences at the stamps.
     motion: MotionCheck,
     /// Tracking setpoints flagged motion-limited (the generator had not arrived on the IK
@@ -205,6 +213,9 @@ impl Checker {
             motion: MotionCheck::new(&cfg.motion_limits, cfg.manipulator.limits()),
             motion_limited: 0,
             motion_limited_last_s: None,
+            arrived_ns: None,
+            after_arrival_checked: 0,
+            after_arrival_max_m: 0.0,
             cfg,
             ring: vec![None; RING],
             total: Window::new(),
@@ -271,7 +282,8 @@ impl Checker {
             self.motion.reset();
         }
         self.motion.push(sp.stamp_ns, sp.positions);
-        if sp.status == SetpointStatus::Tracking as u32 && sp.flags & JointSetpoint::FLAG_MOTION_LIMITED != 0 {
+        if sp.status == SetpointStatus::Tracking as u32 && sp.flags & JointSetpoint::FLAG_MOTION_LIMITED != 0
+        {
             self.motion_limited += 1;
             let since = recv_ns.saturating_sub(self.first_recv_ns.unwrap_or(recv_ns));
             self.motion_limited_last_s = Some(since as f64 * 1e-9);
@@ -311,12 +323,36 @@ impl Checker {
             }
             Some(Sent { command, fault: None }) if finite && self.is_solution(sp) => {
                 self.fk(&command, &joints);
+                self.track_after_arrival(&command, &joints, recv_ns, true);
+            }
+            Some(Sent { command, fault: None })
+                if finite
+                    && sp.status == SetpointStatus::Tracking as u32
+                    && sp.flags & JointSetpoint::FLAG_POSITION_LIMITED == 0 =>
+            {
+                // Motion-limited: not the solution, but after the arrival it must stay close.
+                self.track_after_arrival(&command, &joints, recv_ns, false);
             }
             Some(_) => {}
             None if sp.status == SetpointStatus::Tracking as u32 => self.fk_unmatched += 1,
             None => {}
         }
         self.last = Some(*sp);
+    }
+
+    /// The tracking error of every tracking setpoint once the generator has arrived on its
+    /// target the first time (the end of the start transient), motion-limited ones included.
+    fn track_after_arrival(&mut self, command: &PoseCommand, joints: &Joints, recv_ns: u64, solution: bool) {
+        if self.arrived_ns.is_none() {
+            if !solution {
+                return;
+            }
+            self.arrived_ns = Some(recv_ns);
+        }
+        let reached = self.cfg.manipulator.forward(joints);
+        let error = (reached.position - nalgebra::Vector3::from(command.position_m)).norm();
+        self.after_arrival_checked += 1;
+        self.after_arrival_max_m = self.after_arrival_max_m.max(error);
     }
 
     /// Whether the setpoint claims to be the converged solution of its command.
@@ -412,9 +448,13 @@ impl Checker {
     fn step(&mut self, prev: &JointSetpoint, sp: &JointSetpoint) {
         self.steps_checked += 1;
         let mut violated = false;
+        // The setpoints are stamped on the daemon's nominal grid: after skipped periods, two
+        // consecutive setpoints are several periods apart, and so is the allowed step.
+        let periods = (sp.stamp_ns.saturating_sub(prev.stamp_ns) as f64 / self.cfg.period_ns as f64).max(1.0);
         for i in 0..6 {
             let d = sp.positions[i] - prev.positions[i];
-            let step = if self.cfg.manipulator.is_prismatic(i) { d.abs() } else { wrap_pi(d).abs() };
+            let step =
+                if self.cfg.manipulator.is_prismatic(i) { d.abs() } else { wrap_pi(d).abs() } / periods;
             self.max_step[i] = self.max_step[i].max(step);
             let limit = self.cfg.step_limit[i];
             if limit.is_finite() {
@@ -506,6 +546,12 @@ impl Checker {
                 orientation_max: self.fk_orientation_max,
                 motion_limited: self.motion_limited,
                 motion_limited_last_s: self.motion_limited_last_s,
+                arrived_s: self
+                    .arrived_ns
+                    .zip(self.first_recv_ns)
+                    .map(|(a, f)| a.saturating_sub(f) as f64 * 1e-9),
+                after_arrival_checked: self.after_arrival_checked,
+                after_arrival_max_m: (self.after_arrival_checked > 0).then_some(self.after_arrival_max_m),
             },
             latency: LatencyReport {
                 samples: lat.len(),

@@ -74,7 +74,13 @@ pub struct Cli {
     pub drive_lag_ms: f64,
     /// The simulated drive's posture before the first setpoint: six values, degrees for revolute
     /// joints and metres for prismatic ones as in the config (default: the config's `loop.home`).
-    #[arg(long, global = true, value_name = "Q1,..,Q6", value_delimiter = ',', allow_negative_numbers = true)]
+    #[arg(
+        long,
+        global = true,
+        value_name = "Q1,..,Q6",
+        value_delimiter = ',',
+        allow_negative_numbers = true
+    )]
     pub drive_start: Option<Vec<f64>>,
     /// The motion to command.
     #[command(subcommand)]

@@ -60,6 +60,8 @@ pub struct DriveStats {
     /// Per daemon start, the largest |first setpoint − the state reported then| over the
     /// joints, rad or m.
     pub first_setpoint_errors: Vec<f64>,
+    /// Per daemon start, the state reported when its first setpoint arrived (rad / m).
+    pub start_positions: Vec<[f64; 6]>,
     /// The last setpoint's status (`null`: none received).
     pub last_status: Option<String>,
     /// Whether the last setpoint's velocities and accelerations were all 0.
@@ -69,7 +71,12 @@ pub struct DriveStats {
 }
 
 /// Runs the drive until `stop` is set or `until_ns` (monotonic) passes.
-pub fn run(ports: &mut DrivePorts, cfg: &DriveConfig, stop: &AtomicBool, until_ns: Option<u64>) -> DriveStats {
+pub fn run(
+    ports: &mut DrivePorts,
+    cfg: &DriveConfig,
+    stop: &AtomicBool,
+    until_ns: Option<u64>,
+) -> DriveStats {
     let mut check = MotionCheck::new(&cfg.limits, &cfg.positions);
     let mut stats = DriveStats {
         states_published: 0,
@@ -78,6 +85,7 @@ pub fn run(ports: &mut DrivePorts, cfg: &DriveConfig, stop: &AtomicBool, until_n
         last_positions: cfg.start,
         daemon_starts: 0,
         first_setpoint_errors: Vec::new(),
+        start_positions: Vec::new(),
         last_status: None,
         last_at_rest: false,
         motion: check.report(),
@@ -96,13 +104,15 @@ pub fn run(ports: &mut DrivePorts, cfg: &DriveConfig, stop: &AtomicBool, until_n
                 check.reset();
                 let error = (0..6).map(|i| (s.positions[i] - reported[i]).abs()).fold(0.0, f64::max);
                 stats.first_setpoint_errors.push(error);
+                stats.start_positions.push(reported);
                 // The new daemon's stream replaces what the old one had sent.
                 pending.clear();
             }
             last_seq = s.seq;
             check.push(s.stamp_ns, s.positions);
             stats.last_status = Some(
-                SetpointStatus::from_u32(s.status).map_or_else(|| format!("unknown-{}", s.status), |x| x.as_str().to_owned()),
+                SetpointStatus::from_u32(s.status)
+                    .map_or_else(|| format!("unknown-{}", s.status), |x| x.as_str().to_owned()),
             );
             stats.last_at_rest = s.velocities.iter().chain(&s.accelerations).all(|v| *v == 0.0);
             if pending.len() == MAX_PENDING {
@@ -156,7 +166,8 @@ pub fn run(ports: &mut DrivePorts, cfg: &DriveConfig, stop: &AtomicBool, until_n
 
 /// Opens the drive's ports (the `joint_state` publisher: one drive per daemon).
 pub fn open(io: &PortConfig) -> anyhow::Result<DrivePorts> {
-    DrivePorts::open(io).context("opening the simulated drive's ports (is another drive publishing joint_state?)")
+    DrivePorts::open(io)
+        .context("opening the simulated drive's ports (is another drive publishing joint_state?)")
 }
 
 /// Runs the drive on its own thread beside another pattern, until `stop` is set. The ports are
@@ -198,6 +209,7 @@ fn run_nothing(cfg: &DriveConfig) -> DriveStats {
         last_positions: cfg.start,
         daemon_starts: 0,
         first_setpoint_errors: Vec::new(),
+        start_positions: Vec::new(),
         last_status: None,
         last_at_rest: false,
         motion: MotionCheck::new(&cfg.limits, &cfg.positions).report(),

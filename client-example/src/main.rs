@@ -129,7 +129,11 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         period_ns: config.control_loop.period_ns,
         lag_ns: (cli.drive_lag_ms * 1e6) as u64,
         start: match &cli.drive_start {
-            Some(q) => std::array::from_fn(|i| if config.manipulator.is_prismatic(i) { q[i] } else { q[i].to_radians() }),
+            Some(q) => {
+                std::array::from_fn(
+                    |i| if config.manipulator.is_prismatic(i) { q[i] } else { q[i].to_radians() },
+                )
+            }
             None => config.control_loop.home.into(),
         },
         limits: config.motion_limits,

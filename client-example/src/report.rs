@@ -147,6 +147,14 @@ pub struct FkReport {
     /// When the last motion-limited tracking setpoint arrived, s after the first setpoint
     /// (`null`: none): on a stream within the limits, the end of the start transient.
     pub motion_limited_last_s: Option<f64>,
+    /// When the first tracking setpoint that solved its command arrived, s after the first
+    /// setpoint (`null`: never): the end of the start transient.
+    pub arrived_s: Option<f64>,
+    /// Tracking setpoints FK-checked from then on, motion-limited ones included (the tracking
+    /// error of a stream within the limits).
+    pub after_arrival_checked: u64,
+    /// Their largest FK position error, m (`null`: none).
+    pub after_arrival_max_m: Option<f64>,
 }
 
 /// Receive time − command stamp, for the first setpoint answering each command.

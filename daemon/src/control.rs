@@ -69,6 +69,10 @@ use crate::drive::{DriveMonitor, StateRejection};
 /// the distance between branches.
 const TRACK_DISTANCE: f64 = 0.25;
 
+/// Newton steps that take the IK target from within eps to f64 precision (two suffice from a
+/// converged POI solution; the third is a margin, skipped once the error stops shrinking).
+const REFINE_STEPS: u32 = 3;
+
 fn joint_distance(a: &Joints, b: &Joints) -> f64 {
     (0..6).map(|i| kinematics::wrap_pi(a[i] - b[i]).powi(2)).sum()
 }
@@ -411,7 +415,8 @@ impl Controller {
                 setpoint.cpe_m = (m.forward(&q).position - target).norm();
                 setpoint.branch = branch;
                 setpoint.iterations = iterations;
-                setpoint.flags = flags | if self.motion.limited() { JointSetpoint::FLAG_MOTION_LIMITED } else { 0 };
+                setpoint.flags =
+                    flags | if self.motion.limited() { JointSetpoint::FLAG_MOTION_LIMITED } else { 0 };
                 status
             }
             Aim::Stop { .. } => {
@@ -580,7 +585,9 @@ impl Controller {
         };
         self.branch = Some(best.branch);
         let m = *self.solver.manipulator();
-        let mut desired = best.joints;
+        // To f64 precision: the generator follows the target's own derivatives, and a solution
+        // anywhere within eps scatters by far more than a drive's jerk allows.
+        let mut desired = self.solver.newton_refine(&target.pose, &best.joints, REFINE_STEPS);
         for i in 0..6 {
             if !m.is_prismatic(i) {
                 desired[i] = kinematics::unwrap_near(desired[i], previous[i]);
@@ -642,7 +649,8 @@ impl Controller {
         if r.ticks > 1 {
             self.counters.multi_tick_solves += 1;
             self.counters.longest_solve_ticks = self.counters.longest_solve_ticks.max(r.ticks);
-            self.pending_solve = Some(SolveEvent { command_seq: r.command_seq, ticks: r.ticks, superseded: false });
+            self.pending_solve =
+                Some(SolveEvent { command_seq: r.command_seq, ticks: r.ticks, superseded: false });
         }
         true
     }
@@ -712,7 +720,8 @@ mod tests {
                     assert!(a.abs() <= l.acceleration * tol, "joint {i} acceleration {a} at {n}");
                 }
                 if n >= 4 {
-                    let j = (h[n - 1][i] - 3.0 * h[n - 2][i] + 3.0 * h[n - 3][i] - h[n - 4][i]) / (dt * dt * dt);
+                    let j =
+                        (h[n - 1][i] - 3.0 * h[n - 2][i] + 3.0 * h[n - 3][i] - h[n - 4][i]) / (dt * dt * dt);
                     assert!(j.abs() <= l.jerk * tol, "joint {i} jerk {j} at {n}");
                 }
             }
@@ -919,7 +928,11 @@ mod tests {
         let mut off = c.joints();
         off[1] += 10f64.to_radians();
         let d = c.tick(now + MS, 1, Some(&command(300, &target)), Some(&state(off)), false, &mut || true);
-        assert!(matches!(d.status, SetpointStatus::StateStale | SetpointStatus::FollowingError), "{:?}", d.status);
+        assert!(
+            matches!(d.status, SetpointStatus::StateStale | SetpointStatus::FollowingError),
+            "{:?}",
+            d.status
+        );
     }
 
     #[test]
@@ -973,7 +986,9 @@ mod tests {
         let a = c.manipulator().forward(&Joints::new(0.5, 1.6, -1.5, 2.0, 0.3, 0.8));
         let b = c.manipulator().forward(&Joints::new(-0.4, 1.4, -1.3, 1.8, -0.2, 0.4));
         let mut budget = no_budget();
-        let mut t = |c: &mut Controller, now: u64, cmd: &PoseCommand| c.tick(now, 1, Some(cmd), None, false, &mut budget);
+        let mut t = |c: &mut Controller, now: u64, cmd: &PoseCommand| {
+            c.tick(now, 1, Some(cmd), None, false, &mut budget)
+        };
         assert_eq!(t(&mut c, MS, &command(1, &a)).status, SetpointStatus::Solving);
         // The same pose under a newer seq continues the job.
         let d = t(&mut c, 2 * MS, &command(2, &a));
@@ -1031,7 +1046,8 @@ mod tests {
     /// The articulated arm with θ1 limited to ±90°: a pose behind the base is reachable only on
     /// the arm branches that turn θ1 by π.
     fn front_only() -> Controller {
-        let text = std::fs::read_to_string(SHIPPED).unwrap().replace("[limits]\n", "[limits]\nq1 = [-90.0, 90.0]\n");
+        let text =
+            std::fs::read_to_string(SHIPPED).unwrap().replace("[limits]\n", "[limits]\nq1 = [-90.0, 90.0]\n");
         Controller::new(&Config::parse(&text, Path::new(SHIPPED)).unwrap()).unwrap()
     }
 

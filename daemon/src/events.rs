@@ -239,9 +239,10 @@ impl LoopEvent {
                 let (what, detail) = match what {
                     DriveEvent::StateRejected(r) => ("state-rejected", r.as_str().to_owned()),
                     DriveEvent::Fault(status) => (status.as_str(), "controlled stop".to_owned()),
-                    DriveEvent::BranchChangeRefused => {
-                        ("branch-change-needed", format!("command {command_seq}: stopping on the current branch"))
-                    }
+                    DriveEvent::BranchChangeRefused => (
+                        "branch-change-needed",
+                        format!("command {command_seq}: stopping on the current branch"),
+                    ),
                 };
                 DeadlineRecord::Drive(schema::Drive { tick, t_ns, what: what.to_owned(), detail })
             }

@@ -102,7 +102,9 @@ fn main() -> ExitCode {
             load(&config)
                 .map(|mut c| {
                     match start_from {
-                        Some(StartFromArg::State) => c.control_loop.start_from = dujd_config::StartFrom::State,
+                        Some(StartFromArg::State) => {
+                            c.control_loop.start_from = dujd_config::StartFrom::State
+                        }
                         Some(StartFromArg::Home) => c.control_loop.start_from = dujd_config::StartFrom::Home,
                         None => {}
                     }

@@ -87,7 +87,10 @@ impl Daemon {
     pub fn new(config: &Config, io: &PortConfig, log: LogSender) -> anyhow::Result<Self> {
         let ports = DaemonPorts::open(io).context("opening the iceoryx2 services")?;
         let controller = Controller::new(config).map_err(|e| {
-            anyhow::anyhow!("{}: the trajectory generator refuses the motion limits: {e}", config.path.display())
+            anyhow::anyhow!(
+                "{}: the trajectory generator refuses the motion limits: {e}",
+                config.path.display()
+            )
         })?;
         Ok(Self {
             controller,

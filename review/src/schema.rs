@@ -658,8 +658,15 @@ mod tests {
             superseded_solves: 1,
             longest_ticks: 5,
         };
-        let suppressed =
-            EventCounts { slow_solve: 1, unreachable: 2, rejected: 3, damped: 4, stale: 5, port_error: 6, drive: 7 };
+        let suppressed = EventCounts {
+            slow_solve: 1,
+            unreachable: 2,
+            rejected: 3,
+            damped: 4,
+            stale: 5,
+            port_error: 6,
+            drive: 7,
+        };
         Summary {
             t_ns: 6_000_000_000,
             totals: Totals {

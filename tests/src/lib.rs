@@ -246,8 +246,14 @@ impl Proc {
         let _ = self.child.wait();
     }
 
+    /// Sends `SIGTERM` and returns at once (then [`Proc::finish`] collects what it wrote).
+    pub fn ask_to_stop(&self) {
+        let _ =
+            Command::new("kill").args(["-TERM", &self.child.id().to_string()]).stderr(Stdio::null()).status();
+    }
+
     /// `SIGTERM` (through `kill(1)`: the workspace forbids `unsafe`), then `SIGKILL` if it has
-    /// not exited within `grace`.
+    /// not exited after `grace`.
     pub fn terminate(&mut self, grace: Duration) {
         if let Ok(None) = self.child.try_wait() {
             let _ = Command::new("kill")
@@ -320,6 +326,11 @@ impl Scenario {
 
     /// Starts `dujd run` for at most `duration_s` (it is stopped at teardown anyway).
     pub fn start_daemon(&mut self, duration_s: f64) {
+        self.start_daemon_with(duration_s, &[]);
+    }
+
+    /// [`Scenario::start_daemon`] with more `dujd run` arguments (`--start-from state`).
+    pub fn start_daemon_with(&mut self, duration_s: f64, extra: &[&str]) {
         let mut cmd = Command::new(&binaries().dujd);
         cmd.arg("run")
             .arg("--config")
@@ -328,7 +339,8 @@ impl Scenario {
             .args(["--iceoryx-prefix", &self.iceoryx_prefix])
             .args(["--duration", &duration_s.to_string()])
             .arg("--deadline-log")
-            .arg(self.deadline_log());
+            .arg(self.deadline_log())
+            .args(extra);
         self.daemon = Some(Proc::spawn("dujd", cmd));
     }
 

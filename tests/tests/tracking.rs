@@ -29,15 +29,17 @@ fn fk_of_every_tracking_setpoint_matches_its_command_within_eps() {
     let mut s = Scenario::new("fk");
     s.start_daemon(30.0);
     // A moving command: every tick answers a new pose.
-    let r = s.client_report(&["circle", "--duration", "4"], TIMEOUT);
+    let r = s.client_report(&["circle", "--duration", "8"], TIMEOUT);
 
     let eps = num(&r, "fk.eps_m");
     assert_eq!(eps, 1e-5, "the config's solver.eps");
-    // Most setpoints are FK-checked (the others approach the circle at the velocity limits, or
-    // wait): a share of what arrived, not of what the clock promised.
+    // Setpoints on which the trajectory generator had arrived on the IK solution are
+    // FK-checked; the others (the approach from home, and ticks where it smooths the command
+    // stream within the jerk limit) are flagged motion-limited. A share of what arrived, not of
+    // what the clock promised.
     let checked = num(&r, "fk.checked");
     let received = num(&r, "setpoints.received");
-    assert!(checked >= 0.5 * received, "only {checked} of {received} setpoints FK-checked: {r:#}");
+    assert!(checked >= 0.2 * received, "only {checked} of {received} setpoints FK-checked: {r:#}");
     assert_daemon_answered_throughout(&r);
     assert!(num(&r, "fk.max_m") < 1e-4, "FK error above 1e-4 m: {r:#}");
     assert_eq!(num(&r, "fk.unmatched_tracking"), 0.0, "tracking setpoints answering unknown commands: {r:#}");

@@ -37,6 +37,7 @@ use super::{CpeHistory, Solution, SolutionStatus, Solver};
 use crate::dls::{orientation_error, pose_error};
 use crate::jacobian::jacobian_and_pose;
 use crate::pose::Pose;
+use crate::Joints;
 use crate::{Arm, Branch};
 
 /// Grid samples uniform in the half-angle `acos c`, from `c = 1` down to [`C_SPLIT`].
@@ -606,6 +607,33 @@ impl Solver {
             history,
             ..solution
         }
+    }
+
+    /// Newton's method on all six joints with the Eq. 23 Jacobian, from a converged solution
+    /// `joints` of `target`, for at most `steps` steps: a solution that checked within eps (up
+    /// to 1e-5 m) comes out at the precision of f64 (about 1e-15 m). A controller that follows
+    /// a moving pose tick by tick needs this: the solution's own scatter within eps, differenced
+    /// three times at 1 kHz, is a jerk far beyond any drive's limit. Stops early once the step
+    /// no longer shrinks the error; returns `joints` unchanged if the Jacobian is singular or a
+    /// step makes the pose error worse. No allocation.
+    pub fn newton_refine(&self, target: &Pose, joints: &Joints, steps: u32) -> Joints {
+        let m = &self.manipulator;
+        let mut q = *joints;
+        let (mut j, reached) = jacobian_and_pose(m, &q);
+        let mut error = pose_error(&reached, target);
+        for _ in 0..steps {
+            let Some(dq) = j.lu().solve(&error) else {
+                break;
+            };
+            let candidate = q + dq;
+            let (cj, creached) = jacobian_and_pose(m, &candidate);
+            let cerror = pose_error(&creached, target);
+            if !(cerror.norm() < error.norm()) {
+                break;
+            }
+            (q, j, error) = (candidate, cj, cerror);
+        }
+        q
     }
 
     /// The offset signs the admitted wrist rows use (+1 for rows 1 and 4, −1 for rows 2 and 3).
