@@ -115,7 +115,8 @@
 //!
 //! The target's velocity, acceleration and jerk are its backward differences (module `target`); a
 //! smooth stream is then exactly a trajectory of the model with jerk `j*`, and in sync the
-//! generator follows it with zero lag (bit-exact in the tests). Out of sync, the landing law
+//! generator follows it with zero lag (in the tests the published point is the target to within
+//! an ulp: ≤ 1e-19 rad). Out of sync, the landing law
 //! (module `law`) works on the error as a triple integrator driven by `u − j*`: push as hard as
 //! allowed while braking the error to zero (with the limits the target's own motion leaves)
 //! still ends on the target, then brake onto it. That is the time-optimal structure (a 1 rad

@@ -116,6 +116,14 @@ struct Cost {
     hist: [u64; 6],
 }
 
+/// Closed-form brake runs so far on this thread (debug builds count them; release: 0).
+fn runs() -> u64 {
+    #[cfg(debug_assertions)]
+    return otg::debug_brake_runs();
+    #[cfg(not(debug_assertions))]
+    return 0;
+}
+
 fn run_case(c: &Case, cost: &mut Cost) -> Result<(usize, [f64; 3]), TestCaseError> {
     let lim: [JointLimits; DOF] = std::array::from_fn(|i| {
         let j = &c.joints[i];
@@ -160,7 +168,7 @@ fn run_case(c: &Case, cost: &mut Cost) -> Result<(usize, [f64; 3]), TestCaseErro
         }
         for k in 0..ticks {
             t += c.dt;
-            let runs0 = otg::debug_brake_runs();
+            let runs0 = runs();
             let s = if let Segment::Stop { .. } = seg {
                 *g.stop()
             } else {
@@ -178,7 +186,7 @@ fn run_case(c: &Case, cost: &mut Cost) -> Result<(usize, [f64; 3]), TestCaseErro
                 });
                 *g.track(&q)
             };
-            let runs = otg::debug_brake_runs() - runs0;
+            let runs = runs() - runs0;
             cost.max = cost.max.max(runs);
             cost.hist[[6, 12, 24, 48, 96].iter().position(|&b| runs <= b).unwrap_or(5)] += 1;
             ck.push(&s).map_err(|e| TestCaseError::fail(format!("{e} [segment {seg:?}]")))?;
@@ -213,10 +221,12 @@ fn finite_differences_of_published_positions_stay_within_the_limits() {
         "{name}: {} cases (incl. shrinking), {} ticks; worst |FD|/limit: v {:.9}, a {:.9}, j {:.9}",
         s.0, s.1, s.2[0], s.2[1], s.2[2]
     );
-    eprintln!(
-        "{name}: closed-form brake runs per tick (6 joints): max {}, ticks with ≤6/≤12/≤24/≤48/≤96/more: {:?}",
-        s.3.max, s.3.hist
-    );
+    if cfg!(debug_assertions) {
+        eprintln!(
+            "{name}: closed-form brake runs per tick (6 joints): max {}, ticks with ≤6/≤12/≤24/≤48/≤96/more: {:?}",
+            s.3.max, s.3.hist
+        );
+    }
     if let Err(e) = result {
         panic!("{e}");
     }
