@@ -139,8 +139,11 @@ impl Generator {
                 let q = fmin(fmax(q_raw, plan.min_p), plan.max_p);
                 let h = &mut self.history[i];
                 let t = h.observe(q, plan);
-                let (desired, _) = law::desired(plan, p, v, a, &t, &mut h.linear);
+                let (desired, _) = law::desired(plan, p, v, a, &t, &mut h.mode);
                 let ap = safety::clamp(plan, p, v, a, desired);
+                if ap != desired {
+                    h.mode.landing_q = f64::NAN; // clamped: off the landing curve
+                }
                 let (np, mut nv, mut na) = integrate(plan, p, v, ap);
                 if t.is_static()
                     && nv.abs() <= plan.tau_v

@@ -15,7 +15,10 @@
 //! 3. Far: even the largest (smallest) `a'` leaves `L` negative (positive) by more than the
 //!    brake's excursion bound → that extreme, without evaluating a brake (the approach).
 //! 4. On the landing curve: the error brake's own next step keeps `L` (consistency of the
-//!    brake), so if `L` is zero within rounding there, take it (the landing itself).
+//!    brake), so if `L` is zero within rounding there, take it (the landing itself). If the
+//!    last tick already landed onto the same static target and the safety layer did not clamp
+//!    it, the step is taken without evaluating `L` (the brake is a feedback law: v and a are
+//!    re-solved every tick; the position residue is left to case 2 at the end).
 //! 5. Otherwise the root in the bracket between that step and the extreme, or the extreme if
 //!    the root lies beyond (≤ 40 brake evaluations; this happens on the tick where the
 //!    approach turns into the landing, or when the target moves off the landing curve).
@@ -29,7 +32,7 @@ use crate::brake::Brake;
 use crate::limits::Plan;
 use crate::num::fmax;
 use crate::root;
-use crate::target::Target;
+use crate::target::{Mode, Target};
 
 /// The error brake never plans with less than this fraction of a limit, even when the target's
 /// own motion uses more (the safety layer has the last word anyway).
@@ -53,9 +56,20 @@ pub(crate) enum Case {
     Root,
 }
 
-/// The desired next acceleration toward `t` from (p, v, a). `linear` is the joint's linear-law
-/// flag (hysteresis), updated here.
-pub(crate) fn desired(plan: &Plan, p: f64, v: f64, a: f64, t: &Target, linear: &mut bool) -> (f64, Case) {
+/// The desired next acceleration toward `t` from (p, v, a). `mode` is the joint's memory of
+/// the last tick, updated here (the caller clears `landing_q` if the safety layer clamps).
+pub(crate) fn desired(plan: &Plan, p: f64, v: f64, a: f64, t: &Target, mode: &mut Mode) -> (f64, Case) {
+    let (ap, case) = choose(plan, p, v, a, t, mode);
+    mode.linear = match case {
+        Case::Linear => true,
+        Case::InSync => mode.linear,
+        _ => false,
+    };
+    mode.landing_q = if matches!(case, Case::Landing | Case::Root) && t.is_static() { t.q } else { f64::NAN };
+    (ap, case)
+}
+
+fn choose(plan: &Plan, p: f64, v: f64, a: f64, t: &Target, mode: &Mode) -> (f64, Case) {
     let dt = plan.dt;
     let a0 = a + t.j * dt;
     let v0 = v + a0 * dt;
@@ -75,9 +89,8 @@ pub(crate) fn desired(plan: &Plan, p: f64, v: f64, a: f64, t: &Target, linear: &
         let tv = c * c * (1.0 + 2.0 * POLE) * xv * plan.inv_dt * plan.inv_dt;
         let ta = (1.0 - POLE * POLE * POLE) * xa * plan.inv_dt;
         let size = fmax(fmax(tp.abs(), tv.abs()), ta.abs());
-        let bound = if *linear { LINEAR_STAY } else { LINEAR_ENTER } * jr;
-        *linear = size <= bound;
-        if *linear {
+        let bound = if mode.linear { LINEAR_STAY } else { LINEAR_ENTER } * jr;
+        if size <= bound {
             return (a0 - (tp + tv + ta) * dt, Case::Linear);
         }
     }
@@ -105,6 +118,11 @@ pub(crate) fn desired(plan: &Plan, p: f64, v: f64, a: f64, t: &Target, linear: &
     }
     // The error brake's step from the previous error (e_prev = Φ⁻¹·e0).
     let ab = t.a + rb.step(ev - ea * dt, ea);
+    if mode.landing_q == t.q && t.is_static() {
+        // Landed onto this same static target last tick, unclamped: the brake's step keeps
+        // the landing (it is a feedback law, so rounding does not accumulate in v and a).
+        return (ab, Case::Landing);
+    }
     let fb = land(ab);
     // The closed-form run's own rounding over thousands of ticks reaches ~50 ε of these.
     let tol = 128.0 * f64::EPSILON * (1.0 + p.abs() + t.q.abs() + ep.abs());

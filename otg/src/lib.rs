@@ -105,7 +105,7 @@
 //! | `track`, following the target's own jerk leaves the error within rounding ("in sync") | `u = j*`: the published point equals the target | no brake run |
 //! | `track`, error tiny but above rounding (after a landing, rounding drift) | linear feedback on (p − p*, v − v*, a − a*), triple pole 0.5/tick, plus `j*` | no brake run |
 //! | `track`, far: even the extreme `a'` cannot overshoot the landing | push: the largest (smallest) `a'` (approach at the limits) | cheap bound; ≤ 2 runs |
-//! | `track`, braking onto the target | the error brake's own step (stays on the landing curve) | 1 run |
+//! | `track`, braking onto the target | the error brake's own step (stays on the landing curve) | 1 run; none while the target is static and the last tick landed on it unclamped |
 //! | `track`, turning from push to brake, or the target moved off the curve | root of the landing function `L(a')` | ≤ 40 runs |
 //! | target differences beyond the limits (a jump) | target taken as static, then constant velocity, then constant acceleration as the estimates become valid | – |
 //! | non-finite target component (a caller bug; `debug_assert!`) | release: that joint makes a brake tick | 0 runs |

@@ -17,8 +17,23 @@ pub(crate) struct History {
     q: f64,
     v: f64,
     a: f64,
-    /// The tracking law's linear-mode flag (see [`crate::law`]).
+    /// The tracking law's memory (see [`crate::law`]).
+    pub mode: Mode,
+}
+
+/// What the tracking law remembers from the last tick of a joint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Mode {
+    /// The linear law is running (hysteresis).
     pub linear: bool,
+    /// The static target the last tick landed onto with the unclamped brake step (NaN: none).
+    pub landing_q: f64,
+}
+
+impl Default for Mode {
+    fn default() -> Mode {
+        Mode { linear: false, landing_q: f64::NAN }
+    }
 }
 
 /// The target of one tick as the tracking law uses it: position and the valid derivatives
@@ -41,7 +56,7 @@ impl Target {
 impl History {
     /// The history of a target that has been the state itself (after `new`, `reset`, `stop`).
     pub fn seeded(p: f64, v: f64, a: f64) -> History {
-        History { q: p, v, a, linear: false }
+        History { q: p, v, a, mode: Mode::default() }
     }
 
     /// Takes the new (clamped, finite) target sample.
@@ -60,7 +75,7 @@ impl History {
                 }
             }
         }
-        *self = History { q, v, a, linear: self.linear };
+        *self = History { q, v, a, mode: self.mode };
         t
     }
 }

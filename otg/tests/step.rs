@@ -108,3 +108,35 @@ fn stop_from_full_speed_takes_the_continuous_optimum_within_two_ticks_and_half_a
         }
     }
 }
+
+#[test]
+fn a_target_beyond_the_range_is_approached_as_fast_and_parks_on_the_bound_at_rest() {
+    for dt in [1e-3, 1e-4] {
+        let (v, a, j) = (3.0, 10.0, 100.0);
+        let lim = limits(v, a, j, -1.0, 1.0);
+        let mut g = generator(lim, dt);
+        let mut ck = Checker::new(lim, dt, g.state());
+        let mut arrival = None;
+        for k in 1..=(3.0 / dt) as usize {
+            let s = *g.track(&[5.0; DOF]);
+            ck.push(&s).unwrap();
+            assert!(g.limited(), "the target is outside the range");
+            if arrival.is_none() && (s.position[0] - 1.0).abs() < 1e-6 && g.at_rest() {
+                arrival = Some(k as f64 * dt);
+            }
+        }
+        let t = arrival.expect("arrives");
+        let opt = optimal_rest_to_rest(1.0, v, a, j);
+        let p = g.state().position[0];
+        eprintln!(
+            "dt {dt}: onto the bound in {t} s, optimum {opt} s, ratio {:.5}, parked {:e} rad inside",
+            t / opt,
+            1.0 - p
+        );
+        assert!(t <= 1.3 * opt && p <= 1.0 && 1.0 - p < 1e-8);
+        // A target on the bound itself (inside the 1e-9 planning margin) is not "limited".
+        let s = *g.track(&[1.0; DOF]);
+        ck.push(&s).unwrap();
+        assert!(!g.limited() && g.at_rest());
+    }
+}
