@@ -708,8 +708,7 @@ mod tests {
             let n = self.history.len();
             let dt = 1e-3;
             let h = &self.history;
-            for i in 0..6 {
-                let l = self.limits[i];
+            for (i, l) in self.limits.iter().enumerate() {
                 let tol = 1.0 + 1e-6;
                 if n >= 2 {
                     let v = (h[n - 1][i] - h[n - 2][i]) / dt;

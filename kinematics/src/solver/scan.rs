@@ -628,7 +628,8 @@ impl Solver {
             let candidate = q + dq;
             let (cj, creached) = jacobian_and_pose(m, &candidate);
             let cerror = pose_error(&creached, target);
-            if !(cerror.norm() < error.norm()) {
+            // A NaN error is no improvement either.
+            if cerror.norm().partial_cmp(&error.norm()) != Some(std::cmp::Ordering::Less) {
                 break;
             }
             (q, j, error) = (candidate, cj, cerror);
