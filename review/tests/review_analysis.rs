@@ -371,7 +371,7 @@ fn every_event_kind_is_reported_with_its_details_and_the_suppressed_counts() {
     let kept: Vec<u64> = early.events.lists().iter().map(|(_, l)| l.records).collect();
     assert_eq!(
         kept,
-        vec![1, 1, 1, 1, 0, 0],
-        "restart, unreachable, rejected, damped in; stale, port error out"
+        vec![1, 1, 1, 1, 0, 0, 0],
+        "restart, unreachable, rejected, damped in; stale, port error, drive out"
     );
 }

@@ -348,7 +348,7 @@ pub fn expected_percentiles(values: &[u64]) -> Percentiles {
 /// A run with one record of every event kind, and summaries whose totals count them (and a few
 /// the rate limit suppressed).
 pub fn run_with_events() -> (RunSpec, Vec<String>) {
-    use dujd_review::schema::{Episode, PortError, Rejected, Restart, Unreachable};
+    use dujd_review::schema::{Drive, Episode, PortError, Rejected, Restart, Unreachable};
     let spec = RunSpec::default();
     let g = generate(&spec);
     let at = |tick: u64| T0_MONO + tick * PERIOD_NS;
@@ -383,6 +383,12 @@ pub fn run_with_events() -> (RunSpec, Vec<String>) {
             port: "setpoint".into(),
             operation: "send".into(),
             total: 1,
+        }),
+        DeadlineRecord::Drive(Drive {
+            tick: 8_500,
+            t_ns: at(8_500),
+            what: "state-stale".into(),
+            detail: "controlled stop".into(),
         }),
     ];
     let mut lines = Vec::new();
