@@ -23,7 +23,7 @@ use clap::{Parser, Subcommand};
                   4 no setpoints received (is dujd running?); 5 soak: a criterion failed"
 )]
 pub struct Cli {
-    /// The daemon's configuration file: manipulator name, kinematics, velocity limits, period
+    /// The daemon's configuration file: manipulator name, kinematics, motion limits, period
     /// and service prefix are read from it (use the file `dujd run` was given).
     #[arg(long, global = true, default_value = "config/articulated-fts.toml", value_name = "FILE")]
     pub config: PathBuf,
@@ -56,7 +56,8 @@ pub struct Cli {
     /// Stop publishing this many seconds into the run (see --pause-for).
     #[arg(long, global = true, requires = "pause_for", value_name = "SECONDS", value_parser = parse_duration_s)]
     pub pause_after: Option<f64>,
-    /// How long the pause lasts, s; longer than the daemon's stale timeout makes it hold.
+    /// How long the pause lasts, s; longer than the daemon's stale timeout makes it stop the arm
+    /// (`holding-stale`).
     #[arg(long, global = true, requires = "pause_after", value_name = "SECONDS", value_parser = parse_duration_s)]
     pub pause_for: Option<f64>,
     /// Run the client's loop thread with SCHED_FIFO at this priority (1..99; needs root or
@@ -126,7 +127,7 @@ pub enum PatternCmd {
     },
     /// A jump stream: every --every-ms a new random reachable pose (forward kinematics of random
     /// joints inside the config's limits, θ5 and θ6 within ±80°, away from |det J| below the
-    /// damping threshold), so the daemon keeps moving toward far targets at its velocity limits.
+    /// damping threshold), so the daemon keeps moving toward far targets within its motion limits.
     /// The seed is printed; give it back with --seed to replay the same stream.
     Jump {
         /// Time between two targets, ms.

@@ -4,16 +4,17 @@
 //! node and ports (dead nodes are cleaned up there), start the logger thread, pin the loop
 //! thread, optionally SCHED_FIFO and mlockall (warn, or fail when `strict`), pre-fault the
 //! stack. Then each tick: wait for the absolute deadline (clock_nanosleep TIMER_ABSTIME;
-//! missed periods are skipped and counted, never burst), take the newest command, run the
+//! missed periods are skipped and counted, never burst), take the newest command and joint state, run the
 //! pure [`crate::control::Controller`] tick with a budget check that reads `CLOCK_MONOTONIC`
 //! against the wake plus `solver.tick-budget-us` less a reserve for the unit under way and the
 //! publish (`solve_window_end`; a full solve that does not fit goes on next tick, see
-//! [`crate::control`]), publish the setpoint (every tick) and, every `status_every_ticks`, the
+//! [`crate::control`]), publish the setpoint (every tick, except while waiting for the first
+//! joint state), stamped with the tick's nominal time, and, every `status_every_ticks`, the
 //! `LoopStatus`; measure the phases and hand timing and the tick's events (a miss, a solve
 //! spread over several ticks, a rejected or unreachable command, the end of a damped or stale
 //! episode, a failed port operation: [`crate::events`]) to the logger through lock-free rings.
-//! A failed port operation is counted per port (published in `LoopStatus`) and the tick goes
-//! on: the next tick receives and sends again.
+//! A failed port operation is counted per port (the command, setpoint and status counts are
+//! published in `LoopStatus`) and the tick goes on: the next tick receives and sends again.
 //!
 //! The tick locks nothing, formats nothing and logs nothing. The controller, the budget check
 //! and the rings allocate nothing; the iceoryx2 sends do: iceoryx2 0.10 takes one small block
@@ -21,7 +22,13 @@
 //! loop thread those requests are served from its preallocated block pool
 //! ([`crate::rt::alloc`], entered in `apply_rt_settings`), so after warm-up no request reaches
 //! the system allocator: test `loop_tick_allocates_nothing_after_warm_up` checks that, and at
-//! most one pooled block per send. SIGINT/SIGTERM stop the loop cleanly.
+//! most one pooled block per send.
+//!
+//! SIGINT/SIGTERM (and the end of `--duration`) do not end the loop at once: the ticks go on with
+//! `shutting_down` set, so the controller brings the arm to rest under control
+//! (`shutting-down`), and the loop ends at the first tick that finds it at rest, or once the
+//! generator's stop-time bound at the signal plus `SHUTDOWN_MARGIN_NS` (100 ms) has passed. A tick
+//! after skipped periods advances the generator by every period it skipped.
 
 use std::sync::atomic::Ordering;
 

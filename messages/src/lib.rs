@@ -181,7 +181,9 @@ impl Default for PoseCommand {
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 #[type_name("dujd.JointSetpoint.v2")]
 pub struct JointSetpoint {
-    /// The daemon's own sequence number, +1 every tick (first tick: 1).
+    /// The daemon's own sequence number, +1 every published setpoint (first: 1). With
+    /// `loop.start-from = "state"` nothing is published, and nothing counted, until the first
+    /// fresh joint state.
     pub seq: u64,
     /// The tick's nominal time: the period boundary this setpoint belongs to (the wake-up time
     /// the daemon's schedule gave the tick), not when it was sent; `CLOCK_MONOTONIC`, ns.
@@ -204,8 +206,10 @@ pub struct JointSetpoint {
     /// Joint accelerations at `stamp_ns`, same order: rad/s² for revolute joints, m/s² for
     /// prismatic ones (feed-forward for drives with position and velocity modes).
     pub accelerations: [f64; 6],
-    /// Cartesian position error of the solution (distance between the commanded and the
-    /// solution's {H} origin), m.
+    /// Cartesian position error of the published point: the distance between the command's {H}
+    /// origin and the forward kinematics of `positions`, m. It includes the trajectory
+    /// generator's lag while [`JointSetpoint::FLAG_MOTION_LIMITED`] is set. NaN during a
+    /// controlled stop, except `unreachable` and `not-converged`: the closest solution's error.
     pub cpe_m: f64,
     /// Determinant of the 6×6 manipulator Jacobian at `positions` (mixed units; its magnitude
     /// measures the distance to a singularity, 0 at one).

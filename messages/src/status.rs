@@ -10,7 +10,8 @@ use core::fmt;
 #[repr(u32)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum SetpointStatus {
-    /// No command received yet; holding the initial setpoint.
+    /// No command received yet; at rest at the first setpoint (`loop.home`, or the first
+    /// measured joint state).
     #[default]
     Waiting = 0,
     /// Tracking the latest command with a converged solution.
@@ -27,27 +28,29 @@ pub enum SetpointStatus {
     /// The latest command's pose has no solution within the joint limits: a controlled stop to
     /// rest, then holding.
     Unreachable = 5,
-    /// The solver did not converge within its iteration budget; holding.
+    /// The solver did not converge within its iteration budget: a controlled stop to rest, then
+    /// holding.
     NotConverged = 6,
     /// The tracked branch failed and the full solve of the latest command did not finish within
-    /// this tick's budget (`solver.tick-budget-us`); holding the last setpoint while it goes on
-    /// next tick.
+    /// this tick's budget (`solver.tick-budget-us`): it goes on next tick, and meanwhile the arm
+    /// makes a controlled stop.
     Solving = 7,
-    /// No fresh joint state from the drive yet (none received since start, or since the drive
-    /// came back): no setpoint motion; the published positions are the last measured state, or
-    /// zeros with this status before any state arrived.
+    /// `loop.start-from = "state"`: no fresh, valid joint state from the drive since the daemon
+    /// started. No [`JointSetpoint`](crate::JointSetpoint) is published meanwhile, so this code
+    /// appears only in [`LoopStatus::mode`](crate::LoopStatus::mode).
     WaitingForState = 8,
     /// SIGINT/SIGTERM received: a controlled stop to rest before the process exits.
     ShuttingDown = 9,
-    /// Fault: the measured joint state is farther from the commanded setpoint than the
-    /// configured bound; a controlled stop to rest, then holding.
+    /// Fault: the measured joint state lies farther outside the range of the recent setpoints
+    /// than the configured bound (`[following-error]`); a controlled stop to rest, then holding
+    /// until the arm is at rest and the state is within the bound again.
     FollowingError = 10,
-    /// Fault: the joint state stopped arriving (none within its timeout); a controlled stop,
-    /// then holding.
+    /// Fault: the joint state stopped arriving (no valid one within `loop.state-timeout-ms`); a
+    /// controlled stop, then holding until a fresh state arrives and the arm is at rest.
     StateStale = 11,
     /// The pose needs another IK branch (shoulder, elbow, wrist row) and the command does not
     /// allow a change ([`PoseCommand::FLAG_ALLOW_BRANCH_CHANGE`](crate::PoseCommand::FLAG_ALLOW_BRANCH_CHANGE)):
-    /// stopped at the last point the current branch reaches.
+    /// a controlled stop on the current branch.
     BranchChangeNeeded = 12,
 }
 

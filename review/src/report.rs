@@ -99,8 +99,8 @@ impl Counts {
 pub struct SolverReport {
     /// Full solves begun (the tracked branch failed or there was none).
     pub full_solves: u64,
-    /// Ticks that ended with the full solve unfinished because its budget ran out: each held the
-    /// last setpoint with status `solving`.
+    /// Ticks that ended with the full solve unfinished because its budget ran out: each was a
+    /// controlled-stop tick with status `solving`.
     pub overrun_ticks: u64,
     /// Full solves that completed in more than one tick.
     pub multi_tick_solves: u64,

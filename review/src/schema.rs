@@ -275,7 +275,8 @@ pub struct Unreachable {
     pub closest_cpe_m: Option<f64>,
 }
 
-/// `rejected`: a command rejected as malformed (the last good setpoint is held).
+/// `rejected`: a command rejected as malformed (the arm stops under control until a good one
+/// arrives).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Rejected {
     /// The tick that received it.
@@ -285,7 +286,7 @@ pub struct Rejected {
     /// The command's seq.
     pub command_seq: u64,
     /// Why: `non-finite position`, `non-finite quaternion`, `quaternion norm not 1 within
-    /// tolerance`.
+    /// tolerance`, `unknown flag bits`.
     pub reason: String,
 }
 
@@ -324,7 +325,7 @@ pub struct PortError {
     pub tick: u64,
     /// When it woke, ns.
     pub t_ns: u64,
-    /// `command` (the subscriber), `setpoint` or `status` (the publishers).
+    /// `command` or `state` (the subscribers), `setpoint` or `status` (the publishers).
     pub port: String,
     /// `receive`, `loan` or `send`.
     pub operation: String,

@@ -191,8 +191,8 @@ pub struct RawSolver {
     pub orientation_tolerance: f64,
     /// Section 6 shift (m).
     pub zero_offset_shift: f64,
-    /// Time a tick may spend on a full solve before it holds and resumes next tick (µs);
-    /// default 20 % of the period.
+    /// Time a tick may spend on a full solve before the solve resumes next tick, the arm
+    /// stopping under control meanwhile (status `solving`) (µs); default 20 % of the period.
     pub tick_budget_us: Option<f64>,
 }
 
@@ -249,8 +249,9 @@ pub struct RawLoop {
     pub quaternion_tolerance: f64,
     /// LoopStatus rate (Hz).
     pub status_rate_hz: f64,
-    /// Initial setpoint, held until the first command (deg / m per joint); with
-    /// `start-from = "state"` it is not used.
+    /// With `start-from = "home"`: the first setpoint, at rest until the first command (deg / m
+    /// per joint); with `start-from = "state"` the daemon does not use it (`duj-client drive`
+    /// starts there).
     pub home: Option<[f64; 6]>,
     /// Where the first setpoint comes from: `"state"` (the measured joint state from the
     /// drive, the default) or `"home"` (for runs without a robot).
