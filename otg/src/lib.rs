@@ -121,14 +121,17 @@
 //! allowed while braking the error to zero (with the limits the target's own motion leaves)
 //! still ends on the target, then brake onto it. That is the time-optimal structure (a 1 rad
 //! step arrives within 0.1 % of the continuous rest-to-rest optimum, without overshoot), and it
-//! is a nested braking law, not saturated linear feedback, so it is stable from anywhere.
+//! is a nested braking law, not saturated linear feedback: far from the target it never relies
+//! on a linear region (the linear law only takes the rounding-level residue of a landing).
 //!
 //! # Stop
 //! `stop` runs the brake on each joint: each joint comes to rest as fast as its limits allow,
 //! exactly at (0, 0) — the brake's last tick lands there to rounding and the residue is
 //! snapped (a snap within the rounding budget above). The joints are not synchronised: they
 //! arrive at rest at different ticks, so the joint-space path is not kept. From v = V, a = 0 a
-//! stop takes the continuous optimum V/A + A/J within one tick plus the margin's share.
+//! stop takes the continuous optimum (V/A + A/J, or 2·√(V/J) if A is not reached) within one
+//! tick, plus the share of the planning margin (e.g. 11 ticks = 0.24 % for j = 10 rad/s³ at
+//! 10 kHz on an unbounded joint, whose jerk margin is 0.45 %).
 //! [`Generator::stop_time_bound_s`] is the closed-form tick count of the slowest joint plus two.
 //!
 //! # Limitations
