@@ -415,8 +415,9 @@ impl Controller {
                 setpoint.cpe_m = (m.forward(&q).position - target).norm();
                 setpoint.branch = branch;
                 setpoint.iterations = iterations;
-                setpoint.flags =
-                    flags | if self.motion.limited() { JointSetpoint::FLAG_MOTION_LIMITED } else { 0 };
+                // The starting tick publishes the measured state, not the solution.
+                let limited = self.motion.limited() || starting;
+                setpoint.flags = flags | if limited { JointSetpoint::FLAG_MOTION_LIMITED } else { 0 };
                 status
             }
             Aim::Stop { .. } => {
@@ -887,8 +888,10 @@ mod tests {
         let measured = Joints::new(0.3, 1.5, -1.4, 1.9, 0.2, 0.7);
         let d = c.tick(3 * MS, 1, Some(&command(3, &target)), Some(&state(measured)), false, &mut || true);
         assert!(d.publish);
-        // The first setpoint is the measured state, exactly, at rest.
+        // The first setpoint is the measured state, exactly, at rest, and says it is not the
+        // command's solution.
         assert_eq!(d.setpoint.positions, <[f64; 6]>::from(measured));
+        assert_ne!(d.setpoint.flags & JointSetpoint::FLAG_MOTION_LIMITED, 0);
         assert_eq!((d.setpoint.velocities, d.setpoint.accelerations), ([0.0; 6], [0.0; 6]));
         // Then it moves toward the command within the limits.
         let mut check = LimitCheck::new();
