@@ -78,18 +78,7 @@ pub fn run(
     until_ns: Option<u64>,
 ) -> DriveStats {
     let mut check = MotionCheck::new(&cfg.limits, &cfg.positions);
-    let mut stats = DriveStats {
-        states_published: 0,
-        setpoints_received: 0,
-        port_errors: 0,
-        last_positions: cfg.start,
-        daemon_starts: 0,
-        first_setpoint_errors: Vec::new(),
-        start_positions: Vec::new(),
-        last_status: None,
-        last_at_rest: false,
-        motion: check.report(),
-    };
+    let mut stats = run_nothing(cfg);
     let mut last_seq = 0;
     let mut pending: VecDeque<(u64, [f64; 6], [f64; 6])> = VecDeque::new();
     let mut positions = cfg.start;
@@ -200,7 +189,8 @@ pub fn spawn(
     }
 }
 
-/// The stats of a drive that never ran.
+/// The stats of a drive that has not run (yet): the start of every run, and what a drive whose
+/// ports did not open reports.
 fn run_nothing(cfg: &DriveConfig) -> DriveStats {
     DriveStats {
         states_published: 0,
