@@ -455,6 +455,26 @@ class Fk:
         self.close()
 
 
+def command_delay_ns(config_path: str | os.PathLike) -> int:
+    """``loop.command-delay-ms`` of a daemon config (TOML; default 2 ms), in ns."""
+    import tomllib  # Python 3.11+
+
+    with open(config_path, "rb") as f:
+        cfg = tomllib.load(f)
+    return round(float(cfg.get("loop", {}).get("command-delay-ms", 2.0)) * 1e6)
+
+
+def path_position(commands: Sequence[PoseCommand], at_ns: int) -> list[float] | None:
+    """The commanded path's position at ``at_ns`` (``CLOCK_MONOTONIC``): linear between the two
+    commands around it by ``stamp_ns``, the daemon's rule (a setpoint stamped T answers the path at
+    T - ``loop.command-delay-ms``). ``commands`` oldest first; ``None`` outside them."""
+    for a, b in zip(commands, commands[1:]):
+        if a.stamp_ns <= at_ns < b.stamp_ns:
+            u = (at_ns - a.stamp_ns) / (b.stamp_ns - a.stamp_ns)
+            return [x + u * (y - x) for x, y in zip(a.position_m, b.position_m)]
+    return None
+
+
 def position_error_m(fk_result: dict, command: PoseCommand) -> float:
     """|FK position - commanded position|, m."""
     return math.dist(fk_result["position"], list(command.position_m))

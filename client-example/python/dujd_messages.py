@@ -31,7 +31,7 @@ class PoseCommand(ctypes.Structure):
 
     _fields_ = [
         ("seq", ctypes.c_uint64),  # the controller's counter, echoed in JointSetpoint.command_seq
-        ("stamp_ns", ctypes.c_uint64),  # CLOCK_MONOTONIC, ns
+        ("stamp_ns", ctypes.c_uint64),  # the time the pose is for (the daemon's path), CLOCK_MONOTONIC, ns
         ("position_m", ctypes.c_double * 3),  # {H} origin in {B}, m, [x, y, z]
         ("orientation_xyzw", ctypes.c_double * 4),  # {H} in {B}, unit quaternion, scalar last
         ("flags", ctypes.c_uint32),  # FLAG_ALLOW_BRANCH_CHANGE; other bits 0
@@ -56,7 +56,11 @@ class JointSetpoint(ctypes.Structure):
     FLAG_POSITION_LIMITED = 1 << 1
     #: ``flags`` bit 2: a controlled stop is under way: the arm is decelerating to rest.
     FLAG_STOPPING = 1 << 2
-    KNOWN_FLAGS = FLAG_MOTION_LIMITED | FLAG_POSITION_LIMITED | FLAG_STOPPING
+    #: ``flags`` bit 3: no command for this point of the path had arrived (the controller is later
+    #: than ``loop.command-delay-ms``): the tick followed the path extrapolated past the newest
+    #: command.
+    FLAG_EXTRAPOLATED = 1 << 3
+    KNOWN_FLAGS = FLAG_MOTION_LIMITED | FLAG_POSITION_LIMITED | FLAG_STOPPING | FLAG_EXTRAPOLATED
 
     _fields_ = [
         ("seq", ctypes.c_uint64),  # the daemon's counter, +1 per tick (first: 1)
@@ -72,7 +76,7 @@ class JointSetpoint(ctypes.Structure):
         ("status", ctypes.c_uint32),  # SetpointStatus code
         ("branch", ctypes.c_uint32),  # 1-based IK branch; 0 = none
         ("iterations", ctypes.c_uint32),  # POI (+ Newton) iterations
-        ("flags", ctypes.c_uint32),  # FLAG_MOTION_LIMITED | FLAG_POSITION_LIMITED | FLAG_STOPPING
+        ("flags", ctypes.c_uint32),  # FLAG_MOTION_LIMITED | FLAG_POSITION_LIMITED | FLAG_STOPPING | FLAG_EXTRAPOLATED
     ]
 
     @staticmethod

@@ -24,7 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from dujd_client import DujdClient, Fk, orientation_error_rad, position_error_m  # noqa: E402
+from dujd_client import DujdClient, Fk, command_delay_ns, orientation_error_rad, path_position  # noqa: E402
 from dujd_messages import JointSetpoint, PoseCommand, SetpointStatus  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
@@ -39,8 +39,8 @@ class SetpointCheck:
     command_seq: int
     status: SetpointStatus | None
     flags: int
-    cpe_m: float  # the daemon's own position error
-    fk_error_m: float  # |FK(positions) - commanded position|, by `dujd fk`
+    cpe_m: float  # the daemon's own position error (against the path point it aimed at)
+    fk_error_m: float  # |FK(positions) - the commanded path at stamp - delay|, by `dujd fk`
     fk_orientation_error_rad: float
 
 
@@ -56,7 +56,8 @@ class CircleRun:
     seq_gaps: int = 0  # setpoints lost between two received ones (buffer overflow)
 
     def settled(self, after_s: float) -> list[SetpointCheck]:
-        """Tracking (not damped) setpoints after ``after_s`` that no joint limit clamped."""
+        """Tracking (not damped) setpoints after ``after_s`` that no joint limit clamped (extrapolated
+        ones included: the commanded path is known here, so they are judged against it)."""
         limited = JointSetpoint.FLAG_MOTION_LIMITED | JointSetpoint.FLAG_POSITION_LIMITED
         return [
             c
@@ -82,9 +83,11 @@ def track_circle(
     rate_hz: float = 100.0,
     ramp_s: float = 1.0,
     wait_s: float = 5.0,
+    delay_ns: int = 2_000_000,
     on_second=None,
 ) -> CircleRun:
-    """Publishes the circle for ``duration_s`` at ``rate_hz`` and checks every setpoint.
+    """Publishes the circle for ``duration_s`` at ``rate_hz`` and checks every setpoint against the
+    commanded path at its stamp less ``delay_ns`` (the daemon's ``loop.command-delay-ms``).
 
     Waits up to ``wait_s`` for the daemon's first setpoint (its home pose is the centre).
     ``on_second(run, t)`` is called about once a second, for progress output.
@@ -95,6 +98,8 @@ def track_circle(
     home = fk.forward(list(first.positions))
     run = CircleRun(center_m=list(home["position"]), orientation_xyzw=list(home["quaternion"]))
     sent: dict[int, PoseCommand] = {}
+    history: list[PoseCommand] = []  # the commanded path: the last commands, oldest first
+    carried: list[JointSetpoint] = []  # setpoints whose path point is past the newest command yet
     last_seq = first.seq
     period = 1.0 / rate_hz
     start = time.monotonic()
@@ -108,18 +113,25 @@ def track_circle(
             break
         cmd = client.publish_pose(circle_point(run.center_m, radius_m, period_s, ramp_s, t), run.orientation_xyzw)
         sent[cmd.seq] = cmd
+        history.append(cmd)
+        del history[: max(0, len(history) - 1000)]
         run.commands += 1
         if t0_ns is None:
             t0_ns = cmd.stamp_ns
 
         received = list(client.receive_setpoints())
         run.setpoints += len(received)
-        answered = [sp for sp in received if sp.command_seq in sent]
+        answered = carried + [sp for sp in received if sp.command_seq in sent]
         for sp in received:
             if sp.seq > last_seq + 1:
                 run.seq_gaps += sp.seq - last_seq - 1
             last_seq = max(last_seq, sp.seq)
-        for sp, pose in zip(answered, fk.forward_many([list(sp.positions) for sp in answered])):
+        # A setpoint answers the path at its stamp less the delay: judged once this client has
+        # sent the command after that time.
+        judged = [(sp, path_position(history, sp.stamp_ns - delay_ns)) for sp in answered]
+        judged = [(sp, at) for sp, at in judged if at is not None]
+        pending = [sp for sp in answered if history and sp.stamp_ns - delay_ns >= history[-1].stamp_ns]
+        for (sp, at), pose in zip(judged, fk.forward_many([list(sp.positions) for sp, _ in judged])):
             c = sent[sp.command_seq]
             run.checks.append(
                 SetpointCheck(
@@ -129,15 +141,17 @@ def track_circle(
                     status=SetpointStatus.decode(sp.status),
                     flags=sp.flags,
                     cpe_m=sp.cpe_m,
-                    fk_error_m=position_error_m(pose, c),
+                    fk_error_m=math.dist(pose["position"], at),
                     fk_orientation_error_rad=orientation_error_rad(pose, c),
                 )
             )
-        # Commands older than the newest answered one are never answered again.
+        # Commands older than the newest answered one are never answered again (the setpoints
+        # still waiting for the path past their time keep theirs).
         if answered:
-            newest = answered[-1].command_seq
+            newest = min([answered[-1].command_seq] + [sp.command_seq for sp in pending])
             for s in [s for s in sent if s < newest]:
                 del sent[s]
+        carried = pending
 
         if on_second is not None and now >= next_report:
             on_second(run, t)
@@ -200,7 +214,16 @@ def main(argv: list[str] | None = None) -> int:
 
     with DujdClient(prefix, manipulator, iceoryx_prefix=a.iceoryx_prefix) as client, Fk(a.config, a.dujd) as fk:
         print(f"commanding {client.names.command}, reading {client.names.setpoint}", flush=True)
-        run = track_circle(client, fk, radius_m=a.radius, period_s=a.period, duration_s=a.duration, rate_hz=a.rate, on_second=progress)
+        run = track_circle(
+            client,
+            fk,
+            radius_m=a.radius,
+            period_s=a.period,
+            duration_s=a.duration,
+            rate_hz=a.rate,
+            delay_ns=command_delay_ns(a.config),
+            on_second=progress,
+        )
         status = client.latest_status()
     print(f"centre {[round(v, 4) for v in run.center_m]} m, orientation xyzw {[round(v, 4) for v in run.orientation_xyzw]}")
     print(f"{run.commands} commands, {run.setpoints} setpoints received, {run.seq_gaps} lost to buffer overflow")

@@ -73,6 +73,9 @@ pub struct CheckerConfig {
     /// The configured velocity, acceleration and jerk limits (the [`MotionCheck`] of the
     /// stream is measured against them).
     pub motion_limits: dujd_config::MotionLimits,
+    /// `loop.command-delay-ms`, ns: a setpoint stamped T answers the commanded path at
+    /// T − this (0: the command it echoes).
+    pub command_delay_ns: u64,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -315,23 +318,28 @@ impl Checker {
             self.newest_answered = sp.command_seq;
             self.latency_ns.saturating_record(recv_ns.saturating_sub(sp.command_stamp_ns).max(100));
         }
+        let reference = sent.filter(|s| s.fault.is_none()).and_then(|s| self.reference(sp, &s.command));
         match sent {
             Some(Sent { fault: Some(kind), .. }) => {
                 if let Some(f) = self.faults.iter_mut().find(|f| f.0 == kind) {
                     f.2[status_index(sp.status)] += 1;
                 }
             }
-            Some(Sent { command, fault: None }) if finite && self.is_solution(sp) => {
-                self.fk(&command, &joints);
-                self.track_after_arrival(&command, &joints, recv_ns, true);
+            Some(Sent { fault: None, .. }) if finite && self.is_solution(sp) => {
+                if let Some(reference) = reference {
+                    self.fk(&reference, &joints);
+                    self.track_after_arrival(&reference, &joints, recv_ns, true);
+                }
             }
-            Some(Sent { command, fault: None })
+            Some(Sent { fault: None, .. })
                 if finite
                     && sp.status == SetpointStatus::Tracking as u32
                     && sp.flags & JointSetpoint::FLAG_POSITION_LIMITED == 0 =>
             {
                 // Motion-limited: not the solution, but after the arrival it must stay close.
-                self.track_after_arrival(&command, &joints, recv_ns, false);
+                if let Some(reference) = reference {
+                    self.track_after_arrival(&reference, &joints, recv_ns, false);
+                }
             }
             Some(_) => {}
             None if sp.status == SetpointStatus::Tracking as u32 => self.fk_unmatched += 1,
@@ -355,9 +363,54 @@ impl Checker {
         self.after_arrival_max_m = self.after_arrival_max_m.max(error);
     }
 
-    /// Whether the setpoint claims to be the converged solution of its command.
+    /// The pose the setpoint answers: the commanded path at its stamp less the command delay,
+    /// position linear and orientation the normalised blend between the two good commands this
+    /// client sent around that time (the daemon's rule, `dujd::path`), or `newest`, the command
+    /// it echoes, without a delay. `None` when the client has not sent a command after that
+    /// time (the daemon had to extrapolate; nothing to compare with yet) or none before it.
+    fn reference(&self, sp: &JointSetpoint, newest: &PoseCommand) -> Option<PoseCommand> {
+        if self.cfg.command_delay_ns == 0 {
+            return Some(*newest);
+        }
+        let at = sp.stamp_ns.checked_sub(self.cfg.command_delay_ns)?;
+        let good = |seq: u64| {
+            self.ring[(seq % RING as u64) as usize]
+                .filter(|s| s.command.seq == seq && s.fault.is_none())
+                .map(|s| s.command)
+        };
+        // Commands this client sent around the echoed one (the daemon may lag or lead a little).
+        let span = (RING / 4) as u64;
+        let (mut before, mut after): (Option<PoseCommand>, Option<PoseCommand>) = (None, None);
+        for seq in newest.seq.saturating_sub(span)..newest.seq.saturating_add(span) {
+            let Some(c) = good(seq) else { continue };
+            if c.stamp_ns <= at {
+                before = Some(c);
+            } else if after.is_none() {
+                after = Some(c);
+            }
+        }
+        let (a, b) = (before?, after?);
+        let u = (at - a.stamp_ns) as f64 / (b.stamp_ns - a.stamp_ns) as f64;
+        let sign =
+            if a.orientation_xyzw.iter().zip(&b.orientation_xyzw).map(|(x, y)| x * y).sum::<f64>() < 0.0 {
+                -1.0
+            } else {
+                1.0
+            };
+        let mut r = b;
+        r.position_m = std::array::from_fn(|k| a.position_m[k] + u * (b.position_m[k] - a.position_m[k]));
+        r.orientation_xyzw = std::array::from_fn(|k| {
+            a.orientation_xyzw[k] + u * (sign * b.orientation_xyzw[k] - a.orientation_xyzw[k])
+        });
+        Some(r)
+    }
+
+    /// Whether the setpoint claims to be the converged solution of the path at its stamp.
     fn is_solution(&self, sp: &JointSetpoint) -> bool {
-        let limited = JointSetpoint::FLAG_MOTION_LIMITED | JointSetpoint::FLAG_POSITION_LIMITED;
+        // An extrapolated point solves a pose the commands had not given yet.
+        let limited = JointSetpoint::FLAG_MOTION_LIMITED
+            | JointSetpoint::FLAG_POSITION_LIMITED
+            | JointSetpoint::FLAG_EXTRAPOLATED;
         sp.status == SetpointStatus::Tracking as u32 && sp.flags & limited == 0
     }
 
@@ -603,6 +656,7 @@ mod tests {
             det_threshold: 0.002,
             period_ns: 1_000_000,
             setpoint_buffer: 16,
+            command_delay_ns: 0,
             motion_limits: dujd_config::MotionLimits {
                 velocity: [1.0; 6],
                 acceleration: [4.0; 6],
@@ -612,6 +666,31 @@ mod tests {
     }
 
     const Q: [f64; 6] = [0.4, 1.2, -1.0, 0.3, 0.2, -0.1];
+
+    #[test]
+    fn with_a_delay_a_setpoint_is_judged_against_the_path_at_its_stamp_less_the_delay() {
+        let mut c = checker();
+        c.cfg.command_delay_ns = 2_000_000;
+        let q2 = [0.41, 1.2, -1.0, 0.3, 0.2, -0.1];
+        let (a, b, newest) = (command_for(&c, 1, &Q), command_for(&c, 2, &q2), command_for(&c, 3, &q2));
+        for cmd in [a, b, newest] {
+            c.on_sent(&cmd, None);
+        }
+        // Stamped 3.25 ms: the path at 1.25 ms, a quarter of the way from command 1 to 2.
+        let mut sp = setpoint(1, &newest, Q, SetpointStatus::Tracking);
+        sp.stamp_ns = 3_250_000;
+        let r = c.reference(&sp, &newest).unwrap();
+        for k in 0..3 {
+            let expected = a.position_m[k] + 0.25 * (b.position_m[k] - a.position_m[k]);
+            assert!((r.position_m[k] - expected).abs() < 1e-15, "{k}: {:?}", r.position_m);
+        }
+        // Past the newest command sent: nothing to judge against yet.
+        sp.stamp_ns = 5_500_000;
+        assert!(c.reference(&sp, &newest).is_none());
+        // Without a delay: the echoed command.
+        c.cfg.command_delay_ns = 0;
+        assert_eq!(c.reference(&sp, &newest).unwrap().position_m, newest.position_m);
+    }
 
     /// The command whose exact solution is `q`.
     fn command_for(c: &Checker, seq: u64, q: &[f64; 6]) -> PoseCommand {

@@ -209,6 +209,7 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         period_ns: config.control_loop.period_ns,
         setpoint_buffer: messages::qos::Qos::SETPOINT.subscriber_max_buffer_size as u64,
         motion_limits: config.motion_limits,
+        command_delay_ns: config.control_loop.command_delay_ns,
     });
     if let PatternCmd::Soak(args) = &cli.pattern {
         if (cli.rate_hz - config.control_loop.rate_hz).abs() > 1e-9 {

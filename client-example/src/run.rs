@@ -169,7 +169,8 @@ pub fn run(ports: &mut ControllerPorts, plan: &Plan, checker: &mut Checker, stop
                 out.paused_commands += 1;
             } else {
                 seq += 1;
-                let (command, fault) = plan.command(seq, t, monotonic_now_ns());
+                // Stamped with the time its pose is for (the daemon places it on the path by it).
+                let (command, fault) = plan.command(seq, t, next_publish);
                 checker.on_sent(&command, fault);
                 if ports.publish_command(&command).is_err() {
                     out.port_errors += 1;

@@ -4,8 +4,10 @@
 //!
 //! Per tick, two stages:
 //!
-//! 1. **Where the arm should be** (the IK target). Validate the command (finite, unit quaternion
-//!    within tolerance, known flags) → solve the branch followed last tick with the bounded
+//! 1. **Where the arm should be** (the IK target). Validate each command received (finite, unit
+//!    quaternion within tolerance, known flags) and add it to the commanded path
+//!    ([`crate::path`]) → take the path at the tick's nominal time less `loop.command-delay-ms`
+//!    (`FLAG_EXTRAPOLATED` past the newest command) → solve the branch followed last tick with the bounded
 //!    Position/Orientation Iteration (the fast path) → if that fails or jumps, the full solve of
 //!    every branch, as a resumable [`SolveJob`] → take the converged solution of the branch the
 //!    arm is on (see *Branch policy*), revolute joints unwrapped to the 2π-equivalent nearest the
@@ -62,6 +64,7 @@ use otg::{Generator, MotionState};
 
 use crate::config::{Config, StartFrom};
 use crate::drive::{DriveMonitor, StateRejection};
+use crate::path::{CommandPath, Joined};
 
 /// Squared joint-space distance (rad², angles modulo 2π) from the previous setpoint, or from the
 /// previous solution of the branch, within which the tracked branch's
@@ -131,6 +134,11 @@ pub struct Counters {
     pub drive_faults: u64,
     /// Poses that needed a branch change the command did not allow (counted once per command).
     pub branch_changes_refused: u64,
+    /// Commands whose stamp could not place them on the path (0, ahead of the clock, too old, or
+    /// not after the previous command): taken at the tick that received them.
+    pub unaligned_stamps: u64,
+    /// Commands too far from the previous one to interpolate (a jump): the path restarted there.
+    pub path_jumps: u64,
 }
 
 /// A full solve that did not fit in one tick, for the deadline log.
@@ -192,8 +200,14 @@ pub struct Controller {
     started: bool,
     /// A drive fault being stopped for (latched; see the module docs).
     fault: Option<SetpointStatus>,
-    /// The command being followed.
+    /// The newest good command (its seq and stamp are echoed; its arrival dates staleness).
     target: Option<Target>,
+    /// The pose the last tick aimed at (the path's sample).
+    reference: Option<Pose>,
+    /// The joints the last tick followed (`None` after a stop).
+    last_target: Option<[f64; 6]>,
+    /// The commands as a path in time; the tick follows it `loop.command-delay-ms` behind.
+    path: CommandPath,
     /// The newest command was rejected: its seq and stamp (stopping until a good one arrives).
     rejected: Option<(u64, u64)>,
     /// The branch the last setpoint followed: solved first next tick (all only if it fails).
@@ -273,6 +287,14 @@ impl Controller {
             started,
             fault: None,
             target: None,
+            reference: None,
+            last_target: None,
+            path: CommandPath::new(
+                config.control_loop.command_delay_ns,
+                config.control_loop.command_extrapolation_ns,
+                config.control_loop.period_ns,
+                config.control_loop.stale_timeout_ns,
+            ),
             rejected: None,
             tracked: None,
             branch: None,
@@ -332,8 +354,9 @@ impl Controller {
         self.running.is_some()
     }
 
-    /// One tick at daemon time `now_ns`, with the newest command and joint state received since
-    /// the last tick. `periods` is how many periods of the nominal grid this tick advances (1,
+    /// One tick at daemon time `now_ns`, sampled at its nominal grid time `nominal_ns` (the
+    /// setpoint's stamp: the commanded path is followed `loop.command-delay-ms` behind it), with
+    /// the commands received since the last tick (oldest first) and the newest joint state. `periods` is how many periods of the nominal grid this tick advances (1,
     /// or more after the pacer skipped periods): the generator is sampled at the tick's nominal
     /// time, so a late tick never compresses motion into a shorter time. `shutting_down` asks
     /// for the controlled stop before exit.
@@ -341,11 +364,13 @@ impl Controller {
     /// `within_budget` is asked before each unit of a full solve after the first (see the module
     /// docs); it answers whether this tick may still spend time on it. The run loop's check
     /// reads the clock; the controller itself never does.
+    #[allow(clippy::too_many_arguments)]
     pub fn tick(
         &mut self,
         now_ns: u64,
+        nominal_ns: u64,
         periods: u64,
-        command: Option<&PoseCommand>,
+        commands: &[PoseCommand],
         state: Option<&JointState>,
         shutting_down: bool,
         within_budget: &mut impl FnMut() -> bool,
@@ -362,7 +387,7 @@ impl Controller {
         if !self.started {
             let Some(fresh) = self.drive.as_ref().and_then(|d| d.fresh(now_ns)) else {
                 // Commands are taken (and checked) meanwhile; nothing moves.
-                if let Some(c) = command {
+                for c in commands {
                     self.take_command(c, now_ns);
                 }
                 return self.waiting_for_state();
@@ -372,19 +397,26 @@ impl Controller {
             starting = true;
         }
         let periods = if starting { 0 } else { periods.max(1) };
-        let aim = self.aim(now_ns, command, shutting_down, within_budget);
+        let aim = self.aim(now_ns, nominal_ns, commands, shutting_down, within_budget);
         let (status, cpe_override) = match aim {
             Aim::Follow { joints, .. } => {
                 let target: [f64; 6] = joints.into();
-                for _ in 0..periods {
-                    self.motion.track(&target);
+                // Skipped periods: the path's target moved on during them too. Each is fed
+                // the straight line from the last tick's target (a jump would only be a
+                // smaller jump), so the target the generator sees does not stand still.
+                let from = self.last_target.filter(|_| periods > 1).unwrap_or(target);
+                for p in 1..=periods {
+                    let u = p as f64 / periods as f64;
+                    self.motion.track(&std::array::from_fn(|i| from[i] + u * (target[i] - from[i])));
                 }
+                self.last_target = Some(target);
                 (None, None)
             }
             Aim::Stop { status, cpe_m } => {
                 for _ in 0..periods {
                     self.motion.stop();
                 }
+                self.last_target = None;
                 (Some(status), Some(cpe_m))
             }
         };
@@ -411,8 +443,8 @@ impl Controller {
         };
         let status = match aim {
             Aim::Follow { status, flags, branch, iterations, .. } => {
-                let target = self.target.map(|t| t.pose.position).unwrap_or_default();
-                setpoint.cpe_m = (m.forward(&q).position - target).norm();
+                let reference = self.reference.map(|p| p.position).unwrap_or_default();
+                setpoint.cpe_m = (m.forward(&q).position - reference).norm();
                 setpoint.branch = branch;
                 setpoint.iterations = iterations;
                 // The starting tick publishes the measured state, not the solution.
@@ -454,6 +486,13 @@ impl Controller {
     fn take_command(&mut self, c: &PoseCommand, now_ns: u64) -> Option<Rejection> {
         match self.validate(c) {
             Ok(pose) => {
+                let norm = c.orientation_xyzw.iter().map(|v| v * v).sum::<f64>().sqrt();
+                let xyzw = c.orientation_xyzw.map(|v| v / norm);
+                match self.path.push(c.stamp_ns, c.position_m, xyzw, now_ns) {
+                    Joined::Knot => {}
+                    Joined::UnalignedStamp => self.counters.unaligned_stamps += 1,
+                    Joined::Jump => self.counters.path_jumps += 1,
+                }
                 self.target = Some(Target {
                     pose,
                     seq: c.seq,
@@ -498,12 +537,13 @@ impl Controller {
     fn aim(
         &mut self,
         now_ns: u64,
-        command: Option<&PoseCommand>,
+        nominal_ns: u64,
+        commands: &[PoseCommand],
         shutting_down: bool,
         within_budget: &mut impl FnMut() -> bool,
     ) -> Aim {
         let stop = |status| Aim::Stop { status, cpe_m: f64::NAN };
-        if let Some(c) = command {
+        for c in commands {
             self.take_command(c, now_ns);
         }
         if shutting_down {
@@ -523,6 +563,10 @@ impl Controller {
             self.counters.stale_ticks += 1;
             return stop(SetpointStatus::HoldingStale);
         }
+        // The pose to reach this tick: the commanded path, delay behind the tick (module `path`).
+        let (pose, extrapolated) = self.path.sample(nominal_ns).unwrap_or((target.pose, false));
+        self.reference = Some(pose);
+        let target = Target { pose, ..target };
         let previous = self.joints();
         // Fast path: the branch followed last tick, if it still converges close to the arm or
         // to its last solution; otherwise every branch.
@@ -600,7 +644,7 @@ impl Controller {
             desired = previous + step.delta;
             status = SetpointStatus::Damped;
         }
-        let mut flags = 0;
+        let mut flags = if extrapolated { JointSetpoint::FLAG_EXTRAPOLATED } else { 0 };
         // Position limits (revolute joints keep their unwrapped value when unlimited).
         for i in 0..6 {
             let l = m.limits().0[i];
@@ -690,7 +734,7 @@ mod tests {
     }
 
     fn tick(c: &mut Controller, now: u64, cmd: Option<&PoseCommand>) -> Decision {
-        c.tick(now, 1, cmd, None, false, &mut || true)
+        c.tick(now, now, 1, cmd.map(std::slice::from_ref).unwrap_or_default(), None, false, &mut || true)
     }
 
     /// Finite differences of the published positions at 1 kHz stay within the shipped limits.
@@ -837,7 +881,7 @@ mod tests {
         }
         // b: the same 30 periods in 10 ticks of 3.
         for k in 0..10 {
-            b.tick((3 * k + 3) * MS, 3, Some(&command(k, &target)), None, false, &mut || true);
+            b.tick((3 * k + 3) * MS, (3 * k + 3) * MS, 3, &[command(k, &target)], None, false, &mut || true);
         }
         let (qa, qb) = (a.joints(), b.joints());
         assert!((qa - qb).norm() < 1e-9, "{qa:?} vs {qb:?}");
@@ -856,7 +900,7 @@ mod tests {
         let mut ticks = 0;
         while !c.at_rest() {
             now += MS;
-            let d = c.tick(now, 1, Some(&command(1000, &far)), None, true, &mut || true);
+            let d = c.tick(now, now, 1, &[command(1000, &far)], None, true, &mut || true);
             assert_eq!(d.status, SetpointStatus::ShuttingDown);
             ticks += 1;
             assert!(ticks <= bound_ticks, "{ticks} ticks > bound {bound_ticks}");
@@ -878,15 +922,16 @@ mod tests {
     fn from_state_nothing_is_published_until_a_state_and_the_first_setpoint_is_that_state() {
         let mut c = from_state();
         let target = c.manipulator().forward(&Joints::new(0.5, 1.6, -1.5, 2.0, 0.3, 0.8));
-        let d = c.tick(MS, 1, Some(&command(1, &target)), None, false, &mut || true);
+        let d = c.tick(MS, MS, 1, &[command(1, &target)], None, false, &mut || true);
         assert_eq!((d.status, d.publish), (SetpointStatus::WaitingForState, false));
         let mut bad = state(Joints::new(0.1, 1.0, -1.0, 1.0, 0.1, 0.1));
         bad.positions[1] = f64::NAN;
-        let d = c.tick(2 * MS, 1, Some(&command(2, &target)), Some(&bad), false, &mut || true);
+        let d = c.tick(2 * MS, 2 * MS, 1, &[command(2, &target)], Some(&bad), false, &mut || true);
         assert!(!d.publish);
         assert_eq!(c.counters().rejected_states, 1);
         let measured = Joints::new(0.3, 1.5, -1.4, 1.9, 0.2, 0.7);
-        let d = c.tick(3 * MS, 1, Some(&command(3, &target)), Some(&state(measured)), false, &mut || true);
+        let d =
+            c.tick(3 * MS, 3 * MS, 1, &[command(3, &target)], Some(&state(measured)), false, &mut || true);
         assert!(d.publish);
         // The first setpoint is the measured state, exactly, at rest, and says it is not the
         // command's solution.
@@ -898,7 +943,7 @@ mod tests {
         check.push(&d);
         let mut q = measured;
         for k in 4..1500 {
-            let d = c.tick(k * MS, 1, Some(&command(k, &target)), Some(&state(q)), false, &mut || true);
+            let d = c.tick(k * MS, k * MS, 1, &[command(k, &target)], Some(&state(q)), false, &mut || true);
             check.push(&d);
             q = Joints::from(d.setpoint.positions);
         }
@@ -914,7 +959,7 @@ mod tests {
         let mut q = measured;
         for k in 0..100 {
             now += MS;
-            let d = c.tick(now, 1, Some(&command(k, &target)), Some(&state(q)), false, &mut || true);
+            let d = c.tick(now, now, 1, &[command(k, &target)], Some(&state(q)), false, &mut || true);
             assert!(d.status.is_tracking(), "{:?}", d.status);
             q = Joints::from(d.setpoint.positions);
         }
@@ -922,14 +967,15 @@ mod tests {
         let mut status = SetpointStatus::Tracking;
         for k in 100..200 {
             now += MS;
-            status = c.tick(now, 1, Some(&command(k, &target)), None, false, &mut || true).status;
+            status = c.tick(now, now, 1, &[command(k, &target)], None, false, &mut || true).status;
         }
         assert_eq!(status, SetpointStatus::StateStale);
         assert_eq!(c.counters().drive_faults, 1);
         // Back, but 10 degrees off on joint 2: following error.
         let mut off = c.joints();
         off[1] += 10f64.to_radians();
-        let d = c.tick(now + MS, 1, Some(&command(300, &target)), Some(&state(off)), false, &mut || true);
+        let d =
+            c.tick(now + MS, now + MS, 1, &[command(300, &target)], Some(&state(off)), false, &mut || true);
         assert!(
             matches!(d.status, SetpointStatus::StateStale | SetpointStatus::FollowingError),
             "{:?}",
@@ -950,7 +996,7 @@ mod tests {
             now += MS;
             ticks += 1;
             assert!(ticks < 1000, "the job never completed");
-            let d = c.tick(now, 1, Some(&cmd), None, false, &mut budget);
+            let d = c.tick(now, now, 1, &[cmd], None, false, &mut budget);
             if d.status != SetpointStatus::Solving {
                 break d;
             }
@@ -974,7 +1020,7 @@ mod tests {
         let mut last = done;
         for k in 0..2000 {
             now += MS;
-            last = c.tick(now, 1, Some(&command(8 + k, &target)), None, false, &mut budget);
+            last = c.tick(now, now, 1, &[command(8 + k, &target)], None, false, &mut budget);
             assert!(last.status.is_tracking(), "{:?}", last.status);
             assert_eq!(last.solve, None);
         }
@@ -989,7 +1035,7 @@ mod tests {
         let b = c.manipulator().forward(&Joints::new(-0.4, 1.4, -1.3, 1.8, -0.2, 0.4));
         let mut budget = no_budget();
         let mut t = |c: &mut Controller, now: u64, cmd: &PoseCommand| {
-            c.tick(now, 1, Some(cmd), None, false, &mut budget)
+            c.tick(now, now, 1, std::slice::from_ref(cmd), None, false, &mut budget)
         };
         assert_eq!(t(&mut c, MS, &command(1, &a)).status, SetpointStatus::Solving);
         // The same pose under a newer seq continues the job.
@@ -1035,7 +1081,7 @@ mod tests {
         let d = loop {
             now += MS;
             assert!(now < 1000 * MS, "the job never completed");
-            let d = c.tick(now, 1, Some(&command(1, &far)), None, false, &mut budget);
+            let d = c.tick(now, now, 1, &[command(1, &far)], None, false, &mut budget);
             if d.status != SetpointStatus::Solving {
                 break d;
             }

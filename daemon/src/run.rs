@@ -35,7 +35,8 @@ use std::sync::atomic::Ordering;
 use anyhow::{bail, Context};
 use dujd_review::schema::{SlowSolve, SolveOutcome};
 use messages::ports::{DaemonPorts, PortConfig, PortError};
-use messages::{JointSetpoint, LoopStatus, ServiceNames, SetpointStatus};
+use messages::qos::Qos;
+use messages::{JointSetpoint, LoopStatus, PoseCommand, ServiceNames, SetpointStatus};
 
 use crate::config::Config;
 use crate::control::Controller;
@@ -78,6 +79,8 @@ pub struct Daemon {
     events: EventDetector,
     /// Failed per-tick operations, by [`Port`] (command, setpoint, status, state).
     port_errors: [u64; 4],
+    /// This tick's commands (preallocated: the command topic's buffer depth, twice).
+    commands: [PoseCommand; 2 * Qos::COMMAND.subscriber_max_buffer_size],
 }
 
 /// What one tick measured.
@@ -116,6 +119,7 @@ impl Daemon {
             last_status: SetpointStatus::Waiting,
             events: EventDetector::new(config.control_loop.period_ns),
             port_errors: [0; 4],
+            commands: [PoseCommand::default(); 2 * Qos::COMMAND.subscriber_max_buffer_size],
         })
     }
 
@@ -130,13 +134,21 @@ impl Daemon {
     /// One tick after waking from `wake`: no lock, no formatting, and no allocation but the
     /// pooled per-send block of iceoryx2 (module docs).
     pub fn tick(&mut self, wake: &Wake, clock: &impl Clock, shutting_down: bool) -> TickReport {
-        let command = match self.ports.latest_command() {
-            Ok(c) => c,
-            Err(e) => {
-                self.port_error(Port::Command, e, wake);
-                None
+        // Every command since the last tick, oldest first (each is a point of the commanded
+        // path); more than the buffer holds keeps the newest.
+        let mut received = 0;
+        let buffer = &mut self.commands;
+        let drained = self.ports.drain_commands(|c| {
+            if received == buffer.len() {
+                buffer.copy_within(1.., 0);
+                received -= 1;
             }
-        };
+            buffer[received] = c;
+            received += 1;
+        });
+        if let Err(e) = drained {
+            self.port_error(Port::Command, e, wake);
+        }
         let state = match self.ports.latest_state() {
             Ok(s) => s,
             Err(e) => {
@@ -151,8 +163,9 @@ impl Daemon {
         let solve_until = solve_window_end(wake.woke_ns, self.tick_budget_ns);
         let decision = self.controller.tick(
             compute_start,
+            wake.scheduled_ns,
             1 + wake.skipped_periods,
-            command.as_ref(),
+            &self.commands[..received],
             state.as_ref(),
             shutting_down,
             &mut || clock.now_ns() < solve_until,

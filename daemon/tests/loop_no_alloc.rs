@@ -124,7 +124,7 @@ fn loop_tick_allocates_nothing_after_warm_up() {
             orientation_xyzw: center.quaternion_xyzw(),
             ..PoseCommand::default()
         };
-        let d = controller.tick(now, 1, Some(&cmd), None, false, &mut budget);
+        let d = controller.tick(now, now, 1, &[cmd], None, false, &mut budget);
         if let Some(s) = statuses {
             s[d.status as usize] += 1;
         }
@@ -171,7 +171,7 @@ fn loop_tick_allocates_nothing_after_warm_up() {
         };
         // Silent from 2500 to 2700: the command goes stale.
         let cmd = (k % 2500 > 200 || k < 2500).then_some(cmd);
-        let d = c.tick(now, 1 + k % 2, cmd.as_ref(), Some(&s), k > 3_500, &mut budget);
+        let d = c.tick(now, now, 1 + k % 2, cmd.as_slice(), Some(&s), k > 3_500, &mut budget);
         if d.publish {
             state.positions = d.setpoint.positions;
             state.velocities = d.setpoint.velocities;

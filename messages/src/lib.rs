@@ -119,7 +119,11 @@ pub struct PoseCommand {
     /// The controller's sequence number (its own counter; the daemon echoes it back in
     /// [`JointSetpoint::command_seq`]).
     pub seq: u64,
-    /// When the command was produced: `CLOCK_MONOTONIC`, ns.
+    /// The time the pose is for (when it was produced, for a controller that sends at once):
+    /// `CLOCK_MONOTONIC` of the daemon's host, ns. The daemon places the command on the
+    /// commanded path by it and follows the path `loop.command-delay-ms` behind each tick; a stamp
+    /// it cannot place (0, ahead of its clock, too old, not after the previous command's) makes
+    /// the command a step taken when it arrives.
     pub stamp_ns: u64,
     /// Position of the {H} origin in the base frame {B}, m, `[x, y, z]`.
     pub position_m: [f64; 3],
@@ -222,7 +226,8 @@ pub struct JointSetpoint {
     /// setpoint, count.
     pub iterations: u32,
     /// Bit field: [`JointSetpoint::FLAG_MOTION_LIMITED`], [`JointSetpoint::FLAG_POSITION_LIMITED`],
-    /// [`JointSetpoint::FLAG_STOPPING`]; other bits are 0 in `v2` (a reader ignores them).
+    /// [`JointSetpoint::FLAG_STOPPING`], [`JointSetpoint::FLAG_EXTRAPOLATED`]; other bits are 0
+    /// in `v2` (a reader ignores them).
     pub flags: u32,
 }
 
@@ -236,9 +241,15 @@ impl JointSetpoint {
     pub const FLAG_POSITION_LIMITED: u32 = 1 << 1;
     /// `flags` bit 2: a controlled stop is under way: the arm is decelerating to rest.
     pub const FLAG_STOPPING: u32 = 1 << 2;
+    /// `flags` bit 3: no command for this point of the path had arrived (the controller is later
+    /// than `loop.command-delay-ms`): the tick followed the path extrapolated past the newest
+    /// command.
+    pub const FLAG_EXTRAPOLATED: u32 = 1 << 3;
     /// Every `flags` bit this version defines.
-    pub const KNOWN_FLAGS: u32 =
-        Self::FLAG_MOTION_LIMITED | Self::FLAG_POSITION_LIMITED | Self::FLAG_STOPPING;
+    pub const KNOWN_FLAGS: u32 = Self::FLAG_MOTION_LIMITED
+        | Self::FLAG_POSITION_LIMITED
+        | Self::FLAG_STOPPING
+        | Self::FLAG_EXTRAPOLATED;
 
     /// `status` decoded; `None` for a code this version does not know.
     pub fn setpoint_status(&self) -> Option<SetpointStatus> {
@@ -393,16 +404,17 @@ mod tests {
     }
 
     #[test]
-    fn setpoint_flags_are_bits_0_1_2() {
+    fn setpoint_flags_are_bits_0_to_3() {
         assert_eq!(
             [
                 JointSetpoint::FLAG_MOTION_LIMITED,
                 JointSetpoint::FLAG_POSITION_LIMITED,
-                JointSetpoint::FLAG_STOPPING
+                JointSetpoint::FLAG_STOPPING,
+                JointSetpoint::FLAG_EXTRAPOLATED
             ],
-            [1, 2, 4]
+            [1, 2, 4, 8]
         );
-        assert_eq!(JointSetpoint::KNOWN_FLAGS, 0b111);
+        assert_eq!(JointSetpoint::KNOWN_FLAGS, 0b1111);
     }
 
     #[test]

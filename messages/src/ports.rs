@@ -317,6 +317,13 @@ impl DaemonPorts {
         drain_latest(&self.command_sub)
     }
 
+    /// Drains every pending command, oldest first, into `each` (a copy each), and returns how
+    /// many there were; per tick the same costs as [`latest_command`](Self::latest_command).
+    /// The daemon takes every one of them as a point of the commanded path.
+    pub fn drain_commands(&mut self, mut each: impl FnMut(PoseCommand)) -> Result<usize, PortError> {
+        receive_all(&self.command_sub, |c| each(*c))
+    }
+
     /// Drains every pending joint state and returns a copy of the newest (`None` if none
     /// arrived since the last call). Per tick: no allocation (once connected), no lock, no
     /// formatting, like [`latest_command`](Self::latest_command).

@@ -245,6 +245,11 @@ pub struct RawLoop {
     pub strict: bool,
     /// A command older than this is stale (ms).
     pub stale_timeout_ms: f64,
+    /// The setpoints follow the commanded path this far behind the tick, interpolating between
+    /// commands by their stamps (ms); 0 = the newest command as it is.
+    pub command_delay_ms: f64,
+    /// How long past the newest command the path goes on at its last velocity (ms).
+    pub command_extrapolation_ms: f64,
     /// Allowed |‖q‖ − 1| for command quaternions.
     pub quaternion_tolerance: f64,
     /// LoopStatus rate (Hz).
@@ -274,6 +279,8 @@ impl Default for RawLoop {
             lock_memory: false,
             strict: false,
             stale_timeout_ms: 100.0,
+            command_delay_ms: 2.0,
+            command_extrapolation_ms: 30.0,
             quaternion_tolerance: 1e-3,
             status_rate_hz: 10.0,
             home: None,
@@ -339,6 +346,10 @@ pub struct LoopConfig {
     pub strict: bool,
     /// Staleness bound, ns.
     pub stale_timeout_ns: u64,
+    /// How far behind the tick the commanded path is sampled, ns (0: the newest command).
+    pub command_delay_ns: u64,
+    /// How long past the newest command the path is extrapolated, ns.
+    pub command_extrapolation_ns: u64,
     /// Quaternion norm tolerance.
     pub quaternion_tolerance: f64,
     /// Ticks between LoopStatus messages.
@@ -699,6 +710,10 @@ pub mod plausible {
     /// Longest `loop.stale-timeout-ms`, ms: a controller silent for a minute has gone; holding
     /// its last pose longer is not "tracking". (The shortest is one period.)
     pub const STALE_TIMEOUT_MAX_MS: f64 = 60_000.0;
+    /// Longest `loop.command-delay-ms`, in periods: the daemon keeps the commands of the last
+    /// 32 ticks as the path's knots (`dujd::path::KNOTS`), so a longer delay would sample before
+    /// the oldest of them.
+    pub const COMMAND_DELAY_MAX_PERIODS: u64 = 30;
     /// Slowest `loop.status-rate-hz`, Hz: one status a minute. (The fastest is one per tick.)
     pub const STATUS_RATE_MIN_HZ: f64 = 1.0 / 60.0;
     /// Shortest `loop.summary-interval-s`, s: each summary is a ~0.5 kB log record, so 1e-12 s
@@ -977,6 +992,35 @@ impl RawConfig {
             c.within("loop.stale-timeout-ms", stale_timeout_ms, min, plausible::STALE_TIMEOUT_MAX_MS, what);
         }
         let stale_timeout_ns = (stale_timeout_ms * 1e6) as u64;
+        let command_delay_ms = l.command_delay_ms;
+        let max_delay_ms = plausible::COMMAND_DELAY_MAX_PERIODS as f64 * period_ns as f64 * 1e-6;
+        if !(command_delay_ms.is_finite() && command_delay_ms >= 0.0) {
+            c.fail("loop.command-delay-ms", show(command_delay_ms), "must be finite and >= 0");
+        } else if command_delay_ms > max_delay_ms {
+            let rule = format!(
+                "must be at most {} periods, {} ms (the daemon keeps that many commands of the path)",
+                plausible::COMMAND_DELAY_MAX_PERIODS,
+                num(max_delay_ms)
+            );
+            c.fail("loop.command-delay-ms", show(command_delay_ms), &rule);
+        } else if stale_timeout_ms.is_finite() && command_delay_ms >= stale_timeout_ms {
+            let rule = "must be shorter than loop.stale-timeout-ms (a command that old is stale)";
+            c.fail("loop.command-delay-ms", show(command_delay_ms), rule);
+        }
+        let command_delay_ns = if command_delay_ms.is_finite() {
+            (command_delay_ms.clamp(0.0, max_delay_ms) * 1e6) as u64
+        } else {
+            0
+        };
+        let extrapolation_ms = l.command_extrapolation_ms;
+        if !(extrapolation_ms.is_finite() && extrapolation_ms >= 0.0) {
+            c.fail("loop.command-extrapolation-ms", show(extrapolation_ms), "must be finite and >= 0");
+        } else if stale_timeout_ms.is_finite() && extrapolation_ms >= stale_timeout_ms {
+            let rule = "must be shorter than loop.stale-timeout-ms (past it the command is stale)";
+            c.fail("loop.command-extrapolation-ms", show(extrapolation_ms), rule);
+        }
+        let command_extrapolation_ns =
+            if extrapolation_ms.is_finite() { (extrapolation_ms.max(0.0) * 1e6) as u64 } else { 0 };
         let quaternion_tolerance = c.positive("loop.quaternion-tolerance", l.quaternion_tolerance);
         if quaternion_tolerance.is_finite() && quaternion_tolerance >= 0.5 {
             c.fail("loop.quaternion-tolerance", quaternion_tolerance, "must be < 0.5");
@@ -1093,6 +1137,8 @@ impl RawConfig {
                     lock_memory: l.lock_memory,
                     strict: l.strict,
                     stale_timeout_ns,
+                    command_delay_ns,
+                    command_extrapolation_ns,
                     quaternion_tolerance,
                     status_every_ticks,
                     home,
@@ -1202,6 +1248,29 @@ q6 = 5730.0
         let bad = GOOD.replace("l3 = 0.555", "l3 = nan");
         let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
         assert!(err.contains("arm.l3 = NaN"), "{err}");
+    }
+
+    #[test]
+    fn the_command_path_settings_are_checked_against_the_period_and_the_stale_timeout() {
+        let ok = Config::parse(GOOD, Path::new("g.toml")).unwrap();
+        assert_eq!(ok.control_loop.command_delay_ns, 2_000_000, "default");
+        assert_eq!(ok.control_loop.command_extrapolation_ns, 30_000_000, "default");
+        for (loop_table, expected) in [
+            ("command-delay-ms = -1", "loop.command-delay-ms = -1 must be finite and >= 0"),
+            ("command-delay-ms = 31", "loop.command-delay-ms = 31 must be at most 30 periods, 30 ms"),
+            (
+                "stale-timeout-ms = 20\ncommand-delay-ms = 20\ncommand-extrapolation-ms = 5",
+                "loop.command-delay-ms = 20 must be shorter than loop.stale-timeout-ms",
+            ),
+            ("command-extrapolation-ms = 100", "loop.command-extrapolation-ms = 100 must be shorter than"),
+            ("command-extrapolation-ms = inf", "loop.command-extrapolation-ms = inf must be finite and >= 0"),
+        ] {
+            let bad = format!("{GOOD}\n[loop]\n{loop_table}\n");
+            let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+            assert!(err.contains(expected), "missing {expected:?} in {err}");
+        }
+        let zero = format!("{GOOD}\n[loop]\ncommand-delay-ms = 0\ncommand-extrapolation-ms = 0\n");
+        assert_eq!(Config::parse(&zero, Path::new("z.toml")).unwrap().control_loop.command_delay_ns, 0);
     }
 
     #[test]

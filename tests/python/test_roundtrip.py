@@ -145,8 +145,12 @@ def test_a_python_controller_drives_the_daemon_around_a_circle_within_the_lag_of
     assert len(settled) > 1000, f"{len(settled)} tracking setpoints after 1 s of {len(run.checks)}"
     worst = max(settled, key=lambda c: c.fk_error_m)
     assert worst.fk_error_m < LAG_TOLERANCE_M, worst
-    # The daemon's own error (its FK inside the tick) agrees with the independent check.
-    assert all(abs(c.cpe_m - c.fk_error_m) < 1e-9 for c in settled), "daemon cpe_m disagrees with dujd fk"
+    # The daemon's own error (its FK inside the tick, against the path point it aimed at) agrees
+    # with the independent check wherever the daemon had the commands around that point (the
+    # others it extrapolated, and says so).
+    interpolated = [c for c in settled if not c.flags & JointSetpoint.FLAG_EXTRAPOLATED]
+    assert len(interpolated) > 100, f"{len(interpolated)} interpolated of {len(settled)}"
+    assert all(abs(c.cpe_m - c.fk_error_m) < 1e-9 for c in interpolated), "daemon cpe_m disagrees with dujd fk"
 
     assert status is not None, "no LoopStatus received"
     assert status.rate_hz == 1000 and status.ticks > 1000

@@ -1,0 +1,299 @@
+//! The commanded path: the pose commands as knots of a path in time, sampled on the daemon's
+//! own tick grid.
+//!
+//! A controller's commands and the daemon's ticks run on two clocks' worth of scheduling: even
+//! at the same rate, a tick sees no new command when the controller woke a little late and two
+//! when it then caught up. Taking the newest command as the tick's target turns that jitter into
+//! a target that stands still for a tick and then jumps two steps: accelerations of `v/dt` that
+//! no jerk-limited generator can follow, so the setpoints fall behind the commands by
+//! millimetres. A controller slower than the loop (100 Hz into 1 kHz) gives a staircase.
+//!
+//! So each command is a knot at its `stamp_ns` (the time its pose is for), and the tick at
+//! nominal time `T` follows the path at `T − delay` (`loop.command-delay-ms`): position linear
+//! between the two knots around it, orientation the normalised linear blend of their
+//! quaternions (the same rule `duj-client` checks against). The path is then a smooth function
+//! of time whatever the arrival jitter, as long as a command arrives within the delay. When none
+//! has (the controller is late, stalled, or slower than the delay), the last segment goes on at
+//! its velocity for at most `loop.command-extrapolation-ms` past the newest command, then the
+//! path holds there; those setpoints carry `FLAG_EXTRAPOLATED`. A controller that stalls for
+//! 5–25 ms (this machine's worst) is then ridden out with micrometres of error instead of a stop
+//! and a catch-up of millimetres; a controller that died moves the arm on for that time at most,
+//! and the stale timeout stops it (`holding-stale`).
+//!
+//! A knot does not join the path, which restarts at it instead (a step the generator then
+//! follows within its limits), when:
+//! - its stamp is not plausible on this host's `CLOCK_MONOTONIC`: 0, in the future by more than a
+//!   period, older than the stale timeout, or not after the previous knot (its knot time is then
+//!   the tick's own time);
+//! - it is a jump: farther from the previous knot than [`JUMP_SPEED_M_S`] or
+//!   [`JUMP_RATE_RAD_S`] over the time between them, or more than the stale timeout later.
+//!
+//! With `delay = 0` the path is the newest command itself (no interpolation).
+//!
+//! Fixed size ([`KNOTS`]), no allocation.
+
+use kinematics::Pose;
+
+/// Knots kept: enough for a delay of 30 command periods (2 ms of commands at 10 kHz plus
+/// margin); a delay longer than the knots cover holds the oldest knot.
+pub const KNOTS: usize = 32;
+
+/// A translation faster than this between two knots is a jump, not a path, m/s.
+pub const JUMP_SPEED_M_S: f64 = 5.0;
+
+/// A rotation faster than this between two knots is a jump, rad/s.
+pub const JUMP_RATE_RAD_S: f64 = 20.0;
+
+/// One command as a point of the path.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Knot {
+    t_ns: u64,
+    position: [f64; 3],
+    /// Unit quaternion `[x, y, z, w]`, on the same hemisphere as the previous knot's.
+    xyzw: [f64; 4],
+}
+
+/// What became of a command offered to the path.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Joined {
+    /// A knot of the path at its stamp.
+    Knot,
+    /// Its stamp was not plausible: a knot at the tick's time, the path restarted.
+    UnalignedStamp,
+    /// A jump: the path restarted at it.
+    Jump,
+}
+
+/// The commanded path (module docs).
+#[derive(Debug, Clone)]
+pub struct CommandPath {
+    delay_ns: u64,
+    extrapolation_ns: u64,
+    period_ns: u64,
+    max_gap_ns: u64,
+    knots: [Knot; KNOTS],
+    /// Knots in use; the newest is `knots[(head + len - 1) % KNOTS]`.
+    len: usize,
+    head: usize,
+}
+
+impl CommandPath {
+    /// An empty path sampled `delay_ns` behind the tick, extrapolated for at most
+    /// `extrapolation_ns` past the newest knot; knots farther apart than `max_gap_ns` (the stale
+    /// timeout) do not interpolate.
+    pub fn new(delay_ns: u64, extrapolation_ns: u64, period_ns: u64, max_gap_ns: u64) -> Self {
+        Self {
+            delay_ns,
+            extrapolation_ns,
+            period_ns,
+            max_gap_ns,
+            knots: [Knot::default(); KNOTS],
+            len: 0,
+            head: 0,
+        }
+    }
+
+    /// Forgets every knot (the next command starts the path).
+    pub fn clear(&mut self) {
+        self.len = 0;
+        self.head = 0;
+    }
+
+    fn knot(&self, i: usize) -> &Knot {
+        &self.knots[(self.head + i) % KNOTS]
+    }
+
+    fn newest(&self) -> Option<&Knot> {
+        self.len.checked_sub(1).map(|i| self.knot(i))
+    }
+
+    /// Adds a validated command (unit quaternion) received at tick time `now_ns`.
+    pub fn push(&mut self, stamp_ns: u64, position: [f64; 3], xyzw: [f64; 4], now_ns: u64) -> Joined {
+        let previous = self.newest().copied();
+        let plausible = stamp_ns != 0
+            && stamp_ns <= now_ns.saturating_add(self.period_ns)
+            && stamp_ns.saturating_add(self.max_gap_ns) >= now_ns
+            && previous.is_none_or(|p| stamp_ns > p.t_ns);
+        let mut knot = Knot { t_ns: if plausible { stamp_ns } else { now_ns }, position, xyzw };
+        let joined = match previous {
+            _ if !plausible => Joined::UnalignedStamp,
+            None => Joined::Knot,
+            Some(p) => {
+                if dot4(&p.xyzw, &knot.xyzw) < 0.0 {
+                    knot.xyzw = knot.xyzw.map(|v| -v);
+                }
+                let dt = (knot.t_ns - p.t_ns) as f64 * 1e-9;
+                let distance = dist3(&p.position, &knot.position);
+                let angle = 2.0 * dot4(&p.xyzw, &knot.xyzw).clamp(-1.0, 1.0).acos();
+                if knot.t_ns - p.t_ns > self.max_gap_ns
+                    || distance > JUMP_SPEED_M_S * dt
+                    || angle > JUMP_RATE_RAD_S * dt
+                {
+                    Joined::Jump
+                } else {
+                    Joined::Knot
+                }
+            }
+        };
+        if joined != Joined::Knot {
+            self.clear();
+        }
+        if self.len == KNOTS {
+            self.head = (self.head + 1) % KNOTS;
+            self.len -= 1;
+        }
+        let at = (self.head + self.len) % KNOTS;
+        self.knots[at] = knot;
+        self.len += 1;
+        joined
+    }
+
+    /// The path at the tick's nominal time `tick_ns` (module docs), and whether that point lies
+    /// past the newest knot (extrapolated, or the newest held); `None` before the first knot.
+    pub fn sample(&self, tick_ns: u64) -> Option<(Pose, bool)> {
+        let newest = *self.newest()?;
+        let s = tick_ns.saturating_sub(self.delay_ns);
+        let late = self.delay_ns > 0 && s > newest.t_ns;
+        self.interpolate(s).map(|pose| (pose, late))
+    }
+
+    fn interpolate(&self, s: u64) -> Option<Pose> {
+        let newest = *self.newest()?;
+        if self.delay_ns == 0 || self.len == 1 {
+            return Some(Pose::from_quaternion(newest.position, newest.xyzw));
+        }
+        let (a, b, u) = if s >= newest.t_ns {
+            // Ahead of the newest knot: the last segment extrapolated, for a limited time.
+            let before = *self.knot(self.len - 2);
+            let span = newest.t_ns - before.t_ns;
+            let ahead = (s - newest.t_ns).min(self.extrapolation_ns);
+            (before, newest, 1.0 + ahead as f64 / span as f64)
+        } else {
+            // The segment [a, b] with a.t ≤ s < b.t, or the oldest knot.
+            let mut i = self.len - 1;
+            while i > 0 && self.knot(i - 1).t_ns > s {
+                i -= 1;
+            }
+            if i == 0 {
+                let oldest = *self.knot(0);
+                return Some(Pose::from_quaternion(oldest.position, oldest.xyzw));
+            }
+            let (a, b) = (*self.knot(i - 1), *self.knot(i));
+            (a, b, (s - a.t_ns) as f64 / (b.t_ns - a.t_ns) as f64)
+        };
+        let position = std::array::from_fn(|k| a.position[k] + u * (b.position[k] - a.position[k]));
+        let xyzw = std::array::from_fn(|k| a.xyzw[k] + u * (b.xyzw[k] - a.xyzw[k]));
+        Some(Pose::from_quaternion(position, xyzw))
+    }
+}
+
+fn dot4(a: &[f64; 4], b: &[f64; 4]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+fn dist3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>().sqrt()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+    const Q: [f64; 4] = [0.0, 0.0, 0.0, 1.0];
+
+    impl CommandPath {
+        fn _sample(&self, tick_ns: u64) -> Option<Pose> {
+            self.sample(tick_ns).map(|(pose, _)| pose)
+        }
+    }
+
+    fn path() -> CommandPath {
+        CommandPath::new(2 * MS, 2 * MS, MS, 100 * MS)
+    }
+
+    /// x in mm (the tests' knots move 1 mm per ms, well within a path).
+    fn x(p: &Pose) -> f64 {
+        p.position.x * 1e3
+    }
+
+    fn at(mm: f64) -> [f64; 3] {
+        [mm * 1e-3, 0.0, 0.0]
+    }
+
+    #[test]
+    fn samples_the_path_delay_behind_the_tick_whatever_the_arrival() {
+        let mut p = path();
+        // Knots every ms at x = t (mm): sampled 2 ms behind, each tick sees x = T - 2 exactly
+        // (10.75: extrapolated), whatever the arrival.
+        for k in 1..=10u64 {
+            assert_eq!(p.push(k * MS, at(k as f64), Q, k * MS + 300_000), Joined::Knot);
+        }
+        for t in [5.0, 7.25, 10.0, 10.75] {
+            let pose = p._sample((t * 1e6) as u64 + 2 * MS).unwrap();
+            assert!((x(&pose) - t).abs() < 1e-9, "{t}: {}", x(&pose));
+        }
+    }
+
+    #[test]
+    fn extrapolates_by_the_delay_then_holds_and_holds_the_oldest_before_the_knots() {
+        let mut p = path();
+        p.push(MS, at(1.0), Q, MS);
+        p.push(2 * MS, at(2.0), Q, 2 * MS);
+        assert!((x(&p._sample(2 * MS + 2 * MS + MS / 2).unwrap()) - 2.5).abs() < 1e-9);
+        // At most 2 ms (the extrapolation here) past the newest knot.
+        assert!((x(&p._sample(10 * MS).unwrap()) - 4.0).abs() < 1e-9);
+        assert_eq!(p.sample(4 * MS).map(|(_, late)| late), Some(false), "on the last knot");
+        assert_eq!(p.sample(4 * MS + 1).map(|(_, late)| late), Some(true), "past it");
+        assert!((x(&p._sample(2 * MS).unwrap()) - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn implausible_stamps_and_jumps_restart_the_path_at_the_command() {
+        let mut p = path();
+        p.push(MS, [0.0; 3], Q, MS);
+        assert_eq!(p.push(0, at(1.0), Q, 2 * MS), Joined::UnalignedStamp);
+        assert_eq!(p.push(3_600_000 * MS, at(1.0), Q, 3 * MS), Joined::UnalignedStamp);
+        assert_eq!(p.push(2 * MS, at(1.0), Q, 4 * MS), Joined::UnalignedStamp, "not after");
+        assert_eq!(p.push(5 * MS, at(2.0), Q, 5 * MS), Joined::Knot);
+        // 1 m in 1 ms is a jump: the new pose at once, not a blend.
+        assert_eq!(p.push(6 * MS, at(1000.0), Q, 6 * MS), Joined::Jump);
+        assert!((x(&p._sample(6 * MS).unwrap()) - 1000.0).abs() < 1e-9);
+        // A half turn in a ms too, and a command 200 ms after the last.
+        assert_eq!(p.push(7 * MS, at(1000.0), [1.0, 0.0, 0.0, 0.0], 7 * MS), Joined::Jump);
+        assert_eq!(p.push(207 * MS, at(1000.0), [1.0, 0.0, 0.0, 0.0], 207 * MS), Joined::Jump);
+    }
+
+    #[test]
+    fn orientation_blends_on_the_near_hemisphere() {
+        let mut p = path();
+        // 10 mrad in a ms (10 rad/s: a path, not a jump).
+        let (s, c) = 0.005f64.sin_cos();
+        p.push(MS, [0.0; 3], Q, MS);
+        // -q of that turn: the same rotation, joined on q's hemisphere.
+        p.push(2 * MS, [0.0; 3], [0.0, 0.0, -s, -c], 2 * MS);
+        let mid = p._sample(MS + MS / 2 + 2 * MS).unwrap();
+        let angle = mid.rotation[(1, 0)].atan2(mid.rotation[(0, 0)]);
+        assert!((angle - 0.005).abs() < 1e-9, "{angle}");
+    }
+
+    #[test]
+    fn without_delay_the_newest_command_is_the_path() {
+        let mut p = CommandPath::new(0, 2 * MS, MS, 100 * MS);
+        p.push(MS, at(1.0), Q, MS);
+        p.push(2 * MS, at(2.0), Q, 2 * MS);
+        assert!((x(&p._sample(2 * MS).unwrap()) - 2.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn keeps_the_newest_knots_when_full() {
+        let mut p = CommandPath::new(5 * MS, 2 * MS, MS, 100 * MS);
+        for k in 1..=(KNOTS as u64 + 20) {
+            p.push(k * MS, at(k as f64), Q, k * MS);
+        }
+        let newest = KNOTS as f64 + 20.0;
+        assert!((x(&p._sample((newest as u64) * MS + 5 * MS).unwrap()) - newest).abs() < 1e-9);
+        // Older than the knots kept: the oldest kept one.
+        assert!((x(&p._sample(MS + 5 * MS).unwrap()) - (newest - KNOTS as f64 + 1.0)).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,246 @@
+//! Tracking a command stream that arrives with jitter, without processes or clocks: the
+//! controller is driven tick by tick on a simulated timeline, so the result does not depend on
+//! this machine's load, only on the arrival pattern (random, seeded: `DUJD_SEED=N` replays one).
+//!
+//! The controller process of the e2e tests publishes every shipped trajectory at 1 kHz,
+//! stamped with the time its pose is for; here the same commands arrive after a random latency
+//! (most within 0.2 ms, some late by up to 3 ms, a few never sent: a controller that skipped a
+//! period, rarely a stall of 5–25 ms), and the daemon's ticks wake late by a random amount too,
+//! rarely by many periods. So a tick sees zero, one or several new commands ([`LOADED`]). The tracking error is `duj-client`'s: FK of every tracking setpoint
+//! after the first that is its command's exact solution (the end of the start transient, and
+//! of each damped episode near a singularity, where the damped step leaves the path by design),
+//! motion-limited ones included, against the commanded path at the setpoint's stamp less
+//! `loop.command-delay-ms`, interpolated between the commands sent around it.
+
+use std::path::{Path, PathBuf};
+
+use dujd::control::Controller;
+use dujd_config::trajectory::Trajectory;
+use dujd_config::Config;
+use kinematics::{Joints, Pose};
+use messages::{JointSetpoint, PoseCommand, SetpointStatus};
+
+const MS: u64 = 1_000_000;
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// xorshift64*: enough randomness for arrival times, reproducible from the printed seed.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    fn uniform_ns(&mut self, lo: f64, hi: f64) -> u64 {
+        (lo + (hi - lo) * self.next()) as u64
+    }
+}
+
+fn seed() -> u64 {
+    let seed = std::env::var("DUJD_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or_else(|| {
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(1, |d| d.as_nanos() as u64)
+    });
+    eprintln!(
+        "command_jitter: seed {seed} (replay with DUJD_SEED={seed}, one trajectory with DUJD_ONLY=NAME)"
+    );
+    seed
+}
+
+/// How commands arrive.
+#[derive(Debug, Clone, Copy)]
+struct Jitter {
+    /// Share of commands late by 0.2–1 ms.
+    late: f64,
+    /// Share late by 1–3 ms (beyond the 2 ms delay: the daemon extrapolates).
+    very_late: f64,
+    /// Share never sent (the controller skipped a period).
+    skipped: f64,
+    /// Share of the daemon's ticks that wake 1–2 periods late (the pacer skips those periods).
+    daemon_late: f64,
+    /// Share of commands at which the controller stalls for 5–25 ms (it sends nothing, then
+    /// goes on at its nominal time, as `duj-client` does), and of the daemon's ticks that stall
+    /// as long (the pacer skips the periods).
+    stall: f64,
+}
+
+/// This machine on a bad day: a tenth of the commands 0.2–1 ms late, 1 % 1–3 ms, 0.5 % never
+/// sent, 0.5 % of the ticks 1–2 periods late, and one command and one tick in a thousand where
+/// the controller or the daemon stalls for 5–25 ms (two-vCPU VMs stall even SCHED_FIFO threads
+/// for 10–21 ms).
+const LOADED: Jitter =
+    Jitter { late: 0.10, very_late: 0.01, skipped: 0.005, daemon_late: 0.005, stall: 0.001 };
+
+#[derive(Debug)]
+struct Outcome {
+    checked: u64,
+    max_m: f64,
+    over_1e4: u64,
+    motion_limited: u64,
+    damped: u64,
+}
+
+fn lerp_pose(a: &PoseCommand, b: &PoseCommand, at: u64) -> Pose {
+    let u = (at - a.stamp_ns) as f64 / (b.stamp_ns - a.stamp_ns) as f64;
+    let sign = if a.orientation_xyzw.iter().zip(&b.orientation_xyzw).map(|(x, y)| x * y).sum::<f64>() < 0.0 {
+        -1.0
+    } else {
+        1.0
+    };
+    Pose::from_quaternion(
+        std::array::from_fn(|k| a.position_m[k] + u * (b.position_m[k] - a.position_m[k])),
+        std::array::from_fn(|k| {
+            a.orientation_xyzw[k] + u * (sign * b.orientation_xyzw[k] - a.orientation_xyzw[k])
+        }),
+    )
+}
+
+fn run(config_file: &str, trajectory_file: &str, seconds: f64, jitter: Jitter, rng: &mut Rng) -> Outcome {
+    let config = Config::load(&repo().join(config_file)).expect("shipped config");
+    let trajectory = Trajectory::load(&repo().join(trajectory_file)).expect("shipped trajectory");
+    let mut controller = Controller::new(&config).expect("shipped limits");
+    let period = config.control_loop.period_ns;
+    let delay = config.control_loop.command_delay_ns;
+    let manipulator = config.manipulator;
+    // Commands on their own grid, offset from the daemon's by a random phase.
+    let t0 = 1_000 * MS;
+    let c0 = t0 + rng.uniform_ns(0.0, period as f64);
+    let ticks = (seconds * 1e9 / period as f64) as u64;
+    let mut sent: Vec<(PoseCommand, u64)> = Vec::new(); // command, arrival
+    let mut stalled_until = 0;
+    for j in 0..ticks + 10 {
+        if rng.next() < jitter.skipped {
+            continue;
+        }
+        if stalled_until > j {
+            continue;
+        }
+        if rng.next() < jitter.stall {
+            stalled_until = j + 5 + (rng.next() * 20.0) as u64;
+        }
+        let stamp = c0 + j * period;
+        let (position_m, orientation_xyzw) = trajectory.sample(j as f64 * period as f64 * 1e-9);
+        let r = rng.next();
+        let latency = if r < jitter.very_late {
+            rng.uniform_ns(1e6, 3e6)
+        } else if r < jitter.very_late + jitter.late {
+            rng.uniform_ns(0.2e6, 1e6)
+        } else {
+            rng.uniform_ns(20e3, 200e3)
+        };
+        let command = PoseCommand {
+            seq: j + 1,
+            stamp_ns: stamp,
+            position_m,
+            orientation_xyzw,
+            ..PoseCommand::default()
+        };
+        // One publisher's samples arrive in order: a late one holds back those after it.
+        let arrival = sent.last().map_or(0, |&(_, a)| a).max(stamp + latency);
+        sent.push((command, arrival));
+    }
+    let mut delivered = 0u64; // newest seq handed over
+    let mut arrived = false;
+    let mut out = Outcome { checked: 0, max_m: 0.0, over_1e4: 0, motion_limited: 0, damped: 0 };
+    let mut k = 0;
+    while k < ticks {
+        let periods = if rng.next() < jitter.stall {
+            5 + (rng.next() * 20.0) as u64
+        } else if rng.next() < jitter.daemon_late {
+            2 + (rng.next() < 0.5) as u64
+        } else {
+            1
+        };
+        k += periods;
+        let nominal = t0 + k * period;
+        let now = nominal + rng.uniform_ns(10e3, 100e3);
+        // Every command arrived since the last tick, oldest first (as the run loop drains them).
+        let new: Vec<PoseCommand> =
+            sent.iter().filter(|(c, a)| *a <= now && c.seq > delivered).map(|(c, _)| *c).collect();
+        delivered = new.last().map_or(delivered, |c| c.seq);
+        let d = controller.tick(now, nominal, periods, &new, None, false, &mut || true);
+        let sp = d.setpoint;
+        if d.status == SetpointStatus::Damped {
+            // Near the singularity the damped step leaves the path by design: a new transient.
+            arrived = false;
+            out.damped += 1;
+        }
+        if d.status != SetpointStatus::Tracking || sp.flags & JointSetpoint::FLAG_POSITION_LIMITED != 0 {
+            continue;
+        }
+        let limited = sp.flags & JointSetpoint::FLAG_MOTION_LIMITED != 0;
+        arrived |= !limited;
+        if !arrived {
+            continue;
+        }
+        out.motion_limited += u64::from(limited);
+        let at = nominal - delay;
+        let Some(i) = sent.iter().rposition(|(c, _)| c.stamp_ns <= at) else { continue };
+        let Some((b, _)) = sent.get(i + 1) else { continue };
+        let reference = lerp_pose(&sent[i].0, b, at);
+        let reached = manipulator.forward(&Joints::from(sp.positions));
+        let error = (reached.position - reference.position).norm();
+        out.checked += 1;
+        out.max_m = out.max_m.max(error);
+        out.over_1e4 += u64::from(error > 1e-4);
+    }
+    out
+}
+
+/// The shipped trajectories within the motion limits, with their configs.
+const SHIPPED: [(&str, &str); 7] = [
+    ("config/articulated-fts.toml", "config/trajectories/tour-articulated-fts.csv"),
+    ("config/articulated-fts.toml", "config/trajectories/eq17-articulated-fts.csv"),
+    ("config/articulated-l4-0.toml", "config/trajectories/eq17-articulated-l4-0.csv"),
+    ("config/cartesian.toml", "config/trajectories/eq17-cartesian.csv"),
+    ("config/cylindrical-1.toml", "config/trajectories/eq17-cylindrical-1.csv"),
+    ("config/cylindrical-2.toml", "config/trajectories/eq17-cylindrical-2.csv"),
+    ("config/spherical.toml", "config/trajectories/eq17-spherical.csv"),
+];
+
+#[test]
+fn every_shipped_trajectory_is_tracked_within_0_1_mm_whatever_the_arrival_jitter() {
+    let seed = seed();
+    let loaded = LOADED;
+    let mut failures = Vec::new();
+    for (i, (config, trajectory)) in SHIPPED.into_iter().enumerate() {
+        // Each trajectory its own stream, so that DUJD_ONLY replays one alone.
+        let mut rng = Rng((seed ^ (i as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15)) | 1);
+        if std::env::var("DUJD_ONLY").is_ok_and(|o| !trajectory.contains(&o)) {
+            continue;
+        }
+        let o = run(config, trajectory, 10.0, loaded, &mut rng);
+        eprintln!("{trajectory}: {o:?}");
+        assert!(o.checked > 5_000, "{trajectory}: too few setpoints checked: {o:?}");
+        if o.max_m > 1e-4 {
+            failures.push(format!("{trajectory}: {o:?}"));
+        }
+    }
+    assert!(failures.is_empty(), "tracking error above 1e-4 m:\n{}", failures.join("\n"));
+}
+
+/// The pass through the elbow singularity is not within the limits: approaching it the IK
+/// solution's joint accelerations exceed the configured ones (the generator lags, with or
+/// without jitter), and in the middle the damped step leaves the path by design. Only a
+/// regression bound here.
+#[test]
+fn the_singular_pass_stays_within_a_centimetre() {
+    let seed = seed();
+    let mut rng = Rng(seed | 1);
+    let jitter = LOADED;
+    let o = run(
+        "config/articulated-fts.toml",
+        "config/trajectories/singular-articulated-fts.csv",
+        10.0,
+        jitter,
+        &mut rng,
+    );
+    eprintln!("singular-articulated-fts: {o:?}");
+    assert!(o.damped > 0, "the pass reaches the damped region: {o:?}");
+    assert!(o.max_m < 0.01, "{o:?}");
+}
