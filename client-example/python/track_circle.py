@@ -54,6 +54,8 @@ class CircleRun:
     setpoints: int = 0  # received, including those before the first command
     checks: list[SetpointCheck] = field(default_factory=list)
     seq_gaps: int = 0  # setpoints lost between two received ones (buffer overflow)
+    # (t_s, gap_s) where this client sent nothing for more than 40 ms (it ran late)
+    command_gaps: list[tuple[float, float]] = field(default_factory=list)
 
     def settled(self, after_s: float) -> list[SetpointCheck]:
         """Tracking (not damped) setpoints after ``after_s`` that no joint limit clamped (extrapolated
@@ -118,6 +120,8 @@ def track_circle(
         run.commands += 1
         if t0_ns is None:
             t0_ns = cmd.stamp_ns
+        if len(history) >= 2 and cmd.stamp_ns - history[-2].stamp_ns > 40_000_000:
+            run.command_gaps.append(((cmd.stamp_ns - t0_ns) * 1e-9, (cmd.stamp_ns - history[-2].stamp_ns) * 1e-9))
 
         received = list(client.receive_setpoints())
         run.setpoints += len(received)

@@ -24,15 +24,20 @@ import pytest
 
 from conftest import REPO
 from dujd_client import CommandTopicBusy, DujdClient, DujdDrive, Fk, StateTopicBusy, _copy, _open_topic
-from dujd_messages import STATE_QOS, JointState, SetpointStatus
+from dujd_messages import STATE_QOS, JointSetpoint, JointState, SetpointStatus
 from track_circle import track_circle
 
 CONFIG = REPO / "config" / "articulated-fts.toml"
 MANIPULATOR = "articulated-fts"
 DAEMON_DURATION_S = 8.0
 FK_TOLERANCE_M = 1e-4
-# A 0.16 m/s circle commanded every 10 ms, smoothed by the jerk-limited generator.
-LAG_TOLERANCE_M = 2e-2
+# A 0.16 m/s circle commanded every 10 ms, followed 15 ms behind (the daemon interpolates between
+# the commands): chords of the circle, micrometres off it, smoothed by the jerk-limited generator.
+# Measured 0.04-0.8 mm on a loaded 2-vCPU machine, where the Python loop itself runs 20-40 ms late
+# at times and the daemon extrapolates meanwhile (9.5 mm when the daemon followed the newest
+# command). The bound leaves a margin for that.
+PATH_TOLERANCE_M = 2e-3
+CIRCLE_DELAY_MS = 15
 
 
 class Daemon:
@@ -45,6 +50,7 @@ class Daemon:
         self.deadline_log = tmp / "deadline.log"
         self.stderr_path = tmp / "dujd.stderr"
         self.binary = binary
+        self.config = CONFIG
         self.proc: subprocess.Popen | None = None
         self._stderr = open(self.stderr_path, "wb")
 
@@ -53,7 +59,7 @@ class Daemon:
             [
                 str(self.binary),
                 "run",
-                "--config", str(CONFIG),
+                "--config", str(self.config),
                 "--service-prefix", self.service_prefix,
                 "--iceoryx-prefix", self.iceoryx_prefix,
                 "--duration", str(DAEMON_DURATION_S),
@@ -127,24 +133,50 @@ def fk(dujd_bin):
         yield f
 
 
-def test_a_python_controller_drives_the_daemon_around_a_circle_within_the_lag_of_its_commands(daemon, fk):
-    """A circle commanded at 100 Hz into the 1 kHz loop: a staircase the daemon's jerk-limited
-    generator smooths, so its setpoints lag the commands they answer (flagged motion-limited) by
-    a few command periods (9.5 mm seen at 0.16 m/s). Checked: every tracking setpoint after the
-    start is within 2 cm of its command (a regression bound, not a precision claim), and the daemon's
-    own cpe_m agrees with the independent FK."""
+def test_a_python_controller_drives_the_daemon_around_a_circle_on_the_path_of_its_commands(unstarted_daemon, fk, tmp_path):
+    """A circle commanded at 100 Hz into the 1 kHz loop, with ``loop.command-delay-ms`` set for a
+    100 Hz controller (15 ms, the README's advice): the daemon follows the commands' path by their
+    stamps, so its setpoints stay on the circle, not a staircase behind it. Checked against the
+    path at each setpoint's stamp less the delay (``path_position``): every tracking setpoint
+    after the start (and after each catch-up, should the Python loop stall past the stale timeout
+    on a loaded machine) within ``PATH_TOLERANCE_M``; the daemon's own cpe_m agrees with the
+    independent FK wherever it interpolated."""
+    config = tmp_path / "circle.toml"
+    text = CONFIG.read_text()
+    assert "command-delay-ms = 2 " in text
+    config.write_text(text.replace("command-delay-ms = 2 ", f"command-delay-ms = {CIRCLE_DELAY_MS} "))
+    unstarted_daemon.config = config
+    daemon = unstarted_daemon.start()
     with daemon.client() as client:
-        run = track_circle(client, fk, radius_m=0.05, period_s=2.0, duration_s=4.0, rate_hz=100.0, ramp_s=0.5)
+        run = track_circle(
+            client, fk, radius_m=0.05, period_s=2.0, duration_s=4.0, rate_hz=100.0, ramp_s=0.5,
+            delay_ns=CIRCLE_DELAY_MS * 1_000_000,
+        )
         status = client.latest_status()
 
     assert run.commands > 100, run.commands
     assert run.setpoints > 1000, f"only {run.setpoints} setpoints in 4 s; dujd stderr:\n{daemon.stderr()}"
     statuses = {c.status for c in run.checks}
     assert SetpointStatus.TRACKING in statuses, statuses
-    settled = [c for c in run.checks if c.t_s >= 1.0 and c.status == SetpointStatus.TRACKING]
-    assert len(settled) > 1000, f"{len(settled)} tracking setpoints after 1 s of {len(run.checks)}"
+    # After the start, and 0.5 s after any stop (the client stalled past the stale timeout on a
+    # loaded machine): the generator's catch-up is not judged. (A 100 Hz path is a chain of
+    # chords: the generator rounds their corners, so most setpoints are flagged motion-limited by
+    # micrometres; they are judged all the same.)
+    # The same after this client itself went silent for longer than the delay and the daemon's
+    # extrapolation (15 + 30 ms): the path stood still meanwhile.
+    stalls = [t for t, gap in run.command_gaps if gap > (CIRCLE_DELAY_MS + 30) * 1e-3]
+    settled, judged_from = [], 1.0
+    for c in run.checks:
+        while stalls and stalls[0] <= c.t_s + 0.05:
+            judged_from = max(judged_from, stalls.pop(0) + 0.5)
+        if c.status != SetpointStatus.TRACKING:
+            judged_from = max(judged_from, c.t_s + 0.5)
+        elif c.t_s >= judged_from and not c.flags & JointSetpoint.FLAG_POSITION_LIMITED:
+            settled.append(c)
+    assert len(settled) > 500, f"{len(settled)} tracking setpoints judged of {len(run.checks)}"
     worst = max(settled, key=lambda c: c.fk_error_m)
-    assert worst.fk_error_m < LAG_TOLERANCE_M, worst
+    print(f"circle: {len(settled)} judged setpoints, worst {worst.fk_error_m:.2e} m; client gaps {run.command_gaps}")
+    assert worst.fk_error_m < PATH_TOLERANCE_M, worst
     # The daemon's own error (its FK inside the tick, against the path point it aimed at) agrees
     # with the independent check wherever the daemon had the commands around that point (the
     # others it extrapolated, and says so).

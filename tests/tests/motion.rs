@@ -72,16 +72,20 @@ fn every_shipped_trajectory_is_streamed_within_the_limits_and_tracked_after_the_
             r["fk"]["arrived_s"].as_f64()
         );
         if tracked {
-            // Every setpoint that is the solution of its command solves it (to f64 precision:
-            // the daemon refines the IK target by Newton steps).
-            assert!(fk_max < 1e-9, "{what}: FK error {fk_max} m: {r:#}");
+            // Every setpoint that claims to be the solution of the commanded path (not limited,
+            // not extrapolated) solves it: to f64 precision (the daemon refines the IK target by
+            // Newton steps) where the daemon had every command the client sent; a command its
+            // 4-deep buffer dropped while the daemon stalled makes its path a chord of the
+            // client's by a few nanometres.
+            assert!(fk_max < 1e-7, "{what}: FK error {fk_max} m: {r:#}");
             let arrived = r["fk"]["arrived_s"].as_f64();
             assert!(arrived.is_some_and(|t| t < 5.0), "{what}: arrived at {arrived:?} s: {r:#}");
-            // The generator smooths the command stream (controller and daemon clocks are not
-            // locked: a tick sees a command twice or skips one, far beyond 100 rad/s³ at
-            // 1 kHz); the error it leaves is printed above. Issue 10 asks for 1e-4 m; this bound
-            // only catches a regression beyond what the generator gives today.
-            assert!(after.is_some_and(|e| e < 1e-2), "{what}: tracking error {after:?} m: {r:#}");
+            // The daemon follows the commands' path by their stamps, 2 ms behind, so arrival
+            // jitter no longer reaches the generator; the error left is printed above (µm here,
+            // ≤ 1e-4 m in daemon/tests/command_jitter.rs under simulated jitter and stalls). A
+            // host stall longer than the 30 ms extrapolation stops the path and costs a catch-up:
+            // this bound tolerates one on a shared CI machine.
+            assert!(after.is_some_and(|e| e < 1e-3), "{what}: tracking error {after:?} m: {r:#}");
         }
     }
 }
