@@ -416,12 +416,14 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<()> {
     let totals = logger.join().map_err(|_| anyhow::anyhow!("the logger thread panicked"))?;
     let c = daemon.controller().counters();
     tracing::info!(
-        "stopped after {} ticks: {} deadline misses, {} periods skipped, {} rejected, {} unreachable; {} full solves, {} over several ticks ({} ticks over budget, {} superseded); wake lateness p50 {} µs p99 {} µs max {} µs; tick p50 {} µs p99 {} µs",
+        "stopped after {} ticks: {} deadline misses, {} periods skipped, {} rejected, {} unreachable, {} commands with unplaceable stamps, {} path jumps; {} full solves, {} over several ticks ({} ticks over budget, {} superseded); wake lateness p50 {} µs p99 {} µs max {} µs; tick p50 {} µs p99 {} µs",
         shared.ticks.load(Ordering::Relaxed),
         shared.misses.load(Ordering::Relaxed),
         pacer.total_skipped(),
         c.rejected,
         c.unreachable,
+        c.unaligned_stamps,
+        c.path_jumps,
         c.full_solves,
         c.multi_tick_solves,
         c.solve_overrun_ticks,
