@@ -128,7 +128,10 @@ fn main() -> ExitCode {
                 match Config::load(f).map(|c| (dujd::control::Controller::new(&c).err(), c)) {
                     Ok((Some(e), _)) => {
                         bad += 1;
-                        eprintln!("error: {}: the trajectory generator refuses the motion limits: {e}", f.display());
+                        eprintln!(
+                            "error: {}: the trajectory generator refuses the motion limits: {e}",
+                            f.display()
+                        );
                     }
                     Ok((None, c)) => println!(
                         "{}: ok ({}, {} arm)",
