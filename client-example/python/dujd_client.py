@@ -169,9 +169,14 @@ def _copy(sample, payload: type[ctypes.Structure]):
     return value
 
 
-class DujdClient:
-    """One controller's ports on one daemon instance: command publisher, setpoint and status
-    subscribers. Works whether or not the daemon runs yet."""
+class _Peer:
+    """What both peers share: the node, the setpoint subscriber, the sequence counter of what
+    they publish and their lifetime. ``_PORTS`` names the attributes holding ports and
+    ``_SERVICES`` those holding services, released by :meth:`close`."""
+
+    _PORTS: tuple[str, ...] = ()
+    _SERVICES: tuple[str, ...] = ()
+    _NODE_NAME = "dujd_py_peer"
 
     def __init__(
         self,
@@ -179,185 +184,33 @@ class DujdClient:
         manipulator: str = "articulated-fts",
         *,
         iceoryx_prefix: str | None = None,
-        node_name: str = "dujd_py_client",
+        node_name: str | None = None,
     ) -> None:
+        """Opens the peer's ports on the services of ``service_prefix`` and ``manipulator``;
+        ``node_name`` defaults to the class's (``dujd_py_client``, ``dujd_py_drive``)."""
         self.names = ServiceNames.new(service_prefix, manipulator)
-        self.node = _create_node(node_name, iceoryx_prefix)
-        self._command_service = _open_topic(self.node, self.names.command, PoseCommand, COMMAND_QOS)
-        self._command_pub = _create_publisher(
-            self._command_service,
-            self.names.command,
-            CommandTopicBusy,
-            f"another controller is already publishing on {self.names.command!r};"
-            f" only one controller may command a daemon",
-        )
+        self.node = _create_node(node_name or self._NODE_NAME, iceoryx_prefix)
+        self._seq = 0
+        self._open_ports()
+
+    def _open_ports(self) -> None:
+        """Opens the peer's own publisher, then its subscribers (see :meth:`_open_setpoints`)."""
+        raise NotImplementedError
+
+    def _open_setpoints(self) -> None:
+        """Opens the setpoint subscriber (after the peer's publisher, so a taken publisher slot
+        fails before any subscriber is created)."""
         self._setpoint_service = _open_topic(self.node, self.names.setpoint, JointSetpoint, SETPOINT_QOS)
         self._setpoint_sub = _create_subscriber(self._setpoint_service, SETPOINT_QOS)
-        self._status_service = _open_topic(self.node, self.names.status, LoopStatus, STATUS_QOS)
-        self._status_sub = _create_subscriber(self._status_service, STATUS_QOS)
-        self._seq = 0
 
-    # -- commands ---------------------------------------------------------------------------
-
-    def publish_pose(
-        self,
-        position_m: Sequence[float],
-        orientation_xyzw: Sequence[float] = (0.0, 0.0, 0.0, 1.0),
-        *,
-        seq: int | None = None,
-        stamp_ns: int | None = None,
-        flags: int = 0,
-    ) -> PoseCommand:
-        """Publishes one pose command ({H} in {B}: position in m, unit quaternion x, y, z, w).
-
-        ``seq`` defaults to this client's counter (+1 per call, first 1), ``stamp_ns`` to
-        ``time.monotonic_ns()``; ``flags`` takes ``PoseCommand.FLAG_ALLOW_BRANCH_CHANGE`` (other
-        bits must be 0). Returns the command sent (its ``seq`` comes back in
-        ``JointSetpoint.command_seq``).
-        """
-        if seq is None:
-            self._seq += 1
-            seq = self._seq
-        else:
-            self._seq = seq
-        cmd = PoseCommand()
-        cmd.seq = seq
-        cmd.stamp_ns = time.monotonic_ns() if stamp_ns is None else stamp_ns
-        cmd.position_m[:] = [float(v) for v in position_m]
-        cmd.orientation_xyzw[:] = [float(v) for v in orientation_xyzw]
-        cmd.flags = flags
-        self._command_pub.send_copy(cmd)
-        return cmd
-
-    # -- setpoints and status ---------------------------------------------------------------
+    def _next_seq(self, seq: int | None) -> int:
+        """``seq``, or this peer's counter +1 (first 1) when ``None``; the counter follows."""
+        self._seq = self._seq + 1 if seq is None else seq
+        return self._seq
 
     def receive_setpoints(self) -> Iterator[JointSetpoint]:
         """Yields every pending setpoint, oldest first, as copies (at most the buffer of 256:
         poll at least every 256 ms at 1 kHz or the oldest are dropped)."""
-        while (sample := self._setpoint_sub.receive()) is not None:
-            yield _copy(sample, JointSetpoint)
-
-    def latest_setpoint(self) -> JointSetpoint | None:
-        """Drains pending setpoints and returns the newest (``None`` if none arrived)."""
-        latest = None
-        for latest in self.receive_setpoints():
-            pass
-        return latest
-
-    def latest_status(self) -> LoopStatus | None:
-        """Drains pending loop status messages and returns the newest."""
-        latest = None
-        while (sample := self._status_sub.receive()) is not None:
-            latest = _copy(sample, LoopStatus)
-        return latest
-
-    def wait_for_setpoint(self, timeout_s: float, poll_s: float = 0.001) -> JointSetpoint | None:
-        """Polls until a setpoint arrives or ``timeout_s`` passes."""
-        end = time.monotonic() + timeout_s
-        while time.monotonic() < end:
-            sp = self.latest_setpoint()
-            if sp is not None:
-                return sp
-            time.sleep(poll_s)
-        return None
-
-    def wait_for_answer(self, command: PoseCommand, timeout_s: float, poll_s: float = 0.001) -> JointSetpoint | None:
-        """Polls until a setpoint answers ``command`` (``command_seq >= command.seq``) and
-        returns it, or ``None`` after ``timeout_s``. Older setpoints are discarded."""
-        end = time.monotonic() + timeout_s
-        while time.monotonic() < end:
-            for sp in self.receive_setpoints():
-                if sp.command_seq >= command.seq:
-                    return sp
-            time.sleep(poll_s)
-        return None
-
-    def setpoint_publishers(self) -> int:
-        """Daemons publishing setpoints on these names (0 or 1)."""
-        return self._setpoint_service.dynamic_config.number_of_publishers
-
-    # -- lifetime ---------------------------------------------------------------------------
-
-    def close(self) -> None:
-        """Releases the ports and the node (also done at garbage collection)."""
-        for attr in ("_command_pub", "_setpoint_sub", "_status_sub"):
-            port = getattr(self, attr, None)
-            if port is not None:
-                port.delete()
-                setattr(self, attr, None)
-        self._command_service = self._setpoint_service = self._status_service = None
-        self.node = None
-
-    def __enter__(self) -> "DujdClient":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-
-class DujdDrive:
-    """The robot driver's ports on one daemon instance: joint-state publisher and setpoint
-    subscriber (the twin of ``messages::ports::DrivePorts``). Works whether or not the daemon
-    runs yet."""
-
-    def __init__(
-        self,
-        service_prefix: str = "dujd",
-        manipulator: str = "articulated-fts",
-        *,
-        iceoryx_prefix: str | None = None,
-        node_name: str = "dujd_py_drive",
-    ) -> None:
-        self.names = ServiceNames.new(service_prefix, manipulator)
-        self.node = _create_node(node_name, iceoryx_prefix)
-        self._state_service = _open_topic(self.node, self.names.state, JointState, STATE_QOS)
-        self._state_pub = _create_publisher(
-            self._state_service,
-            self.names.state,
-            StateTopicBusy,
-            f"another robot driver is already publishing joint state on {self.names.state!r};"
-            f" only one drive may report a daemon's joints",
-        )
-        self._setpoint_service = _open_topic(self.node, self.names.setpoint, JointSetpoint, SETPOINT_QOS)
-        self._setpoint_sub = _create_subscriber(self._setpoint_service, SETPOINT_QOS)
-        self._seq = 0
-
-    def publish_state(
-        self,
-        positions: Sequence[float],
-        velocities: Sequence[float] | None = None,
-        *,
-        valid: int | None = None,
-        seq: int | None = None,
-        stamp_ns: int | None = None,
-    ) -> JointState:
-        """Publishes one measured joint state: positions in rad (revolute) or m (prismatic),
-        velocities in rad/s or m/s.
-
-        ``valid`` defaults to every position valid, and every velocity too when ``velocities``
-        is given (``JointState.VALID_POSITIONS | JointState.VALID_VELOCITIES``); ``seq`` to this
-        drive's counter (+1 per call, first 1); ``stamp_ns`` (when measured) to
-        ``time.monotonic_ns()``. Returns the state sent.
-        """
-        if seq is None:
-            self._seq += 1
-            seq = self._seq
-        else:
-            self._seq = seq
-        state = JointState()
-        state.seq = seq
-        state.stamp_ns = time.monotonic_ns() if stamp_ns is None else stamp_ns
-        state.positions[:] = [float(v) for v in positions]
-        if velocities is not None:
-            state.velocities[:] = [float(v) for v in velocities]
-        if valid is None:
-            valid = JointState.VALID_POSITIONS | (JointState.VALID_VELOCITIES if velocities is not None else 0)
-        state.valid = valid
-        self._state_pub.send_copy(state)
-        return state
-
-    def receive_setpoints(self) -> Iterator[JointSetpoint]:
-        """Yields every pending setpoint, oldest first, as copies (at most the buffer of 256)."""
         while (sample := self._setpoint_sub.receive()) is not None:
             yield _copy(sample, JointSetpoint)
 
@@ -384,19 +237,142 @@ class DujdDrive:
 
     def close(self) -> None:
         """Releases the ports and the node (also done at garbage collection)."""
-        for attr in ("_state_pub", "_setpoint_sub"):
+        for attr in self._PORTS:
             port = getattr(self, attr, None)
             if port is not None:
                 port.delete()
                 setattr(self, attr, None)
-        self._state_service = self._setpoint_service = None
+        for attr in self._SERVICES:
+            setattr(self, attr, None)
         self.node = None
 
-    def __enter__(self) -> "DujdDrive":
+    def __enter__(self):
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class DujdClient(_Peer):
+    """One controller's ports on one daemon instance: command publisher, setpoint and status
+    subscribers. Works whether or not the daemon runs yet."""
+
+    _PORTS = ("_command_pub", "_setpoint_sub", "_status_sub")
+    _SERVICES = ("_command_service", "_setpoint_service", "_status_service")
+
+    _NODE_NAME = "dujd_py_client"
+
+    def _open_ports(self) -> None:
+        self._command_service = _open_topic(self.node, self.names.command, PoseCommand, COMMAND_QOS)
+        self._command_pub = _create_publisher(
+            self._command_service,
+            self.names.command,
+            CommandTopicBusy,
+            f"another controller is already publishing on {self.names.command!r};"
+            f" only one controller may command a daemon",
+        )
+        self._open_setpoints()
+        self._status_service = _open_topic(self.node, self.names.status, LoopStatus, STATUS_QOS)
+        self._status_sub = _create_subscriber(self._status_service, STATUS_QOS)
+
+    # -- commands ---------------------------------------------------------------------------
+
+    def publish_pose(
+        self,
+        position_m: Sequence[float],
+        orientation_xyzw: Sequence[float] = (0.0, 0.0, 0.0, 1.0),
+        *,
+        seq: int | None = None,
+        stamp_ns: int | None = None,
+        flags: int = 0,
+    ) -> PoseCommand:
+        """Publishes one pose command ({H} in {B}: position in m, unit quaternion x, y, z, w).
+
+        ``seq`` defaults to this client's counter (+1 per call, first 1), ``stamp_ns`` to
+        ``time.monotonic_ns()``; ``flags`` takes ``PoseCommand.FLAG_ALLOW_BRANCH_CHANGE`` (other
+        bits must be 0). Returns the command sent (its ``seq`` comes back in
+        ``JointSetpoint.command_seq``).
+        """
+        cmd = PoseCommand()
+        cmd.seq = self._next_seq(seq)
+        cmd.stamp_ns = time.monotonic_ns() if stamp_ns is None else stamp_ns
+        cmd.position_m[:] = [float(v) for v in position_m]
+        cmd.orientation_xyzw[:] = [float(v) for v in orientation_xyzw]
+        cmd.flags = flags
+        self._command_pub.send_copy(cmd)
+        return cmd
+
+    # -- setpoints and status (receive_setpoints, latest_setpoint, wait_for_setpoint and
+    # setpoint_publishers come from _Peer) ---------------------------------------------------
+
+    def latest_status(self) -> LoopStatus | None:
+        """Drains pending loop status messages and returns the newest."""
+        latest = None
+        while (sample := self._status_sub.receive()) is not None:
+            latest = _copy(sample, LoopStatus)
+        return latest
+
+    def wait_for_answer(self, command: PoseCommand, timeout_s: float, poll_s: float = 0.001) -> JointSetpoint | None:
+        """Polls until a setpoint answers ``command`` (``command_seq >= command.seq``) and
+        returns it, or ``None`` after ``timeout_s``. Older setpoints are discarded."""
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            for sp in self.receive_setpoints():
+                if sp.command_seq >= command.seq:
+                    return sp
+            time.sleep(poll_s)
+        return None
+
+
+class DujdDrive(_Peer):
+    """The robot driver's ports on one daemon instance: joint-state publisher and setpoint
+    subscriber (the twin of ``messages::ports::DrivePorts``). Works whether or not the daemon
+    runs yet."""
+
+    _PORTS = ("_state_pub", "_setpoint_sub")
+    _SERVICES = ("_state_service", "_setpoint_service")
+
+    _NODE_NAME = "dujd_py_drive"
+
+    def _open_ports(self) -> None:
+        self._state_service = _open_topic(self.node, self.names.state, JointState, STATE_QOS)
+        self._state_pub = _create_publisher(
+            self._state_service,
+            self.names.state,
+            StateTopicBusy,
+            f"another robot driver is already publishing joint state on {self.names.state!r};"
+            f" only one drive may report a daemon's joints",
+        )
+        self._open_setpoints()
+
+    def publish_state(
+        self,
+        positions: Sequence[float],
+        velocities: Sequence[float] | None = None,
+        *,
+        valid: int | None = None,
+        seq: int | None = None,
+        stamp_ns: int | None = None,
+    ) -> JointState:
+        """Publishes one measured joint state: positions in rad (revolute) or m (prismatic),
+        velocities in rad/s or m/s.
+
+        ``valid`` defaults to every position valid, and every velocity too when ``velocities``
+        is given (``JointState.VALID_POSITIONS | JointState.VALID_VELOCITIES``); ``seq`` to this
+        drive's counter (+1 per call, first 1); ``stamp_ns`` (when measured) to
+        ``time.monotonic_ns()``. Returns the state sent.
+        """
+        state = JointState()
+        state.seq = self._next_seq(seq)
+        state.stamp_ns = time.monotonic_ns() if stamp_ns is None else stamp_ns
+        state.positions[:] = [float(v) for v in positions]
+        if velocities is not None:
+            state.velocities[:] = [float(v) for v in velocities]
+        if valid is None:
+            valid = JointState.VALID_POSITIONS | (JointState.VALID_VELOCITIES if velocities is not None else 0)
+        state.valid = valid
+        self._state_pub.send_copy(state)
+        return state
 
 
 class Fk:
