@@ -15,26 +15,21 @@
 //!   memory): tens of allocations on that tick, unless `update_connections` ran before.
 //!
 //! Run with `--nocapture` to see the per-call table.
-//!
-//! The allocator needs `unsafe` (`GlobalAlloc` is an unsafe trait): allowed in this file only.
-#![allow(unsafe_code)]
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
 
+use alloc_counter::{reset, Counting};
 use iceoryx2::prelude::*;
 use messages::ports::{ControllerPorts, DaemonPorts, DrivePorts};
 use messages::testing::TestEnv;
 use messages::{JointSetpoint, JointState, LoopStatus, PoseCommand};
 
-/// What is being measured on the current thread (0 = nothing).
+/// What is being measured on the current thread: an `alloc_counter` section (0, nothing armed,
+/// is "off").
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(usize)]
 enum Section {
-    Off = 0,
-    LatestCommand,
+    LatestCommand = 1,
     PublishSetpoint,
     PublishStatus,
     PublishCommand,
@@ -61,86 +56,30 @@ const NAMES: [&str; SECTIONS] = [
     "other",
 ];
 
-static ALLOCS: [AtomicU64; SECTIONS] = [const { AtomicU64::new(0) }; SECTIONS];
-static FREES: [AtomicU64; SECTIONS] = [const { AtomicU64::new(0) }; SECTIONS];
-
-thread_local! {
-    static SECTION: Cell<usize> = const { Cell::new(0) };
-}
-
-fn section() -> usize {
-    // `try_with`: the allocator may run during thread teardown, after the slot is gone.
-    SECTION.try_with(Cell::get).unwrap_or(0)
-}
-
-/// Counts allocations (alloc, alloc_zeroed, realloc) and frees per [`Section`] of the calling
-/// thread, then forwards to the system allocator.
-struct Counting;
-
-// SAFETY: every method forwards its arguments unchanged to `System`, which upholds the
-// GlobalAlloc contract; the counting only touches atomics and a const-initialised thread-local
-// `Cell` (no allocation, no re-entrancy).
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS[section()].fetch_add(1, Ordering::Relaxed);
-        // SAFETY: forwarded with the caller's guarantees (non-zero-size layout).
-        unsafe { System.alloc(layout) }
-    }
-
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        ALLOCS[section()].fetch_add(1, Ordering::Relaxed);
-        // SAFETY: as for `alloc`.
-        unsafe { System.alloc_zeroed(layout) }
-    }
-
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS[section()].fetch_add(1, Ordering::Relaxed);
-        // SAFETY: forwarded with the caller's guarantees (`ptr` from this allocator with
-        // `layout`, valid `new_size`); every block comes from `System` underneath.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        FREES[section()].fetch_add(1, Ordering::Relaxed);
-        // SAFETY: `ptr` was allocated by `System` (through this allocator) with `layout`.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
 /// Runs `f` with `s` armed on this thread.
 fn measured<R>(s: Section, f: impl FnOnce() -> R) -> R {
-    SECTION.with(|c| c.set(s as usize));
-    let r = f();
-    SECTION.with(|c| c.set(Section::Off as usize));
-    r
-}
-
-fn reset() {
-    for i in 0..SECTIONS {
-        ALLOCS[i].store(0, Ordering::SeqCst);
-        FREES[i].store(0, Ordering::SeqCst);
-    }
+    alloc_counter::measured(s as usize, f)
 }
 
 fn allocs(s: Section) -> u64 {
-    ALLOCS[s as usize].load(Ordering::SeqCst)
+    alloc_counter::allocs(s as usize)
 }
 
 fn frees(s: Section) -> u64 {
-    FREES[s as usize].load(Ordering::SeqCst)
+    alloc_counter::frees(s as usize)
 }
 
 fn report(title: &str, iterations: u64) {
     eprintln!("{title} ({iterations} iterations):");
-    for i in 1..SECTIONS {
+    for (i, name) in NAMES.iter().enumerate().skip(1) {
         eprintln!(
             "  {:<26} allocs {:>6}  frees {:>6}",
-            NAMES[i],
-            ALLOCS[i].load(Ordering::SeqCst),
-            FREES[i].load(Ordering::SeqCst)
+            name,
+            alloc_counter::allocs(i),
+            alloc_counter::frees(i)
         );
     }
 }
@@ -292,7 +231,7 @@ fn meeting_a_new_peer_allocates_on_that_call_unless_connections_are_updated_firs
     eprintln!(
         "publish_setpoint after two subscribers left: {} allocations, {} frees",
         allocs(Section::PublishSetpoint),
-        FREES[Section::PublishSetpoint as usize].load(Ordering::SeqCst)
+        frees(Section::PublishSetpoint)
     );
 
     // A controller restarting: the daemon's subscriber meets a new publisher.

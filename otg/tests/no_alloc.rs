@@ -1,49 +1,16 @@
-//! The tick allocates nothing: a counting global allocator over 1e5 ticks of mixed `track`
-//! (smooth stream, jumps, far alternation, targets outside the range) and `stop`, plus
-//! `reset` and the queries. Only the test's own thread is counted (the harness's main thread
-//! may still be allocating when the count starts).
+//! The tick allocates nothing: a counting global allocator (`alloc_counter`) over 1e5 ticks of
+//! mixed `track` (smooth stream, jumps, far alternation, targets outside the range) and `stop`,
+//! plus `reset` and the queries. Only the test's own thread is counted (the harness's main
+//! thread may still be allocating when the count starts).
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicU64, Ordering};
-
+use alloc_counter::{allocs, measured, reset, Counting};
 use otg::{Generator, JointLimits, MotionState, DOF};
-
-struct Counting;
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-
-thread_local! {
-    /// Whether this thread's allocations are counted (const-initialised: no allocation).
-    static COUNTED: Cell<bool> = const { Cell::new(false) };
-}
-
-fn count() {
-    if COUNTED.with(Cell::get) {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-    }
-}
-
-// SAFETY: forwards to the system allocator and only counts.
-#[allow(unsafe_code)]
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
+
+/// The section counting the measured ticks.
+const TICKS: usize = 1;
 
 fn mixed_ticks(g: &mut Generator, n: usize, dt: f64) -> f64 {
     let mut sum = 0.0;
@@ -71,11 +38,9 @@ fn a_hundred_thousand_mixed_ticks_allocate_nothing() {
         let lim = [JointLimits { velocity: 3.0, acceleration: 10.0, jerk: 100.0, min: -2.0, max: 2.0 }; DOF];
         let mut g = Generator::new(lim, dt).unwrap();
         std::hint::black_box(mixed_ticks(&mut g, 10_000, dt)); // warm-up
-        ALLOCATIONS.store(0, Ordering::Relaxed);
-        COUNTED.with(|c| c.set(true));
-        let sum = mixed_ticks(&mut g, 100_000, dt);
-        COUNTED.with(|c| c.set(false));
+        reset();
+        let sum = measured(TICKS, || mixed_ticks(&mut g, 100_000, dt));
         std::hint::black_box(sum);
-        assert_eq!(ALLOCATIONS.load(Ordering::Relaxed), 0, "allocations during 1e5 ticks at dt {dt}");
+        assert_eq!(allocs(TICKS), 0, "allocations during 1e5 ticks at dt {dt}");
     }
 }
