@@ -2,13 +2,16 @@
 //! against: well-formed JSON that lists every payload type with every field, in memory order,
 //! and every service with its QoS; and the copy shipped beside the Python client is current.
 //!
+//! The documented field tables (offset, size and kind of every field) are written once here
+//! and checked against both `describe()` and the JSON.
+//!
 //! Parsed with a small JSON reader written here rather than a dependency, so the `messages`
-//! crate stays free of dev-dependencies; it accepts exactly the JSON grammar (RFC 8259) and
-//! fails on anything else, trailing bytes included.
+//! crate's dev-dependencies stay inside the workspace; it accepts exactly the JSON grammar
+//! (RFC 8259) and fails on anything else, trailing bytes included.
 
 use std::collections::BTreeMap;
 
-use messages::layout::{describe, protocol_json, to_json};
+use messages::layout::{describe, protocol_json, to_json, TypeLayout};
 use messages::qos::SERVICES;
 use messages::{JointSetpoint, JointState, LoopStatus, PoseCommand};
 
@@ -373,78 +376,107 @@ fn field_names_match_the_protocol_tables() {
         .iter()
         .map(|t| t.get("fields").array().iter().map(|f| f.get("name").str()).collect())
         .collect();
-    assert_eq!(names[0], ["seq", "stamp_ns", "position_m", "orientation_xyzw", "flags", "_reserved"]);
-    assert_eq!(
-        names[1],
-        [
-            "seq",
-            "stamp_ns",
-            "published_ns",
-            "command_seq",
-            "command_stamp_ns",
-            "positions",
-            "velocities",
-            "accelerations",
-            "cpe_m",
-            "det_j",
-            "status",
-            "branch",
-            "iterations",
-            "flags"
-        ]
-    );
+    assert_eq!(names[0], POSE_COMMAND.map(|r| r.0));
+    assert_eq!(names[1], JOINT_SETPOINT.map(|r| r.0));
     assert_eq!(names[2].len(), 17);
     assert_eq!((names[2][0], names[2][13], names[2][16]), ("seq", "mode", "status_send_errors"));
-    assert_eq!(names[3], ["seq", "stamp_ns", "positions", "velocities", "valid", "_reserved"]);
+    assert_eq!(names[3], JOINT_STATE.map(|r| r.0));
+}
+
+/// One row of a documented field table: name, offset (bytes), size (bytes), kind.
+type Row = (&'static str, usize, usize, &'static str);
+
+/// The README's `PoseCommand` table.
+const POSE_COMMAND: [Row; 6] = [
+    ("seq", 0, 8, "u64"),
+    ("stamp_ns", 8, 8, "u64"),
+    ("position_m", 16, 24, "f64[3]"),
+    ("orientation_xyzw", 40, 32, "f64[4]"),
+    ("flags", 72, 4, "u32"),
+    ("_reserved", 76, 4, "u32"),
+];
+
+/// The README's `JointSetpoint` table.
+const JOINT_SETPOINT: [Row; 14] = [
+    ("seq", 0, 8, "u64"),
+    ("stamp_ns", 8, 8, "u64"),
+    ("published_ns", 16, 8, "u64"),
+    ("command_seq", 24, 8, "u64"),
+    ("command_stamp_ns", 32, 8, "u64"),
+    ("positions", 40, 48, "f64[6]"),
+    ("velocities", 88, 48, "f64[6]"),
+    ("accelerations", 136, 48, "f64[6]"),
+    ("cpe_m", 184, 8, "f64"),
+    ("det_j", 192, 8, "f64"),
+    ("status", 200, 4, "u32"),
+    ("branch", 204, 4, "u32"),
+    ("iterations", 208, 4, "u32"),
+    ("flags", 212, 4, "u32"),
+];
+
+/// The README's `JointState` table.
+const JOINT_STATE: [Row; 6] = [
+    ("seq", 0, 8, "u64"),
+    ("stamp_ns", 8, 8, "u64"),
+    ("positions", 16, 48, "f64[6]"),
+    ("velocities", 64, 48, "f64[6]"),
+    ("valid", 112, 4, "u32"),
+    ("_reserved", 116, 4, "u32"),
+];
+
+/// A table's rows as the owned rows that `described_fields` and `json_fields` return.
+fn owned(rows: &[Row]) -> Vec<(String, usize, usize, String)> {
+    rows.iter().map(|(n, o, s, k)| ((*n).to_owned(), *o, *s, (*k).to_owned())).collect()
+}
+
+fn by_name(name: &str) -> TypeLayout {
+    describe().into_iter().find(|l| l.rust_name == name).unwrap()
+}
+
+/// The rows of `describe()` for one type.
+fn described_fields(l: &TypeLayout) -> Vec<(String, usize, usize, String)> {
+    l.fields.iter().map(|f| (f.name.to_owned(), f.offset, f.size, f.kind.clone())).collect()
+}
+
+/// The rows of the JSON's `i`-th payload.
+fn json_fields(json: &Json, i: usize) -> Vec<(String, usize, usize, String)> {
+    json.array()[i]
+        .get("fields")
+        .array()
+        .iter()
+        .map(|f| {
+            let name = f.get("name").str().to_owned();
+            (name, f.get("offset").usize(), f.get("size").usize(), f.get("kind").str().to_owned())
+        })
+        .collect()
+}
+
+#[test]
+fn pose_command_layout_matches_the_documented_table() {
+    let l = by_name("PoseCommand");
+    assert_eq!((l.type_name, l.size), ("dujd.PoseCommand.v1", 80));
+    assert_eq!(described_fields(&l), owned(&POSE_COMMAND));
+}
+
+#[test]
+fn joint_setpoint_layout_matches_the_documented_table() {
+    let l = by_name("JointSetpoint");
+    assert_eq!((l.type_name, l.size, l.align), ("dujd.JointSetpoint.v2", 216, 8));
+    assert_eq!(described_fields(&l), owned(&JOINT_SETPOINT));
+}
+
+#[test]
+fn joint_state_layout_matches_the_documented_table() {
+    let l = by_name("JointState");
+    assert_eq!((l.type_name, l.size, l.align), ("dujd.JointState.v1", 120, 8));
+    assert_eq!(described_fields(&l), owned(&JOINT_STATE));
 }
 
 #[test]
 fn the_new_payloads_fields_sit_at_the_documented_offsets_with_their_kinds() {
     let json = layouts_json();
-    let fields = |i: usize| -> Vec<(String, usize, usize, String)> {
-        json.array()[i]
-            .get("fields")
-            .array()
-            .iter()
-            .map(|f| {
-                let name = f.get("name").str().to_owned();
-                (name, f.get("offset").usize(), f.get("size").usize(), f.get("kind").str().to_owned())
-            })
-            .collect()
-    };
-    let owned = |rows: &[(&str, usize, usize, &str)]| -> Vec<(String, usize, usize, String)> {
-        rows.iter().map(|(n, o, s, k)| ((*n).to_owned(), *o, *s, (*k).to_owned())).collect()
-    };
-    assert_eq!(
-        fields(1),
-        owned(&[
-            ("seq", 0, 8, "u64"),
-            ("stamp_ns", 8, 8, "u64"),
-            ("published_ns", 16, 8, "u64"),
-            ("command_seq", 24, 8, "u64"),
-            ("command_stamp_ns", 32, 8, "u64"),
-            ("positions", 40, 48, "f64[6]"),
-            ("velocities", 88, 48, "f64[6]"),
-            ("accelerations", 136, 48, "f64[6]"),
-            ("cpe_m", 184, 8, "f64"),
-            ("det_j", 192, 8, "f64"),
-            ("status", 200, 4, "u32"),
-            ("branch", 204, 4, "u32"),
-            ("iterations", 208, 4, "u32"),
-            ("flags", 212, 4, "u32"),
-        ])
-    );
-    assert_eq!(
-        fields(3),
-        owned(&[
-            ("seq", 0, 8, "u64"),
-            ("stamp_ns", 8, 8, "u64"),
-            ("positions", 16, 48, "f64[6]"),
-            ("velocities", 64, 48, "f64[6]"),
-            ("valid", 112, 4, "u32"),
-            ("_reserved", 116, 4, "u32"),
-        ])
-    );
+    assert_eq!(json_fields(&json, 1), owned(&JOINT_SETPOINT));
+    assert_eq!(json_fields(&json, 3), owned(&JOINT_STATE));
 }
 
 #[test]
