@@ -212,6 +212,19 @@ pub struct FaultReport {
 /// The daemon's [`LoopStatus`], in report form.
 #[derive(Debug, Clone, Serialize)]
 pub struct LoopStatusReport {
+    /// The loop's counters (flattened: they are `loop_status`'s own keys).
+    #[serde(flatten)]
+    pub counters: LoopCounters,
+    /// Wake-up lateness p99 over the last window, µs.
+    pub wake_lateness_p99_us: f64,
+    /// Tick duration p99 over the last window, µs.
+    pub tick_duration_p99_us: f64,
+}
+
+/// The counters of a daemon's [`LoopStatus`] that a report states (the soak sums them over
+/// daemon processes).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct LoopCounters {
     /// Ticks run.
     pub ticks: u64,
     /// Deadline misses.
@@ -226,14 +239,11 @@ pub struct LoopStatusReport {
     pub stale_ticks: u64,
     /// Failed port operations of the daemon's loop (command receives, setpoint and status sends).
     pub port_errors: u64,
-    /// Wake-up lateness p99 over the last window, µs.
-    pub wake_lateness_p99_us: f64,
-    /// Tick duration p99 over the last window, µs.
-    pub tick_duration_p99_us: f64,
 }
 
-impl From<&LoopStatus> for LoopStatusReport {
-    fn from(s: &LoopStatus) -> Self {
+impl LoopCounters {
+    /// The counters of one status message.
+    pub fn of(s: &LoopStatus) -> Self {
         Self {
             ticks: s.ticks,
             deadline_misses: s.deadline_misses,
@@ -242,6 +252,27 @@ impl From<&LoopStatus> for LoopStatusReport {
             unreachable_commands: s.unreachable_commands,
             stale_ticks: s.stale_ticks,
             port_errors: s.command_receive_errors + s.setpoint_send_errors + s.status_send_errors,
+        }
+    }
+
+    /// The sum of two processes' counters.
+    pub fn plus(self, o: Self) -> Self {
+        Self {
+            ticks: self.ticks + o.ticks,
+            deadline_misses: self.deadline_misses + o.deadline_misses,
+            skipped_periods: self.skipped_periods + o.skipped_periods,
+            rejected_commands: self.rejected_commands + o.rejected_commands,
+            unreachable_commands: self.unreachable_commands + o.unreachable_commands,
+            stale_ticks: self.stale_ticks + o.stale_ticks,
+            port_errors: self.port_errors + o.port_errors,
+        }
+    }
+}
+
+impl From<&LoopStatus> for LoopStatusReport {
+    fn from(s: &LoopStatus) -> Self {
+        Self {
+            counters: LoopCounters::of(s),
             wake_lateness_p99_us: s.wake_lateness_ns[LoopStatus::P99] as f64 * 1e-3,
             tick_duration_p99_us: s.tick_duration_ns[LoopStatus::P99] as f64 * 1e-3,
         }
@@ -254,6 +285,11 @@ fn metres(v: Option<f64>) -> String {
 
 fn micros(v: Option<f64>) -> String {
     v.map_or_else(|| "-".to_owned(), |v| format!("{v:.0} µs"))
+}
+
+/// `p50=… p99=… max=…`, each value written by `unit`.
+fn quantiles(unit: fn(Option<f64>) -> String, [p50, p99, max]: [Option<f64>; 3]) -> String {
+    format!("p50={} p99={} max={}", unit(p50), unit(p99), unit(max))
 }
 
 fn statuses(counts: &StatusCounts) -> String {
@@ -330,11 +366,9 @@ impl Report {
         let fk = &c.fk;
         let _ = writeln!(
             s,
-            "  fk error    checked={} p50={} p99={} max={} over eps ({:.0e} m)={} orientation max={:.1e}",
+            "  fk error    checked={} {} over eps ({:.0e} m)={} orientation max={:.1e}",
             fk.checked,
-            metres(fk.p50_m),
-            metres(fk.p99_m),
-            metres(fk.max_m),
+            quantiles(metres, [fk.p50_m, fk.p99_m, fk.max_m]),
             fk.eps_m,
             fk.over_eps,
             fk.orientation_max
@@ -342,11 +376,9 @@ impl Report {
         let l = &c.latency;
         let _ = writeln!(
             s,
-            "  latency     samples={} p50={} p99={} max={}",
+            "  latency     samples={} {}",
             l.samples,
-            micros(l.p50_us),
-            micros(l.p99_us),
-            micros(l.max_us)
+            quantiles(micros, [l.p50_us, l.p99_us, l.max_us])
         );
         let j = &c.joint_steps;
         let _ = writeln!(
@@ -379,17 +411,18 @@ impl Report {
                 writeln!(s, "  injected    {} sent={} answered: {}", f.kind, f.sent, statuses(&f.answered));
         }
         if let Some(ls) = &self.loop_status {
+            let n = &ls.counters;
             let _ = writeln!(
                 s,
                 "  daemon      ticks={} deadline misses={} skipped={} rejected={} unreachable={} stale ticks={} \
                  port errors={} wake p99={:.0} µs tick p99={:.0} µs",
-                ls.ticks,
-                ls.deadline_misses,
-                ls.skipped_periods,
-                ls.rejected_commands,
-                ls.unreachable_commands,
-                ls.stale_ticks,
-                ls.port_errors,
+                n.ticks,
+                n.deadline_misses,
+                n.skipped_periods,
+                n.rejected_commands,
+                n.unreachable_commands,
+                n.stale_ticks,
+                n.port_errors,
                 ls.wake_lateness_p99_us,
                 ls.tick_duration_p99_us
             );

@@ -35,7 +35,7 @@ use serde::Serialize;
 
 use crate::checker::Checker;
 use crate::cli::SoakArgs;
-use crate::report::{LoopStatusReport, Report};
+use crate::report::{LoopCounters, LoopStatusReport, Report};
 use crate::run::{drain, finish_run, sleep_until, Outcome, Plan, POLL_NS};
 
 const NS_PER_S: f64 = 1e9;
@@ -254,42 +254,22 @@ pub struct StatusTotals {
     tick_max_ns: u64,
 }
 
+/// What [`StatusTotals`] sums over daemon processes.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 struct Counters {
-    ticks: u64,
-    deadline_misses: u64,
-    skipped_periods: u64,
-    rejected_commands: u64,
-    unreachable_commands: u64,
-    stale_ticks: u64,
+    daemon: LoopCounters,
     log_records_lost: u64,
-    port_errors: u64,
 }
 
 impl Counters {
     fn of(s: &LoopStatus) -> Self {
-        Self {
-            ticks: s.ticks,
-            deadline_misses: s.deadline_misses,
-            skipped_periods: s.skipped_periods,
-            rejected_commands: s.rejected_commands,
-            unreachable_commands: s.unreachable_commands,
-            stale_ticks: s.stale_ticks,
-            log_records_lost: s.log_records_lost,
-            port_errors: s.command_receive_errors + s.setpoint_send_errors + s.status_send_errors,
-        }
+        Self { daemon: LoopCounters::of(s), log_records_lost: s.log_records_lost }
     }
 
     fn plus(self, o: Self) -> Self {
         Self {
-            ticks: self.ticks + o.ticks,
-            deadline_misses: self.deadline_misses + o.deadline_misses,
-            skipped_periods: self.skipped_periods + o.skipped_periods,
-            rejected_commands: self.rejected_commands + o.rejected_commands,
-            unreachable_commands: self.unreachable_commands + o.unreachable_commands,
-            stale_ticks: self.stale_ticks + o.stale_ticks,
+            daemon: self.daemon.plus(o.daemon),
             log_records_lost: self.log_records_lost + o.log_records_lost,
-            port_errors: self.port_errors + o.port_errors,
         }
     }
 }
@@ -331,7 +311,7 @@ impl StatusTotals {
 
     /// Deadline misses over every daemon process (`None` before the first status).
     pub fn deadline_misses(&self) -> Option<u64> {
-        self.totals().map(|t| t.deadline_misses)
+        self.totals().map(|t| t.daemon.deadline_misses)
     }
 
     /// The totals in the form of the other patterns' `loop_status` (p99 values: the largest
@@ -339,13 +319,7 @@ impl StatusTotals {
     pub fn loop_status_report(&self) -> Option<LoopStatusReport> {
         let t = self.totals()?;
         Some(LoopStatusReport {
-            ticks: t.ticks,
-            deadline_misses: t.deadline_misses,
-            skipped_periods: t.skipped_periods,
-            rejected_commands: t.rejected_commands,
-            unreachable_commands: t.unreachable_commands,
-            stale_ticks: t.stale_ticks,
-            port_errors: t.port_errors,
+            counters: t.daemon,
             wake_lateness_p99_us: self.wake_p99_max_ns as f64 * 1e-3,
             tick_duration_p99_us: self.tick_p99_max_ns as f64 * 1e-3,
         })
@@ -878,7 +852,7 @@ mod tests {
         t.on_status(&status(3, 9300, 300, 1));
         t.on_status(&status(4, 9400, 400, 1));
         assert_eq!(t.deadline_misses(), Some(8));
-        assert_eq!(t.loop_status_report().unwrap().ticks, 5400);
+        assert_eq!(t.loop_status_report().unwrap().counters.ticks, 5400);
         assert_eq!(t.report().daemons, 2);
     }
 
