@@ -100,6 +100,15 @@ impl LogAxis {
         let l = l.clamp(self.floor, f64::from(self.hi));
         self.p0 + (l - self.floor) / (f64::from(self.hi) - self.floor) * (self.p1 - self.p0)
     }
+
+    /// Every decade `k` with the pixel of its major tick (10^k) and those of its minor ticks
+    /// (2..9 × 10^k; none above the last major tick).
+    fn decades(&self) -> impl Iterator<Item = (i32, f64, impl Iterator<Item = f64> + '_)> + '_ {
+        (self.lo..=self.hi).map(move |k| {
+            let minors = if k < self.hi { 2..10 } else { 0..0 };
+            (k, self.px(10_f64.powi(k)), minors.map(move |m| self.px(f64::from(m) * 10_f64.powi(k))))
+        })
+    }
 }
 
 fn clamp_exp(x: f64) -> i32 {
@@ -257,8 +266,7 @@ fn frame(o: &mut String, top: f64, bottom: f64, title: &str) {
 }
 
 fn log_y_axis(o: &mut String, y: &LogAxis, label: impl Fn(i32) -> String, name: &str, top: f64, bottom: f64) {
-    for k in y.lo..=y.hi {
-        let py = y.px(10_f64.powi(k));
+    for (k, py, minors) in y.decades() {
         let _ = writeln!(
             o,
             r##"<line x1="{LEFT}" y1="{py:.1}" x2="{RIGHT}" y2="{py:.1}" stroke="#ddd"/><line x1="{}" y1="{py:.1}" x2="{LEFT}" y2="{py:.1}" stroke="#333"/><text x="{}" y="{:.1}" text-anchor="end">{}</text>"##,
@@ -267,15 +275,12 @@ fn log_y_axis(o: &mut String, y: &LogAxis, label: impl Fn(i32) -> String, name: 
             py + 4.0,
             esc(&label(k))
         );
-        if k < y.hi {
-            for m in 2..10 {
-                let pm = y.px(f64::from(m) * 10_f64.powi(k));
-                let _ = writeln!(
-                    o,
-                    r##"<line x1="{}" y1="{pm:.1}" x2="{LEFT}" y2="{pm:.1}" stroke="#333"/>"##,
-                    LEFT - 3.0
-                );
-            }
+        for pm in minors {
+            let _ = writeln!(
+                o,
+                r##"<line x1="{}" y1="{pm:.1}" x2="{LEFT}" y2="{pm:.1}" stroke="#333"/>"##,
+                LEFT - 3.0
+            );
         }
     }
     let cy = (top + bottom) / 2.0;
@@ -617,8 +622,7 @@ fn histogram_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
     #[allow(clippy::cast_precision_loss)]
     let y = LogAxis::covering(1.0, max_count as f64, P2_BOTTOM, P2_TOP).with_margin(0.3);
     log_y_axis(o, &y, count_decade_label, "ticks per bin (10 bins/decade)", P2_TOP, P2_BOTTOM);
-    for k in x.lo..=x.hi {
-        let px = x.px(10_f64.powi(k));
+    for (k, px, minors) in x.decades() {
         let _ = writeln!(
             o,
             r##"<line x1="{px:.1}" y1="{P2_TOP}" x2="{px:.1}" y2="{P2_BOTTOM}" stroke="#ddd"/><line x1="{px:.1}" y1="{P2_BOTTOM}" x2="{px:.1}" y2="{}" stroke="#333"/><text x="{px:.1}" y="{}" text-anchor="middle">{}</text>"##,
@@ -626,15 +630,12 @@ fn histogram_panel(o: &mut String, s: &ReviewSummary, plot: &Plot) {
             P2_BOTTOM + 19.0,
             esc(&ns_decade_label(k))
         );
-        if k < x.hi {
-            for m in 2..10 {
-                let pm = x.px(f64::from(m) * 10_f64.powi(k));
-                let _ = writeln!(
-                    o,
-                    r##"<line x1="{pm:.1}" y1="{P2_BOTTOM}" x2="{pm:.1}" y2="{}" stroke="#333"/>"##,
-                    P2_BOTTOM + 3.0
-                );
-            }
+        for pm in minors {
+            let _ = writeln!(
+                o,
+                r##"<line x1="{pm:.1}" y1="{P2_BOTTOM}" x2="{pm:.1}" y2="{}" stroke="#333"/>"##,
+                P2_BOTTOM + 3.0
+            );
         }
     }
     let _ = writeln!(
