@@ -129,6 +129,15 @@ mod tests {
         (Pacer::new(clock.clone(), P, 5 * P), clock)
     }
 
+    /// A pacer's first wake, then `work_ns` of work, then its next wake.
+    fn two_wakes(work_ns: u64) -> (Pacer<MockClock>, Wake, Wake) {
+        let (mut pacer, clock) = pacer();
+        let first = pacer.wait_next();
+        clock.advance(work_ns);
+        let second = pacer.wait_next();
+        (pacer, first, second)
+    }
+
     #[test]
     fn steady_ticks_are_exactly_one_period_apart() {
         let (mut pacer, _) = pacer();
@@ -144,20 +153,14 @@ mod tests {
 
     #[test]
     fn work_inside_the_period_does_not_shift_the_grid() {
-        let (mut pacer, clock) = pacer();
-        let first = pacer.wait_next();
-        clock.advance(P * 9 / 10);
-        let second = pacer.wait_next();
+        let (_, first, second) = two_wakes(P * 9 / 10);
         assert_eq!(second.scheduled_ns - first.scheduled_ns, P);
         assert_eq!(second.wake_lateness_ns, 0);
     }
 
     #[test]
     fn an_overrun_of_three_and_a_half_periods_skips_three_and_resumes_on_the_grid() {
-        let (mut pacer, clock) = pacer();
-        let before = pacer.wait_next();
-        clock.advance(P * 7 / 2);
-        let after = pacer.wait_next();
+        let (mut pacer, before, after) = two_wakes(P * 7 / 2);
         assert_eq!(after.skipped_periods, 3);
         assert_eq!(after.tick, before.tick + 4);
         assert_eq!(after.scheduled_ns, before.scheduled_ns + 4 * P);
@@ -172,10 +175,7 @@ mod tests {
 
     #[test]
     fn lateness_under_one_period_runs_late_without_skipping() {
-        let (mut pacer, clock) = pacer();
-        let before = pacer.wait_next();
-        clock.advance(P * 3 / 2); // half a period past the next deadline
-        let late = pacer.wait_next();
+        let (mut pacer, before, late) = two_wakes(P * 3 / 2); // half a period past the next deadline
         assert_eq!(late.skipped_periods, 0);
         assert_eq!(late.scheduled_ns, before.scheduled_ns + P);
         assert_eq!(late.wake_lateness_ns, P / 2);
@@ -186,10 +186,7 @@ mod tests {
 
     #[test]
     fn an_overrun_ending_exactly_on_a_deadline_wakes_on_it() {
-        let (mut pacer, clock) = pacer();
-        let before = pacer.wait_next();
-        clock.advance(2 * P);
-        let w = pacer.wait_next();
+        let (_, before, w) = two_wakes(2 * P);
         assert_eq!(w.skipped_periods, 1);
         assert_eq!(w.scheduled_ns, before.scheduled_ns + 2 * P);
         assert_eq!(w.wake_lateness_ns, 0);
@@ -210,10 +207,7 @@ mod tests {
 
     #[test]
     fn a_long_stall_skips_every_missed_period_at_once() {
-        let (mut pacer, clock) = pacer();
-        pacer.wait_next();
-        clock.advance(1_000 * P + 1);
-        let w = pacer.wait_next();
+        let (pacer, _, w) = two_wakes(1_000 * P + 1);
         assert_eq!(w.skipped_periods, 1_000);
         assert_eq!(w.wake_lateness_ns, 0);
         assert_eq!(pacer.next_deadline_ns(), w.scheduled_ns + P);
