@@ -55,12 +55,9 @@ fn config(name: &str) -> ProptestConfig {
     ProptestConfig { cases: CASES, rng_seed: RngSeed::Fixed(announce(name)), ..ProptestConfig::default() }
 }
 
-fn check_round_trip(
-    m: &Manipulator,
-    s: &Solver,
-    q: &Joints,
-    must_recover: bool,
-) -> Result<(), TestCaseError> {
+/// FK of `q`, then IK: every converged branch reaches the pose; away from singularities
+/// (|det J| > 1e-3) the pose is reachable and one branch recovers `q` itself.
+fn check_round_trip(m: &Manipulator, s: &Solver, q: &Joints) -> Result<(), TestCaseError> {
     let target = m.forward(q);
     let out = solve(s, &target, Method::PositionOrientationIteration);
     for sol in out.iter().filter(|s| s.converged()) {
@@ -73,7 +70,7 @@ fn check_round_trip(
     if jacobian_det(m, q).abs() > 1e-3 {
         prop_assert!(out.reachable(), "a pose made by FK within limits must be reachable");
     }
-    if must_recover && jacobian_det(m, q).abs() > 1e-3 {
+    if jacobian_det(m, q).abs() > 1e-3 {
         let found = out
             .iter()
             .filter(|s| s.converged())
@@ -99,15 +96,20 @@ fn joints(kind: ArmKind) -> impl Strategy<Value = Joints> {
         .prop_map(|(a, t4, t5, t6)| Joints::new(a[0], a[1], a[2], t4, t5, t6))
 }
 
+/// A round-trip property test named `$name` on joints of `$kind`, for the paper's manipulator
+/// of that kind unless `$manipulator` is given.
 macro_rules! round_trip_test {
-    ($name:ident, $kind:expr, $manipulator:expr, $must_recover:expr) => {
+    ($name:ident, $kind:expr) => {
+        round_trip_test!($name, $kind, paper::manipulator($kind));
+    };
+    ($name:ident, $kind:expr, $manipulator:expr) => {
         proptest! {
             #![proptest_config(config(stringify!($name)))]
             #[test]
             fn $name(q in joints($kind)) {
                 let m = $manipulator;
                 let s = solver(m, TIGHT_EPS, 10, 20);
-                check_round_trip(&m, &s, &q, $must_recover).map_err(|e| match e {
+                check_round_trip(&m, &s, &q).map_err(|e| match e {
                     TestCaseError::Fail(reason) => {
                         TestCaseError::fail(format!("{reason} [{}]", replay(stringify!($name))))
                     }
@@ -118,42 +120,16 @@ macro_rules! round_trip_test {
     };
 }
 
-round_trip_test!(
-    cartesian_round_trip_recovers_the_generating_joints,
-    ArmKind::Cartesian,
-    paper::manipulator(ArmKind::Cartesian),
-    true
-);
-round_trip_test!(
-    cylindrical_i_round_trip_recovers_the_generating_joints,
-    ArmKind::CylindricalI,
-    paper::manipulator(ArmKind::CylindricalI),
-    true
-);
-round_trip_test!(
-    cylindrical_ii_round_trip_recovers_the_generating_joints,
-    ArmKind::CylindricalII,
-    paper::manipulator(ArmKind::CylindricalII),
-    true
-);
-round_trip_test!(
-    spherical_round_trip_recovers_the_generating_joints,
-    ArmKind::Spherical,
-    paper::manipulator(ArmKind::Spherical),
-    true
-);
+round_trip_test!(cartesian_round_trip_recovers_the_generating_joints, ArmKind::Cartesian);
+round_trip_test!(cylindrical_i_round_trip_recovers_the_generating_joints, ArmKind::CylindricalI);
+round_trip_test!(cylindrical_ii_round_trip_recovers_the_generating_joints, ArmKind::CylindricalII);
+round_trip_test!(spherical_round_trip_recovers_the_generating_joints, ArmKind::Spherical);
 // The articulated arm too (the sweep below measures the rate on many more poses).
-round_trip_test!(
-    articulated_round_trip_recovers_the_generating_joints,
-    ArmKind::Articulated,
-    paper::manipulator(ArmKind::Articulated),
-    true
-);
+round_trip_test!(articulated_round_trip_recovers_the_generating_joints, ArmKind::Articulated);
 round_trip_test!(
     articulated_l4_zero_round_trip_recovers_the_generating_joints,
     ArmKind::Articulated,
-    paper::articulated_l4_zero(),
-    true
+    paper::articulated_l4_zero()
 );
 
 /// The full solve spread over ticks ([`Solver::begin`], then [`Solver::resume`] one unit at a
