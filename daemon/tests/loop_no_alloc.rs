@@ -22,13 +22,24 @@ use dujd::log::StartInfo;
 use dujd::run::Daemon;
 use dujd_config::Config;
 use dujd_rt::{alloc, Clock, MonotonicClock, RtPoolAllocator, Wake};
-use kinematics::Joints;
+use kinematics::{Joints, Pose};
 use messages::ports::ControllerPorts;
 use messages::testing::TestEnv;
 use messages::{JointState, PoseCommand, SetpointStatus};
 
 #[global_allocator]
 static ALLOCATOR: RtPoolAllocator = RtPoolAllocator;
+
+/// The command numbered `seq`, stamped `stamp_ns`, to `pose`.
+fn command(seq: u64, stamp_ns: u64, pose: &Pose) -> PoseCommand {
+    PoseCommand {
+        seq,
+        stamp_ns,
+        position_m: pose.position.into(),
+        orientation_xyzw: pose.quaternion_xyzw(),
+        ..PoseCommand::default()
+    }
+}
 
 #[test]
 fn loop_tick_allocates_nothing_after_warm_up() {
@@ -67,13 +78,8 @@ fn loop_tick_allocates_nothing_after_warm_up() {
             let center = centers[(seq / 400 % 2) as usize];
             let a = seq as f64 * 1e-3;
             let p = center.position + nalgebra::Vector3::new(0.02 * a.cos(), 0.02 * a.sin(), 0.0);
-            let cmd = PoseCommand {
-                seq,
-                stamp_ns: dujd_rt::monotonic_now_ns(),
-                position_m: p.into(),
-                orientation_xyzw: center.quaternion_xyzw(),
-                ..PoseCommand::default()
-            };
+            let cmd =
+                PoseCommand { position_m: p.into(), ..command(seq, dujd_rt::monotonic_now_ns(), &center) };
             let _ = ports.publish_command(&cmd);
             let _ = ports.receive_setpoints(|_| {});
             std::thread::sleep(std::time::Duration::from_micros(500));
@@ -117,13 +123,7 @@ fn loop_tick_allocates_nothing_after_warm_up() {
     let mut drive = |k: u64, controller: &mut Controller, statuses: Option<&mut [u64]>| {
         now += 1_000_000;
         let center = centers[(k / 300 % 2) as usize];
-        let cmd = PoseCommand {
-            seq: k,
-            stamp_ns: now,
-            position_m: center.position.into(),
-            orientation_xyzw: center.quaternion_xyzw(),
-            ..PoseCommand::default()
-        };
+        let cmd = command(k, now, &center);
         let d = controller.tick(now, 1, Some(&cmd), None, false, &mut budget);
         if let Some(s) = statuses {
             s[d.status as usize] += 1;
@@ -162,13 +162,7 @@ fn loop_tick_allocates_nothing_after_warm_up() {
             s.positions[2] = f64::NAN;
         }
         let center = centers[(k / 700 % 2) as usize];
-        let cmd = PoseCommand {
-            seq: k,
-            stamp_ns: now,
-            position_m: center.position.into(),
-            orientation_xyzw: center.quaternion_xyzw(),
-            ..PoseCommand::default()
-        };
+        let cmd = command(k, now, &center);
         // Silent from 2500 to 2700: the command goes stale.
         let cmd = (k % 2500 > 200 || k < 2500).then_some(cmd);
         let d = c.tick(now, 1 + k % 2, cmd.as_ref(), Some(&s), k > 3_500, &mut budget);
