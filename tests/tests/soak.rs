@@ -27,8 +27,21 @@ const CLIENT_FIFO_PRIORITY: &str = "10";
 /// The line the client writes once the daemon answers.
 const RUNNING: &str = "dujd answers on";
 
+/// The absolute criteria: FK error of every tracking setpoint under 1e-4 m, no joint step
+/// beyond velocity limit × period.
+const TRACKING: [&str; 4] = ["--max-fk-error", "1e-4", "--max-step-violations", "0"];
+/// The soaks that must pass run at SCHED_FIFO and report JSON.
+const FIFO_JSON: [&str; 3] = ["--fifo-priority", CLIENT_FIFO_PRIORITY, "--json"];
+
 fn tour() -> String {
     trajectory_path(TOUR).display().to_string()
+}
+
+/// `duj-client soak` replaying `tour` for `duration`, then the groups of `options` in order.
+fn soak_args<'a>(tour: &'a str, duration: &'a str, options: &[&[&'a str]]) -> Vec<&'a str> {
+    let mut args = vec!["soak", "--trajectory", tour, "--duration", duration];
+    args.extend(options.concat());
+    args
 }
 
 /// The report of a soak that must pass (exit code 0), with both sides' output on failure.
@@ -86,23 +99,7 @@ fn a_60_s_soak_of_the_tour_loses_no_setpoint_and_tracks_every_pose_within_1e_4_m
     let mut s = Scenario::new("soak");
     s.start_daemon(120.0);
     let tour = tour();
-    let run = s.run_client(
-        &[
-            "soak",
-            "--trajectory",
-            &tour,
-            "--duration",
-            "60",
-            "--max-fk-error",
-            "1e-4",
-            "--max-step-violations",
-            "0",
-            "--fifo-priority",
-            CLIENT_FIFO_PRIORITY,
-            "--json",
-        ],
-        Duration::from_secs(150),
-    );
+    let run = s.run_client(&soak_args(&tour, "60", &[&TRACKING, &FIFO_JSON]), Duration::from_secs(150));
     let r = passed_report(&s, &run);
     eprintln!("soak: {}", summary(&r));
 
@@ -134,24 +131,8 @@ fn a_soak_survives_a_daemon_killed_with_sigkill_and_started_again_on_the_same_pr
     s.start_daemon(60.0);
     let first = s.daemon_pid();
     let tour = tour();
-    let mut client = s.spawn_client(&[
-        "soak",
-        "--trajectory",
-        &tour,
-        "--duration",
-        "12",
-        "--max-fk-error",
-        "1e-4",
-        "--max-step-violations",
-        "0",
-        "--max-restarts",
-        "1",
-        "--min-setpoints",
-        "1000",
-        "--fifo-priority",
-        CLIENT_FIFO_PRIORITY,
-        "--json",
-    ]);
+    let restarts = ["--max-restarts", "1", "--min-setpoints", "1000"];
+    let mut client = s.spawn_client(&soak_args(&tour, "12", &[&TRACKING, &restarts, &FIFO_JSON]));
     client.wait_for_stderr(RUNNING, Duration::from_secs(60));
     std::thread::sleep(Duration::from_secs(3));
     s.kill_daemon();
@@ -194,20 +175,8 @@ fn a_soak_with_a_failed_criterion_exits_with_5_and_reports_which_one_failed() {
     s.start_daemon(30.0);
     let tour = tour();
     // 2 s at 1 kHz cannot bring ten million setpoints.
-    let run = s.run_client(
-        &[
-            "soak",
-            "--trajectory",
-            &tour,
-            "--duration",
-            "2s",
-            "--max-lost",
-            "1000",
-            "--min-setpoints",
-            "10000000",
-        ],
-        Duration::from_secs(60),
-    );
+    let criteria = ["--max-lost", "1000", "--min-setpoints", "10000000"];
+    let run = s.run_client(&soak_args(&tour, "2s", &[&criteria]), Duration::from_secs(60));
     assert_eq!(
         run.code(),
         Some(5),
