@@ -5,16 +5,19 @@
 //! iceoryx2 installs its handlers once per process, so the story is one sequential test (each
 //! test binary is its own process).
 
-use std::sync::atomic::Ordering;
+mod common;
+
 use std::time::Duration;
 
 use dujd_rt::{
-    install_stop_flag, raise_stop_signal, stop_handlers_installed, stop_requested, stop_signal_disposition,
+    install_stop_flag, raise_stop_signal, stop_handlers_installed, stop_signal_disposition,
     SignalDisposition, StopSignal,
 };
 use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::prelude::*;
 use messages::testing::TestEnv;
+
+use common::every_stop_signal_reaches_our_flag_and_iceoryx2;
 
 fn disposition() -> SignalDisposition {
     stop_signal_disposition(StopSignal::Interrupt).unwrap()
@@ -61,17 +64,8 @@ fn iceoryx2_replaces_a_handler_on_its_first_wait_and_install_after_it_chains() {
     let flag = install_stop_flag().unwrap();
     assert!(core::ptr::eq(install_stop_flag().unwrap(), flag), "idempotent");
     assert!(stop_handlers_installed().unwrap());
-    for sig in StopSignal::ALL {
-        flag.store(false, Ordering::SeqCst);
+    every_stop_signal_reaches_our_flag_and_iceoryx2(flag, &node, || {
         node.wait(Duration::ZERO).unwrap();
         assert!(stop_handlers_installed().unwrap());
-        raise_stop_signal(sig).unwrap();
-        assert!(stop_requested(), "{sig:?} reached our flag");
-        assert_eq!(
-            node.wait(Duration::ZERO).unwrap_err(),
-            NodeWaitFailure::TerminationRequest,
-            "{sig:?} reached iceoryx2 through the chain"
-        );
-    }
-    flag.store(false, Ordering::SeqCst);
+    });
 }

@@ -5,17 +5,19 @@
 //! Signal dispositions are process-wide, so the story is one sequential test (each test binary
 //! is its own process).
 
+mod common;
+
 use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use dujd_rt::{
-    install_stop_flag, raise_stop_signal, send_stop_signal_to, stop_handlers_installed, stop_requested,
-    Clock, MonotonicClock, StopSignal,
+    install_stop_flag, send_stop_signal_to, stop_handlers_installed, Clock, MonotonicClock, StopSignal,
 };
-use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::prelude::*;
 use messages::ports::{ControllerPorts, DaemonPorts};
 use messages::testing::TestEnv;
+
+use common::every_stop_signal_reaches_our_flag_and_iceoryx2;
 
 #[test]
 fn the_stop_flag_installed_before_the_ports_survives_them_and_chains_to_iceoryx2() {
@@ -32,17 +34,7 @@ fn the_stop_flag_installed_before_the_ports_survives_them_and_chains_to_iceoryx2
     node.wait(Duration::ZERO).unwrap();
     assert!(stop_handlers_installed().unwrap());
 
-    for sig in StopSignal::ALL {
-        flag.store(false, Ordering::SeqCst);
-        raise_stop_signal(sig).unwrap();
-        assert!(stop_requested(), "{sig:?} reached our flag");
-        assert_eq!(
-            node.wait(Duration::ZERO).unwrap_err(),
-            NodeWaitFailure::TerminationRequest,
-            "{sig:?} reached iceoryx2 too"
-        );
-    }
-    flag.store(false, Ordering::SeqCst);
+    every_stop_signal_reaches_our_flag_and_iceoryx2(flag, &node, || {});
 
     // A signal sent to the loop thread ends its absolute sleep early.
     let sleeper = std::thread::spawn(move || {
