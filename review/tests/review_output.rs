@@ -2,6 +2,7 @@
 
 mod review_support;
 
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
@@ -29,17 +30,24 @@ fn busy_run() -> Generated {
     generate(&RunSpec { seconds: 120, tail_ticks: 700, misses, ..RunSpec::default() })
 }
 
-fn write_log(name: &str, g: &Generated) -> (std::path::PathBuf, std::path::PathBuf) {
-    let dir = temp_dir(name);
-    let path = dir.join("deadline.log");
+fn write_log(name: &str, g: &Generated) -> PathBuf {
+    let path = temp_dir(name).join("deadline.log");
     std::fs::write(&path, g.text()).unwrap();
-    (dir, path)
+    path
+}
+
+/// Options reviewing `log` and writing the SVG to `file` beside it, and the SVG's path.
+fn svg_options(log: PathBuf, file: &str) -> (ReviewOptions, PathBuf) {
+    let svg_path = log.with_file_name(file);
+    let mut opts = ReviewOptions::new(vec![log]);
+    opts.svg = Some(svg_path.clone());
+    (opts, svg_path)
 }
 
 #[test]
 fn the_text_report_names_every_section_and_humanises_durations() {
     let g = busy_run();
-    let (_, path) = write_log("text", &g);
+    let path = write_log("text", &g);
     let (s, text) = review_files(ReviewOptions::new(vec![path.clone()]));
     println!("{text}");
     for section in [
@@ -83,7 +91,7 @@ fn the_text_report_names_every_section_and_humanises_durations() {
 #[test]
 fn json_output_is_one_object_with_the_same_report() {
     let g = busy_run();
-    let (_, path) = write_log("json", &g);
+    let path = write_log("json", &g);
     let mut opts = ReviewOptions::new(vec![path]);
     opts.json = true;
     let (s, out) = review_files(opts);
@@ -134,10 +142,8 @@ fn assert_well_formed(svg: &str) {
 #[test]
 fn the_svg_is_well_formed_and_marks_every_miss() {
     let g = busy_run();
-    let (dir, path) = write_log("svg", &g);
-    let svg_path = dir.join("review.svg");
-    let mut opts = ReviewOptions::new(vec![path]);
-    opts.svg = Some(svg_path.clone());
+    let path = write_log("svg", &g);
+    let (opts, svg_path) = svg_options(path, "review.svg");
     let (_, text) = review_files(opts);
     assert!(text.contains("SVG written to"));
     let svg = std::fs::read_to_string(&svg_path).unwrap();
@@ -154,10 +160,8 @@ fn the_svg_is_well_formed_and_marks_every_miss() {
 #[test]
 fn the_svg_of_a_windowed_selection_marks_only_the_selected_misses() {
     let g = busy_run();
-    let (dir, path) = write_log("svg-window", &g);
-    let svg_path = dir.join("window.svg");
-    let mut opts = ReviewOptions::new(vec![path]);
-    opts.svg = Some(svg_path.clone());
+    let path = write_log("svg-window", &g);
+    let (mut opts, svg_path) = svg_options(path, "window.svg");
     opts.since = Some(dujd_review::parse_time_bound("40s").unwrap());
     opts.until = Some(dujd_review::parse_time_bound("42s").unwrap());
     let (s, _) = review_files(opts);
@@ -173,9 +177,7 @@ fn events_are_listed_in_the_text_and_json_and_marked_in_the_svg() {
     let dir = temp_dir("events-out");
     let path = dir.join("deadline.log");
     std::fs::write(&path, lines.join("\n") + "\n").unwrap();
-    let mut opts = ReviewOptions::new(vec![path]);
-    let svg_path = dir.join("events.svg");
-    opts.svg = Some(svg_path.clone());
+    let (mut opts, svg_path) = svg_options(path, "events.svg");
     let (_, text) = review_files(opts.clone());
     println!("{text}");
     let events: Vec<&str> = text.lines().skip_while(|l| *l != "Events").take(13).collect();
@@ -221,7 +223,7 @@ struct Cli {
 #[test]
 fn the_cli_flags_parse_and_run_exits_0_with_a_report_and_2_without_data() {
     // The small hand-made log: `run` prints to the real stdout.
-    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/review/corrupt.log");
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/review/corrupt.log");
     let dir = temp_dir("cli");
     let svg = dir.join("cli.svg");
     let cli = Cli::try_parse_from([
