@@ -38,90 +38,68 @@ fn group<'a>(c: &'a mut Criterion, name: &str) -> BenchmarkGroup<'a, criterion::
     g
 }
 
+/// Group `name`: one benchmark per arm, an iteration being `pass(f, out)`, one pass over the
+/// arm's poses (`out`: a solutions buffer made before timing).
+fn per_arm(
+    c: &mut Criterion,
+    name: &str,
+    fixtures: &[Fixture],
+    mut pass: impl FnMut(&Fixture, &mut Solutions),
+) {
+    let mut g = group(c, name);
+    for f in fixtures {
+        let mut out = Solutions::default();
+        g.bench_function(f.name, |b| b.iter(|| pass(f, &mut out)));
+    }
+    g.finish();
+}
+
 fn benches(c: &mut Criterion) {
     let fixtures = Fixture::all();
 
-    let mut g = group(c, "fk");
-    for f in &fixtures {
-        g.bench_function(f.name, |b| {
-            b.iter(|| {
-                for q in &f.joints {
-                    black_box(f.manipulator.forward(black_box(q)));
-                }
-            })
-        });
-    }
-    g.finish();
+    per_arm(c, "fk", &fixtures, |f, _| {
+        for q in &f.joints {
+            black_box(f.manipulator.forward(black_box(q)));
+        }
+    });
 
-    let mut g = group(c, "jacobian_det");
-    for f in &fixtures {
-        g.bench_function(f.name, |b| {
-            b.iter(|| {
-                for q in &f.joints {
-                    black_box(jacobian_det(&f.manipulator, black_box(q)));
-                }
-            })
-        });
-    }
-    g.finish();
+    per_arm(c, "jacobian_det", &fixtures, |f, _| {
+        for q in &f.joints {
+            black_box(jacobian_det(&f.manipulator, black_box(q)));
+        }
+    });
 
-    let mut g = group(c, "poi_all");
-    for f in &fixtures {
-        let mut out = Solutions::default();
-        g.bench_function(f.name, |b| {
-            b.iter(|| {
-                for pose in &f.poses {
-                    f.solver.solve(black_box(pose), POI, &mut out);
-                    black_box(&out);
-                }
-            })
-        });
-    }
-    g.finish();
+    per_arm(c, "poi_all", &fixtures, |f, out| {
+        for pose in &f.poses {
+            f.solver.solve(black_box(pose), POI, out);
+            black_box(&*out);
+        }
+    });
 
-    let mut g = group(c, "poi_tick");
-    for f in &fixtures {
-        g.bench_function(f.name, |b| {
-            b.iter(|| {
-                for (pose, &branch) in f.poses.iter().zip(&f.tracked) {
-                    // By reference: moving the 600-byte Solution into black_box would add
-                    // a copy that callers do not pay.
-                    let s = f.solver.solve_branch(black_box(pose), POI, branch);
-                    black_box(&s);
-                }
-            })
-        });
-    }
-    g.finish();
+    per_arm(c, "poi_tick", &fixtures, |f, _| {
+        for (pose, &branch) in f.poses.iter().zip(&f.tracked) {
+            // By reference: moving the 600-byte Solution into black_box would add a copy that
+            // callers do not pay.
+            let s = f.solver.solve_branch(black_box(pose), POI, branch);
+            black_box(&s);
+        }
+    });
 
-    let mut g = group(c, "poi_all_jdet");
-    for f in &fixtures {
-        let mut out = Solutions::default();
-        g.bench_function(f.name, |b| {
-            b.iter(|| {
-                for (pose, prev) in f.poses.iter().zip(&f.previous) {
-                    f.solver.solve(black_box(pose), POI, &mut out);
-                    if let Some(s) = out.nearest_converged(prev) {
-                        black_box(jacobian_det(&f.manipulator, &s.joints));
-                    }
-                }
-            })
-        });
-    }
-    g.finish();
+    per_arm(c, "poi_all_jdet", &fixtures, |f, out| {
+        for (pose, prev) in f.poses.iter().zip(&f.previous) {
+            f.solver.solve(black_box(pose), POI, out);
+            if let Some(s) = out.nearest_converged(prev) {
+                black_box(jacobian_det(&f.manipulator, &s.joints));
+            }
+        }
+    });
 
     let schedule = DampingSchedule::default();
-    let mut g = group(c, "damped_step");
-    for f in &fixtures {
-        g.bench_function(f.name, |b| {
-            b.iter(|| {
-                for (pose, prev) in f.poses.iter().zip(&f.previous) {
-                    black_box(damped_step(&f.manipulator, black_box(prev), black_box(pose), &schedule));
-                }
-            })
-        });
-    }
-    g.finish();
+    per_arm(c, "damped_step", &fixtures, |f, _| {
+        for (pose, prev) in f.poses.iter().zip(&f.previous) {
+            black_box(damped_step(&f.manipulator, black_box(prev), black_box(pose), &schedule));
+        }
+    });
 
     let options = LmaOptions::default();
     for (name, cold) in [("lma_seeded", false), ("lma_cold", true)] {
