@@ -88,9 +88,16 @@ class DujdClientError(RuntimeError):
 class CommandTopicBusy(DujdClientError):
     """Another controller already holds the command publisher slot."""
 
+    MESSAGE = "another controller is already publishing on {name!r}; only one controller may command a daemon"
+
 
 class StateTopicBusy(DujdClientError):
     """Another robot driver already holds the joint-state publisher slot."""
+
+    MESSAGE = (
+        "another robot driver is already publishing joint state on {name!r};"
+        " only one drive may report a daemon's joints"
+    )
 
 
 class IncompatibleQos(DujdClientError):
@@ -147,13 +154,13 @@ def _create_node(node_name: str, iceoryx_prefix: str | None):
     )
 
 
-def _create_publisher(service, name: str, busy: type[DujdClientError], busy_message: str):
-    """The one publisher of ``service``; a taken slot raises ``busy(busy_message)``."""
+def _create_publisher(service, name: str, busy: type[CommandTopicBusy] | type[StateTopicBusy]):
+    """The one publisher of ``service`` (named ``name``); a taken slot raises ``busy``."""
     try:
         return service.publisher_builder().create()
     except iox2.PublisherCreateError as e:
         if "ExceedsMaxSupportedPublishers" in str(e):
-            raise busy(busy_message) from e
+            raise busy(busy.MESSAGE.format(name=name)) from e
         raise DujdClientError(f"creating a publisher on {name!r} failed: {e}") from e
 
 
@@ -171,11 +178,9 @@ def _copy(sample, payload: type[ctypes.Structure]):
 
 class _Peer:
     """What both peers share: the node, the setpoint subscriber, the sequence counter of what
-    they publish and their lifetime. ``_PORTS`` names the attributes holding ports and
-    ``_SERVICES`` those holding services, released by :meth:`close`."""
+    they publish and their lifetime. The ports and services a peer opens (with
+    :meth:`_publisher` and :meth:`_subscriber`) are released by :meth:`close`."""
 
-    _PORTS: tuple[str, ...] = ()
-    _SERVICES: tuple[str, ...] = ()
     _NODE_NAME = "dujd_py_peer"
 
     def __init__(
@@ -190,6 +195,8 @@ class _Peer:
         ``node_name`` defaults to the class's (``dujd_py_client``, ``dujd_py_drive``)."""
         self.names = ServiceNames.new(service_prefix, manipulator)
         self.node = _create_node(node_name or self._NODE_NAME, iceoryx_prefix)
+        self._ports: list = []
+        self._services: list = []
         self._seq = 0
         self._open_ports()
 
@@ -197,11 +204,26 @@ class _Peer:
         """Opens the peer's own publisher, then its subscribers (see :meth:`_open_setpoints`)."""
         raise NotImplementedError
 
+    def _publisher(self, name: str, payload: type[ctypes.Structure], qos: TopicQos, busy):
+        """Opens (or creates) service ``name`` and its one publisher; a taken slot raises ``busy``."""
+        service = _open_topic(self.node, name, payload, qos)
+        self._services.append(service)
+        self._ports.append(_create_publisher(service, name, busy))
+        return self._ports[-1]
+
+    def _subscriber(self, name: str, payload: type[ctypes.Structure], qos: TopicQos):
+        """Opens (or creates) service ``name`` and a subscriber; returns both."""
+        service = _open_topic(self.node, name, payload, qos)
+        self._services.append(service)
+        self._ports.append(_create_subscriber(service, qos))
+        return service, self._ports[-1]
+
     def _open_setpoints(self) -> None:
         """Opens the setpoint subscriber (after the peer's publisher, so a taken publisher slot
         fails before any subscriber is created)."""
-        self._setpoint_service = _open_topic(self.node, self.names.setpoint, JointSetpoint, SETPOINT_QOS)
-        self._setpoint_sub = _create_subscriber(self._setpoint_service, SETPOINT_QOS)
+        self._setpoint_service, self._setpoint_sub = self._subscriber(
+            self.names.setpoint, JointSetpoint, SETPOINT_QOS
+        )
 
     def _next_seq(self, seq: int | None) -> int:
         """``seq``, or this peer's counter +1 (first 1) when ``None``; the counter follows."""
@@ -236,14 +258,12 @@ class _Peer:
         return self._setpoint_service.dynamic_config.number_of_publishers
 
     def close(self) -> None:
-        """Releases the ports and the node (also done at garbage collection)."""
-        for attr in self._PORTS:
-            port = getattr(self, attr, None)
-            if port is not None:
-                port.delete()
-                setattr(self, attr, None)
-        for attr in self._SERVICES:
-            setattr(self, attr, None)
+        """Releases the ports (newest first), the services and the node (also done at garbage
+        collection)."""
+        while self._ports:
+            self._ports.pop().delete()
+        self._services.clear()
+        self._setpoint_service = None
         self.node = None
 
     def __enter__(self):
@@ -257,23 +277,12 @@ class DujdClient(_Peer):
     """One controller's ports on one daemon instance: command publisher, setpoint and status
     subscribers. Works whether or not the daemon runs yet."""
 
-    _PORTS = ("_command_pub", "_setpoint_sub", "_status_sub")
-    _SERVICES = ("_command_service", "_setpoint_service", "_status_service")
-
     _NODE_NAME = "dujd_py_client"
 
     def _open_ports(self) -> None:
-        self._command_service = _open_topic(self.node, self.names.command, PoseCommand, COMMAND_QOS)
-        self._command_pub = _create_publisher(
-            self._command_service,
-            self.names.command,
-            CommandTopicBusy,
-            f"another controller is already publishing on {self.names.command!r};"
-            f" only one controller may command a daemon",
-        )
+        self._command_pub = self._publisher(self.names.command, PoseCommand, COMMAND_QOS, CommandTopicBusy)
         self._open_setpoints()
-        self._status_service = _open_topic(self.node, self.names.status, LoopStatus, STATUS_QOS)
-        self._status_sub = _create_subscriber(self._status_service, STATUS_QOS)
+        _, self._status_sub = self._subscriber(self.names.status, LoopStatus, STATUS_QOS)
 
     # -- commands ---------------------------------------------------------------------------
 
@@ -329,20 +338,10 @@ class DujdDrive(_Peer):
     subscriber (the twin of ``messages::ports::DrivePorts``). Works whether or not the daemon
     runs yet."""
 
-    _PORTS = ("_state_pub", "_setpoint_sub")
-    _SERVICES = ("_state_service", "_setpoint_service")
-
     _NODE_NAME = "dujd_py_drive"
 
     def _open_ports(self) -> None:
-        self._state_service = _open_topic(self.node, self.names.state, JointState, STATE_QOS)
-        self._state_pub = _create_publisher(
-            self._state_service,
-            self.names.state,
-            StateTopicBusy,
-            f"another robot driver is already publishing joint state on {self.names.state!r};"
-            f" only one drive may report a daemon's joints",
-        )
+        self._state_pub = self._publisher(self.names.state, JointState, STATE_QOS, StateTopicBusy)
         self._open_setpoints()
 
     def publish_state(
