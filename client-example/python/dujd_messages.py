@@ -56,7 +56,8 @@ class JointSetpoint(ctypes.Structure):
     FLAG_POSITION_LIMITED = 1 << 1
     #: ``flags`` bit 2: a controlled stop is under way: the arm is decelerating to rest.
     FLAG_STOPPING = 1 << 2
-    KNOWN_FLAGS = FLAG_MOTION_LIMITED | FLAG_POSITION_LIMITED | FLAG_STOPPING
+    FLAG_REMOTE_COMMAND = 1 << 3
+    KNOWN_FLAGS = FLAG_MOTION_LIMITED | FLAG_POSITION_LIMITED | FLAG_STOPPING | FLAG_REMOTE_COMMAND
 
     _fields_ = [
         ("seq", ctypes.c_uint64),  # the daemon's counter, +1 per tick (first: 1)
@@ -72,7 +73,7 @@ class JointSetpoint(ctypes.Structure):
         ("status", ctypes.c_uint32),  # SetpointStatus code
         ("branch", ctypes.c_uint32),  # 1-based IK branch; 0 = none
         ("iterations", ctypes.c_uint32),  # POI (+ Newton) iterations
-        ("flags", ctypes.c_uint32),  # FLAG_MOTION_LIMITED | FLAG_POSITION_LIMITED | FLAG_STOPPING
+        ("flags", ctypes.c_uint32),  # FLAG_MOTION_LIMITED | FLAG_POSITION_LIMITED | FLAG_STOPPING | FLAG_REMOTE_COMMAND
     ]
 
     @staticmethod
@@ -216,6 +217,17 @@ class ServiceNames:
             state=f"{prefix}/{manipulator}/joint_state",
         )
 
+    def remote(self) -> "ServiceNames":
+        """The remote copies a tunnel bridges to another host, ``{prefix}/{manipulator}/remote/{topic}``
+        (like ``messages::ServiceNames::remote``)."""
+        insert = lambda name: "{}/remote/{}".format(*name.rsplit("/", 1))
+        return ServiceNames(
+            command=insert(self.command),
+            setpoint=insert(self.setpoint),
+            status=insert(self.status),
+            state=insert(self.state),
+        )
+
 
 #: The protocol as data beside this module: ``messages::layout::protocol_json()``, written by
 #: ``cargo run -q -p messages --example layout > client-example/python/dujd_protocol.json`` and
@@ -261,7 +273,15 @@ def services_qos(protocol: dict) -> dict[str, TopicQos]:
     return {s["topic"]: TopicQos(**s["qos"]) for s in protocol["services"]}
 
 
-_QOS = services_qos(load_protocol())
+def remote_services_qos(protocol: dict) -> dict[str, TopicQos]:
+    """Each remote copy's QoS by topic (``"remote/pose_command"``, ...)."""
+    return {s["topic"]: TopicQos(**s["qos"]) for s in protocol["remote_services"]}
+
+
+_PROTOCOL = load_protocol()
+_QOS = services_qos(_PROTOCOL)
+#: The remote copies' QoS (all equal: two publishers, one dujd peer and the tunnel).
+REMOTE_QOS = remote_services_qos(_PROTOCOL)["remote/pose_command"]
 COMMAND_QOS = _QOS["pose_command"]
 SETPOINT_QOS = _QOS["joint_setpoint"]
 STATUS_QOS = _QOS["loop_status"]

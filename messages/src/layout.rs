@@ -4,13 +4,15 @@
 //! [`describe`] reports every payload's type name, size, alignment and each field's offset,
 //! size and kind (`"u64"`, `"f64[3]"`, ...), computed with `offset_of!`/`size_of` rather than
 //! written by hand, and [`to_json`] renders that as JSON. [`protocol_json`] adds the services
-//! ([`qos::SERVICES`]: topic, payload, publisher, QoS) around it:
+//! ([`qos::SERVICES`]: topic, payload, publisher, QoS) and the remote copies a tunnel may bridge
+//! ([`qos::REMOTE_SERVICES`], the same shape, topics `remote/...`) around it:
 //!
 //! ```json
 //! {
 //! "payloads": [ {"type_name": .., "rust_name": .., "size": .., "align": .., "fields": [..]}, .. ],
 //! "services": [ {"topic": "pose_command", "type_name": .., "publisher": "controller",
-//!                "qos": {"max_publishers": 1, .., "enable_safe_overflow": true}}, .. ]
+//!                "qos": {"max_publishers": 1, .., "enable_safe_overflow": true}}, .. ],
+//! "remote_services": [ {"topic": "remote/pose_command", .., "qos": {"max_publishers": 2, ..}}, .. ]
 //! }
 //! ```
 //!
@@ -172,7 +174,8 @@ pub fn to_json(layouts: &[TypeLayout]) -> String {
     out
 }
 
-/// The whole protocol as JSON: `{"payloads": [..], "services": [..]}` (module docs), one
+/// The whole protocol as JSON: `{"payloads": [..], "services": [..], "remote_services": [..]}`
+/// (module docs), one
 /// payload or service per line so that a change shows as a readable diff.
 pub fn protocol_json() -> String {
     let mut out = String::from("{\n\"payloads\": [\n");
@@ -184,6 +187,13 @@ pub fn protocol_json() -> String {
     }
     out.push_str("\n],\n\"services\": [\n");
     for (i, s) in qos::SERVICES.iter().enumerate() {
+        if i > 0 {
+            out.push_str(",\n");
+        }
+        write_service_json(&mut out, s);
+    }
+    out.push_str("\n],\n\"remote_services\": [\n");
+    for (i, s) in qos::REMOTE_SERVICES.iter().enumerate() {
         if i > 0 {
             out.push_str(",\n");
         }

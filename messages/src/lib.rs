@@ -222,7 +222,8 @@ pub struct JointSetpoint {
     /// setpoint, count.
     pub iterations: u32,
     /// Bit field: [`JointSetpoint::FLAG_MOTION_LIMITED`], [`JointSetpoint::FLAG_POSITION_LIMITED`],
-    /// [`JointSetpoint::FLAG_STOPPING`]; other bits are 0 in `v2` (a reader ignores them).
+    /// [`JointSetpoint::FLAG_STOPPING`], [`JointSetpoint::FLAG_REMOTE_COMMAND`]; other bits are
+    /// 0 (a reader ignores bits it does not know).
     pub flags: u32,
 }
 
@@ -236,9 +237,15 @@ impl JointSetpoint {
     pub const FLAG_POSITION_LIMITED: u32 = 1 << 1;
     /// `flags` bit 2: a controlled stop is under way: the arm is decelerating to rest.
     pub const FLAG_STOPPING: u32 = 1 << 2;
+    /// `flags` bit 3: the command this setpoint answers (`command_seq`) came from the remote
+    /// command service (`remote/pose_command`, a controller on another host through the
+    /// tunnel), not from the local controller.
+    pub const FLAG_REMOTE_COMMAND: u32 = 1 << 3;
     /// Every `flags` bit this version defines.
-    pub const KNOWN_FLAGS: u32 =
-        Self::FLAG_MOTION_LIMITED | Self::FLAG_POSITION_LIMITED | Self::FLAG_STOPPING;
+    pub const KNOWN_FLAGS: u32 = Self::FLAG_MOTION_LIMITED
+        | Self::FLAG_POSITION_LIMITED
+        | Self::FLAG_STOPPING
+        | Self::FLAG_REMOTE_COMMAND;
 
     /// `status` decoded; `None` for a code this version does not know.
     pub fn setpoint_status(&self) -> Option<SetpointStatus> {
@@ -393,16 +400,17 @@ mod tests {
     }
 
     #[test]
-    fn setpoint_flags_are_bits_0_1_2() {
+    fn setpoint_flags_are_bits_0_1_2_3() {
         assert_eq!(
             [
                 JointSetpoint::FLAG_MOTION_LIMITED,
                 JointSetpoint::FLAG_POSITION_LIMITED,
-                JointSetpoint::FLAG_STOPPING
+                JointSetpoint::FLAG_STOPPING,
+                JointSetpoint::FLAG_REMOTE_COMMAND,
             ],
-            [1, 2, 4]
+            [1, 2, 4, 8]
         );
-        assert_eq!(JointSetpoint::KNOWN_FLAGS, 0b111);
+        assert_eq!(JointSetpoint::KNOWN_FLAGS, 0b1111);
     }
 
     #[test]

@@ -2,7 +2,8 @@
 //! subscribers, setpoint and status publishers), [`ControllerPorts`] (command publisher,
 //! setpoint and status subscribers) and [`DrivePorts`] (the robot driver's joint-state
 //! publisher and setpoint subscriber). With these, a Rust controller or drive needs nothing but
-//! this crate.
+//! this crate. [`MonitorPorts`] observes without publishing; [`RemotePorts`] is the daemon's
+//! side of the remote copies a tunnel bridges to another host (below).
 //!
 //! Four publish-subscribe services per daemon instance (names from [`ServiceNames`], QoS from
 //! [`crate::qos`]):
@@ -13,6 +14,12 @@
 //! | `joint_setpoint` | [`JointSetpoint`] | 1 (the daemon)       | [`Qos::SETPOINT`]  |
 //! | `loop_status`    | [`LoopStatus`]    | 1 (the daemon)       | [`Qos::STATUS`]    |
 //! | `joint_state`    | [`JointState`]    | 1 (the robot driver) | [`Qos::STATE`]     |
+//!
+//! With `[remote]` enabled the daemon also opens four remote copies,
+//! `{prefix}/{manipulator}/remote/{topic}` ([`ServiceNames::remote`], [`Qos::REMOTE`]: two
+//! publishers, one dujd peer and the tunnel): it publishes copies of its setpoints, status and
+//! the drive's joint state there and reads remote pose commands from there ([`RemotePorts`]).
+//! A controller or monitor on another host opens them with [`PortConfig::remote`] set.
 //!
 //! Opening (`open`) allocates, logs (through `tracing`) and may fail with a descriptive
 //! [`OpenError`]; it runs once at start-up. The per-tick methods (`latest_command`,
@@ -87,12 +94,17 @@ pub struct PortConfig {
     pub iceoryx_prefix: Option<String>,
     /// The iceoryx2 node name (shown by `iox2 node list`; need not be unique).
     pub node_name: String,
+    /// Open the remote copies (`{prefix}/{manipulator}/remote/{topic}`, [`Qos::REMOTE`],
+    /// [`ServiceNames::remote`]) instead of the four local services: what a controller or
+    /// monitor on another host uses, whose domain a tunnel connects to the daemon's. The
+    /// daemon opens its own side of them with [`RemotePorts`].
+    pub remote: bool,
 }
 
 impl PortConfig {
-    /// A configuration with iceoryx2's configured prefix.
+    /// A configuration with iceoryx2's configured prefix, on the local services.
     pub fn new(service_names: ServiceNames, node_name: impl Into<String>) -> Self {
-        Self { service_names, iceoryx_prefix: None, node_name: node_name.into() }
+        Self { service_names, iceoryx_prefix: None, node_name: node_name.into(), remote: false }
     }
 }
 
@@ -237,6 +249,10 @@ type Svc = ipc::Service;
 /// protocol's QoS: what every side shares before it creates its ports.
 #[derive(Debug)]
 struct Services {
+    /// The names opened: `cfg.service_names`, or their remote copies.
+    names: ServiceNames,
+    /// Whether these are the remote copies ([`Qos::REMOTE`]).
+    remote: bool,
     command: PubSubService<Svc, PoseCommand, ()>,
     setpoint: PubSubService<Svc, JointSetpoint, ()>,
     status: PubSubService<Svc, LoopStatus, ()>,
@@ -261,16 +277,39 @@ impl Services {
     /// services. Opening a service touches no port: a second daemon, controller or drive fails
     /// later, at its publisher.
     fn open(cfg: &PortConfig) -> Result<Self, OpenError> {
+        Self::open_as(cfg, cfg.remote)
+    }
+
+    /// [`open`](Self::open), the local services or (`remote`) their remote copies.
+    fn open_as(cfg: &PortConfig, remote: bool) -> Result<Self, OpenError> {
+        let (names, qos) = if remote {
+            let names = cfg.service_names.remote().map_err(|_| OpenError::InvalidServiceName {
+                name: format!("{}/{}/...", cfg.service_names.command, ServiceNames::REMOTE_SEGMENT),
+            })?;
+            (names, [Qos::REMOTE; 4])
+        } else {
+            (cfg.service_names.clone(), [Qos::COMMAND, Qos::SETPOINT, Qos::STATUS, Qos::STATE])
+        };
         let (node, dead_nodes) = create_node(cfg)?;
-        let names = &cfg.service_names;
         Ok(Self {
-            command: open_topic(&node, &names.command, Qos::COMMAND)?,
-            setpoint: open_topic(&node, &names.setpoint, Qos::SETPOINT)?,
-            status: open_topic(&node, &names.status, Qos::STATUS)?,
-            state: open_topic(&node, &names.state, Qos::STATE)?,
+            command: open_topic(&node, &names.command, qos[0])?,
+            setpoint: open_topic(&node, &names.setpoint, qos[1])?,
+            status: open_topic(&node, &names.status, qos[2])?,
+            state: open_topic(&node, &names.state, qos[3])?,
+            names,
+            remote,
             node,
             dead_nodes,
         })
+    }
+
+    /// The QoS of one of the services opened: `local`, or [`Qos::REMOTE`] for the remote copies.
+    fn qos(&self, local: Qos) -> Qos {
+        if self.remote {
+            Qos::REMOTE
+        } else {
+            local
+        }
     }
 }
 
@@ -293,8 +332,10 @@ impl DaemonPorts {
     /// services with the protocol's QoS and creates the ports. Start-up only: allocates and
     /// logs. A second daemon on the same names gets [`OpenError::AlreadyRunning`].
     pub fn open(cfg: &PortConfig) -> Result<Self, OpenError> {
-        let services = Services::open(cfg)?;
-        let names = &cfg.service_names;
+        // Always the local services (`cfg.remote` is for peers on another host; the daemon's
+        // side of the remote copies is [`RemotePorts`]).
+        let services = Services::open_as(cfg, false)?;
+        let names = &services.names;
         // The setpoint publisher first: a second daemon fails here, before any port exists.
         let setpoint_pub = create_publisher(&services.setpoint, &names.setpoint, already_running)?;
         let status_pub = create_publisher(&services.status, &names.status, already_running)?;
@@ -387,10 +428,11 @@ impl ControllerPorts {
     /// controller on the same names gets [`OpenError::CommandTopicBusy`].
     pub fn open(cfg: &PortConfig) -> Result<Self, OpenError> {
         let services = Services::open(cfg)?;
-        let names = &cfg.service_names;
+        let names = &services.names;
         let command_pub = create_publisher(&services.command, &names.command, command_topic_busy)?;
-        let setpoint_sub = create_subscriber(&services.setpoint, &names.setpoint, Qos::SETPOINT)?;
-        let status_sub = create_subscriber(&services.status, &names.status, Qos::STATUS)?;
+        let setpoint_sub =
+            create_subscriber(&services.setpoint, &names.setpoint, services.qos(Qos::SETPOINT))?;
+        let status_sub = create_subscriber(&services.status, &names.status, services.qos(Qos::STATUS))?;
         let ports = Self { command_pub, setpoint_sub, status_sub, services };
         ports.update_connections();
         Ok(ports)
@@ -450,8 +492,9 @@ impl DrivePorts {
     /// services with the protocol's QoS and creates the ports; works whether or not the daemon
     /// runs yet. A second drive on the same names gets [`OpenError::StateTopicBusy`].
     pub fn open(cfg: &PortConfig) -> Result<Self, OpenError> {
-        let services = Services::open(cfg)?;
-        let names = &cfg.service_names;
+        // Always the local services: a drive never works through a tunnel.
+        let services = Services::open_as(cfg, false)?;
+        let names = &services.names;
         // The state publisher first: a second drive fails here, before any port exists.
         let state_pub = create_publisher(&services.state, &names.state, state_topic_busy)?;
         let setpoint_sub = create_subscriber(&services.setpoint, &names.setpoint, Qos::SETPOINT)?;
@@ -488,6 +531,131 @@ impl DrivePorts {
     /// The iceoryx2 node.
     pub fn node(&self) -> &Node<Svc> {
         &self.services.node
+    }
+}
+
+/// The daemon's side of the remote copies (`{prefix}/{manipulator}/remote/{topic}`,
+/// [`Qos::REMOTE`]): publishers of the setpoint, status and joint-state copies, and the
+/// subscriber of remote pose commands. The services a tunnel may bridge to another host; the
+/// daemon opens them only when its config enables `[remote]`. Each admits two publishers: the
+/// daemon (or, for commands, the controller on the other host) and the tunnel. The per-tick
+/// calls cost what [`DaemonPorts`]' do. Not `Send`, like [`DaemonPorts`].
+#[derive(Debug)]
+pub struct RemotePorts {
+    command_sub: Subscriber<Svc, PoseCommand, ()>,
+    setpoint_pub: Publisher<Svc, JointSetpoint, ()>,
+    status_pub: Publisher<Svc, LoopStatus, ()>,
+    state_pub: Publisher<Svc, JointState, ()>,
+    // After the ports: they drop first.
+    services: Services,
+}
+
+impl RemotePorts {
+    /// Opens (or creates) the remote copies of `cfg.service_names` (whatever `cfg.remote`
+    /// says) on a node of its own and creates the daemon's ports. Start-up only. Both
+    /// publisher slots of a copy already taken (another daemon, or a process squatting on
+    /// it) is [`OpenError::AlreadyRunning`] naming that copy.
+    pub fn open(cfg: &PortConfig) -> Result<Self, OpenError> {
+        let services = Services::open_as(cfg, true)?;
+        let names = &services.names;
+        let setpoint_pub = create_publisher(&services.setpoint, &names.setpoint, already_running)?;
+        let status_pub = create_publisher(&services.status, &names.status, already_running)?;
+        let state_pub = create_publisher(&services.state, &names.state, already_running)?;
+        let command_sub = create_subscriber(&services.command, &names.command, Qos::REMOTE)?;
+        let ports = Self { command_sub, setpoint_pub, status_pub, state_pub, services };
+        ports.update_connections();
+        Ok(ports)
+    }
+
+    /// The remote copies' names.
+    pub fn names(&self) -> &ServiceNames {
+        &self.services.names
+    }
+
+    /// Drains every pending remote command and returns a copy of the newest, like
+    /// [`DaemonPorts::latest_command`].
+    pub fn latest_command(&mut self) -> Result<Option<PoseCommand>, PortError> {
+        drain_latest(&self.command_sub)
+    }
+
+    /// Publishes a copy of a setpoint, like [`DaemonPorts::publish_setpoint`].
+    pub fn publish_setpoint(&mut self, setpoint: &JointSetpoint) -> Result<(), PortError> {
+        publish(&self.setpoint_pub, setpoint)
+    }
+
+    /// Publishes a copy of a loop status.
+    pub fn publish_status(&mut self, status: &LoopStatus) -> Result<(), PortError> {
+        publish(&self.status_pub, status)
+    }
+
+    /// Publishes a copy of the joint state the drive reported.
+    pub fn publish_state(&mut self, state: &JointState) -> Result<(), PortError> {
+        publish(&self.state_pub, state)
+    }
+
+    /// See [`DaemonPorts::update_connections`].
+    pub fn update_connections(&self) {
+        let _ = self.setpoint_pub.update_connections();
+        let _ = self.status_pub.update_connections();
+        let _ = self.state_pub.update_connections();
+        let _ = self.command_sub.update_connections();
+    }
+
+    /// Publishers on the remote command copy (0, 1 or 2: the tunnel, a local process).
+    pub fn command_publishers(&self) -> usize {
+        self.services.command.dynamic_config().number_of_publishers()
+    }
+
+    /// Subscribers connected to the remote setpoint copy (a tunnel holds one).
+    pub fn setpoint_subscribers(&self) -> usize {
+        self.services.setpoint.dynamic_config().number_of_subscribers()
+    }
+}
+
+/// A read-only observer: setpoint and status subscribers, no publisher, so a monitor never
+/// takes a controller's slot. On the local services, or with [`PortConfig::remote`] on the
+/// remote copies from another host. Not `Send`, like [`DaemonPorts`].
+#[derive(Debug)]
+pub struct MonitorPorts {
+    setpoint_sub: Subscriber<Svc, JointSetpoint, ()>,
+    status_sub: Subscriber<Svc, LoopStatus, ()>,
+    // After the ports: they drop first.
+    services: Services,
+}
+
+impl MonitorPorts {
+    /// Opens (or creates) the services (local or remote, per `cfg.remote`) and the two
+    /// subscribers.
+    pub fn open(cfg: &PortConfig) -> Result<Self, OpenError> {
+        let services = Services::open(cfg)?;
+        let names = &services.names;
+        let setpoint_sub =
+            create_subscriber(&services.setpoint, &names.setpoint, services.qos(Qos::SETPOINT))?;
+        let status_sub = create_subscriber(&services.status, &names.status, services.qos(Qos::STATUS))?;
+        let ports = Self { setpoint_sub, status_sub, services };
+        let _ = ports.setpoint_sub.update_connections();
+        let _ = ports.status_sub.update_connections();
+        Ok(ports)
+    }
+
+    /// The names observed.
+    pub fn names(&self) -> &ServiceNames {
+        &self.services.names
+    }
+
+    /// Calls `f` on every pending setpoint, oldest first; returns how many there were.
+    pub fn receive_setpoints(&mut self, f: impl FnMut(&JointSetpoint)) -> Result<usize, PortError> {
+        receive_all(&self.setpoint_sub, f)
+    }
+
+    /// Drains pending status messages and returns the newest (`None` if none arrived).
+    pub fn latest_status(&mut self) -> Result<Option<LoopStatus>, PortError> {
+        drain_latest(&self.status_sub)
+    }
+
+    /// See [`ControllerPorts::setpoint_publisher_pid`] (through a tunnel: the tunnel's pid).
+    pub fn setpoint_publisher_pid(&self) -> Option<i32> {
+        publisher_pid(&self.services.setpoint)
     }
 }
 

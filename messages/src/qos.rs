@@ -16,6 +16,18 @@
 //!
 //! Every value is set explicitly, none is left to iceoryx2's configured defaults: a config file
 //! that changes `defaults.publish-subscribe` cannot change dujd's protocol.
+//!
+//! # The remote copies (bridged to other hosts)
+//!
+//! [`REMOTE_SERVICES`] are the services an iceoryx2 Zenoh tunnel may bridge to another host:
+//! `{prefix}/{manipulator}/remote/{topic}`, all with [`Qos::REMOTE`]. The tunnel opens a
+//! publisher *and* a subscriber on every service it bridges, in both domains, and it creates
+//! the mirror of a remote service with its own iceoryx2 config's
+//! `[defaults.publish-subscribe]`. So a remote service admits two publishers (one dujd peer and
+//! the tunnel), and a host running a tunnel sets those defaults to [`Qos::REMOTE`]
+//! ([`remote_defaults_toml`], shipped as `config/iceoryx2-tunnel.toml`). The four services
+//! above stay as they are, one publisher each, and a tunnel must never be allowed to bridge
+//! them (`--allow 'PREFIX/NAME/remote/*'`; `docs/deployment.md`, section 9).
 
 use crate::{JointSetpoint, JointState, LoopStatus, PoseCommand, ServiceNames};
 
@@ -95,6 +107,39 @@ impl Qos {
         subscriber_max_borrowed_samples: 2,
         enable_safe_overflow: true,
     };
+
+    /// Every remote copy (`{prefix}/{manipulator}/remote/{topic}`, [`REMOTE_SERVICES`]): two
+    /// publishers, one dujd peer (the daemon on the arm's host; the remote controller on the
+    /// other) and the tunnel, which holds a publisher and a subscriber on every service it
+    /// bridges. The setpoint stream's depth (256) for every topic, so that one set of iceoryx2
+    /// defaults ([`remote_defaults_toml`]) gives the tunnel's mirrors exactly this QoS. Apart
+    /// from the history and the buffer these are iceoryx2's own defaults.
+    pub const REMOTE: Qos = Qos {
+        max_publishers: 2,
+        max_subscribers: 8,
+        max_nodes: 20,
+        history_size: 1,
+        subscriber_max_buffer_size: 256,
+        subscriber_max_borrowed_samples: 2,
+        enable_safe_overflow: true,
+    };
+}
+
+/// The `[defaults.publish-subscribe]` section of an iceoryx2 config (TOML) that makes the
+/// services a tunnel creates (its mirrors of remote services) match [`Qos::REMOTE`]. Every
+/// dujd service sets its QoS explicitly, so these defaults change nothing else of dujd's.
+pub fn remote_defaults_toml() -> String {
+    let q = Qos::REMOTE;
+    format!(
+        "[defaults.publish-subscribe]\nmax-publishers = {}\nmax-subscribers = {}\nmax-nodes = {}\npublisher-history-size = {}\nsubscriber-max-buffer-size = {}\nsubscriber-max-borrowed-samples = {}\nenable-safe-overflow = {}\n",
+        q.max_publishers,
+        q.max_subscribers,
+        q.max_nodes,
+        q.history_size,
+        q.subscriber_max_buffer_size,
+        q.subscriber_max_borrowed_samples,
+        q.enable_safe_overflow
+    )
 }
 
 /// Which side of the protocol publishes on a service.
@@ -162,6 +207,36 @@ pub const SERVICES: [Service; 4] = [
     },
 ];
 
+/// The remote copies, in the same order: `remote/pose_command` (a controller on another host,
+/// through the tunnel), `remote/joint_setpoint`, `remote/loop_status` and `remote/joint_state`
+/// (copies the daemon publishes). Names: [`ServiceNames::remote`].
+pub const REMOTE_SERVICES: [Service; 4] = [
+    Service {
+        topic: "remote/pose_command",
+        type_name: PoseCommand::TYPE_NAME,
+        publisher: Side::Controller,
+        qos: Qos::REMOTE,
+    },
+    Service {
+        topic: "remote/joint_setpoint",
+        type_name: JointSetpoint::TYPE_NAME,
+        publisher: Side::Daemon,
+        qos: Qos::REMOTE,
+    },
+    Service {
+        topic: "remote/loop_status",
+        type_name: LoopStatus::TYPE_NAME,
+        publisher: Side::Daemon,
+        qos: Qos::REMOTE,
+    },
+    Service {
+        topic: "remote/joint_state",
+        type_name: JointState::TYPE_NAME,
+        publisher: Side::Daemon,
+        qos: Qos::REMOTE,
+    },
+];
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -188,6 +263,41 @@ mod tests {
                 ("joint_state", "dujd.JointState.v1", "driver"),
             ]
         );
+    }
+
+    #[test]
+    fn remote_copies_are_the_local_topics_under_remote_with_room_for_the_tunnel() {
+        for (local, remote) in SERVICES.iter().zip(REMOTE_SERVICES) {
+            assert_eq!(remote.topic, format!("{}/{}", ServiceNames::REMOTE_SEGMENT, local.topic));
+            assert_eq!(remote.type_name, local.type_name);
+            // One dujd peer plus the tunnel's publisher; its subscriber and node fit too.
+            assert_eq!(remote.qos.max_publishers, 2, "{}", remote.topic);
+            assert!(remote.qos.max_subscribers >= 2 && remote.qos.max_nodes > remote.qos.max_subscribers);
+            assert!(remote.qos.subscriber_max_buffer_size >= local.qos.subscriber_max_buffer_size);
+            assert!(remote.qos.history_size >= 1 && remote.qos.enable_safe_overflow);
+        }
+        let names = ServiceNames::new("p", "arm").unwrap().remote().unwrap();
+        let topics = [&names.command, &names.setpoint, &names.status, &names.state];
+        for (name, s) in topics.into_iter().zip(REMOTE_SERVICES) {
+            assert_eq!(*name, format!("p/arm/{}", s.topic));
+        }
+    }
+
+    #[test]
+    fn the_remote_defaults_state_every_value_of_the_remote_qos() {
+        let toml = remote_defaults_toml();
+        assert!(toml.starts_with("[defaults.publish-subscribe]\n"));
+        for line in [
+            "max-publishers = 2",
+            "max-subscribers = 8",
+            "max-nodes = 20",
+            "publisher-history-size = 1",
+            "subscriber-max-buffer-size = 256",
+            "subscriber-max-borrowed-samples = 2",
+            "enable-safe-overflow = true",
+        ] {
+            assert!(toml.lines().any(|l| l == line), "{line:?} missing in\n{toml}");
+        }
     }
 
     #[test]

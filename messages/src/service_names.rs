@@ -69,6 +69,9 @@ impl ServiceNames {
     pub const STATUS_TOPIC: &'static str = "loop_status";
     /// Topic suffix of the joint-state service.
     pub const STATE_TOPIC: &'static str = "joint_state";
+    /// The path segment of the remote copies: `{prefix}/{manipulator}/remote/{topic}`
+    /// ([`ServiceNames::remote`]).
+    pub const REMOTE_SEGMENT: &'static str = "remote";
 
     /// Builds the names after checking both parts: non-empty, characters `[A-Za-z0-9_.-/]`, no
     /// leading or trailing `/` and no empty segment `//`, and every resulting name within
@@ -82,6 +85,35 @@ impl ServiceNames {
             setpoint: name(Self::SETPOINT_TOPIC),
             status: name(Self::STATUS_TOPIC),
             state: name(Self::STATE_TOPIC),
+        };
+        for n in [&names.command, &names.setpoint, &names.status, &names.state] {
+            if n.len() > MAX_SERVICE_NAME_LENGTH {
+                return Err(ServiceNameError::TooLong {
+                    name: n.clone(),
+                    len: n.len(),
+                    max: MAX_SERVICE_NAME_LENGTH,
+                });
+            }
+        }
+        Ok(names)
+    }
+
+    /// The names of the remote copies, the services a tunnel to another host may bridge:
+    /// `{prefix}/{manipulator}/remote/{topic}` for the same four topics (the QoS is
+    /// [`Qos::REMOTE`](crate::qos::Qos::REMOTE), see [`qos::REMOTE_SERVICES`](crate::qos::REMOTE_SERVICES)).
+    /// The daemon publishes copies of its setpoints, status and the drive's joint state there
+    /// and reads remote pose commands from there; the drive-facing services above are never
+    /// bridged. Fails only when a name gets longer than iceoryx2 accepts.
+    pub fn remote(&self) -> Result<Self, ServiceNameError> {
+        let insert = |local: &str| {
+            let (base, topic) = local.rsplit_once('/').unwrap_or(("", local));
+            format!("{base}/{}/{topic}", Self::REMOTE_SEGMENT)
+        };
+        let names = Self {
+            command: insert(&self.command),
+            setpoint: insert(&self.setpoint),
+            status: insert(&self.status),
+            state: insert(&self.state),
         };
         for n in [&names.command, &names.setpoint, &names.status, &names.state] {
             if n.len() > MAX_SERVICE_NAME_LENGTH {
@@ -122,6 +154,23 @@ mod tests {
         assert_eq!(n.setpoint, "dujd/lab-1/arm_2.a/joint_setpoint");
         assert_eq!(n.status, "dujd/lab-1/arm_2.a/loop_status");
         assert_eq!(n.state, "dujd/lab-1/arm_2.a/joint_state");
+    }
+
+    #[test]
+    fn remote_names_insert_the_remote_segment_before_the_topic() {
+        let n = ServiceNames::new("dujd/lab-1", "arm_2.a").unwrap().remote().unwrap();
+        assert_eq!(n.command, "dujd/lab-1/arm_2.a/remote/pose_command");
+        assert_eq!(n.setpoint, "dujd/lab-1/arm_2.a/remote/joint_setpoint");
+        assert_eq!(n.status, "dujd/lab-1/arm_2.a/remote/loop_status");
+        assert_eq!(n.state, "dujd/lab-1/arm_2.a/remote/joint_state");
+    }
+
+    #[test]
+    fn remote_names_longer_than_iceoryx2_accepts_are_refused() {
+        // Fits locally ("/joint_setpoint" is the longest topic), not with "/remote" inserted.
+        let prefix = "p".repeat(MAX_SERVICE_NAME_LENGTH - "/a/joint_setpoint".len());
+        let local = ServiceNames::new(&prefix, "a").unwrap();
+        assert!(matches!(local.remote(), Err(ServiceNameError::TooLong { .. })));
     }
 
     #[test]

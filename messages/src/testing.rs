@@ -58,6 +58,7 @@ impl TestEnv {
             service_names: self.names.clone(),
             iceoryx_prefix: Some(self.iox_prefix.clone()),
             node_name: node.to_owned(),
+            remote: false,
         }
     }
 

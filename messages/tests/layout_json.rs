@@ -9,7 +9,7 @@
 use std::collections::BTreeMap;
 
 use messages::layout::{describe, protocol_json, to_json};
-use messages::qos::SERVICES;
+use messages::qos::{Service, REMOTE_SERVICES, SERVICES};
 use messages::{JointSetpoint, JointState, LoopStatus, PoseCommand};
 
 #[derive(Debug, Clone, PartialEq)]
@@ -243,7 +243,7 @@ fn layouts_json() -> Json {
 #[test]
 fn the_protocol_has_payloads_and_services_and_its_payloads_are_to_json_of_describe() {
     let json = protocol();
-    assert_eq!(json.keys(), ["payloads", "services"]);
+    assert_eq!(json.keys(), ["payloads", "remote_services", "services"]);
     let alone = Parser::parse(&to_json(&describe())).unwrap();
     assert_eq!(json.get("payloads"), &alone);
 }
@@ -251,9 +251,18 @@ fn the_protocol_has_payloads_and_services_and_its_payloads_are_to_json_of_descri
 #[test]
 fn services_list_every_topic_with_its_payload_publisher_and_every_qos_value() {
     let json = protocol();
-    let services = json.get("services").array();
-    assert_eq!(services.len(), SERVICES.len());
-    for (j, s) in services.iter().zip(SERVICES) {
+    check_services(json.get("services").array(), &SERVICES);
+}
+
+#[test]
+fn remote_services_list_every_remote_copy_with_its_payload_publisher_and_every_qos_value() {
+    let json = protocol();
+    check_services(json.get("remote_services").array(), &REMOTE_SERVICES);
+}
+
+fn check_services(services: &[Json], table: &[Service]) {
+    assert_eq!(services.len(), table.len());
+    for (j, s) in services.iter().zip(table) {
         assert_eq!(j.keys(), ["publisher", "qos", "topic", "type_name"]);
         assert_eq!(
             (j.get("topic").str(), j.get("type_name").str(), j.get("publisher").str()),
@@ -480,7 +489,7 @@ fn the_readme_qos_table_states_every_value_of_messages_qos() {
             "enable_safe_overflow",
         ]
     );
-    for s in SERVICES {
+    for s in SERVICES.iter().chain(&REMOTE_SERVICES) {
         let row = readme
             .lines()
             .find(|l| l.starts_with(&format!("| `{}` |", s.topic)))

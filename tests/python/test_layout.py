@@ -171,7 +171,8 @@ def test_joint_state_valid_bits_are_positions_0_to_5_and_velocities_8_to_13():
 
 def test_flags_are_the_rust_bits():
     assert (JointSetpoint.FLAG_MOTION_LIMITED, JointSetpoint.FLAG_POSITION_LIMITED, JointSetpoint.FLAG_STOPPING) == (1, 2, 4)
-    assert JointSetpoint.KNOWN_FLAGS == 0b111
+    assert JointSetpoint.FLAG_REMOTE_COMMAND == 8
+    assert JointSetpoint.KNOWN_FLAGS == 0b1111
     assert (PoseCommand.FLAG_ALLOW_BRANCH_CHANGE, PoseCommand.KNOWN_FLAGS) == (1, 1)
     assert not hasattr(JointSetpoint, "FLAG_VELOCITY_LIMITED"), "renamed FLAG_MOTION_LIMITED in v2"
 
