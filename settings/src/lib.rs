@@ -120,6 +120,9 @@ pub struct RawConfig {
     /// Shared-memory services.
     #[serde(default)]
     pub io: RawIo,
+    /// The remote copies a tunnel may bridge to another host (off by default).
+    #[serde(default)]
+    pub remote: RawRemote,
 }
 
 /// `[arm]`.
@@ -299,6 +302,39 @@ impl Default for RawIo {
     }
 }
 
+/// `[remote]`: the copies of the daemon's services that a Zenoh tunnel may bridge to another
+/// host (`PREFIX/NAME/remote/TOPIC`; docs/deployment.md, section 9).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
+pub struct RawRemote {
+    /// Open the remote copies and publish setpoints, status and joint state there.
+    pub enabled: bool,
+    /// Follow pose commands from `remote/pose_command` while no local controller is present.
+    pub accept_commands: bool,
+    /// Copy every Nth setpoint (1 = every one).
+    pub setpoint_every: Option<i64>,
+}
+
+/// `[remote]`, validated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RemoteConfig {
+    /// The daemon opens the remote copies (`PREFIX/NAME/remote/*`) and publishes copies of its
+    /// setpoints, status and the drive's joint state there.
+    pub enabled: bool,
+    /// Pose commands from `remote/pose_command` are followed, but only while no local
+    /// controller holds the local command slot nor sent a command within
+    /// `loop.stale-timeout-ms` (the local controller always wins). Implies `enabled`.
+    pub accept_commands: bool,
+    /// Every how many setpoints one is copied to `remote/joint_setpoint` (1 = every one).
+    pub setpoint_every: u64,
+}
+
+impl Default for RemoteConfig {
+    fn default() -> Self {
+        Self { enabled: false, accept_commands: false, setpoint_every: 1 }
+    }
+}
+
 /// Where the daemon's first setpoint comes from (`loop.start-from`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StartFrom {
@@ -379,6 +415,8 @@ pub struct Config {
     pub control_loop: LoopConfig,
     /// Service prefix.
     pub service_prefix: String,
+    /// The remote copies (`[remote]`).
+    pub remote: RemoteConfig,
 }
 
 impl Config {
@@ -709,6 +747,8 @@ pub mod plausible {
     /// Longest `name`, bytes: it appears in every service name (iceoryx2 limits their length),
     /// the node name and every log line.
     pub const NAME_MAX_BYTES: usize = 64;
+    /// `remote.setpoint-every`: at most one copy in 10,000 setpoints.
+    pub const SETPOINT_EVERY_MAX: i64 = 10_000;
 }
 
 impl RawConfig {
@@ -1051,6 +1091,37 @@ impl RawConfig {
             }
         }
 
+        let r = &self.remote;
+        if r.accept_commands && !r.enabled {
+            c.fail("remote.accept-commands", "true", "needs remote.enabled = true");
+        }
+        let setpoint_every = match r.setpoint_every {
+            None => 1,
+            Some(n) if (1..=plausible::SETPOINT_EVERY_MAX).contains(&n) => n as u64,
+            Some(n) => {
+                c.fail(
+                    "remote.setpoint-every",
+                    n,
+                    &format!("must be between 1 and {} setpoints", plausible::SETPOINT_EVERY_MAX),
+                );
+                1
+            }
+        };
+        if r.enabled && name_ok {
+            if let Ok(names) = messages::ServiceNames::new(&self.io.service_prefix, &self.name) {
+                if let Err(messages::ServiceNameError::TooLong { len, max, .. }) = names.remote() {
+                    c.fail(
+                        "remote.enabled",
+                        "true",
+                        &format!(
+                            "the remote copies' names (PREFIX/NAME/remote/TOPIC) would be {len} bytes long; iceoryx2 accepts at most {max}: shorten io.service-prefix or name"
+                        ),
+                    );
+                }
+            }
+        }
+        let remote = RemoteConfig { enabled: r.enabled, accept_commands: r.accept_commands, setpoint_every };
+
         let manipulator = match Manipulator::new(arm, Wrist::new(offset), limits) {
             Ok(m) => Some(m),
             Err(e) => {
@@ -1103,6 +1174,7 @@ impl RawConfig {
                     tick_budget_ns,
                 },
                 service_prefix: self.io.service_prefix,
+                remote,
             }),
             _ => Err(ConfigError::Invalid { path: path.to_owned(), problems: c.problems }),
         }
@@ -1316,5 +1388,38 @@ q6 = 5730.0
         let err = Config::parse(&long_prefix, Path::new("b.toml")).unwrap_err().to_string();
         assert!(err.contains("io.service-prefix = \"pppp"), "{err}");
         assert!(err.contains("iceoryx2 accepts at most"), "{err}");
+    }
+
+    #[test]
+    fn the_remote_section_is_off_by_default_and_checked() {
+        let c = Config::parse(GOOD, Path::new("t.toml")).unwrap();
+        assert_eq!(c.remote, RemoteConfig { enabled: false, accept_commands: false, setpoint_every: 1 });
+        let on = format!("{GOOD}\n[remote]\nenabled = true\naccept-commands = true\nsetpoint-every = 10\n");
+        let c = Config::parse(&on, Path::new("t.toml")).unwrap();
+        assert_eq!(c.remote, RemoteConfig { enabled: true, accept_commands: true, setpoint_every: 10 });
+        let bad = format!("{GOOD}\n[remote]\naccept-commands = true\nsetpoint-every = 0\n");
+        let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+        assert!(err.contains("remote.accept-commands = true needs remote.enabled = true"), "{err}");
+        assert!(err.contains("remote.setpoint-every = 0 must be between 1 and 10000"), "{err}");
+        let typo = format!("{GOOD}\n[remote]\nenable = true\n");
+        let err = Config::parse(&typo, Path::new("b.toml")).unwrap_err().to_string();
+        assert!(err.contains("remote.enable"), "{err}");
+    }
+
+    #[test]
+    fn remote_copies_whose_names_would_be_too_long_are_refused() {
+        // A prefix that fits the local names (longest: ".../joint_setpoint") but not the
+        // remote copies (".../remote/joint_setpoint").
+        let max = match messages::ServiceNames::new(&"p".repeat(1000), "t") {
+            Err(messages::ServiceNameError::TooLong { max, .. }) => max,
+            other => panic!("{other:?}"),
+        };
+        let prefix = "p".repeat(max - "/t/joint_setpoint".len());
+        let fits = format!("{GOOD}\n[io]\nservice-prefix = \"{prefix}\"\n");
+        assert!(Config::parse(&fits, Path::new("t.toml")).is_ok());
+        let err = Config::parse(&format!("{fits}\n[remote]\nenabled = true\n"), Path::new("b.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("remote.enabled = true") && err.contains("iceoryx2 accepts at most"), "{err}");
     }
 }
