@@ -16,6 +16,16 @@
 //! A failed port operation is counted per port (the command, setpoint and status counts are
 //! published in `LoopStatus`) and the tick goes on: the next tick receives and sends again.
 //!
+//! With `[remote]` enabled ([`dujd_config::RemoteConfig`]) the tick also publishes copies of
+//! the setpoint (every `remote.setpoint-every`), the status and the drive's joint state on the
+//! remote copies (`PREFIX/NAME/remote/*`, [`messages::ports::RemotePorts`]) that a tunnel may
+//! bridge to another host, and drains the remote command copy. Which command the controller
+//! gets is decided by [`arbitrate`]: the local controller always wins; a remote command is
+//! followed only with `remote.accept-commands` and while no local controller is present (none
+//! holds the local command slot, none sent a command within `loop.stale-timeout-ms`). When
+//! remote commands stop arriving (the link dropped), the controller's stale timeout stops the
+//! arm under control, as for a silent local controller.
+//!
 //! The tick locks nothing, formats nothing and logs nothing. The controller, the budget check
 //! and the rings allocate nothing; the iceoryx2 sends do: iceoryx2 0.10 takes one small block
 //! per send and frees it before the send returns (see [`messages::ports`], "Allocation"). On the
@@ -34,8 +44,8 @@ use std::sync::atomic::Ordering;
 
 use anyhow::{bail, Context};
 use dujd_review::schema::{SlowSolve, SolveOutcome};
-use messages::ports::{DaemonPorts, PortConfig, PortError};
-use messages::{JointSetpoint, LoopStatus, ServiceNames, SetpointStatus};
+use messages::ports::{DaemonPorts, PortConfig, PortError, RemotePorts};
+use messages::{JointSetpoint, LoopStatus, PoseCommand, ServiceNames, SetpointStatus};
 
 use crate::config::Config;
 use crate::control::Controller;
@@ -78,6 +88,62 @@ pub struct Daemon {
     events: EventDetector,
     /// Failed per-tick operations, by [`Port`] (command, setpoint, status, state).
     port_errors: [u64; 4],
+    /// `[remote]` enabled: the remote copies and the command arbitration.
+    remote: Option<Remote>,
+    stale_timeout_ns: u64,
+}
+
+/// The remote copies' ports and the arbitration state (module docs).
+#[derive(Debug)]
+struct Remote {
+    ports: RemotePorts,
+    accept_commands: bool,
+    setpoint_every: u64,
+    /// A local controller holds the local command slot (read at the status rate).
+    local_controller: bool,
+    /// Daemon time of the newest local command.
+    last_local_ns: Option<u64>,
+    /// The command the controller follows came from the remote copy.
+    following_remote: bool,
+    counters: RemoteCounters,
+}
+
+/// What the remote copies did, for the final summary.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RemoteCounters {
+    /// Remote commands handed to the controller.
+    pub commands_accepted: u64,
+    /// Remote commands dropped: a local controller was present, or `accept-commands` is off.
+    pub commands_ignored: u64,
+    /// Failed receives and sends on the remote copies (the tick went on).
+    pub port_errors: u64,
+}
+
+/// Where the command a tick hands the controller came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CommandSource {
+    /// No new command this tick.
+    None,
+    /// The local controller (`pose_command`).
+    Local,
+    /// The remote copy (`remote/pose_command`).
+    Remote,
+}
+
+/// The command arbitration of one tick: the local command whenever there is one; otherwise the
+/// remote one, if remote commands are accepted and no local controller is present. Returns the
+/// command for the controller, where it came from, and whether a remote command was dropped.
+pub fn arbitrate(
+    local: Option<PoseCommand>,
+    remote: Option<PoseCommand>,
+    accept_remote: bool,
+    local_present: bool,
+) -> (Option<PoseCommand>, CommandSource, bool) {
+    match (local, remote) {
+        (Some(c), r) => (Some(c), CommandSource::Local, r.is_some()),
+        (None, Some(r)) if accept_remote && !local_present => (Some(r), CommandSource::Remote, false),
+        (None, r) => (None, CommandSource::None, r.is_some()),
+    }
 }
 
 /// What one tick measured.
@@ -93,6 +159,22 @@ impl Daemon {
     /// Builds the controller and opens the ports (start-up: allocates and logs).
     pub fn new(config: &Config, io: &PortConfig, log: LogSender) -> anyhow::Result<Self> {
         let ports = DaemonPorts::open(io).context("opening the iceoryx2 services")?;
+        let remote = if config.remote.enabled {
+            let remote_io = PortConfig { node_name: format!("{}_remote", io.node_name), ..io.clone() };
+            let remote_ports =
+                RemotePorts::open(&remote_io).context("opening the remote copies ([remote] enabled)")?;
+            Some(Remote {
+                ports: remote_ports,
+                accept_commands: config.remote.accept_commands,
+                setpoint_every: config.remote.setpoint_every,
+                local_controller: ports.command_publishers() > 0,
+                last_local_ns: None,
+                following_remote: false,
+                counters: RemoteCounters::default(),
+            })
+        } else {
+            None
+        };
         let controller = Controller::new(config).map_err(|e| {
             anyhow::anyhow!(
                 "{}: the trajectory generator refuses the motion limits: {e}",
@@ -116,7 +198,28 @@ impl Daemon {
             last_status: SetpointStatus::Waiting,
             events: EventDetector::new(config.control_loop.period_ns),
             port_errors: [0; 4],
+            remote,
+            stale_timeout_ns: config.control_loop.stale_timeout_ns,
         })
+    }
+
+    /// What the remote copies did (`None` without `[remote]`).
+    pub fn remote_counters(&self) -> Option<RemoteCounters> {
+        self.remote.as_ref().map(|r| r.counters)
+    }
+
+    /// The remote copies' names (`None` without `[remote]`).
+    pub fn remote_names(&self) -> Option<&ServiceNames> {
+        self.remote.as_ref().map(|r| r.ports.names())
+    }
+
+    /// Connects every port to peers that appeared (start-up; the tick does it at the status
+    /// rate).
+    pub fn update_connections(&self) {
+        self.ports.update_connections();
+        if let Some(r) = &self.remote {
+            r.ports.update_connections();
+        }
     }
 
     /// Counts a failed port operation and hands it to the logger (no allocation).
@@ -130,11 +233,37 @@ impl Daemon {
     /// One tick after waking from `wake`: no lock, no formatting, and no allocation but the
     /// pooled per-send block of iceoryx2 (module docs).
     pub fn tick(&mut self, wake: &Wake, clock: &impl Clock, shutting_down: bool) -> TickReport {
-        let command = match self.ports.latest_command() {
+        let local = match self.ports.latest_command() {
             Ok(c) => c,
             Err(e) => {
                 self.port_error(Port::Command, e, wake);
                 None
+            }
+        };
+        let command = match self.remote.as_mut() {
+            None => local,
+            Some(r) => {
+                let remote = r.ports.latest_command().unwrap_or_else(|_| {
+                    r.counters.port_errors += 1;
+                    None
+                });
+                if local.is_some() {
+                    r.last_local_ns = Some(wake.woke_ns);
+                }
+                let recent =
+                    r.last_local_ns.is_some_and(|t| wake.woke_ns.saturating_sub(t) <= self.stale_timeout_ns);
+                let (command, source, dropped) =
+                    arbitrate(local, remote, r.accept_commands, r.local_controller || recent);
+                match source {
+                    CommandSource::Local => r.following_remote = false,
+                    CommandSource::Remote => {
+                        r.following_remote = true;
+                        r.counters.commands_accepted += 1;
+                    }
+                    CommandSource::None => {}
+                }
+                r.counters.commands_ignored += u64::from(dropped);
+                command
             }
         };
         let state = match self.ports.latest_state() {
@@ -165,8 +294,21 @@ impl Daemon {
             // The generator is sampled on the nominal grid: the stamp is the tick's grid time.
             setpoint.stamp_ns = wake.scheduled_ns;
             setpoint.published_ns = publish_start;
+            if self.remote.as_ref().is_some_and(|r| r.following_remote && setpoint.command_seq != 0) {
+                setpoint.flags |= JointSetpoint::FLAG_REMOTE_COMMAND;
+            }
             if let Err(e) = self.ports.publish_setpoint(&setpoint) {
                 self.port_error(Port::Setpoint, e, wake);
+            }
+            if let Some(r) = self.remote.as_mut() {
+                if self.setpoint_seq % r.setpoint_every == 0 && r.ports.publish_setpoint(&setpoint).is_err() {
+                    r.counters.port_errors += 1;
+                }
+            }
+        }
+        if let (Some(r), Some(s)) = (self.remote.as_mut(), state.as_ref()) {
+            if r.ports.publish_state(s).is_err() {
+                r.counters.port_errors += 1;
             }
         }
         self.ticks += 1;
@@ -197,6 +339,10 @@ impl Daemon {
         if self.ticks % self.status_every_ticks == 0 {
             // New peers are connected here, at 10 Hz, instead of inside a setpoint send.
             self.ports.update_connections();
+            if let Some(r) = self.remote.as_mut() {
+                r.ports.update_connections();
+                r.local_controller = self.ports.command_publishers() > 0;
+            }
             self.status_seq += 1;
             let load =
                 |a: &[std::sync::atomic::AtomicU64; 4]| [0, 1, 2, 3].map(|i| a[i].load(Ordering::Relaxed));
@@ -221,6 +367,11 @@ impl Daemon {
             };
             if let Err(e) = self.ports.publish_status(&status) {
                 self.port_error(Port::Status, e, wake);
+            }
+            if let Some(r) = self.remote.as_mut() {
+                if r.ports.publish_status(&status).is_err() {
+                    r.counters.port_errors += 1;
+                }
             }
         }
         let finished = clock.now_ns();
@@ -354,7 +505,7 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<()> {
         crate::log::start(info, log_file, capacity).context("starting the logger thread")?;
     let shared = std::sync::Arc::clone(&sender.shared);
     let mut daemon = Daemon::new(config, &io, sender)?;
-    daemon.ports.update_connections();
+    daemon.update_connections();
     let dead = daemon.ports.dead_nodes();
     shared.dead_nodes_removed.store(dead.removed, Ordering::Relaxed);
     shared.dead_nodes_failed.store(dead.failed, Ordering::Relaxed);
@@ -374,6 +525,19 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<()> {
         if prio > 0 { format!("FIFO {prio}") } else { "normal".into() },
         log_path.display()
     );
+    if let Some(remote) = daemon.remote_names() {
+        tracing::info!(
+            "remote copies for a tunnel: {} {} {} {}; remote commands {} (a local controller always wins); bridge only these: iox2-link-tunnel-zenoh --allow '{}/{}/{}/*'",
+            remote.setpoint,
+            remote.status,
+            remote.state,
+            remote.command,
+            if config.remote.accept_commands { "accepted" } else { "ignored" },
+            prefix,
+            config.name,
+            ServiceNames::REMOTE_SEGMENT,
+        );
+    }
     // Sleeps run to their deadline even after SIGINT/SIGTERM: the stop before exit is paced
     // like any other motion (a signal delays the exit by at most one period).
     let clock = MonotonicClock::new();
@@ -419,12 +583,44 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<()> {
         totals.tick.p50 / 1000,
         totals.tick.p99 / 1000,
     );
+    if let Some(r) = daemon.remote_counters() {
+        tracing::info!(
+            "remote copies: {} remote commands followed, {} ignored (a local controller present, or remote.accept-commands off), {} failed port operations",
+            r.commands_accepted,
+            r.commands_ignored,
+            r.port_errors
+        );
+    }
     Ok(())
 }
 
 #[cfg(test)]
 mod tests {
-    use super::solve_window_end;
+    use super::{arbitrate, solve_window_end, CommandSource};
+    use messages::PoseCommand;
+
+    fn cmd(seq: u64) -> Option<PoseCommand> {
+        Some(PoseCommand { seq, ..PoseCommand::default() })
+    }
+
+    #[test]
+    fn the_local_command_always_wins_and_a_remote_one_counts_only_without_a_local_controller() {
+        let seq = |c: Option<PoseCommand>| c.map(|c| c.seq);
+        // Local beats remote, whatever the settings; the remote one is dropped.
+        for (accept, present) in [(false, false), (true, false), (true, true)] {
+            let (c, src, dropped) = arbitrate(cmd(1), cmd(2), accept, present);
+            assert_eq!((seq(c), src, dropped), (Some(1), CommandSource::Local, true));
+        }
+        // Remote only when accepted and no local controller is present.
+        let (c, src, dropped) = arbitrate(None, cmd(2), true, false);
+        assert_eq!((seq(c), src, dropped), (Some(2), CommandSource::Remote, false));
+        for (accept, present) in [(false, false), (true, true), (false, true)] {
+            let (c, src, dropped) = arbitrate(None, cmd(2), accept, present);
+            assert_eq!((seq(c), src, dropped), (None, CommandSource::None, true));
+        }
+        let (c, src, dropped) = arbitrate(None, None, true, false);
+        assert_eq!((seq(c), src, dropped), (None, CommandSource::None, false));
+    }
 
     #[test]
     fn the_solve_window_keeps_a_quarter_of_the_budget_and_at_least_10_us_but_never_over_half() {

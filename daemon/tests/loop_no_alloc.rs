@@ -11,7 +11,9 @@
 //! budget that allows one unit of work a tick, so jobs spread over many ticks (`solving`), and
 //! checks it allocates nothing at all, not even from the pool. A third phase starts a controller
 //! from a drive's joint state and runs the trajectory generator through tracking, jumps, a stale
-//! command, bad states and the shutdown stop: nothing allocated either.
+//! command, bad states and the shutdown stop: nothing allocated either. A second test runs the
+//! tick with `[remote]` enabled: the remote copies published, remote commands followed, then
+//! dropped for a local controller: no system allocation either.
 
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -23,15 +25,19 @@ use dujd::run::Daemon;
 use dujd_config::Config;
 use dujd_rt::{alloc, Clock, MonotonicClock, RtPoolAllocator, Wake};
 use kinematics::Joints;
-use messages::ports::ControllerPorts;
+use messages::ports::{ControllerPorts, PortConfig};
 use messages::testing::TestEnv;
-use messages::{JointState, PoseCommand, SetpointStatus};
+use messages::{JointSetpoint, JointState, PoseCommand, SetpointStatus};
 
 #[global_allocator]
 static ALLOCATOR: RtPoolAllocator = RtPoolAllocator;
 
+/// The allocation counters are process-wide: the two tests must not run at the same time.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 #[test]
 fn loop_tick_allocates_nothing_after_warm_up() {
+    let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
     let env = TestEnv::new("loopalloc");
     let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../config/articulated-fts.toml"));
     let config = Config::load(path).unwrap();
@@ -227,4 +233,171 @@ fn loop_tick_allocates_nothing_after_warm_up() {
     }
     assert!(c.at_rest(), "the shutdown stop did not finish");
     assert_eq!((state_system, state_pooled), (0, 0), "the generator and drive path allocated");
+}
+
+/// The tick with `[remote]` enabled: the remote copies published every tick (setpoint, joint
+/// state, status), the remote command drained and arbitrated, remote commands followed while no
+/// local controller runs and dropped once one does. Nothing reaches the system allocator after
+/// warm-up, and the pool serves at most one block per send.
+#[test]
+fn loop_tick_with_the_remote_copies_allocates_nothing_after_warm_up() {
+    let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
+    let env = TestEnv::new("loopalloc_remote");
+    let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../config/articulated-fts.toml"));
+    let mut config = Config::load(path).unwrap();
+    config.remote = dujd_config::RemoteConfig { enabled: true, accept_commands: true, setpoint_every: 1 };
+    config.control_loop.start_from = dujd_config::StartFrom::State;
+    let info = StartInfo {
+        manipulator: config.name.clone(),
+        config: path.display().to_string(),
+        rate_hz: 1000.0,
+        period_ns: 1_000_000,
+        deadline_ns: 1_000_000,
+        cpu: -1,
+        priority: 0,
+        summary_interval_ns: 1_000_000_000,
+    };
+    let (sender, logger) = dujd::log::start(info, std::io::sink(), 65_536).unwrap();
+    let shared = Arc::clone(&sender.shared);
+    shared.started.store(true, Ordering::Release);
+    let mut daemon = Daemon::new(&config, &env.config("loop_daemon"), sender).unwrap();
+
+    let center = config.manipulator.forward(&Joints::new(0.4, 1.6, -1.5, 2.0, 0.3, 0.6));
+    let command = move |seq: u64| {
+        let a = seq as f64 * 1e-3;
+        PoseCommand {
+            seq,
+            stamp_ns: dujd_rt::monotonic_now_ns(),
+            position_m: (center.position + nalgebra::Vector3::new(0.02 * a.cos(), 0.02 * a.sin(), 0.0))
+                .into(),
+            orientation_xyzw: center.quaternion_xyzw(),
+            ..PoseCommand::default()
+        }
+    };
+    let running = Arc::new(AtomicBool::new(true));
+    let local_on = Arc::new(AtomicBool::new(false));
+    // The remote controller (as a tunnel would deliver it), and a drive publishing the joint
+    // state, so the state copy is published too.
+    let (run_flag, remote_cfg) =
+        (Arc::clone(&running), PortConfig { remote: true, ..env.config("loop_remote") });
+    let home = config.control_loop.home;
+    let remote = std::thread::spawn(move || {
+        let mut ports = ControllerPorts::open(&remote_cfg).unwrap();
+        let mut seq = 1_000_000u64;
+        let mut flagged = 0u64;
+        while run_flag.load(Ordering::Relaxed) {
+            seq += 1;
+            let _ = ports.publish_command(&command(seq));
+            let _ = ports.receive_setpoints(|sp| {
+                if sp.flags & JointSetpoint::FLAG_REMOTE_COMMAND != 0 {
+                    flagged += 1;
+                }
+            });
+            std::thread::sleep(std::time::Duration::from_micros(500));
+        }
+        flagged
+    });
+    let (run_flag, local_flag, local_cfg) =
+        (Arc::clone(&running), Arc::clone(&local_on), env.config("loop_client"));
+    let local = std::thread::spawn(move || {
+        while !local_flag.load(Ordering::Relaxed) {
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        let mut ports = ControllerPorts::open(&local_cfg).unwrap();
+        let mut seq = 0u64;
+        while run_flag.load(Ordering::Relaxed) {
+            seq += 1;
+            let _ = ports.publish_command(&command(seq));
+            let _ = ports.receive_setpoints(|_| {});
+            std::thread::sleep(std::time::Duration::from_micros(500));
+        }
+    });
+    let (run_flag, drive_cfg) = (Arc::clone(&running), env.config("loop_drive"));
+    let drive = std::thread::spawn(move || {
+        let mut ports = messages::ports::DrivePorts::open(&drive_cfg).unwrap();
+        let mut state = JointState {
+            positions: home.into(),
+            valid: JointState::VALID_POSITIONS,
+            ..JointState::default()
+        };
+        while run_flag.load(Ordering::Relaxed) {
+            state.seq += 1;
+            let _ = ports.receive_setpoints(|sp| state.positions = sp.positions);
+            let _ = ports.publish_state(&state);
+            std::thread::sleep(std::time::Duration::from_micros(500));
+        }
+    });
+
+    RtPoolAllocator::enter_pool_mode();
+    let clock = MonotonicClock::new();
+    let mut flagged_ticks = [0u64; 2];
+    let counters_now = |d: &Daemon| d.remote_counters().unwrap();
+    let tick = |daemon: &mut Daemon, k: u64| {
+        let now = clock.now_ns();
+        let wake = Wake { tick: k, scheduled_ns: now, woke_ns: now, wake_lateness_ns: 0, skipped_periods: 0 };
+        let report = daemon.tick(&wake, &clock, false);
+        std::thread::sleep(std::time::Duration::from_micros(200));
+        report
+    };
+    // Warm-up: connections, the first remote commands.
+    for k in 0..2000 {
+        tick(&mut daemon, k);
+    }
+    let system_before = alloc::system_allocations_in_pool_mode();
+    let pool_before = alloc::pool_hits();
+    // Remote commands alone; then a local controller starts, and once its commands arrive
+    // (remote ones dropped) the last 4,000 ticks must follow it only.
+    // The ticks that connect the new local controller allocate (iceoryx2 connects a new peer
+    // lazily, as with any controller that appears): they are not counted.
+    let mut k = 2000;
+    while k < 6000 {
+        let r = tick(&mut daemon, k);
+        if r.setpoint.flags & JointSetpoint::FLAG_REMOTE_COMMAND != 0 {
+            flagged_ticks[0] += 1;
+        }
+        k += 1;
+    }
+    let mut system = alloc::system_allocations_in_pool_mode() - system_before;
+    let mut pooled = alloc::pool_hits() - pool_before;
+    local_on.store(true, Ordering::Relaxed);
+    while counters_now(&daemon).commands_ignored < 50 && k < 40_000 {
+        tick(&mut daemon, k);
+        k += 1;
+    }
+    let connect_ticks = k - 6000;
+    let system_before = alloc::system_allocations_in_pool_mode();
+    let pool_before = alloc::pool_hits();
+    let last = k + 4000;
+    while k < last {
+        let r = tick(&mut daemon, k);
+        if r.setpoint.flags & JointSetpoint::FLAG_REMOTE_COMMAND != 0 {
+            flagged_ticks[1] += 1;
+        }
+        k += 1;
+    }
+    let ticks = k - 2000 - connect_ticks;
+    system += alloc::system_allocations_in_pool_mode() - system_before;
+    pooled += alloc::pool_hits() - pool_before;
+    RtPoolAllocator::leave_pool_mode();
+    let counters = daemon.remote_counters().unwrap();
+    running.store(false, Ordering::Relaxed);
+    let flagged_seen = remote.join().unwrap();
+    local.join().unwrap();
+    drive.join().unwrap();
+    shared.stop.store(true, Ordering::Release);
+    logger.join().unwrap();
+    eprintln!(
+        "{ticks} ticks with the remote copies ({connect_ticks} more while the local controller connected, not counted): {system} system allocations, {pooled} pool-served blocks, remote-flagged setpoints {flagged_ticks:?} (before / after the local controller took over), {counters:?}, {flagged_seen} flagged copies seen remotely"
+    );
+    assert_eq!(system, 0, "requests from the loop thread reached the system allocator");
+    // Two setpoints (local + copy), one state copy per tick, two status messages every 100 ticks.
+    let sends = 3 * ticks + 2 * ticks.div_ceil(100);
+    assert!(pooled <= sends, "{pooled} pool-served blocks for at most {sends} sends");
+    assert!(
+        flagged_ticks[0] > 0 && counters.commands_accepted > 0,
+        "remote commands never followed: {counters:?}"
+    );
+    assert_eq!(flagged_ticks[1], 0, "a remote command was followed while the local controller ran");
+    assert!(counters.commands_ignored > 0, "remote commands were never dropped for the local controller");
+    assert!(flagged_seen > 0, "no flagged setpoint copy reached the remote controller");
 }
