@@ -51,6 +51,7 @@ import iceoryx2 as iox2
 
 from dujd_messages import (
     COMMAND_QOS,
+    REMOTE_QOS,
     SETPOINT_QOS,
     STATE_QOS,
     STATUS_QOS,
@@ -180,10 +181,18 @@ class DujdClient:
         *,
         iceoryx_prefix: str | None = None,
         node_name: str = "dujd_py_client",
+        remote: bool = False,
     ) -> None:
+        """``remote=True`` works on the remote copies (``PREFIX/NAME/remote/*``, their QoS from
+        the protocol JSON's ``remote_services``): a controller on another host whose iceoryx2
+        domain a Zenoh tunnel connects to the daemon's (the daemon needs ``[remote]``, and
+        ``accept-commands`` to follow; docs/deployment.md, section 9)."""
         self.names = ServiceNames.new(service_prefix, manipulator)
+        if remote:
+            self.names = self.names.remote()
+        qos = (lambda local: REMOTE_QOS) if remote else (lambda local: local)
         self.node = _create_node(node_name, iceoryx_prefix)
-        self._command_service = _open_topic(self.node, self.names.command, PoseCommand, COMMAND_QOS)
+        self._command_service = _open_topic(self.node, self.names.command, PoseCommand, qos(COMMAND_QOS))
         self._command_pub = _create_publisher(
             self._command_service,
             self.names.command,
@@ -191,10 +200,10 @@ class DujdClient:
             f"another controller is already publishing on {self.names.command!r};"
             f" only one controller may command a daemon",
         )
-        self._setpoint_service = _open_topic(self.node, self.names.setpoint, JointSetpoint, SETPOINT_QOS)
-        self._setpoint_sub = _create_subscriber(self._setpoint_service, SETPOINT_QOS)
-        self._status_service = _open_topic(self.node, self.names.status, LoopStatus, STATUS_QOS)
-        self._status_sub = _create_subscriber(self._status_service, STATUS_QOS)
+        self._setpoint_service = _open_topic(self.node, self.names.setpoint, JointSetpoint, qos(SETPOINT_QOS))
+        self._setpoint_sub = _create_subscriber(self._setpoint_service, qos(SETPOINT_QOS))
+        self._status_service = _open_topic(self.node, self.names.status, LoopStatus, qos(STATUS_QOS))
+        self._status_sub = _create_subscriber(self._status_service, qos(STATUS_QOS))
         self._seq = 0
 
     # -- commands ---------------------------------------------------------------------------

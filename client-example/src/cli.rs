@@ -83,6 +83,11 @@ pub struct Cli {
         allow_negative_numbers = true
     )]
     pub drive_start: Option<Vec<f64>>,
+    /// Work on the remote copies (`PREFIX/NAME/remote/*`) instead of the local services: for a
+    /// controller or monitor on another host, whose iceoryx2 domain a Zenoh tunnel connects to
+    /// the daemon's (the daemon needs `[remote]` enabled, and `accept-commands` to follow).
+    #[arg(long, global = true)]
+    pub remote: bool,
     /// The motion to command.
     #[command(subcommand)]
     pub pattern: PatternCmd,
@@ -145,6 +150,15 @@ pub enum PatternCmd {
     /// setpoint received, --drive-lag-ms later) every period for --duration, across daemon
     /// restarts. For a daemon with `loop.start-from = "state"`.
     Drive,
+    /// Watch one or more arms without commanding them: one line per arm per second (setpoint
+    /// rate, setpoints lost, deadline misses, status, det J) from their setpoints and
+    /// `LoopStatus`, for --duration. Publishes nothing, so it never takes a controller's slot.
+    /// With --remote, across a tunnel.
+    Monitor {
+        /// A manipulator name to watch (repeatable; default: the config's `name`).
+        #[arg(long = "arm", value_name = "NAME")]
+        arms: Vec<String>,
+    },
 }
 
 /// The options of `soak`.
@@ -196,6 +210,7 @@ impl PatternCmd {
             PatternCmd::Jump { .. } => "jump",
             PatternCmd::Soak(_) => "soak",
             PatternCmd::Drive => "drive",
+            PatternCmd::Monitor { .. } => "monitor",
         }
     }
 }
@@ -371,8 +386,13 @@ pub fn validate(cli: &Cli) -> Result<(), String> {
             return Err("--drive-start takes six finite numbers".into());
         }
     }
+    if cli.remote && (cli.simulate_drive || matches!(cli.pattern, PatternCmd::Drive)) {
+        return Err(
+            "a drive never works through a tunnel: --remote takes neither drive nor --simulate-drive".into(),
+        );
+    }
     match &cli.pattern {
-        PatternCmd::Hold | PatternCmd::Replay { .. } => Ok(()),
+        PatternCmd::Hold | PatternCmd::Replay { .. } | PatternCmd::Monitor { .. } => Ok(()),
         PatternCmd::Drive => {
             if cli.simulate_drive {
                 return Err("drive is the simulated drive already; --simulate-drive adds a second".into());

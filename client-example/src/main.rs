@@ -20,6 +20,7 @@
 mod checker;
 mod cli;
 mod drive;
+mod monitor;
 mod motion_check;
 mod pattern;
 mod report;
@@ -124,6 +125,7 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         service_names: names.clone(),
         iceoryx_prefix: cli.iceoryx_prefix.clone(),
         node_name: NODE_NAME.to_owned(),
+        remote: cli.remote,
     };
     let drive_config = drive::DriveConfig {
         period_ns: config.control_loop.period_ns,
@@ -145,6 +147,28 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         eprintln!("duj-client: warning: {e}; Ctrl-C will end the run without a report");
         &NEVER
     });
+    if let PatternCmd::Monitor { arms } = &cli.pattern {
+        let arms = if arms.is_empty() { vec![config.name.clone()] } else { arms.clone() };
+        let stats = monitor::run(&io, prefix, &arms, cli.duration, !cli.quiet, stop)?;
+        if cli.json {
+            println!("{}", serde_json::json!({ "arms": stats }));
+        } else {
+            for a in &stats {
+                println!(
+                    "monitor: arm {}: {} setpoints, {} lost, {} status messages, deadline misses {}, last status {}",
+                    a.name,
+                    a.setpoints,
+                    a.lost,
+                    a.statuses,
+                    a.deadline_misses.map_or_else(|| "-".to_owned(), |m| m.to_string()),
+                    a.last_status.as_deref().unwrap_or("none")
+                );
+            }
+        }
+        return Ok(0);
+    }
+    // The names the client works on (the remote copies with --remote), for its messages.
+    let names = if cli.remote { names.remote().context("the remote copies' service names")? } else { names };
     if let PatternCmd::Drive = cli.pattern {
         let mut ports = drive::open(&PortConfig { node_name: DRIVE_NODE_NAME.to_owned(), ..io.clone() })?;
         if !cli.quiet {
