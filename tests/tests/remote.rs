@@ -1,0 +1,181 @@
+//! The remote copies (`[remote]`): what a tunnel to another host may hold never takes anything
+//! from the local side.
+//!
+//! This test process plays the tunnel. iceoryx2's Zenoh tunnel opens a publisher *and* a
+//! subscriber on every service it bridges (`iceoryx2-link`'s `PublishSubscribePorts::open`);
+//! here [`RemotePorts`] (publishers of the setpoint, status and state copies, the command
+//! copy's subscriber) and a remote [`ControllerPorts`] (the command copy's publisher, the
+//! setpoint and status copies' subscribers) take exactly those slots on the four remote
+//! copies. Then: a local controller is served as if nothing ran, the local setpoint topic
+//! admits no second publisher, the daemon publishes its copies, ignores remote commands while
+//! the local controller is present, and follows them (flagged `FLAG_REMOTE_COMMAND`) once it
+//! is gone.
+
+use std::time::{Duration, Instant};
+
+use dujd_e2e::{config_path, num, status_count, Scenario, DEFAULT_CONFIG, DEFAULT_NAME};
+use messages::ports::{ControllerPorts, DaemonPorts, OpenError, PortConfig, RemotePorts};
+use messages::{JointSetpoint, PoseCommand, ServiceNames, SetpointStatus};
+
+const TIMEOUT: Duration = Duration::from_secs(60);
+
+/// The paper's Eq. 16 pose (the client's `hold`), its rotation as a unit quaternion.
+fn eq16_command(seq: u64) -> PoseCommand {
+    let r: [[f64; 3]; 3] = [[-0.211, -0.480, -0.852], [0.857, 0.328, -0.397], [0.470, -0.814, 0.342]];
+    let w = (1.0 + r[0][0] + r[1][1] + r[2][2]).max(0.0).sqrt() / 2.0;
+    let q = [
+        (r[2][1] - r[1][2]) / (4.0 * w),
+        (r[0][2] - r[2][0]) / (4.0 * w),
+        (r[1][0] - r[0][1]) / (4.0 * w),
+        w,
+    ];
+    let n = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+    PoseCommand {
+        seq,
+        stamp_ns: messages::clock::monotonic_now_ns(),
+        position_m: [0.6, 0.3, 0.6],
+        orientation_xyzw: q.map(|v| v / n),
+        ..PoseCommand::default()
+    }
+}
+
+/// A config with `[remote]` added, written into the scenario's directory.
+fn remote_config(s: &Scenario, extra: &str) -> std::path::PathBuf {
+    let base = std::fs::read_to_string(config_path(DEFAULT_CONFIG)).expect("reading the shipped config");
+    let path = s.dir.join("remote.toml");
+    std::fs::write(&path, format!("{base}\n[remote]\nenabled = true\n{extra}")).expect("writing the config");
+    path
+}
+
+fn port_config(s: &Scenario, node: &str, remote: bool) -> PortConfig {
+    PortConfig {
+        service_names: ServiceNames::new(&s.service_prefix, DEFAULT_NAME).expect("valid names"),
+        iceoryx_prefix: Some(s.iceoryx_prefix.clone()),
+        node_name: node.to_owned(),
+        remote,
+    }
+}
+
+/// What the fake tunnel saw on the setpoint copy.
+#[derive(Debug, Default)]
+struct Seen {
+    setpoints: u64,
+    flagged_remote: u64,
+    answering_ours: u64,
+    tracking_ours: u64,
+}
+
+/// Publishes remote commands at about 1 kHz for `for_s` and reads the setpoint copy.
+fn play_remote_controller(tunnel_cmd: &mut ControllerPorts, seq: &mut u64, for_s: f64) -> Seen {
+    let mut seen = Seen::default();
+    let until = Instant::now() + Duration::from_secs_f64(for_s);
+    while Instant::now() < until {
+        *seq += 1;
+        tunnel_cmd.publish_command(&eq16_command(*seq)).expect("publishing a remote command");
+        tunnel_cmd
+            .receive_setpoints(|sp: &JointSetpoint| {
+                seen.setpoints += 1;
+                if sp.flags & JointSetpoint::FLAG_REMOTE_COMMAND != 0 {
+                    seen.flagged_remote += 1;
+                }
+                if sp.command_seq > 1_000_000 {
+                    seen.answering_ours += 1;
+                    if sp.setpoint_status() == Some(SetpointStatus::Tracking) {
+                        seen.tracking_ours += 1;
+                    }
+                }
+            })
+            .expect("receiving the setpoint copy");
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    seen
+}
+
+/// A remote controller's ports, once the daemon publishes setpoint copies.
+fn open_remote_controller(s: &Scenario) -> ControllerPorts {
+    let deadline = Instant::now() + TIMEOUT;
+    let mut ports = loop {
+        match ControllerPorts::open(&port_config(s, "fake_tunnel_cmd", true)) {
+            Ok(c) => break c,
+            Err(e) if Instant::now() > deadline => panic!("{e}\n{}", s.daemon_output()),
+            Err(_) => std::thread::sleep(Duration::from_millis(200)),
+        }
+    };
+    let mut copies = 0;
+    while copies == 0 {
+        assert!(Instant::now() < deadline, "no setpoint copy arrived:\n{}", s.daemon_output());
+        std::thread::sleep(Duration::from_millis(50));
+        copies = ports.receive_setpoints(|_| {}).expect("receiving the setpoint copy");
+    }
+    ports
+}
+
+#[test]
+fn a_local_controller_is_never_refused_while_a_tunnel_holds_the_remote_copies() {
+    let mut s = Scenario::new("remote");
+    s.config = remote_config(&s, "accept-commands = true\n");
+    s.start_daemon(60.0);
+
+    // The fake tunnel's command side first; once setpoint copies arrive the daemon holds its
+    // slots, and the fake tunnel takes the second publisher slot of the other copies.
+    let mut tunnel_cmd = open_remote_controller(&s);
+    let tunnel_pub = RemotePorts::open(&port_config(&s, "fake_tunnel", false)).expect("the tunnel's slots");
+    // Both slots of the setpoint copy are now held (the daemon and the fake tunnel).
+    let third = RemotePorts::open(&port_config(&s, "third", false));
+    assert!(matches!(third, Err(OpenError::AlreadyRunning { .. })), "a third publisher on a copy: {third:?}");
+
+    // Only the daemon publishes on the local setpoint topic, tunnel or not.
+    let rogue = DaemonPorts::open(&port_config(&s, "rogue", false));
+    assert!(
+        matches!(&rogue, Err(OpenError::AlreadyRunning { service, .. }) if service.ends_with("/joint_setpoint")),
+        "a second publisher on the local joint_setpoint: {rogue:?}"
+    );
+    drop(rogue);
+
+    // The local controller starts while the "tunnel" holds every remote slot and publishes
+    // remote commands: it is served, and the remote commands are ignored meanwhile.
+    let mut client = s.spawn_client(&["hold", "--duration", "3", "--json"]);
+    client.wait_for_stderr("dujd answers on", TIMEOUT);
+    let mut seq = 1_000_000;
+    let during = play_remote_controller(&mut tunnel_cmd, &mut seq, 2.0);
+    let client = client.finish(TIMEOUT);
+    assert_eq!(
+        client.code(),
+        Some(0),
+        "local controller refused or failed:\n{}\n--- dujd:\n{}",
+        client.stderr,
+        s.daemon_output()
+    );
+    let r = client.report();
+    assert!(status_count(&r, "tracking") > 0, "the local controller's commands were not tracked: {r:#}");
+    assert!(num(&r, "setpoints.received") > 0.0, "{r:#}");
+    assert!(during.setpoints > 0, "no setpoint copies reached the fake tunnel: {during:?}");
+    assert_eq!(
+        during.answering_ours, 0,
+        "a remote command was followed while the local controller ran: {during:?}"
+    );
+    assert_eq!(during.flagged_remote, 0, "{during:?}");
+
+    // The local controller is gone: after the stale timeout, remote commands are followed.
+    std::thread::sleep(Duration::from_millis(500));
+    let after = play_remote_controller(&mut tunnel_cmd, &mut seq, 3.0);
+    assert!(
+        after.answering_ours > 0 && after.flagged_remote > 0,
+        "remote commands not followed: {after:?}\n{}",
+        s.daemon_output()
+    );
+    assert!(after.tracking_ours > 0, "remote commands followed but not tracked: {after:?}");
+    drop(tunnel_pub);
+}
+
+#[test]
+fn remote_commands_are_ignored_unless_accept_commands_is_set() {
+    let mut s = Scenario::new("remote_off");
+    s.config = remote_config(&s, "");
+    s.start_daemon(30.0);
+    let mut tunnel_cmd = open_remote_controller(&s);
+    let mut seq = 1_000_000;
+    let seen = play_remote_controller(&mut tunnel_cmd, &mut seq, 3.0);
+    assert!(seen.setpoints > 0, "no setpoint copies: {seen:?}\n{}", s.daemon_output());
+    assert_eq!((seen.answering_ours, seen.flagged_remote), (0, 0), "{seen:?}");
+}
