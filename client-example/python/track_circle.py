@@ -173,6 +173,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--service-prefix", default=None, help="io.service-prefix of the daemon (default: from --config)")
     p.add_argument("--manipulator", default=None, help="the daemon's manipulator name (default: name in --config)")
     p.add_argument("--iceoryx-prefix", default=None, help="iceoryx2 global.prefix, as dujd run --iceoryx-prefix")
+    p.add_argument("--remote", action="store_true", help="use the remote copies (PREFIX/NAME/remote/*): a controller on another host, through the Zenoh tunnel")
     p.add_argument("--radius", type=float, default=0.05, help="m")
     p.add_argument("--period", type=float, default=4.0, help="s per revolution")
     p.add_argument("--duration", type=float, default=8.0, help="s")
@@ -198,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
             statuses[key] = statuses.get(key, 0) + 1
         print(f"t={t:4.1f} s  {_summary(recent)}  status {statuses}", flush=True)
 
-    with DujdClient(prefix, manipulator, iceoryx_prefix=a.iceoryx_prefix) as client, Fk(a.config, a.dujd) as fk:
+    with DujdClient(prefix, manipulator, iceoryx_prefix=a.iceoryx_prefix, remote=a.remote) as client, Fk(a.config, a.dujd) as fk:
         print(f"commanding {client.names.command}, reading {client.names.setpoint}", flush=True)
         run = track_circle(client, fk, radius_m=a.radius, period_s=a.period, duration_s=a.duration, rate_hz=a.rate, on_second=progress)
         status = client.latest_status()

@@ -111,9 +111,11 @@ struct Remote {
 /// What the remote copies did, for the final summary.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct RemoteCounters {
-    /// Remote commands handed to the controller.
+    /// Ticks that handed the controller a new remote command (the newest of those that
+    /// arrived since the last tick: several in one tick count once).
     pub commands_accepted: u64,
-    /// Remote commands dropped: a local controller was present, or `accept-commands` is off.
+    /// Ticks that dropped new remote commands: a local controller was present (or sent one the
+    /// same tick), or `accept-commands` is off.
     pub commands_ignored: u64,
     /// Failed receives and sends on the remote copies (the tick went on).
     pub port_errors: u64,
@@ -585,7 +587,7 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<()> {
     );
     if let Some(r) = daemon.remote_counters() {
         tracing::info!(
-            "remote copies: {} remote commands followed, {} ignored (a local controller present, or remote.accept-commands off), {} failed port operations",
+            "remote copies: {} ticks followed a new remote command, {} ticks dropped remote commands (a local controller present, or remote.accept-commands off), {} failed port operations",
             r.commands_accepted,
             r.commands_ignored,
             r.port_errors
