@@ -241,3 +241,42 @@ fn telemetry_and_poses_cross_two_domains_and_the_local_controller_keeps_its_slot
     tunnel_a.kill();
     daemon.terminate(Duration::from_secs(5));
 }
+
+/// Why the allow pattern is mandatory: a tunnel that may bridge every service takes the one
+/// publisher slot of the local `pose_command` (a controller started after it is refused) and
+/// fails on `joint_setpoint`, whose only slot the daemon holds. The remote copies exist to
+/// avoid exactly this.
+#[test]
+fn a_tunnel_without_an_allow_pattern_takes_the_local_command_slot() {
+    let Some(bin) = tunnel_binary() else { return };
+    let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
+    let a = Domain::new("noallow");
+    let service_prefix = format!("tun_na_{}", std::process::id());
+    let config = config_path(DEFAULT_CONFIG);
+    let mut dujd = Command::new(&binaries().dujd);
+    dujd.arg("run")
+        .arg("--config")
+        .arg(&config)
+        .args(["--service-prefix", &service_prefix, "--iceoryx-prefix", &a.prefix, "--duration", "60"])
+        .arg("--deadline-log")
+        .arg(a.dir.join("deadline.log"));
+    let mut daemon = Proc::spawn("dujd", dujd);
+    daemon.wait_for_stderr("dujd articulated-fts on", TIMEOUT);
+    let mut tunnel = a.tunnel(&bin, free_port(), true, "*");
+    tunnel.wait_for_stderr("Failed to bridge", TIMEOUT);
+    std::thread::sleep(Duration::from_secs(1));
+    let refused =
+        Proc::spawn("duj-client", client(&config, &service_prefix, &a.prefix, &["hold", "--duration", "1"]))
+            .finish(TIMEOUT);
+    assert_eq!(
+        refused.code(),
+        Some(3),
+        "a controller after an unrestricted tunnel:\n{}\n--- tunnel:\n{}",
+        refused.stderr,
+        tunnel.stderr()
+    );
+    assert!(refused.stderr.contains(&format!("pid {}", tunnel.pid())), "{}", refused.stderr);
+    assert!(tunnel.stderr().contains("joint_setpoint"), "{}", tunnel.stderr());
+    tunnel.kill();
+    daemon.terminate(Duration::from_secs(5));
+}
