@@ -51,6 +51,7 @@ import iceoryx2 as iox2
 
 from dujd_messages import (
     COMMAND_QOS,
+    REMOTE_QOS,
     SETPOINT_QOS,
     STATE_QOS,
     STATUS_QOS,
@@ -190,10 +191,19 @@ class _Peer:
         *,
         iceoryx_prefix: str | None = None,
         node_name: str | None = None,
+        remote: bool = False,
     ) -> None:
         """Opens the peer's ports on the services of ``service_prefix`` and ``manipulator``;
-        ``node_name`` defaults to the class's (``dujd_py_client``, ``dujd_py_drive``)."""
+        ``node_name`` defaults to the class's (``dujd_py_client``, ``dujd_py_drive``).
+
+        ``remote=True`` works on the remote copies (``PREFIX/NAME/remote/*``, their QoS from
+        the protocol JSON's ``remote_services``): a controller on another host whose iceoryx2
+        domain a Zenoh tunnel connects to the daemon's (the daemon needs ``[remote]``, and
+        ``accept-commands`` to follow; docs/deployment.md, section 9)."""
         self.names = ServiceNames.new(service_prefix, manipulator)
+        if remote:
+            self.names = self.names.remote()
+        self._remote = remote
         self.node = _create_node(node_name or self._NODE_NAME, iceoryx_prefix)
         self._ports: list = []
         self._services: list = []
@@ -206,17 +216,22 @@ class _Peer:
 
     def _publisher(self, name: str, payload: type[ctypes.Structure], qos: TopicQos, busy):
         """Opens (or creates) service ``name`` and its one publisher; a taken slot raises ``busy``."""
-        service = _open_topic(self.node, name, payload, qos)
+        service = _open_topic(self.node, name, payload, self._qos(qos))
         self._services.append(service)
         self._ports.append(_create_publisher(service, name, busy))
         return self._ports[-1]
 
     def _subscriber(self, name: str, payload: type[ctypes.Structure], qos: TopicQos):
         """Opens (or creates) service ``name`` and a subscriber; returns both."""
+        qos = self._qos(qos)
         service = _open_topic(self.node, name, payload, qos)
         self._services.append(service)
         self._ports.append(_create_subscriber(service, qos))
         return service, self._ports[-1]
+
+    def _qos(self, local: TopicQos) -> TopicQos:
+        """The QoS to open a service with: the local one's, or every remote copy's one."""
+        return REMOTE_QOS if self._remote else local
 
     def _open_setpoints(self) -> None:
         """Opens the setpoint subscriber (after the peer's publisher, so a taken publisher slot

@@ -226,8 +226,9 @@ pub struct JointSetpoint {
     /// setpoint, count.
     pub iterations: u32,
     /// Bit field: [`JointSetpoint::FLAG_MOTION_LIMITED`], [`JointSetpoint::FLAG_POSITION_LIMITED`],
-    /// [`JointSetpoint::FLAG_STOPPING`], [`JointSetpoint::FLAG_EXTRAPOLATED`]; other bits are 0
-    /// in `v2` (a reader ignores them).
+    /// [`JointSetpoint::FLAG_STOPPING`], [`JointSetpoint::FLAG_EXTRAPOLATED`],
+    /// [`JointSetpoint::FLAG_REMOTE_COMMAND`]; other bits are 0 (a reader ignores bits it does
+    /// not know).
     pub flags: u32,
 }
 
@@ -245,11 +246,16 @@ impl JointSetpoint {
     /// than `loop.command-delay-ms`): the tick followed the path extrapolated past the newest
     /// command.
     pub const FLAG_EXTRAPOLATED: u32 = 1 << 3;
+    /// `flags` bit 4: the command this setpoint answers (`command_seq`) came from the remote
+    /// command service (`remote/pose_command`, a controller on another host through the
+    /// tunnel), not from the local controller.
+    pub const FLAG_REMOTE_COMMAND: u32 = 1 << 4;
     /// Every `flags` bit this version defines.
     pub const KNOWN_FLAGS: u32 = Self::FLAG_MOTION_LIMITED
         | Self::FLAG_POSITION_LIMITED
         | Self::FLAG_STOPPING
-        | Self::FLAG_EXTRAPOLATED;
+        | Self::FLAG_EXTRAPOLATED
+        | Self::FLAG_REMOTE_COMMAND;
 
     /// `status` decoded; `None` for a code this version does not know.
     pub fn setpoint_status(&self) -> Option<SetpointStatus> {
@@ -404,17 +410,18 @@ mod tests {
     }
 
     #[test]
-    fn setpoint_flags_are_bits_0_to_3() {
+    fn setpoint_flags_are_bits_0_to_4() {
         assert_eq!(
             [
                 JointSetpoint::FLAG_MOTION_LIMITED,
                 JointSetpoint::FLAG_POSITION_LIMITED,
                 JointSetpoint::FLAG_STOPPING,
-                JointSetpoint::FLAG_EXTRAPOLATED
+                JointSetpoint::FLAG_EXTRAPOLATED,
+                JointSetpoint::FLAG_REMOTE_COMMAND,
             ],
-            [1, 2, 4, 8]
+            [1, 2, 4, 8, 16]
         );
-        assert_eq!(JointSetpoint::KNOWN_FLAGS, 0b1111);
+        assert_eq!(JointSetpoint::KNOWN_FLAGS, 0b1_1111);
     }
 
     #[test]

@@ -175,8 +175,9 @@ def test_flags_are_the_rust_bits():
         JointSetpoint.FLAG_POSITION_LIMITED,
         JointSetpoint.FLAG_STOPPING,
         JointSetpoint.FLAG_EXTRAPOLATED,
-    ) == (1, 2, 4, 8)
-    assert JointSetpoint.KNOWN_FLAGS == 0b1111
+        JointSetpoint.FLAG_REMOTE_COMMAND,
+    ) == (1, 2, 4, 8, 16)
+    assert JointSetpoint.KNOWN_FLAGS == 0b11111
     assert (PoseCommand.FLAG_ALLOW_BRANCH_CHANGE, PoseCommand.KNOWN_FLAGS) == (1, 1)
     assert not hasattr(JointSetpoint, "FLAG_VELOCITY_LIMITED"), "renamed FLAG_MOTION_LIMITED in v2"
 
