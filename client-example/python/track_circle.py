@@ -54,18 +54,28 @@ class CircleRun:
     setpoints: int = 0  # received, including those before the first command
     checks: list[SetpointCheck] = field(default_factory=list)
     seq_gaps: int = 0  # setpoints lost between two received ones (buffer overflow)
-    # (t_s, gap_s) where this client sent nothing for more than 40 ms (it ran late)
+    # (t_s, gap_s): this client sent nothing for gap_s > 40 ms before the command at t_s
     command_gaps: list[tuple[float, float]] = field(default_factory=list)
 
-    def settled(self, after_s: float) -> list[SetpointCheck]:
-        """Tracking (not damped) setpoints after ``after_s`` that no joint limit clamped (extrapolated
-        ones included: the commanded path is known here, so they are judged against it)."""
-        limited = JointSetpoint.FLAG_MOTION_LIMITED | JointSetpoint.FLAG_POSITION_LIMITED
-        return [
-            c
-            for c in self.checks
-            if c.t_s >= after_s and c.status == SetpointStatus.TRACKING and not (c.flags & limited)
-        ]
+    def settled(self, after_s: float, stall_s: float) -> list[SetpointCheck]:
+        """Tracking (not damped) setpoints after ``after_s`` that no position limit clamped, judged
+        against the commanded path whatever else their flags say (motion-limited: the generator
+        rounding the corners of a path of chords; extrapolated: the path is known here). Not
+        judged: 0.5 s after any other status (a stop, e.g. stale, and its catch-up), and 0.5 s
+        after this client went silent for longer than ``stall_s`` (the delay plus the daemon's
+        extrapolation: the path stood still meanwhile)."""
+        stalls = [(t - gap, t + 0.5) for t, gap in self.command_gaps if gap > stall_s]
+        settled, judged_from = [], after_s
+        for c in self.checks:
+            if c.status != SetpointStatus.TRACKING:
+                judged_from = max(judged_from, c.t_s + 0.5)
+            elif (
+                c.t_s >= judged_from
+                and not c.flags & JointSetpoint.FLAG_POSITION_LIMITED
+                and not any(begin <= c.t_s <= end for begin, end in stalls)
+            ):
+                settled.append(c)
+        return settled
 
 
 def circle_point(center, radius_m: float, period_s: float, ramp_s: float, t: float) -> list[float]:
@@ -217,6 +227,7 @@ def main(argv: list[str] | None = None) -> int:
             statuses[key] = statuses.get(key, 0) + 1
         print(f"t={t:4.1f} s  {_summary(recent)}  status {statuses}", flush=True)
 
+    delay_ns = command_delay_ns(a.config)
     with DujdClient(prefix, manipulator, iceoryx_prefix=a.iceoryx_prefix, remote=a.remote) as client, Fk(a.config, a.dujd) as fk:
         print(f"commanding {client.names.command}, reading {client.names.setpoint}", flush=True)
         run = track_circle(
@@ -226,13 +237,13 @@ def main(argv: list[str] | None = None) -> int:
             period_s=a.period,
             duration_s=a.duration,
             rate_hz=a.rate,
-            delay_ns=command_delay_ns(a.config),
+            delay_ns=delay_ns,
             on_second=progress,
         )
         status = client.latest_status()
     print(f"centre {[round(v, 4) for v in run.center_m]} m, orientation xyzw {[round(v, 4) for v in run.orientation_xyzw]}")
     print(f"{run.commands} commands, {run.setpoints} setpoints received, {run.seq_gaps} lost to buffer overflow")
-    settled = run.settled(a.settle)
+    settled = run.settled(a.settle, stall_s=delay_ns * 1e-9 + 0.030)
     print(f"settled (t >= {a.settle} s, tracking, not clamped): {_summary(settled)}")
     if status is not None:
         print(

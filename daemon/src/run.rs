@@ -263,8 +263,10 @@ impl Daemon {
             if local.is_some() {
                 r.last_local_ns = Some(wake.woke_ns);
             }
-            let recent = r.last_local_ns.is_some_and(|t| wake.woke_ns.saturating_sub(t) <= self.stale_timeout_ns);
-            let (command, source, dropped) = arbitrate(local, remote, r.accept_commands, r.local_controller || recent);
+            let recent =
+                r.last_local_ns.is_some_and(|t| wake.woke_ns.saturating_sub(t) <= self.stale_timeout_ns);
+            let (command, source, dropped) =
+                arbitrate(local, remote, r.accept_commands, r.local_controller || recent);
             match source {
                 CommandSource::Local => r.following_remote = false,
                 CommandSource::Remote => {

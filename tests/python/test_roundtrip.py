@@ -158,21 +158,8 @@ def test_a_python_controller_drives_the_daemon_around_a_circle_on_the_path_of_it
     assert run.setpoints > 1000, f"only {run.setpoints} setpoints in 4 s; dujd stderr:\n{daemon.stderr()}"
     statuses = {c.status for c in run.checks}
     assert SetpointStatus.TRACKING in statuses, statuses
-    # After the start, and 0.5 s after any stop (the client stalled past the stale timeout on a
-    # loaded machine): the generator's catch-up is not judged. (A 100 Hz path is a chain of
-    # chords: the generator rounds their corners, so most setpoints are flagged motion-limited by
-    # micrometres; they are judged all the same.)
-    # The same after this client itself went silent for longer than the delay and the daemon's
-    # extrapolation (15 + 30 ms): the path stood still meanwhile.
-    stalls = [t for t, gap in run.command_gaps if gap > (CIRCLE_DELAY_MS + 30) * 1e-3]
-    settled, judged_from = [], 1.0
-    for c in run.checks:
-        while stalls and stalls[0] <= c.t_s + 0.05:
-            judged_from = max(judged_from, stalls.pop(0) + 0.5)
-        if c.status != SetpointStatus.TRACKING:
-            judged_from = max(judged_from, c.t_s + 0.5)
-        elif c.t_s >= judged_from and not c.flags & JointSetpoint.FLAG_POSITION_LIMITED:
-            settled.append(c)
+    # After the start, and 0.5 s after any stop or silence of this client (run.settled).
+    settled = run.settled(1.0, stall_s=(CIRCLE_DELAY_MS + 30) * 1e-3)
     assert len(settled) > 500, f"{len(settled)} tracking setpoints judged of {len(run.checks)}"
     worst = max(settled, key=lambda c: c.fk_error_m)
     print(f"circle: {len(settled)} judged setpoints, worst {worst.fk_error_m:.2e} m; client gaps {run.command_gaps}")
