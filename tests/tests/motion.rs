@@ -85,8 +85,9 @@ fn every_shipped_trajectory_is_streamed_within_the_limits_and_tracked_after_the_
             // ≤ 1e-4 m in daemon/tests/command_jitter.rs under simulated jitter and stalls). A
             // host stall longer than the 30 ms extrapolation stops the path and costs a catch-up
             // (1.1 mm seen once with two test suites on this two-vCPU machine, the daemon
-            // skipping 447 periods): this bound tolerates that on a shared CI machine and still
-            // catches a return to newest-command following (0.6-2.6 mm every run, 1 cm bound).
+            // skipping 447 periods). This bound only catches a gross regression on a shared CI
+            // machine; the 1e-4 m claim is asserted by daemon/tests/command_jitter.rs, where
+            // the jitter is simulated and the result does not depend on the host's load.
             assert!(after.is_some_and(|e| e < 5e-3), "{what}: tracking error {after:?} m: {r:#}");
         }
     }
