@@ -42,15 +42,12 @@ fn command(seq: u64, stamp_ns: u64, pose: &Pose) -> PoseCommand {
         ..PoseCommand::default()
     }
 }
-/// The allocation counters are process-wide: the two tests must not run at the same time.
-static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-#[test]
-fn loop_tick_allocates_nothing_after_warm_up() {
-    let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
-    let env = TestEnv::new("loopalloc");
-    let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../config/articulated-fts.toml"));
-    let config = Config::load(path).unwrap();
+/// The daemon on `config` (loaded from `path`), with its logger thread writing to nothing.
+fn start_daemon(
+    config: &Config,
+    path: &Path,
+    env: &TestEnv,
+) -> (Daemon, Arc<dujd::log::SharedStats>, std::thread::JoinHandle<dujd::log::RunTotals>) {
     let info = StartInfo {
         manipulator: config.name.clone(),
         config: path.display().to_string(),
@@ -64,7 +61,19 @@ fn loop_tick_allocates_nothing_after_warm_up() {
     let (sender, logger) = dujd::log::start(info, std::io::sink(), 65_536).unwrap();
     let shared = Arc::clone(&sender.shared);
     shared.started.store(true, Ordering::Release);
-    let mut daemon = Daemon::new(&config, &env.config("loop_daemon"), sender).unwrap();
+    (Daemon::new(config, &env.config("loop_daemon"), sender).unwrap(), shared, logger)
+}
+
+/// The allocation counters are process-wide: the two tests must not run at the same time.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+#[test]
+fn loop_tick_allocates_nothing_after_warm_up() {
+    let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
+    let env = TestEnv::new("loopalloc");
+    let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../config/articulated-fts.toml"));
+    let config = Config::load(path).unwrap();
+    let (mut daemon, shared, logger) = start_daemon(&config, path, &env);
 
     // A controller on its own thread: a slow circle around a reachable pose, jumping to a far
     // one and back every 400 commands (the tracked branch fails there: full solves).
@@ -240,20 +249,7 @@ fn loop_tick_with_the_remote_copies_allocates_nothing_after_warm_up() {
     let mut config = Config::load(path).unwrap();
     config.remote = dujd_config::RemoteConfig { enabled: true, accept_commands: true, setpoint_every: 1 };
     config.control_loop.start_from = dujd_config::StartFrom::State;
-    let info = StartInfo {
-        manipulator: config.name.clone(),
-        config: path.display().to_string(),
-        rate_hz: 1000.0,
-        period_ns: 1_000_000,
-        deadline_ns: 1_000_000,
-        cpu: -1,
-        priority: 0,
-        summary_interval_ns: 1_000_000_000,
-    };
-    let (sender, logger) = dujd::log::start(info, std::io::sink(), 65_536).unwrap();
-    let shared = Arc::clone(&sender.shared);
-    shared.started.store(true, Ordering::Release);
-    let mut daemon = Daemon::new(&config, &env.config("loop_daemon"), sender).unwrap();
+    let (mut daemon, shared, logger) = start_daemon(&config, path, &env);
 
     let center = config.manipulator.forward(&Joints::new(0.4, 1.6, -1.5, 2.0, 0.3, 0.6));
     let command = move |seq: u64| {

@@ -55,10 +55,10 @@ pub struct Qos {
 }
 
 impl Qos {
-    /// `pose_command`: one controller; the daemon plus a few monitors subscribe. The daemon
-    /// drains the buffer every tick and keeps the newest, so a small buffer suffices (overflow
-    /// drops the oldest); history 1 gives a daemon that starts late the last command.
-    pub const COMMAND: Qos = Qos {
+    /// What the local services share, and `pose_command`'s and `joint_state`'s QoS as it is: one
+    /// publisher, four subscribers, 20 nodes, history 1, a buffer of 4, two borrowed samples,
+    /// safe overflow. The others differ from it only where their docs say.
+    const LOCAL: Qos = Qos {
         max_publishers: 1,
         max_subscribers: 4,
         max_nodes: 20,
@@ -67,46 +67,27 @@ impl Qos {
         subscriber_max_borrowed_samples: 2,
         enable_safe_overflow: true,
     };
+
+    /// `pose_command`: one controller; the daemon plus a few monitors subscribe. The daemon
+    /// drains the buffer every tick and keeps the newest, so a small buffer suffices (overflow
+    /// drops the oldest); history 1 gives a daemon that starts late the last command.
+    pub const COMMAND: Qos = Qos::LOCAL;
 
     /// `joint_setpoint`: the daemon publishes every tick; up to 8 subscribers, each able to
     /// fall 256 ticks behind (256 ms at 1 kHz, 25.6 ms at 10 kHz) before losing setpoints. The
     /// depth covers the longest stalls a shared host gives a process that wants every seq (a
     /// two-vCPU VM here stalls even SCHED_FIFO threads for 10-21 ms); it costs the daemon's
     /// publisher 8 x 258 samples of shared memory, about 0.5 MB.
-    pub const SETPOINT: Qos = Qos {
-        max_publishers: 1,
-        max_subscribers: 8,
-        max_nodes: 20,
-        history_size: 1,
-        subscriber_max_buffer_size: 256,
-        subscriber_max_borrowed_samples: 2,
-        enable_safe_overflow: true,
-    };
+    pub const SETPOINT: Qos = Qos { max_subscribers: 8, subscriber_max_buffer_size: 256, ..Qos::LOCAL };
 
     /// `loop_status`: about 10 Hz; readers want the latest.
-    pub const STATUS: Qos = Qos {
-        max_publishers: 1,
-        max_subscribers: 8,
-        max_nodes: 20,
-        history_size: 1,
-        subscriber_max_buffer_size: 4,
-        subscriber_max_borrowed_samples: 2,
-        enable_safe_overflow: true,
-    };
+    pub const STATUS: Qos = Qos { max_subscribers: 8, ..Qos::LOCAL };
 
     /// `joint_state`: the one robot driver publishes; the daemon plus a few monitors
     /// subscribe. The daemon drains the buffer every tick and keeps the newest, so a small
     /// buffer suffices (overflow drops the oldest); history 1 gives a daemon that starts late
     /// the last measured state.
-    pub const STATE: Qos = Qos {
-        max_publishers: 1,
-        max_subscribers: 4,
-        max_nodes: 20,
-        history_size: 1,
-        subscriber_max_buffer_size: 4,
-        subscriber_max_borrowed_samples: 2,
-        enable_safe_overflow: true,
-    };
+    pub const STATE: Qos = Qos::LOCAL;
 
     /// Every remote copy (`{prefix}/{manipulator}/remote/{topic}`, [`REMOTE_SERVICES`]): two
     /// publishers, one dujd peer (the daemon on the arm's host; the remote controller on the
@@ -114,15 +95,7 @@ impl Qos {
     /// bridges. The setpoint stream's depth (256) for every topic, so that one set of iceoryx2
     /// defaults ([`remote_defaults_toml`]) gives the tunnel's mirrors exactly this QoS. Apart
     /// from the history and the buffer these are iceoryx2's own defaults.
-    pub const REMOTE: Qos = Qos {
-        max_publishers: 2,
-        max_subscribers: 8,
-        max_nodes: 20,
-        history_size: 1,
-        subscriber_max_buffer_size: 256,
-        subscriber_max_borrowed_samples: 2,
-        enable_safe_overflow: true,
-    };
+    pub const REMOTE: Qos = Qos { max_publishers: 2, ..Qos::SETPOINT };
 }
 
 /// The `[defaults.publish-subscribe]` section of an iceoryx2 config (TOML) that makes the

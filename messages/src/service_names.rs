@@ -86,16 +86,7 @@ impl ServiceNames {
             status: name(Self::STATUS_TOPIC),
             state: name(Self::STATE_TOPIC),
         };
-        for n in [&names.command, &names.setpoint, &names.status, &names.state] {
-            if n.len() > MAX_SERVICE_NAME_LENGTH {
-                return Err(ServiceNameError::TooLong {
-                    name: n.clone(),
-                    len: n.len(),
-                    max: MAX_SERVICE_NAME_LENGTH,
-                });
-            }
-        }
-        Ok(names)
+        names.within_length()
     }
 
     /// The names of the remote copies, the services a tunnel to another host may bridge:
@@ -115,7 +106,12 @@ impl ServiceNames {
             status: insert(&self.status),
             state: insert(&self.state),
         };
-        for n in [&names.command, &names.setpoint, &names.status, &names.state] {
+        names.within_length()
+    }
+
+    /// `self`, if every name is within iceoryx2's length limit.
+    fn within_length(self) -> Result<Self, ServiceNameError> {
+        for n in [&self.command, &self.setpoint, &self.status, &self.state] {
             if n.len() > MAX_SERVICE_NAME_LENGTH {
                 return Err(ServiceNameError::TooLong {
                     name: n.clone(),
@@ -124,7 +120,7 @@ impl ServiceNames {
                 });
             }
         }
-        Ok(names)
+        Ok(self)
     }
 }
 
@@ -147,22 +143,23 @@ fn validate_part(part: &'static str, value: &str) -> Result<(), ServiceNameError
 mod tests {
     use super::*;
 
+    /// The four names are `{base}/{topic}`.
+    fn assert_topics(n: &ServiceNames, base: &str) {
+        let topics = ["pose_command", "joint_setpoint", "loop_status", "joint_state"];
+        for (name, topic) in [&n.command, &n.setpoint, &n.status, &n.state].into_iter().zip(topics) {
+            assert_eq!(*name, format!("{base}/{topic}"));
+        }
+    }
+
     #[test]
     fn names_join_prefix_manipulator_and_topic() {
-        let n = ServiceNames::new("dujd/lab-1", "arm_2.a").unwrap();
-        assert_eq!(n.command, "dujd/lab-1/arm_2.a/pose_command");
-        assert_eq!(n.setpoint, "dujd/lab-1/arm_2.a/joint_setpoint");
-        assert_eq!(n.status, "dujd/lab-1/arm_2.a/loop_status");
-        assert_eq!(n.state, "dujd/lab-1/arm_2.a/joint_state");
+        assert_topics(&ServiceNames::new("dujd/lab-1", "arm_2.a").unwrap(), "dujd/lab-1/arm_2.a");
     }
 
     #[test]
     fn remote_names_insert_the_remote_segment_before_the_topic() {
         let n = ServiceNames::new("dujd/lab-1", "arm_2.a").unwrap().remote().unwrap();
-        assert_eq!(n.command, "dujd/lab-1/arm_2.a/remote/pose_command");
-        assert_eq!(n.setpoint, "dujd/lab-1/arm_2.a/remote/joint_setpoint");
-        assert_eq!(n.status, "dujd/lab-1/arm_2.a/remote/loop_status");
-        assert_eq!(n.state, "dujd/lab-1/arm_2.a/remote/joint_state");
+        assert_topics(&n, "dujd/lab-1/arm_2.a/remote");
     }
 
     #[test]

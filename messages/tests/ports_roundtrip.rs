@@ -321,26 +321,16 @@ fn services_a_controller_creates_carry_every_value_of_the_protocol_qos() {
     };
     let setpoint = open(&env.names.setpoint);
     let c = setpoint.static_config();
-    let got = (
-        c.max_publishers(),
-        c.max_subscribers(),
-        c.max_nodes(),
-        c.history_size(),
-        c.subscriber_max_buffer_size(),
-        c.subscriber_max_borrowed_samples(),
-        c.has_safe_overflow(),
-    );
-    let q = Qos::SETPOINT;
-    let want = (
-        q.max_publishers,
-        q.max_subscribers,
-        q.max_nodes,
-        q.history_size,
-        q.subscriber_max_buffer_size,
-        q.subscriber_max_borrowed_samples,
-        q.enable_safe_overflow,
-    );
-    assert_eq!(got, want);
+    let got = Qos {
+        max_publishers: c.max_publishers(),
+        max_subscribers: c.max_subscribers(),
+        max_nodes: c.max_nodes(),
+        history_size: c.history_size(),
+        subscriber_max_buffer_size: c.subscriber_max_buffer_size(),
+        subscriber_max_borrowed_samples: c.subscriber_max_borrowed_samples(),
+        enable_safe_overflow: c.has_safe_overflow(),
+    };
+    assert_eq!(got, Qos::SETPOINT);
     // And the daemon, starting second, accepts what the controller created.
     let _daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
 }

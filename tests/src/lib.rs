@@ -380,6 +380,12 @@ impl Scenario {
         Proc::spawn("dujd", cmd).finish(timeout)
     }
 
+    /// Asserts that `done` (a client of this scenario, `what`) exited 0, showing its stderr and
+    /// the daemon's output otherwise.
+    pub fn assert_exited_ok(&self, done: &Finished, what: &str) {
+        assert_eq!(done.code(), Some(0), "{what}:\n{}\n--- dujd:\n{}", done.stderr, self.daemon_output());
+    }
+
     /// The daemons' stderr so far, earlier (killed) ones first (for failure messages).
     pub fn daemon_output(&self) -> String {
         let current = self.daemon.as_ref().map_or_else(|| "(no daemon running)".to_owned(), Proc::stderr);

@@ -53,13 +53,7 @@ fn a_client_killed_with_sigkill_and_restarted_is_served_again() {
         }
         break run;
     };
-    assert_eq!(
-        second.code(),
-        Some(0),
-        "restarted client:\n{}\n--- dujd:\n{}",
-        second.stderr,
-        s.daemon_output()
-    );
+    s.assert_exited_ok(&second, "restarted client");
     let r = second.report();
     assert!(num(&r, "setpoints.received") > 0.0, "{r:#}");
     assert!(status_count(&r, "tracking") > 0, "the restarted client's commands are not tracked: {r:#}");

@@ -92,6 +92,14 @@ fn play_remote_controller(tunnel_cmd: &mut ControllerPorts, seq: &mut u64, for_s
 }
 
 /// A remote controller's ports, once the daemon publishes setpoint copies.
+/// A daemon with `[remote]` (plus the `extra` lines) for `seconds`.
+fn remote_daemon(tag: &str, extra: &str, seconds: f64) -> Scenario {
+    let mut s = Scenario::new(tag);
+    s.config = remote_config(&s, extra);
+    s.start_daemon(seconds);
+    s
+}
+
 fn open_remote_controller(s: &Scenario) -> ControllerPorts {
     let deadline = Instant::now() + TIMEOUT;
     let mut ports = loop {
@@ -112,9 +120,7 @@ fn open_remote_controller(s: &Scenario) -> ControllerPorts {
 
 #[test]
 fn a_local_controller_is_never_refused_while_a_tunnel_holds_the_remote_copies() {
-    let mut s = Scenario::new("remote");
-    s.config = remote_config(&s, "accept-commands = true\n");
-    s.start_daemon(60.0);
+    let s = remote_daemon("remote", "accept-commands = true\n", 60.0);
 
     // The fake tunnel's command side first; once setpoint copies arrive the daemon holds its
     // slots, and the fake tunnel takes the second publisher slot of the other copies.
@@ -139,13 +145,7 @@ fn a_local_controller_is_never_refused_while_a_tunnel_holds_the_remote_copies() 
     let mut seq = 1_000_000;
     let during = play_remote_controller(&mut tunnel_cmd, &mut seq, 2.0);
     let client = client.finish(TIMEOUT);
-    assert_eq!(
-        client.code(),
-        Some(0),
-        "local controller refused or failed:\n{}\n--- dujd:\n{}",
-        client.stderr,
-        s.daemon_output()
-    );
+    s.assert_exited_ok(&client, "local controller refused or failed");
     let r = client.report();
     assert!(status_count(&r, "tracking") > 0, "the local controller's commands were not tracked: {r:#}");
     assert!(num(&r, "setpoints.received") > 0.0, "{r:#}");
@@ -170,9 +170,7 @@ fn a_local_controller_is_never_refused_while_a_tunnel_holds_the_remote_copies() 
 
 #[test]
 fn remote_commands_are_ignored_unless_accept_commands_is_set() {
-    let mut s = Scenario::new("remote_off");
-    s.config = remote_config(&s, "");
-    s.start_daemon(30.0);
+    let s = remote_daemon("remote_off", "", 30.0);
     let mut tunnel_cmd = open_remote_controller(&s);
     let mut seq = 1_000_000;
     let seen = play_remote_controller(&mut tunnel_cmd, &mut seq, 3.0);

@@ -92,6 +92,25 @@ impl Domain {
         Domain { dir, prefix }
     }
 
+    /// Starts `dujd run` in this domain on `config` for `duration_s` seconds.
+    fn daemon(&self, config: &Path, service_prefix: &str, duration_s: &str) -> Proc {
+        let mut dujd = Command::new(&binaries().dujd);
+        dujd.arg("run")
+            .arg("--config")
+            .arg(config)
+            .args([
+                "--service-prefix",
+                service_prefix,
+                "--iceoryx-prefix",
+                &self.prefix,
+                "--duration",
+                duration_s,
+            ])
+            .arg("--deadline-log")
+            .arg(self.dir.join("deadline.log"));
+        Proc::spawn("dujd", dujd)
+    }
+
     /// Starts this domain's tunnel: listening on `port` (`listen`) or connecting to it.
     fn tunnel(&self, bin: &Path, port: u16, listen: bool, allow: &str) -> Proc {
         let endpoint = format!("\"tcp/127.0.0.1:{port}\"");
@@ -167,14 +186,7 @@ fn telemetry_and_poses_cross_two_domains_and_the_local_controller_keeps_its_slot
     let config = remote_config(&a.dir);
     let allow = format!("{service_prefix}/{DEFAULT_NAME}/remote/*");
 
-    let mut dujd = Command::new(&binaries().dujd);
-    dujd.arg("run")
-        .arg("--config")
-        .arg(&config)
-        .args(["--service-prefix", &service_prefix, "--iceoryx-prefix", &a.prefix, "--duration", "120"])
-        .arg("--deadline-log")
-        .arg(a.dir.join("deadline.log"));
-    let mut daemon = Proc::spawn("dujd", dujd);
+    let mut daemon = a.daemon(&config, &service_prefix, "120");
     daemon.wait_for_stderr("remote copies for a tunnel", TIMEOUT);
     let port = free_port();
     let mut tunnel_a = a.tunnel(&bin, port, true, &allow);
@@ -253,14 +265,7 @@ fn a_tunnel_without_an_allow_pattern_takes_the_local_command_slot() {
     let a = Domain::new("noallow");
     let service_prefix = format!("tun_na_{}", std::process::id());
     let config = config_path(DEFAULT_CONFIG);
-    let mut dujd = Command::new(&binaries().dujd);
-    dujd.arg("run")
-        .arg("--config")
-        .arg(&config)
-        .args(["--service-prefix", &service_prefix, "--iceoryx-prefix", &a.prefix, "--duration", "60"])
-        .arg("--deadline-log")
-        .arg(a.dir.join("deadline.log"));
-    let mut daemon = Proc::spawn("dujd", dujd);
+    let mut daemon = a.daemon(&config, &service_prefix, "60");
     daemon.wait_for_stderr("dujd articulated-fts on", TIMEOUT);
     let mut tunnel = a.tunnel(&bin, free_port(), true, "*");
     tunnel.wait_for_stderr("Failed to bridge", TIMEOUT);
