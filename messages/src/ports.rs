@@ -712,6 +712,21 @@ fn remove_dead_nodes(config: &Config) -> DeadNodes {
         let e: NodeListFailure = e;
         tracing::warn!(error = ?e, "could not list iceoryx2 nodes to remove dead ones");
     }
+    if failed > 0 {
+        // Another process starting at the same time (a controller reconnecting after the crash)
+        // runs the same clean-up and may have removed a node between our listing and our
+        // removal: count as failed only the dead nodes still there.
+        let mut still_dead = 0u64;
+        let _ = Node::<Svc>::list(config, |state| {
+            if let NodeState::Dead(_) = state {
+                still_dead += 1;
+            }
+            CallbackProgression::Continue
+        });
+        let gone = failed.saturating_sub(still_dead);
+        removed += gone;
+        failed -= gone;
+    }
     if removed > 0 || failed > 0 {
         tracing::warn!(
             removed,
