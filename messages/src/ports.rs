@@ -69,6 +69,7 @@
 //! stop flag (`dujd_rt::install_stop_flag`) may be installed before or after `open`.
 
 use core::fmt::Debug;
+use core::time::Duration;
 
 use iceoryx2::node::{NodeCreationFailure, NodeListFailure};
 use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
@@ -690,15 +691,20 @@ fn create_node(cfg: &PortConfig) -> Result<(Node<Svc>, DeadNodes), OpenError> {
     Ok((node, dead))
 }
 
+/// How long the start-up clean-up waits for a peer that is removing the same dead node (a
+/// controller reconnecting after the crash runs the same clean-up at the same moment).
+const PEER_CLEANUP_WAIT: Duration = Duration::from_millis(500);
+
 /// Removes the stale resources of nodes whose process died (so a crashed daemon's or
-/// controller's publisher slot is free again). Failures are logged, not fatal: node creation
-/// retries the same clean-up.
+/// controller's publisher slot is free again). A node a peer is removing at the same moment is
+/// waited for (up to [`PEER_CLEANUP_WAIT`]) and counts as removed: its resources are gone either
+/// way. Failures are logged, not fatal: node creation retries the same clean-up.
 fn remove_dead_nodes(config: &Config) -> DeadNodes {
     let mut removed = 0u64;
     let mut failed = 0u64;
     let listed = Node::<Svc>::list(config, |state| {
         if let NodeState::Dead(view) = state {
-            match view.try_remove_stale_resources() {
+            match view.blocking_remove_stale_resources(PEER_CLEANUP_WAIT) {
                 Ok(()) => removed += 1,
                 Err(e) => {
                     failed += 1;
@@ -711,21 +717,6 @@ fn remove_dead_nodes(config: &Config) -> DeadNodes {
     if let Err(e) = listed {
         let e: NodeListFailure = e;
         tracing::warn!(error = ?e, "could not list iceoryx2 nodes to remove dead ones");
-    }
-    if failed > 0 {
-        // Another process starting at the same time (a controller reconnecting after the crash)
-        // runs the same clean-up and may have removed a node between our listing and our
-        // removal: count as failed only the dead nodes still there.
-        let mut still_dead = 0u64;
-        let _ = Node::<Svc>::list(config, |state| {
-            if let NodeState::Dead(_) = state {
-                still_dead += 1;
-            }
-            CallbackProgression::Continue
-        });
-        let gone = failed.saturating_sub(still_dead);
-        removed += gone;
-        failed -= gone;
     }
     if removed > 0 || failed > 0 {
         tracing::warn!(

@@ -344,6 +344,13 @@ impl Scenario {
         self.daemon = Some(Proc::spawn("dujd", cmd));
     }
 
+    /// Waits until the running daemon has opened its ports (its start line, logged after the
+    /// dead-node clean-up): a peer started afterwards finds the clean-up done.
+    pub fn wait_for_daemon(&mut self, timeout: Duration) {
+        let daemon = self.daemon.as_mut().expect("no daemon started in this scenario");
+        daemon.wait_for_stderr(&format!("dujd {DEFAULT_NAME} on"), timeout);
+    }
+
     /// The pid of the running daemon; panics if none was started.
     pub fn daemon_pid(&self) -> u32 {
         self.daemon.as_ref().map(Proc::pid).expect("no daemon started in this scenario")

@@ -29,6 +29,9 @@ fn the_review_of_a_run_with_faults_lists_restarts_rejected_unreachable_stale_and
     s.kill_daemon();
 
     s.start_daemon(90.0);
+    // The restarted daemon's clean-up runs alone (a client starting with it could remove the dead
+    // nodes first: correct, but then the restart record has nothing to show).
+    s.wait_for_daemon(TIMEOUT);
     // Out to the near-singular end in 3 s, 1 s there, back; bad commands early, a pause (longer
     // than the 100 ms stale timeout) on the way back.
     let client = s.run_client(
@@ -62,7 +65,7 @@ fn the_review_of_a_run_with_faults_lists_restarts_rejected_unreachable_stale_and
 
     let restart = records(&r, "restarts");
     assert!(!restart.is_empty(), "no restart record: {:#}\n{}", r["events"], context());
-    assert!(restart[0]["record"]["dead_nodes_removed"].as_u64() >= Some(1), "{restart:#?}");
+    assert!(restart[0]["record"]["dead_nodes_removed"].as_u64() >= Some(1), "{restart:#?}\n{}", context());
 
     let rejected = records(&r, "rejected");
     assert!(!rejected.is_empty(), "no rejected record: {:#}\n{}", r["events"], context());
