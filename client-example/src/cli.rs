@@ -156,8 +156,13 @@ pub enum PatternCmd {
     /// With --remote, across a tunnel.
     Monitor {
         /// A manipulator name to watch (repeatable; default: the config's `name`).
-        #[arg(long = "arm", value_name = "NAME")]
+        #[arg(long = "arm", value_name = "NAME", conflicts_with = "discover")]
         arms: Vec<String>,
+        /// Watch every arm whose status service is under the service prefix (with --remote: whose
+        /// remote copies a tunnel brings), found by listing the iceoryx2 services once a second:
+        /// arms that appear later join. Exit 1 if none was found within --duration.
+        #[arg(long)]
+        discover: bool,
     },
 }
 

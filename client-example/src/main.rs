@@ -147,9 +147,23 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         eprintln!("duj-client: warning: {e}; Ctrl-C will end the run without a report");
         &NEVER
     });
-    if let PatternCmd::Monitor { arms } = &cli.pattern {
-        let arms = if arms.is_empty() { vec![config.name.clone()] } else { arms.clone() };
+    if let PatternCmd::Monitor { arms, discover } = &cli.pattern {
+        let arms = if *discover {
+            monitor::Arms::Discover
+        } else if arms.is_empty() {
+            monitor::Arms::Named(vec![config.name.clone()])
+        } else {
+            monitor::Arms::Named(arms.clone())
+        };
         let stats = monitor::run(&io, prefix, &arms, cli.duration, !cli.quiet, stop)?;
+        if stats.is_empty() {
+            eprintln!(
+                "duj-client: no arm found under {prefix:?}{} within {} s",
+                if cli.remote { " (remote copies)" } else { "" },
+                cli.duration
+            );
+            return Ok(1);
+        }
         if cli.json {
             println!("{}", serde_json::json!({ "arms": stats }));
         } else {

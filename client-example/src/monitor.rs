@@ -1,6 +1,7 @@
 //! `duj-client monitor`: a supervisor's view of one or more arms, publishing nothing.
 //!
-//! For each arm (`--arm NAME`, repeatable) it opens [`MonitorPorts`] (setpoint and status
+//! For each arm (`--arm NAME`, repeatable, or with `--discover` every arm whose status service
+//! it finds under the prefix, [`list_arms`], rescanned once a second) it opens [`MonitorPorts`] (setpoint and status
 //! subscribers only, so it never takes a controller's or a drive's slot) on the local services,
 //! or with `--remote` on the remote copies a tunnel brings from the arm's host. Once a second
 //! it prints one line per arm: setpoints received in that second, setpoints lost (sequence
@@ -13,7 +14,7 @@ use std::time::Duration;
 
 use anyhow::Context as _;
 use messages::clock::monotonic_now_ns;
-use messages::ports::{MonitorPorts, PortConfig};
+use messages::ports::{list_arms, MonitorPorts, PortConfig};
 use messages::{JointSetpoint, LoopStatus, ServiceNames, SetpointStatus};
 use serde::Serialize;
 
@@ -57,40 +58,41 @@ pub struct ArmStats {
     pub lines: u64,
 }
 
-/// Watches `arms` for `duration_s` (or until `stop`); returns each arm's summary.
+/// Which arms to watch.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Arms {
+    /// These names.
+    Named(Vec<String>),
+    /// Every arm [`list_arms`] finds, rescanned once a second.
+    Discover,
+}
+
+/// Watches `arms` for `duration_s` (or until `stop`); returns each arm's summary (empty if
+/// discovery found none).
 pub fn run(
     io: &PortConfig,
     prefix: &str,
-    arms: &[String],
+    arms: &Arms,
     duration_s: f64,
     live: bool,
     stop: &AtomicBool,
 ) -> anyhow::Result<Vec<ArmStats>> {
-    let mut watched = Vec::with_capacity(arms.len());
-    for name in arms {
-        let names = ServiceNames::new(prefix, name)
-            .with_context(|| format!("building service names from prefix {prefix:?} and arm {name:?}"))?;
-        let cfg = PortConfig { service_names: names, node_name: format!("duj-monitor-{name}"), ..io.clone() };
-        let ports =
-            MonitorPorts::open(&cfg).with_context(|| format!("opening the services of arm {name:?}"))?;
-        if live {
-            eprintln!("duj-client: monitoring {} ({})", name, ports.names().setpoint);
+    let mut watched = Vec::new();
+    let watch = |names: &[String], watched: &mut Vec<Arm>| -> anyhow::Result<()> {
+        for name in names {
+            if !watched.iter().any(|a: &Arm| &a.name == name) {
+                watched.push(Arm::open(io, prefix, name, live)?);
+            }
         }
-        let stats = ArmStats {
-            name: name.clone(),
-            setpoint_service: ports.names().setpoint.clone(),
-            ..ArmStats::default()
-        };
-        watched.push(Arm {
-            name: name.clone(),
-            ports,
-            stats,
-            window_setpoints: 0,
-            window_misses: None,
-            last_seq: None,
-            last_setpoint: None,
-            last_status: None,
-        });
+        Ok(())
+    };
+    let discover = || -> anyhow::Result<Vec<String>> {
+        list_arms(io.iceoryx_prefix.as_deref(), prefix, io.remote)
+            .with_context(|| format!("listing the arms under {prefix:?}"))
+    };
+    match arms {
+        Arms::Named(names) => watch(names, &mut watched)?,
+        Arms::Discover => watch(&discover()?, &mut watched)?,
     }
     let start = monotonic_now_ns();
     let end = start + (duration_s * 1e9) as u64;
@@ -111,6 +113,9 @@ pub fn run(
                     eprintln!("{line}");
                 }
             }
+            if *arms == Arms::Discover {
+                watch(&discover()?, &mut watched)?;
+            }
         }
         std::thread::sleep(Duration::from_millis(2));
     }
@@ -118,6 +123,32 @@ pub fn run(
 }
 
 impl Arm {
+    fn open(io: &PortConfig, prefix: &str, name: &str, live: bool) -> anyhow::Result<Self> {
+        let names = ServiceNames::new(prefix, name)
+            .with_context(|| format!("building service names from prefix {prefix:?} and arm {name:?}"))?;
+        let cfg = PortConfig { service_names: names, node_name: format!("duj-monitor-{name}"), ..io.clone() };
+        let ports =
+            MonitorPorts::open(&cfg).with_context(|| format!("opening the services of arm {name:?}"))?;
+        if live {
+            eprintln!("duj-client: monitoring {} ({})", name, ports.names().setpoint);
+        }
+        let stats = ArmStats {
+            name: name.to_owned(),
+            setpoint_service: ports.names().setpoint.clone(),
+            ..ArmStats::default()
+        };
+        Ok(Self {
+            name: name.to_owned(),
+            ports,
+            stats,
+            window_setpoints: 0,
+            window_misses: None,
+            last_seq: None,
+            last_setpoint: None,
+            last_status: None,
+        })
+    }
+
     fn drain(&mut self) {
         let (mut n, mut lost, mut last_seq, mut last) = (0u64, 0u64, self.last_seq, None);
         let _ = self.ports.receive_setpoints(|sp| {

@@ -90,7 +90,7 @@ pub struct Daemon {
     /// Failed per-tick operations, by [`Port`] (command, setpoint, status, state).
     port_errors: [u64; 4],
     /// This tick's commands (preallocated: the command topic's buffer depth, twice).
-    commands: [PoseCommand; 2 * Qos::COMMAND.subscriber_max_buffer_size],
+    commands: [PoseCommand; Qos::COMMAND.subscriber_max_buffer_size],
     /// `[remote]` enabled: the remote copies and the command arbitration.
     remote: Option<Remote>,
     stale_timeout_ns: u64,
@@ -151,6 +151,9 @@ pub fn arbitrate(
     }
 }
 
+// Every buffered command fits the commanded path: none the buffer kept is dropped by the path.
+const _: () = assert!(Qos::COMMAND.subscriber_max_buffer_size <= crate::path::KNOTS);
+
 /// What one tick measured.
 #[derive(Debug, Clone, Copy)]
 pub struct TickReport {
@@ -203,7 +206,7 @@ impl Daemon {
             last_status: SetpointStatus::Waiting,
             events: EventDetector::new(config.control_loop.period_ns),
             port_errors: [0; 4],
-            commands: [PoseCommand::default(); 2 * Qos::COMMAND.subscriber_max_buffer_size],
+            commands: [PoseCommand::default(); Qos::COMMAND.subscriber_max_buffer_size],
             remote,
             stale_timeout_ns: config.control_loop.stale_timeout_ns,
         })

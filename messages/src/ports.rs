@@ -174,6 +174,12 @@ pub enum OpenError {
         /// What the service has.
         found: usize,
     },
+    /// The services of the iceoryx2 domain could not be listed.
+    #[error("listing the iceoryx2 services failed: {source:?}")]
+    ListServices {
+        /// iceoryx2's error.
+        source: iceoryx2::service::ServiceListError,
+    },
     /// Another daemon already publishes setpoints on these names.
     #[error("another dujd is already running on these names: service {service:?} already has its one publisher{}; stop it or use another prefix/manipulator", holder_text(*holder_pid))]
     AlreadyRunning {
@@ -667,13 +673,52 @@ impl MonitorPorts {
     }
 }
 
+/// The manipulator names that have a daemon's status service under `service_prefix` in this
+/// iceoryx2 domain (`iceoryx_prefix`, or the configured one): every `{service_prefix}/NAME/loop_status`,
+/// or with `remote` every `{service_prefix}/NAME/remote/loop_status` (the copies a tunnel brings
+/// from the arms' host), sorted. What a supervisor watches without being told the names; the
+/// same list as `iox2 service list`, filtered. A service outlives its daemon while a peer still
+/// holds it, so a name listed may belong to an arm whose daemon has stopped.
+pub fn list_arms(
+    iceoryx_prefix: Option<&str>,
+    service_prefix: &str,
+    remote: bool,
+) -> Result<Vec<String>, OpenError> {
+    let config = iceoryx_config_with_prefix(iceoryx_prefix)?;
+    let suffix = if remote {
+        format!("/{}/{}", ServiceNames::REMOTE_SEGMENT, ServiceNames::STATUS_TOPIC)
+    } else {
+        format!("/{}", ServiceNames::STATUS_TOPIC)
+    };
+    let head = format!("{service_prefix}/");
+    let mut arms = Vec::new();
+    <Svc as iceoryx2::service::Service>::list(&config, |service| {
+        let name = service.static_details.name().as_str();
+        if let Some(arm) = name.strip_prefix(&head).and_then(|rest| rest.strip_suffix(&suffix)) {
+            // One segment: `a/b/loop_status` under the prefix is not an arm named `a/b`.
+            if !arm.is_empty() && !arm.contains('/') {
+                arms.push(arm.to_owned());
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|source| OpenError::ListServices { source })?;
+    arms.sort();
+    arms.dedup();
+    Ok(arms)
+}
+
 /// The iceoryx2 configuration for `cfg`: the global one (config file lookup), with the prefix
 /// replaced when one is given.
 fn iceoryx_config(cfg: &PortConfig) -> Result<Config, OpenError> {
+    iceoryx_config_with_prefix(cfg.iceoryx_prefix.as_deref())
+}
+
+fn iceoryx_config_with_prefix(iceoryx_prefix: Option<&str>) -> Result<Config, OpenError> {
     let mut config = Config::global_config().clone();
-    if let Some(prefix) = &cfg.iceoryx_prefix {
+    if let Some(prefix) = iceoryx_prefix {
         config.global.prefix = FileName::new(prefix.as_bytes())
-            .map_err(|_| OpenError::InvalidPrefix { prefix: prefix.clone() })?;
+            .map_err(|_| OpenError::InvalidPrefix { prefix: prefix.to_owned() })?;
     }
     Ok(config)
 }

@@ -55,7 +55,7 @@ pub struct Qos {
 }
 
 impl Qos {
-    /// What the local services share, and `pose_command`'s and `joint_state`'s QoS as it is: one
+    /// What the local services share, and `joint_state`'s QoS as it is: one
     /// publisher, four subscribers, 20 nodes, history 1, a buffer of 4, two borrowed samples,
     /// safe overflow. The others differ from it only where their docs say.
     const LOCAL: Qos = Qos {
@@ -68,10 +68,13 @@ impl Qos {
         enable_safe_overflow: true,
     };
 
-    /// `pose_command`: one controller; the daemon plus a few monitors subscribe. The daemon
-    /// drains the buffer every tick and keeps the newest, so a small buffer suffices (overflow
-    /// drops the oldest); history 1 gives a daemon that starts late the last command.
-    pub const COMMAND: Qos = Qos::LOCAL;
+    /// `pose_command`: one controller; the daemon plus a few monitors subscribe. Every command
+    /// is a knot of the commanded path the daemon follows (README "The commanded path"), so
+    /// the buffer holds 32 (32 ms of 1 kHz commands, the daemon's path length): a daemon
+    /// stalled by its host for less than that loses none, and its path stays the controller's
+    /// (a lost command would turn two segments into one chord). Overflow drops the oldest;
+    /// history 1 gives a daemon that starts late the last command.
+    pub const COMMAND: Qos = Qos { subscriber_max_buffer_size: 32, ..Qos::LOCAL };
 
     /// `joint_setpoint`: the daemon publishes every tick; up to 8 subscribers, each able to
     /// fall 256 ticks behind (256 ms at 1 kHz, 25.6 ms at 10 kHz) before losing setpoints. The

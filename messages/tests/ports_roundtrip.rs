@@ -366,7 +366,7 @@ fn a_service_admitting_two_publishers_is_refused_because_exclusivity_rests_on_on
         .max_publishers(2)
         .max_subscribers(8)
         .history_size(1)
-        .subscriber_max_buffer_size(16)
+        .subscriber_max_buffer_size(Qos::COMMAND.subscriber_max_buffer_size)
         .enable_safe_overflow(true)
         .create()
         .unwrap();
@@ -469,4 +469,35 @@ fn a_crashed_daemon_frees_its_slot_for_the_next_one() {
     let mut client = ControllerPorts::open(&env.config("ctl")).unwrap();
     client.publish_command(&command(5)).unwrap();
     assert_eq!(daemon.latest_command().unwrap(), Some(command(5)));
+}
+
+#[test]
+fn list_arms_finds_every_daemon_under_the_prefix_local_or_remote() {
+    use messages::ports::{list_arms, MonitorPorts};
+    use messages::ServiceNames;
+    let env = TestEnv::new("arms");
+    let prefix = Some(env.iox_prefix.as_str());
+    assert_eq!(list_arms(prefix, &env.service_prefix, false).unwrap(), Vec::<String>::new());
+    let open = |arm: &str, remote: bool| {
+        let mut cfg = env.config(&format!("mon_{arm}"));
+        cfg.service_names = ServiceNames::new(&env.service_prefix, arm).unwrap();
+        cfg.remote = remote;
+        MonitorPorts::open(&cfg).unwrap()
+    };
+    let _ports = [open("left", false), open("right", false), open("far", true)];
+    // A status service one level deeper is not an arm, nor one under another prefix.
+    let deeper = ServiceNames::new(&format!("{}/left", env.service_prefix), "x").unwrap();
+    let mut cfg = env.config("mon_deeper");
+    cfg.service_names = deeper;
+    let _deeper = MonitorPorts::open(&cfg).unwrap();
+    let mut other = env.config("mon_other");
+    other.service_names = ServiceNames::new("elsewhere", "stranger").unwrap();
+    let _other = MonitorPorts::open(&other).unwrap();
+
+    assert_eq!(list_arms(prefix, &env.service_prefix, false).unwrap(), ["left", "right"]);
+    assert_eq!(list_arms(prefix, &env.service_prefix, true).unwrap(), ["far"]);
+    assert!(matches!(
+        list_arms(Some("not/a/file name"), &env.service_prefix, false),
+        Err(OpenError::InvalidPrefix { .. })
+    ));
 }

@@ -107,7 +107,10 @@ impl Domain {
                 duration_s,
             ])
             .arg("--deadline-log")
-            .arg(self.dir.join("deadline.log"));
+            .arg(self.dir.join(format!(
+                "{}.deadline.log",
+                config.file_stem().and_then(|s| s.to_str()).unwrap_or("dujd")
+            )));
         Proc::spawn("dujd", dujd)
     }
 
@@ -152,11 +155,26 @@ fn free_port() -> u16 {
 
 /// A daemon config with `[remote]` enabled and remote commands accepted.
 fn remote_config(dir: &Path) -> PathBuf {
-    let base = std::fs::read_to_string(config_path(DEFAULT_CONFIG)).expect("reading the shipped config");
-    let path = dir.join("remote.toml");
+    remote_config_of(dir, DEFAULT_CONFIG)
+}
+
+/// The shipped config `file` with `[remote]` enabled and remote commands accepted, in `dir`.
+fn remote_config_of(dir: &Path, file: &str) -> PathBuf {
+    let base = std::fs::read_to_string(config_path(file)).expect("reading the shipped config");
+    let path = dir.join(format!("remote-{file}"));
     std::fs::write(&path, format!("{base}\n[remote]\nenabled = true\naccept-commands = true\n"))
         .expect("writing the config");
     path
+}
+
+/// The Python of the client's virtual environment (`DUJD_PYTHON`, else `<repo>/.venv`, which
+/// `scripts/test` sets up before the Rust tests), if it has the iceoryx2 bindings.
+fn python_with_iceoryx2() -> Option<PathBuf> {
+    let python = std::env::var_os("DUJD_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| workspace_root().join(".venv/bin/python"));
+    let ok = Command::new(&python).args(["-c", "import iceoryx2"]).output().is_ok_and(|o| o.status.success());
+    ok.then_some(python)
 }
 
 fn client(config: &Path, service_prefix: &str, iceoryx_prefix: &str, args: &[&str]) -> Command {
@@ -284,4 +302,90 @@ fn a_tunnel_without_an_allow_pattern_takes_the_local_command_slot() {
     assert!(tunnel.stderr().contains("joint_setpoint"), "{}", tunnel.stderr());
     tunnel.kill();
     daemon.terminate(Duration::from_secs(5));
+}
+
+/// A cell: two arms on host A (two daemons, one tunnel with one allow pattern for both), a
+/// supervisor on host B that finds both by listing the services the tunnel brings
+/// (`monitor --discover`) and summarises each, and the Python client in B tracking a circle on
+/// the remote copies, unchanged but for `--remote`.
+#[test]
+fn a_supervisor_in_b_finds_two_arms_and_a_python_controller_tracks_through_the_tunnel() {
+    let Some(bin) = tunnel_binary() else { return };
+    let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
+    let (a, b) = (Domain::new("cell_a"), Domain::new("cell_b"));
+    let service_prefix = format!("tun_cell_{}", std::process::id());
+    let arms = [DEFAULT_CONFIG, "cartesian.toml"].map(|file| remote_config_of(&a.dir, file));
+    let allow = format!("{service_prefix}/*/remote/*");
+    let mut daemons: Vec<Proc> = arms.iter().map(|c| a.daemon(c, &service_prefix, "120")).collect();
+    for d in &mut daemons {
+        d.wait_for_stderr("remote copies for a tunnel", TIMEOUT);
+    }
+    let port = free_port();
+    let mut tunnel_a = a.tunnel(&bin, port, true, &allow);
+    let mut tunnel_b = b.tunnel(&bin, port, false, &allow);
+
+    let monitor = Proc::spawn(
+        "duj-client",
+        client(
+            &arms[0],
+            &service_prefix,
+            &b.prefix,
+            &["--remote", "monitor", "--discover", "--duration", "12", "--json"],
+        ),
+    );
+    let python = python_with_iceoryx2();
+    let tracked = python.as_ref().map(|python| {
+        let mut cmd = Command::new(python);
+        cmd.arg(workspace_root().join("client-example/python/track_circle.py"))
+            .arg("--config")
+            .arg(&arms[0])
+            .arg("--dujd")
+            .arg(&binaries().dujd)
+            .args(["--service-prefix", &service_prefix, "--iceoryx-prefix", &b.prefix, "--remote"])
+            // Its FK check judges setpoints against the commanded path at their own time, so
+            // through the tunnel it measures the tunnel's latency times the speed (0.08 m/s:
+            // 11-50 ms here give 1-4 mm). 2 cm tells tracking from not following (an arm left
+            // at the start is up to 10 cm off the circle), not the latency.
+            .args(["--duration", "8", "--settle", "3", "--tolerance", "0.02"]);
+        Proc::spawn("track_circle.py", cmd).finish(TIMEOUT)
+    });
+    let monitor = monitor.finish(TIMEOUT);
+    let tunnels = format!("--- tunnel A:\n{}\n--- tunnel B:\n{}", tunnel_a.stderr(), tunnel_b.stderr());
+    assert_eq!(monitor.code(), Some(0), "supervisor in B:\n{}\n{tunnels}", monitor.stderr);
+    let m = monitor.report();
+    let names: Vec<&str> =
+        m["arms"].as_array().map_or(vec![], |a| a.iter().filter_map(|x| x["name"].as_str()).collect());
+    assert_eq!(names, [DEFAULT_NAME, "cartesian"], "{m:#}\n{}", monitor.stderr);
+    for arm in m["arms"].as_array().into_iter().flatten() {
+        assert!(num(arm, "setpoints") > 0.0 && num(arm, "statuses") > 0.0, "an arm seen but silent: {m:#}");
+        assert!(
+            monitor.stderr.contains(&format!("arm {}: ", arm["name"].as_str().unwrap_or("?"))),
+            "{}",
+            monitor.stderr
+        );
+    }
+    eprintln!("supervisor in B: {}", m["arms"]);
+    match tracked {
+        Some(done) => {
+            eprintln!("track_circle.py in B:\n{}", done.stdout);
+            assert_eq!(
+                done.code(),
+                Some(0),
+                "the Python controller in B:\n{}\n{}\n--- dujd:\n{}\n{tunnels}",
+                done.stdout,
+                done.stderr,
+                daemons[0].stderr()
+            );
+            assert!(done.stdout.contains("ok: every settled setpoint within"), "{}", done.stdout);
+        }
+        None => eprintln!(
+            "SKIPPED the Python part: no Python with iceoryx2 (DUJD_PYTHON, or <repo>/.venv from \
+             client-example/python/setup-venv.sh)"
+        ),
+    }
+    tunnel_b.kill();
+    tunnel_a.kill();
+    for d in &mut daemons {
+        d.terminate(Duration::from_secs(5));
+    }
 }
