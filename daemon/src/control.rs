@@ -73,7 +73,8 @@ use crate::path::{CommandPath, Joined};
 const TRACK_DISTANCE: f64 = 0.25;
 
 /// Newton steps that take the IK target from within eps to f64 precision (two suffice from a
-/// converged POI solution; the third is a margin, skipped once the error stops shrinking).
+/// converged POI solution; the third is a margin, skipped once the error is below
+/// `kinematics::REFINED` or stops shrinking).
 const REFINE_STEPS: u32 = 3;
 
 fn joint_distance(a: &Joints, b: &Joints) -> f64 {
@@ -632,14 +633,16 @@ impl Controller {
         let m = *self.solver.manipulator();
         // To f64 precision: the generator follows the target's own derivatives, and a solution
         // anywhere within eps scatters by far more than a drive's jerk allows.
-        let mut desired = self.solver.newton_refine(&target.pose, &best.joints, REFINE_STEPS);
+        let refined = self.solver.newton_refine(&target.pose, &best.joints, REFINE_STEPS);
+        let mut desired = refined.joints;
         for i in 0..6 {
             if !m.is_prismatic(i) {
                 desired[i] = kinematics::unwrap_near(desired[i], previous[i]);
             }
         }
         let mut status = SetpointStatus::Tracking;
-        if jacobian_det(&m, &desired).abs() < self.damping.det_threshold {
+        // det J at the refined joints (unwrapping by whole turns leaves J as it is).
+        if refined.det_j.abs() < self.damping.det_threshold {
             let step = damped_step(&m, &previous, &target.pose, &self.damping);
             desired = previous + step.delta;
             status = SetpointStatus::Damped;

@@ -26,6 +26,8 @@ mod poi;
 mod roots;
 mod scan;
 
+pub use scan::{Refined, REFINED};
+
 use crate::arm::ArmKind;
 use crate::error::{KinematicsError, Result};
 use crate::manipulator::Manipulator;

@@ -611,17 +611,23 @@ impl Solver {
 
     /// Newton's method on all six joints with the Eq. 23 Jacobian, from a converged solution
     /// `joints` of `target`, for at most `steps` steps: a solution that checked within eps (up
-    /// to 1e-5 m) comes out at the precision of f64 (about 1e-15 m). A controller that follows
-    /// a moving pose tick by tick needs this: the solution's own scatter within eps, differenced
-    /// three times at 1 kHz, is a jerk far beyond any drive's limit. Stops early once the step
-    /// no longer shrinks the error; returns `joints` unchanged if the Jacobian is singular or a
-    /// step makes the pose error worse. No allocation.
-    pub fn newton_refine(&self, target: &Pose, joints: &Joints, steps: u32) -> Joints {
+    /// to 1e-5 m) comes out at the precision of f64 (pose error below [`REFINED`], about 1e-15 m
+    /// in practice: two steps from eps). A controller that follows a moving pose tick by tick
+    /// needs this: the solution's own scatter within eps, differenced three times at 1 kHz, is a
+    /// jerk far beyond any drive's limit. Stops once the error is below [`REFINED`] or a step no
+    /// longer shrinks it; returns `joints` unchanged if the Jacobian is singular or a step makes
+    /// the pose error worse. Also returns det J at the joints returned, from the Jacobian the
+    /// last step evaluated (what [`jacobian_det`](crate::jacobian_det) gives there), so a
+    /// caller that needs both pays for one Jacobian fewer. No allocation.
+    pub fn newton_refine(&self, target: &Pose, joints: &Joints, steps: u32) -> Refined {
         let m = &self.manipulator;
         let mut q = *joints;
         let (mut j, reached) = jacobian_and_pose(m, &q);
         let mut error = pose_error(&reached, target);
         for _ in 0..steps {
+            if error.norm() < REFINED {
+                break;
+            }
             let Some(dq) = j.lu().solve(&error) else {
                 break;
             };
@@ -634,7 +640,7 @@ impl Solver {
             }
             (q, j, error) = (candidate, cj, cerror);
         }
-        q
+        Refined { joints: q, det_j: j.determinant() }
     }
 
     /// The offset signs the admitted wrist rows use (+1 for rows 1 and 4, −1 for rows 2 and 3).
@@ -649,6 +655,20 @@ impl Solver {
         }
         (signs, n)
     }
+}
+
+/// The pose error (metres and radians, [`pose_error`]) below which [`Solver::newton_refine`]
+/// stops: a few ulps of f64 at the scale of a manipulator (1 m). Scatter of this size,
+/// differenced three times at 10 kHz, is below 0.1 rad/s³, far inside any jerk limit.
+pub const REFINED: f64 = 1e-14;
+
+/// What [`Solver::newton_refine`] returns.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Refined {
+    /// The refined joints.
+    pub joints: Joints,
+    /// det J (Eq. 23) at `joints`.
+    pub det_j: f64,
 }
 
 /// A root of `g`: `c = c5 c6`, the offset sign and the arm branch.
@@ -816,6 +836,40 @@ mod tests {
         let f = |x: f64| (x - 0.3) * (x + 2.0) * (x - 5.0);
         let root = illinois(0.0, f(0.0), 1.0, f(1.0), f);
         assert!((root - 0.3).abs() < 1e-14, "{root}");
+    }
+
+    /// From a solution within eps, the refinement reaches f64 precision in at most three steps,
+    /// stops there, and its det J is the one at the joints it returns.
+    #[test]
+    fn newton_refine_reaches_f64_precision_and_reports_det_j_there() {
+        use crate::{jacobian_det, paper, ArmKind, SolverOptions};
+        let m = paper::manipulator(ArmKind::Articulated);
+        let solver = Solver::new(m, SolverOptions::default()).unwrap();
+        for k in 0..200 {
+            let t = f64::from(k) * 0.37;
+            let q = Joints::new(
+                0.3 + t.sin(),
+                0.6 + 0.3 * (1.3 * t).cos(),
+                -1.2 + 0.4 * (0.7 * t).sin(),
+                0.4 + 0.9 * (0.5 * t).sin(),
+                0.6 * (1.1 * t).cos(),
+                0.6 * (0.9 * t).sin(),
+            );
+            let target = m.forward(&q);
+            // A start within 1e-5 of the solution, as POI at eps leaves it.
+            let start = q + Joints::from_fn(|i, _| 1e-5 * ((i as f64 + t) * 2.1).sin());
+            let refined = solver.newton_refine(&target, &start, 3);
+            let error = pose_error(&m.forward(&refined.joints), &target).norm();
+            assert!(error < 1e-13, "pose {k}: error {error:e}");
+            let det = jacobian_det(&m, &refined.joints);
+            assert!(
+                (refined.det_j - det).abs() <= 1e-12 * det.abs().max(1.0),
+                "pose {k}: {} vs {det}",
+                refined.det_j
+            );
+            // Already refined: nothing moves.
+            assert_eq!(solver.newton_refine(&target, &refined.joints, 3).joints, refined.joints);
+        }
     }
 
     #[test]
