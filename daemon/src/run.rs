@@ -154,6 +154,21 @@ pub fn arbitrate(
 // Every buffered command fits the commanded path: none the buffer kept is dropped by the path.
 const _: () = assert!(Qos::COMMAND.subscriber_max_buffer_size <= crate::path::KNOTS);
 
+/// The peers on the daemon's services ([`Daemon::peers`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Peers {
+    /// Local controllers publishing commands (0 or 1).
+    pub command_publishers: usize,
+    /// Drives publishing joint state (0 or 1).
+    pub state_publishers: usize,
+    /// Subscribers of the local setpoints.
+    pub setpoint_subscribers: usize,
+    /// Publishers on the remote command copy (0 without `[remote]`).
+    pub remote_command_publishers: usize,
+    /// Subscribers of the remote setpoint copy (0 without `[remote]`).
+    pub remote_setpoint_subscribers: usize,
+}
+
 /// What one tick measured.
 #[derive(Debug, Clone, Copy)]
 pub struct TickReport {
@@ -220,6 +235,18 @@ impl Daemon {
     /// The remote copies' names (`None` without `[remote]`).
     pub fn remote_names(&self) -> Option<&ServiceNames> {
         self.remote.as_ref().map(|r| r.ports.names())
+    }
+
+    /// The peers on the daemon's services now (what iceoryx2's dynamic configs say; a peer
+    /// counted here is connected by the next send or receive, or [`Daemon::update_connections`]).
+    pub fn peers(&self) -> Peers {
+        Peers {
+            command_publishers: self.ports.command_publishers(),
+            state_publishers: self.ports.state_publishers(),
+            setpoint_subscribers: self.ports.setpoint_subscribers(),
+            remote_command_publishers: self.remote.as_ref().map_or(0, |r| r.ports.command_publishers()),
+            remote_setpoint_subscribers: self.remote.as_ref().map_or(0, |r| r.ports.setpoint_subscribers()),
+        }
     }
 
     /// Connects every port to peers that appeared (start-up; the tick does it at the status

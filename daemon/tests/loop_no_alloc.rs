@@ -21,7 +21,7 @@ use std::sync::Arc;
 
 use dujd::control::Controller;
 use dujd::log::StartInfo;
-use dujd::run::Daemon;
+use dujd::run::{Daemon, Peers};
 use dujd_config::Config;
 use dujd_rt::{alloc, Clock, MonotonicClock, RtPoolAllocator, Wake};
 use kinematics::{Joints, Pose};
@@ -102,24 +102,34 @@ fn loop_tick_allocates_nothing_after_warm_up() {
 
     RtPoolAllocator::enter_pool_mode();
     let clock = MonotonicClock::new();
-    let mut tick = |k: u64| {
+    let tick = |daemon: &mut Daemon, k: u64| {
         let now = clock.now_ns();
         let wake = Wake { tick: k, scheduled_ns: now, woke_ns: now, wake_lateness_ns: 0, skipped_periods: 0 };
         let report = daemon.tick(&wake, &clock, false);
         std::thread::sleep(std::time::Duration::from_micros(200));
         (report, daemon.controller().counters().full_solves)
     };
-    // Warm-up: connections, the first commands, the pool's steady state.
+    // Warm-up: connections, the first commands, the pool's steady state. Connecting a peer
+    // allocates (iceoryx2 builds the connection's file names), and a loaded machine may start
+    // the client's thread late: warm up until it is there, connect, and tick on a while.
     let mut tracking = 0;
-    let mut solves_before = 0;
-    for k in 0..2000 {
-        solves_before = tick(k).1;
+    let mut k = 0;
+    while k < 2000 || !(daemon.peers().command_publishers == 1 && daemon.peers().setpoint_subscribers >= 1) {
+        assert!(k < 60_000, "the client never appeared: {:?}", daemon.peers());
+        tick(&mut daemon, k);
+        k += 1;
     }
+    daemon.update_connections();
+    for _ in 0..200 {
+        tick(&mut daemon, k);
+        k += 1;
+    }
+    let solves_before = daemon.controller().counters().full_solves;
     let system_before = alloc::system_allocations_in_pool_mode();
     let pool_before = alloc::pool_hits();
     let mut solves_after = solves_before;
-    for k in 2000..12_000 {
-        let (r, solves) = tick(k);
+    for k in k..k + 10_000 {
+        let (r, solves) = tick(&mut daemon, k);
         solves_after = solves;
         if r.setpoint.setpoint_status() == Some(SetpointStatus::Tracking) {
             tracking += 1;
@@ -222,7 +232,13 @@ fn loop_tick_allocates_nothing_after_warm_up() {
     // past its budget), so the bar is a tenth, not a majority.
     assert!(tracking > 1_000, "the controller was tracking: {tracking}");
     assert!(full_solves > 0, "the jumps forced no full solve");
-    assert_eq!(system, 0, "requests from the loop thread reached the system allocator");
+    assert_eq!(
+        system,
+        0,
+        "requests from the loop thread reached the system allocator ({} of them small ones that found the pool empty; sizes of the last: {:?})",
+        alloc::pool_empty_requests(),
+        alloc::recent_system_request_sizes()
+    );
     // One setpoint per tick and a status every 100 ticks: at most one block per send.
     assert!(pooled <= 10_100, "{pooled} pool-served blocks for 10,100 sends");
     assert!(statuses[SetpointStatus::Solving as usize] > 0, "no tick held as solving: {statuses:?}");
@@ -328,18 +344,37 @@ fn loop_tick_with_the_remote_copies_allocates_nothing_after_warm_up() {
         std::thread::sleep(std::time::Duration::from_micros(200));
         report
     };
-    // Warm-up: connections, the first remote commands.
-    for k in 0..2000 {
-        tick(&mut daemon, k);
-    }
+    // Warm-up: connections, the first remote commands. A loaded machine may start the peers'
+    // threads late, and connecting a peer allocates (iceoryx2 builds the connection's file
+    // names): warm up until every peer is there, then connect them all and tick on a while.
+    let until_connected = |daemon: &mut Daemon, mut k: u64, ready: &dyn Fn(&Peers) -> bool| {
+        let start = k;
+        while k < start + 2000 || !ready(&daemon.peers()) {
+            assert!(k < start + 60_000, "the peers never all appeared: {:?}", daemon.peers());
+            tick(daemon, k);
+            k += 1;
+        }
+        daemon.update_connections();
+        for _ in 0..200 {
+            tick(daemon, k);
+            k += 1;
+        }
+        k
+    };
+    let warm = until_connected(&mut daemon, 0, &|p| {
+        p.state_publishers == 1
+            && p.remote_command_publishers == 1
+            && p.setpoint_subscribers >= 1
+            && p.remote_setpoint_subscribers >= 1
+    });
     let system_before = alloc::system_allocations_in_pool_mode();
     let pool_before = alloc::pool_hits();
     // Remote commands alone; then a local controller starts, and once its commands arrive
     // (remote ones dropped) the last 4,000 ticks must follow it only.
     // The ticks that connect the new local controller allocate (iceoryx2 connects a new peer
     // lazily, as with any controller that appears): they are not counted.
-    let mut k = 2000;
-    while k < 6000 {
+    let mut k = warm;
+    while k < warm + 4000 {
         let r = tick(&mut daemon, k);
         if r.setpoint.flags & JointSetpoint::FLAG_REMOTE_COMMAND != 0 {
             flagged_ticks[0] += 1;
@@ -349,11 +384,14 @@ fn loop_tick_with_the_remote_copies_allocates_nothing_after_warm_up() {
     let mut system = alloc::system_allocations_in_pool_mode() - system_before;
     let mut pooled = alloc::pool_hits() - pool_before;
     local_on.store(true, Ordering::Relaxed);
-    while counters_now(&daemon).commands_ignored < 50 && k < 40_000 {
+    let connect_start = k;
+    while counters_now(&daemon).commands_ignored < 50 && k < connect_start + 40_000 {
         tick(&mut daemon, k);
         k += 1;
     }
-    let connect_ticks = k - 6000;
+    // The local controller's setpoint subscriber too (the drive's is the other).
+    k = until_connected(&mut daemon, k, &|p| p.command_publishers == 1 && p.setpoint_subscribers >= 2);
+    let connect_ticks = k - connect_start;
     let system_before = alloc::system_allocations_in_pool_mode();
     let pool_before = alloc::pool_hits();
     let last = k + 4000;
@@ -364,7 +402,7 @@ fn loop_tick_with_the_remote_copies_allocates_nothing_after_warm_up() {
         }
         k += 1;
     }
-    let ticks = k - 2000 - connect_ticks;
+    let ticks = k - warm - connect_ticks;
     system += alloc::system_allocations_in_pool_mode() - system_before;
     pooled += alloc::pool_hits() - pool_before;
     RtPoolAllocator::leave_pool_mode();
@@ -378,7 +416,13 @@ fn loop_tick_with_the_remote_copies_allocates_nothing_after_warm_up() {
     eprintln!(
         "{ticks} ticks with the remote copies ({connect_ticks} more while the local controller connected, not counted): {system} system allocations, {pooled} pool-served blocks, remote-flagged setpoints {flagged_ticks:?} (before / after the local controller took over), {counters:?}, {flagged_seen} flagged copies seen remotely"
     );
-    assert_eq!(system, 0, "requests from the loop thread reached the system allocator");
+    assert_eq!(
+        system,
+        0,
+        "requests from the loop thread reached the system allocator ({} of them small ones that found the pool empty; sizes of the last: {:?})",
+        alloc::pool_empty_requests(),
+        alloc::recent_system_request_sizes()
+    );
     // Two setpoints (local + copy), one state copy per tick, two status messages every 100 ticks.
     let sends = 3 * ticks + 2 * ticks.div_ceil(100);
     assert!(pooled <= sends, "{pooled} pool-served blocks for at most {sends} sends");

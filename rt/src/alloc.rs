@@ -31,6 +31,18 @@ const CAPACITY: usize = 64;
 
 static SYSTEM_IN_POOL_MODE: AtomicU64 = AtomicU64::new(0);
 static POOL_HITS: AtomicU64 = AtomicU64::new(0);
+/// Of [`SYSTEM_IN_POOL_MODE`]: small requests that found the pool empty.
+static POOL_EMPTY: AtomicU64 = AtomicU64::new(0);
+/// The sizes of the last [`RECENT`] requests that reached the system allocator in pool mode
+/// (a ring indexed by [`SYSTEM_IN_POOL_MODE`]), to tell a test which requests they were.
+const RECENT: usize = 16;
+static RECENT_SIZES: [AtomicU64; RECENT] = [const { AtomicU64::new(0) }; RECENT];
+
+/// Counts a request from a thread in pool mode that goes to the system allocator.
+fn count_system(size: usize) {
+    let n = SYSTEM_IN_POOL_MODE.fetch_add(1, Ordering::Relaxed);
+    RECENT_SIZES[n as usize % RECENT].store(size as u64, Ordering::Relaxed);
+}
 
 struct Pool {
     blocks: UnsafeCell<[*mut u8; CAPACITY]>,
@@ -56,6 +68,19 @@ pub fn system_allocations_in_pool_mode() -> u64 {
 /// Requests served from a pool.
 pub fn pool_hits() -> u64 {
     POOL_HITS.load(Ordering::Relaxed)
+}
+
+/// Of [`system_allocations_in_pool_mode`]: small requests that found the pool empty (the others
+/// were larger than [`BLOCK`], over-aligned, or reallocations).
+pub fn pool_empty_requests() -> u64 {
+    POOL_EMPTY.load(Ordering::Relaxed)
+}
+
+/// The sizes, bytes, of the last (up to 16) requests counted by
+/// [`system_allocations_in_pool_mode`], oldest first; for a test's failure message.
+pub fn recent_system_request_sizes() -> Vec<u64> {
+    let n = SYSTEM_IN_POOL_MODE.load(Ordering::Relaxed) as usize;
+    (n.saturating_sub(RECENT)..n).map(|i| RECENT_SIZES[i % RECENT].load(Ordering::Relaxed)).collect()
 }
 
 #[inline]
@@ -127,7 +152,8 @@ unsafe impl GlobalAlloc for RtPoolAllocator {
                     }
                     let n = p.len.get();
                     if n == 0 {
-                        SYSTEM_IN_POOL_MODE.fetch_add(1, Ordering::Relaxed);
+                        POOL_EMPTY.fetch_add(1, Ordering::Relaxed);
+                        count_system(layout.size());
                         return None;
                     }
                     p.len.set(n - 1);
@@ -146,7 +172,7 @@ unsafe impl GlobalAlloc for RtPoolAllocator {
                 return unsafe { libc::malloc(BLOCK).cast() };
             }
         } else if POOL.try_with(|p| p.active.get()).unwrap_or(false) {
-            SYSTEM_IN_POOL_MODE.fetch_add(1, Ordering::Relaxed);
+            count_system(layout.size());
         }
         // SAFETY: the caller's contract (non-zero size).
         unsafe { c_alloc(layout) }
@@ -164,7 +190,7 @@ unsafe impl GlobalAlloc for RtPoolAllocator {
             return p;
         }
         if POOL.try_with(|p| p.active.get()).unwrap_or(false) {
-            SYSTEM_IN_POOL_MODE.fetch_add(1, Ordering::Relaxed);
+            count_system(layout.size());
         }
         // SAFETY: calloc accepts any size; its result is aligned to MALLOC_ALIGN.
         unsafe { libc::calloc(1, layout.size()).cast() }
@@ -197,7 +223,7 @@ unsafe impl GlobalAlloc for RtPoolAllocator {
 
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
         if POOL.try_with(|p| p.active.get()).unwrap_or(false) {
-            SYSTEM_IN_POOL_MODE.fetch_add(1, Ordering::Relaxed);
+            count_system(new_size);
         }
         if layout.align() <= MALLOC_ALIGN {
             // SAFETY: `ptr` is a C heap block (pooled or not) from malloc/calloc; realloc keeps
