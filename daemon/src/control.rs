@@ -669,7 +669,13 @@ impl Controller {
     /// Runs the full solve of `target` as far as the budget allows; whether it is done. A job of
     /// another pose is abandoned (and reported); a job of this pose goes on.
     fn full_solve(&mut self, target: &Target, within_budget: &mut impl FnMut() -> bool) -> bool {
-        let same_pose = self.running.is_some() && *self.job.target() == target.pose;
+        let same_pose = *self.job.target() == target.pose;
+        // The last job solved this very pose: its roots stand. A held pose the followed branch
+        // cannot reach (or no branch can) is answered from them, not solved again every tick.
+        if same_pose && self.running.is_none() && self.job.is_done() {
+            return true;
+        }
+        let same_pose = same_pose && self.running.is_some();
         if !same_pose {
             if let Some(r) = self.running {
                 self.counters.superseded_solves += 1;
@@ -1128,13 +1134,21 @@ mod tests {
                 !own && all.reachable()
             })
             .expect("a pose only another branch reaches");
-        // Behind: the tracked branch cannot reach it; another can, but no flag allows it.
+        // Behind: the tracked branch cannot reach it; another can, but no flag allows it. One
+        // unit a tick: the full solve spreads over ticks, then its roots answer the held pose
+        // (it is not solved again every tick).
+        let solves_before = c.counters().full_solves;
+        let mut budget = no_budget();
         let mut statuses = Vec::new();
-        for k in 0..50 {
+        for k in 0..300 {
             now += MS;
-            statuses.push(tick(&mut c, now, Some(&command(5000 + k, &behind))).status);
+            statuses
+                .push(c.tick(now, now, 1, &[command(5000 + k, &behind)], None, false, &mut budget).status);
         }
-        assert_eq!(statuses.last(), Some(&SetpointStatus::BranchChangeNeeded), "{statuses:?}");
+        let solving = statuses.iter().take_while(|s| **s == SetpointStatus::Solving).count();
+        assert!(solving > 1 && solving < 100, "{statuses:?}");
+        assert!(statuses[solving..].iter().all(|s| *s == SetpointStatus::BranchChangeNeeded), "{statuses:?}");
+        assert_eq!(c.counters().full_solves, solves_before + 1);
         assert!(c.counters().branch_changes_refused >= 1);
         // With the flag, the daemon takes the other branch and goes there.
         let mut allowed = command(6000, &behind);

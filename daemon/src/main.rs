@@ -80,6 +80,31 @@ enum Command {
         #[arg(long)]
         output: Option<PathBuf>,
     },
+    /// Measure how long this machine takes the CPU from a running thread (the reference for
+    /// tick times, as cyclictest is for wake-ups).
+    StallProbe {
+        /// CPU to pin to (default: any).
+        #[arg(long)]
+        cpu: Option<usize>,
+        /// SCHED_FIFO priority (default: the normal policy; needs root).
+        #[arg(long)]
+        priority: Option<i32>,
+        /// Seconds.
+        #[arg(long, default_value_t = 10.0)]
+        duration: f64,
+        /// Duty-cycle period, µs.
+        #[arg(long, default_value_t = 1000)]
+        period_us: u64,
+        /// Reading time per period, µs.
+        #[arg(long, default_value_t = 500)]
+        busy_us: u64,
+        /// An interval between two reads longer than this is a gap, µs.
+        #[arg(long, default_value_t = 5)]
+        threshold_us: u64,
+        /// Print the summary as one JSON object instead of the report.
+        #[arg(long)]
+        json: bool,
+    },
     /// Review deadline logs written by `dujd run`.
     Review(dujd_review::ReviewArgs),
 }
@@ -150,6 +175,30 @@ fn main() -> ExitCode {
         Command::MakeTrajectory { config, kind, duration, step, output } => load(&config)
             .and_then(|c| dujd::tools::make_trajectory::run(&c, kind, duration, step, output.as_deref()))
             .map(|()| ExitCode::SUCCESS),
+        Command::StallProbe { cpu, priority, duration, period_us, busy_us, threshold_us, json } => {
+            let options = dujd::tools::stall_probe::ProbeOptions {
+                cpu,
+                priority,
+                duration_s: duration,
+                period_us,
+                busy_us,
+                threshold_us,
+            };
+            match options.validate() {
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(2);
+                }
+                Ok(()) => dujd::tools::stall_probe::probe(&options).and_then(|s| {
+                    if json {
+                        println!("{}", serde_json::to_string(&s)?);
+                    } else {
+                        print!("{}", dujd::tools::stall_probe::report(&options, &s));
+                    }
+                    Ok(ExitCode::SUCCESS)
+                }),
+            }
+        }
         Command::Review(args) => {
             dujd_review::run(&args).map_err(|e| anyhow::Error::new(e).context("dujd review"))
         }

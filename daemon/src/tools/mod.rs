@@ -3,5 +3,6 @@
 
 pub mod make_trajectory;
 pub mod solve;
+pub mod stall_probe;
 
 pub use dujd_review as review;
