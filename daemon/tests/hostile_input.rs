@@ -219,3 +219,23 @@ fn make_trajectory_refuses_a_row_count_no_machine_holds() {
         assert!(out.stderr.contains("rows"), "{}", out.stderr);
     }
 }
+
+#[test]
+fn stall_probe_refuses_bad_arguments_naming_them_and_runs_on_good_ones() {
+    for (args, word) in [
+        (&["--duration", "nan"][..], "--duration"),
+        (&["--duration=-1"][..], "--duration"),
+        (&["--period-us", "100", "--busy-us", "100"][..], "--busy-us"),
+        (&["--threshold-us", "0"][..], "--threshold-us"),
+        (&["--cpu", "100000", "--duration", "0.01"][..], "--cpu"),
+    ] {
+        let out = dujd(&[&["stall-probe"][..], args].concat(), b"");
+        assert_ne!(out.code, Some(0), "{args:?}: {out:?}");
+        assert!(out.stderr.contains(word), "{args:?}: {}", out.stderr);
+    }
+    let out = dujd(&["stall-probe", "--duration", "0.05", "--json"], b"");
+    assert_eq!(out.code, Some(0), "{out:?}");
+    let v: Value = serde_json::from_str(out.stdout.trim()).expect("one JSON object");
+    assert!(v["reads"].as_u64().is_some_and(|n| n > 0), "{v}");
+    assert!(v["max_us"].as_f64().is_some(), "{v}");
+}

@@ -206,8 +206,12 @@ fn build_runs(records: Vec<Located>) -> Vec<Run> {
 
 fn cause_of(m: &Miss) -> Cause {
     let (w, c, p) = (m.wake_lateness_ns, m.compute_ns, m.publish_ns);
-    if w >= c && w >= p {
+    // What the record does not name: from the wake to the start of compute (the reads).
+    let r = m.finished_ns.saturating_sub(m.woke_ns).saturating_sub(c).saturating_sub(p);
+    if w >= c && w >= p && w >= r {
         Cause::LateWakeUp
+    } else if r > c && r > p {
+        Cause::LongReceive
     } else if m.cpu_ns.is_some_and(|cpu| cpu.saturating_mul(2) < c.saturating_add(p)) {
         Cause::NotRunning
     } else if c >= p {
@@ -473,11 +477,12 @@ pub(crate) fn analyze(
         let cause = cause_of(&m.rec);
         let slot = match cause {
             Cause::LateWakeUp => &mut causes.late_wake_up,
+            Cause::LongReceive => &mut causes.long_receive,
             Cause::LongCompute => &mut causes.long_compute,
             Cause::LongPublish => &mut causes.long_publish,
             Cause::NotRunning => &mut causes.not_running,
         };
-        bump(slot, m.rec.lateness_ns);
+        bump(slot, m.rec.lateness_ns, &m.rec.status);
         if m.rec.skipped_periods > 0 {
             causes.misses_with_skips += 1;
             causes.periods_skipped = causes.periods_skipped.saturating_add(m.rec.skipped_periods);
@@ -550,8 +555,9 @@ fn window_max(h: &Hist, approximate: bool, d: &Dist) -> u64 {
     }
 }
 
-fn bump(slot: &mut CauseCount, lateness: i64) {
+fn bump(slot: &mut CauseCount, lateness: i64, status: &str) {
     slot.misses += 1;
+    *slot.by_status.entry(status.to_string()).or_default() += 1;
     slot.worst_lateness_ns = Some(slot.worst_lateness_ns.map_or(lateness, |w| w.max(lateness)));
 }
 
@@ -619,5 +625,16 @@ mod cause_tests {
         let late =
             Miss { cpu_ns: Some(1_000), ..Miss::new(1, 0, 900_000, 1_000_000, 100_000, 50_000, 5_000, 9) };
         assert_eq!(cause_of(&late), Cause::LateWakeUp);
+    }
+
+    #[test]
+    fn the_time_between_the_wake_and_compute_is_the_receive_phase() {
+        // Woke 30 µs late, compute 4 µs, publish 2 µs, done 185 µs after the wake: 149 µs went
+        // to the reads (a miss of the 10 kHz jump stream, once labelled a late wake-up).
+        let m = Miss::new(1, 0, 30_000, 215_000, 100_000, 4_000, 2_000, 1);
+        assert_eq!(cause_of(&m), Cause::LongReceive);
+        // The same tick with the time in compute instead.
+        let m = Miss::new(1, 0, 30_000, 215_000, 100_000, 179_000, 2_000, 1);
+        assert_eq!(cause_of(&m), Cause::LongCompute);
     }
 }

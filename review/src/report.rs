@@ -3,6 +3,7 @@
 //! Every duration is in nanoseconds and every instant an RFC 3339 string, so the JSON can be
 //! compared across shifts by a script without knowing how the text humanises them.
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use serde::Serialize;
@@ -245,14 +246,17 @@ pub struct SlowSolveReport {
     pub line: u64,
 }
 
-/// The phase that dominated a miss: the largest of wake lateness, compute and publish time;
-/// but a compute or publish phase during which the thread ran for less than half of the time
+/// The phase that dominated a miss: the largest of wake lateness, receive (from the wake to the
+/// start of compute: the command and joint-state reads), compute and publish time; but a
+/// compute or publish phase during which the thread ran for less than half of the time
 /// (the record's `cpu_ns`) is the machine's, not the daemon's.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Cause {
     /// Woke up late (scheduling, interrupts, a noisy neighbour on the core).
     LateWakeUp,
+    /// Reading the commands and the joint state took long.
+    LongReceive,
     /// The solver took long.
     LongCompute,
     /// Publishing the setpoint took long.
@@ -267,6 +271,7 @@ impl Cause {
     pub fn label(self) -> &'static str {
         match self {
             Self::LateWakeUp => "late wake-up",
+            Self::LongReceive => "long receive",
             Self::LongCompute => "long compute",
             Self::LongPublish => "long publish",
             Self::NotRunning => "not running",
@@ -275,19 +280,24 @@ impl Cause {
 }
 
 /// Misses of one cause.
-#[derive(Debug, Clone, Copy, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize)]
 pub struct CauseCount {
     /// Miss records of this cause.
     pub misses: u64,
     /// The largest lateness among them, ns.
     pub worst_lateness_ns: Option<i64>,
+    /// The misses by the tick's setpoint status (`tracking`, `solving`, ...): a long compute on
+    /// a `tracking` tick, whose work is bounded and a few µs, is time the machine took.
+    pub by_status: BTreeMap<String, u64>,
 }
 
 /// Miss records by cause.
-#[derive(Debug, Clone, Copy, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize)]
 pub struct Causes {
     /// Wake lateness dominant.
     pub late_wake_up: CauseCount,
+    /// Receive dominant (the wake to the start of compute).
+    pub long_receive: CauseCount,
     /// Compute dominant.
     pub long_compute: CauseCount,
     /// Publish dominant.

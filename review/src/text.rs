@@ -224,18 +224,22 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
 
     let k = &s.causes;
     writeln!(out, "\nMisses by cause (dominant phase)")?;
-    let mut t = Table::new(&[Align::Left, Align::Right, Align::Right, Align::Right]);
-    t.row(["".into(), "misses".into(), "share".into(), "worst".into()]);
+    let mut t = Table::new(&[Align::Left, Align::Right, Align::Right, Align::Right, Align::Left]);
+    t.row(["".into(), "misses".into(), "share".into(), "worst".into(), "tick status".into()]);
     let total = c.miss_records;
     let cause_row = |name: &str, cc: &CauseCount| {
+        let mut statuses: Vec<(&String, &u64)> = cc.by_status.iter().collect();
+        statuses.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
         vec![
             name.to_string(),
             thousands(cc.misses),
             share(cc.misses, total),
             cc.worst_lateness_ns.map_or_else(|| "-".into(), human_ns_signed),
+            statuses.iter().map(|(s, n)| format!("{s} {}", thousands(**n))).collect::<Vec<_>>().join(", "),
         ]
     };
     t.row(cause_row("late wake-up", &k.late_wake_up));
+    t.row(cause_row("long receive", &k.long_receive));
     t.row(cause_row("long compute", &k.long_compute));
     t.row(cause_row("long publish", &k.long_publish));
     t.row(cause_row("not running", &k.not_running));

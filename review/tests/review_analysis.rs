@@ -73,6 +73,11 @@ fn misses_are_classified_by_their_dominant_phase() {
     assert_eq!(s.causes.long_compute.worst_lateness_ns, Some(170_000));
     assert_eq!(s.causes.long_publish.misses, 1);
     assert_eq!(s.causes.long_publish.worst_lateness_ns, Some(220_000));
+    // By the tick's status (the generator marks every miss `tracking`).
+    let tracking = |n: u64| std::collections::BTreeMap::from([("tracking".to_string(), n)]);
+    assert_eq!(s.causes.late_wake_up.by_status, tracking(2));
+    assert_eq!(s.causes.long_compute.by_status, tracking(1));
+    assert!(s.causes.long_receive.by_status.is_empty());
 }
 
 #[test]

@@ -61,6 +61,7 @@ fn the_text_report_names_every_section_and_humanises_durations() {
         "Events",
         "Misses by cause",
         "late wake-up",
+        "long receive",
         "long compute",
         "long publish",
         "Latency over the selection",
