@@ -114,16 +114,19 @@ def track_circle(
     carried: list[JointSetpoint] = []  # setpoints whose path point is past the newest command yet
     last_seq = first.seq
     period = 1.0 / rate_hz
-    start = time.monotonic()
+    start = time.monotonic_ns() * 1e-9
     next_tick = start
     next_report = start + 1.0
     t0_ns = None  # stamp of the first command
     while True:
-        now = time.monotonic()
+        now_ns = time.monotonic_ns()
+        now = now_ns * 1e-9
         t = now - start
         if t >= duration_s:
             break
-        cmd = client.publish_pose(circle_point(run.center_m, radius_m, period_s, ramp_s, t), run.orientation_xyzw)
+        # Stamped with the instant the point is for: the daemon follows commands by their stamps.
+        point = circle_point(run.center_m, radius_m, period_s, ramp_s, t)
+        cmd = client.publish_pose(point, run.orientation_xyzw, stamp_ns=now_ns)
         sent[cmd.seq] = cmd
         history.append(cmd)
         del history[: max(0, len(history) - 1000)]

@@ -528,7 +528,11 @@ pub fn run(
         if now >= next_publish {
             let t = (next_publish - start) as f64 / NS_PER_S;
             seq += 1;
-            let (command, fault) = p.command(seq, t, monotonic_now_ns());
+            // Stamped with the time its pose is for (as `run` does), not the send time: the
+            // daemon follows commands by their stamps, so a pose stamped up to a drain interval
+            // late puts that jitter × the tour's speed into the commanded path, and the
+            // generator chased it at its acceleration limit (motion-limited after arrival).
+            let (command, fault) = p.command(seq, t, next_publish);
             checker.on_sent(&command, fault);
             if ports.publish_command(&command).is_err() {
                 soak.out.run.port_errors += 1;

@@ -107,7 +107,6 @@ fn a_60_s_soak_of_the_tour_loses_no_setpoint_and_tracks_every_pose_within_1e_4_m
     assert_eq!(passed_criteria(&r), ["max-fk-error", "max-step-violations"]);
     assert_lost_only_while_the_client_drained_late(&r);
     assert!(num(&r, "fk.max_m") < 1e-4, "FK error above 1e-4 m: {r:#}");
-    assert!(num(&r, "fk.checked") > 0.0, "{r:#}");
     assert_eq!(num(&r, "fk.unmatched_tracking"), 0.0, "{r:#}");
     assert_eq!(num(&r, "joint_steps.violations"), 0.0, "{r:#}");
     assert_eq!(num(&r, "setpoints.non_finite_joints"), 0.0, "{r:#}");
@@ -118,6 +117,11 @@ fn a_60_s_soak_of_the_tour_loses_no_setpoint_and_tracks_every_pose_within_1e_4_m
     let received = num(&r, "setpoints.received");
     assert!(received >= 0.5 * expected, "{received} setpoints of {expected} expected: {r:#}");
     assert!(status_count(&r, "tracking") as f64 >= 0.5 * expected, "{r:#}");
+    // Tracking, not chasing: after the start transient the setpoints are the solutions of the
+    // commands (with poses stamped late by the client's jitter, the generator had chased the
+    // noise at its acceleration limit and the client judged 1 in 5).
+    assert!(num(&r, "fk.checked") >= 0.5 * received, "{received} received: {r:#}");
+    assert!(num(&r, "fk.arrived_s") < 10.0, "{r:#}");
     assert!(num(&r, "soak.loops") > 0.99, "the 60 s tour was not replayed to its end: {r:#}");
     // The daemon was found through iceoryx2, and its memory read.
     assert_eq!(r["soak"]["pid_source"], "iceoryx2", "{r:#}");
@@ -133,12 +137,9 @@ fn a_soak_survives_a_daemon_killed_with_sigkill_and_started_again_on_the_same_pr
     let first = s.daemon_pid();
     let tour = tour();
     let restarts = ["--max-restarts", "1", "--min-setpoints", "1000"];
-    // No FK criterion here: the restarted daemon starts again from `loop.home` and chases the
-    // moving tour under its acceleration and jerk limits; on 2026-12-17 it had not landed on it
-    // within the 8.5 s left (every setpoint motion-limited, so none to judge; the code of
-    // effba57, which passed this test before, the same). Tracking accuracy is the 60 s soak's.
-    let steps = ["--max-step-violations", "0"];
-    let mut client = s.spawn_client(&soak_args(&tour, "12", &[&steps, &restarts, &FIFO_JSON]));
+    // The restarted daemon starts again from `loop.home` and lands on the moving tour within
+    // about a second; from then on its setpoints solve the commands like the first daemon's.
+    let mut client = s.spawn_client(&soak_args(&tour, "12", &[&TRACKING, &restarts, &FIFO_JSON]));
     client.wait_for_stderr(RUNNING, Duration::from_secs(60));
     std::thread::sleep(Duration::from_secs(3));
     s.kill_daemon();
@@ -150,7 +151,7 @@ fn a_soak_survives_a_daemon_killed_with_sigkill_and_started_again_on_the_same_pr
     let r = passed_report(&s, &run);
     eprintln!("soak across a restart: {}", summary(&r));
 
-    assert_eq!(passed_criteria(&r), ["max-step-violations", "min-setpoints", "max-restarts"]);
+    assert_eq!(passed_criteria(&r), ["max-fk-error", "max-step-violations", "min-setpoints", "max-restarts"]);
     assert_eq!(num(&r, "setpoints.daemon_restarts"), 1.0, "{r:#}");
     assert_eq!(r["soak"]["daemon_pids"], serde_json::json!([first, second]), "{r:#}");
     // The gap spans the 0.5 s between kill and start plus the new daemon's start-up; it is
@@ -167,8 +168,10 @@ fn a_soak_survives_a_daemon_killed_with_sigkill_and_started_again_on_the_same_pr
     assert_eq!(r["last_status"], "tracking", "{r:#}");
     let runs = timeline(&r);
     assert_eq!(runs.last().map(|(status, _)| status.as_str()), Some("tracking"), "{runs:?}");
-    // Every setpoint the client judged (none while motion-limited) solves its command.
-    assert!(r["fk"]["max_m"].as_f64().is_none_or(|m| m < 1e-4), "{r:#}");
+    // Every setpoint the client judged solves its command, and most were judged: after each
+    // daemon's landing on the tour, its setpoints are the solutions, not motion-limited.
+    assert!(num(&r, "fk.max_m") < 1e-4, "{r:#}");
+    assert!(num(&r, "fk.checked") >= 0.5 * received, "{received} received: {r:#}");
     assert_eq!(num(&r, "joint_steps.violations"), 0.0, "{r:#}");
     assert_eq!(num(&r, "motion.position_violations"), 0.0, "{r:#}");
     // LoopStatus from both processes, summed.
