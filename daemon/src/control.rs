@@ -669,14 +669,13 @@ impl Controller {
     /// Runs the full solve of `target` as far as the budget allows; whether it is done. A job of
     /// another pose is abandoned (and reported); a job of this pose goes on.
     fn full_solve(&mut self, target: &Target, within_budget: &mut impl FnMut() -> bool) -> bool {
-        let same_pose = *self.job.target() == target.pose;
+        let job_of_this_pose = *self.job.target() == target.pose;
         // The last job solved this very pose: its roots stand. A held pose the followed branch
         // cannot reach (or no branch can) is answered from them, not solved again every tick.
-        if same_pose && self.running.is_none() && self.job.is_done() {
+        if job_of_this_pose && self.job.is_done() {
             return true;
         }
-        let same_pose = same_pose && self.running.is_some();
-        if !same_pose {
+        if !(job_of_this_pose && self.running.is_some()) {
             if let Some(r) = self.running {
                 self.counters.superseded_solves += 1;
                 self.pending_solve =

@@ -1,15 +1,17 @@
 //! The solver: the paper's three methods per branch, and a complete, bounded full solve.
 //!
-//! Which method runs when, and what it costs (articulated FTS arm, this machine, quiet, medians
-//! of `cargo bench -p kinematics --bench workspace`; see `kinematics/BENCHMARKS.md`):
+//! Which method runs when, and what it costs (articulated FTS arm unless said, this machine,
+//! quiet; full-solve medians of `cargo bench -p kinematics --bench workspace` over 10⁶ random
+//! poses, see `kinematics/BENCHMARKS.md`; the split of a full solve by stage from per-unit
+//! timers over 5·10⁴ poses, 2026-12-17, means a pose):
 //!
 //! | method | module | runs when | work, bounded by | cost |
 //! |---|---|---|---|---|
 //! | closed form (Section 4.1) | [`poi`] | `Method::ClosedForm` (Cartesian, cylindrical II) | one pass a branch | < 0.1 µs a branch |
 //! | Zero Offset (Section 4.2) | [`poi`] | `Method::ZeroOffset`; a branch the search found no root on reports it | one pass a branch | < 0.1 µs a branch |
 //! | Position/Orientation Iteration (Section 4.3) | [`poi`] | the tracking tick's fast path ([`Solver::solve_branch`]); the whole POI solve when `newton_iterations = 0` (the paper alone) and on the Cartesian and cylindrical II arms | N passes a branch | ≈ 0.1 µs a pass, 2–4 passes |
-//! | complete search: the pose as one scalar equation `g(c5 c6) = 0` per arm branch, bracketed on a fixed grid plus samples placed in closed form (base-axis turning points, elbow folds, local minima), each sign change refined by the Illinois method | [`scan`] | every other POI full solve ([`Solver::solve`], or [`Solver::begin`] + [`Solver::resume`]) | ≤ 86 samples kept, ≤ 24 brackets × ≤ 60 refinements a sign, whatever the pose | see BENCHMARKS.md (≈ 2 µs median) |
-//! | root bookkeeping: each branch takes its first checked root, leftover roots are listed after the branches | [`roots`] | end of a full solve | one check a root | ≈ 0.1 µs a root |
+//! | complete search: the pose as one scalar equation `g(c5 c6) = 0` per arm branch, bracketed on a fixed grid plus samples placed in closed form (base-axis turning points, elbow folds, local minima), each sign change refined by the Illinois method | [`scan`] | every other POI full solve ([`Solver::solve`], or [`Solver::begin`] + [`Solver::resume`]) | ≤ 86 samples kept, ≤ 24 brackets × ≤ 60 refinements a sign, whatever the pose | sampling ≈ 15 µs (≈ 68 samples: grid 43, turning point 8, elbow folds 14, local minima 3; the samples ≈ 0.07 µs each, the rest the scan's bookkeeping), refinement ≈ 4 µs (≈ 28 samples); the whole full solve: median 22 µs, p99 51 µs (spherical 8 / 20 µs, cylindrical I 6.6 / 19 µs) |
+//! | root bookkeeping: each branch takes its first checked root, leftover roots are listed after the branches | [`roots`] | end of a full solve | one check a root | ≈ 5 µs a pose (the root checks, and a POI pass for a branch without a root) |
 //!
 //! The full solve therefore does a fixed, pose-independent amount of work at most, and returns
 //! every root the search brackets — near the θ1 axis the articulated arm has more roots than
