@@ -45,8 +45,8 @@ class PoseCommand(ctypes.Structure):
 
 
 class JointSetpoint(ctypes.Structure):
-    """The joint setpoint, daemon -> drive and controllers, every tick: ``"dujd.JointSetpoint.v2"``,
-    216 bytes. Positions, velocities and accelerations are one point of a jerk-limited trajectory:
+    """The joint setpoint, daemon -> drive and controllers, every tick: ``"dujd.JointSetpoint.v3"``,
+    224 bytes. Positions, velocities and accelerations are one point of a jerk-limited trajectory:
     motion the drive accepts."""
 
     #: ``flags`` bit 0: the published point is not the IK solution: the velocity, acceleration or
@@ -67,7 +67,7 @@ class JointSetpoint(ctypes.Structure):
 
     _fields_ = [
         ("seq", ctypes.c_uint64),  # the daemon's counter, +1 per tick (first: 1)
-        ("stamp_ns", ctypes.c_uint64),  # the tick's nominal time (its period boundary), CLOCK_MONOTONIC, ns
+        ("stamp_ns", ctypes.c_uint64),  # the stream's clock: the previous stamp + one period, CLOCK_MONOTONIC, ns
         ("published_ns", ctypes.c_uint64),  # when it was sent, CLOCK_MONOTONIC, ns
         ("command_seq", ctypes.c_uint64),  # PoseCommand.seq answered; 0 = none yet
         ("command_stamp_ns", ctypes.c_uint64),  # PoseCommand.stamp_ns answered, ns
@@ -80,16 +80,17 @@ class JointSetpoint(ctypes.Structure):
         ("branch", ctypes.c_uint32),  # 1-based IK branch; 0 = none
         ("iterations", ctypes.c_uint32),  # POI (+ Newton) iterations
         ("flags", ctypes.c_uint32),  # FLAG_MOTION_LIMITED | FLAG_POSITION_LIMITED | FLAG_STOPPING | FLAG_EXTRAPOLATED | FLAG_REMOTE_COMMAND
+        ("path_time_ns", ctypes.c_uint64),  # the commanded path's time this setpoint answers, ns; 0 = none
     ]
 
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name: the Rust ``#[type_name]``."""
-        return "dujd.JointSetpoint.v2"
+        return "dujd.JointSetpoint.v3"
 
 
 class LoopStatus(ctypes.Structure):
-    """The daemon's loop health, about 10 Hz: ``"dujd.LoopStatus.v2"``, 176 bytes."""
+    """The daemon's loop health, about 10 Hz: ``"dujd.LoopStatus.v3"``, 248 bytes."""
 
     P50, P99, P999, MAX = 0, 1, 2, 3
 
@@ -111,12 +112,22 @@ class LoopStatus(ctypes.Structure):
         ("command_receive_errors", ctypes.c_uint64),  # failed receives on pose_command
         ("setpoint_send_errors", ctypes.c_uint64),  # setpoints not published (loan/send failed)
         ("status_send_errors", ctypes.c_uint64),  # status messages not published
+        ("stall_faults", ctypes.c_uint64),  # stalls beyond loop.stall-timeout-ms
+        ("longest_stall_ns", ctypes.c_uint64),  # the longest time lost between two ticks, ns
+        ("stamp_lag_ns", ctypes.c_uint64),  # setpoint stamps behind the nominal grid, ns
+        ("path_lag_ns", ctypes.c_uint64),  # path time behind nominal - delay, ns (a stall taken back)
+        ("command_delay_ns", ctypes.c_uint64),  # the delay the commanded path is followed at, ns
+        ("command_period_ns", ctypes.c_uint64),  # the controller's period from its stamps, ns (0: none)
+        ("command_jitter_ns", ctypes.c_uint64),  # its stamps' spread around that grid, ns
+        ("remote_clock_offset_ns", ctypes.c_int64),  # a remote controller's clock offset, ns
+        ("command_clock", ctypes.c_uint32),  # 0: commands at their stamps, 1: on the estimated grid
+        ("command_kind", ctypes.c_uint32),  # 0: none yet, 1: pose
     ]
 
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name: the Rust ``#[type_name]``."""
-        return "dujd.LoopStatus.v2"
+        return "dujd.LoopStatus.v3"
 
 
 class JointState(ctypes.Structure):
@@ -172,6 +183,7 @@ class SetpointStatus(IntEnum):
     FOLLOWING_ERROR = 10
     STATE_STALE = 11
     BRANCH_CHANGE_NEEDED = 12
+    STALLED = 13
 
     @property
     def is_tracking(self) -> bool:
@@ -180,8 +192,8 @@ class SetpointStatus(IntEnum):
 
     @property
     def is_fault(self) -> bool:
-        """Whether the status is a drive fault (following-error, state-stale)."""
-        return self in (SetpointStatus.FOLLOWING_ERROR, SetpointStatus.STATE_STALE)
+        """Whether the status is a fault (following-error, state-stale, stalled)."""
+        return self in (SetpointStatus.FOLLOWING_ERROR, SetpointStatus.STATE_STALE, SetpointStatus.STALLED)
 
     @property
     def label(self) -> str:

@@ -145,9 +145,9 @@ def track_circle(
             last_seq = max(last_seq, sp.seq)
         # A setpoint answers the path at its stamp less the delay: judged once this client has
         # sent the command after that time.
-        judged = [(sp, path_position(history, sp.stamp_ns - delay_ns)) for sp in answered]
+        judged = [(sp, path_position(history, sp.path_time_ns)) for sp in answered if sp.path_time_ns]
         judged = [(sp, at) for sp, at in judged if at is not None]
-        pending = [sp for sp in answered if history and sp.stamp_ns - delay_ns >= history[-1].stamp_ns]
+        pending = [sp for sp in answered if history and sp.path_time_ns >= history[-1].stamp_ns]
         for (sp, at), pose in zip(judged, fk.forward_many([list(sp.positions) for sp, _ in judged])):
             c = sent[sp.command_seq]
             run.checks.append(

@@ -363,16 +363,18 @@ impl Checker {
         self.after_arrival_max_m = self.after_arrival_max_m.max(error);
     }
 
-    /// The pose the setpoint answers: the commanded path at its stamp less the command delay,
-    /// position linear and orientation the normalised blend between the two good commands this
-    /// client sent around that time (the daemon's rule, `dujd::path`), or `newest`, the command
-    /// it echoes, without a delay. `None` when the client has not sent a command after that
-    /// time (the daemon had to extrapolate; nothing to compare with yet) or none before it.
+    /// The pose the setpoint answers: the commanded path at its `path_time_ns`, position linear
+    /// and orientation the normalised blend between the two good commands this client sent
+    /// around that time (the daemon's path is a C¹ cubic through the same commands: at a 1 kHz
+    /// controller the two differ by nanometres), or `newest`, the command it echoes, without a
+    /// delay. `None` when the setpoint answers no path time, when the client has not sent a
+    /// command after that time (the daemon had to extrapolate; nothing to compare with yet) or
+    /// none before it.
     fn reference(&self, sp: &JointSetpoint, newest: &PoseCommand) -> Option<PoseCommand> {
         if self.cfg.command_delay_ns == 0 {
             return Some(*newest);
         }
-        let at = sp.stamp_ns.checked_sub(self.cfg.command_delay_ns)?;
+        let at = Some(sp.path_time_ns).filter(|&t| t != 0)?;
         let good = |seq: u64| {
             self.ring[(seq % RING as u64) as usize]
                 .filter(|s| s.command.seq == seq && s.fault.is_none())
@@ -668,7 +670,7 @@ mod tests {
     const Q: [f64; 6] = [0.4, 1.2, -1.0, 0.3, 0.2, -0.1];
 
     #[test]
-    fn with_a_delay_a_setpoint_is_judged_against_the_path_at_its_stamp_less_the_delay() {
+    fn with_a_delay_a_setpoint_is_judged_against_the_path_at_its_path_time() {
         let mut c = checker();
         c.cfg.command_delay_ns = 2_000_000;
         let q2 = [0.41, 1.2, -1.0, 0.3, 0.2, -0.1];
@@ -676,16 +678,16 @@ mod tests {
         for cmd in [a, b, newest] {
             c.on_sent(&cmd, None);
         }
-        // Stamped 3.25 ms: the path at 1.25 ms, a quarter of the way from command 1 to 2.
+        // At path time 1.25 ms: a quarter of the way from command 1 to 2.
         let mut sp = setpoint(1, &newest, Q, SetpointStatus::Tracking);
-        sp.stamp_ns = 3_250_000;
+        sp.path_time_ns = 1_250_000;
         let r = c.reference(&sp, &newest).unwrap();
         for k in 0..3 {
             let expected = a.position_m[k] + 0.25 * (b.position_m[k] - a.position_m[k]);
             assert!((r.position_m[k] - expected).abs() < 1e-15, "{k}: {:?}", r.position_m);
         }
         // Past the newest command sent: nothing to judge against yet.
-        sp.stamp_ns = 5_500_000;
+        sp.path_time_ns = 3_500_000;
         assert!(c.reference(&sp, &newest).is_none());
         // Without a delay: the echoed command.
         c.cfg.command_delay_ns = 0;

@@ -9,10 +9,12 @@
 //! (`duj-client drive`) or beside another pattern on its own thread (`--simulate-drive`).
 //!
 //! As a drive would, it checks what it is sent: the stream's velocity, acceleration and jerk
-//! by finite differences at the stamps against the configured limits ([`MotionCheck`], reset
-//! when a new daemon starts numbering from 1), and, at each daemon start, how far the first
-//! setpoint is from the state the drive was reporting (a drive rejects a first point that is
-//! not where it stands).
+//! by finite differences against the configured limits ([`MotionCheck`], reset when a new
+//! daemon starts numbering from 1), in two views: at the setpoints' stamps (`motion`), and one
+//! setpoint per cycle as a drive in cyclic position mode takes them, whatever the time between
+//! their arrivals (`motion_per_cycle`: setpoint `seq` n at n periods; a lost setpoint is a
+//! missing sample); and, at each daemon start, how far the first setpoint is from the state the
+//! drive was reporting (a drive rejects a first point that is not where it stands).
 
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -66,8 +68,10 @@ pub struct DriveStats {
     pub last_status: Option<String>,
     /// Whether the last setpoint's velocities and accelerations were all 0.
     pub last_at_rest: bool,
-    /// The setpoint stream against the limits.
+    /// The setpoint stream against the limits, differenced at its stamps.
     pub motion: MotionReport,
+    /// The same, one setpoint per cycle (`seq` × the period), as a cyclic drive takes it.
+    pub motion_per_cycle: MotionReport,
 }
 
 /// Runs the drive until `stop` is set or `until_ns` (monotonic) passes.
@@ -78,6 +82,7 @@ pub fn run(
     until_ns: Option<u64>,
 ) -> DriveStats {
     let mut check = MotionCheck::new(&cfg.limits, &cfg.positions);
+    let mut per_cycle = MotionCheck::new(&cfg.limits, &cfg.positions);
     let mut stats = run_nothing(cfg);
     let mut last_seq = 0;
     let mut pending: VecDeque<(u64, [f64; 6], [f64; 6])> = VecDeque::new();
@@ -91,6 +96,7 @@ pub fn run(
             if s.seq <= last_seq || last_seq == 0 {
                 stats.daemon_starts += 1;
                 check.reset();
+                per_cycle.reset();
                 let error = (0..6).map(|i| (s.positions[i] - reported[i]).abs()).fold(0.0, f64::max);
                 stats.first_setpoint_errors.push(error);
                 stats.start_positions.push(reported);
@@ -99,6 +105,7 @@ pub fn run(
             }
             last_seq = s.seq;
             check.push(s.stamp_ns, s.positions);
+            per_cycle.push(s.seq.saturating_mul(cfg.period_ns), s.positions);
             stats.last_status = Some(
                 SetpointStatus::from_u32(s.status)
                     .map_or_else(|| format!("unknown-{}", s.status), |x| x.as_str().to_owned()),
@@ -141,6 +148,7 @@ pub fn run(
         }
         stats.last_positions = positions;
         stats.motion = check.report();
+        stats.motion_per_cycle = per_cycle.report();
         next += cfg.period_ns;
         let now = monotonic_now_ns();
         if next > now {
@@ -203,5 +211,6 @@ fn run_nothing(cfg: &DriveConfig) -> DriveStats {
         last_status: None,
         last_at_rest: false,
         motion: MotionCheck::new(&cfg.limits, &cfg.positions).report(),
+        motion_per_cycle: MotionCheck::new(&cfg.limits, &cfg.positions).report(),
     }
 }

@@ -196,15 +196,22 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         if cli.json {
             println!("{}", serde_json::to_string(&stats).context("serialising the report")?);
         } else {
-            let m = &stats.motion;
+            let verdict = |m: &motion_check::MotionReport| {
+                if m.within_limits() {
+                    "within the limits"
+                } else {
+                    "BEYOND THE LIMITS"
+                }
+            };
             println!(
                 "drive: {} states published, {} setpoints received from {} daemon start(s), {} port errors; \
-                 stream {}; last status {}",
+                 stream at its stamps {}, one setpoint per cycle {}; last status {}",
                 stats.states_published,
                 stats.setpoints_received,
                 stats.daemon_starts,
                 stats.port_errors,
-                if m.within_limits() { "within the limits" } else { "BEYOND THE LIMITS" },
+                verdict(&stats.motion),
+                verdict(&stats.motion_per_cycle),
                 stats.last_status.as_deref().unwrap_or("none")
             );
         }

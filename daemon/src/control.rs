@@ -62,9 +62,11 @@ use kinematics::{
 use messages::{JointSetpoint, JointState, PoseCommand, SetpointStatus};
 use otg::{Generator, MotionState};
 
+use crate::command_clock::{ClockState, CommandClock};
 use crate::config::{Config, StartFrom};
 use crate::drive::{DriveMonitor, StateRejection};
 use crate::path::{CommandPath, Joined};
+use crate::stream::{DelayEstimate, StreamClock};
 
 /// Squared joint-space distance (rad², angles modulo 2π) from the previous setpoint, or from the
 /// previous solution of the branch, within which the tracked branch's
@@ -92,6 +94,8 @@ pub enum Rejection {
     QuaternionNorm,
     /// A `flags` bit this protocol version does not define.
     UnknownFlags,
+    /// `_reserved` is not 0 (a sender of another layout, or garbage).
+    ReservedNotZero,
 }
 
 impl Rejection {
@@ -102,6 +106,7 @@ impl Rejection {
             Rejection::NonFiniteQuaternion => "non-finite quaternion",
             Rejection::QuaternionNorm => "quaternion norm not 1 within tolerance",
             Rejection::UnknownFlags => "unknown flag bits",
+            Rejection::ReservedNotZero => "reserved field not 0",
         }
     }
 }
@@ -131,7 +136,7 @@ pub struct Counters {
     pub rejected_states: u64,
     /// The last joint-state rejection's reason.
     pub last_state_rejection: Option<StateRejection>,
-    /// Drive faults (stale state, following error) begun.
+    /// Faults (stale state, following error, stall) begun.
     pub drive_faults: u64,
     /// Poses that needed a branch change the command did not allow (counted once per command).
     pub branch_changes_refused: u64,
@@ -140,6 +145,11 @@ pub struct Counters {
     pub unaligned_stamps: u64,
     /// Commands too far from the previous one to interpolate (a jump): the path restarted there.
     pub path_jumps: u64,
+    /// Stalls longer than `loop.stall-timeout-ms` (or lags beyond the commands the path keeps):
+    /// each a `stalled` fault unless a fault was already being stopped for.
+    pub stall_faults: u64,
+    /// The longest stall seen between two ticks (periods skipped), ns.
+    pub longest_stall_ns: u64,
 }
 
 /// A full solve that did not fit in one tick, for the deadline log.
@@ -175,8 +185,15 @@ struct Target {
 /// What stage 1 of a tick found (module docs).
 #[derive(Debug, Clone, Copy)]
 enum Aim {
-    /// Follow these joints.
-    Follow { joints: Joints, status: SetpointStatus, flags: u32, branch: u32, iterations: u32 },
+    /// Follow these joints, the IK target of the path at `path_time_ns`.
+    Follow {
+        joints: Joints,
+        status: SetpointStatus,
+        flags: u32,
+        branch: u32,
+        iterations: u32,
+        path_time_ns: u64,
+    },
     /// Stop, for this reason; `cpe_m` as the status reports it.
     Stop { status: SetpointStatus, cpe_m: f64 },
 }
@@ -205,8 +222,6 @@ pub struct Controller {
     target: Option<Target>,
     /// The pose the last tick aimed at (the path's sample).
     reference: Option<Pose>,
-    /// The joints the last tick followed (`None` after a stop).
-    last_target: Option<[f64; 6]>,
     /// The commands as a path in time; the tick follows it `loop.command-delay-ms` behind.
     path: CommandPath,
     /// The newest command was rejected: its seq and stamp (stopping until a good one arrives).
@@ -225,6 +240,16 @@ pub struct Controller {
     branch_refused_seq: Option<u64>,
     /// A slow or superseded solve to report with this tick's decision.
     pending_solve: Option<SolveEvent>,
+    /// The stamp and the path time of the stream (one period per setpoint).
+    stream: StreamClock,
+    /// How far behind the tick the path is followed (at least `loop.command-delay-ms`).
+    delay: DelayEstimate,
+    /// The clocks of the local controller and of the remote copy (module `command_clock`).
+    clocks: [CommandClock; 2],
+    /// The last published setpoint was at rest (the stamp may catch up at rest).
+    was_at_rest: bool,
+    period_ns: u64,
+    stall_timeout_ns: u64,
     counters: Counters,
 }
 
@@ -239,6 +264,52 @@ pub struct Decision {
     pub publish: bool,
     /// A full solve that completed after more than one tick, or was abandoned, this tick.
     pub solve: Option<SolveEvent>,
+}
+
+/// The setpoint stream's clocks, for the status ([`crate::stream`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct StreamState {
+    /// How far the stamps lag the nominal grid, ns.
+    pub stamp_lag_ns: u64,
+    /// How far the path time lags the nominal time less the delay, ns.
+    pub path_lag_ns: u64,
+    /// The delay the path is followed at, ns.
+    pub delay_ns: u64,
+}
+
+/// What one tick is given: the times, and what arrived since the last tick.
+#[derive(Debug, Clone, Copy)]
+pub struct TickInput<'a> {
+    /// Daemon time now (the wake), ns: dates arrivals, staleness and the stall.
+    pub now_ns: u64,
+    /// The tick's nominal time (its period boundary on the wall grid), ns.
+    pub nominal_ns: u64,
+    /// Periods since the last tick: 1, or more after the loop lost the CPU (skipped periods).
+    /// The generator advances one period whatever it is ([`crate::stream`]).
+    pub periods: u64,
+    /// The commands received since the last tick, oldest first.
+    pub commands: &'a [PoseCommand],
+    /// They came from the remote copy (a controller on another host), not the local one.
+    pub remote: bool,
+    /// The joint states received since the last tick, oldest first; each is judged.
+    pub states: &'a [JointState],
+    /// A stop signal or the end of the run: stop under control.
+    pub shutting_down: bool,
+}
+
+impl<'a> TickInput<'a> {
+    /// A tick at `now_ns` on time (nominal = now, one period) with nothing received.
+    pub fn at(now_ns: u64) -> Self {
+        Self {
+            now_ns,
+            nominal_ns: now_ns,
+            periods: 1,
+            commands: &[],
+            remote: false,
+            states: &[],
+            shutting_down: false,
+        }
+    }
 }
 
 /// Per-joint generator limits from the validated config.
@@ -289,7 +360,6 @@ impl Controller {
             fault: None,
             target: None,
             reference: None,
-            last_target: None,
             path: CommandPath::new(
                 config.control_loop.command_delay_ns,
                 config.control_loop.command_extrapolation_ns,
@@ -303,6 +373,16 @@ impl Controller {
             unreachable_seq: None,
             branch_refused_seq: None,
             pending_solve: None,
+            stream: StreamClock::new(config.control_loop.period_ns, config.control_loop.command_delay_ns),
+            delay: DelayEstimate::new(
+                config.control_loop.command_delay_ns,
+                config.control_loop.command_delay_max_ns,
+                config.control_loop.period_ns,
+            ),
+            clocks: [CommandClock::new(false), CommandClock::new(true)],
+            was_at_rest: false,
+            period_ns: config.control_loop.period_ns,
+            stall_timeout_ns: config.control_loop.stall_timeout_ns,
             counters: Counters::default(),
         })
     }
@@ -347,7 +427,15 @@ impl Controller {
         if c.flags & !PoseCommand::KNOWN_FLAGS != 0 {
             return Err(Rejection::UnknownFlags);
         }
+        if c._reserved != 0 {
+            return Err(Rejection::ReservedNotZero);
+        }
         Ok(Pose::from_quaternion(c.position_m, c.orientation_xyzw))
+    }
+
+    /// Whether a good command was ever received (one is followed, or was).
+    pub fn has_command(&self) -> bool {
+        self.target.is_some()
     }
 
     /// Whether a full solve is unfinished (it goes on next tick).
@@ -355,31 +443,25 @@ impl Controller {
         self.running.is_some()
     }
 
-    /// One tick at daemon time `now_ns`, sampled at its nominal grid time `nominal_ns` (the
-    /// setpoint's stamp: the commanded path is followed `loop.command-delay-ms` behind it), with
-    /// the commands received since the last tick (oldest first) and the newest joint state. `periods` is how many periods of the nominal grid this tick advances (1,
-    /// or more after the pacer skipped periods): the generator is sampled at the tick's nominal
-    /// time, so a late tick never compresses motion into a shorter time. `shutting_down` asks
-    /// for the controlled stop before exit.
+    /// One tick (see [`TickInput`]): the setpoint to publish, its status and what happened.
+    ///
+    /// The generator advances exactly one period per published setpoint, whatever
+    /// `input.periods` says ([`crate::stream`]): after a stall the stream goes on from the last
+    /// setpoint, and a stall longer than `loop.stall-timeout-ms` is a `stalled` fault with a
+    /// controlled stop. The setpoint's stamp and path time come from the stream's clock.
     ///
     /// `within_budget` is asked before each unit of a full solve after the first (see the module
     /// docs); it answers whether this tick may still spend time on it. The run loop's check
     /// reads the clock; the controller itself never does.
-    #[allow(clippy::too_many_arguments)]
-    pub fn tick(
-        &mut self,
-        now_ns: u64,
-        nominal_ns: u64,
-        periods: u64,
-        commands: &[PoseCommand],
-        state: Option<&JointState>,
-        shutting_down: bool,
-        within_budget: &mut impl FnMut() -> bool,
-    ) -> Decision {
-        if let (Some(drive), Some(s)) = (self.drive.as_mut(), state) {
-            if let Err(r) = drive.receive(s, now_ns) {
-                self.counters.rejected_states += 1;
-                self.counters.last_state_rejection = Some(r);
+    pub fn tick(&mut self, input: &TickInput<'_>, within_budget: &mut impl FnMut() -> bool) -> Decision {
+        let now_ns = input.now_ns;
+        if let Some(drive) = self.drive.as_mut() {
+            // Every state counts: a bad one after a good one in the same tick hides nothing.
+            for s in input.states {
+                if let Err(r) = drive.receive(s, now_ns) {
+                    self.counters.rejected_states += 1;
+                    self.counters.last_state_rejection = Some(r);
+                }
             }
         }
         // The tick that starts from the measured state publishes that state itself (at rest):
@@ -388,8 +470,8 @@ impl Controller {
         if !self.started {
             let Some(fresh) = self.drive.as_ref().and_then(|d| d.fresh(now_ns)) else {
                 // Commands are taken (and checked) meanwhile; nothing moves.
-                for c in commands {
-                    self.take_command(c, now_ns);
+                for c in input.commands {
+                    self.take_command(c, now_ns, input.remote);
                 }
                 return self.waiting_for_state();
             };
@@ -397,34 +479,42 @@ impl Controller {
             self.started = true;
             starting = true;
         }
-        let periods = if starting { 0 } else { periods.max(1) };
-        let aim = self.aim(now_ns, nominal_ns, commands, shutting_down, within_budget);
-        let (status, cpe_override) = match aim {
-            Aim::Follow { joints, .. } => {
-                let target: [f64; 6] = joints.into();
-                // Skipped periods: the path's target moved on during them too. Each is fed
-                // the straight line from the last tick's target (a jump would only be a
-                // smaller jump), so the target the generator sees does not stand still.
-                let from = self.last_target.filter(|_| periods > 1).unwrap_or(target);
-                for p in 1..=periods {
-                    let u = p as f64 / periods as f64;
-                    self.motion.track(&std::array::from_fn(|i| from[i] + u * (target[i] - from[i])));
+        let stall_ns =
+            if starting { 0 } else { input.periods.saturating_sub(1).saturating_mul(self.period_ns) };
+        self.counters.longest_stall_ns = self.counters.longest_stall_ns.max(stall_ns);
+        // A stall beyond the timeout, or a lag beyond the commands the path keeps (module
+        // `stream`).
+        let lag_beyond_path = self
+            .stream
+            .last_path_time()
+            .is_some_and(|t| self.path.dropped_before(t.saturating_add(self.period_ns)));
+        let stalled = stall_ns > self.stall_timeout_ns || lag_beyond_path;
+        if stalled {
+            self.counters.stall_faults += 1;
+        }
+        let aim = self.aim(input, stalled, within_budget);
+        let (status, cpe_override, path_time_ns) = match aim {
+            Aim::Follow { joints, path_time_ns, .. } => {
+                if !starting {
+                    self.motion.track(&joints.into());
                 }
-                self.last_target = Some(target);
-                (None, None)
+                (None, None, path_time_ns)
             }
             Aim::Stop { status, cpe_m } => {
-                for _ in 0..periods {
+                if !starting {
                     self.motion.stop();
                 }
-                self.last_target = None;
-                (Some(status), Some(cpe_m))
+                self.stream.release_path();
+                (Some(status), Some(cpe_m), 0)
             }
         };
         let s = *self.motion.state();
         if let Some(d) = self.drive.as_mut() {
             d.published(&s.position);
         }
+        let at_rest = self.motion.at_rest();
+        let stamp_ns = self.stream.stamp(input.nominal_ns, at_rest && self.was_at_rest && !starting);
+        self.was_at_rest = at_rest;
         let m = self.solver.manipulator();
         let q = Joints::from(s.position);
         let det_j = jacobian_det(m, &q);
@@ -434,12 +524,14 @@ impl Controller {
             (None, None) => (0, 0),
         };
         let mut setpoint = JointSetpoint {
+            stamp_ns,
             command_seq: seq,
             command_stamp_ns: stamp,
             positions: s.position,
             velocities: s.velocity,
             accelerations: s.acceleration,
             det_j,
+            path_time_ns,
             ..JointSetpoint::default()
         };
         let status = match aim {
@@ -455,7 +547,7 @@ impl Controller {
             }
             Aim::Stop { .. } => {
                 setpoint.cpe_m = cpe_override.unwrap_or(f64::NAN);
-                if !self.motion.at_rest() {
+                if !at_rest {
                     setpoint.flags |= JointSetpoint::FLAG_STOPPING;
                 }
                 status.unwrap_or(SetpointStatus::Waiting)
@@ -463,6 +555,23 @@ impl Controller {
         };
         setpoint.status = status.as_u32();
         Decision { setpoint, status, publish: true, solve: self.pending_solve.take() }
+    }
+
+    /// What the clock of the command source the last tick followed estimates (the local one
+    /// unless `remote`).
+    pub fn command_clock(&self, remote: bool) -> ClockState {
+        self.clocks[usize::from(remote)].state()
+    }
+
+    /// How far the setpoints' stamps and the path time lag the nominal grid of a tick at
+    /// `nominal_ns`, ns, and the delay the path is followed at ([`crate::stream`]).
+    pub fn stream_state(&self, nominal_ns: u64) -> StreamState {
+        let delay_ns = self.delay.delay_ns();
+        StreamState {
+            stamp_lag_ns: self.stream.stamp_lag_ns(nominal_ns),
+            path_lag_ns: self.stream.path_lag_ns(nominal_ns, delay_ns),
+            delay_ns,
+        }
     }
 
     fn waiting_for_state(&self) -> Decision {
@@ -483,16 +592,27 @@ impl Controller {
         }
     }
 
-    /// Takes a command: the new target, or a rejection. Returns the rejection.
-    fn take_command(&mut self, c: &PoseCommand, now_ns: u64) -> Option<Rejection> {
+    /// Takes a command from the local controller or the remote copy: the new target, or a
+    /// rejection. Returns the rejection.
+    fn take_command(&mut self, c: &PoseCommand, now_ns: u64, remote: bool) -> Option<Rejection> {
         match self.validate(c) {
             Ok(pose) => {
                 let norm = c.orientation_xyzw.iter().map(|v| v * v).sum::<f64>().sqrt();
                 let xyzw = c.orientation_xyzw.map(|v| v / norm);
-                match self.path.push(c.stamp_ns, c.position_m, xyzw, now_ns) {
+                let clock = &mut self.clocks[usize::from(remote)];
+                let at = clock.place(c.seq, c.stamp_ns, now_ns, &c.position_m, &xyzw);
+                match self.path.push(at, c.position_m, xyzw, now_ns) {
                     Joined::Knot => {}
-                    Joined::UnalignedStamp => self.counters.unaligned_stamps += 1,
-                    Joined::Jump => self.counters.path_jumps += 1,
+                    // The path restarted: the clock's smoothness evidence does not span it (its
+                    // grid, if any, judges its own stamps).
+                    Joined::UnalignedStamp => {
+                        self.counters.unaligned_stamps += 1;
+                        clock.restart_evidence();
+                    }
+                    Joined::Jump => {
+                        self.counters.path_jumps += 1;
+                        clock.restart_evidence();
+                    }
                 }
                 self.target = Some(Target {
                     pose,
@@ -513,12 +633,15 @@ impl Controller {
         }
     }
 
-    /// A drive fault, latched until the arm is at rest and the drive fresh and following.
-    fn drive_fault(&mut self, now_ns: u64) -> Option<SetpointStatus> {
-        let drive = self.drive.as_ref()?;
-        let now_fault = if drive.stale(now_ns) {
+    /// A fault: the drive's (stale state, following error) or the loop's own (`stalled` this
+    /// tick), latched until the arm is at rest and the cause is gone.
+    fn latched_fault(&mut self, now_ns: u64, stalled: bool) -> Option<SetpointStatus> {
+        let drive = self.drive.as_ref();
+        let now_fault = if stalled {
+            Some(SetpointStatus::Stalled)
+        } else if drive.is_some_and(|d| d.stale(now_ns)) {
             Some(SetpointStatus::StateStale)
-        } else if drive.following_error().is_some_and(|(_, ratio)| ratio > 1.0) {
+        } else if drive.and_then(|d| d.following_error()).is_some_and(|(_, ratio)| ratio > 1.0) {
             Some(SetpointStatus::FollowingError)
         } else {
             None
@@ -535,22 +658,17 @@ impl Controller {
     }
 
     /// Stage 1 of the tick (module docs).
-    fn aim(
-        &mut self,
-        now_ns: u64,
-        nominal_ns: u64,
-        commands: &[PoseCommand],
-        shutting_down: bool,
-        within_budget: &mut impl FnMut() -> bool,
-    ) -> Aim {
+    fn aim(&mut self, input: &TickInput<'_>, stalled: bool, within_budget: &mut impl FnMut() -> bool) -> Aim {
+        let now_ns = input.now_ns;
         let stop = |status| Aim::Stop { status, cpe_m: f64::NAN };
-        for c in commands {
-            self.take_command(c, now_ns);
+        for c in input.commands {
+            self.take_command(c, now_ns, input.remote);
         }
-        if shutting_down {
+        let fault = self.latched_fault(now_ns, stalled);
+        if input.shutting_down {
             return stop(SetpointStatus::ShuttingDown);
         }
-        if let Some(fault) = self.drive_fault(now_ns) {
+        if let Some(fault) = fault {
             return stop(fault);
         }
         // Until a good command follows, every tick answers the newest (rejected) command.
@@ -564,8 +682,13 @@ impl Controller {
             self.counters.stale_ticks += 1;
             return stop(SetpointStatus::HoldingStale);
         }
-        // The pose to reach this tick: the commanded path, delay behind the tick (module `path`).
-        let (pose, extrapolated) = self.path.sample(nominal_ns).unwrap_or((target.pose, false));
+        // The pose to reach this tick: the commanded path at the stream's path time (the delay
+        // behind the tick, or behind that while a stall is taken back: module `stream`).
+        if let Some(newest) = self.path.newest_time() {
+            self.delay.observe(input.nominal_ns.saturating_sub(newest));
+        }
+        let path_time_ns = self.stream.path_time(input.nominal_ns, self.delay.delay_ns());
+        let (pose, extrapolated) = self.path.sample(path_time_ns).unwrap_or((target.pose, false));
         self.reference = Some(pose);
         let target = Target { pose, ..target };
         let previous = self.joints();
@@ -663,6 +786,7 @@ impl Controller {
             flags,
             branch: best.number,
             iterations: best.iterations + best.newton_iterations,
+            path_time_ns,
         }
     }
 
@@ -742,7 +866,10 @@ mod tests {
     }
 
     fn tick(c: &mut Controller, now: u64, cmd: Option<&PoseCommand>) -> Decision {
-        c.tick(now, now, 1, cmd.map(std::slice::from_ref).unwrap_or_default(), None, false, &mut || true)
+        c.tick(
+            &TickInput { commands: cmd.map(std::slice::from_ref).unwrap_or_default(), ..TickInput::at(now) },
+            &mut || true,
+        )
     }
 
     /// Finite differences of the published positions at 1 kHz stay within the shipped limits.
@@ -844,7 +971,10 @@ mod tests {
         assert_eq!(d.status, SetpointStatus::Unreachable);
         let near = c.manipulator().forward(&Joints::new(0.4, 1.7, -1.6, 2.2, 0.2, 0.9));
         tick(&mut c, MS, Some(&command(2, &near)));
-        let d = tick(&mut c, MS + 200 * MS, None);
+        let mut d = d;
+        for k in 2..=201 {
+            d = tick(&mut c, k * MS, None);
+        }
         assert_eq!(d.status, SetpointStatus::HoldingStale);
     }
 
@@ -880,19 +1010,39 @@ mod tests {
     }
 
     #[test]
-    fn skipped_periods_advance_the_profile_on_the_nominal_grid() {
-        let mut a = controller();
-        let mut b = controller();
-        let target = a.manipulator().forward(&Joints::new(0.5, 1.6, -1.5, 2.0, 0.3, 0.8));
-        for k in 0..30 {
-            tick(&mut a, (k + 1) * MS, Some(&command(k, &target)));
+    fn after_a_stall_each_setpoint_is_one_period_of_motion_from_the_one_before() {
+        let mut c = controller();
+        let far = c.manipulator().forward(&Joints::new(-0.9, 1.2, -1.0, 1.5, -0.5, 0.2));
+        let mut drive_view = LimitCheck::new();
+        let mut now = 0;
+        let mut last_stamp = None;
+        let mut statuses = Vec::new();
+        for k in 1..=4000u64 {
+            // Two stalls in motion: 4 periods (ridden through) and 300 (a fault).
+            let periods = match k {
+                200 => 5,
+                400 => 300,
+                _ => 1,
+            };
+            now += periods * MS;
+            let cmd = PoseCommand { stamp_ns: now, ..command(k, &far) };
+            let d = c.tick(&TickInput { commands: &[cmd], periods, ..TickInput::at(now) }, &mut || true);
+            drive_view.push(&d);
+            // At the stamps the stream is the drive's: one period apart while moving.
+            let moving = d.setpoint.velocities.iter().any(|v| *v != 0.0);
+            if let (Some(last), true) = (last_stamp, moving) {
+                assert_eq!(d.setpoint.stamp_ns - last, MS, "tick {k}");
+            }
+            last_stamp = Some(d.setpoint.stamp_ns);
+            statuses.push(d.status);
         }
-        // b: the same 30 periods in 10 ticks of 3.
-        for k in 0..10 {
-            b.tick((3 * k + 3) * MS, (3 * k + 3) * MS, 3, &[command(k, &target)], None, false, &mut || true);
-        }
-        let (qa, qb) = (a.joints(), b.joints());
-        assert!((qa - qb).norm() < 1e-9, "{qa:?} vs {qb:?}");
+        assert!(statuses[199..398].iter().all(|s| s.is_tracking()), "a 4-period stall is ridden through");
+        assert_eq!(statuses[399], SetpointStatus::Stalled, "a 300 ms stall is a fault");
+        let stopped = statuses[399..].iter().take_while(|s| **s == SetpointStatus::Stalled).count();
+        assert!(stopped > 50, "a controlled stop, not a hold: {stopped} ticks");
+        assert!(statuses.last().is_some_and(|s| s.is_tracking()), "tracks again once at rest");
+        assert_eq!(c.counters().stall_faults, 1);
+        assert_eq!(c.counters().longest_stall_ns, 299 * MS);
     }
 
     #[test]
@@ -908,7 +1058,10 @@ mod tests {
         let mut ticks = 0;
         while !c.at_rest() {
             now += MS;
-            let d = c.tick(now, now, 1, &[command(1000, &far)], None, true, &mut || true);
+            let d = c.tick(
+                &TickInput { commands: &[command(1000, &far)], shutting_down: true, ..TickInput::at(now) },
+                &mut || true,
+            );
             assert_eq!(d.status, SetpointStatus::ShuttingDown);
             ticks += 1;
             assert!(ticks <= bound_ticks, "{ticks} ticks > bound {bound_ticks}");
@@ -930,16 +1083,29 @@ mod tests {
     fn from_state_nothing_is_published_until_a_state_and_the_first_setpoint_is_that_state() {
         let mut c = from_state();
         let target = c.manipulator().forward(&Joints::new(0.5, 1.6, -1.5, 2.0, 0.3, 0.8));
-        let d = c.tick(MS, MS, 1, &[command(1, &target)], None, false, &mut || true);
+        let d = c.tick(&TickInput { commands: &[command(1, &target)], ..TickInput::at(MS) }, &mut || true);
         assert_eq!((d.status, d.publish), (SetpointStatus::WaitingForState, false));
         let mut bad = state(Joints::new(0.1, 1.0, -1.0, 1.0, 0.1, 0.1));
         bad.positions[1] = f64::NAN;
-        let d = c.tick(2 * MS, 2 * MS, 1, &[command(2, &target)], Some(&bad), false, &mut || true);
+        let d = c.tick(
+            &TickInput {
+                commands: &[command(2, &target)],
+                states: std::slice::from_ref(&bad),
+                ..TickInput::at(2 * MS)
+            },
+            &mut || true,
+        );
         assert!(!d.publish);
         assert_eq!(c.counters().rejected_states, 1);
         let measured = Joints::new(0.3, 1.5, -1.4, 1.9, 0.2, 0.7);
-        let d =
-            c.tick(3 * MS, 3 * MS, 1, &[command(3, &target)], Some(&state(measured)), false, &mut || true);
+        let d = c.tick(
+            &TickInput {
+                commands: &[command(3, &target)],
+                states: std::slice::from_ref(&state(measured)),
+                ..TickInput::at(3 * MS)
+            },
+            &mut || true,
+        );
         assert!(d.publish);
         // The first setpoint is the measured state, exactly, at rest, and says it is not the
         // command's solution.
@@ -951,7 +1117,14 @@ mod tests {
         check.push(&d);
         let mut q = measured;
         for k in 4..1500 {
-            let d = c.tick(k * MS, k * MS, 1, &[command(k, &target)], Some(&state(q)), false, &mut || true);
+            let d = c.tick(
+                &TickInput {
+                    commands: &[command(k, &target)],
+                    states: std::slice::from_ref(&state(q)),
+                    ..TickInput::at(k * MS)
+                },
+                &mut || true,
+            );
             check.push(&d);
             q = Joints::from(d.setpoint.positions);
         }
@@ -967,7 +1140,14 @@ mod tests {
         let mut q = measured;
         for k in 0..100 {
             now += MS;
-            let d = c.tick(now, now, 1, &[command(k, &target)], Some(&state(q)), false, &mut || true);
+            let d = c.tick(
+                &TickInput {
+                    commands: &[command(k, &target)],
+                    states: std::slice::from_ref(&state(q)),
+                    ..TickInput::at(now)
+                },
+                &mut || true,
+            );
             assert!(d.status.is_tracking(), "{:?}", d.status);
             q = Joints::from(d.setpoint.positions);
         }
@@ -975,15 +1155,23 @@ mod tests {
         let mut status = SetpointStatus::Tracking;
         for k in 100..200 {
             now += MS;
-            status = c.tick(now, now, 1, &[command(k, &target)], None, false, &mut || true).status;
+            status = c
+                .tick(&TickInput { commands: &[command(k, &target)], ..TickInput::at(now) }, &mut || true)
+                .status;
         }
         assert_eq!(status, SetpointStatus::StateStale);
         assert_eq!(c.counters().drive_faults, 1);
         // Back, but 10 degrees off on joint 2: following error.
         let mut off = c.joints();
         off[1] += 10f64.to_radians();
-        let d =
-            c.tick(now + MS, now + MS, 1, &[command(300, &target)], Some(&state(off)), false, &mut || true);
+        let d = c.tick(
+            &TickInput {
+                commands: &[command(300, &target)],
+                states: std::slice::from_ref(&state(off)),
+                ..TickInput::at(now + MS)
+            },
+            &mut || true,
+        );
         assert!(
             matches!(d.status, SetpointStatus::StateStale | SetpointStatus::FollowingError),
             "{:?}",
@@ -1004,7 +1192,7 @@ mod tests {
             now += MS;
             ticks += 1;
             assert!(ticks < 1000, "the job never completed");
-            let d = c.tick(now, now, 1, &[cmd], None, false, &mut budget);
+            let d = c.tick(&TickInput { commands: &[cmd], ..TickInput::at(now) }, &mut budget);
             if d.status != SetpointStatus::Solving {
                 break d;
             }
@@ -1028,7 +1216,8 @@ mod tests {
         let mut last = done;
         for k in 0..2000 {
             now += MS;
-            last = c.tick(now, now, 1, &[command(8 + k, &target)], None, false, &mut budget);
+            last = c
+                .tick(&TickInput { commands: &[command(8 + k, &target)], ..TickInput::at(now) }, &mut budget);
             assert!(last.status.is_tracking(), "{:?}", last.status);
             assert_eq!(last.solve, None);
         }
@@ -1043,7 +1232,7 @@ mod tests {
         let b = c.manipulator().forward(&Joints::new(-0.4, 1.4, -1.3, 1.8, -0.2, 0.4));
         let mut budget = no_budget();
         let mut t = |c: &mut Controller, now: u64, cmd: &PoseCommand| {
-            c.tick(now, now, 1, std::slice::from_ref(cmd), None, false, &mut budget)
+            c.tick(&TickInput { commands: std::slice::from_ref(cmd), ..TickInput::at(now) }, &mut budget)
         };
         assert_eq!(t(&mut c, MS, &command(1, &a)).status, SetpointStatus::Solving);
         // The same pose under a newer seq continues the job.
@@ -1089,7 +1278,7 @@ mod tests {
         let d = loop {
             now += MS;
             assert!(now < 1000 * MS, "the job never completed");
-            let d = c.tick(now, now, 1, &[command(1, &far)], None, false, &mut budget);
+            let d = c.tick(&TickInput { commands: &[command(1, &far)], ..TickInput::at(now) }, &mut budget);
             if d.status != SetpointStatus::Solving {
                 break d;
             }
@@ -1141,8 +1330,13 @@ mod tests {
         let mut statuses = Vec::new();
         for k in 0..300 {
             now += MS;
-            statuses
-                .push(c.tick(now, now, 1, &[command(5000 + k, &behind)], None, false, &mut budget).status);
+            statuses.push(
+                c.tick(
+                    &TickInput { commands: &[command(5000 + k, &behind)], ..TickInput::at(now) },
+                    &mut budget,
+                )
+                .status,
+            );
         }
         let solving = statuses.iter().take_while(|s| **s == SetpointStatus::Solving).count();
         assert!(solving > 1 && solving < 100, "{statuses:?}");

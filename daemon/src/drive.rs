@@ -32,6 +32,11 @@ pub enum StateRejection {
     MissingPosition,
     /// A position lies outside the joint's limits (no start from there).
     OutsideLimits,
+    /// A `valid` bit outside positions 0–5 and velocities 8–13 is set (a driver of another
+    /// protocol version must not be half understood).
+    UnknownValidBits,
+    /// `_reserved` is not 0.
+    ReservedNotZero,
 }
 
 impl StateRejection {
@@ -41,6 +46,8 @@ impl StateRejection {
             StateRejection::NonFinite => "non-finite value in the joint state",
             StateRejection::MissingPosition => "joint state without a valid position for every joint",
             StateRejection::OutsideLimits => "joint state outside the position limits",
+            StateRejection::UnknownValidBits => "joint state with unknown valid bits",
+            StateRejection::ReservedNotZero => "joint state with a reserved field not 0",
         }
     }
 }
@@ -93,6 +100,12 @@ impl DriveMonitor {
     }
 
     fn check(&self, s: &JointState) -> Result<(), StateRejection> {
+        if s.valid & !(JointState::VALID_POSITIONS | JointState::VALID_VELOCITIES) != 0 {
+            return Err(StateRejection::UnknownValidBits);
+        }
+        if s._reserved != 0 {
+            return Err(StateRejection::ReservedNotZero);
+        }
         for i in 0..6 {
             let bad_position = s.position_valid(i) && !s.positions[i].is_finite();
             let bad_velocity = s.velocity_valid(i) && !s.velocities[i].is_finite();

@@ -6,23 +6,26 @@
 //! `dujd-config` (the configuration and trajectory files), `dujd-rt` (the period wait, thread
 //! set-up, signals, the allocator pool: the only `unsafe`), `dujd-review` (the deadline log's
 //! schema and its review) and `kinematics` (the math). What is the daemon's alone lives here:
-//! [`control`] (one tick, pure given its workspace), [`path`] (the commands as a path in time,
-//! sampled on the tick grid), [`drive`] (the measured joint state against the setpoints),
+//! [`control`] (one tick, pure given its workspace), [`path`] (the commands as a path in time),
+//! [`command_clock`] (where on the path a command belongs: the controller's clock estimated),
+//! [`stream`] (the setpoints' stamps and path time: one period per setpoint), [`drive`] (the measured joint state against the setpoints),
 //! [`events`] (what a tick reports besides its timing, as plain data), [`run`] (the loop that
 //! ties ports, controller and logger), [`log`] (the non-real-time side: the deadline log, in the
 //! schema of `dujd_review::schema`) and [`tools`] (`solve`, `fk`, `make-trajectory`, `review`).
 //!
-//! These seven modules are the library's API, for the `dujd` binary (`main.rs`, a crate of its
+//! These nine modules are the library's API, for the `dujd` binary (`main.rs`, a crate of its
 //! own) and for the tests in `daemon/tests` (the loop's allocation test drives
 //! [`run::Daemon`] and [`control::Controller`]; the log tests write records with [`log`]).
 //! Nothing else is exported.
 
+pub mod command_clock;
 pub mod control;
 pub mod drive;
 pub mod events;
 pub mod log;
 pub mod path;
 pub mod run;
+pub mod stream;
 pub mod tools;
 
 // The shared crates under the module names the daemon's code uses (`crate::config::Config`,

@@ -141,7 +141,7 @@ fn main() -> ExitCode {
                         &RunOptions { service_prefix, iceoryx_prefix, duration_s: duration, deadline_log },
                     )
                 })
-                .map(|()| ExitCode::SUCCESS)
+                .map(|end| ExitCode::from(end.exit_code()))
         }
         Command::Solve { config } => json_lines(Tool::Solve, &config),
         Command::Fk { config } => json_lines(Tool::Fk, &config),

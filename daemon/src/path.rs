@@ -34,9 +34,10 @@
 
 use kinematics::Pose;
 
-/// Knots kept: enough for a delay of 30 command periods (2 ms of commands at 10 kHz plus
-/// margin); a delay longer than the knots cover holds the oldest knot.
-pub const KNOTS: usize = 32;
+/// Knots kept: the delay plus a stall's lag ([`crate::stream`]: up to `loop.stall-timeout-ms`,
+/// 50 ms by default) plus margin, at controller rates up to 10 kHz; a path time older than the
+/// knots cover holds the oldest knot. 64 kB.
+pub const KNOTS: usize = 1024;
 
 /// A translation faster than this between two knots is a jump, not a path, m/s.
 pub const JUMP_SPEED_M_S: f64 = 5.0;
@@ -107,6 +108,17 @@ impl CommandPath {
         self.len.checked_sub(1).map(|i| self.knot(i))
     }
 
+    /// The time of the newest knot (`None` before the first).
+    pub fn newest_time(&self) -> Option<u64> {
+        self.newest().map(|k| k.t_ns)
+    }
+
+    /// Whether the knots a path time `s` needs were dropped: the path is full and `s` lies
+    /// before its oldest knot (a lag longer than [`KNOTS`] commands).
+    pub fn dropped_before(&self, s: u64) -> bool {
+        self.len == KNOTS && s < self.knot(0).t_ns
+    }
+
     /// Adds a validated command (unit quaternion) received at tick time `now_ns`.
     pub fn push(&mut self, stamp_ns: u64, position: [f64; 3], xyzw: [f64; 4], now_ns: u64) -> Joined {
         let previous = self.newest().copied();
@@ -148,11 +160,11 @@ impl CommandPath {
         joined
     }
 
-    /// The path at the tick's nominal time `tick_ns` (module docs), and whether that point lies
-    /// past the newest knot (extrapolated, or the newest held); `None` before the first knot.
-    pub fn sample(&self, tick_ns: u64) -> Option<(Pose, bool)> {
+    /// The path at path time `s` (the tick's nominal time less the delay, or behind that while
+    /// a stall is taken back: [`crate::stream`]), and whether that point lies past the newest
+    /// knot (extrapolated, or the newest held); `None` before the first knot.
+    pub fn sample(&self, s: u64) -> Option<(Pose, bool)> {
         let newest = *self.newest()?;
-        let s = tick_ns.saturating_sub(self.delay_ns);
         let late = self.delay_ns > 0 && s > newest.t_ns;
         self.interpolate(s).map(|pose| (pose, late))
     }
@@ -162,29 +174,70 @@ impl CommandPath {
         if self.delay_ns == 0 || self.len == 1 {
             return Some(Pose::from_quaternion(newest.position, newest.xyzw));
         }
-        let (a, b, u) = if s >= newest.t_ns {
-            // Ahead of the newest knot: the last segment extrapolated, for a limited time.
-            let before = *self.knot(self.len - 2);
-            let span = newest.t_ns - before.t_ns;
-            let ahead = (s - newest.t_ns).min(self.extrapolation_ns);
-            (before, newest, 1.0 + ahead as f64 / span as f64)
+        let n = self.len - 1;
+        let value: [f64; 7] = if s >= newest.t_ns {
+            // Ahead of the newest knot: on along its tangent, for a limited time.
+            let ahead = (s - newest.t_ns).min(self.extrapolation_ns) as f64 * 1e-9;
+            let (p, m) = (coordinates(&newest), self.tangent(n));
+            std::array::from_fn(|k| p[k] + ahead * m[k])
         } else {
-            // The segment [a, b] with a.t ≤ s < b.t, or the oldest knot.
-            let mut i = self.len - 1;
-            while i > 0 && self.knot(i - 1).t_ns > s {
-                i -= 1;
+            // The segment [a, b] with a.t ≤ s < b.t (i: the first knot after s), or the oldest
+            // knot; the knots' times increase, so a binary search finds it.
+            let (mut lo, mut hi) = (0, n);
+            while lo < hi {
+                let mid = (lo + hi) / 2;
+                if self.knot(mid).t_ns > s {
+                    hi = mid;
+                } else {
+                    lo = mid + 1;
+                }
             }
+            let i = lo;
             if i == 0 {
                 let oldest = *self.knot(0);
                 return Some(Pose::from_quaternion(oldest.position, oldest.xyzw));
             }
             let (a, b) = (*self.knot(i - 1), *self.knot(i));
-            (a, b, (s - a.t_ns) as f64 / (b.t_ns - a.t_ns) as f64)
+            let h = (b.t_ns - a.t_ns) as f64 * 1e-9;
+            let u = (s - a.t_ns) as f64 * 1e-9 / h;
+            // Cubic Hermite: the knots' values and tangents at both ends.
+            let (h00, h10, h01, h11) = (
+                (1.0 + 2.0 * u) * (1.0 - u) * (1.0 - u),
+                u * (1.0 - u) * (1.0 - u),
+                u * u * (3.0 - 2.0 * u),
+                u * u * (u - 1.0),
+            );
+            let (pa, pb, ma, mb) = (coordinates(&a), coordinates(&b), self.tangent(i - 1), self.tangent(i));
+            std::array::from_fn(|k| h00 * pa[k] + h10 * h * ma[k] + h01 * pb[k] + h11 * h * mb[k])
         };
-        let position = std::array::from_fn(|k| a.position[k] + u * (b.position[k] - a.position[k]));
-        let xyzw = std::array::from_fn(|k| a.xyzw[k] + u * (b.xyzw[k] - a.xyzw[k]));
-        Some(Pose::from_quaternion(position, xyzw))
+        Some(Pose::from_quaternion([value[0], value[1], value[2]], [value[3], value[4], value[5], value[6]]))
     }
+
+    /// The path's rate of change at knot `j`, per s: the slope at `j` of the parabola through it
+    /// and the two knots before it (the chord from the one before when there is only one; at the
+    /// oldest, the chord to the next). Except at the oldest it depends on older knots only, so a
+    /// command that arrives later changes no part of the path up to the knot before it.
+    fn tangent(&self, j: usize) -> [f64; 7] {
+        if j == 0 {
+            return if self.len > 1 { self.tangent(1) } else { [0.0; 7] };
+        }
+        let (c, b) = (self.knot(j), self.knot(j - 1));
+        let h2 = (c.t_ns - b.t_ns) as f64 * 1e-9;
+        let (pc, pb) = (coordinates(c), coordinates(b));
+        let chord: [f64; 7] = std::array::from_fn(|k| (pc[k] - pb[k]) / h2);
+        if j == 1 {
+            return chord;
+        }
+        let a = self.knot(j - 2);
+        let h1 = (b.t_ns - a.t_ns) as f64 * 1e-9;
+        let pa = coordinates(a);
+        std::array::from_fn(|k| chord[k] + h2 * (chord[k] - (pb[k] - pa[k]) / h1) / (h1 + h2))
+    }
+}
+
+/// A knot's position and quaternion as one vector (the quaternions are on one hemisphere).
+fn coordinates(k: &Knot) -> [f64; 7] {
+    [k.position[0], k.position[1], k.position[2], k.xyzw[0], k.xyzw[1], k.xyzw[2], k.xyzw[3]]
 }
 
 fn dot4(a: &[f64; 4], b: &[f64; 4]) -> f64 {
@@ -203,8 +256,13 @@ mod tests {
     const Q: [f64; 4] = [0.0, 0.0, 0.0, 1.0];
 
     impl CommandPath {
+        /// The path at the tick `tick_ns`: at its nominal time less the delay.
         fn _sample(&self, tick_ns: u64) -> Option<Pose> {
-            self.sample(tick_ns).map(|(pose, _)| pose)
+            self.at_tick(tick_ns).map(|(pose, _)| pose)
+        }
+
+        fn at_tick(&self, tick_ns: u64) -> Option<(Pose, bool)> {
+            self.sample(tick_ns.saturating_sub(self.delay_ns))
         }
     }
 
@@ -243,8 +301,8 @@ mod tests {
         assert!((x(&p._sample(2 * MS + 2 * MS + MS / 2).unwrap()) - 2.5).abs() < 1e-9);
         // At most 2 ms (the extrapolation here) past the newest knot.
         assert!((x(&p._sample(10 * MS).unwrap()) - 4.0).abs() < 1e-9);
-        assert_eq!(p.sample(4 * MS).map(|(_, late)| late), Some(false), "on the last knot");
-        assert_eq!(p.sample(4 * MS + 1).map(|(_, late)| late), Some(true), "past it");
+        assert_eq!(p.at_tick(4 * MS).map(|(_, late)| late), Some(false), "on the last knot");
+        assert_eq!(p.at_tick(4 * MS + 1).map(|(_, late)| late), Some(true), "past it");
         assert!((x(&p._sample(2 * MS).unwrap()) - 1.0).abs() < 1e-9);
     }
 

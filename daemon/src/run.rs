@@ -46,10 +46,10 @@ use anyhow::{bail, Context};
 use dujd_review::schema::{SlowSolve, SolveOutcome};
 use messages::ports::{DaemonPorts, PortConfig, PortError, RemotePorts};
 use messages::qos::Qos;
-use messages::{JointSetpoint, LoopStatus, PoseCommand, ServiceNames, SetpointStatus};
+use messages::{JointSetpoint, JointState, LoopStatus, PoseCommand, ServiceNames, SetpointStatus};
 
 use crate::config::Config;
-use crate::control::Controller;
+use crate::control::{Controller, TickInput};
 use crate::events::{EventDetector, LoopEvent, MissEvent, Port};
 use crate::log::{LogSender, StartInfo, TickSample};
 use crate::rt::{self, Clock, MonotonicClock, Pacer, Wake};
@@ -89,8 +89,10 @@ pub struct Daemon {
     events: EventDetector,
     /// Failed per-tick operations, by [`Port`] (command, setpoint, status, state).
     port_errors: [u64; 4],
-    /// This tick's commands (preallocated: the command topic's buffer depth, twice).
+    /// This tick's commands (preallocated: the command topic's buffer depth).
     commands: [PoseCommand; Qos::COMMAND.subscriber_max_buffer_size],
+    /// This tick's joint states (preallocated: the state topic's buffer depth).
+    states: [JointState; Qos::STATE.subscriber_max_buffer_size],
     /// `[remote]` enabled: the remote copies and the command arbitration.
     remote: Option<Remote>,
     stale_timeout_ns: u64,
@@ -222,6 +224,7 @@ impl Daemon {
             events: EventDetector::new(config.control_loop.period_ns),
             port_errors: [0; 4],
             commands: [PoseCommand::default(); Qos::COMMAND.subscriber_max_buffer_size],
+            states: [JointState::default(); Qos::STATE.subscriber_max_buffer_size],
             remote,
             stale_timeout_ns: config.control_loop.stale_timeout_ns,
         })
@@ -312,34 +315,42 @@ impl Daemon {
             }
             r.counters.commands_ignored += u64::from(dropped);
         }
-        let state = match self.ports.latest_state() {
-            Ok(s) => s,
-            Err(e) => {
-                self.port_error(Port::State, e, wake);
-                None
+        // Every joint state since the last tick (the buffer holds the newest), oldest first.
+        let mut states = 0;
+        let buffer = &mut self.states;
+        let drained = self.ports.drain_states(|s| {
+            if states == buffer.len() {
+                buffer.copy_within(1.., 0);
+                states -= 1;
             }
-        };
+            buffer[states] = s;
+            states += 1;
+        });
+        if let Err(e) = drained {
+            self.port_error(Port::State, e, wake);
+        }
+        let remote_command = self.remote.as_ref().is_some_and(|r| r.following_remote);
         let compute_start = clock.now_ns();
         // One system call a tick; read again only on a miss, to tell the thread's own work from
         // time it did not run.
         let cpu_start = clock.thread_cpu_ns();
         let solve_until = solve_window_end(wake.woke_ns, self.tick_budget_ns);
-        let decision = self.controller.tick(
-            compute_start,
-            wake.scheduled_ns,
-            1 + wake.skipped_periods,
-            &self.commands[..received],
-            state.as_ref(),
+        let input = TickInput {
+            now_ns: compute_start,
+            nominal_ns: wake.scheduled_ns,
+            periods: 1 + wake.skipped_periods,
+            commands: &self.commands[..received],
+            remote: remote_command,
+            states: &self.states[..states],
             shutting_down,
-            &mut || clock.now_ns() < solve_until,
-        );
+        };
+        let decision = self.controller.tick(&input, &mut || clock.now_ns() < solve_until);
         let publish_start = clock.now_ns();
         let mut setpoint = decision.setpoint;
         if decision.publish {
             self.setpoint_seq += 1;
             setpoint.seq = self.setpoint_seq;
-            // The generator is sampled on the nominal grid: the stamp is the tick's grid time.
-            setpoint.stamp_ns = wake.scheduled_ns;
+            // The stamp is the stream's clock (module `stream`), set by the controller.
             setpoint.published_ns = publish_start;
             if self.remote.as_ref().is_some_and(|r| r.following_remote && setpoint.command_seq != 0) {
                 setpoint.flags |= JointSetpoint::FLAG_REMOTE_COMMAND;
@@ -353,7 +364,7 @@ impl Daemon {
                 }
             }
         }
-        if let (Some(r), Some(s)) = (self.remote.as_mut(), state.as_ref()) {
+        if let (Some(r), Some(s)) = (self.remote.as_mut(), self.states[..states].last()) {
             if r.ports.publish_state(s).is_err() {
                 r.counters.port_errors += 1;
             }
@@ -391,6 +402,8 @@ impl Daemon {
                 r.local_controller = self.ports.command_publishers() > 0;
             }
             self.status_seq += 1;
+            let stream = self.controller.stream_state(wake.scheduled_ns);
+            let clock_state = self.controller.command_clock(remote_command);
             let load =
                 |a: &[std::sync::atomic::AtomicU64; 4]| [0, 1, 2, 3].map(|i| a[i].load(Ordering::Relaxed));
             let status = LoopStatus {
@@ -411,6 +424,16 @@ impl Daemon {
                 command_receive_errors: self.port_errors[Port::Command as usize],
                 setpoint_send_errors: self.port_errors[Port::Setpoint as usize],
                 status_send_errors: self.port_errors[Port::Status as usize],
+                stall_faults: counters.stall_faults,
+                longest_stall_ns: counters.longest_stall_ns,
+                stamp_lag_ns: stream.stamp_lag_ns,
+                path_lag_ns: stream.path_lag_ns,
+                command_delay_ns: stream.delay_ns,
+                command_period_ns: clock_state.period_ns,
+                command_jitter_ns: clock_state.jitter_ns,
+                remote_clock_offset_ns: self.controller.command_clock(true).offset_ns,
+                command_clock: clock_state.base.as_u32(),
+                command_kind: u32::from(self.controller.has_command()),
             };
             if let Err(e) = self.ports.publish_status(&status) {
                 self.port_error(Port::Status, e, wake);
@@ -477,7 +500,8 @@ fn solve_window_end(woke_ns: u64, tick_budget_ns: u64) -> u64 {
 /// the 2 GHz Xeon of BENCHMARKS.md) plus the setpoint and status publish (≈ 4 µs).
 const SOLVE_RESERVE_NS: u64 = 10_000;
 
-/// Time a shutdown stop may take beyond the generator's bound before the loop exits anyway, ns.
+/// Time a shutdown stop may take beyond the generator's bound before the loop exits anyway, ns
+/// (counted in ticks).
 const SHUTDOWN_MARGIN_NS: u64 = 100_000_000;
 
 /// Applies the real-time settings of the config, warning or failing (strict) when refused.
@@ -521,8 +545,31 @@ fn apply_rt_settings(config: &Config) -> anyhow::Result<(i64, i64)> {
     Ok((cpu, prio))
 }
 
-/// Runs the daemon until SIGINT/SIGTERM or the duration; returns the exit code.
-pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<()> {
+/// How `dujd run` ended (its exit code, [`RunEnd::exit_code`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunEnd {
+    /// The end of `--duration`, or `SIGINT`/`SIGTERM`: the arm stopped, at rest. Exit 0.
+    Stopped,
+    /// Another stop signal (its number): the arm stopped, at rest. Exit 128 + n.
+    Signal(i32),
+    /// The stop's bound ran out before the arm was at rest (a bug: the generator's stop is
+    /// bounded in ticks). Exit 3.
+    NotAtRest,
+}
+
+impl RunEnd {
+    /// The process exit code (README, "Exit codes").
+    pub fn exit_code(self) -> u8 {
+        match self {
+            RunEnd::Stopped => 0,
+            RunEnd::Signal(n) => rt::exit_code_for(n),
+            RunEnd::NotAtRest => 3,
+        }
+    }
+}
+
+/// Runs the daemon until a stop signal or the duration; returns how it ended.
+pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<RunEnd> {
     let log_path = options.deadline_log.clone().unwrap_or_else(|| config.control_loop.deadline_log.clone());
     crate::log::init_tracing();
     let log_file = std::fs::OpenOptions::new()
@@ -530,7 +577,7 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<()> {
         .append(true)
         .open(&log_path)
         .with_context(|| format!("opening the deadline log {}", log_path.display()))?;
-    let stop = rt::install_stop_flag().context("installing the SIGINT/SIGTERM handler")?;
+    let stop = rt::install_stop_flag().context("installing the stop-signal handlers")?;
     let prefix = options.service_prefix.clone().unwrap_or_else(|| config.service_prefix.clone());
     let names = ServiceNames::new(&prefix, &config.name).context("service names")?;
     let mut io = PortConfig::new(names.clone(), format!("dujd_{}", config.name));
@@ -591,24 +638,28 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<()> {
     let start = clock.now_ns();
     let end = options.duration_s.map(|d| start + (d * 1e9) as u64);
     let mut pacer = Pacer::new(clock, l.period_ns, start);
-    // Set once the signal or the duration asks to stop: until when the stop may take.
-    let mut shutdown_until: Option<u64> = None;
+    // Set once the signal or the duration asks to stop: how many more ticks the stop may take.
+    // The generator advances one period per tick whatever the host does (module `stream`), so
+    // its bound in ticks holds through stalls; the margin covers rounding.
+    let mut shutdown_ticks_left: Option<u64> = None;
     loop {
         let wake = pacer.wait_next();
         let asked = stop.load(Ordering::Relaxed) || end.is_some_and(|e| wake.woke_ns >= e);
-        if asked && shutdown_until.is_none() {
-            // The generator's bound on the stop, plus a margin for skipped periods.
-            let bound_ns = (daemon.controller().stop_time_bound_s() * 1e9) as u64;
-            shutdown_until = Some(wake.woke_ns + bound_ns + SHUTDOWN_MARGIN_NS);
+        if asked && shutdown_ticks_left.is_none() {
+            let bound_ticks =
+                (daemon.controller().stop_time_bound_s() * 1e9 / l.period_ns as f64).ceil() as u64;
+            shutdown_ticks_left = Some(bound_ticks + SHUTDOWN_MARGIN_NS.div_ceil(l.period_ns));
         }
-        if let Some(until) = shutdown_until {
-            if daemon.controller().at_rest() || wake.woke_ns >= until {
+        if let Some(left) = shutdown_ticks_left.as_mut() {
+            if daemon.controller().at_rest() || *left == 0 {
                 break;
             }
+            *left -= 1;
         }
         shared.skipped.store(pacer.total_skipped(), Ordering::Relaxed);
-        daemon.tick(&wake, pacer.clock(), shutdown_until.is_some());
+        daemon.tick(&wake, pacer.clock(), shutdown_ticks_left.is_some());
     }
+    let at_rest = daemon.controller().at_rest();
     daemon.finish();
     shared.stop.store(true, Ordering::Release);
     let totals = logger.join().map_err(|_| anyhow::anyhow!("the logger thread panicked"))?;
@@ -640,7 +691,19 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<()> {
             r.port_errors
         );
     }
-    Ok(())
+    let end = match rt::first_stop_signal() {
+        _ if !at_rest => RunEnd::NotAtRest,
+        Some(n) if rt::exit_code_for(n) != 0 => RunEnd::Signal(n),
+        _ => RunEnd::Stopped,
+    };
+    match end {
+        RunEnd::NotAtRest => {
+            tracing::error!("the arm was not at rest when the stop's bound ran out (exit 3)")
+        }
+        RunEnd::Signal(n) => tracing::info!("stopped on signal {n} (exit {})", end.exit_code()),
+        RunEnd::Stopped => {}
+    }
+    Ok(end)
 }
 
 #[cfg(test)]

@@ -14,7 +14,7 @@
 
 use std::path::{Path, PathBuf};
 
-use dujd::control::Controller;
+use dujd::control::{Controller, TickInput};
 use dujd_config::trajectory::Trajectory;
 use dujd_config::Config;
 use kinematics::{Joints, Pose};
@@ -64,17 +64,24 @@ struct Jitter {
     /// Share of the daemon's ticks that wake 1–2 periods late (the pacer skips those periods).
     daemon_late: f64,
     /// Share of commands at which the controller stalls for 5–25 ms (it sends nothing, then
-    /// goes on at its nominal time, as `duj-client` does), and of the daemon's ticks that stall
-    /// as long (the pacer skips the periods).
-    stall: f64,
+    /// goes on at its nominal time, as `duj-client` does).
+    controller_stall: f64,
+    /// Share of the daemon's ticks that stall as long (the pacer skips the periods).
+    daemon_stall: f64,
 }
 
 /// This machine on a bad day: a tenth of the commands 0.2–1 ms late, 1 % 1–3 ms, 0.5 % never
 /// sent, 0.5 % of the ticks 1–2 periods late, and one command and one tick in a thousand where
 /// the controller or the daemon stalls for 5–25 ms (two-vCPU VMs stall even SCHED_FIFO threads
 /// for 10–21 ms).
-const LOADED: Jitter =
-    Jitter { late: 0.10, very_late: 0.01, skipped: 0.005, daemon_late: 0.005, stall: 0.001 };
+const LOADED: Jitter = Jitter {
+    late: 0.10,
+    very_late: 0.01,
+    skipped: 0.005,
+    daemon_late: 0.005,
+    controller_stall: 0.001,
+    daemon_stall: 0.001,
+};
 
 #[derive(Debug)]
 struct Outcome {
@@ -101,17 +108,38 @@ fn lerp_pose(a: &PoseCommand, b: &PoseCommand, at: u64) -> Pose {
 }
 
 fn run(config_file: &str, trajectory_file: &str, seconds: f64, jitter: Jitter, rng: &mut Rng) -> Outcome {
-    let config = Config::load(&repo().join(config_file)).expect("shipped config");
     let trajectory = Trajectory::load(&repo().join(trajectory_file)).expect("shipped trajectory");
+    run_with(config_file, &|t| trajectory.sample(t), seconds, jitter, Stamping::Exact, rng)
+}
+
+/// How the controller stamps its commands.
+#[derive(Debug, Clone, Copy)]
+enum Stamping {
+    /// With the time the pose is for (its grid time).
+    Exact,
+    /// With the time it sends them: its grid time plus a uniform 0..this many ns (a loop that
+    /// wakes late and works before it sends).
+    SendTime(f64),
+}
+
+/// A run against a trajectory given as `t_s -> (position, quaternion xyzw)`.
+fn run_with(
+    config_file: &str,
+    trajectory: &dyn Fn(f64) -> ([f64; 3], [f64; 4]),
+    seconds: f64,
+    jitter: Jitter,
+    stamping: Stamping,
+    rng: &mut Rng,
+) -> Outcome {
+    let config = Config::load(&repo().join(config_file)).expect("shipped config");
     let mut controller = Controller::new(&config).expect("shipped limits");
     let period = config.control_loop.period_ns;
-    let delay = config.control_loop.command_delay_ns;
     let manipulator = config.manipulator;
     // Commands on their own grid, offset from the daemon's by a random phase.
     let t0 = 1_000 * MS;
     let c0 = t0 + rng.uniform_ns(0.0, period as f64);
     let ticks = (seconds * 1e9 / period as f64) as u64;
-    let mut sent: Vec<(PoseCommand, u64)> = Vec::new(); // command, arrival
+    let mut sent: Vec<(PoseCommand, u64, u64)> = Vec::new(); // command, arrival, due time
     let mut stalled_until = 0;
     for j in 0..ticks + 10 {
         if rng.next() < jitter.skipped {
@@ -120,11 +148,15 @@ fn run(config_file: &str, trajectory_file: &str, seconds: f64, jitter: Jitter, r
         if stalled_until > j {
             continue;
         }
-        if rng.next() < jitter.stall {
+        if rng.next() < jitter.controller_stall {
             stalled_until = j + 5 + (rng.next() * 20.0) as u64;
         }
-        let stamp = c0 + j * period;
-        let (position_m, orientation_xyzw) = trajectory.sample(j as f64 * period as f64 * 1e-9);
+        let due = c0 + j * period;
+        let stamp = match stamping {
+            Stamping::Exact => due,
+            Stamping::SendTime(max) => due + rng.uniform_ns(0.0, max),
+        };
+        let (position_m, orientation_xyzw) = trajectory(j as f64 * period as f64 * 1e-9);
         let r = rng.next();
         let latency = if r < jitter.very_late {
             rng.uniform_ns(1e6, 3e6)
@@ -141,15 +173,15 @@ fn run(config_file: &str, trajectory_file: &str, seconds: f64, jitter: Jitter, r
             ..PoseCommand::default()
         };
         // One publisher's samples arrive in order: a late one holds back those after it.
-        let arrival = sent.last().map_or(0, |&(_, a)| a).max(stamp + latency);
-        sent.push((command, arrival));
+        let arrival = sent.last().map_or(0, |&(_, a, _)| a).max(stamp + latency);
+        sent.push((command, arrival, due));
     }
     let mut delivered = 0u64; // newest seq handed over
     let mut arrived = false;
     let mut out = Outcome { checked: 0, max_m: 0.0, over_1e4: 0, motion_limited: 0, damped: 0 };
     let mut k = 0;
     while k < ticks {
-        let periods = if rng.next() < jitter.stall {
+        let periods = if rng.next() < jitter.daemon_stall {
             5 + (rng.next() * 20.0) as u64
         } else if rng.next() < jitter.daemon_late {
             2 + (rng.next() < 0.5) as u64
@@ -161,9 +193,12 @@ fn run(config_file: &str, trajectory_file: &str, seconds: f64, jitter: Jitter, r
         let now = nominal + rng.uniform_ns(10e3, 100e3);
         // Every command arrived since the last tick, oldest first (as the run loop drains them).
         let new: Vec<PoseCommand> =
-            sent.iter().filter(|(c, a)| *a <= now && c.seq > delivered).map(|(c, _)| *c).collect();
+            sent.iter().filter(|(c, a, _)| *a <= now && c.seq > delivered).map(|(c, _, _)| *c).collect();
         delivered = new.last().map_or(delivered, |c| c.seq);
-        let d = controller.tick(now, nominal, periods, &new, None, false, &mut || true);
+        let d = controller.tick(
+            &TickInput { commands: &new, nominal_ns: nominal, periods, ..TickInput::at(now) },
+            &mut || true,
+        );
         let sp = d.setpoint;
         if d.status == SetpointStatus::Damped {
             // Near the singularity the damped step leaves the path by design: a new transient.
@@ -179,10 +214,16 @@ fn run(config_file: &str, trajectory_file: &str, seconds: f64, jitter: Jitter, r
             continue;
         }
         out.motion_limited += u64::from(limited);
-        let at = nominal - delay;
-        let Some(i) = sent.iter().rposition(|(c, _)| c.stamp_ns <= at) else { continue };
-        let Some((b, _)) = sent.get(i + 1) else { continue };
-        let reference = lerp_pose(&sent[i].0, b, at);
+        // The setpoint answers the path at its path time (the nominal time less the delay, or
+        // behind that while a stall is taken back).
+        // The reference is the path the controller meant: its commands at their due times (the
+        // stamps, unless it stamped its send time).
+        let at = sp.path_time_ns;
+        let Some(i) = sent.iter().rposition(|(_, _, due)| *due <= at) else { continue };
+        let Some(&(b, _, b_due)) = sent.get(i + 1) else { continue };
+        let (a, _, a_due) = sent[i];
+        let reference =
+            lerp_pose(&PoseCommand { stamp_ns: a_due, ..a }, &PoseCommand { stamp_ns: b_due, ..b }, at);
         let reached = manipulator.forward(&Joints::from(sp.positions));
         let error = (reached.position - reference.position).norm();
         out.checked += 1;
@@ -244,4 +285,47 @@ fn the_singular_pass_stays_within_25_mm() {
     assert!(o.damped > 0, "the pass reaches the damped region: {o:?}");
     // Seen: 0.8-6.2 mm over 18 seeds here, 12.6 mm in a real run on a loaded machine.
     assert!(o.max_m < 0.025, "{o:?}");
+}
+
+/// A 10 cm circle in 3 s in the {B} x-y plane through `start`, its radius eased in over the
+/// first second (a quintic: velocity and acceleration continuous), the orientation `xyzw` held.
+fn circle(start: [f64; 3], xyzw: [f64; 4]) -> impl Fn(f64) -> ([f64; 3], [f64; 4]) {
+    move |t: f64| {
+        let u = t.clamp(0.0, 1.0);
+        let r = 0.05 * u * u * u * (10.0 - 15.0 * u + 6.0 * u * u);
+        let phase = 2.0 * std::f64::consts::PI * t / 3.0;
+        ([start[0] + r * phase.cos() - r, start[1] + r * phase.sin(), start[2]], xyzw)
+    }
+}
+
+/// A controller on an exact 1 ms grid that stamps each pose with its send time, 0–2 ms after the
+/// time the pose is for (a Python loop's wake-up and work), tracks as well as one stamping the
+/// time itself: the daemon estimates its grid (module `command_clock`).
+#[test]
+fn send_time_stamps_that_jitter_by_two_ms_track_as_well_as_stamps_on_the_grid() {
+    let seed = seed();
+    let config = Config::load(&repo().join("config/articulated-fts.toml")).expect("shipped config");
+    // Around a posture inside the workspace, far from the singularities.
+    let start = config.manipulator.forward(&Joints::new(0.5, 1.6, -1.5, 2.0, 0.3, 0.8));
+    let path = circle(start.position.into(), start.quaternion_xyzw());
+    let mut results = Vec::new();
+    // The daemon as loaded as ever; the controller late and skipping as ever, but not
+    // stalling (a controller stall costs both stampings the same, see the test above).
+    let jitter = Jitter { controller_stall: 0.0, ..LOADED };
+    for (i, stamping) in [Stamping::Exact, Stamping::SendTime(2e6)].into_iter().enumerate() {
+        let mut rng = Rng((seed ^ (i as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15)) | 1);
+        let o = run_with("config/articulated-fts.toml", &path, 20.0, jitter, stamping, &mut rng);
+        let share = o.motion_limited as f64 / o.checked as f64;
+        eprintln!("circle, {stamping:?}: {o:?}, {:.2} % motion-limited", 100.0 * share);
+        assert!(o.checked > 15_000, "{o:?}");
+        results.push((stamping, o.max_m, share));
+    }
+    for (stamping, max_m, share) in results {
+        assert!(
+            share <= 0.05,
+            "{stamping:?}: {:.2} % of the tracking setpoints motion-limited",
+            100.0 * share
+        );
+        assert!(max_m <= 50e-6, "{stamping:?}: FK error up to {:.1} µm", max_m * 1e6);
+    }
 }

@@ -19,7 +19,7 @@ use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-use dujd::control::Controller;
+use dujd::control::{Controller, TickInput};
 use dujd::log::StartInfo;
 use dujd::run::{Daemon, Peers};
 use dujd_config::Config;
@@ -148,7 +148,7 @@ fn loop_tick_allocates_nothing_after_warm_up() {
         now += 1_000_000;
         let center = centers[(k / 300 % 2) as usize];
         let cmd = command(k, now, &center);
-        let d = controller.tick(now, now, 1, &[cmd], None, false, &mut budget);
+        let d = controller.tick(&TickInput { commands: &[cmd], ..TickInput::at(now) }, &mut budget);
         if let Some(s) = statuses {
             s[d.status as usize] += 1;
         }
@@ -189,7 +189,16 @@ fn loop_tick_allocates_nothing_after_warm_up() {
         let cmd = command(k, now, &center);
         // Silent from 2500 to 2700: the command goes stale.
         let cmd = (k % 2500 > 200 || k < 2500).then_some(cmd);
-        let d = c.tick(now, now, 1 + k % 2, cmd.as_slice(), Some(&s), k > 3_500, &mut budget);
+        let d = c.tick(
+            &TickInput {
+                commands: cmd.as_slice(),
+                states: std::slice::from_ref(&s),
+                shutting_down: k > 3_500,
+                periods: 1 + k % 2,
+                ..TickInput::at(now)
+            },
+            &mut budget,
+        );
         if d.publish {
             state.positions = d.setpoint.positions;
             state.velocities = d.setpoint.velocities;

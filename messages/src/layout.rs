@@ -137,6 +137,7 @@ pub fn describe() -> Vec<TypeLayout> {
             branch,
             iterations,
             flags,
+            path_time_ns,
         }),
         type_layout!(LoopStatus {
             seq,
@@ -156,6 +157,16 @@ pub fn describe() -> Vec<TypeLayout> {
             command_receive_errors,
             setpoint_send_errors,
             status_send_errors,
+            stall_faults,
+            longest_stall_ns,
+            stamp_lag_ns,
+            path_lag_ns,
+            command_delay_ns,
+            command_period_ns,
+            command_jitter_ns,
+            remote_clock_offset_ns,
+            command_clock,
+            command_kind,
         }),
         type_layout!(JointState { seq, stamp_ns, positions, velocities, valid, _reserved }),
     ]
@@ -284,22 +295,26 @@ mod tests {
         // A field left out of the macro call would leave a gap, so the tight packing above
         // already implies it; the counts make the failure obvious.
         assert_eq!(by_name("PoseCommand").fields.len(), 6);
-        assert_eq!(by_name("JointSetpoint").fields.len(), 14);
-        assert_eq!(by_name("LoopStatus").fields.len(), 17);
+        assert_eq!(by_name("JointSetpoint").fields.len(), 15);
+        assert_eq!(by_name("LoopStatus").fields.len(), 27);
         assert_eq!(by_name("JointState").fields.len(), 6);
     }
 
     #[test]
     fn status_size_and_tail_offsets_match_the_documented_table() {
         let l = by_name("LoopStatus");
-        assert_eq!((l.type_name, l.size), ("dujd.LoopStatus.v2", 176));
+        assert_eq!((l.type_name, l.size), ("dujd.LoopStatus.v3", 248));
         let wl = l.fields.iter().find(|f| f.name == "wake_lateness_ns").unwrap();
         assert_eq!((wl.offset, wl.kind.as_str()), (80, "u64[4]"));
-        let errors: Vec<(&str, usize)> = l.fields[14..].iter().map(|f| (f.name, f.offset)).collect();
+        let errors: Vec<(&str, usize)> = l.fields[14..17].iter().map(|f| (f.name, f.offset)).collect();
         assert_eq!(
             errors,
             [("command_receive_errors", 152), ("setpoint_send_errors", 160), ("status_send_errors", 168)]
         );
+        let offset = l.fields.iter().find(|f| f.name == "remote_clock_offset_ns").unwrap();
+        assert_eq!((offset.offset, offset.kind.as_str()), (232, "i64"));
+        let last = l.fields.last().unwrap();
+        assert_eq!((last.name, last.offset, last.size), ("command_kind", 244, 4));
     }
 
     #[test]
@@ -308,7 +323,7 @@ mod tests {
         assert!(json.starts_with("[{\"type_name\":\"dujd.PoseCommand.v1\""));
         assert!(json.contains("{\"name\":\"position_m\",\"offset\":16,\"size\":24,\"kind\":\"f64[3]\"}"));
         assert!(json.contains(
-            "\"type_name\":\"dujd.LoopStatus.v2\",\"rust_name\":\"LoopStatus\",\"size\":176,\"align\":8"
+            "\"type_name\":\"dujd.LoopStatus.v3\",\"rust_name\":\"LoopStatus\",\"size\":248,\"align\":8"
         ));
         assert!(json.contains("{\"name\":\"valid\",\"offset\":112,\"size\":4,\"kind\":\"u32\"}"));
         assert!(json.ends_with("]}]"));

@@ -38,9 +38,9 @@
 //! |     72 |    4 | `flags`            | `u32`      |
 //! |     76 |    4 | `_reserved`        | `u32`      |
 //!
-//! `JointSetpoint` — `"dujd.JointSetpoint.v2"`, 216 bytes, daemon → drive and controllers,
+//! `JointSetpoint` — `"dujd.JointSetpoint.v3"`, 224 bytes, daemon → drive and controllers,
 //! every tick (v2 added `published_ns`, `velocities` and `accelerations` and renamed `joints`
-//! to `positions`):
+//! to `positions`; v3 added `path_time_ns`, and `stamp_ns` became the stream's own clock):
 //!
 //! | offset | size | field              | type       |
 //! |-------:|-----:|--------------------|------------|
@@ -58,9 +58,10 @@
 //! |    204 |    4 | `branch`           | `u32`      |
 //! |    208 |    4 | `iterations`       | `u32`      |
 //! |    212 |    4 | `flags`            | `u32`      |
+//! |    216 |    8 | `path_time_ns`     | `u64`      |
 //!
-//! `LoopStatus` — `"dujd.LoopStatus.v2"`, 176 bytes, daemon → monitors, about 10 Hz (v2 added
-//! the three port-error counters):
+//! `LoopStatus` — `"dujd.LoopStatus.v3"`, 248 bytes, daemon → monitors, about 10 Hz (v2 added
+//! the three port-error counters; v3 the stream's clocks, the stalls and the command clock):
 //!
 //! | offset | size | field                    | type       |
 //! |-------:|-----:|--------------------------|------------|
@@ -81,6 +82,16 @@
 //! |    152 |    8 | `command_receive_errors` | `u64`      |
 //! |    160 |    8 | `setpoint_send_errors`   | `u64`      |
 //! |    168 |    8 | `status_send_errors`     | `u64`      |
+//! |    176 |    8 | `stall_faults`           | `u64`      |
+//! |    184 |    8 | `longest_stall_ns`       | `u64`      |
+//! |    192 |    8 | `stamp_lag_ns`           | `u64`      |
+//! |    200 |    8 | `path_lag_ns`            | `u64`      |
+//! |    208 |    8 | `command_delay_ns`       | `u64`      |
+//! |    216 |    8 | `command_period_ns`      | `u64`      |
+//! |    224 |    8 | `command_jitter_ns`      | `u64`      |
+//! |    232 |    8 | `remote_clock_offset_ns` | `i64`      |
+//! |    240 |    4 | `command_clock`          | `u32`      |
+//! |    244 |    4 | `command_kind`           | `u32`      |
 //!
 //! `JointState` — `"dujd.JointState.v1"`, 120 bytes, robot driver → daemon, at the drive's
 //! rate:
@@ -183,16 +194,20 @@ impl Default for PoseCommand {
 /// keeps publishing, with a status that says why (a controlled stop to rest, then holding).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("dujd.JointSetpoint.v2")]
+#[type_name("dujd.JointSetpoint.v3")]
 pub struct JointSetpoint {
     /// The daemon's own sequence number, +1 every published setpoint (first: 1). With
     /// `loop.start-from = "state"` nothing is published, and nothing counted, until the first
     /// fresh joint state.
     pub seq: u64,
-    /// The tick's nominal time: the period boundary this setpoint belongs to (the wake-up time
-    /// the daemon's schedule gave the tick), not when it was sent; `CLOCK_MONOTONIC`, ns.
-    /// Consecutive setpoints' stamps differ by whole periods (more than one after skipped
-    /// periods), so a drive interpolating between them sees no scheduling jitter.
+    /// The stream's own time, `CLOCK_MONOTONIC`, ns: the previous setpoint's stamp plus exactly
+    /// one period. The motion between two consecutive setpoints is one period of motion
+    /// whatever the host did between the two ticks, so a drive taking one setpoint per cycle
+    /// and a checker differencing at the stamps see the same stream. Until the daemon's first
+    /// stall in motion it is the tick's nominal time (the period boundary the tick belongs to,
+    /// not when it was sent); after one it lags the nominal grid by the stalled time, and is
+    /// set back to the tick's nominal time when the arm is at rest (this setpoint and the one
+    /// before at rest at the same position).
     pub stamp_ns: u64,
     /// When this setpoint was sent (the clock just before the send): `CLOCK_MONOTONIC`, ns.
     /// `published_ns - stamp_ns` is the tick's lateness plus its work.
@@ -230,11 +245,17 @@ pub struct JointSetpoint {
     /// [`JointSetpoint::FLAG_REMOTE_COMMAND`]; other bits are 0 (a reader ignores bits it does
     /// not know).
     pub flags: u32,
+    /// The time on the commanded path whose pose was this tick's IK target, `CLOCK_MONOTONIC`,
+    /// ns: the tick's nominal time less `loop.command-delay-ms`, or behind that while the
+    /// daemon takes back a stall (the path is then followed from where the arm was, slightly
+    /// faster, until it is on time again). 0 when the tick followed no target (a stop, or
+    /// waiting). A checker compares the setpoint with the path at this time.
+    pub path_time_ns: u64,
 }
 
 impl JointSetpoint {
     /// The iceoryx2 type name (the same literal as the `#[type_name]` attribute).
-    pub const TYPE_NAME: &'static str = "dujd.JointSetpoint.v2";
+    pub const TYPE_NAME: &'static str = "dujd.JointSetpoint.v3";
     /// `flags` bit 0: the published point is not the IK solution: the velocity, acceleration
     /// or jerk limits did not let it arrive this tick.
     pub const FLAG_MOTION_LIMITED: u32 = 1 << 0;
@@ -315,7 +336,7 @@ impl JointState {
 /// percentile arrays cover the last window of `window_ticks` ticks.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("dujd.LoopStatus.v2")]
+#[type_name("dujd.LoopStatus.v3")]
 pub struct LoopStatus {
     /// The daemon's sequence number for status messages, +1 per message (first: 1).
     pub seq: u64,
@@ -352,11 +373,37 @@ pub struct LoopStatus {
     pub setpoint_send_errors: u64,
     /// Status messages whose loan or send failed (not published), count.
     pub status_send_errors: u64,
+    /// Stalls of the loop longer than `loop.stall-timeout-ms` (or path lags beyond it), count:
+    /// each a `stalled` fault (a controlled stop) unless a fault was already under way.
+    pub stall_faults: u64,
+    /// The longest time the loop lost between two ticks (periods skipped), ns.
+    pub longest_stall_ns: u64,
+    /// How far the latest setpoint's `stamp_ns` lags the tick's nominal time, ns: 0 until a
+    /// stall in motion; set back to 0 at rest.
+    pub stamp_lag_ns: u64,
+    /// How far the path time (`JointSetpoint::path_time_ns`) lags the nominal time less
+    /// `command_delay_ns`, ns: a stall being taken back.
+    pub path_lag_ns: u64,
+    /// The delay the commanded path is followed at, ns: at least `loop.command-delay-ms`, longer
+    /// while the controller's commands arrive later (at most `loop.command-delay-max-ms`).
+    pub command_delay_ns: u64,
+    /// The controller's period as its stamps show it, ns (0: not estimated yet).
+    pub command_period_ns: u64,
+    /// The spread of the controller's stamps around its period's grid, ns (0: not estimated).
+    pub command_jitter_ns: u64,
+    /// The estimated offset of a remote controller's clock to this host's (plus the link's
+    /// smallest latency), ns; 0 without remote commands.
+    pub remote_clock_offset_ns: i64,
+    /// Where the followed controller's commands are placed on the path: 0 at their stamps, 1 on
+    /// the grid estimated from their stamps (a controller that stamps its send time).
+    pub command_clock: u32,
+    /// The kind of command followed: 0 none yet, 1 pose.
+    pub command_kind: u32,
 }
 
 impl LoopStatus {
     /// The iceoryx2 type name (the same literal as the `#[type_name]` attribute).
-    pub const TYPE_NAME: &'static str = "dujd.LoopStatus.v2";
+    pub const TYPE_NAME: &'static str = "dujd.LoopStatus.v3";
     /// Index of the median in the percentile arrays.
     pub const P50: usize = 0;
     /// Index of the 99th percentile in the percentile arrays.
@@ -376,9 +423,9 @@ impl LoopStatus {
 // changes a size fails the build (the field-by-field check lives in `layout`'s tests).
 const _: () = assert!(core::mem::size_of::<PoseCommand>() == 80);
 const _: () = assert!(core::mem::align_of::<PoseCommand>() == 8);
-const _: () = assert!(core::mem::size_of::<JointSetpoint>() == 216);
+const _: () = assert!(core::mem::size_of::<JointSetpoint>() == 224);
 const _: () = assert!(core::mem::align_of::<JointSetpoint>() == 8);
-const _: () = assert!(core::mem::size_of::<LoopStatus>() == 176);
+const _: () = assert!(core::mem::size_of::<LoopStatus>() == 248);
 const _: () = assert!(core::mem::align_of::<LoopStatus>() == 8);
 const _: () = assert!(core::mem::size_of::<JointState>() == 120);
 const _: () = assert!(core::mem::align_of::<JointState>() == 8);
@@ -390,8 +437,8 @@ mod tests {
     #[test]
     fn payload_sizes_match_the_protocol() {
         assert_eq!(core::mem::size_of::<PoseCommand>(), 80);
-        assert_eq!(core::mem::size_of::<JointSetpoint>(), 216);
-        assert_eq!(core::mem::size_of::<LoopStatus>(), 176);
+        assert_eq!(core::mem::size_of::<JointSetpoint>(), 224);
+        assert_eq!(core::mem::size_of::<LoopStatus>(), 248);
         assert_eq!(core::mem::size_of::<JointState>(), 120);
     }
 

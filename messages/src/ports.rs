@@ -23,13 +23,13 @@
 //!
 //! Opening (`open`) allocates, logs (through `tracing`) and may fail with a descriptive
 //! [`OpenError`]; it runs once at start-up. The per-tick methods (`latest_command`,
-//! `latest_state`, `publish_setpoint`, `publish_status`, and the controller's and drive's) do
+//! `drain_states`, `publish_setpoint`, `publish_status`, and the controller's and drive's) do
 //! not lock, format or log, and fail with a fieldless `Copy` [`PortError`], so failing never
 //! allocates either.
 //!
 //! # Allocation (measured by `messages/tests/ports_no_alloc.rs` with a counting allocator)
 //!
-//! - Receiving (`latest_command`, `latest_state`, `receive_setpoints`, `latest_status`): no
+//! - Receiving (`latest_command`, `drain_states`, `receive_setpoints`, `latest_status`): no
 //!   allocation.
 //! - Publishing: exactly one small heap block per call, freed again before the call returns.
 //!   iceoryx2 0.10 creates an `Rc` for every loaned sample (`SampleMutUninit::new` →
@@ -372,11 +372,12 @@ impl DaemonPorts {
         receive_all(&self.command_sub, |c| each(*c))
     }
 
-    /// Drains every pending joint state and returns a copy of the newest (`None` if none
-    /// arrived since the last call). Per tick: no allocation (once connected), no lock, no
-    /// formatting, like [`latest_command`](Self::latest_command).
-    pub fn latest_state(&mut self) -> Result<Option<JointState>, PortError> {
-        drain_latest(&self.state_sub)
+    /// Drains every pending joint state, oldest first, into `each` (a copy each), and returns
+    /// how many there were; per tick the same costs as [`latest_command`](Self::latest_command).
+    /// The daemon judges every one of them: a valid state is never hidden by a bad one that
+    /// arrived after it in the same tick.
+    pub fn drain_states(&mut self, mut each: impl FnMut(JointState)) -> Result<usize, PortError> {
+        receive_all(&self.state_sub, |s| each(*s))
     }
 
     /// Publishes one setpoint to every connected subscriber. Per tick: one transient heap

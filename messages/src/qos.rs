@@ -234,8 +234,8 @@ mod tests {
             topics,
             [
                 ("pose_command", "dujd.PoseCommand.v1", "controller"),
-                ("joint_setpoint", "dujd.JointSetpoint.v2", "daemon"),
-                ("loop_status", "dujd.LoopStatus.v2", "daemon"),
+                ("joint_setpoint", "dujd.JointSetpoint.v3", "daemon"),
+                ("loop_status", "dujd.LoopStatus.v3", "daemon"),
                 ("joint_state", "dujd.JointState.v1", "driver"),
             ]
         );

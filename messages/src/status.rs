@@ -52,11 +52,16 @@ pub enum SetpointStatus {
     /// allow a change ([`PoseCommand::FLAG_ALLOW_BRANCH_CHANGE`](crate::PoseCommand::FLAG_ALLOW_BRANCH_CHANGE)):
     /// a controlled stop on the current branch.
     BranchChangeNeeded = 12,
+    /// Fault: the loop lost the CPU for longer than `loop.stall-timeout-ms` (a host stall, the
+    /// process stopped), or its path time fell that far behind: a controlled stop from the last
+    /// published setpoint, then holding until the arm is at rest. A drive has probably timed out
+    /// meanwhile.
+    Stalled = 13,
 }
 
 impl SetpointStatus {
     /// Every status, in code order.
-    pub const ALL: [SetpointStatus; 13] = [
+    pub const ALL: [SetpointStatus; 14] = [
         SetpointStatus::Waiting,
         SetpointStatus::Tracking,
         SetpointStatus::Damped,
@@ -70,6 +75,7 @@ impl SetpointStatus {
         SetpointStatus::FollowingError,
         SetpointStatus::StateStale,
         SetpointStatus::BranchChangeNeeded,
+        SetpointStatus::Stalled,
     ];
 
     /// Decodes a wire code; `None` if this version does not know it.
@@ -88,6 +94,7 @@ impl SetpointStatus {
             10 => Some(Self::FollowingError),
             11 => Some(Self::StateStale),
             12 => Some(Self::BranchChangeNeeded),
+            13 => Some(Self::Stalled),
             _ => None,
         }
     }
@@ -113,6 +120,7 @@ impl SetpointStatus {
             Self::FollowingError => "following-error",
             Self::StateStale => "state-stale",
             Self::BranchChangeNeeded => "branch-change-needed",
+            Self::Stalled => "stalled",
         }
     }
 
@@ -122,10 +130,10 @@ impl SetpointStatus {
         matches!(self, Self::Tracking | Self::Damped)
     }
 
-    /// Whether the status is a drive fault (`FollowingError`, `StateStale`): the measured state
-    /// contradicts the setpoints or stopped arriving.
+    /// Whether the status is a fault (`FollowingError`, `StateStale`, `Stalled`): the measured
+    /// state contradicts the setpoints or stopped arriving, or the loop itself stalled.
     pub const fn is_fault(self) -> bool {
-        matches!(self, Self::FollowingError | Self::StateStale)
+        matches!(self, Self::FollowingError | Self::StateStale | Self::Stalled)
     }
 }
 
@@ -149,7 +157,7 @@ mod tests {
 
     #[test]
     fn unknown_codes_decode_to_none() {
-        assert_eq!(SetpointStatus::from_u32(13), None);
+        assert_eq!(SetpointStatus::from_u32(14), None);
         assert_eq!(SetpointStatus::from_u32(u32::MAX), None);
     }
 
@@ -170,18 +178,21 @@ mod tests {
     }
 
     #[test]
-    fn the_codes_of_the_drive_statuses_are_8_to_12() {
+    fn the_codes_of_the_drive_and_stall_statuses_are_8_to_13() {
         use SetpointStatus::*;
-        let codes = [WaitingForState, ShuttingDown, FollowingError, StateStale, BranchChangeNeeded]
+        let codes = [WaitingForState, ShuttingDown, FollowingError, StateStale, BranchChangeNeeded, Stalled]
             .map(SetpointStatus::as_u32);
-        assert_eq!(codes, [8, 9, 10, 11, 12]);
+        assert_eq!(codes, [8, 9, 10, 11, 12, 13]);
     }
 
     #[test]
-    fn only_tracking_and_damped_follow_and_only_the_two_drive_faults_are_faults() {
+    fn only_tracking_and_damped_follow_and_only_the_drive_and_stall_faults_are_faults() {
         let following: Vec<_> = SetpointStatus::ALL.into_iter().filter(|s| s.is_tracking()).collect();
         assert_eq!(following, [SetpointStatus::Tracking, SetpointStatus::Damped]);
         let faults: Vec<_> = SetpointStatus::ALL.into_iter().filter(|s| s.is_fault()).collect();
-        assert_eq!(faults, [SetpointStatus::FollowingError, SetpointStatus::StateStale]);
+        assert_eq!(
+            faults,
+            [SetpointStatus::FollowingError, SetpointStatus::StateStale, SetpointStatus::Stalled]
+        );
     }
 }

@@ -331,7 +331,7 @@ fn layout_json_is_well_formed_and_lists_the_four_payloads_in_order() {
     );
     assert_eq!(
         types.iter().map(|t| t.0).collect::<Vec<_>>(),
-        ["dujd.PoseCommand.v1", "dujd.JointSetpoint.v2", "dujd.LoopStatus.v2", "dujd.JointState.v1"]
+        ["dujd.PoseCommand.v1", "dujd.JointSetpoint.v3", "dujd.LoopStatus.v3", "dujd.JointState.v1"]
     );
 }
 
@@ -352,7 +352,7 @@ fn every_type_has_exactly_the_documented_keys_and_its_compiler_size_and_alignmen
             assert_eq!(f.keys(), ["kind", "name", "offset", "size"]);
         }
     }
-    assert_eq!(sizes.map(|s| s.0), [80, 216, 176, 120]);
+    assert_eq!(sizes.map(|s| s.0), [80, 224, 248, 120]);
 }
 
 #[test]
@@ -387,8 +387,9 @@ fn field_names_match_the_protocol_tables() {
         .collect();
     assert_eq!(names[0], POSE_COMMAND.map(|r| r.0));
     assert_eq!(names[1], JOINT_SETPOINT.map(|r| r.0));
-    assert_eq!(names[2].len(), 17);
+    assert_eq!(names[2].len(), 27);
     assert_eq!((names[2][0], names[2][13], names[2][16]), ("seq", "mode", "status_send_errors"));
+    assert_eq!((names[2][17], names[2][26]), ("stall_faults", "command_kind"));
     assert_eq!(names[3], JOINT_STATE.map(|r| r.0));
 }
 
@@ -406,7 +407,7 @@ const POSE_COMMAND: [Row; 6] = [
 ];
 
 /// The README's `JointSetpoint` table.
-const JOINT_SETPOINT: [Row; 14] = [
+const JOINT_SETPOINT: [Row; 15] = [
     ("seq", 0, 8, "u64"),
     ("stamp_ns", 8, 8, "u64"),
     ("published_ns", 16, 8, "u64"),
@@ -421,6 +422,7 @@ const JOINT_SETPOINT: [Row; 14] = [
     ("branch", 204, 4, "u32"),
     ("iterations", 208, 4, "u32"),
     ("flags", 212, 4, "u32"),
+    ("path_time_ns", 216, 8, "u64"),
 ];
 
 /// The README's `JointState` table.
@@ -470,7 +472,7 @@ fn pose_command_layout_matches_the_documented_table() {
 #[test]
 fn joint_setpoint_layout_matches_the_documented_table() {
     let l = by_name("JointSetpoint");
-    assert_eq!((l.type_name, l.size, l.align), ("dujd.JointSetpoint.v2", 216, 8));
+    assert_eq!((l.type_name, l.size, l.align), ("dujd.JointSetpoint.v3", 224, 8));
     assert_eq!(described_fields(&l), owned(&JOINT_SETPOINT));
 }
 

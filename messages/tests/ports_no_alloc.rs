@@ -3,7 +3,7 @@
 //!
 //! What was found (iceoryx2 0.10, `ipc::Service`), and is asserted exactly so that a change in
 //! either direction is noticed:
-//! - `Subscriber::receive` (so `latest_command`, `latest_state`, `receive_setpoints` of the
+//! - `Subscriber::receive` (so `latest_command`, `drain_states`, `receive_setpoints` of the
 //!   controller and the drive, `latest_status`): zero.
 //! - Every loan (`loan_uninit`, and `send_copy`, which loans): exactly one heap block, freed
 //!   again by the `send` of the same call. It is the `Rc<ChunkMutInnerSharedState>` that
@@ -35,7 +35,7 @@ enum Section {
     PublishCommand,
     ReceiveSetpoints,
     LatestStatus,
-    LatestState,
+    DrainStates,
     PublishState,
     DriveReceiveSetpoints,
     Other,
@@ -50,7 +50,7 @@ const NAMES: [&str; SECTIONS] = [
     "client publish_command",
     "client receive_setpoints",
     "client latest_status",
-    "daemon latest_state",
+    "daemon drain_states",
     "drive publish_state",
     "drive receive_setpoints",
     "other",
@@ -151,8 +151,9 @@ fn after_warm_up_the_state_receive_and_the_drive_receive_never_allocate_and_publ
     let mut cycle = |seq: u64| {
         let state = JointState { seq, valid: JointState::VALID_POSITIONS, ..JointState::default() };
         measured(Section::PublishState, || drive.publish_state(&state)).unwrap();
-        let got = measured(Section::LatestState, || daemon.latest_state()).unwrap();
-        assert_eq!(got.map(|s| s.seq), Some(seq));
+        let mut got = None;
+        let n = measured(Section::DrainStates, || daemon.drain_states(|s| got = Some(s.seq))).unwrap();
+        assert_eq!((n, got), (1, Some(seq)));
         let sp = JointSetpoint { seq, ..JointSetpoint::default() };
         measured(Section::Other, || daemon.publish_setpoint(&sp)).unwrap();
         let mut last = 0;
@@ -169,7 +170,7 @@ fn after_warm_up_the_state_receive_and_the_drive_receive_never_allocate_and_publ
         cycle(seq);
     }
     report("drive steady state", N);
-    assert_eq!(allocs(Section::LatestState), 0, "latest_state allocated");
+    assert_eq!(allocs(Section::DrainStates), 0, "drain_states allocated");
     assert_eq!(allocs(Section::DriveReceiveSetpoints), 0, "the drive's receive_setpoints allocated");
     assert_eq!(allocs(Section::PublishState), N, "publish_state: allocations");
     assert_eq!(frees(Section::PublishState), N, "publish_state: frees");

@@ -50,6 +50,7 @@ fn setpoint(seq: u64) -> JointSetpoint {
         branch: 1,
         iterations: 3,
         flags: JointSetpoint::FLAG_MOTION_LIMITED | JointSetpoint::FLAG_STOPPING,
+        path_time_ns: 1_000_000 * seq - 2_000_000,
     }
 }
 
@@ -118,28 +119,36 @@ fn setpoints_arrive_in_order_up_to_the_subscriber_buffer() {
 }
 
 #[test]
-fn joint_states_reach_the_daemon_and_latest_state_returns_the_newest() {
+fn joint_states_reach_the_daemon_and_drain_states_hands_over_every_one_oldest_first() {
     let env = TestEnv::new("state");
     let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
     let mut drive = DrivePorts::open(&env.config("drive")).unwrap();
     assert_eq!(daemon.state_publishers(), 1);
 
-    assert_eq!(daemon.latest_state().unwrap(), None);
+    assert_eq!(drained_states(&mut daemon), []);
     drive.publish_state(&state(1)).unwrap();
-    assert_eq!(daemon.latest_state().unwrap(), Some(state(1)), "every field arrives");
-    assert_eq!(daemon.latest_state().unwrap(), None, "drained");
+    assert_eq!(drained_states(&mut daemon), [state(1)], "every field arrives");
+    assert_eq!(drained_states(&mut daemon), [], "drained");
 
     for seq in 2..=4 {
         drive.publish_state(&state(seq)).unwrap();
     }
-    assert_eq!(daemon.latest_state().unwrap(), Some(state(4)));
-    // More than the buffer holds: safe overflow drops the oldest, the newest survives.
+    assert_eq!(drained_states(&mut daemon), [state(2), state(3), state(4)], "every one, in order");
+    // More than the buffer holds: safe overflow drops the oldest, the newest survive.
     let n = Qos::STATE.subscriber_max_buffer_size as u64;
     for seq in 10..=10 + 5 * n {
         drive.publish_state(&state(seq)).unwrap();
     }
-    assert_eq!(daemon.latest_state().unwrap(), Some(state(10 + 5 * n)));
-    assert_eq!(daemon.latest_state().unwrap(), None);
+    let newest: Vec<_> = (10 + 4 * n + 1..=10 + 5 * n).map(state).collect();
+    assert_eq!(drained_states(&mut daemon), newest);
+    assert_eq!(drained_states(&mut daemon), []);
+}
+
+fn drained_states(daemon: &mut DaemonPorts) -> Vec<JointState> {
+    let mut all = Vec::new();
+    let n = daemon.drain_states(|s| all.push(s)).unwrap();
+    assert_eq!(n, all.len());
+    all
 }
 
 #[test]
@@ -171,7 +180,7 @@ fn a_drive_started_before_the_daemon_hands_it_the_last_state() {
     let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
     // History 1, delivered when the publisher next updates its connections.
     drive.update_connections();
-    assert_eq!(daemon.latest_state().unwrap(), Some(state(1)));
+    assert_eq!(drained_states(&mut daemon), [state(1)]);
     daemon.publish_setpoint(&setpoint(1)).unwrap();
     assert_eq!(drive.receive_setpoints(|_| {}).unwrap(), 1);
 }
@@ -295,9 +304,9 @@ fn services_carry_the_protocol_type_names() {
     assert_eq!(payload_details::<PoseCommand>(&node, &n.command), (PoseCommand::TYPE_NAME.into(), 80, 8));
     assert_eq!(
         payload_details::<JointSetpoint>(&node, &n.setpoint),
-        (JointSetpoint::TYPE_NAME.into(), 216, 8)
+        (JointSetpoint::TYPE_NAME.into(), 224, 8)
     );
-    assert_eq!(payload_details::<LoopStatus>(&node, &n.status), (LoopStatus::TYPE_NAME.into(), 176, 8));
+    assert_eq!(payload_details::<LoopStatus>(&node, &n.status), (LoopStatus::TYPE_NAME.into(), 248, 8));
     assert_eq!(payload_details::<JointState>(&node, &n.state), (JointState::TYPE_NAME.into(), 120, 8));
 }
 
@@ -412,7 +421,7 @@ fn teardown_leaves_no_files_of_the_prefix() {
         client.publish_command(&command(1)).unwrap();
         daemon.latest_command().unwrap();
         drive.publish_state(&state(1)).unwrap();
-        daemon.latest_state().unwrap();
+        drained_states(&mut daemon);
         drop((daemon, client, drive));
     }
     assert_eq!(leftover_iceoryx_files(&prefix), Vec::<String>::new());

@@ -18,8 +18,9 @@
 //! - [`thread`]: pinning, `SCHED_FIFO`, `mlockall`, stack prefaulting, timer slack. Each returns
 //!   an [`RtError`] naming what was attempted and the errno; the caller decides whether a
 //!   failure is a warning (a developer laptop) or fatal (a production host).
-//! - [`signal`]: a `SIGINT`/`SIGTERM` stop flag that coexists with iceoryx2's own handlers
-//!   (read [`signal`]'s docs for why it works in any order with the iceoryx2 ports).
+//! - [`signal`]: a stop flag set by every signal whose default would end the process (those
+//!   not ignored on purpose), coexisting with iceoryx2's own handlers (read [`signal`]'s docs for
+//!   which signal does what, and why it works in any order with the iceoryx2 ports).
 //! - [`alloc`]: `dujd`'s global allocator, with a block pool for the loop thread.
 //! - [`term`]: every process's output: colour only on a terminal, iceoryx2's log quiet below
 //!   warnings. Not real-time, but process set-up that both binaries run first thing in `main`.
@@ -35,8 +36,8 @@ pub use alloc::RtPoolAllocator;
 pub use clock::{monotonic_now_ns, Clock, MockClock, MonotonicClock};
 pub use pacer::{Pacer, Wake};
 pub use signal::{
-    install_stop_flag, raise_stop_signal, send_stop_signal_to, stop_handlers_installed, stop_requested,
-    stop_signal_disposition, SignalDisposition, StopSignal,
+    exit_code_for, first_stop_signal, install_stop_flag, raise_stop_signal, send_stop_signal_to,
+    stop_handlers_installed, stop_requested, stop_signal_disposition, SignalDisposition, StopSignal,
 };
 pub use thread::{
     current_cpu, lock_memory, pin_current_thread, prefault_stack, set_fifo_priority, set_timer_slack_ns,

@@ -1,5 +1,30 @@
-//! A stop flag set by `SIGINT` and `SIGTERM`, coexisting with iceoryx2's own signal handlers.
-//! The handler is [`signal_hook`]'s (`signal_hook::flag::register`), not a hand-written one.
+//! What dujd's processes do with signals: every signal whose default action would end the
+//! process either sets the stop flag (the controlled stop: the daemon brings the arm to rest,
+//! writes its `final` record and exits with a code that names the signal) or is deliberately
+//! ignored, and the flag coexists with iceoryx2's own signal handlers. The handler is
+//! [`signal_hook`]'s, not a hand-written one.
+//!
+//! # Which signals do what
+//!
+//! | signals | action | why |
+//! |---|---|---|
+//! | `SIGINT`, `SIGTERM` | stop; exit 0 | Ctrl-C, `kill`, `systemctl stop`: the normal way to end a run |
+//! | `SIGHUP` | stop; exit 129 | the terminal or ssh session closed (the README's "Terminal 1") |
+//! | `SIGQUIT` | stop; exit 131 | Ctrl-\: a user who wants out |
+//! | `SIGUSR1`, `SIGUSR2`, `SIGALRM`, `SIGSTKFLT`, `SIGRTMIN`…`SIGRTMAX` | stop; exit 128 + n | no meaning in dujd; their default ends the process, so whoever sent one wanted it ended: ended under control |
+//! | `SIGXCPU` | stop; exit 152 | `RLIMIT_RTTIME` or `RLIMIT_CPU` reached (the kernel sends `SIGKILL` at the hard limit: set it above the soft one plus the stop time) |
+//! | `SIGPWR` | stop; exit 158 | the power is failing: stop the arm while it can be stopped |
+//! | `SIGSYS` | stop; exit 159 | a forbidden system call (seccomp) or a `kill`: the call failed, the loop can still stop the arm |
+//! | `SIGPIPE` | ignored | a closed pipe or socket: the write fails with `EPIPE` and is handled there (a closed terminal must not stop the log) |
+//! | `SIGXFSZ` | ignored | `RLIMIT_FSIZE` reached: the deadline log's write fails with `EFBIG`, the logger counts the lost records; a log limit does not stop an arm |
+//! | `SIGIO`/`SIGPOLL` | ignored | dujd asks for no signal-driven I/O; a stray one means nothing |
+//! | `SIGPROF`, `SIGVTALRM` | ignored | profilers' timers (iceoryx2 records them too) |
+//! | `SIGKILL`, `SIGSTOP` | the kernel's | cannot be caught: after `SIGKILL` the drive must stop on its own; a `SIGSTOP` is a stall ([`crate::pacer`], the daemon's `stalled` fault) |
+//! | `SIGSEGV`, `SIGBUS`, `SIGILL`, `SIGFPE`, `SIGTRAP`, `SIGABRT` | default (core) | the program itself is broken: it cannot be trusted to stop the arm, and the drive's own watchdog must |
+//!
+//! `SIGTSTP`, `SIGTTIN`, `SIGTTOU` (default: stop the process) and `SIGCONT`, `SIGURG`,
+//! `SIGCHLD`, `SIGWINCH` (default: nothing) are left as iceoryx2 sets them: recorded, not acted
+//! on (Ctrl-Z does not freeze the loop).
 //!
 //! # What iceoryx2 0.10 does with signals (`iceoryx2-bb-posix` 0.10 `signal.rs`, and tests)
 //!
@@ -46,38 +71,111 @@
 //! previous disposition of `SIG_IGN` (a background job of a non-interactive shell ignores
 //! `SIGINT`) is overridden: the daemon always stops on both signals.
 
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{Arc, LazyLock, OnceLock};
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
+use std::sync::OnceLock;
 
 use super::{last_errno, Result, RtError};
 
-/// The stop signals this module handles.
+/// The signals whose arrival asks for the controlled stop (module docs), besides the real-time
+/// signals `SIGRTMIN..=SIGRTMAX` ([`realtime_signals`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StopSignal {
     /// `SIGINT` (Ctrl-C).
     Interrupt,
     /// `SIGTERM` (`kill`, systemd stop).
     Terminate,
+    /// `SIGHUP` (the terminal closed).
+    Hangup,
+    /// `SIGQUIT` (Ctrl-\).
+    Quit,
+    /// `SIGUSR1`.
+    User1,
+    /// `SIGUSR2`.
+    User2,
+    /// `SIGALRM`.
+    Alarm,
+    /// `SIGXCPU` (`RLIMIT_RTTIME`, `RLIMIT_CPU`).
+    CpuLimit,
+    /// `SIGPWR`.
+    PowerFailure,
+    /// `SIGSTKFLT`.
+    StackFault,
+    /// `SIGSYS`.
+    BadSystemCall,
 }
 
 impl StopSignal {
-    /// Both.
-    pub const ALL: [StopSignal; 2] = [StopSignal::Interrupt, StopSignal::Terminate];
+    /// Every one of them.
+    pub const ALL: [StopSignal; 11] = [
+        StopSignal::Interrupt,
+        StopSignal::Terminate,
+        StopSignal::Hangup,
+        StopSignal::Quit,
+        StopSignal::User1,
+        StopSignal::User2,
+        StopSignal::Alarm,
+        StopSignal::CpuLimit,
+        StopSignal::PowerFailure,
+        StopSignal::StackFault,
+        StopSignal::BadSystemCall,
+    ];
 
     /// The signal number.
     pub fn number(self) -> libc::c_int {
         match self {
-            Self::Interrupt => signal_hook::consts::SIGINT,
-            Self::Terminate => signal_hook::consts::SIGTERM,
+            Self::Interrupt => libc::SIGINT,
+            Self::Terminate => libc::SIGTERM,
+            Self::Hangup => libc::SIGHUP,
+            Self::Quit => libc::SIGQUIT,
+            Self::User1 => libc::SIGUSR1,
+            Self::User2 => libc::SIGUSR2,
+            Self::Alarm => libc::SIGALRM,
+            Self::CpuLimit => libc::SIGXCPU,
+            Self::PowerFailure => libc::SIGPWR,
+            Self::StackFault => libc::SIGSTKFLT,
+            Self::BadSystemCall => libc::SIGSYS,
         }
     }
 
-    /// `"SIGINT"` or `"SIGTERM"`.
+    /// `"SIGINT"`, `"SIGTERM"`, ...
     pub fn name(self) -> &'static str {
         match self {
             Self::Interrupt => "SIGINT",
             Self::Terminate => "SIGTERM",
+            Self::Hangup => "SIGHUP",
+            Self::Quit => "SIGQUIT",
+            Self::User1 => "SIGUSR1",
+            Self::User2 => "SIGUSR2",
+            Self::Alarm => "SIGALRM",
+            Self::CpuLimit => "SIGXCPU",
+            Self::PowerFailure => "SIGPWR",
+            Self::StackFault => "SIGSTKFLT",
+            Self::BadSystemCall => "SIGSYS",
         }
+    }
+}
+
+/// The real-time signals, `SIGRTMIN..=SIGRTMAX` (the ones the C library leaves to programs).
+pub fn realtime_signals() -> std::ops::RangeInclusive<libc::c_int> {
+    libc::SIGRTMIN()..=libc::SIGRTMAX()
+}
+
+/// The signals ignored on purpose (module docs), with their names.
+pub const IGNORED_SIGNALS: [(libc::c_int, &str); 5] = [
+    (libc::SIGPIPE, "SIGPIPE"),
+    (libc::SIGXFSZ, "SIGXFSZ"),
+    (libc::SIGIO, "SIGIO"),
+    (libc::SIGPROF, "SIGPROF"),
+    (libc::SIGVTALRM, "SIGVTALRM"),
+];
+
+/// The exit code of a process that stopped under control because of signal `sig` (module docs):
+/// 0 for `SIGINT` and `SIGTERM`, the shell's 128 + n for the others.
+pub fn exit_code_for(sig: libc::c_int) -> u8 {
+    if sig == libc::SIGINT || sig == libc::SIGTERM {
+        0
+    } else {
+        (128 + sig).clamp(0, 255) as u8
     }
 }
 
@@ -94,9 +192,11 @@ pub enum SignalDisposition {
     Other,
 }
 
-/// The flag; an `Arc` because `signal_hook::flag::register` keeps a clone, in a static so that
-/// callers get a `&'static AtomicBool`.
-static STOP: LazyLock<Arc<AtomicBool>> = LazyLock::new(|| Arc::new(AtomicBool::new(false)));
+/// The flag, set by every stop signal.
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// The first stop signal received (0: none yet).
+static FIRST: AtomicI32 = AtomicI32::new(0);
 
 /// The result of the one installation: the address of `signal-hook`'s handler (to recognise
 /// it in [`stop_signal_disposition`]), or why it failed.
@@ -105,14 +205,33 @@ static INSTALLED: OnceLock<Result<usize>> = OnceLock::new();
 fn install_once() -> Result<usize> {
     // iceoryx2's handlers first, so that ours chain to them and are never replaced by them.
     if iceoryx2_bb_posix::signal::SignalHandler::termination_requested() {
+        let _ = FIRST.compare_exchange(0, libc::SIGTERM, Ordering::SeqCst, Ordering::SeqCst);
         STOP.store(true, Ordering::SeqCst);
     }
-    for sig in StopSignal::ALL {
-        signal_hook::flag::register(sig.number(), Arc::clone(&STOP)).map_err(|e| RtError::Signal {
+    let stops = StopSignal::ALL
+        .iter()
+        .map(|s| (s.number(), s.name()))
+        .chain(realtime_signals().map(|n| (n, "SIGRT")));
+    for (number, name) in stops {
+        // SAFETY: the action only stores to two atomics (async-signal-safe); signal-hook saves
+        // and restores errno around it and chains to the handler it found (iceoryx2's).
+        let registered = unsafe {
+            signal_hook::low_level::register(number, move || {
+                let _ = FIRST.compare_exchange(0, number, Ordering::SeqCst, Ordering::SeqCst);
+                STOP.store(true, Ordering::SeqCst);
+            })
+        };
+        registered.map_err(|e| RtError::Signal {
             what: "installing the stop handler",
-            signal: sig.name(),
+            signal: name,
             errno: e.raw_os_error().unwrap_or(0),
         })?;
+    }
+    for (number, name) in IGNORED_SIGNALS {
+        // SAFETY: SIG_IGN is a valid disposition for these (none is SIGKILL or SIGSTOP).
+        if unsafe { libc::signal(number, libc::SIG_IGN) } == libc::SIG_ERR {
+            return Err(RtError::Signal { what: "ignoring", signal: name, errno: last_errno() });
+        }
     }
     current_handler(StopSignal::Interrupt, "installing the stop handler")
 }
@@ -130,9 +249,9 @@ fn current_handler(sig: StopSignal, what: &'static str) -> Result<usize> {
     }
 }
 
-/// Makes sure iceoryx2's signal handlers exist, then installs the stop handler for `SIGINT`
-/// and `SIGTERM` on top of them (chained; see the module docs), and returns the flag it sets.
-/// Idempotent.
+/// Makes sure iceoryx2's signal handlers exist, then installs the stop handler for every
+/// [`StopSignal`] and real-time signal on top of them (chained; see the module docs), ignores
+/// the [`IGNORED_SIGNALS`], and returns the flag the stop signals set. Idempotent.
 pub fn install_stop_flag() -> Result<&'static AtomicBool> {
     INSTALLED.get_or_init(install_once).clone()?;
     Ok(&STOP)
@@ -144,7 +263,12 @@ pub fn stop_requested() -> bool {
     STOP.load(Ordering::Acquire)
 }
 
-/// Whether our handler is in place for both `SIGINT` and `SIGTERM`; `false` before
+/// The first stop signal that arrived, if any (its number: see [`exit_code_for`]).
+pub fn first_stop_signal() -> Option<libc::c_int> {
+    Some(FIRST.load(Ordering::Acquire)).filter(|&n| n != 0)
+}
+
+/// Whether our handler is in place for every [`StopSignal`]; `false` before
 /// [`install_stop_flag`], or when a third party replaced it since.
 pub fn stop_handlers_installed() -> Result<bool> {
     for sig in StopSignal::ALL {

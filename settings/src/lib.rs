@@ -230,6 +230,10 @@ impl Default for RawSingularity {
     }
 }
 
+/// The default of `loop.command-delay-max-ms`, ms (bounded by 512 periods and half the stale
+/// timeout).
+pub const DEFAULT_COMMAND_DELAY_MAX_MS: f64 = 20.0;
+
 /// `[loop]`.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
@@ -248,9 +252,12 @@ pub struct RawLoop {
     pub strict: bool,
     /// A command older than this is stale (ms).
     pub stale_timeout_ms: f64,
-    /// The setpoints follow the commanded path this far behind the tick, interpolating between
-    /// commands by their stamps (ms); 0 = the newest command as it is.
+    /// The setpoints follow the commanded path at least this far behind the tick, interpolating
+    /// between commands by their stamps (ms); 0 = the newest command as it is.
     pub command_delay_ms: f64,
+    /// ... and at most this far, when the controller's commands arrive later (ms); default: 20,
+    /// or `command-delay-ms` if that is longer. Equal to `command-delay-ms`: a fixed delay.
+    pub command_delay_max_ms: Option<f64>,
     /// How long past the newest command the path goes on at its last velocity (ms).
     pub command_extrapolation_ms: f64,
     /// Allowed |‖q‖ − 1| for command quaternions.
@@ -266,6 +273,8 @@ pub struct RawLoop {
     pub start_from: String,
     /// A joint state older than this is stale: a fault and a controlled stop (ms).
     pub state_timeout_ms: f64,
+    /// The loop losing the CPU for longer than this is a fault and a controlled stop (ms).
+    pub stall_timeout_ms: f64,
     /// Deadline log path.
     pub deadline_log: String,
     /// Summary interval (s).
@@ -283,12 +292,14 @@ impl Default for RawLoop {
             strict: false,
             stale_timeout_ms: 100.0,
             command_delay_ms: 2.0,
+            command_delay_max_ms: None,
             command_extrapolation_ms: 30.0,
             quaternion_tolerance: 1e-3,
             status_rate_hz: 10.0,
             home: None,
             start_from: "state".into(),
             state_timeout_ms: 50.0,
+            stall_timeout_ms: 50.0,
             deadline_log: "dujd-deadline.log".into(),
             summary_interval_s: 1.0,
         }
@@ -382,8 +393,11 @@ pub struct LoopConfig {
     pub strict: bool,
     /// Staleness bound, ns.
     pub stale_timeout_ns: u64,
-    /// How far behind the tick the commanded path is sampled, ns (0: the newest command).
+    /// How far behind the tick the commanded path is sampled, at least, ns (0: the newest
+    /// command).
     pub command_delay_ns: u64,
+    /// ... and at most, when the controller's commands arrive later, ns.
+    pub command_delay_max_ns: u64,
     /// How long past the newest command the path is extrapolated, ns.
     pub command_extrapolation_ns: u64,
     /// Quaternion norm tolerance.
@@ -396,6 +410,8 @@ pub struct LoopConfig {
     pub start_from: StartFrom,
     /// Joint-state staleness bound, ns.
     pub state_timeout_ns: u64,
+    /// A stall of the loop (periods skipped) or a path lag longer than this is a fault, ns.
+    pub stall_timeout_ns: u64,
     /// Deadline log.
     pub deadline_log: PathBuf,
     /// Summary interval, ns.
@@ -731,6 +747,9 @@ pub mod plausible {
     pub const FOLLOWING_ERROR_MAX_M: f64 = 1.0;
     /// Longest `loop.state-timeout-ms`, ms: a drive silent for a second has gone.
     pub const STATE_TIMEOUT_MAX_MS: f64 = 1000.0;
+    /// Longest `loop.stall-timeout-ms`, ms: every drive has timed out after a second without a
+    /// setpoint.
+    pub const STALL_TIMEOUT_MAX_MS: f64 = 1000.0;
     /// Tightest `solver.eps`, m: 1e-12 m is 10,000 times f64 rounding at 1 m; a smaller one
     /// cannot be met and every solve runs out its iteration budget.
     pub const EPS_MIN_M: f64 = 1e-12;
@@ -748,10 +767,10 @@ pub mod plausible {
     /// Longest `loop.stale-timeout-ms`, ms: a controller silent for a minute has gone; holding
     /// its last pose longer is not "tracking". (The shortest is one period.)
     pub const STALE_TIMEOUT_MAX_MS: f64 = 60_000.0;
-    /// Longest `loop.command-delay-ms`, in periods: the daemon keeps the commands of the last
-    /// 32 ticks as the path's knots (`dujd::path::KNOTS`), so a longer delay would sample before
-    /// the oldest of them.
-    pub const COMMAND_DELAY_MAX_PERIODS: u64 = 30;
+    /// Longest `loop.command-delay-ms` and `loop.command-delay-max-ms`, in periods: the daemon
+    /// keeps the last 1024 commands as the path's knots (`dujd::path::KNOTS`), half of them for
+    /// the delay and half for a stall's lag, for a controller at the loop's rate.
+    pub const COMMAND_DELAY_MAX_PERIODS: u64 = 512;
     /// Slowest `loop.status-rate-hz`, Hz: one status a minute. (The fastest is one per tick.)
     pub const STATUS_RATE_MIN_HZ: f64 = 1.0 / 60.0;
     /// Shortest `loop.summary-interval-s`, s: each summary is a ~0.5 kB log record, so 1e-12 s
@@ -1052,6 +1071,34 @@ impl RawConfig {
         } else {
             0
         };
+        let delay_max_default = DEFAULT_COMMAND_DELAY_MAX_MS.max(command_delay_ms).min(max_delay_ms);
+        let delay_max_default = if stale_timeout_ms.is_finite() {
+            delay_max_default.min(stale_timeout_ms / 2.0)
+        } else {
+            delay_max_default
+        };
+        let command_delay_max_ms = l.command_delay_max_ms.unwrap_or(delay_max_default.max(command_delay_ms));
+        if !(command_delay_max_ms.is_finite() && command_delay_max_ms >= 0.0) {
+            c.fail("loop.command-delay-max-ms", show(command_delay_max_ms), "must be finite and >= 0");
+        } else if command_delay_ms.is_finite() && command_delay_max_ms < command_delay_ms {
+            let rule = "must be at least loop.command-delay-ms (the delay adapts between the two)";
+            c.fail("loop.command-delay-max-ms", show(command_delay_max_ms), rule);
+        } else if command_delay_max_ms > max_delay_ms {
+            let rule = format!(
+                "must be at most {} periods, {} ms (the daemon keeps that many commands of the path)",
+                plausible::COMMAND_DELAY_MAX_PERIODS,
+                num(max_delay_ms)
+            );
+            c.fail("loop.command-delay-max-ms", show(command_delay_max_ms), &rule);
+        } else if stale_timeout_ms.is_finite() && command_delay_max_ms >= stale_timeout_ms {
+            let rule = "must be shorter than loop.stale-timeout-ms (a command that old is stale)";
+            c.fail("loop.command-delay-max-ms", show(command_delay_max_ms), rule);
+        }
+        let command_delay_max_ns = if command_delay_max_ms.is_finite() {
+            ((command_delay_max_ms.clamp(0.0, max_delay_ms) * 1e6) as u64).max(command_delay_ns)
+        } else {
+            command_delay_ns
+        };
         let extrapolation_ms = l.command_extrapolation_ms;
         if !(extrapolation_ms.is_finite() && extrapolation_ms >= 0.0) {
             c.fail("loop.command-extrapolation-ms", show(extrapolation_ms), "must be finite and >= 0");
@@ -1106,6 +1153,13 @@ impl RawConfig {
             c.within("loop.state-timeout-ms", state_timeout_ms, min, plausible::STATE_TIMEOUT_MAX_MS, what);
         }
         let state_timeout_ns = (state_timeout_ms * 1e6) as u64;
+        let stall_timeout_ms = c.positive("loop.stall-timeout-ms", l.stall_timeout_ms);
+        if stall_timeout_ms.is_finite() && stall_timeout_ms > 0.0 {
+            let min = period_ns as f64 * 1e-6;
+            let what = "ms (one period to a second; the commanded path keeps 1024 commands)";
+            c.within("loop.stall-timeout-ms", stall_timeout_ms, min, plausible::STALL_TIMEOUT_MAX_MS, what);
+        }
+        let stall_timeout_ns = (stall_timeout_ms * 1e6) as u64;
         let mut home = Joints::zeros();
         if let Some(h) = l.home {
             for (i, v) in h.into_iter().enumerate() {
@@ -1209,12 +1263,14 @@ impl RawConfig {
                     strict: l.strict,
                     stale_timeout_ns,
                     command_delay_ns,
+                    command_delay_max_ns,
                     command_extrapolation_ns,
                     quaternion_tolerance,
                     status_every_ticks,
                     home,
                     start_from,
                     state_timeout_ns,
+                    stall_timeout_ns,
                     deadline_log: PathBuf::from(&l.deadline_log),
                     summary_interval_ns,
                     tick_budget_ns,
@@ -1327,9 +1383,22 @@ q6 = 5730.0
         let ok = Config::parse(GOOD, Path::new("g.toml")).unwrap();
         assert_eq!(ok.control_loop.command_delay_ns, 2_000_000, "default");
         assert_eq!(ok.control_loop.command_extrapolation_ns, 30_000_000, "default");
+        assert_eq!(ok.control_loop.command_delay_max_ns, 20_000_000, "default");
         for (loop_table, expected) in [
             ("command-delay-ms = -1", "loop.command-delay-ms = -1 must be finite and >= 0"),
-            ("command-delay-ms = 31", "loop.command-delay-ms = 31 must be at most 30 periods, 30 ms"),
+            (
+                "rate-hz = 10000\ncommand-delay-ms = 52",
+                "loop.command-delay-ms = 52 must be at most 512 periods, 51.2 ms",
+            ),
+            (
+                "command-delay-max-ms = 1",
+                "loop.command-delay-max-ms = 1 must be at least loop.command-delay-ms",
+            ),
+            (
+                "command-delay-max-ms = 100",
+                "loop.command-delay-max-ms = 100 must be shorter than loop.stale-timeout-ms",
+            ),
+            ("stall-timeout-ms = 0.01", "loop.stall-timeout-ms = 0.01 must be between 1 and 1000 ms"),
             (
                 "stale-timeout-ms = 20\ncommand-delay-ms = 20\ncommand-extrapolation-ms = 5",
                 "loop.command-delay-ms = 20 must be shorter than loop.stale-timeout-ms",
@@ -1343,6 +1412,9 @@ q6 = 5730.0
         }
         let zero = format!("{GOOD}\n[loop]\ncommand-delay-ms = 0\ncommand-extrapolation-ms = 0\n");
         assert_eq!(Config::parse(&zero, Path::new("z.toml")).unwrap().control_loop.command_delay_ns, 0);
+        let fixed = format!("{GOOD}\n[loop]\ncommand-delay-ms = 5\ncommand-delay-max-ms = 5\n");
+        let fixed = Config::parse(&fixed, Path::new("f.toml")).unwrap().control_loop;
+        assert_eq!((fixed.command_delay_ns, fixed.command_delay_max_ns), (5_000_000, 5_000_000));
     }
 
     #[test]

@@ -9,8 +9,8 @@ use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::prelude::*;
 
 /// Raises each stop signal in turn, after clearing `flag` and running `before`: each must reach
-/// our flag and iceoryx2's handler (`node`'s wait reports a termination request). Leaves the flag
-/// cleared.
+/// our flag, and `SIGINT` and `SIGTERM` iceoryx2's handler too (`node`'s wait reports a
+/// termination request; iceoryx2 takes only those two as one). Leaves the flag cleared.
 pub fn every_stop_signal_reaches_our_flag_and_iceoryx2(
     flag: &AtomicBool,
     node: &Node<ipc::Service>,
@@ -21,11 +21,23 @@ pub fn every_stop_signal_reaches_our_flag_and_iceoryx2(
         before();
         raise_stop_signal(sig).unwrap();
         assert!(stop_requested(), "{sig:?} reached our flag");
-        assert_eq!(
-            node.wait(Duration::ZERO).unwrap_err(),
-            NodeWaitFailure::TerminationRequest,
-            "{sig:?} reached iceoryx2 through the chain"
-        );
+        if matches!(sig, StopSignal::Interrupt | StopSignal::Terminate) {
+            assert_eq!(
+                node.wait(Duration::ZERO).unwrap_err(),
+                NodeWaitFailure::TerminationRequest,
+                "{sig:?} reached iceoryx2 through the chain"
+            );
+        }
+    }
+    for sig in dujd_rt::signal::realtime_signals() {
+        flag.store(false, Ordering::SeqCst);
+        assert_eq!(raise(sig), 0, "raising signal {sig}");
+        assert!(stop_requested(), "real-time signal {sig} reached our flag");
     }
     flag.store(false, Ordering::SeqCst);
+}
+
+/// `raise(sig)` through signal-hook's safe wrapper: 0, or -1 on failure.
+fn raise(sig: i32) -> i32 {
+    signal_hook::low_level::raise(sig).map_or(-1, |()| 0)
 }

@@ -1,0 +1,508 @@
+//! The controllers' clocks, estimated: at which time of the commanded path a command belongs.
+//!
+//! A command's `stamp_ns` is the time its pose is for, and [`crate::path`] places the command
+//! there. Two kinds of controllers give stamps that are not that time:
+//!
+//! - **A fixed-rate loop that stamps its send time.** It computes the pose for its tick, then
+//!   stamps it when it sends it: the stamps jitter by the loop's wake-up and work (a Python loop:
+//!   up to milliseconds) while the poses lie on an exact grid. Placed at their stamps, the
+//!   commands make a path whose velocity jumps from segment to segment (a pose 1 ms late on a
+//!   1 ms grid doubles one segment's duration and halves its speed): accelerations no
+//!   jerk-limited generator follows, so most setpoints lag, motion-limited.
+//! - **A controller on another host** (the remote copy): its `CLOCK_MONOTONIC` is not this
+//!   host's, so its stamps are off by an unknown offset.
+//!
+//! So every command source has a [`CommandClock`]:
+//!
+//! 1. **Offset** (remote commands only): the offset that maps the controller's clock onto this
+//!    host's is the lower envelope of `arrival − stamp` over the last [`WINDOW`] commands (the
+//!    fastest transit seen: the clocks' offset plus the link's smallest latency; the minimum
+//!    filter NTP uses). It drops at once and rises by at most [`MAX_CORRECTION_NS`] per command.
+//!    The command is then taken as stamped `stamp + offset`: at the earliest it could have been
+//!    sent, never after it arrived.
+//! 2. **Grid**: the period `T` is the slope of a least-squares line of the stamps in `seq`
+//!    (exponentially forgotten over about [`FIT_COMMANDS`] commands; a controller with one `seq`
+//!    per period: skipped periods skip `seq` numbers), and the grid `seq·T + φ` lies on the
+//!    stamps' lower envelope, the lowest `stamp − seq·T` of the last [`WINDOW`] commands (a loop
+//!    sends at or after the time its pose is for, never before). The time a command is placed at
+//!    follows that grid through a rate-limited filter: from one command to the next its spacing
+//!    changes by at most [`MAX_CORRECTION_NS`] (the path's speed by a few parts in 10⁵), smooth
+//!    enough for the generator to follow the path's own jerk. The grid is used once it has
+//!    [`MATURE`] commands. A stamp more than [`MAX_EARLY_NS`] before the grid or
+//!    [`MAX_LATE_NS`] after it (a new rate, a pause, a reset `seq`) drops the grid; it is fitted
+//!    again.
+//! 3. **Which of the two** (the stamps, or the grid): the one under which the poses move more
+//!    smoothly. For each command the second divided difference of the pose over the last three
+//!    commands is taken under both time bases; their mean squares (over about
+//!    [`EVIDENCE_COMMANDS`] commands) decide, with hysteresis: the grid is used when it is four
+//!    times smoother, dropped when only twice. A loop that stamps exactly when it computes, at
+//!    irregular times (Python's `track_circle.py`), keeps its stamps: the grid would misplace
+//!    its poses. A controller at rest gives no evidence either way and keeps its choice.
+//!
+//! The state (which base, the period, the jitter, the remote offset) is in `LoopStatus`.
+//! Fixed size, no allocation, no clock of its own.
+
+/// Commands the grid's period is fitted over (the fit's forgetting time).
+pub const FIT_COMMANDS: f64 = 4096.0;
+
+/// Commands the lower envelopes (the grid's phase, the remote offset) are taken over.
+pub const WINDOW: usize = 256;
+
+/// Commands fitted before the grid may be used.
+pub const MATURE: u64 = 512;
+
+/// The placed times' spacing, and the remote offset, change by at most this much from one
+/// command to the next, ns.
+pub const MAX_CORRECTION_NS: f64 = 50.0;
+
+/// A stamp this far before the grid drops it, ns (a grid laid too late, or a new timing).
+pub const MAX_EARLY_NS: f64 = 2_000_000.0;
+
+/// A stamp this far after the grid drops it, ns (a pause, a new rate).
+pub const MAX_LATE_NS: f64 = 10_000_000.0;
+
+/// Commands over which the smoothness evidence is averaged.
+pub const EVIDENCE_COMMANDS: f64 = 64.0;
+
+/// The placed times approach the grid with this time constant, commands.
+const PLACEMENT_COMMANDS: f64 = 128.0;
+
+/// Orientation is weighed as a lever of this length against position, m (1 rad ≈ 0.2 m).
+const ORIENTATION_LEVER_M: f64 = 0.2;
+
+/// Which time a command is placed at.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TimeBase {
+    /// Its stamp (mapped by the offset for a remote controller).
+    #[default]
+    Stamps,
+    /// The controller's grid, estimated from the stamps.
+    Grid,
+}
+
+impl TimeBase {
+    /// The code in `LoopStatus.command_clock`: 0 stamps, 1 grid.
+    pub fn as_u32(self) -> u32 {
+        match self {
+            TimeBase::Stamps => 0,
+            TimeBase::Grid => 1,
+        }
+    }
+}
+
+/// What the clock estimates, for the status.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ClockState {
+    /// The time base in use.
+    pub base: TimeBase,
+    /// The controller's period on its grid, ns (0: no grid yet).
+    pub period_ns: u64,
+    /// The spread of the last [`WINDOW`] stamps around the grid (highest less lowest), ns (0: no
+    /// grid yet).
+    pub jitter_ns: u64,
+    /// The estimated offset from the controller's clock to this host's, plus the link's smallest
+    /// latency, ns (0 for a local controller).
+    pub offset_ns: i64,
+}
+
+/// The last [`WINDOW`] values of a pair `(x, y)`, a ring.
+#[derive(Debug, Clone, Copy)]
+struct Window {
+    xs: [f64; WINDOW],
+    ys: [f64; WINDOW],
+    len: usize,
+    next: usize,
+}
+
+impl Window {
+    const EMPTY: Window = Window { xs: [0.0; WINDOW], ys: [0.0; WINDOW], len: 0, next: 0 };
+
+    fn push(&mut self, x: f64, y: f64) {
+        self.xs[self.next] = x;
+        self.ys[self.next] = y;
+        self.next = (self.next + 1) % WINDOW;
+        self.len = (self.len + 1).min(WINDOW);
+    }
+
+    /// The lowest and highest `y − slope·x`.
+    fn envelope(&self, slope: f64) -> (f64, f64) {
+        let mut low = f64::INFINITY;
+        let mut high = f64::NEG_INFINITY;
+        for i in 0..self.len {
+            let r = self.ys[i] - slope * self.xs[i];
+            low = low.min(r);
+            high = high.max(r);
+        }
+        (low, high)
+    }
+}
+
+/// The grid: the period's least-squares fit (exponentially forgotten), the window of stamps for
+/// the lower envelope, and the placed times that follow it.
+#[derive(Debug, Clone, Copy)]
+struct Grid {
+    seq0: u64,
+    t0: f64,
+    n: u64,
+    mean_x: f64,
+    mean_y: f64,
+    cov_xx: f64,
+    cov_xy: f64,
+    window: Window,
+    /// The envelope's spread over the window, ns.
+    spread: f64,
+    /// The last placed time (relative to `t0`) and its `x`, and the spacing per `seq`.
+    placed: Option<(f64, f64)>,
+    spacing: f64,
+}
+
+impl Grid {
+    fn new(seq0: u64, t0: f64) -> Self {
+        Self {
+            seq0,
+            t0,
+            n: 0,
+            mean_x: 0.0,
+            mean_y: 0.0,
+            cov_xx: 0.0,
+            cov_xy: 0.0,
+            window: Window::EMPTY,
+            spread: 0.0,
+            placed: None,
+            spacing: 0.0,
+        }
+    }
+
+    fn slope(&self) -> f64 {
+        if self.cov_xx > 0.0 {
+            self.cov_xy / self.cov_xx
+        } else {
+            0.0
+        }
+    }
+
+    /// Takes the stamp `y` (relative to `t0`) of `seq` number `x` (relative to `seq0`); returns
+    /// the grid's time for it once mature, `None` before, and `Err` when the stamp breaks it.
+    fn take(&mut self, x: f64, y: f64) -> Result<Option<f64>, ()> {
+        let slope = self.slope();
+        if self.n >= MATURE {
+            let (low, _) = self.window.envelope(slope);
+            let r = y - slope * x;
+            if r < low - MAX_EARLY_NS || r > low + MAX_LATE_NS {
+                return Err(());
+            }
+        }
+        // The fit, exponentially forgotten (plain means until it has FIT_COMMANDS commands).
+        self.n += 1;
+        let w = 1.0 / (self.n as f64).min(FIT_COMMANDS);
+        let (dx, dy) = (x - self.mean_x, y - self.mean_y);
+        self.mean_x += w * dx;
+        self.mean_y += w * dy;
+        self.cov_xx = (1.0 - w) * (self.cov_xx + w * dx * dx);
+        self.cov_xy = (1.0 - w) * (self.cov_xy + w * dx * dy);
+        self.window.push(x, y);
+        if self.n < MATURE {
+            return Ok(None);
+        }
+        let slope = self.slope();
+        let (low, high) = self.window.envelope(slope);
+        self.spread = high - low;
+        let wanted = slope * x + low;
+        let placed = match self.placed {
+            None => {
+                self.spacing = slope;
+                wanted
+            }
+            Some((last, last_x)) => {
+                // The spacing per seq goes toward the fitted period plus what closes the gap to
+                // the grid in PLACEMENT_COMMANDS commands, changing by at most
+                // MAX_CORRECTION_NS per command.
+                let ahead = last + self.spacing * (x - last_x);
+                let wanted_spacing = slope + (wanted - ahead) / PLACEMENT_COMMANDS;
+                self.spacing += (wanted_spacing - self.spacing).clamp(-MAX_CORRECTION_NS, MAX_CORRECTION_NS);
+                last + self.spacing * (x - last_x)
+            }
+        };
+        self.placed = Some((placed, x));
+        Ok(Some(self.t0 + placed))
+    }
+}
+
+/// One command as the smoothness evidence sees it.
+#[derive(Debug, Clone, Copy, Default)]
+struct Seen {
+    stamp: f64,
+    grid: f64,
+    pose: [f64; 7],
+}
+
+/// The remote offset: the lower envelope of the transits.
+#[derive(Debug, Clone, Copy)]
+struct Offset {
+    transits: Window,
+    value: f64,
+    count: u64,
+}
+
+/// The clock of one command source (module docs).
+#[derive(Debug, Clone)]
+pub struct CommandClock {
+    remote: bool,
+    offset: Option<Offset>,
+    grid: Option<Grid>,
+    last_seq: Option<u64>,
+    base: TimeBase,
+    seen: [Seen; 2],
+    seen_len: usize,
+    rough_stamps: f64,
+    rough_grid: f64,
+    evidence: f64,
+}
+
+impl CommandClock {
+    /// The clock of the local controller (`remote = false`: same host, no offset) or of the
+    /// remote copy.
+    pub fn new(remote: bool) -> Self {
+        Self {
+            remote,
+            offset: None,
+            grid: None,
+            last_seq: None,
+            base: TimeBase::Stamps,
+            seen: [Seen::default(); 2],
+            seen_len: 0,
+            rough_stamps: 0.0,
+            rough_grid: 0.0,
+            evidence: 0.0,
+        }
+    }
+
+    /// Forgets the grid (not the remote offset): a new stream of commands begins.
+    pub fn reset(&mut self) {
+        *self = Self { offset: self.offset, ..Self::new(self.remote) };
+    }
+
+    /// The path restarted at the last command (a jump): the smoothness evidence does not span it.
+    pub fn restart_evidence(&mut self) {
+        self.seen_len = 0;
+    }
+
+    /// What the clock estimates now.
+    pub fn state(&self) -> ClockState {
+        let grid = self.grid.filter(|g| g.n >= MATURE);
+        ClockState {
+            base: self.base,
+            period_ns: grid.map_or(0, |g| g.slope().max(0.0).round() as u64),
+            jitter_ns: grid.map_or(0, |g| g.spread.max(0.0).round() as u64),
+            offset_ns: self.offset.map_or(0, |o| o.value.round() as i64),
+        }
+    }
+
+    /// The time on this host's clock at which the command `seq` stamped `stamp_ns`, received at
+    /// `arrival_ns` with this pose, belongs on the path (module docs). A stamp of 0 (none) is
+    /// returned as it is, for the path to treat as unplaceable.
+    pub fn place(
+        &mut self,
+        seq: u64,
+        stamp_ns: u64,
+        arrival_ns: u64,
+        position: &[f64; 3],
+        xyzw: &[f64; 4],
+    ) -> u64 {
+        if stamp_ns == 0 {
+            self.reset();
+            return 0;
+        }
+        let stamp = self.local_time(stamp_ns, arrival_ns);
+        if self.last_seq.is_some_and(|last| seq <= last) {
+            // A new sequence: a restarted controller, or another one.
+            self.reset();
+        }
+        self.last_seq = Some(seq);
+        let grid_time = self.grid_time(seq, stamp);
+        let pose =
+            std::array::from_fn(|k| if k < 3 { position[k] } else { ORIENTATION_LEVER_M * xyzw[k - 3] });
+        if let Some(g) = grid_time {
+            self.weigh(Seen { stamp, grid: g, pose });
+        }
+        let placed = match (self.base, grid_time) {
+            (TimeBase::Grid, Some(g)) => g,
+            _ => stamp,
+        };
+        placed.max(1.0).round() as u64
+    }
+
+    /// `stamp_ns` on this host's clock: as it is for a local controller; plus the estimated
+    /// offset for a remote one.
+    fn local_time(&mut self, stamp_ns: u64, arrival_ns: u64) -> f64 {
+        if !self.remote {
+            return stamp_ns as f64;
+        }
+        let transit = arrival_ns as f64 - stamp_ns as f64;
+        let o = self.offset.get_or_insert(Offset { transits: Window::EMPTY, value: transit, count: 0 });
+        o.count += 1;
+        o.transits.push(o.count as f64, transit);
+        let (lowest, _) = o.transits.envelope(0.0);
+        // Down at once (never place a command after it arrived), up by a bounded step.
+        o.value = lowest.min(o.value + MAX_CORRECTION_NS);
+        stamp_ns as f64 + o.value
+    }
+
+    /// The grid's time for `seq` (updating the grid with its stamp), once mature.
+    fn grid_time(&mut self, seq: u64, stamp: f64) -> Option<f64> {
+        let g = self.grid.get_or_insert_with(|| Grid::new(seq, stamp));
+        match g.take((seq - g.seq0) as f64, stamp - g.t0) {
+            Ok(t) => t,
+            Err(()) => {
+                self.reset();
+                let mut fresh = Grid::new(seq, stamp);
+                let _ = fresh.take(0.0, 0.0);
+                self.grid = Some(fresh);
+                None
+            }
+        }
+    }
+
+    /// Adds the smoothness evidence of one command and picks the time base.
+    fn weigh(&mut self, now: Seen) {
+        if self.seen_len < 2 {
+            self.seen[self.seen_len] = now;
+            self.seen_len += 1;
+            return;
+        }
+        let [a, b] = self.seen;
+        let rough = |t: fn(&Seen) -> f64| {
+            let (ta, tb, tc) = (t(&a), t(&b), t(&now));
+            if !(tb > ta && tc > tb) {
+                return 1e300;
+            }
+            let second_difference = |k: usize| {
+                ((now.pose[k] - b.pose[k]) / (tc - tb) - (b.pose[k] - a.pose[k]) / (tb - ta))
+                    / (0.5 * (tc - ta))
+            };
+            (0..7).map(|k| second_difference(k).powi(2)).sum::<f64>().min(1e300)
+        };
+        let w = 1.0 / EVIDENCE_COMMANDS;
+        self.rough_stamps += w * (rough(|x| x.stamp) - self.rough_stamps);
+        self.rough_grid += w * (rough(|x| x.grid) - self.rough_grid);
+        self.evidence += 1.0;
+        if self.evidence >= EVIDENCE_COMMANDS {
+            match self.base {
+                TimeBase::Stamps if 4.0 * self.rough_grid < self.rough_stamps => self.base = TimeBase::Grid,
+                TimeBase::Grid if 2.0 * self.rough_grid > self.rough_stamps => self.base = TimeBase::Stamps,
+                _ => {}
+            }
+        }
+        self.seen = [b, now];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+
+    /// xorshift64*, seeded and printed.
+    struct Rng(u64);
+
+    impl Rng {
+        fn next(&mut self) -> f64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    fn seed() -> u64 {
+        let s = std::env::var("DUJD_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or_else(|| {
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(7, |d| d.as_nanos() as u64)
+        });
+        eprintln!("command_clock: seed {s} (replay with DUJD_SEED={s})");
+        s | 1
+    }
+
+    fn circle(t_ns: f64) -> [f64; 3] {
+        let w = 2.0 * std::f64::consts::PI / 3.0;
+        let t = t_ns * 1e-9;
+        [0.5 + 0.05 * (w * t).cos(), 0.05 * (w * t).sin(), 0.6]
+    }
+
+    const Q: [f64; 4] = [0.0, 0.0, 0.0, 1.0];
+
+    #[test]
+    fn send_time_stamps_of_a_grid_controller_are_placed_on_its_grid() {
+        let mut rng = Rng(seed());
+        let mut c = CommandClock::new(false);
+        let t0 = 1_000 * MS;
+        let mut worst_late = 0.0f64;
+        for k in 0..5000u64 {
+            let t = (t0 + k * MS) as f64;
+            // Sent 0–2 ms after the time its pose is for.
+            let stamp = (t + 2e6 * rng.next()) as u64;
+            let placed = c.place(k + 1, stamp, stamp, &circle(t), &Q) as f64;
+            if k > 1000 {
+                worst_late = worst_late.max((placed - t).abs());
+            }
+        }
+        let s = c.state();
+        assert_eq!(s.base, TimeBase::Grid);
+        assert!((s.period_ns as f64 - 1e6).abs() < 200.0, "{s:?}");
+        assert!(s.jitter_ns > 1_500_000 && s.jitter_ns < 2_100_000, "{s:?}");
+        // Placed within 0.25 ms of the time the pose is for (the stamps were up to 2 ms off).
+        assert!(worst_late < 250_000.0, "{worst_late} ns");
+    }
+
+    #[test]
+    fn exact_stamps_at_irregular_times_are_kept() {
+        let mut rng = Rng(seed());
+        let mut c = CommandClock::new(false);
+        let mut t = 1_000.0 * MS as f64;
+        for k in 0..5000u64 {
+            // A loop whose period wanders between 0.5 and 2.5 ms, stamping exactly.
+            t += 0.5e6 + 2e6 * rng.next();
+            let stamp = t as u64;
+            assert_eq!(c.place(k + 1, stamp, stamp, &circle(t), &Q), stamp);
+        }
+        assert_eq!(c.state().base, TimeBase::Stamps);
+    }
+
+    #[test]
+    fn a_remote_clock_is_mapped_by_its_fastest_transit() {
+        let mut rng = Rng(seed());
+        let mut c = CommandClock::new(true);
+        let offset = -5_000_000_000_000i64; // the other host booted 5000 s later
+        let mut worst = 0.0f64;
+        for k in 0..3000u64 {
+            let t = 2_000_000 * MS + k * MS; // this host's time the pose is for
+            let remote_stamp = (t as i64 - offset) as u64;
+            let arrival = t + 300_000 + (700_000.0 * rng.next()) as u64; // 0.3–1 ms transit
+            let placed = c.place(k + 1, remote_stamp, arrival, &circle(t as f64), &Q);
+            if k > 100 {
+                worst = worst.max((placed as f64 - t as f64 - 300_000.0).abs());
+                assert!(placed <= arrival, "placed after it arrived");
+            }
+        }
+        assert!(worst < 100_000.0, "{worst} ns from the fastest transit");
+        assert!((c.state().offset_ns - (offset + 300_000)).abs() < 100_000, "{:?}", c.state());
+    }
+
+    #[test]
+    fn a_new_sequence_or_a_pause_drops_the_grid() {
+        let mut c = CommandClock::new(false);
+        let mut rng = Rng(seed());
+        for k in 0..1000u64 {
+            let t = (1_000 * MS + k * MS) as f64;
+            let stamp = (t + 1e6 * rng.next()) as u64;
+            c.place(k + 1, stamp, stamp, &circle(t), &Q);
+        }
+        assert_eq!(c.state().base, TimeBase::Grid);
+        // The controller restarts its seq: the grid goes, the stamp is used as it is.
+        let stamp = 2_000 * MS;
+        assert_eq!(c.place(1, stamp, stamp, &circle(stamp as f64), &Q), stamp);
+        assert_eq!(c.state(), ClockState::default());
+    }
+}
