@@ -454,15 +454,42 @@ def command_delay_ns(config_path: str | os.PathLike) -> int:
     return round(float(cfg.get("loop", {}).get("command-delay-ms", 2.0)) * 1e6)
 
 
-def path_position(commands: Sequence[PoseCommand], at_ns: int) -> list[float] | None:
-    """The commanded path's position at ``at_ns`` (``CLOCK_MONOTONIC``): linear between the two
-    commands around it by ``stamp_ns``, the daemon's rule (a setpoint stamped T answers the path at
-    T - ``loop.command-delay-ms``). ``commands`` oldest first; ``None`` outside them."""
-    for a, b in zip(commands, commands[1:]):
-        if a.stamp_ns <= at_ns < b.stamp_ns:
-            u = (at_ns - a.stamp_ns) / (b.stamp_ns - a.stamp_ns)
-            return [x + u * (y - x) for x, y in zip(a.position_m, b.position_m)]
+def path_position(commands: Sequence[PoseCommand], at_ns: int, times: Sequence[int] | None = None) -> list[float] | None:
+    """The commanded path's position at ``at_ns`` (``CLOCK_MONOTONIC``), by the daemon's rule
+    (``messages::path``): a cubic Hermite between the two commands around it, the tangent at each
+    command the slope of the parabola through it and the two before it (the chord when there is
+    only one before). A setpoint answers the path at its ``path_time_ns``. ``commands`` oldest
+    first, placed at ``times`` (default: their ``stamp_ns``); ``None`` outside them."""
+    t = list(times) if times is not None else [c.stamp_ns for c in commands]
+    for i in range(len(commands) - 1):
+        if t[i] <= at_ns < t[i + 1]:
+            lo = max(0, i - 2)
+            knots = [(t[j] * 1e-9, list(commands[j].position_m)) for j in range(lo, i + 2)]
+            return _between(knots, at_ns * 1e-9)
     return None
+
+
+def _tangent(knots: list[tuple[float, list[float]]]) -> list[float]:
+    """``messages::path::tangent`` for positions: at the last knot, from up to three."""
+    (tb, pb), (tc, pc) = knots[-2], knots[-1]
+    h2 = tc - tb
+    chord = [(c - b) / h2 for b, c in zip(pb, pc)]
+    if len(knots) < 3:
+        return chord
+    ta, pa = knots[-3]
+    h1 = tb - ta
+    return [m + h2 * (m - (b - a) / h1) / (h1 + h2) for m, a, b in zip(chord, pa, pb)]
+
+
+def _between(knots: list[tuple[float, list[float]]], s: float) -> list[float]:
+    """``messages::path::between`` for positions: the last two knots around ``s``."""
+    (ta, pa), (tb, pb) = knots[-2], knots[-1]
+    h = tb - ta
+    u = (s - ta) / h
+    mb = _tangent(knots)
+    ma = _tangent(knots[:-1]) if len(knots) >= 3 else mb
+    h00, h10, h01, h11 = (1 + 2 * u) * (1 - u) ** 2, u * (1 - u) ** 2, u * u * (3 - 2 * u), u * u * (u - 1)
+    return [h00 * a + h10 * h * m0 + h01 * b + h11 * h * m1 for a, b, m0, m1 in zip(pa, pb, ma, mb)]
 
 
 def position_error_m(fk_result: dict, command: PoseCommand) -> float:

@@ -40,7 +40,7 @@ class SetpointCheck:
     status: SetpointStatus | None
     flags: int
     cpe_m: float  # the daemon's own position error (against the path point it aimed at)
-    fk_error_m: float  # |FK(positions) - the commanded path at stamp - delay|, by `dujd fk`
+    fk_error_m: float  # |FK(positions) - the commanded path at path_time_ns|, by `dujd fk`
     fk_orientation_error_rad: float
 
 
@@ -97,13 +97,25 @@ def track_circle(
     wait_s: float = 5.0,
     delay_ns: int = 2_000_000,
     on_second=None,
+    stamp: str = "pose",
+    send_jitter_s: float = 0.0,
 ) -> CircleRun:
     """Publishes the circle for ``duration_s`` at ``rate_hz`` and checks every setpoint against the
-    commanded path at its stamp less ``delay_ns`` (the daemon's ``loop.command-delay-ms``).
+    commanded path at its ``path_time_ns`` (``delay_ns``, the daemon's ``loop.command-delay-ms``, is
+    kept for the settling time).
 
     Waits up to ``wait_s`` for the daemon's first setpoint (its home pose is the centre).
     ``on_second(run, t)`` is called about once a second, for progress output.
+
+    ``stamp`` says how each command is stamped. ``"pose"``: with the instant its point is for
+    (the loop's own wake time; the README's rule). ``"send"``: a fixed-rate loop on a grid of
+    ``rate_hz`` that computes the point for its tick's grid time and stamps the command when it
+    sends it, ``send_jitter_s`` (uniform, 0 to this) plus the loop's own lateness after that time
+    (``seq`` counts grid periods: a period the loop missed skips a number). ``"grid"``: the same
+    loop, stamping each command with its grid time exactly. Either way the path a setpoint is
+    judged against is the points at the times they were for.
     """
+    import random
     first = client.wait_for_setpoint(wait_s)
     if first is None:
         raise TimeoutError(f"no setpoint on {client.names.setpoint!r} within {wait_s} s: is dujd running?")
@@ -111,6 +123,7 @@ def track_circle(
     run = CircleRun(center_m=list(home["position"]), orientation_xyzw=list(home["quaternion"]))
     sent: dict[int, PoseCommand] = {}
     history: list[PoseCommand] = []  # the commanded path: the last commands, oldest first
+    times: list[int] = []  # the time each of them is for, ns
     carried: list[JointSetpoint] = []  # setpoints whose path point is past the newest command yet
     last_seq = first.seq
     period = 1.0 / rate_hz
@@ -118,18 +131,36 @@ def track_circle(
     next_tick = start
     next_report = start + 1.0
     t0_ns = None  # stamp of the first command
+    last_k = -1
     while True:
         now_ns = time.monotonic_ns()
         now = now_ns * 1e-9
         t = now - start
         if t >= duration_s:
             break
-        # Stamped with the instant the point is for: the daemon follows commands by their stamps.
-        point = circle_point(run.center_m, radius_m, period_s, ramp_s, t)
-        cmd = client.publish_pose(point, run.orientation_xyzw, stamp_ns=now_ns)
+        if stamp in ("send", "grid"):
+            # The grid tick this iteration serves (a missed one skips its seq), its point, then
+            # the send a little later, stamped when it goes.
+            k = math.floor(t * rate_hz)
+            if run.commands and k <= last_k:
+                k = last_k + 1
+            last_k = k
+            due_ns = int(start * 1e9) + int(k * period * 1e9)
+            point = circle_point(run.center_m, radius_m, period_s, ramp_s, k * period)
+            if send_jitter_s > 0:
+                time.sleep(random.uniform(0.0, send_jitter_s))
+            exact = due_ns if stamp == "grid" else None  # None: stamped when sent
+            cmd = client.publish_pose(point, run.orientation_xyzw, seq=k + 1, stamp_ns=exact)
+        else:
+            # Stamped with the instant the point is for: the daemon follows commands by their stamps.
+            due_ns = now_ns
+            point = circle_point(run.center_m, radius_m, period_s, ramp_s, t)
+            cmd = client.publish_pose(point, run.orientation_xyzw, stamp_ns=now_ns)
         sent[cmd.seq] = cmd
         history.append(cmd)
+        times.append(due_ns)
         del history[: max(0, len(history) - 1000)]
+        del times[: max(0, len(times) - 1000)]
         run.commands += 1
         if t0_ns is None:
             t0_ns = cmd.stamp_ns
@@ -143,11 +174,11 @@ def track_circle(
             if sp.seq > last_seq + 1:
                 run.seq_gaps += sp.seq - last_seq - 1
             last_seq = max(last_seq, sp.seq)
-        # A setpoint answers the path at its stamp less the delay: judged once this client has
+        # A setpoint answers the path at its path time: judged once this client has
         # sent the command after that time.
-        judged = [(sp, path_position(history, sp.path_time_ns)) for sp in answered if sp.path_time_ns]
+        judged = [(sp, path_position(history, sp.path_time_ns, times)) for sp in answered if sp.path_time_ns]
         judged = [(sp, at) for sp, at in judged if at is not None]
-        pending = [sp for sp in answered if history and sp.path_time_ns >= history[-1].stamp_ns]
+        pending = [sp for sp in answered if times and sp.path_time_ns >= times[-1]]
         for (sp, at), pose in zip(judged, fk.forward_many([list(sp.positions) for sp, _ in judged])):
             c = sent[sp.command_seq]
             run.checks.append(
@@ -182,12 +213,20 @@ def track_circle(
     return run
 
 
+def motion_limited_share(checks: list[SetpointCheck]) -> float:
+    """The share of ``checks`` the generator could not put on their IK target (``FLAG_MOTION_LIMITED``)."""
+    return sum(1 for c in checks if c.flags & JointSetpoint.FLAG_MOTION_LIMITED) / max(1, len(checks))
+
+
 def _summary(checks: list[SetpointCheck]) -> str:
     if not checks:
         return "no setpoints"
     errs = sorted(c.fk_error_m for c in checks)
     p99 = errs[min(len(errs) - 1, int(0.99 * len(errs)))]
-    return f"{len(checks)} setpoints, FK error median {errs[len(errs) // 2]:.2e} m, p99 {p99:.2e} m, max {errs[-1]:.2e} m"
+    return (
+        f"{len(checks)} setpoints, FK error median {errs[len(errs) // 2]:.2e} m, p99 {p99:.2e} m, max {errs[-1]:.2e} m,"
+        f" {100 * motion_limited_share(checks):.1f} % motion-limited"
+    )
 
 
 def default_dujd() -> str:
@@ -211,6 +250,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rate", type=float, default=100.0, help="command rate, Hz")
     p.add_argument("--settle", type=float, default=1.5, help="s after which errors are judged")
     p.add_argument("--tolerance", type=float, default=1e-4, help="max FK error of settled tracking setpoints, m")
+    p.add_argument("--stamp", choices=("pose", "grid", "send"), default="pose", help="stamp each command with the instant its point is for (pose), or, as a fixed-rate loop on a grid, with its grid time (grid) or its send time (send)")
+    p.add_argument("--send-jitter-ms", type=float, default=0.0, help="with --stamp send: wait uniformly 0..this before each send, ms")
     a = p.parse_args(argv)
 
     cfg = {}
@@ -242,6 +283,8 @@ def main(argv: list[str] | None = None) -> int:
             rate_hz=a.rate,
             delay_ns=delay_ns,
             on_second=progress,
+            stamp=a.stamp,
+            send_jitter_s=a.send_jitter_ms * 1e-3,
         )
         status = client.latest_status()
     print(f"centre {[round(v, 4) for v in run.center_m]} m, orientation xyzw {[round(v, 4) for v in run.orientation_xyzw]}")

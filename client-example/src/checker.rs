@@ -31,6 +31,7 @@
 
 use hdrhistogram::Histogram;
 use kinematics::{jacobian_det, wrap_pi, Joints, Manipulator, Pose};
+use messages::path::{self, Knot};
 use messages::{JointSetpoint, PoseCommand, SetpointStatus};
 
 use crate::cli::FaultKind;
@@ -363,13 +364,11 @@ impl Checker {
         self.after_arrival_max_m = self.after_arrival_max_m.max(error);
     }
 
-    /// The pose the setpoint answers: the commanded path at its `path_time_ns`, position linear
-    /// and orientation the normalised blend between the two good commands this client sent
-    /// around that time (the daemon's path is a C¹ cubic through the same commands: at a 1 kHz
-    /// controller the two differ by nanometres), or `newest`, the command it echoes, without a
-    /// delay. `None` when the setpoint answers no path time, when the client has not sent a
-    /// command after that time (the daemon had to extrapolate; nothing to compare with yet) or
-    /// none before it.
+    /// The pose the setpoint answers: the commanded path at its `path_time_ns`, by the
+    /// protocol's rule ([`messages::path`]) through the good commands this client sent around
+    /// that time, or `newest`, the command it echoes, without a delay. `None` when the setpoint
+    /// answers no path time, when the client has not sent a command after that time (the daemon
+    /// had to extrapolate; nothing to compare with yet) or none before it.
     fn reference(&self, sp: &JointSetpoint, newest: &PoseCommand) -> Option<PoseCommand> {
         if self.cfg.command_delay_ns == 0 {
             return Some(*newest);
@@ -380,31 +379,42 @@ impl Checker {
                 .filter(|s| s.command.seq == seq && s.fault.is_none())
                 .map(|s| s.command)
         };
-        // Commands this client sent around the echoed one (the daemon may lag or lead a little).
+        // Commands this client sent around the echoed one (the daemon may lag or lead a little):
+        // the first after `at`, and up to three before it (the rule's tangents look back).
         let span = (RING / 4) as u64;
-        let (mut before, mut after): (Option<PoseCommand>, Option<PoseCommand>) = (None, None);
+        let mut knots = [Knot::default(); 4];
+        let mut before = 0;
+        let mut after = None;
         for seq in newest.seq.saturating_sub(span)..newest.seq.saturating_add(span) {
             let Some(c) = good(seq) else { continue };
+            let previous = (before > 0).then(|| knots[before.min(4) - 1].xyzw);
+            let knot = Knot {
+                t_ns: c.stamp_ns,
+                position: c.position_m,
+                xyzw: previous.map_or(c.orientation_xyzw, |p| path::same_hemisphere(&p, c.orientation_xyzw)),
+            };
             if c.stamp_ns <= at {
-                before = Some(c);
-            } else if after.is_none() {
-                after = Some(c);
+                if before == 4 {
+                    knots.copy_within(1.., 0);
+                    before = 3;
+                }
+                knots[before] = knot;
+                before += 1;
+            } else {
+                after = Some((c, knot));
+                break;
             }
         }
-        let (a, b) = (before?, after?);
-        let u = (at - a.stamp_ns) as f64 / (b.stamp_ns - a.stamp_ns) as f64;
-        let sign =
-            if a.orientation_xyzw.iter().zip(&b.orientation_xyzw).map(|(x, y)| x * y).sum::<f64>() < 0.0 {
-                -1.0
-            } else {
-                1.0
-            };
-        let mut r = b;
-        r.position_m = std::array::from_fn(|k| a.position_m[k] + u * (b.position_m[k] - a.position_m[k]));
-        r.orientation_xyzw = std::array::from_fn(|k| {
-            a.orientation_xyzw[k] + u * (sign * b.orientation_xyzw[k] - a.orientation_xyzw[k])
-        });
-        Some(r)
+        let (b, b_knot) = after?;
+        if before == 0 {
+            return None;
+        }
+        let mut run = [Knot::default(); 4];
+        let keep = before.min(3);
+        run[..keep].copy_from_slice(&knots[before - keep..before]);
+        run[keep] = b_knot;
+        let (position_m, orientation_xyzw) = path::between(&run[..=keep], at);
+        Some(PoseCommand { position_m, orientation_xyzw, ..b })
     }
 
     /// Whether the setpoint claims to be the converged solution of the path at its stamp.

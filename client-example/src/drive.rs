@@ -23,7 +23,7 @@ use std::time::Duration;
 use anyhow::Context as _;
 use messages::clock::monotonic_now_ns;
 use messages::ports::{DrivePorts, PortConfig};
-use messages::{JointState, SetpointStatus};
+use messages::{JointSetpoint, JointState, SetpointStatus};
 
 use crate::motion_check::{MotionCheck, MotionReport};
 
@@ -68,6 +68,8 @@ pub struct DriveStats {
     pub last_status: Option<String>,
     /// Whether the last setpoint's velocities and accelerations were all 0.
     pub last_at_rest: bool,
+    /// Setpoints of a controlled stop (`FLAG_STOPPING`), by status (`"shutting-down"`, ...).
+    pub stopping_by_status: std::collections::BTreeMap<String, u64>,
     /// The setpoint stream against the limits, differenced at its stamps.
     pub motion: MotionReport,
     /// The same, one setpoint per cycle (`seq` × the period), as a cyclic drive takes it.
@@ -106,10 +108,12 @@ pub fn run(
             last_seq = s.seq;
             check.push(s.stamp_ns, s.positions);
             per_cycle.push(s.seq.saturating_mul(cfg.period_ns), s.positions);
-            stats.last_status = Some(
-                SetpointStatus::from_u32(s.status)
-                    .map_or_else(|| format!("unknown-{}", s.status), |x| x.as_str().to_owned()),
-            );
+            let status = SetpointStatus::from_u32(s.status)
+                .map_or_else(|| format!("unknown-{}", s.status), |x| x.as_str().to_owned());
+            if s.flags & JointSetpoint::FLAG_STOPPING != 0 {
+                *stats.stopping_by_status.entry(status.clone()).or_default() += 1;
+            }
+            stats.last_status = Some(status);
             stats.last_at_rest = s.velocities.iter().chain(&s.accelerations).all(|v| *v == 0.0);
             if pending.len() == MAX_PENDING {
                 pending.pop_front();
@@ -210,6 +214,7 @@ fn run_nothing(cfg: &DriveConfig) -> DriveStats {
         start_positions: Vec::new(),
         last_status: None,
         last_at_rest: false,
+        stopping_by_status: std::collections::BTreeMap::new(),
         motion: MotionCheck::new(&cfg.limits, &cfg.positions).report(),
         motion_per_cycle: MotionCheck::new(&cfg.limits, &cfg.positions).report(),
     }

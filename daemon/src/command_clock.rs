@@ -49,7 +49,7 @@ pub const FIT_COMMANDS: f64 = 4096.0;
 pub const WINDOW: usize = 256;
 
 /// Commands fitted before the grid may be used.
-pub const MATURE: u64 = 512;
+pub const MATURE: u64 = 256;
 
 /// The placed times' spacing, and the remote offset, change by at most this much from one
 /// command to the next, ns.
@@ -322,13 +322,22 @@ impl CommandClock {
         let grid_time = self.grid_time(seq, stamp);
         let pose =
             std::array::from_fn(|k| if k < 3 { position[k] } else { ORIENTATION_LEVER_M * xyzw[k - 3] });
+        let base = self.base;
         if let Some(g) = grid_time {
             self.weigh(Seen { stamp, grid: g, pose });
         }
-        let placed = match (self.base, grid_time) {
+        let placed = match (base, grid_time) {
             (TimeBase::Grid, Some(g)) => g,
             _ => stamp,
         };
+        if (base, self.base) == (TimeBase::Stamps, TimeBase::Grid) {
+            // The grid takes over from the next command: its placed times go on from this
+            // command's stamp and steer onto the grid, by at most MAX_CORRECTION_NS of spacing per
+            // command, so the path's time base does not jump (nor go backwards) at the switch.
+            if let Some(g) = self.grid.as_mut() {
+                g.placed = Some((stamp - g.t0, (seq - g.seq0) as f64));
+            }
+        }
         placed.max(1.0).round() as u64
     }
 

@@ -8,10 +8,12 @@
 //! no jerk-limited generator can follow, so the setpoints fall behind the commands by
 //! millimetres. A controller slower than the loop (100 Hz into 1 kHz) gives a staircase.
 //!
-//! So each command is a knot at its `stamp_ns` (the time its pose is for), and the tick at
-//! nominal time `T` follows the path at `T − delay` (`loop.command-delay-ms`): position linear
-//! between the two knots around it, orientation the normalised linear blend of their
-//! quaternions (the same rule `duj-client` checks against). The path is then a smooth function
+//! So each command is a knot at its `stamp_ns` (the time its pose is for; or where
+//! [`crate::command_clock`] places it), and the tick at nominal time `T` follows the path at
+//! its path time ([`crate::stream`]: `T − delay`, the delay adapting to the controller, or
+//! behind that while a stall is taken back): a C¹ cubic through the knots, the orientation a
+//! normalised blend of their quaternions, by the protocol's rule ([`messages::path`], the same
+//! that `duj-client` checks against). The path is then a smooth function
 //! of time whatever the arrival jitter, as long as a command arrives within the delay. When none
 //! has (the controller is late, stalled, or slower than the delay), the last segment goes on at
 //! its velocity for at most `loop.command-extrapolation-ms` past the newest command, then the
@@ -33,6 +35,7 @@
 //! Fixed size ([`KNOTS`]), no allocation.
 
 use kinematics::Pose;
+use messages::path::{self as rule, Knot};
 
 /// Knots kept: the delay plus a stall's lag ([`crate::stream`]: up to `loop.stall-timeout-ms`,
 /// 50 ms by default) plus margin, at controller rates up to 10 kHz; a path time older than the
@@ -44,15 +47,6 @@ pub const JUMP_SPEED_M_S: f64 = 5.0;
 
 /// A rotation faster than this between two knots is a jump, rad/s.
 pub const JUMP_RATE_RAD_S: f64 = 20.0;
-
-/// One command as a point of the path.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-struct Knot {
-    t_ns: u64,
-    position: [f64; 3],
-    /// Unit quaternion `[x, y, z, w]`, on the same hemisphere as the previous knot's.
-    xyzw: [f64; 4],
-}
 
 /// What became of a command offered to the path.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -131,12 +125,11 @@ impl CommandPath {
             _ if !plausible => Joined::UnalignedStamp,
             None => Joined::Knot,
             Some(p) => {
-                if dot4(&p.xyzw, &knot.xyzw) < 0.0 {
-                    knot.xyzw = knot.xyzw.map(|v| -v);
-                }
+                knot.xyzw = rule::same_hemisphere(&p.xyzw, knot.xyzw);
                 let dt = (knot.t_ns - p.t_ns) as f64 * 1e-9;
                 let distance = dist3(&p.position, &knot.position);
-                let angle = 2.0 * dot4(&p.xyzw, &knot.xyzw).clamp(-1.0, 1.0).acos();
+                let dot: f64 = p.xyzw.iter().zip(&knot.xyzw).map(|(x, y)| x * y).sum();
+                let angle = 2.0 * dot.clamp(-1.0, 1.0).acos();
                 if knot.t_ns - p.t_ns > self.max_gap_ns
                     || distance > JUMP_SPEED_M_S * dt
                     || angle > JUMP_RATE_RAD_S * dt
@@ -175,11 +168,9 @@ impl CommandPath {
             return Some(Pose::from_quaternion(newest.position, newest.xyzw));
         }
         let n = self.len - 1;
-        let value: [f64; 7] = if s >= newest.t_ns {
+        let (position, xyzw) = if s >= newest.t_ns {
             // Ahead of the newest knot: on along its tangent, for a limited time.
-            let ahead = (s - newest.t_ns).min(self.extrapolation_ns) as f64 * 1e-9;
-            let (p, m) = (coordinates(&newest), self.tangent(n));
-            std::array::from_fn(|k| p[k] + ahead * m[k])
+            rule::beyond(&self.last_knots(n, 3), (s - newest.t_ns).min(self.extrapolation_ns))
         } else {
             // The segment [a, b] with a.t ≤ s < b.t (i: the first knot after s), or the oldest
             // knot; the knots' times increase, so a binary search finds it.
@@ -192,56 +183,40 @@ impl CommandPath {
                     lo = mid + 1;
                 }
             }
-            let i = lo;
-            if i == 0 {
+            if lo == 0 {
                 let oldest = *self.knot(0);
                 return Some(Pose::from_quaternion(oldest.position, oldest.xyzw));
             }
-            let (a, b) = (*self.knot(i - 1), *self.knot(i));
-            let h = (b.t_ns - a.t_ns) as f64 * 1e-9;
-            let u = (s - a.t_ns) as f64 * 1e-9 / h;
-            // Cubic Hermite: the knots' values and tangents at both ends.
-            let (h00, h10, h01, h11) = (
-                (1.0 + 2.0 * u) * (1.0 - u) * (1.0 - u),
-                u * (1.0 - u) * (1.0 - u),
-                u * u * (3.0 - 2.0 * u),
-                u * u * (u - 1.0),
-            );
-            let (pa, pb, ma, mb) = (coordinates(&a), coordinates(&b), self.tangent(i - 1), self.tangent(i));
-            std::array::from_fn(|k| h00 * pa[k] + h10 * h * ma[k] + h01 * pb[k] + h11 * h * mb[k])
+            rule::between(&self.last_knots(lo, 4), s)
         };
-        Some(Pose::from_quaternion([value[0], value[1], value[2]], [value[3], value[4], value[5], value[6]]))
+        Some(Pose::from_quaternion(position, xyzw))
     }
 
-    /// The path's rate of change at knot `j`, per s: the slope at `j` of the parabola through it
-    /// and the two knots before it (the chord from the one before when there is only one; at the
-    /// oldest, the chord to the next). Except at the oldest it depends on older knots only, so a
-    /// command that arrives later changes no part of the path up to the knot before it.
-    fn tangent(&self, j: usize) -> [f64; 7] {
-        if j == 0 {
-            return if self.len > 1 { self.tangent(1) } else { [0.0; 7] };
+    /// Up to `count` consecutive knots ending at knot `last` (oldest first), in a fixed array.
+    fn last_knots(&self, last: usize, count: usize) -> KnotRun {
+        let first = (last + 1).saturating_sub(count);
+        let mut run = KnotRun { knots: [Knot::default(); 4], len: 0 };
+        for i in first..=last {
+            run.knots[run.len] = *self.knot(i);
+            run.len += 1;
         }
-        let (c, b) = (self.knot(j), self.knot(j - 1));
-        let h2 = (c.t_ns - b.t_ns) as f64 * 1e-9;
-        let (pc, pb) = (coordinates(c), coordinates(b));
-        let chord: [f64; 7] = std::array::from_fn(|k| (pc[k] - pb[k]) / h2);
-        if j == 1 {
-            return chord;
-        }
-        let a = self.knot(j - 2);
-        let h1 = (b.t_ns - a.t_ns) as f64 * 1e-9;
-        let pa = coordinates(a);
-        std::array::from_fn(|k| chord[k] + h2 * (chord[k] - (pb[k] - pa[k]) / h1) / (h1 + h2))
+        run
     }
 }
 
-/// A knot's position and quaternion as one vector (the quaternions are on one hemisphere).
-fn coordinates(k: &Knot) -> [f64; 7] {
-    [k.position[0], k.position[1], k.position[2], k.xyzw[0], k.xyzw[1], k.xyzw[2], k.xyzw[3]]
+/// A few consecutive knots, as the path rule takes them (no allocation).
+#[derive(Debug, Clone, Copy)]
+struct KnotRun {
+    knots: [Knot; 4],
+    len: usize,
 }
 
-fn dot4(a: &[f64; 4], b: &[f64; 4]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+impl std::ops::Deref for KnotRun {
+    type Target = [Knot];
+
+    fn deref(&self) -> &[Knot] {
+        &self.knots[..self.len]
+    }
 }
 
 fn dist3(a: &[f64; 3], b: &[f64; 3]) -> f64 {

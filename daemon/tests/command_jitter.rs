@@ -9,8 +9,8 @@
 //! rarely by many periods. So a tick sees zero, one or several new commands ([`LOADED`]). The tracking error is `duj-client`'s: FK of every tracking setpoint
 //! after the first that is its command's exact solution (the end of the start transient, and
 //! of each damped episode near a singularity, where the damped step leaves the path by design),
-//! motion-limited ones included, against the commanded path at the setpoint's stamp less
-//! `loop.command-delay-ms`, interpolated between the commands sent around it.
+//! motion-limited ones included, against the commanded path at the setpoint's `path_time_ns`,
+//! by the protocol's rule (`messages::path`) through the commands at the times they were meant for.
 
 use std::path::{Path, PathBuf};
 
@@ -18,6 +18,7 @@ use dujd::control::{Controller, TickInput};
 use dujd_config::trajectory::Trajectory;
 use dujd_config::Config;
 use kinematics::{Joints, Pose};
+use messages::path::{self, Knot};
 use messages::{JointSetpoint, PoseCommand, SetpointStatus};
 
 const MS: u64 = 1_000_000;
@@ -92,19 +93,18 @@ struct Outcome {
     damped: u64,
 }
 
-fn lerp_pose(a: &PoseCommand, b: &PoseCommand, at: u64) -> Pose {
-    let u = (at - a.stamp_ns) as f64 / (b.stamp_ns - a.stamp_ns) as f64;
-    let sign = if a.orientation_xyzw.iter().zip(&b.orientation_xyzw).map(|(x, y)| x * y).sum::<f64>() < 0.0 {
-        -1.0
-    } else {
-        1.0
-    };
-    Pose::from_quaternion(
-        std::array::from_fn(|k| a.position_m[k] + u * (b.position_m[k] - a.position_m[k])),
-        std::array::from_fn(|k| {
-            a.orientation_xyzw[k] + u * (sign * b.orientation_xyzw[k] - a.orientation_xyzw[k])
-        }),
-    )
+/// The commanded path at `at` by the protocol's rule (`messages::path`), through `knots`: the
+/// commands at their due times, consecutive, the last one after `at`.
+fn path_at(knots: &[(PoseCommand, u64)], at: u64) -> Pose {
+    let mut run: Vec<Knot> = Vec::with_capacity(knots.len());
+    for (c, due) in knots {
+        let xyzw = run
+            .last()
+            .map_or(c.orientation_xyzw, |p: &Knot| path::same_hemisphere(&p.xyzw, c.orientation_xyzw));
+        run.push(Knot { t_ns: *due, position: c.position_m, xyzw });
+    }
+    let (position, xyzw) = path::between(&run, at);
+    Pose::from_quaternion(position, xyzw)
 }
 
 fn run(config_file: &str, trajectory_file: &str, seconds: f64, jitter: Jitter, rng: &mut Rng) -> Outcome {
@@ -220,10 +220,12 @@ fn run_with(
         // stamps, unless it stamped its send time).
         let at = sp.path_time_ns;
         let Some(i) = sent.iter().rposition(|(_, _, due)| *due <= at) else { continue };
-        let Some(&(b, _, b_due)) = sent.get(i + 1) else { continue };
-        let (a, _, a_due) = sent[i];
-        let reference =
-            lerp_pose(&PoseCommand { stamp_ns: a_due, ..a }, &PoseCommand { stamp_ns: b_due, ..b }, at);
+        if i + 1 >= sent.len() {
+            continue;
+        }
+        let around: Vec<(PoseCommand, u64)> =
+            sent[i.saturating_sub(2)..=i + 1].iter().map(|&(c, _, due)| (c, due)).collect();
+        let reference = path_at(&around, at);
         let reached = manipulator.forward(&Joints::from(sp.positions));
         let error = (reached.position - reference.position).norm();
         out.checked += 1;

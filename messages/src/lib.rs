@@ -1,6 +1,7 @@
 //! dujd's protocol, all a controller or a robot driver needs: the payloads exchanged over
 //! iceoryx2, their status codes, the service names they travel on, the services' QoS
-//! ([`qos`]), the stamp clock ([`clock`]) and typed ports for every side ([`ports`]:
+//! ([`qos`]), the stamp clock ([`clock`]), the rule that joins commands into the commanded
+//! path a setpoint answers ([`path`]) and typed ports for every side ([`ports`]:
 //! [`DaemonPorts`](ports::DaemonPorts), [`ControllerPorts`](ports::ControllerPorts),
 //! [`DrivePorts`](ports::DrivePorts)). The daemon, every Rust controller and every Rust drive
 //! use these same definitions, so they cannot disagree; a foreign peer reads them from the
@@ -107,6 +108,7 @@
 
 pub mod clock;
 pub mod layout;
+pub mod path;
 pub mod ports;
 pub mod qos;
 mod service_names;

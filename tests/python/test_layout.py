@@ -102,15 +102,15 @@ def test_python_mirrors_match_the_rust_layout_field_by_field(rust):
 
 def test_mirrors_are_listed_in_the_rust_order_with_the_protocol_sizes(rust):
     assert [t["type_name"] for t in rust] == [t.type_name() for t in PAYLOADS]
-    assert [(ctypes.sizeof(t), ctypes.alignment(t)) for t in PAYLOADS] == [(80, 8), (216, 8), (176, 8), (120, 8)]
+    assert [(ctypes.sizeof(t), ctypes.alignment(t)) for t in PAYLOADS] == [(80, 8), (224, 8), (248, 8), (120, 8)]
 
 
 def test_iceoryx2_sees_the_rust_type_names():
     # What the bindings put into the service's type details (get_type_name prefers type_name()).
     assert [iox2.get_type_name(t) for t in (PoseCommand, JointSetpoint, LoopStatus, JointState)] == [
         "dujd.PoseCommand.v1",
-        "dujd.JointSetpoint.v2",
-        "dujd.LoopStatus.v2",
+        "dujd.JointSetpoint.v3",
+        "dujd.LoopStatus.v3",
         "dujd.JointState.v1",
     ]
 
@@ -128,16 +128,19 @@ def test_setpoint_bytes_land_where_the_rust_offsets_say(rust):
     sp.velocities[0] = -2.5
     sp.accelerations[5] = 3.25
     sp.flags = 0xA1B2C3D4
+    sp.path_time_ns = 0x1112131415161718
     raw = bytes(sp)
-    assert len(raw) == 216
+    assert len(raw) == 224
     assert raw[0:8] == (0x0102030405060708).to_bytes(8, "little")
     assert raw[16:24] == (22).to_bytes(8, "little")  # published_ns at 16
     assert raw[80:88] == bytes(ctypes.c_double(1.5))  # positions at 40, element 5 at 40 + 40
     assert raw[88:96] == bytes(ctypes.c_double(-2.5))  # velocities at 88
     assert raw[176:184] == bytes(ctypes.c_double(3.25))  # accelerations at 136, element 5 at 136 + 40
-    assert raw[212:216] == (0xA1B2C3D4).to_bytes(4, "little")  # flags at 212, last
-    offsets = {n: _field(rust, "dujd.JointSetpoint.v2", n)["offset"] for n in ("published_ns", "positions", "velocities", "accelerations", "flags")}
-    assert offsets == {"published_ns": 16, "positions": 40, "velocities": 88, "accelerations": 136, "flags": 212}
+    assert raw[212:216] == (0xA1B2C3D4).to_bytes(4, "little")  # flags at 212
+    assert raw[216:224] == (0x1112131415161718).to_bytes(8, "little")  # path_time_ns at 216, last
+    names = ("published_ns", "positions", "velocities", "accelerations", "flags", "path_time_ns")
+    offsets = {n: _field(rust, "dujd.JointSetpoint.v3", n)["offset"] for n in names}
+    assert offsets == {"published_ns": 16, "positions": 40, "velocities": 88, "accelerations": 136, "flags": 212, "path_time_ns": 216}
 
 
 def test_joint_state_bytes_land_where_the_rust_offsets_say(rust):
@@ -197,12 +200,13 @@ def test_status_codes_match_the_rust_enum():
         "following-error",
         "state-stale",
         "branch-change-needed",
+        "stalled",
     ]
-    assert [int(s) for s in SetpointStatus] == list(range(13))
-    assert SetpointStatus.decode(12) == SetpointStatus.BRANCH_CHANGE_NEEDED
-    assert SetpointStatus.decode(13) is None
+    assert [int(s) for s in SetpointStatus] == list(range(14))
+    assert SetpointStatus.decode(13) == SetpointStatus.STALLED
+    assert SetpointStatus.decode(14) is None
     assert [s for s in SetpointStatus if s.is_tracking] == [SetpointStatus.TRACKING, SetpointStatus.DAMPED]
-    assert [s for s in SetpointStatus if s.is_fault] == [SetpointStatus.FOLLOWING_ERROR, SetpointStatus.STATE_STALE]
+    assert [s for s in SetpointStatus if s.is_fault] == [SetpointStatus.FOLLOWING_ERROR, SetpointStatus.STATE_STALE, SetpointStatus.STALLED]
 
 
 def test_the_comparison_reports_a_field_present_on_one_side_only():
@@ -210,11 +214,11 @@ def test_the_comparison_reports_a_field_present_on_one_side_only():
     # test does not depend on the two sides agreeing.
     base = [ctypes_layout(t) for t in PAYLOADS]
     extra = json.loads(json.dumps(base))
-    extra[1]["fields"].append({"name": "torque_limit", "offset": 216, "size": 8, "kind": "f64"})
-    extra[1]["size"] = 224
+    extra[1]["fields"].append({"name": "torque_limit", "offset": 224, "size": 8, "kind": "f64"})
+    extra[1]["size"] = 232
     assert layout_differences(base, base) == []
-    assert "dujd.JointSetpoint.v2.torque_limit: in Rust (f64 at 216), missing in Python" in layout_differences(extra, base)
-    assert "dujd.JointSetpoint.v2.torque_limit: in Python (f64 at 216), missing in Rust" in layout_differences(base, extra)
+    assert "dujd.JointSetpoint.v3.torque_limit: in Rust (f64 at 224), missing in Python" in layout_differences(extra, base)
+    assert "dujd.JointSetpoint.v3.torque_limit: in Python (f64 at 224), missing in Rust" in layout_differences(base, extra)
     swapped = json.loads(json.dumps(base))
     f = swapped[1]["fields"]
     assert (f[11]["name"], f[12]["name"]) == ("branch", "iterations")

@@ -25,7 +25,7 @@ import pytest
 from conftest import REPO
 from dujd_client import CommandTopicBusy, DujdClient, DujdDrive, Fk, StateTopicBusy, _copy, _open_topic
 from dujd_messages import STATE_QOS, JointSetpoint, JointState, SetpointStatus
-from track_circle import track_circle
+from track_circle import motion_limited_share, track_circle
 
 CONFIG = REPO / "config" / "articulated-fts.toml"
 MANIPULATOR = "articulated-fts"
@@ -137,7 +137,7 @@ def test_a_python_controller_drives_the_daemon_around_a_circle_on_the_path_of_it
     """A circle commanded at 100 Hz into the 1 kHz loop, with ``loop.command-delay-ms`` set for a
     100 Hz controller (15 ms, the README's advice): the daemon follows the commands' path by their
     stamps, so its setpoints stay on the circle, not a staircase behind it. Checked against the
-    path at each setpoint's stamp less the delay (``path_position``): every tracking setpoint
+    path at each setpoint's ``path_time_ns`` (``path_position``): every tracking setpoint
     after the start (and after each catch-up, should the Python loop stall past the stale timeout
     on a loaded machine) within ``PATH_TOLERANCE_M``; the daemon's own cpe_m agrees with the
     independent FK wherever it interpolated."""
@@ -179,6 +179,34 @@ def test_a_python_controller_drives_the_daemon_around_a_circle_on_the_path_of_it
     assert events[0] == "start" and events[-1] == "final", events
 
 
+def test_a_1_khz_python_loop_stamping_its_send_time_with_jitter_tracks_as_well_as_one_stamping_the_pose_time(unstarted_daemon, fk):
+    """A Python loop on a 1 kHz grid that computes each point for its tick and stamps the command
+    when it sends it, 0-2 ms later (its own lateness plus a random wait): the daemon places the
+    commands on the loop's grid (``LoopStatus.command_clock`` = 1), so a 10 cm circle in 3 s is
+    tracked as if the stamps were exact: at most 5 % of the settled tracking setpoints
+    motion-limited and the FK error at most 50 µm, judged against the points at the times they
+    were for. (Before the daemon estimated the grid: 45-84 % and 0.15-0.27 mm.)"""
+    daemon = unstarted_daemon.start()
+    with daemon.client() as client:
+        run = track_circle(
+            client, fk, radius_m=0.05, period_s=3.0, duration_s=6.0, rate_hz=1000.0, ramp_s=1.0,
+            stamp="send", send_jitter_s=1e-3,
+        )
+        status = client.latest_status()
+    settled = run.settled(2.0, stall_s=0.032)
+    share = motion_limited_share(settled)
+    worst = max((c.fk_error_m for c in settled), default=math.inf)
+    print(
+        f"send-time stamps: {len(settled)} settled tracking setpoints, {100 * share:.2f} % motion-limited, FK max {worst * 1e6:.1f} um;"
+        f" clock {status.command_clock if status else None}, period {status.command_period_ns if status else None} ns,"
+        f" jitter {status.command_jitter_ns if status else None} ns, delay {status.command_delay_ns if status else None} ns"
+    )
+    assert len(settled) > 1500, f"{len(settled)} settled of {len(run.checks)}; dujd stderr:\n{daemon.stderr()}"
+    assert status is not None and status.command_clock == 1, "the daemon placed the commands on the loop's grid"
+    assert share <= 0.05, f"{100 * share:.2f} % motion-limited"
+    assert worst <= 50e-6, f"FK error up to {worst * 1e6:.1f} um"
+
+
 def test_the_daemon_answers_a_malformed_command_with_rejected_and_holds(daemon):
     with daemon.client() as client:
         first = client.wait_for_setpoint(10.0)
@@ -217,7 +245,7 @@ def test_the_daemon_opens_services_a_python_client_and_drive_created_first(unsta
 
 
 
-def test_a_python_drive_receives_v2_setpoints_on_the_period_grid_and_publishes_state(daemon):
+def test_a_python_drive_receives_v3_setpoints_one_period_apart_and_publishes_state(daemon):
     period_ns = 1_000_000  # config/articulated-fts.toml: 1 kHz
     with daemon.client() as client:
         # The daemon runs (and has created joint_state) before the drive opens it.
@@ -234,10 +262,13 @@ def test_a_python_drive_receives_v2_setpoints_on_the_period_grid_and_publishes_s
                 assert 0 < sp.stamp_ns <= sp.published_ns, (sp.seq, sp.stamp_ns, sp.published_ns)
                 assert all(map(math.isfinite, [*sp.positions, *sp.velocities, *sp.accelerations])), sp.seq
                 assert SetpointStatus.decode(sp.status) is not None, sp.status
-            # stamp_ns is the tick's nominal time: consecutive stamps lie whole periods apart.
+            # stamp_ns is the stream's clock: consecutive setpoints lie exactly one period apart while
+            # the arm moves, and whole periods apart at rest (the clock catches up to the grid).
             for a, b in zip(received, received[1:]):
                 if b.seq == a.seq + 1:
                     assert b.stamp_ns > a.stamp_ns and (b.stamp_ns - a.stamp_ns) % period_ns == 0, (a.seq, a.stamp_ns, b.stamp_ns)
+                    moving = any(v != 0.0 for v in (*b.velocities, *a.velocities))
+                    assert not moving or b.stamp_ns - a.stamp_ns == period_ns, (a.seq, a.stamp_ns, b.stamp_ns)
 
             # What the drive publishes arrives as the Rust layout says, on the daemon's service.
             service = _open_topic(drive.node, drive.names.state, JointState, STATE_QOS)

@@ -246,6 +246,14 @@ impl Proc {
         let _ = self.child.wait();
     }
 
+    /// Sends signal number `sig` (through `kill(1)`) and returns at once.
+    pub fn signal(&self, sig: i32) {
+        let _ = Command::new("kill")
+            .args([format!("-{sig}"), self.child.id().to_string()])
+            .stderr(Stdio::null())
+            .status();
+    }
+
     /// Sends `SIGTERM` and returns at once (then [`Proc::finish`] collects what it wrote).
     pub fn ask_to_stop(&self) {
         let _ =
@@ -373,6 +381,22 @@ impl Scenario {
             daemon.terminate(grace);
             self.earlier_daemons.push_str(&format!("(pid {}, stopped)\n{}", daemon.pid(), daemon.stderr()));
         }
+    }
+
+    /// Sends signal number `sig` to the running daemon and returns at once.
+    pub fn signal_daemon(&self, sig: i32) {
+        self.daemon.as_ref().expect("no daemon started in this scenario").signal(sig);
+    }
+
+    /// Sends signal number `sig` to the running daemon and waits for it to exit (killing it after
+    /// `timeout`); its output stays in [`Scenario::daemon_output`].
+    pub fn signal_daemon_and_wait(&mut self, sig: i32, timeout: Duration) -> Finished {
+        let daemon = self.daemon.take().expect("no daemon started in this scenario");
+        daemon.signal(sig);
+        let pid = daemon.pid();
+        let done = daemon.finish(timeout);
+        self.earlier_daemons.push_str(&format!("(pid {pid}, signal {sig})\n{}", done.stderr));
+        done
     }
 
     /// The deadline log every daemon of this scenario appends to.
