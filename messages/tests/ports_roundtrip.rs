@@ -50,7 +50,7 @@ fn setpoint(seq: u64) -> JointSetpoint {
         branch: 1,
         iterations: 3,
         flags: JointSetpoint::FLAG_MOTION_LIMITED | JointSetpoint::FLAG_STOPPING,
-        path_time_ns: 1_000_000 * seq - 2_000_000,
+        path_time_ns: 1_000_000 * seq + 7,
     }
 }
 
