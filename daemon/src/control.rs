@@ -111,46 +111,112 @@ impl Rejection {
     }
 }
 
-/// Counters kept by the controller.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct Counters {
-    /// Commands rejected as malformed.
-    pub rejected: u64,
-    /// Commands no branch could reach.
-    pub unreachable: u64,
-    /// Ticks spent holding because the command was stale.
-    pub stale_ticks: u64,
-    /// The last rejection's reason.
-    pub last_rejection: Option<Rejection>,
-    /// Full solves begun (the fast path failed, or there was no branch to follow).
-    pub full_solves: u64,
-    /// Ticks that ended with a full solve unfinished because the budget ran out.
-    pub solve_overrun_ticks: u64,
-    /// Full solves that completed in more than one tick.
-    pub multi_tick_solves: u64,
-    /// Full solves abandoned unfinished because a command with another pose arrived.
-    pub superseded_solves: u64,
-    /// The most ticks a completed full solve took.
-    pub longest_solve_ticks: u32,
-    /// Joint states rejected as unusable.
-    pub rejected_states: u64,
-    /// The last joint-state rejection's reason.
-    pub last_state_rejection: Option<StateRejection>,
-    /// Faults (stale state, following error, stall) begun.
-    pub drive_faults: u64,
-    /// Poses that needed a branch change the command did not allow (counted once per command).
-    pub branch_changes_refused: u64,
-    /// Commands whose stamp could not place them on the path (0, ahead of the clock, too old, or
-    /// not after the previous command): taken at the tick that received them.
-    pub unaligned_stamps: u64,
-    /// Commands too far from the previous one to interpolate (a jump): the path restarted there.
-    pub path_jumps: u64,
-    /// Stalls longer than `loop.stall-timeout-ms` (or lags beyond the commands the path keeps):
-    /// each a `stalled` fault unless a fault was already being stopped for.
-    pub stall_faults: u64,
-    /// The longest stall seen between two ticks (periods skipped), ns.
-    pub longest_stall_ns: u64,
+/// What happened in a tick besides its setpoint, for the counters and the deadline log
+/// ([`crate::counters::Counters::count`]): plain data, `Copy`, no allocation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TickEvent {
+    /// A command rejected as malformed (each one, with its reason).
+    CommandRejected {
+        /// Its seq.
+        seq: u64,
+        /// Why.
+        reason: Rejection,
+    },
+    /// A command restarted the commanded path instead of joining it: its stamp could not be
+    /// placed ([`Joined::UnalignedStamp`]) or it was a jump ([`Joined::Jump`]).
+    PathRestarted {
+        /// Its seq.
+        seq: u64,
+        /// Which.
+        why: Joined,
+    },
+    /// A command no branch reaches (once per command).
+    Unreachable {
+        /// Its seq.
+        seq: u64,
+        /// The closest solution's position error, m (infinite: the solver found none).
+        closest_cpe_m: f64,
+    },
+    /// A joint state not used.
+    StateRejected(StateRejection),
+    /// A fault began (its status: stale state, following error, stall).
+    FaultBegan(SetpointStatus),
+    /// The pose needs a branch change the command does not allow (once per command).
+    BranchChangeRefused {
+        /// The command's seq.
+        seq: u64,
+    },
+    /// The loop lost time before this tick (periods skipped), and whether that is a fault.
+    Stall {
+        /// How long, ns.
+        lost_ns: u64,
+        /// Longer than `loop.stall-timeout-ms` (or beyond the commands the path keeps).
+        fault: bool,
+    },
+    /// A full solve began.
+    FullSolveBegun {
+        /// Seq of the command whose pose it solves.
+        seq: u64,
+    },
+    /// This tick ended with a full solve unfinished (its budget ran out).
+    SolveOverrun,
+    /// A full solve completed after more than one tick, or was abandoned.
+    SlowSolve(SolveEvent),
 }
+
+/// Room for every event one tick can have: one per command (the buffer holds 32), one per joint
+/// state (4), and one of each other kind.
+pub const TICK_EVENTS: usize = 48;
+
+/// A tick's events, in a fixed array (no allocation, nothing dropped: [`TICK_EVENTS`] covers the
+/// worst tick).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickEvents {
+    events: [TickEvent; TICK_EVENTS],
+    len: usize,
+}
+
+impl TickEvents {
+    /// None yet.
+    pub const NONE: TickEvents = TickEvents { events: [TickEvent::SolveOverrun; TICK_EVENTS], len: 0 };
+
+    fn push(&mut self, e: TickEvent) {
+        debug_assert!(self.len < TICK_EVENTS, "more events than a tick can have");
+        if let Some(slot) = self.events.get_mut(self.len) {
+            *slot = e;
+            self.len += 1;
+        }
+    }
+
+    /// Adds `e` (for tests that build decisions by hand).
+    #[cfg(test)]
+    pub(crate) fn push_for_tests(&mut self, e: TickEvent) {
+        self.push(e);
+    }
+
+    /// The events, in the order they happened.
+    pub fn iter(&self) -> impl Iterator<Item = &TickEvent> {
+        self.events[..self.len].iter()
+    }
+
+    /// How many.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+}
+
+// Every command and joint state of a tick has room for its event.
+const _: () = assert!(
+    messages::qos::Qos::COMMAND.subscriber_max_buffer_size
+        + messages::qos::Qos::STATE.subscriber_max_buffer_size
+        + 8
+        <= TICK_EVENTS
+);
 
 /// A full solve that did not fit in one tick, for the deadline log.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -238,8 +304,8 @@ pub struct Controller {
     unreachable_seq: Option<u64>,
     /// Seq of the last command counted as needing a branch change.
     branch_refused_seq: Option<u64>,
-    /// A slow or superseded solve to report with this tick's decision.
-    pending_solve: Option<SolveEvent>,
+    /// This tick's events (cleared at the start of each tick).
+    events: TickEvents,
     /// The stamp and the path time of the stream (one period per setpoint).
     stream: StreamClock,
     /// How far behind the tick the path is followed (at least `loop.command-delay-ms`).
@@ -250,7 +316,6 @@ pub struct Controller {
     was_at_rest: bool,
     period_ns: u64,
     stall_timeout_ns: u64,
-    counters: Counters,
 }
 
 /// What a tick decided, before sequence numbers and stamps are added.
@@ -262,8 +327,8 @@ pub struct Decision {
     pub status: SetpointStatus,
     /// Whether to publish it: `false` only while waiting for the first joint state.
     pub publish: bool,
-    /// A full solve that completed after more than one tick, or was abandoned, this tick.
-    pub solve: Option<SolveEvent>,
+    /// What else happened this tick (rejections, faults, solves, a stall: [`TickEvent`]).
+    pub events: TickEvents,
 }
 
 /// The setpoint stream's clocks, for the status ([`crate::stream`]).
@@ -372,7 +437,7 @@ impl Controller {
             solution: None,
             unreachable_seq: None,
             branch_refused_seq: None,
-            pending_solve: None,
+            events: TickEvents::NONE,
             stream: StreamClock::new(config.control_loop.period_ns, config.control_loop.command_delay_ns),
             delay: DelayEstimate::new(
                 config.control_loop.command_delay_ns,
@@ -383,18 +448,12 @@ impl Controller {
             was_at_rest: false,
             period_ns: config.control_loop.period_ns,
             stall_timeout_ns: config.control_loop.stall_timeout_ns,
-            counters: Counters::default(),
         })
     }
 
     /// The manipulator.
     pub fn manipulator(&self) -> &Manipulator {
         self.solver.manipulator()
-    }
-
-    /// The counters so far.
-    pub fn counters(&self) -> Counters {
-        self.counters
     }
 
     /// The last setpoint's joints.
@@ -455,12 +514,12 @@ impl Controller {
     /// reads the clock; the controller itself never does.
     pub fn tick(&mut self, input: &TickInput<'_>, within_budget: &mut impl FnMut() -> bool) -> Decision {
         let now_ns = input.now_ns;
+        self.events = TickEvents::NONE;
         if let Some(drive) = self.drive.as_mut() {
             // Every state counts: a bad one after a good one in the same tick hides nothing.
             for s in input.states {
                 if let Err(r) = drive.receive(s, now_ns) {
-                    self.counters.rejected_states += 1;
-                    self.counters.last_state_rejection = Some(r);
+                    self.events.push(TickEvent::StateRejected(r));
                 }
             }
         }
@@ -481,7 +540,7 @@ impl Controller {
         }
         let stall_ns =
             if starting { 0 } else { input.periods.saturating_sub(1).saturating_mul(self.period_ns) };
-        self.counters.longest_stall_ns = self.counters.longest_stall_ns.max(stall_ns);
+
         // A stall beyond the timeout, or a lag beyond the commands the path keeps (module
         // `stream`).
         let lag_beyond_path = self
@@ -489,8 +548,8 @@ impl Controller {
             .last_path_time()
             .is_some_and(|t| self.path.dropped_before(t.saturating_add(self.period_ns)));
         let stalled = stall_ns > self.stall_timeout_ns || lag_beyond_path;
-        if stalled {
-            self.counters.stall_faults += 1;
+        if stall_ns > 0 || stalled {
+            self.events.push(TickEvent::Stall { lost_ns: stall_ns, fault: stalled });
         }
         let aim = self.aim(input, stalled, within_budget);
         let (status, cpe_override, path_time_ns) = match aim {
@@ -554,7 +613,7 @@ impl Controller {
             }
         };
         setpoint.status = status.as_u32();
-        Decision { setpoint, status, publish: true, solve: self.pending_solve.take() }
+        Decision { setpoint, status, publish: true, events: self.events }
     }
 
     /// What the clock of the command source the last tick followed estimates (the local one
@@ -588,7 +647,7 @@ impl Controller {
             },
             status,
             publish: false,
-            solve: None,
+            events: self.events,
         }
     }
 
@@ -605,12 +664,8 @@ impl Controller {
                     Joined::Knot => {}
                     // The path restarted: the clock's smoothness evidence does not span it (its
                     // grid, if any, judges its own stamps).
-                    Joined::UnalignedStamp => {
-                        self.counters.unaligned_stamps += 1;
-                        clock.restart_evidence();
-                    }
-                    Joined::Jump => {
-                        self.counters.path_jumps += 1;
+                    why @ (Joined::UnalignedStamp | Joined::Jump) => {
+                        self.events.push(TickEvent::PathRestarted { seq: c.seq, why });
                         clock.restart_evidence();
                     }
                 }
@@ -625,8 +680,7 @@ impl Controller {
                 None
             }
             Err(reason) => {
-                self.counters.rejected += 1;
-                self.counters.last_rejection = Some(reason);
+                self.events.push(TickEvent::CommandRejected { seq: c.seq, reason });
                 self.rejected = Some((c.seq, c.stamp_ns));
                 Some(reason)
             }
@@ -648,7 +702,7 @@ impl Controller {
         };
         match (self.fault, now_fault) {
             (None, Some(f)) => {
-                self.counters.drive_faults += 1;
+                self.events.push(TickEvent::FaultBegan(f));
                 self.fault = Some(f);
             }
             (Some(_), None) if self.motion.at_rest() => self.fault = None,
@@ -679,7 +733,6 @@ impl Controller {
             return stop(SetpointStatus::Waiting);
         };
         if now_ns.saturating_sub(target.received_ns) > self.stale_timeout_ns {
-            self.counters.stale_ticks += 1;
             return stop(SetpointStatus::HoldingStale);
         }
         // The pose to reach this tick: the commanded path at the stream's path time (the delay
@@ -727,7 +780,7 @@ impl Controller {
                     None if solutions.reachable() => {
                         if self.branch_refused_seq != Some(target.seq) {
                             self.branch_refused_seq = Some(target.seq);
-                            self.counters.branch_changes_refused += 1;
+                            self.events.push(TickEvent::BranchChangeRefused { seq: target.seq });
                         }
                         return stop(SetpointStatus::BranchChangeNeeded);
                     }
@@ -748,7 +801,7 @@ impl Controller {
             };
             if self.unreachable_seq != Some(target.seq) {
                 self.unreachable_seq = Some(target.seq);
-                self.counters.unreachable += 1;
+                self.events.push(TickEvent::Unreachable { seq: target.seq, closest_cpe_m: cpe });
             }
             return Aim::Stop { status, cpe_m: cpe };
         };
@@ -801,12 +854,11 @@ impl Controller {
         }
         if !(job_of_this_pose && self.running.is_some()) {
             if let Some(r) = self.running {
-                self.counters.superseded_solves += 1;
-                self.pending_solve =
-                    Some(SolveEvent { command_seq: r.command_seq, ticks: r.ticks, superseded: true });
+                let e = SolveEvent { command_seq: r.command_seq, ticks: r.ticks, superseded: true };
+                self.events.push(TickEvent::SlowSolve(e));
             }
             self.solver.begin(&mut self.job, &target.pose);
-            self.counters.full_solves += 1;
+            self.events.push(TickEvent::FullSolveBegun { seq: target.seq });
             self.running = Some(Running { command_seq: target.seq, ticks: 0 });
         }
         // At least one unit per tick, so that a job always progresses.
@@ -819,15 +871,13 @@ impl Controller {
         running.ticks = running.ticks.saturating_add(1);
         let r = *running;
         if !done {
-            self.counters.solve_overrun_ticks += 1;
+            self.events.push(TickEvent::SolveOverrun);
             return false;
         }
         self.running = None;
         if r.ticks > 1 {
-            self.counters.multi_tick_solves += 1;
-            self.counters.longest_solve_ticks = self.counters.longest_solve_ticks.max(r.ticks);
-            self.pending_solve =
-                Some(SolveEvent { command_seq: r.command_seq, ticks: r.ticks, superseded: false });
+            let e = SolveEvent { command_seq: r.command_seq, ticks: r.ticks, superseded: false };
+            self.events.push(TickEvent::SlowSolve(e));
         }
         true
     }
@@ -836,6 +886,7 @@ impl Controller {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::counters::Counters;
     use std::path::Path;
 
     const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/articulated-fts.toml");
@@ -844,8 +895,49 @@ mod tests {
         Config::load(Path::new(SHIPPED)).unwrap()
     }
 
-    fn controller() -> Controller {
-        Controller::new(&config()).unwrap()
+    /// A controller and the counters its decisions add up to (the run loop's fold,
+    /// `Counters::count`).
+    struct Counted {
+        c: Controller,
+        n: Counters,
+    }
+
+    impl Counted {
+        fn tick(&mut self, input: &TickInput<'_>, within_budget: &mut impl FnMut() -> bool) -> Decision {
+            let d = self.c.tick(input, within_budget);
+            self.n.count(&d);
+            d
+        }
+
+        fn counters(&self) -> Counters {
+            self.n
+        }
+    }
+
+    impl std::ops::Deref for Counted {
+        type Target = Controller;
+        fn deref(&self) -> &Controller {
+            &self.c
+        }
+    }
+
+    impl std::ops::DerefMut for Counted {
+        fn deref_mut(&mut self) -> &mut Controller {
+            &mut self.c
+        }
+    }
+
+    fn counted(c: Controller) -> Counted {
+        Counted { c, n: Counters::default() }
+    }
+
+    /// The full solve this tick reported, if any.
+    fn slow_solve(d: &Decision) -> Option<SolveEvent> {
+        d.events.iter().find_map(|e| if let TickEvent::SlowSolve(s) = e { Some(*s) } else { None })
+    }
+
+    fn controller() -> Counted {
+        counted(Controller::new(&config()).unwrap())
     }
 
     /// A budget that allows nothing: the tick runs the one unit it always runs.
@@ -865,7 +957,7 @@ mod tests {
         }
     }
 
-    fn tick(c: &mut Controller, now: u64, cmd: Option<&PoseCommand>) -> Decision {
+    fn tick(c: &mut Counted, now: u64, cmd: Option<&PoseCommand>) -> Decision {
         c.tick(
             &TickInput { commands: cmd.map(std::slice::from_ref).unwrap_or_default(), ..TickInput::at(now) },
             &mut || true,
@@ -938,6 +1030,7 @@ mod tests {
     fn rejects_bad_commands_and_stays_at_rest() {
         let mut c = controller();
         let before = c.joints();
+        let mut last = None;
         for (k, (p, q, flags)) in [
             ([f64::NAN, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0], 0),
             ([f64::INFINITY, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0], 0),
@@ -958,9 +1051,13 @@ mod tests {
             let d = tick(&mut c, k as u64, Some(&cmd));
             assert_eq!(d.status, SetpointStatus::Rejected);
             assert_eq!(c.joints(), before);
+            last = d.events.iter().find_map(|e| match e {
+                TickEvent::CommandRejected { reason, .. } => Some(*reason),
+                _ => None,
+            });
         }
-        assert_eq!(c.counters().rejected, 5);
-        assert_eq!(c.counters().last_rejection, Some(Rejection::UnknownFlags));
+        assert_eq!(c.counters().rejected_commands, 5);
+        assert_eq!(last, Some(Rejection::UnknownFlags));
     }
 
     #[test]
@@ -1069,10 +1166,10 @@ mod tests {
         assert!(ticks > 10, "{ticks}");
     }
 
-    fn from_state() -> Controller {
+    fn from_state() -> Counted {
         let mut config = config();
         config.control_loop.start_from = StartFrom::State;
-        Controller::new(&config).unwrap()
+        counted(Controller::new(&config).unwrap())
     }
 
     fn state(q: Joints) -> JointState {
@@ -1160,7 +1257,7 @@ mod tests {
                 .status;
         }
         assert_eq!(status, SetpointStatus::StateStale);
-        assert_eq!(c.counters().drive_faults, 1);
+        assert_eq!(c.counters().faults, 1);
         // Back, but 10 degrees off on joint 2: following error.
         let mut off = c.joints();
         off[1] += 10f64.to_radians();
@@ -1199,17 +1296,17 @@ mod tests {
             // At rest at home, answering the command, nothing solved yet.
             assert_eq!(Joints::from(d.setpoint.positions), home);
             assert_eq!((d.setpoint.command_seq, d.setpoint.command_stamp_ns), (7, 7));
-            assert_eq!(d.solve, None);
+            assert_eq!(slow_solve(&d), None);
             assert!(c.solving());
         };
         assert!(ticks > 1, "one unit a tick cannot finish a full solve at once");
         assert!(done.status.is_tracking(), "{:?}", done.status);
-        assert_eq!(done.solve, Some(SolveEvent { command_seq: 7, ticks, superseded: false }));
+        assert_eq!(slow_solve(&done), Some(SolveEvent { command_seq: 7, ticks, superseded: false }));
         let n = c.counters();
         assert_eq!(n.full_solves, 1);
         assert_eq!(n.solve_overrun_ticks, u64::from(ticks - 1));
         assert_eq!(n.multi_tick_solves, 1);
-        assert_eq!(n.longest_solve_ticks, ticks);
+        assert_eq!(n.longest_solve_ticks, u64::from(ticks));
         assert!(!c.solving());
         // Then the fast path follows the branch found, all the way: no more full solves, even
         // on no budget.
@@ -1219,7 +1316,7 @@ mod tests {
             last = c
                 .tick(&TickInput { commands: &[command(8 + k, &target)], ..TickInput::at(now) }, &mut budget);
             assert!(last.status.is_tracking(), "{:?}", last.status);
-            assert_eq!(last.solve, None);
+            assert_eq!(slow_solve(&last), None);
         }
         assert_eq!(c.counters().full_solves, 1);
         assert!(last.setpoint.cpe_m < 1e-5, "cpe {}", last.setpoint.cpe_m);
@@ -1231,18 +1328,18 @@ mod tests {
         let a = c.manipulator().forward(&Joints::new(0.5, 1.6, -1.5, 2.0, 0.3, 0.8));
         let b = c.manipulator().forward(&Joints::new(-0.4, 1.4, -1.3, 1.8, -0.2, 0.4));
         let mut budget = no_budget();
-        let mut t = |c: &mut Controller, now: u64, cmd: &PoseCommand| {
+        let mut t = |c: &mut Counted, now: u64, cmd: &PoseCommand| {
             c.tick(&TickInput { commands: std::slice::from_ref(cmd), ..TickInput::at(now) }, &mut budget)
         };
         assert_eq!(t(&mut c, MS, &command(1, &a)).status, SetpointStatus::Solving);
         // The same pose under a newer seq continues the job.
         let d = t(&mut c, 2 * MS, &command(2, &a));
-        assert_eq!((d.status, d.setpoint.command_seq, d.solve), (SetpointStatus::Solving, 2, None));
+        assert_eq!((d.status, d.setpoint.command_seq, slow_solve(&d)), (SetpointStatus::Solving, 2, None));
         assert_eq!(c.counters().full_solves, 1);
         // Another pose abandons it and begins a new one.
         let d = t(&mut c, 3 * MS, &command(3, &b));
         assert_eq!((d.status, d.setpoint.command_seq), (SetpointStatus::Solving, 3));
-        assert_eq!(d.solve, Some(SolveEvent { command_seq: 1, ticks: 2, superseded: true }));
+        assert_eq!(slow_solve(&d), Some(SolveEvent { command_seq: 1, ticks: 2, superseded: true }));
         let n = c.counters();
         assert_eq!((n.full_solves, n.superseded_solves), (2, 1));
         let mut now = 3 * MS;
@@ -1258,7 +1355,7 @@ mod tests {
         };
         assert!(done.status.is_tracking(), "{:?}", done.status);
         assert_eq!(done.setpoint.command_seq, 3);
-        assert_eq!(done.solve, Some(SolveEvent { command_seq: 3, ticks, superseded: false }));
+        assert_eq!(slow_solve(&done), Some(SolveEvent { command_seq: 3, ticks, superseded: false }));
         assert_eq!(c.counters().multi_tick_solves, 1);
         // The generator arrives on the newer pose.
         for _ in 0..3000 {
@@ -1284,16 +1381,16 @@ mod tests {
             }
         };
         assert_eq!(d.status, SetpointStatus::Unreachable);
-        assert!(d.solve.is_some_and(|e| !e.superseded && e.ticks > 1));
-        assert_eq!(c.counters().unreachable, 1);
+        assert!(slow_solve(&d).is_some_and(|e| !e.superseded && e.ticks > 1));
+        assert_eq!(c.counters().unreachable_commands, 1);
     }
 
     /// The articulated arm with θ1 limited to ±90°: a pose behind the base is reachable only on
     /// the arm branches that turn θ1 by π.
-    fn front_only() -> Controller {
+    fn front_only() -> Counted {
         let text =
             std::fs::read_to_string(SHIPPED).unwrap().replace("[limits]\n", "[limits]\nq1 = [-90.0, 90.0]\n");
-        Controller::new(&Config::parse(&text, Path::new(SHIPPED)).unwrap()).unwrap()
+        counted(Controller::new(&Config::parse(&text, Path::new(SHIPPED)).unwrap()).unwrap())
     }
 
     #[test]

@@ -1,12 +1,12 @@
 //! The loop's events as plain data: what a tick hands the logger besides its timing.
 //!
-//! The tick detects them and pushes [`LoopEvent`]s (`Copy`, no heap, no formatting) into the
-//! logger's ring; the logger thread turns each into the log schema's
-//! [`DeadlineRecord`] ([`LoopEvent::to_record`]) and writes it, rate-limited per kind (see
-//! [`crate::log`]). What the tick detects ([`EventDetector`]):
+//! The tick pushes [`LoopEvent`]s (`Copy`, no heap, no formatting) into the logger's ring; the
+//! logger thread turns each into the log schema's [`DeadlineRecord`] ([`LoopEvent::to_record`])
+//! and writes it, rate-limited per kind (see [`crate::log`]). What [`EventDetector`] hands on:
 //!
-//! - a command rejected as malformed, and a command found unreachable: from the controller's
-//!   counters growing (each counts once per command);
+//! - the controller's own events of the tick ([`TickEvent`] in its decision): each rejected
+//!   command with its reason, each unreachable command, each joint state not used, a fault
+//!   beginning, a branch change refused, a full solve spread over several ticks;
 //! - the start and end edges of *episodes*: consecutive ticks whose setpoint was `damped`, and
 //!   consecutive ticks `holding-stale`. An episode is handed over once, when it has ended, with
 //!   its first and last tick and, for damped ones, the smallest `|det J|` in it. Damped episodes
@@ -14,13 +14,13 @@
 //!   would otherwise flicker between damped and tracking); an episode still open when the run
 //!   stops is closed at its last tick and marked `open`.
 //!
-//! Misses, full solves spread over several ticks and port errors are reported by the run loop
-//! where they happen, as the same [`LoopEvent`]s.
+//! Misses and port errors are reported by the run loop where they happen, as the same
+//! [`LoopEvent`]s.
 
-use dujd_review::schema::{self, DeadlineRecord, Episode, SlowSolve, Unreachable};
-use messages::{JointSetpoint, SetpointStatus};
+use dujd_review::schema::{self, DeadlineRecord, Episode, SlowSolve, SolveOutcome, Unreachable};
+use messages::SetpointStatus;
 
-use crate::control::{Counters, Rejection};
+use crate::control::{Decision, Rejection, TickEvent};
 use crate::drive::StateRejection;
 use messages::ports::PortError;
 
@@ -314,17 +314,11 @@ impl EpisodeTracker {
     }
 }
 
-/// Detects a tick's events from its decision and the controller's counters (module docs).
+/// Turns a tick's decision into the logger's events (module docs).
 #[derive(Debug, Clone)]
 pub struct EventDetector {
-    rejected: u64,
-    unreachable: u64,
-    rejected_states: u64,
-    drive_faults: u64,
-    branch_changes_refused: u64,
     damped: EpisodeTracker,
     stale: EpisodeTracker,
-    damped_ticks: u64,
     last_tick: u64,
 }
 
@@ -332,69 +326,54 @@ impl EventDetector {
     /// A detector for a loop of period `period_ns`.
     pub fn new(period_ns: u64) -> Self {
         Self {
-            rejected: 0,
-            unreachable: 0,
-            rejected_states: 0,
-            drive_faults: 0,
-            branch_changes_refused: 0,
             damped: EpisodeTracker::new(DAMPED_BRIDGE_NS / period_ns.max(1)),
             stale: EpisodeTracker::new(0),
-            damped_ticks: 0,
             last_tick: 0,
         }
     }
 
-    /// Ticks whose setpoint was damped so far.
-    pub fn damped_ticks(&self) -> u64 {
-        self.damped_ticks
-    }
-
-    /// One tick (`tick` woke at `t_ns`) that published `setpoint` with `status`, after which the
-    /// controller's counters are `counters`: hands each event to `emit` (at most four a tick).
-    pub fn observe(
-        &mut self,
-        tick: u64,
-        t_ns: u64,
-        status: SetpointStatus,
-        setpoint: &JointSetpoint,
-        counters: &Counters,
-        mut emit: impl FnMut(LoopEvent),
-    ) {
+    /// One tick (`tick` woke at `t_ns`) that decided `d`: hands each event to `emit`.
+    pub fn observe(&mut self, tick: u64, t_ns: u64, d: &Decision, mut emit: impl FnMut(LoopEvent)) {
         self.last_tick = tick;
-        let command_seq = setpoint.command_seq;
-        if counters.rejected > self.rejected {
-            self.rejected = counters.rejected;
-            if let Some(reason) = counters.last_rejection {
-                emit(LoopEvent::Rejected { tick, t_ns, command_seq, reason });
+        let drive = |what, command_seq| LoopEvent::Drive { tick, t_ns, what, command_seq };
+        for e in d.events.iter() {
+            match *e {
+                TickEvent::CommandRejected { seq, reason } => {
+                    emit(LoopEvent::Rejected { tick, t_ns, command_seq: seq, reason })
+                }
+                TickEvent::Unreachable { seq, closest_cpe_m } => emit(LoopEvent::Unreachable(Unreachable {
+                    tick,
+                    t_ns,
+                    command_seq: seq,
+                    closest_cpe_m: closest_cpe_m.is_finite().then_some(closest_cpe_m),
+                })),
+                TickEvent::StateRejected(r) => {
+                    emit(drive(DriveEvent::StateRejected(r), d.setpoint.command_seq))
+                }
+                TickEvent::FaultBegan(status) => {
+                    emit(drive(DriveEvent::Fault(status), d.setpoint.command_seq))
+                }
+                TickEvent::BranchChangeRefused { seq } => emit(drive(DriveEvent::BranchChangeRefused, seq)),
+                TickEvent::SlowSolve(s) => emit(LoopEvent::SlowSolve(SlowSolve {
+                    tick,
+                    t_ns,
+                    command_seq: s.command_seq,
+                    ticks: s.ticks,
+                    outcome: if s.superseded { SolveOutcome::Superseded } else { SolveOutcome::Done },
+                })),
+                // Counted only (`counters::Counters::count`); a stall shows in the misses.
+                TickEvent::PathRestarted { .. }
+                | TickEvent::Stall { .. }
+                | TickEvent::FullSolveBegun { .. }
+                | TickEvent::SolveOverrun => {}
             }
         }
-        if counters.rejected_states > self.rejected_states {
-            self.rejected_states = counters.rejected_states;
-            if let Some(r) = counters.last_state_rejection {
-                emit(LoopEvent::Drive { tick, t_ns, what: DriveEvent::StateRejected(r), command_seq });
-            }
-        }
-        if counters.drive_faults > self.drive_faults {
-            self.drive_faults = counters.drive_faults;
-            emit(LoopEvent::Drive { tick, t_ns, what: DriveEvent::Fault(status), command_seq });
-        }
-        if counters.branch_changes_refused > self.branch_changes_refused {
-            self.branch_changes_refused = counters.branch_changes_refused;
-            emit(LoopEvent::Drive { tick, t_ns, what: DriveEvent::BranchChangeRefused, command_seq });
-        }
-        if counters.unreachable > self.unreachable {
-            self.unreachable = counters.unreachable;
-            // The CPE is infinite when the solver produced no solution at all.
-            let closest_cpe_m = setpoint.cpe_m.is_finite().then_some(setpoint.cpe_m);
-            emit(LoopEvent::Unreachable(Unreachable { tick, t_ns, command_seq, closest_cpe_m }));
-        }
-        let damped = status == SetpointStatus::Damped;
-        self.damped_ticks += u64::from(damped);
-        let det = setpoint.det_j.abs();
+        let damped = d.status == SetpointStatus::Damped;
+        let det = d.setpoint.det_j.abs();
         if let Some(e) = self.damped.update(damped, tick, t_ns, det.is_finite().then_some(det)) {
             emit(LoopEvent::Damped(e));
         }
-        if let Some(e) = self.stale.update(status == SetpointStatus::HoldingStale, tick, t_ns, None) {
+        if let Some(e) = self.stale.update(d.status == SetpointStatus::HoldingStale, tick, t_ns, None) {
             emit(LoopEvent::Stale(e));
         }
     }
@@ -439,19 +418,27 @@ pub(crate) fn example_episode() -> Episode {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use dujd_review::schema::SolveOutcome;
+    use crate::control::TickEvents;
+    use messages::JointSetpoint;
 
-    fn setpoint(command_seq: u64, det_j: f64) -> JointSetpoint {
-        JointSetpoint { command_seq, det_j, cpe_m: 4.5, ..JointSetpoint::default() }
+    /// A decision of `status` whose setpoint answers command `command_seq`, with `events`.
+    fn decision(command_seq: u64, status: SetpointStatus, det_j: f64, events: &[TickEvent]) -> Decision {
+        let mut all = TickEvents::NONE;
+        for e in events {
+            all.push_for_tests(*e);
+        }
+        let setpoint = JointSetpoint { command_seq, det_j, cpe_m: 4.5, ..JointSetpoint::default() };
+        Decision { setpoint, status, publish: true, events: all }
     }
 
-    /// Runs `statuses` (one a tick, 1 ms apart) through a detector; returns the events.
-    fn run(statuses: &[(SetpointStatus, f64)], counters: impl Fn(usize) -> Counters) -> Vec<LoopEvent> {
+    /// Runs `statuses` (one a tick, 1 ms apart) through a detector, tick k with `events(k)`;
+    /// returns the logger's events.
+    fn run(statuses: &[(SetpointStatus, f64)], events: impl Fn(usize) -> Vec<TickEvent>) -> Vec<LoopEvent> {
         let mut d = EventDetector::new(1_000_000);
         let mut out = Vec::new();
         for (k, (status, det)) in statuses.iter().enumerate() {
             let k64 = k as u64;
-            d.observe(k64, k64 * 1_000_000, *status, &setpoint(k64, *det), &counters(k), |e| out.push(e));
+            d.observe(k64, k64 * 1_000_000, &decision(k64, *status, *det, &events(k)), |e| out.push(e));
         }
         d.finish(|e| out.push(e));
         out
@@ -466,7 +453,7 @@ mod tests {
         s.extend([(Damped, 0.05)]);
         s.extend(vec![(Tracking, 1.0); 60]); // 60 ms: ends it
         s.extend([(Damped, -0.5)]); // open at the stop
-        let events = run(&s, |_| Counters::default());
+        let events = run(&s, |_| Vec::new());
         let episodes: Vec<Episode> = events
             .iter()
             .filter_map(|e| if let LoopEvent::Damped(e) = e { Some(*e) } else { None })
@@ -481,24 +468,31 @@ mod tests {
     }
 
     #[test]
-    fn stale_episodes_end_on_the_first_fresh_tick_and_new_rejections_and_unreachables_are_events() {
+    fn stale_episodes_end_on_the_first_fresh_tick_and_every_rejection_and_unreachable_is_an_event() {
         use SetpointStatus::{HoldingStale, Rejected, Tracking, Unreachable};
         let s =
             [(Tracking, 1.0), (HoldingStale, 1.0), (HoldingStale, 1.0), (Rejected, 1.0), (Unreachable, 1.0)];
-        let counters = |k: usize| Counters {
-            rejected: u64::from(k >= 3),
-            last_rejection: (k >= 3).then_some(Rejection::QuaternionNorm),
-            unreachable: u64::from(k >= 4),
-            ..Counters::default()
+        let events = |k: usize| match k {
+            // Two rejections in one tick: two events.
+            3 => vec![
+                TickEvent::CommandRejected { seq: 7, reason: Rejection::QuaternionNorm },
+                TickEvent::CommandRejected { seq: 8, reason: Rejection::UnknownFlags },
+            ],
+            4 => vec![TickEvent::Unreachable { seq: 9, closest_cpe_m: 4.5 }],
+            _ => Vec::new(),
         };
-        let events = run(&s, counters);
-        assert_eq!(events.len(), 3, "{events:?}");
+        let events = run(&s, events);
+        assert_eq!(events.len(), 4, "{events:?}");
         assert!(matches!(
             events[0],
-            LoopEvent::Rejected { tick: 3, command_seq: 3, reason: Rejection::QuaternionNorm, .. }
+            LoopEvent::Rejected { tick: 3, command_seq: 7, reason: Rejection::QuaternionNorm, .. }
         ));
         assert!(matches!(
             events[1],
+            LoopEvent::Rejected { tick: 3, command_seq: 8, reason: Rejection::UnknownFlags, .. }
+        ));
+        assert!(matches!(
+            events[2],
             LoopEvent::Stale(Episode {
                 start_tick: 1,
                 end_tick: 2,
@@ -508,9 +502,10 @@ mod tests {
                 ..
             })
         ));
-        assert!(
-            matches!(events[2], LoopEvent::Unreachable(u) if u.tick == 4 && u.closest_cpe_m == Some(4.5))
-        );
+        assert!(matches!(
+            events[3],
+            LoopEvent::Unreachable(u) if u.tick == 4 && u.command_seq == 9 && u.closest_cpe_m == Some(4.5)
+        ));
     }
 
     #[test]

@@ -8,18 +8,20 @@
 //! schema and its review) and `kinematics` (the math). What is the daemon's alone lives here:
 //! [`control`] (one tick, pure given its workspace), [`path`] (the commands as a path in time),
 //! [`command_clock`] (where on the path a command belongs: the controller's clock estimated),
-//! [`stream`] (the setpoints' stamps and path time: one period per setpoint), [`drive`] (the measured joint state against the setpoints),
+//! [`stream`] (the setpoints' stamps and path time: one period per setpoint), [`counters`] (the
+//! run's counters, and how they map to the log, the logger and the status), [`drive`] (the measured joint state against the setpoints),
 //! [`events`] (what a tick reports besides its timing, as plain data), [`run`] (the loop that
 //! ties ports, controller and logger), [`log`] (the non-real-time side: the deadline log, in the
 //! schema of `dujd_review::schema`) and [`tools`] (`solve`, `fk`, `make-trajectory`, `review`).
 //!
-//! These nine modules are the library's API, for the `dujd` binary (`main.rs`, a crate of its
+//! These ten modules are the library's API, for the `dujd` binary (`main.rs`, a crate of its
 //! own) and for the tests in `daemon/tests` (the loop's allocation test drives
 //! [`run::Daemon`] and [`control::Controller`]; the log tests write records with [`log`]).
 //! Nothing else is exported.
 
 pub mod command_clock;
 pub mod control;
+pub mod counters;
 pub mod drive;
 pub mod events;
 pub mod log;

@@ -24,12 +24,13 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use base64::Engine;
-use dujd_review::schema::{self, DeadlineRecord, EventCounts, LogLine, Percentiles, SolverTotals, Totals};
+use dujd_review::schema::{self, DeadlineRecord, EventCounts, LogLine, Percentiles, Totals};
 use dujd_review::Timestamp;
 use flate2::{Compress, Compression, FlushCompress, Status};
 use hdrhistogram::serialization::{Serializer, V2Serializer};
 use hdrhistogram::Histogram;
 
+use crate::counters::SharedCounters;
 use crate::events::{Limited, LoopEvent};
 
 /// Per-tick timing, sent every tick.
@@ -45,7 +46,7 @@ pub struct TickSample {
 pub const EVENTS_PER_WINDOW: u64 = 10;
 
 /// Values the logger publishes for the loop (window percentiles) and the loop for the logger
-/// (counters). Plain atomics: no locks on either side.
+/// (its counters). Plain atomics: no locks on either side.
 #[derive(Debug, Default)]
 pub struct SharedStats {
     /// p50, p99, p99.9, max wake lateness of the last window.
@@ -54,34 +55,8 @@ pub struct SharedStats {
     pub tick: [AtomicU64; 4],
     /// Ticks in the last window.
     pub window_ticks: AtomicU64,
-    /// Records dropped because a ring was full.
-    pub lost: AtomicU64,
-    /// Totals, written by the loop.
-    pub ticks: AtomicU64,
-    /// Deadline misses.
-    pub misses: AtomicU64,
-    /// Periods skipped.
-    pub skipped: AtomicU64,
-    /// Rejected commands.
-    pub rejected: AtomicU64,
-    /// Unreachable commands.
-    pub unreachable: AtomicU64,
-    /// Ticks held because the command was stale.
-    pub stale_ticks: AtomicU64,
-    /// Ticks whose setpoint was damped.
-    pub damped_ticks: AtomicU64,
-    /// Failed per-tick port operations.
-    pub port_errors: AtomicU64,
-    /// Full solves begun.
-    pub full_solves: AtomicU64,
-    /// Ticks that ended with a full solve unfinished (its budget ran out).
-    pub solve_overrun_ticks: AtomicU64,
-    /// Full solves completed in more than one tick.
-    pub multi_tick_solves: AtomicU64,
-    /// Full solves abandoned for a newer pose.
-    pub superseded_solves: AtomicU64,
-    /// The most ticks a completed full solve took.
-    pub longest_solve_ticks: AtomicU64,
+    /// The run's counters, stored by the loop every tick (module `counters`).
+    pub counters: SharedCounters,
     /// Lines the logger could not write (written by the logger).
     pub log_write_errors: AtomicU64,
     /// Dead iceoryx2 nodes whose resources were removed at start-up.
@@ -100,27 +75,7 @@ pub struct SharedStats {
 
 impl SharedStats {
     fn totals(&self, suppressed: EventCounts) -> Totals {
-        let get = |a: &AtomicU64| a.load(Ordering::Relaxed);
-        Totals {
-            ticks: get(&self.ticks),
-            misses: get(&self.misses),
-            skipped_periods: get(&self.skipped),
-            records_lost: get(&self.lost),
-            log_write_errors: get(&self.log_write_errors),
-            rejected: get(&self.rejected),
-            unreachable: get(&self.unreachable),
-            stale_ticks: get(&self.stale_ticks),
-            damped_ticks: get(&self.damped_ticks),
-            port_errors: get(&self.port_errors),
-            solver: SolverTotals {
-                full_solves: get(&self.full_solves),
-                overrun_ticks: get(&self.solve_overrun_ticks),
-                multi_tick_solves: get(&self.multi_tick_solves),
-                superseded_solves: get(&self.superseded_solves),
-                longest_ticks: get(&self.longest_solve_ticks),
-            },
-            suppressed,
-        }
+        self.counters.load().totals(self.log_write_errors.load(Ordering::Relaxed), suppressed)
     }
 }
 
@@ -129,6 +84,8 @@ impl SharedStats {
 pub struct LogSender {
     samples: rtrb::Producer<TickSample>,
     events: rtrb::Producer<LoopEvent>,
+    /// Records dropped because a ring was full.
+    lost: u64,
     /// Shared values.
     pub shared: Arc<SharedStats>,
 }
@@ -138,7 +95,7 @@ impl LogSender {
     #[inline]
     pub fn sample(&mut self, s: TickSample) {
         if self.samples.push(s).is_err() {
-            self.shared.lost.fetch_add(1, Ordering::Relaxed);
+            self.lost += 1;
         }
     }
 
@@ -146,8 +103,13 @@ impl LogSender {
     #[inline]
     pub fn event(&mut self, e: LoopEvent) {
         if self.events.push(e).is_err() {
-            self.shared.lost.fetch_add(1, Ordering::Relaxed);
+            self.lost += 1;
         }
+    }
+
+    /// Records dropped so far because a ring was full.
+    pub fn lost(&self) -> u64 {
+        self.lost
     }
 }
 
@@ -484,7 +446,7 @@ pub fn start<W: Write + Send + 'static>(
             std::thread::sleep(Duration::from_millis(5));
         }
     })?;
-    Ok((LogSender { samples: sample_tx, events: event_tx, shared }, handle))
+    Ok((LogSender { samples: sample_tx, events: event_tx, lost: 0, shared }, handle))
 }
 
 /// Whole-run percentiles, ns.
@@ -630,7 +592,8 @@ mod tests {
             let error = messages::ports::PortError::Send;
             tx.event(LoopEvent::PortError { tick: k, t_ns: k, port: Port::Status, error, total: k + 1 });
         }
-        tx.shared.misses.store(25, Ordering::Relaxed);
+        let counters = crate::counters::Counters { deadline_misses: 25, ..Default::default() };
+        tx.shared.counters.store(&counters);
         tx.shared.stop.store(true, Ordering::Release);
         logger.join().unwrap();
         let bytes = buf.0.lock().unwrap().clone();

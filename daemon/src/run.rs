@@ -43,13 +43,13 @@
 use std::sync::atomic::Ordering;
 
 use anyhow::{bail, Context};
-use dujd_review::schema::{SlowSolve, SolveOutcome};
 use messages::ports::{DaemonPorts, PortConfig, PortError, RemotePorts};
 use messages::qos::Qos;
-use messages::{JointSetpoint, JointState, LoopStatus, PoseCommand, ServiceNames, SetpointStatus};
+use messages::{JointSetpoint, JointState, LoopStatus, PoseCommand, ServiceNames};
 
 use crate::config::Config;
-use crate::control::{Controller, TickInput};
+use crate::control::{Controller, Decision, TickInput};
+use crate::counters::Counters;
 use crate::events::{EventDetector, LoopEvent, MissEvent, Port};
 use crate::log::{LogSender, StartInfo, TickSample};
 use crate::rt::{self, Clock, MonotonicClock, Pacer, Wake};
@@ -73,22 +73,19 @@ pub struct Daemon {
     controller: Controller,
     ports: DaemonPorts,
     log: LogSender,
-    /// The logger's shared counters (a second handle, so the tick can borrow both).
+    /// The logger's shared values (a second handle, so the tick can borrow both).
     shared: std::sync::Arc<crate::log::SharedStats>,
+    /// The run's counters (module `counters`).
+    counters: Counters,
     setpoint_seq: u64,
     status_seq: u64,
-    ticks: u64,
-    misses: u64,
     deadline_ns: u64,
     period_ns: u64,
     /// Time a tick may spend on a full solve, ns.
     tick_budget_ns: u64,
     status_every_ticks: u64,
     rate_hz: u32,
-    last_status: SetpointStatus,
     events: EventDetector,
-    /// Failed per-tick operations, by [`Port`] (command, setpoint, status, state).
-    port_errors: [u64; 4],
     /// This tick's commands (preallocated: the command topic's buffer depth).
     commands: [PoseCommand; Qos::COMMAND.subscriber_max_buffer_size],
     /// This tick's joint states (preallocated: the state topic's buffer depth).
@@ -110,20 +107,6 @@ struct Remote {
     last_local_ns: Option<u64>,
     /// The command the controller follows came from the remote copy.
     following_remote: bool,
-    counters: RemoteCounters,
-}
-
-/// What the remote copies did, for the final summary.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct RemoteCounters {
-    /// Ticks that handed the controller a new remote command (the newest of those that
-    /// arrived since the last tick: several in one tick count once).
-    pub commands_accepted: u64,
-    /// Ticks that dropped new remote commands: a local controller was present (or sent one the
-    /// same tick), or `accept-commands` is off.
-    pub commands_ignored: u64,
-    /// Failed receives and sends on the remote copies (the tick went on).
-    pub port_errors: u64,
 }
 
 /// Where the command a tick hands the controller came from.
@@ -180,6 +163,23 @@ pub struct TickReport {
     pub missed: bool,
 }
 
+/// What a tick received: how many commands and joint states are in the daemon's buffers, and
+/// whether the commands came from the remote copy.
+#[derive(Debug, Clone, Copy)]
+struct Received {
+    commands: usize,
+    states: usize,
+    remote: bool,
+}
+
+/// The times of a tick's phases, ns (for the miss record).
+#[derive(Debug, Clone, Copy)]
+struct Phases {
+    compute_start: u64,
+    publish_start: u64,
+    cpu_start: Option<u64>,
+}
+
 impl Daemon {
     /// Builds the controller and opens the ports (start-up: allocates and logs).
     pub fn new(config: &Config, io: &PortConfig, log: LogSender) -> anyhow::Result<Self> {
@@ -195,7 +195,6 @@ impl Daemon {
                 local_controller: ports.command_publishers() > 0,
                 last_local_ns: None,
                 following_remote: false,
-                counters: RemoteCounters::default(),
             })
         } else {
             None
@@ -211,18 +210,15 @@ impl Daemon {
             ports,
             shared: std::sync::Arc::clone(&log.shared),
             log,
+            counters: Counters::default(),
             setpoint_seq: 0,
             status_seq: 0,
-            ticks: 0,
-            misses: 0,
             deadline_ns: config.control_loop.deadline_ns,
             period_ns: config.control_loop.period_ns,
             tick_budget_ns: config.control_loop.tick_budget_ns,
             status_every_ticks: config.control_loop.status_every_ticks,
             rate_hz: config.control_loop.rate_hz.round() as u32,
-            last_status: SetpointStatus::Waiting,
             events: EventDetector::new(config.control_loop.period_ns),
-            port_errors: [0; 4],
             commands: [PoseCommand::default(); Qos::COMMAND.subscriber_max_buffer_size],
             states: [JointState::default(); Qos::STATE.subscriber_max_buffer_size],
             remote,
@@ -230,9 +226,9 @@ impl Daemon {
         })
     }
 
-    /// What the remote copies did (`None` without `[remote]`).
-    pub fn remote_counters(&self) -> Option<RemoteCounters> {
-        self.remote.as_ref().map(|r| r.counters)
+    /// The run's counters so far.
+    pub fn counters(&self) -> &Counters {
+        &self.counters
     }
 
     /// The remote copies' names (`None` without `[remote]`).
@@ -263,34 +259,55 @@ impl Daemon {
 
     /// Counts a failed port operation and hands it to the logger (no allocation).
     fn port_error(&mut self, port: Port, error: PortError, wake: &Wake) {
-        self.port_errors[port as usize] += 1;
-        let total = self.port_errors.iter().sum();
-        self.shared.port_errors.store(total, Ordering::Relaxed);
+        let c = &mut self.counters;
+        *match port {
+            Port::Command => &mut c.command_receive_errors,
+            Port::State => &mut c.state_receive_errors,
+            Port::Setpoint => &mut c.setpoint_send_errors,
+            Port::Status => &mut c.status_send_errors,
+        } += 1;
+        let total = c.port_errors();
         self.log.event(LoopEvent::PortError { tick: wake.tick, t_ns: wake.woke_ns, port, error, total });
     }
 
-    /// One tick after waking from `wake`: no lock, no formatting, and no allocation but the
-    /// pooled per-send block of iceoryx2 (module docs).
+    /// One tick after waking from `wake`: receive, decide, publish, account. No lock, no
+    /// formatting, and no allocation but the pooled per-send block of iceoryx2 (module docs).
     pub fn tick(&mut self, wake: &Wake, clock: &impl Clock, shutting_down: bool) -> TickReport {
-        // Every command since the last tick, oldest first (each is a point of the commanded
-        // path); more than the buffer holds keeps the newest.
-        let mut received = 0;
+        let received = self.receive(wake);
+        let compute_start = clock.now_ns();
+        // One system call a tick; read again only on a miss, to tell the thread's own work from
+        // time it did not run.
+        let cpu_start = clock.thread_cpu_ns();
+        let decision = self.decide(wake, received, compute_start, clock, shutting_down);
+        let publish_start = clock.now_ns();
+        let setpoint = self.publish(wake, &decision, received, publish_start, clock);
+        let phases = Phases { compute_start, publish_start, cpu_start };
+        let missed = self.account(wake, &decision, &setpoint, phases, clock);
+        TickReport { setpoint, missed }
+    }
+
+    /// Receive: every command since the last tick (the remote copy's, when arbitration picks
+    /// it) and every joint state, oldest first, into the preallocated buffers.
+    fn receive(&mut self, wake: &Wake) -> Received {
+        // Each command is a point of the commanded path; more than the buffer holds keeps the
+        // newest.
+        let mut commands = 0;
         let buffer = &mut self.commands;
         let drained = self.ports.drain_commands(|c| {
-            if received == buffer.len() {
+            if commands == buffer.len() {
                 buffer.copy_within(1.., 0);
-                received -= 1;
+                commands -= 1;
             }
-            buffer[received] = c;
-            received += 1;
+            buffer[commands] = c;
+            commands += 1;
         });
         if let Err(e) = drained {
             self.port_error(Port::Command, e, wake);
         }
         if let Some(r) = self.remote.as_mut() {
-            let local = received.checked_sub(1).map(|i| self.commands[i]);
+            let local = commands.checked_sub(1).map(|i| self.commands[i]);
             let remote = r.ports.latest_command().unwrap_or_else(|_| {
-                r.counters.port_errors += 1;
+                self.counters.remote_port_errors += 1;
                 None
             });
             if local.is_some() {
@@ -304,18 +321,17 @@ impl Daemon {
                 CommandSource::Local => r.following_remote = false,
                 CommandSource::Remote => {
                     r.following_remote = true;
-                    r.counters.commands_accepted += 1;
+                    self.counters.remote_commands_accepted += 1;
                     // The remote copy's newest command is this tick's only one.
                     if let Some(c) = command {
                         self.commands[0] = c;
-                        received = 1;
+                        commands = 1;
                     }
                 }
                 CommandSource::None => {}
             }
-            r.counters.commands_ignored += u64::from(dropped);
+            self.counters.remote_commands_ignored += u64::from(dropped);
         }
-        // Every joint state since the last tick (the buffer holds the newest), oldest first.
         let mut states = 0;
         let buffer = &mut self.states;
         let drained = self.ports.drain_states(|s| {
@@ -329,23 +345,42 @@ impl Daemon {
         if let Err(e) = drained {
             self.port_error(Port::State, e, wake);
         }
-        let remote_command = self.remote.as_ref().is_some_and(|r| r.following_remote);
-        let compute_start = clock.now_ns();
-        // One system call a tick; read again only on a miss, to tell the thread's own work from
-        // time it did not run.
-        let cpu_start = clock.thread_cpu_ns();
+        let remote = self.remote.as_ref().is_some_and(|r| r.following_remote);
+        Received { commands, states, remote }
+    }
+
+    /// Decide: the pure controller tick, its full-solve units bounded by the budget check.
+    fn decide(
+        &mut self,
+        wake: &Wake,
+        received: Received,
+        now_ns: u64,
+        clock: &impl Clock,
+        shutting_down: bool,
+    ) -> Decision {
         let solve_until = solve_window_end(wake.woke_ns, self.tick_budget_ns);
         let input = TickInput {
-            now_ns: compute_start,
+            now_ns,
             nominal_ns: wake.scheduled_ns,
             periods: 1 + wake.skipped_periods,
-            commands: &self.commands[..received],
-            remote: remote_command,
-            states: &self.states[..states],
+            commands: &self.commands[..received.commands],
+            remote: received.remote,
+            states: &self.states[..received.states],
             shutting_down,
         };
-        let decision = self.controller.tick(&input, &mut || clock.now_ns() < solve_until);
-        let publish_start = clock.now_ns();
+        self.controller.tick(&input, &mut || clock.now_ns() < solve_until)
+    }
+
+    /// Publish: the setpoint (every tick, except while waiting for the first joint state), its
+    /// remote copy, the joint state's remote copy, and at the status rate the `LoopStatus`.
+    fn publish(
+        &mut self,
+        wake: &Wake,
+        decision: &Decision,
+        received: Received,
+        publish_start: u64,
+        clock: &impl Clock,
+    ) -> JointSetpoint {
         let mut setpoint = decision.setpoint;
         if decision.publish {
             self.setpoint_seq += 1;
@@ -360,90 +395,88 @@ impl Daemon {
             }
             if let Some(r) = self.remote.as_mut() {
                 if self.setpoint_seq % r.setpoint_every == 0 && r.ports.publish_setpoint(&setpoint).is_err() {
-                    r.counters.port_errors += 1;
+                    self.counters.remote_port_errors += 1;
                 }
             }
         }
-        if let (Some(r), Some(s)) = (self.remote.as_mut(), self.states[..states].last()) {
+        if let (Some(r), Some(s)) = (self.remote.as_mut(), self.states[..received.states].last()) {
             if r.ports.publish_state(s).is_err() {
-                r.counters.port_errors += 1;
+                self.counters.remote_port_errors += 1;
             }
         }
-        self.ticks += 1;
-        self.last_status = decision.status;
-        let counters = self.controller.counters();
-        let log = &mut self.log;
-        self.events.observe(wake.tick, wake.woke_ns, decision.status, &setpoint, &counters, |e| log.event(e));
-        let shared = &self.shared;
-        shared.ticks.store(self.ticks, Ordering::Relaxed);
-        shared.rejected.store(counters.rejected, Ordering::Relaxed);
-        shared.unreachable.store(counters.unreachable, Ordering::Relaxed);
-        shared.stale_ticks.store(counters.stale_ticks, Ordering::Relaxed);
-        shared.damped_ticks.store(self.events.damped_ticks(), Ordering::Relaxed);
-        shared.full_solves.store(counters.full_solves, Ordering::Relaxed);
-        shared.solve_overrun_ticks.store(counters.solve_overrun_ticks, Ordering::Relaxed);
-        shared.multi_tick_solves.store(counters.multi_tick_solves, Ordering::Relaxed);
-        shared.superseded_solves.store(counters.superseded_solves, Ordering::Relaxed);
-        shared.longest_solve_ticks.store(u64::from(counters.longest_solve_ticks), Ordering::Relaxed);
-        if let Some(e) = decision.solve {
-            self.log.event(LoopEvent::SlowSolve(SlowSolve {
-                tick: wake.tick,
-                t_ns: wake.woke_ns,
-                command_seq: e.command_seq,
-                ticks: e.ticks,
-                outcome: if e.superseded { SolveOutcome::Superseded } else { SolveOutcome::Done },
-            }));
-        }
-        if self.ticks % self.status_every_ticks == 0 {
+        // `ticks` counts this tick from here on (the status below is sent after it).
+        if (self.counters.ticks + 1) % self.status_every_ticks == 0 {
             // New peers are connected here, at 10 Hz, instead of inside a setpoint send.
             self.ports.update_connections();
             if let Some(r) = self.remote.as_mut() {
                 r.ports.update_connections();
                 r.local_controller = self.ports.command_publishers() > 0;
             }
-            self.status_seq += 1;
-            let stream = self.controller.stream_state(wake.scheduled_ns);
-            let clock_state = self.controller.command_clock(remote_command);
-            let load =
-                |a: &[std::sync::atomic::AtomicU64; 4]| [0, 1, 2, 3].map(|i| a[i].load(Ordering::Relaxed));
-            let status = LoopStatus {
-                seq: self.status_seq,
-                stamp_ns: clock.now_ns(),
-                ticks: self.ticks,
-                deadline_misses: self.misses,
-                skipped_periods: shared.skipped.load(Ordering::Relaxed),
-                rejected_commands: counters.rejected,
-                unreachable_commands: counters.unreachable,
-                stale_ticks: counters.stale_ticks,
-                log_records_lost: shared.lost.load(Ordering::Relaxed),
-                window_ticks: shared.window_ticks.load(Ordering::Relaxed),
-                wake_lateness_ns: load(&shared.wake),
-                tick_duration_ns: load(&shared.tick),
-                rate_hz: self.rate_hz,
-                mode: decision.status.as_u32(),
-                command_receive_errors: self.port_errors[Port::Command as usize],
-                setpoint_send_errors: self.port_errors[Port::Setpoint as usize],
-                status_send_errors: self.port_errors[Port::Status as usize],
-                stall_faults: counters.stall_faults,
-                longest_stall_ns: counters.longest_stall_ns,
-                stamp_lag_ns: stream.stamp_lag_ns,
-                path_lag_ns: stream.path_lag_ns,
-                command_delay_ns: stream.delay_ns,
-                command_period_ns: clock_state.period_ns,
-                command_jitter_ns: clock_state.jitter_ns,
-                remote_clock_offset_ns: self.controller.command_clock(true).offset_ns,
-                command_clock: clock_state.base.as_u32(),
-                command_kind: u32::from(self.controller.has_command()),
-            };
+            let status = self.status(wake, decision, received, clock);
             if let Err(e) = self.ports.publish_status(&status) {
                 self.port_error(Port::Status, e, wake);
             }
             if let Some(r) = self.remote.as_mut() {
                 if r.ports.publish_status(&status).is_err() {
-                    r.counters.port_errors += 1;
+                    self.counters.remote_port_errors += 1;
                 }
             }
         }
+        setpoint
+    }
+
+    /// The `LoopStatus` of this tick: the counters (with this tick counted), the logger's window
+    /// percentiles, the stream's clocks and the followed controller's clock.
+    fn status(
+        &mut self,
+        wake: &Wake,
+        decision: &Decision,
+        received: Received,
+        clock: &impl Clock,
+    ) -> LoopStatus {
+        self.status_seq += 1;
+        let shared = &self.shared;
+        let load = |a: &[std::sync::atomic::AtomicU64; 4]| [0, 1, 2, 3].map(|i| a[i].load(Ordering::Relaxed));
+        let stream = self.controller.stream_state(wake.scheduled_ns);
+        let clock_state = self.controller.command_clock(received.remote);
+        let mut counters = self.counters;
+        counters.ticks += 1;
+        counters.count(decision);
+        counters.status(LoopStatus {
+            seq: self.status_seq,
+            stamp_ns: clock.now_ns(),
+            window_ticks: shared.window_ticks.load(Ordering::Relaxed),
+            wake_lateness_ns: load(&shared.wake),
+            tick_duration_ns: load(&shared.tick),
+            rate_hz: self.rate_hz,
+            mode: decision.status.as_u32(),
+            stamp_lag_ns: stream.stamp_lag_ns,
+            path_lag_ns: stream.path_lag_ns,
+            command_delay_ns: stream.delay_ns,
+            command_period_ns: clock_state.period_ns,
+            command_jitter_ns: clock_state.jitter_ns,
+            remote_clock_offset_ns: self.controller.command_clock(true).offset_ns,
+            command_clock: clock_state.base.as_u32(),
+            command_kind: u32::from(self.controller.has_command()),
+            ..LoopStatus::default()
+        })
+    }
+
+    /// Account: fold the tick into the counters, hand its events and timing to the logger, and
+    /// whether it missed its deadline.
+    fn account(
+        &mut self,
+        wake: &Wake,
+        decision: &Decision,
+        setpoint: &JointSetpoint,
+        phases: Phases,
+        clock: &impl Clock,
+    ) -> bool {
+        self.counters.ticks += 1;
+        self.counters.skipped_periods += wake.skipped_periods;
+        self.counters.count(decision);
+        let log = &mut self.log;
+        self.events.observe(wake.tick, wake.woke_ns, decision, |e| log.event(e));
         let finished = clock.now_ns();
         let deadline = wake.scheduled_ns + self.deadline_ns;
         self.log.sample(TickSample {
@@ -452,17 +485,16 @@ impl Daemon {
         });
         let missed = finished > deadline;
         if missed {
-            self.misses += 1;
-            self.shared.misses.store(self.misses, Ordering::Relaxed);
+            self.counters.deadline_misses += 1;
             self.log.event(LoopEvent::Miss(MissEvent {
                 tick: wake.tick,
                 scheduled_ns: wake.scheduled_ns,
                 woke_ns: wake.woke_ns,
                 finished_ns: finished,
                 deadline_ns: deadline,
-                compute_ns: publish_start - compute_start,
-                publish_ns: finished - publish_start,
-                cpu_ns: cpu_start.zip(clock.thread_cpu_ns()).map(|(a, b)| b.saturating_sub(a)),
+                compute_ns: phases.publish_start - phases.compute_start,
+                publish_ns: finished - phases.publish_start,
+                cpu_ns: phases.cpu_start.zip(clock.thread_cpu_ns()).map(|(a, b)| b.saturating_sub(a)),
                 // Periods this overrun makes the pacer skip (whole periods past the next one).
                 skipped_periods: finished.saturating_sub(wake.scheduled_ns + self.period_ns) / self.period_ns,
                 status: decision.status,
@@ -470,7 +502,9 @@ impl Daemon {
                 branch: setpoint.branch,
             }));
         }
-        TickReport { setpoint, missed }
+        self.counters.log_records_lost = self.log.lost();
+        self.shared.counters.store(&self.counters);
+        missed
     }
 
     /// The run stopped: hands the episodes still open to the logger.
@@ -479,7 +513,7 @@ impl Daemon {
         self.events.finish(|e| log.event(e));
     }
 
-    /// The counters of the controller.
+    /// The controller.
     pub fn controller(&self) -> &Controller {
         &self.controller
     }
@@ -656,39 +690,40 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<RunEnd> {
             }
             *left -= 1;
         }
-        shared.skipped.store(pacer.total_skipped(), Ordering::Relaxed);
         daemon.tick(&wake, pacer.clock(), shutdown_ticks_left.is_some());
     }
     let at_rest = daemon.controller().at_rest();
     daemon.finish();
     shared.stop.store(true, Ordering::Release);
     let totals = logger.join().map_err(|_| anyhow::anyhow!("the logger thread panicked"))?;
-    let c = daemon.controller().counters();
+    let c = daemon.counters();
     tracing::info!(
-        "stopped after {} ticks: {} deadline misses, {} periods skipped, {} rejected, {} unreachable, {} commands with unplaceable stamps, {} path jumps; {} full solves, {} over several ticks ({} ticks over budget, {} superseded); wake lateness p50 {} µs p99 {} µs max {} µs; tick p50 {} µs p99 {} µs",
-        shared.ticks.load(Ordering::Relaxed),
-        shared.misses.load(Ordering::Relaxed),
-        pacer.total_skipped(),
-        c.rejected,
-        c.unreachable,
+        "stopped after {} ticks: {} deadline misses, {} periods skipped, {} rejected, {} unreachable, {} commands with unplaceable stamps, {} path jumps; {} full solves, {} over several ticks ({} ticks over budget, {} superseded); {} stall faults (longest stall {} µs); wake lateness p50 {} µs p99 {} µs max {} µs; tick p50 {} µs p99 {} µs",
+        c.ticks,
+        c.deadline_misses,
+        c.skipped_periods,
+        c.rejected_commands,
+        c.unreachable_commands,
         c.unaligned_stamps,
         c.path_jumps,
         c.full_solves,
         c.multi_tick_solves,
         c.solve_overrun_ticks,
         c.superseded_solves,
+        c.stall_faults,
+        c.longest_stall_ns / 1000,
         totals.wake.p50 / 1000,
         totals.wake.p99 / 1000,
         totals.wake.max / 1000,
         totals.tick.p50 / 1000,
         totals.tick.p99 / 1000,
     );
-    if let Some(r) = daemon.remote_counters() {
+    if daemon.remote_names().is_some() {
         tracing::info!(
             "remote copies: {} ticks followed a new remote command, {} ticks dropped remote commands (a local controller present, or remote.accept-commands off), {} failed port operations",
-            r.commands_accepted,
-            r.commands_ignored,
-            r.port_errors
+            c.remote_commands_accepted,
+            c.remote_commands_ignored,
+            c.remote_port_errors
         );
     }
     let end = match rt::first_stop_signal() {

@@ -20,6 +20,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use dujd::control::{Controller, TickInput};
+use dujd::counters::Counters;
 use dujd::log::StartInfo;
 use dujd::run::{Daemon, Peers};
 use dujd_config::Config;
@@ -107,7 +108,7 @@ fn loop_tick_allocates_nothing_after_warm_up() {
         let wake = Wake { tick: k, scheduled_ns: now, woke_ns: now, wake_lateness_ns: 0, skipped_periods: 0 };
         let report = daemon.tick(&wake, &clock, false);
         std::thread::sleep(std::time::Duration::from_micros(200));
-        (report, daemon.controller().counters().full_solves)
+        (report, daemon.counters().full_solves)
     };
     // Warm-up: connections, the first commands, the pool's steady state. Connecting a peer
     // allocates (iceoryx2 builds the connection's file names), and a loaded machine may start
@@ -124,7 +125,7 @@ fn loop_tick_allocates_nothing_after_warm_up() {
         tick(&mut daemon, k);
         k += 1;
     }
-    let solves_before = daemon.controller().counters().full_solves;
+    let solves_before = daemon.counters().full_solves;
     let system_before = alloc::system_allocations_in_pool_mode();
     let pool_before = alloc::pool_hits();
     let mut solves_after = solves_before;
@@ -144,6 +145,7 @@ fn loop_tick_allocates_nothing_after_warm_up() {
     let mut budget = || false;
     let mut statuses = [0u64; SetpointStatus::ALL.len()];
     let mut now = 0;
+    let mut counted = Counters::default();
     let mut drive = |k: u64, controller: &mut Controller, statuses: Option<&mut [u64]>| {
         now += 1_000_000;
         let center = centers[(k / 300 % 2) as usize];
@@ -152,19 +154,21 @@ fn loop_tick_allocates_nothing_after_warm_up() {
         if let Some(s) = statuses {
             s[d.status as usize] += 1;
         }
+        d
     };
     for k in 0..600 {
-        drive(k, &mut controller, None);
+        counted.count(&drive(k, &mut controller, None));
     }
     let system_before = alloc::system_allocations_in_pool_mode();
     let pool_before = alloc::pool_hits();
-    let counters_before = controller.counters();
+    let multi_before = counted.multi_tick_solves;
     for k in 600..6_600 {
-        drive(k, &mut controller, Some(&mut statuses[..]));
+        let d = drive(k, &mut controller, Some(&mut statuses[..]));
+        counted.count(&d);
     }
     let job_system = alloc::system_allocations_in_pool_mode() - system_before;
     let job_pooled = alloc::pool_hits() - pool_before;
-    let after = controller.counters();
+    let multi = counted.multi_tick_solves - multi_before;
 
     // Started from a drive's joint state: the state echoes the setpoints (a bad one now and
     // then), commands jump, stop (stale) and go on, and the run ends with the shutdown stop.
@@ -231,7 +235,6 @@ fn loop_tick_allocates_nothing_after_warm_up() {
     eprintln!(
         "10,000 ticks: {system} system allocations, {pooled} pool-served blocks, {tracking} tracking, {full_solves} full solves"
     );
-    let multi = after.multi_tick_solves - counters_before.multi_tick_solves;
     eprintln!(
         "6,000 controller ticks on no budget: {job_system} system allocations, {job_pooled} pool-served blocks, statuses {statuses:?}, {multi} solves over several ticks"
     );
@@ -345,7 +348,7 @@ fn loop_tick_with_the_remote_copies_allocates_nothing_after_warm_up() {
     RtPoolAllocator::enter_pool_mode();
     let clock = MonotonicClock::new();
     let mut flagged_ticks = [0u64; 2];
-    let counters_now = |d: &Daemon| d.remote_counters().unwrap();
+    let counters_now = |d: &Daemon| *d.counters();
     let tick = |daemon: &mut Daemon, k: u64| {
         let now = clock.now_ns();
         let wake = Wake { tick: k, scheduled_ns: now, woke_ns: now, wake_lateness_ns: 0, skipped_periods: 0 };
@@ -394,7 +397,7 @@ fn loop_tick_with_the_remote_copies_allocates_nothing_after_warm_up() {
     let mut pooled = alloc::pool_hits() - pool_before;
     local_on.store(true, Ordering::Relaxed);
     let connect_start = k;
-    while counters_now(&daemon).commands_ignored < 50 && k < connect_start + 40_000 {
+    while counters_now(&daemon).remote_commands_ignored < 50 && k < connect_start + 40_000 {
         tick(&mut daemon, k);
         k += 1;
     }
@@ -415,7 +418,7 @@ fn loop_tick_with_the_remote_copies_allocates_nothing_after_warm_up() {
     system += alloc::system_allocations_in_pool_mode() - system_before;
     pooled += alloc::pool_hits() - pool_before;
     RtPoolAllocator::leave_pool_mode();
-    let counters = daemon.remote_counters().unwrap();
+    let counters = *daemon.counters();
     running.store(false, Ordering::Relaxed);
     let flagged_seen = remote.join().unwrap();
     local.join().unwrap();
@@ -436,10 +439,13 @@ fn loop_tick_with_the_remote_copies_allocates_nothing_after_warm_up() {
     let sends = 3 * ticks + 2 * ticks.div_ceil(100);
     assert!(pooled <= sends, "{pooled} pool-served blocks for at most {sends} sends");
     assert!(
-        flagged_ticks[0] > 0 && counters.commands_accepted > 0,
+        flagged_ticks[0] > 0 && counters.remote_commands_accepted > 0,
         "remote commands never followed: {counters:?}"
     );
     assert_eq!(flagged_ticks[1], 0, "a remote command was followed while the local controller ran");
-    assert!(counters.commands_ignored > 0, "remote commands were never dropped for the local controller");
+    assert!(
+        counters.remote_commands_ignored > 0,
+        "remote commands were never dropped for the local controller"
+    );
     assert!(flagged_seen > 0, "no flagged setpoint copy reached the remote controller");
 }
