@@ -260,7 +260,7 @@ mod tests {
                     &mut solutions,
                 );
                 let s = solutions
-                    .nearest_converged(&previous)
+                    .nearest_converged(solver.manipulator(), &previous)
                     .unwrap_or_else(|| panic!("pose {i} {p:?} unreachable"));
                 previous = s.joints;
                 jacobian_det(&m, &s.joints).abs()
@@ -393,7 +393,10 @@ mod tests {
                 Method::PositionOrientationIteration,
                 &mut solutions,
             );
-            assert!(solutions.nearest_converged(&q).is_some(), "target {k} ({p:?}) not solved");
+            assert!(
+                solutions.nearest_converged(&cfg.manipulator, &q).is_some(),
+                "target {k} ({p:?}) not solved"
+            );
         }
         let other = Pattern::from_cmd(&PatternCmd::Jump { every_ms: 50.0, seed: Some(43) }, &cfg).unwrap();
         assert_ne!(jump.pose_at(0.0, [0.0; 4]), other.pose_at(0.0, [0.0; 4]));

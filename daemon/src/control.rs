@@ -57,9 +57,9 @@
 
 use kinematics::dls::damped_step;
 use kinematics::{
-    jacobian_det, Branch, DampingSchedule, Joints, Manipulator, Method, Pose, SolveJob, Solver,
+    jacobian_and_pose, Branch, DampingSchedule, Joints, Manipulator, Method, Pose, SolveJob, Solver,
 };
-use messages::{JointSetpoint, JointState, PoseCommand, SetpointStatus};
+use messages::{CommandError, JointSetpoint, JointState, PoseCommand, SetpointStatus};
 use otg::{Generator, MotionState};
 
 use crate::command_clock::{ClockState, CommandClock};
@@ -79,38 +79,6 @@ const TRACK_DISTANCE: f64 = 0.25;
 /// `kinematics::REFINED` or stops shrinking).
 const REFINE_STEPS: u32 = 3;
 
-fn joint_distance(a: &Joints, b: &Joints) -> f64 {
-    (0..6).map(|i| kinematics::wrap_pi(a[i] - b[i]).powi(2)).sum()
-}
-
-/// Why a command was rejected (a `Copy` code, so rejecting never allocates).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Rejection {
-    /// Position has a NaN or infinity.
-    NonFinitePosition,
-    /// Quaternion has a NaN or infinity.
-    NonFiniteQuaternion,
-    /// Quaternion norm outside 1 ± tolerance (a zero quaternion included).
-    QuaternionNorm,
-    /// A `flags` bit this protocol version does not define.
-    UnknownFlags,
-    /// `_reserved` is not 0 (a sender of another layout, or garbage).
-    ReservedNotZero,
-}
-
-impl Rejection {
-    /// Human text, for the logger.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Rejection::NonFinitePosition => "non-finite position",
-            Rejection::NonFiniteQuaternion => "non-finite quaternion",
-            Rejection::QuaternionNorm => "quaternion norm not 1 within tolerance",
-            Rejection::UnknownFlags => "unknown flag bits",
-            Rejection::ReservedNotZero => "reserved field not 0",
-        }
-    }
-}
-
 /// What happened in a tick besides its setpoint, for the counters and the deadline log
 /// ([`crate::counters::Counters::count`]): plain data, `Copy`, no allocation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -120,7 +88,7 @@ pub enum TickEvent {
         /// Its seq.
         seq: u64,
         /// Why.
-        reason: Rejection,
+        reason: CommandError,
     },
     /// A command restarted the commanded path instead of joining it: its stamp could not be
     /// placed ([`Joined::UnalignedStamp`]) or it was a jump ([`Joined::Jump`]).
@@ -236,10 +204,12 @@ struct Running {
     ticks: u32,
 }
 
-/// The command being followed.
+/// The newest good command (its seq and stamp are echoed; its arrival dates staleness).
 #[derive(Debug, Clone, Copy)]
-struct Target {
-    pose: Pose,
+struct GoodCommand {
+    position: [f64; 3],
+    /// Unit quaternion.
+    xyzw: [f64; 4],
     seq: u64,
     stamp_ns: u64,
     /// Daemon time it arrived.
@@ -248,9 +218,17 @@ struct Target {
     allow_branch_change: bool,
 }
 
+/// What this tick aims at: the commanded path's pose, for the newest command.
+#[derive(Debug, Clone, Copy)]
+struct Aimed {
+    pose: Pose,
+    seq: u64,
+    allow_branch_change: bool,
+}
+
 /// What stage 1 of a tick found (module docs).
 #[derive(Debug, Clone, Copy)]
-enum Aim {
+enum Intent {
     /// Follow these joints, the IK target of the path at `path_time_ns`.
     Follow {
         joints: Joints,
@@ -284,22 +262,22 @@ pub struct Controller {
     started: bool,
     /// A drive fault being stopped for (latched; see the module docs).
     fault: Option<SetpointStatus>,
-    /// The newest good command (its seq and stamp are echoed; its arrival dates staleness).
-    target: Option<Target>,
+    /// The newest good command.
+    newest_command: Option<GoodCommand>,
     /// The pose the last tick aimed at (the path's sample).
-    reference: Option<Pose>,
+    aimed_pose: Option<Pose>,
     /// The commands as a path in time; the tick follows it `loop.command-delay-ms` behind.
     path: CommandPath,
     /// The newest command was rejected: its seq and stamp (stopping until a good one arrives).
-    rejected: Option<(u64, u64)>,
+    rejected_command: Option<(u64, u64)>,
     /// The branch the last setpoint followed: solved first next tick (all only if it fails).
-    tracked: Option<Branch>,
+    fast_path_branch: Option<Branch>,
     /// The branch the arm is on, kept across full solves (branch policy).
-    branch: Option<Branch>,
+    arm_branch: Option<Branch>,
     /// The IK solution that branch gave last tick (before damping and limits): while the
     /// generator is still moving toward a far target, the tracked solution stays where it was,
     /// far from the setpoint.
-    solution: Option<Joints>,
+    branch_solution: Option<Joints>,
     /// Seq of the last command counted as unreachable (count once per command).
     unreachable_seq: Option<u64>,
     /// Seq of the last command counted as needing a branch change.
@@ -423,18 +401,18 @@ impl Controller {
             drive,
             started,
             fault: None,
-            target: None,
-            reference: None,
+            newest_command: None,
+            aimed_pose: None,
             path: CommandPath::new(
                 config.control_loop.command_delay_ns,
                 config.control_loop.command_extrapolation_ns,
                 config.control_loop.period_ns,
                 config.control_loop.stale_timeout_ns,
             ),
-            rejected: None,
-            tracked: None,
-            branch: None,
-            solution: None,
+            rejected_command: None,
+            fast_path_branch: None,
+            arm_branch: None,
+            branch_solution: None,
             unreachable_seq: None,
             branch_refused_seq: None,
             events: TickEvents::NONE,
@@ -471,30 +449,9 @@ impl Controller {
         self.motion.stop_time_bound_s()
     }
 
-    /// Checks a command from outside.
-    pub fn validate(&self, c: &PoseCommand) -> Result<Pose, Rejection> {
-        if !c.position_m.iter().all(|v| v.is_finite()) {
-            return Err(Rejection::NonFinitePosition);
-        }
-        if !c.orientation_xyzw.iter().all(|v| v.is_finite()) {
-            return Err(Rejection::NonFiniteQuaternion);
-        }
-        let norm = c.orientation_xyzw.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if (norm - 1.0).abs() > self.quaternion_tolerance || norm.is_nan() {
-            return Err(Rejection::QuaternionNorm);
-        }
-        if c.flags & !PoseCommand::KNOWN_FLAGS != 0 {
-            return Err(Rejection::UnknownFlags);
-        }
-        if c._reserved != 0 {
-            return Err(Rejection::ReservedNotZero);
-        }
-        Ok(Pose::from_quaternion(c.position_m, c.orientation_xyzw))
-    }
-
     /// Whether a good command was ever received (one is followed, or was).
     pub fn has_command(&self) -> bool {
-        self.target.is_some()
+        self.newest_command.is_some()
     }
 
     /// Whether a full solve is unfinished (it goes on next tick).
@@ -553,13 +510,13 @@ impl Controller {
         }
         let aim = self.aim(input, stalled, within_budget);
         let (status, cpe_override, path_time_ns) = match aim {
-            Aim::Follow { joints, path_time_ns, .. } => {
+            Intent::Follow { joints, path_time_ns, .. } => {
                 if !starting {
                     self.motion.track(&joints.into());
                 }
                 (None, None, path_time_ns)
             }
-            Aim::Stop { status, cpe_m } => {
+            Intent::Stop { status, cpe_m } => {
                 if !starting {
                     self.motion.stop();
                 }
@@ -576,8 +533,10 @@ impl Controller {
         self.was_at_rest = at_rest;
         let m = self.solver.manipulator();
         let q = Joints::from(s.position);
-        let det_j = jacobian_det(m, &q);
-        let (seq, stamp) = match (self.rejected, self.target) {
+        // FK and the Jacobian in one pass: det J for every setpoint, FK for the followed one.
+        let (jacobian, reached) = jacobian_and_pose(m, &q);
+        let det_j = jacobian.determinant();
+        let (seq, stamp) = match (self.rejected_command, self.newest_command) {
             (Some(r), _) => r,
             (None, Some(t)) => (t.seq, t.stamp_ns),
             (None, None) => (0, 0),
@@ -594,9 +553,9 @@ impl Controller {
             ..JointSetpoint::default()
         };
         let status = match aim {
-            Aim::Follow { status, flags, branch, iterations, .. } => {
-                let reference = self.reference.map(|p| p.position).unwrap_or_default();
-                setpoint.cpe_m = (m.forward(&q).position - reference).norm();
+            Intent::Follow { status, flags, branch, iterations, .. } => {
+                let aimed = self.aimed_pose.map(|p| p.position).unwrap_or_default();
+                setpoint.cpe_m = (reached.position - aimed).norm();
                 setpoint.branch = branch;
                 setpoint.iterations = iterations;
                 // The starting tick publishes the measured state, not the solution.
@@ -604,7 +563,7 @@ impl Controller {
                 setpoint.flags = flags | if limited { JointSetpoint::FLAG_MOTION_LIMITED } else { 0 };
                 status
             }
-            Aim::Stop { .. } => {
+            Intent::Stop { .. } => {
                 setpoint.cpe_m = cpe_override.unwrap_or(f64::NAN);
                 if !at_rest {
                     setpoint.flags |= JointSetpoint::FLAG_STOPPING;
@@ -634,7 +593,7 @@ impl Controller {
     }
 
     fn waiting_for_state(&self) -> Decision {
-        let (seq, stamp) = self.target.map_or((0, 0), |t| (t.seq, t.stamp_ns));
+        let (seq, stamp) = self.newest_command.map_or((0, 0), |t| (t.seq, t.stamp_ns));
         let status = SetpointStatus::WaitingForState;
         Decision {
             setpoint: JointSetpoint {
@@ -653,11 +612,9 @@ impl Controller {
 
     /// Takes a command from the local controller or the remote copy: the new target, or a
     /// rejection. Returns the rejection.
-    fn take_command(&mut self, c: &PoseCommand, now_ns: u64, remote: bool) -> Option<Rejection> {
-        match self.validate(c) {
-            Ok(pose) => {
-                let norm = c.orientation_xyzw.iter().map(|v| v * v).sum::<f64>().sqrt();
-                let xyzw = c.orientation_xyzw.map(|v| v / norm);
+    fn take_command(&mut self, c: &PoseCommand, now_ns: u64, remote: bool) -> Option<CommandError> {
+        match c.check(self.quaternion_tolerance) {
+            Ok(xyzw) => {
                 let clock = &mut self.clocks[usize::from(remote)];
                 let at = clock.place(c.seq, c.stamp_ns, now_ns, &c.position_m, &xyzw);
                 match self.path.push(at, c.position_m, xyzw, now_ns) {
@@ -669,19 +626,20 @@ impl Controller {
                         clock.restart_evidence();
                     }
                 }
-                self.target = Some(Target {
-                    pose,
+                self.newest_command = Some(GoodCommand {
+                    position: c.position_m,
+                    xyzw,
                     seq: c.seq,
                     stamp_ns: c.stamp_ns,
                     received_ns: now_ns,
                     allow_branch_change: c.flags & PoseCommand::FLAG_ALLOW_BRANCH_CHANGE != 0,
                 });
-                self.rejected = None;
+                self.rejected_command = None;
                 None
             }
             Err(reason) => {
                 self.events.push(TickEvent::CommandRejected { seq: c.seq, reason });
-                self.rejected = Some((c.seq, c.stamp_ns));
+                self.rejected_command = Some((c.seq, c.stamp_ns));
                 Some(reason)
             }
         }
@@ -712,9 +670,14 @@ impl Controller {
     }
 
     /// Stage 1 of the tick (module docs).
-    fn aim(&mut self, input: &TickInput<'_>, stalled: bool, within_budget: &mut impl FnMut() -> bool) -> Aim {
+    fn aim(
+        &mut self,
+        input: &TickInput<'_>,
+        stalled: bool,
+        within_budget: &mut impl FnMut() -> bool,
+    ) -> Intent {
         let now_ns = input.now_ns;
-        let stop = |status| Aim::Stop { status, cpe_m: f64::NAN };
+        let stop = |status| Intent::Stop { status, cpe_m: f64::NAN };
         for c in input.commands {
             self.take_command(c, now_ns, input.remote);
         }
@@ -726,13 +689,13 @@ impl Controller {
             return stop(fault);
         }
         // Until a good command follows, every tick answers the newest (rejected) command.
-        if self.rejected.is_some() {
+        if self.rejected_command.is_some() {
             return stop(SetpointStatus::Rejected);
         }
-        let Some(target) = self.target else {
+        let Some(command) = self.newest_command else {
             return stop(SetpointStatus::Waiting);
         };
-        if now_ns.saturating_sub(target.received_ns) > self.stale_timeout_ns {
+        if now_ns.saturating_sub(command.received_ns) > self.stale_timeout_ns {
             return stop(SetpointStatus::HoldingStale);
         }
         // The pose to reach this tick: the commanded path at the stream's path time (the delay
@@ -741,42 +704,49 @@ impl Controller {
             self.delay.observe(input.nominal_ns.saturating_sub(newest));
         }
         let path_time_ns = self.stream.path_time(input.nominal_ns, self.delay.delay_ns());
-        let (pose, extrapolated) = self.path.sample(path_time_ns).unwrap_or((target.pose, false));
-        self.reference = Some(pose);
-        let target = Target { pose, ..target };
+        let (pose, extrapolated) = self.path.sample(path_time_ns).unwrap_or_else(|| {
+            // No knot yet (the path restarts at every good command, so this does not happen).
+            (Pose::from_quaternion(command.position, command.xyzw), false)
+        });
+        self.aimed_pose = Some(pose);
+        let target = Aimed { pose, seq: command.seq, allow_branch_change: command.allow_branch_change };
         let previous = self.joints();
+        let m = *self.solver.manipulator();
         // Fast path: the branch followed last tick, if it still converges close to the arm or
         // to its last solution; otherwise every branch.
         let tracked = self
-            .tracked
+            .fast_path_branch
             .map(|b| self.solver.solve_branch(&target.pose, Method::PositionOrientationIteration, b));
         let best = match tracked {
             Some(s)
                 if s.converged()
-                    && (joint_distance(&s.joints, &previous) < TRACK_DISTANCE
-                        || self.solution.is_some_and(|q| joint_distance(&s.joints, &q) < TRACK_DISTANCE)) =>
+                    && (m.joint_distance(&s.joints, &previous) < TRACK_DISTANCE
+                        || self
+                            .branch_solution
+                            .is_some_and(|q| m.joint_distance(&s.joints, &q) < TRACK_DISTANCE)) =>
             {
                 Some(s)
             }
             _ => {
                 // Only a completed full solve names the branch to follow again.
-                self.tracked = None;
+                self.fast_path_branch = None;
                 if !self.full_solve(&target, within_budget) {
                     return stop(SetpointStatus::Solving);
                 }
                 let solutions = self.job.solutions();
-                let on_branch = |s: &&kinematics::Solution| self.branch.is_none_or(|b| s.branch == b);
+                let on_branch = |s: &&kinematics::Solution| self.arm_branch.is_none_or(|b| s.branch == b);
                 let own = solutions
                     .iter()
                     .filter(|s| s.converged())
                     .filter(on_branch)
                     .min_by(|a, b| {
-                        joint_distance(&a.joints, &previous).total_cmp(&joint_distance(&b.joints, &previous))
+                        m.joint_distance(&a.joints, &previous)
+                            .total_cmp(&m.joint_distance(&b.joints, &previous))
                     })
                     .copied();
                 match own {
                     Some(s) => Some(s),
-                    None if target.allow_branch_change => solutions.nearest_converged(&previous).copied(),
+                    None if target.allow_branch_change => solutions.nearest_converged(&m, &previous).copied(),
                     None if solutions.reachable() => {
                         if self.branch_refused_seq != Some(target.seq) {
                             self.branch_refused_seq = Some(target.seq);
@@ -788,8 +758,8 @@ impl Controller {
                 }
             }
         };
-        self.tracked = best.map(|s| s.branch);
-        self.solution = best.map(|s| s.joints);
+        self.fast_path_branch = best.map(|s| s.branch);
+        self.branch_solution = best.map(|s| s.joints);
         let Some(best) = best else {
             // Close but out of budget: not converged; far (≥ 100 eps) from any solution:
             // unreachable. (The job holds this command's full solve: the fast path found none.)
@@ -803,9 +773,9 @@ impl Controller {
                 self.unreachable_seq = Some(target.seq);
                 self.events.push(TickEvent::Unreachable { seq: target.seq, closest_cpe_m: cpe });
             }
-            return Aim::Stop { status, cpe_m: cpe };
+            return Intent::Stop { status, cpe_m: cpe };
         };
-        self.branch = Some(best.branch);
+        self.arm_branch = Some(best.branch);
         let m = *self.solver.manipulator();
         // To f64 precision: the generator follows the target's own derivatives, and a solution
         // anywhere within eps scatters by far more than a drive's jerk allows.
@@ -833,7 +803,7 @@ impl Controller {
                 flags |= JointSetpoint::FLAG_POSITION_LIMITED;
             }
         }
-        Aim::Follow {
+        Intent::Follow {
             joints: desired,
             status,
             flags,
@@ -845,7 +815,7 @@ impl Controller {
 
     /// Runs the full solve of `target` as far as the budget allows; whether it is done. A job of
     /// another pose is abandoned (and reported); a job of this pose goes on.
-    fn full_solve(&mut self, target: &Target, within_budget: &mut impl FnMut() -> bool) -> bool {
+    fn full_solve(&mut self, target: &Aimed, within_budget: &mut impl FnMut() -> bool) -> bool {
         let job_of_this_pose = *self.job.target() == target.pose;
         // The last job solved this very pose: its roots stand. A held pose the followed branch
         // cannot reach (or no branch can) is answered from them, not solved again every tick.
@@ -1057,7 +1027,7 @@ mod tests {
             });
         }
         assert_eq!(c.counters().rejected_commands, 5);
-        assert_eq!(last, Some(Rejection::UnknownFlags));
+        assert_eq!(last, Some(CommandError::UnknownFlags));
     }
 
     #[test]
@@ -1405,7 +1375,7 @@ mod tests {
         }
         assert!(d.status.is_tracking(), "{:?}", d.status);
         let branch = d.setpoint.branch;
-        let locked = c.branch.unwrap();
+        let locked = c.arm_branch.unwrap();
         // A pose that branch cannot reach within the limits and another branch can: the shoulder
         // swung over the top (θ2 past the vertical) reaches behind the base with θ1 in front.
         let mut all = kinematics::Solutions::default();

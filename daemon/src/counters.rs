@@ -17,7 +17,7 @@
 
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use dujd_review::schema::{EventCounts, SolverTotals, Totals};
+use dujd_log_schema::schema::{EventCounts, SolverTotals, Totals};
 use messages::{LoopStatus, SetpointStatus};
 
 use crate::control::{Decision, TickEvent};

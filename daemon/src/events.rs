@@ -17,12 +17,13 @@
 //! Misses and port errors are reported by the run loop where they happen, as the same
 //! [`LoopEvent`]s.
 
-use dujd_review::schema::{self, DeadlineRecord, Episode, SlowSolve, SolveOutcome, Unreachable};
+use dujd_log_schema::schema::{self, DeadlineRecord, Episode, SlowSolve, SolveOutcome, Unreachable};
 use messages::SetpointStatus;
 
-use crate::control::{Decision, Rejection, TickEvent};
+use crate::control::{Decision, TickEvent};
 use crate::drive::StateRejection;
 use messages::ports::PortError;
+use messages::CommandError;
 
 /// Damped episodes whose ticks are at most this far apart are one episode, ns.
 pub const DAMPED_BRIDGE_NS: u64 = 50_000_000;
@@ -101,7 +102,7 @@ pub enum LoopEvent {
         /// The command's seq.
         command_seq: u64,
         /// Why.
-        reason: Rejection,
+        reason: CommandError,
     },
     /// A damped episode ended.
     Damped(Episode),
@@ -475,8 +476,8 @@ mod tests {
         let events = |k: usize| match k {
             // Two rejections in one tick: two events.
             3 => vec![
-                TickEvent::CommandRejected { seq: 7, reason: Rejection::QuaternionNorm },
-                TickEvent::CommandRejected { seq: 8, reason: Rejection::UnknownFlags },
+                TickEvent::CommandRejected { seq: 7, reason: CommandError::QuaternionNorm },
+                TickEvent::CommandRejected { seq: 8, reason: CommandError::UnknownFlags },
             ],
             4 => vec![TickEvent::Unreachable { seq: 9, closest_cpe_m: 4.5 }],
             _ => Vec::new(),
@@ -485,11 +486,11 @@ mod tests {
         assert_eq!(events.len(), 4, "{events:?}");
         assert!(matches!(
             events[0],
-            LoopEvent::Rejected { tick: 3, command_seq: 7, reason: Rejection::QuaternionNorm, .. }
+            LoopEvent::Rejected { tick: 3, command_seq: 7, reason: CommandError::QuaternionNorm, .. }
         ));
         assert!(matches!(
             events[1],
-            LoopEvent::Rejected { tick: 3, command_seq: 8, reason: Rejection::UnknownFlags, .. }
+            LoopEvent::Rejected { tick: 3, command_seq: 8, reason: CommandError::UnknownFlags, .. }
         ));
         assert!(matches!(
             events[2],
@@ -516,7 +517,7 @@ mod tests {
             LoopEvent::Miss(MissEvent::example()),
             LoopEvent::SlowSolve(slow),
             LoopEvent::Unreachable(Unreachable { tick: 1, t_ns: 2, command_seq: 3, closest_cpe_m: None }),
-            LoopEvent::Rejected { tick: 1, t_ns: 2, command_seq: 3, reason: Rejection::NonFinitePosition },
+            LoopEvent::Rejected { tick: 1, t_ns: 2, command_seq: 3, reason: CommandError::NonFinitePosition },
             LoopEvent::Damped(Episode { min_abs_det_j: Some(1e-4), ..example_episode() }),
             LoopEvent::Stale(example_episode()),
             LoopEvent::PortError { tick: 1, t_ns: 2, port: Port::Setpoint, error: PortError::Loan, total: 1 },

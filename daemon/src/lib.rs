@@ -4,15 +4,16 @@
 //! The daemon is built from the workspace's shared crates, which a controller uses too:
 //! `messages` (the protocol: payloads, service names, QoS, the typed iceoryx2 ports),
 //! `dujd-config` (the configuration and trajectory files), `dujd-rt` (the period wait, thread
-//! set-up, signals, the allocator pool: the only `unsafe`), `dujd-review` (the deadline log's
-//! schema and its review) and `kinematics` (the math). What is the daemon's alone lives here:
+//! set-up, signals, the allocator pool: the only `unsafe`), `dujd-log-schema` (the deadline
+//! log's schema, which `dujd review` reads) and `kinematics` (the math). What is the daemon's alone lives here:
 //! [`control`] (one tick, pure given its workspace), [`path`] (the commands as a path in time),
 //! [`command_clock`] (where on the path a command belongs: the controller's clock estimated),
 //! [`stream`] (the setpoints' stamps and path time: one period per setpoint), [`counters`] (the
 //! run's counters, and how they map to the log, the logger and the status), [`drive`] (the measured joint state against the setpoints),
 //! [`events`] (what a tick reports besides its timing, as plain data), [`run`] (the loop that
 //! ties ports, controller and logger), [`log`] (the non-real-time side: the deadline log, in the
-//! schema of `dujd_review::schema`) and [`tools`] (`solve`, `fk`, `make-trajectory`, `review`).
+//! schema of `dujd_log_schema::schema`) and [`tools`] (`solve`, `fk`, `make-trajectory`,
+//! `stall-probe`; `review` is the `dujd-review` crate).
 //!
 //! These ten modules are the library's API, for the `dujd` binary (`main.rs`, a crate of its
 //! own) and for the tests in `daemon/tests` (the loop's allocation test drives

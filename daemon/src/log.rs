@@ -3,7 +3,7 @@
 //! histograms, publishes window percentiles back to the loop through atomics, and writes the
 //! deadline log.
 //!
-//! The log's format is the schema of [`dujd_review::schema`]: the logger builds
+//! The log's format is the schema of [`dujd_log_schema::schema`]: the logger builds
 //! [`DeadlineRecord`]s and serialises each as one JSON line (serde_json into a reused buffer, one
 //! `write` per line, so a reader never sees half a record). It writes the `start` record (and a
 //! `restart` record when stale iceoryx2 resources were removed at start-up), every miss, the
@@ -15,7 +15,7 @@
 //!
 //! Memory stays flat over a run: the rings are touched whole at start-up ([`start`]), and the
 //! summaries' histograms are encoded with buffers and a deflate state kept for the whole run
-//! (`HistEncoder`), so the logger thread's steady state allocates only small, short-lived blocks
+//! (`dujd_log_schema::hist::HistEncoder`), so the logger thread's steady state allocates only small, short-lived blocks
 //! (each line's encoded histograms), which glibc recycles without growing its arena.
 
 use std::io::Write;
@@ -23,11 +23,9 @@ use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
-use base64::Engine;
-use dujd_review::schema::{self, DeadlineRecord, EventCounts, LogLine, Percentiles, Totals};
-use dujd_review::Timestamp;
-use flate2::{Compress, Compression, FlushCompress, Status};
-use hdrhistogram::serialization::{Serializer, V2Serializer};
+use dujd_log_schema::hist::{window_histogram, HistEncoder};
+use dujd_log_schema::schema::{self, DeadlineRecord, EventCounts, LogLine, Percentiles, Totals};
+use dujd_log_schema::Timestamp;
 use hdrhistogram::Histogram;
 
 use crate::counters::SharedCounters;
@@ -135,8 +133,7 @@ pub struct StartInfo {
 }
 
 fn new_histogram() -> Histogram<u64> {
-    // 1 ns .. 10 s at 3 significant digits; fixed range so recording never allocates.
-    Histogram::new_with_bounds(1, 10_000_000_000, 3).expect("valid histogram bounds")
+    window_histogram()
 }
 
 /// The deadline log file: one serialised [`LogLine`] per `write`.
@@ -159,88 +156,6 @@ impl<W: Write> LogFile<W> {
         if !written {
             errors.fetch_add(1, Ordering::Relaxed);
         }
-    }
-}
-
-/// hdrhistogram's cookie for a V2 serialisation wrapped in zlib (`V2DeflateSerializer`).
-const V2_COMPRESSED_COOKIE: u32 = 0x1c84_9304 | 0x10;
-
-/// Writes histograms as hdrhistogram's `V2DeflateSerializer` does (its cookie, the payload
-/// length, the zlib stream of the V2 serialisation), base64-encoded, with buffers and a deflate
-/// state that live as long as the logger: after [`HistEncoder::new`] it allocates nothing.
-///
-/// Why not a `V2DeflateSerializer` per summary: it builds a fresh zlib encoder each call (a
-/// ~300 kB deflate state) besides its ~150–230 kB V2 buffer, and the logger encoded two
-/// histograms a second. glibc served those blocks from the logger thread's arena and handed
-/// them back with `madvise(MADV_DONTNEED)` twice a second: page faults and TLB shoot-downs that
-/// reach the loop's CPU, and an arena whose high-water mark crept up.
-struct HistEncoder {
-    v2: V2Serializer,
-    raw: Vec<u8>,
-    packed: Vec<u8>,
-    zlib: Compress,
-}
-
-impl HistEncoder {
-    /// Allocates everything, by encoding a histogram that spans the whole range once (the V2
-    /// buffer is sized, and zero-filled, up to the largest recorded value).
-    fn new() -> Self {
-        let mut encoder = Self {
-            v2: V2Serializer::new(),
-            raw: Vec::with_capacity(64 * 1024),
-            packed: Vec::with_capacity(64 * 1024),
-            zlib: Compress::new(Compression::default(), true),
-        };
-        let mut full = new_histogram();
-        let _ = full.record(1);
-        let _ = full.record(full.high());
-        let mut out = String::with_capacity(4 * 1024);
-        encoder.encode_into(&full, &mut out);
-        encoder
-    }
-
-    /// The base64 of `h`'s V2 deflate serialisation (empty if that fails): one short-lived
-    /// string of a few kB, the rest reused.
-    fn encode(&mut self, h: &Histogram<u64>) -> String {
-        let mut out = String::with_capacity(4 * 1024);
-        self.encode_into(h, &mut out);
-        out
-    }
-
-    /// Replaces `out` with the base64 of `h`'s V2 deflate serialisation (empty if that fails).
-    fn encode_into(&mut self, h: &Histogram<u64>, out: &mut String) {
-        out.clear();
-        self.raw.clear();
-        self.packed.clear();
-        if self.v2.serialize(h, &mut self.raw).is_err() {
-            return;
-        }
-        self.packed.extend_from_slice(&V2_COMPRESSED_COOKIE.to_be_bytes());
-        self.packed.extend_from_slice(&[0; 4]); // the length, filled in below
-        self.zlib.reset();
-        // Each round at least doubles the room, so a handful always suffices.
-        let mut finished = false;
-        for _ in 0..32 {
-            if self.packed.capacity() - self.packed.len() < 256 {
-                // Grows only for a histogram that compresses worse than any before.
-                self.packed.reserve(self.packed.capacity().max(1024));
-            }
-            let done = self.zlib.total_in() as usize;
-            match self.zlib.compress_vec(&self.raw[done..], &mut self.packed, FlushCompress::Finish) {
-                Ok(Status::StreamEnd) => {
-                    finished = true;
-                    break;
-                }
-                Ok(Status::Ok | Status::BufError) => {}
-                Err(_) => break,
-            }
-        }
-        if !finished {
-            return;
-        }
-        let Ok(len) = u32::try_from(self.packed.len() - 8) else { return };
-        self.packed[4..8].copy_from_slice(&len.to_be_bytes());
-        base64::engine::general_purpose::STANDARD.encode_string(&self.packed, out);
     }
 }
 
@@ -476,65 +391,9 @@ pub fn init_tracing() {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::Rejection;
     use crate::events::{example_episode, MissEvent, Port};
-    use dujd_review::schema::{SlowSolve, SolveOutcome, Unreachable};
-    use hdrhistogram::serialization::{Deserializer, V2DeflateSerializer};
-
-    /// A window as a loaded machine gives it: most wake-ups within tens of µs, a tail to
-    /// `tail_ns`.
-    fn window(seed: u64, tail_ns: u64) -> Histogram<u64> {
-        let mut h = new_histogram();
-        let mut x = seed | 1;
-        for i in 0..1000u64 {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            let v = if i % 100 == 0 { 1 + x % tail_ns } else { 20_000 + x % 80_000 };
-            h.record(v).unwrap();
-        }
-        h
-    }
-
-    fn decode(text: &str) -> Histogram<u64> {
-        let bytes = base64::engine::general_purpose::STANDARD.decode(text).unwrap();
-        Deserializer::new().deserialize(&mut bytes.as_slice()).unwrap()
-    }
-
-    #[test]
-    fn histograms_are_written_as_hdrhistogram_v2_deflate_and_read_back_unchanged() {
-        let mut encoder = HistEncoder::new();
-        let mut out = String::new();
-        for h in [window(1, 5_000_000), window(2, 9_000_000_000), new_histogram()] {
-            encoder.encode_into(&h, &mut out);
-            let bytes = base64::engine::general_purpose::STANDARD.decode(&out).unwrap();
-            assert_eq!(bytes[..4], V2_COMPRESSED_COOKIE.to_be_bytes(), "the V2 deflate cookie");
-            let back = decode(&out);
-            assert_eq!(back, h);
-            // The same bytes as hdrhistogram's own serialiser would decode to.
-            let mut theirs = Vec::new();
-            V2DeflateSerializer::new().serialize(&h, &mut theirs).unwrap();
-            let theirs: Histogram<u64> = Deserializer::new().deserialize(&mut theirs.as_slice()).unwrap();
-            assert_eq!(back, theirs);
-        }
-    }
-
-    #[test]
-    fn the_histogram_encoder_reuses_its_buffers_once_created() {
-        let mut encoder = HistEncoder::new();
-        let mut out = String::with_capacity(16 * 1024);
-        encoder.encode_into(&window(3, 1_000_000), &mut out);
-        let capacities =
-            |e: &HistEncoder, out: &String| (e.raw.capacity(), e.packed.capacity(), out.capacity());
-        let before = capacities(&encoder, &out);
-        for seed in 4..200 {
-            // Tails up to the top of the range: the V2 buffer was sized for it in `new`.
-            let tail = [1_000_000, 100_000_000, 9_999_000_000][seed as usize % 3];
-            encoder.encode_into(&window(seed, tail), &mut out);
-            assert_eq!(decode(&out).len(), 1000);
-        }
-        assert_eq!(capacities(&encoder, &out), before, "no buffer grew");
-    }
+    use dujd_log_schema::schema::{SlowSolve, SolveOutcome, Unreachable};
+    use messages::CommandError;
 
     #[test]
     fn a_new_rings_slots_are_all_written_once_and_it_is_empty_again() {
@@ -585,7 +444,7 @@ mod tests {
             tx.event(LoopEvent::SlowSolve(SlowSolve { tick: k, t_ns: k, command_seq: k, ticks: 3, outcome }));
             let closest_cpe_m = Some(2.0);
             tx.event(LoopEvent::Unreachable(Unreachable { tick: k, t_ns: k, command_seq: k, closest_cpe_m }));
-            let reason = Rejection::NonFinitePosition;
+            let reason = CommandError::NonFinitePosition;
             tx.event(LoopEvent::Rejected { tick: k, t_ns: k, command_seq: k, reason });
             tx.event(LoopEvent::Damped(example_episode()));
             tx.event(LoopEvent::Stale(example_episode()));

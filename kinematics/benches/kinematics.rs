@@ -88,7 +88,7 @@ fn benches(c: &mut Criterion) {
     per_arm(c, "poi_all_jdet", &fixtures, |f, out| {
         for (pose, prev) in f.poses.iter().zip(&f.previous) {
             f.solver.solve(black_box(pose), POI, out);
-            if let Some(s) = out.nearest_converged(prev) {
+            if let Some(s) = out.nearest_converged(f.solver.manipulator(), prev) {
                 black_box(jacobian_det(&f.manipulator, &s.joints));
             }
         }

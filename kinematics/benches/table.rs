@@ -122,7 +122,9 @@ impl Context {
                 for (pose, prev) in f.poses.iter().zip(&f.previous) {
                     f.solver.solve(black_box(pose), POI, &mut self.out);
                     let out = black_box(&self.out);
-                    ok += usize::from(out.nearest_converged(prev).is_some_and(|s| s.cpe_m < EPS));
+                    ok += usize::from(
+                        out.nearest_converged(f.solver.manipulator(), prev).is_some_and(|s| s.cpe_m < EPS),
+                    );
                 }
             }
             Kind::PoiTick => {
@@ -137,7 +139,7 @@ impl Context {
             Kind::PoiAllJdet => {
                 for (pose, prev) in f.poses.iter().zip(&f.previous) {
                     f.solver.solve(black_box(pose), POI, &mut self.out);
-                    if let Some(s) = self.out.nearest_converged(prev) {
+                    if let Some(s) = self.out.nearest_converged(f.solver.manipulator(), prev) {
                         let det = black_box(jacobian_det(m, &s.joints));
                         ok += usize::from(s.cpe_m < EPS && det.is_finite());
                     }

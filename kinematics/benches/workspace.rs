@@ -288,7 +288,7 @@ fn run() -> Result<(), String> {
         for q in joints.iter().take(WARM_UP) {
             let pose = m.forward(q);
             solver.solve(&pose, POI, &mut out);
-            let branch = out.nearest_converged(q).map_or(first_branch, |s| s.branch);
+            let branch = out.nearest_converged(solver.manipulator(), q).map_or(first_branch, |s| s.branch);
             black_box(solver.solve_branch(&pose, POI, branch));
         }
 
@@ -327,7 +327,7 @@ fn run() -> Result<(), String> {
                 full_clean.push(ns);
             }
 
-            let nearest = out.nearest_converged(q);
+            let nearest = out.nearest_converged(solver.manipulator(), q);
             let branch = nearest.map_or(first_branch, |s| s.branch);
             let found = |tolerance| out.iter().any(|s| s.converged() && within(&m, &s.joints, q, tolerance));
             if !found(MATCH) && jacobian_det(&m, q).abs() > DET_REGULAR {

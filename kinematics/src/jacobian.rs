@@ -22,7 +22,7 @@ pub fn jacobian(m: &Manipulator, q: &Joints) -> Matrix6<f64> {
 /// of each joint's sine and cosine.
 // Always inlined, so that `jacobian` drops the pose's rotation product it does not use.
 #[inline(always)]
-pub(crate) fn jacobian_and_pose(m: &Manipulator, q: &Joints) -> (Matrix6<f64>, Pose) {
+pub fn jacobian_and_pose(m: &Manipulator, q: &Joints) -> (Matrix6<f64>, Pose) {
     // raw: the arm joints' cosines and sines, laid out as in `Arm::at`.
     let (rf, pf, raw) = m.arm().forward_raw(&[q[0], q[1], q[2]]);
     let w = WristTrig::from_angles([q[3], q[4], q[5]]);

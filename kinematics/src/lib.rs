@@ -48,7 +48,7 @@ pub use angles::{angle_distance, unwrap_near, wrap_pi};
 pub use arm::{Arm, ArmKind};
 pub use dls::{orientation_error, pose_error, DampedStep, DampingSchedule};
 pub use error::{KinematicsError, Result};
-pub use jacobian::{jacobian, jacobian_det};
+pub use jacobian::{jacobian, jacobian_and_pose, jacobian_det};
 pub use limits::{JointLimit, JointLimits};
 pub use manipulator::Manipulator;
 pub use pose::Pose;

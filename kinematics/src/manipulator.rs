@@ -46,6 +46,22 @@ impl Manipulator {
         i < 3 && self.arm.kind().is_prismatic(i)
     }
 
+    /// The squared joint-space distance between `a` and `b`: revolute joints compared modulo
+    /// 2π (the nearest turn), prismatic ones as they are (rad² and m² added: a heuristic
+    /// measure for choosing between solutions, not a metric of the arm).
+    pub fn joint_distance(&self, a: &Joints, b: &Joints) -> f64 {
+        (0..6)
+            .map(|i| {
+                let d = a[i] - b[i];
+                if self.is_prismatic(i) {
+                    d * d
+                } else {
+                    crate::wrap_pi(d).powi(2)
+                }
+            })
+            .sum()
+    }
+
     /// Forward kinematics from the closed forms: `B_H T = B_F T · F_H T` (Eq. 3).
     pub fn forward(&self, q: &Joints) -> Pose {
         let (rf, pf) = self.arm.forward(&[q[0], q[1], q[2]]);
@@ -75,5 +91,23 @@ impl Manipulator {
             }
         }
         inside
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Arm, JointLimits, Wrist};
+
+    #[test]
+    fn joint_distance_wraps_revolute_joints_only() {
+        let cartesian = Manipulator::new(Arm::Cartesian, Wrist::new(0.041), JointLimits::paper()).unwrap();
+        let a = Joints::zeros();
+        // 4 m along X is 16 m², not (4 − 2π)² as if the prismatic joint were an angle.
+        let b = Joints::new(4.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        assert!((cartesian.joint_distance(&a, &b) - 16.0).abs() < 1e-12);
+        // A wrist joint 2π − 0.1 rad away is 0.1 rad away.
+        let c = Joints::new(0.0, 0.0, 0.0, 2.0 * std::f64::consts::PI - 0.1, 0.0, 0.0);
+        assert!((cartesian.joint_distance(&a, &c) - 0.01).abs() < 1e-12);
     }
 }

@@ -169,6 +169,73 @@ impl PoseCommand {
     pub const fn unknown_flags(&self) -> u32 {
         self.flags & !Self::KNOWN_FLAGS
     }
+
+    /// Checks the command as the daemon does (the protocol's rule): a finite position, a finite
+    /// quaternion of norm 1 within `quaternion_tolerance`, no unknown `flags` bit, `_reserved` 0.
+    /// Returns the quaternion normalised.
+    pub fn check(&self, quaternion_tolerance: f64) -> Result<[f64; 4], CommandError> {
+        if !self.position_m.iter().all(|v| v.is_finite()) {
+            return Err(CommandError::NonFinitePosition);
+        }
+        let xyzw = unit_quaternion(self.orientation_xyzw, quaternion_tolerance)?;
+        if self.unknown_flags() != 0 {
+            return Err(CommandError::UnknownFlags);
+        }
+        if self._reserved != 0 {
+            return Err(CommandError::ReservedNotZero);
+        }
+        Ok(xyzw)
+    }
+}
+
+/// `xyzw` normalised, if it is finite and its norm is 1 within `tolerance` (a zero quaternion
+/// is not; neither is NaN).
+pub fn unit_quaternion(xyzw: [f64; 4], tolerance: f64) -> Result<[f64; 4], CommandError> {
+    if !xyzw.iter().all(|v| v.is_finite()) {
+        return Err(CommandError::NonFiniteQuaternion);
+    }
+    let norm = xyzw.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if (norm - 1.0).abs() <= tolerance {
+        Ok(xyzw.map(|v| v / norm))
+    } else {
+        Err(CommandError::QuaternionNorm)
+    }
+}
+
+/// Why a [`PoseCommand`] is refused ([`PoseCommand::check`]): a `Copy` code, so refusing never
+/// allocates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum CommandError {
+    /// The position has a NaN or infinity.
+    NonFinitePosition,
+    /// The quaternion has a NaN or infinity.
+    NonFiniteQuaternion,
+    /// The quaternion's norm is not 1 within the tolerance (a zero quaternion included).
+    QuaternionNorm,
+    /// A `flags` bit this protocol version does not define.
+    UnknownFlags,
+    /// `_reserved` is not 0 (a sender of another layout, or garbage).
+    ReservedNotZero,
+}
+
+impl CommandError {
+    /// Human text, for logs (the deadline log's `rejected` records).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::NonFinitePosition => "non-finite position",
+            Self::NonFiniteQuaternion => "non-finite quaternion",
+            Self::QuaternionNorm => "quaternion norm not 1 within tolerance",
+            Self::UnknownFlags => "unknown flag bits",
+            Self::ReservedNotZero => "reserved field not 0",
+        }
+    }
+}
+
+impl core::fmt::Display for CommandError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.as_str())
+    }
 }
 
 impl Default for PoseCommand {
@@ -471,6 +538,23 @@ mod tests {
             [1, 2, 4, 8, 16]
         );
         assert_eq!(JointSetpoint::KNOWN_FLAGS, 0b1_1111);
+    }
+
+    #[test]
+    fn a_command_is_checked_field_by_field_and_its_quaternion_normalised() {
+        let good = PoseCommand { orientation_xyzw: [0.0, 0.0, 0.0, 1.0005], ..PoseCommand::default() };
+        assert_eq!(good.check(1e-3), Ok([0.0, 0.0, 0.0, 1.0]));
+        let bad = |f: fn(&mut PoseCommand)| {
+            let mut c = PoseCommand::default();
+            f(&mut c);
+            c.check(1e-3)
+        };
+        assert_eq!(bad(|c| c.position_m[1] = f64::NAN), Err(CommandError::NonFinitePosition));
+        assert_eq!(bad(|c| c.orientation_xyzw[0] = f64::INFINITY), Err(CommandError::NonFiniteQuaternion));
+        assert_eq!(bad(|c| c.orientation_xyzw = [0.0; 4]), Err(CommandError::QuaternionNorm));
+        assert_eq!(bad(|c| c.orientation_xyzw[3] = 1.1), Err(CommandError::QuaternionNorm));
+        assert_eq!(bad(|c| c.flags = 1 << 9), Err(CommandError::UnknownFlags));
+        assert_eq!(bad(|c| c._reserved = 1), Err(CommandError::ReservedNotZero));
     }
 
     #[test]

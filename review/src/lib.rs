@@ -1,14 +1,12 @@
-//! dujd-review: the deadline log's schema, and `dujd review`, which turns a shift's deadline
-//! logs into a report a person can act on.
+//! dujd-review: `dujd review`, which turns a shift's deadline logs into a report a person can
+//! act on.
 //!
 //! # One schema for writer and reader
 //!
-//! [`schema`] defines the log: every line a [`LogLine`], a wall-clock stamp and one
-//! [`DeadlineRecord`] tagged by `event`. The daemon (crate `dujd`) depends on this crate and its
-//! logger thread serialises these very types; the review deserialises them. That is why the
-//! schema lives here rather than in the daemon: the writer needs nothing of the review's
-//! analysis, but both must agree byte for byte, and `dujd review` is this crate anyway (the
-//! daemon's CLI calls [`run`]). There is no other definition of the format.
+//! The log's schema is crate `dujd-log-schema` (re-exported here as [`schema`]): every line a
+//! [`LogLine`], a wall-clock stamp and one [`DeadlineRecord`] tagged by `event`. The daemon's
+//! logger thread serialises these very types; the review deserialises them. There is no other
+//! definition of the format. (The daemon's CLI calls [`run`] for `dujd review`.)
 //!
 //! While dujd runs, its logger thread writes a `start` record (with the schema version), a
 //! `restart` record if stale resources of crashed peers were removed at start-up, a `miss` for
@@ -61,10 +59,10 @@ mod error;
 mod hist;
 mod input;
 mod report;
-pub mod schema;
 mod svg;
 mod text;
-mod time;
+
+pub use dujd_log_schema::{schema, time};
 
 use std::io::Write;
 use std::path::PathBuf;

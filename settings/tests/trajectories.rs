@@ -23,8 +23,9 @@ fn check(config: &str, file: &str) -> (f64, f64) {
         let q = r.orientation;
         let pose = Pose::from_quaternion(r.position.into(), [q.i, q.j, q.k, q.w]);
         solver.solve(&pose, Method::PositionOrientationIteration, &mut out);
-        let best =
-            out.nearest_converged(&previous).unwrap_or_else(|| panic!("{file} row {} unsolvable", i + 1));
+        let best = out
+            .nearest_converged(solver.manipulator(), &previous)
+            .unwrap_or_else(|| panic!("{file} row {} unsolvable", i + 1));
         previous = best.joints;
         min_followed = min_followed.min(jacobian_det(&c.manipulator, &best.joints).abs());
         // The smallest |det J| over every root of the pose (near the fold the solver may follow

@@ -22,7 +22,7 @@ use std::path::Path;
 use dujd_config::trajectory::Trajectory;
 use dujd_config::Config;
 use kinematics::dls::damped_solve;
-use kinematics::{jacobian, jacobian_det, pose_error, wrap_pi, Joints, Method, Pose, Solutions};
+use kinematics::{jacobian, jacobian_det, pose_error, Joints, Method, Pose, Solutions};
 
 /// The replay rate: the shipped configs' `loop.rate-hz`.
 const DT_S: f64 = 1e-3;
@@ -35,10 +35,6 @@ const TRACK_DISTANCE: f64 = 0.25;
 
 fn root() -> &'static Path {
     Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
-}
-
-fn joint_distance(a: &Joints, b: &Joints) -> f64 {
-    (0..6).map(|i| wrap_pi(a[i] - b[i]).powi(2)).sum()
 }
 
 /// The largest ratio of one quantity for one joint, and the time it happened.
@@ -111,10 +107,16 @@ fn measure(config: &str, file: &'static str) -> Measurement {
         let target = Pose::from_quaternion(p, q);
         let tracked = branch.map(|b| solver.solve_branch(&target, Method::PositionOrientationIteration, b));
         let best = match tracked {
-            Some(s) if s.converged() && joint_distance(&s.joints, &previous) < TRACK_DISTANCE => s,
+            Some(s)
+                if s.converged()
+                    && solver.manipulator().joint_distance(&s.joints, &previous) < TRACK_DISTANCE =>
+            {
+                s
+            }
             _ => {
                 solver.solve(&target, Method::PositionOrientationIteration, &mut out);
-                *out.nearest_converged(&previous).unwrap_or_else(|| panic!("{file}: tick {k} unsolvable"))
+                *out.nearest_converged(solver.manipulator(), &previous)
+                    .unwrap_or_else(|| panic!("{file}: tick {k} unsolvable"))
             }
         };
         branch = Some(best.branch);

@@ -1,8 +1,6 @@
-//! Offline tools behind `dujd` subcommands. `review` is the `dujd-review` crate (the deadline
-//! log's schema and its review), re-exported under its old path.
+//! Offline tools behind `dujd` subcommands: `solve`, `fk` ([`solve`]), `make-trajectory`,
+//! `stall-probe`. (`dujd review` is the `dujd-review` crate, called from `main.rs`.)
 
 pub mod make_trajectory;
 pub mod solve;
 pub mod stall_probe;
-
-pub use dujd_review as review;

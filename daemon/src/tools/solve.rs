@@ -45,6 +45,9 @@ fn finite(name: &str, values: &[f64]) -> Result<(), String> {
     }
 }
 
+/// How far from 1 a quaternion's norm may be (the daemon's default `loop.quaternion-tolerance`).
+const QUATERNION_TOLERANCE: f64 = 1e-3;
+
 /// Parses a pose from `position` and `rotation` or `quaternion`, checking it: finite, within
 /// ±1000 m (as trajectory files), a rotation or a unit quaternion.
 pub fn parse_pose(
@@ -79,11 +82,12 @@ pub fn parse_pose(
         }
         (None, Some(q)) => {
             finite("quaternion", &q)?;
-            let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
-            if (norm - 1.0).abs() > 1e-3 {
-                return Err(format!("quaternion norm is {norm} (must be 1 within 1e-3)"));
-            }
-            Ok(Pose::from_quaternion(position, q))
+            // The daemon's rule for commands (at its default tolerance).
+            let unit = messages::unit_quaternion(q, QUATERNION_TOLERANCE).map_err(|_| {
+                let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+                format!("quaternion norm is {norm} (must be 1 within {QUATERNION_TOLERANCE})")
+            })?;
+            Ok(Pose::from_quaternion(position, unit))
         }
         (Some(_), Some(_)) => Err("give either \"rotation\" or \"quaternion\", not both".into()),
         (None, None) => Err("missing \"rotation\" or \"quaternion\"".into()),

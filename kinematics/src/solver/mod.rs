@@ -287,10 +287,11 @@ impl Solutions {
         self.iter().any(Solution::converged)
     }
 
-    /// The converged solution nearest to `reference` in joint space (angles compared modulo 2π).
-    pub fn nearest_converged(&self, reference: &Joints) -> Option<&Solution> {
+    /// The converged solution nearest to `reference` in joint space
+    /// ([`Manipulator::joint_distance`]: revolute joints modulo 2π, prismatic ones as they are).
+    pub fn nearest_converged(&self, m: &Manipulator, reference: &Joints) -> Option<&Solution> {
         self.iter().filter(|s| s.converged()).min_by(|a, b| {
-            joint_distance(&a.joints, reference).total_cmp(&joint_distance(&b.joints, reference))
+            m.joint_distance(&a.joints, reference).total_cmp(&m.joint_distance(&b.joints, reference))
         })
     }
 
@@ -312,10 +313,6 @@ impl Solutions {
 }
 
 /// Sum of squared joint differences, angles modulo 2π.
-fn joint_distance(a: &Joints, b: &Joints) -> f64 {
-    (0..6).map(|i| crate::wrap_pi(a[i] - b[i]).powi(2)).sum()
-}
-
 /// The solver, built once from a manipulator and options; solving allocates nothing.
 #[derive(Debug, Clone)]
 pub struct Solver {
