@@ -63,7 +63,7 @@ use messages::{CommandError, JointSetpoint, JointState, PoseCommand, SetpointSta
 use otg::{Generator, MotionState};
 
 use crate::command_clock::{ClockState, CommandClock};
-use crate::config::{Config, StartFrom};
+use dujd_config::{Config, StartFrom};
 use crate::drive::{DriveMonitor, StateRejection};
 use crate::path::{CommandPath, Joined};
 use crate::stream::{DelayEstimate, StreamClock};

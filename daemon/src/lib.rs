@@ -30,9 +30,3 @@ pub mod path;
 pub mod run;
 pub mod stream;
 pub mod tools;
-
-// The shared crates under the module names the daemon's code uses (`crate::config::Config`,
-// `crate::rt::Pacer`, ...): they were the daemon's own modules before a controller needed them.
-use dujd_config as config;
-use dujd_config::trajectory;
-use dujd_rt as rt;

@@ -271,7 +271,7 @@ pub fn start<W: Write + Send + 'static>(
         while !sh.started.load(Ordering::Acquire) && !sh.stop.load(Ordering::Acquire) {
             std::thread::sleep(Duration::from_millis(1));
         }
-        let t_start = crate::rt::monotonic_now_ns();
+        let t_start = dujd_rt::monotonic_now_ns();
         let start = schema::Start {
             schema: schema::SCHEMA,
             manipulator: info.manipulator.clone(),
@@ -294,7 +294,7 @@ pub fn start<W: Write + Send + 'static>(
             let r = schema::Restart { t_ns: t_start, dead_nodes_removed: removed, dead_nodes_failed: failed };
             log.write(DeadlineRecord::Restart(r), errors);
         }
-        let mut next_summary = crate::rt::monotonic_now_ns() + info.summary_interval_ns;
+        let mut next_summary = dujd_rt::monotonic_now_ns() + info.summary_interval_ns;
         loop {
             let stopping = sh.stop.load(Ordering::Acquire);
             while let Ok(s) = sample_rx.pop() {
@@ -310,7 +310,7 @@ pub fn start<W: Write + Send + 'static>(
                 }
                 log.write(e.to_record(), errors);
             }
-            let now = crate::rt::monotonic_now_ns();
+            let now = dujd_rt::monotonic_now_ns();
             if now >= next_summary || stopping {
                 let w = Percentiles::of(&window_wake);
                 let t = Percentiles::of(&window_tick);

@@ -30,7 +30,7 @@
 //! and the rings allocate nothing; the iceoryx2 sends do: iceoryx2 0.10 takes one small block
 //! per send and frees it before the send returns (see [`messages::ports`], "Allocation"). On the
 //! loop thread those requests are served from its preallocated block pool
-//! ([`crate::rt::alloc`], entered in `apply_rt_settings`), so after warm-up no request reaches
+//! ([`dujd_rt::alloc`], entered in `apply_rt_settings`), so after warm-up no request reaches
 //! the system allocator: test `loop_tick_allocates_nothing_after_warm_up` checks that, and at
 //! most one pooled block per send.
 //!
@@ -47,12 +47,12 @@ use messages::ports::{DaemonPorts, PortConfig, PortError, RemotePorts};
 use messages::qos::Qos;
 use messages::{JointSetpoint, JointState, LoopStatus, PoseCommand, ServiceNames};
 
-use crate::config::Config;
+use dujd_config::Config;
 use crate::control::{Controller, Decision, TickInput};
 use crate::counters::Counters;
 use crate::events::{EventDetector, LoopEvent, MissEvent, Port};
 use crate::log::{LogSender, StartInfo, TickSample};
-use crate::rt::{self, Clock, MonotonicClock, Pacer, Wake};
+use dujd_rt::{Clock, MonotonicClock, Pacer, Wake};
 
 /// Options from the command line that override the file.
 #[derive(Debug, Clone, Default)]
@@ -542,7 +542,7 @@ const SHUTDOWN_MARGIN_NS: u64 = 100_000_000;
 fn apply_rt_settings(config: &Config) -> anyhow::Result<(i64, i64)> {
     let l = &config.control_loop;
     let strict = l.strict;
-    let handle = |what: &str, r: Result<(), rt::RtError>| -> anyhow::Result<bool> {
+    let handle = |what: &str, r: Result<(), dujd_rt::RtError>| -> anyhow::Result<bool> {
         match r {
             Ok(()) => Ok(true),
             Err(e) if strict => bail!("{what}: {e} (loop.strict = true)"),
@@ -554,28 +554,28 @@ fn apply_rt_settings(config: &Config) -> anyhow::Result<(i64, i64)> {
     };
     let mut cpu = -1;
     if let Some(c) = l.cpu {
-        if handle("pinning the loop thread", rt::pin_current_thread(c))? {
+        if handle("pinning the loop thread", dujd_rt::pin_current_thread(c))? {
             cpu = c as i64;
             // The logger (started earlier, unpinned) must not share the loop's CPU.
             handle(
                 "moving the other threads off the loop CPU",
-                rt::thread::move_other_threads_off_cpu(c).map(drop),
+                dujd_rt::thread::move_other_threads_off_cpu(c).map(drop),
             )?;
         }
     }
     let mut prio = 0;
     if let Some(p) = l.priority {
-        if handle("SCHED_FIFO", rt::set_fifo_priority(p))? {
+        if handle("SCHED_FIFO", dujd_rt::set_fifo_priority(p))? {
             prio = i64::from(p);
         }
-        let _ = rt::set_timer_slack_ns(1);
+        let _ = dujd_rt::set_timer_slack_ns(1);
     }
     if l.lock_memory {
-        handle("mlockall", rt::lock_memory())?;
+        handle("mlockall", dujd_rt::lock_memory())?;
     }
-    rt::prefault_stack(256 * 1024);
+    dujd_rt::prefault_stack(256 * 1024);
     // iceoryx2 allocates one small block per send: serve it from this thread's pool.
-    rt::RtPoolAllocator::enter_pool_mode();
+    dujd_rt::RtPoolAllocator::enter_pool_mode();
     Ok((cpu, prio))
 }
 
@@ -596,7 +596,7 @@ impl RunEnd {
     pub fn exit_code(self) -> u8 {
         match self {
             RunEnd::Stopped => 0,
-            RunEnd::Signal(n) => rt::exit_code_for(n),
+            RunEnd::Signal(n) => dujd_rt::exit_code_for(n),
             RunEnd::NotAtRest => 3,
         }
     }
@@ -611,7 +611,7 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<RunEnd> {
         .append(true)
         .open(&log_path)
         .with_context(|| format!("opening the deadline log {}", log_path.display()))?;
-    let stop = rt::install_stop_flag().context("installing the stop-signal handlers")?;
+    let stop = dujd_rt::install_stop_flag().context("installing the stop-signal handlers")?;
     let prefix = options.service_prefix.clone().unwrap_or_else(|| config.service_prefix.clone());
     let names = ServiceNames::new(&prefix, &config.name).context("service names")?;
     let mut io = PortConfig::new(names.clone(), format!("dujd_{}", config.name));
@@ -726,9 +726,9 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<RunEnd> {
             c.remote_port_errors
         );
     }
-    let end = match rt::first_stop_signal() {
+    let end = match dujd_rt::first_stop_signal() {
         _ if !at_rest => RunEnd::NotAtRest,
-        Some(n) if rt::exit_code_for(n) != 0 => RunEnd::Signal(n),
+        Some(n) if dujd_rt::exit_code_for(n) != 0 => RunEnd::Signal(n),
         _ => RunEnd::Stopped,
     };
     match end {
