@@ -63,10 +63,10 @@ use messages::{CommandError, JointSetpoint, JointState, PoseCommand, SetpointSta
 use otg::{Generator, MotionState};
 
 use crate::command_clock::{ClockState, CommandClock};
-use dujd_config::{Config, StartFrom};
 use crate::drive::{DriveMonitor, StateRejection};
 use crate::path::{CommandPath, Joined};
 use crate::stream::{DelayEstimate, StreamClock};
+use dujd_config::{Config, StartFrom};
 
 /// Squared joint-space distance (rad², angles modulo 2π) from the previous setpoint, or from the
 /// previous solution of the branch, within which the tracked branch's
@@ -355,25 +355,13 @@ impl<'a> TickInput<'a> {
     }
 }
 
-/// Per-joint generator limits from the validated config.
-pub fn generator_limits(config: &Config) -> [otg::JointLimits; 6] {
-    let m = &config.motion_limits;
-    let limits = config.manipulator.limits();
-    std::array::from_fn(|i| otg::JointLimits {
-        velocity: m.velocity[i],
-        acceleration: m.acceleration[i],
-        jerk: m.jerk[i],
-        min: limits.0[i].min,
-        max: limits.0[i].max,
-    })
-}
-
 impl Controller {
-    /// Builds everything once, from a validated configuration. Fails when the generator refuses
-    /// the limits (see [`otg::Generator::new`]).
-    pub fn new(config: &Config) -> Result<Self, otg::LimitsError> {
+    /// Builds everything once, from a validated configuration (which checked that the generator
+    /// accepts its limits).
+    pub fn new(config: &Config) -> Self {
         let period_s = config.control_loop.period_ns as f64 * 1e-9;
-        let mut motion = Generator::new(generator_limits(config), period_s)?;
+        let mut motion = Generator::new(config.generator_limits(), period_s)
+            .expect("a validated configuration's limits are the generator's");
         let (drive, started) = match config.control_loop.start_from {
             StartFrom::Home => {
                 let mut home = config.control_loop.home;
@@ -390,7 +378,7 @@ impl Controller {
                 false,
             ),
         };
-        Ok(Self {
+        Self {
             solver: config.solver(),
             job: SolveJob::default(),
             running: None,
@@ -426,7 +414,7 @@ impl Controller {
             was_at_rest: false,
             period_ns: config.control_loop.period_ns,
             stall_timeout_ns: config.control_loop.stall_timeout_ns,
-        })
+        }
     }
 
     /// The manipulator.
@@ -907,7 +895,7 @@ mod tests {
     }
 
     fn controller() -> Counted {
-        counted(Controller::new(&config()).unwrap())
+        counted(Controller::new(&config()))
     }
 
     /// A budget that allows nothing: the tick runs the one unit it always runs.
@@ -942,7 +930,7 @@ mod tests {
 
     impl LimitCheck {
         fn new() -> Self {
-            Self { limits: generator_limits(&config()), history: Vec::new() }
+            Self { limits: config().generator_limits(), history: Vec::new() }
         }
 
         fn push(&mut self, d: &Decision) {
@@ -1139,7 +1127,7 @@ mod tests {
     fn from_state() -> Counted {
         let mut config = config();
         config.control_loop.start_from = StartFrom::State;
-        counted(Controller::new(&config).unwrap())
+        counted(Controller::new(&config))
     }
 
     fn state(q: Joints) -> JointState {
@@ -1360,7 +1348,7 @@ mod tests {
     fn front_only() -> Counted {
         let text =
             std::fs::read_to_string(SHIPPED).unwrap().replace("[limits]\n", "[limits]\nq1 = [-90.0, 90.0]\n");
-        counted(Controller::new(&Config::parse(&text, Path::new(SHIPPED)).unwrap()).unwrap())
+        counted(Controller::new(&Config::parse(&text, Path::new(SHIPPED)).unwrap()))
     }
 
     #[test]

@@ -148,17 +148,8 @@ fn main() -> ExitCode {
         Command::CheckConfig { files } => {
             let mut bad = 0;
             for f in &files {
-                // What `dujd run` builds from it too: the generator may refuse limits the
-                // config's own ranges accept (its rounding margin at a high rate).
-                match Config::load(f).map(|c| (dujd::control::Controller::new(&c).err(), c)) {
-                    Ok((Some(e), _)) => {
-                        bad += 1;
-                        eprintln!(
-                            "error: {}: the trajectory generator refuses the motion limits: {e}",
-                            f.display()
-                        );
-                    }
-                    Ok((None, c)) => println!(
+                match Config::load(f) {
+                    Ok(c) => println!(
                         "{}: ok ({}, {} arm)",
                         f.display(),
                         c.name,

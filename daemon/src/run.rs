@@ -47,11 +47,11 @@ use messages::ports::{DaemonPorts, PortConfig, PortError, RemotePorts};
 use messages::qos::Qos;
 use messages::{JointSetpoint, JointState, LoopStatus, PoseCommand, ServiceNames};
 
-use dujd_config::Config;
 use crate::control::{Controller, Decision, TickInput};
 use crate::counters::Counters;
 use crate::events::{EventDetector, LoopEvent, MissEvent, Port};
 use crate::log::{LogSender, StartInfo, TickSample};
+use dujd_config::Config;
 use dujd_rt::{Clock, MonotonicClock, Pacer, Wake};
 
 /// Options from the command line that override the file.
@@ -199,12 +199,7 @@ impl Daemon {
         } else {
             None
         };
-        let controller = Controller::new(config).map_err(|e| {
-            anyhow::anyhow!(
-                "{}: the trajectory generator refuses the motion limits: {e}",
-                config.path.display()
-            )
-        })?;
+        let controller = Controller::new(config);
         Ok(Self {
             controller,
             ports,

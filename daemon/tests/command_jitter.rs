@@ -132,7 +132,7 @@ fn run_with(
     rng: &mut Rng,
 ) -> Outcome {
     let config = Config::load(&repo().join(config_file)).expect("shipped config");
-    let mut controller = Controller::new(&config).expect("shipped limits");
+    let mut controller = Controller::new(&config);
     let period = config.control_loop.period_ns;
     let manipulator = config.manipulator;
     // Commands on their own grid, offset from the daemon's by a random phase.

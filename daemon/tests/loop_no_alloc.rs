@@ -141,7 +141,7 @@ fn loop_tick_allocates_nothing_after_warm_up() {
     let full_solves = solves_after - solves_before;
 
     // The controller alone, one unit of a full solve a tick: jobs spread over many ticks.
-    let mut controller = Controller::new(&config).unwrap();
+    let mut controller = Controller::new(&config);
     let mut budget = || false;
     let mut statuses = [0u64; SetpointStatus::ALL.len()];
     let mut now = 0;
@@ -174,7 +174,7 @@ fn loop_tick_allocates_nothing_after_warm_up() {
     // then), commands jump, stop (stale) and go on, and the run ends with the shutdown stop.
     let mut from_state = config.clone();
     from_state.control_loop.start_from = dujd_config::StartFrom::State;
-    let mut c = Controller::new(&from_state).unwrap();
+    let mut c = Controller::new(&from_state);
     let mut budget = || true;
     let mut state = JointState {
         positions: config.control_loop.home.into(),

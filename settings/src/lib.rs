@@ -479,6 +479,23 @@ impl Config {
     pub fn solver(&self) -> Solver {
         Solver::new(self.manipulator, self.solver).expect("validated configuration builds a solver")
     }
+
+    /// Per joint, the limits the trajectory generator keeps: velocity, acceleration and jerk,
+    /// and the position range (validation checked that the generator accepts them).
+    pub fn generator_limits(&self) -> [otg::JointLimits; 6] {
+        generator_limits(&self.manipulator, &self.motion_limits)
+    }
+}
+
+fn generator_limits(m: &Manipulator, motion: &MotionLimits) -> [otg::JointLimits; 6] {
+    let limits = m.limits();
+    std::array::from_fn(|i| otg::JointLimits {
+        velocity: motion.velocity[i],
+        acceleration: motion.acceleration[i],
+        jerk: motion.jerk[i],
+        min: limits.0[i].min,
+        max: limits.0[i].max,
+    })
 }
 
 /// How many unknown or mistyped keys one file may report before the rest are left unchecked.
@@ -1233,6 +1250,17 @@ impl RawConfig {
             if c.problems.is_empty() {
                 if let Err(e) = Solver::new(*m, solver) {
                     c.fail("solver/limits", "", &e.to_string());
+                }
+                // What the trajectory generator accepts: its rounding margin within 1 % of each
+                // limit, a stop from full speed within 1e8 ticks (so `dujd run` never refuses a
+                // file that `check-config` passed).
+                let motion = MotionLimits { velocity, acceleration, jerk };
+                if let Err(e) = otg::Generator::new(generator_limits(m, &motion), period_ns as f64 * 1e-9) {
+                    c.fail(
+                        "velocity/acceleration/jerk-limits",
+                        "",
+                        &format!("the trajectory generator refuses the motion limits: {e}"),
+                    );
                 }
                 let mut h = home;
                 if !m.wrap_into_limits(&mut h, 1e-9) {

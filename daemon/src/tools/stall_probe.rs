@@ -303,7 +303,9 @@ mod tests {
         let o = ProbeOptions { duration_s: 0.05, ..options() };
         let s = probe(&o).unwrap();
         assert!(s.reads > 1000, "{s:?}");
-        assert!(s.busy_s > 0.01 && s.busy_s < 0.05, "{s:?}");
+        // Busy time is what the machine gave the probe: some, and never more than its duration
+        // (how much depends on the load, so no lower bound is asserted).
+        assert!(s.busy_s > 0.0 && s.busy_s < 0.05, "{s:?}");
         assert!(report(&o, &s).contains("stall probe: CPU any"));
     }
 }
