@@ -35,11 +35,11 @@ use messages::path::{self, Knot};
 use messages::{JointSetpoint, PoseCommand, SetpointStatus};
 
 use crate::cli::FaultKind;
-use crate::motion_check::MotionCheck;
 use crate::report::{
     CheckReport, DetReport, FaultReport, FkReport, LatencyReport, RestartReport, SetpointCounts,
     StatusCounts, StepReport,
 };
+use otg::StreamCheck;
 
 /// Commands remembered for the FK check; at 1 kHz, 4 s of history.
 pub const RING: usize = 4096;
@@ -71,9 +71,9 @@ pub struct CheckerConfig {
     /// Depth of the client's setpoint subscriber buffer, setpoints (the setpoint topic's
     /// `subscriber_max_buffer_size`): a drain later than this many periods loses setpoints.
     pub setpoint_buffer: u64,
-    /// The configured velocity, acceleration and jerk limits (the [`MotionCheck`] of the
-    /// stream is measured against them).
-    pub motion_limits: dujd_config::MotionLimits,
+    /// Per joint, the configured velocity, acceleration, jerk and position limits (the
+    /// [`StreamCheck`] of the stream is measured against them).
+    pub motion_limits: [otg::JointLimits; 6],
     /// `loop.command-delay-ms`, ns: a setpoint stamped T answers the commanded path at
     /// T − this (0: the command it echoes).
     pub command_delay_ns: u64,
@@ -166,7 +166,7 @@ pub struct Checker {
     /// Their largest FK position error, m.
     after_arrival_max_m: f64,
     /// The stream's velocity, acceleration and jerk by finite differences at the stamps.
-    motion: MotionCheck,
+    motion: StreamCheck,
     /// Tracking setpoints flagged motion-limited (the generator had not arrived on the IK
     /// solution: not FK-checked).
     motion_limited: u64,
@@ -214,7 +214,7 @@ impl Checker {
     /// A checker with nothing recorded.
     pub fn new(cfg: CheckerConfig) -> Self {
         Self {
-            motion: MotionCheck::new(&cfg.motion_limits, cfg.manipulator.limits()),
+            motion: StreamCheck::new(&cfg.motion_limits),
             motion_limited: 0,
             motion_limited_last_s: None,
             arrived_ns: None,
@@ -669,11 +669,13 @@ mod tests {
             period_ns: 1_000_000,
             setpoint_buffer: 16,
             command_delay_ns: 0,
-            motion_limits: dujd_config::MotionLimits {
-                velocity: [1.0; 6],
-                acceleration: [4.0; 6],
-                jerk: [100.0; 6],
-            },
+            motion_limits: [otg::JointLimits {
+                velocity: 1.0,
+                acceleration: 4.0,
+                jerk: 100.0,
+                min: f64::NEG_INFINITY,
+                max: f64::INFINITY,
+            }; 6],
         })
     }
 

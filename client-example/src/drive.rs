@@ -9,7 +9,7 @@
 //! (`duj-client drive`) or beside another pattern on its own thread (`--simulate-drive`).
 //!
 //! As a drive would, it checks what it is sent: the stream's velocity, acceleration and jerk
-//! by finite differences against the configured limits ([`MotionCheck`], reset when a new
+//! by finite differences against the configured limits ([`StreamCheck`], reset when a new
 //! daemon starts numbering from 1), in two views: at the setpoints' stamps (`motion`), and one
 //! setpoint per cycle as a drive in cyclic position mode takes them, whatever the time between
 //! their arrivals (`motion_per_cycle`: setpoint `seq` n at n periods; a lost setpoint is a
@@ -25,7 +25,7 @@ use messages::clock::monotonic_now_ns;
 use messages::ports::{DrivePorts, PortConfig};
 use messages::{JointSetpoint, JointState, SetpointStatus};
 
-use crate::motion_check::{MotionCheck, MotionReport};
+use otg::{StreamCheck, StreamReport};
 
 /// Received setpoints waiting for their lag to pass; beyond this many the oldest are applied
 /// at once (a lag longer than the buffer at the daemon's rate is cut short).
@@ -40,10 +40,8 @@ pub struct DriveConfig {
     pub lag_ns: u64,
     /// The posture before any setpoint (rad / m).
     pub start: [f64; 6],
-    /// The limits the stream is checked against.
-    pub limits: dujd_config::MotionLimits,
-    /// The position limits.
-    pub positions: kinematics::JointLimits,
+    /// Per joint, the limits the stream is checked against (motion and position).
+    pub limits: [otg::JointLimits; 6],
 }
 
 /// What a drive run did.
@@ -71,9 +69,9 @@ pub struct DriveStats {
     /// Setpoints of a controlled stop (`FLAG_STOPPING`), by status (`"shutting-down"`, ...).
     pub stopping_by_status: std::collections::BTreeMap<String, u64>,
     /// The setpoint stream against the limits, differenced at its stamps.
-    pub motion: MotionReport,
+    pub motion: StreamReport,
     /// The same, one setpoint per cycle (`seq` × the period), as a cyclic drive takes it.
-    pub motion_per_cycle: MotionReport,
+    pub motion_per_cycle: StreamReport,
 }
 
 /// Runs the drive until `stop` is set or `until_ns` (monotonic) passes.
@@ -83,8 +81,8 @@ pub fn run(
     stop: &AtomicBool,
     until_ns: Option<u64>,
 ) -> DriveStats {
-    let mut check = MotionCheck::new(&cfg.limits, &cfg.positions);
-    let mut per_cycle = MotionCheck::new(&cfg.limits, &cfg.positions);
+    let mut check = StreamCheck::new(&cfg.limits);
+    let mut per_cycle = StreamCheck::new(&cfg.limits);
     let mut stats = run_nothing(cfg);
     let mut last_seq = 0;
     let mut pending: VecDeque<(u64, [f64; 6], [f64; 6])> = VecDeque::new();
@@ -215,7 +213,7 @@ fn run_nothing(cfg: &DriveConfig) -> DriveStats {
         last_status: None,
         last_at_rest: false,
         stopping_by_status: std::collections::BTreeMap::new(),
-        motion: MotionCheck::new(&cfg.limits, &cfg.positions).report(),
-        motion_per_cycle: MotionCheck::new(&cfg.limits, &cfg.positions).report(),
+        motion: StreamCheck::new(&cfg.limits).report(),
+        motion_per_cycle: StreamCheck::new(&cfg.limits).report(),
     }
 }

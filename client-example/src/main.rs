@@ -21,7 +21,6 @@ mod checker;
 mod cli;
 mod drive;
 mod monitor;
-mod motion_check;
 mod pattern;
 mod report;
 mod run;
@@ -138,8 +137,7 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
             }
             None => config.control_loop.home.into(),
         },
-        limits: config.motion_limits,
-        positions: *config.manipulator.limits(),
+        limits: config.generator_limits(),
     };
     // Ctrl-C ends the run early with a report. Without the handler it would just kill us.
     static NEVER: AtomicBool = AtomicBool::new(false);
@@ -196,7 +194,7 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         if cli.json {
             println!("{}", serde_json::to_string(&stats).context("serialising the report")?);
         } else {
-            let verdict = |m: &motion_check::MotionReport| {
+            let verdict = |m: &otg::StreamReport| {
                 if m.within_limits() {
                     "within the limits"
                 } else {
@@ -253,7 +251,7 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         det_threshold: config.damping.det_threshold,
         period_ns: config.control_loop.period_ns,
         setpoint_buffer: messages::qos::Qos::SETPOINT.subscriber_max_buffer_size as u64,
-        motion_limits: config.motion_limits,
+        motion_limits: config.generator_limits(),
         command_delay_ns: config.control_loop.command_delay_ns,
     });
     if let PatternCmd::Soak(args) = &cli.pattern {

@@ -74,7 +74,7 @@ pub struct CheckReport {
     pub faults: Vec<FaultReport>,
     /// Velocity, acceleration and jerk of the setpoint stream by finite differences at the
     /// stamps, against the configured limits, and the position limits.
-    pub motion: crate::motion_check::MotionReport,
+    pub motion: otg::StreamReport,
 }
 
 /// Setpoint sequence numbers.
@@ -428,5 +428,45 @@ impl Report {
             );
         }
         s
+    }
+}
+
+#[cfg(test)]
+mod motion_object_tests {
+    use otg::{JointLimits, StreamCheck};
+
+    const MS: u64 = 1_000_000;
+
+    #[test]
+    fn the_stream_check_serialises_as_the_motion_object() {
+        let l = [JointLimits { velocity: 2.0, acceleration: 4.0, jerk: 100.0, min: -10.0, max: 10.0 }; 6];
+        let mut c = StreamCheck::new(&l);
+        let empty = serde_json::to_value(c.report()).unwrap();
+        assert_eq!(empty["worst"], serde_json::Value::Null);
+        assert_eq!(empty["velocity_peak"][0], serde_json::Value::Null);
+        for k in 0..5u64 {
+            let t = k as f64 * 1e-3;
+            c.push(k * MS, [0.0, 0.0, 0.3 + 0.5 * t - t * t / 2.0 + 10.0 * t * t * t / 6.0, 0.0, 0.0, 0.0]);
+        }
+        let json = serde_json::json!({ "motion": c.report() });
+        let m = &json["motion"];
+        for key in ["velocity_ratio", "acceleration_ratio", "jerk_ratio", "position_excess"] {
+            assert_eq!(m[key].as_array().map(Vec::len), Some(6), "{key}: {m}");
+        }
+        assert_eq!(m["position_violations"], 0);
+        assert_eq!(m["worst"]["quantity"], "velocity");
+        assert_eq!(m["worst"]["joint"], 3);
+        assert!(m["jerk_peak"][2]["stamp_ns"].as_u64().is_some_and(|s| s >= 3 * MS), "{m}");
+        assert!((m["jerk_peak"][2]["value"].as_f64().unwrap() - 10.0).abs() < 1e-3, "{m}");
+    }
+
+    #[test]
+    fn a_shipped_config_gives_the_checker_its_position_limits() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/articulated-fts.toml");
+        let config = dujd_config::Config::load(&path).unwrap();
+        let mut c = StreamCheck::new(&config.generator_limits());
+        // θ5 beyond its ±90° limit.
+        c.push(0, [0.0, 0.0, 0.0, 0.0, 1.6, 0.0]);
+        assert_eq!(c.report().position_violations_per_joint, [0, 0, 0, 0, 1, 0]);
     }
 }

@@ -922,38 +922,25 @@ mod tests {
         )
     }
 
-    /// Finite differences of the published positions at 1 kHz stay within the shipped limits.
+    /// The published stream as a drive takes it, one setpoint per 1 kHz cycle, checked against
+    /// the shipped limits by the workspace's stream checker ([`otg::StreamCheck`]): every push
+    /// asserts that the stream so far is within them.
     struct LimitCheck {
-        limits: [otg::JointLimits; 6],
-        history: Vec<[f64; 6]>,
+        check: otg::StreamCheck,
+        n: u64,
     }
 
     impl LimitCheck {
         fn new() -> Self {
-            Self { limits: config().generator_limits(), history: Vec::new() }
+            Self { check: otg::StreamCheck::new(&config().generator_limits()), n: 0 }
         }
 
         fn push(&mut self, d: &Decision) {
-            self.history.push(d.setpoint.positions);
-            let n = self.history.len();
-            let dt = 1e-3;
-            let h = &self.history;
-            for (i, l) in self.limits.iter().enumerate() {
-                let tol = 1.0 + 1e-6;
-                if n >= 2 {
-                    let v = (h[n - 1][i] - h[n - 2][i]) / dt;
-                    assert!(v.abs() <= l.velocity * tol, "joint {i} velocity {v} at {n}");
-                }
-                if n >= 3 {
-                    let a = (h[n - 1][i] - 2.0 * h[n - 2][i] + h[n - 3][i]) / (dt * dt);
-                    assert!(a.abs() <= l.acceleration * tol, "joint {i} acceleration {a} at {n}");
-                }
-                if n >= 4 {
-                    let j =
-                        (h[n - 1][i] - 3.0 * h[n - 2][i] + 3.0 * h[n - 3][i] - h[n - 4][i]) / (dt * dt * dt);
-                    assert!(j.abs() <= l.jerk * tol, "joint {i} jerk {j} at {n}");
-                }
-            }
+            self.n += 1;
+            self.check.push(self.n * MS, d.setpoint.positions);
+            let r = self.check.report();
+            assert!(r.worst.is_none_or(|w| w.ratio <= 1.0 + 1e-6), "setpoint {}: {:?}", self.n, r.worst);
+            assert_eq!(r.position_violations, 0, "setpoint {}", self.n);
         }
     }
 

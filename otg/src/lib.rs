@@ -155,10 +155,12 @@ pub mod limits;
 mod num;
 mod root;
 mod safety;
+pub mod stream_check;
 mod target;
 
 pub use generator::{Generator, MotionState};
 pub use limits::{JointLimits, LimitsError};
+pub use stream_check::{StreamCheck, StreamReport};
 
 /// Joints per generator.
 pub const DOF: usize = 6;

@@ -8,9 +8,10 @@
 //! nearest the previous tick's → Newton steps that polish the solution from the solver's
 //! ε (1e-5 m) to ~1e-13, so that the differences measure the trajectory and not where the
 //! iteration happened to stop (1e-5 m of solver noise is ~1e4 rad/s³ of third difference at
-//! 1 kHz). Then backward differences per joint: `v = Δq/dt`, `a = Δ²q/dt²`, `j = Δ³q/dt³`,
-//! each as a ratio to the limit (1.0 = at it). `cargo test -p dujd-config --test
-//! trajectory_limits -- --nocapture` prints the table.
+//! 1 kHz). Then the finite differences per joint by the one stream checker of the workspace
+//! ([`otg::StreamCheck`], the one `duj-client` and its drive use): `v`, `a`, `j`, each as a ratio
+//! to the limit (1.0 = at it). `cargo test -p dujd-config --test trajectory_limits --
+//! --nocapture` prints the table.
 //!
 //! The tour and the Eq. 17 sweeps must be within every limit. The singular pass may exceed them
 //! near its middle, where `|det J|` falls below the damping threshold and `dujd run` damps
@@ -23,6 +24,7 @@ use dujd_config::trajectory::Trajectory;
 use dujd_config::Config;
 use kinematics::dls::damped_solve;
 use kinematics::{jacobian, jacobian_det, pose_error, Joints, Method, Pose, Solutions};
+use otg::{StreamCheck, StreamReport};
 
 /// The replay rate: the shipped configs' `loop.rate-hz`.
 const DT_S: f64 = 1e-3;
@@ -37,32 +39,14 @@ fn root() -> &'static Path {
     Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
 }
 
-/// The largest ratio of one quantity for one joint, and the time it happened.
-#[derive(Debug, Clone, Copy, Default)]
-struct Worst {
-    ratio: f64,
-    at_s: f64,
-}
-
-impl Worst {
-    fn update(&mut self, ratio: f64, at_s: f64) {
-        if ratio > self.ratio {
-            *self = Worst { ratio, at_s };
-        }
-    }
-}
-
-/// Per joint: velocity, acceleration and jerk.
-type Ratios = [[Worst; 3]; 6];
-
 #[derive(Debug)]
 struct Measurement {
     file: &'static str,
     /// Over every tick.
-    all: Ratios,
+    all: StreamReport,
     /// Over the ticks outside the near-singular middle (and whose differences reach no tick in
     /// it).
-    outside: Ratios,
+    outside: StreamReport,
     /// The near-singular middle, s: from the first to the last tick where |det J| is below the
     /// damping threshold or the root followed is across the fold (det J of the other sign
     /// than at the start); `None` when there is no such tick.
@@ -96,7 +80,6 @@ fn measure(config: &str, file: &'static str) -> Measurement {
     let tr = Trajectory::load(&root().join("config/trajectories").join(file)).unwrap();
     let solver = c.solver();
     let m = c.manipulator;
-    let limits = c.motion_limits;
     let ticks = (tr.duration_s() / DT_S).round() as usize + PAST_END_TICKS;
     let mut out = Solutions::default();
     let mut previous = c.control_loop.home;
@@ -141,39 +124,32 @@ fn measure(config: &str, file: &'static str) -> Measurement {
         .zip(near_singular.iter().rposition(|&n| n))
         // The differences at a tick reach three ticks back.
         .map(|(first, last)| (first, last + 3));
-    let differences = |q: &[Joints], k: usize, i: usize| {
-        let d = |n: usize| q[k - n][i];
-        [
-            (d(0) - d(1)) / DT_S,
-            (d(0) - 2.0 * d(1) + d(2)) / DT_S.powi(2),
-            (d(0) - 3.0 * d(1) + 3.0 * d(2) - d(3)) / DT_S.powi(3),
-        ]
-    };
-    let limit = |i: usize| [limits.velocity[i], limits.acceleration[i], limits.jerk[i]];
-    let (mut all, mut outside) = (Ratios::default(), Ratios::default());
-    let mut unpolished_jerk = 0.0f64;
-    for k in 3..exact.len() {
-        let at_s = k as f64 * DT_S;
+    let limits = c.generator_limits();
+    let (mut all, mut outside, mut unpolished) =
+        (StreamCheck::new(&limits), StreamCheck::new(&limits), StreamCheck::new(&limits));
+    let mut was_inside = false;
+    for k in 0..exact.len() {
+        let stamp_ns = k as u64 * (DT_S * 1e9) as u64;
         let in_middle = middle.is_some_and(|(first, last)| (first..=last).contains(&k));
-        for i in 0..6 {
-            let (x, l) = (differences(&exact, k, i), limit(i));
-            for n in 0..3 {
-                let ratio = x[n].abs() / l[n];
-                all[i][n].update(ratio, at_s);
-                if !in_middle {
-                    outside[i][n].update(ratio, at_s);
-                }
+        all.push(stamp_ns, exact[k].into());
+        unpolished.push(stamp_ns, raw[k].into());
+        if in_middle {
+            was_inside = true;
+        } else {
+            if std::mem::take(&mut was_inside) {
+                // The differences start again after the middle.
+                outside.reset();
             }
-            unpolished_jerk = unpolished_jerk.max(differences(&raw, k, i)[2].abs() / l[2]);
+            outside.push(stamp_ns, exact[k].into());
         }
     }
     Measurement {
         file,
-        all,
-        outside,
+        all: all.report(),
+        outside: outside.report(),
         middle: middle.map(|(a, b)| (a as f64 * DT_S, b as f64 * DT_S)),
         damped_ticks: det.iter().filter(|d| d.abs() < threshold).count(),
-        unpolished_jerk,
+        unpolished_jerk: unpolished.report().jerk_ratio.into_iter().fold(0.0, f64::max),
         ticks: exact.len(),
     }
 }
@@ -183,16 +159,16 @@ fn table(ms: &[Measurement]) -> String {
         "max |v|/V, |a|/A, |j|/J per joint over a 1 kHz replay (polished IK); t = where the jerk ratio peaks\n\
          trajectory                     joint      v/V       a/A       j/J   at t_s\n",
     );
-    let rows = |s: &mut String, label: String, r: &Ratios| {
-        for (i, r) in r.iter().enumerate() {
+    let rows = |s: &mut String, label: String, r: &StreamReport| {
+        for i in 0..6 {
             *s += &format!(
                 "{:<31}q{}  {:9.4} {:9.4} {:9.4}  {:7.3}\n",
                 if i == 0 { label.as_str() } else { "" },
                 i + 1,
-                r[0].ratio,
-                r[1].ratio,
-                r[2].ratio,
-                r[2].at_s
+                r.velocity_ratio[i],
+                r.acceleration_ratio[i],
+                r.jerk_ratio[i],
+                r.jerk_peak[i].map_or(0.0, |p| p.stamp_ns as f64 * 1e-9)
             );
         }
     };
@@ -209,8 +185,8 @@ fn table(ms: &[Measurement]) -> String {
     s
 }
 
-fn max_ratio(r: &Ratios) -> f64 {
-    r.iter().flatten().map(|w| w.ratio).fold(0.0, f64::max)
+fn max_ratio(r: &StreamReport) -> f64 {
+    r.worst.map_or(0.0, |w| w.ratio)
 }
 
 #[test]

@@ -1,9 +1,9 @@
-//! The motion-limit check of a setpoint stream: velocity, acceleration and jerk by finite
-//! differences at the setpoints' stamps, against the configuration's `[velocity-limits]`,
-//! `[acceleration-limits]`, `[jerk-limits]`, and the joint positions against the position
-//! limits. Pure code, fed one setpoint at a time, so tests feed it synthetic streams. (Drives
-//! such as Franka's abort on a stream beyond their limits; `dujd run`'s trajectory generator
-//! is meant to keep the stream within them, and this measures whether it does.)
+//! The outside check of a setpoint stream: velocity, acceleration and jerk by finite
+//! differences at the setpoints' stamps, against each joint's limits, and the joint positions
+//! against the position range. Pure code, fed one setpoint at a time. The generator keeps the
+//! stream within its limits by construction; this is the one checker that measures whether it
+//! does, as a drive would (Franka's aborts on a stream beyond its limits): `duj-client` and its
+//! simulated drive, the daemon's tests and the trajectory tests use it.
 //!
 //! # The differences, for uneven spacing
 //!
@@ -32,24 +32,24 @@
 //! The positions must be continuous as published (`dujd run` keeps revolute joints unwrapped;
 //! nothing here wraps angles). A setpoint whose stamp is not after the previous one, or with a
 //! non-finite joint, is counted and not differenced; the differencing starts again after it,
-//! as it does after [`MotionCheck::reset`] (a daemon restart: the new daemon's first setpoint
+//! as it does after [`StreamCheck::reset`] (a daemon restart: the new daemon's first setpoint
 //! has nothing to do with the old one's last).
 //!
 //! Position limits: a joint strictly outside `min..max` of the manipulator's `limits()`
 //! (infinite for unlimited joints) is a violation; `dujd run` clamps to the limits exactly.
 //!
-//! [`MotionCheck::push`] is O(1) and allocates nothing.
+//! [`StreamCheck::push`] is O(1) and allocates nothing. With the `serde` feature the report
+//! serialises (the client's JSON `motion` object).
 
-use dujd_config::MotionLimits;
-use kinematics::JointLimits;
-use serde::Serialize;
+use crate::{JointLimits, DOF};
 
 /// Velocity, acceleration, jerk: the order of the per-quantity arrays.
 const QUANTITIES: [Quantity; 3] = [Quantity::Velocity, Quantity::Acceleration, Quantity::Jerk];
 
 /// Which derivative.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "kebab-case")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
 pub enum Quantity {
     /// rad/s or m/s.
     Velocity,
@@ -60,7 +60,8 @@ pub enum Quantity {
 }
 
 /// The largest ratio to its limit of one quantity of one joint, and where it happened.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct Peak {
     /// |value| / limit (1.0 = at the limit).
     pub ratio: f64,
@@ -71,7 +72,8 @@ pub struct Peak {
 }
 
 /// The single worst excess over all joints and quantities.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
 pub struct Worst {
     /// Which derivative.
     pub quantity: Quantity,
@@ -88,8 +90,9 @@ pub struct Worst {
 }
 
 /// What the check found: the `motion` object of the client's JSON report.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct MotionReport {
+#[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize))]
+pub struct StreamReport {
     /// Setpoints fed (all of them, including the ones counted below as not differenced).
     pub setpoints: u64,
     /// Continuous runs of setpoints differenced: 1 + resets and restarts of the differencing
@@ -121,7 +124,7 @@ pub struct MotionReport {
     pub non_finite: u64,
 }
 
-impl MotionReport {
+impl StreamReport {
     /// Whether every ratio is at most 1 and no position was outside its limits.
     pub fn within_limits(&self) -> bool {
         self.worst.is_none_or(|w| w.ratio <= 1.0) && self.position_violations == 0
@@ -130,10 +133,11 @@ impl MotionReport {
 
 /// The finite-difference limit checker (see the module docs).
 #[derive(Debug, Clone)]
-pub struct MotionCheck {
+pub struct StreamCheck {
     /// Per quantity (velocity, acceleration, jerk), per joint.
     limits: [[f64; 6]; 3],
-    positions: JointLimits,
+    /// Per joint, the position range.
+    range: [(f64, f64); 6],
     /// The newest setpoints of this segment, newest first: stamps and positions.
     stamps: [u64; 4],
     history: [[f64; 6]; 4],
@@ -154,13 +158,13 @@ pub struct MotionCheck {
     non_finite: u64,
 }
 
-impl MotionCheck {
-    /// A checker against `limits` (finite and positive, as [`Config`] validates them) and the
-    /// position limits `positions`.
-    pub fn new(limits: &MotionLimits, positions: &JointLimits) -> Self {
+impl StreamCheck {
+    /// A checker against each joint's velocity, acceleration and jerk limit (finite and
+    /// positive) and position range (infinite bounds for an unlimited joint).
+    pub fn new(limits: &[JointLimits; DOF]) -> Self {
         Self {
-            limits: [limits.velocity, limits.acceleration, limits.jerk],
-            positions: *positions,
+            limits: [limits.map(|l| l.velocity), limits.map(|l| l.acceleration), limits.map(|l| l.jerk)],
+            range: limits.map(|l| (l.min, l.max)),
             stamps: [0; 4],
             history: [[0.0; 6]; 4],
             len: 0,
@@ -176,12 +180,6 @@ impl MotionCheck {
             non_increasing_stamps: 0,
             non_finite: 0,
         }
-    }
-
-    /// A checker against a configuration's motion limits and its manipulator's position limits.
-    #[cfg(test)]
-    pub fn from_config(config: &dujd_config::Config) -> Self {
-        Self::new(&config.motion_limits, config.manipulator.limits())
     }
 
     /// The stream restarted (a new daemon): the next setpoint starts a new segment and is not
@@ -239,12 +237,12 @@ impl MotionCheck {
     fn check_positions(&mut self, positions: &[f64; 6]) {
         let mut outside = false;
         for (i, &p) in positions.iter().enumerate() {
-            let l = self.positions.0[i];
+            let (min, max) = self.range[i];
             // Written positively, so a NaN bound (never validated through) would count too.
-            if !(p >= l.min && p <= l.max) {
+            if !(p >= min && p <= max) {
                 outside = true;
                 self.position_violations_per_joint[i] += 1;
-                let excess = if p < l.min { l.min - p } else { p - l.max };
+                let excess = if p < min { min - p } else { p - max };
                 self.position_excess[i] = self.position_excess[i].max(excess);
             }
         }
@@ -261,7 +259,7 @@ impl MotionCheck {
     }
 
     /// What was found so far.
-    pub fn report(&self) -> MotionReport {
+    pub fn report(&self) -> StreamReport {
         let ratios = |q: usize| self.peaks[q].map(|p| p.map_or(0.0, |p| p.ratio));
         let mut worst: Option<Worst> = None;
         for (q, quantity) in QUANTITIES.iter().enumerate() {
@@ -280,7 +278,7 @@ impl MotionCheck {
                 }
             }
         }
-        MotionReport {
+        StreamReport {
             setpoints: self.setpoints,
             segments: self.segments,
             velocity_ratio: ratios(0),
@@ -302,16 +300,17 @@ impl MotionCheck {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use kinematics::JointLimit;
 
     const MS: u64 = 1_000_000;
 
-    fn limits() -> MotionLimits {
-        MotionLimits { velocity: [2.0; 6], acceleration: [4.0; 6], jerk: [100.0; 6] }
-    }
-
-    fn unlimited() -> JointLimits {
-        JointLimits([JointLimit::UNLIMITED; 6])
+    fn limits() -> [JointLimits; DOF] {
+        [JointLimits {
+            velocity: 2.0,
+            acceleration: 4.0,
+            jerk: 100.0,
+            min: f64::NEG_INFINITY,
+            max: f64::INFINITY,
+        }; DOF]
     }
 
     /// p(t) = p0 + v0 t + a0 t²/2 + J t³/6 for joint `i` (others: i × 0.1 rad, still).
@@ -323,7 +322,7 @@ mod tests {
 
     #[test]
     fn a_constant_jerk_cubic_gives_its_jerk_exactly_at_1_khz() {
-        let mut c = MotionCheck::new(&limits(), &unlimited());
+        let mut c = StreamCheck::new(&limits());
         let jerk = 60.0;
         for k in 0..=1000u64 {
             let t = k as f64 * 1e-3;
@@ -354,7 +353,7 @@ mod tests {
     #[test]
     fn gaps_change_the_spacing_not_the_result() {
         // The same cubic with setpoints lost: 1, 2, 5 and 17 ms steps mixed.
-        let mut c = MotionCheck::new(&limits(), &unlimited());
+        let mut c = StreamCheck::new(&limits());
         let (mut k, mut n) = (0u64, 0u64);
         while k <= 1000 {
             c.push(k * MS, cubic(k as f64 * 1e-3, -40.0));
@@ -368,7 +367,7 @@ mod tests {
         // Every jerk computed is −40, so its peak is no larger: no gap inflates a value.
         assert!((r.jerk_ratio[2] - 0.4).abs() < 1e-6);
         // A quadratic's acceleration is exact at any spacing too.
-        let mut c = MotionCheck::new(&limits(), &unlimited());
+        let mut c = StreamCheck::new(&limits());
         for (k, t) in [0u64, 1, 3, 4, 9, 10, 30, 31].iter().enumerate() {
             let s = *t as f64 * 1e-3;
             c.push(*t * MS, [0.0, 1.5 * s * s, 0.0, 0.0, 0.0, 0.0]);
@@ -381,7 +380,7 @@ mod tests {
 
     #[test]
     fn a_step_is_caught_where_it_happens() {
-        let mut c = MotionCheck::new(&limits(), &unlimited());
+        let mut c = StreamCheck::new(&limits());
         for k in 0..100u64 {
             let p = if k < 50 { 0.2 } else { 0.21 };
             c.push(k * MS, [p, 0.0, 0.0, 0.0, 0.0, 0.0]);
@@ -404,7 +403,7 @@ mod tests {
 
     #[test]
     fn a_reset_keeps_a_restart_from_being_differenced() {
-        let mut c = MotionCheck::new(&limits(), &unlimited());
+        let mut c = StreamCheck::new(&limits());
         let slow = |k: u64| [0.001 * k as f64, 0.0, 0.0, 0.0, 0.0, 0.0];
         for k in 0..10 {
             c.push(k * MS, slow(k));
@@ -420,7 +419,7 @@ mod tests {
         assert!((r.velocity_ratio[0] - 0.5).abs() < 1e-9);
         assert!(r.jerk_ratio[0] < 1e-3);
         // Without the reset the jump is seen.
-        let mut c = MotionCheck::new(&limits(), &unlimited());
+        let mut c = StreamCheck::new(&limits());
         for k in (0..10).chain(200..210) {
             c.push(k * MS, [if k < 200 { 0.0 } else { 1.0 }, 0.0, 0.0, 0.0, 0.0, 0.0]);
         }
@@ -429,7 +428,7 @@ mod tests {
 
     #[test]
     fn bad_stamps_and_non_finite_joints_are_counted_not_differenced() {
-        let mut c = MotionCheck::new(&limits(), &unlimited());
+        let mut c = StreamCheck::new(&limits());
         c.push(10 * MS, [0.0; 6]);
         c.push(11 * MS, [0.001; 6]);
         c.push(11 * MS, [5.0; 6]); // same stamp: would divide by zero
@@ -445,10 +444,10 @@ mod tests {
 
     #[test]
     fn positions_outside_the_limits_are_counted_per_joint() {
-        let mut positions = unlimited();
-        positions.0[4] = JointLimit::new(-1.0, 1.0);
-        positions.0[0] = JointLimit::new(0.0, 0.5);
-        let mut c = MotionCheck::new(&limits(), &positions);
+        let mut l = limits();
+        (l[4].min, l[4].max) = (-1.0, 1.0);
+        (l[0].min, l[0].max) = (0.0, 0.5);
+        let mut c = StreamCheck::new(&l);
         for (k, (p0, p4)) in
             [(0.1, 0.0), (0.5, 1.0), (0.6, 1.0), (0.1, -1.25), (-0.1, 1.5)].iter().enumerate()
         {
@@ -459,36 +458,5 @@ mod tests {
         assert_eq!(r.position_violations_per_joint, [2, 0, 0, 0, 2, 0]);
         assert!((r.position_excess[0] - 0.1).abs() < 1e-12 && (r.position_excess[4] - 0.5).abs() < 1e-12);
         assert!(!r.within_limits());
-    }
-
-    #[test]
-    fn the_report_serialises_as_the_motion_object() {
-        let mut c = MotionCheck::new(&limits(), &unlimited());
-        let empty = serde_json::to_value(c.report()).unwrap();
-        assert_eq!(empty["worst"], serde_json::Value::Null);
-        assert_eq!(empty["velocity_peak"][0], serde_json::Value::Null);
-        for k in 0..5u64 {
-            c.push(k * MS, cubic(k as f64 * 1e-3, 10.0));
-        }
-        let json = serde_json::json!({ "motion": c.report() });
-        let m = &json["motion"];
-        for key in ["velocity_ratio", "acceleration_ratio", "jerk_ratio", "position_excess"] {
-            assert_eq!(m[key].as_array().map(Vec::len), Some(6), "{key}: {m}");
-        }
-        assert_eq!(m["position_violations"], 0);
-        assert_eq!(m["worst"]["quantity"], "velocity");
-        assert_eq!(m["worst"]["joint"], 3);
-        assert!(m["jerk_peak"][2]["stamp_ns"].as_u64().is_some_and(|s| s >= 3 * MS), "{m}");
-        assert!((m["jerk_peak"][2]["value"].as_f64().unwrap() - 10.0).abs() < 1e-3, "{m}");
-    }
-
-    #[test]
-    fn the_shipped_configs_build_a_checker() {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/articulated-fts.toml");
-        let config = dujd_config::Config::load(&path).unwrap();
-        let mut c = MotionCheck::from_config(&config);
-        // θ5 beyond its ±90° limit.
-        c.push(0, [0.0, 0.0, 0.0, 0.0, 1.6, 0.0]);
-        assert_eq!(c.report().position_violations_per_joint, [0, 0, 0, 0, 1, 0]);
     }
 }
