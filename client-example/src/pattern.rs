@@ -1,7 +1,7 @@
 //! The commanded motions: a pose as a function of time since the start of the run.
 //!
 //! Every pattern commands the orientation of the paper's Eq. 16, orthonormalised to a unit
-//! quaternion (the printed matrix is not a rotation; see `shared/spec/KINEMATICS.md`).
+//! quaternion (the printed matrix is not a rotation; see `docs/KINEMATICS.md`).
 //!
 //! - `hold`: the Eq. 16 pose, `(0.6, 0.3, 0.6)` m.
 //! - `circle`: a horizontal circle around the Eq. 16 position; the radius grows linearly over

@@ -64,8 +64,6 @@ pub struct DriveMonitor {
     recent: [[f64; 6]; FOLLOWING_WINDOW],
     recent_len: usize,
     recent_next: usize,
-    rejected: u64,
-    last_rejection: Option<StateRejection>,
 }
 
 impl DriveMonitor {
@@ -79,24 +77,15 @@ impl DriveMonitor {
             recent: [[0.0; 6]; FOLLOWING_WINDOW],
             recent_len: 0,
             recent_next: 0,
-            rejected: 0,
-            last_rejection: None,
         }
     }
 
-    /// Takes a state received at daemon time `now_ns`; a bad one is counted and ignored.
+    /// Takes a state received at daemon time `now_ns`; a bad one is ignored (the caller counts
+    /// it: it is a tick event).
     pub fn receive(&mut self, state: &JointState, now_ns: u64) -> Result<(), StateRejection> {
-        match self.check(state) {
-            Ok(()) => {
-                self.latest = Some((*state, now_ns));
-                Ok(())
-            }
-            Err(r) => {
-                self.rejected += 1;
-                self.last_rejection = Some(r);
-                Err(r)
-            }
-        }
+        self.check(state)?;
+        self.latest = Some((*state, now_ns));
+        Ok(())
     }
 
     fn check(&self, s: &JointState) -> Result<(), StateRejection> {
@@ -140,12 +129,6 @@ impl DriveMonitor {
         self.recent_len = (self.recent_len + 1).min(FOLLOWING_WINDOW);
     }
 
-    /// Forgets the published positions (a new start).
-    pub fn clear_published(&mut self) {
-        self.recent_len = 0;
-        self.recent_next = 0;
-    }
-
     /// The worst joint's following error as a fraction of its bound (> 1 is a fault), with the
     /// joint; `None` before anything was published or received.
     pub fn following_error(&self) -> Option<(usize, f64)> {
@@ -168,16 +151,6 @@ impl DriveMonitor {
             }
         }
         Some(worst)
-    }
-
-    /// States rejected so far.
-    pub fn rejected(&self) -> u64 {
-        self.rejected
-    }
-
-    /// The last rejection's reason.
-    pub fn last_rejection(&self) -> Option<StateRejection> {
-        self.last_rejection
     }
 }
 
@@ -212,7 +185,7 @@ mod tests {
     }
 
     #[test]
-    fn bad_states_are_rejected_with_their_reason_and_counted() {
+    fn bad_states_are_rejected_with_their_reason_and_not_kept() {
         let mut m = monitor();
         let mut nan = state([0.1; 6]);
         nan.positions[2] = f64::NAN;
@@ -227,7 +200,6 @@ mod tests {
         bad_velocity.valid |= JointState::VALID_VELOCITIES;
         bad_velocity.velocities[0] = f64::INFINITY;
         assert_eq!(m.receive(&bad_velocity, 0), Err(StateRejection::NonFinite));
-        assert_eq!(m.rejected(), 4);
         assert!(m.fresh(0).is_none());
     }
 

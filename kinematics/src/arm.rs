@@ -189,8 +189,8 @@ impl Arm {
     }
 
     /// Forward kinematics and the raw values of [`ArmSolution`] (the joints' cosines and sines,
-    /// see [`Arm::at`]) from one evaluation of each sine and cosine: the Newton fallback calls
-    /// [`Arm::at`] in its inner loop, and the Jacobian needs the same values.
+    /// see [`Arm::at`]) from one evaluation of each sine and cosine: forward kinematics and the
+    /// Jacobian of a configuration share them ([`crate::jacobian_and_pose`]).
     #[inline]
     pub(crate) fn forward_raw(&self, q: &[f64; 3]) -> (Matrix3<f64>, Vector3<f64>, [f64; 6]) {
         match *self {

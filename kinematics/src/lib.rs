@@ -2,7 +2,7 @@
 //!
 //! This crate is the mathematics of NASA TM-104212 (Williams, "The Double Universal Joint Wrist
 //! on a Manipulator: Solution of Inverse Position Kinematics and Singularity Analysis"), as
-//! corrected and checked in `shared/spec/KINEMATICS.md`: the five arms of the paper, the offset
+//! corrected and checked in `docs/KINEMATICS.md`: the five arms of the paper, the offset
 //! wrist, the three solution methods (closed form, Zero Offset, Position/Orientation Iteration),
 //! the 6×6 Jacobian of Eq. 23 and a damped least-squares step for motion near coupled
 //! singularities.

@@ -306,8 +306,10 @@ pub struct JointSetpoint {
     pub status: u32,
     /// The 1-based inverse-kinematics solution branch used; 0 = none.
     pub branch: u32,
-    /// Position/Orientation Iteration (POI, Section 4.3 of NASA TM-104212) passes used for this
-    /// setpoint, count.
+    /// Solver work behind this setpoint's branch, count: its Position/Orientation Iteration
+    /// (POI, Section 4.3 of NASA TM-104212) passes, the zero-offset pass counted as the first,
+    /// plus the evaluations the complete search spent on its root when the setpoint came from a
+    /// full solve; 0 when no solve ran (a stop, a held setpoint).
     pub iterations: u32,
     /// Bit field: [`JointSetpoint::FLAG_MOTION_LIMITED`], [`JointSetpoint::FLAG_POSITION_LIMITED`],
     /// [`JointSetpoint::FLAG_STOPPING`], [`JointSetpoint::FLAG_EXTRAPOLATED`],

@@ -264,8 +264,9 @@ struct Services {
     setpoint: PubSubService<Svc, JointSetpoint, ()>,
     status: PubSubService<Svc, LoopStatus, ()>,
     state: PubSubService<Svc, JointState, ()>,
-    // Last: the node outlives its services (fields drop in declaration order).
-    node: Node<Svc>,
+    /// Held, never read: the node registers this process with iceoryx2 for as long as the
+    /// ports live. Last, so that it outlives its services (fields drop in declaration order).
+    _node: Node<Svc>,
     dead_nodes: DeadNodes,
 }
 
@@ -305,7 +306,7 @@ impl Services {
             state: open_topic(&node, &names.state, qos[3])?,
             names,
             remote,
-            node,
+            _node: node,
             dead_nodes,
         })
     }
@@ -418,11 +419,6 @@ impl DaemonPorts {
     pub fn setpoint_subscribers(&self) -> usize {
         self.services.setpoint.dynamic_config().number_of_subscribers()
     }
-
-    /// The iceoryx2 node.
-    pub fn node(&self) -> &Node<Svc> {
-        &self.services.node
-    }
 }
 
 /// A controller's side: command publisher, setpoint and status subscribers. Not `Send`, like
@@ -484,11 +480,6 @@ impl ControllerPorts {
     pub fn setpoint_publisher_pid(&self) -> Option<i32> {
         publisher_pid(&self.services.setpoint)
     }
-
-    /// The iceoryx2 node.
-    pub fn node(&self) -> &Node<Svc> {
-        &self.services.node
-    }
 }
 
 /// The robot driver's side: joint-state publisher and setpoint subscriber. What a real drive's
@@ -541,11 +532,6 @@ impl DrivePorts {
     /// See [`ControllerPorts::setpoint_publisher_pid`].
     pub fn setpoint_publisher_pid(&self) -> Option<i32> {
         publisher_pid(&self.services.setpoint)
-    }
-
-    /// The iceoryx2 node.
-    pub fn node(&self) -> &Node<Svc> {
-        &self.services.node
     }
 }
 
