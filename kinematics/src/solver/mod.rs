@@ -24,6 +24,7 @@
 //!
 //! Nothing here allocates: the results go into a caller-owned [`Solutions`] or [`SolveJob`].
 
+mod elimination;
 mod poi;
 mod roots;
 mod scan;
