@@ -53,8 +53,8 @@ pub use limits::{JointLimit, JointLimits};
 pub use manipulator::Manipulator;
 pub use pose::Pose;
 pub use solver::{
-    Branch, CpeHistory, Method, Refined, Solution, SolutionStatus, Solutions, SolveJob, Solver,
-    SolverOptions, MAX_HISTORY, MAX_SOLUTIONS, REFINED,
+    Branch, CpeHistory, FullSearch, Isolation, Method, Refined, Solution, SolutionStatus, Solutions,
+    SolveJob, Solver, SolverOptions, Unit, MAX_HISTORY, MAX_SOLUTIONS, REFINED,
 };
 pub use wrist::{Wrist, WristFamily};
 

@@ -141,6 +141,7 @@ impl Elimination {
     }
 
     /// `Φ(c)` by Horner's rule.
+    #[cfg(test)]
     #[inline]
     pub(super) fn at(&self, c: f64) -> f64 {
         horner(&self.coefficients[..=self.degree], c)
@@ -437,7 +438,18 @@ mod against_g {
                 }
                 for c in roots_of(|c| Some(e.at(c)), &grid) {
                     phi_roots += 1;
-                    let distance = g_root_list.iter().map(|r| (r - c).abs()).fold(f64::INFINITY, f64::min);
+                    let mut distance =
+                        g_root_list.iter().map(|r| (r - c).abs()).fold(f64::INFINITY, f64::min);
+                    // A root on an elbow fold, where a branch's g ends (and the clamped g
+                    // crosses zero only beyond it): g itself vanishes there.
+                    let k = 0.5 * offset / c;
+                    let on_fold = (0..branches).any(|b| {
+                        let a = arm.axis_sample(&(p - k * y), k, &y, Some(b / 2));
+                        (0.5 * (1.0 + a.dot[b]) - c * c).abs() < 1e-9
+                    });
+                    if on_fold {
+                        distance = distance.min(0.0);
+                    }
                     worst = worst.max(distance);
                     assert!(
                         distance < 1e-6,

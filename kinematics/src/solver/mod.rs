@@ -25,10 +25,13 @@
 //! Nothing here allocates: the results go into a caller-owned [`Solutions`] or [`SolveJob`].
 
 mod elimination;
+mod isolate;
 mod poi;
+mod polynomial;
 mod roots;
 mod scan;
 
+pub use isolate::Isolation;
 pub use scan::{Refined, REFINED};
 
 use crate::arm::ArmKind;
@@ -38,6 +41,7 @@ use crate::pose::Pose;
 use crate::wrist::WristFamily;
 use crate::Joints;
 
+use isolate::PolyRoots;
 use scan::{RootSet, Scan, GRID_SAMPLES, MIN_C5C6};
 
 /// At most 4 arm branches × 4 wrist rows.
@@ -73,6 +77,45 @@ impl Method {
             "zero-offset" => Some(Method::ZeroOffset),
             "poi" => Some(Method::PositionOrientationIteration),
             _ => None,
+        }
+    }
+}
+
+/// How a full POI solve finds every root of its scalar equation `g(c) = 0`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum FullSearch {
+    /// The real roots of the elimination polynomial, by the given root finder, each polished
+    /// on `g` ([`polynomial`]); the default. On the Cartesian and cylindrical II arms (no
+    /// search needed) and on a pose whose polynomial vanishes identically, as [`FullSearch::Grid`].
+    Elimination(Isolation),
+    /// The bracketed grid search ([`scan`]), which the elimination replaced: kept as the
+    /// fallback for degenerate poses and for side-by-side measurement.
+    Grid,
+}
+
+impl Default for FullSearch {
+    /// The elimination with Bernstein subdivision.
+    fn default() -> Self {
+        FullSearch::Elimination(Isolation::Bernstein)
+    }
+}
+
+impl FullSearch {
+    /// The root finder, or `None` for the grid search.
+    fn isolation(self) -> Option<Isolation> {
+        match self {
+            FullSearch::Elimination(method) => Some(method),
+            FullSearch::Grid => None,
+        }
+    }
+
+    /// A name for tables: `elimination-bernstein`, `grid`, ...
+    pub fn as_str(self) -> &'static str {
+        match self.isolation() {
+            Some(Isolation::Bernstein) => "elimination-bernstein",
+            Some(Isolation::Sturm) => "elimination-sturm",
+            Some(Isolation::Sampling) => "elimination-sampling",
+            None => "grid",
         }
     }
 }
@@ -324,8 +367,10 @@ pub struct Solver {
     options: SolverOptions,
     branches: [Branch; MAX_SOLUTIONS],
     branch_count: usize,
-    /// The search grid in `c = c5 c6`, ascending (uniform in `acos c`).
+    /// The search grid in `c = c5 c6`, ascending (uniform in `acos c`); `grid[0]` is `c_min`.
     grid: [f64; GRID_SAMPLES],
+    /// How the full solve searches.
+    search: FullSearch,
 }
 
 /// A full solve in progress: the target, how far the work has got, and the solutions so far.
@@ -336,6 +381,7 @@ pub struct SolveJob {
     stage: Stage,
     cursor: Cursor,
     scan: Scan,
+    poly: PolyRoots,
     roots: RootSet,
     solutions: Solutions,
 }
@@ -346,6 +392,10 @@ enum Stage {
     /// The POI of branch `n`.
     #[default]
     Iterate,
+    /// The elimination polynomial of the current offset sign and its real roots.
+    Eliminate,
+    /// Root `n` of the polynomial: its branch and its polish on `g`.
+    Polish,
     /// Sampling for the current offset sign: one part of it (see [`scan`]).
     Scan,
     /// Refining bracket `n` of the current sign.
@@ -372,6 +422,68 @@ impl SolveJob {
     pub fn solutions(&self) -> &Solutions {
         &self.solutions
     }
+
+    /// What the next [`Solver::resume`] unit will do (for timing the stages).
+    pub fn next_unit(&self) -> Unit {
+        match self.stage {
+            Stage::Iterate => Unit::Iterate,
+            Stage::Eliminate => Unit::Eliminate,
+            Stage::Polish => Unit::Polish,
+            Stage::Scan => Unit::Sample,
+            Stage::Refine => Unit::Refine,
+            Stage::Merge => Unit::Check,
+            Stage::Extra => Unit::Leftover,
+            Stage::Done => Unit::Done,
+        }
+    }
+}
+
+/// The kinds of unit a [`SolveJob`] is carried out in (see [`SolveJob::next_unit`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Unit {
+    /// A branch's POI (or, for a searching solve, the step into the search: no work).
+    Iterate,
+    /// Building the elimination polynomial of one offset sign and isolating its real roots.
+    Eliminate,
+    /// One root of the polynomial: picking its branch and polishing it on `g`.
+    Polish,
+    /// One part of the grid search's sampling.
+    Sample,
+    /// One bracket of the grid search, refined.
+    Refine,
+    /// One branch's solution checked at its roots.
+    Check,
+    /// One root no branch took, checked.
+    Leftover,
+    /// Nothing: the job is done.
+    Done,
+}
+
+impl Unit {
+    /// Every kind that does work, in the order a job runs them.
+    pub const ALL: [Unit; 7] = [
+        Unit::Iterate,
+        Unit::Eliminate,
+        Unit::Polish,
+        Unit::Sample,
+        Unit::Refine,
+        Unit::Check,
+        Unit::Leftover,
+    ];
+
+    /// Kebab-case name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Unit::Iterate => "iterate",
+            Unit::Eliminate => "eliminate",
+            Unit::Polish => "polish",
+            Unit::Sample => "grid-sample",
+            Unit::Refine => "grid-refine",
+            Unit::Check => "check",
+            Unit::Leftover => "check-leftover",
+            Unit::Done => "done",
+        }
+    }
 }
 
 /// Progress counters inside a [`SolveJob`] (which branch, sign, bracket, root).
@@ -381,6 +493,8 @@ struct Cursor {
     sign: usize,
     bracket: usize,
     root: usize,
+    /// The polynomial root being polished.
+    poly: usize,
 }
 
 impl Solver {
@@ -405,7 +519,18 @@ impl Solver {
         }
         let c_min = smallest_c5c6(&manipulator, &branches[..branch_count]);
         let grid = scan::grid(c_min, manipulator.wrist().offset, manipulator.arm().scale());
-        Ok(Self { manipulator, options, branches, branch_count, grid })
+        Ok(Self { manipulator, options, branches, branch_count, grid, search: FullSearch::default() })
+    }
+
+    /// The same solver with another full search (the default is
+    /// [`FullSearch::Elimination`] with [`Isolation::Bernstein`]).
+    pub fn with_search(&self, search: FullSearch) -> Self {
+        Self { search, ..self.clone() }
+    }
+
+    /// The full search in use.
+    pub fn search(&self) -> FullSearch {
+        self.search
     }
 
     /// The manipulator.
@@ -420,7 +545,7 @@ impl Solver {
 
     /// The same solver with other options (validated).
     pub fn with_options(&self, options: SolverOptions) -> Result<Self> {
-        Self::new(self.manipulator, options)
+        Ok(Self::new(self.manipulator, options)?.with_search(self.search))
     }
 
     /// The branches solved, in output order.
@@ -450,9 +575,10 @@ impl Solver {
         let mut cursor = Cursor::default();
         let mut stage = Stage::Iterate;
         let mut scan = Scan::default();
+        let mut poly = PolyRoots::default();
         let mut roots = RootSet::default();
         while stage != Stage::Done {
-            stage = self.unit(target, stage, &mut cursor, &mut scan, &mut roots, out);
+            stage = self.unit(target, stage, &mut cursor, &mut scan, &mut poly, &mut roots, out);
         }
     }
 
@@ -487,6 +613,7 @@ impl Solver {
                 job.stage,
                 &mut job.cursor,
                 &mut job.scan,
+                &mut job.poly,
                 &mut job.roots,
                 &mut job.solutions,
             );
@@ -495,12 +622,14 @@ impl Solver {
     }
 
     /// One unit of a full solve; returns the next stage.
+    #[allow(clippy::too_many_arguments)] // the parts of a SolveJob, borrowed apart
     fn unit(
         &self,
         target: &Pose,
         stage: Stage,
         cursor: &mut Cursor,
         scan: &mut Scan,
+        poly: &mut PolyRoots,
         roots: &mut RootSet,
         out: &mut Solutions,
     ) -> Stage {
@@ -508,7 +637,7 @@ impl Solver {
         match stage {
             Stage::Iterate => {
                 if self.searches() {
-                    return Stage::Scan;
+                    return self.search_stage();
                 }
                 out.push(self.iterate(target, self.branches[cursor.branch]));
                 cursor.branch += 1;
@@ -517,6 +646,21 @@ impl Solver {
                 } else {
                     Stage::Done
                 }
+            }
+            Stage::Eliminate => {
+                let method = self.search.isolation().unwrap_or(Isolation::Bernstein);
+                if !self.eliminate(target, signs[cursor.sign], method, poly) {
+                    // Φ ≡ 0: the grid search takes this sign.
+                    scan.restart();
+                    return Stage::Scan;
+                }
+                cursor.poly = 0;
+                self.after_polish(cursor, poly, sign_count)
+            }
+            Stage::Polish => {
+                self.polish_root(target, signs[cursor.sign], &poly.items[cursor.poly], roots);
+                cursor.poly += 1;
+                self.after_polish(cursor, poly, sign_count)
             }
             Stage::Scan => {
                 if !self.scan_step(target, signs[cursor.sign], scan) {
@@ -559,15 +703,47 @@ impl Solver {
             && !matches!(self.manipulator.arm().kind(), ArmKind::Cartesian | ArmKind::CylindricalII)
     }
 
+    /// Whether the search is the elimination: chosen, and the arm has a polynomial.
+    fn eliminates(&self) -> bool {
+        self.search.isolation().is_some()
+            && matches!(
+                self.manipulator.arm().kind(),
+                ArmKind::Articulated | ArmKind::Spherical | ArmKind::CylindricalI
+            )
+    }
+
+    /// The first stage of a sign's search.
+    fn search_stage(&self) -> Stage {
+        if self.eliminates() {
+            Stage::Eliminate
+        } else {
+            Stage::Scan
+        }
+    }
+
     /// The stage after a sampling or refinement unit: the next bracket, the next sign, or the
     /// bookkeeping.
     fn after_refine(&self, cursor: &mut Cursor, scan: &Scan, sign_count: usize) -> Stage {
         if cursor.bracket < scan.bracket_count {
             return Stage::Refine;
         }
+        self.next_sign(cursor, sign_count)
+    }
+
+    /// The stage after an elimination or polish unit: the next root, the next sign, or the
+    /// bookkeeping.
+    fn after_polish(&self, cursor: &mut Cursor, poly: &PolyRoots, sign_count: usize) -> Stage {
+        if cursor.poly < poly.len {
+            return Stage::Polish;
+        }
+        self.next_sign(cursor, sign_count)
+    }
+
+    /// The next offset sign's search, or the bookkeeping after the last.
+    fn next_sign(&self, cursor: &mut Cursor, sign_count: usize) -> Stage {
         cursor.sign += 1;
         if cursor.sign < sign_count {
-            Stage::Scan
+            self.search_stage()
         } else {
             cursor.branch = 0;
             Stage::Merge

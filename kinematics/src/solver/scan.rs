@@ -77,12 +77,12 @@ pub(super) const MIN_C5C6: f64 = 1e-6;
 
 /// `g` of every arm branch at one `c`.
 #[derive(Debug, Clone, Copy, Default)]
-struct Sample {
-    c: f64,
-    g: [f64; 4],
-    valid: [bool; 4],
+pub(super) struct Sample {
+    pub(super) c: f64,
+    pub(super) g: [f64; 4],
+    pub(super) valid: [bool; 4],
     /// The articulated elbow discriminant per shoulder side (its zero is the fold).
-    margin: [f64; 2],
+    pub(super) margin: [f64; 2],
     /// The fold this sample was placed beside (NaN if none): near it `g` is smooth in
     /// `√|c − fold|`, not in `c`.
     fold: f64,
@@ -230,7 +230,7 @@ pub(super) fn grid(c_min: f64, offset: f64, scale: f64) -> [f64; GRID_SAMPLES] {
 
 /// The hand axis `y = R e_y` of the target (the rotation used as given).
 #[inline]
-fn hand_axis(target: &Pose) -> Vector3<f64> {
+pub(super) fn hand_axis(target: &Pose) -> Vector3<f64> {
     let y: Vector3<f64> = target.rotation.column(1).into();
     let n = y.norm();
     if n > 0.0 {
@@ -249,7 +249,14 @@ impl Solver {
 
     /// `g` of every branch at `c`.
     #[inline]
-    fn sample(&self, target: &Pose, y: &Vector3<f64>, s: f64, c: f64, clamp: Option<usize>) -> Sample {
+    pub(super) fn sample(
+        &self,
+        target: &Pose,
+        y: &Vector3<f64>,
+        s: f64,
+        c: f64,
+        clamp: Option<usize>,
+    ) -> Sample {
         let k = self.extension(s, c);
         let w = target.position - k * y;
         let a = self.manipulator.arm().axis_sample(&w, k, y, clamp);
@@ -691,7 +698,7 @@ pub(super) struct RootSet {
 }
 
 impl RootSet {
-    fn push(&mut self, root: Root) {
+    pub(super) fn push(&mut self, root: Root) {
         let known = self.items[..self.len]
             .iter()
             .any(|r| r.arm == root.arm && r.sign == root.sign && (r.c - root.c).abs() < 1e-12);
@@ -770,7 +777,13 @@ impl Coordinate {
 /// superlinear, never leaves the bracket. Stops when `f` is exactly zero or the bracket is
 /// within a few ulps of its ends, after at most [`REFINE_ITERATIONS`] evaluations; returns the
 /// end of the final bracket with the smaller `|f|`.
-fn illinois(mut a: f64, mut fa: f64, mut b: f64, mut fb: f64, mut f: impl FnMut(f64) -> f64) -> f64 {
+pub(super) fn illinois(
+    mut a: f64,
+    mut fa: f64,
+    mut b: f64,
+    mut fb: f64,
+    mut f: impl FnMut(f64) -> f64,
+) -> f64 {
     let mut side = 0;
     for _ in 0..REFINE_ITERATIONS {
         if (b - a).abs() <= 4.0 * f64::EPSILON * a.abs().max(b.abs()) {
