@@ -22,7 +22,8 @@
 //! the position and within 1e-8 (max abs entry) of the rotation; else it is a "wrong converged",
 //! a hard failure. Exit status 1 if any hard criterion fails, 2 on a bad command line, else 0.
 //!
-//! Run: `scripts/sweep [--samples N] [--seed S] [--wrist-limit DEG] [--eps E] [--manipulator NAME]`
+//! Run: `scripts/sweep [--samples N] [--seed S] [--wrist-limit DEG] [--eps E] [--manipulator NAME]
+//! [--search NAME]`
 //! (= `cargo run --release -p kinematics --example sweep -- ...`). The seed is printed; each
 //! manipulator draws from its own stream of it, so `--manipulator NAME --seed S` replays the
 //! samples NAME had in a run of all six.
@@ -33,7 +34,7 @@ mod sampling;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use kinematics::{jacobian_det, Joints, Method, Solutions};
+use kinematics::{jacobian_det, FullSearch, Joints, Method, Solutions};
 use sampling::{joint_error, sample_joints, shipped, shipped_solver, stream, Shipped};
 
 const DEFAULT_SAMPLES: usize = 100_000;
@@ -48,13 +49,16 @@ const MIDDLE_RATE: f64 = 0.999;
 
 const USAGE: &str = "\
 usage: scripts/sweep [--samples N] [--seed S] [--wrist-limit DEG] [--eps E] [--manipulator NAME]
+                     [--search NAME]
 
   --samples N         poses per manipulator (default 100000)
   --seed S            u64, decimal or 0x-hex (default: from the clock, printed)
   --wrist-limit DEG   theta5, theta6 uniform within +-DEG, 0 < DEG <= 90 (default 89)
   --eps E             solver eps, metres, > 0 (default 1e-10)
   --manipulator NAME  one of cartesian, cylindrical-1, cylindrical-2, spherical,
-                      articulated-fts, articulated-l4-0 (default: all six)";
+                      articulated-fts, articulated-l4-0 (default: all six)
+  --search NAME       the full solve's search: elimination-bernstein (default),
+                      elimination-sturm, elimination-sampling, grid";
 
 /// The command line.
 #[derive(Debug, Clone)]
@@ -64,6 +68,7 @@ struct Args {
     wrist_limit_deg: f64,
     eps: f64,
     manipulator: Option<String>,
+    search: FullSearch,
 }
 
 /// Parses the flags (`--flag value` or `--flag=value`); `Ok(None)` for `--help`.
@@ -74,6 +79,7 @@ fn parse_args(raw: impl Iterator<Item = String>) -> Result<Option<Args>, String>
         wrist_limit_deg: DEFAULT_WRIST_LIMIT_DEG,
         eps: DEFAULT_EPS,
         manipulator: None,
+        search: FullSearch::default(),
     };
     let mut raw = raw.peekable();
     while let Some(arg) = raw.next() {
@@ -84,7 +90,10 @@ fn parse_args(raw: impl Iterator<Item = String>) -> Result<Option<Args>, String>
             Some((f, v)) if f.starts_with("--") => (f.to_string(), Some(v.to_string())),
             _ => (arg.clone(), None),
         };
-        if !matches!(flag.as_str(), "--samples" | "--seed" | "--wrist-limit" | "--eps" | "--manipulator") {
+        if !matches!(
+            flag.as_str(),
+            "--samples" | "--seed" | "--wrist-limit" | "--eps" | "--manipulator" | "--search"
+        ) {
             return Err(format!("unknown argument {arg:?}"));
         }
         let value = match inline.or_else(|| raw.next()) {
@@ -115,6 +124,12 @@ fn parse_args(raw: impl Iterator<Item = String>) -> Result<Option<Args>, String>
                     Ok(e) if e.is_finite() && e > 0.0 => e,
                     _ => return Err(bad("expected a finite number > 0 (metres)")),
                 }
+            }
+            "--search" => {
+                args.search = FullSearch::parse(&value).ok_or_else(|| {
+                    let names: Vec<&str> = FullSearch::ALL.iter().map(|f| f.as_str()).collect();
+                    bad(&format!("expected one of {}", names.join(", ")))
+                })?
             }
             _ => {
                 if !shipped().iter().any(|s| s.name == value) {
@@ -213,7 +228,8 @@ fn joints_text(q: &Joints) -> String {
 
 fn sweep(shipped: &Shipped, args: &Args, seed: u64) -> Result<Report, String> {
     let m = shipped.manipulator;
-    let solver = shipped_solver(m, args.eps).map_err(|e| format!("--eps {}: {e}", args.eps))?;
+    let solver =
+        shipped_solver(m, args.eps).map_err(|e| format!("--eps {}: {e}", args.eps))?.with_search(args.search);
     let wrist_limit = args.wrist_limit_deg.to_radians();
     let mut rng = stream(seed, shipped.name);
     let mut out = Solutions::default();
@@ -351,8 +367,11 @@ fn main() -> ExitCode {
     println!("## Completeness sweep (`scripts/sweep`)");
     println!();
     println!(
-        "seed {seed}; {} samples per manipulator; θ5, θ6 within ±{}°; eps {:e} m, max-iterations 10, newton-iterations 20",
-        args.samples, args.wrist_limit_deg, args.eps
+        "seed {seed}; {} samples per manipulator; θ5, θ6 within ±{}°; eps {:e} m, max-iterations 10, newton-iterations 20; search {}",
+        args.samples,
+        args.wrist_limit_deg,
+        args.eps,
+        args.search.as_str()
     );
     println!();
     let mut reports = Vec::with_capacity(selected.len());

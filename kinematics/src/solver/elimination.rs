@@ -147,11 +147,21 @@ impl Elimination {
         horner(&self.coefficients[..=self.degree], c)
     }
 
+    /// Whether `Φ(c)` from the coefficients keeps fewer than `digits` significant digits:
+    /// `|Φ(c)|` against the rounding of Horner's rule there (the sum of the terms' sizes).
+    pub(super) fn unresolved_at(&self, c: f64, digits: i32) -> bool {
+        let terms: f64 =
+            self.coefficients[..=self.degree].iter().rev().fold(0.0, |acc, a| acc * c.abs() + a.abs());
+        let value = horner(&self.coefficients[..=self.degree], c).abs();
+        value < 10f64.powi(digits) * (self.degree as f64 + 1.0) * f64::EPSILON * terms
+    }
+
     /// Whether `Φ` vanishes identically (to rounding): a pose with a continuum of solutions,
     /// which no finite root list describes (the grid search takes it).
     pub(super) fn degenerate(&self) -> bool {
         let tolerance = 1e-12 * self.scale;
-        !(self.scale > 0.0) || self.coefficients.iter().all(|a| a.abs() <= tolerance)
+        let positive = self.scale.is_finite() && self.scale > 0.0;
+        !positive || self.coefficients.iter().all(|a| a.abs() <= tolerance)
     }
 
     /// The same polynomial in `−c` (offset sign −1).

@@ -80,6 +80,9 @@ pub(super) struct PolyRoots {
     pub(super) len: usize,
     /// Polynomial evaluations (or de Casteljau subdivisions) spent: the bench reports them.
     pub(super) work: u32,
+    /// The polynomial has too few significant digits where the forearm point passes the base
+    /// axis: `g` is sampled there too (set by the caller).
+    pub(super) unresolved_turning: bool,
 }
 
 impl PolyRoots {
@@ -378,7 +381,7 @@ fn sturm(a: &Coefficients, n: usize, lo: f64, hi: f64, out: &mut PolyRoots) {
     let mut chain = [[0.0; DEGREE + 1]; DEGREE + 1];
     let mut degrees = [0usize; DEGREE + 1];
     let size = p.iter().map(|x| x.abs()).fold(0.0, f64::max);
-    if !(size > 0.0) {
+    if size.is_nan() || size <= 0.0 {
         return;
     }
     for i in 0..=n {

@@ -109,6 +109,19 @@ impl FullSearch {
         }
     }
 
+    /// Every search, the default first.
+    pub const ALL: [FullSearch; 4] = [
+        FullSearch::Elimination(Isolation::Bernstein),
+        FullSearch::Elimination(Isolation::Sturm),
+        FullSearch::Elimination(Isolation::Sampling),
+        FullSearch::Grid,
+    ];
+
+    /// Parses [`FullSearch::as_str`] names.
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|f| f.as_str() == s)
+    }
+
     /// A name for tables: `elimination-bernstein`, `grid`, ...
     pub fn as_str(self) -> &'static str {
         match self.isolation() {
@@ -654,13 +667,15 @@ impl Solver {
                     scan.restart();
                     return Stage::Scan;
                 }
+                self.turning_brackets(target, signs[cursor.sign], poly.unresolved_turning, scan);
                 cursor.poly = 0;
-                self.after_polish(cursor, poly, sign_count)
+                cursor.bracket = 0;
+                self.after_polish(cursor, poly, scan, sign_count)
             }
             Stage::Polish => {
                 self.polish_root(target, signs[cursor.sign], &poly.items[cursor.poly], roots);
                 cursor.poly += 1;
-                self.after_polish(cursor, poly, sign_count)
+                self.after_polish(cursor, poly, scan, sign_count)
             }
             Stage::Scan => {
                 if !self.scan_step(target, signs[cursor.sign], scan) {
@@ -730,13 +745,13 @@ impl Solver {
         self.next_sign(cursor, sign_count)
     }
 
-    /// The stage after an elimination or polish unit: the next root, the next sign, or the
-    /// bookkeeping.
-    fn after_polish(&self, cursor: &mut Cursor, poly: &PolyRoots, sign_count: usize) -> Stage {
+    /// The stage after an elimination or polish unit: the next root, the turning point's
+    /// brackets (if any), the next sign, or the bookkeeping.
+    fn after_polish(&self, cursor: &mut Cursor, poly: &PolyRoots, scan: &Scan, sign_count: usize) -> Stage {
         if cursor.poly < poly.len {
             return Stage::Polish;
         }
-        self.next_sign(cursor, sign_count)
+        self.after_refine(cursor, scan, sign_count)
     }
 
     /// The next offset sign's search, or the bookkeeping after the last.

@@ -24,6 +24,10 @@ use super::Solver;
 use crate::pose::Pose;
 use crate::ArmKind;
 
+/// Significant digits `Φ` must keep at the turning point for its roots there to be trusted;
+/// with fewer, `g` is sampled around it ([`Solver::turning_brackets`]).
+pub(super) const TURNING_DIGITS: i32 = 6;
+
 /// `g` evaluations of a root's secant polish, at most.
 pub(super) const POLISH_EVALUATIONS: u32 = 8;
 
@@ -42,7 +46,17 @@ impl Solver {
         }
         let phi = if s > 0.0 { phi } else { phi.mirrored() };
         *out = isolate::roots(method, &phi.coefficients, phi.degree, self.grid[0], 1.0);
+        out.unresolved_turning =
+            self.turning_c(target, s).is_some_and(|c| phi.unresolved_at(c, TURNING_DIGITS));
         true
+    }
+
+    /// The `c` of sign `s` where the forearm point passes closest to the base axis (see
+    /// [`crate::Arm::turning_point`]), if the arm has one there.
+    fn turning_c(&self, target: &Pose, s: f64) -> Option<f64> {
+        let y = hand_axis(target);
+        let (k0, _) = self.manipulator.arm().turning_point(&target.position, &y)?;
+        (k0 * s > 0.0).then(|| 0.5 * self.manipulator.wrist().offset / k0.abs())
     }
 
     /// Picks the branch of one root of `Φ` by one `g` evaluation, polishes it on that branch's
@@ -90,7 +104,12 @@ impl Solver {
             }
         }
         let side = arm / 2;
-        let g = |c: f64| self.sample(target, &y, s, c, Some(side)).g[arm];
+        // Clamped beside a fold, so that a step across it still sees a continuous g; a point
+        // beyond the fold is no solution, so it never counts as the best.
+        let g = |c: f64| {
+            let sample = self.sample(target, &y, s, c, Some(side));
+            (sample.g[arm], kind != ArmKind::Articulated || sample.margin[side] >= 0.0)
+        };
         let (c, spent) = secant(c0, g0, self.grid[0], g);
         evaluations += spent;
         roots.push(Root { c, sign: s, arm: arm as u8, evaluations });
@@ -102,8 +121,10 @@ impl Solver {
 
 /// The secant method on `g` from `(c0, g0)`, inside `[c_min, 1]`, for at most
 /// [`POLISH_EVALUATIONS`] evaluations: stops when a step is within a few ulps or `g` is zero.
-/// Returns the point of smallest `|g|` seen and the evaluations spent.
-fn secant(c0: f64, g0: f64, c_min: f64, mut g: impl FnMut(f64) -> f64) -> (f64, u32) {
+/// `g` also says whether its point is a solution at all (beyond an elbow fold it is not).
+/// Returns the point of smallest `|g|` among `c0` and the admissible points seen, and the
+/// evaluations spent.
+fn secant(c0: f64, g0: f64, c_min: f64, mut g: impl FnMut(f64) -> (f64, bool)) -> (f64, u32) {
     let mut best = (c0, g0);
     if g0 == 0.0 {
         return (c0, 0);
@@ -113,9 +134,10 @@ fn secant(c0: f64, g0: f64, c_min: f64, mut g: impl FnMut(f64) -> f64) -> (f64, 
     let h = 1e-7 * c0.max(1e-3);
     let mut x0 = (c0, g0);
     let c1 = if c0 + h <= 1.0 { c0 + h } else { c0 - h };
-    let mut x1 = (c1, g(c1));
+    let (g1, admissible) = g(c1);
+    let mut x1 = (c1, g1);
     let mut evaluations = 1;
-    if x1.1.abs() < best.1.abs() {
+    if admissible && g1.abs() < best.1.abs() {
         best = x1;
     }
     while evaluations < POLISH_EVALUATIONS && x1.1 != 0.0 {
@@ -127,11 +149,11 @@ fn secant(c0: f64, g0: f64, c_min: f64, mut g: impl FnMut(f64) -> f64) -> (f64, 
         if (next - x1.0).abs() <= 2.0 * f64::EPSILON * next.abs() {
             break;
         }
-        let gn = g(next);
+        let (gn, admissible) = g(next);
         evaluations += 1;
         x0 = x1;
         x1 = (next, gn);
-        if gn.abs() < best.1.abs() {
+        if admissible && gn.abs() < best.1.abs() {
             best = x1;
         }
     }
@@ -145,7 +167,7 @@ mod tests {
     #[test]
     fn secant_polishes_a_root_known_to_1e_7_to_f64_precision() {
         let g = |c: f64| (c - 0.61).sin() * (2.0 + c);
-        let (c, spent) = secant(0.61 + 1e-7, g(0.61 + 1e-7), 0.01, g);
+        let (c, spent) = secant(0.61 + 1e-7, g(0.61 + 1e-7), 0.01, |c| (g(c), true));
         assert!((c - 0.61).abs() <= 2.0 * f64::EPSILON, "{c}");
         assert!(spent <= 5, "{spent}");
     }

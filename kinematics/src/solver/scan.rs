@@ -194,6 +194,24 @@ impl Scan {
         self.push_bracket(Bracket { arm: arm as u8, lo: point, hi: point, coordinate: Coordinate::plain() });
     }
 
+    /// Lists the sign changes of every branch's `g` between neighbouring samples.
+    fn list_brackets(&mut self, branches: usize) {
+        for i in 1..self.len {
+            let (a, b) = (self.at(i - 1), self.at(i));
+            for arm in 0..branches {
+                if a.valid[arm] && b.valid[arm] && (a.g[arm] < 0.0) != (b.g[arm] < 0.0) {
+                    let coordinate = Coordinate::for_pair(&a, &b);
+                    self.push_bracket(Bracket {
+                        arm: arm as u8,
+                        lo: (a.c, a.g[arm]),
+                        hi: (b.c, b.g[arm]),
+                        coordinate,
+                    });
+                }
+            }
+        }
+    }
+
     fn push_bracket(&mut self, b: Bracket) {
         if self.bracket_count < MAX_BRACKETS {
             self.brackets[self.bracket_count] = b;
@@ -290,17 +308,7 @@ impl Solver {
                 }
             }
             ScanPhase::Turning => {
-                let c_min = self.grid[0];
-                if let Some((k0, width)) = self.manipulator.arm().turning_point(&target.position, &y) {
-                    let l = self.manipulator.wrist().offset;
-                    for j in TURNING_OFFSETS {
-                        let k = k0 + j * width;
-                        let c = l / (2.0 * k.abs());
-                        if k * s > 0.0 && c > c_min && c < 1.0 {
-                            scan.insert(self.sample(target, &y, s, c, None));
-                        }
-                    }
-                }
+                self.sample_turning_point(target, &y, s, scan);
                 let articulated = matches!(self.manipulator.arm(), Arm::Articulated { .. });
                 scan.phase = if articulated { ScanPhase::Folds } else { ScanPhase::Vertices };
                 scan.next = 1;
@@ -319,25 +327,47 @@ impl Solver {
                 }
             }
             ScanPhase::Brackets => {
-                for i in 1..scan.len {
-                    let (a, b) = (scan.at(i - 1), scan.at(i));
-                    for arm in 0..branches {
-                        if a.valid[arm] && b.valid[arm] && (a.g[arm] < 0.0) != (b.g[arm] < 0.0) {
-                            let coordinate = Coordinate::for_pair(&a, &b);
-                            scan.push_bracket(Bracket {
-                                arm: arm as u8,
-                                lo: (a.c, a.g[arm]),
-                                hi: (b.c, b.g[arm]),
-                                coordinate,
-                            });
-                        }
-                    }
-                }
+                scan.list_brackets(branches);
                 scan.restart();
                 return true;
             }
         }
         false
+    }
+
+    /// Samples `g` where `z_F` turns fastest (see [`Arm::turning_point`]), at
+    /// [`TURNING_OFFSETS`] widths around it inside `(c_min, 1)`.
+    fn sample_turning_point(&self, target: &Pose, y: &Vector3<f64>, s: f64, scan: &mut Scan) {
+        let c_min = self.grid[0];
+        if let Some((k0, width)) = self.manipulator.arm().turning_point(&target.position, y) {
+            let l = self.manipulator.wrist().offset;
+            for j in TURNING_OFFSETS {
+                let k = k0 + j * width;
+                let c = l / (2.0 * k.abs());
+                if k * s > 0.0 && c > c_min && c < 1.0 {
+                    scan.insert(self.sample(target, y, s, c, None));
+                }
+            }
+        }
+    }
+
+    /// For the elimination search, where `Φ`'s coefficients do not resolve its roots around the
+    /// turning point (the caller's test, [`super::elimination::Elimination::unresolved_at`]):
+    /// `g` itself is sampled there and its sign changes listed in `scan.brackets` (refined like
+    /// the grid search's). There the roots of all branches crowd within a fraction of the
+    /// turning width (measured: four within 2.5e-3 in `c`, `|Φ|` at 1e-21 of terms of 1e-2)
+    /// and a polynomial's clustered roots move by the fourth root of its coefficients'
+    /// rounding. Else `scan` is left empty.
+    pub(super) fn turning_brackets(&self, target: &Pose, s: f64, unresolved: bool, scan: &mut Scan) {
+        scan.len = 0;
+        scan.bracket_count = 0;
+        scan.restart();
+        if !unresolved {
+            return;
+        }
+        let y = hand_axis(target);
+        self.sample_turning_point(target, &y, s, scan);
+        scan.list_brackets(self.manipulator.arm().kind().branch_count());
     }
 
     /// Adds a sample on the next elbow fold crossed between two samples (on the reachable
