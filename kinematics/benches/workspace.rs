@@ -15,7 +15,9 @@
 //! a warm-up over the first poses, every pose runs, interleaved so that load is shared equally:
 //!
 //! 1. FK `Manipulator::forward` of the joints (its result is the target pose);
-//! 2. the full solve `Solver::solve(.., PositionOrientationIteration, ..)` (all branches);
+//! 2. the full solve `Solver::solve(.., PositionOrientationIteration, ..)` (all branches), by
+//!    the elimination search (the default), then by the grid search it replaced
+//!    (`FullSearch::Grid`) on the same pose: the side-by-side comparison in one run;
 //! 3. untimed: the branch of the converged solution nearest the generating joints (else the
 //!    solver's first branch), and whether some converged solution matches the generating
 //!    joints within 1e-6 (angles modulo 2π);
@@ -52,7 +54,7 @@ mod sampling;
 use std::hint::black_box;
 use std::time::Instant;
 
-use kinematics::{jacobian_det, Joints, Method, Solutions, SolveJob};
+use kinematics::{jacobian_det, FullSearch, Joints, Method, Solutions, SolveJob};
 use sampling::{sample_joints, shipped, shipped_solver, stream, within, SHIPPED_EPS};
 
 const DEFAULT_SAMPLES: usize = 100_000;
@@ -249,6 +251,9 @@ fn run() -> Result<(), String> {
     let mut fk_ns: Vec<u64> = Vec::with_capacity(n);
     let mut branch_ns: Vec<u64> = Vec::with_capacity(n);
     let mut full_ns: Vec<u64> = Vec::with_capacity(n);
+    let mut grid_ns: Vec<u64> = Vec::with_capacity(n);
+    let mut grid_clean: Vec<u64> = Vec::with_capacity(n);
+    let mut grid_out = Solutions::default();
     let mut unit_ns: Vec<u64> = Vec::with_capacity(n);
     let mut job = SolveJob::default();
     // The same, only the calls during which the thread was not preempted.
@@ -280,6 +285,7 @@ fn run() -> Result<(), String> {
     for shipped in &manipulators {
         let m = shipped.manipulator;
         let solver = shipped_solver(m, SHIPPED_EPS)?;
+        let grid = solver.with_search(FullSearch::Grid);
         let first_branch = solver.branches()[0];
         let mut rng = stream(seed, shipped.name);
         joints.clear();
@@ -288,6 +294,7 @@ fn run() -> Result<(), String> {
         for q in joints.iter().take(WARM_UP) {
             let pose = m.forward(q);
             solver.solve(&pose, POI, &mut out);
+            grid.solve(&pose, POI, &mut grid_out);
             let branch = out.nearest_converged(q).map_or(first_branch, |s| s.branch);
             black_box(solver.solve_branch(&pose, POI, branch));
         }
@@ -296,6 +303,8 @@ fn run() -> Result<(), String> {
             &mut fk_ns,
             &mut branch_ns,
             &mut full_ns,
+            &mut grid_ns,
+            &mut grid_clean,
             &mut unit_ns,
             &mut fk_clean,
             &mut branch_clean,
@@ -304,6 +313,7 @@ fn run() -> Result<(), String> {
             v.clear();
         }
         let (mut missed, mut missed_loose, mut branch_failed) = (0usize, 0usize, 0usize);
+        let (mut grid_missed, mut grid_missed_loose) = (0usize, 0usize);
         let switches_before = context_switches();
         let start = Instant::now();
         for q in &joints {
@@ -327,12 +337,31 @@ fn run() -> Result<(), String> {
                 full_clean.push(ns);
             }
 
+            // The grid search on the same pose, timed the same way.
+            let wg = wait.read();
+            let t = Instant::now();
+            grid.solve(black_box(&pose), POI, &mut grid_out);
+            black_box(&grid_out);
+            let ns = t.elapsed().as_nanos() as u64;
+            let wg2 = wait.read();
+            grid_ns.push(ns);
+            if wg == wg2 {
+                grid_clean.push(ns);
+            }
+
             let nearest = out.nearest_converged(q);
             let branch = nearest.map_or(first_branch, |s| s.branch);
-            let found = |tolerance| out.iter().any(|s| s.converged() && within(&m, &s.joints, q, tolerance));
-            if !found(MATCH) && jacobian_det(&m, q).abs() > DET_REGULAR {
+            let regular = jacobian_det(&m, q).abs() > DET_REGULAR;
+            let found = |o: &Solutions, tolerance| {
+                o.iter().any(|s| s.converged() && within(&m, &s.joints, q, tolerance))
+            };
+            if regular && !found(&out, MATCH) {
                 missed += 1;
-                missed_loose += usize::from(!found(LOOSE_MATCH));
+                missed_loose += usize::from(!found(&out, LOOSE_MATCH));
+            }
+            if regular && !found(&grid_out, MATCH) {
+                grid_missed += 1;
+                grid_missed_loose += usize::from(!found(&grid_out, LOOSE_MATCH));
             }
 
             let w4 = wait.read();
@@ -375,6 +404,7 @@ fn run() -> Result<(), String> {
         let fk_case = "FK `forward`";
         let branch_case = "tracked branch `solve_branch`";
         let full_case = "full solve `solve`";
+        let grid_case = "full solve, grid search (before)";
         rows.push(Stats::of(&mut fk_ns).row(name, fk_case, "—"));
         rows.push(Stats::of(&mut branch_ns).row(
             name,
@@ -388,11 +418,23 @@ fn run() -> Result<(), String> {
                 "**{missed}** of {regular} not recovered within {MATCH:e} ({missed_loose} not within {LOOSE_MATCH:e})"
             ),
         ));
+        let (full_median, grid_median) = (Stats::of(&mut full_ns).median, Stats::of(&mut grid_ns).median);
+        rows.push(Stats::of(&mut grid_ns).row(
+            name,
+            grid_case,
+            &format!(
+                "**{grid_missed}** of {regular} not recovered within {MATCH:e} ({grid_missed_loose} not within {LOOSE_MATCH:e}); median {:.1}× the elimination's",
+                grid_median as f64 / full_median.max(1) as f64
+            ),
+        ));
         rows.push(Stats::of(&mut unit_ns).row(name, "longest unit of `resume`", "—"));
         if wait.available() {
-            for (case, clean) in
-                [(fk_case, &mut fk_clean), (branch_case, &mut branch_clean), (full_case, &mut full_clean)]
-            {
+            for (case, clean) in [
+                (fk_case, &mut fk_clean),
+                (branch_case, &mut branch_clean),
+                (full_case, &mut full_clean),
+                (grid_case, &mut grid_clean),
+            ] {
                 let preempted = n - clean.len();
                 let check = format!("{preempted} of {n} preempted, left out");
                 clean_rows.push(if clean.is_empty() {

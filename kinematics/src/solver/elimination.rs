@@ -176,10 +176,11 @@ impl Elimination {
     }
 }
 
-/// `Σ aᵢ cⁱ`.
+/// `Σ aᵢ cⁱ`. (Plain multiply-adds: `f64::mul_add` is a library call without the FMA target
+/// feature, ten times slower here.)
 #[inline]
 pub(super) fn horner(a: &[f64], c: f64) -> f64 {
-    a.iter().rev().fold(0.0, |acc, &ai| acc.mul_add(c, ai))
+    a.iter().rev().fold(0.0, |acc, &ai| acc * c + ai)
 }
 
 /// The product of two polynomials (ascending coefficients) into `out` (`len = a + b − 1`).
@@ -189,7 +190,7 @@ fn mul_into(a: &[f64], b: &[f64], out: &mut [f64]) {
     out.fill(0.0);
     for (i, &ai) in a.iter().enumerate() {
         for (j, &bj) in b.iter().enumerate() {
-            out[i + j] = ai.mul_add(bj, out[i + j]);
+            out[i + j] += ai * bj;
         }
     }
 }

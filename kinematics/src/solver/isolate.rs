@@ -124,7 +124,9 @@ fn refine(p: &[f64], a: f64, fa: f64, b: f64, _fb: f64, out: &mut PolyRoots) {
 
 /// Newton's method kept inside a bracket (`p(a)`, `p(b)` of opposite signs): a step that
 /// would leave the bracket, or that does not halve it in two steps, is a bisection instead.
-/// Quadratic near a simple root, never worse than bisection; at most [`REFINE_STEPS`]
+/// Quadratic near a simple root, never worse than bisection; stops when `p` is within the
+/// rounding of its own evaluation (the sign no longer means anything) or the step is below
+/// 1e-13 relative (the polish on `g` takes it from there), after at most [`REFINE_STEPS`]
 /// evaluations of `p` and `p′` (one Horner pass for both). Returns the root and the
 /// evaluations.
 fn newton_in_bracket(p: &[f64], a: f64, fa: f64, b: f64) -> (f64, u32) {
@@ -132,9 +134,10 @@ fn newton_in_bracket(p: &[f64], a: f64, fa: f64, b: f64) -> (f64, u32) {
     let mut x = 0.5 * (a + b);
     let mut width = (b - a).abs();
     let mut previous_width = 2.0 * width;
+    let noise = 4.0 * p.len() as f64 * f64::EPSILON;
     for evaluations in 1..=REFINE_STEPS {
-        let (f, df) = horner_with_derivative(p, x);
-        if f == 0.0 {
+        let (f, df, size) = horner_with_derivative(p, x);
+        if f.abs() <= noise * size {
             return (x, evaluations);
         }
         if f < 0.0 {
@@ -147,7 +150,7 @@ fn newton_in_bracket(p: &[f64], a: f64, fa: f64, b: f64) -> (f64, u32) {
         let next = if inside && 2.0 * (newton - x).abs() < previous_width { newton } else { 0.5 * (lo + hi) };
         previous_width = width;
         width = (next - x).abs();
-        if width <= 2.0 * f64::EPSILON * next.abs() || (hi - lo).abs() <= 2.0 * f64::EPSILON * next.abs() {
+        if width <= 1e-13 * next.abs().max(1e-3) {
             return (next, evaluations);
         }
         x = next;
@@ -158,16 +161,19 @@ fn newton_in_bracket(p: &[f64], a: f64, fa: f64, b: f64) -> (f64, u32) {
 /// Refinement steps per root, at most (bisection alone narrows a unit bracket to 1e-18 in 60).
 pub(super) const REFINE_STEPS: u32 = 60;
 
-/// `(p(x), p′(x))` in one Horner pass.
+/// `(p(x), p′(x), Σ|aᵢ| |x|ⁱ)` in one Horner pass (the last bounds the rounding of the first).
 #[inline]
-fn horner_with_derivative(p: &[f64], x: f64) -> (f64, f64) {
+fn horner_with_derivative(p: &[f64], x: f64) -> (f64, f64, f64) {
     let mut f = 0.0f64;
     let mut df = 0.0f64;
+    let mut size = 0.0f64;
+    let ax = x.abs();
     for &a in p.iter().rev() {
-        df = df.mul_add(x, f);
-        f = f.mul_add(x, a);
+        df = df * x + f;
+        f = f * x + a;
+        size = size * ax + a.abs();
     }
-    (f, df)
+    (f, df, size)
 }
 
 /// `(n choose k)` for n ≤ 12.
@@ -187,6 +193,24 @@ const fn binomials() -> [[f64; DEGREE + 1]; DEGREE + 1] {
 }
 const BINOMIAL: [[f64; DEGREE + 1]; DEGREE + 1] = binomials();
 
+/// `C(k, i) / C(n, i)` for the two degrees in use (12 and 6), `[k][i]`: the power-to-Bernstein
+/// conversion without a division.
+const fn ratios(n: usize) -> [[f64; DEGREE + 1]; DEGREE + 1] {
+    let mut t = [[0.0; DEGREE + 1]; DEGREE + 1];
+    let mut k = 0;
+    while k <= n {
+        let mut i = 0;
+        while i <= k {
+            t[k][i] = BINOMIAL[k][i] / BINOMIAL[n][i];
+            i += 1;
+        }
+        k += 1;
+    }
+    t
+}
+const RATIOS_12: [[f64; DEGREE + 1]; DEGREE + 1] = ratios(12);
+const RATIOS_6: [[f64; DEGREE + 1]; DEGREE + 1] = ratios(6);
+
 /// Sign changes of a coefficient list (zeros skipped).
 fn variations(b: &[f64]) -> u32 {
     let mut count = 0;
@@ -202,46 +226,70 @@ fn variations(b: &[f64]) -> u32 {
     count
 }
 
-/// A piece of the Bernstein subdivision: coefficients on `[t0, t1]` (in the interval's unit
-/// coordinate) and its depth.
+/// A piece of the Bernstein subdivision: `L` coefficients (degree `L − 1`) on `[t0, t1]` (in
+/// the interval's unit coordinate) and its depth.
 #[derive(Debug, Clone, Copy)]
-struct Piece {
-    b: Coefficients,
+struct Piece<const L: usize> {
+    b: [f64; L],
     t0: f64,
     t1: f64,
     depth: u32,
 }
 
-/// See [`Isolation::Bernstein`].
+/// See [`Isolation::Bernstein`]: degree 12 or 6, each with its own unrolled subdivision.
 fn bernstein(a: &Coefficients, n: usize, lo: f64, hi: f64, out: &mut PolyRoots) {
-    let p = &a[..=n];
+    match n {
+        12 => bernstein_of::<13>(a, lo, hi, &RATIOS_12, out),
+        6 => bernstein_of::<7>(a, lo, hi, &RATIOS_6, out),
+        _ => {
+            // Not used by the solver (its polynomials are of degree 12 or 6): the degree-12
+            // path with the leading coefficients zero.
+            bernstein_of::<13>(a, lo, hi, &RATIOS_12, out)
+        }
+    }
+}
+
+fn bernstein_of<const L: usize>(
+    a: &Coefficients,
+    lo: f64,
+    hi: f64,
+    ratio: &[[f64; DEGREE + 1]; DEGREE + 1],
+    out: &mut PolyRoots,
+) {
+    let n = L - 1;
+    let p = &a[..L];
     let width = hi - lo;
     // p(lo + width t) in powers of t: Taylor shift by lo (Horner, O(n²)), then scale.
-    let mut s = [0.0; DEGREE + 1];
-    s[..=n].copy_from_slice(p);
+    let mut s = [0.0; L];
+    s.copy_from_slice(p);
     for i in 0..n {
         for j in (i..n).rev() {
-            s[j] = s[j + 1].mul_add(lo, s[j]);
+            s[j] += s[j + 1] * lo;
         }
     }
     let mut scale = 1.0;
-    for x in &mut s[..=n] {
+    for x in &mut s {
         *x *= scale;
         scale *= width;
     }
     // Bernstein coefficients: b_k = Σ_{i ≤ k} C(k, i) / C(n, i) s_i.
-    let mut b = [0.0; DEGREE + 1];
-    for (k, bk) in b[..=n].iter_mut().enumerate() {
-        *bk = (0..=k).map(|i| BINOMIAL[k][i] / BINOMIAL[n][i] * s[i]).sum();
+    let mut b = [0.0; L];
+    for (k, bk) in b.iter_mut().enumerate() {
+        let mut sum = 0.0;
+        for i in 0..=k {
+            sum += ratio[k][i] * s[i];
+        }
+        *bk = sum;
     }
     let at = |t: f64| lo + width * t;
+    // Depth-first: the stack holds at most one piece per level.
     let mut stack = [Piece { b, t0: 0.0, t1: 1.0, depth: 0 }; MAX_DEPTH as usize + 2];
     let mut top = 1;
     let mut splits = 0;
     while top > 0 {
         top -= 1;
         let piece = stack[top];
-        let bs = &piece.b[..=n];
+        let bs = &piece.b;
         let v = variations(bs);
         if v == 0 {
             continue;
@@ -261,12 +309,12 @@ fn bernstein(a: &Coefficients, n: usize, lo: f64, hi: f64, out: &mut PolyRoots) 
         splits += 1;
         out.work += 1;
         let mut row = piece.b;
-        let mut left = [0.0; DEGREE + 1];
-        let mut right = [0.0; DEGREE + 1];
+        let mut left = [0.0; L];
+        let mut right = [0.0; L];
         left[0] = row[0];
         right[n] = row[n];
-        for r in 1..=n {
-            for j in 0..=(n - r) {
+        for r in 1..L {
+            for j in 0..L - r {
                 row[j] = 0.5 * (row[j] + row[j + 1]);
             }
             left[r] = row[0];
@@ -473,7 +521,9 @@ mod tests {
             let found: Vec<f64> = r.as_slice().iter().map(|x| x.c).collect();
             assert_eq!(found.len(), inside.len(), "{method:?}: {found:?}");
             for (f, e) in found.iter().zip(inside) {
-                assert!((f - e).abs() < 1e-10, "{method:?}: {found:?}");
+                // To the rounding of Φ's evaluation (its value within 4·13 ulps of its terms'
+                // sizes): the solver polishes every root on g after this.
+                assert!((f - e).abs() < 1e-8, "{method:?}: {found:?}");
             }
         }
     }
