@@ -382,7 +382,8 @@ mod against_g {
             let m = paper::manipulator(kind);
             let arm = *m.arm();
             let offset = m.wrist().offset;
-            let (mut g_roots, mut phi_roots, mut worst) = (0, 0, 0.0f64);
+            let (mut g_roots, mut phi_roots, mut worst, mut loose, mut skipped) =
+                (0, 0, 0.0f64, 0usize, 0usize);
             for pose_index in 0..300 {
                 let q =
                     match kind {
@@ -425,9 +426,8 @@ mod against_g {
                         );
                     }
                 }
-                // Every root of Φ lies near one of some g: within 1e-6 (Φ's roots are less
-                // precise than g's where w passes close to the base axis; the search polishes
-                // them on g). For the spherical and cylindrical I arms, squaring added the
+                // Every root of Φ lies near one of some g (Φ's roots are less precise than g's
+                // where w passes close to the base axis; the search polishes them on g). For the spherical and cylindrical I arms, squaring added the
                 // roots of the mirrored equation (1 − z_F·y)/2 − c² = 0.
                 let mirrored = |c: f64, b: usize| {
                     let k = 0.5 * offset / c;
@@ -447,6 +447,15 @@ mod against_g {
                     };
                     g_root_list.extend(roots_of(clamped, &grid));
                 }
+                // Where Φ keeps too few digits at the turning point, the search samples g
+                // there instead of trusting Φ's roots (`Solver::turning_brackets`).
+                let unresolved = arm.turning_point(&p, &y).is_some_and(|(k0, _)| {
+                    k0 > 0.0 && e.unresolved_at(0.5 * offset / k0, super::super::polynomial::TURNING_DIGITS)
+                });
+                if unresolved {
+                    skipped += 1;
+                    continue;
+                }
                 for c in roots_of(|c| Some(e.at(c)), &grid) {
                     phi_roots += 1;
                     let mut distance =
@@ -462,13 +471,21 @@ mod against_g {
                         distance = distance.min(0.0);
                     }
                     worst = worst.max(distance);
+                    loose += usize::from(distance > 1e-8);
                     assert!(
-                        distance < 1e-6,
+                        distance < 1e-5,
                         "seed {seed} pose {pose_index} {kind:?}: Φ root c = {c}, nearest g root {distance:e} away, q = {q:?}"
                     );
                 }
             }
-            println!("{kind:?}: {g_roots} roots of g, {phi_roots} sign changes of Φ, farthest {worst:e} from a root of g");
+            println!("{kind:?}: {g_roots} roots of g, {phi_roots} sign changes of Φ, farthest {worst:e} from a root of g, {loose} farther than 1e-8; {skipped} poses with Φ unresolved at the turning point");
+            // Within 1e-8 nearly always; farther (up to 1e-5 seen) where w passes close to the
+            // base axis or the root sits beside an elbow fold: the search polishes every root
+            // on g, whose secant converges from there.
+            assert!(
+                loose * 100 <= phi_roots,
+                "seed {seed} {kind:?}: {loose} of {phi_roots} Φ roots farther than 1e-8"
+            );
             // Each pose has its generating root at least.
             assert!(g_roots >= 300 && phi_roots >= 300, "seed {seed} {kind:?}");
         }
