@@ -316,7 +316,7 @@ fn run() -> Result<(), String> {
         let (mut grid_missed, mut grid_missed_loose) = (0usize, 0usize);
         let switches_before = context_switches();
         let start = Instant::now();
-        for q in &joints {
+        for (index, q) in joints.iter().enumerate() {
             let w = wait.read();
             let t = Instant::now();
             let pose = black_box(m.forward(black_box(q)));
@@ -327,26 +327,23 @@ fn run() -> Result<(), String> {
                 fk_clean.push(ns);
             }
 
-            let t = Instant::now();
-            solver.solve(black_box(&pose), POI, &mut out);
-            black_box(&out);
-            let ns = t.elapsed().as_nanos() as u64;
-            let w3 = wait.read();
-            full_ns.push(ns);
-            if w2 == w3 {
-                full_clean.push(ns);
-            }
-
-            // The grid search on the same pose, timed the same way.
-            let wg = wait.read();
-            let t = Instant::now();
-            grid.solve(black_box(&pose), POI, &mut grid_out);
-            black_box(&grid_out);
-            let ns = t.elapsed().as_nanos() as u64;
-            let wg2 = wait.read();
-            grid_ns.push(ns);
-            if wg == wg2 {
-                grid_clean.push(ns);
+            // The elimination and the grid search on the same pose, timed the same way, in
+            // alternating order (the call right after FK finds other caches than the next).
+            for turn in 0..2 {
+                let elimination = (turn == 0) == (index % 2 == 0);
+                let (s, o) = if elimination { (&solver, &mut out) } else { (&grid, &mut grid_out) };
+                let wa = wait.read();
+                let t = Instant::now();
+                s.solve(black_box(&pose), POI, o);
+                black_box(&*o);
+                let ns = t.elapsed().as_nanos() as u64;
+                let wb = wait.read();
+                let (all, clean) =
+                    if elimination { (&mut full_ns, &mut full_clean) } else { (&mut grid_ns, &mut grid_clean) };
+                all.push(ns);
+                if wa == wb {
+                    clean.push(ns);
+                }
             }
 
             let nearest = out.nearest_converged(q);
