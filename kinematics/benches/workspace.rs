@@ -338,8 +338,11 @@ fn run() -> Result<(), String> {
                 black_box(&*o);
                 let ns = t.elapsed().as_nanos() as u64;
                 let wb = wait.read();
-                let (all, clean) =
-                    if elimination { (&mut full_ns, &mut full_clean) } else { (&mut grid_ns, &mut grid_clean) };
+                let (all, clean) = if elimination {
+                    (&mut full_ns, &mut full_clean)
+                } else {
+                    (&mut grid_ns, &mut grid_clean)
+                };
                 all.push(ns);
                 if wa == wb {
                     clean.push(ns);

@@ -23,7 +23,7 @@
 //!
 //! Each returns the roots ascending, each with a bracket of Φ (or a touching point).
 
-use super::elimination::{horner, Coefficients, DEGREE};
+use super::elimination::{horner, Coefficients, Elimination, DEGREE};
 use super::scan::illinois;
 
 /// Subdivisions of the Bernstein method per interval, at most.
@@ -83,6 +83,8 @@ pub(super) struct PolyRoots {
     /// The polynomial has too few significant digits where the forearm point passes the base
     /// axis: `g` is sampled there too (set by the caller).
     pub(super) unresolved_turning: bool,
+    /// The polynomial these are the roots of (set by the caller).
+    pub(super) phi: Elimination,
 }
 
 impl PolyRoots {
@@ -326,6 +328,13 @@ fn bernstein_of<const L: usize>(
         if left[n] == 0.0 {
             out.push(PolyRoot { c: at(mid), lo: at(mid), hi: at(mid), touching: false });
         }
+        // Sign changes that vanish on subdivision: a pair of roots closer than Φ resolves (two
+        // branches' roots nearly coinciding, or a double root of a singular pose), or a complex
+        // pair near the axis. Where |Φ| comes down to its rounding, that is a candidate.
+        if variations(&left) == 0 && variations(&right) == 0 {
+            near_double_root(p, c0, c1, out);
+            continue;
+        }
         stack[top] = Piece { b: right, t0: mid, t1: piece.t1, depth };
         stack[top + 1] = Piece { b: left, t0: piece.t0, t1: mid, depth };
         top += 2;
@@ -345,6 +354,30 @@ fn touching_point(p: &[f64], c0: f64, c1: f64, out: &mut PolyRoots) {
     out.work += 5;
     out.push(PolyRoot { c: best.1, lo: best.1, hi: best.1, touching: true });
 }
+
+/// The extremum of `p` between `c0` and `c1` (where `p′` changes sign), as a touching point if
+/// `|p|` there is within [`NEAR_DOUBLE`] times the rounding of its evaluation.
+fn near_double_root(p: &[f64], c0: f64, c1: f64, out: &mut PolyRoots) {
+    let mut d = [0.0; DEGREE + 1];
+    let dn = derivative(p, &mut d);
+    let dp = &d[..=dn];
+    let (d0, d1) = (horner(dp, c0), horner(dp, c1));
+    out.work += 2;
+    if (d0 < 0.0) == (d1 < 0.0) {
+        return;
+    }
+    let (x, evaluations) = newton_in_bracket(dp, c0, d0, c1);
+    let (f, _, size) = horner_with_derivative(p, x);
+    out.work += evaluations + 1;
+    if f.abs() <= NEAR_DOUBLE * 4.0 * p.len() as f64 * f64::EPSILON * size {
+        out.push(PolyRoot { c: x, lo: x, hi: x, touching: true });
+    }
+}
+
+/// How far above its rounding `|Φ|` may stay at an extremum that is taken for a pair of roots
+/// too close to resolve (measured: two branches' roots 1.5e-6 apart, the dip between them at
+/// 5e-18 of terms of 1e-2, below rounding).
+const NEAR_DOUBLE: f64 = 1e3;
 
 /// `p′`.
 fn derivative(p: &[f64], out: &mut Coefficients) -> usize {

@@ -673,7 +673,7 @@ impl Solver {
                 self.after_polish(cursor, poly, scan, sign_count)
             }
             Stage::Polish => {
-                self.polish_root(target, signs[cursor.sign], &poly.items[cursor.poly], roots);
+                self.polish_root(target, signs[cursor.sign], &poly.items[cursor.poly], &poly.phi, roots);
                 cursor.poly += 1;
                 self.after_polish(cursor, poly, scan, sign_count)
             }

@@ -28,6 +28,16 @@ use crate::ArmKind;
 /// with fewer, `g` is sampled around it ([`Solver::turning_brackets`]).
 pub(super) const TURNING_DIGITS: i32 = 6;
 
+/// Distance in `c` from an elbow fold below which a root is polished on its side's factor of
+/// `Φ` rather than on `g` (measured: a root 4e-7 from its fold, where the secant on `g`
+/// settled on the fold).
+const FOLD_NEAR: f64 = 1e-4;
+
+/// At a root of `Φ`, every articulated branch whose `|g|` is below this is polished, not only
+/// the one nearest zero (two branches' roots within Φ's resolution of each other, or beside
+/// an elbow fold: measured, the generating elbow's root 3e-5 from the other's).
+const TOUCHING_G: f64 = 1e-3;
+
 /// `g` evaluations of a root's secant polish, at most.
 pub(super) const POLISH_EVALUATIONS: u32 = 8;
 
@@ -46,6 +56,7 @@ impl Solver {
         }
         let phi = if s > 0.0 { phi } else { phi.mirrored() };
         *out = isolate::roots(method, &phi.coefficients, phi.degree, self.grid[0], 1.0);
+        out.phi = phi;
         out.unresolved_turning =
             self.turning_c(target, s).is_some_and(|c| phi.unresolved_at(c, TURNING_DIGITS));
         true
@@ -62,7 +73,14 @@ impl Solver {
     /// Picks the branch of one root of `Φ` by one `g` evaluation, polishes it on that branch's
     /// `g` and adds it to `roots` (for the spherical arm, whose two branches share `z_F`, on
     /// both); a root of the squared equation that is not one of `g` is dropped.
-    pub(super) fn polish_root(&self, target: &Pose, s: f64, root: &PolyRoot, roots: &mut RootSet) {
+    pub(super) fn polish_root(
+        &self,
+        target: &Pose,
+        s: f64,
+        root: &PolyRoot,
+        phi: &Elimination,
+        roots: &mut RootSet,
+    ) {
         let y = hand_axis(target);
         let kind = self.manipulator.arm().kind();
         let branches = kind.branch_count();
@@ -103,43 +121,76 @@ impl Solver {
                 return;
             }
         }
-        let side = arm / 2;
-        // Clamped beside a fold, so that a step across it still sees a continuous g; a point
-        // beyond the fold is no solution, so it never counts as the best.
-        let g = |c: f64| {
-            let sample = self.sample(target, &y, s, c, Some(side));
-            (sample.g[arm], kind != ArmKind::Articulated || sample.margin[side] >= 0.0)
+        // A root of Φ may stand for two branches' roots closer than Φ resolves (a touching
+        // point of Φ; or the two elbows of a side beside their fold, where their g nearly
+        // agree): each branch whose g is small there is polished, the one nearest zero first.
+        let mut polish = |arm: usize, g0: f64, evaluations: u32| {
+            let side = arm / 2;
+            // Clamped beside a fold, so that a step across it still sees a continuous g; a
+            // point beyond the fold is no solution, so it never counts as the best.
+            let g = |c: f64| {
+                let sample = self.sample(target, &y, s, c, Some(side));
+                (
+                    sample.g[arm],
+                    kind != ArmKind::Articulated || sample.margin[side] >= 0.0,
+                    sample.margin[side],
+                )
+            };
+            let h = 1e-7 * c0.max(1e-3);
+            let c1 = if c0 + h <= 1.0 { c0 + h } else { c0 - h };
+            let (g1, admissible, m1) = g(c1);
+            // Within FOLD_NEAR of an elbow fold g goes as the root of the distance, and the
+            // secant on it stalls (or settles on the fold, where both elbows' g are small):
+            // there the root is polished on the side's factor of Φ, which is smooth across it.
+            let m0 = first.margin[side];
+            let fold_distance = (m0 * (c1 - c0) / (m1 - m0)).abs();
+            let (c, arm, spent) = if kind == ArmKind::Articulated && fold_distance < FOLD_NEAR {
+                let f = |c: f64| (phi.side(c, side), true);
+                let (c, spent) = secant([(c0, f(c0).0, true), (c1, f(c1).0, true)], self.grid[0], f);
+                // The side's root; which elbow it is, one g there says.
+                let at = self.sample(target, &y, s, c, Some(side));
+                let elbow = usize::from(at.g[2 * side + 1].abs() < at.g[2 * side].abs());
+                (c, 2 * side + elbow, spent + 1)
+            } else {
+                let (c, spent) = secant([(c0, g0, true), (c1, g1, admissible)], self.grid[0], |c| {
+                    let (gc, ok, _) = g(c);
+                    (gc, ok)
+                });
+                (c, arm, spent)
+            };
+            let evaluations = evaluations + 1 + spent;
+            roots.push(Root { c, sign: s, arm: arm as u8, evaluations });
+            if kind == ArmKind::Spherical {
+                roots.push(Root { c, sign: s, arm: 1 - arm as u8, evaluations });
+            }
         };
-        let (c, spent) = secant(c0, g0, self.grid[0], g);
-        evaluations += spent;
-        roots.push(Root { c, sign: s, arm: arm as u8, evaluations });
-        if kind == ArmKind::Spherical {
-            roots.push(Root { c, sign: s, arm: 1 - arm as u8, evaluations });
+        polish(arm, g0, evaluations);
+        if kind == ArmKind::Articulated {
+            for other in 0..branches {
+                if other != arm && first.valid[other] && first.g[other].abs() < TOUCHING_G {
+                    polish(other, first.g[other], 0);
+                }
+            }
         }
     }
 }
 
-/// The secant method on `g` from `(c0, g0)`, inside `[c_min, 1]`, for at most
-/// [`POLISH_EVALUATIONS`] evaluations: stops when a step is within a few ulps or `g` is zero.
-/// `g` also says whether its point is a solution at all (beyond an elbow fold it is not).
-/// Returns the point of smallest `|g|` among `c0` and the admissible points seen, and the
-/// evaluations spent.
-fn secant(c0: f64, g0: f64, c_min: f64, mut g: impl FnMut(f64) -> (f64, bool)) -> (f64, u32) {
-    let mut best = (c0, g0);
-    if g0 == 0.0 {
+/// The secant method on `f` from two points `(c, f(c), admissible)`, inside `[c_min, 1]`, for
+/// at most [`POLISH_EVALUATIONS`] further evaluations: stops when a step is within a few ulps
+/// or `f` is zero. `f` also says whether its point is a solution at all (beyond an elbow fold
+/// `g`'s is not). Returns the point of smallest `|f|` among the first and the admissible
+/// points seen, and the evaluations spent.
+fn secant(start: [(f64, f64, bool); 2], c_min: f64, mut f: impl FnMut(f64) -> (f64, bool)) -> (f64, u32) {
+    let [(c0, f0, _), (c1, f1, admissible)] = start;
+    let mut best = (c0, f0);
+    if f0 == 0.0 {
         return (c0, 0);
     }
-    // A first step small against any feature of g (the base axis and the folds are ≥ 1e-6
-    // away in c at the roots it has to polish) and large against Φ's error at the root.
-    let h = 1e-7 * c0.max(1e-3);
-    let mut x0 = (c0, g0);
-    let c1 = if c0 + h <= 1.0 { c0 + h } else { c0 - h };
-    let (g1, admissible) = g(c1);
-    let mut x1 = (c1, g1);
-    let mut evaluations = 1;
-    if admissible && g1.abs() < best.1.abs() {
-        best = x1;
+    if admissible && f1.abs() < best.1.abs() {
+        best = (c1, f1);
     }
+    let (mut x0, mut x1) = ((c0, f0), (c1, f1));
+    let mut evaluations = 0;
     while evaluations < POLISH_EVALUATIONS && x1.1 != 0.0 {
         let slope = (x1.1 - x0.1) / (x1.0 - x0.0);
         if !(slope.is_finite() && slope != 0.0) {
@@ -149,11 +200,11 @@ fn secant(c0: f64, g0: f64, c_min: f64, mut g: impl FnMut(f64) -> (f64, bool)) -
         if (next - x1.0).abs() <= 2.0 * f64::EPSILON * next.abs() {
             break;
         }
-        let (gn, admissible) = g(next);
+        let (fn_, admissible) = f(next);
         evaluations += 1;
         x0 = x1;
-        x1 = (next, gn);
-        if admissible && gn.abs() < best.1.abs() {
+        x1 = (next, fn_);
+        if admissible && fn_.abs() < best.1.abs() {
             best = x1;
         }
     }
@@ -167,7 +218,8 @@ mod tests {
     #[test]
     fn secant_polishes_a_root_known_to_1e_7_to_f64_precision() {
         let g = |c: f64| (c - 0.61).sin() * (2.0 + c);
-        let (c, spent) = secant(0.61 + 1e-7, g(0.61 + 1e-7), 0.01, |c| (g(c), true));
+        let (a, b) = (0.61 + 1e-7, 0.61 + 2e-7);
+        let (c, spent) = secant([(a, g(a), true), (b, g(b), true)], 0.01, |c| (g(c), true));
         assert!((c - 0.61).abs() <= 2.0 * f64::EPSILON, "{c}");
         assert!(spent <= 5, "{spent}");
     }
