@@ -8,9 +8,11 @@
 //! θ5, θ6 within ±85°, seed from env `STAGES_SEED` or the clock, printed), the shipped solver
 //! options. Per pose and search, interleaved: the full solve as a resumable job, one unit per
 //! `Solver::resume` call, each unit timed on its own with `Instant` and filed under the kind
-//! `SolveJob::next_unit` named before it ran. Per kind: units per pose, the mean time of a
-//! unit and the mean time per pose; then the whole job per pose (mean, median, p99; the sum of
-//! its units, so it includes one `Instant` pair per unit, printed in the footnote).
+//! `SolveJob::next_unit` named before it ran. Per kind: units per pose, the median and mean
+//! time of a unit (the median is what the code costs on a loaded machine: a preempted unit
+//! carries another task's time slice into the mean) and their product per pose; then the whole
+//! job per pose (mean, median, p99; the sum of its units, so it includes one `Instant` pair per
+//! unit, printed in the footnote).
 //!
 //! Run: `taskset -c 0 cargo bench -p kinematics --bench stages`.
 
@@ -44,11 +46,19 @@ fn samples_from_env() -> Result<usize, String> {
     }
 }
 
-/// Per unit kind: count and total ns.
-#[derive(Debug, Default, Clone, Copy)]
+/// Per unit kind: every unit's time, ns.
+#[derive(Debug, Default, Clone)]
 struct Tally {
-    units: u64,
-    ns: u64,
+    ns: Vec<u64>,
+}
+
+impl Tally {
+    /// (median, mean) of the units, ns.
+    fn median_mean(&mut self) -> (f64, f64) {
+        self.ns.sort_unstable();
+        let n = self.ns.len().max(1);
+        (self.ns[self.ns.len() / 2] as f64, self.ns.iter().sum::<u64>() as f64 / n as f64)
+    }
 }
 
 fn run() -> Result<(), String> {
@@ -68,8 +78,8 @@ fn run() -> Result<(), String> {
         std::fs::read_to_string("/proc/loadavg").map(|s| s.trim().to_string()).unwrap_or_else(|_| "?".into())
     );
     println!();
-    println!("| manipulator | search | unit | units per pose | µs per unit | µs per pose |");
-    println!("|---|---|---|---:|---:|---:|");
+    println!("| manipulator | search | unit | units per pose | µs per unit, median | mean | µs per pose (units × median) |");
+    println!("|---|---|---|---:|---:|---:|---:|");
     let mut summary = Vec::new();
     let mut job = SolveJob::default();
     let mut per_pose: Vec<Vec<u64>> = FullSearch::ALL.iter().map(|_| Vec::with_capacity(n)).collect();
@@ -83,12 +93,16 @@ fn run() -> Result<(), String> {
         let mut rng = stream(seed, shipped.name);
         let poses: Vec<_> =
             (0..n).map(|_| m.forward(&sample_joints(&mut rng, shipped.kind, wrist_limit))).collect();
-        let mut tallies = vec![[Tally::default(); Unit::ALL.len()]; solvers.len()];
+        let mut tallies: Vec<Vec<Tally>> = (0..solvers.len())
+            .map(|_| (0..Unit::ALL.len()).map(|_| Tally { ns: Vec::with_capacity(4 * n) }).collect())
+            .collect();
         for v in &mut per_pose {
             v.clear();
         }
         for (i, pose) in poses.iter().enumerate() {
-            for (k, solver) in solvers.iter().enumerate() {
+            // The order rotated pose by pose: the first search on a pose finds colder caches.
+            for k in (0..solvers.len()).map(|j| (j + i) % solvers.len()) {
+                let solver = &solvers[k];
                 solver.begin(&mut job, pose);
                 let mut total = 0;
                 loop {
@@ -100,8 +114,7 @@ fn run() -> Result<(), String> {
                     black_box(job.solutions());
                     if i >= WARM_UP {
                         if let Some(slot) = Unit::ALL.iter().position(|&u| u == unit) {
-                            tallies[k][slot].units += 1;
-                            tallies[k][slot].ns += ns;
+                            tallies[k][slot].ns.push(ns);
                         }
                     }
                     total += ns;
@@ -117,18 +130,21 @@ fn run() -> Result<(), String> {
         let timed = (n - WARM_UP.min(n)).max(1) as f64;
         for (k, search) in FullSearch::ALL.iter().enumerate() {
             for (slot, unit) in Unit::ALL.iter().enumerate() {
-                let t = tallies[k][slot];
-                if t.units == 0 {
+                let t = &mut tallies[k][slot];
+                if t.ns.is_empty() {
                     continue;
                 }
+                let per_pose = t.ns.len() as f64 / timed;
+                let (median, mean) = t.median_mean();
                 println!(
-                    "| {} | {} | {} | {:.2} | {:.3} | {:.3} |",
+                    "| {} | {} | {} | {:.2} | {:.3} | {:.3} | {:.3} |",
                     shipped.name,
                     search.as_str(),
                     unit.as_str(),
-                    t.units as f64 / timed,
-                    t.ns as f64 / t.units as f64 / 1000.0,
-                    t.ns as f64 / timed / 1000.0
+                    per_pose,
+                    median / 1000.0,
+                    mean / 1000.0,
+                    per_pose * median / 1000.0
                 );
             }
             let v = &mut per_pose[k];

@@ -1,26 +1,35 @@
 //! The solver: the paper's three methods per branch, and a complete, bounded full solve.
 //!
-//! Which method runs when, and what it costs (articulated FTS arm unless said, this machine,
-//! quiet; full-solve medians of `cargo bench -p kinematics --bench workspace` over 10⁶ random
-//! poses, see `kinematics/BENCHMARKS.md`; the split of a full solve by stage from per-unit
-//! timers over 5·10⁴ poses, 2026-12-17, means a pose):
+//! Which method runs when, and what it costs (articulated FTS arm unless said; this machine,
+//! AMD EPYC, 2 shared vCPUs, pinned, load average ≈ 5 from other builds; the unit costs are
+//! means of `cargo bench -p kinematics --bench stages` (each `resume` unit timed, every search
+//! on the same 2·10⁴ poses), the whole full solve from `cargo bench -p kinematics --bench
+//! workspace` (10⁶ poses, the grid search beside it on each), 2026-12-24; figures and method in
+//! `kinematics/BENCHMARKS.md`):
 //!
 //! | method | module | runs when | work, bounded by | cost |
 //! |---|---|---|---|---|
 //! | closed form (Section 4.1) | [`poi`] | `Method::ClosedForm` (Cartesian, cylindrical II) | one pass a branch | < 0.1 µs a branch |
 //! | Zero Offset (Section 4.2) | [`poi`] | `Method::ZeroOffset`; a branch the search found no root on reports it | one pass a branch | < 0.1 µs a branch |
 //! | Position/Orientation Iteration (Section 4.3) | [`poi`] | the tracking tick's fast path ([`Solver::solve_branch`]); the whole POI solve when `newton_iterations = 0` (the paper alone) and on the Cartesian and cylindrical II arms | N passes a branch | ≈ 0.1 µs a pass, 2–4 passes |
-//! | complete search: the pose as one scalar equation `g(c5 c6) = 0` per arm branch, bracketed on a fixed grid plus samples placed in closed form (base-axis turning points, elbow folds, local minima), each sign change refined by the Illinois method | [`scan`] | every other POI full solve ([`Solver::solve`], or [`Solver::begin`] + [`Solver::resume`]) | ≤ 86 samples kept, ≤ 24 brackets × ≤ 60 refinements a sign, whatever the pose | sampling ≈ 15 µs (≈ 68 samples: grid 43, turning point 8, elbow folds 14, local minima 3; the samples ≈ 0.07 µs each, the rest the scan's bookkeeping), refinement ≈ 4 µs (≈ 28 samples); the whole full solve: median 22 µs, p99 51 µs (spherical 8 / 20 µs, cylindrical I 6.6 / 19 µs) |
-//! | root bookkeeping: each branch takes its first checked root, leftover roots are listed after the branches | [`roots`] | end of a full solve | one check a root | ≈ 5 µs a pose (the root checks, and a POI pass for a branch without a root) |
+//! | complete search by elimination (the default, [`FullSearch::Elimination`]): the pose's scalar equation as one polynomial `Φ(c)` in closed form (degree 12 articulated, 6 spherical and cylindrical I), its real roots on `[c_min, 1]` by Bernstein subdivision ([`Isolation::Bernstein`]), one `g` per root to pick its branch, a secant polish on `g` (on the side's factor of `Φ` within 1e-4 of an elbow fold) | [`elimination`], [`isolate`], [`polynomial`] | every other POI full solve ([`Solver::solve`], or [`Solver::begin`] + [`Solver::resume`]) | per offset sign: `Φ` once (≈ 250 multiply-adds); ≤ 64 subdivisions and ≤ 12 roots × ≤ 60 Newton steps on `Φ`; per root 1 `g` to pick the branch (3 beside a fold) and, per branch polished (≤ 4, usually 1), ≤ 10 `g`; where `Φ` keeps < 6 digits at the turning point, 17 `g` samples there and ≤ 24 brackets × ≤ 60 Illinois steps (the grid search's) | `Φ` and its roots ≈ 1.1 µs a sign (≈ 20 subdivisions and ≈ 8 Newton steps), ≈ 0.2 µs a root polished (≈ 4 `g`, 3.5 roots a pose); the whole full solve: see the workspace row below |
+//! | complete search on a grid (before; [`FullSearch::Grid`]): `g(c5 c6) = 0` per arm branch bracketed on a fixed grid plus samples placed in closed form (base-axis turning points, elbow folds, local minima), each sign change refined by the Illinois method | [`scan`] | a pose whose `Φ` vanishes identically (a continuum of solutions; none in 4·10⁶ sampled poses), and when chosen; its turning-point samples and refinement also serve the elimination where `Φ` is unresolved | ≤ 86 samples kept, ≤ 24 brackets × ≤ 60 refinements a sign, whatever the pose | sampling ≈ 3.5 µs (8.5 units), refinement ≈ 1.3 µs (4.1 brackets) |
+//! | root bookkeeping: each branch takes its first checked root, leftover roots are listed after the branches | [`roots`] | end of a full solve | one check a root | ≈ 0.28 µs a check, 4 a pose (a root's arm and wrist, FK position, angles, limits, orientation; a branch without a root reports its Zero Offset pass) |
+//!
+//! The whole full solve (workspace bench, 10⁶ poses, median / p99): articulated 2.9 / 5.2 µs by
+//! elimination against 5.7 / 10.2 µs by the grid; spherical 1.0 / 1.3 against 2.2 / 2.6;
+//! cylindrical I 0.8 / 1.1 against 1.8 / 2.3 (the figures of the last run are in
+//! `kinematics/BENCHMARKS.md`).
 //!
 //! The full solve therefore does a fixed, pose-independent amount of work at most, and returns
-//! every root the search brackets — near the θ1 axis the articulated arm has more roots than
+//! every root the search finds — near the θ1 axis the articulated arm has more roots than
 //! branches, and they are all listed. A solution is marked converged only after checking it:
 //! CPE < eps, orientation error below its tolerance, the wrist not singular, every joint inside
 //! its limits. A real-time caller spreads a full solve over ticks with a [`SolveJob`]: each
-//! [`Solver::resume`] unit is one part of a sign's sampling (a third of the grid, the
-//! turning-point samples, one elbow fold, one local minimum of `|g|`, the bracket list), one
-//! bracket's refinement, or one branch's or one leftover root's check.
+//! [`Solver::resume`] unit ([`Unit`]) is one sign's polynomial and its roots, one root's branch
+//! and polish, one bracket's refinement, one branch's or one leftover root's check — or, for
+//! the grid search, one part of a sign's sampling (a third of the grid, the turning-point
+//! samples, one elbow fold, one local minimum of `|g|`, the bracket list).
 //!
 //! Nothing here allocates: the results go into a caller-owned [`Solutions`] or [`SolveJob`].
 

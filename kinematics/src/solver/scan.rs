@@ -1,5 +1,12 @@
 //! The complete method: every root of a pose, by a bracketed one-dimensional search.
 //!
+//! Since the elimination search ([`super::polynomial`]) this grid search is the fallback for a
+//! pose whose polynomial vanishes identically, and stays selectable
+//! ([`FullSearch::Grid`](super::FullSearch::Grid)) so that the benchmarks measure the two side
+//! by side; its turning-point samples and its bracket refinement also serve the elimination
+//! where the polynomial does not resolve its roots around the turning point. Its reduction
+//! below is the one the elimination starts from.
+//!
 //! **The reduction.** Eq. B.1's offset `{F P_H} = L (K1, K2, c5 c6)` is `L` times the unit
 //! bisector of the forearm axis `z_F` and the hand axis `y_H` (both in {F}), signed by the Table
 //! B.1 row: `|z_F + y_H| = 2 |c5 c6|`. So a pose `(R, P)` is reached exactly when
