@@ -243,6 +243,9 @@ fn sweep(shipped: &Shipped, args: &Args, seed: u64) -> Result<Report, String> {
     if args.eps != DEFAULT_EPS {
         extra += &format!(" --eps {:e}", args.eps);
     }
+    if args.search != FullSearch::default() {
+        extra += &format!(" --search {}", args.search.as_str());
+    }
     let replay = |k: usize| {
         format!("scripts/sweep --manipulator {} --seed {seed} --samples {}{extra}", shipped.name, k + 1)
     };

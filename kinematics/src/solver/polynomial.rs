@@ -7,15 +7,25 @@
 //! vanishes there — and rejects the roots the squaring added for the spherical and
 //! cylindrical I arms — and a few secant steps on that branch's `g` polish the root to f64
 //! precision. `Φ`'s roots are exact to rounding of its coefficients, which is far from f64
-//! precision where `w` passes close to the base axis (measured: up to 1e-8 in `c`); `g` is
+//! precision where `w` passes close to the base axis (measured: up to 4e-7 in `c`); `g` is
 //! the equation the check judges, so it has the last word. The roots then go through the same
 //! bookkeeping as the grid search's ([`super::roots`]).
 //!
+//! Three places where `Φ` alone is not enough, each measured in the sweep and handled here:
+//! where `w` passes the base axis closer than `Φ` resolves (fewer than [`TURNING_DIGITS`]
+//! digits at the turning point), `g` is also sampled around it and its sign changes refined
+//! ([`Solver::turning_brackets`]); two branches' roots closer than `Φ` resolves show as one
+//! root or a touching point, so every branch whose `g` is below [`TOUCHING_G`] there is
+//! polished; and within [`FOLD_NEAR`] of an elbow fold, where `g` goes as the square root of
+//! the distance, the root is polished on its side's factor of `Φ` ([`Elimination::side`]).
+//!
 //! Work per sign, at most: `Φ` once; [`MAX_SPLITS`](super::isolate::MAX_SPLITS)
-//! subdivisions and one Illinois refinement (≤ 60 Horner evaluations) per root; per root
-//! (≤ 12) one `g` to pick the branch (three beside a fold) and [`POLISH_EVALUATIONS`] to
-//! polish. A pose whose `Φ` vanishes identically (a continuum of solutions) falls back to the
-//! grid search ([`super::scan`]) for that sign.
+//! subdivisions and one refinement (≤ 60 Newton steps on `Φ`) per root; per root (≤ 12) one
+//! `g` to pick the branch (three beside a fold) and, per branch polished (≤ 4), one step, at
+//! most [`POLISH_EVALUATIONS`] secant steps and one `g` for the elbow beside a fold: ≤ 43 `g` a
+//! root. Where `Φ` is unresolved at the turning point: 17 `g` samples and ≤ 24 brackets refined
+//! (≤ 60 each). A pose whose `Φ` vanishes identically (a continuum of solutions) falls back to
+//! the grid search ([`super::scan`]) for that sign.
 
 use super::elimination::Elimination;
 use super::isolate::{self, Isolation, PolyRoot, PolyRoots};
