@@ -189,7 +189,8 @@ impl Solver {
 /// at most [`POLISH_EVALUATIONS`] further evaluations: stops when a step is within a few ulps
 /// or `f` is zero. `f` also says whether its point is a solution at all (beyond an elbow fold
 /// `g`'s is not). Returns the point of smallest `|f|` among the first and the admissible
-/// points seen, and the evaluations spent.
+/// points seen (or the first secant step, unevaluated, when it corrects `c0` by less than
+/// 1e-12), and the evaluations spent.
 fn secant(start: [(f64, f64, bool); 2], c_min: f64, mut f: impl FnMut(f64) -> (f64, bool)) -> (f64, u32) {
     let [(c0, f0, _), (c1, f1, admissible)] = start;
     let mut best = (c0, f0);
@@ -209,6 +210,12 @@ fn secant(start: [(f64, f64, bool); 2], c_min: f64, mut f: impl FnMut(f64) -> (f
         let next = (x1.0 - x1.1 / slope).clamp(c_min, 1.0);
         if (next - x1.0).abs() <= 2.0 * f64::EPSILON * next.abs() {
             break;
+        }
+        // The first step from a start already within 1e-12 (Φ's root, well conditioned): the
+        // secant's error is the product of the two points' errors (≤ 1e-12 × 1e-7, times
+        // g″/2g′), below f64 precision, so the step is taken without evaluating g there.
+        if evaluations == 0 && f0.abs() <= f1.abs() && (next - c0).abs() <= 1e-12 * c0.abs().max(1e-3) {
+            return (next, 0);
         }
         let (fn_, admissible) = f(next);
         evaluations += 1;
