@@ -107,26 +107,11 @@ pub(super) struct Elimination {
     /// The size of the terms `Φ` is the difference of: a coefficient below `1e-12` of this is
     /// rounding, so `Φ` is zero everywhere when all are.
     pub(super) scale: f64,
-    /// Articulated: the parts of `Ψ = Ψ_A + Q Ψ_B` and `Q₂` (ascending powers of `c`), whose
-    /// side factor `Ψ_A ± √Q₂ Ψ_B` is smooth across an elbow fold (see [`Elimination::side`]).
-    psi_a: [f64; 7],
-    psi_b: [f64; 6],
-    q2: [f64; 3],
-    /// −1 once [`Elimination::mirrored`]: `Q = c σ q` changes sign with `c`.
-    q_sign: f64,
 }
 
 impl Default for Elimination {
     fn default() -> Self {
-        Self {
-            coefficients: [0.0; DEGREE + 1],
-            degree: DEGREE,
-            scale: 0.0,
-            psi_a: [0.0; 7],
-            psi_b: [0.0; 6],
-            q2: [0.0; 3],
-            q_sign: 1.0,
-        }
+        Self { coefficients: [0.0; DEGREE + 1], degree: DEGREE, scale: 0.0 }
     }
 }
 
@@ -190,21 +175,7 @@ impl Elimination {
         }
         let mut m = *self;
         flip_odd(&mut m.coefficients);
-        flip_odd(&mut m.psi_a);
-        flip_odd(&mut m.psi_b);
-        flip_odd(&mut m.q2);
-        m.q_sign = -m.q_sign;
         m
-    }
-
-    /// Articulated: one shoulder side's factor of `Φ`, `Ψ_A(c) + σ √Q₂(c) Ψ_B(c)` (`side` 0 is
-    /// the front, σ = +1): its roots are that side's solutions, and unlike `g` it is smooth
-    /// where the side's two elbows meet (an elbow fold), so a root beside a fold is polished on
-    /// it. Zero for the other arms.
-    pub(super) fn side(&self, c: f64, side: usize) -> f64 {
-        let sigma = if side == 0 { 1.0 } else { -1.0 };
-        let q = horner(&self.q2, c).max(0.0).sqrt();
-        horner(&self.psi_a, c) + self.q_sign * sigma * q * horner(&self.psi_b, c)
     }
 }
 
@@ -273,7 +244,7 @@ fn radial(left: [f64; 3], norm: [f64; 3]) -> Elimination {
     }
     add_into(&mut coefficients, &left);
     let scale = size(&left) + size(&right);
-    Elimination { coefficients, degree: 6, scale, ..Elimination::default() }
+    Elimination { coefficients, degree: 6, scale }
 }
 
 /// The articulated arm's `Φ` (see the module docs for every name).
@@ -327,7 +298,7 @@ fn articulated([l1, l2, l3, l4]: [f64; 4], p: &Vector3<f64>, y: &Vector3<f64>, l
     let mut coefficients = psi_a2;
     sub_into(&mut coefficients, &q2psi_b2);
     let scale = size(&psi_a2) + size(&q2psi_b2);
-    Elimination { coefficients, degree: DEGREE, scale, psi_a, psi_b, q2, q_sign: 1.0 }
+    Elimination { coefficients, degree: DEGREE, scale }
 }
 
 #[cfg(test)]

@@ -23,7 +23,7 @@
 //!
 //! Each returns the roots ascending, each with a bracket of Φ (or a touching point).
 
-use super::elimination::{horner, Coefficients, Elimination, DEGREE};
+use super::elimination::{horner, Coefficients, DEGREE};
 use super::scan::illinois;
 
 /// Subdivisions of the Bernstein method per interval, at most.
@@ -83,8 +83,6 @@ pub(super) struct PolyRoots {
     /// The polynomial has too few significant digits where the forearm point passes the base
     /// axis: `g` is sampled there too (set by the caller).
     pub(super) unresolved_turning: bool,
-    /// The polynomial these are the roots of (set by the caller).
-    pub(super) phi: Elimination,
 }
 
 impl PolyRoots {

@@ -17,7 +17,8 @@
 //! ([`Solver::turning_brackets`]); two branches' roots closer than `Φ` resolves show as one
 //! root or a touching point, so every branch whose `g` is below [`TOUCHING_G`] there is
 //! polished; and within [`FOLD_NEAR`] of an elbow fold, where `g` goes as the square root of
-//! the distance, the root is polished on its side's factor of `Φ` ([`Elimination::side`]).
+//! the distance (and the two elbows' roots crowd), the fold is located and both elbows' roots
+//! are polished in `u`, `c = fold ± u²`, where `g` is smooth ([`Solver::polish_beside_fold`]).
 //!
 //! Work per sign, at most: `Φ` once; [`MAX_SPLITS`](super::isolate::MAX_SPLITS)
 //! subdivisions and one refinement (≤ 60 Newton steps on `Φ`) per root; per root (≤ 12) one
@@ -38,10 +39,15 @@ use crate::ArmKind;
 /// with fewer, `g` is sampled around it ([`Solver::turning_brackets`]).
 pub(super) const TURNING_DIGITS: i32 = 6;
 
-/// Distance in `c` from an elbow fold below which a root is polished on its side's factor of
-/// `Φ` rather than on `g` (measured: a root 4e-7 from its fold, where the secant on `g`
-/// settled on the fold).
-const FOLD_NEAR: f64 = 1e-4;
+/// Distance in `c` from an elbow fold below which a root is polished in the fold's coordinate
+/// (`c = fold ± u²`) rather than in `c` (measured: a root 4e-7 from its fold, where the secant
+/// in `c` settled on the fold; two elbows' roots 3e-6 apart beside theirs).
+const FOLD_NEAR: f64 = 1e-3;
+
+/// Secant steps locating an elbow fold, at most.
+const FOLD_STEPS: u32 = 6;
+/// `|g|` below which a root polished beside a fold is kept.
+const FOLD_ROOT_G: f64 = 1e-9;
 
 /// At a root of `Φ`, every articulated branch whose `|g|` is below this is polished, not only
 /// the one nearest zero (two branches' roots within Φ's resolution of each other, or beside
@@ -66,7 +72,6 @@ impl Solver {
         }
         let phi = if s > 0.0 { phi } else { phi.mirrored() };
         *out = isolate::roots(method, &phi.coefficients, phi.degree, self.grid[0], 1.0);
-        out.phi = phi;
         out.unresolved_turning =
             self.turning_c(target, s).is_some_and(|c| phi.unresolved_at(c, TURNING_DIGITS));
         true
@@ -83,14 +88,7 @@ impl Solver {
     /// Picks the branch of one root of `Φ` by one `g` evaluation, polishes it on that branch's
     /// `g` and adds it to `roots` (for the spherical arm, whose two branches share `z_F`, on
     /// both); a root of the squared equation that is not one of `g` is dropped.
-    pub(super) fn polish_root(
-        &self,
-        target: &Pose,
-        s: f64,
-        root: &PolyRoot,
-        phi: &Elimination,
-        roots: &mut RootSet,
-    ) {
+    pub(super) fn polish_root(&self, target: &Pose, s: f64, root: &PolyRoot, roots: &mut RootSet) {
         let y = hand_axis(target);
         let kind = self.manipulator.arm().kind();
         let branches = kind.branch_count();
@@ -134,40 +132,37 @@ impl Solver {
         // A root of Φ may stand for two branches' roots closer than Φ resolves (a touching
         // point of Φ; or the two elbows of a side beside their fold, where their g nearly
         // agree): each branch whose g is small there is polished, the one nearest zero first.
+        let mut folds_done = [false; 2];
         let mut polish = |arm: usize, g0: f64, evaluations: u32| {
             let side = arm / 2;
+            if folds_done[side] {
+                return;
+            }
             // Clamped beside a fold, so that a step across it still sees a continuous g; a
             // point beyond the fold is no solution, so it never counts as the best.
-            let g = |c: f64| {
-                let sample = self.sample(target, &y, s, c, Some(side));
-                (
-                    sample.g[arm],
-                    kind != ArmKind::Articulated || sample.margin[side] >= 0.0,
-                    sample.margin[side],
-                )
-            };
+            let sample = |c: f64| self.sample(target, &y, s, c, Some(side));
             let h = 1e-7 * c0.max(1e-3);
             let c1 = if c0 + h <= 1.0 { c0 + h } else { c0 - h };
-            let (g1, admissible, m1) = g(c1);
-            // Within FOLD_NEAR of an elbow fold g goes as the root of the distance, and the
-            // secant on it stalls (or settles on the fold, where both elbows' g are small):
-            // there the root is polished on the side's factor of Φ, which is smooth across it.
-            let m0 = first.margin[side];
+            let at1 = sample(c1);
+            // Within FOLD_NEAR of an elbow fold g goes as the root of the distance, and a
+            // secant on it in c stalls or settles on the fold: there both elbows' roots are
+            // polished in the coordinate u, c = fold ± u², in which g is smooth.
+            let (m0, m1) = (first.margin[side], at1.margin[side]);
             let fold_distance = (m0 * (c1 - c0) / (m1 - m0)).abs();
-            let (c, arm, spent) = if kind == ArmKind::Articulated && fold_distance < FOLD_NEAR {
-                let f = |c: f64| (phi.side(c, side), true);
-                let (c, spent) = secant([(c0, f(c0).0, true), (c1, f(c1).0, true)], self.grid[0], f);
-                // The side's root; which elbow it is, one g there says.
-                let at = self.sample(target, &y, s, c, Some(side));
-                let elbow = usize::from(at.g[2 * side + 1].abs() < at.g[2 * side].abs());
-                (c, 2 * side + elbow, spent + 1)
-            } else {
-                let (c, spent) = secant([(c0, g0, true), (c1, g1, admissible)], self.grid[0], |c| {
-                    let (gc, ok, _) = g(c);
-                    (gc, ok)
-                });
-                (c, arm, spent)
-            };
+            if kind == ArmKind::Articulated && fold_distance < FOLD_NEAR {
+                folds_done[side] = true;
+                let (found, spent) = self.polish_beside_fold(side, [(c0, m0), (c1, m1)], sample);
+                for (c, elbow) in found.into_iter().flatten() {
+                    let evaluations = evaluations + 1 + spent;
+                    roots.push(Root { c, sign: s, arm: (2 * side + elbow) as u8, evaluations });
+                }
+                return;
+            }
+            let admissible = kind != ArmKind::Articulated || at1.margin[side] >= 0.0;
+            let (c, spent) = secant([(c0, g0, true), (c1, at1.g[arm], admissible)], self.grid[0], |c| {
+                let at = sample(c);
+                (at.g[arm], kind != ArmKind::Articulated || at.margin[side] >= 0.0)
+            });
             let evaluations = evaluations + 1 + spent;
             roots.push(Root { c, sign: s, arm: arm as u8, evaluations });
             if kind == ArmKind::Spherical {
@@ -182,6 +177,60 @@ impl Solver {
                 }
             }
         }
+    }
+}
+
+impl Solver {
+    /// Both elbows' roots of one shoulder side beside its elbow fold: the fold located by the
+    /// secant method on the elbow discriminant from two samples `(c, margin)`, then `g` solved
+    /// in `u`, `c = fold + d u²` (`d` toward the reachable side; elbow 0 for `u ≥ 0`, elbow 1
+    /// below), where it is smooth on each side (in `c` it goes as `√|c − fold|`), from both
+    /// sides. Returns the roots found (`c`, elbow) and the evaluations of `g` spent.
+    fn polish_beside_fold(
+        &self,
+        side: usize,
+        start: [(f64, f64); 2],
+        sample: impl Fn(f64) -> super::scan::Sample,
+    ) -> ([Option<(f64, usize)>; 2], u32) {
+        let c_min = self.grid[0];
+        let [(c0, m0), (c1, m1)] = start;
+        let mut spent = 0;
+        let (mut a, mut b) = ((c0, m0), (c1, m1));
+        for _ in 0..FOLD_STEPS {
+            let slope = (b.1 - a.1) / (b.0 - a.0);
+            if !(slope.is_finite() && slope != 0.0) {
+                break;
+            }
+            let next = (b.0 - b.1 / slope).clamp(c_min, 1.0);
+            if (next - b.0).abs() <= 4.0 * f64::EPSILON * next.abs() {
+                break;
+            }
+            let m = sample(next).margin[side];
+            spent += 1;
+            (a, b) = (b, (next, m));
+        }
+        let fold = b.0;
+        // The discriminant grows toward the reachable side.
+        let toward = if (m1 - m0) * (c1 - c0) > 0.0 { 1.0 } else { -1.0 };
+        let at_u = |u: f64| (fold + toward * u * u).clamp(c_min, 1.0);
+        // One function of u on the whole line, elbow 0 for u ≥ 0 and elbow 1 below: continuous
+        // at the fold (both elbows meet there) and smooth on each side, so a root just past
+        // the fold on either elbow is a root of it. Solved from both sides.
+        let g = |u: f64| sample(at_u(u)).g[2 * side + usize::from(u < 0.0)];
+        let u0 = ((c0 - fold) * toward).max(0.0).sqrt().max(1e-9);
+        let mut found = [None; 2];
+        for (slot, start) in found.iter_mut().zip([u0, -u0]) {
+            let next = start * (1.0 + 1e-3);
+            let (ga, gb) = (g(start), g(next));
+            spent += 2;
+            let (u, more) = secant([(start, ga, true), (next, gb, true)], -1.0, |u| (g(u), true));
+            spent += more + 1;
+            // Kept if it is a root: in u the secant reaches rounding (≈ 1e-16).
+            if g(u).abs() < FOLD_ROOT_G {
+                *slot = Some((at_u(u), usize::from(u < 0.0)));
+            }
+        }
+        (found, spent)
     }
 }
 
