@@ -22,8 +22,9 @@
 //!
 //! Work per sign, at most: `Φ` once; [`MAX_SPLITS`](super::isolate::MAX_SPLITS)
 //! subdivisions and one refinement (≤ 60 Newton steps on `Φ`) per root; per root (≤ 12) one
-//! `g` to pick the branch (three beside a fold) and, per branch polished (≤ 4), one step, at
-//! most [`POLISH_EVALUATIONS`] secant steps and one `g` for the elbow beside a fold: ≤ 43 `g` a
+//! `g` to pick the branch (three when a side is past its fold) and, per branch polished (≤ 4),
+//! one step and at most [`POLISH_EVALUATIONS`] secant steps, or per side beside its fold one
+//! step, ≤ [`FOLD_STEPS`] to locate the fold and ≤ 11 for each of its two elbows: ≤ 61 `g` a
 //! root. Where `Φ` is unresolved at the turning point: 17 `g` samples and ≤ 24 brackets refined
 //! (≤ 60 each). A pose whose `Φ` vanishes identically (a continuum of solutions) falls back to
 //! the grid search ([`super::scan`]) for that sign.
