@@ -1,33 +1,46 @@
 //! The solver: the paper's three methods per branch, and a complete, bounded full solve.
 //!
-//! Which method runs when, and what it costs (articulated FTS arm unless said, this machine,
-//! quiet; full-solve medians of `cargo bench -p kinematics --bench workspace` over 10⁶ random
-//! poses, see `kinematics/BENCHMARKS.md`; the split of a full solve by stage from per-unit
-//! timers over 5·10⁴ poses, 2026-12-17, means a pose):
+//! Which method runs when, and what it costs (articulated FTS arm unless said; this machine,
+//! AMD EPYC, 2 shared vCPUs, pinned, load average ≈ 5 from other builds; the unit costs are
+//! means of `cargo bench -p kinematics --bench stages` (each `resume` unit timed, every search
+//! on the same 2·10⁴ poses), the whole full solve from `cargo bench -p kinematics --bench
+//! workspace` (10⁶ poses, the grid search beside it on each), 2026-12-24; figures and method in
+//! `kinematics/BENCHMARKS.md`):
 //!
 //! | method | module | runs when | work, bounded by | cost |
 //! |---|---|---|---|---|
 //! | closed form (Section 4.1) | [`poi`] | `Method::ClosedForm` (Cartesian, cylindrical II) | one pass a branch | < 0.1 µs a branch |
 //! | Zero Offset (Section 4.2) | [`poi`] | `Method::ZeroOffset`; a branch the search found no root on reports it | one pass a branch | < 0.1 µs a branch |
 //! | Position/Orientation Iteration (Section 4.3) | [`poi`] | the tracking tick's fast path ([`Solver::solve_branch`]); the whole POI solve when `newton_iterations = 0` (the paper alone) and on the Cartesian and cylindrical II arms | N passes a branch | ≈ 0.1 µs a pass, 2–4 passes |
-//! | complete search: the pose as one scalar equation `g(c5 c6) = 0` per arm branch, bracketed on a fixed grid plus samples placed in closed form (base-axis turning points, elbow folds, local minima), each sign change refined by the Illinois method | [`scan`] | every other POI full solve ([`Solver::solve`], or [`Solver::begin`] + [`Solver::resume`]) | ≤ 86 samples kept, ≤ 24 brackets × ≤ 60 refinements a sign, whatever the pose | sampling ≈ 15 µs (≈ 68 samples: grid 43, turning point 8, elbow folds 14, local minima 3; the samples ≈ 0.07 µs each, the rest the scan's bookkeeping), refinement ≈ 4 µs (≈ 28 samples); the whole full solve: median 22 µs, p99 51 µs (spherical 8 / 20 µs, cylindrical I 6.6 / 19 µs) |
-//! | root bookkeeping: each branch takes its first checked root, leftover roots are listed after the branches | [`roots`] | end of a full solve | one check a root | ≈ 5 µs a pose (the root checks, and a POI pass for a branch without a root) |
+//! | complete search by elimination (the default, [`FullSearch::Elimination`]): the pose's scalar equation as one polynomial `Φ(c)` in closed form (degree 12 articulated, 6 spherical and cylindrical I), its real roots on `[c_min, 1]` by Bernstein subdivision ([`Isolation::Bernstein`]), one `g` per root to pick its branch, a secant polish on `g` (within 1e-3 of an elbow fold both elbows' roots, in `u` with `c = fold ± u²`) | [`elimination`], [`isolate`], [`polynomial`] | every other POI full solve ([`Solver::solve`], or [`Solver::begin`] + [`Solver::resume`]) | per offset sign: `Φ` once (≈ 250 multiply-adds); ≤ 64 subdivisions and ≤ 12 roots × ≤ 60 Newton steps on `Φ`; per root 1 `g` to pick the branch (3 beside a fold) and, per branch polished (≤ 4, usually 1), ≤ 9 `g` (beside a fold ≤ 7 to locate it and ≤ 11 an elbow; ≤ 61 `g` a root); where `Φ` keeps < 6 digits at the turning point, 17 `g` samples there and ≤ 24 brackets × ≤ 60 Illinois steps (the grid search's) | `Φ` and its roots ≈ 1.4 µs a sign (≈ 20 subdivisions and ≈ 8 Newton steps), ≈ 0.14 µs a root polished (2–3 `g`, 3.5 roots a pose); the whole full solve below the table |
+//! | complete search on a grid (before; [`FullSearch::Grid`]): `g(c5 c6) = 0` per arm branch bracketed on a fixed grid plus samples placed in closed form (base-axis turning points, elbow folds, local minima), each sign change refined by the Illinois method | [`scan`] | a pose whose `Φ` vanishes identically (a continuum of solutions; none in 4·10⁶ sampled poses), and when chosen; its turning-point samples and refinement also serve the elimination where `Φ` is unresolved | ≤ 86 samples kept, ≤ 24 brackets × ≤ 60 refinements a sign, whatever the pose | sampling ≈ 3.5 µs (8.5 units, ≈ 0.41 µs each), refinement ≈ 1.5 µs (4.1 brackets) |
+//! | root bookkeeping: each branch takes its first checked root, leftover roots are listed after the branches | [`roots`] | end of a full solve | one check a root | ≈ 0.25 µs a check, 4 a pose (a root's arm and wrist, FK position, angles, limits, orientation; a branch without a root reports its Zero Offset pass) |
+//!
+//! The whole full solve (workspace bench, 10⁶ poses, median / p99): articulated 3.0 / 6.7 µs by
+//! elimination against 6.1 / 11.4 µs by the grid on the same poses; spherical 1.05 / 1.4 against
+//! 2.4 / 2.9; cylindrical I 0.8 / 1.2 against 1.9 / 2.9. The longest `resume` unit: 1.25 µs
+//! median, 2.4 µs p99.
 //!
 //! The full solve therefore does a fixed, pose-independent amount of work at most, and returns
-//! every root the search brackets — near the θ1 axis the articulated arm has more roots than
+//! every root the search finds — near the θ1 axis the articulated arm has more roots than
 //! branches, and they are all listed. A solution is marked converged only after checking it:
 //! CPE < eps, orientation error below its tolerance, the wrist not singular, every joint inside
 //! its limits. A real-time caller spreads a full solve over ticks with a [`SolveJob`]: each
-//! [`Solver::resume`] unit is one part of a sign's sampling (a third of the grid, the
-//! turning-point samples, one elbow fold, one local minimum of `|g|`, the bracket list), one
-//! bracket's refinement, or one branch's or one leftover root's check.
+//! [`Solver::resume`] unit ([`Unit`]) is one sign's polynomial and its roots, one root's branch
+//! and polish, one bracket's refinement, one branch's or one leftover root's check — or, for
+//! the grid search, one part of a sign's sampling (a third of the grid, the turning-point
+//! samples, one elbow fold, one local minimum of `|g|`, the bracket list).
 //!
 //! Nothing here allocates: the results go into a caller-owned [`Solutions`] or [`SolveJob`].
 
+mod elimination;
+mod isolate;
 mod poi;
+mod polynomial;
 mod roots;
 mod scan;
 
+pub use isolate::Isolation;
 pub use scan::{Refined, REFINED};
 
 use crate::arm::ArmKind;
@@ -37,6 +50,7 @@ use crate::pose::Pose;
 use crate::wrist::WristFamily;
 use crate::Joints;
 
+use isolate::PolyRoots;
 use scan::{RootSet, Scan, GRID_SAMPLES, MIN_C5C6};
 
 /// At most 4 arm branches × 4 wrist rows.
@@ -72,6 +86,58 @@ impl Method {
             "zero-offset" => Some(Method::ZeroOffset),
             "poi" => Some(Method::PositionOrientationIteration),
             _ => None,
+        }
+    }
+}
+
+/// How a full POI solve finds every root of its scalar equation `g(c) = 0`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum FullSearch {
+    /// The real roots of the elimination polynomial, by the given root finder, each polished
+    /// on `g` ([`polynomial`]); the default. On the Cartesian and cylindrical II arms (no
+    /// search needed) and on a pose whose polynomial vanishes identically, as [`FullSearch::Grid`].
+    Elimination(Isolation),
+    /// The bracketed grid search ([`scan`]), which the elimination replaced: kept as the
+    /// fallback for degenerate poses and for side-by-side measurement.
+    Grid,
+}
+
+impl Default for FullSearch {
+    /// The elimination with Bernstein subdivision.
+    fn default() -> Self {
+        FullSearch::Elimination(Isolation::Bernstein)
+    }
+}
+
+impl FullSearch {
+    /// The root finder, or `None` for the grid search.
+    fn isolation(self) -> Option<Isolation> {
+        match self {
+            FullSearch::Elimination(method) => Some(method),
+            FullSearch::Grid => None,
+        }
+    }
+
+    /// Every search, the default first.
+    pub const ALL: [FullSearch; 4] = [
+        FullSearch::Elimination(Isolation::Bernstein),
+        FullSearch::Elimination(Isolation::Sturm),
+        FullSearch::Elimination(Isolation::Sampling),
+        FullSearch::Grid,
+    ];
+
+    /// Parses [`FullSearch::as_str`] names.
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|f| f.as_str() == s)
+    }
+
+    /// A name for tables: `elimination-bernstein`, `grid`, ...
+    pub fn as_str(self) -> &'static str {
+        match self.isolation() {
+            Some(Isolation::Bernstein) => "elimination-bernstein",
+            Some(Isolation::Sturm) => "elimination-sturm",
+            Some(Isolation::Sampling) => "elimination-sampling",
+            None => "grid",
         }
     }
 }
@@ -320,8 +386,10 @@ pub struct Solver {
     options: SolverOptions,
     branches: [Branch; MAX_SOLUTIONS],
     branch_count: usize,
-    /// The search grid in `c = c5 c6`, ascending (uniform in `acos c`).
+    /// The search grid in `c = c5 c6`, ascending (uniform in `acos c`); `grid[0]` is `c_min`.
     grid: [f64; GRID_SAMPLES],
+    /// How the full solve searches.
+    search: FullSearch,
 }
 
 /// A full solve in progress: the target, how far the work has got, and the solutions so far.
@@ -332,6 +400,7 @@ pub struct SolveJob {
     stage: Stage,
     cursor: Cursor,
     scan: Scan,
+    poly: PolyRoots,
     roots: RootSet,
     solutions: Solutions,
 }
@@ -342,6 +411,10 @@ enum Stage {
     /// The POI of branch `n`.
     #[default]
     Iterate,
+    /// The elimination polynomial of the current offset sign and its real roots.
+    Eliminate,
+    /// Root `n` of the polynomial: its branch and its polish on `g`.
+    Polish,
     /// Sampling for the current offset sign: one part of it (see [`scan`]).
     Scan,
     /// Refining bracket `n` of the current sign.
@@ -368,6 +441,68 @@ impl SolveJob {
     pub fn solutions(&self) -> &Solutions {
         &self.solutions
     }
+
+    /// What the next [`Solver::resume`] unit will do (for timing the stages).
+    pub fn next_unit(&self) -> Unit {
+        match self.stage {
+            Stage::Iterate => Unit::Iterate,
+            Stage::Eliminate => Unit::Eliminate,
+            Stage::Polish => Unit::Polish,
+            Stage::Scan => Unit::Sample,
+            Stage::Refine => Unit::Refine,
+            Stage::Merge => Unit::Check,
+            Stage::Extra => Unit::Leftover,
+            Stage::Done => Unit::Done,
+        }
+    }
+}
+
+/// The kinds of unit a [`SolveJob`] is carried out in (see [`SolveJob::next_unit`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Unit {
+    /// A branch's POI (or, for a searching solve, the step into the search: no work).
+    Iterate,
+    /// Building the elimination polynomial of one offset sign and isolating its real roots.
+    Eliminate,
+    /// One root of the polynomial: picking its branch and polishing it on `g`.
+    Polish,
+    /// One part of the grid search's sampling.
+    Sample,
+    /// One bracket of the grid search, refined.
+    Refine,
+    /// One branch's solution checked at its roots.
+    Check,
+    /// One root no branch took, checked.
+    Leftover,
+    /// Nothing: the job is done.
+    Done,
+}
+
+impl Unit {
+    /// Every kind that does work, in the order a job runs them.
+    pub const ALL: [Unit; 7] = [
+        Unit::Iterate,
+        Unit::Eliminate,
+        Unit::Polish,
+        Unit::Sample,
+        Unit::Refine,
+        Unit::Check,
+        Unit::Leftover,
+    ];
+
+    /// Kebab-case name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Unit::Iterate => "iterate",
+            Unit::Eliminate => "eliminate",
+            Unit::Polish => "polish",
+            Unit::Sample => "grid-sample",
+            Unit::Refine => "grid-refine",
+            Unit::Check => "check",
+            Unit::Leftover => "check-leftover",
+            Unit::Done => "done",
+        }
+    }
 }
 
 /// Progress counters inside a [`SolveJob`] (which branch, sign, bracket, root).
@@ -377,6 +512,8 @@ struct Cursor {
     sign: usize,
     bracket: usize,
     root: usize,
+    /// The polynomial root being polished.
+    poly: usize,
 }
 
 impl Solver {
@@ -401,7 +538,18 @@ impl Solver {
         }
         let c_min = smallest_c5c6(&manipulator, &branches[..branch_count]);
         let grid = scan::grid(c_min, manipulator.wrist().offset, manipulator.arm().scale());
-        Ok(Self { manipulator, options, branches, branch_count, grid })
+        Ok(Self { manipulator, options, branches, branch_count, grid, search: FullSearch::default() })
+    }
+
+    /// The same solver with another full search (the default is
+    /// [`FullSearch::Elimination`] with [`Isolation::Bernstein`]).
+    pub fn with_search(&self, search: FullSearch) -> Self {
+        Self { search, ..self.clone() }
+    }
+
+    /// The full search in use.
+    pub fn search(&self) -> FullSearch {
+        self.search
     }
 
     /// The manipulator.
@@ -416,7 +564,7 @@ impl Solver {
 
     /// The same solver with other options (validated).
     pub fn with_options(&self, options: SolverOptions) -> Result<Self> {
-        Self::new(self.manipulator, options)
+        Ok(Self::new(self.manipulator, options)?.with_search(self.search))
     }
 
     /// The branches solved, in output order.
@@ -446,9 +594,10 @@ impl Solver {
         let mut cursor = Cursor::default();
         let mut stage = Stage::Iterate;
         let mut scan = Scan::default();
+        let mut poly = PolyRoots::default();
         let mut roots = RootSet::default();
         while stage != Stage::Done {
-            stage = self.unit(target, stage, &mut cursor, &mut scan, &mut roots, out);
+            stage = self.unit(target, stage, &mut cursor, &mut scan, &mut poly, &mut roots, out);
         }
     }
 
@@ -483,6 +632,7 @@ impl Solver {
                 job.stage,
                 &mut job.cursor,
                 &mut job.scan,
+                &mut job.poly,
                 &mut job.roots,
                 &mut job.solutions,
             );
@@ -491,12 +641,14 @@ impl Solver {
     }
 
     /// One unit of a full solve; returns the next stage.
+    #[allow(clippy::too_many_arguments)] // the parts of a SolveJob, borrowed apart
     fn unit(
         &self,
         target: &Pose,
         stage: Stage,
         cursor: &mut Cursor,
         scan: &mut Scan,
+        poly: &mut PolyRoots,
         roots: &mut RootSet,
         out: &mut Solutions,
     ) -> Stage {
@@ -504,7 +656,7 @@ impl Solver {
         match stage {
             Stage::Iterate => {
                 if self.searches() {
-                    return Stage::Scan;
+                    return self.search_stage();
                 }
                 out.push(self.iterate(target, self.branches[cursor.branch]));
                 cursor.branch += 1;
@@ -513,6 +665,23 @@ impl Solver {
                 } else {
                     Stage::Done
                 }
+            }
+            Stage::Eliminate => {
+                let method = self.search.isolation().unwrap_or(Isolation::Bernstein);
+                if !self.eliminate(target, signs[cursor.sign], method, poly) {
+                    // Φ ≡ 0: the grid search takes this sign.
+                    scan.restart();
+                    return Stage::Scan;
+                }
+                self.turning_brackets(target, signs[cursor.sign], poly.unresolved_turning, scan);
+                cursor.poly = 0;
+                cursor.bracket = 0;
+                self.after_polish(cursor, poly, scan, sign_count)
+            }
+            Stage::Polish => {
+                self.polish_root(target, signs[cursor.sign], &poly.items[cursor.poly], roots);
+                cursor.poly += 1;
+                self.after_polish(cursor, poly, scan, sign_count)
             }
             Stage::Scan => {
                 if !self.scan_step(target, signs[cursor.sign], scan) {
@@ -555,15 +724,47 @@ impl Solver {
             && !matches!(self.manipulator.arm().kind(), ArmKind::Cartesian | ArmKind::CylindricalII)
     }
 
+    /// Whether the search is the elimination: chosen, and the arm has a polynomial.
+    fn eliminates(&self) -> bool {
+        self.search.isolation().is_some()
+            && matches!(
+                self.manipulator.arm().kind(),
+                ArmKind::Articulated | ArmKind::Spherical | ArmKind::CylindricalI
+            )
+    }
+
+    /// The first stage of a sign's search.
+    fn search_stage(&self) -> Stage {
+        if self.eliminates() {
+            Stage::Eliminate
+        } else {
+            Stage::Scan
+        }
+    }
+
     /// The stage after a sampling or refinement unit: the next bracket, the next sign, or the
     /// bookkeeping.
     fn after_refine(&self, cursor: &mut Cursor, scan: &Scan, sign_count: usize) -> Stage {
         if cursor.bracket < scan.bracket_count {
             return Stage::Refine;
         }
+        self.next_sign(cursor, sign_count)
+    }
+
+    /// The stage after an elimination or polish unit: the next root, the turning point's
+    /// brackets (if any), the next sign, or the bookkeeping.
+    fn after_polish(&self, cursor: &mut Cursor, poly: &PolyRoots, scan: &Scan, sign_count: usize) -> Stage {
+        if cursor.poly < poly.len {
+            return Stage::Polish;
+        }
+        self.after_refine(cursor, scan, sign_count)
+    }
+
+    /// The next offset sign's search, or the bookkeeping after the last.
+    fn next_sign(&self, cursor: &mut Cursor, sign_count: usize) -> Stage {
         cursor.sign += 1;
         if cursor.sign < sign_count {
-            Stage::Scan
+            self.search_stage()
         } else {
             cursor.branch = 0;
             Stage::Merge

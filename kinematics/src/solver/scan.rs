@@ -1,5 +1,12 @@
 //! The complete method: every root of a pose, by a bracketed one-dimensional search.
 //!
+//! Since the elimination search ([`super::polynomial`]) this grid search is the fallback for a
+//! pose whose polynomial vanishes identically, and stays selectable
+//! ([`FullSearch::Grid`](super::FullSearch::Grid)) so that the benchmarks measure the two side
+//! by side; its turning-point samples and its bracket refinement also serve the elimination
+//! where the polynomial does not resolve its roots around the turning point. Its reduction
+//! below is the one the elimination starts from.
+//!
 //! **The reduction.** Eq. B.1's offset `{F P_H} = L (K1, K2, c5 c6)` is `L` times the unit
 //! bisector of the forearm axis `z_F` and the hand axis `y_H` (both in {F}), signed by the Table
 //! B.1 row: `|z_F + y_H| = 2 |c5 c6|`. So a pose `(R, P)` is reached exactly when
@@ -77,12 +84,12 @@ pub(super) const MIN_C5C6: f64 = 1e-6;
 
 /// `g` of every arm branch at one `c`.
 #[derive(Debug, Clone, Copy, Default)]
-struct Sample {
-    c: f64,
-    g: [f64; 4],
-    valid: [bool; 4],
+pub(super) struct Sample {
+    pub(super) c: f64,
+    pub(super) g: [f64; 4],
+    pub(super) valid: [bool; 4],
     /// The articulated elbow discriminant per shoulder side (its zero is the fold).
-    margin: [f64; 2],
+    pub(super) margin: [f64; 2],
     /// The fold this sample was placed beside (NaN if none): near it `g` is smooth in
     /// `√|c − fold|`, not in `c`.
     fold: f64,
@@ -194,6 +201,24 @@ impl Scan {
         self.push_bracket(Bracket { arm: arm as u8, lo: point, hi: point, coordinate: Coordinate::plain() });
     }
 
+    /// Lists the sign changes of every branch's `g` between neighbouring samples.
+    fn list_brackets(&mut self, branches: usize) {
+        for i in 1..self.len {
+            let (a, b) = (self.at(i - 1), self.at(i));
+            for arm in 0..branches {
+                if a.valid[arm] && b.valid[arm] && (a.g[arm] < 0.0) != (b.g[arm] < 0.0) {
+                    let coordinate = Coordinate::for_pair(&a, &b);
+                    self.push_bracket(Bracket {
+                        arm: arm as u8,
+                        lo: (a.c, a.g[arm]),
+                        hi: (b.c, b.g[arm]),
+                        coordinate,
+                    });
+                }
+            }
+        }
+    }
+
     fn push_bracket(&mut self, b: Bracket) {
         if self.bracket_count < MAX_BRACKETS {
             self.brackets[self.bracket_count] = b;
@@ -230,7 +255,7 @@ pub(super) fn grid(c_min: f64, offset: f64, scale: f64) -> [f64; GRID_SAMPLES] {
 
 /// The hand axis `y = R e_y` of the target (the rotation used as given).
 #[inline]
-fn hand_axis(target: &Pose) -> Vector3<f64> {
+pub(super) fn hand_axis(target: &Pose) -> Vector3<f64> {
     let y: Vector3<f64> = target.rotation.column(1).into();
     let n = y.norm();
     if n > 0.0 {
@@ -249,7 +274,14 @@ impl Solver {
 
     /// `g` of every branch at `c`.
     #[inline]
-    fn sample(&self, target: &Pose, y: &Vector3<f64>, s: f64, c: f64, clamp: Option<usize>) -> Sample {
+    pub(super) fn sample(
+        &self,
+        target: &Pose,
+        y: &Vector3<f64>,
+        s: f64,
+        c: f64,
+        clamp: Option<usize>,
+    ) -> Sample {
         let k = self.extension(s, c);
         let w = target.position - k * y;
         let a = self.manipulator.arm().axis_sample(&w, k, y, clamp);
@@ -283,17 +315,7 @@ impl Solver {
                 }
             }
             ScanPhase::Turning => {
-                let c_min = self.grid[0];
-                if let Some((k0, width)) = self.manipulator.arm().turning_point(&target.position, &y) {
-                    let l = self.manipulator.wrist().offset;
-                    for j in TURNING_OFFSETS {
-                        let k = k0 + j * width;
-                        let c = l / (2.0 * k.abs());
-                        if k * s > 0.0 && c > c_min && c < 1.0 {
-                            scan.insert(self.sample(target, &y, s, c, None));
-                        }
-                    }
-                }
+                self.sample_turning_point(target, &y, s, scan);
                 let articulated = matches!(self.manipulator.arm(), Arm::Articulated { .. });
                 scan.phase = if articulated { ScanPhase::Folds } else { ScanPhase::Vertices };
                 scan.next = 1;
@@ -312,25 +334,47 @@ impl Solver {
                 }
             }
             ScanPhase::Brackets => {
-                for i in 1..scan.len {
-                    let (a, b) = (scan.at(i - 1), scan.at(i));
-                    for arm in 0..branches {
-                        if a.valid[arm] && b.valid[arm] && (a.g[arm] < 0.0) != (b.g[arm] < 0.0) {
-                            let coordinate = Coordinate::for_pair(&a, &b);
-                            scan.push_bracket(Bracket {
-                                arm: arm as u8,
-                                lo: (a.c, a.g[arm]),
-                                hi: (b.c, b.g[arm]),
-                                coordinate,
-                            });
-                        }
-                    }
-                }
+                scan.list_brackets(branches);
                 scan.restart();
                 return true;
             }
         }
         false
+    }
+
+    /// Samples `g` where `z_F` turns fastest (see [`Arm::turning_point`]), at
+    /// [`TURNING_OFFSETS`] widths around it inside `(c_min, 1)`.
+    fn sample_turning_point(&self, target: &Pose, y: &Vector3<f64>, s: f64, scan: &mut Scan) {
+        let c_min = self.grid[0];
+        if let Some((k0, width)) = self.manipulator.arm().turning_point(&target.position, y) {
+            let l = self.manipulator.wrist().offset;
+            for j in TURNING_OFFSETS {
+                let k = k0 + j * width;
+                let c = l / (2.0 * k.abs());
+                if k * s > 0.0 && c > c_min && c < 1.0 {
+                    scan.insert(self.sample(target, y, s, c, None));
+                }
+            }
+        }
+    }
+
+    /// For the elimination search, where `Φ`'s coefficients do not resolve its roots around the
+    /// turning point (the caller's test, [`super::elimination::Elimination::unresolved_at`]):
+    /// `g` itself is sampled there and its sign changes listed in `scan.brackets` (refined like
+    /// the grid search's). There the roots of all branches crowd within a fraction of the
+    /// turning width (measured: four within 2.5e-3 in `c`, `|Φ|` at 1e-21 of terms of 1e-2)
+    /// and a polynomial's clustered roots move by the fourth root of its coefficients'
+    /// rounding. Else `scan` is left empty.
+    pub(super) fn turning_brackets(&self, target: &Pose, s: f64, unresolved: bool, scan: &mut Scan) {
+        scan.len = 0;
+        scan.bracket_count = 0;
+        scan.restart();
+        if !unresolved {
+            return;
+        }
+        let y = hand_axis(target);
+        self.sample_turning_point(target, &y, s, scan);
+        scan.list_brackets(self.manipulator.arm().kind().branch_count());
     }
 
     /// Adds a sample on the next elbow fold crossed between two samples (on the reachable
@@ -691,7 +735,7 @@ pub(super) struct RootSet {
 }
 
 impl RootSet {
-    fn push(&mut self, root: Root) {
+    pub(super) fn push(&mut self, root: Root) {
         let known = self.items[..self.len]
             .iter()
             .any(|r| r.arm == root.arm && r.sign == root.sign && (r.c - root.c).abs() < 1e-12);
@@ -770,7 +814,13 @@ impl Coordinate {
 /// superlinear, never leaves the bracket. Stops when `f` is exactly zero or the bracket is
 /// within a few ulps of its ends, after at most [`REFINE_ITERATIONS`] evaluations; returns the
 /// end of the final bracket with the smaller `|f|`.
-fn illinois(mut a: f64, mut fa: f64, mut b: f64, mut fb: f64, mut f: impl FnMut(f64) -> f64) -> f64 {
+pub(super) fn illinois(
+    mut a: f64,
+    mut fa: f64,
+    mut b: f64,
+    mut fb: f64,
+    mut f: impl FnMut(f64) -> f64,
+) -> f64 {
     let mut side = 0;
     for _ in 0..REFINE_ITERATIONS {
         if (b - a).abs() <= 4.0 * f64::EPSILON * a.abs().max(b.abs()) {
