@@ -116,9 +116,9 @@ fn open_ports(io: &PortConfig) -> anyhow::Result<ControllerPorts> {
 /// Runs the pattern; returns the exit code (0, or 5 for a failed soak criterion).
 fn run(cli: &Cli) -> anyhow::Result<u8> {
     let config = Config::load(&cli.config).context("reading the daemon's configuration (--config)")?;
-    let prefix = cli.service_prefix.as_deref().unwrap_or(&config.service_prefix);
-    let names = ServiceNames::new(prefix, &config.name).with_context(|| {
-        format!("building service names from prefix {prefix:?} and name {:?}", config.name)
+    let prefix = cli.service_prefix.as_deref().unwrap_or(config.service_prefix());
+    let names = ServiceNames::new(prefix, config.name()).with_context(|| {
+        format!("building service names from prefix {prefix:?} and name {:?}", config.name())
     })?;
     let io = PortConfig {
         service_names: names.clone(),
@@ -127,15 +127,17 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         remote: cli.remote,
     };
     let drive_config = drive::DriveConfig {
-        period_ns: config.control_loop.period_ns,
+        period_ns: config.control_loop().period_ns,
         lag_ns: (cli.drive_lag_ms * 1e6) as u64,
         start: match &cli.drive_start {
-            Some(q) => {
-                std::array::from_fn(
-                    |i| if config.manipulator.is_prismatic(i) { q[i] } else { q[i].to_radians() },
-                )
-            }
-            None => config.control_loop.home.into(),
+            Some(q) => std::array::from_fn(|i| {
+                if config.manipulator().is_prismatic(i) {
+                    q[i]
+                } else {
+                    q[i].to_radians()
+                }
+            }),
+            None => config.control_loop().home.into(),
         },
         limits: config.generator_limits(),
     };
@@ -149,7 +151,7 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         let arms = if *discover {
             monitor::Arms::Discover
         } else if arms.is_empty() {
-            monitor::Arms::Named(vec![config.name.clone()])
+            monitor::Arms::Named(vec![config.name().to_owned()])
         } else {
             monitor::Arms::Named(arms.clone())
         };
@@ -243,23 +245,23 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
     // Finer sleeps keep the polling gap short; not fatal if refused.
     let _ = dujd_rt::set_timer_slack_ns(1_000);
 
-    let period_s = config.control_loop.period_ns as f64 * 1e-9;
+    let period_s = config.control_loop().period_ns as f64 * 1e-9;
     let mut checker = Checker::new(CheckerConfig {
-        manipulator: config.manipulator,
-        step_limit: config.motion_limits.velocity.map(|v| v * period_s),
-        eps_m: config.solver.eps,
-        det_threshold: config.damping.det_threshold,
-        period_ns: config.control_loop.period_ns,
+        manipulator: *config.manipulator(),
+        step_limit: config.motion_limits().velocity.map(|v| v * period_s),
+        eps_m: config.solver_options().eps,
+        det_threshold: config.damping().det_threshold,
+        period_ns: config.control_loop().period_ns,
         setpoint_buffer: messages::qos::Qos::SETPOINT.subscriber_max_buffer_size as u64,
         motion_limits: config.generator_limits(),
-        command_delay_ns: config.control_loop.command_delay_ns,
+        command_delay_ns: config.control_loop().command_delay_ns,
     });
     if let PatternCmd::Soak(args) = &cli.pattern {
-        if (cli.rate_hz - config.control_loop.rate_hz).abs() > 1e-9 {
+        if (cli.rate_hz - config.control_loop().rate_hz).abs() > 1e-9 {
             eprintln!(
                 "duj-client: warning: --rate-hz {} differs from the daemon's loop.rate-hz {}: the daemon answers \
                  each command several times or skips some",
-                cli.rate_hz, config.control_loop.rate_hz
+                cli.rate_hz, config.control_loop().rate_hz
             );
         }
         if let Some(pid) = args.daemon_pid {
@@ -303,7 +305,7 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         }
     }
     if let PatternCmd::Soak(args) = &cli.pattern {
-        let code = run_soak(cli, args, &plan, &names, ports, checker, stop, config.control_loop.period_ns);
+        let code = run_soak(cli, args, &plan, &names, ports, checker, stop, config.control_loop().period_ns);
         stop_drive(drive_thread, &DRIVE_STOP);
         return code;
     }

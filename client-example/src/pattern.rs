@@ -161,8 +161,8 @@ impl Pattern {
                     splitmix64(&mut s)
                 });
                 Pattern::Jump(JumpStream::new(
-                    config.manipulator,
-                    JUMP_DET_MARGIN * config.damping.det_threshold,
+                    *config.manipulator(),
+                    JUMP_DET_MARGIN * config.damping().det_threshold,
                     every_ms * 1e-3,
                     seed,
                 ))
@@ -335,18 +335,18 @@ mod tests {
         let circle = Pattern::Circle { center: EQ16_POSITION, radius: 0.1, period: 4.0 };
         let dets = solve_along(
             &solver,
-            cfg.control_loop.home,
+            cfg.control_loop().home,
             (0..=400).map(|k| circle.position_at(k as f64 * 0.01)),
         );
         let min = dets.iter().copied().fold(f64::INFINITY, f64::min);
-        assert!(min > 50.0 * cfg.damping.det_threshold, "min |det J| = {min}");
+        assert!(min > 50.0 * cfg.damping().det_threshold, "min |det J| = {min}");
     }
 
     #[test]
     fn the_default_line_dips_below_the_damping_threshold_while_staying_reachable() {
         let cfg = articulated();
         let solver = cfg.solver();
-        let threshold = cfg.damping.det_threshold;
+        let threshold = cfg.damping().det_threshold;
         assert_eq!(threshold, 0.002, "the line was chosen for this threshold");
         let cli = <crate::cli::Cli as clap::Parser>::try_parse_from(["duj-client", "line"]).unwrap();
         let line = Pattern::from_cmd(&cli.pattern, &cfg).unwrap();
@@ -355,7 +355,7 @@ mod tests {
         let ticks = ((travel + dwell) * 1000.0) as usize;
         let dets = solve_along(
             &solver,
-            cfg.control_loop.home,
+            cfg.control_loop().home,
             (0..ticks).map(|k| line.position_at(k as f64 * 1e-3)),
         );
         assert!(dets[0] > 100.0 * threshold, "the line starts well-conditioned: |det J| = {}", dets[0]);
@@ -377,14 +377,16 @@ mod tests {
         assert_ne!(jump.pose_at(0.049, [0.0; 4]), jump.pose_at(0.051, [0.0; 4]));
         let solver = cfg.solver();
         let mut solutions = Solutions::default();
-        let limits = cfg.manipulator.limits().0;
+        let limits = cfg.manipulator().limits().0;
         for k in 0..200 {
             let q = stream.joints(k);
             for i in 0..6 {
                 assert!(limits[i].contains(q[i], 0.0), "target {k} joint {i} = {} outside the limits", q[i]);
             }
             assert!(q[4].abs() <= JUMP_WRIST_LIMIT && q[5].abs() <= JUMP_WRIST_LIMIT, "target {k}: {q:?}");
-            assert!(jacobian_det(&cfg.manipulator, &q).abs() >= JUMP_DET_MARGIN * cfg.damping.det_threshold);
+            assert!(
+                jacobian_det(cfg.manipulator(), &q).abs() >= JUMP_DET_MARGIN * cfg.damping().det_threshold
+            );
             let (p, quat) = stream.target(k);
             let norm = quat.iter().map(|v| v * v).sum::<f64>().sqrt();
             assert!((norm - 1.0).abs() < 1e-12);
@@ -394,7 +396,7 @@ mod tests {
                 &mut solutions,
             );
             assert!(
-                solutions.nearest_converged(&cfg.manipulator, &q).is_some(),
+                solutions.nearest_converged(cfg.manipulator(), &q).is_some(),
                 "target {k} ({p:?}) not solved"
             );
         }

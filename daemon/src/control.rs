@@ -359,21 +359,21 @@ impl Controller {
     /// Builds everything once, from a validated configuration (which checked that the generator
     /// accepts its limits).
     pub fn new(config: &Config) -> Self {
-        let period_s = config.control_loop.period_ns as f64 * 1e-9;
+        let period_s = config.control_loop().period_ns as f64 * 1e-9;
         let mut motion = Generator::new(config.generator_limits(), period_s)
             .expect("a validated configuration's limits are the generator's");
-        let (drive, started) = match config.control_loop.start_from {
+        let (drive, started) = match config.control_loop().start_from {
             StartFrom::Home => {
-                let mut home = config.control_loop.home;
-                config.manipulator.wrap_into_limits(&mut home, 1e-9);
+                let mut home = config.control_loop().home;
+                config.manipulator().wrap_into_limits(&mut home, 1e-9);
                 motion.reset(MotionState { position: home.into(), ..MotionState::default() });
                 (None, true)
             }
             StartFrom::State => (
                 Some(DriveMonitor::new(
-                    config.manipulator,
-                    config.control_loop.state_timeout_ns,
-                    config.following_error,
+                    *config.manipulator(),
+                    config.control_loop().state_timeout_ns,
+                    *config.following_error(),
                 )),
                 false,
             ),
@@ -382,9 +382,9 @@ impl Controller {
             solver: config.solver(),
             job: SolveJob::default(),
             running: None,
-            damping: config.damping,
-            stale_timeout_ns: config.control_loop.stale_timeout_ns,
-            quaternion_tolerance: config.control_loop.quaternion_tolerance,
+            damping: *config.damping(),
+            stale_timeout_ns: config.control_loop().stale_timeout_ns,
+            quaternion_tolerance: config.control_loop().quaternion_tolerance,
             motion,
             drive,
             started,
@@ -392,10 +392,10 @@ impl Controller {
             newest_command: None,
             aimed_pose: None,
             path: CommandPath::new(
-                config.control_loop.command_delay_ns,
-                config.control_loop.command_extrapolation_ns,
-                config.control_loop.period_ns,
-                config.control_loop.stale_timeout_ns,
+                config.control_loop().command_delay_ns,
+                config.control_loop().command_extrapolation_ns,
+                config.control_loop().period_ns,
+                config.control_loop().stale_timeout_ns,
             ),
             rejected_command: None,
             fast_path_branch: None,
@@ -404,16 +404,16 @@ impl Controller {
             unreachable_seq: None,
             branch_refused_seq: None,
             events: TickEvents::NONE,
-            stream: StreamClock::new(config.control_loop.period_ns, config.control_loop.command_delay_ns),
+            stream: StreamClock::new(config.control_loop().period_ns, config.control_loop().command_delay_ns),
             delay: DelayEstimate::new(
-                config.control_loop.command_delay_ns,
-                config.control_loop.command_delay_max_ns,
-                config.control_loop.period_ns,
+                config.control_loop().command_delay_ns,
+                config.control_loop().command_delay_max_ns,
+                config.control_loop().period_ns,
             ),
             clocks: [CommandClock::new(false), CommandClock::new(true)],
             was_at_rest: false,
-            period_ns: config.control_loop.period_ns,
-            stall_timeout_ns: config.control_loop.stall_timeout_ns,
+            period_ns: config.control_loop().period_ns,
+            stall_timeout_ns: config.control_loop().stall_timeout_ns,
         }
     }
 
@@ -796,7 +796,7 @@ impl Controller {
             status,
             flags,
             branch: best.number,
-            iterations: best.iterations + best.newton_iterations,
+            iterations: best.iterations + best.search_evaluations,
             path_time_ns,
         }
     }
@@ -1112,9 +1112,7 @@ mod tests {
     }
 
     fn from_state() -> Counted {
-        let mut config = config();
-        config.control_loop.start_from = StartFrom::State;
-        counted(Controller::new(&config))
+        counted(Controller::new(&config().with_start_from(StartFrom::State)))
     }
 
     fn state(q: Joints) -> JointState {

@@ -125,15 +125,10 @@ fn main() -> ExitCode {
                 }
             }
             load(&config)
-                .map(|mut c| {
-                    match start_from {
-                        Some(StartFromArg::State) => {
-                            c.control_loop.start_from = dujd_config::StartFrom::State
-                        }
-                        Some(StartFromArg::Home) => c.control_loop.start_from = dujd_config::StartFrom::Home,
-                        None => {}
-                    }
-                    c
+                .map(|c| match start_from {
+                    Some(StartFromArg::State) => c.with_start_from(dujd_config::StartFrom::State),
+                    Some(StartFromArg::Home) => c.with_start_from(dujd_config::StartFrom::Home),
+                    None => c,
                 })
                 .and_then(|c| {
                     dujd::run::run(
@@ -152,8 +147,8 @@ fn main() -> ExitCode {
                     Ok(c) => println!(
                         "{}: ok ({}, {} arm)",
                         f.display(),
-                        c.name,
-                        c.manipulator.arm().kind().as_str()
+                        c.name(),
+                        c.manipulator().arm().kind().as_str()
                     ),
                     Err(e) => {
                         bad += 1;

@@ -184,14 +184,14 @@ impl Daemon {
     /// Builds the controller and opens the ports (start-up: allocates and logs).
     pub fn new(config: &Config, io: &PortConfig, log: LogSender) -> anyhow::Result<Self> {
         let ports = DaemonPorts::open(io).context("opening the iceoryx2 services")?;
-        let remote = if config.remote.enabled {
+        let remote = if config.remote().enabled {
             let remote_io = PortConfig { node_name: format!("{}_remote", io.node_name), ..io.clone() };
             let remote_ports =
                 RemotePorts::open(&remote_io).context("opening the remote copies ([remote] enabled)")?;
             Some(Remote {
                 ports: remote_ports,
-                accept_commands: config.remote.accept_commands,
-                setpoint_every: config.remote.setpoint_every,
+                accept_commands: config.remote().accept_commands,
+                setpoint_every: config.remote().setpoint_every,
                 local_controller: ports.command_publishers() > 0,
                 last_local_ns: None,
                 following_remote: false,
@@ -208,16 +208,16 @@ impl Daemon {
             counters: Counters::default(),
             setpoint_seq: 0,
             status_seq: 0,
-            deadline_ns: config.control_loop.deadline_ns,
-            period_ns: config.control_loop.period_ns,
-            tick_budget_ns: config.control_loop.tick_budget_ns,
-            status_every_ticks: config.control_loop.status_every_ticks,
-            rate_hz: config.control_loop.rate_hz.round() as u32,
-            events: EventDetector::new(config.control_loop.period_ns),
+            deadline_ns: config.control_loop().deadline_ns,
+            period_ns: config.control_loop().period_ns,
+            tick_budget_ns: config.control_loop().tick_budget_ns,
+            status_every_ticks: config.control_loop().status_every_ticks,
+            rate_hz: config.control_loop().rate_hz.round() as u32,
+            events: EventDetector::new(config.control_loop().period_ns),
             commands: [PoseCommand::default(); Qos::COMMAND.subscriber_max_buffer_size],
             states: [JointState::default(); Qos::STATE.subscriber_max_buffer_size],
             remote,
-            stale_timeout_ns: config.control_loop.stale_timeout_ns,
+            stale_timeout_ns: config.control_loop().stale_timeout_ns,
         })
     }
 
@@ -535,7 +535,7 @@ const SHUTDOWN_MARGIN_NS: u64 = 100_000_000;
 
 /// Applies the real-time settings of the config, warning or failing (strict) when refused.
 fn apply_rt_settings(config: &Config) -> anyhow::Result<(i64, i64)> {
-    let l = &config.control_loop;
+    let l = &config.control_loop();
     let strict = l.strict;
     let handle = |what: &str, r: Result<(), dujd_rt::RtError>| -> anyhow::Result<bool> {
         match r {
@@ -599,7 +599,7 @@ impl RunEnd {
 
 /// Runs the daemon until a stop signal or the duration; returns how it ended.
 pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<RunEnd> {
-    let log_path = options.deadline_log.clone().unwrap_or_else(|| config.control_loop.deadline_log.clone());
+    let log_path = options.deadline_log.clone().unwrap_or_else(|| config.control_loop().deadline_log.clone());
     crate::log::init_tracing();
     let log_file = std::fs::OpenOptions::new()
         .create(true)
@@ -607,14 +607,14 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<RunEnd> {
         .open(&log_path)
         .with_context(|| format!("opening the deadline log {}", log_path.display()))?;
     let stop = dujd_rt::install_stop_flag().context("installing the stop-signal handlers")?;
-    let prefix = options.service_prefix.clone().unwrap_or_else(|| config.service_prefix.clone());
-    let names = ServiceNames::new(&prefix, &config.name).context("service names")?;
-    let mut io = PortConfig::new(names.clone(), format!("dujd_{}", config.name));
+    let prefix = options.service_prefix.clone().unwrap_or_else(|| config.service_prefix().to_owned());
+    let names = ServiceNames::new(&prefix, config.name()).context("service names")?;
+    let mut io = PortConfig::new(names.clone(), format!("dujd_{}", config.name()));
     io.iceoryx_prefix = options.iceoryx_prefix.clone();
-    let l = &config.control_loop;
+    let l = &config.control_loop();
     let info = StartInfo {
-        manipulator: config.name.clone(),
-        config: config.path.display().to_string(),
+        manipulator: config.name().to_owned(),
+        config: config.path().display().to_string(),
         rate_hz: l.rate_hz,
         period_ns: l.period_ns,
         deadline_ns: l.deadline_ns,
@@ -638,8 +638,8 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<RunEnd> {
     shared.started.store(true, Ordering::Release);
     tracing::info!(
         "dujd {} on {}: {} Hz, services {} -> {} (status {}), cpu {}, priority {}, deadline log {}",
-        config.name,
-        config.path.display(),
+        config.name(),
+        config.path().display(),
         l.rate_hz,
         names.command,
         names.setpoint,
@@ -655,9 +655,9 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<RunEnd> {
             remote.status,
             remote.state,
             remote.command,
-            if config.remote.accept_commands { "accepted" } else { "ignored" },
+            if config.remote().accept_commands { "accepted" } else { "ignored" },
             prefix,
-            config.name,
+            config.name(),
             ServiceNames::REMOTE_SEGMENT,
         );
     }

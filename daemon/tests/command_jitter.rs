@@ -133,8 +133,8 @@ fn run_with(
 ) -> Outcome {
     let config = Config::load(&repo().join(config_file)).expect("shipped config");
     let mut controller = Controller::new(&config);
-    let period = config.control_loop.period_ns;
-    let manipulator = config.manipulator;
+    let period = config.control_loop().period_ns;
+    let manipulator = config.manipulator();
     // Commands on their own grid, offset from the daemon's by a random phase.
     let t0 = 1_000 * MS;
     let c0 = t0 + rng.uniform_ns(0.0, period as f64);
@@ -308,7 +308,7 @@ fn send_time_stamps_that_jitter_by_two_ms_track_as_well_as_stamps_on_the_grid() 
     let seed = seed();
     let config = Config::load(&repo().join("config/articulated-fts.toml")).expect("shipped config");
     // Around a posture inside the workspace, far from the singularities.
-    let start = config.manipulator.forward(&Joints::new(0.5, 1.6, -1.5, 2.0, 0.3, 0.8));
+    let start = config.manipulator().forward(&Joints::new(0.5, 1.6, -1.5, 2.0, 0.3, 0.8));
     let path = circle(start.position.into(), start.quaternion_xyzw());
     let mut results = Vec::new();
     // The daemon as loaded as ever; the controller late and skipping as ever, but not

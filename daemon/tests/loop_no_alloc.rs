@@ -50,7 +50,7 @@ fn start_daemon(
     env: &TestEnv,
 ) -> (Daemon, Arc<dujd::log::SharedStats>, std::thread::JoinHandle<dujd::log::RunTotals>) {
     let info = StartInfo {
-        manipulator: config.name.clone(),
+        manipulator: config.name().to_owned(),
         config: path.display().to_string(),
         rate_hz: 1000.0,
         period_ns: 1_000_000,
@@ -81,8 +81,8 @@ fn loop_tick_allocates_nothing_after_warm_up() {
     let running = Arc::new(AtomicBool::new(true));
     let client_cfg = env.config("loop_client");
     let centers = [
-        config.manipulator.forward(&Joints::new(0.4, 1.6, -1.5, 2.0, 0.3, 0.6)),
-        config.manipulator.forward(&Joints::new(-0.4, 1.3, -1.2, 1.6, -0.2, 0.4)),
+        config.manipulator().forward(&Joints::new(0.4, 1.6, -1.5, 2.0, 0.3, 0.6)),
+        config.manipulator().forward(&Joints::new(-0.4, 1.3, -1.2, 1.6, -0.2, 0.4)),
     ];
     let run_flag = Arc::clone(&running);
     let client = std::thread::spawn(move || {
@@ -172,12 +172,11 @@ fn loop_tick_allocates_nothing_after_warm_up() {
 
     // Started from a drive's joint state: the state echoes the setpoints (a bad one now and
     // then), commands jump, stop (stale) and go on, and the run ends with the shutdown stop.
-    let mut from_state = config.clone();
-    from_state.control_loop.start_from = dujd_config::StartFrom::State;
+    let from_state = config.clone().with_start_from(dujd_config::StartFrom::State);
     let mut c = Controller::new(&from_state);
     let mut budget = || true;
     let mut state = JointState {
-        positions: config.control_loop.home.into(),
+        positions: config.control_loop().home.into(),
         valid: JointState::VALID_POSITIONS | JointState::VALID_VELOCITIES,
         ..JointState::default()
     };
@@ -274,12 +273,13 @@ fn loop_tick_with_the_remote_copies_allocates_nothing_after_warm_up() {
     let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
     let env = TestEnv::new("loopalloc_remote");
     let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../config/articulated-fts.toml"));
-    let mut config = Config::load(path).unwrap();
-    config.remote = dujd_config::RemoteConfig { enabled: true, accept_commands: true, setpoint_every: 1 };
-    config.control_loop.start_from = dujd_config::StartFrom::State;
+    // The shipped file with the remote copies on, following remote commands.
+    let text = std::fs::read_to_string(path).unwrap();
+    let text = format!("{text}\n[remote]\nenabled = true\naccept-commands = true\nsetpoint-every = 1\n");
+    let config = Config::parse(&text, path).unwrap().with_start_from(dujd_config::StartFrom::State);
     let (mut daemon, shared, logger) = start_daemon(&config, path, &env);
 
-    let center = config.manipulator.forward(&Joints::new(0.4, 1.6, -1.5, 2.0, 0.3, 0.6));
+    let center = config.manipulator().forward(&Joints::new(0.4, 1.6, -1.5, 2.0, 0.3, 0.6));
     let command = move |seq: u64| {
         let a = seq as f64 * 1e-3;
         PoseCommand {
@@ -297,7 +297,7 @@ fn loop_tick_with_the_remote_copies_allocates_nothing_after_warm_up() {
     // state, so the state copy is published too.
     let (run_flag, remote_cfg) =
         (Arc::clone(&running), PortConfig { remote: true, ..env.config("loop_remote") });
-    let home = config.control_loop.home;
+    let home = config.control_loop().home;
     let remote = std::thread::spawn(move || {
         let mut ports = ControllerPorts::open(&remote_cfg).unwrap();
         let mut seq = 1_000_000u64;

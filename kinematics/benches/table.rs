@@ -177,11 +177,11 @@ fn diagnose(f: &Fixture) {
                 s.status,
                 s.cpe_m,
                 s.iterations,
-                s.newton_iterations,
+                s.search_evaluations,
                 s.joints.as_slice(),
                 f.joints[k].as_slice(),
                 out.iter()
-                    .map(|s| (s.branch.arm, s.status, s.cpe_m, s.iterations, s.newton_iterations, s.joints.as_slice().to_vec()))
+                    .map(|s| (s.branch.arm, s.status, s.cpe_m, s.iterations, s.search_evaluations, s.joints.as_slice().to_vec()))
                     .collect::<Vec<_>>()
             );
         }
@@ -225,7 +225,7 @@ fn convergence_tables(ctx: &Context) {
             let s = f.solver.solve_branch(pose, POI, branch);
             tick_ok += usize::from(s.converged() && s.cpe_m < EPS);
             poi_iters.push(s.iterations);
-            fallback += usize::from(s.newton_iterations > 0);
+            fallback += usize::from(s.search_evaluations > 0);
         }
         let (mut lo, mut hi, mut all_fallback) = (usize::MAX, 0, 0);
         for pose in &f.poses {
@@ -233,7 +233,7 @@ fn convergence_tables(ctx: &Context) {
             let converged = out.iter().filter(|s| s.converged()).count();
             lo = lo.min(converged);
             hi = hi.max(converged);
-            all_fallback += out.iter().filter(|s| s.newton_iterations > 0).count();
+            all_fallback += out.iter().filter(|s| s.search_evaluations > 0).count();
         }
         let max_poi = poi_iters.iter().copied().max().unwrap_or(0);
         println!(

@@ -276,7 +276,7 @@ fn run() -> Result<(), String> {
         "* N = {n} random poses per manipulator (FK of random joints, θ5, θ6 within ±{WRIST_LIMIT_DEG}°), warm-up {} poses",
         WARM_UP.min(n)
     );
-    println!("* solver: eps {SHIPPED_EPS} m, max-iterations 10, newton-iterations 20 (the shipped configs)");
+    println!("* solver: eps {SHIPPED_EPS} m, max-iterations 10, complete-search on (the shipped configs)");
     for line in machine_header() {
         println!("{line}");
     }

@@ -10,7 +10,7 @@
 //! Per pose: random joints (`tests/common/sampling.rs`: the domain of the round-trip tests,
 //! θ5, θ6 uniform within ±`--wrist-limit`), FK, the full solve
 //! `Solver::solve(.., PositionOrientationIteration, ..)` at `--eps` (max-iterations 10,
-//! newton-iterations 20, the shipped wrist limits ±90°). Classified by |det J| at the
+//! complete-search on, the shipped wrist limits ±90°). Classified by |det J| at the
 //! generating joints:
 //!
 //! * `> 1e-3`: some converged solution must lie within 1e-6 (rad or m; angles modulo 2π) of the
@@ -370,7 +370,7 @@ fn main() -> ExitCode {
     println!("## Completeness sweep (`scripts/sweep`)");
     println!();
     println!(
-        "seed {seed}; {} samples per manipulator; θ5, θ6 within ±{}°; eps {:e} m, max-iterations 10, newton-iterations 20; search {}",
+        "seed {seed}; {} samples per manipulator; θ5, θ6 within ±{}°; eps {:e} m, max-iterations 10, complete-search on; search {}",
         args.samples,
         args.wrist_limit_deg,
         args.eps,

@@ -14,7 +14,7 @@ struct Row([f64; 6], f64, Option<u32>);
 
 fn check(kind: ArmKind, method: Method, rows: &[Row]) {
     let m = paper::manipulator(kind);
-    let s = solver(m, 1e-3, 10, 0);
+    let s = solver(m, 1e-3, 10, false);
     let out = solve(&s, &Pose::paper_eq16(), method);
     assert_eq!(out.len(), rows.len(), "{kind:?} {method:?}: number of solutions");
     for (i, (sol, row)) in out.iter().zip(rows).enumerate() {
@@ -66,7 +66,7 @@ fn cartesian_closed_form_matches_section_5_1() {
 #[test]
 fn cylindrical_ii_closed_form_matches_section_5_1_with_the_printed_matrix_cpe() {
     let m = paper::manipulator(ArmKind::CylindricalII);
-    let out = solve(&solver(m, 1e-3, 10, 0), &Pose::paper_eq16(), Method::ClosedForm);
+    let out = solve(&solver(m, 1e-3, 10, false), &Pose::paper_eq16(), Method::ClosedForm);
     let sol = &out.as_slice()[0];
     // The printed matrix is not a rotation: the closed form's CPE is 0.07–0.1 mm, not 0.
     let cpe_mm = sol.cpe_m * 1e3;
@@ -87,7 +87,7 @@ fn closed_forms_are_exact_for_an_orthonormal_command() {
         let m = paper::manipulator(kind);
         let q = kinematics::Joints::new(0.6, 0.4, 0.7, -1.2, 0.5, -0.3);
         let target = m.forward(&q);
-        let out = solve(&solver(m, 1e-9, 10, 0), &target, Method::ClosedForm);
+        let out = solve(&solver(m, 1e-9, 10, false), &target, Method::ClosedForm);
         let sol = &out.as_slice()[0];
         assert!(sol.cpe_m < 1e-12, "{kind:?}: {}", sol.cpe_m);
         assert!(sol.converged());
@@ -97,7 +97,7 @@ fn closed_forms_are_exact_for_an_orthonormal_command() {
 #[test]
 fn closed_form_is_refused_for_arms_that_have_none() {
     for kind in [ArmKind::CylindricalI, ArmKind::Spherical, ArmKind::Articulated] {
-        let s = solver(paper::manipulator(kind), 1e-3, 10, 0);
+        let s = solver(paper::manipulator(kind), 1e-3, 10, false);
         assert!(!s.supports(Method::ClosedForm));
         assert!(solve(&s, &Pose::paper_eq16(), Method::ClosedForm).is_empty());
     }
@@ -169,8 +169,11 @@ fn articulated_poi_matches_section_5_3_in_three_iterations() {
 #[test]
 fn zero_offset_cpe_equals_the_wrist_offset_for_every_arm() {
     for kind in paper::KINDS {
-        let out =
-            solve(&solver(paper::manipulator(kind), 1e-3, 10, 0), &Pose::paper_eq16(), Method::ZeroOffset);
+        let out = solve(
+            &solver(paper::manipulator(kind), 1e-3, 10, false),
+            &Pose::paper_eq16(),
+            Method::ZeroOffset,
+        );
         for sol in out.iter() {
             assert!((sol.cpe_m - paper::WRIST_OFFSET).abs() < 1e-9, "{kind:?}: {}", sol.cpe_m);
         }
@@ -186,7 +189,7 @@ fn fig5_convergence_is_about_an_order_of_magnitude_per_iteration() {
         (ArmKind::Articulated, &[41.0, 1.359, 0.0224, 6e-4]),
     ];
     for (kind, expected) in cases {
-        let s = solver(paper::manipulator(kind), 1e-12, expected.len() as u32, 0);
+        let s = solver(paper::manipulator(kind), 1e-12, expected.len() as u32, false);
         let out = solve(&s, &Pose::paper_eq16(), Method::PositionOrientationIteration);
         let history = out.as_slice()[0].history.as_slice();
         assert!(history.len() >= expected.len(), "{kind:?}: {history:?}");
@@ -204,7 +207,7 @@ fn fig5_convergence_is_about_an_order_of_magnitude_per_iteration() {
 #[test]
 fn fig5_text_claim_fails_for_articulated_branches_two_and_three() {
     // "All below 0.1 mm after three iterations" is false for branches 2 and 3 (spec).
-    let s = solver(paper::manipulator(ArmKind::Articulated), 1e-12, 3, 0);
+    let s = solver(paper::manipulator(ArmKind::Articulated), 1e-12, 3, false);
     let out = solve(&s, &Pose::paper_eq16(), Method::PositionOrientationIteration);
     let third: Vec<f64> = out.iter().map(|s| s.history.as_slice()[2] * 1e3).collect();
     assert!(third[0] < 0.1 && third[3] < 0.1, "{third:?}");

@@ -108,7 +108,7 @@ macro_rules! round_trip_test {
             #[test]
             fn $name(q in joints($kind)) {
                 let m = $manipulator;
-                let s = solver(m, TIGHT_EPS, 10, 20);
+                let s = solver(m, TIGHT_EPS, 10, true);
                 check_round_trip(&m, &s, &q).map_err(|e| match e {
                     TestCaseError::Fail(reason) => {
                         TestCaseError::fail(format!("{reason} [{}]", replay(stringify!($name))))
@@ -136,7 +136,7 @@ round_trip_test!(
 /// time, as a tick with no budget left runs it) returns exactly the solutions of the solve done
 /// at once, on every arm.
 fn check_units_equal_the_whole(m: &Manipulator, q: &Joints) -> Result<(), TestCaseError> {
-    let s = solver(*m, TIGHT_EPS, 10, 20);
+    let s = solver(*m, TIGHT_EPS, 10, true);
     let target = m.forward(q);
     let whole = solve(&s, &target, Method::PositionOrientationIteration);
     let mut job = SolveJob::default();
@@ -188,8 +188,8 @@ proptest! {
 fn articulated_sweep_solver_loses_far_fewer_poses_than_the_paper_iteration() {
     const NAME: &str = "articulated_sweep_solver_loses_far_fewer_poses_than_the_paper_iteration";
     let m = paper::manipulator(ArmKind::Articulated);
-    let paper_only = solver(m, TIGHT_EPS, 16, 0);
-    let full = solver(m, TIGHT_EPS, 16, 20);
+    let paper_only = solver(m, TIGHT_EPS, 16, false);
+    let full = solver(m, TIGHT_EPS, 16, true);
     let mut rng = SplitMix64::new(announce(NAME));
     let (mut samples, mut paper_lost, mut full_lost) = (0, 0, 0);
     let wanted: usize = std::env::var("SWEEP_SAMPLES").ok().and_then(|v| v.parse().ok()).unwrap_or(2000);

@@ -18,7 +18,7 @@ fn check(config: &str, file: &str) -> (f64, f64) {
     let solver = c.solver();
     let mut out = Solutions::default();
     let (mut min_followed, mut min_det) = (f64::INFINITY, f64::INFINITY);
-    let mut previous = c.control_loop.home;
+    let mut previous = c.control_loop().home;
     for (i, r) in t.rows().iter().enumerate().step_by(5) {
         let q = r.orientation;
         let pose = Pose::from_quaternion(r.position.into(), [q.i, q.j, q.k, q.w]);
@@ -27,11 +27,11 @@ fn check(config: &str, file: &str) -> (f64, f64) {
             .nearest_converged(solver.manipulator(), &previous)
             .unwrap_or_else(|| panic!("{file} row {} unsolvable", i + 1));
         previous = best.joints;
-        min_followed = min_followed.min(jacobian_det(&c.manipulator, &best.joints).abs());
+        min_followed = min_followed.min(jacobian_det(c.manipulator(), &best.joints).abs());
         // The smallest |det J| over every root of the pose (near the fold the solver may follow
         // a root on the other side of it, inside eps of the pose as well).
         for s in out.iter().filter(|s| s.converged()) {
-            min_det = min_det.min(jacobian_det(&c.manipulator, &s.joints).abs());
+            min_det = min_det.min(jacobian_det(c.manipulator(), &s.joints).abs());
         }
     }
     (min_followed, min_det)

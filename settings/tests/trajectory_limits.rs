@@ -79,10 +79,10 @@ fn measure(config: &str, file: &'static str) -> Measurement {
     let c = Config::load(&root().join("config").join(config)).unwrap();
     let tr = Trajectory::load(&root().join("config/trajectories").join(file)).unwrap();
     let solver = c.solver();
-    let m = c.manipulator;
+    let m = c.manipulator();
     let ticks = (tr.duration_s() / DT_S).round() as usize + PAST_END_TICKS;
     let mut out = Solutions::default();
-    let mut previous = c.control_loop.home;
+    let mut previous = c.control_loop().home;
     let mut branch = None;
     let (mut exact, mut raw, mut det) = (Vec::new(), Vec::new(), Vec::new());
     for k in 0..=ticks {
@@ -110,12 +110,12 @@ fn measure(config: &str, file: &'static str) -> Measurement {
             }
         }
         raw.push(q);
-        let polished = polish(&m, q, &target);
-        det.push(jacobian_det(&m, &polished));
+        let polished = polish(m, q, &target);
+        det.push(jacobian_det(m, &polished));
         exact.push(polished);
         previous = q;
     }
-    let threshold = c.damping.det_threshold;
+    let threshold = c.damping().det_threshold;
     let near_singular: Vec<bool> =
         det.iter().map(|d| d.abs() < threshold || d.signum() != det[0].signum()).collect();
     let middle = near_singular

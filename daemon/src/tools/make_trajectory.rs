@@ -67,7 +67,7 @@ pub fn make(config: &Config, kind: Kind, duration_s: f64, step_s: f64) -> anyhow
             "--duration {duration_s} s / --step {step_s} s asks for {rows_wanted:e} rows; at most {MAX_ROWS} are made"
         );
     }
-    let m = config.manipulator;
+    let m = config.manipulator();
     let n = rows_wanted as usize;
     let mut rows = Vec::with_capacity(n + 1);
     let comment;
@@ -84,11 +84,11 @@ pub fn make(config: &Config, kind: Kind, duration_s: f64, step_s: f64) -> anyhow
             }
             comment = format!(
                 "The paper's Eq. 17 reach sweep, S = 0.3 -> 1.2 -> 0.3 m along (0.667, 0.333, 0.667),\nEq. 16 orientation (orthonormalised), for {} ({} s, a row every {} s).",
-                config.name, duration_s, step_s
+                config.name(), duration_s, step_s
             );
         }
         Kind::Tour => {
-            let threshold = 2.0 * config.damping.det_threshold;
+            let threshold = 2.0 * config.damping().det_threshold;
             let mut seed = 1u64;
             loop {
                 rows.clear();
@@ -99,7 +99,7 @@ pub fn make(config: &Config, kind: Kind, duration_s: f64, step_s: f64) -> anyhow
                 for k in 0..=n {
                     let t = k as f64 * step_s;
                     let w = |i: usize, f: f64| (2.0 * PI * f * t / duration_s + phases[i]).sin();
-                    let home = config.control_loop.home;
+                    let home = config.control_loop().home;
                     let mut q = Joints::zeros();
                     for j in 0..6 {
                         let amp = match j {
@@ -113,7 +113,7 @@ pub fn make(config: &Config, kind: Kind, duration_s: f64, step_s: f64) -> anyhow
                     // Into ±WRIST_BOUND, smoothly (every derivative continuous).
                     q[4] = WRIST_BOUND * (q[4] / WRIST_BOUND).tanh();
                     q[5] = WRIST_BOUND * (q[5] / WRIST_BOUND).tanh();
-                    if jacobian_det(&m, &q).abs() < threshold {
+                    if jacobian_det(m, &q).abs() < threshold {
                         ok = false;
                         break;
                     }
@@ -124,12 +124,12 @@ pub fn make(config: &Config, kind: Kind, duration_s: f64, step_s: f64) -> anyhow
                 }
                 seed += 1;
                 if seed > 500 {
-                    bail!("no tour away from singularities found for {}", config.name);
+                    bail!("no tour away from singularities found for {}", config.name());
                 }
             }
             comment = format!(
                 "A smooth tour of the {} workspace: every joint a sum of sines around home (seed {seed}),\ntheta5, theta6 saturated smoothly into +-40 deg (0.7 tanh(theta / 0.7)), |det J| > {threshold}\neverywhere; poses by FK ({duration_s} s).",
-                config.name
+                config.name()
             );
         }
         Kind::Singular => {
@@ -148,7 +148,7 @@ pub fn make(config: &Config, kind: Kind, duration_s: f64, step_s: f64) -> anyhow
             }
             comment = format!(
                 "A pass of the {} elbow toward straight and back: |det J| falls below the configured\nthreshold {} near the middle, where dujd run uses the damped least-squares step ({duration_s} s).",
-                config.name, config.damping.det_threshold
+                config.name(), config.damping().det_threshold
             );
         }
     }
@@ -165,7 +165,7 @@ pub fn make(config: &Config, kind: Kind, duration_s: f64, step_s: f64) -> anyhow
                 "row {} (t = {:.3} s) is not solvable by {}: closest CPE {:?} m",
                 i + 1,
                 r.t_s,
-                config.name,
+                config.name(),
                 out.closest().map(|s| s.cpe_m)
             );
         }

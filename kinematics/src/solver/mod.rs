@@ -11,7 +11,7 @@
 //! |---|---|---|---|---|
 //! | closed form (Section 4.1) | [`poi`] | `Method::ClosedForm` (Cartesian, cylindrical II) | one pass a branch | < 0.1 µs a branch |
 //! | Zero Offset (Section 4.2) | [`poi`] | `Method::ZeroOffset`; a branch the search found no root on reports it | one pass a branch | < 0.1 µs a branch |
-//! | Position/Orientation Iteration (Section 4.3) | [`poi`] | the tracking tick's fast path ([`Solver::solve_branch`]); the whole POI solve when `newton_iterations = 0` (the paper alone) and on the Cartesian and cylindrical II arms | N passes a branch | ≈ 0.1 µs a pass, 2–4 passes |
+//! | Position/Orientation Iteration (Section 4.3) | [`poi`] | the tracking tick's fast path ([`Solver::solve_branch`]); the whole POI solve when `complete_search = false` (the paper alone) and on the Cartesian and cylindrical II arms | N passes a branch | ≈ 0.1 µs a pass, 2–4 passes |
 //! | complete search by elimination (the default, [`FullSearch::Elimination`]): the pose's scalar equation as one polynomial `Φ(c)` in closed form (degree 12 articulated, 6 spherical and cylindrical I), its real roots on `[c_min, 1]` by Bernstein subdivision ([`Isolation::Bernstein`]), one `g` per root to pick its branch, a secant polish on `g` (within 1e-3 of an elbow fold both elbows' roots, in `u` with `c = fold ± u²`) | [`elimination`], [`isolate`], [`polynomial`] | every other POI full solve ([`Solver::solve`], or [`Solver::begin`] + [`Solver::resume`]) | per offset sign: `Φ` once (≈ 250 multiply-adds); ≤ 64 subdivisions and ≤ 12 roots × ≤ 60 Newton steps on `Φ`; per root 1 `g` to pick the branch (3 beside a fold) and, per branch polished (≤ 4, usually 1), ≤ 9 `g` (beside a fold ≤ 7 to locate it and ≤ 11 an elbow; ≤ 61 `g` a root); where `Φ` keeps < 6 digits at the turning point, 17 `g` samples there and ≤ 24 brackets × ≤ 60 Illinois steps (the grid search's) | `Φ` and its roots ≈ 1.4 µs a sign (≈ 20 subdivisions and ≈ 8 Newton steps), ≈ 0.14 µs a root polished (2–3 `g`, 3.5 roots a pose); the whole full solve below the table |
 //! | complete search on a grid (before; [`FullSearch::Grid`]): `g(c5 c6) = 0` per arm branch bracketed on a fixed grid plus samples placed in closed form (base-axis turning points, elbow folds, local minima), each sign change refined by the Illinois method | [`scan`] | a pose whose `Φ` vanishes identically (a continuum of solutions; none in 4·10⁶ sampled poses), and when chosen; its turning-point samples and refinement also serve the elimination where `Φ` is unresolved | ≤ 86 samples kept, ≤ 24 brackets × ≤ 60 refinements a sign, whatever the pose | sampling ≈ 3.5 µs (8.5 units, ≈ 0.41 µs each), refinement ≈ 1.5 µs (4.1 brackets) |
 //! | root bookkeeping: each branch takes its first checked root, leftover roots are listed after the branches | [`roots`] | end of a full solve | one check a root | ≈ 0.25 µs a check, 4 a pose (a root's arm and wrist, FK position, angles, limits, orientation; a branch without a root reports its Zero Offset pass) |
@@ -149,10 +149,10 @@ pub struct SolverOptions {
     pub eps: f64,
     /// N: the bound on POI iterations, the first being the zero-offset pass (≥ 1).
     pub max_iterations: u32,
-    /// 0 = the paper's iteration alone for every branch; any other value = the full solve is
-    /// the complete search ([`scan`]). The search's work is fixed by design, so this is a
-    /// switch; it keeps its name (and the range 0..=100) for configuration compatibility.
-    pub newton_iterations: u32,
+    /// Whether the full solve completes the paper's iteration with the complete search (the
+    /// module docs; `true`, the default) or is the paper's iteration alone for every branch
+    /// (`false`). The search's work is fixed by design, so this is a switch, not a budget.
+    pub complete_search: bool,
     /// Rotation error (sin of the angle) above which a solution is not accepted. A command
     /// whose matrix is not a rotation (such as the paper's printed Eq. 16) cannot be matched
     /// exactly: the solver adds `4 · max|RᵀR − I|` of the command to this tolerance.
@@ -169,7 +169,7 @@ impl Default for SolverOptions {
         Self {
             eps: 1e-3,
             max_iterations: 10,
-            newton_iterations: 20,
+            complete_search: true,
             orientation_tolerance: 1e-6,
             zero_offset_shift: 0.0,
             limit_tolerance: 1e-9,
@@ -190,9 +190,6 @@ impl SolverOptions {
         if self.max_iterations as usize >= MAX_HISTORY {
             // one entry is kept for the fallback
             return bad("max_iterations", self.max_iterations.into(), "must be <= 16");
-        }
-        if self.newton_iterations > 100 {
-            return bad("newton_iterations", self.newton_iterations.into(), "must be <= 100");
         }
         if !(self.orientation_tolerance.is_finite() && self.orientation_tolerance > 0.0) {
             return bad("orientation_tolerance", self.orientation_tolerance, "must be finite and > 0");
@@ -287,8 +284,10 @@ pub struct Solution {
     pub orientation_error: f64,
     /// POI iterations done (the paper's N; the zero-offset pass counts as the first).
     pub iterations: u32,
-    /// Evaluations the complete search spent on this root (0 for a POI result).
-    pub newton_iterations: u32,
+    /// Evaluations of the scalar equation `g` and Newton refinement steps spent on this root
+    /// after the iteration: the complete search's and [`Solver::newton_refine`]'s (0 for a POI
+    /// result).
+    pub search_evaluations: u32,
     /// The verdict.
     pub status: SolutionStatus,
     /// CPE after every iteration (POI, then the search's root).
@@ -308,7 +307,7 @@ impl Solution {
         cpe_m: f64::INFINITY,
         orientation_error: 0.0,
         iterations: 0,
-        newton_iterations: 0,
+        search_evaluations: 0,
         status: SolutionStatus::NotConverged,
         history: CpeHistory { len: 0, values: [0.0; MAX_HISTORY] },
     };
@@ -378,7 +377,6 @@ impl Solutions {
     }
 }
 
-/// Sum of squared joint differences, angles modulo 2π.
 /// The solver, built once from a manipulator and options; solving allocates nothing.
 #[derive(Debug, Clone)]
 pub struct Solver {
@@ -716,11 +714,11 @@ impl Solver {
     }
 
     /// Whether the full solve runs the complete search. Not for the paper's method alone
-    /// (`newton_iterations = 0`), and not for the Cartesian and cylindrical II arms, whose
+    /// (`complete_search = false`), and not for the Cartesian and cylindrical II arms, whose
     /// forearm axis is fixed (`z_F = e_z`): there `g` has one root, which the iteration reaches
     /// exactly in two passes.
     fn searches(&self) -> bool {
-        self.options.newton_iterations > 0
+        self.options.complete_search
             && !matches!(self.manipulator.arm().kind(), ArmKind::Cartesian | ArmKind::CylindricalII)
     }
 

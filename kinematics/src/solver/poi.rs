@@ -142,7 +142,7 @@ impl Solver {
         branch: Branch,
         pass: &Pass,
         iterations: u32,
-        newton_iterations: u32,
+        search_evaluations: u32,
         history: CpeHistory,
     ) -> Solution {
         let arm = pass.arm.joints();
@@ -177,7 +177,7 @@ impl Solver {
             cpe_m: pass.cpe,
             orientation_error,
             iterations,
-            newton_iterations,
+            search_evaluations,
             status,
             history,
         }

@@ -646,7 +646,7 @@ impl Solver {
             joints: q,
             cpe_m: cpe,
             orientation_error: orientation,
-            newton_iterations: solution.newton_iterations + steps,
+            search_evaluations: solution.search_evaluations + steps,
             status: if inside { SolutionStatus::Converged } else { SolutionStatus::OutOfLimits },
             history,
             ..solution

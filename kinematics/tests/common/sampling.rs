@@ -122,7 +122,7 @@ pub const SHIPPED_EPS: f64 = 1e-5;
 /// See [`SHIPPED_EPS`].
 pub const SHIPPED_MAX_ITERATIONS: u32 = 10;
 /// See [`SHIPPED_EPS`].
-pub const SHIPPED_NEWTON_ITERATIONS: u32 = 20;
+pub const SHIPPED_COMPLETE_SEARCH: bool = true;
 
 /// A POI solver for `m` at `eps` with the shipped iteration bounds, the other options at
 /// their defaults.
@@ -130,7 +130,7 @@ pub fn shipped_solver(m: Manipulator, eps: f64) -> Result<Solver, String> {
     let options = SolverOptions {
         eps,
         max_iterations: SHIPPED_MAX_ITERATIONS,
-        newton_iterations: SHIPPED_NEWTON_ITERATIONS,
+        complete_search: SHIPPED_COMPLETE_SEARCH,
         ..SolverOptions::default()
     };
     Solver::new(m, options).map_err(|e| e.to_string())

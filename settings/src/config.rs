@@ -1,0 +1,262 @@
+//! The validated configuration: [`Config`] and the validated parts of its tables. Every value
+//! here has passed its rule (the crate docs); nothing downstream checks them again.
+
+use std::path::{Path, PathBuf};
+
+use kinematics::{DampingSchedule, Joints, Manipulator, Solver, SolverOptions};
+
+use crate::diagnostics::parse_collecting;
+use crate::error::{join, ConfigError};
+
+/// `[remote]`, validated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RemoteConfig {
+    /// The daemon opens the remote copies (`PREFIX/NAME/remote/*`) and publishes copies of its
+    /// setpoints, status and the drive's joint state there.
+    pub enabled: bool,
+    /// Pose commands from `remote/pose_command` are followed, but only while no local
+    /// controller holds the local command slot nor sent a command within
+    /// `loop.stale-timeout-ms` (the local controller always wins). Implies `enabled`.
+    pub accept_commands: bool,
+    /// Every how many setpoints one is copied to `remote/joint_setpoint` (1 = every one).
+    pub setpoint_every: u64,
+}
+
+impl Default for RemoteConfig {
+    fn default() -> Self {
+        Self { enabled: false, accept_commands: false, setpoint_every: 1 }
+    }
+}
+
+/// Where the daemon's first setpoint comes from (`loop.start-from`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StartFrom {
+    /// The measured joint state the drive publishes: nothing moves until a fresh one arrives.
+    State,
+    /// `loop.home`: for runs without a robot (examples, simulation, tests).
+    Home,
+}
+
+/// Per-joint motion limits, validated: finite and positive for every joint (rad or m, per s,
+/// s², s³).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotionLimits {
+    /// Velocity, rad/s or m/s.
+    pub velocity: [f64; 6],
+    /// Acceleration, rad/s² or m/s².
+    pub acceleration: [f64; 6],
+    /// Jerk, rad/s³ or m/s³.
+    pub jerk: [f64; 6],
+}
+
+/// The control loop's settings, validated.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoopConfig {
+    /// Tick rate.
+    pub rate_hz: f64,
+    /// Period, ns.
+    pub period_ns: u64,
+    /// Relative deadline, ns.
+    pub deadline_ns: u64,
+    /// CPU to pin to.
+    pub cpu: Option<usize>,
+    /// SCHED_FIFO priority.
+    pub priority: Option<i32>,
+    /// mlockall.
+    pub lock_memory: bool,
+    /// Fail on refused RT settings.
+    pub strict: bool,
+    /// Staleness bound, ns.
+    pub stale_timeout_ns: u64,
+    /// How far behind the tick the commanded path is sampled, at least, ns (0: the newest
+    /// command).
+    pub command_delay_ns: u64,
+    /// ... and at most, when the controller's commands arrive later, ns.
+    pub command_delay_max_ns: u64,
+    /// How long past the newest command the path is extrapolated, ns.
+    pub command_extrapolation_ns: u64,
+    /// Quaternion norm tolerance.
+    pub quaternion_tolerance: f64,
+    /// Ticks between LoopStatus messages.
+    pub status_every_ticks: u64,
+    /// Initial setpoint (rad / m).
+    pub home: Joints,
+    /// Where the first setpoint comes from.
+    pub start_from: StartFrom,
+    /// Joint-state staleness bound, ns.
+    pub state_timeout_ns: u64,
+    /// A stall of the loop (periods skipped) or a path lag longer than this is a fault, ns.
+    pub stall_timeout_ns: u64,
+    /// Deadline log.
+    pub deadline_log: PathBuf,
+    /// Summary interval, ns.
+    pub summary_interval_ns: u64,
+    /// How long after its wake a tick working on a full solve may run, ns
+    /// (`solver.tick-budget-us`; ≤ the period; see `run::solve_window_end`).
+    pub tick_budget_ns: u64,
+}
+
+/// A validated configuration: read-only, so every value downstream is the one validation
+/// checked (the one override, [`Config::with_start_from`], cannot break a rule).
+#[derive(Debug, Clone)]
+pub struct Config {
+    path: PathBuf,
+    name: String,
+    /// The manipulator and the solver options, built (and so checked) by validation.
+    solver: Solver,
+    damping: DampingSchedule,
+    motion_limits: MotionLimits,
+    following_error: [f64; 6],
+    control_loop: LoopConfig,
+    service_prefix: String,
+    remote: RemoteConfig,
+}
+
+/// The validated parts, for [`Config::new`] (validation's last step).
+pub(crate) struct ConfigParts {
+    pub path: PathBuf,
+    pub name: String,
+    pub solver: Solver,
+    pub damping: DampingSchedule,
+    pub motion_limits: MotionLimits,
+    pub following_error: [f64; 6],
+    pub control_loop: LoopConfig,
+    pub service_prefix: String,
+    pub remote: RemoteConfig,
+}
+
+impl Config {
+    pub(crate) fn new(parts: ConfigParts) -> Self {
+        let ConfigParts {
+            path,
+            name,
+            solver,
+            damping,
+            motion_limits,
+            following_error,
+            control_loop,
+            service_prefix,
+            remote,
+        } = parts;
+        Self {
+            path,
+            name,
+            solver,
+            damping,
+            motion_limits,
+            following_error,
+            control_loop,
+            service_prefix,
+            remote,
+        }
+    }
+
+    /// Reads, parses and validates a file.
+    pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ConfigError::Read { path: path.to_owned(), message: e.to_string() })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses and validates TOML text (`path` is used in messages). Every error found is
+    /// reported: all syntax errors; else every unknown key and wrongly typed value (each named
+    /// by line and dotted key), together with every rule the remaining values break.
+    pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
+        let (raw, parse_problems) = parse_collecting(text);
+        let Some(raw) = raw else {
+            return Err(ConfigError::Parse { path: path.to_owned(), message: parse_problems.join("; ") });
+        };
+        match (raw.validate(path), parse_problems.is_empty()) {
+            (result, true) => result,
+            (Ok(_), false) => {
+                Err(ConfigError::Parse { path: path.to_owned(), message: parse_problems.join("; ") })
+            }
+            (Err(ConfigError::Invalid { problems, .. }), false) => Err(ConfigError::Parse {
+                path: path.to_owned(),
+                message: format!("{}; {}", parse_problems.join("; "), join(&problems)),
+            }),
+            (Err(e), false) => Err(e),
+        }
+    }
+
+    /// The same configuration starting from `start_from` (`dujd run --start-from`). No rule
+    /// depends on it.
+    #[must_use]
+    pub fn with_start_from(mut self, start_from: StartFrom) -> Self {
+        self.control_loop.start_from = start_from;
+        self
+    }
+
+    /// The file it came from.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The manipulator's name (`name`): in service names, the node name and logs.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The manipulator (`[arm]`, `[wrist]`, `[limits]`).
+    pub fn manipulator(&self) -> &Manipulator {
+        self.solver.manipulator()
+    }
+
+    /// The solver options (`[solver]`).
+    pub fn solver_options(&self) -> &SolverOptions {
+        self.solver.options()
+    }
+
+    /// A solver for this manipulator and these options.
+    pub fn solver(&self) -> Solver {
+        self.solver.clone()
+    }
+
+    /// Damping near singularities (`[singularity]`).
+    pub fn damping(&self) -> &DampingSchedule {
+        &self.damping
+    }
+
+    /// Velocity, acceleration and jerk limits per joint.
+    pub fn motion_limits(&self) -> &MotionLimits {
+        &self.motion_limits
+    }
+
+    /// Following-error bound per joint (rad or m).
+    pub fn following_error(&self) -> &[f64; 6] {
+        &self.following_error
+    }
+
+    /// The control loop (`[loop]`, and `solver.tick-budget-us`).
+    pub fn control_loop(&self) -> &LoopConfig {
+        &self.control_loop
+    }
+
+    /// The service prefix (`io.service-prefix`).
+    pub fn service_prefix(&self) -> &str {
+        &self.service_prefix
+    }
+
+    /// The remote copies (`[remote]`).
+    pub fn remote(&self) -> &RemoteConfig {
+        &self.remote
+    }
+
+    /// Per joint, the limits the trajectory generator keeps: velocity, acceleration and jerk,
+    /// and the position range (validation checked that the generator accepts them).
+    pub fn generator_limits(&self) -> [otg::JointLimits; 6] {
+        generator_limits(self.manipulator(), &self.motion_limits)
+    }
+}
+
+/// See [`Config::generator_limits`].
+pub(crate) fn generator_limits(m: &Manipulator, motion: &MotionLimits) -> [otg::JointLimits; 6] {
+    let limits = m.limits();
+    std::array::from_fn(|i| otg::JointLimits {
+        velocity: motion.velocity[i],
+        acceleration: motion.acceleration[i],
+        jerk: motion.jerk[i],
+        min: limits.0[i].min,
+        max: limits.0[i].max,
+    })
+}

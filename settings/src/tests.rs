@@ -1,0 +1,323 @@
+//! The configuration's rules, one test per table or rule family.
+
+use std::path::Path;
+
+use crate::{Config, LoopConfig, RemoteConfig, StartFrom};
+
+const GOOD: &str = r#"
+name = "t"
+[arm]
+type = "articulated"
+l1 = 0.23
+l2 = 0.56
+l3 = 0.555
+l4 = 0.075
+[wrist]
+offset = 0.041
+[limits]
+q5 = [-90.0, 90.0]
+q6 = [-90.0, 90.0]
+[velocity-limits]
+q1 = 180.0
+q2 = 180.0
+q3 = 180.0
+q4 = 360.0
+q5 = 360.0
+q6 = 360.0
+[acceleration-limits]
+q1 = 229.0
+q2 = 229.0
+q3 = 229.0
+q4 = 229.0
+q5 = 229.0
+q6 = 229.0
+[jerk-limits]
+q1 = 5730.0
+q2 = 5730.0
+q3 = 5730.0
+q4 = 5730.0
+q5 = 5730.0
+q6 = 5730.0
+"#;
+
+#[test]
+fn a_good_file_validates_with_defaults() {
+    let c = Config::parse(GOOD, Path::new("t.toml")).unwrap();
+    assert_eq!(c.control_loop().period_ns, 1_000_000);
+    assert_eq!(c.control_loop().deadline_ns, 1_000_000);
+    assert!((c.manipulator().limits().0[4].max - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+}
+
+#[test]
+fn every_bad_value_is_named_with_key_value_and_rule() {
+    let bad = GOOD.replace("l2 = 0.56", "l2 = -0.56").replace("q5 = [-90.0, 90.0]", "q5 = [90.0, -90.0]");
+    let bad = format!("{bad}\n[solver]\neps = 0.0\n\n[loop]\nrate-hz = 0.0\n");
+    let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+    // A bad rate is blamed once, not again through the rules that depend on it.
+    assert!(!err.contains("status-rate-hz"), "{err}");
+    assert!(err.contains("arm.l2 = -0.56 must be finite and > 0"), "{err}");
+    assert!(err.contains("limits.q5 = [90, -90]"), "{err}");
+    assert!(err.contains("solver.eps = 0 must be finite and > 0"), "{err}");
+}
+
+#[test]
+fn an_unknown_key_is_an_error_naming_it() {
+    let bad = GOOD.replace("offset = 0.041", "ofset = 0.041");
+    let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+    assert!(err.contains("ofset"), "{err}");
+}
+
+#[test]
+fn the_tick_budget_defaults_to_a_fifth_of_the_period_and_must_fit_in_it() {
+    let c = Config::parse(GOOD, Path::new("t.toml")).unwrap();
+    assert_eq!(c.control_loop().tick_budget_ns, 200_000);
+    let ok =
+        Config::parse(&format!("{GOOD}\n[solver]\ntick-budget-us = 50.5\n"), Path::new("t.toml")).unwrap();
+    assert_eq!(ok.control_loop().tick_budget_ns, 50_500);
+    for (value, shown) in [("0.0", "0"), ("-3.0", "-3"), ("nan", "NaN"), ("inf", "inf"), ("1000.5", "1000.5")]
+    {
+        let bad = format!("{GOOD}\n[solver]\ntick-budget-us = {value}\n");
+        let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+        assert!(
+            err.contains(&format!(
+                "solver.tick-budget-us = {shown} must be finite, > 0 and <= the period (1000 µs)"
+            )),
+            "{err}"
+        );
+    }
+}
+
+#[test]
+fn nan_fails_positive_checks() {
+    let bad = GOOD.replace("l3 = 0.555", "l3 = nan");
+    let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+    assert!(err.contains("arm.l3 = NaN"), "{err}");
+}
+
+#[test]
+fn the_command_path_settings_are_checked_against_the_period_and_the_stale_timeout() {
+    let ok = Config::parse(GOOD, Path::new("g.toml")).unwrap();
+    assert_eq!(ok.control_loop().command_delay_ns, 2_000_000, "default");
+    assert_eq!(ok.control_loop().command_extrapolation_ns, 30_000_000, "default");
+    assert_eq!(ok.control_loop().command_delay_max_ns, 20_000_000, "default");
+    for (loop_table, expected) in [
+        ("command-delay-ms = -1", "loop.command-delay-ms = -1 must be finite and >= 0"),
+        (
+            "rate-hz = 10000\ncommand-delay-ms = 52",
+            "loop.command-delay-ms = 52 must be at most 512 periods, 51.2 ms",
+        ),
+        ("command-delay-max-ms = 1", "loop.command-delay-max-ms = 1 must be at least loop.command-delay-ms"),
+        (
+            "command-delay-max-ms = 100",
+            "loop.command-delay-max-ms = 100 must be shorter than loop.stale-timeout-ms",
+        ),
+        ("stall-timeout-ms = 0.01", "loop.stall-timeout-ms = 0.01 must be between 1 and 1000 ms"),
+        (
+            "stale-timeout-ms = 20\ncommand-delay-ms = 20\ncommand-extrapolation-ms = 5",
+            "loop.command-delay-ms = 20 must be shorter than loop.stale-timeout-ms",
+        ),
+        ("command-extrapolation-ms = 100", "loop.command-extrapolation-ms = 100 must be shorter than"),
+        ("command-extrapolation-ms = inf", "loop.command-extrapolation-ms = inf must be finite and >= 0"),
+    ] {
+        let bad = format!("{GOOD}\n[loop]\n{loop_table}\n");
+        let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+        assert!(err.contains(expected), "missing {expected:?} in {err}");
+    }
+    let zero = format!("{GOOD}\n[loop]\ncommand-delay-ms = 0\ncommand-extrapolation-ms = 0\n");
+    assert_eq!(Config::parse(&zero, Path::new("z.toml")).unwrap().control_loop().command_delay_ns, 0);
+    let fixed = format!("{GOOD}\n[loop]\ncommand-delay-ms = 5\ncommand-delay-max-ms = 5\n");
+    let fixed = Config::parse(&fixed, Path::new("f.toml")).unwrap().control_loop().clone();
+    assert_eq!((fixed.command_delay_ns, fixed.command_delay_max_ns), (5_000_000, 5_000_000));
+}
+
+#[test]
+fn absurd_but_finite_values_fail_with_key_value_and_range() {
+    let bad = GOOD
+        .replace("l1 = 0.23", "l1 = 1e308")
+        .replace("l3 = 0.555", "l3 = 1e-9")
+        .replace("offset = 0.041", "offset = 1e6");
+    let bad = bad
+        .replace("[velocity-limits]\nq1 = 180.0\nq2 = 180.0", "[velocity-limits]\nq1 = 1e-300\nq2 = 1e300");
+    let bad =
+        format!("{bad}\n[loop]\ndeadline-us = 1e-6\nsummary-interval-s = 1e-12\nstale-timeout-ms = 1e9\n");
+    let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+    for expected in [
+        "arm.l1 = 1e308 must be between 0.0001 and 10 m (a plausible link length)",
+        "arm.l3 = 1e-9 must be between 0.0001 and 10 m",
+        "wrist.offset = 1000000 must be between 0 and 1 m",
+        "velocity-limits.q1 = 1e-300 must be between 5.72958e-5 and 572958 deg/s (1e-6 to 10000 rad/s",
+        "velocity-limits.q2 = 1e300 must be between",
+        "loop.deadline-us = 1e-6 must be between 1 and 10000 µs",
+        "loop.summary-interval-s = 1e-12 must be between 0.1 and 86400 s",
+        "loop.stale-timeout-ms = 1000000000 must be between 1 and 60000 ms",
+    ] {
+        assert!(err.contains(expected), "missing {expected:?} in {err}");
+    }
+}
+
+#[test]
+fn plausible_edges_pass() {
+    let ok = GOOD.replace("offset = 0.041", "offset = 1.0").replace("l1 = 0.23", "l1 = 10.0");
+    let ok = ok.replace("[velocity-limits]\nq1 = 180.0", "[velocity-limits]\nq1 = 0.001");
+    let ok = format!("{ok}\n[loop]\ndeadline-us = 1.0\nsummary-interval-s = 0.1\n");
+    Config::parse(&ok, Path::new("t.toml")).unwrap();
+}
+
+#[test]
+fn every_unknown_key_is_reported_with_its_line_and_dotted_key() {
+    let bad = GOOD.replace("offset = 0.041", "ofset = 0.041").replace("l4 = 0.075", "l4 = 0.075\nl5 = 1.0");
+    let bad = format!("{bad}\n[loop]\nrate-hz = \"fast\"\n");
+    let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+    assert!(err.starts_with("b.toml: "), "{err}");
+    assert!(err.contains("line 9, column 1: arm.l5: unknown field `l5`"), "{err}");
+    assert!(err.contains("line 11, column 1: wrist.ofset: unknown field `ofset`"), "{err}");
+    assert!(err.contains("line 38, column 11: loop.rate-hz: invalid type: string \"fast\""), "{err}");
+    // `offset` is required: it is missing now, and said so after the unknown keys.
+    assert!(err.contains("missing field `offset`"), "{err}");
+}
+
+#[test]
+fn unknown_keys_and_bad_values_are_reported_together() {
+    let bad = GOOD.replace("l2 = 0.56", "l2 = -0.56\ncolour = \"red\"");
+    let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+    assert!(err.contains("arm.colour: unknown field `colour`"), "{err}");
+    assert!(err.contains("arm.l2 = -0.56 must be finite and > 0"), "{err}");
+}
+
+#[test]
+fn every_syntax_error_names_its_line() {
+    let err = Config::parse("name = \"x\"\n[arm\ntype = 1\n", Path::new("b.toml")).unwrap_err().to_string();
+    assert!(err.starts_with("b.toml: line 2, column"), "{err}");
+}
+
+#[test]
+fn motion_limits_are_read_in_file_units_and_required_for_every_joint() {
+    let c = Config::parse(GOOD, Path::new("t.toml")).unwrap();
+    let m = *c.motion_limits();
+    assert!((m.velocity[0] - std::f64::consts::PI).abs() < 1e-12);
+    assert!((m.acceleration[3] - 229f64.to_radians()).abs() < 1e-12);
+    assert!((m.jerk[5] - 5730f64.to_radians()).abs() < 1e-12);
+    assert!((c.following_error()[0] - 5f64.to_radians()).abs() < 1e-12);
+    assert_eq!(c.control_loop().start_from, StartFrom::State);
+    assert_eq!(c.control_loop().state_timeout_ns, 50_000_000);
+    let bad =
+        GOOD.replace("q3 = 229.0\n", "").replace("[jerk-limits]\nq1 = 5730.0", "[jerk-limits]\nq1 = -1.0");
+    let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+    assert!(err.contains("acceleration-limits.q3 = (missing) is required (deg/s²)"), "{err}");
+    assert!(err.contains("jerk-limits.q1 = -1 must be finite and > 0"), "{err}");
+    let absurd = GOOD.replace("[jerk-limits]\nq1 = 5730.0", "[jerk-limits]\nq1 = 1e300");
+    let err = Config::parse(&absurd, Path::new("b.toml")).unwrap_err().to_string();
+    assert!(err.contains("jerk-limits.q1 = 1e300 must be between"), "{err}");
+}
+
+#[test]
+fn start_from_and_the_state_timeout_are_checked() {
+    let home = format!("{GOOD}\n[loop]\nstart-from = \"home\"\nstate-timeout-ms = 5\n");
+    let c = Config::parse(&home, Path::new("t.toml")).unwrap();
+    assert_eq!(c.control_loop().start_from, StartFrom::Home);
+    assert_eq!(c.control_loop().state_timeout_ns, 5_000_000);
+    let bad = format!("{GOOD}\n[loop]\nstart-from = \"robot\"\nstate-timeout-ms = 0.0001\n");
+    let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+    assert!(err.contains("loop.start-from = \"robot\" must be \"state\" or \"home\""), "{err}");
+    assert!(err.contains("loop.state-timeout-ms = 0.0001 must be between 1 and 1000 ms"), "{err}");
+    let fe = format!("{GOOD}\n[following-error]\nq2 = 200.0\n");
+    let err = Config::parse(&fe, Path::new("b.toml")).unwrap_err().to_string();
+    assert!(err.contains("following-error.q2 = 200 must be between"), "{err}");
+}
+
+#[test]
+fn a_long_name_is_blamed_on_name_not_the_prefix() {
+    let bad = GOOD.replace("name = \"t\"", &format!("name = \"{}\"", "a".repeat(300)));
+    let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+    assert!(err.contains("name = \"aaaa"), "{err}");
+    assert!(err.contains("is 300 bytes long; at most 64 are allowed"), "{err}");
+    assert!(!err.contains("io.service-prefix"), "{err}");
+    let long_prefix = format!("{GOOD}\n[io]\nservice-prefix = \"{}\"\n", "p".repeat(300));
+    let err = Config::parse(&long_prefix, Path::new("b.toml")).unwrap_err().to_string();
+    assert!(err.contains("io.service-prefix = \"pppp"), "{err}");
+    assert!(err.contains("iceoryx2 accepts at most"), "{err}");
+}
+
+#[test]
+fn the_remote_section_is_off_by_default_and_checked() {
+    let c = Config::parse(GOOD, Path::new("t.toml")).unwrap();
+    assert_eq!(*c.remote(), RemoteConfig { enabled: false, accept_commands: false, setpoint_every: 1 });
+    let on = format!("{GOOD}\n[remote]\nenabled = true\naccept-commands = true\nsetpoint-every = 10\n");
+    let c = Config::parse(&on, Path::new("t.toml")).unwrap();
+    assert_eq!(*c.remote(), RemoteConfig { enabled: true, accept_commands: true, setpoint_every: 10 });
+    let bad = format!("{GOOD}\n[remote]\naccept-commands = true\nsetpoint-every = 0\n");
+    let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+    assert!(err.contains("remote.accept-commands = true needs remote.enabled = true"), "{err}");
+    assert!(err.contains("remote.setpoint-every = 0 must be between 1 and 10000"), "{err}");
+    let typo = format!("{GOOD}\n[remote]\nenable = true\n");
+    let err = Config::parse(&typo, Path::new("b.toml")).unwrap_err().to_string();
+    assert!(err.contains("remote.enable"), "{err}");
+}
+
+#[test]
+fn remote_copies_whose_names_would_be_too_long_are_refused() {
+    // A prefix that fits the local names (longest: ".../joint_setpoint") but not the
+    // remote copies (".../remote/joint_setpoint").
+    let max = match messages::ServiceNames::new(&"p".repeat(1000), "t") {
+        Err(messages::ServiceNameError::TooLong { max, .. }) => max,
+        other => panic!("{other:?}"),
+    };
+    let prefix = "p".repeat(max - "/t/joint_setpoint".len());
+    let fits = format!("{GOOD}\n[io]\nservice-prefix = \"{prefix}\"\n");
+    assert!(Config::parse(&fits, Path::new("t.toml")).is_ok());
+    let err = Config::parse(&format!("{fits}\n[remote]\nenabled = true\n"), Path::new("b.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("remote.enabled = true") && err.contains("iceoryx2 accepts at most"), "{err}");
+}
+
+#[test]
+fn complete_search_is_a_switch_and_newton_iterations_its_old_name() {
+    let c = Config::parse(GOOD, Path::new("t.toml")).unwrap();
+    assert!(c.solver_options().complete_search, "default");
+    let off =
+        Config::parse(&format!("{GOOD}\n[solver]\ncomplete-search = false\n"), Path::new("t.toml")).unwrap();
+    assert!(!off.solver_options().complete_search);
+    for (old, on) in [("0", false), ("1", true), ("20", true), ("100", true)] {
+        let file = format!("{GOOD}\n[solver]\nnewton-iterations = {old}\n");
+        assert_eq!(
+            Config::parse(&file, Path::new("t.toml")).unwrap().solver_options().complete_search,
+            on,
+            "{old}"
+        );
+    }
+    let both = format!("{GOOD}\n[solver]\ncomplete-search = true\nnewton-iterations = 20\n");
+    let err = Config::parse(&both, Path::new("b.toml")).unwrap_err().to_string();
+    assert!(err.contains("solver.newton-iterations = 20 is the old name of solver.complete-search"), "{err}");
+    let big = format!("{GOOD}\n[solver]\nnewton-iterations = 101\n");
+    let err = Config::parse(&big, Path::new("b.toml")).unwrap_err().to_string();
+    assert!(err.contains("solver.newton-iterations = 101 must be <= 100"), "{err}");
+}
+
+#[test]
+fn every_bad_solver_option_is_reported_by_its_key_with_the_solvers_rule() {
+    let bad = format!(
+        "{GOOD}\n[solver]\neps = nan\nmax-iterations = 0\norientation-tolerance = -1.0\nzero-offset-shift = inf\n"
+    );
+    let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+    for expected in [
+        "solver.eps = NaN must be finite and > 0",
+        "solver.max-iterations = 0 must be >= 1",
+        "solver.orientation-tolerance = -1 must be finite and > 0",
+        "solver.zero-offset-shift = inf must be finite",
+    ] {
+        assert!(err.contains(expected), "missing {expected:?} in {err}");
+    }
+    let err = Config::parse(&format!("{GOOD}\n[solver]\nmax-iterations = 17\n"), Path::new("b.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("solver.max-iterations = 17 must be <= 16"), "{err}");
+}
+
+#[test]
+fn with_start_from_changes_only_the_start() {
+    let c = Config::parse(GOOD, Path::new("t.toml")).unwrap();
+    let home = c.clone().with_start_from(StartFrom::Home);
+    assert_eq!(home.control_loop().start_from, StartFrom::Home);
+    assert_eq!(LoopConfig { start_from: StartFrom::State, ..home.control_loop().clone() }, *c.control_loop());
+}
