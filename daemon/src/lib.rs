@@ -30,3 +30,19 @@ pub mod path;
 pub mod run;
 pub mod stream;
 pub mod tools;
+
+#[cfg(test)]
+mod tests {
+    /// The loop's clock (`dujd_rt`) and the protocol's stamp clock (`messages::clock`) are read
+    /// separately (so that `dujd-rt` needs no protocol crate); they must be one time line, or
+    /// every command's age would be wrong.
+    #[test]
+    fn the_loop_clock_is_the_protocols_stamp_clock() {
+        for _ in 0..1000 {
+            let before = messages::clock::monotonic_now_ns();
+            let loop_now = dujd_rt::monotonic_now_ns();
+            let after = messages::clock::monotonic_now_ns();
+            assert!(before <= loop_now && loop_now <= after, "{before} {loop_now} {after}");
+        }
+    }
+}

@@ -109,15 +109,18 @@
 pub mod clock;
 pub mod layout;
 pub mod path;
+#[cfg(feature = "ipc")]
 pub mod ports;
 pub mod qos;
 mod service_names;
 mod status;
+#[cfg(feature = "ipc")]
 pub mod testing;
 
 pub use service_names::{ServiceNameError, ServiceNames};
 pub use status::SetpointStatus;
 
+#[cfg(feature = "ipc")]
 use iceoryx2::prelude::ZeroCopySend;
 
 /// An end-effector pose command from a controller to the daemon.
@@ -126,8 +129,8 @@ use iceoryx2::prelude::ZeroCopySend;
 /// received; a command whose numbers are non-finite or whose quaternion is not unit-norm is
 /// rejected (see [`SetpointStatus::Rejected`]).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
-#[type_name("dujd.PoseCommand.v1")]
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "ipc", derive(ZeroCopySend), type_name("dujd.PoseCommand.v1"))]
 pub struct PoseCommand {
     /// The controller's sequence number (its own counter; the daemon echoes it back in
     /// [`JointSetpoint::command_seq`]).
@@ -262,8 +265,8 @@ impl Default for PoseCommand {
 /// how the point was obtained; when no valid solution exists, or the drive faulted, the daemon
 /// keeps publishing, with a status that says why (a controlled stop to rest, then holding).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("dujd.JointSetpoint.v3")]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[cfg_attr(feature = "ipc", derive(ZeroCopySend), type_name("dujd.JointSetpoint.v3"))]
 pub struct JointSetpoint {
     /// The daemon's own sequence number, +1 every published setpoint (first: 1). With
     /// `loop.start-from = "state"` nothing is published, and nothing counted, until the first
@@ -361,8 +364,8 @@ impl JointSetpoint {
 /// simulation), at the drive's rate; the daemon reads the newest each tick. A value the drive
 /// could not measure has its `valid` bit clear (and any number in its slot).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("dujd.JointState.v1")]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[cfg_attr(feature = "ipc", derive(ZeroCopySend), type_name("dujd.JointState.v1"))]
 pub struct JointState {
     /// The driver's sequence number, +1 per message (first: 1).
     pub seq: u64,
@@ -406,8 +409,8 @@ impl JointState {
 /// Published on [`ServiceNames::status`]. Counters are totals since the daemon started; the
 /// percentile arrays cover the last window of `window_ticks` ticks.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
-#[type_name("dujd.LoopStatus.v3")]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[cfg_attr(feature = "ipc", derive(ZeroCopySend), type_name("dujd.LoopStatus.v3"))]
 pub struct LoopStatus {
     /// The daemon's sequence number for status messages, +1 per message (first: 1).
     pub seq: u64,

@@ -5,7 +5,10 @@
 //! prefix separates deployments (and tests); the manipulator name separates daemons running
 //! side by side.
 
-use iceoryx2::constants::MAX_SERVICE_NAME_LENGTH;
+/// The longest service name iceoryx2 accepts, bytes (`iceoryx2::constants::MAX_SERVICE_NAME_LENGTH`
+/// of 0.10; a test with the `ipc` feature checks that they agree). Kept here so that the names'
+/// rule needs no iceoryx2: the configuration crate checks names without linking it.
+pub const MAX_SERVICE_NAME_LENGTH: usize = 255;
 
 /// Why a prefix or manipulator name was refused.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -142,6 +145,12 @@ fn validate_part(part: &'static str, value: &str) -> Result<(), ServiceNameError
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[cfg(feature = "ipc")]
+    #[test]
+    fn the_length_limit_is_iceoryx2s() {
+        assert_eq!(MAX_SERVICE_NAME_LENGTH, iceoryx2::constants::MAX_SERVICE_NAME_LENGTH);
+    }
 
     /// The four names are `{base}/{topic}`.
     fn assert_topics(n: &ServiceNames, base: &str) {

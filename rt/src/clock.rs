@@ -3,9 +3,10 @@
 //! The loop never reads time any other way, so injecting a [`MockClock`] makes every timing
 //! decision (pacing, skipped periods, stale commands) reproducible in a test.
 //!
-//! All times are `CLOCK_MONOTONIC` nanoseconds: the protocol's stamp clock
-//! ([`messages::clock`], re-exported as [`monotonic_now_ns`]), which every process on the host
-//! shares, so a controller's command stamp and the daemon's clock are comparable.
+//! All times are `CLOCK_MONOTONIC` nanoseconds ([`monotonic_now_ns`]): the clock the protocol
+//! stamps its messages with (`messages::clock`), which every process on the host shares, so a
+//! controller's command stamp and the daemon's clock are comparable (the daemon's tests check
+//! that the two read one time line).
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
@@ -28,7 +29,15 @@ pub trait Clock {
     }
 }
 
-pub use messages::clock::monotonic_now_ns;
+/// `CLOCK_MONOTONIC` now, ns (vDSO, no system call, no allocation).
+pub fn monotonic_now_ns() -> u64 {
+    timespec_ns(rustix::time::clock_gettime(rustix::time::ClockId::Monotonic))
+}
+
+/// A clock reading in ns (both fields are non-negative on the clocks read here).
+fn timespec_ns(ts: rustix::time::Timespec) -> u64 {
+    (ts.tv_sec as u64) * NS_PER_S + ts.tv_nsec as u64
+}
 
 /// The host's `CLOCK_MONOTONIC`; sleeps with `clock_nanosleep(TIMER_ABSTIME)` (both through
 /// `rustix`, without `unsafe`).
@@ -63,8 +72,7 @@ impl Clock for MonotonicClock {
 
     /// `CLOCK_THREAD_CPUTIME_ID`: a system call (not in the vDSO), ≈ 0.3 µs, no allocation.
     fn thread_cpu_ns(&self) -> Option<u64> {
-        let ts = rustix::time::clock_gettime(rustix::time::ClockId::ThreadCPUTime);
-        Some((ts.tv_sec as u64) * NS_PER_S + ts.tv_nsec as u64)
+        Some(timespec_ns(rustix::time::clock_gettime(rustix::time::ClockId::ThreadCPUTime)))
     }
 
     fn sleep_until_ns(&mut self, deadline_ns: u64) {

@@ -10,8 +10,8 @@
 //! `unsafe`), `signal-hook` (the stop handler) or, where neither has the call, libc
 //! (`SCHED_FIFO`, `sigaction` queries, `pthread_kill`, the allocator's `malloc`/`free`).
 //!
-//! - [`clock`]: the [`Clock`] trait, [`MonotonicClock`] (the protocol's stamp clock,
-//!   [`messages::clock`], with absolute-deadline `clock_nanosleep`) and [`MockClock`] so tests
+//! - [`clock`]: the [`Clock`] trait, [`MonotonicClock`] (`CLOCK_MONOTONIC`, the protocol's
+//!   stamp clock, with absolute-deadline `clock_nanosleep`) and [`MockClock`] so tests
 //!   drive time deterministically.
 //! - [`pacer`]: [`Pacer`], absolute-deadline periodic scheduling that skips (and counts) missed
 //!   periods after an overrun instead of bursting.

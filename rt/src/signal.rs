@@ -59,7 +59,7 @@
 //! signals above as well (Ctrl-Z and Ctrl-\ are recorded, not acted on), which a daemon
 //! accepts, and so does a controller that wants Ctrl-C to end its run with a report.
 //!
-//! The iceoryx2 ports of [`messages::ports`] create nodes, services and ports only and never
+//! The iceoryx2 ports of `messages::ports` create nodes, services and ports only and never
 //! wait, so they leave signals alone: the stop flag may be installed before or after opening
 //! them (`rt/tests/signals_with_ports.rs`). Check [`stop_handlers_installed`] once start-up is
 //! complete; `false` means a third party replaced the handler, which `signal-hook` cannot undo.
