@@ -4,11 +4,11 @@
 //! Per setpoint:
 //! - **lost setpoints**: gaps in `JointSetpoint::seq` (the daemon counts +1 per tick); a seq
 //!   that goes backwards means the daemon restarted and is counted as such, not as a gap, as is
-//!   the next setpoint after [`Checker::expect_restart`] (the caller saw another daemon process
+//!   the next setpoint after [`SetpointChecker::expect_restart`] (the caller saw another daemon process
 //!   take the setpoint publisher). The time without setpoints across a restart is reported as
 //!   the restart gap, in ticks. A gap whose first setpoint after it was already half the
 //!   subscriber buffer's depth old on arrival is also counted as lost *while the client drained
-//!   late*: the buffer keeps the newest [`CheckerConfig::setpoint_buffer`] setpoints, so a client
+//!   late*: the buffer keeps the newest [`SetpointCheckerConfig::setpoint_buffer`] setpoints, so a client
 //!   that does not drain for longer than that loses the oldest, and the first one it then gets
 //!   has waited about that many periods. Such a loss measures the client's scheduling, not the
 //!   daemon (which numbers every tick, and never publishes more than one setpoint per period);
@@ -57,7 +57,7 @@ const UNKNOWN_SLOT: usize = STATUS_SLOTS - 1;
 
 /// What the checker needs to know about the daemon.
 #[derive(Debug, Clone)]
-pub struct CheckerConfig {
+pub struct SetpointCheckerConfig {
     /// The manipulator, for forward kinematics and the Jacobian.
     pub manipulator: Manipulator,
     /// Per joint: the largest step per tick, velocity limit × period (rad or m; ∞ = none).
@@ -155,9 +155,9 @@ fn status_counts(counts: &[u64; STATUS_SLOTS]) -> StatusCounts {
     out
 }
 
-/// The checker. Feed it with [`Checker::on_sent`] and [`Checker::on_setpoint`].
+/// The checker. Feed it with [`SetpointChecker::on_sent`] and [`SetpointChecker::on_setpoint`].
 #[derive(Debug)]
-pub struct Checker {
+pub struct SetpointChecker {
     /// When the first tracking setpoint that was its command's solution arrived (the end of the
     /// start transient).
     arrived_ns: Option<u64>,
@@ -172,11 +172,11 @@ pub struct Checker {
     motion_limited: u64,
     /// When the last of them arrived, s after the first setpoint.
     motion_limited_last_s: Option<f64>,
-    cfg: CheckerConfig,
+    cfg: SetpointCheckerConfig,
     ring: Vec<Option<Sent>>,
     /// The whole run.
     pub total: Window,
-    /// Since the last [`Checker::take_window`].
+    /// Since the last [`SetpointChecker::take_window`].
     pub window: Window,
     last: Option<JointSetpoint>,
     lost: u64,
@@ -210,9 +210,9 @@ pub struct Checker {
     commands_sent: u64,
 }
 
-impl Checker {
+impl SetpointChecker {
     /// A checker with nothing recorded.
-    pub fn new(cfg: CheckerConfig) -> Self {
+    pub fn new(cfg: SetpointCheckerConfig) -> Self {
         Self {
             motion: StreamCheck::new(&cfg.motion_limits),
             motion_limited: 0,
@@ -660,8 +660,8 @@ mod tests {
 
     const LIMIT: f64 = std::f64::consts::PI * 1e-3;
 
-    fn checker() -> Checker {
-        Checker::new(CheckerConfig {
+    fn checker() -> SetpointChecker {
+        SetpointChecker::new(SetpointCheckerConfig {
             manipulator: paper::manipulator(kinematics::ArmKind::Articulated),
             step_limit: [LIMIT, LIMIT, LIMIT, 2.0 * LIMIT, 2.0 * LIMIT, 2.0 * LIMIT],
             eps_m: 1e-5,
@@ -707,7 +707,7 @@ mod tests {
     }
 
     /// The command whose exact solution is `q`.
-    fn command_for(c: &Checker, seq: u64, q: &[f64; 6]) -> PoseCommand {
+    fn command_for(c: &SetpointChecker, seq: u64, q: &[f64; 6]) -> PoseCommand {
         let pose = c.cfg.manipulator.forward(&Joints::from_row_slice(q));
         PoseCommand {
             seq,

@@ -36,7 +36,7 @@ use dujd_config::Config;
 use messages::ports::{ControllerPorts, OpenError, PortConfig};
 use messages::ServiceNames;
 
-use crate::checker::{Checker, CheckerConfig};
+use crate::checker::{SetpointChecker, SetpointCheckerConfig};
 use crate::cli::{Cli, PatternCmd};
 use crate::pattern::{eq16_quaternion, Pattern};
 use crate::report::{LoopStatusReport, Report};
@@ -246,7 +246,7 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
     let _ = dujd_rt::set_timer_slack_ns(1_000);
 
     let period_s = config.control_loop().period_ns as f64 * 1e-9;
-    let mut checker = Checker::new(CheckerConfig {
+    let mut checker = SetpointChecker::new(SetpointCheckerConfig {
         manipulator: *config.manipulator(),
         step_limit: config.motion_limits().velocity.map(|v| v * period_s),
         eps_m: config.solver_options().eps,
@@ -352,7 +352,7 @@ fn run_soak(
     plan: &run::Plan,
     names: &ServiceNames,
     mut ports: ControllerPorts,
-    mut checker: Checker,
+    mut checker: SetpointChecker,
     stop: &AtomicBool,
     period_ns: u64,
 ) -> anyhow::Result<u8> {

@@ -14,7 +14,7 @@ use messages::clock::monotonic_now_ns;
 use messages::ports::ControllerPorts;
 use messages::{LoopStatus, PoseCommand};
 
-use crate::checker::Checker;
+use crate::checker::SetpointChecker;
 use crate::cli::{FaultKind, Injection};
 use crate::pattern::Pattern;
 use crate::report::live_line;
@@ -96,7 +96,7 @@ pub(crate) fn sleep_until(deadline_ns: u64) {
 }
 
 /// Drains every pending setpoint into the checker; `false` if receiving failed.
-pub(crate) fn drain(ports: &mut ControllerPorts, checker: &mut Checker) -> bool {
+pub(crate) fn drain(ports: &mut ControllerPorts, checker: &mut SetpointChecker) -> bool {
     ports.receive_setpoints(|sp| checker.on_setpoint(sp, monotonic_now_ns())).is_ok()
 }
 
@@ -114,7 +114,7 @@ pub enum Waited {
 /// Polls for the daemon's first setpoint for up to `wait_s`.
 pub fn wait_for_daemon(
     ports: &mut ControllerPorts,
-    checker: &mut Checker,
+    checker: &mut SetpointChecker,
     wait_s: f64,
     stop: &AtomicBool,
 ) -> Waited {
@@ -137,7 +137,12 @@ pub fn wait_for_daemon(
 }
 
 /// Runs the plan: publishes, drains and checks until the duration is over or `stop` is set.
-pub fn run(ports: &mut ControllerPorts, plan: &Plan, checker: &mut Checker, stop: &AtomicBool) -> Outcome {
+pub fn run(
+    ports: &mut ControllerPorts,
+    plan: &Plan,
+    checker: &mut SetpointChecker,
+    stop: &AtomicBool,
+) -> Outcome {
     let period_ns = ((NS_PER_S / plan.rate_hz).round() as u64).max(1);
     let start = monotonic_now_ns();
     let end = start + (plan.duration_s * NS_PER_S) as u64;
@@ -212,7 +217,7 @@ pub fn run(ports: &mut ControllerPorts, plan: &Plan, checker: &mut Checker, stop
 /// their way, unless stopped), close the checker, and return the daemon's latest `LoopStatus`.
 pub(crate) fn finish_run(
     ports: &mut ControllerPorts,
-    checker: &mut Checker,
+    checker: &mut SetpointChecker,
     stop: &AtomicBool,
 ) -> Option<messages::LoopStatus> {
     let grace_end = monotonic_now_ns() + GRACE_NS;

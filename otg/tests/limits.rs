@@ -151,7 +151,7 @@ fn run_case(c: &Case, cost: &mut Cost) -> Result<(usize, [f64; 3]), TestCaseErro
         }
         prop_assert!(tries < 40, "no start state accepted: {s:?}");
     }
-    let mut ck = Checker::new(lim, c.dt, &s);
+    let mut ck = GeneratorCheck::new(lim, c.dt, &s);
     let scale = (1e-3 / c.dt).round() as usize;
     let mut t = 0.0;
     let mut ramp_q = [0.0; DOF];

@@ -15,7 +15,7 @@ use proptest::prelude::*;
 use proptest::test_runner::{Config as ProptestConfig, RngSeed, TestCaseError, TestRunner};
 
 /// Checks only the a and j finite differences (v may start above its limit).
-struct AjChecker {
+struct AccelerationJerkCheck {
     lim: [JointLimits; DOF],
     dt: f64,
     p: [[f64; 4]; DOF],
@@ -23,7 +23,7 @@ struct AjChecker {
     range: f64,
 }
 
-impl AjChecker {
+impl AccelerationJerkCheck {
     fn new(lim: [JointLimits; DOF], dt: f64, s: &MotionState) -> Self {
         let p = std::array::from_fn(|i| {
             let p0 = s.position[i];
@@ -31,7 +31,7 @@ impl AjChecker {
             let p2 = p1 - (s.velocity[i] - s.acceleration[i] * dt) * dt;
             [0.0, p2, p1, p0]
         });
-        AjChecker {
+        AccelerationJerkCheck {
             lim,
             dt,
             p,
@@ -128,7 +128,7 @@ fn run(c: &Case) -> Result<(), TestCaseError> {
         prop_assert_eq!(s0.velocity[i], s.velocity[i], "reset keeps the velocity");
     }
     let bound = g.stop_time_bound_s();
-    let mut ck = AjChecker::new(lim, c.dt, &s0);
+    let mut ck = AccelerationJerkCheck::new(lim, c.dt, &s0);
     let q = [c.target * c.half_range; DOF];
     // The speed can still rise while the acceleration ramps down (at full jerk), never beyond.
     // (The ramp runs at the planning jerk, a little below the limit.)
@@ -195,7 +195,7 @@ fn targets_far_outside_the_range_never_give_nan_or_break_a_limit() {
         for (min, max) in [(-1.0, 1.0), (f64::NEG_INFINITY, f64::INFINITY), (-0.5, f64::INFINITY)] {
             let lim = limits(2.0, 10.0, 100.0, min, max);
             let mut g = generator(lim, dt);
-            let mut ck = Checker::new(lim, dt, g.state());
+            let mut ck = GeneratorCheck::new(lim, dt, g.state());
             let far = [f64::MAX, -f64::MAX, 1e300, -1e300, 1e12, -1e12, 5.0, -5.0];
             for k in 0..(3.0 / dt) as usize {
                 let q: [f64; DOF] = std::array::from_fn(|i| far[(k / (1 + 37 * i) + i) % far.len()]);
@@ -219,7 +219,7 @@ fn a_non_finite_target_component_stops_that_joint_in_release_builds() {
     let dt = 1e-3;
     let lim = limits(2.0, 10.0, 100.0, -3.0, 3.0);
     let mut g = generator(lim, dt);
-    let mut ck = Checker::new(lim, dt, g.state());
+    let mut ck = GeneratorCheck::new(lim, dt, g.state());
     for k in 0..500 {
         let s = *g.track(&[0.001 * k as f64; DOF]);
         ck.push(&s).unwrap();

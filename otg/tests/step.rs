@@ -14,7 +14,7 @@ fn step(dt: f64, dist: f64, v: f64, a: f64, j: f64, range: f64) -> (f64, f64, (u
     let lim = limits(v, a, j, -range, range);
     let mut g = generator(lim, dt);
     let start = *g.state();
-    let mut ck = Checker::new(lim, dt, &start);
+    let mut ck = GeneratorCheck::new(lim, dt, &start);
     let target = [dist; DOF];
     let mut arrival = None;
     let mut overshoot = 0.0f64;
@@ -77,7 +77,7 @@ fn stop_ticks(dt: f64, v: f64, a: f64, lim: [otg::JointLimits; DOF]) -> (usize, 
     let clamped = g.reset(s);
     assert!(!clamped, "start state inside the safe set");
     let bound = g.stop_time_bound_s();
-    let mut ck = Checker::new(lim, dt, &s);
+    let mut ck = GeneratorCheck::new(lim, dt, &s);
     for k in 1..10_000_000 {
         let s = *g.stop();
         ck.push(&s).unwrap();
@@ -115,7 +115,7 @@ fn a_target_beyond_the_range_is_approached_as_fast_and_parks_on_the_bound_at_res
         let (v, a, j) = (3.0, 10.0, 100.0);
         let lim = limits(v, a, j, -1.0, 1.0);
         let mut g = generator(lim, dt);
-        let mut ck = Checker::new(lim, dt, g.state());
+        let mut ck = GeneratorCheck::new(lim, dt, g.state());
         let mut arrival = None;
         for k in 1..=(3.0 / dt) as usize {
             let s = *g.track(&[5.0; DOF]);

@@ -55,7 +55,7 @@ fn run(
     let mut g = generator(lim, dt);
     let s0 = start.unwrap_or_else(|| discrete_state(f, dt));
     assert!(!g.reset(s0), "start state within the safe set");
-    let mut ck = Checker::new(lim, dt, &s0);
+    let mut ck = GeneratorCheck::new(lim, dt, &s0);
     let mut out = Outcome { max_err: 0.0, last_bad_s: 0.0, limited_ticks: 0 };
     let n = (secs / dt).round() as usize;
     for k in 1..=n {
@@ -129,7 +129,7 @@ fn a_quintic_point_to_point_move_within_90_percent_is_followed_exactly_and_ends_
             let mut g = generator(lim, dt);
             let s0 = MotionState { position: [q(0.0); DOF], ..Default::default() };
             assert!(!g.reset(s0));
-            let mut ck = Checker::new(lim, dt, &s0);
+            let mut ck = GeneratorCheck::new(lim, dt, &s0);
             let mut max_err = 0.0f64;
             let n = ((t_move + 0.5) / dt) as usize;
             for k in 1..=n {

@@ -16,9 +16,13 @@ pub fn limits(v: f64, a: f64, j: f64, min: f64, max: f64) -> [JointLimits; DOF] 
 }
 
 /// Recomputes v, a, j per joint from the published positions, the way an outside checker
-/// does (backward differences of f64 positions at the nominal period), and checks the limits.
+/// does (backward differences of f64 positions at the nominal period), and checks the limits,
+/// and that the generator's own velocity and acceleration agree with them. Unlike
+/// `otg::StreamCheck` (a stream as a drive receives it: stamped positions, no state, the first
+/// samples unjudged) it starts from the state the generator was reset to, so the first ticks
+/// are judged too.
 #[derive(Debug, Clone)]
-pub struct Checker {
+pub struct GeneratorCheck {
     pub limits: [JointLimits; DOF],
     pub dt: f64,
     /// Last four positions per joint (index 3 newest) and how many are known.
@@ -31,10 +35,10 @@ pub struct Checker {
     pub ticks: usize,
 }
 
-impl Checker {
+impl GeneratorCheck {
     /// Starts from the state given to `reset`: its position, and the previous positions the
     /// model implies (so the first ticks are checked too).
-    pub fn new(limits: [JointLimits; DOF], dt: f64, s: &MotionState) -> Checker {
+    pub fn new(limits: [JointLimits; DOF], dt: f64, s: &MotionState) -> GeneratorCheck {
         let mut hist = [[0.0; 4]; DOF];
         for i in 0..DOF {
             let p0 = s.position[i];
@@ -42,7 +46,7 @@ impl Checker {
             let p2 = p1 - (s.velocity[i] - s.acceleration[i] * dt) * dt;
             hist[i] = [0.0, p2, p1, p0];
         }
-        Checker { limits, dt, hist, known: 3, worst: [0.0; 3], mismatch: [0.0; 2], ticks: 0 }
+        GeneratorCheck { limits, dt, hist, known: 3, worst: [0.0; 3], mismatch: [0.0; 2], ticks: 0 }
     }
 
     /// Checks one published state; returns an error naming what broke.
