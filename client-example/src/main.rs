@@ -7,7 +7,7 @@
 //! second and a final report, as text or as JSON (`--json`). Fault-injection options
 //! (`--inject`, `--pause-after`/`--pause-for`) let the end-to-end tests drive the daemon's
 //! error paths. `soak` ([`soak`]) replays a trajectory for hours, follows daemon restarts, watches
-//! the daemon's memory and judges the run against criteria. [`motion_check`] measures the
+//! the daemon's memory and judges the run against criteria. `otg::StreamCheck` measures the
 //! setpoint stream's velocity, acceleration and jerk by finite differences at the stamps against
 //! the configured limits. [`drive`] plays the robot for a daemon that starts from the measured
 //! joint state: `duj-client drive` alone, or `--simulate-drive` beside a pattern. See

@@ -30,7 +30,7 @@ use kinematics::{jacobian_det, Joints, Manipulator, Pose};
 
 use crate::cli::PatternCmd;
 
-/// A motion: [`Pattern::at`] gives the commanded pose at a time.
+/// A motion: [`Pattern::pose_at`] gives the commanded pose at a time.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Pattern {
     /// A fixed pose.

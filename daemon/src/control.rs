@@ -52,8 +52,8 @@
 //! before it starts. An unfinished job stops the arm with status [`SetpointStatus::Solving`]
 //! and goes on next tick; a command with a different pose restarts it (the same pose re-sent
 //! under a newer seq continues it). The controller counts the ticks that ran out of budget and
-//! the solves that took more than one tick, and reports each of those in [`Decision::solve`]
-//! for the deadline log.
+//! the solves that took more than one tick, and reports each of those as a
+//! [`TickEvent`] in [`Decision::events`] for the deadline log.
 
 use kinematics::dls::damped_step;
 use kinematics::{
@@ -64,7 +64,7 @@ use otg::{Generator, MotionState};
 
 use crate::command_clock::{ClockState, CommandClock};
 use crate::drive::{DriveMonitor, StateRejection};
-use crate::path::{CommandPath, Joined};
+use crate::path::{CommandPath, CommandPlacement};
 use crate::stream::{DelayEstimate, StreamClock};
 use dujd_config::{Config, StartFrom};
 
@@ -91,12 +91,12 @@ pub enum TickEvent {
         reason: CommandError,
     },
     /// A command restarted the commanded path instead of joining it: its stamp could not be
-    /// placed ([`Joined::UnalignedStamp`]) or it was a jump ([`Joined::Jump`]).
+    /// placed ([`CommandPlacement::UnalignedStamp`]) or it was a jump ([`CommandPlacement::Jump`]).
     PathRestarted {
         /// Its seq.
         seq: u64,
         /// Which.
-        why: Joined,
+        why: CommandPlacement,
     },
     /// A command no branch reaches (once per command).
     Unreachable {
@@ -606,10 +606,10 @@ impl Controller {
                 let clock = &mut self.clocks[usize::from(remote)];
                 let at = clock.place(c.seq, c.stamp_ns, now_ns, &c.position_m, &xyzw);
                 match self.path.push(at, c.position_m, xyzw, now_ns) {
-                    Joined::Knot => {}
+                    CommandPlacement::Knot => {}
                     // The path restarted: the clock's smoothness evidence does not span it (its
                     // grid, if any, judges its own stamps).
-                    why @ (Joined::UnalignedStamp | Joined::Jump) => {
+                    why @ (CommandPlacement::UnalignedStamp | CommandPlacement::Jump) => {
                         self.events.push(TickEvent::PathRestarted { seq: c.seq, why });
                         clock.restart_evidence();
                     }

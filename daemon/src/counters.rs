@@ -2,7 +2,7 @@
 //! to what others read.
 //!
 //! The controller reports what happened in a tick as [`TickEvent`]s in its
-//! [`Decision`](crate::control::Decision); the run loop folds each tick into [`Counters`]
+//! [`Decision`]; the run loop folds each tick into [`Counters`]
 //! ([`Counters::count`], the same fold the controller's tests use), adds its own (ports, misses,
 //! skipped periods, remote copies), and hands the whole struct on:
 //!
@@ -21,7 +21,7 @@ use dujd_log_schema::schema::{EventCounts, SolverTotals, Totals};
 use messages::{LoopStatus, SetpointStatus};
 
 use crate::control::{Decision, TickEvent};
-use crate::path::Joined;
+use crate::path::CommandPlacement;
 
 macro_rules! counters {
     ($( $(#[$doc:meta])* $name:ident ),* $(,)?) => {
@@ -116,7 +116,7 @@ impl Counters {
         for e in d.events.iter() {
             match *e {
                 TickEvent::CommandRejected { .. } => self.rejected_commands += 1,
-                TickEvent::PathRestarted { why: Joined::Jump, .. } => self.path_jumps += 1,
+                TickEvent::PathRestarted { why: CommandPlacement::Jump, .. } => self.path_jumps += 1,
                 TickEvent::PathRestarted { .. } => self.unaligned_stamps += 1,
                 TickEvent::Unreachable { .. } => self.unreachable_commands += 1,
                 TickEvent::StateRejected(_) => self.rejected_states += 1,

@@ -147,7 +147,7 @@ pub enum DriveEvent {
 
 /// The rate-limited kinds, as indices into the logger's per-kind counters.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Limited {
+pub enum RateLimitedKind {
     /// `slow-solve`.
     SlowSolve,
     /// `unreachable`.
@@ -164,44 +164,44 @@ pub enum Limited {
     Drive,
 }
 
-impl Limited {
+impl RateLimitedKind {
     /// Every kind, in index order.
-    pub const ALL: [Limited; 7] = [
-        Limited::SlowSolve,
-        Limited::Unreachable,
-        Limited::Rejected,
-        Limited::Damped,
-        Limited::Stale,
-        Limited::PortError,
-        Limited::Drive,
+    pub const ALL: [RateLimitedKind; 7] = [
+        RateLimitedKind::SlowSolve,
+        RateLimitedKind::Unreachable,
+        RateLimitedKind::Rejected,
+        RateLimitedKind::Damped,
+        RateLimitedKind::Stale,
+        RateLimitedKind::PortError,
+        RateLimitedKind::Drive,
     ];
 
     /// The counter of this kind in `c`.
     pub fn count_mut(self, c: &mut schema::EventCounts) -> &mut u64 {
         match self {
-            Limited::SlowSolve => &mut c.slow_solve,
-            Limited::Unreachable => &mut c.unreachable,
-            Limited::Rejected => &mut c.rejected,
-            Limited::Damped => &mut c.damped,
-            Limited::Stale => &mut c.stale,
-            Limited::PortError => &mut c.port_error,
-            Limited::Drive => &mut c.drive,
+            RateLimitedKind::SlowSolve => &mut c.slow_solve,
+            RateLimitedKind::Unreachable => &mut c.unreachable,
+            RateLimitedKind::Rejected => &mut c.rejected,
+            RateLimitedKind::Damped => &mut c.damped,
+            RateLimitedKind::Stale => &mut c.stale,
+            RateLimitedKind::PortError => &mut c.port_error,
+            RateLimitedKind::Drive => &mut c.drive,
         }
     }
 }
 
 impl LoopEvent {
     /// The rate limit this event falls under (`None`: misses, every one is written).
-    pub fn limited(&self) -> Option<Limited> {
+    pub fn limited(&self) -> Option<RateLimitedKind> {
         match self {
             LoopEvent::Miss(_) => None,
-            LoopEvent::SlowSolve(_) => Some(Limited::SlowSolve),
-            LoopEvent::Unreachable(_) => Some(Limited::Unreachable),
-            LoopEvent::Rejected { .. } => Some(Limited::Rejected),
-            LoopEvent::Damped(_) => Some(Limited::Damped),
-            LoopEvent::Stale(_) => Some(Limited::Stale),
-            LoopEvent::PortError { .. } => Some(Limited::PortError),
-            LoopEvent::Drive { .. } => Some(Limited::Drive),
+            LoopEvent::SlowSolve(_) => Some(RateLimitedKind::SlowSolve),
+            LoopEvent::Unreachable(_) => Some(RateLimitedKind::Unreachable),
+            LoopEvent::Rejected { .. } => Some(RateLimitedKind::Rejected),
+            LoopEvent::Damped(_) => Some(RateLimitedKind::Damped),
+            LoopEvent::Stale(_) => Some(RateLimitedKind::Stale),
+            LoopEvent::PortError { .. } => Some(RateLimitedKind::PortError),
+            LoopEvent::Drive { .. } => Some(RateLimitedKind::Drive),
         }
     }
 

@@ -29,7 +29,7 @@ use dujd_log_schema::Timestamp;
 use hdrhistogram::Histogram;
 
 use crate::counters::SharedCounters;
-use crate::events::{Limited, LoopEvent};
+use crate::events::{LoopEvent, RateLimitedKind};
 
 /// Per-tick timing, sent every tick.
 #[derive(Debug, Clone, Copy, Default)]
@@ -171,14 +171,14 @@ fn prefault<T: Copy>(tx: &mut rtrb::Producer<T>, rx: &mut rtrb::Consumer<T>, fil
 /// The per-kind rate limit of one summary interval.
 #[derive(Debug, Default)]
 struct RateLimit {
-    written: [u64; Limited::ALL.len()],
+    written: [u64; RateLimitedKind::ALL.len()],
     /// Records not written, running totals per kind.
     suppressed: EventCounts,
 }
 
 impl RateLimit {
     /// Whether one more record of `kind` may be written in this interval (counts it either way).
-    fn admit(&mut self, kind: Limited) -> bool {
+    fn admit(&mut self, kind: RateLimitedKind) -> bool {
         let n = &mut self.written[kind as usize];
         if *n >= EVENTS_PER_WINDOW {
             *kind.count_mut(&mut self.suppressed) += 1;
@@ -189,7 +189,7 @@ impl RateLimit {
     }
 
     fn new_window(&mut self) {
-        self.written = [0; Limited::ALL.len()];
+        self.written = [0; RateLimitedKind::ALL.len()];
     }
 }
 

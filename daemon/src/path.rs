@@ -50,7 +50,7 @@ pub const JUMP_RATE_RAD_S: f64 = 20.0;
 
 /// What became of a command offered to the path.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Joined {
+pub enum CommandPlacement {
     /// A knot of the path at its stamp.
     Knot,
     /// Its stamp was not plausible: a knot at the tick's time, the path restarted.
@@ -114,7 +114,13 @@ impl CommandPath {
     }
 
     /// Adds a validated command (unit quaternion) received at tick time `now_ns`.
-    pub fn push(&mut self, stamp_ns: u64, position: [f64; 3], xyzw: [f64; 4], now_ns: u64) -> Joined {
+    pub fn push(
+        &mut self,
+        stamp_ns: u64,
+        position: [f64; 3],
+        xyzw: [f64; 4],
+        now_ns: u64,
+    ) -> CommandPlacement {
         let previous = self.newest().copied();
         let plausible = stamp_ns != 0
             && stamp_ns <= now_ns.saturating_add(self.period_ns)
@@ -122,8 +128,8 @@ impl CommandPath {
             && previous.is_none_or(|p| stamp_ns > p.t_ns);
         let mut knot = Knot { t_ns: if plausible { stamp_ns } else { now_ns }, position, xyzw };
         let joined = match previous {
-            _ if !plausible => Joined::UnalignedStamp,
-            None => Joined::Knot,
+            _ if !plausible => CommandPlacement::UnalignedStamp,
+            None => CommandPlacement::Knot,
             Some(p) => {
                 knot.xyzw = rule::same_hemisphere(&p.xyzw, knot.xyzw);
                 let dt = (knot.t_ns - p.t_ns) as f64 * 1e-9;
@@ -134,13 +140,13 @@ impl CommandPath {
                     || distance > JUMP_SPEED_M_S * dt
                     || angle > JUMP_RATE_RAD_S * dt
                 {
-                    Joined::Jump
+                    CommandPlacement::Jump
                 } else {
-                    Joined::Knot
+                    CommandPlacement::Knot
                 }
             }
         };
-        if joined != Joined::Knot {
+        if joined != CommandPlacement::Knot {
             self.clear();
         }
         if self.len == KNOTS {
@@ -260,7 +266,7 @@ mod tests {
         // Knots every ms at x = t (mm): sampled 2 ms behind, each tick sees x = T - 2 exactly
         // (10.75: extrapolated), whatever the arrival.
         for k in 1..=10u64 {
-            assert_eq!(p.push(k * MS, at(k as f64), Q, k * MS + 300_000), Joined::Knot);
+            assert_eq!(p.push(k * MS, at(k as f64), Q, k * MS + 300_000), CommandPlacement::Knot);
         }
         for t in [5.0, 7.25, 10.0, 10.75] {
             let pose = p._sample((t * 1e6) as u64 + 2 * MS).unwrap();
@@ -285,16 +291,16 @@ mod tests {
     fn implausible_stamps_and_jumps_restart_the_path_at_the_command() {
         let mut p = path();
         p.push(MS, [0.0; 3], Q, MS);
-        assert_eq!(p.push(0, at(1.0), Q, 2 * MS), Joined::UnalignedStamp);
-        assert_eq!(p.push(3_600_000 * MS, at(1.0), Q, 3 * MS), Joined::UnalignedStamp);
-        assert_eq!(p.push(2 * MS, at(1.0), Q, 4 * MS), Joined::UnalignedStamp, "not after");
-        assert_eq!(p.push(5 * MS, at(2.0), Q, 5 * MS), Joined::Knot);
+        assert_eq!(p.push(0, at(1.0), Q, 2 * MS), CommandPlacement::UnalignedStamp);
+        assert_eq!(p.push(3_600_000 * MS, at(1.0), Q, 3 * MS), CommandPlacement::UnalignedStamp);
+        assert_eq!(p.push(2 * MS, at(1.0), Q, 4 * MS), CommandPlacement::UnalignedStamp, "not after");
+        assert_eq!(p.push(5 * MS, at(2.0), Q, 5 * MS), CommandPlacement::Knot);
         // 1 m in 1 ms is a jump: the new pose at once, not a blend.
-        assert_eq!(p.push(6 * MS, at(1000.0), Q, 6 * MS), Joined::Jump);
+        assert_eq!(p.push(6 * MS, at(1000.0), Q, 6 * MS), CommandPlacement::Jump);
         assert!((x(&p._sample(6 * MS).unwrap()) - 1000.0).abs() < 1e-9);
         // A half turn in a ms too, and a command 200 ms after the last.
-        assert_eq!(p.push(7 * MS, at(1000.0), [1.0, 0.0, 0.0, 0.0], 7 * MS), Joined::Jump);
-        assert_eq!(p.push(207 * MS, at(1000.0), [1.0, 0.0, 0.0, 0.0], 207 * MS), Joined::Jump);
+        assert_eq!(p.push(7 * MS, at(1000.0), [1.0, 0.0, 0.0, 0.0], 7 * MS), CommandPlacement::Jump);
+        assert_eq!(p.push(207 * MS, at(1000.0), [1.0, 0.0, 0.0, 0.0], 207 * MS), CommandPlacement::Jump);
     }
 
     #[test]

@@ -525,8 +525,9 @@ fn solve_window_end(woke_ns: u64, tick_budget_ns: u64) -> u64 {
 }
 
 /// The end of a tick's budget kept free of solver units, at least: the longest unit
-/// (`cargo bench -p kinematics --bench workspace`, "longest unit of `resume`": p99 ≈ 5 µs on
-/// the 2 GHz Xeon of BENCHMARKS.md) plus the setpoint and status publish (≈ 4 µs).
+/// (`cargo bench -p kinematics --bench workspace`, rows "longest unit of `resume`" in
+/// kinematics/BENCHMARKS.md: p99 ≤ 2.4 µs, max ≈ 20 µs when preempted, articulated arms) plus
+/// the setpoint and status publish (≈ 4 µs), with room for a loaded host.
 const SOLVE_RESERVE_NS: u64 = 10_000;
 
 /// Time a shutdown stop may take beyond the generator's bound before the loop exits anyway, ns

@@ -27,11 +27,13 @@ use std::time::{Duration, Instant};
 use fixture::{Fixture, EPS, N};
 use kinematics::dls::{damped_solve, damped_step};
 use kinematics::lma::{self, LmaOptions};
-use kinematics::{jacobian, jacobian_det, pose_error, DampingSchedule, Method, Solutions};
+use kinematics::{jacobian, jacobian_det, pose_error, DampingSchedule, Joints, Method, Solutions};
 
 const ROUNDS: usize = 31;
 const SAMPLE_TARGET: Duration = Duration::from_millis(2);
 const POI: Method = Method::PositionOrientationIteration;
+/// The tracking tick's Newton refinement steps (`daemon/src/control.rs`, `REFINE_STEPS`).
+const REFINE_STEPS: u32 = 3;
 
 /// The targets for the articulated arm, ns per call, and the least peer / ours ratio.
 const TARGET_TICK_NS: f64 = 700.0;
@@ -46,18 +48,20 @@ enum Kind {
     PoiTick,
     PoiAllJdet,
     DampedStep,
+    NewtonRefine,
     LmaSeeded,
     LmaCold,
 }
 
 impl Kind {
-    const ALL: [Kind; 8] = [
+    const ALL: [Kind; 9] = [
         Kind::Fk,
         Kind::JacobianDet,
         Kind::PoiAll,
         Kind::PoiTick,
         Kind::PoiAllJdet,
         Kind::DampedStep,
+        Kind::NewtonRefine,
         Kind::LmaSeeded,
         Kind::LmaCold,
     ];
@@ -70,6 +74,7 @@ impl Kind {
             Kind::PoiTick => "POI tracking tick, 1 branch `solve_branch`",
             Kind::PoiAllJdet => "POI all branches + nearest + `jacobian_det`",
             Kind::DampedStep => "damped step `dls::damped_step`",
+            Kind::NewtonRefine => "Newton refinement `newton_refine`, 3 steps (the tick's)",
             Kind::LmaSeeded => "peer `lma::solve` seeded (previous solution)",
             Kind::LmaCold => "peer `lma::solve` cold (zero-offset guess)",
         }
@@ -93,6 +98,8 @@ struct Case {
 #[derive(Debug)]
 struct Context {
     fixtures: Vec<Fixture>,
+    /// Per arm and pose, the tracking tick's POI solution: where the tick's refinement starts.
+    tick_solutions: Vec<Vec<Joints>>,
     out: Solutions,
     schedule: DampingSchedule,
     lma: LmaOptions,
@@ -149,6 +156,13 @@ impl Context {
                 for (pose, prev) in f.poses.iter().zip(&f.previous) {
                     let step = black_box(damped_step(m, black_box(prev), black_box(pose), &self.schedule));
                     ok += usize::from(step.delta[0].is_finite());
+                }
+            }
+            Kind::NewtonRefine => {
+                for (pose, start) in f.poses.iter().zip(&self.tick_solutions[arm]) {
+                    let r =
+                        black_box(f.solver.newton_refine(black_box(pose), black_box(start), REFINE_STEPS));
+                    ok += usize::from(r.joints[0].is_finite());
                 }
             }
             Kind::LmaSeeded | Kind::LmaCold => {
@@ -214,7 +228,7 @@ fn median_u32(values: &mut [u32]) -> f64 {
 
 /// Per-arm convergence facts (untimed passes over the same poses).
 fn convergence_tables(ctx: &Context) {
-    println!("| arm | min \\|det J\\| | max joint step | POI tick: converged, CPE < eps | POI tick: iterations median (max) | POI tick: Newton fallback used | POI all: branches solved | POI all: branches converged min–max | POI all: branch solves in fallback |");
+    println!("| arm | min \\|det J\\| | max joint step | POI tick: converged, CPE < eps | POI tick: iterations median (max) | POI tick: search evaluations used | POI all: branches solved | POI all: branches converged min–max | POI all: branch solves with search evaluations |");
     println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|");
     let mut out = Solutions::default();
     for f in &ctx.fixtures {
@@ -291,8 +305,20 @@ fn convergence_tables(ctx: &Context) {
 
 fn main() {
     let rounds = std::env::var("TABLE_ROUNDS").ok().and_then(|s| s.parse().ok()).unwrap_or(ROUNDS);
+    let fixtures = Fixture::all();
+    let tick_solutions = fixtures
+        .iter()
+        .map(|f| {
+            f.poses
+                .iter()
+                .zip(&f.tracked)
+                .map(|(pose, &b)| f.solver.solve_branch(pose, POI, b).joints)
+                .collect()
+        })
+        .collect();
     let mut ctx = Context {
-        fixtures: Fixture::all(),
+        fixtures,
+        tick_solutions,
         out: Solutions::default(),
         schedule: DampingSchedule::default(),
         lma: LmaOptions::default(),
@@ -370,7 +396,7 @@ fn main() {
             }
             Kind::LmaSeeded | Kind::LmaCold => format!("peer ({}/{N} converged)", c.ok),
             // Not solvers: no peer to compare with.
-            Kind::Fk | Kind::JacobianDet | Kind::DampedStep => "—".to_string(),
+            Kind::Fk | Kind::JacobianDet | Kind::DampedStep | Kind::NewtonRefine => "—".to_string(),
         };
         let name = ctx.fixtures[c.arm].name;
         println!("| {} | {name} | {m:.0} | {ratio} | {q1:.0}–{q3:.0} | {} |", c.kind.label(), c.reps);

@@ -100,57 +100,19 @@ pub struct LoopConfig {
 /// checked (the one override, [`Config::with_start_from`], cannot break a rule).
 #[derive(Debug, Clone)]
 pub struct Config {
-    path: PathBuf,
-    name: String,
+    pub(crate) path: PathBuf,
+    pub(crate) name: String,
     /// The manipulator and the solver options, built (and so checked) by validation.
-    solver: Solver,
-    damping: DampingSchedule,
-    motion_limits: MotionLimits,
-    following_error: [f64; 6],
-    control_loop: LoopConfig,
-    service_prefix: String,
-    remote: RemoteConfig,
-}
-
-/// The validated parts, for [`Config::new`] (validation's last step).
-pub(crate) struct ConfigParts {
-    pub path: PathBuf,
-    pub name: String,
-    pub solver: Solver,
-    pub damping: DampingSchedule,
-    pub motion_limits: MotionLimits,
-    pub following_error: [f64; 6],
-    pub control_loop: LoopConfig,
-    pub service_prefix: String,
-    pub remote: RemoteConfig,
+    pub(crate) solver: Solver,
+    pub(crate) damping: DampingSchedule,
+    pub(crate) motion_limits: MotionLimits,
+    pub(crate) following_error: [f64; 6],
+    pub(crate) control_loop: LoopConfig,
+    pub(crate) service_prefix: String,
+    pub(crate) remote: RemoteConfig,
 }
 
 impl Config {
-    pub(crate) fn new(parts: ConfigParts) -> Self {
-        let ConfigParts {
-            path,
-            name,
-            solver,
-            damping,
-            motion_limits,
-            following_error,
-            control_loop,
-            service_prefix,
-            remote,
-        } = parts;
-        Self {
-            path,
-            name,
-            solver,
-            damping,
-            motion_limits,
-            following_error,
-            control_loop,
-            service_prefix,
-            remote,
-        }
-    }
-
     /// Reads, parses and validates a file.
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
         let text = std::fs::read_to_string(path)

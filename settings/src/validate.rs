@@ -12,7 +12,7 @@ use kinematics::{
     SolverOptions, Wrist,
 };
 
-use crate::config::{generator_limits, ConfigParts, LoopConfig, MotionLimits, RemoteConfig, StartFrom};
+use crate::config::{generator_limits, LoopConfig, MotionLimits, RemoteConfig, StartFrom};
 use crate::error::ConfigError;
 use crate::plausible;
 use crate::problems::{num, show, Problems};
@@ -58,7 +58,7 @@ impl RawConfig {
             None
         };
         match built {
-            Some(solver) if p.is_empty() => Ok(Config::new(ConfigParts {
+            Some(solver) if p.is_empty() => Ok(Config {
                 path: path.to_owned(),
                 name: self.name,
                 solver,
@@ -68,7 +68,7 @@ impl RawConfig {
                 control_loop: LoopConfig { home, ..control_loop },
                 service_prefix: self.io.service_prefix,
                 remote,
-            })),
+            }),
             _ => Err(ConfigError::Invalid { path: path.to_owned(), problems: p.into_vec() }),
         }
     }

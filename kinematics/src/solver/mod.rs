@@ -9,12 +9,14 @@
 //!
 //! | method | module | runs when | work, bounded by | cost |
 //! |---|---|---|---|---|
-//! | closed form (Section 4.1) | [`poi`] | `Method::ClosedForm` (Cartesian, cylindrical II) | one pass a branch | < 0.1 µs a branch |
-//! | Zero Offset (Section 4.2) | [`poi`] | `Method::ZeroOffset`; a branch the search found no root on reports it | one pass a branch | < 0.1 µs a branch |
-//! | Position/Orientation Iteration (Section 4.3) | [`poi`] | the tracking tick's fast path ([`Solver::solve_branch`]); the whole POI solve when `complete_search = false` (the paper alone) and on the Cartesian and cylindrical II arms | N passes a branch | ≈ 0.1 µs a pass, 2–4 passes |
-//! | complete search by elimination (the default, [`FullSearch::Elimination`]): the pose's scalar equation as one polynomial `Φ(c)` in closed form (degree 12 articulated, 6 spherical and cylindrical I), its real roots on `[c_min, 1]` by Bernstein subdivision ([`Isolation::Bernstein`]), one `g` per root to pick its branch, a secant polish on `g` (within 1e-3 of an elbow fold both elbows' roots, in `u` with `c = fold ± u²`) | [`elimination`], [`isolate`], [`polynomial`] | every other POI full solve ([`Solver::solve`], or [`Solver::begin`] + [`Solver::resume`]) | per offset sign: `Φ` once (≈ 250 multiply-adds); ≤ 64 subdivisions and ≤ 12 roots × ≤ 60 Newton steps on `Φ`; per root 1 `g` to pick the branch (3 beside a fold) and, per branch polished (≤ 4, usually 1), ≤ 9 `g` (beside a fold ≤ 7 to locate it and ≤ 11 an elbow; ≤ 61 `g` a root); where `Φ` keeps < 6 digits at the turning point, 17 `g` samples there and ≤ 24 brackets × ≤ 60 Illinois steps (the grid search's) | `Φ` and its roots ≈ 1.4 µs a sign (≈ 20 subdivisions and ≈ 8 Newton steps), ≈ 0.14 µs a root polished (2–3 `g`, 3.5 roots a pose); the whole full solve below the table |
-//! | complete search on a grid (before; [`FullSearch::Grid`]): `g(c5 c6) = 0` per arm branch bracketed on a fixed grid plus samples placed in closed form (base-axis turning points, elbow folds, local minima), each sign change refined by the Illinois method | [`scan`] | a pose whose `Φ` vanishes identically (a continuum of solutions; none in 4·10⁶ sampled poses), and when chosen; its turning-point samples and refinement also serve the elimination where `Φ` is unresolved | ≤ 86 samples kept, ≤ 24 brackets × ≤ 60 refinements a sign, whatever the pose | sampling ≈ 3.5 µs (8.5 units, ≈ 0.41 µs each), refinement ≈ 1.5 µs (4.1 brackets) |
-//! | root bookkeeping: each branch takes its first checked root, leftover roots are listed after the branches | [`roots`] | end of a full solve | one check a root | ≈ 0.25 µs a check, 4 a pose (a root's arm and wrist, FK position, angles, limits, orientation; a branch without a root reports its Zero Offset pass) |
+//! | closed form (Section 4.1) | `poi` | `Method::ClosedForm` (Cartesian, cylindrical II) | one pass a branch | < 0.1 µs a branch |
+//! | Zero Offset (Section 4.2) | `poi` | `Method::ZeroOffset`; a branch the search found no root on reports it | one pass a branch | < 0.1 µs a branch |
+//! | Position/Orientation Iteration (Section 4.3) | `poi` | the tracking tick's fast path ([`Solver::solve_branch`]); the whole POI solve when `complete_search = false` (the paper alone) and on the Cartesian and cylindrical II arms | N passes a branch, the first being the Zero Offset pass (so a POI solution reports ≥ 2 when it iterated) | ≈ 0.1 µs a pass, 2–4 passes |
+//! | complete search by elimination (the default, [`FullSearch::Elimination`]): the pose's scalar equation as one polynomial `Φ(c)` in closed form (degree 12 articulated, 6 spherical and cylindrical I), its real roots on `[c_min, 1]` by Bernstein subdivision ([`Isolation::Bernstein`]), one `g` per root to pick its branch, a secant polish on `g` (within 1e-3 of an elbow fold both elbows' roots, in `u` with `c = fold ± u²`) | `elimination`, `isolate`, `polynomial` | every other POI full solve ([`Solver::solve`], or [`Solver::begin`] + [`Solver::resume`]) | per offset sign: `Φ` once (≈ 250 multiply-adds); ≤ 64 subdivisions and ≤ 12 roots × ≤ 60 Newton steps on `Φ`; per root 1 `g` to pick the branch (3 beside a fold) and, per branch polished (≤ 4, usually 1), ≤ 9 `g` (beside a fold ≤ 7 to locate it and ≤ 11 an elbow; ≤ 61 `g` a root); where `Φ` keeps < 6 digits at the turning point, 17 `g` samples there and ≤ 24 brackets × ≤ 60 Illinois steps (the grid search's) | `Φ` and its roots ≈ 1.4 µs a sign (≈ 20 subdivisions and ≈ 8 Newton steps), ≈ 0.14 µs a root polished (2–3 `g`, 3.5 roots a pose); the whole full solve below the table |
+//! | complete search on a grid (before; [`FullSearch::Grid`]): `g(c5 c6) = 0` per arm branch bracketed on a fixed grid plus samples placed in closed form (base-axis turning points, elbow folds, local minima), each sign change refined by the Illinois method | `scan` | a pose whose `Φ` vanishes identically (a continuum of solutions; none in 4·10⁶ sampled poses), and when chosen; its turning-point samples and refinement also serve the elimination where `Φ` is unresolved | ≤ 86 samples kept, ≤ 24 brackets × ≤ 60 refinements a sign, whatever the pose | sampling ≈ 3.5 µs (8.5 units, ≈ 0.41 µs each), refinement ≈ 1.5 µs (4.1 brackets) |
+//! | root bookkeeping: each branch takes its first checked root, leftover roots are listed after the branches | `roots` | end of a full solve | one check a root | ≈ 0.25 µs a check, 4 a pose (a root's arm and wrist, FK position, angles, limits, orientation; a branch without a root reports its Zero Offset pass) |
+//! | Newton refinement of the tick's solution ([`Solver::newton_refine`]) | `scan` | every tracking tick, after the POI branch solve (the daemon's generator follows the target's own derivatives, so the solution must be exact to f64, not within eps); it returns det J from its last Jacobian | ≤ 3 steps in the daemon (`REFINE_STEPS`), each a Jacobian and a 6×6 LU; stops at [`REFINED`] | ≈ 0.7 µs articulated for the daemon's 3 steps (`cargo bench -p kinematics --bench table`, row "Newton refinement"; lower quartile on a loaded host) |
+//! | damped least-squares step ([`crate::dls::damped_step`]) | `dls` | a tracking tick whose \|det J\| is below `singularity.det-threshold`, instead of the refined solution | one Jacobian with its FK, one 6×6 solve | ≈ 0.28 µs articulated (same bench, row "damped step") |
 //!
 //! The whole full solve (workspace bench, 10⁶ poses, median / p99): articulated 3.0 / 6.7 µs by
 //! elimination against 6.1 / 11.4 µs by the grid on the same poses; spherical 1.05 / 1.4 against
@@ -94,10 +96,10 @@ impl Method {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum FullSearch {
     /// The real roots of the elimination polynomial, by the given root finder, each polished
-    /// on `g` ([`polynomial`]); the default. On the Cartesian and cylindrical II arms (no
+    /// on `g` (`polynomial`); the default. On the Cartesian and cylindrical II arms (no
     /// search needed) and on a pose whose polynomial vanishes identically, as [`FullSearch::Grid`].
     Elimination(Isolation),
-    /// The bracketed grid search ([`scan`]), which the elimination replaced: kept as the
+    /// The bracketed grid search (`scan`), which the elimination replaced: kept as the
     /// fallback for degenerate poses and for side-by-side measurement.
     Grid,
 }
@@ -413,7 +415,7 @@ enum Stage {
     Eliminate,
     /// Root `n` of the polynomial: its branch and its polish on `g`.
     Polish,
-    /// Sampling for the current offset sign: one part of it (see [`scan`]).
+    /// Sampling for the current offset sign: one part of it (see `scan`).
     Scan,
     /// Refining bracket `n` of the current sign.
     Refine,
