@@ -288,14 +288,7 @@ impl Daemon {
         // newest.
         let mut commands = 0;
         let buffer = &mut self.commands;
-        let drained = self.ports.drain_commands(|c| {
-            if commands == buffer.len() {
-                buffer.copy_within(1.., 0);
-                commands -= 1;
-            }
-            buffer[commands] = c;
-            commands += 1;
-        });
+        let drained = self.ports.drain_commands(|c| push_keeping_newest(buffer, &mut commands, c));
         if let Err(e) = drained {
             self.port_error(Port::Command, e, wake);
         }
@@ -329,14 +322,7 @@ impl Daemon {
         }
         let mut states = 0;
         let buffer = &mut self.states;
-        let drained = self.ports.drain_states(|s| {
-            if states == buffer.len() {
-                buffer.copy_within(1.., 0);
-                states -= 1;
-            }
-            buffer[states] = s;
-            states += 1;
-        });
+        let drained = self.ports.drain_states(|s| push_keeping_newest(buffer, &mut states, s));
         if let Err(e) = drained {
             self.port_error(Port::State, e, wake);
         }
@@ -512,6 +498,16 @@ impl Daemon {
     pub fn controller(&self) -> &Controller {
         &self.controller
     }
+}
+
+/// Appends `item` after the first `*len` items of `buffer`; a full buffer drops its oldest.
+fn push_keeping_newest<T: Copy>(buffer: &mut [T], len: &mut usize, item: T) {
+    if *len == buffer.len() {
+        buffer.copy_within(1.., 0);
+        *len -= 1;
+    }
+    buffer[*len] = item;
+    *len += 1;
 }
 
 /// Until when a tick that woke at `woke_ns` may start units of a full solve. The budget counts
@@ -739,8 +735,22 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<RunEnd> {
 
 #[cfg(test)]
 mod tests {
-    use super::{arbitrate, solve_window_end, CommandSource};
+    use super::{arbitrate, push_keeping_newest, solve_window_end, CommandSource};
     use messages::PoseCommand;
+
+    #[test]
+    fn a_full_buffer_keeps_the_newest_items_in_order() {
+        let mut buffer = [0u32; 3];
+        let mut len = 0;
+        for item in 1..=5 {
+            push_keeping_newest(&mut buffer, &mut len, item);
+        }
+        assert_eq!((len, buffer), (3, [3, 4, 5]));
+        let mut short = [0u32; 3];
+        let mut len = 0;
+        push_keeping_newest(&mut short, &mut len, 7);
+        assert_eq!((len, short[0]), (1, 7));
+    }
 
     fn cmd(seq: u64) -> Option<PoseCommand> {
         Some(PoseCommand { seq, ..PoseCommand::default() })

@@ -92,11 +92,7 @@ impl Brake {
     /// `S` extended as an odd function.
     #[inline]
     pub fn s_odd(&self, a: f64) -> f64 {
-        if a >= 0.0 {
-            self.s(a)
-        } else {
-            -self.s(-a)
-        }
+        odd(a, |a| self.s(a))
     }
 
     /// `Q(x) = Σ_{i≥1} S((x − iδ)⁺) = Σ_{n≥2} (n−1)(x − nδ)⁺` for `x ≥ 0`: the distance,
@@ -141,11 +137,7 @@ impl Brake {
     /// The inverse of `g_odd`.
     #[inline]
     pub fn g_odd_inv(&self, c: f64) -> f64 {
-        if c >= 0.0 {
-            self.g_inv(c)
-        } else {
-            -self.g_inv(-c)
-        }
+        odd(c, |c| self.g_inv(c))
     }
 
     /// One tick of the brake: the next acceleration (needs `|a| ≤ A + δ`).
@@ -306,6 +298,16 @@ impl Brake {
             0.0
         };
         Run { disp, lo, hi: fmax(disp, 0.0), ticks }
+    }
+}
+
+/// `f`, defined for `x ≥ 0`, extended as an odd function.
+#[inline(always)]
+fn odd(x: f64, f: impl Fn(f64) -> f64) -> f64 {
+    if x >= 0.0 {
+        f(x)
+    } else {
+        -f(-x)
     }
 }
 
