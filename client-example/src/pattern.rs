@@ -239,8 +239,7 @@ mod tests {
     use super::*;
 
     fn articulated() -> Config {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/articulated-fts.toml");
-        Config::load(&path).unwrap()
+        Config::load(&dujd_test_support::default_config_path()).unwrap()
     }
 
     /// Follows the commanded poses with the solver, each time taking the converged solution

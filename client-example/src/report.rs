@@ -462,8 +462,7 @@ mod motion_object_tests {
 
     #[test]
     fn a_shipped_config_gives_the_checker_its_position_limits() {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/articulated-fts.toml");
-        let config = dujd_config::Config::load(&path).unwrap();
+        let config = dujd_config::Config::load(&dujd_test_support::default_config_path()).unwrap();
         let mut c = StreamCheck::new(&config.generator_limits());
         // θ5 beyond its ±90° limit.
         c.push(0, [0.0, 0.0, 0.0, 0.0, 1.6, 0.0]);

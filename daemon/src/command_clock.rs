@@ -412,26 +412,10 @@ mod tests {
 
     const MS: u64 = 1_000_000;
 
-    /// xorshift64*, seeded and printed.
-    struct Rng(u64);
+    use dujd_test_support::Rng;
 
-    impl Rng {
-        fn next(&mut self) -> f64 {
-            self.0 ^= self.0 >> 12;
-            self.0 ^= self.0 << 25;
-            self.0 ^= self.0 >> 27;
-            (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
-        }
-    }
-
-    fn seed() -> u64 {
-        let s = std::env::var("DUJD_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or_else(|| {
-            std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map_or(7, |d| d.as_nanos() as u64)
-        });
-        eprintln!("command_clock: seed {s} (replay with DUJD_SEED={s})");
-        s | 1
+    fn rng() -> Rng {
+        Rng::from_env_or_clock("DUJD_SEED", "command_clock")
     }
 
     fn circle(t_ns: f64) -> [f64; 3] {
@@ -444,14 +428,14 @@ mod tests {
 
     #[test]
     fn send_time_stamps_of_a_grid_controller_are_placed_on_its_grid() {
-        let mut rng = Rng(seed());
+        let mut rng = rng();
         let mut c = CommandClock::new(false);
         let t0 = 1_000 * MS;
         let mut worst_late = 0.0f64;
         for k in 0..5000u64 {
             let t = (t0 + k * MS) as f64;
             // Sent 0–2 ms after the time its pose is for.
-            let stamp = (t + 2e6 * rng.next()) as u64;
+            let stamp = (t + 2e6 * rng.next_f64()) as u64;
             let placed = c.place(k + 1, stamp, stamp, &circle(t), &Q) as f64;
             if k > 1000 {
                 worst_late = worst_late.max((placed - t).abs());
@@ -467,12 +451,12 @@ mod tests {
 
     #[test]
     fn exact_stamps_at_irregular_times_are_kept() {
-        let mut rng = Rng(seed());
+        let mut rng = rng();
         let mut c = CommandClock::new(false);
         let mut t = 1_000.0 * MS as f64;
         for k in 0..5000u64 {
             // A loop whose period wanders between 0.5 and 2.5 ms, stamping exactly.
-            t += 0.5e6 + 2e6 * rng.next();
+            t += 0.5e6 + 2e6 * rng.next_f64();
             let stamp = t as u64;
             assert_eq!(c.place(k + 1, stamp, stamp, &circle(t), &Q), stamp);
         }
@@ -481,14 +465,14 @@ mod tests {
 
     #[test]
     fn a_remote_clock_is_mapped_by_its_fastest_transit() {
-        let mut rng = Rng(seed());
+        let mut rng = rng();
         let mut c = CommandClock::new(true);
         let offset = -5_000_000_000_000i64; // the other host booted 5000 s later
         let mut worst = 0.0f64;
         for k in 0..3000u64 {
             let t = 2_000_000 * MS + k * MS; // this host's time the pose is for
             let remote_stamp = (t as i64 - offset) as u64;
-            let arrival = t + 300_000 + (700_000.0 * rng.next()) as u64; // 0.3–1 ms transit
+            let arrival = t + 300_000 + (700_000.0 * rng.next_f64()) as u64; // 0.3–1 ms transit
             let placed = c.place(k + 1, remote_stamp, arrival, &circle(t as f64), &Q);
             if k > 100 {
                 worst = worst.max((placed as f64 - t as f64 - 300_000.0).abs());
@@ -502,10 +486,10 @@ mod tests {
     #[test]
     fn a_new_sequence_or_a_pause_drops_the_grid() {
         let mut c = CommandClock::new(false);
-        let mut rng = Rng(seed());
+        let mut rng = rng();
         for k in 0..1000u64 {
             let t = (1_000 * MS + k * MS) as f64;
-            let stamp = (t + 1e6 * rng.next()) as u64;
+            let stamp = (t + 1e6 * rng.next_f64()) as u64;
             c.place(k + 1, stamp, stamp, &circle(t), &Q);
         }
         assert_eq!(c.state().base, TimeBase::Grid);

@@ -845,12 +845,9 @@ impl Controller {
 mod tests {
     use super::*;
     use crate::counters::Counters;
-    use std::path::Path;
-
-    const SHIPPED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../config/articulated-fts.toml");
 
     fn config() -> Config {
-        Config::load(Path::new(SHIPPED)).unwrap()
+        Config::load(&dujd_test_support::default_config_path()).unwrap()
     }
 
     /// A controller and the counters its decisions add up to (the run loop's fold,
@@ -905,14 +902,10 @@ mod tests {
 
     const MS: u64 = 1_000_000;
 
+    /// The command numbered and stamped `seq` (a stamp the controllers' clocks take as
+    /// unaligned: each is placed at its tick).
     fn command(seq: u64, pose: &Pose) -> PoseCommand {
-        PoseCommand {
-            seq,
-            stamp_ns: seq,
-            position_m: pose.position.into(),
-            orientation_xyzw: pose.quaternion_xyzw(),
-            ..PoseCommand::default()
-        }
+        dujd_test_support::pose_command(seq, seq, pose)
     }
 
     fn tick(c: &mut Counted, now: u64, cmd: Option<&PoseCommand>) -> Decision {
@@ -1331,9 +1324,11 @@ mod tests {
     /// The articulated arm with θ1 limited to ±90°: a pose behind the base is reachable only on
     /// the arm branches that turn θ1 by π.
     fn front_only() -> Counted {
-        let text =
-            std::fs::read_to_string(SHIPPED).unwrap().replace("[limits]\n", "[limits]\nq1 = [-90.0, 90.0]\n");
-        counted(Controller::new(&Config::parse(&text, Path::new(SHIPPED)).unwrap()))
+        let shipped = dujd_test_support::default_config_path();
+        let text = std::fs::read_to_string(&shipped)
+            .unwrap()
+            .replace("[limits]\n", "[limits]\nq1 = [-90.0, 90.0]\n");
+        counted(Controller::new(&Config::parse(&text, &shipped).unwrap()))
     }
 
     #[test]

@@ -12,45 +12,23 @@
 //! motion-limited ones included, against the commanded path at the setpoint's `path_time_ns`,
 //! by the protocol's rule (`messages::path`) through the commands at the times they were meant for.
 
-use std::path::{Path, PathBuf};
-
 use dujd::control::{Controller, TickInput};
 use dujd_config::trajectory::Trajectory;
 use dujd_config::Config;
+use dujd_test_support::{repo_root, seed_from_env_or_clock, Rng};
 use kinematics::{Joints, Pose};
 use messages::path::{self, Knot};
 use messages::{JointSetpoint, PoseCommand, SetpointStatus};
 
 const MS: u64 = 1_000_000;
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-/// xorshift64*: enough randomness for arrival times, reproducible from the printed seed.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    fn uniform_ns(&mut self, lo: f64, hi: f64) -> u64 {
-        (lo + (hi - lo) * self.next()) as u64
-    }
+/// A time uniform in [lo, hi) ns.
+fn uniform_ns(rng: &mut Rng, lo: f64, hi: f64) -> u64 {
+    rng.range(lo, hi) as u64
 }
 
 fn seed() -> u64 {
-    let seed = std::env::var("DUJD_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or_else(|| {
-        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(1, |d| d.as_nanos() as u64)
-    });
-    eprintln!(
-        "command_jitter: seed {seed} (replay with DUJD_SEED={seed}, one trajectory with DUJD_ONLY=NAME)"
-    );
-    seed
+    seed_from_env_or_clock("DUJD_SEED", "command_jitter (one trajectory alone: DUJD_ONLY=NAME)")
 }
 
 /// How commands arrive.
@@ -108,7 +86,7 @@ fn path_at(knots: &[(PoseCommand, u64)], at: u64) -> Pose {
 }
 
 fn run(config_file: &str, trajectory_file: &str, seconds: f64, jitter: Jitter, rng: &mut Rng) -> Outcome {
-    let trajectory = Trajectory::load(&repo().join(trajectory_file)).expect("shipped trajectory");
+    let trajectory = Trajectory::load(&repo_root().join(trajectory_file)).expect("shipped trajectory");
     run_with(config_file, &|t| trajectory.sample(t), seconds, jitter, Stamping::Exact, rng)
 }
 
@@ -131,39 +109,39 @@ fn run_with(
     stamping: Stamping,
     rng: &mut Rng,
 ) -> Outcome {
-    let config = Config::load(&repo().join(config_file)).expect("shipped config");
+    let config = Config::load(&repo_root().join(config_file)).expect("shipped config");
     let mut controller = Controller::new(&config);
     let period = config.control_loop().period_ns;
     let manipulator = config.manipulator();
     // Commands on their own grid, offset from the daemon's by a random phase.
     let t0 = 1_000 * MS;
-    let c0 = t0 + rng.uniform_ns(0.0, period as f64);
+    let c0 = t0 + uniform_ns(rng, 0.0, period as f64);
     let ticks = (seconds * 1e9 / period as f64) as u64;
     let mut sent: Vec<(PoseCommand, u64, u64)> = Vec::new(); // command, arrival, due time
     let mut stalled_until = 0;
     for j in 0..ticks + 10 {
-        if rng.next() < jitter.skipped {
+        if rng.next_f64() < jitter.skipped {
             continue;
         }
         if stalled_until > j {
             continue;
         }
-        if rng.next() < jitter.controller_stall {
-            stalled_until = j + 5 + (rng.next() * 20.0) as u64;
+        if rng.next_f64() < jitter.controller_stall {
+            stalled_until = j + 5 + (rng.next_f64() * 20.0) as u64;
         }
         let due = c0 + j * period;
         let stamp = match stamping {
             Stamping::Exact => due,
-            Stamping::SendTime(max) => due + rng.uniform_ns(0.0, max),
+            Stamping::SendTime(max) => due + uniform_ns(rng, 0.0, max),
         };
         let (position_m, orientation_xyzw) = trajectory(j as f64 * period as f64 * 1e-9);
-        let r = rng.next();
+        let r = rng.next_f64();
         let latency = if r < jitter.very_late {
-            rng.uniform_ns(1e6, 3e6)
+            uniform_ns(rng, 1e6, 3e6)
         } else if r < jitter.very_late + jitter.late {
-            rng.uniform_ns(0.2e6, 1e6)
+            uniform_ns(rng, 0.2e6, 1e6)
         } else {
-            rng.uniform_ns(20e3, 200e3)
+            uniform_ns(rng, 20e3, 200e3)
         };
         let command = PoseCommand {
             seq: j + 1,
@@ -181,16 +159,16 @@ fn run_with(
     let mut out = Outcome { checked: 0, max_m: 0.0, over_1e4: 0, motion_limited: 0, damped: 0 };
     let mut k = 0;
     while k < ticks {
-        let periods = if rng.next() < jitter.daemon_stall {
-            5 + (rng.next() * 20.0) as u64
-        } else if rng.next() < jitter.daemon_late {
-            2 + (rng.next() < 0.5) as u64
+        let periods = if rng.next_f64() < jitter.daemon_stall {
+            5 + (rng.next_f64() * 20.0) as u64
+        } else if rng.next_f64() < jitter.daemon_late {
+            2 + (rng.next_f64() < 0.5) as u64
         } else {
             1
         };
         k += periods;
         let nominal = t0 + k * period;
-        let now = nominal + rng.uniform_ns(10e3, 100e3);
+        let now = nominal + uniform_ns(rng, 10e3, 100e3);
         // Every command arrived since the last tick, oldest first (as the run loop drains them).
         let new: Vec<PoseCommand> =
             sent.iter().filter(|(c, a, _)| *a <= now && c.seq > delivered).map(|(c, _, _)| *c).collect();
@@ -253,7 +231,7 @@ fn every_shipped_trajectory_is_tracked_within_0_1_mm_whatever_the_arrival_jitter
     let mut failures = Vec::new();
     for (i, (config, trajectory)) in SHIPPED.into_iter().enumerate() {
         // Each trajectory its own stream, so that DUJD_ONLY replays one alone.
-        let mut rng = Rng((seed ^ (i as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15)) | 1);
+        let mut rng = Rng::stream(seed, i as u64);
         if std::env::var("DUJD_ONLY").is_ok_and(|o| !trajectory.contains(&o)) {
             continue;
         }
@@ -274,7 +252,7 @@ fn every_shipped_trajectory_is_tracked_within_0_1_mm_whatever_the_arrival_jitter
 #[test]
 fn the_singular_pass_stays_within_25_mm() {
     let seed = seed();
-    let mut rng = Rng(seed | 1);
+    let mut rng = Rng::new(seed);
     let jitter = LOADED;
     let o = run(
         "config/articulated-fts.toml",
@@ -306,7 +284,7 @@ fn circle(start: [f64; 3], xyzw: [f64; 4]) -> impl Fn(f64) -> ([f64; 3], [f64; 4
 #[test]
 fn send_time_stamps_that_jitter_by_two_ms_track_as_well_as_stamps_on_the_grid() {
     let seed = seed();
-    let config = Config::load(&repo().join("config/articulated-fts.toml")).expect("shipped config");
+    let config = Config::load(&repo_root().join("config/articulated-fts.toml")).expect("shipped config");
     // Around a posture inside the workspace, far from the singularities.
     let start = config.manipulator().forward(&Joints::new(0.5, 1.6, -1.5, 2.0, 0.3, 0.8));
     let path = circle(start.position.into(), start.quaternion_xyzw());
@@ -315,7 +293,7 @@ fn send_time_stamps_that_jitter_by_two_ms_track_as_well_as_stamps_on_the_grid() 
     // stalling (a controller stall costs both stampings the same, see the test above).
     let jitter = Jitter { controller_stall: 0.0, ..LOADED };
     for (i, stamping) in [Stamping::Exact, Stamping::SendTime(2e6)].into_iter().enumerate() {
-        let mut rng = Rng((seed ^ (i as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15)) | 1);
+        let mut rng = Rng::stream(seed, i as u64);
         let o = run_with("config/articulated-fts.toml", &path, 20.0, jitter, stamping, &mut rng);
         let share = o.motion_limited as f64 / o.checked as f64;
         eprintln!("circle, {stamping:?}: {o:?}, {:.2} % motion-limited", 100.0 * share);

@@ -8,18 +8,13 @@
 
 use serde_json::Value;
 use std::io::{Read, Write};
-use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
 mod watchdog;
 use watchdog::wait_or_kill;
 
-fn root() -> PathBuf {
-    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).to_path_buf()
-}
-
 fn config(name: &str) -> String {
-    root().join("config").join(name).display().to_string()
+    dujd_test_support::config_path(name).display().to_string()
 }
 
 /// What a run of `dujd` gave.

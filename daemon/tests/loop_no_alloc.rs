@@ -25,7 +25,7 @@ use dujd::log::StartInfo;
 use dujd::run::{Daemon, Peers};
 use dujd_config::Config;
 use dujd_rt::{alloc, Clock, MonotonicClock, RtPoolAllocator, Wake};
-use kinematics::{Joints, Pose};
+use kinematics::Joints;
 use messages::ports::{ControllerPorts, PortConfig};
 use messages::testing::TestEnv;
 use messages::{JointSetpoint, JointState, PoseCommand, SetpointStatus};
@@ -33,16 +33,7 @@ use messages::{JointSetpoint, JointState, PoseCommand, SetpointStatus};
 #[global_allocator]
 static ALLOCATOR: RtPoolAllocator = RtPoolAllocator;
 
-/// The command numbered `seq`, stamped `stamp_ns`, to `pose`.
-fn command(seq: u64, stamp_ns: u64, pose: &Pose) -> PoseCommand {
-    PoseCommand {
-        seq,
-        stamp_ns,
-        position_m: pose.position.into(),
-        orientation_xyzw: pose.quaternion_xyzw(),
-        ..PoseCommand::default()
-    }
-}
+use dujd_test_support::pose_command;
 /// The daemon on `config` (loaded from `path`), with its logger thread writing to nothing.
 fn start_daemon(
     config: &Config,
@@ -72,7 +63,7 @@ static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 fn loop_tick_allocates_nothing_after_warm_up() {
     let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
     let env = TestEnv::new("loopalloc");
-    let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../config/articulated-fts.toml"));
+    let path = &dujd_test_support::default_config_path();
     let config = Config::load(path).unwrap();
     let (mut daemon, shared, logger) = start_daemon(&config, path, &env);
 
@@ -93,8 +84,10 @@ fn loop_tick_allocates_nothing_after_warm_up() {
             let center = centers[(seq / 400 % 2) as usize];
             let a = seq as f64 * 1e-3;
             let p = center.position + nalgebra::Vector3::new(0.02 * a.cos(), 0.02 * a.sin(), 0.0);
-            let cmd =
-                PoseCommand { position_m: p.into(), ..command(seq, dujd_rt::monotonic_now_ns(), &center) };
+            let cmd = PoseCommand {
+                position_m: p.into(),
+                ..pose_command(seq, dujd_rt::monotonic_now_ns(), &center)
+            };
             let _ = ports.publish_command(&cmd);
             let _ = ports.receive_setpoints(|_| {});
             std::thread::sleep(std::time::Duration::from_micros(500));
@@ -149,7 +142,7 @@ fn loop_tick_allocates_nothing_after_warm_up() {
     let mut drive = |k: u64, controller: &mut Controller, statuses: Option<&mut [u64]>| {
         now += 1_000_000;
         let center = centers[(k / 300 % 2) as usize];
-        let cmd = command(k, now, &center);
+        let cmd = pose_command(k, now, &center);
         let d = controller.tick(&TickInput { commands: &[cmd], ..TickInput::at(now) }, &mut budget);
         if let Some(s) = statuses {
             s[d.status as usize] += 1;
@@ -189,7 +182,7 @@ fn loop_tick_allocates_nothing_after_warm_up() {
             s.positions[2] = f64::NAN;
         }
         let center = centers[(k / 700 % 2) as usize];
-        let cmd = command(k, now, &center);
+        let cmd = pose_command(k, now, &center);
         // Silent from 2500 to 2700: the command goes stale.
         let cmd = (k % 2500 > 200 || k < 2500).then_some(cmd);
         let d = c.tick(
@@ -272,7 +265,7 @@ fn loop_tick_allocates_nothing_after_warm_up() {
 fn loop_tick_with_the_remote_copies_allocates_nothing_after_warm_up() {
     let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
     let env = TestEnv::new("loopalloc_remote");
-    let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../config/articulated-fts.toml"));
+    let path = &dujd_test_support::default_config_path();
     // The shipped file with the remote copies on, following remote commands.
     let text = std::fs::read_to_string(path).unwrap();
     let text = format!("{text}\n[remote]\nenabled = true\naccept-commands = true\nsetpoint-every = 1\n");

@@ -1,7 +1,6 @@
 //! What `dujd run` writes to a stderr that is not a terminal: no ANSI escape codes, and no
 //! iceoryx2 "No config file was loaded" warning unless `DUJD_IOX2_LOG=info` asks for it.
 
-use std::path::Path;
 use std::process::{Command, Stdio};
 
 mod watchdog;
@@ -10,7 +9,7 @@ use watchdog::wait_or_kill;
 fn run_daemon(tag: &str, env: &[(&str, &str)]) -> String {
     let dir = std::env::temp_dir().join(format!("dujd-hygiene-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
-    let config = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../config/articulated-fts.toml"));
+    let config = dujd_test_support::default_config_path();
     let prefix = format!("hygiene_{tag}_{}", std::process::id());
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_dujd"));
     cmd.args(["run", "--duration", "0.3", "--config"])

@@ -223,13 +223,8 @@ fn a_file_without_records_is_a_no_data_error() {
 fn damaged_bytes_and_histograms_never_panic() {
     let g = generate(&spec_with_misses());
     let dir = temp_dir("fuzz");
-    let mut state = 0x2545_f491_4f6c_dd1d_u64;
-    let mut rnd = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        state
-    };
+    let mut rng = dujd_test_support::Rng::from_env_or_clock("DUJD_SEED", "damaged bytes");
+    let mut rnd = move || rng.next_u64();
     for round in 0..40 {
         let mut bytes = g.text().into_bytes();
         let flips = 1 + rnd() as usize % 200;

@@ -1,20 +1,14 @@
 //! The shipped trajectory files parse, every row is solvable by its manipulator, and the
 //! singular pass really enters the damped region.
 
-use std::path::Path;
-
 use dujd_config::trajectory::Trajectory;
 use dujd_config::Config;
 use kinematics::{jacobian_det, Method, Pose, Solutions};
 
-fn root() -> &'static Path {
-    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
-}
-
 /// (smallest |det J| of the root followed from home, smallest over every root of each pose).
 fn check(config: &str, file: &str) -> (f64, f64) {
-    let c = Config::load(&root().join("config").join(config)).unwrap();
-    let t = Trajectory::load(&root().join("config/trajectories").join(file)).unwrap();
+    let c = Config::load(&dujd_test_support::config_path(config)).unwrap();
+    let t = Trajectory::load(&dujd_test_support::trajectory_path(file)).unwrap();
     let solver = c.solver();
     let mut out = Solutions::default();
     let (mut min_followed, mut min_det) = (f64::INFINITY, f64::INFINITY);

@@ -18,8 +18,6 @@
 //! instead of following the exact solution; outside that region (and the few ticks whose
 //! differences reach into it) it must be within them as well.
 
-use std::path::Path;
-
 use dujd_config::trajectory::Trajectory;
 use dujd_config::Config;
 use kinematics::dls::damped_solve;
@@ -34,10 +32,6 @@ const PAST_END_TICKS: usize = 200;
 const POLISH_STEPS: usize = 8;
 /// The daemon's bound for staying on the tracked branch (`control::TRACK_DISTANCE`), rad².
 const TRACK_DISTANCE: f64 = 0.25;
-
-fn root() -> &'static Path {
-    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
-}
 
 #[derive(Debug)]
 struct Measurement {
@@ -76,8 +70,8 @@ fn polish(m: &kinematics::Manipulator, q: Joints, target: &Pose) -> Joints {
 }
 
 fn measure(config: &str, file: &'static str) -> Measurement {
-    let c = Config::load(&root().join("config").join(config)).unwrap();
-    let tr = Trajectory::load(&root().join("config/trajectories").join(file)).unwrap();
+    let c = Config::load(&dujd_test_support::config_path(config)).unwrap();
+    let tr = Trajectory::load(&dujd_test_support::trajectory_path(file)).unwrap();
     let solver = c.solver();
     let m = c.manipulator();
     let ticks = (tr.duration_s() / DT_S).round() as usize + PAST_END_TICKS;

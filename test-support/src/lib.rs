@@ -14,7 +14,7 @@ use messages::PoseCommand;
 
 mod rng;
 
-pub use rng::Rng;
+pub use rng::{seed_from_env_or_clock, Rng};
 
 /// The shipped default configuration (`config/`): the articulated arm that reproduces the
 /// paper's tables, which the README's run command uses.

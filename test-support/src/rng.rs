@@ -5,6 +5,20 @@
 
 use std::time::{SystemTime, UNIX_EPOCH};
 
+/// A seed from `$var` when set (decimal), else from the clock, printed as
+/// `what: seed N (replay with VAR=N)` on stderr (the test harness shows it on failure).
+///
+/// # Panics
+/// If `$var` is set but not a number (a test's own misuse).
+pub fn seed_from_env_or_clock(var: &str, what: &str) -> u64 {
+    let seed = match std::env::var(var) {
+        Ok(text) => text.trim().parse().unwrap_or_else(|_| panic!("{var}={text:?} is not a u64 seed")),
+        Err(_) => SystemTime::now().duration_since(UNIX_EPOCH).map_or(1, |d| d.as_nanos() as u64),
+    };
+    eprintln!("{what}: seed {seed} (replay with {var}={seed})");
+    seed
+}
+
 /// xorshift64*. Never zero inside (a zero seed is replaced).
 #[derive(Debug, Clone)]
 pub struct Rng {
@@ -23,12 +37,13 @@ impl Rng {
     /// # Panics
     /// If `$var` is set but not a number (a test's own misuse).
     pub fn from_env_or_clock(var: &str, what: &str) -> Self {
-        let seed = match std::env::var(var) {
-            Ok(text) => text.trim().parse().unwrap_or_else(|_| panic!("{var}={text:?} is not a u64 seed")),
-            Err(_) => SystemTime::now().duration_since(UNIX_EPOCH).map_or(1, |d| d.as_nanos() as u64),
-        };
-        eprintln!("{what}: seed {seed} (replay with {var}={seed})");
-        Self::new(seed)
+        Self::new(seed_from_env_or_clock(var, what))
+    }
+
+    /// A generator for stream `index` of a run seeded with `seed`: streams of one seed are
+    /// independent, so one of them can be replayed alone.
+    pub fn stream(seed: u64, index: u64) -> Self {
+        Self::new(seed ^ (index + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15))
     }
 
     /// The next 64 random bits.

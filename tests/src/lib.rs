@@ -17,7 +17,7 @@
 //! anything took.
 
 use std::io::{BufRead, BufReader, Read};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
@@ -25,10 +25,9 @@ use std::sync::{Arc, Mutex, MutexGuard, OnceLock};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use messages::testing::TestEnv;
 use serde_json::Value;
 
-/// The config every scenario uses unless told otherwise.
-pub const DEFAULT_CONFIG: &str = "articulated-fts.toml";
 /// The manipulator name in [`DEFAULT_CONFIG`] (part of the service names).
 pub const DEFAULT_NAME: &str = "articulated-fts";
 /// How long a client waits for the daemon's first setpoint in a test, s (a debug daemon on a
@@ -44,20 +43,7 @@ pub struct Binaries {
     pub client: PathBuf,
 }
 
-/// The workspace root (this crate lives in `tests/`).
-pub fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().map_or_else(|| PathBuf::from(".."), Path::to_path_buf)
-}
-
-/// A shipped config file.
-pub fn config_path(file: &str) -> PathBuf {
-    workspace_root().join("config").join(file)
-}
-
-/// A shipped trajectory file (`config/trajectories/`).
-pub fn trajectory_path(file: &str) -> PathBuf {
-    workspace_root().join("config").join("trajectories").join(file)
-}
+pub use dujd_test_support::{config_path, repo_root, trajectory_path, DEFAULT_CONFIG};
 
 /// The binaries, built once per test process (or taken from `DUJD_BIN` / `DUJ_CLIENT_BIN`).
 pub fn binaries() -> &'static Binaries {
@@ -77,7 +63,7 @@ pub fn binaries() -> &'static Binaries {
 fn build_binaries() -> Binaries {
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let output = Command::new(cargo)
-        .current_dir(workspace_root())
+        .current_dir(repo_root())
         .args(["build", "--bin", "dujd", "--bin", "duj-client", "--message-format=json-render-diagnostics"])
         .stderr(Stdio::inherit())
         .output()
@@ -293,10 +279,9 @@ static NEXT_SCENARIO: AtomicU32 = AtomicU32::new(0);
 /// One test's isolated world; see the module docs. Declare it first in a test so it drops last.
 #[derive(Debug)]
 pub struct Scenario {
-    /// The service prefix (`{prefix}/{name}/pose_command`, ...).
-    pub service_prefix: String,
-    /// The iceoryx2 `global.prefix`.
-    pub iceoryx_prefix: String,
+    /// The service prefix (`{prefix}/{name}/pose_command`, ...) and the iceoryx2
+    /// `global.prefix` of this scenario; dropping it removes the prefix's files.
+    pub env: TestEnv,
     /// The config file both processes read.
     pub config: PathBuf,
     /// Scratch directory (deadline log); removed at teardown unless the test failed.
@@ -317,8 +302,7 @@ impl Scenario {
         let dir = std::env::temp_dir().join(format!("dujd-e2e-{tag}-{pid}-{n}"));
         std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("creating {}: {e}", dir.display()));
         Scenario {
-            service_prefix: format!("e2e_{pid}_{n}"),
-            iceoryx_prefix: format!("e2e_{pid}_{n}_"),
+            env: TestEnv::with_prefix(format!("e2e_{pid}_{n}_"), &format!("e2e_{pid}_{n}")),
             config: config_path(DEFAULT_CONFIG),
             dir,
             daemon: None,
@@ -329,7 +313,7 @@ impl Scenario {
 
     /// The command service name of this scenario.
     pub fn command_service(&self) -> String {
-        format!("{}/{DEFAULT_NAME}/pose_command", self.service_prefix)
+        format!("{}/{DEFAULT_NAME}/pose_command", self.env.service_prefix)
     }
 
     /// Starts `dujd run` for at most `duration_s` (it is stopped at teardown anyway).
@@ -343,8 +327,8 @@ impl Scenario {
         cmd.arg("run")
             .arg("--config")
             .arg(&self.config)
-            .args(["--service-prefix", &self.service_prefix])
-            .args(["--iceoryx-prefix", &self.iceoryx_prefix])
+            .args(["--service-prefix", &self.env.service_prefix])
+            .args(["--iceoryx-prefix", &self.env.iox_prefix])
             .args(["--duration", &duration_s.to_string()])
             .arg("--deadline-log")
             .arg(self.deadline_log())
@@ -429,8 +413,8 @@ impl Scenario {
         let mut cmd = Command::new(&binaries().client);
         cmd.arg("--config")
             .arg(&self.config)
-            .args(["--service-prefix", &self.service_prefix])
-            .args(["--iceoryx-prefix", &self.iceoryx_prefix]);
+            .args(["--service-prefix", &self.env.service_prefix])
+            .args(["--iceoryx-prefix", &self.env.iox_prefix]);
         if !args.contains(&"--wait") {
             cmd.args(["--wait", CLIENT_WAIT_S]);
         }
@@ -473,7 +457,6 @@ impl Drop for Scenario {
                 eprintln!("--- dujd stderr:\n{}{}", self.earlier_daemons, daemon.stderr());
             }
         }
-        messages::testing::remove_iceoryx_files(&self.iceoryx_prefix);
         if std::thread::panicking() {
             eprintln!("scenario files kept in {}", self.dir.display());
         } else {

@@ -49,8 +49,8 @@ fn remote_config(s: &Scenario, extra: &str) -> std::path::PathBuf {
 
 fn port_config(s: &Scenario, node: &str, remote: bool) -> PortConfig {
     PortConfig {
-        service_names: ServiceNames::new(&s.service_prefix, DEFAULT_NAME).expect("valid names"),
-        iceoryx_prefix: Some(s.iceoryx_prefix.clone()),
+        service_names: ServiceNames::new(&s.env.service_prefix, DEFAULT_NAME).expect("valid names"),
+        iceoryx_prefix: Some(s.env.iox_prefix.clone()),
         node_name: node.to_owned(),
         remote,
     }

@@ -15,9 +15,7 @@ use std::process::Command;
 use std::sync::Mutex;
 use std::time::Duration;
 
-use dujd_e2e::{
-    binaries, config_path, num, status_count, workspace_root, Proc, DEFAULT_CONFIG, DEFAULT_NAME,
-};
+use dujd_e2e::{binaries, config_path, num, repo_root, status_count, Proc, DEFAULT_CONFIG, DEFAULT_NAME};
 
 const TIMEOUT: Duration = Duration::from_secs(90);
 const TUNNEL: &str = "iox2-link-tunnel-zenoh";
@@ -42,7 +40,7 @@ fn tunnel_binary() -> Option<PathBuf> {
         return Some(p);
     }
     if std::env::var("DUJD_TUNNEL_TEST").as_deref() == Ok("1") {
-        let status = Command::new(workspace_root().join("scripts/tunnel-install"))
+        let status = Command::new(repo_root().join("scripts/tunnel-install"))
             .status()
             .expect("running scripts/tunnel-install");
         assert!(status.success(), "scripts/tunnel-install failed ({status})");
@@ -57,7 +55,7 @@ fn tunnel_binary() -> Option<PathBuf> {
 
 /// The iceoryx2 version in Cargo.lock.
 fn locked_iceoryx2_version() -> String {
-    let lock = std::fs::read_to_string(workspace_root().join("Cargo.lock")).expect("reading Cargo.lock");
+    let lock = std::fs::read_to_string(repo_root().join("Cargo.lock")).expect("reading Cargo.lock");
     let mut lines = lock.lines();
     while let Some(l) = lines.next() {
         if l == "name = \"iceoryx2\"" {
@@ -82,7 +80,7 @@ impl Domain {
         let dir = std::env::temp_dir().join(format!("dujd-tunnel-{tag}-{pid}"));
         std::fs::create_dir_all(dir.join("config")).expect("creating the domain's directory");
         let prefix = format!("tun_{tag}_{pid}_");
-        let shipped = std::fs::read_to_string(workspace_root().join("config/tunnel/config/iceoryx2.toml"))
+        let shipped = std::fs::read_to_string(repo_root().join("config/tunnel/config/iceoryx2.toml"))
             .expect("reading config/tunnel/config/iceoryx2.toml");
         std::fs::write(
             dir.join("config/iceoryx2.toml"),
@@ -172,7 +170,7 @@ fn remote_config_of(dir: &Path, file: &str) -> PathBuf {
 fn python_with_iceoryx2() -> Option<PathBuf> {
     let python = std::env::var_os("DUJD_PYTHON")
         .map(PathBuf::from)
-        .unwrap_or_else(|| workspace_root().join(".venv/bin/python"));
+        .unwrap_or_else(|| repo_root().join(".venv/bin/python"));
     let ok = Command::new(&python).args(["-c", "import iceoryx2"]).output().is_ok_and(|o| o.status.success());
     ok.then_some(python)
 }
@@ -336,7 +334,7 @@ fn a_supervisor_in_b_finds_two_arms_and_a_python_controller_tracks_through_the_t
     let python = python_with_iceoryx2();
     let tracked = python.as_ref().map(|python| {
         let mut cmd = Command::new(python);
-        cmd.arg(workspace_root().join("client-example/python/track_circle.py"))
+        cmd.arg(repo_root().join("client-example/python/track_circle.py"))
             .arg("--config")
             .arg(&arms[0])
             .arg("--dujd")
