@@ -48,25 +48,24 @@ fn a_stale_command_leads_to_holding_stale_and_tracking_resumes_after_it() {
 fn bad_commands_are_rejected_and_the_next_good_command_is_tracked() {
     let mut s = Scenario::new("rejected");
     s.start_daemon(30.0);
-    // Runs of 50 bad commands (50 ms at 1 kHz: shorter than the stale timeout), 0.5 s apart.
-    let r = s.client_report(
-        &[
-            "hold",
-            "--duration",
-            "3",
-            "--inject",
-            "nan-at=1000..1050",
-            "--inject",
-            "infinity-at=1500..1550",
-            "--inject",
-            "zero-quaternion-at=2000..2050",
-        ],
-        TIMEOUT,
-    );
+    // Runs of 50 bad commands (50 ms at 1 kHz: shorter than the stale timeout), 0.5 s apart,
+    // the last 1.3 s before the end (a client starved by a loaded host sends fewer commands
+    // than 1 kHz × 3 s: 1944 once at load 10).
+    let injections = [("nan", 700), ("infinity", 1200), ("zero-quaternion", 1700)];
+    let mut args = vec!["hold".to_owned(), "--duration".to_owned(), "3".to_owned()];
+    for (kind, at) in injections {
+        args.extend(["--inject".to_owned(), format!("{kind}-at={at}..{}", at + 50)]);
+    }
+    let r = s.client_report(&args.iter().map(String::as_str).collect::<Vec<_>>(), TIMEOUT);
 
     assert!(status_count(&r, "rejected") > 0, "never rejected: {r:#}");
     let mut answered_kinds = 0;
-    for kind in ["nan", "infinity", "zero-quaternion"] {
+    for (kind, at) in injections {
+        // An injection the client never reached (it sent fewer commands) cannot be judged.
+        if num(&r, "commands_sent") < f64::from(at + 50) {
+            eprintln!("{kind}: not sent in full ({} commands sent), not judged", num(&r, "commands_sent"));
+            continue;
+        }
         let answered = answered(&r, kind);
         assert!(
             answered.keys().all(|status| status == "rejected"),
