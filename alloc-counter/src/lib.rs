@@ -5,17 +5,17 @@
 //!
 //! ```
 //! #[global_allocator]
-//! static GLOBAL: alloc_counter::Counting = alloc_counter::Counting;
+//! static GLOBAL: dujd_alloc_counter::Counting = dujd_alloc_counter::Counting;
 //!
 //! const TICKS: usize = 1;
 //!
 //! fn main() {
 //!     let mut scratch = Vec::with_capacity(64); // before counting
-//!     alloc_counter::reset();
-//!     alloc_counter::measured(TICKS, || scratch.extend(0..64_u32));
-//!     assert_eq!(alloc_counter::allocs(TICKS), 0);
-//!     alloc_counter::measured(TICKS, || scratch.push(64));
-//!     assert_eq!(alloc_counter::allocs(TICKS), 1, "the push grew the vector");
+//!     dujd_alloc_counter::reset();
+//!     dujd_alloc_counter::measured(TICKS, || scratch.extend(0..64_u32));
+//!     assert_eq!(dujd_alloc_counter::allocs(TICKS), 0);
+//!     dujd_alloc_counter::measured(TICKS, || scratch.push(64));
+//!     assert_eq!(dujd_alloc_counter::allocs(TICKS), 1, "the push grew the vector");
 //! }
 //! ```
 //!

@@ -39,7 +39,7 @@ use crate::report::{
     CheckReport, DetReport, FaultReport, FkReport, LatencyReport, RestartReport, SetpointCounts,
     StatusCounts, StepReport,
 };
-use otg::StreamCheck;
+use dujd_otg::StreamCheck;
 
 /// Commands remembered for the FK check; at 1 kHz, 4 s of history.
 pub const RING: usize = 4096;
@@ -73,7 +73,7 @@ pub struct SetpointCheckerConfig {
     pub setpoint_buffer: u64,
     /// Per joint, the configured velocity, acceleration, jerk and position limits (the
     /// [`StreamCheck`] of the stream is measured against them).
-    pub motion_limits: [otg::JointLimits; 6],
+    pub motion_limits: [dujd_otg::JointLimits; 6],
     /// `loop.command-delay-ms`, ns: a setpoint stamped T answers the commanded path at
     /// T − this (0: the command it echoes).
     pub command_delay_ns: u64,
@@ -669,7 +669,7 @@ mod tests {
             period_ns: 1_000_000,
             setpoint_buffer: 16,
             command_delay_ns: 0,
-            motion_limits: [otg::JointLimits {
+            motion_limits: [dujd_otg::JointLimits {
                 velocity: 1.0,
                 acceleration: 4.0,
                 jerk: 100.0,

@@ -25,7 +25,7 @@ use messages::clock::monotonic_now_ns;
 use messages::ports::{DrivePorts, PortConfig};
 use messages::{JointSetpoint, JointState, SetpointStatus};
 
-use otg::{StreamCheck, StreamReport};
+use dujd_otg::{StreamCheck, StreamReport};
 
 /// Received setpoints waiting for their lag to pass; beyond this many the oldest are applied
 /// at once (a lag longer than the buffer at the daemon's rate is cut short).
@@ -41,7 +41,7 @@ pub struct DriveConfig {
     /// The posture before any setpoint (rad / m).
     pub start: [f64; 6],
     /// Per joint, the limits the stream is checked against (motion and position).
-    pub limits: [otg::JointLimits; 6],
+    pub limits: [dujd_otg::JointLimits; 6],
 }
 
 /// What a drive run did.

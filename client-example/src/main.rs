@@ -7,7 +7,7 @@
 //! second and a final report, as text or as JSON (`--json`). Fault-injection options
 //! (`--inject`, `--pause-after`/`--pause-for`) let the end-to-end tests drive the daemon's
 //! error paths. `soak` ([`soak`]) replays a trajectory for hours, follows daemon restarts, watches
-//! the daemon's memory and judges the run against criteria. `otg::StreamCheck` measures the
+//! the daemon's memory and judges the run against criteria. `dujd_otg::StreamCheck` measures the
 //! setpoint stream's velocity, acceleration and jerk by finite differences at the stamps against
 //! the configured limits. [`drive`] plays the robot for a daemon that starts from the measured
 //! joint state: `duj-client drive` alone, or `--simulate-drive` beside a pattern. See
@@ -32,7 +32,7 @@ use std::sync::atomic::AtomicBool;
 
 use anyhow::Context as _;
 use clap::{CommandFactory as _, Parser as _};
-use dujd_config::Config;
+use dujd_settings::Config;
 use messages::ports::{ControllerPorts, OpenError, PortConfig};
 use messages::ServiceNames;
 
@@ -196,7 +196,7 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         if cli.json {
             println!("{}", serde_json::to_string(&stats).context("serialising the report")?);
         } else {
-            let verdict = |m: &otg::StreamReport| {
+            let verdict = |m: &dujd_otg::StreamReport| {
                 if m.within_limits() {
                     "within the limits"
                 } else {

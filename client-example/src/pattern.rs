@@ -14,7 +14,7 @@
 //!   (0.002) over the last 5 mm, while every point stays reachable; the tests below check this
 //!   with the kinematics crate. (The elbow-stretch singularity is no use for this: with a fixed
 //!   orientation |det J| < 0.002 lies within about 10 µm of the workspace boundary.)
-//! - `replay`: a trajectory file (`dujd_config::trajectory`), position and orientation
+//! - `replay`: a trajectory file (`dujd_settings::trajectory`), position and orientation
 //!   interpolated between its rows by a C2 cubic spline (exact at the rows), looping past its
 //!   end.
 //! - `jump`: every `every` seconds a new random target, the forward kinematics of random joints
@@ -24,8 +24,8 @@
 //!   (splitmix64), so a seed replays the same stream at any rate.
 
 use anyhow::Context as _;
-use dujd_config::trajectory::Trajectory;
-use dujd_config::Config;
+use dujd_settings::trajectory::Trajectory;
+use dujd_settings::Config;
 use kinematics::{jacobian_det, Joints, Manipulator, Pose};
 
 use crate::cli::PatternCmd;

@@ -74,7 +74,7 @@ pub struct CheckReport {
     pub faults: Vec<FaultReport>,
     /// Velocity, acceleration and jerk of the setpoint stream by finite differences at the
     /// stamps, against the configured limits, and the position limits.
-    pub motion: otg::StreamReport,
+    pub motion: dujd_otg::StreamReport,
 }
 
 /// Setpoint sequence numbers.
@@ -433,7 +433,7 @@ impl Report {
 
 #[cfg(test)]
 mod motion_object_tests {
-    use otg::{JointLimits, StreamCheck};
+    use dujd_otg::{JointLimits, StreamCheck};
 
     const MS: u64 = 1_000_000;
 
@@ -462,7 +462,7 @@ mod motion_object_tests {
 
     #[test]
     fn a_shipped_config_gives_the_checker_its_position_limits() {
-        let config = dujd_config::Config::load(&dujd_test_support::default_config_path()).unwrap();
+        let config = dujd_settings::Config::load(&dujd_test_support::default_config_path()).unwrap();
         let mut c = StreamCheck::new(&config.generator_limits());
         // θ5 beyond its ±90° limit.
         c.push(0, [0.0, 0.0, 0.0, 0.0, 1.6, 0.0]);

@@ -13,7 +13,7 @@
 //!    arm is on (see *Branch policy*), revolute joints unwrapped to the 2π-equivalent nearest the
 //!    arm → if `|det J|` there is below the threshold, the damped least-squares step from the
 //!    arm instead → clamp to the position limits.
-//! 2. **How it gets there** ([`otg::Generator`]): one tick of the jerk-limited trajectory
+//! 2. **How it gets there** ([`dujd_otg::Generator`]): one tick of the jerk-limited trajectory
 //!    generator toward that target. The published positions, velocities and accelerations are
 //!    the generator's state, sampled at the tick's nominal time, so velocity, acceleration,
 //!    jerk and position limits hold in the stream itself, whatever the targets do. When there is
@@ -55,18 +55,18 @@
 //! the solves that took more than one tick, and reports each of those as a
 //! [`TickEvent`] in [`Decision::events`] for the deadline log.
 
+use dujd_otg::{Generator, MotionState};
 use kinematics::dls::damped_step;
 use kinematics::{
     jacobian_and_pose, Branch, DampingSchedule, Joints, Manipulator, Method, Pose, SolveJob, Solver,
 };
 use messages::{CommandError, JointSetpoint, JointState, PoseCommand, SetpointStatus};
-use otg::{Generator, MotionState};
 
 use crate::command_clock::{ClockState, CommandClock};
 use crate::drive::{DriveMonitor, StateRejection};
 use crate::path::{CommandPath, CommandPlacement};
 use crate::stream::{DelayEstimate, StreamClock};
-use dujd_config::{Config, StartFrom};
+use dujd_settings::{Config, StartFrom};
 
 /// Squared joint-space distance (rad², angles modulo 2π) from the previous setpoint, or from the
 /// previous solution of the branch, within which the tracked branch's
@@ -916,16 +916,16 @@ mod tests {
     }
 
     /// The published stream as a drive takes it, one setpoint per 1 kHz cycle, checked against
-    /// the shipped limits by the workspace's stream checker ([`otg::StreamCheck`]): every push
+    /// the shipped limits by the workspace's stream checker ([`dujd_otg::StreamCheck`]): every push
     /// asserts that the stream so far is within them.
     struct LimitCheck {
-        check: otg::StreamCheck,
+        check: dujd_otg::StreamCheck,
         n: u64,
     }
 
     impl LimitCheck {
         fn new() -> Self {
-            Self { check: otg::StreamCheck::new(&config().generator_limits()), n: 0 }
+            Self { check: dujd_otg::StreamCheck::new(&config().generator_limits()), n: 0 }
         }
 
         fn push(&mut self, d: &Decision) {

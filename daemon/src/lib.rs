@@ -3,7 +3,7 @@
 //!
 //! The daemon is built from the workspace's shared crates, which a controller uses too:
 //! `messages` (the protocol: payloads, service names, QoS, the typed iceoryx2 ports),
-//! `dujd-config` (the configuration and trajectory files), `dujd-rt` (the period wait, thread
+//! `dujd-settings` (the configuration and trajectory files), `dujd-rt` (the period wait, thread
 //! set-up, signals, the allocator pool: the only `unsafe`), `dujd-log-schema` (the deadline
 //! log's schema, which `dujd review` reads) and `kinematics` (the math). What is the daemon's alone lives here:
 //! [`control`] (one tick, pure given its workspace), [`path`] (the commands as a path in time),

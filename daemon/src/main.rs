@@ -7,7 +7,7 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 use dujd::run::RunOptions;
 use dujd::tools::solve::Tool;
-use dujd_config::Config;
+use dujd_settings::Config;
 
 /// The system allocator plus a block pool for the loop thread (see `dujd_rt::alloc`).
 #[global_allocator]
@@ -126,8 +126,8 @@ fn main() -> ExitCode {
             }
             load(&config)
                 .map(|c| match start_from {
-                    Some(StartFromArg::State) => c.with_start_from(dujd_config::StartFrom::State),
-                    Some(StartFromArg::Home) => c.with_start_from(dujd_config::StartFrom::Home),
+                    Some(StartFromArg::State) => c.with_start_from(dujd_settings::StartFrom::State),
+                    Some(StartFromArg::Home) => c.with_start_from(dujd_settings::StartFrom::Home),
                     None => c,
                 })
                 .and_then(|c| {

@@ -16,7 +16,7 @@
 //! A failed port operation is counted per port (the command, setpoint and status counts are
 //! published in `LoopStatus`) and the tick goes on: the next tick receives and sends again.
 //!
-//! With `[remote]` enabled ([`dujd_config::RemoteConfig`]) the tick also publishes copies of
+//! With `[remote]` enabled ([`dujd_settings::RemoteConfig`]) the tick also publishes copies of
 //! the setpoint (every `remote.setpoint-every`), the status and the drive's joint state on the
 //! remote copies (`PREFIX/NAME/remote/*`, [`messages::ports::RemotePorts`]) that a tunnel may
 //! bridge to another host, and drains the remote command copy. Which command the controller
@@ -51,8 +51,8 @@ use crate::control::{Controller, Decision, TickInput};
 use crate::counters::Counters;
 use crate::events::{EventDetector, LoopEvent, MissEvent, Port};
 use crate::log::{LogSender, StartInfo, TickSample};
-use dujd_config::Config;
 use dujd_rt::{Clock, MonotonicClock, Pacer, Wake};
+use dujd_settings::Config;
 
 /// Options from the command line that override the file.
 #[derive(Debug, Clone, Default)]

@@ -13,8 +13,8 @@
 //! by the protocol's rule (`messages::path`) through the commands at the times they were meant for.
 
 use dujd::control::{Controller, TickInput};
-use dujd_config::trajectory::Trajectory;
-use dujd_config::Config;
+use dujd_settings::trajectory::Trajectory;
+use dujd_settings::Config;
 use dujd_test_support::{repo_root, seed_from_env_or_clock, Rng};
 use kinematics::{Joints, Pose};
 use messages::path::{self, Knot};

@@ -23,8 +23,8 @@ use dujd::control::{Controller, TickInput};
 use dujd::counters::Counters;
 use dujd::log::StartInfo;
 use dujd::run::{Daemon, Peers};
-use dujd_config::Config;
 use dujd_rt::{alloc, Clock, MonotonicClock, RtPoolAllocator, Wake};
+use dujd_settings::Config;
 use kinematics::Joints;
 use messages::ports::{ControllerPorts, PortConfig};
 use messages::testing::TestEnv;
@@ -165,7 +165,7 @@ fn loop_tick_allocates_nothing_after_warm_up() {
 
     // Started from a drive's joint state: the state echoes the setpoints (a bad one now and
     // then), commands jump, stop (stale) and go on, and the run ends with the shutdown stop.
-    let from_state = config.clone().with_start_from(dujd_config::StartFrom::State);
+    let from_state = config.clone().with_start_from(dujd_settings::StartFrom::State);
     let mut c = Controller::new(&from_state);
     let mut budget = || true;
     let mut state = JointState {
@@ -269,7 +269,7 @@ fn loop_tick_with_the_remote_copies_allocates_nothing_after_warm_up() {
     // The shipped file with the remote copies on, following remote commands.
     let text = std::fs::read_to_string(path).unwrap();
     let text = format!("{text}\n[remote]\nenabled = true\naccept-commands = true\nsetpoint-every = 1\n");
-    let config = Config::parse(&text, path).unwrap().with_start_from(dujd_config::StartFrom::State);
+    let config = Config::parse(&text, path).unwrap().with_start_from(dujd_settings::StartFrom::State);
     let (mut daemon, shared, logger) = start_daemon(&config, path, &env);
 
     let center = config.manipulator().forward(&Joints::new(0.4, 1.6, -1.5, 2.0, 0.3, 0.6));

@@ -3,7 +3,7 @@
 //! included. Only the test's own thread is counted: the test harness's main thread may still be
 //! allocating (finishing the spawn of the test thread) when the count starts.
 
-use alloc_counter::{allocs, measured, reset, Counting};
+use dujd_alloc_counter::{allocs, measured, reset, Counting};
 use kinematics::dls::damped_step;
 use kinematics::{
     jacobian_det, paper, DampingSchedule, Joints, Method, Solutions, SolveJob, Solver, SolverOptions,

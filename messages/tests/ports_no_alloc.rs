@@ -18,7 +18,7 @@
 
 use std::sync::Mutex;
 
-use alloc_counter::{reset, Counting};
+use dujd_alloc_counter::{reset, Counting};
 use iceoryx2::prelude::*;
 use messages::ports::{ControllerPorts, DaemonPorts, DrivePorts};
 use messages::testing::TestEnv;
@@ -61,15 +61,15 @@ static GLOBAL: Counting = Counting;
 
 /// Runs `f` with `s` armed on this thread.
 fn measured<R>(s: Section, f: impl FnOnce() -> R) -> R {
-    alloc_counter::measured(s as usize, f)
+    dujd_alloc_counter::measured(s as usize, f)
 }
 
 fn allocs(s: Section) -> u64 {
-    alloc_counter::allocs(s as usize)
+    dujd_alloc_counter::allocs(s as usize)
 }
 
 fn frees(s: Section) -> u64 {
-    alloc_counter::frees(s as usize)
+    dujd_alloc_counter::frees(s as usize)
 }
 
 fn report(title: &str, iterations: u64) {
@@ -78,8 +78,8 @@ fn report(title: &str, iterations: u64) {
         eprintln!(
             "  {:<26} allocs {:>6}  frees {:>6}",
             name,
-            alloc_counter::allocs(i),
-            alloc_counter::frees(i)
+            dujd_alloc_counter::allocs(i),
+            dujd_alloc_counter::frees(i)
         );
     }
 }

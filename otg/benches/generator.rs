@@ -20,7 +20,7 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use criterion::{criterion_group, criterion_main, Bencher, Criterion};
-use otg::{Generator, JointLimits, MotionState, DOF};
+use dujd_otg::{Generator, JointLimits, MotionState, DOF};
 
 const LIMITS: JointLimits =
     JointLimits { velocity: 3.0, acceleration: 10.0, jerk: 100.0, min: -3.0, max: 3.0 };

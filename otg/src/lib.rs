@@ -12,7 +12,7 @@
 //! heap, no error path, no panic on any finite input.
 //!
 //! ```
-//! use otg::{Generator, JointLimits, MotionState, DOF};
+//! use dujd_otg::{Generator, JointLimits, MotionState, DOF};
 //! let limits = [JointLimits { velocity: 3.0, acceleration: 10.0, jerk: 100.0, min: -2.9, max: 2.9 }; DOF];
 //! let mut g = Generator::new(limits, 1e-3).unwrap();
 //! assert!(!g.reset(MotionState::default())); // the measured state: at rest at 0

@@ -18,7 +18,7 @@
 mod common;
 
 use common::*;
-use otg::{JointLimits, MotionState, DOF};
+use dujd_otg::{JointLimits, MotionState, DOF};
 use proptest::prelude::*;
 use proptest::test_runner::TestCaseError;
 use proptest::test_runner::{Config as ProptestConfig, RngSeed};
@@ -119,7 +119,7 @@ struct Cost {
 /// Closed-form brake runs so far on this thread (debug builds count them; release: 0).
 fn runs() -> u64 {
     #[cfg(debug_assertions)]
-    return otg::debug_brake_runs();
+    return dujd_otg::debug_brake_runs();
     #[cfg(not(debug_assertions))]
     return 0;
 }
@@ -129,7 +129,7 @@ fn run_case(c: &Case, cost: &mut Cost) -> Result<(usize, [f64; 3]), TestCaseErro
         let j = &c.joints[i];
         JointLimits { velocity: j.v, acceleration: j.a, jerk: j.j, min: j.min, max: j.max }
     });
-    let mut g = otg::Generator::new(lim, c.dt).map_err(|e| TestCaseError::fail(e.to_string()))?;
+    let mut g = dujd_otg::Generator::new(lim, c.dt).map_err(|e| TestCaseError::fail(e.to_string()))?;
     // A start state in the safe set: shrink v and a until reset accepts it unchanged.
     let mut s = MotionState::default();
     for i in 0..DOF {

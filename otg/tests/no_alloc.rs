@@ -3,8 +3,8 @@
 //! plus `reset` and the queries. Only the test's own thread is counted (the harness's main
 //! thread may still be allocating when the count starts).
 
-use alloc_counter::{allocs, measured, reset, Counting};
-use otg::{Generator, JointLimits, MotionState, DOF};
+use dujd_alloc_counter::{allocs, measured, reset, Counting};
+use dujd_otg::{Generator, JointLimits, MotionState, DOF};
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;

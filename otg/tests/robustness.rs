@@ -10,7 +10,7 @@
 mod common;
 
 use common::*;
-use otg::{JointLimits, MotionState, DOF};
+use dujd_otg::{JointLimits, MotionState, DOF};
 use proptest::prelude::*;
 use proptest::test_runner::{Config as ProptestConfig, RngSeed, TestCaseError, TestRunner};
 

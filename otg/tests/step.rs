@@ -6,7 +6,7 @@
 mod common;
 
 use common::*;
-use otg::DOF;
+use dujd_otg::DOF;
 
 /// Arrival time (error < 1e-6 rad and at rest), overshoot, velocity sign changes (all, and
 /// those between speeds above 1e-12 rad/s), worst |FD j|/J.
@@ -69,7 +69,7 @@ fn step_of_one_rad_arrives_near_time_optimal_without_overshoot() {
 }
 
 /// Ticks of `stop` from (v, a) until at rest.
-fn stop_ticks(dt: f64, v: f64, a: f64, lim: [otg::JointLimits; DOF]) -> (usize, f64) {
+fn stop_ticks(dt: f64, v: f64, a: f64, lim: [dujd_otg::JointLimits; DOF]) -> (usize, f64) {
     let mut g = generator(lim, dt);
     let mut s = *g.state();
     s.velocity = [v; DOF];

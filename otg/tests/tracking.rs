@@ -7,7 +7,7 @@
 mod common;
 
 use common::*;
-use otg::{MotionState, DOF};
+use dujd_otg::{MotionState, DOF};
 
 /// A smooth target: per joint a sinusoid (plus a slow second one) whose speed, acceleration
 /// and jerk stay within `frac` of the limits (v, a, j), inside ±1.8 rad.

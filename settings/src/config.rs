@@ -206,15 +206,15 @@ impl Config {
 
     /// Per joint, the limits the trajectory generator keeps: velocity, acceleration and jerk,
     /// and the position range (validation checked that the generator accepts them).
-    pub fn generator_limits(&self) -> [otg::JointLimits; 6] {
+    pub fn generator_limits(&self) -> [dujd_otg::JointLimits; 6] {
         generator_limits(self.manipulator(), &self.motion_limits)
     }
 }
 
 /// See [`Config::generator_limits`].
-pub(crate) fn generator_limits(m: &Manipulator, motion: &MotionLimits) -> [otg::JointLimits; 6] {
+pub(crate) fn generator_limits(m: &Manipulator, motion: &MotionLimits) -> [dujd_otg::JointLimits; 6] {
     let limits = m.limits();
-    std::array::from_fn(|i| otg::JointLimits {
+    std::array::from_fn(|i| dujd_otg::JointLimits {
         velocity: motion.velocity[i],
         acceleration: motion.acceleration[i],
         jerk: motion.jerk[i],

@@ -1,4 +1,4 @@
-//! `dujd-config`: the files dujd's processes share. The crate root is the manipulator
+//! `dujd-settings`: the files dujd's processes share. The crate root is the manipulator
 //! configuration (TOML files → validated types), which the daemon runs on and a controller
 //! reads for the same geometry, limits and names; [`trajectory`] is the trajectory file format
 //! (CSV) that `dujd make-trajectory` writes and `duj-client replay`/`soak` read. Neither

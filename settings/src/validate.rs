@@ -612,7 +612,7 @@ fn build(p: &mut Problems, parts: Parts<'_>) -> Option<Solver> {
         }
     };
     let period_s = period_ns as f64 * 1e-9;
-    if let Err(e) = otg::Generator::new(generator_limits(&manipulator, motion), period_s) {
+    if let Err(e) = dujd_otg::Generator::new(generator_limits(&manipulator, motion), period_s) {
         let rule = format!("the trajectory generator refuses the motion limits: {e}");
         p.fail("velocity/acceleration/jerk-limits", "", &rule);
     }

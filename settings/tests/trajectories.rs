@@ -1,8 +1,8 @@
 //! The shipped trajectory files parse, every row is solvable by its manipulator, and the
 //! singular pass really enters the damped region.
 
-use dujd_config::trajectory::Trajectory;
-use dujd_config::Config;
+use dujd_settings::trajectory::Trajectory;
+use dujd_settings::Config;
 use kinematics::{jacobian_det, Method, Pose, Solutions};
 
 /// (smallest |det J| of the root followed from home, smallest over every root of each pose).

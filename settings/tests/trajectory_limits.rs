@@ -9,8 +9,8 @@
 //! ε (1e-5 m) to ~1e-13, so that the differences measure the trajectory and not where the
 //! iteration happened to stop (1e-5 m of solver noise is ~1e4 rad/s³ of third difference at
 //! 1 kHz). Then the finite differences per joint by the one stream checker of the workspace
-//! ([`otg::StreamCheck`], the one `duj-client` and its drive use): `v`, `a`, `j`, each as a ratio
-//! to the limit (1.0 = at it). `cargo test -p dujd-config --test trajectory_limits --
+//! ([`dujd_otg::StreamCheck`], the one `duj-client` and its drive use): `v`, `a`, `j`, each as a ratio
+//! to the limit (1.0 = at it). `cargo test -p dujd-settings --test trajectory_limits --
 //! --nocapture` prints the table.
 //!
 //! The tour and the Eq. 17 sweeps must be within every limit. The singular pass may exceed them
@@ -18,11 +18,11 @@
 //! instead of following the exact solution; outside that region (and the few ticks whose
 //! differences reach into it) it must be within them as well.
 
-use dujd_config::trajectory::Trajectory;
-use dujd_config::Config;
+use dujd_otg::{StreamCheck, StreamReport};
+use dujd_settings::trajectory::Trajectory;
+use dujd_settings::Config;
 use kinematics::dls::damped_solve;
 use kinematics::{jacobian, jacobian_det, pose_error, Joints, Method, Pose, Solutions};
-use otg::{StreamCheck, StreamReport};
 
 /// The replay rate: the shipped configs' `loop.rate-hz`.
 const DT_S: f64 = 1e-3;

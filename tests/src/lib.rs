@@ -299,7 +299,7 @@ impl Scenario {
         let _ = binaries();
         let n = NEXT_SCENARIO.fetch_add(1, Ordering::SeqCst);
         let pid = std::process::id();
-        let dir = std::env::temp_dir().join(format!("dujd-e2e-{tag}-{pid}-{n}"));
+        let dir = std::env::temp_dir().join(format!("dujd-tests-{tag}-{pid}-{n}"));
         std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("creating {}: {e}", dir.display()));
         Scenario {
             env: TestEnv::with_prefix(format!("e2e_{pid}_{n}_"), &format!("e2e_{pid}_{n}")),

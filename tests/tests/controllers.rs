@@ -3,7 +3,7 @@
 
 use std::time::{Duration, Instant};
 
-use dujd_e2e::{num, status_count, Scenario};
+use dujd_tests::{num, status_count, Scenario};
 
 const TIMEOUT: Duration = Duration::from_secs(60);
 /// The line the client writes once the daemon answers.

@@ -3,7 +3,7 @@
 
 use std::time::Duration;
 
-use dujd_e2e::{assert_daemon_answered_throughout, num, status_count, timeline, Scenario};
+use dujd_tests::{assert_daemon_answered_throughout, num, status_count, timeline, Scenario};
 use serde_json::Value;
 
 const TIMEOUT: Duration = Duration::from_secs(60);

@@ -11,7 +11,7 @@
 
 use std::time::{Duration, Instant};
 
-use dujd_e2e::{config_path, num, status_count, trajectory_path, Proc, Scenario};
+use dujd_tests::{config_path, num, status_count, trajectory_path, Proc, Scenario};
 use serde_json::Value;
 
 const TIMEOUT: Duration = Duration::from_secs(90);

@@ -13,7 +13,7 @@
 
 use std::time::{Duration, Instant};
 
-use dujd_e2e::{config_path, num, status_count, Scenario, DEFAULT_CONFIG, DEFAULT_NAME};
+use dujd_tests::{config_path, num, status_count, Scenario, DEFAULT_CONFIG, DEFAULT_NAME};
 use messages::ports::{ControllerPorts, DaemonPorts, OpenError, PortConfig, RemotePorts};
 use messages::{JointSetpoint, PoseCommand, ServiceNames, SetpointStatus};
 

@@ -8,7 +8,7 @@
 use std::ffi::OsStr;
 use std::time::Duration;
 
-use dujd_e2e::Scenario;
+use dujd_tests::Scenario;
 use serde_json::Value;
 
 const TIMEOUT: Duration = Duration::from_secs(90);

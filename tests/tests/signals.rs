@@ -10,7 +10,7 @@
 
 use std::time::Duration;
 
-use dujd_e2e::{num, Finished, Proc, Scenario};
+use dujd_tests::{num, Finished, Proc, Scenario};
 use serde_json::Value;
 
 const TIMEOUT: Duration = Duration::from_secs(60);

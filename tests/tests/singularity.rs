@@ -4,7 +4,7 @@
 
 use std::time::Duration;
 
-use dujd_e2e::{assert_daemon_answered_throughout, num, status_count, Scenario};
+use dujd_tests::{assert_daemon_answered_throughout, num, status_count, Scenario};
 
 #[test]
 fn a_trajectory_through_a_near_singular_region_keeps_joint_steps_within_the_velocity_limits_and_is_damped() {

@@ -14,7 +14,7 @@
 
 use std::time::Duration;
 
-use dujd_e2e::{
+use dujd_tests::{
     assert_lost_only_while_the_client_drained_late, num, status_count, timeline, trajectory_path, Finished,
     Scenario,
 };

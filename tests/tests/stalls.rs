@@ -9,7 +9,7 @@
 
 use std::time::Duration;
 
-use dujd_e2e::{config_path, num, Proc, Scenario};
+use dujd_tests::{config_path, num, Proc, Scenario};
 use serde_json::Value;
 
 const TIMEOUT: Duration = Duration::from_secs(60);

@@ -15,7 +15,7 @@ use std::process::Command;
 use std::sync::Mutex;
 use std::time::Duration;
 
-use dujd_e2e::{binaries, config_path, num, repo_root, status_count, Proc, DEFAULT_CONFIG, DEFAULT_NAME};
+use dujd_tests::{binaries, config_path, num, repo_root, status_count, Proc, DEFAULT_CONFIG, DEFAULT_NAME};
 
 const TIMEOUT: Duration = Duration::from_secs(90);
 const TUNNEL: &str = "iox2-link-tunnel-zenoh";

@@ -20,8 +20,8 @@ use anyhow::{bail, Context};
 use kinematics::{jacobian_det, Joints, Method, Pose, Solutions};
 use nalgebra::UnitQuaternion;
 
-use dujd_config::trajectory::{Trajectory, Waypoint};
-use dujd_config::Config;
+use dujd_settings::trajectory::{Trajectory, Waypoint};
+use dujd_settings::Config;
 
 /// The tour's bound on θ5 and θ6, rad (40°: well inside the wrist singularities at ±90°).
 const WRIST_BOUND: f64 = 0.7;

@@ -56,11 +56,11 @@ pub fn parse_pose(
     quaternion: Option<[f64; 4]>,
 ) -> Result<Pose, String> {
     finite("position", &position)?;
-    if let Some(i) = position.iter().position(|v| v.abs() > dujd_config::trajectory::MAX_POSITION_M) {
+    if let Some(i) = position.iter().position(|v| v.abs() > dujd_settings::trajectory::MAX_POSITION_M) {
         return Err(format!(
             "position[{i}] = {:e} m is beyond {} m: no arm reaches it",
             position[i],
-            dujd_config::trajectory::MAX_POSITION_M
+            dujd_settings::trajectory::MAX_POSITION_M
         ));
     }
     match (rotation, quaternion) {

@@ -6,7 +6,7 @@
 // Per-joint quantities live in parallel arrays indexed by joint.
 #![allow(clippy::needless_range_loop)]
 
-use otg::{Generator, JointLimits, MotionState, DOF};
+use dujd_otg::{Generator, JointLimits, MotionState, DOF};
 
 /// Relative tolerance of the acceptance test on every finite difference.
 pub const REL_TOL: f64 = 1e-6;
@@ -18,7 +18,7 @@ pub fn limits(v: f64, a: f64, j: f64, min: f64, max: f64) -> [JointLimits; DOF] 
 /// Recomputes v, a, j per joint from the published positions, the way an outside checker
 /// does (backward differences of f64 positions at the nominal period), and checks the limits,
 /// and that the generator's own velocity and acceleration agree with them. Unlike
-/// `otg::StreamCheck` (a stream as a drive receives it: stamped positions, no state, the first
+/// `dujd_otg::StreamCheck` (a stream as a drive receives it: stamped positions, no state, the first
 /// samples unjudged) it starts from the state the generator was reset to, so the first ticks
 /// are judged too.
 #[derive(Debug, Clone)]
