@@ -134,6 +134,15 @@ impl Finished {
 }
 
 impl Proc {
+    /// Asks a `duj-client drive` (or any client) to stop, requires exit 0 and returns its JSON
+    /// report.
+    pub fn stop_and_report(self) -> Value {
+        self.ask_to_stop();
+        let done = self.finish(Duration::from_secs(10));
+        assert_eq!(done.code(), Some(0), "the client failed:\n{}", done.stderr);
+        done.report()
+    }
+
     /// Starts `cmd` with piped output.
     pub fn spawn(name: &str, mut cmd: Command) -> Proc {
         let mut child = cmd
@@ -463,6 +472,12 @@ impl Drop for Scenario {
             let _ = std::fs::remove_dir_all(&self.dir);
         }
     }
+}
+
+/// The worst finite-difference ratio (velocity, acceleration or jerk over its limit) of a
+/// report's `motion` section; 0 when none was measured.
+pub fn worst_ratio(motion: &Value) -> f64 {
+    motion["worst"]["ratio"].as_f64().unwrap_or(0.0)
 }
 
 /// A number in a report by dotted path (`"setpoints.lost"`); panics naming the path and the report.

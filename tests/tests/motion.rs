@@ -11,7 +11,7 @@
 
 use std::time::{Duration, Instant};
 
-use dujd_tests::{config_path, num, status_count, trajectory_path, Proc, Scenario};
+use dujd_tests::{config_path, num, status_count, trajectory_path, worst_ratio, Scenario};
 use serde_json::Value;
 
 const TIMEOUT: Duration = Duration::from_secs(90);
@@ -34,9 +34,6 @@ fn assert_within_limits(motion: &Value, what: &str) {
 }
 
 /// The largest ratio in a `motion` report.
-fn worst(motion: &Value) -> f64 {
-    motion["worst"]["ratio"].as_f64().unwrap_or(0.0)
-}
 
 #[test]
 fn every_shipped_trajectory_is_streamed_within_the_limits_and_tracked_after_the_start() {
@@ -62,7 +59,7 @@ fn every_shipped_trajectory_is_streamed_within_the_limits_and_tracked_after_the_
             (r["fk"]["max_m"].as_f64().unwrap_or(0.0), r["fk"]["motion_limited_last_s"].as_f64());
         eprintln!(
             "{what}: worst ratio {:.6} ({}), FK max {fk_max:.2e} m over {} checked, last motion-limited tracking setpoint at {limited_last:?} s",
-            worst(&r["motion"]),
+            worst_ratio(&r["motion"]),
             r["motion"]["worst"]["quantity"],
             num(&r, "fk.checked"),
         );
@@ -91,14 +88,6 @@ fn every_shipped_trajectory_is_streamed_within_the_limits_and_tracked_after_the_
             assert!(after.is_some_and(|e| e < 5e-3), "{what}: tracking error {after:?} m: {r:#}");
         }
     }
-}
-
-/// The simulated drive's report, after asking it to stop.
-fn drive_report(drive: Proc) -> Value {
-    drive.ask_to_stop();
-    let done = drive.finish(Duration::from_secs(10));
-    assert_eq!(done.code(), Some(0), "the drive failed:\n{}", done.stderr);
-    done.report()
 }
 
 #[test]
@@ -144,11 +133,11 @@ fn an_adversarial_stream_with_a_killed_controller_and_a_sigterm_stays_within_the
     s.stop_daemon(Duration::from_secs(10));
     let stop_s = asked.elapsed().as_secs_f64();
     controller.kill();
-    let d = drive_report(drive);
+    let d = drive.stop_and_report();
     eprintln!(
         "drive: {} setpoints, worst ratio {:.6}, SIGTERM to exit {stop_s:.3} s, last status {}",
         num(&d, "setpoints_received"),
-        worst(&d["motion"]),
+        worst_ratio(&d["motion"]),
         d["last_status"]
     );
     assert_within_limits(&d["motion"], "the whole run as the drive saw it");
@@ -175,7 +164,7 @@ fn a_daemon_killed_far_from_home_restarts_from_the_measured_state_without_a_jump
     s.start_daemon_with(120.0, &["--start-from", "state"]);
     let r = s.client_report(&["--duration", "3", "circle"], TIMEOUT);
     assert_within_limits(&r["motion"], "after the restart");
-    let d = drive_report(drive);
+    let d = drive.stop_and_report();
     assert_within_limits(&d["motion"], "the drive's view, reset at the restart");
     assert_eq!(num(&d, "daemon_starts"), 2.0, "{d:#}");
     let errors: Vec<f64> =

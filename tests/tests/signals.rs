@@ -36,14 +36,6 @@ const STOPS: [(i32, &str, i32); 13] = [
 const IGNORED: [(i32, &str); 5] =
     [(13, "SIGPIPE"), (25, "SIGXFSZ"), (29, "SIGIO"), (26, "SIGVTALRM"), (27, "SIGPROF")];
 
-/// The drive's report, after asking it to stop.
-fn drive_report(drive: Proc) -> Value {
-    drive.ask_to_stop();
-    let done = drive.finish(Duration::from_secs(10));
-    assert_eq!(done.code(), Some(0), "the drive failed:\n{}", done.stderr);
-    done.report()
-}
-
 fn within(motion: &Value) -> bool {
     motion["worst"]["ratio"].as_f64().is_none_or(|r| r <= 1.0 + 1e-6)
         && num(motion, "position_violations") == 0.0
@@ -72,7 +64,7 @@ fn every_stop_signal_brings_the_arm_to_rest_writes_the_final_record_and_names_it
         let (drive, mut controller) = in_motion(&mut s);
         let done: Finished = s.signal_daemon_and_wait(sig, TIMEOUT);
         controller.kill();
-        let d = drive_report(drive);
+        let d = drive.stop_and_report();
         let stopping = d["stopping_by_status"]["shutting-down"].as_u64().unwrap_or(0);
         eprintln!(
             "{name}: exit {:?}, {stopping} stopping setpoints, last {} at rest {}, worst ratio at the stamps {:.4}, per cycle {:.4}",
@@ -113,7 +105,7 @@ fn the_ignored_signals_change_nothing_and_the_daemon_still_stops_on_sigterm() {
     std::thread::sleep(Duration::from_millis(1000));
     let done = s.signal_daemon_and_wait(15, TIMEOUT);
     controller.kill();
-    let d = drive_report(drive);
+    let d = drive.stop_and_report();
     let names: Vec<&str> = IGNORED.iter().map(|(_, n)| *n).collect();
     assert_eq!(done.code(), Some(0), "after {names:?}, SIGTERM:\n{}", done.stderr);
     assert_eq!(final_records(&s), 1, "one run, one final record");

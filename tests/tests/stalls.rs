@@ -9,25 +9,13 @@
 
 use std::time::Duration;
 
-use dujd_tests::{config_path, num, Proc, Scenario};
-use serde_json::Value;
+use dujd_tests::{config_path, num, worst_ratio, Scenario, DEFAULT_CONFIG};
 
 const TIMEOUT: Duration = Duration::from_secs(60);
 
-fn drive_report(drive: Proc) -> Value {
-    drive.ask_to_stop();
-    let done = drive.finish(Duration::from_secs(10));
-    assert_eq!(done.code(), Some(0), "the drive failed:\n{}", done.stderr);
-    done.report()
-}
-
-fn worst(motion: &Value) -> f64 {
-    motion["worst"]["ratio"].as_f64().unwrap_or(0.0)
-}
-
 /// The shipped config at `rate_hz`, written into the scenario's directory.
 fn config_at(s: &Scenario, rate_hz: u32) -> std::path::PathBuf {
-    let text = std::fs::read_to_string(config_path("articulated-fts.toml")).expect("shipped config");
+    let text = std::fs::read_to_string(config_path(DEFAULT_CONFIG)).expect("shipped config");
     let text = text.replace("rate-hz = 1000", &format!("rate-hz = {rate_hz}"));
     let path = s.dir.join(format!("articulated-fts-{rate_hz}.toml"));
     std::fs::write(&path, text).expect("writing the config");
@@ -54,7 +42,7 @@ fn a_stopped_daemon_resumes_one_period_of_motion_per_setpoint_and_a_long_stall_i
             std::thread::sleep(Duration::from_millis(3000));
             let done = s.signal_daemon_and_wait(15, TIMEOUT);
             controller.kill();
-            let d = drive_report(drive);
+            let d = drive.stop_and_report();
             let stalled = d["stopping_by_status"]["stalled"].as_u64().unwrap_or(0);
             let faults: u64 = ["following-error", "state-stale"]
                 .iter()
@@ -62,15 +50,15 @@ fn a_stopped_daemon_resumes_one_period_of_motion_per_setpoint_and_a_long_stall_i
                 .sum();
             let row = format!(
                 "{rate_hz} Hz, SIGSTOP {stall_ms} ms: worst ratio at the stamps {:.4}, per cycle {:.4}; {stalled} `stalled` stopping setpoints; {faults} drive-fault setpoints; exit {:?}",
-                worst(&d["motion"]),
-                worst(&d["motion_per_cycle"]),
+                worst_ratio(&d["motion"]),
+                worst_ratio(&d["motion_per_cycle"]),
                 done.code()
             );
             eprintln!("{row}");
             rows.push(row.clone());
             let want_fault = stall_ms > 50;
-            let ok = worst(&d["motion"]) <= 1.0 + 1e-6
-                && worst(&d["motion_per_cycle"]) <= 1.0 + 1e-6
+            let ok = worst_ratio(&d["motion"]) <= 1.0 + 1e-6
+                && worst_ratio(&d["motion_per_cycle"]) <= 1.0 + 1e-6
                 && num(&d["motion"], "position_violations") == 0.0
                 && num(&d["motion_per_cycle"], "position_violations") == 0.0
                 && (stalled > 0) == want_fault
