@@ -8,11 +8,12 @@
 //! schema and its review) and `kinematics` (the math). What is the daemon's alone lives here:
 //! [`control`] (one tick, pure given its workspace), [`path`] (the commands as a path in time,
 //! sampled on the tick grid), [`drive`] (the measured joint state against the setpoints),
-//! [`events`] (what a tick reports besides its timing, as plain data), [`run`] (the loop that
+//! [`events`] (what a tick reports besides its timing, as plain data), [`remote_wake`] (the
+//! helper thread that wakes a bridge when the remote copies were published), [`run`] (the loop that
 //! ties ports, controller and logger), [`log`] (the non-real-time side: the deadline log, in the
 //! schema of `dujd_review::schema`) and [`tools`] (`solve`, `fk`, `make-trajectory`, `review`).
 //!
-//! These seven modules are the library's API, for the `dujd` binary (`main.rs`, a crate of its
+//! These eight modules are the library's API, for the `dujd` binary (`main.rs`, a crate of its
 //! own) and for the tests in `daemon/tests` (the loop's allocation test drives
 //! [`run::Daemon`] and [`control::Controller`]; the log tests write records with [`log`]).
 //! Nothing else is exported.
@@ -22,6 +23,7 @@ pub mod drive;
 pub mod events;
 pub mod log;
 pub mod path;
+pub mod remote_wake;
 pub mod run;
 pub mod tools;
 

@@ -19,7 +19,8 @@
 //! With `[remote]` enabled ([`dujd_config::RemoteConfig`]) the tick also publishes copies of
 //! the setpoint (every `remote.setpoint-every`), the status and the drive's joint state on the
 //! remote copies (`PREFIX/NAME/remote/*`, [`messages::ports::RemotePorts`]) that a tunnel may
-//! bridge to another host, and drains the remote command copy. Which command the controller
+//! bridge to another host, then signals [`crate::remote_wake`]'s helper thread, which
+//! notifies the copies' wake event (the bridge's wake-up), and drains the remote command copy. Which command the controller
 //! gets is decided by [`arbitrate`]: the local controller always wins; a remote command is
 //! followed only with `remote.accept-commands` and while no local controller is present (none
 //! holds the local command slot, none sent a command within `loop.stale-timeout-ms`). When
@@ -109,6 +110,8 @@ struct Remote {
     /// The command the controller follows came from the remote copy.
     following_remote: bool,
     counters: RemoteCounters,
+    /// Wakes a bridge once the tick published the copies ([`crate::remote_wake`]).
+    wake: crate::remote_wake::RemoteWakeThread,
 }
 
 /// What the remote copies did, for the final summary.
@@ -186,7 +189,10 @@ impl Daemon {
             let remote_io = PortConfig { node_name: format!("{}_remote", io.node_name), ..io.clone() };
             let remote_ports =
                 RemotePorts::open(&remote_io).context("opening the remote copies ([remote] enabled)")?;
+            let wake_io = PortConfig { node_name: format!("{}_remote_wake", io.node_name), ..io.clone() };
+            let wake = crate::remote_wake::RemoteWakeThread::start(&wake_io, &remote_ports.names().setpoint)?;
             Some(Remote {
+                wake,
                 ports: remote_ports,
                 accept_commands: config.remote.accept_commands,
                 setpoint_every: config.remote.setpoint_every,
@@ -353,10 +359,15 @@ impl Daemon {
                 }
             }
         }
-        if let (Some(r), Some(s)) = (self.remote.as_mut(), state.as_ref()) {
-            if r.ports.publish_state(s).is_err() {
-                r.counters.port_errors += 1;
+        if let Some(r) = self.remote.as_mut() {
+            if let Some(s) = state.as_ref() {
+                if r.ports.publish_state(s).is_err() {
+                    r.counters.port_errors += 1;
+                }
             }
+            // The copies of this tick are out: wake a bridge (the status copy, published
+            // further down every status_every_ticks, goes with the next tick's wake).
+            r.wake.signal();
         }
         self.ticks += 1;
         self.last_status = decision.status;

@@ -19,7 +19,8 @@
 //! every payload is `#[repr(C)]`, holds only primitives and fixed arrays, has explicit padding
 //! fields (no implicit padding anywhere: a compile-time assertion checks it) and carries an
 //! explicit, versioned iceoryx2 type name. Field order is part of the protocol: changing a field
-//! means a new `.vN` type name. [`layout::describe`] reports the layout computed by the compiler
+//! means a new `.vN` type name. The payloads are also `bytemuck::Pod`: their bytes, exactly the
+//! shared-memory layout, are what `dujd-bridge` carries over Zenoh between hosts. [`layout::describe`] reports the layout computed by the compiler
 //! so a foreign mirror can be checked against it.
 //!
 //! Frames: {B} is the manipulator's base frame, {H} the hand (end-effector) frame.
@@ -105,6 +106,7 @@ pub mod testing;
 pub use service_names::{ServiceNameError, ServiceNames};
 pub use status::SetpointStatus;
 
+use bytemuck::{Pod, Zeroable};
 use iceoryx2::prelude::ZeroCopySend;
 
 /// An end-effector pose command from a controller to the daemon.
@@ -113,7 +115,7 @@ use iceoryx2::prelude::ZeroCopySend;
 /// received; a command whose numbers are non-finite or whose quaternion is not unit-norm is
 /// rejected (see [`SetpointStatus::Rejected`]).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[type_name("dujd.PoseCommand.v1")]
 pub struct PoseCommand {
     /// The controller's sequence number (its own counter; the daemon echoes it back in
@@ -182,7 +184,7 @@ impl Default for PoseCommand {
 /// how the point was obtained; when no valid solution exists, or the drive faulted, the daemon
 /// keeps publishing, with a status that says why (a controlled stop to rest, then holding).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[type_name("dujd.JointSetpoint.v2")]
 pub struct JointSetpoint {
     /// The daemon's own sequence number, +1 every published setpoint (first: 1). With
@@ -269,7 +271,7 @@ impl JointSetpoint {
 /// simulation), at the drive's rate; the daemon reads the newest each tick. A value the drive
 /// could not measure has its `valid` bit clear (and any number in its slot).
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[type_name("dujd.JointState.v1")]
 pub struct JointState {
     /// The driver's sequence number, +1 per message (first: 1).
@@ -314,7 +316,7 @@ impl JointState {
 /// Published on [`ServiceNames::status`]. Counters are totals since the daemon started; the
 /// percentile arrays cover the last window of `window_ticks` ticks.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, Pod, Zeroable)]
 #[type_name("dujd.LoopStatus.v2")]
 pub struct LoopStatus {
     /// The daemon's sequence number for status messages, +1 per message (first: 1).

@@ -72,16 +72,20 @@ use core::fmt::Debug;
 use core::time::Duration;
 
 use iceoryx2::node::{NodeCreationFailure, NodeListFailure};
+use iceoryx2::port::listener::{Listener, ListenerCreateError};
+use iceoryx2::port::notifier::{Notifier, NotifierCreateError};
 use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
 use iceoryx2::port::subscriber::{Subscriber, SubscriberCreateError};
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
+use iceoryx2::service::builder::event::EventOpenOrCreateError;
 use iceoryx2::service::builder::publish_subscribe::{
     PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
 };
+use iceoryx2::service::port_factory::event::PortFactory as EventService;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubService;
 
-use crate::qos::Qos;
+use crate::qos::{Qos, WakeQos};
 use crate::{JointSetpoint, JointState, LoopStatus, PoseCommand, ServiceNames};
 
 /// Where and as whom to open the ports.
@@ -122,6 +126,9 @@ pub enum PortError {
     /// `send` failed (a subscriber's connection could not be established).
     #[error("sending a sample failed")]
     Send,
+    /// Notifying a wake event failed (the sample itself was sent).
+    #[error("notifying the wake event failed")]
+    Notify,
 }
 
 /// Opening the ports failed. Start-up only: the variants carry the names involved.
@@ -219,6 +226,30 @@ pub enum OpenError {
         service: String,
         /// iceoryx2's error.
         source: SubscriberCreateError,
+    },
+    /// A remote copy's wake event service could not be opened or created.
+    #[error("opening or creating the event service {service:?} failed: {source}")]
+    OpenEvent {
+        /// The service name.
+        service: String,
+        /// iceoryx2's error.
+        source: EventOpenOrCreateError,
+    },
+    /// A notifier of a wake event could not be created.
+    #[error("creating a notifier on {service:?} failed: {source}")]
+    CreateNotifier {
+        /// The service name.
+        service: String,
+        /// iceoryx2's error.
+        source: NotifierCreateError,
+    },
+    /// A listener of a wake event could not be created.
+    #[error("creating a listener on {service:?} failed: {source}")]
+    CreateListener {
+        /// The service name.
+        service: String,
+        /// iceoryx2's error.
+        source: ListenerCreateError,
     },
 }
 
@@ -431,6 +462,9 @@ pub struct ControllerPorts {
     command_pub: Publisher<Svc, PoseCommand, ()>,
     setpoint_sub: Subscriber<Svc, JointSetpoint, ()>,
     status_sub: Subscriber<Svc, LoopStatus, ()>,
+    /// On the remote copies: the command copy's wake event, notified after every command so a
+    /// bridge sends it on at once ([`RemoteWake`]).
+    command_wake: Option<(Notifier<Svc>, EventService<Svc>)>,
     // After the ports: they drop first.
     services: Services,
 }
@@ -447,15 +481,27 @@ impl ControllerPorts {
         let setpoint_sub =
             create_subscriber(&services.setpoint, &names.setpoint, services.qos(Qos::SETPOINT))?;
         let status_sub = create_subscriber(&services.status, &names.status, services.qos(Qos::STATUS))?;
-        let ports = Self { command_pub, setpoint_sub, status_sub, services };
+        let command_wake = if services.remote {
+            let event = open_wake(&services.node, &names.command)?;
+            Some((create_notifier(&event, &names.command)?, event))
+        } else {
+            None
+        };
+        let ports = Self { command_pub, setpoint_sub, status_sub, command_wake, services };
         ports.update_connections();
         Ok(ports)
     }
 
     /// Publishes one command (stamp it with [`monotonic_now_ns`](crate::clock::monotonic_now_ns)).
-    /// One transient heap block inside iceoryx2, like every publish (module docs).
+    /// One transient heap block inside iceoryx2, like every publish (module docs). On the remote
+    /// copies it then notifies the command copy's wake event (a bridge's wake-up; one system
+    /// call).
     pub fn publish_command(&mut self, command: &PoseCommand) -> Result<(), PortError> {
-        publish(&self.command_pub, command)
+        publish(&self.command_pub, command)?;
+        if let Some((notifier, _)) = &self.command_wake {
+            notifier.notify().map_err(|_| PortError::Notify)?;
+        }
+        Ok(())
     }
 
     /// Calls `f` on every pending setpoint, oldest first; returns how many there were. No
@@ -673,6 +719,138 @@ impl MonitorPorts {
     }
 }
 
+/// The wake of a remote copy: a notifier on the event service named like the copy
+/// (`{prefix}/{manipulator}/remote/{topic}`, [`WakeQos::REMOTE`]), on a node of its own.
+/// iceoryx2's publish-subscribe wakes nobody, so a bridge would have to poll the copies; with
+/// this it sleeps until they are published. The daemon notifies `remote/joint_setpoint` once
+/// per tick that published copies (from a helper thread, never from the loop: the notify is a
+/// system call); a remote controller's [`ControllerPorts`] notify `remote/pose_command` after
+/// every command. `Send` is not needed: open it on the thread that notifies.
+#[derive(Debug)]
+pub struct RemoteWake {
+    notifier: Notifier<Svc>,
+    // After the port: it drops first; the node last.
+    _event: EventService<Svc>,
+    _node: Node<Svc>,
+}
+
+impl RemoteWake {
+    /// Opens (or creates) the event service `service` (a remote copy's name) on a node of its
+    /// own (`cfg.node_name`, `cfg.iceoryx_prefix`) and creates its notifier. Start-up only.
+    pub fn open(cfg: &PortConfig, service: &str) -> Result<Self, OpenError> {
+        let (node, _) = create_node(cfg)?;
+        let event = open_wake(&node, service)?;
+        let notifier = create_notifier(&event, service)?;
+        Ok(Self { notifier, _event: event, _node: node })
+    }
+
+    /// Wakes every listener of the event (none listening is not an error).
+    pub fn notify(&self) -> Result<(), PortError> {
+        self.notifier.notify().map(drop).map_err(|_| PortError::Notify)
+    }
+}
+
+/// A bridge's side of the remote copies in one iceoryx2 domain: a node on which it opens, one
+/// by one, the publishers and subscribers of the copies it carries and the listeners of their
+/// wake events, each with the protocol's QoS ([`Qos::REMOTE`], [`WakeQos::REMOTE`]). It opens
+/// nothing but the names it is given; `dujd-bridge` gives it only remote copies
+/// ([`ServiceNames::remote`]). Not `Send`, like the other ports.
+#[derive(Debug)]
+pub struct BridgeNode {
+    node: Node<Svc>,
+}
+
+impl BridgeNode {
+    /// Removes dead nodes' stale resources and creates the node (`cfg.node_name`,
+    /// `cfg.iceoryx_prefix`). Start-up only.
+    pub fn open(cfg: &PortConfig) -> Result<Self, OpenError> {
+        Ok(Self { node: create_node(cfg)?.0 })
+    }
+
+    /// A publisher on the remote copy `service` (one of its two publisher slots); a taken
+    /// slot is [`OpenError::AlreadyRunning`] naming it.
+    pub fn publisher<T: Debug + ZeroCopySend + Copy + 'static>(
+        &self,
+        service: &str,
+    ) -> Result<CopyPublisher<T>, OpenError> {
+        let topic = open_topic::<T>(&self.node, service, Qos::REMOTE)?;
+        let publisher = create_publisher(&topic, service, already_running)?;
+        let _ = publisher.update_connections();
+        Ok(CopyPublisher { publisher, _topic: topic })
+    }
+
+    /// A subscriber on the remote copy `service`, buffering [`Qos::REMOTE`]'s depth.
+    pub fn subscriber<T: Debug + ZeroCopySend + Copy + 'static>(
+        &self,
+        service: &str,
+    ) -> Result<CopySubscriber<T>, OpenError> {
+        let topic = open_topic::<T>(&self.node, service, Qos::REMOTE)?;
+        let subscriber = create_subscriber(&topic, service, Qos::REMOTE)?;
+        let _ = subscriber.update_connections();
+        Ok(CopySubscriber { subscriber, _topic: topic })
+    }
+
+    /// A listener on the wake event of the remote copy `service`, to attach to a `WaitSet`.
+    /// The event service is returned too: keep it as long as the listener.
+    pub fn listener(&self, service: &str) -> Result<(Listener<Svc>, EventService<Svc>), OpenError> {
+        let event = open_wake(&self.node, service)?;
+        let listener = event
+            .listener_builder()
+            .create()
+            .map_err(|source| OpenError::CreateListener { service: service.to_owned(), source })?;
+        Ok((listener, event))
+    }
+}
+
+/// A bridge's publisher on one remote copy ([`BridgeNode::publisher`]).
+#[derive(Debug)]
+pub struct CopyPublisher<T: Debug + ZeroCopySend + Copy + 'static> {
+    publisher: Publisher<Svc, T, ()>,
+    _topic: PubSubService<Svc, T, ()>,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> CopyPublisher<T> {
+    /// Publishes a copy of `value` to every connected subscriber.
+    pub fn publish(&self, value: &T) -> Result<(), PortError> {
+        publish(&self.publisher, value)
+    }
+}
+
+/// A bridge's subscriber on one remote copy ([`BridgeNode::subscriber`]).
+#[derive(Debug)]
+pub struct CopySubscriber<T: Debug + ZeroCopySend + Copy + 'static> {
+    subscriber: Subscriber<Svc, T, ()>,
+    _topic: PubSubService<Svc, T, ()>,
+}
+
+impl<T: Debug + ZeroCopySend + Copy + 'static> CopySubscriber<T> {
+    /// Calls `f` on every pending sample, oldest first; returns how many there were.
+    pub fn receive_all(&self, f: impl FnMut(&T)) -> Result<usize, PortError> {
+        receive_all(&self.subscriber, f)
+    }
+}
+
+/// Opens or creates the wake event service `name` with [`WakeQos::REMOTE`].
+fn open_wake(node: &Node<Svc>, name: &str) -> Result<EventService<Svc>, OpenError> {
+    let service_name =
+        ServiceName::new(name).map_err(|_| OpenError::InvalidServiceName { name: name.to_owned() })?;
+    let q = WakeQos::REMOTE;
+    node.service_builder(&service_name)
+        .event()
+        .max_notifiers(q.max_notifiers)
+        .max_listeners(q.max_listeners)
+        .max_nodes(q.max_nodes)
+        .open_or_create()
+        .map_err(|source| OpenError::OpenEvent { service: name.to_owned(), source })
+}
+
+fn create_notifier(event: &EventService<Svc>, name: &str) -> Result<Notifier<Svc>, OpenError> {
+    event
+        .notifier_builder()
+        .create()
+        .map_err(|source| OpenError::CreateNotifier { service: name.to_owned(), source })
+}
+
 /// The manipulator names that have a daemon's status service under `service_prefix` in this
 /// iceoryx2 domain (`iceoryx_prefix`, or the configured one): every `{service_prefix}/NAME/loop_status`,
 /// or with `remote` every `{service_prefix}/NAME/remote/loop_status` (the copies a tunnel brings
@@ -857,7 +1035,7 @@ fn publisher_pid<T: Debug + ZeroCopySend>(service: &PubSubService<Svc, T, ()>) -
 
 /// Receives every pending sample and returns a copy of the newest. Samples are dropped (given
 /// back) one by one, so at most one is borrowed at a time.
-fn drain_latest<T: Debug + ZeroCopySend + Copy>(
+fn drain_latest<T: Debug + ZeroCopySend + Copy + 'static>(
     sub: &Subscriber<Svc, T, ()>,
 ) -> Result<Option<T>, PortError> {
     let mut latest = None;
@@ -881,7 +1059,7 @@ fn receive_all<T: Debug + ZeroCopySend>(
     Ok(n)
 }
 
-fn publish<T: Debug + ZeroCopySend + Copy>(
+fn publish<T: Debug + ZeroCopySend + Copy + 'static>(
     publisher: &Publisher<Svc, T, ()>,
     value: &T,
 ) -> Result<(), PortError> {

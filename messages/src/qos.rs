@@ -101,6 +101,26 @@ impl Qos {
     pub const REMOTE: Qos = Qos { max_publishers: 2, ..Qos::SETPOINT };
 }
 
+/// The event service beside a remote copy (same name), which wakes a bridge when the copy was
+/// published: a few notifiers (the daemon's wake thread on the arm's host, a remote controller
+/// on the other), a few listeners (a bridge, iceoryx2's tunnel with `--listener`, a monitor). No
+/// deadline and no notifier-created/dropped/dead events: a wake means "data are waiting", no
+/// more. Every value is set explicitly, like [`Qos`]'s.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct WakeQos {
+    /// Notifiers the event service admits.
+    pub max_notifiers: usize,
+    /// Listeners the event service admits.
+    pub max_listeners: usize,
+    /// Nodes that may have the event service open at once.
+    pub max_nodes: usize,
+}
+
+impl WakeQos {
+    /// The QoS of every remote copy's wake event.
+    pub const REMOTE: WakeQos = WakeQos { max_notifiers: 4, max_listeners: 4, max_nodes: 20 };
+}
+
 /// The `[defaults.publish-subscribe]` section of an iceoryx2 config (TOML) that makes the
 /// services a tunnel creates (its mirrors of remote services) match [`Qos::REMOTE`]. Every
 /// dujd service sets its QoS explicitly, so these defaults change nothing else of dujd's.
