@@ -585,15 +585,14 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<()> {
     );
     if let Some(remote) = daemon.remote_names() {
         tracing::info!(
-            "remote copies for a tunnel: {} {} {} {}; remote commands {} (a local controller always wins); bridge only these: iox2-link-tunnel-zenoh --allow '{}/{}/{}/*'",
+            "remote copies for a bridge: {} {} {} {} (woken on {}); remote commands {} (a local controller always wins); carry them to another host with: dujd-bridge --side arm --service-prefix '{}' -z ZENOH.json5",
             remote.setpoint,
             remote.status,
             remote.state,
             remote.command,
+            remote.setpoint,
             if config.remote.accept_commands { "accepted" } else { "ignored" },
             prefix,
-            config.name,
-            ServiceNames::REMOTE_SEGMENT,
         );
     }
     // Sleeps run to their deadline even after SIGINT/SIGTERM: the stop before exit is paced

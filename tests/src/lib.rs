@@ -1,9 +1,10 @@
 //! Helpers for dujd's end-to-end tests: the real `dujd` and `duj-client` processes, talking over
 //! iceoryx2 shared memory.
 //!
-//! - [`binaries`] builds both binaries once per test process (`cargo build --bin dujd --bin
-//!   duj-client`) and finds them from cargo's JSON messages; `DUJD_BIN` and `DUJ_CLIENT_BIN`
-//!   override (for a release build, or a CI step that built them already).
+//! - [`binaries`] builds the binaries once per test process (`cargo build --bin dujd --bin
+//!   duj-client --bin dujd-bridge`) and finds them from cargo's JSON messages; `DUJD_BIN`,
+//!   `DUJ_CLIENT_BIN` and `DUJD_BRIDGE_BIN` override (for a release build, or a CI step that
+//!   built them already).
 //! - [`Scenario`] is one test's world: a unique service prefix and iceoryx2 prefix (two tests
 //!   never see each other, nor a daemon a developer runs with the defaults), a scratch
 //!   directory, and teardown that stops every process it started and removes the files the
@@ -35,13 +36,15 @@ pub const DEFAULT_NAME: &str = "articulated-fts";
 /// busy two-core machine may take a while to start).
 pub const CLIENT_WAIT_S: &str = "20";
 
-/// Paths of the two binaries under test.
+/// Paths of the binaries under test.
 #[derive(Debug, Clone)]
 pub struct Binaries {
     /// `dujd`.
     pub dujd: PathBuf,
     /// `duj-client`.
     pub client: PathBuf,
+    /// `dujd-bridge`.
+    pub bridge: PathBuf,
 }
 
 /// The workspace root (this crate lives in `tests/`).
@@ -59,16 +62,21 @@ pub fn trajectory_path(file: &str) -> PathBuf {
     workspace_root().join("config").join("trajectories").join(file)
 }
 
-/// The binaries, built once per test process (or taken from `DUJD_BIN` / `DUJ_CLIENT_BIN`).
+/// The binaries, built once per test process (or taken from `DUJD_BIN` / `DUJ_CLIENT_BIN` /
+/// `DUJD_BRIDGE_BIN`).
 pub fn binaries() -> &'static Binaries {
     static BINARIES: OnceLock<Binaries> = OnceLock::new();
     BINARIES.get_or_init(|| {
         let from_env = |var: &str| std::env::var_os(var).map(PathBuf::from);
-        match (from_env("DUJD_BIN"), from_env("DUJ_CLIENT_BIN")) {
-            (Some(dujd), Some(client)) => Binaries { dujd, client },
-            (dujd, client) => {
+        match (from_env("DUJD_BIN"), from_env("DUJ_CLIENT_BIN"), from_env("DUJD_BRIDGE_BIN")) {
+            (Some(dujd), Some(client), Some(bridge)) => Binaries { dujd, client, bridge },
+            (dujd, client, bridge) => {
                 let built = build_binaries();
-                Binaries { dujd: dujd.unwrap_or(built.dujd), client: client.unwrap_or(built.client) }
+                Binaries {
+                    dujd: dujd.unwrap_or(built.dujd),
+                    client: client.unwrap_or(built.client),
+                    bridge: bridge.unwrap_or(built.bridge),
+                }
             }
         }
     })
@@ -78,13 +86,27 @@ fn build_binaries() -> Binaries {
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let output = Command::new(cargo)
         .current_dir(workspace_root())
-        .args(["build", "--bin", "dujd", "--bin", "duj-client", "--message-format=json-render-diagnostics"])
+        .args([
+            "build",
+            "--bin",
+            "dujd",
+            "--bin",
+            "duj-client",
+            "--bin",
+            "dujd-bridge",
+            "--message-format=json-render-diagnostics",
+        ])
         .stderr(Stdio::inherit())
         .output()
-        .expect("running cargo build for dujd and duj-client");
-    assert!(output.status.success(), "cargo build --bin dujd --bin duj-client failed ({})", output.status);
+        .expect("running cargo build for dujd, duj-client and dujd-bridge");
+    assert!(
+        output.status.success(),
+        "cargo build --bin dujd --bin duj-client --bin dujd-bridge failed ({})",
+        output.status
+    );
     let mut dujd = None;
     let mut client = None;
+    let mut bridge = None;
     for line in String::from_utf8_lossy(&output.stdout).lines() {
         let Ok(msg) = serde_json::from_str::<Value>(line) else { continue };
         let (Some(name), Some(exe)) = (msg["target"]["name"].as_str(), msg["executable"].as_str()) else {
@@ -93,12 +115,14 @@ fn build_binaries() -> Binaries {
         match name {
             "dujd" => dujd = Some(PathBuf::from(exe)),
             "duj-client" => client = Some(PathBuf::from(exe)),
+            "dujd-bridge" => bridge = Some(PathBuf::from(exe)),
             _ => {}
         }
     }
     Binaries {
         dujd: dujd.expect("cargo build reported no dujd executable"),
         client: client.expect("cargo build reported no duj-client executable"),
+        bridge: bridge.expect("cargo build reported no dujd-bridge executable"),
     }
 }
 

@@ -1,13 +1,11 @@
-//! Two hosts on one machine: two iceoryx2 domains (two `global.prefix`es, each in the
-//! `config/iceoryx2.toml` of its own working directory), joined by iceoryx2's Zenoh tunnel
-//! (`iox2-link-tunnel-zenoh`, one per domain, Zenoh over TCP on 127.0.0.1 only, scouting off).
-//! Domain A runs `dujd run` with `[remote]`; domain B runs a monitor and a controller on the
-//! remote copies.
+//! Two hosts on one machine: two iceoryx2 domains (two `global.prefix`es), joined by
+//! `dujd-bridge`, one per domain (`--side arm` in A, `--side supervisor` in B; Zenoh over TCP on
+//! 127.0.0.1 only, scouting off). Domain A runs `dujd run` with `[remote]`; domain B runs a
+//! monitor and a controller on the remote copies.
 //!
-//! The tunnel binary is found through `DUJD_TUNNEL_BIN`, `PATH` or `~/.cargo/bin`. Missing, the
-//! tests are skipped with a message, unless `DUJD_TUNNEL_TEST=1`, which builds it first with
-//! `scripts/tunnel-install` (8-20 minutes). The figures (loss, latency, tick) are measured by
-//! `scripts/tunnel-bench`; these tests check behaviour only.
+//! The bridge is a workspace binary, built with the others: these tests always run (in CI
+//! too). The figures (loss, latency, CPU, the tick) are measured by `scripts/tunnel-bench`;
+//! these tests check behaviour only.
 
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
@@ -20,56 +18,11 @@ use dujd_e2e::{
 };
 
 const TIMEOUT: Duration = Duration::from_secs(90);
-const TUNNEL: &str = "iox2-link-tunnel-zenoh";
 
-/// One test at a time: each runs a daemon at 1 kHz and two tunnels on a two-core machine.
+/// One test at a time: each runs a daemon at 1 kHz and two bridges on a two-core machine.
 static SERIAL: Mutex<()> = Mutex::new(());
 
-/// The tunnel executable, building it when `DUJD_TUNNEL_TEST=1` asks for that.
-fn tunnel_binary() -> Option<PathBuf> {
-    let find = || {
-        if let Some(p) = std::env::var_os("DUJD_TUNNEL_BIN") {
-            return Some(PathBuf::from(p));
-        }
-        let path = std::env::var_os("PATH").unwrap_or_default();
-        let cargo_bin = std::env::var_os("CARGO_HOME")
-            .map(PathBuf::from)
-            .or_else(|| std::env::var_os("HOME").map(|h| Path::new(&h).join(".cargo")))
-            .map(|c| c.join("bin"));
-        std::env::split_paths(&path).chain(cargo_bin).map(|d| d.join(TUNNEL)).find(|p| p.is_file())
-    };
-    if let Some(p) = find() {
-        return Some(p);
-    }
-    if std::env::var("DUJD_TUNNEL_TEST").as_deref() == Ok("1") {
-        let status = Command::new(workspace_root().join("scripts/tunnel-install"))
-            .status()
-            .expect("running scripts/tunnel-install");
-        assert!(status.success(), "scripts/tunnel-install failed ({status})");
-        return find();
-    }
-    eprintln!(
-        "SKIPPED: {TUNNEL} not found (DUJD_TUNNEL_BIN, PATH, ~/.cargo/bin); run scripts/tunnel-install, \
-         or set DUJD_TUNNEL_TEST=1 to build it here (8-20 minutes)"
-    );
-    None
-}
-
-/// The iceoryx2 version in Cargo.lock.
-fn locked_iceoryx2_version() -> String {
-    let lock = std::fs::read_to_string(workspace_root().join("Cargo.lock")).expect("reading Cargo.lock");
-    let mut lines = lock.lines();
-    while let Some(l) = lines.next() {
-        if l == "name = \"iceoryx2\"" {
-            let v = lines.next().expect("a version line after the name");
-            return v.trim_start_matches("version = ").trim_matches('"').to_owned();
-        }
-    }
-    panic!("no iceoryx2 package in Cargo.lock")
-}
-
-/// One iceoryx2 domain: a working directory whose `config/iceoryx2.toml` sets its prefix and
-/// dujd's remote QoS as the defaults (the tunnel creates its mirrors with them).
+/// One iceoryx2 domain: a scratch directory and an iceoryx2 prefix of its own.
 #[derive(Debug)]
 struct Domain {
     dir: PathBuf,
@@ -80,16 +33,8 @@ impl Domain {
     fn new(tag: &str) -> Domain {
         let pid = std::process::id();
         let dir = std::env::temp_dir().join(format!("dujd-tunnel-{tag}-{pid}"));
-        std::fs::create_dir_all(dir.join("config")).expect("creating the domain's directory");
-        let prefix = format!("tun_{tag}_{pid}_");
-        let shipped = std::fs::read_to_string(workspace_root().join("config/tunnel/config/iceoryx2.toml"))
-            .expect("reading config/tunnel/config/iceoryx2.toml");
-        std::fs::write(
-            dir.join("config/iceoryx2.toml"),
-            format!("[global]\nprefix = \"{prefix}\"\n\n{shipped}"),
-        )
-        .expect("writing the domain's iceoryx2.toml");
-        Domain { dir, prefix }
+        std::fs::create_dir_all(&dir).expect("creating the domain's directory");
+        Domain { dir, prefix: format!("tun_{tag}_{pid}_") }
     }
 
     /// Starts `dujd run` in this domain on `config` for `duration_s` seconds.
@@ -114,10 +59,10 @@ impl Domain {
         Proc::spawn("dujd", dujd)
     }
 
-    /// Starts this domain's tunnel: listening on `port` (`listen`) or connecting to it.
-    fn tunnel(&self, bin: &Path, port: u16, listen: bool, allow: &str) -> Proc {
+    /// Starts this domain's bridge on `side` (`arm` listens on `port`, `supervisor` connects).
+    fn bridge(&self, side: &str, port: u16, service_prefix: &str) -> Proc {
         let endpoint = format!("\"tcp/127.0.0.1:{port}\"");
-        let (l, c) = if listen { (endpoint.as_str(), "") } else { ("", endpoint.as_str()) };
+        let (l, c) = if side == "arm" { (endpoint.as_str(), "") } else { ("", endpoint.as_str()) };
         let zenoh = self.dir.join("zenoh.json5");
         std::fs::write(
             &zenoh,
@@ -128,15 +73,11 @@ impl Domain {
             ),
         )
         .expect("writing the zenoh config");
-        let mut cmd = Command::new(bin);
-        cmd.current_dir(&self.dir).arg("-z").arg(&zenoh).args([
-            "--allow",
-            allow,
-            "--reactive",
-            "--poll",
-            "1",
-        ]);
-        Proc::spawn("tunnel", cmd)
+        let mut cmd = Command::new(&binaries().bridge);
+        cmd.args(["--side", side, "--service-prefix", service_prefix, "--iceoryx-prefix", &self.prefix])
+            .arg("-z")
+            .arg(&zenoh);
+        Proc::spawn(&format!("dujd-bridge {side}"), cmd)
     }
 }
 
@@ -186,31 +127,24 @@ fn client(config: &Path, service_prefix: &str, iceoryx_prefix: &str, args: &[&st
     cmd
 }
 
+/// The security properties: a bridge opens nothing but remote copies, so a local controller
+/// started while both bridges run is served (its slot is free), and domain B holds the arm's
+/// remote copies and no drive-facing service of it.
 #[test]
-fn the_installed_tunnel_matches_the_iceoryx2_version_in_cargo_lock() {
-    let Some(bin) = tunnel_binary() else { return };
-    let out = Command::new(&bin).arg("--version").output().expect("running the tunnel --version");
-    let text = String::from_utf8_lossy(&out.stdout);
-    let version = text.split_whitespace().last().unwrap_or_default().to_owned();
-    assert_eq!(version, locked_iceoryx2_version(), "{} --version printed {text:?}", bin.display());
-}
-
-#[test]
-fn telemetry_and_poses_cross_two_domains_and_the_local_controller_keeps_its_slot() {
-    let Some(bin) = tunnel_binary() else { return };
+fn telemetry_and_poses_cross_two_domains_only_as_remote_copies_and_the_local_controller_keeps_its_slot() {
     let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
     let (a, b) = (Domain::new("a"), Domain::new("b"));
     let service_prefix = format!("tun_{}", std::process::id());
     let config = remote_config(&a.dir);
-    let allow = format!("{service_prefix}/{DEFAULT_NAME}/remote/*");
 
     let mut daemon = a.daemon(&config, &service_prefix, "120");
-    daemon.wait_for_stderr("remote copies for a tunnel", TIMEOUT);
+    daemon.wait_for_stderr("remote copies for a bridge", TIMEOUT);
     let port = free_port();
-    let mut tunnel_a = a.tunnel(&bin, port, true, &allow);
-    let mut tunnel_b = b.tunnel(&bin, port, false, &allow);
+    let mut bridge_a = a.bridge("arm", port, &service_prefix);
+    let mut bridge_b = b.bridge("supervisor", port, &service_prefix);
+    bridge_a.wait_for_stderr(&format!("exporting arm {DEFAULT_NAME}"), TIMEOUT);
 
-    // A local controller in A while both tunnels run: served, never refused.
+    // A local controller in A while both bridges run: served, never refused.
     let local = Proc::spawn(
         "duj-client",
         client(&config, &service_prefix, &a.prefix, &["circle", "--duration", "4", "--json"]),
@@ -219,14 +153,13 @@ fn telemetry_and_poses_cross_two_domains_and_the_local_controller_keeps_its_slot
     assert_eq!(
         local.code(),
         Some(0),
-        "local controller with a tunnel running:\n{}\n--- dujd:\n{}\n--- tunnel A:\n{}",
+        "local controller with the bridges running:\n{}\n--- dujd:\n{}\n--- bridge A:\n{}",
         local.stderr,
         daemon.stderr(),
-        tunnel_a.stderr()
+        bridge_a.stderr()
     );
     let r = local.report();
     assert!(status_count(&r, "tracking") > 0, "{r:#}");
-    assert!(!tunnel_a.stderr().contains("Failed to bridge"), "tunnel A:\n{}", tunnel_a.stderr());
 
     // B: a monitor of the remote copies, and a controller on the remote command copy.
     let monitor = Proc::spawn(
@@ -238,11 +171,11 @@ fn telemetry_and_poses_cross_two_domains_and_the_local_controller_keeps_its_slot
         client(&config, &service_prefix, &b.prefix, &["--remote", "circle", "--duration", "6", "--json"]),
     )
     .finish(TIMEOUT);
-    let tunnels = format!("--- tunnel A:\n{}\n--- tunnel B:\n{}", tunnel_a.stderr(), tunnel_b.stderr());
+    let bridges = format!("--- bridge A:\n{}\n--- bridge B:\n{}", bridge_a.stderr(), bridge_b.stderr());
     assert_eq!(
         remote.code(),
         Some(0),
-        "remote controller in B:\n{}\n--- dujd:\n{}\n{tunnels}",
+        "remote controller in B:\n{}\n--- dujd:\n{}\n{bridges}",
         remote.stderr,
         daemon.stderr()
     );
@@ -261,68 +194,49 @@ fn telemetry_and_poses_cross_two_domains_and_the_local_controller_keeps_its_slot
     assert!(num(&r, "latency.samples") > 0.0, "{r:#}");
 
     let monitor = monitor.finish(TIMEOUT);
-    assert_eq!(monitor.code(), Some(0), "monitor in B:\n{}\n{tunnels}", monitor.stderr);
+    assert_eq!(monitor.code(), Some(0), "monitor in B:\n{}\n{bridges}", monitor.stderr);
     let m = monitor.report();
     let arm = &m["arms"][0];
     assert!(num(arm, "setpoints") > 0.0 && num(arm, "statuses") > 0.0, "monitor saw nothing: {m:#}");
     assert!(monitor.stderr.contains(&format!("arm {DEFAULT_NAME}: ")), "{}", monitor.stderr);
 
-    tunnel_b.kill();
-    tunnel_a.kill();
+    // B has the arm's remote copies and none of its drive-facing services; the bridges moved
+    // samples and refused none.
+    let arms_in_b =
+        |remote| messages::ports::list_arms(Some(&b.prefix), &service_prefix, remote).expect("listing B");
+    assert_eq!(arms_in_b(true), [DEFAULT_NAME], "remote copies in B");
+    assert!(arms_in_b(false).is_empty(), "a drive-facing service reached B: {:?}", arms_in_b(false));
+    bridge_b.ask_to_stop();
+    bridge_a.ask_to_stop();
+    for (side, bridge) in [("B", &mut bridge_b), ("A", &mut bridge_a)] {
+        let summary = bridge.wait_for_stderr("dujd-bridge stopped", TIMEOUT);
+        assert!(
+            summary.contains("(0 put failures)") && summary.contains("(0 refused, 0 publish failures)"),
+            "bridge {side}: {summary}\n{bridges}"
+        );
+    }
+    bridge_b.kill();
+    bridge_a.kill();
     daemon.terminate(Duration::from_secs(5));
 }
 
-/// Why the allow pattern is mandatory: a tunnel that may bridge every service takes the one
-/// publisher slot of the local `pose_command` (a controller started after it is refused) and
-/// fails on `joint_setpoint`, whose only slot the daemon holds. The remote copies exist to
-/// avoid exactly this.
-#[test]
-fn a_tunnel_without_an_allow_pattern_takes_the_local_command_slot() {
-    let Some(bin) = tunnel_binary() else { return };
-    let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
-    let a = Domain::new("noallow");
-    let service_prefix = format!("tun_na_{}", std::process::id());
-    let config = config_path(DEFAULT_CONFIG);
-    let mut daemon = a.daemon(&config, &service_prefix, "60");
-    daemon.wait_for_stderr("dujd articulated-fts on", TIMEOUT);
-    let mut tunnel = a.tunnel(&bin, free_port(), true, "*");
-    tunnel.wait_for_stderr("Failed to bridge", TIMEOUT);
-    std::thread::sleep(Duration::from_secs(1));
-    let refused =
-        Proc::spawn("duj-client", client(&config, &service_prefix, &a.prefix, &["hold", "--duration", "1"]))
-            .finish(TIMEOUT);
-    assert_eq!(
-        refused.code(),
-        Some(3),
-        "a controller after an unrestricted tunnel:\n{}\n--- tunnel:\n{}",
-        refused.stderr,
-        tunnel.stderr()
-    );
-    assert!(refused.stderr.contains(&format!("pid {}", tunnel.pid())), "{}", refused.stderr);
-    assert!(tunnel.stderr().contains("joint_setpoint"), "{}", tunnel.stderr());
-    tunnel.kill();
-    daemon.terminate(Duration::from_secs(5));
-}
-
-/// A cell: two arms on host A (two daemons, one tunnel with one allow pattern for both), a
-/// supervisor on host B that finds both by listing the services the tunnel brings
+/// A cell: two arms on host A (two daemons, one bridge for both), a supervisor on host B that
+/// finds both by listing the services the bridge brings
 /// (`monitor --discover`) and summarises each, and the Python client in B tracking a circle on
 /// the remote copies, unchanged but for `--remote`.
 #[test]
-fn a_supervisor_in_b_finds_two_arms_and_a_python_controller_tracks_through_the_tunnel() {
-    let Some(bin) = tunnel_binary() else { return };
+fn a_supervisor_in_b_finds_two_arms_and_a_python_controller_tracks_through_the_bridges() {
     let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
     let (a, b) = (Domain::new("cell_a"), Domain::new("cell_b"));
     let service_prefix = format!("tun_cell_{}", std::process::id());
     let arms = [DEFAULT_CONFIG, "cartesian.toml"].map(|file| remote_config_of(&a.dir, file));
-    let allow = format!("{service_prefix}/*/remote/*");
     let mut daemons: Vec<Proc> = arms.iter().map(|c| a.daemon(c, &service_prefix, "120")).collect();
     for d in &mut daemons {
-        d.wait_for_stderr("remote copies for a tunnel", TIMEOUT);
+        d.wait_for_stderr("remote copies for a bridge", TIMEOUT);
     }
     let port = free_port();
-    let mut tunnel_a = a.tunnel(&bin, port, true, &allow);
-    let mut tunnel_b = b.tunnel(&bin, port, false, &allow);
+    let mut bridge_a = a.bridge("arm", port, &service_prefix);
+    let mut bridge_b = b.bridge("supervisor", port, &service_prefix);
 
     let monitor = Proc::spawn(
         "duj-client",
@@ -343,15 +257,16 @@ fn a_supervisor_in_b_finds_two_arms_and_a_python_controller_tracks_through_the_t
             .arg(&binaries().dujd)
             .args(["--service-prefix", &service_prefix, "--iceoryx-prefix", &b.prefix, "--remote"])
             // Its FK check judges setpoints against the commanded path at their own time, so
-            // through the tunnel it measures the tunnel's latency times the speed (0.08 m/s:
-            // 11-50 ms here give 1-4 mm). 2 cm tells tracking from not following (an arm left
+            // through the bridges it measures their latency times the speed (0.08 m/s: the
+            // Python client does not notify the command copy's wake event, so the supervisor's
+            // bridge sends its commands at its 10 ms poll: up to 1 mm). 2 cm tells tracking from not following (an arm left
             // at the start is up to 10 cm off the circle), not the latency.
             .args(["--duration", "8", "--settle", "3", "--tolerance", "0.02"]);
         Proc::spawn("track_circle.py", cmd).finish(TIMEOUT)
     });
     let monitor = monitor.finish(TIMEOUT);
-    let tunnels = format!("--- tunnel A:\n{}\n--- tunnel B:\n{}", tunnel_a.stderr(), tunnel_b.stderr());
-    assert_eq!(monitor.code(), Some(0), "supervisor in B:\n{}\n{tunnels}", monitor.stderr);
+    let bridges = format!("--- bridge A:\n{}\n--- bridge B:\n{}", bridge_a.stderr(), bridge_b.stderr());
+    assert_eq!(monitor.code(), Some(0), "supervisor in B:\n{}\n{bridges}", monitor.stderr);
     let m = monitor.report();
     let names: Vec<&str> =
         m["arms"].as_array().map_or(vec![], |a| a.iter().filter_map(|x| x["name"].as_str()).collect());
@@ -371,20 +286,24 @@ fn a_supervisor_in_b_finds_two_arms_and_a_python_controller_tracks_through_the_t
             assert_eq!(
                 done.code(),
                 Some(0),
-                "the Python controller in B:\n{}\n{}\n--- dujd:\n{}\n{tunnels}",
+                "the Python controller in B:\n{}\n{}\n--- dujd:\n{}\n{bridges}",
                 done.stdout,
                 done.stderr,
                 daemons[0].stderr()
             );
             assert!(done.stdout.contains("ok: every settled setpoint within"), "{}", done.stdout);
         }
+        // CI sets up the virtual environment first (scripts/test): there it must not skip.
+        None if std::env::var("CI").as_deref() == Ok("true") => {
+            panic!("CI=true but no Python with iceoryx2 (DUJD_PYTHON, or <repo>/.venv from client-example/python/setup-venv.sh)")
+        }
         None => eprintln!(
             "SKIPPED the Python part: no Python with iceoryx2 (DUJD_PYTHON, or <repo>/.venv from \
              client-example/python/setup-venv.sh)"
         ),
     }
-    tunnel_b.kill();
-    tunnel_a.kill();
+    bridge_b.kill();
+    bridge_a.kill();
     for d in &mut daemons {
         d.terminate(Duration::from_secs(5));
     }
