@@ -19,15 +19,14 @@
 //!
 //! # The remote copies (bridged to other hosts)
 //!
-//! [`REMOTE_SERVICES`] are the services an iceoryx2 Zenoh tunnel may bridge to another host:
-//! `{prefix}/{manipulator}/remote/{topic}`, all with [`Qos::REMOTE`]. The tunnel opens a
-//! publisher *and* a subscriber on every service it bridges, in both domains, and it creates
-//! the mirror of a remote service with its own iceoryx2 config's
-//! `[defaults.publish-subscribe]`. So a remote service admits two publishers (one dujd peer and
-//! the tunnel), and a host running a tunnel sets those defaults to [`Qos::REMOTE`]
-//! ([`remote_defaults_toml`], shipped as `config/iceoryx2-tunnel.toml`). The four services
-//! above stay as they are, one publisher each, and a tunnel must never be allowed to bridge
-//! them (`--allow 'PREFIX/NAME/remote/*'`; `docs/deployment.md`, section 9).
+//! [`REMOTE_SERVICES`] are the services a bridge carries to another host (`dujd-bridge`, or
+//! any link that holds ports in the daemon's domain): `{prefix}/{manipulator}/remote/{topic}`,
+//! all with [`Qos::REMOTE`]. A remote copy admits two publishers, one dujd peer and the link
+//! (`dujd-bridge` holds one port per copy: a publisher where it imports, a subscriber where it
+//! exports; iceoryx2's tunnel held both on every service it bridged), and each copy has a wake
+//! event of the same name ([`WakeQos::REMOTE`]) so a bridge needs no polling. The four services
+//! above stay as they are, one publisher each: a bridge never opens them
+//! (`docs/deployment.md`, section 9).
 
 use crate::{JointSetpoint, JointState, LoopStatus, PoseCommand, ServiceNames};
 
@@ -94,10 +93,9 @@ impl Qos {
 
     /// Every remote copy (`{prefix}/{manipulator}/remote/{topic}`, [`REMOTE_SERVICES`]): two
     /// publishers, one dujd peer (the daemon on the arm's host; the remote controller on the
-    /// other) and the tunnel, which holds a publisher and a subscriber on every service it
-    /// bridges. The setpoint stream's depth (256) for every topic, so that one set of iceoryx2
-    /// defaults ([`remote_defaults_toml`]) gives the tunnel's mirrors exactly this QoS. Apart
-    /// from the history and the buffer these are iceoryx2's own defaults.
+    /// other) and the bridge. The setpoint stream's depth (256) for every topic (a bridge or
+    /// remote controller stalled for 256 samples loses the oldest). Apart from the history
+    /// and the buffer these are iceoryx2's own defaults.
     pub const REMOTE: Qos = Qos { max_publishers: 2, ..Qos::SETPOINT };
 }
 
@@ -119,23 +117,6 @@ pub struct WakeQos {
 impl WakeQos {
     /// The QoS of every remote copy's wake event.
     pub const REMOTE: WakeQos = WakeQos { max_notifiers: 4, max_listeners: 4, max_nodes: 20 };
-}
-
-/// The `[defaults.publish-subscribe]` section of an iceoryx2 config (TOML) that makes the
-/// services a tunnel creates (its mirrors of remote services) match [`Qos::REMOTE`]. Every
-/// dujd service sets its QoS explicitly, so these defaults change nothing else of dujd's.
-pub fn remote_defaults_toml() -> String {
-    let q = Qos::REMOTE;
-    format!(
-        "[defaults.publish-subscribe]\nmax-publishers = {}\nmax-subscribers = {}\nmax-nodes = {}\npublisher-history-size = {}\nsubscriber-max-buffer-size = {}\nsubscriber-max-borrowed-samples = {}\nenable-safe-overflow = {}\n",
-        q.max_publishers,
-        q.max_subscribers,
-        q.max_nodes,
-        q.history_size,
-        q.subscriber_max_buffer_size,
-        q.subscriber_max_borrowed_samples,
-        q.enable_safe_overflow
-    )
 }
 
 /// Which side of the protocol publishes on a service.
@@ -276,23 +257,6 @@ mod tests {
         let topics = [&names.command, &names.setpoint, &names.status, &names.state];
         for (name, s) in topics.into_iter().zip(REMOTE_SERVICES) {
             assert_eq!(*name, format!("p/arm/{}", s.topic));
-        }
-    }
-
-    #[test]
-    fn the_remote_defaults_state_every_value_of_the_remote_qos() {
-        let toml = remote_defaults_toml();
-        assert!(toml.starts_with("[defaults.publish-subscribe]\n"));
-        for line in [
-            "max-publishers = 2",
-            "max-subscribers = 8",
-            "max-nodes = 20",
-            "publisher-history-size = 1",
-            "subscriber-max-buffer-size = 256",
-            "subscriber-max-borrowed-samples = 2",
-            "enable-safe-overflow = true",
-        ] {
-            assert!(toml.lines().any(|l| l == line), "{line:?} missing in\n{toml}");
         }
     }
 
