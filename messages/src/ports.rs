@@ -3,7 +3,8 @@
 //! setpoint and status subscribers) and [`DrivePorts`] (the robot driver's joint-state
 //! publisher and setpoint subscriber). With these, a Rust controller or drive needs nothing but
 //! this crate. [`MonitorPorts`] observes without publishing; [`RemotePorts`] is the daemon's
-//! side of the remote copies a tunnel bridges to another host (below).
+//! side of the remote copies a bridge carries to another host (below); [`RemoteWake`] notifies a
+//! copy's wake event, and [`BridgeNode`] gives a bridge single ports on the copies.
 //!
 //! Four publish-subscribe services per daemon instance (names from [`ServiceNames`], QoS from
 //! [`crate::qos`]):
