@@ -18,8 +18,9 @@
 //!
 //! With `[remote]` enabled ([`dujd_settings::RemoteConfig`]) the tick also publishes copies of
 //! the setpoint (every `remote.setpoint-every`), the status and the drive's joint state on the
-//! remote copies (`PREFIX/NAME/remote/*`, [`messages::ports::RemotePorts`]) that a tunnel may
-//! bridge to another host, and drains the remote command copy. Which command the controller
+//! remote copies (`PREFIX/NAME/remote/*`, [`messages::ports::RemotePorts`]) that a bridge may
+//! carry to another host, then signals [`crate::remote_wake`]'s helper thread, which notifies
+//! the copies' wake event (the bridge's wake-up), and drains the remote command copy. Which command the controller
 //! gets is decided by [`arbitrate`]: the local controller always wins; a remote command is
 //! followed only with `remote.accept-commands` and while no local controller is present (none
 //! holds the local command slot, none sent a command within `loop.stale-timeout-ms`). When
@@ -107,6 +108,8 @@ struct Remote {
     last_local_ns: Option<u64>,
     /// The command the controller follows came from the remote copy.
     following_remote: bool,
+    /// Wakes a bridge once the tick published the copies ([`crate::remote_wake`]).
+    wake: crate::remote_wake::RemoteWakeThread,
 }
 
 /// Where the command a tick hands the controller came from.
@@ -188,7 +191,10 @@ impl Daemon {
             let remote_io = PortConfig { node_name: format!("{}_remote", io.node_name), ..io.clone() };
             let remote_ports =
                 RemotePorts::open(&remote_io).context("opening the remote copies ([remote] enabled)")?;
+            let wake_io = PortConfig { node_name: format!("{}_remote_wake", io.node_name), ..io.clone() };
+            let wake = crate::remote_wake::RemoteWakeThread::start(&wake_io, &remote_ports.names().setpoint)?;
             Some(Remote {
+                wake,
                 ports: remote_ports,
                 accept_commands: config.remote().accept_commands,
                 setpoint_every: config.remote().setpoint_every,
@@ -380,10 +386,15 @@ impl Daemon {
                 }
             }
         }
-        if let (Some(r), Some(s)) = (self.remote.as_mut(), self.states[..received.states].last()) {
-            if r.ports.publish_state(s).is_err() {
-                self.counters.remote_port_errors += 1;
+        if let Some(r) = self.remote.as_mut() {
+            if let Some(s) = self.states[..received.states].last() {
+                if r.ports.publish_state(s).is_err() {
+                    self.counters.remote_port_errors += 1;
+                }
             }
+            // The copies of this tick are out: wake a bridge (the status copy, published
+            // further down every status_every_ticks, goes with the next tick's wake).
+            r.wake.signal();
         }
         // `ticks` counts this tick from here on (the status below is sent after it).
         if (self.counters.ticks + 1) % self.status_every_ticks == 0 {
@@ -647,15 +658,14 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<RunEnd> {
     );
     if let Some(remote) = daemon.remote_names() {
         tracing::info!(
-            "remote copies for a tunnel: {} {} {} {}; remote commands {} (a local controller always wins); bridge only these: iox2-link-tunnel-zenoh --allow '{}/{}/{}/*'",
+            "remote copies for a bridge: {} {} {} {} (woken on {}); remote commands {} (a local controller always wins); carry them to another host with: dujd-bridge --side arm --service-prefix '{}' -z ZENOH.json5",
             remote.setpoint,
             remote.status,
             remote.state,
             remote.command,
+            remote.setpoint,
             if config.remote().accept_commands { "accepted" } else { "ignored" },
             prefix,
-            config.name(),
-            ServiceNames::REMOTE_SEGMENT,
         );
     }
     // Sleeps run to their deadline even after SIGINT/SIGTERM: the stop before exit is paced
