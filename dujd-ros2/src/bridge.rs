@@ -1,0 +1,477 @@
+//! The bridge process's loop: the I/O around [`crate::inbound`] and [`crate::outbound`].
+//!
+//! One thread, outside the daemon's real-time loop (an ordinary process; the daemon is not
+//! changed and does not know the bridge is not a Rust controller and a drive). On the iceoryx2
+//! side it is a controller ([`ControllerPorts`]: publishes `PoseCommand`s, reads setpoints and
+//! the loop status) and, with `[drive] forward-joint-states`, the robot's driver
+//! ([`DrivePorts`]: publishes `JointState`). On the DDS side it is one ROS 2 node
+//! (`ros2-client`, RustDDS) with two subscriptions and four publishers.
+//!
+//! Every `[limits] poll-interval-us` (absolute deadlines; a late wake-up skips, never bursts)
+//! it takes every pending ROS message (non-blocking), checks and forwards it, drains the
+//! daemon's setpoints and publishes each (or every Nth) to ROS, and, every `1 / status-rate-hz`,
+//! publishes `/diagnostics`. Nothing blocks: a reliable ROS writer whose send window is full
+//! fails the write at once (counted), and iceoryx2 never blocks.
+//!
+//! When the bridge dies, the daemon sees no more commands (and, if the bridge was its drive, no
+//! more joint states) and stops the arm as it does for any controller or drive (`holding-stale`
+//! after `loop.stale-timeout-ms`, `state-stale` after `loop.state-timeout-ms`). A restarted
+//! bridge removes the dead one's iceoryx2 resources (its publisher slots), and the daemon
+//! follows again once fresh commands arrive.
+
+use std::collections::{BTreeMap, VecDeque};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use anyhow::Context as _;
+use dujd_rt::{Clock as _, MonotonicClock};
+use messages::ports::{ControllerPorts, DrivePorts, OpenError, PortConfig};
+use messages::{JointSetpoint, LoopStatus, ServiceNames};
+use ros2_client::{
+    Context, ContextOptions, Gid, MessageInfo, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
+    Subscription,
+};
+
+use crate::config::BridgeConfig;
+use crate::counters::{Counters, Input, LogLimiter, Output, Reason};
+use crate::inbound::{Accepted, JointStates, PoseRules, PoseTargets, RateLimit, Refusal};
+use crate::msg::{self, RosType};
+use crate::outbound;
+use crate::stamp::{ClockPair, StampTaken};
+
+/// The iceoryx2 node of the controller side.
+pub const NODE_NAME: &str = "dujd-ros2";
+/// The iceoryx2 node of the drive side.
+pub const DRIVE_NODE_NAME: &str = "dujd-ros2-drive";
+/// Commands remembered to echo the answered pose's header.
+const ANSWER_RING: usize = 4096;
+
+/// Start-up failures worth their own message.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum StartError {
+    /// Another controller holds the daemon's command slot.
+    #[error("another controller already commands {service}{}: a daemon takes commands from one controller only; stop it (or the other bridge)", pid_text(*holder_pid))]
+    CommandTopicBusy {
+        /// The command service.
+        service: String,
+        /// Its holder.
+        holder_pid: Option<i32>,
+    },
+    /// Another driver publishes the daemon's joint state.
+    #[error("another drive already publishes {service}{}: set [drive] forward-joint-states = false if the drive talks to dujd directly", pid_text(*holder_pid))]
+    StateTopicBusy {
+        /// The joint-state service.
+        service: String,
+        /// Its holder.
+        holder_pid: Option<i32>,
+    },
+}
+
+fn pid_text(pid: Option<i32>) -> String {
+    pid.map(|p| format!(" (pid {p})")).unwrap_or_default()
+}
+
+/// Where to run besides the config.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// iceoryx2's `global.prefix` (tests isolate with it).
+    pub iceoryx_prefix: Option<String>,
+    /// Stop at this monotonic time, ns (`--duration`).
+    pub until_ns: Option<u64>,
+}
+
+/// One subscription and the per-publisher sequence numbers seen on it (for DDS losses).
+struct Inbox<M: 'static> {
+    sub: Subscription<M>,
+    input: Input,
+    last_seq: BTreeMap<Gid, i64>,
+}
+
+/// `package/msg/Type` of a message type, for the log.
+fn type_name<M: RosType>() -> String {
+    format!("{}/msg/{}", M::PACKAGE, M::NAME)
+}
+
+impl<M: 'static + RosType> Inbox<M> {
+    /// Takes every pending message (non-blocking) into `each`. A sample that does not
+    /// deserialise is refused as [`Reason::Undecodable`] (RustDDS moves past it).
+    fn drain(
+        &mut self,
+        counters: &mut Counters,
+        log: &mut LogLimiter,
+        now_ns: u64,
+        mut each: impl FnMut(M, &mut Counters, &mut LogLimiter),
+    ) {
+        loop {
+            match self.sub.take() {
+                Ok(Some((m, info))) => {
+                    self.track(&info, counters);
+                    counters.received(self.input);
+                    each(m, counters, log);
+                }
+                Ok(None) => return,
+                Err(e) => {
+                    counters.received(self.input);
+                    counters.rejected(self.input, Reason::Undecodable);
+                    let refusal = Refusal {
+                        reason: Reason::Undecodable,
+                        detail: format!("the sample does not deserialise as {}: {e}", type_name::<M>()),
+                    };
+                    log_refusal(log, self.input, &refusal, now_ns);
+                }
+            }
+        }
+    }
+
+    fn track(&mut self, info: &MessageInfo, counters: &mut Counters) {
+        let seq = info.sequence_number();
+        let last = self.last_seq.insert(info.publisher_gid(), seq);
+        if let Some(gap) = last.map(|l| seq - l - 1).filter(|&g| g > 0) {
+            counters.lost_in_dds(self.input, gap as u64);
+        }
+    }
+}
+
+/// A publisher with its counter.
+struct Outbox<M: serde::Serialize> {
+    publisher: Publisher<M>,
+    output: Output,
+}
+
+impl<M: serde::Serialize> Outbox<M> {
+    fn publish(&self, m: M, counters: &mut Counters) {
+        counters.publish(self.output, self.publisher.publish(m).is_ok());
+    }
+}
+
+fn create_topic<M: RosType>(
+    node: &Node,
+    name: &str,
+    qos: &QosProfile,
+) -> anyhow::Result<ros2_client::dds::rustdds::Topic> {
+    let ros_name = Name::parse(name).map_err(|e| anyhow::anyhow!("topic {name:?}: {e}"))?;
+    node.create_topic(&ros_name, M::type_name(), qos)
+        .with_context(|| format!("creating the DDS topic for {name} ({}/{})", M::PACKAGE, M::NAME))
+}
+
+fn subscribe<M: RosType + 'static>(
+    node: &mut Node,
+    name: &str,
+    qos: &QosProfile,
+    input: Input,
+) -> anyhow::Result<Inbox<M>> {
+    let topic = create_topic::<M>(node, name, qos)?;
+    let sub =
+        node.create_subscription::<M>(&topic, None).with_context(|| format!("subscribing to {name}"))?;
+    Ok(Inbox { sub, input, last_seq: BTreeMap::new() })
+}
+
+fn advertise<M: RosType>(
+    node: &mut Node,
+    name: &str,
+    qos: &QosProfile,
+    output: Output,
+) -> anyhow::Result<Outbox<M>> {
+    let topic = create_topic::<M>(node, name, qos)?;
+    let publisher =
+        node.create_publisher::<M>(&topic, None).with_context(|| format!("advertising {name}"))?;
+    Ok(Outbox { publisher, output })
+}
+
+/// The commands sent, to echo the header of the one each setpoint answers.
+#[derive(Debug, Default)]
+struct Sent {
+    ring: VecDeque<(u64, u64, msg::Header)>,
+    last_answered: Option<(u64, u64)>,
+}
+
+impl Sent {
+    fn push(&mut self, seq: u64, stamp_ns: u64, header: msg::Header) {
+        if self.ring.len() == ANSWER_RING {
+            self.ring.pop_front();
+        }
+        self.ring.push_back((seq, stamp_ns, header));
+    }
+
+    /// The header of the command `sp` answers, the first time a setpoint answers it.
+    fn newly_answered(&mut self, sp: &JointSetpoint) -> Option<msg::Header> {
+        let key = (sp.command_seq, sp.command_stamp_ns);
+        if sp.command_seq == 0 || self.last_answered == Some(key) {
+            return None;
+        }
+        self.last_answered = Some(key);
+        self.ring.iter().rev().find(|(seq, stamp, _)| (*seq, *stamp) == key).map(|(_, _, h)| h.clone())
+    }
+}
+
+fn log_refusal(log: &mut LogLimiter, input: Input, refusal: &Refusal, now_ns: u64) {
+    if let Some(suppressed) = log.admit(input, refusal.reason, now_ns) {
+        if suppressed > 0 {
+            tracing::warn!(
+                "{} refused ({refusal}) [{suppressed} more refused for {} since the last line]",
+                input.as_str(),
+                refusal.reason
+            );
+        } else {
+            tracing::warn!("{} refused ({refusal})", input.as_str());
+        }
+    }
+}
+
+fn count_stamp(counters: &mut Counters, input: Input, taken: StampTaken) {
+    match taken {
+        StampTaken::AsIs => {}
+        StampTaken::Arrival => counters.stamp_at_arrival(input),
+        StampTaken::Clamped => counters.stamp_clamped(input),
+    }
+}
+
+/// Opens both sides and runs until `stop` is set (SIGINT/SIGTERM) or `opts.until_ns`; returns
+/// the counters.
+pub fn run(cfg: &BridgeConfig, opts: &RunOptions, stop: &AtomicBool) -> anyhow::Result<Counters> {
+    let arm = &cfg.arm;
+    let names = ServiceNames::new(&arm.service_prefix, &arm.name).with_context(|| {
+        format!("service names from prefix {:?} and arm {:?}", arm.service_prefix, arm.name)
+    })?;
+    let port_config = PortConfig {
+        service_names: names.clone(),
+        iceoryx_prefix: opts.iceoryx_prefix.clone(),
+        node_name: NODE_NAME.to_owned(),
+        remote: false,
+    };
+    let mut controller = match ControllerPorts::open(&port_config) {
+        Ok(p) => p,
+        Err(OpenError::CommandTopicBusy { service, holder_pid }) => {
+            return Err(StartError::CommandTopicBusy { service, holder_pid }.into())
+        }
+        Err(e) => return Err(e).context("opening the iceoryx2 controller ports"),
+    };
+    let mut drive = if cfg.drive.forward_joint_states {
+        let drive_config = PortConfig { node_name: DRIVE_NODE_NAME.to_owned(), ..port_config.clone() };
+        match DrivePorts::open(&drive_config) {
+            Ok(p) => Some(p),
+            Err(OpenError::StateTopicBusy { service, holder_pid }) => {
+                return Err(StartError::StateTopicBusy { service, holder_pid }.into())
+            }
+            Err(e) => return Err(e).context("opening the iceoryx2 drive ports"),
+        }
+    } else {
+        None
+    };
+
+    let context = Context::with_options(ContextOptions::new().domain_id(cfg.domain_id))
+        .with_context(|| format!("creating the DDS participant on domain {}", cfg.domain_id))?;
+    let node_name = NodeName::new(&cfg.namespace, &cfg.node_name)
+        .map_err(|e| anyhow::anyhow!("node name {:?} in {:?}: {e}", cfg.node_name, cfg.namespace))?;
+    let mut node = context
+        .new_node(node_name, NodeOptions::new().enable_rosout(false).start_parameter_services(false))
+        .context("creating the ROS 2 node")?;
+    let t = &cfg.topics;
+    let q = &cfg.qos;
+    let mut poses =
+        subscribe::<msg::PoseStamped>(&mut node, &t.pose_target, &q.pose_target, Input::PoseTarget)?;
+    let mut states = match &t.joint_states {
+        Some(name) if drive.is_some() => {
+            Some(subscribe::<msg::JointState>(&mut node, name, &q.joint_states, Input::JointStates)?)
+        }
+        _ => None,
+    };
+    let setpoints_out =
+        advertise::<msg::JointState>(&mut node, &t.setpoints, &q.setpoints, Output::Setpoints)?;
+    let forward_out = match &t.forward_commands {
+        Some(name) => Some(advertise::<msg::Float64MultiArray>(
+            &mut node,
+            name,
+            &q.forward_commands,
+            Output::ForwardCommands,
+        )?),
+        None => None,
+    };
+    let answered_out = match &t.answered_pose {
+        Some(name) => {
+            Some(advertise::<msg::Header>(&mut node, name, &q.answered_pose, Output::AnsweredPose)?)
+        }
+        None => None,
+    };
+    let diagnostics_out =
+        advertise::<msg::DiagnosticArray>(&mut node, &t.diagnostics, &q.diagnostics, Output::Diagnostics)?;
+
+    tracing::info!(
+        "dujd-ros2 {} on DDS domain {} as {}/{} ({}): in {} (PoseStamped, frame {:?}){}; out {} (JointState){}{}, {} (DiagnosticArray); iceoryx2 {}{}",
+        arm.name,
+        cfg.domain_id,
+        cfg.namespace.trim_end_matches('/'),
+        cfg.node_name,
+        ros2_client::COMPILED_ROS_DISTRO,
+        t.pose_target,
+        arm.base_frame,
+        states.as_ref().map(|_| format!(", {} (JointState)", t.joint_states.as_deref().unwrap_or(""))).unwrap_or_default(),
+        t.setpoints,
+        t.forward_commands.as_ref().map(|n| format!(", {n} (Float64MultiArray)")).unwrap_or_default(),
+        t.answered_pose.as_ref().map(|n| format!(", {n} (Header)")).unwrap_or_default(),
+        t.diagnostics,
+        names.command,
+        if drive.is_some() { format!(" and {}", names.state) } else { String::new() },
+    );
+
+    let stamps = cfg.stamps;
+    let mut pose_targets = PoseTargets::new(
+        PoseRules {
+            base_frame: arm.base_frame.clone(),
+            quaternion_tolerance: arm.quaternion_tolerance,
+            stamps,
+            allow_branch_change: arm.allow_branch_change,
+        },
+        RateLimit::new(cfg.limits.max_command_rate_hz, cfg.limits.command_burst),
+    );
+    let mut joint_states = JointStates::new(arm.joint_names.clone(), cfg.drive.extra_joints, stamps);
+    let mut counters = Counters::default();
+    let mut reported = Counters::default();
+    let mut log = LogLimiter::new(cfg.limits.log_interval_ns);
+    let mut sent = Sent::default();
+    let mut status: Option<(LoopStatus, u64)> = None;
+    let mut last_setpoint_seq: Option<u64> = None;
+    let mut clock = MonotonicClock::new();
+    let interval = cfg.limits.poll_interval_ns;
+    let mut next_poll = clock.now_ns();
+    let mut next_diagnostics = next_poll;
+    let mut batch: Vec<JointSetpoint> = Vec::with_capacity(64);
+
+    while !stop.load(Ordering::Relaxed) {
+        let now = ClockPair::now();
+        if opts.until_ns.is_some_and(|u| now.monotonic_ns >= u) {
+            break;
+        }
+
+        poses.drain(&mut counters, &mut log, now.monotonic_ns, |pose, counters, log| {
+            match pose_targets.accept(&pose, now) {
+                Ok(Accepted { payload, stamp }) => {
+                    count_stamp(counters, Input::PoseTarget, stamp);
+                    let ok = controller.publish_command(&payload).is_ok();
+                    counters.publish(Output::PoseCommand, ok);
+                    if ok {
+                        counters.forwarded(Input::PoseTarget);
+                        sent.push(payload.seq, payload.stamp_ns, pose.header);
+                    }
+                }
+                Err(refusal) => {
+                    counters.rejected(Input::PoseTarget, refusal.reason);
+                    log_refusal(log, Input::PoseTarget, &refusal, now.monotonic_ns);
+                }
+            }
+        });
+        if let (Some(states), Some(drive)) = (states.as_mut(), drive.as_mut()) {
+            states.drain(
+                &mut counters,
+                &mut log,
+                now.monotonic_ns,
+                |state, counters, log| match joint_states.accept(&state, now) {
+                    Ok(Accepted { payload, stamp }) => {
+                        count_stamp(counters, Input::JointStates, stamp);
+                        let ok = drive.publish_state(&payload).is_ok();
+                        counters.publish(Output::JointState, ok);
+                        if ok {
+                            counters.forwarded(Input::JointStates);
+                        }
+                    }
+                    Err(refusal) => {
+                        counters.rejected(Input::JointStates, refusal.reason);
+                        log_refusal(log, Input::JointStates, &refusal, now.monotonic_ns);
+                    }
+                },
+            );
+        }
+
+        batch.clear();
+        if controller.receive_setpoints(|sp| batch.push(*sp)).is_err() {
+            tracing::debug!("receiving setpoints failed");
+        }
+        // One clock reading for the batch: every setpoint maps to ROS time with the same offset.
+        let out_clock = if batch.is_empty() { now } else { ClockPair::now() };
+        for sp in &batch {
+            counters.setpoints_received += 1;
+            match last_setpoint_seq {
+                Some(last) if sp.seq > last + 1 => counters.setpoints_lost += sp.seq - last - 1,
+                _ => {}
+            }
+            last_setpoint_seq = Some(sp.seq);
+            if cfg.limits.setpoint_every > 1 && sp.seq % cfg.limits.setpoint_every != 0 {
+                counters.setpoints_skipped += 1;
+                continue;
+            }
+            setpoints_out
+                .publish(outbound::setpoint_joint_state(sp, &arm.joint_names, out_clock), &mut counters);
+            if let Some(out) = &forward_out {
+                out.publish(outbound::forward_command(sp), &mut counters);
+            }
+            if let (Some(out), Some(header)) = (&answered_out, sent.newly_answered(sp)) {
+                out.publish(header, &mut counters);
+            }
+        }
+        if let Ok(Some(s)) = controller.latest_status() {
+            status = Some((s, now.monotonic_ns));
+        }
+
+        if now.monotonic_ns >= next_diagnostics {
+            let array = outbound::diagnostics(outbound::DiagnosticsInput {
+                arm: &arm.name,
+                status,
+                counters: &counters,
+                previous: &reported,
+                now,
+            });
+            diagnostics_out.publish(array, &mut counters);
+            reported = counters.clone();
+            next_diagnostics = now.monotonic_ns + cfg.limits.status_period_ns;
+            // Connect to iceoryx2 peers that appeared (a restarted daemon) outside the hot path.
+            controller.update_connections();
+            if let Some(d) = &drive {
+                d.update_connections();
+            }
+        }
+
+        next_poll += interval;
+        let after = clock.now_ns();
+        if next_poll < after {
+            // Late (the host took the CPU): skip the missed polls, do not burst.
+            next_poll = after + interval;
+        }
+        clock.sleep_until_ns(next_poll);
+    }
+    tracing::info!("dujd-ros2 {} stopping: {}", arm.name, summary(&counters));
+    drop(node);
+    Ok(counters)
+}
+
+/// The counters as one line: `key=value` pairs.
+pub fn summary(c: &Counters) -> String {
+    c.entries().into_iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(" ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_answered_header_is_echoed_once_per_command_and_only_for_ours() {
+        let mut sent = Sent::default();
+        let header =
+            |s: i32| msg::Header { stamp: msg::Time { sec: s, nanosec: 0 }, frame_id: "base_link".into() };
+        sent.push(1, 100, header(1));
+        sent.push(2, 200, header(2));
+        let sp = |seq, stamp| JointSetpoint {
+            command_seq: seq,
+            command_stamp_ns: stamp,
+            ..JointSetpoint::default()
+        };
+        assert_eq!(sent.newly_answered(&sp(0, 0)), None, "no command yet");
+        assert_eq!(sent.newly_answered(&sp(1, 100)), Some(header(1)));
+        assert_eq!(sent.newly_answered(&sp(1, 100)), None, "answered already");
+        assert_eq!(
+            sent.newly_answered(&sp(2, 999)),
+            None,
+            "a stamp we did not send: another bridge's command"
+        );
+        assert_eq!(sent.newly_answered(&sp(2, 200)), Some(header(2)));
+    }
+}
