@@ -1,7 +1,8 @@
 #!/bin/sh
 # Creates (or updates) the Python virtual environment for dujd's Python client and tests:
-# iceoryx2 0.10.0 (the bindings matching the Rust crate) and pytest. Idempotent: an existing
-# venv is reused and pip only installs what is missing.
+# iceoryx2 0.10.0 (the bindings matching the Rust crate), pytest, and Cyclone DDS 11.0.1 (the
+# independent ROS 2 peer of dujd-ros2's end-to-end tests, tests/ros2/; its wheel carries its own
+# C library). Idempotent: an existing venv is reused and pip only installs what is missing.
 #
 #   client-example/python/setup-venv.sh            # -> <repo>/.venv
 #   client-example/python/setup-venv.sh /opt/venv  # -> /opt/venv
@@ -18,5 +19,5 @@ if [ ! -x "$venv/bin/python" ]; then
 fi
 # iceoryx2 must match the Rust side's version: the shared-memory layout of the services
 # differs between releases.
-"$venv/bin/python" -m pip install --disable-pip-version-check -q "iceoryx2==0.10.0" pytest
-"$venv/bin/python" -c 'import iceoryx2, pytest; print("venv ready:", __import__("sys").prefix, "pytest", pytest.__version__)'
+"$venv/bin/python" -m pip install --disable-pip-version-check -q "iceoryx2==0.10.0" pytest "cyclonedds==11.0.1"
+"$venv/bin/python" -c 'import iceoryx2, pytest, cyclonedds.domain; print("venv ready:", __import__("sys").prefix, "pytest", pytest.__version__)'

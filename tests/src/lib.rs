@@ -102,6 +102,84 @@ fn build_binaries() -> Binaries {
     }
 }
 
+/// The ROS 2 bridge `dujd-ros2` (default features: Jazzy), built once per test process, or
+/// `DUJD_ROS2_BIN`.
+pub fn bridge_binary() -> &'static Path {
+    static BRIDGE: OnceLock<PathBuf> = OnceLock::new();
+    BRIDGE.get_or_init(|| {
+        if let Some(bin) = std::env::var_os("DUJD_ROS2_BIN") {
+            return PathBuf::from(bin);
+        }
+        let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+        let output = Command::new(cargo)
+            .current_dir(workspace_root())
+            .args(["build", "--bin", "dujd-ros2", "--message-format=json-render-diagnostics"])
+            .stderr(Stdio::inherit())
+            .output()
+            .expect("running cargo build for dujd-ros2");
+        assert!(output.status.success(), "cargo build --bin dujd-ros2 failed ({})", output.status);
+        String::from_utf8_lossy(&output.stdout)
+            .lines()
+            .filter_map(|line| serde_json::from_str::<Value>(line).ok())
+            .find(|msg| msg["target"]["name"] == "dujd-ros2" && msg["executable"].is_string())
+            .map(|msg| PathBuf::from(msg["executable"].as_str().unwrap_or_default()))
+            .expect("cargo build reported no dujd-ros2 executable")
+    })
+}
+
+/// Whether the ROS 2 end-to-end tests must run (`DUJD_ROS2_PEER_REQUIRED=1`, set by
+/// `scripts/test`): then a missing peer or Humble build fails them instead of skipping.
+fn ros2_required() -> bool {
+    std::env::var_os("DUJD_ROS2_PEER_REQUIRED").is_some_and(|v| v == "1")
+}
+
+/// `Some(found)`, or `None` after a skip message (a panic when [`ros2_required`]).
+fn found_or_skip<T>(found: Option<T>, what: &str) -> Option<T> {
+    if found.is_none() {
+        assert!(!ros2_required(), "DUJD_ROS2_PEER_REQUIRED=1 but {what}");
+        eprintln!("SKIPPED: {what}");
+    }
+    found
+}
+
+/// The Python that runs the ROS 2 peer of the bridge's tests (Cyclone DDS from PyPI):
+/// `DUJD_PYTHON`, else `<repo>/.venv/bin/python` (`client-example/python/setup-venv.sh`
+/// installs `cyclonedds` there), if it imports `cyclonedds`. `None` otherwise, and then a test
+/// skips with a message, unless `DUJD_ROS2_PEER_REQUIRED=1` (`scripts/test` sets it): then the
+/// missing peer fails the test.
+pub fn ros2_peer_python() -> Option<PathBuf> {
+    let python = std::env::var_os("DUJD_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| workspace_root().join(".venv/bin/python"));
+    let ok = Command::new(&python)
+        .args(["-c", "import cyclonedds.domain"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    let what = format!(
+        "{} cannot import cyclonedds (DUJD_PYTHON, or <repo>/.venv from client-example/python/setup-venv.sh)",
+        python.display()
+    );
+    found_or_skip(ok.then_some(python), &what)
+}
+
+/// The Humble build of the bridge (`--no-default-features --features humble`):
+/// `DUJD_ROS2_HUMBLE_BIN`, else `dujd-ros2-humble` beside [`bridge_binary`], which
+/// `scripts/test` builds. `None` (skip) or a panic as for [`ros2_peer_python`].
+pub fn bridge_humble_binary() -> Option<PathBuf> {
+    let bin = std::env::var_os("DUJD_ROS2_HUMBLE_BIN")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| bridge_binary().with_file_name("dujd-ros2-humble"));
+    let what = format!("no Humble build of dujd-ros2 at {} (scripts/test builds it)", bin.display());
+    found_or_skip(bin.is_file().then_some(bin), &what)
+}
+
+/// The load average line of `/proc/loadavg` ("1.23 0.98 0.75 ..."), for figures printed by tests.
+pub fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|_| "unknown".to_owned())
+}
+
 /// One scenario at a time in a test process; a failed (panicked) test does not block the others.
 fn serial() -> MutexGuard<'static, ()> {
     static LOCK: Mutex<()> = Mutex::new(());
