@@ -335,6 +335,7 @@ class Peer:
         while time.monotonic() - flood_start < a.flood_s:
             self.send_good(hold, time.time_ns())
             flood += 1
+        flood_end = time.time_ns()
         answered_before = len(self.rx.snapshot("answered"))
         # Holding again, commanding and driving: the last /diagnostics of this hold carries the
         # bridge's counters after everything bad arrived, and the loop as it follows again.
@@ -350,12 +351,12 @@ class Peer:
             "flood_s": a.flood_s,
             "answered_after_flood": len(self.rx.snapshot("answered")) - answered_before,
         }
-        report.update(self.outputs(None, diagnostics_until=hold_end))
+        report.update(self.outputs(None, diagnostics_until=hold_end, modes_after=flood_end))
         return report
 
     # --- what came back ----------------------------------------------------------------------
 
-    def outputs(self, t0: int | None, diagnostics_until: int | None = None) -> dict:
+    def outputs(self, t0: int | None, diagnostics_until: int | None = None, modes_after: int | None = None) -> dict:
         a = self.a
         setpoints = self.rx.snapshot("setpoints")
         answered = self.rx.snapshot("answered")
@@ -405,7 +406,13 @@ class Peer:
         loops, bridges = [], []
         for t, d in diags:
             for st in d.status:
-                entry = {"t_s": round((t - (t0 or diags[0][0])) / NS, 3), "level": st.level, "message": st.message, "values": {kv.key: kv.value for kv in st.values}}
+                entry = {
+                    "t_s": round((t - (t0 or diags[0][0])) / NS, 3),
+                    "t_ns": t,
+                    "level": st.level,
+                    "message": st.message,
+                    "values": {kv.key: kv.value for kv in st.values},
+                }
                 if st.name.endswith(" loop"):
                     loops.append(entry)
                 elif st.name.endswith(" bridge"):
@@ -414,6 +421,9 @@ class Peer:
             "received": len(diags),
             "loop_levels": dict(Counter(e["level"] for e in loops)),
             "loop_modes": dict(Counter(e["values"].get("mode", e["message"]) for e in loops)),
+            "loop_modes_after": dict(
+                Counter(e["values"].get("mode", e["message"]) for e in loops if modes_after is not None and e["t_ns"] >= modes_after)
+            ),
             "first_loop": loops[0] if loops else None,
             "last_loop": loops[-1] if loops else None,
             "max_stale_ticks": max((int(e["values"].get("stale_ticks", 0)) for e in loops), default=0),

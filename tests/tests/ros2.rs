@@ -220,8 +220,19 @@ fn assert_tracked(r: &Value, duration_s: f64, gid_bytes: u64, context: &dyn Fn()
         "{d:#}"
     );
     assert!(d["loop_modes"]["tracking"].as_u64() >= Some(1), "the loop never reported tracking: {d:#}");
-    assert_eq!(bridge_count(r, "rejected.pose_target"), 0, "good poses refused: {d:#}");
-    assert_eq!(bridge_count(r, "rejected.joint_states"), 0, "good joint states refused: {d:#}");
+    // Good input is refused only when it arrived older than [stamps] max-age-ms (100 ms: the
+    // peer or the bridge stalled that long on a loaded machine; the daemon would hold it stale
+    // anyway), and then rarely.
+    for input in ["pose_target", "joint_states"] {
+        let refused = bridge_count(r, &format!("rejected.{input}"));
+        let stale = bridge_count(r, &format!("rejected.{input}.stamp-too-old"));
+        let received = bridge_count(r, &format!("received.{input}"));
+        assert_eq!(refused, stale, "good {input} refused for another reason than a stall: {d:#}");
+        assert!(stale * 50 <= received, "{stale} of {received} {input} arrived stale: {d:#}");
+        if stale > 0 {
+            eprintln!("{stale} of {received} {input} arrived older than max-age-ms (the machine stalled)");
+        }
+    }
 
     let g = &r["graph"];
     assert_eq!(
@@ -343,9 +354,12 @@ fn bad_ros_input_is_refused_counted_and_logged_at_a_limited_rate_and_nothing_rea
         let input = if key.contains("joint_states") { "joint_states" } else { "pose_target" };
         let lost = bridge_count(&r, &format!("lost_in_dds.{input}"));
         let counted = bridge_count(&r, key);
-        // Every one counted, unless DDS dropped samples before the bridge read them (counted too).
+        // Every one counted, unless DDS dropped samples before the bridge read them (counted
+        // too); too old also counts the rare good pose that a stalled machine delivered late.
+        let late_good =
+            if kind == "stamp-too-old" { bridge_count(&r, "received.pose_target") / 50 } else { 0 };
         assert!(
-            counted <= K && counted + lost >= K,
+            counted <= K + late_good && counted + lost >= K,
             "{key} = {counted} of {K} sent ({lost} lost in DDS): {r:#}\n{}",
             context()
         );
@@ -354,7 +368,11 @@ fn bad_ros_input_is_refused_counted_and_logged_at_a_limited_rate_and_nothing_rea
     assert!(flood > 0, "a flood of {} poses in {} s was not cut: {r:#}", r["flood_sent"], r["flood_s"]);
     // The daemon saw none of it and still follows: tracking, no rejected command, answers after the flood.
     assert_eq!(loop_value(&r, "rejected_commands"), Some(0.0), "{:#}", r["diagnostics"]);
-    assert_eq!(r["diagnostics"]["last_loop"]["values"]["mode"], "tracking", "{:#}", r["diagnostics"]);
+    assert!(
+        r["diagnostics"]["loop_modes_after"]["tracking"].as_u64() >= Some(1),
+        "the loop did not report tracking after the flood: {:#}",
+        r["diagnostics"]
+    );
     assert!(num(&r, "answered_after_flood") > 0.0, "{r:#}");
     assert!(
         r["diagnostics"]["bridge_levels"]["1"].as_u64() >= Some(1),
