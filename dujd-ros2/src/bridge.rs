@@ -226,124 +226,169 @@ fn count_stamp(counters: &mut Counters, input: Input, taken: StampTaken) {
     }
 }
 
-/// Opens both sides and runs until `stop` is set (SIGINT/SIGTERM) or `opts.until_ns`; returns
-/// the counters.
-pub fn run(cfg: &BridgeConfig, opts: &RunOptions, stop: &AtomicBool) -> anyhow::Result<Counters> {
-    let arm = &cfg.arm;
-    let names = ServiceNames::new(&arm.service_prefix, &arm.name).with_context(|| {
-        format!("service names from prefix {:?} and arm {:?}", arm.service_prefix, arm.name)
-    })?;
-    let port_config = PortConfig {
-        service_names: names.clone(),
-        iceoryx_prefix: opts.iceoryx_prefix.clone(),
-        node_name: NODE_NAME.to_owned(),
-        remote: false,
-    };
-    let mut controller = match ControllerPorts::open(&port_config) {
-        Ok(p) => p,
-        Err(OpenError::CommandTopicBusy { service, holder_pid }) => {
-            return Err(StartError::CommandTopicBusy { service, holder_pid }.into())
-        }
-        Err(e) => return Err(e).context("opening the iceoryx2 controller ports"),
-    };
-    let mut drive = if cfg.drive.forward_joint_states {
-        let drive_config = PortConfig { node_name: DRIVE_NODE_NAME.to_owned(), ..port_config.clone() };
-        match DrivePorts::open(&drive_config) {
-            Ok(p) => Some(p),
-            Err(OpenError::StateTopicBusy { service, holder_pid }) => {
-                return Err(StartError::StateTopicBusy { service, holder_pid }.into())
+/// The ROS endpoints: two subscriptions, four publishers (the optional ones `None`).
+struct Ros {
+    poses: Inbox<msg::PoseStamped>,
+    states: Option<Inbox<msg::JointState>>,
+    setpoints: Outbox<msg::JointState>,
+    forward: Option<Outbox<msg::Float64MultiArray>>,
+    answered: Option<Outbox<msg::Header>>,
+    diagnostics: Outbox<msg::DiagnosticArray>,
+    // Last: the node outlives its endpoints.
+    _node: Node,
+}
+
+/// The bridge: both sides open, the checks and what it counts. [`Bridge::open`] creates
+/// everything, [`Bridge::poll`] does one round, [`Bridge::run`] paces the rounds.
+pub struct Bridge {
+    cfg: BridgeConfig,
+    controller: ControllerPorts,
+    drive: Option<DrivePorts>,
+    ros: Ros,
+    pose_targets: PoseTargets,
+    joint_states: JointStates,
+    counters: Counters,
+    reported: Counters,
+    log: LogLimiter,
+    sent: Sent,
+    status: Option<(LoopStatus, u64)>,
+    last_setpoint_seq: Option<u64>,
+    next_diagnostics_ns: u64,
+    batch: Vec<JointSetpoint>,
+}
+
+impl std::fmt::Debug for Bridge {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Bridge").field("arm", &self.cfg.arm.name).field("counters", &self.counters).finish()
+    }
+}
+
+impl Bridge {
+    /// Opens the iceoryx2 ports (a controller's, and a drive's with `[drive]
+    /// forward-joint-states`) and the ROS node with its topics, and logs one line naming them.
+    pub fn open(cfg: &BridgeConfig, opts: &RunOptions) -> anyhow::Result<Bridge> {
+        let arm = &cfg.arm;
+        let names = ServiceNames::new(&arm.service_prefix, &arm.name).with_context(|| {
+            format!("service names from prefix {:?} and arm {:?}", arm.service_prefix, arm.name)
+        })?;
+        let port_config = PortConfig {
+            service_names: names.clone(),
+            iceoryx_prefix: opts.iceoryx_prefix.clone(),
+            node_name: NODE_NAME.to_owned(),
+            remote: false,
+        };
+        let controller = match ControllerPorts::open(&port_config) {
+            Ok(p) => p,
+            Err(OpenError::CommandTopicBusy { service, holder_pid }) => {
+                return Err(StartError::CommandTopicBusy { service, holder_pid }.into())
             }
-            Err(e) => return Err(e).context("opening the iceoryx2 drive ports"),
+            Err(e) => return Err(e).context("opening the iceoryx2 controller ports"),
+        };
+        let drive = if cfg.drive.forward_joint_states {
+            let drive_config = PortConfig { node_name: DRIVE_NODE_NAME.to_owned(), ..port_config.clone() };
+            match DrivePorts::open(&drive_config) {
+                Ok(p) => Some(p),
+                Err(OpenError::StateTopicBusy { service, holder_pid }) => {
+                    return Err(StartError::StateTopicBusy { service, holder_pid }.into())
+                }
+                Err(e) => return Err(e).context("opening the iceoryx2 drive ports"),
+            }
+        } else {
+            None
+        };
+        let ros = Ros::open(cfg, drive.is_some())?;
+
+        let t = &cfg.topics;
+        tracing::info!(
+            "dujd-ros2 {} on DDS domain {} as {}/{} ({}): in {} (PoseStamped, frame {:?}){}; out {} (JointState){}{}, {} (DiagnosticArray); iceoryx2 {}{}",
+            arm.name,
+            cfg.domain_id,
+            cfg.namespace.trim_end_matches('/'),
+            cfg.node_name,
+            ros2_client::COMPILED_ROS_DISTRO,
+            t.pose_target,
+            arm.base_frame,
+            ros.states.as_ref().map(|_| format!(", {} (JointState)", t.joint_states.as_deref().unwrap_or(""))).unwrap_or_default(),
+            t.setpoints,
+            t.forward_commands.as_ref().map(|n| format!(", {n} (Float64MultiArray)")).unwrap_or_default(),
+            t.answered_pose.as_ref().map(|n| format!(", {n} (Header)")).unwrap_or_default(),
+            t.diagnostics,
+            names.command,
+            if drive.is_some() { format!(" and {}", names.state) } else { String::new() },
+        );
+
+        let pose_targets = PoseTargets::new(
+            PoseRules {
+                base_frame: arm.base_frame.clone(),
+                quaternion_tolerance: arm.quaternion_tolerance,
+                stamps: cfg.stamps,
+                allow_branch_change: arm.allow_branch_change,
+            },
+            RateLimit::new(cfg.limits.max_command_rate_hz, cfg.limits.command_burst),
+        );
+        Ok(Bridge {
+            joint_states: JointStates::new(arm.joint_names.clone(), cfg.drive.extra_joints, cfg.stamps),
+            pose_targets,
+            controller,
+            drive,
+            ros,
+            counters: Counters::default(),
+            reported: Counters::default(),
+            log: LogLimiter::new(cfg.limits.log_interval_ns),
+            sent: Sent::default(),
+            status: None,
+            last_setpoint_seq: None,
+            next_diagnostics_ns: 0,
+            batch: Vec::with_capacity(64),
+            cfg: cfg.clone(),
+        })
+    }
+
+    /// Polls every `[limits] poll-interval-us` on absolute deadlines (a late wake-up skips the
+    /// missed polls, never bursts) until `stop` is set or `until_ns`; returns the counters.
+    pub fn run(mut self, stop: &AtomicBool, until_ns: Option<u64>) -> Counters {
+        let mut clock = MonotonicClock::new();
+        let interval = self.cfg.limits.poll_interval_ns;
+        let mut next_poll = clock.now_ns();
+        while !stop.load(Ordering::Relaxed) {
+            let now = ClockPair::now();
+            if until_ns.is_some_and(|u| now.monotonic_ns >= u) {
+                break;
+            }
+            self.poll(now);
+            next_poll += interval;
+            let after = clock.now_ns();
+            if next_poll < after {
+                next_poll = after + interval;
+            }
+            clock.sleep_until_ns(next_poll);
         }
-    } else {
-        None
-    };
+        tracing::info!("dujd-ros2 {} stopping: {}", self.cfg.arm.name, summary(&self.counters));
+        self.counters
+    }
 
-    let context = Context::with_options(ContextOptions::new().domain_id(cfg.domain_id))
-        .with_context(|| format!("creating the DDS participant on domain {}", cfg.domain_id))?;
-    let node_name = NodeName::new(&cfg.namespace, &cfg.node_name)
-        .map_err(|e| anyhow::anyhow!("node name {:?} in {:?}: {e}", cfg.node_name, cfg.namespace))?;
-    let mut node = context
-        .new_node(node_name, NodeOptions::new().enable_rosout(false).start_parameter_services(false))
-        .context("creating the ROS 2 node")?;
-    let t = &cfg.topics;
-    let q = &cfg.qos;
-    let mut poses =
-        subscribe::<msg::PoseStamped>(&mut node, &t.pose_target, &q.pose_target, Input::PoseTarget)?;
-    let mut states = match &t.joint_states {
-        Some(name) if drive.is_some() => {
-            Some(subscribe::<msg::JointState>(&mut node, name, &q.joint_states, Input::JointStates)?)
+    /// One round at `now`: every pending ROS message checked and forwarded, every pending
+    /// setpoint published to ROS, the newest loop status kept, and `/diagnostics` when due.
+    pub fn poll(&mut self, now: ClockPair) {
+        self.forward_poses(now);
+        self.forward_joint_states(now);
+        self.publish_setpoints(now);
+        if let Ok(Some(s)) = self.controller.latest_status() {
+            self.status = Some((s, now.monotonic_ns));
         }
-        _ => None,
-    };
-    let setpoints_out =
-        advertise::<msg::JointState>(&mut node, &t.setpoints, &q.setpoints, Output::Setpoints)?;
-    let forward_out = match &t.forward_commands {
-        Some(name) => Some(advertise::<msg::Float64MultiArray>(
-            &mut node,
-            name,
-            &q.forward_commands,
-            Output::ForwardCommands,
-        )?),
-        None => None,
-    };
-    let answered_out = match &t.answered_pose {
-        Some(name) => {
-            Some(advertise::<msg::Header>(&mut node, name, &q.answered_pose, Output::AnsweredPose)?)
+        if now.monotonic_ns >= self.next_diagnostics_ns {
+            self.publish_diagnostics(now);
         }
-        None => None,
-    };
-    let diagnostics_out =
-        advertise::<msg::DiagnosticArray>(&mut node, &t.diagnostics, &q.diagnostics, Output::Diagnostics)?;
+    }
 
-    tracing::info!(
-        "dujd-ros2 {} on DDS domain {} as {}/{} ({}): in {} (PoseStamped, frame {:?}){}; out {} (JointState){}{}, {} (DiagnosticArray); iceoryx2 {}{}",
-        arm.name,
-        cfg.domain_id,
-        cfg.namespace.trim_end_matches('/'),
-        cfg.node_name,
-        ros2_client::COMPILED_ROS_DISTRO,
-        t.pose_target,
-        arm.base_frame,
-        states.as_ref().map(|_| format!(", {} (JointState)", t.joint_states.as_deref().unwrap_or(""))).unwrap_or_default(),
-        t.setpoints,
-        t.forward_commands.as_ref().map(|n| format!(", {n} (Float64MultiArray)")).unwrap_or_default(),
-        t.answered_pose.as_ref().map(|n| format!(", {n} (Header)")).unwrap_or_default(),
-        t.diagnostics,
-        names.command,
-        if drive.is_some() { format!(" and {}", names.state) } else { String::new() },
-    );
+    /// The counters so far.
+    pub fn counters(&self) -> &Counters {
+        &self.counters
+    }
 
-    let stamps = cfg.stamps;
-    let mut pose_targets = PoseTargets::new(
-        PoseRules {
-            base_frame: arm.base_frame.clone(),
-            quaternion_tolerance: arm.quaternion_tolerance,
-            stamps,
-            allow_branch_change: arm.allow_branch_change,
-        },
-        RateLimit::new(cfg.limits.max_command_rate_hz, cfg.limits.command_burst),
-    );
-    let mut joint_states = JointStates::new(arm.joint_names.clone(), cfg.drive.extra_joints, stamps);
-    let mut counters = Counters::default();
-    let mut reported = Counters::default();
-    let mut log = LogLimiter::new(cfg.limits.log_interval_ns);
-    let mut sent = Sent::default();
-    let mut status: Option<(LoopStatus, u64)> = None;
-    let mut last_setpoint_seq: Option<u64> = None;
-    let mut clock = MonotonicClock::new();
-    let interval = cfg.limits.poll_interval_ns;
-    let mut next_poll = clock.now_ns();
-    let mut next_diagnostics = next_poll;
-    let mut batch: Vec<JointSetpoint> = Vec::with_capacity(64);
-
-    while !stop.load(Ordering::Relaxed) {
-        let now = ClockPair::now();
-        if opts.until_ns.is_some_and(|u| now.monotonic_ns >= u) {
-            break;
-        }
-
-        poses.drain(&mut counters, &mut log, now.monotonic_ns, |pose, counters, log| {
+    fn forward_poses(&mut self, now: ClockPair) {
+        let Self { ros, counters, log, pose_targets, controller, sent, .. } = self;
+        ros.poses.drain(counters, log, now.monotonic_ns, |pose, counters, log| {
             match pose_targets.accept(&pose, now) {
                 Ok(Accepted { payload, stamp }) => {
                     count_stamp(counters, Input::PoseTarget, stamp);
@@ -360,87 +405,119 @@ pub fn run(cfg: &BridgeConfig, opts: &RunOptions, stop: &AtomicBool) -> anyhow::
                 }
             }
         });
-        if let (Some(states), Some(drive)) = (states.as_mut(), drive.as_mut()) {
-            states.drain(
-                &mut counters,
-                &mut log,
-                now.monotonic_ns,
-                |state, counters, log| match joint_states.accept(&state, now) {
-                    Ok(Accepted { payload, stamp }) => {
-                        count_stamp(counters, Input::JointStates, stamp);
-                        let ok = drive.publish_state(&payload).is_ok();
-                        counters.publish(Output::JointState, ok);
-                        if ok {
-                            counters.forwarded(Input::JointStates);
-                        }
-                    }
-                    Err(refusal) => {
-                        counters.rejected(Input::JointStates, refusal.reason);
-                        log_refusal(log, Input::JointStates, &refusal, now.monotonic_ns);
-                    }
-                },
-            );
-        }
+    }
 
-        batch.clear();
-        if controller.receive_setpoints(|sp| batch.push(*sp)).is_err() {
+    fn forward_joint_states(&mut self, now: ClockPair) {
+        let Self { ros, counters, log, joint_states, drive, .. } = self;
+        let (Some(states), Some(drive)) = (ros.states.as_mut(), drive.as_mut()) else { return };
+        states.drain(counters, log, now.monotonic_ns, |state, counters, log| {
+            match joint_states.accept(&state, now) {
+                Ok(Accepted { payload, stamp }) => {
+                    count_stamp(counters, Input::JointStates, stamp);
+                    let ok = drive.publish_state(&payload).is_ok();
+                    counters.publish(Output::JointState, ok);
+                    if ok {
+                        counters.forwarded(Input::JointStates);
+                    }
+                }
+                Err(refusal) => {
+                    counters.rejected(Input::JointStates, refusal.reason);
+                    log_refusal(log, Input::JointStates, &refusal, now.monotonic_ns);
+                }
+            }
+        });
+    }
+
+    fn publish_setpoints(&mut self, now: ClockPair) {
+        self.batch.clear();
+        let batch = &mut self.batch;
+        if self.controller.receive_setpoints(|sp| batch.push(*sp)).is_err() {
             tracing::debug!("receiving setpoints failed");
         }
         // One clock reading for the batch: every setpoint maps to ROS time with the same offset.
-        let out_clock = if batch.is_empty() { now } else { ClockPair::now() };
-        for sp in &batch {
-            counters.setpoints_received += 1;
-            match last_setpoint_seq {
-                Some(last) if sp.seq > last + 1 => counters.setpoints_lost += sp.seq - last - 1,
-                _ => {}
+        let out_clock = if self.batch.is_empty() { now } else { ClockPair::now() };
+        let every = self.cfg.limits.setpoint_every;
+        for sp in &self.batch {
+            let c = &mut self.counters;
+            c.setpoints_received += 1;
+            if let Some(last) = self.last_setpoint_seq.filter(|&last| sp.seq > last + 1) {
+                c.setpoints_lost += sp.seq - last - 1;
             }
-            last_setpoint_seq = Some(sp.seq);
-            if cfg.limits.setpoint_every > 1 && sp.seq % cfg.limits.setpoint_every != 0 {
-                counters.setpoints_skipped += 1;
+            self.last_setpoint_seq = Some(sp.seq);
+            if every > 1 && sp.seq % every != 0 {
+                c.setpoints_skipped += 1;
                 continue;
             }
-            setpoints_out
-                .publish(outbound::setpoint_joint_state(sp, &arm.joint_names, out_clock), &mut counters);
-            if let Some(out) = &forward_out {
-                out.publish(outbound::forward_command(sp), &mut counters);
+            let ros = &self.ros;
+            ros.setpoints
+                .publish(outbound::setpoint_joint_state(sp, &self.cfg.arm.joint_names, out_clock), c);
+            if let Some(out) = &ros.forward {
+                out.publish(outbound::forward_command(sp), c);
             }
-            if let (Some(out), Some(header)) = (&answered_out, sent.newly_answered(sp)) {
-                out.publish(header, &mut counters);
-            }
-        }
-        if let Ok(Some(s)) = controller.latest_status() {
-            status = Some((s, now.monotonic_ns));
-        }
-
-        if now.monotonic_ns >= next_diagnostics {
-            let array = outbound::diagnostics(outbound::DiagnosticsInput {
-                arm: &arm.name,
-                status,
-                counters: &counters,
-                previous: &reported,
-                now,
-            });
-            diagnostics_out.publish(array, &mut counters);
-            reported = counters.clone();
-            next_diagnostics = now.monotonic_ns + cfg.limits.status_period_ns;
-            // Connect to iceoryx2 peers that appeared (a restarted daemon) outside the hot path.
-            controller.update_connections();
-            if let Some(d) = &drive {
-                d.update_connections();
+            if let (Some(out), Some(header)) = (&ros.answered, self.sent.newly_answered(sp)) {
+                out.publish(header, c);
             }
         }
-
-        next_poll += interval;
-        let after = clock.now_ns();
-        if next_poll < after {
-            // Late (the host took the CPU): skip the missed polls, do not burst.
-            next_poll = after + interval;
-        }
-        clock.sleep_until_ns(next_poll);
     }
-    tracing::info!("dujd-ros2 {} stopping: {}", arm.name, summary(&counters));
-    drop(node);
-    Ok(counters)
+
+    fn publish_diagnostics(&mut self, now: ClockPair) {
+        let array = outbound::diagnostics(outbound::DiagnosticsInput {
+            arm: &self.cfg.arm.name,
+            status: self.status,
+            counters: &self.counters,
+            previous: &self.reported,
+            now,
+        });
+        self.ros.diagnostics.publish(array, &mut self.counters);
+        self.reported = self.counters.clone();
+        self.next_diagnostics_ns = now.monotonic_ns + self.cfg.limits.status_period_ns;
+        // Connect to iceoryx2 peers that appeared (a restarted daemon) here, not per setpoint.
+        self.controller.update_connections();
+        if let Some(d) = &self.drive {
+            d.update_connections();
+        }
+    }
+}
+
+impl Ros {
+    /// The node and its topics; the joint-state subscription only when it is forwarded.
+    fn open(cfg: &BridgeConfig, with_states: bool) -> anyhow::Result<Ros> {
+        let context = Context::with_options(ContextOptions::new().domain_id(cfg.domain_id))
+            .with_context(|| format!("creating the DDS participant on domain {}", cfg.domain_id))?;
+        let node_name = NodeName::new(&cfg.namespace, &cfg.node_name)
+            .map_err(|e| anyhow::anyhow!("node name {:?} in {:?}: {e}", cfg.node_name, cfg.namespace))?;
+        let mut node = context
+            .new_node(node_name, NodeOptions::new().enable_rosout(false).start_parameter_services(false))
+            .context("creating the ROS 2 node")?;
+        let (t, q) = (&cfg.topics, &cfg.qos);
+        let n = &mut node;
+        Ok(Ros {
+            poses: subscribe(n, &t.pose_target, &q.pose_target, Input::PoseTarget)?,
+            states: match &t.joint_states {
+                Some(name) if with_states => Some(subscribe(n, name, &q.joint_states, Input::JointStates)?),
+                _ => None,
+            },
+            setpoints: advertise(n, &t.setpoints, &q.setpoints, Output::Setpoints)?,
+            forward: t
+                .forward_commands
+                .as_ref()
+                .map(|name| advertise(n, name, &q.forward_commands, Output::ForwardCommands))
+                .transpose()?,
+            answered: t
+                .answered_pose
+                .as_ref()
+                .map(|name| advertise(n, name, &q.answered_pose, Output::AnsweredPose))
+                .transpose()?,
+            diagnostics: advertise(n, &t.diagnostics, &q.diagnostics, Output::Diagnostics)?,
+            _node: node,
+        })
+    }
+}
+
+/// Opens both sides and runs until `stop` is set (SIGINT/SIGTERM) or `opts.until_ns`; returns
+/// the counters.
+pub fn run(cfg: &BridgeConfig, opts: &RunOptions, stop: &AtomicBool) -> anyhow::Result<Counters> {
+    Ok(Bridge::open(cfg, opts)?.run(stop, opts.until_ns))
 }
 
 /// The counters as one line: `key=value` pairs.
