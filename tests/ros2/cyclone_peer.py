@@ -47,6 +47,9 @@ NS = 1_000_000_000
 
 # ROS 2's default profile, set explicitly (raw DDS defaults differ).
 ROS_DEFAULT = Qos(Policy.Reliability.Reliable(duration(milliseconds=100)), Policy.Durability.Volatile, Policy.History.KeepLast(10))
+# The peer's readers of the bridge's outputs: as reliable, with a deep history, so that this
+# Python process, stalled for tens of ms on a loaded machine, loses nothing it would have taken.
+DEEP = Qos(Policy.Reliability.Reliable(duration(milliseconds=100)), Policy.Durability.Volatile, Policy.History.KeepLast(5000))
 GRAPH = Qos(Policy.Reliability.Reliable(duration(milliseconds=100)), Policy.Durability.TransientLocal, Policy.History.KeepLast(1))
 
 
@@ -151,10 +154,10 @@ class Peer:
         state_topic = Topic(self.dp, dds(a.joint_states_topic), ros.JointState, qos=ROS_DEFAULT)
         self.state_writer = DataWriter(self.dp, state_topic, qos=ROS_DEFAULT)
         readers = {
-            "setpoints": DataReader(self.dp, Topic(self.dp, dds(a.setpoint_topic), ros.JointState, qos=ROS_DEFAULT), qos=ROS_DEFAULT),
-            "answered": DataReader(self.dp, Topic(self.dp, dds(a.answered_topic), ros.Header, qos=ROS_DEFAULT), qos=ROS_DEFAULT),
-            "forward": DataReader(self.dp, Topic(self.dp, dds(a.forward_topic), ros.Float64MultiArray, qos=ROS_DEFAULT), qos=ROS_DEFAULT),
-            "diagnostics": DataReader(self.dp, Topic(self.dp, dds(a.diagnostics_topic), ros.DiagnosticArray, qos=ROS_DEFAULT), qos=ROS_DEFAULT),
+            "setpoints": DataReader(self.dp, Topic(self.dp, dds(a.setpoint_topic), ros.JointState, qos=ROS_DEFAULT), qos=DEEP),
+            "answered": DataReader(self.dp, Topic(self.dp, dds(a.answered_topic), ros.Header, qos=ROS_DEFAULT), qos=DEEP),
+            "forward": DataReader(self.dp, Topic(self.dp, dds(a.forward_topic), ros.Float64MultiArray, qos=ROS_DEFAULT), qos=DEEP),
+            "diagnostics": DataReader(self.dp, Topic(self.dp, dds(a.diagnostics_topic), ros.DiagnosticArray, qos=ROS_DEFAULT), qos=DEEP),
         }
         pei, self.gid_bytes = ros.participant_entities_info(a.distro)
         readers["graph"] = DataReader(self.dp, Topic(self.dp, "ros_discovery_info", pei, qos=GRAPH), qos=GRAPH)
