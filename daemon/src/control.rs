@@ -1165,6 +1165,32 @@ mod tests {
     }
 
     #[test]
+    fn a_valid_state_followed_by_a_bad_one_in_the_same_tick_still_counts() {
+        // Issue 18 item 4: only the newest state of a tick used to be judged, so a drive whose
+        // every valid state is followed by a NaN one went stale while valid states arrived.
+        let mut c = from_state();
+        let target = c.manipulator().forward(&Joints::new(0.5, 1.6, -1.5, 2.0, 0.3, 0.8));
+        let mut q = Joints::new(0.3, 1.5, -1.4, 1.9, 0.2, 0.7);
+        let ticks = 200; // four stale timeouts
+        for k in 1..=ticks {
+            let mut nan = state(q);
+            nan.positions[2] = f64::NAN;
+            let d = c.tick(
+                &TickInput {
+                    commands: &[command(k, &target)],
+                    states: &[state(q), nan],
+                    ..TickInput::at(k * MS)
+                },
+                &mut || true,
+            );
+            assert!(d.publish && d.status.is_tracking(), "tick {k}: {:?}", d.status);
+            q = Joints::from(d.setpoint.positions);
+        }
+        assert_eq!(c.counters().rejected_states, ticks);
+        assert_eq!(c.counters().faults, 0);
+    }
+
+    #[test]
     fn a_stale_state_and_a_following_error_are_faults_with_a_controlled_stop() {
         let mut c = from_state();
         let measured = Joints::new(0.3, 1.5, -1.4, 1.9, 0.2, 0.7);
