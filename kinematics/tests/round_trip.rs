@@ -266,3 +266,57 @@ fn an_elbow_folded_to_within_5e_8_rad_is_recovered_at_eps_1e_10() {
         out.iter().map(|x| (x.number, x.status, x.cpe_m, x.joints)).collect::<Vec<_>>()
     );
 }
+
+/// A case the 10⁶-pose sweep found (`scripts/sweep --manipulator articulated-fts --seed
+/// 10904566239513582203`, sample 583645): |det J| = 3.1e-3, the generating root of `Φ` 3.6e-13
+/// in `c` from its side's elbow fold, with a second root of the same elbow 1.5e-3 away. The
+/// fold polish started at `u = 1e-9` (`c` rounded to the fold itself, so both secant points
+/// had the same `g`) and kept nothing; it now starts at least `u = 1e-6` from the fold.
+#[test]
+fn a_root_within_1e_12_of_its_elbow_fold_is_recovered() {
+    let shipped = sampling::shipped().into_iter().find(|s| s.name == "articulated-fts").unwrap();
+    let m = shipped.manipulator;
+    let s = sampling::shipped_solver(m, TIGHT_EPS).unwrap();
+    #[allow(clippy::excessive_precision)]
+    let q = Joints::new(
+        -9.1930158212189728e-1,
+        -2.4243975137717531e0,
+        -1.2683166175130545e-1,
+        -2.7061760524003473e0,
+        -5.6840448870258964e-2,
+        -9.0303877477201033e-1,
+    );
+    assert!(jacobian_det(&m, &q).abs() > 1e-3);
+    let out = solve(&s, &m.forward(&q), Method::PositionOrientationIteration);
+    assert!(
+        out.iter().any(|x| x.converged() && sampling::within(&m, &x.joints, &q, 1e-6)),
+        "generating joints not among {:?}",
+        out.iter().map(|x| (x.number, x.status, x.cpe_m, x.joints)).collect::<Vec<_>>()
+    );
+}
+
+/// A case the 10⁶-pose sweep found (`scripts/sweep --manipulator articulated-fts --seed
+/// 7067750102194667262`, sample 339): |det J| = 2.5e-2, the generating root 2e-15 in `c` from
+/// its elbow fold, where the fold polish reaches |g| = 1.5e-9 only (it kept roots below 1e-9).
+#[test]
+fn a_root_on_its_elbow_fold_to_rounding_is_recovered() {
+    let shipped = sampling::shipped().into_iter().find(|s| s.name == "articulated-fts").unwrap();
+    let m = shipped.manipulator;
+    let s = sampling::shipped_solver(m, TIGHT_EPS).unwrap();
+    #[allow(clippy::excessive_precision)]
+    let q = Joints::new(
+        -2.6058926304147776e0,
+        2.5336824211025810e-1,
+        -1.2725961020372578e-1,
+        2.9214347906542057e0,
+        8.5116879327047879e-1,
+        -6.1361553965554760e-2,
+    );
+    assert!(jacobian_det(&m, &q).abs() > 1e-3);
+    let out = solve(&s, &m.forward(&q), Method::PositionOrientationIteration);
+    assert!(
+        out.iter().any(|x| x.converged() && sampling::within(&m, &x.joints, &q, 1e-6)),
+        "generating joints not among {:?}",
+        out.iter().map(|x| (x.number, x.status, x.cpe_m, x.joints)).collect::<Vec<_>>()
+    );
+}

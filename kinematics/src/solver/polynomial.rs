@@ -45,10 +45,18 @@ pub(super) const TURNING_DIGITS: i32 = 6;
 /// in `c` settled on the fold; two elbows' roots 3e-6 apart beside theirs).
 const FOLD_NEAR: f64 = 1e-3;
 
+/// The smallest `u` the fold polish starts from, and its smallest first step: `u² = 1e-12` in
+/// `c`, thousands of ulps, so that two starting points differ in `c` and `g` (measured: a root
+/// 3.6e-13 from its fold, |det J| = 3.1e-3, lost when both points rounded to the fold itself).
+const FOLD_U_MIN: f64 = 1e-6;
+
 /// Secant steps locating an elbow fold, at most.
 const FOLD_STEPS: u32 = 6;
-/// `|g|` below which a root polished beside a fold is kept.
-const FOLD_ROOT_G: f64 = 1e-9;
+/// `|g|` below which a root polished beside a fold is kept (the root's check then decides).
+/// Where the root is the fold itself to rounding, the fold is located only to about 1e-15 in
+/// `c`, and `g` there to about its square root (measured: 1.5e-9 at a root 2e-15 from its
+/// fold, |det J| = 2.5e-2, lost with a bound of 1e-9).
+const FOLD_ROOT_G: f64 = 1e-7;
 
 /// At a root of `Φ`, every articulated branch whose `|g|` is below this is polished, not only
 /// the one nearest zero (two branches' roots within Φ's resolution of each other, or beside
@@ -218,15 +226,16 @@ impl Solver {
         // at the fold (both elbows meet there) and smooth on each side, so a root just past
         // the fold on either elbow is a root of it. Solved from both sides.
         let g = |u: f64| sample(at_u(u)).g[2 * side + usize::from(u < 0.0)];
-        let u0 = ((c0 - fold) * toward).max(0.0).sqrt().max(1e-9);
+        let u0 = ((c0 - fold) * toward).max(0.0).sqrt().max(FOLD_U_MIN);
         let mut found = [None; 2];
         for (slot, start) in found.iter_mut().zip([u0, -u0]) {
-            let next = start * (1.0 + 1e-3);
+            let next = start + start.signum() * (start.abs() * 1e-3).max(FOLD_U_MIN);
             let (ga, gb) = (g(start), g(next));
             spent += 2;
             let (u, more) = secant([(start, ga, true), (next, gb, true)], -1.0, |u| (g(u), true));
             spent += more + 1;
-            // Kept if it is a root: in u the secant reaches rounding (≈ 1e-16).
+            // Kept if it is a root: in u the secant reaches rounding (≈ 1e-16), or the fold's own
+            // resolution where the root is the fold (see FOLD_ROOT_G).
             if g(u).abs() < FOLD_ROOT_G {
                 *slot = Some((at_u(u), usize::from(u < 0.0)));
             }
