@@ -453,14 +453,15 @@ class Peer:
         return out
 
     def fk_check(self, setpoints: list, t0: int) -> dict:
-        """Each setpoint's FK against the commanded path: its distance to the polyline of the
-        poses sent from 250 ms before to 250 ms after its stamp less the delay, judged after the
-        ramp plus a second, and not within 2 s after a silence of this peer or of the setpoint
-        stream. The path's time is not on the wire (a JointState carries the setpoint's stamp
-        only), and after the host loses the CPU the daemon's path time lags its stamps and then
-        catches up (README "Host stalls"), and its delay grows with a late controller: so the
-        check is where on the path, and ``lag_*`` says how far behind the stamp less the delay
-        the nearest point was. How soon a pose is answered is the latency's check."""
+        """Each setpoint's FK against the commanded path: its distance to the polyline of every
+        pose sent, judged after the ramp plus a second, and not within 2 s after a silence of this
+        peer or of the setpoint stream. The path's time is not on the wire (a JointState carries
+        the setpoint's stamp only), and the daemon's path time and stamps lag real time after the
+        host loses the CPU, by as much as the stalls add up to on a loaded machine (README "Host
+        stalls"), and its delay grows with a late controller: so the check is where on the path,
+        and ``lag_*`` says how far behind the stamp less the delay the nearest point was (of the
+        laps of the circle, the one nearest in time). How soon a pose is answered is the
+        latency's check."""
         a = self.a
         delay = a.delay_ms * 1_000_000
         settle_from = t0 + int((a.ramp + 1.0) * NS)
@@ -481,17 +482,23 @@ class Peer:
             at = stamp_ns(sp.header.stamp) - delay
             if at < settle_from or any(b <= stamp_ns(sp.header.stamp) <= e for b, e in excluded):
                 continue
-            lo = bisect.bisect_left(stamps, at - 250_000_000)
-            hi = bisect.bisect_right(stamps, at + 250_000_000)
-            if lo == 0 or hi >= len(stamps):
-                continue  # the window must lie inside what was sent
-            judged.append((at, lo, hi, list(sp.position)))
-        results = self.fk.many([q for *_, q in judged])
+            if bisect.bisect_right(stamps, at) == 0:
+                continue
+            judged.append((at, list(sp.position)))
+        results = self.fk.many([q for _, q in judged])
+        knots = [p for _, p in sent]
+        step = max((math.dist(a, b) for a, b in zip(knots, knots[1:])), default=0.0)
         pos_err, lags = [], []
-        for (at, lo, hi, _), r in zip(judged, results):
-            d, t = nearest_on_polyline(r["position"], sent[lo - 1 : hi + 1])
-            pos_err.append(d)
-            lags.append((at - t) / 1e6)
+        for (at, _), r in zip(judged, results):
+            p = r["position"]
+            to_knot = [math.dist(p, k) for k in knots]
+            near = min(to_knot) + step
+            found = [nearest_on_polyline(p, sent[max(0, i - 1) : i + 2]) for i, d in enumerate(to_knot) if d <= near]
+            d_min = min(d for d, _ in found)
+            # Of the laps that pass as near (within 1 µm), the one nearest in time.
+            t_near = min((t for d, t in found if d <= d_min + 1e-6), key=lambda t: abs(at - t))
+            pos_err.append(d_min)
+            lags.append((at - t_near) / 1e6)
         ori_err = [2.0 * math.acos(min(1.0, abs(sum(x * y for x, y in zip(r["quaternion"], self.orientation))))) for r in results]
         return {
             "judged": len(pos_err),
@@ -500,7 +507,7 @@ class Peer:
             "worst_m": max(pos_err) if pos_err else None,
             "orientation_worst_rad": max(ori_err) if ori_err else None,
             "lag_p50_ms": percentile(lags, 0.5),
-            "lag_max_ms": max(lags) if lags else None,
+            "lag_p95_ms": percentile(lags, 0.95),
             "excluded_windows": len(excluded),
         }
 

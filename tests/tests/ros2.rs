@@ -300,7 +300,7 @@ fn a_ros2_node_on_cyclone_dds_drives_the_arm_around_a_circle_beside_an_iceoryx2_
          PoseCommand -> JointSetpoint, duj-client over iceoryx2:     p50 {} µs, p99 {} µs, max {} µs ({} commands)\n\
          same run, both at 100 Hz, two daemons at 1 kHz; load average before {load_before}, after {load_after}\n\
          FK of the ROS setpoints against the path: {} judged, median {:.2e} m, p99 {:.2e} m, worst {:.2e} m \
-         (nearest point behind the stamp less the delay: median {:.1} ms, max {:.1} ms)",
+         (nearest point behind the stamp less the delay: median {:.1} ms, p95 {:.1} ms)",
         us(&l["p50_us"]),
         us(&l["p99_us"]),
         us(&l["max_us"]),
@@ -316,7 +316,7 @@ fn a_ros2_node_on_cyclone_dds_drives_the_arm_around_a_circle_beside_an_iceoryx2_
         num(&r["fk"], "p99_m"),
         num(&r["fk"], "worst_m"),
         num(&r["fk"], "lag_p50_ms"),
-        num(&r["fk"], "lag_max_ms"),
+        num(&r["fk"], "lag_p95_ms"),
     );
     assert_tracked(&r, DURATION_S, 16, &context);
     assert_daemon_answered_throughout(&c);
