@@ -28,6 +28,11 @@ use crate::msg::Time;
 
 const NS_PER_S: i64 = 1_000_000_000;
 
+/// Two monotonic reads around the realtime one this close (ns) make a consistent pair.
+pub const CONSISTENT_NS: u64 = 20_000;
+/// Reads of the pair at most, when preempted.
+pub const PAIR_READS: usize = 4;
+
 /// Both clocks read back to back, ns.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ClockPair {
@@ -39,15 +44,34 @@ pub struct ClockPair {
 
 impl ClockPair {
     /// Reads both clocks: the monotonic one twice around the realtime one, taking the middle,
-    /// so the pair is consistent to within the reads' cost (tens of ns, vDSO).
+    /// so the pair is consistent to within the reads' cost (tens of ns, vDSO). A read the
+    /// thread was preempted in (the two monotonic reads more than [`CONSISTENT_NS`] apart) is
+    /// taken again, up to [`PAIR_READS`] times, keeping the tightest: a pair off by half a
+    /// preemption shifts every stamp converted with it (measured in a loaded CI run: a joint
+    /// state taken as ahead of now, and the next refused as out of order).
     pub fn now() -> Self {
-        let before = messages::clock::monotonic_now_ns();
-        let rt = rustix::time::clock_gettime(rustix::time::ClockId::Realtime);
-        let after = messages::clock::monotonic_now_ns();
-        Self {
-            realtime_ns: rt.tv_sec as i64 * NS_PER_S + rt.tv_nsec as i64,
-            monotonic_ns: before + (after - before) / 2,
+        let read = || {
+            let before = messages::clock::monotonic_now_ns();
+            let rt = rustix::time::clock_gettime(rustix::time::ClockId::Realtime);
+            let after = messages::clock::monotonic_now_ns();
+            let gap = after - before;
+            let pair = Self {
+                realtime_ns: rt.tv_sec as i64 * NS_PER_S + rt.tv_nsec as i64,
+                monotonic_ns: before + gap / 2,
+            };
+            (gap, pair)
+        };
+        let mut best = read();
+        for _ in 1..PAIR_READS {
+            if best.0 <= CONSISTENT_NS {
+                break;
+            }
+            let next = read();
+            if next.0 < best.0 {
+                best = next;
+            }
         }
+        best.1
     }
 
     /// `realtime − monotonic`, ns: add it to a monotonic stamp to get ROS time.
