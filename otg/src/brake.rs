@@ -170,6 +170,20 @@ impl Brake {
         self.run_with(v, a, true)
     }
 
+    /// The path length of the whole brake from (v, a): how far the joint moves in total,
+    /// counting a reversal (the brake turns at most once, at its lowest point when it starts
+    /// moving against its final direction).
+    #[inline]
+    pub fn travel(&self, v: f64, a: f64) -> f64 {
+        if v == 0.0 && a == 0.0 {
+            return 0.0;
+        }
+        // In the frame where the brake pushes its acceleration down (w ≥ 0), the path runs down
+        // to `lo` (≤ 0) first, then up to where it ends, `disp` (≥ lo): |lo| + (disp − lo).
+        let r = if self.w(v, a) >= 0.0 { self.run(v, a) } else { self.run(-v, -a) };
+        r.disp - 2.0 * r.lo
+    }
+
     /// The brake's displacement only (`lo`, `hi`, `ticks` not computed).
     #[inline]
     pub fn displacement(&self, v: f64, a: f64) -> f64 {

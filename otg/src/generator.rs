@@ -199,6 +199,18 @@ impl Generator {
         self.limited
     }
 
+    /// Per joint, how far a stop ([`Generator::stop`]) from the current state moves the joint
+    /// in total (its path length; rad or m), in closed form. With a bound of how fast each joint
+    /// moves a point of the arm, this bounds how far the point moves before the arm is at rest
+    /// (the daemon's fence and self-collision guard).
+    pub fn stop_travel(&self) -> [f64; DOF] {
+        let mut travel = [0.0; DOF];
+        for (i, plan) in self.plans.iter().enumerate() {
+            travel[i] = plan.brake.travel(self.state.velocity[i], self.state.acceleration[i]);
+        }
+        travel
+    }
+
     /// An upper bound of the time a stop from the current state takes, s (for the SIGTERM
     /// deadline): the closed-form tick count of the slowest joint's brake plus two ticks.
     pub fn stop_time_bound_s(&self) -> f64 {

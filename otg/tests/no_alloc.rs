@@ -25,6 +25,7 @@ fn mixed_ticks(g: &mut Generator, n: usize, dt: f64) -> f64 {
             _ => *g.track(&[f64::MAX; DOF]),
         };
         sum += s.position[0] + g.stop_time_bound_s() + g.limited() as u8 as f64 + g.at_rest() as u8 as f64;
+        sum += g.stop_travel().iter().sum::<f64>();
     }
     if g.reset(MotionState::default()) {
         sum += 1.0;

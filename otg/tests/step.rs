@@ -140,3 +140,47 @@ fn a_target_beyond_the_range_is_approached_as_fast_and_parks_on_the_bound_at_res
         assert!(!g.limited() && g.at_rest());
     }
 }
+
+/// `stop_travel` is the path length of the stop that `stop` then runs, joint by joint: from
+/// states moving either way, accelerating or decelerating (so that some stops reverse), at
+/// 1 and 10 kHz.
+#[test]
+fn stop_travel_is_the_path_length_of_the_stop() {
+    use dujd_otg::MotionState;
+    for dt in [1e-3, 1e-4] {
+        let lim = limits(3.0, 10.0, 100.0, -50.0, 50.0);
+        let mut worst = 0.0f64;
+        for k in 0..400 {
+            let t = k as f64 * 0.613;
+            let mut g = generator(lim, dt);
+            let mut s = MotionState::default();
+            for i in 0..DOF {
+                s.velocity[i] = 2.5 * (t + i as f64).sin();
+                s.acceleration[i] = 9.0 * (1.7 * t + 0.5 * i as f64).cos();
+            }
+            g.reset(s);
+            let predicted = g.stop_travel();
+            let mut walked = [0.0; DOF];
+            let mut last = g.state().position;
+            while !g.at_rest() {
+                let now = g.stop().position;
+                for i in 0..DOF {
+                    walked[i] += (now[i] - last[i]).abs();
+                }
+                last = now;
+            }
+            for i in 0..DOF {
+                let err = (predicted[i] - walked[i]).abs();
+                worst = worst.max(err / walked[i].max(1e-12));
+                assert!(
+                    err <= 1e-9 * walked[i].max(1.0),
+                    "dt {dt} state {k} joint {i}: {} vs {}",
+                    predicted[i],
+                    walked[i]
+                );
+            }
+            assert_eq!(g.stop_travel(), [0.0; DOF], "at rest nothing is left to travel");
+        }
+        eprintln!("dt {dt}: stop_travel within {worst:.1e} (relative) of the stepped stop's path length");
+    }
+}
