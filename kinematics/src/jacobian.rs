@@ -93,6 +93,83 @@ pub fn jacobian_det(m: &Manipulator, q: &Joints) -> f64 {
     jacobian(m, q).determinant()
 }
 
+/// The condition number of `j`: its largest singular value over its smallest (1 for an
+/// isotropic Jacobian, ∞ at a singularity or for a non-finite `j`). The singular values come
+/// from nalgebra's SVD of the fixed-size matrix, bounded to [`SVD_ITERATIONS`] sweeps (no
+/// allocation, no endless loop on NaN). Mixed units, as MoveIt Servo's: the rows are m/s and
+/// rad/s per joint rate.
+pub fn condition_number(j: &Matrix6<f64>) -> f64 {
+    match nalgebra::linalg::SVD::try_new(*j, false, false, f64::EPSILON, SVD_ITERATIONS) {
+        Some(svd) => {
+            let (max, min) = (svd.singular_values.max(), svd.singular_values.min());
+            if min > 0.0 && max.is_finite() {
+                max / min
+            } else {
+                f64::INFINITY
+            }
+        }
+        None => f64::INFINITY,
+    }
+}
+
+/// The most SVD sweeps [`condition_number`] allows.
+pub const SVD_ITERATIONS: usize = 200;
+
+/// How close to a singularity a Jacobian is, by one of two measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SingularityMeasure {
+    /// `|det J|`: falls to 0 at a singularity; one LU (what the daemon computes every tick
+    /// anyway).
+    DetJ,
+    /// The condition number of J: grows to ∞ at a singularity; an SVD (a few µs).
+    ConditionNumber,
+}
+
+impl SingularityMeasure {
+    /// The measure of `j`.
+    #[inline]
+    pub fn of(self, j: &Matrix6<f64>) -> f64 {
+        match self {
+            Self::DetJ => j.determinant().abs(),
+            Self::ConditionNumber => condition_number(j),
+        }
+    }
+
+    /// How far `value` lies from the singularity toward safety, 0 at `halt` and 1 at
+    /// `slowdown` (clamped; a NaN value is 0): the same orientation for both measures.
+    #[inline]
+    pub fn margin(self, value: f64, slowdown: f64, halt: f64) -> f64 {
+        let x = match self {
+            Self::DetJ => (value - halt) / (slowdown - halt),
+            Self::ConditionNumber => (halt - value) / (halt - slowdown),
+        };
+        if x >= 1.0 {
+            1.0
+        } else if x > 0.0 {
+            x
+        } else {
+            0.0
+        }
+    }
+
+    /// Whether `next` lies closer to the singularity than `now`.
+    #[inline]
+    pub fn worse(self, now: f64, next: f64) -> bool {
+        match self {
+            Self::DetJ => next < now,
+            Self::ConditionNumber => next > now,
+        }
+    }
+
+    /// The configuration file's name (`"det"`, `"condition"`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::DetJ => "det",
+            Self::ConditionNumber => "condition",
+        }
+    }
+}
+
 /// The spec's corrected closed-form determinants (Eqs. 24–27), for tests; `None` for the
 /// articulated arm, which has none.
 pub fn closed_form_det(m: &Manipulator, q: &Joints) -> Option<f64> {

@@ -32,9 +32,12 @@
 
 mod angles;
 pub mod arm;
+pub mod chain;
 pub mod dh;
 pub mod dls;
 mod error;
+pub mod frames;
+pub mod geometry;
 pub mod jacobian;
 pub mod limits;
 pub mod lma;
@@ -48,7 +51,8 @@ pub use angles::{angle_distance, unwrap_near, wrap_pi};
 pub use arm::{Arm, ArmKind};
 pub use dls::{orientation_error, pose_error, DampedStep, DampingSchedule};
 pub use error::{KinematicsError, Result};
-pub use jacobian::{jacobian, jacobian_and_pose, jacobian_det};
+pub use frames::Frames;
+pub use jacobian::{condition_number, jacobian, jacobian_and_pose, jacobian_det, SingularityMeasure};
 pub use limits::{JointLimit, JointLimits};
 pub use manipulator::Manipulator;
 pub use pose::Pose;

@@ -103,6 +103,38 @@ impl Pose {
         self
     }
 
+    /// A rigid transform from a position, m, and roll, pitch and yaw about the fixed x, y and z
+    /// axes, rad (URDF's `rpy`: `R = Rz(yaw) · Ry(pitch) · Rx(roll)`).
+    pub fn from_rpy(position: [f64; 3], rpy: [f64; 3]) -> Self {
+        let r = Rotation3::from_euler_angles(rpy[0], rpy[1], rpy[2]);
+        Self::new(r.into_inner(), Vector3::from(position))
+    }
+
+    /// `self · other`: `other` expressed in the frame `self` is given in (`A_B T · B_C T =
+    /// A_C T`).
+    #[inline]
+    pub fn compose(&self, other: &Pose) -> Pose {
+        Pose::new(self.rotation * other.rotation, self.position + self.rotation * other.position)
+    }
+
+    /// The inverse transform (`A_B T → B_A T`), for an orthonormal rotation.
+    #[inline]
+    pub fn inverse(&self) -> Pose {
+        let rt = self.rotation.transpose();
+        Pose::new(rt, -(rt * self.position))
+    }
+
+    /// A point given in this pose's frame, in the frame the pose is given in.
+    #[inline]
+    pub fn transform_point(&self, p: &Vector3<f64>) -> Vector3<f64> {
+        self.position + self.rotation * p
+    }
+
+    /// Whether this is the identity transform, exactly.
+    pub fn is_identity(&self) -> bool {
+        self.rotation == Matrix3::identity() && self.position == Vector3::zeros()
+    }
+
     /// The largest entry of `|RᵀR − I|`: zero for an exact rotation.
     pub fn orthonormality_error(&self) -> f64 {
         (self.rotation.transpose() * self.rotation - Matrix3::identity()).amax()

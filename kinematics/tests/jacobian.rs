@@ -149,3 +149,47 @@ fn articulated_arm_is_singular_within_a_few_degrees_of_the_straight_elbow() {
     assert!(sign_changes >= 1, "det J changes sign near the straight elbow");
     assert!(min < 1e-3 * away, "min |det| {min} vs {away} away from it");
 }
+
+#[test]
+fn the_condition_number_is_the_ratio_of_the_extreme_singular_values_and_infinite_when_singular() {
+    use kinematics::{condition_number, SingularityMeasure};
+    for (kind, m) in all() {
+        for k in 0..100 {
+            let j = jacobian(&m, &sample_joints(kind, k));
+            // The singular values are the square roots of the eigenvalues of JᵀJ.
+            let e = (j.transpose() * j).symmetric_eigenvalues();
+            let reference = (e.max() / e.min()).sqrt();
+            let kappa = condition_number(&j);
+            if reference.is_finite() && reference < 1e6 {
+                assert!(
+                    (kappa - reference).abs() <= 1e-6 * reference,
+                    "{kind:?} {k}: {kappa} vs {reference}"
+                );
+            }
+            assert!(kappa >= 1.0);
+            assert_eq!(SingularityMeasure::DetJ.of(&j), j.determinant().abs());
+        }
+    }
+    // The Cartesian arm at θ5 = 90°: det J = 4 c5 c6² = 0, so κ = ∞ (or astronomically large).
+    let m = paper::manipulator(ArmKind::Cartesian);
+    let j = jacobian(&m, &Joints::new(0.1, 0.2, 0.3, 0.4, std::f64::consts::FRAC_PI_2, 0.1));
+    assert!(condition_number(&j) > 1e12, "{}", condition_number(&j));
+    let mut nan = j;
+    nan[(2, 3)] = f64::NAN;
+    assert_eq!(condition_number(&nan), f64::INFINITY);
+}
+
+#[test]
+fn the_singularity_margin_runs_from_0_at_the_halt_value_to_1_at_the_slowdown_value_for_both_measures() {
+    use kinematics::SingularityMeasure::{ConditionNumber, DetJ};
+    assert_eq!(DetJ.margin(0.02, 0.02, 0.004), 1.0);
+    assert_eq!(DetJ.margin(0.004, 0.02, 0.004), 0.0);
+    assert!((DetJ.margin(0.012, 0.02, 0.004) - 0.5).abs() < 1e-15);
+    assert_eq!(DetJ.margin(f64::NAN, 0.02, 0.004), 0.0);
+    assert_eq!(ConditionNumber.margin(17.0, 17.0, 30.0), 1.0);
+    assert_eq!(ConditionNumber.margin(31.0, 17.0, 30.0), 0.0);
+    assert!((ConditionNumber.margin(23.5, 17.0, 30.0) - 0.5).abs() < 1e-15);
+    assert_eq!(ConditionNumber.margin(f64::INFINITY, 17.0, 30.0), 0.0);
+    assert!(DetJ.worse(0.1, 0.09) && !DetJ.worse(0.1, 0.11));
+    assert!(ConditionNumber.worse(20.0, 21.0) && !ConditionNumber.worse(20.0, 19.0));
+}

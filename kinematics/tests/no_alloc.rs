@@ -1,10 +1,11 @@
 //! Solving allocates nothing: a counting global allocator (`alloc_counter`) over thousands of
 //! solves, for every arm and method, the resumable full solve, the damped step and the Jacobian
-//! included. Only the test's own thread is counted: the test harness's main thread may still be
+//! included, and the guards' geometry (condition number, chain points, levers, capsules). Only the test's own thread is counted: the test harness's main thread may still be
 //! allocating (finishing the spawn of the test thread) when the count starts.
 
 use dujd_alloc_counter::{allocs, measured, reset, Counting};
 use kinematics::dls::damped_step;
+use kinematics::geometry::{Capsule, HalfSpace};
 use kinematics::{
     jacobian_det, paper, DampingSchedule, Joints, Method, Solutions, SolveJob, Solver, SolverOptions,
 };
@@ -43,6 +44,8 @@ fn solving_thousands_of_poses_allocates_nothing() {
     let mut out = Solutions::default();
     let mut job = SolveJob::default();
     let schedule = DampingSchedule::default();
+    let tool = nalgebra::Vector3::new(0.0, 0.01, 0.12);
+    let floor = HalfSpace::through(nalgebra::Vector3::new(0.0, 0.0, -0.5), nalgebra::Vector3::z());
     let mut checksum = 0.0;
     reset();
     measured(SOLVING, || {
@@ -63,6 +66,24 @@ fn solving_thousands_of_poses_allocates_nothing() {
             checksum += job.solutions().iter().map(|s| s.cpe_m).sum::<f64>();
             checksum += jacobian_det(s.manipulator(), q);
             checksum += damped_step(s.manipulator(), q, &target, &schedule).delta.norm();
+            // The guards' geometry: the condition number (an SVD), the chain, its levers and
+            // the capsule distances.
+            let j = kinematics::jacobian(s.manipulator(), q);
+            checksum += kinematics::condition_number(&j).min(1e9);
+            let chain = s.manipulator().chain_points(q, &tool);
+            let levers = s.manipulator().levers(q, &[0.01; 6], tool.norm());
+            let links = kinematics::chain::links(s.manipulator().arm());
+            for (i, l) in links.iter().enumerate() {
+                let capsule = Capsule { a: chain.get(l.a), b: chain.get(l.b), radius: 0.03 };
+                checksum += floor.capsule_distance(&capsule) + levers.link_bound(l, &[0.01; 6]);
+                for other in &links[i + 1..] {
+                    checksum += capsule.distance(&Capsule {
+                        a: chain.get(other.a),
+                        b: chain.get(other.b),
+                        radius: 0.03,
+                    });
+                }
+            }
         }
     });
     let allocations = allocs(SOLVING);
