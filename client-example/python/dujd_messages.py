@@ -63,7 +63,12 @@ class JointSetpoint(ctypes.Structure):
     #: ``flags`` bit 4: the command answered came from ``remote/pose_command`` (a controller on
     #: another host, through the tunnel), not from the local controller.
     FLAG_REMOTE_COMMAND = 1 << 4
-    KNOWN_FLAGS = FLAG_MOTION_LIMITED | FLAG_POSITION_LIMITED | FLAG_STOPPING | FLAG_EXTRAPOLATED | FLAG_REMOTE_COMMAND
+    #: ``flags`` bit 5: the twist or jog answered asked for more than the configured speed and was
+    #: scaled down to it (its direction kept).
+    FLAG_SPEED_LIMITED = 1 << 5
+    KNOWN_FLAGS = (
+        FLAG_MOTION_LIMITED | FLAG_POSITION_LIMITED | FLAG_STOPPING | FLAG_EXTRAPOLATED | FLAG_REMOTE_COMMAND | FLAG_SPEED_LIMITED
+    )
 
     _fields_ = [
         ("seq", ctypes.c_uint64),  # the daemon's counter, +1 per tick (first: 1)
@@ -79,7 +84,7 @@ class JointSetpoint(ctypes.Structure):
         ("status", ctypes.c_uint32),  # SetpointStatus code
         ("branch", ctypes.c_uint32),  # 1-based IK branch; 0 = none
         ("iterations", ctypes.c_uint32),  # POI (+ Newton) iterations
-        ("flags", ctypes.c_uint32),  # FLAG_MOTION_LIMITED | FLAG_POSITION_LIMITED | FLAG_STOPPING | FLAG_EXTRAPOLATED | FLAG_REMOTE_COMMAND
+        ("flags", ctypes.c_uint32),  # FLAG_MOTION_LIMITED | ... | FLAG_REMOTE_COMMAND | FLAG_SPEED_LIMITED
         ("path_time_ns", ctypes.c_uint64),  # the commanded path's time this setpoint answers, ns; 0 = none
     ]
 
@@ -121,7 +126,7 @@ class LoopStatus(ctypes.Structure):
         ("command_jitter_ns", ctypes.c_uint64),  # its stamps' spread around that grid, ns
         ("remote_clock_offset_ns", ctypes.c_int64),  # a remote controller's clock offset, ns
         ("command_clock", ctypes.c_uint32),  # 0: commands at their stamps, 1: on the estimated grid
-        ("command_kind", ctypes.c_uint32),  # 0: none yet, 1: pose
+        ("command_kind", ctypes.c_uint32),  # CommandKind: 0 none yet, 1 pose, 2 twist, 3 jog
     ]
 
     @staticmethod
@@ -162,9 +167,80 @@ class JointState(ctypes.Structure):
         return 0 <= i < 6 and bool(self.valid & (1 << (8 + i)))
 
 
+class TwistCommand(ctypes.Structure):
+    """A velocity of the tool, teleop controller -> daemon: ``"dujd.TwistCommand.v1"``, 72 bytes.
+
+    ``linear_m_s`` moves the tool point, ``angular_rad_s`` turns the tool about it, both in the
+    axes of ``frame``. The daemon integrates it from the pose it commanded last and stops the arm
+    when no twist arrives within its stale timeout; a stamp 0, in the future or older than that
+    timeout is rejected."""
+
+    #: ``frame``: the world frame's axes ({B} unless the daemon's ``[base]`` mounts the arm).
+    FRAME_WORLD = 0
+    #: ``frame``: the tool frame's axes, as commanded last (they turn with the tool).
+    FRAME_TOOL = 1
+    #: ``flags`` bit 0: the values are fractions in [-1, 1] of the daemon's twist speed limits.
+    FLAG_UNITLESS = 1 << 0
+    KNOWN_FLAGS = FLAG_UNITLESS
+
+    _fields_ = [
+        ("seq", ctypes.c_uint64),  # the controller's counter, echoed in JointSetpoint.command_seq
+        ("stamp_ns", ctypes.c_uint64),  # when produced, CLOCK_MONOTONIC, ns
+        ("linear_m_s", ctypes.c_double * 3),  # tool point velocity, m/s, in frame's axes
+        ("angular_rad_s", ctypes.c_double * 3),  # angular velocity about the tool point, rad/s
+        ("frame", ctypes.c_uint32),  # FRAME_WORLD or FRAME_TOOL
+        ("flags", ctypes.c_uint32),  # FLAG_UNITLESS; other bits 0
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        """The iceoryx2 type name: the Rust ``#[type_name]``."""
+        return "dujd.TwistCommand.v1"
+
+
+class JointJogCommand(ctypes.Structure):
+    """Joint velocities, jog controller -> daemon: ``"dujd.JointJogCommand.v1"``, 72 bytes. The
+    joints whose ``mask`` bit is set move, the others hold."""
+
+    #: ``mask`` with every joint.
+    MASK_ALL = 0x3F
+    #: ``flags`` bit 0: fractions in [-1, 1] of each joint's velocity limit.
+    FLAG_UNITLESS = 1 << 0
+    KNOWN_FLAGS = FLAG_UNITLESS
+
+    _fields_ = [
+        ("seq", ctypes.c_uint64),
+        ("stamp_ns", ctypes.c_uint64),  # when produced, CLOCK_MONOTONIC, ns
+        ("velocities", ctypes.c_double * 6),  # q1..q6, rad/s (revolute) or m/s (prismatic)
+        ("mask", ctypes.c_uint32),  # bit i: joint i jogged; bits 6-31 zero
+        ("flags", ctypes.c_uint32),  # FLAG_UNITLESS; other bits 0
+    ]
+
+    @staticmethod
+    def type_name() -> str:
+        """The iceoryx2 type name: the Rust ``#[type_name]``."""
+        return "dujd.JointJogCommand.v1"
+
+
 #: Every payload mirror, in the order ``messages::layout::describe()`` lists them (the order of the
-#: services: command, setpoint, status, state).
-PAYLOADS: tuple[type[ctypes.Structure], ...] = (PoseCommand, JointSetpoint, LoopStatus, JointState)
+#: services: command, setpoint, status, state, twist, jog).
+PAYLOADS: tuple[type[ctypes.Structure], ...] = (
+    PoseCommand,
+    JointSetpoint,
+    LoopStatus,
+    JointState,
+    TwistCommand,
+    JointJogCommand,
+)
+
+
+class CommandKind(IntEnum):
+    """``LoopStatus.command_kind``: what the daemon follows (one kind at a time)."""
+
+    NONE = 0
+    POSE = 1
+    TWIST = 2
+    JOG = 3
 
 
 class SetpointStatus(IntEnum):
@@ -184,11 +260,28 @@ class SetpointStatus(IntEnum):
     STATE_STALE = 11
     BRANCH_CHANGE_NEEDED = 12
     STALLED = 13
+    DECELERATE_SINGULARITY = 14
+    HALT_SINGULARITY = 15
+    DECELERATE_COLLISION = 16
+    HALT_COLLISION = 17
+    DECELERATE_FENCE = 18
+    HALT_FENCE = 19
+    DECELERATE_JOINT_LIMIT = 20
+    HALT_JOINT_LIMIT = 21
 
     @property
     def is_tracking(self) -> bool:
-        """Whether the setpoint follows the latest command (tracking or damped)."""
-        return self in (SetpointStatus.TRACKING, SetpointStatus.DAMPED)
+        """Whether the setpoint follows the latest command (tracking, damped, or a twist or jog
+        slowed by a guard: decelerate-*)."""
+        return self in (SetpointStatus.TRACKING, SetpointStatus.DAMPED) or self.name.startswith("DECELERATE_")
+
+    @property
+    def guard(self) -> "tuple[str, bool] | None":
+        """``(guard, halts)`` of a decelerate-* or halt-* status (``("fence", True)``), else ``None``."""
+        for prefix, halts in (("DECELERATE_", False), ("HALT_", True)):
+            if self.name.startswith(prefix):
+                return self.name[len(prefix):].lower().replace("_", "-"), halts
+        return None
 
     @property
     def is_fault(self) -> bool:
@@ -217,6 +310,8 @@ class ServiceNames:
     setpoint: str
     status: str
     state: str
+    twist: str
+    jog: str
 
     @classmethod
     def new(cls, prefix: str, manipulator: str) -> "ServiceNames":
@@ -233,6 +328,8 @@ class ServiceNames:
             setpoint=f"{prefix}/{manipulator}/joint_setpoint",
             status=f"{prefix}/{manipulator}/loop_status",
             state=f"{prefix}/{manipulator}/joint_state",
+            twist=f"{prefix}/{manipulator}/twist_command",
+            jog=f"{prefix}/{manipulator}/joint_jog_command",
         )
 
     def remote(self) -> "ServiceNames":
@@ -244,6 +341,8 @@ class ServiceNames:
             setpoint=insert(self.setpoint),
             status=insert(self.status),
             state=insert(self.state),
+            twist=insert(self.twist),
+            jog=insert(self.jog),
         )
 
 
@@ -287,7 +386,7 @@ def load_protocol(path: Path = PROTOCOL_JSON) -> dict:
 
 def services_qos(protocol: dict) -> dict[str, TopicQos]:
     """Each service's QoS by topic (``"pose_command"``, ``"joint_setpoint"``, ``"loop_status"``,
-    ``"joint_state"``)."""
+    ``"joint_state"``, ``"twist_command"``, ``"joint_jog_command"``)."""
     return {s["topic"]: TopicQos(**s["qos"]) for s in protocol["services"]}
 
 
@@ -304,6 +403,8 @@ COMMAND_QOS = _QOS["pose_command"]
 SETPOINT_QOS = _QOS["joint_setpoint"]
 STATUS_QOS = _QOS["loop_status"]
 STATE_QOS = _QOS["joint_state"]
+TWIST_QOS = _QOS["twist_command"]
+JOG_QOS = _QOS["joint_jog_command"]
 
 
 def ctypes_layout(t: type[ctypes.Structure]) -> dict:

@@ -25,7 +25,7 @@
 use core::mem::{align_of, offset_of, size_of};
 
 use crate::qos::{self, Qos, Service};
-use crate::{JointSetpoint, JointState, LoopStatus, PoseCommand};
+use crate::{JointJogCommand, JointSetpoint, JointState, LoopStatus, PoseCommand, TwistCommand};
 
 /// One field of a payload.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -117,8 +117,8 @@ macro_rules! type_layout {
     };
 }
 
-/// The layouts of all payloads: `PoseCommand`, `JointSetpoint`, `LoopStatus`, `JointState` (the
-/// order of [`qos::SERVICES`]).
+/// The layouts of all payloads: `PoseCommand`, `JointSetpoint`, `LoopStatus`, `JointState`,
+/// `TwistCommand`, `JointJogCommand` (the order of [`qos::SERVICES`]).
 pub fn describe() -> Vec<TypeLayout> {
     vec![
         type_layout!(PoseCommand { seq, stamp_ns, position_m, orientation_xyzw, flags, _reserved }),
@@ -169,6 +169,8 @@ pub fn describe() -> Vec<TypeLayout> {
             command_kind,
         }),
         type_layout!(JointState { seq, stamp_ns, positions, velocities, valid, _reserved }),
+        type_layout!(TwistCommand { seq, stamp_ns, linear_m_s, angular_rad_s, frame, flags }),
+        type_layout!(JointJogCommand { seq, stamp_ns, velocities, mask, flags }),
     ]
 }
 
@@ -298,6 +300,8 @@ mod tests {
         assert_eq!(by_name("JointSetpoint").fields.len(), 15);
         assert_eq!(by_name("LoopStatus").fields.len(), 27);
         assert_eq!(by_name("JointState").fields.len(), 6);
+        assert_eq!(by_name("TwistCommand").fields.len(), 6);
+        assert_eq!(by_name("JointJogCommand").fields.len(), 5);
     }
 
     #[test]

@@ -7,10 +7,12 @@
 //! use these same definitions, so they cannot disagree; a foreign peer reads them from the
 //! README's "Messages" section or the protocol JSON ([`layout::protocol_json`]).
 //!
-//! The data flow: a controller publishes [`PoseCommand`]s; the robot's driver publishes the
-//! measured [`JointState`]; every tick the daemon publishes a [`JointSetpoint`] (position,
-//! velocity and acceleration of each joint: motion the drive accepts), which the driver
-//! executes and controllers check; [`LoopStatus`] reports the loop's health.
+//! The data flow: a controller publishes [`PoseCommand`]s (or a teleop device
+//! [`TwistCommand`]s, a commissioning tool [`JointJogCommand`]s: one [`CommandKind`] is
+//! followed at a time); the robot's driver publishes the measured [`JointState`]; every tick
+//! the daemon publishes a [`JointSetpoint`] (position, velocity and acceleration of each joint:
+//! motion the drive accepts), which the driver executes and controllers check; [`LoopStatus`]
+//! reports the loop's health.
 //!
 //! The payloads are data only (no logic beyond decoding). [`ports`] is the one module with
 //! I/O (besides the test helpers of [`testing`]), and its per-tick calls lock, format and log
@@ -23,7 +25,11 @@
 //! means a new `.vN` type name. [`layout::describe`] reports the layout computed by the compiler
 //! so a foreign mirror can be checked against it.
 //!
-//! Frames: {B} is the manipulator's base frame, {H} the hand (end-effector) frame.
+//! Frames: {B} is the manipulator's base frame, {H} the hand (end-effector) frame, {W} the world
+//! (the cell; {B} is mounted in it by the daemon's `[base]`, the identity by default) and {T}
+//! the tool frame (`[tool]` in {H}, the identity by default). Commands name the tool in the
+//! world: with both transforms the identity (every shipped file but the cell example) that is
+//! {H} in {B}, as it always was.
 //! Times are `CLOCK_MONOTONIC` nanoseconds of the host (all peers share the machine; see [`clock`]).
 //!
 //! # Layouts (little-endian, natural alignment, every type aligned to 8)
@@ -105,6 +111,27 @@
 //! |     64 |   48 | `velocities`       | `f64[6]`   |
 //! |    112 |    4 | `valid`            | `u32`      |
 //! |    116 |    4 | `_reserved`        | `u32`      |
+//!
+//! `TwistCommand` — `"dujd.TwistCommand.v1"`, 72 bytes, teleop controller → daemon:
+//!
+//! | offset | size | field              | type       |
+//! |-------:|-----:|--------------------|------------|
+//! |      0 |    8 | `seq`              | `u64`      |
+//! |      8 |    8 | `stamp_ns`         | `u64`      |
+//! |     16 |   24 | `linear_m_s`       | `f64[3]`   |
+//! |     40 |   24 | `angular_rad_s`    | `f64[3]`   |
+//! |     64 |    4 | `frame`            | `u32`      |
+//! |     68 |    4 | `flags`            | `u32`      |
+//!
+//! `JointJogCommand` — `"dujd.JointJogCommand.v1"`, 72 bytes, jog controller → daemon:
+//!
+//! | offset | size | field              | type       |
+//! |-------:|-----:|--------------------|------------|
+//! |      0 |    8 | `seq`              | `u64`      |
+//! |      8 |    8 | `stamp_ns`         | `u64`      |
+//! |     16 |   48 | `velocities`       | `f64[6]`   |
+//! |     64 |    4 | `mask`             | `u32`      |
+//! |     68 |    4 | `flags`            | `u32`      |
 
 pub mod clock;
 pub mod layout;
@@ -118,7 +145,7 @@ mod status;
 pub mod testing;
 
 pub use service_names::{ServiceNameError, ServiceNames};
-pub use status::SetpointStatus;
+pub use status::{Guard, SetpointStatus};
 
 #[cfg(feature = "ipc")]
 use iceoryx2::prelude::ZeroCopySend;
@@ -205,8 +232,8 @@ pub fn unit_quaternion(xyzw: [f64; 4], tolerance: f64) -> Result<[f64; 4], Comma
     }
 }
 
-/// Why a [`PoseCommand`] is refused ([`PoseCommand::check`]): a `Copy` code, so refusing never
-/// allocates.
+/// Why a command is refused ([`PoseCommand::check`], [`TwistCommand::check`],
+/// [`JointJogCommand::check`]): a `Copy` code, so refusing never allocates.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum CommandError {
@@ -220,6 +247,20 @@ pub enum CommandError {
     UnknownFlags,
     /// `_reserved` is not 0 (a sender of another layout, or garbage).
     ReservedNotZero,
+    /// A twist's linear or angular velocity has a NaN or infinity.
+    NonFiniteTwist,
+    /// A jog's velocity of a masked joint is a NaN or infinity.
+    NonFiniteJog,
+    /// A twist's `frame` is neither [`TwistCommand::FRAME_WORLD`] nor [`TwistCommand::FRAME_TOOL`].
+    UnknownFrame,
+    /// A jog's `mask` has a bit beyond the six joints.
+    UnknownMaskBits,
+    /// A unitless value (`FLAG_UNITLESS`) lies outside [−1, 1].
+    UnitlessOutOfRange,
+    /// The stamp of a velocity command is 0, ahead of the daemon's clock by more than a
+    /// period, or older than the stale timeout: a velocity is never taken from the past (a
+    /// late-joining daemon must not replay an old twist).
+    StampOutOfRange,
 }
 
 impl CommandError {
@@ -231,6 +272,12 @@ impl CommandError {
             Self::QuaternionNorm => "quaternion norm not 1 within tolerance",
             Self::UnknownFlags => "unknown flag bits",
             Self::ReservedNotZero => "reserved field not 0",
+            Self::NonFiniteTwist => "non-finite twist",
+            Self::NonFiniteJog => "non-finite jog velocity",
+            Self::UnknownFrame => "unknown twist frame",
+            Self::UnknownMaskBits => "unknown jog mask bits",
+            Self::UnitlessOutOfRange => "unitless value outside [-1, 1]",
+            Self::StampOutOfRange => "stamp not within the stale timeout of the daemon's clock",
         }
     }
 }
@@ -253,6 +300,202 @@ impl Default for PoseCommand {
             flags: 0,
             _reserved: 0,
         }
+    }
+}
+
+/// The kind of command the daemon follows ([`LoopStatus::command_kind`]): one at a time (the
+/// switch rule is the daemon's, README "Command kinds"). The numbers are part of the protocol.
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum CommandKind {
+    /// Nothing followed yet.
+    #[default]
+    None = 0,
+    /// [`PoseCommand`]s: the tool's pose, joined into the commanded path.
+    Pose = 1,
+    /// [`TwistCommand`]s: the tool's velocity, integrated from the last commanded pose.
+    Twist = 2,
+    /// [`JointJogCommand`]s: joint velocities.
+    Jog = 3,
+}
+
+impl CommandKind {
+    /// Every kind, in code order.
+    pub const ALL: [CommandKind; 4] = [Self::None, Self::Pose, Self::Twist, Self::Jog];
+
+    /// The wire code.
+    pub const fn as_u32(self) -> u32 {
+        self as u32
+    }
+
+    /// Decodes a wire code; `None` if this version does not know it.
+    pub const fn from_u32(code: u32) -> Option<Self> {
+        match code {
+            0 => Some(Self::None),
+            1 => Some(Self::Pose),
+            2 => Some(Self::Twist),
+            3 => Some(Self::Jog),
+            _ => None,
+        }
+    }
+
+    /// `"none"`, `"pose"`, `"twist"`, `"jog"`.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Self::None => "none",
+            Self::Pose => "pose",
+            Self::Twist => "twist",
+            Self::Jog => "jog",
+        }
+    }
+}
+
+/// Whether `stamp_ns` is a plausible stamp of a velocity command arriving at `now_ns`: not 0,
+/// not ahead by more than `period_ns`, not older than `stale_timeout_ns`.
+const fn fresh_stamp(stamp_ns: u64, now_ns: u64, stale_timeout_ns: u64, period_ns: u64) -> bool {
+    stamp_ns != 0
+        && stamp_ns <= now_ns.saturating_add(period_ns)
+        && stamp_ns.saturating_add(stale_timeout_ns) >= now_ns
+}
+
+/// Whether every value is within [−1, 1] (NaN is not).
+fn unit_range(values: &[f64]) -> bool {
+    values.iter().all(|v| (-1.0..=1.0).contains(v))
+}
+
+/// A velocity of the tool, from a teleop device (a space mouse, a joystick, a VR controller) to
+/// the daemon: what MoveIt Servo's `TwistStamped` command is.
+///
+/// Published on [`ServiceNames::twist`]. The daemon integrates it, every tick, from the pose it
+/// commanded last (never from the measured pose), at the tool point: `linear_m_s` moves the
+/// tool point, `angular_rad_s` turns the tool about it. A twist holds until the next one; none
+/// within `loop.stale-timeout-ms` stops the arm along its path, and it is never taken again
+/// (the service keeps no history). The daemon limits its speed, acceleration and jerk to the
+/// `[twist]` limits and slows it near singularities, the fence, self-collision and joint
+/// limits (README "Twist and jog").
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(feature = "ipc", derive(ZeroCopySend), type_name("dujd.TwistCommand.v1"))]
+pub struct TwistCommand {
+    /// The controller's sequence number (echoed in [`JointSetpoint::command_seq`]).
+    pub seq: u64,
+    /// When the twist was produced: `CLOCK_MONOTONIC` of the daemon's host, ns. A stamp 0, ahead
+    /// of the daemon's clock by more than a period or older than `loop.stale-timeout-ms` is
+    /// rejected ([`CommandError::StampOutOfRange`]).
+    pub stamp_ns: u64,
+    /// Velocity of the tool point, m/s `[x, y, z]`, in `frame`'s axes (unitless in [−1, 1] of
+    /// `twist.max-linear-speed` with [`TwistCommand::FLAG_UNITLESS`]).
+    pub linear_m_s: [f64; 3],
+    /// Angular velocity of the tool, rad/s `[x, y, z]`, in `frame`'s axes, about the tool point
+    /// (unitless in [−1, 1] of `twist.max-angular-speed` with `FLAG_UNITLESS`).
+    pub angular_rad_s: [f64; 3],
+    /// [`TwistCommand::FRAME_WORLD`] (0) or [`TwistCommand::FRAME_TOOL`] (1).
+    pub frame: u32,
+    /// Bit field: [`TwistCommand::FLAG_UNITLESS`]; every other bit must be 0.
+    pub flags: u32,
+}
+
+impl TwistCommand {
+    /// The iceoryx2 type name (the same literal as the `#[type_name]` attribute).
+    pub const TYPE_NAME: &'static str = "dujd.TwistCommand.v1";
+    /// `frame`: the axes of the world frame {W} ({B} unless the daemon's `[base]` mounts it).
+    pub const FRAME_WORLD: u32 = 0;
+    /// `frame`: the axes of the tool frame {T} as commanded last (they turn with the tool).
+    pub const FRAME_TOOL: u32 = 1;
+    /// `flags` bit 0: the velocities are fractions in [−1, 1] of the daemon's
+    /// `twist.max-linear-speed` and `twist.max-angular-speed` (a joystick's axes).
+    pub const FLAG_UNITLESS: u32 = 1 << 0;
+    /// Every `flags` bit this version defines; the others must be 0.
+    pub const KNOWN_FLAGS: u32 = Self::FLAG_UNITLESS;
+
+    /// Checks the command as the daemon does when it arrives at `now_ns` (the protocol's
+    /// rule): finite velocities (within [−1, 1] when unitless), a known frame and flags, a
+    /// stamp within `stale_timeout_ns` behind and `period_ns` ahead of `now_ns`.
+    pub fn check(&self, now_ns: u64, stale_timeout_ns: u64, period_ns: u64) -> Result<(), CommandError> {
+        if !self.linear_m_s.iter().chain(&self.angular_rad_s).all(|v| v.is_finite()) {
+            return Err(CommandError::NonFiniteTwist);
+        }
+        if self.frame > Self::FRAME_TOOL {
+            return Err(CommandError::UnknownFrame);
+        }
+        if self.flags & !Self::KNOWN_FLAGS != 0 {
+            return Err(CommandError::UnknownFlags);
+        }
+        if self.flags & Self::FLAG_UNITLESS != 0
+            && !(unit_range(&self.linear_m_s) && unit_range(&self.angular_rad_s))
+        {
+            return Err(CommandError::UnitlessOutOfRange);
+        }
+        if !fresh_stamp(self.stamp_ns, now_ns, stale_timeout_ns, period_ns) {
+            return Err(CommandError::StampOutOfRange);
+        }
+        Ok(())
+    }
+}
+
+/// Joint velocities, from a jog controller (a teach pendant, a commissioning tool) to the
+/// daemon: MoveIt Servo's `JointJog`.
+///
+/// Published on [`ServiceNames::jog`]. The joints whose `mask` bit is set move at their
+/// velocity, the others hold; the daemon limits each to its velocity, acceleration and jerk
+/// limits, slows it near its position limits and near the fence and self-collision, and, as for
+/// a twist, stops the arm when no jog arrives within `loop.stale-timeout-ms`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(feature = "ipc", derive(ZeroCopySend), type_name("dujd.JointJogCommand.v1"))]
+pub struct JointJogCommand {
+    /// The controller's sequence number (echoed in [`JointSetpoint::command_seq`]).
+    pub seq: u64,
+    /// When the jog was produced, `CLOCK_MONOTONIC`, ns (the rule of [`TwistCommand::stamp_ns`]).
+    pub stamp_ns: u64,
+    /// Joint velocities `[q1, q2, q3, θ4, θ5, θ6]`: rad/s (revolute) or m/s (prismatic); unitless
+    /// in [−1, 1] of each joint's velocity limit with [`JointJogCommand::FLAG_UNITLESS`]. A joint
+    /// whose `mask` bit is clear holds, whatever its slot holds.
+    pub velocities: [f64; 6],
+    /// Bit `i` (0–5): joint `i` is jogged ([`JointJogCommand::MASK_ALL`]); bits 6–31 must be 0.
+    pub mask: u32,
+    /// Bit field: [`JointJogCommand::FLAG_UNITLESS`]; every other bit must be 0.
+    pub flags: u32,
+}
+
+impl JointJogCommand {
+    /// The iceoryx2 type name (the same literal as the `#[type_name]` attribute).
+    pub const TYPE_NAME: &'static str = "dujd.JointJogCommand.v1";
+    /// `mask` with every joint.
+    pub const MASK_ALL: u32 = 0x3f;
+    /// `flags` bit 0: the velocities are fractions in [−1, 1] of each joint's velocity limit.
+    pub const FLAG_UNITLESS: u32 = 1 << 0;
+    /// Every `flags` bit this version defines; the others must be 0.
+    pub const KNOWN_FLAGS: u32 = Self::FLAG_UNITLESS;
+
+    /// Whether joint `i` is jogged; `false` for `i >= 6`.
+    pub const fn jogged(&self, i: usize) -> bool {
+        i < 6 && self.mask & (1 << i) != 0
+    }
+
+    /// Checks the command as the daemon does when it arrives at `now_ns` (the protocol's
+    /// rule): finite velocities for the masked joints (within [−1, 1] when unitless), no
+    /// unknown mask or flag bit, a stamp as [`TwistCommand::check`] wants it.
+    pub fn check(&self, now_ns: u64, stale_timeout_ns: u64, period_ns: u64) -> Result<(), CommandError> {
+        let masked = |i: &usize| self.jogged(*i);
+        if !(0..6).filter(masked).all(|i| self.velocities[i].is_finite()) {
+            return Err(CommandError::NonFiniteJog);
+        }
+        if self.mask & !Self::MASK_ALL != 0 {
+            return Err(CommandError::UnknownMaskBits);
+        }
+        if self.flags & !Self::KNOWN_FLAGS != 0 {
+            return Err(CommandError::UnknownFlags);
+        }
+        if self.flags & Self::FLAG_UNITLESS != 0
+            && !(0..6).filter(masked).all(|i| (-1.0..=1.0).contains(&self.velocities[i]))
+        {
+            return Err(CommandError::UnitlessOutOfRange);
+        }
+        if !fresh_stamp(self.stamp_ns, now_ns, stale_timeout_ns, period_ns) {
+            return Err(CommandError::StampOutOfRange);
+        }
+        Ok(())
     }
 }
 
@@ -284,9 +527,10 @@ pub struct JointSetpoint {
     /// When this setpoint was sent (the clock just before the send): `CLOCK_MONOTONIC`, ns.
     /// `published_ns - stamp_ns` is the tick's lateness plus its work.
     pub published_ns: u64,
-    /// [`PoseCommand::seq`] of the command this setpoint answers; 0 if none was received yet.
+    /// The `seq` of the command this setpoint answers ([`PoseCommand::seq`], or a twist's or a
+    /// jog's: [`LoopStatus::command_kind`] says which kind is followed); 0 if none yet.
     pub command_seq: u64,
-    /// [`PoseCommand::stamp_ns`] of the command this setpoint answers, ns; 0 if none yet.
+    /// The `stamp_ns` of the command this setpoint answers, ns; 0 if none yet.
     pub command_stamp_ns: u64,
     /// Joint positions `[q1, q2, q3, θ4, θ5, θ6]`: rad for revolute joints, m for prismatic
     /// ones.
@@ -297,8 +541,9 @@ pub struct JointSetpoint {
     /// Joint accelerations at `stamp_ns`, same order: rad/s² for revolute joints, m/s² for
     /// prismatic ones (feed-forward for drives with position and velocity modes).
     pub accelerations: [f64; 6],
-    /// Cartesian position error of the published point: the distance between the command's {H}
-    /// origin and the forward kinematics of `positions`, m. It includes the trajectory
+    /// Cartesian position error of the published point: the distance between the commanded tool
+    /// point (the command's position; for a twist, the pose it integrated to) and the forward
+    /// kinematics of `positions` at the tool point, m. It includes the trajectory
     /// generator's lag while [`JointSetpoint::FLAG_MOTION_LIMITED`] is set. NaN during a
     /// controlled stop, except `unreachable` and `not-converged`: the closest solution's error.
     pub cpe_m: f64,
@@ -316,8 +561,8 @@ pub struct JointSetpoint {
     pub iterations: u32,
     /// Bit field: [`JointSetpoint::FLAG_MOTION_LIMITED`], [`JointSetpoint::FLAG_POSITION_LIMITED`],
     /// [`JointSetpoint::FLAG_STOPPING`], [`JointSetpoint::FLAG_EXTRAPOLATED`],
-    /// [`JointSetpoint::FLAG_REMOTE_COMMAND`]; other bits are 0 (a reader ignores bits it does
-    /// not know).
+    /// [`JointSetpoint::FLAG_REMOTE_COMMAND`], [`JointSetpoint::FLAG_SPEED_LIMITED`]; other bits
+    /// are 0 (a reader ignores bits it does not know).
     pub flags: u32,
     /// The time on the commanded path whose pose was this tick's IK target, `CLOCK_MONOTONIC`,
     /// ns: the tick's nominal time less `loop.command-delay-ms`, or behind that while the
@@ -345,12 +590,17 @@ impl JointSetpoint {
     /// command service (`remote/pose_command`, a controller on another host through the
     /// tunnel), not from the local controller.
     pub const FLAG_REMOTE_COMMAND: u32 = 1 << 4;
+    /// `flags` bit 5: the twist or jog answered asked for more than the configured speed
+    /// (`[twist]` limits, the joints' velocity limits): it was scaled down to them, its
+    /// direction kept.
+    pub const FLAG_SPEED_LIMITED: u32 = 1 << 5;
     /// Every `flags` bit this version defines.
     pub const KNOWN_FLAGS: u32 = Self::FLAG_MOTION_LIMITED
         | Self::FLAG_POSITION_LIMITED
         | Self::FLAG_STOPPING
         | Self::FLAG_EXTRAPOLATED
-        | Self::FLAG_REMOTE_COMMAND;
+        | Self::FLAG_REMOTE_COMMAND
+        | Self::FLAG_SPEED_LIMITED;
 
     /// `status` decoded; `None` for a code this version does not know.
     pub fn setpoint_status(&self) -> Option<SetpointStatus> {
@@ -471,7 +721,7 @@ pub struct LoopStatus {
     /// Where the followed controller's commands are placed on the path: 0 at their stamps, 1 on
     /// the grid estimated from their stamps (a controller that stamps its send time).
     pub command_clock: u32,
-    /// The kind of command followed: 0 none yet, 1 pose.
+    /// The kind of command followed ([`CommandKind`]): 0 none yet, 1 pose, 2 twist, 3 jog.
     pub command_kind: u32,
 }
 
@@ -491,6 +741,11 @@ impl LoopStatus {
     pub fn mode_status(&self) -> Option<SetpointStatus> {
         SetpointStatus::from_u32(self.mode)
     }
+
+    /// `command_kind` decoded; `None` for a code this version does not know.
+    pub fn kind(&self) -> Option<CommandKind> {
+        CommandKind::from_u32(self.command_kind)
+    }
 }
 
 // The protocol sizes, checked by the compiler: a field change that adds implicit padding or
@@ -503,6 +758,10 @@ const _: () = assert!(core::mem::size_of::<LoopStatus>() == 248);
 const _: () = assert!(core::mem::align_of::<LoopStatus>() == 8);
 const _: () = assert!(core::mem::size_of::<JointState>() == 120);
 const _: () = assert!(core::mem::align_of::<JointState>() == 8);
+const _: () = assert!(core::mem::size_of::<TwistCommand>() == 72);
+const _: () = assert!(core::mem::align_of::<TwistCommand>() == 8);
+const _: () = assert!(core::mem::size_of::<JointJogCommand>() == 72);
+const _: () = assert!(core::mem::align_of::<JointJogCommand>() == 8);
 
 #[cfg(test)]
 mod tests {
@@ -514,6 +773,8 @@ mod tests {
         assert_eq!(core::mem::size_of::<JointSetpoint>(), 224);
         assert_eq!(core::mem::size_of::<LoopStatus>(), 248);
         assert_eq!(core::mem::size_of::<JointState>(), 120);
+        assert_eq!(core::mem::size_of::<TwistCommand>(), 72);
+        assert_eq!(core::mem::size_of::<JointJogCommand>(), 72);
     }
 
     #[test]
@@ -531,7 +792,7 @@ mod tests {
     }
 
     #[test]
-    fn setpoint_flags_are_bits_0_to_4() {
+    fn setpoint_flags_are_bits_0_to_5() {
         assert_eq!(
             [
                 JointSetpoint::FLAG_MOTION_LIMITED,
@@ -539,10 +800,97 @@ mod tests {
                 JointSetpoint::FLAG_STOPPING,
                 JointSetpoint::FLAG_EXTRAPOLATED,
                 JointSetpoint::FLAG_REMOTE_COMMAND,
+                JointSetpoint::FLAG_SPEED_LIMITED,
             ],
-            [1, 2, 4, 8, 16]
+            [1, 2, 4, 8, 16, 32]
         );
-        assert_eq!(JointSetpoint::KNOWN_FLAGS, 0b1_1111);
+        assert_eq!(JointSetpoint::KNOWN_FLAGS, 0b11_1111);
+    }
+
+    const NOW: u64 = 10_000_000_000;
+    const STALE: u64 = 100_000_000;
+    const PERIOD: u64 = 1_000_000;
+
+    fn twist() -> TwistCommand {
+        TwistCommand {
+            seq: 1,
+            stamp_ns: NOW,
+            linear_m_s: [0.1, 0.0, -0.05],
+            angular_rad_s: [0.0, 0.2, 0.0],
+            ..TwistCommand::default()
+        }
+    }
+
+    #[test]
+    fn a_twist_is_checked_field_by_field_and_its_stamp_must_be_fresh() {
+        assert_eq!(twist().check(NOW, STALE, PERIOD), Ok(()));
+        let bad = |f: fn(&mut TwistCommand)| {
+            let mut c = twist();
+            f(&mut c);
+            c.check(NOW, STALE, PERIOD)
+        };
+        assert_eq!(bad(|c| c.linear_m_s[2] = f64::NAN), Err(CommandError::NonFiniteTwist));
+        assert_eq!(bad(|c| c.angular_rad_s[0] = f64::NEG_INFINITY), Err(CommandError::NonFiniteTwist));
+        assert_eq!(bad(|c| c.linear_m_s[0] = 1e6), Ok(()), "fast is the daemon's to limit, not malformed");
+        assert_eq!(bad(|c| c.frame = TwistCommand::FRAME_TOOL), Ok(()));
+        assert_eq!(bad(|c| c.frame = 2), Err(CommandError::UnknownFrame));
+        assert_eq!(bad(|c| c.frame = u32::MAX), Err(CommandError::UnknownFrame));
+        assert_eq!(bad(|c| c.flags = 1 << 3), Err(CommandError::UnknownFlags));
+        assert_eq!(bad(|c| c.flags = TwistCommand::FLAG_UNITLESS), Ok(()));
+        assert_eq!(
+            bad(|c| {
+                c.flags = TwistCommand::FLAG_UNITLESS;
+                c.angular_rad_s[1] = 1.5;
+            }),
+            Err(CommandError::UnitlessOutOfRange)
+        );
+        assert_eq!(bad(|c| c.stamp_ns = 0), Err(CommandError::StampOutOfRange));
+        assert_eq!(bad(|c| c.stamp_ns = NOW - STALE), Ok(()));
+        assert_eq!(bad(|c| c.stamp_ns = NOW - STALE - 1), Err(CommandError::StampOutOfRange));
+        assert_eq!(bad(|c| c.stamp_ns = NOW + PERIOD), Ok(()));
+        assert_eq!(bad(|c| c.stamp_ns = NOW + PERIOD + 1), Err(CommandError::StampOutOfRange));
+    }
+
+    #[test]
+    fn a_jog_checks_only_the_masked_joints_and_knows_six_mask_bits() {
+        let jog = JointJogCommand {
+            stamp_ns: NOW,
+            velocities: [0.1, f64::NAN, 0.0, 0.0, 2.0, 0.0],
+            mask: 0b1_0001,
+            ..JointJogCommand::default()
+        };
+        assert_eq!(jog.check(NOW, STALE, PERIOD), Ok(()), "joint 2's NaN is not jogged");
+        assert!(jog.jogged(0) && !jog.jogged(1) && jog.jogged(4) && !jog.jogged(6));
+        let with = |f: fn(&mut JointJogCommand)| {
+            let mut c = jog;
+            f(&mut c);
+            c.check(NOW, STALE, PERIOD)
+        };
+        assert_eq!(with(|c| c.mask |= 0b10), Err(CommandError::NonFiniteJog));
+        assert_eq!(with(|c| c.mask = 1 << 6), Err(CommandError::UnknownMaskBits));
+        assert_eq!(with(|c| c.flags = 2), Err(CommandError::UnknownFlags));
+        assert_eq!(with(|c| c.flags = JointJogCommand::FLAG_UNITLESS), Err(CommandError::UnitlessOutOfRange));
+        assert_eq!(
+            with(|c| {
+                c.flags = JointJogCommand::FLAG_UNITLESS;
+                c.velocities[4] = -1.0;
+            }),
+            Ok(())
+        );
+        assert_eq!(with(|c| c.stamp_ns = NOW + 2 * PERIOD), Err(CommandError::StampOutOfRange));
+        assert_eq!(with(|c| c.mask = 0), Ok(()), "no joint jogged: every joint holds");
+    }
+
+    #[test]
+    fn command_kinds_round_trip_through_their_codes() {
+        for (i, k) in CommandKind::ALL.iter().enumerate() {
+            assert_eq!(k.as_u32(), i as u32);
+            assert_eq!(CommandKind::from_u32(k.as_u32()), Some(*k));
+        }
+        assert_eq!(CommandKind::from_u32(4), None);
+        assert_eq!(CommandKind::ALL.map(CommandKind::as_str), ["none", "pose", "twist", "jog"]);
+        let status = LoopStatus { command_kind: 2, ..LoopStatus::default() };
+        assert_eq!(status.kind(), Some(CommandKind::Twist));
     }
 
     #[test]

@@ -5,15 +5,21 @@
 //! this crate. [`MonitorPorts`] observes without publishing; [`RemotePorts`] is the daemon's
 //! side of the remote copies a tunnel bridges to another host (below).
 //!
-//! Four publish-subscribe services per daemon instance (names from [`ServiceNames`], QoS from
+//! Six publish-subscribe services per daemon instance (names from [`ServiceNames`], QoS from
 //! [`crate::qos`]):
 //!
-//! | service          | payload           | publishers           | QoS                |
-//! |------------------|-------------------|----------------------|--------------------|
-//! | `pose_command`   | [`PoseCommand`]   | 1 (the controller)   | [`Qos::COMMAND`]   |
-//! | `joint_setpoint` | [`JointSetpoint`] | 1 (the daemon)       | [`Qos::SETPOINT`]  |
-//! | `loop_status`    | [`LoopStatus`]    | 1 (the daemon)       | [`Qos::STATUS`]    |
-//! | `joint_state`    | [`JointState`]    | 1 (the robot driver) | [`Qos::STATE`]     |
+//! | service             | payload             | publishers                | QoS                |
+//! |---------------------|---------------------|---------------------------|--------------------|
+//! | `pose_command`      | [`PoseCommand`]     | 1 (the pose controller)   | [`Qos::COMMAND`]   |
+//! | `joint_setpoint`    | [`JointSetpoint`]   | 1 (the daemon)            | [`Qos::SETPOINT`]  |
+//! | `loop_status`       | [`LoopStatus`]      | 1 (the daemon)            | [`Qos::STATUS`]    |
+//! | `joint_state`       | [`JointState`]      | 1 (the robot driver)      | [`Qos::STATE`]     |
+//! | `twist_command`     | [`TwistCommand`]    | 1 (the teleop controller) | [`Qos::TWIST`]     |
+//! | `joint_jog_command` | [`JointJogCommand`] | 1 (the jog controller)    | [`Qos::JOG`]       |
+//!
+//! A controller holds the publisher of one command kind ([`ControllerPorts::open`] poses,
+//! [`ControllerPorts::open_kind`] any kind): a pose planner, a teleop device and a jog pendant
+//! may run side by side, and the daemon follows one kind at a time.
 //!
 //! With `[remote]` enabled the daemon also opens four remote copies,
 //! `{prefix}/{manipulator}/remote/{topic}` ([`ServiceNames::remote`], [`Qos::REMOTE`]: two
@@ -82,12 +88,15 @@ use iceoryx2::service::builder::publish_subscribe::{
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubService;
 
 use crate::qos::Qos;
-use crate::{JointSetpoint, JointState, LoopStatus, PoseCommand, ServiceNames};
+use crate::{
+    CommandKind, JointJogCommand, JointSetpoint, JointState, LoopStatus, PoseCommand, ServiceNames,
+    TwistCommand,
+};
 
 /// Where and as whom to open the ports.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct PortConfig {
-    /// The four service names.
+    /// The service names.
     pub service_names: ServiceNames,
     /// iceoryx2's `global.prefix` (prefix of every file it creates in `/dev/shm` and `/tmp`):
     /// peers only see each other with the same prefix. `None` keeps the configured one
@@ -122,6 +131,9 @@ pub enum PortError {
     /// `send` failed (a subscriber's connection could not be established).
     #[error("sending a sample failed")]
     Send,
+    /// The ports hold no publisher for this command kind (they were opened for another one).
+    #[error("no publisher of this command kind was opened")]
+    NoPublisher,
 }
 
 /// Opening the ports failed. Start-up only: the variants carry the names involved.
@@ -188,8 +200,8 @@ pub enum OpenError {
         /// The process holding the publisher slot, if iceoryx2 can tell.
         holder_pid: Option<i32>,
     },
-    /// Another controller already publishes commands on these names.
-    #[error("another controller is already publishing on {service:?}{}; only one controller may command a daemon", holder_text(*holder_pid))]
+    /// Another controller already publishes commands of this kind on these names.
+    #[error("another controller is already publishing on {service:?}{}; only one controller per command kind may command a daemon", holder_text(*holder_pid))]
     CommandTopicBusy {
         /// The command service name.
         service: String,
@@ -252,8 +264,8 @@ fn holder_text(pid: Option<i32>) -> String {
 
 type Svc = ipc::Service;
 
-/// The node and the four services of one daemon instance, opened (or created) with the
-/// protocol's QoS: what every side shares before it creates its ports.
+/// The node and the services of one daemon instance, opened (or created) with the protocol's
+/// QoS: what every side shares before it creates its ports.
 #[derive(Debug)]
 struct Services {
     /// The names opened: `cfg.service_names`, or their remote copies.
@@ -264,6 +276,9 @@ struct Services {
     setpoint: PubSubService<Svc, JointSetpoint, ()>,
     status: PubSubService<Svc, LoopStatus, ()>,
     state: PubSubService<Svc, JointState, ()>,
+    /// The velocity commands: local only (`None` on the remote copies, which do not carry them).
+    twist: Option<PubSubService<Svc, TwistCommand, ()>>,
+    jog: Option<PubSubService<Svc, JointJogCommand, ()>>,
     /// Held, never read: the node registers this process with iceoryx2 for as long as the
     /// ports live. Last, so that it outlives its services (fields drop in declaration order).
     _node: Node<Svc>,
@@ -281,7 +296,7 @@ pub struct DeadNodes {
 }
 
 impl Services {
-    /// Removes dead nodes' stale resources, creates the node and opens (or creates) the four
+    /// Removes dead nodes' stale resources, creates the node and opens (or creates) the
     /// services. Opening a service touches no port: a second daemon, controller or drive fails
     /// later, at its publisher.
     fn open(cfg: &PortConfig) -> Result<Self, OpenError> {
@@ -304,6 +319,8 @@ impl Services {
             setpoint: open_topic(&node, &names.setpoint, qos[1])?,
             status: open_topic(&node, &names.status, qos[2])?,
             state: open_topic(&node, &names.state, qos[3])?,
+            twist: if remote { None } else { Some(open_topic(&node, &names.twist, Qos::TWIST)?) },
+            jog: if remote { None } else { Some(open_topic(&node, &names.jog, Qos::JOG)?) },
             names,
             remote,
             _node: node,
@@ -328,6 +345,8 @@ impl Services {
 #[derive(Debug)]
 pub struct DaemonPorts {
     command_sub: Subscriber<Svc, PoseCommand, ()>,
+    twist_sub: Subscriber<Svc, TwistCommand, ()>,
+    jog_sub: Subscriber<Svc, JointJogCommand, ()>,
     state_sub: Subscriber<Svc, JointState, ()>,
     setpoint_pub: Publisher<Svc, JointSetpoint, ()>,
     status_pub: Publisher<Svc, LoopStatus, ()>,
@@ -348,8 +367,10 @@ impl DaemonPorts {
         let setpoint_pub = create_publisher(&services.setpoint, &names.setpoint, already_running)?;
         let status_pub = create_publisher(&services.status, &names.status, already_running)?;
         let command_sub = create_subscriber(&services.command, &names.command, Qos::COMMAND)?;
+        let twist_sub = create_subscriber(local(&services.twist)?, &names.twist, Qos::TWIST)?;
+        let jog_sub = create_subscriber(local(&services.jog)?, &names.jog, Qos::JOG)?;
         let state_sub = create_subscriber(&services.state, &names.state, Qos::STATE)?;
-        let ports = Self { command_sub, state_sub, setpoint_pub, status_pub, services };
+        let ports = Self { command_sub, twist_sub, jog_sub, state_sub, setpoint_pub, status_pub, services };
         // Connect to whatever peers exist now, so the first ticks do not do it.
         ports.update_connections();
         Ok(ports)
@@ -371,6 +392,18 @@ impl DaemonPorts {
     /// The daemon takes every one of them as a point of the commanded path.
     pub fn drain_commands(&mut self, mut each: impl FnMut(PoseCommand)) -> Result<usize, PortError> {
         receive_all(&self.command_sub, |c| each(*c))
+    }
+
+    /// Drains every pending twist, oldest first, into `each`; the costs of
+    /// [`drain_commands`](Self::drain_commands).
+    pub fn drain_twists(&mut self, mut each: impl FnMut(TwistCommand)) -> Result<usize, PortError> {
+        receive_all(&self.twist_sub, |c| each(*c))
+    }
+
+    /// Drains every pending joint jog, oldest first, into `each`; the costs of
+    /// [`drain_commands`](Self::drain_commands).
+    pub fn drain_jogs(&mut self, mut each: impl FnMut(JointJogCommand)) -> Result<usize, PortError> {
+        receive_all(&self.jog_sub, |c| each(*c))
     }
 
     /// Drains every pending joint state, oldest first, into `each` (a copy each), and returns
@@ -402,12 +435,21 @@ impl DaemonPorts {
         let _ = self.setpoint_pub.update_connections();
         let _ = self.status_pub.update_connections();
         let _ = self.command_sub.update_connections();
+        let _ = self.twist_sub.update_connections();
+        let _ = self.jog_sub.update_connections();
         let _ = self.state_sub.update_connections();
     }
 
     /// Controllers currently holding the command publisher slot (0 or 1).
     pub fn command_publishers(&self) -> usize {
         self.services.command.dynamic_config().number_of_publishers()
+    }
+
+    /// Controllers currently holding the twist and the jog publisher slots (0 or 1 each).
+    pub fn velocity_publishers(&self) -> (usize, usize) {
+        let twist = self.services.twist.as_ref().map_or(0, |s| s.dynamic_config().number_of_publishers());
+        let jog = self.services.jog.as_ref().map_or(0, |s| s.dynamic_config().number_of_publishers());
+        (twist, jog)
     }
 
     /// Drives currently holding the joint-state publisher slot (0 or 1).
@@ -421,11 +463,13 @@ impl DaemonPorts {
     }
 }
 
-/// A controller's side: command publisher, setpoint and status subscribers. Not `Send`, like
-/// [`DaemonPorts`].
+/// A controller's side: the publisher of its command kind, setpoint and status subscribers. Not
+/// `Send`, like [`DaemonPorts`].
 #[derive(Debug)]
 pub struct ControllerPorts {
-    command_pub: Publisher<Svc, PoseCommand, ()>,
+    command_pub: Option<Publisher<Svc, PoseCommand, ()>>,
+    twist_pub: Option<Publisher<Svc, TwistCommand, ()>>,
+    jog_pub: Option<Publisher<Svc, JointJogCommand, ()>>,
     setpoint_sub: Subscriber<Svc, JointSetpoint, ()>,
     status_sub: Subscriber<Svc, LoopStatus, ()>,
     // After the ports: they drop first.
@@ -436,23 +480,57 @@ impl ControllerPorts {
     /// Removes dead nodes' stale resources, creates the node, opens (or creates) the four
     /// services with the protocol's QoS and creates the ports; works whether or not the daemon
     /// runs yet (a daemon that starts later opens the services this created). A second
-    /// controller on the same names gets [`OpenError::CommandTopicBusy`].
+    /// controller on the same names gets [`OpenError::CommandTopicBusy`]. A pose controller:
+    /// [`open_kind`](Self::open_kind) with [`CommandKind::Pose`].
     pub fn open(cfg: &PortConfig) -> Result<Self, OpenError> {
+        Self::open_kind(cfg, CommandKind::Pose)
+    }
+
+    /// [`open`](Self::open) for a controller of `kind`: it holds that kind's publisher only
+    /// (`CommandKind::None`: none, an observer that may still read setpoints and status). A
+    /// second controller of the same kind gets [`OpenError::CommandTopicBusy`]; one of another
+    /// kind opens beside it. Twists and jogs are local: with [`PortConfig::remote`] only poses
+    /// (or none) can be opened ([`OpenError::InvalidServiceName`] names the missing service).
+    pub fn open_kind(cfg: &PortConfig, kind: CommandKind) -> Result<Self, OpenError> {
         let services = Services::open(cfg)?;
         let names = &services.names;
-        let command_pub = create_publisher(&services.command, &names.command, command_topic_busy)?;
+        let (mut command_pub, mut twist_pub, mut jog_pub) = (None, None, None);
+        match kind {
+            CommandKind::None => {}
+            CommandKind::Pose => {
+                command_pub = Some(create_publisher(&services.command, &names.command, command_topic_busy)?)
+            }
+            CommandKind::Twist => {
+                twist_pub = Some(create_publisher(local(&services.twist)?, &names.twist, command_topic_busy)?)
+            }
+            CommandKind::Jog => {
+                jog_pub = Some(create_publisher(local(&services.jog)?, &names.jog, command_topic_busy)?)
+            }
+        }
         let setpoint_sub =
             create_subscriber(&services.setpoint, &names.setpoint, services.qos(Qos::SETPOINT))?;
         let status_sub = create_subscriber(&services.status, &names.status, services.qos(Qos::STATUS))?;
-        let ports = Self { command_pub, setpoint_sub, status_sub, services };
+        let ports = Self { command_pub, twist_pub, jog_pub, setpoint_sub, status_sub, services };
         ports.update_connections();
         Ok(ports)
     }
 
-    /// Publishes one command (stamp it with [`monotonic_now_ns`](crate::clock::monotonic_now_ns)).
-    /// One transient heap block inside iceoryx2, like every publish (module docs).
+    /// Publishes one pose command (stamp it with
+    /// [`monotonic_now_ns`](crate::clock::monotonic_now_ns)). One transient heap block inside
+    /// iceoryx2, like every publish (module docs); [`PortError::NoPublisher`] if the ports were
+    /// opened for another kind.
     pub fn publish_command(&mut self, command: &PoseCommand) -> Result<(), PortError> {
-        publish(&self.command_pub, command)
+        publish(self.command_pub.as_ref().ok_or(PortError::NoPublisher)?, command)
+    }
+
+    /// Publishes one twist (as [`publish_command`](Self::publish_command)).
+    pub fn publish_twist(&mut self, twist: &TwistCommand) -> Result<(), PortError> {
+        publish(self.twist_pub.as_ref().ok_or(PortError::NoPublisher)?, twist)
+    }
+
+    /// Publishes one joint jog (as [`publish_command`](Self::publish_command)).
+    pub fn publish_jog(&mut self, jog: &JointJogCommand) -> Result<(), PortError> {
+        publish(self.jog_pub.as_ref().ok_or(PortError::NoPublisher)?, jog)
     }
 
     /// Calls `f` on every pending setpoint, oldest first; returns how many there were. No
@@ -468,7 +546,15 @@ impl ControllerPorts {
 
     /// See [`DaemonPorts::update_connections`].
     pub fn update_connections(&self) {
-        let _ = self.command_pub.update_connections();
+        if let Some(p) = &self.command_pub {
+            let _ = p.update_connections();
+        }
+        if let Some(p) = &self.twist_pub {
+            let _ = p.update_connections();
+        }
+        if let Some(p) = &self.jog_pub {
+            let _ = p.update_connections();
+        }
         let _ = self.setpoint_sub.update_connections();
         let _ = self.status_sub.update_connections();
     }
@@ -791,6 +877,16 @@ fn open_topic<T: Debug + ZeroCopySend>(
         });
     }
     Ok(service)
+}
+
+/// A service the local services have and the remote copies do not (twist, jog).
+fn local<T: Debug + ZeroCopySend>(
+    service: &Option<PubSubService<Svc, T, ()>>,
+) -> Result<&PubSubService<Svc, T, ()>, OpenError> {
+    service.as_ref().ok_or_else(|| OpenError::InvalidServiceName {
+        name: "twist_command/joint_jog_command on the remote copies (velocity commands are local only)"
+            .into(),
+    })
 }
 
 /// The error for a taken setpoint or status publisher slot: another daemon runs.

@@ -1,5 +1,5 @@
-//! The quality of service of dujd's four services, as data: part of the protocol like the
-//! payload layouts.
+//! The quality of service of dujd's services, as data: part of the protocol like the payload
+//! layouts.
 //!
 //! iceoryx2 fixes a service's QoS when the service is *created*, by whichever peer comes first;
 //! a peer that *opens* it later only states minimum requirements (iceoryx2 checks
@@ -29,7 +29,9 @@
 //! above stay as they are, one publisher each, and a tunnel must never be allowed to bridge
 //! them (`--allow 'PREFIX/NAME/remote/*'`; `docs/deployment.md`, section 9).
 
-use crate::{JointSetpoint, JointState, LoopStatus, PoseCommand, ServiceNames};
+use crate::{
+    JointJogCommand, JointSetpoint, JointState, LoopStatus, PoseCommand, ServiceNames, TwistCommand,
+};
 
 /// The publish-subscribe QoS of one service, requested identically by every dujd peer (field
 /// names are iceoryx2's service-builder methods, which the Python bindings share).
@@ -92,6 +94,16 @@ impl Qos {
     /// the last measured state.
     pub const STATE: Qos = Qos::LOCAL;
 
+    /// `twist_command`: one teleop controller; the daemon drains the buffer every tick, checks
+    /// every twist and follows the newest. **No history**: a daemon (re)started or a subscriber
+    /// joining late must never take a twist from the past as if it were new (MoveIt's stale
+    /// twist republished forever, moveit #3049); the next twist the controller sends is the
+    /// first one taken.
+    pub const TWIST: Qos = Qos { history_size: 0, ..Qos::LOCAL };
+
+    /// `joint_jog_command`: as [`Qos::TWIST`], for the same reason.
+    pub const JOG: Qos = Qos { history_size: 0, ..Qos::LOCAL };
+
     /// Every remote copy (`{prefix}/{manipulator}/remote/{topic}`, [`REMOTE_SERVICES`]): two
     /// publishers, one dujd peer (the daemon on the arm's host; the remote controller on the
     /// other) and the tunnel, which holds a publisher and a subscriber on every service it
@@ -121,7 +133,7 @@ pub fn remote_defaults_toml() -> String {
 /// Which side of the protocol publishes on a service.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Side {
-    /// The one controller commanding the daemon.
+    /// A controller commanding the daemon (one per command kind).
     Controller,
     /// The daemon.
     Daemon,
@@ -155,8 +167,9 @@ pub struct Service {
     pub qos: Qos,
 }
 
-/// The four services, in the order of the payload tables: command, setpoint, status, state.
-pub const SERVICES: [Service; 4] = [
+/// The local services, in the order of the payload tables: command, setpoint, status, state,
+/// twist, jog.
+pub const SERVICES: [Service; 6] = [
     Service {
         topic: ServiceNames::COMMAND_TOPIC,
         type_name: PoseCommand::TYPE_NAME,
@@ -180,6 +193,18 @@ pub const SERVICES: [Service; 4] = [
         type_name: JointState::TYPE_NAME,
         publisher: Side::Driver,
         qos: Qos::STATE,
+    },
+    Service {
+        topic: ServiceNames::TWIST_TOPIC,
+        type_name: TwistCommand::TYPE_NAME,
+        publisher: Side::Controller,
+        qos: Qos::TWIST,
+    },
+    Service {
+        topic: ServiceNames::JOG_TOPIC,
+        type_name: JointJogCommand::TYPE_NAME,
+        publisher: Side::Controller,
+        qos: Qos::JOG,
     },
 ];
 
@@ -222,7 +247,10 @@ mod tests {
         for s in SERVICES {
             assert_eq!(s.qos.max_publishers, 1, "{}", s.topic);
             assert!(s.qos.enable_safe_overflow, "{}", s.topic);
-            assert!(s.qos.history_size >= 1, "{}: a late subscriber gets the latest", s.topic);
+            // A late subscriber gets the latest pose, state, setpoint and status; a velocity
+            // command never outlives its sender.
+            let velocity = matches!(s.topic, "twist_command" | "joint_jog_command");
+            assert_eq!(s.qos.history_size, usize::from(!velocity), "{}", s.topic);
             assert!(s.qos.max_nodes > s.qos.max_subscribers, "{}: every subscriber's node fits", s.topic);
         }
     }
@@ -237,6 +265,8 @@ mod tests {
                 ("joint_setpoint", "dujd.JointSetpoint.v3", "daemon"),
                 ("loop_status", "dujd.LoopStatus.v3", "daemon"),
                 ("joint_state", "dujd.JointState.v1", "driver"),
+                ("twist_command", "dujd.TwistCommand.v1", "controller"),
+                ("joint_jog_command", "dujd.JointJogCommand.v1", "controller"),
             ]
         );
     }

@@ -50,7 +50,8 @@ pub enum ServiceNameError {
     },
 }
 
-/// The four service names of one daemon instance.
+/// The service names of one daemon instance: the four of the pose protocol, and the two
+/// velocity commands.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub struct ServiceNames {
     /// `{prefix}/{manipulator}/pose_command`: [`PoseCommand`](crate::PoseCommand), controller → daemon.
@@ -61,6 +62,12 @@ pub struct ServiceNames {
     pub status: String,
     /// `{prefix}/{manipulator}/joint_state`: [`JointState`](crate::JointState), robot driver → daemon.
     pub state: String,
+    /// `{prefix}/{manipulator}/twist_command`: [`TwistCommand`](crate::TwistCommand), teleop
+    /// controller → daemon.
+    pub twist: String,
+    /// `{prefix}/{manipulator}/joint_jog_command`: [`JointJogCommand`](crate::JointJogCommand),
+    /// jog controller → daemon.
+    pub jog: String,
 }
 
 impl ServiceNames {
@@ -72,6 +79,10 @@ impl ServiceNames {
     pub const STATUS_TOPIC: &'static str = "loop_status";
     /// Topic suffix of the joint-state service.
     pub const STATE_TOPIC: &'static str = "joint_state";
+    /// Topic suffix of the twist command service.
+    pub const TWIST_TOPIC: &'static str = "twist_command";
+    /// Topic suffix of the joint jog command service.
+    pub const JOG_TOPIC: &'static str = "joint_jog_command";
     /// The path segment of the remote copies: `{prefix}/{manipulator}/remote/{topic}`
     /// ([`ServiceNames::remote`]).
     pub const REMOTE_SEGMENT: &'static str = "remote";
@@ -88,6 +99,8 @@ impl ServiceNames {
             setpoint: name(Self::SETPOINT_TOPIC),
             status: name(Self::STATUS_TOPIC),
             state: name(Self::STATE_TOPIC),
+            twist: name(Self::TWIST_TOPIC),
+            jog: name(Self::JOG_TOPIC),
         };
         names.within_length()
     }
@@ -97,7 +110,9 @@ impl ServiceNames {
     /// [`Qos::REMOTE`](crate::qos::Qos::REMOTE), see [`qos::REMOTE_SERVICES`](crate::qos::REMOTE_SERVICES)).
     /// The daemon publishes copies of its setpoints, status and the drive's joint state there
     /// and reads remote pose commands from there; the drive-facing services above are never
-    /// bridged. Fails only when a name gets longer than iceoryx2 accepts.
+    /// bridged, nor are the velocity commands (a twist through a tunnel's 25 ms is no teleop):
+    /// their names here follow the same pattern but no service is opened on them. Fails only
+    /// when a name gets longer than iceoryx2 accepts.
     pub fn remote(&self) -> Result<Self, ServiceNameError> {
         let insert = |local: &str| {
             let (base, topic) = local.rsplit_once('/').unwrap_or(("", local));
@@ -108,13 +123,15 @@ impl ServiceNames {
             setpoint: insert(&self.setpoint),
             status: insert(&self.status),
             state: insert(&self.state),
+            twist: insert(&self.twist),
+            jog: insert(&self.jog),
         };
         names.within_length()
     }
 
     /// `self`, if every name is within iceoryx2's length limit.
     fn within_length(self) -> Result<Self, ServiceNameError> {
-        for n in [&self.command, &self.setpoint, &self.status, &self.state] {
+        for n in [&self.command, &self.setpoint, &self.status, &self.state, &self.twist, &self.jog] {
             if n.len() > MAX_SERVICE_NAME_LENGTH {
                 return Err(ServiceNameError::TooLong {
                     name: n.clone(),
@@ -152,10 +169,18 @@ mod tests {
         assert_eq!(MAX_SERVICE_NAME_LENGTH, iceoryx2::constants::MAX_SERVICE_NAME_LENGTH);
     }
 
-    /// The four names are `{base}/{topic}`.
+    /// The six names are `{base}/{topic}`.
     fn assert_topics(n: &ServiceNames, base: &str) {
-        let topics = ["pose_command", "joint_setpoint", "loop_status", "joint_state"];
-        for (name, topic) in [&n.command, &n.setpoint, &n.status, &n.state].into_iter().zip(topics) {
+        let topics = [
+            "pose_command",
+            "joint_setpoint",
+            "loop_status",
+            "joint_state",
+            "twist_command",
+            "joint_jog_command",
+        ];
+        let names = [&n.command, &n.setpoint, &n.status, &n.state, &n.twist, &n.jog];
+        for (name, topic) in names.into_iter().zip(topics) {
             assert_eq!(*name, format!("{base}/{topic}"));
         }
     }
@@ -173,8 +198,8 @@ mod tests {
 
     #[test]
     fn remote_names_longer_than_iceoryx2_accepts_are_refused() {
-        // Fits locally ("/joint_setpoint" is the longest topic), not with "/remote" inserted.
-        let prefix = "p".repeat(MAX_SERVICE_NAME_LENGTH - "/a/joint_setpoint".len());
+        // Fits locally ("/joint_jog_command" is the longest topic), not with "/remote" inserted.
+        let prefix = "p".repeat(MAX_SERVICE_NAME_LENGTH - "/a/joint_jog_command".len());
         let local = ServiceNames::new(&prefix, "a").unwrap();
         assert!(matches!(local.remote(), Err(ServiceNameError::TooLong { .. })));
     }

@@ -57,11 +57,63 @@ pub enum SetpointStatus {
     /// published setpoint, then holding until the arm is at rest. A drive has probably timed out
     /// meanwhile.
     Stalled = 13,
+    /// A twist near a singularity (`[singularity]` `slowdown` to `halt`): the part of the command
+    /// that approaches it is slowed down, the rest followed.
+    DecelerateSingularity = 14,
+    /// A twist at a singularity's halt threshold: the motion toward it is stopped (before the
+    /// singularity, never in it); a twist away from it moves again.
+    HaltSingularity = 15,
+    /// A twist or jog approaching self-collision (two of the arm's capsules, or a fixed
+    /// obstacle, within `collision.margin` + `collision.slowdown-distance`): slowed down. Motion
+    /// away from the obstacle is not slowed.
+    DecelerateCollision = 16,
+    /// Self-collision at its margin: the motion toward it is stopped (a pose too, by a
+    /// controlled stop), so that no published setpoint comes closer than `collision.margin`.
+    HaltCollision = 17,
+    /// A twist or jog approaching the fence (`[fence]`): slowed down; motion away is not.
+    DecelerateFence = 18,
+    /// At the fence's margin: the motion toward it is stopped (a pose too, by a controlled
+    /// stop), so that no published setpoint comes closer than `fence.margin`.
+    HaltFence = 19,
+    /// A twist or jog moving a joint toward its position limit (within
+    /// `joint-guard.slowdown-*` of `joint-guard.margin-*`): slowed down.
+    DecelerateJointLimit = 20,
+    /// A joint at `joint-guard.margin-*` from its limit: the motion toward the limit is stopped.
+    HaltJointLimit = 21,
+}
+
+/// What a guard protects the arm from: each has a decelerate and a halt status
+/// ([`SetpointStatus::decelerate`], [`SetpointStatus::halt`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Guard {
+    /// A kinematic singularity (`|det J|` or the condition number).
+    Singularity,
+    /// Self-collision (and fixed obstacles).
+    Collision,
+    /// The fence (planes and boxes the arm stays inside).
+    Fence,
+    /// The joints' position limits.
+    JointLimit,
+}
+
+impl Guard {
+    /// Every guard, in code order.
+    pub const ALL: [Guard; 4] = [Guard::Singularity, Guard::Collision, Guard::Fence, Guard::JointLimit];
+
+    /// `"singularity"`, `"collision"`, `"fence"`, `"joint-limit"`.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Self::Singularity => "singularity",
+            Self::Collision => "collision",
+            Self::Fence => "fence",
+            Self::JointLimit => "joint-limit",
+        }
+    }
 }
 
 impl SetpointStatus {
     /// Every status, in code order.
-    pub const ALL: [SetpointStatus; 14] = [
+    pub const ALL: [SetpointStatus; 22] = [
         SetpointStatus::Waiting,
         SetpointStatus::Tracking,
         SetpointStatus::Damped,
@@ -76,6 +128,14 @@ impl SetpointStatus {
         SetpointStatus::StateStale,
         SetpointStatus::BranchChangeNeeded,
         SetpointStatus::Stalled,
+        SetpointStatus::DecelerateSingularity,
+        SetpointStatus::HaltSingularity,
+        SetpointStatus::DecelerateCollision,
+        SetpointStatus::HaltCollision,
+        SetpointStatus::DecelerateFence,
+        SetpointStatus::HaltFence,
+        SetpointStatus::DecelerateJointLimit,
+        SetpointStatus::HaltJointLimit,
     ];
 
     /// Decodes a wire code; `None` if this version does not know it.
@@ -95,6 +155,14 @@ impl SetpointStatus {
             11 => Some(Self::StateStale),
             12 => Some(Self::BranchChangeNeeded),
             13 => Some(Self::Stalled),
+            14 => Some(Self::DecelerateSingularity),
+            15 => Some(Self::HaltSingularity),
+            16 => Some(Self::DecelerateCollision),
+            17 => Some(Self::HaltCollision),
+            18 => Some(Self::DecelerateFence),
+            19 => Some(Self::HaltFence),
+            20 => Some(Self::DecelerateJointLimit),
+            21 => Some(Self::HaltJointLimit),
             _ => None,
         }
     }
@@ -121,13 +189,64 @@ impl SetpointStatus {
             Self::StateStale => "state-stale",
             Self::BranchChangeNeeded => "branch-change-needed",
             Self::Stalled => "stalled",
+            Self::DecelerateSingularity => "decelerate-singularity",
+            Self::HaltSingularity => "halt-singularity",
+            Self::DecelerateCollision => "decelerate-collision",
+            Self::HaltCollision => "halt-collision",
+            Self::DecelerateFence => "decelerate-fence",
+            Self::HaltFence => "halt-fence",
+            Self::DecelerateJointLimit => "decelerate-joint-limit",
+            Self::HaltJointLimit => "halt-joint-limit",
         }
     }
 
-    /// Whether the setpoint follows the latest command (`Tracking` or `Damped`), as opposed to
-    /// holding a previous one.
+    /// The decelerate status of a guard.
+    pub const fn decelerate(guard: Guard) -> Self {
+        match guard {
+            Guard::Singularity => Self::DecelerateSingularity,
+            Guard::Collision => Self::DecelerateCollision,
+            Guard::Fence => Self::DecelerateFence,
+            Guard::JointLimit => Self::DecelerateJointLimit,
+        }
+    }
+
+    /// The halt status of a guard.
+    pub const fn halt(guard: Guard) -> Self {
+        match guard {
+            Guard::Singularity => Self::HaltSingularity,
+            Guard::Collision => Self::HaltCollision,
+            Guard::Fence => Self::HaltFence,
+            Guard::JointLimit => Self::HaltJointLimit,
+        }
+    }
+
+    /// The guard behind a decelerate or halt status, and whether it halts.
+    pub const fn guard(self) -> Option<(Guard, bool)> {
+        match self {
+            Self::DecelerateSingularity => Some((Guard::Singularity, false)),
+            Self::HaltSingularity => Some((Guard::Singularity, true)),
+            Self::DecelerateCollision => Some((Guard::Collision, false)),
+            Self::HaltCollision => Some((Guard::Collision, true)),
+            Self::DecelerateFence => Some((Guard::Fence, false)),
+            Self::HaltFence => Some((Guard::Fence, true)),
+            Self::DecelerateJointLimit => Some((Guard::JointLimit, false)),
+            Self::HaltJointLimit => Some((Guard::JointLimit, true)),
+            _ => None,
+        }
+    }
+
+    /// Whether the setpoint follows the latest command (`Tracking`, `Damped`, or a twist or jog
+    /// slowed by a guard: `Decelerate*`), as opposed to holding a previous one or stopping.
     pub const fn is_tracking(self) -> bool {
-        matches!(self, Self::Tracking | Self::Damped)
+        matches!(
+            self,
+            Self::Tracking
+                | Self::Damped
+                | Self::DecelerateSingularity
+                | Self::DecelerateCollision
+                | Self::DecelerateFence
+                | Self::DecelerateJointLimit
+        )
     }
 
     /// Whether the status is a fault (`FollowingError`, `StateStale`, `Stalled`): the measured
@@ -148,6 +267,21 @@ mod tests {
     use super::*;
 
     #[test]
+    fn every_guard_has_a_decelerate_and_a_halt_code_from_14_to_21() {
+        let mut codes = Vec::new();
+        for g in Guard::ALL {
+            let (d, h) = (SetpointStatus::decelerate(g), SetpointStatus::halt(g));
+            assert_eq!((d.guard(), h.guard()), (Some((g, false)), Some((g, true))));
+            assert!(d.is_tracking() && !h.is_tracking() && !h.is_fault());
+            assert!(d.as_str().starts_with("decelerate-") && h.as_str().starts_with("halt-"));
+            assert!(d.as_str().ends_with(g.as_str()) && h.as_str().ends_with(g.as_str()));
+            codes.extend([d.as_u32(), h.as_u32()]);
+        }
+        assert_eq!(codes, (14..=21).collect::<Vec<_>>());
+        assert_eq!(SetpointStatus::Tracking.guard(), None);
+    }
+
+    #[test]
     fn every_status_round_trips_through_its_code() {
         for (i, s) in SetpointStatus::ALL.iter().enumerate() {
             assert_eq!(s.as_u32(), i as u32);
@@ -157,7 +291,7 @@ mod tests {
 
     #[test]
     fn unknown_codes_decode_to_none() {
-        assert_eq!(SetpointStatus::from_u32(14), None);
+        assert_eq!(SetpointStatus::from_u32(22), None);
         assert_eq!(SetpointStatus::from_u32(u32::MAX), None);
     }
 
@@ -186,9 +320,20 @@ mod tests {
     }
 
     #[test]
-    fn only_tracking_and_damped_follow_and_only_the_drive_and_stall_faults_are_faults() {
+    fn tracking_damped_and_decelerating_follow_and_only_the_drive_and_stall_faults_are_faults() {
+        use SetpointStatus::*;
         let following: Vec<_> = SetpointStatus::ALL.into_iter().filter(|s| s.is_tracking()).collect();
-        assert_eq!(following, [SetpointStatus::Tracking, SetpointStatus::Damped]);
+        assert_eq!(
+            following,
+            [
+                Tracking,
+                Damped,
+                DecelerateSingularity,
+                DecelerateCollision,
+                DecelerateFence,
+                DecelerateJointLimit
+            ]
+        );
         let faults: Vec<_> = SetpointStatus::ALL.into_iter().filter(|s| s.is_fault()).collect();
         assert_eq!(
             faults,

@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 
 use messages::layout::{describe, protocol_json, to_json, TypeLayout};
 use messages::qos::{Service, REMOTE_SERVICES, SERVICES};
-use messages::{JointSetpoint, JointState, LoopStatus, PoseCommand};
+use messages::{JointJogCommand, JointSetpoint, JointState, LoopStatus, PoseCommand, TwistCommand};
 
 #[derive(Debug, Clone, PartialEq)]
 enum Json {
@@ -316,7 +316,7 @@ fn the_protocol_json_shipped_beside_the_python_client_is_current() {
 }
 
 #[test]
-fn layout_json_is_well_formed_and_lists_the_four_payloads_in_order() {
+fn layout_json_is_well_formed_and_lists_the_six_payloads_in_order() {
     let json = layouts_json();
     let types: Vec<(&str, &str)> =
         json.array().iter().map(|t| (t.get("type_name").str(), t.get("rust_name").str())).collect();
@@ -327,11 +327,20 @@ fn layout_json_is_well_formed_and_lists_the_four_payloads_in_order() {
             (JointSetpoint::TYPE_NAME, "JointSetpoint"),
             (LoopStatus::TYPE_NAME, "LoopStatus"),
             (JointState::TYPE_NAME, "JointState"),
+            (TwistCommand::TYPE_NAME, "TwistCommand"),
+            (JointJogCommand::TYPE_NAME, "JointJogCommand"),
         ]
     );
     assert_eq!(
         types.iter().map(|t| t.0).collect::<Vec<_>>(),
-        ["dujd.PoseCommand.v1", "dujd.JointSetpoint.v3", "dujd.LoopStatus.v3", "dujd.JointState.v1"]
+        [
+            "dujd.PoseCommand.v1",
+            "dujd.JointSetpoint.v3",
+            "dujd.LoopStatus.v3",
+            "dujd.JointState.v1",
+            "dujd.TwistCommand.v1",
+            "dujd.JointJogCommand.v1"
+        ]
     );
 }
 
@@ -343,6 +352,8 @@ fn every_type_has_exactly_the_documented_keys_and_its_compiler_size_and_alignmen
         (core::mem::size_of::<JointSetpoint>(), core::mem::align_of::<JointSetpoint>()),
         (core::mem::size_of::<LoopStatus>(), core::mem::align_of::<LoopStatus>()),
         (core::mem::size_of::<JointState>(), core::mem::align_of::<JointState>()),
+        (core::mem::size_of::<TwistCommand>(), core::mem::align_of::<TwistCommand>()),
+        (core::mem::size_of::<JointJogCommand>(), core::mem::align_of::<JointJogCommand>()),
     ];
     assert_eq!(json.array().len(), sizes.len());
     for (t, (size, align)) in json.array().iter().zip(sizes) {
@@ -352,7 +363,7 @@ fn every_type_has_exactly_the_documented_keys_and_its_compiler_size_and_alignmen
             assert_eq!(f.keys(), ["kind", "name", "offset", "size"]);
         }
     }
-    assert_eq!(sizes.map(|s| s.0), [80, 224, 248, 120]);
+    assert_eq!(sizes.map(|s| s.0), [80, 224, 248, 120, 72, 72]);
 }
 
 #[test]
@@ -391,6 +402,8 @@ fn field_names_match_the_protocol_tables() {
     assert_eq!((names[2][0], names[2][13], names[2][16]), ("seq", "mode", "status_send_errors"));
     assert_eq!((names[2][17], names[2][26]), ("stall_faults", "command_kind"));
     assert_eq!(names[3], JOINT_STATE.map(|r| r.0));
+    assert_eq!(names[4], TWIST_COMMAND.map(|r| r.0));
+    assert_eq!(names[5], JOINT_JOG_COMMAND.map(|r| r.0));
 }
 
 /// One row of a documented field table: name, offset (bytes), size (bytes), kind.
@@ -433,6 +446,25 @@ const JOINT_STATE: [Row; 6] = [
     ("velocities", 64, 48, "f64[6]"),
     ("valid", 112, 4, "u32"),
     ("_reserved", 116, 4, "u32"),
+];
+
+/// The README's `TwistCommand` table.
+const TWIST_COMMAND: [Row; 6] = [
+    ("seq", 0, 8, "u64"),
+    ("stamp_ns", 8, 8, "u64"),
+    ("linear_m_s", 16, 24, "f64[3]"),
+    ("angular_rad_s", 40, 24, "f64[3]"),
+    ("frame", 64, 4, "u32"),
+    ("flags", 68, 4, "u32"),
+];
+
+/// The README's `JointJogCommand` table.
+const JOINT_JOG_COMMAND: [Row; 5] = [
+    ("seq", 0, 8, "u64"),
+    ("stamp_ns", 8, 8, "u64"),
+    ("velocities", 16, 48, "f64[6]"),
+    ("mask", 64, 4, "u32"),
+    ("flags", 68, 4, "u32"),
 ];
 
 /// A table's rows as the owned rows that `described_fields` and `json_fields` return.
@@ -484,10 +516,22 @@ fn joint_state_layout_matches_the_documented_table() {
 }
 
 #[test]
+fn the_velocity_commands_match_their_documented_tables() {
+    let twist = by_name("TwistCommand");
+    assert_eq!((twist.type_name, twist.size, twist.align), ("dujd.TwistCommand.v1", 72, 8));
+    assert_eq!(described_fields(&twist), owned(&TWIST_COMMAND));
+    let jog = by_name("JointJogCommand");
+    assert_eq!((jog.type_name, jog.size, jog.align), ("dujd.JointJogCommand.v1", 72, 8));
+    assert_eq!(described_fields(&jog), owned(&JOINT_JOG_COMMAND));
+}
+
+#[test]
 fn the_new_payloads_fields_sit_at_the_documented_offsets_with_their_kinds() {
     let json = layouts_json();
     assert_eq!(json_fields(&json, 1), owned(&JOINT_SETPOINT));
     assert_eq!(json_fields(&json, 3), owned(&JOINT_STATE));
+    assert_eq!(json_fields(&json, 4), owned(&TWIST_COMMAND));
+    assert_eq!(json_fields(&json, 5), owned(&JOINT_JOG_COMMAND));
 }
 
 #[test]

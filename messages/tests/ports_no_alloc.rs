@@ -22,7 +22,9 @@ use dujd_alloc_counter::{reset, Counting};
 use iceoryx2::prelude::*;
 use messages::ports::{ControllerPorts, DaemonPorts, DrivePorts};
 use messages::testing::TestEnv;
-use messages::{JointSetpoint, JointState, LoopStatus, PoseCommand};
+use messages::{
+    CommandKind, JointJogCommand, JointSetpoint, JointState, LoopStatus, PoseCommand, TwistCommand,
+};
 
 /// What is being measured on the current thread: an `alloc_counter` section (0, nothing armed,
 /// is "off").
@@ -39,9 +41,10 @@ enum Section {
     PublishState,
     DriveReceiveSetpoints,
     Other,
+    DrainVelocityCommands,
 }
 
-const SECTIONS: usize = 11;
+const SECTIONS: usize = 12;
 const NAMES: [&str; SECTIONS] = [
     "off",
     "daemon latest_command",
@@ -54,6 +57,7 @@ const NAMES: [&str; SECTIONS] = [
     "drive publish_state",
     "drive receive_setpoints",
     "other",
+    "daemon drain_twists/jogs",
 ];
 
 #[global_allocator]
@@ -174,6 +178,33 @@ fn after_warm_up_the_state_receive_and_the_drive_receive_never_allocate_and_publ
     assert_eq!(allocs(Section::DriveReceiveSetpoints), 0, "the drive's receive_setpoints allocated");
     assert_eq!(allocs(Section::PublishState), N, "publish_state: allocations");
     assert_eq!(frees(Section::PublishState), N, "publish_state: frees");
+}
+
+#[test]
+fn after_warm_up_draining_twists_and_jogs_never_allocates() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let env = TestEnv::new("noalloc_velocity");
+    let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
+    let mut teleop = ControllerPorts::open_kind(&env.config("teleop"), CommandKind::Twist).unwrap();
+    let mut pendant = ControllerPorts::open_kind(&env.config("pendant"), CommandKind::Jog).unwrap();
+    let mut cycle = |seq: u64| {
+        teleop.publish_twist(&TwistCommand { seq, ..TwistCommand::default() }).unwrap();
+        pendant.publish_jog(&JointJogCommand { seq, ..JointJogCommand::default() }).unwrap();
+        let (mut twist, mut jog) = (0, 0);
+        let n = measured(Section::DrainVelocityCommands, || {
+            daemon.drain_twists(|t| twist = t.seq).unwrap() + daemon.drain_jogs(|j| jog = j.seq).unwrap()
+        });
+        assert_eq!((n, twist, jog), (2, seq, seq));
+    };
+    for seq in 1..=100 {
+        cycle(seq);
+    }
+    reset();
+    for seq in 101..=10_100 {
+        cycle(seq);
+    }
+    report("velocity commands steady state", 10_000);
+    assert_eq!(allocs(Section::DrainVelocityCommands), 0, "drain_twists/drain_jogs allocated");
 }
 
 #[test]

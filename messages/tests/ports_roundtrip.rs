@@ -9,10 +9,14 @@ use std::io::{BufRead, BufReader};
 use std::process::{Command, Stdio};
 
 use iceoryx2::prelude::*;
+use messages::ports::PortError;
 use messages::ports::{ControllerPorts, DaemonPorts, DrivePorts, OpenError};
 use messages::qos::Qos;
 use messages::testing::{leftover_iceoryx_files, TestEnv};
-use messages::{JointSetpoint, JointState, LoopStatus, PoseCommand, SetpointStatus};
+use messages::{
+    CommandKind, JointJogCommand, JointSetpoint, JointState, LoopStatus, PoseCommand, SetpointStatus,
+    TwistCommand,
+};
 
 fn command(seq: u64) -> PoseCommand {
     PoseCommand {
@@ -308,6 +312,85 @@ fn services_carry_the_protocol_type_names() {
     );
     assert_eq!(payload_details::<LoopStatus>(&node, &n.status), (LoopStatus::TYPE_NAME.into(), 248, 8));
     assert_eq!(payload_details::<JointState>(&node, &n.state), (JointState::TYPE_NAME.into(), 120, 8));
+    assert_eq!(payload_details::<TwistCommand>(&node, &n.twist), (TwistCommand::TYPE_NAME.into(), 72, 8));
+    assert_eq!(payload_details::<JointJogCommand>(&node, &n.jog), (JointJogCommand::TYPE_NAME.into(), 72, 8));
+}
+
+fn twist(seq: u64) -> TwistCommand {
+    TwistCommand {
+        seq,
+        stamp_ns: 2_000 + seq,
+        linear_m_s: [0.01 * seq as f64, 0.0, -0.02],
+        angular_rad_s: [0.0, 0.1, 0.0],
+        frame: TwistCommand::FRAME_TOOL,
+        flags: 0,
+    }
+}
+
+fn jog(seq: u64) -> JointJogCommand {
+    JointJogCommand {
+        seq,
+        stamp_ns: 3_000 + seq,
+        velocities: [0.1, 0.0, 0.0, 0.0, -0.2, 0.0],
+        mask: 0b1_0001,
+        flags: 0,
+    }
+}
+
+#[test]
+fn a_pose_a_twist_and_a_jog_controller_run_side_by_side_and_the_daemon_drains_each_kind() {
+    let env = TestEnv::new("kinds");
+    let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
+    let mut pose = ControllerPorts::open(&env.config("pose")).unwrap();
+    let mut teleop = ControllerPorts::open_kind(&env.config("teleop"), CommandKind::Twist).unwrap();
+    let mut pendant = ControllerPorts::open_kind(&env.config("pendant"), CommandKind::Jog).unwrap();
+    pose.publish_command(&command(1)).unwrap();
+    for seq in 1..=3 {
+        teleop.publish_twist(&twist(seq)).unwrap();
+    }
+    pendant.publish_jog(&jog(9)).unwrap();
+    let mut twists = Vec::new();
+    assert_eq!(daemon.drain_twists(|t| twists.push(t)).unwrap(), 3);
+    assert_eq!(twists, [twist(1), twist(2), twist(3)], "every twist, oldest first");
+    let mut jogs = Vec::new();
+    assert_eq!(daemon.drain_jogs(|j| jogs.push(j)).unwrap(), 1);
+    assert_eq!(jogs, [jog(9)]);
+    assert_eq!(daemon.latest_command().unwrap(), Some(command(1)));
+    assert_eq!((daemon.command_publishers(), daemon.velocity_publishers()), (1, (1, 1)));
+    // Each holds its own kind only.
+    assert_eq!(teleop.publish_command(&command(2)), Err(PortError::NoPublisher));
+    assert_eq!(pose.publish_twist(&twist(4)), Err(PortError::NoPublisher));
+    assert_eq!(pendant.publish_twist(&twist(5)), Err(PortError::NoPublisher));
+    // A second teleop controller is refused, naming the twist service.
+    match ControllerPorts::open_kind(&env.config("teleop2"), CommandKind::Twist).unwrap_err() {
+        OpenError::CommandTopicBusy { service, .. } => assert_eq!(service, env.names.twist),
+        other => panic!("expected CommandTopicBusy, got {other:?}"),
+    }
+    // And every one of them reads the setpoints.
+    daemon.publish_setpoint(&setpoint(1)).unwrap();
+    for c in [&mut pose, &mut teleop, &mut pendant] {
+        assert_eq!(c.receive_setpoints(|_| {}).unwrap(), 1);
+    }
+}
+
+#[test]
+fn a_velocity_command_sent_before_the_daemon_connects_is_never_delivered() {
+    // No history on the velocity services: a daemon that starts (or restarts) under a teleop
+    // controller does not take the twist the controller sent before; the next one it takes.
+    let env = TestEnv::new("nohistory");
+    let mut teleop = ControllerPorts::open_kind(&env.config("teleop"), CommandKind::Twist).unwrap();
+    let mut pendant = ControllerPorts::open_kind(&env.config("pendant"), CommandKind::Jog).unwrap();
+    teleop.publish_twist(&twist(1)).unwrap();
+    pendant.publish_jog(&jog(1)).unwrap();
+    let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
+    teleop.update_connections();
+    pendant.update_connections();
+    assert_eq!(daemon.drain_twists(|_| {}).unwrap(), 0);
+    assert_eq!(daemon.drain_jogs(|_| {}).unwrap(), 0);
+    teleop.publish_twist(&twist(2)).unwrap();
+    let mut got = Vec::new();
+    daemon.drain_twists(|t| got.push(t.seq)).unwrap();
+    assert_eq!(got, [2]);
 }
 
 /// Type name, size and alignment of the payload of an existing service, as iceoryx2 records them.

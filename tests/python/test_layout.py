@@ -28,11 +28,14 @@ from conftest import REPO
 import dujd_messages
 from dujd_messages import (
     PAYLOADS,
+    CommandKind,
+    JointJogCommand,
     JointSetpoint,
     JointState,
     LoopStatus,
     PoseCommand,
     SetpointStatus,
+    TwistCommand,
     ctypes_layout,
 )
 
@@ -102,17 +105,44 @@ def test_python_mirrors_match_the_rust_layout_field_by_field(rust):
 
 def test_mirrors_are_listed_in_the_rust_order_with_the_protocol_sizes(rust):
     assert [t["type_name"] for t in rust] == [t.type_name() for t in PAYLOADS]
-    assert [(ctypes.sizeof(t), ctypes.alignment(t)) for t in PAYLOADS] == [(80, 8), (224, 8), (248, 8), (120, 8)]
+    assert [(ctypes.sizeof(t), ctypes.alignment(t)) for t in PAYLOADS] == [
+        (80, 8), (224, 8), (248, 8), (120, 8), (72, 8), (72, 8)
+    ]
 
 
 def test_iceoryx2_sees_the_rust_type_names():
     # What the bindings put into the service's type details (get_type_name prefers type_name()).
-    assert [iox2.get_type_name(t) for t in (PoseCommand, JointSetpoint, LoopStatus, JointState)] == [
+    assert [iox2.get_type_name(t) for t in PAYLOADS] == [
         "dujd.PoseCommand.v1",
         "dujd.JointSetpoint.v3",
         "dujd.LoopStatus.v3",
         "dujd.JointState.v1",
+        "dujd.TwistCommand.v1",
+        "dujd.JointJogCommand.v1",
     ]
+
+
+def test_velocity_command_bytes_land_where_the_rust_offsets_say(rust):
+    t = TwistCommand()
+    t.linear_m_s[2] = -0.5
+    t.angular_rad_s[0] = 0.25
+    t.frame = TwistCommand.FRAME_TOOL
+    t.flags = TwistCommand.FLAG_UNITLESS
+    raw = bytes(t)
+    assert len(raw) == 72
+    assert raw[32:40] == bytes(ctypes.c_double(-0.5))  # linear_m_s at 16, element 2 at 16 + 16
+    assert raw[40:48] == bytes(ctypes.c_double(0.25))  # angular_rad_s at 40
+    assert raw[64:72] == (1).to_bytes(4, "little") + (1).to_bytes(4, "little")  # frame, flags
+    j = JointJogCommand()
+    j.velocities[5] = 1.5
+    j.mask = JointJogCommand.MASK_ALL
+    raw = bytes(j)
+    assert raw[56:64] == bytes(ctypes.c_double(1.5)) and raw[64:68] == (0x3F).to_bytes(4, "little")
+    twist = {n: _field(rust, "dujd.TwistCommand.v1", n)["offset"] for n in ("linear_m_s", "angular_rad_s", "frame", "flags")}
+    assert twist == {"linear_m_s": 16, "angular_rad_s": 40, "frame": 64, "flags": 68}
+    jog = {n: _field(rust, "dujd.JointJogCommand.v1", n)["offset"] for n in ("velocities", "mask", "flags")}
+    assert jog == {"velocities": 16, "mask": 64, "flags": 68}
+    assert [int(k) for k in CommandKind] == [0, 1, 2, 3]
 
 
 def _field(rust: list[dict], type_name: str, field: str) -> dict:
@@ -179,8 +209,10 @@ def test_flags_are_the_rust_bits():
         JointSetpoint.FLAG_STOPPING,
         JointSetpoint.FLAG_EXTRAPOLATED,
         JointSetpoint.FLAG_REMOTE_COMMAND,
-    ) == (1, 2, 4, 8, 16)
-    assert JointSetpoint.KNOWN_FLAGS == 0b11111
+        JointSetpoint.FLAG_SPEED_LIMITED,
+    ) == (1, 2, 4, 8, 16, 32)
+    assert JointSetpoint.KNOWN_FLAGS == 0b111111
+    assert (TwistCommand.FLAG_UNITLESS, JointJogCommand.FLAG_UNITLESS, JointJogCommand.MASK_ALL) == (1, 1, 0x3F)
     assert (PoseCommand.FLAG_ALLOW_BRANCH_CHANGE, PoseCommand.KNOWN_FLAGS) == (1, 1)
     assert not hasattr(JointSetpoint, "FLAG_VELOCITY_LIMITED"), "renamed FLAG_MOTION_LIMITED in v2"
 
@@ -201,11 +233,24 @@ def test_status_codes_match_the_rust_enum():
         "state-stale",
         "branch-change-needed",
         "stalled",
+        "decelerate-singularity",
+        "halt-singularity",
+        "decelerate-collision",
+        "halt-collision",
+        "decelerate-fence",
+        "halt-fence",
+        "decelerate-joint-limit",
+        "halt-joint-limit",
     ]
-    assert [int(s) for s in SetpointStatus] == list(range(14))
+    assert [int(s) for s in SetpointStatus] == list(range(22))
     assert SetpointStatus.decode(13) == SetpointStatus.STALLED
-    assert SetpointStatus.decode(14) is None
-    assert [s for s in SetpointStatus if s.is_tracking] == [SetpointStatus.TRACKING, SetpointStatus.DAMPED]
+    assert SetpointStatus.decode(22) is None
+    assert [s.label for s in SetpointStatus if s.is_tracking] == [
+        "tracking", "damped", "decelerate-singularity", "decelerate-collision", "decelerate-fence", "decelerate-joint-limit"
+    ]
+    assert SetpointStatus.HALT_FENCE.guard == ("fence", True)
+    assert SetpointStatus.DECELERATE_JOINT_LIMIT.guard == ("joint-limit", False)
+    assert SetpointStatus.TRACKING.guard is None
     assert [s for s in SetpointStatus if s.is_fault] == [SetpointStatus.FOLLOWING_ERROR, SetpointStatus.STATE_STALE, SetpointStatus.STALLED]
 
 
@@ -238,6 +283,8 @@ def test_the_python_client_requests_exactly_the_rust_qos_of_every_service(protoc
         "joint_setpoint": dujd_messages.SETPOINT_QOS,
         "loop_status": dujd_messages.STATUS_QOS,
         "joint_state": dujd_messages.STATE_QOS,
+        "twist_command": dujd_messages.TWIST_QOS,
+        "joint_jog_command": dujd_messages.JOG_QOS,
     }
     assert rust_qos.keys() == python_qos.keys()
     for topic, qos in python_qos.items():
@@ -251,11 +298,14 @@ def test_the_python_client_requests_exactly_the_rust_qos_of_every_service(protoc
 
 def test_services_name_the_python_topics_payloads_and_publishers(protocol):
     names = dujd_messages.ServiceNames.new("p", "arm")
-    topics = [n.rsplit("/", 1)[1] for n in (names.command, names.setpoint, names.status, names.state)]
-    assert topics == ["pose_command", "joint_setpoint", "loop_status", "joint_state"]
+    all_names = (names.command, names.setpoint, names.status, names.state, names.twist, names.jog)
+    topics = [n.rsplit("/", 1)[1] for n in all_names]
+    assert topics == ["pose_command", "joint_setpoint", "loop_status", "joint_state", "twist_command", "joint_jog_command"]
     assert [s["topic"] for s in protocol["services"]] == topics
     assert [s["type_name"] for s in protocol["services"]] == [t.type_name() for t in PAYLOADS]
-    assert [s["publisher"] for s in protocol["services"]] == ["controller", "daemon", "daemon", "driver"]
+    assert [s["publisher"] for s in protocol["services"]] == [
+        "controller", "daemon", "daemon", "driver", "controller", "controller"
+    ]
     for s in protocol["services"]:
         assert s["qos"]["max_publishers"] == 1, s["topic"]
 
