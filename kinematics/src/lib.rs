@@ -33,6 +33,7 @@
 mod angles;
 pub mod arm;
 pub mod chain;
+pub mod clearance;
 pub mod dh;
 pub mod dls;
 mod error;

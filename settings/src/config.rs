@@ -3,7 +3,10 @@
 
 use std::path::{Path, PathBuf};
 
-use kinematics::{DampingSchedule, Joints, Manipulator, Solver, SolverOptions};
+use kinematics::clearance::Obstacles;
+use kinematics::{DampingSchedule, Frames, Joints, Manipulator, Solver, SolverOptions};
+
+use crate::cell::{Collision, Fence, JointGuard, SingularityGuard, TwistLimits};
 
 use crate::diagnostics::parse_collecting;
 use crate::error::{join, ConfigError};
@@ -110,6 +113,12 @@ pub struct Config {
     pub(crate) control_loop: LoopConfig,
     pub(crate) service_prefix: String,
     pub(crate) remote: RemoteConfig,
+    pub(crate) frames: Frames,
+    pub(crate) twist: TwistLimits,
+    pub(crate) joint_guard: JointGuard,
+    pub(crate) singularity_guard: SingularityGuard,
+    pub(crate) fence: Option<Fence>,
+    pub(crate) collision: Collision,
 }
 
 impl Config {
@@ -208,6 +217,65 @@ impl Config {
     /// and the position range (validation checked that the generator accepts them).
     pub fn generator_limits(&self) -> [dujd_otg::JointLimits; 6] {
         generator_limits(self.manipulator(), &self.motion_limits)
+    }
+
+    /// The mount (`[base]`, `W_B T`) and the tool (`[tool]`, `H_T T`); the identity for both
+    /// unless the file says otherwise.
+    pub fn frames(&self) -> &Frames {
+        &self.frames
+    }
+
+    /// The Cartesian limits of twists (`[twist]`).
+    pub fn twist_limits(&self) -> &TwistLimits {
+        &self.twist
+    }
+
+    /// How close to their limits twists and jogs move the joints (`[joint-guard]`).
+    pub fn joint_guard(&self) -> &JointGuard {
+        &self.joint_guard
+    }
+
+    /// Where twists slow down and stop near a singularity (`[singularity]` `measure`,
+    /// `slowdown`, `halt`).
+    pub fn singularity_guard(&self) -> &SingularityGuard {
+        &self.singularity_guard
+    }
+
+    /// The fence (`[fence]`), if it has a plane or a box.
+    pub fn fence(&self) -> Option<&Fence> {
+        self.fence.as_ref()
+    }
+
+    /// The self-collision guard's settings (`[collision]`; `enabled` only when the table is
+    /// given) and the links' radii, which the fence uses too.
+    pub fn collision(&self) -> &Collision {
+        &self.collision
+    }
+
+    /// Whether any geometric guard (a fence, the self-collision guard) runs.
+    pub fn has_geometric_guards(&self) -> bool {
+        self.fence.is_some() || self.collision.enabled
+    }
+
+    /// What the arm keeps clear of, for [`Manipulator::clearances`].
+    pub fn obstacles(&self) -> Obstacles<'_> {
+        Obstacles {
+            faces: self.fence.as_ref().map_or(&[], |f| f.half_spaces.as_slice()),
+            fixed: if self.collision.enabled { &self.collision.fixed } else { &[] },
+            self_collision: self.collision.enabled,
+            link_radius: self.collision.link_radius,
+            tool_radius: self.collision.tool_radius,
+        }
+    }
+
+    /// The limits of the twist filter (the generator run on the twist, [`TwistLimits::filter_limits`]).
+    pub fn twist_filter_limits(&self) -> [dujd_otg::JointLimits; 6] {
+        self.twist.filter_limits()
+    }
+
+    /// The limits of the jog filter ([`crate::cell::jog_filter_limits`]).
+    pub fn jog_filter_limits(&self) -> [dujd_otg::JointLimits; 6] {
+        crate::cell::jog_filter_limits(&self.motion_limits)
     }
 }
 

@@ -14,6 +14,7 @@
 //! | `validate` | [`RawConfig::validate`]: one function per table, each value checked positively (so NaN fails); the rules a library owns are asked of it |
 //! | `problems` | the rules' building blocks and the messages' number formats |
 //! | [`plausible`] | the ranges a real manipulator and loop can have |
+//! | [`cell`] | the cell around the arm and the velocity commands' limits: `[tool]`, `[base]`, `[twist]`, `[joint-guard]`, the twist guard of `[singularity]`, `[fence]`, `[collision]` |
 //! | `config` | [`Config`], read-only once validated, and the validated parts of its tables |
 //! | [`error`] | [`ConfigError`], [`Problem`] |
 //!
@@ -28,6 +29,7 @@
 //! required for every joint: `dujd run` streams setpoints to drives that reject motion beyond
 //! them, and its trajectory generator plans within them.
 
+pub mod cell;
 pub mod error;
 pub mod plausible;
 pub mod raw;
@@ -41,7 +43,10 @@ mod validate;
 pub use config::{Config, LoopConfig, MotionLimits, RemoteConfig, StartFrom};
 pub use error::{ConfigError, Problem};
 pub use raw::DEFAULT_COMMAND_DELAY_MAX_MS;
-pub use raw::{RawArm, RawConfig, RawIo, RawJoints, RawLoop, RawRemote, RawSingularity, RawSolver, RawWrist};
+pub use raw::{
+    RawArm, RawBox, RawCollision, RawConfig, RawFence, RawFixedCapsule, RawFrame, RawIo, RawJointGuard,
+    RawJoints, RawLoop, RawPlane, RawRemote, RawSingularity, RawSolver, RawTwist, RawWrist,
+};
 
 #[cfg(test)]
 mod tests;

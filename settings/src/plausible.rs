@@ -80,3 +80,22 @@ pub const SUMMARY_INTERVAL_MAX_S: f64 = 86_400.0;
 pub const NAME_MAX_BYTES: usize = 64;
 /// `remote.setpoint-every`: at most one copy in 10,000 setpoints.
 pub const SETPOINT_EVERY_MAX: i64 = 10_000;
+/// Fastest `twist.max-linear-speed`, m/s: no teleop moves a tool at 10 m/s.
+pub const TWIST_SPEED_MAX_M_S: f64 = 10.0;
+/// Fastest `twist.max-angular-speed`, deg/s: ten turns a second.
+pub const TWIST_ANGULAR_SPEED_MAX_DEG_S: f64 = 3600.0;
+/// Largest `[tool] position` component, m: a tool two metres long is a second arm.
+pub const TOOL_OFFSET_MAX_M: f64 = 2.0;
+/// Largest `[base] position` component, m: a cell of 100 m.
+pub const BASE_OFFSET_MAX_M: f64 = 100.0;
+/// Largest coordinate of a fence face's point, a box corner or a fixed capsule's end, m.
+pub const CELL_MAX_M: f64 = 100.0;
+/// Largest `fence.margin`, `fence.slowdown-distance`, `collision.margin`,
+/// `collision.slowdown-distance`, m.
+pub const GUARD_DISTANCE_MAX_M: f64 = 1.0;
+/// Largest capsule radius, m.
+pub const CAPSULE_RADIUS_MAX_M: f64 = 1.0;
+/// Most fence faces (a box has six): every one is checked against every link every tick.
+pub const FENCE_FACES_MAX: usize = 32;
+/// Most fixed capsules in `[collision]`.
+pub const FIXED_CAPSULES_MAX: usize = 8;

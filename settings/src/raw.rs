@@ -49,6 +49,170 @@ pub struct RawConfig {
     /// The remote copies a tunnel may bridge to another host (off by default).
     #[serde(default)]
     pub remote: RawRemote,
+    /// The tool frame in {H} (identity by default).
+    #[serde(default)]
+    pub tool: RawFrame,
+    /// The base frame {B} in the world (identity by default).
+    #[serde(default)]
+    pub base: RawFrame,
+    /// The Cartesian limits of twist commands.
+    #[serde(default)]
+    pub twist: RawTwist,
+    /// How far from their position limits twists and jogs slow down and stop.
+    #[serde(default)]
+    pub joint_guard: RawJointGuard,
+    /// Planes and boxes the arm stays inside (none by default).
+    #[serde(default)]
+    pub fence: RawFence,
+    /// The self-collision guard (off unless the table is given).
+    #[serde(default)]
+    pub collision: Option<RawCollision>,
+}
+
+/// `[tool]`, `[base]`: a rigid transform, position in m and roll, pitch, yaw in degrees (about
+/// the fixed x, y, z axes, URDF's convention).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
+pub struct RawFrame {
+    /// Translation, m.
+    pub position: [f64; 3],
+    /// Roll, pitch, yaw, degrees.
+    pub rpy: [f64; 3],
+}
+
+/// `[twist]`: the Cartesian limits a twist is kept within (m and degrees).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
+pub struct RawTwist {
+    /// m/s.
+    pub max_linear_speed: f64,
+    /// deg/s.
+    pub max_angular_speed: f64,
+    /// m/s².
+    pub max_linear_acceleration: f64,
+    /// deg/s².
+    pub max_angular_acceleration: f64,
+    /// m/s³.
+    pub max_linear_jerk: f64,
+    /// deg/s³.
+    pub max_angular_jerk: f64,
+}
+
+impl Default for RawTwist {
+    /// MoveIt Servo's default scales (0.4 m/s, 0.8 rad/s), with accelerations a shipped joint
+    /// follows (1 m/s², 2 rad/s²) and jerks ten times them.
+    fn default() -> Self {
+        Self {
+            max_linear_speed: 0.4,
+            max_angular_speed: 45.0,
+            max_linear_acceleration: 1.0,
+            max_angular_acceleration: 115.0,
+            max_linear_jerk: 10.0,
+            max_angular_jerk: 1150.0,
+        }
+    }
+}
+
+/// `[joint-guard]`: twists and jogs slow down within `slowdown-*` of `margin-*` from a joint's
+/// position limit and stop at `margin-*` (degrees for revolute joints, m for prismatic ones).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
+pub struct RawJointGuard {
+    /// Revolute joints, degrees.
+    pub margin_deg: f64,
+    /// Prismatic joints, m.
+    pub margin_m: f64,
+    /// Revolute joints, degrees.
+    pub slowdown_deg: f64,
+    /// Prismatic joints, m.
+    pub slowdown_m: f64,
+}
+
+impl Default for RawJointGuard {
+    fn default() -> Self {
+        Self { margin_deg: 2.0, margin_m: 0.005, slowdown_deg: 10.0, slowdown_m: 0.05 }
+    }
+}
+
+/// `[fence]`: half-spaces and boxes in {B} that every link of the arm stays inside.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
+pub struct RawFence {
+    /// Published setpoints keep at least this distance, m.
+    pub margin: f64,
+    /// Approaches within this of the margin slow down, m.
+    pub slowdown_distance: f64,
+    /// `[[fence.plane]]`.
+    pub plane: Vec<RawPlane>,
+    /// `[[fence.box]]`.
+    #[serde(rename = "box")]
+    pub boxes: Vec<RawBox>,
+}
+
+impl Default for RawFence {
+    fn default() -> Self {
+        Self { margin: 0.02, slowdown_distance: 0.1, plane: Vec::new(), boxes: Vec::new() }
+    }
+}
+
+/// `[[fence.plane]]`: the arm stays on the `normal` side of the plane through `point`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawPlane {
+    /// A point of the plane, m.
+    pub point: [f64; 3],
+    /// Toward the allowed side (need not be unit).
+    pub normal: [f64; 3],
+}
+
+/// `[[fence.box]]`: the arm stays inside the axis-aligned box.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawBox {
+    /// The lowest corner, m.
+    pub min: [f64; 3],
+    /// The highest corner, m.
+    pub max: [f64; 3],
+}
+
+/// `[collision]`: the self-collision guard on the arm's links as capsules.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
+pub struct RawCollision {
+    /// Published setpoints keep at least this distance between capsules, m.
+    pub margin: f64,
+    /// Approaches within this of the margin slow down, m.
+    pub slowdown_distance: f64,
+    /// Radius of every arm link's capsule, m.
+    pub link_radius: f64,
+    /// Radius of the tool's capsule, m.
+    pub tool_radius: f64,
+    /// `[[collision.fixed]]`: obstacles fixed in {B}.
+    pub fixed: Vec<RawFixedCapsule>,
+}
+
+impl Default for RawCollision {
+    fn default() -> Self {
+        Self {
+            margin: 0.01,
+            slowdown_distance: 0.05,
+            link_radius: 0.05,
+            tool_radius: 0.03,
+            fixed: Vec::new(),
+        }
+    }
+}
+
+/// `[[collision.fixed]]`: a capsule fixed in {B} (a column, a camera post).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct RawFixedCapsule {
+    /// One end of its segment, m.
+    pub from: [f64; 3],
+    /// The other end, m.
+    pub to: [f64; 3],
+    /// Its radius, m.
+    pub radius: f64,
 }
 
 /// `[arm]`.
@@ -152,12 +316,24 @@ pub struct RawSingularity {
     pub det_threshold: f64,
     /// λ at det J = 0.
     pub lambda_max: f64,
+    /// What the twist guard measures: `"det"` (|det J|) or `"condition"` (the condition number).
+    pub measure: String,
+    /// Where a twist starts slowing down (default: 10 × det-threshold, or 17).
+    pub slowdown: Option<f64>,
+    /// Where it stops (default: 2 × det-threshold, or 30).
+    pub halt: Option<f64>,
 }
 
 impl Default for RawSingularity {
     fn default() -> Self {
         let d = DampingSchedule::default();
-        Self { det_threshold: d.det_threshold, lambda_max: d.lambda_max }
+        Self {
+            det_threshold: d.det_threshold,
+            lambda_max: d.lambda_max,
+            measure: "det".into(),
+            slowdown: None,
+            halt: None,
+        }
     }
 }
 

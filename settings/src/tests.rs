@@ -256,13 +256,13 @@ fn the_remote_section_is_off_by_default_and_checked() {
 
 #[test]
 fn remote_copies_whose_names_would_be_too_long_are_refused() {
-    // A prefix that fits the local names (longest: ".../joint_setpoint") but not the
-    // remote copies (".../remote/joint_setpoint").
+    // A prefix that fits the local names (longest: ".../joint_jog_command") but not the
+    // remote copies (".../remote/joint_jog_command").
     let max = match messages::ServiceNames::new(&"p".repeat(1000), "t") {
         Err(messages::ServiceNameError::TooLong { max, .. }) => max,
         other => panic!("{other:?}"),
     };
-    let prefix = "p".repeat(max - "/t/joint_setpoint".len());
+    let prefix = "p".repeat(max - "/t/joint_jog_command".len());
     let fits = format!("{GOOD}\n[io]\nservice-prefix = \"{prefix}\"\n");
     assert!(Config::parse(&fits, Path::new("t.toml")).is_ok());
     let err = Config::parse(&format!("{fits}\n[remote]\nenabled = true\n"), Path::new("b.toml"))
@@ -320,4 +320,137 @@ fn with_start_from_changes_only_the_start() {
     let home = c.clone().with_start_from(StartFrom::Home);
     assert_eq!(home.control_loop().start_from, StartFrom::Home);
     assert_eq!(LoopConfig { start_from: StartFrom::State, ..home.control_loop().clone() }, *c.control_loop());
+}
+
+#[test]
+fn without_the_cell_tables_the_frames_are_the_identity_and_no_geometric_guard_runs() {
+    let c = Config::parse(GOOD, Path::new("t.toml")).unwrap();
+    assert!(c.frames().is_identity());
+    assert!(c.fence().is_none() && !c.collision().enabled && !c.has_geometric_guards());
+    let t = c.twist_limits();
+    assert_eq!((t.linear_speed, t.linear_acceleration, t.linear_jerk), (0.4, 1.0, 10.0));
+    assert!((t.angular_speed - 45f64.to_radians()).abs() < 1e-15);
+    let g = c.singularity_guard();
+    assert_eq!(g.measure, kinematics::SingularityMeasure::DetJ);
+    assert!((g.slowdown - 10.0 * c.damping().det_threshold).abs() < 1e-15);
+    assert!((g.halt - 2.0 * c.damping().det_threshold).abs() < 1e-15);
+    assert!((c.joint_guard().margin[0] - 2f64.to_radians()).abs() < 1e-15);
+    let o = c.obstacles();
+    assert!(o.faces.is_empty() && o.fixed.is_empty() && !o.self_collision);
+}
+
+const CELL: &str = r#"
+[tool]
+position = [0.0, 0.0, 0.12]
+rpy = [0.0, 90.0, 0.0]
+[base]
+position = [1.0, 2.0, 0.5]
+rpy = [0.0, 0.0, 180.0]
+[twist]
+max-linear-speed = 0.25
+max-angular-speed = 30.0
+[joint-guard]
+margin-deg = 3.0
+[fence]
+margin = 0.03
+[[fence.plane]]
+point = [0.0, 0.0, -0.4]
+normal = [0.0, 0.0, 2.0]
+[[fence.box]]
+min = [-2.0, -2.0, -1.0]
+max = [2.0, 2.0, 2.0]
+[collision]
+margin = 0.015
+link-radius = 0.04
+[[collision.fixed]]
+from = [0.0, 0.0, -0.4]
+to = [0.0, 0.0, -0.1]
+radius = 0.1
+"#;
+
+#[test]
+fn the_cell_tables_give_the_tool_the_mount_the_fence_and_the_collision_guard() {
+    let c = Config::parse(&format!("{GOOD}{CELL}"), Path::new("t.toml")).unwrap();
+    let f = c.frames();
+    assert!((f.tool_point() - nalgebra::Vector3::new(0.0, 0.0, 0.12)).norm() < 1e-15);
+    // Pitch 90°: the tool's z is the hand's x.
+    assert!((f.tool().rotation * nalgebra::Vector3::z() - nalgebra::Vector3::x()).norm() < 1e-15);
+    assert!((f.base().position - nalgebra::Vector3::new(1.0, 2.0, 0.5)).norm() < 1e-15);
+    assert_eq!(c.twist_limits().linear_speed, 0.25);
+    assert!((c.joint_guard().margin[3] - 3f64.to_radians()).abs() < 1e-15);
+    let fence = c.fence().unwrap();
+    assert_eq!((fence.margin, fence.half_spaces.len()), (0.03, 7), "a plane and a box's six faces");
+    assert_eq!(fence.half_spaces[0].normal, nalgebra::Vector3::z(), "normalised");
+    assert!((fence.half_spaces[0].offset + 0.4).abs() < 1e-15);
+    let col = c.collision();
+    assert!(col.enabled && c.has_geometric_guards());
+    assert_eq!((col.margin, col.link_radius, col.tool_radius, col.fixed.len()), (0.015, 0.04, 0.03, 1));
+    let o = c.obstacles();
+    assert_eq!((o.faces.len(), o.fixed.len(), o.self_collision), (7, 1, true));
+    // Both filters are generators the loop can run.
+    assert!(dujd_otg::Generator::new(c.twist_filter_limits(), 1e-3).is_ok());
+    assert!(dujd_otg::Generator::new(c.jog_filter_limits(), 1e-3).is_ok());
+}
+
+#[test]
+fn every_bad_cell_value_is_named_with_key_value_and_rule() {
+    let cases = [
+        ("rpy = [0.0, 90.0, 0.0]", "rpy = [0.0, nan, 0.0]", "tool.rpy[1] = NaN must be finite"),
+        (
+            "position = [0.0, 0.0, 0.12]",
+            "position = [0.0, 0.0, 12.0]",
+            "tool.position[2] = 12 must be between -2 and 2",
+        ),
+        (
+            "max-linear-speed = 0.25",
+            "max-linear-speed = -1.0",
+            "twist.max-linear-speed = -1 must be finite and > 0",
+        ),
+        (
+            "max-angular-speed = 30.0",
+            "max-angular-speed = 1e9",
+            "twist.max-angular-speed = 1000000000 must be between 0 and 3600",
+        ),
+        ("margin-deg = 3.0", "margin-deg = 100.0", "joint-guard.margin-deg = 100 must be between 0 and 90"),
+        ("margin-deg = 3.0", "margin-deg = 90.0", "joint-guard.margin-deg = 90 leaves no room in joint 5"),
+        (
+            "normal = [0.0, 0.0, 2.0]",
+            "normal = [0.0, 0.0, 0.0]",
+            "fence.plane[0].normal = [0.0, 0.0, 0.0] must be a finite, non-zero vector",
+        ),
+        ("min = [-2.0, -2.0, -1.0]", "min = [-2.0, 3.0, -1.0]", "must have min < max on every axis"),
+        ("margin = 0.015", "margin = -0.01", "collision.margin = -0.01 must be finite and >= 0"),
+        ("radius = 0.1", "radius = inf", "collision.fixed[0].radius = inf must be finite and >= 0"),
+        // Home (all joints 0: the arm stretched out along x) outside a fence behind the base.
+        (
+            "point = [0.0, 0.0, -0.4]\nnormal = [0.0, 0.0, 2.0]",
+            "point = [0.5, 0.0, 0.0]\nnormal = [-1.0, 0.0, 0.0]",
+            "loop.home = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0] puts the",
+        ),
+    ];
+    for (from, to, expected) in cases {
+        let text = format!("{GOOD}{}", CELL.replace(from, to));
+        assert_ne!(text, format!("{GOOD}{CELL}"), "{from:?} not in the cell tables");
+        let err = Config::parse(&text, Path::new("b.toml")).unwrap_err().to_string();
+        assert!(err.contains(expected), "{to:?}: expected {expected:?} in\n{err}");
+    }
+    // The singularity guard: halt above the damping threshold, slowdown beyond halt.
+    let sing = |keys: &str| format!("{GOOD}\n[singularity]\ndet-threshold = 0.002\n{keys}\n");
+    let err = Config::parse(&sing("halt = 0.001"), Path::new("b.toml")).unwrap_err().to_string();
+    assert!(err.contains("singularity.halt = 0.001 must be at least singularity.det-threshold"), "{err}");
+    let err =
+        Config::parse(&sing("slowdown = 0.003\nhalt = 0.004"), Path::new("b.toml")).unwrap_err().to_string();
+    assert!(err.contains("singularity.slowdown = 0.003 must be above singularity.halt"), "{err}");
+    let err = Config::parse(&sing("measure = \"sigma\""), Path::new("b.toml")).unwrap_err().to_string();
+    assert!(err.contains("singularity.measure = \"sigma\" must be \"det\" or \"condition\""), "{err}");
+    let c = Config::parse(&sing("measure = \"condition\""), Path::new("t.toml")).unwrap();
+    let g = c.singularity_guard();
+    assert_eq!(
+        (g.measure, g.slowdown, g.halt),
+        (kinematics::SingularityMeasure::ConditionNumber, 17.0, 30.0)
+    );
+    let err = Config::parse(&sing("measure = \"condition\"\nslowdown = 40.0"), Path::new("b.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("singularity.slowdown = 40 must be above 1 and below singularity.halt"), "{err}");
 }

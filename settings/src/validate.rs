@@ -7,11 +7,13 @@
 
 use std::path::{Path, PathBuf};
 
+use kinematics::clearance::Obstacles;
 use kinematics::{
-    Arm, ArmKind, DampingSchedule, JointLimit, JointLimits, Joints, KinematicsError, Manipulator, Solver,
-    SolverOptions, Wrist,
+    Arm, ArmKind, DampingSchedule, Frames, JointLimit, JointLimits, Joints, KinematicsError, Manipulator,
+    Solver, SolverOptions, Wrist,
 };
 
+use crate::cell::{self, Collision, Fence, JointGuard, TwistLimits};
 use crate::config::{generator_limits, LoopConfig, MotionLimits, RemoteConfig, StartFrom};
 use crate::error::ConfigError;
 use crate::plausible;
@@ -40,6 +42,15 @@ impl RawConfig {
         }
         let remote = remote(&mut p, &self.remote);
         let home = home(&self.control_loop, units);
+        let frames = Frames::new(
+            cell::frame(&mut p, "base", &self.base, plausible::BASE_OFFSET_MAX_M, "m (a plausible mount)"),
+            cell::frame(&mut p, "tool", &self.tool, plausible::TOOL_OFFSET_MAX_M, "m (a plausible tool)"),
+        );
+        let twist = cell::twist(&mut p, &self.twist);
+        let joint_guard = cell::joint_guard(&mut p, &self.joint_guard, |i| units.is_prismatic(i));
+        let singularity_guard = cell::singularity_guard(&mut p, &self.singularity, damping.det_threshold);
+        let fence = cell::fence(&mut p, &self.fence);
+        let collision = cell::collision(&mut p, &self.collision);
         let built = if p.is_empty() {
             build(
                 &mut p,
@@ -52,6 +63,11 @@ impl RawConfig {
                     home,
                     raw_home: &self.control_loop.home,
                     period_ns: control_loop.period_ns,
+                    frames: &frames,
+                    twist: &twist,
+                    joint_guard: &joint_guard,
+                    fence: fence.as_ref(),
+                    collision: &collision,
                 },
             )
         } else {
@@ -68,6 +84,12 @@ impl RawConfig {
                 control_loop: LoopConfig { home, ..control_loop },
                 service_prefix: self.io.service_prefix,
                 remote,
+                frames,
+                twist,
+                joint_guard,
+                singularity_guard,
+                fence,
+                collision,
             }),
             _ => Err(ConfigError::Invalid { path: path.to_owned(), problems: p.into_vec() }),
         }
@@ -593,10 +615,26 @@ fn remote(p: &mut Problems, r: &RawRemote) -> RemoteConfig {
 /// The rules across tables, once each table passed: the manipulator (its limits admit a wrist
 /// solution family), the solver, the trajectory generator's acceptance of the motion limits (its
 /// rounding margin within 1 % of each limit, a stop from full speed within 1e8 ticks: so
-/// `dujd run` never refuses a file that `check-config` passed) and home within the limits. The
-/// solver, when all hold.
+/// `dujd run` never refuses a file that `check-config` passed) and of the twist and jog filters
+/// built from `[twist]` and the motion limits, the joint guard's margins inside every limited
+/// joint's range, home within the limits, and home clear of the fence's and the self-collision
+/// guard's margins. The solver, when all hold.
 fn build(p: &mut Problems, parts: Parts<'_>) -> Option<Solver> {
-    let Parts { arm, offset, limits, options, motion, home, raw_home, period_ns } = parts;
+    let Parts {
+        arm,
+        offset,
+        limits,
+        options,
+        motion,
+        home,
+        raw_home,
+        period_ns,
+        frames,
+        twist,
+        joint_guard,
+        fence,
+        collision,
+    } = parts;
     let manipulator = match Manipulator::new(arm, Wrist::new(offset), limits) {
         Ok(m) => m,
         Err(e) => {
@@ -616,6 +654,28 @@ fn build(p: &mut Problems, parts: Parts<'_>) -> Option<Solver> {
         let rule = format!("the trajectory generator refuses the motion limits: {e}");
         p.fail("velocity/acceleration/jerk-limits", "", &rule);
     }
+    if let Err(e) = dujd_otg::Generator::new(twist.filter_limits(), period_s) {
+        let rule = format!("the twist filter (the generator run on the twist) refuses these limits: {e}");
+        p.fail("twist", "", &rule);
+    }
+    if let Err(e) = dujd_otg::Generator::new(cell::jog_filter_limits(motion), period_s) {
+        let rule = format!(
+            "the jog filter (the generator run on the joint velocities) refuses the motion limits: {e}"
+        );
+        p.fail("velocity/acceleration/jerk-limits", "", &rule);
+    }
+    for (i, l) in manipulator.limits().0.iter().enumerate() {
+        if l.min.is_finite() && l.max.is_finite() && 2.0 * joint_guard.margin[i] >= l.max - l.min {
+            let (key, value) = if manipulator.is_prismatic(i) {
+                ("joint-guard.margin-m", joint_guard.margin[i])
+            } else {
+                ("joint-guard.margin-deg", joint_guard.margin[i].to_degrees())
+            };
+            let rule =
+                format!("leaves no room in joint {}'s range: twice the margin must be less than it", i + 1);
+            p.fail(key, num(value), &rule);
+        }
+    }
     let mut wrapped = home;
     if !manipulator.wrap_into_limits(&mut wrapped, 1e-9) {
         p.fail(
@@ -623,6 +683,31 @@ fn build(p: &mut Problems, parts: Parts<'_>) -> Option<Solver> {
             format!("{:?}", raw_home.unwrap_or_default()),
             "must lie within the joint limits",
         );
+    } else if fence.is_some() || collision.enabled {
+        let obstacles = Obstacles {
+            faces: fence.map_or(&[], |f| f.half_spaces.as_slice()),
+            fixed: if collision.enabled { &collision.fixed } else { &[] },
+            self_collision: collision.enabled,
+            link_radius: collision.link_radius,
+            tool_radius: collision.tool_radius,
+        };
+        let chain = manipulator.chain_points(&wrapped, &frames.tool_point());
+        let mut worst: Option<(f64, kinematics::clearance::Between, f64)> = None;
+        manipulator.clearances(&chain, &obstacles, |between, d| {
+            let margin = if between.is_fence() { fence.map_or(0.0, |f| f.margin) } else { collision.margin };
+            if d < margin && worst.is_none_or(|(w, _, m)| d - margin < w - m) {
+                worst = Some((d, between, margin));
+            }
+        });
+        if let Some((d, between, margin)) = worst {
+            let rule = format!(
+                "puts {} {} m apart, inside the {} m margin: the arm must start clear of the fence and of itself",
+                manipulator.describe(&between),
+                num(d),
+                num(margin)
+            );
+            p.fail("loop.home", format!("{:?}", raw_home.unwrap_or_default()), &rule);
+        }
     }
     Some(solver)
 }
@@ -637,4 +722,9 @@ struct Parts<'a> {
     home: Joints,
     raw_home: &'a Option<[f64; 6]>,
     period_ns: u64,
+    frames: &'a Frames,
+    twist: &'a TwistLimits,
+    joint_guard: &'a JointGuard,
+    fence: Option<&'a Fence>,
+    collision: &'a Collision,
 }
