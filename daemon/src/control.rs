@@ -23,6 +23,19 @@
 //!    speed in one tick), and the status names the cause; [`JointSetpoint::FLAG_STOPPING`] is
 //!    set until the arm is at rest.
 //!
+//! # Twists, jogs and the guards
+//!
+//! One command kind is followed at a time ([`crate::kinds`]). A twist moves the tool target by
+//! integration ([`crate::twist`]), a jog the joints ([`crate::jog`]); both are scaled by the
+//! guards ([`crate::guard`]) near singularities, joint limits, the fence and self-collision, and
+//! both bring the arm to rest along their path when their commands go stale or are rejected.
+//! Poses take the path above; with `[tool]` and `[base]` the commanded pose is the tool's in the
+//! world, turned into the hand's in {B} for the solver ([`kinematics::Frames`]), and `cpe_m` is
+//! measured at the tool point. Whatever the kind, when a fence or the self-collision guard is
+//! configured, the generator's next state is published only if its brake keeps every margin
+//! ([`Guards::admit`]); otherwise the arm brakes (`halt-fence`, `halt-collision`) and the status
+//! stays until it is at rest.
+//!
 //! # Start and the drive
 //!
 //! With `loop.start-from = "home"` the generator starts at rest at `loop.home`. With `"state"`
@@ -58,14 +71,21 @@
 use dujd_otg::{Generator, MotionState};
 use kinematics::dls::damped_step;
 use kinematics::{
-    jacobian_and_pose, Branch, DampingSchedule, Joints, Manipulator, Method, Pose, SolveJob, Solver,
+    jacobian_and_pose, Branch, DampingSchedule, Frames, Joints, Manipulator, Method, Pose, SolveJob, Solver,
 };
-use messages::{CommandError, JointSetpoint, JointState, PoseCommand, SetpointStatus};
+use messages::{
+    CommandError, CommandKind, Guard, JointJogCommand, JointSetpoint, JointState, PoseCommand,
+    SetpointStatus, TwistCommand,
+};
 
 use crate::command_clock::{ClockState, CommandClock};
 use crate::drive::{DriveMonitor, StateRejection};
+use crate::guard::Guards;
+use crate::jog::JogFollower;
+use crate::kinds::{Admission, KindSwitch};
 use crate::path::{CommandPath, CommandPlacement};
 use crate::stream::{DelayEstimate, StreamClock};
+use crate::twist::TwistFollower;
 use dujd_settings::{Config, StartFrom};
 
 /// Squared joint-space distance (rad², angles modulo 2π) from the previous setpoint, or from the
@@ -130,11 +150,25 @@ pub enum TickEvent {
     SolveOverrun,
     /// A full solve completed after more than one tick, or was abandoned.
     SlowSolve(SolveEvent),
+    /// A command of another kind than the one followed, refused by the switch rule.
+    KindRefused {
+        /// Its kind.
+        kind: CommandKind,
+        /// Its seq.
+        seq: u64,
+    },
+    /// Another kind took over (`kind`, the new one).
+    KindTakenOver {
+        /// The kind followed from now on.
+        kind: CommandKind,
+    },
+    /// The guard of what is published braked the arm (a margin would have broken).
+    GuardStop(Guard),
 }
 
-/// Room for every event one tick can have: one per command (the buffer holds 32), one per joint
-/// state (4), and one of each other kind.
-pub const TICK_EVENTS: usize = 48;
+/// Room for every event one tick can have: one per command (the buffers hold 32 poses, 4 twists
+/// and 4 jogs), one per joint state (4), and one of each other kind.
+pub const TICK_EVENTS: usize = 56;
 
 /// A tick's events, in a fixed array (no allocation, nothing dropped: [`TICK_EVENTS`] covers the
 /// worst tick).
@@ -181,8 +215,10 @@ impl TickEvents {
 // Every command and joint state of a tick has room for its event.
 const _: () = assert!(
     messages::qos::Qos::COMMAND.subscriber_max_buffer_size
+        + messages::qos::Qos::TWIST.subscriber_max_buffer_size
+        + messages::qos::Qos::JOG.subscriber_max_buffer_size
         + messages::qos::Qos::STATE.subscriber_max_buffer_size
-        + 8
+        + 10
         <= TICK_EVENTS
 );
 
@@ -229,7 +265,8 @@ struct Aimed {
 /// What stage 1 of a tick found (module docs).
 #[derive(Debug, Clone, Copy)]
 enum Intent {
-    /// Follow these joints, the IK target of the path at `path_time_ns`.
+    /// Follow these joints, the IK target of the path at `path_time_ns` (0 for twists and jogs);
+    /// `stopping`: they bring the arm to rest along its path (a stale or rejected twist or jog).
     Follow {
         joints: Joints,
         status: SetpointStatus,
@@ -237,6 +274,7 @@ enum Intent {
         branch: u32,
         iterations: u32,
         path_time_ns: u64,
+        stopping: bool,
     },
     /// Stop, for this reason; `cpe_m` as the status reports it.
     Stop { status: SetpointStatus, cpe_m: f64 },
@@ -294,6 +332,19 @@ pub struct Controller {
     was_at_rest: bool,
     period_ns: u64,
     stall_timeout_ns: u64,
+    /// The tool and the mount.
+    frames: Frames,
+    /// Which command kind is followed.
+    kinds: KindSwitch,
+    /// The twist and jog followers.
+    twist: TwistFollower,
+    jog: JogFollower,
+    /// The guards (singularity, joint limits, fence, self-collision).
+    guards: Guards,
+    /// A guard braked the arm: its status stays until the arm is at rest.
+    guard_stop: Option<Guard>,
+    /// The joints a jog or twist aimed at (for `cpe_m`).
+    velocity_target: Option<Joints>,
 }
 
 /// What a tick decided, before sequence numbers and stamps are added.
@@ -332,6 +383,10 @@ pub struct TickInput<'a> {
     pub periods: u64,
     /// The commands received since the last tick, oldest first.
     pub commands: &'a [PoseCommand],
+    /// The twists received since the last tick, oldest first.
+    pub twists: &'a [TwistCommand],
+    /// The joint jogs received since the last tick, oldest first.
+    pub jogs: &'a [JointJogCommand],
     /// They came from the remote copy (a controller on another host), not the local one.
     pub remote: bool,
     /// The joint states received since the last tick, oldest first; each is judged.
@@ -348,6 +403,8 @@ impl<'a> TickInput<'a> {
             nominal_ns: now_ns,
             periods: 1,
             commands: &[],
+            twists: &[],
+            jogs: &[],
             remote: false,
             states: &[],
             shutting_down: false,
@@ -414,6 +471,13 @@ impl Controller {
             was_at_rest: false,
             period_ns: config.control_loop().period_ns,
             stall_timeout_ns: config.control_loop().stall_timeout_ns,
+            frames: *config.frames(),
+            kinds: KindSwitch::default(),
+            twist: TwistFollower::new(config),
+            jog: JogFollower::new(config),
+            guards: Guards::new(config),
+            guard_stop: None,
+            velocity_target: None,
         }
     }
 
@@ -437,9 +501,19 @@ impl Controller {
         self.motion.stop_time_bound_s()
     }
 
-    /// Whether a good command was ever received (one is followed, or was).
-    pub fn has_command(&self) -> bool {
-        self.newest_command.is_some()
+    /// The command kind followed (`LoopStatus.command_kind`).
+    pub fn command_kind(&self) -> CommandKind {
+        self.kinds.followed()
+    }
+
+    /// The guards (for tests and reports: clearances of a configuration).
+    pub fn guards(&self) -> &Guards {
+        &self.guards
+    }
+
+    /// The tool and the mount.
+    pub fn frames(&self) -> &Frames {
+        &self.frames
     }
 
     /// Whether a full solve is unfinished (it goes on next tick).
@@ -496,20 +570,45 @@ impl Controller {
         if stall_ns > 0 || stalled {
             self.events.push(TickEvent::Stall { lost_ns: stall_ns, fault: stalled });
         }
-        let aim = self.aim(input, stalled, within_budget);
-        let (status, cpe_override, path_time_ns) = match aim {
-            Intent::Follow { joints, path_time_ns, .. } => {
-                if !starting {
+        let mut aim = self.aim(input, stalled, within_budget);
+        // The margins on what is published: the generator's next state, or a brake.
+        if let (Intent::Follow { joints, .. }, false, true) = (aim, starting, self.guards.geometric()) {
+            let mut candidate = self.motion.clone();
+            candidate.track(&joints.into());
+            match self.guards.admit(&candidate) {
+                Ok(()) => {
+                    self.motion = candidate;
+                    self.guards.commit();
+                }
+                Err(g) => {
+                    self.events.push(TickEvent::GuardStop(g));
+                    self.guard_stop = Some(g);
+                    self.twist.deactivate();
+                    self.jog.deactivate();
+                    aim = Intent::Stop { status: SetpointStatus::halt(g), cpe_m: f64::NAN };
+                    self.motion.stop();
+                    self.guards.observe(&Joints::from(self.motion.state().position));
+                }
+            }
+        } else {
+            match aim {
+                Intent::Follow { joints, .. } if !starting => {
                     self.motion.track(&joints.into());
                 }
-                (None, None, path_time_ns)
-            }
-            Intent::Stop { status, cpe_m } => {
-                if !starting {
+                Intent::Stop { .. } if !starting => {
                     self.motion.stop();
                 }
+                _ => {}
+            }
+            if !starting {
+                self.guards.observe(&Joints::from(self.motion.state().position));
+            }
+        }
+        let (status, cpe_override, path_time_ns, stopping) = match aim {
+            Intent::Follow { path_time_ns, stopping, .. } => (None, None, path_time_ns, stopping),
+            Intent::Stop { status, cpe_m } => {
                 self.stream.release_path();
-                (Some(status), Some(cpe_m), 0)
+                (Some(status), Some(cpe_m), 0, true)
             }
         };
         let s = *self.motion.state();
@@ -524,10 +623,14 @@ impl Controller {
         // FK and the Jacobian in one pass: det J for every setpoint, FK for the followed one.
         let (jacobian, reached) = jacobian_and_pose(m, &q);
         let det_j = jacobian.determinant();
-        let (seq, stamp) = match (self.rejected_command, self.newest_command) {
-            (Some(r), _) => r,
-            (None, Some(t)) => (t.seq, t.stamp_ns),
-            (None, None) => (0, 0),
+        let (seq, stamp) = match self.kinds.followed() {
+            CommandKind::Twist => self.twist.answered().unwrap_or((0, 0)),
+            CommandKind::Jog => self.jog.answered().unwrap_or((0, 0)),
+            CommandKind::None | CommandKind::Pose => match (self.rejected_command, self.newest_command) {
+                (Some(r), _) => r,
+                (None, Some(t)) => (t.seq, t.stamp_ns),
+                (None, None) => (0, 0),
+            },
         };
         let mut setpoint = JointSetpoint {
             stamp_ns,
@@ -543,12 +646,17 @@ impl Controller {
         let status = match aim {
             Intent::Follow { status, flags, branch, iterations, .. } => {
                 let aimed = self.aimed_pose.map(|p| p.position).unwrap_or_default();
-                setpoint.cpe_m = (reached.position - aimed).norm();
+                // At the tool point, in the world (the hand in {B} unless the cell has a tool or
+                // a mount).
+                setpoint.cpe_m = (self.frames.tool_in_world(&reached).position - aimed).norm();
                 setpoint.branch = branch;
                 setpoint.iterations = iterations;
                 // The starting tick publishes the measured state, not the solution.
                 let limited = self.motion.limited() || starting;
                 setpoint.flags = flags | if limited { JointSetpoint::FLAG_MOTION_LIMITED } else { 0 };
+                if stopping && !at_rest {
+                    setpoint.flags |= JointSetpoint::FLAG_STOPPING;
+                }
                 status
             }
             Intent::Stop { .. } => {
@@ -657,6 +765,62 @@ impl Controller {
         self.fault
     }
 
+    /// Takes the commands of every kind through the switch rule ([`crate::kinds`]).
+    fn intake(&mut self, input: &TickInput<'_>) {
+        let now_ns = input.now_ns;
+        let at_rest = self.motion.at_rest();
+        let (stale, period) = (self.stale_timeout_ns, self.period_ns);
+        for c in input.commands {
+            if self.admit(CommandKind::Pose, c.seq, now_ns, at_rest) {
+                self.take_command(c, now_ns, input.remote);
+            }
+        }
+        for t in input.twists {
+            if self.admit(CommandKind::Twist, t.seq, now_ns, at_rest) {
+                let checked = t.check(now_ns, stale, period);
+                if let Err(reason) = checked {
+                    self.events.push(TickEvent::CommandRejected { seq: t.seq, reason });
+                }
+                self.twist.take(t, now_ns, checked);
+            }
+        }
+        for j in input.jogs {
+            if self.admit(CommandKind::Jog, j.seq, now_ns, at_rest) {
+                let checked = j.check(now_ns, stale, period);
+                if let Err(reason) = checked {
+                    self.events.push(TickEvent::CommandRejected { seq: j.seq, reason });
+                }
+                self.jog.take(j, now_ns, checked);
+            }
+        }
+    }
+
+    /// Whether a command of `kind` is taken; a take-over forgets the kind followed before.
+    fn admit(&mut self, kind: CommandKind, seq: u64, now_ns: u64, at_rest: bool) -> bool {
+        match self.kinds.admit(kind, now_ns, self.stale_timeout_ns, at_rest) {
+            Admission::Followed => true,
+            Admission::Refused => {
+                self.events.push(TickEvent::KindRefused { kind, seq });
+                false
+            }
+            Admission::TakesOver => {
+                self.events.push(TickEvent::KindTakenOver { kind });
+                self.twist.reset();
+                self.jog.reset();
+                self.velocity_target = None;
+                // A pose stream starts afresh; after a twist or a jog the arm's branch is
+                // wherever they left it, and the first full solve finds it again.
+                self.newest_command = None;
+                self.rejected_command = None;
+                self.path.clear();
+                self.fast_path_branch = None;
+                self.arm_branch = None;
+                self.branch_solution = None;
+                true
+            }
+        }
+    }
+
     /// Stage 1 of the tick (module docs).
     fn aim(
         &mut self,
@@ -666,15 +830,28 @@ impl Controller {
     ) -> Intent {
         let now_ns = input.now_ns;
         let stop = |status| Intent::Stop { status, cpe_m: f64::NAN };
-        for c in input.commands {
-            self.take_command(c, now_ns, input.remote);
-        }
+        self.intake(input);
         let fault = self.latched_fault(now_ns, stalled);
-        if input.shutting_down {
-            return stop(SetpointStatus::ShuttingDown);
+        let interrupted = if input.shutting_down {
+            Some(SetpointStatus::ShuttingDown)
+        } else if fault.is_some() {
+            fault
+        } else if self.guard_stop.is_some() && !self.motion.at_rest() {
+            self.guard_stop.map(SetpointStatus::halt)
+        } else {
+            self.guard_stop = None;
+            None
+        };
+        if let Some(status) = interrupted {
+            // Off the path: twists and jogs start again from where the arm comes to rest.
+            self.twist.deactivate();
+            self.jog.deactivate();
+            return stop(status);
         }
-        if let Some(fault) = fault {
-            return stop(fault);
+        match self.kinds.followed() {
+            CommandKind::Twist => return self.aim_twist(now_ns),
+            CommandKind::Jog => return self.aim_jog(now_ns),
+            CommandKind::None | CommandKind::Pose => {}
         }
         // Until a good command follows, every tick answers the newest (rejected) command.
         if self.rejected_command.is_some() {
@@ -696,7 +873,9 @@ impl Controller {
             // No knot yet (the path restarts at every good command, so this does not happen).
             (Pose::from_quaternion(command.position, command.xyzw), false)
         });
+        // The path is the tool's in the world; the solver takes the hand's in {B}.
         self.aimed_pose = Some(pose);
+        let pose = self.frames.hand_from_world_tool(&pose);
         let target = Aimed { pose, seq: command.seq, allow_branch_change: command.allow_branch_change };
         let previous = self.joints();
         let m = *self.solver.manipulator();
@@ -791,6 +970,9 @@ impl Controller {
                 flags |= JointSetpoint::FLAG_POSITION_LIMITED;
             }
         }
+        if let Some(g) = self.guards.target_violation(&desired) {
+            return stop(SetpointStatus::halt(g));
+        }
         Intent::Follow {
             joints: desired,
             status,
@@ -798,6 +980,42 @@ impl Controller {
             branch: best.number,
             iterations: best.iterations + best.search_evaluations,
             path_time_ns,
+            stopping: false,
+        }
+    }
+
+    /// Stage 1 for twists ([`crate::twist`]).
+    fn aim_twist(&mut self, now_ns: u64) -> Intent {
+        self.stream.release_path();
+        let step = self.twist.step(now_ns, &self.solver, &self.guards, &self.motion);
+        self.aimed_pose = Some(self.frames.base_to_world(&self.twist.target()));
+        self.velocity_target = Some(step.joints);
+        Intent::Follow {
+            joints: step.joints,
+            status: step.status,
+            flags: if step.speed_limited { JointSetpoint::FLAG_SPEED_LIMITED } else { 0 },
+            branch: 0,
+            iterations: step.iterations,
+            path_time_ns: 0,
+            stopping: step.stopping,
+        }
+    }
+
+    /// Stage 1 for jogs ([`crate::jog`]).
+    fn aim_jog(&mut self, now_ns: u64) -> Intent {
+        self.stream.release_path();
+        let step = self.jog.step(now_ns, &self.guards, &self.motion);
+        let hand = self.solver.manipulator().forward(&step.joints);
+        self.aimed_pose = Some(self.frames.tool_in_world(&hand));
+        self.velocity_target = Some(step.joints);
+        Intent::Follow {
+            joints: step.joints,
+            status: step.status,
+            flags: if step.speed_limited { JointSetpoint::FLAG_SPEED_LIMITED } else { 0 },
+            branch: 0,
+            iterations: 0,
+            path_time_ns: 0,
+            stopping: step.stopping,
         }
     }
 

@@ -18,7 +18,7 @@
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use dujd_log_schema::schema::{EventCounts, SolverTotals, Totals};
-use messages::{LoopStatus, SetpointStatus};
+use messages::{JointSetpoint, LoopStatus, SetpointStatus};
 
 use crate::control::{Decision, TickEvent};
 use crate::path::CommandPlacement;
@@ -106,6 +106,20 @@ counters! {
     remote_commands_ignored,
     /// Failed receives and sends on the remote copies.
     remote_port_errors,
+    /// Commands of another kind than the one followed, refused by the switch rule.
+    kind_refused_commands,
+    /// Take-overs of one command kind by another.
+    kind_switches,
+    /// Ticks a twist or jog was slowed by a guard (`decelerate-*`).
+    guard_decelerate_ticks,
+    /// Ticks a guard held the motion (`halt-*`).
+    guard_halt_ticks,
+    /// Brakes of the guard on what is published (a margin would have broken).
+    guard_stops,
+    /// Setpoints answering a twist or jog faster than the limits (`FLAG_SPEED_LIMITED`).
+    speed_limited_ticks,
+    /// Failed receives on `twist_command` and `joint_jog_command`.
+    velocity_receive_errors,
 }
 
 impl Counters {
@@ -113,6 +127,12 @@ impl Counters {
     pub fn count(&mut self, d: &Decision) {
         self.stale_ticks += u64::from(d.status == SetpointStatus::HoldingStale);
         self.damped_ticks += u64::from(d.status == SetpointStatus::Damped);
+        match d.status.guard() {
+            Some((_, true)) => self.guard_halt_ticks += 1,
+            Some((_, false)) => self.guard_decelerate_ticks += 1,
+            None => {}
+        }
+        self.speed_limited_ticks += u64::from(d.setpoint.flags & JointSetpoint::FLAG_SPEED_LIMITED != 0);
         for e in d.events.iter() {
             match *e {
                 TickEvent::CommandRejected { .. } => self.rejected_commands += 1,
@@ -133,6 +153,9 @@ impl Counters {
                     self.multi_tick_solves += 1;
                     self.longest_solve_ticks = self.longest_solve_ticks.max(u64::from(s.ticks));
                 }
+                TickEvent::KindRefused { .. } => self.kind_refused_commands += 1,
+                TickEvent::KindTakenOver { .. } => self.kind_switches += 1,
+                TickEvent::GuardStop(_) => self.guard_stops += 1,
             }
         }
     }
@@ -198,7 +221,7 @@ mod tests {
     fn the_atomic_mirror_carries_every_counter_both_ways() {
         // Each field a distinct value: a field the macro mapped to another would show.
         let mut c = Counters::default();
-        let fields: [&mut u64; 27] = [
+        let fields: [&mut u64; 34] = [
             &mut c.ticks,
             &mut c.deadline_misses,
             &mut c.skipped_periods,
@@ -226,6 +249,13 @@ mod tests {
             &mut c.remote_commands_accepted,
             &mut c.remote_commands_ignored,
             &mut c.remote_port_errors,
+            &mut c.kind_refused_commands,
+            &mut c.kind_switches,
+            &mut c.guard_decelerate_ticks,
+            &mut c.guard_halt_ticks,
+            &mut c.guard_stops,
+            &mut c.speed_limited_ticks,
+            &mut c.velocity_receive_errors,
         ];
         for (i, f) in fields.into_iter().enumerate() {
             *f = 1000 + i as u64;

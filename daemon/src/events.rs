@@ -366,7 +366,10 @@ impl EventDetector {
                 TickEvent::PathRestarted { .. }
                 | TickEvent::Stall { .. }
                 | TickEvent::FullSolveBegun { .. }
-                | TickEvent::SolveOverrun => {}
+                | TickEvent::SolveOverrun
+                | TickEvent::KindRefused { .. }
+                | TickEvent::KindTakenOver { .. }
+                | TickEvent::GuardStop(_) => {}
             }
         }
         let damped = d.status == SetpointStatus::Damped;

@@ -8,14 +8,17 @@
 //! log's schema, which `dujd review` reads) and `kinematics` (the math). What is the daemon's alone lives here:
 //! [`control`] (one tick, pure given its workspace), [`path`] (the commands as a path in time),
 //! [`command_clock`] (where on the path a command belongs: the controller's clock estimated),
-//! [`stream`] (the setpoints' stamps and path time: one period per setpoint), [`counters`] (the
+//! [`stream`] (the setpoints' stamps and path time: one period per setpoint), [`kinds`] (one
+//! command kind at a time), [`twist`] and [`jog`] (the velocity commands, integrated), [`guard`]
+//! (singularity, joint limits, fence and self-collision: speed scaling and the margins on what
+//! is published), [`counters`] (the
 //! run's counters, and how they map to the log, the logger and the status), [`drive`] (the measured joint state against the setpoints),
 //! [`events`] (what a tick reports besides its timing, as plain data), [`run`] (the loop that
 //! ties ports, controller and logger), [`log`] (the non-real-time side: the deadline log, in the
 //! schema of `dujd_log_schema::schema`) and [`tools`] (`solve`, `fk`, `make-trajectory`,
 //! `stall-probe`; `review` is the `dujd-review` crate).
 //!
-//! These ten modules are the library's API, for the `dujd` binary (`main.rs`, a crate of its
+//! These modules are the library's API, for the `dujd` binary (`main.rs`, a crate of its
 //! own) and for the tests in `daemon/tests` (the loop's allocation test drives
 //! [`run::Daemon`] and [`control::Controller`]; the log tests write records with [`log`]).
 //! Nothing else is exported.
@@ -25,11 +28,15 @@ pub mod control;
 pub mod counters;
 pub mod drive;
 pub mod events;
+pub mod guard;
+pub mod jog;
+pub mod kinds;
 pub mod log;
 pub mod path;
 pub mod run;
 pub mod stream;
 pub mod tools;
+pub mod twist;
 
 #[cfg(test)]
 mod tests {

@@ -45,7 +45,9 @@ use std::sync::atomic::Ordering;
 use anyhow::{bail, Context};
 use messages::ports::{DaemonPorts, PortConfig, PortError, RemotePorts};
 use messages::qos::Qos;
-use messages::{JointSetpoint, JointState, LoopStatus, PoseCommand, ServiceNames};
+use messages::{
+    JointJogCommand, JointSetpoint, JointState, LoopStatus, PoseCommand, ServiceNames, TwistCommand,
+};
 
 use crate::control::{Controller, Decision, TickInput};
 use crate::counters::Counters;
@@ -90,9 +92,43 @@ pub struct Daemon {
     commands: [PoseCommand; Qos::COMMAND.subscriber_max_buffer_size],
     /// This tick's joint states (preallocated: the state topic's buffer depth).
     states: [JointState; Qos::STATE.subscriber_max_buffer_size],
+    /// This tick's twists and jogs (preallocated: their topics' buffer depths).
+    velocity: VelocityCommands,
     /// `[remote]` enabled: the remote copies and the command arbitration.
     remote: Option<Remote>,
     stale_timeout_ns: u64,
+}
+
+/// The twists and jogs of a tick, in preallocated buffers (module docs).
+#[derive(Debug)]
+struct VelocityCommands {
+    twists: [TwistCommand; Qos::TWIST.subscriber_max_buffer_size],
+    jogs: [JointJogCommand; Qos::JOG.subscriber_max_buffer_size],
+    twist_count: usize,
+    jog_count: usize,
+}
+
+impl VelocityCommands {
+    fn new() -> Self {
+        Self {
+            twists: [TwistCommand::default(); Qos::TWIST.subscriber_max_buffer_size],
+            jogs: [JointJogCommand::default(); Qos::JOG.subscriber_max_buffer_size],
+            twist_count: 0,
+            jog_count: 0,
+        }
+    }
+
+    /// Drains both services into the buffers (each keeping its newest); whether a receive
+    /// failed.
+    fn receive(&mut self, ports: &mut DaemonPorts) -> bool {
+        let (mut twists, mut jogs) = (0, 0);
+        let buffer = &mut self.twists;
+        let failed = ports.drain_twists(|t| push_keeping_newest(buffer, &mut twists, t)).is_err();
+        let buffer = &mut self.jogs;
+        let failed = failed | ports.drain_jogs(|j| push_keeping_newest(buffer, &mut jogs, j)).is_err();
+        (self.twist_count, self.jog_count) = (twists, jogs);
+        failed
+    }
 }
 
 /// The remote copies' ports and the arbitration state (module docs).
@@ -216,6 +252,7 @@ impl Daemon {
             events: EventDetector::new(config.control_loop().period_ns),
             commands: [PoseCommand::default(); Qos::COMMAND.subscriber_max_buffer_size],
             states: [JointState::default(); Qos::STATE.subscriber_max_buffer_size],
+            velocity: VelocityCommands::new(),
             remote,
             stale_timeout_ns: config.control_loop().stale_timeout_ns,
         })
@@ -326,6 +363,9 @@ impl Daemon {
         if let Err(e) = drained {
             self.port_error(Port::State, e, wake);
         }
+        if self.velocity.receive(&mut self.ports) {
+            self.counters.velocity_receive_errors += 1;
+        }
         let remote = self.remote.as_ref().is_some_and(|r| r.following_remote);
         Received { commands, states, remote }
     }
@@ -345,6 +385,8 @@ impl Daemon {
             nominal_ns: wake.scheduled_ns,
             periods: 1 + wake.skipped_periods,
             commands: &self.commands[..received.commands],
+            twists: &self.velocity.twists[..self.velocity.twist_count],
+            jogs: &self.velocity.jogs[..self.velocity.jog_count],
             remote: received.remote,
             states: &self.states[..received.states],
             shutting_down,
@@ -438,7 +480,7 @@ impl Daemon {
             command_jitter_ns: clock_state.jitter_ns,
             remote_clock_offset_ns: self.controller.command_clock(true).offset_ns,
             command_clock: clock_state.base.as_u32(),
-            command_kind: u32::from(self.controller.has_command()),
+            command_kind: self.controller.command_kind().as_u32(),
             ..LoopStatus::default()
         })
     }

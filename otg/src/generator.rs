@@ -60,6 +60,19 @@ impl Generator {
         Ok(g)
     }
 
+    /// New limits from the current state on (a filter whose capacity changes with the arm's
+    /// configuration): validated as by [`Generator::new`], then the state is kept as
+    /// [`Generator::reset`] keeps a measured one (clamped into the new feasible set, braked back
+    /// into the safe set if it lies outside). Returns whether the state had to be clamped; on
+    /// an error the generator is unchanged. No allocation.
+    pub fn set_limits(&mut self, limits: [JointLimits; DOF]) -> Result<bool, LimitsError> {
+        let state = self.state;
+        let mut g = Generator::new(limits, self.plans[0].dt)?;
+        let clamped = g.reset(state);
+        *self = g;
+        Ok(clamped)
+    }
+
     /// The limits as given.
     pub fn limits(&self) -> &[JointLimits; DOF] {
         &self.limits

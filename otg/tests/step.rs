@@ -184,3 +184,32 @@ fn stop_travel_is_the_path_length_of_the_stop() {
         eprintln!("dt {dt}: stop_travel within {worst:.1e} (relative) of the stepped stop's path length");
     }
 }
+
+/// Limits changed under way (a filter that follows the arm's capacity): the state is kept, and
+/// from then on the new limits hold, checked as a drive would.
+#[test]
+fn set_limits_keeps_the_state_and_the_new_limits_hold_from_then_on() {
+    let dt = 1e-3;
+    let fast = limits(3.0, 10.0, 100.0, -5.0, 5.0);
+    let slow = limits(1.0, 2.0, 20.0, -5.0, 5.0);
+    let mut g = generator(fast, dt);
+    for _ in 0..300 {
+        g.track(&[2.0; DOF]);
+    }
+    let before = *g.state();
+    let clamped = g.set_limits(slow).unwrap();
+    assert_eq!(g.state().position, before.position, "the position is kept");
+    assert!(clamped, "moving at up to 3 rad/s is outside the slow set");
+    // Braking back into the slow set (from 3 rad/s to 1) takes a while; from then on the slow
+    // limits hold on every tick.
+    for _ in 0..2000 {
+        g.track(&[-1.0; DOF]);
+    }
+    let mut ck = GeneratorCheck::new(slow, dt, g.state());
+    for _ in 0..8000 {
+        ck.push(g.track(&[-1.0; DOF])).unwrap();
+    }
+    assert!(g.at_rest() && (g.state().position[0] + 1.0).abs() < 1e-9);
+    assert!(g.set_limits(limits(-1.0, 2.0, 20.0, -5.0, 5.0)).is_err());
+    assert!(g.at_rest(), "unchanged on an error");
+}

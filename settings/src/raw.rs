@@ -100,15 +100,16 @@ pub struct RawTwist {
 
 impl Default for RawTwist {
     /// MoveIt Servo's default scales (0.4 m/s, 0.8 rad/s), with accelerations a shipped joint
-    /// follows (1 m/s², 2 rad/s²) and jerks ten times them.
+    /// follows in step (1 m/s², 1 rad/s²: a wrist joint of the articulated arm needs up to about
+    /// twice the hand's angular acceleration, against its 4 rad/s²) and jerks ten times them.
     fn default() -> Self {
         Self {
             max_linear_speed: 0.4,
             max_angular_speed: 45.0,
             max_linear_acceleration: 1.0,
-            max_angular_acceleration: 115.0,
+            max_angular_acceleration: 57.3,
             max_linear_jerk: 10.0,
-            max_angular_jerk: 1150.0,
+            max_angular_jerk: 573.0,
         }
     }
 }

@@ -684,7 +684,7 @@ impl Solver {
             }
             (q, j, error) = (candidate, cj, cerror);
         }
-        Refined { joints: q, det_j: j.determinant() }
+        Refined { joints: q, det_j: j.determinant(), error: error.norm() }
     }
 
     /// The offset signs the admitted wrist rows use (+1 for rows 1 and 4, −1 for rows 2 and 3).
@@ -713,6 +713,8 @@ pub struct Refined {
     pub joints: Joints,
     /// det J (Eq. 23) at `joints`.
     pub det_j: f64,
+    /// The norm of the pose error left at `joints` (`[Δp; ω_err]`, m and rad mixed).
+    pub error: f64,
 }
 
 /// A root of `g`: `c = c5 c6`, the offset sign and the arm branch.

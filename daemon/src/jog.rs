@@ -1,0 +1,182 @@
+//! Following joint jogs: the masked joints move at their commanded velocity, the others hold.
+//!
+//! The target is a joint vector. It starts at the published setpoint (when jogs take over, or
+//! after a stop that left it) and moves by integration of the jog, through the **jog filter**:
+//! the generator run on the joint velocities, with [`dujd_settings::cell::JOG_SHARE`] of each
+//! joint's acceleration and jerk limits as its own, so the jog's velocity is ramped, never
+//! stepped, and the joint generator follows the target in step (a jog that stops, stops: the arm
+//! does not run on by a lag). A joint not jogged keeps its position exactly.
+//!
+//! The guards ([`crate::guard`]) scale each joint's velocity near its position limit (it stops
+//! `joint-guard.margin-*` before it) and the whole jog near the fence and self-collision.
+//! A stale jog (none within `loop.stale-timeout-ms`) or a rejected one sets the velocities to
+//! zero: the filter brings the joints to rest within their limits.
+
+use dujd_otg::{Generator, MotionState};
+use dujd_settings::Config;
+use kinematics::Joints;
+use messages::{CommandError, JointJogCommand, SetpointStatus};
+
+use crate::guard::{Guards, StopTimes};
+
+/// The newest good jog, velocities already in rad/s or m/s (0 for joints not jogged).
+#[derive(Debug, Clone, Copy)]
+struct Newest {
+    seq: u64,
+    stamp_ns: u64,
+    received_ns: u64,
+    velocities: [f64; 6],
+}
+
+/// What a tick of the jog follower found.
+#[derive(Debug, Clone, Copy)]
+pub struct JogStep {
+    /// The joints to follow.
+    pub joints: Joints,
+    /// Tracking, a guard's status, holding-stale or rejected (a stop).
+    pub status: SetpointStatus,
+    /// A joint was asked to move faster than its jog speed.
+    pub speed_limited: bool,
+    /// The joints are being brought to rest (no jog to follow).
+    pub stopping: bool,
+}
+
+/// The jog follower (module docs).
+#[derive(Debug, Clone)]
+pub struct JogFollower {
+    period_s: f64,
+    stale_timeout_ns: u64,
+    filter: Generator,
+    /// Each joint's jog speed (the filter's range) and the stop times' parts.
+    speed: [f64; 6],
+    acceleration: [f64; 6],
+    jerk: [f64; 6],
+    velocity_limit: [f64; 6],
+    target: Joints,
+    active: bool,
+    newest: Option<Newest>,
+    rejected: Option<(u64, u64)>,
+}
+
+impl JogFollower {
+    /// A follower for a validated configuration (which checked the filter's limits).
+    pub fn new(config: &Config) -> Self {
+        let period_s = config.control_loop().period_ns as f64 * 1e-9;
+        let limits = config.jog_filter_limits();
+        Self {
+            period_s,
+            stale_timeout_ns: config.control_loop().stale_timeout_ns,
+            filter: Generator::new(limits, period_s).expect("a validated configuration's jog filter"),
+            speed: limits.map(|l| l.max),
+            acceleration: limits.map(|l| l.velocity),
+            jerk: limits.map(|l| l.acceleration),
+            velocity_limit: config.motion_limits().velocity,
+            target: Joints::zeros(),
+            active: false,
+            newest: None,
+            rejected: None,
+        }
+    }
+
+    /// Takes a jog that arrived at `now_ns` and passed the protocol's check, or records a
+    /// rejection.
+    pub fn take(&mut self, c: &JointJogCommand, now_ns: u64, checked: Result<(), CommandError>) {
+        if checked.is_err() {
+            self.rejected = Some((c.seq, c.stamp_ns));
+            return;
+        }
+        let unitless = c.flags & JointJogCommand::FLAG_UNITLESS != 0;
+        let velocities = std::array::from_fn(|i| match (c.jogged(i), unitless) {
+            (false, _) => 0.0,
+            (true, true) => c.velocities[i] * self.velocity_limit[i],
+            (true, false) => c.velocities[i],
+        });
+        self.newest = Some(Newest { seq: c.seq, stamp_ns: c.stamp_ns, received_ns: now_ns, velocities });
+        self.rejected = None;
+    }
+
+    /// The seq and stamp of the jog answered.
+    pub fn answered(&self) -> Option<(u64, u64)> {
+        self.rejected.or(self.newest.map(|n| (n.seq, n.stamp_ns)))
+    }
+
+    /// Whether the newest jog arrived within the stale timeout (a rejected one counts).
+    pub fn fresh(&self, now_ns: u64) -> bool {
+        self.rejected.is_some()
+            || self.newest.is_some_and(|n| now_ns.saturating_sub(n.received_ns) <= self.stale_timeout_ns)
+    }
+
+    /// The next tick starts from the published setpoint again.
+    pub fn deactivate(&mut self) {
+        self.active = false;
+    }
+
+    /// Forgets every jog (another kind takes over).
+    pub fn reset(&mut self) {
+        self.active = false;
+        self.newest = None;
+        self.rejected = None;
+    }
+
+    /// The jog target.
+    pub fn target(&self) -> Joints {
+        self.target
+    }
+
+    /// One tick: the joints to follow, from the generator `motion` (the published state).
+    pub fn step(&mut self, now_ns: u64, guards: &Guards, motion: &Generator) -> JogStep {
+        if !self.active {
+            self.target = Joints::from(motion.state().position);
+            self.filter.reset(MotionState::default());
+            self.active = true;
+        }
+        if self.newest.is_some_and(|n| now_ns.saturating_sub(n.received_ns) > self.stale_timeout_ns) {
+            self.newest = None;
+        }
+        let following = self.rejected.is_none() && self.newest.is_some();
+        let mut command = match (self.rejected, self.newest) {
+            (None, Some(n)) => n.velocities,
+            _ => [0.0; 6],
+        };
+        let mut speed_limited = false;
+        for (c, s) in command.iter_mut().zip(&self.speed) {
+            if c.abs() > *s {
+                *c = c.clamp(-s, *s);
+                speed_limited = true;
+            }
+        }
+        let output = self.filter.state().position;
+        let stop: [StopTimes; 6] = std::array::from_fn(|i| StopTimes {
+            t1: command[i].abs() / self.acceleration[i],
+            t2: 2.0 * self.acceleration[i] / self.jerk[i] + 2.0 * self.period_s,
+            now: output[i].abs() / self.acceleration[i] + 2.0 * self.acceleration[i] / self.jerk[i],
+        });
+        let (shares, all) = guards.scale_jog(&self.target, &command, &output, &stop, motion);
+        let desired: [f64; 6] = std::array::from_fn(|i| command[i] * shares[i] * all.scale);
+        let u = self.filter.track(&desired).position;
+        for (i, rate) in u.iter().enumerate() {
+            self.target[i] += rate * self.period_s;
+        }
+        // The status names the guard that held back the most, among the joints jogged.
+        let mut scaling = all;
+        for i in (0..6).filter(|&i| command[i] != 0.0) {
+            if shares[i] < scaling.scale {
+                scaling =
+                    crate::guard::Scaling { scale: shares[i], cause: Some(messages::Guard::JointLimit) };
+            }
+        }
+        let status = match scaling.cause {
+            _ if !following => {
+                if self.rejected.is_some() {
+                    SetpointStatus::Rejected
+                } else {
+                    SetpointStatus::HoldingStale
+                }
+            }
+            Some(g) if scaling.scale == 0.0 => SetpointStatus::halt(g),
+            Some(g) => SetpointStatus::decelerate(g),
+            None => SetpointStatus::Tracking,
+        };
+        JogStep { joints: self.target, status, speed_limited, stopping: !following }
+    }
+}

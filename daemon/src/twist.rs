@@ -1,0 +1,318 @@
+//! Following twists: the tool's velocity, integrated every tick from the pose commanded last.
+//!
+//! The target is the tool frame in {B}, `B_T T`, held as a position and a unit quaternion. It
+//! starts where the arm is (the forward kinematics of the published setpoint, when twists take
+//! over or after any stop that left the target) and from then on moves only by integration, never
+//! from the measured or the published pose:
+//!
+//! `p ← p + v dt`, `q ← exp(ω dt / 2) · q` (normalised),
+//!
+//! with `[v; ω]` the twist in {B} at the tool point (a twist in the tool frame is turned by the
+//! target's own orientation each tick, so a constant one screws). A pure rotation (`v = 0`)
+//! leaves `p` exactly where it was and a pure translation (`ω = 0`) leaves `q`: no drift on axes
+//! not commanded, by construction. The hand target `B_H T = B_T T · (H_T T)⁻¹` is then solved
+//! by Newton steps from the last target's joints (a tick's motion is micrometres: two steps
+//! reach f64 precision), so the published joints are the target's to ~1e-14 and the tool
+//! point's drift over a pure rotation is rounding (MoveIt Servo drifts 5–10 cm there: it
+//! integrates joint rates from `J⁺ v`, and the linearisation error accumulates).
+//!
+//! Between the command and the integration sits the **twist filter**: the generator
+//! (`dujd_otg`) run on the twist itself, each of its six components a "joint" whose velocity is
+//! the tool's acceleration and whose acceleration is its jerk (`[twist]` limits; its range is
+//! the speed limit). A twist that steps is ramped within those limits, so the joints' target
+//! moves smoothly and the joint generator follows it in step, on the path. The filter runs in
+//! the axes of the command's own frame (the world's or the tool's), so a command along one axis
+//! keeps every other axis exactly zero through its ramps; a diagonal one bends a little while
+//! they last (the axes ramp independently, each as fast as its limit allows). The guards
+//! ([`crate::guard`]) scale the command before the filter.
+//!
+//! A twist holds until the next one. None within `loop.stale-timeout-ms` (or a rejected one)
+//! sets the command to zero: the filter brings the target to rest along its path, a controlled
+//! stop within the Cartesian limits (`holding-stale`, `rejected`), and the stale twist is
+//! forgotten, never taken again.
+
+use dujd_otg::{Generator, MotionState};
+use dujd_settings::cell::TwistLimits;
+use dujd_settings::Config;
+use kinematics::{jacobian_and_pose, Frames, Joints, Pose, Solver};
+use messages::{CommandError, SetpointStatus, TwistCommand};
+use nalgebra::{UnitQuaternion, Vector3};
+
+use crate::guard::{Guards, StopTimes};
+
+/// Newton steps per tick from the last target (two suffice; the third is a margin).
+const NEWTON_STEPS: u32 = 3;
+
+/// A target the Newton steps leave farther than this from the integrated pose is not followed
+/// (the twist led where the arm cannot go): m and rad mixed, as `Refined::error`.
+const NEWTON_TOLERANCE: f64 = 1e-9;
+
+/// The newest good twist.
+#[derive(Debug, Clone, Copy)]
+struct Newest {
+    seq: u64,
+    stamp_ns: u64,
+    received_ns: u64,
+    /// `[v; ω]`, m/s and rad/s (unitless ones already scaled), in `frame`'s axes.
+    twist: [f64; 6],
+    frame: u32,
+}
+
+/// What a tick of the twist follower found.
+#[derive(Debug, Clone, Copy)]
+pub struct TwistStep {
+    /// The joints to follow.
+    pub joints: Joints,
+    /// The status: tracking, a guard's, holding-stale or rejected (a stop along the path).
+    pub status: SetpointStatus,
+    /// The twist asked for more than the limits.
+    pub speed_limited: bool,
+    /// The target is being brought to rest (no twist to follow).
+    pub stopping: bool,
+    /// Newton steps spent.
+    pub iterations: u32,
+}
+
+/// The twist follower (module docs).
+#[derive(Debug, Clone)]
+pub struct TwistFollower {
+    frames: Frames,
+    limits: TwistLimits,
+    period_s: f64,
+    stale_timeout_ns: u64,
+    filter: Generator,
+    /// The frame the filter's state is in (`TwistCommand::FRAME_*`).
+    filter_frame: u32,
+    position: Vector3<f64>,
+    orientation: UnitQuaternion<f64>,
+    joints: Joints,
+    active: bool,
+    newest: Option<Newest>,
+    /// The newest twist was rejected: its seq and stamp.
+    rejected: Option<(u64, u64)>,
+}
+
+impl TwistFollower {
+    /// A follower for a validated configuration (which checked the filter's limits).
+    pub fn new(config: &Config) -> Self {
+        let period_s = config.control_loop().period_ns as f64 * 1e-9;
+        Self {
+            frames: *config.frames(),
+            limits: *config.twist_limits(),
+            period_s,
+            stale_timeout_ns: config.control_loop().stale_timeout_ns,
+            filter: Generator::new(config.twist_filter_limits(), period_s)
+                .expect("a validated configuration's twist limits are the filter's"),
+            filter_frame: TwistCommand::FRAME_WORLD,
+            position: Vector3::zeros(),
+            orientation: UnitQuaternion::identity(),
+            joints: Joints::zeros(),
+            active: false,
+            newest: None,
+            rejected: None,
+        }
+    }
+
+    /// Takes a twist that arrived at `now_ns` and passed the protocol's check, or records a
+    /// rejection.
+    pub fn take(&mut self, c: &TwistCommand, now_ns: u64, checked: Result<(), CommandError>) {
+        if checked.is_err() {
+            self.rejected = Some((c.seq, c.stamp_ns));
+            return;
+        }
+        let mut twist = [
+            c.linear_m_s[0],
+            c.linear_m_s[1],
+            c.linear_m_s[2],
+            c.angular_rad_s[0],
+            c.angular_rad_s[1],
+            c.angular_rad_s[2],
+        ];
+        if c.flags & TwistCommand::FLAG_UNITLESS != 0 {
+            for (i, v) in twist.iter_mut().enumerate() {
+                *v *= if i < 3 { self.limits.linear_speed } else { self.limits.angular_speed };
+            }
+        }
+        self.newest =
+            Some(Newest { seq: c.seq, stamp_ns: c.stamp_ns, received_ns: now_ns, twist, frame: c.frame });
+        self.rejected = None;
+    }
+
+    /// The seq and stamp of the twist answered (the rejected one while it stands).
+    pub fn answered(&self) -> Option<(u64, u64)> {
+        self.rejected.or(self.newest.map(|n| (n.seq, n.stamp_ns)))
+    }
+
+    /// Whether the newest twist arrived within the stale timeout of `now_ns` (a rejected one
+    /// counts: it is the controller's, and it stops the arm).
+    pub fn fresh(&self, now_ns: u64) -> bool {
+        self.rejected.is_some()
+            || self.newest.is_some_and(|n| now_ns.saturating_sub(n.received_ns) <= self.stale_timeout_ns)
+    }
+
+    /// The target leaves the arm (a stop that left the path, another kind): the next tick starts
+    /// again from where the arm is.
+    pub fn deactivate(&mut self) {
+        self.active = false;
+    }
+
+    /// Forgets every twist (another kind takes over).
+    pub fn reset(&mut self) {
+        self.active = false;
+        self.newest = None;
+        self.rejected = None;
+    }
+
+    /// The commanded tool pose in {B}, as integrated.
+    pub fn target(&self) -> Pose {
+        Pose::new(self.orientation.to_rotation_matrix().into_inner(), self.position)
+    }
+
+    /// Whether the target and its filter are at rest.
+    pub fn at_rest(&self) -> bool {
+        self.filter.at_rest()
+    }
+
+    /// One tick from the published joints `published` (the generator `motion`): the joints to
+    /// follow.
+    pub fn step(&mut self, now_ns: u64, solver: &Solver, guards: &Guards, motion: &Generator) -> TwistStep {
+        let m = solver.manipulator();
+        if !self.active {
+            let q = Joints::from(motion.state().position);
+            let tool = self.frames.tool_in_base(&m.forward(&q));
+            self.position = tool.position;
+            // Shepperd's closed form (the forward kinematics' rotation is orthonormal to rounding).
+            let r = nalgebra::Rotation3::from_matrix_unchecked(tool.rotation);
+            self.orientation = UnitQuaternion::from_rotation_matrix(&r);
+            self.joints = q;
+            self.filter.reset(MotionState::default());
+            self.active = true;
+        }
+        // Stale: forgotten, never taken again.
+        if self.newest.is_some_and(|n| now_ns.saturating_sub(n.received_ns) > self.stale_timeout_ns) {
+            self.newest = None;
+        }
+        let status_without =
+            if self.rejected.is_some() { SetpointStatus::Rejected } else { SetpointStatus::HoldingStale };
+        let (mut command, frame) = match (self.rejected, self.newest) {
+            (None, Some(n)) => (n.twist, n.frame),
+            _ => ([0.0; 6], self.filter_frame),
+        };
+        let following = self.rejected.is_none() && self.newest.is_some();
+        if frame != self.filter_frame {
+            self.change_filter_frame(frame);
+        }
+        // The speed limits, the direction kept.
+        let (v, w) = (
+            Vector3::new(command[0], command[1], command[2]),
+            Vector3::new(command[3], command[4], command[5]),
+        );
+        let scale = (self.limits.linear_speed / v.norm()).min(self.limits.angular_speed / w.norm()).min(1.0);
+        let speed_limited = scale < 1.0;
+        command = command.map(|c| c * scale);
+        // The guards, at the target, on the twist in {B}.
+        let target_hand = self.frames.hand_in_base(&self.target());
+        let (j, _) = jacobian_and_pose(m, &self.joints);
+        let output = self.to_base(&self.filter.state().position, frame);
+        let stop = self.stop_times(&command);
+        let in_base = self.to_base(&command, frame);
+        let scaling = guards.scale_twist(
+            &self.joints,
+            &j,
+            &target_hand.position,
+            &self.position,
+            &in_base,
+            &output,
+            &stop,
+            motion,
+        );
+        let desired = command.map(|c| c * scaling.scale);
+        let u = self.filter.track(&desired).position;
+        let u = self.to_base(&u, frame);
+        let dt = self.period_s;
+        let before = (self.position, self.orientation);
+        self.position += Vector3::new(u[0], u[1], u[2]) * dt;
+        let turn = Vector3::new(u[3], u[4], u[5]) * dt;
+        if turn != Vector3::zeros() {
+            let q = UnitQuaternion::from_scaled_axis(turn) * self.orientation;
+            self.orientation = UnitQuaternion::new_normalize(q.into_inner());
+        }
+        let hand = self.frames.hand_in_base(&self.target());
+        let refined = solver.newton_refine(&hand, &self.joints, NEWTON_STEPS);
+        let within = (0..6).all(|i| m.limits().0[i].contains(refined.joints[i], 0.0));
+        let mut status = match scaling.cause {
+            _ if !following => status_without,
+            Some(g) if scaling.scale == 0.0 => SetpointStatus::halt(g),
+            Some(g) => SetpointStatus::decelerate(g),
+            None => SetpointStatus::Tracking,
+        };
+        if refined.error <= NEWTON_TOLERANCE && within {
+            self.joints = refined.joints;
+        } else {
+            // Where the arm cannot follow: the target stays, the filter stops.
+            (self.position, self.orientation) = before;
+            self.filter.reset(MotionState::default());
+            status = SetpointStatus::halt(if within {
+                messages::Guard::Singularity
+            } else {
+                messages::Guard::JointLimit
+            });
+        }
+        TwistStep {
+            joints: self.joints,
+            status,
+            speed_limited,
+            stopping: !following,
+            iterations: NEWTON_STEPS,
+        }
+    }
+
+    /// A twist `[v; ω]` in `frame`'s axes, in {B}'s (the tool's are the target's).
+    fn to_base(&self, t: &[f64; 6], frame: u32) -> [f64; 6] {
+        let turn = |v: Vector3<f64>| {
+            if frame == TwistCommand::FRAME_TOOL {
+                self.orientation * v
+            } else {
+                self.frames.world_vector_to_base(&v)
+            }
+        };
+        let (v, w) = (turn(Vector3::new(t[0], t[1], t[2])), turn(Vector3::new(t[3], t[4], t[5])));
+        [v.x, v.y, v.z, w.x, w.y, w.z]
+    }
+
+    /// The inverse of [`to_base`](Self::to_base).
+    fn base_to_frame(&self, t: &[f64; 6], frame: u32) -> [f64; 6] {
+        let turn = |v: Vector3<f64>| {
+            if frame == TwistCommand::FRAME_TOOL {
+                self.orientation.inverse() * v
+            } else {
+                self.frames.base().rotation * v
+            }
+        };
+        let (v, w) = (turn(Vector3::new(t[0], t[1], t[2])), turn(Vector3::new(t[3], t[4], t[5])));
+        [v.x, v.y, v.z, w.x, w.y, w.z]
+    }
+
+    /// The commands changed frame: the filter's state (twist, its rate, its rate's rate) turned
+    /// into the new frame's axes.
+    fn change_filter_frame(&mut self, frame: u32) {
+        let s = *self.filter.state();
+        let turn = |x: &[f64; 6]| self.base_to_frame(&self.to_base(x, self.filter_frame), frame);
+        let state = MotionState {
+            position: turn(&s.position),
+            velocity: turn(&s.velocity),
+            acceleration: turn(&s.acceleration),
+        };
+        self.filter.reset(state);
+        self.filter_frame = frame;
+    }
+
+    /// How long the filter takes to stop the command at full share, and from where it is.
+    fn stop_times(&self, command: &[f64; 6]) -> StopTimes {
+        let l = &self.limits;
+        let (a_lin, a_ang) = (l.linear_acceleration, l.angular_acceleration);
+        let t1 = (0..6).map(|i| command[i].abs() / if i < 3 { a_lin } else { a_ang }).fold(0.0, f64::max);
+        let ramps = (a_lin / l.linear_jerk).max(a_ang / l.angular_jerk);
+        StopTimes { t1, t2: 2.0 * ramps + 2.0 * self.period_s, now: self.filter.stop_time_bound_s() + ramps }
+    }
+}

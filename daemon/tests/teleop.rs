@@ -1,0 +1,580 @@
+//! Twists, jogs and the guards, tick by tick on the controller alone (no processes, no clock):
+//! the acceptance figures of issue 20 measured where nothing but the code can move them, on
+//! `config/articulated-fts-cell.toml` (a 10 cm tool, a wall and a box as the fence, the
+//! self-collision guard). Everything is judged on what is published: the forward kinematics of
+//! every setpoint at the tool point, its clearances ([`kinematics::clearance`], the same
+//! definition check-config uses), and the stream against the limits as a drive measures it
+//! ([`dujd_otg::StreamCheck`]). Random twists come from a printed seed (`TELEOP_SEED`).
+//!
+//! `cargo test -p dujd --test teleop -- --nocapture` prints the figures.
+
+use dujd::control::{Controller, Decision, TickEvent, TickInput};
+use dujd_settings::Config;
+use dujd_test_support::Rng;
+use kinematics::{jacobian_and_pose, Joints, Pose};
+use messages::{CommandKind, JointJogCommand, JointSetpoint, PoseCommand, SetpointStatus, TwistCommand};
+use nalgebra::{UnitQuaternion, Vector3};
+
+const MS: u64 = 1_000_000;
+
+fn cell_config() -> Config {
+    Config::load(&dujd_test_support::config_path("articulated-fts-cell.toml")).unwrap()
+}
+
+/// A controller on a config, ticked at 1 kHz, with the stream checked as a drive sees it.
+struct Cell {
+    c: Controller,
+    config: Config,
+    now: u64,
+    seq: u64,
+    check: dujd_otg::StreamCheck,
+    ticks: u64,
+    statuses: [u64; SetpointStatus::ALL.len()],
+    events: Vec<TickEvent>,
+}
+
+impl Cell {
+    fn new(config: Config) -> Self {
+        Self {
+            c: Controller::new(&config),
+            check: dujd_otg::StreamCheck::new(&config.generator_limits()),
+            config,
+            now: 0,
+            seq: 0,
+            ticks: 0,
+            statuses: [0; SetpointStatus::ALL.len()],
+            events: Vec::new(),
+        }
+    }
+
+    fn tick(&mut self, poses: &[PoseCommand], twists: &[TwistCommand], jogs: &[JointJogCommand]) -> Decision {
+        self.now += MS;
+        let input = TickInput { commands: poses, twists, jogs, ..TickInput::at(self.now) };
+        let d = self.c.tick(&input, &mut || true);
+        self.ticks += 1;
+        self.check.push(self.ticks * MS, d.setpoint.positions);
+        self.statuses[d.status as usize] += 1;
+        self.events.extend(d.events.iter().copied());
+        d
+    }
+
+    fn twist(&mut self, linear: [f64; 3], angular: [f64; 3], frame: u32) -> Decision {
+        self.seq += 1;
+        let t = TwistCommand {
+            seq: self.seq,
+            stamp_ns: self.now + MS,
+            linear_m_s: linear,
+            angular_rad_s: angular,
+            frame,
+            flags: 0,
+        };
+        self.tick(&[], &[t], &[])
+    }
+
+    fn jog(&mut self, velocities: [f64; 6], mask: u32) -> Decision {
+        self.seq += 1;
+        let j = JointJogCommand { seq: self.seq, stamp_ns: self.now + MS, velocities, mask, flags: 0 };
+        self.tick(&[], &[], &[j])
+    }
+
+    fn idle(&mut self) -> Decision {
+        self.tick(&[], &[], &[])
+    }
+
+    /// The tool in the world at a setpoint.
+    fn tool(&self, d: &Decision) -> Pose {
+        let m = self.config.manipulator();
+        self.config.frames().tool_in_world(&m.forward(&Joints::from(d.setpoint.positions)))
+    }
+
+    /// The smallest clearance of a setpoint less its margin (fence and self-collision).
+    fn clearance(&self, d: &Decision) -> (f64, bool) {
+        let m = self.config.manipulator();
+        let chain = m.chain_points(&Joints::from(d.setpoint.positions), &self.config.frames().tool_point());
+        let mut worst = (f64::INFINITY, false);
+        m.clearances(&chain, &self.config.obstacles(), |b, dist| {
+            let margin = if b.is_fence() {
+                self.config.fence().unwrap().margin
+            } else {
+                self.config.collision().margin
+            };
+            if dist - margin < worst.0 {
+                worst = (dist - margin, b.is_fence());
+            }
+        });
+        worst
+    }
+
+    fn count(&self, s: SetpointStatus) -> u64 {
+        self.statuses[s as usize]
+    }
+
+    /// The stream stayed within the limits, as a drive sees it.
+    fn assert_within_limits(&self) {
+        let r = self.check.report();
+        assert!(r.worst.is_none_or(|w| w.ratio <= 1.0 + 1e-6), "beyond the limits: {:?}", r.worst);
+        assert_eq!(r.position_violations, 0);
+    }
+}
+
+/// Angle between two rotations, rad.
+fn angle(a: &Pose, b: &Pose) -> f64 {
+    let r = a.rotation.transpose() * b.rotation;
+    ((r.trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos()
+}
+
+#[test]
+fn a_pure_rotation_keeps_the_tool_point_within_a_micrometre_over_10_s() {
+    for (axis, name) in
+        [([0.0, 0.0, 1.0], "tool z"), ([1.0, 0.0, 0.0], "tool x"), ([0.6, 0.0, 0.8], "tool x-z")]
+    {
+        let mut cell = Cell::new(cell_config());
+        let start = cell.idle();
+        let p0 = cell.tool(&start).position;
+        let mut worst = 0.0f64;
+        let mut turned = 0.0f64;
+        // 0.3 rad/s, the direction reversed every 2 s: ±0.6 rad, within the wrist's range.
+        for k in 0..10_000u64 {
+            let sign = if (k / 2000) % 2 == 0 { 1.0 } else { -1.0 };
+            let w = axis.map(|a| a * 0.3 * sign);
+            let d = cell.twist([0.0; 3], w, TwistCommand::FRAME_TOOL);
+            assert_eq!(
+                (d.status, d.setpoint.flags),
+                (SetpointStatus::Tracking, 0),
+                "tick {k}: in step, nothing guarded"
+            );
+            let tool = cell.tool(&d);
+            worst = worst.max((tool.position - p0).norm());
+            turned = turned.max(angle(&cell.tool(&start), &tool));
+        }
+        cell.assert_within_limits();
+        eprintln!("pure rotation about the {name} axis, 10 s at 0.3 rad/s (±0.6 rad): tool point moved at most {worst:.2e} m; turned up to {turned:.3} rad");
+        assert!(turned > 0.5, "it turned: {turned}");
+        assert!(worst < 1e-6, "the tool point moved {worst:e} m");
+    }
+}
+
+#[test]
+fn a_square_in_the_tool_frame_keeps_the_orientation_and_the_uncommanded_axis_and_closes() {
+    let mut cell = Cell::new(cell_config());
+    let start = cell.idle();
+    let t0 = cell.tool(&start);
+    // 5 cm sides at 5 cm/s along tool x, tool z, -x, -z (tool y points along the approach).
+    let sides = [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]];
+    let (mut rot, mut off_plane) = (0.0f64, 0.0f64);
+    let mut corners = Vec::new();
+    for side in sides {
+        for _ in 0..1000 {
+            let d = cell.twist(side.map(|x| 0.05 * x), [0.0; 3], TwistCommand::FRAME_TOOL);
+            assert_eq!((d.status, d.setpoint.flags), (SetpointStatus::Tracking, 0), "{:?}", cell.statuses);
+            let tool = cell.tool(&d);
+            rot = rot.max(angle(&t0, &tool));
+            // The tool's y (not commanded) in the start's tool frame.
+            let y = (t0.rotation.transpose() * (tool.position - t0.position)).y.abs();
+            off_plane = off_plane.max(y);
+        }
+        // A zero twist: the filter comes to rest at the corner.
+        let mut d = cell.twist([0.0; 3], [0.0; 3], TwistCommand::FRAME_TOOL);
+        for _ in 0..600 {
+            d = cell.twist([0.0; 3], [0.0; 3], TwistCommand::FRAME_TOOL);
+        }
+        corners.push(t0.rotation.transpose() * (cell.tool(&d).position - t0.position));
+    }
+    cell.assert_within_limits();
+    let closure = corners.last().unwrap().norm();
+    eprintln!(
+        "square, 4 x 5 cm at 5 cm/s in the tool frame: orientation moved at most {rot:.2e} rad, tool y off the plane at most {off_plane:.2e} m, closes within {closure:.2e} m; corners (tool frame, m) {:?}",
+        corners.iter().map(|c| [c.x, c.y, c.z].map(|v| (v * 1e4).round() / 1e4)).collect::<Vec<_>>()
+    );
+    assert!(rot < 1e-6, "orientation drift {rot:e} rad");
+    assert!(off_plane < 1e-6, "drift on the uncommanded axis {off_plane:e} m");
+    assert!((corners[0] - Vector3::new(0.05, 0.0, 0.0)).norm() < 1e-6, "{:?}", corners[0]);
+    assert!((corners[1] - Vector3::new(0.05, 0.0, 0.05)).norm() < 1e-6, "{:?}", corners[1]);
+    assert!(closure < 1e-6, "the square does not close: {closure:e} m");
+}
+
+#[test]
+fn a_stale_twist_stops_the_arm_along_its_path_and_is_never_taken_again() {
+    let mut cell = Cell::new(cell_config());
+    let first = cell.idle();
+    let t0 = cell.tool(&first);
+    for _ in 0..800 {
+        cell.twist([0.0, 0.0, 0.08], [0.0; 3], TwistCommand::FRAME_WORLD);
+    }
+    // Silence: 100 ms later the twist is stale; the arm stops along the line, within the
+    // Cartesian limits, and stays.
+    let mut statuses = Vec::new();
+    let mut last = cell.idle();
+    let mut off_line = 0.0f64;
+    for _ in 0..2000 {
+        last = cell.idle();
+        statuses.push(last.status);
+        let p = cell.tool(&last).position - t0.position;
+        off_line = off_line.max(p.x.abs().max(p.y.abs()));
+    }
+    cell.assert_within_limits();
+    let stale_from = statuses.iter().position(|s| *s == SetpointStatus::HoldingStale).unwrap();
+    assert!((99..=101).contains(&stale_from), "stale after {stale_from} ms");
+    let rest = statuses.len() - statuses.iter().rev().position(|_| true).unwrap();
+    assert!(last.setpoint.flags & JointSetpoint::FLAG_STOPPING == 0 && cell.c.at_rest(), "at rest {rest}");
+    let moved = (cell.tool(&last).position - t0.position).z;
+    // 0.08 m/s for 0.9 s (the twist holds until it is stale): 7.2 cm; the filter's stop gains
+    // back exactly what its start lost.
+    assert!((moved - 0.072).abs() < 1e-6, "stopped {moved} m along");
+    eprintln!("stale twist: holding-stale after {stale_from} ms, stopped {moved:.4} m along the line, {off_line:.1e} m off it");
+    assert!(off_line < 1e-9, "the stop left the line by {off_line:e} m");
+    // Nothing moves afterwards.
+    let q = last.setpoint.positions;
+    for _ in 0..500 {
+        assert_eq!(cell.idle().setpoint.positions, q);
+    }
+}
+
+#[test]
+fn a_jog_moves_the_masked_joints_only_at_their_speed_and_stops_when_released() {
+    let mut cell = Cell::new(cell_config());
+    let q0 = cell.idle().setpoint.positions;
+    let mut d = cell.idle();
+    for _ in 0..1500 {
+        // Joint 1 turns the arm away from the wall, joint 6 tilts the tool.
+        d = cell.jog([0.3, 0.0, 0.0, 0.0, 0.0, -0.2], 0b10_0001);
+    }
+    assert_eq!(d.status, SetpointStatus::Tracking, "{:?}", cell.statuses);
+    assert_eq!(cell.c.command_kind(), CommandKind::Jog);
+    for i in [1, 2, 3, 4] {
+        assert_eq!(d.setpoint.positions[i], q0[i], "joint {} moved", i + 1);
+    }
+    assert!((d.setpoint.velocities[0] - 0.3).abs() < 1e-12, "{:?}", d.setpoint.velocities);
+    assert!((d.setpoint.velocities[5] + 0.2).abs() < 1e-12);
+    // A jog of nothing: the joints come to rest within the jog's deceleration (0.3 rad/s at
+    // 0.98 × 4 rad/s²: about 12 mrad), no run-on.
+    let at_release = d.setpoint.positions;
+    for _ in 0..1000 {
+        d = cell.jog([0.0; 6], 0);
+    }
+    assert!(cell.c.at_rest());
+    let run_on = (d.setpoint.positions[0] - at_release[0]).abs();
+    eprintln!("jog: joint 1 at 0.3 rad/s, joint 6 at -0.2 rad/s; the others exactly still; {run_on:.4} rad after release");
+    // v²/2a + v a/2j at 0.98 of 4 rad/s² and 100 rad/s³: 17.5 mrad.
+    assert!(run_on < 0.02, "{run_on}");
+    cell.assert_within_limits();
+}
+
+#[test]
+fn a_twist_into_the_fence_halts_outside_its_margin_and_leaves_it_at_the_commanded_speed() {
+    let mut cell = Cell::new(cell_config());
+    let fence = cell.config.fence().unwrap().margin;
+    let (mut closest, mut d) = (f64::INFINITY, cell.idle());
+    // Toward the wall at x = 0.85 m, 0.1 m/s in the world frame, for 4 s.
+    for _ in 0..4000 {
+        d = cell.twist([0.1, 0.0, 0.0], [0.0; 3], TwistCommand::FRAME_WORLD);
+        closest = closest.min(cell.clearance(&d).0);
+    }
+    let halted = d.status;
+    assert_eq!(halted, SetpointStatus::HaltFence, "{:?}", cell.statuses);
+    assert!(cell.count(SetpointStatus::DecelerateFence) > 100);
+    assert!(closest >= 0.0, "a setpoint came {closest:e} m inside the fence's margin");
+    let stopped_at = cell.clearance(&d).0;
+    // And back, away from the wall: never slowed.
+    let x = |cell: &Cell, d: &Decision| cell.tool(d).position.x;
+    let mut speeds = Vec::new();
+    let mut previous = x(&cell, &d);
+    for k in 0..1500 {
+        d = cell.twist([-0.1, 0.0, 0.0], [0.0; 3], TwistCommand::FRAME_WORLD);
+        let now = x(&cell, &d);
+        // After the filter's ramp (0.1 m/s at 1 m/s² and 10 m/s³: 0.2 s).
+        if k > 400 {
+            speeds.push((previous - now) / 1e-3);
+        }
+        previous = now;
+        assert!(
+            !matches!(d.status, SetpointStatus::DecelerateFence | SetpointStatus::HaltFence),
+            "slowed leaving: {:?}",
+            d.status
+        );
+    }
+    cell.assert_within_limits();
+    let slowest = speeds.iter().copied().fold(f64::INFINITY, f64::min);
+    let fastest = speeds.iter().copied().fold(0.0, f64::max);
+    eprintln!(
+        "fence: halted {:.3} mm outside the {:.0} mm margin (closest {:.3} mm); leaving at {slowest:.9}..{fastest:.9} m/s for a 0.1 m/s twist",
+        stopped_at * 1e3,
+        fence * 1e3,
+        closest * 1e3
+    );
+    assert!(stopped_at < 1e-3, "halted {stopped_at} m early");
+    assert!((slowest - 0.1).abs() < 1e-9 && (fastest - 0.1).abs() < 1e-9, "{slowest} {fastest}");
+}
+
+#[test]
+fn a_twist_into_a_singularity_halts_before_it() {
+    let mut cell = Cell::new(cell_config());
+    let g = *cell.config.singularity_guard();
+    let m = *cell.config.manipulator();
+    let mut min_det = f64::INFINITY;
+    let mut d = cell.idle();
+    // Up and out: the elbow straightens.
+    for _ in 0..8000 {
+        d = cell.twist([0.0, 0.0, 0.1], [0.0; 3], TwistCommand::FRAME_WORLD);
+        let det = jacobian_and_pose(&m, &Joints::from(d.setpoint.positions)).0.determinant().abs();
+        min_det = min_det.min(det);
+    }
+    cell.assert_within_limits();
+    eprintln!(
+        "singularity: |det J| down to {min_det:.5} (slowdown {}, halt {}); {} ticks decelerating, {} halted; last status {:?}",
+        g.slowdown,
+        g.halt,
+        cell.count(SetpointStatus::DecelerateSingularity),
+        cell.count(SetpointStatus::HaltSingularity),
+        d.status
+    );
+    assert_eq!(d.status, SetpointStatus::HaltSingularity);
+    assert_eq!(cell.count(SetpointStatus::Damped), 0, "never damped");
+    assert!(min_det >= 0.9 * g.halt, "|det J| {min_det} below the halt threshold {}", g.halt);
+    // Away from it: moves again at once.
+    for k in 0..300 {
+        d = cell.twist([0.0, 0.0, -0.1], [0.0; 3], TwistCommand::FRAME_WORLD);
+        if k % 20 == 0 || d.status != SetpointStatus::Tracking {
+            let m = cell.config.manipulator();
+            let chain =
+                m.chain_points(&Joints::from(d.setpoint.positions), &cell.config.frames().tool_point());
+            let mut w = (f64::INFINITY, String::new());
+            m.clearances(&chain, &cell.config.obstacles(), |b, dist| {
+                if dist < w.0 {
+                    w = (dist, m.describe(&b));
+                }
+            });
+            eprintln!(
+                "k {k} {:?} cpe {:e} flags {} v {:.3?} tool {:?}",
+                d.status,
+                d.setpoint.cpe_m,
+                d.setpoint.flags,
+                d.setpoint.velocities,
+                cell.tool(&d).position
+            );
+            if k > 40 {
+                break;
+            }
+        }
+    }
+    assert_eq!(d.status, SetpointStatus::Tracking);
+}
+
+#[test]
+fn hostile_twists_are_rejected_or_limited_and_frame_garbage_is_refused() {
+    let mut cell = Cell::new(cell_config());
+    for _ in 0..300 {
+        cell.twist([0.05, 0.0, 0.0], [0.0; 3], TwistCommand::FRAME_WORLD);
+    }
+    // NaN, infinity, garbage frames and flags: rejected, each; the arm stops along its path.
+    let bad: [fn(&mut TwistCommand); 5] = [
+        |t| t.linear_m_s[1] = f64::NAN,
+        |t| t.angular_rad_s[2] = f64::INFINITY,
+        |t| t.frame = 7,
+        |t| t.flags = 0x8000_0000,
+        |t| t.stamp_ns = 0,
+    ];
+    for spoil in bad {
+        cell.seq += 1;
+        let mut t = TwistCommand {
+            seq: cell.seq,
+            stamp_ns: cell.now + MS,
+            linear_m_s: [0.05, 0.0, 0.0],
+            ..TwistCommand::default()
+        };
+        spoil(&mut t);
+        let d = cell.tick(&[], &[t], &[]);
+        assert_eq!(d.status, SetpointStatus::Rejected);
+        assert!(d
+            .events
+            .iter()
+            .any(|e| matches!(e, TickEvent::CommandRejected { seq, .. } if *seq == cell.seq)));
+    }
+    for _ in 0..1500 {
+        cell.idle();
+    }
+    assert!(cell.c.at_rest());
+    // 1e6 m/s: not malformed, limited to the configured 0.4 m/s, its direction kept.
+    let mut d = cell.idle();
+    let mut p = cell.tool(&d).position;
+    let mut speed = 0.0f64;
+    for _ in 0..400 {
+        d = cell.twist([-1e6, 0.0, 0.0], [0.0; 3], TwistCommand::FRAME_WORLD);
+        assert_ne!(d.setpoint.flags & JointSetpoint::FLAG_SPEED_LIMITED, 0);
+        let q = cell.tool(&d).position;
+        speed = speed.max((q - p).norm() / 1e-3);
+        assert!((q - p).y.abs() < 1e-12 && (q - p).z.abs() < 1e-12, "direction kept");
+        p = q;
+    }
+    eprintln!(
+        "1e6 m/s twist: limited to {speed:.6} m/s (max-linear-speed {})",
+        cell.config.twist_limits().linear_speed
+    );
+    assert!(speed <= cell.config.twist_limits().linear_speed * (1.0 + 1e-9));
+    cell.assert_within_limits();
+}
+
+#[test]
+fn kinds_alternating_every_tick_leave_the_first_followed_and_the_other_refused() {
+    let mut cell = Cell::new(cell_config());
+    let first = cell.idle();
+    let home = cell.tool(&first);
+    let pose = |seq: u64, stamp: u64| PoseCommand {
+        seq,
+        stamp_ns: stamp,
+        position_m: (home.position + Vector3::new(0.0, 0.0, 0.01)).into(),
+        orientation_xyzw: home.quaternion_xyzw(),
+        ..PoseCommand::default()
+    };
+    for k in 0..3000u64 {
+        cell.seq += 1;
+        if k % 2 == 0 {
+            let c = pose(cell.seq, cell.now + MS);
+            cell.tick(&[c], &[], &[]);
+        } else {
+            let t = TwistCommand {
+                seq: cell.seq,
+                stamp_ns: cell.now + MS,
+                linear_m_s: [0.0, 0.1, 0.0],
+                ..TwistCommand::default()
+            };
+            cell.tick(&[], &[t], &[]);
+        }
+        assert_eq!(cell.c.command_kind(), CommandKind::Pose, "tick {k}");
+    }
+    cell.assert_within_limits();
+    let refused = cell
+        .events
+        .iter()
+        .filter(|e| matches!(e, TickEvent::KindRefused { kind: CommandKind::Twist, .. }))
+        .count();
+    assert_eq!(refused, 1500);
+    let last = cell.idle();
+    assert!(
+        (cell.tool(&last).position - home.position - Vector3::new(0.0, 0.0, 0.01)).norm() < 1e-5,
+        "the pose stream was followed"
+    );
+    eprintln!("kinds alternating every tick: pose followed throughout, {refused} twists refused");
+}
+
+#[test]
+fn a_twist_takes_over_from_a_stale_pose_stream_once_the_arm_is_at_rest_and_a_jog_after_it() {
+    let mut cell = Cell::new(cell_config());
+    let first = cell.idle();
+    let home = cell.tool(&first);
+    let c = PoseCommand {
+        seq: 1,
+        stamp_ns: MS,
+        position_m: home.position.into(),
+        orientation_xyzw: home.quaternion_xyzw(),
+        ..PoseCommand::default()
+    };
+    cell.tick(&[c], &[], &[]);
+    let mut taken_at = None;
+    for k in 0..500 {
+        let d = cell.twist([0.0, 0.0, 0.02], [0.0; 3], TwistCommand::FRAME_WORLD);
+        if taken_at.is_none() && cell.c.command_kind() == CommandKind::Twist {
+            taken_at = Some(k);
+        }
+        let _ = d;
+    }
+    let taken_at = taken_at.expect("the twist never took over");
+    assert!((99..=105).contains(&taken_at), "took over after {taken_at} ticks");
+    // The twist is fresh now: a jog is refused until it is stale and the arm at rest.
+    let d = cell.jog([0.1; 6], JointJogCommand::MASK_ALL);
+    assert_eq!(cell.c.command_kind(), CommandKind::Twist);
+    assert!(d.events.iter().any(|e| matches!(e, TickEvent::KindRefused { kind: CommandKind::Jog, .. })));
+    cell.assert_within_limits();
+}
+
+#[test]
+fn a_random_twist_soak_never_publishes_a_setpoint_inside_a_margin() {
+    // 60 s of twists, a new one every 0.4 s: half of them random (direction and speed, world or
+    // tool frame), half aimed at the nearest clearance (the twist that shrinks it fastest of
+    // twelve tried), so that the guards are met, not avoided.
+    let mut rng = Rng::from_env_or_clock("TELEOP_SEED", "random twist soak");
+    let mut cell = Cell::new(cell_config());
+    let mut d = cell.idle();
+    let (mut closest_fence, mut closest_collision) = (f64::INFINITY, f64::INFINITY);
+    let mut twist = ([0.0; 3], [0.0; 3], TwistCommand::FRAME_WORLD);
+    for k in 0..60_000u64 {
+        if k % 400 == 0 {
+            twist = if (k / 400) % 2 == 0 {
+                let v: [f64; 3] = std::array::from_fn(|_| rng.next_f64() * 2.0 - 1.0);
+                let w: [f64; 3] = std::array::from_fn(|_| rng.next_f64() * 2.0 - 1.0);
+                let speed = rng.next_f64();
+                (v.map(|x| x * 0.3 * speed), w.map(|x| x * 0.6 * speed), (rng.next_u64() % 2) as u32)
+            } else {
+                adversary(&cell, &d)
+            };
+        }
+        d = cell.twist(twist.0, twist.1, twist.2);
+        let (clear, fence) = cell.clearance(&d);
+        if fence {
+            closest_fence = closest_fence.min(clear);
+        } else {
+            closest_collision = closest_collision.min(clear);
+        }
+    }
+    cell.assert_within_limits();
+    let guard = |g: &str| {
+        SetpointStatus::ALL.iter().filter(|s| s.as_str().ends_with(g)).map(|s| cell.count(*s)).sum::<u64>()
+    };
+    eprintln!(
+        "60 s random-twist soak: closest to the fence margin {:.3} mm, to the self-collision margin {:.3} mm; guard ticks: singularity {}, collision {}, fence {}, joint-limit {}; {} brakes of the published-state guard",
+        closest_fence * 1e3,
+        closest_collision * 1e3,
+        guard("singularity"),
+        guard("collision"),
+        guard("fence"),
+        guard("joint-limit"),
+        cell.events.iter().filter(|e| matches!(e, TickEvent::GuardStop(_))).count()
+    );
+    assert!(closest_fence >= 0.0 && closest_collision >= 0.0);
+    assert!(guard("collision") > 0, "the soak never approached self-collision");
+}
+
+/// Of twelve twists (±x, ±y, ±z, linear and angular, world frame), the one that shrinks the
+/// arm's nearest self-collision clearance fastest, at 0.2 m/s or 0.5 rad/s.
+fn adversary(cell: &Cell, d: &Decision) -> ([f64; 3], [f64; 3], u32) {
+    let config = &cell.config;
+    let m = config.manipulator();
+    let q = Joints::from(d.setpoint.positions);
+    let tool = config.frames().tool_point();
+    let collision_clearance = |q: &Joints| {
+        let chain = m.chain_points(q, &tool);
+        let mut c = f64::INFINITY;
+        m.clearances(&chain, &config.obstacles(), |b, dist| {
+            if !b.is_fence() {
+                c = c.min(dist);
+            }
+        });
+        c
+    };
+    let here = collision_clearance(&q);
+    let (j, hand) = jacobian_and_pose(m, &q);
+    let tool_point = hand.transform_point(&tool);
+    let mut best = (f64::INFINITY, ([0.0; 3], [0.0; 3], TwistCommand::FRAME_WORLD));
+    for axis in 0..6 {
+        for sign in [1.0, -1.0] {
+            let mut v = [0.0; 3];
+            let mut w = [0.0; 3];
+            if axis < 3 {
+                v[axis] = 0.2 * sign;
+            } else {
+                w[axis - 3] = 0.5 * sign;
+            }
+            let (vv, ww) = (Vector3::from(v), Vector3::from(w));
+            let vh = vv + ww.cross(&(hand.position - tool_point));
+            let Some(qdot) = j.lu().solve(&nalgebra::Vector6::new(vh.x, vh.y, vh.z, ww.x, ww.y, ww.z)) else {
+                continue;
+            };
+            let ahead = collision_clearance(&(q + qdot * 1e-3));
+            if ahead - here < best.0 {
+                best = (ahead - here, (v, w, TwistCommand::FRAME_WORLD));
+            }
+        }
+    }
+    let _ = UnitQuaternion::<f64>::identity();
+    best.1
+}
