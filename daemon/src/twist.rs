@@ -47,6 +47,18 @@ const NEWTON_STEPS: u32 = 3;
 /// (the twist led where the arm cannot go): m and rad mixed, as `Refined::error`.
 const NEWTON_TOLERANCE: f64 = 1e-9;
 
+/// The share of a joint's acceleration and jerk limits the twist filter may ask of it through
+/// `J⁻¹` (the rest is the margin for the terms of `dJ/dt`, which the bound leaves out).
+const JOINT_CAPACITY_SHARE: f64 = 0.8;
+
+/// The least share of the filter's acceleration and jerk kept near a singularity: the filter
+/// must still stop the twist before the guards' halt.
+const CAPACITY_FLOOR: f64 = 0.2;
+
+/// The filter's limits are set again when the joints' capacity changes by more than this
+/// share (or falls below 1 at all): near a singularity every tick, elsewhere never.
+const CAPACITY_STEP: f64 = 1e-3;
+
 /// The newest good twist.
 #[derive(Debug, Clone, Copy)]
 struct Newest {
@@ -81,6 +93,13 @@ pub struct TwistFollower {
     period_s: f64,
     stale_timeout_ns: u64,
     filter: Generator,
+    /// The filter's limits as configured, and the share of its acceleration and jerk in force
+    /// (below 1 where the joints cannot follow the configured ones: [`Self::capacity`]).
+    filter_limits: [dujd_otg::JointLimits; 6],
+    capacity: (f64, f64),
+    /// The joints' acceleration and jerk limits.
+    joint_acceleration: [f64; 6],
+    joint_jerk: [f64; 6],
     /// The frame the filter's state is in (`TwistCommand::FRAME_*`).
     filter_frame: u32,
     position: Vector3<f64>,
@@ -103,6 +122,10 @@ impl TwistFollower {
             stale_timeout_ns: config.control_loop().stale_timeout_ns,
             filter: Generator::new(config.twist_filter_limits(), period_s)
                 .expect("a validated configuration's twist limits are the filter's"),
+            filter_limits: config.twist_filter_limits(),
+            capacity: (1.0, 1.0),
+            joint_acceleration: config.motion_limits().acceleration,
+            joint_jerk: config.motion_limits().jerk,
             filter_frame: TwistCommand::FRAME_WORLD,
             position: Vector3::zeros(),
             orientation: UnitQuaternion::identity(),
@@ -213,6 +236,7 @@ impl TwistFollower {
         // The guards, at the target, on the twist in {B}.
         let target_hand = self.frames.hand_in_base(&self.target());
         let (j, _) = jacobian_and_pose(m, &self.joints);
+        self.fit_filter_to_joints(&j, &(target_hand.position - self.position), frame, &command);
         let output = self.to_base(&self.filter.state().position, frame);
         let stop = self.stop_times(&command);
         let in_base = self.to_base(&command, frame);
@@ -307,12 +331,95 @@ impl TwistFollower {
         self.filter_frame = frame;
     }
 
+    /// The shares of the filter's acceleration and jerk the joints can follow at the Jacobian
+    /// `j` (the hand `lever` from the tool point, commands in `frame`'s axes), for the ramps the
+    /// filter may take next: toward `command` from its output, and the brake of its output.
+    /// Component `k` moves joint `i` at `M_ik` per unit, `M = J⁻¹ · (tool point to hand) ·
+    /// (frame to {B})`; a ramp with signs `s_k` at the filter's limits `a_k` asks the joint
+    /// `|Σ_k M_ik s_k a_k|`, kept within [`JOINT_CAPACITY_SHARE`] of its limit, and likewise
+    /// the jerk. Away from singularities that is the configured filter; near one, where `J⁻¹`
+    /// grows, the twist ramps more slowly, so the generator keeps the joints closer in step with
+    /// the target.
+    fn capacity(
+        &self,
+        j: &nalgebra::Matrix6<f64>,
+        lever: &Vector3<f64>,
+        frame: u32,
+        command: &[f64; 6],
+    ) -> (f64, f64) {
+        let Some(inverse) = j.try_inverse() else { return (0.0, 0.0) };
+        let output = self.filter.state().position;
+        let sign = |x: f64| {
+            if x > 0.0 {
+                1.0
+            } else if x < 0.0 {
+                -1.0
+            } else {
+                0.0
+            }
+        };
+        // [ramp toward the command, brake] × [acceleration, jerk], per joint.
+        let mut need = [[0.0f64; 6]; 4];
+        for k in 0..6 {
+            let mut unit = [0.0; 6];
+            unit[k] = 1.0;
+            let t = self.to_base(&unit, frame);
+            let (v, w) = (Vector3::new(t[0], t[1], t[2]), Vector3::new(t[3], t[4], t[5]));
+            let vh = v + w.cross(lever);
+            let column = inverse * nalgebra::Vector6::new(vh.x, vh.y, vh.z, w.x, w.y, w.z);
+            let l = &self.filter_limits[k];
+            let (ramp, brake) = (sign(command[k] - output[k]), -sign(output[k]));
+            for i in 0..6 {
+                need[0][i] += column[i] * ramp * l.velocity;
+                need[1][i] += column[i] * brake * l.velocity;
+                need[2][i] += column[i] * ramp * l.acceleration;
+                need[3][i] += column[i] * brake * l.acceleration;
+            }
+        }
+        let share = |limit: &[f64; 6], a: &[f64; 6], b: &[f64; 6]| {
+            (0..6).map(|i| JOINT_CAPACITY_SHARE * limit[i] / a[i].abs().max(b[i].abs())).fold(1.0, f64::min)
+        };
+        (share(&self.joint_acceleration, &need[0], &need[1]), share(&self.joint_jerk, &need[2], &need[3]))
+    }
+
+    /// Sets the filter's limits to the joints' capacity here ([`Self::capacity`]), when it
+    /// changed. The filter's state is kept (clamped into the new limits: a twist already
+    /// faster is braked back within them).
+    fn fit_filter_to_joints(
+        &mut self,
+        j: &nalgebra::Matrix6<f64>,
+        lever: &Vector3<f64>,
+        frame: u32,
+        command: &[f64; 6],
+    ) {
+        // A floor keeps the limits valid (and the filter able to stop) even at a singularity,
+        // where the guards halt the twist anyway.
+        let (a, jerk) = self.capacity(j, lever, frame, command);
+        let (a, jerk) = (a.max(CAPACITY_FLOOR), jerk.max(CAPACITY_FLOOR));
+        let changed =
+            |new: f64, old: f64| (new - old).abs() > CAPACITY_STEP * old || (new < 1.0) != (old < 1.0);
+        if !(changed(a, self.capacity.0) || changed(jerk, self.capacity.1)) {
+            return;
+        }
+        let limits = self.filter_limits.map(|l| dujd_otg::JointLimits {
+            velocity: l.velocity * a,
+            acceleration: l.acceleration * jerk,
+            jerk: l.jerk * jerk,
+            ..l
+        });
+        if self.filter.set_limits(limits).is_ok() {
+            self.capacity = (a, jerk);
+        }
+    }
+
     /// How long the filter takes to stop the command at full share, and from where it is.
     fn stop_times(&self, command: &[f64; 6]) -> StopTimes {
         let l = &self.limits;
-        let (a_lin, a_ang) = (l.linear_acceleration, l.angular_acceleration);
+        let (a_lin, a_ang) =
+            (l.linear_acceleration * self.capacity.0, l.angular_acceleration * self.capacity.0);
         let t1 = (0..6).map(|i| command[i].abs() / if i < 3 { a_lin } else { a_ang }).fold(0.0, f64::max);
-        let ramps = (a_lin / l.linear_jerk).max(a_ang / l.angular_jerk);
+        let ramps =
+            (a_lin / (l.linear_jerk * self.capacity.1)).max(a_ang / (l.angular_jerk * self.capacity.1));
         StopTimes { t1, t2: 2.0 * ramps + 2.0 * self.period_s, now: self.filter.stop_time_bound_s() + ramps }
     }
 }

@@ -331,32 +331,36 @@ fn a_twist_into_a_singularity_halts_before_it() {
     assert_eq!(d.status, SetpointStatus::HaltSingularity);
     assert_eq!(cell.count(SetpointStatus::Damped), 0, "never damped");
     assert!(min_det >= 0.9 * g.halt, "|det J| {min_det} below the halt threshold {}", g.halt);
-    // Away from it: moves again at once.
-    for k in 0..300 {
+    // Away from it: it moves at once (the joints' speed may hold it back while J⁻¹ asks more
+    // than they have, `decelerate-singularity`), |det J| grows, and it is free once clear.
+    let z = |cell: &Cell, d: &Decision| cell.tool(d).position.z;
+    let det = |d: &Decision| jacobian_and_pose(&m, &Joints::from(d.setpoint.positions)).0.determinant().abs();
+    let (z0, det0) = (z(&cell, &d), det(&d));
+    let p0 = cell.tool(&d).position;
+    let mut off_line = 0.0f64;
+    let mut moved_at = None;
+    let mut free_at = None;
+    for k in 0..2000 {
         d = cell.twist([0.0, 0.0, -0.1], [0.0; 3], TwistCommand::FRAME_WORLD);
-        if k % 20 == 0 || d.status != SetpointStatus::Tracking {
-            let m = cell.config.manipulator();
-            let chain =
-                m.chain_points(&Joints::from(d.setpoint.positions), &cell.config.frames().tool_point());
-            let mut w = (f64::INFINITY, String::new());
-            m.clearances(&chain, &cell.config.obstacles(), |b, dist| {
-                if dist < w.0 {
-                    w = (dist, m.describe(&b));
-                }
-            });
-            eprintln!(
-                "k {k} {:?} cpe {:e} flags {} v {:.3?} tool {:?}",
-                d.status,
-                d.setpoint.cpe_m,
-                d.setpoint.flags,
-                d.setpoint.velocities,
-                cell.tool(&d).position
-            );
-            if k > 40 {
-                break;
-            }
+        let p = cell.tool(&d).position;
+        off_line = off_line.max(((p.x - p0.x).powi(2) + (p.y - p0.y).powi(2)).sqrt());
+        if moved_at.is_none() && z(&cell, &d) < z0 - 1e-9 {
+            moved_at = Some(k);
+        }
+        assert!(!matches!(d.status, SetpointStatus::HaltSingularity), "tick {k}: halted leaving");
+        if free_at.is_none() && d.status == SetpointStatus::Tracking {
+            free_at = Some(k);
         }
     }
+    cell.assert_within_limits();
+    let (moved_at, free_at) = (moved_at.expect("never moved away"), free_at.expect("never free"));
+    eprintln!(
+        "leaving the singularity: moving after {moved_at} ms, unguarded after {free_at} ms; |det J| {det0:.4} -> {:.4}; the published tool up to {:.2} mm off the commanded line (the generator's lag)",
+        det(&d),
+        off_line * 1e3
+    );
+    assert!(moved_at <= 2, "{moved_at}");
+    assert!(det(&d) > det0);
     assert_eq!(d.status, SetpointStatus::Tracking);
 }
 
