@@ -442,3 +442,105 @@ fn loop_tick_with_the_remote_copies_allocates_nothing_after_warm_up() {
     );
     assert!(flagged_seen > 0, "no flagged setpoint copy reached the remote controller");
 }
+
+/// Twists, jogs and the guards on the controller alone, on the cell with a tool, a mount, a
+/// fence and the self-collision guard (`config/articulated-fts-cell.toml`): twists in both
+/// frames into the fence (decelerate, halt, the published-state brake) and back, a pure
+/// rotation, a 1e6 m/s twist (speed-limited), rejected twists (NaN, frame garbage), a stale
+/// twist's stop, a jog taking over, a jog into a joint limit, kinds alternating, a pose stream
+/// taking over at the end. Nothing allocated, not even from the pool.
+#[test]
+fn twist_and_jog_ticks_allocate_nothing() {
+    use messages::{JointJogCommand, TwistCommand};
+    let _serial = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
+    let config = Config::load(&dujd_test_support::config_path("articulated-fts-cell.toml")).unwrap();
+    let mut c = Controller::new(&config);
+    let mut budget = || true;
+    let ms = 1_000_000u64;
+    let home = config.frames().tool_in_world(&config.manipulator().forward(&config.control_loop().home));
+    let mut statuses = [0u64; SetpointStatus::ALL.len()];
+    let mut counters = Counters::default();
+    // The command of tick k (None: silence).
+    let input = |k: u64, now: u64| -> (Option<TwistCommand>, Option<JointJogCommand>, Option<PoseCommand>) {
+        let twist = |linear: [f64; 3], angular: [f64; 3], frame: u32| TwistCommand {
+            seq: k,
+            stamp_ns: now,
+            linear_m_s: linear,
+            angular_rad_s: angular,
+            frame,
+            flags: 0,
+        };
+        let jog =
+            |v: [f64; 6], mask: u32| JointJogCommand { seq: k, stamp_ns: now, velocities: v, mask, flags: 0 };
+        match k {
+            0..3_000 => (Some(twist([0.15, 0.0, 0.0], [0.0; 3], TwistCommand::FRAME_WORLD)), None, None),
+            3_000..4_500 => (Some(twist([-0.1, 0.0, 0.05], [0.0; 3], TwistCommand::FRAME_WORLD)), None, None),
+            4_500..6_000 => (Some(twist([0.0; 3], [0.0, 0.0, 0.4], TwistCommand::FRAME_TOOL)), None, None),
+            6_000..6_500 => (Some(twist([-1e6, 0.0, 0.0], [0.0; 3], TwistCommand::FRAME_WORLD)), None, None),
+            6_500..6_510 => {
+                let mut t = twist([0.0, f64::NAN, 0.0], [0.0; 3], TwistCommand::FRAME_WORLD);
+                if k % 2 == 0 {
+                    t.frame = 9;
+                }
+                (Some(t), None, None)
+            }
+            6_510..8_000 => (None, None, None),
+            8_000..10_500 => (None, Some(jog([0.0, 0.0, 0.0, 0.0, 0.6, 0.0], 0b1_0000)), None),
+            10_500..11_000 => {
+                // Kinds alternating: the jog stays followed.
+                if k % 2 == 0 {
+                    (Some(twist([0.0, 0.1, 0.0], [0.0; 3], TwistCommand::FRAME_WORLD)), None, None)
+                } else {
+                    (None, Some(jog([0.0, 0.0, 0.0, 0.0, -0.3, 0.0], 0b1_0000)), None)
+                }
+            }
+            11_000..12_500 => (None, None, None),
+            _ => (None, None, Some(pose_command(k, now, &home))),
+        }
+    };
+    let mut now = 0;
+    let mut run = |range: std::ops::Range<u64>, statuses: &mut [u64], counters: &mut Counters| {
+        for k in range {
+            now += ms;
+            let (t, j, p) = input(k, now);
+            let d = c.tick(
+                &TickInput {
+                    twists: t.as_slice(),
+                    jogs: j.as_slice(),
+                    commands: p.as_slice(),
+                    ..TickInput::at(now)
+                },
+                &mut budget,
+            );
+            statuses[d.status as usize] += 1;
+            counters.count(&d);
+        }
+    };
+    RtPoolAllocator::enter_pool_mode();
+    run(0..200, &mut statuses, &mut counters);
+    let system_before = alloc::system_allocations_in_pool_mode();
+    let pool_before = alloc::pool_hits();
+    run(200..14_000, &mut statuses, &mut counters);
+    let system = alloc::system_allocations_in_pool_mode() - system_before;
+    let pooled = alloc::pool_hits() - pool_before;
+    RtPoolAllocator::leave_pool_mode();
+    let ran: Vec<_> = SetpointStatus::ALL.iter().filter(|s| statuses[**s as usize] > 0).collect();
+    eprintln!(
+        "13,800 twist/jog ticks on the cell: {system} system allocations, {pooled} pool-served blocks; statuses {ran:?}; {} guard stops, {} kind switches, {} refused",
+        counters.guard_stops, counters.kind_switches, counters.kind_refused_commands
+    );
+    for s in [
+        SetpointStatus::Tracking,
+        SetpointStatus::DecelerateFence,
+        SetpointStatus::HaltFence,
+        SetpointStatus::Rejected,
+        SetpointStatus::HoldingStale,
+        SetpointStatus::DecelerateJointLimit,
+        SetpointStatus::HaltJointLimit,
+    ] {
+        assert!(statuses[s as usize] > 0, "{s:?} never ran: {ran:?}");
+    }
+    assert!(counters.kind_switches >= 2 && counters.kind_refused_commands > 0, "{counters:?}");
+    assert!(counters.speed_limited_ticks > 0);
+    assert_eq!((system, pooled), (0, 0), "the twist, jog and guard path allocated");
+}
