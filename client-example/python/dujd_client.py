@@ -11,6 +11,13 @@ names gets :class:`CommandTopicBusy`).
         for sp in client.receive_setpoints():
             print(sp.seq, SetpointStatus.decode(sp.status), list(sp.positions))
 
+:class:`DujdTeleop` is a teleop (``kind="twist"``) or jog (``kind="jog"``) controller: publish a
+twist or a joint jog every loop period (the daemon stops the arm when none arrives within its
+stale timeout), read setpoints and status as :class:`DujdClient` does.
+
+    with DujdTeleop("dujd", "articulated-fts", kind="twist") as teleop:
+        teleop.publish_twist([0.0, 0.0, 0.05], frame=TwistCommand.FRAME_TOOL)
+
 :class:`DujdDrive` is the twin of ``messages::ports::DrivePorts``, the robot driver's side (a
 simulated drive, or a bridge to a real one): publish the measured joint state, read the
 setpoints to execute. It holds the one joint-state publisher slot (a second drive gets
@@ -51,6 +58,8 @@ import iceoryx2 as iox2
 
 from dujd_messages import (
     COMMAND_QOS,
+    JOG_QOS,
+    TWIST_QOS,
     REMOTE_QOS,
     SETPOINT_QOS,
     STATE_QOS,
@@ -59,6 +68,8 @@ from dujd_messages import (
     JointState,
     LoopStatus,
     PoseCommand,
+    TwistCommand,
+    JointJogCommand,
     ServiceNames,
     SetpointStatus,
     TopicQos,
@@ -67,6 +78,7 @@ from dujd_messages import (
 __all__ = [
     "DujdClient",
     "DujdDrive",
+    "DujdTeleop",
     "DujdClientError",
     "CommandTopicBusy",
     "StateTopicBusy",
@@ -346,6 +358,89 @@ class DujdClient(_Peer):
                     return sp
             time.sleep(poll_s)
         return None
+
+
+class DujdTeleop(DujdClient):
+    """A teleop or jog controller's ports: the twist publisher (``kind="twist"``) or the joint
+    jog publisher (``kind="jog"``), setpoint and status subscribers. It opens beside a pose
+    controller (each kind has its own service and publisher slot); the daemon follows one kind at
+    a time: a new kind takes over once the kind followed is stale and the arm at rest
+    (``LoopStatus.command_kind`` says which). Twists and jogs are local services (no remote copy).
+    """
+
+    _NODE_NAME = "dujd_py_teleop"
+
+    def __init__(self, service_prefix: str = "dujd", manipulator: str = "articulated-fts", *, kind: str = "twist", **kw) -> None:
+        if kind not in ("twist", "jog"):
+            raise ValueError(f"kind {kind!r}: 'twist' or 'jog'")
+        if kw.get("remote"):
+            raise ValueError("twists and jogs are local services: no remote copy")
+        self.kind = kind
+        super().__init__(service_prefix, manipulator, **kw)
+
+    def _open_ports(self) -> None:
+        if self.kind == "twist":
+            self._velocity_pub = self._publisher(self.names.twist, TwistCommand, TWIST_QOS, CommandTopicBusy)
+        else:
+            self._velocity_pub = self._publisher(self.names.jog, JointJogCommand, JOG_QOS, CommandTopicBusy)
+        self._open_setpoints()
+        _, self._status_sub = self._subscriber(self.names.status, LoopStatus, STATUS_QOS)
+
+    def publish_pose(self, *args, **kw) -> PoseCommand:
+        raise DujdClientError("a DujdTeleop publishes twists or jogs; use DujdClient for poses")
+
+    def publish_twist(
+        self,
+        linear_m_s: Sequence[float] = (0.0, 0.0, 0.0),
+        angular_rad_s: Sequence[float] = (0.0, 0.0, 0.0),
+        *,
+        frame: int = TwistCommand.FRAME_WORLD,
+        unitless: bool = False,
+        seq: int | None = None,
+        stamp_ns: int | None = None,
+    ) -> TwistCommand:
+        """Publishes one twist: the tool point's velocity (m/s) and the tool's angular velocity
+        (rad/s) in the axes of ``frame`` (``TwistCommand.FRAME_WORLD`` or ``FRAME_TOOL``);
+        ``unitless``: fractions in [-1, 1] of the daemon's ``[twist]`` speed limits. Publish at
+        the loop rate: the daemon holds a twist until the next and stops the arm when none
+        arrives within its stale timeout. Returns the command sent."""
+        if self.kind != "twist":
+            raise DujdClientError("opened with kind='jog': publish_jog")
+        cmd = TwistCommand()
+        cmd.seq = self._next_seq(seq)
+        cmd.stamp_ns = time.monotonic_ns() if stamp_ns is None else stamp_ns
+        cmd.linear_m_s[:] = [float(v) for v in linear_m_s]
+        cmd.angular_rad_s[:] = [float(v) for v in angular_rad_s]
+        cmd.frame = frame
+        cmd.flags = TwistCommand.FLAG_UNITLESS if unitless else 0
+        self._velocity_pub.send_copy(cmd)
+        return cmd
+
+    def publish_jog(
+        self,
+        velocities: Sequence[float],
+        mask: int | None = None,
+        *,
+        unitless: bool = False,
+        seq: int | None = None,
+        stamp_ns: int | None = None,
+    ) -> JointJogCommand:
+        """Publishes one joint jog: ``velocities`` (six, rad/s or m/s; ``unitless``: fractions
+        of each joint's velocity limit) for the joints in ``mask`` (default: those with a
+        non-zero velocity); the others hold. Returns the command sent."""
+        if self.kind != "jog":
+            raise DujdClientError("opened with kind='twist': publish_twist")
+        v = [float(x) for x in velocities]
+        if len(v) != 6:
+            raise ValueError(f"{len(v)} velocities: six needed")
+        cmd = JointJogCommand()
+        cmd.seq = self._next_seq(seq)
+        cmd.stamp_ns = time.monotonic_ns() if stamp_ns is None else stamp_ns
+        cmd.velocities[:] = v
+        cmd.mask = sum(1 << i for i, x in enumerate(v) if x != 0.0) if mask is None else mask
+        cmd.flags = JointJogCommand.FLAG_UNITLESS if unitless else 0
+        self._velocity_pub.send_copy(cmd)
+        return cmd
 
 
 class DujdDrive(_Peer):

@@ -53,6 +53,11 @@ pub struct Cli {
     /// KIND: nan, infinity, zero-quaternion, unnormalised-quaternion, out-of-reach. Repeatable.
     #[arg(long = "inject", global = true, value_name = "FAULT")]
     pub inject: Vec<Injection>,
+    /// `twist`, `spin`, `jog`: send hostile commands, `KIND-at=SEQ` or `KIND-at=FIRST..END`.
+    /// KIND: nan, infinity, huge (1e6 m/s or per joint: limited, not refused), frame (an
+    /// unknown frame; for a jog, an unknown mask). Repeatable.
+    #[arg(long = "spoil", global = true, value_name = "FAULT")]
+    pub spoil: Vec<VelocitySpoil>,
     /// Stop publishing this many seconds into the run (see --pause-for).
     #[arg(long, global = true, requires = "pause_for", value_name = "SECONDS", value_parser = parse_duration_s)]
     pub pause_after: Option<f64>,
@@ -142,6 +147,46 @@ pub enum PatternCmd {
         #[arg(long, value_name = "S")]
         seed: Option<u64>,
     },
+    /// A square in the tool frame's x-z plane, as `TwistCommand`s (tool frame): each side at
+    /// --speed, a rest at each corner, once (zero twists after it, until --duration). Reports the tool's orientation drift, the drift off the
+    /// plane and how far the square is from closing.
+    Twist {
+        /// Side, m.
+        #[arg(long, default_value_t = 0.05, value_name = "M")]
+        side: f64,
+        /// Speed along a side, m/s.
+        #[arg(long, default_value_t = 0.05, value_name = "M_S")]
+        speed: f64,
+        /// Rest at each corner, s.
+        #[arg(long, default_value_t = 0.5, value_name = "SECONDS")]
+        rest: f64,
+    },
+    /// A pure rotation about a tool axis, as `TwistCommand`s (tool frame), reversed every
+    /// --reverse seconds. Reports how far the tool point moved (it should not).
+    Spin {
+        /// The axis in the tool frame, `X,Y,Z` (normalised).
+        #[arg(long, default_value = "0,0,1", value_name = "X,Y,Z")]
+        axis: Position,
+        /// Angular speed, deg/s.
+        #[arg(long, default_value_t = 17.0, value_name = "DEG_S")]
+        rate: f64,
+        /// Reverse the rotation every this many seconds.
+        #[arg(long, default_value_t = 2.0, value_name = "SECONDS")]
+        reverse: f64,
+    },
+    /// One joint back and forth, as `JointJogCommand`s. Reports how far the other joints moved
+    /// (they should not).
+    Jog {
+        /// The joint, 1..6.
+        #[arg(long, default_value_t = 1, value_name = "N")]
+        joint: usize,
+        /// Its velocity, deg/s for a revolute joint, m/s for a prismatic one.
+        #[arg(long, default_value_t = 10.0, value_name = "V", allow_negative_numbers = true)]
+        velocity: f64,
+        /// Reverse every this many seconds.
+        #[arg(long, default_value_t = 2.0, value_name = "SECONDS")]
+        reverse: f64,
+    },
     /// Soak test: replay a trajectory (looping) for a long time, check every setpoint, the
     /// daemon's loop status and its memory, survive daemon restarts, and exit with 5 if any
     /// criterion given (`--max-lost`, `--max-fk-error`, ...) fails.
@@ -216,6 +261,9 @@ impl PatternCmd {
             PatternCmd::Soak(_) => "soak",
             PatternCmd::Drive => "drive",
             PatternCmd::Monitor { .. } => "monitor",
+            PatternCmd::Twist { .. } => "twist",
+            PatternCmd::Spin { .. } => "spin",
+            PatternCmd::Jog { .. } => "jog",
         }
     }
 }
@@ -328,32 +376,79 @@ pub struct Injection {
     pub seqs: Range<u64>,
 }
 
+/// Parses `KIND-at=SEQ` or `KIND-at=FIRST..END` (END exclusive, the first command 1), KIND
+/// one of `names`: its index and the range.
+fn parse_at(s: &str, names: &[&str]) -> Result<(usize, Range<u64>), String> {
+    let kinds = || names.join(", ");
+    let (name, at) = s.split_once("-at=").ok_or_else(|| {
+        format!("{s:?}: expected KIND-at=SEQ or KIND-at=FIRST..END, KIND one of {}", kinds())
+    })?;
+    let kind = names
+        .iter()
+        .position(|k| *k == name)
+        .ok_or_else(|| format!("{name:?}: unknown fault; one of {}", kinds()))?;
+    let seq =
+        |v: &str| v.trim().parse::<u64>().map_err(|e| format!("{v:?} in {s:?}: not a sequence number ({e})"));
+    let seqs = match at.split_once("..") {
+        Some((first, end)) => seq(first)?..seq(end)?,
+        None => {
+            let n = seq(at)?;
+            n..n.saturating_add(1)
+        }
+    };
+    if seqs.start == 0 || seqs.is_empty() {
+        return Err(format!("{s:?}: the range is empty or starts at 0 (the first command is 1)"));
+    }
+    Ok((kind, seqs))
+}
+
 impl FromStr for Injection {
     type Err = String;
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let kinds = || FaultKind::ALL.map(FaultKind::as_str).join(", ");
-        let (name, at) = s.split_once("-at=").ok_or_else(|| {
-            format!("{s:?}: expected KIND-at=SEQ or KIND-at=FIRST..END, KIND one of {}", kinds())
-        })?;
-        let kind = FaultKind::ALL
-            .into_iter()
-            .find(|k| k.as_str() == name)
-            .ok_or_else(|| format!("{name:?}: unknown fault; one of {}", kinds()))?;
-        let seq = |v: &str| {
-            v.trim().parse::<u64>().map_err(|e| format!("{v:?} in {s:?}: not a sequence number ({e})"))
-        };
-        let seqs = match at.split_once("..") {
-            Some((first, end)) => seq(first)?..seq(end)?,
-            None => {
-                let n = seq(at)?;
-                n..n.saturating_add(1)
-            }
-        };
-        if seqs.start == 0 || seqs.is_empty() {
-            return Err(format!("{s:?}: the range is empty or starts at 0 (the first command is 1)"));
-        }
-        Ok(Injection { kind, seqs })
+        let (kind, seqs) = parse_at(s, &FaultKind::ALL.map(FaultKind::as_str))?;
+        Ok(Injection { kind: FaultKind::ALL[kind], seqs })
+    }
+}
+
+/// What is wrong with a spoiled twist or jog (`--spoil`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VelocityFault {
+    /// A NaN velocity.
+    Nan,
+    /// An infinite velocity.
+    Infinity,
+    /// 1e6 m/s (a jog: 1e6 per joint): well-formed, limited by the daemon, not refused.
+    Huge,
+    /// An unknown frame (a jog: an unknown mask).
+    Frame,
+}
+
+impl VelocityFault {
+    /// Every kind, as named on the command line.
+    pub const ALL: [(VelocityFault, &'static str); 4] = [
+        (VelocityFault::Nan, "nan"),
+        (VelocityFault::Infinity, "infinity"),
+        (VelocityFault::Huge, "huge"),
+        (VelocityFault::Frame, "frame"),
+    ];
+}
+
+/// `--spoil KIND-at=SEQ` or `KIND-at=FIRST..END`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct VelocitySpoil {
+    /// What is wrong with them.
+    pub kind: VelocityFault,
+    /// Their sequence numbers, end exclusive, never empty.
+    pub seqs: Range<u64>,
+}
+
+impl FromStr for VelocitySpoil {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let (kind, seqs) = parse_at(s, &VelocityFault::ALL.map(|(_, n)| n))?;
+        Ok(VelocitySpoil { kind: VelocityFault::ALL[kind].0, seqs })
     }
 }
 
@@ -396,8 +491,42 @@ pub fn validate(cli: &Cli) -> Result<(), String> {
             "a drive never works through a tunnel: --remote takes neither drive nor --simulate-drive".into(),
         );
     }
+    let velocity =
+        matches!(cli.pattern, PatternCmd::Twist { .. } | PatternCmd::Spin { .. } | PatternCmd::Jog { .. });
+    if !cli.spoil.is_empty() && !velocity {
+        return Err("--spoil is for twist, spin and jog (poses take --inject)".into());
+    }
+    if velocity && (!cli.inject.is_empty() || cli.pause_after.is_some() || cli.remote || cli.simulate_drive) {
+        return Err(
+            "twist, spin and jog take neither --inject, --pause-after, --remote nor --simulate-drive".into(),
+        );
+    }
     match &cli.pattern {
         PatternCmd::Hold | PatternCmd::Replay { .. } | PatternCmd::Monitor { .. } => Ok(()),
+        PatternCmd::Twist { side, speed, rest } => {
+            positive("twist --side", *side)?;
+            positive("twist --speed", *speed)?;
+            if !(rest.is_finite() && *rest >= 0.0) {
+                return Err(format!("twist --rest = {rest} must be finite and >= 0"));
+            }
+            Ok(())
+        }
+        PatternCmd::Spin { axis, rate, reverse } => {
+            if axis.0.iter().all(|a| *a == 0.0) {
+                return Err("spin --axis is zero".into());
+            }
+            positive("spin --rate", *rate)?;
+            positive("spin --reverse", *reverse)
+        }
+        PatternCmd::Jog { joint, velocity, reverse } => {
+            if !(1..=6).contains(joint) {
+                return Err(format!("jog --joint = {joint} must be 1..6"));
+            }
+            if !velocity.is_finite() {
+                return Err(format!("jog --velocity = {velocity} must be finite"));
+            }
+            positive("jog --reverse", *reverse)
+        }
         PatternCmd::Drive => {
             if cli.simulate_drive {
                 return Err("drive is the simulated drive already; --simulate-drive adds a second".into());

@@ -25,6 +25,7 @@ mod pattern;
 mod report;
 mod run;
 mod soak;
+mod velocity;
 
 use std::fmt;
 use std::process::ExitCode;
@@ -217,6 +218,9 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         }
         return Ok(0);
     }
+    if let Some(motion) = velocity_motion(&cli.pattern, &config) {
+        return run_velocity(cli, motion, &config, &io, &names, stop);
+    }
     // Beside the pattern: the drive must publish before the daemon answers at all.
     static DRIVE_STOP: AtomicBool = AtomicBool::new(false);
     let drive_thread = if cli.simulate_drive {
@@ -327,6 +331,86 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         loop_status: outcome.loop_status.as_ref().map(LoopStatusReport::from),
         drive,
     };
+    if cli.json {
+        println!("{}", serde_json::to_string(&report).context("serialising the report")?);
+    } else {
+        print!("{}", report.to_text());
+    }
+    Ok(0)
+}
+
+/// The velocity pattern of `twist`, `spin` or `jog` (`None` for the pose patterns).
+fn velocity_motion(cmd: &PatternCmd, config: &Config) -> Option<velocity::Motion> {
+    Some(match *cmd {
+        PatternCmd::Twist { side, speed, rest } => velocity::Motion::Square { side, speed, rest },
+        PatternCmd::Spin { axis, rate, reverse } => {
+            let a = nalgebra::Vector3::from(axis.0).normalize();
+            velocity::Motion::Spin { axis: a.into(), rate: rate.to_radians(), reverse }
+        }
+        PatternCmd::Jog { joint, velocity, reverse } => {
+            let joint = joint - 1;
+            let velocity =
+                if config.manipulator().is_prismatic(joint) { velocity } else { velocity.to_radians() };
+            velocity::Motion::Jog { joint, velocity, reverse }
+        }
+        _ => return None,
+    })
+}
+
+/// `twist`, `spin`, `jog`: open the kind's publisher, wait for the daemon, run, report.
+fn run_velocity(
+    cli: &Cli,
+    motion: velocity::Motion,
+    config: &Config,
+    io: &PortConfig,
+    names: &ServiceNames,
+    stop: &AtomicBool,
+) -> anyhow::Result<u8> {
+    let kind = match motion {
+        velocity::Motion::Jog { .. } => messages::CommandKind::Jog,
+        _ => messages::CommandKind::Twist,
+    };
+    let mut ports = match ControllerPorts::open_kind(io, kind) {
+        Ok(p) => p,
+        Err(OpenError::CommandTopicBusy { service, holder_pid }) => {
+            return Err(SetupError::Busy { service, holder_pid }.into())
+        }
+        Err(e) => return Err(e).context("opening the iceoryx2 ports"),
+    };
+    let deadline = messages::clock::monotonic_now_ns() + (cli.wait * 1e9) as u64;
+    let mut answered = false;
+    while !answered {
+        if stop.load(std::sync::atomic::Ordering::Relaxed) {
+            anyhow::bail!("interrupted while waiting for the daemon's first setpoint");
+        }
+        let _ = ports.receive_setpoints(|_| answered = true);
+        if !answered && messages::clock::monotonic_now_ns() >= deadline {
+            return Err(SetupError::NoSetpoints {
+                service: names.setpoint.clone(),
+                wait_s: cli.wait,
+                iceoryx_prefix: cli.iceoryx_prefix.clone(),
+            }
+            .into());
+        }
+        ports.update_connections();
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+    if !cli.quiet {
+        eprintln!(
+            "duj-client: dujd answers on {}; running {} for {} s at {} Hz",
+            names.setpoint,
+            motion.name(),
+            cli.duration,
+            cli.rate_hz
+        );
+    }
+    let plan = velocity::VelocityPlan {
+        motion,
+        rate_hz: cli.rate_hz,
+        duration_s: cli.duration,
+        spoils: cli.spoil.clone(),
+    };
+    let report = velocity::run(&mut ports, &plan, config, stop);
     if cli.json {
         println!("{}", serde_json::to_string(&report).context("serialising the report")?);
     } else {

@@ -174,7 +174,11 @@ impl Pattern {
             &PatternCmd::Line { from, to, travel, dwell } => {
                 Pattern::Line { from: from.0, to: to.0, travel, dwell }
             }
-            PatternCmd::Drive | PatternCmd::Monitor { .. } => Pattern::Hold { position: EQ16_POSITION },
+            PatternCmd::Drive
+            | PatternCmd::Monitor { .. }
+            | PatternCmd::Twist { .. }
+            | PatternCmd::Spin { .. }
+            | PatternCmd::Jog { .. } => Pattern::Hold { position: EQ16_POSITION },
             PatternCmd::Replay { file } | PatternCmd::Soak(crate::cli::SoakArgs { trajectory: file, .. }) => {
                 Pattern::Replay(
                     Trajectory::load(file)

@@ -290,3 +290,59 @@ def test_a_python_drive_receives_v3_setpoints_one_period_apart_and_publishes_sta
             with pytest.raises(StateTopicBusy, match="another robot driver"):
                 daemon.drive(node_name="second_drive")
     assert daemon.proc.poll() is None, daemon.stderr()
+
+
+def test_a_python_teleop_spins_the_tool_about_its_point_and_a_python_jog_moves_one_joint(daemon, fk):
+    """Twists from Python: a pure rotation about the tool z axis keeps the tool point (the hand
+    origin: no [tool] in this config) where it was; then, once the twists are stale and the arm
+    at rest, a Python jog takes over and moves joint 1 alone."""
+    from dujd_client import DujdTeleop
+    from dujd_messages import TwistCommand
+
+    with DujdTeleop(daemon.service_prefix, MANIPULATOR, kind="twist", iceoryx_prefix=daemon.iceoryx_prefix) as teleop:
+        assert teleop.wait_for_setpoint(10.0) is not None, daemon.stderr()
+        start = None
+        positions = []
+        kinds = set()
+        end = time.monotonic() + 1.5
+        while time.monotonic() < end:
+            teleop.publish_twist(angular_rad_s=[0.0, 0.0, 0.3], frame=TwistCommand.FRAME_TOOL)
+            for sp in teleop.receive_setpoints():
+                if start is None:
+                    start = list(sp.positions)
+                positions.append(list(sp.positions))
+            status = teleop.latest_status()
+            if status is not None:
+                kinds.add(status.command_kind)
+            time.sleep(0.002)
+        assert len(positions) > 500, daemon.stderr()
+    # In chunks: dujd fk answers line by line, and a pipe holds only so many answers.
+    everything = [start, *positions]
+    poses = [p for k in range(0, len(everything), 100) for p in fk.forward_many(everything[k : k + 100])]
+    p0 = poses[0]["position"]
+    drift = max(math.dist(p0, p["position"]) for p in poses[1:])
+    print(f"python spin, 1.5 s at 0.3 rad/s: hand origin moved at most {drift:.2e} m; command kinds seen {sorted(kinds)}")
+    assert drift < 1e-6
+    assert positions[-1][5] != start[5] or positions[-1][4] != start[4] or positions[-1][3] != start[3]
+    assert 2 in kinds
+
+    time.sleep(1.5)  # stale and at rest: the jog may take over
+    with DujdTeleop(daemon.service_prefix, MANIPULATOR, kind="jog", iceoryx_prefix=daemon.iceoryx_prefix) as jog:
+        first = jog.wait_for_setpoint(10.0)
+        assert first is not None
+        q0 = list(first.positions)
+        last = first
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            jog.publish_jog([0.2, 0, 0, 0, 0, 0])
+            last = jog.latest_setpoint() or last
+            time.sleep(0.002)
+        q = list(last.positions)
+        assert q[0] - q0[0] > 0.05, (q0, q)
+        assert q[1:] == q0[1:], (q0, q)
+        try:
+            jog.publish_twist([0.1, 0, 0])
+        except Exception as e:
+            assert "kind='jog'" in str(e)
+        else:
+            raise AssertionError("a jog client published a twist")

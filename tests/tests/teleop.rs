@@ -1,0 +1,110 @@
+//! Twists and jogs end to end: `duj-client twist|spin|jog` against a running `dujd` on the cell
+//! (`config/articulated-fts-cell.toml`: a 10 cm tool, a mount, a fence, the self-collision
+//! guard), judged on the setpoints that come back: the forward kinematics at the tool point, the
+//! statuses, and the stream against the limits as a drive measures it. The controller-level
+//! figures (drift over 10 s, the fence, the soak) are `daemon/tests/teleop.rs`; here the same
+//! path runs through the ports, the daemon's loop and a separate process's clock.
+
+use std::time::Duration;
+
+use dujd_tests::{config_path, num, status_count, Scenario};
+
+fn cell(tag: &str) -> Scenario {
+    let mut s = Scenario::new(tag);
+    s.config = config_path("articulated-fts-cell.toml");
+    s
+}
+
+fn assert_clean_stream(r: &serde_json::Value) {
+    assert!(num(r, "setpoints") > 1000.0, "{r:#}");
+    assert_eq!(r["within_limits"], true, "beyond the limits: {r:#}");
+    assert_eq!(num(r, "port_errors"), 0.0, "{r:#}");
+}
+
+#[test]
+fn spin_keeps_the_tool_point_still() {
+    let mut s = cell("spin");
+    s.start_daemon(40.0);
+    // 17 deg/s about the tool z axis, reversed every 2 s: ±34°.
+    let r = s.client_report(&["spin", "--duration", "6"], Duration::from_secs(60));
+    eprintln!("spin: {r}");
+    assert_clean_stream(&r);
+    assert_eq!(num(&r, "command_kind"), 2.0, "the daemon followed twists: {r:#}");
+    assert!(num(&r, "orientation_moved_rad") > 0.5, "it turned: {r:#}");
+    assert!(num(&r, "tool_point_moved_m") < 1e-6, "the tool point moved: {r:#}");
+    assert!(status_count(&r, "tracking") > 1000, "{r:#}");
+}
+
+#[test]
+fn a_twisted_square_in_the_tool_frame_keeps_the_orientation_and_closes() {
+    let mut s = cell("square");
+    s.start_daemon(40.0);
+    // 4 x 5 cm at 5 cm/s, 0.5 s at each corner: 6 s, then zero twists.
+    let r = s.client_report(&["twist", "--duration", "6.5"], Duration::from_secs(60));
+    eprintln!("square: {r}");
+    assert_clean_stream(&r);
+    assert!(num(&r, "tool_point_moved_m") > 0.05, "it moved: {r:#}");
+    assert!(num(&r, "orientation_moved_rad") < 1e-6, "{r:#}");
+    assert!(num(&r, "off_plane_m") < 1e-6, "{r:#}");
+    // A side is as long as the daemon held its twist: from its arrival to the next one's, so
+    // the delivery jitter between two processes shows (1 ms is 50 µm here); the controller
+    // alone closes it exactly (daemon/tests/teleop.rs).
+    assert!(num(&r, "end_from_start_m") < 1e-3, "the square does not close: {r:#}");
+}
+
+#[test]
+fn jog_moves_one_joint_only_and_stops_when_released() {
+    let mut s = cell("jog");
+    s.start_daemon(40.0);
+    let r = s.client_report(
+        &["jog", "--joint", "1", "--velocity", "10", "--duration", "4"],
+        Duration::from_secs(60),
+    );
+    eprintln!("jog: {r}");
+    assert_clean_stream(&r);
+    assert_eq!(num(&r, "command_kind"), 3.0, "{r:#}");
+    assert!(num(&r, "tool_point_moved_m") > 0.05, "the arm turned: {r:#}");
+    assert_eq!(num(&r, "unjogged_moved"), 0.0, "a joint not jogged moved: {r:#}");
+    assert!(status_count(&r, "holding-stale") > 0, "no stop after the last jog: {r:#}");
+}
+
+#[test]
+fn hostile_twists_are_rejected_or_limited_and_the_stream_stays_within_the_limits() {
+    let mut s = cell("hostile_twist");
+    s.start_daemon(40.0);
+    let r = s.client_report(
+        &[
+            "spin",
+            "--duration",
+            "5",
+            "--spoil",
+            "nan-at=500..520",
+            "--spoil",
+            "infinity-at=1500",
+            "--spoil",
+            "frame-at=2000..2010",
+            "--spoil",
+            "huge-at=3000..3400",
+        ],
+        Duration::from_secs(60),
+    );
+    eprintln!("hostile: {r}");
+    assert_clean_stream(&r);
+    assert!(status_count(&r, "rejected") > 0, "nothing rejected: {r:#}");
+    assert!(num(&r, "speed_limited") > 0.0, "the 1e6 m/s twist was not limited: {r:#}");
+    assert!(num(&r, "max_tool_speed_m_s") <= 0.4 * 1.01, "faster than max-linear-speed: {r:#}");
+}
+
+#[test]
+fn a_twist_beside_a_fresh_pose_stream_is_refused_and_the_pose_followed() {
+    let mut s = cell("kinds");
+    s.start_daemon(40.0);
+    let mut hold = s.spawn_client(&["hold", "--duration", "8"]);
+    hold.wait_for_stderr("dujd answers on", Duration::from_secs(30));
+    std::thread::sleep(Duration::from_secs(1));
+    let r = s.client_report(&["spin", "--duration", "3"], Duration::from_secs(60));
+    eprintln!("kinds: {r}");
+    let _ = hold.finish(Duration::from_secs(30));
+    assert_eq!(num(&r, "command_kind"), 1.0, "the pose stream was not kept: {r:#}");
+    assert!(num(&r, "orientation_moved_rad") < 1e-6, "the twist moved the arm: {r:#}");
+}
