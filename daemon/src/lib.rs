@@ -13,7 +13,8 @@
 //! (singularity, joint limits, fence and self-collision: speed scaling and the margins on what
 //! is published), [`counters`] (the
 //! run's counters, and how they map to the log, the logger and the status), [`drive`] (the measured joint state against the setpoints),
-//! [`events`] (what a tick reports besides its timing, as plain data), [`run`] (the loop that
+//! [`events`] (what a tick reports besides its timing, as plain data), [`remote_wake`] (the
+//! helper thread that wakes a bridge when the remote copies were published), [`run`] (the loop that
 //! ties ports, controller and logger), [`log`] (the non-real-time side: the deadline log, in the
 //! schema of `dujd_log_schema::schema`) and [`tools`] (`solve`, `fk`, `make-trajectory`,
 //! `stall-probe`; `review` is the `dujd-review` crate).
@@ -33,6 +34,7 @@ pub mod jog;
 pub mod kinds;
 pub mod log;
 pub mod path;
+pub mod remote_wake;
 pub mod run;
 pub mod stream;
 pub mod tools;

@@ -1,9 +1,10 @@
 //! Helpers for dujd's end-to-end tests: the real `dujd` and `duj-client` processes, talking over
 //! iceoryx2 shared memory.
 //!
-//! - [`binaries`] builds both binaries once per test process (`cargo build --bin dujd --bin
-//!   duj-client`) and finds them from cargo's JSON messages; `DUJD_BIN` and `DUJ_CLIENT_BIN`
-//!   override (for a release build, or a CI step that built them already).
+//! - [`binaries`] builds the binaries once per test process (`cargo build --bin dujd --bin
+//!   duj-client --bin dujd-bridge`) and finds them from cargo's JSON messages; `DUJD_BIN`,
+//!   `DUJ_CLIENT_BIN` and `DUJD_BRIDGE_BIN` override (for a release build, or a CI step that
+//!   built them already).
 //! - [`Scenario`] is one test's world: a unique service prefix and iceoryx2 prefix (two tests
 //!   never see each other, nor a daemon a developer runs with the defaults), a scratch
 //!   directory, and teardown that stops every process it started and removes the files the
@@ -17,7 +18,7 @@
 //! anything took.
 
 use std::io::{BufRead, BufReader, Read};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError};
@@ -34,27 +35,34 @@ pub const DEFAULT_NAME: &str = "articulated-fts";
 /// busy two-core machine may take a while to start).
 pub const CLIENT_WAIT_S: &str = "20";
 
-/// Paths of the two binaries under test.
+/// Paths of the binaries under test.
 #[derive(Debug, Clone)]
 pub struct Binaries {
     /// `dujd`.
     pub dujd: PathBuf,
     /// `duj-client`.
     pub client: PathBuf,
+    /// `dujd-bridge`.
+    pub bridge: PathBuf,
 }
 
 pub use dujd_test_support::{config_path, repo_root, trajectory_path, DEFAULT_CONFIG};
 
-/// The binaries, built once per test process (or taken from `DUJD_BIN` / `DUJ_CLIENT_BIN`).
+/// The binaries, built once per test process (or taken from `DUJD_BIN` / `DUJ_CLIENT_BIN` /
+/// `DUJD_BRIDGE_BIN`).
 pub fn binaries() -> &'static Binaries {
     static BINARIES: OnceLock<Binaries> = OnceLock::new();
     BINARIES.get_or_init(|| {
         let from_env = |var: &str| std::env::var_os(var).map(PathBuf::from);
-        match (from_env("DUJD_BIN"), from_env("DUJ_CLIENT_BIN")) {
-            (Some(dujd), Some(client)) => Binaries { dujd, client },
-            (dujd, client) => {
+        match (from_env("DUJD_BIN"), from_env("DUJ_CLIENT_BIN"), from_env("DUJD_BRIDGE_BIN")) {
+            (Some(dujd), Some(client), Some(bridge)) => Binaries { dujd, client, bridge },
+            (dujd, client, bridge) => {
                 let built = build_binaries();
-                Binaries { dujd: dujd.unwrap_or(built.dujd), client: client.unwrap_or(built.client) }
+                Binaries {
+                    dujd: dujd.unwrap_or(built.dujd),
+                    client: client.unwrap_or(built.client),
+                    bridge: bridge.unwrap_or(built.bridge),
+                }
             }
         }
     })
@@ -64,13 +72,27 @@ fn build_binaries() -> Binaries {
     let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
     let output = Command::new(cargo)
         .current_dir(repo_root())
-        .args(["build", "--bin", "dujd", "--bin", "duj-client", "--message-format=json-render-diagnostics"])
+        .args([
+            "build",
+            "--bin",
+            "dujd",
+            "--bin",
+            "duj-client",
+            "--bin",
+            "dujd-bridge",
+            "--message-format=json-render-diagnostics",
+        ])
         .stderr(Stdio::inherit())
         .output()
-        .expect("running cargo build for dujd and duj-client");
-    assert!(output.status.success(), "cargo build --bin dujd --bin duj-client failed ({})", output.status);
+        .expect("running cargo build for dujd, duj-client and dujd-bridge");
+    assert!(
+        output.status.success(),
+        "cargo build --bin dujd --bin duj-client --bin dujd-bridge failed ({})",
+        output.status
+    );
     let mut dujd = None;
     let mut client = None;
+    let mut bridge = None;
     for line in String::from_utf8_lossy(&output.stdout).lines() {
         let Ok(msg) = serde_json::from_str::<Value>(line) else { continue };
         let (Some(name), Some(exe)) = (msg["target"]["name"].as_str(), msg["executable"].as_str()) else {
@@ -79,13 +101,93 @@ fn build_binaries() -> Binaries {
         match name {
             "dujd" => dujd = Some(PathBuf::from(exe)),
             "duj-client" => client = Some(PathBuf::from(exe)),
+            "dujd-bridge" => bridge = Some(PathBuf::from(exe)),
             _ => {}
         }
     }
     Binaries {
         dujd: dujd.expect("cargo build reported no dujd executable"),
         client: client.expect("cargo build reported no duj-client executable"),
+        bridge: bridge.expect("cargo build reported no dujd-bridge executable"),
     }
+}
+
+/// The ROS 2 bridge `dujd-ros2` (default features: Jazzy), built once per test process, or
+/// `DUJD_ROS2_BIN`.
+pub fn bridge_binary() -> &'static Path {
+    static BRIDGE: OnceLock<PathBuf> = OnceLock::new();
+    BRIDGE.get_or_init(|| {
+        if let Some(bin) = std::env::var_os("DUJD_ROS2_BIN") {
+            return PathBuf::from(bin);
+        }
+        let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
+        let output = Command::new(cargo)
+            .current_dir(repo_root())
+            .args(["build", "--bin", "dujd-ros2", "--message-format=json-render-diagnostics"])
+            .stderr(Stdio::inherit())
+            .output()
+            .expect("running cargo build for dujd-ros2");
+        assert!(output.status.success(), "cargo build --bin dujd-ros2 failed ({})", output.status);
+        String::from_utf8_lossy(&output.stdout)
+            .lines()
+            .filter_map(|line| serde_json::from_str::<Value>(line).ok())
+            .find(|msg| msg["target"]["name"] == "dujd-ros2" && msg["executable"].is_string())
+            .map(|msg| PathBuf::from(msg["executable"].as_str().unwrap_or_default()))
+            .expect("cargo build reported no dujd-ros2 executable")
+    })
+}
+
+/// Whether the ROS 2 end-to-end tests must run (`DUJD_ROS2_PEER_REQUIRED=1`, set by
+/// `scripts/test`): then a missing peer or Humble build fails them instead of skipping.
+fn ros2_required() -> bool {
+    std::env::var_os("DUJD_ROS2_PEER_REQUIRED").is_some_and(|v| v == "1")
+}
+
+/// `Some(found)`, or `None` after a skip message (a panic when [`ros2_required`]).
+fn found_or_skip<T>(found: Option<T>, what: &str) -> Option<T> {
+    if found.is_none() {
+        assert!(!ros2_required(), "DUJD_ROS2_PEER_REQUIRED=1 but {what}");
+        eprintln!("SKIPPED: {what}");
+    }
+    found
+}
+
+/// The Python that runs the ROS 2 peer of the bridge's tests (Cyclone DDS from PyPI):
+/// `DUJD_PYTHON`, else `<repo>/.venv/bin/python` (`client-example/python/setup-venv.sh`
+/// installs `cyclonedds` there), if it imports `cyclonedds`. `None` otherwise, and then a test
+/// skips with a message, unless `DUJD_ROS2_PEER_REQUIRED=1` (`scripts/test` sets it): then the
+/// missing peer fails the test.
+pub fn ros2_peer_python() -> Option<PathBuf> {
+    let python = std::env::var_os("DUJD_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| repo_root().join(".venv/bin/python"));
+    let ok = Command::new(&python)
+        .args(["-c", "import cyclonedds.domain"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    let what = format!(
+        "{} cannot import cyclonedds (DUJD_PYTHON, or <repo>/.venv from client-example/python/setup-venv.sh)",
+        python.display()
+    );
+    found_or_skip(ok.then_some(python), &what)
+}
+
+/// The Humble build of the bridge (`--no-default-features --features humble`):
+/// `DUJD_ROS2_HUMBLE_BIN`, else `dujd-ros2-humble` beside [`bridge_binary`], which
+/// `scripts/test` builds. `None` (skip) or a panic as for [`ros2_peer_python`].
+pub fn bridge_humble_binary() -> Option<PathBuf> {
+    let bin = std::env::var_os("DUJD_ROS2_HUMBLE_BIN")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| bridge_binary().with_file_name("dujd-ros2-humble"));
+    let what = format!("no Humble build of dujd-ros2 at {} (scripts/test builds it)", bin.display());
+    found_or_skip(bin.is_file().then_some(bin), &what)
+}
+
+/// The load average line of `/proc/loadavg` ("1.23 0.98 0.75 ..."), for figures printed by tests.
+pub fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|_| "unknown".to_owned())
 }
 
 /// One scenario at a time in a test process; a failed (panicked) test does not block the others.
@@ -134,6 +236,15 @@ impl Finished {
 }
 
 impl Proc {
+    /// Asks a `duj-client drive` (or any client) to stop, requires exit 0 and returns its JSON
+    /// report.
+    pub fn stop_and_report(self) -> Value {
+        self.ask_to_stop();
+        let done = self.finish(Duration::from_secs(10));
+        assert_eq!(done.code(), Some(0), "the client failed:\n{}", done.stderr);
+        done.report()
+    }
+
     /// Starts `cmd` with piped output.
     pub fn spawn(name: &str, mut cmd: Command) -> Proc {
         let mut child = cmd
@@ -463,6 +574,12 @@ impl Drop for Scenario {
             let _ = std::fs::remove_dir_all(&self.dir);
         }
     }
+}
+
+/// The worst finite-difference ratio (velocity, acceleration or jerk over its limit) of a
+/// report's `motion` section; 0 when none was measured.
+pub fn worst_ratio(motion: &Value) -> f64 {
+    motion["worst"]["ratio"].as_f64().unwrap_or(0.0)
 }
 
 /// A number in a report by dotted path (`"setpoints.lost"`); panics naming the path and the report.
