@@ -60,6 +60,9 @@ const UNKNOWN_SLOT: usize = STATUS_SLOTS - 1;
 pub struct SetpointCheckerConfig {
     /// The manipulator, for forward kinematics and the Jacobian.
     pub manipulator: Manipulator,
+    /// The config's `[tool]` and `[base]`: pose commands name the tool in the world, so the FK
+    /// judged is the tool point's in the world (the hand's in {B} without them).
+    pub frames: kinematics::Frames,
     /// Per joint: the largest step per tick, velocity limit × period (rad or m; ∞ = none).
     pub step_limit: [f64; 6],
     /// The solver's ε, m: the FK error a tracking setpoint should stay below.
@@ -358,7 +361,7 @@ impl SetpointChecker {
             }
             self.arrived_ns = Some(recv_ns);
         }
-        let reached = self.cfg.manipulator.forward(joints);
+        let reached = self.cfg.frames.tool_in_world(&self.cfg.manipulator.forward(joints));
         let error = (reached.position - nalgebra::Vector3::from(command.position_m)).norm();
         self.after_arrival_checked += 1;
         self.after_arrival_max_m = self.after_arrival_max_m.max(error);
@@ -534,7 +537,7 @@ impl SetpointChecker {
 
     fn fk(&mut self, command: &PoseCommand, joints: &Joints) {
         let target = Pose::from_quaternion(command.position_m, command.orientation_xyzw);
-        let reached = self.cfg.manipulator.forward(joints);
+        let reached = self.cfg.frames.tool_in_world(&self.cfg.manipulator.forward(joints));
         let err = (reached.position - target.position).norm();
         let nm = (err * 1e9).round().max(1.0) as u64;
         self.total.fk_nm.saturating_record(nm);
@@ -663,6 +666,7 @@ mod tests {
     fn checker() -> SetpointChecker {
         SetpointChecker::new(SetpointCheckerConfig {
             manipulator: paper::manipulator(kinematics::ArmKind::Articulated),
+            frames: kinematics::Frames::IDENTITY,
             step_limit: [LIMIT, LIMIT, LIMIT, 2.0 * LIMIT, 2.0 * LIMIT, 2.0 * LIMIT],
             eps_m: 1e-5,
             det_threshold: 0.002,

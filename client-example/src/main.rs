@@ -252,6 +252,7 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
     let period_s = config.control_loop().period_ns as f64 * 1e-9;
     let mut checker = SetpointChecker::new(SetpointCheckerConfig {
         manipulator: *config.manipulator(),
+        frames: *config.frames(),
         step_limit: config.motion_limits().velocity.map(|v| v * period_s),
         eps_m: config.solver_options().eps,
         det_threshold: config.damping().det_threshold,
