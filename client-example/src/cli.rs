@@ -53,7 +53,7 @@ pub struct Cli {
     /// KIND: nan, infinity, zero-quaternion, unnormalised-quaternion, out-of-reach. Repeatable.
     #[arg(long = "inject", global = true, value_name = "FAULT")]
     pub inject: Vec<Injection>,
-    /// `twist`, `spin`, `jog`: send hostile commands, `KIND-at=SEQ` or `KIND-at=FIRST..END`.
+    /// `twist`, `spin`, `jog`, `push`: send hostile commands, `KIND-at=SEQ` or `KIND-at=FIRST..END`.
     /// KIND: nan, infinity, huge (1e6 m/s or per joint: limited, not refused), frame (an
     /// unknown frame; for a jog, an unknown mask). Repeatable.
     #[arg(long = "spoil", global = true, value_name = "FAULT")]
@@ -187,6 +187,20 @@ pub enum PatternCmd {
         #[arg(long, default_value_t = 2.0, value_name = "SECONDS")]
         reverse: f64,
     },
+    /// One constant twist for the whole run, as `TwistCommand`s (world frame unless --tool): to
+    /// drive into the fence, a singularity or a joint limit and watch the guards. Reports the
+    /// statuses and each setpoint's smallest clearance less its margin (fence, links).
+    Push {
+        /// The tool point's velocity, m/s, `X,Y,Z`.
+        #[arg(long, default_value = "0,0,0", value_name = "X,Y,Z", allow_hyphen_values = true)]
+        linear: Position,
+        /// The angular velocity, deg/s, `X,Y,Z`.
+        #[arg(long, default_value = "0,0,0", value_name = "X,Y,Z", allow_hyphen_values = true)]
+        angular: Position,
+        /// In the tool frame's axes (default: the world's).
+        #[arg(long)]
+        tool: bool,
+    },
     /// Soak test: replay a trajectory (looping) for a long time, check every setpoint, the
     /// daemon's loop status and its memory, survive daemon restarts, and exit with 5 if any
     /// criterion given (`--max-lost`, `--max-fk-error`, ...) fails.
@@ -264,6 +278,7 @@ impl PatternCmd {
             PatternCmd::Twist { .. } => "twist",
             PatternCmd::Spin { .. } => "spin",
             PatternCmd::Jog { .. } => "jog",
+            PatternCmd::Push { .. } => "push",
         }
     }
 }
@@ -494,11 +509,12 @@ pub fn validate(cli: &Cli) -> Result<(), String> {
     let velocity =
         matches!(cli.pattern, PatternCmd::Twist { .. } | PatternCmd::Spin { .. } | PatternCmd::Jog { .. });
     if !cli.spoil.is_empty() && !velocity {
-        return Err("--spoil is for twist, spin and jog (poses take --inject)".into());
+        return Err("--spoil is for twist, spin, jog and push (poses take --inject)".into());
     }
     if velocity && (!cli.inject.is_empty() || cli.pause_after.is_some() || cli.remote || cli.simulate_drive) {
         return Err(
-            "twist, spin and jog take neither --inject, --pause-after, --remote nor --simulate-drive".into(),
+            "twist, spin, jog and push take neither --inject, --pause-after, --remote nor --simulate-drive"
+                .into(),
         );
     }
     match &cli.pattern {
@@ -518,6 +534,7 @@ pub fn validate(cli: &Cli) -> Result<(), String> {
             positive("spin --rate", *rate)?;
             positive("spin --reverse", *reverse)
         }
+        PatternCmd::Push { .. } => Ok(()),
         PatternCmd::Jog { joint, velocity, reverse } => {
             if !(1..=6).contains(joint) {
                 return Err(format!("jog --joint = {joint} must be 1..6"));

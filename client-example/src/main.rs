@@ -354,6 +354,15 @@ fn velocity_motion(cmd: &PatternCmd, config: &Config) -> Option<velocity::Motion
                 if config.manipulator().is_prismatic(joint) { velocity } else { velocity.to_radians() };
             velocity::Motion::Jog { joint, velocity, reverse }
         }
+        PatternCmd::Push { linear, angular, tool } => velocity::Motion::Push {
+            linear: linear.0,
+            angular: angular.0.map(f64::to_radians),
+            frame: if tool {
+                messages::TwistCommand::FRAME_TOOL
+            } else {
+                messages::TwistCommand::FRAME_WORLD
+            },
+        },
         _ => return None,
     })
 }

@@ -178,7 +178,8 @@ impl Pattern {
             | PatternCmd::Monitor { .. }
             | PatternCmd::Twist { .. }
             | PatternCmd::Spin { .. }
-            | PatternCmd::Jog { .. } => Pattern::Hold { position: EQ16_POSITION },
+            | PatternCmd::Jog { .. }
+            | PatternCmd::Push { .. } => Pattern::Hold { position: EQ16_POSITION },
             PatternCmd::Replay { file } | PatternCmd::Soak(crate::cli::SoakArgs { trajectory: file, .. }) => {
                 Pattern::Replay(
                     Trajectory::load(file)

@@ -1,5 +1,6 @@
 //! The velocity patterns: `twist` (a square in the tool frame), `spin` (a pure rotation about a
-//! tool axis, reversed now and then) and `jog` (one joint back and forth), published as
+//! tool axis, reversed now and then), `jog` (one joint back and forth) and `push` (one constant
+//! twist: into the fence, a singularity, a joint limit), published as
 //! `TwistCommand` or `JointJogCommand` at `--rate-hz`, with the hostile cases of `--spoil`.
 //!
 //! What comes back is judged on the setpoints alone, as the tool sees it: the forward kinematics
@@ -38,6 +39,9 @@ pub enum Motion {
     Spin { axis: [f64; 3], rate: f64, reverse: f64 },
     /// Joint `joint` (0-based) at `velocity` (rad/s or m/s), reversed every `reverse` s.
     Jog { joint: usize, velocity: f64, reverse: f64 },
+    /// One constant twist (m/s, rad/s) in `frame`'s axes for the whole run: into the fence, a
+    /// singularity, a joint limit.
+    Push { linear: [f64; 3], angular: [f64; 3], frame: u32 },
 }
 
 /// The command of one tick.
@@ -74,6 +78,11 @@ impl Motion {
                 let sign = if (t / reverse) as u64 % 2 == 0 { 1.0 } else { -1.0 };
                 twist([0.0; 3], axis.map(|a| a * rate * sign))
             }
+            Motion::Push { linear, angular, frame } => {
+                let Command::Twist(mut t) = twist(linear, angular) else { unreachable!() };
+                t.frame = frame;
+                Command::Twist(t)
+            }
             Motion::Jog { joint, velocity, reverse } => {
                 let sign = if (t / reverse) as u64 % 2 == 0 { 1.0 } else { -1.0 };
                 let mut velocities = [0.0; 6];
@@ -89,6 +98,7 @@ impl Motion {
             Motion::Square { .. } => "twist",
             Motion::Spin { .. } => "spin",
             Motion::Jog { .. } => "jog",
+            Motion::Push { .. } => "push",
         }
     }
 }
@@ -134,6 +144,10 @@ pub struct VelocityReport {
     pub end_from_start_m: f64,
     /// The largest move of a joint not jogged, rad or m (a jog).
     pub unjogged_moved: f64,
+    /// The smallest clearance of a setpoint less its margin, m, to the fence and between the
+    /// links (self-collision and fixed capsules); `None` without that guard in the config.
+    pub fence_clearance_m: Option<f64>,
+    pub collision_clearance_m: Option<f64>,
     /// The largest tool-point speed between two setpoints, m/s.
     pub max_tool_speed_m_s: f64,
     /// The stream as a drive measures it, against the configured limits.
@@ -153,7 +167,8 @@ impl VelocityReport {
             "{}: {} commands ({} spoiled), {} setpoints, {} port errors; statuses: {}\n\
              tool point moved at most {:.3e} m, orientation at most {:.3e} rad, off the plane {:.3e} m, \
              {:.3e} m from the start at the end; joints not jogged moved {:.3e}; tool speed up to {:.4} m/s; \
-             {} speed-limited\nstream {} (worst ratio {:.4}); command kind followed {:?}\n",
+             {} speed-limited\nstream {} (worst ratio {:.4}); command kind followed {:?}; \
+             clearance less margin: fence {}, links {}\n",
             self.pattern,
             self.commands,
             self.spoiled,
@@ -169,7 +184,9 @@ impl VelocityReport {
             self.speed_limited,
             if self.within_limits { "within the limits" } else { "BEYOND THE LIMITS" },
             self.worst_limit_ratio,
-            self.command_kind
+            self.command_kind,
+            self.fence_clearance_m.map_or("-".to_owned(), |c| format!("{:.4} m", c)),
+            self.collision_clearance_m.map_or("-".to_owned(), |c| format!("{:.4} m", c)),
         )
     }
 }
@@ -217,6 +234,28 @@ impl Judge {
             }
         }
         self.last = Some((sp.stamp_ns, tool.position));
+        self.clearances(&sp.positions);
+    }
+
+    /// The setpoint's clearances less their margins, the definition the daemon's guards use
+    /// (`kinematics::clearance`).
+    fn clearances(&mut self, q: &[f64; 6]) {
+        let (config, r) = (&self.config, &mut self.report);
+        let m = config.manipulator();
+        let chain = m.chain_points(&Joints::from(*q), &config.frames().tool_point());
+        let fence = config.fence().map(|f| f.margin);
+        let collision = config.collision().margin;
+        m.clearances(&chain, &config.obstacles(), |b, d| {
+            if b.is_fence() {
+                if let Some(margin) = fence {
+                    let c = d - margin;
+                    r.fence_clearance_m = Some(r.fence_clearance_m.map_or(c, |x: f64| x.min(c)));
+                }
+            } else {
+                let c = d - collision;
+                r.collision_clearance_m = Some(r.collision_clearance_m.map_or(c, |x: f64| x.min(c)));
+            }
+        });
     }
 }
 

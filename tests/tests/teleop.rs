@@ -108,3 +108,41 @@ fn a_twist_beside_a_fresh_pose_stream_is_refused_and_the_pose_followed() {
     assert_eq!(num(&r, "command_kind"), 1.0, "the pose stream was not kept: {r:#}");
     assert!(num(&r, "orientation_moved_rad") < 1e-6, "the twist moved the arm: {r:#}");
 }
+
+#[test]
+fn a_twist_into_the_fence_halts_outside_its_margin_and_leaves_at_the_commanded_speed() {
+    let mut s = cell("fence");
+    s.start_daemon(60.0);
+    // Toward the wall at x = 0.85 m, 0.1 m/s in the world frame, for 4 s (it halts after ~3 s).
+    let r = s.client_report(&["push", "--linear", "0.1,0,0", "--duration", "4"], Duration::from_secs(60));
+    eprintln!("into the fence: {r}");
+    assert_clean_stream(&r);
+    assert!(status_count(&r, "decelerate-fence") > 100, "{r:#}");
+    assert!(status_count(&r, "halt-fence") > 100, "it never halted: {r:#}");
+    let clearance = num(&r, "fence_clearance_m");
+    assert!((0.0..1e-3).contains(&clearance), "halted {clearance} m outside the margin: {r:#}");
+    // And away: never slowed, at the commanded speed.
+    let r = s.client_report(&["push", "--linear=-0.1,0,0", "--duration", "2"], Duration::from_secs(60));
+    eprintln!("leaving the fence: {r}");
+    assert_clean_stream(&r);
+    assert_eq!(
+        status_count(&r, "decelerate-fence") + status_count(&r, "halt-fence"),
+        0,
+        "slowed leaving: {r:#}"
+    );
+    let speed = num(&r, "max_tool_speed_m_s");
+    assert!((speed - 0.1).abs() < 1e-3, "left at {speed} m/s for 0.1 m/s: {r:#}");
+}
+
+#[test]
+fn a_twist_into_a_singularity_halts_before_it_and_is_never_damped() {
+    let mut s = cell("singular_twist");
+    s.start_daemon(60.0);
+    // Up, the elbow straightening: the fence slows it on the way, the singularity guard halts it.
+    let r = s.client_report(&["push", "--linear", "0,0,0.1", "--duration", "8"], Duration::from_secs(60));
+    eprintln!("into a singularity: {r}");
+    assert_clean_stream(&r);
+    assert!(status_count(&r, "halt-singularity") > 100, "{r:#}");
+    assert_eq!(status_count(&r, "damped"), 0, "damped: {r:#}");
+    assert!(num(&r, "fence_clearance_m") >= 0.0 && num(&r, "collision_clearance_m") >= 0.0, "{r:#}");
+}
