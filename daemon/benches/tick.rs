@@ -27,8 +27,16 @@ fn config(name: &str) -> Config {
     Config::load(&dujd_test_support::config_path(name)).expect("a shipped config")
 }
 
-/// A controller on `config` and a closure giving the inputs of tick k.
-fn pose_case(c: &mut Criterion, name: &str, file: &str) {
+/// The command of one tick.
+enum Command {
+    Pose(PoseCommand),
+    Twist(TwistCommand),
+    Jog(JointJogCommand),
+}
+
+/// One case: a controller on `file`, ticked with `command(k, home)` (the home tool pose in the
+/// world) as tick k's one command.
+fn case(c: &mut Criterion, name: &str, file: &str, command: impl Fn(u64, &Pose) -> Command) {
     let config = config(file);
     let mut controller = Controller::new(&config);
     let home: Pose =
@@ -38,72 +46,63 @@ fn pose_case(c: &mut Criterion, name: &str, file: &str) {
     c.bench_function(name, |b| {
         b.iter(|| {
             k += 1;
-            let a = (k % 4000) as f64 / 4000.0 * std::f64::consts::TAU;
-            let p = home.position + nalgebra::Vector3::new(0.02 * (a.cos() - 1.0), 0.02 * a.sin(), 0.0);
-            let cmd = PoseCommand {
-                seq: k,
-                stamp_ns: k * MS,
-                position_m: p.into(),
-                orientation_xyzw: home.quaternion_xyzw(),
-                ..PoseCommand::default()
+            let at = TickInput::at(k * MS);
+            let d = match command(k, &home) {
+                Command::Pose(p) => controller.tick(&TickInput { commands: &[p], ..at }, &mut budget),
+                Command::Twist(t) => controller.tick(&TickInput { twists: &[t], ..at }, &mut budget),
+                Command::Jog(j) => controller.tick(&TickInput { jogs: &[j], ..at }, &mut budget),
             };
-            let d = controller.tick(&TickInput { commands: &[cmd], ..TickInput::at(k * MS) }, &mut budget);
             black_box(d.setpoint.positions)
         })
     });
 }
 
-fn twist_case(c: &mut Criterion, name: &str, file: &str) {
-    let config = config(file);
-    let mut controller = Controller::new(&config);
-    let mut k = 0u64;
-    let mut budget = || true;
-    c.bench_function(name, |b| {
-        b.iter(|| {
-            k += 1;
-            let a = (k % 4000) as f64 / 4000.0 * std::f64::consts::TAU;
-            let t = TwistCommand {
-                seq: k,
-                stamp_ns: k * MS,
-                linear_m_s: [0.05 * a.cos(), 0.05 * a.sin(), 0.0],
-                angular_rad_s: [0.0; 3],
-                frame: TwistCommand::FRAME_WORLD,
-                flags: 0,
-            };
-            let d = controller.tick(&TickInput { twists: &[t], ..TickInput::at(k * MS) }, &mut budget);
-            black_box(d.setpoint.positions)
-        })
-    });
+/// The angle of tick k on a 4 s turn.
+fn turn(k: u64) -> f64 {
+    (k % 4000) as f64 / 4000.0 * std::f64::consts::TAU
 }
 
-fn jog_case(c: &mut Criterion, name: &str, file: &str) {
-    let config = config(file);
-    let mut controller = Controller::new(&config);
-    let mut k = 0u64;
-    let mut budget = || true;
-    c.bench_function(name, |b| {
-        b.iter(|| {
-            k += 1;
-            let sign = if (k / 2000) % 2 == 0 { 1.0 } else { -1.0 };
-            let j = JointJogCommand {
-                seq: k,
-                stamp_ns: k * MS,
-                velocities: [0.1 * sign, 0.0, 0.0, 0.0, 0.0, 0.0],
-                mask: 1,
-                flags: 0,
-            };
-            let d = controller.tick(&TickInput { jogs: &[j], ..TickInput::at(k * MS) }, &mut budget);
-            black_box(d.setpoint.positions)
-        })
-    });
+fn circle(k: u64, home: &Pose) -> Command {
+    let a = turn(k);
+    let p = home.position + nalgebra::Vector3::new(0.02 * (a.cos() - 1.0), 0.02 * a.sin(), 0.0);
+    Command::Pose(PoseCommand {
+        seq: k,
+        stamp_ns: k * MS,
+        position_m: p.into(),
+        orientation_xyzw: home.quaternion_xyzw(),
+        ..PoseCommand::default()
+    })
+}
+
+fn twist(k: u64, _: &Pose) -> Command {
+    let a = turn(k);
+    Command::Twist(TwistCommand {
+        seq: k,
+        stamp_ns: k * MS,
+        linear_m_s: [0.05 * a.cos(), 0.05 * a.sin(), 0.0],
+        angular_rad_s: [0.0; 3],
+        frame: TwistCommand::FRAME_WORLD,
+        flags: 0,
+    })
+}
+
+fn jog(k: u64, _: &Pose) -> Command {
+    let sign = if (k / 2000) % 2 == 0 { 1.0 } else { -1.0 };
+    Command::Jog(JointJogCommand {
+        seq: k,
+        stamp_ns: k * MS,
+        velocities: [0.1 * sign, 0.0, 0.0, 0.0, 0.0, 0.0],
+        mask: 1,
+        flags: 0,
+    })
 }
 
 fn ticks(c: &mut Criterion) {
-    pose_case(c, "pose_default", "articulated-fts.toml");
-    pose_case(c, "pose_cell", "articulated-fts-cell.toml");
-    twist_case(c, "twist_default", "articulated-fts.toml");
-    twist_case(c, "twist_cell", "articulated-fts-cell.toml");
-    jog_case(c, "jog_cell", "articulated-fts-cell.toml");
+    case(c, "pose_default", "articulated-fts.toml", circle);
+    case(c, "pose_cell", "articulated-fts-cell.toml", circle);
+    case(c, "twist_default", "articulated-fts.toml", twist);
+    case(c, "twist_cell", "articulated-fts-cell.toml", twist);
+    case(c, "jog_cell", "articulated-fts-cell.toml", jog);
 }
 
 criterion_group!(benches, ticks);

@@ -776,23 +776,39 @@ impl Controller {
             }
         }
         for t in input.twists {
-            if self.admit(CommandKind::Twist, t.seq, now_ns, at_rest) {
-                let checked = t.check(now_ns, stale, period);
-                if let Err(reason) = checked {
-                    self.events.push(TickEvent::CommandRejected { seq: t.seq, reason });
-                }
+            if let Some(checked) = self
+                .admit_checked(CommandKind::Twist, t.seq, now_ns, at_rest, || t.check(now_ns, stale, period))
+            {
                 self.twist.take(t, now_ns, checked);
             }
         }
         for j in input.jogs {
-            if self.admit(CommandKind::Jog, j.seq, now_ns, at_rest) {
-                let checked = j.check(now_ns, stale, period);
-                if let Err(reason) = checked {
-                    self.events.push(TickEvent::CommandRejected { seq: j.seq, reason });
-                }
+            if let Some(checked) = self
+                .admit_checked(CommandKind::Jog, j.seq, now_ns, at_rest, || j.check(now_ns, stale, period))
+            {
                 self.jog.take(j, now_ns, checked);
             }
         }
+    }
+
+    /// A velocity command through the switch rule and the protocol's check: `None` if refused,
+    /// else the check's result (a rejection is an event).
+    fn admit_checked(
+        &mut self,
+        kind: CommandKind,
+        seq: u64,
+        now_ns: u64,
+        at_rest: bool,
+        check: impl FnOnce() -> Result<(), CommandError>,
+    ) -> Option<Result<(), CommandError>> {
+        if !self.admit(kind, seq, now_ns, at_rest) {
+            return None;
+        }
+        let checked = check();
+        if let Err(reason) = checked {
+            self.events.push(TickEvent::CommandRejected { seq, reason });
+        }
+        Some(checked)
     }
 
     /// Whether a command of `kind` is taken; a take-over forgets the kind followed before.
@@ -989,15 +1005,28 @@ impl Controller {
         self.stream.release_path();
         let step = self.twist.step(now_ns, &self.solver, &self.guards, &self.motion);
         self.aimed_pose = Some(self.frames.base_to_world(&self.twist.target()));
-        self.velocity_target = Some(step.joints);
+        self.follow_velocity(step.joints, step.status, step.speed_limited, step.iterations, step.stopping)
+    }
+
+    /// The intent of a twist's or jog's tick: follow `joints` (0 for the branch and the path
+    /// time: no solution and no path is followed).
+    fn follow_velocity(
+        &mut self,
+        joints: Joints,
+        status: SetpointStatus,
+        speed_limited: bool,
+        iterations: u32,
+        stopping: bool,
+    ) -> Intent {
+        self.velocity_target = Some(joints);
         Intent::Follow {
-            joints: step.joints,
-            status: step.status,
-            flags: if step.speed_limited { JointSetpoint::FLAG_SPEED_LIMITED } else { 0 },
+            joints,
+            status,
+            flags: if speed_limited { JointSetpoint::FLAG_SPEED_LIMITED } else { 0 },
             branch: 0,
-            iterations: step.iterations,
+            iterations,
             path_time_ns: 0,
-            stopping: step.stopping,
+            stopping,
         }
     }
 
@@ -1007,16 +1036,7 @@ impl Controller {
         let step = self.jog.step(now_ns, &self.guards, &self.motion);
         let hand = self.solver.manipulator().forward(&step.joints);
         self.aimed_pose = Some(self.frames.tool_in_world(&hand));
-        self.velocity_target = Some(step.joints);
-        Intent::Follow {
-            joints: step.joints,
-            status: step.status,
-            flags: if step.speed_limited { JointSetpoint::FLAG_SPEED_LIMITED } else { 0 },
-            branch: 0,
-            iterations: 0,
-            path_time_ns: 0,
-            stopping: step.stopping,
-        }
+        self.follow_velocity(step.joints, step.status, step.speed_limited, 0, step.stopping)
     }
 
     /// Runs the full solve of `target` as far as the budget allows; whether it is done. A job of

@@ -18,15 +18,7 @@ use kinematics::Joints;
 use messages::{CommandError, JointJogCommand, SetpointStatus};
 
 use crate::guard::{Guards, StopTimes};
-
-/// The newest good jog, velocities already in rad/s or m/s (0 for joints not jogged).
-#[derive(Debug, Clone, Copy)]
-struct Newest {
-    seq: u64,
-    stamp_ns: u64,
-    received_ns: u64,
-    velocities: [f64; 6],
-}
+use crate::latch::{Held, Latch};
 
 /// What a tick of the jog follower found.
 #[derive(Debug, Clone, Copy)]
@@ -45,7 +37,6 @@ pub struct JogStep {
 #[derive(Debug, Clone)]
 pub struct JogFollower {
     period_s: f64,
-    stale_timeout_ns: u64,
     filter: Generator,
     /// Each joint's jog speed (the filter's range) and the stop times' parts.
     speed: [f64; 6],
@@ -54,8 +45,8 @@ pub struct JogFollower {
     velocity_limit: [f64; 6],
     target: Joints,
     active: bool,
-    newest: Option<Newest>,
-    rejected: Option<(u64, u64)>,
+    /// The newest good jog's velocities, in rad/s or m/s (0 for joints not jogged).
+    newest: Latch<[f64; 6]>,
 }
 
 impl JogFollower {
@@ -65,7 +56,6 @@ impl JogFollower {
         let limits = config.jog_filter_limits();
         Self {
             period_s,
-            stale_timeout_ns: config.control_loop().stale_timeout_ns,
             filter: Generator::new(limits, period_s).expect("a validated configuration's jog filter"),
             speed: limits.map(|l| l.max),
             acceleration: limits.map(|l| l.velocity),
@@ -73,8 +63,7 @@ impl JogFollower {
             velocity_limit: config.motion_limits().velocity,
             target: Joints::zeros(),
             active: false,
-            newest: None,
-            rejected: None,
+            newest: Latch::new(config.control_loop().stale_timeout_ns),
         }
     }
 
@@ -82,7 +71,7 @@ impl JogFollower {
     /// rejection.
     pub fn take(&mut self, c: &JointJogCommand, now_ns: u64, checked: Result<(), CommandError>) {
         if checked.is_err() {
-            self.rejected = Some((c.seq, c.stamp_ns));
+            self.newest.reject(c.seq, c.stamp_ns);
             return;
         }
         let unitless = c.flags & JointJogCommand::FLAG_UNITLESS != 0;
@@ -91,19 +80,12 @@ impl JogFollower {
             (true, true) => c.velocities[i] * self.velocity_limit[i],
             (true, false) => c.velocities[i],
         });
-        self.newest = Some(Newest { seq: c.seq, stamp_ns: c.stamp_ns, received_ns: now_ns, velocities });
-        self.rejected = None;
+        self.newest.take(c.seq, c.stamp_ns, now_ns, velocities);
     }
 
     /// The seq and stamp of the jog answered.
     pub fn answered(&self) -> Option<(u64, u64)> {
-        self.rejected.or(self.newest.map(|n| (n.seq, n.stamp_ns)))
-    }
-
-    /// Whether the newest jog arrived within the stale timeout (a rejected one counts).
-    pub fn fresh(&self, now_ns: u64) -> bool {
-        self.rejected.is_some()
-            || self.newest.is_some_and(|n| now_ns.saturating_sub(n.received_ns) <= self.stale_timeout_ns)
+        self.newest.answered()
     }
 
     /// The next tick starts from the published setpoint again.
@@ -114,8 +96,7 @@ impl JogFollower {
     /// Forgets every jog (another kind takes over).
     pub fn reset(&mut self) {
         self.active = false;
-        self.newest = None;
-        self.rejected = None;
+        self.newest.clear();
     }
 
     /// The jog target.
@@ -130,12 +111,10 @@ impl JogFollower {
             self.filter.reset(MotionState::default());
             self.active = true;
         }
-        if self.newest.is_some_and(|n| now_ns.saturating_sub(n.received_ns) > self.stale_timeout_ns) {
-            self.newest = None;
-        }
-        let following = self.rejected.is_none() && self.newest.is_some();
-        let mut command = match (self.rejected, self.newest) {
-            (None, Some(n)) => n.velocities,
+        let held = self.newest.held(now_ns);
+        let following = matches!(held, Held::Fresh(_));
+        let mut command = match held {
+            Held::Fresh(v) => v,
             _ => [0.0; 6],
         };
         let mut speed_limited = false;
@@ -167,7 +146,7 @@ impl JogFollower {
         }
         let status = match scaling.cause {
             _ if !following => {
-                if self.rejected.is_some() {
+                if held == Held::Rejected {
                     SetpointStatus::Rejected
                 } else {
                     SetpointStatus::HoldingStale

@@ -9,7 +9,8 @@
 //! [`control`] (one tick, pure given its workspace), [`path`] (the commands as a path in time),
 //! [`command_clock`] (where on the path a command belongs: the controller's clock estimated),
 //! [`stream`] (the setpoints' stamps and path time: one period per setpoint), [`kinds`] (one
-//! command kind at a time), [`twist`] and [`jog`] (the velocity commands, integrated), [`guard`]
+//! command kind at a time), [`twist`] and [`jog`] (the velocity commands, integrated; [`latch`]
+//! holds the newest of each), [`guard`]
 //! (singularity, joint limits, fence and self-collision: speed scaling and the margins on what
 //! is published), [`counters`] (the
 //! run's counters, and how they map to the log, the logger and the status), [`drive`] (the measured joint state against the setpoints),
@@ -32,6 +33,7 @@ pub mod events;
 pub mod guard;
 pub mod jog;
 pub mod kinds;
+pub mod latch;
 pub mod log;
 pub mod path;
 pub mod remote_wake;

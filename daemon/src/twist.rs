@@ -39,6 +39,7 @@ use messages::{CommandError, SetpointStatus, TwistCommand};
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::guard::{Guards, StopTimes};
+use crate::latch::{Held, Latch};
 
 /// Newton steps per tick from the last target (two suffice; the third is a margin).
 const NEWTON_STEPS: u32 = 3;
@@ -59,13 +60,9 @@ const CAPACITY_FLOOR: f64 = 0.2;
 /// share (or falls below 1 at all): near a singularity every tick, elsewhere never.
 const CAPACITY_STEP: f64 = 1e-3;
 
-/// The newest good twist.
-#[derive(Debug, Clone, Copy)]
-struct Newest {
-    seq: u64,
-    stamp_ns: u64,
-    received_ns: u64,
-    /// `[v; ω]`, m/s and rad/s (unitless ones already scaled), in `frame`'s axes.
+/// A good twist: `[v; ω]`, m/s and rad/s (unitless ones already scaled), in `frame`'s axes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Twist {
     twist: [f64; 6],
     frame: u32,
 }
@@ -91,7 +88,6 @@ pub struct TwistFollower {
     frames: Frames,
     limits: TwistLimits,
     period_s: f64,
-    stale_timeout_ns: u64,
     filter: Generator,
     /// The filter's limits as configured, and the share of its acceleration and jerk in force
     /// (below 1 where the joints cannot follow the configured ones: [`Self::capacity`]).
@@ -106,9 +102,7 @@ pub struct TwistFollower {
     orientation: UnitQuaternion<f64>,
     joints: Joints,
     active: bool,
-    newest: Option<Newest>,
-    /// The newest twist was rejected: its seq and stamp.
-    rejected: Option<(u64, u64)>,
+    newest: Latch<Twist>,
 }
 
 impl TwistFollower {
@@ -119,7 +113,6 @@ impl TwistFollower {
             frames: *config.frames(),
             limits: *config.twist_limits(),
             period_s,
-            stale_timeout_ns: config.control_loop().stale_timeout_ns,
             filter: Generator::new(config.twist_filter_limits(), period_s)
                 .expect("a validated configuration's twist limits are the filter's"),
             filter_limits: config.twist_filter_limits(),
@@ -131,8 +124,7 @@ impl TwistFollower {
             orientation: UnitQuaternion::identity(),
             joints: Joints::zeros(),
             active: false,
-            newest: None,
-            rejected: None,
+            newest: Latch::new(config.control_loop().stale_timeout_ns),
         }
     }
 
@@ -140,7 +132,7 @@ impl TwistFollower {
     /// rejection.
     pub fn take(&mut self, c: &TwistCommand, now_ns: u64, checked: Result<(), CommandError>) {
         if checked.is_err() {
-            self.rejected = Some((c.seq, c.stamp_ns));
+            self.newest.reject(c.seq, c.stamp_ns);
             return;
         }
         let mut twist = [
@@ -156,21 +148,12 @@ impl TwistFollower {
                 *v *= if i < 3 { self.limits.linear_speed } else { self.limits.angular_speed };
             }
         }
-        self.newest =
-            Some(Newest { seq: c.seq, stamp_ns: c.stamp_ns, received_ns: now_ns, twist, frame: c.frame });
-        self.rejected = None;
+        self.newest.take(c.seq, c.stamp_ns, now_ns, Twist { twist, frame: c.frame });
     }
 
     /// The seq and stamp of the twist answered (the rejected one while it stands).
     pub fn answered(&self) -> Option<(u64, u64)> {
-        self.rejected.or(self.newest.map(|n| (n.seq, n.stamp_ns)))
-    }
-
-    /// Whether the newest twist arrived within the stale timeout of `now_ns` (a rejected one
-    /// counts: it is the controller's, and it stops the arm).
-    pub fn fresh(&self, now_ns: u64) -> bool {
-        self.rejected.is_some()
-            || self.newest.is_some_and(|n| now_ns.saturating_sub(n.received_ns) <= self.stale_timeout_ns)
+        self.newest.answered()
     }
 
     /// The target leaves the arm (a stop that left the path, another kind): the next tick starts
@@ -182,8 +165,7 @@ impl TwistFollower {
     /// Forgets every twist (another kind takes over).
     pub fn reset(&mut self) {
         self.active = false;
-        self.newest = None;
-        self.rejected = None;
+        self.newest.clear();
     }
 
     /// The commanded tool pose in {B}, as integrated.
@@ -212,16 +194,14 @@ impl TwistFollower {
             self.active = true;
         }
         // Stale: forgotten, never taken again.
-        if self.newest.is_some_and(|n| now_ns.saturating_sub(n.received_ns) > self.stale_timeout_ns) {
-            self.newest = None;
-        }
+        let held = self.newest.held(now_ns);
         let status_without =
-            if self.rejected.is_some() { SetpointStatus::Rejected } else { SetpointStatus::HoldingStale };
-        let (mut command, frame) = match (self.rejected, self.newest) {
-            (None, Some(n)) => (n.twist, n.frame),
+            if held == Held::Rejected { SetpointStatus::Rejected } else { SetpointStatus::HoldingStale };
+        let (mut command, frame) = match held {
+            Held::Fresh(t) => (t.twist, t.frame),
             _ => ([0.0; 6], self.filter_frame),
         };
-        let following = self.rejected.is_none() && self.newest.is_some();
+        let following = matches!(held, Held::Fresh(_));
         if frame != self.filter_frame {
             self.change_filter_frame(frame);
         }
