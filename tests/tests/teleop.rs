@@ -100,7 +100,7 @@ fn hostile_twists_are_rejected_or_limited_and_the_stream_stays_within_the_limits
 fn a_twist_beside_a_fresh_pose_stream_is_refused_and_the_pose_followed() {
     let mut s = cell("kinds");
     s.start_daemon(40.0);
-    let mut hold = s.spawn_client(&["hold", "--duration", "8"]);
+    let mut hold = s.spawn_client(&["hold", "--duration", "15"]);
     hold.wait_for_stderr("dujd answers on", Duration::from_secs(30));
     std::thread::sleep(Duration::from_secs(1));
     let r = s.client_report(&["spin", "--duration", "3"], Duration::from_secs(60));
