@@ -583,8 +583,8 @@ impl Controller {
                 Err(g) => {
                     self.events.push(TickEvent::GuardStop(g));
                     self.guard_stop = Some(g);
-                    self.twist.deactivate();
-                    self.jog.deactivate();
+                    self.twist.command.detach();
+                    self.jog.command.detach();
                     aim = Intent::Stop { status: SetpointStatus::halt(g), cpe_m: f64::NAN };
                     self.motion.stop();
                     self.guards.observe(&Joints::from(self.motion.state().position));
@@ -624,8 +624,8 @@ impl Controller {
         let (jacobian, reached) = jacobian_and_pose(m, &q);
         let det_j = jacobian.determinant();
         let (seq, stamp) = match self.kinds.followed() {
-            CommandKind::Twist => self.twist.answered().unwrap_or((0, 0)),
-            CommandKind::Jog => self.jog.answered().unwrap_or((0, 0)),
+            CommandKind::Twist => self.twist.command.answered().unwrap_or((0, 0)),
+            CommandKind::Jog => self.jog.command.answered().unwrap_or((0, 0)),
             CommandKind::None | CommandKind::Pose => match (self.rejected_command, self.newest_command) {
                 (Some(r), _) => r,
                 (None, Some(t)) => (t.seq, t.stamp_ns),
@@ -821,8 +821,8 @@ impl Controller {
             }
             Admission::TakesOver => {
                 self.events.push(TickEvent::KindTakenOver { kind });
-                self.twist.reset();
-                self.jog.reset();
+                self.twist.command.clear();
+                self.jog.command.clear();
                 self.velocity_target = None;
                 // A pose stream starts afresh; after a twist or a jog the arm's branch is
                 // wherever they left it, and the first full solve finds it again.
@@ -860,8 +860,8 @@ impl Controller {
         };
         if let Some(status) = interrupted {
             // Off the path: twists and jogs start again from where the arm comes to rest.
-            self.twist.deactivate();
-            self.jog.deactivate();
+            self.twist.command.detach();
+            self.jog.command.detach();
             return stop(status);
         }
         match self.kinds.followed() {

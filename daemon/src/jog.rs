@@ -44,9 +44,9 @@ pub struct JogFollower {
     jerk: [f64; 6],
     velocity_limit: [f64; 6],
     target: Joints,
-    active: bool,
-    /// The newest good jog's velocities, in rad/s or m/s (0 for joints not jogged).
-    newest: Latch<[f64; 6]>,
+    /// The newest good jog's velocities, in rad/s or m/s (0 for joints not jogged), and whether
+    /// the target is attached to the arm.
+    pub command: Latch<[f64; 6]>,
 }
 
 impl JogFollower {
@@ -62,8 +62,7 @@ impl JogFollower {
             jerk: limits.map(|l| l.acceleration),
             velocity_limit: config.motion_limits().velocity,
             target: Joints::zeros(),
-            active: false,
-            newest: Latch::new(config.control_loop().stale_timeout_ns),
+            command: Latch::new(config.control_loop().stale_timeout_ns),
         }
     }
 
@@ -71,7 +70,7 @@ impl JogFollower {
     /// rejection.
     pub fn take(&mut self, c: &JointJogCommand, now_ns: u64, checked: Result<(), CommandError>) {
         if checked.is_err() {
-            self.newest.reject(c.seq, c.stamp_ns);
+            self.command.reject(c.seq, c.stamp_ns);
             return;
         }
         let unitless = c.flags & JointJogCommand::FLAG_UNITLESS != 0;
@@ -80,23 +79,7 @@ impl JogFollower {
             (true, true) => c.velocities[i] * self.velocity_limit[i],
             (true, false) => c.velocities[i],
         });
-        self.newest.take(c.seq, c.stamp_ns, now_ns, velocities);
-    }
-
-    /// The seq and stamp of the jog answered.
-    pub fn answered(&self) -> Option<(u64, u64)> {
-        self.newest.answered()
-    }
-
-    /// The next tick starts from the published setpoint again.
-    pub fn deactivate(&mut self) {
-        self.active = false;
-    }
-
-    /// Forgets every jog (another kind takes over).
-    pub fn reset(&mut self) {
-        self.active = false;
-        self.newest.clear();
+        self.command.take(c.seq, c.stamp_ns, now_ns, velocities);
     }
 
     /// The jog target.
@@ -106,12 +89,11 @@ impl JogFollower {
 
     /// One tick: the joints to follow, from the generator `motion` (the published state).
     pub fn step(&mut self, now_ns: u64, guards: &Guards, motion: &Generator) -> JogStep {
-        if !self.active {
+        if self.command.attach() {
             self.target = Joints::from(motion.state().position);
             self.filter.reset(MotionState::default());
-            self.active = true;
         }
-        let held = self.newest.held(now_ns);
+        let held = self.command.held(now_ns);
         let following = matches!(held, Held::Fresh(_));
         let mut command = match held {
             Held::Fresh(v) => v,

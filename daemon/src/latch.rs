@@ -1,6 +1,8 @@
 //! The newest velocity command of one kind (a twist, a jog), as both followers hold it: the
 //! value of the newest good one with its seq, stamp and arrival, or the rejection that replaced
-//! it, and the stale rule (none within `loop.stale-timeout-ms`: forgotten, never taken again).
+//! it, and the stale rule (none within `loop.stale-timeout-ms`: forgotten, never taken again);
+//! and whether the follower's target is attached to the arm (after a stop that left its path,
+//! or a take-over, it starts again from the published state).
 
 /// A velocity command's value, seq, stamp and arrival.
 #[derive(Debug, Clone, Copy)]
@@ -18,6 +20,8 @@ pub struct Latch<T> {
     newest: Option<Stamped<T>>,
     /// The newest command was rejected: its seq and stamp (it stands until a good one arrives).
     rejected: Option<(u64, u64)>,
+    /// The follower's target is attached to the arm.
+    attached: bool,
 }
 
 /// What a follower has to follow this tick.
@@ -34,7 +38,7 @@ pub enum Held<T> {
 impl<T: Copy> Latch<T> {
     /// Empty, with the configuration's stale timeout.
     pub fn new(stale_timeout_ns: u64) -> Self {
-        Self { stale_timeout_ns, newest: None, rejected: None }
+        Self { stale_timeout_ns, newest: None, rejected: None, attached: false }
     }
 
     /// A good command arriving at `now_ns`.
@@ -65,10 +69,22 @@ impl<T: Copy> Latch<T> {
         }
     }
 
-    /// Forgets everything (another kind takes over).
+    /// Forgets everything and detaches (another kind takes over).
     pub fn clear(&mut self) {
         self.newest = None;
         self.rejected = None;
+        self.attached = false;
+    }
+
+    /// The follower's target leaves the arm (a stop that left its path): the next tick starts
+    /// again from where the arm is.
+    pub fn detach(&mut self) {
+        self.attached = false;
+    }
+
+    /// Attaches the follower's target; `true` if it was detached (start it from the arm).
+    pub fn attach(&mut self) -> bool {
+        !std::mem::replace(&mut self.attached, true)
     }
 }
 
@@ -98,7 +114,11 @@ mod tests {
         assert_eq!((l.held(3 * MS), l.answered()), (Held::Rejected, Some((2, 2 * MS))));
         l.take(3, 4 * MS, 4 * MS, 2.0);
         assert_eq!((l.held(5 * MS), l.answered()), (Held::Fresh(2.0), Some((3, 4 * MS))));
+        assert!(l.attach() && !l.attach(), "attached once");
+        l.detach();
+        assert!(l.attach(), "detached");
         l.clear();
         assert_eq!((l.held(6 * MS), l.answered()), (Held::Stale, None));
+        assert!(l.attach(), "a take-over detaches");
     }
 }

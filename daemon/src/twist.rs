@@ -62,9 +62,11 @@ const CAPACITY_STEP: f64 = 1e-3;
 
 /// A good twist: `[v; ω]`, m/s and rad/s (unitless ones already scaled), in `frame`'s axes.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct Twist {
-    twist: [f64; 6],
-    frame: u32,
+pub struct Twist {
+    /// `[v; ω]`.
+    pub twist: [f64; 6],
+    /// `TwistCommand::FRAME_*`.
+    pub frame: u32,
 }
 
 /// What a tick of the twist follower found.
@@ -101,8 +103,9 @@ pub struct TwistFollower {
     position: Vector3<f64>,
     orientation: UnitQuaternion<f64>,
     joints: Joints,
-    active: bool,
-    newest: Latch<Twist>,
+    /// The newest command (the followed kind's controller's), and whether the target is
+    /// attached to the arm.
+    pub command: Latch<Twist>,
 }
 
 impl TwistFollower {
@@ -123,8 +126,7 @@ impl TwistFollower {
             position: Vector3::zeros(),
             orientation: UnitQuaternion::identity(),
             joints: Joints::zeros(),
-            active: false,
-            newest: Latch::new(config.control_loop().stale_timeout_ns),
+            command: Latch::new(config.control_loop().stale_timeout_ns),
         }
     }
 
@@ -132,7 +134,7 @@ impl TwistFollower {
     /// rejection.
     pub fn take(&mut self, c: &TwistCommand, now_ns: u64, checked: Result<(), CommandError>) {
         if checked.is_err() {
-            self.newest.reject(c.seq, c.stamp_ns);
+            self.command.reject(c.seq, c.stamp_ns);
             return;
         }
         let mut twist = [
@@ -148,24 +150,7 @@ impl TwistFollower {
                 *v *= if i < 3 { self.limits.linear_speed } else { self.limits.angular_speed };
             }
         }
-        self.newest.take(c.seq, c.stamp_ns, now_ns, Twist { twist, frame: c.frame });
-    }
-
-    /// The seq and stamp of the twist answered (the rejected one while it stands).
-    pub fn answered(&self) -> Option<(u64, u64)> {
-        self.newest.answered()
-    }
-
-    /// The target leaves the arm (a stop that left the path, another kind): the next tick starts
-    /// again from where the arm is.
-    pub fn deactivate(&mut self) {
-        self.active = false;
-    }
-
-    /// Forgets every twist (another kind takes over).
-    pub fn reset(&mut self) {
-        self.active = false;
-        self.newest.clear();
+        self.command.take(c.seq, c.stamp_ns, now_ns, Twist { twist, frame: c.frame });
     }
 
     /// The commanded tool pose in {B}, as integrated.
@@ -182,7 +167,7 @@ impl TwistFollower {
     /// follow.
     pub fn step(&mut self, now_ns: u64, solver: &Solver, guards: &Guards, motion: &Generator) -> TwistStep {
         let m = solver.manipulator();
-        if !self.active {
+        if self.command.attach() {
             let q = Joints::from(motion.state().position);
             let tool = self.frames.tool_in_base(&m.forward(&q));
             self.position = tool.position;
@@ -191,10 +176,9 @@ impl TwistFollower {
             self.orientation = UnitQuaternion::from_rotation_matrix(&r);
             self.joints = q;
             self.filter.reset(MotionState::default());
-            self.active = true;
         }
         // Stale: forgotten, never taken again.
-        let held = self.newest.held(now_ns);
+        let held = self.command.held(now_ns);
         let status_without =
             if held == Held::Rejected { SetpointStatus::Rejected } else { SetpointStatus::HoldingStale };
         let (mut command, frame) = match held {
