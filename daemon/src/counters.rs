@@ -106,6 +106,8 @@ counters! {
     remote_commands_ignored,
     /// Failed receives and sends on the remote copies.
     remote_port_errors,
+    /// Ticks the flight recording lost: its ring had no room (also in `log_records_lost`).
+    recorded_ticks_lost,
 }
 
 impl Counters {
@@ -198,7 +200,7 @@ mod tests {
     fn the_atomic_mirror_carries_every_counter_both_ways() {
         // Each field a distinct value: a field the macro mapped to another would show.
         let mut c = Counters::default();
-        let fields: [&mut u64; 27] = [
+        let fields: [&mut u64; 28] = [
             &mut c.ticks,
             &mut c.deadline_misses,
             &mut c.skipped_periods,
@@ -226,6 +228,7 @@ mod tests {
             &mut c.remote_commands_accepted,
             &mut c.remote_commands_ignored,
             &mut c.remote_port_errors,
+            &mut c.recorded_ticks_lost,
         ];
         for (i, f) in fields.into_iter().enumerate() {
             *f = 1000 + i as u64;

@@ -27,6 +27,8 @@ pub mod drive;
 pub mod events;
 pub mod log;
 pub mod path;
+pub mod record;
+pub mod replay;
 pub mod run;
 pub mod stream;
 pub mod tools;

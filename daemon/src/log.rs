@@ -30,6 +30,7 @@ use hdrhistogram::Histogram;
 
 use crate::counters::SharedCounters;
 use crate::events::{LoopEvent, RateLimitedKind};
+use crate::record::{RecordRing, RecordSink};
 
 /// Per-tick timing, sent every tick.
 #[derive(Debug, Clone, Copy, Default)]
@@ -84,6 +85,8 @@ pub struct LogSender {
     events: rtrb::Producer<LoopEvent>,
     /// Records dropped because a ring was full.
     lost: u64,
+    /// The flight recording's ring, when recording ([`crate::record`]).
+    pub recording: Option<RecordRing>,
     /// Shared values.
     pub shared: Arc<SharedStats>,
 }
@@ -105,9 +108,9 @@ impl LogSender {
         }
     }
 
-    /// Records dropped so far because a ring was full.
+    /// Records dropped so far because a ring was full (the recording's lost ticks included).
     pub fn lost(&self) -> u64 {
-        self.lost
+        self.lost + self.recording.as_ref().map_or(0, RecordRing::ticks_lost)
     }
 }
 
@@ -136,12 +139,14 @@ fn new_histogram() -> Histogram<u64> {
     window_histogram()
 }
 
-/// The deadline log file: one serialised [`LogLine`] per `write`.
+/// The deadline log file: one serialised [`LogLine`] per `write`; the same line goes into the
+/// flight recording when there is one.
 #[derive(Debug)]
 struct LogFile<W> {
     out: W,
     /// Reused for every line.
     buf: Vec<u8>,
+    recording: Option<RecordSink>,
 }
 
 impl<W: Write> LogFile<W> {
@@ -150,6 +155,9 @@ impl<W: Write> LogFile<W> {
         self.buf.clear();
         let line = LogLine { timestamp: Timestamp::now(), record };
         let written = serde_json::to_writer(&mut self.buf, &line).is_ok() && {
+            if let Some(r) = self.recording.as_mut() {
+                r.deadline_line(&self.buf);
+            }
             self.buf.push(b'\n');
             self.out.write_all(&self.buf).is_ok()
         };
@@ -243,10 +251,15 @@ impl Warnings {
 /// Starts the logger thread writing the deadline log to `out`; returns the loop's sender and the
 /// thread handle (which returns the whole-run percentiles of wake lateness and tick time when it
 /// ends).
+///
+/// With `recording` (`dujd run --record`), the loop's sender gets the recording's ring
+/// ([`LogSender::recording`]) and the logger writes what arrives on it, with every deadline-log
+/// line, into the recording, which it closes after the final record.
 pub fn start<W: Write + Send + 'static>(
     info: StartInfo,
     out: W,
     ring_capacity: usize,
+    recording: Option<RecordSink>,
 ) -> std::io::Result<(LogSender, std::thread::JoinHandle<RunTotals>)> {
     let (mut sample_tx, mut sample_rx) = rtrb::RingBuffer::<TickSample>::new(ring_capacity);
     let (mut event_tx, mut event_rx) = rtrb::RingBuffer::<LoopEvent>::new(ring_capacity / 4 + 256);
@@ -256,8 +269,15 @@ pub fn start<W: Write + Send + 'static>(
     prefault(&mut event_tx, &mut event_rx, no_event);
     let shared = Arc::new(SharedStats::default());
     let sh = Arc::clone(&shared);
+    let (ring, recording) = match recording {
+        Some(sink) => {
+            let (ring, sink) = sink.ring(ring_capacity);
+            (Some(ring), Some(sink))
+        }
+        None => (None, None),
+    };
     let handle = std::thread::Builder::new().name("dujd-logger".into()).spawn(move || {
-        let mut log = LogFile { out, buf: Vec::with_capacity(8192) };
+        let mut log = LogFile { out, buf: Vec::with_capacity(8192), recording };
         let mut encoder = HistEncoder::new();
         let errors = &sh.log_write_errors;
         let mut total_wake = new_histogram();
@@ -301,6 +321,9 @@ pub fn start<W: Write + Send + 'static>(
                 let _ = window_wake.record(s.wake_lateness_ns.max(1));
                 let _ = window_tick.record(s.tick_ns.max(1));
             }
+            if let Some(r) = log.recording.as_mut() {
+                r.drain();
+            }
             while let Ok(e) = event_rx.pop() {
                 warnings.see(&e);
                 match e.limited() {
@@ -323,6 +346,9 @@ pub fn start<W: Write + Send + 'static>(
                 sh.window_ticks.store(window_wake.len(), Ordering::Relaxed);
                 let totals = sh.totals(limit.suppressed);
                 warnings.window(&totals, interval_s);
+                if let Some(r) = log.recording.as_mut() {
+                    r.window(now);
+                }
                 let _ = total_wake.add(&window_wake);
                 let _ = total_tick.add(&window_tick);
                 let (wake, tick, misses) = if stopping {
@@ -351,21 +377,24 @@ pub fn start<W: Write + Send + 'static>(
                 next_summary = now + info.summary_interval_ns;
                 if stopping {
                     let _ = log.out.flush();
+                    let recording =
+                        log.recording.take().map(|r| r.finish(sh.counters.load().recorded_ticks_lost));
                     return RunTotals {
                         wake: Percentiles::of(&total_wake),
                         tick: Percentiles::of(&total_tick),
                         ticks: total_wake.len(),
+                        recording,
                     };
                 }
             }
             std::thread::sleep(Duration::from_millis(5));
         }
     })?;
-    Ok((LogSender { samples: sample_tx, events: event_tx, lost: 0, shared }, handle))
+    Ok((LogSender { samples: sample_tx, events: event_tx, lost: 0, recording: ring, shared }, handle))
 }
 
-/// Whole-run percentiles, ns.
-#[derive(Debug, Clone, Copy, Default)]
+/// Whole-run percentiles, ns, and how the recording ended.
+#[derive(Debug, Clone, Default)]
 pub struct RunTotals {
     /// Wake lateness.
     pub wake: Percentiles,
@@ -373,6 +402,8 @@ pub struct RunTotals {
     pub tick: Percentiles,
     /// Ticks recorded.
     pub ticks: u64,
+    /// The flight recording's totals, or why it could not be closed (`None`: no recording).
+    pub recording: Option<Result<dujd_recording::RecordingEnd, String>>,
 }
 
 /// Sets up tracing: human messages on stderr (the deadline log is written by the logger thread,
@@ -435,7 +466,7 @@ mod tests {
     #[test]
     fn the_logger_writes_every_event_kind_as_schema_records_and_rate_limits_all_but_misses() {
         let buf = Buf::default();
-        let (mut tx, logger) = start(info(), buf.clone(), 4096).unwrap();
+        let (mut tx, logger) = start(info(), buf.clone(), 4096, None).unwrap();
         tx.shared.dead_nodes_removed.store(2, Ordering::Relaxed);
         tx.shared.started.store(true, Ordering::Release);
         for k in 0..25 {

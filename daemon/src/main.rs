@@ -43,6 +43,22 @@ enum Command {
         /// Override `loop.start-from`: `state` (the drive's measured joint state) or `home`.
         #[arg(long, value_enum)]
         start_from: Option<StartFromArg>,
+        /// Record every input, tick and output to this MCAP file (overrides `loop.record`).
+        #[arg(long, value_name = "FILE.mcap")]
+        record: Option<PathBuf>,
+    },
+    /// Run the controller again on a recording's inputs and times: bit-for-bit equal setpoints
+    /// (exit 0), or the first tick that differs and why (exit 4).
+    Replay {
+        /// The recording (`dujd run --record`).
+        #[arg(value_name = "FILE.mcap")]
+        file: PathBuf,
+        /// Replay with this config instead of the recorded one.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Print the report as one JSON object.
+        #[arg(long)]
+        json: bool,
     },
     /// Solve poses given as JSON lines on stdin; one JSON line per pose on stdout.
     Solve {
@@ -117,7 +133,15 @@ fn main() -> ExitCode {
     dujd_rt::term::init_process_output();
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Run { config, service_prefix, iceoryx_prefix, duration, deadline_log, start_from } => {
+        Command::Run {
+            config,
+            service_prefix,
+            iceoryx_prefix,
+            duration,
+            deadline_log,
+            start_from,
+            record,
+        } => {
             if let Some(d) = duration {
                 if !(d.is_finite() && d > 0.0) {
                     eprintln!("error: --duration {d} must be a positive number of seconds");
@@ -133,10 +157,26 @@ fn main() -> ExitCode {
                 .and_then(|c| {
                     dujd::run::run(
                         &c,
-                        &RunOptions { service_prefix, iceoryx_prefix, duration_s: duration, deadline_log },
+                        &RunOptions {
+                            service_prefix,
+                            iceoryx_prefix,
+                            duration_s: duration,
+                            deadline_log,
+                            record,
+                        },
                     )
                 })
                 .map(|end| ExitCode::from(end.exit_code()))
+        }
+        Command::Replay { file, config, json } => {
+            dujd::replay::replay(&dujd::replay::ReplayOptions { file, config }).and_then(|r| {
+                if json {
+                    println!("{}", serde_json::to_string_pretty(&r)?);
+                } else {
+                    print!("{}", dujd::replay::render(&r));
+                }
+                Ok(ExitCode::from(if r.identical { 0 } else { 4 }))
+            })
         }
         Command::Solve { config } => json_lines(Tool::Solve, &config),
         Command::Fk { config } => json_lines(Tool::Fk, &config),

@@ -51,6 +51,7 @@ use crate::control::{Controller, Decision, TickInput};
 use crate::counters::Counters;
 use crate::events::{EventDetector, LoopEvent, MissEvent, Port};
 use crate::log::{LogSender, StartInfo, TickSample};
+use dujd_recording::TickRecord;
 use dujd_rt::{Clock, MonotonicClock, Pacer, Wake};
 use dujd_settings::Config;
 
@@ -65,6 +66,8 @@ pub struct RunOptions {
     pub duration_s: Option<f64>,
     /// Deadline log override.
     pub deadline_log: Option<std::path::PathBuf>,
+    /// Flight recording override (`--record`; else `loop.record`).
+    pub record: Option<std::path::PathBuf>,
 }
 
 /// The loop's state: everything the tick touches, built at start-up.
@@ -180,6 +183,42 @@ struct Phases {
     cpu_start: Option<u64>,
 }
 
+/// How often a tick's full solve asked its budget, and how often the answer was yes: what a
+/// replay answers again ([`crate::replay`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct BudgetAnswers {
+    /// Questions.
+    pub asked: u32,
+    /// Yes answers (the first ones: once the answer is no, the tick asks no more).
+    pub granted: u32,
+}
+
+/// What the tick record needs besides the times.
+#[derive(Debug, Clone, Copy)]
+struct TickFacts {
+    received: Received,
+    shutting_down: bool,
+    budget: BudgetAnswers,
+}
+
+/// The setpoint as published: the controller's, numbered `seq`, stamped with the publish time
+/// and flagged when the command came from the remote copy (also what a replay compares).
+pub fn published_setpoint(
+    decided: &JointSetpoint,
+    seq: u64,
+    published_ns: u64,
+    remote: bool,
+) -> JointSetpoint {
+    let mut setpoint = *decided;
+    setpoint.seq = seq;
+    // The stamp is the stream's clock (module `stream`), set by the controller.
+    setpoint.published_ns = published_ns;
+    if remote && setpoint.command_seq != 0 {
+        setpoint.flags |= JointSetpoint::FLAG_REMOTE_COMMAND;
+    }
+    setpoint
+}
+
 impl Daemon {
     /// Builds the controller and opens the ports (start-up: allocates and logs).
     pub fn new(config: &Config, io: &PortConfig, log: LogSender) -> anyhow::Result<Self> {
@@ -273,11 +312,12 @@ impl Daemon {
         // One system call a tick; read again only on a miss, to tell the thread's own work from
         // time it did not run.
         let cpu_start = clock.thread_cpu_ns();
-        let decision = self.decide(wake, received, compute_start, clock, shutting_down);
+        let (decision, budget) = self.decide(wake, received, compute_start, clock, shutting_down);
         let publish_start = clock.now_ns();
         let setpoint = self.publish(wake, &decision, received, publish_start, clock);
         let phases = Phases { compute_start, publish_start, cpu_start };
-        let missed = self.account(wake, &decision, &setpoint, phases, clock);
+        let facts = TickFacts { received, shutting_down, budget };
+        let missed = self.account(wake, &decision, &setpoint, phases, facts, clock);
         TickReport { setpoint, missed }
     }
 
@@ -330,7 +370,8 @@ impl Daemon {
         Received { commands, states, remote }
     }
 
-    /// Decide: the pure controller tick, its full-solve units bounded by the budget check.
+    /// Decide: the pure controller tick, its full-solve units bounded by the budget check (its
+    /// answers counted); a recording gets the tick's input.
     fn decide(
         &mut self,
         wake: &Wake,
@@ -338,7 +379,7 @@ impl Daemon {
         now_ns: u64,
         clock: &impl Clock,
         shutting_down: bool,
-    ) -> Decision {
+    ) -> (Decision, BudgetAnswers) {
         let solve_until = solve_window_end(wake.woke_ns, self.tick_budget_ns);
         let input = TickInput {
             now_ns,
@@ -349,7 +390,17 @@ impl Daemon {
             states: &self.states[..received.states],
             shutting_down,
         };
-        self.controller.tick(&input, &mut || clock.now_ns() < solve_until)
+        let mut budget = BudgetAnswers::default();
+        let decision = self.controller.tick(&input, &mut || {
+            let yes = clock.now_ns() < solve_until;
+            budget.asked += 1;
+            budget.granted += u32::from(yes);
+            yes
+        });
+        if let Some(r) = self.log.recording.as_mut() {
+            r.begin(wake.tick, &input);
+        }
+        (decision, budget)
     }
 
     /// Publish: the setpoint (every tick, except while waiting for the first joint state), its
@@ -365,12 +416,8 @@ impl Daemon {
         let mut setpoint = decision.setpoint;
         if decision.publish {
             self.setpoint_seq += 1;
-            setpoint.seq = self.setpoint_seq;
-            // The stamp is the stream's clock (module `stream`), set by the controller.
-            setpoint.published_ns = publish_start;
-            if self.remote.as_ref().is_some_and(|r| r.following_remote && setpoint.command_seq != 0) {
-                setpoint.flags |= JointSetpoint::FLAG_REMOTE_COMMAND;
-            }
+            setpoint =
+                published_setpoint(&decision.setpoint, self.setpoint_seq, publish_start, received.remote);
             if let Err(e) = self.ports.publish_setpoint(&setpoint) {
                 self.port_error(Port::Setpoint, e, wake);
             }
@@ -394,6 +441,9 @@ impl Daemon {
                 r.local_controller = self.ports.command_publishers() > 0;
             }
             let status = self.status(wake, decision, received, clock);
+            if let Some(r) = self.log.recording.as_mut() {
+                r.status(wake.tick, &status);
+            }
             if let Err(e) = self.ports.publish_status(&status) {
                 self.port_error(Port::Status, e, wake);
             }
@@ -451,6 +501,7 @@ impl Daemon {
         decision: &Decision,
         setpoint: &JointSetpoint,
         phases: Phases,
+        facts: TickFacts,
         clock: &impl Clock,
     ) -> bool {
         self.counters.ticks += 1;
@@ -482,6 +533,28 @@ impl Daemon {
                 iterations: setpoint.iterations,
                 branch: setpoint.branch,
             }));
+        }
+        if let Some(r) = self.log.recording.as_mut() {
+            let tick = TickRecord {
+                tick: wake.tick,
+                periods: 1 + wake.skipped_periods,
+                nominal_ns: wake.scheduled_ns,
+                woke_ns: wake.woke_ns,
+                now_ns: phases.compute_start,
+                publish_ns: phases.publish_start,
+                finished_ns: finished,
+                budget_asked: facts.budget.asked,
+                budget_granted: facts.budget.granted,
+                commands: facts.received.commands as u32,
+                states: facts.received.states as u32,
+                status: decision.status.as_u32(),
+                published: decision.publish,
+                remote: facts.received.remote,
+                shutting_down: facts.shutting_down,
+                missed,
+            };
+            r.end(tick, setpoint);
+            self.counters.recorded_ticks_lost = r.ticks_lost();
         }
         self.counters.log_records_lost = self.log.lost();
         self.shared.counters.store(&self.counters);
@@ -621,8 +694,16 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<RunEnd> {
     };
     // Ring: ten seconds of samples at the configured rate, at least 4096.
     let capacity = ((l.rate_hz * 10.0) as usize).max(4096);
+    let record_path = options.record.clone().or_else(|| l.record.clone());
+    let recording = match &record_path {
+        Some(path) => {
+            let info = crate::record::recording_info(config, dujd_rt::monotonic_now_ns());
+            Some(crate::record::RecordSink::create(path.clone(), &info, crate::record::limits(config))?)
+        }
+        None => None,
+    };
     let (sender, logger) =
-        crate::log::start(info, log_file, capacity).context("starting the logger thread")?;
+        crate::log::start(info, log_file, capacity, recording).context("starting the logger thread")?;
     let shared = std::sync::Arc::clone(&sender.shared);
     let mut daemon = Daemon::new(config, &io, sender)?;
     daemon.update_connections();
@@ -645,6 +726,9 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<RunEnd> {
         if prio > 0 { format!("FIFO {prio}") } else { "normal".into() },
         log_path.display()
     );
+    if let Some(path) = &record_path {
+        tracing::info!("recording every input, tick and output to {}", path.display());
+    }
     if let Some(remote) = daemon.remote_names() {
         tracing::info!(
             "remote copies for a tunnel: {} {} {} {}; remote commands {} (a local controller always wins); bridge only these: iox2-link-tunnel-zenoh --allow '{}/{}/{}/*'",
@@ -717,6 +801,17 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<RunEnd> {
             c.remote_commands_ignored,
             c.remote_port_errors
         );
+    }
+    match (&totals.recording, &record_path) {
+        (Some(Ok(r)), Some(path)) => tracing::info!(
+            "recording {}: {} ticks written, {} lost (the ring was full), {} items not written",
+            path.display(),
+            r.ticks,
+            r.ticks_lost,
+            r.write_errors
+        ),
+        (Some(Err(e)), _) => tracing::error!("{e}"),
+        _ => {}
     }
     let end = match dujd_rt::first_stop_signal() {
         _ if !at_rest => RunEnd::NotAtRest,

@@ -50,7 +50,7 @@ fn start_daemon(
         priority: 0,
         summary_interval_ns: 1_000_000_000,
     };
-    let (sender, logger) = dujd::log::start(info, std::io::sink(), 65_536).unwrap();
+    let (sender, logger) = dujd::log::start(info, std::io::sink(), 65_536, None).unwrap();
     let shared = Arc::clone(&sender.shared);
     shared.started.store(true, Ordering::Release);
     (Daemon::new(config, &env.config("loop_daemon"), sender).unwrap(), shared, logger)

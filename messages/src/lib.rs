@@ -131,6 +131,7 @@ use iceoryx2::prelude::ZeroCopySend;
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[cfg_attr(feature = "ipc", derive(ZeroCopySend), type_name("dujd.PoseCommand.v1"))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct PoseCommand {
     /// The controller's sequence number (its own counter; the daemon echoes it back in
     /// [`JointSetpoint::command_seq`]).
@@ -267,6 +268,7 @@ impl Default for PoseCommand {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 #[cfg_attr(feature = "ipc", derive(ZeroCopySend), type_name("dujd.JointSetpoint.v3"))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct JointSetpoint {
     /// The daemon's own sequence number, +1 every published setpoint (first: 1). With
     /// `loop.start-from = "state"` nothing is published, and nothing counted, until the first
@@ -366,6 +368,7 @@ impl JointSetpoint {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 #[cfg_attr(feature = "ipc", derive(ZeroCopySend), type_name("dujd.JointState.v1"))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct JointState {
     /// The driver's sequence number, +1 per message (first: 1).
     pub seq: u64,
@@ -411,6 +414,7 @@ impl JointState {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 #[cfg_attr(feature = "ipc", derive(ZeroCopySend), type_name("dujd.LoopStatus.v3"))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct LoopStatus {
     /// The daemon's sequence number for status messages, +1 per message (first: 1).
     pub seq: u64,

@@ -89,6 +89,8 @@ pub struct LoopConfig {
     pub stall_timeout_ns: u64,
     /// Deadline log.
     pub deadline_log: PathBuf,
+    /// Flight recording (MCAP) written by `dujd run`, if any (`loop.record`; `--record`).
+    pub record: Option<PathBuf>,
     /// Summary interval, ns.
     pub summary_interval_ns: u64,
     /// How long after its wake a tick working on a full solve may run, ns
@@ -101,6 +103,8 @@ pub struct LoopConfig {
 #[derive(Debug, Clone)]
 pub struct Config {
     pub(crate) path: PathBuf,
+    /// The TOML text it was parsed from (a recording keeps it: `dujd replay` rebuilds the run).
+    pub(crate) text: String,
     pub(crate) name: String,
     /// The manipulator and the solver options, built (and so checked) by validation.
     pub(crate) solver: Solver,
@@ -129,7 +133,7 @@ impl Config {
             return Err(ConfigError::Parse { path: path.to_owned(), message: parse_problems.join("; ") });
         };
         match (raw.validate(path), parse_problems.is_empty()) {
-            (result, true) => result,
+            (result, true) => result.map(|c| Config { text: text.to_owned(), ..c }),
             (Ok(_), false) => {
                 Err(ConfigError::Parse { path: path.to_owned(), message: parse_problems.join("; ") })
             }
@@ -152,6 +156,11 @@ impl Config {
     /// The file it came from.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// The TOML text it was parsed from.
+    pub fn text(&self) -> &str {
+        &self.text
     }
 
     /// The manipulator's name (`name`): in service names, the node name and logs.

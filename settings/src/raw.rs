@@ -208,6 +208,8 @@ pub struct RawLoop {
     pub stall_timeout_ms: f64,
     /// Deadline log path.
     pub deadline_log: String,
+    /// Flight recording (MCAP) path; none by default.
+    pub record: Option<String>,
     /// Summary interval (s).
     pub summary_interval_s: f64,
 }
@@ -232,6 +234,7 @@ impl Default for RawLoop {
             state_timeout_ms: 50.0,
             stall_timeout_ms: 50.0,
             deadline_log: "dujd-deadline.log".into(),
+            record: None,
             summary_interval_s: 1.0,
         }
     }

@@ -60,6 +60,7 @@ impl RawConfig {
         match built {
             Some(solver) if p.is_empty() => Ok(Config {
                 path: path.to_owned(),
+                text: String::new(),
                 name: self.name,
                 solver,
                 damping,
@@ -372,6 +373,9 @@ fn control_loop(p: &mut Problems, l: &RawLoop, s: &RawSolver, units: JointUnits)
     if l.deadline_log.is_empty() {
         p.fail("loop.deadline-log", "\"\"", "must be a file path");
     }
+    if l.record.as_deref() == Some("") {
+        p.fail("loop.record", "\"\"", "must be a file path (leave the key out to record nothing)");
+    }
     let start_from = match l.start_from.as_str() {
         "state" => StartFrom::State,
         "home" => StartFrom::Home,
@@ -428,6 +432,7 @@ fn control_loop(p: &mut Problems, l: &RawLoop, s: &RawSolver, units: JointUnits)
         state_timeout_ns,
         stall_timeout_ns,
         deadline_log: PathBuf::from(&l.deadline_log),
+        record: l.record.as_ref().map(PathBuf::from),
         summary_interval_ns: (summary_interval_s * 1e9) as u64,
         tick_budget_ns: tick_budget(p, s.tick_budget_us, period_ns),
     }

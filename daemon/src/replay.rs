@@ -1,0 +1,445 @@
+//! `dujd replay FILE.mcap`: the controller run again, offline, on a recording's inputs and
+//! times, and its setpoints compared bit for bit with the recorded ones.
+//!
+//! [`crate::control::Controller::tick`] is pure given its input and its budget's answers, so a
+//! run is reproduced by giving it, tick by tick, what the recording says the loop gave it: the
+//! same [`TickInput`] (the commands and joint states the tick received, its `now_ns`, nominal
+//! time, periods, the remote flag, the shutdown flag) and the same budget answers (the first
+//! `budget_granted` questions answered yes, the next no). The config is the recorded text
+//! (`--config FILE` replays with another one, to see what a change would have done), with the
+//! recorded `start-from`.
+//!
+//! Each tick's outcome is compared with the recording: the published flag, the status, how
+//! often the budget was asked, and the published setpoint, every field bit for bit (floats by
+//! their bits, NaN included; `seq` and `published_ns` as the loop sets them,
+//! [`crate::run::published_setpoint`]). The report says the run is identical, or names the
+//! first tick that differs, the field, both values and what may explain it: a different
+//! config (the keys that changed), another dujd version, ticks the recording lost, a recording
+//! cut short.
+
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use dujd_recording::{Item, RecordedTick, Recording, RecordingEnd, RecordingInfo};
+use dujd_settings::{Config, StartFrom};
+use messages::{JointSetpoint, SetpointStatus};
+use serde::Serialize;
+
+use crate::control::{Controller, TickInput};
+use crate::run::published_setpoint;
+
+/// What to replay.
+#[derive(Debug, Clone)]
+pub struct ReplayOptions {
+    /// The recording.
+    pub file: PathBuf,
+    /// Replay with this config instead of the recorded one.
+    pub config: Option<PathBuf>,
+}
+
+/// The first place where the replay and the recording part.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Difference {
+    /// The tick (grid index, as in the deadline log).
+    pub tick: u64,
+    /// How many ticks were replayed before it.
+    pub index: u64,
+    /// Seconds into the run (from the first recorded tick's nominal time).
+    pub at_s: f64,
+    /// What differs (`joint_setpoint.positions[2]`, `status`, `missing ticks`, ...).
+    pub what: String,
+    /// The recorded value.
+    pub recorded: String,
+    /// The replayed value.
+    pub replayed: String,
+    /// What may explain it.
+    pub why: Vec<String>,
+}
+
+/// The replay's findings.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ReplayReport {
+    /// The recording.
+    pub file: String,
+    /// The dujd that recorded it.
+    pub recorded_by: String,
+    /// This dujd.
+    pub replayed_by: String,
+    /// The manipulator.
+    pub manipulator: String,
+    /// `start-from` of the run.
+    pub start_from: String,
+    /// The config replayed with: `"recorded"` or the file given.
+    pub config: String,
+    /// Keys whose values differ between the recorded config and the one replayed with.
+    pub config_differences: Vec<String>,
+    /// Ticks in the recording (up to the first difference, if any, all read).
+    pub ticks_recorded: u64,
+    /// Ticks replayed and found equal.
+    pub ticks_identical: u64,
+    /// Setpoints compared (equal ones).
+    pub setpoints_identical: u64,
+    /// Every tick equal, none missing, the recording complete.
+    pub identical: bool,
+    /// The first difference.
+    pub first_difference: Option<Difference>,
+    /// The recording's own totals (`None`: not closed: the process was killed, or it is
+    /// still being written).
+    pub recording_ticks_lost: Option<u64>,
+    /// Why reading stopped early, if it did (a file cut short).
+    pub stopped: Option<String>,
+}
+
+/// Reads the recording and replays it.
+pub fn replay(options: &ReplayOptions) -> anyhow::Result<ReplayReport> {
+    let recording = Recording::read(&options.file)?;
+    let info = recording.info().with_context(|| format!("reading {}", options.file.display()))?;
+    let start_from = match info.start_from.as_str() {
+        "home" => StartFrom::Home,
+        "state" => StartFrom::State,
+        other => anyhow::bail!("{}: start_from {other:?} is neither state nor home", options.file.display()),
+    };
+    let recorded_config =
+        Config::parse(&info.config_text, Path::new(&info.config_path)).with_context(|| {
+            format!("the config recorded in {} ({})", options.file.display(), info.config_path)
+        })?;
+    let (config, config_name, config_differences) = match &options.config {
+        None => (recorded_config, "recorded".to_owned(), Vec::new()),
+        Some(path) => {
+            let c = Config::load(path)?;
+            let differences = toml_differences(&info.config_text, c.text());
+            (c, path.display().to_string(), differences)
+        }
+    };
+    let config = config.with_start_from(start_from);
+    let mut run = Replay::new(&config, &info);
+    let outcome = recording.items(|item| match item {
+        Item::Tick(t) => run.tick(&t),
+        Item::DeadlineLine(_) => ControlFlow::Continue(()),
+    })?;
+    let end = recording.end();
+    Ok(run.report(options, &info, config_name, config_differences, end, outcome.stopped))
+}
+
+/// The replay in progress.
+struct Replay {
+    controller: Controller,
+    setpoint_seq: u64,
+    previous_tick: Option<u64>,
+    first_nominal_ns: Option<u64>,
+    ticks: u64,
+    identical: u64,
+    setpoints: u64,
+    difference: Option<Difference>,
+    version_differs: bool,
+}
+
+impl Replay {
+    fn new(config: &Config, info: &RecordingInfo) -> Self {
+        Self {
+            controller: Controller::new(config),
+            setpoint_seq: 0,
+            previous_tick: None,
+            first_nominal_ns: None,
+            ticks: 0,
+            identical: 0,
+            setpoints: 0,
+            difference: None,
+            version_differs: info.dujd_version != env!("CARGO_PKG_VERSION"),
+        }
+    }
+
+    fn differs(&mut self, t: &RecordedTick, what: impl Into<String>, recorded: String, replayed: String) {
+        let first = self.first_nominal_ns.unwrap_or(t.record.nominal_ns);
+        self.difference = Some(Difference {
+            tick: t.record.tick,
+            index: self.ticks - 1,
+            at_s: t.record.nominal_ns.saturating_sub(first) as f64 * 1e-9,
+            what: what.into(),
+            recorded,
+            replayed,
+            why: Vec::new(),
+        });
+    }
+
+    /// Replays one recorded tick; breaks at the first difference.
+    fn tick(&mut self, t: &RecordedTick) -> ControlFlow<()> {
+        self.ticks += 1;
+        self.first_nominal_ns.get_or_insert(t.record.nominal_ns);
+        let r = &t.record;
+        if let Some(prev) = self.previous_tick {
+            if r.tick != prev + r.periods {
+                let expected = prev + r.periods;
+                self.differs(t, "missing ticks", format!("tick {}", r.tick), format!("tick {expected}"));
+                return ControlFlow::Break(());
+            }
+        }
+        self.previous_tick = Some(r.tick);
+        let input = TickInput {
+            now_ns: r.now_ns,
+            nominal_ns: r.nominal_ns,
+            periods: r.periods,
+            commands: &t.commands,
+            remote: r.remote,
+            states: &t.states,
+            shutting_down: r.shutting_down,
+        };
+        let mut asked = 0u32;
+        let decision = self.controller.tick(&input, &mut || {
+            asked += 1;
+            asked <= r.budget_granted
+        });
+        let status = |code: u32| {
+            SetpointStatus::from_u32(code).map_or_else(|| format!("code {code}"), |s| s.as_str().to_owned())
+        };
+        if decision.publish != r.published {
+            self.differs(t, "published", r.published.to_string(), decision.publish.to_string());
+            return ControlFlow::Break(());
+        }
+        if decision.status.as_u32() != r.status {
+            self.differs(t, "status", status(r.status), status(decision.status.as_u32()));
+            return ControlFlow::Break(());
+        }
+        if asked != r.budget_asked {
+            self.differs(t, "budget questions", r.budget_asked.to_string(), asked.to_string());
+            return ControlFlow::Break(());
+        }
+        if decision.publish {
+            self.setpoint_seq += 1;
+            let replayed = published_setpoint(&decision.setpoint, self.setpoint_seq, r.publish_ns, r.remote);
+            let Some(recorded) = t.setpoint else {
+                self.differs(t, "joint_setpoint", "none".into(), "a setpoint".into());
+                return ControlFlow::Break(());
+            };
+            if let Some((field, a, b)) = first_field_difference(&recorded, &replayed) {
+                self.differs(t, format!("joint_setpoint.{field}"), a, b);
+                return ControlFlow::Break(());
+            }
+            self.setpoints += 1;
+        }
+        self.identical += 1;
+        ControlFlow::Continue(())
+    }
+
+    fn report(
+        mut self,
+        options: &ReplayOptions,
+        info: &RecordingInfo,
+        config: String,
+        config_differences: Vec<String>,
+        end: Option<RecordingEnd>,
+        stopped: Option<String>,
+    ) -> ReplayReport {
+        if let Some(d) = self.difference.as_mut() {
+            if !config_differences.is_empty() {
+                d.why.push(format!(
+                    "the config differs from the recorded one: {}",
+                    config_differences.join("; ")
+                ));
+            }
+            if self.version_differs {
+                d.why.push(format!(
+                    "recorded by dujd {}, replayed by dujd {}: the controller may have changed",
+                    info.dujd_version,
+                    env!("CARGO_PKG_VERSION")
+                ));
+            }
+            if d.what == "missing ticks" {
+                let lost =
+                    end.map_or_else(|| "an unknown number of".to_owned(), |e| e.ticks_lost.to_string());
+                d.why.push(format!(
+                    "the recording lost ticks here ({lost} in the run: its ring was full, counted in records_lost); \
+                     nothing after a gap can be replayed exactly"
+                ));
+            }
+            if d.what == "budget questions" {
+                d.why.push(
+                    "the full solve took a different number of units: the solver is not the recorded one"
+                        .to_owned(),
+                );
+            }
+            if d.why.is_empty() {
+                d.why.push(
+                    "same config and dujd version: the controller is not deterministic here (a bug: please report it with the recording)"
+                        .to_owned(),
+                );
+            }
+        }
+        let complete = end.is_some_and(|e| e.ticks_lost == 0 && e.write_errors == 0) && stopped.is_none();
+        ReplayReport {
+            file: options.file.display().to_string(),
+            recorded_by: info.dujd_version.clone(),
+            replayed_by: env!("CARGO_PKG_VERSION").to_owned(),
+            manipulator: info.manipulator.clone(),
+            start_from: info.start_from.clone(),
+            config,
+            config_differences,
+            ticks_recorded: self.ticks,
+            ticks_identical: self.identical,
+            setpoints_identical: self.setpoints,
+            identical: self.difference.is_none() && complete && self.ticks > 0,
+            first_difference: self.difference,
+            recording_ticks_lost: end.map(|e| e.ticks_lost),
+            stopped,
+        }
+    }
+}
+
+/// The first field where two setpoints differ (floats compared by their bits): its name and
+/// both values.
+fn first_field_difference(a: &JointSetpoint, b: &JointSetpoint) -> Option<(String, String, String)> {
+    let ints = [
+        ("seq", a.seq, b.seq),
+        ("stamp_ns", a.stamp_ns, b.stamp_ns),
+        ("published_ns", a.published_ns, b.published_ns),
+        ("command_seq", a.command_seq, b.command_seq),
+        ("command_stamp_ns", a.command_stamp_ns, b.command_stamp_ns),
+    ];
+    if let Some((f, x, y)) = ints.into_iter().find(|(_, x, y)| x != y) {
+        return Some((f.to_owned(), x.to_string(), y.to_string()));
+    }
+    let float = |x: f64| format!("{x:e} ({:#018x})", x.to_bits());
+    for (f, x, y) in [("positions", a.positions, b.positions), ("velocities", a.velocities, b.velocities)]
+        .into_iter()
+        .chain([("accelerations", a.accelerations, b.accelerations)])
+    {
+        if let Some(i) = (0..6).find(|&i| x[i].to_bits() != y[i].to_bits()) {
+            return Some((format!("{f}[{i}]"), float(x[i]), float(y[i])));
+        }
+    }
+    for (f, x, y) in [("cpe_m", a.cpe_m, b.cpe_m), ("det_j", a.det_j, b.det_j)] {
+        if x.to_bits() != y.to_bits() {
+            return Some((f.to_owned(), float(x), float(y)));
+        }
+    }
+    let small = [
+        ("status", a.status, b.status),
+        ("branch", a.branch, b.branch),
+        ("iterations", a.iterations, b.iterations),
+        ("flags", a.flags, b.flags),
+    ];
+    if let Some((f, x, y)) = small.into_iter().find(|(_, x, y)| x != y) {
+        return Some((f.to_owned(), x.to_string(), y.to_string()));
+    }
+    (a.path_time_ns != b.path_time_ns)
+        .then(|| ("path_time_ns".to_owned(), a.path_time_ns.to_string(), b.path_time_ns.to_string()))
+}
+
+/// The dotted keys whose values differ between two TOML texts (`key: a → b`; a key on one side
+/// only shows as `(none)` on the other). Text that does not parse is compared as a whole.
+fn toml_differences(recorded: &str, other: &str) -> Vec<String> {
+    if recorded == other {
+        return Vec::new();
+    }
+    let flat = |text: &str| -> Option<std::collections::BTreeMap<String, String>> {
+        let value: toml::Table = toml::from_str(text).ok()?;
+        let mut out = std::collections::BTreeMap::new();
+        flatten("", &toml::Value::Table(value), &mut out);
+        Some(out)
+    };
+    let (Some(a), Some(b)) = (flat(recorded), flat(other)) else {
+        return vec!["the texts differ".to_owned()];
+    };
+    let mut keys: Vec<&String> = a.keys().chain(b.keys()).collect();
+    keys.sort();
+    keys.dedup();
+    let none = "(none)".to_owned();
+    let diffs: Vec<String> = keys
+        .into_iter()
+        .filter(|k| a.get(*k) != b.get(*k))
+        .map(|k| format!("{k}: {} -> {}", a.get(k).unwrap_or(&none), b.get(k).unwrap_or(&none)))
+        .collect();
+    if diffs.is_empty() {
+        // Comments or layout only.
+        vec!["the texts differ in comments or layout only".to_owned()]
+    } else {
+        diffs
+    }
+}
+
+fn flatten(prefix: &str, value: &toml::Value, out: &mut std::collections::BTreeMap<String, String>) {
+    match value {
+        toml::Value::Table(t) => {
+            for (k, v) in t {
+                let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                flatten(&key, v, out);
+            }
+        }
+        other => {
+            out.insert(prefix.to_owned(), other.to_string());
+        }
+    }
+}
+
+/// The report as text.
+pub fn render(r: &ReplayReport) -> String {
+    let mut out = format!(
+        "replay of {} (recorded by dujd {} on {}, start-from {}; config: {})\n",
+        r.file, r.recorded_by, r.manipulator, r.start_from, r.config
+    );
+    out.push_str(&format!(
+        "ticks: {} read, {} identical; setpoints: {} identical, bit for bit\n",
+        r.ticks_recorded, r.ticks_identical, r.setpoints_identical
+    ));
+    if let Some(s) = &r.stopped {
+        out.push_str(&format!("the recording ends early: {s}\n"));
+    }
+    match (r.recording_ticks_lost, r.stopped.is_some()) {
+        (None, _) => out.push_str("the recording was not closed (the daemon did not stop cleanly)\n"),
+        (Some(n), _) if n > 0 => out.push_str(&format!("the recording lost {n} ticks (its ring was full)\n")),
+        _ => {}
+    }
+    match &r.first_difference {
+        None if r.identical => {
+            out.push_str("result: IDENTICAL: every setpoint, status and budget answer as recorded\n")
+        }
+        None => {
+            out.push_str("result: no difference in what was recorded, but the recording is not complete\n")
+        }
+        Some(d) => {
+            out.push_str(&format!(
+                "result: DIFFERS at tick {} ({} ticks in, {:.3} s into the run): {}: recorded {}, replayed {}\n",
+                d.tick, d.index, d.at_s, d.what, d.recorded, d.replayed
+            ));
+            for w in &d.why {
+                out.push_str(&format!("  why: {w}\n"));
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn config_differences_name_the_dotted_keys_that_changed() {
+        let a = "name = \"x\"\n[solver]\neps = 1e-5\n";
+        let b = "name = \"x\"\n# a comment\n[solver]\neps = 1e-3\nmax-iterations = 4\n";
+        assert_eq!(
+            toml_differences(a, b),
+            ["solver.eps: 0.00001 -> 0.001", "solver.max-iterations: (none) -> 4"].map(String::from)
+        );
+        assert_eq!(
+            toml_differences(a, &format!("# c\n{a}")),
+            ["the texts differ in comments or layout only"]
+        );
+        assert!(toml_differences(a, a).is_empty());
+    }
+
+    #[test]
+    fn the_first_differing_setpoint_field_is_named_with_both_values() {
+        let a = JointSetpoint { cpe_m: f64::NAN, ..JointSetpoint::default() };
+        assert_eq!(first_field_difference(&a, &a), None, "NaN equals itself by its bits");
+        let mut b = a;
+        b.positions[3] = 1e-300;
+        let (field, x, y) = first_field_difference(&a, &b).unwrap();
+        assert_eq!((field.as_str(), x.as_str()), ("positions[3]", "0e0 (0x0000000000000000)"));
+        assert!(y.starts_with("1e-300"), "{y}");
+        b = a;
+        b.flags = 4;
+        assert_eq!(first_field_difference(&a, &b).map(|d| d.0), Some("flags".to_owned()));
+    }
+}

@@ -1,0 +1,272 @@
+//! Reading a recording back: the run's description and config, then its ticks, each with the
+//! commands and joint states it received, its setpoint and status, in the order the loop ran
+//! them; and the deadline-log lines it carries. The file is read whole into memory.
+//!
+//! A recording cut short (the process killed, the disk full) reads up to its last complete
+//! chunk: [`Recording::items`] then reports where and why it stopped
+//! ([`ReadOutcome::stopped`]) instead of failing.
+
+use std::collections::HashMap;
+use std::ops::ControlFlow;
+use std::path::Path;
+
+use mcap::read::{ChunkFlattener, LinearReader, Options};
+use mcap::records::Record as McapRecord;
+use messages::{JointSetpoint, JointState, LoopStatus, PoseCommand};
+
+use crate::records::{RecordingEnd, RecordingInfo, TickRecord};
+use crate::writer::{TickMsg, CONFIG_ATTACHMENT, END_METADATA, FORMAT, INFO_METADATA};
+use crate::{cdr, topics, RecordingError};
+
+/// The magic bytes every MCAP file starts with.
+pub const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
+
+/// One tick as recorded.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordedTick {
+    /// Its times and what the controller was given besides the messages.
+    pub record: TickRecord,
+    /// The pose commands it received, oldest first.
+    pub commands: Vec<PoseCommand>,
+    /// The joint states it received, oldest first.
+    pub states: Vec<JointState>,
+    /// Its setpoint (none while waiting for the first joint state).
+    pub setpoint: Option<JointSetpoint>,
+    /// The status it published, if it was a status tick.
+    pub status: Option<LoopStatus>,
+}
+
+/// An item of a recording, in file order.
+#[derive(Debug)]
+pub enum Item<'a> {
+    /// A tick with everything that belongs to it (boxed: a tick is large beside a line).
+    Tick(Box<RecordedTick>),
+    /// A deadline-log line (JSON, no newline).
+    DeadlineLine(&'a [u8]),
+}
+
+/// How reading ended.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct ReadOutcome {
+    /// The file ended early or is damaged: why reading stopped there (what was read before
+    /// counts).
+    pub stopped: Option<String>,
+}
+
+/// A recording in memory.
+#[derive(Debug)]
+pub struct Recording {
+    bytes: Vec<u8>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Tick,
+    Command,
+    State,
+    Setpoint,
+    Status,
+    DeadlineLog,
+    Other,
+}
+
+impl Kind {
+    fn of(topic: &str) -> Self {
+        match topic {
+            topics::TICK => Kind::Tick,
+            topics::POSE_COMMAND => Kind::Command,
+            topics::JOINT_STATE => Kind::State,
+            topics::JOINT_SETPOINT => Kind::Setpoint,
+            topics::LOOP_STATUS => Kind::Status,
+            topics::DEADLINE_LOG => Kind::DeadlineLog,
+            _ => Kind::Other,
+        }
+    }
+}
+
+/// Whether `head` (a file's first bytes) is an MCAP file's.
+pub fn is_mcap(head: &[u8]) -> bool {
+    head.starts_with(MCAP_MAGIC)
+}
+
+impl Recording {
+    /// Reads the file.
+    pub fn read(path: &Path) -> Result<Self, RecordingError> {
+        let bytes =
+            std::fs::read(path).map_err(|source| RecordingError::Read { path: path.to_owned(), source })?;
+        Ok(Self::from_bytes(bytes))
+    }
+
+    /// A recording from its bytes.
+    pub fn from_bytes(bytes: Vec<u8>) -> Self {
+        Self { bytes }
+    }
+
+    /// The file's bytes.
+    pub fn bytes(&self) -> &[u8] {
+        &self.bytes
+    }
+
+    fn top_level(&self) -> Result<LinearReader<'_>, RecordingError> {
+        if !is_mcap(&self.bytes) {
+            return Err(RecordingError::NotARecording { reason: "not an MCAP file (no MCAP magic)".into() });
+        }
+        LinearReader::new_with_options(&self.bytes, Options::IgnoreEndMagic.into())
+            .map_err(|source| RecordingError::Mcap { what: "reading the MCAP header", source })
+    }
+
+    /// The run's description (metadata `dujd` and the attachment `config.toml`).
+    pub fn info(&self) -> Result<RecordingInfo, RecordingError> {
+        let mut meta = None;
+        let mut config = None;
+        for record in self.top_level()? {
+            match record {
+                Ok(McapRecord::Metadata(m)) if m.name == INFO_METADATA => meta = Some(m.metadata),
+                Ok(McapRecord::Attachment { header, data, .. }) if header.name == CONFIG_ATTACHMENT => {
+                    config = Some(String::from_utf8_lossy(&data).into_owned());
+                }
+                Ok(_) => {}
+                Err(_) => break,
+            }
+            if meta.is_some() && config.is_some() {
+                break;
+            }
+        }
+        let not = |reason: String| RecordingError::NotARecording { reason };
+        let meta = meta.ok_or_else(|| {
+            not(format!("no MCAP metadata record {INFO_METADATA:?}: not written by dujd run --record"))
+        })?;
+        let get = |key: &str| {
+            meta.get(key).cloned().ok_or_else(|| not(format!("metadata {INFO_METADATA:?} has no {key:?}")))
+        };
+        let format = get("format")?;
+        if format != FORMAT {
+            return Err(not(format!("format {format:?}; this dujd reads {FORMAT:?}")));
+        }
+        let num = |key: &str| -> Result<u64, RecordingError> {
+            get(key)?.parse().map_err(|e| not(format!("metadata {key}: {e}")))
+        };
+        Ok(RecordingInfo {
+            dujd_version: get("dujd_version")?,
+            manipulator: get("manipulator")?,
+            config_path: get("config_path")?,
+            config_text: config.ok_or_else(|| not(format!("no attachment {CONFIG_ATTACHMENT:?}")))?,
+            start_from: get("start_from")?,
+            rate_hz: get("rate_hz")?.parse().map_err(|e| not(format!("metadata rate_hz: {e}")))?,
+            period_ns: num("period_ns")?,
+            wall_offset_ns: num("wall_offset_ns")?,
+            start_ns: num("start_ns")?,
+        })
+    }
+
+    /// The totals written when the recording was closed (`None`: it was not closed, the
+    /// process ended without a clean stop).
+    pub fn end(&self) -> Option<RecordingEnd> {
+        let records = self.top_level().ok()?;
+        let m = records.map_while(Result::ok).find_map(|r| match r {
+            McapRecord::Metadata(m) if m.name == END_METADATA => Some(m.metadata),
+            _ => None,
+        })?;
+        let n = |k: &str| m.get(k).and_then(|v| v.parse().ok()).unwrap_or(0);
+        Some(RecordingEnd { ticks: n("ticks"), ticks_lost: n("ticks_lost"), write_errors: n("write_errors") })
+    }
+
+    /// Calls `each` with every item in file order, until it breaks or the file ends.
+    pub fn items(
+        &self,
+        mut each: impl FnMut(Item<'_>) -> ControlFlow<()>,
+    ) -> Result<ReadOutcome, RecordingError> {
+        self.top_level()?;
+        let records = ChunkFlattener::new_with_options(&self.bytes, Options::IgnoreEndMagic.into())
+            .map_err(|source| RecordingError::Mcap { what: "reading the MCAP header", source })?;
+        let mut kinds: HashMap<u16, Kind> = HashMap::new();
+        let mut pending = Pending::default();
+        for record in records {
+            let (header, data) = match record {
+                Ok(McapRecord::Channel(c)) => {
+                    kinds.insert(c.id, Kind::of(&c.topic));
+                    continue;
+                }
+                Ok(McapRecord::Message { header, data }) => (header, data),
+                Ok(_) => continue,
+                Err(e) => return Ok(ReadOutcome { stopped: Some(e.to_string()) }),
+            };
+            let kind = kinds.get(&header.channel_id).copied().unwrap_or(Kind::Other);
+            let bad = |topic: &'static str| {
+                move |e: cdr::CdrError| RecordingError::Cdr {
+                    topic,
+                    sequence: header.sequence,
+                    reason: e.to_string(),
+                }
+            };
+            let flow = match kind {
+                Kind::Command => {
+                    let (tick, c) =
+                        cdr::decode::<(u64, PoseCommand)>(&data).map_err(bad(topics::POSE_COMMAND))?;
+                    pending.add(tick)?.commands.push(c);
+                    ControlFlow::Continue(())
+                }
+                Kind::State => {
+                    let (tick, s) =
+                        cdr::decode::<(u64, JointState)>(&data).map_err(bad(topics::JOINT_STATE))?;
+                    pending.add(tick)?.states.push(s);
+                    ControlFlow::Continue(())
+                }
+                Kind::Setpoint => {
+                    let (tick, s) =
+                        cdr::decode::<(u64, JointSetpoint)>(&data).map_err(bad(topics::JOINT_SETPOINT))?;
+                    pending.add(tick)?.setpoint = Some(s);
+                    ControlFlow::Continue(())
+                }
+                Kind::Status => {
+                    let (tick, s) =
+                        cdr::decode::<(u64, LoopStatus)>(&data).map_err(bad(topics::LOOP_STATUS))?;
+                    pending.add(tick)?.status = Some(s);
+                    ControlFlow::Continue(())
+                }
+                Kind::Tick => {
+                    let t = cdr::decode::<TickMsg>(&data).map_err(bad(topics::TICK))?.record();
+                    each(Item::Tick(Box::new(pending.close(t)?)))
+                }
+                Kind::DeadlineLog => each(Item::DeadlineLine(&data)),
+                Kind::Other => ControlFlow::Continue(()),
+            };
+            if flow.is_break() {
+                break;
+            }
+        }
+        Ok(ReadOutcome::default())
+    }
+}
+
+/// The items of the tick being read, before its tick record.
+#[derive(Debug, Default)]
+struct Pending {
+    tick: Option<u64>,
+    items: Option<RecordedTick>,
+}
+
+impl Pending {
+    fn add(&mut self, tick: u64) -> Result<&mut RecordedTick, RecordingError> {
+        if let Some(t) = self.tick.filter(|t| *t != tick) {
+            return Err(RecordingError::Inconsistent {
+                tick,
+                reason: format!("its messages follow those of tick {t}, which has no tick record"),
+            });
+        }
+        self.tick = Some(tick);
+        Ok(self.items.get_or_insert_with(|| RecordedTick {
+            record: TickRecord::default(),
+            commands: Vec::new(),
+            states: Vec::new(),
+            setpoint: None,
+            status: None,
+        }))
+    }
+
+    fn close(&mut self, record: TickRecord) -> Result<RecordedTick, RecordingError> {
+        self.add(record.tick)?.record = record;
+        self.tick = None;
+        Ok(self.items.take().unwrap_or_else(|| unreachable!("add put the tick's items there")))
+    }
+}

@@ -1,0 +1,184 @@
+//! A recording written by [`Recorder`] reads back as it was given: every tick with its inputs,
+//! setpoint and status, bit for bit (NaN payloads included), the deadline-log lines, the run's
+//! description and totals; a file cut short reads up to its last whole chunk and says so.
+
+use std::io::Cursor;
+use std::ops::ControlFlow;
+
+use dujd_recording::rosbag::read_pose_track;
+use dujd_recording::{topics, Item, Limits, Record, Recorder, Recording, RecordingInfo, TickRecord};
+use messages::{JointSetpoint, JointState, LoopStatus, PoseCommand};
+
+fn info() -> RecordingInfo {
+    RecordingInfo {
+        dujd_version: "0.1.0".into(),
+        manipulator: "arm".into(),
+        config_path: "c.toml".into(),
+        config_text: "name = \"arm\"\n# é\n".into(),
+        start_from: "home".into(),
+        rate_hz: 1000.0,
+        period_ns: 1_000_000,
+        wall_offset_ns: 1_700_000_000_000_000_000,
+        start_ns: 5_000_000,
+    }
+}
+
+/// Tick `k`'s items: a command every tick (a NaN one at k = 3), a state every other tick, a
+/// status every 4th, the setpoint published from k = 1.
+fn ticks(n: u64) -> Vec<Record> {
+    let mut out = Vec::new();
+    for k in 0..n {
+        let tick = 10 + 2 * k;
+        let mut command = PoseCommand {
+            seq: k,
+            stamp_ns: 1_000 * k,
+            position_m: [0.1 * k as f64, 0.2, 0.3],
+            orientation_xyzw: [0.0, 0.0, 0.0, 1.0],
+            flags: 0,
+            _reserved: 0,
+        };
+        if k == 3 {
+            command.position_m[1] = f64::from_bits(0x7ff8_0000_dead_beef);
+        }
+        out.push(Record::Command { tick, command });
+        if k % 2 == 0 {
+            let state = JointState { seq: k, positions: [k as f64; 6], valid: 0x3f, ..JointState::default() };
+            out.push(Record::State { tick, state });
+        }
+        if k % 4 == 0 {
+            out.push(Record::Status {
+                tick,
+                status: LoopStatus { seq: k, ticks: k, ..LoopStatus::default() },
+            });
+        }
+        let setpoint = JointSetpoint {
+            seq: k,
+            positions: [0.5 * k as f64; 6],
+            cpe_m: f64::NAN,
+            ..JointSetpoint::default()
+        };
+        let record = TickRecord {
+            tick,
+            periods: 2,
+            nominal_ns: tick * 1_000_000,
+            woke_ns: tick * 1_000_000 + 30_000,
+            now_ns: tick * 1_000_000 + 31_000,
+            publish_ns: tick * 1_000_000 + 50_000,
+            finished_ns: tick * 1_000_000 + 55_000,
+            budget_asked: k as u32,
+            budget_granted: k as u32 / 2,
+            commands: 1,
+            states: u32::from(k % 2 == 0),
+            status: 1,
+            published: k > 0,
+            remote: false,
+            shutting_down: k + 1 == n,
+            missed: k == 2,
+        };
+        out.push(Record::Tick { tick: record, setpoint });
+    }
+    out
+}
+
+#[test]
+fn every_tick_reads_back_bit_for_bit_with_its_inputs_and_outputs() {
+    let n = 50;
+    let mut cursor = Cursor::new(Vec::new());
+    {
+        let mut r = Recorder::new(&mut cursor, &info(), Limits::default()).unwrap();
+        for rec in ticks(n) {
+            r.write(&rec).unwrap();
+            if matches!(rec, Record::Tick { .. }) && rec.tick() == 10 {
+                r.deadline_line(br#"{"timestamp":"2026-12-24T00:00:00Z","event":"summary"}"#, 9).unwrap();
+            }
+        }
+        let end = r.finish(3).unwrap();
+        assert_eq!((end.ticks, end.ticks_lost, end.write_errors), (n, 3, 0));
+    }
+    let recording = Recording::from_bytes(cursor.into_inner());
+    assert_eq!(recording.info().unwrap(), info());
+    let end = recording.end().unwrap();
+    assert_eq!((end.ticks, end.ticks_lost), (n, 3));
+    let expected = ticks(n);
+    let mut read = Vec::new();
+    let mut lines = 0;
+    let outcome = recording
+        .items(|item| {
+            match item {
+                Item::Tick(t) => read.push(t),
+                Item::DeadlineLine(l) => {
+                    assert!(l.starts_with(b"{\"timestamp\""));
+                    lines += 1;
+                }
+            }
+            ControlFlow::Continue(())
+        })
+        .unwrap();
+    assert_eq!(outcome.stopped, None);
+    assert_eq!((read.len() as u64, lines), (n, 1));
+    // Each tick's items, in the ring's order, against what was read.
+    let mut i = 0;
+    for t in &read {
+        let mine: Vec<&Record> = expected[i..].iter().take_while(|r| r.tick() == t.record.tick).collect();
+        i += mine.len();
+        let commands: Vec<PoseCommand> = mine
+            .iter()
+            .filter_map(|r| if let Record::Command { command, .. } = r { Some(*command) } else { None })
+            .collect();
+        assert_eq!(commands.len(), t.commands.len());
+        for (a, b) in commands.iter().zip(&t.commands) {
+            let bits = |c: &PoseCommand| c.position_m.map(f64::to_bits);
+            assert_eq!((a.seq, a.stamp_ns, bits(a)), (b.seq, b.stamp_ns, bits(b)));
+        }
+        let states = mine.iter().filter(|r| matches!(r, Record::State { .. })).count();
+        assert_eq!(states, t.states.len());
+        assert_eq!(mine.iter().any(|r| matches!(r, Record::Status { .. })), t.status.is_some());
+        let Some(Record::Tick { tick, setpoint }) = mine.last() else { panic!("no tick last") };
+        assert_eq!(*tick, t.record);
+        assert_eq!(t.setpoint.map(|s| s.positions), tick.published.then_some(setpoint.positions));
+        assert!(t.setpoint.is_none_or(|s| s.cpe_m.is_nan()));
+    }
+    assert_eq!(i, expected.len());
+    // The commands' PoseStamped view is a pose track for the soak.
+    let track = read_pose_track(recording.bytes(), None).unwrap();
+    assert_eq!((track.topic.as_str(), track.samples.len() as u64), (topics::ROS_POSE_COMMAND, n));
+    assert_eq!(track.samples[1].position, [0.1, 0.2, 0.3]);
+    assert_eq!(track.samples[1].frame_id, "base");
+}
+
+#[test]
+fn a_recording_cut_short_reads_its_whole_chunks_and_says_where_it_stopped() {
+    let n = 3000;
+    let mut cursor = Cursor::new(Vec::new());
+    {
+        let mut r = Recorder::new(&mut cursor, &info(), Limits::default()).unwrap();
+        for (k, rec) in ticks(n).into_iter().enumerate() {
+            r.write(&rec).unwrap();
+            if k % 2000 == 1999 {
+                r.flush().unwrap();
+            }
+        }
+        r.finish(0).unwrap();
+    }
+    let mut bytes = cursor.into_inner();
+    let whole = bytes.len();
+    bytes.truncate(whole * 2 / 3);
+    let recording = Recording::from_bytes(bytes);
+    assert_eq!(recording.info().unwrap().manipulator, "arm");
+    assert!(recording.end().is_none(), "a cut file has no end record");
+    let mut ticks_read = 0;
+    let outcome = recording
+        .items(|item| {
+            ticks_read += u64::from(matches!(item, Item::Tick(_)));
+            ControlFlow::Continue(())
+        })
+        .unwrap();
+    assert!(outcome.stopped.is_some(), "{outcome:?}");
+    assert!(ticks_read > 0 && ticks_read < n, "{ticks_read} of {n} ticks");
+}
+
+#[test]
+fn a_file_that_is_not_a_dujd_recording_is_refused_with_the_reason() {
+    let e = Recording::from_bytes(b"hello".to_vec()).info().unwrap_err().to_string();
+    assert!(e.contains("not an MCAP file"), "{e}");
+}
