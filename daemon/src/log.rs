@@ -171,7 +171,7 @@ impl<W: Write> LogFile<W> {
 /// than faulted in the first time the writer gets there. The miss ring (about 200 kB at 1 kHz) is
 /// written only on a miss: at a few misses a second it took tens of minutes to fill, and the
 /// daemon's RSS crept up by as much.
-fn prefault<T: Copy>(tx: &mut rtrb::Producer<T>, rx: &mut rtrb::Consumer<T>, fill: T) {
+pub(crate) fn prefault<T: Copy>(tx: &mut rtrb::Producer<T>, rx: &mut rtrb::Consumer<T>, fill: T) {
     while tx.push(fill).is_ok() {}
     while rx.pop().is_ok() {}
 }
@@ -271,7 +271,7 @@ pub fn start<W: Write + Send + 'static>(
     let sh = Arc::clone(&shared);
     let (ring, recording) = match recording {
         Some(sink) => {
-            let (ring, sink) = sink.ring(ring_capacity);
+            let (ring, sink) = sink.ring();
             (Some(ring), Some(sink))
         }
         None => (None, None),

@@ -30,6 +30,14 @@ use crate::control::TickInput;
 /// Items a tick puts in the ring besides its commands and states: its status and its tick.
 const ITEMS_BESIDES_INPUTS: usize = 2;
 
+/// How long the ring holds the loop's items when the writer does not drain it (a slow disk), s.
+/// A slot is about 330 bytes; four slots a tick (a command, a state, a status, the tick) make
+/// 2.6 MB at 1 kHz (the floor of 4096 ticks: 5.4 MB) and 26 MB at 10 kHz, touched at start-up.
+pub const RING_SECONDS: f64 = 2.0;
+
+/// Ring slots per tick (what one tick with one command and one joint state uses).
+const SLOTS_PER_TICK: usize = 4;
+
 /// The loop's end of the recording's ring.
 #[derive(Debug)]
 pub struct RecordRing {
@@ -88,6 +96,8 @@ impl RecordRing {
 pub struct RecordSink {
     recorder: Recorder<BufWriter<File>>,
     rx: Option<rtrb::Consumer<Record>>,
+    /// The ring's size in ticks ([`RING_SECONDS`] at the run's rate, at least 4096).
+    ring_ticks: usize,
     path: PathBuf,
     warned: bool,
 }
@@ -135,16 +145,17 @@ impl RecordSink {
             File::create(&path).with_context(|| format!("creating the recording {}", path.display()))?;
         let recorder = Recorder::new(BufWriter::with_capacity(1 << 20, file), info, limits)
             .with_context(|| format!("starting the recording {}", path.display()))?;
-        Ok(Self { recorder, rx: None, path, warned: false })
+        let ring_ticks = ((info.rate_hz * RING_SECONDS) as usize).max(4096);
+        Ok(Self { recorder, rx: None, ring_ticks, path, warned: false })
     }
 
-    /// The ring for `ticks` ticks of a few items each (touched whole at once, so its pages are
-    /// resident), and this sink with its consumer.
-    pub fn ring(mut self, ticks: usize) -> (RecordRing, Self) {
-        let (mut tx, mut rx) = rtrb::RingBuffer::<Record>::new(ticks.saturating_mul(4));
+    /// The ring ([`RING_SECONDS`] of ticks, touched whole at once so its pages are resident),
+    /// and this sink with its consumer.
+    pub fn ring(mut self) -> (RecordRing, Self) {
+        let (mut tx, mut rx) =
+            rtrb::RingBuffer::<Record>::new(self.ring_ticks.saturating_mul(SLOTS_PER_TICK));
         let fill = Record::Tick { tick: TickRecord::default(), setpoint: JointSetpoint::default() };
-        while tx.push(fill).is_ok() {}
-        while rx.pop().is_ok() {}
+        crate::log::prefault(&mut tx, &mut rx, fill);
         self.rx = Some(rx);
         (RecordRing { tx, open: false, ticks_lost: 0 }, self)
     }
@@ -186,5 +197,63 @@ impl RecordSink {
         self.drain();
         let path = self.path.display().to_string();
         self.recorder.finish(ticks_lost).map_err(|e| format!("closing the recording {path}: {e}"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use messages::PoseCommand;
+
+    fn sink(name: &str, rate_hz: f64) -> (RecordSink, PathBuf) {
+        let path = std::env::temp_dir().join(format!("dujd-record-{name}-{}.mcap", std::process::id()));
+        let info = RecordingInfo {
+            dujd_version: "test".into(),
+            manipulator: "arm".into(),
+            config_path: "c.toml".into(),
+            config_text: String::new(),
+            start_from: "home".into(),
+            rate_hz,
+            period_ns: (1e9 / rate_hz) as u64,
+            wall_offset_ns: 0,
+            start_ns: 0,
+        };
+        (RecordSink::create(path.clone(), &info, Limits::default()).unwrap(), path)
+    }
+
+    #[test]
+    fn a_slot_is_small_enough_for_the_documented_ring_sizes() {
+        // RING_SECONDS' figures: about 330 bytes a slot.
+        let slot = std::mem::size_of::<Record>();
+        assert!((300..=352).contains(&slot), "{slot} bytes a slot");
+    }
+
+    #[test]
+    fn a_tick_without_room_for_all_its_items_is_lost_whole_and_counted() {
+        let (sink, path) = sink("room", 1000.0);
+        let (mut ring, mut sink) = sink.ring();
+        let slots = ring.tx.slots();
+        assert_eq!(slots, 4096 * SLOTS_PER_TICK);
+        let command = PoseCommand::default();
+        // Fill the ring with ticks of one command each (three slots a tick with the status).
+        let many = vec![command; 1];
+        let mut k = 0;
+        while ring.tx.slots() >= 3 {
+            ring.begin(k, &TickInput { commands: &many, ..TickInput::at(k) });
+            ring.status(k, &LoopStatus::default());
+            ring.end(TickRecord { tick: k, ..TickRecord::default() }, &JointSetpoint::default());
+            k += 1;
+        }
+        assert_eq!(ring.ticks_lost(), 0);
+        // One slot short: the tick is lost, none of its items pushed.
+        let before = ring.tx.slots();
+        ring.begin(k, &TickInput { commands: &many, ..TickInput::at(k) });
+        ring.status(k, &LoopStatus::default());
+        ring.end(TickRecord { tick: k, ..TickRecord::default() }, &JointSetpoint::default());
+        assert_eq!((ring.ticks_lost(), ring.tx.slots()), (1, before));
+        sink.drain();
+        let end = sink.finish(ring.ticks_lost()).unwrap();
+        assert_eq!((end.ticks, end.ticks_lost, end.write_errors), (k, 1, 0));
+        let _ = std::fs::remove_file(path);
     }
 }

@@ -14,14 +14,21 @@
 //! command, bad states and the shutdown stop: nothing allocated either. A second test runs the
 //! tick with `[remote]` enabled: the remote copies published, remote commands followed, then
 //! dropped for a local controller: no system allocation either.
+//!
+//! Both loop tests run with the flight recorder on (`dujd run --record`): the tick hands every
+//! command, joint state, status, setpoint and its times to the recording's ring without
+//! allocating; the recording holds every tick (none lost) and `dujd replay` finds every
+//! setpoint bit for bit.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use dujd::control::{Controller, TickInput};
 use dujd::counters::Counters;
 use dujd::log::StartInfo;
+use dujd::record::RecordSink;
+use dujd::replay::ReplayOptions;
 use dujd::run::{Daemon, Peers};
 use dujd_rt::{alloc, Clock, MonotonicClock, RtPoolAllocator, Wake};
 use dujd_settings::Config;
@@ -34,11 +41,13 @@ use messages::{JointSetpoint, JointState, PoseCommand, SetpointStatus};
 static ALLOCATOR: RtPoolAllocator = RtPoolAllocator;
 
 use dujd_test_support::pose_command;
-/// The daemon on `config` (loaded from `path`), with its logger thread writing to nothing.
+/// The daemon on `config` (loaded from `path`), with its logger thread writing the deadline log
+/// to nothing and the flight recording to `record`.
 fn start_daemon(
     config: &Config,
     path: &Path,
     env: &TestEnv,
+    record: &Path,
 ) -> (Daemon, Arc<dujd::log::SharedStats>, std::thread::JoinHandle<dujd::log::RunTotals>) {
     let info = StartInfo {
         manipulator: config.name().to_owned(),
@@ -50,10 +59,28 @@ fn start_daemon(
         priority: 0,
         summary_interval_ns: 1_000_000_000,
     };
-    let (sender, logger) = dujd::log::start(info, std::io::sink(), 65_536, None).unwrap();
+    let recording_info = dujd::record::recording_info(config, dujd_rt::monotonic_now_ns());
+    let sink = RecordSink::create(record.to_owned(), &recording_info, dujd::record::limits(config)).unwrap();
+    let (sender, logger) = dujd::log::start(info, std::io::sink(), 65_536, Some(sink)).unwrap();
     let shared = Arc::clone(&sender.shared);
     shared.started.store(true, Ordering::Release);
     (Daemon::new(config, &env.config("loop_daemon"), sender).unwrap(), shared, logger)
+}
+
+/// The recording of a test's run, in the temporary directory.
+fn record_path(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("dujd-loopalloc-{name}-{}.mcap", std::process::id()))
+}
+
+/// The recording holds every one of the `ticks` ticks, none lost, and replays bit for bit.
+fn check_recording(totals: &dujd::log::RunTotals, path: &Path, ticks: u64) {
+    let end = totals.recording.clone().expect("recording on").expect("the recording closed");
+    assert_eq!((end.ticks, end.ticks_lost, end.write_errors), (ticks, 0, 0), "{end:?}");
+    let report = dujd::replay::replay(&ReplayOptions { file: path.to_owned(), config: None }).unwrap();
+    eprintln!("{}", dujd::replay::render(&report));
+    assert!(report.identical && report.ticks_identical == ticks, "{report:?}");
+    assert!(report.setpoints_identical > ticks / 2, "{report:?}");
+    let _ = std::fs::remove_file(path);
 }
 
 /// The allocation counters are process-wide: the two tests must not run at the same time.
@@ -65,7 +92,8 @@ fn loop_tick_allocates_nothing_after_warm_up() {
     let env = TestEnv::new("loopalloc");
     let path = &dujd_test_support::default_config_path();
     let config = Config::load(path).unwrap();
-    let (mut daemon, shared, logger) = start_daemon(&config, path, &env);
+    let record = record_path("local");
+    let (mut daemon, shared, logger) = start_daemon(&config, path, &env, &record);
 
     // A controller on its own thread: a slow circle around a reachable pose, jumping to a far
     // one and back every 400 commands (the tracked branch fails there: full solves).
@@ -223,7 +251,8 @@ fn loop_tick_allocates_nothing_after_warm_up() {
     running.store(false, Ordering::Relaxed);
     client.join().unwrap();
     shared.stop.store(true, Ordering::Release);
-    logger.join().unwrap();
+    let totals = logger.join().unwrap();
+    check_recording(&totals, &record, daemon.counters().ticks);
     eprintln!(
         "10,000 ticks: {system} system allocations, {pooled} pool-served blocks, {tracking} tracking, {full_solves} full solves"
     );
@@ -270,7 +299,8 @@ fn loop_tick_with_the_remote_copies_allocates_nothing_after_warm_up() {
     let text = std::fs::read_to_string(path).unwrap();
     let text = format!("{text}\n[remote]\nenabled = true\naccept-commands = true\nsetpoint-every = 1\n");
     let config = Config::parse(&text, path).unwrap().with_start_from(dujd_settings::StartFrom::State);
-    let (mut daemon, shared, logger) = start_daemon(&config, path, &env);
+    let record = record_path("remote");
+    let (mut daemon, shared, logger) = start_daemon(&config, path, &env, &record);
 
     let center = config.manipulator().forward(&Joints::new(0.4, 1.6, -1.5, 2.0, 0.3, 0.6));
     let command = move |seq: u64| {
@@ -417,7 +447,8 @@ fn loop_tick_with_the_remote_copies_allocates_nothing_after_warm_up() {
     local.join().unwrap();
     drive.join().unwrap();
     shared.stop.store(true, Ordering::Release);
-    logger.join().unwrap();
+    let totals = logger.join().unwrap();
+    check_recording(&totals, &record, counters.ticks);
     eprintln!(
         "{ticks} ticks with the remote copies ({connect_ticks} more while the local controller connected, not counted): {system} system allocations, {pooled} pool-served blocks, remote-flagged setpoints {flagged_ticks:?} (before / after the local controller took over), {counters:?}, {flagged_seen} flagged copies seen remotely"
     );
