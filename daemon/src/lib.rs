@@ -10,12 +10,13 @@
 //! [`command_clock`] (where on the path a command belongs: the controller's clock estimated),
 //! [`stream`] (the setpoints' stamps and path time: one period per setpoint), [`counters`] (the
 //! run's counters, and how they map to the log, the logger and the status), [`drive`] (the measured joint state against the setpoints),
-//! [`events`] (what a tick reports besides its timing, as plain data), [`run`] (the loop that
+//! [`events`] (what a tick reports besides its timing, as plain data), [`remote_wake`] (the
+//! helper thread that wakes a bridge when the remote copies were published), [`run`] (the loop that
 //! ties ports, controller and logger), [`log`] (the non-real-time side: the deadline log, in the
 //! schema of `dujd_log_schema::schema`) and [`tools`] (`solve`, `fk`, `make-trajectory`,
 //! `stall-probe`; `review` is the `dujd-review` crate).
 //!
-//! These ten modules are the library's API, for the `dujd` binary (`main.rs`, a crate of its
+//! These eleven modules are the library's API, for the `dujd` binary (`main.rs`, a crate of its
 //! own) and for the tests in `daemon/tests` (the loop's allocation test drives
 //! [`run::Daemon`] and [`control::Controller`]; the log tests write records with [`log`]).
 //! Nothing else is exported.
@@ -28,6 +29,7 @@ pub mod events;
 pub mod log;
 pub mod path;
 pub mod record;
+pub mod remote_wake;
 pub mod replay;
 pub mod run;
 pub mod stream;

@@ -14,7 +14,7 @@
 //! | `/dujd/joint_setpoint` | `dujd_msgs/msg/JointSetpoint` | every published setpoint |
 //! | `/dujd/loop_status` | `dujd_msgs/msg/LoopStatus` | every published status |
 //! | `/dujd/limits` | `dujd_msgs/msg/Limits` | the motion limits, once a second |
-//! | `/dujd/deadline_log` | JSON (`jsonschema`) | every deadline-log line |
+//! | `/dujd/deadline_log` | `dujd_msgs/msg/DeadlineLogLine` | every deadline-log line (`string line`: the JSON of the log file) |
 //! | `/dujd/ros/pose_command` | `geometry_msgs/msg/PoseStamped` | the commands, for ROS tools (frame `base`) |
 //! | `/dujd/ros/joint_states` | `sensor_msgs/msg/JointState` | the measured joint states (NaN where not valid) |
 //! | `/dujd/ros/joint_setpoints` | `sensor_msgs/msg/JointState` | the setpoints' positions and velocities |

@@ -176,11 +176,76 @@ impl Recording {
         &self,
         mut each: impl FnMut(Item<'_>) -> ControlFlow<()>,
     ) -> Result<ReadOutcome, RecordingError> {
+        let mut pending = Pending::default();
+        self.messages(|kind, sequence, data| {
+            let bad = |topic: &'static str| {
+                move |e: cdr::CdrError| RecordingError::Cdr { topic, sequence, reason: e.to_string() }
+            };
+            Ok(match kind {
+                Kind::Command => {
+                    let (tick, c) =
+                        cdr::decode::<(u64, PoseCommand)>(data).map_err(bad(topics::POSE_COMMAND))?;
+                    pending.add(tick)?.commands.push(c);
+                    ControlFlow::Continue(())
+                }
+                Kind::State => {
+                    let (tick, s) =
+                        cdr::decode::<(u64, JointState)>(data).map_err(bad(topics::JOINT_STATE))?;
+                    pending.add(tick)?.states.push(s);
+                    ControlFlow::Continue(())
+                }
+                Kind::Setpoint => {
+                    let (tick, s) =
+                        cdr::decode::<(u64, JointSetpoint)>(data).map_err(bad(topics::JOINT_SETPOINT))?;
+                    pending.add(tick)?.setpoint = Some(s);
+                    ControlFlow::Continue(())
+                }
+                Kind::Status => {
+                    let (tick, s) =
+                        cdr::decode::<(u64, LoopStatus)>(data).map_err(bad(topics::LOOP_STATUS))?;
+                    pending.add(tick)?.status = Some(s);
+                    ControlFlow::Continue(())
+                }
+                Kind::Tick => {
+                    let t = cdr::decode::<TickMsg>(data).map_err(bad(topics::TICK))?.record;
+                    each(Item::Tick(Box::new(pending.close(t)?)))
+                }
+                Kind::DeadlineLog => {
+                    let line = cdr::decode::<String>(data).map_err(bad(topics::DEADLINE_LOG))?;
+                    each(Item::DeadlineLine(line.as_bytes()))
+                }
+                Kind::Other => ControlFlow::Continue(()),
+            })
+        })
+    }
+
+    /// Calls `each` with every deadline-log line (JSON, no newline) in file order, decoding
+    /// nothing else: what `dujd review` reads.
+    pub fn deadline_lines(&self, mut each: impl FnMut(&[u8])) -> Result<ReadOutcome, RecordingError> {
+        self.messages(|kind, sequence, data| {
+            if kind == Kind::DeadlineLog {
+                let line = cdr::decode::<String>(data).map_err(|e| RecordingError::Cdr {
+                    topic: topics::DEADLINE_LOG,
+                    sequence,
+                    reason: e.to_string(),
+                })?;
+                each(line.as_bytes());
+            }
+            Ok(ControlFlow::Continue(()))
+        })
+    }
+
+    /// Calls `each` with every message's channel kind, MCAP sequence number and data, in file
+    /// order, until it breaks, fails or the file ends (a damaged or cut file: the outcome says
+    /// where reading stopped).
+    fn messages(
+        &self,
+        mut each: impl FnMut(Kind, u32, &[u8]) -> Result<ControlFlow<()>, RecordingError>,
+    ) -> Result<ReadOutcome, RecordingError> {
         self.top_level()?;
         let records = ChunkFlattener::new_with_options(&self.bytes, Options::IgnoreEndMagic.into())
             .map_err(|source| RecordingError::Mcap { what: "reading the MCAP header", source })?;
         let mut kinds: HashMap<u16, Kind> = HashMap::new();
-        let mut pending = Pending::default();
         for record in records {
             let (header, data) = match record {
                 Ok(McapRecord::Channel(c)) => {
@@ -192,46 +257,7 @@ impl Recording {
                 Err(e) => return Ok(ReadOutcome { stopped: Some(e.to_string()) }),
             };
             let kind = kinds.get(&header.channel_id).copied().unwrap_or(Kind::Other);
-            let bad = |topic: &'static str| {
-                move |e: cdr::CdrError| RecordingError::Cdr {
-                    topic,
-                    sequence: header.sequence,
-                    reason: e.to_string(),
-                }
-            };
-            let flow = match kind {
-                Kind::Command => {
-                    let (tick, c) =
-                        cdr::decode::<(u64, PoseCommand)>(&data).map_err(bad(topics::POSE_COMMAND))?;
-                    pending.add(tick)?.commands.push(c);
-                    ControlFlow::Continue(())
-                }
-                Kind::State => {
-                    let (tick, s) =
-                        cdr::decode::<(u64, JointState)>(&data).map_err(bad(topics::JOINT_STATE))?;
-                    pending.add(tick)?.states.push(s);
-                    ControlFlow::Continue(())
-                }
-                Kind::Setpoint => {
-                    let (tick, s) =
-                        cdr::decode::<(u64, JointSetpoint)>(&data).map_err(bad(topics::JOINT_SETPOINT))?;
-                    pending.add(tick)?.setpoint = Some(s);
-                    ControlFlow::Continue(())
-                }
-                Kind::Status => {
-                    let (tick, s) =
-                        cdr::decode::<(u64, LoopStatus)>(&data).map_err(bad(topics::LOOP_STATUS))?;
-                    pending.add(tick)?.status = Some(s);
-                    ControlFlow::Continue(())
-                }
-                Kind::Tick => {
-                    let t = cdr::decode::<TickMsg>(&data).map_err(bad(topics::TICK))?.record();
-                    each(Item::Tick(Box::new(pending.close(t)?)))
-                }
-                Kind::DeadlineLog => each(Item::DeadlineLine(&data)),
-                Kind::Other => ControlFlow::Continue(()),
-            };
-            if flow.is_break() {
+            if each(kind, header.sequence, &data)?.is_break() {
                 break;
             }
         }

@@ -102,11 +102,6 @@ uint64 woke_ns           # when the loop woke
 uint64 now_ns            # compute start: the controller's clock this tick
 uint64 publish_ns        # publish start
 uint64 finished_ns       # end of the tick
-uint64 wake_lateness_ns  # woke_ns - nominal_ns
-uint64 receive_ns        # now_ns - woke_ns: the receive phase
-uint64 compute_ns        # publish_ns - now_ns: the controller's tick
-uint64 publish_phase_ns  # finished_ns - publish_ns: publish and account
-uint64 tick_ns           # finished_ns - woke_ns
 uint32 budget_asked      # how often the full solve asked whether the tick's budget had room
 uint32 budget_granted    # how often the answer was yes (then no, if asked more often)
 uint32 commands          # pose commands handed to the controller
@@ -116,6 +111,23 @@ bool published           # a setpoint was published (not while waiting for the f
 bool remote              # the commands came from the remote copy
 bool shutting_down       # a stop signal or the end of the run: a controlled stop
 bool missed              # finished after the deadline
+uint64 wake_lateness_ns  # woke_ns - nominal_ns
+uint64 receive_ns        # now_ns - woke_ns: the receive phase
+uint64 compute_ns        # publish_ns - now_ns: the controller's tick
+uint64 publish_phase_ns  # finished_ns - publish_ns: publish and account
+uint64 tick_ns           # finished_ns - woke_ns
+";
+
+/// `dujd_msgs/msg/DeadlineLogLine`.
+pub const DEADLINE_LOG_LINE: &str = "dujd_msgs/msg/DeadlineLogLine";
+
+/// The `ros2msg` text of `dujd_msgs/msg/DeadlineLogLine`.
+pub const DEADLINE_LOG_LINE_TEXT: &str = "\
+# One line of dujd's deadline log (schema 2), the same JSON as in the log file: a wall-clock
+# timestamp and one record tagged by its event (start, restart, miss, slow-solve, unreachable,
+# rejected, damped, stale, port-error, drive, summary, final). Records and fields: dujd's
+# docs/deployment.md, section 6, and crate dujd-log-schema. `dujd review FILE.mcap` reads them.
+string line
 ";
 
 /// `dujd_msgs/msg/Limits`.

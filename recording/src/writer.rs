@@ -31,20 +31,6 @@ pub const CONFIG_ATTACHMENT: &str = "config.toml";
 /// The value of the `format` key of [`INFO_METADATA`].
 pub const FORMAT: &str = "dujd-recording 1";
 
-/// The `/dujd/deadline_log` channel's schema: each message one deadline-log line, as in the
-/// log file.
-const DEADLINE_LOG_SCHEMA: &str = r#"{
-  "$schema": "https://json-schema.org/draft/2020-12/schema",
-  "title": "dujd deadline-log line",
-  "description": "One line of dujd's deadline log (schema 2), the same JSON as in the log file: a wall-clock timestamp and one record tagged by event. Records and fields: dujd's docs/deployment.md, section 6, and crate dujd-log-schema.",
-  "type": "object",
-  "required": ["timestamp", "event"],
-  "properties": {
-    "timestamp": {"type": "string", "description": "RFC 3339, UTC"},
-    "event": {"type": "string", "enum": ["start", "restart", "miss", "slow-solve", "unreachable", "rejected", "damped", "stale", "port-error", "drive", "summary", "final"]}
-  }
-}"#;
-
 /// The writer's channel ids.
 #[derive(Debug, Clone, Copy)]
 struct Channels {
@@ -60,77 +46,27 @@ struct Channels {
     ros_setpoints: u16,
 }
 
-/// The tick as written (`dujd_msgs/msg/Tick`: the record and its phases).
+/// The tick as written (`dujd_msgs/msg/Tick`): the record, then the phases derived from it
+/// (CDR lays a nested struct's fields in line, so the schema is flat).
 #[derive(Debug, Serialize, serde::Deserialize)]
 pub(crate) struct TickMsg {
-    pub tick: u64,
-    pub periods: u64,
-    pub nominal_ns: u64,
-    pub woke_ns: u64,
-    pub now_ns: u64,
-    pub publish_ns: u64,
-    pub finished_ns: u64,
+    pub record: TickRecord,
     pub wake_lateness_ns: u64,
     pub receive_ns: u64,
     pub compute_ns: u64,
     pub publish_phase_ns: u64,
     pub tick_ns: u64,
-    pub budget_asked: u32,
-    pub budget_granted: u32,
-    pub commands: u32,
-    pub states: u32,
-    pub status: u32,
-    pub published: bool,
-    pub remote: bool,
-    pub shutting_down: bool,
-    pub missed: bool,
 }
 
 impl TickMsg {
     fn of(t: &TickRecord) -> Self {
         Self {
-            tick: t.tick,
-            periods: t.periods,
-            nominal_ns: t.nominal_ns,
-            woke_ns: t.woke_ns,
-            now_ns: t.now_ns,
-            publish_ns: t.publish_ns,
-            finished_ns: t.finished_ns,
+            record: *t,
             wake_lateness_ns: t.woke_ns.saturating_sub(t.nominal_ns),
             receive_ns: t.now_ns.saturating_sub(t.woke_ns),
             compute_ns: t.publish_ns.saturating_sub(t.now_ns),
             publish_phase_ns: t.finished_ns.saturating_sub(t.publish_ns),
             tick_ns: t.finished_ns.saturating_sub(t.woke_ns),
-            budget_asked: t.budget_asked,
-            budget_granted: t.budget_granted,
-            commands: t.commands,
-            states: t.states,
-            status: t.status,
-            published: t.published,
-            remote: t.remote,
-            shutting_down: t.shutting_down,
-            missed: t.missed,
-        }
-    }
-
-    pub(crate) fn record(&self) -> TickRecord {
-        TickRecord {
-            tick: self.tick,
-            periods: self.periods,
-            nominal_ns: self.nominal_ns,
-            woke_ns: self.woke_ns,
-            now_ns: self.now_ns,
-            publish_ns: self.publish_ns,
-            finished_ns: self.finished_ns,
-            budget_asked: self.budget_asked,
-            budget_granted: self.budget_granted,
-            commands: self.commands,
-            states: self.states,
-            status: self.status,
-            published: self.published,
-            remote: self.remote,
-            shutting_down: self.shutting_down,
-            missed: self.missed,
         }
     }
 }
@@ -166,6 +102,8 @@ impl<W: Write + Seek> Recorder<W> {
         let options = WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .compression_threads(0)
+            // rosbag2's profile: ROS tools (rosbags, ros2 bag) open the file as a bag.
+            .profile("ros2")
             .library(format!("dujd {}", info.dujd_version));
         let mut out = options.create(out)?;
         let none = BTreeMap::new();
@@ -195,10 +133,10 @@ impl<W: Write + Seek> Recorder<W> {
             limits: add(topics::LIMITS, schemas::LIMITS, "ros2msg", schemas::LIMITS_TEXT, "cdr")?,
             deadline_log: add(
                 topics::DEADLINE_LOG,
-                "dujd.DeadlineLogLine",
-                "jsonschema",
-                DEADLINE_LOG_SCHEMA,
-                "json",
+                schemas::DEADLINE_LOG_LINE,
+                "ros2msg",
+                schemas::DEADLINE_LOG_LINE_TEXT,
+                "cdr",
             )?,
             ros_command: add(
                 topics::ROS_POSE_COMMAND,
@@ -390,9 +328,9 @@ impl<W: Write + Seek> Recorder<W> {
             self.end.write_errors += 1;
             return Ok(());
         }
-        self.buf.clear();
-        self.buf.extend_from_slice(json);
-        let written = self.raw(self.ch.deadline_log, mono_ns, mono_ns);
+        // serde_json writes UTF-8; anything else would be shown, not dropped.
+        let line = String::from_utf8_lossy(json);
+        let written = self.message(self.ch.deadline_log, mono_ns, mono_ns, &line);
         if written.is_err() {
             self.failed = true;
             self.end.write_errors += 1;

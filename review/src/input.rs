@@ -1,4 +1,7 @@
-//! Reading deadline-log files: plain or gzip (by magic bytes), line by line, never failing.
+//! Reading deadline-log files: plain or gzip (by magic bytes), line by line, never failing; or
+//! the deadline log a flight recording carries (`dujd run --record`, MCAP by its magic bytes:
+//! its `/dujd/deadline_log` channel holds the same lines, numbered from 1 in the channel's
+//! order), so one file reviews a whole field run.
 //!
 //! A log under review may still be written to (its last line cut short), may be a gzip member
 //! that is itself unfinished, and may hold damaged lines. None of that stops the review: every
@@ -20,6 +23,9 @@ pub struct FileReport {
     pub path: PathBuf,
     /// It was gzip-compressed (detected by its magic bytes).
     pub gzip: bool,
+    /// It was a flight recording (MCAP, detected by its magic bytes): its deadline-log lines
+    /// were read.
+    pub recording: bool,
     /// Lines seen (including empty, corrupt and truncated ones).
     pub lines: u64,
     /// Lines that became records.
@@ -62,7 +68,14 @@ const GZIP_MAGIC: [u8; 2] = [0x1f, 0x8b];
 /// Reads and parses one file. `index` is the file's position in the report.
 pub(crate) fn read_file(path: &Path, index: usize) -> FileContents {
     let mut out = FileContents {
-        report: FileReport { path: path.to_owned(), gzip: false, lines: 0, records: 0, error: None },
+        report: FileReport {
+            path: path.to_owned(),
+            gzip: false,
+            recording: false,
+            lines: 0,
+            records: 0,
+            error: None,
+        },
         records: Vec::new(),
         corrupt: Vec::new(),
         truncated: Vec::new(),
@@ -75,13 +88,18 @@ pub(crate) fn read_file(path: &Path, index: usize) -> FileContents {
         }
     };
     let mut raw = BufReader::with_capacity(1 << 16, file);
-    let gzip = match raw.fill_buf() {
-        Ok(head) => head.starts_with(&GZIP_MAGIC),
+    let (gzip, mcap) = match raw.fill_buf() {
+        Ok(head) => (head.starts_with(&GZIP_MAGIC), dujd_recording::is_mcap(head)),
         Err(e) => {
             out.report.error = Some(format!("cannot read: {e}"));
             return out;
         }
     };
+    if mcap {
+        drop(raw);
+        read_recording(path, index, &mut out);
+        return out;
+    }
     out.report.gzip = gzip;
     let mut reader: Box<dyn BufRead> = if gzip {
         Box::new(BufReader::with_capacity(1 << 16, MultiGzDecoder::new(raw)))
@@ -90,6 +108,39 @@ pub(crate) fn read_file(path: &Path, index: usize) -> FileContents {
     };
     read_lines(&mut reader, index, &mut out);
     out
+}
+
+/// The deadline-log lines of a flight recording (a recording cut short: up to its last whole
+/// chunk, with the reason as the file's error).
+fn read_recording(path: &Path, index: usize, out: &mut FileContents) {
+    out.report.recording = true;
+    let recording = match dujd_recording::Recording::read(path) {
+        Ok(r) => r,
+        Err(e) => {
+            out.report.error = Some(e.to_string());
+            return;
+        }
+    };
+    let mut line_no = 0_u64;
+    let read = recording.deadline_lines(|line| {
+        line_no += 1;
+        out.report.lines += 1;
+        match LogLine::parse(line) {
+            Ok(record) => {
+                out.report.records += 1;
+                out.records.push(Located { file: index, line: line_no, record });
+            }
+            Err(reason) => out.corrupt.push(LineRef { file: index, line: line_no, reason }),
+        }
+    });
+    match read {
+        Ok(outcome) => {
+            out.report.error = outcome
+                .stopped
+                .map(|why| format!("the recording stops after deadline-log line {line_no}: {why}"));
+        }
+        Err(e) => out.report.error = Some(e.to_string()),
+    }
 }
 
 fn read_lines(reader: &mut dyn BufRead, index: usize, out: &mut FileContents) {
