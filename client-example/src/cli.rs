@@ -228,9 +228,14 @@ pub enum PatternCmd {
 /// The options of `soak`.
 #[derive(Debug, Clone, PartialEq, clap::Args)]
 pub struct SoakArgs {
-    /// The trajectory file (CSV `t_s,x,y,z,qx,qy,qz,qw`), replayed looping past its end.
+    /// The trajectory file, replayed looping past its end: CSV `t_s,x,y,z,qx,qy,qz,qw`, or an
+    /// MCAP file with `geometry_msgs/msg/PoseStamped` messages (a rosbag2 recording, dujd's
+    /// flight recording), played with their recorded timing (the poses in the arm's base frame).
     #[arg(long, value_name = "FILE")]
     pub trajectory: PathBuf,
+    /// The `PoseStamped` topic of an MCAP trajectory (needed only when it has several).
+    #[arg(long, value_name = "TOPIC")]
+    pub pose_topic: Option<String>,
     /// Fail if more setpoints than this are lost (sequence gaps; restart gaps excluded).
     #[arg(long, value_name = "N")]
     pub max_lost: Option<u64>,

@@ -17,6 +17,7 @@
 //! criterion passed), 1 setup failure, 2 usage error, 3 another controller holds the command
 //! topic, 4 no setpoints (no daemon), 5 `soak`: a criterion failed.
 
+mod bag;
 mod checker;
 mod cli;
 mod drive;

@@ -23,7 +23,6 @@
 //!   [`JUMP_DET_MARGIN`] × the damping threshold. Target `k` depends only on the seed and `k`
 //!   (splitmix64), so a seed replays the same stream at any rate.
 
-use anyhow::Context as _;
 use dujd_settings::trajectory::Trajectory;
 use dujd_settings::Config;
 use kinematics::{jacobian_det, Joints, Manipulator, Pose};
@@ -180,11 +179,16 @@ impl Pattern {
             | PatternCmd::Spin { .. }
             | PatternCmd::Jog { .. }
             | PatternCmd::Push { .. } => Pattern::Hold { position: EQ16_POSITION },
-            PatternCmd::Replay { file } | PatternCmd::Soak(crate::cli::SoakArgs { trajectory: file, .. }) => {
-                Pattern::Replay(
-                    Trajectory::load(file)
-                        .with_context(|| format!("reading the trajectory {}", file.display()))?,
-                )
+            PatternCmd::Replay { file } => Pattern::Replay(crate::bag::load_trajectory(file, None)?.0),
+            PatternCmd::Soak(crate::cli::SoakArgs { trajectory, pose_topic, .. }) => {
+                let (trajectory, bag) = crate::bag::load_trajectory(trajectory, pose_topic.as_deref())?;
+                if let Some(b) = bag {
+                    eprintln!(
+                        "playing {} PoseStamped messages of {} ({:.3} s as recorded; {} dropped at the same time; frames {:?})",
+                        b.messages, b.topic, b.duration_s, b.dropped, b.frames
+                    );
+                }
+                Pattern::Replay(trajectory)
             }
         })
     }

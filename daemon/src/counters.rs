@@ -120,6 +120,8 @@ counters! {
     speed_limited_ticks,
     /// Failed receives on `twist_command` and `joint_jog_command`.
     velocity_receive_errors,
+    /// Ticks the flight recording lost: its ring had no room (also in `log_records_lost`).
+    recorded_ticks_lost,
 }
 
 impl Counters {
@@ -221,7 +223,7 @@ mod tests {
     fn the_atomic_mirror_carries_every_counter_both_ways() {
         // Each field a distinct value: a field the macro mapped to another would show.
         let mut c = Counters::default();
-        let fields: [&mut u64; 34] = [
+        let fields: [&mut u64; 35] = [
             &mut c.ticks,
             &mut c.deadline_misses,
             &mut c.skipped_periods,
@@ -256,6 +258,7 @@ mod tests {
             &mut c.guard_stops,
             &mut c.speed_limited_ticks,
             &mut c.velocity_receive_errors,
+            &mut c.recorded_ticks_lost,
         ];
         for (i, f) in fields.into_iter().enumerate() {
             *f = 1000 + i as u64;

@@ -17,7 +17,8 @@
 //!
 //! # The review
 //!
-//! [`review`] reads such logs — plain or gzip (detected by magic bytes), rotated into several
+//! [`review`] reads such logs — plain or gzip (detected by magic bytes), or the deadline log a
+//! flight recording carries (`dujd run --record FILE.mcap`, MCAP by its magic bytes), rotated into several
 //! files (given in any order), still being written (a cut-short last line is counted as
 //! *truncated*), or with damaged lines (counted with file and line number and the key that is
 //! wrong, skipped) — and reports: run length, ticks, misses and the miss rate, misses by
@@ -121,7 +122,7 @@ pub fn parse_duration_ns(s: &str) -> Result<u64> {
 /// What to review and how to report it.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ReviewOptions {
-    /// Deadline log files, plain or gzip, rotated parts in any order.
+    /// Deadline log files, plain or gzip, or flight recordings (MCAP), rotated parts in any order.
     pub files: Vec<PathBuf>,
     /// Only windows and misses at or after this.
     pub since: Option<TimeBound>,
@@ -179,7 +180,8 @@ pub fn review(opts: &ReviewOptions, out: &mut dyn Write) -> Result<ReviewSummary
 /// `dujd review` flags.
 #[derive(Debug, Clone, clap::Args)]
 pub struct ReviewArgs {
-    /// Deadline log files (plain or gzip; rotated files in any order).
+    /// Deadline log files (plain or gzip; rotated files in any order) or flight recordings
+    /// (`dujd run --record FILE.mcap`: the deadline log they carry).
     #[arg(value_name = "LOG", required = true)]
     pub logs: Vec<PathBuf>,
     /// Start of the selection: RFC 3339 timestamp or offset from the run's start (90s, 5m, 1h30m).

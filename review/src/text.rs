@@ -129,7 +129,11 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
     for f in &s.files {
         t.row([
             f.path.display().to_string(),
-            if f.gzip { "gzip".into() } else { "plain".into() },
+            match (f.recording, f.gzip) {
+                (true, _) => "recording".into(),
+                (false, true) => "gzip".into(),
+                (false, false) => "plain".into(),
+            },
             format!("{} lines", thousands(f.lines)),
             format!("{} records", thousands(f.records)),
             f.error.clone().map(|e| format!("! {e}")).unwrap_or_default(),

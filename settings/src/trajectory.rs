@@ -104,6 +104,50 @@ pub enum TrajectoryError {
     /// No rows.
     #[error("no rows after the header (at least two are needed)")]
     TooShort,
+    /// A row given in memory ([`Trajectory::from_rows`]) breaks a rule.
+    #[error("row {index}, column {column}: {value} {rule}")]
+    Row {
+        /// The row's index, from 0.
+        index: usize,
+        /// Column name.
+        column: &'static str,
+        /// The value.
+        value: f64,
+        /// The rule.
+        rule: &'static str,
+    },
+}
+
+/// The quaternion of a row `[t_s, x, y, z, qx, qy, qz, qw]`.
+fn quaternion(v: &[f64; 8]) -> Quaternion<f64> {
+    Quaternion::new(v[7], v[4], v[5], v[6])
+}
+
+/// Checks a row of finite values against the rules (module docs), after `prev`: the waypoint,
+/// or the column that breaks a rule and the rule.
+fn check_row(v: &[f64; 8], prev: Option<&Waypoint>) -> Result<Waypoint, (usize, &'static str)> {
+    if let Some(k) = (1..4).find(|&k| v[k].abs() > MAX_POSITION_M) {
+        return Err((k, "must be within +-1000 m"));
+    }
+    if v[0] > MAX_TIME_S {
+        return Err((0, "must be at most 3.2e7 s (a year)"));
+    }
+    match prev {
+        Some(prev) if v[0] - prev.t_s < MIN_ROW_SPACING_S => {
+            return Err((0, "must be greater than the previous row's t_s by at least 1e-6 s"));
+        }
+        None if v[0] < 0.0 => return Err((0, "must be >= 0")),
+        _ => {}
+    }
+    let q = quaternion(v);
+    if (q.norm() - 1.0).abs() > 1e-3 {
+        return Err((7, "the quaternion must have norm 1 within 1e-3"));
+    }
+    Ok(Waypoint {
+        t_s: v[0],
+        position: Vector3::new(v[1], v[2], v[3]),
+        orientation: UnitQuaternion::from_quaternion(q),
+    })
 }
 
 /// One row.
@@ -182,59 +226,38 @@ impl Trajectory {
                     }
                 })?;
             }
-            for k in 1..4 {
-                if v[k].abs() > MAX_POSITION_M {
-                    return Err(TrajectoryError::Value {
-                        line,
-                        column: COLUMNS[k],
-                        value: fields[k].to_owned(),
-                        rule: "must be within +-1000 m",
-                    });
-                }
-            }
-            if v[0] > MAX_TIME_S {
-                return Err(TrajectoryError::Value {
-                    line,
-                    column: "t_s",
-                    value: fields[0].to_owned(),
-                    rule: "must be at most 3.2e7 s (a year)",
-                });
-            }
-            if let Some(prev) = rows.last() {
-                // Both finite (checked above).
-                if v[0] - prev.t_s < MIN_ROW_SPACING_S {
-                    return Err(TrajectoryError::Value {
-                        line,
-                        column: "t_s",
-                        value: fields[0].to_owned(),
-                        rule: "must be greater than the previous row's t_s by at least 1e-6 s",
-                    });
-                }
-            } else if v[0] < 0.0 {
-                return Err(TrajectoryError::Value {
-                    line,
-                    column: "t_s",
-                    value: fields[0].to_owned(),
-                    rule: "must be >= 0",
-                });
-            }
-            let q = Quaternion::new(v[7], v[4], v[5], v[6]);
-            if (q.norm() - 1.0).abs() > 1e-3 {
-                return Err(TrajectoryError::Value {
-                    line,
-                    column: "qw",
-                    value: format!("{} (norm {:.6})", fields[7], q.norm()),
-                    rule: "the quaternion must have norm 1 within 1e-3",
-                });
-            }
-            rows.push(Waypoint {
-                t_s: v[0],
-                position: Vector3::new(v[1], v[2], v[3]),
-                orientation: UnitQuaternion::from_quaternion(q),
-            });
+            let row = check_row(&v, rows.last()).map_err(|(k, rule)| TrajectoryError::Value {
+                line,
+                column: COLUMNS[k],
+                value: if k == 7 {
+                    format!("{} (norm {:.6})", fields[7], quaternion(&v).norm())
+                } else {
+                    fields[k].to_owned()
+                },
+                rule,
+            })?;
+            rows.push(row);
         }
         if !header_seen {
             return Err(TrajectoryError::Header { line: 1, found: String::new() });
+        }
+        if rows.len() < 2 {
+            return Err(TrajectoryError::TooShort);
+        }
+        Ok(Self::with_spline(rows))
+    }
+
+    /// A trajectory from rows in memory, `[t_s, x, y, z, qx, qy, qz, qw]` each (a recorded bag's
+    /// poses: `duj-client soak --trajectory X.mcap`), by the same rules as a file's rows; a
+    /// row that breaks one is named by its index (0-based) and column.
+    pub fn from_rows(samples: impl IntoIterator<Item = [f64; 8]>) -> Result<Self, TrajectoryError> {
+        let mut rows: Vec<Waypoint> = Vec::new();
+        for (index, v) in samples.into_iter().enumerate() {
+            let bad = |k: usize, rule| TrajectoryError::Row { index, column: COLUMNS[k], value: v[k], rule };
+            if let Some(k) = v.iter().position(|x| !x.is_finite()) {
+                return Err(bad(k, "is not a finite number"));
+            }
+            rows.push(check_row(&v, rows.last()).map_err(|(k, rule)| bad(k, rule))?);
         }
         if rows.len() < 2 {
             return Err(TrajectoryError::TooShort);
