@@ -60,6 +60,19 @@ impl Generator {
         Ok(g)
     }
 
+    /// New limits from the current state on (a filter whose capacity changes with the arm's
+    /// configuration): validated as by [`Generator::new`], then the state is kept as
+    /// [`Generator::reset`] keeps a measured one (clamped into the new feasible set, braked back
+    /// into the safe set if it lies outside). Returns whether the state had to be clamped; on
+    /// an error the generator is unchanged. No allocation.
+    pub fn set_limits(&mut self, limits: [JointLimits; DOF]) -> Result<bool, LimitsError> {
+        let state = self.state;
+        let mut g = Generator::new(limits, self.plans[0].dt)?;
+        let clamped = g.reset(state);
+        *self = g;
+        Ok(clamped)
+    }
+
     /// The limits as given.
     pub fn limits(&self) -> &[JointLimits; DOF] {
         &self.limits
@@ -197,6 +210,18 @@ impl Generator {
     /// from arriving this tick (or the target was outside the range, or not finite).
     pub fn limited(&self) -> bool {
         self.limited
+    }
+
+    /// Per joint, how far a stop ([`Generator::stop`]) from the current state moves the joint
+    /// in total (its path length; rad or m), in closed form. With a bound of how fast each joint
+    /// moves a point of the arm, this bounds how far the point moves before the arm is at rest
+    /// (the daemon's fence and self-collision guard).
+    pub fn stop_travel(&self) -> [f64; DOF] {
+        let mut travel = [0.0; DOF];
+        for (i, plan) in self.plans.iter().enumerate() {
+            travel[i] = plan.brake.travel(self.state.velocity[i], self.state.acceleration[i]);
+        }
+        travel
     }
 
     /// An upper bound of the time a stop from the current state takes, s (for the SIGTERM

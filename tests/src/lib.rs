@@ -158,15 +158,27 @@ fn found_or_skip<T>(found: Option<T>, what: &str) -> Option<T> {
 /// skips with a message, unless `DUJD_ROS2_PEER_REQUIRED=1` (`scripts/test` sets it): then the
 /// missing peer fails the test.
 pub fn ros2_peer_python() -> Option<PathBuf> {
+    venv_python_with("cyclonedds.domain", "cyclonedds")
+}
+
+/// The Python that writes the rosbag2 bags of the recorder's tests with `rosbags` from PyPI (an
+/// independent writer): found, skipped or required as [`ros2_peer_python`].
+pub fn rosbags_python() -> Option<PathBuf> {
+    venv_python_with("rosbags.rosbag2", "rosbags")
+}
+
+/// `DUJD_PYTHON`, else the repository's `.venv` Python, if it imports `module` (`package`
+/// names it in the skip message).
+fn venv_python_with(module: &str, package: &str) -> Option<PathBuf> {
     let python = std::env::var_os("DUJD_PYTHON")
         .map(PathBuf::from)
         .unwrap_or_else(|| repo_root().join(".venv/bin/python"));
     let ok = Command::new(&python)
-        .args(["-c", "import cyclonedds.domain"])
+        .args(["-c", &format!("import {module}")])
         .output()
         .is_ok_and(|o| o.status.success());
     let what = format!(
-        "{} cannot import cyclonedds (DUJD_PYTHON, or <repo>/.venv from client-example/python/setup-venv.sh)",
+        "{} cannot import {package} (DUJD_PYTHON, or <repo>/.venv from client-example/python/setup-venv.sh)",
         python.display()
     );
     found_or_skip(ok.then_some(python), &what)

@@ -1,0 +1,143 @@
+//! Following joint jogs: the masked joints move at their commanded velocity, the others hold.
+//!
+//! The target is a joint vector. It starts at the published setpoint (when jogs take over, or
+//! after a stop that left it) and moves by integration of the jog, through the **jog filter**:
+//! the generator run on the joint velocities, with [`dujd_settings::cell::JOG_SHARE`] of each
+//! joint's acceleration and jerk limits as its own, so the jog's velocity is ramped, never
+//! stepped, and the joint generator follows the target in step (a jog that stops, stops: the arm
+//! does not run on by a lag). A joint not jogged keeps its position exactly.
+//!
+//! The guards ([`crate::guard`]) scale each joint's velocity near its position limit (it stops
+//! `joint-guard.margin-*` before it) and the whole jog near the fence and self-collision.
+//! A stale jog (none within `loop.stale-timeout-ms`) or a rejected one sets the velocities to
+//! zero: the filter brings the joints to rest within their limits.
+
+use dujd_otg::{Generator, MotionState};
+use dujd_settings::Config;
+use kinematics::Joints;
+use messages::{CommandError, JointJogCommand, SetpointStatus};
+
+use crate::guard::{Guards, StopTimes};
+use crate::latch::{Held, Latch};
+
+/// What a tick of the jog follower found.
+#[derive(Debug, Clone, Copy)]
+pub struct JogStep {
+    /// The joints to follow.
+    pub joints: Joints,
+    /// Tracking, a guard's status, holding-stale or rejected (a stop).
+    pub status: SetpointStatus,
+    /// A joint was asked to move faster than its jog speed.
+    pub speed_limited: bool,
+    /// The joints are being brought to rest (no jog to follow).
+    pub stopping: bool,
+}
+
+/// The jog follower (module docs).
+#[derive(Debug, Clone)]
+pub struct JogFollower {
+    period_s: f64,
+    filter: Generator,
+    /// Each joint's jog speed (the filter's range) and the stop times' parts.
+    speed: [f64; 6],
+    acceleration: [f64; 6],
+    jerk: [f64; 6],
+    velocity_limit: [f64; 6],
+    target: Joints,
+    /// The newest good jog's velocities, in rad/s or m/s (0 for joints not jogged), and whether
+    /// the target is attached to the arm.
+    pub command: Latch<[f64; 6]>,
+}
+
+impl JogFollower {
+    /// A follower for a validated configuration (which checked the filter's limits).
+    pub fn new(config: &Config) -> Self {
+        let period_s = config.control_loop().period_ns as f64 * 1e-9;
+        let limits = config.jog_filter_limits();
+        Self {
+            period_s,
+            filter: Generator::new(limits, period_s).expect("a validated configuration's jog filter"),
+            speed: limits.map(|l| l.max),
+            acceleration: limits.map(|l| l.velocity),
+            jerk: limits.map(|l| l.acceleration),
+            velocity_limit: config.motion_limits().velocity,
+            target: Joints::zeros(),
+            command: Latch::new(config.control_loop().stale_timeout_ns),
+        }
+    }
+
+    /// Takes a jog that arrived at `now_ns` and passed the protocol's check, or records a
+    /// rejection.
+    pub fn take(&mut self, c: &JointJogCommand, now_ns: u64, checked: Result<(), CommandError>) {
+        if checked.is_err() {
+            self.command.reject(c.seq, c.stamp_ns);
+            return;
+        }
+        let unitless = c.flags & JointJogCommand::FLAG_UNITLESS != 0;
+        let velocities = std::array::from_fn(|i| match (c.jogged(i), unitless) {
+            (false, _) => 0.0,
+            (true, true) => c.velocities[i] * self.velocity_limit[i],
+            (true, false) => c.velocities[i],
+        });
+        self.command.take(c.seq, c.stamp_ns, now_ns, velocities);
+    }
+
+    /// The jog target.
+    pub fn target(&self) -> Joints {
+        self.target
+    }
+
+    /// One tick: the joints to follow, from the generator `motion` (the published state).
+    pub fn step(&mut self, now_ns: u64, guards: &Guards, motion: &Generator) -> JogStep {
+        if self.command.attach() {
+            self.target = Joints::from(motion.state().position);
+            self.filter.reset(MotionState::default());
+        }
+        let held = self.command.held(now_ns);
+        let following = matches!(held, Held::Fresh(_));
+        let mut command = match held {
+            Held::Fresh(v) => v,
+            _ => [0.0; 6],
+        };
+        let mut speed_limited = false;
+        for (c, s) in command.iter_mut().zip(&self.speed) {
+            if c.abs() > *s {
+                *c = c.clamp(-s, *s);
+                speed_limited = true;
+            }
+        }
+        let output = self.filter.state().position;
+        let stop: [StopTimes; 6] = std::array::from_fn(|i| StopTimes {
+            t1: command[i].abs() / self.acceleration[i],
+            t2: 2.0 * self.acceleration[i] / self.jerk[i] + 2.0 * self.period_s,
+            now: output[i].abs() / self.acceleration[i] + 2.0 * self.acceleration[i] / self.jerk[i],
+        });
+        let (shares, all) = guards.scale_jog(&self.target, &command, &output, &stop, motion);
+        let desired: [f64; 6] = std::array::from_fn(|i| command[i] * shares[i] * all.scale);
+        let u = self.filter.track(&desired).position;
+        for (i, rate) in u.iter().enumerate() {
+            self.target[i] += rate * self.period_s;
+        }
+        // The status names the guard that held back the most, among the joints jogged.
+        let mut scaling = all;
+        for i in (0..6).filter(|&i| command[i] != 0.0) {
+            if shares[i] < scaling.scale {
+                scaling =
+                    crate::guard::Scaling { scale: shares[i], cause: Some(messages::Guard::JointLimit) };
+            }
+        }
+        let status = match scaling.cause {
+            _ if !following => {
+                if held == Held::Rejected {
+                    SetpointStatus::Rejected
+                } else {
+                    SetpointStatus::HoldingStale
+                }
+            }
+            Some(g) if scaling.scale == 0.0 => SetpointStatus::halt(g),
+            Some(g) => SetpointStatus::decelerate(g),
+            None => SetpointStatus::Tracking,
+        };
+        JogStep { joints: self.target, status, speed_limited, stopping: !following }
+    }
+}

@@ -1,0 +1,183 @@
+//! The flight recorder end to end: a real `dujd run --record` with faults (bad commands of
+//! every kind, an unreachable pose, a stale command, a drive whose joint state goes stale, the
+//! stop signal's controlled stop), then `dujd replay` on the file must find every setpoint bit
+//! for bit; the same recording replayed with a changed config must name the first tick that
+//! differs and the key that changed. `dujd review` reads the recording as it reads the deadline
+//! log. And `duj-client soak --trajectory X.mcap` plays a rosbag2 bag written by `rosbags` from
+//! PyPI (an independent writer) with its recorded timing.
+
+use std::ffi::OsStr;
+use std::path::Path;
+use std::time::Duration;
+
+use dujd_test_support::trajectory_path;
+use dujd_tests::{num, rosbags_python, Scenario};
+use serde_json::Value;
+
+const TIMEOUT: Duration = Duration::from_secs(90);
+
+/// `dujd replay FILE --json [extra]`: its exit code and report.
+fn replay(s: &Scenario, file: &Path, extra: &[&OsStr]) -> (Option<i32>, Value) {
+    let mut args: Vec<&OsStr> = vec![OsStr::new("replay"), file.as_os_str(), OsStr::new("--json")];
+    args.extend_from_slice(extra);
+    let done = s.run_dujd(&args, TIMEOUT);
+    let report = serde_json::from_str(&done.stdout)
+        .unwrap_or_else(|e| panic!("dujd replay printed no JSON ({e}):\n{}\n{}", done.stdout, done.stderr));
+    (done.code(), report)
+}
+
+/// `rosbags` from PyPI (an independent reader) opens the recording as a rosbag2 bag and
+/// deserialises every message with the file's schemas: a tick message per tick, a setpoint per
+/// published setpoint on both the dujd and the `sensor_msgs/msg/JointState` topic.
+fn rosbags_reads_every_message(record: &Path, ticks: f64, setpoints: f64) {
+    let Some(python) = rosbags_python() else { return };
+    let script = dujd_test_support::repo_root().join("tests/bags/read_bag.py");
+    let read = std::process::Command::new(&python).arg(&script).arg(record).output().unwrap();
+    let stderr = String::from_utf8_lossy(&read.stderr);
+    assert!(read.status.success(), "rosbags could not read the recording:\n{stderr}");
+    let topics: Value = serde_json::from_slice(&read.stdout).unwrap();
+    assert_eq!(num(&topics, "/dujd/tick.count"), ticks, "{topics:#}");
+    assert_eq!(num(&topics, "/dujd/tick.consistent"), ticks, "{topics:#}");
+    assert_eq!(topics["/dujd/ros/joint_setpoints"]["type"], "sensor_msgs/msg/JointState", "{topics:#}");
+    assert_eq!(num(&topics, "/dujd/ros/joint_setpoints.count"), setpoints, "{topics:#}");
+    assert_eq!(num(&topics, "/dujd/joint_setpoint.count"), setpoints, "{topics:#}");
+    assert_eq!(topics["/dujd/ros/joint_setpoints"]["first"]["name"][5], "q6", "{topics:#}");
+    assert_eq!(topics["/dujd/ros/pose_command"]["first"]["frame_id"], "base", "{topics:#}");
+    assert!(num(&topics, "/dujd/deadline_log.count") > 3.0, "{topics:#}");
+    assert!(num(&topics, "/dujd/ros/joint_states.count") > 1000.0, "{topics:#}");
+}
+
+#[test]
+fn a_recorded_run_with_faults_replays_bit_for_bit_and_a_changed_config_is_named() {
+    let mut s = Scenario::new("recording");
+    let record = s.dir.join("run.mcap");
+    // Started from the drive's joint state, so joint states are inputs too; the simulated drive
+    // lives in the client, so its state goes stale when the client ends (a fault).
+    s.start_daemon_with(60.0, &["--start-from", "state", "--record", record.to_str().unwrap()]);
+    s.wait_for_daemon(TIMEOUT);
+    let client = s.run_client(
+        &[
+            "circle",
+            "--simulate-drive",
+            "--duration",
+            "3",
+            "--quiet",
+            "--inject",
+            "nan-at=400..420",
+            "--inject",
+            "zero-quaternion-at=700",
+            "--inject",
+            "unnormalised-quaternion-at=900..905",
+            "--inject",
+            "out-of-reach-at=1100..1300",
+            "--inject",
+            "infinity-at=1500",
+            "--pause-after",
+            "2",
+            "--pause-for",
+            "0.4",
+        ],
+        TIMEOUT,
+    );
+    s.assert_exited_ok(&client, "duj-client circle with faults");
+    // The drive is gone with the client: the state goes stale, the daemon faults and holds.
+    std::thread::sleep(Duration::from_millis(700));
+    s.stop_daemon(Duration::from_secs(10));
+    let out = s.daemon_output();
+    assert!(out.contains("0 lost (the ring was full), 0 items not written"), "{out}");
+
+    let (code, r) = replay(&s, &record, &[]);
+    assert_eq!(code, Some(0), "{r:#}\n--- dujd:\n{out}");
+    assert_eq!(r["identical"], true, "{r:#}");
+    assert_eq!(r["recording_ticks_lost"], 0, "{r:#}");
+    let ticks = num(&r, "ticks_identical");
+    assert!(ticks >= 3000.0 && ticks == num(&r, "ticks_recorded"), "{r:#}");
+    assert!(num(&r, "setpoints_identical") >= 2500.0, "{r:#}");
+    rosbags_reads_every_message(&record, ticks, num(&r, "setpoints_identical"));
+    // The faults are in the recording: the deadline log it carries has the rejections, the
+    // unreachable pose and the stale inputs, and the review of the recording says so.
+    let review = s.run_dujd(&[OsStr::new("review"), record.as_os_str(), OsStr::new("--json")], TIMEOUT);
+    assert_eq!(review.code(), Some(0), "{}\n{}", review.stdout, review.stderr);
+    let mut from_recording: Value = serde_json::from_str(&review.stdout).unwrap();
+    let log = s.deadline_log();
+    let review = s.run_dujd(&[OsStr::new("review"), log.as_os_str(), OsStr::new("--json")], TIMEOUT);
+    let mut from_log: Value = serde_json::from_str(&review.stdout).unwrap();
+    // Everything but the file list (its path, and "recording") is the same report.
+    let files = from_recording.as_object_mut().unwrap().remove("files").unwrap();
+    assert_eq!(files[0]["recording"], true, "{files:#}");
+    assert_eq!(files[0]["records"], from_log["files"][0]["records"], "{files:#}\n{from_log:#}");
+    from_log.as_object_mut().unwrap().remove("files");
+    assert_eq!(from_recording, from_log, "the recording's review differs from the deadline log's");
+    let events = &from_log["events"];
+    for kind in ["rejected", "unreachable", "stale"] {
+        assert!(events[kind]["records"].as_u64().unwrap_or(0) > 0, "no {kind} event: {from_log:#}");
+    }
+
+    // The same run on a softer acceleration limit differs once the arm accelerates, and the
+    // report names the tick and the key.
+    let text = std::fs::read_to_string(&s.config).unwrap();
+    let changed = text.replacen("q1 = 229.18", "q1 = 200.0", 1);
+    assert_ne!(changed, text, "the shipped config has no q1 = 229.18 acceleration limit");
+    let other = s.dir.join("changed.toml");
+    std::fs::write(&other, changed).unwrap();
+    let (code, r) = replay(&s, &record, &[OsStr::new("--config"), other.as_os_str()]);
+    assert_eq!(code, Some(4), "{r:#}");
+    assert_eq!(r["identical"], false, "{r:#}");
+    let d = &r["first_difference"];
+    assert!(d["what"].as_str().unwrap().starts_with("joint_setpoint."), "{r:#}");
+    assert!(d["why"][0].as_str().unwrap().contains("acceleration-limits.q1: 229.18 -> 200.0"), "{r:#}");
+    assert!(num(d, "tick") > 0.0, "{r:#}");
+}
+
+#[test]
+fn a_rosbag2_bag_written_by_rosbags_plays_through_the_soak_with_its_recorded_timing() {
+    let Some(python) = rosbags_python() else { return };
+    let mut s = Scenario::new("bag-soak");
+    // The Eq. 17 sweep (20 s, a row every 10 ms) as a bag at half speed: 40 s as recorded.
+    let csv = trajectory_path("eq17-articulated-fts.csv");
+    let bag = s.dir.join("teleop");
+    let script = dujd_test_support::repo_root().join("tests/bags/write_pose_bag.py");
+    let written = std::process::Command::new(&python)
+        .arg(&script)
+        .arg(&csv)
+        .arg(&bag)
+        .args(["--time-scale", "2"])
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&written.stdout).into_owned();
+    assert!(written.status.success(), "{out}\n{}", String::from_utf8_lossy(&written.stderr));
+    let fields: Vec<&str> = out.split_whitespace().collect();
+    assert_eq!(fields[1..], ["2001", "40.0"], "{out}");
+    let mcap = fields[0].to_owned();
+
+    s.start_daemon(60.0);
+    s.wait_for_daemon(TIMEOUT);
+    let run = s.run_client(
+        &[
+            "soak",
+            "--trajectory",
+            &mcap,
+            "--duration",
+            "6",
+            "--max-fk-error",
+            "1e-4",
+            "--max-step-violations",
+            "0",
+            "--fifo-priority",
+            "10",
+            "--json",
+        ],
+        TIMEOUT,
+    );
+    s.assert_exited_ok(&run, "duj-client soak --trajectory bag.mcap");
+    assert!(
+        run.stderr.contains("playing 2001 PoseStamped messages of /teleop/pose_target (40.000 s as recorded"),
+        "{}",
+        run.stderr
+    );
+    let r = run.report();
+    assert_eq!(r["passed"], true, "{r:#}");
+    assert!((num(&r, "soak.trajectory_duration_s") - 40.0).abs() < 1e-9, "{r:#}");
+    assert!(num(&r, "soak.loops") > 0.1 && num(&r, "soak.loops") < 0.2, "6 s of 40: {r:#}");
+    assert!(num(&r, "soak.expected_setpoints") > 5000.0, "{r:#}");
+}
