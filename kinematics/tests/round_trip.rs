@@ -246,9 +246,6 @@ fn articulated_sweep_solver_loses_far_fewer_poses_than_the_paper_iteration() {
 /// the root with the 6×6 Jacobian, regular here, brings it below eps.
 #[test]
 fn an_elbow_folded_to_within_5e_8_rad_is_recovered_at_eps_1e_10() {
-    let shipped = sampling::shipped().into_iter().find(|s| s.name == "articulated-l4-0").unwrap();
-    let m = shipped.manipulator;
-    let s = sampling::shipped_solver(m, TIGHT_EPS).unwrap();
     #[allow(clippy::excessive_precision)]
     let q = Joints::new(
         -9.5164984641856254e-1,
@@ -258,13 +255,7 @@ fn an_elbow_folded_to_within_5e_8_rad_is_recovered_at_eps_1e_10() {
         -1.1696490548117831e0,
         -1.4511740896777225e-1,
     );
-    assert!(jacobian_det(&m, &q).abs() > 1e-3);
-    let out = solve(&s, &m.forward(&q), Method::PositionOrientationIteration);
-    assert!(
-        out.iter().any(|x| x.converged() && sampling::within(&m, &x.joints, &q, 1e-6)),
-        "generating joints not among {:?}",
-        out.iter().map(|x| (x.number, x.status, x.cpe_m, x.joints)).collect::<Vec<_>>()
-    );
+    assert_generating_joints_recovered("articulated-l4-0", &q);
 }
 
 /// A case the 10⁶-pose sweep found (`scripts/sweep --manipulator articulated-fts --seed
@@ -274,9 +265,6 @@ fn an_elbow_folded_to_within_5e_8_rad_is_recovered_at_eps_1e_10() {
 /// had the same `g`) and kept nothing; it now starts at least `u = 1e-6` from the fold.
 #[test]
 fn a_root_within_1e_12_of_its_elbow_fold_is_recovered() {
-    let shipped = sampling::shipped().into_iter().find(|s| s.name == "articulated-fts").unwrap();
-    let m = shipped.manipulator;
-    let s = sampling::shipped_solver(m, TIGHT_EPS).unwrap();
     #[allow(clippy::excessive_precision)]
     let q = Joints::new(
         -9.1930158212189728e-1,
@@ -286,13 +274,7 @@ fn a_root_within_1e_12_of_its_elbow_fold_is_recovered() {
         -5.6840448870258964e-2,
         -9.0303877477201033e-1,
     );
-    assert!(jacobian_det(&m, &q).abs() > 1e-3);
-    let out = solve(&s, &m.forward(&q), Method::PositionOrientationIteration);
-    assert!(
-        out.iter().any(|x| x.converged() && sampling::within(&m, &x.joints, &q, 1e-6)),
-        "generating joints not among {:?}",
-        out.iter().map(|x| (x.number, x.status, x.cpe_m, x.joints)).collect::<Vec<_>>()
-    );
+    assert_generating_joints_recovered("articulated-fts", &q);
 }
 
 /// A case the 10⁶-pose sweep found (`scripts/sweep --manipulator articulated-fts --seed
@@ -300,9 +282,6 @@ fn a_root_within_1e_12_of_its_elbow_fold_is_recovered() {
 /// its elbow fold, where the fold polish reaches |g| = 1.5e-9 only (it kept roots below 1e-9).
 #[test]
 fn a_root_on_its_elbow_fold_to_rounding_is_recovered() {
-    let shipped = sampling::shipped().into_iter().find(|s| s.name == "articulated-fts").unwrap();
-    let m = shipped.manipulator;
-    let s = sampling::shipped_solver(m, TIGHT_EPS).unwrap();
     #[allow(clippy::excessive_precision)]
     let q = Joints::new(
         -2.6058926304147776e0,
@@ -312,10 +291,19 @@ fn a_root_on_its_elbow_fold_to_rounding_is_recovered() {
         8.5116879327047879e-1,
         -6.1361553965554760e-2,
     );
-    assert!(jacobian_det(&m, &q).abs() > 1e-3);
-    let out = solve(&s, &m.forward(&q), Method::PositionOrientationIteration);
+    assert_generating_joints_recovered("articulated-fts", &q);
+}
+
+/// A sweep case: the pose of `q` on the shipped manipulator `name` (|det J| > 1e-3) must have
+/// its generating joints among the converged solutions at eps 1e-10.
+fn assert_generating_joints_recovered(name: &str, q: &Joints) {
+    let shipped = sampling::shipped().into_iter().find(|s| s.name == name).unwrap();
+    let m = shipped.manipulator;
+    let s = sampling::shipped_solver(m, TIGHT_EPS).unwrap();
+    assert!(jacobian_det(&m, q).abs() > 1e-3);
+    let out = solve(&s, &m.forward(q), Method::PositionOrientationIteration);
     assert!(
-        out.iter().any(|x| x.converged() && sampling::within(&m, &x.joints, &q, 1e-6)),
+        out.iter().any(|x| x.converged() && sampling::within(&m, &x.joints, q, 1e-6)),
         "generating joints not among {:?}",
         out.iter().map(|x| (x.number, x.status, x.cpe_m, x.joints)).collect::<Vec<_>>()
     );
