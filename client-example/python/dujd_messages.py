@@ -45,9 +45,10 @@ class PoseCommand(ctypes.Structure):
 
 
 class JointSetpoint(ctypes.Structure):
-    """The joint setpoint, daemon -> drive and controllers, every tick: ``"dujd.JointSetpoint.v3"``,
-    224 bytes. Positions, velocities and accelerations are one point of a jerk-limited trajectory:
-    motion the drive accepts."""
+    """The joint setpoint, daemon -> drive and controllers, every tick: ``"dujd.JointSetpoint.v4"``,
+    280 bytes. Positions, velocities and accelerations are one point of a jerk-limited trajectory:
+    motion the drive accepts; ``tool_position_m`` and ``tool_orientation_xyzw`` are where they put
+    the tool (forward kinematics at the tool point, in the world frame {W})."""
 
     #: ``flags`` bit 0: the published point is not the IK solution: the velocity, acceleration or
     #: jerk limits did not let it arrive this tick.
@@ -86,16 +87,18 @@ class JointSetpoint(ctypes.Structure):
         ("iterations", ctypes.c_uint32),  # POI (+ Newton) iterations
         ("flags", ctypes.c_uint32),  # FLAG_MOTION_LIMITED | ... | FLAG_REMOTE_COMMAND | FLAG_SPEED_LIMITED
         ("path_time_ns", ctypes.c_uint64),  # the commanded path's time this setpoint answers, ns; 0 = none
+        ("tool_position_m", ctypes.c_double * 3),  # FK of positions: the tool point in {W}, m
+        ("tool_orientation_xyzw", ctypes.c_double * 4),  # FK of positions: {T} in {W}, unit quaternion
     ]
 
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name: the Rust ``#[type_name]``."""
-        return "dujd.JointSetpoint.v3"
+        return "dujd.JointSetpoint.v4"
 
 
 class LoopStatus(ctypes.Structure):
-    """The daemon's loop health, about 10 Hz: ``"dujd.LoopStatus.v3"``, 248 bytes."""
+    """The daemon's loop health, about 10 Hz: ``"dujd.LoopStatus.v4"``, 304 bytes."""
 
     P50, P99, P999, MAX = 0, 1, 2, 3
 
@@ -127,12 +130,14 @@ class LoopStatus(ctypes.Structure):
         ("remote_clock_offset_ns", ctypes.c_int64),  # a remote controller's clock offset, ns
         ("command_clock", ctypes.c_uint32),  # 0: commands at their stamps, 1: on the estimated grid
         ("command_kind", ctypes.c_uint32),  # CommandKind: 0 none yet, 1 pose, 2 twist, 3 jog
+        ("tool_position_m", ctypes.c_double * 3),  # the latest setpoint's tool point in {W}, m
+        ("tool_orientation_xyzw", ctypes.c_double * 4),  # the latest setpoint's {T} in {W}
     ]
 
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name: the Rust ``#[type_name]``."""
-        return "dujd.LoopStatus.v3"
+        return "dujd.LoopStatus.v4"
 
 
 class JointState(ctypes.Structure):

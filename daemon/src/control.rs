@@ -620,9 +620,11 @@ impl Controller {
         self.was_at_rest = at_rest;
         let m = self.solver.manipulator();
         let q = Joints::from(s.position);
-        // FK and the Jacobian in one pass: det J for every setpoint, FK for the followed one.
+        // FK and the Jacobian in one pass: det J and the tool's pose (at the tool point, in the
+        // world: the hand in {B} unless the cell has a tool or a mount) for every setpoint.
         let (jacobian, reached) = jacobian_and_pose(m, &q);
         let det_j = jacobian.determinant();
+        let tool = self.frames.tool_in_world(&reached);
         let (seq, stamp) = match self.kinds.followed() {
             CommandKind::Twist => self.twist.command.answered().unwrap_or((0, 0)),
             CommandKind::Jog => self.jog.command.answered().unwrap_or((0, 0)),
@@ -641,14 +643,14 @@ impl Controller {
             accelerations: s.acceleration,
             det_j,
             path_time_ns,
+            tool_position_m: tool.position.into(),
+            tool_orientation_xyzw: tool.quaternion_xyzw(),
             ..JointSetpoint::default()
         };
         let status = match aim {
             Intent::Follow { status, flags, branch, iterations, .. } => {
                 let aimed = self.aimed_pose.map(|p| p.position).unwrap_or_default();
-                // At the tool point, in the world (the hand in {B} unless the cell has a tool or
-                // a mount).
-                setpoint.cpe_m = (self.frames.tool_in_world(&reached).position - aimed).norm();
+                setpoint.cpe_m = (tool.position - aimed).norm();
                 setpoint.branch = branch;
                 setpoint.iterations = iterations;
                 // The starting tick publishes the measured state, not the solution.
@@ -698,6 +700,8 @@ impl Controller {
                 cpe_m: f64::NAN,
                 det_j: f64::NAN,
                 status: status.as_u32(),
+                tool_position_m: [f64::NAN; 3],
+                tool_orientation_xyzw: [f64::NAN; 4],
                 ..JointSetpoint::default()
             },
             status,

@@ -31,8 +31,9 @@ use crate::control::TickInput;
 const ITEMS_BESIDES_INPUTS: usize = 2;
 
 /// How long the ring holds the loop's items when the writer does not drain it (a slow disk), s.
-/// A slot is about 330 bytes; four slots a tick (a command, a state, a status, the tick) make
-/// 2.6 MB at 1 kHz (the floor of 4096 ticks: 5.4 MB) and 26 MB at 10 kHz, touched at start-up.
+/// A slot is 360 bytes (the tick record and its setpoint); four slots a tick (a command, a
+/// state, a status, the tick) make 2.9 MB at 1 kHz (the floor of 4096 ticks: 5.9 MB) and 29 MB at
+/// 10 kHz, touched at start-up.
 pub const RING_SECONDS: f64 = 2.0;
 
 /// Ring slots per tick (what one tick with one command and one joint state uses).
@@ -223,9 +224,9 @@ mod tests {
 
     #[test]
     fn a_slot_is_small_enough_for_the_documented_ring_sizes() {
-        // RING_SECONDS' figures: about 330 bytes a slot.
+        // RING_SECONDS' figures: 360 bytes a slot.
         let slot = std::mem::size_of::<Record>();
-        assert!((300..=352).contains(&slot), "{slot} bytes a slot");
+        assert_eq!(slot, 360, "{slot} bytes a slot");
     }
 
     #[test]

@@ -317,6 +317,15 @@ fn first_field_difference(a: &JointSetpoint, b: &JointSetpoint) -> Option<(Strin
             return Some((f.to_owned(), float(x), float(y)));
         }
     }
+    let tool: [(&str, &[f64], &[f64]); 2] = [
+        ("tool_position_m", &a.tool_position_m, &b.tool_position_m),
+        ("tool_orientation_xyzw", &a.tool_orientation_xyzw, &b.tool_orientation_xyzw),
+    ];
+    for (f, x, y) in tool {
+        if let Some(i) = (0..x.len()).find(|&i| x[i].to_bits() != y[i].to_bits()) {
+            return Some((format!("{f}[{i}]"), float(x[i]), float(y[i])));
+        }
+    }
     let small = [
         ("status", a.status, b.status),
         ("branch", a.branch, b.branch),
@@ -442,6 +451,9 @@ mod tests {
         let (field, x, y) = first_field_difference(&a, &b).unwrap();
         assert_eq!((field.as_str(), x.as_str()), ("positions[3]", "0e0 (0x0000000000000000)"));
         assert!(y.starts_with("1e-300"), "{y}");
+        b = a;
+        b.tool_orientation_xyzw[3] = 1.0;
+        assert_eq!(first_field_difference(&a, &b).map(|d| d.0), Some("tool_orientation_xyzw[3]".to_owned()));
         b = a;
         b.flags = 4;
         assert_eq!(first_field_difference(&a, &b).map(|d| d.0), Some("flags".to_owned()));

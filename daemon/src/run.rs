@@ -542,6 +542,8 @@ impl Daemon {
             remote_clock_offset_ns: self.controller.command_clock(true).offset_ns,
             command_clock: clock_state.base.as_u32(),
             command_kind: self.controller.command_kind().as_u32(),
+            tool_position_m: decision.setpoint.tool_position_m,
+            tool_orientation_xyzw: decision.setpoint.tool_orientation_xyzw,
             ..LoopStatus::default()
         })
     }

@@ -138,6 +138,8 @@ pub fn describe() -> Vec<TypeLayout> {
             iterations,
             flags,
             path_time_ns,
+            tool_position_m,
+            tool_orientation_xyzw,
         }),
         type_layout!(LoopStatus {
             seq,
@@ -167,6 +169,8 @@ pub fn describe() -> Vec<TypeLayout> {
             remote_clock_offset_ns,
             command_clock,
             command_kind,
+            tool_position_m,
+            tool_orientation_xyzw,
         }),
         type_layout!(JointState { seq, stamp_ns, positions, velocities, valid, _reserved }),
         type_layout!(TwistCommand { seq, stamp_ns, linear_m_s, angular_rad_s, frame, flags }),
@@ -297,8 +301,8 @@ mod tests {
         // A field left out of the macro call would leave a gap, so the tight packing above
         // already implies it; the counts make the failure obvious.
         assert_eq!(by_name("PoseCommand").fields.len(), 6);
-        assert_eq!(by_name("JointSetpoint").fields.len(), 15);
-        assert_eq!(by_name("LoopStatus").fields.len(), 27);
+        assert_eq!(by_name("JointSetpoint").fields.len(), 17);
+        assert_eq!(by_name("LoopStatus").fields.len(), 29);
         assert_eq!(by_name("JointState").fields.len(), 6);
         assert_eq!(by_name("TwistCommand").fields.len(), 6);
         assert_eq!(by_name("JointJogCommand").fields.len(), 5);
@@ -307,7 +311,7 @@ mod tests {
     #[test]
     fn status_size_and_tail_offsets_match_the_documented_table() {
         let l = by_name("LoopStatus");
-        assert_eq!((l.type_name, l.size), ("dujd.LoopStatus.v3", 248));
+        assert_eq!((l.type_name, l.size), ("dujd.LoopStatus.v4", 304));
         let wl = l.fields.iter().find(|f| f.name == "wake_lateness_ns").unwrap();
         assert_eq!((wl.offset, wl.kind.as_str()), (80, "u64[4]"));
         let errors: Vec<(&str, usize)> = l.fields[14..17].iter().map(|f| (f.name, f.offset)).collect();
@@ -317,8 +321,11 @@ mod tests {
         );
         let offset = l.fields.iter().find(|f| f.name == "remote_clock_offset_ns").unwrap();
         assert_eq!((offset.offset, offset.kind.as_str()), (232, "i64"));
-        let last = l.fields.last().unwrap();
-        assert_eq!((last.name, last.offset, last.size), ("command_kind", 244, 4));
+        let kind = l.fields.iter().find(|f| f.name == "command_kind").unwrap();
+        assert_eq!((kind.offset, kind.size), (244, 4));
+        let tail: Vec<(&str, usize, &str)> =
+            l.fields[27..].iter().map(|f| (f.name, f.offset, f.kind.as_str())).collect();
+        assert_eq!(tail, [("tool_position_m", 248, "f64[3]"), ("tool_orientation_xyzw", 272, "f64[4]")]);
     }
 
     #[test]
@@ -327,7 +334,7 @@ mod tests {
         assert!(json.starts_with("[{\"type_name\":\"dujd.PoseCommand.v1\""));
         assert!(json.contains("{\"name\":\"position_m\",\"offset\":16,\"size\":24,\"kind\":\"f64[3]\"}"));
         assert!(json.contains(
-            "\"type_name\":\"dujd.LoopStatus.v3\",\"rust_name\":\"LoopStatus\",\"size\":248,\"align\":8"
+            "\"type_name\":\"dujd.LoopStatus.v4\",\"rust_name\":\"LoopStatus\",\"size\":304,\"align\":8"
         ));
         assert!(json.contains("{\"name\":\"valid\",\"offset\":112,\"size\":4,\"kind\":\"u32\"}"));
         assert!(json.ends_with("]}]"));

@@ -46,30 +46,34 @@
 //! |     72 |    4 | `flags`            | `u32`      |
 //! |     76 |    4 | `_reserved`        | `u32`      |
 //!
-//! `JointSetpoint` — `"dujd.JointSetpoint.v3"`, 224 bytes, daemon → drive and controllers,
+//! `JointSetpoint` — `"dujd.JointSetpoint.v4"`, 280 bytes, daemon → drive and controllers,
 //! every tick (v2 added `published_ns`, `velocities` and `accelerations` and renamed `joints`
-//! to `positions`; v3 added `path_time_ns`, and `stamp_ns` became the stream's own clock):
+//! to `positions`; v3 added `path_time_ns`, and `stamp_ns` became the stream's own clock; v4
+//! the tool's pose in {W} at `positions`, `tool_position_m` and `tool_orientation_xyzw`):
 //!
-//! | offset | size | field              | type       |
-//! |-------:|-----:|--------------------|------------|
-//! |      0 |    8 | `seq`              | `u64`      |
-//! |      8 |    8 | `stamp_ns`         | `u64`      |
-//! |     16 |    8 | `published_ns`     | `u64`      |
-//! |     24 |    8 | `command_seq`      | `u64`      |
-//! |     32 |    8 | `command_stamp_ns` | `u64`      |
-//! |     40 |   48 | `positions`        | `f64[6]`   |
-//! |     88 |   48 | `velocities`       | `f64[6]`   |
-//! |    136 |   48 | `accelerations`    | `f64[6]`   |
-//! |    184 |    8 | `cpe_m`            | `f64`      |
-//! |    192 |    8 | `det_j`            | `f64`      |
-//! |    200 |    4 | `status`           | `u32`      |
-//! |    204 |    4 | `branch`           | `u32`      |
-//! |    208 |    4 | `iterations`       | `u32`      |
-//! |    212 |    4 | `flags`            | `u32`      |
-//! |    216 |    8 | `path_time_ns`     | `u64`      |
+//! | offset | size | field                   | type       |
+//! |-------:|-----:|-------------------------|------------|
+//! |      0 |    8 | `seq`                   | `u64`      |
+//! |      8 |    8 | `stamp_ns`              | `u64`      |
+//! |     16 |    8 | `published_ns`          | `u64`      |
+//! |     24 |    8 | `command_seq`           | `u64`      |
+//! |     32 |    8 | `command_stamp_ns`      | `u64`      |
+//! |     40 |   48 | `positions`             | `f64[6]`   |
+//! |     88 |   48 | `velocities`            | `f64[6]`   |
+//! |    136 |   48 | `accelerations`         | `f64[6]`   |
+//! |    184 |    8 | `cpe_m`                 | `f64`      |
+//! |    192 |    8 | `det_j`                 | `f64`      |
+//! |    200 |    4 | `status`                | `u32`      |
+//! |    204 |    4 | `branch`                | `u32`      |
+//! |    208 |    4 | `iterations`            | `u32`      |
+//! |    212 |    4 | `flags`                 | `u32`      |
+//! |    216 |    8 | `path_time_ns`          | `u64`      |
+//! |    224 |   24 | `tool_position_m`       | `f64[3]`   |
+//! |    248 |   32 | `tool_orientation_xyzw` | `f64[4]`   |
 //!
-//! `LoopStatus` — `"dujd.LoopStatus.v3"`, 248 bytes, daemon → monitors, about 10 Hz (v2 added
-//! the three port-error counters; v3 the stream's clocks, the stalls and the command clock):
+//! `LoopStatus` — `"dujd.LoopStatus.v4"`, 304 bytes, daemon → monitors, about 10 Hz (v2 added
+//! the three port-error counters; v3 the stream's clocks, the stalls and the command clock; v4
+//! the latest setpoint's tool pose in {W}):
 //!
 //! | offset | size | field                    | type       |
 //! |-------:|-----:|--------------------------|------------|
@@ -100,6 +104,8 @@
 //! |    232 |    8 | `remote_clock_offset_ns` | `i64`      |
 //! |    240 |    4 | `command_clock`          | `u32`      |
 //! |    244 |    4 | `command_kind`           | `u32`      |
+//! |    248 |   24 | `tool_position_m`        | `f64[3]`   |
+//! |    272 |   32 | `tool_orientation_xyzw`  | `f64[4]`   |
 //!
 //! `JointState` — `"dujd.JointState.v1"`, 120 bytes, robot driver → daemon, at the drive's
 //! rate:
@@ -379,6 +385,7 @@ fn unit_range(values: &[f64]) -> bool {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[cfg_attr(feature = "ipc", derive(ZeroCopySend), type_name("dujd.TwistCommand.v1"))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct TwistCommand {
     /// The controller's sequence number (echoed in [`JointSetpoint::command_seq`]).
     pub seq: u64,
@@ -446,6 +453,7 @@ impl TwistCommand {
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 #[cfg_attr(feature = "ipc", derive(ZeroCopySend), type_name("dujd.JointJogCommand.v1"))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct JointJogCommand {
     /// The controller's sequence number (echoed in [`JointSetpoint::command_seq`]).
     pub seq: u64,
@@ -512,7 +520,7 @@ impl JointJogCommand {
 /// keeps publishing, with a status that says why (a controlled stop to rest, then holding).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
-#[cfg_attr(feature = "ipc", derive(ZeroCopySend), type_name("dujd.JointSetpoint.v3"))]
+#[cfg_attr(feature = "ipc", derive(ZeroCopySend), type_name("dujd.JointSetpoint.v4"))]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct JointSetpoint {
     /// The daemon's own sequence number, +1 every published setpoint (first: 1). With
@@ -574,11 +582,20 @@ pub struct JointSetpoint {
     /// faster, until it is on time again). 0 when the tick followed no target (a stop, or
     /// waiting). A checker compares the setpoint with the path at this time.
     pub path_time_ns: u64,
+    /// Forward kinematics of `positions` at the tool point: the position of the {T} origin in the
+    /// world frame {W}, m, `[x, y, z]` (the frame and conventions of [`PoseCommand::position_m`];
+    /// with `[tool]` and `[base]` the identity, the {H} origin in {B}). Set on every published
+    /// setpoint, whatever its status: where this setpoint puts the tool.
+    pub tool_position_m: [f64; 3],
+    /// Orientation of {T} in {W} at `positions`, a unit quaternion `[x, y, z, w]` (scalar last,
+    /// the convention of [`PoseCommand::orientation_xyzw`]; its sign is not chosen to match the
+    /// command's: `q` and `-q` are the same orientation).
+    pub tool_orientation_xyzw: [f64; 4],
 }
 
 impl JointSetpoint {
     /// The iceoryx2 type name (the same literal as the `#[type_name]` attribute).
-    pub const TYPE_NAME: &'static str = "dujd.JointSetpoint.v3";
+    pub const TYPE_NAME: &'static str = "dujd.JointSetpoint.v4";
     /// `flags` bit 0: the published point is not the IK solution: the velocity, acceleration
     /// or jerk limits did not let it arrive this tick.
     pub const FLAG_MOTION_LIMITED: u32 = 1 << 0;
@@ -665,7 +682,7 @@ impl JointState {
 /// percentile arrays cover the last window of `window_ticks` ticks.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
-#[cfg_attr(feature = "ipc", derive(ZeroCopySend), type_name("dujd.LoopStatus.v3"))]
+#[cfg_attr(feature = "ipc", derive(ZeroCopySend), type_name("dujd.LoopStatus.v4"))]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct LoopStatus {
     /// The daemon's sequence number for status messages, +1 per message (first: 1).
@@ -729,11 +746,17 @@ pub struct LoopStatus {
     pub command_clock: u32,
     /// The kind of command followed ([`CommandKind`]): 0 none yet, 1 pose, 2 twist, 3 jog.
     pub command_kind: u32,
+    /// The latest setpoint's [`JointSetpoint::tool_position_m`]: the tool point in {W}, m
+    /// (`[NaN; 3]` before the first setpoint).
+    pub tool_position_m: [f64; 3],
+    /// The latest setpoint's [`JointSetpoint::tool_orientation_xyzw`]: {T} in {W}, unit
+    /// quaternion `[x, y, z, w]` (`[NaN; 4]` before the first setpoint).
+    pub tool_orientation_xyzw: [f64; 4],
 }
 
 impl LoopStatus {
     /// The iceoryx2 type name (the same literal as the `#[type_name]` attribute).
-    pub const TYPE_NAME: &'static str = "dujd.LoopStatus.v3";
+    pub const TYPE_NAME: &'static str = "dujd.LoopStatus.v4";
     /// Index of the median in the percentile arrays.
     pub const P50: usize = 0;
     /// Index of the 99th percentile in the percentile arrays.
@@ -758,9 +781,9 @@ impl LoopStatus {
 // changes a size fails the build (the field-by-field check lives in `layout`'s tests).
 const _: () = assert!(core::mem::size_of::<PoseCommand>() == 80);
 const _: () = assert!(core::mem::align_of::<PoseCommand>() == 8);
-const _: () = assert!(core::mem::size_of::<JointSetpoint>() == 224);
+const _: () = assert!(core::mem::size_of::<JointSetpoint>() == 280);
 const _: () = assert!(core::mem::align_of::<JointSetpoint>() == 8);
-const _: () = assert!(core::mem::size_of::<LoopStatus>() == 248);
+const _: () = assert!(core::mem::size_of::<LoopStatus>() == 304);
 const _: () = assert!(core::mem::align_of::<LoopStatus>() == 8);
 const _: () = assert!(core::mem::size_of::<JointState>() == 120);
 const _: () = assert!(core::mem::align_of::<JointState>() == 8);
@@ -776,8 +799,8 @@ mod tests {
     #[test]
     fn payload_sizes_match_the_protocol() {
         assert_eq!(core::mem::size_of::<PoseCommand>(), 80);
-        assert_eq!(core::mem::size_of::<JointSetpoint>(), 224);
-        assert_eq!(core::mem::size_of::<LoopStatus>(), 248);
+        assert_eq!(core::mem::size_of::<JointSetpoint>(), 280);
+        assert_eq!(core::mem::size_of::<LoopStatus>(), 304);
         assert_eq!(core::mem::size_of::<JointState>(), 120);
         assert_eq!(core::mem::size_of::<TwistCommand>(), 72);
         assert_eq!(core::mem::size_of::<JointJogCommand>(), 72);

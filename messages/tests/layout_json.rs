@@ -335,8 +335,8 @@ fn layout_json_is_well_formed_and_lists_the_six_payloads_in_order() {
         types.iter().map(|t| t.0).collect::<Vec<_>>(),
         [
             "dujd.PoseCommand.v1",
-            "dujd.JointSetpoint.v3",
-            "dujd.LoopStatus.v3",
+            "dujd.JointSetpoint.v4",
+            "dujd.LoopStatus.v4",
             "dujd.JointState.v1",
             "dujd.TwistCommand.v1",
             "dujd.JointJogCommand.v1"
@@ -363,7 +363,7 @@ fn every_type_has_exactly_the_documented_keys_and_its_compiler_size_and_alignmen
             assert_eq!(f.keys(), ["kind", "name", "offset", "size"]);
         }
     }
-    assert_eq!(sizes.map(|s| s.0), [80, 224, 248, 120, 72, 72]);
+    assert_eq!(sizes.map(|s| s.0), [80, 280, 304, 120, 72, 72]);
 }
 
 #[test]
@@ -398,9 +398,10 @@ fn field_names_match_the_protocol_tables() {
         .collect();
     assert_eq!(names[0], POSE_COMMAND.map(|r| r.0));
     assert_eq!(names[1], JOINT_SETPOINT.map(|r| r.0));
-    assert_eq!(names[2].len(), 27);
+    assert_eq!(names[2].len(), 29);
     assert_eq!((names[2][0], names[2][13], names[2][16]), ("seq", "mode", "status_send_errors"));
     assert_eq!((names[2][17], names[2][26]), ("stall_faults", "command_kind"));
+    assert_eq!((names[2][27], names[2][28]), ("tool_position_m", "tool_orientation_xyzw"));
     assert_eq!(names[3], JOINT_STATE.map(|r| r.0));
     assert_eq!(names[4], TWIST_COMMAND.map(|r| r.0));
     assert_eq!(names[5], JOINT_JOG_COMMAND.map(|r| r.0));
@@ -420,7 +421,7 @@ const POSE_COMMAND: [Row; 6] = [
 ];
 
 /// The README's `JointSetpoint` table.
-const JOINT_SETPOINT: [Row; 15] = [
+const JOINT_SETPOINT: [Row; 17] = [
     ("seq", 0, 8, "u64"),
     ("stamp_ns", 8, 8, "u64"),
     ("published_ns", 16, 8, "u64"),
@@ -436,6 +437,8 @@ const JOINT_SETPOINT: [Row; 15] = [
     ("iterations", 208, 4, "u32"),
     ("flags", 212, 4, "u32"),
     ("path_time_ns", 216, 8, "u64"),
+    ("tool_position_m", 224, 24, "f64[3]"),
+    ("tool_orientation_xyzw", 248, 32, "f64[4]"),
 ];
 
 /// The README's `JointState` table.
@@ -504,7 +507,7 @@ fn pose_command_layout_matches_the_documented_table() {
 #[test]
 fn joint_setpoint_layout_matches_the_documented_table() {
     let l = by_name("JointSetpoint");
-    assert_eq!((l.type_name, l.size, l.align), ("dujd.JointSetpoint.v3", 224, 8));
+    assert_eq!((l.type_name, l.size, l.align), ("dujd.JointSetpoint.v4", 280, 8));
     assert_eq!(described_fields(&l), owned(&JOINT_SETPOINT));
 }
 

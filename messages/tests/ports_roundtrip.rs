@@ -55,6 +55,8 @@ fn setpoint(seq: u64) -> JointSetpoint {
         iterations: 3,
         flags: JointSetpoint::FLAG_MOTION_LIMITED | JointSetpoint::FLAG_STOPPING,
         path_time_ns: 1_000_000 * seq + 7,
+        tool_position_m: [0.6, 0.3, 0.1 * seq as f64],
+        tool_orientation_xyzw: [0.0, 0.6, 0.0, 0.8],
     }
 }
 
@@ -308,9 +310,9 @@ fn services_carry_the_protocol_type_names() {
     assert_eq!(payload_details::<PoseCommand>(&node, &n.command), (PoseCommand::TYPE_NAME.into(), 80, 8));
     assert_eq!(
         payload_details::<JointSetpoint>(&node, &n.setpoint),
-        (JointSetpoint::TYPE_NAME.into(), 224, 8)
+        (JointSetpoint::TYPE_NAME.into(), 280, 8)
     );
-    assert_eq!(payload_details::<LoopStatus>(&node, &n.status), (LoopStatus::TYPE_NAME.into(), 248, 8));
+    assert_eq!(payload_details::<LoopStatus>(&node, &n.status), (LoopStatus::TYPE_NAME.into(), 304, 8));
     assert_eq!(payload_details::<JointState>(&node, &n.state), (JointState::TYPE_NAME.into(), 120, 8));
     assert_eq!(payload_details::<TwistCommand>(&node, &n.twist), (TwistCommand::TYPE_NAME.into(), 72, 8));
     assert_eq!(payload_details::<JointJogCommand>(&node, &n.jog), (JointJogCommand::TYPE_NAME.into(), 72, 8));

@@ -106,7 +106,7 @@ def test_python_mirrors_match_the_rust_layout_field_by_field(rust):
 def test_mirrors_are_listed_in_the_rust_order_with_the_protocol_sizes(rust):
     assert [t["type_name"] for t in rust] == [t.type_name() for t in PAYLOADS]
     assert [(ctypes.sizeof(t), ctypes.alignment(t)) for t in PAYLOADS] == [
-        (80, 8), (224, 8), (248, 8), (120, 8), (72, 8), (72, 8)
+        (80, 8), (280, 8), (304, 8), (120, 8), (72, 8), (72, 8)
     ]
 
 
@@ -114,8 +114,8 @@ def test_iceoryx2_sees_the_rust_type_names():
     # What the bindings put into the service's type details (get_type_name prefers type_name()).
     assert [iox2.get_type_name(t) for t in PAYLOADS] == [
         "dujd.PoseCommand.v1",
-        "dujd.JointSetpoint.v3",
-        "dujd.LoopStatus.v3",
+        "dujd.JointSetpoint.v4",
+        "dujd.LoopStatus.v4",
         "dujd.JointState.v1",
         "dujd.TwistCommand.v1",
         "dujd.JointJogCommand.v1",
@@ -159,18 +159,25 @@ def test_setpoint_bytes_land_where_the_rust_offsets_say(rust):
     sp.accelerations[5] = 3.25
     sp.flags = 0xA1B2C3D4
     sp.path_time_ns = 0x1112131415161718
+    sp.tool_position_m[1] = 0.75
+    sp.tool_orientation_xyzw[3] = -1.0
     raw = bytes(sp)
-    assert len(raw) == 224
+    assert len(raw) == 280
     assert raw[0:8] == (0x0102030405060708).to_bytes(8, "little")
     assert raw[16:24] == (22).to_bytes(8, "little")  # published_ns at 16
     assert raw[80:88] == bytes(ctypes.c_double(1.5))  # positions at 40, element 5 at 40 + 40
     assert raw[88:96] == bytes(ctypes.c_double(-2.5))  # velocities at 88
     assert raw[176:184] == bytes(ctypes.c_double(3.25))  # accelerations at 136, element 5 at 136 + 40
     assert raw[212:216] == (0xA1B2C3D4).to_bytes(4, "little")  # flags at 212
-    assert raw[216:224] == (0x1112131415161718).to_bytes(8, "little")  # path_time_ns at 216, last
-    names = ("published_ns", "positions", "velocities", "accelerations", "flags", "path_time_ns")
-    offsets = {n: _field(rust, "dujd.JointSetpoint.v3", n)["offset"] for n in names}
-    assert offsets == {"published_ns": 16, "positions": 40, "velocities": 88, "accelerations": 136, "flags": 212, "path_time_ns": 216}
+    assert raw[216:224] == (0x1112131415161718).to_bytes(8, "little")  # path_time_ns at 216
+    assert raw[232:240] == bytes(ctypes.c_double(0.75))  # tool_position_m at 224, element 1 at 224 + 8
+    assert raw[272:280] == bytes(ctypes.c_double(-1.0))  # tool_orientation_xyzw at 248, w at 248 + 24, last
+    names = ("published_ns", "positions", "velocities", "accelerations", "flags", "path_time_ns", "tool_position_m", "tool_orientation_xyzw")
+    offsets = {n: _field(rust, "dujd.JointSetpoint.v4", n)["offset"] for n in names}
+    assert offsets == {
+        "published_ns": 16, "positions": 40, "velocities": 88, "accelerations": 136, "flags": 212, "path_time_ns": 216,
+        "tool_position_m": 224, "tool_orientation_xyzw": 248,
+    }
 
 
 def test_joint_state_bytes_land_where_the_rust_offsets_say(rust):
@@ -259,11 +266,11 @@ def test_the_comparison_reports_a_field_present_on_one_side_only():
     # test does not depend on the two sides agreeing.
     base = [ctypes_layout(t) for t in PAYLOADS]
     extra = json.loads(json.dumps(base))
-    extra[1]["fields"].append({"name": "torque_limit", "offset": 224, "size": 8, "kind": "f64"})
-    extra[1]["size"] = 232
+    extra[1]["fields"].append({"name": "torque_limit", "offset": 280, "size": 8, "kind": "f64"})
+    extra[1]["size"] = 288
     assert layout_differences(base, base) == []
-    assert "dujd.JointSetpoint.v3.torque_limit: in Rust (f64 at 224), missing in Python" in layout_differences(extra, base)
-    assert "dujd.JointSetpoint.v3.torque_limit: in Python (f64 at 224), missing in Rust" in layout_differences(base, extra)
+    assert "dujd.JointSetpoint.v4.torque_limit: in Rust (f64 at 280), missing in Python" in layout_differences(extra, base)
+    assert "dujd.JointSetpoint.v4.torque_limit: in Python (f64 at 280), missing in Rust" in layout_differences(base, extra)
     swapped = json.loads(json.dumps(base))
     f = swapped[1]["fields"]
     assert (f[11]["name"], f[12]["name"]) == ("branch", "iterations")
