@@ -5,8 +5,8 @@
 //! The tick hands over its items through a preallocated lock-free SPSC ring (rtrb), as the
 //! deadline log's events go: the tick copies plain `Copy` data into slots and never waits,
 //! allocates, formats or writes. A tick is recorded whole or not at all:
-//! [`RecordRing::begin`] checks that the ring has room for the tick's commands and states, a
-//! status and its tick record before it pushes anything (only the loop pushes, so the room
+//! [`RecordRing::begin`] checks that the ring has room for the tick's commands (poses, twists,
+//! jogs) and states, a status and its tick record before it pushes anything (only the loop pushes, so the room
 //! cannot shrink before [`RecordRing::end`]); a tick without room is lost and counted
 //! (`Counters::recorded_ticks_lost`, part of `LoopStatus.log_records_lost`, the deadline log's
 //! `records_lost` and the recording's own `dujd.end` totals). `dujd replay` tells a lost tick
@@ -53,14 +53,23 @@ impl RecordRing {
     /// for them and the tick's other items; otherwise the tick is lost (counted). No
     /// allocation, no waiting. (A new kind of command in [`TickInput`] is pushed here too.)
     pub fn begin(&mut self, tick: u64, input: &TickInput<'_>) {
-        let (commands, states) = (input.commands, input.states);
-        self.open = self.tx.slots() >= commands.len() + states.len() + ITEMS_BESIDES_INPUTS;
+        let (commands, twists, jogs, states) = (input.commands, input.twists, input.jogs, input.states);
+        let inputs = commands.len() + twists.len() + jogs.len() + states.len();
+        self.open = self.tx.slots() >= inputs + ITEMS_BESIDES_INPUTS;
         if !self.open {
             self.ticks_lost += 1;
             return;
         }
         for &command in commands {
             let pushed = self.tx.push(Record::Command { tick, command });
+            debug_assert!(pushed.is_ok(), "room was checked");
+        }
+        for &twist in twists {
+            let pushed = self.tx.push(Record::Twist { tick, twist });
+            debug_assert!(pushed.is_ok(), "room was checked");
+        }
+        for &jog in jogs {
+            let pushed = self.tx.push(Record::Jog { tick, jog });
             debug_assert!(pushed.is_ok(), "room was checked");
         }
         for &state in states {

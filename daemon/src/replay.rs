@@ -3,7 +3,7 @@
 //!
 //! [`crate::control::Controller::tick`] is pure given its input and its budget's answers, so a
 //! run is reproduced by giving it, tick by tick, what the recording says the loop gave it: the
-//! same [`TickInput`] (the commands and joint states the tick received, its `now_ns`, nominal
+//! same [`TickInput`] (the pose, twist and jog commands and the joint states the tick received, its `now_ns`, nominal
 //! time, periods, the remote flag, the shutdown flag) and the same budget answers (the first
 //! `budget_granted` questions answered yes, the next no). The config is the recorded text
 //! (`--config FILE` replays with another one, to see what a change would have done), with the
@@ -80,6 +80,8 @@ pub struct ReplayReport {
     pub ticks_identical: u64,
     /// Setpoints compared (equal ones).
     pub setpoints_identical: u64,
+    /// The commands given to the controller again, per kind (up to the first difference).
+    pub commands_replayed: CommandsReplayed,
     /// Every tick equal, none missing, the recording complete.
     pub identical: bool,
     /// The first difference.
@@ -89,6 +91,17 @@ pub struct ReplayReport {
     pub recording_ticks_lost: Option<u64>,
     /// Why reading stopped early, if it did (a file cut short).
     pub stopped: Option<String>,
+}
+
+/// The commands a replay gave the controller, per kind.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct CommandsReplayed {
+    /// Pose commands.
+    pub poses: u64,
+    /// Twist commands.
+    pub twists: u64,
+    /// Joint jog commands.
+    pub jogs: u64,
 }
 
 /// Reads the recording and replays it.
@@ -131,6 +144,7 @@ struct Replay {
     ticks: u64,
     identical: u64,
     setpoints: u64,
+    commands: CommandsReplayed,
     difference: Option<Difference>,
     version_differs: bool,
 }
@@ -145,6 +159,7 @@ impl Replay {
             ticks: 0,
             identical: 0,
             setpoints: 0,
+            commands: CommandsReplayed::default(),
             difference: None,
             version_differs: info.dujd_version != env!("CARGO_PKG_VERSION"),
         }
@@ -181,14 +196,15 @@ impl Replay {
             nominal_ns: r.nominal_ns,
             periods: r.periods,
             commands: &t.commands,
-            // Twists and joint jogs are not recorded yet (issue 20 landed after the recorder):
-            // a run that followed them differs from its replay at the first tick they moved.
-            twists: &[],
-            jogs: &[],
+            twists: &t.twists,
+            jogs: &t.jogs,
             remote: r.remote,
             states: &t.states,
             shutting_down: r.shutting_down,
         };
+        self.commands.poses += t.commands.len() as u64;
+        self.commands.twists += t.twists.len() as u64;
+        self.commands.jogs += t.jogs.len() as u64;
         let mut asked = 0u32;
         let decision = self.controller.tick(&input, &mut || {
             asked += 1;
@@ -282,6 +298,7 @@ impl Replay {
             ticks_recorded: self.ticks,
             ticks_identical: self.identical,
             setpoints_identical: self.setpoints,
+            commands_replayed: self.commands,
             identical: self.difference.is_none() && complete && self.ticks > 0,
             first_difference: self.difference,
             recording_ticks_lost: end.map(|e| e.ticks_lost),
@@ -392,8 +409,14 @@ pub fn render(r: &ReplayReport) -> String {
         r.file, r.recorded_by, r.manipulator, r.start_from, r.config
     );
     out.push_str(&format!(
-        "ticks: {} read, {} identical; setpoints: {} identical, bit for bit\n",
-        r.ticks_recorded, r.ticks_identical, r.setpoints_identical
+        "ticks: {} read, {} identical; setpoints: {} identical, bit for bit; commands given again: {} poses, \
+         {} twists, {} jogs\n",
+        r.ticks_recorded,
+        r.ticks_identical,
+        r.setpoints_identical,
+        r.commands_replayed.poses,
+        r.commands_replayed.twists,
+        r.commands_replayed.jogs
     ));
     if let Some(s) = &r.stopped {
         out.push_str(&format!("the recording ends early: {s}\n"));

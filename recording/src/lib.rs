@@ -11,6 +11,8 @@
 //! | `/dujd/tick` | `dujd_msgs/msg/Tick` | every tick: wake, nominal time, phases, the budget's answers, status |
 //! | `/dujd/pose_command` | `dujd_msgs/msg/PoseCommand` | every command a tick received, exactly |
 //! | `/dujd/joint_state` | `dujd_msgs/msg/JointState` | every joint state a tick received, exactly |
+//! | `/dujd/twist_command` | `dujd_msgs/msg/TwistCommand` | every twist a tick received, exactly |
+//! | `/dujd/joint_jog_command` | `dujd_msgs/msg/JointJogCommand` | every joint jog a tick received, exactly |
 //! | `/dujd/joint_setpoint` | `dujd_msgs/msg/JointSetpoint` | every published setpoint |
 //! | `/dujd/loop_status` | `dujd_msgs/msg/LoopStatus` | every published status |
 //! | `/dujd/limits` | `dujd_msgs/msg/Limits` | the motion limits, once a second |
@@ -24,9 +26,11 @@
 //! `config.toml`, and the totals (ticks written and lost) the metadata `dujd.end`.
 //!
 //! The loop thread never touches this crate's writer: it pushes [`Record`]s into a ring, and
-//! the daemon's logger thread hands them to a [`Recorder`]. A new command kind (a twist, a joint
-//! jog) slots in as a [`Record`] variant with its payload, a `/dujd/...` channel whose schema is
-//! generated from the payload's layout like the others, and a field of [`RecordedTick`].
+//! the daemon's logger thread hands them to a [`Recorder`]. Each command kind (a pose, a twist, a
+//! joint jog) is a [`Record`] variant with its payload, a `/dujd/...` channel whose schema is
+//! generated from the payload's layout, and a field of [`RecordedTick`]; a new kind slots in the
+//! same way. (Twists and jogs have no ROS view yet: a `geometry_msgs/msg/TwistStamped` channel
+//! needs its types beside the others in [`ros`].)
 
 mod cdr;
 mod error;
@@ -54,6 +58,10 @@ pub mod topics {
     pub const POSE_COMMAND: &str = "/dujd/pose_command";
     /// The joint states, exactly.
     pub const JOINT_STATE: &str = "/dujd/joint_state";
+    /// The twist commands, exactly.
+    pub const TWIST_COMMAND: &str = "/dujd/twist_command";
+    /// The joint jog commands, exactly.
+    pub const JOINT_JOG_COMMAND: &str = "/dujd/joint_jog_command";
     /// The setpoints.
     pub const JOINT_SETPOINT: &str = "/dujd/joint_setpoint";
     /// The status.

@@ -12,7 +12,7 @@ use std::path::Path;
 
 use mcap::read::{ChunkFlattener, LinearReader, Options};
 use mcap::records::Record as McapRecord;
-use messages::{JointSetpoint, JointState, LoopStatus, PoseCommand};
+use messages::{JointJogCommand, JointSetpoint, JointState, LoopStatus, PoseCommand, TwistCommand};
 
 use crate::records::{RecordingEnd, RecordingInfo, TickRecord};
 use crate::writer::{TickMsg, CONFIG_ATTACHMENT, END_METADATA, FORMAT, INFO_METADATA};
@@ -28,6 +28,10 @@ pub struct RecordedTick {
     pub record: TickRecord,
     /// The pose commands it received, oldest first.
     pub commands: Vec<PoseCommand>,
+    /// The twist commands it received, oldest first.
+    pub twists: Vec<TwistCommand>,
+    /// The joint jog commands it received, oldest first.
+    pub jogs: Vec<JointJogCommand>,
     /// The joint states it received, oldest first.
     pub states: Vec<JointState>,
     /// Its setpoint (none while waiting for the first joint state).
@@ -63,6 +67,8 @@ pub struct Recording {
 enum Kind {
     Tick,
     Command,
+    Twist,
+    Jog,
     State,
     Setpoint,
     Status,
@@ -75,6 +81,8 @@ impl Kind {
         match topic {
             topics::TICK => Kind::Tick,
             topics::POSE_COMMAND => Kind::Command,
+            topics::TWIST_COMMAND => Kind::Twist,
+            topics::JOINT_JOG_COMMAND => Kind::Jog,
             topics::JOINT_STATE => Kind::State,
             topics::JOINT_SETPOINT => Kind::Setpoint,
             topics::LOOP_STATUS => Kind::Status,
@@ -188,6 +196,18 @@ impl Recording {
                     pending.add(tick)?.commands.push(c);
                     ControlFlow::Continue(())
                 }
+                Kind::Twist => {
+                    let (tick, c) =
+                        cdr::decode::<(u64, TwistCommand)>(data).map_err(bad(topics::TWIST_COMMAND))?;
+                    pending.add(tick)?.twists.push(c);
+                    ControlFlow::Continue(())
+                }
+                Kind::Jog => {
+                    let (tick, c) = cdr::decode::<(u64, JointJogCommand)>(data)
+                        .map_err(bad(topics::JOINT_JOG_COMMAND))?;
+                    pending.add(tick)?.jogs.push(c);
+                    ControlFlow::Continue(())
+                }
                 Kind::State => {
                     let (tick, s) =
                         cdr::decode::<(u64, JointState)>(data).map_err(bad(topics::JOINT_STATE))?;
@@ -284,6 +304,8 @@ impl Pending {
         Ok(self.items.get_or_insert_with(|| RecordedTick {
             record: TickRecord::default(),
             commands: Vec::new(),
+            twists: Vec::new(),
+            jogs: Vec::new(),
             states: Vec::new(),
             setpoint: None,
             status: None,

@@ -5,7 +5,7 @@
 //! are checked first and counted as a lost tick when short): a recording holds whole ticks
 //! only, so that `dujd replay` can tell a lost tick from a changed one.
 
-use messages::{JointSetpoint, JointState, LoopStatus, PoseCommand};
+use messages::{JointJogCommand, JointSetpoint, JointState, LoopStatus, PoseCommand, TwistCommand};
 use serde::{Deserialize, Serialize};
 
 /// One tick's times and what the controller was given besides the messages (see the schema
@@ -57,6 +57,20 @@ pub enum Record {
         /// As received.
         command: PoseCommand,
     },
+    /// A twist command the tick `tick` received.
+    Twist {
+        /// Grid index.
+        tick: u64,
+        /// As received.
+        twist: TwistCommand,
+    },
+    /// A joint jog command the tick `tick` received.
+    Jog {
+        /// Grid index.
+        tick: u64,
+        /// As received.
+        jog: JointJogCommand,
+    },
     /// A joint state the tick `tick` received.
     State {
         /// Grid index.
@@ -85,7 +99,11 @@ impl Record {
     /// The grid index of the tick this item belongs to.
     pub fn tick(&self) -> u64 {
         match self {
-            Record::Command { tick, .. } | Record::State { tick, .. } | Record::Status { tick, .. } => *tick,
+            Record::Command { tick, .. }
+            | Record::Twist { tick, .. }
+            | Record::Jog { tick, .. }
+            | Record::State { tick, .. }
+            | Record::Status { tick, .. } => *tick,
             Record::Tick { tick, .. } => tick.tick,
         }
     }

@@ -8,8 +8,8 @@
 //!   after a leading `uint64 tick` (the loop tick, the grid index the deadline log uses). Their
 //!   text is generated from the payloads' layout ([`messages::layout::describe`]: the field
 //!   names, order and kinds the compiler laid out), so it cannot disagree with the structs; the
-//!   fields' units and frames are the README's "Messages" tables. A new payload (a twist or a
-//!   joint-jog command) gets its schema by the same rule. `dujd_msgs/msg/Tick` (the loop's times
+//!   fields' units and frames are the README's "Messages" tables. The twist and joint-jog
+//!   commands get theirs by the same rule, and so would a new payload. `dujd_msgs/msg/Tick` (the loop's times
 //!   and what the controller was given) and `dujd_msgs/msg/Limits` are written here, commented.
 //!
 //! Field names follow ROS 2's rule (lower case, starting with a letter): a payload's `_reserved`
@@ -93,8 +93,9 @@ pub const TICK: &str = "dujd_msgs/msg/Tick";
 /// from it).
 pub const TICK_TEXT: &str = "\
 # One tick of dujd's loop: its times (CLOCK_MONOTONIC ns) and what its controller was given.
-# The pose commands and joint states it received are on /dujd/pose_command and
-# /dujd/joint_state with the same tick; its setpoint on /dujd/joint_setpoint.
+# The pose commands, twists, joint jogs and joint states it received are on /dujd/pose_command,
+# /dujd/twist_command, /dujd/joint_jog_command and /dujd/joint_state with the same tick; its
+# setpoint on /dujd/joint_setpoint.
 uint64 tick              # grid index: nominal_ns = start + tick * period
 uint64 periods           # 1 + the periods skipped before this tick (a stall)
 uint64 nominal_ns        # the tick's period boundary

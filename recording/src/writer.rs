@@ -29,13 +29,17 @@ pub const END_METADATA: &str = "dujd.end";
 /// The attachment holding the config text.
 pub const CONFIG_ATTACHMENT: &str = "config.toml";
 /// The value of the `format` key of [`INFO_METADATA`].
-pub const FORMAT: &str = "dujd-recording 1";
+/// (2: `JointSetpoint.v4` and `LoopStatus.v4` recorded, with the tool pose, and the twist and
+/// jog channels; a file of format 1 holds the v3 payloads this dujd cannot decode.)
+pub const FORMAT: &str = "dujd-recording 2";
 
 /// The writer's channel ids.
 #[derive(Debug, Clone, Copy)]
 struct Channels {
     tick: u16,
     command: u16,
+    twist: u16,
+    jog: u16,
     state: u16,
     setpoint: u16,
     status: u16,
@@ -121,12 +125,16 @@ impl<W: Write + Seek> Recorder<W> {
             add(topic, &name, "ros2msg", &text, "cdr")
         };
         let command = add_payload(topics::POSE_COMMAND, "PoseCommand")?;
+        let twist = add_payload(topics::TWIST_COMMAND, "TwistCommand")?;
+        let jog = add_payload(topics::JOINT_JOG_COMMAND, "JointJogCommand")?;
         let state = add_payload(topics::JOINT_STATE, "JointState")?;
         let setpoint = add_payload(topics::JOINT_SETPOINT, "JointSetpoint")?;
         let status = add_payload(topics::LOOP_STATUS, "LoopStatus")?;
         let ch = Channels {
             tick: add(topics::TICK, schemas::TICK, "ros2msg", schemas::TICK_TEXT, "cdr")?,
             command,
+            twist,
+            jog,
             state,
             setpoint,
             status,
@@ -257,6 +265,10 @@ impl<W: Write + Seek> Recorder<W> {
                 self.message(self.ch.command, woke_ns, command.stamp_ns, &(tick, command))?;
                 self.ros_pose(&command, woke_ns)
             }
+            Record::Twist { tick, twist } => {
+                self.message(self.ch.twist, woke_ns, twist.stamp_ns, &(tick, twist))
+            }
+            Record::Jog { tick, jog } => self.message(self.ch.jog, woke_ns, jog.stamp_ns, &(tick, jog)),
             Record::State { tick, state } => {
                 self.message(self.ch.state, woke_ns, state.stamp_ns, &(tick, state))?;
                 self.ros_state(&state, woke_ns)

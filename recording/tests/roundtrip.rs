@@ -7,7 +7,7 @@ use std::ops::ControlFlow;
 
 use dujd_recording::rosbag::read_pose_track;
 use dujd_recording::{topics, Item, Limits, Record, Recorder, Recording, RecordingInfo, TickRecord};
-use messages::{JointSetpoint, JointState, LoopStatus, PoseCommand};
+use messages::{JointJogCommand, JointSetpoint, JointState, LoopStatus, PoseCommand, TwistCommand};
 
 fn info() -> RecordingInfo {
     RecordingInfo {
@@ -23,8 +23,9 @@ fn info() -> RecordingInfo {
     }
 }
 
-/// Tick `k`'s items: a command every tick (a NaN one at k = 3), a state every other tick, a
-/// status every 4th, the setpoint published from k = 1.
+/// Tick `k`'s items: a command every tick (a NaN one at k = 3), a twist every 3rd tick (two at
+/// k = 6), a jog every 5th, a state every other tick, a status every 4th, the setpoint published
+/// from k = 1.
 fn ticks(n: u64) -> Vec<Record> {
     let mut out = Vec::new();
     for k in 0..n {
@@ -41,6 +42,29 @@ fn ticks(n: u64) -> Vec<Record> {
             command.position_m[1] = f64::from_bits(0x7ff8_0000_dead_beef);
         }
         out.push(Record::Command { tick, command });
+        if k % 3 == 0 {
+            for i in 0..1 + u64::from(k == 6) {
+                let twist = TwistCommand {
+                    seq: 100 + k + i,
+                    stamp_ns: 1_000 * k + i,
+                    linear_m_s: [0.01 * k as f64, -0.2, 0.0],
+                    angular_rad_s: [0.0, 0.1, -0.3 * i as f64],
+                    frame: TwistCommand::FRAME_TOOL,
+                    flags: 0,
+                };
+                out.push(Record::Twist { tick, twist });
+            }
+        }
+        if k % 5 == 0 {
+            let jog = JointJogCommand {
+                seq: 200 + k,
+                stamp_ns: 1_000 * k,
+                velocities: [0.1, -0.1, 0.0, 0.2 * k as f64, 0.0, 1e-3],
+                mask: 0b10_1011,
+                flags: JointJogCommand::FLAG_UNITLESS,
+            };
+            out.push(Record::Jog { tick, jog });
+        }
         if k % 2 == 0 {
             let state = JointState { seq: k, positions: [k as f64; 6], valid: 0x3f, ..JointState::default() };
             out.push(Record::State { tick, state });
@@ -55,6 +79,8 @@ fn ticks(n: u64) -> Vec<Record> {
             seq: k,
             positions: [0.5 * k as f64; 6],
             cpe_m: f64::NAN,
+            tool_position_m: [0.6, -0.1 * k as f64, 0.3],
+            tool_orientation_xyzw: [0.0, 0.0, 0.6, 0.8],
             ..JointSetpoint::default()
         };
         let record = TickRecord {
@@ -130,12 +156,24 @@ fn every_tick_reads_back_bit_for_bit_with_its_inputs_and_outputs() {
             let bits = |c: &PoseCommand| c.position_m.map(f64::to_bits);
             assert_eq!((a.seq, a.stamp_ns, bits(a)), (b.seq, b.stamp_ns, bits(b)));
         }
+        let twists: Vec<TwistCommand> = mine
+            .iter()
+            .filter_map(|r| if let Record::Twist { twist, .. } = r { Some(*twist) } else { None })
+            .collect();
+        assert_eq!(twists, t.twists);
+        let jogs: Vec<JointJogCommand> = mine
+            .iter()
+            .filter_map(|r| if let Record::Jog { jog, .. } = r { Some(*jog) } else { None })
+            .collect();
+        assert_eq!(jogs, t.jogs);
         let states = mine.iter().filter(|r| matches!(r, Record::State { .. })).count();
         assert_eq!(states, t.states.len());
         assert_eq!(mine.iter().any(|r| matches!(r, Record::Status { .. })), t.status.is_some());
         let Some(Record::Tick { tick, setpoint }) = mine.last() else { panic!("no tick last") };
         assert_eq!(*tick, t.record);
         assert_eq!(t.setpoint.map(|s| s.positions), tick.published.then_some(setpoint.positions));
+        let pose = |s: &JointSetpoint| (s.tool_position_m, s.tool_orientation_xyzw);
+        assert_eq!(t.setpoint.as_ref().map(pose), tick.published.then(|| pose(setpoint)));
         assert!(t.setpoint.is_none_or(|s| s.cpe_m.is_nan()));
     }
     assert_eq!(i, expected.len());

@@ -130,6 +130,38 @@ fn a_recorded_run_with_faults_replays_bit_for_bit_and_a_changed_config_is_named(
 }
 
 #[test]
+fn a_recorded_run_of_twists_and_jogs_replays_bit_for_bit() {
+    let mut s = Scenario::new("recording_teleop");
+    s.config = dujd_tests::config_path("articulated-fts-cell.toml");
+    let record = s.dir.join("teleop.mcap");
+    s.start_daemon_with(60.0, &["--record", record.to_str().unwrap()]);
+    s.wait_for_daemon(TIMEOUT);
+    // A twisted square, then (once the twists are stale and the arm at rest) a jog of joint 2,
+    // then a spin: the kind followed changes twice.
+    for args in [
+        &["twist", "--duration", "2.5", "--side", "0.03", "--rest", "0.1", "--quiet"][..],
+        &["jog", "--joint", "2", "--velocity", "8", "--reverse", "0.5", "--duration", "1.5", "--quiet"],
+        &["spin", "--rate", "20", "--reverse", "0.5", "--duration", "1.5", "--quiet"],
+    ] {
+        let client = s.run_client(args, TIMEOUT);
+        s.assert_exited_ok(&client, &format!("duj-client {args:?}"));
+    }
+    s.stop_daemon(Duration::from_secs(10));
+    let out = s.daemon_output();
+    assert!(out.contains("0 lost (the ring was full), 0 items not written"), "{out}");
+    let (code, r) = replay(&s, &record, &[]);
+    eprintln!("replay of a teleop run: {r}");
+    assert_eq!(code, Some(0), "{r:#}\n--- dujd:\n{out}");
+    assert_eq!(r["identical"], true, "{r:#}");
+    let ticks = num(&r, "ticks_identical");
+    assert!(ticks >= 5000.0 && ticks == num(&r, "ticks_recorded"), "{r:#}");
+    // The twists and jogs were in the recording and given to the controller again.
+    assert!(num(&r, "commands_replayed.twists") > 3000.0, "{r:#}");
+    assert!(num(&r, "commands_replayed.jogs") > 1000.0, "{r:#}");
+    assert_eq!(num(&r, "commands_replayed.poses"), 0.0, "{r:#}");
+}
+
+#[test]
 fn a_rosbag2_bag_written_by_rosbags_plays_through_the_soak_with_its_recorded_timing() {
     let Some(python) = rosbags_python() else { return };
     let mut s = Scenario::new("bag-soak");
