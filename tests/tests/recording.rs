@@ -134,8 +134,8 @@ fn a_recorded_run_of_twists_and_jogs_replays_bit_for_bit() {
     let mut s = Scenario::new("recording_teleop");
     s.config = dujd_tests::config_path("articulated-fts-cell.toml");
     let record = s.dir.join("teleop.mcap");
+    // (The clients wait for the daemon's first setpoint.)
     s.start_daemon_with(60.0, &["--record", record.to_str().unwrap()]);
-    s.wait_for_daemon(TIMEOUT);
     // A twisted square, then (once the twists are stale and the arm at rest) a jog of joint 2,
     // then a spin: the kind followed changes twice.
     for args in [
