@@ -201,6 +201,35 @@ pub enum PatternCmd {
         #[arg(long)]
         tool: bool,
     },
+    /// A random twist for the whole run, as `TwistCommand`s (world frame): on each axis a sum of
+    /// random sinusoids (periods 1.5-12 s), so the tool wanders within about ±--reach of its
+    /// start, now slow, now faster than the daemon's limits, into the guards and out again.
+    /// Reports each setpoint's smallest clearance to the fence and between the links beside
+    /// their margins, and the stream against the limits. The seed is printed; give it back with
+    /// --seed to replay the same twists.
+    Wander {
+        /// Seed of the twists (default: from the clock; printed at the start).
+        #[arg(long, value_name = "S")]
+        seed: Option<u64>,
+        /// Half the excursion of the tool point on each axis, m.
+        #[arg(long, default_value_t = 0.15, value_name = "M")]
+        reach: f64,
+        /// Half the turn of the tool about each axis, deg.
+        #[arg(long, default_value_t = 25.0, value_name = "DEG")]
+        turn: f64,
+    },
+    /// All three command kinds interleaved at --rate-hz, one command per period in turn (a pose
+    /// holding where the arm is, a twist circling slowly, a jog of joint 1), each kind going
+    /// silent for one --phase in turn: the daemon must follow one kind at a time by its switch
+    /// rule. Reports each kind's commands, how many of them the setpoints answered and how many
+    /// were refused (sent while another kind was followed), every change of the kind followed
+    /// and whether it kept the rule (the kind left stale, the arm at rest), and the stream
+    /// against the limits.
+    Alternate {
+        /// How long each kind stays silent in turn, s (longer than the stale timeout).
+        #[arg(long, default_value_t = 2.0, value_name = "SECONDS")]
+        phase: f64,
+    },
     /// Soak test: replay a trajectory (looping) for a long time, check every setpoint, the
     /// daemon's loop status and its memory, survive daemon restarts, and exit with 5 if any
     /// criterion given (`--max-lost`, `--max-fk-error`, ...) fails.
@@ -284,6 +313,8 @@ impl PatternCmd {
             PatternCmd::Spin { .. } => "spin",
             PatternCmd::Jog { .. } => "jog",
             PatternCmd::Push { .. } => "push",
+            PatternCmd::Wander { .. } => "wander",
+            PatternCmd::Alternate { .. } => "alternate",
         }
     }
 }
@@ -511,14 +542,20 @@ pub fn validate(cli: &Cli) -> Result<(), String> {
             "a drive never works through a tunnel: --remote takes neither drive nor --simulate-drive".into(),
         );
     }
-    let velocity =
-        matches!(cli.pattern, PatternCmd::Twist { .. } | PatternCmd::Spin { .. } | PatternCmd::Jog { .. });
+    let velocity = matches!(
+        cli.pattern,
+        PatternCmd::Twist { .. }
+            | PatternCmd::Spin { .. }
+            | PatternCmd::Jog { .. }
+            | PatternCmd::Wander { .. }
+            | PatternCmd::Alternate { .. }
+    );
     if !cli.spoil.is_empty() && !velocity {
-        return Err("--spoil is for twist, spin, jog and push (poses take --inject)".into());
+        return Err("--spoil is for twist, spin, jog, push and wander (poses take --inject)".into());
     }
     if velocity && (!cli.inject.is_empty() || cli.pause_after.is_some() || cli.remote || cli.simulate_drive) {
         return Err(
-            "twist, spin, jog and push take neither --inject, --pause-after, --remote nor --simulate-drive"
+            "twist, spin, jog, push, wander and alternate take neither --inject, --pause-after, --remote nor --simulate-drive"
                 .into(),
         );
     }
@@ -540,6 +577,11 @@ pub fn validate(cli: &Cli) -> Result<(), String> {
             positive("spin --reverse", *reverse)
         }
         PatternCmd::Push { .. } => Ok(()),
+        PatternCmd::Wander { reach, turn, .. } => {
+            positive("wander --reach", *reach)?;
+            positive("wander --turn", *turn)
+        }
+        PatternCmd::Alternate { phase } => positive("alternate --phase", *phase),
         PatternCmd::Jog { joint, velocity, reverse } => {
             if !(1..=6).contains(joint) {
                 return Err(format!("jog --joint = {joint} must be 1..6"));

@@ -17,6 +17,7 @@
 //! criterion passed), 1 setup failure, 2 usage error, 3 another controller holds the command
 //! topic, 4 no setpoints (no daemon), 5 `soak`: a criterion failed.
 
+mod alternate;
 mod bag;
 mod checker;
 mod cli;
@@ -222,6 +223,9 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
     if let Some(motion) = velocity_motion(&cli.pattern, &config) {
         return run_velocity(cli, motion, &config, &io, &names, stop);
     }
+    if let PatternCmd::Alternate { phase } = cli.pattern {
+        return run_alternate(cli, phase, &config, &io, &names, stop);
+    }
     // Beside the pattern: the drive must publish before the daemon answers at all.
     static DRIVE_STOP: AtomicBool = AtomicBool::new(false);
     let drive_thread = if cli.simulate_drive {
@@ -364,8 +368,55 @@ fn velocity_motion(cmd: &PatternCmd, config: &Config) -> Option<velocity::Motion
                 messages::TwistCommand::FRAME_WORLD
             },
         },
+        PatternCmd::Wander { seed, reach, turn } => velocity::Motion::Wander {
+            seed: seed.unwrap_or_else(|| messages::clock::monotonic_now_ns() ^ u64::from(std::process::id())),
+            reach,
+            turn: turn.to_radians(),
+        },
         _ => return None,
     })
+}
+
+/// A controller's ports for one command kind; a busy command topic is [`SetupError::Busy`].
+fn open_kind(io: &PortConfig, kind: messages::CommandKind) -> anyhow::Result<ControllerPorts> {
+    match ControllerPorts::open_kind(io, kind) {
+        Ok(p) => Ok(p),
+        Err(OpenError::CommandTopicBusy { service, holder_pid }) => {
+            Err(SetupError::Busy { service, holder_pid }.into())
+        }
+        Err(e) => Err(e).context("opening the iceoryx2 ports"),
+    }
+}
+
+/// Waits up to `--wait` for the daemon's first setpoint on the first of `ports` (connecting all
+/// of them meanwhile); the setpoints read are dropped.
+fn wait_for_answer(
+    cli: &Cli,
+    ports: &mut [ControllerPorts],
+    names: &ServiceNames,
+    stop: &AtomicBool,
+) -> anyhow::Result<()> {
+    let deadline = messages::clock::monotonic_now_ns() + (cli.wait * 1e9) as u64;
+    let mut answered = false;
+    while !answered {
+        if stop.load(std::sync::atomic::Ordering::Relaxed) {
+            anyhow::bail!("interrupted while waiting for the daemon's first setpoint");
+        }
+        let _ = ports[0].receive_setpoints(|_| answered = true);
+        if !answered && messages::clock::monotonic_now_ns() >= deadline {
+            return Err(SetupError::NoSetpoints {
+                service: names.setpoint.clone(),
+                wait_s: cli.wait,
+                iceoryx_prefix: cli.iceoryx_prefix.clone(),
+            }
+            .into());
+        }
+        for p in ports.iter() {
+            p.update_connections();
+        }
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+    Ok(())
 }
 
 /// `twist`, `spin`, `jog`: open the kind's publisher, wait for the daemon, run, report.
@@ -381,31 +432,9 @@ fn run_velocity(
         velocity::Motion::Jog { .. } => messages::CommandKind::Jog,
         _ => messages::CommandKind::Twist,
     };
-    let mut ports = match ControllerPorts::open_kind(io, kind) {
-        Ok(p) => p,
-        Err(OpenError::CommandTopicBusy { service, holder_pid }) => {
-            return Err(SetupError::Busy { service, holder_pid }.into())
-        }
-        Err(e) => return Err(e).context("opening the iceoryx2 ports"),
-    };
-    let deadline = messages::clock::monotonic_now_ns() + (cli.wait * 1e9) as u64;
-    let mut answered = false;
-    while !answered {
-        if stop.load(std::sync::atomic::Ordering::Relaxed) {
-            anyhow::bail!("interrupted while waiting for the daemon's first setpoint");
-        }
-        let _ = ports.receive_setpoints(|_| answered = true);
-        if !answered && messages::clock::monotonic_now_ns() >= deadline {
-            return Err(SetupError::NoSetpoints {
-                service: names.setpoint.clone(),
-                wait_s: cli.wait,
-                iceoryx_prefix: cli.iceoryx_prefix.clone(),
-            }
-            .into());
-        }
-        ports.update_connections();
-        std::thread::sleep(std::time::Duration::from_millis(1));
-    }
+    let mut ports = [open_kind(io, kind)?];
+    wait_for_answer(cli, &mut ports, names, stop)?;
+    let [mut ports] = ports;
     if !cli.quiet {
         eprintln!(
             "duj-client: dujd answers on {}; running {} for {} s at {} Hz",
@@ -415,6 +444,10 @@ fn run_velocity(
             cli.rate_hz
         );
     }
+    if let velocity::Motion::Wander { seed, .. } = motion {
+        // Printed whatever --quiet says: the one thing needed to replay a failure.
+        eprintln!("duj-client: wander seed {seed} (replay with --seed {seed})");
+    }
     let plan = velocity::VelocityPlan {
         motion,
         rate_hz: cli.rate_hz,
@@ -422,6 +455,40 @@ fn run_velocity(
         spoils: cli.spoil.clone(),
     };
     let report = velocity::run(&mut ports, &plan, config, stop);
+    if cli.json {
+        println!("{}", serde_json::to_string(&report).context("serialising the report")?);
+    } else {
+        print!("{}", report.to_text());
+    }
+    Ok(0)
+}
+
+/// `alternate`: open the three kinds' publishers, wait for the daemon, run, report.
+fn run_alternate(
+    cli: &Cli,
+    phase_s: f64,
+    config: &Config,
+    io: &PortConfig,
+    names: &ServiceNames,
+    stop: &AtomicBool,
+) -> anyhow::Result<u8> {
+    use messages::CommandKind;
+    let open = |kind: CommandKind| {
+        open_kind(
+            &PortConfig { node_name: format!("{}_{}", io.node_name, kind.as_str()), ..io.clone() },
+            kind,
+        )
+    };
+    let mut ports = [open(CommandKind::Pose)?, open(CommandKind::Twist)?, open(CommandKind::Jog)?];
+    wait_for_answer(cli, &mut ports, names, stop)?;
+    if !cli.quiet {
+        eprintln!(
+            "duj-client: dujd answers on {}; running alternate for {} s at {} Hz",
+            names.setpoint, cli.duration, cli.rate_hz
+        );
+    }
+    let plan = alternate::AlternatePlan { rate_hz: cli.rate_hz, duration_s: cli.duration, phase_s };
+    let report = alternate::run(&mut ports, &plan, config, stop);
     if cli.json {
         println!("{}", serde_json::to_string(&report).context("serialising the report")?);
     } else {

@@ -84,7 +84,7 @@ pub struct JumpStream {
 }
 
 /// splitmix64: one step of a small, good, stateless-seedable generator.
-fn splitmix64(state: &mut u64) -> u64 {
+pub(crate) fn splitmix64(state: &mut u64) -> u64 {
     *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
     let mut z = *state;
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
@@ -178,7 +178,9 @@ impl Pattern {
             | PatternCmd::Twist { .. }
             | PatternCmd::Spin { .. }
             | PatternCmd::Jog { .. }
-            | PatternCmd::Push { .. } => Pattern::Hold { position: EQ16_POSITION },
+            | PatternCmd::Push { .. }
+            | PatternCmd::Wander { .. }
+            | PatternCmd::Alternate { .. } => Pattern::Hold { position: EQ16_POSITION },
             PatternCmd::Replay { file } => Pattern::Replay(crate::bag::load_trajectory(file, None)?.0),
             PatternCmd::Soak(crate::cli::SoakArgs { trajectory, pose_topic, .. }) => {
                 let (trajectory, bag) = crate::bag::load_trajectory(trajectory, pose_topic.as_deref())?;

@@ -1,6 +1,7 @@
 //! The velocity patterns: `twist` (a square in the tool frame), `spin` (a pure rotation about a
-//! tool axis, reversed now and then), `jog` (one joint back and forth) and `push` (one constant
-//! twist: into the fence, a singularity, a joint limit), published as
+//! tool axis, reversed now and then), `jog` (one joint back and forth), `push` (one constant
+//! twist: into the fence, a singularity, a joint limit) and `wander` (a random twist from a
+//! seed, for a soak against the guards), published as
 //! `TwistCommand` or `JointJogCommand` at `--rate-hz`, with the hostile cases of `--spoil`.
 //!
 //! What comes back is judged on the setpoints alone, as the tool sees it: the forward kinematics
@@ -42,6 +43,40 @@ pub enum Motion {
     /// One constant twist (m/s, rad/s) in `frame`'s axes for the whole run: into the fence, a
     /// singularity, a joint limit.
     Push { linear: [f64; 3], angular: [f64; 3], frame: u32 },
+    /// A random twist from `seed` in the world frame ([`wander_twist`]): the tool point within
+    /// about ±`reach` m of its start on each axis, the tool within about ±`turn` rad.
+    Wander { seed: u64, reach: f64, turn: f64 },
+}
+
+/// Sinusoids per axis of [`Motion::Wander`].
+const WANDER_TERMS: usize = 3;
+/// The shortest and the longest period of a [`Motion::Wander`] sinusoid, s.
+const WANDER_PERIODS_S: [f64; 2] = [1.5, 12.0];
+
+/// The twist of `wander` at `t` s: on each of the six axes (linear x, y, z, then angular) the
+/// derivative of a sum of [`WANDER_TERMS`] sinusoids `aᵢ sin(ωᵢ t + φᵢ)` with random periods in
+/// [`WANDER_PERIODS_S`], phases and amplitudes summing to `reach` (m) or `turn` (rad), all
+/// drawn from `seed`. Its integral is bounded, so the commanded tool point stays within
+/// `2 reach` of its start on each axis whatever the seed (while the guards let it follow), and
+/// the speeds are random, now slow, now beyond the daemon's `[twist]` limits.
+pub fn wander_twist(seed: u64, reach: f64, turn: f64, t: f64) -> ([f64; 3], [f64; 3]) {
+    let mut state = seed;
+    let mut unit = || (crate::pattern::splitmix64(&mut state) >> 11) as f64 / (1u64 << 53) as f64;
+    let mut axis = |size: f64| {
+        let weights: [f64; WANDER_TERMS] = std::array::from_fn(|_| 0.2 + unit());
+        let total: f64 = weights.iter().sum();
+        let mut v = 0.0;
+        for w in weights {
+            let [lo, hi] = WANDER_PERIODS_S;
+            let omega = std::f64::consts::TAU / (lo + unit() * (hi - lo));
+            let phase = std::f64::consts::TAU * unit();
+            v += size * w / total * omega * (omega * t + phase).cos();
+        }
+        v
+    };
+    let linear = std::array::from_fn(|_| axis(reach));
+    let angular = std::array::from_fn(|_| axis(turn));
+    (linear, angular)
 }
 
 /// The command of one tick.
@@ -83,6 +118,12 @@ impl Motion {
                 t.frame = frame;
                 Command::Twist(t)
             }
+            Motion::Wander { seed, reach, turn } => {
+                let (linear, angular) = wander_twist(seed, reach, turn, t);
+                let Command::Twist(mut t) = twist(linear, angular) else { unreachable!() };
+                t.frame = TwistCommand::FRAME_WORLD;
+                Command::Twist(t)
+            }
             Motion::Jog { joint, velocity, reverse } => {
                 let sign = if (t / reverse) as u64 % 2 == 0 { 1.0 } else { -1.0 };
                 let mut velocities = [0.0; 6];
@@ -99,6 +140,7 @@ impl Motion {
             Motion::Spin { .. } => "spin",
             Motion::Jog { .. } => "jog",
             Motion::Push { .. } => "push",
+            Motion::Wander { .. } => "wander",
         }
     }
 }
@@ -120,8 +162,10 @@ fn spoil(command: &mut Command, fault: VelocityFault) {
 /// What the run saw.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct VelocityReport {
-    /// `twist`, `spin` or `jog`.
+    /// `twist`, `spin`, `jog`, `push` or `wander`.
     pub pattern: String,
+    /// The seed of `wander`'s twists (give it back with `--seed` to replay them).
+    pub seed: Option<u64>,
     /// Commands published, and how many were spoiled.
     pub commands: u64,
     pub spoiled: u64,
@@ -148,11 +192,16 @@ pub struct VelocityReport {
     /// links (self-collision and fixed capsules); `None` without that guard in the config.
     pub fence_clearance_m: Option<f64>,
     pub collision_clearance_m: Option<f64>,
+    /// The margins those clearances are less (`fence.margin`, `collision.margin`), m.
+    pub fence_margin_m: Option<f64>,
+    pub collision_margin_m: f64,
     /// The largest tool-point speed between two setpoints, m/s.
     pub max_tool_speed_m_s: f64,
     /// The stream as a drive measures it, against the configured limits.
     pub within_limits: bool,
     pub worst_limit_ratio: f64,
+    /// Setpoints with a joint outside its position limits (part of `within_limits`).
+    pub position_violations: u64,
     /// `LoopStatus.command_kind` last seen (0 none, 1 pose, 2 twist, 3 jog).
     pub command_kind: Option<u32>,
     /// Stopped by a signal.
@@ -168,7 +217,7 @@ impl VelocityReport {
              tool point moved at most {:.3e} m, orientation at most {:.3e} rad, off the plane {:.3e} m, \
              {:.3e} m from the start at the end; joints not jogged moved {:.3e}; tool speed up to {:.4} m/s; \
              {} speed-limited\nstream {} (worst ratio {:.4}); command kind followed {:?}; \
-             clearance less margin: fence {}, links {}\n",
+             clearance less margin: fence {}, links {} (margin {:.4} m){}\n",
             self.pattern,
             self.commands,
             self.spoiled,
@@ -187,22 +236,52 @@ impl VelocityReport {
             self.command_kind,
             self.fence_clearance_m.map_or("-".to_owned(), |c| format!("{:.4} m", c)),
             self.collision_clearance_m.map_or("-".to_owned(), |c| format!("{:.4} m", c)),
+            self.collision_margin_m,
+            self.seed.map_or(String::new(), |s| format!("; seed {s}")),
         )
     }
 }
 
-/// Judges the setpoints (module docs).
-struct Judge {
+/// Judges the setpoints (module docs); `alternate` judges its stream with it too.
+pub(crate) struct Judge {
     config: Config,
     check: dujd_otg::StreamCheck,
     start: Option<(kinematics::Pose, [f64; 6])>,
     last: Option<(u64, Vector3<f64>)>,
     jogged: Option<usize>,
-    report: VelocityReport,
+    pub(crate) report: VelocityReport,
 }
 
 impl Judge {
-    fn on_setpoint(&mut self, sp: &JointSetpoint) {
+    /// A judge of `pattern`'s setpoints on `config` (`jogged`: the joint a jog moves, whose
+    /// neighbours must not).
+    pub(crate) fn new(config: &Config, pattern: &str, seed: Option<u64>, jogged: Option<usize>) -> Self {
+        Judge {
+            check: dujd_otg::StreamCheck::new(&config.generator_limits()),
+            config: config.clone(),
+            start: None,
+            last: None,
+            jogged,
+            report: VelocityReport {
+                pattern: pattern.to_owned(),
+                seed,
+                fence_margin_m: config.fence().map(|f| f.margin),
+                collision_margin_m: config.collision().margin,
+                ..VelocityReport::default()
+            },
+        }
+    }
+
+    /// The report, with the stream's verdict.
+    pub(crate) fn finish(mut self) -> VelocityReport {
+        let stream = self.check.report();
+        self.report.within_limits = stream.within_limits();
+        self.report.worst_limit_ratio = stream.worst.map_or(0.0, |w| w.ratio);
+        self.report.position_violations = stream.position_violations;
+        self.report
+    }
+
+    pub(crate) fn on_setpoint(&mut self, sp: &JointSetpoint) {
         let r = &mut self.report;
         r.setpoints += 1;
         let name = sp.setpoint_status().map_or("unknown", SetpointStatus::as_str);
@@ -276,17 +355,12 @@ pub fn run(
     config: &Config,
     stop: &AtomicBool,
 ) -> VelocityReport {
-    let mut judge = Judge {
-        check: dujd_otg::StreamCheck::new(&config.generator_limits()),
-        config: config.clone(),
-        start: None,
-        last: None,
-        jogged: match plan.motion {
-            Motion::Jog { joint, .. } => Some(joint),
-            _ => None,
-        },
-        report: VelocityReport { pattern: plan.motion.name().to_owned(), ..VelocityReport::default() },
+    let (seed, jogged) = match plan.motion {
+        Motion::Wander { seed, .. } => (Some(seed), None),
+        Motion::Jog { joint, .. } => (None, Some(joint)),
+        _ => (None, None),
     };
+    let mut judge = Judge::new(config, plan.motion.name(), seed, jogged);
     let period_ns = ((1e9 / plan.rate_hz).round() as u64).max(1);
     let start = monotonic_now_ns();
     let end = start + (plan.duration_s * 1e9) as u64;
@@ -336,8 +410,5 @@ pub fn run(
         let _ = ports.receive_setpoints(|sp| judge.on_setpoint(sp));
         sleep_until(monotonic_now_ns() + POLL_NS);
     }
-    let stream = judge.check.report();
-    judge.report.within_limits = stream.within_limits();
-    judge.report.worst_limit_ratio = stream.worst.map_or(0.0, |w| w.ratio);
-    judge.report
+    judge.finish()
 }

@@ -147,3 +147,68 @@ fn a_twist_into_a_singularity_halts_before_it_and_is_never_damped() {
     assert_eq!(status_count(&r, "damped"), 0, "damped: {r:#}");
     assert!(num(&r, "fence_clearance_m") >= 0.0 && num(&r, "collision_clearance_m") >= 0.0, "{r:#}");
 }
+
+#[test]
+fn a_60_s_random_twist_soak_keeps_every_setpoint_outside_the_self_collision_margin_and_within_the_limits() {
+    let seed = dujd_test_support::seed_from_env_or_clock("TELEOP_SOAK_SEED", "the random-twist soak");
+    let mut s = cell("wander");
+    s.start_daemon(120.0);
+    let seed_arg = seed.to_string();
+    let r = s.client_report(&["wander", "--seed", &seed_arg, "--duration", "60"], Duration::from_secs(150));
+    assert_clean_stream(&r);
+    assert_eq!(num(&r, "seed"), seed as f64, "{r:#}");
+    assert_eq!(num(&r, "command_kind"), 2.0, "the daemon followed twists: {r:#}");
+    assert_eq!(num(&r, "position_violations"), 0.0, "a setpoint outside the joint limits: {r:#}");
+    let margin = num(&r, "collision_margin_m");
+    let clearance = num(&r, "collision_clearance_m");
+    let fence = num(&r, "fence_clearance_m");
+    eprintln!(
+        "wander (seed {seed}, TELEOP_SOAK_SEED={seed} replays it): {} setpoints; closest self-collision \
+         distance {:.4} m, margin {margin:.4} m; fence clearance less margin {fence:.4} m; tool point \
+         {:.3} m from its start at most, {:.3} m/s at most; statuses {}; load {}",
+        num(&r, "setpoints"),
+        clearance + margin,
+        num(&r, "tool_point_moved_m"),
+        num(&r, "max_tool_speed_m_s"),
+        r["statuses"],
+        dujd_tests::load_average()
+    );
+    assert!(num(&r, "setpoints") > 40_000.0, "{r:#}");
+    assert!(num(&r, "tool_point_moved_m") > 0.05, "it hardly moved: {r:#}");
+    assert!(clearance >= 0.0, "a setpoint {:.4} m inside the self-collision margin: {r:#}", -clearance);
+    assert!(fence >= 0.0, "a setpoint {:.4} m inside the fence margin: {r:#}", -fence);
+}
+
+#[test]
+fn kinds_alternating_every_tick_leave_one_followed_at_a_time_by_the_switch_rule() {
+    let mut s = cell("alternate");
+    s.start_daemon(60.0);
+    // One command a millisecond, pose, twist, jog in turn; each kind silent for 1.5 s in turn.
+    let r = s.client_report(&["alternate", "--phase", "1.5", "--duration", "7.5"], Duration::from_secs(90));
+    eprintln!("alternate: {r}");
+    let stream = &r["stream"];
+    assert_clean_stream(stream);
+    assert_eq!(num(stream, "position_violations"), 0.0, "{r:#}");
+    assert!(num(stream, "collision_clearance_m") >= 0.0 && num(stream, "fence_clearance_m") >= 0.0, "{r:#}");
+    let switches = r["switches"].as_array().unwrap();
+    assert!(switches.len() >= 2, "the kind followed changed {} times: {r:#}", switches.len());
+    assert_eq!(num(&r, "switch_violations"), 0.0, "a switch against the rule: {r:#}");
+    // Refused: sent while another kind was followed and never answered, every kind in turn.
+    let refused: f64 = ["pose", "twist", "jog"]
+        .iter()
+        .map(|k| num(&r, &format!("kinds.{k}.sent_while_other_followed")))
+        .sum();
+    let sent: f64 = ["pose", "twist", "jog"].iter().map(|k| num(&r, &format!("kinds.{k}.sent"))).sum();
+    assert!(refused > 1000.0, "{refused} of {sent} commands refused: {r:#}");
+    eprintln!(
+        "alternate: {sent} commands, {refused} sent while another kind was followed, {} switches, all by \
+         the rule; worst limit ratio {:.4}; load {}",
+        switches.len(),
+        num(stream, "worst_limit_ratio"),
+        dujd_tests::load_average()
+    );
+    // No crash: the daemon stops cleanly, its last line says so.
+    s.stop_daemon(Duration::from_secs(10));
+    let out = s.daemon_output();
+    assert!(!out.contains("panicked"), "{out}");
+}
