@@ -3,7 +3,7 @@
 //!
 //! [`crate::control::Controller::tick`] is pure given its input and its budget's answers, so a
 //! run is reproduced by giving it, tick by tick, what the recording says the loop gave it: the
-//! same [`TickInput`] (the commands and joint states the tick received, its `now_ns`, nominal
+//! same [`TickInput`] (the pose, twist and jog commands and the joint states the tick received, its `now_ns`, nominal
 //! time, periods, the remote flag, the shutdown flag) and the same budget answers (the first
 //! `budget_granted` questions answered yes, the next no). The config is the recorded text
 //! (`--config FILE` replays with another one, to see what a change would have done), with the
@@ -80,6 +80,8 @@ pub struct ReplayReport {
     pub ticks_identical: u64,
     /// Setpoints compared (equal ones).
     pub setpoints_identical: u64,
+    /// The commands given to the controller again, per kind (up to the first difference).
+    pub commands_replayed: CommandsReplayed,
     /// Every tick equal, none missing, the recording complete.
     pub identical: bool,
     /// The first difference.
@@ -89,6 +91,17 @@ pub struct ReplayReport {
     pub recording_ticks_lost: Option<u64>,
     /// Why reading stopped early, if it did (a file cut short).
     pub stopped: Option<String>,
+}
+
+/// The commands a replay gave the controller, per kind.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct CommandsReplayed {
+    /// Pose commands.
+    pub poses: u64,
+    /// Twist commands.
+    pub twists: u64,
+    /// Joint jog commands.
+    pub jogs: u64,
 }
 
 /// Reads the recording and replays it.
@@ -131,6 +144,7 @@ struct Replay {
     ticks: u64,
     identical: u64,
     setpoints: u64,
+    commands: CommandsReplayed,
     difference: Option<Difference>,
     version_differs: bool,
 }
@@ -145,6 +159,7 @@ impl Replay {
             ticks: 0,
             identical: 0,
             setpoints: 0,
+            commands: CommandsReplayed::default(),
             difference: None,
             version_differs: info.dujd_version != env!("CARGO_PKG_VERSION"),
         }
@@ -181,14 +196,15 @@ impl Replay {
             nominal_ns: r.nominal_ns,
             periods: r.periods,
             commands: &t.commands,
-            // Twists and joint jogs are not recorded yet (issue 20 landed after the recorder):
-            // a run that followed them differs from its replay at the first tick they moved.
-            twists: &[],
-            jogs: &[],
+            twists: &t.twists,
+            jogs: &t.jogs,
             remote: r.remote,
             states: &t.states,
             shutting_down: r.shutting_down,
         };
+        self.commands.poses += t.commands.len() as u64;
+        self.commands.twists += t.twists.len() as u64;
+        self.commands.jogs += t.jogs.len() as u64;
         let mut asked = 0u32;
         let decision = self.controller.tick(&input, &mut || {
             asked += 1;
@@ -282,6 +298,7 @@ impl Replay {
             ticks_recorded: self.ticks,
             ticks_identical: self.identical,
             setpoints_identical: self.setpoints,
+            commands_replayed: self.commands,
             identical: self.difference.is_none() && complete && self.ticks > 0,
             first_difference: self.difference,
             recording_ticks_lost: end.map(|e| e.ticks_lost),
@@ -315,6 +332,15 @@ fn first_field_difference(a: &JointSetpoint, b: &JointSetpoint) -> Option<(Strin
     for (f, x, y) in [("cpe_m", a.cpe_m, b.cpe_m), ("det_j", a.det_j, b.det_j)] {
         if x.to_bits() != y.to_bits() {
             return Some((f.to_owned(), float(x), float(y)));
+        }
+    }
+    let tool: [(&str, &[f64], &[f64]); 2] = [
+        ("tool_position_m", &a.tool_position_m, &b.tool_position_m),
+        ("tool_orientation_xyzw", &a.tool_orientation_xyzw, &b.tool_orientation_xyzw),
+    ];
+    for (f, x, y) in tool {
+        if let Some(i) = (0..x.len()).find(|&i| x[i].to_bits() != y[i].to_bits()) {
+            return Some((format!("{f}[{i}]"), float(x[i]), float(y[i])));
         }
     }
     let small = [
@@ -383,8 +409,14 @@ pub fn render(r: &ReplayReport) -> String {
         r.file, r.recorded_by, r.manipulator, r.start_from, r.config
     );
     out.push_str(&format!(
-        "ticks: {} read, {} identical; setpoints: {} identical, bit for bit\n",
-        r.ticks_recorded, r.ticks_identical, r.setpoints_identical
+        "ticks: {} read, {} identical; setpoints: {} identical, bit for bit; commands given again: {} poses, \
+         {} twists, {} jogs\n",
+        r.ticks_recorded,
+        r.ticks_identical,
+        r.setpoints_identical,
+        r.commands_replayed.poses,
+        r.commands_replayed.twists,
+        r.commands_replayed.jogs
     ));
     if let Some(s) = &r.stopped {
         out.push_str(&format!("the recording ends early: {s}\n"));
@@ -442,6 +474,9 @@ mod tests {
         let (field, x, y) = first_field_difference(&a, &b).unwrap();
         assert_eq!((field.as_str(), x.as_str()), ("positions[3]", "0e0 (0x0000000000000000)"));
         assert!(y.starts_with("1e-300"), "{y}");
+        b = a;
+        b.tool_orientation_xyzw[3] = 1.0;
+        assert_eq!(first_field_difference(&a, &b).map(|d| d.0), Some("tool_orientation_xyzw[3]".to_owned()));
         b = a;
         b.flags = 4;
         assert_eq!(first_field_difference(&a, &b).map(|d| d.0), Some("flags".to_owned()));
