@@ -16,8 +16,12 @@
 //!    whose own stop fits in `δ`, and a slowdown band turns it down smoothly
 //!    (`√(δ / band)`: a constant deceleration that arrives in finite time). The command is
 //!    scaled by the smallest share (its direction kept); the guard that set it names the
-//!    status (`decelerate-*`, or `halt-*` at 0). The singularity's share is `√` of the
-//!    measure's position between `slowdown` and `halt`.
+//!    status (`decelerate-*`, or `halt-*` at 0). The singularity's share predicts the measure
+//!    one stop ahead ([`Guards::singularity_share`]: its square extrapolated along the command,
+//!    the stop the joints' own at their limits) and is at most Servo's linear ramp from
+//!    `slowdown` to `halt`: the twist slows down continuously, as far ahead as its stop needs
+//!    (at 0.1 m/s on the cell, from |det J| 0.09), and halts outside the halt threshold with
+//!    no hard brake.
 //! 2. **The margins on what is published** ([`Guards::admit`]), for every command kind: the
 //!    generator's next state (its per-joint profiles leave the commanded path on large moves)
 //!    is admitted only if every clearance, less how far its brake can still carry each link
@@ -62,7 +66,24 @@ const MIN_SHARE: f64 = 0.01;
 
 /// The share of a joint's velocity limit a twist may ask of it: beyond, the twist is slowed
 /// (near a singularity `J⁻¹` asks any speed), so that the generator keeps in step.
-const JOINT_SPEED_SHARE: f64 = 0.95;
+pub const JOINT_SPEED_SHARE: f64 = 0.95;
+
+/// The share of the room to a singularity's halt threshold a twist's stop may take
+/// ([`Guards::singularity_share`]).
+const ROOM_SHARE: f64 = 0.7;
+
+/// The share of the joints' acceleration and jerk limits a stop before a singularity is
+/// planned with.
+const STOP_CAPACITY: f64 = 0.8;
+
+/// A singularity measure oriented to fall toward the singularity: `|det J|` itself, the
+/// condition number's inverse.
+fn falling(measure: SingularityMeasure, value: f64) -> f64 {
+    match measure {
+        SingularityMeasure::DetJ => value,
+        SingularityMeasure::ConditionNumber => 1.0 / value,
+    }
+}
 
 /// How a velocity command is scaled this tick, and why.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -147,8 +168,10 @@ pub struct Guards {
     geometric: bool,
     joint: JointGuard,
     singularity: SingularityGuard,
-    /// The joints' velocity limits.
+    /// The joints' velocity, acceleration and jerk limits.
     velocity: [f64; 6],
+    acceleration: [f64; 6],
+    jerk: [f64; 6],
     period_s: f64,
     /// What each clearance is, in the order [`Manipulator::clearances`] visits them.
     between: [Between; MAX_CLEARANCES],
@@ -190,6 +213,8 @@ impl Guards {
             joint: *config.joint_guard(),
             singularity: *config.singularity_guard(),
             velocity: config.motion_limits().velocity,
+            acceleration: config.motion_limits().acceleration,
+            jerk: config.motion_limits().jerk,
             period_s: config.control_loop().period_ns as f64 * 1e-9,
             between: [Between::Links { a: 0, b: 0 }; MAX_CLEARANCES],
             n_clearances: 0,
@@ -383,24 +408,18 @@ impl Guards {
             return s;
         };
         let dt = self.period_s;
-        // The singularity: the measure where the target is and one tick along the command and
-        // along the filter's output, as a room toward the halt value (both measures falling
-        // toward the singularity), slowed down over the band from slowdown to halt.
+        // The singularity: its measure where the target is and one tick along the command.
         let g = self.singularity;
         let now = g.measure.of(j);
-        if g.measure.margin(now, g.slowdown, g.halt) < 1.0 {
-            let room = |m: f64| match g.measure {
-                SingularityMeasure::DetJ => m - g.halt,
-                SingularityMeasure::ConditionNumber => g.halt - m,
-            };
-            let at = |rate: &Vector6<f64>| {
-                room(g.measure.of(&jacobian_and_pose(&self.manipulator, &(q + rate * dt)).0))
-            };
-            let (here, ahead, ahead_now) = (room(now), at(&rate_c), at(&rate_u));
-            let rate = (ahead - here) / dt;
-            let carried = (-(ahead_now - here) / dt).max(0.0) * stop.now * STOP_SHARE;
-            let band = (g.slowdown - g.halt).abs();
-            s.limit(approach_scale(here - carried, rate, band, stop), Guard::Singularity);
+        {
+            let ahead = g.measure.of(&jacobian_and_pose(&self.manipulator, &(q + rate_c * dt)).0);
+            let (m, m_ahead) = (falling(g.measure, now), falling(g.measure, ahead));
+            let (halt, slowdown) = (falling(g.measure, g.halt), falling(g.measure, g.slowdown));
+            let rate = (m_ahead - m) / dt;
+            if rate < 0.0 {
+                let share = self.singularity_share(m, -rate, halt, slowdown, &rate_c, stop);
+                s.limit(share, Guard::Singularity);
+            }
         }
         // The joints' speed: near a singularity J⁻¹ asks more than they have.
         for i in 0..6 {
@@ -417,6 +436,60 @@ impl Guards {
             s = self.scale_clearances(q, &rate_c, &rate_u, stop, motion, s);
         }
         s
+    }
+
+    /// The share of a twist toward a singularity that can still stop before the halt
+    /// threshold (module docs): `m` the measure (falling toward the singularity) at the target,
+    /// falling at `rate` per s under the whole command, whose joint rates are `rate_c`;
+    /// `halt` and `slowdown` the thresholds in the same measure.
+    ///
+    /// The measure one stop ahead is predicted with its square falling linearly (exact where
+    /// it vanishes as the root of the distance, an elbow stretching out; conservative where it
+    /// vanishes linearly, a wrist lining up): at share `s` the halt is
+    /// `T = (m² − halt²) / (2 m · s · rate)` seconds away. The stop at share `s` is the joints'
+    /// own: each brakes from `s · rate_c` within [`STOP_CAPACITY`] of its limits, in about
+    /// `s |q̇ᵢ| / (2 Aᵢ) + Aᵢ / (2 Jᵢ)` seconds' worth of its speed, the path with its slowest
+    /// joint (the twist filter is fitted to the joints, and the follower keeps the target's
+    /// joints within them). The share is the largest whose stop takes at most [`ROOM_SHARE`]
+    /// of the time to the halt (the rest is the filter's lag and the prediction's error), and
+    /// at most Servo's linear ramp across the band from `slowdown` to `halt`: continuous,
+    /// falling with the measure, 0 at the halt threshold.
+    fn singularity_share(
+        &self,
+        m: f64,
+        rate: f64,
+        halt: f64,
+        slowdown: f64,
+        rate_c: &Vector6<f64>,
+        stop: &StopTimes,
+    ) -> f64 {
+        // NaN as no room.
+        if m.partial_cmp(&halt) != Some(std::cmp::Ordering::Greater) {
+            return 0.0;
+        }
+        let ramp = ((m - halt) / (slowdown - halt)).min(1.0);
+        let room = ROOM_SHARE * (m * m - halt * halt) / (2.0 * m * rate);
+        let (mut alpha, mut beta) = (0.0f64, 0.0f64);
+        for i in 0..6 {
+            let (a, jerk) = (STOP_CAPACITY * self.acceleration[i], STOP_CAPACITY * self.jerk[i]);
+            alpha = alpha.max(rate_c[i].abs() / (2.0 * a));
+            beta = beta.max(a / (2.0 * jerk));
+        }
+        beta += 2.0 * self.period_s;
+        // Or the twist filter's own stop, if longer.
+        let (alpha, beta) = (alpha.max(STOP_SHARE * stop.t1), beta.max(STOP_SHARE * stop.t2));
+        // s (α s + β) ≤ room.
+        let brake = if alpha > 1e-300 {
+            (-beta + (beta * beta + 4.0 * alpha * room).sqrt()) / (2.0 * alpha)
+        } else {
+            room / beta
+        };
+        let share = ramp.min(brake).clamp(0.0, 1.0);
+        if share < MIN_SHARE {
+            0.0
+        } else {
+            share
+        }
     }
 
     /// Layer 1 for a jog: per joint, the share of the commanded velocity `command` that may

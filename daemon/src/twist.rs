@@ -26,6 +26,16 @@
 //! they last (the axes ramp independently, each as fast as its limit allows). The guards
 //! ([`crate::guard`]) scale the command before the filter.
 //!
+//! After the filter, the **follow share** ([`TwistFollower::follow_share`]) keeps what the
+//! target integrates within what the joints can follow: near a singularity `J⁻¹` and `dJ/dt`
+//! make the joints' rates change fast along a line the tool crosses at a steady speed, and a
+//! target whose joints outrun their velocity, acceleration or jerk limits leaves the joint
+//! generator behind, catching up per joint, off the line (35 mm off a 0.1 m/s line leaving a
+//! near-singular pose, before). So each tick the filter's output is scaled down (its state
+//! with it) to the largest share whose joint motion, as the generator sees it (backward
+//! differences), stays within a share of the limits: the target slows down along its line and
+//! the generator follows it in step (0.001 mm off that line, `daemon/tests/teleop.rs`).
+//!
 //! A twist holds until the next one. None within `loop.stale-timeout-ms` (or a rejected one)
 //! sets the command to zero: the filter brings the target to rest along its path, a controlled
 //! stop within the Cartesian limits (`holding-stale`, `rejected`), and the stale twist is
@@ -38,7 +48,7 @@ use kinematics::{jacobian_and_pose, Frames, Joints, Pose, Solver};
 use messages::{CommandError, SetpointStatus, TwistCommand};
 use nalgebra::{UnitQuaternion, Vector3};
 
-use crate::guard::{Guards, StopTimes};
+use crate::guard::{Guards, StopTimes, JOINT_SPEED_SHARE};
 use crate::latch::{Held, Latch};
 
 /// Newton steps per tick from the last target (two suffice; the third is a margin).
@@ -52,9 +62,17 @@ const NEWTON_TOLERANCE: f64 = 1e-9;
 /// `J⁻¹` (the rest is the margin for the terms of `dJ/dt`, which the bound leaves out).
 const JOINT_CAPACITY_SHARE: f64 = 0.8;
 
+/// The share of a joint's acceleration and jerk limits the target's joints may use
+/// ([`TwistFollower::follow_share`]); the rest is the joint generator's planning margin and a
+/// tick's curvature.
+const FOLLOW_SHARE: f64 = 0.9;
+
+/// A follow share this close to 1 is not a slowdown the status names.
+const FOLLOW_TOLERANCE: f64 = 1e-3;
+
 /// The least share of the filter's acceleration and jerk kept near a singularity: the filter
 /// must still stop the twist before the guards' halt.
-const CAPACITY_FLOOR: f64 = 0.2;
+const CAPACITY_FLOOR: f64 = 0.01;
 
 /// The filter's limits are set again when the joints' capacity changes by more than this
 /// share (or falls below 1 at all): near a singularity every tick, elsewhere never.
@@ -98,6 +116,11 @@ pub struct TwistFollower {
     /// The joints' acceleration and jerk limits.
     joint_acceleration: [f64; 6],
     joint_jerk: [f64; 6],
+    joint_velocity_limit: [f64; 6],
+    /// The target joints' velocity and acceleration: their backward differences, as the joint
+    /// generator sees them.
+    joint_velocity: [f64; 6],
+    joint_acceleration_now: [f64; 6],
     /// The frame the filter's state is in (`TwistCommand::FRAME_*`).
     filter_frame: u32,
     position: Vector3<f64>,
@@ -122,6 +145,9 @@ impl TwistFollower {
             capacity: (1.0, 1.0),
             joint_acceleration: config.motion_limits().acceleration,
             joint_jerk: config.motion_limits().jerk,
+            joint_velocity_limit: config.motion_limits().velocity,
+            joint_velocity: [0.0; 6],
+            joint_acceleration_now: [0.0; 6],
             filter_frame: TwistCommand::FRAME_WORLD,
             position: Vector3::zeros(),
             orientation: UnitQuaternion::identity(),
@@ -175,6 +201,8 @@ impl TwistFollower {
             let r = nalgebra::Rotation3::from_matrix_unchecked(tool.rotation);
             self.orientation = UnitQuaternion::from_rotation_matrix(&r);
             self.joints = q;
+            self.joint_velocity = motion.state().velocity;
+            self.joint_acceleration_now = motion.state().acceleration;
             self.filter.reset(MotionState::default());
         }
         // Stale: forgotten, never taken again.
@@ -215,32 +243,50 @@ impl TwistFollower {
             motion,
         );
         let desired = command.map(|c| c * scaling.scale);
-        let u = self.filter.track(&desired).position;
-        let u = self.to_base(&u, frame);
-        let dt = self.period_s;
+        let filtered = self.filter.track(&desired).position;
+        let u = self.to_base(&filtered, frame);
         let before = (self.position, self.orientation);
-        self.position += Vector3::new(u[0], u[1], u[2]) * dt;
-        let turn = Vector3::new(u[3], u[4], u[5]) * dt;
-        if turn != Vector3::zeros() {
-            let q = UnitQuaternion::from_scaled_axis(turn) * self.orientation;
-            self.orientation = UnitQuaternion::new_normalize(q.into_inner());
-        }
+        self.integrate(&u);
         let hand = self.frames.hand_in_base(&self.target());
-        let refined = solver.newton_refine(&hand, &self.joints, NEWTON_STEPS);
-        let within = (0..6).all(|i| m.limits().0[i].contains(refined.joints[i], 0.0));
+        let mut refined = solver.newton_refine(&hand, &self.joints, NEWTON_STEPS);
+        let within = |q: &Joints| (0..6).all(|i| m.limits().0[i].contains(q[i], 0.0));
         let mut status = match scaling.cause {
             _ if !following => status_without,
             Some(g) if scaling.scale == 0.0 => SetpointStatus::halt(g),
             Some(g) => SetpointStatus::decelerate(g),
             None => SetpointStatus::Tracking,
         };
-        if refined.error <= NEWTON_TOLERANCE && within {
-            self.joints = refined.joints;
+        // The share of this tick's twist the joints can follow (module docs): below 1 the
+        // target moves that share along the same line, and the filter's state is scaled with it.
+        let share = if refined.error <= NEWTON_TOLERANCE {
+            self.follow_share(&refined.joints, &filtered, &command)
+        } else {
+            1.0
+        };
+        if share < 1.0 {
+            let s = *self.filter.state();
+            self.filter.reset(MotionState {
+                position: s.position.map(|x| x * share),
+                velocity: s.velocity.map(|x| x * share),
+                acceleration: s.acceleration.map(|x| x * share),
+            });
+            let guess = self.joints + (refined.joints - self.joints) * share;
+            (self.position, self.orientation) = before;
+            self.integrate(&u.map(|x| x * share));
+            let hand = self.frames.hand_in_base(&self.target());
+            refined = solver.newton_refine(&hand, &guess, NEWTON_STEPS);
+            if following && share < 1.0 - FOLLOW_TOLERANCE && scaling.scale > 0.0 {
+                status = SetpointStatus::decelerate(messages::Guard::Singularity);
+            }
+        }
+        if refined.error <= NEWTON_TOLERANCE && within(&refined.joints) {
+            self.observe_target(&refined.joints);
         } else {
             // Where the arm cannot follow: the target stays, the filter stops.
             (self.position, self.orientation) = before;
             self.filter.reset(MotionState::default());
-            status = SetpointStatus::halt(if within {
+            self.observe_target(&self.joints.clone());
+            status = SetpointStatus::halt(if within(&refined.joints) {
                 messages::Guard::Singularity
             } else {
                 messages::Guard::JointLimit
@@ -253,6 +299,83 @@ impl TwistFollower {
             stopping: !following,
             iterations: NEWTON_STEPS,
         }
+    }
+
+    /// Moves the target by the twist `u` (in {B}) over one period.
+    fn integrate(&mut self, u: &[f64; 6]) {
+        let dt = self.period_s;
+        self.position += Vector3::new(u[0], u[1], u[2]) * dt;
+        let turn = Vector3::new(u[3], u[4], u[5]) * dt;
+        if turn != Vector3::zeros() {
+            let q = UnitQuaternion::from_scaled_axis(turn) * self.orientation;
+            self.orientation = UnitQuaternion::new_normalize(q.into_inner());
+        }
+    }
+
+    /// The target joints move to `q`: their backward differences are kept.
+    fn observe_target(&mut self, q: &Joints) {
+        let k = 1.0 / self.period_s;
+        for i in 0..6 {
+            let v = (q[i] - self.joints[i]) * k;
+            self.joint_acceleration_now[i] = (v - self.joint_velocity[i]) * k;
+            self.joint_velocity[i] = v;
+        }
+        self.joints = *q;
+    }
+
+    /// The largest share `σ ≤ 1` of this tick's motion, the filter's `output` (which takes the
+    /// target's joints to `q`; `command` the twist it tracks, both in the command's axes), that
+    /// keeps the target joints' backward differences within what the joint generator follows in
+    /// step: per joint, the velocity `σ c` (`c` the joints' rate at the whole output) within
+    /// [`JOINT_SPEED_SHARE`] of the velocity limit, and the output within the command (hard);
+    /// then the joints' velocity change within [`FOLLOW_SHARE`] of the acceleration limit; then
+    /// the change of that acceleration within that share of the jerk limit. Each is an interval of `σ` (the
+    /// motion is linear in `σ` to within a tick's curvature); one the others leave no room
+    /// for takes the point nearest to it. Near a singularity, where `J⁻¹` and `dJ/dt` make the
+    /// joints' rates change fast along the line, this slows the target along its line instead
+    /// of letting the generator fall behind it (off the line: its profiles are per joint).
+    fn follow_share(&self, q: &Joints, output: &[f64; 6], command: &[f64; 6]) -> f64 {
+        let dt = self.period_s;
+        let c: [f64; 6] = std::array::from_fn(|i| (q[i] - self.joints[i]) / dt);
+        let mut hi = 1.0f64;
+        for i in 0..6 {
+            if c[i] != 0.0 {
+                hi = hi.min(JOINT_SPEED_SHARE * self.joint_velocity_limit[i] / c[i].abs());
+            }
+            // Never past the command (the filter, its limits set anew, may overshoot it).
+            if output[i] * command[i] > 0.0 && output[i].abs() > command[i].abs() {
+                hi = hi.min(command[i].abs() / output[i].abs());
+            }
+        }
+        let mut lo = 0.0f64;
+        let (v, a) = (&self.joint_velocity, &self.joint_acceleration_now);
+        for order in 0..2 {
+            let (mut l, mut h) = (f64::NEG_INFINITY, f64::INFINITY);
+            for i in 0..6 {
+                if c[i] == 0.0 {
+                    continue;
+                }
+                // σ c ∈ [center − half, center + half].
+                let (center, half) = if order == 0 {
+                    (v[i], FOLLOW_SHARE * self.joint_acceleration[i] * dt)
+                } else {
+                    (v[i] + a[i] * dt, FOLLOW_SHARE * self.joint_jerk[i] * dt * dt)
+                };
+                let (x, y) = ((center - half) / c[i], (center + half) / c[i]);
+                l = l.max(x.min(y));
+                h = h.min(x.max(y));
+            }
+            if l <= h && l <= hi && h >= lo {
+                lo = lo.max(l);
+                hi = hi.min(h);
+            } else {
+                // No room: the point of [lo, hi] nearest to the constraint's interval (or
+                // to its middle, where the joints disagree).
+                let nearest = if l <= h { l.min(hi) } else { 0.5 * (l + h) };
+                return nearest.clamp(lo, hi);
+            }
+        }
+        hi.max(lo)
     }
 
     /// A twist `[v; ω]` in `frame`'s axes, in {B}'s (the tool's are the target's).

@@ -355,11 +355,11 @@ fn a_twist_into_a_singularity_halts_before_it() {
     cell.assert_within_limits();
     let (moved_at, free_at) = (moved_at.expect("never moved away"), free_at.expect("never free"));
     eprintln!(
-        "leaving the singularity: moving after {moved_at} ms, unguarded after {free_at} ms; |det J| {det0:.4} -> {:.4}; the published tool up to {:.2} mm off the commanded line (the generator's lag)",
+        "leaving the singularity: moving after {moved_at} ms, unguarded after {free_at} ms; |det J| {det0:.4} -> {:.4}; the published tool up to {:.3} mm off the commanded line",
         det(&d),
         off_line * 1e3
     );
-    assert!(moved_at <= 2, "{moved_at}");
+    assert!(moved_at <= 5, "{moved_at}");
     assert!(det(&d) > det0);
     assert_eq!(d.status, SetpointStatus::Tracking);
 }
@@ -581,4 +581,116 @@ fn adversary(cell: &Cell, d: &Decision) -> ([f64; 3], [f64; 3], u32) {
     }
     let _ = UnitQuaternion::<f64>::identity();
     best.1
+}
+
+/// The cell without its fence and self-collision guard: the singularity guard alone.
+fn open_cell_config() -> Config {
+    let path = dujd_test_support::config_path("articulated-fts-cell.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let open = text.split("\n[fence]").next().unwrap();
+    let config = Config::parse(open, &path).unwrap();
+    assert!(config.fence().is_none() && !config.has_geometric_guards());
+    config
+}
+
+/// |det J| of a setpoint.
+fn det_j(cell: &Cell, d: &Decision) -> f64 {
+    jacobian_and_pose(cell.config.manipulator(), &Joints::from(d.setpoint.positions)).0.determinant().abs()
+}
+
+#[test]
+fn a_twist_straight_into_a_singularity_slows_down_smoothly_and_halts_before_the_halt_threshold() {
+    let mut cell = Cell::new(open_cell_config());
+    let g = *cell.config.singularity_guard();
+    let speed = 0.1;
+    let mut d = cell.idle();
+    let mut p = cell.tool(&d).position;
+    // (tick, status, tool speed, |det J|) of every published setpoint.
+    let mut trace = Vec::new();
+    for k in 0..8000u64 {
+        d = cell.twist([0.0, 0.0, speed], [0.0; 3], TwistCommand::FRAME_WORLD);
+        let q = cell.tool(&d).position;
+        trace.push((k, d.status, (q - p).norm() / 1e-3, det_j(&cell, &d)));
+        p = q;
+    }
+    cell.assert_within_limits();
+    assert!(
+        !cell.events.iter().any(|e| matches!(e, TickEvent::GuardStop(_))),
+        "no brake of the published-state guard"
+    );
+    assert_eq!(cell.count(SetpointStatus::Damped), 0, "never damped");
+    let closest = trace.iter().map(|t| t.3).fold(f64::INFINITY, f64::min);
+    let first =
+        trace.iter().position(|t| t.1 == SetpointStatus::DecelerateSingularity).expect("never decelerated");
+    let halted = trace.iter().position(|t| t.1 == SetpointStatus::HaltSingularity).expect("never halted");
+    let decelerating = cell.count(SetpointStatus::DecelerateSingularity);
+    // The slowdown: from the first decelerating tick to the halt the speed only falls, and the
+    // deceleration stays within the twist's (no hard brake).
+    let slowdown = &trace[first..=halted];
+    let a_max = cell.config.twist_limits().linear_acceleration;
+    let mut rise = 0.0f64;
+    let mut brake = 0.0f64;
+    for w in slowdown.windows(2) {
+        rise = rise.max(w[1].2 - w[0].2);
+        brake = brake.max((w[0].2 - w[1].2) / 1e-3);
+    }
+    let speed_at_halt = trace[halted].2;
+    eprintln!(
+        "into a singularity (0.1 m/s up, no fence): {decelerating} ticks decelerate-singularity (from tick {first} at |det J| {:.4}), halt-singularity from tick {halted} at |det J| {:.5}; closest |det J| {closest:.5} (slowdown {}, halt {}); the speed never rose by more than {rise:.1e} m/s a tick, deceleration at most {brake:.3} m/s² (twist limit {a_max}), {speed_at_halt:.1e} m/s at the halt",
+        trace[first].3, trace[halted].3, g.slowdown, g.halt
+    );
+    let samples: Vec<String> = slowdown
+        .iter()
+        .step_by((slowdown.len() / 12).max(1))
+        .map(|t| format!("{:.4}: {:.4}", t.3, t.2))
+        .collect();
+    eprintln!("  |det J|: speed m/s, through the slowdown: {}", samples.join(", "));
+    assert!(decelerating > 200, "a slowdown of {decelerating} ticks");
+    assert!(trace[first].3 >= g.slowdown, "slowed only at |det J| {}", trace[first].3);
+    assert!(closest >= g.halt, "|det J| {closest} below the halt threshold {}", g.halt);
+    assert!(rise <= 1e-9, "the speed rose by {rise} m/s in a tick while slowing down");
+    assert!(brake <= a_max * (1.0 + 1e-6), "a hard brake: {brake} m/s²");
+    assert!(speed_at_halt < 2e-3, "halted from {speed_at_halt} m/s");
+    // Halted for good: from 1 % of the speed, to rest.
+    let moving =
+        trace[halted..].iter().find(|t| t.1 != SetpointStatus::HaltSingularity || t.2 > speed_at_halt + 1e-8);
+    assert!(moving.is_none(), "after the halt: {moving:?}");
+    assert!(trace[trace.len() - 100..].iter().all(|t| t.2 == 0.0), "not at rest");
+}
+
+#[test]
+fn leaving_a_near_singular_pose_along_the_singular_direction_keeps_the_tool_on_the_commanded_line() {
+    let mut cell = Cell::new(open_cell_config());
+    let speed = 0.1;
+    let mut d = cell.idle();
+    for _ in 0..8000 {
+        d = cell.twist([0.0, 0.0, speed], [0.0; 3], TwistCommand::FRAME_WORLD);
+    }
+    assert_eq!(d.status, SetpointStatus::HaltSingularity);
+    let det0 = det_j(&cell, &d);
+    let p0 = cell.tool(&d).position;
+    let mut p = p0;
+    let (mut off_line, mut peak) = (0.0f64, 0.0f64);
+    let mut free_at = None;
+    for k in 0..3000 {
+        d = cell.twist([0.0, 0.0, -speed], [0.0; 3], TwistCommand::FRAME_WORLD);
+        let q = cell.tool(&d).position;
+        off_line = off_line.max(((q.x - p0.x).powi(2) + (q.y - p0.y).powi(2)).sqrt());
+        peak = peak.max((q - p).norm() / 1e-3);
+        p = q;
+        assert_ne!(d.status, SetpointStatus::HaltSingularity, "tick {k}: halted leaving");
+        if free_at.is_none() && d.status == SetpointStatus::Tracking {
+            free_at = Some(k);
+        }
+    }
+    cell.assert_within_limits();
+    eprintln!(
+        "leaving the singularity (0.1 m/s down from |det J| {det0:.5}): the published tool at most {:.3} mm off the commanded line, peak tool speed {peak:.4} m/s for a {speed} m/s twist; unguarded after {:?} ms, |det J| {:.4} at the end",
+        off_line * 1e3,
+        free_at,
+        det_j(&cell, &d)
+    );
+    assert!(off_line <= 1e-3, "{off_line} m off the line");
+    assert!(peak <= speed * 1.01, "peak {peak} m/s");
+    assert_eq!(d.status, SetpointStatus::Tracking);
 }
