@@ -36,6 +36,7 @@ pub mod kinds;
 pub mod latch;
 pub mod log;
 pub mod path;
+pub mod placed;
 pub mod record;
 pub mod remote_wake;
 pub mod replay;

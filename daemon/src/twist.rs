@@ -36,7 +36,12 @@
 //! differences), stays within a share of the limits: the target slows down along its line and
 //! the generator follows it in step (0.001 mm off that line, `daemon/tests/teleop.rs`).
 //!
-//! A twist holds until the next one. None within `loop.stale-timeout-ms` (or a rejected one)
+//! Twists are **placed on the stream by their stamps** ([`crate::placed`]), as pose commands
+//! are: the tick at `T` follows the twists over its period of stream time ending at
+//! `T − loop.command-delay-ms`, each from its stamp until the next one's, so the motion is the
+//! integral of the twists over their stamps whatever their arrival jitter (within the delay): a
+//! square in the tool frame closes whatever the client's send timing. The newest twist holds
+//! until the next one. None within `loop.stale-timeout-ms` (or a rejected one)
 //! sets the command to zero: the filter brings the target to rest along its path, a controlled
 //! stop within the Cartesian limits (`holding-stale`, `rejected`), and the stale twist is
 //! forgotten, never taken again.
@@ -50,6 +55,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::guard::{Guards, StopTimes, JOINT_SPEED_SHARE};
 use crate::latch::{Held, Latch};
+use crate::placed::Placed;
 
 /// Newton steps per tick from the last target (two suffice; the third is a margin).
 const NEWTON_STEPS: u32 = 3;
@@ -79,7 +85,7 @@ const CAPACITY_FLOOR: f64 = 0.01;
 const CAPACITY_STEP: f64 = 1e-3;
 
 /// A good twist: `[v; ω]`, m/s and rad/s (unitless ones already scaled), in `frame`'s axes.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Twist {
     /// `[v; ω]`.
     pub twist: [f64; 6],
@@ -129,6 +135,10 @@ pub struct TwistFollower {
     /// The newest command (the followed kind's controller's), and whether the target is
     /// attached to the arm.
     pub command: Latch<Twist>,
+    /// The good twists on the stream's time, by their stamps ([`crate::placed`]).
+    placed: Placed<Twist>,
+    /// The command the filter tracked last tick (after the speed limits), in its axes.
+    last_command: [f64; 6],
 }
 
 impl TwistFollower {
@@ -153,6 +163,8 @@ impl TwistFollower {
             orientation: UnitQuaternion::identity(),
             joints: Joints::zeros(),
             command: Latch::new(config.control_loop().stale_timeout_ns),
+            last_command: [0.0; 6],
+            placed: Placed::new(config.control_loop().command_delay_ns, config.control_loop().period_ns),
         }
     }
 
@@ -176,7 +188,13 @@ impl TwistFollower {
                 *v *= if i < 3 { self.limits.linear_speed } else { self.limits.angular_speed };
             }
         }
-        self.command.take(c.seq, c.stamp_ns, now_ns, Twist { twist, frame: c.frame });
+        // After a stop (stale, rejected, another kind) the stream starts afresh.
+        if !matches!(self.command.held(now_ns), Held::Fresh(_)) {
+            self.placed.clear();
+        }
+        let t = Twist { twist, frame: c.frame };
+        self.command.take(c.seq, c.stamp_ns, now_ns, t);
+        self.placed.place(c.stamp_ns, t);
     }
 
     /// The commanded tool pose in {B}, as integrated.
@@ -210,8 +228,11 @@ impl TwistFollower {
         let status_without =
             if held == Held::Rejected { SetpointStatus::Rejected } else { SetpointStatus::HoldingStale };
         let (mut command, frame) = match held {
-            Held::Fresh(t) => (t.twist, t.frame),
-            _ => ([0.0; 6], self.filter_frame),
+            Held::Fresh(t) => self.placed_twist(now_ns, t.frame),
+            _ => {
+                self.placed.clear();
+                ([0.0; 6], self.filter_frame)
+            }
         };
         let following = matches!(held, Held::Fresh(_));
         if frame != self.filter_frame {
@@ -263,6 +284,7 @@ impl TwistFollower {
         } else {
             1.0
         };
+        self.last_command = command;
         if share < 1.0 {
             let s = *self.filter.state();
             self.filter.reset(MotionState {
@@ -299,6 +321,32 @@ impl TwistFollower {
             stopping: !following,
             iterations: NEWTON_STEPS,
         }
+    }
+
+    /// The twist of this tick: the mean of the twists placed over its period of stream time
+    /// ([`crate::placed`]), in the axes of the frame of the one in force at its end (`newest`'s
+    /// until one is).
+    fn placed_twist(&mut self, now_ns: u64, newest: u32) -> ([f64; 6], u32) {
+        // Summed per frame (world, tool), the other frame's part turned into the last one's.
+        let mut sums = [[0.0; 6]; 2];
+        let mut last = newest;
+        self.placed.window(now_ns, |t, share| {
+            let f = usize::from(t.frame == TwistCommand::FRAME_TOOL);
+            for (s, v) in sums[f].iter_mut().zip(&t.twist) {
+                *s += v * share;
+            }
+            last = t.frame;
+        });
+        let (own, other) = if last == TwistCommand::FRAME_TOOL { (1, 0) } else { (0, 1) };
+        let mut twist = sums[own];
+        if sums[other].iter().any(|v| *v != 0.0) {
+            let other_frame = if own == 1 { TwistCommand::FRAME_WORLD } else { TwistCommand::FRAME_TOOL };
+            let turned = self.base_to_frame(&self.to_base(&sums[other], other_frame), last);
+            for (t, v) in twist.iter_mut().zip(&turned) {
+                *t += v;
+            }
+        }
+        (twist, last)
     }
 
     /// Moves the target by the twist `u` (in {B}) over one period.
@@ -342,8 +390,11 @@ impl TwistFollower {
             if c[i] != 0.0 {
                 hi = hi.min(JOINT_SPEED_SHARE * self.joint_velocity_limit[i] / c[i].abs());
             }
-            // Never past the command (the filter, its limits set anew, may overshoot it).
-            if output[i] * command[i] > 0.0 && output[i].abs() > command[i].abs() {
+            // Never past a steady command (the filter, its limits set anew, may overshoot
+            // it), unless it is already coming back (a ramp down is the filter's own).
+            let rising = self.filter.state().velocity[i] * output[i] >= 0.0;
+            let steady = command[i] == self.last_command[i];
+            if steady && rising && output[i] * command[i] > 0.0 && output[i].abs() > command[i].abs() {
                 hi = hi.min(command[i].abs() / output[i].abs());
             }
         }

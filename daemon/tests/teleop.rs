@@ -117,6 +117,13 @@ impl Cell {
     }
 }
 
+/// Ticks from a twist's stamp to the tick whose period of stream time it starts covering
+/// (`loop.command-delay-ms` plus a period: twists are placed by their stamps, `daemon/src/placed.rs`).
+fn placement_lag(config: &Config) -> u64 {
+    let l = config.control_loop();
+    l.command_delay_ns.max(l.period_ns) / l.period_ns + 1
+}
+
 /// Angle between two rotations, rad.
 fn angle(a: &Pose, b: &Pose) -> f64 {
     let r = a.rotation.transpose() * b.rotation;
@@ -218,9 +225,11 @@ fn a_stale_twist_stops_the_arm_along_its_path_and_is_never_taken_again() {
     let rest = statuses.len() - statuses.iter().rev().position(|_| true).unwrap();
     assert!(last.setpoint.flags & JointSetpoint::FLAG_STOPPING == 0 && cell.c.at_rest(), "at rest {rest}");
     let moved = (cell.tool(&last).position - t0.position).z;
-    // 0.08 m/s for 0.9 s (the twist holds until it is stale): 7.2 cm; the filter's stop gains
-    // back exactly what its start lost.
-    assert!((moved - 0.072).abs() < 1e-6, "stopped {moved} m along");
+    // 0.08 m/s for 0.9 s (the twist holds until it is stale, by its arrival, which the stream
+    // reaches the placement lag later): 7.18 cm; the filter's stop gains back exactly what its
+    // start lost.
+    let expected = 0.08 * (0.9 - placement_lag(&cell.config) as f64 * 1e-3);
+    assert!((moved - expected).abs() < 1e-6, "stopped {moved} m along, not {expected}");
     eprintln!("stale twist: holding-stale after {stale_from} ms, stopped {moved:.4} m along the line, {off_line:.1e} m off it");
     assert!(off_line < 1e-9, "the stop left the line by {off_line:e} m");
     // Nothing moves afterwards.
@@ -288,7 +297,8 @@ fn a_twist_into_the_fence_halts_outside_its_margin_and_leaves_it_at_the_commande
         }
         previous = now;
         assert!(
-            !matches!(d.status, SetpointStatus::DecelerateFence | SetpointStatus::HaltFence),
+            k < placement_lag(&cell.config)
+                || !matches!(d.status, SetpointStatus::DecelerateFence | SetpointStatus::HaltFence),
             "slowed leaving: {:?}",
             d.status
         );
@@ -347,7 +357,10 @@ fn a_twist_into_a_singularity_halts_before_it() {
         if moved_at.is_none() && z(&cell, &d) < z0 - 1e-9 {
             moved_at = Some(k);
         }
-        assert!(!matches!(d.status, SetpointStatus::HaltSingularity), "tick {k}: halted leaving");
+        assert!(
+            k < placement_lag(&cell.config) || !matches!(d.status, SetpointStatus::HaltSingularity),
+            "tick {k}: halted leaving"
+        );
         if free_at.is_none() && d.status == SetpointStatus::Tracking {
             free_at = Some(k);
         }
@@ -359,7 +372,7 @@ fn a_twist_into_a_singularity_halts_before_it() {
         det(&d),
         off_line * 1e3
     );
-    assert!(moved_at <= 5, "{moved_at}");
+    assert!(moved_at <= placement_lag(&cell.config) + 3, "{moved_at}");
     assert!(det(&d) > det0);
     assert_eq!(d.status, SetpointStatus::Tracking);
 }
@@ -402,9 +415,9 @@ fn hostile_twists_are_rejected_or_limited_and_frame_garbage_is_refused() {
     let mut d = cell.idle();
     let mut p = cell.tool(&d).position;
     let mut speed = 0.0f64;
-    for _ in 0..400 {
+    for k in 0..400 {
         d = cell.twist([-1e6, 0.0, 0.0], [0.0; 3], TwistCommand::FRAME_WORLD);
-        assert_ne!(d.setpoint.flags & JointSetpoint::FLAG_SPEED_LIMITED, 0);
+        assert!(k < placement_lag(&cell.config) || d.setpoint.flags & JointSetpoint::FLAG_SPEED_LIMITED != 0);
         let q = cell.tool(&d).position;
         speed = speed.max((q - p).norm() / 1e-3);
         assert!((q - p).y.abs() < 1e-12 && (q - p).z.abs() < 1e-12, "direction kept");
@@ -678,7 +691,10 @@ fn leaving_a_near_singular_pose_along_the_singular_direction_keeps_the_tool_on_t
         off_line = off_line.max(((q.x - p0.x).powi(2) + (q.y - p0.y).powi(2)).sqrt());
         peak = peak.max((q - p).norm() / 1e-3);
         p = q;
-        assert_ne!(d.status, SetpointStatus::HaltSingularity, "tick {k}: halted leaving");
+        assert!(
+            k < placement_lag(&cell.config) || d.status != SetpointStatus::HaltSingularity,
+            "tick {k}: halted leaving"
+        );
         if free_at.is_none() && d.status == SetpointStatus::Tracking {
             free_at = Some(k);
         }
@@ -693,4 +709,77 @@ fn leaving_a_near_singular_pose_along_the_singular_direction_keeps_the_tool_on_t
     assert!(off_line <= 1e-3, "{off_line} m off the line");
     assert!(peak <= speed * 1.01, "peak {peak} m/s");
     assert_eq!(d.status, SetpointStatus::Tracking);
+}
+
+/// The square of `a_square_in_the_tool_frame_...` as stamped twists: stamps on a 1 ms grid
+/// 0.37 ms off the daemon's ticks, each delivered `jitter` after its stamp at most (FIFO, as
+/// one publisher's samples arrive), random from `rng`. Returns the corners in the start's tool
+/// frame.
+fn square_by_stamps(rng: Option<&mut Rng>, jitter_ns: u64) -> Vec<Vector3<f64>> {
+    let mut cell = Cell::new(cell_config());
+    let start = cell.idle();
+    let t0 = cell.tool(&start);
+    let sides = [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]];
+    let mut twists = Vec::new();
+    let first = cell.now + 370_000;
+    for side in sides {
+        for k in 0..1600 {
+            let v = if k < 1000 { side.map(|x| 0.05 * x) } else { [0.0; 3] };
+            twists.push(TwistCommand {
+                seq: twists.len() as u64 + 1,
+                stamp_ns: first + twists.len() as u64 * MS,
+                linear_m_s: v,
+                angular_rad_s: [0.0; 3],
+                frame: TwistCommand::FRAME_TOOL,
+                flags: 0,
+            });
+        }
+    }
+    let mut rng = rng;
+    let mut arrival = 0u64;
+    let arrivals: Vec<u64> = twists
+        .iter()
+        .map(|t| {
+            let late = rng.as_mut().map_or(0, |r| r.next_u64() % jitter_ns.max(1));
+            arrival = arrival.max(t.stamp_ns + late);
+            arrival
+        })
+        .collect();
+    // A corner: where the arm rests at the last (zero) twist of a side, the same tick in every run.
+    let corner_at: Vec<u64> = (1..=4u64).map(|k| first + (1600 * k - 1) * MS).collect();
+    let mut corners = Vec::new();
+    let mut next = 0;
+    let mut d = start;
+    while next < twists.len() {
+        let now = cell.now + MS;
+        let from = next;
+        while next < twists.len() && arrivals[next] <= now && next - from < 4 {
+            next += 1;
+        }
+        d = cell.tick(&[], &twists[from..next], &[]);
+        if corners.len() < 4 && cell.now >= corner_at[corners.len()] {
+            corners.push(t0.rotation.transpose() * (cell.tool(&d).position - t0.position));
+        }
+    }
+    assert!(d.status == SetpointStatus::Tracking, "{:?}", d.status);
+    cell.assert_within_limits();
+    corners
+}
+
+#[test]
+fn a_square_of_stamped_twists_closes_whatever_their_arrival_jitter() {
+    let mut rng = Rng::from_env_or_clock("TELEOP_SEED", "twist arrival jitter");
+    let on_time = square_by_stamps(None, 0);
+    // Up to 1.9 ms late (the cell's command delay is 2 ms): some ticks get none, others two.
+    let jittered = square_by_stamps(Some(&mut rng), 1_900_000);
+    let closure = |c: &[Vector3<f64>]| c.last().unwrap().norm();
+    let apart = on_time.iter().zip(&jittered).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+    eprintln!(
+        "square of stamped twists (4 x 5 cm at 5 cm/s, stamps 0.37 ms off the ticks): closes within {:.2e} m on time, {:.2e} m with up to 1.9 ms arrival jitter; corners apart at most {apart:.2e} m",
+        closure(&on_time),
+        closure(&jittered)
+    );
+    assert!((on_time[0] - Vector3::new(0.05, 0.0, 0.0)).norm() < 1e-6, "{:?}", on_time[0]);
+    assert!(closure(&on_time) < 1e-6 && closure(&jittered) < 1e-6);
+    assert!(apart < 1e-9, "arrival jitter moved a corner by {apart:e} m");
 }
