@@ -76,8 +76,9 @@ const FOLLOW_SHARE: f64 = 0.9;
 /// A follow share this close to 1 is not a slowdown the status names.
 const FOLLOW_TOLERANCE: f64 = 1e-3;
 
-/// The least share of the filter's acceleration and jerk kept near a singularity: the filter
-/// must still stop the twist before the guards' halt.
+/// The least share of the filter's acceleration and jerk kept near a singularity (its limits
+/// stay valid; the guards' stop is planned with the filter's stop at these limits). Not more:
+/// a filter braking harder than the joints can follow leaves the generator behind.
 const CAPACITY_FLOOR: f64 = 0.01;
 
 /// The filter's limits are set again when the joints' capacity changes by more than this
