@@ -26,7 +26,22 @@
 //! they last (the axes ramp independently, each as fast as its limit allows). The guards
 //! ([`crate::guard`]) scale the command before the filter.
 //!
-//! A twist holds until the next one. None within `loop.stale-timeout-ms` (or a rejected one)
+//! After the filter, the **follow share** ([`TwistFollower::follow_share`]) keeps what the
+//! target integrates within what the joints can follow: near a singularity `J⁻¹` and `dJ/dt`
+//! make the joints' rates change fast along a line the tool crosses at a steady speed, and a
+//! target whose joints outrun their velocity, acceleration or jerk limits leaves the joint
+//! generator behind, catching up per joint, off the line (35 mm off a 0.1 m/s line leaving a
+//! near-singular pose, before). So each tick the filter's output is scaled down (its state
+//! with it) to the largest share whose joint motion, as the generator sees it (backward
+//! differences), stays within a share of the limits: the target slows down along its line and
+//! the generator follows it in step (0.001 mm off that line, `daemon/tests/teleop.rs`).
+//!
+//! Twists are **placed on the stream by their stamps** ([`crate::placed`]), as pose commands
+//! are: the tick at `T` follows the twists over its period of stream time ending at
+//! `T − loop.command-delay-ms`, each from its stamp until the next one's, so the motion is the
+//! integral of the twists over their stamps whatever their arrival jitter (within the delay): a
+//! square in the tool frame closes whatever the client's send timing. The newest twist holds
+//! until the next one. None within `loop.stale-timeout-ms` (or a rejected one)
 //! sets the command to zero: the filter brings the target to rest along its path, a controlled
 //! stop within the Cartesian limits (`holding-stale`, `rejected`), and the stale twist is
 //! forgotten, never taken again.
@@ -38,8 +53,9 @@ use kinematics::{jacobian_and_pose, Frames, Joints, Pose, Solver};
 use messages::{CommandError, SetpointStatus, TwistCommand};
 use nalgebra::{UnitQuaternion, Vector3};
 
-use crate::guard::{Guards, StopTimes};
+use crate::guard::{Guards, StopTimes, JOINT_SPEED_SHARE};
 use crate::latch::{Held, Latch};
+use crate::placed::Placed;
 
 /// Newton steps per tick from the last target (two suffice; the third is a margin).
 const NEWTON_STEPS: u32 = 3;
@@ -52,16 +68,25 @@ const NEWTON_TOLERANCE: f64 = 1e-9;
 /// `J⁻¹` (the rest is the margin for the terms of `dJ/dt`, which the bound leaves out).
 const JOINT_CAPACITY_SHARE: f64 = 0.8;
 
-/// The least share of the filter's acceleration and jerk kept near a singularity: the filter
-/// must still stop the twist before the guards' halt.
-const CAPACITY_FLOOR: f64 = 0.2;
+/// The share of a joint's acceleration and jerk limits the target's joints may use
+/// ([`TwistFollower::follow_share`]); the rest is the joint generator's planning margin and a
+/// tick's curvature.
+const FOLLOW_SHARE: f64 = 0.9;
+
+/// A follow share this close to 1 is not a slowdown the status names.
+const FOLLOW_TOLERANCE: f64 = 1e-3;
+
+/// The least share of the filter's acceleration and jerk kept near a singularity (its limits
+/// stay valid; the guards' stop is planned with the filter's stop at these limits). Not more:
+/// a filter braking harder than the joints can follow leaves the generator behind.
+const CAPACITY_FLOOR: f64 = 0.01;
 
 /// The filter's limits are set again when the joints' capacity changes by more than this
 /// share (or falls below 1 at all): near a singularity every tick, elsewhere never.
 const CAPACITY_STEP: f64 = 1e-3;
 
 /// A good twist: `[v; ω]`, m/s and rad/s (unitless ones already scaled), in `frame`'s axes.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Twist {
     /// `[v; ω]`.
     pub twist: [f64; 6],
@@ -98,6 +123,11 @@ pub struct TwistFollower {
     /// The joints' acceleration and jerk limits.
     joint_acceleration: [f64; 6],
     joint_jerk: [f64; 6],
+    joint_velocity_limit: [f64; 6],
+    /// The target joints' velocity and acceleration: their backward differences, as the joint
+    /// generator sees them.
+    joint_velocity: [f64; 6],
+    joint_acceleration_now: [f64; 6],
     /// The frame the filter's state is in (`TwistCommand::FRAME_*`).
     filter_frame: u32,
     position: Vector3<f64>,
@@ -106,6 +136,10 @@ pub struct TwistFollower {
     /// The newest command (the followed kind's controller's), and whether the target is
     /// attached to the arm.
     pub command: Latch<Twist>,
+    /// The good twists on the stream's time, by their stamps ([`crate::placed`]).
+    placed: Placed<Twist>,
+    /// The command the filter tracked last tick (after the speed limits), in its axes.
+    last_command: [f64; 6],
 }
 
 impl TwistFollower {
@@ -122,11 +156,16 @@ impl TwistFollower {
             capacity: (1.0, 1.0),
             joint_acceleration: config.motion_limits().acceleration,
             joint_jerk: config.motion_limits().jerk,
+            joint_velocity_limit: config.motion_limits().velocity,
+            joint_velocity: [0.0; 6],
+            joint_acceleration_now: [0.0; 6],
             filter_frame: TwistCommand::FRAME_WORLD,
             position: Vector3::zeros(),
             orientation: UnitQuaternion::identity(),
             joints: Joints::zeros(),
             command: Latch::new(config.control_loop().stale_timeout_ns),
+            last_command: [0.0; 6],
+            placed: Placed::new(config.control_loop().command_delay_ns, config.control_loop().period_ns),
         }
     }
 
@@ -150,7 +189,13 @@ impl TwistFollower {
                 *v *= if i < 3 { self.limits.linear_speed } else { self.limits.angular_speed };
             }
         }
-        self.command.take(c.seq, c.stamp_ns, now_ns, Twist { twist, frame: c.frame });
+        // After a stop (stale, rejected, another kind) the stream starts afresh.
+        if !matches!(self.command.held(now_ns), Held::Fresh(_)) {
+            self.placed.clear();
+        }
+        let t = Twist { twist, frame: c.frame };
+        self.command.take(c.seq, c.stamp_ns, now_ns, t);
+        self.placed.place(c.stamp_ns, t);
     }
 
     /// The commanded tool pose in {B}, as integrated.
@@ -175,6 +220,8 @@ impl TwistFollower {
             let r = nalgebra::Rotation3::from_matrix_unchecked(tool.rotation);
             self.orientation = UnitQuaternion::from_rotation_matrix(&r);
             self.joints = q;
+            self.joint_velocity = motion.state().velocity;
+            self.joint_acceleration_now = motion.state().acceleration;
             self.filter.reset(MotionState::default());
         }
         // Stale: forgotten, never taken again.
@@ -182,8 +229,11 @@ impl TwistFollower {
         let status_without =
             if held == Held::Rejected { SetpointStatus::Rejected } else { SetpointStatus::HoldingStale };
         let (mut command, frame) = match held {
-            Held::Fresh(t) => (t.twist, t.frame),
-            _ => ([0.0; 6], self.filter_frame),
+            Held::Fresh(t) => self.placed_twist(now_ns, t.frame),
+            _ => {
+                self.placed.clear();
+                ([0.0; 6], self.filter_frame)
+            }
         };
         let following = matches!(held, Held::Fresh(_));
         if frame != self.filter_frame {
@@ -215,32 +265,51 @@ impl TwistFollower {
             motion,
         );
         let desired = command.map(|c| c * scaling.scale);
-        let u = self.filter.track(&desired).position;
-        let u = self.to_base(&u, frame);
-        let dt = self.period_s;
+        let filtered = self.filter.track(&desired).position;
+        let u = self.to_base(&filtered, frame);
         let before = (self.position, self.orientation);
-        self.position += Vector3::new(u[0], u[1], u[2]) * dt;
-        let turn = Vector3::new(u[3], u[4], u[5]) * dt;
-        if turn != Vector3::zeros() {
-            let q = UnitQuaternion::from_scaled_axis(turn) * self.orientation;
-            self.orientation = UnitQuaternion::new_normalize(q.into_inner());
-        }
+        self.integrate(&u);
         let hand = self.frames.hand_in_base(&self.target());
-        let refined = solver.newton_refine(&hand, &self.joints, NEWTON_STEPS);
-        let within = (0..6).all(|i| m.limits().0[i].contains(refined.joints[i], 0.0));
+        let mut refined = solver.newton_refine(&hand, &self.joints, NEWTON_STEPS);
+        let within = |q: &Joints| (0..6).all(|i| m.limits().0[i].contains(q[i], 0.0));
         let mut status = match scaling.cause {
             _ if !following => status_without,
             Some(g) if scaling.scale == 0.0 => SetpointStatus::halt(g),
             Some(g) => SetpointStatus::decelerate(g),
             None => SetpointStatus::Tracking,
         };
-        if refined.error <= NEWTON_TOLERANCE && within {
-            self.joints = refined.joints;
+        // The share of this tick's twist the joints can follow (module docs): below 1 the
+        // target moves that share along the same line, and the filter's state is scaled with it.
+        let share = if refined.error <= NEWTON_TOLERANCE {
+            self.follow_share(&refined.joints, &filtered, &command)
+        } else {
+            1.0
+        };
+        self.last_command = command;
+        if share < 1.0 {
+            let s = *self.filter.state();
+            self.filter.reset(MotionState {
+                position: s.position.map(|x| x * share),
+                velocity: s.velocity.map(|x| x * share),
+                acceleration: s.acceleration.map(|x| x * share),
+            });
+            let guess = self.joints + (refined.joints - self.joints) * share;
+            (self.position, self.orientation) = before;
+            self.integrate(&u.map(|x| x * share));
+            let hand = self.frames.hand_in_base(&self.target());
+            refined = solver.newton_refine(&hand, &guess, NEWTON_STEPS);
+            if following && share < 1.0 - FOLLOW_TOLERANCE && scaling.scale > 0.0 {
+                status = SetpointStatus::decelerate(messages::Guard::Singularity);
+            }
+        }
+        if refined.error <= NEWTON_TOLERANCE && within(&refined.joints) {
+            self.observe_target(&refined.joints);
         } else {
             // Where the arm cannot follow: the target stays, the filter stops.
             (self.position, self.orientation) = before;
             self.filter.reset(MotionState::default());
-            status = SetpointStatus::halt(if within {
+            self.observe_target(&self.joints.clone());
+            status = SetpointStatus::halt(if within(&refined.joints) {
                 messages::Guard::Singularity
             } else {
                 messages::Guard::JointLimit
@@ -253,6 +322,112 @@ impl TwistFollower {
             stopping: !following,
             iterations: NEWTON_STEPS,
         }
+    }
+
+    /// The twist of this tick: the mean of the twists placed over its period of stream time
+    /// ([`crate::placed`]), in the axes of the frame of the one in force at its end (`newest`'s
+    /// until one is).
+    fn placed_twist(&mut self, now_ns: u64, newest: u32) -> ([f64; 6], u32) {
+        // Summed per frame (world, tool), the other frame's part turned into the last one's.
+        let mut sums = [[0.0; 6]; 2];
+        let mut last = newest;
+        self.placed.window(now_ns, |t, share| {
+            let f = usize::from(t.frame == TwistCommand::FRAME_TOOL);
+            for (s, v) in sums[f].iter_mut().zip(&t.twist) {
+                *s += v * share;
+            }
+            last = t.frame;
+        });
+        let (own, other) = if last == TwistCommand::FRAME_TOOL { (1, 0) } else { (0, 1) };
+        let mut twist = sums[own];
+        if sums[other].iter().any(|v| *v != 0.0) {
+            let other_frame = if own == 1 { TwistCommand::FRAME_WORLD } else { TwistCommand::FRAME_TOOL };
+            let turned = self.base_to_frame(&self.to_base(&sums[other], other_frame), last);
+            for (t, v) in twist.iter_mut().zip(&turned) {
+                *t += v;
+            }
+        }
+        (twist, last)
+    }
+
+    /// Moves the target by the twist `u` (in {B}) over one period.
+    fn integrate(&mut self, u: &[f64; 6]) {
+        let dt = self.period_s;
+        self.position += Vector3::new(u[0], u[1], u[2]) * dt;
+        let turn = Vector3::new(u[3], u[4], u[5]) * dt;
+        if turn != Vector3::zeros() {
+            let q = UnitQuaternion::from_scaled_axis(turn) * self.orientation;
+            self.orientation = UnitQuaternion::new_normalize(q.into_inner());
+        }
+    }
+
+    /// The target joints move to `q`: their backward differences are kept.
+    fn observe_target(&mut self, q: &Joints) {
+        let k = 1.0 / self.period_s;
+        for i in 0..6 {
+            let v = (q[i] - self.joints[i]) * k;
+            self.joint_acceleration_now[i] = (v - self.joint_velocity[i]) * k;
+            self.joint_velocity[i] = v;
+        }
+        self.joints = *q;
+    }
+
+    /// The largest share `σ ≤ 1` of this tick's motion, the filter's `output` (which takes the
+    /// target's joints to `q`; `command` the twist it tracks, both in the command's axes), that
+    /// keeps the target joints' backward differences within what the joint generator follows in
+    /// step: per joint, the velocity `σ c` (`c` the joints' rate at the whole output) within
+    /// [`JOINT_SPEED_SHARE`] of the velocity limit, and the output within the command (hard);
+    /// then the joints' velocity change within [`FOLLOW_SHARE`] of the acceleration limit; then
+    /// the change of that acceleration within that share of the jerk limit. Each is an interval of `σ` (the
+    /// motion is linear in `σ` to within a tick's curvature); one the others leave no room
+    /// for takes the point nearest to it. Near a singularity, where `J⁻¹` and `dJ/dt` make the
+    /// joints' rates change fast along the line, this slows the target along its line instead
+    /// of letting the generator fall behind it (off the line: its profiles are per joint).
+    fn follow_share(&self, q: &Joints, output: &[f64; 6], command: &[f64; 6]) -> f64 {
+        let dt = self.period_s;
+        let c: [f64; 6] = std::array::from_fn(|i| (q[i] - self.joints[i]) / dt);
+        let mut hi = 1.0f64;
+        for i in 0..6 {
+            if c[i] != 0.0 {
+                hi = hi.min(JOINT_SPEED_SHARE * self.joint_velocity_limit[i] / c[i].abs());
+            }
+            // Never past a steady command (the filter, its limits set anew, may overshoot
+            // it), unless it is already coming back (a ramp down is the filter's own).
+            let rising = self.filter.state().velocity[i] * output[i] >= 0.0;
+            let steady = command[i] == self.last_command[i];
+            if steady && rising && output[i] * command[i] > 0.0 && output[i].abs() > command[i].abs() {
+                hi = hi.min(command[i].abs() / output[i].abs());
+            }
+        }
+        let mut lo = 0.0f64;
+        let (v, a) = (&self.joint_velocity, &self.joint_acceleration_now);
+        for order in 0..2 {
+            let (mut l, mut h) = (f64::NEG_INFINITY, f64::INFINITY);
+            for i in 0..6 {
+                if c[i] == 0.0 {
+                    continue;
+                }
+                // σ c ∈ [center − half, center + half].
+                let (center, half) = if order == 0 {
+                    (v[i], FOLLOW_SHARE * self.joint_acceleration[i] * dt)
+                } else {
+                    (v[i] + a[i] * dt, FOLLOW_SHARE * self.joint_jerk[i] * dt * dt)
+                };
+                let (x, y) = ((center - half) / c[i], (center + half) / c[i]);
+                l = l.max(x.min(y));
+                h = h.min(x.max(y));
+            }
+            if l <= h && l <= hi && h >= lo {
+                lo = lo.max(l);
+                hi = hi.min(h);
+            } else {
+                // No room: the point of [lo, hi] nearest to the constraint's interval (or
+                // to its middle, where the joints disagree).
+                let nearest = if l <= h { l.min(hi) } else { 0.5 * (l + h) };
+                return nearest.clamp(lo, hi);
+            }
+        }
+        hi.max(lo)
     }
 
     /// A twist `[v; ω]` in `frame`'s axes, in {B}'s (the tool's are the target's).
