@@ -32,7 +32,6 @@ mod cdr;
 mod error;
 mod reader;
 mod records;
-pub mod ros;
 pub mod rosbag;
 pub mod schemas;
 mod writer;

@@ -10,15 +10,15 @@ use std::collections::BTreeMap;
 
 use mcap::MessageStream;
 
-use crate::ros::PoseStamped;
 use crate::{cdr, RecordingError};
+use dujd_ros_msgs::PoseStamped;
 
 /// One pose message.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PoseSample {
     /// When it was recorded (MCAP log time), ns.
     pub log_time_ns: u64,
-    /// Its header stamp, ns (`None`: negative, not a time).
+    /// Its header stamp, ns (`None`: negative or malformed, not a time).
     pub stamp_ns: Option<u64>,
     /// Its frame.
     pub frame_id: String,
@@ -66,7 +66,7 @@ pub fn read_pose_track(bytes: &[u8], topic: Option<&str>) -> Result<PoseTrack, R
         let o = p.pose.orientation;
         tracks.entry(m.channel.topic.clone()).or_default().push(PoseSample {
             log_time_ns: m.log_time,
-            stamp_ns: p.header.stamp.to_ns(),
+            stamp_ns: p.header.stamp.to_ns().and_then(|ns| u64::try_from(ns).ok()),
             frame_id: p.header.frame_id,
             position: [p.pose.position.x, p.pose.position.y, p.pose.position.z],
             xyzw: [o.x, o.y, o.z, o.w],

@@ -13,13 +13,13 @@
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 
+use dujd_ros_msgs::{Header, JointStateRef, Point, Pose, PoseStamped, Quaternion, Time};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Attachment, McapError, WriteOptions, Writer};
 use messages::{JointSetpoint, JointState, PoseCommand};
 use serde::Serialize;
 
 use crate::records::{Limits, Record, RecordingEnd, RecordingInfo, TickRecord};
-use crate::ros::{Header, JointStateRef, Point, Pose, PoseStamped, Quaternion, Time};
 use crate::{cdr, schemas, topics, JOINT_NAMES};
 
 /// The MCAP metadata record describing the run.
@@ -277,7 +277,8 @@ impl<W: Write + Seek> Recorder<W> {
     }
 
     fn header(&self, stamp_ns: u64, frame_id: &str) -> Header {
-        Header { stamp: Time::from_ns(self.wall(stamp_ns)), frame_id: frame_id.to_owned() }
+        let wall_ns = i64::try_from(self.wall(stamp_ns)).unwrap_or(i64::MAX);
+        Header { stamp: Time::from_ns(wall_ns), frame_id: frame_id.to_owned() }
     }
 
     fn ros_pose(&mut self, c: &PoseCommand, woke_ns: u64) -> Result<(), McapError> {

@@ -23,18 +23,18 @@ use std::collections::{BTreeMap, VecDeque};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context as _;
+use dujd_ros_msgs::RosMessage;
 use dujd_rt::{Clock as _, MonotonicClock};
 use messages::ports::{ControllerPorts, DrivePorts, OpenError, PortConfig};
 use messages::{JointSetpoint, LoopStatus, ServiceNames};
 use ros2_client::{
-    Context, ContextOptions, Gid, MessageInfo, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
-    Subscription,
+    Context, ContextOptions, Gid, MessageInfo, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher,
+    QosProfile, Subscription,
 };
 
 use crate::config::BridgeConfig;
 use crate::counters::{Counters, Input, LogLimiter, Output, Reason};
 use crate::inbound::{Accepted, JointStates, PoseRules, PoseTargets, RateLimit, Refusal};
-use crate::msg::{self, RosType};
 use crate::outbound;
 use crate::stamp::{ClockPair, StampTaken};
 
@@ -87,12 +87,18 @@ struct Inbox<M: 'static> {
     last_seq: BTreeMap<Gid, i64>,
 }
 
-/// `package/msg/Type` of a message type, for the log.
-fn type_name<M: RosType>() -> String {
-    format!("{}/msg/{}", M::PACKAGE, M::NAME)
+/// A ROS message type the bridge sends or receives: serde both ways (what `ros2-client`'s
+/// `Message` is) and its ROS name.
+trait Wire: RosMessage + serde::Serialize + serde::de::DeserializeOwned + 'static {}
+impl<M: RosMessage + serde::Serialize + serde::de::DeserializeOwned + 'static> Wire for M {}
+
+/// The name `ros2-client` builds a message type's DDS type name from
+/// (`geometry_msgs::msg::dds_::PoseStamped_`).
+fn dds_type_name<M: RosMessage>() -> MessageTypeName {
+    MessageTypeName::new(M::PACKAGE, M::NAME)
 }
 
-impl<M: 'static + RosType> Inbox<M> {
+impl<M: Wire> Inbox<M> {
     /// Takes every pending message (non-blocking) into `each`. A sample that does not
     /// deserialise is refused as [`Reason::Undecodable`] (RustDDS moves past it).
     fn drain(
@@ -115,7 +121,7 @@ impl<M: 'static + RosType> Inbox<M> {
                     counters.rejected(self.input, Reason::Undecodable);
                     let refusal = Refusal {
                         reason: Reason::Undecodable,
-                        detail: format!("the sample does not deserialise as {}: {e}", type_name::<M>()),
+                        detail: format!("the sample does not deserialise as {}: {e}", M::ros_name()),
                     };
                     log_refusal(log, self.input, &refusal, now_ns);
                 }
@@ -144,17 +150,17 @@ impl<M: serde::Serialize> Outbox<M> {
     }
 }
 
-fn create_topic<M: RosType>(
+fn create_topic<M: Wire>(
     node: &Node,
     name: &str,
     qos: &QosProfile,
 ) -> anyhow::Result<ros2_client::dds::rustdds::Topic> {
     let ros_name = Name::parse(name).map_err(|e| anyhow::anyhow!("topic {name:?}: {e}"))?;
-    node.create_topic(&ros_name, M::type_name(), qos)
+    node.create_topic(&ros_name, dds_type_name::<M>(), qos)
         .with_context(|| format!("creating the DDS topic for {name} ({}/{})", M::PACKAGE, M::NAME))
 }
 
-fn subscribe<M: RosType + 'static>(
+fn subscribe<M: Wire>(
     node: &mut Node,
     name: &str,
     qos: &QosProfile,
@@ -166,7 +172,7 @@ fn subscribe<M: RosType + 'static>(
     Ok(Inbox { sub, input, last_seq: BTreeMap::new() })
 }
 
-fn advertise<M: RosType>(
+fn advertise<M: Wire>(
     node: &mut Node,
     name: &str,
     qos: &QosProfile,
@@ -181,12 +187,12 @@ fn advertise<M: RosType>(
 /// The commands sent, to echo the header of the one each setpoint answers.
 #[derive(Debug, Default)]
 struct Sent {
-    ring: VecDeque<(u64, u64, msg::Header)>,
+    ring: VecDeque<(u64, u64, dujd_ros_msgs::Header)>,
     last_answered: Option<(u64, u64)>,
 }
 
 impl Sent {
-    fn push(&mut self, seq: u64, stamp_ns: u64, header: msg::Header) {
+    fn push(&mut self, seq: u64, stamp_ns: u64, header: dujd_ros_msgs::Header) {
         if self.ring.len() == ANSWER_RING {
             self.ring.pop_front();
         }
@@ -194,7 +200,7 @@ impl Sent {
     }
 
     /// The header of the command `sp` answers, the first time a setpoint answers it.
-    fn newly_answered(&mut self, sp: &JointSetpoint) -> Option<msg::Header> {
+    fn newly_answered(&mut self, sp: &JointSetpoint) -> Option<dujd_ros_msgs::Header> {
         let key = (sp.command_seq, sp.command_stamp_ns);
         if sp.command_seq == 0 || self.last_answered == Some(key) {
             return None;
@@ -228,12 +234,12 @@ fn count_stamp(counters: &mut Counters, input: Input, taken: StampTaken) {
 
 /// The ROS endpoints: two subscriptions, four publishers (the optional ones `None`).
 struct Ros {
-    poses: Inbox<msg::PoseStamped>,
-    states: Option<Inbox<msg::JointState>>,
-    setpoints: Outbox<msg::JointState>,
-    forward: Option<Outbox<msg::Float64MultiArray>>,
-    answered: Option<Outbox<msg::Header>>,
-    diagnostics: Outbox<msg::DiagnosticArray>,
+    poses: Inbox<dujd_ros_msgs::PoseStamped>,
+    states: Option<Inbox<dujd_ros_msgs::JointState>>,
+    setpoints: Outbox<dujd_ros_msgs::JointState>,
+    forward: Option<Outbox<dujd_ros_msgs::Float64MultiArray>>,
+    answered: Option<Outbox<dujd_ros_msgs::Header>>,
+    diagnostics: Outbox<dujd_ros_msgs::DiagnosticArray>,
     // Last: the node outlives its endpoints.
     _node: Node,
 }
@@ -530,10 +536,23 @@ mod tests {
     use super::*;
 
     #[test]
+    fn dds_type_names_are_the_ros2_ones() {
+        use dujd_ros_msgs::{DiagnosticArray, Float64MultiArray, Header, JointState, PoseStamped};
+        let name = |n: MessageTypeName| n.dds_msg_type();
+        assert_eq!(name(dds_type_name::<PoseStamped>()), "geometry_msgs::msg::dds_::PoseStamped_");
+        assert_eq!(name(dds_type_name::<JointState>()), "sensor_msgs::msg::dds_::JointState_");
+        assert_eq!(name(dds_type_name::<Float64MultiArray>()), "std_msgs::msg::dds_::Float64MultiArray_");
+        assert_eq!(name(dds_type_name::<DiagnosticArray>()), "diagnostic_msgs::msg::dds_::DiagnosticArray_");
+        assert_eq!(name(dds_type_name::<Header>()), "std_msgs::msg::dds_::Header_");
+    }
+
+    #[test]
     fn the_answered_header_is_echoed_once_per_command_and_only_for_ours() {
         let mut sent = Sent::default();
-        let header =
-            |s: i32| msg::Header { stamp: msg::Time { sec: s, nanosec: 0 }, frame_id: "base_link".into() };
+        let header = |s: i32| dujd_ros_msgs::Header {
+            stamp: dujd_ros_msgs::Time { sec: s, nanosec: 0 },
+            frame_id: "base_link".into(),
+        };
         sent.push(1, 100, header(1));
         sent.push(2, 200, header(2));
         let sp = |seq, stamp| JointSetpoint {

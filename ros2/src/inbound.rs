@@ -25,7 +25,6 @@ use messages::{JointState, PoseCommand};
 
 use crate::config::ExtraJoints;
 use crate::counters::Reason;
-use crate::msg;
 use crate::stamp::{self, ClockPair, StampError, StampRules, StampTaken};
 
 /// A refused message: why (counted) and what exactly (logged).
@@ -60,13 +59,13 @@ pub struct Accepted<T> {
 
 /// A ROS stamp as a monotonic one, after `previous_ns` (the last forwarded message's).
 pub fn check_stamp(
-    t: msg::Time,
+    t: dujd_ros_msgs::Time,
     now: ClockPair,
     rules: &StampRules,
     previous_ns: Option<u64>,
 ) -> Result<(u64, StampTaken), Refusal> {
     let (ns, taken) = stamp::to_monotonic(t, now, rules).map_err(|e| {
-        let ros_ns = stamp::time_to_ns(t).unwrap_or(0);
+        let ros_ns = t.to_ns().unwrap_or(0);
         let off_ms = (ros_ns - now.realtime_ns) as f64 * 1e-6;
         match e {
             StampError::Malformed => Refusal::new(
@@ -170,7 +169,7 @@ impl PoseTargets {
     /// The command for `pose`, or why not. `now` is the time of arrival.
     pub fn accept(
         &mut self,
-        pose: &msg::PoseStamped,
+        pose: &dujd_ros_msgs::PoseStamped,
         now: ClockPair,
     ) -> Result<Accepted<PoseCommand>, Refusal> {
         let r = &self.rules;
@@ -242,7 +241,7 @@ impl JointStates {
     /// The daemon's joint state for `state`, or why not. `now` is the time of arrival.
     pub fn accept(
         &mut self,
-        state: &msg::JointState,
+        state: &dujd_ros_msgs::JointState,
         now: ClockPair,
     ) -> Result<Accepted<JointState>, Refusal> {
         let n = state.name.len();
@@ -318,7 +317,8 @@ impl JointStates {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::stamp::{time_from_ns, ZeroStamp};
+    use crate::stamp::ZeroStamp;
+    use dujd_ros_msgs::Time;
 
     const NOW: ClockPair = ClockPair { realtime_ns: 1_766_000_000_000_000_000, monotonic_ns: 9_000_000_000 };
     const STAMPS: StampRules =
@@ -337,15 +337,15 @@ mod tests {
         PoseTargets::new(rules(), RateLimit::new(1000.0, 32))
     }
 
-    fn pose(ago_ns: i64) -> msg::PoseStamped {
-        msg::PoseStamped {
-            header: msg::Header {
-                stamp: time_from_ns(NOW.realtime_ns - ago_ns),
+    fn pose(ago_ns: i64) -> dujd_ros_msgs::PoseStamped {
+        dujd_ros_msgs::PoseStamped {
+            header: dujd_ros_msgs::Header {
+                stamp: Time::from_ns(NOW.realtime_ns - ago_ns),
                 frame_id: "base_link".into(),
             },
-            pose: msg::Pose {
-                position: msg::Point { x: 0.6, y: 0.3, z: 0.6 },
-                orientation: msg::Quaternion { x: 0.0, y: 0.0, z: 0.6, w: 0.8 },
+            pose: dujd_ros_msgs::Pose {
+                position: dujd_ros_msgs::Point { x: 0.6, y: 0.3, z: 0.6 },
+                orientation: dujd_ros_msgs::Quaternion { x: 0.0, y: 0.0, z: 0.6, w: 0.8 },
             },
         }
     }
@@ -398,13 +398,13 @@ mod tests {
     #[test]
     fn a_quaternion_off_unit_beyond_the_daemons_tolerance_is_refused_and_a_near_one_normalised() {
         let mut bad = pose(0);
-        bad.pose.orientation = msg::Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 0.9 };
+        bad.pose.orientation = dujd_ros_msgs::Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 0.9 };
         assert_eq!(reason(poses().accept(&bad, NOW)), Reason::NonUnitQuaternion);
         let mut zero = pose(0);
-        zero.pose.orientation = msg::Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 0.0 };
+        zero.pose.orientation = dujd_ros_msgs::Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 0.0 };
         assert_eq!(reason(poses().accept(&zero, NOW)), Reason::NonUnitQuaternion);
         let mut near = pose(0);
-        near.pose.orientation = msg::Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0005 };
+        near.pose.orientation = dujd_ros_msgs::Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0005 };
         let q = poses().accept(&near, NOW).unwrap().payload.orientation_xyzw;
         assert!((q[3] - 1.0).abs() < 1e-15, "{q:?}");
     }
@@ -418,7 +418,7 @@ mod tests {
         assert_eq!(reason(p.accept(&pose(1_000_000), NOW)), Reason::StampOutOfOrder, "the same stamp again");
         assert_eq!(reason(p.accept(&pose(3_000_000), NOW)), Reason::StampOutOfOrder, "an older one");
         let mut unset = pose(0);
-        unset.header.stamp = msg::Time::default();
+        unset.header.stamp = dujd_ros_msgs::Time::default();
         assert_eq!(poses().accept(&unset, NOW).unwrap().stamp, StampTaken::Arrival);
     }
 
@@ -446,9 +446,12 @@ mod tests {
         std::array::from_fn(|i| format!("joint_{}", i + 1))
     }
 
-    fn state(names: &[&str], positions: &[f64]) -> msg::JointState {
-        msg::JointState {
-            header: msg::Header { stamp: time_from_ns(NOW.realtime_ns - 1_000_000), frame_id: String::new() },
+    fn state(names: &[&str], positions: &[f64]) -> dujd_ros_msgs::JointState {
+        dujd_ros_msgs::JointState {
+            header: dujd_ros_msgs::Header {
+                stamp: Time::from_ns(NOW.realtime_ns - 1_000_000),
+                frame_id: String::new(),
+            },
             name: names.iter().map(|s| s.to_string()).collect(),
             position: positions.to_vec(),
             velocity: Vec::new(),
@@ -518,7 +521,7 @@ mod tests {
             Reason::NonFinite
         );
         let mut old = state(&ALL, &[0.0; 6]);
-        old.header.stamp = time_from_ns(NOW.realtime_ns - 1_000_000_000);
+        old.header.stamp = Time::from_ns(NOW.realtime_ns - 1_000_000_000);
         assert_eq!(reason(s.accept(&old, NOW)), Reason::StampTooOld);
     }
 }

@@ -12,9 +12,9 @@
 //! | out       | `~/answered_pose`                           | `std_msgs/msg/Header`             | the pose a setpoint first answers |
 //! | out       | `/diagnostics`                              | `diagnostic_msgs/msg/DiagnosticArray` | `LoopStatus` + the bridge's counts |
 //!
-//! Modules, pure ones first:
+//! The ROS message types are `dujd-ros-msgs`'s (shared with the flight recorder). Modules, pure
+//! ones first:
 //! - [`config`]: the TOML file and its validation;
-//! - [`msg`]: the ROS message types, field by field;
 //! - [`stamp`]: ROS time ↔ the daemon's `CLOCK_MONOTONIC` stamps (read its docs for the rule);
 //! - [`inbound`]: every check an incoming message must pass, and its conversion;
 //! - [`outbound`]: setpoints and status as ROS messages;
@@ -29,6 +29,5 @@ pub mod bridge;
 pub mod config;
 pub mod counters;
 pub mod inbound;
-pub mod msg;
 pub mod outbound;
 pub mod stamp;

@@ -10,16 +10,20 @@
 //!   `diagnostic_msgs/DiagnosticArray`, two statuses (`dujd: NAME loop`, `dujd_ros2: NAME
 //!   bridge`).
 
+use dujd_ros_msgs::{DiagnosticStatus, KeyValue};
 use messages::{JointSetpoint, LoopStatus, SetpointStatus};
 
 use crate::counters::{Counters, Input, Reason};
-use crate::msg::{self, DiagnosticStatus, KeyValue};
 use crate::stamp::ClockPair;
 
 /// A setpoint as `sensor_msgs/JointState`.
-pub fn setpoint_joint_state(sp: &JointSetpoint, names: &[String; 6], now: ClockPair) -> msg::JointState {
-    msg::JointState {
-        header: msg::Header { stamp: now.to_ros(sp.stamp_ns), frame_id: String::new() },
+pub fn setpoint_joint_state(
+    sp: &JointSetpoint,
+    names: &[String; 6],
+    now: ClockPair,
+) -> dujd_ros_msgs::JointState {
+    dujd_ros_msgs::JointState {
+        header: dujd_ros_msgs::Header { stamp: now.to_ros(sp.stamp_ns), frame_id: String::new() },
         name: names.to_vec(),
         position: sp.positions.to_vec(),
         velocity: sp.velocities.to_vec(),
@@ -28,8 +32,11 @@ pub fn setpoint_joint_state(sp: &JointSetpoint, names: &[String; 6], now: ClockP
 }
 
 /// A setpoint's positions as `std_msgs/Float64MultiArray` (no layout: a plain vector).
-pub fn forward_command(sp: &JointSetpoint) -> msg::Float64MultiArray {
-    msg::Float64MultiArray { layout: msg::MultiArrayLayout::default(), data: sp.positions.to_vec() }
+pub fn forward_command(sp: &JointSetpoint) -> dujd_ros_msgs::Float64MultiArray {
+    dujd_ros_msgs::Float64MultiArray {
+        layout: dujd_ros_msgs::MultiArrayLayout::default(),
+        data: sp.positions.to_vec(),
+    }
 }
 
 /// The diagnostic level of a loop mode: faults are errors, a stop or a wait for something a
@@ -67,9 +74,9 @@ fn kv(key: &str, value: impl ToString) -> KeyValue {
 }
 
 /// The `/diagnostics` message.
-pub fn diagnostics(d: DiagnosticsInput<'_>) -> msg::DiagnosticArray {
-    msg::DiagnosticArray {
-        header: msg::Header { stamp: d.now.to_ros(d.now.monotonic_ns), frame_id: String::new() },
+pub fn diagnostics(d: DiagnosticsInput<'_>) -> dujd_ros_msgs::DiagnosticArray {
+    dujd_ros_msgs::DiagnosticArray {
+        header: dujd_ros_msgs::Header { stamp: d.now.to_ros(d.now.monotonic_ns), frame_id: String::new() },
         status: vec![loop_status(&d), bridge_status(&d)],
     }
 }
@@ -178,7 +185,7 @@ mod tests {
         assert_eq!(js.position, sp.positions.to_vec());
         assert_eq!(js.velocity, sp.velocities.to_vec());
         assert!(js.effort.is_empty());
-        assert_eq!(crate::stamp::time_to_ns(js.header.stamp), Some(NOW.realtime_ns - 500_000));
+        assert_eq!(js.header.stamp.to_ns(), Some(NOW.realtime_ns - 500_000));
         assert_eq!(forward_command(&sp).data, sp.positions.to_vec());
         assert!(forward_command(&sp).layout.dim.is_empty());
     }

@@ -24,7 +24,7 @@
 //!
 //! Pure functions over a [`ClockPair`] passed in, so tests choose the clocks.
 
-use crate::msg::Time;
+use dujd_ros_msgs::Time;
 
 const NS_PER_S: i64 = 1_000_000_000;
 
@@ -82,20 +82,8 @@ impl ClockPair {
     /// A monotonic stamp as ROS time (time zero for a stamp before the epoch,
     /// which a valid monotonic stamp never maps to).
     pub fn to_ros(&self, monotonic_ns: u64) -> Time {
-        time_from_ns(monotonic_ns as i64 + self.offset_ns())
+        Time::from_ns(monotonic_ns as i64 + self.offset_ns())
     }
-}
-
-/// A ROS time in ns since the epoch, as on the wire (saturating at the 32-bit seconds' range).
-pub fn time_from_ns(ns: i64) -> Time {
-    let sec = ns.div_euclid(NS_PER_S).clamp(0, i32::MAX as i64);
-    let nanosec = if ns < 0 { 0 } else { ns.rem_euclid(NS_PER_S) };
-    Time { sec: sec as i32, nanosec: nanosec as u32 }
-}
-
-/// A wire stamp in ns since the epoch; `None` if `nanosec` is out of range.
-pub fn time_to_ns(t: Time) -> Option<i64> {
-    (t.nanosec < NS_PER_S as u32).then(|| t.sec as i64 * NS_PER_S + t.nanosec as i64)
 }
 
 /// What to do with a zero stamp (ROS's "unset").
@@ -149,7 +137,7 @@ pub fn to_monotonic(
     now: ClockPair,
     rules: &StampRules,
 ) -> Result<(u64, StampTaken), StampError> {
-    let ros_ns = time_to_ns(stamp).ok_or(StampError::Malformed)?;
+    let ros_ns = stamp.to_ns().ok_or(StampError::Malformed)?;
     if ros_ns == 0 {
         return match rules.zero {
             ZeroStamp::Arrival => Ok((now.monotonic_ns, StampTaken::Arrival)),
@@ -179,7 +167,7 @@ mod tests {
         StampRules { max_age_ns: 100_000_000, max_lead_ns: 10_000_000, zero: ZeroStamp::Arrival };
 
     fn ros(ns: i64) -> Time {
-        time_from_ns(ns)
+        Time::from_ns(ns)
     }
 
     #[test]
@@ -191,14 +179,6 @@ mod tests {
         );
         // And back out: the same ROS time.
         assert_eq!(NOW.to_ros(NOW.monotonic_ns - 3_000_000), three_ms_ago);
-    }
-
-    #[test]
-    fn wire_time_round_trips_ns() {
-        for ns in [0, 1, 999_999_999, 1_000_000_000, NOW.realtime_ns] {
-            assert_eq!(time_to_ns(time_from_ns(ns)), Some(ns), "{ns}");
-        }
-        assert_eq!(time_from_ns(1_500_000_000), Time { sec: 1, nanosec: 500_000_000 });
     }
 
     #[test]
