@@ -4,8 +4,11 @@
 //! changed and does not know the bridge is not a Rust controller and a drive). On the iceoryx2
 //! side it is a controller ([`ControllerPorts`]: publishes `PoseCommand`s, reads setpoints and
 //! the loop status) and, with `[drive] forward-joint-states`, the robot's driver
-//! ([`DrivePorts`]: publishes `JointState`). On the DDS side it is one ROS 2 node
-//! (`ros2-client`, RustDDS) with two subscriptions and four publishers.
+//! ([`DrivePorts`]: publishes `JointState`); with the teleop inputs configured it is also the
+//! twist and the jog controller (two more [`ControllerPorts`], one per command kind: the daemon
+//! follows one kind at a time and hands over from rest, README "Twist and jog"). On the DDS side
+//! it is one ROS 2 node (`ros2-client`, RustDDS) with up to four subscriptions and four
+//! publishers.
 //!
 //! Every `[limits] poll-interval-us` (absolute deadlines; a late wake-up skips, never bursts)
 //! it takes every pending ROS message (non-blocking), checks and forwards it, drains the
@@ -26,7 +29,7 @@ use anyhow::Context as _;
 use dujd_ros_msgs::RosMessage;
 use dujd_rt::{Clock as _, MonotonicClock};
 use messages::ports::{ControllerPorts, DrivePorts, OpenError, PortConfig};
-use messages::{JointSetpoint, LoopStatus, ServiceNames};
+use messages::{CommandKind, JointSetpoint, LoopStatus, ServiceNames};
 use ros2_client::{
     Context, ContextOptions, Gid, MessageInfo, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher,
     QosProfile, Subscription,
@@ -34,7 +37,9 @@ use ros2_client::{
 
 use crate::config::BridgeConfig;
 use crate::counters::{Counters, Input, LogLimiter, Output, Reason};
-use crate::inbound::{Accepted, JointStates, PoseRules, PoseTargets, RateLimit, Refusal};
+use crate::inbound::{
+    Accepted, JointJogs, JointStates, PoseRules, PoseTargets, RateLimit, Refusal, TwistFrames, Twists,
+};
 use crate::outbound;
 use crate::stamp::{ClockPair, StampTaken};
 
@@ -42,6 +47,10 @@ use crate::stamp::{ClockPair, StampTaken};
 pub const NODE_NAME: &str = "dujd-ros2";
 /// The iceoryx2 node of the drive side.
 pub const DRIVE_NODE_NAME: &str = "dujd-ros2-drive";
+/// The iceoryx2 node of the twist controller.
+pub const TWIST_NODE_NAME: &str = "dujd-ros2-twist";
+/// The iceoryx2 node of the jog controller.
+pub const JOG_NODE_NAME: &str = "dujd-ros2-jog";
 /// Commands remembered to echo the answered pose's header.
 const ANSWER_RING: usize = 4096;
 
@@ -232,9 +241,56 @@ fn count_stamp(counters: &mut Counters, input: Input, taken: StampTaken) {
     }
 }
 
-/// The ROS endpoints: two subscriptions, four publishers (the optional ones `None`).
+/// Drains `inbox`: each message checked by `accept`; an accepted one handed to `publish`
+/// (with the message; `true` if the daemon's port took it) and counted on `output`, a refused
+/// one counted and logged.
+fn forward<M: Wire, T>(
+    inbox: &mut Inbox<M>,
+    counters: &mut Counters,
+    log: &mut LogLimiter,
+    now: ClockPair,
+    output: Output,
+    mut accept: impl FnMut(&M) -> Result<Accepted<T>, Refusal>,
+    mut publish: impl FnMut(&M, &T) -> bool,
+) {
+    let input = inbox.input;
+    inbox.drain(counters, log, now.monotonic_ns, |m, counters, log| match accept(&m) {
+        Ok(Accepted { payload, stamp }) => {
+            count_stamp(counters, input, stamp);
+            let ok = publish(&m, &payload);
+            counters.publish(output, ok);
+            if ok {
+                counters.forwarded(input);
+            }
+        }
+        Err(refusal) => {
+            counters.rejected(input, refusal.reason);
+            log_refusal(log, input, &refusal, now.monotonic_ns);
+        }
+    });
+}
+
+/// Opens the controller ports of `kind` as iceoryx2 node `node_name`.
+fn open_controller(
+    config: &PortConfig,
+    kind: CommandKind,
+    node_name: &str,
+) -> anyhow::Result<ControllerPorts> {
+    let config = PortConfig { node_name: node_name.to_owned(), ..config.clone() };
+    match ControllerPorts::open_kind(&config, kind) {
+        Ok(p) => Ok(p),
+        Err(OpenError::CommandTopicBusy { service, holder_pid }) => {
+            Err(StartError::CommandTopicBusy { service, holder_pid }.into())
+        }
+        Err(e) => Err(e).with_context(|| format!("opening the iceoryx2 {} controller ports", kind.as_str())),
+    }
+}
+
+/// The ROS endpoints: up to four subscriptions, four publishers (the optional ones `None`).
 struct Ros {
     poses: Inbox<dujd_ros_msgs::PoseStamped>,
+    twists: Option<Inbox<dujd_ros_msgs::TwistStamped>>,
+    jogs: Option<Inbox<dujd_ros_msgs::JointJog>>,
     states: Option<Inbox<dujd_ros_msgs::JointState>>,
     setpoints: Outbox<dujd_ros_msgs::JointState>,
     forward: Option<Outbox<dujd_ros_msgs::Float64MultiArray>>,
@@ -249,9 +305,13 @@ struct Ros {
 pub struct Bridge {
     cfg: BridgeConfig,
     controller: ControllerPorts,
+    twist_controller: Option<ControllerPorts>,
+    jog_controller: Option<ControllerPorts>,
     drive: Option<DrivePorts>,
     ros: Ros,
     pose_targets: PoseTargets,
+    twists: Twists,
+    joint_jogs: JointJogs,
     joint_states: JointStates,
     counters: Counters,
     reported: Counters,
@@ -270,8 +330,9 @@ impl std::fmt::Debug for Bridge {
 }
 
 impl Bridge {
-    /// Opens the iceoryx2 ports (a controller's, and a drive's with `[drive]
-    /// forward-joint-states`) and the ROS node with its topics, and logs one line naming them.
+    /// Opens the iceoryx2 ports (a pose controller's, a twist and a jog controller's for the
+    /// configured teleop topics, and a drive's with `[drive] forward-joint-states`) and the ROS
+    /// node with its topics, and logs one line naming them.
     pub fn open(cfg: &BridgeConfig, opts: &RunOptions) -> anyhow::Result<Bridge> {
         let arm = &cfg.arm;
         let names = ServiceNames::new(&arm.service_prefix, &arm.name).with_context(|| {
@@ -283,13 +344,18 @@ impl Bridge {
             node_name: NODE_NAME.to_owned(),
             remote: false,
         };
-        let controller = match ControllerPorts::open(&port_config) {
-            Ok(p) => p,
-            Err(OpenError::CommandTopicBusy { service, holder_pid }) => {
-                return Err(StartError::CommandTopicBusy { service, holder_pid }.into())
-            }
-            Err(e) => return Err(e).context("opening the iceoryx2 controller ports"),
-        };
+        let controller = open_controller(&port_config, CommandKind::Pose, NODE_NAME)?;
+        let t = &cfg.topics;
+        let twist_controller = t
+            .twist
+            .as_ref()
+            .map(|_| open_controller(&port_config, CommandKind::Twist, TWIST_NODE_NAME))
+            .transpose()?;
+        let jog_controller = t
+            .joint_jog
+            .as_ref()
+            .map(|_| open_controller(&port_config, CommandKind::Jog, JOG_NODE_NAME))
+            .transpose()?;
         let drive = if cfg.drive.forward_joint_states {
             let drive_config = PortConfig { node_name: DRIVE_NODE_NAME.to_owned(), ..port_config.clone() };
             match DrivePorts::open(&drive_config) {
@@ -304,9 +370,8 @@ impl Bridge {
         };
         let ros = Ros::open(cfg, drive.is_some())?;
 
-        let t = &cfg.topics;
         tracing::info!(
-            "dujd-ros2 {} on DDS domain {} as {}/{} ({}): in {} (PoseStamped, frame {:?}){}; out {} (JointState){}{}, {} (DiagnosticArray); iceoryx2 {}{}",
+            "dujd-ros2 {} on DDS domain {} as {}/{} ({}): in {} (PoseStamped, frame {:?}){}{}{}; out {} (JointState){}{}, {} (DiagnosticArray); iceoryx2 {}{}",
             arm.name,
             cfg.domain_id,
             cfg.namespace.trim_end_matches('/'),
@@ -314,6 +379,8 @@ impl Bridge {
             ros2_client::COMPILED_ROS_DISTRO,
             t.pose_target,
             arm.base_frame,
+            t.twist.as_ref().map(|n| format!(", {n} (TwistStamped, frames {:?}{})", arm.base_frame, arm.tool_frame.as_ref().map(|f| format!(" and {f:?}")).unwrap_or_default())).unwrap_or_default(),
+            t.joint_jog.as_ref().map(|n| format!(", {n} (JointJog)")).unwrap_or_default(),
             ros.states.as_ref().map(|_| format!(", {} (JointState)", t.joint_states.as_deref().unwrap_or(""))).unwrap_or_default(),
             t.setpoints,
             t.forward_commands.as_ref().map(|n| format!(", {n} (Float64MultiArray)")).unwrap_or_default(),
@@ -332,10 +399,16 @@ impl Bridge {
             },
             RateLimit::new(cfg.limits.max_command_rate_hz, cfg.limits.command_burst),
         );
+        let rate = || RateLimit::new(cfg.limits.max_command_rate_hz, cfg.limits.command_burst);
+        let frames = TwistFrames { base: arm.base_frame.clone(), tool: arm.tool_frame.clone() };
         Ok(Bridge {
             joint_states: JointStates::new(arm.joint_names.clone(), cfg.drive.extra_joints, cfg.stamps),
             pose_targets,
+            twists: Twists::new(frames, cfg.stamps, rate()),
+            joint_jogs: JointJogs::new(arm.joint_names.clone(), cfg.stamps, rate()),
             controller,
+            twist_controller,
+            jog_controller,
             drive,
             ros,
             counters: Counters::default(),
@@ -377,6 +450,8 @@ impl Bridge {
     /// setpoint published to ROS, the newest loop status kept, and `/diagnostics` when due.
     pub fn poll(&mut self, now: ClockPair) {
         self.forward_poses(now);
+        self.forward_twists(now);
+        self.forward_jogs(now);
         self.forward_joint_states(now);
         self.publish_setpoints(now);
         if let Ok(Some(s)) = self.controller.latest_status() {
@@ -394,43 +469,40 @@ impl Bridge {
 
     fn forward_poses(&mut self, now: ClockPair) {
         let Self { ros, counters, log, pose_targets, controller, sent, .. } = self;
-        ros.poses.drain(counters, log, now.monotonic_ns, |pose, counters, log| {
-            match pose_targets.accept(&pose, now) {
-                Ok(Accepted { payload, stamp }) => {
-                    count_stamp(counters, Input::PoseTarget, stamp);
-                    let ok = controller.publish_command(&payload).is_ok();
-                    counters.publish(Output::PoseCommand, ok);
-                    if ok {
-                        counters.forwarded(Input::PoseTarget);
-                        sent.push(payload.seq, payload.stamp_ns, pose.header);
-                    }
-                }
-                Err(refusal) => {
-                    counters.rejected(Input::PoseTarget, refusal.reason);
-                    log_refusal(log, Input::PoseTarget, &refusal, now.monotonic_ns);
-                }
+        let accept = |pose: &_| pose_targets.accept(pose, now);
+        forward(&mut ros.poses, counters, log, now, Output::PoseCommand, accept, |pose, command| {
+            let ok = controller.publish_command(command).is_ok();
+            if ok {
+                sent.push(command.seq, command.stamp_ns, pose.header.clone());
             }
+            ok
+        });
+    }
+
+    fn forward_twists(&mut self, now: ClockPair) {
+        let Self { ros, counters, log, twists, twist_controller, .. } = self;
+        let (Some(inbox), Some(ports)) = (ros.twists.as_mut(), twist_controller.as_mut()) else { return };
+        let accept = |twist: &_| twists.accept(twist, now);
+        forward(inbox, counters, log, now, Output::TwistCommand, accept, |_, command| {
+            ports.publish_twist(command).is_ok()
+        });
+    }
+
+    fn forward_jogs(&mut self, now: ClockPair) {
+        let Self { ros, counters, log, joint_jogs, jog_controller, .. } = self;
+        let (Some(inbox), Some(ports)) = (ros.jogs.as_mut(), jog_controller.as_mut()) else { return };
+        let accept = |jog: &_| joint_jogs.accept(jog, now);
+        forward(inbox, counters, log, now, Output::JointJogCommand, accept, |_, command| {
+            ports.publish_jog(command).is_ok()
         });
     }
 
     fn forward_joint_states(&mut self, now: ClockPair) {
         let Self { ros, counters, log, joint_states, drive, .. } = self;
-        let (Some(states), Some(drive)) = (ros.states.as_mut(), drive.as_mut()) else { return };
-        states.drain(counters, log, now.monotonic_ns, |state, counters, log| {
-            match joint_states.accept(&state, now) {
-                Ok(Accepted { payload, stamp }) => {
-                    count_stamp(counters, Input::JointStates, stamp);
-                    let ok = drive.publish_state(&payload).is_ok();
-                    counters.publish(Output::JointState, ok);
-                    if ok {
-                        counters.forwarded(Input::JointStates);
-                    }
-                }
-                Err(refusal) => {
-                    counters.rejected(Input::JointStates, refusal.reason);
-                    log_refusal(log, Input::JointStates, &refusal, now.monotonic_ns);
-                }
-            }
+        let (Some(inbox), Some(drive)) = (ros.states.as_mut(), drive.as_mut()) else { return };
+        let accept = |state: &_| joint_states.accept(state, now);
+        forward(inbox, counters, log, now, Output::JointState, accept, |_, state| {
+            drive.publish_state(state).is_ok()
         });
     }
 
@@ -479,6 +551,9 @@ impl Bridge {
         self.next_diagnostics_ns = now.monotonic_ns + self.cfg.limits.status_period_ns;
         // Connect to iceoryx2 peers that appeared (a restarted daemon) here, not per setpoint.
         self.controller.update_connections();
+        for ports in [&self.twist_controller, &self.jog_controller].into_iter().flatten() {
+            ports.update_connections();
+        }
         if let Some(d) = &self.drive {
             d.update_connections();
         }
@@ -499,6 +574,12 @@ impl Ros {
         let n = &mut node;
         Ok(Ros {
             poses: subscribe(n, &t.pose_target, &q.pose_target, Input::PoseTarget)?,
+            twists: t.twist.as_ref().map(|name| subscribe(n, name, &q.twist, Input::Twist)).transpose()?,
+            jogs: t
+                .joint_jog
+                .as_ref()
+                .map(|name| subscribe(n, name, &q.joint_jog, Input::JointJog))
+                .transpose()?,
             states: match &t.joint_states {
                 Some(name) if with_states => Some(subscribe(n, name, &q.joint_states, Input::JointStates)?),
                 _ => None,

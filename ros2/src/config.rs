@@ -15,10 +15,13 @@
 //! # name = "articulated-fts"           # the manipulator name, with
 //! # service-prefix = "dujd"            # its service prefix (default: the config's io.service-prefix)
 //! base-frame = "base_link"
+//! tool-frame = "tool0"                # TwistStamped may be in this frame too (default: none)
 //! joint-names = ["joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6"]
 //!
 //! [topics]                   # relative names are under the namespace, "~/x" under the node
 //! pose-target = "~/pose_target_cmds"
+//! twist = "~/delta_twist_cmds"                            # "" = no twist input
+//! joint-jog = "~/delta_joint_cmds"                        # "" = no joint-jog input
 //! joint-states = "/joint_states"                          # "" = no joint-state input
 //! setpoints = "~/joint_setpoints"
 //! forward-commands = "/forward_position_controller/commands"  # "" = none
@@ -113,6 +116,10 @@ pub struct RawArm {
     pub service_prefix: Option<String>,
     /// The frame poses must be given in.
     pub base_frame: String,
+    /// The frame whose axes a twist may be given in besides the base frame's: the daemon's
+    /// tool frame {T}.
+    #[serde(default)]
+    pub tool_frame: Option<String>,
     /// The six joint names, q1..q6.
     pub joint_names: Vec<String>,
     /// Set `PoseCommand::FLAG_ALLOW_BRANCH_CHANGE` on every command.
@@ -126,6 +133,10 @@ pub struct RawArm {
 pub struct RawTopics {
     /// In: PoseStamped.
     pub pose_target: String,
+    /// In: TwistStamped ("" = none).
+    pub twist: String,
+    /// In: JointJog ("" = none).
+    pub joint_jog: String,
     /// In: JointState from the drive's driver ("" = none).
     pub joint_states: String,
     /// Out: JointState setpoints.
@@ -142,6 +153,8 @@ impl Default for RawTopics {
     fn default() -> Self {
         Self {
             pose_target: "~/pose_target_cmds".into(),
+            twist: "~/delta_twist_cmds".into(),
+            joint_jog: "~/delta_joint_cmds".into(),
             joint_states: "/joint_states".into(),
             setpoints: "~/joint_setpoints".into(),
             forward_commands: "/forward_position_controller/commands".into(),
@@ -157,6 +170,10 @@ impl Default for RawTopics {
 pub struct RawQosSet {
     /// `[qos.pose-target]` (default profile: `default`).
     pub pose_target: RawQos,
+    /// `[qos.twist]` (default profile: `default`).
+    pub twist: RawQos,
+    /// `[qos.joint-jog]` (default profile: `default`).
+    pub joint_jog: RawQos,
     /// `[qos.joint-states]` (default profile: `sensor-data`).
     pub joint_states: RawQos,
     /// `[qos.setpoints]` (default profile: `default`).
@@ -242,6 +259,8 @@ pub struct Arm {
     pub service_prefix: String,
     /// The frame poses must be given in.
     pub base_frame: String,
+    /// The frame whose axes a twist may be given in besides the base frame's (the tool's).
+    pub tool_frame: Option<String>,
     /// Joint names, q1..q6.
     pub joint_names: [String; 6],
     /// The daemon's quaternion norm tolerance (`loop.quaternion-tolerance`, or its default).
@@ -257,6 +276,10 @@ pub struct Arm {
 pub struct Topics {
     /// In: PoseStamped.
     pub pose_target: String,
+    /// In: TwistStamped.
+    pub twist: Option<String>,
+    /// In: JointJog.
+    pub joint_jog: Option<String>,
     /// In: JointState from the drive's driver.
     pub joint_states: Option<String>,
     /// Out: JointState setpoints.
@@ -274,6 +297,10 @@ pub struct Topics {
 pub struct QosSet {
     /// In: PoseStamped.
     pub pose_target: QosProfile,
+    /// In: TwistStamped.
+    pub twist: QosProfile,
+    /// In: JointJog.
+    pub joint_jog: QosProfile,
     /// In: JointState.
     pub joint_states: QosProfile,
     /// Out: setpoints.
@@ -461,6 +488,8 @@ impl RawBridgeConfig {
         let t = &self.topics;
         let topics = Topics {
             pose_target: resolve(&mut c, "topics.pose-target", &t.pose_target, false).unwrap_or_default(),
+            twist: resolve(&mut c, "topics.twist", &t.twist, true),
+            joint_jog: resolve(&mut c, "topics.joint-jog", &t.joint_jog, true),
             joint_states: resolve(&mut c, "topics.joint-states", &t.joint_states, true),
             setpoints: resolve(&mut c, "topics.setpoints", &t.setpoints, false).unwrap_or_default(),
             forward_commands: resolve(&mut c, "topics.forward-commands", &t.forward_commands, true),
@@ -470,6 +499,8 @@ impl RawBridgeConfig {
         let mut seen: Vec<(&str, &str)> = Vec::new();
         for (key, name) in [
             ("topics.pose-target", Some(&topics.pose_target)),
+            ("topics.twist", topics.twist.as_ref()),
+            ("topics.joint-jog", topics.joint_jog.as_ref()),
             ("topics.joint-states", topics.joint_states.as_ref()),
             ("topics.setpoints", Some(&topics.setpoints)),
             ("topics.forward-commands", topics.forward_commands.as_ref()),
@@ -491,6 +522,8 @@ impl RawBridgeConfig {
         let q = &self.qos;
         let qos = QosSet {
             pose_target: q.pose_target.validate(&mut c, "qos.pose-target", "default"),
+            twist: q.twist.validate(&mut c, "qos.twist", "default"),
+            joint_jog: q.joint_jog.validate(&mut c, "qos.joint-jog", "default"),
             joint_states: q.joint_states.validate(&mut c, "qos.joint-states", "sensor-data"),
             setpoints: q.setpoints.validate(&mut c, "qos.setpoints", "default"),
             forward_commands: q.forward_commands.validate(&mut c, "qos.forward-commands", "default"),
@@ -652,6 +685,19 @@ impl RawBridgeConfig {
             );
             ok = false;
         }
+        if let Some(tool) = &a.tool_frame {
+            if !valid_frame(tool) {
+                c.fail(
+                    "arm.tool-frame",
+                    format!("{tool:?}"),
+                    "must be a tf2 frame id: non-empty, no leading '/', no whitespace",
+                );
+                ok = false;
+            } else if *tool == a.base_frame {
+                c.fail("arm.tool-frame", format!("{tool:?}"), "must differ from arm.base-frame");
+                ok = false;
+            }
+        }
         let names = &a.joint_names;
         if names.len() != 6 {
             c.fail("arm.joint-names", format!("{names:?}"), "must name exactly 6 joints, q1..q6 in order");
@@ -679,6 +725,7 @@ impl RawBridgeConfig {
             name,
             service_prefix,
             base_frame: a.base_frame.clone(),
+            tool_frame: a.tool_frame.clone(),
             joint_names,
             quaternion_tolerance,
             loop_rate_hz,
@@ -811,6 +858,11 @@ joint-names = ["j1", "j2", "j3", "j4", "j5", "j6"]
         assert_eq!(c.domain_id, 0);
         assert_eq!(c.arm.service_prefix, "dujd");
         assert_eq!(c.topics.pose_target, "/dujd/dujd_ros2/pose_target_cmds");
+        assert_eq!(c.topics.twist.as_deref(), Some("/dujd/dujd_ros2/delta_twist_cmds"));
+        assert_eq!(c.topics.joint_jog.as_deref(), Some("/dujd/dujd_ros2/delta_joint_cmds"));
+        assert_eq!(c.arm.tool_frame, None);
+        assert_eq!(c.qos.twist, c.qos.pose_target);
+        assert_eq!(c.qos.joint_jog, c.qos.pose_target);
         assert_eq!(c.topics.joint_states.as_deref(), Some("/joint_states"));
         assert_eq!(c.topics.setpoints, "/dujd/dujd_ros2/joint_setpoints");
         assert_eq!(c.topics.forward_commands.as_deref(), Some("/forward_position_controller/commands"));
@@ -892,6 +944,26 @@ status-rate-hz = 50
         let age = p.iter().find(|p| p.key == "stamps.max-age-ms").unwrap();
         assert_eq!(age.value, "NaN");
         assert!(age.rule.contains("finite"), "{age:?}");
+    }
+
+    #[test]
+    fn the_teleop_inputs_have_their_topics_qos_and_a_tool_frame_that_is_not_the_base() {
+        let text =
+            GOOD.replace("base-frame = \"base_link\"", "base-frame = \"base_link\"\ntool-frame = \"tool0\"");
+        let text = format!("{text}\n[topics]\ntwist = \"/servo/twist\"\njoint-jog = \"\"\n[qos.twist]\nprofile = \"sensor-data\"\n");
+        let c = parse_str(&text).unwrap();
+        assert_eq!(c.arm.tool_frame.as_deref(), Some("tool0"));
+        assert_eq!(c.topics.twist.as_deref(), Some("/servo/twist"));
+        assert_eq!(c.topics.joint_jog, None);
+        assert_eq!(c.qos.twist.reliability, Reliability::BestEffort);
+        let same = GOOD
+            .replace("base-frame = \"base_link\"", "base-frame = \"base_link\"\ntool-frame = \"base_link\"");
+        assert!(problems(&same).iter().any(|p| p.key == "arm.tool-frame" && p.rule.contains("differ")));
+        let bad = format!("{GOOD}\n[topics]\njoint-jog = \"jog cmds\"\ntwist = \"/joint_states\"\n[qos.joint-jog]\ndepth = 0\n");
+        let keys: Vec<String> = problems(&bad).into_iter().map(|p| p.key).collect();
+        for key in ["topics.joint-jog", "topics.joint-states", "qos.joint-jog.depth"] {
+            assert!(keys.iter().any(|k| k == key), "{key} not in {keys:?}");
+        }
     }
 
     #[test]

@@ -10,22 +10,31 @@ use std::fmt;
 pub enum Input {
     /// `geometry_msgs/PoseStamped`, the target pose.
     PoseTarget,
+    /// `geometry_msgs/TwistStamped`, the tool's velocity.
+    Twist,
+    /// `control_msgs/JointJog`, joint velocities.
+    JointJog,
     /// `sensor_msgs/JointState` from the drive's driver.
     JointStates,
 }
 
 impl Input {
     /// Every input, in counter order.
-    pub const ALL: [Input; 2] = [Input::PoseTarget, Input::JointStates];
+    pub const ALL: [Input; 4] = [Input::PoseTarget, Input::Twist, Input::JointJog, Input::JointStates];
 
     /// The name used in logs and diagnostics.
     pub const fn as_str(self) -> &'static str {
         match self {
             Input::PoseTarget => "pose_target",
+            Input::Twist => "twist",
+            Input::JointJog => "joint_jog",
             Input::JointStates => "joint_states",
         }
     }
 }
+
+/// The number of inputs.
+const INPUTS: usize = Input::ALL.len();
 
 /// Why an input message was refused.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -52,8 +61,11 @@ pub enum Reason {
     /// A configured joint is missing from `name`, or a name is not configured (with
     /// `extra-joints = "reject"`), or appears twice.
     JointNames,
-    /// `name`, `position` and `velocity` disagree in length, or `name` holds too few joints.
+    /// `name`, `position` and `velocity` disagree in length, or `name` holds too few joints
+    /// (a jog: none, or not one velocity per name).
     JointCount,
+    /// A jog with `displacements`: dujd jogs by velocity only.
+    Displacements,
     /// The sample could not be deserialised as the topic's type (a publisher with another
     /// definition under the same type name, or a corrupt sample).
     Undecodable,
@@ -61,7 +73,7 @@ pub enum Reason {
 
 impl Reason {
     /// Every reason, in counter order.
-    pub const ALL: [Reason; 12] = [
+    pub const ALL: [Reason; 13] = [
         Reason::WrongFrame,
         Reason::NonFinite,
         Reason::NonUnitQuaternion,
@@ -73,6 +85,7 @@ impl Reason {
         Reason::Flood,
         Reason::JointNames,
         Reason::JointCount,
+        Reason::Displacements,
         Reason::Undecodable,
     ];
 
@@ -90,6 +103,7 @@ impl Reason {
             Reason::Flood => "flood",
             Reason::JointNames => "joint-names",
             Reason::JointCount => "joint-count",
+            Reason::Displacements => "displacements",
             Reason::Undecodable => "undecodable",
         }
     }
@@ -118,18 +132,24 @@ pub enum Output {
     Diagnostics,
     /// iceoryx2: `PoseCommand` to the daemon.
     PoseCommand,
+    /// iceoryx2: `TwistCommand` to the daemon.
+    TwistCommand,
+    /// iceoryx2: `JointJogCommand` to the daemon.
+    JointJogCommand,
     /// iceoryx2: `JointState` to the daemon.
     JointState,
 }
 
 impl Output {
     /// Every output, in counter order.
-    pub const ALL: [Output; 6] = [
+    pub const ALL: [Output; 8] = [
         Output::Setpoints,
         Output::ForwardCommands,
         Output::AnsweredPose,
         Output::Diagnostics,
         Output::PoseCommand,
+        Output::TwistCommand,
+        Output::JointJogCommand,
         Output::JointState,
     ];
 
@@ -141,6 +161,8 @@ impl Output {
             Output::AnsweredPose => "answered_pose",
             Output::Diagnostics => "diagnostics",
             Output::PoseCommand => "pose_command",
+            Output::TwistCommand => "twist_command",
+            Output::JointJogCommand => "joint_jog_command",
             Output::JointState => "joint_state",
         }
     }
@@ -149,16 +171,16 @@ impl Output {
 /// Every count the bridge keeps, totals since it started.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Counters {
-    received: [u64; 2],
-    forwarded: [u64; 2],
-    rejected: [[u64; Reason::ALL.len()]; 2],
+    received: [u64; INPUTS],
+    forwarded: [u64; INPUTS],
+    rejected: [[u64; Reason::ALL.len()]; INPUTS],
     /// Messages whose zero stamp was replaced by the arrival time, per input.
-    stamps_at_arrival: [u64; 2],
+    stamps_at_arrival: [u64; INPUTS],
     /// Messages stamped slightly ahead (within `max-lead-ms`), taken as now, per input.
-    stamps_clamped: [u64; 2],
+    stamps_clamped: [u64; INPUTS],
     /// Samples a ROS publisher sent that never reached the bridge (gaps in its sequence
     /// numbers: a best-effort loss or a full reader history), per input.
-    lost_in_dds: [u64; 2],
+    lost_in_dds: [u64; INPUTS],
     published: [u64; Output::ALL.len()],
     publish_failed: [u64; Output::ALL.len()],
     /// Setpoints received from the daemon.
@@ -308,14 +330,18 @@ impl Counters {
 #[derive(Debug, Clone)]
 pub struct LogLimiter {
     interval_ns: u64,
-    last_ns: [[Option<u64>; Reason::ALL.len()]; 2],
-    suppressed: [[u64; Reason::ALL.len()]; 2],
+    last_ns: [[Option<u64>; Reason::ALL.len()]; INPUTS],
+    suppressed: [[u64; Reason::ALL.len()]; INPUTS],
 }
 
 impl LogLimiter {
     /// A limiter allowing one line per key per `interval_ns`.
     pub fn new(interval_ns: u64) -> Self {
-        Self { interval_ns, last_ns: [[None; Reason::ALL.len()]; 2], suppressed: [[0; Reason::ALL.len()]; 2] }
+        Self {
+            interval_ns,
+            last_ns: [[None; Reason::ALL.len()]; INPUTS],
+            suppressed: [[0; Reason::ALL.len()]; INPUTS],
+        }
     }
 
     /// Whether to log a refusal of `input` for `reason` at `now_ns`: `Some(n)` with the number of

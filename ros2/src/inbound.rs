@@ -4,24 +4,34 @@
 //!
 //! - [`PoseTargets`]: `geometry_msgs/PoseStamped` → [`PoseCommand`]. The frame must be the
 //!   configured base frame; every number finite; the quaternion unit within the daemon's own
-//!   tolerance (`loop.quaternion-tolerance`; the bridge then normalises it); the stamp within
-//!   `[stamps]` ([`crate::stamp`]) and after the previous command's; and the rate within
-//!   `[limits] max-command-rate-hz`, beyond a burst of the daemon's command buffer (a token
-//!   bucket: a bridge that read a backlog at once does not drop it, a flood is cut).
+//!   tolerance (`loop.quaternion-tolerance`; the bridge then normalises it).
+//! - [`Twists`]: `geometry_msgs/TwistStamped` → [`TwistCommand`]. The frame names the axes: the
+//!   base frame is the daemon's world {W} ([`TwistCommand::FRAME_WORLD`]), the configured tool
+//!   frame the tool's {T} ([`TwistCommand::FRAME_TOOL`]); any other is refused. Every number
+//!   finite; m/s and rad/s (never unitless).
+//! - [`JointJogs`]: `control_msgs/JointJog` → [`JointJogCommand`], by joint name: the joints
+//!   named are jogged (the mask), the others hold; a name not configured or named twice is
+//!   refused, as is a jog with `displacements` (dujd jogs by velocity only: a displacement
+//!   would be a position target, which is a pose's or a trajectory's job); `velocities` one per
+//!   name, finite; `duration` is ignored (a jog holds until the next one or the daemon's stale
+//!   timeout).
 //! - [`JointStates`]: `sensor_msgs/JointState` → [`JointState`], mapped by joint name (any order;
 //!   every configured joint exactly once; other names refused, or ignored with `extra-joints =
 //!   "ignore"`); `position` as long as `name`, `velocity` as long or empty (then the velocities
-//!   are marked invalid); every used number finite; the stamp as above.
+//!   are marked invalid); every used number finite.
+//!
+//! Every input's stamp must lie within `[stamps]` ([`crate::stamp`]) and after the previous
+//! message's of that input ([`Stream`]); the three commands' rate within `[limits]
+//! max-command-rate-hz`, beyond a burst of the daemon's command buffer (a token bucket: a bridge
+//! that read a backlog at once does not drop it, a flood is cut).
 //!
 //! Each refusal is a [`Refusal`]: the counted [`Reason`] and a sentence for the log naming what
 //! was wrong.
-//!
-//! Issue 20's inputs (`TwistStamped`, `JointJog`) would be two more types here with their own
-//! checks, sharing [`check_stamp`] and the frame rule.
 
 use std::fmt;
 
-use messages::{JointState, PoseCommand};
+use dujd_ros_msgs::{Time, Vector3};
+use messages::{JointJogCommand, JointState, PoseCommand, TwistCommand};
 
 use crate::config::ExtraJoints;
 use crate::counters::Reason;
@@ -59,7 +69,7 @@ pub struct Accepted<T> {
 
 /// A ROS stamp as a monotonic one, after `previous_ns` (the last forwarded message's).
 pub fn check_stamp(
-    t: dujd_ros_msgs::Time,
+    t: Time,
     now: ClockPair,
     rules: &StampRules,
     previous_ns: Option<u64>,
@@ -97,6 +107,11 @@ pub fn check_stamp(
             ),
         }
     })?;
+    // A zero stamp is the arrival time, and arrivals are in order: messages drained in one
+    // poll share its clock reading, so each is taken a nanosecond after the one before.
+    if let (StampTaken::Arrival, Some(prev)) = (taken, previous_ns) {
+        return Ok((ns.max(prev + 1), taken));
+    }
     if let Some(prev) = previous_ns.filter(|&p| ns <= p) {
         return Err(Refusal::new(
             Reason::StampOutOfOrder,
@@ -138,6 +153,69 @@ impl RateLimit {
     }
 }
 
+/// One input's stream of messages: the stamp rules and order, the rate limit (commands only)
+/// and the numbering of what is forwarded.
+#[derive(Debug, Clone)]
+pub struct Stream {
+    stamps: StampRules,
+    rate: Option<RateLimit>,
+    /// What the flood refusal calls the messages (`"poses"`).
+    plural: &'static str,
+    last_stamp_ns: Option<u64>,
+    last_seq: u64,
+}
+
+impl Stream {
+    /// A stream of `plural` with `stamps`, limited to `rate` if given.
+    pub fn new(stamps: StampRules, rate: Option<RateLimit>, plural: &'static str) -> Self {
+        Self { stamps, rate, plural, last_stamp_ns: None, last_seq: 0 }
+    }
+
+    /// The checks every message of the stream passes last (its stamp, then the rate), and, if
+    /// it passes, its sequence number, monotonic stamp and how that was taken.
+    fn admit(&mut self, t: Time, now: ClockPair) -> Result<(u64, u64, StampTaken), Refusal> {
+        let (stamp_ns, taken) = check_stamp(t, now, &self.stamps, self.last_stamp_ns)?;
+        if let Some(rate) = &mut self.rate {
+            if !rate.admit(now.monotonic_ns) {
+                return Err(Refusal::new(
+                    Reason::Flood,
+                    format!("more {} than [limits] max-command-rate-hz allows", self.plural),
+                ));
+            }
+        }
+        self.last_stamp_ns = Some(stamp_ns);
+        self.last_seq += 1;
+        Ok((self.last_seq, stamp_ns, taken))
+    }
+}
+
+/// The first of `values` that is not finite, refused naming its field.
+fn all_finite<const N: usize>(prefix: &str, fields: [&str; N], values: [f64; N]) -> Result<(), Refusal> {
+    match values.iter().position(|v| !v.is_finite()) {
+        Some(i) => Err(Refusal::new(Reason::NonFinite, format!("{prefix}.{} = {}", fields[i], values[i]))),
+        None => Ok(()),
+    }
+}
+
+/// A name that appears twice in `names`, refused.
+fn no_name_twice(names: &[String]) -> Result<(), Refusal> {
+    match names.iter().enumerate().find(|(i, name)| names[..*i].contains(name)) {
+        Some((i, name)) => Err(Refusal::new(Reason::JointNames, format!("name[{i}] {name:?} appears twice"))),
+        None => Ok(()),
+    }
+}
+
+/// A name in `names` that is not one of the configured `joints`, refused.
+fn only_configured(names: &[String], joints: &[String; 6]) -> Result<(), Refusal> {
+    match names.iter().find(|name| !joints.contains(name)) {
+        Some(unknown) => Err(Refusal::new(
+            Reason::JointNames,
+            format!("joint {unknown:?} is not one of the configured {joints:?}"),
+        )),
+        None => Ok(()),
+    }
+}
+
 /// What [`PoseTargets`] checks a pose against.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PoseRules {
@@ -155,15 +233,14 @@ pub struct PoseRules {
 #[derive(Debug, Clone)]
 pub struct PoseTargets {
     rules: PoseRules,
-    rate: RateLimit,
-    last_stamp_ns: Option<u64>,
-    last_seq: u64,
+    stream: Stream,
 }
 
 impl PoseTargets {
     /// An input with `rules`, forwarding at most `rate` (see [`RateLimit`]).
     pub fn new(rules: PoseRules, rate: RateLimit) -> Self {
-        Self { rules, rate, last_stamp_ns: None, last_seq: 0 }
+        let stream = Stream::new(rules.stamps, Some(rate), "poses");
+        Self { rules, stream }
     }
 
     /// The command for `pose`, or why not. `now` is the time of arrival.
@@ -181,9 +258,9 @@ impl PoseTargets {
         }
         let p = pose.pose.position;
         let q = pose.pose.orientation;
-        let numbers = [p.x, p.y, p.z, q.x, q.y, q.z, q.w];
-        if let Some(i) = numbers.iter().position(|v| !v.is_finite()) {
-            let field = [
+        all_finite(
+            "pose",
+            [
                 "position.x",
                 "position.y",
                 "position.z",
@@ -191,9 +268,9 @@ impl PoseTargets {
                 "orientation.y",
                 "orientation.z",
                 "orientation.w",
-            ][i];
-            return Err(Refusal::new(Reason::NonFinite, format!("pose.{field} = {}", numbers[i])));
-        }
+            ],
+            [p.x, p.y, p.z, q.x, q.y, q.z, q.w],
+        )?;
         let norm = (q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w).sqrt();
         if (norm - 1.0).abs() > r.quaternion_tolerance {
             return Err(Refusal::new(
@@ -201,16 +278,11 @@ impl PoseTargets {
                 format!("|orientation| = {norm:.6}, off 1 by more than {}", r.quaternion_tolerance),
             ));
         }
-        let (stamp_ns, taken) = check_stamp(pose.header.stamp, now, &r.stamps, self.last_stamp_ns)?;
-        if !self.rate.admit(now.monotonic_ns) {
-            return Err(Refusal::new(Reason::Flood, "more poses than [limits] max-command-rate-hz allows"));
-        }
-        self.last_stamp_ns = Some(stamp_ns);
-        self.last_seq += 1;
+        let (seq, stamp_ns, taken) = self.stream.admit(pose.header.stamp, now)?;
         let flags = if r.allow_branch_change { PoseCommand::FLAG_ALLOW_BRANCH_CHANGE } else { 0 };
         Ok(Accepted {
             payload: PoseCommand {
-                seq: self.last_seq,
+                seq,
                 stamp_ns,
                 position_m: [p.x, p.y, p.z],
                 orientation_xyzw: [q.x / norm, q.y / norm, q.z / norm, q.w / norm],
@@ -222,20 +294,139 @@ impl PoseTargets {
     }
 }
 
+/// The frames a twist may be given in.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TwistFrames {
+    /// The base frame: the axes of the daemon's world {W} (`arm.base-frame`).
+    pub base: String,
+    /// The tool frame {T} (`arm.tool-frame`); `None`: twists in the base frame only.
+    pub tool: Option<String>,
+}
+
+/// The TwistStamped input: the frame, checks, numbering, the rate limit.
+#[derive(Debug, Clone)]
+pub struct Twists {
+    frames: TwistFrames,
+    stream: Stream,
+}
+
+impl Twists {
+    /// An input in `frames` with `stamps`, forwarding at most `rate`.
+    pub fn new(frames: TwistFrames, stamps: StampRules, rate: RateLimit) -> Self {
+        Self { frames, stream: Stream::new(stamps, Some(rate), "twists") }
+    }
+
+    /// The command for `twist`, or why not. `now` is the time of arrival.
+    pub fn accept(
+        &mut self,
+        twist: &dujd_ros_msgs::TwistStamped,
+        now: ClockPair,
+    ) -> Result<Accepted<TwistCommand>, Refusal> {
+        let f = &self.frames;
+        let frame_id = &twist.header.frame_id;
+        let frame = if *frame_id == f.base {
+            TwistCommand::FRAME_WORLD
+        } else if f.tool.as_ref() == Some(frame_id) {
+            TwistCommand::FRAME_TOOL
+        } else {
+            let tool = f.tool.as_ref().map_or(String::new(), |t| format!(" nor the tool frame {t:?}"));
+            return Err(Refusal::new(
+                Reason::WrongFrame,
+                format!("frame_id {frame_id:?} is neither the base frame {:?}{tool}", f.base),
+            ));
+        };
+        let (v, w) = (twist.twist.linear, twist.twist.angular);
+        let xyz = |v: Vector3| [v.x, v.y, v.z];
+        let [vx, vy, vz] = xyz(v);
+        let [wx, wy, wz] = xyz(w);
+        all_finite(
+            "twist",
+            ["linear.x", "linear.y", "linear.z", "angular.x", "angular.y", "angular.z"],
+            [vx, vy, vz, wx, wy, wz],
+        )?;
+        let (seq, stamp_ns, taken) = self.stream.admit(twist.header.stamp, now)?;
+        Ok(Accepted {
+            payload: TwistCommand {
+                seq,
+                stamp_ns,
+                linear_m_s: xyz(v),
+                angular_rad_s: xyz(w),
+                frame,
+                flags: 0,
+            },
+            stamp: taken,
+        })
+    }
+}
+
+/// The JointJog input: mapping by name, checks, numbering, the rate limit.
+#[derive(Debug, Clone)]
+pub struct JointJogs {
+    joint_names: [String; 6],
+    stream: Stream,
+}
+
+impl JointJogs {
+    /// An input for the six `joint_names` (q1..q6) with `stamps`, forwarding at most `rate`.
+    pub fn new(joint_names: [String; 6], stamps: StampRules, rate: RateLimit) -> Self {
+        Self { joint_names, stream: Stream::new(stamps, Some(rate), "jogs") }
+    }
+
+    /// The command for `jog`, or why not. `now` is the time of arrival.
+    pub fn accept(
+        &mut self,
+        jog: &dujd_ros_msgs::JointJog,
+        now: ClockPair,
+    ) -> Result<Accepted<JointJogCommand>, Refusal> {
+        if !jog.displacements.is_empty() {
+            return Err(Refusal::new(
+                Reason::Displacements,
+                format!(
+                    "{} displacements: dujd jogs by velocity only (leave displacements empty, give velocities)",
+                    jog.displacements.len()
+                ),
+            ));
+        }
+        let names = &jog.joint_names;
+        if names.is_empty() || jog.velocities.len() != names.len() {
+            return Err(Refusal::new(
+                Reason::JointCount,
+                format!(
+                    "{} names, {} velocities: needs at least one joint and a velocity for each",
+                    names.len(),
+                    jog.velocities.len()
+                ),
+            ));
+        }
+        no_name_twice(names)?;
+        only_configured(names, &self.joint_names)?;
+        let mut velocities = [0.0; 6];
+        let mut mask = 0;
+        for (name, &v) in names.iter().zip(&jog.velocities) {
+            if !v.is_finite() {
+                return Err(Refusal::new(Reason::NonFinite, format!("joint {name:?}: velocity {v}")));
+            }
+            let i = self.joint_names.iter().position(|j| j == name).unwrap_or_default();
+            velocities[i] = v;
+            mask |= 1 << i;
+        }
+        let (seq, stamp_ns, taken) = self.stream.admit(jog.header.stamp, now)?;
+        Ok(Accepted { payload: JointJogCommand { seq, stamp_ns, velocities, mask, flags: 0 }, stamp: taken })
+    }
+}
+
 /// The joint-state input: mapping by name, checks, numbering.
 #[derive(Debug, Clone)]
 pub struct JointStates {
     joint_names: [String; 6],
     extra: ExtraJoints,
-    stamps: StampRules,
-    last_stamp_ns: Option<u64>,
-    last_seq: u64,
+    stream: Stream,
 }
 
 impl JointStates {
     /// An input for the six `joint_names` (q1..q6).
     pub fn new(joint_names: [String; 6], extra: ExtraJoints, stamps: StampRules) -> Self {
-        Self { joint_names, extra, stamps, last_stamp_ns: None, last_seq: 0 }
+        Self { joint_names, extra, stream: Stream::new(stamps, None, "joint states") }
     }
 
     /// The daemon's joint state for `state`, or why not. `now` is the time of arrival.
@@ -262,18 +453,9 @@ impl JointStates {
                 ),
             ));
         }
-        if let Some((i, name)) =
-            state.name.iter().enumerate().find(|(i, name)| state.name[..*i].contains(name))
-        {
-            return Err(Refusal::new(Reason::JointNames, format!("name[{i}] {name:?} appears twice")));
-        }
+        no_name_twice(&state.name)?;
         if self.extra == ExtraJoints::Reject {
-            if let Some(unknown) = state.name.iter().find(|name| !self.joint_names.contains(name)) {
-                return Err(Refusal::new(
-                    Reason::JointNames,
-                    format!("joint {unknown:?} is not one of the configured {:?}", self.joint_names),
-                ));
-            }
+            only_configured(&state.name, &self.joint_names)?;
         }
         let mut index = [0usize; 6];
         for (slot, joint) in index.iter_mut().zip(&self.joint_names) {
@@ -296,19 +478,10 @@ impl JointStates {
                 ));
             }
         }
-        let (stamp_ns, taken) = check_stamp(state.header.stamp, now, &self.stamps, self.last_stamp_ns)?;
-        self.last_stamp_ns = Some(stamp_ns);
-        self.last_seq += 1;
+        let (seq, stamp_ns, taken) = self.stream.admit(state.header.stamp, now)?;
         let valid = JointState::VALID_POSITIONS | if has_velocity { JointState::VALID_VELOCITIES } else { 0 };
         Ok(Accepted {
-            payload: JointState {
-                seq: self.last_seq,
-                stamp_ns,
-                positions,
-                velocities,
-                valid,
-                ..JointState::default()
-            },
+            payload: JointState { seq, stamp_ns, positions, velocities, valid, ..JointState::default() },
             stamp: taken,
         })
     }
@@ -423,6 +596,16 @@ mod tests {
     }
 
     #[test]
+    fn unstamped_messages_read_in_one_poll_are_taken_in_arrival_order() {
+        let mut s = JointStates::new(names(), ExtraJoints::Reject, STAMPS);
+        let mut unset = state(&ALL, &[0.0; 6]);
+        unset.header.stamp = Time::default();
+        let first = s.accept(&unset, NOW).unwrap().payload.stamp_ns;
+        let second = s.accept(&unset, NOW).unwrap().payload.stamp_ns;
+        assert_eq!((first, second), (NOW.monotonic_ns, NOW.monotonic_ns + 1));
+    }
+
+    #[test]
     fn a_flood_is_cut_after_the_daemons_buffer_and_the_rate_recovers() {
         let mut p = poses();
         let mut accepted = 0;
@@ -523,5 +706,95 @@ mod tests {
         let mut old = state(&ALL, &[0.0; 6]);
         old.header.stamp = Time::from_ns(NOW.realtime_ns - 1_000_000_000);
         assert_eq!(reason(s.accept(&old, NOW)), Reason::StampTooOld);
+    }
+
+    fn twists() -> Twists {
+        let frames = TwistFrames { base: "base_link".into(), tool: Some("tool0".into()) };
+        Twists::new(frames, STAMPS, RateLimit::new(1000.0, 32))
+    }
+
+    fn twist(frame: &str, linear: [f64; 3], angular: [f64; 3]) -> dujd_ros_msgs::TwistStamped {
+        let v = |[x, y, z]: [f64; 3]| Vector3 { x, y, z };
+        dujd_ros_msgs::TwistStamped {
+            header: dujd_ros_msgs::Header {
+                stamp: Time::from_ns(NOW.realtime_ns - 1_000_000),
+                frame_id: frame.into(),
+            },
+            twist: dujd_ros_msgs::Twist { linear: v(linear), angular: v(angular) },
+        }
+    }
+
+    #[test]
+    fn a_twist_in_the_base_or_the_tool_frame_becomes_a_command_in_those_axes() {
+        let mut t = twists();
+        let c = t.accept(&twist("base_link", [0.1, 0.0, -0.2], [0.0, 0.3, 0.0]), NOW).unwrap().payload;
+        assert_eq!((c.seq, c.stamp_ns, c.frame, c.flags), (1, NOW.monotonic_ns - 1_000_000, 0, 0));
+        assert_eq!((c.linear_m_s, c.angular_rad_s), ([0.1, 0.0, -0.2], [0.0, 0.3, 0.0]));
+        assert_eq!(c.frame, TwistCommand::FRAME_WORLD);
+        let mut later = twist("tool0", [0.0; 3], [0.0, 0.0, 1.0]);
+        later.header.stamp = Time::from_ns(NOW.realtime_ns);
+        let c = t.accept(&later, NOW).unwrap().payload;
+        assert_eq!((c.seq, c.frame), (2, TwistCommand::FRAME_TOOL));
+        assert_eq!(c.check(NOW.monotonic_ns, 100_000_000, 1_000_000), Ok(()), "the daemon's own check");
+    }
+
+    #[test]
+    fn a_twist_in_another_frame_or_with_a_nan_is_refused_naming_it() {
+        let e = twists().accept(&twist("map", [0.0; 3], [0.0; 3]), NOW).unwrap_err();
+        assert_eq!(e.reason, Reason::WrongFrame);
+        assert!(e.detail.contains("\"map\"") && e.detail.contains("\"tool0\""), "{e}");
+        let base_only = TwistFrames { base: "base_link".into(), tool: None };
+        let mut t = Twists::new(base_only, STAMPS, RateLimit::new(1000.0, 32));
+        assert_eq!(reason(t.accept(&twist("tool0", [0.0; 3], [0.0; 3]), NOW)), Reason::WrongFrame);
+        let e = twists().accept(&twist("base_link", [0.0; 3], [0.0, f64::NAN, 0.0]), NOW).unwrap_err();
+        assert_eq!(e.reason, Reason::NonFinite);
+        assert!(e.detail.contains("angular.y"), "{e}");
+        let mut old = twist("base_link", [0.0; 3], [0.0; 3]);
+        old.header.stamp = Time::from_ns(NOW.realtime_ns - 1_000_000_000);
+        assert_eq!(reason(twists().accept(&old, NOW)), Reason::StampTooOld);
+    }
+
+    fn jogs() -> JointJogs {
+        JointJogs::new(names(), STAMPS, RateLimit::new(1000.0, 32))
+    }
+
+    fn jog(names: &[&str], velocities: &[f64]) -> dujd_ros_msgs::JointJog {
+        dujd_ros_msgs::JointJog {
+            header: dujd_ros_msgs::Header { stamp: Time::default(), frame_id: String::new() },
+            joint_names: names.iter().map(|s| s.to_string()).collect(),
+            velocities: velocities.to_vec(),
+            ..dujd_ros_msgs::JointJog::default()
+        }
+    }
+
+    #[test]
+    fn a_jog_of_some_joints_by_name_sets_their_velocities_and_mask_only() {
+        let c = jogs().accept(&jog(&["joint_5", "joint_2"], &[-0.5, 0.25]), NOW).unwrap();
+        assert_eq!(c.stamp, StampTaken::Arrival, "an unset stamp is the arrival time");
+        let c = c.payload;
+        assert_eq!(c.velocities, [0.0, 0.25, 0.0, 0.0, -0.5, 0.0]);
+        assert_eq!(c.mask, 0b01_0010);
+        assert!(c.jogged(1) && c.jogged(4) && !c.jogged(0));
+        assert_eq!((c.seq, c.stamp_ns, c.flags), (1, NOW.monotonic_ns, 0));
+        assert_eq!(c.check(NOW.monotonic_ns, 100_000_000, 1_000_000), Ok(()));
+    }
+
+    #[test]
+    fn a_jog_with_unknown_or_repeated_names_displacements_nan_or_a_count_mismatch_is_refused() {
+        let e = jogs().accept(&jog(&["wrist_x"], &[0.1]), NOW).unwrap_err();
+        assert_eq!(e.reason, Reason::JointNames);
+        assert!(e.detail.contains("wrist_x"), "{e}");
+        assert_eq!(
+            reason(jogs().accept(&jog(&["joint_1", "joint_1"], &[0.1, 0.1]), NOW)),
+            Reason::JointNames
+        );
+        assert_eq!(reason(jogs().accept(&jog(&["joint_1"], &[0.1, 0.2]), NOW)), Reason::JointCount);
+        assert_eq!(reason(jogs().accept(&jog(&[], &[]), NOW)), Reason::JointCount);
+        assert_eq!(reason(jogs().accept(&jog(&["joint_1"], &[f64::NAN]), NOW)), Reason::NonFinite);
+        let mut displaced = jog(&["joint_1"], &[0.1]);
+        displaced.displacements = vec![0.05];
+        let e = jogs().accept(&displaced, NOW).unwrap_err();
+        assert_eq!(e.reason, Reason::Displacements);
+        assert!(e.detail.contains("velocity only"), "{e}");
     }
 }

@@ -6,6 +6,8 @@
 //! | direction | ROS 2 topic (default)                       | type                              | dujd side                      |
 //! |-----------|---------------------------------------------|-----------------------------------|--------------------------------|
 //! | in        | `~/pose_target_cmds`                        | `geometry_msgs/msg/PoseStamped`   | `PoseCommand` (controller)     |
+//! | in        | `~/delta_twist_cmds`                        | `geometry_msgs/msg/TwistStamped`  | `TwistCommand` (controller)    |
+//! | in        | `~/delta_joint_cmds`                        | `control_msgs/msg/JointJog`       | `JointJogCommand` (controller) |
 //! | in        | `/joint_states`                             | `sensor_msgs/msg/JointState`      | `JointState` (drive)           |
 //! | out       | `~/joint_setpoints`                         | `sensor_msgs/msg/JointState`      | every `JointSetpoint`          |
 //! | out       | `/forward_position_controller/commands`     | `std_msgs/msg/Float64MultiArray`  | every `JointSetpoint`          |

@@ -19,6 +19,11 @@ Modes:
 - ``bad``: holds the home pose and injects ``--bad-count`` of every kind of bad input between
   good ones, then a flood, then holds again; reports what it sent and the bridge's counters from
   the last ``/diagnostics``.
+- ``teleop``: MoveIt Servo's inputs. A ``geometry_msgs/TwistStamped`` spin about the base
+  frame's z axis, a pause, a translation along x, a pause, then a ``control_msgs/JointJog`` of
+  one joint; ``--bad-count`` of each kind of bad twist and jog between the good ones. Reports
+  the setpoints' FK in each phase (how far the tool point moved while spinning, how far the
+  orientation turned while translating, which joints moved while jogging) and the counters.
 
 Prints one JSON report on stdout. Progress and errors go to stderr. No timing is asserted here.
 """
@@ -167,6 +172,11 @@ class Peer:
         self.pose_writer = DataWriter(self.dp, pose_topic, qos=ROS_DEFAULT)
         state_topic = Topic(self.dp, dds(a.joint_states_topic), ros.JointState, qos=ROS_DEFAULT)
         self.state_writer = DataWriter(self.dp, state_topic, qos=ROS_DEFAULT)
+        if a.mode == "teleop":
+            twist_topic = Topic(self.dp, dds(a.twist_topic), ros.TwistStamped, qos=ROS_DEFAULT)
+            self.twist_writer = DataWriter(self.dp, twist_topic, qos=ROS_DEFAULT)
+            jog_topic = Topic(self.dp, dds(a.jog_topic), ros.JointJog, qos=ROS_DEFAULT)
+            self.jog_writer = DataWriter(self.dp, jog_topic, qos=ROS_DEFAULT)
         readers = {
             "setpoints": DataReader(self.dp, Topic(self.dp, dds(a.setpoint_topic), ros.JointState, qos=ROS_DEFAULT), qos=DEEP),
             "answered": DataReader(self.dp, Topic(self.dp, dds(a.answered_topic), ros.Header, qos=ROS_DEFAULT), qos=DEEP),
@@ -371,6 +381,107 @@ class Peer:
         report.update(self.outputs(None, diagnostics_until=hold_end, modes_after=flood_end))
         return report
 
+    def teleop(self) -> dict:
+        a = self.a
+        self.start()
+        k = a.bad_count
+        spin = [0.0, 0.0, a.spin_rad_s]  # the bad twists go between the translation's
+        translation = [a.translate_m_s, 0.0, 0.0]
+        jogged = self.joint_names[a.jog_joint]
+        sent_bad = Counter()
+        phases: dict[str, tuple[int, int]] = {}
+
+        def twist(now_ns: int, linear, angular, frame=None) -> ros.TwistStamped:
+            return ros.TwistStamped(
+                ros.Header(stamp(now_ns), frame if frame is not None else a.frame),
+                ros.Twist(ros.Vector3(*linear), ros.Vector3(*angular)),
+            )
+
+        def jog(now_ns: int, names, velocities, displacements=()) -> ros.JointJog:
+            return ros.JointJog(ros.Header(stamp(now_ns), ""), list(names), list(displacements), list(velocities), 0.0)
+
+        bad_twists = {
+            "twist-wrong-frame": lambda n: twist(n, translation, [0.0] * 3, frame="map"),
+            "twist-non-finite": lambda n: twist(n, [math.nan, 0.0, 0.0], [0.0] * 3),
+        }
+        bad_jogs = {
+            "jog-unknown-joint": lambda n: jog(n, ["not_a_joint"], [a.jog_rad_s]),
+            "jog-joint-twice": lambda n: jog(n, [jogged, jogged], [a.jog_rad_s, a.jog_rad_s]),
+            "jog-non-finite": lambda n: jog(n, [jogged], [math.inf]),
+            "jog-displacements": lambda n: jog(n, [jogged], [a.jog_rad_s], displacements=[0.1]),
+            "jog-count": lambda n: jog(n, [jogged], []),
+        }
+
+        def phase(name: str, seconds: float, good, bad: dict | None = None) -> None:
+            """``good(now_ns)`` at 100 Hz (None: nothing) and the drive at 250 Hz for ``seconds``;
+            ``bad``'s kinds, ``k`` of each, in turn between the good ones."""
+            schedule = [kind for _ in range(k) for kind in (bad or {})]
+
+            def each(now_ns: int, i: int) -> None:
+                if good is not None and i % 5 == 0:
+                    good(now_ns)
+                elif i % 5 == 2 and schedule:
+                    kind = schedule.pop(0)
+                    msg = bad[kind](now_ns)
+                    (self.twist_writer if isinstance(msg, ros.TwistStamped) else self.jog_writer).write(msg)
+                    sent_bad[kind] += 1
+                if i % 2 == 1:
+                    self.publish_state(now_ns)
+
+            t0 = time.time_ns()
+            self.paced(seconds, each)
+            phases[name] = (t0, time.time_ns())
+
+        phase("settle", 0.3, None)
+        phase("spin", a.phase_s, lambda n: self.twist_writer.write(twist(n, [0.0] * 3, spin)))
+        phase("pause", a.pause_s, None)
+        phase("translate", a.phase_s, lambda n: self.twist_writer.write(twist(n, translation, [0.0] * 3)), bad_twists)
+        phase("pause2", a.pause_s, None)
+        phase("jog", a.phase_s, lambda n: self.jog_writer.write(jog(n, [jogged], [a.jog_rad_s])), bad_jogs)
+        phase("rest", a.pause_s, None)
+        time.sleep(0.3)
+        self.rx.stop.set()
+        self.rx.join()
+
+        setpoints = self.rx.snapshot("setpoints")
+
+        def window(start: str, end: str) -> list[list[float]]:
+            """The setpoints' positions (q1..q6) stamped from phase ``start``'s beginning to
+            phase ``end``'s (the motion and its stop)."""
+            b, e = phases[start][0], phases[end][1]
+            by_name = lambda js: dict(zip(js.name, js.position))
+            return [[by_name(js)[n] for n in self.joint_names] for _, js in setpoints if b <= stamp_ns(js.header.stamp) <= e]
+
+        def angle(q0, q1) -> float:
+            return 2.0 * math.acos(min(1.0, abs(sum(x * y for x, y in zip(q0, q1)))))
+
+        report: dict = {"mode": "teleop", "sent_bad": dict(sent_bad), "phases_s": {n: round((e - b) / NS, 3) for n, (b, e) in phases.items()}}
+        spin_q = window("spin", "pause")
+        spin_fk = self.fk.many(spin_q)
+        p0, q0 = spin_fk[0]["position"], spin_fk[0]["quaternion"]
+        report["spin"] = {
+            "setpoints": len(spin_fk),
+            "tool_point_moved_m": max(math.dist(p0, r["position"]) for r in spin_fk),
+            "turned_rad": max(angle(q0, r["quaternion"]) for r in spin_fk),
+        }
+        tr_fk = self.fk.many(window("translate", "pause2"))
+        p0, q0 = tr_fk[0]["position"], tr_fk[0]["quaternion"]
+        report["translate"] = {
+            "setpoints": len(tr_fk),
+            "along_x_m": max(r["position"][0] - p0[0] for r in tr_fk),
+            "off_axis_m": max(math.hypot(r["position"][1] - p0[1], r["position"][2] - p0[2]) for r in tr_fk),
+            "turned_rad": max(angle(q0, r["quaternion"]) for r in tr_fk),
+        }
+        jog_q = window("jog", "rest")
+        report["jog"] = {
+            "setpoints": len(jog_q),
+            "joint": jogged,
+            "jogged_moved_rad": max(abs(q[a.jog_joint] - jog_q[0][a.jog_joint]) for q in jog_q),
+            "others_moved_rad": max(abs(q[i] - jog_q[0][i]) for q in jog_q for i in range(6) if i != a.jog_joint),
+        }
+        report.update(self.outputs(None))
+        return report
+
     # --- what came back ----------------------------------------------------------------------
 
     def outputs(self, t0: int | None, diagnostics_until: int | None = None, modes_after: int | None = None) -> dict:
@@ -533,7 +644,7 @@ class Peer:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("mode", choices=["track", "bad"])
+    p.add_argument("mode", choices=["track", "bad", "teleop"])
     p.add_argument("--domain", type=int, required=True)
     p.add_argument("--pose-topic", required=True)
     p.add_argument("--setpoint-topic", required=True)
@@ -541,6 +652,8 @@ def main(argv=None) -> int:
     p.add_argument("--answered-topic", required=True)
     p.add_argument("--diagnostics-topic", default="/diagnostics")
     p.add_argument("--joint-states-topic", default="/joint_states")
+    p.add_argument("--twist-topic", default="/delta_twist_cmds")
+    p.add_argument("--jog-topic", default="/delta_joint_cmds")
     p.add_argument("--bridge-node", required=True, help="the bridge's node, /namespace/name")
     p.add_argument("--distro", choices=["humble", "jazzy"], default="jazzy")
     p.add_argument("--frame", default="base_link")
@@ -558,10 +671,16 @@ def main(argv=None) -> int:
     p.add_argument("--wait", type=float, default=30.0)
     p.add_argument("--bad-count", type=int, default=10)
     p.add_argument("--flood-s", type=float, default=0.5)
+    p.add_argument("--phase-s", type=float, default=1.5, help="teleop: how long each motion is commanded")
+    p.add_argument("--pause-s", type=float, default=0.6, help="teleop: the pause after each (the daemon stops and rests)")
+    p.add_argument("--spin-rad-s", type=float, default=0.3)
+    p.add_argument("--translate-m-s", type=float, default=0.04)
+    p.add_argument("--jog-joint", type=int, default=2, help="teleop: the joint jogged, 0-5")
+    p.add_argument("--jog-rad-s", type=float, default=0.2)
     a = p.parse_args(argv)
     sys.setswitchinterval(0.0005)  # the receiver thread gets the interpreter within 0.5 ms
     peer = Peer(a)
-    report = peer.track() if a.mode == "track" else peer.bad()
+    report = {"track": peer.track, "bad": peer.bad, "teleop": peer.teleop}[a.mode]()
     print(json.dumps(report))
     return 0
 

@@ -65,6 +65,38 @@ class PoseStamped(IdlStruct, typename="geometry_msgs::msg::dds_::PoseStamped_"):
 
 @dataclass
 @annotate.final
+class Vector3(IdlStruct, typename="geometry_msgs::msg::dds_::Vector3_"):
+    x: float64
+    y: float64
+    z: float64
+
+
+@dataclass
+@annotate.final
+class Twist(IdlStruct, typename="geometry_msgs::msg::dds_::Twist_"):
+    linear: Vector3
+    angular: Vector3
+
+
+@dataclass
+@annotate.final
+class TwistStamped(IdlStruct, typename="geometry_msgs::msg::dds_::TwistStamped_"):
+    header: Header
+    twist: Twist
+
+
+@dataclass
+@annotate.final
+class JointJog(IdlStruct, typename="control_msgs::msg::dds_::JointJog_"):
+    header: Header
+    joint_names: sequence[str]
+    displacements: sequence[float64]
+    velocities: sequence[float64]
+    duration: float64
+
+
+@dataclass
+@annotate.final
 class JointState(IdlStruct, typename="sensor_msgs::msg::dds_::JointState_"):
     header: Header
     name: sequence[str]

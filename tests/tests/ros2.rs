@@ -81,10 +81,13 @@ node-name = "bridge"
 [arm]
 config = "arm.toml"
 base-frame = "base_link"
+tool-frame = "tool0"
 joint-names = [{joints}]
 
 [topics]
 pose-target = "~/pose_target_cmds"
+twist = "~/delta_twist_cmds"
+joint-jog = "~/delta_joint_cmds"
 joint-states = "joint_states"
 setpoints = "~/joint_setpoints"
 forward-commands = "forward_position_controller/commands"
@@ -132,6 +135,8 @@ status-rate-hz = {status_rate_hz}
             .arg(mode)
             .args(["--domain", &self.domain.to_string()])
             .args(["--pose-topic", &format!("{ns}/bridge/pose_target_cmds")])
+            .args(["--twist-topic", &format!("{ns}/bridge/delta_twist_cmds")])
+            .args(["--jog-topic", &format!("{ns}/bridge/delta_joint_cmds")])
             .args(["--setpoint-topic", &format!("{ns}/bridge/joint_setpoints")])
             .args(["--forward-topic", &format!("{ns}/forward_position_controller/commands")])
             .args(["--answered-topic", &format!("{ns}/bridge/answered_pose")])
@@ -401,6 +406,95 @@ fn bad_ros_input_is_refused_counted_and_logged_at_a_limited_rate_and_nothing_rea
             "{n} log lines for {K} refusals of {kind}: the log is not rate-limited\n{}",
             done.stderr
         );
+    }
+}
+
+/// A spin's tool point may move this much (m): the daemon integrates a pure rotation about the
+/// tool point, which stays where it was on the target; the setpoints follow the targets through
+/// the jerk-limited generator (micrometres behind a 0.3 rad/s turn).
+const SPIN_TOOL_POINT_M: f64 = 1e-3;
+
+#[test]
+fn twist_and_joint_jog_from_ros_move_the_arm_as_commanded_and_bad_ones_are_refused_and_counted() {
+    let mut s = Scenario::new("ros2-teleop");
+    let Some(ros) = Ros2::new(&mut s, 10) else { return };
+    const K: u64 = 10;
+    let bridge = ros.start(&mut s, bridge_binary(), 60.0);
+    let run = Proc::spawn("cyclone peer", ros.peer("teleop", "jazzy", &["--bad-count", &K.to_string()]))
+        .finish(TIMEOUT);
+    let context = || outputs(&run, &[("bridge", bridge.stderr()), ("dujd", s.daemon_output())]);
+    let r = report_of(&run, &context);
+    eprintln!(
+        "teleop over ROS 2 (load {}): spin {}; translate {}; jog {}; bridge counters {:#}",
+        load_average(),
+        r["spin"],
+        r["translate"],
+        r["jog"],
+        r["diagnostics"]["last_bridge"]["values"]
+    );
+
+    // The spin turned the tool about its point: turned, and the point stayed.
+    let spin = &r["spin"];
+    assert!(num(spin, "setpoints") >= 500.0, "{spin:#}\n{}", context());
+    assert!(num(spin, "turned_rad") >= 0.2, "the spin did not turn the tool: {spin:#}\n{}", context());
+    assert!(
+        num(spin, "tool_point_moved_m") < SPIN_TOOL_POINT_M,
+        "the spin moved the tool point: {spin:#}\n{}",
+        context()
+    );
+    // The translation moved along x, kept the orientation and stayed on its axis.
+    let tr = &r["translate"];
+    assert!(
+        num(tr, "along_x_m") >= 0.03,
+        "the translation did not move the tool along x: {tr:#}\n{}",
+        context()
+    );
+    assert!(num(tr, "off_axis_m") < 1e-3, "the translation left its axis: {tr:#}");
+    assert!(num(tr, "turned_rad") < 1e-3, "the translation turned the tool: {tr:#}");
+    // The jog moved the jogged joint only.
+    let jog = &r["jog"];
+    assert!(num(jog, "jogged_moved_rad") >= 0.15, "the jogged joint did not move: {jog:#}\n{}", context());
+    assert!(num(jog, "others_moved_rad") < 1e-9, "a joint that was not jogged moved: {jog:#}");
+
+    // Every good twist and jog forwarded (less the rare stale arrival on a stalled machine).
+    for input in ["twist", "joint_jog"] {
+        let received = bridge_count(&r, &format!("received.{input}"));
+        let forwarded = bridge_count(&r, &format!("forwarded.{input}"));
+        let stale = bridge_count(&r, &format!("rejected.{input}.stamp-too-old"));
+        assert!(forwarded >= 100, "{forwarded} of {received} {input} forwarded: {r:#}");
+        assert!(stale * 50 <= received, "{stale} of {received} {input} arrived stale");
+    }
+    // Each bad one refused for its reason, counted (DDS lost none of these reliable samples, or
+    // says so).
+    for (kinds, key) in [
+        (&["twist-wrong-frame"][..], "rejected.twist.wrong-frame"),
+        (&["twist-non-finite"], "rejected.twist.non-finite"),
+        (&["jog-unknown-joint", "jog-joint-twice"], "rejected.joint_jog.joint-names"),
+        (&["jog-non-finite"], "rejected.joint_jog.non-finite"),
+        (&["jog-displacements"], "rejected.joint_jog.displacements"),
+        (&["jog-count"], "rejected.joint_jog.joint-count"),
+    ] {
+        let sent: u64 = kinds.iter().map(|k| r["sent_bad"][k].as_u64().unwrap_or(0)).sum();
+        assert_eq!(sent, K * kinds.len() as u64, "{kinds:?} sent: {r:#}");
+        let input = if key.contains("joint_jog") { "joint_jog" } else { "twist" };
+        let lost = bridge_count(&r, &format!("lost_in_dds.{input}"));
+        let counted = bridge_count(&r, key);
+        assert!(
+            counted <= sent && counted + lost >= sent,
+            "{key} = {counted} of {sent} ({lost} lost): {r:#}"
+        );
+    }
+    // Nothing bad reached the daemon.
+    assert_eq!(loop_value(&r, "rejected_commands"), Some(0.0), "{:#}", r["diagnostics"]);
+    bridge.ask_to_stop();
+    let done = bridge.finish(Duration::from_secs(20));
+    assert_eq!(done.code(), Some(0), "the bridge did not stop cleanly:\n{}", done.stderr);
+    for line in [
+        "twist refused (wrong-frame: frame_id \"map\" is neither the base frame \"base_link\" nor the tool frame \"tool0\"",
+        "joint_jog refused (displacements:",
+        "joint_jog refused (joint-names: joint \"not_a_joint\"",
+    ] {
+        assert!(done.stderr.contains(line), "no log line {line:?}:\n{}", done.stderr);
     }
 }
 
