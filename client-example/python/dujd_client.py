@@ -252,10 +252,15 @@ class _Peer:
             self.names.setpoint, JointSetpoint, SETPOINT_QOS
         )
 
-    def _next_seq(self, seq: int | None) -> int:
-        """``seq``, or this peer's counter +1 (first 1) when ``None``; the counter follows."""
+    def _stamped(self, payload, seq: int | None, stamp_ns: int | None):
+        """A new ``payload`` message with its ``seq`` and ``stamp_ns`` set: ``seq``, or this
+        peer's counter +1 (first 1) when ``None`` (the counter follows); ``stamp_ns``, or
+        ``time.monotonic_ns()`` when ``None``."""
         self._seq = self._seq + 1 if seq is None else seq
-        return self._seq
+        msg = payload()
+        msg.seq = self._seq
+        msg.stamp_ns = time.monotonic_ns() if stamp_ns is None else stamp_ns
+        return msg
 
     def receive_setpoints(self) -> Iterator[JointSetpoint]:
         """Yields every pending setpoint, oldest first, as copies (at most the buffer of 256:
@@ -329,9 +334,7 @@ class DujdClient(_Peer):
         bits must be 0). Returns the command sent (its ``seq`` comes back in
         ``JointSetpoint.command_seq``).
         """
-        cmd = PoseCommand()
-        cmd.seq = self._next_seq(seq)
-        cmd.stamp_ns = time.monotonic_ns() if stamp_ns is None else stamp_ns
+        cmd = self._stamped(PoseCommand, seq, stamp_ns)
         cmd.position_m[:] = [float(v) for v in position_m]
         cmd.orientation_xyzw[:] = [float(v) for v in orientation_xyzw]
         cmd.flags = flags
@@ -406,9 +409,7 @@ class DujdTeleop(DujdClient):
         arrives within its stale timeout. Returns the command sent."""
         if self.kind != "twist":
             raise DujdClientError("opened with kind='jog': publish_jog")
-        cmd = TwistCommand()
-        cmd.seq = self._next_seq(seq)
-        cmd.stamp_ns = time.monotonic_ns() if stamp_ns is None else stamp_ns
+        cmd = self._stamped(TwistCommand, seq, stamp_ns)
         cmd.linear_m_s[:] = [float(v) for v in linear_m_s]
         cmd.angular_rad_s[:] = [float(v) for v in angular_rad_s]
         cmd.frame = frame
@@ -433,9 +434,7 @@ class DujdTeleop(DujdClient):
         v = [float(x) for x in velocities]
         if len(v) != 6:
             raise ValueError(f"{len(v)} velocities: six needed")
-        cmd = JointJogCommand()
-        cmd.seq = self._next_seq(seq)
-        cmd.stamp_ns = time.monotonic_ns() if stamp_ns is None else stamp_ns
+        cmd = self._stamped(JointJogCommand, seq, stamp_ns)
         cmd.velocities[:] = v
         cmd.mask = sum(1 << i for i, x in enumerate(v) if x != 0.0) if mask is None else mask
         cmd.flags = JointJogCommand.FLAG_UNITLESS if unitless else 0
@@ -471,9 +470,7 @@ class DujdDrive(_Peer):
         drive's counter (+1 per call, first 1); ``stamp_ns`` (when measured) to
         ``time.monotonic_ns()``. Returns the state sent.
         """
-        state = JointState()
-        state.seq = self._next_seq(seq)
-        state.stamp_ns = time.monotonic_ns() if stamp_ns is None else stamp_ns
+        state = self._stamped(JointState, seq, stamp_ns)
         state.positions[:] = [float(v) for v in positions]
         if velocities is not None:
             state.velocities[:] = [float(v) for v in velocities]
