@@ -122,72 +122,57 @@ def test_iceoryx2_sees_the_rust_type_names():
     ]
 
 
-def test_velocity_command_bytes_land_where_the_rust_offsets_say(rust):
-    t = TwistCommand()
-    t.linear_m_s[2] = -0.5
-    t.angular_rad_s[0] = 0.25
-    t.frame = TwistCommand.FRAME_TOOL
-    t.flags = TwistCommand.FLAG_UNITLESS
-    raw = bytes(t)
-    assert len(raw) == 72
-    assert raw[32:40] == bytes(ctypes.c_double(-0.5))  # linear_m_s at 16, element 2 at 16 + 16
-    assert raw[40:48] == bytes(ctypes.c_double(0.25))  # angular_rad_s at 40
-    assert raw[64:72] == (1).to_bytes(4, "little") + (1).to_bytes(4, "little")  # frame, flags
-    j = JointJogCommand()
-    j.velocities[5] = 1.5
-    j.mask = JointJogCommand.MASK_ALL
-    raw = bytes(j)
-    assert raw[56:64] == bytes(ctypes.c_double(1.5)) and raw[64:68] == (0x3F).to_bytes(4, "little")
-    twist = {n: _field(rust, "dujd.TwistCommand.v1", n)["offset"] for n in ("linear_m_s", "angular_rad_s", "frame", "flags")}
-    assert twist == {"linear_m_s": 16, "angular_rad_s": 40, "frame": 64, "flags": 68}
-    jog = {n: _field(rust, "dujd.JointJogCommand.v1", n)["offset"] for n in ("velocities", "mask", "flags")}
-    assert jog == {"velocities": 16, "mask": 64, "flags": 68}
+# One value written through a mirror, and the offset the protocol gives its field: (payload,
+# field, element of an array field or None, value, the field's offset in bytes).
+PLACEMENTS = [
+    (JointSetpoint, "seq", None, 0x0102030405060708, 0),
+    (JointSetpoint, "published_ns", None, 22, 16),
+    (JointSetpoint, "positions", 5, 1.5, 40),
+    (JointSetpoint, "velocities", 0, -2.5, 88),
+    (JointSetpoint, "accelerations", 5, 3.25, 136),
+    (JointSetpoint, "flags", None, 0xA1B2C3D4, 212),
+    (JointSetpoint, "path_time_ns", None, 0x1112131415161718, 216),  # the last field
+    (JointState, "stamp_ns", None, 0x1122334455667788, 8),
+    (JointState, "positions", 0, 0.5, 16),
+    (JointState, "velocities", 5, -1.25, 64),
+    (JointState, "valid", None, JointState.VALID_POSITIONS | JointState.VALID_VELOCITIES, 112),
+    (TwistCommand, "linear_m_s", 2, -0.5, 16),
+    (TwistCommand, "angular_rad_s", 0, 0.25, 40),
+    (TwistCommand, "frame", None, TwistCommand.FRAME_TOOL, 64),
+    (TwistCommand, "flags", None, TwistCommand.FLAG_UNITLESS, 68),
+    (JointJogCommand, "velocities", 5, 1.5, 16),
+    (JointJogCommand, "mask", None, JointJogCommand.MASK_ALL, 64),
+    (JointJogCommand, "flags", None, JointJogCommand.FLAG_UNITLESS, 68),
+]
+
+
+@pytest.mark.parametrize(
+    "payload, field, element, value, offset",
+    PLACEMENTS,
+    ids=[f"{p.__name__}.{f}" + ("" if e is None else f"[{e}]") for p, f, e, _, _ in PLACEMENTS],
+)
+def test_a_value_lands_in_the_bytes_where_the_rust_offset_says(rust, payload, field, element, value, offset):
+    msg = payload()
+    ctype = dict(payload._fields_)[field]
+    if element is None:
+        setattr(msg, field, value)
+    else:
+        getattr(msg, field)[element] = value
+        ctype = ctype._type_
+    at = offset + (element or 0) * ctypes.sizeof(ctype)
+    assert _field(rust, payload.type_name(), field)["offset"] == offset
+    raw = bytes(msg)
+    assert raw[at : at + ctypes.sizeof(ctype)] == bytes(ctype(value))
+    assert not any(raw[:at] + raw[at + ctypes.sizeof(ctype) :]), "the value landed elsewhere too"
+
+
+def test_command_kinds_are_the_rust_numbers():
     assert [int(k) for k in CommandKind] == [0, 1, 2, 3]
 
 
 def _field(rust: list[dict], type_name: str, field: str) -> dict:
     t = next(t for t in rust if t["type_name"] == type_name)
     return next(f for f in t["fields"] if f["name"] == field)
-
-
-def test_setpoint_bytes_land_where_the_rust_offsets_say(rust):
-    sp = JointSetpoint()
-    sp.seq = 0x0102030405060708
-    sp.published_ns = 22
-    sp.positions[5] = 1.5
-    sp.velocities[0] = -2.5
-    sp.accelerations[5] = 3.25
-    sp.flags = 0xA1B2C3D4
-    sp.path_time_ns = 0x1112131415161718
-    raw = bytes(sp)
-    assert len(raw) == 224
-    assert raw[0:8] == (0x0102030405060708).to_bytes(8, "little")
-    assert raw[16:24] == (22).to_bytes(8, "little")  # published_ns at 16
-    assert raw[80:88] == bytes(ctypes.c_double(1.5))  # positions at 40, element 5 at 40 + 40
-    assert raw[88:96] == bytes(ctypes.c_double(-2.5))  # velocities at 88
-    assert raw[176:184] == bytes(ctypes.c_double(3.25))  # accelerations at 136, element 5 at 136 + 40
-    assert raw[212:216] == (0xA1B2C3D4).to_bytes(4, "little")  # flags at 212
-    assert raw[216:224] == (0x1112131415161718).to_bytes(8, "little")  # path_time_ns at 216, last
-    names = ("published_ns", "positions", "velocities", "accelerations", "flags", "path_time_ns")
-    offsets = {n: _field(rust, "dujd.JointSetpoint.v3", n)["offset"] for n in names}
-    assert offsets == {"published_ns": 16, "positions": 40, "velocities": 88, "accelerations": 136, "flags": 212, "path_time_ns": 216}
-
-
-def test_joint_state_bytes_land_where_the_rust_offsets_say(rust):
-    st = JointState()
-    st.seq = 7
-    st.stamp_ns = 0x1122334455667788
-    st.positions[0] = 0.5
-    st.velocities[5] = -1.25
-    st.valid = JointState.VALID_POSITIONS | JointState.VALID_VELOCITIES
-    raw = bytes(st)
-    assert len(raw) == 120
-    assert raw[8:16] == (0x1122334455667788).to_bytes(8, "little")
-    assert raw[16:24] == bytes(ctypes.c_double(0.5))  # positions at 16
-    assert raw[104:112] == bytes(ctypes.c_double(-1.25))  # velocities at 64, element 5 at 64 + 40
-    assert raw[112:116] == (0x3F3F).to_bytes(4, "little")  # valid at 112
-    offsets = {n: _field(rust, "dujd.JointState.v1", n)["offset"] for n in ("positions", "velocities", "valid")}
-    assert offsets == {"positions": 16, "velocities": 64, "valid": 112}
 
 
 def test_joint_state_valid_bits_are_positions_0_to_5_and_velocities_8_to_13():
