@@ -72,6 +72,18 @@ impl TestEnv {
             iceoryx2::prelude::FileName::new(self.iox_prefix.as_bytes()).expect("a valid iceoryx2 prefix");
         cfg
     }
+
+    /// A bare iceoryx2 node in this test's domain, for a test that plays a foreign peer (a
+    /// monitor, a naive peer with other QoS) beside the ports.
+    ///
+    /// # Panics
+    /// If iceoryx2 cannot create the node (the test cannot run).
+    pub fn node(&self) -> iceoryx2::node::Node<iceoryx2::service::ipc::Service> {
+        iceoryx2::node::NodeBuilder::new()
+            .config(&self.iceoryx_config())
+            .create::<iceoryx2::service::ipc::Service>()
+            .expect("an iceoryx2 node in the test's domain")
+    }
 }
 
 impl Drop for TestEnv {

@@ -19,7 +19,6 @@
 use std::sync::Mutex;
 
 use dujd_alloc_counter::{reset, Counting};
-use iceoryx2::prelude::*;
 use messages::ports::{ControllerPorts, DaemonPorts, DrivePorts};
 use messages::testing::TestEnv;
 use messages::{
@@ -95,6 +94,24 @@ fn command(seq: u64) -> PoseCommand {
     PoseCommand { seq, stamp_ns: seq, ..PoseCommand::default() }
 }
 
+/// Cycles run before anything is measured: the first sends and receives connect to their peers.
+const WARM_UP: u64 = 100;
+/// Cycles measured in the steady state.
+const N: u64 = 10_000;
+
+/// Runs `cycle` for seqs `1..=WARM_UP`, resets the counters, then runs it for the next `N` seqs:
+/// what the counters hold afterwards is the steady state, printed under `title`.
+fn warm_up_then_measure(title: &str, mut cycle: impl FnMut(u64)) {
+    for seq in 1..=WARM_UP {
+        cycle(seq);
+    }
+    reset();
+    for seq in WARM_UP + 1..=WARM_UP + N {
+        cycle(seq);
+    }
+    report(title, N);
+}
+
 /// One round trip with every call measured in its own section.
 fn round_trip(daemon: &mut DaemonPorts, client: &mut ControllerPorts, seq: u64) {
     measured(Section::PublishCommand, || client.publish_command(&command(seq))).unwrap();
@@ -117,17 +134,7 @@ fn after_warm_up_receives_never_allocate_and_each_send_takes_one_transient_block
     let env = TestEnv::new("noalloc");
     let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
     let mut client = ControllerPorts::open(&env.config("ctl")).unwrap();
-
-    for seq in 1..=100 {
-        round_trip(&mut daemon, &mut client, seq);
-    }
-    report("warm-up", 100);
-    reset();
-    const N: u64 = 10_000;
-    for seq in 101..=100 + N {
-        round_trip(&mut daemon, &mut client, seq);
-    }
-    report("steady state", N);
+    warm_up_then_measure("steady state", |seq| round_trip(&mut daemon, &mut client, seq));
 
     // Polling for new peers when there are none is free too.
     for _ in 0..1_000 {
@@ -152,7 +159,7 @@ fn after_warm_up_the_state_receive_and_the_drive_receive_never_allocate_and_publ
     let env = TestEnv::new("noalloc_drive");
     let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
     let mut drive = DrivePorts::open(&env.config("drive")).unwrap();
-    let mut cycle = |seq: u64| {
+    warm_up_then_measure("drive steady state", |seq| {
         let state = JointState { seq, valid: JointState::VALID_POSITIONS, ..JointState::default() };
         measured(Section::PublishState, || drive.publish_state(&state)).unwrap();
         let mut got = None;
@@ -164,16 +171,7 @@ fn after_warm_up_the_state_receive_and_the_drive_receive_never_allocate_and_publ
         let n =
             measured(Section::DriveReceiveSetpoints, || drive.receive_setpoints(|s| last = s.seq)).unwrap();
         assert_eq!((n, last), (1, seq));
-    };
-    for seq in 1..=100 {
-        cycle(seq);
-    }
-    reset();
-    const N: u64 = 10_000;
-    for seq in 101..=100 + N {
-        cycle(seq);
-    }
-    report("drive steady state", N);
+    });
     assert_eq!(allocs(Section::DrainStates), 0, "drain_states allocated");
     assert_eq!(allocs(Section::DriveReceiveSetpoints), 0, "the drive's receive_setpoints allocated");
     assert_eq!(allocs(Section::PublishState), N, "publish_state: allocations");
@@ -187,7 +185,7 @@ fn after_warm_up_draining_twists_and_jogs_never_allocates() {
     let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
     let mut teleop = ControllerPorts::open_kind(&env.config("teleop"), CommandKind::Twist).unwrap();
     let mut pendant = ControllerPorts::open_kind(&env.config("pendant"), CommandKind::Jog).unwrap();
-    let mut cycle = |seq: u64| {
+    warm_up_then_measure("velocity commands steady state", |seq| {
         teleop.publish_twist(&TwistCommand { seq, ..TwistCommand::default() }).unwrap();
         pendant.publish_jog(&JointJogCommand { seq, ..JointJogCommand::default() }).unwrap();
         let (mut twist, mut jog) = (0, 0);
@@ -195,15 +193,7 @@ fn after_warm_up_draining_twists_and_jogs_never_allocates() {
             daemon.drain_twists(|t| twist = t.seq).unwrap() + daemon.drain_jogs(|j| jog = j.seq).unwrap()
         });
         assert_eq!((n, twist, jog), (2, seq, seq));
-    };
-    for seq in 1..=100 {
-        cycle(seq);
-    }
-    reset();
-    for seq in 101..=10_100 {
-        cycle(seq);
-    }
-    report("velocity commands steady state", 10_000);
+    });
     assert_eq!(allocs(Section::DrainVelocityCommands), 0, "drain_twists/drain_jogs allocated");
 }
 
@@ -213,12 +203,12 @@ fn meeting_a_new_peer_allocates_on_that_call_unless_connections_are_updated_firs
     let env = TestEnv::new("newsub");
     let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
     let mut client = ControllerPorts::open(&env.config("ctl")).unwrap();
-    for seq in 1..=100 {
+    for seq in 1..=WARM_UP {
         round_trip(&mut daemon, &mut client, seq);
     }
 
     // A monitor subscribes mid-run (outside any measured section).
-    let node = NodeBuilder::new().config(&env.iceoryx_config()).create::<ipc::Service>().unwrap();
+    let node = env.node();
     let service = node
         .service_builder(&env.names.setpoint.as_str().try_into().unwrap())
         .publish_subscribe::<JointSetpoint>()

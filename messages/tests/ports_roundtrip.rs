@@ -189,21 +189,29 @@ fn a_drive_started_before_the_daemon_hands_it_the_last_state() {
     assert_eq!(drive.receive_setpoints(|_| {}).unwrap(), 1);
 }
 
+/// `err`, a publisher slot already taken, names `service` and this process as the holder, and its
+/// message names the service and says `who` holds it.
+fn assert_taken_by_this_process(err: &OpenError, service: &str, who: &str) {
+    let (named, holder_pid) = match err {
+        OpenError::StateTopicBusy { service, holder_pid }
+        | OpenError::CommandTopicBusy { service, holder_pid }
+        | OpenError::AlreadyRunning { service, holder_pid } => (service, holder_pid),
+        other => panic!("expected a publisher slot taken, got {other:?}"),
+    };
+    assert_eq!(named, service);
+    assert_eq!(*holder_pid, Some(std::process::id() as i32));
+    let msg = err.to_string();
+    assert!(msg.contains(service), "{msg}");
+    assert!(msg.contains(who), "{msg}");
+}
+
 #[test]
 fn a_second_drive_gets_state_topic_busy_naming_the_service() {
     let env = TestEnv::new("drive_busy");
     let _first = DrivePorts::open(&env.config("drive")).unwrap();
     let err = DrivePorts::open(&env.config("drive2")).unwrap_err();
-    match &err {
-        OpenError::StateTopicBusy { service, holder_pid } => {
-            assert_eq!(service, &env.names.state);
-            assert_eq!(*holder_pid, Some(std::process::id() as i32));
-        }
-        other => panic!("expected StateTopicBusy, got {other:?}"),
-    }
-    let msg = err.to_string();
-    assert!(msg.contains(&env.names.state), "{msg}");
-    assert!(msg.contains("another robot driver"), "{msg}");
+    assert!(matches!(err, OpenError::StateTopicBusy { .. }), "{err:?}");
+    assert_taken_by_this_process(&err, &env.names.state, "another robot driver");
     // The daemon and a controller are not drives: they open beside it.
     let _daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
     let _client = ControllerPorts::open(&env.config("ctl")).unwrap();
@@ -212,7 +220,7 @@ fn a_second_drive_gets_state_topic_busy_naming_the_service() {
 #[test]
 fn a_state_service_admitting_two_publishers_is_refused() {
     let env = TestEnv::new("state_twopub");
-    let node = NodeBuilder::new().config(&env.iceoryx_config()).create::<ipc::Service>().unwrap();
+    let node = env.node();
     let q = Qos::STATE;
     let _foreign = node
         .service_builder(&env.names.state.as_str().try_into().unwrap())
@@ -240,16 +248,8 @@ fn a_second_controller_gets_command_topic_busy_naming_the_service() {
     let env = TestEnv::new("busy");
     let _first = ControllerPorts::open(&env.config("ctl")).unwrap();
     let err = ControllerPorts::open(&env.config("ctl2")).unwrap_err();
-    match &err {
-        OpenError::CommandTopicBusy { service, holder_pid } => {
-            assert_eq!(service, &env.names.command);
-            assert_eq!(*holder_pid, Some(std::process::id() as i32));
-        }
-        other => panic!("expected CommandTopicBusy, got {other:?}"),
-    }
-    let msg = err.to_string();
-    assert!(msg.contains(&env.names.command), "{msg}");
-    assert!(msg.contains("another controller"), "{msg}");
+    assert!(matches!(err, OpenError::CommandTopicBusy { .. }), "{err:?}");
+    assert_taken_by_this_process(&err, &env.names.command, "another controller");
 }
 
 #[test]
@@ -257,16 +257,8 @@ fn a_second_daemon_gets_already_running_naming_the_service() {
     let env = TestEnv::new("twice");
     let _first = DaemonPorts::open(&env.config("dujd")).unwrap();
     let err = DaemonPorts::open(&env.config("dujd")).unwrap_err();
-    match &err {
-        OpenError::AlreadyRunning { service, holder_pid } => {
-            assert_eq!(service, &env.names.setpoint);
-            assert_eq!(*holder_pid, Some(std::process::id() as i32));
-        }
-        other => panic!("expected AlreadyRunning, got {other:?}"),
-    }
-    let msg = err.to_string();
-    assert!(msg.contains(&env.names.setpoint), "{msg}");
-    assert!(msg.contains("already running"), "{msg}");
+    assert!(matches!(err, OpenError::AlreadyRunning { .. }), "{err:?}");
+    assert_taken_by_this_process(&err, &env.names.setpoint, "already running");
 }
 
 #[test]
@@ -303,7 +295,7 @@ fn a_daemon_restarted_under_a_running_controller_reconnects() {
 fn services_carry_the_protocol_type_names() {
     let env = TestEnv::new("names");
     let _daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
-    let node = NodeBuilder::new().config(&env.iceoryx_config()).create::<ipc::Service>().unwrap();
+    let node = env.node();
     let n = &env.names;
     assert_eq!(payload_details::<PoseCommand>(&node, &n.command), (PoseCommand::TYPE_NAME.into(), 80, 8));
     assert_eq!(
@@ -407,7 +399,7 @@ fn payload_details<T: core::fmt::Debug + ZeroCopySend>(
 fn services_a_controller_creates_carry_every_value_of_the_protocol_qos() {
     let env = TestEnv::new("qos");
     let _controller = ControllerPorts::open(&env.config("ctl")).unwrap();
-    let node = NodeBuilder::new().config(&env.iceoryx_config()).create::<ipc::Service>().unwrap();
+    let node = env.node();
     let open = |name: &str| {
         node.service_builder(&name.try_into().unwrap()).publish_subscribe::<JointSetpoint>().open().unwrap()
     };
@@ -430,7 +422,7 @@ fn services_a_controller_creates_carry_every_value_of_the_protocol_qos() {
 #[test]
 fn a_service_created_by_a_peer_with_iceoryx2_defaults_is_refused_with_the_unmet_requirement() {
     let env = TestEnv::new("defaults");
-    let node = NodeBuilder::new().config(&env.iceoryx_config()).create::<ipc::Service>().unwrap();
+    let node = env.node();
     // A naive peer creates the setpoint service with default QoS (history 0, 2 publishers).
     let _foreign = node
         .service_builder(&env.names.setpoint.as_str().try_into().unwrap())
@@ -450,7 +442,7 @@ fn a_service_created_by_a_peer_with_iceoryx2_defaults_is_refused_with_the_unmet_
 #[test]
 fn a_service_admitting_two_publishers_is_refused_because_exclusivity_rests_on_one() {
     let env = TestEnv::new("twopub");
-    let node = NodeBuilder::new().config(&env.iceoryx_config()).create::<ipc::Service>().unwrap();
+    let node = env.node();
     // Everything dujd requests, but two publishers: iceoryx2 itself would accept the open.
     let _foreign = node
         .service_builder(&env.names.command.as_str().try_into().unwrap())
@@ -474,7 +466,7 @@ fn a_service_admitting_two_publishers_is_refused_because_exclusivity_rests_on_on
 #[test]
 fn a_payload_type_mismatch_is_reported_as_incompatible_types() {
     let env = TestEnv::new("types");
-    let node = NodeBuilder::new().config(&env.iceoryx_config()).create::<ipc::Service>().unwrap();
+    let node = env.node();
     let _foreign = node
         .service_builder(&env.names.setpoint.as_str().try_into().unwrap())
         .publish_subscribe::<u64>()

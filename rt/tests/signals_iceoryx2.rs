@@ -48,7 +48,7 @@ fn iceoryx2_replaces_a_handler_on_its_first_wait_and_install_after_it_chains() {
 
     // The first wait of a node with the default mode installs iceoryx2's handlers over
     // whatever was there (here the default action).
-    let node = NodeBuilder::new().config(&env.iceoryx_config()).create::<ipc::Service>().unwrap();
+    let node = env.node();
     assert_eq!(disposition(), SignalDisposition::Default, "creation is quiet");
     node.wait(Duration::ZERO).unwrap();
     assert_eq!(disposition(), SignalDisposition::Other);

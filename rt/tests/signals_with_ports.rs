@@ -13,7 +13,6 @@ use std::time::Duration;
 use dujd_rt::{
     install_stop_flag, send_stop_signal_to, stop_handlers_installed, Clock, MonotonicClock, StopSignal,
 };
-use iceoryx2::prelude::*;
 use messages::ports::{ControllerPorts, DaemonPorts};
 use messages::testing::TestEnv;
 
@@ -30,7 +29,7 @@ fn the_stop_flag_installed_before_the_ports_survives_them_and_chains_to_iceoryx2
     assert!(stop_handlers_installed().unwrap(), "still ours after DaemonPorts::open");
 
     // A later WaitSet/Node::wait cannot replace ours any more: iceoryx2's handlers exist.
-    let node = NodeBuilder::new().config(&env.iceoryx_config()).create::<ipc::Service>().unwrap();
+    let node = env.node();
     node.wait(Duration::ZERO).unwrap();
     assert!(stop_handlers_installed().unwrap());
 
