@@ -40,6 +40,11 @@ q5 = 5730.0
 q6 = 5730.0
 "#;
 
+/// What parsing `text` reports (it must fail), as a user reads it.
+fn errors_of(text: &str) -> String {
+    Config::parse(text, Path::new("b.toml")).unwrap_err().to_string()
+}
+
 #[test]
 fn a_good_file_validates_with_defaults() {
     let c = Config::parse(GOOD, Path::new("t.toml")).unwrap();
@@ -52,7 +57,7 @@ fn a_good_file_validates_with_defaults() {
 fn every_bad_value_is_named_with_key_value_and_rule() {
     let bad = GOOD.replace("l2 = 0.56", "l2 = -0.56").replace("q5 = [-90.0, 90.0]", "q5 = [90.0, -90.0]");
     let bad = format!("{bad}\n[solver]\neps = 0.0\n\n[loop]\nrate-hz = 0.0\n");
-    let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+    let err = errors_of(&bad);
     // A bad rate is blamed once, not again through the rules that depend on it.
     assert!(!err.contains("status-rate-hz"), "{err}");
     assert!(err.contains("arm.l2 = -0.56 must be finite and > 0"), "{err}");
@@ -63,7 +68,7 @@ fn every_bad_value_is_named_with_key_value_and_rule() {
 #[test]
 fn an_unknown_key_is_an_error_naming_it() {
     let bad = GOOD.replace("offset = 0.041", "ofset = 0.041");
-    let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+    let err = errors_of(&bad);
     assert!(err.contains("ofset"), "{err}");
 }
 
@@ -77,7 +82,7 @@ fn the_tick_budget_defaults_to_a_fifth_of_the_period_and_must_fit_in_it() {
     for (value, shown) in [("0.0", "0"), ("-3.0", "-3"), ("nan", "NaN"), ("inf", "inf"), ("1000.5", "1000.5")]
     {
         let bad = format!("{GOOD}\n[solver]\ntick-budget-us = {value}\n");
-        let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+        let err = errors_of(&bad);
         assert!(
             err.contains(&format!(
                 "solver.tick-budget-us = {shown} must be finite, > 0 and <= the period (1000 µs)"
@@ -90,7 +95,7 @@ fn the_tick_budget_defaults_to_a_fifth_of_the_period_and_must_fit_in_it() {
 #[test]
 fn nan_fails_positive_checks() {
     let bad = GOOD.replace("l3 = 0.555", "l3 = nan");
-    let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+    let err = errors_of(&bad);
     assert!(err.contains("arm.l3 = NaN"), "{err}");
 }
 
@@ -120,7 +125,7 @@ fn the_command_path_settings_are_checked_against_the_period_and_the_stale_timeou
         ("command-extrapolation-ms = inf", "loop.command-extrapolation-ms = inf must be finite and >= 0"),
     ] {
         let bad = format!("{GOOD}\n[loop]\n{loop_table}\n");
-        let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+        let err = errors_of(&bad);
         assert!(err.contains(expected), "missing {expected:?} in {err}");
     }
     let zero = format!("{GOOD}\n[loop]\ncommand-delay-ms = 0\ncommand-extrapolation-ms = 0\n");
@@ -140,7 +145,7 @@ fn absurd_but_finite_values_fail_with_key_value_and_range() {
         .replace("[velocity-limits]\nq1 = 180.0\nq2 = 180.0", "[velocity-limits]\nq1 = 1e-300\nq2 = 1e300");
     let bad =
         format!("{bad}\n[loop]\ndeadline-us = 1e-6\nsummary-interval-s = 1e-12\nstale-timeout-ms = 1e9\n");
-    let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+    let err = errors_of(&bad);
     for expected in [
         "arm.l1 = 1e308 must be between 0.0001 and 10 m (a plausible link length)",
         "arm.l3 = 1e-9 must be between 0.0001 and 10 m",
@@ -167,7 +172,7 @@ fn plausible_edges_pass() {
 fn every_unknown_key_is_reported_with_its_line_and_dotted_key() {
     let bad = GOOD.replace("offset = 0.041", "ofset = 0.041").replace("l4 = 0.075", "l4 = 0.075\nl5 = 1.0");
     let bad = format!("{bad}\n[loop]\nrate-hz = \"fast\"\n");
-    let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+    let err = errors_of(&bad);
     assert!(err.starts_with("b.toml: "), "{err}");
     assert!(err.contains("line 9, column 1: arm.l5: unknown field `l5`"), "{err}");
     assert!(err.contains("line 11, column 1: wrist.ofset: unknown field `ofset`"), "{err}");
@@ -179,14 +184,14 @@ fn every_unknown_key_is_reported_with_its_line_and_dotted_key() {
 #[test]
 fn unknown_keys_and_bad_values_are_reported_together() {
     let bad = GOOD.replace("l2 = 0.56", "l2 = -0.56\ncolour = \"red\"");
-    let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+    let err = errors_of(&bad);
     assert!(err.contains("arm.colour: unknown field `colour`"), "{err}");
     assert!(err.contains("arm.l2 = -0.56 must be finite and > 0"), "{err}");
 }
 
 #[test]
 fn every_syntax_error_names_its_line() {
-    let err = Config::parse("name = \"x\"\n[arm\ntype = 1\n", Path::new("b.toml")).unwrap_err().to_string();
+    let err = errors_of("name = \"x\"\n[arm\ntype = 1\n");
     assert!(err.starts_with("b.toml: line 2, column"), "{err}");
 }
 
@@ -202,11 +207,11 @@ fn motion_limits_are_read_in_file_units_and_required_for_every_joint() {
     assert_eq!(c.control_loop().state_timeout_ns, 50_000_000);
     let bad =
         GOOD.replace("q3 = 229.0\n", "").replace("[jerk-limits]\nq1 = 5730.0", "[jerk-limits]\nq1 = -1.0");
-    let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+    let err = errors_of(&bad);
     assert!(err.contains("acceleration-limits.q3 = (missing) is required (deg/s²)"), "{err}");
     assert!(err.contains("jerk-limits.q1 = -1 must be finite and > 0"), "{err}");
     let absurd = GOOD.replace("[jerk-limits]\nq1 = 5730.0", "[jerk-limits]\nq1 = 1e300");
-    let err = Config::parse(&absurd, Path::new("b.toml")).unwrap_err().to_string();
+    let err = errors_of(&absurd);
     assert!(err.contains("jerk-limits.q1 = 1e300 must be between"), "{err}");
 }
 
@@ -217,23 +222,23 @@ fn start_from_and_the_state_timeout_are_checked() {
     assert_eq!(c.control_loop().start_from, StartFrom::Home);
     assert_eq!(c.control_loop().state_timeout_ns, 5_000_000);
     let bad = format!("{GOOD}\n[loop]\nstart-from = \"robot\"\nstate-timeout-ms = 0.0001\n");
-    let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+    let err = errors_of(&bad);
     assert!(err.contains("loop.start-from = \"robot\" must be \"state\" or \"home\""), "{err}");
     assert!(err.contains("loop.state-timeout-ms = 0.0001 must be between 1 and 1000 ms"), "{err}");
     let fe = format!("{GOOD}\n[following-error]\nq2 = 200.0\n");
-    let err = Config::parse(&fe, Path::new("b.toml")).unwrap_err().to_string();
+    let err = errors_of(&fe);
     assert!(err.contains("following-error.q2 = 200 must be between"), "{err}");
 }
 
 #[test]
 fn a_long_name_is_blamed_on_name_not_the_prefix() {
     let bad = GOOD.replace("name = \"t\"", &format!("name = \"{}\"", "a".repeat(300)));
-    let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+    let err = errors_of(&bad);
     assert!(err.contains("name = \"aaaa"), "{err}");
     assert!(err.contains("is 300 bytes long; at most 64 are allowed"), "{err}");
     assert!(!err.contains("io.service-prefix"), "{err}");
     let long_prefix = format!("{GOOD}\n[io]\nservice-prefix = \"{}\"\n", "p".repeat(300));
-    let err = Config::parse(&long_prefix, Path::new("b.toml")).unwrap_err().to_string();
+    let err = errors_of(&long_prefix);
     assert!(err.contains("io.service-prefix = \"pppp"), "{err}");
     assert!(err.contains("iceoryx2 accepts at most"), "{err}");
 }
@@ -246,11 +251,11 @@ fn the_remote_section_is_off_by_default_and_checked() {
     let c = Config::parse(&on, Path::new("t.toml")).unwrap();
     assert_eq!(*c.remote(), RemoteConfig { enabled: true, accept_commands: true, setpoint_every: 10 });
     let bad = format!("{GOOD}\n[remote]\naccept-commands = true\nsetpoint-every = 0\n");
-    let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+    let err = errors_of(&bad);
     assert!(err.contains("remote.accept-commands = true needs remote.enabled = true"), "{err}");
     assert!(err.contains("remote.setpoint-every = 0 must be between 1 and 10000"), "{err}");
     let typo = format!("{GOOD}\n[remote]\nenable = true\n");
-    let err = Config::parse(&typo, Path::new("b.toml")).unwrap_err().to_string();
+    let err = errors_of(&typo);
     assert!(err.contains("remote.enable"), "{err}");
 }
 
@@ -265,9 +270,7 @@ fn remote_copies_whose_names_would_be_too_long_are_refused() {
     let prefix = "p".repeat(max - "/t/joint_jog_command".len());
     let fits = format!("{GOOD}\n[io]\nservice-prefix = \"{prefix}\"\n");
     assert!(Config::parse(&fits, Path::new("t.toml")).is_ok());
-    let err = Config::parse(&format!("{fits}\n[remote]\nenabled = true\n"), Path::new("b.toml"))
-        .unwrap_err()
-        .to_string();
+    let err = errors_of(&format!("{fits}\n[remote]\nenabled = true\n"));
     assert!(err.contains("remote.enabled = true") && err.contains("iceoryx2 accepts at most"), "{err}");
 }
 
@@ -287,10 +290,10 @@ fn complete_search_is_a_switch_and_newton_iterations_its_old_name() {
         );
     }
     let both = format!("{GOOD}\n[solver]\ncomplete-search = true\nnewton-iterations = 20\n");
-    let err = Config::parse(&both, Path::new("b.toml")).unwrap_err().to_string();
+    let err = errors_of(&both);
     assert!(err.contains("solver.newton-iterations = 20 is the old name of solver.complete-search"), "{err}");
     let big = format!("{GOOD}\n[solver]\nnewton-iterations = 101\n");
-    let err = Config::parse(&big, Path::new("b.toml")).unwrap_err().to_string();
+    let err = errors_of(&big);
     assert!(err.contains("solver.newton-iterations = 101 must be <= 100"), "{err}");
 }
 
@@ -299,7 +302,7 @@ fn every_bad_solver_option_is_reported_by_its_key_with_the_solvers_rule() {
     let bad = format!(
         "{GOOD}\n[solver]\neps = nan\nmax-iterations = 0\norientation-tolerance = -1.0\nzero-offset-shift = inf\n"
     );
-    let err = Config::parse(&bad, Path::new("b.toml")).unwrap_err().to_string();
+    let err = errors_of(&bad);
     for expected in [
         "solver.eps = NaN must be finite and > 0",
         "solver.max-iterations = 0 must be >= 1",
@@ -308,9 +311,7 @@ fn every_bad_solver_option_is_reported_by_its_key_with_the_solvers_rule() {
     ] {
         assert!(err.contains(expected), "missing {expected:?} in {err}");
     }
-    let err = Config::parse(&format!("{GOOD}\n[solver]\nmax-iterations = 17\n"), Path::new("b.toml"))
-        .unwrap_err()
-        .to_string();
+    let err = errors_of(&format!("{GOOD}\n[solver]\nmax-iterations = 17\n"));
     assert!(err.contains("solver.max-iterations = 17 must be <= 16"), "{err}");
 }
 
@@ -431,17 +432,17 @@ fn every_bad_cell_value_is_named_with_key_value_and_rule() {
     for (from, to, expected) in cases {
         let text = format!("{GOOD}{}", CELL.replace(from, to));
         assert_ne!(text, format!("{GOOD}{CELL}"), "{from:?} not in the cell tables");
-        let err = Config::parse(&text, Path::new("b.toml")).unwrap_err().to_string();
+        let err = errors_of(&text);
         assert!(err.contains(expected), "{to:?}: expected {expected:?} in\n{err}");
     }
     // The singularity guard: halt above the damping threshold, slowdown beyond halt.
     let sing = |keys: &str| format!("{GOOD}\n[singularity]\ndet-threshold = 0.002\n{keys}\n");
-    let err = Config::parse(&sing("halt = 0.001"), Path::new("b.toml")).unwrap_err().to_string();
+    let err = errors_of(&sing("halt = 0.001"));
     assert!(err.contains("singularity.halt = 0.001 must be at least singularity.det-threshold"), "{err}");
     let err =
-        Config::parse(&sing("slowdown = 0.003\nhalt = 0.004"), Path::new("b.toml")).unwrap_err().to_string();
+        errors_of(&sing("slowdown = 0.003\nhalt = 0.004"));
     assert!(err.contains("singularity.slowdown = 0.003 must be above singularity.halt"), "{err}");
-    let err = Config::parse(&sing("measure = \"sigma\""), Path::new("b.toml")).unwrap_err().to_string();
+    let err = errors_of(&sing("measure = \"sigma\""));
     assert!(err.contains("singularity.measure = \"sigma\" must be \"det\" or \"condition\""), "{err}");
     let c = Config::parse(&sing("measure = \"condition\""), Path::new("t.toml")).unwrap();
     let g = c.singularity_guard();
@@ -449,8 +450,6 @@ fn every_bad_cell_value_is_named_with_key_value_and_rule() {
         (g.measure, g.slowdown, g.halt),
         (kinematics::SingularityMeasure::ConditionNumber, 17.0, 30.0)
     );
-    let err = Config::parse(&sing("measure = \"condition\"\nslowdown = 40.0"), Path::new("b.toml"))
-        .unwrap_err()
-        .to_string();
+    let err = errors_of(&sing("measure = \"condition\"\nslowdown = 40.0"));
     assert!(err.contains("singularity.slowdown = 40 must be above 1 and below singularity.halt"), "{err}");
 }
