@@ -82,14 +82,7 @@ pub(crate) enum Side {
 }
 
 fn main() -> anyhow::Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,zenoh=warn")),
-        )
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .init();
+    dujd_rt::term::init_stderr_tracing("info,zenoh=warn");
     let cli = Cli::parse();
     messages::ServiceNames::new(&cli.service_prefix, "arm")
         .with_context(|| format!("--service-prefix {:?}", cli.service_prefix))?;

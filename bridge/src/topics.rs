@@ -109,24 +109,39 @@ impl<T: bytemuck::Pod + std::fmt::Debug + iceoryx2::prelude::ZeroCopySend> Sink 
     }
 }
 
+/// `$body` with `$T` the payload type of a remote copy whose type name is `$type_name`: the one
+/// list of the four payloads the copies carry, for the code that must name the type.
+macro_rules! with_payload {
+    ($type_name:expr, $T:ident => $body:expr) => {
+        match $type_name {
+            PoseCommand::TYPE_NAME => {
+                type $T = PoseCommand;
+                $body
+            }
+            JointSetpoint::TYPE_NAME => {
+                type $T = JointSetpoint;
+                $body
+            }
+            LoopStatus::TYPE_NAME => {
+                type $T = LoopStatus;
+                $body
+            }
+            _ => {
+                type $T = JointState;
+                $body
+            }
+        }
+    };
+}
+
 /// Opens a subscriber on the copy `name` of `service`.
 pub(crate) fn source(node: &BridgeNode, service: &Service, name: &str) -> Result<Box<dyn Source>, OpenError> {
-    Ok(match service.type_name {
-        PoseCommand::TYPE_NAME => Box::new(node.subscriber::<PoseCommand>(name)?),
-        JointSetpoint::TYPE_NAME => Box::new(node.subscriber::<JointSetpoint>(name)?),
-        LoopStatus::TYPE_NAME => Box::new(node.subscriber::<LoopStatus>(name)?),
-        _ => Box::new(node.subscriber::<JointState>(name)?),
-    })
+    Ok(with_payload!(service.type_name, T => Box::new(node.subscriber::<T>(name)?)))
 }
 
 /// Opens a publisher on the copy `name` of `service`.
 pub(crate) fn sink(node: &BridgeNode, service: &Service, name: &str) -> Result<Box<dyn Sink>, OpenError> {
-    Ok(match service.type_name {
-        PoseCommand::TYPE_NAME => Box::new(node.publisher::<PoseCommand>(name)?),
-        JointSetpoint::TYPE_NAME => Box::new(node.publisher::<JointSetpoint>(name)?),
-        LoopStatus::TYPE_NAME => Box::new(node.publisher::<LoopStatus>(name)?),
-        _ => Box::new(node.publisher::<JointState>(name)?),
-    })
+    Ok(with_payload!(service.type_name, T => Box::new(node.publisher::<T>(name)?)))
 }
 
 #[cfg(test)]

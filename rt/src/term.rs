@@ -16,6 +16,8 @@
 //!   "No config file was loaded, a config with default values will be used.", is demoted to
 //!   info: running on iceoryx2's defaults is dujd's normal case (see docs/iceoryx2-tools.md), not
 //!   a fault; `DUJD_IOX2_LOG=info` shows it again.
+//! - **tracing.** [`init_stderr_tracing`] is the subscriber of the processes that log to stderr
+//!   only (the bridges): `RUST_LOG`, or each process's own default filter, and colour as above.
 
 use std::fmt;
 use std::io::{IsTerminal as _, Write as _};
@@ -115,6 +117,19 @@ pub fn init_process_output() {
     set_log_level(threshold.unwrap_or(LogLevel::Fatal).min(LogLevel::Warn));
     let logger: &'static Iceoryx2Log = Box::leak(Box::new(Iceoryx2Log { threshold, colour }));
     let _ = set_logger(logger);
+}
+
+/// Sets up tracing for a process that logs to stderr only: events filtered by `RUST_LOG`, or by
+/// `default_filter` (directives such as `info,zenoh=warn`) when it is unset or not a filter;
+/// colour only when [`colour_on_stderr`]. A subscriber set up before stays.
+pub fn init_stderr_tracing(default_filter: &str) {
+    use tracing_subscriber::EnvFilter;
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(default_filter));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(colour_on_stderr())
+        .try_init();
 }
 
 #[cfg(test)]
