@@ -206,14 +206,9 @@ impl Solver {
         let mut spent = 0;
         let (mut a, mut b) = ((c0, m0), (c1, m1));
         for _ in 0..FOLD_STEPS {
-            let slope = (b.1 - a.1) / (b.0 - a.0);
-            if !(slope.is_finite() && slope != 0.0) {
+            let Some(next) = secant_step(a, b, c_min, 4.0) else {
                 break;
-            }
-            let next = (b.0 - b.1 / slope).clamp(c_min, 1.0);
-            if (next - b.0).abs() <= 4.0 * f64::EPSILON * next.abs() {
-                break;
-            }
+            };
             let m = sample(next).margin[side];
             spent += 1;
             (a, b) = (b, (next, m));
@@ -262,14 +257,9 @@ fn secant(start: [(f64, f64, bool); 2], c_min: f64, mut f: impl FnMut(f64) -> (f
     let (mut x0, mut x1) = ((c0, f0), (c1, f1));
     let mut evaluations = 0;
     while evaluations < POLISH_EVALUATIONS && x1.1 != 0.0 {
-        let slope = (x1.1 - x0.1) / (x1.0 - x0.0);
-        if !(slope.is_finite() && slope != 0.0) {
+        let Some(next) = secant_step(x0, x1, c_min, 2.0) else {
             break;
-        }
-        let next = (x1.0 - x1.1 / slope).clamp(c_min, 1.0);
-        if (next - x1.0).abs() <= 2.0 * f64::EPSILON * next.abs() {
-            break;
-        }
+        };
         // The first step from a start already within 1e-12 (Φ's root, well conditioned): the
         // secant's error is the product of the two points' errors (≤ 1e-12 × 1e-7, times
         // g″/2g′), below f64 precision, so the step is taken without evaluating g there.
@@ -285,6 +275,22 @@ fn secant(start: [(f64, f64, bool); 2], c_min: f64, mut f: impl FnMut(f64) -> (f
         }
     }
     (best.0, evaluations)
+}
+
+/// The secant step from the points `a` and `b` (`(c, f(c))`, `b` the newer), inside
+/// `[c_min, 1]`; `None` where the secant is flat or undefined, or the step moves `b` by at most
+/// `ulps` ulps (converged).
+#[inline]
+fn secant_step(a: (f64, f64), b: (f64, f64), c_min: f64, ulps: f64) -> Option<f64> {
+    let slope = (b.1 - a.1) / (b.0 - a.0);
+    if !(slope.is_finite() && slope != 0.0) {
+        return None;
+    }
+    let next = (b.0 - b.1 / slope).clamp(c_min, 1.0);
+    if (next - b.0).abs() <= ulps * f64::EPSILON * next.abs() {
+        return None;
+    }
+    Some(next)
 }
 
 #[cfg(test)]
