@@ -722,6 +722,14 @@ mod tests {
         }
     }
 
+    /// A checker that has sent one command, seq 1, to the joints `Q`.
+    fn checker_after_one_command() -> (SetpointChecker, PoseCommand) {
+        let mut c = checker();
+        let cmd = command_for(&c, 1, &Q);
+        c.on_sent(&cmd, None);
+        (c, cmd)
+    }
+
     /// A setpoint sent 0.3 ms after `command` was stamped (its nominal tick 0.1 ms before that).
     fn setpoint(
         seq: u64,
@@ -764,9 +772,7 @@ mod tests {
 
     #[test]
     fn sequence_gaps_count_as_lost_setpoints_and_a_reset_as_a_daemon_restart() {
-        let mut c = checker();
-        let cmd = command_for(&c, 1, &Q);
-        c.on_sent(&cmd, None);
+        let (mut c, cmd) = checker_after_one_command();
         for seq in [5, 6, 9, 10, 14, 2, 3] {
             c.on_setpoint(&setpoint(seq, &cmd, Q, SetpointStatus::Tracking), cmd.stamp_ns + 1);
         }
@@ -778,9 +784,7 @@ mod tests {
 
     #[test]
     fn setpoints_lost_while_the_client_drained_late_are_told_apart_from_other_gaps() {
-        let mut c = checker();
-        let cmd = command_for(&c, 1, &Q);
-        c.on_sent(&cmd, None);
+        let (mut c, cmd) = checker_after_one_command();
         let at = |seq: u64| {
             let mut sp = setpoint(seq, &cmd, Q, SetpointStatus::Tracking);
             sp.published_ns = seq * 1_000_000;
@@ -806,9 +810,7 @@ mod tests {
 
     #[test]
     fn a_restart_is_counted_with_its_gap_in_ticks_and_not_as_lost_setpoints() {
-        let mut c = checker();
-        let cmd = command_for(&c, 1, &Q);
-        c.on_sent(&cmd, None);
+        let (mut c, cmd) = checker_after_one_command();
         let at = |seq: u64, stamp_ms: u64| {
             let mut sp = setpoint(seq, &cmd, Q, SetpointStatus::Tracking);
             sp.published_ns = stamp_ms * 1_000_000;
@@ -834,9 +836,7 @@ mod tests {
 
     #[test]
     fn an_expected_restart_is_counted_even_when_seq_goes_on_upwards() {
-        let mut c = checker();
-        let cmd = command_for(&c, 1, &Q);
-        c.on_sent(&cmd, None);
+        let (mut c, cmd) = checker_after_one_command();
         c.on_setpoint(&setpoint(10, &cmd, Q, SetpointStatus::Tracking), 0);
         c.expect_restart();
         c.on_setpoint(&setpoint(300, &cmd, Q, SetpointStatus::Tracking), 0);
@@ -849,9 +849,7 @@ mod tests {
 
     #[test]
     fn a_wrong_solution_shows_as_fk_error_above_eps() {
-        let mut c = checker();
-        let cmd = command_for(&c, 1, &Q);
-        c.on_sent(&cmd, None);
+        let (mut c, cmd) = checker_after_one_command();
         let mut off = Q;
         off[1] += 1e-3; // ~1 mm at the hand
         c.on_setpoint(&setpoint(1, &cmd, off, SetpointStatus::Tracking), 0);
@@ -863,9 +861,7 @@ mod tests {
 
     #[test]
     fn clamped_damped_and_holding_setpoints_are_not_fk_checked() {
-        let mut c = checker();
-        let cmd = command_for(&c, 1, &Q);
-        c.on_sent(&cmd, None);
+        let (mut c, cmd) = checker_after_one_command();
         let far = [0.0; 6];
         let mut clamped = setpoint(1, &cmd, far, SetpointStatus::Tracking);
         clamped.flags = JointSetpoint::FLAG_MOTION_LIMITED;
@@ -881,9 +877,7 @@ mod tests {
 
     #[test]
     fn a_joint_step_beyond_the_velocity_limit_is_a_violation_and_one_within_is_not() {
-        let mut c = checker();
-        let cmd = command_for(&c, 1, &Q);
-        c.on_sent(&cmd, None);
+        let (mut c, cmd) = checker_after_one_command();
         let mut q = Q;
         c.on_setpoint(&setpoint(1, &cmd, q, SetpointStatus::Tracking), 0);
         q[0] += LIMIT; // exactly at the limit: allowed
@@ -902,9 +896,7 @@ mod tests {
 
     #[test]
     fn angle_steps_across_pi_are_measured_the_short_way() {
-        let mut c = checker();
-        let cmd = command_for(&c, 1, &Q);
-        c.on_sent(&cmd, None);
+        let (mut c, cmd) = checker_after_one_command();
         let mut q = Q;
         q[3] = std::f64::consts::PI - 1e-3;
         c.on_setpoint(&setpoint(1, &cmd, q, SetpointStatus::Tracking), 0);
@@ -941,9 +933,7 @@ mod tests {
 
     #[test]
     fn latency_is_measured_once_per_command_and_only_for_commands_this_client_sent() {
-        let mut c = checker();
-        let cmd = command_for(&c, 1, &Q);
-        c.on_sent(&cmd, None);
+        let (mut c, cmd) = checker_after_one_command();
         c.on_setpoint(&setpoint(1, &cmd, Q, SetpointStatus::Tracking), cmd.stamp_ns + 400_000);
         c.on_setpoint(&setpoint(2, &cmd, Q, SetpointStatus::HoldingStale), cmd.stamp_ns + 900_000_000);
         // An answer to another controller's command (same seq, other stamp).
@@ -967,9 +957,7 @@ mod tests {
 
     #[test]
     fn solving_is_counted_by_name_and_never_checked_as_a_solution() {
-        let mut c = checker();
-        let cmd = command_for(&c, 1, &Q);
-        c.on_sent(&cmd, None);
+        let (mut c, cmd) = checker_after_one_command();
         let mut sp = setpoint(1, &cmd, [0.0; 6], SetpointStatus::Tracking);
         sp.status = SetpointStatus::Solving.as_u32();
         c.on_setpoint(&sp, 0);
@@ -992,9 +980,7 @@ mod tests {
 
     #[test]
     fn the_window_restarts_after_it_is_taken() {
-        let mut c = checker();
-        let cmd = command_for(&c, 1, &Q);
-        c.on_sent(&cmd, None);
+        let (mut c, cmd) = checker_after_one_command();
         c.on_setpoint(&setpoint(1, &cmd, Q, SetpointStatus::Tracking), 0);
         let w = c.take_window();
         assert_eq!((w.setpoints, w.following()), (1, 1));
