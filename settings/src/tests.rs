@@ -439,8 +439,7 @@ fn every_bad_cell_value_is_named_with_key_value_and_rule() {
     let sing = |keys: &str| format!("{GOOD}\n[singularity]\ndet-threshold = 0.002\n{keys}\n");
     let err = errors_of(&sing("halt = 0.001"));
     assert!(err.contains("singularity.halt = 0.001 must be at least singularity.det-threshold"), "{err}");
-    let err =
-        errors_of(&sing("slowdown = 0.003\nhalt = 0.004"));
+    let err = errors_of(&sing("slowdown = 0.003\nhalt = 0.004"));
     assert!(err.contains("singularity.slowdown = 0.003 must be above singularity.halt"), "{err}");
     let err = errors_of(&sing("measure = \"sigma\""));
     assert!(err.contains("singularity.measure = \"sigma\" must be \"det\" or \"condition\""), "{err}");
