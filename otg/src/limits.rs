@@ -6,8 +6,6 @@
 //! the tolerances derived from the same rounding bound; it is computed once, in
 //! [`crate::Generator::new`].
 
-use std::fmt;
-
 use crate::brake::Brake;
 use crate::num::fmax;
 
@@ -27,15 +25,17 @@ pub struct JointLimits {
 }
 
 /// What was wrong with the limits or the period given to [`crate::Generator::new`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum LimitsError {
     /// The period must be finite and > 0.
+    #[error("period {value} s must be finite and > 0")]
     Period {
         /// The period given, s.
         value: f64,
     },
     /// A velocity, acceleration or jerk limit was not finite and > 0, or absurdly large.
+    #[error("joint {joint}: {name} limit {value} must be finite, > 0 and <= {largest}")]
     Limit {
         /// 0-based joint index.
         joint: usize,
@@ -48,6 +48,10 @@ pub enum LimitsError {
     },
     /// The position range must satisfy `min < max` (neither NaN), finite bounds within
     /// ±[`SANE_POSITION`] rad, and be wider than the planning margin at both ends.
+    #[error(
+        "joint {joint}: position range [{min}, {max}] must satisfy min < max, finite bounds within \
+         ±{SANE_POSITION} rad, wider than the planning margin"
+    )]
     Range {
         /// 0-based joint index.
         joint: usize,
@@ -58,6 +62,11 @@ pub enum LimitsError {
     },
     /// The rounding margin (see the crate docs) would take more than
     /// [`MAX_MARGIN_FRACTION`] of a limit: the period is too short for the position magnitude.
+    #[error(
+        "joint {joint}: the rounding margin {margin:e} eats more than {percent}% of the {name} limit \
+         {limit} (period too short for the position range)",
+        percent = MAX_MARGIN_FRACTION * 100.0
+    )]
     Margin {
         /// 0-based joint index.
         joint: usize,
@@ -69,6 +78,7 @@ pub enum LimitsError {
         limit: f64,
     },
     /// A stop from full speed would take more than [`MAX_STOP_TICKS`] ticks.
+    #[error("joint {joint}: a stop from full speed takes {ticks:e} ticks (> {MAX_STOP_TICKS:e})")]
     TooSlow {
         /// 0-based joint index.
         joint: usize,
@@ -76,36 +86,6 @@ pub enum LimitsError {
         ticks: f64,
     },
 }
-
-impl fmt::Display for LimitsError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match *self {
-            LimitsError::Period { value } => write!(f, "period {value} s must be finite and > 0"),
-            LimitsError::Limit { joint, name, value, largest } => {
-                write!(f, "joint {joint}: {name} limit {value} must be finite, > 0 and <= {largest}")
-            }
-            LimitsError::Range { joint, min, max } => write!(
-                f,
-                "joint {joint}: position range [{min}, {max}] must satisfy min < max, finite bounds \
-                 within ±{SANE_POSITION} rad, wider than the planning margin"
-            ),
-            LimitsError::Margin { joint, name, margin, limit } => write!(
-                f,
-                "joint {joint}: the rounding margin {margin:e} eats more than {}% of the {name} limit \
-                 {limit} (period too short for the position range)",
-                MAX_MARGIN_FRACTION * 100.0
-            ),
-            LimitsError::TooSlow { joint, ticks } => {
-                write!(
-                    f,
-                    "joint {joint}: a stop from full speed takes {ticks:e} ticks (> {MAX_STOP_TICKS:e})"
-                )
-            }
-        }
-    }
-}
-
-impl std::error::Error for LimitsError {}
 
 /// Relative part of the planning margin on v, a and j.
 pub const REL_MARGIN: f64 = 1e-7;
@@ -265,5 +245,29 @@ mod tests {
         l.min = f64::NEG_INFINITY;
         l.max = f64::INFINITY;
         assert!(Plan::new(0, &l, 1e-4).is_ok());
+    }
+
+    #[test]
+    fn every_limits_error_says_the_joint_the_value_and_the_rule() {
+        let texts = [
+            LimitsError::Period { value: 0.0 },
+            LimitsError::Limit { joint: 1, name: "jerk", value: f64::NAN, largest: 1e12 },
+            LimitsError::Range { joint: 2, min: 3.0, max: 1.0 },
+            LimitsError::Margin { joint: 3, name: "acceleration", margin: 0.25, limit: 4.0 },
+            LimitsError::TooSlow { joint: 4, ticks: 2.5e9 },
+        ]
+        .map(|e| e.to_string());
+        assert_eq!(
+            texts,
+            [
+                "period 0 s must be finite and > 0",
+                "joint 1: jerk limit NaN must be finite, > 0 and <= 1000000000000",
+                "joint 2: position range [3, 1] must satisfy min < max, finite bounds within ±1000000000 rad, \
+                 wider than the planning margin",
+                "joint 3: the rounding margin 2.5e-1 eats more than 1% of the acceleration limit 4 (period too \
+                 short for the position range)",
+                "joint 4: a stop from full speed takes 2.5e9 ticks (> 1e8)",
+            ]
+        );
     }
 }
