@@ -528,19 +528,33 @@ impl ControllerPorts {
     /// kind opens beside it. Twists and jogs are local: with [`PortConfig::remote`] only poses
     /// (or none) can be opened ([`OpenError::InvalidServiceName`] names the missing service).
     pub fn open_kind(cfg: &PortConfig, kind: CommandKind) -> Result<Self, OpenError> {
+        Self::open_kinds(cfg, &[kind])
+    }
+
+    /// [`open_kind`](Self::open_kind) for a controller of several kinds (a bridge forwarding
+    /// poses, twists and jogs): one publisher per kind in `kinds`, one setpoint and one status
+    /// subscriber for all of them (the daemon sends each setpoint once to this controller, not
+    /// once per kind). The daemon still follows one kind at a time (its switch rule).
+    pub fn open_kinds(cfg: &PortConfig, kinds: &[CommandKind]) -> Result<Self, OpenError> {
         let services = Services::open(cfg)?;
         let names = &services.names;
         let (mut command_pub, mut twist_pub, mut jog_pub) = (None, None, None);
-        match kind {
-            CommandKind::None => {}
-            CommandKind::Pose => {
-                command_pub = Some(create_publisher(&services.command, &names.command, command_topic_busy)?)
-            }
-            CommandKind::Twist => {
-                twist_pub = Some(create_publisher(local(&services.twist)?, &names.twist, command_topic_busy)?)
-            }
-            CommandKind::Jog => {
-                jog_pub = Some(create_publisher(local(&services.jog)?, &names.jog, command_topic_busy)?)
+        for kind in kinds {
+            match kind {
+                CommandKind::None => {}
+                CommandKind::Pose if command_pub.is_none() => {
+                    command_pub =
+                        Some(create_publisher(&services.command, &names.command, command_topic_busy)?)
+                }
+                CommandKind::Twist if twist_pub.is_none() => {
+                    twist_pub =
+                        Some(create_publisher(local(&services.twist)?, &names.twist, command_topic_busy)?)
+                }
+                CommandKind::Jog if jog_pub.is_none() => {
+                    jog_pub = Some(create_publisher(local(&services.jog)?, &names.jog, command_topic_busy)?)
+                }
+                // A kind named twice: its one publisher.
+                CommandKind::Pose | CommandKind::Twist | CommandKind::Jog => {}
             }
         }
         let setpoint_sub =

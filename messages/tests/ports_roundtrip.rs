@@ -368,6 +368,30 @@ fn a_pose_a_twist_and_a_jog_controller_run_side_by_side_and_the_daemon_drains_ea
 }
 
 #[test]
+fn one_controller_of_every_kind_publishes_each_and_reads_the_setpoints_once() {
+    // A bridge forwarding poses, twists and jogs: three publishers, one setpoint subscriber.
+    let env = TestEnv::new("allkinds");
+    let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
+    let kinds = [CommandKind::Pose, CommandKind::Twist, CommandKind::Jog];
+    let mut bridge = ControllerPorts::open_kinds(&env.config("bridge"), &kinds).unwrap();
+    bridge.publish_command(&command(1)).unwrap();
+    bridge.publish_twist(&twist(2)).unwrap();
+    bridge.publish_jog(&jog(3)).unwrap();
+    assert_eq!(daemon.latest_command().unwrap(), Some(command(1)));
+    assert_eq!(daemon.drain_twists(|_| {}).unwrap(), 1);
+    assert_eq!(daemon.drain_jogs(|_| {}).unwrap(), 1);
+    assert_eq!((daemon.command_publishers(), daemon.velocity_publishers()), (1, (1, 1)));
+    assert_eq!(daemon.setpoint_subscribers(), 1, "one subscriber for the three kinds");
+    daemon.publish_setpoint(&setpoint(1)).unwrap();
+    assert_eq!(bridge.receive_setpoints(|_| {}).unwrap(), 1);
+    // Each kind is still one controller's: a second twist controller is refused.
+    match ControllerPorts::open_kind(&env.config("teleop"), CommandKind::Twist).unwrap_err() {
+        OpenError::CommandTopicBusy { service, .. } => assert_eq!(service, env.names.twist),
+        other => panic!("expected CommandTopicBusy, got {other:?}"),
+    }
+}
+
+#[test]
 fn a_velocity_command_sent_before_the_daemon_connects_is_never_delivered() {
     // No history on the velocity services: a daemon that starts (or restarts) under a teleop
     // controller does not take the twist the controller sent before; the next one it takes.

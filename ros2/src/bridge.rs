@@ -5,8 +5,9 @@
 //! side it is a controller ([`ControllerPorts`]: publishes `PoseCommand`s, reads setpoints and
 //! the loop status) and, with `[drive] forward-joint-states`, the robot's driver
 //! ([`DrivePorts`]: publishes `JointState`); with the teleop inputs configured it is also the
-//! twist and the jog controller (two more [`ControllerPorts`], one per command kind: the daemon
-//! follows one kind at a time and hands over from rest, README "Twist and jog"). On the DDS side
+//! twist and the jog controller (the same [`ControllerPorts`] with a publisher per command kind,
+//! [`ControllerPorts::open_kinds`]: the daemon follows one kind at a time and hands over from
+//! rest, README "Twist and jog"). On the DDS side
 //! it is one ROS 2 node (`ros2-client`, RustDDS) with up to four subscriptions and four
 //! publishers.
 //!
@@ -47,10 +48,6 @@ use crate::stamp::{ClockPair, StampTaken};
 pub const NODE_NAME: &str = "dujd-ros2";
 /// The iceoryx2 node of the drive side.
 pub const DRIVE_NODE_NAME: &str = "dujd-ros2-drive";
-/// The iceoryx2 node of the twist controller.
-pub const TWIST_NODE_NAME: &str = "dujd-ros2-twist";
-/// The iceoryx2 node of the jog controller.
-pub const JOG_NODE_NAME: &str = "dujd-ros2-jog";
 /// Commands remembered to echo the answered pose's header.
 const ANSWER_RING: usize = 4096;
 
@@ -270,19 +267,17 @@ fn forward<M: Wire, T>(
     });
 }
 
-/// Opens the controller ports of `kind` as iceoryx2 node `node_name`.
-fn open_controller(
-    config: &PortConfig,
-    kind: CommandKind,
-    node_name: &str,
-) -> anyhow::Result<ControllerPorts> {
-    let config = PortConfig { node_name: node_name.to_owned(), ..config.clone() };
-    match ControllerPorts::open_kind(&config, kind) {
+/// Opens the controller ports with a publisher for each of `kinds`.
+fn open_controller(config: &PortConfig, kinds: &[CommandKind]) -> anyhow::Result<ControllerPorts> {
+    match ControllerPorts::open_kinds(config, kinds) {
         Ok(p) => Ok(p),
         Err(OpenError::CommandTopicBusy { service, holder_pid }) => {
             Err(StartError::CommandTopicBusy { service, holder_pid }.into())
         }
-        Err(e) => Err(e).with_context(|| format!("opening the iceoryx2 {} controller ports", kind.as_str())),
+        Err(e) => {
+            let kinds: Vec<&str> = kinds.iter().map(|k| k.as_str()).collect();
+            Err(e).with_context(|| format!("opening the iceoryx2 controller ports ({})", kinds.join(", ")))
+        }
     }
 }
 
@@ -304,9 +299,9 @@ struct Ros {
 /// everything, [`Bridge::poll`] does one round, [`Bridge::run`] paces the rounds.
 pub struct Bridge {
     cfg: BridgeConfig,
+    /// The controller side: a pose publisher, and a twist and a jog publisher for the
+    /// configured teleop topics.
     controller: ControllerPorts,
-    twist_controller: Option<ControllerPorts>,
-    jog_controller: Option<ControllerPorts>,
     drive: Option<DrivePorts>,
     ros: Ros,
     pose_targets: PoseTargets,
@@ -344,18 +339,14 @@ impl Bridge {
             node_name: NODE_NAME.to_owned(),
             remote: false,
         };
-        let controller = open_controller(&port_config, CommandKind::Pose, NODE_NAME)?;
         let t = &cfg.topics;
-        let twist_controller = t
-            .twist
-            .as_ref()
-            .map(|_| open_controller(&port_config, CommandKind::Twist, TWIST_NODE_NAME))
-            .transpose()?;
-        let jog_controller = t
-            .joint_jog
-            .as_ref()
-            .map(|_| open_controller(&port_config, CommandKind::Jog, JOG_NODE_NAME))
-            .transpose()?;
+        // One controller of every kind with a ROS topic: one setpoint and status subscriber.
+        let kinds = [
+            Some(CommandKind::Pose),
+            t.twist.as_ref().map(|_| CommandKind::Twist),
+            t.joint_jog.as_ref().map(|_| CommandKind::Jog),
+        ];
+        let controller = open_controller(&port_config, &kinds.into_iter().flatten().collect::<Vec<_>>())?;
         let drive = if cfg.drive.forward_joint_states {
             let drive_config = PortConfig { node_name: DRIVE_NODE_NAME.to_owned(), ..port_config.clone() };
             match DrivePorts::open(&drive_config) {
@@ -407,8 +398,6 @@ impl Bridge {
             twists: Twists::new(frames, cfg.stamps, rate()),
             joint_jogs: JointJogs::new(arm.joint_names.clone(), cfg.stamps, rate()),
             controller,
-            twist_controller,
-            jog_controller,
             drive,
             ros,
             counters: Counters::default(),
@@ -480,20 +469,20 @@ impl Bridge {
     }
 
     fn forward_twists(&mut self, now: ClockPair) {
-        let Self { ros, counters, log, twists, twist_controller, .. } = self;
-        let (Some(inbox), Some(ports)) = (ros.twists.as_mut(), twist_controller.as_mut()) else { return };
+        let Self { ros, counters, log, twists, controller, .. } = self;
+        let Some(inbox) = ros.twists.as_mut() else { return };
         let accept = |twist: &_| twists.accept(twist, now);
         forward(inbox, counters, log, now, Output::TwistCommand, accept, |_, command| {
-            ports.publish_twist(command).is_ok()
+            controller.publish_twist(command).is_ok()
         });
     }
 
     fn forward_jogs(&mut self, now: ClockPair) {
-        let Self { ros, counters, log, joint_jogs, jog_controller, .. } = self;
-        let (Some(inbox), Some(ports)) = (ros.jogs.as_mut(), jog_controller.as_mut()) else { return };
+        let Self { ros, counters, log, joint_jogs, controller, .. } = self;
+        let Some(inbox) = ros.jogs.as_mut() else { return };
         let accept = |jog: &_| joint_jogs.accept(jog, now);
         forward(inbox, counters, log, now, Output::JointJogCommand, accept, |_, command| {
-            ports.publish_jog(command).is_ok()
+            controller.publish_jog(command).is_ok()
         });
     }
 
@@ -551,9 +540,6 @@ impl Bridge {
         self.next_diagnostics_ns = now.monotonic_ns + self.cfg.limits.status_period_ns;
         // Connect to iceoryx2 peers that appeared (a restarted daemon) here, not per setpoint.
         self.controller.update_connections();
-        for ports in [&self.twist_controller, &self.jog_controller].into_iter().flatten() {
-            ports.update_connections();
-        }
         if let Some(d) = &self.drive {
             d.update_connections();
         }

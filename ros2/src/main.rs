@@ -53,19 +53,11 @@ enum Command {
 }
 
 fn init_logging() {
-    use tracing_subscriber::EnvFilter;
     // RustDDS and ros2-client log through `log`, shown from warnings up unless RUST_LOG says
     // otherwise; ros2-client's "ROS_DISTRO is not set" warning only from errors up (a host
     // without ROS never sets it; a ROS_DISTRO that differs from the build is still an error),
     // the start-up line names the distribution built for.
-    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| {
-        EnvFilter::new("info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error")
-    });
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_ansi(dujd_rt::term::colour_on_stderr())
-        .try_init();
+    dujd_rt::term::init_stderr_tracing("info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error");
 }
 
 fn main() -> ExitCode {
