@@ -107,9 +107,12 @@ pub fn check_stamp(
             ),
         }
     })?;
-    // A zero stamp is the arrival time, and arrivals are in order: messages drained in one
-    // poll share its clock reading, so each is taken a nanosecond after the one before.
-    if let (StampTaken::Arrival, Some(prev)) = (taken, previous_ns) {
+    // A zero stamp is the arrival time, and a stamp a little ahead of the clock is taken as now
+    // (the poll read its clock before draining: a message sent meanwhile is "ahead"). Either is
+    // in arrival order: messages drained in one poll share its clock reading, so each is taken a
+    // nanosecond after the one before (the order of two stamps both ahead of the clock reading
+    // is not judged).
+    if let (StampTaken::Arrival | StampTaken::Clamped, Some(prev)) = (taken, previous_ns) {
         return Ok((ns.max(prev + 1), taken));
     }
     if let Some(prev) = previous_ns.filter(|&p| ns <= p) {
@@ -593,6 +596,17 @@ mod tests {
         let mut unset = pose(0);
         unset.header.stamp = dujd_ros_msgs::Time::default();
         assert_eq!(poses().accept(&unset, NOW).unwrap().stamp, StampTaken::Arrival);
+    }
+
+    #[test]
+    fn stamps_a_little_ahead_read_in_one_poll_are_taken_in_arrival_order() {
+        // Two poses sent after the poll read its clock, drained by the same poll: both ahead of
+        // the reading, both taken as now, the second a nanosecond later (not "out of order").
+        let mut p = poses();
+        let first = p.accept(&pose(-1_000_000), NOW).unwrap();
+        let second = p.accept(&pose(-1_500_000), NOW).unwrap();
+        assert_eq!((first.stamp, second.stamp), (StampTaken::Clamped, StampTaken::Clamped));
+        assert_eq!(second.payload.stamp_ns, first.payload.stamp_ns + 1);
     }
 
     #[test]

@@ -501,6 +501,10 @@ class Peer:
         # Latency: PoseStamped stamp -> the setpoint JointState that first answered it (the last
         # one received before the answered header, which the bridge writes right after it).
         lat_js, lat_echo = [], []
+        # Poses answered later than the daemon's delay (plus a 30 ms allowance): the pose reached
+        # the daemon after its time on the path (a stall of the peer's send, the bridge or the
+        # daemon), so the daemon went on from the poses it had; judged as the peer's own gaps.
+        late = []
         seen = set()
         si = 0
         last_js_t = None
@@ -512,6 +516,8 @@ class Peer:
             if s in self.sent_stamps and s not in seen and h.frame_id == a.frame:
                 seen.add(s)
                 lat_echo.append((t_echo - s) / 1e3)
+                if t_echo - s > (a.delay_ms + 30) * 1_000_000:
+                    late.append((t_echo, t_echo - s))
                 if last_js_t is not None:
                     lat_js.append((last_js_t - s) / 1e3)
         out["latency"] = {
@@ -522,6 +528,7 @@ class Peer:
             "answered_header_p50_us": percentile(lat_echo, 0.5),
             "answered_header_p99_us": percentile(lat_echo, 0.99),
         }
+        out["late_answers"] = len(late)
         out["answered_unknown"] = sum(1 for _, h in answered if stamp_ns(h.stamp) not in self.sent_stamps)
 
         # Gaps in the setpoint stream as received (the bridge or the daemon away).
@@ -529,7 +536,7 @@ class Peer:
             round((b[0] - a_[0]) / 1e6, 1) for a_, b in zip(setpoints, setpoints[1:]) if b[0] - a_[0] > 100_000_000
         ]
         if t0 is not None:
-            out["fk"] = self.fk_check(setpoints, t0)
+            out["fk"] = self.fk_check(setpoints, t0, late)
 
         loops, bridges = [], []
         for t, d in diags:
@@ -563,10 +570,11 @@ class Peer:
         self.fk.close()
         return out
 
-    def fk_check(self, setpoints: list, t0: int) -> dict:
+    def fk_check(self, setpoints: list, t0: int, late: list) -> dict:
         """Each setpoint's FK against the commanded path: its distance to the polyline of every
         pose sent, judged after the ramp plus a second, and not within 2 s after a silence of this
-        peer or of the setpoint stream. The path's time is not on the wire (a JointState carries
+        peer or of the setpoint stream, or after a pose answered later than the delay (``late``:
+        answer time, latency; the pose reached the daemon after its time on the path). The path's time is not on the wire (a JointState carries
         the setpoint's stamp only), and the daemon's path time and stamps lag real time after the
         host loses the CPU, by as much as the stalls add up to on a loaded machine (README "Host
         stalls"), and its delay grows with a late controller: so the check is where on the path,
@@ -576,7 +584,7 @@ class Peer:
         a = self.a
         delay = a.delay_ms * 1_000_000
         settle_from = t0 + int((a.ramp + 1.0) * NS)
-        excluded = [(t - g, t + 2 * NS) for t, g in self.gaps]
+        excluded = [(t - g, t + 2 * NS) for t, g in self.gaps + late]
         prev = None
         for t, s in setpoints:
             if prev is not None and t - prev > 100_000_000:
