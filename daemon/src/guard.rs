@@ -17,7 +17,7 @@
 //!    (`√(δ / band)`: a constant deceleration that arrives in finite time). The command is
 //!    scaled by the smallest share (its direction kept); the guard that set it names the
 //!    status (`decelerate-*`, or `halt-*` at 0). The singularity's share predicts the measure
-//!    one stop ahead ([`Guards::singularity_share`]: its square extrapolated along the command,
+//!    one stop ahead (`Guards::singularity_share`: its square extrapolated along the command,
 //!    the stop the joints' own at their limits) and is at most Servo's linear ramp from
 //!    `slowdown` to `halt`: the twist slows down continuously, as far ahead as its stop needs
 //!    (at 0.1 m/s on the cell, from |det J| 0.09), and halts outside the halt threshold with

@@ -26,7 +26,7 @@
 //! they last (the axes ramp independently, each as fast as its limit allows). The guards
 //! ([`crate::guard`]) scale the command before the filter.
 //!
-//! After the filter, the **follow share** ([`TwistFollower::follow_share`]) keeps what the
+//! After the filter, the **follow share** (`TwistFollower::follow_share`) keeps what the
 //! target integrates within what the joints can follow: near a singularity `J⁻¹` and `dJ/dt`
 //! make the joints' rates change fast along a line the tool crosses at a steady speed, and a
 //! target whose joints outrun their velocity, acceleration or jerk limits leaves the joint

@@ -30,7 +30,7 @@
 //! joint jog) is a [`Record`] variant with its payload, a `/dujd/...` channel whose schema is
 //! generated from the payload's layout, and a field of [`RecordedTick`]; a new kind slots in the
 //! same way. (Twists and jogs have no ROS view yet: a `geometry_msgs/msg/TwistStamped` channel
-//! needs its types beside the others in [`ros`].)
+//! would take its type from [`dujd_ros_msgs`], which has it.)
 
 mod cdr;
 mod error;

@@ -12,7 +12,7 @@
 //! (`geometry_msgs/msg/PoseStamped`).
 //!
 //! Adding a type: a struct here with the `.msg` file's fields in order, and a line in
-//! [`ros_message!`]'s list.
+//! the `ros_message!` list below.
 
 use serde::{Deserialize, Serialize};
 
