@@ -17,7 +17,7 @@ use dujd_ros2::config;
 #[command(
     name = "dujd-ros2",
     version,
-    about = "ROS 2 bridge for a dujd arm: PoseStamped and the drive's JointState in; setpoints (JointState, Float64MultiArray) and diagnostics out"
+    about = "ROS 2 bridge for a dujd arm: PoseStamped, TwistStamped, JointJog and the drive's JointState in; setpoints (JointState, Float64MultiArray) and diagnostics out"
 )]
 struct Cli {
     #[command(subcommand)]

@@ -25,14 +25,15 @@ fn assert_clean_stream(r: &serde_json::Value) {
 fn spin_keeps_the_tool_point_still() {
     let mut s = cell("spin");
     s.start_daemon(40.0);
-    // 17 deg/s about the tool z axis, reversed every 2 s: ±34°.
-    let r = s.client_report(&["spin", "--duration", "6"], Duration::from_secs(60));
+    // 17 deg/s about the tool z axis, reversed every 2 s: ±34°, for 10 s (the span).
+    let r = s.client_report(&["spin", "--duration", "10"], Duration::from_secs(60));
     eprintln!("spin: {r}");
     assert_clean_stream(&r);
     assert_eq!(num(&r, "command_kind"), 2.0, "the daemon followed twists: {r:#}");
     assert!(num(&r, "orientation_moved_rad") > 0.5, "it turned: {r:#}");
     assert!(num(&r, "tool_point_moved_m") < 1e-6, "the tool point moved: {r:#}");
     assert!(status_count(&r, "tracking") > 1000, "{r:#}");
+    assert!(num(&r, "setpoints") > 9_000.0, "10 s of setpoints: {r:#}");
 }
 
 #[test]
