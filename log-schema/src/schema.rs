@@ -19,6 +19,10 @@
 //! `event`, percentiles as JSON inside strings); its lines are recognised and reported as
 //! [`Corruption::OldSchema`], not read. Unknown keys are ignored, so a newer daemon may add keys
 //! without breaking an older review; a new `event` is reported as [`Corruption::UnknownEvent`].
+//! Keys added to an existing record within schema 2 are `#[serde(default)]`, so a log written
+//! before them still reads, with them zero: [`EventCounts::drive`], and [`Totals`]' `drive`,
+//! `path`, `teleop` and `remote` blocks and `recorded_ticks_lost` (every counter of the loop now
+//! reaches the log's totals).
 //!
 //! Every `*_ns` instant is `CLOCK_MONOTONIC` of the daemon's host (the `start` record's `t_ns`
 //! ties it to the wall clock); durations are nanoseconds. Counters in [`Totals`] are running
@@ -428,6 +432,31 @@ pub struct Totals {
     pub solver: SolverTotals,
     /// Event records not written because of the rate limit (per kind).
     pub suppressed: EventCounts,
+    /// The drive's side: joint states not used, faults, stalls (absent in logs written before
+    /// it existed: zero, as for the blocks below).
+    #[serde(default)]
+    pub drive: DriveTotals,
+    /// Where commands were placed on the path.
+    #[serde(default)]
+    pub path: PathTotals,
+    /// Twist and jog commands (teleop): kind switches, guards, speed limits.
+    #[serde(default)]
+    pub teleop: TeleopTotals,
+    /// The remote copies of the command services (a tunnel).
+    #[serde(default)]
+    pub remote: RemoteTotals,
+    /// Ticks the flight recording (`--record`) lost because its ring had no room (these are
+    /// also in `records_lost`).
+    #[serde(default)]
+    pub recorded_ticks_lost: u64,
+}
+
+impl Totals {
+    /// Whether the run followed twists or jogs in a way that left counts (any teleop counter
+    /// nonzero).
+    pub fn had_teleop(&self) -> bool {
+        self.teleop != TeleopTotals::default()
+    }
 }
 
 impl Totals {
@@ -445,6 +474,10 @@ impl Totals {
     fn combine(&self, o: &Totals, f: impl Fn(u64, u64) -> u64, longest: impl Fn(u64, u64) -> u64) -> Totals {
         let (s, e) = (&self.solver, &o.solver);
         let (n, p) = (&self.suppressed, &o.suppressed);
+        let (d, r) = (&self.drive, &o.drive);
+        let (a, b) = (&self.path, &o.path);
+        let (t, u) = (&self.teleop, &o.teleop);
+        let (x, y) = (&self.remote, &o.remote);
         Totals {
             ticks: f(self.ticks, o.ticks),
             misses: f(self.misses, o.misses),
@@ -472,6 +505,32 @@ impl Totals {
                 port_error: f(n.port_error, p.port_error),
                 drive: f(n.drive, p.drive),
             },
+            drive: DriveTotals {
+                rejected_states: f(d.rejected_states, r.rejected_states),
+                faults: f(d.faults, r.faults),
+                branch_changes_refused: f(d.branch_changes_refused, r.branch_changes_refused),
+                stall_faults: f(d.stall_faults, r.stall_faults),
+                longest_stall_ns: longest(d.longest_stall_ns, r.longest_stall_ns),
+            },
+            path: PathTotals {
+                unaligned_stamps: f(a.unaligned_stamps, b.unaligned_stamps),
+                path_jumps: f(a.path_jumps, b.path_jumps),
+            },
+            teleop: TeleopTotals {
+                kind_refused_commands: f(t.kind_refused_commands, u.kind_refused_commands),
+                kind_switches: f(t.kind_switches, u.kind_switches),
+                guard_decelerate_ticks: f(t.guard_decelerate_ticks, u.guard_decelerate_ticks),
+                guard_halt_ticks: f(t.guard_halt_ticks, u.guard_halt_ticks),
+                guard_stops: f(t.guard_stops, u.guard_stops),
+                speed_limited_ticks: f(t.speed_limited_ticks, u.speed_limited_ticks),
+                velocity_receive_errors: f(t.velocity_receive_errors, u.velocity_receive_errors),
+            },
+            remote: RemoteTotals {
+                commands_accepted: f(x.commands_accepted, y.commands_accepted),
+                commands_ignored: f(x.commands_ignored, y.commands_ignored),
+                port_errors: f(x.port_errors, y.port_errors),
+            },
+            recorded_ticks_lost: f(self.recorded_ticks_lost, o.recorded_ticks_lost),
         }
     }
 }
@@ -489,6 +548,63 @@ pub struct SolverTotals {
     pub superseded_solves: u64,
     /// The most ticks a completed full solve took (a running maximum).
     pub longest_ticks: u64,
+}
+
+/// The drive's side of the loop. The `drive` records say the same, but rate-limited; these are
+/// every one.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DriveTotals {
+    /// Joint states not used (non-finite, a position missing, outside the limits, unknown bits).
+    pub rejected_states: u64,
+    /// Faults begun (stale state, following error, stall): each a controlled stop.
+    pub faults: u64,
+    /// Poses that needed a branch change the command did not allow (once per command).
+    pub branch_changes_refused: u64,
+    /// Stalls of the loop longer than `loop.stall-timeout-ms` (or path lags beyond it).
+    pub stall_faults: u64,
+    /// The longest time the loop lost between two ticks, ns (a running maximum).
+    pub longest_stall_ns: u64,
+}
+
+/// Where commands were placed on the commanded path (no records: counted only).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PathTotals {
+    /// Commands whose stamp could not be placed on the path (taken at the tick that received
+    /// them).
+    pub unaligned_stamps: u64,
+    /// Commands too far from the previous one to interpolate (the path restarted there).
+    pub path_jumps: u64,
+}
+
+/// Twist and jog commands (teleop; no records: counted only). All zero in a run that followed
+/// only poses.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TeleopTotals {
+    /// Commands of another kind than the one followed, refused by the switch rule.
+    pub kind_refused_commands: u64,
+    /// Take-overs of one command kind by another.
+    pub kind_switches: u64,
+    /// Ticks a twist or jog was slowed by a guard (`decelerate-*`).
+    pub guard_decelerate_ticks: u64,
+    /// Ticks a guard held the motion (`halt-*`).
+    pub guard_halt_ticks: u64,
+    /// Brakes of the guard on what is published (a margin would have broken).
+    pub guard_stops: u64,
+    /// Setpoints answering a twist or jog faster than the limits (`FLAG_SPEED_LIMITED`).
+    pub speed_limited_ticks: u64,
+    /// Failed receives on `twist_command` and `joint_jog_command`.
+    pub velocity_receive_errors: u64,
+}
+
+/// The remote copies of the command services (`remote/...`; no records: counted only).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RemoteTotals {
+    /// Ticks that handed the controller a new remote command.
+    pub commands_accepted: u64,
+    /// Ticks that dropped new remote commands (a local controller present, or not accepted).
+    pub commands_ignored: u64,
+    /// Failed receives and sends on the remote copies.
+    pub port_errors: u64,
 }
 
 /// A count per rate-limited event kind.
@@ -683,6 +799,25 @@ mod tests {
                 port_errors: 1,
                 solver,
                 suppressed,
+                drive: DriveTotals {
+                    rejected_states: 2,
+                    faults: 1,
+                    branch_changes_refused: 1,
+                    stall_faults: 1,
+                    longest_stall_ns: 310_000_000,
+                },
+                path: PathTotals { unaligned_stamps: 4, path_jumps: 1 },
+                teleop: TeleopTotals {
+                    kind_refused_commands: 9,
+                    kind_switches: 2,
+                    guard_decelerate_ticks: 300,
+                    guard_halt_ticks: 40,
+                    guard_stops: 1,
+                    speed_limited_ticks: 25,
+                    velocity_receive_errors: 0,
+                },
+                remote: RemoteTotals { commands_accepted: 0, commands_ignored: 0, port_errors: 0 },
+                recorded_ticks_lost: 0,
             },
             window_ticks: 1000,
             window_misses: 2,
@@ -858,6 +993,46 @@ mod tests {
         assert_eq!(LogLine::parse(b"[1]"), Err(Corruption::NotAnObject));
         assert_eq!(LogLine::parse(&[0xff, 0xfe]), Err(Corruption::NotUtf8));
         assert_eq!(LogLine::parse(b"{}"), Err(Corruption::MissingField("event".into())));
+    }
+
+    /// A `summary` as dujd wrote it before `totals` had the `drive`, `path`, `teleop` and
+    /// `remote` blocks, `recorded_ticks_lost` and `suppressed.drive` (line 5 of the review's
+    /// fixture `review/tests/data/review/corrupt.log`).
+    const OLD_SUMMARY: &str = r#"{"timestamp":"2026-12-13T10:00:01.000100Z","event":"summary","t_ns":2000100000,"totals":{"ticks":999,"misses":1,"skipped_periods":1,"records_lost":0,"log_write_errors":0,"rejected":0,"unreachable":0,"stale_ticks":0,"damped_ticks":0,"port_errors":0,"solver":{"full_solves":0,"overrun_ticks":0,"multi_tick_solves":0,"superseded_solves":0,"longest_ticks":0},"suppressed":{"slow_solve":0,"unreachable":0,"rejected":0,"damped":0,"stale":0,"port_error":0}},"window_ticks":999,"window_misses":1,"wake_lateness_ns":{"p50":20000,"p90":40000,"p99":90000,"p999":400000,"max":900000},"tick_ns":{"p50":200000,"p90":250000,"p99":290000,"p999":300000,"max":300000},"wake_hist":"","tick_hist":""}"#;
+
+    #[test]
+    fn a_summary_written_before_the_teleop_drive_path_and_remote_blocks_reads_with_them_zero() {
+        assert!(!OLD_SUMMARY.contains("teleop") && !OLD_SUMMARY.contains("\"drive\""));
+        let line = LogLine::parse(OLD_SUMMARY.as_bytes()).unwrap_or_else(|c| panic!("{c}"));
+        let DeadlineRecord::Summary(s) = line.record else { panic!("not a summary: {line:?}") };
+        let t = s.totals;
+        assert_eq!((t.ticks, t.misses, t.skipped_periods), (999, 1, 1));
+        assert_eq!(t.teleop, TeleopTotals::default());
+        assert_eq!(t.drive, DriveTotals::default());
+        assert_eq!((t.path, t.remote, t.recorded_ticks_lost), (PathTotals::default(), RemoteTotals::default(), 0));
+        assert!(!t.had_teleop());
+    }
+
+    #[test]
+    fn the_new_blocks_are_written_and_a_running_maximum_differs_as_a_maximum() {
+        let mut late = summary().totals;
+        late.teleop = TeleopTotals { guard_halt_ticks: 40, kind_switches: 2, ..TeleopTotals::default() };
+        late.drive.longest_stall_ns = 9_000_000;
+        late.remote.commands_accepted = 700;
+        let mut early = summary().totals;
+        early.teleop = TeleopTotals { guard_halt_ticks: 15, ..TeleopTotals::default() };
+        early.drive.longest_stall_ns = 9_000_000;
+        early.remote.commands_accepted = 200;
+        let json = serde_json::to_string(&late).unwrap();
+        for key in [r#""teleop":{"kind_refused_commands":0,"kind_switches":2,"#, r#""drive":{"#, r#""remote":{"#] {
+            assert!(json.contains(key), "{key} in {json}");
+        }
+        let d = late.since(&early);
+        assert_eq!((d.teleop.guard_halt_ticks, d.teleop.kind_switches), (25, 2));
+        assert_eq!((d.remote.commands_accepted, d.drive.longest_stall_ns), (500, 0), "the maximum did not grow");
+        assert!(d.had_teleop() && !Totals::default().had_teleop());
+        let both = d.plus(&Totals { drive: DriveTotals { longest_stall_ns: 3, ..DriveTotals::default() }, ..d });
+        assert_eq!((both.teleop.guard_halt_ticks, both.drive.longest_stall_ns), (50, 3));
     }
 
     #[test]
