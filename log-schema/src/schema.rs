@@ -1009,7 +1009,10 @@ mod tests {
         assert_eq!((t.ticks, t.misses, t.skipped_periods), (999, 1, 1));
         assert_eq!(t.teleop, TeleopTotals::default());
         assert_eq!(t.drive, DriveTotals::default());
-        assert_eq!((t.path, t.remote, t.recorded_ticks_lost), (PathTotals::default(), RemoteTotals::default(), 0));
+        assert_eq!(
+            (t.path, t.remote, t.recorded_ticks_lost),
+            (PathTotals::default(), RemoteTotals::default(), 0)
+        );
         assert!(!t.had_teleop());
     }
 
@@ -1024,14 +1027,21 @@ mod tests {
         early.drive.longest_stall_ns = 9_000_000;
         early.remote.commands_accepted = 200;
         let json = serde_json::to_string(&late).unwrap();
-        for key in [r#""teleop":{"kind_refused_commands":0,"kind_switches":2,"#, r#""drive":{"#, r#""remote":{"#] {
+        for key in
+            [r#""teleop":{"kind_refused_commands":0,"kind_switches":2,"#, r#""drive":{"#, r#""remote":{"#]
+        {
             assert!(json.contains(key), "{key} in {json}");
         }
         let d = late.since(&early);
         assert_eq!((d.teleop.guard_halt_ticks, d.teleop.kind_switches), (25, 2));
-        assert_eq!((d.remote.commands_accepted, d.drive.longest_stall_ns), (500, 0), "the maximum did not grow");
+        assert_eq!(
+            (d.remote.commands_accepted, d.drive.longest_stall_ns),
+            (500, 0),
+            "the maximum did not grow"
+        );
         assert!(d.had_teleop() && !Totals::default().had_teleop());
-        let both = d.plus(&Totals { drive: DriveTotals { longest_stall_ns: 3, ..DriveTotals::default() }, ..d });
+        let both =
+            d.plus(&Totals { drive: DriveTotals { longest_stall_ns: 3, ..DriveTotals::default() }, ..d });
         assert_eq!((both.teleop.guard_halt_ticks, both.drive.longest_stall_ns), (50, 3));
     }
 

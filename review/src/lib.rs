@@ -24,7 +24,10 @@
 //! wrong, skipped) — and reports: run length, ticks, misses and the miss rate, misses by
 //! dominant phase, skipped periods, wake-lateness and tick-time percentiles from the merged window
 //! histograms, full solves that overran their tick budget, the event records (restarts,
-//! unreachable and rejected commands, damped and stale episodes, port errors), the worst misses
+//! unreachable and rejected commands, damped and stale episodes, port errors), the drive's, the
+//! path's and the remote copies' counts where not zero (faults, stalls and the longest, joint
+//! states rejected, path jumps, …), the twist and jog counters when the run had any (kind
+//! switches and refusals, guard ticks and stops, speed-limited setpoints), the worst misses
 //! with their context, bursts of misses, lost records and line problems. As text, as JSON
 //! (`--json`), and as an SVG chart (`--svg`) that marks the events on the time axis. Lines of the
 //! schema-1 format (dujd before this schema) are recognised and counted, not read.

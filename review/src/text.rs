@@ -7,8 +7,8 @@ use std::io::{self, Write};
 
 use crate::input::LineRef;
 use crate::report::{CauseCount, ReviewSummary};
-use crate::schema::Percentiles;
 use crate::schema::{DeadlineRecord, Episode};
+use crate::schema::{Percentiles, Totals};
 use crate::time::{human_ns, human_ns_signed, Timestamp};
 
 /// Column alignment.
@@ -202,10 +202,13 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
     t.row([
         "records lost".into(),
         thousands(c.totals.records_lost),
-        if c.totals.records_lost > 0 {
-            "(miss records dropped: the logger's ring was full)".into()
-        } else {
-            String::new()
+        match (c.totals.records_lost, c.totals.recorded_ticks_lost) {
+            (0, _) => String::new(),
+            (_, 0) => "(miss records dropped: the logger's ring was full)".into(),
+            (_, r) => format!(
+                "(records dropped: a ring was full; {} of them ticks of the flight recording)",
+                thousands(r)
+            ),
         },
     ]);
     t.row(["rejected commands".into(), thousands(c.totals.rejected), String::new()]);
@@ -221,9 +224,11 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
         ]);
     }
     t.row(["skipped periods".into(), thousands(c.totals.skipped_periods), String::new()]);
+    count_rows(&mut t, &c.totals);
     t.write(out, "  ")?;
 
     render_solver(s, out)?;
+    render_teleop(&c.totals, out)?;
     render_events(s, out)?;
 
     let k = &s.causes;
@@ -380,6 +385,84 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
         writeln!(out, "\nSVG written to {}", svg.display())?;
     }
     Ok(())
+}
+
+/// The counts of the drive, the path and the remote copies, those that are not zero (a log
+/// written before they were counted has none).
+fn count_rows(t: &mut Table, totals: &Totals) {
+    let (d, p, r) = (&totals.drive, &totals.path, &totals.remote);
+    let mut row = |name: &str, n: u64, note: String| {
+        if n > 0 {
+            t.row([name.into(), thousands(n), note]);
+        }
+    };
+    row("drive faults", d.faults, "(stale state, following error, stall: a controlled stop each)".into());
+    row(
+        "stall faults",
+        d.stall_faults,
+        format!("(longest time lost between ticks {})", human_ns(d.longest_stall_ns)),
+    );
+    if d.stall_faults == 0 && d.longest_stall_ns > 0 {
+        t.row([
+            "longest stall".into(),
+            human_ns(d.longest_stall_ns),
+            "(periods lost between two ticks)".into(),
+        ]);
+    }
+    let mut row = |name: &str, n: u64, note: &str| {
+        if n > 0 {
+            t.row([name.into(), thousands(n), note.into()]);
+        }
+    };
+    row("joint states rejected", d.rejected_states, "(not used: non-finite, missing, outside the limits)");
+    row("branch changes refused", d.branch_changes_refused, "(the command did not allow one)");
+    row("path jumps", p.path_jumps, "(a command too far from the one before: the path restarted)");
+    row("unaligned stamps", p.unaligned_stamps, "(placed at the tick that received them)");
+    row("remote commands taken", r.commands_accepted, "(ticks with a new remote command)");
+    row("remote commands ignored", r.commands_ignored, "(a local controller present, or not accepted)");
+    row("remote port errors", r.port_errors, "");
+}
+
+/// The twist and jog counters, when the run had any.
+fn render_teleop(totals: &Totals, out: &mut dyn Write) -> io::Result<()> {
+    if !totals.had_teleop() {
+        return Ok(());
+    }
+    let v = &totals.teleop;
+    writeln!(out, "\nTwists and jogs (teleop)")?;
+    let mut t = Table::new(&[Align::Left, Align::Right, Align::Left]);
+    t.row([
+        "kind switches".into(),
+        thousands(v.kind_switches),
+        "(one command kind took over from another)".into(),
+    ]);
+    t.row([
+        "refused by kind".into(),
+        thousands(v.kind_refused_commands),
+        "(another kind was followed: the switch rule)".into(),
+    ]);
+    t.row([
+        "guard decelerating".into(),
+        thousands(v.guard_decelerate_ticks),
+        "ticks (`decelerate-*`: slowed near a singularity, collision, the fence or a limit)".into(),
+    ]);
+    t.row([
+        "guard halting".into(),
+        thousands(v.guard_halt_ticks),
+        "ticks (`halt-*`: the motion held)".into(),
+    ]);
+    t.row(["guard stops".into(), thousands(v.guard_stops), "(brakes: a margin would have broken)".into()]);
+    t.row([
+        "speed limited".into(),
+        thousands(v.speed_limited_ticks),
+        "setpoints (asked faster than the limits)".into(),
+    ]);
+    t.row([
+        "receive errors".into(),
+        thousands(v.velocity_receive_errors),
+        "(on twist_command and joint_jog_command)".into(),
+    ]);
+    t.write(out, "  ")
 }
 
 /// Full solves that did not fit in one tick's budget.

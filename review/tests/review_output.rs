@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
+use dujd_review::schema::{DeadlineRecord, LogLine, TeleopTotals};
 use dujd_review::{run, ReviewArgs, ReviewOptions};
 use review_support::*;
 
@@ -109,6 +110,88 @@ fn json_output_is_one_object_with_the_same_report() {
     assert_eq!(v["first"], serde_json::json!("2026-12-13T10:00:00.000000Z"));
     assert_eq!(v["runs"][0]["start"]["manipulator"], serde_json::json!("puma560"));
     assert!(v["problems"]["corrupt"].as_array().unwrap().is_empty());
+}
+
+/// `g`'s log with teleop and drive counters in every summary's running totals, growing by `k`
+/// (the second the summary closes) times a per-counter step.
+fn with_teleop(g: &Generated) -> String {
+    let mut out = String::new();
+    for l in &g.lines {
+        let mut line = LogLine::parse(l.as_bytes()).unwrap();
+        if let DeadlineRecord::Summary(s) | DeadlineRecord::Final(s) = &mut line.record {
+            let k = s.totals.ticks / 1000;
+            s.totals.teleop = TeleopTotals {
+                kind_refused_commands: k,
+                kind_switches: 2 * k,
+                guard_decelerate_ticks: 100 * k,
+                guard_halt_ticks: 30 * k,
+                guard_stops: 3 * k,
+                speed_limited_ticks: 50 * k,
+                velocity_receive_errors: 4 * k,
+            };
+            s.totals.drive.stall_faults = k;
+            s.totals.drive.longest_stall_ns = 1_000_000 * k;
+        }
+        out.push_str(&line.to_json());
+        out.push('\n');
+    }
+    out
+}
+
+#[test]
+fn a_run_with_twists_and_jogs_states_its_teleop_counts_and_a_run_of_poses_does_not() {
+    let g = generate(&RunSpec { seconds: 5, ..RunSpec::default() });
+    let (s, text) = review_files(ReviewOptions::new(vec![write_log("poses", &g)]));
+    assert!(!text.contains("Twists and jogs"), "{text}");
+    assert!(!text.contains("stall faults"), "{text}");
+    assert!(!s.counts.totals.had_teleop());
+
+    let path = temp_dir("teleop").join("deadline.log");
+    std::fs::write(&path, with_teleop(&g)).unwrap();
+    let (s, text) = review_files(ReviewOptions::new(vec![path.clone()]));
+    println!("{text}");
+    // Five summaries at k = 1..5 and a final at 5, after the run's `start` (the baseline: zero).
+    let t = s.counts.totals.teleop;
+    assert_eq!(
+        [
+            t.kind_refused_commands,
+            t.kind_switches,
+            t.guard_decelerate_ticks,
+            t.guard_halt_ticks,
+            t.guard_stops,
+            t.speed_limited_ticks,
+            t.velocity_receive_errors
+        ],
+        [5, 10, 500, 150, 15, 250, 20]
+    );
+    let section: Vec<&str> = text
+        .lines()
+        .skip_while(|l| !l.starts_with("Twists and jogs"))
+        .take_while(|l| !l.is_empty())
+        .collect();
+    let row = |name: &str| {
+        let line = section
+            .iter()
+            .find(|l| l.trim_start().starts_with(name))
+            .unwrap_or_else(|| panic!("no {name:?} in {section:#?}"));
+        line.trim_start()[name.len()..].split_whitespace().next().unwrap().to_owned()
+    };
+    assert_eq!(row("kind switches"), "10");
+    assert_eq!(row("refused by kind"), "5");
+    assert_eq!(row("guard decelerating"), "500");
+    assert_eq!(row("guard halting"), "150");
+    assert_eq!(row("guard stops"), "15");
+    assert_eq!(row("speed limited"), "250");
+    assert_eq!(row("receive errors"), "20");
+    assert!(text.contains("stall faults"), "{text}");
+    assert!(text.contains("(longest time lost between ticks 5.00 ms)"), "{text}");
+
+    let mut opts = ReviewOptions::new(vec![path]);
+    opts.json = true;
+    let (_, out) = review_files(opts);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["counts"]["totals"]["teleop"]["guard_decelerate_ticks"], serde_json::json!(500));
+    assert_eq!(v["counts"]["totals"]["drive"]["longest_stall_ns"], serde_json::json!(5_000_000));
 }
 
 /// A very small XML well-formedness check: balanced tags, quoted attributes, escaped text.
