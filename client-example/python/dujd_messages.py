@@ -98,7 +98,7 @@ class JointSetpoint(ctypes.Structure):
 
 
 class LoopStatus(ctypes.Structure):
-    """The daemon's loop health, about 10 Hz: ``"dujd.LoopStatus.v4"``, 304 bytes."""
+    """The daemon's loop health, about 10 Hz: ``"dujd.LoopStatus.v5"``, 360 bytes."""
 
     P50, P99, P999, MAX = 0, 1, 2, 3
 
@@ -132,12 +132,35 @@ class LoopStatus(ctypes.Structure):
         ("command_kind", ctypes.c_uint32),  # CommandKind: 0 none yet, 1 pose, 2 twist, 3 jog
         ("tool_position_m", ctypes.c_double * 3),  # the latest setpoint's tool point in {W}, m
         ("tool_orientation_xyzw", ctypes.c_double * 4),  # the latest setpoint's {T} in {W}
+        # v5: twists and jogs (all 0 in a run of poses only); the deadline log's totals.teleop
+        ("kind_refused_commands", ctypes.c_uint64),  # commands of another kind refused (switch rule)
+        ("kind_switches", ctypes.c_uint64),  # take-overs of one command kind by another
+        ("guard_decelerate_ticks", ctypes.c_uint64),  # ticks slowed by a guard (decelerate-*)
+        ("guard_halt_ticks", ctypes.c_uint64),  # ticks a guard held the motion (halt-*)
+        ("guard_stops", ctypes.c_uint64),  # brakes of the guard on what is published
+        ("speed_limited_ticks", ctypes.c_uint64),  # setpoints with FLAG_SPEED_LIMITED
+        ("velocity_receive_errors", ctypes.c_uint64),  # failed receives on twist/jog commands
     ]
+
+    #: The v5 counters of twists and jogs, in wire order.
+    TELEOP_COUNTERS = (
+        "kind_refused_commands",
+        "kind_switches",
+        "guard_decelerate_ticks",
+        "guard_halt_ticks",
+        "guard_stops",
+        "speed_limited_ticks",
+        "velocity_receive_errors",
+    )
+
+    def teleop_counters(self) -> dict[str, int]:
+        """The twist and jog counters by name (totals since the daemon started)."""
+        return {name: getattr(self, name) for name in self.TELEOP_COUNTERS}
 
     @staticmethod
     def type_name() -> str:
         """The iceoryx2 type name: the Rust ``#[type_name]``."""
-        return "dujd.LoopStatus.v4"
+        return "dujd.LoopStatus.v5"
 
 
 class JointState(ctypes.Structure):

@@ -24,6 +24,7 @@ use nalgebra::Vector3;
 use serde::Serialize;
 
 use crate::cli::{VelocityFault, VelocitySpoil};
+use crate::report::LoopStatusReport;
 use crate::run::sleep_until;
 
 /// The longest sleep between two drains, ns (as the pose loop).
@@ -204,6 +205,9 @@ pub struct VelocityReport {
     pub position_violations: u64,
     /// `LoopStatus.command_kind` last seen (0 none, 1 pose, 2 twist, 3 jog).
     pub command_kind: Option<u32>,
+    /// The daemon's counters in the last `LoopStatus` seen (the twist and jog counters among
+    /// them), after the stop that followed the last command.
+    pub loop_status: Option<LoopStatusReport>,
     /// Stopped by a signal.
     pub interrupted: bool,
 }
@@ -217,7 +221,7 @@ impl VelocityReport {
              tool point moved at most {:.3e} m, orientation at most {:.3e} rad, off the plane {:.3e} m, \
              {:.3e} m from the start at the end; joints not jogged moved {:.3e}; tool speed up to {:.4} m/s; \
              {} speed-limited\nstream {} (worst ratio {:.4}); command kind followed {:?}; \
-             clearance less margin: fence {}, links {} (margin {:.4} m){}\n",
+             clearance less margin: fence {}, links {} (margin {:.4} m){}\n{}",
             self.pattern,
             self.commands,
             self.spoiled,
@@ -238,6 +242,9 @@ impl VelocityReport {
             self.collision_clearance_m.map_or("-".to_owned(), |c| format!("{:.4} m", c)),
             self.collision_margin_m,
             self.seed.map_or(String::new(), |s| format!("; seed {s}")),
+            self.loop_status
+                .as_ref()
+                .map_or(String::new(), |l| format!("daemon: {}\n", l.counters.teleop_text())),
         )
     }
 }
@@ -400,6 +407,7 @@ pub fn run(
             }
             if let Ok(Some(status)) = ports.latest_status() {
                 judge.report.command_kind = Some(status.command_kind);
+                judge.report.loop_status = Some(LoopStatusReport::from(&status));
             }
         }
         sleep_until(next.min(monotonic_now_ns() + POLL_NS));
@@ -408,6 +416,9 @@ pub fn run(
     let grace_end = monotonic_now_ns() + (config.control_loop().stale_timeout_ns + 1_500_000_000);
     while monotonic_now_ns() < grace_end && !stop.load(Ordering::Relaxed) {
         let _ = ports.receive_setpoints(|sp| judge.on_setpoint(sp));
+        if let Ok(Some(status)) = ports.latest_status() {
+            judge.report.loop_status = Some(LoopStatusReport::from(&status));
+        }
         sleep_until(monotonic_now_ns() + POLL_NS);
     }
     judge.finish()

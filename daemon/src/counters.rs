@@ -10,14 +10,19 @@
 //!   field list (no field can be forgotten on one side);
 //! - to the deadline log as its `totals` ([`Counters::totals`]: the log's schema keeps its field
 //!   names: `misses` is [`Counters::deadline_misses`], `rejected` is
-//!   [`Counters::rejected_commands`], `solver.*` are the solve counters);
-//! - to `LoopStatus` ([`Counters::status`]).
+//!   [`Counters::rejected_commands`], `solver.*` are the solve counters, `remote.*` the
+//!   `remote_*` ones; the `drive`, `path` and `teleop` blocks use the names here). Every counter
+//!   reaches the log, the four of the local pose, state, setpoint and status ports summed as
+//!   `port_errors`;
+//! - to `LoopStatus` ([`Counters::status`]): the run's health and the teleop counters (v5).
 //!
 //! So a counter has one name in the code, the one it has here.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use dujd_log_schema::schema::{EventCounts, SolverTotals, Totals};
+use dujd_log_schema::schema::{
+    DriveTotals, EventCounts, PathTotals, RemoteTotals, SolverTotals, TeleopTotals, Totals,
+};
 use messages::{JointSetpoint, LoopStatus, SetpointStatus};
 
 use crate::control::{Decision, TickEvent};
@@ -191,6 +196,29 @@ impl Counters {
                 longest_ticks: self.longest_solve_ticks,
             },
             suppressed,
+            drive: DriveTotals {
+                rejected_states: self.rejected_states,
+                faults: self.faults,
+                branch_changes_refused: self.branch_changes_refused,
+                stall_faults: self.stall_faults,
+                longest_stall_ns: self.longest_stall_ns,
+            },
+            path: PathTotals { unaligned_stamps: self.unaligned_stamps, path_jumps: self.path_jumps },
+            teleop: TeleopTotals {
+                kind_refused_commands: self.kind_refused_commands,
+                kind_switches: self.kind_switches,
+                guard_decelerate_ticks: self.guard_decelerate_ticks,
+                guard_halt_ticks: self.guard_halt_ticks,
+                guard_stops: self.guard_stops,
+                speed_limited_ticks: self.speed_limited_ticks,
+                velocity_receive_errors: self.velocity_receive_errors,
+            },
+            remote: RemoteTotals {
+                commands_accepted: self.remote_commands_accepted,
+                commands_ignored: self.remote_commands_ignored,
+                port_errors: self.remote_port_errors,
+            },
+            recorded_ticks_lost: self.recorded_ticks_lost,
         }
     }
 
@@ -210,6 +238,13 @@ impl Counters {
             status_send_errors: self.status_send_errors,
             stall_faults: self.stall_faults,
             longest_stall_ns: self.longest_stall_ns,
+            kind_refused_commands: self.kind_refused_commands,
+            kind_switches: self.kind_switches,
+            guard_decelerate_ticks: self.guard_decelerate_ticks,
+            guard_halt_ticks: self.guard_halt_ticks,
+            guard_stops: self.guard_stops,
+            speed_limited_ticks: self.speed_limited_ticks,
+            velocity_receive_errors: self.velocity_receive_errors,
             ..status
         }
     }
@@ -269,7 +304,41 @@ mod tests {
         let t = c.totals(7, EventCounts::default());
         assert_eq!((t.ticks, t.misses, t.rejected, t.solver.longest_ticks), (1000, 1001, 1004, 1016));
         assert_eq!(t.port_errors, 1008 + 1009 + 1010 + 1011);
+        let d = t.drive;
+        assert_eq!(
+            [d.rejected_states, d.faults, d.branch_changes_refused, d.stall_faults, d.longest_stall_ns],
+            [1017, 1018, 1019, 1022, 1023]
+        );
+        assert_eq!([t.path.unaligned_stamps, t.path.path_jumps], [1020, 1021]);
+        let r = t.remote;
+        assert_eq!([r.commands_accepted, r.commands_ignored, r.port_errors], [1024, 1025, 1026]);
+        let p = t.teleop;
+        assert_eq!(
+            [
+                p.kind_refused_commands,
+                p.kind_switches,
+                p.guard_decelerate_ticks,
+                p.guard_halt_ticks,
+                p.guard_stops,
+                p.speed_limited_ticks,
+                p.velocity_receive_errors
+            ],
+            [1027, 1028, 1029, 1030, 1031, 1032, 1033]
+        );
+        assert_eq!(t.recorded_ticks_lost, 1034);
         let s = c.status(LoopStatus { rate_hz: 1000, ..LoopStatus::default() });
         assert_eq!((s.ticks, s.stall_faults, s.rate_hz), (1000, 1022, 1000));
+        assert_eq!(
+            [
+                s.kind_refused_commands,
+                s.kind_switches,
+                s.guard_decelerate_ticks,
+                s.guard_halt_ticks,
+                s.guard_stops,
+                s.speed_limited_ticks,
+                s.velocity_receive_errors
+            ],
+            [1027, 1028, 1029, 1030, 1031, 1032, 1033]
+        );
     }
 }

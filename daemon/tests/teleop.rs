@@ -9,10 +9,15 @@
 //! `cargo test -p dujd --test teleop -- --nocapture` prints the figures.
 
 use dujd::control::{Controller, Decision, TickEvent, TickInput};
+use dujd::counters::Counters;
+use dujd_log_schema::schema::{DeadlineRecord, EventCounts, LogLine, Percentiles, Summary};
+use dujd_log_schema::Timestamp;
 use dujd_settings::Config;
 use dujd_test_support::Rng;
 use kinematics::{jacobian_and_pose, Joints, Pose};
-use messages::{CommandKind, JointJogCommand, JointSetpoint, PoseCommand, SetpointStatus, TwistCommand};
+use messages::{
+    CommandKind, JointJogCommand, JointSetpoint, LoopStatus, PoseCommand, SetpointStatus, TwistCommand,
+};
 use nalgebra::{UnitQuaternion, Vector3};
 
 const MS: u64 = 1_000_000;
@@ -31,6 +36,8 @@ struct Cell {
     ticks: u64,
     statuses: [u64; SetpointStatus::ALL.len()],
     events: Vec<TickEvent>,
+    /// Every decision folded as the run loop folds it (`dujd::counters`).
+    counters: Counters,
 }
 
 impl Cell {
@@ -44,6 +51,7 @@ impl Cell {
             ticks: 0,
             statuses: [0; SetpointStatus::ALL.len()],
             events: Vec::new(),
+            counters: Counters::default(),
         }
     }
 
@@ -55,6 +63,7 @@ impl Cell {
         self.check.push(self.ticks * MS, d.setpoint.positions);
         self.statuses[d.status as usize] += 1;
         self.events.extend(d.events.iter().copied());
+        self.counters.count(&d);
         d
     }
 
@@ -314,6 +323,101 @@ fn a_twist_into_the_fence_halts_outside_its_margin_and_leaves_it_at_the_commande
     );
     assert!(stopped_at < 1e-3, "halted {stopped_at} m early");
     assert!((slowest - 0.1).abs() < 1e-9 && (fastest - 0.1).abs() < 1e-9, "{slowest} {fastest}");
+}
+
+#[test]
+fn a_teleop_sessions_counters_reach_the_status_and_the_deadline_logs_totals() {
+    let mut cell = Cell::new(cell_config());
+    let first = cell.idle();
+    let home = cell.tool(&first);
+    // A pose stream with a twist beside it every tick: the twists are refused.
+    for _ in 0..300 {
+        cell.seq += 2;
+        let pose = PoseCommand {
+            seq: cell.seq - 1,
+            stamp_ns: cell.now + MS,
+            position_m: home.position.into(),
+            orientation_xyzw: home.quaternion_xyzw(),
+            ..PoseCommand::default()
+        };
+        let twist = TwistCommand {
+            seq: cell.seq,
+            stamp_ns: cell.now + MS,
+            linear_m_s: [0.1, 0.0, 0.0],
+            ..TwistCommand::default()
+        };
+        cell.tick(&[pose], &[twist], &[]);
+    }
+    // The poses stop: the twist takes over once they are stale and the arm at rest, and drives
+    // into the fence (decelerating, then halting); then away from it far too fast (limited).
+    for _ in 0..4000 {
+        cell.twist([0.1, 0.0, 0.0], [0.0; 3], TwistCommand::FRAME_WORLD);
+    }
+    let mut limited = 0;
+    for _ in 0..300 {
+        let d = cell.twist([-5.0, 0.0, 0.0], [0.0; 3], TwistCommand::FRAME_WORLD);
+        limited += u64::from(d.setpoint.flags & JointSetpoint::FLAG_SPEED_LIMITED != 0);
+    }
+    cell.assert_within_limits();
+    let events = |f: fn(&TickEvent) -> bool| cell.events.iter().filter(|e| f(e)).count() as u64;
+    let statuses = |f: fn(SetpointStatus) -> bool| {
+        SetpointStatus::ALL.iter().filter(|s| f(**s)).map(|s| cell.count(*s)).sum::<u64>()
+    };
+    // What the session did, counted from the decisions themselves.
+    let want = [
+        events(|e| matches!(e, TickEvent::KindRefused { .. })),
+        events(|e| matches!(e, TickEvent::KindTakenOver { .. })),
+        statuses(|s| matches!(s.guard(), Some((_, false)))),
+        statuses(|s| matches!(s.guard(), Some((_, true)))),
+        events(|e| matches!(e, TickEvent::GuardStop(_))),
+        limited,
+        0,
+    ];
+    eprintln!("teleop session: refused, switches, decelerating, halted, guard stops, speed-limited, receive errors = {want:?}");
+    assert!(want[0] >= 290 && want[1] == 1 && want[2] > 100 && want[3] > 100 && want[5] > 100, "{want:?}");
+
+    let s = cell.counters.status(LoopStatus::default());
+    let in_status = [
+        s.kind_refused_commands,
+        s.kind_switches,
+        s.guard_decelerate_ticks,
+        s.guard_halt_ticks,
+        s.guard_stops,
+        s.speed_limited_ticks,
+        s.velocity_receive_errors,
+    ];
+    assert_eq!(in_status, want, "LoopStatus");
+
+    // The log's totals, through a `final` line as the logger writes it and the review reads it.
+    let totals = cell.counters.totals(0, EventCounts::default());
+    let line = LogLine {
+        timestamp: Timestamp::parse_rfc3339("2026-12-24T10:00:00Z").unwrap(),
+        record: DeadlineRecord::Final(Summary {
+            t_ns: cell.now,
+            totals,
+            window_ticks: cell.ticks,
+            window_misses: 0,
+            wake_lateness_ns: Percentiles::default(),
+            tick_ns: Percentiles::default(),
+            wake_hist: String::new(),
+            tick_hist: String::new(),
+        }),
+    };
+    let json = line.to_json();
+    assert!(json.contains(&format!("\"teleop\":{{\"kind_refused_commands\":{},", want[0])), "{json}");
+    let DeadlineRecord::Final(back) = LogLine::parse(json.as_bytes()).unwrap().record else { unreachable!() };
+    let t = back.totals.teleop;
+    let in_log = [
+        t.kind_refused_commands,
+        t.kind_switches,
+        t.guard_decelerate_ticks,
+        t.guard_halt_ticks,
+        t.guard_stops,
+        t.speed_limited_ticks,
+        t.velocity_receive_errors,
+    ];
+    assert_eq!(in_log, want, "the deadline log's totals.teleop");
+    assert!(back.totals.had_teleop());
 }
 
 #[test]

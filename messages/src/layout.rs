@@ -171,6 +171,13 @@ pub fn describe() -> Vec<TypeLayout> {
             command_kind,
             tool_position_m,
             tool_orientation_xyzw,
+            kind_refused_commands,
+            kind_switches,
+            guard_decelerate_ticks,
+            guard_halt_ticks,
+            guard_stops,
+            speed_limited_ticks,
+            velocity_receive_errors,
         }),
         type_layout!(JointState { seq, stamp_ns, positions, velocities, valid, _reserved }),
         type_layout!(TwistCommand { seq, stamp_ns, linear_m_s, angular_rad_s, frame, flags }),
@@ -302,7 +309,7 @@ mod tests {
         // already implies it; the counts make the failure obvious.
         assert_eq!(by_name("PoseCommand").fields.len(), 6);
         assert_eq!(by_name("JointSetpoint").fields.len(), 17);
-        assert_eq!(by_name("LoopStatus").fields.len(), 29);
+        assert_eq!(by_name("LoopStatus").fields.len(), 36);
         assert_eq!(by_name("JointState").fields.len(), 6);
         assert_eq!(by_name("TwistCommand").fields.len(), 6);
         assert_eq!(by_name("JointJogCommand").fields.len(), 5);
@@ -311,7 +318,7 @@ mod tests {
     #[test]
     fn status_size_and_tail_offsets_match_the_documented_table() {
         let l = by_name("LoopStatus");
-        assert_eq!((l.type_name, l.size), ("dujd.LoopStatus.v4", 304));
+        assert_eq!((l.type_name, l.size), ("dujd.LoopStatus.v5", 360));
         let wl = l.fields.iter().find(|f| f.name == "wake_lateness_ns").unwrap();
         assert_eq!((wl.offset, wl.kind.as_str()), (80, "u64[4]"));
         let errors: Vec<(&str, usize)> = l.fields[14..17].iter().map(|f| (f.name, f.offset)).collect();
@@ -325,7 +332,19 @@ mod tests {
         assert_eq!((kind.offset, kind.size), (244, 4));
         let tail: Vec<(&str, usize, &str)> =
             l.fields[27..].iter().map(|f| (f.name, f.offset, f.kind.as_str())).collect();
-        assert_eq!(tail, [("tool_position_m", 248, "f64[3]"), ("tool_orientation_xyzw", 272, "f64[4]")]);
+        assert_eq!(tail[..2], [("tool_position_m", 248, "f64[3]"), ("tool_orientation_xyzw", 272, "f64[4]")]);
+        assert_eq!(
+            tail[2..],
+            [
+                ("kind_refused_commands", 304, "u64"),
+                ("kind_switches", 312, "u64"),
+                ("guard_decelerate_ticks", 320, "u64"),
+                ("guard_halt_ticks", 328, "u64"),
+                ("guard_stops", 336, "u64"),
+                ("speed_limited_ticks", 344, "u64"),
+                ("velocity_receive_errors", 352, "u64"),
+            ]
+        );
     }
 
     #[test]
@@ -334,7 +353,7 @@ mod tests {
         assert!(json.starts_with("[{\"type_name\":\"dujd.PoseCommand.v1\""));
         assert!(json.contains("{\"name\":\"position_m\",\"offset\":16,\"size\":24,\"kind\":\"f64[3]\"}"));
         assert!(json.contains(
-            "\"type_name\":\"dujd.LoopStatus.v4\",\"rust_name\":\"LoopStatus\",\"size\":304,\"align\":8"
+            "\"type_name\":\"dujd.LoopStatus.v5\",\"rust_name\":\"LoopStatus\",\"size\":360,\"align\":8"
         ));
         assert!(json.contains("{\"name\":\"valid\",\"offset\":112,\"size\":4,\"kind\":\"u32\"}"));
         assert!(json.ends_with("]}]"));

@@ -71,41 +71,48 @@
 //! |    224 |   24 | `tool_position_m`       | `f64[3]`   |
 //! |    248 |   32 | `tool_orientation_xyzw` | `f64[4]`   |
 //!
-//! `LoopStatus` — `"dujd.LoopStatus.v4"`, 304 bytes, daemon → monitors, about 10 Hz (v2 added
+//! `LoopStatus` — `"dujd.LoopStatus.v5"`, 360 bytes, daemon → monitors, about 10 Hz (v2 added
 //! the three port-error counters; v3 the stream's clocks, the stalls and the command clock; v4
-//! the latest setpoint's tool pose in {W}):
+//! the latest setpoint's tool pose in {W}; v5 the twist and jog counters):
 //!
-//! | offset | size | field                    | type       |
-//! |-------:|-----:|--------------------------|------------|
-//! |      0 |    8 | `seq`                    | `u64`      |
-//! |      8 |    8 | `stamp_ns`               | `u64`      |
-//! |     16 |    8 | `ticks`                  | `u64`      |
-//! |     24 |    8 | `deadline_misses`        | `u64`      |
-//! |     32 |    8 | `skipped_periods`        | `u64`      |
-//! |     40 |    8 | `rejected_commands`      | `u64`      |
-//! |     48 |    8 | `unreachable_commands`   | `u64`      |
-//! |     56 |    8 | `stale_ticks`            | `u64`      |
-//! |     64 |    8 | `log_records_lost`       | `u64`      |
-//! |     72 |    8 | `window_ticks`           | `u64`      |
-//! |     80 |   32 | `wake_lateness_ns`       | `u64[4]`   |
-//! |    112 |   32 | `tick_duration_ns`       | `u64[4]`   |
-//! |    144 |    4 | `rate_hz`                | `u32`      |
-//! |    148 |    4 | `mode`                   | `u32`      |
-//! |    152 |    8 | `command_receive_errors` | `u64`      |
-//! |    160 |    8 | `setpoint_send_errors`   | `u64`      |
-//! |    168 |    8 | `status_send_errors`     | `u64`      |
-//! |    176 |    8 | `stall_faults`           | `u64`      |
-//! |    184 |    8 | `longest_stall_ns`       | `u64`      |
-//! |    192 |    8 | `stamp_lag_ns`           | `u64`      |
-//! |    200 |    8 | `path_lag_ns`            | `u64`      |
-//! |    208 |    8 | `command_delay_ns`       | `u64`      |
-//! |    216 |    8 | `command_period_ns`      | `u64`      |
-//! |    224 |    8 | `command_jitter_ns`      | `u64`      |
-//! |    232 |    8 | `remote_clock_offset_ns` | `i64`      |
-//! |    240 |    4 | `command_clock`          | `u32`      |
-//! |    244 |    4 | `command_kind`           | `u32`      |
-//! |    248 |   24 | `tool_position_m`        | `f64[3]`   |
-//! |    272 |   32 | `tool_orientation_xyzw`  | `f64[4]`   |
+//! | offset | size | field                     | type       |
+//! |-------:|-----:|---------------------------|------------|
+//! |      0 |    8 | `seq`                     | `u64`      |
+//! |      8 |    8 | `stamp_ns`                | `u64`      |
+//! |     16 |    8 | `ticks`                   | `u64`      |
+//! |     24 |    8 | `deadline_misses`         | `u64`      |
+//! |     32 |    8 | `skipped_periods`         | `u64`      |
+//! |     40 |    8 | `rejected_commands`       | `u64`      |
+//! |     48 |    8 | `unreachable_commands`    | `u64`      |
+//! |     56 |    8 | `stale_ticks`             | `u64`      |
+//! |     64 |    8 | `log_records_lost`        | `u64`      |
+//! |     72 |    8 | `window_ticks`            | `u64`      |
+//! |     80 |   32 | `wake_lateness_ns`        | `u64[4]`   |
+//! |    112 |   32 | `tick_duration_ns`        | `u64[4]`   |
+//! |    144 |    4 | `rate_hz`                 | `u32`      |
+//! |    148 |    4 | `mode`                    | `u32`      |
+//! |    152 |    8 | `command_receive_errors`  | `u64`      |
+//! |    160 |    8 | `setpoint_send_errors`    | `u64`      |
+//! |    168 |    8 | `status_send_errors`      | `u64`      |
+//! |    176 |    8 | `stall_faults`            | `u64`      |
+//! |    184 |    8 | `longest_stall_ns`        | `u64`      |
+//! |    192 |    8 | `stamp_lag_ns`            | `u64`      |
+//! |    200 |    8 | `path_lag_ns`             | `u64`      |
+//! |    208 |    8 | `command_delay_ns`        | `u64`      |
+//! |    216 |    8 | `command_period_ns`       | `u64`      |
+//! |    224 |    8 | `command_jitter_ns`       | `u64`      |
+//! |    232 |    8 | `remote_clock_offset_ns`  | `i64`      |
+//! |    240 |    4 | `command_clock`           | `u32`      |
+//! |    244 |    4 | `command_kind`            | `u32`      |
+//! |    248 |   24 | `tool_position_m`         | `f64[3]`   |
+//! |    272 |   32 | `tool_orientation_xyzw`   | `f64[4]`   |
+//! |    304 |    8 | `kind_refused_commands`   | `u64`      |
+//! |    312 |    8 | `kind_switches`           | `u64`      |
+//! |    320 |    8 | `guard_decelerate_ticks`  | `u64`      |
+//! |    328 |    8 | `guard_halt_ticks`        | `u64`      |
+//! |    336 |    8 | `guard_stops`             | `u64`      |
+//! |    344 |    8 | `speed_limited_ticks`     | `u64`      |
+//! |    352 |    8 | `velocity_receive_errors` | `u64`      |
 //!
 //! `JointState` — `"dujd.JointState.v1"`, 120 bytes, robot driver → daemon, at the drive's
 //! rate:
@@ -682,7 +689,7 @@ impl JointState {
 /// percentile arrays cover the last window of `window_ticks` ticks.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Pod, Zeroable)]
-#[cfg_attr(feature = "ipc", derive(ZeroCopySend), type_name("dujd.LoopStatus.v4"))]
+#[cfg_attr(feature = "ipc", derive(ZeroCopySend), type_name("dujd.LoopStatus.v5"))]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct LoopStatus {
     /// The daemon's sequence number for status messages, +1 per message (first: 1).
@@ -752,11 +759,28 @@ pub struct LoopStatus {
     /// The latest setpoint's [`JointSetpoint::tool_orientation_xyzw`]: {T} in {W}, unit
     /// quaternion `[x, y, z, w]` (`[NaN; 4]` before the first setpoint).
     pub tool_orientation_xyzw: [f64; 4],
+    /// Twist or jog commands (or poses) of another kind than the one followed, refused by the
+    /// switch rule, count.
+    pub kind_refused_commands: u64,
+    /// Take-overs of one command kind by another, count.
+    pub kind_switches: u64,
+    /// Ticks a twist or jog was slowed by a guard (a `decelerate-*` mode), count.
+    pub guard_decelerate_ticks: u64,
+    /// Ticks a guard held the motion (a `halt-*` mode), count.
+    pub guard_halt_ticks: u64,
+    /// Brakes of the guard on the published setpoints (a margin would have broken), count.
+    pub guard_stops: u64,
+    /// Setpoints answering a twist or jog faster than the limits allow
+    /// ([`JointSetpoint::FLAG_SPEED_LIMITED`]), count.
+    pub speed_limited_ticks: u64,
+    /// Failed receives on `twist_command` and `joint_jog_command` (the tick went on without a
+    /// new command), count.
+    pub velocity_receive_errors: u64,
 }
 
 impl LoopStatus {
     /// The iceoryx2 type name (the same literal as the `#[type_name]` attribute).
-    pub const TYPE_NAME: &'static str = "dujd.LoopStatus.v4";
+    pub const TYPE_NAME: &'static str = "dujd.LoopStatus.v5";
     /// Index of the median in the percentile arrays.
     pub const P50: usize = 0;
     /// Index of the 99th percentile in the percentile arrays.
@@ -783,7 +807,7 @@ const _: () = assert!(core::mem::size_of::<PoseCommand>() == 80);
 const _: () = assert!(core::mem::align_of::<PoseCommand>() == 8);
 const _: () = assert!(core::mem::size_of::<JointSetpoint>() == 280);
 const _: () = assert!(core::mem::align_of::<JointSetpoint>() == 8);
-const _: () = assert!(core::mem::size_of::<LoopStatus>() == 304);
+const _: () = assert!(core::mem::size_of::<LoopStatus>() == 360);
 const _: () = assert!(core::mem::align_of::<LoopStatus>() == 8);
 const _: () = assert!(core::mem::size_of::<JointState>() == 120);
 const _: () = assert!(core::mem::align_of::<JointState>() == 8);
@@ -800,7 +824,7 @@ mod tests {
     fn payload_sizes_match_the_protocol() {
         assert_eq!(core::mem::size_of::<PoseCommand>(), 80);
         assert_eq!(core::mem::size_of::<JointSetpoint>(), 280);
-        assert_eq!(core::mem::size_of::<LoopStatus>(), 304);
+        assert_eq!(core::mem::size_of::<LoopStatus>(), 360);
         assert_eq!(core::mem::size_of::<JointState>(), 120);
         assert_eq!(core::mem::size_of::<TwistCommand>(), 72);
         assert_eq!(core::mem::size_of::<JointJogCommand>(), 72);

@@ -264,7 +264,7 @@ mod tests {
             [
                 ("pose_command", "dujd.PoseCommand.v1", "controller"),
                 ("joint_setpoint", "dujd.JointSetpoint.v4", "daemon"),
-                ("loop_status", "dujd.LoopStatus.v4", "daemon"),
+                ("loop_status", "dujd.LoopStatus.v5", "daemon"),
                 ("joint_state", "dujd.JointState.v1", "driver"),
                 ("twist_command", "dujd.TwistCommand.v1", "controller"),
                 ("joint_jog_command", "dujd.JointJogCommand.v1", "controller"),

@@ -336,7 +336,7 @@ fn layout_json_is_well_formed_and_lists_the_six_payloads_in_order() {
         [
             "dujd.PoseCommand.v1",
             "dujd.JointSetpoint.v4",
-            "dujd.LoopStatus.v4",
+            "dujd.LoopStatus.v5",
             "dujd.JointState.v1",
             "dujd.TwistCommand.v1",
             "dujd.JointJogCommand.v1"
@@ -363,7 +363,7 @@ fn every_type_has_exactly_the_documented_keys_and_its_compiler_size_and_alignmen
             assert_eq!(f.keys(), ["kind", "name", "offset", "size"]);
         }
     }
-    assert_eq!(sizes.map(|s| s.0), [80, 280, 304, 120, 72, 72]);
+    assert_eq!(sizes.map(|s| s.0), [80, 280, 360, 120, 72, 72]);
 }
 
 #[test]
@@ -398,10 +398,11 @@ fn field_names_match_the_protocol_tables() {
         .collect();
     assert_eq!(names[0], POSE_COMMAND.map(|r| r.0));
     assert_eq!(names[1], JOINT_SETPOINT.map(|r| r.0));
-    assert_eq!(names[2].len(), 29);
+    assert_eq!(names[2].len(), 36);
     assert_eq!((names[2][0], names[2][13], names[2][16]), ("seq", "mode", "status_send_errors"));
     assert_eq!((names[2][17], names[2][26]), ("stall_faults", "command_kind"));
     assert_eq!((names[2][27], names[2][28]), ("tool_position_m", "tool_orientation_xyzw"));
+    assert_eq!((names[2][29], names[2][35]), ("kind_refused_commands", "velocity_receive_errors"));
     assert_eq!(names[3], JOINT_STATE.map(|r| r.0));
     assert_eq!(names[4], TWIST_COMMAND.map(|r| r.0));
     assert_eq!(names[5], JOINT_JOG_COMMAND.map(|r| r.0));

@@ -304,7 +304,7 @@ fn services_carry_the_protocol_type_names() {
         payload_details::<JointSetpoint>(&node, &n.setpoint),
         (JointSetpoint::TYPE_NAME.into(), 280, 8)
     );
-    assert_eq!(payload_details::<LoopStatus>(&node, &n.status), (LoopStatus::TYPE_NAME.into(), 304, 8));
+    assert_eq!(payload_details::<LoopStatus>(&node, &n.status), (LoopStatus::TYPE_NAME.into(), 360, 8));
     assert_eq!(payload_details::<JointState>(&node, &n.state), (JointState::TYPE_NAME.into(), 120, 8));
     assert_eq!(payload_details::<TwistCommand>(&node, &n.twist), (TwistCommand::TYPE_NAME.into(), 72, 8));
     assert_eq!(payload_details::<JointJogCommand>(&node, &n.jog), (JointJogCommand::TYPE_NAME.into(), 72, 8));

@@ -29,9 +29,10 @@ pub const END_METADATA: &str = "dujd.end";
 /// The attachment holding the config text.
 pub const CONFIG_ATTACHMENT: &str = "config.toml";
 /// The value of the `format` key of [`INFO_METADATA`].
-/// (2: `JointSetpoint.v4` and `LoopStatus.v4` recorded, with the tool pose, and the twist and
-/// jog channels; a file of format 1 holds the v3 payloads this dujd cannot decode.)
-pub const FORMAT: &str = "dujd-recording 2";
+/// (3: `LoopStatus.v5` recorded, with the twist and jog counters; 2: `JointSetpoint.v4` and
+/// `LoopStatus.v4`, with the tool pose, and the twist and jog channels; files of formats 1 and
+/// 2 hold payloads this dujd cannot decode.)
+pub const FORMAT: &str = "dujd-recording 3";
 
 /// The writer's channel ids.
 #[derive(Debug, Clone, Copy)]

@@ -133,6 +133,15 @@ fn loop_status(d: &DiagnosticsInput<'_>) -> DiagnosticStatus {
             kv("command_receive_errors", s.command_receive_errors),
             kv("setpoint_send_errors", s.setpoint_send_errors),
             kv("status_send_errors", s.status_send_errors),
+            kv("stall_faults", s.stall_faults),
+            kv("longest_stall_ms", format!("{:.1}", s.longest_stall_ns as f64 * 1e-6)),
+            kv("kind_refused_commands", s.kind_refused_commands),
+            kv("kind_switches", s.kind_switches),
+            kv("guard_decelerate_ticks", s.guard_decelerate_ticks),
+            kv("guard_halt_ticks", s.guard_halt_ticks),
+            kv("guard_stops", s.guard_stops),
+            kv("speed_limited_ticks", s.speed_limited_ticks),
+            kv("velocity_receive_errors", s.velocity_receive_errors),
             kv("status_age_ms", format!("{:.1}", age_ns as f64 * 1e-6)),
         ],
     }
@@ -209,6 +218,14 @@ mod tests {
             ticks: 1234,
             mode: SetpointStatus::Tracking.as_u32(),
             tick_duration_ns: [10_000, 20_000, 30_000, 40_000],
+            longest_stall_ns: 312_500_000,
+            kind_refused_commands: 1,
+            kind_switches: 2,
+            guard_decelerate_ticks: 3,
+            guard_halt_ticks: 4,
+            guard_stops: 5,
+            speed_limited_ticks: 6,
+            velocity_receive_errors: 7,
             ..LoopStatus::default()
         };
         let a = diagnostics(DiagnosticsInput {
@@ -222,6 +239,19 @@ mod tests {
         assert_eq!((lp.level, lp.message.as_str()), (DiagnosticStatus::OK, "tracking"));
         assert!(lp.values.contains(&kv("ticks", 1234)));
         assert!(lp.values.contains(&kv("tick_duration_p99_us", "20.0")));
+        assert!(lp.values.contains(&kv("longest_stall_ms", "312.5")));
+        let teleop = [
+            "kind_refused_commands",
+            "kind_switches",
+            "guard_decelerate_ticks",
+            "guard_halt_ticks",
+            "guard_stops",
+            "speed_limited_ticks",
+            "velocity_receive_errors",
+        ];
+        for (i, key) in teleop.into_iter().enumerate() {
+            assert!(lp.values.contains(&kv(key, i + 1)), "{key} = {} in {:?}", i + 1, lp.values);
+        }
         assert_eq!(br.level, DiagnosticStatus::WARN);
         assert!(br.message.contains("pose_target wrong-frame 1"), "{}", br.message);
         assert!(br.values.contains(&kv("rejected.pose_target.wrong-frame", 1)));

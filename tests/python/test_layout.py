@@ -20,6 +20,7 @@ import ctypes
 import json
 import os
 import subprocess
+import sys
 
 import iceoryx2 as iox2
 import pytest
@@ -106,7 +107,7 @@ def test_python_mirrors_match_the_rust_layout_field_by_field(rust):
 def test_mirrors_are_listed_in_the_rust_order_with_the_protocol_sizes(rust):
     assert [t["type_name"] for t in rust] == [t.type_name() for t in PAYLOADS]
     assert [(ctypes.sizeof(t), ctypes.alignment(t)) for t in PAYLOADS] == [
-        (80, 8), (280, 8), (304, 8), (120, 8), (72, 8), (72, 8)
+        (80, 8), (280, 8), (360, 8), (120, 8), (72, 8), (72, 8)
     ]
 
 
@@ -115,7 +116,7 @@ def test_iceoryx2_sees_the_rust_type_names():
     assert [iox2.get_type_name(t) for t in PAYLOADS] == [
         "dujd.PoseCommand.v1",
         "dujd.JointSetpoint.v4",
-        "dujd.LoopStatus.v4",
+        "dujd.LoopStatus.v5",
         "dujd.JointState.v1",
         "dujd.TwistCommand.v1",
         "dujd.JointJogCommand.v1",
@@ -145,6 +146,14 @@ PLACEMENTS = [
     (JointJogCommand, "velocities", 5, 1.5, 16),
     (JointJogCommand, "mask", None, JointJogCommand.MASK_ALL, 64),
     (JointJogCommand, "flags", None, JointJogCommand.FLAG_UNITLESS, 68),
+    (LoopStatus, "tool_orientation_xyzw", 3, 1.0, 272),
+    (LoopStatus, "kind_refused_commands", None, 0x0102030405060708, 304),
+    (LoopStatus, "kind_switches", None, 2, 312),
+    (LoopStatus, "guard_decelerate_ticks", None, 3, 320),
+    (LoopStatus, "guard_halt_ticks", None, 4, 328),
+    (LoopStatus, "guard_stops", None, 5, 336),
+    (LoopStatus, "speed_limited_ticks", None, 6, 344),
+    (LoopStatus, "velocity_receive_errors", None, 0x1112131415161718, 352),  # the last field
 ]
 
 
@@ -166,6 +175,17 @@ def test_a_value_lands_in_the_bytes_where_the_rust_offset_says(rust, payload, fi
     raw = bytes(msg)
     assert raw[at : at + ctypes.sizeof(ctype)] == bytes(ctype(value))
     assert not any(raw[:at] + raw[at + ctypes.sizeof(ctype) :]), "the value landed elsewhere too"
+
+
+def test_the_teleop_counters_of_a_status_read_from_its_bytes():
+    raw = bytearray(ctypes.sizeof(LoopStatus))
+    for i, name in enumerate(LoopStatus.TELEOP_COUNTERS):
+        offset = getattr(LoopStatus, name).offset
+        raw[offset : offset + 8] = (1000 + i).to_bytes(8, sys.byteorder)
+    status = LoopStatus.from_buffer_copy(bytes(raw))
+    assert status.teleop_counters() == {name: 1000 + i for i, name in enumerate(LoopStatus.TELEOP_COUNTERS)}
+    assert [getattr(LoopStatus, n).offset for n in LoopStatus.TELEOP_COUNTERS] == list(range(304, 360, 8))
+    assert status.ticks == 0 and status.command_kind == 0
 
 
 def test_command_kinds_are_the_rust_numbers():

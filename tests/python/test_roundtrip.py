@@ -297,7 +297,7 @@ def test_a_python_teleop_spins_the_tool_about_its_point_and_a_python_jog_moves_o
     origin: no [tool] in this config) where it was; then, once the twists are stale and the arm
     at rest, a Python jog takes over and moves joint 1 alone."""
     from dujd_client import DujdTeleop
-    from dujd_messages import TwistCommand
+    from dujd_messages import LoopStatus, TwistCommand
 
     with DujdTeleop(daemon.service_prefix, MANIPULATOR, kind="twist", iceoryx_prefix=daemon.iceoryx_prefix) as teleop:
         assert teleop.wait_for_setpoint(10.0) is not None, daemon.stderr()
@@ -340,6 +340,17 @@ def test_a_python_teleop_spins_the_tool_about_its_point_and_a_python_jog_moves_o
         q = list(last.positions)
         assert q[0] - q0[0] > 0.05, (q0, q)
         assert q[1:] == q0[1:], (q0, q)
+        # The take-over is counted in the status (v5's twist and jog counters), read from Python.
+        status, end = None, time.monotonic() + 2.0
+        while (status is None or status.command_kind != 3) and time.monotonic() < end:
+            status = jog.latest_status() or status
+            time.sleep(0.02)
+        assert status is not None and status.command_kind == 3, status
+        counters = status.teleop_counters()
+        print(f"python jog: LoopStatus teleop counters {counters}")
+        assert list(counters) == list(LoopStatus.TELEOP_COUNTERS)
+        assert counters["kind_switches"] >= 1, counters
+        assert counters["velocity_receive_errors"] == 0, counters
         try:
             jog.publish_twist([0.1, 0, 0])
         except Exception as e:

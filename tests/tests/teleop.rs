@@ -123,6 +123,12 @@ fn a_twist_into_the_fence_halts_outside_its_margin_and_leaves_at_the_commanded_s
     assert!(status_count(&r, "halt-fence") > 100, "it never halted: {r:#}");
     let clearance = num(&r, "fence_clearance_m");
     assert!((0.0..1e-3).contains(&clearance), "halted {clearance} m outside the margin: {r:#}");
+    // The daemon counted those ticks (its LoopStatus after the stop): at least the setpoints of
+    // each status the client received.
+    let status = &r["loop_status"];
+    let (decelerating, halting) = (num(status, "guard_decelerate_ticks"), num(status, "guard_halt_ticks"));
+    assert!(decelerating >= status_count(&r, "decelerate-fence") as f64, "{status:#}\n{r:#}");
+    assert!(halting >= status_count(&r, "halt-fence") as f64, "{status:#}\n{r:#}");
     // And away: never slowed, at the commanded speed.
     let r = s.client_report(&["push", "--linear=-0.1,0,0", "--duration", "2"], Duration::from_secs(60));
     eprintln!("leaving the fence: {r}");
@@ -134,6 +140,33 @@ fn a_twist_into_the_fence_halts_outside_its_margin_and_leaves_at_the_commanded_s
     );
     let speed = num(&r, "max_tool_speed_m_s");
     assert!((speed - 0.1).abs() < 1e-3, "left at {speed} m/s for 0.1 m/s: {r:#}");
+    // Not slowed leaving: the status's guard counts are those of the push in.
+    let left = &r["loop_status"];
+    assert_eq!(
+        (num(left, "guard_decelerate_ticks"), num(left, "guard_halt_ticks")),
+        (decelerating, halting),
+        "{left:#}"
+    );
+    // The deadline log's final totals say the same, in their `teleop` block.
+    s.stop_daemon(Duration::from_secs(10));
+    let log = std::fs::read_to_string(s.deadline_log()).unwrap();
+    let last: serde_json::Value = log
+        .lines()
+        .filter(|l| l.contains("\"event\":\"final\""))
+        .map(|l| serde_json::from_str(l).unwrap())
+        .next_back()
+        .unwrap_or_else(|| panic!("no final record in\n{log}"));
+    let teleop = &last["totals"]["teleop"];
+    eprintln!(
+        "fence: {decelerating} ticks decelerating, {halting} halted (status); final totals.teleop {teleop}; load {}",
+        dujd_tests::load_average()
+    );
+    assert_eq!(
+        (num(teleop, "guard_decelerate_ticks"), num(teleop, "guard_halt_ticks")),
+        (decelerating, halting),
+        "{last:#}"
+    );
+    assert_eq!(num(teleop, "kind_refused_commands"), 0.0, "{last:#}");
 }
 
 #[test]
