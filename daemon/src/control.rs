@@ -26,15 +26,16 @@
 //! # Twists, jogs and the guards
 //!
 //! One command kind is followed at a time ([`crate::kinds`]). A twist moves the tool target by
-//! integration ([`crate::twist`]), a jog the joints ([`crate::jog`]); both are scaled by the
-//! guards ([`crate::guard`]) near singularities, joint limits, the fence and self-collision, and
-//! both bring the arm to rest along their path when their commands go stale or are rejected.
-//! Poses take the path above; with `[tool]` and `[base]` the commanded pose is the tool's in the
-//! world, turned into the hand's in {B} for the solver ([`kinematics::Frames`]), and `cpe_m` is
-//! measured at the tool point. Whatever the kind, when a fence or the self-collision guard is
-//! configured, the generator's next state is published only if its brake keeps every margin
-//! ([`Guards::admit`]); otherwise the arm brakes (`halt-fence`, `halt-collision`) and the status
-//! stays until it is at rest.
+//! integration ([`crate::twist`]), a jog the joints ([`crate::jog`]); both are placed by their
+//! stamps and followed at the path time, on the pose path's adaptive delay ([`crate::placed`]);
+//! both are scaled by the guards ([`crate::guard`]) near singularities, joint limits, the fence and
+//! self-collision, and both bring the arm to rest along their path when their commands go stale or
+//! are rejected. Poses take the path above; with `[tool]` and `[base]` the commanded pose is the
+//! tool's in the world, turned into the hand's in {B} for the solver ([`kinematics::Frames`]), and
+//! `cpe_m` is measured at the tool point. Whatever the kind, when a fence or the self-collision
+//! guard is configured, the generator's next state is published only if its brake keeps every
+//! margin ([`Guards::admit`]); otherwise the arm brakes (`halt-fence`, `halt-collision`) and the
+//! status stays until it is at rest.
 //!
 //! # Start and the drive
 //!
@@ -562,10 +563,14 @@ impl Controller {
 
         // A stall beyond the timeout, or a lag beyond the commands the path keeps (module
         // `stream`).
-        let lag_beyond_path = self
-            .stream
-            .last_path_time()
-            .is_some_and(|t| self.path.dropped_before(t.saturating_add(self.period_ns)));
+        let lag_beyond_path = self.stream.last_path_time().is_some_and(|t| {
+            let next = t.saturating_add(self.period_ns);
+            match self.kinds.followed() {
+                CommandKind::Twist => self.twist.placed().dropped_before(next),
+                CommandKind::Jog => self.jog.placed().dropped_before(next),
+                CommandKind::None | CommandKind::Pose => self.path.dropped_before(next),
+            }
+        });
         let stalled = stall_ns > self.stall_timeout_ns || lag_beyond_path;
         if stall_ns > 0 || stalled {
             self.events.push(TickEvent::Stall { lost_ns: stall_ns, fault: stalled });
@@ -869,8 +874,8 @@ impl Controller {
             return stop(status);
         }
         match self.kinds.followed() {
-            CommandKind::Twist => return self.aim_twist(now_ns),
-            CommandKind::Jog => return self.aim_jog(now_ns),
+            CommandKind::Twist => return self.aim_twist(input),
+            CommandKind::Jog => return self.aim_jog(input),
             CommandKind::None | CommandKind::Pose => {}
         }
         // Until a good command follows, every tick answers the newest (rejected) command.
@@ -1005,11 +1010,32 @@ impl Controller {
     }
 
     /// Stage 1 for twists ([`crate::twist`]).
-    fn aim_twist(&mut self, now_ns: u64) -> Intent {
-        self.stream.release_path();
-        let step = self.twist.step(now_ns, &self.solver, &self.guards, &self.motion);
+    fn aim_twist(&mut self, input: &TickInput<'_>) -> Intent {
+        let following = self.twist.following(input.now_ns);
+        let window = self.velocity_window(input.nominal_ns, following, self.twist.placed().newest_time());
+        let step = self.twist.step(input.now_ns, window, &self.solver, &self.guards, &self.motion);
         self.aimed_pose = Some(self.frames.base_to_world(&self.twist.target()));
         self.follow_velocity(step.joints, step.status, step.speed_limited, step.iterations, step.stopping)
+    }
+
+    /// The window of stream time a twist's or jog's tick follows its commands over
+    /// (`following`: there is one to follow; `newest`: the newest one's place on the stream):
+    /// from the last tick's path time to this one's, on the command clock the pose path uses
+    /// ([`crate::placed`]); the period before the path time when the path was released (a stop
+    /// or a new start). The newest command's gap feeds the delay as a pose's does; the delay is
+    /// at least a period (a command stamped at the tick's own time is then followed a tick
+    /// later, not lost). A tick with nothing to follow releases the path (an empty window).
+    fn velocity_window(&mut self, nominal_ns: u64, following: bool, newest: Option<u64>) -> (u64, u64) {
+        if !following {
+            self.stream.release_path();
+            return (0, 0);
+        }
+        if let Some(newest) = newest {
+            self.delay.observe(nominal_ns.saturating_sub(newest));
+        }
+        let from = self.stream.last_path_time();
+        let to = self.stream.path_time(nominal_ns, self.delay.delay_ns().max(self.period_ns));
+        (from.unwrap_or(to.saturating_sub(self.period_ns)), to)
     }
 
     /// The intent of a twist's or jog's tick: follow `joints` (0 for the branch and the path
@@ -1035,9 +1061,10 @@ impl Controller {
     }
 
     /// Stage 1 for jogs ([`crate::jog`]).
-    fn aim_jog(&mut self, now_ns: u64) -> Intent {
-        self.stream.release_path();
-        let step = self.jog.step(now_ns, &self.guards, &self.motion);
+    fn aim_jog(&mut self, input: &TickInput<'_>) -> Intent {
+        let following = self.jog.following(input.now_ns);
+        let window = self.velocity_window(input.nominal_ns, following, self.jog.placed().newest_time());
+        let step = self.jog.step(input.now_ns, window, &self.guards, &self.motion);
         let hand = self.solver.manipulator().forward(&step.joints);
         self.aimed_pose = Some(self.frames.tool_in_world(&hand));
         self.follow_velocity(step.joints, step.status, step.speed_limited, 0, step.stopping)

@@ -11,6 +11,17 @@
 //! `joint-guard.margin-*` before it) and the whole jog near the fence and self-collision.
 //! A stale jog (none within `loop.stale-timeout-ms`) or a rejected one sets the velocities to
 //! zero: the filter brings the joints to rest within their limits.
+//!
+//! Jogs are **placed on the stream by their stamps**, by the twists' rule ([`crate::placed`])
+//! and on the pose path's command clock: a jog holds from its `stamp_ns` until the next one's,
+//! and the tick integrates the jogs over the stream time from where the last tick ended to its
+//! path time (the tick's nominal time less the adaptive command delay,
+//! [`crate::stream::StreamClock::path_time`]). A joint then turns by the integral of its jogs
+//! over their stamps whatever their arrival jitter (within the delay; a jog later than that
+//! takes over from its arrival, nothing integrated twice), as the controller that sent them
+//! computed it. While the delay changes the stream time moves up to 10 % faster or slower, and
+//! the jog with it; the speed clamp applies to each jog's own velocities (a jog at the jog
+//! speed cannot go faster: that part of a catch-up is not made up).
 
 use dujd_otg::{Generator, MotionState};
 use dujd_settings::Config;
@@ -19,6 +30,7 @@ use messages::{CommandError, JointJogCommand, SetpointStatus};
 
 use crate::guard::{Guards, StopTimes};
 use crate::latch::{Held, Latch};
+use crate::placed::Placed;
 
 /// What a tick of the jog follower found.
 #[derive(Debug, Clone, Copy)]
@@ -47,6 +59,8 @@ pub struct JogFollower {
     /// The newest good jog's velocities, in rad/s or m/s (0 for joints not jogged), and whether
     /// the target is attached to the arm.
     pub command: Latch<[f64; 6]>,
+    /// The good jogs on the stream's time, by their stamps ([`crate::placed`]).
+    placed: Placed<[f64; 6]>,
 }
 
 impl JogFollower {
@@ -63,6 +77,7 @@ impl JogFollower {
             velocity_limit: config.motion_limits().velocity,
             target: Joints::zeros(),
             command: Latch::new(config.control_loop().stale_timeout_ns),
+            placed: Placed::new(config.control_loop().period_ns),
         }
     }
 
@@ -79,7 +94,22 @@ impl JogFollower {
             (true, true) => c.velocities[i] * self.velocity_limit[i],
             (true, false) => c.velocities[i],
         });
+        // After a stop (stale, rejected, another kind) the stream starts afresh.
+        if !self.following(now_ns) {
+            self.placed.clear();
+        }
         self.command.take(c.seq, c.stamp_ns, now_ns, velocities);
+        self.placed.place(c.stamp_ns, velocities);
+    }
+
+    /// Whether there is a jog to follow at `now_ns` (fresh: neither stale nor rejected).
+    pub fn following(&mut self, now_ns: u64) -> bool {
+        matches!(self.command.held(now_ns), Held::Fresh(_))
+    }
+
+    /// The jogs on the stream (the newest one's place, the lag the ring holds).
+    pub fn placed(&self) -> &Placed<[f64; 6]> {
+        &self.placed
     }
 
     /// The jog target.
@@ -87,24 +117,33 @@ impl JogFollower {
         self.target
     }
 
-    /// One tick: the joints to follow, from the generator `motion` (the published state).
-    pub fn step(&mut self, now_ns: u64, guards: &Guards, motion: &Generator) -> JogStep {
+    /// One tick: the joints to follow, from the generator `motion` (the published state),
+    /// following the jogs over the `window` of stream time (the last tick's path time to this
+    /// one's; module docs).
+    pub fn step(&mut self, now_ns: u64, window: (u64, u64), guards: &Guards, motion: &Generator) -> JogStep {
         if self.command.attach() {
             self.target = Joints::from(motion.state().position);
             self.filter.reset(MotionState::default());
         }
         let held = self.command.held(now_ns);
         let following = matches!(held, Held::Fresh(_));
-        let mut command = match held {
-            Held::Fresh(v) => v,
-            _ => [0.0; 6],
-        };
+        // The jogs over this tick's window, each clamped to the jog speed, by their shares of
+        // a period (their mean, times the window's length in periods).
+        let mut command = [0.0; 6];
         let mut speed_limited = false;
+        if following {
+            let speed = &self.speed;
+            self.placed.window(window.0, window.1, |v, share| {
+                for i in 0..6 {
+                    speed_limited |= v[i].abs() > speed[i];
+                    command[i] += v[i].clamp(-speed[i], speed[i]) * share;
+                }
+            });
+        } else {
+            self.placed.clear();
+        }
         for (c, s) in command.iter_mut().zip(&self.speed) {
-            if c.abs() > *s {
-                *c = c.clamp(-s, *s);
-                speed_limited = true;
-            }
+            *c = c.clamp(-s, *s);
         }
         let output = self.filter.state().position;
         let stop: [StopTimes; 6] = std::array::from_fn(|i| StopTimes {

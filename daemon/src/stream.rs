@@ -25,7 +25,8 @@
 //!   at most 10 % faster, or slower when the delay grew, along the path), following
 //!   `lag / CATCH_UP_TIME_S` through a critically damped filter ([`CATCH_UP_FILTER_S`]), so the
 //!   target's velocity, acceleration and jerk change smoothly. It never comes closer to the tick
-//!   than `loop.command-delay-ms`. A tick that does not follow the path (a stop) releases it:
+//!   than `loop.command-delay-ms`. Twists and jogs are followed at the same path time
+//!   ([`crate::placed`]). A tick that does not follow the path (a stop) releases it:
 //!   the next one that follows starts at the nominal time less the delay again.
 //!
 //! A stall longer than `loop.stall-timeout-ms` is a fault (`stalled`, decided by the
@@ -145,8 +146,8 @@ impl StreamClock {
 /// How far behind the tick the commanded path must be followed for the command of that time to
 /// have arrived: the depth of a jitter buffer, adapted to the controller (module docs).
 ///
-/// Every tick that follows the path reports how far the newest command's time lies behind the
-/// tick (`gap`): the path time must stay behind the newest command, so the delay must exceed
+/// Every tick that follows the path (the poses', or the twists' and jogs' placed by their stamps:
+/// [`crate::placed`]) reports how far the newest command's time lies behind the tick (`gap`): the path time must stay behind the newest command, so the delay must exceed
 /// the largest gap, which a tick sees just before the next command arrives (the controller's
 /// period plus how late its commands arrive, and plus its stamps' jitter when they are placed
 /// on its grid). The delay is the largest gap of about the last second ([`DELAY_BUCKETS`]

@@ -37,14 +37,19 @@
 //! the generator follows it in step (0.001 mm off that line, `daemon/tests/teleop.rs`).
 //!
 //! Twists are **placed on the stream by their stamps** ([`crate::placed`]), as pose commands
-//! are: the tick at `T` follows the twists over its period of stream time ending at
-//! `T − loop.command-delay-ms`, each from its stamp until the next one's, so the motion is the
-//! integral of the twists over their stamps whatever their arrival jitter (within the delay): a
-//! square in the tool frame closes whatever the client's send timing. The newest twist holds
-//! until the next one. None within `loop.stale-timeout-ms` (or a rejected one)
-//! sets the command to zero: the filter brings the target to rest along its path, a controlled
-//! stop within the Cartesian limits (`holding-stale`, `rejected`), and the stale twist is
-//! forgotten, never taken again.
+//! are, and followed on the same command clock: the tick at `T` follows the twists over the
+//! stream time from where the last tick ended to its path time
+//! ([`crate::stream::StreamClock::path_time`], `T` less the adaptive delay of
+//! [`crate::stream::DelayEstimate`], which the twists' own stamps feed), each from its stamp
+//! until the next one's, so the motion is the integral of the twists over their stamps
+//! whatever their arrival jitter (within the delay): a square in the tool frame closes whatever
+//! the client's send timing, and a controller switching between poses and twists sees one
+//! latency. While the delay changes the path time moves up to 10 % faster or slower, and so
+//! does the twist (nothing integrated twice or skipped; the speed limit still holds). The
+//! newest twist holds until the next one. None within `loop.stale-timeout-ms` (or a rejected
+//! one) sets the command to zero: the filter brings the target to rest along its path, a
+//! controlled stop within the Cartesian limits (`holding-stale`, `rejected`), and the stale
+//! twist is forgotten, never taken again.
 
 use dujd_otg::{Generator, MotionState};
 use dujd_settings::cell::TwistLimits;
@@ -165,7 +170,7 @@ impl TwistFollower {
             joints: Joints::zeros(),
             command: Latch::new(config.control_loop().stale_timeout_ns),
             last_command: [0.0; 6],
-            placed: Placed::new(config.control_loop().command_delay_ns, config.control_loop().period_ns),
+            placed: Placed::new(config.control_loop().period_ns),
         }
     }
 
@@ -208,9 +213,27 @@ impl TwistFollower {
         self.filter.at_rest()
     }
 
-    /// One tick from the published joints `published` (the generator `motion`): the joints to
-    /// follow.
-    pub fn step(&mut self, now_ns: u64, solver: &Solver, guards: &Guards, motion: &Generator) -> TwistStep {
+    /// Whether there is a twist to follow at `now_ns` (fresh: neither stale nor rejected).
+    pub fn following(&mut self, now_ns: u64) -> bool {
+        matches!(self.command.held(now_ns), Held::Fresh(_))
+    }
+
+    /// The twists on the stream (the newest one's place, the lag the ring holds).
+    pub fn placed(&self) -> &Placed<Twist> {
+        &self.placed
+    }
+
+    /// One tick from the published joints `published` (the generator `motion`), following the
+    /// twists over the `window` of stream time (the last tick's path time to this one's; module
+    /// docs): the joints to follow.
+    pub fn step(
+        &mut self,
+        now_ns: u64,
+        window: (u64, u64),
+        solver: &Solver,
+        guards: &Guards,
+        motion: &Generator,
+    ) -> TwistStep {
         let m = solver.manipulator();
         if self.command.attach() {
             let q = Joints::from(motion.state().position);
@@ -229,7 +252,7 @@ impl TwistFollower {
         let status_without =
             if held == Held::Rejected { SetpointStatus::Rejected } else { SetpointStatus::HoldingStale };
         let (mut command, frame) = match held {
-            Held::Fresh(t) => self.placed_twist(now_ns, t.frame),
+            Held::Fresh(t) => self.placed_twist(window, t.frame),
             _ => {
                 self.placed.clear();
                 ([0.0; 6], self.filter_frame)
@@ -324,14 +347,15 @@ impl TwistFollower {
         }
     }
 
-    /// The twist of this tick: the mean of the twists placed over its period of stream time
-    /// ([`crate::placed`]), in the axes of the frame of the one in force at its end (`newest`'s
-    /// until one is).
-    fn placed_twist(&mut self, now_ns: u64, newest: u32) -> ([f64; 6], u32) {
+    /// The twist of this tick: the twists placed over its `window` of stream time, summed by
+    /// their shares of a period ([`crate::placed`]: their mean, times the window's length in
+    /// periods), in the axes of the frame of the one in force at its end (`newest`'s until one
+    /// is).
+    fn placed_twist(&mut self, window: (u64, u64), newest: u32) -> ([f64; 6], u32) {
         // Summed per frame (world, tool), the other frame's part turned into the last one's.
         let mut sums = [[0.0; 6]; 2];
         let mut last = newest;
-        self.placed.window(now_ns, |t, share| {
+        self.placed.window(window.0, window.1, |t, share| {
             let f = usize::from(t.frame == TwistCommand::FRAME_TOOL);
             for (s, v) in sums[f].iter_mut().zip(&t.twist) {
                 *s += v * share;

@@ -21,6 +21,15 @@ fn cell_config() -> Config {
     Config::load(&dujd_test_support::config_path("articulated-fts-cell.toml")).unwrap()
 }
 
+/// The cell with `loop.command-delay-ms = 4`: a delay that covers up to 1.9 ms of arrival jitter
+/// of a 1 kHz controller (its gaps stay below 2.9 ms, the estimate below 3.9 ms), so it stays.
+fn cell_config_with_4_ms_delay() -> Config {
+    let path = dujd_test_support::config_path("articulated-fts-cell.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(text.contains("command-delay-ms = 2 "));
+    Config::parse(&text.replace("command-delay-ms = 2 ", "command-delay-ms = 4 "), &path).unwrap()
+}
+
 /// A controller on a config, ticked at 1 kHz, with the stream checked as a drive sees it.
 struct Cell {
     c: Controller,
@@ -715,8 +724,12 @@ fn leaving_a_near_singular_pose_along_the_singular_direction_keeps_the_tool_on_t
 /// 0.37 ms off the daemon's ticks, each delivered `jitter` after its stamp at most (FIFO, as
 /// one publisher's samples arrive), random from `rng`. Returns the corners in the start's tool
 /// frame.
-fn square_by_stamps(rng: Option<&mut Rng>, jitter_ns: u64) -> Vec<Vector3<f64>> {
-    let mut cell = Cell::new(cell_config());
+fn square_by_stamps(config: Config, rng: Option<&mut Rng>, jitter_ns: u64) -> Vec<Vector3<f64>> {
+    let mut cell = Cell::new(config);
+    // Past the longest delay, so that the first path time is the tick's less the delay.
+    for _ in 0..10 {
+        cell.idle();
+    }
     let start = cell.idle();
     let t0 = cell.tool(&start);
     let sides = [[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, 0.0, -1.0]];
@@ -768,18 +781,157 @@ fn square_by_stamps(rng: Option<&mut Rng>, jitter_ns: u64) -> Vec<Vector3<f64>> 
 
 #[test]
 fn a_square_of_stamped_twists_closes_whatever_their_arrival_jitter() {
-    let mut rng = Rng::from_env_or_clock("TELEOP_SEED", "twist arrival jitter");
-    let on_time = square_by_stamps(None, 0);
-    // Up to 1.9 ms late (the cell's command delay is 2 ms): some ticks get none, others two.
-    let jittered = square_by_stamps(Some(&mut rng), 1_900_000);
+    let seed = dujd_test_support::seed_from_env_or_clock("TELEOP_SEED", "twist arrival jitter");
+    let on_time = square_by_stamps(cell_config(), None, 0);
+    // Up to 1.9 ms late, within a delay that covers it: some ticks get none, others two.
+    let jittered = square_by_stamps(cell_config_with_4_ms_delay(), Some(&mut Rng::new(seed)), 1_900_000);
+    // The same on the cell's 2 ms: the delay grows to cover the jitter while the first side is
+    // followed.
+    let delay_moved = square_by_stamps(cell_config(), Some(&mut Rng::new(seed)), 1_900_000);
     let closure = |c: &[Vector3<f64>]| c.last().unwrap().norm();
     let apart = on_time.iter().zip(&jittered).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
     eprintln!(
-        "square of stamped twists (4 x 5 cm at 5 cm/s, stamps 0.37 ms off the ticks): closes within {:.2e} m on time, {:.2e} m with up to 1.9 ms arrival jitter; corners apart at most {apart:.2e} m",
+        "square of stamped twists (4 x 5 cm at 5 cm/s, stamps 0.37 ms off the ticks): closes within {:.2e} m on time, {:.2e} m with up to 1.9 ms arrival jitter; corners apart at most {apart:.2e} m; with the delay moving {:.2e} m",
         closure(&on_time),
-        closure(&jittered)
+        closure(&jittered),
+        closure(&delay_moved)
     );
     assert!((on_time[0] - Vector3::new(0.05, 0.0, 0.0)).norm() < 1e-6, "{:?}", on_time[0]);
     assert!(closure(&on_time) < 1e-6 && closure(&jittered) < 1e-6);
     assert!(apart < 1e-9, "arrival jitter moved a corner by {apart:e} m");
+    // The twists integrated once each; the filter ramps through the catch-up (module `placed`).
+    assert!(closure(&delay_moved) < 1e-3, "{:e} m", closure(&delay_moved));
+}
+
+/// What a jog sequence did: each joint's motion from the start (rad), the delays the ticks
+/// followed (the largest, and the last one's, ns) and the ticks not `tracking`.
+struct JogRun {
+    moved: [f64; 6],
+    delays: (u64, u64),
+    untracked: u64,
+}
+
+/// A random jog sequence from `seed` (stream 0): every joint jogged in pulses of random speed
+/// (up to 0.15 rad/s either way) and length, one jog a millisecond for 4 s stamped on a grid
+/// 0.37 ms off the daemon's ticks, then zero. Delivered on time, or, with `jitter_ns`, each jog
+/// stamped between 0.8 and 1.8 s up to that much late (random from stream 1; FIFO, as one
+/// publisher's samples arrive): the delay the ticks follow grows while the jogs are followed
+/// and shrinks again about a second later. Returns the run and the jogs' own integral per joint.
+fn jogs_by_stamps(config: Config, seed: u64, jitter_ns: u64) -> (JogRun, [f64; 6]) {
+    let mut cell = Cell::new(config);
+    // Past the longest delay, so that the first path time is the tick's less the delay.
+    for _ in 0..10 {
+        cell.idle();
+    }
+    let q0 = cell.idle().setpoint.positions;
+    let mut shape = Rng::stream(seed, 0);
+    let count = 4000usize;
+    let mut velocities = vec![[0.0f64; 6]; count];
+    for joint in 0..6 {
+        let mut k = 50 + shape.below(100);
+        while k < 3200 {
+            let (length, speed) = (150 + shape.below(150), shape.range(-0.15, 0.15));
+            if k + length > 3200 {
+                break;
+            }
+            for v in velocities.iter_mut().skip(k).take(length) {
+                v[joint] = speed;
+            }
+            k += length + 200 + shape.below(200);
+        }
+    }
+    let first = cell.now + 370_000;
+    let jogs: Vec<JointJogCommand> = (0..count + 800)
+        .map(|k| JointJogCommand {
+            seq: k as u64 + 1,
+            stamp_ns: first + k as u64 * MS,
+            velocities: velocities.get(k).copied().unwrap_or([0.0; 6]),
+            mask: 0b11_1111,
+            flags: 0,
+        })
+        .collect();
+    // Each jog holds from its stamp to the next one's: a millisecond each, the last zero.
+    let integral: [f64; 6] = std::array::from_fn(|i| velocities.iter().map(|v| v[i] * 1e-3).sum());
+    let mut jitter = Rng::stream(seed, 1);
+    let mut arrival = 0u64;
+    let arrivals: Vec<u64> = jogs
+        .iter()
+        .enumerate()
+        .map(|(k, j)| {
+            let late =
+                if jitter_ns > 0 && (800..1800).contains(&k) { jitter.next_u64() % jitter_ns } else { 0 };
+            arrival = arrival.max(j.stamp_ns + late);
+            arrival
+        })
+        .collect();
+    let (mut next, mut d) = (0, cell.idle());
+    let mut delays = (0, 0);
+    let mut untracked = 0;
+    while next < jogs.len() {
+        let now = cell.now + MS;
+        let from = next;
+        while next < jogs.len() && arrivals[next] <= now && next - from < 4 {
+            next += 1;
+        }
+        d = cell.tick(&[], &[], &jogs[from..next]);
+        let delay = cell.c.stream_state(cell.now).delay_ns;
+        delays = (delays.0.max(delay), delay);
+        untracked += u64::from(d.status != SetpointStatus::Tracking);
+    }
+    // At rest under the last (zero) jog.
+    for _ in 0..50 {
+        let j = JointJogCommand {
+            seq: jogs.len() as u64 + 1,
+            stamp_ns: cell.now + MS,
+            velocities: [0.0; 6],
+            mask: 0,
+            flags: 0,
+        };
+        d = cell.tick(&[], &[], &[j]);
+    }
+    assert!(cell.c.at_rest());
+    cell.assert_within_limits();
+    let moved = std::array::from_fn(|i| d.setpoint.positions[i] - q0[i]);
+    (JogRun { moved, delays, untracked }, integral)
+}
+
+#[test]
+fn stamped_jogs_turn_each_joint_by_their_integral_whatever_their_arrival_jitter() {
+    let seed = dujd_test_support::seed_from_env_or_clock("TELEOP_SEED", "jog arrival jitter");
+    let (on_time, integral) = jogs_by_stamps(cell_config(), seed, 0);
+    // Up to 1.9 ms late, within a delay that covers it: some ticks get none, others two.
+    let (jittered, _) = jogs_by_stamps(cell_config_with_4_ms_delay(), seed, 1_900_000);
+    // The same on the cell's 2 ms: the delay grows while the jogs are followed, and shrinks
+    // again a second after the jitter ends.
+    let (delay_moved, _) = jogs_by_stamps(cell_config(), seed, 1_900_000);
+    let off = |r: &JogRun| (0..6).map(|i| (r.moved[i] - integral[i]).abs()).fold(0.0, f64::max);
+    let apart = (0..6).map(|i| (on_time.moved[i] - jittered.moved[i]).abs()).fold(0.0, f64::max);
+    let largest = integral.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let ms = |ns: u64| ns as f64 * 1e-6;
+    eprintln!(
+        "stamped jogs (6 joints, pulses up to 0.15 rad/s, 4 s, stamps 0.37 ms off the ticks; integrals up to {largest:.4} rad): off the integral by {:.2e} rad on time (delay {:.2} ms), {:.2e} rad with up to 1.9 ms arrival jitter (delay {:.2} ms throughout), apart {apart:.2e} rad; with the delay moving ({:.2} ms at most, {:.2} ms at the end) {:.2e} rad; ticks not tracking {} / {} / {}",
+        off(&on_time),
+        ms(on_time.delays.0),
+        off(&jittered),
+        ms(jittered.delays.0),
+        ms(delay_moved.delays.0),
+        ms(delay_moved.delays.1),
+        off(&delay_moved),
+        on_time.untracked,
+        jittered.untracked,
+        delay_moved.untracked,
+    );
+    assert!(largest > 0.01, "a sequence that moves: {integral:?}");
+    assert_eq!((on_time.delays, jittered.delays), ((2 * MS, 2 * MS), (4 * MS, 4 * MS)), "the delays stayed");
+    assert!(off(&on_time) < 1e-9 && off(&jittered) < 1e-9);
+    assert!(apart < 1e-9, "arrival jitter moved a joint by {apart:e} rad");
+    // A delay that moves while a joint is jogged: the jogs are integrated once each over the
+    // stream time, and the jog filter ramps through the 1 % catch-up (module `placed`).
+    assert!(delay_moved.delays.0 > 3 * MS && delay_moved.delays.1 == 2 * MS, "{:?}", delay_moved.delays);
+    assert!(off(&delay_moved) < 1e-3, "{:e} rad", off(&delay_moved));
+    assert_eq!(
+        (on_time.untracked, jittered.untracked, delay_moved.untracked),
+        (0, 0, 0),
+        "a guard or a stop acted"
+    );
 }
