@@ -21,13 +21,18 @@ fn cell_config() -> Config {
     Config::load(&dujd_test_support::config_path("articulated-fts-cell.toml")).unwrap()
 }
 
+/// The cell with `[loop]` lines added (`loop.command-delay-ms` and `-max-ms`).
+fn cell_config_with(lines: &str) -> Config {
+    let path = dujd_test_support::config_path("articulated-fts-cell.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(text.contains("\ncommand-delay-ms = 2 "));
+    Config::parse(&text.replace("\ncommand-delay-ms = 2 ", &format!("\n{lines}\n#")), &path).unwrap()
+}
+
 /// The cell with `loop.command-delay-ms = 4`: a delay that covers up to 1.9 ms of arrival jitter
 /// of a 1 kHz controller (its gaps stay below 2.9 ms, the estimate below 3.9 ms), so it stays.
 fn cell_config_with_4_ms_delay() -> Config {
-    let path = dujd_test_support::config_path("articulated-fts-cell.toml");
-    let text = std::fs::read_to_string(&path).unwrap();
-    assert!(text.contains("command-delay-ms = 2 "));
-    Config::parse(&text.replace("command-delay-ms = 2 ", "command-delay-ms = 4 "), &path).unwrap()
+    cell_config_with("command-delay-ms = 4")
 }
 
 /// A controller on a config, ticked at 1 kHz, with the stream checked as a drive sees it.
@@ -211,7 +216,10 @@ fn a_square_in_the_tool_frame_keeps_the_orientation_and_the_uncommanded_axis_and
 
 #[test]
 fn a_stale_twist_stops_the_arm_along_its_path_and_is_never_taken_again() {
-    let mut cell = Cell::new(cell_config());
+    // A fixed delay: the silence before the stale timeout is a growing gap, which an adaptive
+    // delay follows (up to `command-delay-max-ms`, slowing the stream down by up to 10 % for the
+    // rest of the hold, as for poses); fixed, the distance is exact.
+    let mut cell = Cell::new(cell_config_with("command-delay-ms = 2\ncommand-delay-max-ms = 2"));
     let first = cell.idle();
     let t0 = cell.tool(&first);
     for _ in 0..800 {
