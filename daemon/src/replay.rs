@@ -131,8 +131,8 @@ pub fn replay(options: &ReplayOptions) -> anyhow::Result<ReplayReport> {
         Item::Tick(t) => run.tick(&t),
         Item::DeadlineLine(_) => ControlFlow::Continue(()),
     })?;
-    let end = recording.end();
-    Ok(run.report(options, &info, config_name, config_differences, end, outcome.stopped))
+    let read = HowRead { end: recording.end(), stopped: outcome.stopped, damage: recording.damage() };
+    Ok(run.report(options, &info, config_name, config_differences, read))
 }
 
 /// The replay in progress.
@@ -248,9 +248,9 @@ impl Replay {
         info: &RecordingInfo,
         config: String,
         config_differences: Vec<String>,
-        end: Option<RecordingEnd>,
-        stopped: Option<String>,
+        read: HowRead,
     ) -> ReplayReport {
+        let HowRead { end, stopped, damage } = read;
         if let Some(d) = self.difference.as_mut() {
             if !config_differences.is_empty() {
                 d.why.push(format!(
@@ -279,6 +279,11 @@ impl Replay {
                         .to_owned(),
                 );
             }
+            if let Some(damage) = &damage {
+                d.why.push(format!(
+                    "the recording is damaged ({damage}): what was read from the damaged chunk on is not what was recorded"
+                ));
+            }
             if d.why.is_empty() {
                 d.why.push(
                     "same config and dujd version: the controller is not deterministic here (a bug: please report it with the recording)"
@@ -286,7 +291,9 @@ impl Replay {
                 );
             }
         }
-        let complete = end.is_some_and(|e| e.ticks_lost == 0 && e.write_errors == 0) && stopped.is_none();
+        let complete = end.is_some_and(|e| e.ticks_lost == 0 && e.write_errors == 0)
+            && stopped.is_none()
+            && damage.is_none();
         ReplayReport {
             file: options.file.display().to_string(),
             recorded_by: info.dujd_version.clone(),
@@ -309,6 +316,14 @@ impl Replay {
 
 /// The first field where two setpoints differ (floats compared by their bits): its name and
 /// both values.
+/// How the recording read: its closing record, where reading stopped early (cut short), and
+/// the first damaged chunk ([`dujd_recording::Recording::damage`]).
+struct HowRead {
+    end: Option<RecordingEnd>,
+    stopped: Option<String>,
+    damage: Option<String>,
+}
+
 fn first_field_difference(a: &JointSetpoint, b: &JointSetpoint) -> Option<(String, String, String)> {
     let ints = [
         ("seq", a.seq, b.seq),

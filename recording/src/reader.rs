@@ -255,6 +255,26 @@ impl Recording {
         })
     }
 
+    /// The first chunk whose CRC does not match its data (bits flipped on disk or in a copy),
+    /// as the MCAP reader words it; `None` when every chunk checks out (or carries no CRC). A
+    /// file cut short is not damage here: the readers report where it ends.
+    pub fn damage(&self) -> Option<String> {
+        let records = ChunkFlattener::new_with_options(
+            &self.bytes,
+            Options::IgnoreEndMagic | Options::ValidateChunkCrcs,
+        )
+        .ok()?;
+        for record in records {
+            match record {
+                // The file ends: cut short, not damaged (the readers say where it stops).
+                Err(mcap::McapError::UnexpectedEof | mcap::McapError::UnexpectedEoc) => return None,
+                Err(e) => return Some(e.to_string()),
+                Ok(_) => {}
+            }
+        }
+        None
+    }
+
     /// Calls `each` with every message's channel kind, MCAP sequence number and data, in file
     /// order, until it breaks, fails or the file ends (a damaged or cut file: the outcome says
     /// where reading stopped).

@@ -220,3 +220,29 @@ fn a_file_that_is_not_a_dujd_recording_is_refused_with_the_reason() {
     let e = Recording::from_bytes(b"hello".to_vec()).info().unwrap_err().to_string();
     assert!(e.contains("not an MCAP file"), "{e}");
 }
+
+#[test]
+fn a_recording_with_flipped_bits_is_named_damaged_and_an_intact_one_is_not() {
+    let n = 3000;
+    let mut cursor = Cursor::new(Vec::new());
+    {
+        let mut r = Recorder::new(&mut cursor, &info(), Limits::default()).unwrap();
+        for rec in ticks(n) {
+            r.write(&rec).unwrap();
+        }
+        r.finish(0).unwrap();
+    }
+    let bytes = cursor.into_inner();
+    assert_eq!(Recording::from_bytes(bytes.clone()).damage(), None, "the intact file");
+    // 64 bytes flipped a third into the file: inside a chunk, as a disk or a copy would.
+    let mut cut = bytes.clone();
+    cut.truncate(bytes.len() * 2 / 3);
+    assert_eq!(Recording::from_bytes(cut).damage(), None, "a file cut short is not damaged");
+    let mut flipped = bytes;
+    let at = flipped.len() / 3;
+    for b in &mut flipped[at..at + 64] {
+        *b ^= 0xff;
+    }
+    let damage = Recording::from_bytes(flipped).damage();
+    assert!(damage.is_some(), "{damage:?}");
+}
