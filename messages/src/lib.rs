@@ -266,10 +266,14 @@ pub enum CommandError {
     UnknownMaskBits,
     /// A unitless value (`FLAG_UNITLESS`) lies outside [−1, 1].
     UnitlessOutOfRange,
-    /// The stamp of a velocity command is 0, ahead of the daemon's clock by more than a
-    /// period, or older than the stale timeout: a velocity is never taken from the past (a
-    /// late-joining daemon must not replay an old twist).
-    StampOutOfRange,
+    /// The stamp of a velocity command is 0 (unset).
+    StampZero,
+    /// The stamp of a velocity command is ahead of the daemon's clock by more than a period
+    /// (another clock than this host's `CLOCK_MONOTONIC`, or a pose's future time).
+    StampAhead,
+    /// The stamp of a velocity command is older than the stale timeout: a velocity is never
+    /// taken from the past (a late-joining daemon must not replay an old twist).
+    StampTooOld,
 }
 
 impl CommandError {
@@ -286,7 +290,9 @@ impl CommandError {
             Self::UnknownFrame => "unknown twist frame",
             Self::UnknownMaskBits => "unknown jog mask bits",
             Self::UnitlessOutOfRange => "unitless value outside [-1, 1]",
-            Self::StampOutOfRange => "stamp not within the stale timeout of the daemon's clock",
+            Self::StampZero => "stamp 0 (unset)",
+            Self::StampAhead => "stamp ahead of the daemon's clock by more than a period",
+            Self::StampTooOld => "stamp older than the stale timeout",
         }
     }
 }
@@ -360,11 +366,22 @@ impl CommandKind {
 }
 
 /// Whether `stamp_ns` is a plausible stamp of a velocity command arriving at `now_ns`: not 0,
-/// not ahead by more than `period_ns`, not older than `stale_timeout_ns`.
-const fn fresh_stamp(stamp_ns: u64, now_ns: u64, stale_timeout_ns: u64, period_ns: u64) -> bool {
-    stamp_ns != 0
-        && stamp_ns <= now_ns.saturating_add(period_ns)
-        && stamp_ns.saturating_add(stale_timeout_ns) >= now_ns
+/// not ahead by more than `period_ns`, not older than `stale_timeout_ns`; the error says which.
+const fn fresh_stamp(
+    stamp_ns: u64,
+    now_ns: u64,
+    stale_timeout_ns: u64,
+    period_ns: u64,
+) -> Result<(), CommandError> {
+    if stamp_ns == 0 {
+        Err(CommandError::StampZero)
+    } else if stamp_ns > now_ns.saturating_add(period_ns) {
+        Err(CommandError::StampAhead)
+    } else if stamp_ns.saturating_add(stale_timeout_ns) < now_ns {
+        Err(CommandError::StampTooOld)
+    } else {
+        Ok(())
+    }
 }
 
 /// Whether every value is within [−1, 1] (NaN is not).
@@ -436,10 +453,7 @@ impl TwistCommand {
         {
             return Err(CommandError::UnitlessOutOfRange);
         }
-        if !fresh_stamp(self.stamp_ns, now_ns, stale_timeout_ns, period_ns) {
-            return Err(CommandError::StampOutOfRange);
-        }
-        Ok(())
+        fresh_stamp(self.stamp_ns, now_ns, stale_timeout_ns, period_ns)
     }
 }
 
@@ -503,10 +517,7 @@ impl JointJogCommand {
         {
             return Err(CommandError::UnitlessOutOfRange);
         }
-        if !fresh_stamp(self.stamp_ns, now_ns, stale_timeout_ns, period_ns) {
-            return Err(CommandError::StampOutOfRange);
-        }
-        Ok(())
+        fresh_stamp(self.stamp_ns, now_ns, stale_timeout_ns, period_ns)
     }
 }
 
@@ -873,11 +884,12 @@ mod tests {
             }),
             Err(CommandError::UnitlessOutOfRange)
         );
-        assert_eq!(bad(|c| c.stamp_ns = 0), Err(CommandError::StampOutOfRange));
+        assert_eq!(bad(|c| c.stamp_ns = 0), Err(CommandError::StampZero));
         assert_eq!(bad(|c| c.stamp_ns = NOW - STALE), Ok(()));
-        assert_eq!(bad(|c| c.stamp_ns = NOW - STALE - 1), Err(CommandError::StampOutOfRange));
+        assert_eq!(bad(|c| c.stamp_ns = NOW - STALE - 1), Err(CommandError::StampTooOld));
         assert_eq!(bad(|c| c.stamp_ns = NOW + PERIOD), Ok(()));
-        assert_eq!(bad(|c| c.stamp_ns = NOW + PERIOD + 1), Err(CommandError::StampOutOfRange));
+        assert_eq!(bad(|c| c.stamp_ns = NOW + PERIOD + 1), Err(CommandError::StampAhead));
+        assert_eq!(bad(|c| c.stamp_ns = u64::MAX), Err(CommandError::StampAhead));
     }
 
     #[test]
@@ -906,7 +918,9 @@ mod tests {
             }),
             Ok(())
         );
-        assert_eq!(with(|c| c.stamp_ns = NOW + 2 * PERIOD), Err(CommandError::StampOutOfRange));
+        assert_eq!(with(|c| c.stamp_ns = NOW + 2 * PERIOD), Err(CommandError::StampAhead));
+        assert_eq!(with(|c| c.stamp_ns = 0), Err(CommandError::StampZero));
+        assert_eq!(with(|c| c.stamp_ns = NOW - STALE - 1), Err(CommandError::StampTooOld));
         assert_eq!(with(|c| c.mask = 0), Ok(()), "no joint jogged: every joint holds");
     }
 
