@@ -160,13 +160,16 @@ pub enum RateLimitedKind {
     Stale,
     /// `port-error`.
     PortError,
-    /// `drive`.
+    /// `drive`: rejected joint states and refused branch changes.
     Drive,
+    /// `drive` records of a fault beginning (stale state, following error): a budget of their
+    /// own, so that a drive flooding bad states cannot hide the fault they lead to.
+    DriveFault,
 }
 
 impl RateLimitedKind {
     /// Every kind, in index order.
-    pub const ALL: [RateLimitedKind; 7] = [
+    pub const ALL: [RateLimitedKind; 8] = [
         RateLimitedKind::SlowSolve,
         RateLimitedKind::Unreachable,
         RateLimitedKind::Rejected,
@@ -174,6 +177,7 @@ impl RateLimitedKind {
         RateLimitedKind::Stale,
         RateLimitedKind::PortError,
         RateLimitedKind::Drive,
+        RateLimitedKind::DriveFault,
     ];
 
     /// The counter of this kind in `c`.
@@ -186,6 +190,7 @@ impl RateLimitedKind {
             RateLimitedKind::Stale => &mut c.stale,
             RateLimitedKind::PortError => &mut c.port_error,
             RateLimitedKind::Drive => &mut c.drive,
+            RateLimitedKind::DriveFault => &mut c.drive_fault,
         }
     }
 }
@@ -201,6 +206,7 @@ impl LoopEvent {
             LoopEvent::Damped(_) => Some(RateLimitedKind::Damped),
             LoopEvent::Stale(_) => Some(RateLimitedKind::Stale),
             LoopEvent::PortError { .. } => Some(RateLimitedKind::PortError),
+            LoopEvent::Drive { what: DriveEvent::Fault(_), .. } => Some(RateLimitedKind::DriveFault),
             LoopEvent::Drive { .. } => Some(RateLimitedKind::Drive),
         }
     }

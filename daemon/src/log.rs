@@ -201,6 +201,14 @@ impl RateLimit {
     }
 }
 
+/// The stderr line for `n` commands (poses, twists, jogs) rejected in an interval.
+fn rejected_warning(n: u64, interval_s: f64, last_reason: Option<&str>) -> String {
+    format!(
+        "{n} command(s) rejected in the last {interval_s:.1} s (last reason: {}); holding the last good setpoint",
+        last_reason.unwrap_or("unknown")
+    )
+}
+
 /// Warns on stderr, once per summary interval, when a counter grew in it.
 #[derive(Debug, Default)]
 struct Warnings {
@@ -223,11 +231,8 @@ impl Warnings {
 
     fn window(&mut self, t: &Totals, interval_s: f64) {
         if t.rejected > self.rejected {
-            tracing::warn!(
-                "{} pose command(s) rejected in the last {interval_s:.1} s (last reason: {}); holding the last good setpoint",
-                t.rejected - self.rejected,
-                self.last_rejection.unwrap_or("unknown")
-            );
+            let text = rejected_warning(t.rejected - self.rejected, interval_s, self.last_rejection);
+            tracing::warn!("{text}");
         }
         if t.port_errors > self.port_errors {
             let last =
@@ -422,7 +427,7 @@ pub fn init_tracing() {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::events::{example_episode, MissEvent, Port};
+    use crate::events::{example_episode, DriveEvent, MissEvent, Port};
     use dujd_log_schema::schema::{SlowSolve, SolveOutcome, Unreachable};
     use messages::CommandError;
 
@@ -506,5 +511,34 @@ mod tests {
         assert_eq!((f.totals.misses, f.window_misses, f.totals.records_lost), (25, 25, 0));
         let DeadlineRecord::Start(st) = &lines[0].record else { panic!("not a start record") };
         assert_eq!((st.schema, st.manipulator.as_str(), st.pid), (schema::SCHEMA, "m", std::process::id()));
+    }
+
+    #[test]
+    fn the_rejection_warning_does_not_call_a_twist_or_jog_a_pose() {
+        let w = rejected_warning(3, 1.0, Some(CommandError::StampAhead.as_str()));
+        assert!(!w.contains("pose"), "{w}");
+        assert!(w.starts_with("3 command(s) rejected") && w.contains("stamp ahead"), "{w}");
+    }
+
+    #[test]
+    fn a_flood_of_rejected_joint_states_does_not_hide_the_drive_fault_that_follows() {
+        // A drive publishing bad states every period: 10 rejections fill the interval's
+        // budget within 10 ms, then the state goes stale. The fault record must still be written.
+        let buf = Buf::default();
+        let (mut tx, logger) = start(info(), buf.clone(), 4096, None).unwrap();
+        tx.shared.started.store(true, Ordering::Release);
+        let rejected = DriveEvent::StateRejected(crate::drive::StateRejection::NonFinite);
+        for k in 0..50 {
+            tx.event(LoopEvent::Drive { tick: k, t_ns: k, what: rejected, command_seq: 0 });
+        }
+        let fault = DriveEvent::Fault(messages::SetpointStatus::StateStale);
+        tx.event(LoopEvent::Drive { tick: 51, t_ns: 51, what: fault, command_seq: 0 });
+        tx.shared.stop.store(true, Ordering::Release);
+        logger.join().unwrap();
+        let text = String::from_utf8(buf.0.lock().unwrap().clone()).unwrap();
+        let drive: Vec<&str> = text.lines().filter(|l| l.contains(r#""event":"drive""#)).collect();
+        let stale = drive.iter().filter(|l| l.contains(r#""what":"state-stale""#)).count();
+        let rejections = drive.iter().filter(|l| l.contains(r#""what":"state-rejected""#)).count();
+        assert_eq!((rejections as u64, stale), (EVENTS_PER_WINDOW, 1), "{drive:#?}");
     }
 }

@@ -471,6 +471,7 @@ impl Totals {
                 stale: f(n.stale, p.stale),
                 port_error: f(n.port_error, p.port_error),
                 drive: f(n.drive, p.drive),
+                drive_fault: f(n.drive_fault, p.drive_fault),
             },
         }
     }
@@ -506,9 +507,14 @@ pub struct EventCounts {
     pub stale: u64,
     /// `port-error`.
     pub port_error: u64,
-    /// `drive` (absent in logs written before it existed).
+    /// `drive` (absent in logs written before it existed): rejected joint states, refused
+    /// branch changes.
     #[serde(default)]
     pub drive: u64,
+    /// `drive` records of a fault beginning, limited apart from the others (absent in logs
+    /// written before it existed).
+    #[serde(default)]
+    pub drive_fault: u64,
 }
 
 /// Why a line could not be used.
@@ -667,6 +673,7 @@ mod tests {
             stale: 5,
             port_error: 6,
             drive: 7,
+            drive_fault: 8,
         };
         Summary {
             t_ns: 6_000_000_000,

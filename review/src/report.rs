@@ -177,7 +177,7 @@ impl Events {
         self.damped.suppressed += n.damped;
         self.stale.suppressed += n.stale;
         self.port_errors.suppressed += n.port_error;
-        self.drive.suppressed += n.drive;
+        self.drive.suppressed += n.drive + n.drive_fault;
     }
 
     /// Keeps the first `n` of each list (time order).
