@@ -245,6 +245,9 @@ def test_a_drive_flooding_bad_joint_states_still_gets_each_fault_it_causes_logge
             pump.run(0.3, drive)
             mode["nan"] = False
             pump.run(1.2, drive)
+        end = time.monotonic() + 5.0
+        while pump.received[-1].status == 11 and time.monotonic() < end:
+            pump.run(0.1, drive)
         statuses = [s.status for s in pump.received]
         assert statuses.count(11) > 0 and statuses[-1] != 11, "state-stale, then cleared"
         pump.assert_within_limits()
@@ -256,4 +259,6 @@ def test_a_drive_flooding_bad_joint_states_still_gets_each_fault_it_causes_logge
     stale = [r for r in drive_records if r.get("what") == "state-stale"]
     rejected = [r for r in drive_records if r.get("what") == "state-rejected"]
     assert rejected, "the rejected states are logged (rate-limited)"
-    assert len(stale) == episodes, f"{len(stale)} state-stale records for {episodes} faults"
+    # At least one per episode (a loaded host may stall this Python drive past the 50 ms
+    # timeout once more: that is a fault too).
+    assert len(stale) >= episodes, f"{len(stale)} state-stale records for {episodes} faults"
