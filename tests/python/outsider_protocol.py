@@ -91,11 +91,18 @@ class LoopStatus(ctypes.Structure):
         ("command_kind", ctypes.c_uint32),
         ("tool_position_m", F3),
         ("tool_orientation_xyzw", F4),
+        ("kind_refused_commands", ctypes.c_uint64),
+        ("kind_switches", ctypes.c_uint64),
+        ("guard_decelerate_ticks", ctypes.c_uint64),
+        ("guard_halt_ticks", ctypes.c_uint64),
+        ("guard_stops", ctypes.c_uint64),
+        ("speed_limited_ticks", ctypes.c_uint64),
+        ("velocity_receive_errors", ctypes.c_uint64),
     ]
 
     @staticmethod
     def type_name():
-        return "dujd.LoopStatus.v4"
+        return "dujd.LoopStatus.v5"
 
 
 class JointState(ctypes.Structure):
@@ -145,7 +152,7 @@ class JointJogCommand(ctypes.Structure):
 SIZES = {
     PoseCommand: 80,
     JointSetpoint: 280,
-    LoopStatus: 304,
+    LoopStatus: 360,
     JointState: 120,
     TwistCommand: 72,
     JointJogCommand: 72,
