@@ -10,7 +10,10 @@
 //! is commanded at 1 kHz along the recorded path and pace, looping past its end. Messages
 //! closer in time than [`MIN_ROW_SPACING_S`] to the previous one are dropped (counted); any
 //! other that breaks a trajectory rule (NaN, a quaternion of norm far from 1) is an error naming
-//! the message. A file is taken as MCAP by its magic bytes, else as a CSV trajectory.
+//! the message. The header stamps do not time the play (a zero stamp, ROS's "no stamp", plays
+//! like any other), but a stamp that is no time is an error naming the message
+//! ([`dujd_recording::rosbag`]). A file is taken as MCAP by its magic bytes, else as a CSV
+//! trajectory.
 
 use std::collections::BTreeSet;
 use std::path::Path;

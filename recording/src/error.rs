@@ -46,6 +46,27 @@ pub enum RecordingError {
         /// What does not fit.
         reason: String,
     },
+    /// A `PoseStamped` whose header stamp is no time ([`crate::rosbag`]'s module docs).
+    #[error(
+        "{topic}: message {index} (from 0; MCAP sequence {sequence}, log time {log_time_ns} ns) has the header stamp \
+         {{sec: {sec}, nanosec: {nanosec}}}: {problem}"
+    )]
+    MalformedStamp {
+        /// The topic.
+        topic: String,
+        /// Its place among the topic's messages in the file, from 0.
+        index: usize,
+        /// Its MCAP sequence number (as the recorder wrote it; rosbag2 may leave it 0).
+        sequence: u32,
+        /// Its MCAP log time, ns.
+        log_time_ns: u64,
+        /// The stamp's seconds, as written.
+        sec: i32,
+        /// The stamp's nanoseconds, as written.
+        nanosec: u32,
+        /// What is wrong with it.
+        problem: StampProblem,
+    },
     /// No `geometry_msgs/msg/PoseStamped` topic (or not the one asked for).
     #[error(
         "no geometry_msgs/msg/PoseStamped topic{} in the file; its topics: {}",
@@ -66,4 +87,16 @@ pub enum RecordingError {
         /// Their names.
         topics: Vec<String>,
     },
+}
+
+/// Why a header stamp is no time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum StampProblem {
+    /// `nanosec` ≥ 10⁹.
+    #[error("nanosec must be below 10⁹ (1000000000)")]
+    NanosecOutOfRange,
+    /// Before zero.
+    #[error("a negative time (an unstamped message is {{sec: 0, nanosec: 0}})")]
+    Negative,
 }

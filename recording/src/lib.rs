@@ -41,7 +41,7 @@ pub mod schemas;
 mod writer;
 
 pub use cdr::{decode, encode, CdrError};
-pub use error::RecordingError;
+pub use error::{RecordingError, StampProblem};
 pub use reader::{is_mcap, Item, ReadOutcome, RecordedTick, Recording, MCAP_MAGIC};
 pub use records::{Limits, Record, RecordingEnd, RecordingInfo, TickRecord};
 pub use writer::{Recorder, CONFIG_ATTACHMENT, END_METADATA, FORMAT, INFO_METADATA};

@@ -3,7 +3,10 @@ code): the rows of a dujd trajectory CSV as geometry_msgs/msg/PoseStamped on /te
 stamped and logged at `--time-scale` times the rows' times (2: played at half speed), and a few
 sensor_msgs/msg/JointState on /joint_states beside them (a bag holds more than poses).
 
-    write_pose_bag.py TRAJECTORY.csv OUT_DIR [--time-scale 2] [--frame base_link]
+    write_pose_bag.py TRAJECTORY.csv OUT_DIR [--time-scale 2] [--frame base_link] [--bad-stamp N]
+
+``--bad-stamp N`` writes pose N's (from 0) header stamp malformed, ``nanosec`` = 10⁹ (outside
+input the reader must refuse, naming it).
 
 OUT_DIR must not exist; the bag is OUT_DIR/OUT_DIR.mcap (rosbag2's layout, with metadata.yaml).
 Prints the MCAP file's path, the number of poses and the bag's length in seconds.
@@ -33,6 +36,7 @@ def main():
     p.add_argument("out")
     p.add_argument("--time-scale", type=float, default=1.0)
     p.add_argument("--frame", default="base_link")
+    p.add_argument("--bad-stamp", type=int, help="this pose's stamp gets nanosec = 10^9")
     a = p.parse_args()
     ts = get_typestore(Stores.ROS2_HUMBLE)
     PoseStamped = ts.types["geometry_msgs/msg/PoseStamped"]
@@ -52,8 +56,9 @@ def main():
         for i, (t, x, y, z, qx, qy, qz, qw) in enumerate(rows(a.trajectory)):
             ns = START_NS + round(t * a.time_scale * 1e9)
             stamp = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+            pose_stamp = Time(sec=ns // 1_000_000_000, nanosec=1_000_000_000) if i == a.bad_stamp else stamp
             msg = PoseStamped(
-                header=Header(stamp=stamp, frame_id=a.frame),
+                header=Header(stamp=pose_stamp, frame_id=a.frame),
                 pose=Pose(position=Point(x=x, y=y, z=z), orientation=Quaternion(x=qx, y=qy, z=qz, w=qw)),
             )
             w.write(pose_c, ns, ts.serialize_cdr(msg, PoseStamped.__msgtype__))

@@ -4,7 +4,7 @@
 //! for bit; the same recording replayed with a changed config must name the first tick that
 //! differs and the key that changed. `dujd review` reads the recording as it reads the deadline
 //! log. And `duj-client soak --trajectory X.mcap` plays a rosbag2 bag written by `rosbags` from
-//! PyPI (an independent writer) with its recorded timing.
+//! PyPI (an independent writer) with its recorded timing, and refuses one with a malformed stamp.
 
 use std::ffi::OsStr;
 use std::path::Path;
@@ -161,23 +161,30 @@ fn a_recorded_run_of_twists_and_jogs_replays_bit_for_bit() {
     assert_eq!(num(&r, "commands_replayed.poses"), 0.0, "{r:#}");
 }
 
+/// The Eq. 17 sweep written as a rosbag2 bag by `rosbags` (`tests/bags/write_pose_bag.py`
+/// with `args`) in the scenario's directory; the script's output line (the MCAP file's path, the
+/// number of poses, the bag's length in s).
+fn write_pose_bag(python: &Path, s: &Scenario, args: &[&str]) -> String {
+    let csv = trajectory_path("eq17-articulated-fts.csv");
+    let script = dujd_test_support::repo_root().join("tests/bags/write_pose_bag.py");
+    let written = std::process::Command::new(python)
+        .arg(&script)
+        .arg(&csv)
+        .arg(s.dir.join("teleop"))
+        .args(args)
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&written.stdout).into_owned();
+    assert!(written.status.success(), "{out}\n{}", String::from_utf8_lossy(&written.stderr));
+    out
+}
+
 #[test]
 fn a_rosbag2_bag_written_by_rosbags_plays_through_the_soak_with_its_recorded_timing() {
     let Some(python) = rosbags_python() else { return };
     let mut s = Scenario::new("bag-soak");
     // The Eq. 17 sweep (20 s, a row every 10 ms) as a bag at half speed: 40 s as recorded.
-    let csv = trajectory_path("eq17-articulated-fts.csv");
-    let bag = s.dir.join("teleop");
-    let script = dujd_test_support::repo_root().join("tests/bags/write_pose_bag.py");
-    let written = std::process::Command::new(&python)
-        .arg(&script)
-        .arg(&csv)
-        .arg(&bag)
-        .args(["--time-scale", "2"])
-        .output()
-        .unwrap();
-    let out = String::from_utf8_lossy(&written.stdout).into_owned();
-    assert!(written.status.success(), "{out}\n{}", String::from_utf8_lossy(&written.stderr));
+    let out = write_pose_bag(&python, &s, &["--time-scale", "2"]);
     let fields: Vec<&str> = out.split_whitespace().collect();
     assert_eq!(fields[1..], ["2001", "40.0"], "{out}");
     let mcap = fields[0].to_owned();
@@ -212,4 +219,21 @@ fn a_rosbag2_bag_written_by_rosbags_plays_through_the_soak_with_its_recorded_tim
     assert!((num(&r, "soak.trajectory_duration_s") - 40.0).abs() < 1e-9, "{r:#}");
     assert!(num(&r, "soak.loops") > 0.1 && num(&r, "soak.loops") < 0.2, "6 s of 40: {r:#}");
     assert!(num(&r, "soak.expected_setpoints") > 5000.0, "{r:#}");
+}
+
+/// A trajectory bag is outside input: a pose whose header stamp is no time (here `nanosec` =
+/// 10⁹, written by `rosbags`) refuses the file with the topic, the message and the stamp named,
+/// before any command is sent (no daemon needed).
+#[test]
+fn a_bag_with_a_malformed_stamp_is_refused_by_the_soak_naming_the_message_and_stamp() {
+    let Some(python) = rosbags_python() else { return };
+    let s = Scenario::new("bag-bad-stamp");
+    let out = write_pose_bag(&python, &s, &["--bad-stamp", "7"]);
+    let mcap = out.split_whitespace().next().unwrap_or_default().to_owned();
+    let run = s.run_client(&["soak", "--trajectory", &mcap, "--duration", "1"], TIMEOUT);
+    assert_ne!(run.code(), Some(0), "a malformed stamp was played: {}", run.stderr);
+    for part in ["/teleop/pose_target: message 7 (from 0;", "{sec: 1766000000, nanosec: 1000000000}", "10⁹"]
+    {
+        assert!(run.stderr.contains(part), "{part:?} not in {}", run.stderr);
+    }
 }
