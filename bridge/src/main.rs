@@ -82,6 +82,8 @@ pub(crate) enum Side {
 }
 
 fn main() -> anyhow::Result<()> {
+    // As every dujd process: iceoryx2's log plain and from warnings up, no colour off a terminal.
+    dujd_rt::term::init_process_output();
     dujd_rt::term::init_stderr_tracing("info,zenoh=warn");
     let cli = Cli::parse();
     messages::ServiceNames::new(&cli.service_prefix, "arm")

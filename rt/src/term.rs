@@ -1,5 +1,6 @@
-//! Output hygiene for every dujd process (`dujd` and `duj-client`): colour only on a terminal,
-//! `NO_COLOR` respected, and iceoryx2's own log kept quiet below warnings unless asked for.
+//! Output hygiene for every dujd process (`dujd`, `duj-client`, `dujd-ros2`, `dujd-bridge`):
+//! colour only on a terminal, `NO_COLOR` respected, and iceoryx2's own log kept quiet below
+//! warnings unless asked for.
 //!
 //! Call [`init_process_output`] first thing in `main`, before any thread starts and before
 //! iceoryx2 is touched:

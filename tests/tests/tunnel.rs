@@ -74,7 +74,11 @@ impl Domain {
         let mut cmd = Command::new(&binaries().bridge);
         cmd.args(["--side", side, "--service-prefix", service_prefix, "--iceoryx-prefix", &self.prefix])
             .arg("-z")
-            .arg(&zenoh);
+            .arg(&zenoh)
+            // Its output as a service manager gets it (a pipe, no colour asked for or refused).
+            .env_remove("NO_COLOR")
+            .env_remove("DUJD_IOX2_LOG")
+            .env_remove("IOX2_LOG_LEVEL");
         Proc::spawn(&format!("dujd-bridge {side}"), cmd)
     }
 }
@@ -212,6 +216,11 @@ fn telemetry_and_poses_cross_two_domains_only_as_remote_copies_and_the_local_con
             summary.contains("(0 put failures)") && summary.contains("(0 refused, 0 publish failures)"),
             "bridge {side}: {summary}\n{bridges}"
         );
+        // Output hygiene as every dujd process (rt/src/term.rs): on a pipe, no escape codes, and
+        // iceoryx2's "No config file was loaded" notice (info, running on its defaults) not shown.
+        let stderr = bridge.stderr();
+        assert!(!stderr.contains('\x1b'), "bridge {side}: escape codes on a pipe: {stderr:?}");
+        assert!(!stderr.contains("No config file was loaded"), "bridge {side}: {stderr}");
     }
     bridge_b.kill();
     bridge_a.kill();
