@@ -85,6 +85,17 @@ def nearest_on_polyline(p: list[float], knots: list[tuple[int, list[float]]]) ->
     return best
 
 
+def covered(windows: list[tuple[int, int]], lo: int, hi: int) -> int:
+    """How much of ``[lo, hi]`` the union of ``windows`` ((begin, end) ns) covers, ns."""
+    total, reach = 0, lo
+    for b, e in sorted(windows):
+        b, e = max(b, reach), min(e, hi)
+        if e > b:
+            total += e - b
+            reach = e
+    return total
+
+
 def percentile(values: list[float], q: float) -> float | None:
     if not values:
         return None
@@ -580,30 +591,50 @@ class Peer:
         stalls"), and its delay grows with a late controller: so the check is where on the path,
         and ``lag_*`` says how far behind the stamp less the delay the nearest point was (of the
         laps of the circle, the one nearest in time). How soon a pose is answered is the
-        latency's check."""
+        latency's check.
+
+        What the windows take out is reported, for the test to bound (a run where every pose was
+        answered late would otherwise pass on nothing judged): ``excluded`` of the ``eligible``
+        setpoints (those after the settling time with a pose sent before their path time),
+        ``excluded_share`` their ratio, ``excluded_time_share`` the share of the time from the
+        settling time to the last setpoint that the windows cover, and the windows by cause."""
         a = self.a
         delay = a.delay_ms * 1_000_000
         settle_from = t0 + int((a.ramp + 1.0) * NS)
+        causes = Counter(peer_gap=len(self.gaps), late_answer=len(late))
         excluded = [(t - g, t + 2 * NS) for t, g in self.gaps + late]
         prev = None
         for t, s in setpoints:
             if prev is not None and t - prev > 100_000_000:
                 excluded.append((prev, t + 2 * NS))
+                causes["setpoint_gap"] += 1
             prev = t
         sent = self.sent
         stamps = [s for s, _ in sent]
         judged = []
+        eligible = 0
         import bisect
 
         for i, (t_recv, sp) in enumerate(setpoints):
             if i % 2:
                 continue  # every other one: enough, and dujd fk's time stays small
             at = stamp_ns(sp.header.stamp) - delay
-            if at < settle_from or any(b <= stamp_ns(sp.header.stamp) <= e for b, e in excluded):
+            if at < settle_from or bisect.bisect_right(stamps, at) == 0:
                 continue
-            if bisect.bisect_right(stamps, at) == 0:
+            eligible += 1
+            if any(b <= stamp_ns(sp.header.stamp) <= e for b, e in excluded):
                 continue
             judged.append((at, list(sp.position)))
+        end = stamp_ns(setpoints[-1][1].header.stamp) if setpoints else settle_from
+        excluded_time_share = covered(excluded, settle_from, end) / (end - settle_from) if end > settle_from else None
+        excluded_share = (eligible - len(judged)) / eligible if eligible else None
+        print(
+            f"fk: {len(judged)} of {eligible} setpoints after the settling time judged; excluded "
+            f"{eligible - len(judged)} ({'-' if excluded_share is None else f'{100 * excluded_share:.1f}'} %), "
+            f"the windows cover {'-' if excluded_time_share is None else f'{100 * excluded_time_share:.1f}'} % "
+            f"of the time ({dict(causes)})",
+            file=sys.stderr,
+        )
         results = self.fk.many([q for _, q in judged])
         knots = [p for _, p in sent]
         step = max((math.dist(a, b) for a, b in zip(knots, knots[1:])), default=0.0)
@@ -627,7 +658,12 @@ class Peer:
             "orientation_worst_rad": max(ori_err) if ori_err else None,
             "lag_p50_ms": percentile(lags, 0.5),
             "lag_p95_ms": percentile(lags, 0.95),
+            "eligible": eligible,
+            "excluded": eligible - len(judged),
+            "excluded_share": excluded_share,
+            "excluded_time_share": excluded_time_share,
             "excluded_windows": len(excluded),
+            "excluded_windows_by_cause": dict(causes),
         }
 
     def graph(self) -> dict:

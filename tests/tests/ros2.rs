@@ -37,6 +37,16 @@ const JOINTS: &str = "joint_1,joint_2,joint_3,joint_4,joint_5,joint_6";
 /// micrometres off its chords; a stalled peer or daemon on a loaded two-CPU machine makes the
 /// daemon extrapolate (the Python client's test bounds the same at 2 mm).
 const PATH_TOLERANCE_M: f64 = 2e-3;
+/// The largest share of a tracking run's setpoints (those after the settling time, every other
+/// one) that the peer may leave out of the FK check: it excludes 2 s after each of its own send
+/// gaps, each gap in the setpoint stream and each pose answered later than the delay + 30 ms
+/// (`cyclone_peer.py` `fk_check`), and without a bound a run where every pose answered late
+/// would pass on nothing judged (every window reaches 2 s past its cause: the share goes to 1).
+/// Observed in three runs on the shared two-core machine at load 6.5-8.6: the circle (10 s)
+/// 34-46 %, the Humble run (6 s: 4 s judged, so each window is half of it) 51-60 %, the restart
+/// (16 s, with its outage) 55-58 %, with one to six windows. Three quarters keeps at least a quarter of every run judged
+/// (above the 300-setpoint floor in each), with a margin over the worst share seen.
+const MAX_EXCLUDED_SHARE: f64 = 0.75;
 
 static NEXT: AtomicU32 = AtomicU32::new(0);
 
@@ -186,6 +196,19 @@ fn us(v: &Value) -> String {
     v.as_f64().map_or_else(|| "-".to_owned(), |x| format!("{x:.0}"))
 }
 
+/// How much of the run the FK check left out, and why (the peer's `fk` report).
+fn excluded(fk: &Value) -> String {
+    let pct = |key: &str| fk[key].as_f64().map_or_else(|| "-".to_owned(), |x| format!("{:.1}", 100.0 * x));
+    format!(
+        "{} of {} setpoints after the settling time excluded ({} %; the windows cover {} % of the time; windows {})",
+        fk["excluded"],
+        fk["eligible"],
+        pct("excluded_share"),
+        pct("excluded_time_share"),
+        fk["excluded_windows_by_cause"]
+    )
+}
+
 /// What every tracking run must show: the outputs flowed, with the configured names, the
 /// forward commands are the setpoints, the setpoints lie on the commanded path, the diagnostics
 /// carry both statuses, and the ROS graph lists the bridge's node in the distribution's layout.
@@ -212,7 +235,21 @@ fn assert_tracked(r: &Value, duration_s: f64, gid_bytes: u64, context: &dyn Fn()
     );
 
     let fk = &r["fk"];
-    assert!(num(fk, "judged") >= 300.0, "too few setpoints judged by FK: {fk:#}\n{}", context());
+    let share = fk["excluded_share"].as_f64();
+    eprintln!("FK check of the setpoints: {} judged; {}", fk["judged"], excluded(fk));
+    assert!(
+        num(fk, "judged") >= 300.0,
+        "too few setpoints judged by FK ({}): {fk:#}\n{}",
+        excluded(fk),
+        context()
+    );
+    assert!(
+        share.is_some_and(|x| x <= MAX_EXCLUDED_SHARE),
+        "{}: more than {:.0} % left out of the FK check: {fk:#}\n{}",
+        excluded(fk),
+        100.0 * MAX_EXCLUDED_SHARE,
+        context()
+    );
     assert!(num(fk, "worst_m") < PATH_TOLERANCE_M, "setpoints off the commanded path: {fk:#}\n{}", context());
     assert!(num(fk, "orientation_worst_rad") < 1e-2, "setpoints off the commanded orientation: {fk:#}");
 
