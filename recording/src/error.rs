@@ -7,20 +7,21 @@ use std::path::PathBuf;
 #[non_exhaustive]
 pub enum RecordingError {
     /// The file could not be read.
-    #[error("{}: cannot read: {source}", path.display())]
+    #[error("{}: cannot read: {cause}", path.display())]
     Read {
         /// The file.
         path: PathBuf,
-        /// The OS error.
-        source: std::io::Error,
+        /// The OS error (in the message, not as `source()`: a caller printing the chain would
+        /// say it twice).
+        cause: std::io::Error,
     },
     /// The MCAP layer failed.
-    #[error("{what}: {source}")]
+    #[error("{what}: {cause}")]
     Mcap {
         /// What was being done.
         what: &'static str,
-        /// The MCAP error.
-        source: mcap::McapError,
+        /// The MCAP error (in the message, not as `source()`).
+        cause: mcap::McapError,
     },
     /// A message does not decode as its schema.
     #[error("a message on {topic} (MCAP sequence {sequence}) does not decode: {reason}")]
@@ -99,4 +100,32 @@ pub enum StampProblem {
     /// Before zero.
     #[error("a negative time (an unstamped message is {{sec: 0, nanosec: 0}})")]
     Negative,
+}
+
+#[cfg(test)]
+mod tests {
+    use std::error::Error as _;
+    use std::path::Path;
+
+    use crate::Recording;
+
+    /// The message with its whole `source()` chain, as `anyhow`'s `{:#}` prints it.
+    fn with_chain(e: &dyn std::error::Error) -> String {
+        let mut text = e.to_string();
+        let mut next = e.source();
+        while let Some(cause) = next {
+            text = format!("{text}: {cause}");
+            next = cause.source();
+        }
+        text
+    }
+
+    #[test]
+    fn a_file_that_cannot_be_read_names_the_os_error_once_even_with_the_chain_printed() {
+        let err = Recording::read(Path::new("/nonexistent/dujd.mcap")).unwrap_err();
+        let text = with_chain(&err);
+        assert!(text.starts_with("/nonexistent/dujd.mcap: cannot read: "), "{text}");
+        assert_eq!(text.matches("os error 2").count(), 1, "{text}");
+        assert!(err.source().is_none());
+    }
 }

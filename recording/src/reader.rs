@@ -101,7 +101,7 @@ impl Recording {
     /// Reads the file.
     pub fn read(path: &Path) -> Result<Self, RecordingError> {
         let bytes =
-            std::fs::read(path).map_err(|source| RecordingError::Read { path: path.to_owned(), source })?;
+            std::fs::read(path).map_err(|cause| RecordingError::Read { path: path.to_owned(), cause })?;
         Ok(Self::from_bytes(bytes))
     }
 
@@ -120,7 +120,7 @@ impl Recording {
             return Err(RecordingError::NotARecording { reason: "not an MCAP file (no MCAP magic)".into() });
         }
         LinearReader::new_with_options(&self.bytes, Options::IgnoreEndMagic.into())
-            .map_err(|source| RecordingError::Mcap { what: "reading the MCAP header", source })
+            .map_err(|cause| RecordingError::Mcap { what: "reading the MCAP header", cause })
     }
 
     /// The run's description (metadata `dujd` and the attachment `config.toml`).
@@ -284,7 +284,7 @@ impl Recording {
     ) -> Result<ReadOutcome, RecordingError> {
         self.top_level()?;
         let records = ChunkFlattener::new_with_options(&self.bytes, Options::IgnoreEndMagic.into())
-            .map_err(|source| RecordingError::Mcap { what: "reading the MCAP header", source })?;
+            .map_err(|cause| RecordingError::Mcap { what: "reading the MCAP header", cause })?;
         let mut kinds: HashMap<u16, Kind> = HashMap::new();
         for record in records {
             let (header, data) = match record {
