@@ -415,7 +415,8 @@ pub struct TwistCommand {
     pub seq: u64,
     /// When the twist was produced: `CLOCK_MONOTONIC` of the daemon's host, ns. A stamp 0, ahead
     /// of the daemon's clock by more than a period or older than `loop.stale-timeout-ms` is
-    /// rejected ([`CommandError::StampOutOfRange`]).
+    /// rejected ([`CommandError::StampZero`], [`CommandError::StampAhead`],
+    /// [`CommandError::StampTooOld`]).
     pub stamp_ns: u64,
     /// Velocity of the tool point, m/s `[x, y, z]`, in `frame`'s axes (unitless in [−1, 1] of
     /// `twist.max-linear-speed` with [`TwistCommand::FLAG_UNITLESS`]).
