@@ -457,9 +457,7 @@ impl Totals {
     pub fn had_teleop(&self) -> bool {
         self.teleop != TeleopTotals::default()
     }
-}
 
-impl Totals {
     /// What was added since `earlier` (a running maximum counts only where it grew).
     pub fn since(&self, earlier: &Totals) -> Totals {
         self.combine(earlier, u64::saturating_sub, |now, then| if now > then { now } else { 0 })
