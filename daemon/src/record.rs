@@ -31,9 +31,9 @@ use crate::control::TickInput;
 const ITEMS_BESIDES_INPUTS: usize = 2;
 
 /// How long the ring holds the loop's items when the writer does not drain it (a slow disk), s.
-/// A slot is 360 bytes (the tick record and its setpoint); four slots a tick (a command, a
-/// state, a status, the tick) make 2.9 MB at 1 kHz (the floor of 4096 ticks: 5.9 MB) and 29 MB at
-/// 10 kHz, touched at start-up.
+/// A slot is 376 bytes (the largest item: a `LoopStatus` v5 with its tick; the tick record and
+/// its setpoint take 360); four slots a tick (a command, a state, a status, the tick) make 3.0 MB
+/// at 1 kHz (the floor of 4096 ticks: 6.2 MB) and 30 MB at 10 kHz, touched at start-up.
 pub const RING_SECONDS: f64 = 2.0;
 
 /// Ring slots per tick (what one tick with one command and one joint state uses).
@@ -233,9 +233,9 @@ mod tests {
 
     #[test]
     fn a_slot_is_small_enough_for_the_documented_ring_sizes() {
-        // RING_SECONDS' figures: 360 bytes a slot.
+        // RING_SECONDS' figures: 376 bytes a slot.
         let slot = std::mem::size_of::<Record>();
-        assert_eq!(slot, 360, "{slot} bytes a slot");
+        assert_eq!(slot, 376, "{slot} bytes a slot");
     }
 
     #[test]
