@@ -63,8 +63,7 @@ pub fn read_pose_track(bytes: &[u8], topic: Option<&str>) -> Result<PoseTrack, R
     let mut tracks: BTreeMap<String, Vec<PoseSample>> = BTreeMap::new();
     let mut others: BTreeMap<String, String> = BTreeMap::new();
     for message in stream {
-        let m =
-            message.map_err(|cause| RecordingError::Mcap { what: "reading the MCAP messages", cause })?;
+        let m = message.map_err(|cause| RecordingError::Mcap { what: "reading the MCAP messages", cause })?;
         let schema = m.channel.schema.as_ref().map_or("", |s| s.name.as_str());
         if !is_pose_stamped(schema) || m.channel.message_encoding != "cdr" {
             others.insert(m.channel.topic.clone(), format!("{schema} ({})", m.channel.message_encoding));
