@@ -654,10 +654,43 @@ fn a_random_twist_soak_never_publishes_a_setpoint_inside_a_margin() {
             closest_collision = closest_collision.min(clear);
         }
     }
-    cell.assert_within_limits();
-    let guard = |g: &str| {
+    let guard = |cell: &Cell, g: &str| {
         SetpointStatus::ALL.iter().filter(|s| s.as_str().ends_with(g)).map(|s| cell.count(*s)).sum::<u64>()
     };
+    // Some seeds leave the arm where the fence blocks every twist aimed at self-collision (the
+    // fence's guard held it, not the collision's; from the cell's start the aimed twists run
+    // into the fence too): then, from a fresh start on the cell without its fence, only aimed
+    // twists until the collision guard meets them (at most 20 s), so that it is met on every seed.
+    let mut aimed_again = 0u64;
+    if guard(&cell, "collision") == 0 {
+        let first = std::mem::replace(&mut cell, Cell::new(cell_without_fence_config()));
+        first.assert_within_limits();
+        d = cell.idle();
+        while guard(&cell, "collision") == 0 && aimed_again < 20_000 {
+            if aimed_again % 400 == 0 {
+                twist = adversary(&cell, &d);
+            }
+            d = cell.twist(twist.0, twist.1, twist.2);
+            let (clear, fence) = cell.clearance(&d);
+            if fence {
+                closest_fence = closest_fence.min(clear);
+            } else {
+                closest_collision = closest_collision.min(clear);
+            }
+            aimed_again += 1;
+        }
+        // Past the guard's first tick: the motion into the margin is braked and held.
+        for _ in 0..2000 {
+            d = cell.twist(twist.0, twist.1, twist.2);
+            let (clear, fence) = cell.clearance(&d);
+            if !fence {
+                closest_collision = closest_collision.min(clear);
+            }
+        }
+        eprintln!("the soak's seed never met the collision guard: {aimed_again} ticks of aimed twists from a fresh start did");
+    }
+    cell.assert_within_limits();
+    let guard = |g: &str| guard(&cell, g);
     eprintln!(
         "60 s random-twist soak: closest to the fence margin {:.3} mm, to the self-collision margin {:.3} mm; guard ticks: singularity {}, collision {}, fence {}, joint-limit {}; {} brakes of the published-state guard",
         closest_fence * 1e3,
@@ -719,10 +752,28 @@ fn adversary(cell: &Cell, d: &Decision) -> ([f64; 3], [f64; 3], u32) {
 
 /// The cell without its fence and self-collision guard: the singularity guard alone.
 fn open_cell_config() -> Config {
+    open_cell_config_with("command-delay-ms = 2")
+}
+
+/// The cell without its fence: the self-collision and singularity guards.
+fn cell_without_fence_config() -> Config {
+    let path = dujd_test_support::config_path("articulated-fts-cell.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let (before, fence) = text.split_once("\n[fence]").unwrap();
+    let (_, after) = fence.split_once("\n[collision]").unwrap();
+    let config = Config::parse(&format!("{before}\n[collision]{after}"), &path).unwrap();
+    assert!(config.fence().is_none() && config.has_geometric_guards());
+    config
+}
+
+/// [`open_cell_config`] with `[loop]` lines in place of `command-delay-ms = 2`.
+fn open_cell_config_with(lines: &str) -> Config {
     let path = dujd_test_support::config_path("articulated-fts-cell.toml");
     let text = std::fs::read_to_string(&path).unwrap();
     let open = text.split("\n[fence]").next().unwrap();
-    let config = Config::parse(open, &path).unwrap();
+    assert!(open.contains("\ncommand-delay-ms = 2 "));
+    let open = open.replace("\ncommand-delay-ms = 2 ", &format!("\n{lines}\n#"));
+    let config = Config::parse(&open, &path).unwrap();
     assert!(config.fence().is_none() && !config.has_geometric_guards());
     config
 }
@@ -1010,12 +1061,14 @@ fn jogs_by_stamps(config: Config, seed: u64, jitter_ns: u64) -> (JogRun, [f64; 6
 #[test]
 fn stamped_jogs_turn_each_joint_by_their_integral_whatever_their_arrival_jitter() {
     let seed = dujd_test_support::seed_from_env_or_clock("TELEOP_SEED", "jog arrival jitter");
-    let (on_time, integral) = jogs_by_stamps(cell_config(), seed, 0);
+    // The cell without its fence and self-collision guard: a random sequence may jog the arm
+    // into the fence, which slows it (by design: not what this test is about).
+    let (on_time, integral) = jogs_by_stamps(open_cell_config(), seed, 0);
     // Up to 1.9 ms late, within a delay that covers it: some ticks get none, others two.
-    let (jittered, _) = jogs_by_stamps(cell_config_with_4_ms_delay(), seed, 1_900_000);
+    let (jittered, _) = jogs_by_stamps(open_cell_config_with("command-delay-ms = 4"), seed, 1_900_000);
     // The same on the cell's 2 ms: the delay grows while the jogs are followed, and shrinks
     // again a second after the jitter ends.
-    let (delay_moved, _) = jogs_by_stamps(cell_config(), seed, 1_900_000);
+    let (delay_moved, _) = jogs_by_stamps(open_cell_config(), seed, 1_900_000);
     let off = |r: &JogRun| (0..6).map(|i| (r.moved[i] - integral[i]).abs()).fold(0.0, f64::max);
     let apart = (0..6).map(|i| (on_time.moved[i] - jittered.moved[i]).abs()).fold(0.0, f64::max);
     let largest = integral.iter().fold(0.0f64, |m, x| m.max(x.abs()));
