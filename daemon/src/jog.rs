@@ -14,14 +14,15 @@
 //!
 //! Jogs are **placed on the stream by their stamps**, by the twists' rule ([`crate::placed`])
 //! and on the pose path's command clock: a jog holds from its `stamp_ns` until the next one's,
-//! and the tick integrates the jogs over the stream time from where the last tick ended to its
-//! path time (the tick's nominal time less the adaptive command delay,
-//! [`crate::stream::StreamClock::path_time`]). A joint then turns by the integral of its jogs
-//! over their stamps whatever their arrival jitter (within the delay; a jog later than that
-//! takes over from its arrival, nothing integrated twice), as the controller that sent them
-//! computed it. While the delay changes the stream time moves up to 10 % faster or slower, and
-//! the jog with it; the speed clamp applies to each jog's own velocities (a jog at the jog
-//! speed cannot go faster: that part of a catch-up is not made up).
+//! and the tick follows the jogs' mean over the stream time from where the last tick ended to
+//! its path time (the tick's nominal time less the adaptive command delay,
+//! [`crate::stream::StreamClock::path_time`]) for one period. A joint then turns by the
+//! integral of its jogs over their stamps whatever their arrival jitter (within the delay; a
+//! jog later than that takes over from its arrival, nothing integrated twice), as the
+//! controller that sent them computed it. While the delay changes the stream time moves up to
+//! 10 % faster or slower, and the joints still turn at the jogged speed: the motion then differs
+//! from the integral by the speed times the change of delay ([`crate::placed`]); the speed
+//! clamp applies to each jog's own velocities.
 
 use dujd_otg::{Generator, MotionState};
 use dujd_settings::Config;
@@ -77,7 +78,7 @@ impl JogFollower {
             velocity_limit: config.motion_limits().velocity,
             target: Joints::zeros(),
             command: Latch::new(config.control_loop().stale_timeout_ns),
-            placed: Placed::new(config.control_loop().period_ns),
+            placed: Placed::new(),
         }
     }
 
@@ -127,8 +128,7 @@ impl JogFollower {
         }
         let held = self.command.held(now_ns);
         let following = matches!(held, Held::Fresh(_));
-        // The jogs over this tick's window, each clamped to the jog speed, by their shares of
-        // a period (their mean, times the window's length in periods).
+        // The jogs' mean over this tick's window, each clamped to the jog speed.
         let mut command = [0.0; 6];
         let mut speed_limited = false;
         if following {

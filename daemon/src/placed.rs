@@ -8,17 +8,24 @@
 //! Taking the newest command to arrive instead makes each one last from its arrival to the next
 //! one's, so the distance a side of a square covers (or a jogged joint turns) depends on when
 //! the controller's sends and the daemon's ticks happened to fall (a command that arrives a
-//! tick late lasts a tick longer). Placed by stamps, each tick integrates the piecewise-constant
-//! command over the stream time from where the last tick ended to its own path time (a command
-//! covering part of it counts for that part): the motion is the integral of the commands over
-//! their stamps, whatever the arrival jitter, as long as each command arrives within the delay.
+//! tick late lasts a tick longer). Placed by stamps, each tick follows the mean of the
+//! piecewise-constant command over its window of stream time, from where the last tick ended to
+//! its own path time (a command covering part of it counts for that part), for one period: the
+//! motion is the integral of the commands over their stamps, whatever the arrival jitter, as
+//! long as each command arrives within the delay and the delay stays.
 //!
-//! The stream time advances one period per tick, or `(1 + ε)` periods while the path time moves
-//! to a new delay or takes back a stall (`|ε| ≤` [`crate::stream::CATCH_UP_MAX`], changing
-//! smoothly): [`Placed::window`]'s shares are of a period, so a window longer than a period
-//! asks for proportionally more motion this tick, a shorter one for less. The windows join end
-//! to start, so when the delay changes nothing is integrated twice and nothing is skipped: the
-//! motion is moved in time, not changed.
+//! The window is one period while the delay stays, and `(1 + ε)` periods while the path time
+//! moves to a new delay or takes back a stall (`|ε| ≤` [`crate::stream::CATCH_UP_MAX`]). Its
+//! shares are of the window ([`Placed::window`]), so the command a tick follows is the
+//! controller's own velocity, never `(1 + ε)` times it: the stamps say when each command holds
+//! and its value how fast, and a catch-up brings the latency back without speeding the motion
+//! up. (Shares of a period would make the command change with every window's length, by a
+//! nanosecond's rounding each tick and by up to 10 % through a catch-up; the followers' filters
+//! then chase a command that never stays, and at a twist's steady speed that showed as jerk at
+//! the drive's limit and the tool point of a pure rotation moving by a millimetre.) The motion
+//! while the delay changes therefore differs from the integral of the commands over their
+//! stamps by the speed times the change: a 3 ms stall at 0.1 m/s is 0.3 mm not made up. The
+//! windows join end to start, so nothing is followed twice and nothing is skipped.
 //!
 //! A command is placed at its stamp, or later: never before the one before it (a stamp out of
 //! order takes over from the previous one's time) nor inside stream time already integrated
@@ -43,7 +50,6 @@ pub const PLACED: usize = crate::path::KNOTS;
 /// Commands on the stream's time, oldest first (module docs).
 #[derive(Debug, Clone)]
 pub struct Placed<T> {
-    period_ns: u64,
     times: [u64; PLACED],
     values: [T; PLACED],
     /// The oldest command is at `head`; `len` are in use.
@@ -54,16 +60,9 @@ pub struct Placed<T> {
 }
 
 impl<T: Copy + Default> Placed<T> {
-    /// Empty, for a loop of `period_ns` (what a share is of).
-    pub fn new(period_ns: u64) -> Self {
-        Self {
-            period_ns,
-            times: [0; PLACED],
-            values: [T::default(); PLACED],
-            head: 0,
-            len: 0,
-            integrated_ns: 0,
-        }
+    /// Empty.
+    pub fn new() -> Self {
+        Self { times: [0; PLACED], values: [T::default(); PLACED], head: 0, len: 0, integrated_ns: 0 }
     }
 
     fn at(&self, i: usize) -> usize {
@@ -102,15 +101,20 @@ impl<T: Copy + Default> Placed<T> {
 
     /// The commands in force over this tick's window of stream time `[from_ns, to_ns]` (the
     /// last tick's path time to this one's; a period before it after the path was released),
-    /// less what was integrated already: `f(value, share)` for each, `share` the part of a
-    /// period it covers (they sum to the window's length in periods less the part before the
-    /// first command). Commands wholly in the past are dropped, the one in force kept.
+    /// less what was followed already: `f(value, share)` for each, `share` the part of the
+    /// window it covers (they sum to 1 less the part before the first command: `f`'s values
+    /// weighted by their shares are the window's mean command). A window with nothing new in
+    /// it (the path time did not pass what was followed) gives the command in force where the
+    /// last one ended, whole. Commands wholly in the past are dropped, the one in force kept.
     pub fn window(&mut self, from_ns: u64, to_ns: u64, mut f: impl FnMut(&T, f64)) {
         let (start, end_ns) = (from_ns.max(self.integrated_ns), to_ns);
         if end_ns <= start {
+            if self.len > 0 && self.times[self.head] <= self.integrated_ns {
+                f(&self.values[self.head], 1.0);
+            }
             return;
         }
-        let period = self.period_ns as f64;
+        let span = (end_ns - start) as f64;
         // From the oldest kept (the one in force at `start`) to the one in force at `end_ns`.
         let mut in_force = 0;
         for i in 0..self.len {
@@ -121,7 +125,7 @@ impl<T: Copy + Default> Placed<T> {
             let next = if i + 1 < self.len { self.times[self.at(i + 1)] } else { u64::MAX };
             let (from, to) = (t.max(start), next.min(end_ns));
             if to > from {
-                f(&self.values[self.at(i)], (to - from) as f64 / period);
+                f(&self.values[self.at(i)], (to - from) as f64 / span);
             }
             in_force = i;
         }
@@ -132,13 +136,20 @@ impl<T: Copy + Default> Placed<T> {
     }
 }
 
+impl<T: Copy + Default> Default for Placed<T> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     const MS: u64 = 1_000_000;
 
-    /// The window `[from, to]`: the commands' sum weighted by their shares, and the shares'.
+    /// The window `[from, to]`: the commands' sum weighted by their shares (the window's mean
+    /// command), and the shares'.
     fn window(p: &mut Placed<f64>, from: u64, to: u64) -> (f64, f64) {
         let (mut sum, mut covered) = (0.0, 0.0);
         p.window(from, to, |v, share| {
@@ -150,7 +161,7 @@ mod tests {
 
     #[test]
     fn a_command_counts_from_its_stamp_for_the_part_of_a_period_it_covers() {
-        let mut p = Placed::new(MS);
+        let mut p = Placed::new();
         // Stamped 0.25 ms into the period [10, 11] ms of stream time.
         p.place(10 * MS + MS / 4, 4.0);
         p.place(11 * MS + MS / 2, 2.0);
@@ -162,7 +173,7 @@ mod tests {
 
     #[test]
     fn arrival_order_and_lateness_within_the_delay_change_nothing_and_later_ones_start_on_arrival() {
-        let mut p = Placed::new(MS);
+        let mut p = Placed::new();
         // Two commands arriving in one tick, stamped a period apart.
         p.place(10 * MS, 1.0);
         p.place(11 * MS, 2.0);
@@ -176,16 +187,16 @@ mod tests {
         p.place(13 * MS + MS / 2, 5.0);
         assert_eq!(window(&mut p, 13 * MS, 14 * MS), (3.0, 1.0));
         assert_eq!(window(&mut p, 14 * MS, 15 * MS), (5.0, 1.0));
-        // A window reaching back into what was integrated (a path restarted at a longer
-        // delay) counts only what is new.
-        assert_eq!(window(&mut p, 13 * MS, 15 * MS), (0.0, 0.0));
-        assert_eq!(window(&mut p, 14 * MS, 16 * MS), (5.0, 1.0));
+        // A window reaching back into what was followed (a path restarted at a longer delay)
+        // counts only what is new; with nothing new, the command in force holds.
+        assert_eq!(window(&mut p, 13 * MS, 15 * MS), (5.0, 1.0));
+        assert_eq!(window(&mut p, 14 * MS + MS / 2, 15 * MS + MS / 2), (5.0, 1.0));
     }
 
     #[test]
     fn windows_of_any_length_join_so_the_integral_is_the_commands_whatever_the_delay_does() {
         // Commands every 0.7 ms, values 1, 2, 3, …: their integral up to `t` in closed form.
-        let mut p = Placed::new(MS);
+        let mut p = Placed::new();
         let stamp = |k: u64| 100 * MS + k * 700_000;
         let exact = |t: u64| -> f64 {
             (0..)
@@ -196,11 +207,12 @@ mod tests {
         for k in 0..400 {
             p.place(stamp(k), (k + 1) as f64);
         }
-        // The path time moves a period a tick, 10 % slower, faster, and stands for a tick.
+        // The path time moves a period a tick, 10 % slower, faster, and stands for a tick:
+        // each window's mean over its length.
         let mut end = stamp(0);
         let mut integral = 0.0;
         for step in [MS, 900_000, 1_100_000, 0, MS, 1_050_000].iter().cycle().take(200) {
-            integral += window(&mut p, end, end + step).0;
+            integral += window(&mut p, end, end + step).0 * *step as f64 / MS as f64;
             end += step;
         }
         let want = exact(end);
@@ -208,8 +220,22 @@ mod tests {
     }
 
     #[test]
+    fn a_steady_command_is_followed_at_its_own_value_whatever_the_windows_length() {
+        // The path time catching up (10 % longer windows), slowing down, rounded to a ns, and
+        // standing: the mean is the command, never (1 + ε) times it.
+        let mut p = Placed::new();
+        p.place(10 * MS, 0.3);
+        let mut end = 10 * MS;
+        for step in [MS, 1_100_000, 900_000, MS + 1, MS - 1, 0, 1_000_173] {
+            let (mean, covered) = window(&mut p, end, end + step);
+            assert!((mean - 0.3).abs() < 1e-15 && (covered - 1.0).abs() < 1e-15, "{step}: {mean} {covered}");
+            end += step;
+        }
+    }
+
+    #[test]
     fn a_full_ring_drops_the_oldest_and_says_a_lag_went_beyond_it() {
-        let mut p = Placed::new(MS);
+        let mut p = Placed::new();
         for k in 0..PLACED as u64 + 3 {
             p.place(10 * MS + k * MS, k as f64);
         }

@@ -44,9 +44,12 @@
 //! until the next one's, so the motion is the integral of the twists over their stamps
 //! whatever their arrival jitter (within the delay): a square in the tool frame closes whatever
 //! the client's send timing, and a controller switching between poses and twists sees one
-//! latency. While the delay changes the path time moves up to 10 % faster or slower, and so
-//! does the twist (nothing integrated twice or skipped; the speed limit still holds). The
-//! newest twist holds until the next one. None within `loop.stale-timeout-ms` (or a rejected
+//! latency. The tick follows the twists' mean over its window at their own speed: while the
+//! path time catches up after a stall or moves to a new delay (up to 10 % faster or slower)
+//! the stamps still say which twist holds when, and the tool still moves at the commanded
+//! speed; the motion then differs from the integral over the stamps by the speed times the
+//! change of delay ([`crate::placed`]: 0.3 mm for a 3 ms stall at 0.1 m/s). The newest twist
+//! holds until the next one. None within `loop.stale-timeout-ms` (or a rejected
 //! one) sets the command to zero: the filter brings the target to rest along its path, a
 //! controlled stop within the Cartesian limits (`holding-stale`, `rejected`), and the stale
 //! twist is forgotten, never taken again.
@@ -170,7 +173,7 @@ impl TwistFollower {
             joints: Joints::zeros(),
             command: Latch::new(config.control_loop().stale_timeout_ns),
             last_command: [0.0; 6],
-            placed: Placed::new(config.control_loop().period_ns),
+            placed: Placed::new(),
         }
     }
 
@@ -347,10 +350,9 @@ impl TwistFollower {
         }
     }
 
-    /// The twist of this tick: the twists placed over its `window` of stream time, summed by
-    /// their shares of a period ([`crate::placed`]: their mean, times the window's length in
-    /// periods), in the axes of the frame of the one in force at its end (`newest`'s until one
-    /// is).
+    /// The twist of this tick: the mean of the twists placed over its `window` of stream time
+    /// ([`crate::placed`]), in the axes of the frame of the one in force at its end (`newest`'s
+    /// until one is).
     fn placed_twist(&mut self, window: (u64, u64), newest: u32) -> ([f64; 6], u32) {
         // Summed per frame (world, tool), the other frame's part turned into the last one's.
         let mut sums = [[0.0; 6]; 2];

@@ -1100,3 +1100,89 @@ fn stamped_jogs_turn_each_joint_by_their_integral_whatever_their_arrival_jitter(
         "a guard or a stop acted"
     );
 }
+
+/// Twists from a controller on its own 1 kHz grid (stamps 0.37 ms off the daemon's ticks, each
+/// arriving up to 0.3 ms after its stamp), with the daemon's loop losing 1 to 5 periods every
+/// 300 to 1300 ticks, at random from `seed` (a host stall: the twists sent meanwhile arrive
+/// together, the generator goes on one period per setpoint and the path time catches up):
+/// `twist(k)` is the k-th one's `(linear, angular)` in the tool frame. Returns the setpoints'
+/// tool poses, one per tick, and the cell.
+fn twists_through_stalls(
+    seed: u64,
+    ticks: u64,
+    twist: impl Fn(u64) -> ([f64; 3], [f64; 3]),
+) -> (Vec<Pose>, Cell) {
+    let mut cell = Cell::new(cell_config());
+    for _ in 0..10 {
+        cell.idle();
+    }
+    let mut rng = Rng::new(seed);
+    let first = cell.now + 370_000;
+    let mut sent = 0u64;
+    let mut poses = Vec::new();
+    let mut next_stall = 300 + rng.next_u64() % 1000;
+    for k in 0..ticks {
+        let periods = if k == next_stall {
+            next_stall += 300 + rng.next_u64() % 1000;
+            2 + rng.next_u64() % 5
+        } else {
+            1
+        };
+        let now = cell.now + periods * MS;
+        let mut arrived = Vec::new();
+        while first + sent * MS + rng.next_u64() % 300_000 <= now {
+            let (linear, angular) = twist(sent);
+            arrived.push(TwistCommand {
+                seq: sent + 1,
+                stamp_ns: first + sent * MS,
+                linear_m_s: linear,
+                angular_rad_s: angular,
+                frame: TwistCommand::FRAME_TOOL,
+                flags: 0,
+            });
+            sent += 1;
+        }
+        cell.seq = sent;
+        let input = TickInput { twists: &arrived, periods, ..TickInput::at(now) };
+        let d = cell.c.tick(&input, &mut || true);
+        cell.now = now;
+        cell.ticks += 1;
+        cell.check.push(cell.ticks * MS, d.setpoint.positions);
+        cell.statuses[d.status as usize] += 1;
+        poses.push(cell.tool(&d));
+    }
+    (poses, cell)
+}
+
+#[test]
+fn host_stalls_under_a_twist_neither_speed_it_up_nor_move_the_tool_point_of_a_pure_rotation() {
+    // Before: a tick followed its window's twists by their shares of a period, so the command
+    // changed with every window's length (a nanosecond's rounding, a catch-up's 10 %), the twist
+    // filter chased it, and after 3 ms stalls a spin reached the joints' jerk limit and moved the
+    // tool point by up to 1.7 mm end to end (`tests/tests/teleop.rs`).
+    let seed = dujd_test_support::seed_from_env_or_clock("TELEOP_SEED", "twist arrival and stalls");
+    let spin = 17f64.to_radians();
+    let (poses, cell) = twists_through_stalls(seed, 10_000, |k| {
+        ([0.0; 3], [0.0, 0.0, if (k / 2000) % 2 == 0 { spin } else { -spin }])
+    });
+    let p0 = poses[0].position;
+    let moved = poses.iter().map(|p| (p.position - p0).norm()).fold(0.0, f64::max);
+    let worst = cell.check.report().worst;
+    eprintln!(
+        "spin through 1-5 ms stalls: tool point moved at most {moved:.2e} m; the stream's worst {worst:?}"
+    );
+    cell.assert_within_limits();
+    assert!(moved < 1e-6, "the tool point moved {moved:e} m");
+    assert!(worst.is_none_or(|w| w.ratio < 0.5), "a pure rotation near the limits: {worst:?}");
+    assert_eq!(cell.count(SetpointStatus::Tracking), 10_000, "{:?}", cell.statuses);
+    // A line at 0.1 m/s: through each catch-up the tool moves at the commanded speed.
+    let (poses, cell) = twists_through_stalls(seed, 4_000, |_| ([0.1, 0.0, 0.0], [0.0; 3]));
+    let speeds: Vec<f64> = poses.windows(2).map(|w| (w[1].position - w[0].position).norm() / 1e-3).collect();
+    let peak = speeds.iter().copied().fold(0.0, f64::max);
+    let steady = &speeds[1000..];
+    let slowest = steady.iter().copied().fold(f64::INFINITY, f64::min);
+    eprintln!("line at 0.1 m/s through 1-5 ms stalls: {peak:.9} m/s at most, {slowest:.9} m/s at least once at speed");
+    cell.assert_within_limits();
+    assert!(peak <= 0.1 * (1.0 + 1e-9), "faster than commanded: {peak} m/s");
+    assert!(slowest >= 0.1 * (1.0 - 1e-9), "slower than commanded at speed: {slowest} m/s");
+}
