@@ -142,16 +142,9 @@ class LoopStatus(ctypes.Structure):
         ("velocity_receive_errors", ctypes.c_uint64),  # failed receives on twist/jog commands
     ]
 
-    #: The v5 counters of twists and jogs, in wire order.
-    TELEOP_COUNTERS = (
-        "kind_refused_commands",
-        "kind_switches",
-        "guard_decelerate_ticks",
-        "guard_halt_ticks",
-        "guard_stops",
-        "speed_limited_ticks",
-        "velocity_receive_errors",
-    )
+    #: The v5 counters of twists and jogs, in wire order: the last seven fields (the Rust
+    #: struct's nested `TeleopCounters`, read in place).
+    TELEOP_COUNTERS = tuple(name for name, _ in _fields_[-7:])
 
     def teleop_counters(self) -> dict[str, int]:
         """The twist and jog counters by name (totals since the daemon started)."""

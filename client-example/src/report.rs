@@ -7,7 +7,7 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use messages::LoopStatus;
+use messages::{LoopStatus, TeleopCounters};
 use serde::Serialize;
 
 use crate::checker::Window;
@@ -239,20 +239,9 @@ pub struct LoopCounters {
     pub stale_ticks: u64,
     /// Failed port operations of the daemon's loop (command receives, setpoint and status sends).
     pub port_errors: u64,
-    /// Commands of another kind refused by the switch rule (v5: twists and jogs).
-    pub kind_refused_commands: u64,
-    /// Take-overs of one command kind by another.
-    pub kind_switches: u64,
-    /// Ticks slowed by a guard (`decelerate-*`).
-    pub guard_decelerate_ticks: u64,
-    /// Ticks a guard held the motion (`halt-*`).
-    pub guard_halt_ticks: u64,
-    /// Brakes of the guard on the published setpoints.
-    pub guard_stops: u64,
-    /// Setpoints answering a twist or jog faster than the limits.
-    pub speed_limited_ticks: u64,
-    /// Failed receives on the twist and jog services.
-    pub velocity_receive_errors: u64,
+    /// The twist and jog counters (v5), flattened: their own names in the report.
+    #[serde(flatten)]
+    pub teleop: TeleopCounters,
 }
 
 impl LoopCounters {
@@ -266,13 +255,7 @@ impl LoopCounters {
             unreachable_commands: s.unreachable_commands,
             stale_ticks: s.stale_ticks,
             port_errors: s.command_receive_errors + s.setpoint_send_errors + s.status_send_errors,
-            kind_refused_commands: s.kind_refused_commands,
-            kind_switches: s.kind_switches,
-            guard_decelerate_ticks: s.guard_decelerate_ticks,
-            guard_halt_ticks: s.guard_halt_ticks,
-            guard_stops: s.guard_stops,
-            speed_limited_ticks: s.speed_limited_ticks,
-            velocity_receive_errors: s.velocity_receive_errors,
+            teleop: s.teleop,
         }
     }
 
@@ -281,29 +264,19 @@ impl LoopCounters {
         format!(
             "kind switches={} refused by kind={} guard decelerating={} guard halting={} guard stops={} \
              speed limited={} receive errors={}",
-            self.kind_switches,
-            self.kind_refused_commands,
-            self.guard_decelerate_ticks,
-            self.guard_halt_ticks,
-            self.guard_stops,
-            self.speed_limited_ticks,
-            self.velocity_receive_errors
+            self.teleop.kind_switches,
+            self.teleop.kind_refused_commands,
+            self.teleop.guard_decelerate_ticks,
+            self.teleop.guard_halt_ticks,
+            self.teleop.guard_stops,
+            self.teleop.speed_limited_ticks,
+            self.teleop.velocity_receive_errors
         )
     }
 
     /// Whether any twist or jog counter is nonzero.
     pub fn had_teleop(&self) -> bool {
-        [
-            self.kind_refused_commands,
-            self.kind_switches,
-            self.guard_decelerate_ticks,
-            self.guard_halt_ticks,
-            self.guard_stops,
-            self.speed_limited_ticks,
-            self.velocity_receive_errors,
-        ]
-        .iter()
-        .any(|&n| n > 0)
+        self.teleop.any()
     }
 
     /// The sum of two processes' counters.
@@ -316,13 +289,7 @@ impl LoopCounters {
             unreachable_commands: self.unreachable_commands + o.unreachable_commands,
             stale_ticks: self.stale_ticks + o.stale_ticks,
             port_errors: self.port_errors + o.port_errors,
-            kind_refused_commands: self.kind_refused_commands + o.kind_refused_commands,
-            kind_switches: self.kind_switches + o.kind_switches,
-            guard_decelerate_ticks: self.guard_decelerate_ticks + o.guard_decelerate_ticks,
-            guard_halt_ticks: self.guard_halt_ticks + o.guard_halt_ticks,
-            guard_stops: self.guard_stops + o.guard_stops,
-            speed_limited_ticks: self.speed_limited_ticks + o.speed_limited_ticks,
-            velocity_receive_errors: self.velocity_receive_errors + o.velocity_receive_errors,
+            teleop: self.teleop.zip_with(o.teleop, u64::saturating_add),
         }
     }
 }
@@ -540,30 +507,17 @@ mod loop_counter_tests {
         let poses = LoopCounters::of(&LoopStatus { ticks: 10, ..LoopStatus::default() });
         assert!(!poses.had_teleop());
         let s = LoopStatus {
-            kind_refused_commands: 1,
-            kind_switches: 2,
-            guard_decelerate_ticks: 3,
-            guard_halt_ticks: 4,
-            guard_stops: 5,
-            speed_limited_ticks: 6,
-            velocity_receive_errors: 7,
+            teleop: TeleopCounters::from_values([1, 2, 3, 4, 5, 6, 7]),
             ..LoopStatus::default()
         };
         let n = LoopCounters::of(&s).plus(LoopCounters::of(&s)).plus(poses);
         assert!(n.had_teleop());
         assert!(n.teleop_text().starts_with("kind switches=4 refused by kind=2 guard decelerating=6"));
-        assert_eq!(
-            [
-                n.kind_refused_commands,
-                n.kind_switches,
-                n.guard_decelerate_ticks,
-                n.guard_halt_ticks,
-                n.guard_stops,
-                n.speed_limited_ticks,
-                n.velocity_receive_errors,
-                n.ticks
-            ],
-            [2, 4, 6, 8, 10, 12, 14, 10]
-        );
+        assert_eq!((n.teleop.values(), n.ticks), ([2, 4, 6, 8, 10, 12, 14], 10));
+        // The report keeps them flat, by their own names.
+        let json = serde_json::to_value(n).unwrap();
+        for (name, v) in TeleopCounters::NAMES.iter().zip(n.teleop.values()) {
+            assert_eq!(json[name], v, "{name} in {json}");
+        }
     }
 }

@@ -20,43 +20,57 @@
 
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use dujd_log_schema::schema::{
-    DriveTotals, EventCounts, PathTotals, RemoteTotals, SolverTotals, TeleopTotals, Totals,
-};
-use messages::{JointSetpoint, LoopStatus, SetpointStatus};
+use dujd_log_schema::schema::{DriveTotals, EventCounts, PathTotals, RemoteTotals, SolverTotals, Totals};
+use messages::{JointSetpoint, LoopStatus, SetpointStatus, TeleopCounters};
 
 use crate::control::{Decision, TickEvent};
 use crate::path::CommandPlacement;
 
 macro_rules! counters {
-    ($( $(#[$doc:meta])* $name:ident ),* $(,)?) => {
+    (
+        $(#[$teleop_doc:meta])* teleop: TeleopCounters;
+        $( $(#[$doc:meta])* $name:ident ),* $(,)?
+    ) => {
         /// Everything the run counts (module docs). Totals since the daemon started.
         #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
         pub struct Counters {
             $( $(#[$doc])* pub $name: u64, )*
+            $(#[$teleop_doc])* pub teleop: TeleopCounters,
         }
 
         /// [`Counters`] as atomics: the loop stores them every tick, the logger thread loads them.
         #[derive(Debug, Default)]
         pub struct SharedCounters {
             $( $name: AtomicU64, )*
+            teleop: [AtomicU64; TeleopCounters::NAMES.len()],
         }
 
         impl SharedCounters {
             /// Stores every counter (the loop's side).
             pub fn store(&self, c: &Counters) {
                 $( self.$name.store(c.$name, Ordering::Relaxed); )*
+                for (a, v) in self.teleop.iter().zip(c.teleop.values()) {
+                    a.store(v, Ordering::Relaxed);
+                }
             }
 
             /// Loads every counter (the logger's side).
             pub fn load(&self) -> Counters {
-                Counters { $( $name: self.$name.load(Ordering::Relaxed), )* }
+                Counters {
+                    $( $name: self.$name.load(Ordering::Relaxed), )*
+                    teleop: TeleopCounters::from_values(std::array::from_fn(|i| {
+                        self.teleop[i].load(Ordering::Relaxed)
+                    })),
+                }
             }
         }
     };
 }
 
 counters! {
+    /// Twist and jog commands: kind switches, guards, speed limits, receive errors (as
+    /// `LoopStatus::teleop` and the log's `teleop` totals carry them).
+    teleop: TeleopCounters;
     /// Ticks run.
     ticks,
     /// Ticks that finished after their deadline.
@@ -111,20 +125,6 @@ counters! {
     remote_commands_ignored,
     /// Failed receives and sends on the remote copies.
     remote_port_errors,
-    /// Commands of another kind than the one followed, refused by the switch rule.
-    kind_refused_commands,
-    /// Take-overs of one command kind by another.
-    kind_switches,
-    /// Ticks a twist or jog was slowed by a guard (`decelerate-*`).
-    guard_decelerate_ticks,
-    /// Ticks a guard held the motion (`halt-*`).
-    guard_halt_ticks,
-    /// Brakes of the guard on what is published (a margin would have broken).
-    guard_stops,
-    /// Setpoints answering a twist or jog faster than the limits (`FLAG_SPEED_LIMITED`).
-    speed_limited_ticks,
-    /// Failed receives on `twist_command` and `joint_jog_command`.
-    velocity_receive_errors,
     /// Ticks the flight recording lost: its ring had no room (also in `log_records_lost`).
     recorded_ticks_lost,
 }
@@ -135,11 +135,12 @@ impl Counters {
         self.stale_ticks += u64::from(d.status == SetpointStatus::HoldingStale);
         self.damped_ticks += u64::from(d.status == SetpointStatus::Damped);
         match d.status.guard() {
-            Some((_, true)) => self.guard_halt_ticks += 1,
-            Some((_, false)) => self.guard_decelerate_ticks += 1,
+            Some((_, true)) => self.teleop.guard_halt_ticks += 1,
+            Some((_, false)) => self.teleop.guard_decelerate_ticks += 1,
             None => {}
         }
-        self.speed_limited_ticks += u64::from(d.setpoint.flags & JointSetpoint::FLAG_SPEED_LIMITED != 0);
+        self.teleop.speed_limited_ticks +=
+            u64::from(d.setpoint.flags & JointSetpoint::FLAG_SPEED_LIMITED != 0);
         for e in d.events.iter() {
             match *e {
                 TickEvent::CommandRejected { .. } => self.rejected_commands += 1,
@@ -160,9 +161,9 @@ impl Counters {
                     self.multi_tick_solves += 1;
                     self.longest_solve_ticks = self.longest_solve_ticks.max(u64::from(s.ticks));
                 }
-                TickEvent::KindRefused { .. } => self.kind_refused_commands += 1,
-                TickEvent::KindTakenOver { .. } => self.kind_switches += 1,
-                TickEvent::GuardStop(_) => self.guard_stops += 1,
+                TickEvent::KindRefused { .. } => self.teleop.kind_refused_commands += 1,
+                TickEvent::KindTakenOver { .. } => self.teleop.kind_switches += 1,
+                TickEvent::GuardStop(_) => self.teleop.guard_stops += 1,
             }
         }
     }
@@ -204,15 +205,7 @@ impl Counters {
                 longest_stall_ns: self.longest_stall_ns,
             },
             path: PathTotals { unaligned_stamps: self.unaligned_stamps, path_jumps: self.path_jumps },
-            teleop: TeleopTotals {
-                kind_refused_commands: self.kind_refused_commands,
-                kind_switches: self.kind_switches,
-                guard_decelerate_ticks: self.guard_decelerate_ticks,
-                guard_halt_ticks: self.guard_halt_ticks,
-                guard_stops: self.guard_stops,
-                speed_limited_ticks: self.speed_limited_ticks,
-                velocity_receive_errors: self.velocity_receive_errors,
-            },
+            teleop: self.teleop,
             remote: RemoteTotals {
                 commands_accepted: self.remote_commands_accepted,
                 commands_ignored: self.remote_commands_ignored,
@@ -238,13 +231,7 @@ impl Counters {
             status_send_errors: self.status_send_errors,
             stall_faults: self.stall_faults,
             longest_stall_ns: self.longest_stall_ns,
-            kind_refused_commands: self.kind_refused_commands,
-            kind_switches: self.kind_switches,
-            guard_decelerate_ticks: self.guard_decelerate_ticks,
-            guard_halt_ticks: self.guard_halt_ticks,
-            guard_stops: self.guard_stops,
-            speed_limited_ticks: self.speed_limited_ticks,
-            velocity_receive_errors: self.velocity_receive_errors,
+            teleop: self.teleop,
             ..status
         }
     }
@@ -258,7 +245,7 @@ mod tests {
     fn the_atomic_mirror_carries_every_counter_both_ways() {
         // Each field a distinct value: a field the macro mapped to another would show.
         let mut c = Counters::default();
-        let fields: [&mut u64; 35] = [
+        let fields: [&mut u64; 28] = [
             &mut c.ticks,
             &mut c.deadline_misses,
             &mut c.skipped_periods,
@@ -286,18 +273,13 @@ mod tests {
             &mut c.remote_commands_accepted,
             &mut c.remote_commands_ignored,
             &mut c.remote_port_errors,
-            &mut c.kind_refused_commands,
-            &mut c.kind_switches,
-            &mut c.guard_decelerate_ticks,
-            &mut c.guard_halt_ticks,
-            &mut c.guard_stops,
-            &mut c.speed_limited_ticks,
-            &mut c.velocity_receive_errors,
             &mut c.recorded_ticks_lost,
         ];
         for (i, f) in fields.into_iter().enumerate() {
             *f = 1000 + i as u64;
         }
+        let teleop: [u64; 7] = std::array::from_fn(|i| 2000 + i as u64);
+        c.teleop = TeleopCounters::from_values(teleop);
         let shared = SharedCounters::default();
         shared.store(&c);
         assert_eq!(shared.load(), c);
@@ -312,33 +294,10 @@ mod tests {
         assert_eq!([t.path.unaligned_stamps, t.path.path_jumps], [1020, 1021]);
         let r = t.remote;
         assert_eq!([r.commands_accepted, r.commands_ignored, r.port_errors], [1024, 1025, 1026]);
-        let p = t.teleop;
-        assert_eq!(
-            [
-                p.kind_refused_commands,
-                p.kind_switches,
-                p.guard_decelerate_ticks,
-                p.guard_halt_ticks,
-                p.guard_stops,
-                p.speed_limited_ticks,
-                p.velocity_receive_errors
-            ],
-            [1027, 1028, 1029, 1030, 1031, 1032, 1033]
-        );
-        assert_eq!(t.recorded_ticks_lost, 1034);
+        assert_eq!(t.teleop.values(), teleop);
+        assert_eq!(t.recorded_ticks_lost, 1027);
         let s = c.status(LoopStatus { rate_hz: 1000, ..LoopStatus::default() });
         assert_eq!((s.ticks, s.stall_faults, s.rate_hz), (1000, 1022, 1000));
-        assert_eq!(
-            [
-                s.kind_refused_commands,
-                s.kind_switches,
-                s.guard_decelerate_ticks,
-                s.guard_halt_ticks,
-                s.guard_stops,
-                s.speed_limited_ticks,
-                s.velocity_receive_errors
-            ],
-            [1027, 1028, 1029, 1030, 1031, 1032, 1033]
-        );
+        assert_eq!(s.teleop.values(), teleop);
     }
 }

@@ -410,7 +410,7 @@ impl Daemon {
             self.port_error(Port::State, e, wake);
         }
         if self.velocity.receive(&mut self.ports) {
-            self.counters.velocity_receive_errors += 1;
+            self.counters.teleop.velocity_receive_errors += 1;
         }
         let remote = self.remote.as_ref().is_some_and(|r| r.following_remote);
         Received { commands, states, remote }

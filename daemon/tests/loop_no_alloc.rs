@@ -558,7 +558,7 @@ fn twist_and_jog_ticks_allocate_nothing() {
     let ran: Vec<_> = SetpointStatus::ALL.iter().filter(|s| statuses[**s as usize] > 0).collect();
     eprintln!(
         "13,800 twist/jog ticks on the cell: {system} system allocations, {pooled} pool-served blocks; statuses {ran:?}; {} guard stops, {} kind switches, {} refused",
-        counters.guard_stops, counters.kind_switches, counters.kind_refused_commands
+        counters.teleop.guard_stops, counters.teleop.kind_switches, counters.teleop.kind_refused_commands
     );
     for s in [
         SetpointStatus::Tracking,
@@ -571,7 +571,7 @@ fn twist_and_jog_ticks_allocate_nothing() {
     ] {
         assert!(statuses[s as usize] > 0, "{s:?} never ran: {ran:?}");
     }
-    assert!(counters.kind_switches >= 2 && counters.kind_refused_commands > 0, "{counters:?}");
-    assert!(counters.speed_limited_ticks > 0);
+    assert!(counters.teleop.kind_switches >= 2 && counters.teleop.kind_refused_commands > 0, "{counters:?}");
+    assert!(counters.teleop.speed_limited_ticks > 0);
     assert_eq!((system, pooled), (0, 0), "the twist, jog and guard path allocated");
 }

@@ -394,15 +394,7 @@ fn a_teleop_sessions_counters_reach_the_status_and_the_deadline_logs_totals() {
     assert!(want[0] >= 290 && want[1] == 1 && want[2] > 100 && want[3] > 100 && want[5] > 100, "{want:?}");
 
     let s = cell.counters.status(LoopStatus::default());
-    let in_status = [
-        s.kind_refused_commands,
-        s.kind_switches,
-        s.guard_decelerate_ticks,
-        s.guard_halt_ticks,
-        s.guard_stops,
-        s.speed_limited_ticks,
-        s.velocity_receive_errors,
-    ];
+    let in_status = s.teleop.values();
     assert_eq!(in_status, want, "LoopStatus");
 
     // The log's totals, through a `final` line as the logger writes it and the review reads it.
@@ -423,16 +415,7 @@ fn a_teleop_sessions_counters_reach_the_status_and_the_deadline_logs_totals() {
     let json = line.to_json();
     assert!(json.contains(&format!("\"teleop\":{{\"kind_refused_commands\":{},", want[0])), "{json}");
     let DeadlineRecord::Final(back) = LogLine::parse(json.as_bytes()).unwrap().record else { unreachable!() };
-    let t = back.totals.teleop;
-    let in_log = [
-        t.kind_refused_commands,
-        t.kind_switches,
-        t.guard_decelerate_ticks,
-        t.guard_halt_ticks,
-        t.guard_stops,
-        t.speed_limited_ticks,
-        t.velocity_receive_errors,
-    ];
+    let in_log = back.totals.teleop.values();
     assert_eq!(in_log, want, "the deadline log's totals.teleop");
     assert!(back.totals.had_teleop());
 }
@@ -633,7 +616,15 @@ fn a_random_twist_soak_never_publishes_a_setpoint_inside_a_margin() {
     let mut rng = Rng::from_env_or_clock("TELEOP_SEED", "random twist soak");
     let mut cell = Cell::new(cell_config());
     let mut d = cell.idle();
-    let (mut closest_fence, mut closest_collision) = (f64::INFINITY, f64::INFINITY);
+    // The closest setpoint to the fence's margin and to the self-collision margin, m.
+    let mut closest = [f64::INFINITY; 2];
+    let mut step = |cell: &mut Cell, twist: &([f64; 3], [f64; 3], u32)| {
+        let d = cell.twist(twist.0, twist.1, twist.2);
+        let (clear, fence) = cell.clearance(&d);
+        let c = &mut closest[usize::from(!fence)];
+        *c = c.min(clear);
+        d
+    };
     let mut twist = ([0.0; 3], [0.0; 3], TwistCommand::FRAME_WORLD);
     for k in 0..60_000u64 {
         if k % 400 == 0 {
@@ -646,13 +637,7 @@ fn a_random_twist_soak_never_publishes_a_setpoint_inside_a_margin() {
                 adversary(&cell, &d)
             };
         }
-        d = cell.twist(twist.0, twist.1, twist.2);
-        let (clear, fence) = cell.clearance(&d);
-        if fence {
-            closest_fence = closest_fence.min(clear);
-        } else {
-            closest_collision = closest_collision.min(clear);
-        }
+        d = step(&mut cell, &twist);
     }
     let guard = |cell: &Cell, g: &str| {
         SetpointStatus::ALL.iter().filter(|s| s.as_str().ends_with(g)).map(|s| cell.count(*s)).sum::<u64>()
@@ -670,26 +655,17 @@ fn a_random_twist_soak_never_publishes_a_setpoint_inside_a_margin() {
             if aimed_again % 400 == 0 {
                 twist = adversary(&cell, &d);
             }
-            d = cell.twist(twist.0, twist.1, twist.2);
-            let (clear, fence) = cell.clearance(&d);
-            if fence {
-                closest_fence = closest_fence.min(clear);
-            } else {
-                closest_collision = closest_collision.min(clear);
-            }
+            d = step(&mut cell, &twist);
             aimed_again += 1;
         }
         // Past the guard's first tick: the motion into the margin is braked and held.
         for _ in 0..2000 {
-            d = cell.twist(twist.0, twist.1, twist.2);
-            let (clear, fence) = cell.clearance(&d);
-            if !fence {
-                closest_collision = closest_collision.min(clear);
-            }
+            step(&mut cell, &twist);
         }
         eprintln!("the soak's seed never met the collision guard: {aimed_again} ticks of aimed twists from a fresh start did");
     }
     cell.assert_within_limits();
+    let [closest_fence, closest_collision] = closest;
     let guard = |g: &str| guard(&cell, g);
     eprintln!(
         "60 s random-twist soak: closest to the fence margin {:.3} mm, to the self-collision margin {:.3} mm; guard ticks: singularity {}, collision {}, fence {}, joint-limit {}; {} brakes of the published-state guard",

@@ -33,6 +33,8 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
+pub use messages::TeleopCounters;
+
 use crate::time::Timestamp;
 
 pub use crate::hist::encode_histogram;
@@ -439,9 +441,10 @@ pub struct Totals {
     /// Where commands were placed on the path.
     #[serde(default)]
     pub path: PathTotals,
-    /// Twist and jog commands (teleop): kind switches, guards, speed limits.
+    /// Twist and jog commands (teleop): kind switches, guards, speed limits, receive errors:
+    /// the counters `LoopStatus::teleop` carries, the same struct.
     #[serde(default)]
-    pub teleop: TeleopTotals,
+    pub teleop: TeleopCounters,
     /// The remote copies of the command services (a tunnel).
     #[serde(default)]
     pub remote: RemoteTotals,
@@ -455,7 +458,7 @@ impl Totals {
     /// Whether the run followed twists or jogs in a way that left counts (any teleop counter
     /// nonzero).
     pub fn had_teleop(&self) -> bool {
-        self.teleop != TeleopTotals::default()
+        self.teleop.any()
     }
 
     /// What was added since `earlier` (a running maximum counts only where it grew).
@@ -515,15 +518,7 @@ impl Totals {
                 unaligned_stamps: f(a.unaligned_stamps, b.unaligned_stamps),
                 path_jumps: f(a.path_jumps, b.path_jumps),
             },
-            teleop: TeleopTotals {
-                kind_refused_commands: f(t.kind_refused_commands, u.kind_refused_commands),
-                kind_switches: f(t.kind_switches, u.kind_switches),
-                guard_decelerate_ticks: f(t.guard_decelerate_ticks, u.guard_decelerate_ticks),
-                guard_halt_ticks: f(t.guard_halt_ticks, u.guard_halt_ticks),
-                guard_stops: f(t.guard_stops, u.guard_stops),
-                speed_limited_ticks: f(t.speed_limited_ticks, u.speed_limited_ticks),
-                velocity_receive_errors: f(t.velocity_receive_errors, u.velocity_receive_errors),
-            },
+            teleop: t.zip_with(*u, &f),
             remote: RemoteTotals {
                 commands_accepted: f(x.commands_accepted, y.commands_accepted),
                 commands_ignored: f(x.commands_ignored, y.commands_ignored),
@@ -573,26 +568,6 @@ pub struct PathTotals {
     pub unaligned_stamps: u64,
     /// Commands too far from the previous one to interpolate (the path restarted there).
     pub path_jumps: u64,
-}
-
-/// Twist and jog commands (teleop; no records: counted only). All zero in a run that followed
-/// only poses.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct TeleopTotals {
-    /// Commands of another kind than the one followed, refused by the switch rule.
-    pub kind_refused_commands: u64,
-    /// Take-overs of one command kind by another.
-    pub kind_switches: u64,
-    /// Ticks a twist or jog was slowed by a guard (`decelerate-*`).
-    pub guard_decelerate_ticks: u64,
-    /// Ticks a guard held the motion (`halt-*`).
-    pub guard_halt_ticks: u64,
-    /// Brakes of the guard on what is published (a margin would have broken).
-    pub guard_stops: u64,
-    /// Setpoints answering a twist or jog faster than the limits (`FLAG_SPEED_LIMITED`).
-    pub speed_limited_ticks: u64,
-    /// Failed receives on `twist_command` and `joint_jog_command`.
-    pub velocity_receive_errors: u64,
 }
 
 /// The remote copies of the command services (`remote/...`; no records: counted only).
@@ -812,7 +787,7 @@ mod tests {
                     longest_stall_ns: 310_000_000,
                 },
                 path: PathTotals { unaligned_stamps: 4, path_jumps: 1 },
-                teleop: TeleopTotals {
+                teleop: TeleopCounters {
                     kind_refused_commands: 9,
                     kind_switches: 2,
                     guard_decelerate_ticks: 300,
@@ -1012,7 +987,7 @@ mod tests {
         let DeadlineRecord::Summary(s) = line.record else { panic!("not a summary: {line:?}") };
         let t = s.totals;
         assert_eq!((t.ticks, t.misses, t.skipped_periods), (999, 1, 1));
-        assert_eq!(t.teleop, TeleopTotals::default());
+        assert_eq!(t.teleop, TeleopCounters::default());
         assert_eq!(t.drive, DriveTotals::default());
         assert_eq!(
             (t.path, t.remote, t.recorded_ticks_lost),
@@ -1024,11 +999,11 @@ mod tests {
     #[test]
     fn the_new_blocks_are_written_and_a_running_maximum_differs_as_a_maximum() {
         let mut late = summary().totals;
-        late.teleop = TeleopTotals { guard_halt_ticks: 40, kind_switches: 2, ..TeleopTotals::default() };
+        late.teleop = TeleopCounters { guard_halt_ticks: 40, kind_switches: 2, ..TeleopCounters::default() };
         late.drive.longest_stall_ns = 9_000_000;
         late.remote.commands_accepted = 700;
         let mut early = summary().totals;
-        early.teleop = TeleopTotals { guard_halt_ticks: 15, ..TeleopTotals::default() };
+        early.teleop = TeleopCounters { guard_halt_ticks: 15, ..TeleopCounters::default() };
         early.drive.longest_stall_ns = 9_000_000;
         early.remote.commands_accepted = 200;
         let json = serde_json::to_string(&late).unwrap();

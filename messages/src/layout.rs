@@ -25,7 +25,9 @@
 use core::mem::{align_of, offset_of, size_of};
 
 use crate::qos::{self, Qos, Service};
-use crate::{JointJogCommand, JointSetpoint, JointState, LoopStatus, PoseCommand, TwistCommand};
+use crate::{
+    JointJogCommand, JointSetpoint, JointState, LoopStatus, PoseCommand, TeleopCounters, TwistCommand,
+};
 
 /// One field of a payload.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -67,6 +69,19 @@ impl TypeLayout {
             end = f.offset + f.size;
         }
         end == self.size
+    }
+
+    /// The layout with a nested struct of `u64` counters at `offset` appended, each field by its
+    /// own name as a foreign mirror reads it in place (`LoopStatus::teleop`'s
+    /// [`TeleopCounters::NAMES`], in memory order).
+    fn with_u64s_of(mut self, offset: usize, names: &[&'static str]) -> Self {
+        self.fields.extend(names.iter().enumerate().map(|(i, &name)| FieldLayout {
+            name,
+            offset: offset + i * size_of::<u64>(),
+            size: size_of::<u64>(),
+            kind: "u64".to_owned(),
+        }));
+        self
     }
 
     /// This layout as a JSON object (keys: `type_name`, `rust_name`, `size`, `align`, `fields`
@@ -171,14 +186,8 @@ pub fn describe() -> Vec<TypeLayout> {
             command_kind,
             tool_position_m,
             tool_orientation_xyzw,
-            kind_refused_commands,
-            kind_switches,
-            guard_decelerate_ticks,
-            guard_halt_ticks,
-            guard_stops,
-            speed_limited_ticks,
-            velocity_receive_errors,
-        }),
+        })
+        .with_u64s_of(offset_of!(LoopStatus, teleop), &TeleopCounters::NAMES),
         type_layout!(JointState { seq, stamp_ns, positions, velocities, valid, _reserved }),
         type_layout!(TwistCommand { seq, stamp_ns, linear_m_s, angular_rad_s, frame, flags }),
         type_layout!(JointJogCommand { seq, stamp_ns, velocities, mask, flags }),
@@ -333,18 +342,11 @@ mod tests {
         let tail: Vec<(&str, usize, &str)> =
             l.fields[27..].iter().map(|f| (f.name, f.offset, f.kind.as_str())).collect();
         assert_eq!(tail[..2], [("tool_position_m", 248, "f64[3]"), ("tool_orientation_xyzw", 272, "f64[4]")]);
-        assert_eq!(
-            tail[2..],
-            [
-                ("kind_refused_commands", 304, "u64"),
-                ("kind_switches", 312, "u64"),
-                ("guard_decelerate_ticks", 320, "u64"),
-                ("guard_halt_ticks", 328, "u64"),
-                ("guard_stops", 336, "u64"),
-                ("speed_limited_ticks", 344, "u64"),
-                ("velocity_receive_errors", 352, "u64"),
-            ]
-        );
+        // The teleop counters in place, by their own names, from 304 on.
+        let teleop: Vec<(&str, usize, &str)> =
+            TeleopCounters::NAMES.iter().enumerate().map(|(i, &n)| (n, 304 + 8 * i, "u64")).collect();
+        assert_eq!(tail[2..], teleop[..]);
+        assert_eq!(TeleopCounters::NAMES[0], "kind_refused_commands");
     }
 
     #[test]

@@ -73,7 +73,8 @@
 //!
 //! `LoopStatus` — `"dujd.LoopStatus.v5"`, 360 bytes, daemon → monitors, about 10 Hz (v2 added
 //! the three port-error counters; v3 the stream's clocks, the stalls and the command clock; v4
-//! the latest setpoint's tool pose in {W}; v5 the twist and jog counters):
+//! the latest setpoint's tool pose in {W}; v5 the twist and jog counters, the nested
+//! [`TeleopCounters`] `teleop`, whose seven `u64` a foreign mirror reads in place, as below):
 //!
 //! | offset | size | field                     | type       |
 //! |-------:|-----:|---------------------------|------------|
@@ -771,23 +772,82 @@ pub struct LoopStatus {
     /// The latest setpoint's [`JointSetpoint::tool_orientation_xyzw`]: {T} in {W}, unit
     /// quaternion `[x, y, z, w]` (`[NaN; 4]` before the first setpoint).
     pub tool_orientation_xyzw: [f64; 4],
-    /// Twist or jog commands (or poses) of another kind than the one followed, refused by the
-    /// switch rule, count.
-    pub kind_refused_commands: u64,
-    /// Take-overs of one command kind by another, count.
-    pub kind_switches: u64,
-    /// Ticks a twist or jog was slowed by a guard (a `decelerate-*` mode), count.
-    pub guard_decelerate_ticks: u64,
-    /// Ticks a guard held the motion (a `halt-*` mode), count.
-    pub guard_halt_ticks: u64,
-    /// Brakes of the guard on the published setpoints (a margin would have broken), count.
-    pub guard_stops: u64,
-    /// Setpoints answering a twist or jog faster than the limits allow
-    /// ([`JointSetpoint::FLAG_SPEED_LIMITED`]), count.
-    pub speed_limited_ticks: u64,
-    /// Failed receives on `twist_command` and `joint_jog_command` (the tick went on without a
-    /// new command), count.
-    pub velocity_receive_errors: u64,
+    /// The twist and jog (teleop) counters, at offsets 304 to 359 (module docs' table).
+    pub teleop: TeleopCounters,
+}
+
+/// Declares [`TeleopCounters`] from its one field list: the struct, [`TeleopCounters::NAMES`]
+/// and [`TeleopCounters::values`] in declaration (= memory) order, so a name, a value and an
+/// offset cannot drift apart.
+macro_rules! teleop_counters {
+    ($(#[$doc:meta])* pub struct $ty:ident { $($(#[$field_doc:meta])* pub $field:ident: u64,)+ }) => {
+        $(#[$doc])*
+        #[repr(C)]
+        #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Pod, Zeroable)]
+        #[cfg_attr(feature = "ipc", derive(ZeroCopySend))]
+        #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+        pub struct $ty {
+            $($(#[$field_doc])* pub $field: u64,)+
+        }
+
+        impl $ty {
+            /// The field names, in declaration (= memory) order: the keys of [`Self::values`].
+            pub const NAMES: [&'static str; 7] = [$(stringify!($field)),+];
+
+            /// The counts, in the order of [`Self::NAMES`].
+            pub const fn values(&self) -> [u64; 7] {
+                [$(self.$field),+]
+            }
+
+            /// The counters with these counts, in the order of [`Self::NAMES`].
+            pub const fn from_values(values: [u64; 7]) -> Self {
+                let [$($field),+] = values;
+                Self { $($field),+ }
+            }
+
+            /// Each count of `self` and `other` combined by `f` (`u64::saturating_add`: the
+            /// counters of several daemons; `u64::saturating_sub`: what a window added).
+            pub fn zip_with(self, other: Self, f: impl Fn(u64, u64) -> u64) -> Self {
+                Self { $($field: f(self.$field, other.$field)),+ }
+            }
+        }
+    };
+}
+
+teleop_counters! {
+    /// The twist and jog (teleop) counters: totals since the daemon started, all zero in a run
+    /// that followed only poses.
+    ///
+    /// One struct wherever they travel: [`LoopStatus::teleop`] (its last 56 bytes; a foreign
+    /// mirror reads the seven `u64` in place, and [`layout`] lists them so), the deadline log's
+    /// `teleop` totals, `duj-client`'s report and the ROS 2 diagnostics (their keys:
+    /// [`TeleopCounters::NAMES`]).
+    pub struct TeleopCounters {
+        /// Twist or jog commands (or poses) of another kind than the one followed, refused by
+        /// the switch rule, count.
+        pub kind_refused_commands: u64,
+        /// Take-overs of one command kind by another, count.
+        pub kind_switches: u64,
+        /// Ticks a twist or jog was slowed by a guard (a `decelerate-*` mode), count.
+        pub guard_decelerate_ticks: u64,
+        /// Ticks a guard held the motion (a `halt-*` mode), count.
+        pub guard_halt_ticks: u64,
+        /// Brakes of the guard on the published setpoints (a margin would have broken), count.
+        pub guard_stops: u64,
+        /// Setpoints answering a twist or jog faster than the limits allow
+        /// ([`JointSetpoint::FLAG_SPEED_LIMITED`]), count.
+        pub speed_limited_ticks: u64,
+        /// Failed receives on `twist_command` and `joint_jog_command` (the tick went on
+        /// without a new command), count.
+        pub velocity_receive_errors: u64,
+    }
+}
+
+impl TeleopCounters {
+    /// Whether any count is above 0 (the run followed twists or jogs in a way that left counts).
+    pub fn any(&self) -> bool {
+        self.values().iter().any(|&v| v > 0)
+    }
 }
 
 impl LoopStatus {
@@ -820,6 +880,8 @@ const _: () = assert!(core::mem::align_of::<PoseCommand>() == 8);
 const _: () = assert!(core::mem::size_of::<JointSetpoint>() == 280);
 const _: () = assert!(core::mem::align_of::<JointSetpoint>() == 8);
 const _: () = assert!(core::mem::size_of::<LoopStatus>() == 360);
+const _: () = assert!(core::mem::offset_of!(LoopStatus, teleop) == 304);
+const _: () = assert!(core::mem::size_of::<TeleopCounters>() == 56);
 const _: () = assert!(core::mem::align_of::<LoopStatus>() == 8);
 const _: () = assert!(core::mem::size_of::<JointState>() == 120);
 const _: () = assert!(core::mem::align_of::<JointState>() == 8);

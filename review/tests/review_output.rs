@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
-use dujd_review::schema::{DeadlineRecord, LogLine, TeleopTotals};
+use dujd_review::schema::{DeadlineRecord, LogLine, TeleopCounters};
 use dujd_review::{run, ReviewArgs, ReviewOptions};
 use review_support::*;
 
@@ -120,15 +120,9 @@ fn with_teleop(g: &Generated) -> String {
         let mut line = LogLine::parse(l.as_bytes()).unwrap();
         if let DeadlineRecord::Summary(s) | DeadlineRecord::Final(s) = &mut line.record {
             let k = s.totals.ticks / 1000;
-            s.totals.teleop = TeleopTotals {
-                kind_refused_commands: k,
-                kind_switches: 2 * k,
-                guard_decelerate_ticks: 100 * k,
-                guard_halt_ticks: 30 * k,
-                guard_stops: 3 * k,
-                speed_limited_ticks: 50 * k,
-                velocity_receive_errors: 4 * k,
-            };
+            // In `TeleopCounters::NAMES` order: refused, switches, decelerating, halted, guard
+            // stops, speed-limited, receive errors.
+            s.totals.teleop = TeleopCounters::from_values([k, 2 * k, 100 * k, 30 * k, 3 * k, 50 * k, 4 * k]);
             s.totals.drive.stall_faults = k;
             s.totals.drive.longest_stall_ns = 1_000_000 * k;
         }
@@ -151,19 +145,7 @@ fn a_run_with_twists_and_jogs_states_its_teleop_counts_and_a_run_of_poses_does_n
     let (s, text) = review_files(ReviewOptions::new(vec![path.clone()]));
     println!("{text}");
     // Five summaries at k = 1..5 and a final at 5, after the run's `start` (the baseline: zero).
-    let t = s.counts.totals.teleop;
-    assert_eq!(
-        [
-            t.kind_refused_commands,
-            t.kind_switches,
-            t.guard_decelerate_ticks,
-            t.guard_halt_ticks,
-            t.guard_stops,
-            t.speed_limited_ticks,
-            t.velocity_receive_errors
-        ],
-        [5, 10, 500, 150, 15, 250, 20]
-    );
+    assert_eq!(s.counts.totals.teleop.values(), [5, 10, 500, 150, 15, 250, 20]);
     let section: Vec<&str> = text
         .lines()
         .skip_while(|l| !l.starts_with("Twists and jogs"))

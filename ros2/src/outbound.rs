@@ -11,7 +11,7 @@
 //!   bridge`).
 
 use dujd_ros_msgs::{DiagnosticStatus, KeyValue};
-use messages::{JointSetpoint, LoopStatus, SetpointStatus};
+use messages::{JointSetpoint, LoopStatus, SetpointStatus, TeleopCounters};
 
 use crate::counters::{Counters, Input, Reason};
 use crate::stamp::ClockPair;
@@ -106,45 +106,34 @@ fn loop_status(d: &DiagnosticsInput<'_>) -> DiagnosticStatus {
     let us = |ns: u64| format!("{:.1}", ns as f64 * 1e-3);
     let [wl50, wl99, wl999, wlmax] = s.wake_lateness_ns.map(us);
     let [td50, td99, td999, tdmax] = s.tick_duration_ns.map(us);
-    DiagnosticStatus {
-        level,
-        name,
-        message,
-        hardware_id: d.arm.to_owned(),
-        values: vec![
-            kv("mode", mode_name),
-            kv("rate_hz", s.rate_hz),
-            kv("ticks", s.ticks),
-            kv("deadline_misses", s.deadline_misses),
-            kv("skipped_periods", s.skipped_periods),
-            kv("rejected_commands", s.rejected_commands),
-            kv("unreachable_commands", s.unreachable_commands),
-            kv("stale_ticks", s.stale_ticks),
-            kv("log_records_lost", s.log_records_lost),
-            kv("window_ticks", s.window_ticks),
-            kv("wake_lateness_p50_us", wl50),
-            kv("wake_lateness_p99_us", wl99),
-            kv("wake_lateness_p999_us", wl999),
-            kv("wake_lateness_max_us", wlmax),
-            kv("tick_duration_p50_us", td50),
-            kv("tick_duration_p99_us", td99),
-            kv("tick_duration_p999_us", td999),
-            kv("tick_duration_max_us", tdmax),
-            kv("command_receive_errors", s.command_receive_errors),
-            kv("setpoint_send_errors", s.setpoint_send_errors),
-            kv("status_send_errors", s.status_send_errors),
-            kv("stall_faults", s.stall_faults),
-            kv("longest_stall_ms", format!("{:.1}", s.longest_stall_ns as f64 * 1e-6)),
-            kv("kind_refused_commands", s.kind_refused_commands),
-            kv("kind_switches", s.kind_switches),
-            kv("guard_decelerate_ticks", s.guard_decelerate_ticks),
-            kv("guard_halt_ticks", s.guard_halt_ticks),
-            kv("guard_stops", s.guard_stops),
-            kv("speed_limited_ticks", s.speed_limited_ticks),
-            kv("velocity_receive_errors", s.velocity_receive_errors),
-            kv("status_age_ms", format!("{:.1}", age_ns as f64 * 1e-6)),
-        ],
-    }
+    let mut values = vec![
+        kv("mode", mode_name),
+        kv("rate_hz", s.rate_hz),
+        kv("ticks", s.ticks),
+        kv("deadline_misses", s.deadline_misses),
+        kv("skipped_periods", s.skipped_periods),
+        kv("rejected_commands", s.rejected_commands),
+        kv("unreachable_commands", s.unreachable_commands),
+        kv("stale_ticks", s.stale_ticks),
+        kv("log_records_lost", s.log_records_lost),
+        kv("window_ticks", s.window_ticks),
+        kv("wake_lateness_p50_us", wl50),
+        kv("wake_lateness_p99_us", wl99),
+        kv("wake_lateness_p999_us", wl999),
+        kv("wake_lateness_max_us", wlmax),
+        kv("tick_duration_p50_us", td50),
+        kv("tick_duration_p99_us", td99),
+        kv("tick_duration_p999_us", td999),
+        kv("tick_duration_max_us", tdmax),
+        kv("command_receive_errors", s.command_receive_errors),
+        kv("setpoint_send_errors", s.setpoint_send_errors),
+        kv("status_send_errors", s.status_send_errors),
+        kv("stall_faults", s.stall_faults),
+        kv("longest_stall_ms", format!("{:.1}", s.longest_stall_ns as f64 * 1e-6)),
+    ];
+    values.extend(TeleopCounters::NAMES.into_iter().zip(s.teleop.values()).map(|(key, n)| kv(key, n)));
+    values.push(kv("status_age_ms", format!("{:.1}", age_ns as f64 * 1e-6)));
+    DiagnosticStatus { level, name, message, hardware_id: d.arm.to_owned(), values }
 }
 
 fn bridge_status(d: &DiagnosticsInput<'_>) -> DiagnosticStatus {
@@ -219,13 +208,7 @@ mod tests {
             mode: SetpointStatus::Tracking.as_u32(),
             tick_duration_ns: [10_000, 20_000, 30_000, 40_000],
             longest_stall_ns: 312_500_000,
-            kind_refused_commands: 1,
-            kind_switches: 2,
-            guard_decelerate_ticks: 3,
-            guard_halt_ticks: 4,
-            guard_stops: 5,
-            speed_limited_ticks: 6,
-            velocity_receive_errors: 7,
+            teleop: TeleopCounters::from_values([1, 2, 3, 4, 5, 6, 7]),
             ..LoopStatus::default()
         };
         let a = diagnostics(DiagnosticsInput {
@@ -240,18 +223,11 @@ mod tests {
         assert!(lp.values.contains(&kv("ticks", 1234)));
         assert!(lp.values.contains(&kv("tick_duration_p99_us", "20.0")));
         assert!(lp.values.contains(&kv("longest_stall_ms", "312.5")));
-        let teleop = [
-            "kind_refused_commands",
-            "kind_switches",
-            "guard_decelerate_ticks",
-            "guard_halt_ticks",
-            "guard_stops",
-            "speed_limited_ticks",
-            "velocity_receive_errors",
-        ];
-        for (i, key) in teleop.into_iter().enumerate() {
+        for (i, key) in TeleopCounters::NAMES.into_iter().enumerate() {
             assert!(lp.values.contains(&kv(key, i + 1)), "{key} = {} in {:?}", i + 1, lp.values);
         }
+        // The keys are the field names, as the README documents them.
+        assert!(lp.values.contains(&kv("guard_halt_ticks", 4)), "{:?}", lp.values);
         assert_eq!(br.level, DiagnosticStatus::WARN);
         assert!(br.message.contains("pose_target wrong-frame 1"), "{}", br.message);
         assert!(br.values.contains(&kv("rejected.pose_target.wrong-frame", 1)));
