@@ -29,7 +29,7 @@ use dujd_log_schema::Timestamp;
 use hdrhistogram::Histogram;
 
 use crate::counters::SharedCounters;
-use crate::events::{LoopEvent, RateLimitedKind};
+use crate::events::{DriveEvent, LoopEvent, RateLimitedKind};
 use crate::record::{RecordRing, RecordSink};
 
 /// Per-tick timing, sent every tick.
@@ -209,14 +209,22 @@ fn rejected_warning(n: u64, interval_s: f64, last_reason: Option<&str>) -> Strin
     )
 }
 
-/// Warns on stderr, once per summary interval, when a counter grew in it.
+/// Warns on stderr, once per summary interval, when a counter grew in it: rejected commands,
+/// joint states not used, faults begun (the drive's or a stall: each a controlled stop),
+/// failed port operations and unwritten log lines. The deadline log has every one (its records
+/// rate-limited, its totals not); stderr says that it happened, and the last reason, once an
+/// interval.
 #[derive(Debug, Default)]
 struct Warnings {
     rejected: u64,
+    rejected_states: u64,
+    faults: u64,
     port_errors: u64,
     write_errors: u64,
     /// The last reason and failure seen (reported with the count).
     last_rejection: Option<&'static str>,
+    last_state_rejection: Option<&'static str>,
+    last_fault: Option<&'static str>,
     last_port_error: Option<(&'static str, messages::ports::PortError)>,
 }
 
@@ -224,32 +232,55 @@ impl Warnings {
     fn see(&mut self, e: &LoopEvent) {
         match e {
             LoopEvent::Rejected { reason, .. } => self.last_rejection = Some(reason.as_str()),
+            LoopEvent::Drive { what: DriveEvent::StateRejected(r), .. } => {
+                self.last_state_rejection = Some(r.as_str());
+            }
+            LoopEvent::Drive { what: DriveEvent::Fault(status), .. } => {
+                self.last_fault = Some(status.as_str())
+            }
             LoopEvent::PortError { port, error, .. } => self.last_port_error = Some((port.as_str(), *error)),
             _ => {}
         }
     }
 
-    fn window(&mut self, t: &Totals, interval_s: f64) {
+    /// The warnings of an interval that ended with the totals `t` (none when nothing grew).
+    fn window(&mut self, t: &Totals, interval_s: f64) -> Vec<String> {
+        let mut out = Vec::new();
+        let last = |reason: Option<&str>| reason.unwrap_or("unknown").to_owned();
         if t.rejected > self.rejected {
-            let text = rejected_warning(t.rejected - self.rejected, interval_s, self.last_rejection);
-            tracing::warn!("{text}");
+            out.push(rejected_warning(t.rejected - self.rejected, interval_s, self.last_rejection));
+        }
+        if t.drive.rejected_states > self.rejected_states {
+            out.push(format!(
+                "{} joint state(s) not used in the last {interval_s:.1} s (last: {}); the loop goes on with the last good state",
+                t.drive.rejected_states - self.rejected_states,
+                last(self.last_state_rejection)
+            ));
+        }
+        if t.drive.faults > self.faults {
+            out.push(format!(
+                "{} fault(s) began in the last {interval_s:.1} s (last: {}); each brings a controlled stop from the last setpoint",
+                t.drive.faults - self.faults,
+                last(self.last_fault)
+            ));
         }
         if t.port_errors > self.port_errors {
             let last =
                 self.last_port_error.map_or_else(|| "unknown".to_owned(), |(p, e)| format!("{p} port: {e}"));
-            tracing::warn!(
+            out.push(format!(
                 "{} port operation(s) failed in the last {interval_s:.1} s (last: {last}); the loop goes on",
                 t.port_errors - self.port_errors
-            );
+            ));
         }
         if t.log_write_errors > self.write_errors {
-            tracing::warn!(
+            out.push(format!(
                 "{} deadline-log line(s) could not be written in the last {interval_s:.1} s",
                 t.log_write_errors - self.write_errors
-            );
+            ));
         }
-        (self.rejected, self.port_errors, self.write_errors) =
-            (t.rejected, t.port_errors, t.log_write_errors);
+        (self.rejected, self.rejected_states, self.faults, self.port_errors, self.write_errors) =
+            (t.rejected, t.drive.rejected_states, t.drive.faults, t.port_errors, t.log_write_errors);
+        out
     }
 }
 
@@ -350,7 +381,9 @@ pub fn start<W: Write + Send + 'static>(
                 }
                 sh.window_ticks.store(window_wake.len(), Ordering::Relaxed);
                 let totals = sh.totals(limit.suppressed);
-                warnings.window(&totals, interval_s);
+                for text in warnings.window(&totals, interval_s) {
+                    tracing::warn!("{text}");
+                }
                 if let Some(r) = log.recording.as_mut() {
                     r.window(now);
                 }
@@ -427,7 +460,7 @@ pub fn init_tracing() {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::events::{example_episode, DriveEvent, MissEvent, Port};
+    use crate::events::{example_episode, MissEvent, Port};
     use dujd_log_schema::schema::{SlowSolve, SolveOutcome, Unreachable};
     use messages::CommandError;
 
@@ -518,6 +551,26 @@ mod tests {
         let w = rejected_warning(3, 1.0, Some(CommandError::StampAhead.as_str()));
         assert!(!w.contains("pose"), "{w}");
         assert!(w.starts_with("3 command(s) rejected") && w.contains("stamp ahead"), "{w}");
+    }
+
+    #[test]
+    fn stderr_says_once_an_interval_that_joint_states_were_not_used_and_a_fault_began() {
+        let mut w = Warnings::default();
+        let drive = |what| LoopEvent::Drive { tick: 1, t_ns: 1, what, command_seq: 0 };
+        w.see(&drive(DriveEvent::StateRejected(crate::drive::StateRejection::OutsideLimits)));
+        w.see(&drive(DriveEvent::Fault(messages::SetpointStatus::StateStale)));
+        let mut t = Totals::default();
+        t.drive.rejected_states = 40;
+        t.drive.faults = 1;
+        let texts = w.window(&t, 1.0);
+        assert_eq!(texts.len(), 2, "{texts:?}");
+        assert!(texts[0].starts_with("40 joint state(s) not used in the last 1.0 s"), "{texts:?}");
+        assert!(texts[0].contains("outside the position limits"), "{texts:?}");
+        assert!(texts[1].starts_with("1 fault(s) began") && texts[1].contains("state-stale"), "{texts:?}");
+        // Nothing grew in the next interval: nothing said.
+        assert!(w.window(&t, 1.0).is_empty());
+        t.drive.faults = 2;
+        assert_eq!(w.window(&t, 1.0).len(), 1);
     }
 
     #[test]

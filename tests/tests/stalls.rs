@@ -65,7 +65,10 @@ fn a_stopped_daemon_resumes_one_period_of_motion_per_setpoint_and_a_long_stall_i
                 && faults == 0
                 && num(&d, "daemon_starts") == 1.0
                 && d["last_at_rest"] == true
-                && done.code() == Some(0);
+                && done.code() == Some(0)
+                // The operator is told on stderr (once a summary interval), naming the fault.
+                && done.stderr.contains("fault(s) began in the last") == want_fault
+                && done.stderr.contains("(last: stalled)") == want_fault;
             if !ok {
                 failures.push(format!("{row}\n{d:#}\n{}", done.stderr));
             }
