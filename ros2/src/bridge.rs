@@ -590,7 +590,11 @@ impl Ros {
 /// Opens both sides and runs until `stop` is set (SIGINT/SIGTERM) or `opts.until_ns`; returns
 /// the counters.
 pub fn run(cfg: &BridgeConfig, opts: &RunOptions, stop: &AtomicBool) -> anyhow::Result<Counters> {
-    Ok(Bridge::open(cfg, opts)?.run(stop, opts.until_ns))
+    // The DDS participant starts its threads here, with the signals blocked: a Ctrl-C or `kill`
+    // then reaches this thread (the stop flag), never rustdds's event loop, whose poll would
+    // fail with EINTR and end it (a page of errors at every clean stop, before).
+    let bridge = dujd_rt::spawn_with_signals_blocked(|| Bridge::open(cfg, opts))??;
+    Ok(bridge.run(stop, opts.until_ns))
 }
 
 /// The counters as one line: `key=value` pairs.

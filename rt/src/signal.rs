@@ -291,6 +291,74 @@ pub fn stop_signal_disposition(sig: StopSignal) -> Result<SignalDisposition> {
     })
 }
 
+/// The signals [`spawn_with_signals_blocked`] blocks: every one but those the kernel sends for
+/// a fault of the thread itself (`SIGSEGV`, `SIGBUS`, `SIGILL`, `SIGFPE`, `SIGTRAP`: blocked,
+/// they would kill without a handler), `SIGABRT` (`abort` unblocks it anyway) and the two that
+/// cannot be blocked.
+fn spawned_threads_mask() -> libc::sigset_t {
+    // SAFETY: an all-zero sigset_t is valid storage for sigfillset, which initialises it.
+    let mut set: libc::sigset_t = unsafe { core::mem::zeroed() };
+    // SAFETY: `set` is valid and writable; the signal numbers are valid.
+    unsafe {
+        libc::sigfillset(&mut set);
+        for sig in [
+            libc::SIGSEGV,
+            libc::SIGBUS,
+            libc::SIGILL,
+            libc::SIGFPE,
+            libc::SIGTRAP,
+            libc::SIGABRT,
+            libc::SIGKILL,
+            libc::SIGSTOP,
+        ] {
+            libc::sigdelset(&mut set, sig);
+        }
+    }
+    set
+}
+
+/// Restores the calling thread's signal mask when dropped (a panic in `f` included).
+struct RestoreMask(libc::sigset_t);
+
+impl Drop for RestoreMask {
+    fn drop(&mut self) {
+        // SAFETY: `self.0` is the mask `pthread_sigmask` returned; a null `oldset` is allowed.
+        unsafe { libc::pthread_sigmask(libc::SIG_SETMASK, &self.0, core::ptr::null_mut()) };
+    }
+}
+
+/// Runs `f` with the process's asynchronous signals blocked in the calling thread, then
+/// restores its mask: the threads `f` starts (a library's worker threads) inherit the blocked
+/// mask, so a signal sent to the process (Ctrl-C, `kill`) is delivered to a thread that does
+/// not block it (the caller, once `f` returned), never to a worker's `epoll_wait`, which would
+/// fail with `EINTR`. rustdds's event loop ends on that error, and the DDS participant then
+/// logs a page of errors while it is dropped (`dujd-ros2` on a clean `SIGINT`, before). A
+/// signal that arrives while `f` runs is delivered when it returns. The stop flag
+/// ([`install_stop_flag`]) is process-wide: it is set whichever thread takes the signal.
+pub fn spawn_with_signals_blocked<T>(f: impl FnOnce() -> T) -> Result<T> {
+    let mask = spawned_threads_mask();
+    // SAFETY: an all-zero sigset_t is valid storage for the old mask pthread_sigmask writes.
+    let mut old: libc::sigset_t = unsafe { core::mem::zeroed() };
+    // SAFETY: both sets are valid for the call.
+    let rc = unsafe { libc::pthread_sigmask(libc::SIG_BLOCK, &mask, &mut old) };
+    if rc != 0 {
+        return Err(RtError::SignalMask { errno: rc });
+    }
+    let _restore = RestoreMask(old);
+    Ok(f())
+}
+
+/// Whether the calling thread blocks `sig` (for tests and diagnostics).
+pub fn signal_blocked(sig: libc::c_int) -> bool {
+    // SAFETY: an all-zero sigset_t is valid storage; a null `set` only queries the mask.
+    let mut current: libc::sigset_t = unsafe { core::mem::zeroed() };
+    // SAFETY: `current` is valid and writable.
+    unsafe {
+        libc::pthread_sigmask(libc::SIG_BLOCK, core::ptr::null(), &mut current);
+        libc::sigismember(&current, sig) == 1
+    }
+}
+
 /// Sends `sig` to the calling thread (`raise`); its handler has run when this returns. For
 /// tests and for a process that wants to stop itself the same way an operator would.
 ///

@@ -429,6 +429,13 @@ fn bad_ros_input_is_refused_counted_and_logged_at_a_limited_rate_and_nothing_rea
     bridge.ask_to_stop();
     let done = bridge.finish(Duration::from_secs(20));
     assert_eq!(done.code(), Some(0), "the bridge did not stop cleanly:\n{}", done.stderr);
+    // The SIGTERM reached the bridge's own thread, not rustdds's event loop (whose poll failed
+    // with EINTR, before, and the participant logged an error for every reader and writer).
+    assert!(
+        !done.stderr.contains("dp_event_loop") && !done.stderr.contains("Interrupted system call"),
+        "the signal reached the DDS event loop:\n{}",
+        done.stderr
+    );
     let lines = |needle: &str| done.stderr.lines().filter(|l| l.contains(needle)).count();
     assert!(
         lines("pose_target refused (wrong-frame: frame_id \"map\" is not the base frame") >= 1,
@@ -526,6 +533,13 @@ fn twist_and_joint_jog_from_ros_move_the_arm_as_commanded_and_bad_ones_are_refus
     bridge.ask_to_stop();
     let done = bridge.finish(Duration::from_secs(20));
     assert_eq!(done.code(), Some(0), "the bridge did not stop cleanly:\n{}", done.stderr);
+    // The SIGTERM reached the bridge's own thread, not rustdds's event loop (whose poll failed
+    // with EINTR, before, and the participant logged an error for every reader and writer).
+    assert!(
+        !done.stderr.contains("dp_event_loop") && !done.stderr.contains("Interrupted system call"),
+        "the signal reached the DDS event loop:\n{}",
+        done.stderr
+    );
     for line in [
         "twist refused (wrong-frame: frame_id \"map\" is neither the base frame \"base_link\" nor the tool frame \"tool0\"",
         "joint_jog refused (displacements:",
