@@ -225,10 +225,10 @@ fn a_square_in_the_tool_frame_keeps_the_orientation_and_the_uncommanded_axis_and
 
 #[test]
 fn a_stale_twist_stops_the_arm_along_its_path_and_is_never_taken_again() {
-    // A fixed delay: the silence before the stale timeout is a growing gap, which an adaptive
-    // delay follows (up to `command-delay-max-ms`, slowing the stream down by up to 10 % for the
-    // rest of the hold, as for poses); fixed, the distance is exact.
-    let mut cell = Cell::new(cell_config_with("command-delay-ms = 2\ncommand-delay-max-ms = 2"));
+    // The cell's adaptive delay: the silence before the stale timeout is a growing gap, which
+    // the delay follows (up to `command-delay-max-ms`), so the path time slows down through the
+    // hold; the held twist is still followed at its own speed, and the distance is exact.
+    let mut cell = Cell::new(cell_config());
     let first = cell.idle();
     let t0 = cell.tool(&first);
     for _ in 0..800 {
