@@ -70,8 +70,19 @@ impl Cell {
     }
 
     fn tick(&mut self, poses: &[PoseCommand], twists: &[TwistCommand], jogs: &[JointJogCommand]) -> Decision {
-        self.now += MS;
-        let input = TickInput { commands: poses, twists, jogs, ..TickInput::at(self.now) };
+        self.tick_after(1, poses, twists, jogs)
+    }
+
+    /// A tick `periods` periods after the last (more than 1: the loop lost the CPU, a stall).
+    fn tick_after(
+        &mut self,
+        periods: u64,
+        poses: &[PoseCommand],
+        twists: &[TwistCommand],
+        jogs: &[JointJogCommand],
+    ) -> Decision {
+        self.now += periods * MS;
+        let input = TickInput { commands: poses, twists, jogs, periods, ..TickInput::at(self.now) };
         let d = self.c.tick(&input, &mut || true);
         self.ticks += 1;
         self.check.push(self.ticks * MS, d.setpoint.positions);
@@ -1119,12 +1130,7 @@ fn twists_through_stalls(
             sent += 1;
         }
         cell.seq = sent;
-        let input = TickInput { twists: &arrived, periods, ..TickInput::at(now) };
-        let d = cell.c.tick(&input, &mut || true);
-        cell.now = now;
-        cell.ticks += 1;
-        cell.check.push(cell.ticks * MS, d.setpoint.positions);
-        cell.statuses[d.status as usize] += 1;
+        let d = cell.tick_after(periods, &[], &arrived, &[]);
         poses.push(cell.tool(&d));
     }
     (poses, cell)
