@@ -56,6 +56,9 @@ class CircleRun:
     seq_gaps: int = 0  # setpoints lost between two received ones (buffer overflow)
     # (t_s, gap_s): this client sent nothing for gap_s > 40 ms before the command at t_s
     command_gaps: list[tuple[float, float]] = field(default_factory=list)
+    # (seq, stamp_ns - the grid time its point is for): how late each command was stamped
+    # (with ``stamp="send"``; 0 with "grid"; empty with "pose")
+    stamp_lateness_ns: list[tuple[int, int]] = field(default_factory=list)
 
     def settled(self, after_s: float, stall_s: float) -> list[SetpointCheck]:
         """Tracking (not damped) setpoints after ``after_s`` that no position limit clamped, judged
@@ -76,6 +79,18 @@ class CircleRun:
             ):
                 settled.append(c)
         return settled
+
+    def lateness_floor_ns(self, window: int, lag: int) -> dict[int, int]:
+        """For each command ``seq`` (with ``stamp="send"``): the highest, over the ``lag`` commands
+        up to it, of the lowest stamp lateness over the ``window`` commands up to each.
+
+        A receiver that lays a grid on the stamps' lower envelope over ``window`` commands (dujd:
+        ``command_clock::WINDOW``) cannot tell a loop that is never less than this late from a grid
+        this much later: it places the loop's points up to this floor late, and follows a change of
+        the floor within about ``lag`` commands."""
+        ordered = sorted(self.stamp_lateness_ns)
+        lows = [min(late for _, late in ordered[max(0, i - window + 1) : i + 1]) for i in range(len(ordered))]
+        return {seq: max(lows[max(0, i - lag) : i + 1]) for i, (seq, _) in enumerate(ordered)}
 
 
 def circle_point(center, radius_m: float, period_s: float, ramp_s: float, t: float) -> list[float]:
@@ -162,6 +177,8 @@ def track_circle(
         del history[: max(0, len(history) - 1000)]
         del times[: max(0, len(times) - 1000)]
         run.commands += 1
+        if stamp in ("send", "grid"):
+            run.stamp_lateness_ns.append((cmd.seq, cmd.stamp_ns - due_ns))
         if t0_ns is None:
             t0_ns = cmd.stamp_ns
         if len(history) >= 2 and cmd.stamp_ns - history[-2].stamp_ns > 40_000_000:

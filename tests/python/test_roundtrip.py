@@ -179,32 +179,56 @@ def test_a_python_controller_drives_the_daemon_around_a_circle_on_the_path_of_it
     assert events[0] == "start" and events[-1] == "final", events
 
 
+# dujd's `command_clock::WINDOW`: the commands the grid's phase (the stamps' lower envelope) is
+# taken over; and the commands within which its placed times follow a change of that envelope
+# (the placement's time constant is 128 commands).
+GRID_WINDOW = 256
+GRID_LAG = 512
+
+
 def test_a_1_khz_python_loop_stamping_its_send_time_with_jitter_tracks_as_well_as_one_stamping_the_pose_time(unstarted_daemon, fk):
     """A Python loop on a 1 kHz grid that computes each point for its tick and stamps the command
     when it sends it, 0-2 ms later (its own lateness plus a random wait): the daemon places the
     commands on the loop's grid (``LoopStatus.command_clock`` = 1), so a 10 cm circle in 3 s is
     tracked as if the stamps were exact: at most 5 % of the settled tracking setpoints
-    motion-limited and the FK error at most 50 µm, judged against the points at the times they
-    were for. (Before the daemon estimated the grid: 45-84 % and 0.15-0.27 mm.)"""
+    motion-limited, and the FK error, judged against the points at the times they were for, at
+    most the circle's speed times the loop's lateness floor, plus 25 µm.
+
+    The floor: the lowest lateness of a stamp over the grid's window. No receiver can tell a loop
+    that is never less than that late from a grid that much later, so the daemon follows such a
+    loop that much late (a constant latency, not a distortion of the path). Here the floor is
+    0.15-0.35 ms on an idle host (Python's sleep overshoots), more on a loaded one: the error,
+    21-30 µm, is the speed times the floor to within 3 µm. (Before the daemon estimated the grid:
+    45-84 % motion-limited and 0.15-0.27 mm.)"""
+    radius_m, period_s = 0.05, 3.0
     daemon = unstarted_daemon.start()
     with daemon.client() as client:
         run = track_circle(
-            client, fk, radius_m=0.05, period_s=3.0, duration_s=6.0, rate_hz=1000.0, ramp_s=1.0,
+            client, fk, radius_m=radius_m, period_s=period_s, duration_s=6.0, rate_hz=1000.0, ramp_s=1.0,
             stamp="send", send_jitter_s=1e-3,
         )
         status = client.latest_status()
     settled = run.settled(2.0, stall_s=0.032)
     share = motion_limited_share(settled)
-    worst = max((c.fk_error_m for c in settled), default=math.inf)
+    speed_m_s = 2.0 * math.pi * radius_m / period_s  # the ramp is over by the first judged setpoint
+    floors_ns = run.lateness_floor_ns(GRID_WINDOW, GRID_LAG)
+    excess = {c.seq: c.fk_error_m - speed_m_s * floors_ns[c.command_seq] * 1e-9 for c in settled}
+    worst = max(settled, key=lambda c: excess[c.seq], default=None)
     print(
-        f"send-time stamps: {len(settled)} settled tracking setpoints, {100 * share:.2f} % motion-limited, FK max {worst * 1e6:.1f} um;"
+        f"send-time stamps: {len(settled)} settled tracking setpoints, {100 * share:.2f} % motion-limited,"
+        f" FK max {max((c.fk_error_m for c in settled), default=math.nan) * 1e6:.1f} um;"
+        f" the FK error less the speed times the lateness floor at most {excess[worst.seq] * 1e6 if worst else math.nan:.1f} um"
+        f" (at {worst}, floor {floors_ns[worst.command_seq] * 1e-3 if worst else math.nan:.0f} us);"
         f" clock {status.command_clock if status else None}, period {status.command_period_ns if status else None} ns,"
         f" jitter {status.command_jitter_ns if status else None} ns, delay {status.command_delay_ns if status else None} ns"
     )
     assert len(settled) > 1500, f"{len(settled)} settled of {len(run.checks)}; dujd stderr:\n{daemon.stderr()}"
     assert status is not None and status.command_clock == 1, "the daemon placed the commands on the loop's grid"
     assert share <= 0.05, f"{100 * share:.2f} % motion-limited"
-    assert worst <= 50e-6, f"FK error up to {worst * 1e6:.1f} um"
+    assert excess[worst.seq] <= 25e-6, (
+        f"FK error {worst.fk_error_m * 1e6:.1f} um at {worst}: {excess[worst.seq] * 1e6:.1f} um over the speed times"
+        f" the loop's lateness floor, {floors_ns[worst.command_seq] * 1e-3:.0f} us"
+    )
 
 
 def test_the_daemon_answers_a_malformed_command_with_rejected_and_holds(daemon):
