@@ -158,7 +158,10 @@ def track_circle(
             # the send a little later, stamped when it goes.
             k = math.floor(t * rate_hz)
             if run.commands and k <= last_k:
+                # Still in the tick already served (this loop caught up after falling behind):
+                # wait for the next one, never send a point before the time it is for.
                 k = last_k + 1
+                time.sleep(max(0.0, start + k * period - time.monotonic_ns() * 1e-9))
             last_k = k
             due_ns = int(start * 1e9) + int(k * period * 1e9)
             point = circle_point(run.center_m, radius_m, period_s, ramp_s, k * period)

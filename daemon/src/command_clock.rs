@@ -28,9 +28,14 @@
 //!    follows that grid through a rate-limited filter: from one command to the next its spacing
 //!    changes by at most [`MAX_CORRECTION_NS`] (the path's speed by a few parts in 10⁵), smooth
 //!    enough for the generator to follow the path's own jerk. The grid is used once it has
-//!    [`MATURE`] commands. A stamp more than [`MAX_EARLY_NS`] before the grid or
-//!    [`MAX_LATE_NS`] after it (a new rate, a pause, a reset `seq`) drops the grid; it is fitted
-//!    again.
+//!    [`MATURE`] commands. A stamp more than [`MAX_EARLY_NS`] before the grid (a grid laid too
+//!    late, a new timing) drops the grid, and so do [`LATE_IN_A_ROW`] stamps in a row more than
+//!    [`MAX_LATE_NS`] after it (a new rate, a pause that did not skip `seq` numbers); it is
+//!    fitted again. Fewer late stamps in a row are a loop that was held up between computing a
+//!    pose and sending it (a loaded host: a Python loop descheduled for 12 ms): each is placed
+//!    on the grid and not fitted. (Dropping the grid for one of them put the commands back on
+//!    their jittered stamps for the next few hundred, and the generator lagged the path by
+//!    millimetres.)
 //! 3. **Which of the two** (the stamps, or the grid): the one under which the poses move more
 //!    smoothly. For each command the second divided difference of the pose over the last three
 //!    commands is taken under both time bases; their mean squares (over about
@@ -58,8 +63,12 @@ pub const MAX_CORRECTION_NS: f64 = 50.0;
 /// A stamp this far before the grid drops it, ns (a grid laid too late, or a new timing).
 pub const MAX_EARLY_NS: f64 = 2_000_000.0;
 
-/// A stamp this far after the grid drops it, ns (a pause, a new rate).
+/// A stamp this far after the grid is late, ns: [`LATE_IN_A_ROW`] of them in a row drop the grid
+/// (a pause, a new rate); fewer are placed on the grid and not fitted.
 pub const MAX_LATE_NS: f64 = 10_000_000.0;
+
+/// Late stamps in a row ([`MAX_LATE_NS`]) that drop the grid.
+pub const LATE_IN_A_ROW: u32 = 3;
 
 /// Commands over which the smoothness evidence is averaged.
 pub const EVIDENCE_COMMANDS: f64 = 64.0;
@@ -154,6 +163,8 @@ struct Grid {
     /// The last placed time (relative to `t0`) and its `x`, and the spacing per `seq`.
     placed: Option<(f64, f64)>,
     spacing: f64,
+    /// Stamps in a row more than [`MAX_LATE_NS`] after the grid.
+    late_in_a_row: u32,
 }
 
 impl Grid {
@@ -170,6 +181,7 @@ impl Grid {
             spread: 0.0,
             placed: None,
             spacing: 0.0,
+            late_in_a_row: 0,
         }
     }
 
@@ -188,9 +200,18 @@ impl Grid {
         if self.n >= MATURE {
             let (low, _) = self.window.envelope(slope);
             let r = y - slope * x;
-            if r < low - MAX_EARLY_NS || r > low + MAX_LATE_NS {
+            if r < low - MAX_EARLY_NS {
                 return Err(());
             }
+            if r > low + MAX_LATE_NS {
+                self.late_in_a_row += 1;
+                if self.late_in_a_row >= LATE_IN_A_ROW {
+                    return Err(());
+                }
+                // Held up on its way: on the grid, and kept out of the fit and the envelope.
+                return Ok(Some(self.t0 + self.place(x, slope, slope * x + low)));
+            }
+            self.late_in_a_row = 0;
         }
         // The fit, exponentially forgotten (plain means until it has FIT_COMMANDS commands).
         self.n += 1;
@@ -207,7 +228,12 @@ impl Grid {
         let slope = self.slope();
         let (low, high) = self.window.envelope(slope);
         self.spread = high - low;
-        let wanted = slope * x + low;
+        Ok(Some(self.t0 + self.place(x, slope, slope * x + low)))
+    }
+
+    /// The placed time (relative to `t0`) of `seq` number `x`, following the grid's time `wanted`
+    /// for it through the rate-limited filter (module docs), with the fitted period `slope`.
+    fn place(&mut self, x: f64, slope: f64, wanted: f64) -> f64 {
         let placed = match self.placed {
             None => {
                 self.spacing = slope;
@@ -224,7 +250,7 @@ impl Grid {
             }
         };
         self.placed = Some((placed, x));
-        Ok(Some(self.t0 + placed))
+        placed
     }
 }
 
@@ -481,6 +507,53 @@ mod tests {
         }
         assert!(worst < 100_000.0, "{worst} ns from the fastest transit");
         assert!((c.state().offset_ns - (offset + 300_000)).abs() < 100_000, "{:?}", c.state());
+    }
+
+    /// A grid controller on a loaded host: now and then one command is held up 10-30 ms between
+    /// computing its pose and sending it. It is placed on the grid (no jump in the placed times),
+    /// and the grid stays; a pause that does not skip `seq` numbers (every stamp from then on
+    /// late) drops it after `LATE_IN_A_ROW` commands.
+    #[test]
+    fn a_command_held_up_now_and_then_stays_on_the_grid_and_a_pause_drops_it() {
+        let mut rng = rng();
+        let mut c = CommandClock::new(false);
+        let t0 = 1_000 * MS;
+        let mut worst = 0.0f64;
+        let mut held_up = 0;
+        for k in 0..5000u64 {
+            let t = (t0 + k * MS) as f64;
+            let late = if k > 1000 && k % 97 == 0 {
+                held_up += 1;
+                10.5e6 + 20e6 * rng.next_f64()
+            } else {
+                1e6 * rng.next_f64()
+            };
+            let stamp = (t + late) as u64;
+            let placed = c.place(k + 1, stamp, stamp, &circle(t), &Q) as f64;
+            if k > 1000 {
+                worst = worst.max((placed - t).abs());
+                assert_eq!(c.state().base, TimeBase::Grid, "at command {k}");
+            }
+        }
+        assert!(held_up > 30);
+        assert!(worst < 250_000.0, "placed up to {worst} ns off the grid");
+        assert!(
+            c.state().jitter_ns < 1_100_000,
+            "the held-up stamps are not in the envelope: {:?}",
+            c.state()
+        );
+        // A pause of 50 ms without a skipped seq: every stamp from now on is 50 ms late.
+        for k in 5000..5000 + u64::from(LATE_IN_A_ROW) {
+            let t = (t0 + k * MS) as f64;
+            let stamp = (t + 50e6) as u64;
+            let placed = c.place(k + 1, stamp, stamp, &circle(t), &Q);
+            if k + 1 < 5000 + u64::from(LATE_IN_A_ROW) {
+                assert_eq!(c.state().base, TimeBase::Grid);
+            } else {
+                assert_eq!(placed, stamp, "dropped: the stamp is used as it is");
+                assert_eq!(c.state().base, TimeBase::Stamps);
+            }
+        }
     }
 
     #[test]
