@@ -593,7 +593,7 @@ pub fn run(cfg: &BridgeConfig, opts: &RunOptions, stop: &AtomicBool) -> anyhow::
     // The DDS participant starts its threads here, with the signals blocked: a Ctrl-C or `kill`
     // then reaches this thread (the stop flag), never rustdds's event loop, whose poll would
     // fail with EINTR and end it (a page of errors at every clean stop, before).
-    let bridge = dujd_rt::spawn_with_signals_blocked(|| Bridge::open(cfg, opts))??;
+    let bridge = dujd_rt::with_signals_blocked(|| Bridge::open(cfg, opts))??;
     Ok(bridge.run(stop, opts.until_ns))
 }
 

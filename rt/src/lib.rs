@@ -37,8 +37,8 @@ pub use clock::{monotonic_now_ns, Clock, MockClock, MonotonicClock};
 pub use pacer::{Pacer, Wake};
 pub use signal::{
     exit_code_for, first_stop_signal, install_stop_flag, raise_stop_signal, send_stop_signal_to,
-    signal_blocked, spawn_with_signals_blocked, stop_handlers_installed, stop_requested,
-    stop_signal_disposition, SignalDisposition, StopSignal,
+    signal_blocked, stop_handlers_installed, stop_requested, stop_signal_disposition, with_signals_blocked,
+    SignalDisposition, StopSignal,
 };
 pub use thread::{
     current_cpu, lock_memory, pin_current_thread, prefault_stack, set_fifo_priority, set_timer_slack_ns,
@@ -110,7 +110,7 @@ pub enum RtError {
         /// The OS error code.
         errno: i32,
     },
-    /// `pthread_sigmask` failed ([`spawn_with_signals_blocked`]).
+    /// `pthread_sigmask` failed ([`with_signals_blocked`]).
     #[error("blocking the signals for the threads about to start (pthread_sigmask) failed: {}", errno_text(*errno))]
     SignalMask {
         /// The OS error code.

@@ -291,7 +291,7 @@ pub fn stop_signal_disposition(sig: StopSignal) -> Result<SignalDisposition> {
     })
 }
 
-/// The signals [`spawn_with_signals_blocked`] blocks: every one but those the kernel sends for
+/// The signals [`with_signals_blocked`] blocks: every one but those the kernel sends for
 /// a fault of the thread itself (`SIGSEGV`, `SIGBUS`, `SIGILL`, `SIGFPE`, `SIGTRAP`: blocked,
 /// they would kill without a handler), `SIGABRT` (`abort` unblocks it anyway) and the two that
 /// cannot be blocked.
@@ -335,7 +335,7 @@ impl Drop for RestoreMask {
 /// logs a page of errors while it is dropped (`dujd-ros2` on a clean `SIGINT`, before). A
 /// signal that arrives while `f` runs is delivered when it returns. The stop flag
 /// ([`install_stop_flag`]) is process-wide: it is set whichever thread takes the signal.
-pub fn spawn_with_signals_blocked<T>(f: impl FnOnce() -> T) -> Result<T> {
+pub fn with_signals_blocked<T>(f: impl FnOnce() -> T) -> Result<T> {
     let mask = spawned_threads_mask();
     // SAFETY: an all-zero sigset_t is valid storage for the old mask pthread_sigmask writes.
     let mut old: libc::sigset_t = unsafe { core::mem::zeroed() };

@@ -212,6 +212,21 @@ fn excluded(fk: &Value) -> String {
 /// What every tracking run must show: the outputs flowed, with the configured names, the
 /// forward commands are the setpoints, the setpoints lie on the commanded path, the diagnostics
 /// carry both statuses, and the ROS graph lists the bridge's node in the distribution's layout.
+/// Sends the bridge `SIGTERM` and requires a clean stop: exit 0, and the signal taken by the
+/// bridge's own thread, not rustdds's event loop (whose poll failed with EINTR, before, and the
+/// participant logged an error for every reader and writer). Returns what it wrote.
+fn stop_cleanly(bridge: Proc) -> dujd_tests::Finished {
+    bridge.ask_to_stop();
+    let done = bridge.finish(Duration::from_secs(20));
+    assert_eq!(done.code(), Some(0), "the bridge did not stop cleanly:\n{}", done.stderr);
+    assert!(
+        !done.stderr.contains("dp_event_loop") && !done.stderr.contains("Interrupted system call"),
+        "the signal reached the DDS event loop:\n{}",
+        done.stderr
+    );
+    done
+}
+
 fn assert_tracked(r: &Value, duration_s: f64, gid_bytes: u64, context: &dyn Fn() -> String) {
     let setpoints = num(r, "setpoints");
     assert!(
@@ -426,16 +441,7 @@ fn bad_ros_input_is_refused_counted_and_logged_at_a_limited_rate_and_nothing_rea
     );
 
     // Nothing crashed; the log named each refusal, at most once a second per kind.
-    bridge.ask_to_stop();
-    let done = bridge.finish(Duration::from_secs(20));
-    assert_eq!(done.code(), Some(0), "the bridge did not stop cleanly:\n{}", done.stderr);
-    // The SIGTERM reached the bridge's own thread, not rustdds's event loop (whose poll failed
-    // with EINTR, before, and the participant logged an error for every reader and writer).
-    assert!(
-        !done.stderr.contains("dp_event_loop") && !done.stderr.contains("Interrupted system call"),
-        "the signal reached the DDS event loop:\n{}",
-        done.stderr
-    );
+    let done = stop_cleanly(bridge);
     let lines = |needle: &str| done.stderr.lines().filter(|l| l.contains(needle)).count();
     assert!(
         lines("pose_target refused (wrong-frame: frame_id \"map\" is not the base frame") >= 1,
@@ -530,16 +536,7 @@ fn twist_and_joint_jog_from_ros_move_the_arm_as_commanded_and_bad_ones_are_refus
     }
     // Nothing bad reached the daemon.
     assert_eq!(loop_value(&r, "rejected_commands"), Some(0.0), "{:#}", r["diagnostics"]);
-    bridge.ask_to_stop();
-    let done = bridge.finish(Duration::from_secs(20));
-    assert_eq!(done.code(), Some(0), "the bridge did not stop cleanly:\n{}", done.stderr);
-    // The SIGTERM reached the bridge's own thread, not rustdds's event loop (whose poll failed
-    // with EINTR, before, and the participant logged an error for every reader and writer).
-    assert!(
-        !done.stderr.contains("dp_event_loop") && !done.stderr.contains("Interrupted system call"),
-        "the signal reached the DDS event loop:\n{}",
-        done.stderr
-    );
+    let done = stop_cleanly(bridge);
     for line in [
         "twist refused (wrong-frame: frame_id \"map\" is neither the base frame \"base_link\" nor the tool frame \"tool0\"",
         "joint_jog refused (displacements:",
