@@ -18,7 +18,7 @@ use crate::records::{RecordingEnd, RecordingInfo, TickRecord};
 use crate::writer::{TickMsg, CONFIG_ATTACHMENT, END_METADATA, FORMAT, INFO_METADATA};
 use crate::{cdr, topics, RecordingError};
 
-/// The magic bytes every MCAP file starts with.
+/// The magic bytes every MCAP file starts and ends with.
 pub const MCAP_MAGIC: &[u8] = b"\x89MCAP0\r\n";
 
 /// One tick as recorded.
@@ -298,10 +298,22 @@ impl Recording {
             };
             let kind = kinds.get(&header.channel_id).copied().unwrap_or(Kind::Other);
             if each(kind, header.sequence, &data)?.is_break() {
-                break;
+                return Ok(ReadOutcome::default());
             }
         }
-        Ok(ReadOutcome::default())
+        Ok(ReadOutcome { stopped: self.cut_in_its_end_magic() })
+    }
+
+    /// Why a file whose records all read is still cut short: it does not end in MCAP's end
+    /// magic (a copy or a disk that lost its last bytes). Every record is there, but readers
+    /// that start from the summary (Foxglove, `mcap info`) refuse the file.
+    fn cut_in_its_end_magic(&self) -> Option<String> {
+        (!self.bytes.ends_with(MCAP_MAGIC)).then(|| {
+            format!(
+                "the file ({} bytes) does not end in MCAP's end magic: cut short after its last record",
+                self.bytes.len()
+            )
+        })
     }
 }
 

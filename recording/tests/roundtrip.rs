@@ -6,7 +6,9 @@ use std::io::Cursor;
 use std::ops::ControlFlow;
 
 use dujd_recording::rosbag::read_pose_track;
-use dujd_recording::{topics, Item, Limits, Record, Recorder, Recording, RecordingInfo, TickRecord};
+use dujd_recording::{
+    topics, Item, Limits, Record, Recorder, Recording, RecordingInfo, TickRecord, MCAP_MAGIC,
+};
 use messages::{JointJogCommand, JointSetpoint, JointState, LoopStatus, PoseCommand, TwistCommand};
 
 fn info() -> RecordingInfo {
@@ -245,4 +247,37 @@ fn a_recording_with_flipped_bits_is_named_damaged_and_an_intact_one_is_not() {
     }
     let damage = Recording::from_bytes(flipped).damage();
     assert!(damage.is_some(), "{damage:?}");
+}
+
+#[test]
+fn a_recording_missing_its_last_bytes_reads_every_tick_and_says_it_was_cut() {
+    let n = 500;
+    let mut cursor = Cursor::new(Vec::new());
+    {
+        let mut r = Recorder::new(&mut cursor, &info(), Limits::default()).unwrap();
+        for rec in ticks(n) {
+            r.write(&rec).unwrap();
+        }
+        r.finish(0).unwrap();
+    }
+    let whole = cursor.into_inner();
+    let read_all = |bytes: Vec<u8>| {
+        let mut ticks_read = 0;
+        let outcome = Recording::from_bytes(bytes)
+            .items(|item| {
+                ticks_read += u64::from(matches!(item, Item::Tick(_)));
+                ControlFlow::Continue(())
+            })
+            .unwrap();
+        (ticks_read, outcome.stopped)
+    };
+    assert_eq!(read_all(whole.clone()), (n, None), "the whole file");
+    // One byte off the end magic, then the whole magic: the records are all there.
+    for lost in [1, MCAP_MAGIC.len()] {
+        let cut = whole[..whole.len() - lost].to_vec();
+        let (ticks_read, stopped) = read_all(cut);
+        assert_eq!(ticks_read, n, "{lost} bytes lost");
+        let why = stopped.unwrap_or_else(|| panic!("{lost} bytes lost, and reading did not say so"));
+        assert!(why.contains("end magic"), "{lost} bytes lost: {why}");
+    }
 }
