@@ -22,31 +22,34 @@ pub(crate) fn fmin(a: f64, b: f64) -> f64 {
     }
 }
 
+/// `x` truncated toward zero, exactly; `None` for NaN and for |x| ≥ 4e15, which [`floor`] and
+/// [`ceil`] return as they are.
+#[inline(always)]
+fn truncated(x: f64) -> Option<f64> {
+    if x.is_nan() || x.abs() >= 4.0e15 {
+        None
+    } else {
+        Some(x as i64 as f64)
+    }
+}
+
 /// `⌊x⌋`: exact for |x| < 2^52, and every f64 beyond is an integer already.
 #[inline(always)]
 pub(crate) fn floor(x: f64) -> f64 {
-    if x.is_nan() || x.abs() >= 4.0e15 {
-        return x;
-    }
-    let t = x as i64 as f64;
-    if t > x {
-        t - 1.0
-    } else {
-        t
+    match truncated(x) {
+        Some(t) if t > x => t - 1.0,
+        Some(t) => t,
+        None => x,
     }
 }
 
 /// `⌈x⌉`, see [`floor`].
 #[inline(always)]
 pub(crate) fn ceil(x: f64) -> f64 {
-    if x.is_nan() || x.abs() >= 4.0e15 {
-        return x;
-    }
-    let t = x as i64 as f64;
-    if t < x {
-        t + 1.0
-    } else {
-        t
+    match truncated(x) {
+        Some(t) if t < x => t + 1.0,
+        Some(t) => t,
+        None => x,
     }
 }
 
