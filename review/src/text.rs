@@ -34,6 +34,18 @@ impl Table {
         self.rows.push(cells.into_iter().collect());
     }
 
+    /// A row of a count: its name, the count with thousands separators, a note.
+    fn count(&mut self, name: &str, n: u64, note: impl Into<String>) {
+        self.row([name.to_owned(), thousands(n), note.into()]);
+    }
+
+    /// [`count`](Self::count) where `n` is not zero (a count a run may not have).
+    fn count_nonzero(&mut self, name: &str, n: u64, note: impl Into<String>) {
+        if n > 0 {
+            self.count(name, n, note);
+        }
+    }
+
     fn write(&self, out: &mut dyn Write, indent: &str) -> io::Result<()> {
         let cols = self.rows.iter().map(Vec::len).max().unwrap_or(0);
         let width = |c: usize| {
@@ -197,11 +209,11 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
         (Some(p), Some(m)) => format!("{p:.4} % · {m:.1} per million ticks"),
         _ => "rate unknown (no summary records)".into(),
     };
-    t.row(["misses".into(), thousands(c.misses), rate]);
-    t.row(["miss records".into(), thousands(c.miss_records), String::new()]);
-    t.row([
-        "records lost".into(),
-        thousands(c.totals.records_lost),
+    t.count("misses", c.misses, rate);
+    t.count("miss records", c.miss_records, "");
+    t.count(
+        "records lost",
+        c.totals.records_lost,
         match (c.totals.records_lost, c.totals.recorded_ticks_lost) {
             (0, _) => String::new(),
             (_, 0) => "(miss records dropped: the logger's ring was full)".into(),
@@ -210,20 +222,14 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
                 thousands(r)
             ),
         },
-    ]);
-    t.row(["rejected commands".into(), thousands(c.totals.rejected), String::new()]);
-    t.row(["unreachable commands".into(), thousands(c.totals.unreachable), String::new()]);
-    t.row(["stale ticks".into(), thousands(c.totals.stale_ticks), "(held: no fresh command)".into()]);
-    t.row(["damped ticks".into(), thousands(c.totals.damped_ticks), "(near a singularity)".into()]);
-    t.row(["port errors".into(), thousands(c.totals.port_errors), String::new()]);
-    if c.totals.log_write_errors > 0 {
-        t.row([
-            "log write errors".into(),
-            thousands(c.totals.log_write_errors),
-            "(lines the daemon could not write)".into(),
-        ]);
-    }
-    t.row(["skipped periods".into(), thousands(c.totals.skipped_periods), String::new()]);
+    );
+    t.count("rejected commands", c.totals.rejected, "");
+    t.count("unreachable commands", c.totals.unreachable, "");
+    t.count("stale ticks", c.totals.stale_ticks, "(held: no fresh command)");
+    t.count("damped ticks", c.totals.damped_ticks, "(near a singularity)");
+    t.count("port errors", c.totals.port_errors, "");
+    t.count_nonzero("log write errors", c.totals.log_write_errors, "(lines the daemon could not write)");
+    t.count("skipped periods", c.totals.skipped_periods, "");
     count_rows(&mut t, &c.totals);
     t.write(out, "  ")?;
 
@@ -391,13 +397,12 @@ pub(crate) fn render(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
 /// written before they were counted has none).
 fn count_rows(t: &mut Table, totals: &Totals) {
     let (d, p, r) = (&totals.drive, &totals.path, &totals.remote);
-    let mut row = |name: &str, n: u64, note: String| {
-        if n > 0 {
-            t.row([name.into(), thousands(n), note]);
-        }
-    };
-    row("drive faults", d.faults, "(stale state, following error, stall: a controlled stop each)".into());
-    row(
+    t.count_nonzero(
+        "drive faults",
+        d.faults,
+        "(stale state, following error, stall: a controlled stop each)",
+    );
+    t.count_nonzero(
         "stall faults",
         d.stall_faults,
         format!("(longest time lost between ticks {})", human_ns(d.longest_stall_ns)),
@@ -409,18 +414,25 @@ fn count_rows(t: &mut Table, totals: &Totals) {
             "(periods lost between two ticks)".into(),
         ]);
     }
-    let mut row = |name: &str, n: u64, note: &str| {
-        if n > 0 {
-            t.row([name.into(), thousands(n), note.into()]);
-        }
-    };
-    row("joint states rejected", d.rejected_states, "(not used: non-finite, missing, outside the limits)");
-    row("branch changes refused", d.branch_changes_refused, "(the command did not allow one)");
-    row("path jumps", p.path_jumps, "(a command too far from the one before: the path restarted)");
-    row("unaligned stamps", p.unaligned_stamps, "(placed at the tick that received them)");
-    row("remote commands taken", r.commands_accepted, "(ticks with a new remote command)");
-    row("remote commands ignored", r.commands_ignored, "(a local controller present, or not accepted)");
-    row("remote port errors", r.port_errors, "");
+    t.count_nonzero(
+        "joint states rejected",
+        d.rejected_states,
+        "(not used: non-finite, missing, outside the limits)",
+    );
+    t.count_nonzero("branch changes refused", d.branch_changes_refused, "(the command did not allow one)");
+    t.count_nonzero(
+        "path jumps",
+        p.path_jumps,
+        "(a command too far from the one before: the path restarted)",
+    );
+    t.count_nonzero("unaligned stamps", p.unaligned_stamps, "(placed at the tick that received them)");
+    t.count_nonzero("remote commands taken", r.commands_accepted, "(ticks with a new remote command)");
+    t.count_nonzero(
+        "remote commands ignored",
+        r.commands_ignored,
+        "(a local controller present, or not accepted)",
+    );
+    t.count_nonzero("remote port errors", r.port_errors, "");
 }
 
 /// The twist and jog counters, when the run had any.
@@ -431,37 +443,17 @@ fn render_teleop(totals: &Totals, out: &mut dyn Write) -> io::Result<()> {
     let v = &totals.teleop;
     writeln!(out, "\nTwists and jogs (teleop)")?;
     let mut t = Table::new(&[Align::Left, Align::Right, Align::Left]);
-    t.row([
-        "kind switches".into(),
-        thousands(v.kind_switches),
-        "(one command kind took over from another)".into(),
-    ]);
-    t.row([
-        "refused by kind".into(),
-        thousands(v.kind_refused_commands),
-        "(another kind was followed: the switch rule)".into(),
-    ]);
-    t.row([
-        "guard decelerating".into(),
-        thousands(v.guard_decelerate_ticks),
-        "ticks (`decelerate-*`: slowed near a singularity, collision, the fence or a limit)".into(),
-    ]);
-    t.row([
-        "guard halting".into(),
-        thousands(v.guard_halt_ticks),
-        "ticks (`halt-*`: the motion held)".into(),
-    ]);
-    t.row(["guard stops".into(), thousands(v.guard_stops), "(brakes: a margin would have broken)".into()]);
-    t.row([
-        "speed limited".into(),
-        thousands(v.speed_limited_ticks),
-        "setpoints (asked faster than the limits)".into(),
-    ]);
-    t.row([
-        "receive errors".into(),
-        thousands(v.velocity_receive_errors),
-        "(on twist_command and joint_jog_command)".into(),
-    ]);
+    t.count("kind switches", v.kind_switches, "(one command kind took over from another)");
+    t.count("refused by kind", v.kind_refused_commands, "(another kind was followed: the switch rule)");
+    t.count(
+        "guard decelerating",
+        v.guard_decelerate_ticks,
+        "ticks (`decelerate-*`: slowed near a singularity, collision, the fence or a limit)",
+    );
+    t.count("guard halting", v.guard_halt_ticks, "ticks (`halt-*`: the motion held)");
+    t.count("guard stops", v.guard_stops, "(brakes: a margin would have broken)");
+    t.count("speed limited", v.speed_limited_ticks, "setpoints (asked faster than the limits)");
+    t.count("receive errors", v.velocity_receive_errors, "(on twist_command and joint_jog_command)");
     t.write(out, "  ")
 }
 
@@ -470,31 +462,27 @@ fn render_solver(s: &ReviewSummary, out: &mut dyn Write) -> io::Result<()> {
     let v = &s.solver;
     writeln!(out, "\nFull solves over their tick budget")?;
     let mut t = Table::new(&[Align::Left, Align::Right, Align::Left]);
-    t.row([
-        "full solves".into(),
-        thousands(v.full_solves),
-        "(the tracked branch failed, or there was none)".into(),
-    ]);
-    t.row([
-        "ticks over budget".into(),
-        thousands(v.overrun_ticks),
-        "(held the last setpoint as `solving`; the solve went on next tick)".into(),
-    ]);
-    t.row([
-        "over several ticks".into(),
-        thousands(v.multi_tick_solves),
+    t.count("full solves", v.full_solves, "(the tracked branch failed, or there was none)");
+    t.count(
+        "ticks over budget",
+        v.overrun_ticks,
+        "(held the last setpoint as `solving`; the solve went on next tick)",
+    );
+    t.count(
+        "over several ticks",
+        v.multi_tick_solves,
         v.longest_ticks.map_or_else(String::new, |n| format!("(longest {n} ticks)")),
-    ]);
-    t.row(["superseded".into(), thousands(v.superseded_solves), "(abandoned for a newer pose)".into()]);
-    t.row([
-        "slow-solve records".into(),
-        thousands(v.records),
+    );
+    t.count("superseded", v.superseded_solves, "(abandoned for a newer pose)");
+    t.count(
+        "slow-solve records",
+        v.records,
         if v.records_suppressed > 0 {
             format!("({} more not written: rate limit)", thousands(v.records_suppressed))
         } else {
             String::new()
         },
-    ]);
+    );
     t.write(out, "  ")?;
     if !v.slowest.is_empty() {
         writeln!(out, "  the slowest:")?;
