@@ -13,6 +13,7 @@ use std::path::Path;
 use mcap::read::{ChunkFlattener, LinearReader, Options};
 use mcap::records::Record as McapRecord;
 use messages::{JointJogCommand, JointSetpoint, JointState, LoopStatus, PoseCommand, TwistCommand};
+use serde::Deserialize;
 
 use crate::records::{RecordingEnd, RecordingInfo, TickRecord};
 use crate::writer::{TickMsg, CONFIG_ATTACHMENT, END_METADATA, FORMAT, INFO_METADATA};
@@ -186,56 +187,30 @@ impl Recording {
     ) -> Result<ReadOutcome, RecordingError> {
         let mut pending = Pending::default();
         self.messages(|kind, sequence, data| {
-            let bad = |topic: &'static str| {
-                move |e: cdr::CdrError| RecordingError::Cdr { topic, sequence, reason: e.to_string() }
-            };
-            Ok(match kind {
+            match kind {
                 Kind::Command => {
-                    let (tick, c) =
-                        cdr::decode::<(u64, PoseCommand)>(data).map_err(bad(topics::POSE_COMMAND))?;
-                    pending.add(tick)?.commands.push(c);
-                    ControlFlow::Continue(())
+                    pending.put(data, topics::POSE_COMMAND, sequence, |t, c| t.commands.push(c))?
                 }
-                Kind::Twist => {
-                    let (tick, c) =
-                        cdr::decode::<(u64, TwistCommand)>(data).map_err(bad(topics::TWIST_COMMAND))?;
-                    pending.add(tick)?.twists.push(c);
-                    ControlFlow::Continue(())
-                }
-                Kind::Jog => {
-                    let (tick, c) = cdr::decode::<(u64, JointJogCommand)>(data)
-                        .map_err(bad(topics::JOINT_JOG_COMMAND))?;
-                    pending.add(tick)?.jogs.push(c);
-                    ControlFlow::Continue(())
-                }
-                Kind::State => {
-                    let (tick, s) =
-                        cdr::decode::<(u64, JointState)>(data).map_err(bad(topics::JOINT_STATE))?;
-                    pending.add(tick)?.states.push(s);
-                    ControlFlow::Continue(())
-                }
+                Kind::Twist => pending.put(data, topics::TWIST_COMMAND, sequence, |t, c| t.twists.push(c))?,
+                Kind::Jog => pending.put(data, topics::JOINT_JOG_COMMAND, sequence, |t, c| t.jogs.push(c))?,
+                Kind::State => pending.put(data, topics::JOINT_STATE, sequence, |t, s| t.states.push(s))?,
                 Kind::Setpoint => {
-                    let (tick, s) =
-                        cdr::decode::<(u64, JointSetpoint)>(data).map_err(bad(topics::JOINT_SETPOINT))?;
-                    pending.add(tick)?.setpoint = Some(s);
-                    ControlFlow::Continue(())
+                    pending.put(data, topics::JOINT_SETPOINT, sequence, |t, s| t.setpoint = Some(s))?
                 }
                 Kind::Status => {
-                    let (tick, s) =
-                        cdr::decode::<(u64, LoopStatus)>(data).map_err(bad(topics::LOOP_STATUS))?;
-                    pending.add(tick)?.status = Some(s);
-                    ControlFlow::Continue(())
+                    pending.put(data, topics::LOOP_STATUS, sequence, |t, s| t.status = Some(s))?
                 }
                 Kind::Tick => {
-                    let t = cdr::decode::<TickMsg>(data).map_err(bad(topics::TICK))?.record;
-                    each(Item::Tick(Box::new(pending.close(t)?)))
+                    let t = decode::<TickMsg>(data, topics::TICK, sequence)?.record;
+                    return Ok(each(Item::Tick(Box::new(pending.close(t)?))));
                 }
                 Kind::DeadlineLog => {
-                    let line = cdr::decode::<String>(data).map_err(bad(topics::DEADLINE_LOG))?;
-                    each(Item::DeadlineLine(line.as_bytes()))
+                    let line = decode::<String>(data, topics::DEADLINE_LOG, sequence)?;
+                    return Ok(each(Item::DeadlineLine(line.as_bytes())));
                 }
-                Kind::Other => ControlFlow::Continue(()),
-            })
+                Kind::Other => {}
+            }
+            Ok(ControlFlow::Continue(()))
         })
     }
 
@@ -244,12 +219,7 @@ impl Recording {
     pub fn deadline_lines(&self, mut each: impl FnMut(&[u8])) -> Result<ReadOutcome, RecordingError> {
         self.messages(|kind, sequence, data| {
             if kind == Kind::DeadlineLog {
-                let line = cdr::decode::<String>(data).map_err(|e| RecordingError::Cdr {
-                    topic: topics::DEADLINE_LOG,
-                    sequence,
-                    reason: e.to_string(),
-                })?;
-                each(line.as_bytes());
+                each(decode::<String>(data, topics::DEADLINE_LOG, sequence)?.as_bytes());
             }
             Ok(ControlFlow::Continue(()))
         })
@@ -332,9 +302,33 @@ impl Pending {
         }))
     }
 
+    /// Decodes a `(tick, message)` of `topic` (MCAP `sequence`) and has `place` put the message
+    /// among its tick's items.
+    fn put<'de, T: Deserialize<'de>>(
+        &mut self,
+        data: &'de [u8],
+        topic: &'static str,
+        sequence: u32,
+        place: impl FnOnce(&mut RecordedTick, T),
+    ) -> Result<(), RecordingError> {
+        let (tick, message) = decode::<(u64, T)>(data, topic, sequence)?;
+        place(self.add(tick)?, message);
+        Ok(())
+    }
+
     fn close(&mut self, record: TickRecord) -> Result<RecordedTick, RecordingError> {
         self.add(record.tick)?.record = record;
         self.tick = None;
         Ok(self.items.take().unwrap_or_else(|| unreachable!("add put the tick's items there")))
     }
+}
+
+/// Decodes one message of `topic` (MCAP `sequence`); one that does not decode is a
+/// [`RecordingError::Cdr`] naming them.
+fn decode<'de, T: Deserialize<'de>>(
+    data: &'de [u8],
+    topic: &'static str,
+    sequence: u32,
+) -> Result<T, RecordingError> {
+    cdr::decode(data).map_err(|e| RecordingError::Cdr { topic, sequence, reason: e.to_string() })
 }
