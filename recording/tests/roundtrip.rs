@@ -6,7 +6,9 @@ use std::io::Cursor;
 use std::ops::ControlFlow;
 
 use dujd_recording::rosbag::read_pose_track;
-use dujd_recording::{topics, Item, Limits, Record, Recorder, Recording, RecordingInfo, TickRecord};
+use dujd_recording::{
+    topics, Item, Limits, Record, Recorder, Recording, RecordingEnd, RecordingInfo, TickRecord,
+};
 use messages::{JointJogCommand, JointSetpoint, JointState, LoopStatus, PoseCommand, TwistCommand};
 
 fn info() -> RecordingInfo {
@@ -106,22 +108,34 @@ fn ticks(n: u64) -> Vec<Record> {
     out
 }
 
+/// `ticks(n)` recorded in memory, `between(recorder, k, record)` called after the `k`-th record
+/// (to write a deadline line or flush there), finished with `ticks_lost`: the file's bytes and
+/// the end the recorder returned.
+fn recorded(
+    n: u64,
+    ticks_lost: u64,
+    mut between: impl FnMut(&mut Recorder<&mut Cursor<Vec<u8>>>, usize, &Record),
+) -> (Vec<u8>, RecordingEnd) {
+    let mut cursor = Cursor::new(Vec::new());
+    let mut r = Recorder::new(&mut cursor, &info(), Limits::default()).unwrap();
+    for (k, rec) in ticks(n).iter().enumerate() {
+        r.write(rec).unwrap();
+        between(&mut r, k, rec);
+    }
+    let end = r.finish(ticks_lost).unwrap();
+    (cursor.into_inner(), end)
+}
+
 #[test]
 fn every_tick_reads_back_bit_for_bit_with_its_inputs_and_outputs() {
     let n = 50;
-    let mut cursor = Cursor::new(Vec::new());
-    {
-        let mut r = Recorder::new(&mut cursor, &info(), Limits::default()).unwrap();
-        for rec in ticks(n) {
-            r.write(&rec).unwrap();
-            if matches!(rec, Record::Tick { .. }) && rec.tick() == 10 {
-                r.deadline_line(br#"{"timestamp":"2026-12-24T00:00:00Z","event":"summary"}"#, 9).unwrap();
-            }
+    let (bytes, end) = recorded(n, 3, |r, _, rec| {
+        if matches!(rec, Record::Tick { .. }) && rec.tick() == 10 {
+            r.deadline_line(br#"{"timestamp":"2026-12-24T00:00:00Z","event":"summary"}"#, 9).unwrap();
         }
-        let end = r.finish(3).unwrap();
-        assert_eq!((end.ticks, end.ticks_lost, end.write_errors), (n, 3, 0));
-    }
-    let recording = Recording::from_bytes(cursor.into_inner());
+    });
+    assert_eq!((end.ticks, end.ticks_lost, end.write_errors), (n, 3, 0));
+    let recording = Recording::from_bytes(bytes);
     assert_eq!(recording.info().unwrap(), info());
     let end = recording.end().unwrap();
     assert_eq!((end.ticks, end.ticks_lost), (n, 3));
@@ -187,18 +201,11 @@ fn every_tick_reads_back_bit_for_bit_with_its_inputs_and_outputs() {
 #[test]
 fn a_recording_cut_short_reads_its_whole_chunks_and_says_where_it_stopped() {
     let n = 3000;
-    let mut cursor = Cursor::new(Vec::new());
-    {
-        let mut r = Recorder::new(&mut cursor, &info(), Limits::default()).unwrap();
-        for (k, rec) in ticks(n).into_iter().enumerate() {
-            r.write(&rec).unwrap();
-            if k % 2000 == 1999 {
-                r.flush().unwrap();
-            }
+    let (mut bytes, _) = recorded(n, 0, |r, k, _| {
+        if k % 2000 == 1999 {
+            r.flush().unwrap();
         }
-        r.finish(0).unwrap();
-    }
-    let mut bytes = cursor.into_inner();
+    });
     let whole = bytes.len();
     bytes.truncate(whole * 2 / 3);
     let recording = Recording::from_bytes(bytes);
@@ -223,16 +230,7 @@ fn a_file_that_is_not_a_dujd_recording_is_refused_with_the_reason() {
 
 #[test]
 fn a_recording_with_flipped_bits_is_named_damaged_and_an_intact_one_is_not() {
-    let n = 3000;
-    let mut cursor = Cursor::new(Vec::new());
-    {
-        let mut r = Recorder::new(&mut cursor, &info(), Limits::default()).unwrap();
-        for rec in ticks(n) {
-            r.write(&rec).unwrap();
-        }
-        r.finish(0).unwrap();
-    }
-    let bytes = cursor.into_inner();
+    let (bytes, _) = recorded(3000, 0, |_, _, _| {});
     assert_eq!(Recording::from_bytes(bytes.clone()).damage(), None, "the intact file");
     // 64 bytes flipped a third into the file: inside a chunk, as a disk or a copy would.
     let mut cut = bytes.clone();
