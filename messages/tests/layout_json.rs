@@ -498,44 +498,25 @@ fn json_fields(json: &Json, i: usize) -> Vec<(String, usize, usize, String)> {
         .collect()
 }
 
-#[test]
-fn pose_command_layout_matches_the_documented_table() {
-    let l = by_name("PoseCommand");
-    assert_eq!((l.type_name, l.size), ("dujd.PoseCommand.v1", 80));
-    assert_eq!(described_fields(&l), owned(&POSE_COMMAND));
-}
+/// The documented tables: the payload's place in the JSON, its Rust and iceoryx2 type names,
+/// its size (bytes) and its rows. Every payload aligns to 8 bytes.
+const DOCUMENTED: [(usize, &str, &str, usize, &[Row]); 5] = [
+    (0, "PoseCommand", "dujd.PoseCommand.v1", 80, &POSE_COMMAND),
+    (1, "JointSetpoint", "dujd.JointSetpoint.v4", 280, &JOINT_SETPOINT),
+    (3, "JointState", "dujd.JointState.v1", 120, &JOINT_STATE),
+    (4, "TwistCommand", "dujd.TwistCommand.v1", 72, &TWIST_COMMAND),
+    (5, "JointJogCommand", "dujd.JointJogCommand.v1", 72, &JOINT_JOG_COMMAND),
+];
 
 #[test]
-fn joint_setpoint_layout_matches_the_documented_table() {
-    let l = by_name("JointSetpoint");
-    assert_eq!((l.type_name, l.size, l.align), ("dujd.JointSetpoint.v4", 280, 8));
-    assert_eq!(described_fields(&l), owned(&JOINT_SETPOINT));
-}
-
-#[test]
-fn joint_state_layout_matches_the_documented_table() {
-    let l = by_name("JointState");
-    assert_eq!((l.type_name, l.size, l.align), ("dujd.JointState.v1", 120, 8));
-    assert_eq!(described_fields(&l), owned(&JOINT_STATE));
-}
-
-#[test]
-fn the_velocity_commands_match_their_documented_tables() {
-    let twist = by_name("TwistCommand");
-    assert_eq!((twist.type_name, twist.size, twist.align), ("dujd.TwistCommand.v1", 72, 8));
-    assert_eq!(described_fields(&twist), owned(&TWIST_COMMAND));
-    let jog = by_name("JointJogCommand");
-    assert_eq!((jog.type_name, jog.size, jog.align), ("dujd.JointJogCommand.v1", 72, 8));
-    assert_eq!(described_fields(&jog), owned(&JOINT_JOG_COMMAND));
-}
-
-#[test]
-fn the_new_payloads_fields_sit_at_the_documented_offsets_with_their_kinds() {
+fn every_documented_table_is_the_layout_describe_and_the_json_give() {
     let json = layouts_json();
-    assert_eq!(json_fields(&json, 1), owned(&JOINT_SETPOINT));
-    assert_eq!(json_fields(&json, 3), owned(&JOINT_STATE));
-    assert_eq!(json_fields(&json, 4), owned(&TWIST_COMMAND));
-    assert_eq!(json_fields(&json, 5), owned(&JOINT_JOG_COMMAND));
+    for (i, rust_name, type_name, size, rows) in DOCUMENTED {
+        let l = by_name(rust_name);
+        assert_eq!((l.type_name, l.size, l.align), (type_name, size, 8), "{rust_name}");
+        assert_eq!(described_fields(&l), owned(rows), "{rust_name}: describe()");
+        assert_eq!(json_fields(&json, i), owned(rows), "{rust_name}: the JSON");
+    }
 }
 
 #[test]
