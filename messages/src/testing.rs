@@ -7,10 +7,14 @@
 //! tests running side by side (or beside a developer's daemon on the defaults) must not use
 //! the defaults. Each prefix leaves small files behind even after a clean shutdown.
 
+use core::fmt::Debug;
 use std::path::Path;
 use std::sync::atomic::{AtomicU32, Ordering};
 
-use iceoryx2::prelude::SemanticString as _;
+use iceoryx2::node::Node;
+use iceoryx2::prelude::{SemanticString as _, ServiceName, ZeroCopySend};
+use iceoryx2::service::builder::publish_subscribe;
+use iceoryx2::service::ipc;
 
 use crate::ports::PortConfig;
 use crate::ServiceNames;
@@ -84,6 +88,20 @@ impl TestEnv {
             .create::<iceoryx2::service::ipc::Service>()
             .expect("an iceoryx2 node in the test's domain")
     }
+}
+
+/// The builder of the publish-subscribe service `name` with payload `T` on `node` (a bare node,
+/// [`TestEnv::node`]): a test playing a foreign peer creates the service with its own QoS with
+/// it, or opens one to read what its creator fixed.
+///
+/// # Panics
+/// If `name` is not a valid iceoryx2 service name (a test's own mistake).
+pub fn topic_builder<T: Debug + ZeroCopySend>(
+    node: &Node<ipc::Service>,
+    name: &str,
+) -> publish_subscribe::Builder<T, (), ipc::Service> {
+    let name = ServiceName::new(name).expect("a valid test service name");
+    node.service_builder(&name).publish_subscribe::<T>()
 }
 
 impl Drop for TestEnv {

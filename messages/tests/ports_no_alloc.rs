@@ -16,11 +16,11 @@
 //!
 //! Run with `--nocapture` to see the per-call table.
 
-use std::sync::Mutex;
+use std::sync::{Mutex, MutexGuard, PoisonError};
 
 use dujd_alloc_counter::{reset, Counting};
 use messages::ports::{ControllerPorts, DaemonPorts, DrivePorts};
-use messages::testing::TestEnv;
+use messages::testing::{topic_builder, TestEnv};
 use messages::{
     CommandKind, JointJogCommand, JointSetpoint, JointState, LoopStatus, PoseCommand, TwistCommand,
 };
@@ -90,6 +90,12 @@ fn report(title: &str, iterations: u64) {
 /// The counters are process-wide: the tests of this file take turns.
 static SERIAL: Mutex<()> = Mutex::new(());
 
+/// This test's turn with the counters, until the guard drops (a test that failed before still
+/// hands the turn on).
+fn take_turn() -> MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
 fn command(seq: u64) -> PoseCommand {
     PoseCommand { seq, stamp_ns: seq, ..PoseCommand::default() }
 }
@@ -130,7 +136,7 @@ fn round_trip(daemon: &mut DaemonPorts, client: &mut ControllerPorts, seq: u64) 
 
 #[test]
 fn after_warm_up_receives_never_allocate_and_each_send_takes_one_transient_block() {
-    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _turn = take_turn();
     let env = TestEnv::new("noalloc");
     let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
     let mut client = ControllerPorts::open(&env.config("ctl")).unwrap();
@@ -155,7 +161,7 @@ fn after_warm_up_receives_never_allocate_and_each_send_takes_one_transient_block
 
 #[test]
 fn after_warm_up_the_state_receive_and_the_drive_receive_never_allocate_and_publish_state_takes_one_block() {
-    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _turn = take_turn();
     let env = TestEnv::new("noalloc_drive");
     let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
     let mut drive = DrivePorts::open(&env.config("drive")).unwrap();
@@ -180,7 +186,7 @@ fn after_warm_up_the_state_receive_and_the_drive_receive_never_allocate_and_publ
 
 #[test]
 fn after_warm_up_draining_twists_and_jogs_never_allocates() {
-    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _turn = take_turn();
     let env = TestEnv::new("noalloc_velocity");
     let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
     let mut teleop = ControllerPorts::open_kind(&env.config("teleop"), CommandKind::Twist).unwrap();
@@ -199,7 +205,7 @@ fn after_warm_up_draining_twists_and_jogs_never_allocates() {
 
 #[test]
 fn meeting_a_new_peer_allocates_on_that_call_unless_connections_are_updated_first() {
-    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let _turn = take_turn();
     let env = TestEnv::new("newsub");
     let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
     let mut client = ControllerPorts::open(&env.config("ctl")).unwrap();
@@ -209,11 +215,7 @@ fn meeting_a_new_peer_allocates_on_that_call_unless_connections_are_updated_firs
 
     // A monitor subscribes mid-run (outside any measured section).
     let node = env.node();
-    let service = node
-        .service_builder(&env.names.setpoint.as_str().try_into().unwrap())
-        .publish_subscribe::<JointSetpoint>()
-        .open()
-        .unwrap();
+    let service = topic_builder::<JointSetpoint>(&node, &env.names.setpoint).open().unwrap();
     let monitor = service.subscriber_builder().create().unwrap();
 
     reset();

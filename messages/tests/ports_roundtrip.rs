@@ -12,7 +12,7 @@ use iceoryx2::prelude::*;
 use messages::ports::PortError;
 use messages::ports::{ControllerPorts, DaemonPorts, DrivePorts, OpenError};
 use messages::qos::Qos;
-use messages::testing::{leftover_iceoryx_files, TestEnv};
+use messages::testing::{leftover_iceoryx_files, topic_builder, TestEnv};
 use messages::{
     CommandKind, JointJogCommand, JointSetpoint, JointState, LoopStatus, PoseCommand, SetpointStatus,
     TwistCommand,
@@ -219,14 +219,14 @@ fn a_second_drive_gets_state_topic_busy_naming_the_service() {
     let _client = ControllerPorts::open(&env.config("ctl")).unwrap();
 }
 
-#[test]
-fn a_state_service_admitting_two_publishers_is_refused() {
-    let env = TestEnv::new("state_twopub");
-    let node = env.node();
-    let q = Qos::STATE;
-    let _foreign = node
-        .service_builder(&env.names.state.as_str().try_into().unwrap())
-        .publish_subscribe::<JointState>()
+/// A foreign peer's service `name`: every value of `q` but two publishers, which iceoryx2 itself
+/// would let every dujd peer open.
+fn created_with_two_publishers<T: core::fmt::Debug + ZeroCopySend>(
+    node: &Node<ipc::Service>,
+    name: &str,
+    q: Qos,
+) -> iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()> {
+    topic_builder::<T>(node, name)
         .max_publishers(2)
         .max_subscribers(q.max_subscribers)
         .max_nodes(q.max_nodes)
@@ -235,14 +235,27 @@ fn a_state_service_admitting_two_publishers_is_refused() {
         .subscriber_max_borrowed_samples(q.subscriber_max_borrowed_samples)
         .enable_safe_overflow(q.enable_safe_overflow)
         .create()
-        .unwrap();
-    match DrivePorts::open(&env.config("drive")).unwrap_err() {
-        OpenError::IncompatibleQos { service, setting, required, found } => {
-            assert_eq!(service, env.names.state);
+        .unwrap()
+}
+
+/// `err` refuses `service` for admitting two publishers where the protocol's exclusivity rests
+/// on one.
+fn assert_two_publishers_refused(err: OpenError, service: &str) {
+    match err {
+        OpenError::IncompatibleQos { service: named, setting, required, found } => {
+            assert_eq!(named, service);
             assert_eq!((setting, required, found), ("max_publishers", 1, 2))
         }
         other => panic!("expected IncompatibleQos, got {other:?}"),
     }
+}
+
+#[test]
+fn a_state_service_admitting_two_publishers_is_refused() {
+    let env = TestEnv::new("state_twopub");
+    let node = env.node();
+    let _foreign = created_with_two_publishers::<JointState>(&node, &env.names.state, Qos::STATE);
+    assert_two_publishers_refused(DrivePorts::open(&env.config("drive")).unwrap_err(), &env.names.state);
 }
 
 #[test]
@@ -416,7 +429,7 @@ fn payload_details<T: core::fmt::Debug + ZeroCopySend>(
     node: &Node<ipc::Service>,
     name: &str,
 ) -> (String, usize, usize) {
-    let service = node.service_builder(&name.try_into().unwrap()).publish_subscribe::<T>().open().unwrap();
+    let service = topic_builder::<T>(node, name).open().unwrap();
     let payload = &service.static_config().message_type_details().payload;
     (payload.type_name().to_string(), payload.size(), payload.alignment())
 }
@@ -426,10 +439,7 @@ fn services_a_controller_creates_carry_every_value_of_the_protocol_qos() {
     let env = TestEnv::new("qos");
     let _controller = ControllerPorts::open(&env.config("ctl")).unwrap();
     let node = env.node();
-    let open = |name: &str| {
-        node.service_builder(&name.try_into().unwrap()).publish_subscribe::<JointSetpoint>().open().unwrap()
-    };
-    let setpoint = open(&env.names.setpoint);
+    let setpoint = topic_builder::<JointSetpoint>(&node, &env.names.setpoint).open().unwrap();
     let c = setpoint.static_config();
     let got = Qos {
         max_publishers: c.max_publishers(),
@@ -450,11 +460,7 @@ fn a_service_created_by_a_peer_with_iceoryx2_defaults_is_refused_with_the_unmet_
     let env = TestEnv::new("defaults");
     let node = env.node();
     // A naive peer creates the setpoint service with default QoS (history 0, 2 publishers).
-    let _foreign = node
-        .service_builder(&env.names.setpoint.as_str().try_into().unwrap())
-        .publish_subscribe::<JointSetpoint>()
-        .create()
-        .unwrap();
+    let _foreign = topic_builder::<JointSetpoint>(&node, &env.names.setpoint).create().unwrap();
     let err = DaemonPorts::open(&env.config("dujd")).unwrap_err();
     assert!(
         matches!(&err, OpenError::OpenService { service, .. } if service == &env.names.setpoint),
@@ -469,35 +475,15 @@ fn a_service_created_by_a_peer_with_iceoryx2_defaults_is_refused_with_the_unmet_
 fn a_service_admitting_two_publishers_is_refused_because_exclusivity_rests_on_one() {
     let env = TestEnv::new("twopub");
     let node = env.node();
-    // Everything dujd requests, but two publishers: iceoryx2 itself would accept the open.
-    let _foreign = node
-        .service_builder(&env.names.command.as_str().try_into().unwrap())
-        .publish_subscribe::<PoseCommand>()
-        .max_publishers(2)
-        .max_subscribers(8)
-        .history_size(1)
-        .subscriber_max_buffer_size(Qos::COMMAND.subscriber_max_buffer_size)
-        .enable_safe_overflow(true)
-        .create()
-        .unwrap();
-    let err = ControllerPorts::open(&env.config("ctl")).unwrap_err();
-    match err {
-        OpenError::IncompatibleQos { setting, required, found, .. } => {
-            assert_eq!((setting, required, found), ("max_publishers", 1, 2))
-        }
-        other => panic!("expected IncompatibleQos, got {other:?}"),
-    }
+    let _foreign = created_with_two_publishers::<PoseCommand>(&node, &env.names.command, Qos::COMMAND);
+    assert_two_publishers_refused(ControllerPorts::open(&env.config("ctl")).unwrap_err(), &env.names.command);
 }
 
 #[test]
 fn a_payload_type_mismatch_is_reported_as_incompatible_types() {
     let env = TestEnv::new("types");
     let node = env.node();
-    let _foreign = node
-        .service_builder(&env.names.setpoint.as_str().try_into().unwrap())
-        .publish_subscribe::<u64>()
-        .create()
-        .unwrap();
+    let _foreign = topic_builder::<u64>(&node, &env.names.setpoint).create().unwrap();
     let msg = DaemonPorts::open(&env.config("dujd")).unwrap_err().to_string();
     assert!(msg.contains("another payload type"), "{msg}");
 }
