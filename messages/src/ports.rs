@@ -920,10 +920,14 @@ impl<T: Debug + ZeroCopySend + Copy + 'static> CopySubscriber<T> {
     }
 }
 
+/// `name` as an iceoryx2 service name; one it refuses is [`OpenError::InvalidServiceName`].
+fn service_name(name: &str) -> Result<ServiceName, OpenError> {
+    ServiceName::new(name).map_err(|_| OpenError::InvalidServiceName { name: name.to_owned() })
+}
+
 /// Opens or creates the wake event service `name` with [`WakeQos::REMOTE`].
 fn open_wake(node: &Node<Svc>, name: &str) -> Result<EventService<Svc>, OpenError> {
-    let service_name =
-        ServiceName::new(name).map_err(|_| OpenError::InvalidServiceName { name: name.to_owned() })?;
+    let service_name = service_name(name)?;
     let q = WakeQos::REMOTE;
     node.service_builder(&service_name)
         .event()
@@ -1048,8 +1052,7 @@ fn open_topic<T: Debug + ZeroCopySend>(
     name: &str,
     qos: Qos,
 ) -> Result<PubSubService<Svc, T, ()>, OpenError> {
-    let service_name =
-        ServiceName::new(name).map_err(|_| OpenError::InvalidServiceName { name: name.to_owned() })?;
+    let service_name = service_name(name)?;
     let service = node
         .service_builder(&service_name)
         .publish_subscribe::<T>()
@@ -1133,15 +1136,12 @@ fn publisher_pid<T: Debug + ZeroCopySend>(service: &PubSubService<Svc, T, ()>) -
     pid
 }
 
-/// Receives every pending sample and returns a copy of the newest. Samples are dropped (given
-/// back) one by one, so at most one is borrowed at a time.
+/// Receives every pending sample ([`receive_all`]) and returns a copy of the newest.
 fn drain_latest<T: Debug + ZeroCopySend + Copy + 'static>(
     sub: &Subscriber<Svc, T, ()>,
 ) -> Result<Option<T>, PortError> {
     let mut latest = None;
-    while let Some(sample) = sub.receive().map_err(|_| PortError::Receive)? {
-        latest = Some(*sample.payload());
-    }
+    receive_all(sub, |sample| latest = Some(*sample))?;
     Ok(latest)
 }
 
