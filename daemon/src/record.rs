@@ -61,37 +61,38 @@ impl RecordRing {
             return;
         }
         for &command in commands {
-            let pushed = self.tx.push(Record::Command { tick, command });
-            debug_assert!(pushed.is_ok(), "room was checked");
+            self.push_in_room(Record::Command { tick, command });
         }
         for &twist in twists {
-            let pushed = self.tx.push(Record::Twist { tick, twist });
-            debug_assert!(pushed.is_ok(), "room was checked");
+            self.push_in_room(Record::Twist { tick, twist });
         }
         for &jog in jogs {
-            let pushed = self.tx.push(Record::Jog { tick, jog });
-            debug_assert!(pushed.is_ok(), "room was checked");
+            self.push_in_room(Record::Jog { tick, jog });
         }
         for &state in states {
-            let pushed = self.tx.push(Record::State { tick, state });
-            debug_assert!(pushed.is_ok(), "room was checked");
+            self.push_in_room(Record::State { tick, state });
         }
     }
 
     /// The status the tick published (within its room).
     pub fn status(&mut self, tick: u64, status: &LoopStatus) {
         if self.open {
-            let pushed = self.tx.push(Record::Status { tick, status: *status });
-            debug_assert!(pushed.is_ok(), "room was checked");
+            self.push_in_room(Record::Status { tick, status: *status });
         }
     }
 
     /// Ends the tick with its record and setpoint (within its room).
     pub fn end(&mut self, tick: TickRecord, setpoint: &JointSetpoint) {
         if std::mem::take(&mut self.open) {
-            let pushed = self.tx.push(Record::Tick { tick, setpoint: *setpoint });
-            debug_assert!(pushed.is_ok(), "room was checked");
+            self.push_in_room(Record::Tick { tick, setpoint: *setpoint });
         }
+    }
+
+    /// Pushes one item of the open tick: [`RecordRing::begin`] checked the room for it, so the
+    /// push cannot fail.
+    fn push_in_room(&mut self, record: Record) {
+        let pushed = self.tx.push(record);
+        debug_assert!(pushed.is_ok(), "room was checked");
     }
 
     /// Ticks lost so far (the ring was full).
