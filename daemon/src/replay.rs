@@ -325,50 +325,62 @@ struct HowRead {
 }
 
 fn first_field_difference(a: &JointSetpoint, b: &JointSetpoint) -> Option<(String, String, String)> {
-    let ints = [
+    first_unequal([
         ("seq", a.seq, b.seq),
         ("stamp_ns", a.stamp_ns, b.stamp_ns),
         ("published_ns", a.published_ns, b.published_ns),
         ("command_seq", a.command_seq, b.command_seq),
         ("command_stamp_ns", a.command_stamp_ns, b.command_stamp_ns),
-    ];
-    if let Some((f, x, y)) = ints.into_iter().find(|(_, x, y)| x != y) {
-        return Some((f.to_owned(), x.to_string(), y.to_string()));
-    }
-    let float = |x: f64| format!("{x:e} ({:#018x})", x.to_bits());
-    for (f, x, y) in [("positions", a.positions, b.positions), ("velocities", a.velocities, b.velocities)]
-        .into_iter()
-        .chain([("accelerations", a.accelerations, b.accelerations)])
-    {
-        if let Some(i) = (0..6).find(|&i| x[i].to_bits() != y[i].to_bits()) {
-            return Some((format!("{f}[{i}]"), float(x[i]), float(y[i])));
-        }
-    }
-    for (f, x, y) in [("cpe_m", a.cpe_m, b.cpe_m), ("det_j", a.det_j, b.det_j)] {
-        if x.to_bits() != y.to_bits() {
-            return Some((f.to_owned(), float(x), float(y)));
-        }
-    }
-    let tool: [(&str, &[f64], &[f64]); 2] = [
-        ("tool_position_m", &a.tool_position_m, &b.tool_position_m),
-        ("tool_orientation_xyzw", &a.tool_orientation_xyzw, &b.tool_orientation_xyzw),
-    ];
-    for (f, x, y) in tool {
-        if let Some(i) = (0..x.len()).find(|&i| x[i].to_bits() != y[i].to_bits()) {
-            return Some((format!("{f}[{i}]"), float(x[i]), float(y[i])));
-        }
-    }
-    let small = [
-        ("status", a.status, b.status),
-        ("branch", a.branch, b.branch),
-        ("iterations", a.iterations, b.iterations),
-        ("flags", a.flags, b.flags),
-    ];
-    if let Some((f, x, y)) = small.into_iter().find(|(_, x, y)| x != y) {
-        return Some((f.to_owned(), x.to_string(), y.to_string()));
-    }
-    (a.path_time_ns != b.path_time_ns)
-        .then(|| ("path_time_ns".to_owned(), a.path_time_ns.to_string(), b.path_time_ns.to_string()))
+    ])
+    .or_else(|| {
+        first_unequal_element(&[
+            ("positions", &a.positions, &b.positions),
+            ("velocities", &a.velocities, &b.velocities),
+            ("accelerations", &a.accelerations, &b.accelerations),
+        ])
+    })
+    .or_else(|| {
+        [("cpe_m", a.cpe_m, b.cpe_m), ("det_j", a.det_j, b.det_j)]
+            .into_iter()
+            .find(|(_, x, y)| x.to_bits() != y.to_bits())
+            .map(|(f, x, y)| (f.to_owned(), float_text(x), float_text(y)))
+    })
+    .or_else(|| {
+        first_unequal_element(&[
+            ("tool_position_m", &a.tool_position_m, &b.tool_position_m),
+            ("tool_orientation_xyzw", &a.tool_orientation_xyzw, &b.tool_orientation_xyzw),
+        ])
+    })
+    .or_else(|| {
+        first_unequal([
+            ("status", a.status, b.status),
+            ("branch", a.branch, b.branch),
+            ("iterations", a.iterations, b.iterations),
+            ("flags", a.flags, b.flags),
+        ])
+    })
+    .or_else(|| first_unequal([("path_time_ns", a.path_time_ns, b.path_time_ns)]))
+}
+
+/// The first of the integer `fields` whose two values differ: its name and both values.
+fn first_unequal<T: PartialEq + ToString, const N: usize>(
+    fields: [(&str, T, T); N],
+) -> Option<(String, String, String)> {
+    fields.into_iter().find(|(_, x, y)| x != y).map(|(f, x, y)| (f.to_owned(), x.to_string(), y.to_string()))
+}
+
+/// The first element of the float `arrays` whose two values differ in their bits (a NaN equals
+/// itself): `name[i]` and both values ([`float_text`]).
+fn first_unequal_element(arrays: &[(&str, &[f64], &[f64])]) -> Option<(String, String, String)> {
+    arrays.iter().find_map(|&(f, x, y)| {
+        let i = (0..x.len()).find(|&i| x[i].to_bits() != y[i].to_bits())?;
+        Some((format!("{f}[{i}]"), float_text(x[i]), float_text(y[i])))
+    })
+}
+
+/// A float as a difference names it: its value and its bits.
+fn float_text(x: f64) -> String {
+    format!("{x:e} ({:#018x})", x.to_bits())
 }
 
 /// The dotted keys whose values differ between two TOML texts (`key: a → b`; a key on one side
