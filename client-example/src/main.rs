@@ -337,11 +337,7 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         loop_status: outcome.loop_status.as_ref().map(LoopStatusReport::from),
         drive,
     };
-    if cli.json {
-        println!("{}", serde_json::to_string(&report).context("serialising the report")?);
-    } else {
-        print!("{}", report.to_text());
-    }
+    print_report(cli, &report, Report::to_text)?;
     Ok(0)
 }
 
@@ -455,11 +451,7 @@ fn run_velocity(
         spoils: cli.spoil.clone(),
     };
     let report = velocity::run(&mut ports, &plan, config, stop);
-    if cli.json {
-        println!("{}", serde_json::to_string(&report).context("serialising the report")?);
-    } else {
-        print!("{}", report.to_text());
-    }
+    print_report(cli, &report, velocity::VelocityReport::to_text)?;
     Ok(0)
 }
 
@@ -489,12 +481,18 @@ fn run_alternate(
     }
     let plan = alternate::AlternatePlan { rate_hz: cli.rate_hz, duration_s: cli.duration, phase_s };
     let report = alternate::run(&mut ports, &plan, config, stop);
-    if cli.json {
-        println!("{}", serde_json::to_string(&report).context("serialising the report")?);
-    } else {
-        print!("{}", report.to_text());
-    }
+    print_report(cli, &report, alternate::AlternateReport::to_text)?;
     Ok(0)
+}
+
+/// Prints a run's final report on stdout: one JSON object with `--json`, else its `text`.
+fn print_report<R: serde::Serialize>(cli: &Cli, report: &R, text: fn(&R) -> String) -> anyhow::Result<()> {
+    if cli.json {
+        println!("{}", serde_json::to_string(report).context("serialising the report")?);
+    } else {
+        print!("{}", text(report));
+    }
+    Ok(())
 }
 
 /// Stops the simulated drive's thread, if one runs, and returns what it did.
@@ -545,10 +543,6 @@ fn run_soak(
         drive: None,
     };
     let report = soak::SoakReport::new(base, &soak_plan, &outcome);
-    if cli.json {
-        println!("{}", serde_json::to_string(&report).context("serialising the report")?);
-    } else {
-        print!("{}", report.to_text());
-    }
+    print_report(cli, &report, soak::SoakReport::to_text)?;
     Ok(if report.passed { 0 } else { EXIT_CRITERION_FAILED })
 }
