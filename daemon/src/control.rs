@@ -1177,6 +1177,12 @@ mod tests {
         dujd_test_support::pose_command(seq, seq, pose)
     }
 
+    /// A pose far from the start: the arm runs to it at full speed (the tests that stop it
+    /// from speed).
+    fn far_pose(c: &Controller) -> Pose {
+        c.manipulator().forward(&Joints::new(-0.9, 1.2, -1.0, 1.5, -0.5, 0.2))
+    }
+
     fn tick(c: &mut Counted, now: u64, cmd: Option<&PoseCommand>) -> Decision {
         c.tick(
             &TickInput { commands: cmd.map(std::slice::from_ref).unwrap_or_default(), ..TickInput::at(now) },
@@ -1285,7 +1291,7 @@ mod tests {
     #[test]
     fn a_stale_command_brings_a_controlled_stop_from_speed_not_a_hold() {
         let mut c = controller();
-        let far = c.manipulator().forward(&Joints::new(-0.9, 1.2, -1.0, 1.5, -0.5, 0.2));
+        let far = far_pose(&c);
         let mut check = LimitCheck::new();
         let mut now = 0;
         for k in 0..400 {
@@ -1316,7 +1322,7 @@ mod tests {
     #[test]
     fn after_a_stall_each_setpoint_is_one_period_of_motion_from_the_one_before() {
         let mut c = controller();
-        let far = c.manipulator().forward(&Joints::new(-0.9, 1.2, -1.0, 1.5, -0.5, 0.2));
+        let far = far_pose(&c);
         let mut drive_view = LimitCheck::new();
         let mut now = 0;
         let mut last_stamp = None;
@@ -1352,7 +1358,7 @@ mod tests {
     #[test]
     fn shutting_down_stops_within_the_bound_and_then_rests() {
         let mut c = controller();
-        let far = c.manipulator().forward(&Joints::new(-0.9, 1.2, -1.0, 1.5, -0.5, 0.2));
+        let far = far_pose(&c);
         let mut now = 0;
         for k in 0..300 {
             now += MS;
