@@ -106,16 +106,6 @@ fn main() -> ExitCode {
     }
 }
 
-fn open_ports(io: &PortConfig) -> anyhow::Result<ControllerPorts> {
-    match ControllerPorts::open(io) {
-        Ok(ports) => Ok(ports),
-        Err(OpenError::CommandTopicBusy { service, holder_pid }) => {
-            Err(SetupError::Busy { service, holder_pid }.into())
-        }
-        Err(e) => Err(e).context("opening the iceoryx2 ports"),
-    }
-}
-
 /// Runs the pattern; returns the exit code (0, or 5 for a failed soak criterion).
 fn run(cli: &Cli) -> anyhow::Result<u8> {
     let config = Config::load(&cli.config).context("reading the daemon's configuration (--config)")?;
@@ -250,7 +240,7 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
             jump.every_s * 1e3
         );
     }
-    let mut ports = open_ports(&io)?;
+    let mut ports = open_kind(&io, messages::CommandKind::Pose)?;
     // Finer sleeps keep the polling gap short; not fatal if refused.
     let _ = dujd_rt::set_timer_slack_ns(1_000);
 
