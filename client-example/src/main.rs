@@ -106,16 +106,6 @@ fn main() -> ExitCode {
     }
 }
 
-fn open_ports(io: &PortConfig) -> anyhow::Result<ControllerPorts> {
-    match ControllerPorts::open(io) {
-        Ok(ports) => Ok(ports),
-        Err(OpenError::CommandTopicBusy { service, holder_pid }) => {
-            Err(SetupError::Busy { service, holder_pid }.into())
-        }
-        Err(e) => Err(e).context("opening the iceoryx2 ports"),
-    }
-}
-
 /// Runs the pattern; returns the exit code (0, or 5 for a failed soak criterion).
 fn run(cli: &Cli) -> anyhow::Result<u8> {
     let config = Config::load(&cli.config).context("reading the daemon's configuration (--config)")?;
@@ -250,7 +240,7 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
             jump.every_s * 1e3
         );
     }
-    let mut ports = open_ports(&io)?;
+    let mut ports = open_kind(&io, messages::CommandKind::Pose)?;
     // Finer sleeps keep the polling gap short; not fatal if refused.
     let _ = dujd_rt::set_timer_slack_ns(1_000);
 
@@ -337,11 +327,7 @@ fn run(cli: &Cli) -> anyhow::Result<u8> {
         loop_status: outcome.loop_status.as_ref().map(LoopStatusReport::from),
         drive,
     };
-    if cli.json {
-        println!("{}", serde_json::to_string(&report).context("serialising the report")?);
-    } else {
-        print!("{}", report.to_text());
-    }
+    print_report(cli, &report, Report::to_text)?;
     Ok(0)
 }
 
@@ -455,11 +441,7 @@ fn run_velocity(
         spoils: cli.spoil.clone(),
     };
     let report = velocity::run(&mut ports, &plan, config, stop);
-    if cli.json {
-        println!("{}", serde_json::to_string(&report).context("serialising the report")?);
-    } else {
-        print!("{}", report.to_text());
-    }
+    print_report(cli, &report, velocity::VelocityReport::to_text)?;
     Ok(0)
 }
 
@@ -489,12 +471,18 @@ fn run_alternate(
     }
     let plan = alternate::AlternatePlan { rate_hz: cli.rate_hz, duration_s: cli.duration, phase_s };
     let report = alternate::run(&mut ports, &plan, config, stop);
-    if cli.json {
-        println!("{}", serde_json::to_string(&report).context("serialising the report")?);
-    } else {
-        print!("{}", report.to_text());
-    }
+    print_report(cli, &report, alternate::AlternateReport::to_text)?;
     Ok(0)
+}
+
+/// Prints a run's final report on stdout: one JSON object with `--json`, else its `text`.
+fn print_report<R: serde::Serialize>(cli: &Cli, report: &R, text: fn(&R) -> String) -> anyhow::Result<()> {
+    if cli.json {
+        println!("{}", serde_json::to_string(report).context("serialising the report")?);
+    } else {
+        print!("{}", text(report));
+    }
+    Ok(())
 }
 
 /// Stops the simulated drive's thread, if one runs, and returns what it did.
@@ -545,10 +533,6 @@ fn run_soak(
         drive: None,
     };
     let report = soak::SoakReport::new(base, &soak_plan, &outcome);
-    if cli.json {
-        println!("{}", serde_json::to_string(&report).context("serialising the report")?);
-    } else {
-        print!("{}", report.to_text());
-    }
+    print_report(cli, &report, soak::SoakReport::to_text)?;
     Ok(if report.passed { 0 } else { EXIT_CRITERION_FAILED })
 }
