@@ -427,6 +427,12 @@ impl Checker {
             fallback
         }
     }
+
+    /// What the word `name` stands for among `choices`; `None` and a problem when it is none of
+    /// them (see [`Problem::choose`]).
+    fn choice<T: Clone>(&mut self, key: &str, name: &str, choices: &[(&str, T)]) -> Option<T> {
+        Problem::choose(key, name, choices).map_err(|problem| self.problems.push(problem)).ok()
+    }
 }
 
 impl RawBridgeConfig {
@@ -536,14 +542,9 @@ impl RawBridgeConfig {
         let max_age_ms = c.within("stamps.max-age-ms", s.max_age_ms, 1.0, plausible::STAMP_AGE_MAX_MS, 100.0);
         let max_lead_ms =
             c.within("stamps.max-lead-ms", s.max_lead_ms, 0.0, plausible::STAMP_AGE_MAX_MS, 10.0);
-        let zero = match s.zero.as_str() {
-            "arrival" => ZeroStamp::Arrival,
-            "reject" => ZeroStamp::Reject,
-            other => {
-                c.fail("stamps.zero", format!("{other:?}"), "must be \"arrival\" or \"reject\"");
-                ZeroStamp::Arrival
-            }
-        };
+        let zero = c
+            .choice("stamps.zero", &s.zero, &[("arrival", ZeroStamp::Arrival), ("reject", ZeroStamp::Reject)])
+            .unwrap_or(ZeroStamp::Arrival);
         let stamps = StampRules {
             max_age_ns: (max_age_ms * 1e6) as i64,
             max_lead_ns: (max_lead_ms * 1e6) as i64,
@@ -551,14 +552,13 @@ impl RawBridgeConfig {
         };
 
         // [drive]
-        let extra_joints = match self.drive.extra_joints.as_str() {
-            "reject" => ExtraJoints::Reject,
-            "ignore" => ExtraJoints::Ignore,
-            other => {
-                c.fail("drive.extra-joints", format!("{other:?}"), "must be \"reject\" or \"ignore\"");
-                ExtraJoints::Reject
-            }
-        };
+        let extra_joints = c
+            .choice(
+                "drive.extra-joints",
+                &self.drive.extra_joints,
+                &[("reject", ExtraJoints::Reject), ("ignore", ExtraJoints::Ignore)],
+            )
+            .unwrap_or(ExtraJoints::Reject);
         if self.drive.forward_joint_states && topics.joint_states.is_none() {
             c.fail(
                 "drive.forward-joint-states",
@@ -737,27 +737,17 @@ impl RawBridgeConfig {
 impl RawQos {
     fn validate(&self, c: &mut Checker, key: &str, default_profile: &str) -> QosProfile {
         let profile = self.profile.as_deref().unwrap_or(default_profile);
-        let mut q = match profile {
-            "default" => default_profile_qos(),
-            "sensor-data" => sensor_data_qos(),
-            other => {
-                c.fail(
-                    &format!("{key}.profile"),
-                    format!("{other:?}"),
-                    "must be \"default\" or \"sensor-data\"",
-                );
-                default_profile_qos()
+        let profiles = [("default", default_profile_qos()), ("sensor-data", sensor_data_qos())];
+        let mut q =
+            c.choice(&format!("{key}.profile"), profile, &profiles).unwrap_or_else(default_profile_qos);
+        if let Some(name) = self.reliability.as_deref() {
+            let reliabilities = [
+                ("reliable", Reliability::Reliable { when_full: WhenFull::Fail }),
+                ("best-effort", Reliability::BestEffort),
+            ];
+            if let Some(reliability) = c.choice(&format!("{key}.reliability"), name, &reliabilities) {
+                q = q.reliability(reliability);
             }
-        };
-        match self.reliability.as_deref() {
-            None => {}
-            Some("reliable") => q = q.reliability_reliable(WhenFull::Fail),
-            Some("best-effort") => q = q.reliability_best_effort(),
-            Some(other) => c.fail(
-                &format!("{key}.reliability"),
-                format!("{other:?}"),
-                "must be \"reliable\" or \"best-effort\"",
-            ),
         }
         match self.depth {
             None => {}
@@ -766,15 +756,12 @@ impl RawQos {
                 c.fail(&format!("{key}.depth"), d, &format!("must be within 1..={}", plausible::DEPTH_MAX))
             }
         }
-        match self.durability.as_deref() {
-            None => {}
-            Some("volatile") => q = q.durability(Durability::Volatile),
-            Some("transient-local") => q = q.durability(Durability::TransientLocal),
-            Some(other) => c.fail(
-                &format!("{key}.durability"),
-                format!("{other:?}"),
-                "must be \"volatile\" or \"transient-local\"",
-            ),
+        if let Some(name) = self.durability.as_deref() {
+            let durabilities =
+                [("volatile", Durability::Volatile), ("transient-local", Durability::TransientLocal)];
+            if let Some(durability) = c.choice(&format!("{key}.durability"), name, &durabilities) {
+                q = q.durability(durability);
+            }
         }
         q
     }
@@ -944,6 +931,13 @@ status-rate-hz = 50
         let age = p.iter().find(|p| p.key == "stamps.max-age-ms").unwrap();
         assert_eq!(age.value, "NaN");
         assert!(age.rule.contains("finite"), "{age:?}");
+        let shown: Vec<String> = p.iter().map(ToString::to_string).collect();
+        for message in [
+            "stamps.zero = \"sometimes\" must be \"arrival\" or \"reject\"",
+            "qos.setpoints.reliability = \"maybe\" must be \"reliable\" or \"best-effort\"",
+        ] {
+            assert!(shown.iter().any(|s| s == message), "{message} not in {shown:#?}");
+        }
     }
 
     #[test]

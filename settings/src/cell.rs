@@ -228,14 +228,11 @@ pub(crate) fn singularity_guard(
     raw: &RawSingularity,
     det_threshold: f64,
 ) -> SingularityGuard {
-    let (measure, slowdown, halt) = match raw.measure.as_str() {
-        "det" => (SingularityMeasure::DetJ, 10.0 * det_threshold, 2.0 * det_threshold),
-        "condition" => (SingularityMeasure::ConditionNumber, 17.0, 30.0),
-        other => {
-            p.fail("singularity.measure", format!("{other:?}"), "must be \"det\" or \"condition\"");
-            (SingularityMeasure::DetJ, 10.0 * det_threshold, 2.0 * det_threshold)
-        }
-    };
+    let det = (SingularityMeasure::DetJ, 10.0 * det_threshold, 2.0 * det_threshold);
+    let condition = (SingularityMeasure::ConditionNumber, 17.0, 30.0);
+    let (measure, slowdown, halt) = p
+        .choice("singularity.measure", &raw.measure, &[("det", det), ("condition", condition)])
+        .unwrap_or(det);
     let slowdown = raw.slowdown.unwrap_or(slowdown);
     let halt = raw.halt.unwrap_or(halt);
     let slowdown = p.positive("singularity.slowdown", slowdown);

@@ -54,3 +54,20 @@ impl fmt::Display for Problem {
         write!(f, "{} = {} {}", self.key, self.value, self.rule)
     }
 }
+
+impl Problem {
+    /// What the word `name` stands for among a key's `choices` (each word and its meaning), or
+    /// the problem that `key = "name"` is none of them (`must be "state" or "home"`).
+    pub fn choose<T: Clone>(key: &str, name: &str, choices: &[(&str, T)]) -> Result<T, Problem> {
+        if let Some((_, meaning)) = choices.iter().find(|(word, _)| *word == name) {
+            return Ok(meaning.clone());
+        }
+        let words: Vec<String> = choices.iter().map(|(word, _)| format!("{word:?}")).collect();
+        let rule = match words.split_last() {
+            Some((last, [])) => format!("must be {last}"),
+            Some((last, others)) => format!("must be {} or {last}", others.join(", ")),
+            None => "names no choice".to_string(),
+        };
+        Err(Problem { key: key.into(), value: format!("{name:?}"), rule })
+    }
+}

@@ -52,6 +52,12 @@ impl Problems {
         self.found.push(Problem { key: key.into(), value: value.to_string(), rule: rule.into() });
     }
 
+    /// What the word `name` stands for among `choices`; `None` and a problem when it is none of
+    /// them (see [`Problem::choose`]).
+    pub fn choice<T: Clone>(&mut self, key: &str, name: &str, choices: &[(&str, T)]) -> Option<T> {
+        Problem::choose(key, name, choices).map_err(|problem| self.found.push(problem)).ok()
+    }
+
     /// Finite and > 0.
     pub fn positive(&mut self, key: &str, v: f64) -> f64 {
         if !(v.is_finite() && v > 0.0) {

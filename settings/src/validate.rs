@@ -398,14 +398,9 @@ fn control_loop(p: &mut Problems, l: &RawLoop, s: &RawSolver, units: JointUnits)
     if l.record.as_deref() == Some("") {
         p.fail("loop.record", "\"\"", "must be a file path (leave the key out to record nothing)");
     }
-    let start_from = match l.start_from.as_str() {
-        "state" => StartFrom::State,
-        "home" => StartFrom::Home,
-        other => {
-            p.fail("loop.start-from", format!("{other:?}"), "must be \"state\" or \"home\"");
-            StartFrom::State
-        }
-    };
+    let start_from = p
+        .choice("loop.start-from", &l.start_from, &[("state", StartFrom::State), ("home", StartFrom::Home)])
+        .unwrap_or(StartFrom::State);
     let timeout = |p: &mut Problems, key: &str, v: f64, max: f64, what: &str| {
         let v = p.positive(key, v);
         if v.is_finite() && v > 0.0 {
