@@ -45,6 +45,16 @@ fn errors_of(text: &str) -> String {
     Config::parse(text, Path::new("b.toml")).unwrap_err().to_string()
 }
 
+/// Asserts that parsing `text` fails naming every one of `expected`; returns what it reported,
+/// for what else a test looks for in it.
+fn assert_refused_naming(text: &str, expected: &[&str]) -> String {
+    let err = errors_of(text);
+    for expected in expected {
+        assert!(err.contains(expected), "missing {expected:?} in {err}");
+    }
+    err
+}
+
 #[test]
 fn a_good_file_validates_with_defaults() {
     let c = Config::parse(GOOD, Path::new("t.toml")).unwrap();
@@ -57,19 +67,22 @@ fn a_good_file_validates_with_defaults() {
 fn every_bad_value_is_named_with_key_value_and_rule() {
     let bad = GOOD.replace("l2 = 0.56", "l2 = -0.56").replace("q5 = [-90.0, 90.0]", "q5 = [90.0, -90.0]");
     let bad = format!("{bad}\n[solver]\neps = 0.0\n\n[loop]\nrate-hz = 0.0\n");
-    let err = errors_of(&bad);
+    let err = assert_refused_naming(
+        &bad,
+        &[
+            "arm.l2 = -0.56 must be finite and > 0",
+            "limits.q5 = [90, -90]",
+            "solver.eps = 0 must be finite and > 0",
+        ],
+    );
     // A bad rate is blamed once, not again through the rules that depend on it.
     assert!(!err.contains("status-rate-hz"), "{err}");
-    assert!(err.contains("arm.l2 = -0.56 must be finite and > 0"), "{err}");
-    assert!(err.contains("limits.q5 = [90, -90]"), "{err}");
-    assert!(err.contains("solver.eps = 0 must be finite and > 0"), "{err}");
 }
 
 #[test]
 fn an_unknown_key_is_an_error_naming_it() {
     let bad = GOOD.replace("offset = 0.041", "ofset = 0.041");
-    let err = errors_of(&bad);
-    assert!(err.contains("ofset"), "{err}");
+    assert_refused_naming(&bad, &["ofset"]);
 }
 
 #[test]
@@ -82,21 +95,15 @@ fn the_tick_budget_defaults_to_a_fifth_of_the_period_and_must_fit_in_it() {
     for (value, shown) in [("0.0", "0"), ("-3.0", "-3"), ("nan", "NaN"), ("inf", "inf"), ("1000.5", "1000.5")]
     {
         let bad = format!("{GOOD}\n[solver]\ntick-budget-us = {value}\n");
-        let err = errors_of(&bad);
-        assert!(
-            err.contains(&format!(
-                "solver.tick-budget-us = {shown} must be finite, > 0 and <= the period (1000 µs)"
-            )),
-            "{err}"
-        );
+        let rule = format!("solver.tick-budget-us = {shown} must be finite, > 0 and <= the period (1000 µs)");
+        assert_refused_naming(&bad, &[&rule]);
     }
 }
 
 #[test]
 fn nan_fails_positive_checks() {
     let bad = GOOD.replace("l3 = 0.555", "l3 = nan");
-    let err = errors_of(&bad);
-    assert!(err.contains("arm.l3 = NaN"), "{err}");
+    assert_refused_naming(&bad, &["arm.l3 = NaN"]);
 }
 
 #[test]
@@ -124,9 +131,7 @@ fn the_command_path_settings_are_checked_against_the_period_and_the_stale_timeou
         ("command-extrapolation-ms = 100", "loop.command-extrapolation-ms = 100 must be shorter than"),
         ("command-extrapolation-ms = inf", "loop.command-extrapolation-ms = inf must be finite and >= 0"),
     ] {
-        let bad = format!("{GOOD}\n[loop]\n{loop_table}\n");
-        let err = errors_of(&bad);
-        assert!(err.contains(expected), "missing {expected:?} in {err}");
+        assert_refused_naming(&format!("{GOOD}\n[loop]\n{loop_table}\n"), &[expected]);
     }
     let zero = format!("{GOOD}\n[loop]\ncommand-delay-ms = 0\ncommand-extrapolation-ms = 0\n");
     assert_eq!(Config::parse(&zero, Path::new("z.toml")).unwrap().control_loop().command_delay_ns, 0);
@@ -145,19 +150,19 @@ fn absurd_but_finite_values_fail_with_key_value_and_range() {
         .replace("[velocity-limits]\nq1 = 180.0\nq2 = 180.0", "[velocity-limits]\nq1 = 1e-300\nq2 = 1e300");
     let bad =
         format!("{bad}\n[loop]\ndeadline-us = 1e-6\nsummary-interval-s = 1e-12\nstale-timeout-ms = 1e9\n");
-    let err = errors_of(&bad);
-    for expected in [
-        "arm.l1 = 1e308 must be between 0.0001 and 10 m (a plausible link length)",
-        "arm.l3 = 1e-9 must be between 0.0001 and 10 m",
-        "wrist.offset = 1000000 must be between 0 and 1 m",
-        "velocity-limits.q1 = 1e-300 must be between 5.72958e-5 and 572958 deg/s (1e-6 to 10000 rad/s",
-        "velocity-limits.q2 = 1e300 must be between",
-        "loop.deadline-us = 1e-6 must be between 1 and 10000 µs",
-        "loop.summary-interval-s = 1e-12 must be between 0.1 and 86400 s",
-        "loop.stale-timeout-ms = 1000000000 must be between 1 and 60000 ms",
-    ] {
-        assert!(err.contains(expected), "missing {expected:?} in {err}");
-    }
+    assert_refused_naming(
+        &bad,
+        &[
+            "arm.l1 = 1e308 must be between 0.0001 and 10 m (a plausible link length)",
+            "arm.l3 = 1e-9 must be between 0.0001 and 10 m",
+            "wrist.offset = 1000000 must be between 0 and 1 m",
+            "velocity-limits.q1 = 1e-300 must be between 5.72958e-5 and 572958 deg/s (1e-6 to 10000 rad/s",
+            "velocity-limits.q2 = 1e300 must be between",
+            "loop.deadline-us = 1e-6 must be between 1 and 10000 µs",
+            "loop.summary-interval-s = 1e-12 must be between 0.1 and 86400 s",
+            "loop.stale-timeout-ms = 1000000000 must be between 1 and 60000 ms",
+        ],
+    );
 }
 
 #[test]
@@ -172,21 +177,26 @@ fn plausible_edges_pass() {
 fn every_unknown_key_is_reported_with_its_line_and_dotted_key() {
     let bad = GOOD.replace("offset = 0.041", "ofset = 0.041").replace("l4 = 0.075", "l4 = 0.075\nl5 = 1.0");
     let bad = format!("{bad}\n[loop]\nrate-hz = \"fast\"\n");
-    let err = errors_of(&bad);
+    let err = assert_refused_naming(
+        &bad,
+        &[
+            "line 9, column 1: arm.l5: unknown field `l5`",
+            "line 11, column 1: wrist.ofset: unknown field `ofset`",
+            "line 38, column 11: loop.rate-hz: invalid type: string \"fast\"",
+            // `offset` is required: it is missing now, and said so after the unknown keys.
+            "missing field `offset`",
+        ],
+    );
     assert!(err.starts_with("b.toml: "), "{err}");
-    assert!(err.contains("line 9, column 1: arm.l5: unknown field `l5`"), "{err}");
-    assert!(err.contains("line 11, column 1: wrist.ofset: unknown field `ofset`"), "{err}");
-    assert!(err.contains("line 38, column 11: loop.rate-hz: invalid type: string \"fast\""), "{err}");
-    // `offset` is required: it is missing now, and said so after the unknown keys.
-    assert!(err.contains("missing field `offset`"), "{err}");
 }
 
 #[test]
 fn unknown_keys_and_bad_values_are_reported_together() {
     let bad = GOOD.replace("l2 = 0.56", "l2 = -0.56\ncolour = \"red\"");
-    let err = errors_of(&bad);
-    assert!(err.contains("arm.colour: unknown field `colour`"), "{err}");
-    assert!(err.contains("arm.l2 = -0.56 must be finite and > 0"), "{err}");
+    assert_refused_naming(
+        &bad,
+        &["arm.colour: unknown field `colour`", "arm.l2 = -0.56 must be finite and > 0"],
+    );
 }
 
 #[test]
@@ -207,12 +217,15 @@ fn motion_limits_are_read_in_file_units_and_required_for_every_joint() {
     assert_eq!(c.control_loop().state_timeout_ns, 50_000_000);
     let bad =
         GOOD.replace("q3 = 229.0\n", "").replace("[jerk-limits]\nq1 = 5730.0", "[jerk-limits]\nq1 = -1.0");
-    let err = errors_of(&bad);
-    assert!(err.contains("acceleration-limits.q3 = (missing) is required (deg/s²)"), "{err}");
-    assert!(err.contains("jerk-limits.q1 = -1 must be finite and > 0"), "{err}");
+    assert_refused_naming(
+        &bad,
+        &[
+            "acceleration-limits.q3 = (missing) is required (deg/s²)",
+            "jerk-limits.q1 = -1 must be finite and > 0",
+        ],
+    );
     let absurd = GOOD.replace("[jerk-limits]\nq1 = 5730.0", "[jerk-limits]\nq1 = 1e300");
-    let err = errors_of(&absurd);
-    assert!(err.contains("jerk-limits.q1 = 1e300 must be between"), "{err}");
+    assert_refused_naming(&absurd, &["jerk-limits.q1 = 1e300 must be between"]);
 }
 
 #[test]
@@ -222,25 +235,24 @@ fn start_from_and_the_state_timeout_are_checked() {
     assert_eq!(c.control_loop().start_from, StartFrom::Home);
     assert_eq!(c.control_loop().state_timeout_ns, 5_000_000);
     let bad = format!("{GOOD}\n[loop]\nstart-from = \"robot\"\nstate-timeout-ms = 0.0001\n");
-    let err = errors_of(&bad);
-    assert!(err.contains("loop.start-from = \"robot\" must be \"state\" or \"home\""), "{err}");
-    assert!(err.contains("loop.state-timeout-ms = 0.0001 must be between 1 and 1000 ms"), "{err}");
+    assert_refused_naming(
+        &bad,
+        &[
+            "loop.start-from = \"robot\" must be \"state\" or \"home\"",
+            "loop.state-timeout-ms = 0.0001 must be between 1 and 1000 ms",
+        ],
+    );
     let fe = format!("{GOOD}\n[following-error]\nq2 = 200.0\n");
-    let err = errors_of(&fe);
-    assert!(err.contains("following-error.q2 = 200 must be between"), "{err}");
+    assert_refused_naming(&fe, &["following-error.q2 = 200 must be between"]);
 }
 
 #[test]
 fn a_long_name_is_blamed_on_name_not_the_prefix() {
     let bad = GOOD.replace("name = \"t\"", &format!("name = \"{}\"", "a".repeat(300)));
-    let err = errors_of(&bad);
-    assert!(err.contains("name = \"aaaa"), "{err}");
-    assert!(err.contains("is 300 bytes long; at most 64 are allowed"), "{err}");
+    let err = assert_refused_naming(&bad, &["name = \"aaaa", "is 300 bytes long; at most 64 are allowed"]);
     assert!(!err.contains("io.service-prefix"), "{err}");
     let long_prefix = format!("{GOOD}\n[io]\nservice-prefix = \"{}\"\n", "p".repeat(300));
-    let err = errors_of(&long_prefix);
-    assert!(err.contains("io.service-prefix = \"pppp"), "{err}");
-    assert!(err.contains("iceoryx2 accepts at most"), "{err}");
+    assert_refused_naming(&long_prefix, &["io.service-prefix = \"pppp", "iceoryx2 accepts at most"]);
 }
 
 #[test]
@@ -251,12 +263,15 @@ fn the_remote_section_is_off_by_default_and_checked() {
     let c = Config::parse(&on, Path::new("t.toml")).unwrap();
     assert_eq!(*c.remote(), RemoteConfig { enabled: true, accept_commands: true, setpoint_every: 10 });
     let bad = format!("{GOOD}\n[remote]\naccept-commands = true\nsetpoint-every = 0\n");
-    let err = errors_of(&bad);
-    assert!(err.contains("remote.accept-commands = true needs remote.enabled = true"), "{err}");
-    assert!(err.contains("remote.setpoint-every = 0 must be between 1 and 10000"), "{err}");
+    assert_refused_naming(
+        &bad,
+        &[
+            "remote.accept-commands = true needs remote.enabled = true",
+            "remote.setpoint-every = 0 must be between 1 and 10000",
+        ],
+    );
     let typo = format!("{GOOD}\n[remote]\nenable = true\n");
-    let err = errors_of(&typo);
-    assert!(err.contains("remote.enable"), "{err}");
+    assert_refused_naming(&typo, &["remote.enable"]);
 }
 
 #[test]
@@ -270,8 +285,10 @@ fn remote_copies_whose_names_would_be_too_long_are_refused() {
     let prefix = "p".repeat(max - "/t/joint_jog_command".len());
     let fits = format!("{GOOD}\n[io]\nservice-prefix = \"{prefix}\"\n");
     assert!(Config::parse(&fits, Path::new("t.toml")).is_ok());
-    let err = errors_of(&format!("{fits}\n[remote]\nenabled = true\n"));
-    assert!(err.contains("remote.enabled = true") && err.contains("iceoryx2 accepts at most"), "{err}");
+    assert_refused_naming(
+        &format!("{fits}\n[remote]\nenabled = true\n"),
+        &["remote.enabled = true", "iceoryx2 accepts at most"],
+    );
 }
 
 #[test]
@@ -290,11 +307,12 @@ fn complete_search_is_a_switch_and_newton_iterations_its_old_name() {
         );
     }
     let both = format!("{GOOD}\n[solver]\ncomplete-search = true\nnewton-iterations = 20\n");
-    let err = errors_of(&both);
-    assert!(err.contains("solver.newton-iterations = 20 is the old name of solver.complete-search"), "{err}");
+    assert_refused_naming(
+        &both,
+        &["solver.newton-iterations = 20 is the old name of solver.complete-search"],
+    );
     let big = format!("{GOOD}\n[solver]\nnewton-iterations = 101\n");
-    let err = errors_of(&big);
-    assert!(err.contains("solver.newton-iterations = 101 must be <= 100"), "{err}");
+    assert_refused_naming(&big, &["solver.newton-iterations = 101 must be <= 100"]);
 }
 
 #[test]
@@ -302,17 +320,19 @@ fn every_bad_solver_option_is_reported_by_its_key_with_the_solvers_rule() {
     let bad = format!(
         "{GOOD}\n[solver]\neps = nan\nmax-iterations = 0\norientation-tolerance = -1.0\nzero-offset-shift = inf\n"
     );
-    let err = errors_of(&bad);
-    for expected in [
-        "solver.eps = NaN must be finite and > 0",
-        "solver.max-iterations = 0 must be >= 1",
-        "solver.orientation-tolerance = -1 must be finite and > 0",
-        "solver.zero-offset-shift = inf must be finite",
-    ] {
-        assert!(err.contains(expected), "missing {expected:?} in {err}");
-    }
-    let err = errors_of(&format!("{GOOD}\n[solver]\nmax-iterations = 17\n"));
-    assert!(err.contains("solver.max-iterations = 17 must be <= 16"), "{err}");
+    assert_refused_naming(
+        &bad,
+        &[
+            "solver.eps = NaN must be finite and > 0",
+            "solver.max-iterations = 0 must be >= 1",
+            "solver.orientation-tolerance = -1 must be finite and > 0",
+            "solver.zero-offset-shift = inf must be finite",
+        ],
+    );
+    assert_refused_naming(
+        &format!("{GOOD}\n[solver]\nmax-iterations = 17\n"),
+        &["solver.max-iterations = 17 must be <= 16"],
+    );
 }
 
 #[test]
@@ -437,18 +457,26 @@ fn every_bad_cell_value_is_named_with_key_value_and_rule() {
     }
     // The singularity guard: halt above the damping threshold, slowdown beyond halt.
     let sing = |keys: &str| format!("{GOOD}\n[singularity]\ndet-threshold = 0.002\n{keys}\n");
-    let err = errors_of(&sing("halt = 0.001"));
-    assert!(err.contains("singularity.halt = 0.001 must be at least singularity.det-threshold"), "{err}");
-    let err = errors_of(&sing("slowdown = 0.003\nhalt = 0.004"));
-    assert!(err.contains("singularity.slowdown = 0.003 must be above singularity.halt"), "{err}");
-    let err = errors_of(&sing("measure = \"sigma\""));
-    assert!(err.contains("singularity.measure = \"sigma\" must be \"det\" or \"condition\""), "{err}");
+    assert_refused_naming(
+        &sing("halt = 0.001"),
+        &["singularity.halt = 0.001 must be at least singularity.det-threshold"],
+    );
+    assert_refused_naming(
+        &sing("slowdown = 0.003\nhalt = 0.004"),
+        &["singularity.slowdown = 0.003 must be above singularity.halt"],
+    );
+    assert_refused_naming(
+        &sing("measure = \"sigma\""),
+        &["singularity.measure = \"sigma\" must be \"det\" or \"condition\""],
+    );
     let c = Config::parse(&sing("measure = \"condition\""), Path::new("t.toml")).unwrap();
     let g = c.singularity_guard();
     assert_eq!(
         (g.measure, g.slowdown, g.halt),
         (kinematics::SingularityMeasure::ConditionNumber, 17.0, 30.0)
     );
-    let err = errors_of(&sing("measure = \"condition\"\nslowdown = 40.0"));
-    assert!(err.contains("singularity.slowdown = 40 must be above 1 and below singularity.halt"), "{err}");
+    assert_refused_naming(
+        &sing("measure = \"condition\"\nslowdown = 40.0"),
+        &["singularity.slowdown = 40 must be above 1 and below singularity.halt"],
+    );
 }
