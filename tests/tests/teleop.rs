@@ -21,14 +21,21 @@ fn assert_clean_stream(r: &serde_json::Value) {
     assert_eq!(num(r, "port_errors"), 0.0, "{r:#}");
 }
 
+/// The client's report on `args` (shown as `what`), run to its end within a minute; its stream
+/// must be clean.
+fn clean_report(s: &Scenario, what: &str, args: &[&str]) -> serde_json::Value {
+    let r = s.client_report(args, Duration::from_secs(60));
+    eprintln!("{what}: {r}");
+    assert_clean_stream(&r);
+    r
+}
+
 #[test]
 fn spin_keeps_the_tool_point_still() {
     let mut s = cell("spin");
     s.start_daemon(40.0);
     // 17 deg/s about the tool z axis, reversed every 2 s: ±34°, for 10 s (the span).
-    let r = s.client_report(&["spin", "--duration", "10"], Duration::from_secs(60));
-    eprintln!("spin: {r}");
-    assert_clean_stream(&r);
+    let r = clean_report(&s, "spin", &["spin", "--duration", "10"]);
     assert_eq!(num(&r, "command_kind"), 2.0, "the daemon followed twists: {r:#}");
     assert!(num(&r, "orientation_moved_rad") > 0.5, "it turned: {r:#}");
     assert!(num(&r, "tool_point_moved_m") < 1e-6, "the tool point moved: {r:#}");
@@ -41,9 +48,7 @@ fn a_twisted_square_in_the_tool_frame_keeps_the_orientation_and_closes() {
     let mut s = cell("square");
     s.start_daemon(40.0);
     // 4 x 5 cm at 5 cm/s, 0.5 s at each corner: 6 s, then zero twists.
-    let r = s.client_report(&["twist", "--duration", "6.5"], Duration::from_secs(60));
-    eprintln!("square: {r}");
-    assert_clean_stream(&r);
+    let r = clean_report(&s, "square", &["twist", "--duration", "6.5"]);
     assert!(num(&r, "tool_point_moved_m") > 0.05, "it moved: {r:#}");
     assert!(num(&r, "orientation_moved_rad") < 1e-6, "{r:#}");
     assert!(num(&r, "off_plane_m") < 1e-6, "{r:#}");
@@ -58,12 +63,7 @@ fn a_twisted_square_in_the_tool_frame_keeps_the_orientation_and_closes() {
 fn jog_moves_one_joint_only_and_stops_when_released() {
     let mut s = cell("jog");
     s.start_daemon(40.0);
-    let r = s.client_report(
-        &["jog", "--joint", "1", "--velocity", "10", "--duration", "4"],
-        Duration::from_secs(60),
-    );
-    eprintln!("jog: {r}");
-    assert_clean_stream(&r);
+    let r = clean_report(&s, "jog", &["jog", "--joint", "1", "--velocity", "10", "--duration", "4"]);
     assert_eq!(num(&r, "command_kind"), 3.0, "{r:#}");
     assert!(num(&r, "tool_point_moved_m") > 0.05, "the arm turned: {r:#}");
     assert_eq!(num(&r, "unjogged_moved"), 0.0, "a joint not jogged moved: {r:#}");
@@ -74,7 +74,9 @@ fn jog_moves_one_joint_only_and_stops_when_released() {
 fn hostile_twists_are_rejected_or_limited_and_the_stream_stays_within_the_limits() {
     let mut s = cell("hostile_twist");
     s.start_daemon(40.0);
-    let r = s.client_report(
+    let r = clean_report(
+        &s,
+        "hostile",
         &[
             "spin",
             "--duration",
@@ -88,10 +90,7 @@ fn hostile_twists_are_rejected_or_limited_and_the_stream_stays_within_the_limits
             "--spoil",
             "huge-at=3000..3400",
         ],
-        Duration::from_secs(60),
     );
-    eprintln!("hostile: {r}");
-    assert_clean_stream(&r);
     assert!(status_count(&r, "rejected") > 0, "nothing rejected: {r:#}");
     assert!(num(&r, "speed_limited") > 0.0, "the 1e6 m/s twist was not limited: {r:#}");
     assert!(num(&r, "max_tool_speed_m_s") <= 0.4 * 1.01, "faster than max-linear-speed: {r:#}");
@@ -116,9 +115,7 @@ fn a_twist_into_the_fence_halts_outside_its_margin_and_leaves_at_the_commanded_s
     let mut s = cell("fence");
     s.start_daemon(60.0);
     // Toward the wall at x = 0.85 m, 0.1 m/s in the world frame, for 4 s (it halts after ~3 s).
-    let r = s.client_report(&["push", "--linear", "0.1,0,0", "--duration", "4"], Duration::from_secs(60));
-    eprintln!("into the fence: {r}");
-    assert_clean_stream(&r);
+    let r = clean_report(&s, "into the fence", &["push", "--linear", "0.1,0,0", "--duration", "4"]);
     assert!(status_count(&r, "decelerate-fence") > 100, "{r:#}");
     assert!(status_count(&r, "halt-fence") > 100, "it never halted: {r:#}");
     let clearance = num(&r, "fence_clearance_m");
@@ -130,9 +127,7 @@ fn a_twist_into_the_fence_halts_outside_its_margin_and_leaves_at_the_commanded_s
     assert!(decelerating >= status_count(&r, "decelerate-fence") as f64, "{status:#}\n{r:#}");
     assert!(halting >= status_count(&r, "halt-fence") as f64, "{status:#}\n{r:#}");
     // And away: never slowed, at the commanded speed.
-    let r = s.client_report(&["push", "--linear=-0.1,0,0", "--duration", "2"], Duration::from_secs(60));
-    eprintln!("leaving the fence: {r}");
-    assert_clean_stream(&r);
+    let r = clean_report(&s, "leaving the fence", &["push", "--linear=-0.1,0,0", "--duration", "2"]);
     assert_eq!(
         status_count(&r, "decelerate-fence") + status_count(&r, "halt-fence"),
         0,
@@ -174,9 +169,7 @@ fn a_twist_into_a_singularity_halts_before_it_and_is_never_damped() {
     let mut s = cell("singular_twist");
     s.start_daemon(60.0);
     // Up, the elbow straightening: the fence slows it on the way, the singularity guard halts it.
-    let r = s.client_report(&["push", "--linear", "0,0,0.1", "--duration", "8"], Duration::from_secs(60));
-    eprintln!("into a singularity: {r}");
-    assert_clean_stream(&r);
+    let r = clean_report(&s, "into a singularity", &["push", "--linear", "0,0,0.1", "--duration", "8"]);
     assert!(status_count(&r, "halt-singularity") > 100, "{r:#}");
     assert_eq!(status_count(&r, "damped"), 0, "damped: {r:#}");
     assert!(num(&r, "fence_clearance_m") >= 0.0 && num(&r, "collision_clearance_m") >= 0.0, "{r:#}");
