@@ -446,17 +446,22 @@ impl Scenario {
 
     /// [`Scenario::start_daemon`] with more `dujd run` arguments (`--start-from state`).
     pub fn start_daemon_with(&mut self, duration_s: f64, extra: &[&str]) {
-        let mut cmd = Command::new(&binaries().dujd);
+        let mut cmd = self.run_command(&binaries().dujd, &self.config, duration_s);
+        cmd.arg("--deadline-log").arg(self.deadline_log()).args(extra);
+        self.daemon = Some(Proc::spawn("dujd", cmd));
+    }
+
+    /// `bin run --config config` in this scenario's service and iceoryx2 prefixes, for at most
+    /// `duration_s`: the daemon, and the ROS 2 bridge, which takes the same run options.
+    pub fn run_command(&self, bin: &Path, config: &Path, duration_s: f64) -> Command {
+        let mut cmd = Command::new(bin);
         cmd.arg("run")
             .arg("--config")
-            .arg(&self.config)
+            .arg(config)
             .args(["--service-prefix", &self.env.service_prefix])
             .args(["--iceoryx-prefix", &self.env.iox_prefix])
-            .args(["--duration", &duration_s.to_string()])
-            .arg("--deadline-log")
-            .arg(self.deadline_log())
-            .args(extra);
-        self.daemon = Some(Proc::spawn("dujd", cmd));
+            .args(["--duration", &duration_s.to_string()]);
+        cmd
     }
 
     /// Waits until the running daemon has opened its ports (its start line, logged after the

@@ -124,14 +124,8 @@ status-rate-hz = {status_rate_hz}
 
     /// Starts the bridge against the scenario's daemon and waits for its start line.
     fn start_bridge(&self, s: &Scenario, bin: &Path, duration_s: f64) -> Proc {
-        let mut cmd = Command::new(bin);
-        cmd.arg("run")
-            .arg("--config")
-            .arg(&self.bridge_config)
-            .args(["--service-prefix", &s.env.service_prefix])
-            .args(["--iceoryx-prefix", &s.env.iox_prefix])
-            .args(["--duration", &duration_s.to_string()])
-            .env("RUST_LOG", "info,rustdds=warn,ros2_client=error");
+        let mut cmd = s.run_command(bin, &self.bridge_config, duration_s);
+        cmd.env("RUST_LOG", "info,rustdds=warn,ros2_client=error");
         let mut bridge = Proc::spawn("dujd-ros2", cmd);
         bridge.wait_for_stderr(&format!("dujd-ros2 {DEFAULT_NAME} on DDS domain"), Duration::from_secs(30));
         bridge
