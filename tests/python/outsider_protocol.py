@@ -19,7 +19,18 @@ F4 = ctypes.c_double * 4
 U64x4 = ctypes.c_uint64 * 4
 
 
-class PoseCommand(ctypes.Structure):
+class Payload(ctypes.Structure):
+    """One of the README's payloads: iceoryx2 asks its class for the README's type name."""
+
+    TYPE_NAME = None
+
+    @classmethod
+    def type_name(cls):
+        return cls.TYPE_NAME
+
+
+class PoseCommand(Payload):
+    TYPE_NAME = "dujd.PoseCommand.v1"
     _fields_ = [
         ("seq", ctypes.c_uint64),
         ("stamp_ns", ctypes.c_uint64),
@@ -29,12 +40,9 @@ class PoseCommand(ctypes.Structure):
         ("_reserved", ctypes.c_uint32),
     ]
 
-    @staticmethod
-    def type_name():
-        return "dujd.PoseCommand.v1"
 
-
-class JointSetpoint(ctypes.Structure):
+class JointSetpoint(Payload):
+    TYPE_NAME = "dujd.JointSetpoint.v4"
     _fields_ = [
         ("seq", ctypes.c_uint64),
         ("stamp_ns", ctypes.c_uint64),
@@ -55,12 +63,9 @@ class JointSetpoint(ctypes.Structure):
         ("tool_orientation_xyzw", F4),
     ]
 
-    @staticmethod
-    def type_name():
-        return "dujd.JointSetpoint.v4"
 
-
-class LoopStatus(ctypes.Structure):
+class LoopStatus(Payload):
+    TYPE_NAME = "dujd.LoopStatus.v5"
     _fields_ = [
         ("seq", ctypes.c_uint64),
         ("stamp_ns", ctypes.c_uint64),
@@ -100,12 +105,9 @@ class LoopStatus(ctypes.Structure):
         ("velocity_receive_errors", ctypes.c_uint64),
     ]
 
-    @staticmethod
-    def type_name():
-        return "dujd.LoopStatus.v5"
 
-
-class JointState(ctypes.Structure):
+class JointState(Payload):
+    TYPE_NAME = "dujd.JointState.v1"
     _fields_ = [
         ("seq", ctypes.c_uint64),
         ("stamp_ns", ctypes.c_uint64),
@@ -115,12 +117,9 @@ class JointState(ctypes.Structure):
         ("_reserved", ctypes.c_uint32),
     ]
 
-    @staticmethod
-    def type_name():
-        return "dujd.JointState.v1"
 
-
-class TwistCommand(ctypes.Structure):
+class TwistCommand(Payload):
+    TYPE_NAME = "dujd.TwistCommand.v1"
     _fields_ = [
         ("seq", ctypes.c_uint64),
         ("stamp_ns", ctypes.c_uint64),
@@ -130,12 +129,9 @@ class TwistCommand(ctypes.Structure):
         ("flags", ctypes.c_uint32),
     ]
 
-    @staticmethod
-    def type_name():
-        return "dujd.TwistCommand.v1"
 
-
-class JointJogCommand(ctypes.Structure):
+class JointJogCommand(Payload):
+    TYPE_NAME = "dujd.JointJogCommand.v1"
     _fields_ = [
         ("seq", ctypes.c_uint64),
         ("stamp_ns", ctypes.c_uint64),
@@ -143,10 +139,6 @@ class JointJogCommand(ctypes.Structure):
         ("mask", ctypes.c_uint32),
         ("flags", ctypes.c_uint32),
     ]
-
-    @staticmethod
-    def type_name():
-        return "dujd.JointJogCommand.v1"
 
 
 SIZES = {
