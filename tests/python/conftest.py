@@ -1,4 +1,5 @@
-"""Shared set-up for the Python tests: the client modules on ``sys.path`` and the dujd binary.
+"""Shared set-up for the Python tests: the client modules on ``sys.path``, the dujd binary and how
+a test stops the processes it started.
 
 Environment:
     DUJD_BIN            the dujd binary (default: target/debug/dujd, built with
@@ -10,6 +11,7 @@ Environment:
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -39,3 +41,16 @@ def dujd_bin() -> Path:
     if not path.is_file():
         subprocess.run(["cargo", "build", "-q", "-p", "dujd"], cwd=REPO, check=True)
     return path
+
+
+def stop_process(proc: subprocess.Popen, timeout: float) -> int:
+    """Stops ``proc`` as a user would: SIGTERM (a daemon or bridge then writes its last words),
+    SIGKILL if it has not ended ``timeout`` s later; returns its exit code."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    return proc.returncode

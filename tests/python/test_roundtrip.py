@@ -14,7 +14,6 @@ import glob
 import math
 import json
 import os
-import signal
 import subprocess
 import time
 import uuid
@@ -22,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import REPO
+from conftest import REPO, stop_process
 from dujd_client import CommandTopicBusy, DujdClient, DujdDrive, Fk, StateTopicBusy, _copy, _open_topic
 from dujd_messages import STATE_QOS, JointSetpoint, JointState, SetpointStatus
 from track_circle import motion_limited_share, track_circle
@@ -86,15 +85,9 @@ class Daemon:
         if self.proc is None:
             self._stderr.close()
             return 0
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait()
+        code = stop_process(self.proc, timeout=5)
         self._stderr.close()
-        return self.proc.returncode
+        return code
 
     def remove_files(self) -> None:
         """What iceoryx2 leaves under the prefix (one 16-byte /dev/shm file per prefix; more
