@@ -22,11 +22,14 @@ pub(crate) fn fmin(a: f64, b: f64) -> f64 {
     }
 }
 
-/// `x` truncated toward zero, exactly; `None` for NaN and for |x| ≥ 4e15, which [`floor`] and
-/// [`ceil`] return as they are.
+/// 2^52: from here on every f64 is an integer (below it, one may end in .5 up to 2^52 itself).
+const INTEGERS_FROM: f64 = 4_503_599_627_370_496.0;
+
+/// `x` truncated toward zero, exactly; `None` for NaN and for |x| ≥ 2^52, integers already,
+/// which [`floor`] and [`ceil`] return as they are.
 #[inline(always)]
 fn truncated(x: f64) -> Option<f64> {
-    if x.is_nan() || x.abs() >= 4.0e15 {
+    if x.is_nan() || x.abs() >= INTEGERS_FROM {
         None
     } else {
         Some(x as i64 as f64)
@@ -71,6 +74,12 @@ mod tests {
             1e15 + 0.5,
             -1e15 - 0.5,
             4e15,
+            // Between 4e15 and 2^52 an f64 can still end in .5 (the cut-off was 4e15 once).
+            4.2e15 + 0.5,
+            -4.2e15 - 0.5,
+            INTEGERS_FROM - 0.5,
+            -(INTEGERS_FROM - 0.5),
+            INTEGERS_FROM,
             1e300,
             -1e300,
             3.0 - 1e-15,
