@@ -61,6 +61,7 @@ from dujd_messages import (
     JOG_QOS,
     TWIST_QOS,
     REMOTE_QOS,
+    REMOTE_WAKE_QOS,
     SETPOINT_QOS,
     STATE_QOS,
     STATUS_QOS,
@@ -313,8 +314,30 @@ class DujdClient(_Peer):
 
     def _open_ports(self) -> None:
         self._command_pub = self._publisher(self.names.command, PoseCommand, COMMAND_QOS, CommandTopicBusy)
+        self._command_wake = self._wake_notifier(self.names.command) if self._remote else None
         self._open_setpoints()
         _, self._status_sub = self._subscriber(self.names.status, LoopStatus, STATUS_QOS)
+
+    def _wake_notifier(self, name: str):
+        """A notifier on the wake event of the remote copy ``name`` (``REMOTE_WAKE_QOS``): the
+        bridge on this host waits on it, and forwards a command as soon as it is notified
+        instead of at its fallback poll (``dujd-bridge --poll-ms``)."""
+        q = REMOTE_WAKE_QOS
+        try:
+            service = (
+                self.node.service_builder(iox2.ServiceName.new(name))
+                .event()
+                .max_notifiers(q.max_notifiers)
+                .max_listeners(q.max_listeners)
+                .max_nodes(q.max_nodes)
+                .open_or_create()
+            )
+            notifier = service.notifier_builder().create()
+        except (iox2.EventOpenOrCreateError, iox2.NotifierCreateError) as e:
+            raise DujdClientError(f"opening the wake event of {name!r} failed: {e}") from e
+        self._services.append(service)
+        self._ports.append(notifier)
+        return notifier
 
     # -- commands ---------------------------------------------------------------------------
 
@@ -339,6 +362,11 @@ class DujdClient(_Peer):
         cmd.orientation_xyzw[:] = [float(v) for v in orientation_xyzw]
         cmd.flags = flags
         self._command_pub.send_copy(cmd)
+        if self._command_wake is not None:
+            try:
+                self._command_wake.notify()
+            except iox2.NotifierNotifyError as e:
+                raise DujdClientError(f"command {cmd.seq} was sent, but notifying its wake event failed: {e}") from e
         return cmd
 
     # -- setpoints and status (receive_setpoints, latest_setpoint, wait_for_setpoint and

@@ -400,7 +400,8 @@ class TopicQos:
 
 
 def load_protocol(path: Path = PROTOCOL_JSON) -> dict:
-    """The protocol JSON: ``{"payloads": [...], "services": [...]}``."""
+    """The protocol JSON: ``{"payloads": [...], "services": [...], "remote_services": [...],
+    "remote_wake": {...}}``."""
     with open(path, encoding="utf-8") as f:
         return json.load(f)
 
@@ -416,7 +417,18 @@ def remote_services_qos(protocol: dict) -> dict[str, TopicQos]:
     return {s["topic"]: TopicQos(**s["qos"]) for s in protocol["remote_services"]}
 
 
+@dataclass(frozen=True)
+class WakeQos:
+    """The QoS of a remote copy's wake event (``messages::qos::WakeQos``)."""
+
+    max_notifiers: int
+    max_listeners: int
+    max_nodes: int
+
+
 _PROTOCOL = load_protocol()
+#: The QoS of every remote copy's wake event (the protocol JSON's ``remote_wake``).
+REMOTE_WAKE_QOS = WakeQos(**_PROTOCOL["remote_wake"])
 _QOS = services_qos(_PROTOCOL)
 #: The remote copies' QoS (all equal: two publishers, one dujd peer and the tunnel).
 REMOTE_QOS = remote_services_qos(_PROTOCOL)["remote/pose_command"]

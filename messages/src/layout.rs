@@ -5,14 +5,16 @@
 //! size and kind (`"u64"`, `"f64[3]"`, ...), computed with `offset_of!`/`size_of` rather than
 //! written by hand, and [`to_json`] renders that as JSON. [`protocol_json`] adds the services
 //! ([`qos::SERVICES`]: topic, payload, publisher, QoS) and the remote copies a tunnel may bridge
-//! ([`qos::REMOTE_SERVICES`], the same shape, topics `remote/...`) around it:
+//! ([`qos::REMOTE_SERVICES`], the same shape, topics `remote/...`) and the QoS of their wake events
+//! ([`WakeQos::REMOTE`]: a remote controller notifies its command copy's) around it:
 //!
 //! ```json
 //! {
 //! "payloads": [ {"type_name": .., "rust_name": .., "size": .., "align": .., "fields": [..]}, .. ],
 //! "services": [ {"topic": "pose_command", "type_name": .., "publisher": "controller",
 //!                "qos": {"max_publishers": 1, .., "enable_safe_overflow": true}}, .. ],
-//! "remote_services": [ {"topic": "remote/pose_command", .., "qos": {"max_publishers": 2, ..}}, .. ]
+//! "remote_services": [ {"topic": "remote/pose_command", .., "qos": {"max_publishers": 2, ..}}, .. ],
+//! "remote_wake": {"max_notifiers": 4, "max_listeners": 4, "max_nodes": 20}
 //! }
 //! ```
 //!
@@ -24,7 +26,7 @@
 
 use core::mem::{align_of, offset_of, size_of};
 
-use crate::qos::{self, Qos, Service};
+use crate::qos::{self, Qos, Service, WakeQos};
 use crate::{
     JointJogCommand, JointSetpoint, JointState, LoopStatus, PoseCommand, TeleopCounters, TwistCommand,
 };
@@ -207,7 +209,8 @@ pub fn to_json(layouts: &[TypeLayout]) -> String {
     out
 }
 
-/// The whole protocol as JSON: `{"payloads": [..], "services": [..], "remote_services": [..]}`
+/// The whole protocol as JSON: `{"payloads": [..], "services": [..], "remote_services": [..],
+/// "remote_wake": {..}}`
 /// (module docs), one
 /// payload or service per line so that a change shows as a readable diff.
 pub fn protocol_json() -> String {
@@ -232,7 +235,10 @@ pub fn protocol_json() -> String {
         }
         write_service_json(&mut out, s);
     }
-    out.push_str("\n]\n}\n");
+    let WakeQos { max_notifiers, max_listeners, max_nodes } = WakeQos::REMOTE;
+    out.push_str(&format!(
+        "\n],\n\"remote_wake\": {{\"max_notifiers\":{max_notifiers},\"max_listeners\":{max_listeners},\"max_nodes\":{max_nodes}}}\n}}\n"
+    ));
     out
 }
 

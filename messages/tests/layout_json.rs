@@ -12,7 +12,7 @@
 use std::collections::BTreeMap;
 
 use messages::layout::{describe, protocol_json, to_json, TypeLayout};
-use messages::qos::{Service, REMOTE_SERVICES, SERVICES};
+use messages::qos::{Service, WakeQos, REMOTE_SERVICES, SERVICES};
 use messages::{JointJogCommand, JointSetpoint, JointState, LoopStatus, PoseCommand, TwistCommand};
 
 #[derive(Debug, Clone, PartialEq)]
@@ -246,7 +246,7 @@ fn layouts_json() -> Json {
 #[test]
 fn the_protocol_has_payloads_and_services_and_its_payloads_are_to_json_of_describe() {
     let json = protocol();
-    assert_eq!(json.keys(), ["payloads", "remote_services", "services"]);
+    assert_eq!(json.keys(), ["payloads", "remote_services", "remote_wake", "services"]);
     let alone = Parser::parse(&to_json(&describe())).unwrap();
     assert_eq!(json.get("payloads"), &alone);
 }
@@ -261,6 +261,17 @@ fn services_list_every_topic_with_its_payload_publisher_and_every_qos_value() {
 fn remote_services_list_every_remote_copy_with_its_payload_publisher_and_every_qos_value() {
     let json = protocol();
     check_services(json.get("remote_services").array(), &REMOTE_SERVICES);
+}
+
+#[test]
+fn the_remote_copies_wake_events_have_every_qos_value() {
+    let wake = protocol().get("remote_wake").clone();
+    assert_eq!(wake.keys(), ["max_listeners", "max_nodes", "max_notifiers"]);
+    let WakeQos { max_notifiers, max_listeners, max_nodes } = WakeQos::REMOTE;
+    assert_eq!(
+        [wake.get("max_notifiers").usize(), wake.get("max_listeners").usize(), wake.get("max_nodes").usize()],
+        [max_notifiers, max_listeners, max_nodes]
+    );
 }
 
 fn check_services(services: &[Json], table: &[Service]) {

@@ -264,10 +264,9 @@ fn a_supervisor_in_b_finds_two_arms_and_a_python_controller_tracks_through_the_b
             .arg(&binaries().dujd)
             .args(["--service-prefix", &service_prefix, "--iceoryx-prefix", &b.prefix, "--remote"])
             // Its FK check judges setpoints against the commanded path at their own time, so
-            // through the bridges it measures their latency times the speed (0.08 m/s: the
-            // Python client does not notify the command copy's wake event, so the supervisor's
-            // bridge sends its commands at its 10 ms poll: up to 1 mm). 2 cm tells tracking from not following (an arm left
-            // at the start is up to 10 cm off the circle), not the latency.
+            // through the bridges it measures their latency times the speed (0.08 m/s: 1 mm is
+            // 12.5 ms). 2 cm tells tracking from not following (an arm left at the start is up
+            // to 10 cm off the circle), not the latency.
             .args(["--duration", "8", "--settle", "3", "--tolerance", "0.02"]);
         Proc::spawn("track_circle.py", cmd).finish(TIMEOUT)
     });
