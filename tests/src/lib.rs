@@ -167,6 +167,12 @@ pub fn rosbags_python() -> Option<PathBuf> {
     venv_python_with("rosbags.rosbag2", "rosbags")
 }
 
+/// The Python with `mcap` (PyPI: the format's reference reader) for `tests/bags/read_mcap.py`:
+/// `None` (skip) or a panic as for [`rosbags_python`].
+pub fn mcap_python() -> Option<PathBuf> {
+    venv_python_with("mcap.reader", "mcap")
+}
+
 /// `DUJD_PYTHON`, else the repository's `.venv` Python, if it imports `module` (`package`
 /// names it in the skip message).
 fn venv_python_with(module: &str, package: &str) -> Option<PathBuf> {

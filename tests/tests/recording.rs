@@ -11,7 +11,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use dujd_test_support::trajectory_path;
-use dujd_tests::{num, rosbags_python, Scenario};
+use dujd_tests::{mcap_python, num, rosbags_python, Scenario};
 use serde_json::Value;
 
 const TIMEOUT: Duration = Duration::from_secs(90);
@@ -45,6 +45,47 @@ fn rosbags_reads_every_message(record: &Path, ticks: f64, setpoints: f64) {
     assert_eq!(topics["/dujd/ros/pose_command"]["first"]["frame_id"], "base", "{topics:#}");
     assert!(num(&topics, "/dujd/deadline_log.count") > 3.0, "{topics:#}");
     assert!(num(&topics, "/dujd/ros/joint_states.count") > 1000.0, "{topics:#}");
+}
+
+/// `mcap` from PyPI (the format's reference reader) opens the recording from its end, as
+/// Foxglove does: the summary's statistics count every message the chunk indexes lead to (each
+/// chunk's CRC checked), a tick and a setpoint on both setpoint topics per published setpoint, the
+/// config attached and both metadata records indexed. The same file less its last byte (its end
+/// magic) is refused by that reader, and `dujd replay` says it was cut short: not IDENTICAL.
+fn mcap_reads_it_from_its_summary_and_refuses_it_cut(
+    s: &Scenario,
+    record: &Path,
+    ticks: f64,
+    setpoints: f64,
+) {
+    let Some(python) = mcap_python() else { return };
+    let script = dujd_test_support::repo_root().join("tests/bags/read_mcap.py");
+    let read = std::process::Command::new(&python).arg(&script).arg(record).output().unwrap();
+    let stderr = String::from_utf8_lossy(&read.stderr);
+    assert!(read.status.success(), "mcap could not read the recording:\n{stderr}");
+    let file: Value = serde_json::from_slice(&read.stdout).unwrap();
+    let (summary, messages) = (&file["summary"], &file["read"]);
+    assert_eq!(&summary["topics"], messages, "the statistics and the messages disagree: {file:#}");
+    let counted: f64 = messages.as_object().unwrap().values().filter_map(Value::as_f64).sum();
+    assert_eq!(num(summary, "message_count"), counted, "{file:#}");
+    assert_eq!(num(messages, "/dujd/tick"), ticks, "{file:#}");
+    assert_eq!(num(messages, "/dujd/joint_setpoint"), setpoints, "{file:#}");
+    assert_eq!(num(messages, "/dujd/ros/joint_setpoints"), setpoints, "{file:#}");
+    assert_eq!(summary["channels"]["/dujd/ros/joint_setpoints"]["schema"], "sensor_msgs/msg/JointState");
+    assert_eq!(summary["channels"]["/dujd/tick"]["message_encoding"], "cdr");
+    assert_eq!(summary["attachments"], serde_json::json!(["config.toml"]), "{file:#}");
+    assert_eq!(summary["metadata"], serde_json::json!(["dujd", "dujd.end"]), "{file:#}");
+
+    let bytes = std::fs::read(record).unwrap();
+    let cut = s.dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() - 1]).unwrap();
+    let refused = std::process::Command::new(&python).arg(&script).arg(&cut).output().unwrap();
+    assert!(!refused.status.success(), "mcap read a file without its end magic");
+    let (code, r) = replay(s, &cut, &[]);
+    assert_eq!(r["identical"], false, "a file cut short replayed as IDENTICAL: {r:#}");
+    assert_eq!(num(&r, "ticks_identical"), ticks, "every tick is still in it: {r:#}");
+    assert!(r["stopped"].as_str().is_some_and(|why| why.contains("end magic")), "{r:#}");
+    assert_eq!(code, Some(4), "not identical is exit code 4: {r:#}");
 }
 
 #[test]
@@ -94,6 +135,7 @@ fn a_recorded_run_with_faults_replays_bit_for_bit_and_a_changed_config_is_named(
     assert!(ticks >= 3000.0 && ticks == num(&r, "ticks_recorded"), "{r:#}");
     assert!(num(&r, "setpoints_identical") >= 2500.0, "{r:#}");
     rosbags_reads_every_message(&record, ticks, num(&r, "setpoints_identical"));
+    mcap_reads_it_from_its_summary_and_refuses_it_cut(&s, &record, ticks, num(&r, "setpoints_identical"));
     // The faults are in the recording: the deadline log it carries has the rejections, the
     // unreachable pose and the stale inputs, and the review of the recording says so.
     let review = s.run_dujd(&[OsStr::new("review"), record.as_os_str(), OsStr::new("--json")], TIMEOUT);
