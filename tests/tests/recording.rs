@@ -26,16 +26,27 @@ fn replay(s: &Scenario, file: &Path, extra: &[&OsStr]) -> (Option<i32>, Value) {
     (done.code(), report)
 }
 
+/// `tests/bags/{script} FILE` run by `python` (a reader from PyPI): its output.
+fn bag_script(python: &Path, script: &str, file: &Path) -> std::process::Output {
+    let script = dujd_test_support::repo_root().join("tests/bags").join(script);
+    std::process::Command::new(python).arg(&script).arg(file).output().unwrap()
+}
+
+/// What `tests/bags/{script}` printed of `file` (JSON); a panic with its stderr when `reader`
+/// could not read the file.
+fn read_with(python: &Path, script: &str, file: &Path, reader: &str) -> Value {
+    let read = bag_script(python, script, file);
+    let stderr = String::from_utf8_lossy(&read.stderr);
+    assert!(read.status.success(), "{reader} could not read {}:\n{stderr}", file.display());
+    serde_json::from_slice(&read.stdout).unwrap()
+}
+
 /// `rosbags` from PyPI (an independent reader) opens the recording as a rosbag2 bag and
 /// deserialises every message with the file's schemas: a tick message per tick, a setpoint per
 /// published setpoint on both the dujd and the `sensor_msgs/msg/JointState` topic.
 fn rosbags_reads_every_message(record: &Path, ticks: f64, setpoints: f64) {
     let Some(python) = rosbags_python() else { return };
-    let script = dujd_test_support::repo_root().join("tests/bags/read_bag.py");
-    let read = std::process::Command::new(&python).arg(&script).arg(record).output().unwrap();
-    let stderr = String::from_utf8_lossy(&read.stderr);
-    assert!(read.status.success(), "rosbags could not read the recording:\n{stderr}");
-    let topics: Value = serde_json::from_slice(&read.stdout).unwrap();
+    let topics = read_with(&python, "read_bag.py", record, "rosbags");
     assert_eq!(num(&topics, "/dujd/tick.count"), ticks, "{topics:#}");
     assert_eq!(num(&topics, "/dujd/tick.consistent"), ticks, "{topics:#}");
     assert_eq!(topics["/dujd/ros/joint_setpoints"]["type"], "sensor_msgs/msg/JointState", "{topics:#}");
@@ -59,11 +70,7 @@ fn mcap_reads_it_from_its_summary_and_refuses_it_cut(
     setpoints: f64,
 ) {
     let Some(python) = mcap_python() else { return };
-    let script = dujd_test_support::repo_root().join("tests/bags/read_mcap.py");
-    let read = std::process::Command::new(&python).arg(&script).arg(record).output().unwrap();
-    let stderr = String::from_utf8_lossy(&read.stderr);
-    assert!(read.status.success(), "mcap could not read the recording:\n{stderr}");
-    let file: Value = serde_json::from_slice(&read.stdout).unwrap();
+    let file = read_with(&python, "read_mcap.py", record, "mcap");
     let (summary, messages) = (&file["summary"], &file["read"]);
     assert_eq!(&summary["topics"], messages, "the statistics and the messages disagree: {file:#}");
     let counted: f64 = messages.as_object().unwrap().values().filter_map(Value::as_f64).sum();
@@ -79,7 +86,7 @@ fn mcap_reads_it_from_its_summary_and_refuses_it_cut(
     let bytes = std::fs::read(record).unwrap();
     let cut = s.dir.join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() - 1]).unwrap();
-    let refused = std::process::Command::new(&python).arg(&script).arg(&cut).output().unwrap();
+    let refused = bag_script(&python, "read_mcap.py", &cut);
     assert!(!refused.status.success(), "mcap read a file without its end magic");
     let (code, r) = replay(s, &cut, &[]);
     assert_eq!(r["identical"], false, "a file cut short replayed as IDENTICAL: {r:#}");
