@@ -37,6 +37,7 @@ mod error;
 mod reader;
 mod records;
 pub mod rosbag;
+mod scan;
 pub mod schemas;
 mod writer;
 

@@ -10,12 +10,13 @@ use std::collections::HashMap;
 use std::ops::ControlFlow;
 use std::path::Path;
 
-use mcap::read::{ChunkFlattener, LinearReader, Options};
+use mcap::read::{LinearReader, Options};
 use mcap::records::Record as McapRecord;
 use messages::{JointJogCommand, JointSetpoint, JointState, LoopStatus, PoseCommand, TwistCommand};
 use serde::Deserialize;
 
 use crate::records::{RecordingEnd, RecordingInfo, TickRecord};
+use crate::scan::{Messages, ScanOptions};
 use crate::writer::{TickMsg, CONFIG_ATTACHMENT, END_METADATA, FORMAT, INFO_METADATA};
 use crate::{cdr, topics, RecordingError};
 
@@ -229,12 +230,8 @@ impl Recording {
     /// as the MCAP reader words it; `None` when every chunk checks out (or carries no CRC). A
     /// file cut short is not damage here: the readers report where it ends.
     pub fn damage(&self) -> Option<String> {
-        let records = ChunkFlattener::new_with_options(
-            &self.bytes,
-            Options::IgnoreEndMagic | Options::ValidateChunkCrcs,
-        )
-        .ok()?;
-        for record in records {
+        let options = ScanOptions { ignore_end_magic: true, validate_chunk_crcs: true };
+        for record in Messages::new(&self.bytes, options) {
             match record {
                 // The file ends: cut short, not damaged (the readers say where it stops).
                 Err(mcap::McapError::UnexpectedEof | mcap::McapError::UnexpectedEoc) => return None,
@@ -253,21 +250,17 @@ impl Recording {
         mut each: impl FnMut(Kind, u32, &[u8]) -> Result<ControlFlow<()>, RecordingError>,
     ) -> Result<ReadOutcome, RecordingError> {
         self.top_level()?;
-        let records = ChunkFlattener::new_with_options(&self.bytes, Options::IgnoreEndMagic.into())
-            .map_err(|cause| RecordingError::Mcap { what: "reading the MCAP header", cause })?;
         let mut kinds: HashMap<u16, Kind> = HashMap::new();
-        for record in records {
-            let (header, data) = match record {
-                Ok(McapRecord::Channel(c)) => {
-                    kinds.insert(c.id, Kind::of(&c.topic));
-                    continue;
-                }
-                Ok(McapRecord::Message { header, data }) => (header, data),
-                Ok(_) => continue,
+        for message in
+            Messages::new(&self.bytes, ScanOptions { ignore_end_magic: true, ..Default::default() })
+        {
+            let message = match message {
+                Ok(m) => m,
                 Err(e) => return Ok(ReadOutcome { stopped: Some(e.to_string()) }),
             };
-            let kind = kinds.get(&header.channel_id).copied().unwrap_or(Kind::Other);
-            if each(kind, header.sequence, &data)?.is_break() {
+            let channel = &message.channel;
+            let kind = *kinds.entry(channel.id).or_insert_with(|| Kind::of(&channel.topic));
+            if each(kind, message.sequence, &message.data)?.is_break() {
                 return Ok(ReadOutcome::default());
             }
         }

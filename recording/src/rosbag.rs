@@ -16,8 +16,7 @@
 
 use std::collections::BTreeMap;
 
-use mcap::MessageStream;
-
+use crate::scan::{Messages, ScanOptions};
 use crate::{cdr, RecordingError, StampProblem};
 use dujd_ros_msgs::{PoseStamped, Time};
 
@@ -58,8 +57,7 @@ fn stamp_ns(stamp: Time) -> Result<Option<u64>, StampProblem> {
 
 /// The `PoseStamped` track of `topic`, or of the file's one `PoseStamped` topic.
 pub fn read_pose_track(bytes: &[u8], topic: Option<&str>) -> Result<PoseTrack, RecordingError> {
-    let stream = MessageStream::new(bytes)
-        .map_err(|cause| RecordingError::Mcap { what: "opening the MCAP file", cause })?;
+    let stream = Messages::new(bytes, ScanOptions::default());
     let mut tracks: BTreeMap<String, Vec<PoseSample>> = BTreeMap::new();
     let mut others: BTreeMap<String, String> = BTreeMap::new();
     for message in stream {

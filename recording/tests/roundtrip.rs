@@ -9,6 +9,7 @@ use dujd_recording::rosbag::read_pose_track;
 use dujd_recording::{
     topics, Item, Limits, Record, Recorder, Recording, RecordingEnd, RecordingInfo, TickRecord, MCAP_MAGIC,
 };
+use dujd_test_support::Rng;
 use messages::{JointJogCommand, JointSetpoint, JointState, LoopStatus, PoseCommand, TwistCommand};
 
 fn info() -> RecordingInfo {
@@ -267,5 +268,64 @@ fn a_recording_missing_its_last_bytes_reads_every_tick_and_says_it_was_cut() {
         assert_eq!(ticks_read, n, "{lost} bytes lost");
         let why = stopped.unwrap_or_else(|| panic!("{lost} bytes lost, and reading did not say so"));
         assert!(why.contains("end magic"), "{lost} bytes lost: {why}");
+    }
+}
+
+/// One random damage to a file: 8 bytes overwritten with a length-like value (all ones, random,
+/// or random shifted small), a bit flipped, the file cut, or a byte inserted.
+fn damage(rng: &mut Rng, bytes: &mut Vec<u8>) -> String {
+    let at = rng.below(bytes.len());
+    match rng.below(4) {
+        0 => {
+            let value = match rng.below(3) {
+                0 => u64::MAX,
+                1 => rng.next_u64(),
+                _ => rng.next_u64() >> rng.below(60),
+            };
+            let end = (at + 8).min(bytes.len());
+            bytes[at..end].copy_from_slice(&value.to_le_bytes()[..end - at]);
+            format!("{value:#x} written at {at}")
+        }
+        1 => {
+            let bit = rng.below(8);
+            bytes[at] ^= 1 << bit;
+            format!("bit {bit} flipped at {at}")
+        }
+        2 => {
+            bytes.truncate(at.max(1));
+            format!("cut to {} bytes", at.max(1))
+        }
+        _ => {
+            let byte = rng.next_u64() as u8;
+            bytes.insert(at, byte);
+            format!("{byte:#04x} inserted at {at}")
+        }
+    }
+}
+
+#[test]
+fn a_damaged_file_is_read_up_to_its_damage_or_refused_and_never_crashes_the_reader() {
+    // Lengths inside zstd chunks decompressed from damaged bytes once reached the allocator as
+    // they were: "capacity overflow", or an abort on "memory allocation of 360287970189639689
+    // bytes failed", within the first 1500 damaged files of every seed tried.
+    let (whole, _) = recorded(300, 0, |r, _, rec| {
+        if rec.tick() == 20 {
+            r.deadline_line(br#"{"event":"summary"}"#, 9).unwrap();
+        }
+    });
+    let mut rng = Rng::from_env_or_clock("DAMAGE_SEED", "damaged recordings");
+    for file in 0..1500 {
+        let mut bytes = whole.clone();
+        let damages: Vec<String> = (0..1 + rng.below(3)).map(|_| damage(&mut rng, &mut bytes)).collect();
+        let read = std::panic::catch_unwind(|| {
+            let recording = Recording::from_bytes(bytes);
+            let _ = recording.info();
+            let _ = recording.end();
+            let _ = recording.items(|_| ControlFlow::Continue(()));
+            let _ = recording.deadline_lines(|_| {});
+            let _ = recording.damage();
+            let _ = read_pose_track(recording.bytes(), None);
+        });
+        assert!(read.is_ok(), "damaged file {file} ({}) crashed a reader", damages.join(", "));
     }
 }
