@@ -22,7 +22,8 @@
 //! controller that sent them computed it. While the delay changes the stream time moves up to
 //! 10 % faster or slower, and the joints still turn at the jogged speed: the motion then differs
 //! from the integral by the speed times the change of delay ([`crate::placed`]); the speed
-//! clamp applies to each jog's own velocities.
+//! limit applies to each jog's own velocities: a jog asking more of a joint than its velocity
+//! limit is scaled down as a whole, every joint by the same factor, so its direction is kept.
 
 use dujd_otg::{Generator, MotionState};
 use dujd_settings::Config;
@@ -128,15 +129,16 @@ impl JogFollower {
         }
         let held = self.command.held(now_ns);
         let following = matches!(held, Held::Fresh(_));
-        // The jogs' mean over this tick's window, each clamped to the jog speed.
+        // The jogs' mean over this tick's window, each scaled down to the jog speeds.
         let mut command = [0.0; 6];
         let mut speed_limited = false;
         if following {
             let speed = &self.speed;
             self.placed.window(window.0, window.1, |v, share| {
+                let scale = within_speeds(v, speed);
+                speed_limited |= scale < 1.0;
                 for i in 0..6 {
-                    speed_limited |= v[i].abs() > speed[i];
-                    command[i] += v[i].clamp(-speed[i], speed[i]) * share;
+                    command[i] += v[i] * scale * share;
                 }
             });
         } else {
@@ -179,4 +181,13 @@ impl JogFollower {
         };
         JogStep { joints: self.target, status, speed_limited, stopping: !following }
     }
+}
+
+/// The factor, at most 1, that brings every joint of the jog `v` within its speed: one factor for
+/// all joints, so that a jog asking too much keeps its direction (the README's
+/// `FLAG_SPEED_LIMITED`). Each ratio is a division, never a product or a norm, so it holds for
+/// any finite `v` (a validated jog); a zero speed stops a joint that asks to move, and so the jog.
+fn within_speeds(v: &[f64; 6], speed: &[f64; 6]) -> f64 {
+    let over = v.iter().zip(speed).map(|(v, s)| v.abs() / s).filter(|r| !r.is_nan()).fold(1.0, f64::max);
+    1.0 / over
 }

@@ -493,6 +493,39 @@ fn a_twist_into_a_singularity_halts_before_it() {
 }
 
 #[test]
+fn a_jog_faster_than_the_joint_speeds_is_scaled_down_as_a_whole_its_direction_kept() {
+    // Joints 1 and 4 have no position limits, and the cell without its fence and collision
+    // guards nothing in their way; their speeds are pi and 2 pi rad/s. A jog of [1000, -1000]
+    // asks 318 and 159 times too much: scaled by 1/318, both turn at joint 1's speed, in the ratio asked
+    // (each clamped on its own, joint 4 turned at 2 pi: the ratio -2).
+    let mut cell = Cell::new(open_cell_config());
+    let mut d = cell.idle();
+    let (fast, huge) = ([1000.0, 0.0, 0.0, -1000.0, 0.0, 0.0], [1e300, 0.0, 0.0, -1e300, 0.0, 0.0]);
+    for velocities in [fast, huge] {
+        for k in 0..1500 {
+            d = cell.jog(velocities, 0b00_1001);
+            assert!(
+                k < 10 || d.setpoint.flags & JointSetpoint::FLAG_SPEED_LIMITED != 0,
+                "jog tick {k}: not flagged speed-limited: {:?} flags {:#x}",
+                d.status,
+                d.setpoint.flags
+            );
+        }
+        let v = d.setpoint.velocities;
+        eprintln!("jog {velocities:?}: joint velocities {v:?}");
+        // The jog speed: `JOG_SHARE` (98 %) of the velocity limit.
+        let pi = std::f64::consts::PI;
+        assert!((0.97 * pi..=pi).contains(&v[0]), "joint 1 at {} rad/s, not at its speed", v[0]);
+        assert!((v[3] / v[0] + 1.0).abs() < 1e-6, "the ratio {} asked -1", v[3] / v[0]);
+        for _ in 0..2000 {
+            d = cell.jog([0.0; 6], 0);
+        }
+        assert!(cell.c.at_rest());
+    }
+    cell.assert_within_limits();
+}
+
+#[test]
 fn hostile_twists_are_rejected_or_limited_and_frame_garbage_is_refused() {
     let mut cell = Cell::new(cell_config());
     for _ in 0..300 {
@@ -526,23 +559,36 @@ fn hostile_twists_are_rejected_or_limited_and_frame_garbage_is_refused() {
         cell.idle();
     }
     assert!(cell.c.at_rest());
-    // 1e6 m/s: not malformed, limited to the configured 0.4 m/s, its direction kept.
-    let mut d = cell.idle();
-    let mut p = cell.tool(&d).position;
-    let mut speed = 0.0f64;
-    for k in 0..400 {
-        d = cell.twist([-1e6, 0.0, 0.0], [0.0; 3], TwistCommand::FRAME_WORLD);
-        assert!(k < placement_lag(&cell.config) || d.setpoint.flags & JointSetpoint::FLAG_SPEED_LIMITED != 0);
-        let q = cell.tool(&d).position;
-        speed = speed.max((q - p).norm() / 1e-3);
-        assert!((q - p).y.abs() < 1e-12 && (q - p).z.abs() < 1e-12, "direction kept");
-        p = q;
+    // 1e6 m/s: not malformed, limited to the configured 0.4 m/s, its direction kept. So is
+    // 1e300 m/s, whose norm overflows (it once gave a factor of 0: no motion, flagged limited).
+    let limit = cell.config.twist_limits().linear_speed;
+    for fast in [-1e6, -1e300] {
+        let mut d = cell.idle();
+        let mut p = cell.tool(&d).position;
+        let mut speed = 0.0f64;
+        for k in 0..400 {
+            d = cell.twist([fast, 0.0, 0.0], [0.0; 3], TwistCommand::FRAME_WORLD);
+            // Every setpoint that moves answers the twist, scaled down.
+            let moving = d.setpoint.velocities.iter().any(|v| *v != 0.0);
+            assert!(
+                !moving || d.setpoint.flags & JointSetpoint::FLAG_SPEED_LIMITED != 0,
+                "{fast:e} m/s, twist {k}: {:?}, flags {:#x}",
+                d.status,
+                d.setpoint.flags
+            );
+            let q = cell.tool(&d).position;
+            speed = speed.max((q - p).norm() / 1e-3);
+            assert!((q - p).y.abs() < 1e-12 && (q - p).z.abs() < 1e-12, "direction kept");
+            p = q;
+        }
+        eprintln!("{fast:e} m/s twist: limited to {speed:.6} m/s (max-linear-speed {limit})");
+        assert!(speed <= limit * (1.0 + 1e-9));
+        assert!(speed > 0.5 * limit, "{fast:e} m/s: the tool moved at {speed} m/s, not towards the limit");
+        for _ in 0..1500 {
+            cell.idle();
+        }
+        assert!(cell.c.at_rest());
     }
-    eprintln!(
-        "1e6 m/s twist: limited to {speed:.6} m/s (max-linear-speed {})",
-        cell.config.twist_limits().linear_speed
-    );
-    assert!(speed <= cell.config.twist_limits().linear_speed * (1.0 + 1e-9));
     cell.assert_within_limits();
 }
 
