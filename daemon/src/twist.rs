@@ -270,7 +270,9 @@ impl TwistFollower {
             Vector3::new(command[0], command[1], command[2]),
             Vector3::new(command[3], command[4], command[5]),
         );
-        let scale = (self.limits.linear_speed / v.norm()).min(self.limits.angular_speed / w.norm()).min(1.0);
+        let scale = within_speed(&v, self.limits.linear_speed)
+            .min(within_speed(&w, self.limits.angular_speed))
+            .min(1.0);
         let speed_limited = scale < 1.0;
         command = command.map(|c| c * scale);
         // The guards, at the target, on the twist in {B}.
@@ -587,4 +589,20 @@ impl TwistFollower {
             (a_lin / (l.linear_jerk * self.capacity.1)).max(a_ang / (l.angular_jerk * self.capacity.1));
         StopTimes { t1, t2: 2.0 * ramps + 2.0 * self.period_s, now: self.filter.stop_time_bound_s() + ramps }
     }
+}
+
+/// `limit / |v|`: the factor that brings the speed `v` down to `limit` (infinite for no speed).
+/// Divided by its largest component first, so that a finite `v` whose norm would overflow (a
+/// component past 1.3e154 squares to infinity) still gets its factor, not 0: the twist keeps its
+/// direction at the limit rather than not moving at all. A `v` with an infinite component (a
+/// window's mean past `f64::MAX`) gets 0.
+fn within_speed(v: &Vector3<f64>, limit: f64) -> f64 {
+    let largest = v.amax();
+    if largest == 0.0 {
+        return f64::INFINITY;
+    }
+    if !largest.is_finite() {
+        return 0.0;
+    }
+    (limit / largest) / (v / largest).norm()
 }
