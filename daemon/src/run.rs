@@ -800,7 +800,7 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<RunEnd> {
     // like any other motion (a signal delays the exit by at most one period).
     let clock = MonotonicClock::new();
     let start = clock.now_ns();
-    let end = options.duration_s.map(|d| start + (d * 1e9) as u64);
+    let end = options.duration_s.map(|d| run_end_ns(start, d));
     let mut pacer = Pacer::new(clock, l.period_ns, start);
     // Set once the signal or the duration asks to stop: how many more ticks the stop may take.
     // The generator advances one period per tick whatever the host does (module `stream`), so
@@ -882,10 +882,27 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<RunEnd> {
     Ok(end)
 }
 
+/// When a run of `duration_s` seconds started at `start_ns` ends: the float cast saturates and
+/// the sum too, so a duration past the clock's range (`--duration 1e30`) runs until stopped
+/// instead of wrapping to an end before the start (which stopped the run at once).
+fn run_end_ns(start_ns: u64, duration_s: f64) -> u64 {
+    start_ns.saturating_add((duration_s * 1e9) as u64)
+}
+
 #[cfg(test)]
 mod tests {
-    use super::{arbitrate, push_keeping_newest, solve_window_end, CommandSource};
+    use super::{arbitrate, push_keeping_newest, run_end_ns, solve_window_end, CommandSource};
     use messages::PoseCommand;
+
+    #[test]
+    fn a_duration_past_the_clocks_range_runs_until_stopped_instead_of_ending_at_once() {
+        let start = 5_000_000_000;
+        assert_eq!(run_end_ns(start, 2.5), start + 2_500_000_000);
+        // 1.9e10 s and more once wrapped to an end before the start: 0 ticks, exit 0.
+        for d in [1.9e10, 1e12, 1e30, f64::MAX] {
+            assert_eq!(run_end_ns(start, d), u64::MAX, "--duration {d}");
+        }
+    }
 
     #[test]
     fn a_full_buffer_keeps_the_newest_items_in_order() {
