@@ -26,7 +26,11 @@
 //!    generator's next state (its per-joint profiles leave the commanded path on large moves)
 //!    is admitted only if every clearance, less how far its brake can still carry each link
 //!    (`Σᵢ leverᵢ · travelᵢ`, a bound of every path the stop can take), keeps its margin, or if
-//!    the clearance grows (moving away). Otherwise the arm brakes from the state published last,
+//!    the clearance grows (moving away) and the state its brake ends in keeps the margin (or,
+//!    for an arm that started inside it, the clearance published last): a state moving away
+//!    whose brake curves back in is not admitted (near a singularity the joints run fast while
+//!    a clearance barely grows; such brakes once ended 4.76 mm inside the fence's margin).
+//!    Otherwise the arm brakes from the state published last,
 //!    which was admitted, so its brake keeps the margin: the published setpoints never come
 //!    closer than the margins, whatever the target did. The brake from an admitted state stays
 //!    admitted all the way (the bound shrinks at least as fast as the links move), so this
@@ -311,10 +315,26 @@ impl Guards {
         let mut values = [0.0; MAX_CLEARANCES];
         self.clearances(&q, &mut values);
         let bounds = self.link_bounds(candidate);
+        // The clearances where the candidate's brake ends, computed when first needed.
+        let mut at_brake_end: Option<[f64; MAX_CLEARANCES]> = None;
+        let mut brake_end = |g: &Self, i: usize| {
+            at_brake_end.get_or_insert_with(|| {
+                let mut end = [0.0; MAX_CLEARANCES];
+                g.clearances(&Joints::from(candidate.stop_position()), &mut end);
+                end
+            })[i]
+        };
         for (i, value) in values.iter().enumerate().take(self.n_clearances) {
             let (margin, _, guard) = self.kind(i);
-            let keeps = value - self.shrink(i, &bounds) >= margin;
-            let moving_away = self.committed_valid && *value > self.committed[i];
+            let braked = value - self.shrink(i, &bounds);
+            let keeps = braked >= margin;
+            // Moving away: the clearance grows, and where the brake ends keeps the margin, or
+            // at least the clearance published last (the arm started inside it). A state that
+            // moves away while its brake curves back in is not admitted.
+            let moving_away = !keeps
+                && self.committed_valid
+                && *value > self.committed[i]
+                && brake_end(self, i) >= self.committed[i].min(margin);
             if !(keeps || moving_away) {
                 return Err(guard);
             }

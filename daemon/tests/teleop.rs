@@ -667,10 +667,25 @@ fn a_twist_takes_over_from_a_stale_pose_stream_once_the_arm_is_at_rest_and_a_jog
 
 #[test]
 fn a_random_twist_soak_never_publishes_a_setpoint_inside_a_margin() {
-    // 60 s of twists, a new one every 0.4 s: half of them random (direction and speed, world or
-    // tool frame), half aimed at the nearest clearance (the twist that shrinks it fastest of
-    // twelve tried), so that the guards are met, not avoided.
-    let mut rng = Rng::from_env_or_clock("TELEOP_SEED", "random twist soak");
+    twist_soak(Rng::from_env_or_clock("TELEOP_SEED", "random twist soak"));
+}
+
+#[test]
+fn the_soaks_that_once_braked_into_the_fence_margin_keep_it() {
+    // Near a singularity the joints ran fast while the fence's clearance grew a little: the
+    // published-state guard admitted those states as moving away, though their brake curved
+    // back toward the fence, and the brake from them ended up to 4.76 mm inside its margin
+    // (about 1 seed in 10). A state moving away is now admitted only if its brake ends outside.
+    for seed in [1798150985544558984, 1798150980391431794, 1798150989711533803, 1798150991769717430] {
+        eprintln!("seed {seed}");
+        twist_soak(Rng::new(seed));
+    }
+}
+
+/// 60 s of twists, a new one every 0.4 s: half of them random (direction and speed, world or
+/// tool frame), half aimed at the nearest clearance (the twist that shrinks it fastest of
+/// twelve tried), so that the guards are met, not avoided; no setpoint inside a margin.
+fn twist_soak(mut rng: Rng) {
     let mut cell = Cell::new(cell_config());
     let mut d = cell.idle();
     // The closest setpoint to the fence's margin and to the self-collision margin, m.

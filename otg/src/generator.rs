@@ -224,6 +224,16 @@ impl Generator {
         travel
     }
 
+    /// Per joint, where a stop ([`Generator::stop`]) from the current state leaves the joint
+    /// (rad or m), in closed form: the state the brake ends in.
+    pub fn stop_position(&self) -> [f64; DOF] {
+        let mut end = self.state.position;
+        for (i, plan) in self.plans.iter().enumerate() {
+            end[i] += plan.brake.displacement(self.state.velocity[i], self.state.acceleration[i]);
+        }
+        end
+    }
+
     /// An upper bound of the time a stop from the current state takes, s (for the SIGTERM
     /// deadline): the closed-form tick count of the slowest joint's brake plus two ticks.
     pub fn stop_time_bound_s(&self) -> f64 {

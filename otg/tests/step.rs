@@ -141,7 +141,8 @@ fn a_target_beyond_the_range_is_approached_as_fast_and_parks_on_the_bound_at_res
     }
 }
 
-/// `stop_travel` is the path length of the stop that `stop` then runs, joint by joint: from
+/// `stop_travel` is the path length of the stop that `stop` then runs, joint by joint, and
+/// `stop_position` where it ends: from
 /// states moving either way, accelerating or decelerating (so that some stops reverse), at
 /// 1 and 10 kHz.
 #[test]
@@ -160,6 +161,7 @@ fn stop_travel_is_the_path_length_of_the_stop() {
             }
             g.reset(s);
             let predicted = g.stop_travel();
+            let end = g.stop_position();
             let mut walked = [0.0; DOF];
             let mut last = g.state().position;
             while !g.at_rest() {
@@ -177,6 +179,14 @@ fn stop_travel_is_the_path_length_of_the_stop() {
                     "dt {dt} state {k} joint {i}: {} vs {}",
                     predicted[i],
                     walked[i]
+                );
+            }
+            for i in 0..DOF {
+                let (at, scale) = (g.state().position[i], walked[i].max(1.0));
+                assert!(
+                    (end[i] - at).abs() <= 1e-9 * scale,
+                    "dt {dt} state {k} joint {i}: ends at {at}, not {}",
+                    end[i]
                 );
             }
             assert_eq!(g.stop_travel(), [0.0; DOF], "at rest nothing is left to travel");
