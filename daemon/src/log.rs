@@ -211,7 +211,8 @@ fn rejected_warning(n: u64, interval_s: f64, last_reason: Option<&str>) -> Strin
 
 /// Warns on stderr, once per summary interval, when a counter grew in it: rejected commands,
 /// joint states not used, faults begun (the drive's or a stall: each a controlled stop),
-/// failed port operations and unwritten log lines. The deadline log has every one (its records
+/// pose commands whose stamps cannot be placed (a controller's clock that is not the
+/// daemon's: the commanded path is lost), failed port operations and unwritten log lines. The deadline log has every one (its records
 /// rate-limited, its totals not); stderr says that it happened, and the last reason, once an
 /// interval.
 #[derive(Debug, Default)]
@@ -221,6 +222,7 @@ struct Warnings {
     faults: u64,
     port_errors: u64,
     write_errors: u64,
+    unaligned_stamps: u64,
     /// The last reason and failure seen (reported with the count).
     last_rejection: Option<&'static str>,
     last_state_rejection: Option<&'static str>,
@@ -272,6 +274,12 @@ impl Warnings {
                 t.port_errors - self.port_errors
             ));
         }
+        if t.path.unaligned_stamps > self.unaligned_stamps {
+            out.push(format!(
+                "{} pose command(s) in the last {interval_s:.1} s had a stamp that cannot be placed (0, ahead of the clock, too old, or not after the previous command): each was followed from the tick it arrived, its path restarted there; check the controller's stamps (CLOCK_MONOTONIC, ns)",
+                t.path.unaligned_stamps - self.unaligned_stamps
+            ));
+        }
         if t.log_write_errors > self.write_errors {
             out.push(format!(
                 "{} deadline-log line(s) could not be written in the last {interval_s:.1} s",
@@ -280,6 +288,7 @@ impl Warnings {
         }
         (self.rejected, self.rejected_states, self.faults, self.port_errors, self.write_errors) =
             (t.rejected, t.drive.rejected_states, t.drive.faults, t.port_errors, t.log_write_errors);
+        self.unaligned_stamps = t.path.unaligned_stamps;
         out
     }
 }
@@ -571,6 +580,21 @@ mod tests {
         assert!(w.window(&t, 1.0).is_empty());
         t.drive.faults = 2;
         assert_eq!(w.window(&t, 1.0).len(), 1);
+    }
+
+    #[test]
+    fn stderr_says_once_an_interval_that_stamps_could_not_be_placed() {
+        let mut w = Warnings::default();
+        let mut t = Totals::default();
+        t.path.unaligned_stamps = 3000;
+        let texts = w.window(&t, 1.0);
+        assert_eq!(texts.len(), 1, "{texts:?}");
+        assert!(
+            texts[0].starts_with("3000 pose command(s) in the last 1.0 s had a stamp that cannot be placed")
+        );
+        assert!(w.window(&t, 1.0).is_empty(), "nothing new, nothing said");
+        t.path.path_jumps = 5;
+        assert!(w.window(&t, 1.0).is_empty(), "a jump is a controller's choice, not a fault");
     }
 
     #[test]
