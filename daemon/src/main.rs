@@ -233,8 +233,24 @@ fn main() -> ExitCode {
         Ok(code) => code,
         Err(e) => {
             eprintln!("error: {e:#}");
-            ExitCode::FAILURE
+            ExitCode::from(failure_code(&e))
         }
+    }
+}
+
+/// The exit code of a failure (the README's table): 2 for what the command line gave wrong (a
+/// config that does not load or validate, a service or iceoryx2 prefix that is no name), 1 for
+/// the rest (the daemon cannot start, or a run-time error ends it).
+fn failure_code(e: &anyhow::Error) -> u8 {
+    let bad_input = e.chain().any(|cause| {
+        cause.is::<dujd_settings::ConfigError>()
+            || cause.is::<messages::ServiceNameError>()
+            || matches!(cause.downcast_ref(), Some(messages::ports::OpenError::InvalidPrefix { .. }))
+    });
+    if bad_input {
+        2
+    } else {
+        1
     }
 }
 

@@ -234,3 +234,25 @@ fn stall_probe_refuses_bad_arguments_naming_them_and_runs_on_good_ones() {
     assert!(v["reads"].as_u64().is_some_and(|n| n > 0), "{v}");
     assert!(v["max_us"].as_f64().is_some(), "{v}");
 }
+
+#[test]
+fn dujd_run_with_a_bad_config_or_prefix_exits_2_naming_it() {
+    // The README's exit codes: 2 for a bad command line or config (these once exited 1, as a
+    // daemon that cannot start does).
+    let good = config("articulated-fts.toml");
+    let bad = config("bad/zero-eps.toml");
+    let log = std::env::temp_dir().join(format!("dujd-exit-codes-{}.log", std::process::id()));
+    let log = log.display().to_string();
+    for (args, word) in [
+        (vec!["--config", bad.as_str()], "solver.eps"),
+        (vec!["--config", "/nonexistent/dujd.toml"], "cannot read"),
+        (vec!["--config", good.as_str(), "--service-prefix", "bad name!"], "prefix \"bad name!\""),
+        (vec!["--config", good.as_str(), "--service-prefix", ""], "prefix is empty"),
+        (vec!["--config", good.as_str(), "--iceoryx-prefix", "bad/pfx"], "invalid iceoryx2 prefix"),
+    ] {
+        let out = dujd(&[&["run", "--duration", "0.5", "--deadline-log", &log][..], &args].concat(), b"");
+        assert_eq!(out.code, Some(2), "{args:?}: {out:?}");
+        assert!(out.stderr.contains(word), "{args:?}: {}", out.stderr);
+    }
+    let _ = std::fs::remove_file(&log);
+}
