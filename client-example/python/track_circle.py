@@ -250,16 +250,20 @@ def _summary(checks: list[SetpointCheck]) -> str:
 
 
 def default_dujd() -> str:
-    for candidate in (os.environ.get("DUJD_BIN"), REPO / "target/debug/dujd", shutil.which("dujd")):
-        if candidate and Path(candidate).is_file():
-            return str(candidate)
-    return "dujd"
+    """$DUJD_BIN, else the newer of the debug and release builds, else dujd on PATH."""
+    env = os.environ.get("DUJD_BIN")
+    if env:
+        return env
+    builds = [p for p in (REPO / "target/debug/dujd", REPO / "target/release/dujd") if p.is_file()]
+    if builds:
+        return str(max(builds, key=lambda p: p.stat().st_mtime))
+    return shutil.which("dujd") or "dujd"
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--config", default=str(REPO / "config/articulated-fts.toml"), help="the daemon's config (for dujd fk and the manipulator name)")
-    p.add_argument("--dujd", default=default_dujd(), help="the dujd binary (default: $DUJD_BIN, target/debug/dujd, PATH)")
+    p.add_argument("--dujd", default=default_dujd(), help="the dujd binary (default: $DUJD_BIN, the newer of target/debug/dujd and target/release/dujd, PATH)")
     p.add_argument("--service-prefix", default=None, help="io.service-prefix of the daemon (default: from --config)")
     p.add_argument("--manipulator", default=None, help="the daemon's manipulator name (default: name in --config)")
     p.add_argument("--iceoryx-prefix", default=None, help="iceoryx2 global.prefix, as dujd run --iceoryx-prefix")
@@ -273,6 +277,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--stamp", choices=("pose", "grid", "send"), default="pose", help="stamp each command with the instant its point is for (pose), or, as a fixed-rate loop on a grid, with its grid time (grid) or its send time (send)")
     p.add_argument("--send-jitter-ms", type=float, default=0.0, help="with --stamp send: wait uniformly 0..this before each send, ms")
     a = p.parse_args(argv)
+    if not Path(a.dujd).is_file() and shutil.which(a.dujd) is None:
+        p.error(f"no dujd binary at {a.dujd!r} (it computes the FK): build it (cargo build --release --bins), or give --dujd or $DUJD_BIN")
 
     cfg = {}
     if a.service_prefix is None or a.manipulator is None:
