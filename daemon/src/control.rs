@@ -454,6 +454,7 @@ impl Controller {
                 config.control_loop().command_extrapolation_ns,
                 config.control_loop().period_ns,
                 config.control_loop().stale_timeout_ns,
+                config.control_loop().command_delay_max_ns + config.control_loop().stall_timeout_ns,
             ),
             rejected_command: None,
             fast_path_branch: None,
@@ -1353,6 +1354,55 @@ mod tests {
         assert!(statuses.last().is_some_and(|s| s.is_tracking()), "tracks again once at rest");
         assert_eq!(c.counters().stall_faults, 1);
         assert_eq!(c.counters().longest_stall_ns, 299 * MS);
+    }
+
+    /// A controller far faster than the loop: 32 commands a tick (`pose_command`'s buffer
+    /// depth), stamped a 32nd of a period apart, along a slow line from the start; before tick
+    /// `k` the loop lost `stall(k)` periods (1: on time), and a stalled tick receives the 32
+    /// newest commands, as the buffer keeps them. The counters and every tick's status.
+    fn fast_controller_with_stalls(
+        ticks: u64,
+        stall: impl Fn(u64) -> u64,
+    ) -> (Counters, Vec<SetpointStatus>) {
+        const PER_TICK: u64 = 32;
+        let mut c = controller();
+        let start = c.manipulator().forward(&c.joints());
+        let mut now = 0;
+        let mut statuses = Vec::new();
+        for k in 1..=ticks {
+            let periods = stall(k);
+            now += periods * MS;
+            let commands: [PoseCommand; PER_TICK as usize] = std::array::from_fn(|i| {
+                let stamp = now - MS + (i as u64 + 1) * MS / PER_TICK;
+                let mut pose = start;
+                pose.position.x += 0.02 * (stamp as f64 * 1e-9).sin();
+                dujd_test_support::pose_command(stamp / (MS / PER_TICK), stamp, &pose)
+            });
+            let d = c.tick(&TickInput { commands: &commands, periods, ..TickInput::at(now) }, &mut || true);
+            statuses.push(d.status);
+        }
+        (c.counters(), statuses)
+    }
+
+    #[test]
+    fn a_stall_under_the_timeout_is_ridden_through_at_any_command_rate_and_a_lag_beyond_the_path_is_not() {
+        // One 40 ms stall (the timeout is 50 ms): the path keeps more than the 42 ms the path
+        // time then lags its newest command, however many commands came meanwhile.
+        let (n, statuses) = fast_controller_with_stalls(1500, |k| if k == 500 { 41 } else { 1 });
+        assert_eq!((n.stall_faults, n.longest_stall_ns), (0, 40 * MS), "{n:?}");
+        assert!(
+            statuses[10..].iter().all(|s| s.is_tracking()),
+            "{:?}",
+            statuses.iter().find(|s| !s.is_tracking())
+        );
+        // 40 ms stalls 50 ticks apart: the lag grows by 35 ms or more each time, beyond what the
+        // path keeps, though no stall alone is a fault.
+        let (n, statuses) =
+            fast_controller_with_stalls(1500, |k| if k >= 500 && k % 50 == 0 { 41 } else { 1 });
+        assert_eq!(n.longest_stall_ns, 40 * MS);
+        assert!(n.stall_faults >= 1, "{n:?}");
+        let first = statuses.iter().position(|s| *s == SetpointStatus::Stalled).unwrap();
+        assert!(first > 600, "not before the lag grew: tick {first}");
     }
 
     #[test]

@@ -32,14 +32,29 @@
 //!
 //! With `delay = 0` the path is the newest command itself (no interpolation).
 //!
+//! The knots must reach back in time as far as a path time can lag the newest command: the
+//! longest delay plus a stall's lag (`loop.command-delay-max-ms + loop.stall-timeout-ms`, the
+//! path's *reach*). A fixed number of knots reaches back by their count times their spacing, so
+//! the spacing has a floor, [`CommandPath::min_spacing_ns`]: twice the reach over [`KNOTS`]
+//! (0.14 ms with the defaults). A command closer than that to the knot before the newest
+//! replaces the newest instead of joining after it: the newest knot is always the newest
+//! command, and the knots before it lie at least the floor apart, so the path reaches twice its
+//! reach back whatever the command rate. (A controller at 32 commands a tick, 32 kHz, otherwise
+//! filled the knots within 32 ms, and a 40 ms stall became a `stalled` fault.) Controllers at up
+//! to 7 kHz (with the defaults) lose no knot. A faster one's path goes through its commands
+//! every 0.14 ms or so: the loop samples the path once a period, and between knots that close
+//! the cubic differs from the one through every command by the path's curvature over a fraction
+//! of a period squared (nanometres).
+//!
 //! Fixed size ([`KNOTS`]), no allocation.
 
 use kinematics::Pose;
 use messages::path::{self as rule, Knot};
 
-/// Knots kept: the delay plus a stall's lag ([`crate::stream`]: up to `loop.stall-timeout-ms`,
-/// 50 ms by default) plus margin, at controller rates up to 10 kHz; a path time older than the
-/// knots cover holds the oldest knot. 64 kB.
+/// Knots kept, at least [`CommandPath::min_spacing_ns`] apart: twice the path's reach (the
+/// longest delay plus a stall's lag, [`crate::stream`]) at any command rate, and 1024 commands of
+/// a slower controller (a second at 1 kHz); a path time older than the knots cover holds the
+/// oldest knot. 64 kB.
 pub const KNOTS: usize = 1024;
 
 /// A translation faster than this between two knots is a jump, not a path, m/s.
@@ -66,6 +81,7 @@ pub struct CommandPath {
     extrapolation_ns: u64,
     period_ns: u64,
     max_gap_ns: u64,
+    min_spacing_ns: u64,
     knots: [Knot; KNOTS],
     /// Knots in use; the newest is `knots[(head + len - 1) % KNOTS]`.
     len: usize,
@@ -75,13 +91,15 @@ pub struct CommandPath {
 impl CommandPath {
     /// An empty path sampled `delay_ns` behind the tick, extrapolated for at most
     /// `extrapolation_ns` past the newest knot; knots farther apart than `max_gap_ns` (the stale
-    /// timeout) do not interpolate.
-    pub fn new(delay_ns: u64, extrapolation_ns: u64, period_ns: u64, max_gap_ns: u64) -> Self {
+    /// timeout) do not interpolate. Its knots reach back twice `reach_ns`, the longest a path
+    /// time lags the newest command without a fault (module docs).
+    pub fn new(delay_ns: u64, extrapolation_ns: u64, period_ns: u64, max_gap_ns: u64, reach_ns: u64) -> Self {
         Self {
             delay_ns,
             extrapolation_ns,
             period_ns,
             max_gap_ns,
+            min_spacing_ns: reach_ns.saturating_mul(2) / KNOTS as u64,
             knots: [Knot::default(); KNOTS],
             len: 0,
             head: 0,
@@ -102,6 +120,11 @@ impl CommandPath {
         self.len.checked_sub(1).map(|i| self.knot(i))
     }
 
+    /// The least time between two knots, but the newest and the one before it, ns (module docs).
+    pub fn min_spacing_ns(&self) -> u64 {
+        self.min_spacing_ns
+    }
+
     /// The time of the newest knot (`None` before the first).
     pub fn newest_time(&self) -> Option<u64> {
         self.newest().map(|k| k.t_ns)
@@ -113,7 +136,9 @@ impl CommandPath {
         self.len == KNOTS && s < self.knot(0).t_ns
     }
 
-    /// Adds a validated command (unit quaternion) received at tick time `now_ns`.
+    /// Adds a validated command (unit quaternion) received at tick time `now_ns`: after the
+    /// newest knot, or in its place when that one is closer than the minimum spacing to the
+    /// knot before it (module docs).
     pub fn push(
         &mut self,
         stamp_ns: u64,
@@ -121,11 +146,16 @@ impl CommandPath {
         xyzw: [f64; 4],
         now_ns: u64,
     ) -> CommandPlacement {
-        let previous = self.newest().copied();
+        let newest = self.newest().copied();
         let plausible = stamp_ns != 0
             && stamp_ns <= now_ns.saturating_add(self.period_ns)
             && stamp_ns.saturating_add(self.max_gap_ns) >= now_ns
-            && previous.is_none_or(|p| stamp_ns > p.t_ns);
+            && newest.is_none_or(|p| stamp_ns > p.t_ns);
+        // The newest knot gives way when it is too close to the one before: the command then
+        // joins the path after that one.
+        let replaces = self.len >= 2
+            && newest.is_some_and(|n| n.t_ns - self.knot(self.len - 2).t_ns < self.min_spacing_ns);
+        let previous = if replaces { Some(*self.knot(self.len - 2)) } else { newest };
         let mut knot = Knot { t_ns: if plausible { stamp_ns } else { now_ns }, position, xyzw };
         let joined = match previous {
             _ if !plausible => CommandPlacement::UnalignedStamp,
@@ -148,6 +178,8 @@ impl CommandPath {
         };
         if joined != CommandPlacement::Knot {
             self.clear();
+        } else if replaces {
+            self.len -= 1;
         }
         if self.len == KNOTS {
             self.head = (self.head + 1) % KNOTS;
@@ -248,7 +280,7 @@ mod tests {
     }
 
     fn path() -> CommandPath {
-        CommandPath::new(2 * MS, 2 * MS, MS, 100 * MS)
+        CommandPath::new(2 * MS, 2 * MS, MS, 100 * MS, 70 * MS)
     }
 
     /// x in mm (the tests' knots move 1 mm per ms, well within a path).
@@ -318,15 +350,41 @@ mod tests {
 
     #[test]
     fn without_delay_the_newest_command_is_the_path() {
-        let mut p = CommandPath::new(0, 2 * MS, MS, 100 * MS);
+        let mut p = CommandPath::new(0, 2 * MS, MS, 100 * MS, 70 * MS);
         p.push(MS, at(1.0), Q, MS);
         p.push(2 * MS, at(2.0), Q, 2 * MS);
         assert!((x(&p._sample(2 * MS).unwrap()) - 2.0).abs() < 1e-9);
     }
 
     #[test]
+    fn a_controller_far_faster_than_the_loop_keeps_twice_the_reach_in_time() {
+        // 32 commands a ms along x = t (mm, ms) for 300 ms: 9600 commands, 1024 knots.
+        let mut p = path();
+        let step = MS / 32;
+        let newest = 300 * 32 * step;
+        for k in 1..=300 * 32 {
+            let t = k * step;
+            assert_eq!(p.push(t, at(t as f64 * 1e-6), Q, t), CommandPlacement::Knot, "{t}");
+        }
+        // Twice the reach (70 ms) back from the newest command, not 32 ms.
+        assert!(!p.dropped_before(newest - 139 * MS));
+        assert!(p.knot(0).t_ns < newest - 139 * MS);
+        let spacing = p.min_spacing_ns();
+        assert_eq!(spacing, 2 * 70 * MS / KNOTS as u64);
+        for i in 1..p.len - 1 {
+            assert!(p.knot(i).t_ns - p.knot(i - 1).t_ns >= spacing, "knot {i}");
+        }
+        // The newest command is the newest knot; the path between is the commands' line.
+        assert_eq!(p.newest_time(), Some(newest));
+        for t in [newest - 139 * MS, newest - 70 * MS + 12_345, newest - 1, newest] {
+            let pose = p.sample(t).unwrap().0;
+            assert!((x(&pose) - t as f64 * 1e-6).abs() < 1e-9, "{t}: {}", x(&pose));
+        }
+    }
+
+    #[test]
     fn keeps_the_newest_knots_when_full() {
-        let mut p = CommandPath::new(5 * MS, 2 * MS, MS, 100 * MS);
+        let mut p = CommandPath::new(5 * MS, 2 * MS, MS, 100 * MS, 70 * MS);
         for k in 1..=(KNOTS as u64 + 20) {
             p.push(k * MS, at(k as f64), Q, k * MS);
         }

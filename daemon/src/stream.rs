@@ -31,8 +31,9 @@
 //!
 //! A stall longer than `loop.stall-timeout-ms` is a fault (`stalled`, decided by the
 //! controller): a drive has probably timed out by then. So is a lag that grew (stall after stall)
-//! beyond what the commanded path keeps ([`crate::path::KNOTS`] commands: a second of a 1 kHz
-//! controller). The stop starts from the last published setpoint, the drive's last command, so
+//! beyond what the commanded path keeps ([`crate::path::KNOTS`] knots: a second of a 1 kHz
+//! controller, and at any command rate at least twice `loop.command-delay-max-ms +
+//! loop.stall-timeout-ms`, 140 ms with the defaults). The stop starts from the last published setpoint, the drive's last command, so
 //! it too is continuous as the drive receives it.
 //!
 //! Pure arithmetic on the times it is given: no clock, no allocation.
