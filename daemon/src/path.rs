@@ -26,7 +26,9 @@
 //! follows within its limits), when:
 //! - its stamp is not plausible on this host's `CLOCK_MONOTONIC`: 0, in the future by more than a
 //!   period, older than the stale timeout, or not after the previous knot (its knot time is then
-//!   the tick's own time);
+//!   the tick's own time; the next command placed by its own time, after the last knot that was,
+//!   starts the path again at that time: the tick's time lies after the stamps of the commands
+//!   taken at later ticks, which would otherwise each be "not after" it in turn);
 //! - it is a jump: farther from the previous knot than [`JUMP_SPEED_M_S`] or
 //!   [`JUMP_RATE_RAD_S`] over the time between them, or more than the stale timeout later.
 //!
@@ -82,6 +84,9 @@ pub struct CommandPath {
     period_ns: u64,
     max_gap_ns: u64,
     min_spacing_ns: u64,
+    /// The newest knot is at the tick's time (an unplaceable stamp): the time of the last knot
+    /// placed by its own time before it (0: none).
+    newest_at_tick: Option<u64>,
     knots: [Knot; KNOTS],
     /// Knots in use; the newest is `knots[(head + len - 1) % KNOTS]`.
     len: usize,
@@ -100,6 +105,7 @@ impl CommandPath {
             period_ns,
             max_gap_ns,
             min_spacing_ns: reach_ns.saturating_mul(2) / KNOTS as u64,
+            newest_at_tick: None,
             knots: [Knot::default(); KNOTS],
             len: 0,
             head: 0,
@@ -110,6 +116,7 @@ impl CommandPath {
     pub fn clear(&mut self) {
         self.len = 0;
         self.head = 0;
+        self.newest_at_tick = None;
     }
 
     fn knot(&self, i: usize) -> &Knot {
@@ -146,11 +153,20 @@ impl CommandPath {
         xyzw: [f64; 4],
         now_ns: u64,
     ) -> CommandPlacement {
-        let newest = self.newest().copied();
-        let plausible = stamp_ns != 0
+        let on_this_host = stamp_ns != 0
             && stamp_ns <= now_ns.saturating_add(self.period_ns)
-            && stamp_ns.saturating_add(self.max_gap_ns) >= now_ns
-            && newest.is_none_or(|p| stamp_ns > p.t_ns);
+            && stamp_ns.saturating_add(self.max_gap_ns) >= now_ns;
+        // After a knot at a tick's time, the next command placed by its own time starts the path
+        // again there, as long as it is after the last knot placed by its own time: the tick's
+        // time is later than the stamps of the commands that arrive at later ticks.
+        let at_tick_before = self.newest_at_tick;
+        if let Some(own) = at_tick_before {
+            if on_this_host && stamp_ns > own && self.newest().is_some_and(|n| stamp_ns <= n.t_ns) {
+                self.clear();
+            }
+        }
+        let newest = self.newest().copied();
+        let plausible = on_this_host && newest.is_none_or(|p| stamp_ns > p.t_ns);
         // The newest knot gives way when it is too close to the one before: the command then
         // joins the path after that one.
         let replaces = self.len >= 2
@@ -188,6 +204,10 @@ impl CommandPath {
         let at = (self.head + self.len) % KNOTS;
         self.knots[at] = knot;
         self.len += 1;
+        self.newest_at_tick = (!plausible).then(|| {
+            // The last knot placed by its own time (0: none since the path was cleared).
+            at_tick_before.or(newest.map(|n| n.t_ns)).unwrap_or(0)
+        });
         joined
     }
 
@@ -325,7 +345,7 @@ mod tests {
         p.push(MS, [0.0; 3], Q, MS);
         assert_eq!(p.push(0, at(1.0), Q, 2 * MS), CommandPlacement::UnalignedStamp);
         assert_eq!(p.push(3_600_000 * MS, at(1.0), Q, 3 * MS), CommandPlacement::UnalignedStamp);
-        assert_eq!(p.push(2 * MS, at(1.0), Q, 4 * MS), CommandPlacement::UnalignedStamp, "not after");
+        assert_eq!(p.push(MS, at(1.0), Q, 4 * MS), CommandPlacement::UnalignedStamp, "not after");
         assert_eq!(p.push(5 * MS, at(2.0), Q, 5 * MS), CommandPlacement::Knot);
         // 1 m in 1 ms is a jump: the new pose at once, not a blend.
         assert_eq!(p.push(6 * MS, at(1000.0), Q, 6 * MS), CommandPlacement::Jump);
@@ -333,6 +353,29 @@ mod tests {
         // A half turn in a ms too, and a command 200 ms after the last.
         assert_eq!(p.push(7 * MS, at(1000.0), [1.0, 0.0, 0.0, 0.0], 7 * MS), CommandPlacement::Jump);
         assert_eq!(p.push(207 * MS, at(1000.0), [1.0, 0.0, 0.0, 0.0], 207 * MS), CommandPlacement::Jump);
+    }
+
+    #[test]
+    fn one_unplaceable_stamp_restarts_the_path_once_not_for_every_command_after_it() {
+        // A 1 kHz controller stamping exactly, each command taken at the tick 1.03 ms after its
+        // stamp (after the next one's stamp), one of them stamped 0: its knot is at its tick's
+        // time, which the next command's stamp is before. That command starts the path again at
+        // its own time; the path goes on from there.
+        let mut p = path();
+        let mut restarts = Vec::new();
+        for k in 1..=200u64 {
+            let stamp = if k == 100 { 0 } else { k * MS };
+            if p.push(stamp, at(k as f64), Q, k * MS + 1_030_000) != CommandPlacement::Knot {
+                restarts.push(k);
+            }
+        }
+        assert_eq!(restarts, [100]);
+        assert_eq!(p.newest_time(), Some(200 * MS));
+        assert!((x(&p.sample(150 * MS + MS / 2).unwrap().0) - 150.5).abs() < 1e-9);
+        // Stamps going backwards stay unplaceable: after the last stamp placed by its own time.
+        assert_eq!(p.push(0, at(201.0), Q, 201 * MS), CommandPlacement::UnalignedStamp);
+        assert_eq!(p.push(199 * MS, at(201.0), Q, 202 * MS), CommandPlacement::UnalignedStamp);
+        assert_eq!(p.push(201 * MS, at(201.0), Q, 202 * MS), CommandPlacement::Knot);
     }
 
     #[test]
