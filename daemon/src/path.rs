@@ -26,20 +26,37 @@
 //! follows within its limits), when:
 //! - its stamp is not plausible on this host's `CLOCK_MONOTONIC`: 0, in the future by more than a
 //!   period, older than the stale timeout, or not after the previous knot (its knot time is then
-//!   the tick's own time);
+//!   the tick's own time; the next command placed by its own time, after the last knot that was,
+//!   starts the path again at that time: the tick's time lies after the stamps of the commands
+//!   taken at later ticks, which would otherwise each be "not after" it in turn);
 //! - it is a jump: farther from the previous knot than [`JUMP_SPEED_M_S`] or
 //!   [`JUMP_RATE_RAD_S`] over the time between them, or more than the stale timeout later.
 //!
 //! With `delay = 0` the path is the newest command itself (no interpolation).
+//!
+//! The knots must reach back in time as far as a path time can lag the newest command: the
+//! longest delay plus a stall's lag (`loop.command-delay-max-ms + loop.stall-timeout-ms`, the
+//! path's *reach*). A fixed number of knots reaches back by their count times their spacing, so
+//! the spacing has a floor, [`CommandPath::min_spacing_ns`]: twice the reach over [`KNOTS`]
+//! (0.14 ms with the defaults). A command closer than that to the knot before the newest
+//! replaces the newest instead of joining after it: the newest knot is always the newest
+//! command, and the knots before it lie at least the floor apart, so the path reaches twice its
+//! reach back whatever the command rate. (A controller at 32 commands a tick, 32 kHz, otherwise
+//! filled the knots within 32 ms, and a 40 ms stall became a `stalled` fault.) Controllers at up
+//! to 7 kHz (with the defaults) lose no knot. A faster one's path goes through its commands
+//! every 0.14 ms or so: the loop samples the path once a period, and between knots that close
+//! the cubic differs from the one through every command by the path's curvature over a fraction
+//! of a period squared (nanometres).
 //!
 //! Fixed size ([`KNOTS`]), no allocation.
 
 use kinematics::Pose;
 use messages::path::{self as rule, Knot};
 
-/// Knots kept: the delay plus a stall's lag ([`crate::stream`]: up to `loop.stall-timeout-ms`,
-/// 50 ms by default) plus margin, at controller rates up to 10 kHz; a path time older than the
-/// knots cover holds the oldest knot. 64 kB.
+/// Knots kept, at least [`CommandPath::min_spacing_ns`] apart: twice the path's reach (the
+/// longest delay plus a stall's lag, [`crate::stream`]) at any command rate, and 1024 commands of
+/// a slower controller (a second at 1 kHz); a path time older than the knots cover holds the
+/// oldest knot. 64 kB.
 pub const KNOTS: usize = 1024;
 
 /// A translation faster than this between two knots is a jump, not a path, m/s.
@@ -66,6 +83,10 @@ pub struct CommandPath {
     extrapolation_ns: u64,
     period_ns: u64,
     max_gap_ns: u64,
+    min_spacing_ns: u64,
+    /// The newest knot is at the tick's time (an unplaceable stamp): the time of the last knot
+    /// placed by its own time before it (0: none).
+    newest_at_tick: Option<u64>,
     knots: [Knot; KNOTS],
     /// Knots in use; the newest is `knots[(head + len - 1) % KNOTS]`.
     len: usize,
@@ -75,13 +96,16 @@ pub struct CommandPath {
 impl CommandPath {
     /// An empty path sampled `delay_ns` behind the tick, extrapolated for at most
     /// `extrapolation_ns` past the newest knot; knots farther apart than `max_gap_ns` (the stale
-    /// timeout) do not interpolate.
-    pub fn new(delay_ns: u64, extrapolation_ns: u64, period_ns: u64, max_gap_ns: u64) -> Self {
+    /// timeout) do not interpolate. Its knots reach back twice `reach_ns`, the longest a path
+    /// time lags the newest command without a fault (module docs).
+    pub fn new(delay_ns: u64, extrapolation_ns: u64, period_ns: u64, max_gap_ns: u64, reach_ns: u64) -> Self {
         Self {
             delay_ns,
             extrapolation_ns,
             period_ns,
             max_gap_ns,
+            min_spacing_ns: reach_ns.saturating_mul(2) / KNOTS as u64,
+            newest_at_tick: None,
             knots: [Knot::default(); KNOTS],
             len: 0,
             head: 0,
@@ -92,6 +116,7 @@ impl CommandPath {
     pub fn clear(&mut self) {
         self.len = 0;
         self.head = 0;
+        self.newest_at_tick = None;
     }
 
     fn knot(&self, i: usize) -> &Knot {
@@ -100,6 +125,11 @@ impl CommandPath {
 
     fn newest(&self) -> Option<&Knot> {
         self.len.checked_sub(1).map(|i| self.knot(i))
+    }
+
+    /// The least time between two knots, but the newest and the one before it, ns (module docs).
+    pub fn min_spacing_ns(&self) -> u64 {
+        self.min_spacing_ns
     }
 
     /// The time of the newest knot (`None` before the first).
@@ -113,7 +143,9 @@ impl CommandPath {
         self.len == KNOTS && s < self.knot(0).t_ns
     }
 
-    /// Adds a validated command (unit quaternion) received at tick time `now_ns`.
+    /// Adds a validated command (unit quaternion) received at tick time `now_ns`: after the
+    /// newest knot, or in its place when that one is closer than the minimum spacing to the
+    /// knot before it (module docs).
     pub fn push(
         &mut self,
         stamp_ns: u64,
@@ -121,11 +153,25 @@ impl CommandPath {
         xyzw: [f64; 4],
         now_ns: u64,
     ) -> CommandPlacement {
-        let previous = self.newest().copied();
-        let plausible = stamp_ns != 0
+        let on_this_host = stamp_ns != 0
             && stamp_ns <= now_ns.saturating_add(self.period_ns)
-            && stamp_ns.saturating_add(self.max_gap_ns) >= now_ns
-            && previous.is_none_or(|p| stamp_ns > p.t_ns);
+            && stamp_ns.saturating_add(self.max_gap_ns) >= now_ns;
+        // After a knot at a tick's time, the next command placed by its own time starts the path
+        // again there, as long as it is after the last knot placed by its own time: the tick's
+        // time is later than the stamps of the commands that arrive at later ticks.
+        let at_tick_before = self.newest_at_tick;
+        if let Some(own) = at_tick_before {
+            if on_this_host && stamp_ns > own && self.newest().is_some_and(|n| stamp_ns <= n.t_ns) {
+                self.clear();
+            }
+        }
+        let newest = self.newest().copied();
+        let plausible = on_this_host && newest.is_none_or(|p| stamp_ns > p.t_ns);
+        // The newest knot gives way when it is too close to the one before: the command then
+        // joins the path after that one.
+        let replaces = self.len >= 2
+            && newest.is_some_and(|n| n.t_ns - self.knot(self.len - 2).t_ns < self.min_spacing_ns);
+        let previous = if replaces { Some(*self.knot(self.len - 2)) } else { newest };
         let mut knot = Knot { t_ns: if plausible { stamp_ns } else { now_ns }, position, xyzw };
         let joined = match previous {
             _ if !plausible => CommandPlacement::UnalignedStamp,
@@ -148,6 +194,8 @@ impl CommandPath {
         };
         if joined != CommandPlacement::Knot {
             self.clear();
+        } else if replaces {
+            self.len -= 1;
         }
         if self.len == KNOTS {
             self.head = (self.head + 1) % KNOTS;
@@ -156,6 +204,10 @@ impl CommandPath {
         let at = (self.head + self.len) % KNOTS;
         self.knots[at] = knot;
         self.len += 1;
+        self.newest_at_tick = (!plausible).then(|| {
+            // The last knot placed by its own time (0: none since the path was cleared).
+            at_tick_before.or(newest.map(|n| n.t_ns)).unwrap_or(0)
+        });
         joined
     }
 
@@ -248,7 +300,7 @@ mod tests {
     }
 
     fn path() -> CommandPath {
-        CommandPath::new(2 * MS, 2 * MS, MS, 100 * MS)
+        CommandPath::new(2 * MS, 2 * MS, MS, 100 * MS, 70 * MS)
     }
 
     /// x in mm (the tests' knots move 1 mm per ms, well within a path).
@@ -293,7 +345,7 @@ mod tests {
         p.push(MS, [0.0; 3], Q, MS);
         assert_eq!(p.push(0, at(1.0), Q, 2 * MS), CommandPlacement::UnalignedStamp);
         assert_eq!(p.push(3_600_000 * MS, at(1.0), Q, 3 * MS), CommandPlacement::UnalignedStamp);
-        assert_eq!(p.push(2 * MS, at(1.0), Q, 4 * MS), CommandPlacement::UnalignedStamp, "not after");
+        assert_eq!(p.push(MS, at(1.0), Q, 4 * MS), CommandPlacement::UnalignedStamp, "not after");
         assert_eq!(p.push(5 * MS, at(2.0), Q, 5 * MS), CommandPlacement::Knot);
         // 1 m in 1 ms is a jump: the new pose at once, not a blend.
         assert_eq!(p.push(6 * MS, at(1000.0), Q, 6 * MS), CommandPlacement::Jump);
@@ -301,6 +353,29 @@ mod tests {
         // A half turn in a ms too, and a command 200 ms after the last.
         assert_eq!(p.push(7 * MS, at(1000.0), [1.0, 0.0, 0.0, 0.0], 7 * MS), CommandPlacement::Jump);
         assert_eq!(p.push(207 * MS, at(1000.0), [1.0, 0.0, 0.0, 0.0], 207 * MS), CommandPlacement::Jump);
+    }
+
+    #[test]
+    fn one_unplaceable_stamp_restarts_the_path_once_not_for_every_command_after_it() {
+        // A 1 kHz controller stamping exactly, each command taken at the tick 1.03 ms after its
+        // stamp (after the next one's stamp), one of them stamped 0: its knot is at its tick's
+        // time, which the next command's stamp is before. That command starts the path again at
+        // its own time; the path goes on from there.
+        let mut p = path();
+        let mut restarts = Vec::new();
+        for k in 1..=200u64 {
+            let stamp = if k == 100 { 0 } else { k * MS };
+            if p.push(stamp, at(k as f64), Q, k * MS + 1_030_000) != CommandPlacement::Knot {
+                restarts.push(k);
+            }
+        }
+        assert_eq!(restarts, [100]);
+        assert_eq!(p.newest_time(), Some(200 * MS));
+        assert!((x(&p.sample(150 * MS + MS / 2).unwrap().0) - 150.5).abs() < 1e-9);
+        // Stamps going backwards stay unplaceable: after the last stamp placed by its own time.
+        assert_eq!(p.push(0, at(201.0), Q, 201 * MS), CommandPlacement::UnalignedStamp);
+        assert_eq!(p.push(199 * MS, at(201.0), Q, 202 * MS), CommandPlacement::UnalignedStamp);
+        assert_eq!(p.push(201 * MS, at(201.0), Q, 202 * MS), CommandPlacement::Knot);
     }
 
     #[test]
@@ -318,15 +393,41 @@ mod tests {
 
     #[test]
     fn without_delay_the_newest_command_is_the_path() {
-        let mut p = CommandPath::new(0, 2 * MS, MS, 100 * MS);
+        let mut p = CommandPath::new(0, 2 * MS, MS, 100 * MS, 70 * MS);
         p.push(MS, at(1.0), Q, MS);
         p.push(2 * MS, at(2.0), Q, 2 * MS);
         assert!((x(&p._sample(2 * MS).unwrap()) - 2.0).abs() < 1e-9);
     }
 
     #[test]
+    fn a_controller_far_faster_than_the_loop_keeps_twice_the_reach_in_time() {
+        // 32 commands a ms along x = t (mm, ms) for 300 ms: 9600 commands, 1024 knots.
+        let mut p = path();
+        let step = MS / 32;
+        let newest = 300 * 32 * step;
+        for k in 1..=300 * 32 {
+            let t = k * step;
+            assert_eq!(p.push(t, at(t as f64 * 1e-6), Q, t), CommandPlacement::Knot, "{t}");
+        }
+        // Twice the reach (70 ms) back from the newest command, not 32 ms.
+        assert!(!p.dropped_before(newest - 139 * MS));
+        assert!(p.knot(0).t_ns < newest - 139 * MS);
+        let spacing = p.min_spacing_ns();
+        assert_eq!(spacing, 2 * 70 * MS / KNOTS as u64);
+        for i in 1..p.len - 1 {
+            assert!(p.knot(i).t_ns - p.knot(i - 1).t_ns >= spacing, "knot {i}");
+        }
+        // The newest command is the newest knot; the path between is the commands' line.
+        assert_eq!(p.newest_time(), Some(newest));
+        for t in [newest - 139 * MS, newest - 70 * MS + 12_345, newest - 1, newest] {
+            let pose = p.sample(t).unwrap().0;
+            assert!((x(&pose) - t as f64 * 1e-6).abs() < 1e-9, "{t}: {}", x(&pose));
+        }
+    }
+
+    #[test]
     fn keeps_the_newest_knots_when_full() {
-        let mut p = CommandPath::new(5 * MS, 2 * MS, MS, 100 * MS);
+        let mut p = CommandPath::new(5 * MS, 2 * MS, MS, 100 * MS, 70 * MS);
         for k in 1..=(KNOTS as u64 + 20) {
             p.push(k * MS, at(k as f64), Q, k * MS);
         }
