@@ -146,7 +146,7 @@ pub(crate) fn frame(p: &mut Problems, table: &str, raw: &RawFrame, max_m: f64, w
         }
     }
     if ok {
-        Pose::from_rpy(raw.position, raw.rpy.map(f64::to_radians))
+        Pose::from_rpy(raw.position.0, raw.rpy.map(f64::to_radians))
     } else {
         Pose::default()
     }
@@ -304,7 +304,7 @@ pub(crate) fn fence(p: &mut Problems, raw: &RawFence) -> Option<Fence> {
     for (k, plane) in raw.plane.iter().enumerate() {
         let key = format!("fence.plane[{k}]");
         let ok = point(p, &format!("{key}.point"), &plane.point, max);
-        let n = Vector3::from(plane.normal);
+        let n = Vector3::from(plane.normal.0);
         if !(n.iter().all(|v| v.is_finite()) && n.norm() > 1e-9) {
             p.fail(
                 &format!("{key}.normal"),
@@ -312,7 +312,7 @@ pub(crate) fn fence(p: &mut Problems, raw: &RawFence) -> Option<Fence> {
                 "must be a finite, non-zero vector",
             );
         } else if ok {
-            half_spaces.push(HalfSpace::through(Vector3::from(plane.point), n));
+            half_spaces.push(HalfSpace::through(Vector3::from(plane.point.0), n));
         }
     }
     for (k, b) in raw.boxes.iter().enumerate() {
@@ -360,7 +360,7 @@ pub(crate) fn collision(p: &mut Problems, given: &Option<RawCollision>) -> Colli
         let ok = point(p, &format!("{key}.from"), &c.from, max) & point(p, &format!("{key}.to"), &c.to, max);
         let r = radius(p, &format!("{key}.radius"), c.radius);
         if ok && r.is_finite() {
-            fixed.push(Capsule { a: Vector3::from(c.from), b: Vector3::from(c.to), radius: r });
+            fixed.push(Capsule { a: Vector3::from(c.from.0), b: Vector3::from(c.to.0), radius: r });
         }
     }
     if fixed.len() > plausible::FIXED_CAPSULES_MAX {

@@ -17,7 +17,8 @@ fn line_col(text: &str, offset: usize) -> String {
     format!("line {line}, column {column}")
 }
 
-/// The dotted key whose name or value is at `span` (an array element counts as its array).
+/// The dotted key whose name or value is at `span` (an array element counts as its array; a
+/// table of an array of tables is named by its index, `fence.plane[0].normal`).
 fn key_at(table: &toml::de::DeTable<'_>, span: &std::ops::Range<usize>) -> Option<Vec<String>> {
     for (k, v) in table.iter() {
         let name = k.get_ref().to_string();
@@ -33,11 +34,18 @@ fn key_at(table: &toml::de::DeTable<'_>, span: &std::ops::Range<usize>) -> Optio
                 return Some(path);
             }
         }
+        let tables = v.get_ref().as_array().into_iter().flatten().filter_map(|e| e.get_ref().as_table());
+        for (i, sub) in tables.enumerate() {
+            if let Some(mut path) = key_at(sub, span) {
+                path.insert(0, format!("{name}[{i}]"));
+                return Some(path);
+            }
+        }
     }
     None
 }
 
-/// Removes the entry at `path` from `table`.
+/// Removes the entry at `path` (as [`key_at`] names it) from `table`.
 fn remove_key(table: &mut toml::de::DeTable<'_>, path: &[String]) {
     match path {
         [] => {}
@@ -45,11 +53,26 @@ fn remove_key(table: &mut toml::de::DeTable<'_>, path: &[String]) {
             table.remove(last.as_str());
         }
         [first, rest @ ..] => {
+            let (name, index) = match first.strip_suffix(']').and_then(|f| f.split_once('[')) {
+                Some((name, i)) => (name, i.parse::<usize>().ok()),
+                None => (first.as_str(), None),
+            };
             for (k, v) in table.iter_mut() {
-                if k.get_ref().as_ref() == first.as_str() {
-                    if let toml::de::DeValue::Table(sub) = v.get_mut() {
-                        remove_key(sub, rest);
+                if k.get_ref().as_ref() != name {
+                    continue;
+                }
+                let sub = match (v.get_mut(), index) {
+                    (toml::de::DeValue::Table(sub), None) => Some(sub),
+                    (toml::de::DeValue::Array(tables), Some(i)) => {
+                        tables.get_mut(i).and_then(|e| match e.get_mut() {
+                            toml::de::DeValue::Table(sub) => Some(sub),
+                            _ => None,
+                        })
                     }
+                    _ => None,
+                };
+                if let Some(sub) = sub {
+                    remove_key(sub, rest);
                 }
             }
         }

@@ -10,6 +10,7 @@
 //! | module | what |
 //! |---|---|
 //! | [`raw`] | the file as written: serde mirrors of the tables (`deny_unknown_fields`, kebab-case keys, so a typo is an error) |
+//! | [`fixed_array`] | the fixed-length lists (`[min, max]`, `loop.home`, points), read from arrays of exactly that length |
 //! | `diagnostics` | every syntax error, unknown key and wrongly typed value, by line and dotted key |
 //! | `validate` | [`RawConfig::validate`]: one function per table, each value checked positively (so NaN fails); the rules a library owns are asked of it |
 //! | `problems` | the rules' building blocks and the messages' number formats |
@@ -31,6 +32,7 @@
 
 pub mod cell;
 pub mod error;
+pub mod fixed_array;
 pub mod plausible;
 pub mod raw;
 pub mod trajectory;
@@ -42,6 +44,7 @@ mod validate;
 
 pub use config::{Config, LoopConfig, MotionLimits, RemoteConfig, StartFrom};
 pub use error::{ConfigError, Problem};
+pub use fixed_array::FixedArray;
 pub use raw::DEFAULT_COMMAND_DELAY_MAX_MS;
 pub use raw::{
     RawArm, RawBox, RawCollision, RawConfig, RawFence, RawFixedCapsule, RawFrame, RawIo, RawJointGuard,

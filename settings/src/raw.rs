@@ -1,9 +1,11 @@
 //! The file as written: serde mirrors of each TOML table (`deny_unknown_fields`, kebab-case
-//! keys, so a typo is an error), in file units (degrees, milliseconds, ...). Nothing here is
-//! checked; [`RawConfig::validate`](crate::RawConfig::validate) turns them into a [`Config`](crate::Config).
+//! keys, so a typo is an error; fixed-length lists are [`FixedArray`]s, so an extra element is
+//! one too), in file units (degrees, milliseconds, ...). Nothing here is checked; [`RawConfig::validate`](crate::RawConfig::validate) turns them into a [`Config`](crate::Config).
 
 use kinematics::{DampingSchedule, SolverOptions};
 use serde::Deserialize;
+
+use crate::fixed_array::FixedArray;
 
 /// The file, as written.
 #[derive(Debug, Clone, Deserialize)]
@@ -20,7 +22,7 @@ pub struct RawConfig {
     pub wrist: RawWrist,
     /// Joint position limits.
     #[serde(default)]
-    pub limits: RawJoints<[f64; 2]>,
+    pub limits: RawJoints<FixedArray<2>>,
     /// Joint velocity limits (deg/s or m/s), every joint.
     #[serde(default)]
     pub velocity_limits: RawJoints<f64>,
@@ -75,9 +77,9 @@ pub struct RawConfig {
 #[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
 pub struct RawFrame {
     /// Translation, m.
-    pub position: [f64; 3],
+    pub position: FixedArray<3>,
     /// Roll, pitch, yaw, degrees.
-    pub rpy: [f64; 3],
+    pub rpy: FixedArray<3>,
 }
 
 /// `[twist]`: the Cartesian limits a twist is kept within (m and degrees).
@@ -161,9 +163,9 @@ impl Default for RawFence {
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct RawPlane {
     /// A point of the plane, m.
-    pub point: [f64; 3],
+    pub point: FixedArray<3>,
     /// Toward the allowed side (need not be unit).
-    pub normal: [f64; 3],
+    pub normal: FixedArray<3>,
 }
 
 /// `[[fence.box]]`: the arm stays inside the axis-aligned box.
@@ -171,9 +173,9 @@ pub struct RawPlane {
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct RawBox {
     /// The lowest corner, m.
-    pub min: [f64; 3],
+    pub min: FixedArray<3>,
     /// The highest corner, m.
-    pub max: [f64; 3],
+    pub max: FixedArray<3>,
 }
 
 /// `[collision]`: the self-collision guard on the arm's links as capsules.
@@ -209,9 +211,9 @@ impl Default for RawCollision {
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct RawFixedCapsule {
     /// One end of its segment, m.
-    pub from: [f64; 3],
+    pub from: FixedArray<3>,
     /// The other end, m.
-    pub to: [f64; 3],
+    pub to: FixedArray<3>,
     /// Its radius, m.
     pub radius: f64,
 }
@@ -375,7 +377,7 @@ pub struct RawLoop {
     /// With `start-from = "home"`: the first setpoint, at rest until the first command (deg / m
     /// per joint); with `start-from = "state"` the daemon does not use it (`duj-client drive`
     /// starts there).
-    pub home: Option<[f64; 6]>,
+    pub home: Option<FixedArray<6>>,
     /// Where the first setpoint comes from: `"state"` (the measured joint state from the
     /// drive, the default) or `"home"` (for runs without a robot).
     pub start_from: String,

@@ -480,3 +480,45 @@ fn every_bad_cell_value_is_named_with_key_value_and_rule() {
         &["singularity.slowdown = 40 must be above 1 and below singularity.halt"],
     );
 }
+
+#[test]
+fn every_fixed_length_list_with_an_extra_element_is_refused_naming_its_key() {
+    let home = "[loop]\nhome = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]\n";
+    let file = format!("{GOOD}{CELL}{home}");
+    Config::parse(&file, Path::new("t.toml")).unwrap();
+    // Each key's array as the file writes it, the key as messages name it, and its length.
+    let keys = [
+        ("q5 = [-90.0, 90.0]", "limits.q5", 2),
+        ("q6 = [-90.0, 90.0]", "limits.q6", 2),
+        ("home = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]", "loop.home", 6),
+        ("position = [0.0, 0.0, 0.12]", "tool.position", 3),
+        ("rpy = [0.0, 90.0, 0.0]", "tool.rpy", 3),
+        ("position = [1.0, 2.0, 0.5]", "base.position", 3),
+        ("rpy = [0.0, 0.0, 180.0]", "base.rpy", 3),
+        ("point = [0.0, 0.0, -0.4]", "fence.plane[0].point", 3),
+        ("normal = [0.0, 0.0, 2.0]", "fence.plane[0].normal", 3),
+        ("min = [-2.0, -2.0, -1.0]", "fence.box[0].min", 3),
+        ("max = [2.0, 2.0, 2.0]", "fence.box[0].max", 3),
+        ("from = [0.0, 0.0, -0.4]", "collision.fixed[0].from", 3),
+        ("to = [0.0, 0.0, -0.1]", "collision.fixed[0].to", 3),
+    ];
+    for (written, key, len) in keys {
+        assert_eq!(file.matches(written).count(), 1, "{written:?} once in the file");
+        for extra in ["0.0", "nan", "\"junk\"", "[1.0]", "nan, \"wall\""] {
+            let longer = written.replace(']', &format!(", {extra}]"));
+            let err = errors_of(&file.replace(written, &longer));
+            let n = len + 1 + extra.matches(", ").count();
+            let expected = format!("{key}: invalid length {n}, expected an array of exactly {len} numbers");
+            assert!(err.contains(&expected), "{longer:?}: expected {expected:?} in\n{err}");
+            assert!(err.starts_with("b.toml: line "), "{longer:?}: the line is named: {err}");
+        }
+        // A number no f64 holds, even past the length: refused, naming the key.
+        let overflow = written.replace(']', ", 1e999]");
+        let err = errors_of(&file.replace(written, &overflow));
+        assert!(err.contains(&format!("{key}: floating-point number overflowed")), "{overflow:?}: {err}");
+        let shorter = written.replacen(", ", "], [", 1);
+        let shorter = &shorter[..shorter.find("], [").map_or(shorter.len(), |i| i + 1)];
+        let err = errors_of(&file.replace(written, shorter));
+        assert!(err.contains(&format!("{key}: invalid length 1, expected")), "{shorter:?}: {err}");
+    }
+}

@@ -16,6 +16,7 @@ use kinematics::{
 use crate::cell::{self, Collision, Fence, JointGuard, TwistLimits};
 use crate::config::{generator_limits, LoopConfig, MotionLimits, RemoteConfig, StartFrom};
 use crate::error::ConfigError;
+use crate::fixed_array::FixedArray;
 use crate::plausible;
 use crate::problems::{num, show, Problems};
 use crate::raw::{
@@ -208,10 +209,10 @@ fn wrist_offset(p: &mut Problems, offset: f64) -> f64 {
 }
 
 /// `[limits]`: `[min, max]` per joint, in file units.
-fn position_limits(p: &mut Problems, raw: &RawJoints<[f64; 2]>, units: JointUnits) -> JointLimits {
+fn position_limits(p: &mut Problems, raw: &RawJoints<FixedArray<2>>, units: JointUnits) -> JointLimits {
     let mut limits = JointLimits::default();
     for (i, l) in raw.get().into_iter().enumerate() {
-        let Some([min, max]) = l else { continue };
+        let Some(FixedArray([min, max])) = l else { continue };
         let key = format!("limits.q{}", i + 1);
         let (bound, what) = units.position_bound(i);
         if !(min.is_finite() && max.is_finite() && min < max) {
@@ -720,7 +721,7 @@ struct Parts<'a> {
     options: SolverOptions,
     motion: &'a MotionLimits,
     home: Joints,
-    raw_home: &'a Option<[f64; 6]>,
+    raw_home: &'a Option<FixedArray<6>>,
     period_ns: u64,
     frames: &'a Frames,
     twist: &'a TwistLimits,
