@@ -3,6 +3,7 @@
 use std::f64::consts::{PI, TAU};
 
 use crate::error::{KinematicsError, Result};
+use crate::Joints;
 
 /// A closed interval `[min, max]` for one joint (radians or metres); infinite bounds mean none.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -83,6 +84,26 @@ impl JointLimits {
         l[4] = JointLimit::new(-PI / 2.0, PI / 2.0);
         l[5] = JointLimit::new(-PI / 2.0, PI / 2.0);
         Self(l)
+    }
+
+    /// Puts every revolute joint (`prismatic(i)` false) on its 2π-equivalent inside its limit
+    /// and reports whether all joints then lie within them (tolerance `tol`): what
+    /// [`Manipulator::wrap_into_limits`](crate::Manipulator::wrap_into_limits) does, for callers
+    /// that know the joints' kinds before the arm is built (a configuration's checks).
+    #[inline]
+    pub fn wrap_into(&self, q: &mut Joints, tol: f64, prismatic: impl Fn(usize) -> bool) -> bool {
+        let mut inside = true;
+        for (i, limit) in self.0.iter().enumerate() {
+            if prismatic(i) {
+                inside &= limit.contains(q[i], tol);
+            } else {
+                match limit.wrap_angle(q[i], tol) {
+                    Some(a) => q[i] = a,
+                    None => inside = false,
+                }
+            }
+        }
+        inside
     }
 
     /// Checks that every limit is ordered and not NaN.

@@ -78,19 +78,7 @@ impl Manipulator {
     /// Puts every revolute joint on its 2π-equivalent inside the limits and reports whether
     /// all joints then lie within them (tolerance `tol`).
     pub fn wrap_into_limits(&self, q: &mut Joints, tol: f64) -> bool {
-        let mut inside = true;
-        for i in 0..6 {
-            let limit = &self.limits.0[i];
-            if self.is_prismatic(i) {
-                inside &= limit.contains(q[i], tol);
-            } else {
-                match limit.wrap_angle(q[i], tol) {
-                    Some(a) => q[i] = a,
-                    None => inside = false,
-                }
-            }
-        }
-        inside
+        self.limits.wrap_into(q, tol, |i| self.is_prismatic(i))
     }
 }
 

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use kinematics::clearance::Obstacles;
-use kinematics::{DampingSchedule, Frames, Joints, Manipulator, Solver, SolverOptions};
+use kinematics::{DampingSchedule, Frames, JointLimits, Joints, Manipulator, Solver, SolverOptions};
 
 use crate::cell::{Collision, Fence, JointGuard, SingularityGuard, TwistLimits};
 
@@ -225,7 +225,7 @@ impl Config {
     /// Per joint, the limits the trajectory generator keeps: velocity, acceleration and jerk,
     /// and the position range (validation checked that the generator accepts them).
     pub fn generator_limits(&self) -> [dujd_otg::JointLimits; 6] {
-        generator_limits(self.manipulator(), &self.motion_limits)
+        generator_limits(self.manipulator().limits(), &self.motion_limits)
     }
 
     /// The mount (`[base]`, `W_B T`) and the tool (`[tool]`, `H_T T`); the identity for both
@@ -289,8 +289,7 @@ impl Config {
 }
 
 /// See [`Config::generator_limits`].
-pub(crate) fn generator_limits(m: &Manipulator, motion: &MotionLimits) -> [dujd_otg::JointLimits; 6] {
-    let limits = m.limits();
+pub(crate) fn generator_limits(limits: &JointLimits, motion: &MotionLimits) -> [dujd_otg::JointLimits; 6] {
     std::array::from_fn(|i| dujd_otg::JointLimits {
         velocity: motion.velocity[i],
         acceleration: motion.acceleration[i],

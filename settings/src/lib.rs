@@ -52,4 +52,6 @@ pub use raw::{
 };
 
 #[cfg(test)]
+mod shipped_tests;
+#[cfg(test)]
 mod tests;

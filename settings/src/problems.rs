@@ -47,6 +47,14 @@ impl Problems {
         self.found
     }
 
+    /// What `check` returns, and whether it found nothing: the rules across tables run on a
+    /// part only when the part passed its own.
+    pub fn passes<T>(&mut self, check: impl FnOnce(&mut Self) -> T) -> (T, bool) {
+        let before = self.found.len();
+        let value = check(self);
+        (value, self.found.len() == before)
+    }
+
     /// Records that `key = value` breaks `rule`.
     pub fn fail(&mut self, key: &str, value: impl fmt::Display, rule: &str) {
         self.found.push(Problem { key: key.into(), value: value.to_string(), rule: rule.into() });

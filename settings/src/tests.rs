@@ -522,3 +522,48 @@ fn every_fixed_length_list_with_an_extra_element_is_refused_naming_its_key() {
         assert!(err.contains(&format!("{key}: invalid length 1, expected")), "{shorter:?}: {err}");
     }
 }
+
+#[test]
+fn every_rule_across_tables_is_reported_with_the_other_errors() {
+    // A missing motion limit, a bad link: home within the position limits and the joint
+    // guard's margins need neither, and are reported with them.
+    let no_q3 = GOOD.replacen("q3 = 180.0\n", "", 1);
+    let bad = no_q3.replace("l2 = 0.56", "l2 = -0.56");
+    let bad =
+        format!("{bad}\n[loop]\nhome = [0.0, 0.0, 0.0, 0.0, 95.0, 0.0]\n[joint-guard]\nmargin-deg = 90.0\n");
+    let err = assert_refused_naming(
+        &bad,
+        &[
+            "velocity-limits.q3 = (missing) is required",
+            "arm.l2 = -0.56 must be finite and > 0",
+            "loop.home = [0.0, 0.0, 0.0, 0.0, 95.0, 0.0] must lie within the joint limits",
+            "joint-guard.margin-deg = 90 leaves no room in joint 5",
+        ],
+    );
+    // The manipulator is not built from a bad link, so nothing is blamed on it.
+    assert!(!err.contains("arm/wrist/limits"), "{err}");
+    // Home inside a fence's margin needs the arm, home, the tool and the fence, not the
+    // motion limits.
+    let fence = CELL.replace(
+        "point = [0.0, 0.0, -0.4]\nnormal = [0.0, 0.0, 2.0]",
+        "point = [0.5, 0.0, 0.0]\nnormal = [-1.0, 0.0, 0.0]",
+    );
+    assert_refused_naming(
+        &format!("{no_q3}{fence}"),
+        &[
+            "velocity-limits.q3 = (missing) is required",
+            "loop.home = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0] puts the",
+        ],
+    );
+    // The generator's refusal of the motion limits needs them and the rate, not the rest of
+    // [loop].
+    let slow = GOOD.replace("[velocity-limits]\nq1 = 180.0", "[velocity-limits]\nq1 = 572957.0");
+    let slow = slow.replace("[acceleration-limits]\nq1 = 229.0", "[acceleration-limits]\nq1 = 0.0573");
+    assert_refused_naming(
+        &format!("{slow}\n[loop]\nsummary-interval-s = 1e-12\n"),
+        &[
+            "loop.summary-interval-s = 1e-12 must be between",
+            "the trajectory generator refuses the motion limits",
+        ],
+    );
+}

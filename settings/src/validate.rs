@@ -1,7 +1,8 @@
 //! Validation: [`RawConfig::validate`] checks every value positively (so NaN fails) and builds a
 //! [`Config`]. One function per table, each recording what it finds in [`Problems`] and
 //! returning its values in internal units; the rules that span tables (the manipulator, the
-//! solver, the generator, home within the limits) run last, once every table passed. Where a
+//! solver, the generator, home within the limits) run last, each once the tables it reads
+//! passed (so a broken rule is reported with every other one, and blamed once). Where a
 //! library owns a rule (the solver options' ranges, the service names' length, the generator's
 //! acceptance of the limits) it is asked, not repeated here.
 
@@ -25,55 +26,57 @@ use crate::raw::{
 use crate::Config;
 
 impl RawConfig {
-    /// Checks every value; all problems are reported together.
+    /// Checks every value; all problems are reported together: every table's own rules, and
+    /// each rule across tables whenever the parts it reads passed theirs (home within the
+    /// limits needs only the position limits and the arm's type, not the motion limits).
     pub fn validate(self, path: &Path) -> Result<Config, ConfigError> {
         let mut p = Problems::default();
         let name_ok = check_name(&mut p, &self.name);
-        let arm = arm(&mut p, &self.arm);
-        let units = JointUnits { kind: arm.kind() };
-        let offset = wrist_offset(&mut p, self.wrist.offset);
-        let limits = position_limits(&mut p, &self.limits, units);
-        let motion = motion_limits(&mut p, &self, units);
+        let (arm, arm_ok) = p.passes(|p| arm(p, &self.arm));
+        let units = JointUnits { kind: arm.unwrap_or(Arm::Cartesian).kind() };
+        let (offset, offset_ok) = p.passes(|p| wrist_offset(p, self.wrist.offset));
+        let (limits, limits_ok) = p.passes(|p| position_limits(p, &self.limits, units));
+        let (motion, motion_ok) = p.passes(|p| motion_limits(p, &self, units));
         let following_error = following_error(&mut p, &self.following_error, units);
-        let solver = solver_options(&mut p, &self.solver);
+        let (solver, solver_ok) = p.passes(|p| solver_options(p, &self.solver));
         let damping = damping(&mut p, &self.singularity);
-        let control_loop = control_loop(&mut p, &self.control_loop, &self.solver, units);
+        let control_loop = control_loop(&mut p, &self.control_loop, &self.solver);
         if name_ok {
             check_service_names(&mut p, &self.io.service_prefix, &self.name, self.remote.enabled);
         }
         let remote = remote(&mut p, &self.remote);
-        let home = home(&self.control_loop, units);
-        let frames = Frames::new(
-            cell::frame(&mut p, "base", &self.base, plausible::BASE_OFFSET_MAX_M, "m (a plausible mount)"),
-            cell::frame(&mut p, "tool", &self.tool, plausible::TOOL_OFFSET_MAX_M, "m (a plausible tool)"),
-        );
-        let twist = cell::twist(&mut p, &self.twist);
-        let joint_guard = cell::joint_guard(&mut p, &self.joint_guard, |i| units.is_prismatic(i));
+        let (home, home_ok) = p.passes(|p| home(p, &self.control_loop, units));
+        let base =
+            cell::frame(&mut p, "base", &self.base, plausible::BASE_OFFSET_MAX_M, "m (a plausible mount)");
+        let (tool, tool_ok) = p.passes(|p| {
+            cell::frame(p, "tool", &self.tool, plausible::TOOL_OFFSET_MAX_M, "m (a plausible tool)")
+        });
+        let frames = Frames::new(base, tool);
+        let (twist, twist_ok) = p.passes(|p| cell::twist(p, &self.twist));
+        let (joint_guard, guard_ok) =
+            p.passes(|p| cell::joint_guard(p, &self.joint_guard, |i| units.is_prismatic(i)));
         let singularity_guard = cell::singularity_guard(&mut p, &self.singularity, damping.det_threshold);
-        let fence = cell::fence(&mut p, &self.fence);
-        let collision = cell::collision(&mut p, &self.collision);
-        let built = if p.is_empty() {
-            build(
-                &mut p,
-                Parts {
-                    arm,
-                    offset,
-                    limits,
-                    options: solver,
-                    motion: &motion,
-                    home,
-                    raw_home: &self.control_loop.home,
-                    period_ns: control_loop.period_ns,
-                    frames: &frames,
-                    twist: &twist,
-                    joint_guard: &joint_guard,
-                    fence: fence.as_ref(),
-                    collision: &collision,
-                },
-            )
-        } else {
-            None
-        };
+        let (fence, fence_ok) = p.passes(|p| cell::fence(p, &self.fence));
+        let (collision, collision_ok) = p.passes(|p| cell::collision(p, &self.collision));
+        let built = across_tables(
+            &mut p,
+            Parts {
+                arm: arm.filter(|_| arm_ok),
+                units: arm.is_some().then_some(units),
+                offset: offset_ok.then_some(offset),
+                limits: limits_ok.then_some(limits),
+                options: solver_ok.then_some(solver),
+                motion: motion_ok.then_some(&motion),
+                home: home_ok.then_some(home),
+                raw_home: self.control_loop.home.unwrap_or_default().0,
+                period_ns: valid_rate(self.control_loop.rate_hz).map(|_| control_loop.period_ns),
+                frames: tool_ok.then_some(&frames),
+                twist: twist_ok.then_some(&twist),
+                joint_guard: guard_ok.then_some(&joint_guard),
+                fence: fence_ok.then_some(fence.as_ref()),
+                collision: collision_ok.then_some(&collision),
+            },
+        );
         match built {
             Some(solver) if p.is_empty() => Ok(Config {
                 path: path.to_owned(),
@@ -152,8 +155,8 @@ fn check_name(p: &mut Problems, name: &str) -> bool {
     true
 }
 
-/// `[arm]`.
-fn arm(p: &mut Problems, raw: &RawArm) -> Arm {
+/// `[arm]`; `None` when its type is none of the five (its joints' units are then unknown).
+fn arm(p: &mut Problems, raw: &RawArm) -> Option<Arm> {
     let link = |p: &mut Problems, key: &str, v: Option<f64>| match v {
         Some(v) => p.length(key, v),
         None => {
@@ -169,14 +172,14 @@ fn arm(p: &mut Problems, raw: &RawArm) -> Arm {
                     p.fail(key, v, &format!("is only used by the articulated arm, not {}", raw.kind));
                 }
             }
-            match raw.kind.as_str() {
+            Some(match raw.kind.as_str() {
                 "cartesian" => Arm::Cartesian,
                 "cylindrical-1" => Arm::CylindricalI,
                 "cylindrical-2" => Arm::CylindricalII,
                 _ => Arm::Spherical,
-            }
+            })
         }
-        "articulated" => Arm::Articulated {
+        "articulated" => Some(Arm::Articulated {
             l1: link(p, "arm.l1", raw.l1),
             l2: link(p, "arm.l2", raw.l2),
             l3: link(p, "arm.l3", raw.l3),
@@ -187,14 +190,14 @@ fn arm(p: &mut Problems, raw: &RawArm) -> Arm {
                 }
                 l4
             },
-        },
+        }),
         other => {
             p.fail(
                 "arm.type",
                 format!("{other:?}"),
                 "must be one of cartesian, cylindrical-1, cylindrical-2, spherical, articulated",
             );
-            Arm::Cartesian
+            None
         }
     }
 }
@@ -360,8 +363,9 @@ fn valid_rate(rate_hz: f64) -> Option<f64> {
     (rate_hz.is_finite() && (1.0..=20_000.0).contains(&rate_hz)).then_some(rate_hz)
 }
 
-/// `[loop]` and `solver.tick-budget-us` (home is converted once the arm is known: [`home`]).
-fn control_loop(p: &mut Problems, l: &RawLoop, s: &RawSolver, units: JointUnits) -> LoopConfig {
+/// `[loop]` and `solver.tick-budget-us` (home is checked and converted with the joints' units:
+/// [`home`]).
+fn control_loop(p: &mut Problems, l: &RawLoop, s: &RawSolver) -> LoopConfig {
     let rate_hz = p.positive("loop.rate-hz", l.rate_hz);
     if rate_hz.is_finite() && valid_rate(rate_hz).is_none() {
         p.fail("loop.rate-hz", rate_hz, "must be between 1 and 20000");
@@ -423,14 +427,6 @@ fn control_loop(p: &mut Problems, l: &RawLoop, s: &RawSolver, units: JointUnits)
         plausible::STALL_TIMEOUT_MAX_MS,
         "ms (one period to a second; the commanded path keeps 1024 commands)",
     );
-    for (i, v) in l.home.unwrap_or_default().into_iter().enumerate() {
-        let (bound, what) = units.position_bound(i);
-        if !v.is_finite() {
-            p.fail(&format!("loop.home[{i}]"), v, "must be finite");
-        } else {
-            p.within(&format!("loop.home[{i}]"), v, -bound, bound, what);
-        }
-    }
     LoopConfig {
         rate_hz,
         period_ns,
@@ -456,11 +452,17 @@ fn control_loop(p: &mut Problems, l: &RawLoop, s: &RawSolver, units: JointUnits)
     }
 }
 
-/// `loop.home` in internal units (its values were checked by [`control_loop`]; within the
-/// joint limits by [`build`]).
-fn home(l: &RawLoop, units: JointUnits) -> Joints {
+/// `loop.home`: finite and plausible per joint, in internal units (within the joint limits:
+/// [`across_tables`]).
+fn home(p: &mut Problems, l: &RawLoop, units: JointUnits) -> Joints {
     let mut home = Joints::zeros();
-    for (i, v) in l.home.unwrap_or_default().into_iter().enumerate() {
+    for (i, v) in l.home.unwrap_or_default().0.into_iter().enumerate() {
+        let (bound, what) = units.position_bound(i);
+        if !v.is_finite() {
+            p.fail(&format!("loop.home[{i}]"), v, "must be finite");
+        } else {
+            p.within(&format!("loop.home[{i}]"), v, -bound, bound, what);
+        }
         home[i] = units.to_internal(i, v);
     }
     home
@@ -613,16 +615,17 @@ fn remote(p: &mut Problems, r: &RawRemote) -> RemoteConfig {
     RemoteConfig { enabled: r.enabled, accept_commands: r.accept_commands, setpoint_every }
 }
 
-/// The rules across tables, once each table passed: the manipulator (its limits admit a wrist
-/// solution family), the solver, the trajectory generator's acceptance of the motion limits (its
-/// rounding margin within 1 % of each limit, a stop from full speed within 1e8 ticks: so
-/// `dujd run` never refuses a file that `check-config` passed) and of the twist and jog filters
-/// built from `[twist]` and the motion limits, the joint guard's margins inside every limited
-/// joint's range, home within the limits, and home clear of the fence's and the self-collision
-/// guard's margins. The solver, when all hold.
-fn build(p: &mut Problems, parts: Parts<'_>) -> Option<Solver> {
+/// The rules across tables, each run when the parts it reads passed their own rules: the
+/// trajectory generator's acceptance of the motion limits (its rounding margin within 1 % of
+/// each limit, a stop from full speed within 1e8 ticks: so `dujd run` never refuses a file that
+/// `check-config` passed) and of the twist and jog filters built from `[twist]` and the motion
+/// limits, the joint guard's margins inside every limited joint's range, home within the
+/// limits, the manipulator (its limits admit a wrist solution family), the solver, and home
+/// clear of the fence's and the self-collision guard's margins. The solver, when it was built.
+fn across_tables(p: &mut Problems, parts: Parts<'_>) -> Option<Solver> {
     let Parts {
         arm,
+        units,
         offset,
         limits,
         options,
@@ -636,96 +639,154 @@ fn build(p: &mut Problems, parts: Parts<'_>) -> Option<Solver> {
         fence,
         collision,
     } = parts;
-    let manipulator = match Manipulator::new(arm, Wrist::new(offset), limits) {
-        Ok(m) => m,
-        Err(e) => {
-            p.fail("arm/wrist/limits", "", &e.to_string());
-            return None;
+    if let Some(period_ns) = period_ns {
+        filters(p, period_ns as f64 * 1e-9, limits.as_ref(), motion, twist);
+    }
+    let joints = limits.zip(units);
+    if let (Some(guard), Some((limits, units))) = (joint_guard, joints) {
+        guard_margins(p, guard, &limits, units);
+    }
+    let home_inside = match (home, joints) {
+        (Some(home), Some((limits, units))) => {
+            let mut wrapped = home;
+            let inside = limits.wrap_into(&mut wrapped, 1e-9, |i| units.is_prismatic(i));
+            if !inside {
+                p.fail("loop.home", format!("{raw_home:?}"), "must lie within the joint limits");
+            }
+            inside.then_some(wrapped)
         }
+        _ => None,
     };
-    let solver = match Solver::new(manipulator, options) {
-        Ok(solver) => solver,
-        Err(e) => {
-            p.fail("solver/limits", "", &e.to_string());
-            return None;
+    let manipulator = match (arm, offset, limits) {
+        (Some(arm), Some(offset), Some(limits)) => match Manipulator::new(arm, Wrist::new(offset), limits) {
+            Ok(m) => Some(m),
+            Err(e) => {
+                p.fail("arm/wrist/limits", "", &e.to_string());
+                None
+            }
+        },
+        _ => None,
+    };
+    if let (Some(m), Some(home), Some(frames), Some(fence), Some(collision)) =
+        (&manipulator, home_inside, frames, fence, collision)
+    {
+        home_clearance(p, m, &home, &raw_home, frames, fence, collision);
+    }
+    match (manipulator, options) {
+        (Some(m), Some(options)) => {
+            Solver::new(m, options).map_err(|e| p.fail("solver/limits", "", &e.to_string())).ok()
         }
-    };
-    let period_s = period_ns as f64 * 1e-9;
-    if let Err(e) = dujd_otg::Generator::new(generator_limits(&manipulator, motion), period_s) {
-        let rule = format!("the trajectory generator refuses the motion limits: {e}");
-        p.fail("velocity/acceleration/jerk-limits", "", &rule);
+        _ => None,
     }
-    if let Err(e) = dujd_otg::Generator::new(twist.filter_limits(), period_s) {
-        let rule = format!("the twist filter (the generator run on the twist) refuses these limits: {e}");
-        p.fail("twist", "", &rule);
+}
+
+/// The trajectory generator on the motion limits (with the position limits, when they passed),
+/// the twist filter on `[twist]` and the jog filter on the motion limits, at the loop's period.
+fn filters(
+    p: &mut Problems,
+    period_s: f64,
+    limits: Option<&JointLimits>,
+    motion: Option<&MotionLimits>,
+    twist: Option<&TwistLimits>,
+) {
+    if let (Some(motion), Some(limits)) = (motion, limits) {
+        if let Err(e) = dujd_otg::Generator::new(generator_limits(limits, motion), period_s) {
+            let rule = format!("the trajectory generator refuses the motion limits: {e}");
+            p.fail("velocity/acceleration/jerk-limits", "", &rule);
+        }
     }
-    if let Err(e) = dujd_otg::Generator::new(cell::jog_filter_limits(motion), period_s) {
-        let rule = format!(
-            "the jog filter (the generator run on the joint velocities) refuses the motion limits: {e}"
-        );
-        p.fail("velocity/acceleration/jerk-limits", "", &rule);
+    if let Some(twist) = twist {
+        if let Err(e) = dujd_otg::Generator::new(twist.filter_limits(), period_s) {
+            let rule = format!("the twist filter (the generator run on the twist) refuses these limits: {e}");
+            p.fail("twist", "", &rule);
+        }
     }
-    for (i, l) in manipulator.limits().0.iter().enumerate() {
-        if l.min.is_finite() && l.max.is_finite() && 2.0 * joint_guard.margin[i] >= l.max - l.min {
-            let (key, value) = if manipulator.is_prismatic(i) {
-                ("joint-guard.margin-m", joint_guard.margin[i])
+    if let Some(motion) = motion {
+        if let Err(e) = dujd_otg::Generator::new(cell::jog_filter_limits(motion), period_s) {
+            let rule = format!(
+                "the jog filter (the generator run on the joint velocities) refuses the motion limits: {e}"
+            );
+            p.fail("velocity/acceleration/jerk-limits", "", &rule);
+        }
+    }
+}
+
+/// The joint guard's margin leaves room in every limited joint's range.
+fn guard_margins(p: &mut Problems, guard: &JointGuard, limits: &JointLimits, units: JointUnits) {
+    for (i, l) in limits.0.iter().enumerate() {
+        if l.min.is_finite() && l.max.is_finite() && 2.0 * guard.margin[i] >= l.max - l.min {
+            let (key, value) = if units.is_prismatic(i) {
+                ("joint-guard.margin-m", guard.margin[i])
             } else {
-                ("joint-guard.margin-deg", joint_guard.margin[i].to_degrees())
+                ("joint-guard.margin-deg", guard.margin[i].to_degrees())
             };
             let rule =
                 format!("leaves no room in joint {}'s range: twice the margin must be less than it", i + 1);
             p.fail(key, num(value), &rule);
         }
     }
-    let mut wrapped = home;
-    if !manipulator.wrap_into_limits(&mut wrapped, 1e-9) {
-        p.fail(
-            "loop.home",
-            format!("{:?}", raw_home.unwrap_or_default()),
-            "must lie within the joint limits",
-        );
-    } else if fence.is_some() || collision.enabled {
-        let obstacles = Obstacles {
-            faces: fence.map_or(&[], |f| f.half_spaces.as_slice()),
-            fixed: if collision.enabled { &collision.fixed } else { &[] },
-            self_collision: collision.enabled,
-            link_radius: collision.link_radius,
-            tool_radius: collision.tool_radius,
-        };
-        let chain = manipulator.chain_points(&wrapped, &frames.tool_point());
-        let mut worst: Option<(f64, kinematics::clearance::Between, f64)> = None;
-        manipulator.clearances(&chain, &obstacles, |between, d| {
-            let margin = if between.is_fence() { fence.map_or(0.0, |f| f.margin) } else { collision.margin };
-            if d < margin && worst.is_none_or(|(w, _, m)| d - margin < w - m) {
-                worst = Some((d, between, margin));
-            }
-        });
-        if let Some((d, between, margin)) = worst {
-            let rule = format!(
-                "puts {} {} m apart, inside the {} m margin: the arm must start clear of the fence and of itself",
-                manipulator.describe(&between),
-                num(d),
-                num(margin)
-            );
-            p.fail("loop.home", format!("{:?}", raw_home.unwrap_or_default()), &rule);
-        }
-    }
-    Some(solver)
 }
 
-/// What [`build`] checks together.
+/// Home (within the limits, `wrapped`) clear of the fence's and the self-collision guard's
+/// margins.
+fn home_clearance(
+    p: &mut Problems,
+    manipulator: &Manipulator,
+    wrapped: &Joints,
+    raw_home: &[f64; 6],
+    frames: &Frames,
+    fence: Option<&Fence>,
+    collision: &Collision,
+) {
+    if fence.is_none() && !collision.enabled {
+        return;
+    }
+    let obstacles = Obstacles {
+        faces: fence.map_or(&[], |f| f.half_spaces.as_slice()),
+        fixed: if collision.enabled { &collision.fixed } else { &[] },
+        self_collision: collision.enabled,
+        link_radius: collision.link_radius,
+        tool_radius: collision.tool_radius,
+    };
+    let chain = manipulator.chain_points(wrapped, &frames.tool_point());
+    let mut worst: Option<(f64, kinematics::clearance::Between, f64)> = None;
+    manipulator.clearances(&chain, &obstacles, |between, d| {
+        let margin = if between.is_fence() { fence.map_or(0.0, |f| f.margin) } else { collision.margin };
+        if d < margin && worst.is_none_or(|(w, _, m)| d - margin < w - m) {
+            worst = Some((d, between, margin));
+        }
+    });
+    if let Some((d, between, margin)) = worst {
+        let rule = format!(
+            "puts {} {} m apart, inside the {} m margin: the arm must start clear of the fence and of itself",
+            manipulator.describe(&between),
+            num(d),
+            num(margin)
+        );
+        p.fail("loop.home", format!("{raw_home:?}"), &rule);
+    }
+}
+
+/// What [`across_tables`] checks together: each part `Some` only when it passed its own rules.
 struct Parts<'a> {
-    arm: Arm,
-    offset: f64,
-    limits: JointLimits,
-    options: SolverOptions,
-    motion: &'a MotionLimits,
-    home: Joints,
-    raw_home: &'a Option<FixedArray<6>>,
-    period_ns: u64,
-    frames: &'a Frames,
-    twist: &'a TwistLimits,
-    joint_guard: &'a JointGuard,
-    fence: Option<&'a Fence>,
-    collision: &'a Collision,
+    /// `[arm]`.
+    arm: Option<Arm>,
+    /// Which joints are prismatic (`arm.type` known).
+    units: Option<JointUnits>,
+    offset: Option<f64>,
+    limits: Option<JointLimits>,
+    options: Option<SolverOptions>,
+    motion: Option<&'a MotionLimits>,
+    /// `loop.home`, internal units.
+    home: Option<Joints>,
+    /// `loop.home` as written, for messages.
+    raw_home: [f64; 6],
+    /// The loop's period (`loop.rate-hz` valid).
+    period_ns: Option<u64>,
+    /// The frames (`[tool]` valid: home's clearance is at the tool point).
+    frames: Option<&'a Frames>,
+    twist: Option<&'a TwistLimits>,
+    joint_guard: Option<&'a JointGuard>,
+    fence: Option<Option<&'a Fence>>,
+    collision: Option<&'a Collision>,
 }
