@@ -107,6 +107,15 @@ pub(crate) fn parse_collecting(text: &str) -> (Option<RawConfig>, Vec<String>) {
             Err(e) => e,
         };
         let message = e.message().trim_end().to_owned();
+        // A required key whose value was removed above because of its type is now missing:
+        // said once (as its type); the rest cannot be read without it.
+        let was_removed = removed.iter().any(|k| {
+            let field = k.rsplit('.').next().unwrap_or(k);
+            message.contains(&format!("missing field `{field}`"))
+        });
+        if was_removed {
+            return (None, problems);
+        }
         let path = e.span().and_then(|span| key_at(root.get_ref(), &span).map(|p| (span, p)));
         match path {
             Some((span, path)) => {
@@ -116,16 +125,9 @@ pub(crate) fn parse_collecting(text: &str) -> (Option<RawConfig>, Vec<String>) {
                 removed.push(key);
             }
             None => {
-                // A missing required key, or one whose value was removed above because of its
-                // type: report the first kind only; either way the rest cannot be read.
-                let was_removed = removed.iter().any(|k| {
-                    let field = k.rsplit('.').next().unwrap_or(k);
-                    message.contains(&format!("missing field `{field}`"))
-                });
-                if !was_removed {
-                    let at = e.span().map(|s| format!("{}: ", line_col(text, s.start))).unwrap_or_default();
-                    problems.push(format!("{at}{message}"));
-                }
+                // A missing required key: the rest cannot be read without it.
+                let at = e.span().map(|s| format!("{}: ", line_col(text, s.start))).unwrap_or_default();
+                problems.push(format!("{at}{message}"));
                 return (None, problems);
             }
         }

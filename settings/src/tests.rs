@@ -511,6 +511,8 @@ fn every_fixed_length_list_with_an_extra_element_is_refused_naming_its_key() {
             let expected = format!("{key}: invalid length {n}, expected an array of exactly {len} numbers");
             assert!(err.contains(&expected), "{longer:?}: expected {expected:?} in\n{err}");
             assert!(err.starts_with("b.toml: line "), "{longer:?}: the line is named: {err}");
+            // A required list (a fence plane's normal) removed for its length is not missing too.
+            assert!(!err.contains("missing field"), "{longer:?}: said twice: {err}");
         }
         // A number no f64 holds, even past the length: refused, naming the key.
         let overflow = written.replace(']', ", 1e999]");
