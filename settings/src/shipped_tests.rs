@@ -13,8 +13,7 @@ const BAD_FILES: &[(&str, &[&str])] = &[
     (
         "bad-loop.toml",
         &[
-            "loop.rate-hz = 0 must be finite and > 0",
-            "loop.rate-hz = 0 must be between 1 and 20000",
+            "loop.rate-hz = 0 must be a whole number of Hz between 1 and 20000",
             "loop.priority = 200 must be a SCHED_FIFO priority between 1 and 99",
         ],
     ),

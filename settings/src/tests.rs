@@ -569,3 +569,26 @@ fn every_rule_across_tables_is_reported_with_the_other_errors() {
         ],
     );
 }
+
+#[test]
+fn the_rate_is_a_whole_number_of_hz_from_1_to_20000_blamed_once() {
+    for rate in ["100", "1000", "20000", "1000.0"] {
+        let c = Config::parse(&format!("{GOOD}\n[loop]\nrate-hz = {rate}\n"), Path::new("t.toml")).unwrap();
+        assert_eq!(c.control_loop().rate_hz, rate.parse::<f64>().unwrap());
+    }
+    for (rate, shown) in [
+        ("1000.5", "1000.5"),
+        ("0.5", "0.5"),
+        ("0", "0"),
+        ("-1000", "-1000"),
+        ("20001", "20001"),
+        ("nan", "NaN"),
+        ("inf", "inf"),
+        ("1e300", "1e300"),
+    ] {
+        let err = errors_of(&format!("{GOOD}\n[loop]\nrate-hz = {rate}\n"));
+        let rule = format!("loop.rate-hz = {shown} must be a whole number of Hz between 1 and 20000");
+        assert!(err.contains(&rule), "{rate}: expected {rule:?} in {err}");
+        assert_eq!(err.matches("loop.rate-hz").count(), 1, "{rate}: blamed once: {err}");
+    }
+}

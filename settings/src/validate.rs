@@ -358,17 +358,20 @@ fn damping(p: &mut Problems, raw: &RawSingularity) -> DampingSchedule {
     }
 }
 
-/// The loop's rate when it is valid (the rules that depend on it are checked only then).
+/// The loop's rate when it is valid: a whole number of Hz from 1 to 20000 (the rules that
+/// depend on it are checked only then). Whole, as `LoopStatus.rate_hz` (a `u32`) and the
+/// deadline log report it: 1000.5 would be published as 1001.
 fn valid_rate(rate_hz: f64) -> Option<f64> {
-    (rate_hz.is_finite() && (1.0..=20_000.0).contains(&rate_hz)).then_some(rate_hz)
+    ((1.0..=20_000.0).contains(&rate_hz) && rate_hz.fract() == 0.0).then_some(rate_hz)
 }
 
 /// `[loop]` and `solver.tick-budget-us` (home is checked and converted with the joints' units:
 /// [`home`]).
 fn control_loop(p: &mut Problems, l: &RawLoop, s: &RawSolver) -> LoopConfig {
-    let rate_hz = p.positive("loop.rate-hz", l.rate_hz);
-    if rate_hz.is_finite() && valid_rate(rate_hz).is_none() {
-        p.fail("loop.rate-hz", rate_hz, "must be between 1 and 20000");
+    let rate_hz = l.rate_hz;
+    if valid_rate(rate_hz).is_none() {
+        let rule = "must be a whole number of Hz between 1 and 20000 (LoopStatus.rate_hz is an integer)";
+        p.fail("loop.rate-hz", show(rate_hz), rule);
     }
     let period_ns =
         if rate_hz.is_finite() && rate_hz > 0.0 { (1e9 / rate_hz).round() as u64 } else { 1_000_000 };
