@@ -68,6 +68,12 @@ pub const STALE_TIMEOUT_MAX_MS: f64 = 60_000.0;
 /// keeps the last 1024 commands as the path's knots (`dujd::path::KNOTS`), half of them for
 /// the delay and half for a stall's lag, for a controller at the loop's rate.
 pub const COMMAND_DELAY_MAX_PERIODS: u64 = 512;
+/// Slowest `loop.rate-hz`, Hz.
+pub const RATE_MIN_HZ: f64 = 1.0;
+
+/// Fastest `loop.rate-hz`, Hz (a 50 µs period).
+pub const RATE_MAX_HZ: f64 = 20_000.0;
+
 /// Slowest `loop.status-rate-hz`, Hz: one status a minute. (The fastest is one per tick.)
 pub const STATUS_RATE_MIN_HZ: f64 = 1.0 / 60.0;
 /// Shortest `loop.summary-interval-s`, s: each summary is a ~0.5 kB log record, so 1e-12 s

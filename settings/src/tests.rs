@@ -590,5 +590,22 @@ fn the_rate_is_a_whole_number_of_hz_from_1_to_20000_blamed_once() {
         let rule = format!("loop.rate-hz = {shown} must be a whole number of Hz between 1 and 20000");
         assert!(err.contains(&rule), "{rate}: expected {rule:?} in {err}");
         assert_eq!(err.matches("loop.rate-hz").count(), 1, "{rate}: blamed once: {err}");
+        // The rules relative to the period are not blamed for a rate that has none.
+        let with_timeouts =
+            format!("{GOOD}\n[loop]\nrate-hz = {rate}\ndeadline-us = 3000\n[solver]\ntick-budget-us = 150\n");
+        match Config::parse(&with_timeouts, Path::new("t.toml")) {
+            Err(crate::ConfigError::Invalid { problems, .. }) => {
+                assert_eq!(problems.len(), 1, "{rate}: only the rate: {problems:?}");
+            }
+            other => panic!("{rate}: {other:?}"),
+        }
     }
+    // ... but a value no rate makes right still is.
+    assert_refused_naming(
+        &format!("{GOOD}\n[loop]\nrate-hz = 0.5\nstale-timeout-ms = 0.01\n[solver]\ntick-budget-us = 2e6\n"),
+        &[
+            "loop.stale-timeout-ms = 0.01 must be between 0.05 and 60000 ms",
+            "solver.tick-budget-us = 2000000",
+        ],
+    );
 }

@@ -362,7 +362,32 @@ fn damping(p: &mut Problems, raw: &RawSingularity) -> DampingSchedule {
 /// depend on it are checked only then). Whole, as `LoopStatus.rate_hz` (a `u32`) and the
 /// deadline log report it: 1000.5 would be published as 1001.
 fn valid_rate(rate_hz: f64) -> Option<f64> {
-    ((1.0..=20_000.0).contains(&rate_hz) && rate_hz.fract() == 0.0).then_some(rate_hz)
+    ((plausible::RATE_MIN_HZ..=plausible::RATE_MAX_HZ).contains(&rate_hz) && rate_hz.fract() == 0.0)
+        .then_some(rate_hz)
+}
+
+/// The loop's period as far as it is known, ns: both ends the period for a valid rate; for an
+/// invalid one, the shortest and the longest a valid rate has, so that a rule relative to the
+/// period (a timeout of at least one period, a deadline of at most ten) blames only a value
+/// that no rate would make right, and the rate is blamed alone for the rest.
+#[derive(Debug, Clone, Copy)]
+struct Period {
+    shortest_ns: u64,
+    longest_ns: u64,
+}
+
+impl Period {
+    fn of(rate_hz: Option<f64>) -> Self {
+        let ns = |rate_hz: f64| (1e9 / rate_hz).round() as u64;
+        match rate_hz {
+            Some(rate_hz) => Self { shortest_ns: ns(rate_hz), longest_ns: ns(rate_hz) },
+            None => Self { shortest_ns: ns(plausible::RATE_MAX_HZ), longest_ns: ns(plausible::RATE_MIN_HZ) },
+        }
+    }
+
+    fn shortest_ms(self) -> f64 {
+        self.shortest_ns as f64 * 1e-6
+    }
 }
 
 /// `[loop]` and `solver.tick-budget-us` (home is checked and converted with the joints' units:
@@ -373,15 +398,15 @@ fn control_loop(p: &mut Problems, l: &RawLoop, s: &RawSolver) -> LoopConfig {
         let rule = "must be a whole number of Hz between 1 and 20000 (LoopStatus.rate_hz is an integer)";
         p.fail("loop.rate-hz", show(rate_hz), rule);
     }
-    let period_ns =
-        if rate_hz.is_finite() && rate_hz > 0.0 { (1e9 / rate_hz).round() as u64 } else { 1_000_000 };
-    let period_ms = period_ns as f64 * 1e-6;
+    let period = Period::of(valid_rate(rate_hz));
+    // The period the configuration holds (a valid rate's; the default rate's otherwise).
+    let period_ns = valid_rate(rate_hz).map_or(1_000_000, |_| period.shortest_ns);
     let stale_timeout_ms = p.positive("loop.stale-timeout-ms", l.stale_timeout_ms);
     if stale_timeout_ms.is_finite() && stale_timeout_ms > 0.0 {
-        let what = "ms (one period to a minute)";
-        p.within("loop.stale-timeout-ms", stale_timeout_ms, period_ms, plausible::STALE_TIMEOUT_MAX_MS, what);
+        let (min, max) = (period.shortest_ms(), plausible::STALE_TIMEOUT_MAX_MS);
+        p.within("loop.stale-timeout-ms", stale_timeout_ms, min, max, "ms (one period to a minute)");
     }
-    let path = command_path(p, l, period_ns, stale_timeout_ms);
+    let path = command_path(p, l, period, stale_timeout_ms);
     let status_rate = p.positive("loop.status-rate-hz", l.status_rate_hz);
     let status_every_ticks = match valid_rate(rate_hz) {
         Some(rate_hz) if status_rate.is_finite() && status_rate > 0.0 => {
@@ -412,7 +437,7 @@ fn control_loop(p: &mut Problems, l: &RawLoop, s: &RawSolver) -> LoopConfig {
     let timeout = |p: &mut Problems, key: &str, v: f64, max: f64, what: &str| {
         let v = p.positive(key, v);
         if v.is_finite() && v > 0.0 {
-            p.within(key, v, period_ms, max, what);
+            p.within(key, v, period.shortest_ms(), max, what);
         }
         (v * 1e6) as u64
     };
@@ -433,7 +458,7 @@ fn control_loop(p: &mut Problems, l: &RawLoop, s: &RawSolver) -> LoopConfig {
     LoopConfig {
         rate_hz,
         period_ns,
-        deadline_ns: deadline(p, l.deadline_us, period_ns),
+        deadline_ns: deadline(p, l.deadline_us, period_ns, period),
         cpu: cpu(p, l.cpu),
         priority: priority(p, l.priority),
         lock_memory: l.lock_memory,
@@ -451,7 +476,7 @@ fn control_loop(p: &mut Problems, l: &RawLoop, s: &RawSolver) -> LoopConfig {
         deadline_log: PathBuf::from(&l.deadline_log),
         record: l.record.as_ref().map(PathBuf::from),
         summary_interval_ns: (summary_interval_s * 1e9) as u64,
-        tick_budget_ns: tick_budget(p, s.tick_budget_us, period_ns),
+        tick_budget_ns: tick_budget(p, s.tick_budget_us, period_ns, period),
     }
 }
 
@@ -471,10 +496,10 @@ fn home(p: &mut Problems, l: &RawLoop, units: JointUnits) -> Joints {
     home
 }
 
-/// `solver.tick-budget-us`: within the period; default a fifth of it.
-fn tick_budget(p: &mut Problems, tick_budget_us: Option<f64>, period_ns: u64) -> u64 {
+/// `solver.tick-budget-us`: within the period; default a fifth of it (`period_ns`).
+fn tick_budget(p: &mut Problems, tick_budget_us: Option<f64>, period_ns: u64, period: Period) -> u64 {
     let Some(us) = tick_budget_us else { return period_ns / 5 };
-    let period_us = period_ns as f64 * 1e-3;
+    let period_us = period.longest_ns as f64 * 1e-3;
     if !(us.is_finite() && us > 0.0 && us <= period_us) {
         let rule = format!("must be finite, > 0 and <= the period ({period_us} µs)");
         p.fail("solver.tick-budget-us", us, &rule);
@@ -482,12 +507,12 @@ fn tick_budget(p: &mut Problems, tick_budget_us: Option<f64>, period_ns: u64) ->
     (us * 1e3) as u64
 }
 
-/// `loop.deadline-us`: 1 µs to 10 periods; default the period.
-fn deadline(p: &mut Problems, deadline_us: Option<f64>, period_ns: u64) -> u64 {
+/// `loop.deadline-us`: 1 µs to 10 periods; default the period (`period_ns`).
+fn deadline(p: &mut Problems, deadline_us: Option<f64>, period_ns: u64, period: Period) -> u64 {
     let Some(us) = deadline_us else { return period_ns };
     let us = p.positive("loop.deadline-us", us);
     if us.is_finite() && us > 0.0 {
-        let period_us = period_ns as f64 * 1e-3;
+        let period_us = period.longest_ns as f64 * 1e-3;
         let max = plausible::DEADLINE_MAX_PERIODS * period_us;
         let what = format!("µs (1 µs to {} periods of {period_us} µs)", plausible::DEADLINE_MAX_PERIODS);
         p.within("loop.deadline-us", us, plausible::DEADLINE_MIN_US, max, &what);
@@ -528,8 +553,8 @@ struct CommandPath {
 
 /// `loop.command-delay-ms`, `loop.command-delay-max-ms`, `loop.command-extrapolation-ms`: each
 /// finite, >= 0, shorter than the stale timeout; the delays within the path's knots.
-fn command_path(p: &mut Problems, l: &RawLoop, period_ns: u64, stale_timeout_ms: f64) -> CommandPath {
-    let max_delay_ms = plausible::COMMAND_DELAY_MAX_PERIODS as f64 * period_ns as f64 * 1e-6;
+fn command_path(p: &mut Problems, l: &RawLoop, period: Period, stale_timeout_ms: f64) -> CommandPath {
+    let max_delay_ms = plausible::COMMAND_DELAY_MAX_PERIODS as f64 * period.longest_ns as f64 * 1e-6;
     let stale_ok = stale_timeout_ms.is_finite();
     let delay = |p: &mut Problems, key: &str, v: f64| {
         if !(v.is_finite() && v >= 0.0) {
