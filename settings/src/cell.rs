@@ -221,24 +221,29 @@ pub(crate) fn joint_guard(
     }
 }
 
-/// The twist guard's keys of `[singularity]` (`det_threshold`: the damping threshold, checked
-/// by `validate::damping`).
+/// The twist guard's keys of `[singularity]` (`det_threshold`: the damping threshold when it
+/// passed `validate::damping`'s rule; without it, the `det` defaults derived from it are the
+/// default threshold's and the rules relative to it are not checked, so the threshold alone is
+/// blamed).
 pub(crate) fn singularity_guard(
     p: &mut Problems,
     raw: &RawSingularity,
-    det_threshold: f64,
+    det_threshold: Option<f64>,
 ) -> SingularityGuard {
-    let det = (SingularityMeasure::DetJ, 10.0 * det_threshold, 2.0 * det_threshold);
+    let threshold = det_threshold.unwrap_or(kinematics::DampingSchedule::default().det_threshold);
+    let det = (SingularityMeasure::DetJ, 10.0 * threshold, 2.0 * threshold);
     let condition = (SingularityMeasure::ConditionNumber, 17.0, 30.0);
     let (measure, slowdown, halt) = p
         .choice("singularity.measure", &raw.measure, &[("det", det), ("condition", condition)])
         .unwrap_or(det);
+    let derived_unknown = det_threshold.is_none() && (raw.slowdown.is_none() || raw.halt.is_none());
     let slowdown = raw.slowdown.unwrap_or(slowdown);
     let halt = raw.halt.unwrap_or(halt);
     let slowdown = p.positive("singularity.slowdown", slowdown);
     let halt = p.positive("singularity.halt", halt);
     if slowdown.is_finite() && halt.is_finite() && slowdown > 0.0 && halt > 0.0 {
         match measure {
+            SingularityMeasure::DetJ if derived_unknown => {}
             SingularityMeasure::DetJ => {
                 if slowdown <= halt {
                     p.fail(
@@ -247,7 +252,7 @@ pub(crate) fn singularity_guard(
                         "must be above singularity.halt (|det J| falls toward a singularity)",
                     );
                 }
-                if det_threshold.is_finite() && halt < det_threshold {
+                if let Some(det_threshold) = det_threshold.filter(|&t| halt < t) {
                     let rule = format!(
                         "must be at least singularity.det-threshold ({}): a twist halts before the daemon would damp",
                         show(det_threshold)

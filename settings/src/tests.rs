@@ -609,3 +609,22 @@ fn the_rate_is_a_whole_number_of_hz_from_1_to_20000_blamed_once() {
         ],
     );
 }
+
+#[test]
+fn a_bad_damping_threshold_is_not_blamed_again_on_the_twist_guard_derived_from_it() {
+    for value in ["0.0", "-0.01", "nan"] {
+        let file = format!("{GOOD}\n[singularity]\ndet-threshold = {value}\n");
+        match Config::parse(&file, Path::new("t.toml")) {
+            Err(crate::ConfigError::Invalid { problems, .. }) => {
+                assert_eq!(problems.len(), 1, "{value}: {problems:?}");
+                assert_eq!(problems[0].key, "singularity.det-threshold", "{value}: {problems:?}");
+            }
+            other => panic!("{value}: {other:?}"),
+        }
+    }
+    // The guard's own keys, given, are still checked with it.
+    assert_refused_naming(
+        &format!("{GOOD}\n[singularity]\ndet-threshold = 0.0\nslowdown = 0.003\nhalt = 0.004\n"),
+        &["singularity.det-threshold = 0", "singularity.slowdown = 0.003 must be above singularity.halt"],
+    );
+}

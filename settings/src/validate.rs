@@ -39,7 +39,7 @@ impl RawConfig {
         let (motion, motion_ok) = p.passes(|p| motion_limits(p, &self, units));
         let following_error = following_error(&mut p, &self.following_error, units);
         let (solver, solver_ok) = p.passes(|p| solver_options(p, &self.solver));
-        let damping = damping(&mut p, &self.singularity);
+        let (damping, det_threshold_ok) = damping(&mut p, &self.singularity);
         let control_loop = control_loop(&mut p, &self.control_loop, &self.solver);
         if name_ok {
             check_service_names(&mut p, &self.io.service_prefix, &self.name, self.remote.enabled);
@@ -55,7 +55,11 @@ impl RawConfig {
         let (twist, twist_ok) = p.passes(|p| cell::twist(p, &self.twist));
         let (joint_guard, guard_ok) =
             p.passes(|p| cell::joint_guard(p, &self.joint_guard, |i| units.is_prismatic(i)));
-        let singularity_guard = cell::singularity_guard(&mut p, &self.singularity, damping.det_threshold);
+        let singularity_guard = cell::singularity_guard(
+            &mut p,
+            &self.singularity,
+            det_threshold_ok.then_some(damping.det_threshold),
+        );
         let (fence, fence_ok) = p.passes(|p| cell::fence(p, &self.fence));
         let (collision, collision_ok) = p.passes(|p| cell::collision(p, &self.collision));
         let built = across_tables(
@@ -350,12 +354,13 @@ fn solver_options(p: &mut Problems, s: &RawSolver) -> SolverOptions {
     options
 }
 
-/// `[singularity]`.
-fn damping(p: &mut Problems, raw: &RawSingularity) -> DampingSchedule {
-    DampingSchedule {
-        det_threshold: p.positive("singularity.det-threshold", raw.det_threshold),
-        lambda_max: p.positive("singularity.lambda-max", raw.lambda_max),
-    }
+/// `[singularity]`'s damping, and whether `det-threshold` passed (the twist guard's defaults
+/// and rule are relative to it).
+fn damping(p: &mut Problems, raw: &RawSingularity) -> (DampingSchedule, bool) {
+    let (det_threshold, det_threshold_ok) =
+        p.passes(|p| p.positive("singularity.det-threshold", raw.det_threshold));
+    let lambda_max = p.positive("singularity.lambda-max", raw.lambda_max);
+    (DampingSchedule { det_threshold, lambda_max }, det_threshold_ok)
 }
 
 /// The loop's rate when it is valid: a whole number of Hz from 1 to 20000 (the rules that
