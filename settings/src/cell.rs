@@ -146,7 +146,7 @@ pub(crate) fn frame(p: &mut Problems, table: &str, raw: &RawFrame, max_m: f64, w
         }
     }
     if ok {
-        Pose::from_rpy(raw.position, raw.rpy.map(f64::to_radians))
+        Pose::from_rpy(raw.position.0, raw.rpy.map(f64::to_radians))
     } else {
         Pose::default()
     }
@@ -221,24 +221,29 @@ pub(crate) fn joint_guard(
     }
 }
 
-/// The twist guard's keys of `[singularity]` (`det_threshold`: the damping threshold, checked
-/// by `validate::damping`).
+/// The twist guard's keys of `[singularity]` (`det_threshold`: the damping threshold when it
+/// passed `validate::damping`'s rule; without it, the `det` defaults derived from it are the
+/// default threshold's and the rules relative to it are not checked, so the threshold alone is
+/// blamed).
 pub(crate) fn singularity_guard(
     p: &mut Problems,
     raw: &RawSingularity,
-    det_threshold: f64,
+    det_threshold: Option<f64>,
 ) -> SingularityGuard {
-    let det = (SingularityMeasure::DetJ, 10.0 * det_threshold, 2.0 * det_threshold);
+    let threshold = det_threshold.unwrap_or(kinematics::DampingSchedule::default().det_threshold);
+    let det = (SingularityMeasure::DetJ, 10.0 * threshold, 2.0 * threshold);
     let condition = (SingularityMeasure::ConditionNumber, 17.0, 30.0);
     let (measure, slowdown, halt) = p
         .choice("singularity.measure", &raw.measure, &[("det", det), ("condition", condition)])
         .unwrap_or(det);
+    let derived_unknown = det_threshold.is_none() && (raw.slowdown.is_none() || raw.halt.is_none());
     let slowdown = raw.slowdown.unwrap_or(slowdown);
     let halt = raw.halt.unwrap_or(halt);
     let slowdown = p.positive("singularity.slowdown", slowdown);
     let halt = p.positive("singularity.halt", halt);
     if slowdown.is_finite() && halt.is_finite() && slowdown > 0.0 && halt > 0.0 {
         match measure {
+            SingularityMeasure::DetJ if derived_unknown => {}
             SingularityMeasure::DetJ => {
                 if slowdown <= halt {
                     p.fail(
@@ -247,7 +252,7 @@ pub(crate) fn singularity_guard(
                         "must be above singularity.halt (|det J| falls toward a singularity)",
                     );
                 }
-                if det_threshold.is_finite() && halt < det_threshold {
+                if let Some(det_threshold) = det_threshold.filter(|&t| halt < t) {
                     let rule = format!(
                         "must be at least singularity.det-threshold ({}): a twist halts before the daemon would damp",
                         show(det_threshold)
@@ -304,7 +309,7 @@ pub(crate) fn fence(p: &mut Problems, raw: &RawFence) -> Option<Fence> {
     for (k, plane) in raw.plane.iter().enumerate() {
         let key = format!("fence.plane[{k}]");
         let ok = point(p, &format!("{key}.point"), &plane.point, max);
-        let n = Vector3::from(plane.normal);
+        let n = Vector3::from(plane.normal.0);
         if !(n.iter().all(|v| v.is_finite()) && n.norm() > 1e-9) {
             p.fail(
                 &format!("{key}.normal"),
@@ -312,7 +317,7 @@ pub(crate) fn fence(p: &mut Problems, raw: &RawFence) -> Option<Fence> {
                 "must be a finite, non-zero vector",
             );
         } else if ok {
-            half_spaces.push(HalfSpace::through(Vector3::from(plane.point), n));
+            half_spaces.push(HalfSpace::through(Vector3::from(plane.point.0), n));
         }
     }
     for (k, b) in raw.boxes.iter().enumerate() {
@@ -360,7 +365,7 @@ pub(crate) fn collision(p: &mut Problems, given: &Option<RawCollision>) -> Colli
         let ok = point(p, &format!("{key}.from"), &c.from, max) & point(p, &format!("{key}.to"), &c.to, max);
         let r = radius(p, &format!("{key}.radius"), c.radius);
         if ok && r.is_finite() {
-            fixed.push(Capsule { a: Vector3::from(c.from), b: Vector3::from(c.to), radius: r });
+            fixed.push(Capsule { a: Vector3::from(c.from.0), b: Vector3::from(c.to.0), radius: r });
         }
     }
     if fixed.len() > plausible::FIXED_CAPSULES_MAX {

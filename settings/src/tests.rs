@@ -480,3 +480,151 @@ fn every_bad_cell_value_is_named_with_key_value_and_rule() {
         &["singularity.slowdown = 40 must be above 1 and below singularity.halt"],
     );
 }
+
+#[test]
+fn every_fixed_length_list_with_an_extra_element_is_refused_naming_its_key() {
+    let home = "[loop]\nhome = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]\n";
+    let file = format!("{GOOD}{CELL}{home}");
+    Config::parse(&file, Path::new("t.toml")).unwrap();
+    // Each key's array as the file writes it, the key as messages name it, and its length.
+    let keys = [
+        ("q5 = [-90.0, 90.0]", "limits.q5", 2),
+        ("q6 = [-90.0, 90.0]", "limits.q6", 2),
+        ("home = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]", "loop.home", 6),
+        ("position = [0.0, 0.0, 0.12]", "tool.position", 3),
+        ("rpy = [0.0, 90.0, 0.0]", "tool.rpy", 3),
+        ("position = [1.0, 2.0, 0.5]", "base.position", 3),
+        ("rpy = [0.0, 0.0, 180.0]", "base.rpy", 3),
+        ("point = [0.0, 0.0, -0.4]", "fence.plane[0].point", 3),
+        ("normal = [0.0, 0.0, 2.0]", "fence.plane[0].normal", 3),
+        ("min = [-2.0, -2.0, -1.0]", "fence.box[0].min", 3),
+        ("max = [2.0, 2.0, 2.0]", "fence.box[0].max", 3),
+        ("from = [0.0, 0.0, -0.4]", "collision.fixed[0].from", 3),
+        ("to = [0.0, 0.0, -0.1]", "collision.fixed[0].to", 3),
+    ];
+    for (written, key, len) in keys {
+        assert_eq!(file.matches(written).count(), 1, "{written:?} once in the file");
+        for extra in ["0.0", "nan", "\"junk\"", "[1.0]", "nan, \"wall\""] {
+            let longer = written.replace(']', &format!(", {extra}]"));
+            let err = errors_of(&file.replace(written, &longer));
+            let n = len + 1 + extra.matches(", ").count();
+            let expected = format!("{key}: invalid length {n}, expected an array of exactly {len} numbers");
+            assert!(err.contains(&expected), "{longer:?}: expected {expected:?} in\n{err}");
+            assert!(err.starts_with("b.toml: line "), "{longer:?}: the line is named: {err}");
+            // A required list (a fence plane's normal) removed for its length is not missing too.
+            assert!(!err.contains("missing field"), "{longer:?}: said twice: {err}");
+        }
+        // A number no f64 holds, even past the length: refused, naming the key.
+        let overflow = written.replace(']', ", 1e999]");
+        let err = errors_of(&file.replace(written, &overflow));
+        assert!(err.contains(&format!("{key}: floating-point number overflowed")), "{overflow:?}: {err}");
+        let shorter = written.replacen(", ", "], [", 1);
+        let shorter = &shorter[..shorter.find("], [").map_or(shorter.len(), |i| i + 1)];
+        let err = errors_of(&file.replace(written, shorter));
+        assert!(err.contains(&format!("{key}: invalid length 1, expected")), "{shorter:?}: {err}");
+    }
+}
+
+#[test]
+fn every_rule_across_tables_is_reported_with_the_other_errors() {
+    // A missing motion limit, a bad link: home within the position limits and the joint
+    // guard's margins need neither, and are reported with them.
+    let no_q3 = GOOD.replacen("q3 = 180.0\n", "", 1);
+    let bad = no_q3.replace("l2 = 0.56", "l2 = -0.56");
+    let bad =
+        format!("{bad}\n[loop]\nhome = [0.0, 0.0, 0.0, 0.0, 95.0, 0.0]\n[joint-guard]\nmargin-deg = 90.0\n");
+    let err = assert_refused_naming(
+        &bad,
+        &[
+            "velocity-limits.q3 = (missing) is required",
+            "arm.l2 = -0.56 must be finite and > 0",
+            "loop.home = [0.0, 0.0, 0.0, 0.0, 95.0, 0.0] must lie within the joint limits",
+            "joint-guard.margin-deg = 90 leaves no room in joint 5",
+        ],
+    );
+    // The manipulator is not built from a bad link, so nothing is blamed on it.
+    assert!(!err.contains("arm/wrist/limits"), "{err}");
+    // Home inside a fence's margin needs the arm, home, the tool and the fence, not the
+    // motion limits.
+    let fence = CELL.replace(
+        "point = [0.0, 0.0, -0.4]\nnormal = [0.0, 0.0, 2.0]",
+        "point = [0.5, 0.0, 0.0]\nnormal = [-1.0, 0.0, 0.0]",
+    );
+    assert_refused_naming(
+        &format!("{no_q3}{fence}"),
+        &[
+            "velocity-limits.q3 = (missing) is required",
+            "loop.home = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0] puts the",
+        ],
+    );
+    // The generator's refusal of the motion limits needs them and the rate, not the rest of
+    // [loop].
+    let slow = GOOD.replace("[velocity-limits]\nq1 = 180.0", "[velocity-limits]\nq1 = 572957.0");
+    let slow = slow.replace("[acceleration-limits]\nq1 = 229.0", "[acceleration-limits]\nq1 = 0.0573");
+    assert_refused_naming(
+        &format!("{slow}\n[loop]\nsummary-interval-s = 1e-12\n"),
+        &[
+            "loop.summary-interval-s = 1e-12 must be between",
+            "the trajectory generator refuses the motion limits",
+        ],
+    );
+}
+
+#[test]
+fn the_rate_is_a_whole_number_of_hz_from_1_to_20000_blamed_once() {
+    for rate in ["100", "1000", "20000", "1000.0"] {
+        let c = Config::parse(&format!("{GOOD}\n[loop]\nrate-hz = {rate}\n"), Path::new("t.toml")).unwrap();
+        assert_eq!(c.control_loop().rate_hz, rate.parse::<f64>().unwrap());
+    }
+    for (rate, shown) in [
+        ("1000.5", "1000.5"),
+        ("0.5", "0.5"),
+        ("0", "0"),
+        ("-1000", "-1000"),
+        ("20001", "20001"),
+        ("nan", "NaN"),
+        ("inf", "inf"),
+        ("1e300", "1e300"),
+    ] {
+        let err = errors_of(&format!("{GOOD}\n[loop]\nrate-hz = {rate}\n"));
+        let rule = format!("loop.rate-hz = {shown} must be a whole number of Hz between 1 and 20000");
+        assert!(err.contains(&rule), "{rate}: expected {rule:?} in {err}");
+        assert_eq!(err.matches("loop.rate-hz").count(), 1, "{rate}: blamed once: {err}");
+        // The rules relative to the period are not blamed for a rate that has none.
+        let with_timeouts =
+            format!("{GOOD}\n[loop]\nrate-hz = {rate}\ndeadline-us = 3000\n[solver]\ntick-budget-us = 150\n");
+        match Config::parse(&with_timeouts, Path::new("t.toml")) {
+            Err(crate::ConfigError::Invalid { problems, .. }) => {
+                assert_eq!(problems.len(), 1, "{rate}: only the rate: {problems:?}");
+            }
+            other => panic!("{rate}: {other:?}"),
+        }
+    }
+    // ... but a value no rate makes right still is.
+    assert_refused_naming(
+        &format!("{GOOD}\n[loop]\nrate-hz = 0.5\nstale-timeout-ms = 0.01\n[solver]\ntick-budget-us = 2e6\n"),
+        &[
+            "loop.stale-timeout-ms = 0.01 must be between 0.05 and 60000 ms",
+            "solver.tick-budget-us = 2000000",
+        ],
+    );
+}
+
+#[test]
+fn a_bad_damping_threshold_is_not_blamed_again_on_the_twist_guard_derived_from_it() {
+    for value in ["0.0", "-0.01", "nan"] {
+        let file = format!("{GOOD}\n[singularity]\ndet-threshold = {value}\n");
+        match Config::parse(&file, Path::new("t.toml")) {
+            Err(crate::ConfigError::Invalid { problems, .. }) => {
+                assert_eq!(problems.len(), 1, "{value}: {problems:?}");
+                assert_eq!(problems[0].key, "singularity.det-threshold", "{value}: {problems:?}");
+            }
+            other => panic!("{value}: {other:?}"),
+        }
+    }
+    // The guard's own keys, given, are still checked with it.
+    assert_refused_naming(
+        &format!("{GOOD}\n[singularity]\ndet-threshold = 0.0\nslowdown = 0.003\nhalt = 0.004\n"),
+        &["singularity.det-threshold = 0", "singularity.slowdown = 0.003 must be above singularity.halt"],
+    );
+}
