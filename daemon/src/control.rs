@@ -454,7 +454,7 @@ impl Controller {
                 config.control_loop().command_extrapolation_ns,
                 config.control_loop().period_ns,
                 config.control_loop().stale_timeout_ns,
-                config.control_loop().command_delay_max_ns + config.control_loop().stall_timeout_ns,
+                config.control_loop().path_reach_ns(),
             ),
             rejected_command: None,
             fast_path_branch: None,

@@ -79,7 +79,7 @@ impl JogFollower {
             velocity_limit: config.motion_limits().velocity,
             target: Joints::zeros(),
             command: Latch::new(config.control_loop().stale_timeout_ns),
-            placed: Placed::new(),
+            placed: Placed::new(crate::path::min_spacing_ns(config.control_loop().path_reach_ns())),
         }
     }
 

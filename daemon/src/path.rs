@@ -59,6 +59,13 @@ use messages::path::{self as rule, Knot};
 /// oldest knot. 64 kB.
 pub const KNOTS: usize = 1024;
 
+/// The least time between two knots kept, but the newest and the one before it, for a path
+/// whose knots reach back twice `reach_ns` (module docs), ns. The same for the velocity
+/// commands' ring ([`crate::placed`]).
+pub fn min_spacing_ns(reach_ns: u64) -> u64 {
+    reach_ns.saturating_mul(2) / KNOTS as u64
+}
+
 /// A translation faster than this between two knots is a jump, not a path, m/s.
 pub const JUMP_SPEED_M_S: f64 = 5.0;
 
@@ -104,7 +111,7 @@ impl CommandPath {
             extrapolation_ns,
             period_ns,
             max_gap_ns,
-            min_spacing_ns: reach_ns.saturating_mul(2) / KNOTS as u64,
+            min_spacing_ns: min_spacing_ns(reach_ns),
             newest_at_tick: None,
             knots: [Knot::default(); KNOTS],
             len: 0,

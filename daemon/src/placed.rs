@@ -38,14 +38,49 @@
 //! the commands stamped at the tick's own time: the follower is given at least a period of
 //! delay.
 //!
+//! The commands must reach back as far as a path time can lag the newest one, the path's
+//! *reach* (`loop.command-delay-max-ms + loop.stall-timeout-ms`), as the pose path's knots do
+//! ([`crate::path`]), and at any command rate. So the commands kept, but the newest, lie at
+//! least [`crate::path::min_spacing_ns`] apart (0.14 ms with the defaults): a command closer than
+//! that to the one before the newest merges those two into one, held from the earlier one's
+//! time at their mean over the times each held ([`Merge`]). The integral of the commands over
+//! their stamps, which is the motion, is unchanged by a merge; only how it is spread within
+//! those 0.14 ms is. (A controller at 32 commands a tick otherwise filled the ring within 32 ms,
+//! and a 40 ms stall became a `stalled` fault.) Only commands wholly in stream time still to
+//! come merge; two twists in different frames do not.
+//!
 //! Fixed size ([`PLACED`]), a ring, no allocation; a tick touches only the commands its window
 //! covers.
 
-/// Commands kept, as many as the pose path's knots ([`crate::path::KNOTS`]): the longest delay
-/// plus a stall's lag at controller rates up to 10 kHz. When full the oldest is dropped;
-/// [`Placed::dropped_before`] tells the controller a lag went beyond them (a `stalled` fault,
-/// as for poses).
+/// Commands kept, as many as the pose path's knots ([`crate::path::KNOTS`]), at least
+/// [`crate::path::min_spacing_ns`] apart but the newest: twice the path's reach at any command
+/// rate. When full the oldest is dropped; [`Placed::dropped_before`] tells the controller a lag
+/// went beyond them (a `stalled` fault, as for poses).
 pub const PLACED: usize = crate::path::KNOTS;
+
+/// A command value that two commands in a row can be merged into ([`Placed`]'s spacing).
+pub trait Merge: Copy + Default {
+    /// One value for `self` held `own_ns` followed by `next` held `next_ns`: their mean weighted
+    /// by those times, whose integral over the two is theirs (`None`: the two cannot be one).
+    fn merged(&self, own_ns: u64, next: &Self, next_ns: u64) -> Option<Self>;
+}
+
+impl Merge for [f64; 6] {
+    fn merged(&self, own_ns: u64, next: &Self, next_ns: u64) -> Option<Self> {
+        Some(weighted_mean(self, own_ns, next, next_ns))
+    }
+}
+
+/// `a` held `a_ns` and `b` held `b_ns`, as their mean over the two (`b` when both held no time).
+/// A convex combination, so it cannot overflow where `a` and `b` are finite.
+pub fn weighted_mean(a: &[f64; 6], a_ns: u64, b: &[f64; 6], b_ns: u64) -> [f64; 6] {
+    let total = a_ns as f64 + b_ns as f64;
+    if total == 0.0 {
+        return *b;
+    }
+    let (wa, wb) = (a_ns as f64 / total, b_ns as f64 / total);
+    std::array::from_fn(|i| a[i] * wa + b[i] * wb)
+}
 
 /// Commands on the stream's time, oldest first (module docs).
 #[derive(Debug, Clone)]
@@ -57,12 +92,22 @@ pub struct Placed<T> {
     len: usize,
     /// The stream time integrated up to, ns.
     integrated_ns: u64,
+    /// The least time between two commands kept, but the newest and the one before it, ns.
+    min_spacing_ns: u64,
 }
 
-impl<T: Copy + Default> Placed<T> {
-    /// Empty.
-    pub fn new() -> Self {
-        Self { times: [0; PLACED], values: [T::default(); PLACED], head: 0, len: 0, integrated_ns: 0 }
+impl<T: Merge> Placed<T> {
+    /// Empty; the commands kept, but the newest, lie at least `min_spacing_ns` apart
+    /// ([`crate::path::min_spacing_ns`]; module docs).
+    pub fn new(min_spacing_ns: u64) -> Self {
+        Self {
+            times: [0; PLACED],
+            values: [T::default(); PLACED],
+            head: 0,
+            len: 0,
+            integrated_ns: 0,
+            min_spacing_ns,
+        }
     }
 
     fn at(&self, i: usize) -> usize {
@@ -86,9 +131,23 @@ impl<T: Copy + Default> Placed<T> {
         self.len == PLACED && s < self.times[self.head]
     }
 
-    /// Places a command at its stamp (module docs).
+    /// Places a command at its stamp, merging the newest command into the one before it when
+    /// the two lie closer than the minimum spacing (module docs).
     pub fn place(&mut self, stamp_ns: u64, value: T) {
         let at = stamp_ns.max(self.newest_time().unwrap_or(0)).max(self.integrated_ns);
+        if self.len >= 2 {
+            let (before, newest) = (self.at(self.len - 2), self.at(self.len - 1));
+            let (t_before, t_newest) = (self.times[before], self.times[newest]);
+            let to_come = t_before >= self.integrated_ns;
+            if to_come && t_newest - t_before < self.min_spacing_ns {
+                let merged =
+                    self.values[before].merged(t_newest - t_before, &self.values[newest], at - t_newest);
+                if let Some(m) = merged {
+                    self.values[before] = m;
+                    self.len -= 1;
+                }
+            }
+        }
         if self.len == PLACED {
             self.head = (self.head + 1) % PLACED;
             self.len -= 1;
@@ -136,17 +195,17 @@ impl<T: Copy + Default> Placed<T> {
     }
 }
 
-impl<T: Copy + Default> Default for Placed<T> {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     const MS: u64 = 1_000_000;
+
+    impl Merge for f64 {
+        fn merged(&self, own_ns: u64, next: &Self, next_ns: u64) -> Option<Self> {
+            Some(weighted_mean(&[*self; 6], own_ns, &[*next; 6], next_ns)[0])
+        }
+    }
 
     /// The window `[from, to]`: the commands' sum weighted by their shares (the window's mean
     /// command), and the shares'.
@@ -161,7 +220,7 @@ mod tests {
 
     #[test]
     fn a_command_counts_from_its_stamp_for_the_part_of_a_period_it_covers() {
-        let mut p = Placed::new();
+        let mut p = Placed::new(0);
         // Stamped 0.25 ms into the period [10, 11] ms of stream time.
         p.place(10 * MS + MS / 4, 4.0);
         p.place(11 * MS + MS / 2, 2.0);
@@ -173,7 +232,7 @@ mod tests {
 
     #[test]
     fn arrival_order_and_lateness_within_the_delay_change_nothing_and_later_ones_start_on_arrival() {
-        let mut p = Placed::new();
+        let mut p = Placed::new(0);
         // Two commands arriving in one tick, stamped a period apart.
         p.place(10 * MS, 1.0);
         p.place(11 * MS, 2.0);
@@ -196,7 +255,7 @@ mod tests {
     #[test]
     fn windows_of_any_length_join_so_the_integral_is_the_commands_whatever_the_delay_does() {
         // Commands every 0.7 ms, values 1, 2, 3, …: their integral up to `t` in closed form.
-        let mut p = Placed::new();
+        let mut p = Placed::new(0);
         let stamp = |k: u64| 100 * MS + k * 700_000;
         let exact = |t: u64| -> f64 {
             (0..)
@@ -223,7 +282,7 @@ mod tests {
     fn a_steady_command_is_followed_at_its_own_value_whatever_the_windows_length() {
         // The path time catching up (10 % longer windows), slowing down, rounded to a ns, and
         // standing: the mean is the command, never (1 + ε) times it.
-        let mut p = Placed::new();
+        let mut p = Placed::new(0);
         p.place(10 * MS, 0.3);
         let mut end = 10 * MS;
         for step in [MS, 1_100_000, 900_000, MS + 1, MS - 1, 0, 1_000_173] {
@@ -235,7 +294,7 @@ mod tests {
 
     #[test]
     fn a_full_ring_drops_the_oldest_and_says_a_lag_went_beyond_it() {
-        let mut p = Placed::new();
+        let mut p = Placed::new(0);
         for k in 0..PLACED as u64 + 3 {
             p.place(10 * MS + k * MS, k as f64);
         }
@@ -243,5 +302,62 @@ mod tests {
         assert_eq!(p.newest_time(), Some(10 * MS + (PLACED as u64 + 2) * MS));
         assert_eq!(window(&mut p, 13 * MS, 14 * MS), (3.0, 1.0));
         assert!(!p.dropped_before(12 * MS), "no longer full");
+    }
+
+    #[test]
+    fn a_controller_far_faster_than_the_loop_keeps_twice_the_reach_and_the_integral_of_its_commands() {
+        // The defaults' reach (20 ms delay at most, 50 ms stall): commands 0.137 ms apart at least.
+        let spacing = crate::path::min_spacing_ns(70 * MS);
+        let (mut p, mut unspaced) = (Placed::new(spacing), Placed::new(0));
+        // 32 commands a ms, values 1, 2, 3, … for 139 ms, none integrated meanwhile (a stall):
+        // 4448 commands, four times what the ring holds.
+        let stamp = |k: u64| 10 * MS + k * MS / 32;
+        let n = 32 * 139;
+        for k in 0..n {
+            p.place(stamp(k), (k + 1) as f64);
+            unspaced.place(stamp(k), (k + 1) as f64);
+        }
+        let newest = stamp(n - 1);
+        assert_eq!(p.newest_time(), Some(newest));
+        assert!(!p.dropped_before(stamp(0)), "a lag of 139 ms is within twice the reach");
+        assert!(unspaced.dropped_before(stamp(0)) && !unspaced.dropped_before(newest - 31 * MS));
+        // Integrated from the first stamp (a path time that lagged 139 ms), window by window, the
+        // motion is the integral of every command over its stamp.
+        let exact: f64 = (1..n).map(|k| k as f64 / 32.0).sum();
+        let (mut integral, mut end) = (0.0, stamp(0));
+        while end < newest {
+            integral += window(&mut p, end, end + MS).0;
+            end += MS;
+        }
+        // The last window reaches past the newest stamp, where the newest command holds.
+        let past = (end - newest) as f64 / MS as f64 * n as f64;
+        assert!((integral - past - exact).abs() < 1e-9 * exact, "{} against {exact}", integral - past);
+    }
+
+    #[test]
+    fn commands_already_followed_are_never_merged_and_two_that_cannot_be_one_stay_two() {
+        #[derive(Debug, Clone, Copy, Default, PartialEq)]
+        struct Framed(f64, u32);
+        impl Merge for Framed {
+            fn merged(&self, own_ns: u64, next: &Self, next_ns: u64) -> Option<Self> {
+                (self.1 == next.1).then(|| Framed(self.0.merged(own_ns, &next.0, next_ns).unwrap(), self.1))
+            }
+        }
+        let mut p = Placed::new(MS);
+        p.place(10 * MS, Framed(1.0, 0));
+        p.place(10 * MS + MS / 4, Framed(2.0, 1));
+        p.place(10 * MS + MS / 2, Framed(3.0, 1));
+        p.place(10 * MS + 3 * MS / 4, Framed(4.0, 1));
+        let mut seen = Vec::new();
+        p.window(10 * MS, 11 * MS, |v, share| seen.push((*v, share)));
+        // The first two are in different frames; the next two merged into their mean.
+        assert_eq!(seen, [(Framed(1.0, 0), 0.25), (Framed(2.5, 1), 0.5), (Framed(4.0, 1), 0.25)]);
+        // The command in force where the window ended was followed in part: it does not merge
+        // with the next, which is placed after it.
+        p.place(11 * MS + MS / 4, Framed(8.0, 1));
+        p.place(11 * MS + MS / 2, Framed(9.0, 1));
+        let mut seen = Vec::new();
+        p.window(11 * MS, 12 * MS, |v, share| seen.push((*v, share)));
+        assert_eq!(seen, [(Framed(4.0, 1), 0.25), (Framed(8.0, 1), 0.25), (Framed(9.0, 1), 0.5)]);
     }
 }

@@ -63,7 +63,7 @@ use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::guard::{Guards, StopTimes, JOINT_SPEED_SHARE};
 use crate::latch::{Held, Latch};
-use crate::placed::Placed;
+use crate::placed::{weighted_mean, Merge, Placed};
 
 /// Newton steps per tick from the last target (two suffice; the third is a margin).
 const NEWTON_STEPS: u32 = 3;
@@ -100,6 +100,16 @@ pub struct Twist {
     pub twist: [f64; 6],
     /// `TwistCommand::FRAME_*`.
     pub frame: u32,
+}
+
+impl Merge for Twist {
+    /// Two twists in one frame merge into their mean; in two frames they stay two.
+    fn merged(&self, own_ns: u64, next: &Self, next_ns: u64) -> Option<Self> {
+        (self.frame == next.frame).then(|| Twist {
+            twist: weighted_mean(&self.twist, own_ns, &next.twist, next_ns),
+            frame: self.frame,
+        })
+    }
 }
 
 /// What a tick of the twist follower found.
@@ -173,7 +183,7 @@ impl TwistFollower {
             joints: Joints::zeros(),
             command: Latch::new(config.control_loop().stale_timeout_ns),
             last_command: [0.0; 6],
-            placed: Placed::new(),
+            placed: Placed::new(crate::path::min_spacing_ns(config.control_loop().path_reach_ns())),
         }
     }
 

@@ -1229,3 +1229,75 @@ fn host_stalls_under_a_twist_neither_speed_it_up_nor_move_the_tool_point_of_a_pu
     assert!(peak <= 0.1 * (1.0 + 1e-9), "faster than commanded: {peak} m/s");
     assert!(slowest >= 0.1 * (1.0 - 1e-9), "slower than commanded at speed: {slowest} m/s");
 }
+
+/// A controller at 32 velocity commands a tick (32 kHz), every one it sent since the last tick
+/// arriving at each, with the loop losing `stall(k) - 1` periods before tick `k`: `command(stamp,
+/// seq)` adds the twist or jog stamped `stamp` to the tick's. Returns the cell.
+fn fast_velocity_stream(
+    ticks: u64,
+    stall: impl Fn(u64) -> u64,
+    mut command: impl FnMut(u64, u64, &mut Vec<TwistCommand>, &mut Vec<JointJogCommand>),
+) -> Cell {
+    const EVERY_NS: u64 = MS / 32;
+    let mut cell = Cell::new(cell_config());
+    for _ in 0..10 {
+        cell.idle();
+    }
+    let (mut twists, mut jogs) = (Vec::new(), Vec::new());
+    let mut stamp = cell.now;
+    for k in 1..=ticks {
+        let periods = stall(k);
+        let now = cell.now + periods * MS;
+        twists.clear();
+        jogs.clear();
+        while stamp + EVERY_NS <= now {
+            stamp += EVERY_NS;
+            cell.seq += 1;
+            command(stamp, cell.seq, &mut twists, &mut jogs);
+        }
+        cell.tick_after(periods, &[], &twists, &jogs);
+    }
+    cell
+}
+
+#[test]
+fn a_stall_under_the_timeout_is_ridden_through_under_twists_and_jogs_at_any_command_rate() {
+    // Before: the twists and jogs kept were 1024 commands, 32 ms at 32 a tick, and a 40 ms stall
+    // (the timeout is 50 ms) left the path time lagging beyond them: a `stalled` fault.
+    let line = |stamp, seq, twists: &mut Vec<TwistCommand>, _: &mut Vec<JointJogCommand>| {
+        let (linear_m_s, angular_rad_s) = ([0.05, 0.0, 0.0], [0.0; 3]);
+        twists.push(TwistCommand {
+            seq,
+            stamp_ns: stamp,
+            linear_m_s,
+            angular_rad_s,
+            frame: TwistCommand::FRAME_TOOL,
+            flags: 0,
+        });
+    };
+    let turn = |stamp, seq, _: &mut Vec<TwistCommand>, jogs: &mut Vec<JointJogCommand>| {
+        let velocities = [0.2, 0.0, 0.0, 0.0, -0.3, 0.0];
+        jogs.push(JointJogCommand { seq, stamp_ns: stamp, velocities, mask: 0b1_0001, flags: 0 });
+    };
+    let once = |k| if k == 1000 { 41 } else { 1 };
+    for (what, cell) in
+        [("twists", fast_velocity_stream(2500, once, line)), ("jogs", fast_velocity_stream(2500, once, turn))]
+    {
+        let c = &cell.counters;
+        eprintln!(
+            "{what} at 32 kHz through one 40 ms stall: {} stall faults, longest stall {} ms, statuses {:?}, worst {:?}",
+            c.stall_faults,
+            c.longest_stall_ns / MS,
+            cell.statuses,
+            cell.check.report().worst
+        );
+        assert_eq!((c.stall_faults, c.longest_stall_ns), (0, 40 * MS), "{what}");
+        assert_eq!(cell.count(SetpointStatus::Stalled), 0, "{what}: {:?}", cell.statuses);
+        cell.assert_within_limits();
+    }
+    // 40 ms stalls 50 ticks apart: the lag grows by 35 ms or more each time, beyond what is
+    // kept, though no stall alone is a fault.
+    let often = |k| if k >= 1000 && k % 50 == 0 { 41 } else { 1 };
+    let cell = fast_velocity_stream(1500, often, line);
+    assert!(cell.counters.stall_faults >= 1, "{:?}", cell.counters);
+}

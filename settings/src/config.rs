@@ -101,6 +101,15 @@ pub struct LoopConfig {
     pub tick_budget_ns: u64,
 }
 
+impl LoopConfig {
+    /// How far a path time can lag the newest command without a fault, ns: the longest delay plus
+    /// a stall's lag (`command-delay-max-ms + stall-timeout-ms`). The commands the daemon keeps
+    /// must reach back that far.
+    pub fn path_reach_ns(&self) -> u64 {
+        self.command_delay_max_ns.saturating_add(self.stall_timeout_ns)
+    }
+}
+
 /// A validated configuration: read-only, so every value downstream is the one validation
 /// checked (the one override, [`Config::with_start_from`], cannot break a rule).
 #[derive(Debug, Clone)]

@@ -65,8 +65,9 @@ pub const DEADLINE_MAX_PERIODS: f64 = 10.0;
 /// its last pose longer is not "tracking". (The shortest is one period.)
 pub const STALE_TIMEOUT_MAX_MS: f64 = 60_000.0;
 /// Longest `loop.command-delay-ms` and `loop.command-delay-max-ms`, in periods: the daemon
-/// keeps the last 1024 commands as the path's knots (`dujd::path::KNOTS`), half of them for
-/// the delay and half for a stall's lag, for a controller at the loop's rate.
+/// keeps 1024 commands (`dujd::path::KNOTS`) at least `2 × (delay-max + stall-timeout) / 1024`
+/// apart, so every command of a controller at the loop's rate is kept while the two sum to 512
+/// periods or less; a longer delay would thin even such a controller's path.
 pub const COMMAND_DELAY_MAX_PERIODS: u64 = 512;
 /// Slowest `loop.rate-hz`, Hz.
 pub const RATE_MIN_HZ: f64 = 1.0;

@@ -458,7 +458,7 @@ fn control_loop(p: &mut Problems, l: &RawLoop, s: &RawSolver) -> LoopConfig {
         "loop.stall-timeout-ms",
         l.stall_timeout_ms,
         plausible::STALL_TIMEOUT_MAX_MS,
-        "ms (one period to a second; the commanded path keeps 1024 commands)",
+        "ms (one period to a second)",
     );
     LoopConfig {
         rate_hz,
