@@ -71,10 +71,10 @@ impl Qos {
 
     /// `pose_command`: one controller; the daemon plus a few monitors subscribe. Every command
     /// is a knot of the commanded path the daemon follows (README "The commanded path"), so
-    /// the buffer holds 32 (32 ms of 1 kHz commands, the daemon's path length): a daemon
-    /// stalled by its host for less than that loses none, and its path stays the controller's
-    /// (a lost command would turn two segments into one chord). Overflow drops the oldest;
-    /// history 1 gives a daemon that starts late the last command.
+    /// the buffer holds 32 (32 ms of 1 kHz commands): a daemon stalled by its host for less
+    /// than that loses none, and its path stays the controller's (a lost command would turn
+    /// two segments into one chord). Overflow drops the oldest; history 1 gives a daemon that
+    /// starts late the last command.
     pub const COMMAND: Qos = Qos { subscriber_max_buffer_size: 32, ..Qos::LOCAL };
 
     /// `joint_setpoint`: the daemon publishes every tick; up to 8 subscribers, each able to
