@@ -33,16 +33,25 @@
 //!    [`MAX_LATE_NS`] after it (a new rate, a pause that did not skip `seq` numbers); it is
 //!    fitted again. Fewer late stamps in a row are a loop that was held up between computing a
 //!    pose and sending it (a loaded host: a Python loop descheduled for 12 ms): each is placed
-//!    on the grid and not fitted. (Dropping the grid for one of them put the commands back on
-//!    their jittered stamps for the next few hundred, and the generator lagged the path by
-//!    millimetres.)
+//!    on the grid and not fitted. So is a backlog of any length: late stamps each less late
+//!    than the one before by at least half the periods between them (a loop held up for 20 ms
+//!    that then sends the 20 poses due meanwhile back to back) count as one. (Dropping the grid
+//!    for them put the commands back on their jittered stamps for the next few hundred, and the
+//!    generator lagged the path by millimetres: 56 % of the setpoints motion-limited, 6.8 mm
+//!    off the path, with a hold-up of 10–30 ms every 500 periods.) Late stamps are kept out of
+//!    the fit from its [`LATE_CHECKED_FROM`]th command on, before the grid is used: a backlog
+//!    fitted early tilts the period (checked only from the 256th, a 26 ms backlog at the 11th
+//!    command left the placed times 5 ms off the grid at the 1500th).
 //! 3. **Which of the two** (the stamps, or the grid): the one under which the poses move more
 //!    smoothly. For each command the second divided difference of the pose over the last three
 //!    commands is taken under both time bases; their mean squares (over about
 //!    [`EVIDENCE_COMMANDS`] commands) decide, with hysteresis: the grid is used when it is four
 //!    times smoother, dropped when only twice. A loop that stamps exactly when it computes, at
 //!    irregular times (Python's `track_circle.py`), keeps its stamps: the grid would misplace
-//!    its poses. A controller at rest gives no evidence either way and keeps its choice.
+//!    its poses. A controller at rest gives no evidence either way and keeps its choice. The
+//!    grid takes over only at a command stamped at most a period after it: a backlog's stamps,
+//!    20 µs apart, are what tips the evidence, and placed times started from one of them were
+//!    milliseconds late, which the rate-limited steering took seconds to take out.
 //!
 //! The state (which base, the period, the jitter, the remote offset) is in `LoopStatus`.
 //! Fixed size, no allocation, no clock of its own.
@@ -69,6 +78,10 @@ pub const MAX_LATE_NS: f64 = 10_000_000.0;
 
 /// Late stamps in a row ([`MAX_LATE_NS`]) that drop the grid.
 pub const LATE_IN_A_ROW: u32 = 3;
+
+/// Commands fitted before late stamps are kept out of the fit (the grid is used later, from
+/// [`MATURE`]): a backlog early in a stream would otherwise tilt the fitted period for seconds.
+pub const LATE_CHECKED_FROM: u64 = 8;
 
 /// Commands over which the smoothness evidence is averaged.
 pub const EVIDENCE_COMMANDS: f64 = 64.0;
@@ -163,8 +176,10 @@ struct Grid {
     /// The last placed time (relative to `t0`) and its `x`, and the spacing per `seq`.
     placed: Option<(f64, f64)>,
     spacing: f64,
-    /// Stamps in a row more than [`MAX_LATE_NS`] after the grid.
+    /// Stamps in a row more than [`MAX_LATE_NS`] after the grid (but a backlog's).
     late_in_a_row: u32,
+    /// The last stamp's `x` and how late it was, ns, if it was late.
+    last_late: Option<(f64, f64)>,
 }
 
 impl Grid {
@@ -182,6 +197,7 @@ impl Grid {
             placed: None,
             spacing: 0.0,
             late_in_a_row: 0,
+            last_late: None,
         }
     }
 
@@ -197,21 +213,33 @@ impl Grid {
     /// the grid's time for it once mature, `None` before, and `Err` when the stamp breaks it.
     fn take(&mut self, x: f64, y: f64) -> Result<Option<f64>, ()> {
         let slope = self.slope();
-        if self.n >= MATURE {
+        if self.n >= LATE_CHECKED_FROM {
             let (low, _) = self.window.envelope(slope);
             let r = y - slope * x;
-            if r < low - MAX_EARLY_NS {
+            let mature = self.n >= MATURE;
+            if mature && r < low - MAX_EARLY_NS {
                 return Err(());
             }
-            if r > low + MAX_LATE_NS {
-                self.late_in_a_row += 1;
+            let lateness = r - low;
+            if lateness > MAX_LATE_NS {
+                // A backlog sent back to back: each less late than the one before by most of
+                // the periods between them.
+                let backlog = self.last_late.is_some_and(|(last_x, last)| {
+                    x > last_x && last - lateness >= 0.5 * slope * (x - last_x)
+                });
+                self.last_late = Some((x, lateness));
+                if !backlog {
+                    self.late_in_a_row += 1;
+                }
                 if self.late_in_a_row >= LATE_IN_A_ROW {
                     return Err(());
                 }
-                // Held up on its way: on the grid, and kept out of the fit and the envelope.
-                return Ok(Some(self.t0 + self.place(x, slope, slope * x + low)));
+                // Held up on its way: on the grid once there is one, and kept out of the fit
+                // and the envelope.
+                return Ok(mature.then(|| self.t0 + self.place(x, slope, slope * x + low)));
             }
             self.late_in_a_row = 0;
+            self.last_late = None;
         }
         // The fit, exponentially forgotten (plain means until it has FIT_COMMANDS commands).
         self.n += 1;
@@ -360,8 +388,15 @@ impl CommandClock {
             // The grid takes over from the next command: its placed times go on from this
             // command's stamp and steer onto the grid, by at most MAX_CORRECTION_NS of spacing per
             // command, so the path's time base does not jump (nor go backwards) at the switch.
-            if let Some(g) = self.grid.as_mut() {
-                g.placed = Some((stamp - g.t0, (seq - g.seq0) as f64));
+            // Only from a stamp at most a period after the grid: a later one (a backlog's,
+            // whose stamps 20 µs apart are what tips the evidence) would start the placed times
+            // milliseconds late, and steering that out takes seconds. The evidence stays; the
+            // first command close enough switches.
+            match (self.grid.as_mut(), grid_time) {
+                (Some(g), Some(at)) if stamp - at <= g.slope() => {
+                    g.placed = Some((stamp - g.t0, (seq - g.seq0) as f64));
+                }
+                _ => self.base = TimeBase::Stamps,
             }
         }
         placed.max(1.0).round() as u64
@@ -570,5 +605,68 @@ mod tests {
         let stamp = 2_000 * MS;
         assert_eq!(c.place(1, stamp, stamp, &circle(stamp as f64), &Q), stamp);
         assert_eq!(c.state(), ClockState::default());
+    }
+
+    /// A grid controller, sending 0-2 ms after each pose's time, whose loop is held up for
+    /// `hold_ms` at each command in `holds` and then sends the poses due meanwhile back to back,
+    /// 20 µs apart. Returns each command's time, stamp and placed time, and the clock.
+    fn held_up(holds: &[(u64, f64)], commands: u64) -> (Vec<(f64, f64, f64)>, CommandClock) {
+        let mut rng = rng();
+        let mut c = CommandClock::new(false);
+        let t0 = 1_000 * MS;
+        let (mut from, mut until) = (0, 0.0);
+        let mut out = Vec::new();
+        for k in 0..commands {
+            let t = (t0 + k * MS) as f64;
+            if let Some(&(_, ms)) = holds.iter().find(|(at, _)| *at == k) {
+                (from, until) = (k, t + ms * 1e6);
+            }
+            let mut stamp = t + 2e6 * rng.next_f64();
+            if t < until {
+                stamp = stamp.max(until + (k - from) as f64 * 20e3);
+            }
+            let stamp = stamp.floor();
+            let placed = c.place(k + 1, stamp as u64, stamp as u64, &circle(t), &Q) as f64;
+            out.push((t, stamp, placed));
+        }
+        (out, c)
+    }
+
+    #[test]
+    fn a_backlog_sent_back_to_back_after_a_hold_up_keeps_the_grid_and_is_placed_on_it() {
+        // Hold-ups of 12-30 ms from command 1000 on, each sent as a backlog.
+        let holds: Vec<(u64, f64)> = (0..8).map(|i| (1000 + 497 * i, 12.0 + 2.5 * i as f64)).collect();
+        let (placed, c) = held_up(&holds, 5000);
+        let worst = placed[1000..].iter().map(|(t, _, p)| (p - t).abs()).fold(0.0, f64::max);
+        assert_eq!(c.state().base, TimeBase::Grid);
+        assert!(worst < 250_000.0, "placed up to {worst} ns off the grid");
+        // A pause is still a pause: every stamp from now on 50 ms late.
+        let mut c = c;
+        for k in 5000..5000 + u64::from(LATE_IN_A_ROW) {
+            let t = (1_000 * MS + k * MS) as f64;
+            let stamp = (t + 50e6) as u64;
+            c.place(k + 1, stamp, stamp, &circle(t), &Q);
+        }
+        assert_eq!(c.state().base, TimeBase::Stamps);
+    }
+
+    #[test]
+    fn a_backlog_early_in_a_stream_neither_tilts_the_period_nor_starts_the_grid_late() {
+        // Held up 26 ms at the 11th command, before the grid is used; then at the 337th, about
+        // when the evidence would switch to the grid (a backlog's stamps are what tip it).
+        let holds = [(11, 26.0), (300, 20.0), (330, 18.0), (360, 22.0)];
+        let (placed, c) = held_up(&holds, 3000);
+        let s = c.state();
+        assert_eq!(s.base, TimeBase::Grid);
+        assert!((s.period_ns as f64 - 1e6).abs() < 500.0, "{s:?}");
+        // From the switch on, every command within 0.25 ms of its time once the placed times
+        // steered onto the grid, and never more than 2 ms (its send jitter) off before that.
+        let switched = placed.iter().position(|(_, stamp, p)| p != stamp).unwrap();
+        let worst = placed[switched..].iter().map(|(t, _, p)| (p - t).abs()).fold(0.0, f64::max);
+        let settled = placed[1500..].iter().map(|(t, _, p)| (p - t).abs()).fold(0.0, f64::max);
+        assert!(
+            worst <= 2.1e6 && settled < 250_000.0,
+            "from command {switched}: {worst} ns, {settled} ns settled"
+        );
     }
 }

@@ -47,6 +47,9 @@ struct Jitter {
     controller_stall: f64,
     /// Share of the daemon's ticks that stall as long (the pacer skips the periods).
     daemon_stall: f64,
+    /// Share of commands at which the controller's loop is held up for 10–30 ms (a loaded
+    /// host): the poses due meanwhile are sent when it runs again, back to back, 20 µs apart.
+    controller_held_up: f64,
 }
 
 /// This machine on a bad day: a tenth of the commands 0.2–1 ms late, 1 % 1–3 ms, 0.5 % never
@@ -60,6 +63,7 @@ const LOADED: Jitter = Jitter {
     daemon_late: 0.005,
     controller_stall: 0.001,
     daemon_stall: 0.001,
+    controller_held_up: 0.0,
 };
 
 #[derive(Debug)]
@@ -119,6 +123,8 @@ fn run_with(
     let ticks = (seconds * 1e9 / period as f64) as u64;
     let mut sent: Vec<(PoseCommand, u64, u64)> = Vec::new(); // command, arrival, due time
     let mut stalled_until = 0;
+    // The command at which the controller's loop was last held up, and until when (ns).
+    let mut held_up = (0, 0);
     for j in 0..ticks + 10 {
         if rng.next_f64() < jitter.skipped {
             continue;
@@ -130,9 +136,21 @@ fn run_with(
             stalled_until = j + 5 + (rng.next_f64() * 20.0) as u64;
         }
         let due = c0 + j * period;
+        // Drawn for either stamping, so that both see the same hold-ups and arrivals.
+        let send_jitter = rng.next_f64();
+        let mut send = match stamping {
+            Stamping::Exact => due,
+            Stamping::SendTime(max) => due + (max * send_jitter) as u64,
+        };
+        if due >= held_up.1 && rng.next_f64() < jitter.controller_held_up {
+            held_up = (j, due + uniform_ns(rng, 10e6, 30e6));
+        }
+        if due < held_up.1 {
+            send = send.max(held_up.1 + (j - held_up.0) * 20_000);
+        }
         let stamp = match stamping {
             Stamping::Exact => due,
-            Stamping::SendTime(max) => due + uniform_ns(rng, 0.0, max),
+            Stamping::SendTime(_) => send,
         };
         let (position_m, orientation_xyzw) = trajectory(j as f64 * period as f64 * 1e-9);
         let r = rng.next_f64();
@@ -151,7 +169,7 @@ fn run_with(
             ..PoseCommand::default()
         };
         // One publisher's samples arrive in order: a late one holds back those after it.
-        let arrival = sent.last().map_or(0, |&(_, a, _)| a).max(stamp + latency);
+        let arrival = sent.last().map_or(0, |&(_, a, _)| a).max(send + latency);
         sent.push((command, arrival, due));
     }
     let mut delivered = 0u64; // newest seq handed over
@@ -308,4 +326,37 @@ fn send_time_stamps_that_jitter_by_two_ms_track_as_well_as_stamps_on_the_grid() 
         );
         assert!(max_m <= 50e-6, "{stamping:?}: FK error up to {:.1} µm", max_m * 1e6);
     }
+}
+
+/// The same controllers on a loaded host: at one period in 500 the loop is held up for 10–30 ms
+/// and then sends the poses due meanwhile back to back. Stamped with their send times, the
+/// commands of each backlog lie 20 µs apart; the daemon keeps the grid through it (module
+/// `command_clock`), so they track as well as commands stamped with the times they are for.
+#[test]
+fn send_time_stamps_of_a_loop_held_up_now_and_then_track_as_well_as_stamps_on_the_grid() {
+    let seed = seed();
+    let config = Config::load(&repo_root().join("config/articulated-fts.toml")).expect("shipped config");
+    let start = config.manipulator().forward(&Joints::new(0.5, 1.6, -1.5, 2.0, 0.3, 0.8));
+    let path = circle(start.position.into(), start.quaternion_xyzw());
+    let jitter = Jitter { controller_stall: 0.0, controller_held_up: 0.002, ..LOADED };
+    let [exact, send] = [Stamping::Exact, Stamping::SendTime(2e6)].map(|stamping| {
+        // The same hold-ups and arrivals for both (`run_with` draws alike).
+        let mut rng = Rng::stream(seed, 7);
+        let o = run_with("config/articulated-fts.toml", &path, 20.0, jitter, stamping, &mut rng);
+        let share = o.motion_limited as f64 / o.checked as f64;
+        eprintln!("circle held up, {stamping:?}: {o:?}, {:.2} % motion-limited", 100.0 * share);
+        assert!(o.checked > 15_000, "{o:?}");
+        (o.max_m, share)
+    });
+    // Each backlog arrives up to 30 ms late, beyond the 2 ms delay: the path is extrapolated
+    // meanwhile and the delay grows, for both alike (over 12 seeds, stamped exactly: 2.8-5.4 %
+    // motion-limited, up to 0.37 mm; by send time within 0.4 points and 10 % of that. Before,
+    // by send time: 56 %, 6.8 mm: the grid was dropped at each backlog).
+    assert!(
+        send.1 <= exact.1 + 0.01,
+        "{:.2} % motion-limited, against {:.2} %",
+        100.0 * send.1,
+        100.0 * exact.1
+    );
+    assert!(send.0 <= 1.25 * exact.0 + 20e-6, "{:.1} µm, against {:.1} µm", send.0 * 1e6, exact.0 * 1e6);
 }
