@@ -296,16 +296,21 @@ fn circle(start: [f64; 3], xyzw: [f64; 4]) -> impl Fn(f64) -> ([f64; 3], [f64; 4
     }
 }
 
+/// [`circle`] around a posture of `config/articulated-fts.toml` inside the workspace, far from
+/// the singularities.
+fn circle_inside_the_workspace() -> impl Fn(f64) -> ([f64; 3], [f64; 4]) {
+    let config = Config::load(&repo_root().join("config/articulated-fts.toml")).expect("shipped config");
+    let start = config.manipulator().forward(&Joints::new(0.5, 1.6, -1.5, 2.0, 0.3, 0.8));
+    circle(start.position.into(), start.quaternion_xyzw())
+}
+
 /// A controller on an exact 1 ms grid that stamps each pose with its send time, 0–2 ms after the
 /// time the pose is for (a Python loop's wake-up and work), tracks as well as one stamping the
 /// time itself: the daemon estimates its grid (module `command_clock`).
 #[test]
 fn send_time_stamps_that_jitter_by_two_ms_track_as_well_as_stamps_on_the_grid() {
     let seed = seed();
-    let config = Config::load(&repo_root().join("config/articulated-fts.toml")).expect("shipped config");
-    // Around a posture inside the workspace, far from the singularities.
-    let start = config.manipulator().forward(&Joints::new(0.5, 1.6, -1.5, 2.0, 0.3, 0.8));
-    let path = circle(start.position.into(), start.quaternion_xyzw());
+    let path = circle_inside_the_workspace();
     let mut results = Vec::new();
     // The daemon as loaded as ever; the controller late and skipping as ever, but not
     // stalling (a controller stall costs both stampings the same, see the test above).
@@ -335,9 +340,7 @@ fn send_time_stamps_that_jitter_by_two_ms_track_as_well_as_stamps_on_the_grid() 
 #[test]
 fn send_time_stamps_of_a_loop_held_up_now_and_then_track_as_well_as_stamps_on_the_grid() {
     let seed = seed();
-    let config = Config::load(&repo_root().join("config/articulated-fts.toml")).expect("shipped config");
-    let start = config.manipulator().forward(&Joints::new(0.5, 1.6, -1.5, 2.0, 0.3, 0.8));
-    let path = circle(start.position.into(), start.quaternion_xyzw());
+    let path = circle_inside_the_workspace();
     let jitter = Jitter { controller_stall: 0.0, controller_held_up: 0.002, ..LOADED };
     let [exact, send] = [Stamping::Exact, Stamping::SendTime(2e6)].map(|stamping| {
         // The same hold-ups and arrivals for both (`run_with` draws alike).
