@@ -114,6 +114,7 @@ def track_circle(
     on_second=None,
     stamp: str = "pose",
     send_jitter_s: float = 0.0,
+    hold_up_every: int = 0,
 ) -> CircleRun:
     """Publishes the circle for ``duration_s`` at ``rate_hz`` and checks every setpoint against the
     commanded path at its ``path_time_ns`` (``delay_ns``, the daemon's ``loop.command-delay-ms``, is
@@ -129,6 +130,10 @@ def track_circle(
     (``seq`` counts grid periods: a period the loop missed skips a number). ``"grid"``: the same
     loop, stamping each command with its grid time exactly. Either way the path a setpoint is
     judged against is the points at the times they were for.
+
+    ``hold_up_every`` (with ``"send"`` or ``"grid"``; 0: never): at one tick in that many, on
+    average, the loop is held up for 10-30 ms (a loaded host), and it then catches up, sending
+    the points due meanwhile as fast as it goes, none skipped.
     """
     import random
     first = client.wait_for_setpoint(wait_s)
@@ -157,7 +162,13 @@ def track_circle(
             # The grid tick this iteration serves (a missed one skips its seq), its point, then
             # the send a little later, stamped when it goes.
             k = math.floor(t * rate_hz)
-            if run.commands and k <= last_k:
+            if hold_up_every > 0 and run.commands:
+                # Catches up: every tick served, the ones due meanwhile sent at once.
+                k = last_k + 1
+                time.sleep(max(0.0, start + k * period - time.monotonic_ns() * 1e-9))
+                if random.random() < 1.0 / hold_up_every:
+                    time.sleep(random.uniform(0.010, 0.030))
+            elif run.commands and k <= last_k:
                 # Still in the tick already served (this loop caught up after falling behind):
                 # wait for the next one, never send a point before the time it is for.
                 k = last_k + 1
@@ -224,6 +235,8 @@ def track_circle(
         if on_second is not None and now >= next_report:
             on_second(run, t)
             next_report += 1.0
+        if hold_up_every > 0 and stamp in ("send", "grid"):
+            continue  # the next tick's wait is above
         next_tick += period
         delay = next_tick - time.monotonic()
         if delay > 0:
@@ -276,6 +289,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--tolerance", type=float, default=1e-4, help="max FK error of settled tracking setpoints, m")
     p.add_argument("--stamp", choices=("pose", "grid", "send"), default="pose", help="stamp each command with the instant its point is for (pose), or, as a fixed-rate loop on a grid, with its grid time (grid) or its send time (send)")
     p.add_argument("--send-jitter-ms", type=float, default=0.0, help="with --stamp send: wait uniformly 0..this before each send, ms")
+    p.add_argument("--hold-up-every", type=int, default=0, help="with --stamp send or grid: hold the loop up for 10-30 ms at one tick in this many, then catch up, no tick skipped (0: never)")
     a = p.parse_args(argv)
     if not Path(a.dujd).is_file() and shutil.which(a.dujd) is None:
         p.error(f"no dujd binary at {a.dujd!r} (it computes the FK): build it (cargo build --release --bins), or give --dujd or $DUJD_BIN")
@@ -311,6 +325,7 @@ def main(argv: list[str] | None = None) -> int:
             on_second=progress,
             stamp=a.stamp,
             send_jitter_s=a.send_jitter_ms * 1e-3,
+            hold_up_every=a.hold_up_every,
         )
         status = client.latest_status()
     print(f"centre {[round(v, 4) for v in run.center_m]} m, orientation xyzw {[round(v, 4) for v in run.orientation_xyzw]}")

@@ -34,8 +34,8 @@
 //!    fitted again. Fewer late stamps in a row are a loop that was held up between computing a
 //!    pose and sending it (a loaded host: a Python loop descheduled for 12 ms): each is placed
 //!    on the grid and not fitted. So is a backlog of any length: late stamps each less late
-//!    than the one before by at least half the periods between them (a loop held up for 20 ms
-//!    that then sends the 20 poses due meanwhile back to back) count as one. (Dropping the grid
+//!    than the one before by [`BACKLOG_FALL`] of the periods between them or more (a loop held
+//!    up for 20 ms that then sends the 20 poses due meanwhile as fast as it can) count as one. (Dropping the grid
 //!    for them put the commands back on their jittered stamps for the next few hundred, and the
 //!    generator lagged the path by millimetres: 56 % of the setpoints motion-limited, 6.8 mm
 //!    off the path, with a hold-up of 10–30 ms every 500 periods.) Late stamps are kept out of
@@ -78,6 +78,12 @@ pub const MAX_LATE_NS: f64 = 10_000_000.0;
 
 /// Late stamps in a row ([`MAX_LATE_NS`]) that drop the grid.
 pub const LATE_IN_A_ROW: u32 = 3;
+
+/// A late stamp less late than the late one before it by this share of the periods between
+/// them, or more, is part of a backlog the loop is catching up on (counted once). A Python loop
+/// catching up at 200 Hz, with a check of its setpoints each period, fell by 0.24 of a period
+/// between some of its commands; a pause's stamps fall by none but their send jitter.
+pub const BACKLOG_FALL: f64 = 0.1;
 
 /// Commands fitted before late stamps are kept out of the fit (the grid is used later, from
 /// [`MATURE`]): a backlog early in a stream would otherwise tilt the fitted period for seconds.
@@ -225,7 +231,7 @@ impl Grid {
                 // A backlog sent back to back: each less late than the one before by most of
                 // the periods between them.
                 let backlog = self.last_late.is_some_and(|(last_x, last)| {
-                    x > last_x && last - lateness >= 0.5 * slope * (x - last_x)
+                    x > last_x && last - lateness >= BACKLOG_FALL * slope * (x - last_x)
                 });
                 self.last_late = Some((x, lateness));
                 if !backlog {
