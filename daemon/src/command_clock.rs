@@ -35,10 +35,10 @@
 //!    pose and sending it (a loaded host: a Python loop descheduled for 12 ms): each is placed
 //!    on the grid and not fitted. So is a backlog of any length: late stamps each less late
 //!    than the one before by [`BACKLOG_FALL`] of the periods between them or more (a loop held
-//!    up for 20 ms that then sends the 20 poses due meanwhile as fast as it can) count as one. (Dropping the grid
-//!    for them put the commands back on their jittered stamps for the next few hundred, and the
-//!    generator lagged the path by millimetres: 56 % of the setpoints motion-limited, 6.8 mm
-//!    off the path, with a hold-up of 10–30 ms every 500 periods.) Late stamps are kept out of
+//!    up for 20 ms that then sends the 20 poses due meanwhile as fast as it can) count as one.
+//!    (Dropping the grid for them put the commands back on their jittered stamps for the next
+//!    few hundred, and the generator lagged the path by millimetres: 56 % of the setpoints
+//!    motion-limited, 6.8 mm off the path, with a hold-up of 10–30 ms every 500 periods.) Late stamps are kept out of
 //!    the fit from its [`LATE_CHECKED_FROM`]th command on, before the grid is used: a backlog
 //!    fitted early tilts the period (checked only from the 256th, a 26 ms backlog at the 11th
 //!    command left the placed times 5 ms off the grid at the 1500th).
@@ -228,8 +228,8 @@ impl Grid {
             }
             let lateness = r - low;
             if lateness > MAX_LATE_NS {
-                // A backlog sent back to back: each less late than the one before by most of
-                // the periods between them.
+                // A backlog the loop is catching up on: each less late than the one before by
+                // at least BACKLOG_FALL of the periods between them.
                 let backlog = self.last_late.is_some_and(|(last_x, last)| {
                     x > last_x && last - lateness >= BACKLOG_FALL * slope * (x - last_x)
                 });
