@@ -38,20 +38,31 @@
 //!    up for 20 ms that then sends the 20 poses due meanwhile as fast as it can) count as one.
 //!    (Dropping the grid for them put the commands back on their jittered stamps for the next
 //!    few hundred, and the generator lagged the path by millimetres: 56 % of the setpoints
-//!    motion-limited, 6.8 mm off the path, with a hold-up of 10–30 ms every 500 periods.) Late stamps are kept out of
-//!    the fit from its [`LATE_CHECKED_FROM`]th command on, before the grid is used: a backlog
-//!    fitted early tilts the period (checked only from the 256th, a 26 ms backlog at the 11th
-//!    command left the placed times 5 ms off the grid at the 1500th).
+//!    motion-limited, 6.8 mm off the path, with a hold-up of 10–30 ms every 500 periods.) Late
+//!    stamps are kept out of the fit from its [`LATE_CHECKED_FROM`]th command on, before the
+//!    grid is used: a backlog fitted early tilts the period (checked only from the 256th, a
+//!    26 ms backlog at the 11th command left the placed times 5 ms off the grid at the 1500th).
 //! 3. **Which of the two** (the stamps, or the grid): the one under which the poses move more
-//!    smoothly. For each command the second divided difference of the pose over the last three
-//!    commands is taken under both time bases; their mean squares (over about
-//!    [`EVIDENCE_COMMANDS`] commands) decide, with hysteresis: the grid is used when it is four
-//!    times smoother, dropped when only twice. A loop that stamps exactly when it computes, at
-//!    irregular times (Python's `track_circle.py`), keeps its stamps: the grid would misplace
-//!    its poses. A controller at rest gives no evidence either way and keeps its choice. The
-//!    grid takes over only at a command stamped at most a period after it: a backlog's stamps,
-//!    20 µs apart, are what tips the evidence, and placed times started from one of them were
-//!    milliseconds late, which the rate-limited steering took seconds to take out.
+//!    smoothly. For each command the third divided difference of the pose over the last four
+//!    commands (a sixth of its jerk: what a jerk-limited generator cannot follow) is taken under
+//!    both time bases; their mean squares (over about [`EVIDENCE_COMMANDS`] commands) decide,
+//!    with hysteresis: the grid is used when it is four times smoother, dropped when only twice.
+//!    (Second differences, accelerations, were swamped by the path's own: a 200 Hz Python loop
+//!    sending 0.1 ms late, give or take tens of µs, looked only 2-6 times rougher on its stamps
+//!    than on its grid while its circle was being drawn, fell back to its stamps now and then,
+//!    and was followed for seconds at a time with every setpoint motion-limited, millimetres
+//!    off.) A loop that stamps exactly when it computes, at irregular times (Python's
+//!    `track_circle.py`), keeps its stamps: the grid would misplace its poses. A controller at
+//!    rest gives no evidence either way and keeps its choice.
+//! 4. **A switch** moves the path's time base, so it is made only where that is a small step:
+//!    the grid takes over at a command whose grid time lies at least [`SWITCH_SEGMENT_LEAST`] of
+//!    a period after the last command's stamp, and from there the commands are on the grid;
+//!    the stamps take over at a command stamped within [`SWITCH_STEP_MOST`] of a period of its
+//!    grid time. Elsewhere the evidence stays and a later command switches. (The grid used to
+//!    take over from the current stamp, at any command up to a period after the grid: in a
+//!    backlog's tail, sent 1 ms apart by a 200 Hz loop, that put the placed times up to 4 ms
+//!    ahead of the clock, and the path took none of the next second's commands.) A placed time
+//!    is never after the command arrived.
 //!
 //! The state (which base, the period, the jitter, the remote offset) is in `LoopStatus`.
 //! Fixed size, no allocation, no clock of its own.
@@ -88,6 +99,16 @@ pub const BACKLOG_FALL: f64 = 0.1;
 /// Commands fitted before late stamps are kept out of the fit (the grid is used later, from
 /// [`MATURE`]): a backlog early in a stream would otherwise tilt the fitted period for seconds.
 pub const LATE_CHECKED_FROM: u64 = 8;
+
+/// The grid takes over only at a command whose grid time lies at least this share of a period
+/// after the last command's placed time (its stamp): the path's first segment on the grid is
+/// then at most a third shorter than a period (the command before it up to a quarter period
+/// late), as the stamps' own jitter makes theirs.
+pub const SWITCH_SEGMENT_LEAST: f64 = 0.75;
+
+/// The stamps take over only at a command stamped at most this share of a period from its grid
+/// time.
+pub const SWITCH_STEP_MOST: f64 = 0.25;
 
 /// Commands over which the smoothness evidence is averaged.
 pub const EVIDENCE_COMMANDS: f64 = 64.0;
@@ -215,9 +236,10 @@ impl Grid {
         }
     }
 
-    /// Takes the stamp `y` (relative to `t0`) of `seq` number `x` (relative to `seq0`); returns
-    /// the grid's time for it once mature, `None` before, and `Err` when the stamp breaks it.
-    fn take(&mut self, x: f64, y: f64) -> Result<Option<f64>, ()> {
+    /// Takes the stamp `y` (relative to `t0`) of `seq` number `x` (relative to `seq0`), which
+    /// arrived at `arrival` (relative to `t0`); returns the grid's time for it once mature, `None`
+    /// before, and `Err` when the stamp breaks it.
+    fn take(&mut self, x: f64, y: f64, arrival: f64) -> Result<Option<f64>, ()> {
         let slope = self.slope();
         if self.n >= LATE_CHECKED_FROM {
             let (low, _) = self.window.envelope(slope);
@@ -242,7 +264,7 @@ impl Grid {
                 }
                 // Held up on its way: on the grid once there is one, and kept out of the fit
                 // and the envelope.
-                return Ok(mature.then(|| self.t0 + self.place(x, slope, slope * x + low)));
+                return Ok(mature.then(|| self.t0 + self.place(x, arrival, slope, slope * x + low)));
             }
             self.late_in_a_row = 0;
             self.last_late = None;
@@ -262,12 +284,13 @@ impl Grid {
         let slope = self.slope();
         let (low, high) = self.window.envelope(slope);
         self.spread = high - low;
-        Ok(Some(self.t0 + self.place(x, slope, slope * x + low)))
+        Ok(Some(self.t0 + self.place(x, arrival, slope, slope * x + low)))
     }
 
     /// The placed time (relative to `t0`) of `seq` number `x`, following the grid's time `wanted`
-    /// for it through the rate-limited filter (module docs), with the fitted period `slope`.
-    fn place(&mut self, x: f64, slope: f64, wanted: f64) -> f64 {
+    /// for it through the rate-limited filter (module docs), with the fitted period `slope`;
+    /// never after its `arrival`.
+    fn place(&mut self, x: f64, arrival: f64, slope: f64, wanted: f64) -> f64 {
         let placed = match self.placed {
             None => {
                 self.spacing = slope;
@@ -283,6 +306,9 @@ impl Grid {
                 last + self.spacing * (x - last_x)
             }
         };
+        // Placed after it arrived, a command is ahead of this host's clock, and the path does not
+        // take it (the grid lies at or before the stamps, so this binds only in a transient).
+        let placed = placed.min(arrival);
         self.placed = Some((placed, x));
         placed
     }
@@ -312,7 +338,9 @@ pub struct CommandClock {
     grid: Option<Grid>,
     last_seq: Option<u64>,
     base: TimeBase,
-    seen: [Seen; 2],
+    /// The time the last command was placed at.
+    last_placed: f64,
+    seen: [Seen; 3],
     seen_len: usize,
     rough_stamps: f64,
     rough_grid: f64,
@@ -329,7 +357,8 @@ impl CommandClock {
             grid: None,
             last_seq: None,
             base: TimeBase::Stamps,
-            seen: [Seen::default(); 2],
+            last_placed: 0.0,
+            seen: [Seen::default(); 3],
             seen_len: 0,
             rough_stamps: 0.0,
             rough_grid: 0.0,
@@ -379,32 +408,31 @@ impl CommandClock {
             self.reset();
         }
         self.last_seq = Some(seq);
-        let grid_time = self.grid_time(seq, stamp);
+        let grid_time = self.grid_time(seq, stamp, arrival_ns as f64);
         let pose =
             std::array::from_fn(|k| if k < 3 { position[k] } else { ORIENTATION_LEVER_M * xyzw[k - 3] });
         let base = self.base;
         if let Some(g) = grid_time {
             self.weigh(Seen { stamp, grid: g, pose });
         }
-        let placed = match (base, grid_time) {
+        if let (Some(at), Some(grid)) = (grid_time, self.grid.as_ref()) {
+            // A switch moves the path's time base: only where that is a small step (module
+            // docs). The evidence stays; a later command switches.
+            let period = grid.slope();
+            let small_step = match (base, self.base) {
+                (TimeBase::Stamps, TimeBase::Grid) => at - self.last_placed >= SWITCH_SEGMENT_LEAST * period,
+                (TimeBase::Grid, TimeBase::Stamps) => (stamp - at).abs() <= SWITCH_STEP_MOST * period,
+                _ => true,
+            };
+            if !small_step {
+                self.base = base;
+            }
+        }
+        let placed = match (self.base, grid_time) {
             (TimeBase::Grid, Some(g)) => g,
             _ => stamp,
         };
-        if (base, self.base) == (TimeBase::Stamps, TimeBase::Grid) {
-            // The grid takes over from the next command: its placed times go on from this
-            // command's stamp and steer onto the grid, by at most MAX_CORRECTION_NS of spacing per
-            // command, so the path's time base does not jump (nor go backwards) at the switch.
-            // Only from a stamp at most a period after the grid: a later one (a backlog's,
-            // whose stamps 20 µs apart are what tips the evidence) would start the placed times
-            // milliseconds late, and steering that out takes seconds. The evidence stays; the
-            // first command close enough switches.
-            match (self.grid.as_mut(), grid_time) {
-                (Some(g), Some(at)) if stamp - at <= g.slope() => {
-                    g.placed = Some((stamp - g.t0, (seq - g.seq0) as f64));
-                }
-                _ => self.base = TimeBase::Stamps,
-            }
-        }
+        self.last_placed = placed;
         placed.max(1.0).round() as u64
     }
 
@@ -425,14 +453,14 @@ impl CommandClock {
     }
 
     /// The grid's time for `seq` (updating the grid with its stamp), once mature.
-    fn grid_time(&mut self, seq: u64, stamp: f64) -> Option<f64> {
+    fn grid_time(&mut self, seq: u64, stamp: f64, arrival: f64) -> Option<f64> {
         let g = self.grid.get_or_insert_with(|| Grid::new(seq, stamp));
-        match g.take((seq - g.seq0) as f64, stamp - g.t0) {
+        match g.take((seq - g.seq0) as f64, stamp - g.t0, arrival - g.t0) {
             Ok(t) => t,
             Err(()) => {
                 self.reset();
                 let mut fresh = Grid::new(seq, stamp);
-                let _ = fresh.take(0.0, 0.0);
+                let _ = fresh.take(0.0, 0.0, arrival - stamp);
                 self.grid = Some(fresh);
                 None
             }
@@ -441,22 +469,27 @@ impl CommandClock {
 
     /// Adds the smoothness evidence of one command and picks the time base.
     fn weigh(&mut self, now: Seen) {
-        if self.seen_len < 2 {
+        if self.seen_len < self.seen.len() {
             self.seen[self.seen_len] = now;
             self.seen_len += 1;
             return;
         }
-        let [a, b] = self.seen;
+        let [a, b, c] = self.seen;
         let rough = |t: fn(&Seen) -> f64| {
-            let (ta, tb, tc) = (t(&a), t(&b), t(&now));
-            if !(tb > ta && tc > tb) {
+            let ts = [t(&a), t(&b), t(&c), t(&now)];
+            if !ts.windows(2).all(|w| w[1] > w[0]) {
                 return 1e300;
             }
-            let second_difference = |k: usize| {
-                ((now.pose[k] - b.pose[k]) / (tc - tb) - (b.pose[k] - a.pose[k]) / (tb - ta))
-                    / (0.5 * (tc - ta))
+            // The third divided difference of each pose component over the four commands: a
+            // sixth of the pose's jerk (what a jerk-limited generator cannot follow), which a
+            // smooth path's own acceleration, common to both time bases, does not swamp.
+            let poses = [&a.pose, &b.pose, &c.pose, &now.pose];
+            let third_difference = |k: usize| {
+                let first = |i: usize| (poses[i + 1][k] - poses[i][k]) / (ts[i + 1] - ts[i]);
+                let second = |i: usize| (first(i + 1) - first(i)) / (ts[i + 2] - ts[i]);
+                (second(1) - second(0)) / (ts[3] - ts[0])
             };
-            (0..7).map(|k| second_difference(k).powi(2)).sum::<f64>().min(1e300)
+            (0..7).map(|k| third_difference(k).powi(2)).sum::<f64>().min(1e300)
         };
         let w = 1.0 / EVIDENCE_COMMANDS;
         self.rough_stamps += w * (rough(|x| x.stamp) - self.rough_stamps);
@@ -469,7 +502,7 @@ impl CommandClock {
                 _ => {}
             }
         }
-        self.seen = [b, now];
+        self.seen = [b, c, now];
     }
 }
 
@@ -613,29 +646,110 @@ mod tests {
         assert_eq!(c.state(), ClockState::default());
     }
 
-    /// A grid controller, sending 0-2 ms after each pose's time, whose loop is held up for
-    /// `hold_ms` at each command in `holds` and then sends the poses due meanwhile back to back,
-    /// 20 µs apart. Returns each command's time, stamp and placed time, and the clock.
+    /// A grid controller at 1 kHz, sending 0-2 ms after each pose's time, whose loop is held up
+    /// for `hold_ms` at each command in `holds` and then sends the poses due meanwhile back to
+    /// back, 20 µs apart. Returns each command's time, stamp and placed time, and the clock.
     fn held_up(holds: &[(u64, f64)], commands: u64) -> (Vec<(f64, f64, f64)>, CommandClock) {
-        let mut rng = rng();
-        let mut c = CommandClock::new(false);
-        let t0 = 1_000 * MS;
-        let (mut from, mut until) = (0, 0.0);
-        let mut out = Vec::new();
-        for k in 0..commands {
-            let t = (t0 + k * MS) as f64;
-            if let Some(&(_, ms)) = holds.iter().find(|(at, _)| *at == k) {
-                (from, until) = (k, t + ms * 1e6);
-            }
-            let mut stamp = t + 2e6 * rng.next_f64();
-            if t < until {
-                stamp = stamp.max(until + (k - from) as f64 * 20e3);
-            }
-            let stamp = stamp.floor();
-            let placed = c.place(k + 1, stamp as u64, stamp as u64, &circle(t), &Q) as f64;
-            out.push((t, stamp, placed));
+        let loop_1_khz = Sender { period_ns: 1e6, backlog_gap_ns: 20e3, late_ns: |rng| 2e6 * rng.next_f64() };
+        let run = loop_1_khz.run(holds, commands);
+        (run.commands, run.clock)
+    }
+
+    /// What [`Sender::run`] saw: each command's time, stamp and placed time, the time base
+    /// after it, and the clock.
+    struct Run {
+        commands: Vec<(f64, f64, f64)>,
+        bases: Vec<TimeBase>,
+        clock: CommandClock,
+    }
+
+    impl Run {
+        /// The first command placed on the grid.
+        fn switched(&self) -> usize {
+            self.bases.iter().position(|b| *b == TimeBase::Grid).expect("the grid is used")
         }
-        (out, c)
+    }
+
+    /// A grid controller: its period, how late it sends each pose, and how far apart it sends a
+    /// backlog's.
+    struct Sender {
+        period_ns: f64,
+        backlog_gap_ns: f64,
+        late_ns: fn(&mut Rng) -> f64,
+    }
+
+    impl Sender {
+        /// The commands of `commands` periods, the loop held up for `hold_ms` at each command in
+        /// `holds`, through a clock.
+        fn run(&self, holds: &[(u64, f64)], commands: u64) -> Run {
+            let mut rng = rng();
+            let mut c = CommandClock::new(false);
+            let t0 = 1_000.0 * MS as f64;
+            let (mut from, mut until) = (0, 0.0);
+            let mut out = Vec::new();
+            let mut bases = Vec::new();
+            for k in 0..commands {
+                let t = t0 + k as f64 * self.period_ns;
+                if let Some(&(_, ms)) = holds.iter().find(|(at, _)| *at == k) {
+                    (from, until) = (k, t + ms * 1e6);
+                }
+                let mut stamp = t + (self.late_ns)(&mut rng);
+                if t < until {
+                    stamp = stamp.max(until + (k - from) as f64 * self.backlog_gap_ns);
+                }
+                let stamp = stamp.floor();
+                let placed = c.place(k + 1, stamp as u64, stamp as u64, &circle(t), &Q) as f64;
+                out.push((t, stamp, placed));
+                bases.push(c.state().base);
+            }
+            Run { commands: out, bases, clock: c }
+        }
+    }
+
+    /// A Python loop at 200 Hz: it sends 0.1 ms after each pose's time, give or take 30 µs, and
+    /// one send in 20 is up to 0.2 ms later still (what `track_circle.py --stamp send` sent).
+    fn python_at_200_hz(backlog_gap_ns: f64) -> Sender {
+        Sender {
+            period_ns: 5e6,
+            backlog_gap_ns,
+            late_ns: |rng| {
+                let spike = if rng.next_f64() < 0.05 { 0.2e6 * rng.next_f64() } else { 0.0 };
+                0.1e6 + 0.03e6 * rng.next_f64() + spike
+            },
+        }
+    }
+
+    #[test]
+    fn a_200_hz_loop_sending_a_steady_tenth_of_a_ms_late_is_kept_on_its_grid() {
+        // Its stamps' second differences are no more than the circle's own acceleration: the
+        // jerk they add is what tells them from the grid.
+        let run = python_at_200_hz(1e6).run(&[], 4000);
+        let switched = run.switched();
+        assert!(switched < 400, "the grid used from command {switched}");
+        let back = run.bases[switched..].iter().filter(|b| **b == TimeBase::Stamps).count();
+        assert_eq!(back, 0, "{back} commands placed at their stamps after the grid took over");
+        let worst = run.commands[switched..].iter().map(|(t, _, p)| (p - t).abs()).fold(0.0, f64::max);
+        assert!(worst < 150_000.0, "placed up to {worst} ns off the grid");
+    }
+
+    #[test]
+    fn the_grid_takes_over_a_200_hz_loop_on_its_grid_not_ahead_of_its_sends_even_in_a_backlog() {
+        // Held up (and catching up 1 ms a command) about when the grid takes over.
+        let holds = [(280, 25.0), (300, 20.0), (320, 30.0), (340, 18.0), (360, 22.0), (380, 28.0)];
+        let run = python_at_200_hz(1e6).run(&holds, 2000);
+        assert_eq!(run.clock.state().base, TimeBase::Grid);
+        let switched = run.switched();
+        for (k, w) in run.commands.windows(2).enumerate().skip(switched.saturating_sub(1)) {
+            let [(_, _, before), (_, stamp, p)] = [w[0], w[1]];
+            // Never after its stamp: the path takes no command stamped ahead of the clock.
+            assert!(p <= stamp, "command {}: placed {} ns after its stamp", k + 1, p - stamp);
+            let spacing = (p - before) / 5e6;
+            assert!(
+                (0.75..=1.01).contains(&spacing),
+                "command {}: {spacing} periods after the one before",
+                k + 1
+            );
+        }
     }
 
     #[test]

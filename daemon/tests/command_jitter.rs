@@ -12,7 +12,7 @@
 //! motion-limited ones included, against the commanded path at the setpoint's `path_time_ns`,
 //! by the protocol's rule (`messages::path`) through the commands at the times they were meant for.
 
-use dujd::control::{Controller, TickInput};
+use dujd::control::{Controller, TickEvent, TickInput};
 use dujd_settings::trajectory::Trajectory;
 use dujd_settings::Config;
 use dujd_test_support::{repo_root, seed_from_env_or_clock, Rng};
@@ -73,6 +73,9 @@ struct Outcome {
     over_1e4: u64,
     motion_limited: u64,
     damped: u64,
+    /// Commands that restarted the path (a stamp it could not place, or a jump), of those for
+    /// 2 s or more after the first.
+    restarts_after_2_s: u64,
 }
 
 /// The commanded path at `at` by the protocol's rule (`messages::path`), through `knots`: the
@@ -91,7 +94,7 @@ fn path_at(knots: &[(PoseCommand, u64)], at: u64) -> Pose {
 
 fn run(config_file: &str, trajectory_file: &str, seconds: f64, jitter: Jitter, rng: &mut Rng) -> Outcome {
     let trajectory = Trajectory::load(&repo_root().join(trajectory_file)).expect("shipped trajectory");
-    run_with(config_file, &|t| trajectory.sample(t), seconds, jitter, Stamping::Exact, rng)
+    run_with(config_file, &|t| trajectory.sample(t), seconds, jitter, Sender::at_1_khz(Stamping::Exact), rng)
 }
 
 /// How the controller stamps its commands.
@@ -99,9 +102,23 @@ fn run(config_file: &str, trajectory_file: &str, seconds: f64, jitter: Jitter, r
 enum Stamping {
     /// With the time the pose is for (its grid time).
     Exact,
-    /// With the time it sends them: its grid time plus a uniform 0..this many ns (a loop that
-    /// wakes late and works before it sends).
-    SendTime(f64),
+    /// With the time it sends them: its grid time plus `floor_ns` plus a uniform 0..`spread_ns`
+    /// (a loop that wakes late and works before it sends).
+    SendTime { floor_ns: f64, spread_ns: f64 },
+}
+
+/// The controller: its period (one `seq` each) and its stamping.
+#[derive(Debug, Clone, Copy)]
+struct Sender {
+    period_ns: u64,
+    stamping: Stamping,
+}
+
+impl Sender {
+    /// At the shipped configs' loop rate.
+    fn at_1_khz(stamping: Stamping) -> Self {
+        Self { period_ns: MS, stamping }
+    }
 }
 
 /// A run against a trajectory given as `t_s -> (position, quaternion xyzw)`.
@@ -110,22 +127,24 @@ fn run_with(
     trajectory: &dyn Fn(f64) -> ([f64; 3], [f64; 4]),
     seconds: f64,
     jitter: Jitter,
-    stamping: Stamping,
+    sender: Sender,
     rng: &mut Rng,
 ) -> Outcome {
     let config = Config::load(&repo_root().join(config_file)).expect("shipped config");
     let mut controller = Controller::new(&config);
     let period = config.control_loop().period_ns;
+    let Sender { period_ns: command_period, stamping } = sender;
     let manipulator = config.manipulator();
     // Commands on their own grid, offset from the daemon's by a random phase.
     let t0 = 1_000 * MS;
-    let c0 = t0 + uniform_ns(rng, 0.0, period as f64);
+    let c0 = t0 + uniform_ns(rng, 0.0, command_period as f64);
     let ticks = (seconds * 1e9 / period as f64) as u64;
+    let commands = (seconds * 1e9 / command_period as f64) as u64;
     let mut sent: Vec<(PoseCommand, u64, u64)> = Vec::new(); // command, arrival, due time
     let mut stalled_until = 0;
     // The command at which the controller's loop was last held up, and until when (ns).
     let mut held_up = (0, 0);
-    for j in 0..ticks + 10 {
+    for j in 0..commands + 10 {
         if rng.next_f64() < jitter.skipped {
             continue;
         }
@@ -133,14 +152,14 @@ fn run_with(
             continue;
         }
         if rng.next_f64() < jitter.controller_stall {
-            stalled_until = j + 5 + (rng.next_f64() * 20.0) as u64;
+            stalled_until = j + ((5.0 + rng.next_f64() * 20.0) * MS as f64 / command_period as f64) as u64;
         }
-        let due = c0 + j * period;
+        let due = c0 + j * command_period;
         // Drawn for either stamping, so that both see the same hold-ups and arrivals.
         let send_jitter = rng.next_f64();
         let mut send = match stamping {
             Stamping::Exact => due,
-            Stamping::SendTime(max) => due + (max * send_jitter) as u64,
+            Stamping::SendTime { floor_ns, spread_ns } => due + (floor_ns + spread_ns * send_jitter) as u64,
         };
         if due >= held_up.1 && rng.next_f64() < jitter.controller_held_up {
             held_up = (j, due + uniform_ns(rng, 10e6, 30e6));
@@ -150,9 +169,9 @@ fn run_with(
         }
         let stamp = match stamping {
             Stamping::Exact => due,
-            Stamping::SendTime(_) => send,
+            Stamping::SendTime { .. } => send,
         };
-        let (position_m, orientation_xyzw) = trajectory(j as f64 * period as f64 * 1e-9);
+        let (position_m, orientation_xyzw) = trajectory(j as f64 * command_period as f64 * 1e-9);
         let r = rng.next_f64();
         let latency = if r < jitter.very_late {
             uniform_ns(rng, 1e6, 3e6)
@@ -174,7 +193,8 @@ fn run_with(
     }
     let mut delivered = 0u64; // newest seq handed over
     let mut arrived = false;
-    let mut out = Outcome { checked: 0, max_m: 0.0, over_1e4: 0, motion_limited: 0, damped: 0 };
+    let mut out =
+        Outcome { checked: 0, max_m: 0.0, over_1e4: 0, motion_limited: 0, damped: 0, restarts_after_2_s: 0 };
     let mut k = 0;
     while k < ticks {
         let periods = if rng.next_f64() < jitter.daemon_stall {
@@ -195,6 +215,12 @@ fn run_with(
             &TickInput { commands: &new, nominal_ns: nominal, periods, ..TickInput::at(now) },
             &mut || true,
         );
+        let after_2_s = |seq: u64| (seq - 1) * command_period >= 2_000 * MS;
+        out.restarts_after_2_s += d
+            .events
+            .iter()
+            .filter(|e| matches!(e, TickEvent::PathRestarted { seq, .. } if after_2_s(*seq)))
+            .count() as u64;
         let sp = d.setpoint;
         if d.status == SetpointStatus::Damped {
             // Near the singularity the damped step leaves the path by design: a new transient.
@@ -315,9 +341,18 @@ fn send_time_stamps_that_jitter_by_two_ms_track_as_well_as_stamps_on_the_grid() 
     // The daemon as loaded as ever; the controller late and skipping as ever, but not
     // stalling (a controller stall costs both stampings the same, see the test above).
     let jitter = Jitter { controller_stall: 0.0, ..LOADED };
-    for (i, stamping) in [Stamping::Exact, Stamping::SendTime(2e6)].into_iter().enumerate() {
+    for (i, stamping) in
+        [Stamping::Exact, Stamping::SendTime { floor_ns: 0.0, spread_ns: 2e6 }].into_iter().enumerate()
+    {
         let mut rng = Rng::stream(seed, i as u64);
-        let o = run_with("config/articulated-fts.toml", &path, 20.0, jitter, stamping, &mut rng);
+        let o = run_with(
+            "config/articulated-fts.toml",
+            &path,
+            20.0,
+            jitter,
+            Sender::at_1_khz(stamping),
+            &mut rng,
+        );
         let share = o.motion_limited as f64 / o.checked as f64;
         eprintln!("circle, {stamping:?}: {o:?}, {:.2} % motion-limited", 100.0 * share);
         assert!(o.checked > 15_000, "{o:?}");
@@ -342,19 +377,61 @@ fn send_time_stamps_of_a_loop_held_up_now_and_then_track_as_well_as_stamps_on_th
     let seed = seed();
     let path = circle_inside_the_workspace();
     let jitter = Jitter { controller_stall: 0.0, controller_held_up: 0.002, ..LOADED };
-    let [exact, send] = [Stamping::Exact, Stamping::SendTime(2e6)].map(|stamping| {
-        // The same hold-ups and arrivals for both (`run_with` draws alike).
-        let mut rng = Rng::stream(seed, 7);
-        let o = run_with("config/articulated-fts.toml", &path, 20.0, jitter, stamping, &mut rng);
-        let share = o.motion_limited as f64 / o.checked as f64;
-        eprintln!("circle held up, {stamping:?}: {o:?}, {:.2} % motion-limited", 100.0 * share);
-        assert!(o.checked > 15_000, "{o:?}");
-        (o.max_m, share)
-    });
+    let [exact, send] =
+        [Stamping::Exact, Stamping::SendTime { floor_ns: 0.0, spread_ns: 2e6 }].map(|stamping| {
+            // The same hold-ups and arrivals for both (`run_with` draws alike).
+            let mut rng = Rng::stream(seed, 7);
+            let o = run_with(
+                "config/articulated-fts.toml",
+                &path,
+                20.0,
+                jitter,
+                Sender::at_1_khz(stamping),
+                &mut rng,
+            );
+            let share = o.motion_limited as f64 / o.checked as f64;
+            eprintln!("circle held up, {stamping:?}: {o:?}, {:.2} % motion-limited", 100.0 * share);
+            assert!(o.checked > 15_000, "{o:?}");
+            (o.max_m, share)
+        });
     // Each backlog arrives up to 30 ms late, beyond the 2 ms delay: the path is extrapolated
     // meanwhile and the delay grows, for both alike (over 12 seeds, stamped exactly: 2.8-5.4 %
     // motion-limited, up to 0.37 mm; by send time within 0.4 points and 10 % of that. Before,
     // by send time: 56 %, 6.8 mm: the grid was dropped at each backlog).
+    assert!(
+        send.1 <= exact.1 + 0.01,
+        "{:.2} % motion-limited, against {:.2} %",
+        100.0 * send.1,
+        100.0 * exact.1
+    );
+    assert!(send.0 <= 1.25 * exact.0 + 20e-6, "{:.1} µm, against {:.1} µm", send.0 * 1e6, exact.0 * 1e6);
+}
+
+/// A 200 Hz Python loop that stamps its send time, 0.1 ms after each pose's time give or take
+/// 30 µs, held up as above once a second or so. Its stamps' accelerations hardly differ from its
+/// grid's (the circle's own swamps them; their jerk does not), and its backlog's tail lies within
+/// a period of the grid: the clock judged on accelerations fell back to the stamps now and then,
+/// and took the grid over from a stamp there, placing the commands after it ahead of the clock
+/// (each one restarted the path: 3-5 of them after the first 2 s, in 3 runs of 8). A real
+/// process: `test_a_200_hz_python_loop_...` in `tests/python/test_roundtrip.py`.
+#[test]
+fn a_200_hz_loop_whose_send_times_jitter_by_tens_of_us_tracks_as_well_as_stamps_on_the_grid() {
+    let seed = seed();
+    let path = circle_inside_the_workspace();
+    let jitter = Jitter { controller_stall: 0.0, controller_held_up: 0.005, ..LOADED };
+    let send_time = Stamping::SendTime { floor_ns: 0.1e6, spread_ns: 0.03e6 };
+    let [exact, send] = [Stamping::Exact, send_time].map(|stamping| {
+        let mut rng = Rng::stream(seed, 8);
+        let sender = Sender { period_ns: 5 * MS, stamping };
+        let o = run_with("config/articulated-fts.toml", &path, 20.0, jitter, sender, &mut rng);
+        let share = o.motion_limited as f64 / o.checked as f64;
+        eprintln!("circle at 200 Hz, held up, {stamping:?}: {o:?}, {:.2} % motion-limited", 100.0 * share);
+        assert!(o.checked > 15_000, "{o:?}");
+        // From its 256th command on, once its grid is used: before that its stamps are followed,
+        // and a backlog sent 20 µs apart is a jump.
+        assert_eq!(o.restarts_after_2_s, 0, "{stamping:?}: {o:?}");
+        (o.max_m, share)
+    });
     assert!(
         send.1 <= exact.1 + 0.01,
         "{:.2} % motion-limited, against {:.2} %",

@@ -53,7 +53,7 @@ class Daemon:
         self.proc: subprocess.Popen | None = None
         self._stderr = open(self.stderr_path, "wb")
 
-    def start(self) -> "Daemon":
+    def start(self, duration_s: float = DAEMON_DURATION_S) -> "Daemon":
         self.proc = subprocess.Popen(
             [
                 str(self.binary),
@@ -61,7 +61,7 @@ class Daemon:
                 "--config", str(self.config),
                 "--service-prefix", self.service_prefix,
                 "--iceoryx-prefix", self.iceoryx_prefix,
-                "--duration", str(DAEMON_DURATION_S),
+                "--duration", str(duration_s),
                 "--deadline-log", str(self.deadline_log),
             ],
             cwd=REPO,
@@ -222,6 +222,44 @@ def test_a_1_khz_python_loop_stamping_its_send_time_with_jitter_tracks_as_well_a
         f"FK error {worst.fk_error_m * 1e6:.1f} um at {worst}: {excess[worst.seq] * 1e6:.1f} um over the speed times"
         f" the loop's lateness floor, {floors_ns[worst.command_seq] * 1e-3:.0f} us"
     )
+
+
+def test_a_200_hz_python_loop_stamping_its_send_time_and_held_up_now_and_then_stays_on_its_grid(unstarted_daemon, fk):
+    """A Python loop at 200 Hz that stamps its send time, about 0.1 ms after each point's time,
+    and whose loop is held up for 10-30 ms at one tick in 200 (a loaded host), then sends the
+    points due meanwhile as fast as it goes: a 10 cm circle in 4 s is tracked with at most 10 %
+    of the settled tracking setpoints motion-limited and within 0.25 mm (seen over 9 runs:
+    1.1-6.3 %, 25-82 um; each backlog arrives up to 30 ms late, beyond the delay, and the path
+    is extrapolated meanwhile, which costs the same to a loop stamping the times its points are
+    for).
+
+    Before, 3 runs of 8 failed, 25-37 % motion-limited and 2.9-8.0 mm off: the choice between the
+    stamps and the grid weighed accelerations, which this loop's small jitter hardly changes, so
+    it fell back to the stamps for seconds; and the grid took over in a backlog's tail, its
+    placed times milliseconds ahead of the clock, every command for a second unplaceable."""
+    daemon = unstarted_daemon.start(duration_s=13.0)
+    with daemon.client() as client:
+        run = track_circle(
+            client, fk, radius_m=0.05, period_s=4.0, duration_s=9.0, rate_hz=200.0, ramp_s=1.0,
+            stamp="send", hold_up_every=200,
+        )
+        status = client.latest_status()
+    # The grid is used from about 1.6 s (256 commands fitted, 64 weighed).
+    settled = run.settled(2.5, stall_s=0.032)
+    share = motion_limited_share(settled)
+    worst = max(settled, key=lambda c: c.fk_error_m, default=None)
+    print(
+        f"200 Hz, held up: {len(settled)} settled tracking setpoints, {100 * share:.2f} % motion-limited,"
+        f" FK max {worst.fk_error_m * 1e6 if worst else math.nan:.1f} um;"
+        f" clock {status.command_clock if status else None}, period {status.command_period_ns if status else None} ns"
+    )
+    assert len(settled) > 5000, f"{len(settled)} settled of {len(run.checks)}; dujd stderr:\n{daemon.stderr()}"
+    assert status is not None and status.command_clock == 1, "the daemon placed the commands on the loop's grid"
+    assert share <= 0.10, f"{100 * share:.2f} % motion-limited"
+    assert worst.fk_error_m <= 0.25e-3, worst
+    stderr = daemon.stderr()
+    assert "cannot be placed" not in stderr, stderr
+    assert daemon.stop() == 0, stderr
 
 
 def test_the_daemon_answers_a_malformed_command_with_rejected_and_holds(daemon):
