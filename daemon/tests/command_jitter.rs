@@ -78,6 +78,13 @@ struct Outcome {
     restarts_after_2_s: u64,
 }
 
+impl Outcome {
+    /// The share of the checked setpoints that were motion-limited.
+    fn motion_limited_share(&self) -> f64 {
+        self.motion_limited as f64 / self.checked as f64
+    }
+}
+
 /// The commanded path at `at` by the protocol's rule (`messages::path`), through `knots`: the
 /// commands at their due times, consecutive, the last one after `at`.
 fn path_at(knots: &[(PoseCommand, u64)], at: u64) -> Pose {
@@ -94,7 +101,8 @@ fn path_at(knots: &[(PoseCommand, u64)], at: u64) -> Pose {
 
 fn run(config_file: &str, trajectory_file: &str, seconds: f64, jitter: Jitter, rng: &mut Rng) -> Outcome {
     let trajectory = Trajectory::load(&repo_root().join(trajectory_file)).expect("shipped trajectory");
-    run_with(config_file, &|t| trajectory.sample(t), seconds, jitter, Sender::at_1_khz(Stamping::Exact), rng)
+    let on_time = Sender { period_ns: MS, send_late: SendLateness::NONE, stamping: Stamping::Exact };
+    run_with(config_file, &|t| trajectory.sample(t), seconds, jitter, on_time, rng)
 }
 
 /// How the controller stamps its commands.
@@ -102,23 +110,29 @@ fn run(config_file: &str, trajectory_file: &str, seconds: f64, jitter: Jitter, r
 enum Stamping {
     /// With the time the pose is for (its grid time).
     Exact,
-    /// With the time it sends them: its grid time plus `floor_ns` plus a uniform 0..`spread_ns`
-    /// (a loop that wakes late and works before it sends).
-    SendTime { floor_ns: f64, spread_ns: f64 },
+    /// With the time it sends them.
+    SendTime,
 }
 
-/// The controller: its period (one `seq` each) and its stamping.
+/// How late after the time its pose is for a controller sends a command (a loop that wakes late
+/// and works before it sends): `floor_ns` plus a uniform 0..`spread_ns`.
+#[derive(Debug, Clone, Copy)]
+struct SendLateness {
+    floor_ns: f64,
+    spread_ns: f64,
+}
+
+impl SendLateness {
+    /// Sent at the time its pose is for.
+    const NONE: SendLateness = SendLateness { floor_ns: 0.0, spread_ns: 0.0 };
+}
+
+/// The controller: its period (one `seq` each), how late it sends, and its stamping.
 #[derive(Debug, Clone, Copy)]
 struct Sender {
     period_ns: u64,
+    send_late: SendLateness,
     stamping: Stamping,
-}
-
-impl Sender {
-    /// At the shipped configs' loop rate.
-    fn at_1_khz(stamping: Stamping) -> Self {
-        Self { period_ns: MS, stamping }
-    }
 }
 
 /// A run against a trajectory given as `t_s -> (position, quaternion xyzw)`.
@@ -133,7 +147,7 @@ fn run_with(
     let config = Config::load(&repo_root().join(config_file)).expect("shipped config");
     let mut controller = Controller::new(&config);
     let period = config.control_loop().period_ns;
-    let Sender { period_ns: command_period, stamping } = sender;
+    let Sender { period_ns: command_period, send_late, stamping } = sender;
     let manipulator = config.manipulator();
     // Commands on their own grid, offset from the daemon's by a random phase.
     let t0 = 1_000 * MS;
@@ -155,12 +169,8 @@ fn run_with(
             stalled_until = j + ((5.0 + rng.next_f64() * 20.0) * MS as f64 / command_period as f64) as u64;
         }
         let due = c0 + j * command_period;
-        // Drawn for either stamping, so that both see the same hold-ups and arrivals.
-        let send_jitter = rng.next_f64();
-        let mut send = match stamping {
-            Stamping::Exact => due,
-            Stamping::SendTime { floor_ns, spread_ns } => due + (floor_ns + spread_ns * send_jitter) as u64,
-        };
+        // Drawn alike for either stamping: both see the same hold-ups and arrivals.
+        let mut send = due + (send_late.floor_ns + send_late.spread_ns * rng.next_f64()) as u64;
         if due >= held_up.1 && rng.next_f64() < jitter.controller_held_up {
             held_up = (j, due + uniform_ns(rng, 10e6, 30e6));
         }
@@ -169,7 +179,7 @@ fn run_with(
         }
         let stamp = match stamping {
             Stamping::Exact => due,
-            Stamping::SendTime { .. } => send,
+            Stamping::SendTime => send,
         };
         let (position_m, orientation_xyzw) = trajectory(j as f64 * command_period as f64 * 1e-9);
         let r = rng.next_f64();
@@ -330,41 +340,50 @@ fn circle_inside_the_workspace() -> impl Fn(f64) -> ([f64; 3], [f64; 4]) {
     circle(start.position.into(), start.quaternion_xyzw())
 }
 
+/// A 20 s run of [`circle_inside_the_workspace`] on `config/articulated-fts.toml`, from a
+/// controller with a period of `period_ns` that sends `send_late`, stamping the time each pose
+/// is for, and from the same one stamping its send time, under the same sends and arrivals
+/// (`run_with` draws alike for both): both outcomes, printed under `label`.
+fn exact_and_by_send_time(
+    label: &str,
+    jitter: Jitter,
+    period_ns: u64,
+    send_late: SendLateness,
+    seed: u64,
+) -> [Outcome; 2] {
+    let path = circle_inside_the_workspace();
+    [Stamping::Exact, Stamping::SendTime].map(|stamping| {
+        let mut rng = Rng::stream(seed, 7);
+        let sender = Sender { period_ns, send_late, stamping };
+        let o = run_with("config/articulated-fts.toml", &path, 20.0, jitter, sender, &mut rng);
+        eprintln!("{label}, {stamping:?}: {o:?}, {:.2} % motion-limited", 100.0 * o.motion_limited_share());
+        assert!(o.checked > 15_000, "{label}, {stamping:?}: {o:?}");
+        o
+    })
+}
+
+/// Stamped by send time, at most a point more of the setpoints motion-limited than stamped
+/// exactly, and the FK error at most a quarter more, plus 20 µm.
+fn assert_tracked_as_well(exact: &Outcome, send: &Outcome) {
+    let (a, b) = (exact.motion_limited_share(), send.motion_limited_share());
+    assert!(b <= a + 0.01, "{:.2} % motion-limited, against {:.2} %", 100.0 * b, 100.0 * a);
+    let (a, b) = (exact.max_m, send.max_m);
+    assert!(b <= 1.25 * a + 20e-6, "{:.1} µm, against {:.1} µm", b * 1e6, a * 1e6);
+}
+
 /// A controller on an exact 1 ms grid that stamps each pose with its send time, 0–2 ms after the
 /// time the pose is for (a Python loop's wake-up and work), tracks as well as one stamping the
 /// time itself: the daemon estimates its grid (module `command_clock`).
 #[test]
 fn send_time_stamps_that_jitter_by_two_ms_track_as_well_as_stamps_on_the_grid() {
-    let seed = seed();
-    let path = circle_inside_the_workspace();
-    let mut results = Vec::new();
     // The daemon as loaded as ever; the controller late and skipping as ever, but not
     // stalling (a controller stall costs both stampings the same, see the test above).
     let jitter = Jitter { controller_stall: 0.0, ..LOADED };
-    for (i, stamping) in
-        [Stamping::Exact, Stamping::SendTime { floor_ns: 0.0, spread_ns: 2e6 }].into_iter().enumerate()
-    {
-        let mut rng = Rng::stream(seed, i as u64);
-        let o = run_with(
-            "config/articulated-fts.toml",
-            &path,
-            20.0,
-            jitter,
-            Sender::at_1_khz(stamping),
-            &mut rng,
-        );
-        let share = o.motion_limited as f64 / o.checked as f64;
-        eprintln!("circle, {stamping:?}: {o:?}, {:.2} % motion-limited", 100.0 * share);
-        assert!(o.checked > 15_000, "{o:?}");
-        results.push((stamping, o.max_m, share));
-    }
-    for (stamping, max_m, share) in results {
-        assert!(
-            share <= 0.05,
-            "{stamping:?}: {:.2} % of the tracking setpoints motion-limited",
-            100.0 * share
-        );
-        assert!(max_m <= 50e-6, "{stamping:?}: FK error up to {:.1} µm", max_m * 1e6);
+    let send_late = SendLateness { floor_ns: 0.0, spread_ns: 2e6 };
+    for o in exact_and_by_send_time("circle", jitter, MS, send_late, seed()) {
+        let share = o.motion_limited_share();
+        assert!(share <= 0.05, "{:.2} % of the tracking setpoints motion-limited: {o:?}", 100.0 * share);
+        assert!(o.max_m <= 50e-6, "FK error up to {:.1} µm: {o:?}", o.max_m * 1e6);
     }
 }
 
@@ -374,37 +393,14 @@ fn send_time_stamps_that_jitter_by_two_ms_track_as_well_as_stamps_on_the_grid() 
 /// `command_clock`), so they track as well as commands stamped with the times they are for.
 #[test]
 fn send_time_stamps_of_a_loop_held_up_now_and_then_track_as_well_as_stamps_on_the_grid() {
-    let seed = seed();
-    let path = circle_inside_the_workspace();
     let jitter = Jitter { controller_stall: 0.0, controller_held_up: 0.002, ..LOADED };
-    let [exact, send] =
-        [Stamping::Exact, Stamping::SendTime { floor_ns: 0.0, spread_ns: 2e6 }].map(|stamping| {
-            // The same hold-ups and arrivals for both (`run_with` draws alike).
-            let mut rng = Rng::stream(seed, 7);
-            let o = run_with(
-                "config/articulated-fts.toml",
-                &path,
-                20.0,
-                jitter,
-                Sender::at_1_khz(stamping),
-                &mut rng,
-            );
-            let share = o.motion_limited as f64 / o.checked as f64;
-            eprintln!("circle held up, {stamping:?}: {o:?}, {:.2} % motion-limited", 100.0 * share);
-            assert!(o.checked > 15_000, "{o:?}");
-            (o.max_m, share)
-        });
+    let send_late = SendLateness { floor_ns: 0.0, spread_ns: 2e6 };
+    let [exact, send] = exact_and_by_send_time("circle held up", jitter, MS, send_late, seed());
     // Each backlog arrives up to 30 ms late, beyond the 2 ms delay: the path is extrapolated
-    // meanwhile and the delay grows, for both alike (over 12 seeds, stamped exactly: 2.8-5.4 %
-    // motion-limited, up to 0.37 mm; by send time within 0.4 points and 10 % of that. Before,
-    // by send time: 56 %, 6.8 mm: the grid was dropped at each backlog).
-    assert!(
-        send.1 <= exact.1 + 0.01,
-        "{:.2} % motion-limited, against {:.2} %",
-        100.0 * send.1,
-        100.0 * exact.1
-    );
-    assert!(send.0 <= 1.25 * exact.0 + 20e-6, "{:.1} µm, against {:.1} µm", send.0 * 1e6, exact.0 * 1e6);
+    // meanwhile and the delay grows, for both alike (over 20 seeds, stamped exactly: 2.1-5.9 %
+    // motion-limited, up to 32-110 µm; by send time within 0.37 points and 0.2 % of that.
+    // Before, by send time: 56 %, 6.8 mm: the grid was dropped at each backlog).
+    assert_tracked_as_well(&exact, &send);
 }
 
 /// A 200 Hz Python loop that stamps its send time, 0.1 ms after each pose's time give or take
@@ -416,27 +412,13 @@ fn send_time_stamps_of_a_loop_held_up_now_and_then_track_as_well_as_stamps_on_th
 /// process: `test_a_200_hz_python_loop_...` in `tests/python/test_roundtrip.py`.
 #[test]
 fn a_200_hz_loop_whose_send_times_jitter_by_tens_of_us_tracks_as_well_as_stamps_on_the_grid() {
-    let seed = seed();
-    let path = circle_inside_the_workspace();
     let jitter = Jitter { controller_stall: 0.0, controller_held_up: 0.005, ..LOADED };
-    let send_time = Stamping::SendTime { floor_ns: 0.1e6, spread_ns: 0.03e6 };
-    let [exact, send] = [Stamping::Exact, send_time].map(|stamping| {
-        let mut rng = Rng::stream(seed, 8);
-        let sender = Sender { period_ns: 5 * MS, stamping };
-        let o = run_with("config/articulated-fts.toml", &path, 20.0, jitter, sender, &mut rng);
-        let share = o.motion_limited as f64 / o.checked as f64;
-        eprintln!("circle at 200 Hz, held up, {stamping:?}: {o:?}, {:.2} % motion-limited", 100.0 * share);
-        assert!(o.checked > 15_000, "{o:?}");
+    let send_late = SendLateness { floor_ns: 0.1e6, spread_ns: 0.03e6 };
+    let outcomes = exact_and_by_send_time("circle at 200 Hz, held up", jitter, 5 * MS, send_late, seed());
+    for o in &outcomes {
         // From its 256th command on, once its grid is used: before that its stamps are followed,
         // and a backlog sent 20 µs apart is a jump.
-        assert_eq!(o.restarts_after_2_s, 0, "{stamping:?}: {o:?}");
-        (o.max_m, share)
-    });
-    assert!(
-        send.1 <= exact.1 + 0.01,
-        "{:.2} % motion-limited, against {:.2} %",
-        100.0 * send.1,
-        100.0 * exact.1
-    );
-    assert!(send.0 <= 1.25 * exact.0 + 20e-6, "{:.1} µm, against {:.1} µm", send.0 * 1e6, exact.0 * 1e6);
+        assert_eq!(o.restarts_after_2_s, 0, "{o:?}");
+    }
+    assert_tracked_as_well(&outcomes[0], &outcomes[1]);
 }

@@ -179,6 +179,16 @@ GRID_WINDOW = 256
 GRID_LAG = 512
 
 
+def assert_placed_on_the_loops_grid(daemon, run, settled, status, *, least_settled: int, most_motion_limited: float) -> None:
+    """More than ``least_settled`` settled setpoints, the commands on the loop's grid
+    (``LoopStatus.command_clock`` = 1), and at most ``most_motion_limited`` of the settled ones
+    motion-limited."""
+    assert len(settled) > least_settled, f"{len(settled)} settled of {len(run.checks)}; dujd stderr:\n{daemon.stderr()}"
+    assert status is not None and status.command_clock == 1, "the daemon placed the commands on the loop's grid"
+    share = motion_limited_share(settled)
+    assert share <= most_motion_limited, f"{100 * share:.2f} % motion-limited"
+
+
 def test_a_1_khz_python_loop_stamping_its_send_time_with_jitter_tracks_as_well_as_one_stamping_the_pose_time(unstarted_daemon, fk):
     """A Python loop on a 1 kHz grid that computes each point for its tick and stamps the command
     when it sends it, 0-2 ms later (its own lateness plus a random wait): the daemon places the
@@ -215,9 +225,7 @@ def test_a_1_khz_python_loop_stamping_its_send_time_with_jitter_tracks_as_well_a
         f" clock {status.command_clock if status else None}, period {status.command_period_ns if status else None} ns,"
         f" jitter {status.command_jitter_ns if status else None} ns, delay {status.command_delay_ns if status else None} ns"
     )
-    assert len(settled) > 1500, f"{len(settled)} settled of {len(run.checks)}; dujd stderr:\n{daemon.stderr()}"
-    assert status is not None and status.command_clock == 1, "the daemon placed the commands on the loop's grid"
-    assert share <= 0.05, f"{100 * share:.2f} % motion-limited"
+    assert_placed_on_the_loops_grid(daemon, run, settled, status, least_settled=1500, most_motion_limited=0.05)
     assert excess[worst.seq] <= 25e-6, (
         f"FK error {worst.fk_error_m * 1e6:.1f} um at {worst}: {excess[worst.seq] * 1e6:.1f} um over the speed times"
         f" the loop's lateness floor, {floors_ns[worst.command_seq] * 1e-3:.0f} us"
@@ -253,9 +261,7 @@ def test_a_200_hz_python_loop_stamping_its_send_time_and_held_up_now_and_then_st
         f" FK max {worst.fk_error_m * 1e6 if worst else math.nan:.1f} um;"
         f" clock {status.command_clock if status else None}, period {status.command_period_ns if status else None} ns"
     )
-    assert len(settled) > 5000, f"{len(settled)} settled of {len(run.checks)}; dujd stderr:\n{daemon.stderr()}"
-    assert status is not None and status.command_clock == 1, "the daemon placed the commands on the loop's grid"
-    assert share <= 0.10, f"{100 * share:.2f} % motion-limited"
+    assert_placed_on_the_loops_grid(daemon, run, settled, status, least_settled=5000, most_motion_limited=0.10)
     assert worst.fk_error_m <= 0.25e-3, worst
     stderr = daemon.stderr()
     assert "cannot be placed" not in stderr, stderr
