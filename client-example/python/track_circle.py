@@ -25,7 +25,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from dujd_client import DujdClient, Fk, command_delay_ns, orientation_error_rad, path_position  # noqa: E402
-from dujd_messages import JointSetpoint, PoseCommand, SetpointStatus  # noqa: E402
+from dujd_messages import JointSetpoint, LoopStatus, PoseCommand, SetpointStatus  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -303,13 +303,22 @@ def main(argv: list[str] | None = None) -> int:
     prefix = a.service_prefix or cfg.get("io", {}).get("service-prefix", "dujd")
     manipulator = a.manipulator or cfg["name"]
 
+    newest_status: list[LoopStatus] = []  # the newest LoopStatus read, once there is one
+
     def progress(run: CircleRun, t: float) -> None:
         recent = [c for c in run.checks if c.t_s >= t - 1.0]
         statuses = {}
         for c in recent:
             key = c.status.label if c.status is not None else "?"
             statuses[key] = statuses.get(key, 0) + 1
-        print(f"t={t:4.1f} s  {_summary(recent)}  status {statuses}", flush=True)
+        s = client.latest_status()
+        newest_status[:] = [s] if s is not None else newest_status
+        clock = ""
+        if newest_status:
+            s = newest_status[0]
+            base = {0: "stamps", 1: "grid"}.get(s.command_clock, s.command_clock)
+            clock = f"  commands on their {base}, period {s.command_period_ns / 1e6:.3f} ms, delay {s.command_delay_ns / 1e6:.1f} ms"
+        print(f"t={t:4.1f} s  {_summary(recent)}  status {statuses}{clock}", flush=True)
 
     delay_ns = command_delay_ns(a.config)
     with DujdClient(prefix, manipulator, iceoryx_prefix=a.iceoryx_prefix, remote=a.remote) as client, Fk(a.config, a.dujd) as fk:
@@ -327,7 +336,7 @@ def main(argv: list[str] | None = None) -> int:
             send_jitter_s=a.send_jitter_ms * 1e-3,
             hold_up_every=a.hold_up_every,
         )
-        status = client.latest_status()
+        status = client.latest_status() or (newest_status[0] if newest_status else None)
     print(f"centre {[round(v, 4) for v in run.center_m]} m, orientation xyzw {[round(v, 4) for v in run.orientation_xyzw]}")
     print(f"{run.commands} commands, {run.setpoints} setpoints received, {run.seq_gaps} lost to buffer overflow")
     settled = run.settled(a.settle, stall_s=delay_ns * 1e-9 + 0.030)

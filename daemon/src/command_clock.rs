@@ -45,24 +45,24 @@
 //! 3. **Which of the two** (the stamps, or the grid): the one under which the poses move more
 //!    smoothly. For each command the third divided difference of the pose over the last four
 //!    commands (a sixth of its jerk: what a jerk-limited generator cannot follow) is taken under
-//!    both time bases; their mean squares (over about [`EVIDENCE_COMMANDS`] commands) decide,
-//!    with hysteresis: the grid is used when it is four times smoother, dropped when only twice.
-//!    (Second differences, accelerations, were swamped by the path's own: a 200 Hz Python loop
-//!    sending 0.1 ms late, give or take tens of µs, looked only 2-6 times rougher on its stamps
-//!    than on its grid while its circle was being drawn, fell back to its stamps now and then,
-//!    and was followed for seconds at a time with every setpoint motion-limited, millimetres
-//!    off.) A loop that stamps exactly when it computes, at irregular times (Python's
-//!    `track_circle.py`), keeps its stamps: the grid would misplace its poses. A controller at
-//!    rest gives no evidence either way and keeps its choice.
-//! 4. **A switch** moves the path's time base, so it is made only where that is a small step:
-//!    the grid takes over at a command whose grid time lies at least [`SWITCH_SEGMENT_LEAST`] of
-//!    a period after the last command's stamp, and from there the commands are on the grid;
-//!    the stamps take over at a command stamped within [`SWITCH_STEP_MOST`] of a period of its
-//!    grid time. Elsewhere the evidence stays and a later command switches. (The grid used to
-//!    take over from the current stamp, at any command up to a period after the grid: in a
-//!    backlog's tail, sent 1 ms apart by a 200 Hz loop, that put the placed times up to 4 ms
-//!    ahead of the clock, and the path took none of the next second's commands.) A placed time
-//!    is never after the command arrived.
+//!    both time bases; the means of their squares' logarithms (geometric means, over about
+//!    [`EVIDENCE_COMMANDS`] commands: two stamps 20 µs apart weigh as a few commands, not as
+//!    thousands) decide, with hysteresis: the grid is used when it is four times smoother,
+//!    dropped when no longer twice. (Second differences, accelerations, were swamped by the
+//!    path's own: a 200 Hz Python loop sending 0.1 ms late, give or take tens of µs, looked only
+//!    2-6 times rougher on its stamps than on its grid while its circle was being drawn, fell
+//!    back to its stamps now and then, and was followed for seconds at a time with every
+//!    setpoint motion-limited, millimetres off.) A loop that stamps exactly when it computes, at
+//!    irregular times (Python's `track_circle.py`), keeps its stamps: the grid would misplace its
+//!    poses; one that turns into such a loop gets its stamps back within a few hundred commands.
+//!    A controller at rest gives no evidence either way and keeps its choice.
+//! 4. **The grid takes over** only where that moves the path's time base little: at a command
+//!    whose grid time lies at least [`SWITCH_SEGMENT_LEAST`] of a period after the last
+//!    command's stamp; from there the commands are on the grid. Elsewhere the evidence stays and
+//!    a later command switches. (The grid used to take over from the current stamp, at any
+//!    command up to a period after the grid: in a backlog's tail, sent 1 ms apart by a 200 Hz
+//!    loop, that put the placed times up to 4 ms ahead of the clock, and the path took none of
+//!    the next second's commands.) A placed time is never after the command arrived.
 //!
 //! The state (which base, the period, the jitter, the remote offset) is in `LoopStatus`.
 //! Fixed size, no allocation, no clock of its own.
@@ -106,9 +106,8 @@ pub const LATE_CHECKED_FROM: u64 = 8;
 /// late), as the stamps' own jitter makes theirs.
 pub const SWITCH_SEGMENT_LEAST: f64 = 0.75;
 
-/// The stamps take over only at a command stamped at most this share of a period from its grid
-/// time.
-pub const SWITCH_STEP_MOST: f64 = 0.25;
+/// The logarithm of the roughness of commands whose times do not increase (the roughest).
+const LOG_ROUGHEST: f64 = 690.0;
 
 /// Commands over which the smoothness evidence is averaged.
 pub const EVIDENCE_COMMANDS: f64 = 64.0;
@@ -342,8 +341,9 @@ pub struct CommandClock {
     last_placed: f64,
     seen: [Seen; 3],
     seen_len: usize,
-    rough_stamps: f64,
-    rough_grid: f64,
+    /// The mean logarithm of the squared third differences under either base.
+    log_rough_stamps: f64,
+    log_rough_grid: f64,
     evidence: f64,
 }
 
@@ -360,8 +360,8 @@ impl CommandClock {
             last_placed: 0.0,
             seen: [Seen::default(); 3],
             seen_len: 0,
-            rough_stamps: 0.0,
-            rough_grid: 0.0,
+            log_rough_stamps: 0.0,
+            log_rough_grid: 0.0,
             evidence: 0.0,
         }
     }
@@ -416,15 +416,12 @@ impl CommandClock {
             self.weigh(Seen { stamp, grid: g, pose });
         }
         if let (Some(at), Some(grid)) = (grid_time, self.grid.as_ref()) {
-            // A switch moves the path's time base: only where that is a small step (module
-            // docs). The evidence stays; a later command switches.
-            let period = grid.slope();
-            let small_step = match (base, self.base) {
-                (TimeBase::Stamps, TimeBase::Grid) => at - self.last_placed >= SWITCH_SEGMENT_LEAST * period,
-                (TimeBase::Grid, TimeBase::Stamps) => (stamp - at).abs() <= SWITCH_STEP_MOST * period,
-                _ => true,
-            };
-            if !small_step {
+            // The grid takes over only where the path's time base steps little (module docs).
+            // The evidence stays; a later command switches.
+            let first_segment = at - self.last_placed;
+            if (base, self.base) == (TimeBase::Stamps, TimeBase::Grid)
+                && first_segment < SWITCH_SEGMENT_LEAST * grid.slope()
+            {
                 self.base = base;
             }
         }
@@ -475,10 +472,13 @@ impl CommandClock {
             return;
         }
         let [a, b, c] = self.seen;
-        let rough = |t: fn(&Seen) -> f64| {
+        // Squared third differences span hundreds of orders of magnitude (two stamps 20 µs apart
+        // in a backlog make one 10^14 times a period's): their logarithms are averaged, so that
+        // one such command weighs as a few, not as thousands.
+        let log_rough = |t: fn(&Seen) -> f64| {
             let ts = [t(&a), t(&b), t(&c), t(&now)];
             if !ts.windows(2).all(|w| w[1] > w[0]) {
-                return 1e300;
+                return LOG_ROUGHEST;
             }
             // The third divided difference of each pose component over the four commands: a
             // sixth of the pose's jerk (what a jerk-limited generator cannot follow), which a
@@ -489,16 +489,20 @@ impl CommandClock {
                 let second = |i: usize| (first(i + 1) - first(i)) / (ts[i + 2] - ts[i]);
                 (second(1) - second(0)) / (ts[3] - ts[0])
             };
-            (0..7).map(|k| third_difference(k).powi(2)).sum::<f64>().min(1e300)
+            let squares: f64 = (0..7).map(|k| third_difference(k).powi(2)).sum();
+            squares.max(f64::MIN_POSITIVE).ln().min(LOG_ROUGHEST)
         };
-        let w = 1.0 / EVIDENCE_COMMANDS;
-        self.rough_stamps += w * (rough(|x| x.stamp) - self.rough_stamps);
-        self.rough_grid += w * (rough(|x| x.grid) - self.rough_grid);
+        // Plain means until EVIDENCE_COMMANDS commands, then exponentially forgotten.
         self.evidence += 1.0;
+        let w = 1.0 / self.evidence.min(EVIDENCE_COMMANDS);
+        self.log_rough_stamps += w * (log_rough(|x| x.stamp) - self.log_rough_stamps);
+        self.log_rough_grid += w * (log_rough(|x| x.grid) - self.log_rough_grid);
         if self.evidence >= EVIDENCE_COMMANDS {
+            // The grid when four times smoother, the stamps when it is no longer twice.
+            let grid_smoother_by = self.log_rough_stamps - self.log_rough_grid;
             match self.base {
-                TimeBase::Stamps if 4.0 * self.rough_grid < self.rough_stamps => self.base = TimeBase::Grid,
-                TimeBase::Grid if 2.0 * self.rough_grid > self.rough_stamps => self.base = TimeBase::Stamps,
+                TimeBase::Stamps if grid_smoother_by > 4f64.ln() => self.base = TimeBase::Grid,
+                TimeBase::Grid if grid_smoother_by < 2f64.ln() => self.base = TimeBase::Stamps,
                 _ => {}
             }
         }
@@ -561,6 +565,37 @@ mod tests {
             assert_eq!(c.place(k + 1, stamp, stamp, &circle(t), &Q), stamp);
         }
         assert_eq!(c.state().base, TimeBase::Stamps);
+    }
+
+    #[test]
+    fn a_grid_controller_that_goes_on_at_irregular_times_stamping_exactly_gets_its_stamps_back() {
+        let mut rng = rng();
+        let mut c = CommandClock::new(false);
+        let mut t = 1_000.0 * MS as f64;
+        for k in 0..3000u64 {
+            // 1 kHz, sent 0-1 ms late, stamped when sent: the grid.
+            t += 1e6;
+            let stamp = (t + 1e6 * rng.next_f64()) as u64;
+            c.place(k + 1, stamp, stamp, &circle(t), &Q);
+        }
+        assert_eq!(c.state().base, TimeBase::Grid);
+        let mut back = None;
+        for k in 3000..6000u64 {
+            // Then computing and stamping each pose at once, every 0.7-1.3 ms.
+            t += 0.7e6 + 0.6e6 * rng.next_f64();
+            let stamp = t as u64;
+            let placed = c.place(k + 1, stamp, stamp, &circle(t), &Q);
+            if back.is_none() && c.state().base == TimeBase::Stamps {
+                back = Some(k);
+            }
+            if back.is_some() {
+                assert_eq!(placed, stamp, "command {k}");
+            }
+        }
+        // The evidence for the grid fades over a few hundred commands (mean squares of third
+        // differences, forgotten over EVIDENCE_COMMANDS), and then the stamps stay.
+        let back = back.expect("the stamps are used again");
+        assert!(back < 3000 + 8 * EVIDENCE_COMMANDS as u64, "from command {back}");
     }
 
     #[test]
@@ -670,8 +705,8 @@ mod tests {
         }
     }
 
-    /// A grid controller: its period, how late it sends each pose, and how far apart it sends a
-    /// backlog's.
+    /// A grid controller: its period, how late it sends each pose, and how long after the one
+    /// before it sends each of a backlog's.
     struct Sender {
         period_ns: f64,
         backlog_gap_ns: f64,
@@ -685,19 +720,22 @@ mod tests {
             let mut rng = rng();
             let mut c = CommandClock::new(false);
             let t0 = 1_000.0 * MS as f64;
-            let (mut from, mut until) = (0, 0.0);
+            let mut until = 0.0;
+            let mut sent = 0.0;
             let mut out = Vec::new();
             let mut bases = Vec::new();
             for k in 0..commands {
                 let t = t0 + k as f64 * self.period_ns;
                 if let Some(&(_, ms)) = holds.iter().find(|(at, _)| *at == k) {
-                    (from, until) = (k, t + ms * 1e6);
+                    until = t + ms * 1e6;
                 }
                 let mut stamp = t + (self.late_ns)(&mut rng);
                 if t < until {
-                    stamp = stamp.max(until + (k - from) as f64 * self.backlog_gap_ns);
+                    // Caught up on: the first at the end of the hold-up, each after the one before.
+                    stamp = stamp.max(until).max(sent + self.backlog_gap_ns);
                 }
                 let stamp = stamp.floor();
+                sent = stamp;
                 let placed = c.place(k + 1, stamp as u64, stamp as u64, &circle(t), &Q) as f64;
                 out.push((t, stamp, placed));
                 bases.push(c.state().base);

@@ -397,8 +397,8 @@ fn send_time_stamps_of_a_loop_held_up_now_and_then_track_as_well_as_stamps_on_th
     let send_late = SendLateness { floor_ns: 0.0, spread_ns: 2e6 };
     let [exact, send] = exact_and_by_send_time("circle held up", jitter, MS, send_late, seed());
     // Each backlog arrives up to 30 ms late, beyond the 2 ms delay: the path is extrapolated
-    // meanwhile and the delay grows, for both alike (over 20 seeds, stamped exactly: 2.1-5.9 %
-    // motion-limited, up to 32-110 µm; by send time within 0.37 points and 0.2 % of that.
+    // meanwhile and the delay grows, for both alike (over 15 seeds, stamped exactly: 2.2-4.9 %
+    // motion-limited, up to 30-149 µm; by send time within 0.34 points and 1.3 % of that.
     // Before, by send time: 56 %, 6.8 mm: the grid was dropped at each backlog).
     assert_tracked_as_well(&exact, &send);
 }
