@@ -569,16 +569,14 @@ mod tests {
 
     #[test]
     fn a_grid_controller_that_goes_on_at_irregular_times_stamping_exactly_gets_its_stamps_back() {
-        let mut rng = rng();
-        let mut c = CommandClock::new(false);
-        let mut t = 1_000.0 * MS as f64;
-        for k in 0..3000u64 {
-            // 1 kHz, sent 0-1 ms late, stamped when sent: the grid.
-            t += 1e6;
-            let stamp = (t + 1e6 * rng.next_f64()) as u64;
-            c.place(k + 1, stamp, stamp, &circle(t), &Q);
-        }
+        // 1 kHz, sent 0-1 ms late, stamped when sent: the grid.
+        let on_its_grid =
+            Sender { period_ns: 1e6, backlog_gap_ns: 20e3, late_ns: |rng| 1e6 * rng.next_f64() };
+        let run = on_its_grid.run(&[], 3000);
+        let mut c = run.clock;
         assert_eq!(c.state().base, TimeBase::Grid);
+        let mut rng = rng();
+        let mut t = run.commands.last().expect("3000 commands").0;
         let mut back = None;
         for k in 3000..6000u64 {
             // Then computing and stamping each pose at once, every 0.7-1.3 ms.

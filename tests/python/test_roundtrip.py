@@ -236,8 +236,8 @@ def test_a_200_hz_python_loop_stamping_its_send_time_and_held_up_now_and_then_st
     """A Python loop at 200 Hz that stamps its send time, about 0.1 ms after each point's time,
     and whose loop is held up for 10-30 ms at one tick in 200 (a loaded host), then sends the
     points due meanwhile as fast as it goes: a 10 cm circle in 4 s is tracked with at most 10 %
-    of the settled tracking setpoints motion-limited and within 0.25 mm (seen over 9 runs:
-    1.1-6.3 %, 25-82 um; each backlog arrives up to 30 ms late, beyond the delay, and the path
+    of the settled tracking setpoints motion-limited and within 0.25 mm (seen over 14 runs:
+    1.1-6.4 %, 25-82 um; each backlog arrives up to 30 ms late, beyond the delay, and the path
     is extrapolated meanwhile, which costs the same to a loop stamping the times its points are
     for).
 
