@@ -33,9 +33,13 @@
 //!    [`MAX_LATE_NS`] after it (a new rate, a pause that did not skip `seq` numbers); it is
 //!    fitted again. Fewer late stamps in a row are a loop that was held up between computing a
 //!    pose and sending it (a loaded host: a Python loop descheduled for 12 ms): each is placed
-//!    on the grid and not fitted. So is a backlog of any length: late stamps each less late
-//!    than the one before by [`BACKLOG_FALL`] of the periods between them or more (a loop held
-//!    up for 20 ms that then sends the 20 poses due meanwhile as fast as it can) count as one.
+//!    on the grid and not fitted. So is a backlog of any length: late stamps less late than the
+//!    latest of them by [`BACKLOG_FALL`] of the periods since or more (a loop held up for 20 ms
+//!    that then sends the 20 poses due meanwhile as fast as it can, however unevenly; one held
+//!    up again meanwhile, [`HELD_UP_AGAIN_NS`] later still, starts a backlog anew) count as one.
+//!    (Judged from one late stamp to the next, a 200 Hz Python loop catching up unevenly on a
+//!    loaded host dropped the grid, and was followed on its stamps, millimetres off, for the two
+//!    seconds its grid took to come back.)
 //!    (Dropping the grid for them put the commands back on their jittered stamps for the next
 //!    few hundred, and the generator lagged the path by millimetres: 56 % of the setpoints
 //!    motion-limited, 6.8 mm off the path, with a hold-up of 10–30 ms every 500 periods.) Late
@@ -90,11 +94,17 @@ pub const MAX_LATE_NS: f64 = 10_000_000.0;
 /// Late stamps in a row ([`MAX_LATE_NS`]) that drop the grid.
 pub const LATE_IN_A_ROW: u32 = 3;
 
-/// A late stamp less late than the late one before it by this share of the periods between
-/// them, or more, is part of a backlog the loop is catching up on (counted once). A Python loop
-/// catching up at 200 Hz, with a check of its setpoints each period, fell by 0.24 of a period
-/// between some of its commands; a pause's stamps fall by none but their send jitter.
-pub const BACKLOG_FALL: f64 = 0.1;
+/// A late stamp less late than the latest of the late stamps before it by this share of the
+/// periods since, or more, is part of a backlog the loop is catching up on (counted once). A
+/// Python loop catching up at 200 Hz on a loaded host fell by less than a tenth of a period at
+/// some steps, and fell behind by 2-3 ms at others; a pause's stamps fall by none but their send
+/// jitter, which does not grow with the periods since.
+pub const BACKLOG_FALL: f64 = 0.05;
+
+/// A late stamp this much later than the latest of the late stamps before it is a loop held up
+/// again while it catches up: a backlog from there, ns (a pause's stamps are as late as each
+/// other, but for their send jitter).
+pub const HELD_UP_AGAIN_NS: f64 = 5_000_000.0;
 
 /// Commands fitted before late stamps are kept out of the fit (the grid is used later, from
 /// [`MATURE`]): a backlog early in a stream would otherwise tilt the fitted period for seconds.
@@ -204,8 +214,9 @@ struct Grid {
     spacing: f64,
     /// Stamps in a row more than [`MAX_LATE_NS`] after the grid (but a backlog's).
     late_in_a_row: u32,
-    /// The last stamp's `x` and how late it was, ns, if it was late.
-    last_late: Option<(f64, f64)>,
+    /// While stamps are late: the `x` of the latest of them to be the latest yet, and how late
+    /// it was, ns.
+    late_since: Option<(f64, f64)>,
 }
 
 impl Grid {
@@ -223,7 +234,7 @@ impl Grid {
             placed: None,
             spacing: 0.0,
             late_in_a_row: 0,
-            last_late: None,
+            late_since: None,
         }
     }
 
@@ -249,12 +260,23 @@ impl Grid {
             }
             let lateness = r - low;
             if lateness > MAX_LATE_NS {
-                // A backlog the loop is catching up on: each less late than the one before by
-                // at least BACKLOG_FALL of the periods between them.
-                let backlog = self.last_late.is_some_and(|(last_x, last)| {
-                    x > last_x && last - lateness >= BACKLOG_FALL * slope * (x - last_x)
-                });
-                self.last_late = Some((x, lateness));
+                // A backlog the loop is catching up on: less late than the latest of these
+                // stamps to be the latest yet, by at least BACKLOG_FALL of the periods since
+                // (however unevenly it catches up). Later still by HELD_UP_AGAIN_NS: held up
+                // again, a backlog from there; by less: not catching up.
+                let backlog = match self.late_since {
+                    Some((since_x, since)) if lateness <= since => {
+                        x > since_x && since - lateness >= BACKLOG_FALL * slope * (x - since_x)
+                    }
+                    Some((_, since)) => {
+                        self.late_since = Some((x, lateness));
+                        lateness > since + HELD_UP_AGAIN_NS
+                    }
+                    None => {
+                        self.late_since = Some((x, lateness));
+                        false
+                    }
+                };
                 if !backlog {
                     self.late_in_a_row += 1;
                 }
@@ -266,7 +288,7 @@ impl Grid {
                 return Ok(mature.then(|| self.t0 + self.place(x, arrival, slope, slope * x + low)));
             }
             self.late_in_a_row = 0;
-            self.last_late = None;
+            self.late_since = None;
         }
         // The fit, exponentially forgotten (plain means until it has FIT_COMMANDS commands).
         self.n += 1;
@@ -571,7 +593,7 @@ mod tests {
     fn a_grid_controller_that_goes_on_at_irregular_times_stamping_exactly_gets_its_stamps_back() {
         // 1 kHz, sent 0-1 ms late, stamped when sent: the grid.
         let on_its_grid =
-            Sender { period_ns: 1e6, backlog_gap_ns: 20e3, late_ns: |rng| 1e6 * rng.next_f64() };
+            Sender { period_ns: 1e6, backlog_gap_ns: |_| 20e3, late_ns: |rng| 1e6 * rng.next_f64() };
         let run = on_its_grid.run(&[], 3000);
         let mut c = run.clock;
         assert_eq!(c.state().base, TimeBase::Grid);
@@ -683,7 +705,8 @@ mod tests {
     /// for `hold_ms` at each command in `holds` and then sends the poses due meanwhile back to
     /// back, 20 µs apart. Returns each command's time, stamp and placed time, and the clock.
     fn held_up(holds: &[(u64, f64)], commands: u64) -> (Vec<(f64, f64, f64)>, CommandClock) {
-        let loop_1_khz = Sender { period_ns: 1e6, backlog_gap_ns: 20e3, late_ns: |rng| 2e6 * rng.next_f64() };
+        let loop_1_khz =
+            Sender { period_ns: 1e6, backlog_gap_ns: |_| 20e3, late_ns: |rng| 2e6 * rng.next_f64() };
         let run = loop_1_khz.run(holds, commands);
         (run.commands, run.clock)
     }
@@ -707,7 +730,7 @@ mod tests {
     /// before it sends each of a backlog's.
     struct Sender {
         period_ns: f64,
-        backlog_gap_ns: f64,
+        backlog_gap_ns: fn(&mut Rng) -> f64,
         late_ns: fn(&mut Rng) -> f64,
     }
 
@@ -730,7 +753,7 @@ mod tests {
                 let mut stamp = t + (self.late_ns)(&mut rng);
                 if t < until {
                     // Caught up on: the first at the end of the hold-up, each after the one before.
-                    stamp = stamp.max(until).max(sent + self.backlog_gap_ns);
+                    stamp = stamp.max(until).max(sent + (self.backlog_gap_ns)(&mut rng));
                 }
                 let stamp = stamp.floor();
                 sent = stamp;
@@ -744,7 +767,7 @@ mod tests {
 
     /// A Python loop at 200 Hz: it sends 0.1 ms after each pose's time, give or take 30 µs, and
     /// one send in 20 is up to 0.2 ms later still (what `track_circle.py --stamp send` sent).
-    fn python_at_200_hz(backlog_gap_ns: f64) -> Sender {
+    fn python_at_200_hz(backlog_gap_ns: fn(&mut Rng) -> f64) -> Sender {
         Sender {
             period_ns: 5e6,
             backlog_gap_ns,
@@ -759,7 +782,7 @@ mod tests {
     fn a_200_hz_loop_sending_a_steady_tenth_of_a_ms_late_is_kept_on_its_grid() {
         // Its stamps' second differences are no more than the circle's own acceleration: the
         // jerk they add is what tells them from the grid.
-        let run = python_at_200_hz(1e6).run(&[], 4000);
+        let run = python_at_200_hz(|_| 1e6).run(&[], 4000);
         let switched = run.switched();
         assert!(switched < 400, "the grid used from command {switched}");
         let back = run.bases[switched..].iter().filter(|b| **b == TimeBase::Stamps).count();
@@ -769,10 +792,58 @@ mod tests {
     }
 
     #[test]
+    fn a_200_hz_loop_catching_up_unevenly_and_held_up_again_meanwhile_keeps_its_grid() {
+        // On a loaded host: each of a backlog's sent 1 ms after the one before, or at times
+        // 4.6 ms (the loop's check of the setpoints that came meanwhile took that long): less
+        // late than the one before by 0.08 of a period only. Now and then held up again two
+        // commands into the catch-up; at other times falling further behind by 2.6 ms first,
+        // then less (a trace of such a loop on a host loaded by two CPU hogs: 22.1, 24.7,
+        // 23.0 ms late). Judged from one late stamp to the next, three slow steps in a backlog
+        // dropped the grid; judged from the first late stamp, the fall from 24.7 to 23.0 did.
+        let python = python_at_200_hz(|rng| if rng.next_f64() < 0.4 { 4.6e6 } else { 1e6 });
+        let holds: Vec<(u64, f64)> = (0..12u64)
+            .flat_map(|i| {
+                let k = 600 + 250 * i;
+                if i % 2 == 0 {
+                    vec![(k, 30.0), (k + 2, 25.0)]
+                } else {
+                    vec![(k, 30.0), (k + 1, 32.6), (k + 2, 31.0)]
+                }
+            })
+            .collect();
+        let run = python.run(&holds, 4000);
+        let switched = run.switched();
+        assert!(switched < 600, "the grid used from command {switched}");
+        let dropped = run.bases[switched..].iter().position(|b| *b == TimeBase::Stamps);
+        assert_eq!(dropped, None, "the grid dropped at command {:?}", dropped.map(|k| k + switched));
+        let worst = run.commands[switched..].iter().map(|(t, _, p)| (p - t).abs()).fold(0.0, f64::max);
+        assert!(worst < 250_000.0, "placed up to {worst} ns off the grid");
+    }
+
+    #[test]
+    fn a_pause_of_a_200_hz_loop_drops_its_grid_after_three_commands() {
+        // Every command from the 1000th on sent 40 ms later than before, as late as each other
+        // but for the loop's send jitter: a pause that skipped no seq.
+        let python = python_at_200_hz(|_| 1e6);
+        let run = python.run(&[], 1000);
+        let mut c = run.clock;
+        assert_eq!(c.state().base, TimeBase::Grid);
+        let mut rng = rng();
+        for k in 1000..1000 + u64::from(LATE_IN_A_ROW) {
+            let t = 1_000.0 * MS as f64 + k as f64 * 5e6;
+            let stamp = (t + 40e6 + (python.late_ns)(&mut rng)) as u64;
+            let placed = c.place(k + 1, stamp, stamp, &circle(t), &Q);
+            let dropped = k + 1 == 1000 + u64::from(LATE_IN_A_ROW);
+            assert_eq!(c.state().base == TimeBase::Stamps, dropped, "command {k}");
+            assert_eq!(placed == stamp, dropped, "command {k}");
+        }
+    }
+
+    #[test]
     fn the_grid_takes_over_a_200_hz_loop_on_its_grid_not_ahead_of_its_sends_even_in_a_backlog() {
         // Held up (and catching up 1 ms a command) about when the grid takes over.
         let holds = [(280, 25.0), (300, 20.0), (320, 30.0), (340, 18.0), (360, 22.0), (380, 28.0)];
-        let run = python_at_200_hz(1e6).run(&holds, 2000);
+        let run = python_at_200_hz(|_| 1e6).run(&holds, 2000);
         assert_eq!(run.clock.state().base, TimeBase::Grid);
         let switched = run.switched();
         for (k, w) in run.commands.windows(2).enumerate().skip(switched.saturating_sub(1)) {
