@@ -312,7 +312,8 @@ def main(argv: list[str] | None = None) -> int:
             key = c.status.label if c.status is not None else "?"
             statuses[key] = statuses.get(key, 0) + 1
         s = client.latest_status()
-        newest_status[:] = [s] if s is not None else newest_status
+        if s is not None:
+            newest_status[:] = [s]
         clock = ""
         if newest_status:
             s = newest_status[0]

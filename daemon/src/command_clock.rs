@@ -37,12 +37,12 @@
 //!    latest of them by [`BACKLOG_FALL`] of the periods since or more (a loop held up for 20 ms
 //!    that then sends the 20 poses due meanwhile as fast as it can, however unevenly; one held
 //!    up again meanwhile, [`HELD_UP_AGAIN_NS`] later still, starts a backlog anew) count as one.
-//!    (Judged from one late stamp to the next, a 200 Hz Python loop catching up unevenly on a
-//!    loaded host dropped the grid, and was followed on its stamps, millimetres off, for the two
-//!    seconds its grid took to come back.)
 //!    (Dropping the grid for them put the commands back on their jittered stamps for the next
 //!    few hundred, and the generator lagged the path by millimetres: 56 % of the setpoints
-//!    motion-limited, 6.8 mm off the path, with a hold-up of 10–30 ms every 500 periods.) Late
+//!    motion-limited, 6.8 mm off the path, with a hold-up of 10–30 ms every 500 periods. Judged
+//!    from one late stamp to the next, a 200 Hz Python loop catching up unevenly on a loaded host
+//!    still dropped it, and was followed on its stamps, millimetres off, for the two seconds its
+//!    grid took to come back.) Late
 //!    stamps are kept out of the fit from its [`LATE_CHECKED_FROM`]th command on, before the
 //!    grid is used: a backlog fitted early tilts the period (checked only from the 256th, a
 //!    26 ms backlog at the 11th command left the placed times 5 ms off the grid at the 1500th).
@@ -112,8 +112,8 @@ pub const LATE_CHECKED_FROM: u64 = 8;
 
 /// The grid takes over only at a command whose grid time lies at least this share of a period
 /// after the last command's placed time (its stamp): the path's first segment on the grid is
-/// then at most a third shorter than a period (the command before it up to a quarter period
-/// late), as the stamps' own jitter makes theirs.
+/// then at most a quarter shorter than a period, a third faster (the command before it up to a
+/// quarter period late), as the stamps' own jitter makes theirs.
 pub const SWITCH_SEGMENT_LEAST: f64 = 0.75;
 
 /// The logarithm of the roughness of commands whose times do not increase (the roughest).
