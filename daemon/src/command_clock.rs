@@ -28,21 +28,23 @@
 //!    follows that grid through a rate-limited filter: from one command to the next its spacing
 //!    changes by at most [`MAX_CORRECTION_NS`] (the path's speed by a few parts in 10⁵), smooth
 //!    enough for the generator to follow the path's own jerk. The grid is used once it has
-//!    [`MATURE`] commands. A stamp more than [`MAX_EARLY_NS`] before the grid (a grid laid too
-//!    late, a new timing) drops the grid, and so do [`LATE_IN_A_ROW`] stamps in a row more than
-//!    [`MAX_LATE_NS`] after it (a new rate, a pause that did not skip `seq` numbers); it is
-//!    fitted again. Fewer late stamps in a row are a loop that was held up between computing a
-//!    pose and sending it (a loaded host: a Python loop descheduled for 12 ms): each is placed
-//!    on the grid and not fitted. So is a backlog of any length: late stamps less late than the
-//!    latest of them by [`BACKLOG_FALL`] of the periods since or more (a loop held up for 20 ms
-//!    that then sends the 20 poses due meanwhile as fast as it can, however unevenly; one held
-//!    up again meanwhile, [`HELD_UP_AGAIN_NS`] later still, starts a backlog anew) count as one.
-//!    (Dropping the grid for them put the commands back on their jittered stamps for the next
-//!    few hundred, and the generator lagged the path by millimetres: 56 % of the setpoints
-//!    motion-limited, 6.8 mm off the path, with a hold-up of 10–30 ms every 500 periods. Judged
-//!    from one late stamp to the next, a 200 Hz Python loop catching up unevenly on a loaded host
-//!    still dropped it, and was followed on its stamps, millimetres off, for the two seconds its
-//!    grid took to come back.) Late
+//!    [`MATURE`] commands, for a period of [`GRID_PERIOD_LEAST_NS`] or more (a faster controller
+//!    keeps its stamps). A stamp more than [`MAX_EARLY_NS`] before the grid (a grid laid too
+//!    late, a new timing) drops the grid, and so do late stamps (more than [`MAX_LATE_NS`] after
+//!    it) that the loop does not catch up on for [`NOT_CAUGHT_UP_NS`], at least [`LATE_IN_A_ROW`]
+//!    of them (a pause that did not skip `seq` numbers, a slower rate); it is fitted again. A
+//!    loop held up between computing a pose and sending it (a loaded host: a Python loop
+//!    descheduled for 12 ms, or slower than its period for a while) catches up sooner: its late
+//!    stamps are placed on the grid and not fitted. A late stamp less late than the latest of them
+//!    to be the latest yet, by [`BACKLOG_FALL`] of the periods since or more, is caught up on: a
+//!    backlog of any length, however unevenly sent (a loop held up for 20 ms that then sends the
+//!    20 poses due meanwhile as fast as it can). (Dropping the grid for a hold-up put the
+//!    commands back on their jittered stamps for the next few hundred, and the generator lagged
+//!    the path by millimetres: 56 % of the setpoints motion-limited, 6.8 mm off the path, with a
+//!    hold-up of 10–30 ms every 500 periods. Three late stamps not caught up on still dropped the
+//!    grid of a 200 Hz Python loop on a loaded host that fell 2–3 ms further behind a command,
+//!    for up to 86 ms, before it caught up: it was followed on its stamps, millimetres off, for
+//!    the 1.6 s its grid took to come back.) Late
 //!    stamps are kept out of the fit from its [`LATE_CHECKED_FROM`]th command on, before the
 //!    grid is used: a backlog fitted early tilts the period (checked only from the 256th, a
 //!    26 ms backlog at the 11th command left the placed times 5 ms off the grid at the 1500th).
@@ -87,11 +89,12 @@ pub const MAX_CORRECTION_NS: f64 = 50.0;
 /// A stamp this far before the grid drops it, ns (a grid laid too late, or a new timing).
 pub const MAX_EARLY_NS: f64 = 2_000_000.0;
 
-/// A stamp this far after the grid is late, ns: [`LATE_IN_A_ROW`] of them in a row drop the grid
-/// (a pause, a new rate); fewer are placed on the grid and not fitted.
+/// A stamp this far after the grid is late, ns: placed on the grid and not fitted; late stamps
+/// not caught up on for [`NOT_CAUGHT_UP_NS`] drop the grid (a pause, a new rate).
 pub const MAX_LATE_NS: f64 = 10_000_000.0;
 
-/// Late stamps in a row ([`MAX_LATE_NS`]) that drop the grid.
+/// Late stamps in a row ([`MAX_LATE_NS`]), not caught up on, that drop the grid at the least
+/// (a slow controller's, [`NOT_CAUGHT_UP_NS`] after the first).
 pub const LATE_IN_A_ROW: u32 = 3;
 
 /// A late stamp less late than the latest of the late stamps before it by this share of the
@@ -101,10 +104,20 @@ pub const LATE_IN_A_ROW: u32 = 3;
 /// jitter, which does not grow with the periods since.
 pub const BACKLOG_FALL: f64 = 0.05;
 
-/// A late stamp this much later than the latest of the late stamps before it is a loop held up
-/// again while it catches up: a backlog from there, ns (a pause's stamps are as late as each
-/// other, but for their send jitter).
-pub const HELD_UP_AGAIN_NS: f64 = 5_000_000.0;
+/// Late stamps not caught up on ([`BACKLOG_FALL`]) drop the grid once the first of them is this
+/// much older than the newest, ns. A 200 Hz Python loop on a host loaded by two CPU hogs fell
+/// behind for up to 86 ms and then caught up. A pause without a skipped `seq` is placed on the old
+/// grid for this long before its stamps are used: behind the path's time, so the path
+/// extrapolates and then holds its newest command meanwhile.
+pub const NOT_CAUGHT_UP_NS: f64 = 100_000_000.0;
+
+/// A controller whose fitted period is shorter than this keeps its stamps, ns (20 kHz: twenty
+/// commands a tick at the default 1 kHz). Its [`WINDOW`] spans too little time for the envelope
+/// to find its least-late sends, and the placement's [`MAX_CORRECTION_NS`] is a large share of
+/// its period: a Python loop flooding the daemon, a command every 5-9 µs, got a 9.5 µs grid
+/// whose placed times overshot the arrivals by 0.25 ms, and the stamps that followed lay before
+/// them: 31 commands in a tick restarted the path.
+pub const GRID_PERIOD_LEAST_NS: f64 = 50_000.0;
 
 /// Commands fitted before late stamps are kept out of the fit (the grid is used later, from
 /// [`MATURE`]): a backlog early in a stream would otherwise tilt the fitted period for seconds.
@@ -212,11 +225,13 @@ struct Grid {
     /// The last placed time (relative to `t0`) and its `x`, and the spacing per `seq`.
     placed: Option<(f64, f64)>,
     spacing: f64,
-    /// Stamps in a row more than [`MAX_LATE_NS`] after the grid (but a backlog's).
+    /// Stamps in a row more than [`MAX_LATE_NS`] after the grid, not caught up on.
     late_in_a_row: u32,
     /// While stamps are late: the `x` of the latest of them to be the latest yet, and how late
     /// it was, ns.
     late_since: Option<(f64, f64)>,
+    /// The stamp of the first of these late stamps, relative to `t0`.
+    late_from: f64,
 }
 
 impl Grid {
@@ -235,6 +250,7 @@ impl Grid {
             spacing: 0.0,
             late_in_a_row: 0,
             late_since: None,
+            late_from: 0.0,
         }
     }
 
@@ -255,6 +271,7 @@ impl Grid {
             let (low, _) = self.window.envelope(slope);
             let r = y - slope * x;
             let mature = self.n >= MATURE;
+            let used = self.used(slope);
             if mature && r < low - MAX_EARLY_NS {
                 return Err(());
             }
@@ -262,30 +279,29 @@ impl Grid {
             if lateness > MAX_LATE_NS {
                 // A backlog the loop is catching up on: less late than the latest of these
                 // stamps to be the latest yet, by at least BACKLOG_FALL of the periods since
-                // (however unevenly it catches up). Later still by HELD_UP_AGAIN_NS: held up
-                // again, a backlog from there; by less: not catching up.
+                // (however unevenly it catches up). Any other late stamp is not caught up on,
+                // and drops the grid once they have gone on for NOT_CAUGHT_UP_NS.
                 let backlog = match self.late_since {
                     Some((since_x, since)) if lateness <= since => {
                         x > since_x && since - lateness >= BACKLOG_FALL * slope * (x - since_x)
                     }
-                    Some((_, since)) => {
-                        self.late_since = Some((x, lateness));
-                        lateness > since + HELD_UP_AGAIN_NS
-                    }
-                    None => {
+                    _ => {
+                        if self.late_since.is_none() {
+                            self.late_from = y;
+                        }
                         self.late_since = Some((x, lateness));
                         false
                     }
                 };
                 if !backlog {
                     self.late_in_a_row += 1;
-                }
-                if self.late_in_a_row >= LATE_IN_A_ROW {
-                    return Err(());
+                    if self.late_in_a_row >= LATE_IN_A_ROW && y - self.late_from >= NOT_CAUGHT_UP_NS {
+                        return Err(());
+                    }
                 }
                 // Held up on its way: on the grid once there is one, and kept out of the fit
                 // and the envelope.
-                return Ok(mature.then(|| self.t0 + self.place(x, arrival, slope, slope * x + low)));
+                return Ok(used.then(|| self.t0 + self.place(x, arrival, slope, slope * x + low)));
             }
             self.late_in_a_row = 0;
             self.late_since = None;
@@ -305,7 +321,13 @@ impl Grid {
         let slope = self.slope();
         let (low, high) = self.window.envelope(slope);
         self.spread = high - low;
-        Ok(Some(self.t0 + self.place(x, arrival, slope, slope * x + low)))
+        Ok(self.used(slope).then(|| self.t0 + self.place(x, arrival, slope, slope * x + low)))
+    }
+
+    /// Whether the grid, with the fitted period `slope`, places commands: mature, and not a
+    /// controller faster than [`GRID_PERIOD_LEAST_NS`].
+    fn used(&self, slope: f64) -> bool {
+        self.n >= MATURE && slope >= GRID_PERIOD_LEAST_NS
     }
 
     /// The placed time (relative to `t0`) of `seq` number `x`, following the grid's time `wanted`
@@ -474,10 +496,21 @@ impl CommandClock {
     /// The grid's time for `seq` (updating the grid with its stamp), once mature.
     fn grid_time(&mut self, seq: u64, stamp: f64, arrival: f64) -> Option<f64> {
         let g = self.grid.get_or_insert_with(|| Grid::new(seq, stamp));
-        match g.take((seq - g.seq0) as f64, stamp - g.t0, arrival - g.t0) {
+        // `seq` is never before the grid's first (`place` starts a new sequence at a `seq` not
+        // after the last); were it, it starts a grid of its own as a broken one does.
+        let taken = match seq.checked_sub(g.seq0) {
+            Some(x) => g.take(x as f64, stamp - g.t0, arrival - g.t0),
+            None => Err(()),
+        };
+        match taken {
             Ok(t) => t,
             Err(()) => {
+                // Fitted again from this command on: the same sequence, so `last_seq` stays
+                // (reset with the rest, the next `seq` back by a few was taken as part of the
+                // new grid, before its first, and the subtraction above overflowed).
+                let last_seq = self.last_seq;
                 self.reset();
+                self.last_seq = last_seq;
                 let mut fresh = Grid::new(seq, stamp);
                 let _ = fresh.take(0.0, 0.0, arrival - stamp);
                 self.grid = Some(fresh);
@@ -672,17 +705,32 @@ mod tests {
             c.state()
         );
         // A pause of 50 ms without a skipped seq: every stamp from now on is 50 ms late.
-        for k in 5000..5000 + u64::from(LATE_IN_A_ROW) {
-            let t = (t0 + k * MS) as f64;
-            let stamp = (t + 50e6) as u64;
+        paused(&mut c, 5000, 1e6, |_| 50e6);
+    }
+
+    /// Goes on from command `from` of a grid controller at `period_ns` (times from 1000 ms on)
+    /// with every stamp `late_ns` late: a pause that skipped no seq. The grid is dropped at the
+    /// first command NOT_CAUGHT_UP_NS after the first late stamp (its send jitter aside), and
+    /// those before it are placed on the grid.
+    fn paused(c: &mut CommandClock, from: u64, period_ns: f64, late_ns: fn(&mut Rng) -> f64) {
+        let mut rng = rng();
+        let due = (NOT_CAUGHT_UP_NS / period_ns).ceil() as u64 + 1;
+        for n in 1..=due + 1 {
+            let k = from + n - 1;
+            let t = 1_000.0 * MS as f64 + k as f64 * period_ns;
+            let stamp = (t + late_ns(&mut rng)) as u64;
             let placed = c.place(k + 1, stamp, stamp, &circle(t), &Q);
-            if k + 1 < 5000 + u64::from(LATE_IN_A_ROW) {
-                assert_eq!(c.state().base, TimeBase::Grid);
-            } else {
+            if c.state().base == TimeBase::Stamps {
                 assert_eq!(placed, stamp, "dropped: the stamp is used as it is");
-                assert_eq!(c.state().base, TimeBase::Stamps);
+                assert!(
+                    n + 1 >= due && n >= u64::from(LATE_IN_A_ROW),
+                    "dropped at late command {n}, due at {due}"
+                );
+                return;
             }
+            assert!((placed as f64 - t).abs() < 0.5 * period_ns, "the {n}th late command: not on the grid");
         }
+        panic!("the grid not dropped by late command {}", due + 1);
     }
 
     #[test]
@@ -699,6 +747,64 @@ mod tests {
         let stamp = 2_000 * MS;
         assert_eq!(c.place(1, stamp, stamp, &circle(stamp as f64), &Q), stamp);
         assert_eq!(c.state(), ClockState::default());
+    }
+
+    #[test]
+    fn a_seq_that_skips_ahead_and_then_back_starts_a_new_sequence_without_overflow() {
+        // A grid controller's seq skips 5 ahead (its stamp far before the new seq's grid time:
+        // the grid is dropped), then goes back by 2 (a new sequence). The grid's seq0 was
+        // the skipped-to seq: subtracting it from the next seq overflowed, and the daemon
+        // panicked mid-motion (an outsider's `n, n+5, n+3, n+4, …`).
+        for skip in [5u64, 10, 100] {
+            let mut c = CommandClock::new(false);
+            let mut rng = rng();
+            let mut seq = 0;
+            let mut t = 1_000.0 * MS as f64;
+            let send = |c: &mut CommandClock, seq: u64, t: f64, rng: &mut Rng| {
+                let stamp = (t + 1e6 * rng.next_f64()) as u64;
+                let placed = c.place(seq, stamp, stamp, &circle(t), &Q);
+                assert!(placed > 0 && placed <= stamp, "seq {seq}: placed {placed}, stamped {stamp}");
+            };
+            for _ in 0..2000 {
+                seq += 1;
+                t += 1e6;
+                send(&mut c, seq, t, &mut rng);
+            }
+            assert_eq!(c.state().base, TimeBase::Grid);
+            for step in [skip, skip.wrapping_neg().wrapping_add(3), 1, 1, 1] {
+                seq = seq.wrapping_add(step);
+                t += 1e6;
+                send(&mut c, seq, t, &mut rng);
+            }
+        }
+    }
+
+    #[test]
+    fn a_controller_sending_as_fast_as_it_can_keeps_its_stamps() {
+        // A Python loop flooding the daemon (an outsider's): a command every 5-9 µs, 0.3 ms
+        // at times while it reads the setpoints, each pose for the time just before its stamp;
+        // its commands arrive in batches, at the 1 ms tick after they were sent. Its grid
+        // (9.5 µs) once took over, ran ahead of the arrivals, and the stamps that followed were
+        // before the last placed time: 31 commands in a tick restarted the path.
+        let mut rng = rng();
+        let mut c = CommandClock::new(false);
+        let mut t = 1_000.0 * MS as f64;
+        let mut last = 0;
+        let mut last_stamp = t;
+        let mut on_grid = 0;
+        for k in 0..400_000u64 {
+            // Computed after the last send, then sent 1-1.5 µs later, or at times up to 30 µs.
+            t = last_stamp + if rng.next_f64() < 0.01 { 300e3 } else { 4e3 + 4e3 * rng.next_f64() };
+            let delay = if rng.next_f64() < 0.1 { 30e3 * rng.next_f64() } else { 0.0 };
+            let stamp = (t + 1e3 + 0.5e3 * rng.next_f64() + delay) as u64;
+            last_stamp = stamp as f64;
+            let arrival = (stamp / MS + 1) * MS;
+            let placed = c.place(k + 1, stamp, arrival, &circle(t), &Q);
+            assert!(placed > last, "command {k}: placed {placed}, not after the one before, {last}");
+            last = placed;
+            on_grid += u64::from(placed != stamp);
+        }
+        assert_eq!(on_grid, 0, "{on_grid} commands placed off their stamps: {:?}", c.state());
     }
 
     /// A grid controller at 1 kHz, sending 0-2 ms after each pose's time, whose loop is held up
@@ -821,22 +927,68 @@ mod tests {
     }
 
     #[test]
-    fn a_pause_of_a_200_hz_loop_drops_its_grid_after_three_commands() {
+    fn a_pause_of_a_200_hz_loop_drops_its_grid_a_tenth_of_a_second_in() {
         // Every command from the 1000th on sent 40 ms later than before, as late as each other
         // but for the loop's send jitter: a pause that skipped no seq.
+        let run = python_at_200_hz(|_| 1e6).run(&[], 1000);
+        let mut c = run.clock;
+        assert_eq!(c.state().base, TimeBase::Grid);
+        paused(&mut c, 1000, 5e6, |rng| 40e6 + (python_at_200_hz(|_| 0.0).late_ns)(rng));
+    }
+
+    #[test]
+    fn a_200_hz_loop_that_turns_50_hz_drops_its_grid_within_a_tenth_of_a_second() {
+        // One seq a command still, now every 20 ms: each stamp 15 ms later on the grid than the
+        // one before. (Exempting stamps 5 ms later than the latest as a loop held up again kept
+        // the grid for 30 commands, the last placed 450 ms behind its stamp.)
         let python = python_at_200_hz(|_| 1e6);
         let run = python.run(&[], 1000);
         let mut c = run.clock;
         assert_eq!(c.state().base, TimeBase::Grid);
         let mut rng = rng();
-        for k in 1000..1000 + u64::from(LATE_IN_A_ROW) {
-            let t = 1_000.0 * MS as f64 + k as f64 * 5e6;
-            let stamp = (t + 40e6 + (python.late_ns)(&mut rng)) as u64;
-            let placed = c.place(k + 1, stamp, stamp, &circle(t), &Q);
-            let dropped = k + 1 == 1000 + u64::from(LATE_IN_A_ROW);
-            assert_eq!(c.state().base == TimeBase::Stamps, dropped, "command {k}");
-            assert_eq!(placed == stamp, dropped, "command {k}");
+        let last = 1_000.0 * MS as f64 + 999.0 * 5e6;
+        for n in 0..8u64 {
+            let t = last + (n + 1) as f64 * 20e6;
+            let stamp = (t + (python.late_ns)(&mut rng)) as u64;
+            let placed = c.place(1001 + n, stamp, stamp, &circle(t), &Q);
+            if c.state().base == TimeBase::Stamps {
+                assert_eq!(placed, stamp);
+                // The first is 15 ms late; 0.1 s later, the sixth or (its send jitter) seventh.
+                assert!((5..=6).contains(&n), "dropped at the {}th of the slower commands", n + 1);
+                return;
+            }
         }
+        panic!("the grid kept for 8 commands of 20 ms");
+    }
+
+    #[test]
+    fn a_200_hz_loop_falling_behind_for_80_ms_before_it_catches_up_keeps_its_grid() {
+        // On a loaded host: from 12 ms late, 2.5 ms later each command for 12 commands (sent
+        // 7.5 ms apart for 82.5 ms, 39.5 ms late at the last, as traced: the longest of such runs
+        // was 86 ms), then sending the backlog 1 ms apart. Three such late stamps in a row
+        // dropped the grid.
+        let python = python_at_200_hz(|_| 1e6);
+        let mut run = python.run(&[], 1000);
+        assert_eq!(run.clock.state().base, TimeBase::Grid);
+        let c = &mut run.clock;
+        let mut rng = rng();
+        let mut worst = 0.0f64;
+        let mut sent = 0.0;
+        for k in 1000..4000u64 {
+            let t = 1_000.0 * MS as f64 + k as f64 * 5e6;
+            let into = k % 300;
+            let mut stamp = t + (python.late_ns)(&mut rng);
+            if into < 12 {
+                stamp = t + 12e6 + 2.5e6 * into as f64;
+            } else if into < 40 {
+                stamp = stamp.max(sent + 1e6);
+            }
+            sent = stamp;
+            let placed = c.place(k + 1, stamp as u64, stamp as u64, &circle(t), &Q) as f64;
+            assert_eq!(c.state().base, TimeBase::Grid, "the grid dropped at command {k}: {:?}", c.state());
+            worst = worst.max((placed - t).abs());
+        }
+        assert!(worst < 250_000.0, "placed up to {worst} ns off the grid");
     }
 
     #[test]
@@ -869,12 +1021,7 @@ mod tests {
         assert!(worst < 250_000.0, "placed up to {worst} ns off the grid");
         // A pause is still a pause: every stamp from now on 50 ms late.
         let mut c = c;
-        for k in 5000..5000 + u64::from(LATE_IN_A_ROW) {
-            let t = (1_000 * MS + k * MS) as f64;
-            let stamp = (t + 50e6) as u64;
-            c.place(k + 1, stamp, stamp, &circle(t), &Q);
-        }
-        assert_eq!(c.state().base, TimeBase::Stamps);
+        paused(&mut c, 5000, 1e6, |_| 50e6);
     }
 
     #[test]
