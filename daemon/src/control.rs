@@ -655,10 +655,12 @@ impl Controller {
         };
         let status = match aim {
             Intent::Follow { status, flags, branch, iterations, .. } => {
+                // A twist or jog brought to rest along its path is a stop: no position error and
+                // no iterations, as in any stop (a rejected twist's setpoints carried 3 and 1e-15).
                 let aimed = self.aimed_pose.map(|p| p.position).unwrap_or_default();
-                setpoint.cpe_m = (tool.position - aimed).norm();
+                setpoint.cpe_m = if stopping { f64::NAN } else { (tool.position - aimed).norm() };
                 setpoint.branch = branch;
-                setpoint.iterations = iterations;
+                setpoint.iterations = if stopping { 0 } else { iterations };
                 // The starting tick publishes the measured state, not the solution.
                 let limited = self.motion.limited() || starting;
                 setpoint.flags = flags | if limited { JointSetpoint::FLAG_MOTION_LIMITED } else { 0 };

@@ -253,6 +253,18 @@ fn a_stale_twist_stops_the_arm_along_its_path_and_is_never_taken_again() {
     for _ in 0..2000 {
         last = cell.idle();
         statuses.push(last.status);
+        // A stop's fields (README "Controlled stops", "Messages"): no error, no iterations, no
+        // branch, no path time; a twist follows no solution or path even while tracking.
+        let sp = &last.setpoint;
+        assert_eq!((sp.branch, sp.path_time_ns), (0, 0), "{:?}", last.status);
+        if last.status == SetpointStatus::HoldingStale {
+            assert!(
+                sp.cpe_m.is_nan() && sp.iterations == 0,
+                "a stop with cpe {} after {} iterations",
+                sp.cpe_m,
+                sp.iterations
+            );
+        }
         let p = cell.tool(&last).position - t0.position;
         off_line = off_line.max(p.x.abs().max(p.y.abs()));
     }

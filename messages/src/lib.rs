@@ -715,9 +715,11 @@ pub struct LoopStatus {
     pub deadline_misses: u64,
     /// Periods skipped after overruns (never run late in a burst), count.
     pub skipped_periods: u64,
-    /// Commands rejected as malformed, count.
+    /// Commands rejected as malformed, count (each command, checked as it arrives).
     pub rejected_commands: u64,
-    /// Commands with no reachable solution, count.
+    /// Commands solved and found to have no reachable solution, count. A tick solves one pose
+    /// (the commanded path's, the newest command's when the delay is 0), so of several commands
+    /// in one tick only that one is solved and counted; each command once.
     pub unreachable_commands: u64,
     /// Ticks spent holding because the last command was stale, count.
     pub stale_ticks: u64,
