@@ -180,7 +180,11 @@ fn absurd_configurations_fail_check_config_naming_the_key() {
         ("tiny-velocity-limit.toml", "velocity-limits.q1 = 1e-300"),
         ("long-name.toml", "name = \"aaaa"),
         ("two-unknown-keys.toml", "wrist.ofset"),
-        ("stop-too-slow.toml", "the trajectory generator refuses the motion limits: joint 0"),
+        // A rule on several keys together: no value after the key (it was `jerk-limits =  the…`).
+        (
+            "stop-too-slow.toml",
+            "velocity/acceleration/jerk-limits: the trajectory generator refuses the motion limits: joint 0",
+        ),
     ] {
         let out = dujd(&["check-config", &config(&format!("bad/{file}"))], b"");
         assert_eq!(out.code, Some(2), "{file}: {out:?}");

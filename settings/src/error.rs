@@ -43,7 +43,7 @@ pub(crate) fn join(problems: &[Problem]) -> String {
 pub struct Problem {
     /// Dotted key, e.g. `arm.l2`.
     pub key: String,
-    /// The value as written.
+    /// The value as written; empty for a rule on several keys together.
     pub value: String,
     /// The rule, e.g. "must be finite and > 0".
     pub rule: String,
@@ -51,7 +51,12 @@ pub struct Problem {
 
 impl fmt::Display for Problem {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{} = {} {}", self.key, self.value, self.rule)
+        if self.value.is_empty() {
+            // A rule on several keys together (`velocity/acceleration/jerk-limits`): no one value.
+            write!(f, "{}: {}", self.key, self.rule)
+        } else {
+            write!(f, "{} = {} {}", self.key, self.value, self.rule)
+        }
     }
 }
 
