@@ -258,9 +258,18 @@ pub fn published_setpoint(
     setpoint
 }
 
-impl Daemon {
-    /// Builds the controller and opens the ports (start-up: allocates and logs).
-    pub fn new(config: &Config, io: &PortConfig, log: LogSender) -> anyhow::Result<Self> {
+/// The daemon's services, opened: claimed before anything is written, so that a second daemon
+/// started on the same names fails before it touches the first one's deadline log or recording
+/// (it truncated the running daemon's recording, which no reader could open afterwards).
+#[derive(Debug)]
+pub struct OpenedPorts {
+    ports: DaemonPorts,
+    remote: Option<Remote>,
+}
+
+impl OpenedPorts {
+    /// Opens the ports, and the remote copies' with `[remote]` (start-up: allocates).
+    pub fn open(config: &Config, io: &PortConfig) -> anyhow::Result<Self> {
         let ports = DaemonPorts::open(io).context("opening the iceoryx2 services")?;
         let remote = if config.remote().enabled {
             let remote_io = PortConfig { node_name: format!("{}_remote", io.node_name), ..io.clone() };
@@ -280,8 +289,21 @@ impl Daemon {
         } else {
             None
         };
+        Ok(Self { ports, remote })
+    }
+}
+
+impl Daemon {
+    /// Builds the controller and opens the ports (start-up: allocates and logs).
+    pub fn new(config: &Config, io: &PortConfig, log: LogSender) -> anyhow::Result<Self> {
+        Ok(Self::with_ports(config, OpenedPorts::open(config, io)?, log))
+    }
+
+    /// Builds the controller on ports already open (start-up: allocates).
+    pub fn with_ports(config: &Config, opened: OpenedPorts, log: LogSender) -> Self {
+        let OpenedPorts { ports, remote } = opened;
         let controller = Controller::new(config);
-        Ok(Self {
+        Self {
             controller,
             ports,
             shared: std::sync::Arc::clone(&log.shared),
@@ -300,7 +322,7 @@ impl Daemon {
             velocity: VelocityCommands::new(),
             remote,
             stale_timeout_ns: config.control_loop().stale_timeout_ns,
-        })
+        }
     }
 
     /// The run's counters so far.
@@ -726,16 +748,18 @@ impl RunEnd {
 pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<RunEnd> {
     let log_path = options.deadline_log.clone().unwrap_or_else(|| config.control_loop().deadline_log.clone());
     crate::log::init_tracing();
+    let prefix = options.service_prefix.clone().unwrap_or_else(|| config.service_prefix().to_owned());
+    let names = ServiceNames::new(&prefix, config.name()).context("service names")?;
+    let mut io = PortConfig::new(names.clone(), format!("dujd_{}", config.name()));
+    io.iceoryx_prefix = options.iceoryx_prefix.clone();
+    // The services first: a second daemon on these names stops here, having written nothing.
+    let opened = OpenedPorts::open(config, &io)?;
     let log_file = std::fs::OpenOptions::new()
         .create(true)
         .append(true)
         .open(&log_path)
         .with_context(|| format!("opening the deadline log {}", log_path.display()))?;
     let stop = dujd_rt::install_stop_flag().context("installing the stop-signal handlers")?;
-    let prefix = options.service_prefix.clone().unwrap_or_else(|| config.service_prefix().to_owned());
-    let names = ServiceNames::new(&prefix, config.name()).context("service names")?;
-    let mut io = PortConfig::new(names.clone(), format!("dujd_{}", config.name()));
-    io.iceoryx_prefix = options.iceoryx_prefix.clone();
     let l = &config.control_loop();
     let info = StartInfo {
         manipulator: config.name().to_owned(),
@@ -760,7 +784,7 @@ pub fn run(config: &Config, options: &RunOptions) -> anyhow::Result<RunEnd> {
     let (sender, logger) =
         crate::log::start(info, log_file, capacity, recording).context("starting the logger thread")?;
     let shared = std::sync::Arc::clone(&sender.shared);
-    let mut daemon = Daemon::new(config, &io, sender)?;
+    let mut daemon = Daemon::with_ports(config, opened, sender);
     daemon.update_connections();
     let dead = daemon.ports.dead_nodes();
     shared.dead_nodes_removed.store(dead.removed, Ordering::Relaxed);

@@ -128,6 +128,22 @@ fn a_recorded_run_with_faults_replays_bit_for_bit_and_a_changed_config_is_named(
         TIMEOUT,
     );
     s.assert_exited_ok(&client, "duj-client circle with faults");
+    // A second daemon started by mistake on the same names, once the recording has seconds in
+    // it, recording to the same file and logging to the same deadline log: it stops at the services, having written nothing (it
+    // truncated the running daemon's recording, which no reader could open afterwards).
+    let log_before = std::fs::read(s.deadline_log()).unwrap();
+    let mut second = s.run_command(&dujd_tests::binaries().dujd, &s.config, 5.0);
+    second
+        .arg("--deadline-log")
+        .arg(s.deadline_log())
+        .args(["--start-from", "state", "--record"])
+        .arg(&record);
+    let second = dujd_tests::Proc::spawn("dujd (second)", second).finish(TIMEOUT);
+    assert_eq!(second.code(), Some(1), "{}", second.stderr);
+    assert!(second.stderr.contains("another dujd is already running on these names"), "{}", second.stderr);
+    let log_after = std::fs::read_to_string(s.deadline_log()).unwrap();
+    assert!(log_after.as_bytes().starts_with(&log_before), "the second daemon rewrote the deadline log");
+    assert_eq!(log_after.matches(r#""event":"start""#).count(), 1, "a second start record:\n{log_after}");
     // The drive is gone with the client: the state goes stale, the daemon faults and holds.
     std::thread::sleep(Duration::from_millis(700));
     s.stop_daemon(Duration::from_secs(10));
