@@ -93,8 +93,9 @@ pub const MAX_EARLY_NS: f64 = 2_000_000.0;
 /// not caught up on for [`NOT_CAUGHT_UP_NS`] drop the grid (a pause, a new rate).
 pub const MAX_LATE_NS: f64 = 10_000_000.0;
 
-/// Late stamps in a row ([`MAX_LATE_NS`]), not caught up on, that drop the grid at the least
-/// (a slow controller's, [`NOT_CAUGHT_UP_NS`] after the first).
+/// Late stamps in a row ([`MAX_LATE_NS`]), not caught up on, that drop the grid at the least:
+/// a controller at 20 Hz or slower, whose third command comes [`NOT_CAUGHT_UP_NS`] or more after
+/// its first, drops it at the third.
 pub const LATE_IN_A_ROW: u32 = 3;
 
 /// A late stamp less late than the latest of the late stamps before it by this share of the
