@@ -51,6 +51,35 @@ pub const DRIVE_NODE_NAME: &str = "dujd-ros2-drive";
 /// Commands remembered to echo the answered pose's header.
 const ANSWER_RING: usize = 4096;
 
+/// How often the bridge checks that rustdds's threads still run, ns.
+pub const DDS_CHECK_INTERVAL_NS: u64 = 500_000_000;
+
+/// The threads of rustdds (by name: `RustDDS Participant N event loop`, `RustDDS discovery
+/// thread`, shortened by Linux to 15 bytes) ended while the bridge ran. Their poll ends them
+/// when it is interrupted, which a SIGSTOP and SIGCONT of the process does (a debugger, Ctrl-Z
+/// and `fg`, a container frozen and thawed; stop signals cannot be blocked): the bridge then ran
+/// on cut off from ROS, every reliable write failing, and exited 0. Failed writes alone do not
+/// tell: a peer stopped the same way fails them too, and the bridge must not restart for that.
+#[derive(Debug, thiserror::Error)]
+#[error("the DDS participant stopped: {ended} of rustdds's {started} threads ended (its event loop ends when a poll is interrupted, as by a SIGSTOP and SIGCONT of the process); exiting so that a supervisor starts the bridge again")]
+pub struct DdsStopped {
+    /// rustdds's threads when the bridge started.
+    pub started: usize,
+    /// How many of them have ended.
+    pub ended: usize,
+}
+
+/// The number of this process's threads whose name starts with `RustDDS` (0 where `/proc`
+/// cannot be read: no check then).
+fn rustdds_threads() -> usize {
+    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else { return 0 };
+    tasks
+        .filter_map(Result::ok)
+        .filter_map(|t| std::fs::read_to_string(t.path().join("comm")).ok())
+        .filter(|name| name.starts_with("RustDDS"))
+        .count()
+}
+
 /// Start-up failures worth their own message.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -413,17 +442,29 @@ impl Bridge {
     }
 
     /// Polls every `[limits] poll-interval-us` on absolute deadlines (a late wake-up skips the
-    /// missed polls, never bursts) until `stop` is set or `until_ns`; returns the counters.
-    pub fn run(mut self, stop: &AtomicBool, until_ns: Option<u64>) -> Counters {
+    /// missed polls, never bursts) until `stop` is set or `until_ns`; returns the counters, or
+    /// [`DdsStopped`] when the DDS side has stopped.
+    pub fn run(mut self, stop: &AtomicBool, until_ns: Option<u64>) -> Result<Counters, DdsStopped> {
         let mut clock = MonotonicClock::new();
         let interval = self.cfg.limits.poll_interval_ns;
         let mut next_poll = clock.now_ns();
+        let started = rustdds_threads();
+        let mut next_check = clock.now_ns() + DDS_CHECK_INTERVAL_NS;
         while !stop.load(Ordering::Relaxed) {
             let now = ClockPair::now();
             if until_ns.is_some_and(|u| now.monotonic_ns >= u) {
                 break;
             }
             self.poll(now);
+            if now.monotonic_ns >= next_check {
+                next_check = now.monotonic_ns + DDS_CHECK_INTERVAL_NS;
+                let running = rustdds_threads();
+                if running < started {
+                    let stopped = DdsStopped { started, ended: started - running };
+                    tracing::info!("dujd-ros2 {} stopping: {}", self.cfg.arm.name, summary(&self.counters));
+                    return Err(stopped);
+                }
+            }
             next_poll += interval;
             let after = clock.now_ns();
             if next_poll < after {
@@ -432,7 +473,7 @@ impl Bridge {
             clock.sleep_until_ns(next_poll);
         }
         tracing::info!("dujd-ros2 {} stopping: {}", self.cfg.arm.name, summary(&self.counters));
-        self.counters
+        Ok(self.counters)
     }
 
     /// One round at `now`: every pending ROS message checked and forwarded, every pending
@@ -594,7 +635,7 @@ pub fn run(cfg: &BridgeConfig, opts: &RunOptions, stop: &AtomicBool) -> anyhow::
     // then reaches this thread (the stop flag), never rustdds's event loop, whose poll would
     // fail with EINTR and end it (a page of errors at every clean stop, before).
     let bridge = dujd_rt::with_signals_blocked(|| Bridge::open(cfg, opts))??;
-    Ok(bridge.run(stop, opts.until_ns))
+    Ok(bridge.run(stop, opts.until_ns)?)
 }
 
 /// The counters as one line: `key=value` pairs.
@@ -605,6 +646,26 @@ pub fn summary(c: &Counters) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rustdds_threads_are_counted_by_name() {
+        let before = rustdds_threads();
+        let started = std::sync::Barrier::new(2);
+        let done = std::sync::Barrier::new(2);
+        std::thread::scope(|scope| {
+            std::thread::Builder::new()
+                .name("RustDDS Participant 0 event loop".into())
+                .spawn_scoped(scope, || {
+                    started.wait();
+                    done.wait();
+                })
+                .unwrap();
+            started.wait();
+            assert_eq!(rustdds_threads(), before + 1);
+            done.wait();
+        });
+        assert_eq!(rustdds_threads(), before, "an ended thread is not counted");
+    }
 
     #[test]
     fn dds_type_names_are_the_ros2_ones() {

@@ -56,8 +56,13 @@ fn init_logging() {
     // RustDDS and ros2-client log through `log`, shown from warnings up unless RUST_LOG says
     // otherwise; ros2-client's "ROS_DISTRO is not set" warning only from errors up (a host
     // without ROS never sets it; a ROS_DISTRO that differs from the build is still an error),
-    // the start-up line names the distribution built for.
-    dujd_rt::term::init_stderr_tracing("info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error");
+    // the start-up line names the distribution built for. `rustdds::dds::pubsub` not at all:
+    // its four messages are about telling rustdds's own threads of a reader, writer or topic,
+    // at every clean exit "Cannot remove Writer ... Disconnected" in ERROR once the participant
+    // has stopped (rustdds's comment: "shouldn't be that serious").
+    dujd_rt::term::init_stderr_tracing(
+        "info,rustdds=warn,rustdds::dds::pubsub=off,ros2_client=warn,ros2_client::distributions=error",
+    );
 }
 
 fn main() -> ExitCode {

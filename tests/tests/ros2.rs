@@ -593,6 +593,23 @@ fn a_killed_bridge_stops_the_arm_and_a_restarted_one_takes_over() {
     );
     let modes = &r["diagnostics"]["loop_modes"];
     assert!(modes["tracking"].as_u64() >= Some(1), "{modes:#}");
+
+    // Stopped for 30 ms and continued (a debugger, Ctrl-Z and `fg`, a frozen container): the
+    // interrupted poll ends rustdds's threads, and the bridge exits 1 for its supervisor to start
+    // it again (it ran on cut off from ROS, every write failing, and exited 0).
+    // (A thread not in its poll at that instant goes on: up to five tries.)
+    for _ in 0..5 {
+        second.signal(19);
+        std::thread::sleep(Duration::from_millis(30));
+        second.signal(18);
+        std::thread::sleep(Duration::from_millis(1500));
+        if second.stderr().contains("the DDS participant stopped") {
+            break;
+        }
+    }
+    let done = second.finish(Duration::from_secs(10));
+    assert_eq!(done.code(), Some(1), "{}", done.stderr);
+    assert!(done.stderr.contains("the DDS participant stopped"), "{}", done.stderr);
 }
 
 #[test]
