@@ -251,11 +251,18 @@ impl Recording {
     ) -> Result<ReadOutcome, RecordingError> {
         self.top_level()?;
         let mut kinds: HashMap<u16, Kind> = HashMap::new();
+        // Each chunk's CRC checked: a damaged chunk ends the reading there, named, before any of
+        // its messages is taken (read unchecked, a flipped bit made ticks of garbage, or an
+        // error about tick numbers that named no damage).
         for message in
-            Messages::new(&self.bytes, ScanOptions { ignore_end_magic: true, ..Default::default() })
+            Messages::new(&self.bytes, ScanOptions { ignore_end_magic: true, validate_chunk_crcs: true })
         {
             let message = match message {
                 Ok(m) => m,
+                Err(e @ mcap::McapError::BadChunkCrc { .. }) => {
+                    let stopped = format!("a damaged chunk ({e}): read up to it");
+                    return Ok(ReadOutcome { stopped: Some(stopped) });
+                }
                 Err(e) => return Ok(ReadOutcome { stopped: Some(e.to_string()) }),
             };
             let channel = &message.channel;

@@ -29,7 +29,8 @@ pub struct ScanOptions {
     /// Read a file that does not end in MCAP's end magic (cut short) up to where it ends, and
     /// stop at the data end record.
     pub ignore_end_magic: bool,
-    /// Check each chunk's CRC against its data ([`mcap::McapError::BadChunkCrc`]).
+    /// Check each chunk's CRC against its data before taking any of its messages
+    /// ([`mcap::McapError::BadChunkCrc`]).
     pub validate_chunk_crcs: bool,
 }
 
@@ -52,7 +53,9 @@ impl<'a> Messages<'a> {
         let reader = MessageReader::new_with_options(
             LinearReaderOptions::default()
                 .with_skip_end_magic(options.ignore_end_magic)
-                .with_validate_chunk_crcs(options.validate_chunk_crcs)
+                // Before any of the chunk's messages (validated as they stream, a damaged
+                // chunk's messages came out before its error).
+                .with_prevalidate_chunk_crcs(options.validate_chunk_crcs)
                 .with_record_length_limit(record_length_limit(file.len())),
         );
         Self { rest: file, reader }

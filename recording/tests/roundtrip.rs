@@ -237,13 +237,49 @@ fn a_recording_with_flipped_bits_is_named_damaged_and_an_intact_one_is_not() {
     let mut cut = bytes.clone();
     cut.truncate(bytes.len() * 2 / 3);
     assert_eq!(Recording::from_bytes(cut).damage(), None, "a file cut short is not damaged");
-    let mut flipped = bytes;
+    let mut flipped = bytes.clone();
     let at = flipped.len() / 3;
     for b in &mut flipped[at..at + 64] {
         *b ^= 0xff;
     }
     let damage = Recording::from_bytes(flipped).damage();
     assert!(damage.is_some(), "{damage:?}");
+    // One bit flipped where the chunk still decompresses, into other bytes: only its CRC tells.
+    let recording = (bytes.len() / 3..bytes.len() * 2 / 3)
+        .step_by(97)
+        .map(|at| {
+            let mut one = bytes.clone();
+            one[at] ^= 0x10;
+            Recording::from_bytes(one)
+        })
+        .find(|r| r.damage().is_some_and(|d| d.contains("CRC")))
+        .expect("a flipped bit the chunk's CRC tells");
+    // Reading stops before the damaged chunk, naming it, and every tick read is as recorded
+    // (read unchecked, the damaged chunk's messages came out first: ticks of garbage, or an
+    // error about tick numbers that named no damage).
+    let mut expected = Vec::new();
+    Recording::from_bytes(bytes)
+        .items(|item| {
+            if let Item::Tick(t) = item {
+                expected.push(*t);
+            }
+            ControlFlow::Continue(())
+        })
+        .unwrap();
+    let mut read = 0;
+    let outcome = recording
+        .items(|item| {
+            if let Item::Tick(t) = item {
+                // (Debug: a NaN cpe_m equals itself there.)
+                assert_eq!(format!("{t:?}"), format!("{:?}", expected[read]), "tick {read} differs");
+                read += 1;
+            }
+            ControlFlow::Continue(())
+        })
+        .unwrap();
+    let stopped = outcome.stopped.expect("reading says where it stopped");
+    assert!(stopped.contains("damaged chunk") && stopped.contains("CRC"), "{stopped}");
+    assert!(read > 0 && read < expected.len(), "{read} of {} ticks", expected.len());
 }
 
 #[test]
