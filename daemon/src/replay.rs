@@ -286,7 +286,7 @@ impl Replay {
             }
             if d.why.is_empty() {
                 d.why.push(
-                    "same config and dujd version: the controller is not deterministic here (a bug: please report it with the recording)"
+                    "same config and dujd version, and every chunk's CRC holds: the file was changed and rewritten after the run, or the controller is not deterministic here (a bug: please report it with the recording)"
                         .to_owned(),
                 );
             }

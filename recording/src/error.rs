@@ -39,6 +39,16 @@ pub enum RecordingError {
         /// Why not.
         reason: String,
     },
+    /// A dujd recording of a format this dujd does not read (a newer or older dujd wrote it).
+    #[error("a dujd recording of format {found:?}: this dujd reads {reads:?} only (replay it with the dujd that recorded it, {version})")]
+    OtherFormat {
+        /// The recording's format.
+        found: String,
+        /// The one this dujd reads.
+        reads: &'static str,
+        /// The dujd version that wrote it, as it says (or "unknown").
+        version: String,
+    },
     /// The recording's messages do not fit together.
     #[error("tick {tick}: {reason}")]
     Inconsistent {

@@ -18,7 +18,7 @@
 //! | `/dujd/limits` | `dujd_msgs/msg/Limits` | the motion limits, once a second |
 //! | `/dujd/deadline_log` | `dujd_msgs/msg/DeadlineLogLine` | every deadline-log line (`string line`: the JSON of the log file) |
 //! | `/dujd/ros/pose_command` | `geometry_msgs/msg/PoseStamped` | the commands, for ROS tools (frame `base`) |
-//! | `/dujd/ros/joint_states` | `sensor_msgs/msg/JointState` | the measured joint states (NaN where not valid) |
+//! | `/dujd/ros/joint_states` | `sensor_msgs/msg/JointState` | the measured joint states (NaN where a value is not valid; `velocity` empty, as ROS has it, when none is) |
 //! | `/dujd/ros/joint_setpoints` | `sensor_msgs/msg/JointState` | the setpoints' positions and velocities |
 //!
 //! The run's description (dujd's version, the manipulator, `start-from`, rate, the clock

@@ -151,7 +151,8 @@ impl Recording {
         };
         let format = get("format")?;
         if format != FORMAT {
-            return Err(not(format!("format {format:?}; this dujd reads {FORMAT:?}")));
+            let version = meta.get("dujd_version").cloned().unwrap_or_else(|| "unknown".into());
+            return Err(RecordingError::OtherFormat { found: format, reads: FORMAT, version });
         }
         let num = |key: &str| -> Result<u64, RecordingError> {
             get(key)?.parse().map_err(|e| not(format!("metadata {key}: {e}")))

@@ -267,7 +267,7 @@ fn count_stamp(counters: &mut Counters, input: Input, taken: StampTaken) {
     }
 }
 
-/// Drains `inbox`: each message checked by `accept`; an accepted one handed to `publish`
+/// Drains `inbox`: each message checked by `accept` at its own reading of the clocks; an accepted one handed to `publish`
 /// (with the message; `true` if the daemon's port took it) and counted on `output`, a refused
 /// one counted and logged.
 fn forward<M: Wire, T>(
@@ -276,11 +276,14 @@ fn forward<M: Wire, T>(
     log: &mut LogLimiter,
     now: ClockPair,
     output: Output,
-    mut accept: impl FnMut(&M) -> Result<Accepted<T>, Refusal>,
+    mut accept: impl FnMut(&M, ClockPair) -> Result<Accepted<T>, Refusal>,
     mut publish: impl FnMut(&M, &T) -> bool,
 ) {
     let input = inbox.input;
-    inbox.drain(counters, log, now.monotonic_ns, |m, counters, log| match accept(&m) {
+    // Each message judged at its own reading of the clocks: one taken at the start of the
+    // round was up to 16 ms old by a message that arrived while the round ran on a loaded host,
+    // and a message stamped just before it was sent was refused as `stamp-in-future`.
+    inbox.drain(counters, log, now.monotonic_ns, |m, counters, log| match accept(&m, ClockPair::now()) {
         Ok(Accepted { payload, stamp }) => {
             count_stamp(counters, input, stamp);
             let ok = publish(&m, &payload);
@@ -499,7 +502,7 @@ impl Bridge {
 
     fn forward_poses(&mut self, now: ClockPair) {
         let Self { ros, counters, log, pose_targets, controller, sent, .. } = self;
-        let accept = |pose: &_| pose_targets.accept(pose, now);
+        let accept = |pose: &_, at| pose_targets.accept(pose, at);
         forward(&mut ros.poses, counters, log, now, Output::PoseCommand, accept, |pose, command| {
             let ok = controller.publish_command(command).is_ok();
             if ok {
@@ -512,7 +515,7 @@ impl Bridge {
     fn forward_twists(&mut self, now: ClockPair) {
         let Self { ros, counters, log, twists, controller, .. } = self;
         let Some(inbox) = ros.twists.as_mut() else { return };
-        let accept = |twist: &_| twists.accept(twist, now);
+        let accept = |twist: &_, at| twists.accept(twist, at);
         forward(inbox, counters, log, now, Output::TwistCommand, accept, |_, command| {
             controller.publish_twist(command).is_ok()
         });
@@ -521,7 +524,7 @@ impl Bridge {
     fn forward_jogs(&mut self, now: ClockPair) {
         let Self { ros, counters, log, joint_jogs, controller, .. } = self;
         let Some(inbox) = ros.jogs.as_mut() else { return };
-        let accept = |jog: &_| joint_jogs.accept(jog, now);
+        let accept = |jog: &_, at| joint_jogs.accept(jog, at);
         forward(inbox, counters, log, now, Output::JointJogCommand, accept, |_, command| {
             controller.publish_jog(command).is_ok()
         });
@@ -530,7 +533,7 @@ impl Bridge {
     fn forward_joint_states(&mut self, now: ClockPair) {
         let Self { ros, counters, log, joint_states, drive, .. } = self;
         let (Some(inbox), Some(drive)) = (ros.states.as_mut(), drive.as_mut()) else { return };
-        let accept = |state: &_| joint_states.accept(state, now);
+        let accept = |state: &_, at| joint_states.accept(state, at);
         forward(inbox, counters, log, now, Output::JointState, accept, |_, state| {
             drive.publish_state(state).is_ok()
         });
