@@ -279,16 +279,18 @@ impl Replay {
                         .to_owned(),
                 );
             }
-            if let Some(damage) = &damage {
-                d.why.push(format!(
-                    "the recording is damaged ({damage}): what was read from the damaged chunk on is not what was recorded"
-                ));
-            }
             if d.why.is_empty() {
                 d.why.push(
-                    "same config and dujd version, and every chunk's CRC holds: the file was changed and rewritten after the run, or the controller is not deterministic here (a bug: please report it with the recording)"
+                    "same config and dujd version, and the chunks read hold their CRCs: the file was changed and rewritten after the run, or the controller is not deterministic here (a bug: please report it with the recording)"
                         .to_owned(),
                 );
+            }
+            // Not a cause: reading checks each chunk's CRC before its messages, so the
+            // difference lies before any damage.
+            if let Some(damage) = &damage {
+                d.why.push(format!(
+                    "the recording is also damaged further on ({damage}), after this difference"
+                ));
             }
         }
         let complete = end.is_some_and(|e| e.ticks_lost == 0 && e.write_errors == 0)

@@ -667,7 +667,12 @@ mod tests {
             assert_eq!(rustdds_threads(), before + 1);
             done.wait();
         });
-        assert_eq!(rustdds_threads(), before, "an ended thread is not counted");
+        // A joined thread leaves /proc/self/task a moment after the join returns.
+        let gone = (0..100).any(|_| {
+            std::thread::sleep(std::time::Duration::from_millis(10));
+            rustdds_threads() == before
+        });
+        assert!(gone, "an ended thread is still counted");
     }
 
     #[test]
