@@ -101,7 +101,7 @@ pub(crate) trait Sink {
 impl<T: bytemuck::Pod + std::fmt::Debug + iceoryx2::prelude::ZeroCopySend> Sink for CopyPublisher<T> {
     fn publish_bytes(&self, bytes: &[u8]) -> Result<(), Refused> {
         let value: T = bytemuck::try_pod_read_unaligned(bytes).map_err(|_| Refused::Size)?;
-        self.publish(&value).map_err(Refused::Publish)
+        self.publish(&value).map(drop).map_err(Refused::Publish)
     }
 
     fn size(&self) -> usize {

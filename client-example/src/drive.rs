@@ -145,7 +145,7 @@ pub fn run(
             ..JointState::default()
         };
         match ports.publish_state(&state) {
-            Ok(()) => stats.states_published += 1,
+            Ok(_) => stats.states_published += 1,
             Err(_) => stats.port_errors += 1,
         }
         stats.last_positions = positions;

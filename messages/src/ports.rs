@@ -449,12 +449,12 @@ impl DaemonPorts {
 
     /// Publishes one setpoint to every connected subscriber. Per tick: one transient heap
     /// block inside iceoryx2 (module docs, "Allocation"), no lock, no formatting.
-    pub fn publish_setpoint(&mut self, setpoint: &JointSetpoint) -> Result<(), PortError> {
+    pub fn publish_setpoint(&mut self, setpoint: &JointSetpoint) -> Result<usize, PortError> {
         publish(&self.setpoint_pub, setpoint)
     }
 
     /// Publishes one loop status; the same costs as [`publish_setpoint`](Self::publish_setpoint).
-    pub fn publish_status(&mut self, status: &LoopStatus) -> Result<(), PortError> {
+    pub fn publish_status(&mut self, status: &LoopStatus) -> Result<usize, PortError> {
         publish(&self.status_pub, status)
     }
 
@@ -577,22 +577,22 @@ impl ControllerPorts {
     /// iceoryx2, like every publish (module docs); [`PortError::NoPublisher`] if the ports were
     /// opened for another kind. On the remote copies it then notifies the command copy's wake
     /// event (a bridge's wake-up; one system call).
-    pub fn publish_command(&mut self, command: &PoseCommand) -> Result<(), PortError> {
-        publish(self.command_pub.as_ref().ok_or(PortError::NoPublisher)?, command)?;
+    pub fn publish_command(&mut self, command: &PoseCommand) -> Result<usize, PortError> {
+        let reached = publish(self.command_pub.as_ref().ok_or(PortError::NoPublisher)?, command)?;
         if let Some((notifier, _)) = &self.command_wake {
             notifier.notify().map_err(|_| PortError::Notify)?;
         }
-        Ok(())
+        Ok(reached)
     }
 
     /// Publishes one twist (as [`publish_command`](Self::publish_command); twists are local:
     /// no wake event).
-    pub fn publish_twist(&mut self, twist: &TwistCommand) -> Result<(), PortError> {
+    pub fn publish_twist(&mut self, twist: &TwistCommand) -> Result<usize, PortError> {
         publish(self.twist_pub.as_ref().ok_or(PortError::NoPublisher)?, twist)
     }
 
     /// Publishes one joint jog (as [`publish_twist`](Self::publish_twist)).
-    pub fn publish_jog(&mut self, jog: &JointJogCommand) -> Result<(), PortError> {
+    pub fn publish_jog(&mut self, jog: &JointJogCommand) -> Result<usize, PortError> {
         publish(self.jog_pub.as_ref().ok_or(PortError::NoPublisher)?, jog)
     }
 
@@ -661,7 +661,7 @@ impl DrivePorts {
     /// Publishes one measured joint state (stamp it with the time of the measurement, on
     /// [`monotonic_now_ns`](crate::clock::monotonic_now_ns)'s clock). One transient heap block
     /// inside iceoryx2, like every publish (module docs).
-    pub fn publish_state(&mut self, state: &JointState) -> Result<(), PortError> {
+    pub fn publish_state(&mut self, state: &JointState) -> Result<usize, PortError> {
         publish(&self.state_pub, state)
     }
 
@@ -729,17 +729,17 @@ impl RemotePorts {
     }
 
     /// Publishes a copy of a setpoint, like [`DaemonPorts::publish_setpoint`].
-    pub fn publish_setpoint(&mut self, setpoint: &JointSetpoint) -> Result<(), PortError> {
+    pub fn publish_setpoint(&mut self, setpoint: &JointSetpoint) -> Result<usize, PortError> {
         publish(&self.setpoint_pub, setpoint)
     }
 
     /// Publishes a copy of a loop status.
-    pub fn publish_status(&mut self, status: &LoopStatus) -> Result<(), PortError> {
+    pub fn publish_status(&mut self, status: &LoopStatus) -> Result<usize, PortError> {
         publish(&self.status_pub, status)
     }
 
     /// Publishes a copy of the joint state the drive reported.
-    pub fn publish_state(&mut self, state: &JointState) -> Result<(), PortError> {
+    pub fn publish_state(&mut self, state: &JointState) -> Result<usize, PortError> {
         publish(&self.state_pub, state)
     }
 
@@ -901,7 +901,7 @@ pub struct CopyPublisher<T: Debug + ZeroCopySend + Copy + 'static> {
 
 impl<T: Debug + ZeroCopySend + Copy + 'static> CopyPublisher<T> {
     /// Publishes a copy of `value` to every connected subscriber.
-    pub fn publish(&self, value: &T) -> Result<(), PortError> {
+    pub fn publish(&self, value: &T) -> Result<usize, PortError> {
         publish(&self.publisher, value)
     }
 }
@@ -1159,11 +1159,13 @@ fn receive_all<T: Debug + ZeroCopySend>(
     Ok(n)
 }
 
+/// Publishes a copy of `value`; returns how many subscribers it reached. 0: nobody is
+/// listening now; a subscriber that connects later gets only the newest one, from the
+/// service's history ([`Qos`]: every topic keeps one but twists and jogs).
 fn publish<T: Debug + ZeroCopySend + Copy + 'static>(
     publisher: &Publisher<Svc, T, ()>,
     value: &T,
-) -> Result<(), PortError> {
+) -> Result<usize, PortError> {
     let sample = publisher.loan_uninit().map_err(|_| PortError::Loan)?;
-    sample.write_payload(*value).send().map_err(|_| PortError::Send)?;
-    Ok(())
+    sample.write_payload(*value).send().map_err(|_| PortError::Send)
 }

@@ -182,13 +182,14 @@ fn a_drive_receives_every_setpoint_in_order_beside_a_controller() {
 fn a_drive_started_before_the_daemon_hands_it_the_last_state() {
     let env = TestEnv::new("drive_early");
     let mut drive = DrivePorts::open(&env.config("drive")).unwrap();
-    drive.publish_state(&state(1)).unwrap();
+    assert_eq!(drive.publish_state(&state(1)).unwrap(), 0, "no daemon yet: it reached nobody");
     let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
     // History 1, delivered when the publisher next updates its connections.
     drive.update_connections();
     assert_eq!(drained_states(&mut daemon), [state(1)]);
-    daemon.publish_setpoint(&setpoint(1)).unwrap();
+    assert_eq!(daemon.publish_setpoint(&setpoint(1)).unwrap(), 1, "the drive's subscriber");
     assert_eq!(drive.receive_setpoints(|_| {}).unwrap(), 1);
+    assert_eq!(drive.publish_state(&state(2)).unwrap(), 1, "the daemon's subscriber");
 }
 
 /// `err`, a publisher slot already taken, names `service` and this process as the holder, and its
@@ -280,13 +281,13 @@ fn a_second_daemon_gets_already_running_naming_the_service() {
 fn a_controller_started_before_the_daemon_connects_once_it_runs() {
     let env = TestEnv::new("early");
     let mut client = ControllerPorts::open(&env.config("ctl")).unwrap();
-    client.publish_command(&command(1)).unwrap();
+    assert_eq!(client.publish_command(&command(1)).unwrap(), 0, "no daemon yet: it reached nobody");
     let mut daemon = DaemonPorts::open(&env.config("dujd")).unwrap();
     // History 1: the daemon connected after the command was sent and still gets it (iceoryx2
     // delivers history when the publisher next updates its connections).
     client.update_connections();
     assert_eq!(daemon.latest_command().unwrap(), Some(command(1)));
-    client.publish_command(&command(2)).unwrap();
+    assert_eq!(client.publish_command(&command(2)).unwrap(), 1, "the daemon's subscriber");
     assert_eq!(daemon.latest_command().unwrap(), Some(command(2)));
     daemon.publish_setpoint(&setpoint(1)).unwrap();
     assert_eq!(client.receive_setpoints(|_| {}).unwrap(), 1);

@@ -259,6 +259,28 @@ fn log_refusal(log: &mut LogLimiter, input: Input, refusal: &Refusal, now_ns: u6
     }
 }
 
+/// The first message of a run that reached no daemon is logged (the rest are counted).
+fn log_undelivered(run: u64, input: Input, output: Output) {
+    if run == 1 {
+        tracing::warn!(
+            "{}: no daemon is subscribed to {}: not delivered (counted as `undelivered.{}` until a daemon subscribes)",
+            input.as_str(),
+            output.as_str(),
+            input.as_str()
+        );
+    }
+}
+
+/// The end of a run of undelivered messages (`ended_run` of them) is logged.
+fn log_delivered_again(ended_run: u64, input: Input) {
+    if ended_run > 0 {
+        tracing::info!(
+            "{}: a daemon is subscribed again ({ended_run} not delivered meanwhile)",
+            input.as_str()
+        );
+    }
+}
+
 fn count_stamp(counters: &mut Counters, input: Input, taken: StampTaken) {
     match taken {
         StampTaken::AsIs => {}
@@ -268,8 +290,9 @@ fn count_stamp(counters: &mut Counters, input: Input, taken: StampTaken) {
 }
 
 /// Drains `inbox`: each message checked by `accept` at its own reading of the clocks; an accepted one handed to `publish`
-/// (with the message; `true` if the daemon's port took it) and counted on `output`, a refused
-/// one counted and logged.
+/// (with the message; the subscribers it reached, `None` if the daemon's port failed) and
+/// counted on `output`, a refused one counted and logged. One that reached no subscriber (no
+/// daemon runs) is counted as undelivered, not forwarded.
 fn forward<M: Wire, T>(
     inbox: &mut Inbox<M>,
     counters: &mut Counters,
@@ -277,7 +300,7 @@ fn forward<M: Wire, T>(
     now: ClockPair,
     output: Output,
     mut accept: impl FnMut(&M, ClockPair) -> Result<Accepted<T>, Refusal>,
-    mut publish: impl FnMut(&M, &T) -> bool,
+    mut publish: impl FnMut(&M, &T) -> Option<usize>,
 ) {
     let input = inbox.input;
     // Each message judged at its own reading of the clocks: one taken at the start of the
@@ -286,10 +309,12 @@ fn forward<M: Wire, T>(
     inbox.drain(counters, log, now.monotonic_ns, |m, counters, log| match accept(&m, ClockPair::now()) {
         Ok(Accepted { payload, stamp }) => {
             count_stamp(counters, input, stamp);
-            let ok = publish(&m, &payload);
-            counters.publish(output, ok);
-            if ok {
-                counters.forwarded(input);
+            let reached = publish(&m, &payload);
+            counters.publish(output, reached.is_some());
+            match reached {
+                Some(0) => log_undelivered(counters.undelivered(input), input, output),
+                Some(_) => log_delivered_again(counters.forwarded(input), input),
+                None => {}
             }
         }
         Err(refusal) => {
@@ -504,11 +529,11 @@ impl Bridge {
         let Self { ros, counters, log, pose_targets, controller, sent, .. } = self;
         let accept = |pose: &_, at| pose_targets.accept(pose, at);
         forward(&mut ros.poses, counters, log, now, Output::PoseCommand, accept, |pose, command| {
-            let ok = controller.publish_command(command).is_ok();
-            if ok {
+            let reached = controller.publish_command(command).ok();
+            if reached.is_some_and(|n| n > 0) {
                 sent.push(command.seq, command.stamp_ns, pose.header.clone());
             }
-            ok
+            reached
         });
     }
 
@@ -517,7 +542,7 @@ impl Bridge {
         let Some(inbox) = ros.twists.as_mut() else { return };
         let accept = |twist: &_, at| twists.accept(twist, at);
         forward(inbox, counters, log, now, Output::TwistCommand, accept, |_, command| {
-            controller.publish_twist(command).is_ok()
+            controller.publish_twist(command).ok()
         });
     }
 
@@ -526,7 +551,7 @@ impl Bridge {
         let Some(inbox) = ros.jogs.as_mut() else { return };
         let accept = |jog: &_, at| joint_jogs.accept(jog, at);
         forward(inbox, counters, log, now, Output::JointJogCommand, accept, |_, command| {
-            controller.publish_jog(command).is_ok()
+            controller.publish_jog(command).ok()
         });
     }
 
@@ -535,7 +560,7 @@ impl Bridge {
         let (Some(inbox), Some(drive)) = (ros.states.as_mut(), drive.as_mut()) else { return };
         let accept = |state: &_, at| joint_states.accept(state, at);
         forward(inbox, counters, log, now, Output::JointState, accept, |_, state| {
-            drive.publish_state(state).is_ok()
+            drive.publish_state(state).ok()
         });
     }
 

@@ -394,8 +394,8 @@ pub mod plausible {
 
 /// Reads, parses and validates a bridge configuration file (and the arm config it names).
 pub fn load(path: &Path) -> Result<BridgeConfig, ConfigError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| ConfigError::Read { path: path.to_owned(), message: e.to_string() })?;
+    let text = dujd_settings::file::read_bounded(path, dujd_settings::file::MAX_CONFIG_BYTES)
+        .map_err(|message| ConfigError::Read { path: path.to_owned(), message })?;
     parse(&text, path)
 }
 

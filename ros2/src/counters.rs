@@ -173,6 +173,10 @@ impl Output {
 pub struct Counters {
     received: [u64; INPUTS],
     forwarded: [u64; INPUTS],
+    /// Messages that passed every check but reached no subscriber (no daemon ran), per input.
+    undelivered: [u64; INPUTS],
+    /// The current run of undelivered messages, per input (0 once one is delivered again).
+    undelivered_run: [u64; INPUTS],
     rejected: [[u64; Reason::ALL.len()]; INPUTS],
     /// Messages whose zero stamp was replaced by the arrival time, per input.
     stamps_at_arrival: [u64; INPUTS],
@@ -205,9 +209,19 @@ impl Counters {
         self.received[Self::i(input)] += 1;
     }
 
-    /// A message on `input` passed every check and was handed to the daemon's port.
-    pub fn forwarded(&mut self, input: Input) {
+    /// A message on `input` passed every check and reached the daemon. Returns the length of the
+    /// run of undelivered messages it ends (0 if none).
+    pub fn forwarded(&mut self, input: Input) -> u64 {
         self.forwarded[Self::i(input)] += 1;
+        std::mem::take(&mut self.undelivered_run[Self::i(input)])
+    }
+
+    /// A message on `input` passed every check, but its publish reached no subscriber: no
+    /// daemon runs. Returns the length of the run it is part of (1: the first).
+    pub fn undelivered(&mut self, input: Input) -> u64 {
+        self.undelivered[Self::i(input)] += 1;
+        self.undelivered_run[Self::i(input)] += 1;
+        self.undelivered_run[Self::i(input)]
     }
 
     /// A message on `input` was refused for `reason`.
@@ -244,9 +258,14 @@ impl Counters {
         self.received[Self::i(input)]
     }
 
-    /// Messages forwarded from `input`.
+    /// Messages forwarded from `input` (that reached the daemon).
     pub fn forwarded_from(&self, input: Input) -> u64 {
         self.forwarded[Self::i(input)]
+    }
+
+    /// Messages from `input` that passed every check but reached no daemon.
+    pub fn undelivered_from(&self, input: Input) -> u64 {
+        self.undelivered[Self::i(input)]
     }
 
     /// Messages on `input` refused for `reason`.
@@ -303,6 +322,7 @@ impl Counters {
                 ("stamps_at_arrival", self.stamps_at_arrival_on(input)),
                 ("stamps_clamped", self.stamps_clamped_on(input)),
                 ("lost_in_dds", self.lost_in_dds_on(input)),
+                ("undelivered", self.undelivered_from(input)),
             ] {
                 if n > 0 {
                     out.push((format!("{key}.{name}"), n));
@@ -393,6 +413,23 @@ mod tests {
         assert!(entries.contains(&("rejected.pose_target.wrong-frame".into(), 2)));
         assert!(entries.contains(&("rejected.joint_states.joint-names".into(), 1)));
         assert!(!entries.iter().any(|(k, _)| k == "rejected.pose_target.flood"), "zero reasons are left out");
+    }
+
+    #[test]
+    fn messages_that_reach_no_daemon_are_undelivered_not_forwarded_and_a_run_ends_at_the_next_delivery() {
+        let mut c = Counters::default();
+        assert_eq!(c.forwarded(Input::Twist), 0);
+        assert_eq!(c.undelivered(Input::Twist), 1, "the first of a run");
+        assert_eq!(c.undelivered(Input::Twist), 2);
+        assert_eq!(c.undelivered(Input::PoseTarget), 1, "each input has its own run");
+        assert_eq!(c.forwarded(Input::Twist), 2, "the run it ends");
+        assert_eq!(c.forwarded(Input::Twist), 0);
+        assert_eq!(c.undelivered(Input::Twist), 1, "a new run");
+        assert_eq!((c.forwarded_from(Input::Twist), c.undelivered_from(Input::Twist)), (3, 3));
+        let entries = c.entries();
+        assert!(entries.contains(&("undelivered.twist".into(), 3)), "{entries:?}");
+        assert!(entries.contains(&("forwarded.twist".into(), 3)), "{entries:?}");
+        assert!(!entries.iter().any(|(k, _)| k == "undelivered.joint_jog"), "zero counts are left out");
     }
 
     #[test]

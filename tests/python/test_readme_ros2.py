@@ -200,13 +200,7 @@ def test_each_readme_ros2_topic_pub_line_is_taken_by_a_running_bridge(dujd_bin, 
     bridge = None
     try:
         daemon.wait_for("dujd articulated-fts on", 30)
-        bridge = Proc(
-            "dujd-ros2",
-            [str(bridge_bin), "run", "--config", str(BRIDGE_CONFIG), "--service-prefix", tag,
-             "--iceoryx-prefix", f"{tag}_", "--domain-id", str(domain), "--duration", "35"],
-            tmp_path,
-        )
-        bridge.wait_for("dujd-ros2 articulated-fts on DDS domain", 30)
+        bridge = start_bridge(bridge_bin, tag, domain, tmp_path)
         forwarded = publish_each_and_read_the_counters(pubs, domain)
     finally:
         if bridge is not None:
@@ -217,6 +211,37 @@ def test_each_readme_ros2_topic_pub_line_is_taken_by_a_running_bridge(dujd_bin, 
         got = forwarded[p.line]
         assert got["forwarded"] == got["sent"] >= 1, f"{p.line}: {got}{logs}"
         assert got["rejected"] == 0, f"{p.line}: {got}{logs}"
+
+
+def test_without_a_daemon_the_bridge_counts_each_line_undelivered_not_forwarded(bridge_bin, tmp_path):
+    """No daemon subscribed (not started, or restarting): what passes the bridge's checks reaches
+    nobody, and the diagnostics say so rather than counting it forwarded."""
+    pubs = [parse_pub(line) for line in readme_pub_lines(README.read_text())]
+    tag = f"pyros{os.getpid()}_{uuid.uuid4().hex[:6]}"
+    domain = 171 + os.getpid() % 30
+    bridge = start_bridge(bridge_bin, tag, domain, tmp_path)
+    try:
+        counted = publish_each_and_read_the_counters(pubs, domain)
+    finally:
+        bridge.stop()
+    logs = f"\n--- bridge:\n{bridge.stderr()}"
+    for p in pubs:
+        got = counted[p.line]
+        assert got["undelivered"] == got["sent"] >= 1, f"{p.line}: {got}{logs}"
+        assert got["forwarded"] == got["rejected"] == 0, f"{p.line}: {got}{logs}"
+    assert "no daemon is subscribed to pose_command" in bridge.stderr(), logs
+
+
+def start_bridge(bridge_bin: Path, tag: str, domain: int, tmp_path: Path) -> Proc:
+    """The bridge on the shipped config, its services under ``tag``, started and ready."""
+    bridge = Proc(
+        "dujd-ros2",
+        [str(bridge_bin), "run", "--config", str(BRIDGE_CONFIG), "--service-prefix", tag,
+         "--iceoryx-prefix", f"{tag}_", "--domain-id", str(domain), "--duration", "35"],
+        tmp_path,
+    )
+    bridge.wait_for("dujd-ros2 articulated-fts on DDS domain", 30)
+    return bridge
 
 
 def publish_each_and_read_the_counters(pubs: list[Pub], domain: int) -> dict:
@@ -270,6 +295,7 @@ def publish_each_and_read_the_counters(pubs: list[Pub], domain: int) -> dict:
         out[p.line] = {
             "sent": sent.get(p.line, 0),
             "forwarded": counters.get(f"forwarded.{name}", 0),
+            "undelivered": counters.get(f"undelivered.{name}", 0),
             "rejected": counters.get(f"rejected.{name}", 0),
         }
     return out
