@@ -56,7 +56,6 @@ pub struct JogFollower {
     speed: [f64; 6],
     acceleration: [f64; 6],
     jerk: [f64; 6],
-    velocity_limit: [f64; 6],
     target: Joints,
     /// The newest good jog's velocities, in rad/s or m/s (0 for joints not jogged), and whether
     /// the target is attached to the arm.
@@ -76,7 +75,6 @@ impl JogFollower {
             speed: limits.map(|l| l.max),
             acceleration: limits.map(|l| l.velocity),
             jerk: limits.map(|l| l.acceleration),
-            velocity_limit: config.motion_limits().velocity,
             target: Joints::zeros(),
             command: Latch::new(config.control_loop().stale_timeout_ns),
             placed: Placed::new(crate::path::min_spacing_ns(config.control_loop().path_reach_ns())),
@@ -93,7 +91,8 @@ impl JogFollower {
         let unitless = c.flags & JointJogCommand::FLAG_UNITLESS != 0;
         let velocities = std::array::from_fn(|i| match (c.jogged(i), unitless) {
             (false, _) => 0.0,
-            (true, true) => c.velocities[i] * self.velocity_limit[i],
+            // A fraction of the jog speed: 1 is the fastest jog, never `speed-limited`.
+            (true, true) => c.velocities[i] * self.speed[i],
             (true, false) => c.velocities[i],
         });
         // After a stop (stale, rejected, another kind) the stream starts afresh.

@@ -34,7 +34,11 @@
 //! near-singular pose, before). So each tick the filter's output is scaled down (its state
 //! with it) to the largest share whose joint motion, as the generator sees it (backward
 //! differences), stays within a share of the limits: the target slows down along its line and
-//! the generator follows it in step (0.001 mm off that line, `daemon/tests/teleop.rs`).
+//! the generator follows it in step (0.001 mm off that line, `daemon/tests/teleop.rs`). The
+//! share is reckoned from the published joints, not the target's last ones: in step they are
+//! the same, and once the generator fell behind the target waits on its line for it (leaving a
+//! near-singular pose from rest: off the line p90 0.3 mm instead of 12-20 mm; the tail remains,
+//! README "Twist and jog").
 //!
 //! Twists are **placed on the stream by their stamps** ([`crate::placed`]), as pose commands
 //! are, and followed on the same command clock: the tick at `T` follows the twists over the
@@ -146,6 +150,11 @@ pub struct TwistFollower {
     /// generator sees them.
     joint_velocity: [f64; 6],
     joint_acceleration_now: [f64; 6],
+    /// The published joints (the joint generator's state) and their backward differences, as
+    /// a drive sees them: what the target's next joints must be reachable from.
+    published: Joints,
+    published_velocity: [f64; 6],
+    published_acceleration: [f64; 6],
     /// The frame the filter's state is in (`TwistCommand::FRAME_*`).
     filter_frame: u32,
     position: Vector3<f64>,
@@ -177,6 +186,9 @@ impl TwistFollower {
             joint_velocity_limit: config.motion_limits().velocity,
             joint_velocity: [0.0; 6],
             joint_acceleration_now: [0.0; 6],
+            published: Joints::zeros(),
+            published_velocity: [0.0; 6],
+            published_acceleration: [0.0; 6],
             filter_frame: TwistCommand::FRAME_WORLD,
             position: Vector3::zeros(),
             orientation: UnitQuaternion::identity(),
@@ -258,7 +270,12 @@ impl TwistFollower {
             self.joints = q;
             self.joint_velocity = motion.state().velocity;
             self.joint_acceleration_now = motion.state().acceleration;
+            self.published = q;
+            self.published_velocity = motion.state().velocity;
+            self.published_acceleration = motion.state().acceleration;
             self.filter.reset(MotionState::default());
+        } else {
+            self.observe_published(&Joints::from(motion.state().position));
         }
         // Stale: forgotten, never taken again.
         let held = self.command.held(now_ns);
@@ -399,6 +416,17 @@ impl TwistFollower {
         }
     }
 
+    /// The published joints moved to `q`: their backward differences are kept.
+    fn observe_published(&mut self, q: &Joints) {
+        let k = 1.0 / self.period_s;
+        for i in 0..6 {
+            let v = (q[i] - self.published[i]) * k;
+            self.published_acceleration[i] = (v - self.published_velocity[i]) * k;
+            self.published_velocity[i] = v;
+        }
+        self.published = *q;
+    }
+
     /// The target joints move to `q`: their backward differences are kept.
     fn observe_target(&mut self, q: &Joints) {
         let k = 1.0 / self.period_s;
@@ -438,7 +466,12 @@ impl TwistFollower {
             }
         }
         let mut lo = 0.0f64;
-        let (v, a) = (&self.joint_velocity, &self.joint_acceleration_now);
+        // From the published joints, not the target's last ones: in step they are the same, and
+        // once the generator fell behind (a stop, a start from rest near a singularity) the
+        // target waits for it on its line rather than the generator catching up per joint, off
+        // the line. The next published velocity is `lag + σ c`.
+        let (v, a) = (&self.published_velocity, &self.published_acceleration);
+        let lag: [f64; 6] = std::array::from_fn(|i| (self.joints[i] - self.published[i]) / dt);
         for order in 0..2 {
             let (mut l, mut h) = (f64::NEG_INFINITY, f64::INFINITY);
             for i in 0..6 {
@@ -447,9 +480,9 @@ impl TwistFollower {
                 }
                 // σ c ∈ [center − half, center + half].
                 let (center, half) = if order == 0 {
-                    (v[i], FOLLOW_SHARE * self.joint_acceleration[i] * dt)
+                    (v[i] - lag[i], FOLLOW_SHARE * self.joint_acceleration[i] * dt)
                 } else {
-                    (v[i] + a[i] * dt, FOLLOW_SHARE * self.joint_jerk[i] * dt * dt)
+                    (v[i] + a[i] * dt - lag[i], FOLLOW_SHARE * self.joint_jerk[i] * dt * dt)
                 };
                 let (x, y) = ((center - half) / c[i], (center + half) / c[i]);
                 l = l.max(x.min(y));

@@ -505,6 +505,48 @@ fn a_twist_into_a_singularity_halts_before_it() {
 }
 
 #[test]
+fn a_unitless_jog_is_a_fraction_of_the_jog_speed_and_one_is_the_fastest_jog_not_speed_limited() {
+    // (Before: a fraction of the velocity limit, so 1 asked more than the jog speed, 98 % of
+    // it, and every setpoint was flagged speed-limited; an outsider's case.)
+    let mut cell = Cell::new(open_cell_config());
+    cell.idle();
+    let speed = cell.config.jog_filter_limits().map(|l| l.max);
+    for fraction in [1.0, -0.5] {
+        let mut d = cell.idle();
+        for k in 0..3000 {
+            cell.seq += 1;
+            let jog = JointJogCommand {
+                seq: cell.seq,
+                stamp_ns: cell.now + MS,
+                velocities: [fraction, 0.0, 0.0, fraction, 0.0, 0.0],
+                mask: 0b00_1001,
+                flags: JointJogCommand::FLAG_UNITLESS,
+            };
+            d = cell.tick(&[], &[], &[jog]);
+            assert_eq!(
+                d.setpoint.flags & JointSetpoint::FLAG_SPEED_LIMITED,
+                0,
+                "jog {fraction}, tick {k}: speed-limited"
+            );
+        }
+        let v = d.setpoint.velocities;
+        for i in [0, 3] {
+            assert!(
+                (v[i] - fraction * speed[i]).abs() < 1e-6 * speed[i],
+                "joint {i} at {} for {fraction} of {}",
+                v[i],
+                speed[i]
+            );
+        }
+        for _ in 0..2000 {
+            cell.jog([0.0; 6], 0);
+        }
+        assert!(cell.c.at_rest());
+    }
+    cell.assert_within_limits();
+}
+
+#[test]
 fn a_jog_faster_than_the_joint_speeds_is_scaled_down_as_a_whole_its_direction_kept() {
     // Joints 1 and 4 have no position limits, and the cell without its fence and collision
     // guards nothing in their way; their speeds are pi and 2 pi rad/s. A jog of [1000, -1000]
@@ -905,6 +947,69 @@ fn a_twist_straight_into_a_singularity_slows_down_smoothly_and_halts_before_the_
 
 #[test]
 fn leaving_a_near_singular_pose_along_the_singular_direction_keeps_the_tool_on_the_commanded_line() {
+    leave_the_singularity();
+}
+
+/// Departures from the halt at random speeds after random pauses (a teleoperator letting go,
+/// then pulling back): an outsider's case, which ran at up to 3.4 times the commanded speed and
+/// 20 mm off the line. Over 126 departures (6 speeds, pauses 0-200 ms) the follow share
+/// reckoned from the target's own last joints gave off the line p50 0.79 mm, p90 6.5 mm, max
+/// 47 mm, peak speed p50 1.17, max 10.5 times the commanded; reckoned from the published joints
+/// (`TwistFollower::follow_share`), p50 0.073 mm, p90 0.32 mm, max 3.0 mm, peak p50 1.016, max
+/// 2.56 times. The stream is within the drive's limits in every run, before and after.
+#[test]
+fn leaving_a_near_singular_pose_from_rest_stays_within_the_limits_and_mostly_on_the_line() {
+    let mut rng = Rng::from_env_or_clock("TELEOP_LEAVE_SEED", "departures from the singularity");
+    let (mut offs, mut peaks) = (Vec::new(), Vec::new());
+    for _ in 0..40 {
+        let speed = rng.range(0.02, 0.3);
+        let pause = rng.below(300) as u64;
+        let mut cell = Cell::new(open_cell_config());
+        let mut d = cell.idle();
+        for _ in 0..8000 {
+            d = cell.twist([0.0, 0.0, 0.1], [0.0; 3], TwistCommand::FRAME_WORLD);
+        }
+        assert_eq!(d.status, SetpointStatus::HaltSingularity);
+        for _ in 0..pause {
+            d = cell.idle();
+        }
+        let (p0, mut p) = (cell.tool(&d).position, cell.tool(&d).position);
+        let (mut off, mut peak) = (0.0f64, 0.0f64);
+        for _ in 0..3000 {
+            d = cell.twist([0.0, 0.0, -speed], [0.0; 3], TwistCommand::FRAME_WORLD);
+            let q = cell.tool(&d).position;
+            off = off.max(((q.x - p0.x).powi(2) + (q.y - p0.y).powi(2)).sqrt());
+            peak = peak.max((q - p).norm() / 1e-3);
+            p = q;
+        }
+        // What a drive feels: never beyond a limit, whatever the departure.
+        cell.assert_within_limits();
+        eprintln!(
+            "  leaving at {speed:.3} m/s after {pause} ms: {:.4} mm off the line, peak {:.3} times the speed",
+            off * 1e3,
+            peak / speed
+        );
+        offs.push(off * 1e3);
+        peaks.push(peak / speed);
+    }
+    let at = |v: &mut Vec<f64>, f: f64| {
+        v.sort_by(f64::total_cmp);
+        v[((v.len() - 1) as f64 * f).round() as usize]
+    };
+    let (off50, off90, off_max) = (at(&mut offs, 0.5), at(&mut offs, 0.9), at(&mut offs, 1.0));
+    let (peak50, peak90, peak_max) = (at(&mut peaks, 0.5), at(&mut peaks, 0.9), at(&mut peaks, 1.0));
+    eprintln!(
+        "leaving the singularity, 40 departures: off the line p50 {off50:.4} p90 {off90:.4} max {off_max:.4} mm; peak speed p50 {peak50:.4} p90 {peak90:.4} max {peak_max:.4} times the commanded"
+    );
+    // The bulk on the line and at speed (before: p50 0.79 mm, p90 6.5 mm, 1.17 times); the tail
+    // is the known limit the README names.
+    assert!(off50 <= 0.5 && off90 <= 2.0, "off the line: p50 {off50} mm, p90 {off90} mm");
+    assert!(peak50 <= 1.05, "peak speed p50 {peak50} times the commanded");
+}
+
+/// Up into the elbow singularity at 0.1 m/s until halted, then at once down along the same
+/// line at 0.1 m/s for 3 s: on the line, at the commanded speed.
+fn leave_the_singularity() {
     let mut cell = Cell::new(open_cell_config());
     let speed = 0.1;
     let mut d = cell.idle();
@@ -933,7 +1038,7 @@ fn leaving_a_near_singular_pose_along_the_singular_direction_keeps_the_tool_on_t
     }
     cell.assert_within_limits();
     eprintln!(
-        "leaving the singularity (0.1 m/s down from |det J| {det0:.5}): the published tool at most {:.3} mm off the commanded line, peak tool speed {peak:.4} m/s for a {speed} m/s twist; unguarded after {:?} ms, |det J| {:.4} at the end",
+        "leaving the singularity at once (0.1 m/s down from |det J| {det0:.5}): the published tool at most {:.3} mm off the commanded line, peak tool speed {peak:.4} m/s for a {speed} m/s twist; unguarded after {:?} ms, |det J| {:.4} at the end",
         off_line * 1e3,
         free_at,
         det_j(&cell, &d)

@@ -483,7 +483,7 @@ pub struct JointJogCommand {
     /// When the jog was produced, `CLOCK_MONOTONIC`, ns (the rule of [`TwistCommand::stamp_ns`]).
     pub stamp_ns: u64,
     /// Joint velocities `[q1, q2, q3, θ4, θ5, θ6]`: rad/s (revolute) or m/s (prismatic); unitless
-    /// in [−1, 1] of each joint's velocity limit with [`JointJogCommand::FLAG_UNITLESS`]. A joint
+    /// in [−1, 1] of each joint's jog speed with [`JointJogCommand::FLAG_UNITLESS`]. A joint
     /// whose `mask` bit is clear holds, whatever its slot holds.
     pub velocities: [f64; 6],
     /// Bit `i` (0–5): joint `i` is jogged ([`JointJogCommand::MASK_ALL`]); bits 6–31 must be 0.
@@ -497,7 +497,8 @@ impl JointJogCommand {
     pub const TYPE_NAME: &'static str = "dujd.JointJogCommand.v1";
     /// `mask` with every joint.
     pub const MASK_ALL: u32 = 0x3f;
-    /// `flags` bit 0: the velocities are fractions in [−1, 1] of each joint's velocity limit.
+    /// `flags` bit 0: the velocities are fractions in [−1, 1] of each joint's jog speed (the
+    /// fastest jog: 0.98 of its velocity limit, the rest the generator's margin).
     pub const FLAG_UNITLESS: u32 = 1 << 0;
     /// Every `flags` bit this version defines; the others must be 0.
     pub const KNOWN_FLAGS: u32 = Self::FLAG_UNITLESS;
