@@ -512,7 +512,8 @@ class DujdDrive(_Peer):
 class Fk:
     """Forward kinematics by ``dujd fk --config FILE``, streamed over pipes (one JSON line per
     request; the tool answers each line before reading the next, so it can be used line by
-    line or in batches)."""
+    line or in batches). The pose is the tool's in the world (the config's ``[tool]`` and
+    ``[base]``), as pose commands give it and setpoints carry it."""
 
     def __init__(self, config: str | os.PathLike, dujd: str | os.PathLike = "dujd") -> None:
         self._proc = subprocess.Popen(

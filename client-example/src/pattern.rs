@@ -25,7 +25,7 @@
 
 use dujd_settings::trajectory::Trajectory;
 use dujd_settings::Config;
-use kinematics::{jacobian_det, Joints, Manipulator, Pose};
+use kinematics::{jacobian_det, Frames, Joints, Manipulator, Pose};
 
 use crate::cli::PatternCmd;
 
@@ -60,7 +60,7 @@ pub enum Pattern {
     /// A trajectory file.
     Replay(Trajectory),
     /// A new random reachable target every `every_s`.
-    Jump(JumpStream),
+    Jump(Box<JumpStream>),
 }
 
 /// Targets are redrawn while |det J| < this × the config's damping threshold.
@@ -74,6 +74,8 @@ const JUMP_MAX_DRAWS: u32 = 64;
 #[derive(Debug, Clone, PartialEq)]
 pub struct JumpStream {
     manipulator: Manipulator,
+    /// The cell's tool and mount: a target is the tool's pose in the world, as commands are.
+    frames: Frames,
     /// Per joint `[min, max]`, rad or m, that targets are drawn from.
     ranges: [[f64; 2]; 6],
     det_min: f64,
@@ -93,9 +95,9 @@ pub(crate) fn splitmix64(state: &mut u64) -> u64 {
 }
 
 impl JumpStream {
-    /// A stream for `manipulator` (its limits bound the joints), redrawing targets with
+    /// A stream for `manipulator` (its limits bound the joints) in the cell of `frames`, redrawing targets with
     /// |det J| < `det_min`.
-    pub fn new(manipulator: Manipulator, det_min: f64, every_s: f64, seed: u64) -> Self {
+    pub fn new(manipulator: Manipulator, frames: Frames, det_min: f64, every_s: f64, seed: u64) -> Self {
         let ranges = std::array::from_fn(|i| {
             let l = manipulator.limits().0[i];
             let (mut lo, mut hi) = if manipulator.is_prismatic(i) {
@@ -110,7 +112,7 @@ impl JumpStream {
             }
             [lo, hi.max(lo)]
         });
-        Self { manipulator, ranges, det_min, every_s, seed }
+        Self { manipulator, frames, ranges, det_min, every_s, seed }
     }
 
     /// The joints of target `k` (the same for the same seed and `k`).
@@ -129,9 +131,9 @@ impl JumpStream {
         q
     }
 
-    /// Target `k`: position, m, and orientation `[x, y, z, w]`.
+    /// Target `k`, the tool's pose in the world: position, m, and orientation `[x, y, z, w]`.
     pub fn target(&self, k: u64) -> ([f64; 3], [f64; 4]) {
-        let pose = self.manipulator.forward(&self.joints(k));
+        let pose = self.frames.tool_in_world(&self.manipulator.forward(&self.joints(k)));
         (pose.position.into(), pose.quaternion_xyzw())
     }
 
@@ -159,12 +161,13 @@ impl Pattern {
                     let mut s = messages::clock::monotonic_now_ns() ^ (u64::from(std::process::id()) << 32);
                     splitmix64(&mut s)
                 });
-                Pattern::Jump(JumpStream::new(
+                Pattern::Jump(Box::new(JumpStream::new(
                     *config.manipulator(),
+                    *config.frames(),
                     JUMP_DET_MARGIN * config.damping().det_threshold,
                     every_ms * 1e-3,
                     seed,
-                ))
+                )))
             }
             PatternCmd::Hold => Pattern::Hold { position: EQ16_POSITION },
             &PatternCmd::Circle { radius, period } => {

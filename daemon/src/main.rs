@@ -256,10 +256,11 @@ fn failure_code(e: &anyhow::Error) -> u8 {
 
 /// `solve` / `fk`: JSON lines from stdin to stdout.
 fn json_lines(tool: Tool, config: &Path) -> anyhow::Result<ExitCode> {
-    let solver = load(config)?.solver();
+    let config = load(config)?;
     let stdin = std::io::stdin().lock();
     let stdout = std::io::stdout().lock();
-    dujd::tools::solve::run(tool, &solver, stdin, stdout).context("reading stdin / writing stdout")?;
+    dujd::tools::solve::run(tool, &config.solver(), config.frames(), stdin, stdout)
+        .context("reading stdin / writing stdout")?;
     Ok(ExitCode::SUCCESS)
 }
 

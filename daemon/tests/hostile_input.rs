@@ -197,6 +197,20 @@ fn absurd_configurations_fail_check_config_naming_the_key() {
 }
 
 #[test]
+fn a_config_path_to_an_endless_device_fails_at_the_size_limit_instead_of_reading_forever() {
+    // (Before: `check-config /dev/zero` read on until the memory ran out.)
+    for args in [&["check-config", "/dev/zero"][..], &["fk", "--config", "/dev/zero"]] {
+        let out = dujd(args, b"");
+        assert_eq!(out.code, Some(2), "{args:?}: {out:?}");
+        assert!(
+            out.stderr.contains("/dev/zero") && out.stderr.contains("larger than 1048576 bytes"),
+            "{}",
+            out.stderr
+        );
+    }
+}
+
+#[test]
 fn the_tools_refuse_an_absurd_configuration_instead_of_computing_with_it() {
     let huge = config("bad/huge-link.toml");
     let out = dujd(&["fk", "--config", &huge], format!("{GOOD_FK}\n").as_bytes());

@@ -137,8 +137,8 @@ pub struct Config {
 impl Config {
     /// Reads, parses and validates a file.
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ConfigError::Read { path: path.to_owned(), message: e.to_string() })?;
+        let text = crate::file::read_bounded(path, crate::file::MAX_CONFIG_BYTES)
+            .map_err(|message| ConfigError::Read { path: path.to_owned(), message })?;
         Self::parse(&text, path)
     }
 

@@ -32,6 +32,7 @@
 
 pub mod cell;
 pub mod error;
+pub mod file;
 pub mod fixed_array;
 pub mod plausible;
 pub mod raw;

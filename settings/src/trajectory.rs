@@ -2,9 +2,11 @@
 //!
 //! Format (CSV, UTF-8): a header line `t_s,x,y,z,qx,qy,qz,qw` is required; `#` starts a comment
 //! (whole line or trailing); blank lines are ignored. `t_s` is seconds from the start, strictly
-//! increasing, rows at least [`MIN_ROW_SPACING_S`] apart; `x,y,z` the {H} origin in {B},
-//! metres; `qx,qy,qz,qw` a unit quaternion (norm within 1e-3; it is normalised on reading).
-//! Past the end, [`Trajectory::sample`] loops from the start.
+//! increasing, rows at least [`MIN_ROW_SPACING_S`] apart; `x,y,z` the tool's origin in the
+//! world, metres, as pose commands give it (the {H} origin in {B} for a config without `[tool]`
+//! and `[base]`); `qx,qy,qz,qw` a unit quaternion (norm within 1e-3; it is normalised on
+//! reading). Past the end, [`Trajectory::sample`] loops from the start. A file is at most
+//! [`MAX_FILE_BYTES`].
 //!
 //! # Interpolation: C2, so that a jerk-limited stream can follow it
 //!
@@ -58,6 +60,9 @@ pub const MIN_ROW_SPACING_S: f64 = 1e-6;
 /// How close the last row must be to the first for the file to be a loop (periodic spline):
 /// metres per position component, and per quaternion component (up to the quaternion's sign).
 pub const LOOP_TOLERANCE: f64 = 1e-9;
+/// The largest file read, bytes: more than `dujd make-trajectory`'s most rows (a million, about
+/// 80 MB).
+pub const MAX_FILE_BYTES: u64 = 256 << 20;
 /// The channels splined: `x, y, z`, then `qx, qy, qz, qw` (signs aligned row to row).
 const CHANNELS: usize = 7;
 
@@ -186,10 +191,8 @@ pub struct Trajectory {
 impl Trajectory {
     /// Reads and validates a file.
     pub fn load(path: &Path) -> Result<Self, TrajectoryError> {
-        let text = std::fs::read_to_string(path).map_err(|e| TrajectoryError::Read {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })?;
+        let text = crate::file::read_bounded(path, MAX_FILE_BYTES)
+            .map_err(|message| TrajectoryError::Read { path: path.display().to_string(), message })?;
         Self::parse(&text)
     }
 

@@ -1,8 +1,10 @@
 """The tool pose a Python client reads from each setpoint (``JointSetpoint.tool_position_m``,
 ``tool_orientation_xyzw``) is the forward kinematics of the setpoint's joints at the tool point
-in the world frame: checked against ``dujd fk`` (the hand in the base frame, the paper's FK)
-composed here, in Python, with the config's ``[base]`` and ``[tool]``, on a daemon whose mount and
-tool are both rotated and offset, while a Python jog moves every joint.
+in the world frame: checked against ``dujd fk`` of a config without ``[tool]`` and ``[base]``
+(the hand in the base frame, the paper's FK) composed here, in Python, with the config's mount
+and tool, on a daemon whose mount and tool are both rotated and offset, while a Python jog moves
+every joint; and against ``dujd fk`` of the daemon's own config, which answers the tool's pose in
+the world as the setpoints carry it (and as pose commands give it).
 """
 
 from __future__ import annotations
@@ -47,19 +49,23 @@ def quaternion_matrix(x: float, y: float, z: float, w: float):
     ]
 
 
-def cell_config(tmp_path):
+IDENTITY = ([0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+
+
+def cell_config(tmp_path, name: str, base, tool):
+    """The cell config with its mount ``base`` and tool ``tool``."""
     text = CELL.read_text()
     tool_old = "[tool]\nposition = [0.0, 0.1, 0.0]\nrpy = [0.0, 0.0, 0.0]\n"
     base_old = "[base]\nposition = [0.0, 0.0, 0.0]\nrpy = [0.0, 0.0, 0.0]\n"
     assert tool_old in text and base_old in text, "the cell file's [tool] and [base] changed"
     table = lambda name, frame: f"[{name}]\nposition = {frame[0]}\nrpy = {frame[1]}\n"
-    path = tmp_path / "cell-mounted.toml"
-    path.write_text(text.replace(tool_old, table("tool", TOOL)).replace(base_old, table("base", BASE)))
+    path = tmp_path / name
+    path.write_text(text.replace(tool_old, table("tool", tool)).replace(base_old, table("base", base)))
     return path
 
 
 def test_the_setpoints_tool_pose_is_fk_times_the_tool_in_the_world(dujd_bin, tmp_path):
-    config = cell_config(tmp_path)
+    config = cell_config(tmp_path, "cell-mounted.toml", BASE, TOOL)
     daemon = Daemon(dujd_bin, tmp_path)
     daemon.config = config
     daemon.start()
@@ -82,18 +88,24 @@ def test_the_setpoints_tool_pose_is_fk_times_the_tool_in_the_world(dujd_bin, tmp
     checked = setpoints[::5]
     rb, pb = rpy_matrix(*map(math.radians, BASE[1])), BASE[0]
     rt, pt = rpy_matrix(*map(math.radians, TOOL[1])), TOOL[0]
-    with Fk(config, dujd_bin) as fk:
+    with Fk(cell_config(tmp_path, "cell-bare.toml", IDENTITY, IDENTITY), dujd_bin) as fk:
         hands = fk.forward_many([list(s.positions) for s in checked])
-    worst_p = worst_r = 0.0
-    for s, hand in zip(checked, hands):
+    with Fk(config, dujd_bin) as fk:
+        tools = fk.forward_many([list(s.positions) for s in checked])
+    worst_p = worst_r = worst_fk = 0.0
+    for s, hand, tool in zip(checked, hands, tools):
         rh, ph = hand["rotation"], hand["position"]
         r = matmul(rb, matmul(rh, rt))
         p = [a + b for a, b in zip(pb, apply(rb, [u + v for u, v in zip(ph, apply(rh, pt))]))]
         got_r = quaternion_matrix(*s.tool_orientation_xyzw)
         worst_p = max(worst_p, max(abs(a - b) for a, b in zip(s.tool_position_m, p)))
         worst_r = max(worst_r, max(abs(got_r[i][j] - r[i][j]) for i in range(3) for j in range(3)))
+        worst_fk = max(worst_fk, max(abs(a - b) for a, b in zip(s.tool_position_m, tool["position"])))
+        worst_fk = max(worst_fk, max(abs(got_r[i][j] - tool["rotation"][i][j]) for i in range(3) for j in range(3)))
     moved = max(math.dist(s.tool_position_m, checked[0].tool_position_m) for s in checked)
-    print(f"{len(checked)} setpoints checked, tool moved {moved:.3f} m: position {worst_p:.1e} m, rotation {worst_r:.1e}")
+    print(f"{len(checked)} setpoints checked, tool moved {moved:.3f} m: position {worst_p:.1e} m, rotation {worst_r:.1e}; "
+          f"against dujd fk of the cell: {worst_fk:.1e}")
     assert moved > 0.02, f"the jog moved the tool {moved} m only"
     assert worst_p <= TOLERANCE, worst_p
     assert worst_r <= TOLERANCE, worst_r
+    assert worst_fk <= TOLERANCE, f"dujd fk of the daemon's config is not the setpoints' tool pose: {worst_fk}"

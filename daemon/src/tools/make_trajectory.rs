@@ -11,8 +11,10 @@
 //! * `singular`: a straight-ish pass of the articulated arm's elbow toward straight and back,
 //!   through the region where |det J| falls below the configured threshold (the damped mode).
 //!
-//! Every row generated is checked with the configured solver; the tool fails if one is not
-//! solvable, so a shipped file is known good.
+//! Rows are poses of the tool in the world frame, as pose commands are (the config's `[tool]`
+//! and `[base]`: `tour` and `singular` put the tool where FK of their joints puts it). Every
+//! row generated is checked with the configured solver; the tool fails if one is not solvable,
+//! so a shipped file is known good.
 
 use std::f64::consts::PI;
 
@@ -68,6 +70,7 @@ pub fn make(config: &Config, kind: Kind, duration_s: f64, step_s: f64) -> anyhow
         );
     }
     let m = config.manipulator();
+    let frames = config.frames();
     let n = rows_wanted as usize;
     let mut rows = Vec::with_capacity(n + 1);
     let comment;
@@ -117,7 +120,7 @@ pub fn make(config: &Config, kind: Kind, duration_s: f64, step_s: f64) -> anyhow
                         ok = false;
                         break;
                     }
-                    rows.push(waypoint(t, &m.forward(&q))?);
+                    rows.push(waypoint(t, &frames.tool_in_world(&m.forward(&q)))?);
                 }
                 if ok {
                     break;
@@ -144,7 +147,7 @@ pub fn make(config: &Config, kind: Kind, duration_s: f64, step_s: f64) -> anyhow
                 // singularity sits about 0.2 deg short of straight here); the wrist still.
                 let theta3 = straight - (60.0f64.to_radians() * (1.0 - phase) + 0.35f64.to_radians() * phase);
                 let q = Joints::new(0.4, 1.2 - 0.5 * phase, theta3, 0.3, 0.25, -0.2);
-                rows.push(waypoint(t, &m.forward(&q))?);
+                rows.push(waypoint(t, &frames.tool_in_world(&m.forward(&q)))?);
             }
             comment = format!(
                 "A pass of the {} elbow toward straight and back: |det J| falls below the configured\nthreshold {} near the middle, where dujd run uses the damped least-squares step ({duration_s} s).",
@@ -159,7 +162,7 @@ pub fn make(config: &Config, kind: Kind, duration_s: f64, step_s: f64) -> anyhow
             r.position.into(),
             [r.orientation.i, r.orientation.j, r.orientation.k, r.orientation.w],
         );
-        solver.solve(&pose, Method::PositionOrientationIteration, &mut out);
+        solver.solve(&frames.hand_from_world_tool(&pose), Method::PositionOrientationIteration, &mut out);
         if !out.reachable() {
             bail!(
                 "row {} (t = {:.3} s) is not solvable by {}: closest CPE {:?} m",

@@ -1,6 +1,11 @@
 //! `dujd solve` and `dujd fk`: JSON lines in, JSON lines out, for checking trajectories
 //! offline and for tests and clients that need the kinematics without the daemon.
 //!
+//! Poses are the tool's in the world frame (`W_T T`), as pose commands are: with the config's
+//! `[tool]` and `[base]` (the identity without them: the hand {H} in the base {B}). So `fk` of a
+//! setpoint's joints is where the daemon put the commanded point, and `solve` of a command gives
+//! the joints the daemon would.
+//!
 //! `solve` input: `{"position":[x,y,z], "rotation":[[..],[..],[..]]}` or
 //! `{"position":[x,y,z], "quaternion":[qx,qy,qz,qw]}`, optional `"method"`
 //! (`"closed-form" | "zero-offset" | "poi"`, default `poi`), `"eps"`, `"max_iterations"`.
@@ -12,7 +17,7 @@
 
 use std::io::{BufRead, Read, Write};
 
-use kinematics::{jacobian_det, Joints, Method, Pose, Solutions, Solver};
+use kinematics::{jacobian_det, Frames, Joints, Method, Pose, Solutions, Solver};
 use nalgebra::{Matrix3, Vector3};
 use serde::Deserialize;
 use serde_json::{json, Value};
@@ -94,9 +99,9 @@ pub fn parse_pose(
     }
 }
 
-fn solve_line(solver: &Solver, line: &str, out: &mut Solutions) -> Result<Value, String> {
+fn solve_line(solver: &Solver, frames: &Frames, line: &str, out: &mut Solutions) -> Result<Value, String> {
     let req: SolveRequest = serde_json::from_str(line).map_err(|e| format!("bad request: {e}"))?;
-    let target = parse_pose(req.position, req.rotation, req.quaternion)?;
+    let target = frames.hand_from_world_tool(&parse_pose(req.position, req.rotation, req.quaternion)?);
     let method = match req.method.as_deref() {
         None => Method::PositionOrientationIteration,
         Some(m) => Method::parse(m)
@@ -147,12 +152,12 @@ fn solve_line(solver: &Solver, line: &str, out: &mut Solutions) -> Result<Value,
     Ok(json!({"reachable": out.reachable(), "solutions": solutions}))
 }
 
-fn fk_line(solver: &Solver, line: &str) -> Result<Value, String> {
+fn fk_line(solver: &Solver, frames: &Frames, line: &str) -> Result<Value, String> {
     let req: FkRequest = serde_json::from_str(line).map_err(|e| format!("bad request: {e}"))?;
     finite("joints", &req.joints)?;
     let q = Joints::from(req.joints);
     let m = solver.manipulator();
-    let pose = m.forward(&q);
+    let pose = frames.tool_in_world(&m.forward(&q));
     // Finite joints can still overflow (1e308 + 1e308 = inf): every number answered is checked,
     // and the first that is not finite is named.
     let not_finite = |field: &str| format!("{field} is not finite for these joints (too large?)");
@@ -185,12 +190,14 @@ pub enum Tool {
 /// line cannot take all the memory).
 pub const MAX_LINE_BYTES: usize = 1 << 20;
 
-/// Runs a tool over every line of `input`; returns (lines, errors). A line that is not UTF-8,
-/// not JSON, too long, or whose answer would not be finite gets `{"error": "line N: ..."}` and
-/// the next line is read as usual.
+/// Runs a tool over every line of `input`, poses in `frames`' world (module docs); returns
+/// (lines, errors). A line that is not UTF-8, not JSON, too long, or whose answer would not be
+/// finite gets `{"error": "line N: ..."}` and the next line is read as usual; a blank line is
+/// skipped, unanswered.
 pub fn run(
     tool: Tool,
     solver: &Solver,
+    frames: &Frames,
     mut input: impl BufRead,
     mut output: impl Write,
 ) -> std::io::Result<(u64, u64)> {
@@ -215,8 +222,8 @@ pub fn run(
                 )),
                 Ok(line) if line.trim().is_empty() => continue,
                 Ok(line) => match tool {
-                    Tool::Solve => solve_line(solver, line, &mut out),
-                    Tool::Fk => fk_line(solver, line),
+                    Tool::Solve => solve_line(solver, frames, line, &mut out),
+                    Tool::Fk => fk_line(solver, frames, line),
                 },
             }
         };
@@ -248,5 +255,71 @@ fn skip_to_end_of_line(input: &mut impl BufRead) -> std::io::Result<()> {
                 input.consume(len);
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dujd_settings::Config;
+    use dujd_test_support::config_path;
+    use nalgebra::Vector3;
+
+    fn answers(tool: Tool, config: &Config, input: &str) -> Vec<Value> {
+        let mut out = Vec::new();
+        run(tool, &config.solver(), config.frames(), input.as_bytes(), &mut out).unwrap();
+        String::from_utf8(out).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+    }
+
+    fn vector(v: &Value) -> Vector3<f64> {
+        Vector3::from_iterator(v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()))
+    }
+
+    /// The cell config with its mount moved and turned (the shipped one stands at the origin).
+    fn cell_on_a_pedestal() -> Config {
+        let path = config_path("articulated-fts-cell.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let block = "[base]\nposition = [0.0, 0.0, 0.0]\nrpy = [0.0, 0.0, 0.0]";
+        assert!(text.contains(block), "the cell config changed: adapt this test");
+        let moved = text.replace(block, "[base]\nposition = [0.1, -0.2, 0.3]\nrpy = [10.0, -20.0, 90.0]");
+        Config::parse(&moved, &path).unwrap()
+    }
+
+    #[test]
+    fn fk_answers_the_tools_pose_in_the_world_and_solve_takes_one_as_a_command_gives_it() {
+        for config in [Config::load(&config_path("articulated-fts-cell.toml")).unwrap(), cell_on_a_pedestal()]
+        {
+            let home = config.control_loop().home;
+            let m = config.manipulator();
+            let line = format!("{{\"joints\":{:?}}}\n", home.as_slice());
+            let fk = &answers(Tool::Fk, &config, &line)[0];
+            let expected = config.frames().tool_in_world(&m.forward(&home));
+            let position = vector(&fk["position"]);
+            assert!((position - expected.position).norm() < 1e-12, "{fk} vs {expected:?}");
+            // Not the hand in the base: the tool is 0.1 m out along the hand's y axis.
+            assert!((position - m.forward(&home).position).norm() > 0.05, "{fk}");
+            let request =
+                format!("{{\"position\":{},\"quaternion\":{}}}\n", fk["position"], fk["quaternion"]);
+            let solved = &answers(Tool::Solve, &config, &request)[0];
+            assert_eq!(solved["reachable"], true, "{solved}");
+            let nearest = solved["solutions"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|s| {
+                    let q = s["joints"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap());
+                    q.zip(home.iter()).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max)
+                })
+                .fold(f64::INFINITY, f64::min);
+            assert!(nearest < 1e-6, "no solution at home (nearest {nearest} off): {solved}");
+        }
+    }
+
+    #[test]
+    fn a_blank_line_is_skipped_unanswered_and_the_next_is_answered() {
+        let config = Config::load(&config_path("articulated-fts.toml")).unwrap();
+        let got = answers(Tool::Fk, &config, "\n   \n{\"joints\":[0,0,0,0,0,0]}\n");
+        assert_eq!(got.len(), 1, "{got:?}");
+        assert!(got[0].get("position").is_some(), "{got:?}");
     }
 }
