@@ -146,10 +146,6 @@ pub struct TwistFollower {
     joint_acceleration: [f64; 6],
     joint_jerk: [f64; 6],
     joint_velocity_limit: [f64; 6],
-    /// The target joints' velocity and acceleration: their backward differences, as the joint
-    /// generator sees them.
-    joint_velocity: [f64; 6],
-    joint_acceleration_now: [f64; 6],
     /// The published joints (the joint generator's state) and their backward differences, as
     /// a drive sees them: what the target's next joints must be reachable from.
     published: Joints,
@@ -184,8 +180,6 @@ impl TwistFollower {
             joint_acceleration: config.motion_limits().acceleration,
             joint_jerk: config.motion_limits().jerk,
             joint_velocity_limit: config.motion_limits().velocity,
-            joint_velocity: [0.0; 6],
-            joint_acceleration_now: [0.0; 6],
             published: Joints::zeros(),
             published_velocity: [0.0; 6],
             published_acceleration: [0.0; 6],
@@ -268,8 +262,6 @@ impl TwistFollower {
             let r = nalgebra::Rotation3::from_matrix_unchecked(tool.rotation);
             self.orientation = UnitQuaternion::from_rotation_matrix(&r);
             self.joints = q;
-            self.joint_velocity = motion.state().velocity;
-            self.joint_acceleration_now = motion.state().acceleration;
             self.published = q;
             self.published_velocity = motion.state().velocity;
             self.published_acceleration = motion.state().acceleration;
@@ -358,12 +350,11 @@ impl TwistFollower {
             }
         }
         if refined.error <= NEWTON_TOLERANCE && within(&refined.joints) {
-            self.observe_target(&refined.joints);
+            self.joints = refined.joints;
         } else {
             // Where the arm cannot follow: the target stays, the filter stops.
             (self.position, self.orientation) = before;
             self.filter.reset(MotionState::default());
-            self.observe_target(&self.joints.clone());
             status = SetpointStatus::halt(if within(&refined.joints) {
                 messages::Guard::Singularity
             } else {
@@ -427,23 +418,13 @@ impl TwistFollower {
         self.published = *q;
     }
 
-    /// The target joints move to `q`: their backward differences are kept.
-    fn observe_target(&mut self, q: &Joints) {
-        let k = 1.0 / self.period_s;
-        for i in 0..6 {
-            let v = (q[i] - self.joints[i]) * k;
-            self.joint_acceleration_now[i] = (v - self.joint_velocity[i]) * k;
-            self.joint_velocity[i] = v;
-        }
-        self.joints = *q;
-    }
-
     /// The largest share `σ ≤ 1` of this tick's motion, the filter's `output` (which takes the
     /// target's joints to `q`; `command` the twist it tracks, both in the command's axes), that
-    /// keeps the target joints' backward differences within what the joint generator follows in
-    /// step: per joint, the velocity `σ c` (`c` the joints' rate at the whole output) within
-    /// [`JOINT_SPEED_SHARE`] of the velocity limit, and the output within the command (hard);
-    /// then the joints' velocity change within [`FOLLOW_SHARE`] of the acceleration limit; then
+    /// keeps the backward differences of the published joints followed by the target's next
+    /// ones within what the joint generator follows in step: per joint, the velocity `σ c` (`c`
+    /// the target joints' rate at the whole output) within [`JOINT_SPEED_SHARE`] of the velocity
+    /// limit, and the output within the command (hard); then the velocity from the published
+    /// joints to the target's changed within [`FOLLOW_SHARE`] of the acceleration limit; then
     /// the change of that acceleration within that share of the jerk limit. Each is an interval of `σ` (the
     /// motion is linear in `σ` to within a tick's curvature); one the others leave no room
     /// for takes the point nearest to it. Near a singularity, where `J⁻¹` and `dJ/dt` make the
