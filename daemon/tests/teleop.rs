@@ -973,15 +973,7 @@ fn leaving_a_near_singular_pose_from_rest_stays_within_the_limits_and_mostly_on_
         for _ in 0..pause {
             d = cell.idle();
         }
-        let (p0, mut p) = (cell.tool(&d).position, cell.tool(&d).position);
-        let (mut off, mut peak) = (0.0f64, 0.0f64);
-        for _ in 0..3000 {
-            d = cell.twist([0.0, 0.0, -speed], [0.0; 3], TwistCommand::FRAME_WORLD);
-            let q = cell.tool(&d).position;
-            off = off.max(((q.x - p0.x).powi(2) + (q.y - p0.y).powi(2)).sqrt());
-            peak = peak.max((q - p).norm() / 1e-3);
-            p = q;
-        }
+        let (off, peak, _) = depart(&mut cell, &d, speed, |_, _| {});
         // What a drive feels: never beyond a limit, whatever the departure.
         cell.assert_within_limits();
         eprintln!(
@@ -1007,6 +999,29 @@ fn leaving_a_near_singular_pose_from_rest_stays_within_the_limits_and_mostly_on_
     assert!(peak50 <= 1.05, "peak speed p50 {peak50} times the commanded");
 }
 
+/// From the setpoint `start`, down (world −z) at `speed` for 3 s, `each` called on every tick's
+/// decision: the tool's largest distance off the vertical line through its start, m, its peak
+/// speed between two setpoints, m/s, and the last decision.
+fn depart(
+    cell: &mut Cell,
+    start: &Decision,
+    speed: f64,
+    mut each: impl FnMut(u64, &Decision),
+) -> (f64, f64, Decision) {
+    let p0 = cell.tool(start).position;
+    let (mut p, mut d) = (p0, *start);
+    let (mut off, mut peak) = (0.0f64, 0.0f64);
+    for k in 0..3000 {
+        d = cell.twist([0.0, 0.0, -speed], [0.0; 3], TwistCommand::FRAME_WORLD);
+        let q = cell.tool(&d).position;
+        off = off.max(((q.x - p0.x).powi(2) + (q.y - p0.y).powi(2)).sqrt());
+        peak = peak.max((q - p).norm() / 1e-3);
+        p = q;
+        each(k, &d);
+    }
+    (off, peak, d)
+}
+
 /// Up into the elbow singularity at 0.1 m/s until halted, then at once down along the same
 /// line at 0.1 m/s for 3 s: on the line, at the commanded speed.
 fn leave_the_singularity() {
@@ -1018,24 +1033,14 @@ fn leave_the_singularity() {
     }
     assert_eq!(d.status, SetpointStatus::HaltSingularity);
     let det0 = det_j(&cell, &d);
-    let p0 = cell.tool(&d).position;
-    let mut p = p0;
-    let (mut off_line, mut peak) = (0.0f64, 0.0f64);
+    let lag = placement_lag(&cell.config);
     let mut free_at = None;
-    for k in 0..3000 {
-        d = cell.twist([0.0, 0.0, -speed], [0.0; 3], TwistCommand::FRAME_WORLD);
-        let q = cell.tool(&d).position;
-        off_line = off_line.max(((q.x - p0.x).powi(2) + (q.y - p0.y).powi(2)).sqrt());
-        peak = peak.max((q - p).norm() / 1e-3);
-        p = q;
-        assert!(
-            k < placement_lag(&cell.config) || d.status != SetpointStatus::HaltSingularity,
-            "tick {k}: halted leaving"
-        );
+    let (off_line, peak, d) = depart(&mut cell, &d, speed, |k, d| {
+        assert!(k < lag || d.status != SetpointStatus::HaltSingularity, "tick {k}: halted leaving");
         if free_at.is_none() && d.status == SetpointStatus::Tracking {
             free_at = Some(k);
         }
-    }
+    });
     cell.assert_within_limits();
     eprintln!(
         "leaving the singularity at once (0.1 m/s down from |det J| {det0:.5}): the published tool at most {:.3} mm off the commanded line, peak tool speed {peak:.4} m/s for a {speed} m/s twist; unguarded after {:?} ms, |det J| {:.4} at the end",
