@@ -26,6 +26,65 @@ pub const POLL_NS: u64 = 150_000;
 pub const GRACE_NS: u64 = 20_000_000;
 const NS_PER_S: f64 = 1e9;
 
+/// The controller's fixed-rate deadlines: period `k` (from 0) is due at `start + k·period`; its
+/// command is numbered `k + 1` and stamped with that time, the time its pose is for. A deadline
+/// the client missed (it ran late) is skipped and counted, and so is its number: one `seq` per
+/// period, the way the daemon's command clock reads `seq` (a replay that went on numbering
+/// after skipped periods gave it a grid tilted by the skips, which it once took for 250 ms and
+/// placed exact stamps up to 0.7 ms off).
+#[derive(Debug, Clone)]
+pub(crate) struct PublishClock {
+    start_ns: u64,
+    period_ns: u64,
+    /// The next period due.
+    next: u64,
+}
+
+/// A period [`PublishClock::due`] and what the client missed before it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Due {
+    /// The command's sequence number, `k + 1` for period `k`.
+    pub seq: u64,
+    /// The time its pose is for, s since the start.
+    pub t_s: f64,
+    /// The same time on `CLOCK_MONOTONIC`, the command's stamp.
+    pub stamp_ns: u64,
+    /// Deadlines after it that had passed already and are skipped.
+    pub missed: u64,
+}
+
+impl PublishClock {
+    pub(crate) fn new(start_ns: u64, rate_hz: f64) -> Self {
+        Self { start_ns, period_ns: ((NS_PER_S / rate_hz).round() as u64).max(1), next: 0 }
+    }
+
+    fn deadline(&self, k: u64) -> u64 {
+        self.start_ns + k * self.period_ns
+    }
+
+    /// The next deadline, ns.
+    pub(crate) fn next_deadline_ns(&self) -> u64 {
+        self.deadline(self.next)
+    }
+
+    /// The period due at `now_ns`, if any: the next one, the deadlines after it that `now_ns`
+    /// has passed as well skipped.
+    pub(crate) fn due(&mut self, now_ns: u64) -> Option<Due> {
+        let k = self.next;
+        if now_ns < self.deadline(k) {
+            return None;
+        }
+        self.next = k + 1;
+        let mut missed = 0;
+        if self.deadline(self.next) <= now_ns {
+            missed = (now_ns - self.deadline(self.next)) / self.period_ns + 1;
+            self.next += missed;
+        }
+        let stamp_ns = self.deadline(k);
+        Some(Due { seq: k + 1, t_s: (stamp_ns - self.start_ns) as f64 / NS_PER_S, stamp_ns, missed })
+    }
+}
+
 /// What to run.
 #[derive(Debug, Clone)]
 pub struct Plan {
@@ -143,13 +202,11 @@ pub fn run(
     checker: &mut SetpointChecker,
     stop: &AtomicBool,
 ) -> Outcome {
-    let period_ns = ((NS_PER_S / plan.rate_hz).round() as u64).max(1);
     let start = monotonic_now_ns();
     let end = start + (plan.duration_s * NS_PER_S) as u64;
     let mut out = Outcome::default();
-    let mut next_publish = start;
+    let mut deadlines = PublishClock::new(start, plan.rate_hz);
     let mut next_live = start + 1_000_000_000;
-    let mut seq = 0u64;
     // Warn once per kind of port failure; count every one.
     let (mut warned_receive, mut warned_publish) = (false, false);
 
@@ -168,14 +225,13 @@ pub fn run(
         if now >= end {
             break;
         }
-        if now >= next_publish {
-            let t = (next_publish - start) as f64 / NS_PER_S;
-            if plan.paused(t) {
+        if let Some(due) = deadlines.due(now) {
+            out.deadlines_skipped += due.missed;
+            if plan.paused(due.t_s) {
                 out.paused_commands += 1;
             } else {
-                seq += 1;
                 // Stamped with the time its pose is for (the daemon places it on the path by it).
-                let (command, fault) = plan.command(seq, t, next_publish);
+                let (command, fault) = plan.command(due.seq, due.t_s, due.stamp_ns);
                 checker.on_sent(&command, fault);
                 if ports.publish_command(&command).is_err() {
                     out.port_errors += 1;
@@ -183,12 +239,6 @@ pub fn run(
                         eprintln!("duj-client: warning: publishing a command failed; continuing");
                     }
                 }
-            }
-            next_publish += period_ns;
-            if next_publish <= now {
-                let missed = (now - next_publish) / period_ns + 1;
-                next_publish += missed * period_ns;
-                out.deadlines_skipped += missed;
             }
         }
         if now >= next_live {
@@ -205,7 +255,7 @@ pub fn run(
                 }
             }
         }
-        sleep_until(next_publish.min(now + POLL_NS).min(end));
+        sleep_until(deadlines.next_deadline_ns().min(now + POLL_NS).min(end));
     }
     out.duration_s = (monotonic_now_ns() - start) as f64 / NS_PER_S;
 
@@ -245,6 +295,23 @@ mod tests {
             pause,
             live: false,
         }
+    }
+
+    #[test]
+    fn a_skipped_deadline_skips_its_seq_and_the_stamps_stay_on_the_periods() {
+        let ms = 1_000_000;
+        let mut d = PublishClock::new(10 * ms, 1000.0);
+        assert_eq!(d.due(10 * ms - 1), None);
+        let first = d.due(10 * ms).expect("due at the start");
+        assert_eq!((first.seq, first.stamp_ns, first.missed, first.t_s), (1, 10 * ms, 0, 0.0));
+        assert_eq!(d.due(10 * ms + 999_999), None, "the next period is not due yet");
+        // Woken 3.5 periods late: period 1 is sent, periods 2, 3 and 4 are skipped.
+        let late = d.due(14 * ms + ms / 2).expect("due");
+        assert_eq!((late.seq, late.stamp_ns, late.missed), (2, 11 * ms, 3));
+        assert_eq!(d.next_deadline_ns(), 15 * ms);
+        let next = d.due(15 * ms).expect("due");
+        assert_eq!((next.seq, next.stamp_ns, next.missed), (6, 15 * ms, 0));
+        assert!((next.t_s - 0.005).abs() < 1e-15);
     }
 
     #[test]

@@ -61,7 +61,14 @@
 //!    setpoint motion-limited, millimetres off.) A loop that stamps exactly when it computes, at
 //!    irregular times (Python's `track_circle.py`), keeps its stamps: the grid would misplace its
 //!    poses; one that turns into such a loop gets its stamps back within a few hundred commands.
-//!    A controller at rest gives no evidence either way and keeps its choice.
+//!    A controller at rest gives no evidence either way and keeps its choice, and so does one
+//!    whose poses are smooth under both: a third difference below
+//!    [`THIRD_DIFFERENCE_FLOOR_M_S3`] counts as that floor. (A path's own third difference of
+//!    0.002 m/s³, the Eq. 17 replay's, came out smaller on a grid whose spacing drifted by 8 ns a
+//!    command, the drift cancelling part of the path's own jerk; the grid, fitted to a
+//!    controller that skipped periods without skipping `seq`, was taken for 250 ms and placed
+//!    exact stamps up to 0.7 ms off, 0.1 mm along the path. Below the floor, no placement can
+//!    be worth more than the floor times a period cubed: 0.1 nm at 1 kHz, 0.1 µm at 100 Hz.)
 //! 4. **The grid takes over** only where that moves the path's time base little: at a command
 //!    whose grid time lies at least [`SWITCH_SEGMENT_LEAST`] of a period after the last
 //!    command's stamp; from there the commands are on the grid. Elsewhere the evidence stays and
@@ -132,6 +139,14 @@ pub const SWITCH_SEGMENT_LEAST: f64 = 0.75;
 
 /// The logarithm of the roughness of commands whose times do not increase (the roughest).
 const LOG_ROUGHEST: f64 = 690.0;
+
+/// A third divided difference of the pose below this counts as this (module docs), m/s³: the
+/// evidence ignores roughness no placement could make worth anything.
+pub const THIRD_DIFFERENCE_FLOOR_M_S3: f64 = 0.1;
+
+/// [`THIRD_DIFFERENCE_FLOOR_M_S3`] squared in the evidence's units (times in ns: m²/ns⁶).
+const SQUARED_THIRD_DIFFERENCE_FLOOR: f64 =
+    (THIRD_DIFFERENCE_FLOOR_M_S3 * 1e-27) * (THIRD_DIFFERENCE_FLOOR_M_S3 * 1e-27);
 
 /// Commands over which the smoothness evidence is averaged.
 pub const EVIDENCE_COMMANDS: f64 = 64.0;
@@ -546,7 +561,7 @@ impl CommandClock {
                 (second(1) - second(0)) / (ts[3] - ts[0])
             };
             let squares: f64 = (0..7).map(|k| third_difference(k).powi(2)).sum();
-            squares.max(f64::MIN_POSITIVE).ln().min(LOG_ROUGHEST)
+            squares.max(SQUARED_THIRD_DIFFERENCE_FLOOR).ln().min(LOG_ROUGHEST)
         };
         // Plain means until EVIDENCE_COMMANDS commands, then exponentially forgotten.
         self.evidence += 1.0;
@@ -621,6 +636,32 @@ mod tests {
             assert_eq!(c.place(k + 1, stamp, stamp, &circle(t), &Q), stamp);
         }
         assert_eq!(c.state().base, TimeBase::Stamps);
+    }
+
+    #[test]
+    fn exact_stamps_of_a_smooth_path_are_kept_when_skipped_periods_skip_no_seq() {
+        // duj-client's replay before it skipped `seq` with the periods it missed: exact stamps on
+        // a 1 kHz grid, a skip of 1–5 periods now and then (the grid fitted in `seq` is then
+        // tilted), along the Eq. 17 sweep's path (0.3 → 1.2 m in 10 s, 0.14 m/s at most, a third
+        // difference of 0.002 m/s³): smooth under both bases, no evidence for the grid.
+        let mut rng = rng();
+        let mut c = CommandClock::new(false);
+        let (t0, mut period) = (1_000 * MS, 0u64);
+        let sweep = |t_ns: u64| {
+            let t = (t_ns - t0) as f64 * 1e-9;
+            let s = 0.3 + 0.45 * (1.0 - (std::f64::consts::PI * t / 10.0).cos());
+            [0.667 * s, 0.333 * s, 0.667 * s]
+        };
+        for seq in 1..=10_000u64 {
+            if rng.next_f64() < 0.02 {
+                period += 1 + (rng.next_f64() * 5.0) as u64;
+            }
+            period += 1;
+            let stamp = t0 + period * MS;
+            let arrival = stamp + (0.5e6 * rng.next_f64()) as u64;
+            let placed = c.place(seq, stamp, arrival, &sweep(stamp), &Q);
+            assert_eq!(placed, stamp, "command {seq}: {:?}", c.state());
+        }
     }
 
     #[test]

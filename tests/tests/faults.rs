@@ -61,8 +61,9 @@ fn bad_commands_are_rejected_and_the_next_good_command_is_tracked() {
     assert!(status_count(&r, "rejected") > 0, "never rejected: {r:#}");
     let mut answered_kinds = 0;
     for (kind, at) in injections {
-        // An injection the client never reached (it sent fewer commands) cannot be judged.
-        if num(&r, "commands_sent") < f64::from(at + 50) {
+        // An injection the client never reached cannot be judged: `seq` counts periods, sent or
+        // skipped (a client starved by a loaded host skips deadlines).
+        if num(&r, "commands_sent") + num(&r, "publish_deadlines_skipped") < f64::from(at + 50) {
             eprintln!("{kind}: not sent in full ({} commands sent), not judged", num(&r, "commands_sent"));
             continue;
         }

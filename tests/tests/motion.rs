@@ -73,7 +73,10 @@ fn every_shipped_trajectory_is_streamed_within_the_limits_and_tracked_after_the_
             // not extrapolated) solves it: to f64 precision (the daemon refines the IK target by
             // Newton steps) where the daemon had every command the client sent. Its command
             // buffer holds 32 (Qos::COMMAND); with 4, a CI host stall once dropped commands and
-            // the path became a chord of the client's, 21 µm off on cylindrical-2.
+            // the path became a chord of the client's, 21 µm off on cylindrical-2. On a loaded
+            // host the client skips deadlines, and their `seq` with them: numbered on, its exact
+            // stamps gave the daemon's command clock a tilted grid it took for a while (43 µm off
+            // on cylindrical-1 in a landing CI; `command_clock`'s third-difference floor).
             assert!(fk_max < 1e-7, "{what}: FK error {fk_max} m: {r:#}");
             let arrived = r["fk"]["arrived_s"].as_f64();
             assert!(arrived.is_some_and(|t| t < 5.0), "{what}: arrived at {arrived:?} s: {r:#}");

@@ -33,7 +33,7 @@ use messages::ports::ControllerPorts;
 
 use crate::checker::SetpointChecker;
 use crate::cli::SoakArgs;
-use crate::run::{drain, finish_run, sleep_until, Outcome, Plan, POLL_NS};
+use crate::run::{drain, finish_run, sleep_until, Outcome, Plan, PublishClock, POLL_NS};
 
 mod criteria;
 mod report;
@@ -241,13 +241,12 @@ pub fn run(
     soak.poll_pid(ports, checker);
     soak.sample_rss();
 
-    let publish_period_ns = ((NS_PER_S / p.rate_hz).round() as u64).max(1);
     let start = monotonic_now_ns();
     let end = start + (p.duration_s * NS_PER_S) as u64;
     let progress_every = if plan.progress == Progress::Tty { TTY_PROGRESS_NS } else { PLAIN_PROGRESS_NS };
-    let (mut next_publish, mut next_status) = (start, start);
+    let mut deadlines = PublishClock::new(start, p.rate_hz);
+    let mut next_status = start;
     let (mut next_sample, mut next_progress) = (start + SAMPLE_NS, start + progress_every);
-    let mut seq = 0u64;
     let (mut warned_receive, mut warned_publish) = (false, false);
 
     loop {
@@ -272,26 +271,19 @@ pub fn run(
         if now >= end {
             break;
         }
-        if now >= next_publish {
-            let t = (next_publish - start) as f64 / NS_PER_S;
-            seq += 1;
+        if let Some(due) = deadlines.due(now) {
+            soak.out.run.deadlines_skipped += due.missed;
             // Stamped with the time its pose is for (as `run` does), not the send time: the
             // daemon follows commands by their stamps, so a pose stamped up to a drain interval
             // late puts that jitter × the tour's speed into the commanded path, and the
             // generator chased it at its acceleration limit (motion-limited after arrival).
-            let (command, fault) = p.command(seq, t, next_publish);
+            let (command, fault) = p.command(due.seq, due.t_s, due.stamp_ns);
             checker.on_sent(&command, fault);
             if ports.publish_command(&command).is_err() {
                 soak.out.run.port_errors += 1;
                 if !std::mem::replace(&mut warned_publish, true) {
                     soak.note("warning: publishing a command failed; continuing");
                 }
-            }
-            next_publish += publish_period_ns;
-            if next_publish <= now {
-                let missed = (now - next_publish) / publish_period_ns + 1;
-                next_publish += missed * publish_period_ns;
-                soak.out.run.deadlines_skipped += missed;
             }
         }
         if now >= next_status {
@@ -317,7 +309,7 @@ pub fn run(
             next_progress += progress_every;
             soak.show_progress(checker, (now - start) as f64 / NS_PER_S);
         }
-        sleep_until(next_publish.min(now + POLL_NS).min(end));
+        sleep_until(deadlines.next_deadline_ns().min(now + POLL_NS).min(end));
     }
     soak.out.run.duration_s = (monotonic_now_ns() - start) as f64 / NS_PER_S;
     soak.sample_rss();
