@@ -30,8 +30,8 @@ const NS_PER_S: f64 = 1e9;
 /// command is numbered `k + 1` and stamped with that time, the time its pose is for. A deadline
 /// the client missed (it ran late) is skipped and counted, and so is its number: one `seq` per
 /// period, the way the daemon's command clock reads `seq` (a replay that went on numbering
-/// after skipped periods gave it a grid tilted by the skips, which it once took for 250 ms and
-/// placed exact stamps up to 0.7 ms off).
+/// after skipped periods gave it a grid tilted by the skips, which it once took for 34 and
+/// then 60 commands and placed exact stamps up to 0.7 ms off).
 #[derive(Debug, Clone)]
 pub(crate) struct PublishClock {
     start_ns: u64,

@@ -66,9 +66,10 @@
 //!    [`THIRD_DIFFERENCE_FLOOR_M_S3`] counts as that floor. (A path's own third difference of
 //!    0.002 m/s³, the Eq. 17 replay's, came out smaller on a grid whose spacing drifted by 8 ns a
 //!    command, the drift cancelling part of the path's own jerk; the grid, fitted to a
-//!    controller that skipped periods without skipping `seq`, was taken for 250 ms and placed
-//!    exact stamps up to 0.7 ms off, 0.1 mm along the path. Below the floor, no placement can
-//!    be worth more than the floor times a period cubed: 0.1 nm at 1 kHz, 0.1 µm at 100 Hz.)
+//!    controller that skipped periods without skipping `seq`, was taken twice (34 and 60
+//!    commands) and placed exact stamps up to 0.7 ms off, 0.1 mm along the path. Below the
+//!    floor, no placement can be worth more than the floor times a period cubed: 0.1 nm at
+//!    1 kHz, 0.1 µm at 100 Hz.)
 //! 4. **The grid takes over** only where that moves the path's time base little: at a command
 //!    whose grid time lies at least [`SWITCH_SEGMENT_LEAST`] of a period after the last
 //!    command's stamp; from there the commands are on the grid. Elsewhere the evidence stays and

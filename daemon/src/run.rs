@@ -149,6 +149,9 @@ struct Remote {
     following_remote: bool,
     /// Wakes a bridge once the tick published the copies ([`crate::remote_wake`]).
     wake: crate::remote_wake::RemoteWakeThread,
+    /// This tick's remote commands, every one a point of the path as the local ones are
+    /// (preallocated: the local command buffer's depth, keeping the newest).
+    commands: [PoseCommand; Qos::COMMAND.subscriber_max_buffer_size],
 }
 
 /// Where the command a tick hands the controller came from.
@@ -285,6 +288,7 @@ impl OpenedPorts {
                 local_controller: ports.command_publishers() > 0,
                 last_local_ns: None,
                 following_remote: false,
+                commands: [PoseCommand::default(); Qos::COMMAND.subscriber_max_buffer_size],
             })
         } else {
             None
@@ -399,27 +403,27 @@ impl Daemon {
         }
         if let Some(r) = self.remote.as_mut() {
             let local = commands.checked_sub(1).map(|i| self.commands[i]);
-            let remote = r.ports.latest_command().unwrap_or_else(|_| {
+            let mut received = 0;
+            let buffer = &mut r.commands;
+            if r.ports.drain_commands(|c| push_keeping_newest(buffer, &mut received, c)).is_err() {
                 self.counters.remote_port_errors += 1;
-                None
-            });
+            }
+            let remote = received.checked_sub(1).map(|i| r.commands[i]);
             if local.is_some() {
                 r.last_local_ns = Some(wake.woke_ns);
             }
             let recent =
                 r.last_local_ns.is_some_and(|t| wake.woke_ns.saturating_sub(t) <= self.stale_timeout_ns);
-            let (command, source, dropped) =
+            let (_, source, dropped) =
                 arbitrate(local, remote, r.accept_commands, r.local_controller || recent);
             match source {
                 CommandSource::Local => r.following_remote = false,
                 CommandSource::Remote => {
                     r.following_remote = true;
                     self.counters.remote_commands_accepted += 1;
-                    // The remote copy's newest command is this tick's only one.
-                    if let Some(c) = command {
-                        self.commands[0] = c;
-                        commands = 1;
-                    }
+                    // No local command this tick: the remote ones are this tick's.
+                    self.commands[..received].copy_from_slice(&r.commands[..received]);
+                    commands = received;
                 }
                 CommandSource::None => {}
             }

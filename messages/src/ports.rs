@@ -722,10 +722,12 @@ impl RemotePorts {
         &self.services.names
     }
 
-    /// Drains every pending remote command and returns a copy of the newest, like
-    /// [`DaemonPorts::latest_command`].
-    pub fn latest_command(&mut self) -> Result<Option<PoseCommand>, PortError> {
-        drain_latest(&self.command_sub)
+    /// Drains every pending remote command, oldest first, into `each`, like
+    /// [`DaemonPorts::drain_commands`]: each is a point of the commanded path, as a local
+    /// controller's are (taking only the newest made the path a chord of a remote controller's
+    /// whenever the link delivered two or more in one tick).
+    pub fn drain_commands(&mut self, mut each: impl FnMut(PoseCommand)) -> Result<usize, PortError> {
+        receive_all(&self.command_sub, |c| each(*c))
     }
 
     /// Publishes a copy of a setpoint, like [`DaemonPorts::publish_setpoint`].

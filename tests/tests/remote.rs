@@ -177,3 +177,43 @@ fn remote_commands_are_ignored_unless_accept_commands_is_set() {
     assert!(seen.setpoints > 0, "no setpoint copies: {seen:?}\n{}", s.daemon_output());
     assert_eq!((seen.answering_ours, seen.flagged_remote), (0, 0), "{seen:?}");
 }
+
+#[test]
+fn every_remote_command_of_a_burst_is_taken_and_recorded() {
+    // A link delivers remote commands in bursts (a bridge puts on the copy what arrived, Zenoh
+    // batches), and each is a point of the commanded path, as a local controller's are. The
+    // daemon took only the newest of a tick's: the path was a chord of the controller's, and
+    // an outsider's recording held 5,649 of the 7,761 commands the bridge imported.
+    let mut s = Scenario::new("remote_burst");
+    s.config = remote_config(&s, "accept-commands = true\n");
+    let recording = s.dir.join("burst.mcap");
+    s.start_daemon_with(60.0, &["--record", recording.to_str().unwrap()]);
+    let mut ports = open_remote_controller(&s);
+    let (mut seq, mut sent) = (1_000_000, 0u64);
+    // Bursts of five commands stamped 1 ms apart up to now, one burst every 5 ms.
+    for _ in 0..200 {
+        let now = messages::clock::monotonic_now_ns();
+        for back in (0..5u64).rev() {
+            seq += 1;
+            let command = PoseCommand { stamp_ns: now - back * 1_000_000, ..eq16_command(seq) };
+            ports.publish_command(&command).expect("publishing a remote command");
+            sent += 1;
+        }
+        ports.receive_setpoints(|_| {}).expect("receiving the setpoint copy");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(Duration::from_millis(200));
+    s.stop_daemon(Duration::from_secs(10));
+    let args = [std::ffi::OsStr::new("replay"), recording.as_os_str(), std::ffi::OsStr::new("--json")];
+    let done = s.run_dujd(&args, TIMEOUT);
+    let replay: serde_json::Value = serde_json::from_str(&done.stdout)
+        .unwrap_or_else(|e| panic!("dujd replay printed no JSON ({e}):\n{}\n{}", done.stdout, done.stderr));
+    assert_eq!(replay["identical"], true, "{replay:#}");
+    let recorded = num(&replay, "commands_replayed.poses");
+    assert_eq!(
+        recorded,
+        sent as f64,
+        "remote commands recorded of {sent} sent: {replay:#}\n{}",
+        s.daemon_output()
+    );
+}
