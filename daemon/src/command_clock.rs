@@ -19,7 +19,17 @@
 //!    fastest transit seen: the clocks' offset plus the link's smallest latency; the minimum
 //!    filter NTP uses). It drops at once and rises by at most [`MAX_CORRECTION_NS`] per command.
 //!    The command is then taken as stamped `stamp + offset`: at the earliest it could have been
-//!    sent, never after it arrived.
+//!    sent, never after it arrived. Steps are not drift: once the offset has settled
+//!    ([`OFFSET_SETTLED`] commands), a transit more than [`OFFSET_STEP_NS`] below it (a stamp
+//!    ahead of the controller's own clock, or that clock stepped) is kept out of the estimate
+//!    and placed by the offset as it is, after its arrival (the path takes it as an unplaceable
+//!    stamp), until such transits have come in a row, agreeing with each other, for
+//!    [`OFFSET_STEP_CONFIRM_NS`]: then the clock did step, and the offset starts again from
+//!    them. An envelope more than [`OFFSET_STEP_NS`] above the offset (the low transits have
+//!    left the window) is taken at once. A new sequence (a restarted controller, or another
+//!    one, perhaps on another host) starts the offset again. (Five commands stamped 10 s ahead
+//!    set the offset 10 s low for good: it rose by 50 ns a command, and every later command
+//!    was unplaceable; so did a controller taking over from one whose clock was 5 s ahead.)
 //! 2. **Grid**: the period `T` is the slope of a least-squares line of the stamps in `seq`
 //!    (exponentially forgotten over about [`FIT_COMMANDS`] commands; a controller with one `seq`
 //!    per period: skipped periods skip `seq` numbers), and the grid `seq·T + φ` lies on the
@@ -140,6 +150,17 @@ pub const SWITCH_SEGMENT_LEAST: f64 = 0.75;
 
 /// The logarithm of the roughness of commands whose times do not increase (the roughest).
 const LOG_ROUGHEST: f64 = 690.0;
+
+/// A transit this far below the remote offset is a step, not a faster link (module docs), ns.
+pub const OFFSET_STEP_NS: f64 = 10_000_000.0;
+
+/// The remote offset takes no step before it has this many commands (it is still being
+/// acquired: the first command may be a late one from the topic's history).
+pub const OFFSET_SETTLED: u64 = 16;
+
+/// Transits a step below the offset, in a row, for this long are the controller's clock having
+/// stepped (module docs), ns.
+pub const OFFSET_STEP_CONFIRM_NS: u64 = 100_000_000;
 
 /// A third divided difference of the pose below this counts as this (module docs), m/s³: the
 /// evidence ignores roughness no placement could make worth anything.
@@ -388,6 +409,22 @@ struct Offset {
     transits: Window,
     value: f64,
     count: u64,
+    /// The transits a step below `value` so far, in a row (module docs).
+    step: Option<Step>,
+}
+
+/// Transits a step below the offset, in a row: since when (arrival), their extremes.
+#[derive(Debug, Clone, Copy)]
+struct Step {
+    since_ns: u64,
+    lowest: f64,
+    highest: f64,
+}
+
+impl Offset {
+    fn new(transit: f64) -> Self {
+        Self { transits: Window::EMPTY, value: transit, count: 0, step: None }
+    }
 }
 
 /// The clock of one command source (module docs).
@@ -427,9 +464,10 @@ impl CommandClock {
         }
     }
 
-    /// Forgets the grid (not the remote offset): a new stream of commands begins.
+    /// Forgets the grid and the remote offset: a new stream of commands begins (a restarted
+    /// controller, or another one, perhaps on another host with another clock).
     pub fn reset(&mut self) {
-        *self = Self { offset: self.offset, ..Self::new(self.remote) };
+        *self = Self::new(self.remote);
     }
 
     /// The path restarted at the last command (a jump): the smoothness evidence does not span it.
@@ -463,11 +501,11 @@ impl CommandClock {
             self.reset();
             return 0;
         }
-        let stamp = self.local_time(stamp_ns, arrival_ns);
         if self.last_seq.is_some_and(|last| seq <= last) {
             // A new sequence: a restarted controller, or another one.
             self.reset();
         }
+        let stamp = self.local_time(stamp_ns, arrival_ns);
         self.last_seq = Some(seq);
         let grid_time = self.grid_time(seq, stamp, arrival_ns as f64);
         let pose =
@@ -501,12 +539,30 @@ impl CommandClock {
             return stamp_ns as f64;
         }
         let transit = arrival_ns as f64 - stamp_ns as f64;
-        let o = self.offset.get_or_insert(Offset { transits: Window::EMPTY, value: transit, count: 0 });
+        let o = self.offset.get_or_insert(Offset::new(transit));
+        if o.count >= OFFSET_SETTLED && transit < o.value - OFFSET_STEP_NS {
+            // A step below: kept out until it has lasted (module docs).
+            let step = match o.step {
+                Some(s) if s.highest.max(transit) - s.lowest.min(transit) <= OFFSET_STEP_NS => {
+                    Step { lowest: s.lowest.min(transit), highest: s.highest.max(transit), ..s }
+                }
+                _ => Step { since_ns: arrival_ns, lowest: transit, highest: transit },
+            };
+            if arrival_ns.saturating_sub(step.since_ns) < OFFSET_STEP_CONFIRM_NS {
+                o.step = Some(step);
+                return stamp_ns as f64 + o.value;
+            }
+            // The controller's clock stepped: the offset starts again.
+            *o = Offset::new(step.lowest);
+        }
+        o.step = None;
         o.count += 1;
         o.transits.push(o.count as f64, transit);
         let (lowest, _) = o.transits.envelope(0.0);
-        // Down at once (never place a command after it arrived), up by a bounded step.
-        o.value = lowest.min(o.value + MAX_CORRECTION_NS);
+        // Down at once (never place a command after it arrived), up by a bounded step, or at
+        // once when the envelope is a step above (the low transits have left the window).
+        o.value =
+            if lowest > o.value + OFFSET_STEP_NS { lowest } else { lowest.min(o.value + MAX_CORRECTION_NS) };
         stamp_ns as f64 + o.value
     }
 
@@ -712,6 +768,101 @@ mod tests {
         }
         assert!(worst < 100_000.0, "{worst} ns from the fastest transit");
         assert!((c.state().offset_ns - (offset + 300_000)).abs() < 100_000, "{:?}", c.state());
+    }
+
+    /// A remote controller at 1 kHz, 0.3–1 ms transit: `remote_stamp(k, t)` its stamp for
+    /// command `k` (this host's time `t` the pose is for), `seq(k)` its number. Returns, per
+    /// command, the placed time less `t` and the transit (both ns), and whether it was placed
+    /// after it arrived.
+    fn remote_run(
+        n: u64,
+        mut remote_stamp: impl FnMut(u64, u64) -> u64,
+        mut seq: impl FnMut(u64) -> u64,
+    ) -> Vec<(f64, bool)> {
+        let mut rng = rng();
+        let mut c = CommandClock::new(true);
+        (0..n)
+            .map(|k| {
+                let t = 2_000_000 * MS + k * MS;
+                let arrival = t + 300_000 + (700_000.0 * rng.next_f64()) as u64;
+                let placed = c.place(seq(k), remote_stamp(k, t), arrival, &circle(t as f64), &Q);
+                (placed as f64 - t as f64 - 300_000.0, placed > arrival)
+            })
+            .collect()
+    }
+
+    /// The worst placement error of `run[from..to]`, ns.
+    fn worst_placed(run: &[(f64, bool)], from: usize, to: usize) -> f64 {
+        run[from..to].iter().map(|r| r.0.abs()).fold(0.0, f64::max)
+    }
+
+    const REMOTE_OFFSET: i64 = -5_000_000_000_000; // the other host booted 5000 s later
+
+    fn on_the_remote_clock(t: u64) -> u64 {
+        (t as i64 - REMOTE_OFFSET) as u64
+    }
+
+    #[test]
+    fn remote_commands_stamped_far_ahead_leave_the_offset_as_it_was() {
+        // Five commands 10 s ahead, and two at the ends of the u64 range.
+        let ahead = |k: u64| (1000..1005).contains(&k) || k == 1500 || k == 1501;
+        let run = remote_run(
+            3000,
+            |k, t| match k {
+                1500 => u64::MAX,
+                1501 => 1 << 63,
+                _ if ahead(k) => on_the_remote_clock(t) + 10_000_000_000,
+                _ => on_the_remote_clock(t),
+            },
+            |k| k + 1,
+        );
+        for (k, r) in run.iter().enumerate() {
+            assert_eq!(r.1, ahead(k as u64), "command {k}: placed after it arrived {}: {r:?}", r.1);
+        }
+        let good: Vec<_> =
+            run.iter().enumerate().filter(|(k, _)| !ahead(*k as u64)).map(|(_, r)| *r).collect();
+        let worst = worst_placed(&good, 100, good.len());
+        assert!(worst < 100_000.0, "{worst} ns from the fastest transit");
+    }
+
+    #[test]
+    fn a_remote_clock_that_steps_is_followed_again_once_the_step_has_lasted() {
+        // At command 1000 the controller's clock steps 2 s ahead; at 2000, 3 s back.
+        let run = remote_run(
+            4000,
+            |k, t| match k {
+                0..1000 => on_the_remote_clock(t),
+                1000..2000 => on_the_remote_clock(t) + 2_000_000_000,
+                _ => on_the_remote_clock(t) - 1_000_000_000,
+            },
+            |k| k + 1,
+        );
+        assert!(worst_placed(&run, 100, 1000) < 100_000.0);
+        // Ahead: placed by the old offset, after they arrived, for the confirmation's 100 ms.
+        assert!(run[1000..1095].iter().all(|r| r.1), "the step is kept out until it has lasted");
+        let worst = worst_placed(&run, 1110, 2000);
+        assert!(worst < 1_000_000.0, "{worst} ns after the step ahead");
+        assert!(worst_placed(&run, 1300, 2000) < 100_000.0);
+        // Back: placed early (late commands, never after they arrived) until the window has
+        // forgotten the old transits.
+        assert!(run[2000..].iter().all(|r| !r.1));
+        let worst = worst_placed(&run, 2000 + WINDOW + 10, 4000);
+        assert!(worst < 100_000.0, "{worst} ns after the step back");
+    }
+
+    #[test]
+    fn a_new_remote_sequence_starts_the_offset_again() {
+        // Another controller takes over at command 1000, numbering from 1, its clock 5 s behind
+        // the first one's.
+        let run = remote_run(
+            2000,
+            |k, t| if k < 1000 { on_the_remote_clock(t) } else { on_the_remote_clock(t) - 5_000_000_000 },
+            |k| if k < 1000 { k + 1 } else { k - 999 },
+        );
+        assert!(run.iter().all(|r| !r.1), "never placed after it arrived");
+        let worst = worst_placed(&run, 1000, 2000);
+        assert!(worst < 1_000_000.0, "{worst} ns: the new controller's transits");
+        assert!(worst_placed(&run, 1100, 2000) < 100_000.0);
     }
 
     /// A grid controller on a loaded host: now and then one command is held up 10-30 ms between
