@@ -79,8 +79,8 @@ pub(crate) fn run(
     }
 }
 
-/// Moves samples as their wake events (or the poll) come, until `until`; `true` when
-/// SIGINT/SIGTERM asked to stop.
+/// Moves samples as their wake events (or the poll) come, until `until`; `true` when a stop
+/// signal (SIGINT, SIGTERM, …: [`dujd_rt::install_stop_flag`]) asked to stop.
 fn serve(
     arms: &BTreeMap<String, Arm>,
     poll: Duration,
@@ -113,7 +113,12 @@ fn serve(
                 left,
             )
             .context("waiting on the WaitSet")?;
-        if matches!(result, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
+        // iceoryx2 names any signal that interrupts the wait `Interrupt`: a SIGSTOP/SIGCONT
+        // pair (or SIGWINCH, SIGCHLD) is no request to stop. Only the stop flag says so (the
+        // bridge exited 0 after a SIGSTOP of 0.2 s, as if asked to stop).
+        if matches!(result, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt)
+            && dujd_rt::stop_requested()
+        {
             return Ok(true);
         }
     }

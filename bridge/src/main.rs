@@ -86,6 +86,9 @@ fn main() -> anyhow::Result<()> {
     dujd_rt::term::init_process_output();
     dujd_rt::term::init_stderr_tracing("info,zenoh=warn");
     let cli = Cli::parse();
+    // Stop signals set a flag the export loop reads; others (SIGCONT after a SIGSTOP) only
+    // interrupt its wait.
+    dujd_rt::install_stop_flag().context("installing the stop signals' handler")?;
     messages::ServiceNames::new(&cli.service_prefix, "arm")
         .with_context(|| format!("--service-prefix {:?}", cli.service_prefix))?;
     for arm in &cli.arms {

@@ -314,3 +314,32 @@ fn a_supervisor_in_b_finds_two_arms_and_a_python_controller_tracks_through_the_b
         d.terminate(Duration::from_secs(5));
     }
 }
+
+/// `SIGSTOP` and `SIGCONT` on Linux (x86-64 and arm64).
+const SIGSTOP: i32 = 19;
+const SIGCONT: i32 = 18;
+
+#[test]
+fn a_bridge_stopped_and_continued_goes_on_and_stops_only_when_asked() {
+    // A SIGSTOP/SIGCONT pair interrupts the bridge's wait; iceoryx2 names that `Interrupt`, and
+    // the bridge took it for SIGINT: it exited 0, "dujd-bridge stopped", after a 0.2 s stop.
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let b = Domain::new("stopcont");
+    let mut bridge = b.bridge("supervisor", free_port(), "stopcont");
+    bridge.wait_for_stderr("dujd-bridge Supervisor", TIMEOUT);
+    for pause in [Duration::from_millis(200), Duration::from_secs(1)] {
+        bridge.signal(SIGSTOP);
+        std::thread::sleep(pause);
+        bridge.signal(SIGCONT);
+        std::thread::sleep(Duration::from_millis(700));
+        assert!(
+            !bridge.stderr().contains("dujd-bridge stopped"),
+            "the bridge ended after a stop of {pause:?}:\n{}",
+            bridge.stderr()
+        );
+    }
+    bridge.ask_to_stop();
+    let done = bridge.finish(Duration::from_secs(10));
+    assert_eq!(done.status.and_then(|s| s.code()), Some(0), "{}", done.stderr);
+    assert!(done.stderr.contains("dujd-bridge stopped"), "{}", done.stderr);
+}
