@@ -32,7 +32,7 @@
 use hdrhistogram::Histogram;
 use kinematics::{jacobian_det, wrap_pi, Joints, Manipulator, Pose};
 use messages::path::{self, Knot};
-use messages::{JointSetpoint, PoseCommand, SetpointStatus};
+use messages::{JointSetpoint, LoopStatus, PoseCommand, SetpointStatus};
 
 use crate::cli::FaultKind;
 use crate::report::{
@@ -161,6 +161,10 @@ fn status_counts(counts: &[u64; STATUS_SLOTS]) -> StatusCounts {
 /// The checker. Feed it with [`SetpointChecker::on_sent`] and [`SetpointChecker::on_setpoint`].
 #[derive(Debug)]
 pub struct SetpointChecker {
+    /// The daemon's estimate of this client's clock offset, from its newest `LoopStatus`
+    /// ([`SetpointChecker::on_status`]; `None` before one named it): the `path_time_ns` of a
+    /// setpoint answering a remote command is on the daemon's clock, the command's stamp plus it.
+    remote_clock_offset_ns: Option<i64>,
     /// When the first tracking setpoint that was its command's solution arrived (the end of the
     /// start transient).
     arrived_ns: Option<u64>,
@@ -217,6 +221,7 @@ impl SetpointChecker {
     /// A checker with nothing recorded.
     pub fn new(cfg: SetpointCheckerConfig) -> Self {
         Self {
+            remote_clock_offset_ns: None,
             motion: StreamCheck::new(&cfg.motion_limits),
             motion_limited: 0,
             motion_limited_last_s: None,
@@ -258,6 +263,16 @@ impl SetpointChecker {
             det_below_threshold: 0,
             faults: FaultKind::ALL.iter().map(|&k| (k, 0, [0; STATUS_SLOTS])).collect(),
             commands_sent: 0,
+        }
+    }
+
+    /// Takes the daemon's newest status: its estimate of a remote controller's clock offset
+    /// (0 while it has none), by which a remote command's path time maps back onto this
+    /// client's clock. (Judged on the daemon's clock as they were, every remote setpoint was
+    /// 30 µm over eps, the offset's 0.2 ms at the circle's speed.)
+    pub fn on_status(&mut self, status: &LoopStatus) {
+        if status.remote_clock_offset_ns != 0 {
+            self.remote_clock_offset_ns = Some(status.remote_clock_offset_ns);
         }
     }
 
@@ -371,12 +386,18 @@ impl SetpointChecker {
     /// protocol's rule ([`messages::path`]) through the good commands this client sent around
     /// that time, or `newest`, the command it echoes, without a delay. `None` when the setpoint
     /// answers no path time, when the client has not sent a command after that time (the daemon
-    /// had to extrapolate; nothing to compare with yet) or none before it.
+    /// had to extrapolate; nothing to compare with yet) or none before it, and for a remote
+    /// command while the daemon's estimate of this clock's offset is not known yet.
     fn reference(&self, sp: &JointSetpoint, newest: &PoseCommand) -> Option<PoseCommand> {
         if self.cfg.command_delay_ns == 0 {
             return Some(*newest);
         }
         let at = Some(sp.path_time_ns).filter(|&t| t != 0)?;
+        let at = if sp.flags & JointSetpoint::FLAG_REMOTE_COMMAND != 0 {
+            at.checked_add_signed(self.remote_clock_offset_ns?.checked_neg()?)?
+        } else {
+            at
+        };
         let good = |seq: u64| {
             self.ring[(seq % RING as u64) as usize]
                 .filter(|s| s.command.seq == seq && s.fault.is_none())
@@ -708,6 +729,29 @@ mod tests {
         // Without a delay: the echoed command.
         c.cfg.command_delay_ns = 0;
         assert_eq!(c.reference(&sp, &newest).unwrap().position_m, newest.position_m);
+    }
+
+    #[test]
+    fn a_remote_setpoint_is_judged_at_its_path_time_on_this_clients_clock() {
+        let mut c = checker();
+        c.cfg.command_delay_ns = 2_000_000;
+        let q2 = [0.41, 1.2, -1.0, 0.3, 0.2, -0.1];
+        let (a, b, newest) = (command_for(&c, 1, &Q), command_for(&c, 2, &q2), command_for(&c, 3, &q2));
+        for cmd in [a, b, newest] {
+            c.on_sent(&cmd, None);
+        }
+        // The daemon placed them 0.5 ms later on its clock: path time 1.75 ms there is 1.25 ms
+        // here, a quarter of the way from command 1 to 2.
+        let mut sp = setpoint(1, &newest, Q, SetpointStatus::Tracking);
+        sp.flags |= JointSetpoint::FLAG_REMOTE_COMMAND;
+        sp.path_time_ns = 1_750_000;
+        assert!(c.reference(&sp, &newest).is_none(), "no offset known yet: not judged");
+        c.on_status(&LoopStatus { remote_clock_offset_ns: 500_000, ..LoopStatus::default() });
+        let r = c.reference(&sp, &newest).unwrap();
+        for k in 0..3 {
+            let expected = a.position_m[k] + 0.25 * (b.position_m[k] - a.position_m[k]);
+            assert!((r.position_m[k] - expected).abs() < 1e-15, "{k}: {:?}", r.position_m);
+        }
     }
 
     /// The command whose exact solution is `q`.

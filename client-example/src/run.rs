@@ -241,11 +241,14 @@ pub fn run(
                 }
             }
         }
+        // Every status (about 10 Hz): the checker maps remote setpoints by the newest clock
+        // offset (read once a second, it lagged the offset's drift: 4 µm at the median).
+        if let Ok(Some(status)) = ports.latest_status() {
+            checker.on_status(&status);
+            out.loop_status = Some(status);
+        }
         if now >= next_live {
             next_live += 1_000_000_000;
-            if let Ok(Some(status)) = ports.latest_status() {
-                out.loop_status = Some(status);
-            }
             let window = checker.take_window();
             if plan.live {
                 let elapsed = (now - start) as f64 / NS_PER_S;

@@ -289,6 +289,7 @@ pub fn run(
         if now >= next_status {
             next_status = now + STATUS_NS;
             if let Ok(Some(status)) = ports.latest_status() {
+                checker.on_status(&status);
                 soak.out.status.on_status(&status);
                 soak.out.run.loop_status = Some(status);
             }
