@@ -7,7 +7,12 @@
 //! time, periods, the remote flag, the shutdown flag) and the same budget answers (the first
 //! `budget_granted` questions answered yes, the next no). The config is the recorded text
 //! (`--config FILE` replays with another one, to see what a change would have done), with the
-//! recorded `start-from`.
+//! recorded `start-from`. The recording holds the commands the loop's arbitration gave the
+//! controller ([`crate::run::arbitrate`]): with a config that takes no remote commands
+//! (`remote.enabled` or `remote.accept-commands` off) a tick's remote commands are not given
+//! (such a daemon would not have followed them); the remote commands a recorded run dropped
+//! were not recorded, so a config that accepts them where the recorded one did not replays
+//! as if none had come.
 //!
 //! Each tick's outcome is compared with the recording: the published flag, the status, how
 //! often the budget was asked, and the published setpoint, every field bit for bit (floats by
@@ -147,6 +152,9 @@ struct Replay {
     commands: CommandsReplayed,
     difference: Option<Difference>,
     version_differs: bool,
+    /// The replayed config follows remote commands (`remote.enabled` and
+    /// `remote.accept-commands`): without, a tick's remote commands are not given (module docs).
+    accepts_remote: bool,
 }
 
 impl Replay {
@@ -162,6 +170,7 @@ impl Replay {
             commands: CommandsReplayed::default(),
             difference: None,
             version_differs: info.dujd_version != env!("CARGO_PKG_VERSION"),
+            accepts_remote: config.remote().enabled && config.remote().accept_commands,
         }
     }
 
@@ -191,18 +200,21 @@ impl Replay {
             }
         }
         self.previous_tick = Some(r.tick);
+        // A config that takes no remote commands would not have been given these (the loop's
+        // arbitration drops them before the controller sees them).
+        let dropped = r.remote && !self.accepts_remote;
         let input = TickInput {
             now_ns: r.now_ns,
             nominal_ns: r.nominal_ns,
             periods: r.periods,
-            commands: &t.commands,
+            commands: if dropped { &[] } else { &t.commands },
             twists: &t.twists,
             jogs: &t.jogs,
-            remote: r.remote,
+            remote: r.remote && !dropped,
             states: &t.states,
             shutting_down: r.shutting_down,
         };
-        self.commands.poses += t.commands.len() as u64;
+        self.commands.poses += input.commands.len() as u64;
         self.commands.twists += t.twists.len() as u64;
         self.commands.jogs += t.jogs.len() as u64;
         let mut asked = 0u32;
@@ -227,7 +239,8 @@ impl Replay {
         }
         if decision.publish {
             self.setpoint_seq += 1;
-            let replayed = published_setpoint(&decision.setpoint, self.setpoint_seq, r.publish_ns, r.remote);
+            let replayed =
+                published_setpoint(&decision.setpoint, self.setpoint_seq, r.publish_ns, input.remote);
             let Some(recorded) = t.setpoint else {
                 self.differs(t, "joint_setpoint", "none".into(), "a setpoint".into());
                 return ControlFlow::Break(());
