@@ -706,23 +706,34 @@ mod tests {
 
     const Q: [f64; 6] = [0.4, 1.2, -1.0, 0.3, 0.2, -0.1];
 
-    #[test]
-    fn with_a_delay_a_setpoint_is_judged_against_the_path_at_its_path_time() {
+    /// A checker with a 2 ms delay that sent commands 1 to 3 (1 ms apart, the last two at the
+    /// same pose), and the three.
+    fn checker_after_three_commands() -> (SetpointChecker, [PoseCommand; 3]) {
         let mut c = checker();
         c.cfg.command_delay_ns = 2_000_000;
         let q2 = [0.41, 1.2, -1.0, 0.3, 0.2, -0.1];
-        let (a, b, newest) = (command_for(&c, 1, &Q), command_for(&c, 2, &q2), command_for(&c, 3, &q2));
-        for cmd in [a, b, newest] {
-            c.on_sent(&cmd, None);
+        let sent = [command_for(&c, 1, &Q), command_for(&c, 2, &q2), command_for(&c, 3, &q2)];
+        for cmd in &sent {
+            c.on_sent(cmd, None);
         }
+        (c, sent)
+    }
+
+    /// `reference` is a quarter of the way from `a` to `b`.
+    fn assert_a_quarter_of_the_way(reference: &PoseCommand, a: &PoseCommand, b: &PoseCommand) {
+        for k in 0..3 {
+            let expected = a.position_m[k] + 0.25 * (b.position_m[k] - a.position_m[k]);
+            assert!((reference.position_m[k] - expected).abs() < 1e-15, "{k}: {:?}", reference.position_m);
+        }
+    }
+
+    #[test]
+    fn with_a_delay_a_setpoint_is_judged_against_the_path_at_its_path_time() {
+        let (mut c, [a, b, newest]) = checker_after_three_commands();
         // At path time 1.25 ms: a quarter of the way from command 1 to 2.
         let mut sp = setpoint(1, &newest, Q, SetpointStatus::Tracking);
         sp.path_time_ns = 1_250_000;
-        let r = c.reference(&sp, &newest).unwrap();
-        for k in 0..3 {
-            let expected = a.position_m[k] + 0.25 * (b.position_m[k] - a.position_m[k]);
-            assert!((r.position_m[k] - expected).abs() < 1e-15, "{k}: {:?}", r.position_m);
-        }
+        assert_a_quarter_of_the_way(&c.reference(&sp, &newest).unwrap(), &a, &b);
         // Past the newest command sent: nothing to judge against yet.
         sp.path_time_ns = 3_500_000;
         assert!(c.reference(&sp, &newest).is_none());
@@ -733,13 +744,7 @@ mod tests {
 
     #[test]
     fn a_remote_setpoint_is_judged_at_its_path_time_on_this_clients_clock() {
-        let mut c = checker();
-        c.cfg.command_delay_ns = 2_000_000;
-        let q2 = [0.41, 1.2, -1.0, 0.3, 0.2, -0.1];
-        let (a, b, newest) = (command_for(&c, 1, &Q), command_for(&c, 2, &q2), command_for(&c, 3, &q2));
-        for cmd in [a, b, newest] {
-            c.on_sent(&cmd, None);
-        }
+        let (mut c, [a, b, newest]) = checker_after_three_commands();
         // The daemon placed them 0.5 ms later on its clock: path time 1.75 ms there is 1.25 ms
         // here, a quarter of the way from command 1 to 2.
         let mut sp = setpoint(1, &newest, Q, SetpointStatus::Tracking);
@@ -747,11 +752,7 @@ mod tests {
         sp.path_time_ns = 1_750_000;
         assert!(c.reference(&sp, &newest).is_none(), "no offset known yet: not judged");
         c.on_status(&LoopStatus { remote_clock_offset_ns: 500_000, ..LoopStatus::default() });
-        let r = c.reference(&sp, &newest).unwrap();
-        for k in 0..3 {
-            let expected = a.position_m[k] + 0.25 * (b.position_m[k] - a.position_m[k]);
-            assert!((r.position_m[k] - expected).abs() < 1e-15, "{k}: {:?}", r.position_m);
-        }
+        assert_a_quarter_of_the_way(&c.reference(&sp, &newest).unwrap(), &a, &b);
     }
 
     /// The command whose exact solution is `q`.
