@@ -35,6 +35,8 @@ pub struct BagTrack {
     pub frames: BTreeSet<String>,
     /// Its length, s.
     pub duration_s: f64,
+    /// The file was cut short: these are the messages before where it ends.
+    pub cut_short: bool,
 }
 
 /// The trajectory of `path`: a CSV trajectory file, or the `PoseStamped` track of an MCAP file
@@ -72,8 +74,14 @@ fn track_trajectory(track: &PoseTrack) -> anyhow::Result<(Trajectory, BagTrack)>
     let duration_s = rows.last().map_or(0.0, |r| r[0]);
     let trajectory = Trajectory::from_rows(rows)?;
     let frames = track.samples.iter().map(|s| s.frame_id.clone()).collect();
-    let bag =
-        BagTrack { topic: track.topic.clone(), messages: track.samples.len(), dropped, frames, duration_s };
+    let bag = BagTrack {
+        topic: track.topic.clone(),
+        messages: track.samples.len(),
+        dropped,
+        frames,
+        duration_s,
+        cut_short: track.cut_short,
+    };
     Ok((trajectory, bag))
 }
 
@@ -95,6 +103,7 @@ mod tests {
     #[test]
     fn a_track_keeps_its_recorded_timing_and_drops_messages_at_the_same_time() {
         let track = PoseTrack {
+            cut_short: false,
             topic: "/servo/pose".into(),
             samples: vec![
                 sample(5_000_000_000, 0.1, 1.0),
@@ -113,8 +122,11 @@ mod tests {
 
     #[test]
     fn a_message_that_breaks_a_rule_is_named() {
-        let track =
-            PoseTrack { topic: "/p".into(), samples: vec![sample(0, 0.1, 1.0), sample(1_000_000, 0.1, 0.5)] };
+        let track = PoseTrack {
+            topic: "/p".into(),
+            samples: vec![sample(0, 0.1, 1.0), sample(1_000_000, 0.1, 0.5)],
+            cut_short: false,
+        };
         let e = format!("{:#}", track_trajectory(&track).unwrap_err());
         assert!(e.contains("row 1, column qw") && e.contains("norm 1"), "{e}");
     }

@@ -192,6 +192,12 @@ impl Pattern {
                         "playing {} PoseStamped messages of {} ({:.3} s as recorded; {} dropped at the same time; frames {:?})",
                         b.messages, b.topic, b.duration_s, b.dropped, b.frames
                     );
+                    if b.cut_short {
+                        eprintln!(
+                            "duj-client: warning: the file ends in the middle of a record (cut short, its recorder killed?): playing the {} messages before it",
+                            b.messages
+                        );
+                    }
                 }
                 Pattern::Replay(trajectory)
             }

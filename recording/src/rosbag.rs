@@ -42,6 +42,9 @@ pub struct PoseTrack {
     pub topic: String,
     /// Its messages by log time.
     pub samples: Vec<PoseSample>,
+    /// The file ends in the middle of a record (a recording cut short: its process killed):
+    /// the track is what came before, up to the last whole chunk.
+    pub cut_short: bool,
 }
 
 fn is_pose_stamped(schema: &str) -> bool {
@@ -57,11 +60,21 @@ fn stamp_ns(stamp: Time) -> Result<Option<u64>, StampProblem> {
 
 /// The `PoseStamped` track of `topic`, or of the file's one `PoseStamped` topic.
 pub fn read_pose_track(bytes: &[u8], topic: Option<&str>) -> Result<PoseTrack, RecordingError> {
-    let stream = Messages::new(bytes, ScanOptions::default());
+    // As `dujd replay` reads: a file cut short up to where it ends, each chunk's CRC checked
+    // before any of its messages is taken (a damaged chunk is named, not played).
+    let stream = Messages::new(bytes, ScanOptions { ignore_end_magic: true, validate_chunk_crcs: true });
     let mut tracks: BTreeMap<String, Vec<PoseSample>> = BTreeMap::new();
     let mut others: BTreeMap<String, String> = BTreeMap::new();
+    let mut cut_short = false;
     for message in stream {
-        let m = message.map_err(|cause| RecordingError::Mcap { what: "reading the MCAP messages", cause })?;
+        let m = match message {
+            Ok(m) => m,
+            Err(mcap::McapError::UnexpectedEof | mcap::McapError::UnexpectedEoc) => {
+                cut_short = true;
+                break;
+            }
+            Err(cause) => return Err(RecordingError::Mcap { what: "reading the MCAP messages", cause }),
+        };
         let schema = m.channel.schema.as_ref().map_or("", |s| s.name.as_str());
         if !is_pose_stamped(schema) || m.channel.message_encoding != "cdr" {
             others.insert(m.channel.topic.clone(), format!("{schema} ({})", m.channel.message_encoding));
@@ -110,7 +123,7 @@ pub fn read_pose_track(bytes: &[u8], topic: Option<&str>) -> Result<PoseTrack, R
         _ => tracks.into_iter().next().unwrap_or_else(|| unreachable!("one track")),
     };
     samples.sort_by_key(|s| s.log_time_ns);
-    Ok(PoseTrack { topic, samples })
+    Ok(PoseTrack { topic, samples, cut_short })
 }
 
 #[cfg(test)]
@@ -127,7 +140,12 @@ mod tests {
     /// An MCAP file (the `mcap` crate's writer, rosbag2's layout: a ros2msg schema, CDR) with one
     /// PoseStamped on [`TOPIC`] per stamp, 10 ms apart in log time, MCAP sequence from 1.
     fn bag(stamps: &[Time]) -> Vec<u8> {
-        let mut out = mcap::Writer::new(Cursor::new(Vec::new())).unwrap();
+        bag_in_chunks(stamps, mcap::WriteOptions::new())
+    }
+
+    /// [`bag`] written with `options` (small chunks: a file to cut short in the middle).
+    fn bag_in_chunks(stamps: &[Time], options: mcap::WriteOptions) -> Vec<u8> {
+        let mut out = options.create(Cursor::new(Vec::new())).unwrap();
         let text = schemas::pose_stamped_ros();
         let schema = out.add_schema(schemas::POSE_STAMPED_ROS, "ros2msg", text.as_bytes()).unwrap();
         let channel = out.add_channel(schema, TOPIC, "cdr", &BTreeMap::new()).unwrap();
@@ -155,6 +173,29 @@ mod tests {
     }
 
     const GOOD: Time = Time { sec: 1_766_000_000, nanosec: 5_000_000 };
+
+    #[test]
+    fn a_file_cut_short_gives_the_poses_before_the_cut_and_a_damaged_chunk_is_an_error() {
+        // Uncompressed chunks of about ten messages: the chunk's CRC, not the decompressor,
+        // catches a flipped byte.
+        let options = || mcap::WriteOptions::new().compression(None).chunk_size(Some(1024));
+        let file = bag_in_chunks(&[GOOD; 100], options());
+        let whole = read_pose_track(&file, None).unwrap();
+        assert_eq!((whole.samples.len(), whole.cut_short), (100, false));
+        // A recorder killed: the file ends in the middle of a chunk (soak refused it whole).
+        let cut = read_pose_track(&file[..file.len() * 6 / 10], None).unwrap();
+        assert!(cut.cut_short);
+        assert!(cut.samples.len() > 10 && cut.samples.len() < 100, "{}", cut.samples.len());
+        for (k, s) in cut.samples.iter().enumerate() {
+            assert_eq!(s.position[0], 0.1 * k as f64, "the first poses, in order");
+        }
+        // A byte flipped inside a message's data (soak played it without a word).
+        let mut damaged = file.clone();
+        let at = file.windows(9).position(|w| w == b"base_link").expect("a frame id") + 2;
+        damaged[at] ^= 0x20;
+        let e = read_pose_track(&damaged, None).unwrap_err();
+        assert!(e.to_string().to_lowercase().contains("crc"), "{e}");
+    }
 
     #[test]
     fn a_zero_stamp_reads_as_unstamped_and_a_real_one_as_its_nanoseconds() {
