@@ -129,6 +129,7 @@ impl Recording {
     pub fn info(&self) -> Result<RecordingInfo, RecordingError> {
         let mut meta = None;
         let mut config = None;
+        let (mut records, mut damage) = (0usize, None);
         for record in self.top_level()? {
             match record {
                 Ok(McapRecord::Metadata(m)) if m.name == INFO_METADATA => meta = Some(m.metadata),
@@ -136,16 +137,36 @@ impl Recording {
                     config = Some(String::from_utf8_lossy(&data).into_owned());
                 }
                 Ok(_) => {}
-                Err(_) => break,
+                Err(cause) => {
+                    damage = Some(cause);
+                    break;
+                }
             }
+            records += 1;
             if meta.is_some() && config.is_some() {
                 break;
             }
         }
         let not = |reason: String| RecordingError::NotARecording { reason };
-        let meta = meta.ok_or_else(|| {
-            not(format!("no MCAP metadata record {INFO_METADATA:?}: not written by dujd run --record"))
-        })?;
+        let meta = match (meta, damage) {
+            (Some(meta), _) => meta,
+            // The run's description is written first: damage before it is damage, not another
+            // file (a flipped length right after the header was "not written by dujd").
+            (None, Some(cause)) => {
+                return Err(RecordingError::Mcap {
+                    what: "reading the recording up to its dujd metadata",
+                    cause,
+                })
+            }
+            (None, None) if records == 0 => {
+                return Err(not("an MCAP file with no records (cut short right after its header?)".into()))
+            }
+            (None, None) => {
+                return Err(not(format!(
+                    "no MCAP metadata record {INFO_METADATA:?}: not written by dujd run --record"
+                )))
+            }
+        };
         let get = |key: &str| {
             meta.get(key).cloned().ok_or_else(|| not(format!("metadata {INFO_METADATA:?} has no {key:?}")))
         };

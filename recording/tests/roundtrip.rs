@@ -230,6 +230,20 @@ fn a_file_that_is_not_a_dujd_recording_is_refused_with_the_reason() {
 }
 
 #[test]
+fn damage_before_the_runs_description_is_named_damage_not_another_file() {
+    // Both were "not written by dujd run --record".
+    let (file, _) = recorded(10, 0, |_, _, _| {});
+    // The magic alone: cut short right after it.
+    let e = Recording::from_bytes(file[..8].to_vec()).info().unwrap_err().to_string();
+    assert!(!e.contains("not written by dujd"), "{e}");
+    // The first record's length (after the magic and its opcode) made 2^40.
+    let mut damaged = file.clone();
+    damaged[9..17].copy_from_slice(&(1u64 << 40).to_le_bytes());
+    let e = Recording::from_bytes(damaged).info().unwrap_err().to_string();
+    assert!(!e.contains("not written by dujd") && e.contains("reading the recording"), "{e}");
+}
+
+#[test]
 fn a_recording_with_flipped_bits_is_named_damaged_and_an_intact_one_is_not() {
     let (bytes, _) = recorded(3000, 0, |_, _, _| {});
     assert_eq!(Recording::from_bytes(bytes.clone()).damage(), None, "the intact file");
