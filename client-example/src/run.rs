@@ -262,7 +262,11 @@ pub fn run(
     }
     out.duration_s = (monotonic_now_ns() - start) as f64 / NS_PER_S;
 
-    out.loop_status = finish_run(ports, checker, stop);
+    // The newest status: one that came during the grace, else the last the loop took (it takes
+    // every one as it comes, so none may be pending at the end).
+    if let Some(status) = finish_run(ports, checker, stop) {
+        out.loop_status = Some(status);
+    }
     out
 }
 
