@@ -752,43 +752,33 @@ mod tests {
 
     #[test]
     fn a_remote_clock_is_mapped_by_its_fastest_transit() {
-        let mut rng = rng();
-        let mut c = CommandClock::new(true);
-        let offset = -5_000_000_000_000i64; // the other host booted 5000 s later
-        let mut worst = 0.0f64;
-        for k in 0..3000u64 {
-            let t = 2_000_000 * MS + k * MS; // this host's time the pose is for
-            let remote_stamp = (t as i64 - offset) as u64;
-            let arrival = t + 300_000 + (700_000.0 * rng.next_f64()) as u64; // 0.3–1 ms transit
-            let placed = c.place(k + 1, remote_stamp, arrival, &circle(t as f64), &Q);
-            if k > 100 {
-                worst = worst.max((placed as f64 - t as f64 - 300_000.0).abs());
-                assert!(placed <= arrival, "placed after it arrived");
-            }
-        }
+        let (run, c) = remote_run(3000, |_, t| on_the_remote_clock(t), |k| k + 1);
+        assert!(run.iter().all(|r| !r.1), "placed after it arrived");
+        let worst = worst_placed(&run, 101, run.len());
         assert!(worst < 100_000.0, "{worst} ns from the fastest transit");
-        assert!((c.state().offset_ns - (offset + 300_000)).abs() < 100_000, "{:?}", c.state());
+        assert!((c.state().offset_ns - (REMOTE_OFFSET + 300_000)).abs() < 100_000, "{:?}", c.state());
     }
 
     /// A remote controller at 1 kHz, 0.3–1 ms transit: `remote_stamp(k, t)` its stamp for
     /// command `k` (this host's time `t` the pose is for), `seq(k)` its number. Returns, per
-    /// command, the placed time less `t` and the transit (both ns), and whether it was placed
-    /// after it arrived.
+    /// command, the placed time less `t` and the fastest transit (ns), and whether it was placed
+    /// after it arrived; and the clock.
     fn remote_run(
         n: u64,
         mut remote_stamp: impl FnMut(u64, u64) -> u64,
         mut seq: impl FnMut(u64) -> u64,
-    ) -> Vec<(f64, bool)> {
+    ) -> (Vec<(f64, bool)>, CommandClock) {
         let mut rng = rng();
         let mut c = CommandClock::new(true);
-        (0..n)
+        let run = (0..n)
             .map(|k| {
                 let t = 2_000_000 * MS + k * MS;
                 let arrival = t + 300_000 + (700_000.0 * rng.next_f64()) as u64;
                 let placed = c.place(seq(k), remote_stamp(k, t), arrival, &circle(t as f64), &Q);
                 (placed as f64 - t as f64 - 300_000.0, placed > arrival)
             })
-            .collect()
+            .collect();
+        (run, c)
     }
 
     /// The worst placement error of `run[from..to]`, ns.
@@ -806,7 +796,7 @@ mod tests {
     fn remote_commands_stamped_far_ahead_leave_the_offset_as_it_was() {
         // Five commands 10 s ahead, and two at the ends of the u64 range.
         let ahead = |k: u64| (1000..1005).contains(&k) || k == 1500 || k == 1501;
-        let run = remote_run(
+        let (run, _) = remote_run(
             3000,
             |k, t| match k {
                 1500 => u64::MAX,
@@ -828,7 +818,7 @@ mod tests {
     #[test]
     fn a_remote_clock_that_steps_is_followed_again_once_the_step_has_lasted() {
         // At command 1000 the controller's clock steps 2 s ahead; at 2000, 3 s back.
-        let run = remote_run(
+        let (run, _) = remote_run(
             4000,
             |k, t| match k {
                 0..1000 => on_the_remote_clock(t),
@@ -854,7 +844,7 @@ mod tests {
     fn a_new_remote_sequence_starts_the_offset_again() {
         // Another controller takes over at command 1000, numbering from 1, its clock 5 s behind
         // the first one's.
-        let run = remote_run(
+        let (run, _) = remote_run(
             2000,
             |k, t| if k < 1000 { on_the_remote_clock(t) } else { on_the_remote_clock(t) - 5_000_000_000 },
             |k| if k < 1000 { k + 1 } else { k - 999 },

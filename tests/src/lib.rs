@@ -566,6 +566,18 @@ impl Scenario {
         self.spawn_client(args).finish(timeout)
     }
 
+    /// `dujd replay FILE --json [extra]` (within `timeout`): its exit code and report; a panic
+    /// with its output when it printed no JSON.
+    pub fn replay(&self, file: &Path, extra: &[&std::ffi::OsStr], timeout: Duration) -> (Option<i32>, Value) {
+        let mut args = vec![std::ffi::OsStr::new("replay"), file.as_os_str(), std::ffi::OsStr::new("--json")];
+        args.extend_from_slice(extra);
+        let done = self.run_dujd(&args, timeout);
+        let report = serde_json::from_str(&done.stdout).unwrap_or_else(|e| {
+            panic!("dujd replay printed no JSON ({e}):\n{}\n{}", done.stdout, done.stderr)
+        });
+        (done.code(), report)
+    }
+
     /// Runs a client with `--json` and returns its report, failing with both processes' output
     /// if it does not exit with 0.
     pub fn client_report(&self, args: &[&str], timeout: Duration) -> Value {

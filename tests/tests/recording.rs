@@ -16,16 +16,6 @@ use serde_json::Value;
 
 const TIMEOUT: Duration = Duration::from_secs(90);
 
-/// `dujd replay FILE --json [extra]`: its exit code and report.
-fn replay(s: &Scenario, file: &Path, extra: &[&OsStr]) -> (Option<i32>, Value) {
-    let mut args: Vec<&OsStr> = vec![OsStr::new("replay"), file.as_os_str(), OsStr::new("--json")];
-    args.extend_from_slice(extra);
-    let done = s.run_dujd(&args, TIMEOUT);
-    let report = serde_json::from_str(&done.stdout)
-        .unwrap_or_else(|e| panic!("dujd replay printed no JSON ({e}):\n{}\n{}", done.stdout, done.stderr));
-    (done.code(), report)
-}
-
 /// `tests/bags/{script} FILE` run by `python` (a reader from PyPI): its output.
 fn bag_script(python: &Path, script: &str, file: &Path) -> std::process::Output {
     let script = dujd_test_support::repo_root().join("tests/bags").join(script);
@@ -88,7 +78,7 @@ fn mcap_reads_it_from_its_summary_and_refuses_it_cut(
     std::fs::write(&cut, &bytes[..bytes.len() - 1]).unwrap();
     let refused = bag_script(&python, "read_mcap.py", &cut);
     assert!(!refused.status.success(), "mcap read a file without its end magic");
-    let (code, r) = replay(s, &cut, &[]);
+    let (code, r) = s.replay(&cut, &[], TIMEOUT);
     assert_eq!(r["identical"], false, "a file cut short replayed as IDENTICAL: {r:#}");
     assert_eq!(num(&r, "ticks_identical"), ticks, "every tick is still in it: {r:#}");
     assert!(r["stopped"].as_str().is_some_and(|why| why.contains("end magic")), "{r:#}");
@@ -150,7 +140,7 @@ fn a_recorded_run_with_faults_replays_bit_for_bit_and_a_changed_config_is_named(
     let out = s.daemon_output();
     assert!(out.contains("0 lost (the ring was full), 0 items not written"), "{out}");
 
-    let (code, r) = replay(&s, &record, &[]);
+    let (code, r) = s.replay(&record, &[], TIMEOUT);
     assert_eq!(code, Some(0), "{r:#}\n--- dujd:\n{out}");
     assert_eq!(r["identical"], true, "{r:#}");
     assert_eq!(r["recording_ticks_lost"], 0, "{r:#}");
@@ -185,7 +175,7 @@ fn a_recorded_run_with_faults_replays_bit_for_bit_and_a_changed_config_is_named(
     assert_ne!(changed, text, "the shipped config has no q1 = 229.18 acceleration limit");
     let other = s.dir.join("changed.toml");
     std::fs::write(&other, changed).unwrap();
-    let (code, r) = replay(&s, &record, &[OsStr::new("--config"), other.as_os_str()]);
+    let (code, r) = s.replay(&record, &[OsStr::new("--config"), other.as_os_str()], TIMEOUT);
     assert_eq!(code, Some(4), "{r:#}");
     assert_eq!(r["identical"], false, "{r:#}");
     let d = &r["first_difference"];
@@ -214,7 +204,7 @@ fn a_recorded_run_of_twists_and_jogs_replays_bit_for_bit() {
     s.stop_daemon(Duration::from_secs(10));
     let out = s.daemon_output();
     assert!(out.contains("0 lost (the ring was full), 0 items not written"), "{out}");
-    let (code, r) = replay(&s, &record, &[]);
+    let (code, r) = s.replay(&record, &[], TIMEOUT);
     eprintln!("replay of a teleop run: {r}");
     assert_eq!(code, Some(0), "{r:#}\n--- dujd:\n{out}");
     assert_eq!(r["identical"], true, "{r:#}");

@@ -204,10 +204,7 @@ fn every_remote_command_of_a_burst_is_taken_and_recorded() {
     }
     std::thread::sleep(Duration::from_millis(200));
     s.stop_daemon(Duration::from_secs(10));
-    let args = [std::ffi::OsStr::new("replay"), recording.as_os_str(), std::ffi::OsStr::new("--json")];
-    let done = s.run_dujd(&args, TIMEOUT);
-    let replay: serde_json::Value = serde_json::from_str(&done.stdout)
-        .unwrap_or_else(|e| panic!("dujd replay printed no JSON ({e}):\n{}\n{}", done.stdout, done.stderr));
+    let (_, replay) = s.replay(&recording, &[], TIMEOUT);
     assert_eq!(replay["identical"], true, "{replay:#}");
     let recorded = num(&replay, "commands_replayed.poses");
     assert_eq!(
@@ -220,16 +217,7 @@ fn every_remote_command_of_a_burst_is_taken_and_recorded() {
     // Replayed with the config without `[remote]`: that daemon would not have followed them (a
     // replay gave them all the same and said IDENTICAL).
     let without = config_path(DEFAULT_CONFIG);
-    let args = [
-        std::ffi::OsStr::new("replay"),
-        recording.as_os_str(),
-        std::ffi::OsStr::new("--json"),
-        std::ffi::OsStr::new("--config"),
-        without.as_os_str(),
-    ];
-    let done = s.run_dujd(&args, TIMEOUT);
-    let replay: serde_json::Value = serde_json::from_str(&done.stdout)
-        .unwrap_or_else(|e| panic!("dujd replay printed no JSON ({e}):\n{}\n{}", done.stdout, done.stderr));
+    let (_, replay) = s.replay(&recording, &[std::ffi::OsStr::new("--config"), without.as_os_str()], TIMEOUT);
     assert_eq!(replay["identical"], false, "{replay:#}");
     assert_eq!(num(&replay, "commands_replayed.poses"), 0.0, "{replay:#}");
     let why = replay["first_difference"]["why"].to_string();
